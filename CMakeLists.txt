@@ -1,0 +1,73 @@
+cmake_minimum_required(VERSION 3.20)
+project(issmpc VERSION 0.1.0 LANGUAGES CXX)
+
+# Plugin ABI: bump whenever a public header under framework/include changes in a way that breaks
+# binary compatibility of plugin modules. The loader refuses modules built for another value.
+set(ISSMPC_PLUGIN_ABI_VERSION 1)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(ISSMPC_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(ISSMPC_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+option(ISSMPC_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(ISSMPC_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(GNUInstallDirs)
+# Build-tree layout mirrors the install layout: bin/issmpc, lib/libissmpc.so, lib/issmpc/plugins/*.so
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+set(ISSMPC_PLUGIN_SUBDIR ${CMAKE_INSTALL_LIBDIR}/issmpc/plugins)
+set(ISSMPC_BUILD_PLUGIN_DIR ${PROJECT_BINARY_DIR}/lib/issmpc/plugins)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(SUNDIALS REQUIRED COMPONENTS cvode nvecserial)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+
+include(cmake/issmpcPlugin.cmake)
+
+add_subdirectory(framework)
+add_subdirectory(cli)
+
+# Every folder plugins/<category>/<name>/ with a CMakeLists.txt is a plugin: adding a plugin is
+# adding its folder, no file here changes.
+file(GLOB ISSMPC_PLUGIN_DIRS LIST_DIRECTORIES true ${PROJECT_SOURCE_DIR}/plugins/*/*)
+list(SORT ISSMPC_PLUGIN_DIRS)
+foreach(dir ${ISSMPC_PLUGIN_DIRS})
+  if(EXISTS ${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
+
+if(ISSMPC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ISSMPC_BUILD_BENCHMARKS AND EXISTS ${PROJECT_SOURCE_DIR}/benchmarks/CMakeLists.txt)
+  add_subdirectory(benchmarks)
+endif()
+
+# --- install: the framework library, headers, CLI, plugins and a CMake package config -----------
+include(CMakePackageConfigHelpers)
+install(EXPORT issmpcTargets NAMESPACE issmpc:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/issmpc)
+configure_package_config_file(cmake/issmpcConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/issmpcConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/issmpc)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/issmpcConfigVersion.cmake
+  COMPATIBILITY ExactVersion)
+install(FILES ${PROJECT_BINARY_DIR}/issmpcConfig.cmake ${PROJECT_BINARY_DIR}/issmpcConfigVersion.cmake
+  cmake/issmpcPlugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/issmpc)

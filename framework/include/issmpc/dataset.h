@@ -1,0 +1,83 @@
+#pragma once
+// Identification data sets: experiments grouped in train / validation / test splits, the min–max
+// normalisation fitted on the training split, and import/export as CSV and MATLAB .mat.
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace issmpc {
+
+/// One experiment: aligned samples at the data set's sample time. Matrices are T × n (row = sample).
+struct Experiment {
+  Eigen::MatrixXd u;        ///< recorded input (physical units; noisy if the recording was)
+  Eigen::MatrixXd y;        ///< measured output (physical units)
+  Eigen::MatrixXd y_clean;  ///< noise-free plant output, when known (0 rows when not)
+  int num_samples() const { return static_cast<int>(u.rows()); }
+  bool has_clean_output() const { return y_clean.rows() == y.rows() && y_clean.rows() > 0; }
+};
+
+enum class Split { kTrain, kValidation, kTest };
+const char* ToString(Split split);   ///< "train", "validation", "test"
+
+/// Min–max normalisation to [−1, 1]: v_n = 2 (v − min) / (max − min) − 1, per channel.
+/// ERRATA.md item 4: the input uses the plant's admissible range (q3 ∈ [12.5, 17] → u ∈ [−1, 1]);
+/// the output uses the minimum and maximum of the measured training output.
+struct Normalization {
+  Eigen::VectorXd u_min, u_max, y_min, y_max;
+  Eigen::MatrixXd NormalizeU(const Eigen::MatrixXd& u) const;
+  Eigen::MatrixXd NormalizeY(const Eigen::MatrixXd& y) const;
+  Eigen::MatrixXd DenormalizeU(const Eigen::MatrixXd& u_n) const;
+  Eigen::MatrixXd DenormalizeY(const Eigen::MatrixXd& y_n) const;
+  bool valid() const;
+};
+
+struct Dataset {
+  double sample_time_s = 10.0;
+  std::vector<std::string> input_names{"u"};
+  std::vector<std::string> output_names{"y"};
+  std::vector<Experiment> train, validation, test;
+  Normalization normalization;
+
+  int num_inputs() const { return static_cast<int>(input_names.size()); }
+  int num_outputs() const { return static_cast<int>(output_names.size()); }
+  const std::vector<Experiment>& split(Split s) const;
+  std::vector<Experiment>& split(Split s);
+
+  /// Fits `normalization`: u from [u_min, u_max] (the admissible input range), y from the training split.
+  void FitNormalization(const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+  /// Throws InputError (naming `source` and the split/experiment) when a split is empty, lengths do
+  /// not match, sizes disagree with the names, or a value is NaN/Inf.
+  void Validate(const std::string& source) const;
+};
+
+/// Per-split statistics, as reported in summary.json.
+struct SplitSummary {
+  int experiments = 0;
+  int samples = 0;
+  Eigen::VectorXd u_min, u_max, y_min, y_max;
+};
+SplitSummary Summarize(const std::vector<Experiment>& experiments);
+
+// ---- I/O ---------------------------------------------------------------------------------------
+// MATLAB .mat (MATIO, v5 or v7.3): variables as in the authors' Dataset_6000.mat:
+//   U_train, Y_train, U_val, Y_val, U_test, Y_test: T × E matrices for a SISO data set (one column per
+//   experiment; Dataset_6000.mat has E = 1), scalars U_min, U_max. Written in addition by issmpc:
+//   Y_train_clean, Y_val_clean, Y_test_clean (when known), Y_min, Y_max, Ts.
+// CSV: one long table, header `split,experiment,k,t_s,<inputs>,<outputs>[,<output>_clean...]`.
+
+struct DatasetImportOptions {
+  double sample_time_s = 10.0;     ///< used when the file does not say
+  std::string input_name = "u";    ///< used for .mat (which has no names)
+  std::string output_name = "y";
+};
+
+/// Reads a data set from a .mat or .csv file (by extension). Throws InputError naming the file and
+/// variable on: missing file, unreadable/truncated/corrupt file, missing variable, empty split,
+/// mismatched U/Y lengths, NaN or Inf. Normalisation is taken from U_min/U_max (and Y_min/Y_max if
+/// present, else fitted on the training split).
+Dataset LoadDataset(const std::string& path, const DatasetImportOptions& options = {});
+/// Writes .mat or .csv by extension, atomically (temporary file, then rename).
+void SaveDataset(const Dataset& dataset, const std::string& path);
+
+}  // namespace issmpc

@@ -1,0 +1,16 @@
+#pragma once
+#include <stdexcept>
+#include <string>
+
+namespace issmpc {
+
+/// A problem with what the user gave: a scenario file, a data file, an option, a command-line value.
+/// The message says what was wrong, where (file, line, key path) and what is allowed. The CLI prints
+/// it and exits with status 2 before any work starts. Numerical outcomes (a solver that did not
+/// converge, an integrator failure) are never InputErrors: they are status values in result structs.
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+}  // namespace issmpc

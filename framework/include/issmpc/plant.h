@@ -1,0 +1,88 @@
+#pragma once
+// The `plant` plugin category: a continuous-time process sampled with zero-order hold.
+// Shaped like Drake's solvers: public non-virtual entry points validate and then call private Do…().
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "issmpc/plugin.h"
+
+namespace issmpc {
+
+/// What a plant is: names and units of its signals, and its admissible input range.
+struct PlantInfo {
+  std::vector<std::string> input_names;    ///< e.g. {"q3"}
+  std::vector<std::string> input_units;    ///< e.g. {"mL/s"}
+  std::vector<std::string> output_names;   ///< e.g. {"pH"}
+  std::vector<std::string> output_units;   ///< e.g. {"pH"}
+  std::vector<std::string> state_names;    ///< e.g. {"W_a4", "W_b4", "h"}
+  Eigen::VectorXd input_min;               ///< admissible input range (excitation, normalisation, MPC bounds)
+  Eigen::VectorXd input_max;
+};
+
+enum class PlantStatus {
+  kOk,
+  kInvalidInput,       ///< non-finite input, wrong size, negative duration, physically impossible input
+  kNoSteadyState,      ///< the constant input has no admissible steady state (e.g. the tank empties)
+  kLeftDomain,         ///< the state left the physical domain during integration (e.g. h <= 0)
+  kIntegratorFailure,  ///< the ODE integrator failed (CVODE error flag)
+};
+const char* ToString(PlantStatus status);
+
+/// Outcome of a plant call. On failure `message` names the time and the state where it happened.
+struct PlantResult {
+  PlantStatus status = PlantStatus::kOk;
+  std::string message;
+  double time_s = 0.0;      ///< plant time at which the call ended (or failed)
+  bool ok() const { return status == PlantStatus::kOk; }
+};
+
+class Plant : public PluginObject {
+ public:
+  static constexpr PluginCategory kCategory = PluginCategory::kPlant;
+
+  const PlantInfo& info() const { return info_; }
+  int num_inputs() const { return static_cast<int>(info_.input_names.size()); }
+  int num_outputs() const { return static_cast<int>(info_.output_names.size()); }
+  int num_states() const { return static_cast<int>(info_.state_names.size()); }
+
+  /// Steady state reached under the constant input `u` (size num_inputs()).
+  PlantResult SteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const;
+  /// Sets the state and the clock (state of size num_states(), finite).
+  PlantResult Reset(const Eigen::VectorXd& state, double time_s = 0.0);
+  /// Holds `u` constant over [time_s(), time_s() + duration_s] (zero-order hold) and integrates.
+  /// On failure the state is left at the last value the integrator reached and the result says
+  /// when and where it failed; never a silent NaN.
+  PlantResult Advance(const Eigen::VectorXd& u, double duration_s);
+  /// Noise-free output at the current state.
+  Eigen::VectorXd Output() const;
+  /// Noise-free output at a given state.
+  Eigen::VectorXd OutputAt(const Eigen::VectorXd& state) const;
+
+  const Eigen::VectorXd& state() const { return state_; }
+  double time_s() const { return time_s_; }
+  bool has_state() const { return state_.size() == num_states() && num_states() > 0; }
+
+  /// "q3 = 15.6 mL/s" style text of a vector of inputs / states, for messages.
+  std::string DescribeInput(const Eigen::VectorXd& u) const;
+  std::string DescribeState(const Eigen::VectorXd& x) const;
+
+ protected:
+  explicit Plant(PlantInfo info);
+
+ private:
+  virtual PlantResult DoSteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const = 0;
+  /// Integrates from (t0_s, *state) to t1_s with u held; updates *state (to the last good state on
+  /// failure) and sets result.time_s.
+  virtual PlantResult DoAdvance(const Eigen::VectorXd& u, double t0_s, double t1_s, Eigen::VectorXd* state) = 0;
+  virtual void DoOutput(const Eigen::VectorXd& state, Eigen::VectorXd* y) const = 0;
+  /// Called after Reset() so an integrator can drop its history.
+  virtual void DoReset() {}
+
+  PlantInfo info_;
+  Eigen::VectorXd state_;
+  double time_s_ = 0.0;
+};
+
+}  // namespace issmpc

@@ -1,0 +1,26 @@
+# One GoogleTest executable per tests/*_test.cpp (and tests/<sub>/*_test.cpp); every test is
+# registered with ctest. Tests that need ../shared/data skip with a message when it is absent.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+file(GLOB_RECURSE ISSMPC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+list(FILTER ISSMPC_TEST_SOURCES EXCLUDE REGEX "/fixtures/")
+set(ISSMPC_SHARED_DATA_DIR ${PROJECT_SOURCE_DIR}/../shared/data CACHE PATH "Folder of the external data sets")
+foreach(src ${ISSMPC_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE issmpc GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    ISSMPC_BUILD_PLUGIN_DIR="${ISSMPC_BUILD_PLUGIN_DIR}"
+    ISSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    ISSMPC_BINARY_DIR="${PROJECT_BINARY_DIR}"
+    ISSMPC_CLI="${PROJECT_BINARY_DIR}/bin/issmpc"
+    ISSMPC_SHARED_DATA_DIR="${ISSMPC_SHARED_DATA_DIR}")
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+endforeach()
+# Extra test definitions (script tests, fixtures) live in tests/*.cmake.
+file(GLOB ISSMPC_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+foreach(f ${ISSMPC_TEST_CMAKE})
+  include(${f})
+endforeach()

@@ -1,0 +1,47 @@
+#pragma once
+// Helpers shared by the tests: paths of the build/source tree and a registry with the build's plugins.
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "issmpc/plugin.h"
+
+namespace issmpc::test {
+
+inline std::string SourceDir() { return ISSMPC_SOURCE_DIR; }
+inline std::string BinaryDir() { return ISSMPC_BINARY_DIR; }
+inline std::string CliPath() { return ISSMPC_CLI; }
+/// ../shared/data as configured (ISSMPC_SHARED_DATA_DIR).
+inline std::string SharedDataDir() { return ISSMPC_SHARED_DATA_DIR; }
+/// Path of ../shared/data/<name>, or "" when it is absent.
+inline std::string SharedDataFile(const std::string& name) {
+  const std::string p = SharedDataDir() + "/" + name;
+  return std::filesystem::exists(p) ? p : std::string();
+}
+/// A registry with every plugin module of the build loaded.
+inline PluginRegistry& BuildRegistry() {
+  static PluginRegistry* registry = [] {
+    auto* r = new PluginRegistry();
+    r->LoadFolder(ISSMPC_BUILD_PLUGIN_DIR);
+    return r;
+  }();
+  return *registry;
+}
+/// A fresh temporary folder for one test.
+inline std::string TempDir(const std::string& tag) {
+  const auto p = std::filesystem::temp_directory_path() /
+                 ("issmpc-test-" + tag + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(p);
+  std::filesystem::create_directories(p);
+  return p.string();
+}
+
+}  // namespace issmpc::test
+
+/// Skips the current test with a message when the external data file is absent.
+#define ISSMPC_REQUIRE_SHARED_DATA(var, name)                                                   \
+  const std::string var = ::issmpc::test::SharedDataFile(name);                                \
+  if (var.empty()) GTEST_SKIP() << "external data set " << name << " not found in "             \
+                                << ::issmpc::test::SharedDataDir() << "; skipping"
