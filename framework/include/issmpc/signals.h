@@ -1,6 +1,7 @@
 #pragma once
 // Excitation signals for identification experiments. All are deterministic for a given seed.
 #include <cstdint>
+#include <string>
 
 #include <Eigen/Core>
 

@@ -1,0 +1,5 @@
+add_executable(issmpc_cli main.cpp)
+set_target_properties(issmpc_cli PROPERTIES OUTPUT_NAME issmpc)
+target_link_libraries(issmpc_cli PRIVATE issmpc CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_options(issmpc_cli PRIVATE -Wall -Wextra)
+install(TARGETS issmpc_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

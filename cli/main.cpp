@@ -1,0 +1,262 @@
+// issmpc: the command-line front end. Exit status: 0 success, 1 a run or computation failed,
+// 2 bad input (scenario, file, option or command line), with one message saying what and where.
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "issmpc/error.h"
+#include "issmpc/plant.h"
+#include "issmpc/plugin.h"
+#include "issmpc/runner.h"
+#include "issmpc/scenario.h"
+#include "issmpc/signal_io.h"
+#include "issmpc/simulation.h"
+#include "issmpc/version.h"
+
+namespace {
+using issmpc::InputError;
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailed = 1;
+constexpr int kExitBadInput = 2;
+
+/// Registry with every module of the default search path; module problems are printed as warnings.
+issmpc::PluginRegistry& Registry() {
+  static issmpc::PluginRegistry* reg = [] {
+    auto* r = new issmpc::PluginRegistry();
+    r->LoadDefault();
+    for (const auto& e : r->load_errors()) std::cerr << "issmpc: warning: " << e << "\n";
+    return r;
+  }();
+  return *reg;
+}
+
+/// Plugin options from repeated --option key=value.
+issmpc::Options PluginOptions(issmpc::PluginCategory cat, const std::string& name,
+                              const std::vector<std::string>& kv) {
+  const auto& d = Registry().Descriptor(cat, name);
+  std::map<std::string, issmpc::RawValue> raw;
+  for (const auto& s : kv) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos || eq == 0) throw InputError("--option " + s + ": expected key=value");
+    issmpc::RawValue r;
+    r.text = s.substr(eq + 1);
+    r.location = "--option " + s;
+    raw[s.substr(0, eq)] = r;
+  }
+  return issmpc::ParseOptions(d.options, raw, std::string(issmpc::ToString(cat)) + " '" + name + "' option");
+}
+
+std::unique_ptr<issmpc::Plant> MakePlant(const std::string& name, const std::vector<std::string>& kv) {
+  return Registry().Create<issmpc::Plant>(name, PluginOptions(issmpc::PluginCategory::kPlant, name, kv));
+}
+
+int CmdPlugins(bool json) {
+  auto& reg = Registry();
+  const auto list = reg.List();
+  if (json) {
+    nlohmann::json j = nlohmann::json::object();
+    for (auto cat : issmpc::AllPluginCategories()) j[issmpc::ToString(cat)] = nlohmann::json::array();
+    for (const auto& d : list) {
+      nlohmann::json opts = nlohmann::json::array();
+      for (const auto& o : d.options) {
+        opts.push_back({{"name", o.name}, {"type", issmpc::ToString(o.type)},
+                        {"default", issmpc::FormatOptionValue(o.default_value)}, {"allowed", o.AllowedText()},
+                        {"doc", o.doc}});
+      }
+      j[issmpc::ToString(d.category)].push_back(
+          {{"name", d.name}, {"description", d.description}, {"module", d.module_path}, {"options", opts}});
+    }
+    j["load_errors"] = reg.load_errors();
+    std::cout << j.dump(2) << "\n";
+    return kExitOk;
+  }
+  for (auto cat : issmpc::AllPluginCategories()) {
+    std::cout << issmpc::ToString(cat) << ":\n";
+    bool any = false;
+    for (const auto& d : list) {
+      if (d.category != cat) continue;
+      any = true;
+      std::printf("  %-16s %s\n", d.name.c_str(), d.description.c_str());
+    }
+    if (!any) std::cout << "  (none loaded)\n";
+  }
+  return kExitOk;
+}
+
+int CmdSchema(bool markdown) {
+  const auto& s = issmpc::GetScenarioSchema();
+  if (markdown) {
+    std::cout << "| key | type | default | allowed | meaning |\n|---|---|---|---|---|\n";
+    for (const auto& k : s.keys) {
+      std::cout << "| `" << k.name << "` | " << issmpc::ToString(k.type) << " | `"
+                << issmpc::FormatOptionValue(k.default_value) << "` | " << k.AllowedText() << " | " << k.doc << " |\n";
+    }
+    for (const auto& ps : s.plugin_sections) {
+      std::cout << "| `" << ps.section << ".options` | mapping | `{}` | the options of the chosen "
+                << issmpc::ToString(ps.category) << " plugin (`issmpc plugins --json`) | plugin-specific settings |\n";
+    }
+    return kExitOk;
+  }
+  for (const auto& k : s.keys) {
+    std::printf("%-34s %-16s default %-12s %s\n", k.name.c_str(), issmpc::ToString(k.type),
+                issmpc::FormatOptionValue(k.default_value).c_str(), k.doc.c_str());
+  }
+  return kExitOk;
+}
+
+int CmdSteadyState(const std::string& plant_name, const std::vector<double>& input, bool json,
+                   const std::vector<std::string>& kv) {
+  auto plant = MakePlant(plant_name, kv);
+  if (static_cast<int>(input.size()) != plant->num_inputs()) {
+    throw InputError("--input: plant '" + plant_name + "' takes " + std::to_string(plant->num_inputs()) +
+                     " input(s), got " + std::to_string(input.size()));
+  }
+  const Eigen::VectorXd u = Eigen::Map<const Eigen::VectorXd>(input.data(), static_cast<Eigen::Index>(input.size()));
+  Eigen::VectorXd x;
+  const issmpc::PlantResult r = plant->SteadyState(u, &x);
+  if (!r.ok()) throw InputError("--input: " + r.message);
+  const Eigen::VectorXd y = plant->OutputAt(x);
+  const auto& info = plant->info();
+  if (json) {
+    nlohmann::json j;
+    j["plant"] = plant_name;
+    for (int i = 0; i < u.size(); ++i) j["input"][info.input_names[i]] = u[i];
+    for (int i = 0; i < x.size(); ++i) j["state"][info.state_names[i]] = x[i];
+    for (int i = 0; i < y.size(); ++i) j["output"][info.output_names[i]] = y[i];
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "steady state of " << plant_name << " for " << plant->DescribeInput(u) << ":\n";
+    for (int i = 0; i < x.size(); ++i) std::printf("  %-8s %.6g\n", info.state_names[i].c_str(), x[i]);
+    for (int i = 0; i < y.size(); ++i) std::printf("  %-8s %.4f\n", info.output_names[i].c_str(), y[i]);
+  }
+  return kExitOk;
+}
+
+int CmdSimulate(const std::string& plant_name, const std::string& input_file, const std::string& var,
+                double sample_time_s, const std::string& out, const std::vector<std::string>& kv) {
+  auto plant = MakePlant(plant_name, kv);
+  if (plant->num_inputs() != 1) {
+    throw InputError("simulate replays one input signal; plant '" + plant_name + "' has " +
+                     std::to_string(plant->num_inputs()) + " inputs");
+  }
+  if (!(sample_time_s > 0.0)) throw InputError("--sample-time must be > 0 s");
+  const Eigen::VectorXd u = issmpc::ReadSignal(input_file, var);
+  Eigen::VectorXd x0;
+  issmpc::PlantResult r = plant->SteadyState(u.head(1), &x0);
+  if (!r.ok()) throw InputError(input_file + ": the first sample has no steady state: " + r.message);
+  plant->Reset(x0, 0.0);
+  const issmpc::SampledRun run = issmpc::SimulateSampled(*plant, u, sample_time_s);
+  const int n = run.samples_completed;
+  Eigen::MatrixXd table(n, 2 + plant->num_outputs());
+  for (int k = 0; k < n; ++k) {
+    table(k, 0) = k * sample_time_s;
+    table(k, 1) = u[k];
+    table.row(k).tail(plant->num_outputs()) = run.y_clean.row(k);
+  }
+  std::vector<std::string> cols = {"t_s", plant->info().input_names[0]};
+  for (const auto& o : plant->info().output_names) cols.push_back(o);
+  if (!run.result.ok()) {
+    const std::string partial = out + ".incomplete.csv";
+    issmpc::WriteCsv(partial, cols, table);
+    std::cerr << "issmpc: simulation failed: " << run.result.message << "\n  the " << n
+              << " samples before the failure are in " << partial << "\n";
+    return kExitFailed;
+  }
+  issmpc::WriteCsv(out, cols, table);
+  std::cerr << "wrote " << n << " samples to " << out << "\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"issmpc " ISSMPC_VERSION_STRING
+               ": learning-based MPC with stability-certified LSTM networks (Terzi, Bonassi, Farina, Scattolini)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", ISSMPC_VERSION_STRING);
+
+  bool json = false;
+  auto* plugins = app.add_subcommand("plugins", "List the loaded plugins by category");
+  plugins->add_flag("--json", json, "Machine-readable output, with every plugin option");
+
+  bool markdown = false;
+  auto* schema = app.add_subcommand("schema", "Print every scenario key with its type, default and meaning");
+  schema->add_flag("--markdown", markdown, "As a markdown table");
+
+  std::string scenario_path;
+  std::vector<std::string> sets;
+  issmpc::RunOptions run_opts;
+  auto* run = app.add_subcommand("run", "Run a scenario; results go to <results>/<scenario name>/<run id>/");
+  run->add_option("scenario", scenario_path, "Scenario YAML file")->required();
+  run->add_option("--set", sets, "Override a scenario key: key.path=value (repeatable)");
+  run->add_option("--results", run_opts.results_root, "Results root folder")->capture_default_str();
+  run->add_option("--run-id", run_opts.run_id, "Name of the run folder (default: UTC time and seed)");
+  run->add_option("--jobs", run_opts.jobs, "Threads for independent work (0 = all cores)")->capture_default_str();
+  run->add_flag("--quiet", run_opts.quiet, "No progress or log on the terminal");
+
+  auto* validate = app.add_subcommand("validate", "Check a scenario and print it as it would run, defaults filled");
+  validate->add_option("scenario", scenario_path, "Scenario YAML file")->required();
+  validate->add_option("--set", sets, "Override a scenario key: key.path=value (repeatable)");
+
+  std::string plant_name = "ph_reactor";
+  std::vector<double> input;
+  std::vector<std::string> plant_opts;
+  auto* ss = app.add_subcommand("steady-state", "Print a plant's steady state and output for a constant input");
+  ss->add_option("--plant", plant_name, "Plant plugin")->capture_default_str();
+  ss->add_option("--input", input, "Constant input value(s), physical units")->required();
+  ss->add_option("--option", plant_opts, "Plant option key=value (repeatable)");
+  ss->add_flag("--json", json, "JSON output");
+
+  std::string input_file, var, out;
+  double sample_time_s = 10.0;
+  auto* sim = app.add_subcommand("simulate", "Replay a recorded input through a plant from the steady state of its first sample");
+  sim->add_option("--plant", plant_name, "Plant plugin")->capture_default_str();
+  sim->add_option("--input", input_file, "Input signal: a .csv file or a .mat file")->required();
+  sim->add_option("--var", var, "Variable (.mat) or column (.csv) of the input (default: the first)");
+  sim->add_option("--sample-time", sample_time_s, "Sampling time in seconds")->capture_default_str();
+  sim->add_option("--out", out, "Output CSV: t_s, the input, the plant's outputs")->required();
+  sim->add_option("--option", plant_opts, "Plant option key=value (repeatable)");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? kExitOk : kExitBadInput;
+  }
+
+  try {
+    if (*plugins) return CmdPlugins(json);
+    if (*schema) return CmdSchema(markdown);
+    if (*validate) {
+      const issmpc::Scenario sc = issmpc::LoadScenario(scenario_path, sets, Registry());
+      issmpc::ValidateScenarioForRun(sc, Registry());
+      std::cout << sc.AsRunYaml();
+      return kExitOk;
+    }
+    if (*run) {
+      const issmpc::Scenario sc = issmpc::LoadScenario(scenario_path, sets, Registry());
+      const issmpc::RunOutcome o = issmpc::RunScenario(sc, Registry(), run_opts);
+      if (o.status != issmpc::RunStatus::kSucceeded) {
+        std::cerr << "issmpc: run failed: " << o.message << "\n  (log: " << o.run_dir << "/run.log)\n";
+        return kExitFailed;
+      }
+      std::cout << o.run_dir << "\n";
+      return kExitOk;
+    }
+    if (*ss) return CmdSteadyState(plant_name, input, json, plant_opts);
+    if (*sim) return CmdSimulate(plant_name, input_file, var, sample_time_s, out, plant_opts);
+  } catch (const InputError& e) {
+    std::cerr << "issmpc: error: " << e.what() << "\n";
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "issmpc: failed: " << e.what() << "\n";
+    return kExitFailed;
+  }
+  return kExitOk;
+}

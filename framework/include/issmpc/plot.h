@@ -1,0 +1,34 @@
+#pragma once
+// Figures through gnuplot (pngcairo). Each figure also leaves its data (.dat) and script (.gp) next
+// to the PNG so a user can restyle it.
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace issmpc {
+
+struct PlotSeries {
+  std::string title;
+  Eigen::VectorXd x, y;
+  std::string style = "lines";   ///< "lines", "dashed", "dotted", "points", "steps"
+  std::string color;             ///< gnuplot colour name or "#rrggbb"; empty: automatic
+  double line_width = 1.5;
+};
+struct PlotPanel {
+  std::string ylabel;
+  std::vector<PlotSeries> series;
+};
+struct Figure {
+  std::string title;
+  std::string xlabel = "time [s]";
+  std::vector<PlotPanel> panels;  ///< stacked vertically, shared x axis
+  int width_px = 1100;
+  int panel_height_px = 330;
+};
+
+/// Renders `figure` to `png_path` (written atomically) plus `<stem>.dat` and `<stem>.gp`.
+/// Throws std::runtime_error with gnuplot's message when gnuplot is missing or fails.
+void RenderFigure(const Figure& figure, const std::string& png_path);
+
+}  // namespace issmpc

@@ -1,0 +1,71 @@
+#pragma once
+// Scenario files (YAML): loading, strict validation against the framework's schema and the selected
+// plugins' option schemas, `--set key.path=value` overrides, and the "scenario as run" dump with
+// every default filled in. Every problem is an InputError naming file, line, key path and what is
+// allowed, raised before any work starts. The format is documented key by key in
+// docs/scenario-format.md; `issmpc schema` prints the same table from the code.
+#include <map>
+#include <string>
+#include <vector>
+
+#include "issmpc/options.h"
+#include "issmpc/plugin.h"
+
+namespace issmpc {
+
+/// A section whose `name` key selects a plugin of `category` and whose `options` map is checked
+/// against that plugin's schema (e.g. section "plant", category kPlant).
+struct PluginSectionSpec {
+  std::string section;
+  PluginCategory category;
+  std::string default_name;
+};
+
+/// The framework's scenario schema: flat dotted keys ("dataset.hold_min_samples") plus plugin sections.
+struct ScenarioSchema {
+  std::vector<OptionSpec> keys;
+  std::vector<PluginSectionSpec> plugin_sections;
+};
+/// The schema every scenario is checked against (all stages' keys).
+const ScenarioSchema& GetScenarioSchema();
+
+/// A validated scenario.
+class Scenario {
+ public:
+  const std::string& path() const { return path_; }
+  /// Folder of the scenario file (relative data paths are resolved against the working directory,
+  /// not this; kept for messages).
+  const Options& values() const { return values_; }
+  /// Validated options of the plugin chosen in `section` (e.g. "plant").
+  const Options& plugin_options(const std::string& section) const { return plugin_options_.at(section); }
+  const std::string& plugin_name(const std::string& section) const { return values_.GetString(section + ".name"); }
+  /// Where a key was written ("file:line:col" or "--set ..."), or the file name when it came from a default.
+  std::string Location(const std::string& key_path) const;
+  /// Throws InputError "<location>: '<key_path>' <problem>" — for checks that need more than one key.
+  [[noreturn]] void Fail(const std::string& key_path, const std::string& problem) const;
+  /// The scenario as run: YAML with every key, defaults filled, plugin options included.
+  std::string AsRunYaml() const;
+
+  // Shorthands.
+  const std::string& name() const { return values_.GetString("name"); }
+  std::int64_t seed() const { return values_.GetInt("seed"); }
+  bool HasStage(const std::string& stage) const;
+
+ private:
+  friend Scenario LoadScenarioText(const std::string&, const std::string&, const std::vector<std::string>&,
+                                   const PluginRegistry&);
+  std::string path_;
+  Options values_;
+  std::map<std::string, Options> plugin_options_;
+  std::map<std::string, std::string> locations_;
+};
+
+/// Loads and validates a scenario file. `overrides` are "key.path=value" strings (value in YAML
+/// syntax: 10, true, [1, 2], text). Throws InputError on any problem.
+Scenario LoadScenario(const std::string& path, const std::vector<std::string>& overrides,
+                      const PluginRegistry& registry);
+/// Same, from text (`path` is used for messages only).
+Scenario LoadScenarioText(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
+                          const PluginRegistry& registry);
+
+}  // namespace issmpc

@@ -1,0 +1,120 @@
+#include "issmpc/plant.h"
+
+#include <cmath>
+#include <sstream>
+
+#include "issmpc/error.h"
+
+namespace issmpc {
+
+const char* ToString(PlantStatus status) {
+  switch (status) {
+    case PlantStatus::kOk: return "ok";
+    case PlantStatus::kInvalidInput: return "invalid_input";
+    case PlantStatus::kNoSteadyState: return "no_steady_state";
+    case PlantStatus::kLeftDomain: return "left_domain";
+    case PlantStatus::kIntegratorFailure: return "integrator_failure";
+  }
+  return "?";
+}
+
+Plant::Plant(PlantInfo info) : info_(std::move(info)) {}
+
+namespace {
+std::string Describe(const std::vector<std::string>& names, const std::vector<std::string>& units,
+                     const Eigen::VectorXd& v) {
+  std::ostringstream ss;
+  ss.precision(6);
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    if (i) ss << ", ";
+    ss << (static_cast<std::size_t>(i) < names.size() ? names[i] : "v" + std::to_string(i)) << " = " << v[i];
+    if (static_cast<std::size_t>(i) < units.size() && !units[i].empty()) ss << " " << units[i];
+  }
+  return ss.str();
+}
+PlantResult Fail(PlantStatus s, std::string msg, double t) {
+  PlantResult r;
+  r.status = s;
+  r.message = std::move(msg);
+  r.time_s = t;
+  return r;
+}
+}  // namespace
+
+std::string Plant::DescribeInput(const Eigen::VectorXd& u) const {
+  return Describe(info_.input_names, info_.input_units, u);
+}
+std::string Plant::DescribeState(const Eigen::VectorXd& x) const { return Describe(info_.state_names, {}, x); }
+
+PlantResult Plant::SteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const {
+  if (u.size() != num_inputs()) {
+    return Fail(PlantStatus::kInvalidInput,
+                "input has " + std::to_string(u.size()) + " entries, the plant takes " + std::to_string(num_inputs()),
+                0.0);
+  }
+  if (!u.allFinite()) return Fail(PlantStatus::kInvalidInput, "input is not finite: " + DescribeInput(u), 0.0);
+  PlantResult r = DoSteadyState(u, state);
+  if (r.ok() && (state->size() != num_states() || !state->allFinite())) {
+    return Fail(PlantStatus::kNoSteadyState, "steady state for " + DescribeInput(u) + " is not finite", 0.0);
+  }
+  return r;
+}
+
+PlantResult Plant::Reset(const Eigen::VectorXd& state, double time_s) {
+  if (state.size() != num_states() || !state.allFinite() || !std::isfinite(time_s)) {
+    return Fail(PlantStatus::kInvalidInput,
+                "reset needs a finite state of " + std::to_string(num_states()) + " entries, got " +
+                    DescribeState(state),
+                time_s);
+  }
+  state_ = state;
+  time_s_ = time_s;
+  DoReset();
+  PlantResult r;
+  r.time_s = time_s;
+  return r;
+}
+
+PlantResult Plant::Advance(const Eigen::VectorXd& u, double duration_s) {
+  if (!has_state()) return Fail(PlantStatus::kInvalidInput, "Advance() before Reset(): the plant has no state", time_s_);
+  if (u.size() != num_inputs()) {
+    return Fail(PlantStatus::kInvalidInput,
+                "input has " + std::to_string(u.size()) + " entries, the plant takes " + std::to_string(num_inputs()),
+                time_s_);
+  }
+  if (!u.allFinite()) {
+    return Fail(PlantStatus::kInvalidInput,
+                "non-finite input at t = " + std::to_string(time_s_) + " s: " + DescribeInput(u) + " (state " +
+                    DescribeState(state_) + ")",
+                time_s_);
+  }
+  if (!(duration_s > 0.0) || !std::isfinite(duration_s)) {
+    return Fail(PlantStatus::kInvalidInput, "duration must be > 0 s, got " + std::to_string(duration_s), time_s_);
+  }
+  const double t0 = time_s_;
+  Eigen::VectorXd x = state_;
+  PlantResult r = DoAdvance(u, t0, t0 + duration_s, &x);
+  if (r.ok() && !x.allFinite()) {
+    r = Fail(PlantStatus::kIntegratorFailure,
+             "integration produced a non-finite state at t = " + std::to_string(t0 + duration_s) + " s", t0 + duration_s);
+  }
+  if (r.ok()) {
+    state_ = x;
+    time_s_ = t0 + duration_s;
+    r.time_s = time_s_;
+  } else if (x.allFinite() && x.size() == num_states()) {
+    state_ = x;  // last good state
+    time_s_ = r.time_s;
+  }
+  return r;
+}
+
+Eigen::VectorXd Plant::Output() const { return OutputAt(state_); }
+
+Eigen::VectorXd Plant::OutputAt(const Eigen::VectorXd& state) const {
+  Eigen::VectorXd y(num_outputs());
+  DoOutput(state, &y);
+  return y;
+}
+
+}  // namespace issmpc

@@ -1,0 +1,83 @@
+#pragma once
+// Internal to the framework: what the stages of one run share. Not a public header (it uses
+// nlohmann::json, which stays out of the public API).
+#include <chrono>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "issmpc/dataset.h"
+#include "issmpc/plant.h"
+#include "issmpc/plugin.h"
+#include "issmpc/runner.h"
+#include "issmpc/scenario.h"
+
+namespace issmpc::internal {
+
+/// A stage failed for a reason that is not the user's input (e.g. the plant integrator failed).
+class StageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Progress on the terminal for long stages: a single rewritten line on stderr, only when stderr
+/// is a TTY (quiet in CI, in pipes and in tests).
+class Progress {
+ public:
+  Progress(std::string label, int total, bool enabled);
+  ~Progress();
+  void Tick(int done);  ///< thread-safe
+  void Finish();
+ private:
+  std::string label_;
+  int total_;
+  bool enabled_;
+  bool finished_ = false;
+  std::mutex mu_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+class RunContext {
+ public:
+  RunContext(const Scenario& scenario, const PluginRegistry& registry, const RunOptions& options, std::string dir);
+
+  const Scenario& scenario;
+  const PluginRegistry& registry;
+  const RunOptions& options;
+  const std::string dir;
+
+  /// Numbers that must be identical run after run for the same scenario and seed.
+  nlohmann::json summary;
+  /// Wall-clock timings (kept apart: they differ between runs).
+  nlohmann::json timing;
+
+  std::string Path(const std::string& relative) const;  ///< dir/relative (creates parent folders)
+  void Log(const std::string& line);                     ///< run.log, and stderr unless quiet
+  bool progress_enabled() const;
+  int jobs() const;
+
+  /// A new plant from the scenario's `plant` section.
+  std::unique_ptr<Plant> MakePlant() const;
+
+  // Artifacts handed from stage to stage.
+  std::optional<Dataset> dataset;
+
+ private:
+  std::ofstream log_;
+  std::mutex log_mu_;
+};
+
+/// Stage entry points (stage_*.cpp). Validate*() run before the run folder exists.
+/// Checks the dataset keys; for source 'file' it loads the file into *loaded (so a bad file fails
+/// before the run folder exists, and the file is read once).
+void ValidateDatasetStage(const Scenario& scenario, const PluginRegistry& registry, std::optional<Dataset>* loaded);
+void RunDatasetStage(RunContext& ctx);
+
+/// Json of an Eigen vector.
+nlohmann::json ToJson(const Eigen::VectorXd& v);
+
+}  // namespace issmpc::internal

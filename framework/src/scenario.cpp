@@ -1,0 +1,324 @@
+#include "issmpc/scenario.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <set>
+
+#include <yaml-cpp/yaml.h>
+
+#include "issmpc/error.h"
+#include "issmpc/files.h"
+
+namespace issmpc {
+namespace {
+
+std::string MarkText(const std::string& file, const YAML::Mark& m) {
+  if (m.line < 0) return file;
+  return file + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1);
+}
+
+using RawMap = std::map<std::string, RawValue>;
+
+void Flatten(const YAML::Node& node, const std::string& prefix, const std::string& file, RawMap* out) {
+  for (auto it = node.begin(); it != node.end(); ++it) {
+    const YAML::Node& k = it->first;
+    const YAML::Node& v = it->second;
+    const std::string where = MarkText(file, k.Mark());
+    if (!k.IsScalar()) throw InputError(where + ": keys must be plain names");
+    const std::string key = k.Scalar();
+    if (key.empty() || key.find('.') != std::string::npos) {
+      throw InputError(where + ": key '" + key + "' is not a valid name (use nested mappings, not dots)");
+    }
+    const std::string path = prefix.empty() ? key : prefix + "." + key;
+    // Duplicated keys: yaml-cpp keeps both pairs; a second one is an error, never silently ignored.
+    bool child_seen = false;
+    for (const auto& [p, raw] : *out) {
+      if (p == path || p.rfind(path + ".", 0) == 0) { child_seen = true; break; }
+    }
+    if (child_seen) throw InputError(where + ": duplicated key '" + path + "'");
+    if (v.IsMap()) {
+      if (v.size() == 0) {
+        RawValue raw;
+        raw.is_map = true;
+        raw.location = MarkText(file, v.Mark());
+        (*out)[path + ".{}"] = raw;  // an empty mapping; recorded so 'x: {}' under a leaf is caught
+        continue;
+      }
+      Flatten(v, path, file, out);
+    } else if (v.IsSequence()) {
+      RawValue raw;
+      raw.is_list = true;
+      raw.location = MarkText(file, v.Mark());
+      for (const auto& item : v) {
+        if (!item.IsScalar()) {
+          throw InputError(MarkText(file, item.Mark()) + ": '" + path + "' items must be plain values, not lists or mappings");
+        }
+        raw.items.push_back(item.Scalar());
+      }
+      (*out)[path] = raw;
+    } else {
+      RawValue raw;
+      raw.location = MarkText(file, v.Mark().line >= 0 ? v.Mark() : k.Mark());
+      raw.text = v.IsScalar() ? v.Scalar() : std::string();
+      (*out)[path] = raw;
+    }
+  }
+}
+
+YAML::Node ParseYaml(const std::string& text, const std::string& what) {
+  try {
+    return YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw InputError(MarkText(what, e.mark) + ": malformed YAML: " + e.msg);
+  }
+}
+
+std::string Join(const std::vector<std::string>& v) {
+  std::string s;
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + v[i];
+  return s;
+}
+
+std::string Parent(const std::string& path) {
+  const auto pos = path.rfind('.');
+  return pos == std::string::npos ? std::string() : path.substr(0, pos);
+}
+std::string Leaf(const std::string& path) {
+  const auto pos = path.rfind('.');
+  return pos == std::string::npos ? path : path.substr(pos + 1);
+}
+
+void SetNested(YAML::Node node, const std::vector<std::string>& parts, std::size_t i, const OptionValue& v) {
+  if (i + 1 == parts.size()) {
+    if (auto* d = std::get_if<std::vector<double>>(&v)) {
+      YAML::Node seq(YAML::NodeType::Sequence);
+      for (double x : *d) seq.push_back(FormatOptionValue(x));
+      seq.SetStyle(YAML::EmitterStyle::Flow);
+      node[parts[i]] = seq;
+    } else if (auto* s = std::get_if<std::vector<std::string>>(&v)) {
+      YAML::Node seq(YAML::NodeType::Sequence);
+      for (const auto& x : *s) seq.push_back(x);
+      seq.SetStyle(YAML::EmitterStyle::Flow);
+      node[parts[i]] = seq;
+    } else {
+      node[parts[i]] = FormatOptionValue(v);
+    }
+    return;
+  }
+  YAML::Node child = node[parts[i]];
+  SetNested(child, parts, i + 1, v);
+}
+
+std::vector<std::string> Split(const std::string& path) {
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (true) {
+    const auto pos = path.find('.', start);
+    parts.push_back(path.substr(start, pos == std::string::npos ? std::string::npos : pos - start));
+    if (pos == std::string::npos) break;
+    start = pos + 1;
+  }
+  return parts;
+}
+
+}  // namespace
+
+std::string Scenario::Location(const std::string& key_path) const {
+  auto it = locations_.find(key_path);
+  return it != locations_.end() ? it->second : path_;
+}
+
+void Scenario::Fail(const std::string& key_path, const std::string& problem) const {
+  throw InputError(Location(key_path) + ": '" + key_path + "' " + problem);
+}
+
+bool Scenario::HasStage(const std::string& stage) const {
+  const auto& s = values_.GetStringList("stages");
+  return std::find(s.begin(), s.end(), stage) != s.end();
+}
+
+std::string Scenario::AsRunYaml() const {
+  YAML::Node root(YAML::NodeType::Map);
+  const ScenarioSchema& schema = GetScenarioSchema();
+  std::set<std::string> plugin_sections;
+  for (const auto& ps : schema.plugin_sections) plugin_sections.insert(ps.section);
+  // Schema order (keys of a section stay together), plugin options at the end of their section.
+  for (const auto& spec : schema.keys) {
+    SetNested(root, Split(spec.name), 0, values_.values().at(spec.name));
+    const std::string section = Parent(spec.name);
+    if (Leaf(spec.name) == "name" && plugin_sections.count(section)) {
+      const Options& po = plugin_options_.at(section);
+      if (po.values().empty()) {
+        root[section]["options"] = YAML::Node(YAML::NodeType::Map);
+      }
+      for (const auto& [k, v] : po.values()) SetNested(root, Split(section + ".options." + k), 0, v);
+    }
+  }
+  YAML::Emitter out;
+  out << root;
+  return std::string("# scenario as run: every key with its value, defaults filled in\n") + out.c_str() + "\n";
+}
+
+Scenario LoadScenario(const std::string& path, const std::vector<std::string>& overrides,
+                      const PluginRegistry& registry) {
+  std::string text;
+  try {
+    text = ReadFile(path);
+  } catch (const InputError& e) {
+    throw InputError(std::string("scenario: ") + e.what());
+  }
+  return LoadScenarioText(text, path, overrides, registry);
+}
+
+Scenario LoadScenarioText(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
+                          const PluginRegistry& registry) {
+  const ScenarioSchema& schema = GetScenarioSchema();
+  const YAML::Node root = ParseYaml(text, path);
+  if (!root.IsDefined() || root.IsNull()) throw InputError(path + ": the scenario file is empty (it needs at least 'name')");
+  if (!root.IsMap()) throw InputError(MarkText(path, root.Mark()) + ": a scenario must be a mapping of keys, got a " +
+                                      (root.IsSequence() ? "list" : "plain value"));
+  RawMap raw;
+  Flatten(root, "", path, &raw);
+
+  // --set key.path=value overrides.
+  for (const auto& ov : overrides) {
+    const auto eq = ov.find('=');
+    if (eq == std::string::npos || eq == 0) {
+      throw InputError("--set " + ov + ": expected key.path=value (e.g. --set plant.sample_time_s=10)");
+    }
+    const std::string key = ov.substr(0, eq);
+    const std::string value = ov.substr(eq + 1);
+    const std::string where = "--set " + ov;
+    const YAML::Node v = ParseYaml(value.empty() ? "''" : value, where);
+    RawValue r;
+    r.location = where;
+    if (v.IsSequence()) {
+      r.is_list = true;
+      for (const auto& item : v) {
+        if (!item.IsScalar()) throw InputError(where + ": list items must be plain values");
+        r.items.push_back(item.Scalar());
+      }
+    } else if (v.IsMap()) {
+      throw InputError(where + ": the value must be a plain value or a list, not a mapping");
+    } else {
+      r.text = v.IsScalar() ? v.Scalar() : std::string();
+    }
+    // An override replaces whatever the file had at that key (and below it).
+    for (auto it = raw.begin(); it != raw.end();) {
+      if (it->first == key || it->first.rfind(key + ".", 0) == 0) it = raw.erase(it); else ++it;
+    }
+    raw[key] = r;
+  }
+
+  std::map<std::string, const OptionSpec*> specs;
+  for (const auto& s : schema.keys) specs[s.name] = &s;
+  std::map<std::string, const PluginSectionSpec*> sections;
+  for (const auto& ps : schema.plugin_sections) sections[ps.section] = &ps;
+
+  Scenario sc;
+  sc.path_ = path;
+  RawMap top;
+  std::map<std::string, RawMap> plugin_raw;
+  for (const auto& [key, value] : raw) {
+    const std::string clean_key = (Leaf(key) == "{}") ? Parent(key) : key;
+    if (Leaf(key) != "{}") sc.locations_[key] = value.location;
+    // Plugin option keys go to the plugin's own schema check.
+    bool is_plugin_option = false;
+    for (const auto& [sec, ps] : sections) {
+      const std::string prefix = sec + ".options";
+      if (clean_key == prefix) { is_plugin_option = true; if (Leaf(key) != "{}") {
+          throw InputError(value.location + ": '" + prefix + "' must be a mapping of " + ToString(ps->category) +
+                           " plugin options");
+        } break; }
+      if (clean_key.rfind(prefix + ".", 0) == 0) {
+        const std::string opt = clean_key.substr(prefix.size() + 1);
+        if (opt.find('.') != std::string::npos) {
+          throw InputError(value.location + ": '" + clean_key + "' is nested too deeply: plugin options are plain values");
+        }
+        plugin_raw[sec][opt] = value;
+        is_plugin_option = true;
+        break;
+      }
+    }
+    if (is_plugin_option) continue;
+    if (specs.count(clean_key)) {
+      if (Leaf(key) == "{}") {
+        throw InputError(value.location + ": '" + clean_key + "' must be " + specs[clean_key]->AllowedText() +
+                         ", got a mapping");
+      }
+      top[clean_key] = value;
+      continue;
+    }
+    // Unknown key: say why as precisely as possible.
+    std::string p = clean_key;
+    while (!(p = Parent(p)).empty()) {
+      if (specs.count(p)) {
+        throw InputError(value.location + ": '" + p + "' must be " + specs[p]->AllowedText() + ", got a mapping");
+      }
+    }
+    std::vector<std::string> siblings;
+    std::set<std::string> seen;
+    const std::string parent = Parent(clean_key);
+    bool is_section = false;
+    for (const auto& s : schema.keys) {
+      if (s.name.rfind(clean_key + ".", 0) == 0) is_section = true;
+      const std::string sp = Parent(s.name);
+      if (parent.empty() ? true : (s.name.rfind(parent + ".", 0) == 0)) {
+        std::string rest = parent.empty() ? s.name : s.name.substr(parent.size() + 1);
+        rest = rest.substr(0, rest.find('.'));
+        if (seen.insert(rest).second) siblings.push_back(rest);
+      }
+      (void)sp;
+    }
+    if (!parent.empty() && sections.count(parent) && seen.insert("options").second) siblings.push_back("options");
+    if (is_section) {
+      throw InputError(value.location + ": '" + clean_key + "' must be a mapping (a section), got a plain value");
+    }
+    std::string msg = value.location + ": unknown key '" + clean_key + "'";
+    const std::string near = ClosestName(Leaf(clean_key), siblings);
+    if (!near.empty()) msg += "; did you mean '" + (parent.empty() ? near : parent + "." + near) + "'?";
+    msg += " (allowed" + (parent.empty() ? std::string(" at the top level") : " in '" + parent + "'") + ": " +
+           Join(siblings) + ")";
+    throw InputError(msg);
+  }
+
+  // Type and range checks of every framework key.
+  for (const auto& spec : schema.keys) {
+    auto it = top.find(spec.name);
+    if (it == top.end()) {
+      if (spec.required) throw InputError(path + ": missing required key '" + spec.name + "' (" + spec.AllowedText() + ")");
+      sc.values_.Set(spec.name, spec.default_value);
+    } else {
+      sc.values_.Set(spec.name, ParseOptionValue(spec, it->second, spec.name));
+    }
+  }
+  // The scenario name defaults to the file's stem; it becomes a folder name, so it must be safe.
+  if (sc.values_.GetString("name").empty()) {
+    sc.values_.Set("name", std::filesystem::path(path).stem().string());
+  }
+  {
+    const std::string& n = sc.values_.GetString("name");
+    const bool safe = !n.empty() && n != "." && n != ".." &&
+                      std::all_of(n.begin(), n.end(), [](char c) {
+                        return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+                      });
+    if (!safe) sc.Fail("name", "= '" + n + "' must use only letters, digits, '_', '-' and '.' (it names the results folder)");
+  }
+  // Plugin sections: the name must be a loaded plugin, the options must fit its schema.
+  for (const auto& ps : schema.plugin_sections) {
+    const std::string key = ps.section + ".name";
+    const std::string& name = sc.values_.GetString(key);
+    if (!registry.Has(ps.category, name)) {
+      try {
+        registry.Descriptor(ps.category, name);
+      } catch (const InputError& e) {
+        sc.Fail(key, e.what());
+      }
+    }
+    const PluginDescriptor& d = registry.Descriptor(ps.category, name);
+    sc.plugin_options_[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
+  }
+  return sc;
+}
+
+}  // namespace issmpc

@@ -1,0 +1,170 @@
+#include "issmpc/signal_io.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+
+#include <matio.h>
+
+#include "issmpc/error.h"
+#include "issmpc/files.h"
+
+namespace issmpc {
+namespace {
+
+std::string Lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+void CheckFinite(const Eigen::VectorXd& v, const std::string& path, const std::string& what) {
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    if (!std::isfinite(v[i])) {
+      throw InputError(path + ": " + what + " has a non-finite value (" + std::to_string(v[i]) + ") at sample " +
+                       std::to_string(i));
+    }
+  }
+}
+
+Eigen::VectorXd ReadMat(const std::string& path, const std::string& name) {
+  if (!std::filesystem::exists(path)) throw InputError("cannot read " + path + ": no such file");
+  mat_t* mat = Mat_Open(path.c_str(), MAT_ACC_RDONLY);
+  if (!mat) throw InputError(path + ": not a MATLAB .mat file, or it is truncated or corrupt");
+  std::vector<std::string> names;
+  matvar_t* info = nullptr;
+  while ((info = Mat_VarReadNextInfo(mat)) != nullptr) {
+    if (info->name) names.emplace_back(info->name);
+    Mat_VarFree(info);
+  }
+  std::string var = name;
+  if (var.empty()) {
+    if (names.empty()) {
+      Mat_Close(mat);
+      throw InputError(path + ": holds no variables");
+    }
+    var = names.front();
+  }
+  matvar_t* v = Mat_VarRead(mat, var.c_str());
+  if (!v) {
+    Mat_Close(mat);
+    std::string list;
+    for (std::size_t i = 0; i < names.size(); ++i) list += (i ? ", " : "") + names[i];
+    throw InputError(path + ": variable '" + var + "' not found (variables: " + (list.empty() ? "none" : list) + ")");
+  }
+  const bool ok = v->class_type == MAT_C_DOUBLE && v->rank == 2 && !v->isComplex && v->data &&
+                  (v->dims[0] == 1 || v->dims[1] == 1);
+  Eigen::VectorXd out;
+  if (ok) {
+    const std::size_t n = v->dims[0] * v->dims[1];
+    out = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(v->data), static_cast<Eigen::Index>(n));
+  }
+  const std::size_t d0 = v->rank >= 1 ? v->dims[0] : 0, d1 = v->rank >= 2 ? v->dims[1] : 0;
+  Mat_VarFree(v);
+  Mat_Close(mat);
+  if (!ok) {
+    throw InputError(path + ": variable '" + var + "' must be a real double vector, got a " + std::to_string(d0) + "×" +
+                     std::to_string(d1) + " array of another kind");
+  }
+  if (out.size() == 0) throw InputError(path + ": variable '" + var + "' is empty");
+  CheckFinite(out, path, "variable '" + var + "'");
+  return out;
+}
+
+std::vector<std::string> SplitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : line) {
+    if (c == ',') { out.push_back(cur); cur.clear(); }
+    else if (c != '\r') cur += c;
+  }
+  out.push_back(cur);
+  for (auto& s : out) {
+    const auto b = s.find_first_not_of(" \t\"");
+    const auto e = s.find_last_not_of(" \t\"");
+    s = b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
+  }
+  return out;
+}
+
+Eigen::VectorXd ReadCsv(const std::string& path, const std::string& name) {
+  const std::string text = ReadFile(path);
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  std::vector<std::string> header;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty() || line[0] == '#') continue;
+    header = SplitCsv(line);
+    break;
+  }
+  if (header.empty()) throw InputError(path + ": empty CSV file (it needs a header line and data)");
+  int col = 0;
+  if (!name.empty()) {
+    col = -1;
+    for (std::size_t i = 0; i < header.size(); ++i)
+      if (header[i] == name) col = static_cast<int>(i);
+    if (col < 0) {
+      std::string list;
+      for (std::size_t i = 0; i < header.size(); ++i) list += (i ? ", " : "") + header[i];
+      throw InputError(path + ": column '" + name + "' not found (columns: " + list + ")");
+    }
+  }
+  std::vector<double> values;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty() || line[0] == '#' || line == "\r") continue;
+    const auto cells = SplitCsv(line);
+    if (cells.size() != header.size()) {
+      throw InputError(path + ":" + std::to_string(line_no) + ": " + std::to_string(cells.size()) + " values, the header has " +
+                       std::to_string(header.size()));
+    }
+    const std::string& c = cells[static_cast<std::size_t>(col)];
+    char* end = nullptr;
+    const double v = std::strtod(c.c_str(), &end);
+    if (c.empty() || *end != '\0') {
+      throw InputError(path + ":" + std::to_string(line_no) + ": column '" + header[static_cast<std::size_t>(col)] +
+                       "': '" + c + "' is not a number");
+    }
+    if (!std::isfinite(v)) {
+      throw InputError(path + ":" + std::to_string(line_no) + ": column '" + header[static_cast<std::size_t>(col)] +
+                       "' holds a non-finite value (" + c + ")");
+    }
+    values.push_back(v);
+  }
+  if (values.empty()) throw InputError(path + ": column '" + header[static_cast<std::size_t>(col)] + "' has no data rows");
+  return Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
+}
+
+}  // namespace
+
+Eigen::VectorXd ReadSignal(const std::string& path, const std::string& name) {
+  const std::string ext = Lower(std::filesystem::path(path).extension().string());
+  if (ext == ".mat") return ReadMat(path, name);
+  if (ext == ".csv") return ReadCsv(path, name);
+  throw InputError(path + ": unknown file type '" + ext + "' (allowed: .mat, .csv)");
+}
+
+void WriteCsv(const std::string& path, const std::vector<std::string>& columns, const Eigen::MatrixXd& data) {
+  if (static_cast<Eigen::Index>(columns.size()) != data.cols()) {
+    throw std::logic_error("WriteCsv: " + std::to_string(columns.size()) + " names for " + std::to_string(data.cols()) +
+                           " columns");
+  }
+  std::string out;
+  for (std::size_t i = 0; i < columns.size(); ++i) out += (i ? "," : "") + columns[i];
+  out += "\n";
+  char buf[40];
+  for (Eigen::Index r = 0; r < data.rows(); ++r) {
+    for (Eigen::Index c = 0; c < data.cols(); ++c) {
+      std::snprintf(buf, sizeof(buf), "%.17g", data(r, c));
+      if (c) out += ',';
+      out += buf;
+    }
+    out += '\n';
+  }
+  WriteFileAtomic(path, out);
+}
+
+}  // namespace issmpc
