@@ -1,0 +1,230 @@
+#!/usr/bin/env bash
+# The install + out-of-tree plugin flow, end to end (registered with ctest by install_plugin_test.cmake):
+#   1. cmake --install <build> --prefix <work>/prefix
+#   2. configure + build docs/examples/hello_plant against that prefix (find_package(issmpc))
+#   3. <prefix>/bin/issmpc plugins --json, ISSMPC_PLUGIN_PATH=<example build>: hello_plant and the
+#      installed ph_reactor (found next to the installed executable) are both listed under "plant"
+#   4. <prefix>/bin/issmpc steady-state --plant hello_plant --input 2 --json: x = y = K·u = 2
+#   5. a module reporting plugin ABI 999 (tests/fixtures/wrong_abi_plugin.cpp) is refused with a
+#      warning that says "plugin ABI 999" and "rebuild", and the other plugins still load
+# Usage: install_plugin_test.sh <build dir> <source dir> <work dir> [cmake executable]
+set -euo pipefail
+
+if [[ $# -lt 3 ]]; then
+  echo "usage: $0 <build dir> <source dir> <work dir> [cmake]" >&2
+  exit 2
+fi
+build_dir=$(cd "$1" && pwd)
+source_dir=$(cd "$2" && pwd)
+work=$3
+cmake_cmd=${4:-cmake}
+
+step() { echo "== install_plugin_test: $*"; }
+fail() {
+  echo "install_plugin_test: FAILED: $*" >&2
+  exit 1
+}
+# run <log> <command...>: runs a command with its output in <log>; shows the log when it fails.
+run() {
+  local log=$1
+  shift
+  if ! "$@" >"$log" 2>&1; then
+    echo "--- $log" >&2
+    cat "$log" >&2
+    fail "command failed: $*"
+  fi
+}
+
+# capture <out> <err> <command...>: runs a command, stdout/stderr to files, its exit status in $status.
+status=0
+capture() {
+  local out=$1 err=$2
+  shift 2
+  set +e
+  "$@" >"$out" 2>"$err"
+  status=$?
+  set -e
+}
+
+# A fresh work folder (under the ctest binary dir) each time; never anything outside it.
+case "$work" in
+  "" | "/" | "$build_dir" | "$source_dir") fail "refusing to use '$work' as the work folder" ;;
+esac
+rm -rf "$work"
+mkdir -p "$work"
+work=$(cd "$work" && pwd)
+prefix=$work/prefix
+# Plugins from the environment must not leak into what this test checks.
+unset ISSMPC_PLUGIN_PATH
+
+# Compiler flags of the main build (e.g. the sanitizer flags of build-sanitize/) go to the
+# out-of-tree builds too, so they link against the installed library the same way.
+cache_value() { sed -n "s/^$1:[A-Z]*=//p" "$build_dir/CMakeCache.txt"; }
+build_type=$(cache_value CMAKE_BUILD_TYPE)
+cxx_compiler=$(cache_value CMAKE_CXX_COMPILER)
+sanitize=$(cache_value ISSMPC_SANITIZE)
+extra_flags=()
+if [[ "$sanitize" == "ON" ]]; then
+  extra_flags=("-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-omit-frame-pointer"
+               "-DCMAKE_MODULE_LINKER_FLAGS=-fsanitize=address,undefined")
+fi
+
+# json_check <file> <cmake code>: evaluates CMake code with the file's text in ${json}; the code
+# calls message(FATAL_ERROR ...) to fail. CMake's string(JSON) keeps the test free of python/jq.
+json_check() {
+  local file=$1 code=$2 script=$work/check.cmake
+  {
+    echo "cmake_minimum_required(VERSION 3.20)"
+    echo "file(READ [[$file]] json)"
+    echo "$code"
+  } >"$script"
+  "$cmake_cmd" -P "$script" || fail "check on $file failed (see the message above)"
+}
+# A CMake helper for json_check: has_name(<category>, <name>) fails unless the plugin is listed.
+has_name_fn='
+function(has_name category name)
+  string(JSON n LENGTH "${json}" ${category})
+  set(found "")
+  if(n GREATER 0)
+    math(EXPR last "${n} - 1")
+    foreach(i RANGE ${last})
+      string(JSON nm GET "${json}" ${category} ${i} name)
+      list(APPEND found ${nm})
+    endforeach()
+  endif()
+  if(NOT name IN_LIST found)
+    message(FATAL_ERROR "${category} plugin ${name} not listed (listed: ${found})")
+  endif()
+  message(STATUS "listed: ${category} ${name}")
+endfunction()
+'
+
+step "1. install $build_dir into $prefix"
+[[ -x "$build_dir/bin/issmpc" ]] || fail "$build_dir/bin/issmpc not found: build the project first"
+run "$work/install.log" "$cmake_cmd" --install "$build_dir" --prefix "$prefix"
+for f in bin/issmpc lib/libissmpc.so lib/cmake/issmpc/issmpcConfig.cmake lib/cmake/issmpc/issmpcPlugin.cmake \
+         include/issmpc/plugin.h include/issmpc/version.h lib/issmpc/plugins/issmpc_plugin_plant_ph_reactor.so; do
+  [[ -e "$prefix/$f" ]] || fail "installed tree lacks $f"
+done
+issmpc=$prefix/bin/issmpc
+
+step "2. build docs/examples/hello_plant against the installed package"
+example_build=$work/hello_plant-build
+run "$work/hello_configure.log" "$cmake_cmd" -S "$source_dir/docs/examples/hello_plant" -B "$example_build" \
+  -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE="${build_type:-Release}" -DCMAKE_CXX_COMPILER="$cxx_compiler" \
+  "${extra_flags[@]}"
+grep -qF "issmpc_DIR:PATH=$prefix/" "$example_build/CMakeCache.txt" ||
+  fail "find_package(issmpc) did not pick the installed package in $prefix ($(grep issmpc_DIR "$example_build/CMakeCache.txt"))"
+run "$work/hello_build.log" "$cmake_cmd" --build "$example_build" -j2
+module=$example_build/issmpc_plugin_plant_hello_plant.so
+[[ -f "$module" ]] || fail "$module was not built (ISSMPC_PLUGIN_OUTPUT_DIR)"
+
+step "3. issmpc plugins --json with ISSMPC_PLUGIN_PATH=$example_build"
+capture "$work/plugins.json" "$work/plugins.err" env ISSMPC_PLUGIN_PATH="$example_build" "$issmpc" plugins --json
+if [[ $status -ne 0 ]]; then
+  cat "$work/plugins.err" >&2
+  fail "issmpc plugins --json exited with $status"
+fi
+if [[ -s "$work/plugins.err" ]]; then
+  cat "$work/plugins.err" >&2
+  fail "issmpc plugins printed warnings"
+fi
+json_check "$work/plugins.json" "$has_name_fn
+foreach(cat plant trainer observer mpc_solver load_errors)
+  string(JSON t TYPE \"\${json}\" \${cat})
+  if(NOT t STREQUAL ARRAY)
+    message(FATAL_ERROR \"key \${cat} is \${t}, expected an array\")
+  endif()
+endforeach()
+string(JSON nerr LENGTH \"\${json}\" load_errors)
+if(NOT nerr EQUAL 0)
+  message(FATAL_ERROR \"load_errors is not empty: \${json}\")
+endif()
+has_name(plant hello_plant)
+has_name(plant ph_reactor)
+string(JSON n LENGTH \"\${json}\" plant)
+math(EXPR last \"\${n} - 1\")
+foreach(i RANGE \${last})
+  string(JSON nm GET \"\${json}\" plant \${i} name)
+  string(JSON mod GET \"\${json}\" plant \${i} module)
+  if(nm STREQUAL hello_plant AND NOT mod STREQUAL [[$module]])
+    message(FATAL_ERROR \"hello_plant loaded from \${mod}, expected $module\")
+  endif()
+  if(nm STREQUAL ph_reactor AND NOT mod MATCHES [[^$prefix/lib/issmpc/plugins/]])
+    message(FATAL_ERROR \"ph_reactor loaded from \${mod}, expected the installed plugin folder $prefix/lib/issmpc/plugins\")
+  endif()
+  if(nm STREQUAL hello_plant)
+    string(JSON opts GET \"\${json}\" plant \${i} options)
+    string(JSON o0 GET \"\${opts}\" 0 name)
+    string(JSON o1 GET \"\${opts}\" 1 name)
+    if(NOT o0 STREQUAL gain OR NOT o1 STREQUAL time_constant_s)
+      message(FATAL_ERROR \"hello_plant options are \${opts}\")
+    endif()
+  endif()
+endforeach()"
+
+step "4. issmpc steady-state --plant hello_plant --input 2 --json"
+capture "$work/ss.json" "$work/ss.err" env ISSMPC_PLUGIN_PATH="$example_build" \
+  "$issmpc" steady-state --plant hello_plant --input 2 --json
+[[ $status -eq 0 ]] || fail "issmpc steady-state exited with $status: $(cat "$work/ss.err")"
+json_check "$work/ss.json" "
+string(JSON plant GET \"\${json}\" plant)
+string(JSON u GET \"\${json}\" input u)
+string(JSON x GET \"\${json}\" state x)
+string(JSON y GET \"\${json}\" output y)
+message(STATUS \"plant=\${plant} u=\${u} x=\${x} y=\${y}\")
+if(NOT plant STREQUAL hello_plant OR NOT u EQUAL 2 OR NOT x EQUAL 2 OR NOT y EQUAL 2)
+  message(FATAL_ERROR \"expected hello_plant with u = x = y = 2 (gain 1), got \${json}\")
+endif()"
+# An option changes the result: gain 3 -> x = 6.
+capture "$work/ss3.json" "$work/ss3.err" env ISSMPC_PLUGIN_PATH="$example_build" \
+  "$issmpc" steady-state --plant hello_plant --input 2 --option gain=3 --json
+[[ $status -eq 0 ]] || fail "issmpc steady-state --option gain=3 exited with $status: $(cat "$work/ss3.err")"
+json_check "$work/ss3.json" "
+string(JSON y GET \"\${json}\" output y)
+if(NOT y EQUAL 6)
+  message(FATAL_ERROR \"gain=3, u=2: expected y = 6, got \${json}\")
+endif()"
+# A bad option is an input error (exit 2) naming the key.
+capture /dev/null "$work/bad_option.err" env ISSMPC_PLUGIN_PATH="$example_build" \
+  "$issmpc" steady-state --plant hello_plant --input 2 --option time_constant_s=0
+[[ $status -eq 2 ]] || fail "time_constant_s=0: expected exit status 2, got $status"
+grep -q "time_constant_s" "$work/bad_option.err" || fail "time_constant_s=0: message does not name the key: $(cat "$work/bad_option.err")"
+
+step "5. a module built for plugin ABI 999 is refused"
+wrong=$work/wrong_abi
+mkdir -p "$wrong/src"
+cp "$source_dir/tests/fixtures/wrong_abi_plugin.cpp" "$wrong/src/"
+cat >"$wrong/src/CMakeLists.txt" <<'EOF'
+cmake_minimum_required(VERSION 3.20)
+project(wrong_abi_plugin LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+find_package(issmpc REQUIRED)
+set(ISSMPC_PLUGIN_OUTPUT_DIR ${PROJECT_BINARY_DIR}/plugins)
+issmpc_add_plugin(plant wrong_abi SOURCES wrong_abi_plugin.cpp)
+EOF
+run "$work/wrong_configure.log" "$cmake_cmd" -S "$wrong/src" -B "$wrong/build" -DCMAKE_PREFIX_PATH="$prefix" \
+  -DCMAKE_BUILD_TYPE="${build_type:-Release}" -DCMAKE_CXX_COMPILER="$cxx_compiler" "${extra_flags[@]}"
+run "$work/wrong_build.log" "$cmake_cmd" --build "$wrong/build" -j2
+wrong_module=$wrong/build/plugins/issmpc_plugin_plant_wrong_abi.so
+[[ -f "$wrong_module" ]] || fail "$wrong_module was not built"
+capture "$work/wrong.out" "$work/wrong.err" env ISSMPC_PLUGIN_PATH="$wrong/build/plugins:$example_build" \
+  "$issmpc" plugins
+if [[ $status -ne 0 ]]; then
+  cat "$work/wrong.err" >&2
+  fail "issmpc plugins exited with $status (a refused module must only warn)"
+fi
+echo "stderr of issmpc plugins:"
+sed 's/^/  /' "$work/wrong.err"
+grep -q "warning" "$work/wrong.err" || fail "no warning printed for the ABI-999 module"
+grep -qF "$wrong_module" "$work/wrong.err" || fail "the warning does not name the module $wrong_module"
+grep -q "plugin ABI 999" "$work/wrong.err" || fail "the warning does not mention 'plugin ABI 999'"
+grep -q "rebuild" "$work/wrong.err" || fail "the warning does not say 'rebuild'"
+if grep -q "wrong_abi_registered" "$work/wrong.out" "$work/wrong.err"; then
+  fail "the loader called issmpc_register_plugins of a module with another ABI"
+fi
+grep -q "hello_plant" "$work/wrong.out" || fail "hello_plant no longer listed next to the refused module"
+grep -q "ph_reactor" "$work/wrong.out" || fail "ph_reactor no longer listed next to the refused module"
+if grep -q "wrong_abi" "$work/wrong.out"; then fail "the refused module's plugin is listed"; fi
+
+echo "install_plugin_test: all checks passed"
