@@ -260,7 +260,7 @@ OptionValue ParseOptionValue(const OptionSpec& spec, const RawValue& raw, const 
       }
       std::vector<double> out;
       for (std::size_t i = 0; i < items.size(); ++i) {
-        out.push_back(ParseNumber(spec, items[i], where + "[" + std::to_string(i) + "]"));
+        out.push_back(ParseNumber(spec, items[i], Where(raw, key_path + "[" + std::to_string(i) + "]")));
       }
       return out;
     }
@@ -270,7 +270,8 @@ OptionValue ParseOptionValue(const OptionSpec& spec, const RawValue& raw, const 
         throw InputError(where + " must have at least " + std::to_string(spec.min_length) + " element(s), got " +
                          std::to_string(items.size()));
       }
-      for (std::size_t i = 0; i < items.size(); ++i) CheckChoice(spec, items[i], where + "[" + std::to_string(i) + "]");
+      for (std::size_t i = 0; i < items.size(); ++i)
+        CheckChoice(spec, items[i], Where(raw, key_path + "[" + std::to_string(i) + "]"));
       return items;
     }
   }
@@ -284,7 +285,8 @@ Options ParseOptions(const std::vector<OptionSpec>& schema, const std::map<std::
   for (const auto& [key, value] : raw) {
     if (std::find(known.begin(), known.end(), key) != known.end()) continue;
     const std::string path = key_path.empty() ? key : key_path + "." + key;
-    std::string msg = (value.location.empty() ? std::string() : value.location + ": ") + "unknown key '" + path + "'";
+    const std::string& at = value.key_location.empty() ? value.location : value.key_location;
+    std::string msg = (at.empty() ? std::string() : at + ": ") + "unknown key '" + path + "'";
     const std::string near = ClosestName(key, known);
     if (!near.empty()) msg += "; did you mean '" + near + "'?";
     msg += known.empty() ? " (this section takes no keys)" : " (allowed: " + Join(known) + ")";
@@ -319,8 +321,12 @@ std::string ClosestName(const std::string& name, const std::vector<std::string>&
       }
       std::swap(prev, cur);
     }
-    if (prev[m] < best_d) {
-      best_d = prev[m];
+    // A known name that extends what was typed (a dropped unit suffix: "q3_max" for "q3_max_mL_s")
+    // counts as a near miss.
+    std::size_t d = prev[m];
+    if (name.size() >= 3 && k.size() > name.size() && k.compare(0, name.size(), name) == 0) d = 1;
+    if (d < best_d) {
+      best_d = d;
       best = k;
     }
   }

@@ -40,6 +40,7 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
       if (v.size() == 0) {
         RawValue raw;
         raw.is_map = true;
+        raw.key_location = where;
         raw.location = MarkText(file, v.Mark());
         (*out)[path + ".{}"] = raw;  // an empty mapping; recorded so 'x: {}' under a leaf is caught
         continue;
@@ -48,6 +49,7 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
     } else if (v.IsSequence()) {
       RawValue raw;
       raw.is_list = true;
+      raw.key_location = where;
       raw.location = MarkText(file, v.Mark());
       for (const auto& item : v) {
         if (!item.IsScalar()) {
@@ -58,6 +60,7 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
       (*out)[path] = raw;
     } else {
       RawValue raw;
+      raw.key_location = where;
       raw.location = MarkText(file, v.Mark().line >= 0 ? v.Mark() : k.Mark());
       raw.text = v.IsScalar() ? v.Scalar() : std::string();
       (*out)[path] = raw;
@@ -274,7 +277,8 @@ Scenario LoadScenarioText(const std::string& text, const std::string& path, cons
     if (is_section) {
       throw InputError(value.location + ": '" + clean_key + "' must be a mapping (a section), got a plain value");
     }
-    std::string msg = value.location + ": unknown key '" + clean_key + "'";
+    const std::string& at = value.key_location.empty() ? value.location : value.key_location;
+    std::string msg = at + ": unknown key '" + clean_key + "'";
     const std::string near = ClosestName(Leaf(clean_key), siblings);
     if (!near.empty()) msg += "; did you mean '" + (parent.empty() ? near : parent + "." + near) + "'?";
     msg += " (allowed" + (parent.empty() ? std::string(" at the top level") : " in '" + parent + "'") + ": " +

@@ -12,7 +12,7 @@ const ScenarioSchema& GetScenarioSchema() {
     // ---- top level --------------------------------------------------------------------------------
     k.push_back(S::String("name", "", "Scenario name; results go to results/<name>/<run id>/. Default: the file name without extension."));
     k.push_back(S::String("description", "", "Free text, copied to summary.json."));
-    k.push_back(S::Int("seed", 1, "Seed of every random choice of the run (excitation, noise, initial states). Same seed, same numbers.", 0, 9.0e15));
+    k.push_back(S::Int("seed", 1, "Seed of every random choice of the run (excitation, noise, initial states). Same seed, same numbers.", 0));
     k.push_back(S::StringList("stages", {"dataset"}, "Stages to run, in pipeline order.", {"dataset"}, 1));
     // ---- plant ------------------------------------------------------------------------------------
     k.push_back(S::String("plant.name", "ph_reactor", "Plant plugin (see `issmpc plugins`)."));

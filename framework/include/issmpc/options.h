@@ -59,7 +59,8 @@ struct RawValue {
   bool is_map = false;              ///< a nested mapping where a scalar/list was expected (always an error)
   std::string text;                 ///< scalar text (when !is_list)
   std::vector<std::string> items;   ///< list items (when is_list)
-  std::string location;             ///< where it came from, for messages
+  std::string location;             ///< where the value was written, for messages about the value
+  std::string key_location;         ///< where the key was written (for "unknown key"); empty: `location`
 };
 
 /// Validated options: every key of the schema is present.
