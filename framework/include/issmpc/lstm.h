@@ -1,0 +1,108 @@
+#pragma once
+// The LSTM network of the paper, eq. (model:lstm):
+//   x⁺ = σ_g(W_f u + U_f ξ + b_f) ∘ x + σ_g(W_i u + U_i ξ + b_i) ∘ σ_c(W_c u + U_c ξ + b_c)
+//   ξ⁺ = σ_g(W_o u + U_o ξ + b_o) ∘ σ_c(x⁺)
+//   y  = C ξ + b_y
+// with σ_g the logistic function and σ_c = tanh. The state is χ = [x; ξ] (2 n_x). The output at step
+// k is read from ξ(k) before u(k) is applied (no direct feedthrough), which matches the plant's
+// sampling convention (simulation.h). Everything here works in normalised units (u, y ∈ [−1, 1]).
+//
+// Exact derivatives: the loss gradient by back-propagation through time, the residual Jacobian by
+// forward sensitivities, the step Jacobians for observers and MPC. tests/lstm_test.cpp checks each
+// against finite differences.
+#include <string>
+
+#include <Eigen/Core>
+
+namespace issmpc {
+
+/// Gate blocks in the stacked weights: rows [k·n_x, (k+1)·n_x) of W, U, b.
+enum LstmGate { kGateF = 0, kGateI = 1, kGateO = 2, kGateC = 3 };
+
+class LstmModel {
+ public:
+  LstmModel() = default;
+  LstmModel(int nx, int nu, int ny);
+
+  int nx() const { return nx_; }
+  int nu() const { return nu_; }
+  int ny() const { return ny_; }
+  int state_dim() const { return 2 * nx_; }
+
+  // Weights. Stacked gates [f; i; o; c] (see LstmGate): W is 4n_x × n_u, U is 4n_x × n_x, b is 4n_x.
+  Eigen::MatrixXd W, U;
+  Eigen::VectorXd b;
+  Eigen::MatrixXd C;    ///< n_y × n_x
+  Eigen::VectorXd b_y;  ///< n_y
+
+  /// Gate block of W / U / b.
+  Eigen::Block<Eigen::MatrixXd> Wg(LstmGate g) { return W.middleRows(g * nx_, nx_); }
+  Eigen::Block<const Eigen::MatrixXd> Wg(LstmGate g) const { return W.middleRows(g * nx_, nx_); }
+  Eigen::Block<Eigen::MatrixXd> Ug(LstmGate g) { return U.middleRows(g * nx_, nx_); }
+  Eigen::Block<const Eigen::MatrixXd> Ug(LstmGate g) const { return U.middleRows(g * nx_, nx_); }
+  Eigen::VectorBlock<Eigen::VectorXd> bg(LstmGate g) { return b.segment(g * nx_, nx_); }
+  Eigen::VectorBlock<const Eigen::VectorXd> bg(LstmGate g) const { return b.segment(g * nx_, nx_); }
+
+  // Parameter vector θ = [vec(W); vec(U); b; vec(C); b_y] (column-major vec), for trainers.
+  int num_params() const;
+  void GetParams(double* theta) const;
+  void SetParams(const double* theta);
+  Eigen::VectorXd params() const;
+  /// Offsets of each block inside θ.
+  int offset_W() const { return 0; }
+  int offset_U() const { return 4 * nx_ * nu_; }
+  int offset_b() const { return offset_U() + 4 * nx_ * nx_; }
+  int offset_C() const { return offset_b() + 4 * nx_; }
+  int offset_by() const { return offset_C() + ny_ * nx_; }
+
+  bool AllFinite() const;
+
+  /// One step: (x, ξ, u) → (x⁺, ξ⁺). Allocation-free. Aliasing in/out is allowed.
+  void Step(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>& xi,
+            const Eigen::Ref<const Eigen::VectorXd>& u, Eigen::Ref<Eigen::VectorXd> x_next,
+            Eigen::Ref<Eigen::VectorXd> xi_next) const;
+  /// Same on the stacked state χ = [x; ξ].
+  void StepState(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                 Eigen::Ref<Eigen::VectorXd> chi_next) const;
+  /// One step with its Jacobians ∂χ⁺/∂χ (2n_x × 2n_x) and ∂χ⁺/∂u (2n_x × n_u).
+  void StepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                     Eigen::Ref<Eigen::VectorXd> chi_next, Eigen::Ref<Eigen::MatrixXd> d_chi,
+                     Eigen::Ref<Eigen::MatrixXd> d_u) const;
+  /// y = C ξ + b_y.
+  void Output(const Eigen::Ref<const Eigen::VectorXd>& xi, Eigen::Ref<Eigen::VectorXd> y) const;
+
+  /// Free run from (x0, ξ0) over u (T × n_u): returns y (T × n_y) with y(k) = C ξ(k) + b_y.
+  Eigen::MatrixXd Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& x0, const Eigen::VectorXd& xi0) const;
+
+  /// Random weights, uniform in [−scale, scale] (seeded; Glorot-like default scale 1/√n_x), b_f = +1.
+  static LstmModel Random(int nx, int nu, int ny, std::uint64_t seed, double scale = -1.0);
+
+ private:
+  int nx_ = 0, nu_ = 0, ny_ = 0;
+};
+
+/// Loss and derivatives of one free-run experiment, for trainers. Holds preallocated work arrays
+/// (sized on first use for the longest experiment), so repeated calls do not allocate.
+class LstmSequenceEvaluator {
+ public:
+  /// MSE = (1 / (n_y · (T − washout))) Σ_{k ≥ washout} ‖y(k) − y_target(k)‖² of the free run from
+  /// (x0, ξ0) over u; if `gradient` is given (size num_params), adds ∂MSE/∂θ to it (BPTT).
+  double Mse(const LstmModel& model, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+             const Eigen::VectorXd& x0, const Eigen::VectorXd& xi0, Eigen::VectorXd* gradient);
+
+  /// Residuals e(k) = y(k) − y_target(k) for k ≥ washout (stacked, n_y per sample) and, if given,
+  /// their Jacobian ∂e/∂θ ((T − washout)·n_y × num_params, row-major order of samples) by forward
+  /// sensitivities. `residuals` and `jacobian` must point at preallocated storage of that size.
+  void Residuals(const LstmModel& model, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                 const Eigen::VectorXd& x0, const Eigen::VectorXd& xi0, double* residuals, double* jacobian_row_major);
+
+ private:
+  void Resize(const LstmModel& model, int T);
+  // Trajectory storage, one column per step.
+  Eigen::MatrixXd x_, xi_, gates_, tanh_x_;
+  Eigen::MatrixXd sx_, sxi_, sz_;
+  Eigen::VectorXd ax_, axi_, az_, ey_;
+  int cap_T_ = -1, cap_nx_ = -1, cap_nu_ = -1, cap_ny_ = -1;
+};
+
+}  // namespace issmpc

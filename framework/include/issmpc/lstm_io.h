@@ -1,0 +1,43 @@
+#pragma once
+// The model file: a documented JSON file holding an LSTM's weights, the normalisation of the data it
+// was trained on, its certificate and free-form training metadata. Format (version 1):
+// {
+//   "format": "issmpc-lstm", "version": 1,
+//   "nx": 7, "nu": 1, "ny": 1, "sample_time_s": 10, "input_names": ["q3"], "output_names": ["pH"],
+//   "weights": { "W_f": [[..n_u..] × n_x], "W_i", "W_o", "W_c", "U_f": [[..n_x..] × n_x], "U_i", "U_o", "U_c",
+//                "b_f": [..n_x..], "b_i", "b_o", "b_c", "C": [[..n_x..] × n_y], "b_y": [..n_y..] },
+//   "normalization": { "u_min": [..], "u_max": [..], "y_min": [..], "y_max": [..] },
+//   "certificate": { ... as `issmpc certify --json` prints; recomputed on load, stored for readers ... },
+//   "metadata": { "trainer": "ceres", ... strings ... }
+// }
+// Matrices are lists of rows. Gate names follow the paper (f forget, i input, o output, c cell).
+#include <map>
+#include <string>
+#include <vector>
+
+#include "issmpc/certificate.h"
+#include "issmpc/dataset.h"
+#include "issmpc/lstm.h"
+
+namespace issmpc {
+
+struct LstmModelFile {
+  LstmModel model;
+  Normalization normalization;
+  double sample_time_s = 10.0;
+  std::vector<std::string> input_names, output_names;
+  std::map<std::string, std::string> metadata;
+};
+
+/// Writes the file atomically (the certificate is computed from the weights with u_max = 1).
+void SaveModelFile(const LstmModelFile& file, const std::string& path);
+/// Reads and checks a model file. Throws InputError naming the file and the field on: unreadable or
+/// malformed JSON, wrong format/version, missing field, a matrix of the wrong shape, a non-finite
+/// weight, an invalid normalisation.
+LstmModelFile LoadModelFile(const std::string& path);
+/// Parses from text (`source` names it in messages).
+LstmModelFile ParseModelFile(const std::string& text, const std::string& source);
+/// The certificate as JSON text (what `issmpc certify --json` prints).
+std::string CertificateJson(const LstmCertificate& c, int indent = 2);
+
+}  // namespace issmpc

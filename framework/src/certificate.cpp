@@ -1,0 +1,164 @@
+#include "issmpc/certificate.h"
+
+#include <cmath>
+#include <complex>
+
+#include <Eigen/SVD>
+
+namespace issmpc {
+namespace {
+
+double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
+
+// Forward-mode dual number over the 8 bound scalars (σ̄f, σ̄i, σ̄o, σ̄cc, ‖Uf‖, ‖Ui‖, ‖Uo‖, ‖Uc‖),
+// so r1 and r2 are written once, exactly as in the paper, and differentiated exactly.
+struct Dual {
+  double v = 0;
+  Eigen::Matrix<double, 8, 1> d = Eigen::Matrix<double, 8, 1>::Zero();
+  Dual() = default;
+  Dual(double value) : v(value) {}  // NOLINT: constants convert implicitly
+  static Dual Var(double value, int i) {
+    Dual x(value);
+    x.d[i] = 1.0;
+    return x;
+  }
+};
+Dual operator+(const Dual& a, const Dual& b) { Dual r; r.v = a.v + b.v; r.d = a.d + b.d; return r; }
+Dual operator-(const Dual& a, const Dual& b) { Dual r; r.v = a.v - b.v; r.d = a.d - b.d; return r; }
+Dual operator*(const Dual& a, const Dual& b) { Dual r; r.v = a.v * b.v; r.d = a.d * b.v + b.d * a.v; return r; }
+Dual operator/(const Dual& a, const Dual& b) {
+  Dual r;
+  r.v = a.v / b.v;
+  r.d = (a.d * b.v - b.d * a.v) / (b.v * b.v);
+  return r;
+}
+Dual Tanh(const Dual& a) { Dual r; r.v = std::tanh(a.v); r.d = a.d * (1 - r.v * r.v); return r; }
+
+struct Derived {
+  Dual sigma_c_x, q, alpha, r1, r2;
+};
+
+// Thm 2 and Prop 2; r1, r2 as defined in Section "Identification".
+Derived Derive(const Dual& sf, const Dual& si, const Dual& so, const Dual& scc, const Dual& nUf, const Dual& nUi,
+               const Dual& nUo, const Dual& nUc) {
+  Derived out;
+  out.q = si * scc / (Dual(1.0) - sf);                                    // invariant bound of |x_j|
+  out.sigma_c_x = Tanh(out.q);                                            // eq. (model:bound:sigma_c_x)
+  out.alpha = Dual(0.25) * nUf * out.q + si * nUc + Dual(0.25) * nUi * scc;  // Thm 2
+  out.r1 = Dual(-1.0) + sf + out.alpha * so + Dual(0.25) * out.sigma_c_x * nUo -
+           Dual(0.25) * sf * out.sigma_c_x * nUo;
+  out.r2 = Dual(0.25) * sf * out.sigma_c_x * nUo - Dual(1.0);
+  return out;
+}
+
+// Row of the ∞-norm maximum, and the norm.
+double GateNormRow(const LstmModel& m, LstmGate g, double u_max, int* row) {
+  double best = -1;
+  for (int j = 0; j < m.nx(); ++j) {
+    const double s = m.Wg(g).row(j).cwiseAbs().sum() * u_max + m.Ug(g).row(j).cwiseAbs().sum() + std::abs(m.bg(g)[j]);
+    if (s > best) {
+      best = s;
+      *row = j;
+    }
+  }
+  return best;
+}
+
+double Sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
+
+}  // namespace
+
+double SpectralRadius2(const Eigen::Matrix2d& m) {
+  const double tr = m.trace(), det = m.determinant();
+  const std::complex<double> disc = std::sqrt(std::complex<double>(tr * tr / 4 - det, 0.0));
+  return std::max(std::abs(tr / 2 + disc), std::abs(tr / 2 - disc));
+}
+
+double GateInfNorm(const LstmModel& model, LstmGate gate, double u_max) {
+  int row = 0;
+  return GateNormRow(model, gate, u_max, &row);
+}
+
+LstmBounds ComputeBounds(const LstmModel& m, double u_max) {
+  LstmBounds b;
+  b.sigma_g_f = Sigmoid(GateInfNorm(m, kGateF, u_max));
+  b.sigma_g_i = Sigmoid(GateInfNorm(m, kGateI, u_max));
+  b.sigma_g_o = Sigmoid(GateInfNorm(m, kGateO, u_max));
+  b.sigma_c_c = std::tanh(GateInfNorm(m, kGateC, u_max));
+  auto norm2 = [](const auto& M) { return Eigen::JacobiSVD<Eigen::MatrixXd>(M).singularValues()[0]; };
+  b.norm_U_f = norm2(m.Ug(kGateF));
+  b.norm_U_i = norm2(m.Ug(kGateI));
+  b.norm_U_o = norm2(m.Ug(kGateO));
+  b.norm_U_c = norm2(m.Ug(kGateC));
+  return b;
+}
+
+LstmCertificate CertifyBounds(const LstmBounds& b, double u_max) {
+  LstmCertificate c;
+  c.u_max = u_max;
+  c.bounds = b;
+  const Derived d = Derive(b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, b.norm_U_f, b.norm_U_i, b.norm_U_o,
+                           b.norm_U_c);
+  c.sigma_c_x = d.sigma_c_x.v;
+  c.x_bound = d.q.v;
+  // Thm 1 and Prop 1.
+  c.A << b.sigma_g_f, b.sigma_g_i * b.norm_U_c, b.sigma_g_o * b.sigma_g_f, b.sigma_g_o * b.sigma_g_i * b.norm_U_c;
+  c.rho_A = SpectralRadius2(c.A);
+  c.iss_residual = b.sigma_g_f + b.sigma_g_o * b.sigma_g_i * b.norm_U_c - 1.0;
+  c.iss = c.iss_residual < 0;
+  // Thm 2 and Prop 2.
+  c.alpha = d.alpha.v;
+  c.A_delta << b.sigma_g_f, c.alpha, b.sigma_g_o * b.sigma_g_f, c.alpha * b.sigma_g_o + 0.25 * c.sigma_c_x * b.norm_U_o;
+  c.rho_A_delta = SpectralRadius2(c.A_delta);
+  c.r1 = d.r1.v;
+  c.r2 = d.r2.v;
+  c.delta_iss = c.r1 < 0 && c.r2 < 0;
+  return c;
+}
+
+LstmCertificate Certify(const LstmModel& model, double u_max) { return CertifyBounds(ComputeBounds(model, u_max), u_max); }
+
+void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, double* r2, Eigen::VectorXd* g1,
+                               Eigen::VectorXd* g2) {
+  const int n = m.nx(), nu = m.nu();
+  int rows[4];
+  double s[4];
+  for (int g = 0; g < 4; ++g) s[g] = GateNormRow(m, static_cast<LstmGate>(g), u_max, &rows[g]);
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd[4];
+  double norms[4];
+  for (int g = 0; g < 4; ++g) {
+    svd[g].compute(m.Ug(static_cast<LstmGate>(g)), Eigen::ComputeFullU | Eigen::ComputeFullV);
+    norms[g] = svd[g].singularValues()[0];
+  }
+  const double sf = Sigmoid(s[kGateF]), si = Sigmoid(s[kGateI]), so = Sigmoid(s[kGateO]), scc = std::tanh(s[kGateC]);
+  const Derived d = Derive(Dual::Var(sf, 0), Dual::Var(si, 1), Dual::Var(so, 2), Dual::Var(scc, 3),
+                           Dual::Var(norms[kGateF], 4), Dual::Var(norms[kGateI], 5), Dual::Var(norms[kGateO], 6),
+                           Dual::Var(norms[kGateC], 7));
+  *r1 = d.r1.v;
+  *r2 = d.r2.v;
+  if (!g1 && !g2) return;
+  // ∂(bound)/∂(gate ∞-norm): σ' for the logistic gates, tanh' for the cell gate.
+  const double ds[4] = {sf * (1 - sf), si * (1 - si), so * (1 - so), 1 - scc * scc};
+  // Dual slots: bound of gate g (LstmGate order f, i, o, c) is slot g, ‖U_g‖ is slot 4 + g.
+  for (int which = 0; which < 2; ++which) {
+    Eigen::VectorXd* grad = which == 0 ? g1 : g2;
+    if (!grad) continue;
+    const auto& dr = which == 0 ? d.r1.d : d.r2.d;
+    grad->setZero(m.num_params());
+    for (int g = 0; g < 4; ++g) {
+      const double k_inf = dr[g] * ds[g];
+      const int j = rows[g];
+      const int r = g * n + j;  // row in the stacked weights
+      for (int c = 0; c < nu; ++c) (*grad)[m.offset_W() + c * 4 * n + r] += k_inf * u_max * Sign(m.W(r, c));
+      for (int c = 0; c < n; ++c) (*grad)[m.offset_U() + c * 4 * n + r] += k_inf * Sign(m.U(r, c));
+      (*grad)[m.offset_b() + r] += k_inf * Sign(m.b[r]);
+      // ∂‖U_g‖₂/∂U_g = u₁ v₁ᵀ (top singular vectors).
+      const double k_norm = dr[4 + g];
+      const Eigen::VectorXd u1 = svd[g].matrixU().col(0), v1 = svd[g].matrixV().col(0);
+      for (int c = 0; c < n; ++c)
+        for (int jj = 0; jj < n; ++jj) (*grad)[m.offset_U() + c * 4 * n + g * n + jj] += k_norm * u1[jj] * v1[c];
+    }
+  }
+}
+
+}  // namespace issmpc
