@@ -1,0 +1,165 @@
+#pragma once
+// The `trainer` plugin category and the training problem every trainer solves (paper, Section
+// "Identification"; ERRATA.md item 9):
+//   L(θ) = (1/E) Σ_e MSE_e(θ) + Σ_{j=1,2} [ ρ⁺ max(r_j + ε, 0) − ρ⁻ min(r_j + ε, 0) ]
+// where MSE_e is the mean squared error of the free run of the LSTM over training experiment e (from
+// the zero state, after a washout), in normalised units, and r1, r2 are the δISS residuals of
+// Prop. 2. A mini-batch trainer (the paper's RMSProp) uses one experiment's MSE_e in place of the mean.
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "issmpc/certificate.h"
+#include "issmpc/dataset.h"
+#include "issmpc/lstm.h"
+#include "issmpc/plugin.h"
+
+namespace issmpc {
+
+/// Settings common to every trainer (scenario section `identification`).
+struct TrainingOptions {
+  int nx = 7;                       ///< LSTM size n_x (paper: 7)
+  int washout_steps = 50;           ///< initial samples of each experiment left out of the MSE (the zero initial state is forgotten), >= 0
+  double rho_plus = 4e-3;           ///< ρ⁺: weight of a violated δISS residual (paper: 4·10⁻³)
+  double rho_minus = 2e-5;          ///< ρ⁻: weight of an over-fulfilled residual (paper: 2·10⁻⁵)
+  double clearance = 0.05;          ///< ε: the penalty is minimal at r = −ε (ERRATA.md item 9), >= 0
+  double u_max = 1.0;               ///< input bound of the certificate (normalised: 1)
+  std::uint64_t seed = 1;           ///< initial weights, mini-batch order
+  int max_iterations = 1000;        ///< iterations (ceres) or epochs (rmsprop)
+  double max_wall_time_s = 600.0;   ///< wall-clock budget, > 0
+  int restarts = 1;                 ///< independent initialisations; the best on validation is kept
+  int jobs = 0;                     ///< threads for the experiments' loss evaluations (0 = all cores)
+  bool progress = false;            ///< progress line on the terminal (only on a TTY)
+  /// Empty when valid, else what is wrong.
+  std::string Validate() const;
+};
+
+/// Normalised training data and the loss. Thread-safe for concurrent const calls.
+class TrainingProblem {
+ public:
+  /// Normalises the data set with its own normalisation. Throws InputError if a split is empty or
+  /// an experiment is not longer than the washout.
+  TrainingProblem(const Dataset& dataset, const TrainingOptions& options);
+  ~TrainingProblem();
+
+  const TrainingOptions& options() const { return options_; }
+  int nx() const { return options_.nx; }
+  int nu() const { return nu_; }
+  int ny() const { return ny_; }
+  int num_train() const { return static_cast<int>(u_train_.size()); }
+  int num_validation() const { return static_cast<int>(u_val_.size()); }
+  /// Number of residuals of training experiment e: (T_e − washout)·n_y.
+  int num_residuals(int e) const;
+  int total_residuals() const;
+
+  struct LossParts {
+    double mse = 0;      ///< training MSE term
+    double penalty = 0;  ///< δISS penalty term
+    double r1 = 0, r2 = 0;
+  };
+  /// Full loss L(θ) and, if `gradient` is given, ∂L/∂θ (overwritten). Experiments in parallel.
+  double Loss(const LstmModel& model, Eigen::VectorXd* gradient, LossParts* parts = nullptr) const;
+  /// Mini-batch loss MSE_e + penalty for one training experiment (gradient overwritten).
+  double ExperimentLoss(const LstmModel& model, int e, Eigen::VectorXd* gradient, LossParts* parts = nullptr) const;
+  /// The δISS penalty alone (gradient overwritten).
+  double Penalty(const LstmModel& model, Eigen::VectorXd* gradient, double* r1, double* r2) const;
+  /// Residuals of training experiment e (free run minus measurement, k ≥ washout) and, if given,
+  /// the row-major Jacobian; storage of num_residuals(e) and num_residuals(e)·num_params.
+  void ExperimentResiduals(const LstmModel& model, int e, double* residuals, double* jacobian_row_major) const;
+  /// Mean MSE over the validation split (the early-stopping / model-selection criterion).
+  double ValidationMse(const LstmModel& model) const;
+  /// Mean FIT [%] (eq. example:fit) over the validation split, free run from the zero state after washout.
+  double ValidationFit(const LstmModel& model) const;
+
+  /// A random initial network (seeded) scaled so that it starts δISS-certified with clearance.
+  LstmModel InitialModel(std::uint64_t seed) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  TrainingOptions options_;
+  int nu_ = 0, ny_ = 0;
+  std::vector<Eigen::MatrixXd> u_train_, y_train_, u_val_, y_val_;
+};
+
+/// FIT [%] = 100 (1 − ‖y_m − y‖ / ‖y_m − mean(y_m)‖), eq. (example:fit), over all channels.
+double FitPercent(const Eigen::MatrixXd& y_measured, const Eigen::MatrixXd& y_model);
+
+enum class TrainingStatus {
+  kConverged,       ///< the optimiser's own convergence test
+  kEarlyStopped,    ///< validation MSE did not improve for the set number of epochs
+  kIterationLimit,  ///< max_iterations reached
+  kTimeLimit,       ///< max_wall_time_s reached
+  kNonFiniteLoss,   ///< the loss became NaN/Inf; the best finite model so far is kept
+  kFailed,          ///< nothing usable (e.g. non-finite from the start)
+};
+const char* ToString(TrainingStatus status);
+
+/// One line of the per-iteration log.
+struct TrainingIteration {
+  int restart = 0;
+  int iteration = 0;
+  double loss = 0, mse = 0, r1 = 0, r2 = 0;
+  double validation_mse = 0, validation_fit_percent = 0;
+  double wall_time_s = 0;
+};
+
+struct TrainingResult {
+  TrainingStatus status = TrainingStatus::kFailed;
+  std::string message = "Train was not called.";
+  LstmModel model;                   ///< the selected model (best validation MSE seen), finite
+  int iterations = 0;                ///< summed over restarts
+  int best_restart = 0;
+  double best_validation_mse = 0;
+  double wall_time_s = 0;
+  std::vector<TrainingIteration> log;
+  bool usable() const { return status != TrainingStatus::kFailed && model.nx() > 0 && model.AllFinite(); }
+};
+
+/// What a trainer reports to, each iteration. The framework's monitor keeps the log, shows progress,
+/// tracks the best model on validation and answers whether to stop (budget).
+class TrainingMonitor {
+ public:
+  TrainingMonitor(const TrainingProblem& problem, const TrainingOptions& options, TrainingResult* result);
+  /// Records an iteration of `model` (computes validation MSE/FIT); keeps it if it is the best so
+  /// far. Returns false when the trainer must stop (wall-clock budget); a non-finite `loss` is recorded and
+  /// also returns false.
+  bool Report(int restart, int iteration, const LstmModel& model, double loss, const TrainingProblem::LossParts& parts);
+  /// Seconds since training started.
+  double elapsed_s() const;
+  bool out_of_time() const { return elapsed_s() >= options_.max_wall_time_s; }
+  /// Iterations since the validation MSE last improved (for early stopping).
+  int iterations_since_improvement() const { return since_improvement_; }
+  void StartRestart() { since_improvement_ = 0; restart_best_ = std::numeric_limits<double>::infinity(); }
+
+ private:
+  const TrainingProblem& problem_;
+  const TrainingOptions& options_;
+  TrainingResult* result_;
+  std::chrono::steady_clock::time_point start_;
+  int since_improvement_ = 0;
+  double restart_best_ = std::numeric_limits<double>::infinity();
+  bool has_best_ = false;
+};
+
+class Trainer : public PluginObject {
+ public:
+  static constexpr PluginCategory kCategory = PluginCategory::kTrainer;
+  /// Validates the options, times the call, runs the trainer's restarts and returns the model with
+  /// the best validation MSE. Never returns a non-finite model as usable.
+  TrainingResult Train(const TrainingProblem& problem);
+
+ private:
+  /// Trains from `initial` (restart index `restart`), reporting each iteration to `monitor` and
+  /// stopping when it returns false. Returns the status of this restart with a message.
+  virtual TrainingStatus DoTrain(const TrainingProblem& problem, const LstmModel& initial, int restart,
+                                 TrainingMonitor* monitor, std::string* message) = 0;
+};
+
+}  // namespace issmpc
