@@ -4,6 +4,7 @@
 // the CVODE integration (BDF, dense direct solver, analytic Jacobian, root function on the level).
 // CVODE headers stay in this file (STYLE.md: third-party headers only inside the plugin that wraps them).
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
