@@ -9,7 +9,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "issmpc/certificate.h"
 #include "issmpc/error.h"
+#include "issmpc/lstm_io.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
 #include "issmpc/runner.h"
@@ -173,6 +175,31 @@ int CmdSimulate(const std::string& plant_name, const std::string& input_file, co
   return kExitOk;
 }
 
+int CmdCertify(const std::string& path, bool json) {
+  const issmpc::LstmModelFile f = issmpc::LoadModelFile(path);
+  const issmpc::LstmCertificate c = issmpc::Certify(f.model, 1.0);
+  if (json) {
+    std::cout << issmpc::CertificateJson(c) << "\n";
+    return kExitOk;
+  }
+  const auto& b = c.bounds;
+  std::printf("certificate of %s (n_x = %d, n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(), f.model.nx(), f.model.nu(),
+              f.model.ny(), c.u_max);
+  std::printf("  bounds (eqs. model:bound:*, ERRATA 7):\n");
+  std::printf("    sigma_g^f = %.4f   sigma_g^i = %.4f   sigma_g^o = %.4f   sigma_c^c = %.4f   sigma_c^x = %.4f\n",
+              b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, c.sigma_c_x);
+  std::printf("    ||U_f|| = %.4f   ||U_i|| = %.4f   ||U_o|| = %.4f   ||U_c|| = %.4f\n", b.norm_U_f, b.norm_U_i,
+              b.norm_U_o, b.norm_U_c);
+  std::printf("    invariant set of x: |x_j| <= %.4f\n", c.x_bound);
+  std::printf("  ISS (Thm 1, Prop 1):  A = [[%.4f, %.4f], [%.4f, %.4f]]  rho(A) = %.4f  residual %+.4f  -> %s\n",
+              c.A(0, 0), c.A(0, 1), c.A(1, 0), c.A(1, 1), c.rho_A, c.iss_residual, c.iss ? "ISS" : "not certified");
+  std::printf("  dISS (Thm 2, Prop 2): alpha = %.4f  A_delta = [[%.4f, %.4f], [%.4f, %.4f]]  rho(A_delta) = %.4f\n",
+              c.alpha, c.A_delta(0, 0), c.A_delta(0, 1), c.A_delta(1, 0), c.A_delta(1, 1), c.rho_A_delta);
+  std::printf("                        r1 = %+.4f  r2 = %+.4f  -> %s\n", c.r1, c.r2,
+              c.delta_iss ? "deltaISS (and so ISS, Corollary 1)" : "not certified");
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -203,6 +230,11 @@ int main(int argc, char** argv) {
   auto* validate = app.add_subcommand("validate", "Check a scenario and print it as it would run, defaults filled");
   validate->add_option("scenario", scenario_path, "Scenario YAML file")->required();
   validate->add_option("--set", sets, "Override a scenario key: key.path=value (repeatable)");
+
+  std::string model_path;
+  auto* certify = app.add_subcommand("certify", "Print the ISS / deltaISS certificate of a model file (Props. 1-2)");
+  certify->add_option("model", model_path, "Model file (issmpc-lstm JSON)")->required();
+  certify->add_flag("--json", json, "JSON output");
 
   std::string plant_name = "ph_reactor";
   std::vector<double> input;
@@ -249,6 +281,7 @@ int main(int argc, char** argv) {
       std::cout << o.run_dir << "\n";
       return kExitOk;
     }
+    if (*certify) return CmdCertify(model_path, json);
     if (*ss) return CmdSteadyState(plant_name, input, json, plant_opts);
     if (*sim) return CmdSimulate(plant_name, input_file, var, sample_time_s, out, plant_opts);
   } catch (const InputError& e) {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <complex>
 
+#include <Eigen/LU>
 #include <Eigen/SVD>
 
 namespace issmpc {

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "issmpc/dataset.h"
+#include "issmpc/lstm_io.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
 #include "issmpc/runner.h"
@@ -65,6 +66,7 @@ class RunContext {
 
   // Artifacts handed from stage to stage.
   std::optional<Dataset> dataset;
+  std::optional<LstmModelFile> model;
 
  private:
   std::ofstream log_;
@@ -76,6 +78,16 @@ class RunContext {
 /// before the run folder exists, and the file is read once).
 void ValidateDatasetStage(const Scenario& scenario, const PluginRegistry& registry, std::optional<Dataset>* loaded);
 void RunDatasetStage(RunContext& ctx);
+
+/// Checks the identification keys; loads identification.model_file into *loaded when set.
+void ValidateIdentificationStage(const Scenario& scenario, const PluginRegistry& registry,
+                                 std::optional<LstmModelFile>* loaded);
+void RunIdentificationStage(RunContext& ctx);
+void ValidateMismatchStage(const Scenario& scenario, const PluginRegistry& registry);
+void RunMismatchStage(RunContext& ctx);
+
+/// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (ERRATA.md item 14).
+long long ScenarioCount(double epsilon, double beta);
 
 /// Json of an Eigen vector.
 nlohmann::json ToJson(const Eigen::VectorXd& v);

@@ -97,7 +97,8 @@ std::string CreateRunDir(const std::string& root, const std::string& name, const
 }  // namespace
 
 namespace {
-void Validate(const Scenario& scenario, const PluginRegistry& registry, std::optional<Dataset>* loaded) {
+void Validate(const Scenario& scenario, const PluginRegistry& registry, std::optional<Dataset>* loaded,
+              std::optional<LstmModelFile>* model) {
   // The plant must be constructible from its options (plugins check cross-option constraints).
   try {
     registry.Create<Plant>(scenario.plugin_name("plant"), scenario.plugin_options("plant"));
@@ -105,17 +106,21 @@ void Validate(const Scenario& scenario, const PluginRegistry& registry, std::opt
     throw InputError(scenario.Location("plant.name") + ": 'plant.options': " + e.what());
   }
   if (scenario.HasStage("dataset")) internal::ValidateDatasetStage(scenario, registry, loaded);
+  if (scenario.HasStage("identification")) internal::ValidateIdentificationStage(scenario, registry, model);
+  if (scenario.HasStage("mismatch")) internal::ValidateMismatchStage(scenario, registry);
 }
 }  // namespace
 
 void ValidateScenarioForRun(const Scenario& scenario, const PluginRegistry& registry) {
   std::optional<Dataset> loaded;
-  Validate(scenario, registry, &loaded);
+  std::optional<LstmModelFile> model;
+  Validate(scenario, registry, &loaded, &model);
 }
 
 RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry, const RunOptions& options) {
   std::optional<Dataset> loaded;
-  Validate(scenario, registry, &loaded);
+  std::optional<LstmModelFile> model;
+  Validate(scenario, registry, &loaded, &model);
   RunOutcome outcome;
   if (!options.run_id.empty() && (options.run_id.find('/') != std::string::npos || options.run_id[0] == '.')) {
     throw InputError("--run-id '" + options.run_id + "' must be a plain folder name");
@@ -124,6 +129,7 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
   outcome.run_dir = CreateRunDir(options.results_root, scenario.name(), id);
   RunContext ctx(scenario, registry, options, outcome.run_dir);
   ctx.dataset = std::move(loaded);
+  ctx.model = std::move(model);
   const auto t0 = std::chrono::steady_clock::now();
   try {
     WriteFileAtomic(ctx.Path("scenario.yaml"), scenario.AsRunYaml());
@@ -135,6 +141,8 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     ctx.summary["issmpc_version"] = ISSMPC_VERSION_STRING;
     ctx.summary["stages"] = scenario.values().GetStringList("stages");
     if (scenario.HasStage("dataset")) internal::RunDatasetStage(ctx);
+    if (scenario.HasStage("identification")) internal::RunIdentificationStage(ctx);
+    if (scenario.HasStage("mismatch")) internal::RunMismatchStage(ctx);
 
     ctx.timing["total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     nlohmann::json summary = ctx.summary;

@@ -312,6 +312,12 @@ Scenario LoadScenarioText(const std::string& text, const std::string& path, cons
   for (const auto& ps : schema.plugin_sections) {
     const std::string key = ps.section + ".name";
     const std::string& name = sc.values_.GetString(key);
+    bool needed = ps.stages.empty();
+    for (const auto& st : ps.stages) needed = needed || sc.HasStage(st);
+    if (!needed && !registry.Has(ps.category, name)) {
+      sc.plugin_options_[ps.section] = Options();
+      continue;
+    }
     if (!registry.Has(ps.category, name)) {
       try {
         registry.Descriptor(ps.category, name);

@@ -13,7 +13,7 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::String("name", "", "Scenario name; results go to results/<name>/<run id>/. Default: the file name without extension."));
     k.push_back(S::String("description", "", "Free text, copied to summary.json."));
     k.push_back(S::Int("seed", 1, "Seed of every random choice of the run (excitation, noise, initial states). Same seed, same numbers.", 0));
-    k.push_back(S::StringList("stages", {"dataset"}, "Stages to run, in pipeline order.", {"dataset"}, 1));
+    k.push_back(S::StringList("stages", {"dataset"}, "Stages to run, in pipeline order: dataset → identification (training, certificate, FIT) → mismatch (ρ_w).", {"dataset", "identification", "mismatch"}, 1));
     // ---- plant ------------------------------------------------------------------------------------
     k.push_back(S::String("plant.name", "ph_reactor", "Plant plugin (see `issmpc plugins`)."));
     k.push_back(S::Double("plant.sample_time_s", 10.0, "Sampling time Ts in seconds; inputs are held constant over each sample (zero-order hold). Paper: 10 s.", 0.0, 1.0e6, true));
@@ -36,6 +36,28 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::StringList("dataset.save", {"mat", "csv"}, "Formats in which the data set is written to the run folder.", {"mat", "csv"}));
     k.push_back(S::String("dataset.figure_split", "test", "Split of the experiment shown in the data set figure.", {"train", "validation", "test"}));
     k.push_back(S::Int("dataset.figure_experiment", 0, "Index (from 0) of the experiment shown in the data set figure.", 0, 1e9));
+    // ---- identification ---------------------------------------------------------------------------
+    k.push_back(S::String("identification.model_file", "", "Load a trained model (issmpc-lstm JSON, e.g. a previous run's model.json) instead of training; empty: train."));
+    k.push_back(S::Int("identification.nx", 7, "LSTM size n_x (paper: 7).", 1, 256));
+    k.push_back(S::Int("identification.washout_steps", 50, "Initial samples of each experiment left out of the MSE and of FIT (the initial state is forgotten).", 0, 1e9));
+    k.push_back(S::Double("identification.rho_plus", 4e-3, "ρ⁺: weight of a violated δISS residual in the loss (paper: 4e-3; ERRATA.md item 9).", 0.0));
+    k.push_back(S::Double("identification.rho_minus", 2e-5, "ρ⁻: weight of an over-fulfilled δISS residual (paper: 2e-5; ERRATA.md item 9).", 0.0));
+    k.push_back(S::Double("identification.clearance", 0.05, "ε: the δISS penalty is minimal at r = −ε (ERRATA.md item 9; the paper's r1 = −0.049 fits 0.05).", 0.0, 1.0));
+    k.push_back(S::Int("identification.max_iterations", 300, "Iterations (ceres) or epochs (rmsprop) per restart.", 1, 1e9));
+    k.push_back(S::Double("identification.max_wall_time_s", 600, "Wall-clock budget of the whole training, seconds. A run that hits it is no longer reproducible bit for bit.", 0.0, 1e7, true));
+    k.push_back(S::Int("identification.restarts", 1, "Independent initialisations; the best certified model on validation is kept.", 1, 1000));
+    k.push_back(S::String("identification.fit_initial_state", "random", "Initial LSTM state of the FIT free run on the test split: 'random' (seeded, in the invariant set, as the paper) or 'zero'.", {"random", "zero"}));
+    k.push_back(S::String("trainer.name", "ceres", "Trainer plugin (see `issmpc plugins`): ceres (Levenberg–Marquardt / L-BFGS) or rmsprop (the paper's)."));
+    s.plugin_sections.push_back({"trainer", PluginCategory::kTrainer, "ceres", {"identification"}});
+    // ---- model–plant mismatch (Section "Model-plant mismatch and robustness") -------------------
+    k.push_back(S::Double("mismatch.epsilon", 0.01, "ε of the scenario approach: P{‖w‖∞ > ρ_w} ≤ ε.", 0.0, 1.0, true));
+    k.push_back(S::Double("mismatch.beta", 1e-6, "β: the bound holds with confidence 1 − β.", 0.0, 1.0, true));
+    k.push_back(S::Int("mismatch.scenarios", 0, "Number K of scenarios; 0: the smallest K ≥ (2/ε)(ln(1/β) + 1) (ERRATA.md item 14: 2964 for ε = 0.01, β = 1e-6).", 0, 1e8));
+    k.push_back(S::Int("mismatch.horizon_steps", 300, "Length τ of each scenario's input sequence, samples.", 2, 1e7));
+    k.push_back(S::Int("mismatch.washout_steps", 50, "Initial samples of each scenario left out of ‖w‖∞: the LSTM starts from a random state of its invariant set and the plant from a random steady state, so the first samples measure the initial-state mismatch, not the model's.", 0, 1e9));
+    k.push_back(S::Int("mismatch.hold_min_samples", 30, "MPRS shortest hold of the scenario inputs, samples.", 1, 1e9));
+    k.push_back(S::Int("mismatch.hold_max_samples", 100, "MPRS longest hold of the scenario inputs, samples.", 1, 1e9));
+    k.push_back(S::Bool("mismatch.noise", true, "Plant output with its measurement noise (plant.output_noise_std), as the paper's y_m."));
     return s;
   }();
   return schema;

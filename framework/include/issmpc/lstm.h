@@ -74,7 +74,7 @@ class LstmModel {
   /// Free run from (x0, ξ0) over u (T × n_u): returns y (T × n_y) with y(k) = C ξ(k) + b_y.
   Eigen::MatrixXd Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& x0, const Eigen::VectorXd& xi0) const;
 
-  /// Random weights, uniform in [−scale, scale] (seeded; Glorot-like default scale 1/√n_x), b_f = +1.
+  /// Random weights and biases, uniform in [−scale, scale] (seeded; default scale 1/√n_x), b_y = 0.
   static LstmModel Random(int nx, int nu, int ny, std::uint64_t seed, double scale = -1.0);
 
  private:

@@ -19,6 +19,9 @@ struct PluginSectionSpec {
   std::string section;
   PluginCategory category;
   std::string default_name;
+  /// Stages that use the plugin. The name must be a loaded plugin when one of them is run; otherwise
+  /// an unknown name is not an error (its options are still checked when the plugin is loaded).
+  std::vector<std::string> stages;
 };
 
 /// The framework's scenario schema: flat dotted keys ("dataset.hold_min_samples") plus plugin sections.

@@ -1,0 +1,232 @@
+// Stage "identification": train the LSTM (or load a trained one), certify it (Props. 1–2), and
+// measure its FIT on the test split (eq. example:fit) with the figure of the paper's Fig. 3.
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "issmpc/error.h"
+#include "issmpc/files.h"
+#include "issmpc/plot.h"
+#include "issmpc/rng.h"
+#include "issmpc/trainer.h"
+#include "run_context.h"
+
+namespace issmpc::internal {
+namespace {
+
+constexpr std::uint64_t kFitStream = 0x30000;
+
+TrainingOptions OptionsFrom(const RunContext& ctx) {
+  const auto& v = ctx.scenario.values();
+  TrainingOptions o;
+  o.nx = static_cast<int>(v.GetInt("identification.nx"));
+  o.washout_steps = static_cast<int>(v.GetInt("identification.washout_steps"));
+  o.rho_plus = v.GetDouble("identification.rho_plus");
+  o.rho_minus = v.GetDouble("identification.rho_minus");
+  o.clearance = v.GetDouble("identification.clearance");
+  o.seed = static_cast<std::uint64_t>(ctx.scenario.seed());
+  o.max_iterations = static_cast<int>(v.GetInt("identification.max_iterations"));
+  o.max_wall_time_s = v.GetDouble("identification.max_wall_time_s");
+  o.restarts = static_cast<int>(v.GetInt("identification.restarts"));
+  o.jobs = ctx.jobs();
+  o.progress = ctx.progress_enabled();
+  return o;
+}
+
+struct FitResult {
+  double measured = 0, clean = NAN;
+  Eigen::MatrixXd y_model;  // physical units, first test experiment
+};
+
+// FIT of the free run over each experiment of a split, from a random state of the invariant set
+// (x_j ∈ [−x̄, x̄], ξ_j ∈ (−1, 1)) or from zero; after the washout.
+FitResult Fit(const LstmModelFile& mf, const std::vector<Experiment>& exps, int washout, bool random_state,
+              std::uint64_t seed, std::uint64_t stream) {
+  FitResult r;
+  const LstmModel& m = mf.model;
+  const LstmCertificate cert = Certify(m, 1.0);
+  const double xb = std::isfinite(cert.x_bound) && cert.x_bound > 0 ? cert.x_bound : 1.0;
+  double sum = 0, sum_clean = 0;
+  int n_clean = 0;
+  for (std::size_t e = 0; e < exps.size(); ++e) {
+    Rng rng(seed, stream + e);
+    Eigen::VectorXd x0 = Eigen::VectorXd::Zero(m.nx()), xi0 = Eigen::VectorXd::Zero(m.nx());
+    if (random_state) {
+      for (int j = 0; j < m.nx(); ++j) {
+        x0[j] = rng.Uniform(-xb, xb);
+        xi0[j] = rng.Uniform(-1.0, 1.0);
+      }
+    }
+    const Eigen::MatrixXd y = mf.normalization.DenormalizeY(m.Simulate(mf.normalization.NormalizeU(exps[e].u), x0, xi0));
+    const int T = static_cast<int>(y.rows());
+    const int w = std::min(washout, T - 1);
+    sum += FitPercent(exps[e].y.bottomRows(T - w), y.bottomRows(T - w));
+    if (exps[e].has_clean_output()) {
+      sum_clean += FitPercent(exps[e].y_clean.bottomRows(T - w), y.bottomRows(T - w));
+      ++n_clean;
+    }
+    if (e == 0) r.y_model = y;
+  }
+  r.measured = sum / exps.size();
+  if (n_clean == static_cast<int>(exps.size())) r.clean = sum_clean / n_clean;
+  return r;
+}
+
+nlohmann::json CertificateToJsonObject(const LstmCertificate& c) { return nlohmann::json::parse(CertificateJson(c)); }
+
+void WriteTrainingLog(RunContext& ctx, const TrainingResult& res) {
+  std::ostringstream ss;
+  ss.precision(10);
+  ss << "restart,iteration,loss,mse,r1,r2,validation_mse,validation_fit_percent,wall_time_s\n";
+  for (const auto& it : res.log) {
+    ss << it.restart << ',' << it.iteration << ',' << it.loss << ',' << it.mse << ',' << it.r1 << ',' << it.r2 << ','
+       << it.validation_mse << ',' << it.validation_fit_percent << ',' << it.wall_time_s << '\n';
+  }
+  WriteFileAtomic(ctx.Path("training_log.csv"), ss.str());
+  if (res.log.size() < 2) return;
+  Figure fig;
+  fig.title = ctx.scenario.name() + ": training (" + ctx.scenario.plugin_name("trainer") + ")";
+  fig.xlabel = "iteration (over restarts)";
+  const int n = static_cast<int>(res.log.size());
+  Eigen::VectorXd it(n), fit(n), r1(n), r2(n), loss(n);
+  for (int i = 0; i < n; ++i) {
+    it[i] = i;
+    fit[i] = res.log[i].validation_fit_percent;
+    r1[i] = res.log[i].r1;
+    r2[i] = res.log[i].r2;
+    loss[i] = std::log10(std::max(res.log[i].loss, 1e-300));
+  }
+  PlotPanel p1{"validation FIT [%]", {{"validation FIT", it, fit, "lines", "#1f77b4", 1.5}}};
+  PlotPanel p2{"log10 loss", {{"loss", it, loss, "lines", "#333333", 1.5}}};
+  PlotPanel p3{"δISS residuals", {{"r1", it, r1, "lines", "#d62728", 1.5}, {"r2", it, r2, "lines", "#2ca02c", 1.5}}};
+  fig.panels = {p1, p2, p3};
+  fig.panel_height_px = 260;
+  RenderFigure(fig, ctx.Path("figures/training.png"));
+}
+
+}  // namespace
+
+void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry, std::optional<LstmModelFile>* loaded) {
+  if (!sc.HasStage("dataset")) {
+    sc.Fail("stages", "lists 'identification' without 'dataset': training and FIT need a data set (use dataset.source: file to load one)");
+  }
+  const auto& v = sc.values();
+  const std::string& file = v.GetString("identification.model_file");
+  auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
+  if (!file.empty()) {
+    try {
+      *loaded = LoadModelFile(file);
+    } catch (const InputError& e) {
+      throw InputError(sc.Location("identification.model_file") + ": 'identification.model_file': " + e.what());
+    }
+    const LstmModel& m = (*loaded)->model;
+    if (m.nu() != plant->num_inputs() || m.ny() != plant->num_outputs()) {
+      sc.Fail("identification.model_file", "holds a model with " + std::to_string(m.nu()) + " input(s) and " +
+                                               std::to_string(m.ny()) + " output(s), but plant '" + sc.plugin_name("plant") +
+                                               "' has " + std::to_string(plant->num_inputs()) + " and " +
+                                               std::to_string(plant->num_outputs()));
+    }
+    return;
+  }
+  try {
+    registry.Create<Trainer>(sc.plugin_name("trainer"), sc.plugin_options("trainer"));
+  } catch (const InputError& e) {
+    throw InputError(sc.Location("trainer.name") + ": 'trainer.options': " + e.what());
+  }
+  if (v.GetString("dataset.source") == "generate" &&
+      v.GetInt("identification.washout_steps") + 1 >= v.GetInt("dataset.samples_per_experiment")) {
+    sc.Fail("identification.washout_steps", "= " + std::to_string(v.GetInt("identification.washout_steps")) +
+                                                " leaves no samples of the " +
+                                                std::to_string(v.GetInt("dataset.samples_per_experiment")) +
+                                                "-sample experiments to fit");
+  }
+}
+
+void RunIdentificationStage(RunContext& ctx) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Scenario& sc = ctx.scenario;
+  const auto& v = sc.values();
+  const Dataset& ds = *ctx.dataset;
+  nlohmann::json j;
+  if (ctx.model) {
+    ctx.Log("identification: loaded " + v.GetString("identification.model_file"));
+    j["model_source"] = v.GetString("identification.model_file");
+  } else {
+    const TrainingOptions opts = OptionsFrom(ctx);
+    const TrainingProblem problem(ds, opts);
+    auto trainer = ctx.registry.Create<Trainer>(sc.plugin_name("trainer"), sc.plugin_options("trainer"));
+    ctx.Log("identification: training an n_x = " + std::to_string(opts.nx) + " LSTM with '" + sc.plugin_name("trainer") +
+            "' on " + std::to_string(problem.num_train()) + " experiments (" + std::to_string(problem.total_residuals()) +
+            " residuals), budget " + std::to_string(opts.max_iterations) + " iterations / " +
+            std::to_string(opts.max_wall_time_s) + " s");
+    const TrainingResult res = trainer->Train(problem);
+    WriteTrainingLog(ctx, res);
+    if (!res.usable()) throw StageError("identification: training failed: " + res.message);
+    LstmModelFile mf;
+    mf.model = res.model;
+    mf.normalization = ds.normalization;
+    mf.sample_time_s = ds.sample_time_s;
+    mf.input_names = ds.input_names;
+    mf.output_names = ds.output_names;
+    mf.metadata = {{"trainer", sc.plugin_name("trainer")},  {"status", ToString(res.status)},
+                   {"scenario", sc.name()},                 {"seed", std::to_string(sc.seed())},
+                   {"iterations", std::to_string(res.iterations)}};
+    ctx.model = std::move(mf);
+    j["model_source"] = "trained";
+    j["training"] = {{"plugin", sc.plugin_name("trainer")},
+                     {"status", ToString(res.status)},
+                     {"message", res.message},
+                     {"iterations", res.iterations},
+                     {"best_restart", res.best_restart},
+                     {"best_validation_mse", res.best_validation_mse},
+                     {"timing", {{"wall_time_s", res.wall_time_s}}}};
+    ctx.timing["training_s"] = res.wall_time_s;
+    ctx.Log("identification: " + std::string(ToString(res.status)) + " after " + std::to_string(res.iterations) +
+            " iterations in " + std::to_string(res.wall_time_s) + " s: " + res.message);
+  }
+  const LstmModelFile& mf = *ctx.model;
+  SaveModelFile(mf, ctx.Path("model.json"));
+  const LstmCertificate cert = Certify(mf.model, 1.0);
+  j["certificate"] = CertificateToJsonObject(cert);
+  const int washout = static_cast<int>(v.GetInt("identification.washout_steps"));
+  const bool random_state = v.GetString("identification.fit_initial_state") == "random";
+  const std::uint64_t seed = static_cast<std::uint64_t>(sc.seed());
+  const FitResult test = Fit(mf, ds.test, washout, random_state, seed, kFitStream);
+  const FitResult val = Fit(mf, ds.validation, washout, random_state, seed, kFitStream + 0x1000);
+  const FitResult train = Fit(mf, ds.train, washout, random_state, seed, kFitStream + 0x2000);
+  j["fit_test_percent"] = test.measured;
+  if (std::isfinite(test.clean)) j["fit_test_clean_percent"] = test.clean;
+  j["fit_percent"] = {{"train", train.measured}, {"validation", val.measured}, {"test", test.measured}};
+  j["fit_washout_steps"] = washout;
+  j["fit_initial_state"] = v.GetString("identification.fit_initial_state");
+  j["model_file"] = "model.json";
+  ctx.summary["fit_test_percent"] = test.measured;
+  ctx.summary["certificate"] = {{"r1", cert.r1}, {"r2", cert.r2}, {"rho_a_delta", cert.rho_A_delta},
+                                {"iss", cert.iss}, {"delta_iss", cert.delta_iss}};
+  if (j.contains("training")) ctx.summary["training"] = j["training"];
+  ctx.summary["identification"] = j;
+
+  // Fig. 3 of the paper: measured vs simulated output on the test experiment.
+  const Experiment& e = ds.test.at(0);
+  const int T = e.num_samples();
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(T, 0.0, ds.sample_time_s * (T - 1));
+  Figure fig;
+  std::ostringstream title;
+  title.precision(4);
+  title << sc.name() << ": LSTM on the test experiment (FIT " << test.measured << " %, r1 = " << cert.r1
+        << ", r2 = " << cert.r2 << ")";
+  fig.title = title.str();
+  PlotPanel p{ds.output_names[0],
+              {{"measured " + ds.output_names[0], t, e.y.col(0), "lines", "#e6a700", 1.2},
+               {"LSTM free run", t, test.y_model.col(0), "dotted", "#7b2d8b", 2.0}}};
+  fig.panels = {p};
+  fig.panel_height_px = 420;
+  RenderFigure(fig, ctx.Path("figures/fit_test.png"));
+
+  ctx.timing["identification_total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ctx.Log("identification: test FIT " + std::to_string(test.measured) + " % (noise-free " + std::to_string(test.clean) +
+          " %), r1 = " + std::to_string(cert.r1) + ", r2 = " + std::to_string(cert.r2) +
+          (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
+}
+
+}  // namespace issmpc::internal

@@ -1,0 +1,136 @@
+// Stage "mismatch": a probabilistic bound ρ_w of the model–plant mismatch w = y_plant − y_LSTM by the
+// scenario approach (paper, Section "Model-plant mismatch and robustness", eqs.
+// (verification:scenario)–(verification:Nscen); ERRATA.md item 14).
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+
+#include "issmpc/error.h"
+#include "issmpc/parallel.h"
+#include "issmpc/plot.h"
+#include "issmpc/signals.h"
+#include "issmpc/simulation.h"
+#include "run_context.h"
+
+namespace issmpc::internal {
+namespace {
+constexpr std::uint64_t kMismatchStream = 0x40000;
+}  // namespace
+
+long long ScenarioCount(double epsilon, double beta) {
+  // K ≥ (2/ε)(ln(1/β) + d) with one decision variable (d = 1).
+  return static_cast<long long>(std::ceil(2.0 / epsilon * (std::log(1.0 / beta) + 1.0) - 1e-9));
+}
+
+void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry) {
+  (void)registry;
+  if (!sc.HasStage("identification")) {
+    sc.Fail("stages", "lists 'mismatch' without 'identification': ρ_w needs a model (use identification.model_file to load one)");
+  }
+  const auto& v = sc.values();
+  if (v.GetInt("mismatch.hold_max_samples") < v.GetInt("mismatch.hold_min_samples")) {
+    sc.Fail("mismatch.hold_max_samples", "must be >= mismatch.hold_min_samples");
+  }
+  if (v.GetInt("mismatch.washout_steps") >= v.GetInt("mismatch.horizon_steps")) {
+    sc.Fail("mismatch.washout_steps", "must be shorter than mismatch.horizon_steps");
+  }
+}
+
+void RunMismatchStage(RunContext& ctx) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Scenario& sc = ctx.scenario;
+  const auto& v = sc.values();
+  const LstmModelFile& mf = *ctx.model;
+  const LstmModel& model = mf.model;
+  const double eps = v.GetDouble("mismatch.epsilon"), beta = v.GetDouble("mismatch.beta");
+  const long long K_min = ScenarioCount(eps, beta);
+  const long long K = v.GetInt("mismatch.scenarios") > 0 ? v.GetInt("mismatch.scenarios") : K_min;
+  const int tau = static_cast<int>(v.GetInt("mismatch.horizon_steps"));
+  const int washout = static_cast<int>(v.GetInt("mismatch.washout_steps"));
+  const double Ts = v.GetDouble("plant.sample_time_s");
+  const bool noisy = v.GetBool("mismatch.noise");
+  auto proto = ctx.MakePlant();
+  const int ny = proto->num_outputs();
+  MeasurementNoise noise;
+  const auto& out_std = v.GetDoubleList("plant.output_noise_std");
+  if (noisy) noise.output_std = std::vector<double>(static_cast<std::size_t>(ny), out_std.empty() ? 0.0 : out_std[0]);
+  if (noisy && static_cast<int>(out_std.size()) == ny) noise.output_std = out_std;
+  MprsOptions mprs;
+  mprs.level_min = proto->info().input_min;
+  mprs.level_max = proto->info().input_max;
+  mprs.hold_min_samples = static_cast<int>(v.GetInt("mismatch.hold_min_samples"));
+  mprs.hold_max_samples = static_cast<int>(v.GetInt("mismatch.hold_max_samples"));
+  const LstmCertificate cert = Certify(model, 1.0);
+  const double xb = std::isfinite(cert.x_bound) && cert.x_bound > 0 ? cert.x_bound : 1.0;
+
+  ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + std::to_string(eps) + ", β = " + std::to_string(beta) +
+          ", K_min = " + std::to_string(K_min) + ") of " + std::to_string(tau) + " samples on " +
+          std::to_string(std::min<long long>(ctx.jobs(), K)) + " thread(s)");
+  if (K < K_min) ctx.Log("mismatch: warning: K = " + std::to_string(K) + " < K_min: the (ε, β) guarantee does not hold");
+  std::vector<double> w_inf(static_cast<std::size_t>(K), 0.0), w_inf_phys(static_cast<std::size_t>(K), 0.0);
+  std::atomic<int> done{0};
+  Progress progress("mismatch", static_cast<int>(K), ctx.progress_enabled());
+  // Each scenario draws from its own stream and builds its own plant: the result is the same for any
+  // number of threads.
+  ParallelFor(static_cast<int>(K), ctx.jobs(), [&](int i) {
+    auto plant = ctx.MakePlant();
+    Rng rng(static_cast<std::uint64_t>(sc.seed()), kMismatchStream + static_cast<std::uint64_t>(i));
+    Eigen::VectorXd x0(model.nx()), xi0(model.nx());
+    for (int j = 0; j < model.nx(); ++j) {
+      x0[j] = rng.Uniform(-xb, xb);
+      xi0[j] = rng.Uniform(-1.0, 1.0);
+    }
+    Eigen::VectorXd u0(plant->num_inputs());
+    for (int j = 0; j < u0.size(); ++j) u0[j] = rng.Uniform(mprs.level_min[j], mprs.level_max[j]);
+    const Eigen::MatrixXd u = MakeMprs(mprs, tau, &rng);
+    Eigen::VectorXd xp;
+    PlantResult r = plant->SteadyState(u0, &xp);
+    if (!r.ok()) throw StageError("mismatch, scenario " + std::to_string(i) + ": " + r.message);
+    plant->Reset(xp, 0.0);
+    const SampledRun run = SimulateSampled(*plant, u, Ts, noisy ? &noise : nullptr, &rng);
+    if (!run.result.ok()) throw StageError("mismatch, scenario " + std::to_string(i) + ": " + run.result.message);
+    const Eigen::MatrixXd y_lstm_n = model.Simulate(mf.normalization.NormalizeU(u), x0, xi0);
+    const Eigen::MatrixXd y_plant_n = mf.normalization.NormalizeY(run.y_measured);
+    const Eigen::MatrixXd w = (y_plant_n - y_lstm_n).bottomRows(tau - washout);
+    const Eigen::MatrixXd w_phys = (run.y_measured - mf.normalization.DenormalizeY(y_lstm_n)).bottomRows(tau - washout);
+    w_inf[i] = w.cwiseAbs().maxCoeff();
+    w_inf_phys[i] = w_phys.cwiseAbs().maxCoeff();
+    progress.Tick(++done);
+  });
+  progress.Finish();
+  // ρ_w* = max_i ‖w⁽ⁱ⁾‖∞, eq. (verification:scenario).
+  const double rho = *std::max_element(w_inf.begin(), w_inf.end());
+  const double rho_phys = *std::max_element(w_inf_phys.begin(), w_inf_phys.end());
+  std::vector<double> sorted = w_inf_phys;
+  std::sort(sorted.begin(), sorted.end());
+  const double median_phys = sorted[sorted.size() / 2];
+  ctx.summary["rho_w"] = {{"epsilon", eps},
+                          {"beta", beta},
+                          {"scenarios", K},
+                          {"scenarios_required", K_min},
+                          {"horizon_steps", tau},
+                          {"washout_steps", washout},
+                          {"noise", noisy},
+                          {"value", rho},
+                          {"value_normalized", rho},
+                          {"value_physical", rho_phys},
+                          {"physical_unit", proto->info().output_units.empty() ? "" : proto->info().output_units[0]},
+                          {"median_scenario_physical", median_phys}};
+  // Distribution of the scenarios' ‖w‖∞ (physical units), sorted: an empirical CDF.
+  Figure fig;
+  fig.title = sc.name() + ": model-plant mismatch, K = " + std::to_string(K) + " scenarios, rho_w = " +
+              std::to_string(rho_phys) + " " + (proto->info().output_units.empty() ? "" : proto->info().output_units[0]);
+  fig.xlabel = "||w||_inf of a scenario [" + (proto->info().output_units.empty() ? std::string() : proto->info().output_units[0]) + "]";
+  Eigen::VectorXd xs = Eigen::Map<const Eigen::VectorXd>(sorted.data(), static_cast<Eigen::Index>(sorted.size()));
+  Eigen::VectorXd cdf = Eigen::VectorXd::LinSpaced(xs.size(), 1.0 / xs.size(), 1.0);
+  fig.panels = {PlotPanel{"empirical CDF", {{"scenarios", xs, cdf, "steps", "#1f77b4", 1.5}}}};
+  fig.panel_height_px = 380;
+  RenderFigure(fig, ctx.Path("figures/mismatch_cdf.png"));
+  ctx.timing["mismatch_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ctx.Log("mismatch: rho_w = " + std::to_string(rho) + " (normalised), " + std::to_string(rho_phys) + " in " +
+          (proto->info().output_units.empty() ? std::string("output units") : proto->info().output_units[0]) + " in " +
+          std::to_string(ctx.timing["mismatch_s"].get<double>()) + " s");
+}
+
+}  // namespace issmpc::internal
