@@ -4,6 +4,7 @@
 // 2–3, independently of the plugin's code.
 // The suite is named after the plugin (ph_reactor) so that `ctest -R ph` selects these tests.
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <iostream>
 #include <map>
@@ -197,8 +198,22 @@ TEST(ph_reactor, StepResponseMatchesErrata) {
 // Tolerances: 2e-9 M on W, 1e-6 relative on h and 3e-5 pH: a few times those estimates, and still
 // three orders below any modelling or Jacobian slip (those show up at 1e-2 pH and above) and four
 // below the measurement noise (0.02 pH, ERRATA item 5).
-TEST(ph_reactor, CvodeAgreesWithRk4OverMultiLevelInput) {
-  auto plant = MakePlant();
+// Both ways of handling the sample boundary are checked: restarting CVODE at every sample
+// (reinit_every_sample: true) and restarting only where the input changes (the default).
+std::unique_ptr<Plant> MakePlantWith(const std::string& key, const std::string& value) {
+  auto& registry = issmpc::test::BuildRegistry();
+  const auto& schema = registry.Descriptor(issmpc::PluginCategory::kPlant, "ph_reactor").options;
+  issmpc::RawValue raw;
+  raw.text = value;
+  raw.location = "test";
+  return registry.Create<Plant>("ph_reactor", issmpc::ParseOptions(schema, {{key, raw}}, "plant.options"));
+}
+
+class CvodeVsRk4 : public ::testing::TestWithParam<bool> {};
+
+TEST_P(CvodeVsRk4, AgreeOverMultiLevelInput) {
+  const bool reinit = GetParam();
+  auto plant = MakePlantWith("reinit_every_sample", reinit ? "true" : "false");
   const Eigen::VectorXd x0 = SteadyStateOf(*plant, 15.6);
   ASSERT_TRUE(plant->Reset(x0).ok());
   Eigen::Vector3d ref = x0;
@@ -218,12 +233,15 @@ TEST(ph_reactor, CvodeAgreesWithRk4OverMultiLevelInput) {
       max_ph_err = std::max(max_ph_err, std::fabs(plant->Output()[0] - RefPh(ref[0], ref[1])));
     }
   }
-  std::cout << "CVODE vs RK4 (dt = 0.05 s) over " << levels.size() * 20 << " samples: max |pH error| = " << max_ph_err
+  std::cout << "CVODE (reinit_every_sample = " << reinit << ") vs RK4 (dt = 0.05 s) over " << levels.size() * 20
+            << " samples: max |pH error| = " << max_ph_err
             << ", max |W error| = " << max_w_err << " M, max relative h error = " << max_h_rel_err << "\n";
   EXPECT_LT(max_ph_err, 3e-5);
   EXPECT_LT(max_w_err, 2e-9);
   EXPECT_LT(max_h_rel_err, 1e-6);
 }
+INSTANTIATE_TEST_SUITE_P(ph_reactor, CvodeVsRk4, ::testing::Bool(),
+                         [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "Reinit" : "Continue"; });
 
 // ---- Charge balance root (ERRATA item 2) --------------------------------------------------------
 TEST(ph_reactor, ChargeBalanceRootHasZeroResidualAndIsMonotone) {
@@ -466,9 +484,10 @@ TEST(ph_reactor, InputRangeMustBeIncreasing) {
 }
 
 // ---- Performance -------------------------------------------------------------------------------
-// 2000 samples at Ts = 10 s of a multi-level excitation (holds 30–100 samples, ERRATA item 5).
+// 2000 samples at Ts = 10 s of a multi-level excitation (holds 30–100 samples, ERRATA item 5), in
+// both boundary modes. Wall and CPU time are printed; CPU time is what is bounded, since the wall
+// time of a loaded machine says little.
 TEST(ph_reactor, Simulates2000SamplesQuickly) {
-  auto plant = MakePlant();
   issmpc::Rng rng(7);
   Eigen::MatrixXd u(2000, 1);
   for (int k = 0; k < 2000;) {
@@ -476,17 +495,31 @@ TEST(ph_reactor, Simulates2000SamplesQuickly) {
     const int hold = static_cast<int>(rng.UniformInt(30, 100));
     for (int j = 0; j < hold && k < 2000; ++j) u(k++, 0) = level;
   }
-  ASSERT_TRUE(plant->Reset(SteadyStateOf(*plant, u(0, 0))).ok());
-  const auto t0 = std::chrono::steady_clock::now();
-  const issmpc::SampledRun run = issmpc::SimulateSampled(*plant, u, 10.0);
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  ASSERT_TRUE(run.result.ok()) << run.result.message;
-  EXPECT_EQ(run.samples_completed, 2000);
-  EXPECT_TRUE(run.y_clean.allFinite());
-  std::cout << "2000 samples at Ts = 10 s: " << ms << " ms\n";
-  ::testing::Test::RecordProperty("simulate_2000_samples_ms", std::to_string(ms));
-  // Target < 100 ms in Release; the bound leaves room for Debug and sanitizer builds.
-  EXPECT_LT(ms, 2000.0);
+  Eigen::VectorXd y_continue;
+  for (const char* reinit : {"false", "true"}) {
+    auto plant = MakePlantWith("reinit_every_sample", reinit);
+    ASSERT_TRUE(plant->Reset(SteadyStateOf(*plant, u(0, 0))).ok());
+    const auto wall0 = std::chrono::steady_clock::now();
+    const std::clock_t cpu0 = std::clock();
+    const issmpc::SampledRun run = issmpc::SimulateSampled(*plant, u, 10.0);
+    const double cpu_ms = 1e3 * static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
+    const double wall_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count();
+    ASSERT_TRUE(run.result.ok()) << run.result.message;
+    EXPECT_EQ(run.samples_completed, 2000);
+    EXPECT_TRUE(run.y_clean.allFinite());
+    std::cout << "2000 samples at Ts = 10 s (reinit_every_sample = " << reinit << "): " << cpu_ms << " ms CPU, "
+              << wall_ms << " ms wall\n";
+    ::testing::Test::RecordProperty(std::string("simulate_2000_samples_cpu_ms_reinit_") + reinit,
+                                    std::to_string(cpu_ms));
+    // Target < 100 ms in Release; the bound leaves room for Debug and sanitizer builds.
+    EXPECT_LT(cpu_ms, 2000.0);
+    if (y_continue.size() == 0) {
+      y_continue = run.y_clean.col(0);
+    } else {
+      EXPECT_LT((run.y_clean.col(0) - y_continue).cwiseAbs().maxCoeff(), 3e-5);  // see CvodeVsRk4
+    }
+  }
 }
 
 }  // namespace

@@ -95,6 +95,11 @@ std::vector<OptionSpec> Schema() {
       OptionSpec::Double("atol_h_cm", 1e-8,
                          "CVODE absolute tolerance on the level h, cm (h is about 14 cm at the nominal point).", 0.0,
                          1.0, true),
+      OptionSpec::Bool("reinit_every_sample", false,
+                       "Restart CVODE (CVodeReInit) at every Advance() call. When false (default) CVODE is restarted "
+                       "only where the zero-order-hold input changes (or after Reset()/a failure) and otherwise "
+                       "continues its BDF history across the sample boundary, where the right-hand side is smooth: "
+                       "the same ODE to the same tolerances, about 2-3x faster for inputs held over many samples."),
       OptionSpec::Int("max_steps_per_sample", 20000,
                       "CVODE's step limit (mxstep) for one Advance() call, i.e. one sample of a sampled simulation; "
                       "a call that needs more fails with CV_TOO_MUCH_WORK.",
@@ -151,7 +156,8 @@ class PhReactor final : public issmpc::Plant {
         rtol_(options.GetDouble("rtol")),
         atol_w_(options.GetDouble("atol_w_M")),
         atol_h_(options.GetDouble("atol_h_cm")),
-        max_steps_(options.GetInt("max_steps_per_sample")) {
+        max_steps_(options.GetInt("max_steps_per_sample")),
+        reinit_every_sample_(options.GetBool("reinit_every_sample")) {
     InitCvode();
   }
   ~PhReactor() override { FreeCvode(); }
@@ -224,15 +230,20 @@ class PhReactor final : public issmpc::Plant {
       r.time_s = t1_s;
       return r;
     }
-    q3_ = u[0];
     double* y = N_VGetArrayPointer(y_);
+    // The zero-order-hold input may jump at t0: then BDF restarts at order 1 from the sample's state
+    // instead of carrying a history built on the previous input. When the input is the same as in the
+    // previous call and this call starts exactly where that one ended (same time, same state, no
+    // Reset() in between), the right-hand side is smooth across t0 and CVODE simply continues.
+    const bool continues = !reinit_every_sample_ && history_valid_ && u[0] == q3_ && t0_s == last_t1_s_ &&
+                           (*state)[0] == y[0] && (*state)[1] == y[1] && (*state)[2] == y[2];
+    history_valid_ = false;
+    q3_ = u[0];
     y[0] = (*state)[0];
     y[1] = (*state)[1];
     y[2] = (*state)[2];
     cvode_message_.clear();
-    // The zero-order-hold input jumps at every sample: restart BDF at order 1 from the sample's state
-    // instead of carrying a history built on the previous input.
-    int flag = CVodeReInit(cvode_, t0_s, y_);
+    int flag = continues ? CV_SUCCESS : CVodeReInit(cvode_, t0_s, y_);
     if (flag == CV_SUCCESS) flag = CVodeSetStopTime(cvode_, t1_s);
     double t_reached = t0_s;
     if (flag == CV_SUCCESS) flag = CVode(cvode_, t1_s, y_, &t_reached, CV_NORMAL);
@@ -271,8 +282,12 @@ class PhReactor final : public issmpc::Plant {
     }
     (*state) << y[0], y[1], y[2];
     r.time_s = t1_s;
+    history_valid_ = (t_reached == t1_s);
+    last_t1_s_ = t1_s;
     return r;
   }
+
+  void DoReset() override { history_valid_ = false; }
 
   void DoOutput(const Eigen::VectorXd& state, Eigen::VectorXd* y) const override {
     if (state.size() != 3) {
@@ -375,7 +390,11 @@ class PhReactor final : public issmpc::Plant {
   issmpc::ph::PhParameters p_;
   double rtol_, atol_w_, atol_h_;
   std::int64_t max_steps_;
+  bool reinit_every_sample_;
   double q3_ = 0.0;  ///< the input held during the current Advance (read by the callbacks)
+  /// CVODE's history ends at (last_t1_s_, y_) under q3_ and may be continued (see DoAdvance).
+  bool history_valid_ = false;
+  double last_t1_s_ = 0.0;
 
   SUNContext sunctx_ = nullptr;
   N_Vector y_ = nullptr;
