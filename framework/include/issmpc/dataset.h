@@ -64,7 +64,24 @@ SplitSummary Summarize(const std::vector<Experiment>& experiments);
 //   U_train, Y_train, U_val, Y_val, U_test, Y_test: T × E matrices for a SISO data set (one column per
 //   experiment; Dataset_6000.mat has E = 1), scalars U_min, U_max. Written in addition by issmpc:
 //   Y_train_clean, Y_val_clean, Y_test_clean (when known), Y_min, Y_max, Ts.
+//   Reading: each variable must be a real double matrix; Ts, U_min/U_max, Y_min/Y_max and Y_*_clean are
+//   optional (pairs come together). Writing: MAT v5 (zlib-compressed), SISO only, all experiments of a
+//   split of equal length (else use CSV).
 // CSV: one long table, header `split,experiment,k,t_s,<inputs>,<outputs>[,<output>_clean...]`.
+//   Line 1 (required) names the variables and carries the metadata, space-separated key=value, lists
+//   comma-separated, one value per channel:
+//     # issmpc dataset v1 inputs=q3 outputs=pH sample_time_s=10 u_min=12.5 u_max=17 y_min=5.9 y_max=9.2
+//   inputs and outputs are required; sample_time_s (else DatasetImportOptions::sample_time_s) and the
+//   pairs u_min/u_max, y_min/y_max (else taken from the training split as for .mat) are optional.
+//   Line 2 is the header; after split,experiment,k,t_s it holds every input and output named on line 1
+//   (in any order) and, optionally, `<output>_clean` for every output. Then one row per sample:
+//     train,0,0,0,15.6,7.03,7.02
+//   split ∈ {train, validation, test}; the rows of one experiment are contiguous with k = 0, 1, 2, …;
+//   experiments of a split are numbered 0, 1, 2, … in file order; t_s = k·sample_time_s is informational.
+//   `_clean` fields are empty for an experiment without a noise-free output. Numbers are written in the
+//   shortest form that reads back to the same double (a round trip is exact); NaN/Inf are rejected.
+//   Blank lines and further lines starting with '#' are ignored; names contain no spaces, commas, '=',
+//   '#' or quotes.
 
 struct DatasetImportOptions {
   double sample_time_s = 10.0;     ///< used when the file does not say
