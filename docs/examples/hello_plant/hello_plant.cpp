@@ -20,7 +20,6 @@ namespace {  // nothing here needs to be visible outside the module (the build a
 
 using issmpc::OptionSpec;
 using issmpc::PlantResult;
-using issmpc::PlantStatus;
 
 /// The plugin's options: the keys a scenario may write under `plant.options` (or `--option k=v` on
 /// the command line). The framework checks the user's keys against this list, so the plant only ever
