@@ -449,6 +449,23 @@ TEST(LstmSequenceEvaluator, WashoutNotShorterThanTheExperimentIsAnInputError) {
   EXPECT_NEAR(mse, (y.row(9) - c.y_target.row(9)).squaredNorm(), 1e-15);
 }
 
+// A negative washout is no window start either. As it is, Mse silently divides the sum over the T
+// samples by n_y·(T − washout) > n_y·T, and Residuals fills only T·n_y of the (T − washout)·n_y rows
+// its contract sizes. Both should refuse it like washout ≥ T.
+TEST(LstmSequenceEvaluator, NegativeWashoutIsAnInputError) {
+  const SeqCase c = MakeCase({3, 1, 1}, 10, 0, 61);
+  LstmSequenceEvaluator ev;
+  try {
+    const double mse = ev.Mse(c.model, c.u, c.y_target, -2, c.x0, c.xi0, nullptr);
+    ADD_FAILURE() << "Mse accepted washout -2 (returned " << mse << "; the full-window MSE is "
+                  << ev.Mse(c.model, c.u, c.y_target, 0, c.x0, c.xi0, nullptr) << ")";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("washout"), std::string::npos) << e.what();
+  }
+  std::vector<double> r(12, std::nan(""));
+  EXPECT_THROW(ev.Residuals(c.model, c.u, c.y_target, -2, c.x0, c.xi0, r.data(), nullptr), InputError);
+}
+
 // ---- Parameters and Random ---------------------------------------------------------------------------
 
 TEST(LstmParams, RoundTripAndLayout) {
