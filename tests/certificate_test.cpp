@@ -6,13 +6,12 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <vector>
-
-#include <Eigen/Eigenvalues>
-#include <Eigen/SVD>
 
 #include "issmpc/lstm.h"
 #include "issmpc/rng.h"
@@ -128,9 +127,9 @@ TEST(CertificateBounds, HandMadeNetworkInfNormsAndTwoNorms) {
   EXPECT_NEAR(GateInfNorm(m, kGateC, 3.0), 1.2 + 0.8 + 0.15, 1e-15);
 
   const LstmBounds b = ComputeBounds(m);
-  EXPECT_NEAR(b.sigma_g_f, Logistic(1.9), 1e-15);   // eq. (model:bound:sigma_g_f)
+  EXPECT_NEAR(b.sigma_g_f, Logistic(1.9), 1e-15);  // eq. (model:bound:sigma_g_f)
   EXPECT_NEAR(b.sigma_g_i, Logistic(1.4), 1e-15);
-  EXPECT_NEAR(b.sigma_g_o, Logistic(1.15), 1e-15);  // eq. (model:bound:sigma_g_o)
+  EXPECT_NEAR(b.sigma_g_o, Logistic(1.15), 1e-15);   // eq. (model:bound:sigma_g_o)
   EXPECT_NEAR(b.sigma_c_c, std::tanh(1.35), 1e-15);  // eq. (model:bound:sigma_c_c)
   // Induced 2-norms (ERRATA.md item 7), closed form for 2 × 2.
   EXPECT_NEAR(b.norm_U_f, Norm2Of2x2(m.Ug(kGateF)), 1e-14);
@@ -227,7 +226,8 @@ TEST(CertificateRandomNetworks, Corollary1AndJuryEquivalences) {
     }
     EXPECT_NEAR(c.iss_residual, c.rho_A - 1, 1e-12);
     if (std::abs(c.rho_A_delta - 1) > 1e-9 && std::abs(c.r1) > 1e-9) {
-      EXPECT_EQ(c.delta_iss, c.rho_A_delta < 1) << "network " << t << ": r1 = " << c.r1 << ", ρ(A_δ) = " << c.rho_A_delta;
+      EXPECT_EQ(c.delta_iss, c.rho_A_delta < 1)
+          << "network " << t << ": r1 = " << c.r1 << ", ρ(A_δ) = " << c.rho_A_delta;
     } else {
       ++skipped;
     }
@@ -457,7 +457,8 @@ bool Smooth(const LstmModel& m, double u_max) {
     const auto gate = static_cast<LstmGate>(g);
     std::vector<double> rows(n);
     for (int j = 0; j < n; ++j)
-      rows[j] = m.Wg(gate).row(j).cwiseAbs().sum() * u_max + m.Ug(gate).row(j).cwiseAbs().sum() + std::abs(m.bg(gate)[j]);
+      rows[j] =
+          m.Wg(gate).row(j).cwiseAbs().sum() * u_max + m.Ug(gate).row(j).cwiseAbs().sum() + std::abs(m.bg(gate)[j]);
     std::sort(rows.rbegin(), rows.rend());
     if (n > 1 && rows[0] - rows[1] < 1e-3) return false;
     const VectorXd sv = Eigen::JacobiSVD<MatrixXd>(m.Ug(gate)).singularValues();

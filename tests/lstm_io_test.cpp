@@ -7,10 +7,9 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "issmpc/certificate.h"
 #include "issmpc/error.h"
@@ -169,12 +168,15 @@ class LstmModelFileRefusal : public ::testing::Test {
     } catch (const InputError& e) {
       const std::string msg = e.what();
       EXPECT_NE(msg.find(path_), std::string::npos) << "message does not name the file: " << msg;
-      for (const auto& frag : fragments) EXPECT_NE(msg.find(frag), std::string::npos) << "no '" << frag << "' in: " << msg;
+      for (const auto& frag : fragments)
+        EXPECT_NE(msg.find(frag), std::string::npos) << "no '" << frag << "' in: " << msg;
     } catch (const std::exception& e) {
       ADD_FAILURE() << "refused, but not with an InputError (the CLI reports those as input problems): " << e.what();
     }
   }
-  void ExpectRefused(const json& j, const std::vector<std::string>& fragments) { ExpectRefusedText(j.dump(2), fragments); }
+  void ExpectRefused(const json& j, const std::vector<std::string>& fragments) {
+    ExpectRefusedText(j.dump(2), fragments);
+  }
 
   std::string dir_, path_;
   json good_;
