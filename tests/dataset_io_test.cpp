@@ -394,6 +394,23 @@ TEST(DatasetSave, RefusesInvalidDataSetsAndUnknownExtensions) {
   EXPECT_CONTAINS(SaveError(names, dir + "/names.csv"), "column name 'q3' would appear twice");
 }
 
+TEST(DatasetSave, WithoutANormalisationTheLoaderDerivesIt) {
+  const std::string dir = test::TempDir("save-no-normalization");
+  Dataset d = MakeDataset(1);
+  d.normalization = Normalization();              // never fitted
+  d.normalization.y_min = Eigen::Vector2d(1, 2);  // and a y range of the wrong size
+  for (const char* ext : {".csv", ".mat"}) {
+    const std::string path = dir + "/d" + ext;
+    SaveDataset(d, path);
+    const Dataset r = LoadDataset(path, {10.0, "q3", "pH"});
+    SCOPED_TRACE(ext);
+    EXPECT_TRUE(r.normalization.valid());
+    EXPECT_EQ(r.normalization.u_min(0), d.train[0].u.minCoeff());
+    EXPECT_EQ(r.normalization.u_max(0), d.train[0].u.maxCoeff());
+    EXPECT_EQ(r.normalization.y_max(0), d.train[0].y.maxCoeff());
+  }
+}
+
 // ---- load errors: both formats --------------------------------------------------------------------
 
 TEST(DatasetLoad, UnknownExtension) {

@@ -162,6 +162,16 @@ void SetNormalization(Dataset* d, const std::string& path, std::optional<Eigen::
   }
 }
 
+// A normalisation range worth writing: one finite interval with max > min per channel. Anything else
+// is left out of the file, so the loader derives it from the data instead of refusing the file.
+bool UsableRange(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, int channels) {
+  if (lo.size() != channels || hi.size() != channels) return false;
+  for (int i = 0; i < channels; ++i) {
+    if (!std::isfinite(lo(i)) || !std::isfinite(hi(i)) || !(hi(i) > lo(i))) return false;
+  }
+  return true;
+}
+
 // ================================ MATLAB .mat (MATIO) ===========================================
 
 // MATIO reports problems through a log callback (and, for v7.3 files, routes HDF5's error stack to it).
@@ -619,11 +629,11 @@ void SaveMat(const Dataset& d, const std::string& path) {
   }
   const Normalization& n = d.normalization;
   auto scalar = [](double v) { return Eigen::MatrixXd::Constant(1, 1, v); };
-  if (n.u_min.size() == 1 && n.u_max.size() == 1) {
+  if (UsableRange(n.u_min, n.u_max, 1)) {
     vars.emplace_back("U_min", scalar(n.u_min(0)));
     vars.emplace_back("U_max", scalar(n.u_max(0)));
   }
-  if (n.y_min.size() == 1 && n.y_max.size() == 1) {
+  if (UsableRange(n.y_min, n.y_max, 1)) {
     vars.emplace_back("Y_min", scalar(n.y_min(0)));
     vars.emplace_back("Y_max", scalar(n.y_max(0)));
   }
@@ -701,10 +711,10 @@ void SaveCsv(const Dataset& d, const std::string& path) {
   out += " inputs=" + Join(d.input_names, ",") + " outputs=" + Join(d.output_names, ",");
   out += " sample_time_s=" + FormatDouble(d.sample_time_s);
   const Normalization& n = d.normalization;
-  if (n.u_min.size() == d.num_inputs() && n.u_max.size() == d.num_inputs()) {
+  if (UsableRange(n.u_min, n.u_max, d.num_inputs())) {
     out += " u_min=" + CommentList(n.u_min) + " u_max=" + CommentList(n.u_max);
   }
-  if (n.y_min.size() == d.num_outputs() && n.y_max.size() == d.num_outputs()) {
+  if (UsableRange(n.y_min, n.y_max, d.num_outputs())) {
     out += " y_min=" + CommentList(n.y_min) + " y_max=" + CommentList(n.y_max);
   }
   out += '\n';
