@@ -17,7 +17,7 @@ foreach(src ${ISSMPC_TEST_SOURCES})
     ISSMPC_CLI="${PROJECT_BINARY_DIR}/bin/issmpc"
     ISSMPC_SHARED_DATA_DIR="${ISSMPC_SHARED_DATA_DIR}")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
-  gtest_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}.")
 endforeach()
 # Extra test definitions (script tests, fixtures) live in tests/*.cmake.
 file(GLOB ISSMPC_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)

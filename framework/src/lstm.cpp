@@ -180,8 +180,10 @@ double LstmSequenceEvaluator::Mse(const LstmModel& m, const Eigen::MatrixXd& u, 
   const int T = static_cast<int>(u.rows());
   const int n = m.nx(), ny = m.ny(), nu = m.nu();
   Resize(m, T);
-  if (washout >= T) throw InputError("washout (" + std::to_string(washout) + ") must be shorter than the experiment (" +
-                                     std::to_string(T) + " samples)");
+  if (washout < 0 || washout >= T) {
+    throw InputError("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
+                     std::to_string(T) + " samples)");
+  }
   const double c = 1.0 / (static_cast<double>(ny) * (T - washout));
   x_.col(0) = x0;
   xi_.col(0) = xi0;
@@ -261,8 +263,10 @@ void LstmSequenceEvaluator::Residuals(const LstmModel& m, const Eigen::MatrixXd&
   const int n = m.nx(), ny = m.ny(), nu = m.nu();
   const int P = m.num_params(), pd = m.offset_C();
   Resize(m, T);
-  if (washout >= T) throw InputError("washout (" + std::to_string(washout) + ") must be shorter than the experiment (" +
-                                     std::to_string(T) + " samples)");
+  if (washout < 0 || washout >= T) {
+    throw InputError("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
+                     std::to_string(T) + " samples)");
+  }
   Eigen::VectorXd x = x0, xi = xi0;
   if (jacobian) {
     sx_.setZero();

@@ -80,8 +80,10 @@ Eigen::VectorXd ReadVec(const json& j, int n, const std::string& source, const s
 
 int Dim(const json& j, const std::string& key, const std::string& source) {
   const json& v = Field(j, key, source, "");
-  if (!v.is_number_integer() || v.get<int>() < 1 || v.get<int>() > 10000) Bad(source, key, "must be an integer >= 1");
-  return v.get<int>();
+  if (!v.is_number_integer()) Bad(source, key, "must be an integer >= 1 and <= 10000");
+  const std::int64_t n = v.get<std::int64_t>();
+  if (n < 1 || n > 10000) Bad(source, key, "must be an integer >= 1 and <= 10000, got " + std::to_string(n));
+  return static_cast<int>(n);
 }
 
 json CertificateToJson(const LstmCertificate& c) {
@@ -102,6 +104,17 @@ std::string CertificateJson(const LstmCertificate& c, int indent) { return Certi
 void SaveModelFile(const LstmModelFile& f, const std::string& path) {
   const LstmModel& m = f.model;
   if (!m.AllFinite()) throw std::runtime_error("refusing to save " + path + ": the model has non-finite weights");
+  // Never write a file that LoadModelFile would refuse.
+  const Normalization& nz = f.normalization;
+  if (!nz.valid() || nz.u_min.size() != m.nu() || nz.u_max.size() != m.nu() || nz.y_min.size() != m.ny() ||
+      nz.y_max.size() != m.ny()) {
+    throw std::runtime_error("refusing to save " + path + ": the normalization (model file field 'normalization') must have " + std::to_string(m.nu()) +
+                             " input and " + std::to_string(m.ny()) + " output channel(s) with max > min");
+  }
+  if ((!f.input_names.empty() && static_cast<int>(f.input_names.size()) != m.nu()) ||
+      (!f.output_names.empty() && static_cast<int>(f.output_names.size()) != m.ny())) {
+    throw std::runtime_error("refusing to save " + path + ": the input/output names do not match n_u/n_y");
+  }
   json w;
   for (int g = 0; g < 4; ++g) {
     const auto gate = static_cast<LstmGate>(g);
@@ -132,7 +145,7 @@ LstmModelFile ParseModelFile(const std::string& text, const std::string& source)
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     throw InputError(source + ": not a valid JSON model file (" + std::string(e.what()) + ")");
   }
   if (!j.is_object()) throw InputError(source + ": a model file must be a JSON object");

@@ -68,6 +68,7 @@ PlantResult Plant::Reset(const Eigen::VectorXd& state, double time_s) {
                 time_s);
   }
   state_ = state;
+  scratch_ = state;
   time_s_ = time_s;
   DoReset();
   PlantResult r;
@@ -92,7 +93,8 @@ PlantResult Plant::Advance(const Eigen::VectorXd& u, double duration_s) {
     return Fail(PlantStatus::kInvalidInput, "duration must be > 0 s, got " + std::to_string(duration_s), time_s_);
   }
   const double t0 = time_s_;
-  Eigen::VectorXd x = state_;
+  Eigen::VectorXd& x = scratch_;
+  x = state_;
   PlantResult r = DoAdvance(u, t0, t0 + duration_s, &x);
   if (r.ok() && !x.allFinite()) {
     r = Fail(PlantStatus::kIntegratorFailure,

@@ -82,6 +82,7 @@ class Plant : public PluginObject {
 
   PlantInfo info_;
   Eigen::VectorXd state_;
+  Eigen::VectorXd scratch_;  // work copy of the state for Advance(), sized in Reset(): no per-call allocation
   double time_s_ = 0.0;
 };
 
