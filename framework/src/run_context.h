@@ -89,6 +89,9 @@ void RunMismatchStage(RunContext& ctx);
 /// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (ERRATA.md item 14).
 long long ScenarioCount(double epsilon, double beta);
 
+/// A double for messages and logs: %.4g-style ("10", "0.0525", "96.52").
+std::string Num(double v, int significant = 4);
+
 /// Json of an Eigen vector.
 nlohmann::json ToJson(const Eigen::VectorXd& v);
 

@@ -67,6 +67,12 @@ std::unique_ptr<Plant> RunContext::MakePlant() const {
   return registry.Create<Plant>(scenario.plugin_name("plant"), scenario.plugin_options("plant"));
 }
 
+std::string Num(double v, int significant) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.*g", significant, v);
+  return buf;
+}
+
 nlohmann::json ToJson(const Eigen::VectorXd& v) {
   nlohmann::json j = nlohmann::json::array();
   for (Eigen::Index i = 0; i < v.size(); ++i) j.push_back(v[i]);
@@ -150,7 +156,7 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     summary["timing"] = ctx.timing;
     // summary.json is written last: its presence marks a complete run.
     WriteFileAtomic(ctx.Path("summary.json"), summary.dump(2) + "\n");
-    ctx.Log("done in " + std::to_string(ctx.timing["total_s"].get<double>()) + " s: " + outcome.run_dir +
+    ctx.Log("done in " + internal::Num(ctx.timing["total_s"].get<double>(), 3) + " s: " + outcome.run_dir +
             "/summary.json");
     outcome.status = RunStatus::kSucceeded;
     outcome.message = "results in " + outcome.run_dir;

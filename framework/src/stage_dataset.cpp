@@ -56,8 +56,8 @@ Range ExcitationRange(const Scenario& sc, const Plant& plant) {
   for (int j = 0; j < nu; ++j) {
     if (!(r.hi[j] > r.lo[j])) {
       sc.Fail(hi.empty() && lo.empty() ? "plant.name" : (hi.empty() ? "dataset.input_min" : "dataset.input_max"),
-              "gives an empty excitation range for " + plant.info().input_names[j] + ": [" + std::to_string(r.lo[j]) +
-                  ", " + std::to_string(r.hi[j]) + "] (max must exceed min)");
+              "gives an empty excitation range for " + plant.info().input_names[j] + ": [" + Num(r.lo[j]) +
+                  ", " + Num(r.hi[j]) + "] (max must exceed min)");
     }
   }
   return r;
@@ -153,7 +153,7 @@ Dataset Generate(RunContext& ctx) {
 
   ctx.Log("dataset: generating " + std::to_string(total) + " experiments (" + std::to_string(n_train) + " train, " +
           std::to_string(n_val) + " validation, " + std::to_string(n_test) + " test) of " + std::to_string(T) +
-          " samples at Ts = " + std::to_string(Ts) + " s on " + std::to_string(std::min(ctx.jobs(), total)) + " thread(s)");
+          " samples at Ts = " + Num(Ts) + " s on " + std::to_string(std::min(ctx.jobs(), total)) + " thread(s)");
   std::vector<Experiment> experiments(static_cast<std::size_t>(total));
   std::atomic<int> done{0};
   Progress progress("dataset", total, ctx.progress_enabled());
@@ -267,7 +267,7 @@ void RunDatasetStage(RunContext& ctx) {
   ctx.timing["dataset_generate_s"] = std::chrono::duration<double>(t_gen - t0).count();
   ctx.timing["dataset_total_s"] = std::chrono::duration<double>(t1 - t0).count();
   ctx.Log("dataset: " + std::to_string(ds.train.size() + ds.validation.size() + ds.test.size()) + " experiments in " +
-          std::to_string(ctx.timing["dataset_generate_s"].get<double>()) + " s; written " +
+          Num(ctx.timing["dataset_generate_s"].get<double>(), 3) + " s; written " +
           std::to_string(files.size()) + " file(s) and a figure");
 }
 

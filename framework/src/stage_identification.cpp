@@ -158,7 +158,7 @@ void RunIdentificationStage(RunContext& ctx) {
     ctx.Log("identification: training an n_x = " + std::to_string(opts.nx) + " LSTM with '" + sc.plugin_name("trainer") +
             "' on " + std::to_string(problem.num_train()) + " experiments (" + std::to_string(problem.total_residuals()) +
             " residuals), budget " + std::to_string(opts.max_iterations) + " iterations / " +
-            std::to_string(opts.max_wall_time_s) + " s");
+            Num(opts.max_wall_time_s) + " s");
     const TrainingResult res = trainer->Train(problem);
     WriteTrainingLog(ctx, res);
     if (!res.usable()) throw StageError("identification: training failed: " + res.message);
@@ -182,7 +182,7 @@ void RunIdentificationStage(RunContext& ctx) {
                      {"timing", {{"wall_time_s", res.wall_time_s}}}};
     ctx.timing["training_s"] = res.wall_time_s;
     ctx.Log("identification: " + std::string(ToString(res.status)) + " after " + std::to_string(res.iterations) +
-            " iterations in " + std::to_string(res.wall_time_s) + " s: " + res.message);
+            " iterations in " + Num(res.wall_time_s, 3) + " s: " + res.message);
   }
   const LstmModelFile& mf = *ctx.model;
   SaveModelFile(mf, ctx.Path("model.json"));
@@ -224,8 +224,8 @@ void RunIdentificationStage(RunContext& ctx) {
   RenderFigure(fig, ctx.Path("figures/fit_test.png"));
 
   ctx.timing["identification_total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ctx.Log("identification: test FIT " + std::to_string(test.measured) + " % (noise-free " + std::to_string(test.clean) +
-          " %), r1 = " + std::to_string(cert.r1) + ", r2 = " + std::to_string(cert.r2) +
+  ctx.Log("identification: test FIT " + Num(test.measured) + " % (noise-free " + Num(test.clean) +
+          " %), r1 = " + Num(cert.r1, 3) + ", r2 = " + Num(cert.r2, 3) +
           (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
 }
 

@@ -64,7 +64,7 @@ void RunMismatchStage(RunContext& ctx) {
   const LstmCertificate cert = Certify(model, 1.0);
   const double xb = std::isfinite(cert.x_bound) && cert.x_bound > 0 ? cert.x_bound : 1.0;
 
-  ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + std::to_string(eps) + ", β = " + std::to_string(beta) +
+  ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + Num(eps) + ", β = " + Num(beta) +
           ", K_min = " + std::to_string(K_min) + ") of " + std::to_string(tau) + " samples on " +
           std::to_string(std::min<long long>(ctx.jobs(), K)) + " thread(s)");
   if (K < K_min) ctx.Log("mismatch: warning: K = " + std::to_string(K) + " < K_min: the (ε, β) guarantee does not hold");
@@ -120,7 +120,7 @@ void RunMismatchStage(RunContext& ctx) {
   // Distribution of the scenarios' ‖w‖∞ (physical units), sorted: an empirical CDF.
   Figure fig;
   fig.title = sc.name() + ": model-plant mismatch, K = " + std::to_string(K) + " scenarios, rho_w = " +
-              std::to_string(rho_phys) + " " + (proto->info().output_units.empty() ? "" : proto->info().output_units[0]);
+              Num(rho_phys) + " " + (proto->info().output_units.empty() ? "" : proto->info().output_units[0]);
   fig.xlabel = "||w||_inf of a scenario [" + (proto->info().output_units.empty() ? std::string() : proto->info().output_units[0]) + "]";
   Eigen::VectorXd xs = Eigen::Map<const Eigen::VectorXd>(sorted.data(), static_cast<Eigen::Index>(sorted.size()));
   Eigen::VectorXd cdf = Eigen::VectorXd::LinSpaced(xs.size(), 1.0 / xs.size(), 1.0);
@@ -128,9 +128,9 @@ void RunMismatchStage(RunContext& ctx) {
   fig.panel_height_px = 380;
   RenderFigure(fig, ctx.Path("figures/mismatch_cdf.png"));
   ctx.timing["mismatch_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ctx.Log("mismatch: rho_w = " + std::to_string(rho) + " (normalised), " + std::to_string(rho_phys) + " in " +
+  ctx.Log("mismatch: rho_w = " + Num(rho) + " (normalised), " + Num(rho_phys) + " in " +
           (proto->info().output_units.empty() ? std::string("output units") : proto->info().output_units[0]) + " in " +
-          std::to_string(ctx.timing["mismatch_s"].get<double>()) + " s");
+          Num(ctx.timing["mismatch_s"].get<double>(), 3) + " s");
 }
 
 }  // namespace issmpc::internal
