@@ -107,6 +107,14 @@ for f in bin/issmpc lib/libissmpc.so lib/cmake/issmpc/issmpcConfig.cmake lib/cma
   [[ -e "$prefix/$f" ]] || fail "installed tree lacks $f"
 done
 issmpc=$prefix/bin/issmpc
+# An in-tree copy of the example (plugins/plant/hello_plant/, docs/writing-a-plugin.md section 8)
+# would be installed too and shadow the out-of-tree module this test is about: drop it from the
+# temporary prefix.
+in_tree_copy=$prefix/lib/issmpc/plugins/issmpc_plugin_plant_hello_plant.so
+if [[ -e "$in_tree_copy" ]]; then
+  echo "note: removing the installed in-tree hello_plant ($in_tree_copy) so the out-of-tree one is tested"
+  rm -f "$in_tree_copy"
+fi
 
 step "2. build docs/examples/hello_plant against the installed package"
 example_build=$work/hello_plant-build
