@@ -5,9 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <map>
 #include <memory>
+#include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "issmpc/certificate.h"
@@ -81,9 +86,7 @@ TrainingOptions BaseOptions() {
   return o;
 }
 
-const PluginDescriptor& Descriptor() {
-  return test::BuildRegistry().Descriptor(PluginCategory::kTrainer, "rmsprop");
-}
+const PluginDescriptor& Descriptor() { return test::BuildRegistry().Descriptor(PluginCategory::kTrainer, "rmsprop"); }
 
 Options ParseKeys(const std::map<std::string, std::string>& kv) {
   std::map<std::string, RawValue> raw;
@@ -154,8 +157,8 @@ TEST(TrainerRmsprop, ReducesTheLossSubstantially) {
 TEST(TrainerRmsprop, SameSeedGivesIdenticalWeightsOtherSeedDoesNot) {
   TrainingOptions topt = BaseOptions();
   topt.max_iterations = 15;
-  const std::map<std::string, std::string> kv = {{"learning_rate", "0.01"}, {"early_stopping_epochs", "0"},
-                                                 {"batches_per_epoch", "4"}};
+  const std::map<std::string, std::string> kv = {
+      {"learning_rate", "0.01"}, {"early_stopping_epochs", "0"}, {"batches_per_epoch", "4"}};
   const TrainingResult a = RunTrainer(topt, kv);
   const TrainingResult b = RunTrainer(topt, kv);
   ASSERT_TRUE(a.usable() && b.usable());
@@ -204,8 +207,10 @@ TEST(TrainerRmsprop, EarlyStoppingTriggersWhenValidationStopsImproving) {
   // The last `patience` epochs did not beat the best epoch before them.
   ASSERT_GT(static_cast<int>(r.log.size()), patience);
   double best_before = INFINITY;
-  for (std::size_t i = 0; i + patience < r.log.size(); ++i) best_before = std::min(best_before, r.log[i].validation_mse);
-  for (std::size_t i = r.log.size() - patience; i < r.log.size(); ++i) EXPECT_GE(r.log[i].validation_mse, best_before - 1e-12);
+  for (std::size_t i = 0; i + patience < r.log.size(); ++i)
+    best_before = std::min(best_before, r.log[i].validation_mse);
+  for (std::size_t i = r.log.size() - patience; i < r.log.size(); ++i)
+    EXPECT_GE(r.log[i].validation_mse, best_before - 1e-12);
 }
 
 TEST(TrainerRmsprop, MaxIterationsGivesIterationLimit) {
@@ -237,26 +242,40 @@ TEST(TrainerRmsprop, WallClockBudgetGivesTimeLimit) {
   EXPECT_NE(r.message.find("wall-clock budget"), std::string::npos) << r.message;
 }
 
-TEST(TrainerRmsprop, HugeLearningRateNeverGivesANonFiniteUsableModel) {
+// Divergence. RMSProp's step is bounded (about lr/sqrt(1 - decay) per parameter), and the LSTM's
+// activations are bounded, so the loss turns non-finite through the δISS penalty: once a gate's
+// ∞-norm exceeds ~37, σ̄_g^f rounds to 1 and r1 = +inf. A huge step does that on the first update
+// (nothing finite was reported: kFailed, unusable); momentum builds the step up over several epochs
+// (lr = 1, μ = 0.9 diverges in epoch 7), so the best finite epoch is kept (kNonFiniteLoss, usable).
+TEST(TrainerRmsprop, DivergenceNeverGivesANonFiniteUsableModel) {
   TrainingOptions topt = BaseOptions();
   topt.max_iterations = 200;
-  for (const char* lr : {"1e150", "1e200", "1e300"}) {
-    SCOPED_TRACE(lr);
-    const TrainingResult r = RunTrainer(topt, {{"learning_rate", lr}, {"early_stopping_epochs", "0"}});
+  int kept_after_divergence = 0;
+  for (const auto& [lr, momentum] : std::vector<std::pair<std::string, std::string>>{
+           {"3", "0"}, {"1e150", "0"}, {"1e300", "0"}, {"1", "0.9"}, {"0.5", "0.999"}}) {
+    SCOPED_TRACE("learning_rate " + lr + ", momentum " + momentum);
+    const TrainingResult r =
+        RunTrainer(topt, {{"learning_rate", lr}, {"momentum", momentum}, {"early_stopping_epochs", "0"}});
     ExpectConsistent(r);
-    EXPECT_TRUE(r.status == TrainingStatus::kNonFiniteLoss || r.status == TrainingStatus::kFailed)
+    ASSERT_TRUE(r.status == TrainingStatus::kNonFiniteLoss || r.status == TrainingStatus::kFailed)
         << ToString(r.status) << ": " << r.message;
     EXPECT_NE(r.message.find("non-finite"), std::string::npos) << r.message;
-    EXPECT_NE(r.message.find("best finite model"), std::string::npos) << r.message;
+    EXPECT_NE(r.message.find("epoch "), std::string::npos) << r.message;
     ASSERT_FALSE(r.log.empty());
-    EXPECT_FALSE(std::isfinite(r.log.back().loss));  // the failing epoch is in the log
-    if (r.usable()) {
-      EXPECT_EQ(r.status, TrainingStatus::kNonFiniteLoss);
+    EXPECT_FALSE(std::isfinite(r.log.back().loss));  // the failing epoch is in the log, last
+    if (r.status == TrainingStatus::kNonFiniteLoss) {
+      ++kept_after_divergence;
+      ASSERT_TRUE(r.usable());
       EXPECT_TRUE(r.model.AllFinite());
+      EXPECT_GT(r.log.size(), 1u);
+      EXPECT_NE(r.message.find("best finite model seen so far is kept"), std::string::npos) << r.message;
     } else {
-      EXPECT_EQ(r.status, TrainingStatus::kFailed);
+      EXPECT_FALSE(r.usable());
+      EXPECT_EQ(r.log.size(), 1u);
+      EXPECT_NE(r.message.find("no finite model was produced"), std::string::npos) << r.message;
     }
   }
+  EXPECT_GT(kept_after_divergence, 0) << "no case diverged after a finite epoch: the usable path was not exercised";
 }
 
 TEST(TrainerRmsprop, InvalidOptionsAreRejectedWithAMessage) {
@@ -264,12 +283,18 @@ TEST(TrainerRmsprop, InvalidOptionsAreRejectedWithAMessage) {
     std::string key, value, expect;
   };
   const std::vector<Case> cases = {
-      {"learning_rate", "0", "learning_rate"},        {"learning_rate", "-1e-3", "learning_rate"},
-      {"learning_rate", "fast", "learning_rate"},     {"decay", "1", "decay"},
-      {"decay", "-0.1", "decay"},                     {"epsilon", "0", "epsilon"},
-      {"momentum", "1", "momentum"},                  {"early_stopping_epochs", "-1", "early_stopping_epochs"},
-      {"early_stopping_epochs", "2.5", "early_stopping_epochs"}, {"gradient_clip_norm", "-1", "gradient_clip_norm"},
-      {"batches_per_epoch", "-3", "batches_per_epoch"}, {"lerning_rate", "0.1", "learning_rate"},
+      {"learning_rate", "0", "learning_rate"},
+      {"learning_rate", "-1e-3", "learning_rate"},
+      {"learning_rate", "fast", "learning_rate"},
+      {"decay", "1", "decay"},
+      {"decay", "-0.1", "decay"},
+      {"epsilon", "0", "epsilon"},
+      {"momentum", "1", "momentum"},
+      {"early_stopping_epochs", "-1", "early_stopping_epochs"},
+      {"early_stopping_epochs", "2.5", "early_stopping_epochs"},
+      {"gradient_clip_norm", "-1", "gradient_clip_norm"},
+      {"batches_per_epoch", "-3", "batches_per_epoch"},
+      {"lerning_rate", "0.1", "learning_rate"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.key + " = " + c.value);
@@ -282,9 +307,79 @@ TEST(TrainerRmsprop, InvalidOptionsAreRejectedWithAMessage) {
       EXPECT_NE(what.find("trainer.options"), std::string::npos) << what;
     }
   }
-  EXPECT_NO_THROW(ParseKeys({{"learning_rate", "0.002"}, {"decay", "0.99"}, {"epsilon", "1e-8"},
-                             {"momentum", "0.9"}, {"early_stopping_epochs", "0"}, {"gradient_clip_norm", "1"},
+  EXPECT_NO_THROW(ParseKeys({{"learning_rate", "0.002"},
+                             {"decay", "0.99"},
+                             {"epsilon", "1e-8"},
+                             {"momentum", "0.9"},
+                             {"early_stopping_epochs", "0"},
+                             {"gradient_clip_norm", "1"},
                              {"batches_per_epoch", "30"}}));
+}
+
+// ---- measurement on the paper's data set (run by hand) ----------------------------------------------
+// ISSMPC_RMSPROP_DATASET=/tmp/h6res/ph_dataset/<id>/dataset.mat ISSMPC_RMSPROP_BUDGET_S=600 \
+//   ISSMPC_RMSPROP_LR=1e-3 [ISSMPC_RMSPROP_OPTIONS="decay=0.9 momentum=0 ..."] [ISSMPC_RMSPROP_SEED=1]
+//   [ISSMPC_RMSPROP_LOG=/tmp/log.csv] build/tests/trainer_rmsprop_test \
+//   --gtest_also_run_disabled_tests --gtest_filter='*PaperDataSet*'
+// Prints epochs, wall time, validation/test FIT and r1, r2 of the kept model (n_x = 7, paper weights).
+namespace {
+std::string Env(const char* name, const std::string& def) {
+  const char* v = std::getenv(name);
+  return v && *v ? std::string(v) : def;
+}
+}  // namespace
+
+TEST(TrainerRmsprop, DISABLED_PaperDataSetBudget) {
+  const std::string path = Env("ISSMPC_RMSPROP_DATASET", "");
+  if (path.empty()) GTEST_SKIP() << "set ISSMPC_RMSPROP_DATASET to a dataset.mat";
+  const Dataset ds = LoadDataset(path);
+  TrainingOptions topt;  // paper defaults: n_x = 7, ρ± = 4e-3 / 2e-5, clearance 0.05
+  topt.max_wall_time_s = std::stod(Env("ISSMPC_RMSPROP_BUDGET_S", "600"));
+  topt.max_iterations = 1000000000;
+  topt.seed = std::stoull(Env("ISSMPC_RMSPROP_SEED", "1"));
+  topt.jobs = std::stoi(Env("ISSMPC_RMSPROP_JOBS", "1"));
+  std::map<std::string, std::string> kv = {{"learning_rate", Env("ISSMPC_RMSPROP_LR", "1e-3")}};
+  {
+    std::istringstream extra(Env("ISSMPC_RMSPROP_OPTIONS", ""));
+    std::string item;
+    while (extra >> item) {
+      const auto eq = item.find('=');
+      kv[item.substr(0, eq)] = item.substr(eq + 1);
+    }
+  }
+  const TrainingProblem problem(ds, topt);
+  std::unique_ptr<Trainer> trainer = test::BuildRegistry().Create<Trainer>("rmsprop", ParseKeys(kv));
+  const TrainingResult r = trainer->Train(problem);
+  ASSERT_TRUE(r.usable()) << r.message;
+
+  const std::string log_path = Env("ISSMPC_RMSPROP_LOG", "");
+  if (!log_path.empty()) {
+    std::ofstream f(log_path);
+    f << "restart,epoch,wall_time_s,loss,train_mse,validation_mse,validation_fit_percent,r1,r2\n";
+    f.precision(8);
+    for (const TrainingIteration& it : r.log) {
+      f << it.restart << ',' << it.iteration << ',' << it.wall_time_s << ',' << it.loss << ',' << it.mse << ','
+        << it.validation_mse << ',' << it.validation_fit_percent << ',' << it.r1 << ',' << it.r2 << '\n';
+    }
+  }
+  double test_fit = 0;
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(r.model.nx());
+  for (const Experiment& ex : ds.test) {
+    const Eigen::MatrixXd u = ds.normalization.NormalizeU(ex.u);
+    const Eigen::MatrixXd y = ds.normalization.NormalizeY(ex.y);
+    const Eigen::MatrixXd yhat = r.model.Simulate(u, zero, zero);
+    const int w = topt.washout_steps, T = static_cast<int>(y.rows());
+    test_fit += FitPercent(y.bottomRows(T - w), yhat.bottomRows(T - w)) / ds.test.size();
+  }
+  const LstmCertificate c = Certify(r.model, topt.u_max);
+  int best_epoch = 0;
+  for (const TrainingIteration& it : r.log)
+    if (std::abs(it.validation_mse - r.best_validation_mse) < 1e-15) best_epoch = it.iteration;
+  std::printf(
+      "status %s (%s)\nepochs %d  wall %.1f s  best epoch %d\nval MSE %.4e  val FIT %.2f %%  test FIT %.2f %%"
+      "  r1 %.4f  r2 %.4f  deltaISS %d\n",
+      ToString(r.status), r.message.c_str(), r.iterations, r.wall_time_s, best_epoch, r.best_validation_mse,
+      problem.ValidationFit(r.model), test_fit, c.r1, c.r2, c.delta_iss ? 1 : 0);
 }
 
 }  // namespace
