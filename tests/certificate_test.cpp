@@ -193,7 +193,9 @@ TEST(CertificateRandomNetworks, Corollary1AndJuryEquivalences) {
     const LstmCertificate c = Certify(m, u_max);
     const LstmBounds& b = c.bounds;
     // Thm 1 / Thm 2 matrices as defined in eqs. (iss:A), (deltaiss:A).
-    const double q = b.sigma_g_i * b.sigma_c_c / (1 - b.sigma_g_f);
+    // 1 − σ̄_g^f as the certificate computes it (σ(−s_f), no cancellation).
+    ASSERT_NEAR(b.one_minus_sigma_g_f, 1 - b.sigma_g_f, 1e-15);
+    const double q = b.sigma_g_i * b.sigma_c_c / b.one_minus_sigma_g_f;
     const double sx = std::tanh(q);
     const double alpha = 0.25 * b.norm_U_f * q + b.sigma_g_i * b.norm_U_c + 0.25 * b.norm_U_i * b.sigma_c_c;
     ASSERT_NEAR(c.x_bound, q, 1e-12 * (1 + q));
@@ -522,6 +524,23 @@ TEST(CertificateGradients, DeltaIssResidualGradientsMatchFiniteDifferencesOfCert
   }
   std::printf("[ fd ] r1/r2 gradients: %d networks (%d regenerated), %d parameters, worst error %.2e\n", networks,
               regenerated, params, worst);
+}
+
+// A saturated forget gate (∞-norm ≈ 50, σ̄_g^f rounds to 1 in double) must still give finite bounds:
+// 1 − σ̄_g^f is computed as σ(−s) (found by the rmsprop trainer's divergence runs).
+TEST(Certificate, SaturatedForgetGateStaysFinite) {
+  LstmModel m = LstmModel::Random(3, 1, 1, 5, 0.1);
+  m.bg(kGateF).setConstant(50.0);
+  const LstmCertificate c = Certify(m, 1.0);
+  EXPECT_TRUE(std::isfinite(c.x_bound));
+  EXPECT_TRUE(std::isfinite(c.r1));
+  EXPECT_GT(c.r1, 0.0);
+  EXPECT_FALSE(c.delta_iss);
+  double r1 = 0, r2 = 0;
+  Eigen::VectorXd g1, g2;
+  DeltaIssResidualGradients(m, 1.0, &r1, &r2, &g1, &g2);
+  EXPECT_TRUE(std::isfinite(r1));
+  EXPECT_TRUE(g1.allFinite());
 }
 
 }  // namespace

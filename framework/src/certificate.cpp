@@ -40,10 +40,10 @@ struct Derived {
 };
 
 // Thm 2 and Prop 2; r1, r2 as defined in Section "Identification".
-Derived Derive(const Dual& sf, const Dual& si, const Dual& so, const Dual& scc, const Dual& nUf, const Dual& nUi,
-               const Dual& nUo, const Dual& nUc) {
+Derived Derive(const Dual& sf, const Dual& one_minus_sf, const Dual& si, const Dual& so, const Dual& scc,
+               const Dual& nUf, const Dual& nUi, const Dual& nUo, const Dual& nUc) {
   Derived out;
-  out.q = si * scc / (Dual(1.0) - sf);                                    // invariant bound of |x_j|
+  out.q = si * scc / one_minus_sf;                                        // invariant bound of |x_j|
   out.sigma_c_x = Tanh(out.q);                                            // eq. (model:bound:sigma_c_x)
   out.alpha = Dual(0.25) * nUf * out.q + si * nUc + Dual(0.25) * nUi * scc;  // Thm 2
   out.r1 = Dual(-1.0) + sf + out.alpha * so + Dual(0.25) * out.sigma_c_x * nUo -
@@ -82,7 +82,9 @@ double GateInfNorm(const LstmModel& model, LstmGate gate, double u_max) {
 
 LstmBounds ComputeBounds(const LstmModel& m, double u_max) {
   LstmBounds b;
-  b.sigma_g_f = Sigmoid(GateInfNorm(m, kGateF, u_max));
+  const double s_f = GateInfNorm(m, kGateF, u_max);
+  b.sigma_g_f = Sigmoid(s_f);
+  b.one_minus_sigma_g_f = Sigmoid(-s_f);
   b.sigma_g_i = Sigmoid(GateInfNorm(m, kGateI, u_max));
   b.sigma_g_o = Sigmoid(GateInfNorm(m, kGateO, u_max));
   b.sigma_c_c = std::tanh(GateInfNorm(m, kGateC, u_max));
@@ -98,8 +100,9 @@ LstmCertificate CertifyBounds(const LstmBounds& b, double u_max) {
   LstmCertificate c;
   c.u_max = u_max;
   c.bounds = b;
-  const Derived d = Derive(b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, b.norm_U_f, b.norm_U_i, b.norm_U_o,
-                           b.norm_U_c);
+  const double one_minus_sf = b.one_minus_sigma_g_f >= 0 ? b.one_minus_sigma_g_f : 1.0 - b.sigma_g_f;
+  const Derived d = Derive(b.sigma_g_f, one_minus_sf, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, b.norm_U_f, b.norm_U_i,
+                           b.norm_U_o, b.norm_U_c);
   c.sigma_c_x = d.sigma_c_x.v;
   c.x_bound = d.q.v;
   // Thm 1 and Prop 1.
@@ -132,7 +135,9 @@ void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, dou
     norms[g] = svd[g].singularValues()[0];
   }
   const double sf = Sigmoid(s[kGateF]), si = Sigmoid(s[kGateI]), so = Sigmoid(s[kGateO]), scc = std::tanh(s[kGateC]);
-  const Derived d = Derive(Dual::Var(sf, 0), Dual::Var(si, 1), Dual::Var(so, 2), Dual::Var(scc, 3),
+  Dual one_minus_sf(Sigmoid(-s[kGateF]));
+  one_minus_sf.d[0] = -1.0;  // d(1 − σ̄f)/dσ̄f
+  const Derived d = Derive(Dual::Var(sf, 0), one_minus_sf, Dual::Var(si, 1), Dual::Var(so, 2), Dual::Var(scc, 3),
                            Dual::Var(norms[kGateF], 4), Dual::Var(norms[kGateI], 5), Dual::Var(norms[kGateO], 6),
                            Dual::Var(norms[kGateC], 7));
   *r1 = d.r1.v;

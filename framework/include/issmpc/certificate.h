@@ -13,6 +13,9 @@ struct LstmBounds {
   double sigma_g_f = 0, sigma_g_i = 0, sigma_g_o = 0;  ///< σ̄_g^•, eqs. (model:bound:sigma_g_f)–(model:bound:sigma_g_o)
   double sigma_c_c = 0;                                ///< σ̄_c^c, eq. (model:bound:sigma_c_c)
   double norm_U_f = 0, norm_U_i = 0, norm_U_o = 0, norm_U_c = 0;  ///< induced 2-norms ‖U_•‖ (ERRATA.md item 7)
+  /// 1 − σ̄_g^f computed without cancellation as σ(−s_f) (σ̄_g^f rounds to 1 for s_f ≳ 37, which would
+  /// make x_bound and r1 infinite for finite weights); < 0: use 1 − sigma_g_f (bounds given by hand).
+  double one_minus_sigma_g_f = -1;
 };
 
 struct LstmCertificate {
