@@ -1,13 +1,14 @@
 // trainer/ceres: trains the LSTM of eq. (model:lstm) on the loss of Section "Identification"
 // (ERRATA.md item 9) with Ceres Solver, in one of two ways:
 //
-//  - "lm": trust-region Levenberg–Marquardt on the free-run simulation residuals. The residuals of
-//    experiment e are scaled by 1/√(E·(T_e − washout)·n_y), so ½‖e‖² = ½·(1/E)Σ_e MSE_e: the
-//    least-squares cost is exactly half the MSE term of the loss. The Jacobian is the exact
-//    forward-sensitivity Jacobian of TrainingProblem::ExperimentResiduals. The δISS penalty adds two
-//    residuals (see DeltaIssSurrogate for why it is a smooth surrogate of the ERRATA item 9 term).
 //  - "lbfgs": Ceres' GradientProblemSolver (L-BFGS directions, Wolfe line search) on the full loss
-//    L(θ) = TrainingProblem::Loss with its exact BPTT gradient, penalty as in ERRATA item 9.
+//    L(θ) = TrainingProblem::Loss with its exact BPTT gradient, penalty exactly as in ERRATA item 9.
+//  - "lm": trust-region Levenberg–Marquardt on the free-run simulation residuals, optionally after an
+//    L-BFGS warm start. The residuals of experiment e are scaled by 1/√(E·(T_e − washout)·n_y), so
+//    ½‖e‖² = ½·(1/E)Σ_e MSE_e: the least-squares cost is exactly half the MSE term of the loss. The
+//    Jacobian is the exact forward-sensitivity Jacobian of TrainingProblem::ExperimentResiduals. The
+//    δISS penalty adds residuals, either directly (DeltaIssSurrogate) or in epigraph form
+//    (BoundResiduals + CertificateResiduals); see there for why and for what was measured.
 //
 // Both report every Ceres iteration (iteration 0 = the initial network included) to the framework's
 // TrainingMonitor with the *true* loss L(θ) and its parts, so logs of every trainer are comparable,
@@ -20,12 +21,15 @@
 #include <cstring>
 #include <exception>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include <ceres/ceres.h>
 #include <Eigen/Core>
+#include <Eigen/SVD>
 
+#include "certificate_bounds.h"
 #include "issmpc/certificate.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm.h"
@@ -45,53 +49,79 @@ using issmpc::TrainingStatus;
 // ---- options --------------------------------------------------------------------------------------
 
 // Defaults measured on the paper's data set (scenarios/ph_dataset.yaml: 15 × 2000 training samples,
-// n_x = 7, 260 weights) on a shared 2-core machine; see the table in the commit that set them.
+// n_x = 7, 260 weights) on the shared 2-core machine with tools/trainer_ceres_bench.cpp.
 std::vector<OptionSpec> Schema() {
   return {
-      OptionSpec::String("method", "lm",
-                         "optimiser: 'lm' = Ceres trust-region Levenberg-Marquardt on the free-run simulation "
-                         "residuals (exact forward-sensitivity Jacobian) plus a smooth delta-ISS surrogate residual; "
-                         "'lbfgs' = Ceres GradientProblemSolver (L-BFGS, Wolfe line search) on the full loss "
-                         "L(theta) of eq. (example:loss_tot) with ERRATA.md item 9 and its exact gradient",
+      OptionSpec::String("method", "lbfgs",
+                         "optimiser: 'lbfgs' = Ceres GradientProblemSolver (L-BFGS, Wolfe line search) on the full "
+                         "loss L(theta) of eq. (example:loss_tot) with ERRATA.md item 9 and its exact gradient; "
+                         "'lm' = Ceres trust-region Levenberg-Marquardt on the free-run simulation residuals (exact "
+                         "forward-sensitivity Jacobian) plus delta-ISS penalty residuals (see delta_iss), after "
+                         "lbfgs_warm_start_iterations of L-BFGS. Default lbfgs: on the paper's data it reached the "
+                         "best certified fit per second (measurements at the top of ceres_trainer.cpp)",
                          {"lm", "lbfgs"}),
+      OptionSpec::String("delta_iss", "lifted",
+                         "lm only: penalty residuals keeping the network delta-ISS. 'penalty' = two residuals "
+                         "e_j = sqrt(penalty_weight)*max(r_j + clearance, 0), a smooth surrogate of ERRATA.md item 9 "
+                         "(zero inside the certified region with clearance, quadratic outside); 'lifted' = the same "
+                         "condition in epigraph form, with slack bounds on every gate row sum and every singular "
+                         "value of U_g, each its own residual of weight penalty_weight, so that LM models the tied "
+                         "maxima of r_j (the direct form stalls LM: measured 60 iterations without progress)",
+                         {"lifted", "penalty"}),
+      OptionSpec::Double("penalty_weight", 1.0,
+                         "lm only: w of the delta-ISS residuals, which add w*max(r_j + clearance, 0)^2 to the MSE: "
+                         "its slope 2*w*s exceeds the paper's rho_plus = 4e-3 once the clearance is violated by "
+                         "s > rho_plus/(2w) = 0.002, so the penalty dominates as soon as it is active, while w*s^2 "
+                         "stays below the noise-level MSE (about 2e-4 normalised) for s < 0.014: LM does not stiffen",
+                         0.0, 1e8, true),
+      OptionSpec::Int("lbfgs_warm_start_iterations", 300,
+                      "lm only: L-BFGS iterations on the full loss before LM takes over (0 = pure LM); they count "
+                      "towards max_iterations. From the small, delta-ISS-scaled initial network Gauss-Newton is a "
+                      "poor model (residuals large, Jacobian singular values from 47 down to 1e-5 within the first "
+                      "20 of 260): pure LM gained 0.03 in MSE in 30 iterations where L-BFGS gained 0.37",
+                      0, 1e9),
+      OptionSpec::Double("freeze_below", 1e-2,
+                         "lm with delta_iss = lifted: gate weights (W, U, b) smaller than this in magnitude when LM "
+                         "starts are set to zero and kept there (an active set for the kinks of |a| in the "
+                         "infinity-norm bounds, which the certificate drives to zero: U_f, U_i, U_o); 0 = none",
+                         0.0, 1.0),
       OptionSpec::String("linear_solver", "dense_normal_cholesky",
                          "lm only: Ceres linear solver of the LM step; 'dense_normal_cholesky' forms J^T J "
-                         "(260 x 260 for n_x = 7) and is about 3x faster than 'dense_qr' on the paper's "
-                         "29250 x 260 Jacobian with the same iterates up to rounding (LM damping keeps J^T J + D "
-                         "well conditioned)",
+                         "(260 x 260 for n_x = 7) and was faster than 'dense_qr' on the paper's 29250 x 260 Jacobian "
+                         "with the same iterates up to rounding (LM damping keeps J^T J + D well conditioned)",
                          {"dense_qr", "dense_normal_cholesky"}),
-      OptionSpec::Double("penalty_weight", 1.0,
-                         "lm only: w of the delta-ISS surrogate residuals e_j = sqrt(w)*max(r_j + clearance, 0), "
-                         "j = 1, 2 (ERRATA.md item 9's piecewise-linear term is not a least-squares residual); "
-                         "the surrogate adds w*max(r_j + clearance, 0)^2 to the MSE, whose slope 2*w*s exceeds the "
-                         "paper's rho_plus = 4e-3 once the clearance is violated by s > rho_plus/(2w) = 0.002, i.e. "
-                         "it dominates as soon as it is active; zero cost inside the certified region",
-                         0.0, 1e8, true),
-      OptionSpec::Double("function_tolerance", 1e-6,
-                         "Ceres function_tolerance: stop when |cost change| / cost < this (dimensionless)", 0.0, 1.0),
+      OptionSpec::Double("function_tolerance", 1e-10,
+                         "Ceres function_tolerance: stop when |cost change| / cost < this (dimensionless); small, "
+                         "because on the paper's data L-BFGS still gains 1 % FIT after its relative decrease per "
+                         "iteration fell below 1e-6",
+                         0.0, 1.0),
       OptionSpec::Double("gradient_tolerance", 1e-10,
-                         "Ceres gradient_tolerance: stop when the max-norm of the projected gradient < this", 0.0,
+                         "Ceres gradient_tolerance: stop when the max-norm of the (projected) gradient < this", 0.0,
                          1.0),
-      OptionSpec::Double("parameter_tolerance", 1e-8,
+      OptionSpec::Double("parameter_tolerance", 1e-10,
                          "Ceres parameter_tolerance: stop when |step| < this * (|theta| + this)", 0.0, 1.0),
-      OptionSpec::Double("initial_trust_region_radius", 1e4,
-                         "lm only: initial trust-region radius (the inverse of the initial LM damping), > 0", 0.0,
-                         1e16, true),
-      OptionSpec::Int("lbfgs_rank", 20, "lbfgs only: number of correction pairs of the L-BFGS Hessian approximation",
-                      1, 1000),
+      OptionSpec::Double("initial_trust_region_radius", 1e-2,
+                         "lm only: initial trust-region radius (the inverse of the initial LM damping), > 0; Ceres' "
+                         "1e4 costs about 6 rejected steps on the paper's data",
+                         0.0, 1e16, true),
+      OptionSpec::Int("lbfgs_rank", 20, "lbfgs: number of correction pairs of the L-BFGS Hessian approximation", 1,
+                      1000),
       OptionSpec::Int("early_stopping_patience", 0,
                       "stop a restart after this many iterations without improvement of the validation MSE "
-                      "(the paper's early-stopping rule); 0 = off",
+                      "(the paper's early-stopping rule; rejected LM steps count as iterations); 0 = off",
                       0, 1e9),
   };
 }
 
 struct Settings {
-  bool lm = true;
-  ceres::LinearSolverType linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
+  bool lm = false;
+  bool lifted = true;
   double penalty_weight = 1.0;
-  double function_tolerance = 1e-6, gradient_tolerance = 1e-10, parameter_tolerance = 1e-8;
-  double initial_trust_region_radius = 1e4;
+  int lbfgs_warm_start_iterations = 300;
+  double freeze_below = 1e-2;
+  ceres::LinearSolverType linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
+  double function_tolerance = 1e-10, gradient_tolerance = 1e-10, parameter_tolerance = 1e-10;
+  double initial_trust_region_radius = 1e-2;
   int lbfgs_rank = 20;
   int early_stopping_patience = 0;
 };
@@ -99,8 +129,11 @@ struct Settings {
 Settings SettingsFrom(const issmpc::Options& o) {
   Settings s;
   s.lm = o.GetString("method") == "lm";
-  s.linear_solver = o.GetString("linear_solver") == "dense_qr" ? ceres::DENSE_QR : ceres::DENSE_NORMAL_CHOLESKY;
+  s.lifted = o.GetString("delta_iss") == "lifted";
   s.penalty_weight = o.GetDouble("penalty_weight");
+  s.lbfgs_warm_start_iterations = static_cast<int>(o.GetInt("lbfgs_warm_start_iterations"));
+  s.freeze_below = o.GetDouble("freeze_below");
+  s.linear_solver = o.GetString("linear_solver") == "dense_qr" ? ceres::DENSE_QR : ceres::DENSE_NORMAL_CHOLESKY;
   s.function_tolerance = o.GetDouble("function_tolerance");
   s.gradient_tolerance = o.GetDouble("gradient_tolerance");
   s.parameter_tolerance = o.GetDouble("parameter_tolerance");
@@ -109,6 +142,8 @@ Settings SettingsFrom(const issmpc::Options& o) {
   s.early_stopping_patience = static_cast<int>(o.GetInt("early_stopping_patience"));
   return s;
 }
+
+double Sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
 
 // ---- LM residuals ---------------------------------------------------------------------------------
 
@@ -124,15 +159,15 @@ Settings SettingsFrom(const issmpc::Options& o) {
 class SimulationResiduals final : public ceres::CostFunction {
  public:
   SimulationResiduals(const TrainingProblem& problem, const LstmModel& shape)
-      : problem_(problem), model_(shape), ok_(problem.num_train(), 1) {
+      : problem_(problem), model_(shape), ok_(problem.num_train(), 1), squared_norm_(problem.num_train(), 0.0) {
     const int E = problem.num_train();
-    int rows = 0;
+    std::ptrdiff_t rows = 0;
     for (int e = 0; e < E; ++e) {
       row_offset_.push_back(rows);
       rows += problem.num_residuals(e);
       scale_.push_back(1.0 / std::sqrt(static_cast<double>(E) * problem.num_residuals(e)));
     }
-    set_num_residuals(rows);
+    set_num_residuals(static_cast<int>(rows));
     mutable_parameter_block_sizes()->push_back(shape.num_params());
   }
 
@@ -146,7 +181,8 @@ class SimulationResiduals final : public ceres::CostFunction {
         problem_.ExperimentResiduals(model_, e, residuals + off, jac ? jac + off * P : nullptr);
         Eigen::Map<Eigen::VectorXd> r(residuals + off, n);
         r *= scale_[e];
-        bool ok = r.allFinite();
+        squared_norm_[e] = r.squaredNorm();  // finite values can still overflow Ceres' cost ½‖e‖²
+        bool ok = std::isfinite(squared_norm_[e]);
         if (jac) {
           Eigen::Map<Eigen::VectorXd> J(jac + off * P, n * P);
           J *= scale_[e];
@@ -159,11 +195,11 @@ class SimulationResiduals final : public ceres::CostFunction {
       return false;
     }
     // Reject non-finite values here: Ceres would otherwise log the whole 29250 × 260 block.
-    for (char ok : ok_) {
-      if (!ok) {
-        non_finite_ = true;
-        return false;
-      }
+    double cost = 0;
+    for (int e = 0; e < problem_.num_train(); ++e) cost += ok_[e] ? squared_norm_[e] : INFINITY;
+    if (!std::isfinite(cost)) {
+      non_finite_ = true;
+      return false;
     }
     return true;
   }
@@ -177,20 +213,19 @@ class SimulationResiduals final : public ceres::CostFunction {
   std::vector<std::ptrdiff_t> row_offset_;
   std::vector<double> scale_;
   mutable std::vector<char> ok_;  // one flag per experiment (each task writes its own)
+  mutable std::vector<double> squared_norm_;
   mutable bool non_finite_ = false;
   mutable std::string error_;
 };
 
-// The δISS penalty as least-squares residuals. ERRATA.md item 9's term ρ⁺max(r_j+ε, 0) − ρ⁻min(r_j+ε, 0)
-// is piecewise linear in r_j: it is not the square of a smooth residual, and LM's Gauss–Newton model
-// of it would be wrong on both sides of the kink. The surrogate
+// delta_iss = "penalty": the δISS penalty as two least-squares residuals. ERRATA.md item 9's term
+// ρ⁺max(r_j+ε, 0) − ρ⁻min(r_j+ε, 0) is piecewise linear in r_j: it is not the square of a smooth
+// residual, and LM's Gauss–Newton model of it would be wrong on both sides of the kink. The surrogate
 //   e_j = √w · max(r_j + ε, 0),   j ∈ {1, 2}
 // is zero inside the certified region with clearance ε (r_j ≤ −ε) and adds w·(r_j + ε)² to the MSE
-// outside: C¹, and its Gauss–Newton model is exact. It drops the small ρ⁻ pull back from deep
-// inside the region (an over-fulfilled network costs nothing extra) — a δISS network with better
-// fit is never penalised for its margin. The monitor still sees the true ERRATA item 9 loss.
-// Its Jacobian is √w·∂r_j/∂θ from issmpc::DeltaIssResidualGradients (a subgradient at ties of the
-// ∞-norm rows or of singular values).
+// outside: C¹ in r_j. It drops the small ρ⁻ pull back from deep inside the region (an over-fulfilled
+// network costs nothing extra). The monitor still sees the true ERRATA item 9 loss. The Jacobian is
+// √w·∂r_j/∂θ from issmpc::DeltaIssResidualGradients (a subgradient at ties).
 class DeltaIssSurrogate final : public ceres::CostFunction {
  public:
   DeltaIssSurrogate(const TrainingProblem& problem, const LstmModel& shape, double weight)
@@ -228,6 +263,126 @@ class DeltaIssSurrogate final : public ceres::CostFunction {
   mutable LstmModel model_;
   mutable Eigen::VectorXd grad_[2];
   double u_max_, clearance_, sqrt_w_;
+};
+
+// delta_iss = "lifted": the same condition in epigraph form. r1, r2 are smooth functions F of 8 bounds
+// (σ̄_g^f, σ̄_g^i, σ̄_g^o, σ̄_c^c from the gates' ∞-norms s_g, and ‖U_f‖ … ‖U_c‖), but the bounds are
+// maxima — over the rows of a gate, over the singular values of U_g — and at the constrained optimum
+// they are tied: L-BFGS on the paper's data ends with all 7 rows of the f gate equal, 6 of the i and o
+// gates, and the top two singular values of U_c equal. A Gauss–Newton model of a penalty on r sees one
+// row and one singular value, under-predicts every step, and LM's trust region collapses (measured:
+// 60 iterations of the direct form, loss change 3e-7). Here slacks z = (t_f, t_i, t_o, t_c, m_f, m_i,
+// m_o, m_c) bound the maxima and every row and singular value has its own residual:
+//   BoundResiduals:       √w·max(Σ_k |a_gjk| − t_g, 0)   (rows j of gate g, a = [W u_max, U, b])
+//                         √w·max(σ_k(U_g) − m_g, 0)        (singular values k of U_g)
+//   CertificateResiduals: √w·max(F_i(σ(t_f), σ(t_i), σ(t_o), tanh(t_c), m) + ε, 0), i = 1, 2
+// All zero ⇒ s_g ≤ t_g and ‖U_g‖ ≤ m_g, hence (F nondecreasing in every bound) r_i ≤ F_i(t, m) ≤ −ε.
+class BoundResiduals final : public ceres::CostFunction {
+ public:
+  BoundResiduals(const LstmModel& shape, double u_max, double weight)
+      : model_(shape), u_max_(u_max), sqrt_w_(std::sqrt(weight)) {
+    set_num_residuals(8 * shape.nx());
+    mutable_parameter_block_sizes()->push_back(shape.num_params());
+    mutable_parameter_block_sizes()->push_back(issmpc_ceres::kNumBounds);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    model_.SetParams(parameters[0]);
+    const double* z = parameters[1];
+    const int n = model_.nx(), nu = model_.nu(), P = model_.num_params(), Z = issmpc_ceres::kNumBounds;
+    double* jt = jacobians ? jacobians[0] : nullptr;  // rows × P
+    double* jz = jacobians ? jacobians[1] : nullptr;  // rows × 8
+    if (jt) std::fill(jt, jt + static_cast<std::ptrdiff_t>(8 * n) * P, 0.0);
+    if (jz) std::fill(jz, jz + 8 * n * Z, 0.0);
+    for (int g = 0; g < 4; ++g) {
+      const issmpc::LstmGate gate = static_cast<issmpc::LstmGate>(g);
+      for (int j = 0; j < n; ++j) {
+        const int row = g * n + j, res = row;  // row in the stacked weights; residual index
+        const double rho = model_.Wg(gate).row(j).cwiseAbs().sum() * u_max_ + model_.Ug(gate).row(j).cwiseAbs().sum() +
+                           std::abs(model_.bg(gate)[j]);
+        const double v = rho - z[g];
+        residuals[res] = v > 0 ? sqrt_w_ * v : 0.0;
+        if (v > 0 && jt) {
+          double* J = jt + static_cast<std::ptrdiff_t>(res) * P;
+          for (int c = 0; c < nu; ++c) J[model_.offset_W() + c * 4 * n + row] = sqrt_w_ * u_max_ * Sign(model_.W(row, c));
+          for (int c = 0; c < n; ++c) J[model_.offset_U() + c * 4 * n + row] = sqrt_w_ * Sign(model_.U(row, c));
+          J[model_.offset_b() + row] = sqrt_w_ * Sign(model_.b[row]);
+        }
+        if (v > 0 && jz) jz[res * Z + g] = -sqrt_w_;
+      }
+      svd_.compute(model_.Ug(gate), Eigen::ComputeFullU | Eigen::ComputeFullV);
+      for (int k = 0; k < n; ++k) {
+        const int res = 4 * n + g * n + k;
+        const double v = svd_.singularValues()[k] - z[4 + g];
+        residuals[res] = v > 0 ? sqrt_w_ * v : 0.0;
+        if (v > 0 && jt) {
+          // ∂σ_k/∂U_g = u_k v_kᵀ; U_g is rows g·n … g·n + n − 1 of U (column-major in θ).
+          double* J = jt + static_cast<std::ptrdiff_t>(res) * P;
+          for (int c = 0; c < n; ++c) {
+            for (int jr = 0; jr < n; ++jr) {
+              J[model_.offset_U() + c * 4 * n + g * n + jr] = sqrt_w_ * svd_.matrixU()(jr, k) * svd_.matrixV()(c, k);
+            }
+          }
+        }
+        if (v > 0 && jz) jz[res * Z + 4 + g] = -sqrt_w_;
+      }
+    }
+    return true;
+  }
+
+  /// Slacks that make every bound residual zero, tightly: t_g = s_g, m_g = ‖U_g‖.
+  static void TightSlacks(const LstmModel& m, double u_max, double* z) {
+    for (int g = 0; g < 4; ++g) {
+      const issmpc::LstmGate gate = static_cast<issmpc::LstmGate>(g);
+      z[g] = issmpc::GateInfNorm(m, gate, u_max);
+      z[4 + g] = Eigen::JacobiSVD<Eigen::MatrixXd>(m.Ug(gate)).singularValues()[0];
+    }
+  }
+
+ private:
+  mutable LstmModel model_;
+  mutable Eigen::JacobiSVD<Eigen::MatrixXd> svd_;
+  double u_max_, sqrt_w_;
+};
+
+class CertificateResiduals final : public ceres::CostFunction {
+ public:
+  CertificateResiduals(double clearance, double weight) : clearance_(clearance), sqrt_w_(std::sqrt(weight)) {
+    set_num_residuals(2);
+    mutable_parameter_block_sizes()->push_back(issmpc_ceres::kNumBounds);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    const double* z = parameters[0];
+    double bounds[issmpc_ceres::kNumBounds], dbound[issmpc_ceres::kNumBounds];
+    for (int g = 0; g < 3; ++g) {  // σ̄_g^• = σ(t_•), eqs. (model:bound:sigma_g_f)–(model:bound:sigma_g_o)
+      bounds[g] = 1.0 / (1.0 + std::exp(-z[g]));
+      dbound[g] = bounds[g] * (1 - bounds[g]);
+    }
+    bounds[3] = std::tanh(z[3]);  // σ̄_c^c, eq. (model:bound:sigma_c_c)
+    dbound[3] = 1 - bounds[3] * bounds[3];
+    for (int g = 4; g < 8; ++g) {
+      bounds[g] = z[g];
+      dbound[g] = 1.0;
+    }
+    double r[2];
+    Eigen::Matrix<double, 2, issmpc_ceres::kNumBounds> partials;
+    issmpc_ceres::ResidualsFromBounds(bounds, &r[0], &r[1], &partials);
+    for (int i = 0; i < 2; ++i) {
+      const double v = r[i] + clearance_;
+      if (!std::isfinite(v)) return false;
+      residuals[i] = v > 0 ? sqrt_w_ * v : 0.0;
+      if (jacobians && jacobians[0]) {
+        for (int k = 0; k < issmpc_ceres::kNumBounds; ++k) {
+          jacobians[0][i * issmpc_ceres::kNumBounds + k] = v > 0 ? sqrt_w_ * partials(i, k) * dbound[k] : 0.0;
+        }
+      }
+    }
+    return true;
+  }
+
+ private:
+  double clearance_, sqrt_w_;
 };
 
 // ---- L-BFGS objective -----------------------------------------------------------------------------
@@ -286,14 +441,17 @@ class FullLoss final : public ceres::FirstOrderFunction {
 
 // Reports each Ceres iteration to the monitor. Ceres copies the iterate into `theta` before it runs
 // this callback (update_state_every_iteration = true puts its state-updating callback first).
+// `iteration_offset` continues the numbering of a previous phase of the same restart, whose last
+// iterate is this phase's iteration 0 (then not reported twice).
 class Reporter final : public ceres::IterationCallback {
  public:
   Reporter(const TrainingProblem& problem, const LstmModel& shape, const double* theta, int restart,
-           TrainingMonitor* monitor, int patience, const FullLoss* cache)
+           TrainingMonitor* monitor, int patience, const FullLoss* cache, int iteration_offset)
       : problem_(problem), model_(shape), theta_(theta), restart_(restart), monitor_(monitor),
-        patience_(patience), cache_(cache) {}
+        patience_(patience), cache_(cache), offset_(iteration_offset), last_iteration_(iteration_offset) {}
 
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    if (summary.iteration == 0 && offset_ > 0) return ceres::SOLVER_CONTINUE;
     // A rejected step leaves the iterate where it was: its loss is already known.
     if (!have_loss_ || summary.step_is_successful) {
       model_.SetParams(theta_);
@@ -302,7 +460,8 @@ class Reporter final : public ceres::IterationCallback {
       }
       have_loss_ = true;
     }
-    if (!monitor_->Report(restart_, summary.iteration, model_, loss_, parts_)) {
+    last_iteration_ = offset_ + summary.iteration;
+    if (!monitor_->Report(restart_, last_iteration_, model_, loss_, parts_)) {
       if (!std::isfinite(loss_) || !model_.AllFinite()) {
         Stop(TrainingStatus::kNonFiniteLoss);
         return ceres::SOLVER_ABORT;
@@ -320,6 +479,8 @@ class Reporter final : public ceres::IterationCallback {
   /// True when this callback stopped the solver, with the reason in stop_status().
   bool stopped() const { return stopped_; }
   TrainingStatus stop_status() const { return stop_; }
+  /// The last iteration number reported (offset included).
+  int last_iteration() const { return last_iteration_; }
 
  private:
   void Stop(TrainingStatus s) {
@@ -333,6 +494,8 @@ class Reporter final : public ceres::IterationCallback {
   TrainingMonitor* monitor_;
   int patience_;
   const FullLoss* cache_;
+  int offset_;
+  int last_iteration_;
   bool have_loss_ = false;
   double loss_ = 0;
   TrainingProblem::LossParts parts_;
@@ -353,20 +516,37 @@ std::string StopText(TrainingStatus s, const issmpc::TrainingOptions& o, int pat
   }
 }
 
-// Maps Ceres' termination to the framework's status. `stopped` is our own stop (callback), if any.
-TrainingStatus StatusFrom(ceres::TerminationType termination, const Reporter& reporter, bool iterations_exhausted,
-                          bool saw_non_finite) {
-  if (reporter.stopped()) return reporter.stop_status();
-  switch (termination) {
-    case ceres::CONVERGENCE:
-      return TrainingStatus::kConverged;
-    case ceres::NO_CONVERGENCE:
-      return iterations_exhausted ? TrainingStatus::kIterationLimit : TrainingStatus::kTimeLimit;
-    case ceres::FAILURE:
-    case ceres::USER_FAILURE:
-    default:
-      return saw_non_finite ? TrainingStatus::kNonFiniteLoss : TrainingStatus::kFailed;
+// What one Ceres run (a phase of a restart) ended with.
+struct Phase {
+  TrainingStatus status = TrainingStatus::kFailed;
+  std::string message;
+  int last_iteration = 0;  ///< last iteration number reported to the monitor
+};
+
+// Maps Ceres' termination to the framework's status; the callback's own stop wins. Ceres stops with
+// NO_CONVERGENCE on its iteration limit and on its own time limit (a backstop for the monitor's).
+Phase Finish(ceres::TerminationType termination, const Reporter& reporter, int ceres_iterations, int max_iterations,
+             bool saw_non_finite, const std::string& report, const std::string& reason,
+             const issmpc::TrainingOptions& o, int patience) {
+  Phase p;
+  if (reporter.stopped()) {
+    p.status = reporter.stop_status();
+  } else {
+    switch (termination) {
+      case ceres::CONVERGENCE:
+        p.status = TrainingStatus::kConverged;
+        break;
+      case ceres::NO_CONVERGENCE:
+        p.status = ceres_iterations >= max_iterations ? TrainingStatus::kIterationLimit : TrainingStatus::kTimeLimit;
+        break;
+      default:
+        p.status = saw_non_finite ? TrainingStatus::kNonFiniteLoss : TrainingStatus::kFailed;
+        break;
+    }
   }
+  p.message = StopText(p.status, o, patience) + report + " (" + reason + ")";
+  p.last_iteration = reporter.last_iteration();
+  return p;
 }
 
 // ---- the trainer ----------------------------------------------------------------------------------
@@ -378,37 +558,102 @@ class CeresTrainer final : public issmpc::Trainer {
  private:
   TrainingStatus DoTrain(const TrainingProblem& problem, const LstmModel& initial, int restart,
                          TrainingMonitor* monitor, std::string* message) override {
-    return settings_.lm ? TrainLm(problem, initial, restart, monitor, message)
-                        : TrainLbfgs(problem, initial, restart, monitor, message);
+    const issmpc::TrainingOptions& o = problem.options();
+    std::vector<double> theta(initial.num_params());
+    initial.GetParams(theta.data());
+    if (!settings_.lm) return TrainLbfgs(problem, initial, restart, monitor, 0, o.max_iterations, theta.data(), message);
+    int offset = 0;
+    std::string warm_text;
+    if (settings_.lbfgs_warm_start_iterations > 0) {
+      const int n = std::min(settings_.lbfgs_warm_start_iterations, o.max_iterations);
+      std::string text;
+      const TrainingStatus s = TrainLbfgs(problem, initial, restart, monitor, 0, n, theta.data(), &text, &offset);
+      warm_text = "L-BFGS warm start: " + text + "; ";
+      // Only a finished warm start (its own convergence or its iteration count) goes on to LM.
+      if (s != TrainingStatus::kConverged && s != TrainingStatus::kIterationLimit) {
+        *message = warm_text;
+        return s;
+      }
+      if (offset >= o.max_iterations) {
+        *message = warm_text;
+        return TrainingStatus::kIterationLimit;
+      }
+    }
+    const Phase p = RunLm(problem, initial, restart, monitor, o.max_iterations - offset, offset, theta.data());
+    *message = warm_text + p.message;
+    return p.status;
   }
 
-  // Wall-clock left for this restart; Ceres' own time limit is a backstop for the monitor's check,
-  // which only runs between iterations.
+  // L-BFGS from iteration `offset` up to iteration `last`, with fresh memory whenever it stops on its
+  // own tolerances after real progress: the loss is piecewise smooth (∞-norm rows, singular values
+  // and |·| in r1, r2), and at a kink L-BFGS' line search can end in steps below parameter_tolerance
+  // although the loss keeps decreasing after a restart of the Hessian approximation (measured on
+  // the paper's data: a stall at iteration 541, val FIT 95.4 %, while the same budget without the stall
+  // reached 96.3 %). Converged for good when a fresh start stops within 2 iterations.
+  TrainingStatus TrainLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart, TrainingMonitor* monitor,
+                            int offset, int last, double* theta, std::string* message, int* last_reported = nullptr) const {
+    int starts = 0;
+    Phase p;
+    while (true) {
+      p = RunLbfgs(problem, shape, restart, monitor, last - offset, offset, theta);
+      ++starts;
+      const int done = p.last_iteration - offset;
+      offset = p.last_iteration;
+      if (p.status != TrainingStatus::kConverged || done < 2 || offset >= last || monitor->out_of_time()) break;
+    }
+    if (last_reported) *last_reported = offset;
+    *message = (starts > 1 ? "after " + std::to_string(starts - 1) + " L-BFGS memory reset(s): " : std::string()) + p.message;
+    if (p.status == TrainingStatus::kConverged && offset >= last) return TrainingStatus::kIterationLimit;
+    return p.status;
+  }
+
+  // Wall-clock left; Ceres' own time limit backs up the monitor's check, which runs between iterations.
   static double TimeLeft(const issmpc::TrainingOptions& o, const TrainingMonitor& monitor) {
     return std::max(1e-3, o.max_wall_time_s - monitor.elapsed_s());
   }
 
-  TrainingStatus TrainLm(const TrainingProblem& problem, const LstmModel& initial, int restart,
-                         TrainingMonitor* monitor, std::string* message) const {
+  Phase RunLm(const TrainingProblem& problem, const LstmModel& shape, int restart, TrainingMonitor* monitor,
+              int max_iterations, int offset, double* theta) const {
     const issmpc::TrainingOptions& o = problem.options();
-    std::vector<double> theta(initial.num_params());
-    initial.GetParams(theta.data());
-
-    SimulationResiduals simulation(problem, initial);
-    DeltaIssSurrogate penalty(problem, initial, settings_.penalty_weight);
+    SimulationResiduals simulation(problem, shape);
+    DeltaIssSurrogate penalty(problem, shape, settings_.penalty_weight);
+    BoundResiduals bounds(shape, o.u_max, settings_.penalty_weight);
+    CertificateResiduals certificate(o.clearance, settings_.penalty_weight);
+    double slacks[issmpc_ceres::kNumBounds];
     ceres::Problem::Options problem_options;
     problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     ceres::Problem ls(problem_options);
-    ls.AddResidualBlock(&simulation, nullptr, theta.data());
-    ls.AddResidualBlock(&penalty, nullptr, theta.data());
+    ls.AddResidualBlock(&simulation, nullptr, theta);
+    if (settings_.lifted) {
+      LstmModel start = shape;
+      if (offset > 0 && settings_.freeze_below > 0) {
+        // Active set of the kinks of |a| in the ∞-norm bounds: gate weights the warm start left at
+        // (almost) zero stay exactly zero. A Gauss–Newton model of |a| at a ≈ 0 sees no cost in moving
+        // them and every such step is rejected.
+        std::vector<int> frozen;
+        for (int i = 0; i < start.offset_C(); ++i) {
+          if (std::abs(theta[i]) < settings_.freeze_below) {
+            theta[i] = 0.0;
+            frozen.push_back(i);
+          }
+        }
+        if (!frozen.empty()) ls.SetManifold(theta, new ceres::SubsetManifold(start.num_params(), frozen));
+      }
+      start.SetParams(theta);
+      BoundResiduals::TightSlacks(start, o.u_max, slacks);
+      ls.AddResidualBlock(&bounds, nullptr, theta, slacks);
+      ls.AddResidualBlock(&certificate, nullptr, slacks);
+    } else {
+      ls.AddResidualBlock(&penalty, nullptr, theta);
+    }
 
-    Reporter reporter(problem, initial, theta.data(), restart, monitor, settings_.early_stopping_patience, nullptr);
+    Reporter reporter(problem, shape, theta, restart, monitor, settings_.early_stopping_patience, nullptr, offset);
     ceres::Solver::Options so;
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
     so.linear_solver_type = settings_.linear_solver;
     so.num_threads = 1;  // parallel over experiments inside SimulationResiduals (reproducible)
-    so.max_num_iterations = o.max_iterations;
+    so.max_num_iterations = max_iterations;
     so.max_solver_time_in_seconds = TimeLeft(o, *monitor);
     so.function_tolerance = settings_.function_tolerance;
     so.gradient_tolerance = settings_.gradient_tolerance;
@@ -424,27 +669,22 @@ class CeresTrainer final : public issmpc::Trainer {
     ceres::Solver::Summary summary;
     ceres::Solve(so, &ls, &summary);
     if (!simulation.error().empty()) throw std::runtime_error("trainer 'ceres': " + simulation.error());
-    const bool exhausted = summary.num_successful_steps + summary.num_unsuccessful_steps >= o.max_iterations;
-    const TrainingStatus status = StatusFrom(summary.termination_type, reporter, exhausted, simulation.saw_non_finite());
-    *message = StopText(reporter.stopped() ? reporter.stop_status() : status, o, settings_.early_stopping_patience) +
-               summary.BriefReport() + " (" + summary.message + ")";
-    return status;
+    return Finish(summary.termination_type, reporter, summary.num_successful_steps + summary.num_unsuccessful_steps,
+                  max_iterations, simulation.saw_non_finite(), summary.BriefReport(), summary.message, o,
+                  settings_.early_stopping_patience);
   }
 
-  TrainingStatus TrainLbfgs(const TrainingProblem& problem, const LstmModel& initial, int restart,
-                            TrainingMonitor* monitor, std::string* message) const {
+  Phase RunLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart, TrainingMonitor* monitor,
+                 int max_iterations, int offset, double* theta) const {
     const issmpc::TrainingOptions& o = problem.options();
-    std::vector<double> theta(initial.num_params());
-    initial.GetParams(theta.data());
-
-    auto* loss = new FullLoss(problem, initial);  // owned by `gp`
+    auto* loss = new FullLoss(problem, shape);  // owned by `gp`
     ceres::GradientProblem gp(loss);
-    Reporter reporter(problem, initial, theta.data(), restart, monitor, settings_.early_stopping_patience, loss);
+    Reporter reporter(problem, shape, theta, restart, monitor, settings_.early_stopping_patience, loss, offset);
     ceres::GradientProblemSolver::Options so;
     so.line_search_direction_type = ceres::LBFGS;
     so.line_search_type = ceres::WOLFE;
     so.max_lbfgs_rank = settings_.lbfgs_rank;
-    so.max_num_iterations = o.max_iterations;
+    so.max_num_iterations = max_iterations;
     so.max_solver_time_in_seconds = TimeLeft(o, *monitor);
     so.function_tolerance = settings_.function_tolerance;
     so.gradient_tolerance = settings_.gradient_tolerance;
@@ -457,13 +697,10 @@ class CeresTrainer final : public issmpc::Trainer {
     if (!so.IsValid(&invalid)) throw issmpc::InputError("trainer 'ceres': invalid Ceres options: " + invalid);
 
     ceres::GradientProblemSolver::Summary summary;
-    ceres::Solve(so, gp, theta.data(), &summary);
+    ceres::Solve(so, gp, theta, &summary);
     if (!loss->error().empty()) throw std::runtime_error("trainer 'ceres': " + loss->error());
-    const bool exhausted = static_cast<int>(summary.iterations.size()) - 1 >= o.max_iterations;
-    const TrainingStatus status = StatusFrom(summary.termination_type, reporter, exhausted, loss->saw_non_finite());
-    *message = StopText(reporter.stopped() ? reporter.stop_status() : status, o, settings_.early_stopping_patience) +
-               summary.BriefReport() + " (" + summary.message + ")";
-    return status;
+    return Finish(summary.termination_type, reporter, static_cast<int>(summary.iterations.size()) - 1, max_iterations,
+                  loss->saw_non_finite(), summary.BriefReport(), summary.message, o, settings_.early_stopping_patience);
   }
 
   Settings settings_;
@@ -476,7 +713,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   descriptor.category = issmpc::PluginCategory::kTrainer;
   descriptor.name = "ceres";
   descriptor.description =
-      "Ceres Solver: Levenberg-Marquardt on the free-run residuals (exact Jacobian) or L-BFGS on the full loss";
+      "Ceres Solver: L-BFGS on the full loss, or Levenberg-Marquardt on the free-run residuals (exact Jacobian)";
   descriptor.options = Schema();
   registrar.Add<issmpc::Trainer, CeresTrainer>(std::move(descriptor));
 }

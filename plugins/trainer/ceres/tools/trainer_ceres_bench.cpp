@@ -7,6 +7,8 @@
 // trainer plugin; every other key is a plugin option (method, linear_solver, penalty_weight, ...).
 // Prints one result line: status, iterations, wall time, validation FIT, test FIT (free run from the
 // zero state, after the washout, against the measured output; eq. example:fit), r1, r2.
+#include <sys/resource.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <map>
@@ -17,11 +19,18 @@
 #include "issmpc/certificate.h"
 #include "issmpc/dataset.h"
 #include "issmpc/error.h"
+#include "issmpc/lstm_io.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
 #include "issmpc/trainer.h"
 
 namespace {
+
+double CpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
 
 double TestFit(const issmpc::Dataset& ds, const issmpc::LstmModel& m, int washout, bool clean) {
   double s = 0;
@@ -50,6 +59,7 @@ int main(int argc, char** argv) {
     std::map<std::string, issmpc::RawValue> raw;
     std::string trainer_name = "ceres";
     bool log = false;
+    std::string save_path;
     for (int i = 2; i < argc; ++i) {
       const std::string a = argv[i];
       const auto eq = a.find('=');
@@ -67,6 +77,7 @@ int main(int argc, char** argv) {
       else if (k == "jobs") to.jobs = std::atoi(v.c_str());
       else if (k == "log") log = v == "1";
       else if (k == "trainer") trainer_name = v;
+      else if (k == "save") save_path = v;
       else {
         issmpc::RawValue rv;
         rv.text = v;
@@ -81,7 +92,9 @@ int main(int argc, char** argv) {
     const issmpc::Options po = issmpc::ParseOptions(desc.options, raw, "trainer.options");
     auto trainer = registry.Create<issmpc::Trainer>(trainer_name, po);
     const issmpc::TrainingProblem problem(ds, to);
+    const double cpu0 = CpuSeconds();
     const issmpc::TrainingResult res = trainer->Train(problem);
+    const double cpu_s = CpuSeconds() - cpu0;
     if (log) {
       for (const issmpc::TrainingIteration& it : res.log) {
         std::printf("  r%d it %4d  t %7.2f s  loss %.5e  mse %.5e  r1 %+.4f  r2 %+.4f  valMSE %.5e  valFIT %.3f\n",
@@ -94,6 +107,15 @@ int main(int argc, char** argv) {
       std::printf("RESULT status=%s usable=0\n", issmpc::ToString(res.status));
       return 1;
     }
+    if (!save_path.empty()) {
+      issmpc::LstmModelFile mf;
+      mf.model = res.model;
+      mf.normalization = ds.normalization;
+      mf.sample_time_s = ds.sample_time_s;
+      mf.input_names = ds.input_names;
+      mf.output_names = ds.output_names;
+      issmpc::SaveModelFile(mf, save_path);
+    }
     const issmpc::LstmCertificate c = issmpc::Certify(res.model, to.u_max);
     const double clean = ds.test.front().has_clean_output() ? TestFit(ds, res.model, to.washout_steps, true) : NAN;
     double plant = NAN;
@@ -103,9 +125,9 @@ int main(int argc, char** argv) {
       plant = issmpc::FitPercent(e.y.bottomRows(T - w), e.y_clean.bottomRows(T - w));
     }
     std::printf(
-        "RESULT status=%s iterations=%d wall_s=%.1f best_restart=%d val_mse=%.4e val_fit=%.3f test_fit=%.3f "
+        "RESULT status=%s iterations=%d wall_s=%.1f cpu_s=%.1f best_restart=%d val_mse=%.4e val_fit=%.3f test_fit=%.3f "
         "test_fit_clean=%.3f plant_fit=%.3f r1=%+.4f r2=%+.4f\n",
-        issmpc::ToString(res.status), res.iterations, res.wall_time_s, res.best_restart, res.best_validation_mse,
+        issmpc::ToString(res.status), res.iterations, res.wall_time_s, cpu_s, res.best_restart, res.best_validation_mse,
         problem.ValidationFit(res.model), TestFit(ds, res.model, to.washout_steps, false), clean, plant, c.r1, c.r2);
     return 0;
   } catch (const std::exception& e) {

@@ -1,0 +1,401 @@
+// Tests of the trainer/ceres plugin (plugins/trainer/ceres): Levenberg–Marquardt on the free-run
+// residuals (optionally after an L-BFGS warm start) and L-BFGS on the full loss of Section
+// "Identification" (ERRATA.md item 9). The "plant" is a known δISS LSTM with n_x = 3, forced by
+// piecewise-constant random inputs, with a little output noise; everything is seeded.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "issmpc/certificate.h"
+#include "issmpc/dataset.h"
+#include "issmpc/error.h"
+#include "issmpc/lstm.h"
+#include "issmpc/options.h"
+#include "issmpc/rng.h"
+#include "issmpc/trainer.h"
+#include "test_util.h"
+// The plugin's certificate-from-bounds helper has no dependency beyond Eigen; compile it in here to
+// check it against the framework's certificate.
+#include "../plugins/trainer/ceres/certificate_bounds.cpp"
+
+namespace issmpc {
+namespace {
+
+constexpr int kNx = 3;
+constexpr int kSamples = 300;
+constexpr double kNoiseStd = 1e-3;  // output noise (plant output spans about ±0.1)
+
+// A random LSTM shrunk until it is δISS with margin: the identification target.
+LstmModel PlantNetwork(std::uint64_t seed) {
+  LstmModel m = LstmModel::Random(kNx, 1, 1, seed, 1.0);
+  Rng rng(seed, 5);
+  m.b_y(0) = rng.Uniform(-0.3, 0.3);
+  for (int k = 0; k < 80; ++k) {
+    const LstmCertificate c = Certify(m, 1.0);
+    if (c.r1 < -0.1 && c.r2 < -0.1) break;
+    m.W *= 0.9;
+    m.U *= 0.9;
+    m.b *= 0.9;
+  }
+  return m;
+}
+
+// MPRS-like input (levels in [−1, 1] held 10–30 samples), plant output plus a little noise.
+Experiment MakeExperiment(const LstmModel& plant, int samples, Rng& rng) {
+  Experiment ex;
+  ex.u.resize(samples, 1);
+  for (int k = 0; k < samples;) {
+    const int hold = static_cast<int>(rng.UniformInt(10, 30));
+    const double level = rng.Uniform(-1.0, 1.0);
+    for (int j = 0; j < hold && k < samples; ++j, ++k) ex.u(k, 0) = level;
+  }
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(kNx);
+  ex.y_clean = plant.Simulate(ex.u, zero, zero);
+  ex.y = ex.y_clean;
+  for (int k = 0; k < samples; ++k) ex.y(k, 0) += rng.Normal(0.0, kNoiseStd);
+  return ex;
+}
+
+// 3 training, 1 validation, 1 test experiment; u already in [−1, 1], y normalised on the training split.
+Dataset MakeDataset(int samples) {
+  Dataset d;
+  d.sample_time_s = 1.0;
+  const LstmModel plant = PlantNetwork(11);
+  Rng rng(2024, 1);
+  for (int e = 0; e < 3; ++e) d.train.push_back(MakeExperiment(plant, samples, rng));
+  d.validation.push_back(MakeExperiment(plant, samples, rng));
+  d.test.push_back(MakeExperiment(plant, samples, rng));
+  d.FitNormalization(Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
+  return d;
+}
+const Dataset& SyntheticDataset() {
+  static const Dataset ds = MakeDataset(kSamples);
+  return ds;
+}
+
+TrainingOptions BaseOptions() {
+  TrainingOptions o;
+  o.nx = kNx;
+  o.washout_steps = 20;
+  o.seed = 3;
+  o.max_iterations = 100;
+  o.max_wall_time_s = 60;
+  o.restarts = 1;
+  o.jobs = 1;
+  return o;
+}
+
+const PluginDescriptor& Descriptor() { return test::BuildRegistry().Descriptor(PluginCategory::kTrainer, "ceres"); }
+
+using KeyValues = std::map<std::string, std::string>;
+
+Options ParseKeys(const KeyValues& kv) {
+  std::map<std::string, RawValue> raw;
+  for (const auto& [k, v] : kv) {
+    RawValue r;
+    r.text = v;
+    r.location = "test";
+    raw[k] = r;
+  }
+  return ParseOptions(Descriptor().options, raw, "trainer.options");
+}
+
+TrainingResult RunTrainer(const Dataset& ds, const TrainingOptions& topt, const KeyValues& kv) {
+  const TrainingProblem problem(ds, topt);
+  std::unique_ptr<Trainer> trainer = test::BuildRegistry().Create<Trainer>("ceres", ParseKeys(kv));
+  return trainer->Train(problem);
+}
+TrainingResult RunTrainer(const TrainingOptions& topt, const KeyValues& kv) {
+  return RunTrainer(SyntheticDataset(), topt, kv);
+}
+
+void ExpectConsistent(const TrainingResult& r) {
+  EXPECT_EQ(r.iterations, static_cast<int>(r.log.size()));
+  if (r.usable()) {
+    EXPECT_TRUE(r.model.AllFinite());
+    EXPECT_TRUE(std::isfinite(r.best_validation_mse));
+  }
+}
+
+// The ways of running the plugin: pure LM (epigraph penalty), LM with the direct surrogate penalty,
+// LM after an L-BFGS warm start, L-BFGS.
+const KeyValues kPureLm = {{"method", "lm"}, {"lbfgs_warm_start_iterations", "0"}};
+const KeyValues kDirectLm = {{"method", "lm"}, {"lbfgs_warm_start_iterations", "0"}, {"delta_iss", "penalty"}};
+const KeyValues kWarmLm = {{"method", "lm"}, {"lbfgs_warm_start_iterations", "20"}};
+const KeyValues kLbfgs = {{"method", "lbfgs"}};
+
+TEST(TrainerCeres, IsRegisteredWithDocumentedOptions) {
+  const PluginDescriptor& d = Descriptor();
+  EXPECT_EQ(d.category, PluginCategory::kTrainer);
+  EXPECT_FALSE(d.description.empty());
+  std::map<std::string, const OptionSpec*> by_name;
+  for (const OptionSpec& s : d.options) {
+    by_name[s.name] = &s;
+    EXPECT_FALSE(s.doc.empty()) << s.name;
+  }
+  for (const char* name : {"method", "delta_iss", "linear_solver", "penalty_weight", "function_tolerance",
+                           "gradient_tolerance", "parameter_tolerance", "initial_trust_region_radius", "lbfgs_rank",
+                           "lbfgs_warm_start_iterations", "freeze_below", "early_stopping_patience"}) {
+    EXPECT_TRUE(by_name.count(name)) << name;
+  }
+  const Options defaults = Options::Defaults(d.options);
+  EXPECT_EQ(defaults.GetString("method"), "lbfgs");  // measured best on the paper's data (ceres_trainer.cpp)
+  EXPECT_EQ(defaults.GetString("delta_iss"), "lifted");
+  EXPECT_GT(defaults.GetDouble("penalty_weight"), 0.0);
+  // The surrogate penalty is documented where users look for it.
+  EXPECT_NE(by_name.at("delta_iss")->doc.find("max(r_j + clearance, 0)"), std::string::npos);
+}
+
+class TrainerCeresMethod : public ::testing::TestWithParam<KeyValues> {};
+
+TEST_P(TrainerCeresMethod, ReducesTheLossAndKeepsTheNetworkDeltaIss) {
+  if (GetParam().count("delta_iss")) GTEST_SKIP() << "the direct penalty stalls; see DirectPenaltyStallsWhereTheLiftedOneDoesNot";
+  const TrainingOptions topt = BaseOptions();
+  const TrainingProblem problem(SyntheticDataset(), topt);
+  const LstmModel initial = problem.InitialModel(topt.seed);  // what restart 0 starts from
+  const double loss0 = problem.Loss(initial, nullptr);
+  const double val0 = problem.ValidationMse(initial);
+
+  const TrainingResult r = RunTrainer(topt, GetParam());
+  ExpectConsistent(r);
+  ASSERT_TRUE(r.usable()) << r.message;
+  EXPECT_TRUE(r.status == TrainingStatus::kConverged || r.status == TrainingStatus::kIterationLimit)
+      << ToString(r.status) << ": " << r.message;
+  EXPECT_NE(r.message.find("Ceres"), std::string::npos) << r.message;  // Ceres' BriefReport
+  // One log entry per Ceres iteration, numbered from 0 (the initial network) without gaps.
+  ASSERT_GE(r.log.size(), 2u);
+  for (std::size_t i = 0; i < r.log.size(); ++i) EXPECT_EQ(r.log[i].iteration, static_cast<int>(i));
+  EXPECT_EQ(r.log.front().loss, loss0);
+  EXPECT_LE(r.iterations, topt.max_iterations + 1);
+  // Decreasing-ish: far below the start, and never far above the best so far.
+  EXPECT_LT(r.log.back().loss, 0.05 * loss0) << "initial loss " << loss0;
+  double best = INFINITY;
+  for (const TrainingIteration& it : r.log) {
+    EXPECT_LT(it.loss, 1.5 * std::min(best, loss0)) << "iteration " << it.iteration;
+    best = std::min(best, it.loss);
+  }
+  EXPECT_LT(r.best_validation_mse, 0.05 * val0) << "initial validation MSE " << val0;
+  EXPECT_GT(problem.ValidationFit(r.model), 80.0);
+  // The penalty keeps the kept network δISS-certified (ERRATA.md item 9).
+  const LstmCertificate c = Certify(r.model, 1.0);
+  EXPECT_TRUE(c.delta_iss) << "r1 = " << c.r1 << ", r2 = " << c.r2;
+}
+
+TEST_P(TrainerCeresMethod, SameSeedGivesIdenticalWeightsForAnyThreadCount) {
+  TrainingOptions topt = BaseOptions();
+  topt.max_iterations = 25;
+  const TrainingResult a = RunTrainer(topt, GetParam());
+  const TrainingResult b = RunTrainer(topt, GetParam());
+  ASSERT_TRUE(a.usable() && b.usable()) << a.message;
+  EXPECT_EQ(a.model.params(), b.model.params());  // bit-identical
+  ASSERT_EQ(a.log.size(), b.log.size());
+  for (std::size_t i = 0; i < a.log.size(); ++i) EXPECT_EQ(a.log[i].loss, b.log[i].loss) << i;
+  TrainingOptions two_jobs = topt;
+  two_jobs.jobs = 2;
+  const TrainingResult c = RunTrainer(two_jobs, GetParam());
+  EXPECT_EQ(c.model.params(), a.model.params());
+  ASSERT_EQ(c.log.size(), a.log.size());
+  for (std::size_t i = 0; i < a.log.size(); ++i) EXPECT_EQ(c.log[i].loss, a.log[i].loss) << i;
+  TrainingOptions other = topt;
+  other.seed = 4;
+  EXPECT_NE(RunTrainer(other, GetParam()).model.params(), a.model.params());
+}
+
+TEST_P(TrainerCeresMethod, MaxIterationsGivesIterationLimit) {
+  TrainingOptions topt = BaseOptions();
+  topt.max_iterations = 4;
+  topt.restarts = 2;
+  KeyValues kv = GetParam();
+  if (kv.at("method") == "lm" && kv.at("lbfgs_warm_start_iterations") != "0") kv["lbfgs_warm_start_iterations"] = "2";
+  const TrainingResult r = RunTrainer(topt, kv);
+  ExpectConsistent(r);
+  ASSERT_TRUE(r.usable()) << r.message;
+  EXPECT_EQ(r.status, TrainingStatus::kIterationLimit) << r.message;
+  ASSERT_EQ(r.iterations, 10);  // iterations 0..4 of each restart
+  for (int i = 0; i < 10; ++i) {
+    EXPECT_EQ(r.log[i].restart, i / 5);
+    EXPECT_EQ(r.log[i].iteration, i % 5);
+  }
+  EXPECT_TRUE(r.best_restart == 0 || r.best_restart == 1);
+  EXPECT_NE(r.message.find("restart 1"), std::string::npos) << r.message;
+}
+
+TEST_P(TrainerCeresMethod, WallClockBudgetGivesTimeLimit) {
+  // n_x = 7 (260 weights), 3 × 2000 samples and no convergence tests: far from converged after 0.3 s.
+  static const Dataset long_data = MakeDataset(2000);
+  TrainingOptions topt = BaseOptions();
+  topt.nx = 7;
+  topt.max_iterations = 1000000;
+  topt.max_wall_time_s = 0.3;
+  KeyValues kv = GetParam();
+  kv["function_tolerance"] = "0";
+  kv["gradient_tolerance"] = "0";
+  kv["parameter_tolerance"] = "0";
+  const TrainingResult r = RunTrainer(long_data, topt, kv);
+  ExpectConsistent(r);
+  ASSERT_TRUE(r.usable()) << r.message;
+  EXPECT_EQ(r.status, TrainingStatus::kTimeLimit) << r.message;
+  EXPECT_GE(r.wall_time_s, 0.3);
+  EXPECT_LT(r.wall_time_s, 5.0);
+  EXPECT_GT(r.iterations, 0);
+  EXPECT_NE(r.message.find("wall-clock budget"), std::string::npos) << r.message;
+}
+
+TEST_P(TrainerCeresMethod, EarlyStoppingTriggersWhenValidationStopsImproving) {
+  TrainingOptions topt = BaseOptions();
+  topt.max_iterations = 2000;
+  const int patience = 3;
+  KeyValues kv = GetParam();
+  kv["early_stopping_patience"] = std::to_string(patience);
+  kv["function_tolerance"] = "0";
+  kv["gradient_tolerance"] = "0";
+  kv["parameter_tolerance"] = "0";
+  const TrainingResult r = RunTrainer(topt, kv);
+  ExpectConsistent(r);
+  ASSERT_TRUE(r.usable()) << r.message;
+  EXPECT_EQ(r.status, TrainingStatus::kEarlyStopped) << r.message;
+  EXPECT_NE(r.message.find("did not improve"), std::string::npos) << r.message;
+  ASSERT_GT(static_cast<int>(r.log.size()), patience);
+  double best_before = INFINITY;
+  for (std::size_t i = 0; i + patience < r.log.size(); ++i) best_before = std::min(best_before, r.log[i].validation_mse);
+  for (std::size_t i = r.log.size() - patience; i < r.log.size(); ++i) {
+    EXPECT_GE(r.log[i].validation_mse, best_before - 1e-12);
+  }
+}
+
+TEST_P(TrainerCeresMethod, OverflowingDataNeverGivesANonFiniteUsableModel) {
+  // Finite data whose normalised output (~1e160) overflows the squared error: the loss is +inf
+  // from the first evaluation on.
+  Dataset ds = SyntheticDataset();
+  ds.normalization.y_min = Eigen::VectorXd::Constant(1, 0.0);
+  ds.normalization.y_max = Eigen::VectorXd::Constant(1, 1e-160);
+  const TrainingResult r = RunTrainer(ds, BaseOptions(), GetParam());
+  ExpectConsistent(r);
+  EXPECT_FALSE(r.usable());
+  EXPECT_EQ(r.status, TrainingStatus::kFailed) << r.message;
+  EXPECT_NE(r.message.find("non_finite_loss"), std::string::npos) << r.message;
+  for (const TrainingIteration& it : r.log) EXPECT_FALSE(std::isfinite(it.loss));
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresMethod, ::testing::Values(kPureLm, kDirectLm, kWarmLm, kLbfgs),
+                         [](const ::testing::TestParamInfo<KeyValues>& info) {
+                           const KeyValues& kv = info.param;
+                           if (kv.at("method") == "lbfgs") return std::string("Lbfgs");
+                           if (kv.count("delta_iss")) return std::string("DirectLm");
+                           return std::string(kv.at("lbfgs_warm_start_iterations") == "0" ? "Lm" : "WarmLm");
+                         });
+
+TEST(TrainerCeres, DirectPenaltyStallsWhereTheLiftedOneDoesNot) {
+  // Why delta_iss = lifted is the default: the same LM from the same start, with the δISS penalty as
+  // two residuals on r1, r2 (non-smooth maxima inside) and in epigraph form.
+  const TrainingOptions topt = BaseOptions();
+  const TrainingProblem problem(SyntheticDataset(), topt);
+  const double loss0 = problem.Loss(problem.InitialModel(topt.seed), nullptr);
+  const TrainingResult direct = RunTrainer(topt, kDirectLm);
+  const TrainingResult lifted = RunTrainer(topt, kPureLm);
+  ASSERT_TRUE(direct.usable() && lifted.usable()) << direct.message << lifted.message;
+  EXPECT_LT(direct.log.back().loss, loss0);
+  EXPECT_TRUE(Certify(direct.model, 1.0).delta_iss);
+  EXPECT_LT(lifted.log.back().loss, 0.1 * direct.log.back().loss);
+}
+
+TEST(TrainerCeres, DenseQrAndNormalCholeskyAgree) {
+  TrainingOptions topt = BaseOptions();
+  topt.max_iterations = 15;
+  KeyValues qr = kPureLm, chol = kPureLm;
+  qr["linear_solver"] = "dense_qr";
+  chol["linear_solver"] = "dense_normal_cholesky";
+  const TrainingResult a = RunTrainer(topt, qr);
+  const TrainingResult b = RunTrainer(topt, chol);
+  ASSERT_TRUE(a.usable() && b.usable());
+  EXPECT_NEAR(a.log.back().loss, b.log.back().loss, 1e-3 * a.log.front().loss);
+}
+
+TEST(TrainerCeres, InvalidOptionsAreRejectedWithAMessage) {
+  struct Case {
+    std::string key, value, expect;
+  };
+  const std::vector<Case> cases = {
+      {"method", "newton", "method"},
+      {"method", "LM", "method"},
+      {"linear_solver", "sparse_schur", "linear_solver"},
+      {"penalty_weight", "0", "penalty_weight"},
+      {"penalty_weight", "-1", "penalty_weight"},
+      {"penalty_weight", "heavy", "penalty_weight"},
+      {"function_tolerance", "-1e-6", "function_tolerance"},
+      {"gradient_tolerance", "2", "gradient_tolerance"},
+      {"parameter_tolerance", "-1", "parameter_tolerance"},
+      {"initial_trust_region_radius", "0", "initial_trust_region_radius"},
+      {"lbfgs_rank", "0", "lbfgs_rank"},
+      {"lbfgs_rank", "2.5", "lbfgs_rank"},
+      {"lbfgs_warm_start_iterations", "-1", "lbfgs_warm_start_iterations"},
+      {"delta_iss", "barrier", "delta_iss"},
+      {"freeze_below", "-1e-3", "freeze_below"},
+      {"early_stopping_patience", "-2", "early_stopping_patience"},
+      {"linear_solvr", "dense_qr", "linear_solver"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.key + " = " + c.value);
+    try {
+      ParseKeys({{c.key, c.value}});
+      ADD_FAILURE() << "accepted";
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(c.expect), std::string::npos) << what;
+      EXPECT_NE(what.find("trainer.options"), std::string::npos) << what;
+    }
+  }
+  EXPECT_NO_THROW(ParseKeys({{"method", "lbfgs"}, {"linear_solver", "dense_qr"}, {"penalty_weight", "10"},
+                             {"function_tolerance", "1e-8"}, {"gradient_tolerance", "0"},
+                             {"parameter_tolerance", "1e-10"}, {"initial_trust_region_radius", "1"},
+                             {"lbfgs_rank", "5"}, {"lbfgs_warm_start_iterations", "100"}, {"delta_iss", "penalty"},
+                             {"freeze_below", "0"},
+                             {"early_stopping_patience", "10"}}));
+}
+
+TEST(TrainerCeres, ResidualsFromBoundsMatchTheCertificateAndAreMonotone) {
+  // ERRATA.md item 8's test vector, then random bounds.
+  LstmBounds b;
+  b.sigma_g_f = 0.82, b.sigma_g_i = 0.51, b.sigma_g_o = 0.61, b.sigma_c_c = 0.93;
+  b.norm_U_f = b.norm_U_i = b.norm_U_o = 0.01, b.norm_U_c = 0.4;
+  Rng rng(7, 0);
+  for (int trial = 0; trial < 20; ++trial) {
+    if (trial > 0) {
+      b.sigma_g_f = rng.Uniform(0.5, 0.95), b.sigma_g_i = rng.Uniform(0.5, 0.95), b.sigma_g_o = rng.Uniform(0.5, 0.95);
+      b.sigma_c_c = rng.Uniform(0.0, 0.99);
+      b.norm_U_f = rng.Uniform(0, 1), b.norm_U_i = rng.Uniform(0, 1), b.norm_U_o = rng.Uniform(0, 1);
+      b.norm_U_c = rng.Uniform(0, 1);
+    }
+    const double x[8] = {b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c,
+                         b.norm_U_f,  b.norm_U_i,  b.norm_U_o,  b.norm_U_c};
+    double r1 = 0, r2 = 0;
+    Eigen::Matrix<double, 2, 8> d;
+    issmpc_ceres::ResidualsFromBounds(x, &r1, &r2, &d);
+    const LstmCertificate c = CertifyBounds(b, 1.0);
+    EXPECT_NEAR(r1, c.r1, 1e-14);
+    EXPECT_NEAR(r2, c.r2, 1e-14);
+    for (int k = 0; k < 8; ++k) {
+      double xp[8], xm[8];
+      std::copy(x, x + 8, xp);
+      std::copy(x, x + 8, xm);
+      const double h = 1e-6;
+      xp[k] += h;
+      xm[k] -= h;
+      double p1, p2, m1, m2;
+      issmpc_ceres::ResidualsFromBounds(xp, &p1, &p2, nullptr);
+      issmpc_ceres::ResidualsFromBounds(xm, &m1, &m2, nullptr);
+      EXPECT_NEAR(d(0, k), (p1 - m1) / (2 * h), 1e-7) << k;
+      EXPECT_NEAR(d(1, k), (p2 - m2) / (2 * h), 1e-7) << k;
+      // Nondecreasing in every bound: what makes the epigraph (lifted) penalty certify.
+      EXPECT_GE(d(0, k), 0.0) << k;
+      EXPECT_GE(d(1, k), 0.0) << k;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace issmpc
