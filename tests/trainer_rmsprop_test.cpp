@@ -252,13 +252,19 @@ TEST(TrainerRmsprop, DivergenceNeverGivesANonFiniteUsableModel) {
   topt.max_iterations = 200;
   int kept_after_divergence = 0;
   for (const auto& [lr, momentum] : std::vector<std::pair<std::string, std::string>>{
-           {"3", "0"}, {"1e150", "0"}, {"1e300", "0"}, {"1", "0.9"}, {"0.5", "0.999"}}) {
+           {"3", "0"}, {"1e150", "0"}, {"1e300", "0"}, {"1", "0.9"}, {"0.5", "0.999"}, {"1e200", "0.99"}}) {
     SCOPED_TRACE("learning_rate " + lr + ", momentum " + momentum);
     const TrainingResult r =
         RunTrainer(topt, {{"learning_rate", lr}, {"momentum", momentum}, {"early_stopping_epochs", "0"}});
     ExpectConsistent(r);
-    ASSERT_TRUE(r.status == TrainingStatus::kNonFiniteLoss || r.status == TrainingStatus::kFailed)
-        << ToString(r.status) << ": " << r.message;
+    // A step that stays finite (bounded activations, and the certificate's 1 − σ̄_g^f is computed as
+    // σ(−s), so a saturated gate no longer makes the penalty infinite) is not a divergence: the
+    // result must then simply be finite and usable.
+    if (r.status != TrainingStatus::kNonFiniteLoss && r.status != TrainingStatus::kFailed) {
+      EXPECT_TRUE(r.usable()) << r.message;
+      EXPECT_TRUE(r.model.AllFinite());
+      continue;
+    }
     EXPECT_NE(r.message.find("non-finite"), std::string::npos) << r.message;
     EXPECT_NE(r.message.find("epoch "), std::string::npos) << r.message;
     ASSERT_FALSE(r.log.empty());
