@@ -51,7 +51,7 @@ issmpc::Options PluginOptions(issmpc::PluginCategory cat, const std::string& nam
     r.location = "--option " + s;
     raw[s.substr(0, eq)] = r;
   }
-  return issmpc::ParseOptions(d.options, raw, std::string(issmpc::ToString(cat)) + " '" + name + "' option");
+  return issmpc::ParseOptions(d.options, raw, std::string(issmpc::ToString(cat)) + "(" + name + ")");
 }
 
 std::unique_ptr<issmpc::Plant> MakePlant(const std::string& name, const std::vector<std::string>& kv) {

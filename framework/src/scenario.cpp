@@ -21,8 +21,10 @@ using RawMap = std::map<std::string, RawValue>;
 
 void Flatten(const YAML::Node& node, const std::string& prefix, const std::string& file, RawMap* out) {
   for (auto it = node.begin(); it != node.end(); ++it) {
-    const YAML::Node& k = it->first;
-    const YAML::Node& v = it->second;
+    // Copies: yaml-cpp's iterator yields a temporary pair, so references to its members would
+    // dangle (found by AddressSanitizer: stack-use-after-scope).
+    const YAML::Node k = it->first;
+    const YAML::Node v = it->second;
     const std::string where = MarkText(file, k.Mark());
     if (!k.IsScalar()) throw InputError(where + ": keys must be plain names");
     const std::string key = k.Scalar();
