@@ -224,8 +224,8 @@ void RunIdentificationStage(RunContext& ctx) {
   RenderFigure(fig, ctx.Path("figures/fit_test.png"));
 
   ctx.timing["identification_total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ctx.Log("identification: test FIT " + Num(test.measured) + " % (noise-free " + Num(test.clean) +
-          " %), r1 = " + Num(cert.r1, 3) + ", r2 = " + Num(cert.r2, 3) +
+  ctx.Log("identification: test FIT " + Num(test.measured) + " %" +
+          (std::isfinite(test.clean) ? " (noise-free " + Num(test.clean) + " %)" : std::string()) + ", r1 = " + Num(cert.r1, 3) + ", r2 = " + Num(cert.r2, 3) +
           (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
 }
 
