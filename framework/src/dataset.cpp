@@ -88,8 +88,9 @@ void CheckFinite(const Eigen::MatrixXd& m, const std::string& where, const std::
                    name + "'" + (m.cols() > 1 ? ", column " + std::to_string(bad_col) : std::string()) + ")");
 }
 
-// Suffix of the .mat variable names (U_train, U_val, U_test), used in messages for every format so a
-// problem reads the same whichever file it came from.
+}  // namespace
+
+// Used in messages for every format, so a problem reads the same whichever file it came from.
 const char* MatSuffix(Split split) {
   switch (split) {
     case Split::kTrain:
@@ -101,8 +102,6 @@ const char* MatSuffix(Split split) {
   }
   return "?";
 }
-
-}  // namespace
 
 const char* ToString(Split split) {
   switch (split) {

@@ -35,18 +35,6 @@ namespace fs = std::filesystem;
 
 constexpr Split kAllSplits[] = {Split::kTrain, Split::kValidation, Split::kTest};
 
-// Suffix of the .mat variable names of a split (U_train, U_val, U_test), as in Dataset_6000.mat.
-const char* MatSuffix(Split split) {
-  switch (split) {
-    case Split::kTrain:
-      return "train";
-    case Split::kValidation:
-      return "val";
-    case Split::kTest:
-      return "test";
-  }
-  return "?";
-}
 
 std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));

@@ -19,6 +19,8 @@ struct Experiment {
 
 enum class Split { kTrain, kValidation, kTest };
 const char* ToString(Split split);   ///< "train", "validation", "test"
+/// "train", "val", "test": the suffix of the split's .mat variable names (U_train, U_val, U_test).
+const char* MatSuffix(Split split);
 
 /// Min–max normalisation to [−1, 1]: v_n = 2 (v − min) / (max − min) − 1, per channel.
 /// ERRATA.md item 4: the input uses the plant's admissible range (q3 ∈ [12.5, 17] → u ∈ [−1, 1]);
