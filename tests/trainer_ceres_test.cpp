@@ -150,10 +150,19 @@ TEST(TrainerCeres, IsRegisteredWithDocumentedOptions) {
   EXPECT_NE(by_name.at("delta_iss")->doc.find("max(r_j + clearance, 0)"), std::string::npos);
 }
 
-class TrainerCeresMethod : public ::testing::TestWithParam<KeyValues> {};
+std::string MethodName(const ::testing::TestParamInfo<KeyValues>& info) {
+  const KeyValues& kv = info.param;
+  if (kv.at("method") == "lbfgs") return "Lbfgs";
+  if (kv.count("delta_iss")) return "DirectLm";
+  return kv.at("lbfgs_warm_start_iterations") == "0" ? "Lm" : "WarmLm";
+}
 
-TEST_P(TrainerCeresMethod, ReducesTheLossAndKeepsTheNetworkDeltaIss) {
-  if (GetParam().count("delta_iss")) GTEST_SKIP() << "the direct penalty stalls; see DirectPenaltyStallsWhereTheLiftedOneDoesNot";
+// Every way of running the plugin.
+class TrainerCeresMethod : public ::testing::TestWithParam<KeyValues> {};
+// The ways that fit (the direct penalty does not: DirectPenaltyStallsWhereTheLiftedOneDoesNot).
+class TrainerCeresFit : public ::testing::TestWithParam<KeyValues> {};
+
+TEST_P(TrainerCeresFit, ReducesTheLossAndKeepsTheNetworkDeltaIss) {
   const TrainingOptions topt = BaseOptions();
   const TrainingProblem problem(SyntheticDataset(), topt);
   const LstmModel initial = problem.InitialModel(topt.seed);  // what restart 0 starts from
@@ -282,12 +291,8 @@ TEST_P(TrainerCeresMethod, OverflowingDataNeverGivesANonFiniteUsableModel) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresMethod, ::testing::Values(kPureLm, kDirectLm, kWarmLm, kLbfgs),
-                         [](const ::testing::TestParamInfo<KeyValues>& info) {
-                           const KeyValues& kv = info.param;
-                           if (kv.at("method") == "lbfgs") return std::string("Lbfgs");
-                           if (kv.count("delta_iss")) return std::string("DirectLm");
-                           return std::string(kv.at("lbfgs_warm_start_iterations") == "0" ? "Lm" : "WarmLm");
-                         });
+                         MethodName);
+INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresFit, ::testing::Values(kPureLm, kWarmLm, kLbfgs), MethodName);
 
 TEST(TrainerCeres, DirectPenaltyStallsWhereTheLiftedOneDoesNot) {
   // Why delta_iss = lifted is the default: the same LM from the same start, with the δISS penalty as

@@ -14,6 +14,35 @@
 // TrainingMonitor with the *true* loss L(θ) and its parts, so logs of every trainer are comparable,
 // and both stop when the monitor says so (wall-clock budget). No numeric differentiation anywhere.
 //
+// Measured on the paper's data set (scenarios/ph_dataset.yaml, seed 1: 15 × 2000 training samples,
+// n_x = 7, 260 weights, TrainingOptions defaults: washout 50, ρ⁺ 4e-3, ρ⁻ 2e-5, ε 0.05) with
+// tools/trainer_ceres_bench.cpp on the shared 2-core machine (load 1–5, so wall times are noisy).
+// FIT against the measured output after the washout; the noise-free plant itself scores 97.03 %
+// (validation mean) and 96.78 % (test). 60 s wall-clock budget unless noted.
+//
+//   method / settings                                  its   wall s  val FIT  test FIT   r1      r2
+//   lm, delta_iss=penalty, no warm start (direct)        77    60     −26.1    −17.3    −0.000  −0.951
+//   lm, delta_iss=lifted, no warm start                  70    61      54.7     51.3    −0.068  −0.960
+//   lm, lifted, 300 L-BFGS(rank 20) warm start          364    60      94.62    93.50   −0.015  −1.000
+//   lm, penalty, 300 L-BFGS(rank 20) warm start         338    60      94.57    93.53   −0.011  −0.998
+//   lm, lifted, 300 L-BFGS(rank 1000) warm start        450    60      95.37    94.00   −0.046  −1.000
+//   lbfgs rank 20, stalled at a kink (no memory reset)  541    21      95.45    94.63   −0.013  −0.999
+//   lbfgs rank 20, memory resets                       1390    60      95.90    94.91   −0.030  −1.000
+//   lbfgs rank 50 / 100 / 250                1616/1767/1115    60      96.37/96.47/96.65  95.25/95.47/95.95  −0.050
+//   lbfgs rank 1000 (default), converged               1589    43–50   96.72    96.16   −0.050  −1.000
+//   lbfgs rank 1000, seeds 2 / 3, converged       1235/1884    44/47   96.71/96.79  96.07/96.18  −0.050
+//   lbfgs dense BFGS, seeds 1 / 2, converged        930/709    51/35   96.61/96.59  95.87/95.78  −0.050
+//   lbfgs rank 1000 then LM (lifted) to the budget     1668    60      96.73    96.16   −0.051  −1.000
+//   lbfgs rank 20, 4000 its (earlier build)            4001   430      96.36    95.36   −0.050  −1.000
+//   reference: LM without any δISS penalty from there    41     —      96.95    96.59  +135.7   +0.19  (not δISS)
+//
+// So the default is L-BFGS with a long memory: it reaches test FIT 96.1–96.2 % with r1 = −ε, r2 ≈ −1
+// in about 45 s. What limits it is the certificate: every run ends on the kink r1 = −ε of the ERRATA
+// item 9 penalty, with U_f, U_i, U_o driven to zero; the same network class without the δISS
+// penalty fits to 96.6 %. LM's Gauss–Newton model fits the MSE well near a solution but not the
+// non-smooth penalty (see DeltaIssSurrogate, BoundResiduals), and from the small initial network
+// not even the MSE (large residuals, near-singular Jacobian), so LM is kept as an option.
+//
 // Ceres headers stay in this file (STYLE.md: third-party headers only inside the plugin that wraps them).
 #include <algorithm>
 #include <cmath>
@@ -104,8 +133,15 @@ std::vector<OptionSpec> Schema() {
                          "lm only: initial trust-region radius (the inverse of the initial LM damping), > 0; Ceres' "
                          "1e4 costs about 6 rejected steps on the paper's data",
                          0.0, 1e16, true),
-      OptionSpec::Int("lbfgs_rank", 20, "lbfgs: number of correction pairs of the L-BFGS Hessian approximation", 1,
-                      1000),
+      OptionSpec::Int("lbfgs_rank", 1000,
+                      "lbfgs: number of correction pairs of the L-BFGS Hessian approximation (memory 2*rank*260 "
+                      "doubles); measured on the paper's data in 60 s: rank 20 / 100 / 250 / 1000 gave test FIT "
+                      "94.9 / 95.5 / 96.0 / 96.2 %; a rank beyond the iterations between memory resets changes nothing",
+                      1, 100000),
+      OptionSpec::String("hessian_approximation", "lbfgs",
+                         "lbfgs method: 'lbfgs' = limited memory (lbfgs_rank pairs); 'bfgs' = dense BFGS "
+                         "(a 260 x 260 matrix for n_x = 7; measured 0.3 % FIT below lbfgs_rank = 1000)",
+                         {"lbfgs", "bfgs"}),
       OptionSpec::Int("early_stopping_patience", 0,
                       "stop a restart after this many iterations without improvement of the validation MSE "
                       "(the paper's early-stopping rule; rejected LM steps count as iterations); 0 = off",
@@ -122,7 +158,8 @@ struct Settings {
   ceres::LinearSolverType linear_solver = ceres::DENSE_NORMAL_CHOLESKY;
   double function_tolerance = 1e-10, gradient_tolerance = 1e-10, parameter_tolerance = 1e-10;
   double initial_trust_region_radius = 1e-2;
-  int lbfgs_rank = 20;
+  int lbfgs_rank = 1000;
+  bool dense_bfgs = false;
   int early_stopping_patience = 0;
 };
 
@@ -139,6 +176,7 @@ Settings SettingsFrom(const issmpc::Options& o) {
   s.parameter_tolerance = o.GetDouble("parameter_tolerance");
   s.initial_trust_region_radius = o.GetDouble("initial_trust_region_radius");
   s.lbfgs_rank = static_cast<int>(o.GetInt("lbfgs_rank"));
+  s.dense_bfgs = o.GetString("hessian_approximation") == "bfgs";
   s.early_stopping_patience = static_cast<int>(o.GetInt("early_stopping_patience"));
   return s;
 }
@@ -681,7 +719,7 @@ class CeresTrainer final : public issmpc::Trainer {
     ceres::GradientProblem gp(loss);
     Reporter reporter(problem, shape, theta, restart, monitor, settings_.early_stopping_patience, loss, offset);
     ceres::GradientProblemSolver::Options so;
-    so.line_search_direction_type = ceres::LBFGS;
+    so.line_search_direction_type = settings_.dense_bfgs ? ceres::BFGS : ceres::LBFGS;
     so.line_search_type = ceres::WOLFE;
     so.max_lbfgs_rank = settings_.lbfgs_rank;
     so.max_num_iterations = max_iterations;
