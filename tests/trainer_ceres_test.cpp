@@ -270,7 +270,8 @@ TEST_P(TrainerCeresMethod, EarlyStoppingTriggersWhenValidationStopsImproving) {
   EXPECT_NE(r.message.find("did not improve"), std::string::npos) << r.message;
   ASSERT_GT(static_cast<int>(r.log.size()), patience);
   double best_before = INFINITY;
-  for (std::size_t i = 0; i + patience < r.log.size(); ++i) best_before = std::min(best_before, r.log[i].validation_mse);
+  for (std::size_t i = 0; i + patience < r.log.size(); ++i)
+    best_before = std::min(best_before, r.log[i].validation_mse);
   for (std::size_t i = r.log.size() - patience; i < r.log.size(); ++i) {
     EXPECT_GE(r.log[i].validation_mse, best_before - 1e-12);
   }
@@ -354,10 +355,16 @@ TEST(TrainerCeres, InvalidOptionsAreRejectedWithAMessage) {
       EXPECT_NE(what.find("trainer.options"), std::string::npos) << what;
     }
   }
-  EXPECT_NO_THROW(ParseKeys({{"method", "lbfgs"}, {"linear_solver", "dense_qr"}, {"penalty_weight", "10"},
-                             {"function_tolerance", "1e-8"}, {"gradient_tolerance", "0"},
-                             {"parameter_tolerance", "1e-10"}, {"initial_trust_region_radius", "1"},
-                             {"lbfgs_rank", "5"}, {"lbfgs_warm_start_iterations", "100"}, {"delta_iss", "penalty"},
+  EXPECT_NO_THROW(ParseKeys({{"method", "lbfgs"},
+                             {"linear_solver", "dense_qr"},
+                             {"penalty_weight", "10"},
+                             {"function_tolerance", "1e-8"},
+                             {"gradient_tolerance", "0"},
+                             {"parameter_tolerance", "1e-10"},
+                             {"initial_trust_region_radius", "1"},
+                             {"lbfgs_rank", "5"},
+                             {"lbfgs_warm_start_iterations", "100"},
+                             {"delta_iss", "penalty"},
                              {"freeze_below", "0"},
                              {"early_stopping_patience", "10"}}));
 }

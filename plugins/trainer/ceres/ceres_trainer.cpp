@@ -44,6 +44,10 @@
 // not even the MSE (large residuals, near-singular Jacobian), so LM is kept as an option.
 //
 // Ceres headers stay in this file (STYLE.md: third-party headers only inside the plugin that wraps them).
+#include <ceres/ceres.h>
+
+#include <Eigen/Core>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -53,10 +57,6 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#include <ceres/ceres.h>
-#include <Eigen/Core>
-#include <Eigen/SVD>
 
 #include "certificate_bounds.h"
 #include "issmpc/certificate.h"
@@ -267,7 +267,9 @@ class SimulationResiduals final : public ceres::CostFunction {
 class DeltaIssSurrogate final : public ceres::CostFunction {
  public:
   DeltaIssSurrogate(const TrainingProblem& problem, const LstmModel& shape, double weight)
-      : model_(shape), u_max_(problem.options().u_max), clearance_(problem.options().clearance),
+      : model_(shape),
+        u_max_(problem.options().u_max),
+        clearance_(problem.options().clearance),
         sqrt_w_(std::sqrt(weight)) {
     set_num_residuals(2);
     mutable_parameter_block_sizes()->push_back(shape.num_params());
@@ -342,7 +344,8 @@ class BoundResiduals final : public ceres::CostFunction {
         residuals[res] = v > 0 ? sqrt_w_ * v : 0.0;
         if (v > 0 && jt) {
           double* J = jt + static_cast<std::ptrdiff_t>(res) * P;
-          for (int c = 0; c < nu; ++c) J[model_.offset_W() + c * 4 * n + row] = sqrt_w_ * u_max_ * Sign(model_.W(row, c));
+          for (int c = 0; c < nu; ++c)
+            J[model_.offset_W() + c * 4 * n + row] = sqrt_w_ * u_max_ * Sign(model_.W(row, c));
           for (int c = 0; c < n; ++c) J[model_.offset_U() + c * 4 * n + row] = sqrt_w_ * Sign(model_.U(row, c));
           J[model_.offset_b() + row] = sqrt_w_ * Sign(model_.b[row]);
         }
@@ -485,8 +488,15 @@ class Reporter final : public ceres::IterationCallback {
  public:
   Reporter(const TrainingProblem& problem, const LstmModel& shape, const double* theta, int restart,
            TrainingMonitor* monitor, int patience, const FullLoss* cache, int iteration_offset)
-      : problem_(problem), model_(shape), theta_(theta), restart_(restart), monitor_(monitor),
-        patience_(patience), cache_(cache), offset_(iteration_offset), last_iteration_(iteration_offset) {}
+      : problem_(problem),
+        model_(shape),
+        theta_(theta),
+        restart_(restart),
+        monitor_(monitor),
+        patience_(patience),
+        cache_(cache),
+        offset_(iteration_offset),
+        last_iteration_(iteration_offset) {}
 
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
     if (summary.iteration == 0 && offset_ > 0) return ceres::SOLVER_CONTINUE;
@@ -599,7 +609,8 @@ class CeresTrainer final : public issmpc::Trainer {
     const issmpc::TrainingOptions& o = problem.options();
     std::vector<double> theta(initial.num_params());
     initial.GetParams(theta.data());
-    if (!settings_.lm) return TrainLbfgs(problem, initial, restart, monitor, 0, o.max_iterations, theta.data(), message);
+    if (!settings_.lm)
+      return TrainLbfgs(problem, initial, restart, monitor, 0, o.max_iterations, theta.data(), message);
     int offset = 0;
     std::string warm_text;
     if (settings_.lbfgs_warm_start_iterations > 0) {
@@ -628,8 +639,9 @@ class CeresTrainer final : public issmpc::Trainer {
   // although the loss keeps decreasing after a restart of the Hessian approximation (measured on
   // the paper's data: a stall at iteration 541, val FIT 95.4 %, while the same budget without the stall
   // reached 96.3 %). Converged for good when a fresh start stops within 2 iterations.
-  TrainingStatus TrainLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart, TrainingMonitor* monitor,
-                            int offset, int last, double* theta, std::string* message, int* last_reported = nullptr) const {
+  TrainingStatus TrainLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart,
+                            TrainingMonitor* monitor, int offset, int last, double* theta, std::string* message,
+                            int* last_reported = nullptr) const {
     int starts = 0;
     Phase p;
     while (true) {
@@ -640,7 +652,8 @@ class CeresTrainer final : public issmpc::Trainer {
       if (p.status != TrainingStatus::kConverged || done < 2 || offset >= last || monitor->out_of_time()) break;
     }
     if (last_reported) *last_reported = offset;
-    *message = (starts > 1 ? "after " + std::to_string(starts - 1) + " L-BFGS memory reset(s): " : std::string()) + p.message;
+    *message =
+        (starts > 1 ? "after " + std::to_string(starts - 1) + " L-BFGS memory reset(s): " : std::string()) + p.message;
     if (p.status == TrainingStatus::kConverged && offset >= last) return TrainingStatus::kIterationLimit;
     return p.status;
   }

@@ -54,8 +54,8 @@ void ResidualsFromBounds(const double b[kNumBounds], double* r1, double* r2,
                          Eigen::Matrix<double, 2, kNumBounds>* partials) {
   const Dual sf = Dual::Var(b[0], 0), si = Dual::Var(b[1], 1), so = Dual::Var(b[2], 2), scc = Dual::Var(b[3], 3);
   const Dual nf = Dual::Var(b[4], 4), ni = Dual::Var(b[5], 5), no = Dual::Var(b[6], 6), nc = Dual::Var(b[7], 7);
-  const Dual q = si * scc / (Dual(1.0) - sf);                               // eq. (model:bound_x)
-  const Dual scx = Tanh(q);                                                 // σ̄_c^x, eq. (model:bound:sigma_c_x)
+  const Dual q = si * scc / (Dual(1.0) - sf);                                // eq. (model:bound_x)
+  const Dual scx = Tanh(q);                                                  // σ̄_c^x, eq. (model:bound:sigma_c_x)
   const Dual alpha = Dual(0.25) * nf * q + si * nc + Dual(0.25) * ni * scc;  // Thm 2
   // r1, r2 as defined in Section "Identification" (the two sides of eq. (deltaiss:condition)).
   const Dual d1 = Dual(-1.0) + sf + alpha * so + Dual(0.25) * scx * no - Dual(0.25) * sf * scx * no;

@@ -9,12 +9,11 @@
 // zero state, after the washout, against the measured output; eq. example:fit), r1, r2.
 #include <sys/resource.h>
 
+#include <Eigen/Core>
 #include <cstdio>
 #include <cstdlib>
 #include <map>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "issmpc/certificate.h"
 #include "issmpc/dataset.h"
@@ -36,8 +35,8 @@ double TestFit(const issmpc::Dataset& ds, const issmpc::LstmModel& m, int washou
   double s = 0;
   for (const issmpc::Experiment& e : ds.test) {
     const Eigen::MatrixXd u = ds.normalization.NormalizeU(e.u);
-    const Eigen::MatrixXd y = ds.normalization.DenormalizeY(
-        m.Simulate(u, Eigen::VectorXd::Zero(m.nx()), Eigen::VectorXd::Zero(m.nx())));
+    const Eigen::MatrixXd y =
+        ds.normalization.DenormalizeY(m.Simulate(u, Eigen::VectorXd::Zero(m.nx()), Eigen::VectorXd::Zero(m.nx())));
     const int T = static_cast<int>(y.rows());
     const Eigen::MatrixXd& ym = clean ? e.y_clean : e.y;
     s += issmpc::FitPercent(ym.bottomRows(T - washout), y.bottomRows(T - washout));
@@ -65,19 +64,32 @@ int main(int argc, char** argv) {
       const auto eq = a.find('=');
       if (eq == std::string::npos) throw issmpc::InputError("expected key=value, got '" + a + "'");
       const std::string k = a.substr(0, eq), v = a.substr(eq + 1);
-      if (k == "nx") to.nx = std::atoi(v.c_str());
-      else if (k == "washout_steps") to.washout_steps = std::atoi(v.c_str());
-      else if (k == "rho_plus") to.rho_plus = std::atof(v.c_str());
-      else if (k == "rho_minus") to.rho_minus = std::atof(v.c_str());
-      else if (k == "clearance") to.clearance = std::atof(v.c_str());
-      else if (k == "seed") to.seed = std::strtoull(v.c_str(), nullptr, 10);
-      else if (k == "max_iterations") to.max_iterations = std::atoi(v.c_str());
-      else if (k == "max_wall_time_s") to.max_wall_time_s = std::atof(v.c_str());
-      else if (k == "restarts") to.restarts = std::atoi(v.c_str());
-      else if (k == "jobs") to.jobs = std::atoi(v.c_str());
-      else if (k == "log") log = v == "1";
-      else if (k == "trainer") trainer_name = v;
-      else if (k == "save") save_path = v;
+      if (k == "nx")
+        to.nx = std::atoi(v.c_str());
+      else if (k == "washout_steps")
+        to.washout_steps = std::atoi(v.c_str());
+      else if (k == "rho_plus")
+        to.rho_plus = std::atof(v.c_str());
+      else if (k == "rho_minus")
+        to.rho_minus = std::atof(v.c_str());
+      else if (k == "clearance")
+        to.clearance = std::atof(v.c_str());
+      else if (k == "seed")
+        to.seed = std::strtoull(v.c_str(), nullptr, 10);
+      else if (k == "max_iterations")
+        to.max_iterations = std::atoi(v.c_str());
+      else if (k == "max_wall_time_s")
+        to.max_wall_time_s = std::atof(v.c_str());
+      else if (k == "restarts")
+        to.restarts = std::atoi(v.c_str());
+      else if (k == "jobs")
+        to.jobs = std::atoi(v.c_str());
+      else if (k == "log")
+        log = v == "1";
+      else if (k == "trainer")
+        trainer_name = v;
+      else if (k == "save")
+        save_path = v;
       else {
         issmpc::RawValue rv;
         rv.text = v;
