@@ -333,7 +333,7 @@ class BoundResiduals final : public ceres::CostFunction {
     double* jt = jacobians ? jacobians[0] : nullptr;  // rows × P
     double* jz = jacobians ? jacobians[1] : nullptr;  // rows × 8
     if (jt) std::fill(jt, jt + static_cast<std::ptrdiff_t>(8 * n) * P, 0.0);
-    if (jz) std::fill(jz, jz + 8 * n * Z, 0.0);
+    if (jz) std::fill(jz, jz + static_cast<std::ptrdiff_t>(8 * n) * Z, 0.0);
     for (int g = 0; g < 4; ++g) {
       const issmpc::LstmGate gate = static_cast<issmpc::LstmGate>(g);
       for (int j = 0; j < n; ++j) {
