@@ -1,0 +1,214 @@
+#pragma once
+// Model predictive control on the LSTM (paper, Section "Model Predictive Control design"; ERRATA.md
+// items 11–13) and the `mpc_solver` plugin category. Everything here is in the model's normalised
+// units (u, y ∈ [−1, 1] over the admissible range); the closed loop converts.
+//
+//   min_U J(U) = Σ_{i=0}^{N−1} ( ‖χ(k+i) − χ̄‖²_Q + ‖u(k+i) − ū‖²_R ) + ‖Δ(k+N)‖²_P     eq. (mpc:costfunction)
+//   s.t. u_min ≤ u(k+i) ≤ u_max,  χ(k+i+1) = f(χ(k+i), u(k+i)),  χ(k) = χ̂(k)            eq. (mpc:fist_mpc), ERRATA 11
+//
+// with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ (eq. delta_X). Single shooting: the decision variable is
+// U = [u(k); …; u(k+N−1)] (N·n_u). P is diagonal (ComputeTerminalWeight), so
+// ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²: the 2-norms of Δ, not differentiable at 0 (ERRATA 12), only
+// ever appear squared, and the whole cost is a smooth sum of squares.
+//
+// Shaped as STYLE.md asks: MpcSolver::Solve is the non-virtual entry that validates, times and calls
+// the plugin's private DoSolve; results carry a status enum and a message.
+#include <memory>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "issmpc/certificate.h"
+#include "issmpc/lstm.h"
+#include "issmpc/plugin.h"
+
+namespace issmpc {
+
+/// Tuning of the MPC (scenario section `mpc`).
+struct MpcSettings {
+  int horizon_steps = 10;  ///< N ≥ 1 (paper: 10)
+  Eigen::MatrixXd Q;       ///< 2n_x × 2n_x, symmetric positive definite; empty = I (paper)
+  Eigen::MatrixXd R;       ///< n_u × n_u, symmetric positive definite; empty = 5·I (paper, R = 5)
+  Eigen::VectorXd u_min;   ///< normalised input bounds, u_min < u_max; empty = −1 (eq. model:bound_u)
+  Eigen::VectorXd u_max;   ///< empty = +1
+  /// Fills the empty fields with the defaults for `model`; returns "" when valid, else what is wrong
+  /// and what is allowed.
+  std::string Complete(const LstmModel& model);
+};
+
+/// An equilibrium (ū, χ̄, ȳ) of the LSTM: χ̄ = f(χ̄, ū), ȳ = C ξ̄ + b_y (normalised).
+struct LstmEquilibrium {
+  Eigen::VectorXd u, chi, y;
+};
+
+/// The steady state χ̄ of the LSTM under the constant input u (fixed-point iteration; for a δISS
+/// model the map is a contraction in the sense of Thm 2, so it converges from any start). Throws
+/// InputError if it does not converge to 1e-12 in `max_iterations`.
+Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
+
+/// (ū, χ̄) for the set-point ȳ with ū within [u_min, u_max] (paper, Section "Control": u(k) = ū,
+/// χ(k+1) = χ(k) = χ̄, y(k) = ȳ). Requires n_u = n_y. Throws InputError when ȳ cannot be reached
+/// with ū in the bounds; the message names the reachable output range (normalised).
+LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
+                                   const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+
+/// The terminal weight of ERRATA.md item 12 (eq. mpc:P_matrix).
+struct TerminalWeight {
+  Eigen::Matrix2d P = Eigen::Matrix2d::Zero();  ///< diagonal, positive definite
+  double q = 0;                                 ///< λ_max(Q)
+  double lyapunov_max_eigenvalue = 0;           ///< λ_max(A_δᵀ P A_δ − P + q I) (< 0: the condition holds)
+};
+/// A diagonal P ≻ 0 with A_δᵀ P A_δ − P + q I ≺ 0 (one exists for every Schur-stable A_δ with
+/// nonnegative entries, which A_δ of Thm 2 always has), chosen with the smallest λ_max(P), and
+/// checked. Throws InputError when ρ(A_δ) ≥ 1 (the model is not δISS: no such P exists) or q ≤ 0.
+TerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A_delta, double q);
+
+/// A bound-constrained NLP in sum-of-squares form, the interface every `mpc_solver` plugin solves:
+///   min_z f(z) = ‖r(z)‖² + constant_cost(),  lower ≤ z ≤ upper.
+/// Not thread-safe (implementations keep preallocated work arrays); one instance per controller.
+class MpcNlp {
+ public:
+  virtual ~MpcNlp() = default;
+  virtual int num_variables() const = 0;
+  virtual int num_residuals() const = 0;
+  virtual const Eigen::VectorXd& lower() const = 0;
+  virtual const Eigen::VectorXd& upper() const = 0;
+  /// The part of f that does not depend on z.
+  virtual double constant_cost() const { return 0.0; }
+  /// f(z) and, if `gradient` is not null, ∇f(z) (size num_variables()), exact.
+  virtual double Cost(const double* z, double* gradient) = 0;
+  /// r(z) (size num_residuals()) and, if `jacobian_row_major` is not null, ∂r/∂z
+  /// (num_residuals() × num_variables(), row-major), exact.
+  virtual void Residuals(const double* z, double* residuals, double* jacobian_row_major) = 0;
+  /// The exact Hessian ∇²f(z) (num_variables()², row-major, symmetric).
+  virtual void Hessian(const double* z, double* hessian_row_major) = 0;
+  /// The Gauss–Newton Hessian 2 JᵀJ (num_variables()², row-major): positive semidefinite.
+  virtual void GaussNewtonHessian(const double* z, double* hessian_row_major);
+};
+
+/// The MPC problem of eqs. (mpc:fist_mpc)–(mpc:costfunction), single shooting over U.
+/// Residuals: r = [R^{1/2}(u(k+i) − ū), i = 0..N−1;  L_Qᵀ(χ(k+i) − χ̄), i = 1..N−1;
+/// √p₁ (x(k+N) − x̄); √p₂ (ξ(k+N) − ξ̄)] with Q = L_Q L_Qᵀ; the i = 0 state term is constant_cost().
+/// Gradient by the adjoint (backward) recursion through the horizon; Jacobian by forward
+/// sensitivities; exact Hessian by forward-over-adjoint (directional second derivatives).
+/// All work arrays are allocated in the constructor: the per-step calls do not allocate.
+class MpcProblem final : public MpcNlp {
+ public:
+  /// Throws InputError when the settings are invalid for the model (see MpcSettings::Complete).
+  MpcProblem(const LstmModel& model, MpcSettings settings, const TerminalWeight& terminal);
+  ~MpcProblem() override;
+  MpcProblem(const MpcProblem&) = delete;
+  MpcProblem& operator=(const MpcProblem&) = delete;
+
+  const LstmModel& model() const;
+  const MpcSettings& settings() const;
+  int horizon_steps() const;
+  /// The equilibrium to steer to (sizes n_u, 2n_x, n_y).
+  void SetTarget(const LstmEquilibrium& target);
+  /// χ(k) = χ̂(k) (size 2 n_x).
+  void SetInitialState(const Eigen::VectorXd& chi0);
+  const Eigen::VectorXd& initial_state() const;
+  /// The predicted states χ(k), …, χ(k+N) for U: a (2n_x) × (N+1) matrix (resized if needed).
+  void Predict(const double* z, Eigen::MatrixXd* chi) const;
+
+  int num_variables() const override;
+  int num_residuals() const override;
+  const Eigen::VectorXd& lower() const override;
+  const Eigen::VectorXd& upper() const override;
+  double constant_cost() const override;
+  double Cost(const double* z, double* gradient) override;
+  void Residuals(const double* z, double* residuals, double* jacobian_row_major) override;
+  void Hessian(const double* z, double* hessian_row_major) override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Common budget of one solve (scenario section `mpc`), mapped by each plugin onto its own tests.
+struct MpcSolverBudget {
+  int max_iterations = 200;   ///< solver iterations, ≥ 1
+  double max_time_s = 1.0;    ///< wall-clock limit of one solve, > 0
+  double tolerance = 1e-8;    ///< convergence tolerance, > 0 (Ipopt: tol; NLopt: ftol_rel and xtol_rel; Ceres: function and gradient tolerance)
+  std::string Validate() const;  ///< "" when valid
+};
+
+enum class MpcSolveStatus {
+  kSolved,            ///< the solver's convergence test passed at `tolerance`
+  kAcceptable,        ///< converged to a looser, solver-specific tolerance (e.g. Ipopt's acceptable level)
+  kIterationLimit,    ///< max_iterations reached
+  kTimeLimit,         ///< max_time_s reached
+  kNumericalFailure,  ///< the solver stopped on a numerical problem (non-finite values, line-search failure, …)
+  kInvalidInput,      ///< wrong sizes or non-finite start (found by Solve before the plugin runs)
+  kFailed,            ///< any other failure (the message says which)
+};
+const char* ToString(MpcSolveStatus status);
+
+struct MpcSolveResult {
+  MpcSolveStatus status = MpcSolveStatus::kFailed;
+  std::string message;
+  Eigen::VectorXd z;           ///< the solver's final point (within the bounds), size num_variables()
+  double objective = 0;        ///< f(z), re-evaluated by Solve() from the NLP (not the solver's own number)
+  int iterations = 0;
+  int cost_evaluations = 0;    ///< calls of MpcNlp::Cost/Residuals made by the solver (counted by Solve())
+  double solve_time_s = 0;     ///< wall time of DoSolve
+  /// The point may be applied: kSolved or kAcceptable, and finite.
+  bool usable() const { return status == MpcSolveStatus::kSolved || status == MpcSolveStatus::kAcceptable; }
+};
+
+class MpcSolver : public PluginObject {
+ public:
+  static constexpr PluginCategory kCategory = PluginCategory::kMpcSolver;
+  /// Solves `nlp` from the warm start `z0` (size num_variables(), finite; projected onto the
+  /// bounds). Validates the inputs (kInvalidInput with a message otherwise, DoSolve not called),
+  /// times DoSolve, counts evaluations, checks that the final point is finite and within the bounds
+  /// (kNumericalFailure otherwise) and re-evaluates its objective. Never throws for a solver failure.
+  void Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result);
+
+ private:
+  /// On entry result->z = the projected z0; on return result->z is the solver's final point and
+  /// status, message, iterations are set. May throw std::exception: Solve() turns it into kFailed.
+  virtual void DoSolve(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult* result) = 0;
+};
+
+/// What one receding-horizon step did.
+struct MpcStepRecord {
+  Eigen::VectorXd u;         ///< the input applied at this step (normalised)
+  MpcSolveStatus status = MpcSolveStatus::kFailed;
+  bool fallback = false;     ///< the solve was not usable: u is the shifted previous plan's move (or ū)
+  int iterations = 0;
+  double objective = 0;
+  double solve_time_s = 0;
+  std::string message;       ///< the solver's message when the solve was not usable
+};
+
+/// The receding-horizon controller of eq. (mpc:receiding) with warm start from the shifted previous
+/// solution and a fallback that never aborts: when a solve is not usable, the controller applies
+/// the next move of the previous plan (or ū when there is none) and records the event.
+class MpcController {
+ public:
+  /// Throws InputError when the settings are invalid or the model is not δISS (no terminal weight).
+  MpcController(const LstmModel& model, const LstmCertificate& certificate, MpcSettings settings,
+                MpcSolver* solver, MpcSolverBudget budget);
+  ~MpcController();
+  MpcController(const MpcController&) = delete;
+  MpcController& operator=(const MpcController&) = delete;
+
+  const TerminalWeight& terminal_weight() const;
+  const MpcProblem& problem() const;
+  /// Computes and sets the equilibrium for ȳ (normalised); throws InputError naming the reachable
+  /// range. The current plan is kept as the warm start.
+  const LstmEquilibrium& SetSetpoint(const Eigen::VectorXd& y_bar);
+  const LstmEquilibrium& equilibrium() const;
+  /// One step from χ̂(k): solve, apply the first move (eq. mpc:receiding). Allocation-free after the
+  /// first call apart from what the solver plugin allocates.
+  void Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record);
+  /// The current plan U(k|k) (N·n_u).
+  const Eigen::VectorXd& plan() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace issmpc

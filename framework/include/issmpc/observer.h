@@ -1,0 +1,81 @@
+#pragma once
+// The `observer` plugin category: a state estimator for the LSTM model (paper, Section "Observer
+// design"). Everything here is in the model's normalised units; the closed loop converts.
+//
+// Timing convention (the same as the paper's eq. (obsv:model) and simulation.h): at sample k the
+// observer holds χ̂(k); the MPC uses χ̂(k) to choose u(k); Update(u(k), y_m(k)) then moves the estimate
+// to χ̂(k+1). ŷ(k) = C ξ̂(k) + b_y is the output estimate at sample k, before the update.
+//
+// Shaped as STYLE.md asks: public non-virtual entry points validate and then call private Do…().
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "issmpc/lstm.h"
+#include "issmpc/plugin.h"
+
+namespace issmpc {
+
+enum class ObserverStatus {
+  kOk,
+  kInvalidInput,      ///< wrong size or non-finite u / y / χ̂₀, or Update() before Initialize()
+  kNotApplicable,     ///< the theory does not hold for this model (e.g. the model is not δISS)
+  kDesignFailed,      ///< the observer's design step failed (e.g. the gain optimisation)
+  kNumericalFailure,  ///< the estimate became non-finite (the previous estimate is kept)
+};
+const char* ToString(ObserverStatus status);
+
+struct ObserverResult {
+  ObserverStatus status = ObserverStatus::kOk;
+  std::string message;
+  bool ok() const { return status == ObserverStatus::kOk; }
+};
+
+/// What an observer says about its design, for the log and summary.json.
+struct ObserverDesign {
+  std::string description;                             ///< one line, e.g. "L tuned by Prop. 3: ‖Â‖ = 0.91"
+  std::vector<std::pair<std::string, double>> values;  ///< named figures, e.g. {"norm_A_hat", 0.91}, {"rho_A_hat", 0.88}
+  Eigen::MatrixXd gain;                                ///< the observer gain if it has a constant one (lstm_observer: [L_f; L_i; L_o], 3n_x × n_y), else empty
+};
+
+class Observer : public PluginObject {
+ public:
+  static constexpr PluginCategory kCategory = PluginCategory::kObserver;
+
+  /// Designs the observer for `model` (e.g. tunes its gains) and sets the estimate to `chi0`
+  /// (size 2 n_x, finite). On failure the observer stays uninitialised.
+  ObserverResult Initialize(const LstmModel& model, const Eigen::VectorXd& chi0);
+  /// Sets the estimate again without redesigning (size 2 n_x, finite).
+  ObserverResult Reset(const Eigen::VectorXd& chi0);
+  /// χ̂(k) → χ̂(k+1) from the input u(k) applied at sample k and the measurement y_m(k) (normalised,
+  /// sizes n_u and n_y, finite). Does not allocate. On failure the estimate is left unchanged.
+  ObserverResult Update(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured);
+
+  bool initialized() const { return initialized_; }
+  /// χ̂(k) = [x̂; ξ̂].
+  const Eigen::VectorXd& state() const { return chi_; }
+  /// ŷ(k) = C ξ̂(k) + b_y.
+  const Eigen::VectorXd& output() const { return y_hat_; }
+  const LstmModel& model() const { return model_; }
+  const ObserverDesign& design() const { return design_; }
+
+ private:
+  /// Designs for `model` (already checked: finite weights, n_x ≥ 1). Fills *design.
+  virtual ObserverResult DoInitialize(const LstmModel& model, ObserverDesign* design) = 0;
+  /// Called after the estimate was set by Initialize() or Reset() (e.g. an EKF resets its covariance).
+  virtual void DoReset(const Eigen::VectorXd& /*chi0*/) {}
+  /// χ̂(k) (in *chi) → χ̂(k+1), given u(k), y_m(k) and ŷ(k). Must not allocate.
+  virtual ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured,
+                                  const Eigen::VectorXd& y_hat, Eigen::VectorXd* chi) = 0;
+
+  void RefreshOutput();
+
+  LstmModel model_;
+  ObserverDesign design_;
+  Eigen::VectorXd chi_, chi_work_, y_hat_;
+  bool initialized_ = false;
+};
+
+}  // namespace issmpc
