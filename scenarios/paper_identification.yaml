@@ -28,7 +28,7 @@ identification:
   rho_plus: 0.004
   rho_minus: 0.00002
   clearance: 0.05
-  max_iterations: 300
+  max_iterations: 100000   # ceres stops on its own convergence test (about 1000-5000 iterations); rmsprop runs to the wall-clock budget
   max_wall_time_s: 600
   restarts: 1
   fit_initial_state: random

@@ -22,7 +22,7 @@ dataset:
 identification:
   nx: 7
   washout_steps: 50
-  max_iterations: 300
+  max_iterations: 100000   # ceres stops on its own convergence test (about 1000-5000 iterations); rmsprop runs to the wall-clock budget
   max_wall_time_s: 600
 trainer:
   name: ceres
