@@ -1,0 +1,247 @@
+// The `mpc_solver` seam (mpc.h): MpcSolver::Solve, the budget check, the status names and the
+// Gauss–Newton Hessian every MpcNlp gets for free. Shaped like Drake's SolverInterface (STYLE.md):
+// the non-virtual entry validates, projects the warm start, counts and times, and turns every
+// solver outcome into a status value; plugins implement only DoSolve.
+#include <Eigen/Core>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include "issmpc/error.h"
+#include "issmpc/mpc.h"
+
+namespace issmpc {
+
+namespace {
+
+std::string Num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+
+/// Forwards every call to the wrapped NLP and counts the evaluations of f or r made by the solver
+/// (MpcSolveResult::cost_evaluations). Lives on Solve()'s stack: no allocation.
+class CountingNlp final : public MpcNlp {
+ public:
+  explicit CountingNlp(MpcNlp& inner) : inner_(inner) {}
+  int evaluations() const { return evaluations_; }
+
+  int num_variables() const override { return inner_.num_variables(); }
+  int num_residuals() const override { return inner_.num_residuals(); }
+  const Eigen::VectorXd& lower() const override { return inner_.lower(); }
+  const Eigen::VectorXd& upper() const override { return inner_.upper(); }
+  double constant_cost() const override { return inner_.constant_cost(); }
+  double Cost(const double* z, double* gradient) override {
+    ++evaluations_;
+    return inner_.Cost(z, gradient);
+  }
+  void Residuals(const double* z, double* residuals, double* jacobian_row_major) override {
+    ++evaluations_;
+    inner_.Residuals(z, residuals, jacobian_row_major);
+  }
+  void Hessian(const double* z, double* hessian_row_major) override { inner_.Hessian(z, hessian_row_major); }
+  // Forwarded (not the base's 2JᵀJ) so that an NLP's own, cheaper override is used; the residual
+  // evaluation inside the base implementation is not counted as a cost evaluation.
+  void GaussNewtonHessian(const double* z, double* hessian_row_major) override {
+    inner_.GaussNewtonHessian(z, hessian_row_major);
+  }
+
+ private:
+  MpcNlp& inner_;
+  int evaluations_ = 0;
+};
+
+/// Relative slack within which a final point outside the bounds is taken as rounding and projected
+/// silently: 1e-9·(1 + |bound|).
+double BoundSlack(double bound) { return 1e-9 * (1.0 + std::abs(bound)); }
+
+void ResetResult(MpcSolveResult* result) {
+  result->status = MpcSolveStatus::kFailed;
+  result->message.clear();  // keeps its capacity
+  result->objective = 0;
+  result->iterations = 0;
+  result->cost_evaluations = 0;
+  result->solve_time_s = 0;
+}
+
+void Invalid(MpcSolveResult* result, std::string message) {
+  result->status = MpcSolveStatus::kInvalidInput;
+  result->message = std::move(message);
+  result->z.resize(0);  // there is no point to report
+}
+
+/// "" when the NLP's sizes and bounds are usable, else what is wrong.
+std::string CheckNlp(const MpcNlp& nlp) {
+  const int n = nlp.num_variables();
+  if (n < 1) return "the NLP has " + std::to_string(n) + " variables; at least 1 is needed";
+  if (nlp.num_residuals() < 0) return "the NLP reports " + std::to_string(nlp.num_residuals()) + " residuals (>= 0)";
+  const Eigen::VectorXd& lo = nlp.lower();
+  const Eigen::VectorXd& hi = nlp.upper();
+  if (lo.size() != n || hi.size() != n) {
+    return "the NLP's bounds have " + std::to_string(lo.size()) + " (lower) and " + std::to_string(hi.size()) +
+           " (upper) entries; both must have num_variables() = " + std::to_string(n);
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(lo[i]) || !std::isfinite(hi[i])) {
+      return "bound " + std::to_string(i) + " is not finite: [" + Num(lo[i]) + ", " + Num(hi[i]) +
+             "]; the MPC's input bounds must be finite numbers";
+    }
+    if (lo[i] > hi[i]) {
+      return "bound " + std::to_string(i) + " is empty: lower " + Num(lo[i]) + " > upper " + Num(hi[i]) +
+             "; lower <= upper is required";
+    }
+  }
+  return "";
+}
+
+}  // namespace
+
+const char* ToString(MpcSolveStatus status) {
+  switch (status) {
+    case MpcSolveStatus::kSolved:
+      return "solved";
+    case MpcSolveStatus::kAcceptable:
+      return "acceptable";
+    case MpcSolveStatus::kIterationLimit:
+      return "iteration_limit";
+    case MpcSolveStatus::kTimeLimit:
+      return "time_limit";
+    case MpcSolveStatus::kNumericalFailure:
+      return "numerical_failure";
+    case MpcSolveStatus::kInvalidInput:
+      return "invalid_input";
+    case MpcSolveStatus::kFailed:
+      return "failed";
+  }
+  return "?";
+}
+
+std::string MpcSolverBudget::Validate() const {
+  if (max_iterations < 1) {
+    return "max_iterations must be an integer >= 1, got " + std::to_string(max_iterations);
+  }
+  if (!(max_time_s > 0) || !std::isfinite(max_time_s)) {
+    return "max_time_s must be a finite number > 0 (seconds of wall time per solve), got " + Num(max_time_s);
+  }
+  if (!(tolerance > 0) || !std::isfinite(tolerance)) {
+    return "tolerance must be a finite number > 0, got " + Num(tolerance);
+  }
+  return "";
+}
+
+void MpcNlp::GaussNewtonHessian(const double* z, double* hessian_row_major) {
+  // f = ‖r‖² + c  ⇒  ∇f = 2 Jᵀ r,  ∇²f = 2 JᵀJ + 2 Σ_k r_k ∇²r_k ≈ 2 JᵀJ (Gauss–Newton).
+  // The buffers are per thread and only grow, so after the first call of a given size this does
+  // not allocate (MpcNlp is not thread-safe, but two NLPs on two threads must not share storage).
+  const int n = num_variables();
+  const int m = num_residuals();
+  thread_local std::vector<double> residuals, jacobian;
+  if (residuals.size() < static_cast<std::size_t>(m)) residuals.resize(m);
+  if (jacobian.size() < static_cast<std::size_t>(m) * n) jacobian.resize(static_cast<std::size_t>(m) * n);
+  Eigen::Map<Eigen::MatrixXd, Eigen::Unaligned, Eigen::OuterStride<>> H(hessian_row_major, n, n,
+                                                                        Eigen::OuterStride<>(n));
+  if (m == 0) {
+    H.setZero();
+    return;
+  }
+  Residuals(z, residuals.data(), jacobian.data());
+  // The row-major m×n J is the column-major n×m Jᵀ.
+  const Eigen::Map<const Eigen::MatrixXd> Jt(jacobian.data(), n, m);
+  // 2 JᵀJ is symmetric, so its row-major and column-major layouts coincide.
+  H.noalias() = 2.0 * Jt * Jt.transpose();
+}
+
+void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
+  if (result == nullptr) throw InputError("MpcSolver::Solve: result must not be null");
+  ResetResult(result);
+
+  // 1. Inputs: sizes, bounds, a finite start, the budget. Nothing reaches the plugin otherwise.
+  const std::string nlp_error = CheckNlp(nlp);
+  if (!nlp_error.empty()) return Invalid(result, nlp_error);
+  const int n = nlp.num_variables();
+  const Eigen::VectorXd& lo = nlp.lower();
+  const Eigen::VectorXd& hi = nlp.upper();
+  if (z0.size() != n) {
+    return Invalid(result, "the start z0 has " + std::to_string(z0.size()) + " entries; the NLP has " +
+                               std::to_string(n) + " variables (N·n_u)");
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(z0[i])) {
+      return Invalid(result, "the start z0 is not finite: entry " + std::to_string(i) + " is " + Num(z0[i]) +
+                                 "; a finite warm start is required");
+    }
+  }
+  const std::string budget_error = budget.Validate();
+  if (!budget_error.empty()) return Invalid(result, "solver budget: " + budget_error);
+
+  // 2. The warm start, projected onto the box (reuses result->z's storage when the size is the same).
+  result->z.resize(n);
+  result->z = z0.cwiseMax(lo).cwiseMin(hi);
+
+  // 3. The plugin, counted and timed; an exception is a status, never an escape.
+  CountingNlp counted(nlp);
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    DoSolve(counted, budget, result);
+  } catch (const std::exception& e) {
+    result->status = MpcSolveStatus::kFailed;
+    result->message = std::string("the solver threw: ") + e.what();
+  } catch (...) {
+    result->status = MpcSolveStatus::kFailed;
+    result->message = "the solver threw a non-standard exception";
+  }
+  result->solve_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result->cost_evaluations = counted.evaluations();
+  if (result->iterations < 0) result->iterations = 0;
+
+  // 4. The final point: right size, finite, in the box (rounding-sized violations are projected).
+  std::string point_error;
+  if (result->z.size() != n) {
+    point_error = "the solver returned a point of " + std::to_string(result->z.size()) + " entries, expected " +
+                  std::to_string(n);
+  } else {
+    for (int i = 0; i < n && point_error.empty(); ++i) {
+      double& zi = result->z[i];
+      if (!std::isfinite(zi)) {
+        point_error = "the solver's final point is not finite (entry " + std::to_string(i) + " = " + Num(zi) + ")";
+      } else if (zi < lo[i]) {
+        if (lo[i] - zi <= BoundSlack(lo[i])) {
+          zi = lo[i];
+        } else {
+          point_error = "the solver's final point violates lower bound " + std::to_string(i) + ": " + Num(zi) + " < " +
+                        Num(lo[i]);
+        }
+      } else if (zi > hi[i]) {
+        if (zi - hi[i] <= BoundSlack(hi[i])) {
+          zi = hi[i];
+        } else {
+          point_error = "the solver's final point violates upper bound " + std::to_string(i) + ": " + Num(zi) + " > " +
+                        Num(hi[i]);
+        }
+      }
+    }
+  }
+  if (!point_error.empty()) {
+    // Report the failure, and hand back the projected start instead, so that z is always a finite
+    // point within the bounds (the header's promise).
+    const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
+    result->status = MpcSolveStatus::kNumericalFailure;
+    result->message = point_error + solver_said;
+    result->z.resize(n);
+    result->z = z0.cwiseMax(lo).cwiseMin(hi);
+  }
+
+  // 5. The objective from the NLP itself (f includes constant_cost()), not the solver's number.
+  result->objective = nlp.Cost(result->z.data(), nullptr);
+  if (!std::isfinite(result->objective) && result->usable()) {
+    result->status = MpcSolveStatus::kNumericalFailure;
+    result->message = "the objective at the solver's final point is not finite (" + Num(result->objective) + ")";
+  }
+}
+
+}  // namespace issmpc
