@@ -85,6 +85,10 @@ void ValidateIdentificationStage(const Scenario& scenario, const PluginRegistry&
 void RunIdentificationStage(RunContext& ctx);
 void ValidateMismatchStage(const Scenario& scenario, const PluginRegistry& registry);
 void RunMismatchStage(RunContext& ctx);
+/// Checks the control keys and plugin pairs; with a loaded model also its δISS and the set-points.
+void ValidateControlStage(const Scenario& scenario, const PluginRegistry& registry,
+                          const std::optional<LstmModelFile>& model);
+void RunControlStage(RunContext& ctx);
 
 /// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (ERRATA.md item 14).
 long long ScenarioCount(double epsilon, double beta);

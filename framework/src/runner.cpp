@@ -114,6 +114,7 @@ void Validate(const Scenario& scenario, const PluginRegistry& registry, std::opt
   if (scenario.HasStage("dataset")) internal::ValidateDatasetStage(scenario, registry, loaded);
   if (scenario.HasStage("identification")) internal::ValidateIdentificationStage(scenario, registry, model);
   if (scenario.HasStage("mismatch")) internal::ValidateMismatchStage(scenario, registry);
+  if (scenario.HasStage("control")) internal::ValidateControlStage(scenario, registry, *model);
 }
 }  // namespace
 
@@ -149,6 +150,7 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     if (scenario.HasStage("dataset")) internal::RunDatasetStage(ctx);
     if (scenario.HasStage("identification")) internal::RunIdentificationStage(ctx);
     if (scenario.HasStage("mismatch")) internal::RunMismatchStage(ctx);
+    if (scenario.HasStage("control")) internal::RunControlStage(ctx);
 
     ctx.timing["total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     nlohmann::json summary = ctx.summary;

@@ -137,6 +137,19 @@ void Scenario::Fail(const std::string& key_path, const std::string& problem) con
   throw InputError(Location(key_path) + ": '" + key_path + "' " + problem);
 }
 
+const Options& Scenario::plugin_set_options(const std::string& section, const std::string& plugin) const {
+  const auto sec = plugin_set_options_.find(section);
+  if (sec == plugin_set_options_.end()) throw InputError("scenario: no plugin-set section '" + section + "'");
+  const auto it = sec->second.find(plugin);
+  if (it == sec->second.end()) {
+    std::vector<std::string> known;
+    for (const auto& [name, o] : sec->second) known.push_back(name);
+    throw InputError(Location(section) + ": '" + section + "': no loaded plugin '" + plugin + "' (known: " +
+                     Join(known) + ")");
+  }
+  return it->second;
+}
+
 bool Scenario::HasStage(const std::string& stage) const {
   const auto& s = values_.GetStringList("stages");
   return std::find(s.begin(), s.end(), stage) != s.end();
@@ -157,6 +170,15 @@ std::string Scenario::AsRunYaml() const {
         root[section]["options"] = YAML::Node(YAML::NodeType::Map);
       }
       for (const auto& [k, v] : po.values()) SetNested(root, Split(section + ".options." + k), 0, v);
+    }
+  }
+  // Plugin-set sections: the options of every plugin named in the file or used by a stage.
+  for (const auto& set : schema.plugin_sets) {
+    const auto sec = plugin_set_options_.find(set.section);
+    if (sec == plugin_set_options_.end()) continue;
+    for (const auto& [name, po] : sec->second) {
+      if (po.values().empty()) root[set.section][name] = YAML::Node(YAML::NodeType::Map);
+      for (const auto& [k, v] : po.values()) SetNested(root, {set.section, name, k}, 0, v);
     }
   }
   YAML::Emitter out;
@@ -224,9 +246,43 @@ Scenario LoadScenarioText(const std::string& text, const std::string& path, cons
   sc.path_ = path;
   RawMap top;
   std::map<std::string, RawMap> plugin_raw;
+  std::map<std::string, std::map<std::string, RawMap>> plugin_set_raw;  // section → plugin → option
   for (const auto& [key, value] : raw) {
     const std::string clean_key = (Leaf(key) == "{}") ? Parent(key) : key;
     if (Leaf(key) != "{}") sc.locations_[key] = value.location;
+    // Plugin-set sections: <section>.<plugin>.<option>.
+    bool in_set = false;
+    for (const auto& set : schema.plugin_sets) {
+      if (clean_key == set.section) {
+        if (Leaf(key) != "{}") {
+          throw InputError(value.location + ": '" + set.section + "' must be a mapping of " + ToString(set.category) +
+                           " plugin names to their options (e.g. " + set.section + ": {<plugin>: {<option>: <value>}})");
+        }
+        in_set = true;
+        break;
+      }
+      if (clean_key.rfind(set.section + ".", 0) != 0) continue;
+      in_set = true;
+      const std::string rest = clean_key.substr(set.section.size() + 1);
+      const auto dot = rest.find('.');
+      if (dot == std::string::npos) {
+        if (Leaf(key) != "{}") {
+          throw InputError(value.location + ": '" + clean_key + "' must be a mapping of the " + ToString(set.category) +
+                           " plugin '" + rest + "''s options, got a plain value");
+        }
+        plugin_set_raw[set.section][rest];  // named with no options
+        sc.locations_[clean_key] = value.location;
+        break;
+      }
+      const std::string plugin = rest.substr(0, dot), opt = rest.substr(dot + 1);
+      if (opt.find('.') != std::string::npos) {
+        throw InputError(value.location + ": '" + clean_key + "' is nested too deeply: plugin options are plain values");
+      }
+      if (!sc.locations_.count(set.section + "." + plugin)) sc.locations_[set.section + "." + plugin] = value.location;
+      plugin_set_raw[set.section][plugin][opt] = value;
+      break;
+    }
+    if (in_set) continue;
     // Plugin option keys go to the plugin's own schema check.
     bool is_plugin_option = false;
     for (const auto& [sec, ps] : sections) {
@@ -276,6 +332,11 @@ Scenario LoadScenarioText(const std::string& text, const std::string& path, cons
       (void)sp;
     }
     if (!parent.empty() && sections.count(parent) && seen.insert("options").second) siblings.push_back("options");
+    if (parent.empty()) {
+      for (const auto& set : schema.plugin_sets) {
+        if (seen.insert(set.section).second) siblings.push_back(set.section);
+      }
+    }
     if (is_section) {
       throw InputError(value.location + ": '" + clean_key + "' must be a mapping (a section), got a plain value");
     }
@@ -329,6 +390,28 @@ Scenario LoadScenarioText(const std::string& text, const std::string& path, cons
     }
     const PluginDescriptor& d = registry.Descriptor(ps.category, name);
     sc.plugin_options_[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
+  }
+  // Plugin-set sections: every named plugin must be loaded (when a stage uses the section); every
+  // loaded plugin of the category gets validated options, defaults where the file says nothing.
+  for (const auto& set : schema.plugin_sets) {
+    bool needed = set.stages.empty();
+    for (const auto& st : set.stages) needed = needed || sc.HasStage(st);
+    auto& parsed = sc.plugin_set_options_[set.section];
+    for (const auto& [plugin, opts] : plugin_set_raw[set.section]) {
+      if (registry.Has(set.category, plugin)) continue;
+      if (!needed) continue;
+      try {
+        registry.Descriptor(set.category, plugin);
+      } catch (const InputError& e) {
+        sc.Fail(set.section + "." + plugin, e.what());
+      }
+    }
+    for (const auto& plugin : registry.Names(set.category)) {
+      const PluginDescriptor& d = registry.Descriptor(set.category, plugin);
+      const auto it = plugin_set_raw[set.section].find(plugin);
+      parsed[plugin] = ParseOptions(d.options, it == plugin_set_raw[set.section].end() ? RawMap() : it->second,
+                                    set.section + "." + plugin);
+    }
   }
   return sc;
 }

@@ -13,7 +13,7 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::String("name", "", "Scenario name; results go to results/<name>/<run id>/. Default: the file name without extension."));
     k.push_back(S::String("description", "", "Free text, copied to summary.json."));
     k.push_back(S::Int("seed", 1, "Seed of every random choice of the run (excitation, noise, initial states). Same seed, same numbers.", 0));
-    k.push_back(S::StringList("stages", {"dataset"}, "Stages to run, in pipeline order: dataset → identification (training, certificate, FIT) → mismatch (ρ_w).", {"dataset", "identification", "mismatch"}, 1));
+    k.push_back(S::StringList("stages", {"dataset"}, "Stages to run, in pipeline order: dataset → identification (training, certificate, FIT) → mismatch (ρ_w) → control (observer + MPC in closed loop on the plant).", {"dataset", "identification", "mismatch", "control"}, 1));
     // ---- plant ------------------------------------------------------------------------------------
     k.push_back(S::String("plant.name", "ph_reactor", "Plant plugin (see `issmpc plugins`)."));
     k.push_back(S::Double("plant.sample_time_s", 10.0, "Sampling time Ts in seconds; inputs are held constant over each sample (zero-order hold). Paper: 10 s.", 0.0, 1.0e6, true));
@@ -58,6 +58,25 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("mismatch.hold_min_samples", 30, "MPRS shortest hold of the scenario inputs, samples.", 1, 1e9));
     k.push_back(S::Int("mismatch.hold_max_samples", 100, "MPRS longest hold of the scenario inputs, samples.", 1, 1e9));
     k.push_back(S::Bool("mismatch.noise", true, "Plant output with its measurement noise (plant.output_noise_std), as the paper's y_m."));
+    // ---- control (Sections "Observer design", "Model Predictive Control design", "Control") ------
+    k.push_back(S::StringList("control.pairs", {"lstm_observer/ipopt"}, "The (observer, MPC solver) pairs run side by side on the same plant, set-points and noise realisation, each 'observer/solver' by plugin name (see `issmpc plugins`); their options are under observers.<name> and mpc_solvers.<name>.", {}, 1));
+    k.push_back(S::Double("control.start_time_s", 500, "The controller is switched on at this time; before it the plant gets control.initial_input and the observer runs (paper: 500 s).", 0.0, 1e9));
+    k.push_back(S::DoubleList("control.setpoints", {7, 8, 6.5, 6, 7.5}, "Output set-points ȳ, physical units, one segment each, in order (ERRATA.md item 13: 7, 8, 6.5, 6, 7.5 pH). Each must be reachable by the LSTM with the input in its bounds (the run stops before it starts otherwise, naming the reachable range)."));
+    k.push_back(S::DoubleList("control.hold_time_s", {1000}, "How long each set-point is held, s: one value for all or one per set-point (ERRATA.md item 13: 1000 s).", 0.0));
+    k.push_back(S::DoubleList("control.initial_input", {}, "Input applied before start_time_s, physical units, one per input; the plant starts at its steady state. Empty: the middle of the plant's input range."));
+    k.push_back(S::String("control.initial_estimate", "zero", "Observer's initial estimate χ̂(0): 'zero' (a wrong guess the observer must correct) or 'model_steady_state' (the LSTM's steady state under the initial input).", {"zero", "model_steady_state"}));
+    k.push_back(S::Bool("control.noise", true, "Measured output with the plant's measurement noise (plant.output_noise_std); the same realisation for every pair."));
+    k.push_back(S::Double("control.settling_band", 0.1, "Settling time of a segment: time until |y − ȳ| stays within this band, output units.", 0.0, 1e9, true));
+    k.push_back(S::Double("control.offset_window_s", 200, "Steady-state offset of a segment: mean of y − ȳ over its last this-many seconds.", 0.0, 1e9, true));
+    k.push_back(S::Bool("control.parallel_pairs", false, "Run the pairs on all cores (--jobs). Faster, but solve times are then measured on shared cores; false gives cleaner timing."));
+    k.push_back(S::Int("mpc.horizon_steps", 10, "Prediction horizon N, samples (paper: 10).", 1, 10000));
+    k.push_back(S::DoubleList("mpc.q_diagonal", {1}, "Diagonal of Q (2n_x values, or one for all): weight of χ − χ̄ in eq. (mpc:costfunction); paper: Q = I.", 0.0));
+    k.push_back(S::DoubleList("mpc.r_diagonal", {5}, "Diagonal of R (n_u values, or one for all): weight of u − ū, normalised units; paper: R = 5.", 0.0));
+    k.push_back(S::Int("mpc.max_iterations", 200, "Iteration budget of one solve (each solver's own notion; see its options).", 1, 1e9));
+    k.push_back(S::Double("mpc.max_solve_time_s", 2.0, "Wall-clock budget of one solve, s; a solve that exceeds it is a recorded failure and the controller falls back on its previous plan.", 0.0, 1e6, true));
+    k.push_back(S::Double("mpc.tolerance", 1e-8, "Convergence tolerance handed to every solver (Ipopt tol, NLopt ftol_rel/xtol_rel, Ceres function/gradient tolerance).", 0.0, 1.0, true));
+    s.plugin_sets.push_back({"observers", PluginCategory::kObserver, "Options of the observer plugins, by name: observers: {<name>: {<option>: <value>}}.", {"control"}});
+    s.plugin_sets.push_back({"mpc_solvers", PluginCategory::kMpcSolver, "Options of the MPC solver plugins, by name: mpc_solvers: {<name>: {<option>: <value>}}.", {"control"}});
     return s;
   }();
   return schema;

@@ -24,10 +24,22 @@ struct PluginSectionSpec {
   std::vector<std::string> stages;
 };
 
+/// A section holding the options of several plugins of one category at once, keyed by plugin name
+/// (e.g. `observers: {ekf: {measurement_variance: 1e-3}}`), for stages that compare plugins side
+/// by side. Every loaded plugin of the category gets its options (defaults where not written).
+struct PluginSetSpec {
+  std::string section;
+  PluginCategory category;
+  std::string doc;
+  /// Stages that use the plugins: when one runs, a name that is not a loaded plugin is an error.
+  std::vector<std::string> stages;
+};
+
 /// The framework's scenario schema: flat dotted keys ("dataset.hold_min_samples") plus plugin sections.
 struct ScenarioSchema {
   std::vector<OptionSpec> keys;
   std::vector<PluginSectionSpec> plugin_sections;
+  std::vector<PluginSetSpec> plugin_sets;
 };
 /// The schema every scenario is checked against (all stages' keys).
 const ScenarioSchema& GetScenarioSchema();
@@ -42,6 +54,9 @@ class Scenario {
   /// Validated options of the plugin chosen in `section` (e.g. "plant").
   const Options& plugin_options(const std::string& section) const { return plugin_options_.at(section); }
   const std::string& plugin_name(const std::string& section) const { return values_.GetString(section + ".name"); }
+  /// Validated options of plugin `plugin` in the plugin-set section `section` (e.g. "observers",
+  /// "ekf"). Throws InputError naming the known plugins when `plugin` is not loaded.
+  const Options& plugin_set_options(const std::string& section, const std::string& plugin) const;
   /// Where a key was written ("file:line:col" or "--set ..."), or the file name when it came from a default.
   std::string Location(const std::string& key_path) const;
   /// Throws InputError "<location>: '<key_path>' <problem>" — for checks that need more than one key.
@@ -60,6 +75,7 @@ class Scenario {
   std::string path_;
   Options values_;
   std::map<std::string, Options> plugin_options_;
+  std::map<std::string, std::map<std::string, Options>> plugin_set_options_;
   std::map<std::string, std::string> locations_;
 };
 

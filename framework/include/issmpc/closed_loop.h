@@ -1,0 +1,93 @@
+#pragma once
+// The closed loop of the paper's Fig. "Control architecture" (Section "Control"): plant (with its
+// measurement noise) → observer → MPC on the LSTM → plant, all at the sample time Ts; the controller
+// is switched on at start_time_s and tracks a schedule of set-points.
+//
+// Per sample k (t = k·Ts), the same convention as simulation.h and observer.h:
+//   y(k) = plant output (noise-free), y_m(k) = y(k) + v(k);   ŷ(k) from χ̂(k)
+//   u(k) = MPC(χ̂(k)) if t ≥ start_time_s, else the initial input
+//   χ̂(k+1) = observer(χ̂(k), u(k), y_m(k));   plant advances over [t, t + Ts] with u(k) held.
+// Inputs and outputs in the trace are physical; the observer and the MPC work normalised.
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "issmpc/dataset.h"
+#include "issmpc/mpc.h"
+#include "issmpc/observer.h"
+#include "issmpc/plant.h"
+
+namespace issmpc {
+
+struct ClosedLoopSettings {
+  double sample_time_s = 10.0;     ///< Ts, > 0 (paper: 10 s)
+  double start_time_s = 500.0;     ///< the controller is switched on at this time, ≥ 0 (paper: 500 s)
+  Eigen::MatrixXd setpoints;       ///< one row per segment, n_y columns, physical units (paper: 7, 8, 6.5, 6, 7.5 pH)
+  Eigen::VectorXd hold_times_s;    ///< duration of each segment, s, > 0 (ERRATA.md item 13: 1000 s)
+  Eigen::VectorXd initial_input;   ///< physical input applied before start_time_s
+  double settling_band = 0.1;      ///< |y − ȳ| band of the settling time, output units, > 0
+  double offset_window_s = 200.0;  ///< the steady-state offset is the mean of y − ȳ over the last window of a segment, s, > 0
+  /// Total simulated samples: ceil((start + Σ hold) / Ts).
+  int num_samples() const;
+  /// Empty when valid for n_u inputs and n_y outputs, else what is wrong.
+  std::string Validate(int nu, int ny) const;
+};
+
+/// Everything recorded in one closed-loop run (one row per sample).
+struct ClosedLoopTrace {
+  Eigen::VectorXd time_s;           ///< k·Ts
+  Eigen::MatrixXd u;                ///< applied input, physical
+  Eigen::MatrixXd y;                ///< plant output, noise-free, physical
+  Eigen::MatrixXd y_measured;       ///< y + measurement noise
+  Eigen::MatrixXd y_hat;            ///< observer's ŷ(k), physical
+  Eigen::MatrixXd setpoint;         ///< ȳ of the segment (NaN before the start)
+  Eigen::VectorXi segment;          ///< segment index, −1 before the start
+  Eigen::VectorXd solve_time_s;     ///< NaN where the MPC did not run
+  Eigen::VectorXi iterations;       ///< solver iterations (0 where it did not run)
+  Eigen::VectorXd objective;        ///< MPC objective (NaN where it did not run)
+  std::vector<MpcSolveStatus> status;
+  std::vector<char> fallback;       ///< 1: the solve was not usable and the fallback move was applied
+  std::vector<std::string> events;  ///< "t = 1230 s: solver failure (…) → fallback", plant failures, observer failures
+  int samples_completed = 0;        ///< < num_samples() when the plant failed (the run stops there)
+  PlantResult plant_result;         ///< the plant's first failure, if any
+  bool complete() const { return plant_result.ok(); }
+};
+
+/// Runs the loop. `plant` must be at its initial state (Reset), `observer` initialised, `controller`
+/// built for the observer's model; `normalization` maps physical ↔ normalised; `output_noise` is
+/// num_samples() × n_y (physical; zeros for none), the same realisation for every (observer, solver)
+/// pair compared. Never throws for solver or observer failures (they are events); a plant failure
+/// ends the run early with plant_result set.
+ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* controller,
+                              const Normalization& normalization, const ClosedLoopSettings& settings,
+                              const Eigen::MatrixXd& output_noise);
+
+/// Tracking metrics of one set-point segment (physical units; e = y − ȳ on the noise-free output).
+struct SegmentMetrics {
+  Eigen::VectorXd setpoint;
+  double start_s = 0, end_s = 0;
+  double iae = 0;                 ///< Σ |e| Ts, output-unit·s
+  double ise = 0;                 ///< Σ e² Ts
+  double rmse = 0;
+  double offset = 0;              ///< mean e over the last offset_window_s of the segment
+  double settling_time_s = 0;     ///< from the segment start until |e| stays ≤ settling_band; NaN: never
+};
+
+struct ClosedLoopMetrics {
+  std::vector<SegmentMetrics> segments;
+  double iae = 0, ise = 0, rmse = 0;       ///< over the whole control period
+  double max_abs_offset = 0;               ///< max over segments of |offset|
+  int input_bound_violations = 0;          ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)
+  double estimation_rmse = 0;              ///< RMS of ŷ − y over the control period
+  double estimation_max_abs = 0;
+  int solves = 0, failures = 0, fallbacks = 0;
+  double solve_time_median_s = 0, solve_time_p95_s = 0, solve_time_max_s = 0;
+  double iterations_median = 0;
+  int iterations_max = 0;
+};
+
+ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& trace, const ClosedLoopSettings& settings,
+                                           const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+
+}  // namespace issmpc

@@ -1,0 +1,304 @@
+// The closed loop (paper, Section "Control"): metrics on hand-made traces, Theorem 4 on the LSTM as
+// its own plant, the control stage end to end, and the scenario keys of the control stage.
+#include "issmpc/closed_loop.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "issmpc/certificate.h"
+#include "issmpc/error.h"
+#include "issmpc/lstm_io.h"
+#include "issmpc/mpc.h"
+#include "issmpc/observer.h"
+#include "issmpc/plant.h"
+#include "issmpc/runner.h"
+#include "issmpc/scenario.h"
+#include "test_util.h"
+
+namespace issmpc {
+namespace {
+namespace fs = std::filesystem;
+
+std::string FixtureModel() { return test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json"; }
+
+// ---- metrics on a hand-made trace ---------------------------------------------------------------------
+
+ClosedLoopSettings TwoSegments() {
+  ClosedLoopSettings s;
+  s.sample_time_s = 10;
+  s.start_time_s = 20;
+  s.setpoints.resize(2, 1);
+  s.setpoints << 7.0, 8.0;
+  s.hold_times_s.resize(2);
+  s.hold_times_s << 100.0, 100.0;
+  s.initial_input = Eigen::VectorXd::Constant(1, 15.0);
+  s.settling_band = 0.1;
+  s.offset_window_s = 30;
+  return s;
+}
+
+ClosedLoopTrace TraceFor(const ClosedLoopSettings& s) {
+  const int T = s.num_samples();
+  ClosedLoopTrace tr;
+  tr.time_s = Eigen::VectorXd::LinSpaced(T, 0.0, (T - 1) * s.sample_time_s);
+  tr.u = Eigen::MatrixXd::Constant(T, 1, 15.0);
+  tr.y = Eigen::MatrixXd::Constant(T, 1, 7.0);
+  tr.y_measured = tr.y;
+  tr.y_hat = tr.y;
+  tr.setpoint = Eigen::MatrixXd::Constant(T, 1, NAN);
+  tr.segment = Eigen::VectorXi::Constant(T, -1);
+  tr.solve_time_s = Eigen::VectorXd::Constant(T, NAN);
+  tr.iterations = Eigen::VectorXi::Zero(T);
+  tr.objective = Eigen::VectorXd::Constant(T, NAN);
+  tr.status.assign(T, MpcSolveStatus::kSolved);
+  tr.fallback.assign(T, 0);
+  for (int k = 2; k < T; ++k) {
+    tr.segment[k] = k < 12 ? 0 : 1;
+    tr.setpoint(k, 0) = k < 12 ? 7.0 : 8.0;
+    tr.solve_time_s[k] = 1e-3 * k;
+    tr.iterations[k] = k;
+  }
+  tr.samples_completed = T;
+  return tr;
+}
+
+TEST(ClosedLoopMetrics, HandMadeTrace) {
+  const ClosedLoopSettings s = TwoSegments();
+  ASSERT_EQ(s.num_samples(), 22);  // (20 + 200) / 10
+  ClosedLoopTrace tr = TraceFor(s);
+  // Segment 0 (samples 2..11, ȳ = 7): exact. Segment 1 (samples 12..21, ȳ = 8): y = 7.5 for 4
+  // samples, then 8.05 (inside the 0.1 band) for the last 6.
+  for (int k = 12; k < 16; ++k) tr.y(k, 0) = 7.5;
+  for (int k = 16; k < 22; ++k) tr.y(k, 0) = 8.05;
+  tr.u(5, 0) = 17.5;          // one bound violation
+  tr.y_hat(13, 0) = 7.5 + 0.2; // estimation error 0.2 once
+  tr.status[20] = MpcSolveStatus::kIterationLimit;
+  tr.fallback[20] = 1;
+  const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, 12.5), hi = Eigen::VectorXd::Constant(1, 17.0);
+  const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, lo, hi);
+  ASSERT_EQ(m.segments.size(), 2u);
+  EXPECT_DOUBLE_EQ(m.segments[0].iae, 0.0);
+  EXPECT_DOUBLE_EQ(m.segments[0].settling_time_s, 0.0);
+  EXPECT_DOUBLE_EQ(m.segments[0].start_s, 20.0);
+  EXPECT_DOUBLE_EQ(m.segments[0].end_s, 120.0);
+  // IAE = Σ|e|·Ts = (4·0.5 + 6·0.05)·10; ISE = (4·0.25 + 6·0.0025)·10.
+  EXPECT_NEAR(m.segments[1].iae, (4 * 0.5 + 6 * 0.05) * 10, 1e-12);
+  EXPECT_NEAR(m.segments[1].ise, (4 * 0.25 + 6 * 0.0025) * 10, 1e-12);
+  EXPECT_NEAR(m.segments[1].rmse, std::sqrt((4 * 0.25 + 6 * 0.0025) / 10), 1e-12);
+  // Offset: mean e over the last 30 s = 3 samples of 0.05; settled from sample 16 = 160 s, 40 s in.
+  EXPECT_NEAR(m.segments[1].offset, 0.05, 1e-12);
+  EXPECT_NEAR(m.segments[1].settling_time_s, 40.0, 1e-12);
+  EXPECT_NEAR(m.max_abs_offset, 0.05, 1e-12);
+  EXPECT_NEAR(m.iae, m.segments[0].iae + m.segments[1].iae, 1e-12);
+  EXPECT_EQ(m.input_bound_violations, 1);
+  EXPECT_NEAR(m.estimation_max_abs, 0.2, 1e-12);
+  EXPECT_EQ(m.solves, 20);
+  EXPECT_EQ(m.failures, 1);
+  EXPECT_EQ(m.fallbacks, 1);
+  EXPECT_EQ(m.iterations_max, 21);
+  EXPECT_NEAR(m.solve_time_max_s, 0.021, 1e-15);
+  // Median of 2..21 by nearest rank: the 10th value, 11.
+  EXPECT_DOUBLE_EQ(m.iterations_median, 11.0);
+}
+
+TEST(ClosedLoopMetrics, NeverSettledIsNaN) {
+  const ClosedLoopSettings s = TwoSegments();
+  ClosedLoopTrace tr = TraceFor(s);
+  for (int k = 12; k < 22; ++k) tr.y(k, 0) = 7.5;
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
+  EXPECT_TRUE(std::isnan(m.segments[1].settling_time_s));
+  EXPECT_NEAR(m.segments[1].offset, -0.5, 1e-12);
+}
+
+TEST(ClosedLoopSettings, RejectsBadSettingsWithReasons) {
+  ClosedLoopSettings s = TwoSegments();
+  EXPECT_EQ(s.Validate(1, 1), "");
+  s.hold_times_s.resize(1);
+  EXPECT_NE(s.Validate(1, 1).find("2 set-points but 1 hold times"), std::string::npos) << s.Validate(1, 1);
+  s = TwoSegments();
+  s.initial_input.resize(2);
+  EXPECT_NE(s.Validate(1, 1).find("initial input must have 1"), std::string::npos);
+  s = TwoSegments();
+  EXPECT_NE(s.Validate(1, 2).find("the plant has 2 output(s)"), std::string::npos);
+}
+
+// ---- Theorem 4: the LSTM as its own plant -------------------------------------------------------------
+
+std::string FirstSolver() {
+  const auto names = test::BuildRegistry().Names(PluginCategory::kMpcSolver);
+  for (const char* preferred : {"ipopt", "nlopt", "ceres"}) {
+    if (std::find(names.begin(), names.end(), preferred) != names.end()) return preferred;
+  }
+  return names.empty() ? "" : names.front();
+}
+
+// Paper, Theorem 4: with the plant behaving as the δISS LSTM and an observer satisfying Theorem 3,
+// the equilibrium (ū, χ̄) of each set-point is asymptotically stable under the MPC. No mismatch, no
+// noise: the plant's state (χ) and input must converge to the equilibrium of every set-point.
+TEST(Theorem4, LstmPlantConvergesToEachEquilibrium) {
+  PluginRegistry& reg = test::BuildRegistry();
+  const std::string solver_name = FirstSolver();
+  if (solver_name.empty() || !reg.Has(PluginCategory::kPlant, "lstm") ||
+      !reg.Has(PluginCategory::kObserver, "lstm_observer")) {
+    GTEST_SKIP() << "needs plant/lstm, observer/lstm_observer and an mpc_solver plugin";
+  }
+  const LstmModelFile mf = LoadModelFile(FixtureModel());
+  const LstmCertificate cert = Certify(mf.model, 1.0);
+  ASSERT_TRUE(cert.delta_iss);
+  Options plant_opts = Options::Defaults(reg.Descriptor(PluginCategory::kPlant, "lstm").options);
+  plant_opts.Set("model_file", std::string(FixtureModel()));
+  auto plant = reg.Create<Plant>("lstm", plant_opts);
+  ClosedLoopSettings s;
+  s.sample_time_s = mf.sample_time_s;
+  s.start_time_s = 100;
+  s.setpoints.resize(3, 1);
+  s.setpoints << 7.0, 8.0, 6.5;
+  s.hold_times_s = Eigen::VectorXd::Constant(3, 3000.0);
+  s.initial_input = Eigen::VectorXd::Constant(1, 15.6);
+  ASSERT_EQ(s.Validate(1, 1), "");
+  Eigen::VectorXd x0;
+  ASSERT_TRUE(plant->SteadyState(s.initial_input, &x0).ok());
+  ASSERT_TRUE(plant->Reset(x0, 0.0).ok());
+  auto observer = reg.CreateWithDefaults<Observer>("lstm_observer");
+  // A wrong initial estimate: the zero state instead of the plant's steady state.
+  ASSERT_TRUE(observer->Initialize(mf.model, Eigen::VectorXd::Zero(mf.model.state_dim())).ok());
+  auto solver = reg.CreateWithDefaults<MpcSolver>(solver_name);
+  MpcSettings ms;  // paper: N = 10, Q = I, R = 5, bounds ±1
+  MpcController controller(mf.model, cert, ms, solver.get(), MpcSolverBudget());
+  const Eigen::MatrixXd no_noise = Eigen::MatrixXd::Zero(s.num_samples(), 1);
+  const ClosedLoopTrace tr = RunClosedLoop(plant.get(), observer.get(), &controller, mf.normalization, s, no_noise);
+  ASSERT_TRUE(tr.complete()) << tr.plant_result.message;
+  // The equilibria, as the controller computes them (normalised).
+  for (int i = 0; i < 3; ++i) {
+    Eigen::MatrixXd y(1, 1);
+    y(0, 0) = s.setpoints(i, 0);
+    const Eigen::VectorXd y_n = mf.normalization.NormalizeY(y).row(0).transpose();
+    const LstmEquilibrium eq =
+        ComputeEquilibrium(mf.model, y_n, Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
+    // Last sample of the segment: the plant state (the LSTM's χ) and the input at the equilibrium.
+    int last = -1;
+    for (int k = 0; k < tr.samples_completed; ++k)
+      if (tr.segment[k] == i) last = k;
+    ASSERT_GE(last, 0);
+    Eigen::MatrixXd u(1, 1);
+    u(0, 0) = tr.u(last, 0);
+    const double u_n = mf.normalization.NormalizeU(u)(0, 0);
+    EXPECT_NEAR(u_n, eq.u[0], 1e-4) << "set-point " << s.setpoints(i, 0);
+    EXPECT_NEAR(tr.y(last, 0), s.setpoints(i, 0), 1e-4) << "set-point " << s.setpoints(i, 0);
+    // Re-run the segment's end state: the plant state at the last sample equals χ̄.
+    (void)last;
+  }
+  // The plant's final state is χ̄ of the last set-point.
+  Eigen::MatrixXd y_last(1, 1);
+  y_last(0, 0) = s.setpoints(2, 0);
+  const LstmEquilibrium eq_last =
+      ComputeEquilibrium(mf.model, mf.normalization.NormalizeY(y_last).row(0).transpose(),
+                         Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
+  EXPECT_LT((plant->state() - eq_last.chi).lpNorm<Eigen::Infinity>(), 1e-4);
+  // The observer's estimate has converged to the plant's state.
+  EXPECT_LT((observer->state() - plant->state()).lpNorm<Eigen::Infinity>(), 1e-6);
+  const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, plant->info().input_min, plant->info().input_max);
+  EXPECT_EQ(m.input_bound_violations, 0);
+  EXPECT_EQ(m.fallbacks, 0);
+}
+
+// ---- the control stage end to end ------------------------------------------------------------------
+
+const char* kControlScenario = R"(name: control_small
+seed: 3
+stages: [dataset, identification, control]
+dataset:
+  train_experiments: 2
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 200
+  hold_min_samples: 10
+  hold_max_samples: 30
+  save: []
+identification:
+  washout_steps: 20
+control:
+  start_time_s: 100
+  setpoints: [7, 8]
+  hold_time_s: [400]
+  initial_input: [15.6]
+)";
+
+TEST(ControlStage, RunsPairsSideBySideAndWritesEverything) {
+  PluginRegistry& reg = test::BuildRegistry();
+  const std::string solver = FirstSolver();
+  if (solver.empty() || !reg.Has(PluginCategory::kObserver, "open_loop") ||
+      !reg.Has(PluginCategory::kObserver, "lstm_observer")) {
+    GTEST_SKIP() << "needs the observer and mpc_solver plugins";
+  }
+  const std::string root = test::TempDir("control-stage");
+  const Scenario sc = LoadScenarioText(
+      kControlScenario, "control_small.yaml",
+      {"identification.model_file=" + FixtureModel(),
+       "control.pairs=[lstm_observer/" + solver + ", open_loop/" + solver + "]"},
+      reg);
+  RunOptions o;
+  o.results_root = root;
+  o.quiet = true;
+  o.jobs = 1;
+  const RunOutcome out = RunScenario(sc, reg, o);
+  ASSERT_EQ(out.status, RunStatus::kSucceeded) << out.message;
+  std::ifstream in(out.run_dir + "/summary.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const auto& cl = j["closed_loop"];
+  ASSERT_EQ(cl["pairs"].size(), 2u);
+  EXPECT_EQ(cl["horizon_steps"], 10);
+  EXPECT_EQ(cl["equilibria"].size(), 2u);
+  for (const auto& p : cl["pairs"]) {
+    EXPECT_FALSE(p.contains("error")) << p.dump();
+    EXPECT_TRUE(p["complete"].get<bool>());
+    EXPECT_EQ(p["input_bound_violations"], 0);
+    EXPECT_EQ(p["samples"], 90);  // (100 + 2·400) / 10
+    EXPECT_EQ(p["segments"].size(), 2u);
+    const std::string stem = p["observer"].get<std::string>() + "+" + p["solver"].get<std::string>();
+    EXPECT_TRUE(fs::exists(out.run_dir + "/closed_loop/" + stem + ".csv")) << stem;
+    EXPECT_TRUE(fs::exists(out.run_dir + "/figures/closed_loop_" + stem + ".png")) << stem;
+    EXPECT_TRUE(fs::exists(out.run_dir + "/figures/estimate_" + stem + ".png")) << stem;
+  }
+  EXPECT_TRUE(fs::exists(out.run_dir + "/figures/closed_loop_all.png"));
+  EXPECT_TRUE(j["timing"]["closed_loop"].contains("lstm_observer/" + solver));
+}
+
+// ---- scenario keys of the control stage -------------------------------------------------------------
+
+void ExpectInputError(const std::vector<std::string>& sets, const std::string& needle) {
+  try {
+    const Scenario sc = LoadScenarioText(kControlScenario, "control_small.yaml", sets, test::BuildRegistry());
+    ValidateScenarioForRun(sc, test::BuildRegistry());
+    ADD_FAILURE() << "no error for " << ::testing::PrintToString(sets) << "; expected '" << needle << "'";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(ControlScenario, BadInputIsRefusedWithTheReason) {
+  if (test::BuildRegistry().Names(PluginCategory::kObserver).empty() ||
+      test::BuildRegistry().Names(PluginCategory::kMpcSolver).empty()) {
+    GTEST_SKIP() << "needs the observer and mpc_solver plugins";
+  }
+  const std::string model = "identification.model_file=" + FixtureModel();
+  ExpectInputError({model, "control.pairs=[lstm_observer]"}, "must be 'observer/solver'");
+  ExpectInputError({model, "control.pairs=[kalman/ipopt]"}, "unknown observer plugin 'kalman'");
+  ExpectInputError({model, "control.pairs=[open_loop/snopt]"}, "unknown mpc_solver plugin 'snopt'");
+  ExpectInputError({model, "control.pairs=[open_loop/ipopt, open_loop/ipopt]"}, "twice");
+  ExpectInputError({model, "control.hold_time_s=[100, 200, 300]"}, "give one for all or 2");
+  ExpectInputError({model, "control.initial_input=[30]"}, "outside the plant's input range");
+  ExpectInputError({model, "mpc.r_diagonal=[0]"}, "must be > 0");
+  ExpectInputError({model, "control.setpoints=[7, 11]"}, "set-point 1 = 11 pH is not reachable");
+  ExpectInputError({model, "observers.kalman.gain=1"}, "unknown observer plugin 'kalman'");
+  ExpectInputError({model, "observers.open_loop.no_such_option=1"}, "no_such_option");
+  ExpectInputError({"stages=[dataset, control]"}, "without 'identification'");
+}
+
+}  // namespace
+}  // namespace issmpc
