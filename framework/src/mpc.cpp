@@ -1,0 +1,434 @@
+// MPC design quantities (mpc.h): the settings' defaults and checks, the LSTM's equilibria (paper,
+// Section "Model Predictive Control design", text before Fig. 4; ERRATA.md item 13) and the terminal
+// weight P of eq. (mpc:P_matrix) (ERRATA.md item 12). MpcProblem is in mpc_problem.cpp, the
+// controller in mpc_controller.cpp, the solver seam in mpc_solver.cpp.
+#include "issmpc/mpc.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "issmpc/error.h"
+
+namespace issmpc {
+namespace {
+
+std::string Num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+std::string VecStr(const Eigen::VectorXd& v) {
+  std::string s = "[";
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + Num(v[i]);
+  return s + "]";
+}
+
+std::string Dims(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + " × " + std::to_string(c); }
+
+/// "" when `m` is a finite, symmetric, positive definite n × n matrix; else what is wrong.
+std::string CheckSpd(const char* name, const Eigen::MatrixXd& m, int n, const std::string& size_meaning) {
+  const std::string want = std::string("mpc.") + name + " must be a symmetric positive definite " + Dims(n, n) +
+                           " matrix (" + size_meaning + ")";
+  if (m.rows() != n || m.cols() != n) return want + "; got " + Dims(m.rows(), m.cols());
+  if (!m.allFinite()) return want + "; it has non-finite entries";
+  const double scale = std::max(1.0, m.cwiseAbs().maxCoeff());
+  const double asym = (m - m.transpose()).cwiseAbs().maxCoeff();
+  if (asym > 1e-12 * scale) return want + "; it is not symmetric (max |m_ij − m_ji| = " + Num(asym) + ")";
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(m, Eigen::EigenvaluesOnly);
+  const double lmin = eig.eigenvalues().minCoeff();
+  if (!(lmin > 0)) return want + "; its smallest eigenvalue is " + Num(lmin);
+  return "";
+}
+
+// ---- steady states -----------------------------------------------------------------------------
+
+constexpr double kSteadyTolerance = 1e-12;  // ‖f(χ, u) − χ‖∞ of an accepted steady state
+
+/// Fixed point χ = f(χ, u) from the warm start `chi` (in/out). For a δISS model the iteration
+/// contracts (Thm 2: ‖Δ‖ of two trajectories under the same input decays like ρ(A_δ)^k), so it
+/// converges from anywhere; once close, Newton steps with (I − ∂f/∂χ) polish the last digits
+/// (the contraction alone needs ~ln(1e-12)/ln ρ(A_δ) ≈ 540 steps at ρ = 0.95). Returns ‖f(χ) − χ‖∞.
+double SteadyStateFrom(const LstmModel& m, const Eigen::VectorXd& u, int max_iterations, Eigen::VectorXd* chi) {
+  const int d = m.state_dim();
+  Eigen::VectorXd next(d);
+  double step = std::numeric_limits<double>::infinity();
+  int k = 0;
+  for (; k < max_iterations; ++k) {
+    m.StepState(*chi, u, next);
+    step = (next - *chi).lpNorm<Eigen::Infinity>();
+    chi->swap(next);
+    if (!(step > 1e-9)) break;  // also leaves on NaN, refused below
+  }
+  if (!std::isfinite(step)) return step;
+  Eigen::MatrixXd A(d, d), B(d, m.nu());
+  for (int newton = 0; newton < 4 && step > kSteadyTolerance; ++newton) {
+    m.StepJacobians(*chi, u, next, A, B);
+    const Eigen::VectorXd r = next - *chi;  // f(χ) − χ
+    const Eigen::VectorXd delta = (Eigen::MatrixXd::Identity(d, d) - A).partialPivLu().solve(r);
+    Eigen::VectorXd trial = *chi + delta;
+    m.StepState(trial, u, next);
+    const double trial_step = (next - trial).lpNorm<Eigen::Infinity>();
+    if (!(trial_step < step)) break;
+    *chi = trial;
+    step = trial_step;
+  }
+  // Fall back on the contraction when Newton did not reach the tolerance.
+  for (; k < max_iterations && step > kSteadyTolerance; ++k) {
+    m.StepState(*chi, u, next);
+    step = (next - *chi).lpNorm<Eigen::Infinity>();
+    chi->swap(next);
+  }
+  return step;
+}
+
+void CheckInputVector(const LstmModel& m, const Eigen::VectorXd& u, const char* what) {
+  if (u.size() != m.nu()) {
+    throw InputError(std::string(what) + " has " + std::to_string(u.size()) +
+                     " entries; the model has n_u = " + std::to_string(m.nu()) + " inputs");
+  }
+  if (!u.allFinite()) throw InputError(std::string(what) + " is not finite: " + VecStr(u));
+}
+
+Eigen::VectorXd SteadyStateChecked(const LstmModel& m, const Eigen::VectorXd& u, int max_iterations,
+                                   Eigen::VectorXd* warm) {
+  const double step = SteadyStateFrom(m, u, max_iterations, warm);
+  if (!(step <= kSteadyTolerance)) {
+    throw InputError("the LSTM has no steady state for the constant input u = " + VecStr(u) + " (normalised): after " +
+                     std::to_string(max_iterations) + " iterations ‖f(χ, u) − χ‖∞ = " + Num(step) +
+                     " > 1e-12; a δISS model (Certify(model).delta_iss) always has one");
+  }
+  return *warm;
+}
+
+/// Steady state at u with its output and the exact sensitivity dȳ/dū = C_ξ (I − ∂f/∂χ)⁻¹ ∂f/∂u
+/// (implicit function theorem on χ̄ = f(χ̄, ū); C_ξ = [0, C]).
+struct SteadyPoint {
+  Eigen::VectorXd chi, y;
+  Eigen::MatrixXd dy_du;
+};
+
+SteadyPoint Steady(const LstmModel& m, const Eigen::VectorXd& u, Eigen::VectorXd* warm, bool with_sensitivity) {
+  SteadyPoint p;
+  p.chi = SteadyStateChecked(m, u, 100000, warm);
+  p.y.resize(m.ny());
+  m.Output(p.chi.tail(m.nx()), p.y);
+  if (with_sensitivity) {
+    const int d = m.state_dim();
+    Eigen::MatrixXd A(d, d), B(d, m.nu());
+    Eigen::VectorXd next(d);
+    m.StepJacobians(p.chi, u, next, A, B);
+    const Eigen::MatrixXd dchi_du = (Eigen::MatrixXd::Identity(d, d) - A).partialPivLu().solve(B);
+    p.dy_du = m.C * dchi_du.bottomRows(m.nx());
+  }
+  return p;
+}
+
+LstmEquilibrium MakeEquilibrium(const Eigen::VectorXd& u, const SteadyPoint& p) { return {u, p.chi, p.y}; }
+
+/// n_u = n_y = 1: bracket the set-point on a grid of ū, then safeguarded Newton (exact dȳ/dū) on
+/// the bracket. Between grid points the steady-state output is continuous, so its range over the
+/// grid is the reachable range up to the grid spacing.
+LstmEquilibrium ScalarEquilibrium(const LstmModel& m, double y_bar, double lo, double hi) {
+  constexpr int kGrid = 41;
+  Eigen::VectorXd u(1), warm = Eigen::VectorXd::Zero(m.state_dim());
+  std::vector<double> us(kGrid), hs(kGrid);
+  double y_lo = std::numeric_limits<double>::infinity(), y_hi = -y_lo;
+  for (int k = 0; k < kGrid; ++k) {
+    us[k] = k + 1 == kGrid ? hi : lo + (hi - lo) * k / (kGrid - 1);
+    u[0] = us[k];
+    const SteadyPoint p = Steady(m, u, &warm, false);
+    hs[k] = p.y[0] - y_bar;
+    y_lo = std::min(y_lo, p.y[0]);
+    y_hi = std::max(y_hi, p.y[0]);
+    if (hs[k] == 0) return MakeEquilibrium(u, p);
+  }
+  // Of the brackets, the one nearest the middle of the input range (a non-monotone model may reach
+  // ȳ at several ū; the paper does not choose, the middle keeps the most room for control).
+  int best = -1;
+  const double mid = 0.5 * (lo + hi);
+  for (int k = 0; k + 1 < kGrid; ++k) {
+    if ((hs[k] < 0) != (hs[k + 1] < 0)) {
+      if (best < 0 || std::abs(0.5 * (us[k] + us[k + 1]) - mid) < std::abs(0.5 * (us[best] + us[best + 1]) - mid)) {
+        best = k;
+      }
+    }
+  }
+  if (best < 0) {
+    throw InputError("the set-point ȳ = " + Num(y_bar) + " (normalised) cannot be reached: with ū in [" + Num(lo) +
+                     ", " + Num(hi) + "] the model's steady-state output spans [" + Num(y_lo) + ", " + Num(y_hi) +
+                     "] (normalised); choose ȳ in that range");
+  }
+  double a = us[best], b = us[best + 1];
+  const bool rising = hs[best] < 0;  // h(a) < 0 < h(b) when rising
+  double x = 0.5 * (a + b);
+  SteadyPoint p;
+  for (int it = 0; it < 200; ++it) {
+    u[0] = x;
+    p = Steady(m, u, &warm, true);
+    const double h = p.y[0] - y_bar;
+    if (std::abs(h) <= 1e-13 || b - a <= 1e-15 * (1 + std::abs(x))) break;
+    if ((h < 0) == rising) {
+      a = x;
+    } else {
+      b = x;
+    }
+    const double slope = p.dy_du(0, 0);
+    double next = slope != 0 && std::isfinite(slope) ? x - h / slope : 0.5 * (a + b);
+    if (!(next > a && next < b)) next = 0.5 * (a + b);  // Newton left the bracket: bisect
+    x = next;
+  }
+  return MakeEquilibrium(u, p);
+}
+
+/// Square n_u = n_y > 1: damped Newton on ȳ(ū) − ȳ = 0 from the centre of the box with the exact
+/// Jacobian, steps projected onto the box.
+LstmEquilibrium VectorEquilibrium(const LstmModel& m, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& lo,
+                                  const Eigen::VectorXd& hi) {
+  Eigen::VectorXd warm = Eigen::VectorXd::Zero(m.state_dim());
+  Eigen::VectorXd u = 0.5 * (lo + hi);
+  SteadyPoint p = Steady(m, u, &warm, true);
+  double res = (p.y - y_bar).norm();
+  for (int it = 0; it < 100 && res > 1e-12; ++it) {
+    const Eigen::VectorXd step = p.dy_du.fullPivLu().solve(y_bar - p.y);
+    bool improved = false;
+    for (double t = 1.0; t > 1e-6; t *= 0.5) {
+      Eigen::VectorXd trial = (u + t * step).cwiseMax(lo).cwiseMin(hi);
+      Eigen::VectorXd w = warm;
+      SteadyPoint q = Steady(m, trial, &w, true);
+      const double r = (q.y - y_bar).norm();
+      if (std::isfinite(r) && r < res) {
+        u = trial;
+        p = q;
+        warm = w;
+        res = r;
+        improved = true;
+        break;
+      }
+    }
+    if (!improved) break;
+  }
+  if (!(res <= 1e-10)) {
+    // The outputs at the corners of the box indicate what is reachable.
+    const int n = static_cast<int>(lo.size());
+    Eigen::VectorXd y_min = Eigen::VectorXd::Constant(m.ny(), std::numeric_limits<double>::infinity());
+    Eigen::VectorXd y_max = -y_min;
+    for (int corner = 0; corner < (1 << std::min(n, 10)); ++corner) {
+      Eigen::VectorXd uc = lo;
+      for (int j = 0; j < std::min(n, 10); ++j) {
+        if (corner & (1 << j)) uc[j] = hi[j];
+      }
+      Eigen::VectorXd w = warm;
+      const SteadyPoint q = Steady(m, uc, &w, false);
+      y_min = y_min.cwiseMin(q.y);
+      y_max = y_max.cwiseMax(q.y);
+    }
+    throw InputError("the set-point ȳ = " + VecStr(y_bar) + " (normalised) cannot be reached with ū in the box [" +
+                     VecStr(lo) + ", " + VecStr(hi) + "]: Newton stopped at ū = " + VecStr(u) +
+                     " with ‖ȳ(ū) − ȳ‖ = " + Num(res) + "; at the corners of the box the steady-state outputs span " +
+                     VecStr(y_min) + " to " + VecStr(y_max) + " (normalised)");
+  }
+  return MakeEquilibrium(u, p);
+}
+
+double LargestEigenvalue(const Eigen::Matrix2d& s) {
+  // Symmetric 2 × 2: (tr ± √((a − d)² + 4b²)) / 2.
+  const double tr = s(0, 0) + s(1, 1), df = s(0, 0) - s(1, 1);
+  return 0.5 * (tr + std::hypot(df, 2 * s(0, 1)));
+}
+double SmallestEigenvalue(const Eigen::Matrix2d& s) {
+  const double tr = s(0, 0) + s(1, 1), df = s(0, 0) - s(1, 1);
+  return 0.5 * (tr - std::hypot(df, 2 * s(0, 1)));
+}
+
+}  // namespace
+
+std::string MpcSettings::Complete(const LstmModel& model) {
+  const int nx = model.nx(), nu = model.nu();
+  if (nx < 1) return "the MPC needs a model: this one has n_x = 0 (load or train one first)";
+  if (!model.AllFinite()) return "the MPC's model has non-finite weights";
+  if (horizon_steps < 1) {
+    return "mpc.horizon_steps must be an integer >= 1 (the paper uses N = 10), got " + std::to_string(horizon_steps);
+  }
+  if (Q.size() == 0) Q = Eigen::MatrixXd::Identity(2 * nx, 2 * nx);  // paper: Q = I
+  if (R.size() == 0) R = 5.0 * Eigen::MatrixXd::Identity(nu, nu);    // paper: R = 5
+  if (u_min.size() == 0) u_min = -Eigen::VectorXd::Ones(nu);         // eq. (model:bound_u)
+  if (u_max.size() == 0) u_max = Eigen::VectorXd::Ones(nu);
+  std::string e = CheckSpd("Q", Q, 2 * nx, "weight of χ = [x; ξ], 2 n_x with n_x = " + std::to_string(nx));
+  if (!e.empty()) return e;
+  e = CheckSpd("R", R, nu, "weight of u, n_u = " + std::to_string(nu));
+  if (!e.empty()) return e;
+  if (u_min.size() != nu || u_max.size() != nu) {
+    return "mpc.u_min and mpc.u_max must have n_u = " + std::to_string(nu) + " entries each; got " +
+           std::to_string(u_min.size()) + " and " + std::to_string(u_max.size());
+  }
+  // The certificate (Thms 1–2) and so the terminal weight hold for normalised inputs |u| ≤ 1,
+  // eq. (model:bound_u): tighter bounds are fine, wider ones leave the certified region.
+  constexpr double kSlack = 1e-12;
+  for (int j = 0; j < nu; ++j) {
+    const std::string which = nu == 1 ? "" : " (input " + std::to_string(j) + ")";
+    if (!std::isfinite(u_min[j]) || !std::isfinite(u_max[j])) {
+      return "mpc.u_min and mpc.u_max must be finite" + which + "; got [" + Num(u_min[j]) + ", " + Num(u_max[j]) + "]";
+    }
+    if (!(u_min[j] < u_max[j])) {
+      return "mpc.u_min must be < mpc.u_max" + which + "; got [" + Num(u_min[j]) + ", " + Num(u_max[j]) + "]";
+    }
+    if (u_min[j] < -1 - kSlack || u_max[j] > 1 + kSlack) {
+      return "mpc.u_min and mpc.u_max are normalised input bounds and must lie within [−1, 1] (the range the "
+             "certificate holds for, eq. (model:bound_u))" +
+             which + "; got [" + Num(u_min[j]) + ", " + Num(u_max[j]) + "]";
+    }
+  }
+  return "";
+}
+
+Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
+  if (model.nx() < 1) throw InputError("LstmSteadyState: the model is empty (n_x = 0)");
+  CheckInputVector(model, u, "the steady-state input u");
+  if (max_iterations < 1) {
+    throw InputError("LstmSteadyState: max_iterations must be >= 1, got " + std::to_string(max_iterations));
+  }
+  Eigen::VectorXd chi = Eigen::VectorXd::Zero(model.state_dim());
+  return SteadyStateChecked(model, u, max_iterations, &chi);
+}
+
+LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                   const Eigen::VectorXd& u_max) {
+  if (model.nx() < 1) throw InputError("ComputeEquilibrium: the model is empty (n_x = 0)");
+  if (model.nu() != model.ny()) {
+    throw InputError(
+        "the equilibrium for a set-point needs as many inputs as outputs (n_u = n_y); the model has n_u = " +
+        std::to_string(model.nu()) + ", n_y = " + std::to_string(model.ny()));
+  }
+  if (y_bar.size() != model.ny()) {
+    throw InputError("the set-point ȳ has " + std::to_string(y_bar.size()) +
+                     " entries; the model has n_y = " + std::to_string(model.ny()) + " outputs");
+  }
+  if (!y_bar.allFinite()) throw InputError("the set-point ȳ is not finite: " + VecStr(y_bar));
+  CheckInputVector(model, u_min, "u_min");
+  CheckInputVector(model, u_max, "u_max");
+  if (!(u_min.array() < u_max.array()).all()) {
+    throw InputError("the input bounds must satisfy u_min < u_max; got u_min = " + VecStr(u_min) +
+                     ", u_max = " + VecStr(u_max));
+  }
+  if (model.nu() == 1) return ScalarEquilibrium(model, y_bar[0], u_min[0], u_max[0]);
+  return VectorEquilibrium(model, y_bar, u_min, u_max);
+}
+
+// Why a diagonal P (ERRATA.md item 12). The terminal cost is ‖Δ‖²_P with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ
+// (eq. delta_X); the 2-norms are not differentiable where x = x̄ or ξ = ξ̄, which is exactly where a
+// converging MPC drives the prediction. With P = diag(p₁, p₂),
+//   ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²
+// holds only squared norms: a smooth quadratic in χ, so the cost is an exact sum of squares with
+// exact first and second derivatives everywhere. An off-diagonal p₁₂ would add 2p₁₂‖x − x̄‖‖ξ − ξ̄‖,
+// non-smooth at the target. Diagonal P ≻ 0 also keeps V(Δ) = ‖Δ‖²_P monotone on the nonnegative
+// orthant, which the stability proof uses with the elementwise bound Δ⁺ ≤ A_δ Δ (Thm 2). Nothing is
+// lost: A_δ (Thm 2) is nonnegative and Schur, and such a matrix always admits a diagonal Lyapunov
+// matrix; for 2 × 2 with a₁₂a₂₁ > 0, P = diag(1, a₁₂/a₂₁) makes P^{1/2} A_δ P^{−1/2} symmetric, so
+// its norm is ρ(A_δ) < 1.
+//
+// The search. With P = p₁ diag(1, t), eq. (mpc:P_matrix) reads p₁ K(t) ≻ q I with
+// K(t) = D_t − A_δᵀ D_t A_δ, D_t = diag(1, t), i.e. p₁ > q / g(t), g(t) = λ_min(K(t)). K is affine
+// in t, so g is concave and {t : g(t) > 0} an interval; λ_max(P) = p₁ max(1, t), and
+// φ(t) = max(1, t) / g(t) has convex sublevel sets there (quasi-convex): a golden-section search in
+// log t finds its minimum. p₁ = (1 + 1e−6) q / g(t*) makes the inequality strict with
+// λ_max(A_δᵀPA_δ − P + qI) = −1e−6 q.
+TerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
+  if (!A.allFinite()) throw InputError("the terminal weight needs a finite A_δ");
+  if (!(q > 0) || !std::isfinite(q)) {
+    throw InputError("the terminal weight needs q = λ_max(Q) > 0 and finite (Q ≻ 0), got q = " + Num(q));
+  }
+  const double rho = SpectralRadius2(A);
+  if (!(rho < 1)) {
+    throw InputError("the model is not δISS: ρ(A_δ) = " + Num(rho) +
+                     " >= 1, so no P ≻ 0 satisfies A_δᵀ P A_δ − P + q I ≺ 0 (eq. mpc:P_matrix); the MPC needs a "
+                     "model with ρ(A_δ) < 1 (Thm 2)");
+  }
+  auto K = [&](double t) {
+    const Eigen::Matrix2d D = Eigen::Vector2d(1.0, t).asDiagonal();
+    Eigen::Matrix2d k = D - A.transpose() * D * A;
+    k(0, 1) = k(1, 0) = 0.5 * (k(0, 1) + k(1, 0));
+    return k;
+  };
+  auto g = [&](double s) { return SmallestEigenvalue(K(std::exp(s))); };  // s = log t
+  // A feasible start.
+  double s0 = std::numeric_limits<double>::quiet_NaN();
+  if (A(0, 1) * A(1, 0) > 0) s0 = std::log(A(0, 1) / A(1, 0));
+  if (!(std::isfinite(s0) && g(s0) > 0)) {
+    double best = 0;
+    for (int k = 0; k <= 1200; ++k) {
+      const double s = -60.0 + 0.1 * k;
+      const double v = g(s) / std::max(1.0, std::exp(s));
+      if (v > best) {
+        best = v;
+        s0 = s;
+      }
+    }
+  }
+  if (!(std::isfinite(s0) && g(s0) > 0)) {
+    throw InputError("no diagonal P ≻ 0 with A_δᵀ P A_δ − P + q I ≺ 0 was found for A_δ = [[" + Num(A(0, 0)) + ", " +
+                     Num(A(0, 1)) + "], [" + Num(A(1, 0)) + ", " + Num(A(1, 1)) + "]] (ρ = " + Num(rho) +
+                     "); one exists when A_δ is nonnegative, as Thm 2's A_δ always is");
+  }
+  // Ends of the feasible interval around s0 by bisection (g concave in t, so feasibility is an
+  // interval in s too); capped at |s − s0| ≤ 60.
+  auto edge = [&](double dir) {
+    double in = s0, out = s0 + dir * 60.0;
+    if (g(out) > 0) return out;
+    for (int k = 0; k < 100; ++k) {
+      const double mid = 0.5 * (in + out);
+      (g(mid) > 0 ? in : out) = mid;
+    }
+    return in;
+  };
+  double a = edge(-1.0), b = edge(+1.0);
+  auto phi = [&](double s) {
+    const double gs = g(s);
+    return gs > 0 ? std::max(1.0, std::exp(s)) / gs : std::numeric_limits<double>::infinity();
+  };
+  const double inv_golden = 0.5 * (std::sqrt(5.0) - 1.0);
+  double c = b - inv_golden * (b - a), d = a + inv_golden * (b - a);
+  double fc = phi(c), fd = phi(d);
+  for (int k = 0; k < 200 && b - a > 1e-12 * (1 + std::abs(a)); ++k) {
+    if (fc <= fd) {
+      b = d;
+      d = c;
+      fd = fc;
+      c = b - inv_golden * (b - a);
+      fc = phi(c);
+    } else {
+      a = c;
+      c = d;
+      fc = fd;
+      d = a + inv_golden * (b - a);
+      fd = phi(d);
+    }
+  }
+  double s_best = fc <= fd ? c : d;
+  if (!(g(s_best) > 0)) s_best = s0;
+  const double t = std::exp(s_best);
+  const double p1 = (1.0 + 1e-6) * q / g(s_best);
+
+  TerminalWeight w;
+  w.q = q;
+  w.P << p1, 0.0, 0.0, p1 * t;
+  // The check, on the matrix actually returned.
+  Eigen::Matrix2d M = A.transpose() * w.P * A - w.P + q * Eigen::Matrix2d::Identity();
+  M(0, 1) = M(1, 0) = 0.5 * (M(0, 1) + M(1, 0));
+  w.lyapunov_max_eigenvalue = LargestEigenvalue(M);
+  if (!(w.P(0, 0) > 0 && w.P(1, 1) > 0 && w.P.allFinite() && w.lyapunov_max_eigenvalue < 0)) {
+    throw InputError("the terminal weight failed its check: P = diag(" + Num(w.P(0, 0)) + ", " + Num(w.P(1, 1)) +
+                     ") gives λ_max(A_δᵀ P A_δ − P + q I) = " + Num(w.lyapunov_max_eigenvalue) +
+                     " for ρ(A_δ) = " + Num(rho) + " (too close to 1 for double precision?)");
+  }
+  return w;
+}
+
+}  // namespace issmpc
