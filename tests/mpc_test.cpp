@@ -731,8 +731,12 @@ TEST(MpcController, FallbackWithoutAPlanAppliesUbarAndNeverThrows) {
     EXPECT_EQ(rec.u[0], eq.u[0]) << mode;
     EXPECT_EQ(ctrl.plan(), Eigen::VectorXd::Constant(10, eq.u[0])) << mode;
     EXPECT_FALSE(rec.message.empty()) << mode;
-    if (mode == FakeSolver::kThrow) EXPECT_THAT(rec.message, HasSubstr("fake solver exploded"));
-    if (mode == FakeSolver::kNaN) EXPECT_EQ(rec.status, MpcSolveStatus::kNumericalFailure);
+    if (mode == FakeSolver::kThrow) {
+      EXPECT_THAT(rec.message, HasSubstr("fake solver exploded"));
+    }
+    if (mode == FakeSolver::kNaN) {
+      EXPECT_EQ(rec.status, MpcSolveStatus::kNumericalFailure);
+    }
     for (int k = 0; k < 3; ++k) ASSERT_NO_THROW(ctrl.Step(chi, &rec));
   }
 }

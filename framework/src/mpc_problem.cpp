@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "issmpc/error.h"
@@ -57,8 +58,11 @@ struct Net {
 
 /// One step of eq. (model:lstm): (x, ξ, u) → (x⁺, ξ⁺), keeping the activated gates
 /// act = [σ(z_f); σ(z_i); σ(z_o); tanh(z_c)] and th = tanh(x⁺) for the backward pass.
+/// With `known_act`/`known_th` (the primal pass's gates at the same point, T = Dual only) the
+/// activations' values are taken from there and only their tangents are computed: no exp/tanh.
 template <class T>
-void StageForward(const Net& w, const T* x, const T* xi, const T* u, T* act, T* th, T* x_next, T* xi_next) {
+void StageForward(const Net& w, const T* x, const T* xi, const T* u, T* act, T* th, T* x_next, T* xi_next,
+                  const double* known_act = nullptr, const double* known_th = nullptr) {
   const int n = w.n, m = 4 * n;
   for (int r = 0; r < m; ++r) act[r] = T(w.b[r]);
   for (int c = 0; c < n; ++c) {
@@ -70,6 +74,23 @@ void StageForward(const Net& w, const T* x, const T* xi, const T* u, T* act, T* 
     const T v = u[c];
     const double* col = w.W + static_cast<std::ptrdiff_t>(c) * m;
     for (int r = 0; r < m; ++r) act[r] += col[r] * v;
+  }
+  if constexpr (std::is_same_v<T, Dual>) {
+    if (known_act != nullptr) {
+      for (int j = 0; j < n; ++j) {
+        const double f = known_act[j], i = known_act[n + j], o = known_act[2 * n + j], g = known_act[3 * n + j];
+        act[j] = Dual(f, f * (1 - f) * act[j].d);
+        act[n + j] = Dual(i, i * (1 - i) * act[n + j].d);
+        act[2 * n + j] = Dual(o, o * (1 - o) * act[2 * n + j].d);
+        act[3 * n + j] = Dual(g, (1 - g * g) * act[3 * n + j].d);
+        const Dual xn = act[j] * x[j] + act[n + j] * act[3 * n + j];
+        const double t = known_th[j];
+        th[j] = Dual(t, (1 - t * t) * xn.d);
+        x_next[j] = xn;
+        xi_next[j] = act[2 * n + j] * th[j];
+      }
+      return;
+    }
   }
   for (int j = 0; j < n; ++j) {
     const T f = Sigmoid(act[j]), i = Sigmoid(act[n + j]), o = Sigmoid(act[2 * n + j]), g = Tanh(act[3 * n + j]);
@@ -431,10 +452,12 @@ void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_
 void MpcProblem::Hessian(const double* z, double* hessian_row_major) {
   Impl& m = *impl_;
   const int N = m.N, n = m.n, nu = m.nu, d = m.d, nz = N * nu;
-  m.Forward(z);  // primal trajectory: the dual passes start from it
+  m.Forward(z);  // primal trajectory and gates: the dual passes start from them and reuse the gates
   // Column (j, c) of ∇²J is the derivative of ∇J along u_j[c]: run forward and adjoint on duals with
   // that tangent. Inputs before stage j do not move, so the forward pass starts at χ(k+j); by
-  // symmetry only the entries (i, ·) with i ≥ j are needed, so the adjoint stops at stage j.
+  // symmetry only the entries (i, ·) with i ≥ j are needed, so the adjoint stops at stage j. The
+  // dual forward pass has the primal values of the primal pass, so it takes the gate values from it
+  // (no exp/tanh per direction).
   for (int j = 0; j < N; ++j) {
     for (int c = 0; c < nu; ++c) {
       const int col = j * nu + c;
@@ -447,7 +470,7 @@ void MpcProblem::Hessian(const double* z, double* hessian_row_major) {
         Dual* ci = m.chi_d.data() + static_cast<std::ptrdiff_t>(i) * d;
         Dual* cn = ci + d;
         StageForward<Dual>(m.net, ci, ci + n, m.u_d.data(), m.act_d.data() + static_cast<std::ptrdiff_t>(i) * 4 * n,
-                           m.th_d.data() + static_cast<std::ptrdiff_t>(i) * n, cn, cn + n);
+                           m.th_d.data() + static_cast<std::ptrdiff_t>(i) * n, cn, cn + n, m.act_col(i), m.th_col(i));
       }
       const Dual* cN = m.chi_d.data() + static_cast<std::ptrdiff_t>(N) * d;
       for (int a = 0; a < d; ++a) m.lam_d[a] = 2.0 * (a < n ? m.p1 : m.p2) * (cN[a] - Dual(m.chi_bar[a]));

@@ -29,7 +29,7 @@ struct MpcSettings {
   int horizon_steps = 10;  ///< N ≥ 1 (paper: 10)
   Eigen::MatrixXd Q;       ///< 2n_x × 2n_x, symmetric positive definite; empty = I (paper)
   Eigen::MatrixXd R;       ///< n_u × n_u, symmetric positive definite; empty = 5·I (paper, R = 5)
-  Eigen::VectorXd u_min;   ///< normalised input bounds, u_min < u_max; empty = −1 (eq. model:bound_u)
+  Eigen::VectorXd u_min;   ///< normalised input bounds within [−1, 1], u_min < u_max; empty = −1 (eq. model:bound_u)
   Eigen::VectorXd u_max;   ///< empty = +1
   /// Fills the empty fields with the defaults for `model`; returns "" when valid, else what is wrong
   /// and what is allowed.
@@ -87,8 +87,9 @@ class MpcNlp {
 };
 
 /// The MPC problem of eqs. (mpc:fist_mpc)–(mpc:costfunction), single shooting over U.
-/// Residuals: r = [R^{1/2}(u(k+i) − ū), i = 0..N−1;  L_Qᵀ(χ(k+i) − χ̄), i = 1..N−1;
-/// √p₁ (x(k+N) − x̄); √p₂ (ξ(k+N) − ξ̄)] with Q = L_Q L_Qᵀ; the i = 0 state term is constant_cost().
+/// Residuals: r = [L_Rᵀ(u(k+i) − ū), i = 0..N−1;  L_Qᵀ(χ(k+i) − χ̄), i = 1..N−1;
+/// √p₁ (x(k+N) − x̄); √p₂ (ξ(k+N) − ξ̄)] with Q = L_Q L_Qᵀ, R = L_R L_Rᵀ (Cholesky); the i = 0 state
+/// term is constant_cost(). Until SetTarget / SetInitialState the target and χ(k) are zero.
 /// Gradient by the adjoint (backward) recursion through the horizon; Jacobian by forward
 /// sensitivities; exact Hessian by forward-over-adjoint (directional second derivatives).
 /// All work arrays are allocated in the constructor: the per-step calls do not allocate.
@@ -177,7 +178,7 @@ struct MpcStepRecord {
   MpcSolveStatus status = MpcSolveStatus::kFailed;
   bool fallback = false;     ///< the solve was not usable: u is the shifted previous plan's move (or ū)
   int iterations = 0;
-  double objective = 0;
+  double objective = 0;      ///< f of the plan applied: the solver's point, or the shifted plan on fallback
   double solve_time_s = 0;
   std::string message;       ///< the solver's message when the solve was not usable
 };
@@ -203,7 +204,7 @@ class MpcController {
   /// One step from χ̂(k): solve, apply the first move (eq. mpc:receiding). Allocation-free after the
   /// first call apart from what the solver plugin allocates.
   void Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record);
-  /// The current plan U(k|k) (N·n_u).
+  /// The current plan U(k|k) (N·n_u; empty before the first Step).
   const Eigen::VectorXd& plan() const;
 
  private:
