@@ -1,0 +1,151 @@
+// The observer seam (observer.h): validation, timing and the finite-estimate guarantee shared by
+// every observer plugin; the plugins implement only DoInitialize / DoReset / DoUpdate.
+#include "issmpc/observer.h"
+
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <string>
+
+#include "issmpc/error.h"
+
+namespace issmpc {
+namespace {
+
+ObserverResult Fail(ObserverStatus status, std::string message) {
+  ObserverResult r;
+  r.status = status;
+  r.message = std::move(message);
+  return r;
+}
+
+std::string Dims(Eigen::Index rows, Eigen::Index cols) { return std::to_string(rows) + "x" + std::to_string(cols); }
+
+/// "" when the model's blocks have the shapes of lstm.h (W 4n_x × n_u, U 4n_x × n_x, b 4n_x, C n_y × n_x,
+/// b_y n_y), n_x, n_u, n_y ≥ 1 and every weight is finite; else what is wrong.
+std::string CheckModel(const LstmModel& m) {
+  const int nx = m.nx(), nu = m.nu(), ny = m.ny();
+  if (nx < 1 || nu < 1 || ny < 1) {
+    return "the model has n_x = " + std::to_string(nx) + ", n_u = " + std::to_string(nu) +
+           ", n_y = " + std::to_string(ny) +
+           "; an observer needs n_x, n_u, n_y >= 1 (an empty or default-constructed model?)";
+  }
+  auto shape = [](const char* name, const Eigen::MatrixXd& M, Eigen::Index r, Eigen::Index c) -> std::string {
+    if (M.rows() == r && M.cols() == c) return "";
+    return std::string("model weight ") + name + " is " + Dims(M.rows(), M.cols()) + ", expected " + Dims(r, c);
+  };
+  for (const std::string& s : {shape("W", m.W, 4 * nx, nu), shape("U", m.U, 4 * nx, nx), shape("b", m.b, 4 * nx, 1),
+                               shape("C", m.C, ny, nx), shape("b_y", m.b_y, ny, 1)}) {
+    if (!s.empty()) return s;
+  }
+  if (!m.AllFinite()) return "the model has a non-finite (NaN or Inf) weight";
+  return "";
+}
+
+}  // namespace
+
+const char* ToString(ObserverStatus status) {
+  switch (status) {
+    case ObserverStatus::kOk:
+      return "ok";
+    case ObserverStatus::kInvalidInput:
+      return "invalid_input";
+    case ObserverStatus::kNotApplicable:
+      return "not_applicable";
+    case ObserverStatus::kDesignFailed:
+      return "design_failed";
+    case ObserverStatus::kNumericalFailure:
+      return "numerical_failure";
+  }
+  return "?";
+}
+
+ObserverResult Observer::Initialize(const LstmModel& model, const Eigen::VectorXd& chi0) {
+  initialized_ = false;
+  const std::string bad = CheckModel(model);
+  if (!bad.empty()) return Fail(ObserverStatus::kInvalidInput, "observer: " + bad);
+  if (chi0.size() != model.state_dim()) {
+    return Fail(ObserverStatus::kInvalidInput,
+                "observer: the initial estimate chi0 has " + std::to_string(chi0.size()) +
+                    " entries, the model's state [x; xi] has " + std::to_string(model.state_dim()) + " (2 n_x)");
+  }
+  if (!chi0.allFinite())
+    return Fail(ObserverStatus::kInvalidInput, "observer: the initial estimate chi0 is not finite");
+
+  // The model is stored before the design so that DoUpdate can rely on model() (stable storage).
+  model_ = model;
+  ObserverDesign design;
+  ObserverResult r;
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    r = DoInitialize(model_, &design);
+  } catch (const InputError& e) {
+    r = Fail(ObserverStatus::kInvalidInput, e.what());
+  } catch (const std::exception& e) {
+    r = Fail(ObserverStatus::kDesignFailed, std::string("observer design threw: ") + e.what());
+  }
+  if (!r.ok()) return r;
+  design.values.emplace_back("design_time_s",
+                             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  design_ = std::move(design);
+  // Preallocate everything Update() touches.
+  chi_ = chi0;
+  chi_work_ = chi0;
+  y_hat_.resize(model_.ny());
+  RefreshOutput();
+  DoReset(chi_);
+  initialized_ = true;
+  return r;
+}
+
+ObserverResult Observer::Reset(const Eigen::VectorXd& chi0) {
+  if (!initialized_) return Fail(ObserverStatus::kInvalidInput, "observer: Reset() before Initialize()");
+  if (chi0.size() != model_.state_dim() || !chi0.allFinite()) {
+    return Fail(ObserverStatus::kInvalidInput, "observer: Reset() needs a finite estimate of " +
+                                                   std::to_string(model_.state_dim()) + " entries (2 n_x), got " +
+                                                   std::to_string(chi0.size()) +
+                                                   (chi0.allFinite() ? " entries" : " entries with NaN/Inf"));
+  }
+  chi_ = chi0;
+  RefreshOutput();
+  DoReset(chi_);
+  return ObserverResult{};
+}
+
+ObserverResult Observer::Update(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured) {
+  // Only the failure paths build strings; the success path does not allocate.
+  if (!initialized_) {
+    return Fail(ObserverStatus::kInvalidInput, "observer: Update() before Initialize(): call Initialize(model, chi0)");
+  }
+  if (u.size() != model_.nu()) {
+    return Fail(ObserverStatus::kInvalidInput, "observer: the input u has " + std::to_string(u.size()) +
+                                                   " entries, the model takes n_u = " + std::to_string(model_.nu()));
+  }
+  if (y_measured.size() != model_.ny()) {
+    return Fail(ObserverStatus::kInvalidInput, "observer: the measurement y has " + std::to_string(y_measured.size()) +
+                                                   " entries, the model has n_y = " + std::to_string(model_.ny()));
+  }
+  if (!u.allFinite()) return Fail(ObserverStatus::kInvalidInput, "observer: the input u is not finite (NaN or Inf)");
+  if (!y_measured.allFinite()) {
+    return Fail(ObserverStatus::kInvalidInput, "observer: the measurement y is not finite (NaN or Inf)");
+  }
+  chi_work_ = chi_;  // same size: a copy, no allocation
+  ObserverResult r;
+  try {
+    r = DoUpdate(u, y_measured, y_hat_, &chi_work_);
+  } catch (const std::exception& e) {
+    r = Fail(ObserverStatus::kNumericalFailure, std::string("observer update threw: ") + e.what());
+  }
+  if (!r.ok()) return r;
+  if (chi_work_.size() != chi_.size() || !chi_work_.allFinite()) {
+    return Fail(ObserverStatus::kNumericalFailure,
+                "observer: the updated estimate is not finite; the previous estimate is kept");
+  }
+  chi_.swap(chi_work_);  // swaps the buffers, no allocation
+  RefreshOutput();
+  return r;
+}
+
+void Observer::RefreshOutput() { model_.Output(chi_.tail(model_.nx()), y_hat_); }
+
+}  // namespace issmpc

@@ -1,0 +1,176 @@
+// observer/ekf: an extended Kalman filter on the LSTM state χ = [x; ξ] (2n_x), in predictor form to
+// match observer.h's timing: the estimate held at sample k is χ̂(k|k−1) with covariance P(k|k−1);
+// Update(u(k), y_m(k)) does
+//   measurement update at χ̂(k|k−1):  H = ∂y/∂χ = [0  C],  S = H P Hᵀ + R,  K = P Hᵀ S⁻¹,
+//                                     χ̂(k|k) = χ̂(k|k−1) + K (y_m(k) − ŷ(k)),
+//                                     P(k|k) = (I − K H) P (I − K H)ᵀ + K R Kᵀ   (Joseph form: stays SPD)
+//   time update with u(k):            χ̂(k+1|k) = f(χ̂(k|k), u(k)),  F = ∂f/∂χ at (χ̂(k|k), u(k)),
+//                                     P(k+1|k) = F P(k|k) Fᵀ + Q                  (then symmetrised)
+// with f the LSTM step, eq. (model:lstm), and F its exact Jacobian (LstmModel::StepJacobians).
+// Not part of the paper (its observer is lstm_observer); offered as the usual alternative with no
+// stability certificate requirement. Everything is in the model's normalised units.
+#include <Eigen/Cholesky>
+#include <cstdio>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "issmpc/observer.h"
+#include "issmpc/options.h"
+#include "issmpc/plugin.h"
+
+namespace {
+
+using issmpc::ObserverResult;
+using issmpc::ObserverStatus;
+using issmpc::OptionSpec;
+
+std::string Num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+std::vector<OptionSpec> Schema() {
+  return {
+      OptionSpec::DoubleList("process_noise_variance", {1e-6},
+                             "Diagonal of the process noise covariance Q of the LSTM state chi = [x; xi] "
+                             "(normalised units squared): one value for every state, or 2 n_x values in the "
+                             "order x1..x_nx, xi1..xi_nx. >= 0.",
+                             0.0, 1e6, 1),
+      OptionSpec::DoubleList("measurement_noise_variance", {1.6e-4},
+                             "Diagonal of the measurement noise covariance R (normalised output units squared): "
+                             "one value for every output or n_y values. > 0. Default: ERRATA.md item 5's std "
+                             "0.02 pH over the normalised pH range of about 3.1 pH (std 0.0128 normalised).",
+                             1e-300, 1e6, 1),
+      OptionSpec::DoubleList("initial_covariance", {0.1},
+                             "Diagonal of the initial covariance P(0|-1) (normalised units squared), also used by "
+                             "Reset(): one value for every state, or 2 n_x values. > 0 (the LSTM state lies in "
+                             "|xi| < 1, |x| <= x_bound of the certificate, so 0.1-1 is uninformative).",
+                             1e-300, 1e6, 1),
+  };
+}
+
+class Ekf final : public issmpc::Observer {
+ public:
+  explicit Ekf(const issmpc::Options& o)
+      : q_(o.GetDoubleList("process_noise_variance")),
+        r_(o.GetDoubleList("measurement_noise_variance")),
+        p0_(o.GetDoubleList("initial_covariance")) {}
+
+ private:
+  /// Expands a diagonal option of 1 or `n` values; "" or what is wrong.
+  static std::string Diagonal(const char* key, const std::vector<double>& v, int n, const char* what,
+                              Eigen::VectorXd* out) {
+    if (v.size() != 1 && v.size() != static_cast<std::size_t>(n)) {
+      return std::string("ekf: option ") + key + " has " + std::to_string(v.size()) + " values; give 1 (the same for " +
+             what + ") or " + std::to_string(n) + " (one per " + what + ")";
+    }
+    out->resize(n);
+    for (int i = 0; i < n; ++i) (*out)[i] = v.size() == 1 ? v[0] : v[i];
+    return "";
+  }
+
+  ObserverResult DoInitialize(const issmpc::LstmModel& model, issmpc::ObserverDesign* design) override {
+    const int nx = model.nx(), ns = 2 * nx, ny = model.ny(), nu = model.nu();
+    Eigen::VectorXd q, r, p0;
+    for (const std::string& bad : {Diagonal("process_noise_variance", q_, ns, "state (2 n_x)", &q),
+                                   Diagonal("measurement_noise_variance", r_, ny, "output (n_y)", &r),
+                                   Diagonal("initial_covariance", p0_, ns, "state (2 n_x)", &p0)}) {
+      if (!bad.empty()) {
+        ObserverResult res;
+        res.status = ObserverStatus::kInvalidInput;
+        res.message = bad;
+        return res;
+      }
+    }
+    Q_ = q.asDiagonal();
+    R_ = r.asDiagonal();
+    P0_ = p0.asDiagonal();
+    H_ = Eigen::MatrixXd::Zero(ny, ns);
+    H_.rightCols(nx) = model.C;  // y = C ξ + b_y
+    P_ = P0_;
+    Pw_.resize(ns, ns);
+    T_.resize(ns, ns);
+    IKH_.resize(ns, ns);
+    F_.resize(ns, ns);
+    G_.resize(ns, nu);
+    HP_.resize(ny, ns);
+    KT_.resize(ny, ns);
+    RKT_.resize(ny, ns);
+    S_.resize(ny, ny);
+    llt_ = Eigen::LLT<Eigen::MatrixXd>(ny);
+    nu_.resize(ny);
+    chi_post_.resize(ns);
+    chi_next_.resize(ns);
+    design->description =
+        "extended Kalman filter on chi (predictor form, exact Jacobians, Joseph update): Q = " + Num(q.maxCoeff()) +
+        (q.minCoeff() == q.maxCoeff() ? "" : " (max)") + ", R = " + Num(r.maxCoeff()) +
+        (r.minCoeff() == r.maxCoeff() ? "" : " (max)") + ", P0 = " + Num(p0.maxCoeff()) +
+        (p0.minCoeff() == p0.maxCoeff() ? "" : " (max)");
+    design->values = {{"process_noise_variance_max", q.maxCoeff()},
+                      {"measurement_noise_variance_max", r.maxCoeff()},
+                      {"initial_covariance_max", p0.maxCoeff()}};
+    return {};
+  }
+
+  void DoReset(const Eigen::VectorXd& /*chi0*/) override { P_ = P0_; }
+
+  ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured, const Eigen::VectorXd& y_hat,
+                          Eigen::VectorXd* chi) override {
+    const int ns = static_cast<int>(chi->size());
+    // Measurement update at χ̂(k|k−1).
+    HP_.noalias() = H_ * P_;
+    S_.noalias() = HP_ * H_.transpose();
+    S_ += R_;
+    llt_.compute(S_);
+    if (llt_.info() != Eigen::Success)
+      return Failure("the innovation covariance S = H P H' + R is not positive definite");
+    KT_ = HP_;
+    llt_.solveInPlace(KT_);  // Kᵀ = S⁻¹ H P (P symmetric)
+    nu_ = y_measured - y_hat;
+    chi_post_ = *chi;
+    chi_post_.noalias() += KT_.transpose() * nu_;
+    IKH_.setIdentity();
+    IKH_.noalias() -= KT_.transpose() * H_;
+    T_.noalias() = IKH_ * P_;
+    Pw_.noalias() = T_ * IKH_.transpose();
+    RKT_.noalias() = R_ * KT_;
+    Pw_.noalias() += KT_.transpose() * RKT_;  // + K R Kᵀ
+    // Time update with u(k), Jacobian at χ̂(k|k).
+    model().StepJacobians(chi_post_, u, chi_next_, F_, G_);
+    T_.noalias() = F_ * Pw_;
+    Pw_.noalias() = T_ * F_.transpose();
+    Pw_ += Q_;
+    for (int c = 0; c < ns; ++c) {
+      for (int r = c + 1; r < ns; ++r) Pw_(r, c) = Pw_(c, r) = 0.5 * (Pw_(r, c) + Pw_(c, r));
+    }
+    if (!Pw_.allFinite() || !chi_next_.allFinite()) return Failure("the covariance or the estimate became non-finite");
+    P_.swap(Pw_);  // commit only a good step (the seam keeps the estimate otherwise)
+    *chi = chi_next_;
+    return {};
+  }
+
+  static ObserverResult Failure(const char* what) {
+    ObserverResult r;
+    r.status = ObserverStatus::kNumericalFailure;
+    r.message = std::string("ekf: ") + what + "; the previous estimate and covariance are kept";
+    return r;
+  }
+
+  std::vector<double> q_, r_, p0_;
+  Eigen::MatrixXd Q_, R_, P0_, H_, P_, Pw_, T_, IKH_, F_, G_, HP_, KT_, RKT_, S_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+  Eigen::VectorXd nu_, chi_post_, chi_next_;
+};
+
+}  // namespace
+
+ISSMPC_PLUGIN_ENTRY(registrar) {
+  issmpc::PluginDescriptor descriptor;
+  descriptor.name = "ekf";
+  descriptor.description =
+      "Extended Kalman filter on the LSTM state chi = [x; xi] (predictor form, exact Jacobians, Joseph form)";
+  descriptor.options = Schema();
+  registrar.Add<issmpc::Observer, Ekf>(std::move(descriptor));
+}

@@ -1,0 +1,65 @@
+// observer/open_loop: the paper's observer eq. (obsv:model) with L_f = L_i = L_o = 0, i.e. the model
+// simulated alongside the plant, χ̂⁺ = f(χ̂, u). The measurement is not used. For a δISS model
+// (ρ(A_δ) < 1, Thm 2) the estimation error still vanishes, at the model's own contraction rate: this
+// is the baseline the tuned observer of Prop. 3 is compared with (Section "Observer design": "L = 0
+// ... corresponding to an open-loop state observer ... Â = A_δ").
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+
+#include "issmpc/certificate.h"
+#include "issmpc/observer.h"
+#include "issmpc/plugin.h"
+
+namespace {
+
+using issmpc::ObserverResult;
+
+std::string Num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.4g", v);
+  return buf;
+}
+
+/// ‖M‖₂ of a 2 × 2 matrix (largest singular value, closed form).
+double Norm2x2(const Eigen::Matrix2d& m) {
+  const double f = m.squaredNorm(), d = m.determinant();
+  return std::sqrt(0.5 * (f + std::sqrt(std::max(0.0, f * f - 4.0 * d * d))));
+}
+
+class OpenLoopObserver final : public issmpc::Observer {
+ public:
+  explicit OpenLoopObserver(const issmpc::Options& /*options*/) {}
+
+ private:
+  ObserverResult DoInitialize(const issmpc::LstmModel& model, issmpc::ObserverDesign* design) override {
+    const issmpc::LstmCertificate c = issmpc::Certify(model);
+    design->gain = Eigen::MatrixXd::Zero(3 * model.nx(), model.ny());
+    design->values = {
+        {"rho_A_delta", c.rho_A_delta}, {"norm_A_delta", Norm2x2(c.A_delta)}, {"delta_iss", c.delta_iss ? 1.0 : 0.0}};
+    design->description = "open loop (L = 0): the model simulated alongside the plant; " +
+                          (c.delta_iss ? "the error contracts as in Thm 2, rho(A_delta) = " + Num(c.rho_A_delta)
+                                       : std::string("the model is NOT certified delta-ISS (r1 = ") + Num(c.r1) +
+                                             ", r2 = " + Num(c.r2) + "): convergence is not guaranteed");
+    return {};
+  }
+
+  ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& /*y_measured*/,
+                          const Eigen::VectorXd& /*y_hat*/, Eigen::VectorXd* chi) override {
+    model().StepState(*chi, u, *chi);  // aliasing allowed (lstm.h); allocation-free
+    return {};
+  }
+};
+
+}  // namespace
+
+ISSMPC_PLUGIN_ENTRY(registrar) {
+  issmpc::PluginDescriptor descriptor;
+  descriptor.name = "open_loop";
+  descriptor.description =
+      "Open-loop observer (L = 0 in eq. obsv:model): the LSTM simulated alongside the plant, measurement unused";
+  registrar.Add<issmpc::Observer, OpenLoopObserver>(std::move(descriptor));
+}

@@ -1,0 +1,566 @@
+// Tests of the observer seam (framework/src/observer.cpp) and of the observer plugins open_loop,
+// lstm_observer (the paper's eq. (obsv:model) with Prop. 3's gains) and ekf.
+// The plant is the LSTM itself (no model–plant mismatch), as Thm 3 assumes: the fixture model
+// tests/fixtures/ph_lstm_nx7.json (certified, ρ(A_δ) = 0.95) and random δISS networks.
+// Â is recomputed here from the paper's formulas (eqs. obsv:A_hat–obsv:alpha_hat, ERRATA items 7 and
+// 10), independently of the plugin's code.
+#include "issmpc/observer.h"
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "issmpc/certificate.h"
+#include "issmpc/lstm.h"
+#include "issmpc/lstm_io.h"
+#include "issmpc/options.h"
+#include "issmpc/rng.h"
+#include "test_util.h"
+
+namespace issmpc {
+namespace {
+
+::testing::AssertionResult Contains(const std::string& text, const std::string& part) {
+  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "'" << part << "' not found in: " << text;
+}
+
+const std::vector<std::string> kObservers = {"open_loop", "lstm_observer", "ekf"};
+
+LstmModel Fixture() { return LoadModelFile(test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json").model; }
+
+/// A random δISS network: random weights shrunk until r1, r2 < −0.05 (as TrainingProblem::InitialModel).
+LstmModel RandomDeltaIss(int nx, std::uint64_t seed, int ny = 1) {
+  LstmModel m = LstmModel::Random(nx, 1, ny, seed, 0.5);
+  for (int k = 0; k < 60; ++k) {
+    const LstmCertificate c = Certify(m);
+    if (c.r1 < -0.05 && c.r2 < -0.05) break;
+    m.W *= 0.85;
+    m.U *= 0.85;
+    m.b *= 0.85;
+  }
+  m.C *= 2.0;  // an output that sees ξ clearly (Random draws C in ±0.5/√… like the weights)
+  EXPECT_TRUE(Certify(m).delta_iss);
+  return m;
+}
+
+/// Seeded piecewise-constant input in [−1, 1] (MPRS-like: levels uniform, holds of 5–30 samples).
+Eigen::MatrixXd PiecewiseConstant(int T, int nu, std::uint64_t seed) {
+  Rng rng(seed, 11);
+  Eigen::MatrixXd u(T, nu);
+  for (int c = 0; c < nu; ++c) {
+    int k = 0;
+    while (k < T) {
+      const double level = rng.Uniform(-1.0, 1.0);
+      const int hold = static_cast<int>(rng.UniformInt(5, 30));
+      for (int j = 0; j < hold && k < T; ++j, ++k) u(k, c) = level;
+    }
+  }
+  return u;
+}
+
+/// A random state in the LSTM's invariant box: |x_j| < 1, |ξ_j| < 1.
+Eigen::VectorXd RandomState(int nx, std::uint64_t seed) {
+  Rng rng(seed, 23);
+  Eigen::VectorXd chi(2 * nx);
+  for (int j = 0; j < 2 * nx; ++j) chi[j] = rng.Uniform(-0.9, 0.9);
+  return chi;
+}
+
+/// A state the LSTM reaches from 0 (inside its invariant set |x_j| ≤ x_bound, |ξ_j| < 1, as the
+/// proof of Thm 3 assumes of the plant): 50 steps of a seeded piecewise-constant input.
+Eigen::VectorXd ReachedState(const LstmModel& m, std::uint64_t seed) {
+  const Eigen::MatrixXd u = PiecewiseConstant(50, m.nu(), seed);
+  Eigen::VectorXd chi = Eigen::VectorXd::Zero(m.state_dim());
+  for (int k = 0; k < u.rows(); ++k) m.StepState(chi, u.row(k).transpose(), chi);
+  return chi;
+}
+
+/// ‖χ(k) − χ̂(k)‖₂, k = 0..T, with the model as the plant from chi_true0 and the observer from chi_hat0.
+std::vector<double> EstimationError(Observer* obs, const LstmModel& m, const Eigen::MatrixXd& u,
+                                    const Eigen::VectorXd& chi_true0, const Eigen::VectorXd& chi_hat0) {
+  const ObserverResult init = obs->Initialize(m, chi_hat0);
+  EXPECT_TRUE(init.ok()) << init.message;
+  if (!init.ok()) return {};
+  Eigen::VectorXd chi = chi_true0, y(m.ny()), uk(m.nu());
+  std::vector<double> err;
+  for (int k = 0; k < u.rows(); ++k) {
+    err.push_back((chi - obs->state()).norm());
+    m.Output(chi.tail(m.nx()), y);
+    uk = u.row(k).transpose();
+    const ObserverResult r = obs->Update(uk, y);
+    EXPECT_TRUE(r.ok()) << r.message;
+    m.StepState(chi, uk, chi);
+  }
+  err.push_back((chi - obs->state()).norm());
+  return err;
+}
+
+/// First k from which the error stays below `tol` (err.size() if never).
+int StepsToReach(const std::vector<double>& err, double tol) {
+  int k = static_cast<int>(err.size());
+  while (k > 0 && err[k - 1] < tol) --k;
+  return k;
+}
+
+double Value(const ObserverDesign& d, const std::string& name) {
+  for (const auto& [n, v] : d.values)
+    if (n == name) return v;
+  ADD_FAILURE() << "design value '" << name << "' missing";
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+std::unique_ptr<Observer> Make(const std::string& name) {
+  return test::BuildRegistry().CreateWithDefaults<Observer>(name);
+}
+
+std::unique_ptr<Observer> MakeWith(const std::string& name, const std::map<std::string, std::string>& kv) {
+  std::map<std::string, RawValue> raw;
+  for (const auto& [k, v] : kv) {
+    RawValue r;
+    r.location = "test";
+    if (!v.empty() && v.front() == '[') {  // "[a, b]": a list, as YAML would give it
+      r.is_list = true;
+      std::string item;
+      for (char ch : v.substr(1, v.size() - 2) + ",") {
+        if (ch == ',') {
+          r.items.push_back(item);
+          item.clear();
+        } else if (ch != ' ') {
+          item += ch;
+        }
+      }
+    } else {
+      r.text = v;
+    }
+    raw[k] = r;
+  }
+  const auto& d = test::BuildRegistry().Descriptor(PluginCategory::kObserver, name);
+  return test::BuildRegistry().Create<Observer>(name, ParseOptions(d.options, raw, "observer.options"));
+}
+
+// ---- Â of eqs. (obsv:A_hat)–(obsv:alpha_hat), written out again from the paper --------------------
+
+struct RefAHat {
+  Eigen::Matrix2d A;
+  double r1, r2;  // ERRATA item 10: r1 = −1 + σ̂f + α̂σ̂o + ¼σ̄cx‖U_o − L_oC‖ − ¼σ̂fσ̄cx‖U_o − L_oC‖, r2 = ¼σ̂fσ̄cx‖·‖ − 1
+};
+
+RefAHat ReferenceAHat(const LstmModel& m, const Eigen::MatrixXd& gain) {
+  const int n = m.nx();
+  const LstmCertificate c = Certify(m);
+  auto sig = [](double v) { return 1.0 / (1.0 + std::exp(-v)); };
+  auto norm2 = [](const Eigen::MatrixXd& M) { return Eigen::JacobiSVD<Eigen::MatrixXd>(M).singularValues()[0]; };
+  double s_hat[3], nM[3];
+  for (int g = 0; g < 3; ++g) {
+    const Eigen::MatrixXd LC = gain.middleRows(g * n, n) * m.C;
+    const Eigen::MatrixXd M = m.U.middleRows(g * n, n) - LC;
+    Eigen::MatrixXd cat(n, m.nu() + n + 1 + n);  // [W_g u_max, U_g − L_g C, b_g, L_g C], u_max = 1
+    cat << m.W.middleRows(g * n, n), M, m.b.segment(g * n, n), LC;
+    s_hat[g] = sig(cat.cwiseAbs().rowwise().sum().maxCoeff());  // ∞-norm, ERRATA item 7
+    nM[g] = norm2(M);                                           // 2-norm, ERRATA item 7
+  }
+  const LstmBounds& b = c.bounds;
+  const double alpha = 0.25 * nM[0] * b.sigma_g_i * b.sigma_c_c / (1.0 - b.sigma_g_f) + b.sigma_g_i * b.norm_U_c +
+                       0.25 * nM[1] * b.sigma_c_c;
+  const double d = 0.25 * c.sigma_c_x * nM[2];
+  RefAHat r;
+  r.A << s_hat[0], alpha, s_hat[0] * s_hat[2], d + s_hat[2] * alpha;
+  r.r1 = -1.0 + s_hat[0] + alpha * s_hat[2] + d - 0.25 * s_hat[0] * c.sigma_c_x * nM[2];
+  r.r2 = 0.25 * s_hat[0] * c.sigma_c_x * nM[2] - 1.0;
+  return r;
+}
+
+double Norm2(const Eigen::Matrix2d& A) { return Eigen::JacobiSVD<Eigen::Matrix2d>(A).singularValues()[0]; }
+
+// ---- the seam ------------------------------------------------------------------------------------
+
+/// A test observer: open loop, or a NaN estimate on request.
+class ProbeObserver final : public Observer {
+ public:
+  bool produce_nan = false;
+  int resets = 0;
+
+ private:
+  ObserverResult DoInitialize(const LstmModel&, ObserverDesign* design) override {
+    design->description = "probe";
+    return {};
+  }
+  void DoReset(const Eigen::VectorXd&) override { ++resets; }
+  ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd&, const Eigen::VectorXd&,
+                          Eigen::VectorXd* chi) override {
+    model().StepState(*chi, u, *chi);
+    if (produce_nan) (*chi)[0] = std::numeric_limits<double>::quiet_NaN();
+    return {};
+  }
+};
+
+TEST(ObserverSeam, StatusNames) {
+  EXPECT_STREQ(ToString(ObserverStatus::kOk), "ok");
+  EXPECT_STREQ(ToString(ObserverStatus::kInvalidInput), "invalid_input");
+  EXPECT_STREQ(ToString(ObserverStatus::kNotApplicable), "not_applicable");
+  EXPECT_STREQ(ToString(ObserverStatus::kDesignFailed), "design_failed");
+  EXPECT_STREQ(ToString(ObserverStatus::kNumericalFailure), "numerical_failure");
+}
+
+TEST(ObserverSeam, UpdateAndResetBeforeInitializeAreRefused) {
+  ProbeObserver obs;
+  const ObserverResult r = obs.Update(Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(1));
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "Update() before Initialize()"));
+  const ObserverResult s = obs.Reset(Eigen::VectorXd::Zero(14));
+  EXPECT_EQ(s.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(s.message, "Reset() before Initialize()"));
+  EXPECT_FALSE(obs.initialized());
+}
+
+TEST(ObserverSeam, InitializeValidatesModelAndInitialState) {
+  const LstmModel m = Fixture();
+  ProbeObserver obs;
+  ObserverResult r = obs.Initialize(m, Eigen::VectorXd::Zero(13));
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "chi0 has 13 entries")) << r.message;
+  EXPECT_TRUE(Contains(r.message, "has 14 (2 n_x)")) << r.message;
+  Eigen::VectorXd nan0 = Eigen::VectorXd::Zero(14);
+  nan0[3] = std::numeric_limits<double>::quiet_NaN();
+  r = obs.Initialize(m, nan0);
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "not finite"));
+  r = obs.Initialize(LstmModel(), Eigen::VectorXd());
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "n_x = 0"));
+  LstmModel bad = m;
+  bad.U(2, 3) = std::numeric_limits<double>::infinity();
+  r = obs.Initialize(bad, Eigen::VectorXd::Zero(14));
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "non-finite"));
+  bad = m;
+  bad.C.resize(1, 6);
+  r = obs.Initialize(bad, Eigen::VectorXd::Zero(14));
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "C is 1x6, expected 1x7")) << r.message;
+  EXPECT_FALSE(obs.initialized());
+}
+
+TEST(ObserverSeam, OutputIsCXiPlusBy) {
+  const LstmModel m = Fixture();
+  ProbeObserver obs;
+  const Eigen::VectorXd chi0 = RandomState(7, 3);
+  ASSERT_TRUE(obs.Initialize(m, chi0).ok());
+  EXPECT_EQ(obs.resets, 1);  // DoReset after Initialize
+  EXPECT_NEAR(obs.output()[0], (m.C * chi0.tail(7) + m.b_y)[0], 1e-15);
+  ASSERT_TRUE(obs.Update(Eigen::VectorXd::Constant(1, 0.3), Eigen::VectorXd::Zero(1)).ok());
+  Eigen::VectorXd expected(14);
+  m.StepState(chi0, Eigen::VectorXd::Constant(1, 0.3), expected);
+  EXPECT_EQ(obs.state(), expected);
+  EXPECT_NEAR(obs.output()[0], (m.C * expected.tail(7) + m.b_y)[0], 1e-15);
+  ASSERT_TRUE(obs.Reset(chi0).ok());
+  EXPECT_EQ(obs.resets, 2);
+  EXPECT_EQ(obs.state(), chi0);
+  const ObserverResult bad = obs.Reset(Eigen::VectorXd::Zero(3));
+  EXPECT_EQ(bad.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(bad.message, "14 entries"));
+}
+
+TEST(ObserverSeam, NonFiniteUpdateKeepsTheEstimate) {
+  const LstmModel m = Fixture();
+  ProbeObserver obs;
+  ASSERT_TRUE(obs.Initialize(m, RandomState(7, 4)).ok());
+  const Eigen::VectorXd before = obs.state(), y_before = obs.output();
+  obs.produce_nan = true;
+  const ObserverResult r = obs.Update(Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(1));
+  EXPECT_EQ(r.status, ObserverStatus::kNumericalFailure);
+  EXPECT_TRUE(Contains(r.message, "previous estimate is kept"));
+  EXPECT_EQ(obs.state(), before);
+  EXPECT_EQ(obs.output(), y_before);
+}
+
+// ---- every observer plugin ------------------------------------------------------------------------
+
+TEST(Observers, LoadByNameFromTheRegistry) {
+  for (const std::string& name : kObservers) {
+    ASSERT_TRUE(test::BuildRegistry().Has(PluginCategory::kObserver, name)) << name;
+    std::unique_ptr<Observer> obs = Make(name);
+    ASSERT_NE(obs, nullptr) << name;
+    EXPECT_FALSE(obs->initialized());
+    const ObserverResult r = obs->Initialize(Fixture(), Eigen::VectorXd::Zero(14));
+    ASSERT_TRUE(r.ok()) << name << ": " << r.message;
+    EXPECT_FALSE(obs->design().description.empty()) << name;
+    std::printf("[ design ] %-13s %s (%.3g ms)\n", name.c_str(), obs->design().description.c_str(),
+                1e3 * Value(obs->design(), "design_time_s"));
+  }
+}
+
+TEST(Observers, BadInputsAreRefusedAndLeaveTheEstimateUnchanged) {
+  for (const std::string& name : kObservers) {
+    std::unique_ptr<Observer> obs = Make(name);
+    ASSERT_TRUE(obs->Initialize(Fixture(), RandomState(7, 5)).ok()) << name;
+    ASSERT_TRUE(obs->Update(Eigen::VectorXd::Constant(1, 0.2), Eigen::VectorXd::Constant(1, 0.1)).ok());
+    const Eigen::VectorXd before = obs->state(), y_before = obs->output();
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    struct Case {
+      Eigen::VectorXd u, y;
+      const char* message;
+    };
+    const std::vector<Case> cases = {
+        {Eigen::VectorXd::Zero(2), Eigen::VectorXd::Zero(1), "the input u has 2 entries, the model takes n_u = 1"},
+        {Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(3), "the measurement y has 3 entries, the model has n_y = 1"},
+        {Eigen::VectorXd::Zero(1), Eigen::VectorXd::Constant(1, nan), "the measurement y is not finite"},
+        {Eigen::VectorXd::Constant(1, nan), Eigen::VectorXd::Zero(1), "the input u is not finite"},
+        {Eigen::VectorXd::Zero(1), Eigen::VectorXd::Constant(1, std::numeric_limits<double>::infinity()),
+         "the measurement y is not finite"},
+    };
+    for (const Case& c : cases) {
+      const ObserverResult r = obs->Update(c.u, c.y);
+      EXPECT_EQ(r.status, ObserverStatus::kInvalidInput) << name;
+      EXPECT_TRUE(Contains(r.message, c.message)) << name;
+      EXPECT_EQ(obs->state(), before) << name;
+      EXPECT_EQ(obs->output(), y_before) << name;
+    }
+    // Still usable afterwards.
+    EXPECT_TRUE(obs->Update(Eigen::VectorXd::Constant(1, 0.2), Eigen::VectorXd::Constant(1, 0.1)).ok()) << name;
+  }
+}
+
+struct Case {
+  std::string label;
+  LstmModel m;
+};
+
+/// The fixture, three random single-output δISS networks and one with n_y = n_x = 3.
+std::vector<Case> Cases() {
+  std::vector<Case> cases = {{"fixture nx7", Fixture()}};
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    const int nx = 2 + static_cast<int>(seed);
+    cases.push_back({"random nx" + std::to_string(nx) + " seed " + std::to_string(seed), RandomDeltaIss(nx, seed)});
+  }
+  cases.push_back({"random nx3 ny3 seed 1", RandomDeltaIss(3, 1, 3)});
+  return cases;
+}
+
+// Thm 3 (and the EKF in practice): with the LSTM as the plant, the estimate from a wrong initial state
+// converges. Plant from a state it reaches from 0; observer from a random wrong state in (−0.9, 0.9);
+// seeded piecewise-constant inputs in [−1, 1].
+TEST(Observers, EstimationErrorVanishesWithTheLstmAsPlant) {
+  const std::vector<Case> cases = Cases();
+  const int T = 400;
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const LstmModel& m = cases[i].m;
+    const Eigen::MatrixXd u = PiecewiseConstant(T, 1, 100 + i);
+    const Eigen::VectorXd chi_true = ReachedState(m, 300 + i);
+    const Eigen::VectorXd chi_hat0 = RandomState(m.nx(), 200 + i);
+    for (const std::string& name : kObservers) {
+      std::unique_ptr<Observer> obs = Make(name);
+      const std::vector<double> err = EstimationError(obs.get(), m, u, chi_true, chi_hat0);
+      ASSERT_EQ(static_cast<int>(err.size()), T + 1);
+      EXPECT_LT(err.back(), 1e-6) << name << " on " << cases[i].label;
+      EXPECT_GT(err.front(), 0.5) << "the initial estimate must be wrong";
+      std::printf("[ converge ] %-22s %-13s |e(0)| = %.3f  |e(10)| = %.2e  |e(30)| = %.2e  steps to 1e-6: %d\n",
+                  cases[i].label.c_str(), name.c_str(), err[0], err[10], err[30], StepsToReach(err, 1e-6));
+    }
+  }
+}
+
+// ---- lstm_observer ------------------------------------------------------------------------------
+
+TEST(LstmObserver, TunedGainsSatisfyProp3OnTheFixture) {
+  const LstmModel m = Fixture();
+  const LstmCertificate c = Certify(m);
+  std::unique_ptr<Observer> obs = Make("lstm_observer");
+  const ObserverResult r = obs->Initialize(m, Eigen::VectorXd::Zero(14));
+  ASSERT_TRUE(r.ok()) << r.message;
+  const ObserverDesign& d = obs->design();
+  ASSERT_EQ(d.gain.rows(), 21);
+  ASSERT_EQ(d.gain.cols(), 1);
+  EXPECT_EQ(Value(d, "fallback"), 0.0) << d.description;
+  const RefAHat ref = ReferenceAHat(m, d.gain);
+  // The plugin's Â is the paper's.
+  EXPECT_NEAR(Value(d, "norm_A_hat"), Norm2(ref.A), 1e-12);
+  EXPECT_NEAR(Value(d, "rho_A_hat"), SpectralRadius2(ref.A), 1e-12);
+  EXPECT_NEAR(Value(d, "jury_r1_hat"), ref.r1, 1e-12);
+  EXPECT_NEAR(Value(d, "jury_r2_hat"), ref.r2, 1e-12);
+  // Thm 3 and ERRATA item 10, with the design margin kept.
+  EXPECT_LT(SpectralRadius2(ref.A), 1.0);
+  EXPECT_LE(ref.r1, -Value(d, "margin") + 1e-12);
+  EXPECT_LE(ref.r2, -Value(d, "margin") + 1e-12);
+  // The tuning improves on L = 0 (Â(0) = A_δ, ‖A_δ‖ and ρ(A_δ) = 0.95 from the certificate).
+  EXPECT_NEAR(Value(d, "norm_A_delta"), Norm2(c.A_delta), 1e-12);
+  EXPECT_NEAR(Value(d, "rho_A_delta"), c.rho_A_delta, 1e-15);
+  EXPECT_LT(Value(d, "norm_A_hat"), Value(d, "norm_A_delta"));
+  std::printf(
+      "[ Prop. 3 ] fixture: ||A_hat|| = %.6f vs ||A_delta|| = %.6f; rho(A_hat) = %.6f vs rho(A_delta) = %.6f; "
+      "%g evaluations; |L|_max = %.3g\n",
+      Value(d, "norm_A_hat"), Value(d, "norm_A_delta"), Value(d, "rho_A_hat"), Value(d, "rho_A_delta"),
+      Value(d, "nlopt_evaluations"), d.gain.cwiseAbs().maxCoeff());
+  std::printf("[ Prop. 3 ] A_hat = [[%.6f, %.6f], [%.6f, %.6f]], A_delta = [[%.6f, %.6f], [%.6f, %.6f]]\n", ref.A(0, 0),
+              ref.A(0, 1), ref.A(1, 0), ref.A(1, 1), c.A_delta(0, 0), c.A_delta(0, 1), c.A_delta(1, 0),
+              c.A_delta(1, 1));
+}
+
+// With L = 0 the design problem is the certificate: Â(0) = A_δ (ERRATA item 10). One evaluation
+// (L = 0 only) makes the plugin report exactly that, and fall back to L = 0 with the reason.
+TEST(LstmObserver, ZeroGainGivesADeltaAndFallbackSaysWhy) {
+  const LstmModel m = Fixture();
+  const LstmCertificate c = Certify(m);
+  std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"max_evaluations", "1"}});
+  ASSERT_TRUE(obs->Initialize(m, Eigen::VectorXd::Zero(14)).ok());
+  const ObserverDesign& d = obs->design();
+  EXPECT_EQ(Value(d, "fallback"), 1.0);
+  EXPECT_TRUE(Contains(d.description, "L = 0 (fallback: no gain improved")) << d.description;
+  EXPECT_EQ(d.gain, Eigen::MatrixXd::Zero(21, 1));
+  EXPECT_NEAR(Value(d, "rho_A_hat"), c.rho_A_delta, 1e-15);
+  EXPECT_NEAR(Value(d, "jury_r1_hat"), c.r1, 1e-15);
+  EXPECT_NEAR(Value(d, "jury_r2_hat"), c.r2, 1e-15);
+  EXPECT_NEAR(Value(d, "rho_A_delta"), 0.95, 0.005);  // the fixture's certificate (tests/fixtures/README.md)
+  // The reference formula agrees at L = 0 too.
+  EXPECT_LT((ReferenceAHat(m, d.gain).A - c.A_delta).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(LstmObserver, RefusesAModelThatIsNotDeltaIss) {
+  const LstmModel m = LstmModel::Random(4, 1, 1, 9, 2.0);
+  ASSERT_FALSE(Certify(m).delta_iss);
+  std::unique_ptr<Observer> obs = Make("lstm_observer");
+  const ObserverResult r = obs->Initialize(m, Eigen::VectorXd::Zero(8));
+  EXPECT_EQ(r.status, ObserverStatus::kNotApplicable);
+  EXPECT_TRUE(Contains(r.message, "the model is not delta-ISS")) << r.message;
+  EXPECT_TRUE(Contains(r.message, "Thm 3")) << r.message;
+  EXPECT_FALSE(obs->initialized());
+}
+
+/// ‖A‖₂ of Thm 1's matrix A: a lower bound of ‖Â(L)‖ for every L, since Â ≥ A entrywise (σ̂_g ≥ σ̄_g by
+/// the triangle inequality on the rows of [W_g, U_g − L_gC, b_g, L_gC]; α̂ ≥ σ̄_g^i‖U_c‖; ¼σ̄_c^x‖U_o − L_oC‖ ≥ 0)
+/// and the 2-norm of a nonnegative matrix grows with its entries.
+double LowerBound(const LstmModel& m) { return Norm2(Certify(m).A); }
+
+// Each algorithm and start on the fixture and on random δISS networks: the result always satisfies
+// the theory (checked independently) and respects the lower bound; the printed table is the
+// measurement behind the defaults.
+TEST(LstmObserver, EveryAlgorithmGivesACertifiedGain) {
+  const std::vector<Case> cases = Cases();
+  for (const char* algorithm : {"LN_COBYLA", "AUGLAG_LN_SBPLX", "AUGLAG_LN_NELDERMEAD"}) {
+    for (const char* start : {"zero", "cancellation"}) {
+      for (const Case& c : cases) {
+        std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"algorithm", algorithm}, {"warm_start", start}});
+        ASSERT_TRUE(obs->Initialize(c.m, Eigen::VectorXd::Zero(2 * c.m.nx())).ok());
+        const ObserverDesign& d = obs->design();
+        const RefAHat ref = ReferenceAHat(c.m, d.gain);
+        const std::string where = std::string(algorithm) + " " + start + " " + c.label;
+        EXPECT_LT(SpectralRadius2(ref.A), 1.0) << where;
+        EXPECT_LT(ref.r1, 0.0) << where;
+        EXPECT_LT(ref.r2, 0.0) << where;
+        EXPECT_LE(Norm2(ref.A), Value(d, "norm_A_delta") + 1e-15) << where;
+        EXPECT_GE(Norm2(ref.A), LowerBound(c.m) - 1e-12) << where;
+        std::printf(
+            "[ algorithm ] %-20s %-12s %-21s ||A_hat|| = %.6f (L = 0: %.6f, bound %.6f) rho %.6f (%.6f) "
+            "evals %4g %5.1f ms\n",
+            algorithm, start, c.label.c_str(), Value(d, "norm_A_hat"), Value(d, "norm_A_delta"), LowerBound(c.m),
+            Value(d, "rho_A_hat"), Value(d, "rho_A_delta"), Value(d, "nlopt_evaluations"),
+            1e3 * Value(d, "design_time_s"));
+      }
+    }
+  }
+}
+
+// With n_y = n_x and C invertible the optimum of Prop. 3 is known: L_g = U_g C⁻¹ gives U_g − L_gC = 0
+// and leaves every ∞-norm row unchanged, so Â = A (Thm 1's matrix), the lower bound above.
+TEST(LstmObserver, ReachesTheKnownOptimumWhenCIsInvertible) {
+  const LstmModel m = RandomDeltaIss(3, 1, 3);
+  ASSERT_GT(Eigen::JacobiSVD<Eigen::MatrixXd>(m.C).singularValues()[2], 1e-3);  // C invertible
+  std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"warm_start", "cancellation"}});
+  ASSERT_TRUE(obs->Initialize(m, Eigen::VectorXd::Zero(6)).ok());
+  const ObserverDesign& d = obs->design();
+  const LstmCertificate c = Certify(m);
+  EXPECT_NEAR(Value(d, "norm_A_hat"), Norm2(c.A), 1e-12);
+  EXPECT_NEAR(Value(d, "rho_A_hat"), c.rho_A, 1e-12);
+  Eigen::MatrixXd expected(9, 3);
+  for (int g = 0; g < 3; ++g) expected.middleRows(3 * g, 3) = m.U.middleRows(3 * g, 3) * m.C.inverse();
+  EXPECT_LT((d.gain - expected).cwiseAbs().maxCoeff(), 1e-9);
+  std::printf("[ optimum ] nx3 ny3: ||A_hat|| = %.6f = ||A|| (L = 0: %.6f), rho(A_hat) = %.6f (rho(A_delta) = %.6f)\n",
+              Value(d, "norm_A_hat"), Value(d, "norm_A_delta"), Value(d, "rho_A_hat"), Value(d, "rho_A_delta"));
+}
+
+// Eq. (eq:e_chi), the heart of Thm 3: along any trajectory of the plant (inside its invariant set,
+// |u| ≤ 1) the error norms obey [‖e_x⁺‖; ‖e_ξ⁺‖] ≤ Â [‖e_x‖; ‖e_ξ‖] componentwise, with Â of the tuned
+// gains (lstm_observer) and Â = A_δ for L = 0 (open_loop, Thm 2).
+TEST(LstmObserver, ErrorNormsObeyTheAHatBoundAtEveryStep) {
+  for (const Case& c : Cases()) {
+    const LstmModel& m = c.m;
+    const int n = m.nx();
+    for (const std::string& name : {std::string("lstm_observer"), std::string("open_loop")}) {
+      std::unique_ptr<Observer> obs = Make(name);
+      ASSERT_TRUE(obs->Initialize(m, RandomState(n, 41)).ok());
+      const Eigen::Matrix2d A = ReferenceAHat(m, obs->design().gain).A;
+      if (name == "open_loop") {
+        EXPECT_LT((A - Certify(m).A_delta).cwiseAbs().maxCoeff(), 1e-12);
+      }
+      const Eigen::MatrixXd u = PiecewiseConstant(60, 1, 43);
+      Eigen::VectorXd chi = ReachedState(m, 42), y(m.ny());
+      double tightest = 0.0;  // largest actual / bound over the run (≤ 1 by Thm 3)
+      for (int k = 0; k < u.rows(); ++k) {
+        const Eigen::Vector2d e((chi.head(n) - obs->state().head(n)).norm(),
+                                (chi.tail(n) - obs->state().tail(n)).norm());
+        m.Output(chi.tail(n), y);
+        ASSERT_TRUE(obs->Update(u.row(k).transpose(), y).ok());
+        m.StepState(chi, u.row(k).transpose(), chi);
+        const Eigen::Vector2d e_next((chi.head(n) - obs->state().head(n)).norm(),
+                                     (chi.tail(n) - obs->state().tail(n)).norm());
+        const Eigen::Vector2d bound = A * e;
+        if (bound.minCoeff() < 1e-12) break;  // converged to rounding level
+        for (int r = 0; r < 2; ++r) {
+          EXPECT_LE(e_next[r], bound[r] * (1 + 1e-12)) << name << " on " << c.label << " at k = " << k;
+          tightest = std::max(tightest, e_next[r] / bound[r]);
+        }
+      }
+      std::printf("[ bound ] %-22s %-13s actual / bound at most %.3f\n", c.label.c_str(), name.c_str(), tightest);
+    }
+  }
+}
+
+// Speed: Thm 3 guarantees the error contracts at least as fast as ρ(Â)^k, so a tuned observer has a
+// better guaranteed rate than the open loop (ρ(A_δ)^k). The actual errors on the same case are
+// printed (steps to reach 1e-6, error after 10 and 30 steps); see the report: they are not faster.
+TEST(LstmObserver, GuaranteedRateBeatsOpenLoopAndActualSpeedIsMeasured) {
+  const std::vector<Case> cases = Cases();
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const LstmModel& m = cases[i].m;
+    const Eigen::MatrixXd u = PiecewiseConstant(400, 1, 500 + i);
+    const Eigen::VectorXd chi_true = ReachedState(m, 600 + i), chi_hat0 = RandomState(m.nx(), 700 + i);
+    for (const char* start : {"zero", "cancellation"}) {
+      std::unique_ptr<Observer> tuned = MakeWith("lstm_observer", {{"warm_start", start}});
+      std::unique_ptr<Observer> open = Make("open_loop");
+      const std::vector<double> e_t = EstimationError(tuned.get(), m, u, chi_true, chi_hat0);
+      const std::vector<double> e_o = EstimationError(open.get(), m, u, chi_true, chi_hat0);
+      const double rho_hat = Value(tuned->design(), "rho_A_hat"), rho_delta = Value(tuned->design(), "rho_A_delta");
+      EXPECT_LT(rho_hat, rho_delta) << cases[i].label << " " << start;
+      std::printf(
+          "[ speed ] %-22s %-12s rho %.4f vs %.4f | steps to 1e-6 %3d vs %3d | e(10) %.3e vs %.3e | "
+          "e(30) %.3e vs %.3e  (tuned vs open loop)\n",
+          cases[i].label.c_str(), start, rho_hat, rho_delta, StepsToReach(e_t, 1e-6), StepsToReach(e_o, 1e-6), e_t[10],
+          e_o[10], e_t[30], e_o[30]);
+    }
+  }
+}
+
+// ---- ekf ------------------------------------------------------------------------------------------
+
+TEST(Ekf, DiagonalOptionsMustMatchTheModel) {
+  std::unique_ptr<Observer> obs = MakeWith("ekf", {{"process_noise_variance", "[1e-6, 1e-6, 1e-6]"}});
+  const ObserverResult r = obs->Initialize(Fixture(), Eigen::VectorXd::Zero(14));
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "process_noise_variance has 3 values; give 1")) << r.message;
+  EXPECT_TRUE(Contains(r.message, "or 14 (one per state")) << r.message;
+  EXPECT_FALSE(obs->initialized());
+  std::unique_ptr<Observer> ok = MakeWith("ekf", {{"measurement_noise_variance", "[2e-4]"}});
+  EXPECT_TRUE(ok->Initialize(Fixture(), Eigen::VectorXd::Zero(14)).ok());
+}
+
+}  // namespace
+}  // namespace issmpc
