@@ -1,0 +1,238 @@
+// plant/lstm: a trained LSTM model file (lstm_io.h) used as the plant, in PHYSICAL units: the input
+// (e.g. q3 in mL/s) is normalised with the file's normalisation, the network steps (eq. model:lstm),
+// and the output C ξ + b_y is denormalised (e.g. to pH). The state is χ = [x; ξ] (2n_x). With this
+// plant the closed loop has no model–plant mismatch, so the observer and MPC results of the paper
+// (Thm 3, Thm 4) can be tested as stated.
+//
+// The LSTM is a discrete-time system: Advance() must cover a whole number of the file's sample times.
+// The sampling convention is simulation.h's (y(k) read from ξ(k), then u(k) held), identical to
+// LstmModel::Simulate, so SimulateSampled on this plant reproduces Simulate exactly.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "issmpc/error.h"
+#include "issmpc/lstm_io.h"
+#include "issmpc/options.h"
+#include "issmpc/plant.h"
+#include "issmpc/plugin.h"
+
+namespace {
+
+using issmpc::OptionSpec;
+using issmpc::PlantResult;
+using issmpc::PlantStatus;
+
+std::string Num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+std::vector<OptionSpec> Schema() {
+  return {
+      OptionSpec::String("model_file", "",
+                         "Path of the LSTM model file (issmpc-lstm JSON, as written by the identification stage; "
+                         "see lstm_io.h) to use as the plant; a relative path is taken from the current "
+                         "directory. Required.")
+          .Required(),
+      OptionSpec::StringList("input_units", {},
+                             "Units of the inputs, one per input (messages, plots); empty: the model file's "
+                             "metadata 'input_units' (comma-separated) if present, else none."),
+      OptionSpec::StringList("output_units", {},
+                             "Units of the outputs, one per output; empty: the model file's metadata "
+                             "'output_units' (comma-separated) if present, else none."),
+      OptionSpec::Double("steady_state_tolerance", 1e-12,
+                         "SteadyState(): stop the fixed-point iteration chi <- f(chi, u) when a step changes no "
+                         "state entry by more than this (normalised state units). For a delta-ISS model the "
+                         "map contracts (Thm 2), so the iteration converges from any start.",
+                         0.0, 1e-3, true),
+      OptionSpec::Int("steady_state_max_iterations", 100000,
+                      "SteadyState(): iteration budget of the fixed-point iteration; a model that has not "
+                      "converged by then gets status no_steady_state.",
+                      1, 1e9),
+  };
+}
+
+std::vector<std::string> SplitCommas(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    const auto b = item.find_first_not_of(' '), e = item.find_last_not_of(' ');
+    out.push_back(b == std::string::npos ? std::string() : item.substr(b, e - b + 1));
+  }
+  return out;
+}
+
+issmpc::LstmModelFile Load(const issmpc::Options& o) {
+  const std::string& path = o.GetString("model_file");
+  if (path.empty()) {
+    throw issmpc::InputError(
+        "plant lstm: option model_file is empty: give the path of an LSTM model file (issmpc-lstm JSON, e.g. the "
+        "model.json of an identification run)");
+  }
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) {
+    throw issmpc::InputError("plant lstm: model_file '" + path + "' does not exist or is not a file" +
+                             (std::filesystem::path(path).is_relative()
+                                  ? " (relative paths are taken from the current directory " +
+                                        std::filesystem::current_path(ec).string() + ")"
+                                  : std::string()));
+  }
+  issmpc::LstmModelFile f;
+  try {
+    f = issmpc::LoadModelFile(path);
+  } catch (const std::exception& e) {
+    throw issmpc::InputError("plant lstm: model_file is not a usable model file: " + std::string(e.what()));
+  }
+  if (!(f.sample_time_s > 0.0) || !std::isfinite(f.sample_time_s)) {
+    throw issmpc::InputError("plant lstm: model_file '" + path + "' has sample_time_s = " + Num(f.sample_time_s) +
+                             "; it must be a finite number > 0 s");
+  }
+  return f;
+}
+
+std::vector<std::string> Units(const issmpc::Options& o, const issmpc::LstmModelFile& f, const char* key, int n,
+                               const std::string& path) {
+  std::vector<std::string> units = o.GetStringList(key);
+  if (units.empty()) {
+    const auto it = f.metadata.find(key);
+    if (it != f.metadata.end()) units = SplitCommas(it->second);
+  }
+  if (units.empty()) units.assign(n, "");
+  if (static_cast<int>(units.size()) != n) {
+    throw issmpc::InputError("plant lstm: " + std::string(key) + " has " + std::to_string(units.size()) +
+                             " entries but the model in '" + path + "' has " + std::to_string(n));
+  }
+  return units;
+}
+
+issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const issmpc::LstmModelFile& f) {
+  const issmpc::LstmModel& m = f.model;
+  const std::string& path = o.GetString("model_file");
+  issmpc::PlantInfo info;
+  info.input_names = f.input_names;
+  info.output_names = f.output_names;
+  if (info.input_names.empty())
+    for (int i = 0; i < m.nu(); ++i) info.input_names.push_back("u" + std::to_string(i + 1));
+  if (info.output_names.empty())
+    for (int i = 0; i < m.ny(); ++i) info.output_names.push_back("y" + std::to_string(i + 1));
+  info.input_units = Units(o, f, "input_units", m.nu(), path);
+  info.output_units = Units(o, f, "output_units", m.ny(), path);
+  for (int j = 0; j < m.nx(); ++j) info.state_names.push_back("x" + std::to_string(j + 1));
+  for (int j = 0; j < m.nx(); ++j) info.state_names.push_back("xi" + std::to_string(j + 1));
+  // The admissible input range is the one the normalisation maps to u ∈ [−1, 1] (eq. model:bound_u).
+  info.input_min = f.normalization.u_min;
+  info.input_max = f.normalization.u_max;
+  return info;
+}
+
+class LstmPlant final : public issmpc::Plant {
+ public:
+  explicit LstmPlant(const issmpc::Options& o) : LstmPlant(o, Load(o)) {}
+
+ private:
+  LstmPlant(const issmpc::Options& o, issmpc::LstmModelFile f)
+      : Plant(MakeInfo(o, f)),
+        file_(std::move(f)),
+        tolerance_(o.GetDouble("steady_state_tolerance")),
+        max_iterations_(o.GetInt("steady_state_max_iterations")),
+        u_n_(file_.model.nu()) {}
+
+  const issmpc::LstmModel& model() const { return file_.model; }
+
+  /// u_n = (u − u_min)·2/(u_max − u_min) − 1: the formula of Normalization::NormalizeU, so the plant and
+  /// a normalised Simulate see the same bits. Allocation-free.
+  void Normalise(const Eigen::VectorXd& u, Eigen::VectorXd* u_n) const {
+    const issmpc::Normalization& nz = file_.normalization;
+    for (Eigen::Index j = 0; j < u.size(); ++j) {
+      const double scale = 2.0 / (nz.u_max(j) - nz.u_min(j));
+      (*u_n)[j] = (u[j] - nz.u_min(j)) * scale - 1.0;
+    }
+  }
+
+  PlantResult DoSteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const override {
+    PlantResult r;
+    Eigen::VectorXd u_n(model().nu()), chi = Eigen::VectorXd::Zero(model().state_dim()), next(chi.size());
+    Normalise(u, &u_n);
+    for (std::int64_t k = 0; k < max_iterations_; ++k) {
+      model().StepState(chi, u_n, next);
+      const double change = (next - chi).lpNorm<Eigen::Infinity>();
+      chi.swap(next);
+      if (!std::isfinite(change)) break;
+      if (change <= tolerance_) {
+        *state = chi;
+        return r;
+      }
+    }
+    r.status = PlantStatus::kNoSteadyState;
+    r.message = "plant lstm: the fixed-point iteration chi <- f(chi, u) for " + DescribeInput(u) +
+                " did not settle to " + Num(tolerance_) + " within " + std::to_string(max_iterations_) +
+                " iterations (a model that is not delta-ISS may have no unique steady state)";
+    return r;
+  }
+
+  PlantResult DoAdvance(const Eigen::VectorXd& u, double t0_s, double t1_s, Eigen::VectorXd* state) override {
+    PlantResult r;
+    r.time_s = t0_s;
+    const double ts = file_.sample_time_s, duration = t1_s - t0_s;
+    const double steps = std::round(duration / ts);
+    // Tolerance for the rounding of t0 + duration (the clock is a sum of sample times).
+    const double tol = 1e-9 * std::max({ts, std::abs(t0_s), std::abs(t1_s)});
+    if (!(steps >= 1.0) || std::abs(duration - steps * ts) > tol) {
+      r.status = PlantStatus::kInvalidInput;
+      r.message = "plant lstm: Advance over " + Num(duration) + " s is not a whole number of the model's sample time " +
+                  Num(ts) + " s (the LSTM is a discrete-time model: advance by multiples of " + Num(ts) + " s)";
+      return r;
+    }
+    if (state->size() != model().state_dim()) {
+      r.status = PlantStatus::kInvalidInput;
+      r.message = "plant lstm: the state has " + std::to_string(state->size()) + " entries, the model has " +
+                  std::to_string(model().state_dim()) + " (2 n_x)";
+      return r;
+    }
+    Normalise(u, &u_n_);
+    for (long k = 0; k < static_cast<long>(steps); ++k) model().StepState(*state, u_n_, *state);  // aliasing allowed
+    r.time_s = t1_s;
+    return r;
+  }
+
+  void DoOutput(const Eigen::VectorXd& state, Eigen::VectorXd* y) const override {
+    if (state.size() != model().state_dim()) {
+      throw std::invalid_argument("plant lstm: the output needs a state of " + std::to_string(model().state_dim()) +
+                                  " entries (2 n_x), got " + std::to_string(state.size()));
+    }
+    y->resize(model().ny());
+    model().Output(state.tail(model().nx()), *y);
+    // Denormalisation as in Normalization::DenormalizeY: (y_n + 1)·½(y_max − y_min) + y_min.
+    const issmpc::Normalization& nz = file_.normalization;
+    for (Eigen::Index j = 0; j < y->size(); ++j) {
+      const double half_range = 0.5 * (nz.y_max(j) - nz.y_min(j));
+      (*y)[j] = ((*y)[j] + 1.0) * half_range + nz.y_min(j);
+    }
+  }
+
+  issmpc::LstmModelFile file_;
+  double tolerance_;
+  std::int64_t max_iterations_;
+  Eigen::VectorXd u_n_;  // normalised input, preallocated: Advance() does not allocate
+};
+
+}  // namespace
+
+ISSMPC_PLUGIN_ENTRY(registrar) {
+  issmpc::PluginDescriptor descriptor;
+  descriptor.name = "lstm";
+  descriptor.description =
+      "A trained LSTM model file as the plant (physical units via its normalisation, state chi = [x; xi])";
+  descriptor.options = Schema();
+  registrar.Add<issmpc::Plant, LstmPlant>(std::move(descriptor));
+}
