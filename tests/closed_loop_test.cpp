@@ -74,8 +74,9 @@ TEST(ClosedLoopMetrics, HandMadeTrace) {
   // samples, then 8.05 (inside the 0.1 band) for the last 6.
   for (int k = 12; k < 16; ++k) tr.y(k, 0) = 7.5;
   for (int k = 16; k < 22; ++k) tr.y(k, 0) = 8.05;
-  tr.u(5, 0) = 17.5;          // one bound violation
-  tr.y_hat(13, 0) = 7.5 + 0.2; // estimation error 0.2 once
+  tr.u(5, 0) = 17.5;  // one bound violation
+  tr.y_hat = tr.y;
+  tr.y_hat(13, 0) = 7.5 + 0.2;  // estimation error 0.2 once
   tr.status[20] = MpcSolveStatus::kIterationLimit;
   tr.fallback[20] = 1;
   const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, 12.5), hi = Eigen::VectorXd::Constant(1, 17.0);
@@ -150,9 +151,10 @@ TEST(Theorem4, LstmPlantConvergesToEachEquilibrium) {
   const LstmModelFile mf = LoadModelFile(FixtureModel());
   const LstmCertificate cert = Certify(mf.model, 1.0);
   ASSERT_TRUE(cert.delta_iss);
-  Options plant_opts = Options::Defaults(reg.Descriptor(PluginCategory::kPlant, "lstm").options);
-  plant_opts.Set("model_file", std::string(FixtureModel()));
-  auto plant = reg.Create<Plant>("lstm", plant_opts);
+  RawValue file;
+  file.text = FixtureModel();
+  auto plant = reg.Create<Plant>(
+      "lstm", ParseOptions(reg.Descriptor(PluginCategory::kPlant, "lstm").options, {{"model_file", file}}, "plant.options"));
   ClosedLoopSettings s;
   s.sample_time_s = mf.sample_time_s;
   s.start_time_s = 100;
