@@ -103,11 +103,18 @@ int CmdSchema(bool markdown) {
       std::cout << "| `" << ps.section << ".options` | mapping | `{}` | the options of the chosen "
                 << issmpc::ToString(ps.category) << " plugin (`issmpc plugins --json`) | plugin-specific settings |\n";
     }
+    for (const auto& set : s.plugin_sets) {
+      std::cout << "| `" << set.section << ".<plugin>` | mapping | `{}` | a mapping of loaded " << issmpc::ToString(set.category)
+                << " plugin names to their options (`issmpc plugins --json`) | " << set.doc << " |\n";
+    }
     return kExitOk;
   }
   for (const auto& k : s.keys) {
     std::printf("%-34s %-16s default %-12s %s\n", k.name.c_str(), issmpc::ToString(k.type),
                 issmpc::FormatOptionValue(k.default_value).c_str(), k.doc.c_str());
+  }
+  for (const auto& set : s.plugin_sets) {
+    std::printf("%-34s %-16s default %-12s %s\n", (set.section + ".<plugin>").c_str(), "mapping", "{}", set.doc.c_str());
   }
   return kExitOk;
 }

@@ -71,6 +71,8 @@ void RenderFigure(const Figure& figure, const std::string& png_path) {
   // Fixed margins keep the stacked panels' x axes aligned whatever the key widths.
   gp << "set grid\nset key outside right top\nset datafile separator whitespace\n";
   gp << "set lmargin at screen 0.08\nset rmargin at screen 0.76\n";
+  // x: exactly the data's range; y: 5 % headroom, so a line on a bound (e.g. an input limit) stays visible.
+  gp << "set autoscale xfix\nset offsets 0, 0, graph 0.05, graph 0.05\n";
   gp << "set multiplot layout " << std::max(1, panels) << ",1 title " << Quote(figure.title) << "\n";
   block = 0;
   for (int pi = 0; pi < panels; ++pi) {

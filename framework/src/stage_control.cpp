@@ -312,7 +312,12 @@ void RunControlStage(RunContext& ctx) {
   static const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
   Figure overlay;
   overlay.title = sc.name() + ": closed loop, all pairs";
-  PlotPanel ov_u{u_name + " [" + u_unit + "]", {}}, ov_y{y_name + " [" + y_unit + "]", {}};
+  // Axis labels "q3 [mL/s]", and just "pH" where the name is its own unit.
+  auto label = [](const std::string& name, const std::string& unit) {
+    return unit.empty() || unit == name ? name : name + " [" + unit + "]";
+  };
+  const std::string u_label = label(u_name, u_unit), y_label = label(y_name, y_unit);
+  PlotPanel ov_u{u_label, {}}, ov_y{y_label, {}};
   bool any_failed = false;
   for (int i = 0; i < n_pairs; ++i) {
     const Pair& p = s.pairs[static_cast<std::size_t>(i)];
@@ -345,16 +350,16 @@ void RunControlStage(RunContext& ctx) {
     const Eigen::VectorXd ref = tr.setpoint.col(0).head(n);
     Figure f4;
     f4.title = sc.name() + ": " + p.label() + " (paper Fig. 4)";
-    f4.panels = {PlotPanel{u_name + " [" + u_unit + "]",
+    f4.panels = {PlotPanel{u_label,
                            {{"input", t, u, "steps", "#d62728", 1.5},
                             {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[0]), "dashed", "#555555", 1.0},
                             {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
-                 PlotPanel{y_name + " [" + y_unit + "]",
+                 PlotPanel{y_label,
                            {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
     RenderFigure(f4, ctx.Path("figures/closed_loop_" + p.file_stem() + ".png"));
     Figure f5;
     f5.title = sc.name() + ": " + p.label() + ", output estimate (paper Fig. 5)";
-    f5.panels = {PlotPanel{y_name + " [" + y_unit + "]",
+    f5.panels = {PlotPanel{y_label,
                            {{"observer estimate", t, yh, "lines", "#d62728", 1.5},
                             {"plant output", t, y, "dotted", "#1f77b4", 1.8}}}};
     f5.panel_height_px = 420;
