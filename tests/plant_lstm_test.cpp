@@ -3,6 +3,7 @@
 // so "exact" here means bit for bit.
 #include <Eigen/Core>
 #include <cmath>
+#include <cstddef>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -18,6 +19,31 @@
 #include "issmpc/signals.h"
 #include "issmpc/simulation.h"
 #include "test_util.h"
+
+// Allocation counting for Plant::Advance (no per-call allocation): this executable's malloc takes
+// precedence over libc's for every module, counts while g_count_mallocs is set and forwards to glibc.
+// Not with sanitizers, which bring their own malloc.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define ISSMPC_COUNT_MALLOC 0
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#define ISSMPC_COUNT_MALLOC 0
+#endif
+#endif
+#ifndef ISSMPC_COUNT_MALLOC
+#define ISSMPC_COUNT_MALLOC 1
+#endif
+#if ISSMPC_COUNT_MALLOC
+namespace {
+bool g_count_mallocs = false;
+long g_mallocs = 0;
+}  // namespace
+extern "C" void* __libc_malloc(std::size_t size);
+extern "C" void* malloc(std::size_t size) {
+  if (g_count_mallocs) ++g_mallocs;
+  return __libc_malloc(size);
+}
+#endif
 
 namespace issmpc {
 namespace {
@@ -189,6 +215,24 @@ TEST(PlantLstm, RelativePathIsTakenFromTheCurrentDirectory) {
   }
   std::filesystem::current_path(cwd);
   EXPECT_EQ(error, "");
+}
+
+TEST(PlantLstm, AdvanceDoesNotAllocate) {
+#if !ISSMPC_COUNT_MALLOC
+  GTEST_SKIP() << "malloc counting is off under sanitizers";
+#else
+  std::unique_ptr<Plant> p = MakePlant(FixturePath());
+  ASSERT_TRUE(p->Reset(Eigen::VectorXd::Zero(14)).ok());
+  const Eigen::VectorXd q3 = Eigen::VectorXd::Constant(1, 15.0);
+  ASSERT_TRUE(p->Advance(q3, 10.0).ok());
+  bool ok = true;
+  g_mallocs = 0;
+  g_count_mallocs = true;
+  for (int k = 0; k < 10; ++k) ok = p->Advance(q3, 20.0).ok() && ok;
+  g_count_mallocs = false;
+  EXPECT_TRUE(ok);
+  EXPECT_EQ(g_mallocs, 0);
+#endif
 }
 
 TEST(PlantLstm, BadInputsAreRefused) {
