@@ -11,10 +11,15 @@
 // (ties between rows, |entries| crossing 0). Why AUGLAG_LN_SBPLX by default (measured on the fixture
 // and 12 random single-output δISS networks, n_x = 3..7, start L = 0): it closed on average 8.8 % of
 // the gap between ‖A_δ‖ and the lower bound ‖A‖ (Thm 1's matrix; Â ≥ A entrywise for every L) in
-// ~1500 evaluations (~21 ms), LN_COBYLA 5.9 % (6.6 % with 2 restarts: its trust region collapses at
-// kinks), AUGLAG_LN_NELDERMEAD 7.9 % in ~2700. Restarts did not help SBPLX. With several outputs
-// COBYLA did better from L = 0 on 2 of 3 networks; warm_start = cancellation reaches the exact optimum
-// ‖Â‖ = ‖A‖ there when C is invertible (tests/observer_test.cpp).
+// ~1500 evaluations (20-40 ms on a shared 2-core machine), LN_COBYLA 5.9 % (6.6 % with 2 restarts: its trust region
+// collapses at kinks), AUGLAG_LN_NELDERMEAD 7.9 % in ~2700. Restarts did not help SBPLX. With several outputs COBYLA
+// did better from L = 0 on 2 of 3 networks; warm_start = cancellation reaches the exact optimum ‖Â‖ = ‖A‖ there when C
+// is invertible (tests/observer_test.cpp).
+//
+// What the gains buy, measured (tests/observer_test.cpp, "speed"): a better CERTIFIED rate ρ(Â) < ρ(A_δ)
+// (Thm 3's bound on the error), not a faster ACTUAL error decay: on the fixture and random networks the
+// estimation error of the tuned observer and of the open loop agree to within a few percent, either way.
+// On the fixture ‖U_f‖, ‖U_i‖, ‖U_o‖ ≈ 0.002–0.004, so even the lower bound ‖A‖ is barely below ‖A_δ‖.
 //
 // NLopt appears only in this file (STYLE.md).
 #include <nlopt.h>
