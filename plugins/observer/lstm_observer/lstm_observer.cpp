@@ -18,7 +18,7 @@
 //
 // What the gains buy, measured (tests/observer_test.cpp, "speed"): a better CERTIFIED rate ρ(Â) < ρ(A_δ)
 // (Thm 3's bound on the error), not a faster ACTUAL error decay: on the fixture and random networks the
-// estimation error of the tuned observer and of the open loop agree to within a few percent, either way.
+// steps to reach 1e-6 were identical and the errors after 10 and 30 steps within -4 %..+19 % of the open loop's.
 // On the fixture ‖U_f‖, ‖U_i‖, ‖U_o‖ ≈ 0.002–0.004, so even the lower bound ‖A‖ is barely below ‖A_δ‖.
 //
 // NLopt appears only in this file (STYLE.md).
