@@ -87,10 +87,22 @@ void LstmModel::StepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi, cons
   const int n = nx_;
   const auto x = chi.head(n);
   const auto xi = chi.tail(n);
-  Eigen::VectorXd z = W * u + U * xi + b;  // small; StepJacobians is not in a training hot loop
+  // Work vectors on the stack (observers and the MPC call this every sample: no heap allocation);
+  // chi_next is written last, so it may alias chi.
+  constexpr int kStack = 64;
+  double stack_buf[6 * kStack];
+  Eigen::VectorXd heap_buf;
+  double* buf = stack_buf;
+  if (n > kStack) {
+    heap_buf.resize(6 * n);
+    buf = heap_buf.data();
+  }
+  Eigen::Map<Eigen::VectorXd> z(buf, 4 * n), xn(buf + 4 * n, n), xin(buf + 5 * n, n);
+  z.noalias() = U * xi;
+  z += b;
+  z.noalias() += W * u;
   d_chi.setZero();
   d_u.setZero();
-  Eigen::VectorXd xn(n), xin(n);
   for (int j = 0; j < n; ++j) {
     const double f = Sigmoid(z[j]), i = Sigmoid(z[n + j]), o = Sigmoid(z[2 * n + j]), g = std::tanh(z[3 * n + j]);
     const double x_next = f * x[j] + i * g;
