@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -25,7 +26,8 @@ std::string Num(double v) {
 }
 
 /// Forwards every call to the wrapped NLP and counts the evaluations of f or r made by the solver
-/// (MpcSolveResult::cost_evaluations). Lives on Solve()'s stack: no allocation.
+/// (MpcSolveResult::cost_evaluations: Cost, Residuals and GaussNewtonHessian calls; exact Hessians
+/// are not counted). Lives on Solve()'s stack: no allocation.
 class CountingNlp final : public MpcNlp {
  public:
   explicit CountingNlp(MpcNlp& inner) : inner_(inner) {}
@@ -45,9 +47,10 @@ class CountingNlp final : public MpcNlp {
     inner_.Residuals(z, residuals, jacobian_row_major);
   }
   void Hessian(const double* z, double* hessian_row_major) override { inner_.Hessian(z, hessian_row_major); }
-  // Forwarded (not the base's 2JᵀJ) so that an NLP's own, cheaper override is used; the residual
-  // evaluation inside the base implementation is not counted as a cost evaluation.
+  // Forwarded (not the base's 2JᵀJ on this wrapper) so that an NLP's own override is used; it
+  // counts as one residual evaluation, which is what the base implementation makes.
   void GaussNewtonHessian(const double* z, double* hessian_row_major) override {
+    ++evaluations_;
     inner_.GaussNewtonHessian(z, hessian_row_major);
   }
 
@@ -237,7 +240,16 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   }
 
   // 5. The objective from the NLP itself (f includes constant_cost()), not the solver's number.
-  result->objective = nlp.Cost(result->z.data(), nullptr);
+  try {
+    result->objective = nlp.Cost(result->z.data(), nullptr);
+  } catch (const std::exception& e) {
+    if (result->status != MpcSolveStatus::kFailed) {
+      result->status = MpcSolveStatus::kFailed;
+      result->message = std::string("the NLP threw when the objective was re-evaluated: ") + e.what();
+    }
+    result->objective = std::numeric_limits<double>::quiet_NaN();
+    return;
+  }
   if (!std::isfinite(result->objective) && result->usable()) {
     result->status = MpcSolveStatus::kNumericalFailure;
     result->message = "the objective at the solver's final point is not finite (" + Num(result->objective) + ")";

@@ -7,14 +7,18 @@
 //
 // One residual block of num_residuals() rows on one parameter block of num_variables() entries,
 // with the NLP's exact Jacobian (row-major, the layout Ceres expects); dense QR. The Problem is built
-// once per size (and per pattern of fixed inputs, u_min = u_max, which are held by a
-// SubsetManifold because Ceres refuses equal bounds) and reused, the bounds updated per solve.
+// once per size and reused, the bounds updated per solve. Around Ceres sits an active-set loop
+// (DoSolve): Ceres' projected steps stall at active bounds, so inputs at a bound whose gradient
+// points out of the box are held there by a SubsetManifold while Ceres solves for the others (fixed
+// inputs, u_min = u_max, are held the same way, as Ceres refuses equal bounds).
 // Nothing is printed: logging_type = SILENT, minimizer_progress_to_stdout = false.
 #include <ceres/ceres.h>
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <memory>
 #include <string>
@@ -40,11 +44,23 @@ class ResidualFunction final : public ceres::CostFunction {
     set_num_residuals(num_residuals);
     mutable_parameter_block_sizes()->push_back(num_variables);
   }
-  void Bind(MpcNlp* nlp) { nlp_ = nlp; }
+  void Bind(MpcNlp* nlp) {
+    nlp_ = nlp;
+    pending_ = nullptr;
+  }
+  /// An exception thrown by the NLP during the solve (Ceres is not told about it: Evaluate returns
+  /// false, the iteration callback aborts, and DoSolve re-throws it for MpcSolver::Solve to report).
+  std::exception_ptr pending() const { return pending_; }
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    if (pending_) return false;
     double* jacobian = jacobians != nullptr ? jacobians[0] : nullptr;
-    nlp_->Residuals(parameters[0], residuals, jacobian);
+    try {
+      nlp_->Residuals(parameters[0], residuals, jacobian);
+    } catch (...) {
+      pending_ = std::current_exception();
+      return false;
+    }
     const int m = num_residuals();
     for (int k = 0; k < m; ++k) {
       if (!std::isfinite(residuals[k])) return false;
@@ -60,6 +76,7 @@ class ResidualFunction final : public ceres::CostFunction {
  private:
   int n_;
   MpcNlp* nlp_ = nullptr;
+  mutable std::exception_ptr pending_;
 };
 
 std::vector<OptionSpec> Schema() {
@@ -73,6 +90,12 @@ std::vector<OptionSpec> Schema() {
                          "Ceres' initial_trust_region_radius (for Levenberg-Marquardt the inverse of the initial "
                          "damping; Ceres' default 1e4 makes the first step nearly Gauss-Newton)",
                          0.0, kInf, true),
+      OptionSpec::Int("max_active_set_rounds", 30,
+                      "rounds of the active-set loop around Ceres (inputs at a bound with an outward gradient are "
+                      "held there and Ceres solves for the rest, since Ceres' projected steps stall at active "
+                      "bounds; a round also ends when an input reaches a bound); the iterations of all rounds "
+                      "count against max_iterations",
+                      1, 1000),
       OptionSpec::Bool("jacobi_scaling", true,
                        "Ceres' jacobi_scaling: scale the columns of the Jacobian (the inputs u(k+i)) to unit "
                        "norm before the linear solve"),
@@ -81,7 +104,7 @@ std::vector<OptionSpec> Schema() {
 
 class CeresMpcSolver final : public issmpc::MpcSolver {
  public:
-  explicit CeresMpcSolver(const issmpc::Options& o) {
+  explicit CeresMpcSolver(const issmpc::Options& o) : watcher_(this) {
     const std::string& strategy = o.GetString("trust_region_strategy");
     if (strategy == "levenberg_marquardt") {
       options_.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
@@ -99,42 +122,128 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
     options_.num_threads = 1;  // the MPC is small; the closed loops run in parallel instead
     options_.logging_type = ceres::SILENT;
     options_.minimizer_progress_to_stdout = false;
+    // x_ is written back after every step, so that the watcher sees the iterate.
+    options_.update_state_every_iteration = true;
+    options_.callbacks.push_back(&watcher_);
+    max_rounds_ = static_cast<int>(o.GetInt("max_active_set_rounds"));
   }
 
  private:
-  /// Builds the Problem when the sizes or the set of fixed inputs changed since the last solve.
+  /// Builds the Problem when the sizes changed since the last solve (bounds and the held set are
+  /// updated per solve on the same Problem).
   void Prepare(const MpcNlp& nlp) {
     const int n = nlp.num_variables();
     const int m = nlp.num_residuals();
-    const Eigen::VectorXd& lo = nlp.lower();
-    const Eigen::VectorXd& hi = nlp.upper();
-    bool same_fixed = problem_ != nullptr && n == n_ && m == m_;
-    int count = 0;
-    for (int i = 0; i < n; ++i) {
-      if (lo[i] == hi[i]) {
-        if (same_fixed && (count >= static_cast<int>(fixed_.size()) || fixed_[count] != i)) same_fixed = false;
-        ++count;
-      }
-    }
-    if (same_fixed && count == static_cast<int>(fixed_.size())) return;
-
-    fixed_.clear();
-    for (int i = 0; i < n; ++i) {
-      if (lo[i] == hi[i]) fixed_.push_back(i);
-    }
+    if (problem_ != nullptr && n == n_ && m == m_) return;
     n_ = n;
     m_ = m;
     problem_.reset();
-    x_.assign(n, 0.0);  // the parameter block: Ceres keys it by address, so x_ is not resized below
+    manifold_.reset();
+    manifold_set_.clear();
+    x_.assign(n, 0.0);  // the parameter block: Ceres keys it by address, so x_ is never resized below
+    held_.assign(n, 0);
+    watched_.assign(n, 0);
+    indices_.reserve(n);
+    r_.resize(m);
+    J_.resize(m, n);
+    g_.resize(n);
     residual_ = std::make_unique<ResidualFunction>(m, n);
     ceres::Problem::Options po;
     po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;  // manifold_ is replaced per active set
     problem_ = std::make_unique<ceres::Problem>(po);
     problem_->AddResidualBlock(residual_.get(), nullptr, x_.data());
-    if (!fixed_.empty()) problem_->SetManifold(x_.data(), new ceres::SubsetManifold(n, fixed_));
+  }
+
+  /// Holds the inputs marked in held_ constant (a SubsetManifold); rebuilt only when the set changed.
+  void ApplyHeldSet() {
+    indices_.clear();
+    for (int i = 0; i < n_; ++i) {
+      if (held_[i]) indices_.push_back(i);
+    }
+    if (indices_ == manifold_set_) return;
+    std::unique_ptr<ceres::Manifold> next;
+    if (!indices_.empty()) next = std::make_unique<ceres::SubsetManifold>(n_, indices_);
+    problem_->SetManifold(x_.data(), next.get());
+    manifold_ = std::move(next);
+    manifold_set_ = indices_;
+  }
+
+  /// g = ∂(½‖r‖²)/∂z = Jᵀr at x_ (the sign test of the active set; one counted evaluation).
+  void Gradient(MpcNlp& nlp) {
+    nlp.Residuals(x_.data(), r_.data(), J_.data());
+    g_.noalias() = J_.transpose() * r_;
+  }
+
+  /// Updates the held set from the KKT signs at x_: a free input at a bound whose gradient points
+  /// out of the box is held there; a held input whose gradient points into the box is released
+  /// (|g| above the tolerance, so that a zero multiplier does not flip back and forth). Returns
+  /// whether the set changed.
+  bool UpdateHeldSet(const MpcNlp& nlp, double release_tolerance) {
+    const Eigen::VectorXd& lo = nlp.lower();
+    const Eigen::VectorXd& hi = nlp.upper();
+    bool changed = false;
+    for (int i = 0; i < n_; ++i) {
+      if (lo[i] == hi[i]) continue;  // fixed by the NLP: always held
+      const bool at_lower = x_[i] <= lo[i], at_upper = x_[i] >= hi[i];
+      if (held_[i]) {
+        if ((at_lower && g_[i] < -release_tolerance) || (at_upper && g_[i] > release_tolerance)) {
+          held_[i] = 0;
+          changed = true;
+        }
+      } else if ((at_lower && g_[i] > 0) || (at_upper && g_[i] < 0)) {
+        held_[i] = 1;
+        changed = true;
+      }
+    }
+    return changed;
+  }
+
+  /// Called after every Ceres iteration: aborts once the NLP has thrown, and ends the round when an
+  /// input that was free and off its bounds at the start of the round has reached a bound, so
+  /// that the active set is revised at once instead of after Ceres' projected steps have stalled.
+  class RoundWatcher final : public ceres::IterationCallback {
+   public:
+    explicit RoundWatcher(CeresMpcSolver* solver) : solver_(solver) {}
+    ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+      CeresMpcSolver& s = *solver_;
+      if (s.residual_ && s.residual_->pending()) return ceres::SOLVER_ABORT;
+      if (summary.iteration == 0 || !summary.step_is_successful) return ceres::SOLVER_CONTINUE;
+      for (int i = 0; i < s.n_; ++i) {
+        if (s.watched_[i] && (s.x_[i] <= (*s.lower_)[i] || s.x_[i] >= (*s.upper_)[i])) {
+          stopped = true;
+          return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+        }
+      }
+      return ceres::SOLVER_CONTINUE;
+    }
+    bool stopped = false;
+
+   private:
+    CeresMpcSolver* solver_;
+  };
+
+  MpcSolveStatus MapTermination() const {
+    switch (summary_.termination_type) {
+      case ceres::CONVERGENCE:
+      case ceres::USER_SUCCESS:
+        return MpcSolveStatus::kSolved;
+      case ceres::NO_CONVERGENCE:
+        // Ceres' two budget messages: "Maximum number of iterations reached. …" and
+        // "Maximum solver time reached. …".
+        return summary_.message.find("time") != std::string::npos ? MpcSolveStatus::kTimeLimit
+                                                                  : MpcSolveStatus::kIterationLimit;
+      case ceres::FAILURE:
+      case ceres::USER_FAILURE:
+        return MpcSolveStatus::kNumericalFailure;
+      default:
+        return MpcSolveStatus::kFailed;
+    }
   }
 
   void DoSolve(MpcNlp& nlp, const issmpc::MpcSolverBudget& budget, MpcSolveResult* result) override {
+    using Clock = std::chrono::steady_clock;
+    const Clock::time_point start = Clock::now();
     const int n = nlp.num_variables();
     const Eigen::VectorXd& lo = nlp.lower();
     const Eigen::VectorXd& hi = nlp.upper();
@@ -145,58 +254,105 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
       return;
     }
     Prepare(nlp);
+    constexpr double kNoBound = std::numeric_limits<double>::max();  // Ceres' "unbounded"
     for (int i = 0; i < n; ++i) {
-      if (lo[i] == hi[i]) continue;  // held by the SubsetManifold at the projected start
-      problem_->SetParameterLowerBound(x_.data(), i, lo[i]);
-      problem_->SetParameterUpperBound(x_.data(), i, hi[i]);
+      const bool fixed = lo[i] == hi[i];  // Ceres refuses equal bounds: held by the manifold instead
+      problem_->SetParameterLowerBound(x_.data(), i, fixed ? -kNoBound : lo[i]);
+      problem_->SetParameterUpperBound(x_.data(), i, fixed ? kNoBound : hi[i]);
+      held_[i] = fixed ? 1 : 0;
     }
     std::copy_n(result->z.data(), n, x_.begin());
     residual_->Bind(&nlp);
+    struct UnbindOnExit {
+      ResidualFunction* f;
+      ~UnbindOnExit() { f->Bind(nullptr); }
+    } unbind{residual_.get()};
 
-    options_.max_num_iterations = budget.max_iterations;
-    options_.max_solver_time_in_seconds = budget.max_time_s;
-    // Ceres' tests: |Δcost|/cost ≤ function_tolerance; ‖x − Π(x − ∇)‖∞ ≤ gradient_tolerance with
-    // ∇ = Jᵀr (half of ∇f); ‖Δx‖ ≤ parameter_tolerance (‖x‖ + parameter_tolerance).
+    // Ceres keeps the iterates in the box by projecting its steps, which stalls when an optimum has
+    // active bounds (the step of the free inputs is computed as if the clamped ones could move). An
+    // outer active-set loop removes that: the inputs at a bound with the gradient pointing out of
+    // the box (KKT: positive multiplier) are held there, Ceres solves for the others, and the
+    // signs are checked again, until the set no longer changes. The start's own active set (a
+    // saturated warm start) is taken at once.
+    Gradient(nlp);
+    if (!r_.allFinite() || !J_.allFinite()) {
+      // Checked here because Ceres reports a failed first evaluation through glog on stderr.
+      result->status = MpcSolveStatus::kNumericalFailure;
+      result->message = "Ceres not started: the residuals or their Jacobian are not finite at the start";
+      return;
+    }
+    UpdateHeldSet(nlp, budget.tolerance);
     options_.function_tolerance = budget.tolerance;
     options_.gradient_tolerance = budget.tolerance;
     options_.parameter_tolerance = budget.tolerance;
-    ceres::Solve(options_, problem_.get(), &summary_);
-    residual_->Bind(nullptr);
+    int iterations = 0;
+    MpcSolveStatus status = MpcSolveStatus::kIterationLimit;
+    bool settled = false;
+    int round = 0;
+    lower_ = &lo;
+    upper_ = &hi;
+    for (; round < max_rounds_ && !settled; ++round) {
+      ApplyHeldSet();
+      for (int i = 0; i < n; ++i) watched_[i] = !held_[i] && x_[i] > lo[i] && x_[i] < hi[i];
+      watcher_.stopped = false;
+      if (static_cast<int>(manifold_set_.size()) < n) {
+        const double left_s = budget.max_time_s - std::chrono::duration<double>(Clock::now() - start).count();
+        if (iterations >= budget.max_iterations || left_s <= 0) {
+          status = iterations >= budget.max_iterations ? MpcSolveStatus::kIterationLimit : MpcSolveStatus::kTimeLimit;
+          break;
+        }
+        options_.max_num_iterations = budget.max_iterations - iterations;
+        options_.max_solver_time_in_seconds = left_s;
+        ceres::Solve(options_, problem_.get(), &summary_);
+        if (residual_->pending()) std::rethrow_exception(residual_->pending());  // Solve() reports it
+        // summary_.iterations holds iteration 0 (the start) and one entry per step, accepted or not.
+        iterations += std::max(0, static_cast<int>(summary_.iterations.size()) - 1);
+        status = MapTermination();
+        if (status != MpcSolveStatus::kSolved) break;
+      }
+      Gradient(nlp);
+      // Settled: Ceres converged (not stopped by the watcher) and the KKT signs keep the set.
+      settled = !UpdateHeldSet(nlp, budget.tolerance) && !watcher_.stopped;
+      if (settled) status = MpcSolveStatus::kSolved;
+    }
+    lower_ = upper_ = nullptr;
 
     std::copy_n(x_.begin(), n, result->z.data());
-    result->iterations = summary_.num_successful_steps + summary_.num_unsuccessful_steps;
-    switch (summary_.termination_type) {
-      case ceres::CONVERGENCE:
-      case ceres::USER_SUCCESS:
-        result->status = MpcSolveStatus::kSolved;
-        break;
-      case ceres::NO_CONVERGENCE:
-        // Ceres' two budget messages: "Maximum number of iterations reached. …" and
-        // "Maximum solver time reached. …".
-        result->status = summary_.message.find("time") != std::string::npos ? MpcSolveStatus::kTimeLimit
-                                                                            : MpcSolveStatus::kIterationLimit;
-        break;
-      case ceres::FAILURE:
-      case ceres::USER_FAILURE:
-        result->status = MpcSolveStatus::kNumericalFailure;
-        break;
-      default:
-        result->status = MpcSolveStatus::kFailed;
-        break;
-    }
+    result->iterations = iterations;
+    result->status = status;
     result->message = "Ceres: ";
-    result->message += ceres::TerminationTypeToString(summary_.termination_type);
-    result->message += " (";
-    result->message += summary_.message;
-    result->message += ")";
+    if (manifold_set_.size() == static_cast<std::size_t>(n) && settled) {
+      result->message += "every input at an active bound";
+    } else {
+      result->message += ceres::TerminationTypeToString(summary_.termination_type);
+      result->message += " (";
+      result->message += summary_.message;
+      result->message += ")";
+    }
+    if (!settled && status == MpcSolveStatus::kIterationLimit && round == max_rounds_) {
+      result->message += "; the active set still changed after max_active_set_rounds";
+    }
+    result->message += "; ";
+    result->message += std::to_string(manifold_set_.size());
+    result->message += " held at bounds, ";
+    result->message += std::to_string(round);
+    result->message += " active-set rounds";
   }
 
   ceres::Solver::Options options_;
   ceres::Solver::Summary summary_;
+  int max_rounds_ = 30;
   std::unique_ptr<ResidualFunction> residual_;  // declared before problem_: outlives it
+  RoundWatcher watcher_;
+  std::unique_ptr<ceres::Manifold> manifold_;  // outlives problem_ (destroyed after it)
   std::unique_ptr<ceres::Problem> problem_;
   std::vector<double> x_;
-  std::vector<int> fixed_;
+  std::vector<char> held_, watched_;
+  const Eigen::VectorXd* lower_ = nullptr;  // the bound NLP's bounds during a solve (for the watcher)
+  const Eigen::VectorXd* upper_ = nullptr;
+  std::vector<int> indices_, manifold_set_;
+  Eigen::VectorXd r_, g_;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J_;
   int n_ = -1, m_ = -1;
 };
 
