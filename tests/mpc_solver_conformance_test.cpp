@@ -1,13 +1,17 @@
 // The mpc_solver conformance suite (STYLE.md, after Drake's optimization_examples): every
 // mpc_solver plugin of the build (and for ipopt each `hessian` option) solves the same test problems
-// with KNOWN optima, derived by hand below, through the seam MpcSolver::Solve. Also here: the seam's
-// own contract (validation, projection, counting, final-point checks) with a scripted fake solver,
-// and the measurement of iterations and solve times reported to the lead.
+// with KNOWN optima, derived by hand below, through the seam MpcSolver::Solve; then the paper's MPC
+// (MpcProblem on the certified fixture LSTM) against a KKT-checked tight reference, and in closed
+// loop with MpcController's warm starts. Also here: the seam's own contract (validation,
+// projection, counting, final-point checks, no allocation) with a scripted fake solver, and two
+// measurements (DISABLED_: run with --gtest_also_run_disabled_tests): Ipopt's warm-start tuning
+// and per-plugin iterations and solve times.
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
 #include <Eigen/QR>
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -28,8 +32,57 @@
 #include "issmpc/plugin.h"
 #include "test_util.h"
 
+// ---- allocation counter (as in tests/mpc_test.cpp) ------------------------------------------------
+// Eigen allocates with std::malloc, so the counter interposes malloc itself (glibc exports
+// __libc_malloc & co.); operator new goes through malloc too. Not with sanitizers.
+#if defined(__SANITIZE_ADDRESS__)
+#define ISSMPC_NO_MALLOC_COUNTER 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(memory_sanitizer)
+#define ISSMPC_NO_MALLOC_COUNTER 1
+#endif
+#endif
+#if !defined(ISSMPC_NO_MALLOC_COUNTER) && defined(__GLIBC__)
+#define ISSMPC_MALLOC_COUNTER 1
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void* malloc(size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_malloc(n);
+}
+void* calloc(size_t n, size_t s) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_calloc(n, s);
+}
+void* realloc(void* p, size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  return __libc_realloc(p, n);
+}
+}
+#endif
+
 namespace issmpc {
 namespace {
+
+/// Heap allocations between Start() and Stop() (−1 when the counter is unavailable).
+long CountAllocations(const std::function<void()>& f) {
+#ifdef ISSMPC_MALLOC_COUNTER
+  g_allocations = 0;
+  g_counting = true;
+  f();
+  g_counting = false;
+  return g_allocations.load();
+#else
+  f();
+  return -1;
+#endif
+}
 
 using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -607,6 +660,8 @@ TEST_P(MpcSolverConformance, MicrosecondTimeLimitIsHandled) {
   MpcSolverBudget budget = Roomy();
   budget.max_time_s = 1e-6;
   const MpcSolveResult r = Run(*nlp, Eigen::VectorXd::Zero(LinearMpc::kN), budget);
+  std::printf("  %s, max_time_s = 1e-6: %s after %d iterations, %.3f ms (%s)\n", GetParam().label.c_str(),
+              ToString(r.status), r.iterations, 1e3 * r.solve_time_s, r.message.c_str());
   EXPECT_TRUE(r.status == MpcSolveStatus::kTimeLimit || r.usable()) << ToString(r.status) << ": " << r.message;
   if (r.usable()) {
     const Eigen::VectorXd z_star = AffineLeastSquaresMinimiser(*nlp);
@@ -659,6 +714,7 @@ TEST_P(MpcSolverConformance, NonFiniteCostIsNotUsable) {
   NanNlp nlp;
   MpcSolveResult r;
   ASSERT_NO_THROW(solver_->Solve(nlp, Eigen::VectorXd::Zero(3), Roomy(), &r));
+  std::printf("  %s, f = NaN: %s (%s)\n", GetParam().label.c_str(), ToString(r.status), r.message.c_str());
   EXPECT_FALSE(r.usable()) << ToString(r.status) << ": " << r.message;
   EXPECT_TRUE(r.z.allFinite());
 }
@@ -866,21 +922,27 @@ TEST(MpcSolverMeasurement, DISABLED_IterationsAndSolveTimes) {
       {"e2_lstm_mpc_6_to_8", [] { return std::unique_ptr<MpcNlp>(FixtureProblem(6.0, 8.0)); },
        FixtureReference(6.0, 8.0).u_bar_plan},
   };
-  std::printf("%-20s %-24s %6s %6s %10s %10s %-18s\n", "solver", "problem", "iters", "evals", "median_ms", "min_ms",
-              "status");
+  std::printf("%-20s %-24s %6s %6s %10s %10s %7s %-18s\n", "solver", "problem", "iters", "evals", "median_ms", "min_ms",
+              "mallocs", "status");
   for (const SolverCase& c : AllSolverCases()) {
     auto solver = MakeSolver(c.plugin, c.options);
     for (const Problem& pr : problems) {
       auto nlp = pr.make();
       std::vector<double> times;
       MpcSolveResult r;
+      long allocations = 0;
       for (int k = 0; k < kRepeats; ++k) {
-        solver->Solve(*nlp, pr.z0, MpcSolverBudget{}, &r);
+        const MpcSolverBudget budget;
+        if (k == kRepeats - 1) {
+          allocations = CountAllocations([&] { solver->Solve(*nlp, pr.z0, budget, &r); });
+        } else {
+          solver->Solve(*nlp, pr.z0, budget, &r);
+        }
         times.push_back(r.solve_time_s);
       }
-      std::printf("%-20s %-24s %6d %6d %10.3f %10.3f %-18s\n", c.label.c_str(), pr.name, r.iterations,
+      std::printf("%-20s %-24s %6d %6d %10.3f %10.3f %7ld %-18s\n", c.label.c_str(), pr.name, r.iterations,
                   r.cost_evaluations, 1e3 * Median(times), 1e3 * *std::min_element(times.begin(), times.end()),
-                  ToString(r.status));
+                  allocations, ToString(r.status));
     }
     MpcSolverBudget budget;
     budget.max_time_s = 10;
@@ -929,6 +991,21 @@ TEST(MpcSolverNlopt, DerivativeFreeAlgorithmIsRefusedWithTheAllowedList) {
       EXPECT_NE(msg.find("LD_MMA"), std::string::npos) << msg;
     }
   }
+}
+
+TEST(MpcSolverCeres, ActiveSetNeedsItsRounds) {
+  // Problem (b2) needs a second round (z₁ held at its upper bound, then z₂, z₃ solved): one round is
+  // not enough and says so; the default settles at the derived optimum (1, 0, 0.2).
+  if (!test::BuildRegistry().Has(PluginCategory::kMpcSolver, "ceres")) GTEST_SKIP() << "ceres not built";
+  auto nlp = ConvexCoupledActive();
+  MpcSolveResult r;
+  MakeSolver("ceres", {{"max_active_set_rounds", "1"}})->Solve(*nlp, Eigen::VectorXd::Zero(3), Roomy(), &r);
+  EXPECT_EQ(r.status, MpcSolveStatus::kIterationLimit) << r.message;
+  EXPECT_NE(r.message.find("the active set still changed after max_active_set_rounds"), std::string::npos) << r.message;
+  MakeSolver("ceres", {})->Solve(*nlp, Eigen::VectorXd::Zero(3), Roomy(), &r);
+  EXPECT_EQ(r.status, MpcSolveStatus::kSolved) << r.message;
+  EXPECT_LE((r.z - Vec({1, 0, 0.2})).lpNorm<Eigen::Infinity>(), kZTol) << r.message;
+  EXPECT_NE(r.message.find("1 held at bounds"), std::string::npos) << r.message;
 }
 
 TEST(MpcSolverIpopt, UnknownHessianChoiceIsRefused) {
@@ -1073,6 +1150,32 @@ TEST(MpcSolverSeam, ExceptionsBecomeFailedStatus) {
   s.script = [](MpcNlp&, const MpcSolverBudget&, MpcSolveResult*) { throw 42; };
   ASSERT_NO_THROW(s.Solve(*nlp, Eigen::VectorXd::Zero(3), MpcSolverBudget{}, &r));
   EXPECT_EQ(r.status, MpcSolveStatus::kFailed);
+}
+
+TEST(MpcSolverSeam, DoesNotAllocateAfterTheFirstSolve) {
+  // The seam itself (validation, projection, counting, timing, checks, objective) and the
+  // Gauss–Newton Hessian reuse their storage: a second solve of the same size allocates nothing.
+  // (The NLP is the linear MPC (d), whose own evaluations do not allocate.)
+  auto nlp = LinearMpcSaturated();
+  ScriptedSolver s;
+  s.script = [](MpcNlp& nlp, const MpcSolverBudget&, MpcSolveResult* r) {
+    double H[100];
+    nlp.GaussNewtonHessian(r->z.data(), H);
+    r->z[0] = 1;
+    r->status = MpcSolveStatus::kSolved;
+    r->message = "ok";
+  };
+  const Eigen::VectorXd z0 = Eigen::VectorXd::Constant(LinearMpc::kN, 3);
+  MpcSolveResult r;
+  s.Solve(*nlp, z0, MpcSolverBudget{}, &r);
+  const MpcSolverBudget budget;
+  const long allocations = CountAllocations([&] { s.Solve(*nlp, z0, budget, &r); });
+  if (allocations < 0) GTEST_SKIP() << "no allocation counter in this build";
+  EXPECT_EQ(allocations, 0);
+  // The counter sees allocations at all (a resized result vector is one).
+  MpcSolveResult fresh;
+  EXPECT_GE(CountAllocations([&] { s.Solve(*nlp, z0, budget, &fresh); }), 1);
+  EXPECT_EQ(r.status, MpcSolveStatus::kSolved) << r.message;
 }
 
 TEST(MpcSolverSeam, StatusNames) {

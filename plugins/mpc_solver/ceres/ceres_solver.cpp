@@ -287,7 +287,7 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
     options_.parameter_tolerance = budget.tolerance;
     int iterations = 0;
     MpcSolveStatus status = MpcSolveStatus::kIterationLimit;
-    bool settled = false;
+    bool settled = false, ceres_ran = false, out_of_budget = false;
     int round = 0;
     lower_ = &lo;
     upper_ = &hi;
@@ -299,11 +299,13 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
         const double left_s = budget.max_time_s - std::chrono::duration<double>(Clock::now() - start).count();
         if (iterations >= budget.max_iterations || left_s <= 0) {
           status = iterations >= budget.max_iterations ? MpcSolveStatus::kIterationLimit : MpcSolveStatus::kTimeLimit;
+          out_of_budget = true;
           break;
         }
         options_.max_num_iterations = budget.max_iterations - iterations;
         options_.max_solver_time_in_seconds = left_s;
         ceres::Solve(options_, problem_.get(), &summary_);
+        ceres_ran = true;
         if (residual_->pending()) std::rethrow_exception(residual_->pending());  // Solve() reports it
         // summary_.iterations holds iteration 0 (the start) and one entry per step, accepted or not.
         iterations += std::max(0, static_cast<int>(summary_.iterations.size()) - 1);
@@ -316,6 +318,10 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
       if (settled) status = MpcSolveStatus::kSolved;
     }
     lower_ = upper_ = nullptr;
+    // The loop ran out of rounds (a Ceres stop or a budget break leaves it earlier).
+    const bool rounds_exhausted =
+        !settled && !out_of_budget && round == max_rounds_ && (status == MpcSolveStatus::kSolved || !ceres_ran);
+    if (rounds_exhausted) status = MpcSolveStatus::kIterationLimit;
 
     std::copy_n(x_.begin(), n, result->z.data());
     result->iterations = iterations;
@@ -323,14 +329,17 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
     result->message = "Ceres: ";
     if (manifold_set_.size() == static_cast<std::size_t>(n) && settled) {
       result->message += "every input at an active bound";
+    } else if (out_of_budget) {
+      result->message += status == MpcSolveStatus::kTimeLimit ? "wall-clock budget max_time_s reached"
+                                                              : "iteration budget max_iterations reached";
+      result->message += ceres_ran ? " between active-set rounds" : " before Ceres started";
+    } else if (rounds_exhausted) {
+      result->message += "the active set still changed after max_active_set_rounds";
     } else {
       result->message += ceres::TerminationTypeToString(summary_.termination_type);
       result->message += " (";
       result->message += summary_.message;
       result->message += ")";
-    }
-    if (!settled && status == MpcSolveStatus::kIterationLimit && round == max_rounds_) {
-      result->message += "; the active set still changed after max_active_set_rounds";
     }
     result->message += "; ";
     result->message += std::to_string(manifold_set_.size());
@@ -362,7 +371,8 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "ceres";
   descriptor.description =
-      "Ceres Solver bounded Levenberg-Marquardt (dense QR) on the MPC's sum of squares, exact residual Jacobian";
+      "Ceres Solver bounded Levenberg-Marquardt (dense QR, exact residual Jacobian) on the MPC's sum of squares, with "
+      "an active-set loop for saturated inputs";
   descriptor.options = Schema();
   registrar.Add<issmpc::MpcSolver, CeresMpcSolver>(std::move(descriptor));
 }

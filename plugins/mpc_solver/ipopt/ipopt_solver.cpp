@@ -14,7 +14,8 @@
 // z_L = max(∇f, 0), z_U = max(−∇f, 0)), and the push away from the bounds is small
 // (warm_start_bound_push), so a start with inputs at a bound (saturated plan) is not moved far into
 // the interior. Values are from the measurement in tests/mpc_solver_conformance_test.cpp
-// (IpoptWarmStartMeasurement).
+// (MpcSolverMeasurement.DISABLED_IpoptWarmStartTuning): on 60 closed-loop solves of the paper's MPC
+// on the fixture LSTM, 216 iterations with these defaults against 379 for a cold start.
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
