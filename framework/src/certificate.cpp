@@ -2,9 +2,13 @@
 
 #include <cmath>
 #include <complex>
+#include <string>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <Eigen/SVD>
+
+#include "issmpc/error.h"
 
 namespace issmpc {
 namespace {
@@ -66,6 +70,15 @@ double GateNormRow(const LstmModel& m, LstmGate g, double u_max, int* row) {
 }
 
 double Sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
+
+// δ·log Σ exp(v_j/δ) and its gradient (the softmax weights), shifted by the maximum (no overflow).
+double LogSumExp(const Eigen::VectorXd& v, double delta, Eigen::VectorXd* weights) {
+  const double top = v.maxCoeff();
+  *weights = ((v.array() - top) / delta).exp().matrix();
+  const double sum = weights->sum();
+  *weights /= sum;
+  return top + delta * std::log(sum);
+}
 
 }  // namespace
 
@@ -163,6 +176,76 @@ void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, dou
       const Eigen::VectorXd u1 = svd[g].matrixU().col(0), v1 = svd[g].matrixV().col(0);
       for (int c = 0; c < n; ++c)
         for (int jj = 0; jj < n; ++jj) (*grad)[m.offset_U() + c * 4 * n + g * n + jj] += k_norm * u1[jj] * v1[c];
+    }
+  }
+}
+
+void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double delta, double* r1, double* r2,
+                                     Eigen::VectorXd* g1, Eigen::VectorXd* g2) {
+  if (!(delta >= 0) || !std::isfinite(delta)) {
+    throw InputError("SmoothDeltaIssResidualGradients: smoothing must be finite and >= 0, got " +
+                     std::to_string(delta));
+  }
+  if (delta == 0) {
+    DeltaIssResidualGradients(m, u_max, r1, r2, g1, g2);
+    return;
+  }
+  const int n = m.nx(), nu = m.nu();
+  const double d2 = delta * delta;
+  // Smooth ∞-norm of gate g: S̃_g = LSE_δ over rows j of Σ_k √(a_jk² + δ²), a = [W_g u_max, U_g, b_g].
+  // dS̃_g/da_jk = w_j · a_jk / √(a_jk² + δ²) (w = softmax weights of the rows).
+  double s[4], norms[4];
+  Eigen::VectorXd row_w[4];
+  Eigen::MatrixXd dnorm[4];  // ∂‖U_g‖~/∂U_g
+  for (int g = 0; g < 4; ++g) {
+    const auto gate = static_cast<LstmGate>(g);
+    const Eigen::ArrayXXd aw = m.Wg(gate).array() * u_max, au = m.Ug(gate).array(), ab = m.bg(gate).array();
+    const Eigen::VectorXd rows = ((aw.square() + d2).sqrt().rowwise().sum() + (au.square() + d2).sqrt().rowwise().sum() +
+                                  (ab.square() + d2).sqrt())
+                                     .matrix();
+    s[g] = LogSumExp(rows, delta, &row_w[g]);
+    // ‖U_g‖~ = √(L + δ²), L = δ²·log Σ_k exp(λ_k/δ²), λ_k eigenvalues of M = U_gᵀU_g.
+    // ∂L/∂M = V diag(softmax) Vᵀ (a smooth spectral function), ∂L/∂U_g = 2 U_g ∂L/∂M.
+    const Eigen::MatrixXd M = m.Ug(gate).transpose() * m.Ug(gate);
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(M);
+    Eigen::VectorXd lw;
+    const double L = LogSumExp(eig.eigenvalues(), d2, &lw);
+    norms[g] = std::sqrt(std::max(L, 0.0) + d2);
+    if (g1 || g2) {
+      dnorm[g] = (2.0 / (2.0 * norms[g])) * m.Ug(gate) * (eig.eigenvectors() * lw.asDiagonal() * eig.eigenvectors().transpose());
+    }
+  }
+  const double sf = Sigmoid(s[kGateF]), si = Sigmoid(s[kGateI]), so = Sigmoid(s[kGateO]), scc = std::tanh(s[kGateC]);
+  Dual one_minus_sf(Sigmoid(-s[kGateF]));
+  one_minus_sf.d[0] = -1.0;
+  const Derived d = Derive(Dual::Var(sf, 0), one_minus_sf, Dual::Var(si, 1), Dual::Var(so, 2), Dual::Var(scc, 3),
+                           Dual::Var(norms[kGateF], 4), Dual::Var(norms[kGateI], 5), Dual::Var(norms[kGateO], 6),
+                           Dual::Var(norms[kGateC], 7));
+  *r1 = d.r1.v;
+  *r2 = d.r2.v;
+  if (!g1 && !g2) return;
+  const double ds[4] = {sf * (1 - sf), si * (1 - si), so * (1 - so), 1 - scc * scc};
+  for (int which = 0; which < 2; ++which) {
+    Eigen::VectorXd* grad = which == 0 ? g1 : g2;
+    if (!grad) continue;
+    const auto& dr = which == 0 ? d.r1.d : d.r2.d;
+    grad->setZero(m.num_params());
+    for (int g = 0; g < 4; ++g) {
+      const double k_inf = dr[g] * ds[g];
+      const double k_norm = dr[4 + g];
+      for (int j = 0; j < n; ++j) {
+        const int r = g * n + j;  // row in the stacked weights
+        const double kw = k_inf * row_w[g][j];
+        for (int c = 0; c < nu; ++c) {
+          const double a = m.W(r, c) * u_max;
+          (*grad)[m.offset_W() + c * 4 * n + r] += kw * u_max * a / std::sqrt(a * a + d2);
+        }
+        for (int c = 0; c < n; ++c) {
+          const double a = m.U(r, c);
+          (*grad)[m.offset_U() + c * 4 * n + r] += kw * a / std::sqrt(a * a + d2) + k_norm * dnorm[g](j, c);
+        }
+        (*grad)[m.offset_b() + r] += kw * m.b[r] / std::sqrt(m.b[r] * m.b[r] + d2);
+      }
     }
   }
 }

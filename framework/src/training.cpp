@@ -108,6 +108,74 @@ double TrainingProblem::Penalty(const LstmModel& model, Eigen::VectorXd* gradien
   return p;
 }
 
+double TrainingProblem::SmoothedPenalty(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient,
+                                        double* r1_out, double* r2_out) const {
+  if (smoothing == 0) return Penalty(model, gradient, r1_out, r2_out);
+  double r[2];
+  Eigen::VectorXd g[2];
+  SmoothDeltaIssResidualGradients(model, options_.u_max, smoothing, &r[0], &r[1], gradient ? &g[0] : nullptr,
+                                  gradient ? &g[1] : nullptr);
+  if (r1_out) *r1_out = r[0];
+  if (r2_out) *r2_out = r[1];
+  // ERRATA.md item 9 written as (ρ⁺ + ρ⁻)·max(s, 0) − ρ⁻·s, s = r + ε, with max(s, 0) replaced by its
+  // smooth upper bound δ·softplus(s/δ) = δ·(max(s/δ, 0) + log(1 + exp(−|s|/δ))). Its minimum moves
+  // from s = 0 to s = δ·log(ρ⁻/ρ⁺) < 0 (deeper inside the certified region).
+  const double wsum = options_.rho_plus + options_.rho_minus;
+  double p = 0;
+  if (gradient) gradient->setZero(model.num_params());
+  for (int j = 0; j < 2; ++j) {
+    const double s = r[j] + options_.clearance, x = s / smoothing;
+    const double softplus = std::max(x, 0.0) + std::log1p(std::exp(-std::abs(x)));
+    const double logistic = x >= 0 ? 1.0 / (1.0 + std::exp(-x)) : std::exp(x) / (1.0 + std::exp(x));
+    p += wsum * smoothing * softplus - options_.rho_minus * s;
+    if (gradient) *gradient += (wsum * logistic - options_.rho_minus) * g[j];
+  }
+  return p;
+}
+
+double TrainingProblem::SmoothedLoss(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient,
+                                     LossParts* parts) const {
+  if (!(smoothing >= 0) || !std::isfinite(smoothing)) {
+    throw InputError("TrainingProblem::SmoothedLoss: smoothing must be finite and >= 0, got " +
+                     std::to_string(smoothing));
+  }
+  if (smoothing == 0) return Loss(model, gradient, parts);
+  const double mse = TrainMse(model, gradient);
+  Eigen::VectorXd pg;
+  const double pen = SmoothedPenalty(model, smoothing, gradient ? &pg : nullptr, nullptr, nullptr);
+  if (gradient) *gradient += pg;
+  if (parts) {
+    double r1 = 0, r2 = 0;
+    const double exact = Penalty(model, nullptr, &r1, &r2);
+    *parts = {mse, exact, r1, r2};
+  }
+  return mse + pen;
+}
+
+double TrainingProblem::TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const {
+  const int E = num_train();
+  const int P = model.num_params();
+  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
+  ParallelFor(E, options_.jobs, [&](int e) {
+    Eigen::VectorXd* g = nullptr;
+    if (gradient) {
+      impl_->grads[e].setZero(P);
+      g = &impl_->grads[e];
+    }
+    impl_->values[e] =
+        impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, g);
+  });
+  double mse = 0;
+  for (int e = 0; e < E; ++e) mse += impl_->values[e];
+  mse /= E;
+  if (gradient) {
+    gradient->setZero(P);
+    for (int e = 0; e < E; ++e) *gradient += impl_->grads[e];
+    *gradient /= E;
+  }
+  return mse;
+}
+
 double TrainingProblem::Loss(const LstmModel& model, Eigen::VectorXd* gradient, LossParts* parts) const {
   const int E = num_train();
   const int P = model.num_params();

@@ -49,6 +49,19 @@ LstmCertificate Certify(const LstmModel& model, double u_max = 1.0);
 void DeltaIssResidualGradients(const LstmModel& model, double u_max, double* r1, double* r2,
                                Eigen::VectorXd* grad_r1, Eigen::VectorXd* grad_r2);
 
+/// Smooth UPPER bounds r̃1 ≥ r1, r̃2 ≥ r2 of the δISS residuals and their exact gradients, for
+/// gradient-based training away from the kinks of the exact r (|a| at a = 0 in the ∞-norm rows, the
+/// maximum over rows, the top singular value at ties or at U = 0). With smoothing δ > 0:
+///   |a|              → √(a² + δ²)                              (≥ |a|, error ≤ δ)
+///   max_j s_j        → δ·log Σ_j exp(s_j/δ)                     (≥ max, error ≤ δ·log n_x)
+///   ‖U‖₂ = √λmax(UᵀU) → √(δ²·log Σ_k exp(λ_k/δ²) + δ²)           (≥ ‖U‖₂, error ≤ δ·√(1 + log n_x))
+/// Every bound σ̄_g^•, σ̄_c^c, ‖U_•‖ is then an upper bound of the exact one, and r1, r2 are
+/// nondecreasing in every bound wherever ¼·σ̄_c^x·‖U_o‖ ≤ 1 (always when ‖U_o‖ ≤ 4), so r̃_j ≥ r_j
+/// there: r̃_j < 0 certifies δISS (Prop. 2). r̃ → r as δ → 0; δ = 0 gives the exact r and the
+/// subgradients of DeltaIssResidualGradients. Throws InputError if δ < 0 or not finite.
+void SmoothDeltaIssResidualGradients(const LstmModel& model, double u_max, double smoothing, double* r1, double* r2,
+                                     Eigen::VectorXd* grad_r1, Eigen::VectorXd* grad_r2);
+
 /// Spectral radius of a 2 × 2 matrix.
 double SpectralRadius2(const Eigen::Matrix2d& m);
 

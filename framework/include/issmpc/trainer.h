@@ -65,6 +65,17 @@ class TrainingProblem {
   };
   /// Full loss L(θ) and, if `gradient` is given, ∂L/∂θ (overwritten). Experiments in parallel.
   double Loss(const LstmModel& model, Eigen::VectorXd* gradient, LossParts* parts = nullptr) const;
+  /// Smoothed loss for gradient-based trainers: the same MSE term plus the penalty with r_j replaced by
+  /// the smooth upper bounds r̃_j of SmoothDeltaIssResidualGradients (certificate.h) and the hinge
+  /// max(s, 0) of ERRATA.md item 9 by its upper bound δ·log(1 + exp(s/δ)); C¹ (indeed C^∞ away from
+  /// degenerate cases) in θ, ≥ Loss, and equal to Loss for `smoothing` δ = 0. `gradient` (overwritten)
+  /// is that of the smoothed loss; `parts` holds the EXACT mse, penalty, r1, r2 (so that
+  /// parts->mse + parts->penalty = Loss(θ)). Throws InputError if δ < 0 or not finite.
+  double SmoothedLoss(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient,
+                      LossParts* parts = nullptr) const;
+  /// The smoothed δISS penalty alone (gradient overwritten); r̃1, r̃2 (upper bounds of r1, r2) if given.
+  double SmoothedPenalty(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient, double* r1_smooth,
+                         double* r2_smooth) const;
   /// Mini-batch loss MSE_e + penalty for one training experiment (gradient overwritten).
   double ExperimentLoss(const LstmModel& model, int e, Eigen::VectorXd* gradient, LossParts* parts = nullptr) const;
   /// The δISS penalty alone (gradient overwritten).
@@ -81,6 +92,8 @@ class TrainingProblem {
   LstmModel InitialModel(std::uint64_t seed) const;
 
  private:
+  /// Mean training MSE and, if given, its gradient (overwritten).
+  double TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
   TrainingOptions options_;

@@ -51,6 +51,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <memory>
@@ -142,6 +143,21 @@ std::vector<OptionSpec> Schema() {
                          "lbfgs method: 'lbfgs' = limited memory (lbfgs_rank pairs); 'bfgs' = dense BFGS "
                          "(a 260 x 260 matrix for n_x = 7; measured 0.3 % FIT below lbfgs_rank = 1000)",
                          {"lbfgs", "bfgs"}),
+      OptionSpec::Double("smoothing", 0.0,
+                         "lbfgs: initial smoothing delta of the delta-ISS penalty (continuation, 0 = off): L-BFGS "
+                         "minimises TrainingProblem::SmoothedLoss, whose r1, r2 are smooth UPPER bounds of the exact "
+                         "ones (|a| -> sqrt(a^2 + delta^2), row max -> log-sum-exp, ||U|| -> smooth top singular "
+                         "value, hinge -> softplus; certificate.h), so every iterate with smoothed r < 0 is certified, "
+                         "and the line search meets no kinks; then delta is multiplied by smoothing_reduction for "
+                         "smoothing_stages stages, and a last stage runs on the exact loss",
+                         0.0, 1.0),
+      OptionSpec::Double("smoothing_reduction", 0.1,
+                         "lbfgs with smoothing > 0: factor applied to delta after each stage of the continuation",
+                         0.0, 1.0, true),
+      OptionSpec::Int("smoothing_stages", 3,
+                      "lbfgs with smoothing > 0: number of smoothed stages (delta, delta*k, delta*k^2, ...; k = "
+                      "smoothing_reduction) before the final stage on the exact loss",
+                      1, 20),
       OptionSpec::Int("early_stopping_patience", 0,
                       "stop a restart after this many iterations without improvement of the validation MSE "
                       "(the paper's early-stopping rule; rejected LM steps count as iterations); 0 = off",
@@ -161,6 +177,8 @@ struct Settings {
   int lbfgs_rank = 1000;
   bool dense_bfgs = false;
   int early_stopping_patience = 0;
+  double smoothing = 0.0, smoothing_reduction = 0.1;
+  int smoothing_stages = 3;
 };
 
 Settings SettingsFrom(const issmpc::Options& o) {
@@ -178,6 +196,9 @@ Settings SettingsFrom(const issmpc::Options& o) {
   s.lbfgs_rank = static_cast<int>(o.GetInt("lbfgs_rank"));
   s.dense_bfgs = o.GetString("hessian_approximation") == "bfgs";
   s.early_stopping_patience = static_cast<int>(o.GetInt("early_stopping_patience"));
+  s.smoothing = o.GetDouble("smoothing");
+  s.smoothing_reduction = o.GetDouble("smoothing_reduction");
+  s.smoothing_stages = static_cast<int>(o.GetInt("smoothing_stages"));
   return s;
 }
 
@@ -432,14 +453,19 @@ class CertificateResiduals final : public ceres::CostFunction {
 // callback does not evaluate the loss a second time at the accepted point.
 class FullLoss final : public ceres::FirstOrderFunction {
  public:
-  FullLoss(const TrainingProblem& problem, const LstmModel& shape)
-      : problem_(problem), model_(shape), grad_(shape.num_params()), last_theta_(shape.num_params()) {}
+  /// `smoothing` δ ≥ 0: Ceres minimises TrainingProblem::SmoothedLoss (δ = 0: the exact loss).
+  FullLoss(const TrainingProblem& problem, const LstmModel& shape, double smoothing = 0.0)
+      : problem_(problem),
+        model_(shape),
+        grad_(shape.num_params()),
+        last_theta_(shape.num_params()),
+        smoothing_(smoothing) {}
 
   bool Evaluate(const double* parameters, double* cost, double* gradient) const override {
     model_.SetParams(parameters);
     last_valid_ = false;
     try {
-      *cost = problem_.Loss(model_, gradient ? &grad_ : nullptr, &last_parts_);
+      *cost = problem_.SmoothedLoss(model_, smoothing_, gradient ? &grad_ : nullptr, &last_parts_);
     } catch (const std::exception& ex) {
       error_ = ex.what();
       return false;
@@ -450,7 +476,7 @@ class FullLoss final : public ceres::FirstOrderFunction {
     }
     if (gradient) Eigen::Map<Eigen::VectorXd>(gradient, grad_.size()) = grad_;
     std::copy(parameters, parameters + last_theta_.size(), last_theta_.data());
-    last_loss_ = *cost;
+    last_loss_ = last_parts_.mse + last_parts_.penalty;  // the exact loss, also when smoothed
     last_valid_ = true;
     return true;
   }
@@ -476,6 +502,7 @@ class FullLoss final : public ceres::FirstOrderFunction {
   mutable double last_loss_ = 0;
   mutable bool last_valid_ = false, non_finite_ = false;
   mutable std::string error_;
+  double smoothing_;
 };
 
 // ---- iteration callback ---------------------------------------------------------------------------
@@ -609,6 +636,8 @@ class CeresTrainer final : public issmpc::Trainer {
     const issmpc::TrainingOptions& o = problem.options();
     std::vector<double> theta(initial.num_params());
     initial.GetParams(theta.data());
+    if (!settings_.lm && settings_.smoothing > 0)
+      return TrainContinuation(problem, initial, restart, monitor, theta.data(), message);
     if (!settings_.lm)
       return TrainLbfgs(problem, initial, restart, monitor, 0, o.max_iterations, theta.data(), message);
     int offset = 0;
@@ -633,6 +662,30 @@ class CeresTrainer final : public issmpc::Trainer {
     return p.status;
   }
 
+  // Continuation on the smoothing δ of the penalty (TrainingProblem::SmoothedLoss): stages δ, δk, δk², …,
+  // each L-BFGS to convergence from the previous stage's end, then one stage on the exact loss. Every
+  // iterate is reported with its exact loss and r, and the monitor keeps the best certified one.
+  TrainingStatus TrainContinuation(const TrainingProblem& problem, const LstmModel& shape, int restart,
+                                   TrainingMonitor* monitor, double* theta, std::string* message) const {
+    const issmpc::TrainingOptions& o = problem.options();
+    int offset = 0;
+    double delta = settings_.smoothing;
+    std::string text;
+    TrainingStatus s = TrainingStatus::kConverged;
+    for (int stage = 0; stage <= settings_.smoothing_stages; ++stage) {
+      const double d = stage == settings_.smoothing_stages ? 0.0 : delta;
+      std::string t;
+      s = TrainLbfgs(problem, shape, restart, monitor, offset, o.max_iterations, theta, &t, &offset, d);
+      char head[64];
+      std::snprintf(head, sizeof(head), "smoothing %.3g: ", d);
+      text += std::string(stage > 0 ? "; " : "") + head + t;
+      if (s != TrainingStatus::kConverged || monitor->out_of_time() || offset >= o.max_iterations) break;
+      delta *= settings_.smoothing_reduction;
+    }
+    *message = text;
+    return s;
+  }
+
   // L-BFGS from iteration `offset` up to iteration `last`, with fresh memory whenever it stops on its
   // own tolerances after real progress: the loss is piecewise smooth (∞-norm rows, singular values
   // and |·| in r1, r2), and at a kink L-BFGS' line search can end in steps below parameter_tolerance
@@ -641,11 +694,11 @@ class CeresTrainer final : public issmpc::Trainer {
   // reached 96.3 %). Converged for good when a fresh start stops within 2 iterations.
   TrainingStatus TrainLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart,
                             TrainingMonitor* monitor, int offset, int last, double* theta, std::string* message,
-                            int* last_reported = nullptr) const {
+                            int* last_reported = nullptr, double smoothing = 0.0) const {
     int starts = 0;
     Phase p;
     while (true) {
-      p = RunLbfgs(problem, shape, restart, monitor, last - offset, offset, theta);
+      p = RunLbfgs(problem, shape, restart, monitor, last - offset, offset, theta, smoothing);
       ++starts;
       const int done = p.last_iteration - offset;
       offset = p.last_iteration;
@@ -726,9 +779,9 @@ class CeresTrainer final : public issmpc::Trainer {
   }
 
   Phase RunLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart, TrainingMonitor* monitor,
-                 int max_iterations, int offset, double* theta) const {
+                 int max_iterations, int offset, double* theta, double smoothing) const {
     const issmpc::TrainingOptions& o = problem.options();
-    auto* loss = new FullLoss(problem, shape);  // owned by `gp`
+    auto* loss = new FullLoss(problem, shape, smoothing);  // owned by `gp`
     ceres::GradientProblem gp(loss);
     Reporter reporter(problem, shape, theta, restart, monitor, settings_.early_stopping_patience, loss, offset);
     ceres::GradientProblemSolver::Options so;
