@@ -126,7 +126,9 @@ void ExpectConsistent(const TrainingResult& r) {
 const KeyValues kPureLm = {{"method", "lm"}, {"lbfgs_warm_start_iterations", "0"}};
 const KeyValues kDirectLm = {{"method", "lm"}, {"lbfgs_warm_start_iterations", "0"}, {"delta_iss", "penalty"}};
 const KeyValues kWarmLm = {{"method", "lm"}, {"lbfgs_warm_start_iterations", "20"}};
-const KeyValues kLbfgs = {{"method", "lbfgs"}};
+const KeyValues kLbfgs = {{"method", "lbfgs"}, {"smoothing", "0"}};
+// L-BFGS on the smoothed penalty with continuation (smoothing > 0).
+const KeyValues kSmoothLbfgs = {{"method", "lbfgs"}, {"smoothing", "0.01"}, {"smoothing_stages", "2"}};
 
 TEST(TrainerCeres, IsRegisteredWithDocumentedOptions) {
   const PluginDescriptor& d = Descriptor();
@@ -139,7 +141,8 @@ TEST(TrainerCeres, IsRegisteredWithDocumentedOptions) {
   }
   for (const char* name : {"method", "delta_iss", "linear_solver", "penalty_weight", "function_tolerance",
                            "gradient_tolerance", "parameter_tolerance", "initial_trust_region_radius", "lbfgs_rank",
-                           "lbfgs_warm_start_iterations", "freeze_below", "early_stopping_patience"}) {
+                           "lbfgs_warm_start_iterations", "freeze_below", "early_stopping_patience", "smoothing",
+                           "smoothing_reduction", "smoothing_stages"}) {
     EXPECT_TRUE(by_name.count(name)) << name;
   }
   const Options defaults = Options::Defaults(d.options);
@@ -152,7 +155,7 @@ TEST(TrainerCeres, IsRegisteredWithDocumentedOptions) {
 
 std::string MethodName(const ::testing::TestParamInfo<KeyValues>& info) {
   const KeyValues& kv = info.param;
-  if (kv.at("method") == "lbfgs") return "Lbfgs";
+  if (kv.at("method") == "lbfgs") return kv.at("smoothing") == "0" ? "Lbfgs" : "SmoothLbfgs";
   if (kv.count("delta_iss")) return "DirectLm";
   return kv.at("lbfgs_warm_start_iterations") == "0" ? "Lm" : "WarmLm";
 }
@@ -291,9 +294,11 @@ TEST_P(TrainerCeresMethod, OverflowingDataNeverGivesANonFiniteUsableModel) {
   for (const TrainingIteration& it : r.log) EXPECT_FALSE(std::isfinite(it.loss));
 }
 
-INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresMethod, ::testing::Values(kPureLm, kDirectLm, kWarmLm, kLbfgs),
+INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresMethod, ::testing::Values(kPureLm, kDirectLm, kWarmLm, kLbfgs,
+                                                                           kSmoothLbfgs),
                          MethodName);
-INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresFit, ::testing::Values(kPureLm, kWarmLm, kLbfgs), MethodName);
+INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresFit, ::testing::Values(kPureLm, kWarmLm, kLbfgs, kSmoothLbfgs),
+                         MethodName);
 
 TEST(TrainerCeres, DirectPenaltyStallsWhereTheLiftedOneDoesNot) {
   // Why delta_iss = lifted is the default: the same LM from the same start, with the δISS penalty as
@@ -342,6 +347,11 @@ TEST(TrainerCeres, InvalidOptionsAreRejectedWithAMessage) {
       {"delta_iss", "barrier", "delta_iss"},
       {"freeze_below", "-1e-3", "freeze_below"},
       {"early_stopping_patience", "-2", "early_stopping_patience"},
+      {"smoothing", "-1e-3", "smoothing"},
+      {"smoothing", "2", "smoothing"},
+      {"smoothing_reduction", "0", "smoothing_reduction"},
+      {"smoothing_reduction", "1.5", "smoothing_reduction"},
+      {"smoothing_stages", "0", "smoothing_stages"},
       {"linear_solvr", "dense_qr", "linear_solver"},
   };
   for (const Case& c : cases) {
@@ -407,6 +417,125 @@ TEST(TrainerCeres, ResidualsFromBoundsMatchTheCertificateAndAreMonotone) {
       EXPECT_GE(d(1, k), 0.0) << k;
     }
   }
+}
+
+// Networks for the smooth-bound tests: random, shrunk towards the certified region, with the
+// features where the exact r1, r2 have kinks: U_f, U_i, U_o exactly zero (|a| and ‖U‖ at 0, as
+// certified training ends), two tied rows of the f gate, and a repeated top singular value of U_c.
+std::vector<LstmModel> KinkyNetworks() {
+  std::vector<LstmModel> out;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    LstmModel m = LstmModel::Random(7, 1, 1, seed, 0.4);
+    if (seed >= 2) {
+      m.Ug(kGateF).setZero();
+      m.Ug(kGateI).setZero();
+      m.Ug(kGateO).setZero();
+    }
+    if (seed >= 3) {
+      m.Wg(kGateF).row(1) = m.Wg(kGateF).row(0);
+      m.bg(kGateF)[1] = m.bg(kGateF)[0];
+    }
+    if (seed == 4) m.Ug(kGateC) = 0.3 * Eigen::MatrixXd::Identity(7, 7);
+    out.push_back(m);
+  }
+  return out;
+}
+
+TEST(SmoothDeltaIss, IsAnUpperBoundThatConvergesToTheExactResiduals) {
+  // certificate.h: r̃_j ≥ r_j for every δ > 0 (so r̃ < 0 certifies, Prop. 2), r̃ → r as δ → 0, and
+  // δ = 0 is exactly DeltaIssResidualGradients.
+  for (const LstmModel& m : KinkyNetworks()) {
+    double r1 = 0, r2 = 0;
+    Eigen::VectorXd g1, g2, h1, h2;
+    DeltaIssResidualGradients(m, 1.0, &r1, &r2, &g1, &g2);
+    double z1 = 0, z2 = 0;
+    SmoothDeltaIssResidualGradients(m, 1.0, 0.0, &z1, &z2, &h1, &h2);
+    EXPECT_EQ(z1, r1);
+    EXPECT_EQ(z2, r2);
+    EXPECT_EQ((g1 - h1).norm(), 0.0);
+    double prev_gap = INFINITY;
+    for (double delta : {1e-1, 1e-2, 1e-3, 1e-4}) {
+      double s1 = 0, s2 = 0;
+      SmoothDeltaIssResidualGradients(m, 1.0, delta, &s1, &s2, nullptr, nullptr);
+      EXPECT_GE(s1, r1) << "delta " << delta;
+      EXPECT_GE(s2, r2) << "delta " << delta;
+      const double gap = std::max(s1 - r1, s2 - r2);
+      // Each bound moves by O(δ) (at most 9δ in a row sum of 9 entries, δ·log 7 from the row maximum,
+      // δ·√(1 + log 7) in a norm) and r1, r2 have slopes of order 1 in them.
+      EXPECT_LT(gap, 20 * delta) << "delta " << delta;
+      EXPECT_LT(gap, prev_gap);
+      prev_gap = gap;
+    }
+  }
+}
+
+TEST(SmoothDeltaIss, GradientMatchesFiniteDifferences) {
+  // The gradient is exact (no finite differences in the library); here it is checked against central
+  // differences, also at U_f = U_i = U_o = 0 and at ties, where the exact r has only subgradients.
+  for (const LstmModel& m0 : KinkyNetworks()) {
+    for (double delta : {1e-1, 1e-2}) {
+      double r1 = 0, r2 = 0;
+      Eigen::VectorXd g1, g2;
+      SmoothDeltaIssResidualGradients(m0, 1.0, delta, &r1, &r2, &g1, &g2);
+      const Eigen::VectorXd theta = m0.params();
+      LstmModel m = m0;
+      double worst = 0;
+      for (int k = 0; k < m.offset_C(); ++k) {
+        const double h = 1e-6 * delta;
+        Eigen::VectorXd t = theta;
+        t[k] += h;
+        m.SetParams(t.data());
+        double p1, p2, q1, q2;
+        SmoothDeltaIssResidualGradients(m, 1.0, delta, &p1, &p2, nullptr, nullptr);
+        t[k] -= 2 * h;
+        m.SetParams(t.data());
+        SmoothDeltaIssResidualGradients(m, 1.0, delta, &q1, &q2, nullptr, nullptr);
+        worst = std::max(worst, std::abs(g1[k] - (p1 - q1) / (2 * h)));
+        worst = std::max(worst, std::abs(g2[k] - (p2 - q2) / (2 * h)));
+      }
+      EXPECT_LT(worst, 1e-5) << "delta " << delta;
+      // The output layer does not enter the certificate.
+      EXPECT_EQ(g1.tail(m.num_params() - m.offset_C()).norm(), 0.0);
+    }
+  }
+  double r1, r2;
+  EXPECT_THROW(SmoothDeltaIssResidualGradients(KinkyNetworks()[0], 1.0, -1e-3, &r1, &r2, nullptr, nullptr),
+               InputError);
+}
+
+TEST(SmoothDeltaIss, SmoothedLossBoundsTheLossAndHasItsGradient) {
+  TrainingOptions topt = BaseOptions();
+  const TrainingProblem problem(SyntheticDataset(), topt);
+  const LstmModel m = problem.InitialModel(topt.seed);
+  TrainingProblem::LossParts exact, parts;
+  const double loss = problem.Loss(m, nullptr, &exact);
+  EXPECT_EQ(problem.SmoothedLoss(m, 0.0, nullptr, &parts), loss);
+  for (double delta : {1e-2, 1e-3}) {
+    Eigen::VectorXd g;
+    const double smooth = problem.SmoothedLoss(m, delta, &g, &parts);
+    EXPECT_GE(smooth, loss);
+    EXPECT_LT(smooth - loss, 2 * 20 * delta * (topt.rho_plus + topt.rho_minus) + 2 * delta * topt.rho_plus);
+    // parts are the exact ones.
+    EXPECT_EQ(parts.mse, exact.mse);
+    EXPECT_EQ(parts.penalty, exact.penalty);
+    EXPECT_EQ(parts.r1, exact.r1);
+    EXPECT_EQ(parts.r2, exact.r2);
+    const Eigen::VectorXd theta = m.params();
+    LstmModel mm = m;
+    for (int k : {0, m.offset_U() + 1, m.offset_b() + 2, m.offset_C()}) {
+      const double h = 1e-6;
+      Eigen::VectorXd t = theta;
+      t[k] += h;
+      mm.SetParams(t.data());
+      const double p = problem.SmoothedLoss(mm, delta, nullptr);
+      t[k] -= 2 * h;
+      mm.SetParams(t.data());
+      const double q = problem.SmoothedLoss(mm, delta, nullptr);
+      EXPECT_NEAR(g[k], (p - q) / (2 * h), 1e-6 * (1 + std::abs(g[k]))) << "parameter " << k;
+    }
+  }
+  EXPECT_THROW(problem.SmoothedLoss(m, -1.0, nullptr), InputError);
+  EXPECT_THROW(problem.SmoothedLoss(m, NAN, nullptr), InputError);
 }
 
 }  // namespace
