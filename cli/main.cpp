@@ -18,6 +18,7 @@
 #include "issmpc/scenario.h"
 #include "issmpc/signal_io.h"
 #include "issmpc/simulation.h"
+#include "issmpc/sweep.h"
 #include "issmpc/version.h"
 
 namespace {
@@ -233,6 +234,18 @@ int main(int argc, char** argv) {
   run->add_option("--run-id", run_opts.run_id, "Name of the run folder (default: UTC time and seed)");
   run->add_option("--jobs", run_opts.jobs, "Threads for independent work (0 = all cores)")->capture_default_str();
   run->add_flag("--quiet", run_opts.quiet, "No progress or log on the terminal");
+  std::string shard;
+  run->add_option("--shard", shard,
+                  "Sweeps: run only part I of N (the cases with index mod N = I-1), e.g. 2/3; needs --run-id, the "
+                  "same for all shards; aggregate with `issmpc merge`");
+
+  std::vector<std::string> merge_dirs;
+  std::string merge_out;
+  bool merge_quiet = false;
+  auto* merge = app.add_subcommand("merge", "Aggregate the cases of one or more sweep (shard) folders of one sweep");
+  merge->add_option("dirs", merge_dirs, "Sweep folders (results/<name>/<sweep id>), e.g. one per shard")->required();
+  merge->add_option("--out", merge_out, "Folder for sweep.json, aggregate*.csv/.md, figures/ (default: the first DIR)");
+  merge->add_flag("--quiet", merge_quiet, "No summary line on the terminal");
 
   auto* validate = app.add_subcommand("validate", "Check a scenario and print it as it would run, defaults filled");
   validate->add_option("scenario", scenario_path, "Scenario YAML file")->required();
@@ -274,12 +287,40 @@ int main(int argc, char** argv) {
     if (*schema) return CmdSchema(markdown);
     if (*validate) {
       const issmpc::Scenario sc = issmpc::LoadScenario(scenario_path, sets, Registry());
+      if (sc.has_sweep()) {
+        const auto cases = issmpc::ExpandSweep(sc);
+        issmpc::ValidateSweep(sc, cases, Registry());
+        std::cout << sc.AsRunYaml() << "# sweep: " << cases.size() << " cases, every one valid\n";
+        for (const auto& c : cases) std::cout << "#   " << c.id << "\n";
+        return kExitOk;
+      }
       issmpc::ValidateScenarioForRun(sc, Registry());
       std::cout << sc.AsRunYaml();
       return kExitOk;
     }
+    if (*merge) {
+      const issmpc::SweepOutcome o = issmpc::MergeSweeps(merge_dirs, merge_out, merge_quiet);
+      if (!merge_quiet) std::cerr << "issmpc: merge: " << o.message << "\n";
+      std::cout << o.sweep_dir << "\n";
+      // Missing cases (a shard that did not run) leave an incomplete aggregate: say so in the status.
+      return o.cases_missing > 0 || (o.cases_run > 0 && o.cases_failed == o.cases_run) ? kExitFailed : kExitOk;
+    }
     if (*run) {
       const issmpc::Scenario sc = issmpc::LoadScenario(scenario_path, sets, Registry());
+      if (sc.has_sweep()) {
+        issmpc::SweepOptions so;
+        so.results_root = run_opts.results_root;
+        so.sweep_id = run_opts.run_id;
+        so.jobs = run_opts.jobs;
+        so.quiet = run_opts.quiet;
+        if (!shard.empty()) issmpc::ParseShard(shard, &so.shard_index, &so.shard_count);
+        const issmpc::SweepOutcome o = issmpc::RunSweep(sc, Registry(), so);
+        if (!run_opts.quiet) std::cerr << "issmpc: sweep: " << o.message << "\n";
+        std::cout << o.sweep_dir << "\n";
+        // Failed cases are results (recorded, aggregated); only a sweep in which nothing ran is a failure.
+        return o.cases_run > 0 && o.cases_failed == o.cases_run ? kExitFailed : kExitOk;
+      }
+      if (!shard.empty()) throw InputError("--shard " + shard + ": the scenario has no 'sweep' section to split");
       const issmpc::RunOutcome o = issmpc::RunScenario(sc, Registry(), run_opts);
       if (o.status != issmpc::RunStatus::kSucceeded) {
         std::cerr << "issmpc: run failed: " << o.message << "\n  (log: " << o.run_dir << "/run.log)\n";

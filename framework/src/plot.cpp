@@ -26,6 +26,8 @@ std::string StyleOf(const PlotSeries& s) {
   std::ostringstream ss;
   if (s.style == "points") {
     ss << "with points pt 7 ps 0.4";
+  } else if (s.style == "linespoints") {
+    ss << "with linespoints pt 7 ps 0.8 lw " << s.line_width;
   } else if (s.style == "steps") {
     ss << "with steps lw " << s.line_width;
   } else {
@@ -72,7 +74,19 @@ void RenderFigure(const Figure& figure, const std::string& png_path) {
   gp << "set grid\nset key outside right top\nset datafile separator whitespace\n";
   gp << "set lmargin at screen 0.08\nset rmargin at screen 0.76\n";
   // x: exactly the data's range; y: 5 % headroom, so a line on a bound (e.g. an input limit) stays visible.
-  gp << "set autoscale xfix\nset offsets 0, 0, graph 0.05, graph 0.05\n";
+  if (figure.x_margin || !figure.xtics.empty()) {
+    gp << "set offsets graph 0.05, graph 0.05, graph 0.05, graph 0.05\n";
+  } else {
+    gp << "set autoscale xfix\nset offsets 0, 0, graph 0.05, graph 0.05\n";
+  }
+  if (figure.log_x) gp << "set logscale x\n";
+  if (!figure.xtics.empty()) {
+    gp << "set xtics rotate by -30 (";
+    for (std::size_t i = 0; i < figure.xtics.size(); ++i) {
+      gp << (i ? ", " : "") << Quote(figure.xtics[i].second) << " " << figure.xtics[i].first;
+    }
+    gp << ")\n";
+  }
   gp << "set multiplot layout " << std::max(1, panels) << ",1 title " << Quote(figure.title) << "\n";
   block = 0;
   for (int pi = 0; pi < panels; ++pi) {

@@ -133,7 +133,15 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     throw InputError("--run-id '" + options.run_id + "' must be a plain folder name");
   }
   const std::string id = options.run_id.empty() ? DefaultRunId(scenario.seed()) : options.run_id;
-  outcome.run_dir = CreateRunDir(options.results_root, scenario.name(), id);
+  if (!options.run_dir.empty()) {
+    MakeDirectories(fs::path(options.run_dir).parent_path().string());
+    if (::mkdir(options.run_dir.c_str(), 0755) != 0) {
+      throw std::runtime_error("cannot create run folder " + options.run_dir + ": " + std::strerror(errno));
+    }
+    outcome.run_dir = options.run_dir;
+  } else {
+    outcome.run_dir = CreateRunDir(options.results_root, scenario.name(), id);
+  }
   RunContext ctx(scenario, registry, options, outcome.run_dir);
   ctx.dataset = std::move(loaded);
   ctx.model = std::move(model);

@@ -126,6 +126,51 @@ std::vector<std::string> Split(const std::string& path) {
   return parts;
 }
 
+/// YAML flow text of a node, usable as the value of a `--set key=value` override.
+std::string FlowText(const YAML::Node& node) {
+  YAML::Emitter e;
+  e << YAML::Flow << node;
+  return e.c_str();
+}
+
+/// Reads the `sweep:` section: a mapping of scenario keys (dotted, or nested mappings) to lists of values.
+void ParseSweep(const YAML::Node& node, const std::string& prefix, const std::string& file,
+                std::vector<SweepAxis>* axes) {
+  for (auto it = node.begin(); it != node.end(); ++it) {
+    const YAML::Node k = it->first;
+    const YAML::Node v = it->second;
+    const std::string where = MarkText(file, k.Mark());
+    if (!k.IsScalar() || k.Scalar().empty()) throw InputError(where + ": 'sweep' keys must be scenario keys");
+    const std::string key = prefix.empty() ? k.Scalar() : prefix + "." + k.Scalar();
+    if (v.IsMap()) {
+      ParseSweep(v, key, file, axes);
+      continue;
+    }
+    if (!v.IsSequence()) {
+      throw InputError(where + ": 'sweep." + key + "' must be a list of the values '" + key +
+                       "' takes (e.g. sweep: {" + key + ": [a, b]}; a list-valued key takes a list of lists)");
+    }
+    if (v.size() == 0) throw InputError(where + ": 'sweep." + key + "' needs at least one value");
+    for (const auto& a : *axes) {
+      if (a.key == key) throw InputError(where + ": duplicated key 'sweep." + key + "'");
+    }
+    SweepAxis axis;
+    axis.key = key;
+    axis.location = where;
+    for (const auto& item : v) axis.values.push_back(FlowText(item));
+    axes->push_back(axis);
+  }
+}
+
+/// A swept key must be one that a case can override: not the sweep itself, not the name (it names
+/// the sweep's results folder, shared by all cases).
+void CheckSweepKey(const SweepAxis& axis) {
+  if (axis.key == "name" || axis.key == "sweep" || axis.key.rfind("sweep.", 0) == 0) {
+    throw InputError(axis.location + ": 'sweep." + axis.key + "': '" + axis.key +
+                     "' cannot be swept (the name is the sweep's results folder; sweeps do not nest)");
+  }
+}
+
 }  // namespace
 
 std::string Scenario::Location(const std::string& key_path) const {
@@ -197,18 +242,79 @@ Scenario LoadScenario(const std::string& path, const std::vector<std::string>& o
   return LoadScenarioText(text, path, overrides, registry);
 }
 
-Scenario LoadScenarioText(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
-                          const PluginRegistry& registry) {
+Scenario Scenario::LoadImpl(const std::string& text, const std::string& path,
+                            const std::vector<std::string>& overrides, const std::vector<std::string>* case_overrides,
+                            const PluginRegistry& registry) {
   const ScenarioSchema& schema = GetScenarioSchema();
-  const YAML::Node root = ParseYaml(text, path);
+  YAML::Node root = ParseYaml(text, path);
   if (!root.IsDefined() || root.IsNull()) throw InputError(path + ": the scenario file is empty (it needs at least 'name')");
   if (!root.IsMap()) throw InputError(MarkText(path, root.Mark()) + ": a scenario must be a mapping of keys, got a " +
                                       (root.IsSequence() ? "list" : "plain value"));
+  // The sweep section is not a scenario key: its items are overrides of the cases (sweep.h), kept
+  // as YAML text, so the strict flattener below never sees its nested lists.
+  std::vector<SweepAxis> sweep;
+  {
+    int count = 0;
+    for (auto it = root.begin(); it != root.end(); ++it) {
+      const YAML::Node k = it->first;
+      if (!k.IsScalar() || k.Scalar() != "sweep") continue;
+      if (++count > 1) throw InputError(MarkText(path, k.Mark()) + ": duplicated key 'sweep'");
+      const YAML::Node v = it->second;
+      if (!v.IsMap() && !v.IsNull()) {
+        throw InputError(MarkText(path, v.Mark()) +
+                         ": 'sweep' must be a mapping of scenario keys to lists of values (e.g. sweep: {seed: [1, 2, 3]})");
+      }
+      if (v.IsMap()) ParseSweep(v, "", path, &sweep);
+    }
+    if (count) root.remove("sweep");
+  }
   RawMap raw;
   Flatten(root, "", path, &raw);
 
-  // --set key.path=value overrides.
+  // --set sweep.<key>=[values] replaces (or adds) an axis; the remaining overrides may not set a
+  // swept key (the sweep would silently win).
+  std::vector<std::string> plain_overrides;
   for (const auto& ov : overrides) {
+    const auto eq = ov.find('=');
+    const std::string key = eq == std::string::npos ? ov : ov.substr(0, eq);
+    if (key == "sweep") throw InputError("--set " + ov + ": set one axis at a time: --set sweep.<key>=[value, ...]");
+    if (key.rfind("sweep.", 0) != 0 || eq == std::string::npos) {
+      plain_overrides.push_back(ov);
+      continue;
+    }
+    const std::string where = "--set " + ov;
+    const std::string value = ov.substr(eq + 1);
+    const YAML::Node v = ParseYaml(value.empty() ? "''" : value, where);
+    if (!v.IsSequence() || v.size() == 0) {
+      throw InputError(where + ": a sweep axis takes a non-empty list of values (e.g. --set " + key + "=[1, 2])");
+    }
+    SweepAxis axis;
+    axis.key = key.substr(6);
+    axis.location = where;
+    for (const auto& item : v) axis.values.push_back(FlowText(item));
+    bool replaced = false;
+    for (auto& a : sweep) {
+      if (a.key == axis.key) { a = axis; replaced = true; }
+    }
+    if (!replaced) sweep.push_back(axis);
+  }
+  for (const auto& axis : sweep) CheckSweepKey(axis);
+  for (const auto& ov : plain_overrides) {
+    const std::string key = ov.substr(0, ov.find('='));
+    for (const auto& axis : sweep) {
+      if (key == axis.key || key.rfind(axis.key + ".", 0) == 0 || axis.key.rfind(key + ".", 0) == 0) {
+        throw InputError("--set " + ov + ": '" + axis.key + "' is swept (" + axis.location +
+                         "); change its values with --set sweep." + axis.key + "=[...]");
+      }
+    }
+  }
+  if (case_overrides) {
+    sweep.clear();  // a case is a plain scenario
+    plain_overrides.insert(plain_overrides.end(), case_overrides->begin(), case_overrides->end());
+  }
+
+  // --set key.path=value overrides.
+  for (const auto& ov : plain_overrides) {
     const auto eq = ov.find('=');
     if (eq == std::string::npos || eq == 0) {
       throw InputError("--set " + ov + ": expected key.path=value (e.g. --set plant.sample_time_s=10)");
@@ -244,6 +350,9 @@ Scenario LoadScenarioText(const std::string& text, const std::string& path, cons
 
   Scenario sc;
   sc.path_ = path;
+  sc.sweep_ = sweep;
+  sc.text_ = text;
+  sc.overrides_ = overrides;
   RawMap top;
   std::map<std::string, RawMap> plugin_raw;
   std::map<std::string, std::map<std::string, RawMap>> plugin_set_raw;  // section → plugin → option
@@ -414,6 +523,16 @@ Scenario LoadScenarioText(const std::string& text, const std::string& path, cons
     }
   }
   return sc;
+}
+
+Scenario LoadScenarioText(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
+                          const PluginRegistry& registry) {
+  return Scenario::LoadImpl(text, path, overrides, nullptr, registry);
+}
+
+Scenario LoadSweepCase(const Scenario& base, const std::vector<std::string>& case_overrides,
+                       const PluginRegistry& registry) {
+  return Scenario::LoadImpl(base.text_, base.path_, base.overrides_, &case_overrides, registry);
 }
 
 }  // namespace issmpc

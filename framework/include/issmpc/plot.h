@@ -2,6 +2,7 @@
 // Figures through gnuplot (pngcairo). Each figure also leaves its data (.dat) and script (.gp) next
 // to the PNG so a user can restyle it.
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -11,7 +12,7 @@ namespace issmpc {
 struct PlotSeries {
   std::string title;
   Eigen::VectorXd x, y;
-  std::string style = "lines";   ///< "lines", "dashed", "dotted", "points", "steps"
+  std::string style = "lines";   ///< "lines", "dashed", "dotted", "points", "linespoints", "steps"
   std::string color;             ///< gnuplot colour name or "#rrggbb"; empty: automatic
   double line_width = 1.5;
 };
@@ -25,6 +26,12 @@ struct Figure {
   std::vector<PlotPanel> panels;  ///< stacked vertically, shared x axis
   int width_px = 1100;
   int panel_height_px = 330;
+  bool log_x = false;  ///< logarithmic x axis (all x values must be > 0)
+  /// Tick labels at given x positions (e.g. group names of a sweep); empty: numeric ticks.
+  std::vector<std::pair<double, std::string>> xtics;
+  /// False: x runs over [min, max] of the data exactly (time series). True: gnuplot's rounded range
+  /// with a margin, for scattered points (set automatically when xtics are given).
+  bool x_margin = false;
 };
 
 /// Renders `figure` to `png_path` (written atomically) plus `<stem>.dat` and `<stem>.gp`.

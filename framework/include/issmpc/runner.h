@@ -14,6 +14,9 @@ struct RunOptions {
   std::string run_id;                    ///< empty: "<UTC date>T<time>-s<seed>" (a suffix keeps it unique)
   int jobs = 0;                          ///< threads for independent work (0 = all cores)
   bool quiet = false;                    ///< no progress and no log echo on the terminal
+  /// Non-empty: the run goes into exactly this folder (created with mkdir; it must not exist, its
+  /// parent is created) instead of <results_root>/<name>/<run id>. Sweeps use it for their cases.
+  std::string run_dir;
 };
 
 enum class RunStatus { kSucceeded, kFailed };

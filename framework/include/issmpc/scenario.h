@@ -44,6 +44,15 @@ struct ScenarioSchema {
 /// The schema every scenario is checked against (all stages' keys).
 const ScenarioSchema& GetScenarioSchema();
 
+/// One axis of a scenario's `sweep:` section: a scenario key and the values it takes, each kept as
+/// YAML flow text so that it applies as a `--set key=value` override (a list-valued key has lists as
+/// values: `control.pairs: [[lstm_observer/ipopt], [ekf/ipopt]]` gives "[lstm_observer/ipopt]", ...).
+struct SweepAxis {
+  std::string key;                  ///< dotted scenario key, e.g. "mpc.horizon_steps"
+  std::vector<std::string> values;  ///< YAML text of each value, in file order
+  std::string location;             ///< where the axis was written ("file:line:col" or "--set ...")
+};
+
 /// A validated scenario.
 class Scenario {
  public:
@@ -69,14 +78,27 @@ class Scenario {
   std::int64_t seed() const { return values_.GetInt("seed"); }
   bool HasStage(const std::string& stage) const;
 
+  /// The `sweep:` section's axes in file order (`--set sweep.<key>=[...]` replaces an axis in place or
+  /// appends one). Empty for a plain scenario and for the scenario of a sweep case. The scenario's own
+  /// values are the base of every case: the sweep is not applied to them.
+  const std::vector<SweepAxis>& sweep() const { return sweep_; }
+  bool has_sweep() const { return !sweep_.empty(); }
+
  private:
   friend Scenario LoadScenarioText(const std::string&, const std::string&, const std::vector<std::string>&,
                                    const PluginRegistry&);
+  friend Scenario LoadSweepCase(const Scenario&, const std::vector<std::string>&, const PluginRegistry&);
+  // case_overrides != nullptr: load a sweep case (the sweep is dropped, the case's overrides applied last).
+  static Scenario LoadImpl(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
+                           const std::vector<std::string>* case_overrides, const PluginRegistry& registry);
   std::string path_;
   Options values_;
   std::map<std::string, Options> plugin_options_;
   std::map<std::string, std::map<std::string, Options>> plugin_set_options_;
   std::map<std::string, std::string> locations_;
+  std::vector<SweepAxis> sweep_;
+  std::string text_;                    // the file's text and the user's overrides, to load sweep cases
+  std::vector<std::string> overrides_;
 };
 
 /// Loads and validates a scenario file. `overrides` are "key.path=value" strings (value in YAML
@@ -86,5 +108,11 @@ Scenario LoadScenario(const std::string& path, const std::vector<std::string>& o
 /// Same, from text (`path` is used for messages only).
 Scenario LoadScenarioText(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
                           const PluginRegistry& registry);
+
+/// The scenario of one sweep case: `base`'s file with the user's overrides, then `case_overrides`
+/// ("key=value", the case's values of the sweep axes), validated like any scenario; its sweep() is
+/// empty and its AsRunYaml() has no sweep section. Throws InputError on any problem.
+Scenario LoadSweepCase(const Scenario& base, const std::vector<std::string>& case_overrides,
+                       const PluginRegistry& registry);
 
 }  // namespace issmpc

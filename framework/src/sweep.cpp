@@ -1,0 +1,897 @@
+#include "issmpc/sweep.h"
+
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "issmpc/error.h"
+#include "issmpc/files.h"
+#include "issmpc/parallel.h"
+#include "issmpc/plot.h"
+#include "issmpc/runner.h"
+
+namespace issmpc {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+/// Folder-safe text of a value: letters, digits, '.', '-' kept; runs of anything else become one '_'.
+std::string Sanitize(const std::string& text, std::size_t max_chars) {
+  std::string out;
+  for (char c : text) {
+    const bool keep = std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-';
+    if (keep) {
+      out += c;
+    } else if (!out.empty() && out.back() != '_') {
+      out += '_';
+    }
+  }
+  while (!out.empty() && out.back() == '_') out.pop_back();
+  if (out.size() > max_chars) out.resize(max_chars);
+  return out.empty() ? std::string("x") : out;
+}
+
+std::string CaseLabel(const SweepCase& c) {
+  std::string s;
+  for (const auto& [k, v] : c.overrides) s += (s.empty() ? "" : ", ") + k + "=" + v;
+  return s;
+}
+
+std::string UtcStamp() {
+  const std::time_t now = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof(buf), "%Y%m%dT%H%M%SZ", std::gmtime(&now));
+  return buf;
+}
+
+bool IsPlainName(const std::string& s) {
+  return !s.empty() && s[0] != '.' && s.find('/') == std::string::npos && s.find('\\') == std::string::npos;
+}
+
+/// A terminal progress line for sweeps: cases done / total and failures; only on a TTY, never when quiet.
+class SweepProgress {
+ public:
+  SweepProgress(int total, bool enabled)
+      : total_(total), enabled_(enabled && ::isatty(2)), start_(std::chrono::steady_clock::now()) {}
+  ~SweepProgress() { Finish(); }
+  void Report(int done, int failed) {
+    if (!enabled_) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    std::fprintf(stderr, "\r[sweep] %d/%d cases, %d failed  %.1f s", done, total_, failed, s);
+    std::fflush(stderr);
+  }
+  void Finish() {
+    if (!enabled_ || finished_) return;
+    finished_ = true;
+    std::fprintf(stderr, "\r\033[K");
+    std::fflush(stderr);
+  }
+
+ private:
+  int total_;
+  bool enabled_;
+  bool finished_ = false;
+  std::mutex mu_;
+  std::chrono::steady_clock::time_point start_;
+};
+
+json ReadJson(const std::string& path) {
+  try {
+    return json::parse(ReadFile(path));
+  } catch (const json::exception& e) {
+    throw InputError(path + ": not valid JSON: " + e.what());
+  }
+}
+
+// ---- aggregation ------------------------------------------------------------------------------
+
+/// Numeric leaves of a summary object as dotted names (booleans, strings, nulls and arrays skipped:
+/// arrays hold per-segment or per-equilibrium details, not metrics of the run).
+void NumericLeaves(const json& j, const std::string& prefix, const std::set<std::string>& skip,
+                   std::vector<std::pair<std::string, double>>* out) {
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string name = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (skip.count(name)) continue;
+    const json& v = it.value();
+    if (v.is_object()) {
+      NumericLeaves(v, name, skip, out);
+    } else if (v.is_number()) {
+      out->emplace_back(name, v.get<double>());
+    }
+  }
+}
+
+/// Wall-clock numbers outside the summary's "timing" section (a "timing" object inside a stage's
+/// section, an observer's design time): they go to the timing aggregate, never the deterministic one.
+bool IsWallClock(const std::string& name) {
+  auto ends = [&](const std::string& suffix) {
+    return name.size() >= suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  return name.rfind("timing.", 0) == 0 || name.find(".timing.") != std::string::npos || ends("wall_time_s") ||
+         ends("design_time_s") || ends("solve_time_s") || ends("cpu_time_s");
+}
+
+/// Values of one metric in one group (and pair), in case order.
+struct Cell {
+  std::vector<double> values;
+};
+/// One group of cases: the values of the grouping keys and, per pair ("" for the run as a whole),
+/// its metrics in first-seen order.
+struct Group {
+  std::vector<std::string> key_values;
+  int cases = 0;
+  int cases_failed = 0;
+  std::vector<std::string> pairs;           // first-seen order, "" first when present
+  std::map<std::string, int> pair_errors;   // pair → cases in which that pair did not run
+  std::map<std::string, std::vector<std::string>> metric_order;  // pair → metric names, first seen
+  std::map<std::string, std::map<std::string, Cell>> cells;      // pair → metric → values
+  void Add(const std::string& pair, const std::string& metric, double v) {
+    if (std::find(pairs.begin(), pairs.end(), pair) == pairs.end()) pairs.push_back(pair);
+    auto& m = cells[pair];
+    if (!m.count(metric)) metric_order[pair].push_back(metric);
+    m[metric].values.push_back(v);
+  }
+  void TouchPair(const std::string& pair) {
+    if (std::find(pairs.begin(), pairs.end(), pair) == pairs.end()) pairs.push_back(pair);
+  }
+};
+
+struct Stats {
+  int count = 0;
+  double mean = 0, std = 0, min = 0, max = 0;
+};
+/// Mean, sample standard deviation (n − 1; 0 for one value), min, max — summed in case order, so the
+/// numbers do not depend on how the cases were scheduled.
+Stats Compute(const std::vector<double>& v) {
+  Stats s;
+  s.count = static_cast<int>(v.size());
+  if (v.empty()) return s;
+  double sum = 0;
+  for (double x : v) sum += x;
+  s.mean = sum / static_cast<double>(v.size());
+  double ss = 0;
+  for (double x : v) ss += (x - s.mean) * (x - s.mean);
+  s.std = v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : 0.0;
+  s.min = *std::min_element(v.begin(), v.end());
+  s.max = *std::max_element(v.begin(), v.end());
+  return s;
+}
+
+std::string Exact(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof(buf), "%.17g", v);
+  return buf;
+}
+std::string Short(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof(buf), "%.4g", v);
+  return buf;
+}
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) out += (c == '"') ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+std::string MdCell(const std::string& s) {
+  std::string out;
+  for (char c : s) out += (c == '|') ? std::string("\\|") : std::string(1, c);
+  return out;
+}
+
+struct Aggregate {
+  std::vector<std::string> group_keys;
+  std::vector<Group> groups;
+  Group& Find(const std::vector<std::string>& key_values) {
+    for (auto& g : groups) {
+      if (g.key_values == key_values) return g;
+    }
+    groups.push_back(Group{});
+    groups.back().key_values = key_values;
+    return groups.back();
+  }
+};
+
+std::string AggregateCsv(const Aggregate& a) {
+  std::ostringstream out;
+  for (const auto& k : a.group_keys) out << CsvField(k) << ",";
+  out << "pair,metric,cases,cases_failed,count,mean,std,min,max\n";
+  for (const auto& g : a.groups) {
+    for (const auto& pair : g.pairs) {
+      const int failed = g.cases_failed + (g.pair_errors.count(pair) ? g.pair_errors.at(pair) : 0);
+      const auto order = g.metric_order.find(pair);
+      if (order == g.metric_order.end()) continue;
+      for (const auto& metric : order->second) {
+        const Stats s = Compute(g.cells.at(pair).at(metric).values);
+        for (const auto& v : g.key_values) out << CsvField(v) << ",";
+        out << CsvField(pair) << "," << CsvField(metric) << "," << g.cases << "," << failed << "," << s.count << ","
+            << Exact(s.mean) << "," << Exact(s.std) << "," << Exact(s.min) << "," << Exact(s.max) << "\n";
+      }
+    }
+  }
+  return out.str();
+}
+
+/// Markdown: optional headline tables (one column per metric, "mean ± std") and the full long table.
+std::string AggregateMd(const Aggregate& a, const std::string& title, const std::string& intro,
+                        const std::vector<std::string>& case_metrics, const std::vector<std::string>& pair_metrics) {
+  std::ostringstream out;
+  out << "# " << title << "\n\n" << intro << "\n\n";
+  auto header = [&](bool with_pair, const std::vector<std::string>& metrics) {
+    out << "|";
+    for (const auto& k : a.group_keys) out << " " << MdCell(k) << " |";
+    if (with_pair) out << " pair |";
+    out << " cases | failed |";
+    for (const auto& m : metrics) out << " " << MdCell(m) << " |";
+    out << "\n|";
+    const std::size_t n = a.group_keys.size() + (with_pair ? 1 : 0) + 2 + metrics.size();
+    for (std::size_t i = 0; i < n; ++i) out << "---|";
+    out << "\n";
+  };
+  auto cell = [](const Group& g, const std::string& pair, const std::string& metric) -> std::string {
+    const auto p = g.cells.find(pair);
+    if (p == g.cells.end()) return "–";
+    const auto m = p->second.find(metric);
+    if (m == p->second.end()) return "–";
+    const Stats s = Compute(m->second.values);
+    return Short(s.mean) + " ± " + Short(s.std) + (s.count != g.cases ? " (n = " + std::to_string(s.count) + ")" : "");
+  };
+  bool any_case = false, any_pair = false;
+  for (const auto& g : a.groups) {
+    for (const auto& p : g.pairs) (p.empty() ? any_case : any_pair) = true;
+  }
+  if (!case_metrics.empty() && any_case) {
+    out << "## Model (per group; mean ± std over the seeds)\n\n";
+    header(false, case_metrics);
+    for (const auto& g : a.groups) {
+      out << "|";
+      for (const auto& v : g.key_values) out << " " << MdCell(v) << " |";
+      out << " " << g.cases << " | " << g.cases_failed << " |";
+      for (const auto& m : case_metrics) out << " " << cell(g, "", m) << " |";
+      out << "\n";
+    }
+    out << "\n";
+  }
+  if (!pair_metrics.empty() && any_pair) {
+    out << "## Closed loop (per group and pair; mean ± std over the seeds)\n\n";
+    header(true, pair_metrics);
+    for (const auto& g : a.groups) {
+      for (const auto& pair : g.pairs) {
+        if (pair.empty()) continue;
+        const int failed = g.cases_failed + (g.pair_errors.count(pair) ? g.pair_errors.at(pair) : 0);
+        out << "|";
+        for (const auto& v : g.key_values) out << " " << MdCell(v) << " |";
+        out << " " << MdCell(pair) << " | " << g.cases << " | " << failed << " |";
+        for (const auto& m : pair_metrics) out << " " << cell(g, pair, m) << " |";
+        out << "\n";
+      }
+    }
+    out << "\n";
+  }
+  out << "## All metrics\n\n|";
+  for (const auto& k : a.group_keys) out << " " << MdCell(k) << " |";
+  out << " pair | metric | cases | failed | count | mean | std | min | max |\n|";
+  for (std::size_t i = 0; i < a.group_keys.size() + 9; ++i) out << "---|";
+  out << "\n";
+  for (const auto& g : a.groups) {
+    for (const auto& pair : g.pairs) {
+      const auto order = g.metric_order.find(pair);
+      if (order == g.metric_order.end()) continue;
+      const int failed = g.cases_failed + (g.pair_errors.count(pair) ? g.pair_errors.at(pair) : 0);
+      for (const auto& metric : order->second) {
+        const Stats s = Compute(g.cells.at(pair).at(metric).values);
+        out << "|";
+        for (const auto& v : g.key_values) out << " " << MdCell(v) << " |";
+        out << " " << (pair.empty() ? "–" : MdCell(pair)) << " | " << MdCell(metric) << " | " << g.cases << " | "
+            << failed << " | " << s.count << " | " << Short(s.mean) << " | " << Short(s.std) << " | " << Short(s.min)
+            << " | " << Short(s.max) << " |\n";
+      }
+    }
+  }
+  return out.str();
+}
+
+/// The solve_time_s column of a closed-loop CSV (NaN rows — steps without a solve — dropped).
+std::vector<double> ReadSolveTimes(const std::string& path) {
+  std::vector<double> out;
+  std::ifstream in(path);
+  std::string line;
+  if (!std::getline(in, line)) return out;
+  int col = -1, i = 0;
+  std::stringstream hs(line);
+  for (std::string h; std::getline(hs, h, ','); ++i) {
+    if (h == "solve_time_s") col = i;
+  }
+  if (col < 0) return out;
+  while (std::getline(in, line)) {
+    std::stringstream ls(line);
+    std::string f;
+    for (int c = 0; c <= col && std::getline(ls, f, ','); ++c) {
+    }
+    const double v = std::strtod(f.c_str(), nullptr);
+    if (std::isfinite(v)) out.push_back(v);
+  }
+  return out;
+}
+
+struct CaseRecord {
+  SweepCase sweep_case;
+  SweepCaseStatus status = SweepCaseStatus::kNotRun;
+  std::string message;
+  std::string dir;  // absolute or as given: the case's run folder
+};
+
+SweepCaseStatus StatusFromString(const std::string& s) {
+  if (s == "succeeded") return SweepCaseStatus::kSucceeded;
+  if (s == "failed") return SweepCaseStatus::kFailed;
+  return SweepCaseStatus::kNotRun;
+}
+
+json CaseJson(const CaseRecord& r, const std::string& relative_dir) {
+  json ov = json::array();
+  for (const auto& [k, v] : r.sweep_case.overrides) ov.push_back({{"key", k}, {"value", v}});
+  json j = {{"index", r.sweep_case.index}, {"id", r.sweep_case.id}, {"overrides", ov},
+            {"status", ToString(r.status)}, {"message", r.message}};
+  if (r.status != SweepCaseStatus::kNotRun) j["dir"] = relative_dir;
+  return j;
+}
+
+std::string AxesSignature(const json& record) { return record.at("axes").dump() + record.at("scenario").dump(); }
+
+}  // namespace
+
+// ---- expansion and validation --------------------------------------------------------------------
+
+std::vector<std::string> SweepCase::SetStrings() const {
+  std::vector<std::string> s;
+  for (const auto& [k, v] : overrides) s.push_back(k + "=" + v);
+  return s;
+}
+
+const char* ToString(SweepCaseStatus status) {
+  switch (status) {
+    case SweepCaseStatus::kSucceeded: return "succeeded";
+    case SweepCaseStatus::kFailed: return "failed";
+    case SweepCaseStatus::kNotRun: return "not_run";
+  }
+  return "not_run";
+}
+
+std::vector<SweepCase> ExpandSweep(const Scenario& scenario) {
+  const auto& axes = scenario.sweep();
+  if (axes.empty()) throw InputError(scenario.path() + ": the scenario has no 'sweep' section");
+  std::size_t total = 1;
+  for (const auto& a : axes) {
+    total *= a.values.size();
+    if (total > 100000) throw InputError(scenario.path() + ": the sweep has more than 100000 cases");
+  }
+  const int width = std::max<int>(3, static_cast<int>(std::to_string(total - 1).size()));
+  std::vector<SweepCase> cases;
+  for (std::size_t i = 0; i < total; ++i) {
+    SweepCase c;
+    c.index = static_cast<int>(i);
+    // Mixed radix, last axis fastest.
+    std::vector<std::size_t> digit(axes.size());
+    std::size_t rest = i;
+    for (std::size_t a = axes.size(); a-- > 0;) {
+      digit[a] = rest % axes[a].values.size();
+      rest /= axes[a].values.size();
+    }
+    const std::string digits = std::to_string(i);
+    c.id = "c" + std::string(static_cast<std::size_t>(width) - std::min(digits.size(), static_cast<std::size_t>(width)), '0') + digits;
+    for (std::size_t a = 0; a < axes.size(); ++a) {
+      const std::string& v = axes[a].values[digit[a]];
+      c.overrides.emplace_back(axes[a].key, v);
+      c.id += "-" + Sanitize(axes[a].key, 40) + "_" + Sanitize(v, 40);
+    }
+    cases.push_back(std::move(c));
+  }
+  return cases;
+}
+
+std::vector<Scenario> ValidateSweep(const Scenario& scenario, const std::vector<SweepCase>& cases,
+                                    const PluginRegistry& registry) {
+  std::vector<Scenario> out;
+  out.reserve(cases.size());
+  for (const auto& c : cases) {
+    try {
+      out.push_back(LoadSweepCase(scenario, c.SetStrings(), registry));
+      ValidateScenarioForRun(out.back(), registry);
+    } catch (const InputError& e) {
+      throw InputError("sweep case " + c.id + " (" + CaseLabel(c) + "): " + e.what());
+    }
+  }
+  return out;
+}
+
+void ParseShard(const std::string& text, int* index, int* count) {
+  const auto slash = text.find('/');
+  bool ok = slash != std::string::npos && slash > 0 && slash + 1 < text.size();
+  long i = 0, n = 0;
+  if (ok) {
+    char* end = nullptr;
+    const std::string a = text.substr(0, slash), b = text.substr(slash + 1);
+    i = std::strtol(a.c_str(), &end, 10);
+    ok = *end == '\0';
+    n = std::strtol(b.c_str(), &end, 10);
+    ok = ok && *end == '\0' && n >= 1 && n <= 100000 && i >= 1 && i <= n;
+  }
+  if (!ok) throw InputError("--shard '" + text + "': expected I/N with 1 <= I <= N (e.g. --shard 2/3)");
+  *index = static_cast<int>(i);
+  *count = static_cast<int>(n);
+}
+
+// ---- running ------------------------------------------------------------------------------------
+
+SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, const SweepOptions& options) {
+  if (options.shard_count < 1 || options.shard_index < 1 || options.shard_index > options.shard_count) {
+    throw InputError("--shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) +
+                     ": expected I/N with 1 <= I <= N");
+  }
+  if (options.shard_count > 1 && options.sweep_id.empty()) {
+    throw InputError("--shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) +
+                     " needs --run-id <sweep id>, the same for every shard, so that the shards write into one sweep "
+                     "folder");
+  }
+  if (!options.sweep_id.empty() && !IsPlainName(options.sweep_id)) {
+    throw InputError("--run-id '" + options.sweep_id + "' must be a plain folder name");
+  }
+  const std::vector<SweepCase> cases = ExpandSweep(scenario);
+  // Every case is checked before anything is written: a bad value is found in seconds, not hours in.
+  std::vector<Scenario> scenarios = ValidateSweep(scenario, cases, registry);
+  std::vector<int> mine;
+  for (const auto& c : cases) {
+    if (c.index % options.shard_count == options.shard_index - 1) mine.push_back(c.index);
+  }
+
+  // The sweep folder: a fresh one when no id is given; with an id it is shared by the shards.
+  const fs::path parent = fs::path(options.results_root) / scenario.name();
+  MakeDirectories(parent.string());
+  std::string sweep_dir;
+  if (options.sweep_id.empty()) {
+    const std::string id = UtcStamp() + "-sweep";
+    for (int n = 1; n < 10000 && sweep_dir.empty(); ++n) {
+      const std::string candidate = (parent / (n == 1 ? id : id + "-" + std::to_string(n))).string();
+      if (::mkdir(candidate.c_str(), 0755) == 0) sweep_dir = candidate;
+      else if (errno != EEXIST) throw std::runtime_error("cannot create " + candidate + ": " + std::strerror(errno));
+    }
+    if (sweep_dir.empty()) throw std::runtime_error("cannot find a free sweep folder name under " + parent.string());
+  } else {
+    sweep_dir = (parent / options.sweep_id).string();
+    for (int i : mine) {
+      const fs::path cd = fs::path(sweep_dir) / "cases" / cases[static_cast<std::size_t>(i)].id;
+      if (fs::exists(cd)) {
+        throw InputError("sweep case folder " + cd.string() + " exists already: a run never reuses a folder (give "
+                         "another --run-id, or remove the folder to re-run the case)");
+      }
+    }
+    MakeDirectories(sweep_dir);
+  }
+  MakeDirectories((fs::path(sweep_dir) / "cases").string());
+  MakeDirectories((fs::path(sweep_dir) / "shards").string());
+  {
+    // The scenario as run (defaults filled) with its sweep: re-running this file repeats the sweep.
+    std::string yaml = scenario.AsRunYaml() + "sweep:\n";
+    for (const auto& a : scenario.sweep()) {
+      yaml += "  " + a.key + ": [";
+      for (std::size_t i = 0; i < a.values.size(); ++i) yaml += (i ? ", " : "") + a.values[i];
+      yaml += "]\n";
+    }
+    WriteFileAtomic((fs::path(sweep_dir) / "sweep.yaml").string(), yaml);
+  }
+
+  std::vector<CaseRecord> records(cases.size());
+  for (std::size_t i = 0; i < cases.size(); ++i) records[i].sweep_case = cases[i];
+  // Each case runs in a child process of its own (fork), at most `jobs` at a time. Processes, not
+  // threads: the solvers' libraries are not all thread-safe (Debian's sequential MUMPS under Ipopt
+  // aborts when two solves run at once in one process), and a case that crashes is then a failed
+  // case with its signal, not the end of the sweep. The parent forks from this single thread.
+  int done = 0, failed = 0;
+  SweepProgress progress(static_cast<int>(mine.size()), !options.quiet);
+  progress.Report(0, 0);
+  const int jobs = std::max(1, std::min(ResolveJobs(options.jobs), static_cast<int>(mine.size())));
+  std::map<pid_t, std::pair<std::size_t, int>> running;  // pid → (case index, read end of its pipe)
+  std::size_t next = 0;
+  std::fflush(nullptr);
+  while (next < mine.size() || !running.empty()) {
+    while (next < mine.size() && static_cast<int>(running.size()) < jobs) {
+      const std::size_t i = static_cast<std::size_t>(mine[next++]);
+      CaseRecord& r = records[i];
+      r.dir = (fs::path(sweep_dir) / "cases" / cases[i].id).string();
+      int fds[2];
+      if (::pipe(fds) != 0) throw std::runtime_error(std::string("sweep: pipe failed: ") + std::strerror(errno));
+      const pid_t pid = ::fork();
+      if (pid < 0) throw std::runtime_error(std::string("sweep: fork failed: ") + std::strerror(errno));
+      if (pid == 0) {  // the case's process: run, report "<status char><message>" on the pipe, _exit
+        ::close(fds[0]);
+        std::string report;
+        try {
+          RunOptions ro;
+          ro.jobs = 1;  // the cases are the parallel work; one thread each keeps them independent
+          ro.quiet = true;
+          ro.run_dir = r.dir;
+          const RunOutcome o = RunScenario(scenarios[i], registry, ro);
+          report = o.status == RunStatus::kSucceeded ? std::string("S") : "F" + o.message;
+        } catch (const std::exception& e) {  // an InputError found while running (e.g. after training) too
+          report = std::string("F") + e.what();
+        } catch (...) {
+          report = "Fan unknown exception";
+        }
+        if (report.size() > 16000) report.resize(16000);  // well below a pipe's buffer
+        const char* p = report.data();
+        std::size_t left = report.size();
+        while (left > 0) {
+          const ssize_t w = ::write(fds[1], p, left);
+          if (w <= 0) break;
+          p += w;
+          left -= static_cast<std::size_t>(w);
+        }
+        ::close(fds[1]);
+        std::fflush(nullptr);
+        ::_exit(0);
+      }
+      ::close(fds[1]);
+      running[pid] = {i, fds[0]};
+    }
+    int wstatus = 0;
+    const pid_t pid = ::waitpid(-1, &wstatus, 0);
+    if (pid < 0) {
+      if (errno == EINTR) continue;
+      throw std::runtime_error(std::string("sweep: waitpid failed: ") + std::strerror(errno));
+    }
+    const auto it = running.find(pid);
+    if (it == running.end()) continue;  // not one of ours
+    const auto [i, fd] = it->second;
+    running.erase(it);
+    std::string report;
+    char buf[4096];
+    for (ssize_t n; (n = ::read(fd, buf, sizeof(buf))) > 0;) report.append(buf, static_cast<std::size_t>(n));
+    ::close(fd);
+    CaseRecord& r = records[i];
+    if (WIFSIGNALED(wstatus)) {
+      r.status = SweepCaseStatus::kFailed;
+      r.message = "the case's process died of signal " + std::to_string(WTERMSIG(wstatus)) + " (" +
+                  strsignal(WTERMSIG(wstatus)) + ")";
+    } else if (report.empty()) {
+      r.status = SweepCaseStatus::kFailed;
+      r.message = "the case's process exited with status " + std::to_string(WEXITSTATUS(wstatus)) +
+                  " without a report";
+    } else {
+      r.status = report[0] == 'S' ? SweepCaseStatus::kSucceeded : SweepCaseStatus::kFailed;
+      r.message = report.substr(1);
+    }
+    if (r.status == SweepCaseStatus::kFailed) ++failed;
+    progress.Report(++done, failed);
+  }
+  progress.Finish();
+
+  json record = {{"format", "issmpc-sweep-shard"},
+                 {"version", 1},
+                 {"scenario", scenario.name()},
+                 {"scenario_file", scenario.path()},
+                 {"shard", {{"index", options.shard_index}, {"count", options.shard_count}}},
+                 {"axes", json::array()},
+                 {"cases", json::array()}};
+  for (const auto& a : scenario.sweep()) record["axes"].push_back({{"key", a.key}, {"values", a.values}});
+  for (const auto& r : records) record["cases"].push_back(CaseJson(r, "cases/" + r.sweep_case.id));
+  const std::string shard_file = (fs::path(sweep_dir) / "shards" /
+                                  ("shard-" + std::to_string(options.shard_index) + "-of-" +
+                                   std::to_string(options.shard_count) + ".json"))
+                                     .string();
+  WriteFileAtomic(shard_file, record.dump(2) + "\n");
+
+  SweepOutcome out;
+  out.sweep_dir = sweep_dir;
+  out.cases_total = static_cast<int>(cases.size());
+  out.cases_run = static_cast<int>(mine.size());
+  out.cases_failed = failed;
+  if (options.shard_count == 1) {
+    const SweepOutcome merged = MergeSweeps({sweep_dir}, sweep_dir, true);
+    out.message = merged.message;
+  } else {
+    out.message = "shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) + ": " +
+                  std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases run, " +
+                  std::to_string(out.cases_failed) + " failed, in " + sweep_dir +
+                  " (aggregate the shards with: issmpc merge " + sweep_dir + ")";
+  }
+  return out;
+}
+
+// ---- merging and aggregating -------------------------------------------------------------------------
+
+SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir_arg, bool quiet) {
+  (void)quiet;
+  if (dirs.empty()) throw InputError("merge: give at least one sweep folder");
+  std::vector<CaseRecord> records;
+  json first;  // the first shard record: axes and scenario every other must match
+  std::string first_file;
+  for (const auto& dir : dirs) {
+    const fs::path shards = fs::path(dir) / "shards";
+    std::vector<std::string> files;
+    if (fs::is_directory(shards)) {
+      for (const auto& e : fs::directory_iterator(shards)) {
+        if (e.path().extension() == ".json") files.push_back(e.path().string());
+      }
+    }
+    std::sort(files.begin(), files.end());
+    if (files.empty()) {
+      throw InputError("merge: " + dir + " is not a sweep folder (no shards/*.json; run the sweep with issmpc run "
+                       "SCENARIO [--shard I/N] first)");
+    }
+    for (const auto& f : files) {
+      const json rec = ReadJson(f);
+      if (!rec.contains("format") || rec["format"] != "issmpc-sweep-shard" || !rec.contains("cases") ||
+          !rec.contains("axes")) {
+        throw InputError(f + ": not a sweep shard record");
+      }
+      if (first.is_null()) {
+        first = rec;
+        first_file = f;
+        for (const auto& c : rec["cases"]) {
+          CaseRecord r;
+          r.sweep_case.index = c["index"].get<int>();
+          r.sweep_case.id = c["id"].get<std::string>();
+          for (const auto& o : c["overrides"]) {
+            r.sweep_case.overrides.emplace_back(o["key"].get<std::string>(), o["value"].get<std::string>());
+          }
+          records.push_back(r);
+        }
+      } else if (AxesSignature(rec) != AxesSignature(first)) {
+        throw InputError("merge: " + f + " belongs to another sweep than " + first_file +
+                         " (different scenario name or sweep axes)");
+      }
+      for (const auto& c : rec["cases"]) {
+        const std::size_t i = c["index"].get<std::size_t>();
+        if (i >= records.size() || records[i].sweep_case.id != c["id"].get<std::string>()) {
+          throw InputError("merge: " + f + " lists case " + c["id"].get<std::string>() + " that " + first_file +
+                           " does not have at that position");
+        }
+        const SweepCaseStatus st = StatusFromString(c["status"].get<std::string>());
+        if (st == SweepCaseStatus::kNotRun) continue;
+        CaseRecord& r = records[i];
+        // A case found twice (two shard records in one folder, or copies): the succeeded one counts.
+        if (r.status == SweepCaseStatus::kSucceeded) continue;
+        r.status = st;
+        r.message = c.value("message", "");
+        r.dir = (fs::path(dir) / c.value("dir", "cases/" + r.sweep_case.id)).string();
+      }
+    }
+  }
+  const std::string out_dir = out_dir_arg.empty() ? dirs.front() : out_dir_arg;
+  MakeDirectories(out_dir);
+
+  // Grouping keys: every swept key but the seed (the statistics are over the seeds) and control.pairs
+  // (the pair is a grouping column of its own).
+  std::vector<std::string> group_keys;
+  std::vector<std::size_t> group_axes;
+  for (std::size_t a = 0; a < first["axes"].size(); ++a) {
+    const std::string key = first["axes"][a]["key"].get<std::string>();
+    if (key == "seed" || key == "control.pairs") continue;
+    group_keys.push_back(key);
+    group_axes.push_back(a);
+  }
+  Aggregate det, timing;
+  det.group_keys = timing.group_keys = group_keys;
+  // Solve times per (group, pair) for the figure; IAE per case for the other.
+  std::map<std::string, std::vector<double>> solve_times;
+  std::vector<std::string> solve_time_order;
+  std::map<std::string, std::vector<std::pair<int, double>>> iae_points;  // pair → (group index, iae)
+  std::vector<std::string> iae_pairs;
+
+  SweepOutcome out;
+  out.sweep_dir = out_dir;
+  out.cases_total = static_cast<int>(records.size());
+  const std::set<std::string> skip_case = {"seed", "timing", "closed_loop.pairs"};
+  for (auto& r : records) {
+    if (r.status == SweepCaseStatus::kNotRun) {
+      ++out.cases_missing;
+      continue;
+    }
+    ++out.cases_run;
+    std::vector<std::string> kv;
+    for (std::size_t a : group_axes) kv.push_back(r.sweep_case.overrides[a].second);
+    Group& g = det.Find(kv);
+    Group& gt = timing.Find(kv);
+    const int group_index = static_cast<int>(&g - det.groups.data());
+    ++g.cases;
+    ++gt.cases;
+    json summary;
+    if (r.status == SweepCaseStatus::kSucceeded) {
+      const std::string sp = (fs::path(r.dir) / "summary.json").string();
+      if (!fs::exists(sp)) {
+        r.status = SweepCaseStatus::kFailed;
+        r.message = "the case folder " + r.dir + " has no summary.json";
+      } else {
+        summary = ReadJson(sp);
+      }
+    }
+    if (r.status == SweepCaseStatus::kFailed) {
+      ++out.cases_failed;
+      ++g.cases_failed;
+      ++gt.cases_failed;
+      continue;
+    }
+    std::vector<std::pair<std::string, double>> leaves;
+    NumericLeaves(summary, "", skip_case, &leaves);
+    for (const auto& [m, v] : leaves) (IsWallClock(m) ? gt : g).Add("", m, v);
+    if (summary.contains("closed_loop") && summary["closed_loop"].contains("pairs")) {
+      for (const auto& p : summary["closed_loop"]["pairs"]) {
+        const std::string pair = p.value("pair", "");
+        if (p.contains("error")) {
+          g.TouchPair(pair);
+          gt.TouchPair(pair);
+          ++g.pair_errors[pair];
+          ++gt.pair_errors[pair];
+          continue;
+        }
+        std::vector<std::pair<std::string, double>> pl;
+        NumericLeaves(p, "", {}, &pl);
+        for (const auto& [m, v] : pl) (IsWallClock(m) ? gt : g).Add(pair, m, v);
+        if (p.contains("iae") && p["iae"].is_number()) {
+          if (!iae_points.count(pair)) iae_pairs.push_back(pair);
+          iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
+        }
+        const std::string stem = p.value("observer", "") + "+" + p.value("solver", "");
+        const std::vector<double> st = ReadSolveTimes((fs::path(r.dir) / "closed_loop" / (stem + ".csv")).string());
+        std::string label;
+        for (std::size_t k = 0; k < group_keys.size(); ++k) label += group_keys[k] + "=" + kv[k] + " ";
+        label += pair;
+        if (!solve_times.count(label)) solve_time_order.push_back(label);
+        auto& dst = solve_times[label];
+        dst.insert(dst.end(), st.begin(), st.end());
+      }
+    }
+    if (summary.contains("timing")) {
+      const json& t = summary["timing"];
+      std::vector<std::pair<std::string, double>> tl;
+      NumericLeaves(t, "timing", {"timing.closed_loop"}, &tl);
+      for (const auto& [m, v] : tl) gt.Add("", m, v);
+      if (t.contains("closed_loop")) {
+        for (auto it = t["closed_loop"].begin(); it != t["closed_loop"].end(); ++it) {
+          std::vector<std::pair<std::string, double>> pl;
+          NumericLeaves(it.value(), "timing.closed_loop", {}, &pl);
+          for (const auto& [m, v] : pl) gt.Add(it.key(), m, v);
+        }
+      }
+    }
+  }
+
+  // sweep.json: the cases, their overrides, status and message (folders relative to out_dir when inside it).
+  json sj = {{"format", "issmpc-sweep"},
+             {"scenario", first["scenario"]},
+             {"axes", first["axes"]},
+             {"group_keys", group_keys},
+             {"cases_total", out.cases_total},
+             {"cases_run", out.cases_run},
+             {"cases_failed", out.cases_failed},
+             {"cases_missing", out.cases_missing},
+             {"cases", json::array()}};
+  for (const auto& r : records) {
+    std::string rel = r.dir;
+    if (!r.dir.empty()) {
+      std::error_code ec;
+      const fs::path p = fs::relative(r.dir, out_dir, ec);
+      if (!ec && !p.empty()) rel = p.string();
+    }
+    sj["cases"].push_back(CaseJson(r, rel));
+  }
+  WriteFileAtomic((fs::path(out_dir) / "sweep.json").string(), sj.dump(2) + "\n");
+
+  const std::string name = first["scenario"].get<std::string>();
+  std::string intro = std::to_string(out.cases_total) + " cases: " + std::to_string(out.cases_run) + " run, " +
+                      std::to_string(out.cases_failed) + " failed, " + std::to_string(out.cases_missing) +
+                      " missing. Statistics over the seeds (std: sample standard deviation, 0 for one value), grouped by " +
+                      (group_keys.empty() ? std::string("nothing (one group)") : "the swept keys") +
+                      " and the closed loop's observer/solver pair; 'failed' counts failed cases plus, per pair, "
+                      "cases in which the pair did not run. Axes:";
+  for (const auto& a : first["axes"]) intro += " " + a["key"].get<std::string>() + " = " + a["values"].dump() + ";";
+  WriteFileAtomic((fs::path(out_dir) / "aggregate.csv").string(), AggregateCsv(det));
+  WriteFileAtomic((fs::path(out_dir) / "aggregate.md").string(),
+                  AggregateMd(det, "Sweep " + name + ": aggregate", intro,
+                              {"fit_test_percent", "certificate.r1", "certificate.r2", "rho_w.value"},
+                              {"iae", "ise", "rmse", "max_abs_offset", "estimation_rmse", "failures", "fallbacks",
+                               "iterations_median"}));
+  WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.csv").string(), AggregateCsv(timing));
+  WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.md").string(),
+                  AggregateMd(timing, "Sweep " + name + ": wall-clock timing (not reproducible)", intro, {},
+                              {"timing.closed_loop.solve_time_median_s", "timing.closed_loop.solve_time_p95_s",
+                               "timing.closed_loop.wall_time_s"}));
+
+  // Figures: they show wall-clock times, so they are not part of the reproducible aggregate.
+  std::string figure_note;
+  try {
+    MakeDirectories((fs::path(out_dir) / "figures").string());
+    static const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e",
+                                    "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22"};
+    if (!solve_time_order.empty()) {
+      Figure f;
+      f.title = name + ": MPC solve time per group and pair (empirical CDF over all steps of all seeds)";
+      f.xlabel = "solve time [s]";
+      f.log_x = true;
+      PlotPanel panel{"fraction of solves", {}};
+      for (std::size_t i = 0; i < solve_time_order.size(); ++i) {
+        std::vector<double> v = solve_times[solve_time_order[i]];
+        std::sort(v.begin(), v.end());
+        const Eigen::Index n = static_cast<Eigen::Index>(v.size());
+        Eigen::VectorXd x(n), y(n);
+        for (Eigen::Index k = 0; k < n; ++k) {
+          x[k] = std::max(v[static_cast<std::size_t>(k)], 1e-9);
+          y[k] = static_cast<double>(k + 1) / static_cast<double>(n);
+        }
+        panel.series.push_back({solve_time_order[i], x, y, "steps", kColors[i % 10], 1.5});
+      }
+      f.panels = {panel};
+      f.panel_height_px = 520;
+      RenderFigure(f, (fs::path(out_dir) / "figures" / "solve_time_cdf.png").string());
+    }
+    if (!iae_pairs.empty()) {
+      Figure f;
+      f.title = name + ": tracking IAE per group (points: seeds; line: mean)";
+      f.xlabel = group_keys.empty() ? std::string("group") : "group (" + [&] {
+        std::string s;
+        for (std::size_t k = 0; k < group_keys.size(); ++k) s += (k ? ", " : "") + group_keys[k];
+        return s;
+      }() + ")";
+      for (std::size_t gi = 0; gi < det.groups.size(); ++gi) {
+        std::string label;
+        for (std::size_t k = 0; k < det.groups[gi].key_values.size(); ++k) {
+          label += (k ? ", " : "") + det.groups[gi].key_values[k];
+        }
+        f.xtics.emplace_back(static_cast<double>(gi), label.empty() ? std::string("all") : label);
+      }
+      PlotPanel panel{"IAE", {}};
+      const double width = 0.6;
+      for (std::size_t pi = 0; pi < iae_pairs.size(); ++pi) {
+        const auto& pts = iae_points[iae_pairs[pi]];
+        const double shift =
+            iae_pairs.size() > 1 ? -width / 2 + width * static_cast<double>(pi) / (iae_pairs.size() - 1) : 0.0;
+        Eigen::VectorXd x(static_cast<Eigen::Index>(pts.size())), y(static_cast<Eigen::Index>(pts.size()));
+        std::map<int, std::pair<double, int>> mean;
+        for (std::size_t k = 0; k < pts.size(); ++k) {
+          x[static_cast<Eigen::Index>(k)] = pts[k].first + shift;
+          y[static_cast<Eigen::Index>(k)] = pts[k].second;
+          mean[pts[k].first].first += pts[k].second;
+          ++mean[pts[k].first].second;
+        }
+        Eigen::VectorXd mx(static_cast<Eigen::Index>(mean.size())), my(static_cast<Eigen::Index>(mean.size()));
+        Eigen::Index k = 0;
+        for (const auto& [gi, s] : mean) {
+          mx[k] = gi + shift;
+          my[k++] = s.first / s.second;
+        }
+        panel.series.push_back({iae_pairs[pi], x, y, "points", kColors[pi % 10], 1.5});
+        panel.series.push_back({iae_pairs[pi] + " mean", mx, my, "linespoints", kColors[pi % 10], 1.5});
+      }
+      f.panels = {panel};
+      f.panel_height_px = 520;
+      RenderFigure(f, (fs::path(out_dir) / "figures" / "iae.png").string());
+    }
+  } catch (const std::exception& e) {
+    figure_note = " (figures not drawn: " + std::string(e.what()) + ")";
+  }
+  out.message = std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases, " +
+                std::to_string(out.cases_failed) + " failed" +
+                (out.cases_missing ? ", " + std::to_string(out.cases_missing) + " missing" : std::string()) +
+                ": aggregate in " + (fs::path(out_dir) / "aggregate.md").string() + figure_note;
+  return out;
+}
+
+}  // namespace issmpc

@@ -1,0 +1,264 @@
+// Sweeps (issue 5): the `sweep:` section, its expansion into cases, validation of every case before
+// anything runs, and the aggregate — byte-identical whether the sweep ran in one process, on two
+// threads, or as three shards merged afterwards.
+#include "issmpc/sweep.h"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "issmpc/error.h"
+#include "issmpc/files.h"
+#include "issmpc/runner.h"
+#include "issmpc/scenario.h"
+#include "test_util.h"
+
+namespace issmpc {
+namespace {
+namespace fs = std::filesystem;
+
+std::string FixtureModel() { return test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json"; }
+
+bool Contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+std::string ErrorOf(const std::string& text, const std::vector<std::string>& sets, bool validate_cases) {
+  try {
+    const Scenario sc = LoadScenarioText(text, "sweep.yaml", sets, test::BuildRegistry());
+    if (validate_cases) ValidateSweep(sc, ExpandSweep(sc), test::BuildRegistry());
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+const char* kDatasetOnly = R"(name: sweep_expand
+stages: [dataset]
+sweep:
+  seed: [1, 2]
+  mpc:
+    horizon_steps: [5, 10]
+  control.pairs: [[lstm_observer/ipopt], [ekf/ipopt, open_loop/ipopt]]
+)";
+
+TEST(SweepScenario, ExpandsTheProductInFileOrderWithDeterministicIds) {
+  const Scenario sc = LoadScenarioText(kDatasetOnly, "sweep.yaml", {}, test::BuildRegistry());
+  ASSERT_EQ(sc.sweep().size(), 3u);
+  EXPECT_EQ(sc.sweep()[1].key, "mpc.horizon_steps");  // a nested mapping is a dotted key
+  EXPECT_EQ(sc.sweep()[2].values[1], "[ekf/ipopt, open_loop/ipopt]");
+  EXPECT_FALSE(Contains(sc.AsRunYaml(), "\nsweep:"));
+  const std::vector<SweepCase> cases = ExpandSweep(sc);
+  ASSERT_EQ(cases.size(), 8u);  // 2 × 2 × 2
+  // The last axis varies fastest.
+  EXPECT_EQ(cases[0].id, "c000-seed_1-mpc.horizon_steps_5-control.pairs_lstm_observer_ipopt");
+  EXPECT_EQ(cases[1].id, "c001-seed_1-mpc.horizon_steps_5-control.pairs_ekf_ipopt_open_loop_ipopt");
+  EXPECT_EQ(cases[2].id, "c002-seed_1-mpc.horizon_steps_10-control.pairs_lstm_observer_ipopt");
+  EXPECT_EQ(cases[7].id, "c007-seed_2-mpc.horizon_steps_10-control.pairs_ekf_ipopt_open_loop_ipopt");
+  // A case is the base with its overrides, a plain scenario without the sweep.
+  const Scenario c = LoadSweepCase(sc, cases[5].SetStrings(), test::BuildRegistry());
+  EXPECT_EQ(c.seed(), 2);
+  EXPECT_EQ(c.values().GetInt("mpc.horizon_steps"), 5);
+  EXPECT_EQ(c.values().GetStringList("control.pairs"), (std::vector<std::string>{"ekf/ipopt", "open_loop/ipopt"}));
+  EXPECT_FALSE(c.has_sweep());
+  EXPECT_FALSE(Contains(c.AsRunYaml(), "\nsweep:"));
+  EXPECT_EQ(c.Location("seed"), "--set seed=2");
+  // --set sweep.<key> replaces an axis in place.
+  const Scenario sc2 = LoadScenarioText(kDatasetOnly, "sweep.yaml", {"sweep.seed=[7, 8, 9]"}, test::BuildRegistry());
+  EXPECT_EQ(ExpandSweep(sc2).size(), 12u);
+  EXPECT_EQ(ExpandSweep(sc2)[0].id, "c000-seed_7-mpc.horizon_steps_5-control.pairs_lstm_observer_ipopt");
+}
+
+TEST(SweepScenario, BadSweepsAreRefusedWithTheReason) {
+  const std::string head = "name: s\nstages: [dataset]\n";
+  struct Bad {
+    std::string text;
+    std::vector<std::string> sets;
+    std::vector<std::string> needles;
+  };
+  const std::vector<Bad> bad = {
+      {head + "sweep: [1, 2]\n", {}, {"'sweep' must be a mapping"}},
+      {head + "sweep:\n  seed: 3\n", {}, {"sweep.yaml:4:3", "'sweep.seed' must be a list"}},
+      {head + "sweep:\n  seed: []\n", {}, {"'sweep.seed' needs at least one value"}},
+      {head + "sweep:\n  name: [a, b]\n", {}, {"'name' cannot be swept"}},
+      {head + "sweep:\n  seed: [1]\n", {"seed=4"}, {"--set seed=4", "'seed' is swept", "--set sweep.seed=[...]"}},
+      {head + "sweep:\n  seed: [1]\n", {"sweep.seed=3"}, {"a sweep axis takes a non-empty list"}},
+      // Every case is validated: a bad value names its case, an unknown key is found before anything runs.
+      {head + "sweep:\n  seed: [1, 2]\n  dataset.train_experiments: [2, 0]\n",
+       {},
+       {"sweep case c001-seed_1-dataset.train_experiments_0 (seed=1, dataset.train_experiments=0)",
+        "'dataset.train_experiments'"}},
+      {head + "sweep:\n  mpc.horizon: [5]\n", {}, {"sweep case c000", "unknown key 'mpc.horizon'", "mpc.horizon_steps"}},
+  };
+  for (const auto& b : bad) {
+    const std::string e = ErrorOf(b.text, b.sets, true);
+    ASSERT_FALSE(e.empty()) << "no error for:\n" << b.text;
+    for (const auto& n : b.needles) EXPECT_TRUE(Contains(e, n)) << "'" << n << "' not in: " << e;
+  }
+  // --shard without a sweep id, and malformed shards.
+  int i = 0, n = 0;
+  ParseShard("2/3", &i, &n);
+  EXPECT_EQ(i, 2);
+  EXPECT_EQ(n, 3);
+  for (const std::string s : {"0/3", "4/3", "1/0", "a/b", "3", "1/3x"}) {
+    EXPECT_THROW(ParseShard(s, &i, &n), InputError) << s;
+  }
+  const Scenario sc = LoadScenarioText(head + "sweep:\n  seed: [1, 2]\n", "s.yaml", {}, test::BuildRegistry());
+  SweepOptions o;
+  o.shard_index = 1;
+  o.shard_count = 2;
+  o.results_root = test::TempDir("sweep-noid");
+  try {
+    RunSweep(sc, test::BuildRegistry(), o);
+    ADD_FAILURE() << "a shard without --run-id ran";
+  } catch (const InputError& e) {
+    EXPECT_TRUE(Contains(e.what(), "needs --run-id")) << e.what();
+  }
+  EXPECT_TRUE(fs::is_empty(o.results_root));  // nothing written
+}
+
+// A tiny closed loop: a small data set for the FIT, the fixture model, 2 pairs, 27 samples.
+const char* kSmallSweep = R"(name: sweep_small
+stages: [dataset, identification, control]
+dataset:
+  train_experiments: 1
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 150
+  hold_min_samples: 10
+  hold_max_samples: 30
+  save: []
+identification:
+  washout_steps: 20
+control:
+  pairs: [lstm_observer/ipopt, lstm_observer/nlopt]
+  start_time_s: 50
+  setpoints: [7, 8]
+  hold_time_s: [110]
+  initial_input: [15.6]
+sweep:
+  seed: [1, 2]
+  mpc.horizon_steps: [3, 5]
+)";
+
+std::string Read(const std::string& p) { return fs::exists(p) ? ReadFile(p) : std::string("(missing " + p + ")"); }
+
+TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
+  PluginRegistry& reg = test::BuildRegistry();
+  for (const char* s : {"ipopt", "nlopt"}) {
+    if (!reg.Has(PluginCategory::kMpcSolver, s)) GTEST_SKIP() << "needs the mpc_solver plugin " << s;
+  }
+  if (!reg.Has(PluginCategory::kObserver, "lstm_observer")) GTEST_SKIP() << "needs the lstm_observer plugin";
+  const std::string root = test::TempDir("sweep-run");
+  const Scenario sc =
+      LoadScenarioText(kSmallSweep, "sweep_small.yaml", {"identification.model_file=" + FixtureModel()}, reg);
+
+  auto run = [&](const std::string& sub, const std::string& id, int jobs, int shard, int shards) {
+    SweepOptions o;
+    o.results_root = root + "/" + sub;
+    o.sweep_id = id;
+    o.jobs = jobs;
+    o.shard_index = shard;
+    o.shard_count = shards;
+    o.quiet = true;
+    return RunSweep(sc, reg, o);
+  };
+  // The whole sweep in one call, two cases at a time.
+  const SweepOutcome one = run("one", "", 2, 1, 1);
+  EXPECT_EQ(one.cases_total, 4);
+  EXPECT_EQ(one.cases_run, 4);
+  EXPECT_EQ(one.cases_failed, 0) << Read(one.sweep_dir + "/sweep.json");
+  EXPECT_FALSE(Contains(one.message, "figures not drawn")) << one.message;
+  // Three shards: 1 and 2 share a folder (a cluster's shared file system), 3 writes elsewhere;
+  // shard 1 runs its two cases (0 and 3) one after the other. Merged, the aggregate is the same bytes.
+  const SweepOutcome s1 = run("shared", "sh", 1, 1, 3);
+  const SweepOutcome s2 = run("shared", "sh", 1, 2, 3);
+  const SweepOutcome s3 = run("other", "sh", 1, 3, 3);
+  EXPECT_EQ(s1.cases_run, 2);
+  EXPECT_EQ(s2.cases_run + s3.cases_run, 2);
+  EXPECT_FALSE(fs::exists(s1.sweep_dir + "/aggregate.csv"));  // a shard leaves the aggregate to merge
+  // The same shard again would reuse its case folders: refused before it runs.
+  EXPECT_THROW(run("shared", "sh", 1, 1, 3), InputError);
+  const std::string merged = root + "/merged";
+  const SweepOutcome m = MergeSweeps({s1.sweep_dir, s3.sweep_dir}, merged, true);
+  EXPECT_EQ(m.cases_run, 4);
+  EXPECT_EQ(m.cases_missing, 0);
+
+  const std::string csv = Read(one.sweep_dir + "/aggregate.csv");
+  for (const std::string f : {"aggregate.csv", "aggregate.md"}) {
+    EXPECT_EQ(Read(merged + "/" + f), Read(one.sweep_dir + "/" + f)) << f << ": merged shards differ";
+  }
+  std::cout << Read(one.sweep_dir + "/aggregate.md").substr(0, 2500) << "\n";
+
+  // Layout: one run folder per case, the scenario as run without the sweep, the records, the figures.
+  const std::string case0 = one.sweep_dir + "/cases/c000-seed_1-mpc.horizon_steps_3";
+  EXPECT_TRUE(fs::exists(case0 + "/summary.json"));
+  EXPECT_FALSE(Contains(Read(case0 + "/scenario.yaml"), "\nsweep:"));
+  EXPECT_TRUE(Contains(Read(one.sweep_dir + "/sweep.yaml"), "mpc.horizon_steps: [3, 5]"));
+  for (const std::string f : {"sweep.json", "aggregate_timing.csv", "aggregate_timing.md", "figures/solve_time_cdf.png",
+                              "figures/iae.png"}) {
+    EXPECT_TRUE(fs::exists(one.sweep_dir + "/" + f)) << f;
+  }
+  const nlohmann::json sj = nlohmann::json::parse(Read(merged + "/sweep.json"));
+  ASSERT_EQ(sj["cases"].size(), 4u);
+  for (const auto& c : sj["cases"]) EXPECT_EQ(c["status"], "succeeded") << c.dump();
+  EXPECT_EQ(sj["group_keys"], nlohmann::json::array({"mpc.horizon_steps"}));
+
+  // The aggregate: the groups are N = 3 and N = 5; each statistic is over the 2 seeds; the mean is
+  // the mean of the two cases' summaries (checked against them for one metric).
+  EXPECT_TRUE(Contains(csv, "mpc.horizon_steps,pair,metric,cases,cases_failed,count,mean,std,min,max\n"));
+  EXPECT_TRUE(Contains(csv, "\n3,lstm_observer/ipopt,iae,2,0,2,")) << csv.substr(0, 2000);
+  EXPECT_TRUE(Contains(csv, "\n5,lstm_observer/nlopt,iterations_median,2,0,2,"));
+  EXPECT_TRUE(Contains(csv, "\n3,,fit_test_percent,2,0,2,"));
+  EXPECT_TRUE(Contains(csv, "\n5,,certificate.r1,2,0,2,"));
+  EXPECT_FALSE(Contains(csv, "timing"));  // wall-clock numbers only in aggregate_timing.*
+  EXPECT_FALSE(Contains(csv, "design_time_s"));  // the observer design time in the summary is one too
+  EXPECT_TRUE(Contains(Read(one.sweep_dir + "/aggregate_timing.csv"), "timing.closed_loop.solve_time_median_s"));
+  double iae[2];
+  for (int s = 0; s < 2; ++s) {
+    const nlohmann::json j = nlohmann::json::parse(
+        Read(one.sweep_dir + "/cases/c00" + std::to_string(2 * s) + "-seed_" + std::to_string(s + 1) +
+             "-mpc.horizon_steps_3/summary.json"));
+    iae[s] = j["closed_loop"]["pairs"][0]["iae"].get<double>();
+  }
+  std::istringstream lines(csv);
+  bool found = false;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("3,lstm_observer/ipopt,iae,", 0) != 0) continue;
+    found = true;
+    double mean = 0, min = 0, max = 0, sd = 0;
+    int cases = 0, failed = 0, count = 0;
+    ASSERT_EQ(std::sscanf(line.c_str() + 26, "%d,%d,%d,%lf,%lf,%lf,%lf", &cases, &failed, &count, &mean, &sd, &min,
+                          &max),
+              7)
+        << line;
+    EXPECT_DOUBLE_EQ(mean, 0.5 * (iae[0] + iae[1]));
+    EXPECT_DOUBLE_EQ(min, std::min(iae[0], iae[1]));
+    EXPECT_DOUBLE_EQ(max, std::max(iae[0], iae[1]));
+    EXPECT_NEAR(sd, std::abs(iae[0] - iae[1]) / std::sqrt(2.0), 1e-12 * (1 + sd));  // sample std of two values
+    std::cout << "N = 3, lstm_observer/ipopt: IAE " << iae[0] << ", " << iae[1] << " -> mean " << mean << ", std "
+              << sd << "\n";
+  }
+  EXPECT_TRUE(found);
+
+  // A shard that never ran: the merge says which cases are missing; a case whose folder lost its
+  // summary.json is counted as failed, with the reason, and the others are still aggregated.
+  const std::string partial = root + "/partial";
+  const SweepOutcome pm = MergeSweeps({s1.sweep_dir}, partial, true);
+  EXPECT_EQ(pm.cases_missing, 1);  // shards 1 and 2 ran in that folder; shard 3 (case 2) elsewhere
+  EXPECT_TRUE(Contains(Read(partial + "/aggregate.md"), "4 cases: 3 run, 0 failed, 1 missing"));
+  fs::remove(s3.sweep_dir + "/cases/c002-seed_2-mpc.horizon_steps_3/summary.json");
+  const SweepOutcome fm = MergeSweeps({s1.sweep_dir, s3.sweep_dir}, root + "/failed", true);
+  EXPECT_EQ(fm.cases_failed, 1);
+  EXPECT_EQ(fm.cases_run, 4);
+  const std::string fcsv = Read(root + "/failed/aggregate.csv");
+  EXPECT_TRUE(Contains(fcsv, "\n3,lstm_observer/ipopt,iae,2,1,1,")) << fcsv.substr(0, 1500);
+  const nlohmann::json fj = nlohmann::json::parse(Read(root + "/failed/sweep.json"));
+  EXPECT_EQ(fj["cases"][2]["status"], "failed");
+  EXPECT_TRUE(Contains(fj["cases"][2]["message"].get<std::string>(), "no summary.json"));
+  EXPECT_THROW(MergeSweeps({root + "/nothing"}, "", true), InputError);
+}
+
+}  // namespace
+}  // namespace issmpc
