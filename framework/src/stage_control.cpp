@@ -317,7 +317,8 @@ void RunControlStage(RunContext& ctx) {
     return unit.empty() || unit == name ? name : name + " [" + unit + "]";
   };
   const std::string u_label = label(u_name, u_unit), y_label = label(y_name, y_unit);
-  PlotPanel ov_u{u_label, {}}, ov_y{y_label, {}};
+  PlotPanel ov_u{u_label, {}}, ov_y{y_label, {}}, ov_e{"estimate error " + y_name + "_hat - " + y_name, {}};
+  Eigen::VectorXd ov_t, ov_ref;
   bool any_failed = false;
   for (int i = 0; i < n_pairs; ++i) {
     const Pair& p = s.pairs[static_cast<std::size_t>(i)];
@@ -367,8 +368,10 @@ void RunControlStage(RunContext& ctx) {
     const char* color = kColors[i % 8];
     ov_u.series.push_back({p.label(), t, u, "steps", color, 1.2});
     ov_y.series.push_back({p.label(), t, y, "lines", color, 1.2});
-    if (ov_y.series.size() == 1) {
-      ov_y.series.push_back({"reference", t, ref, "dotted", "#000000", 1.5});
+    ov_e.series.push_back({p.label(), t, yh - y, "lines", color, 1.2});
+    if (ov_t.size() == 0) {
+      ov_t = t;
+      ov_ref = ref;
     }
     // Summary (deterministic numbers) and timing (wall-clock).
     nlohmann::json segs = nlohmann::json::array();
@@ -412,7 +415,8 @@ void RunControlStage(RunContext& ctx) {
     if (!tr.complete()) any_failed = true;
   }
   if (!ov_y.series.empty()) {
-    overlay.panels = {ov_u, ov_y};
+    ov_y.series.push_back({"reference", ov_t, ov_ref, "dotted", "#000000", 1.5});
+    overlay.panels = {ov_u, ov_y, ov_e};
     RenderFigure(overlay, ctx.Path("figures/closed_loop_all.png"));
   }
   nlohmann::json eq_json = nlohmann::json::array();
