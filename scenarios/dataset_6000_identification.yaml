@@ -15,7 +15,7 @@ dataset:
 identification:
   nx: 7
   washout_steps: 50
-  max_iterations: 100000   # ceres stops on its own convergence test (about 1000-5000 iterations); rmsprop runs to the wall-clock budget
+  max_iterations: 100000   # ceres stops on its convergence test or the wall-clock budget (on the paper data, with the default smoothed penalty, at the budget); rmsprop runs to the budget
   max_wall_time_s: 600
   fit_initial_state: random
 trainer:

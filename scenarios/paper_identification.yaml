@@ -28,7 +28,7 @@ identification:
   rho_plus: 0.004
   rho_minus: 0.00002
   clearance: 0.05
-  max_iterations: 100000   # ceres stops on its own convergence test (about 1000-5000 iterations); rmsprop runs to the wall-clock budget
+  max_iterations: 100000   # both trainers run to the wall-clock budget: ceres on the smoothed delta-ISS penalty (default) was still improving at 600 s (seed 1: val FIT 96.88 %, test 96.45 %); rmsprop always does
   max_wall_time_s: 600
   restarts: 1
   fit_initial_state: random

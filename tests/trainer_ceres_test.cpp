@@ -139,10 +139,10 @@ TEST(TrainerCeres, IsRegisteredWithDocumentedOptions) {
     by_name[s.name] = &s;
     EXPECT_FALSE(s.doc.empty()) << s.name;
   }
-  for (const char* name : {"method", "delta_iss", "linear_solver", "penalty_weight", "function_tolerance",
-                           "gradient_tolerance", "parameter_tolerance", "initial_trust_region_radius", "lbfgs_rank",
-                           "lbfgs_warm_start_iterations", "freeze_below", "early_stopping_patience", "smoothing",
-                           "smoothing_reduction", "smoothing_stages"}) {
+  for (const char* name :
+       {"method", "delta_iss", "linear_solver", "penalty_weight", "function_tolerance", "gradient_tolerance",
+        "parameter_tolerance", "initial_trust_region_radius", "lbfgs_rank", "lbfgs_warm_start_iterations",
+        "freeze_below", "early_stopping_patience", "smoothing", "smoothing_reduction", "smoothing_stages"}) {
     EXPECT_TRUE(by_name.count(name)) << name;
   }
   const Options defaults = Options::Defaults(d.options);
@@ -294,9 +294,8 @@ TEST_P(TrainerCeresMethod, OverflowingDataNeverGivesANonFiniteUsableModel) {
   for (const TrainingIteration& it : r.log) EXPECT_FALSE(std::isfinite(it.loss));
 }
 
-INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresMethod, ::testing::Values(kPureLm, kDirectLm, kWarmLm, kLbfgs,
-                                                                           kSmoothLbfgs),
-                         MethodName);
+INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresMethod,
+                         ::testing::Values(kPureLm, kDirectLm, kWarmLm, kLbfgs, kSmoothLbfgs), MethodName);
 INSTANTIATE_TEST_SUITE_P(Methods, TrainerCeresFit, ::testing::Values(kPureLm, kWarmLm, kLbfgs, kSmoothLbfgs),
                          MethodName);
 
@@ -499,8 +498,7 @@ TEST(SmoothDeltaIss, GradientMatchesFiniteDifferences) {
     }
   }
   double r1, r2;
-  EXPECT_THROW(SmoothDeltaIssResidualGradients(KinkyNetworks()[0], 1.0, -1e-3, &r1, &r2, nullptr, nullptr),
-               InputError);
+  EXPECT_THROW(SmoothDeltaIssResidualGradients(KinkyNetworks()[0], 1.0, -1e-3, &r1, &r2, nullptr, nullptr), InputError);
 }
 
 TEST(SmoothDeltaIss, SmoothedLossBoundsTheLossAndHasItsGradient) {

@@ -1,12 +1,11 @@
 #include "issmpc/certificate.h"
 
-#include <cmath>
-#include <complex>
-#include <string>
-
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <Eigen/SVD>
+#include <cmath>
+#include <complex>
+#include <string>
 
 #include "issmpc/error.h"
 
@@ -28,16 +27,36 @@ struct Dual {
     return x;
   }
 };
-Dual operator+(const Dual& a, const Dual& b) { Dual r; r.v = a.v + b.v; r.d = a.d + b.d; return r; }
-Dual operator-(const Dual& a, const Dual& b) { Dual r; r.v = a.v - b.v; r.d = a.d - b.d; return r; }
-Dual operator*(const Dual& a, const Dual& b) { Dual r; r.v = a.v * b.v; r.d = a.d * b.v + b.d * a.v; return r; }
+Dual operator+(const Dual& a, const Dual& b) {
+  Dual r;
+  r.v = a.v + b.v;
+  r.d = a.d + b.d;
+  return r;
+}
+Dual operator-(const Dual& a, const Dual& b) {
+  Dual r;
+  r.v = a.v - b.v;
+  r.d = a.d - b.d;
+  return r;
+}
+Dual operator*(const Dual& a, const Dual& b) {
+  Dual r;
+  r.v = a.v * b.v;
+  r.d = a.d * b.v + b.d * a.v;
+  return r;
+}
 Dual operator/(const Dual& a, const Dual& b) {
   Dual r;
   r.v = a.v / b.v;
   r.d = (a.d * b.v - b.d * a.v) / (b.v * b.v);
   return r;
 }
-Dual Tanh(const Dual& a) { Dual r; r.v = std::tanh(a.v); r.d = a.d * (1 - r.v * r.v); return r; }
+Dual Tanh(const Dual& a) {
+  Dual r;
+  r.v = std::tanh(a.v);
+  r.d = a.d * (1 - r.v * r.v);
+  return r;
+}
 
 struct Derived {
   Dual sigma_c_x, q, alpha, r1, r2;
@@ -47,11 +66,10 @@ struct Derived {
 Derived Derive(const Dual& sf, const Dual& one_minus_sf, const Dual& si, const Dual& so, const Dual& scc,
                const Dual& nUf, const Dual& nUi, const Dual& nUo, const Dual& nUc) {
   Derived out;
-  out.q = si * scc / one_minus_sf;                                        // invariant bound of |x_j|
-  out.sigma_c_x = Tanh(out.q);                                            // eq. (model:bound:sigma_c_x)
+  out.q = si * scc / one_minus_sf;                                           // invariant bound of |x_j|
+  out.sigma_c_x = Tanh(out.q);                                               // eq. (model:bound:sigma_c_x)
   out.alpha = Dual(0.25) * nUf * out.q + si * nUc + Dual(0.25) * nUi * scc;  // Thm 2
-  out.r1 = Dual(-1.0) + sf + out.alpha * so + Dual(0.25) * out.sigma_c_x * nUo -
-           Dual(0.25) * sf * out.sigma_c_x * nUo;
+  out.r1 = Dual(-1.0) + sf + out.alpha * so + Dual(0.25) * out.sigma_c_x * nUo - Dual(0.25) * sf * out.sigma_c_x * nUo;
   out.r2 = Dual(0.25) * sf * out.sigma_c_x * nUo - Dual(1.0);
   return out;
 }
@@ -133,7 +151,9 @@ LstmCertificate CertifyBounds(const LstmBounds& b, double u_max) {
   return c;
 }
 
-LstmCertificate Certify(const LstmModel& model, double u_max) { return CertifyBounds(ComputeBounds(model, u_max), u_max); }
+LstmCertificate Certify(const LstmModel& model, double u_max) {
+  return CertifyBounds(ComputeBounds(model, u_max), u_max);
+}
 
 void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, double* r2, Eigen::VectorXd* g1,
                                Eigen::VectorXd* g2) {
@@ -200,8 +220,8 @@ void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double de
   for (int g = 0; g < 4; ++g) {
     const auto gate = static_cast<LstmGate>(g);
     const Eigen::ArrayXXd aw = m.Wg(gate).array() * u_max, au = m.Ug(gate).array(), ab = m.bg(gate).array();
-    const Eigen::VectorXd rows = ((aw.square() + d2).sqrt().rowwise().sum() + (au.square() + d2).sqrt().rowwise().sum() +
-                                  (ab.square() + d2).sqrt())
+    const Eigen::VectorXd rows = ((aw.square() + d2).sqrt().rowwise().sum() +
+                                  (au.square() + d2).sqrt().rowwise().sum() + (ab.square() + d2).sqrt())
                                      .matrix();
     s[g] = LogSumExp(rows, delta, &row_w[g]);
     // ‖U_g‖~ = √(L + δ²), L = δ²·log Σ_k exp(λ_k/δ²), λ_k eigenvalues of M = U_gᵀU_g.
@@ -212,7 +232,8 @@ void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double de
     const double L = LogSumExp(eig.eigenvalues(), d2, &lw);
     norms[g] = std::sqrt(std::max(L, 0.0) + d2);
     if (g1 || g2) {
-      dnorm[g] = (2.0 / (2.0 * norms[g])) * m.Ug(gate) * (eig.eigenvectors() * lw.asDiagonal() * eig.eigenvectors().transpose());
+      dnorm[g] = (2.0 / (2.0 * norms[g])) * m.Ug(gate) *
+                 (eig.eigenvectors() * lw.asDiagonal() * eig.eigenvectors().transpose());
     }
   }
   const double sf = Sigmoid(s[kGateF]), si = Sigmoid(s[kGateI]), so = Sigmoid(s[kGateO]), scc = std::tanh(s[kGateC]);

@@ -1,7 +1,8 @@
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <unistd.h>
 #include <sstream>
 
 #include "issmpc/error.h"
@@ -24,12 +25,18 @@ std::string TrainingOptions::Validate() const {
 
 const char* ToString(TrainingStatus s) {
   switch (s) {
-    case TrainingStatus::kConverged: return "converged";
-    case TrainingStatus::kEarlyStopped: return "early_stopped";
-    case TrainingStatus::kIterationLimit: return "iteration_limit";
-    case TrainingStatus::kTimeLimit: return "time_limit";
-    case TrainingStatus::kNonFiniteLoss: return "non_finite_loss";
-    case TrainingStatus::kFailed: return "failed";
+    case TrainingStatus::kConverged:
+      return "converged";
+    case TrainingStatus::kEarlyStopped:
+      return "early_stopped";
+    case TrainingStatus::kIterationLimit:
+      return "iteration_limit";
+    case TrainingStatus::kTimeLimit:
+      return "time_limit";
+    case TrainingStatus::kNonFiniteLoss:
+      return "non_finite_loss";
+    case TrainingStatus::kFailed:
+      return "failed";
   }
   return "?";
 }
@@ -89,10 +96,12 @@ int TrainingProblem::total_residuals() const {
   return n;
 }
 
-double TrainingProblem::Penalty(const LstmModel& model, Eigen::VectorXd* gradient, double* r1_out, double* r2_out) const {
+double TrainingProblem::Penalty(const LstmModel& model, Eigen::VectorXd* gradient, double* r1_out,
+                                double* r2_out) const {
   double r[2];
   Eigen::VectorXd g[2];
-  DeltaIssResidualGradients(model, options_.u_max, &r[0], &r[1], gradient ? &g[0] : nullptr, gradient ? &g[1] : nullptr);
+  DeltaIssResidualGradients(model, options_.u_max, &r[0], &r[1], gradient ? &g[0] : nullptr,
+                            gradient ? &g[1] : nullptr);
   if (r1_out) *r1_out = r[0];
   if (r2_out) *r2_out = r[1];
   // ERRATA.md item 9: ρ⁺ max(r + ε, 0) − ρ⁻ min(r + ε, 0): steep while violated, a small pull back
@@ -162,8 +171,7 @@ double TrainingProblem::TrainMse(const LstmModel& model, Eigen::VectorXd* gradie
       impl_->grads[e].setZero(P);
       g = &impl_->grads[e];
     }
-    impl_->values[e] =
-        impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, g);
+    impl_->values[e] = impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, g);
   });
   double mse = 0;
   for (int e = 0; e < E; ++e) mse += impl_->values[e];
@@ -186,8 +194,7 @@ double TrainingProblem::Loss(const LstmModel& model, Eigen::VectorXd* gradient, 
       impl_->grads[e].setZero(P);
       g = &impl_->grads[e];
     }
-    impl_->values[e] =
-        impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, g);
+    impl_->values[e] = impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, g);
   });
   double mse = 0;
   for (int e = 0; e < E; ++e) mse += impl_->values[e];
@@ -205,13 +212,15 @@ double TrainingProblem::Loss(const LstmModel& model, Eigen::VectorXd* gradient, 
   return mse + pen;
 }
 
-double TrainingProblem::ExperimentLoss(const LstmModel& model, int e, Eigen::VectorXd* gradient, LossParts* parts) const {
+double TrainingProblem::ExperimentLoss(const LstmModel& model, int e, Eigen::VectorXd* gradient,
+                                       LossParts* parts) const {
   const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
   Eigen::VectorXd pg;
   double r1 = 0, r2 = 0;
   const double pen = Penalty(model, gradient ? &pg : nullptr, &r1, &r2);
   if (gradient) gradient->setZero(model.num_params());
-  const double mse = impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, gradient);
+  const double mse =
+      impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, gradient);
   if (gradient) *gradient += pg;
   if (parts) *parts = {mse, pen, r1, r2};
   return mse + pen;
@@ -305,7 +314,8 @@ bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model,
     ++since_improvement_;
   }
   if (options_.progress && ::isatty(2)) {
-    std::fprintf(stderr, "\r[train] restart %d  it %4d  loss %.3e  mse %.3e  r1 %+.3f  r2 %+.3f  val FIT %.2f %%  %.0f s ",
+    std::fprintf(stderr,
+                 "\r[train] restart %d  it %4d  loss %.3e  mse %.3e  r1 %+.3f  r2 %+.3f  val FIT %.2f %%  %.0f s ",
                  restart, iteration, loss, parts.mse, parts.r1, parts.r2, it.validation_fit_percent, it.wall_time_s);
     std::fflush(stderr);
   }

@@ -21,17 +21,17 @@ struct LstmBounds {
 struct LstmCertificate {
   double u_max = 1.0;
   LstmBounds bounds;
-  double sigma_c_x = 0;       ///< σ̄_c^x = σ_c(σ̄_g^i σ̄_c^c / (1 − σ̄_g^f)), eq. (model:bound:sigma_c_x)
-  double x_bound = 0;         ///< invariant set of each x_j: |x_j| ≤ σ̄_g^i σ̄_c^c / (1 − σ̄_g^f), eq. (model:bound_x)
-  Eigen::Matrix2d A;          ///< Thm 1, eq. (iss:A)
-  double rho_A = 0;           ///< spectral radius of A
-  double iss_residual = 0;    ///< σ̄_g^f + σ̄_g^o σ̄_g^i ‖U_c‖ − 1 (< 0: Prop 1 holds)
-  bool iss = false;           ///< Prop 1, eq. (iss:condition)
-  double alpha = 0;           ///< Thm 2
-  Eigen::Matrix2d A_delta;    ///< Thm 2, eq. (deltaiss:A)
-  double rho_A_delta = 0;     ///< spectral radius of A_δ
-  double r1 = 0, r2 = 0;      ///< residuals of eq. (deltaiss:condition), as in Section "Identification"
-  bool delta_iss = false;     ///< Prop 2: r1 < 0 and r2 < 0
+  double sigma_c_x = 0;  ///< σ̄_c^x = σ_c(σ̄_g^i σ̄_c^c / (1 − σ̄_g^f)), eq. (model:bound:sigma_c_x)
+  double x_bound = 0;  ///< invariant set of each x_j: |x_j| ≤ σ̄_g^i σ̄_c^c / (1 − σ̄_g^f), eq. (model:bound_x)
+  Eigen::Matrix2d A;        ///< Thm 1, eq. (iss:A)
+  double rho_A = 0;         ///< spectral radius of A
+  double iss_residual = 0;  ///< σ̄_g^f + σ̄_g^o σ̄_g^i ‖U_c‖ − 1 (< 0: Prop 1 holds)
+  bool iss = false;         ///< Prop 1, eq. (iss:condition)
+  double alpha = 0;         ///< Thm 2
+  Eigen::Matrix2d A_delta;  ///< Thm 2, eq. (deltaiss:A)
+  double rho_A_delta = 0;   ///< spectral radius of A_δ
+  double r1 = 0, r2 = 0;    ///< residuals of eq. (deltaiss:condition), as in Section "Identification"
+  bool delta_iss = false;   ///< Prop 2: r1 < 0 and r2 < 0
 };
 
 /// ‖[W_• u_max, U_•, b_•]‖_∞ of one gate (largest row sum of absolute values, ERRATA.md item 7).
@@ -46,8 +46,8 @@ LstmCertificate Certify(const LstmModel& model, double u_max = 1.0);
 /// r1, r2 and their (sub)gradients with respect to θ (LstmModel parameter layout), for the δISS
 /// penalty of the training loss (ERRATA.md item 9). At a tie between rows of the ∞-norm, or between
 /// singular values, one branch is taken: the gradient is then a subgradient.
-void DeltaIssResidualGradients(const LstmModel& model, double u_max, double* r1, double* r2,
-                               Eigen::VectorXd* grad_r1, Eigen::VectorXd* grad_r2);
+void DeltaIssResidualGradients(const LstmModel& model, double u_max, double* r1, double* r2, Eigen::VectorXd* grad_r1,
+                               Eigen::VectorXd* grad_r2);
 
 /// Smooth UPPER bounds r̃1 ≥ r1, r̃2 ≥ r2 of the δISS residuals and their exact gradients, for
 /// gradient-based training away from the kinks of the exact r (|a| at a = 0 in the ∞-norm rows, the

@@ -5,6 +5,7 @@
 // where MSE_e is the mean squared error of the free run of the LSTM over training experiment e (from
 // the zero state, after a washout), in normalised units, and r1, r2 are the δISS residuals of
 // Prop. 2. A mini-batch trainer (the paper's RMSProp) uses one experiment's MSE_e in place of the mean.
+#include <Eigen/Core>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -12,8 +13,6 @@
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "issmpc/certificate.h"
 #include "issmpc/dataset.h"
@@ -24,18 +23,19 @@ namespace issmpc {
 
 /// Settings common to every trainer (scenario section `identification`).
 struct TrainingOptions {
-  int nx = 7;                       ///< LSTM size n_x (paper: 7)
-  int washout_steps = 50;           ///< initial samples of each experiment left out of the MSE (the zero initial state is forgotten), >= 0
-  double rho_plus = 4e-3;           ///< ρ⁺: weight of a violated δISS residual (paper: 4·10⁻³)
-  double rho_minus = 2e-5;          ///< ρ⁻: weight of an over-fulfilled residual (paper: 2·10⁻⁵)
-  double clearance = 0.05;          ///< ε: the penalty is minimal at r = −ε (ERRATA.md item 9), >= 0
-  double u_max = 1.0;               ///< input bound of the certificate (normalised: 1)
-  std::uint64_t seed = 1;           ///< initial weights, mini-batch order
-  int max_iterations = 1000;        ///< iterations (ceres) or epochs (rmsprop)
-  double max_wall_time_s = 600.0;   ///< wall-clock budget, > 0
-  int restarts = 1;                 ///< independent initialisations; the best on validation is kept
-  int jobs = 0;                     ///< threads for the experiments' loss evaluations (0 = all cores)
-  bool progress = false;            ///< progress line on the terminal (only on a TTY)
+  int nx = 7;  ///< LSTM size n_x (paper: 7)
+  int washout_steps =
+      50;  ///< initial samples of each experiment left out of the MSE (the zero initial state is forgotten), >= 0
+  double rho_plus = 4e-3;          ///< ρ⁺: weight of a violated δISS residual (paper: 4·10⁻³)
+  double rho_minus = 2e-5;         ///< ρ⁻: weight of an over-fulfilled residual (paper: 2·10⁻⁵)
+  double clearance = 0.05;         ///< ε: the penalty is minimal at r = −ε (ERRATA.md item 9), >= 0
+  double u_max = 1.0;              ///< input bound of the certificate (normalised: 1)
+  std::uint64_t seed = 1;          ///< initial weights, mini-batch order
+  int max_iterations = 1000;       ///< iterations (ceres) or epochs (rmsprop)
+  double max_wall_time_s = 600.0;  ///< wall-clock budget, > 0
+  int restarts = 1;                ///< independent initialisations; the best on validation is kept
+  int jobs = 0;                    ///< threads for the experiments' loss evaluations (0 = all cores)
+  bool progress = false;           ///< progress line on the terminal (only on a TTY)
   /// Empty when valid, else what is wrong.
   std::string Validate() const;
 };
@@ -126,8 +126,8 @@ struct TrainingIteration {
 struct TrainingResult {
   TrainingStatus status = TrainingStatus::kFailed;
   std::string message = "Train was not called.";
-  LstmModel model;                   ///< the selected model (best validation MSE seen), finite
-  int iterations = 0;                ///< summed over restarts
+  LstmModel model;     ///< the selected model (best validation MSE seen), finite
+  int iterations = 0;  ///< summed over restarts
   int best_restart = 0;
   double best_validation_mse = 0;
   double wall_time_s = 0;
@@ -149,7 +149,10 @@ class TrainingMonitor {
   bool out_of_time() const { return elapsed_s() >= options_.max_wall_time_s; }
   /// Iterations since the validation MSE last improved (for early stopping).
   int iterations_since_improvement() const { return since_improvement_; }
-  void StartRestart() { since_improvement_ = 0; restart_best_ = std::numeric_limits<double>::infinity(); }
+  void StartRestart() {
+    since_improvement_ = 0;
+    restart_best_ = std::numeric_limits<double>::infinity();
+  }
 
  private:
   const TrainingProblem& problem_;

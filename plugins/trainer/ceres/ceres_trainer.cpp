@@ -36,12 +36,29 @@
 //   lbfgs rank 20, 4000 its (earlier build)            4001   430      96.36    95.36   −0.050  −1.000
 //   reference: LM without any δISS penalty from there    41     —      96.95    96.59  +135.7   +0.19  (not δISS)
 //
-// So the default is L-BFGS with a long memory: it reaches test FIT 96.1–96.2 % with r1 = −ε, r2 ≈ −1
-// in about 45 s. What limits it is the certificate: every run ends on the kink r1 = −ε of the ERRATA
-// item 9 penalty, with U_f, U_i, U_o driven to zero; the same network class without the δISS
-// penalty fits to 96.6 %. LM's Gauss–Newton model fits the MSE well near a solution but not the
-// non-smooth penalty (see DeltaIssSurrogate, BoundResiduals), and from the small initial network
-// not even the MSE (large residuals, near-singular Jacobian), so LM is kept as an option.
+// Smoothed penalty (option `smoothing`, TrainingProblem::SmoothedLoss: r1, r2 replaced by smooth
+// upper bounds, hinge by softplus; issues 3 and 5), same data set, load ≈ 2 (other builds running),
+// so 60 s of wall time is only 570–690 iterations (about half the CPU time of a quiet machine):
+//
+//   method / settings                                  its   wall s  val FIT  test FIT   r1      r2
+//   lbfgs, smoothing 1e-2 (one stage), seed 1          2141   150     96.86    96.42    −0.098  −0.988
+//   lbfgs, smoothing 1e-3 (default), seed 1            2030   150     96.87    96.38    −0.056  −0.997
+//   issmpc run paper_identification, identification.max_wall_time_s = 60 (test FIT from a random
+//   state; seeds 2, 3 also draw other data sets), smoothing 1e-3, r1 = −0.054 / −0.054 / −0.055:
+//     seed 1 / 2 / 3                     570/601/690    60     96.66/96.34/96.73  96.08/96.49/96.35
+//   (previous default, exact penalty, seed 1: converged after 959–1589 its, val FIT 96.64–96.72 %,
+//   test FIT 96.02 % in the scenario, 96.16 % in the bench)
+//
+// The exact penalty's iterates end on the kinks (U_f, U_i, U_o → 0, r1 = −ε) where the line search
+// stalls; the smoothed loss has none, L-BFGS keeps descending (val FIT still rising at 150 s), and
+// because the smoothed r̃ ≥ r every iterate with r̃ ≤ −ε is certified with the exact r1 ≈ −ε − 5δ.
+//
+// So L-BFGS with a long memory is the default, since the measurements above on the smoothed penalty.
+// On the exact penalty it reaches test FIT 96.1–96.2 % with r1 = −ε, r2 ≈ −1 in about 45 s. What
+// limits it is the certificate: every run ends on the kink r1 = −ε of the ERRATA item 9 penalty, with U_f, U_i, U_o
+// driven to zero; the same network class without the δISS penalty fits to 96.6 %. LM's Gauss–Newton model fits the MSE
+// well near a solution but not the non-smooth penalty (see DeltaIssSurrogate, BoundResiduals), and from the small
+// initial network not even the MSE (large residuals, near-singular Jacobian), so LM is kept as an option.
 //
 // Ceres headers stay in this file (STYLE.md: third-party headers only inside the plugin that wraps them).
 #include <ceres/ceres.h>
@@ -143,18 +160,21 @@ std::vector<OptionSpec> Schema() {
                          "lbfgs method: 'lbfgs' = limited memory (lbfgs_rank pairs); 'bfgs' = dense BFGS "
                          "(a 260 x 260 matrix for n_x = 7; measured 0.3 % FIT below lbfgs_rank = 1000)",
                          {"lbfgs", "bfgs"}),
-      OptionSpec::Double("smoothing", 0.0,
-                         "lbfgs: initial smoothing delta of the delta-ISS penalty (continuation, 0 = off): L-BFGS "
-                         "minimises TrainingProblem::SmoothedLoss, whose r1, r2 are smooth UPPER bounds of the exact "
-                         "ones (|a| -> sqrt(a^2 + delta^2), row max -> log-sum-exp, ||U|| -> smooth top singular "
-                         "value, hinge -> softplus; certificate.h), so every iterate with smoothed r < 0 is certified, "
-                         "and the line search meets no kinks; then delta is multiplied by smoothing_reduction for "
-                         "smoothing_stages stages, and a last stage runs on the exact loss",
+      OptionSpec::Double("smoothing", 1e-3,
+                         "lbfgs: initial smoothing delta of the delta-ISS penalty (continuation; 0 = exact penalty "
+                         "from the start, the previous default): L-BFGS minimises TrainingProblem::SmoothedLoss, whose "
+                         "r1, r2 are smooth UPPER bounds of the exact ones (|a| -> sqrt(a^2 + delta^2), row max -> "
+                         "log-sum-exp, ||U|| -> smooth top singular value, hinge -> softplus; certificate.h), so an "
+                         "iterate with smoothed r < 0 is certified and the line search meets no kinks; then delta is "
+                         "multiplied by smoothing_reduction for smoothing_stages stages, and a last stage runs on the "
+                         "exact loss. Default 1e-3: small against the clearance (the bounds move by < 20*delta = 0.02 "
+                         "< 0.05; measured r1 = -0.055 at the end); on the paper's data (seed 1, 150 s) delta 1e-3 / "
+                         "1e-2 gave val FIT 96.87 / 96.86 % where the exact penalty converged at 96.64 %",
                          0.0, 1.0),
       OptionSpec::Double("smoothing_reduction", 0.1,
-                         "lbfgs with smoothing > 0: factor applied to delta after each stage of the continuation",
-                         0.0, 1.0, true),
-      OptionSpec::Int("smoothing_stages", 3,
+                         "lbfgs with smoothing > 0: factor applied to delta after each stage of the continuation", 0.0,
+                         1.0, true),
+      OptionSpec::Int("smoothing_stages", 1,
                       "lbfgs with smoothing > 0: number of smoothed stages (delta, delta*k, delta*k^2, ...; k = "
                       "smoothing_reduction) before the final stage on the exact loss",
                       1, 20),
@@ -177,8 +197,8 @@ struct Settings {
   int lbfgs_rank = 1000;
   bool dense_bfgs = false;
   int early_stopping_patience = 0;
-  double smoothing = 0.0, smoothing_reduction = 0.1;
-  int smoothing_stages = 3;
+  double smoothing = 1e-3, smoothing_reduction = 0.1;
+  int smoothing_stages = 1;
 };
 
 Settings SettingsFrom(const issmpc::Options& o) {
