@@ -7,12 +7,15 @@
 #include "issmpc/observer.h"
 
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
+#include <cstring>
+#include <functional>
 #include <limits>
 #include <map>
 #include <memory>
@@ -204,6 +207,8 @@ RefAHat ReferenceAHat(const LstmModel& m, const Eigen::MatrixXd& gain) {
   r.r2 = 0.25 * s_hat[0] * c.sigma_c_x * nM[2] - 1.0;
   return r;
 }
+
+double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
 
 double Norm2(const Eigen::Matrix2d& A) { return Eigen::JacobiSVD<Eigen::Matrix2d>(A).singularValues()[0]; }
 
@@ -552,7 +557,9 @@ TEST(LstmObserver, ErrorNormsObeyTheAHatBoundAtEveryStep) {
 
 // Speed: Thm 3 guarantees the error contracts at least as fast as ρ(Â)^k, so a tuned observer has a
 // better guaranteed rate than the open loop (ρ(A_δ)^k). The actual errors on the same case are
-// printed (steps to reach 1e-6, error after 10 and 30 steps); see the report: they are not faster.
+// printed (steps to reach 1e-6, error after 10 and 30 steps): on these networks they are the same as the
+// open loop's (the forget gate and U_c set the rate; see FasterThanOpenLoopWhenTheOutputGateLoopDominates
+// and DISABLED_SpeedSurvey below for where and why the gains do make the error decay faster).
 TEST(LstmObserver, GuaranteedRateBeatsOpenLoopAndActualSpeedIsMeasured) {
   const std::vector<Case> cases = Cases();
   for (std::size_t i = 0; i < cases.size(); ++i) {
@@ -572,6 +579,343 @@ TEST(LstmObserver, GuaranteedRateBeatsOpenLoopAndActualSpeedIsMeasured) {
           cases[i].label.c_str(), start, rho_hat, rho_delta, StepsToReach(e_t, 1e-6), StepsToReach(e_o, 1e-6), e_t[10],
           e_o[10], e_t[30], e_o[30]);
     }
+  }
+}
+
+// ---- actual speed: when is the tuned observer faster than the open loop? --------------------------
+//
+// The gains enter only the gates, so with L_gC = U_g the gates see the true ξ and the linearised error map
+// loses its gate paths e_ξ → σ_g'(z_g)·{x, σ_c(z_c), σ_c(x⁺)}·U_g; the forget-gate self-loop σ_g(z_f) ∘ e_x and
+// the candidate path through U_c stay (see the header of plugins/observer/lstm_observer/lstm_observer.cpp).
+// The tests below measure where that matters.
+
+/// Errors ‖χ(k) − χ̂(k)‖₂, k = 0..T, of an initialised observer restarted at chi_hat0 (no redesign).
+std::vector<double> ErrorsFrom(Observer* obs, const LstmModel& m, const Eigen::MatrixXd& u,
+                               const Eigen::VectorXd& chi_true0, const Eigen::VectorXd& chi_hat0) {
+  EXPECT_TRUE(obs->Reset(chi_hat0).ok());
+  Eigen::VectorXd chi = chi_true0, y(m.ny()), uk(m.nu());
+  std::vector<double> err;
+  for (int k = 0; k < u.rows(); ++k) {
+    err.push_back((chi - obs->state()).norm());
+    m.Output(chi.tail(m.nx()), y);
+    uk = u.row(k).transpose();
+    EXPECT_TRUE(obs->Update(uk, y).ok());
+    m.StepState(chi, uk, chi);
+  }
+  err.push_back((chi - obs->state()).norm());
+  return err;
+}
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n == 0 ? std::numeric_limits<double>::quiet_NaN() : (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]));
+}
+
+/// Tuned vs open loop over many trials: steps to 1e-6 and the error ratios after 10 and 30 steps.
+struct SpeedSummary {
+  int trials = 0, faster = 0, slower = 0;
+  std::vector<double> steps_ratio, e10_ratio, e30_ratio, steps_tuned, steps_open;
+  void Add(const std::vector<double>& et, const std::vector<double>& eo) {
+    const int st = StepsToReach(et, 1e-6), so = StepsToReach(eo, 1e-6);
+    ++trials;
+    faster += st < so;
+    slower += st > so;
+    steps_tuned.push_back(st);
+    steps_open.push_back(so);
+    steps_ratio.push_back(static_cast<double>(st) / std::max(so, 1));
+    e10_ratio.push_back(et[10] / std::max(eo[10], 1e-300));
+    e30_ratio.push_back(et[30] / std::max(eo[30], 1e-300));
+  }
+  void Print(const std::string& label) const {
+    std::printf(
+        "[ speed ] %-40s %3d trials: tuned faster %5.1f %%, slower %5.1f %% | steps to 1e-6 median %4.1f vs %4.1f, "
+        "ratio median %.3f | e(10) ratio median %.3g | e(30) ratio median %.3g\n",
+        label.c_str(), trials, 100.0 * faster / trials, 100.0 * slower / trials, Median(steps_tuned),
+        Median(steps_open), Median(steps_ratio), Median(e10_ratio), Median(e30_ratio));
+  }
+};
+
+/// A wrong initial estimate: each entry of chi_true moved by up to ±scale (seeded), kept in (−1, 1).
+Eigen::VectorXd Perturbed(const Eigen::VectorXd& chi_true, double scale, std::uint64_t seed) {
+  Rng rng(seed, 29);
+  Eigen::VectorXd chi = chi_true;
+  for (Eigen::Index j = 0; j < chi.size(); ++j)
+    chi[j] = std::clamp(chi[j] + scale * rng.Uniform(-1.0, 1.0), -0.99, 0.99);
+  return chi;
+}
+
+/// lstm_observer (with `options`) vs open_loop on m: n_inputs seeded 300-step inputs, each with initial
+/// errors of four sizes (±0.01, ±0.1, ±0.5, ±2 per entry, clamped), the plant from a reached state.
+void Survey(const LstmModel& m, const std::map<std::string, std::string>& options, int n_inputs, std::uint64_t seed,
+            SpeedSummary* s) {
+  std::unique_ptr<Observer> tuned = MakeWith("lstm_observer", options);
+  std::unique_ptr<Observer> open = Make("open_loop");
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(m.state_dim());
+  ASSERT_TRUE(tuned->Initialize(m, zero).ok());
+  ASSERT_TRUE(open->Initialize(m, zero).ok());
+  for (int r = 0; r < n_inputs; ++r) {
+    const Eigen::MatrixXd u = PiecewiseConstant(300, m.nu(), seed * 1000 + r);
+    const Eigen::VectorXd chi_true = ReachedState(m, seed * 1000 + 500 + r);
+    int q = 0;
+    for (double scale : {0.01, 0.1, 0.5, 2.0}) {
+      const Eigen::VectorXd chi_hat0 = Perturbed(chi_true, scale, seed * 1000 + 100 * q++ + r);
+      s->Add(ErrorsFrom(tuned.get(), m, u, chi_true, chi_hat0), ErrorsFrom(open.get(), m, u, chi_true, chi_hat0));
+    }
+  }
+}
+
+/// Spectral radius of the observer's error map linearised at χ̂ = χ* (central differences of Update()
+/// with y = C ξ* + b_y and u fixed): the asymptotic rate of its estimation error near that operating point.
+double LinearisedErrorRate(Observer* obs, const LstmModel& m, const Eigen::VectorXd& chi_star,
+                           const Eigen::VectorXd& u) {
+  const int n2 = m.state_dim();
+  Eigen::VectorXd y(m.ny());
+  m.Output(chi_star.tail(m.nx()), y);
+  Eigen::MatrixXd J(n2, n2);
+  const double h = 1e-6;
+  for (int j = 0; j < n2; ++j) {
+    Eigen::VectorXd plus = chi_star, minus = chi_star;
+    plus[j] += h;
+    minus[j] -= h;
+    EXPECT_TRUE(obs->Reset(plus).ok());
+    EXPECT_TRUE(obs->Update(u, y).ok());
+    const Eigen::VectorXd a = obs->state();
+    EXPECT_TRUE(obs->Reset(minus).ok());
+    EXPECT_TRUE(obs->Update(u, y).ok());
+    J.col(j) = (a - obs->state()) / (2 * h);
+  }
+  return J.eigenvalues().cwiseAbs().maxCoeff();
+}
+
+/// χ* for u = 0 (300 steps from 0; a δISS network forgets its initial state).
+Eigen::VectorXd RestState(const LstmModel& m) {
+  Eigen::VectorXd chi = Eigen::VectorXd::Zero(m.state_dim());
+  for (int k = 0; k < 300; ++k) m.StepState(chi, Eigen::VectorXd::Zero(m.nu()), chi);
+  return chi;
+}
+
+/// An "output-gate loop" network, built so that the gate path the gains can cancel sets the open loop's rate:
+///  - forget gate σ(b_f) = σ(−beta), input gate open (b_i = 2), candidate of fixed sign per unit (|b_c| in
+///    [1, 2]), W in ±0.1, U_f, U_i, U_c in ±1e-3: the paths L cannot touch are slow only
+///    through σ(b_f);
+///  - U_o = s P with P seen through the measurement (n_y = n_x: P = I, C = I + U(±0.3); n_y = 1: P ∝ k cᵀ with
+///    C = cᵀ), s = `fraction` of the largest s keeping r1, r2 < −0.02 (Prop. 2): the δISS bound allows
+///    ¼σ̄_c^x‖U_o‖ close to 1;
+///  - centred: b_o = −U_o ξ* with ξ* = ½σ_c(x*) the operating point, so σ_g'(z_o) ≈ ¼ (its maximum) there;
+///  - coherent (n_y = 1): sign(k_j) = sign(ξ*_j), c_j > 0, so the loop gain cᵀ diag(σ_g' σ_c(x*)) k adds up
+///    instead of cancelling.
+LstmModel OutputGateLoop(int nx, int ny, std::uint64_t seed, double beta, double fraction, bool centred = true,
+                         bool coherent = true) {
+  Rng rng(seed, 37);
+  LstmModel m(nx, 1, ny);
+  m.W.setZero();
+  m.U.setZero();
+  m.b.setZero();
+  m.b_y.setZero();
+  for (int j = 0; j < nx; ++j) {
+    for (int g = 0; g < 4; ++g) m.W(g * nx + j, 0) = rng.Uniform(-0.1, 0.1);
+    for (int g : {kGateF, kGateI, kGateC})
+      for (int l = 0; l < nx; ++l) m.U(g * nx + j, l) = rng.Uniform(-1e-3, 1e-3);
+  }
+  m.bg(kGateF).setConstant(-beta);
+  m.bg(kGateI).setConstant(2.0);
+  Eigen::VectorXd xi_star(nx);
+  for (int j = 0; j < nx; ++j) {
+    const double bc = (rng.Uniform() < 0.5 ? -1.0 : 1.0) * rng.Uniform(1.0, 2.0);
+    m.bg(kGateC)[j] = bc;
+    const double x_star = Sigmoid(2.0) * std::tanh(bc) / (1.0 - Sigmoid(-beta));  // x* = i σ_c(b_c) / (1 − f)
+    xi_star[j] = 0.5 * std::tanh(x_star);                                         // ξ* = o σ_c(x*), o = ½
+  }
+  Eigen::MatrixXd P(nx, nx);
+  if (ny == nx) {
+    m.C = Eigen::MatrixXd::Identity(nx, nx);
+    for (int j = 0; j < nx; ++j)
+      for (int l = 0; l < nx; ++l) m.C(j, l) += rng.Uniform(-0.3, 0.3);
+    P = Eigen::MatrixXd::Identity(nx, nx);
+  } else {
+    Eigen::VectorXd k(nx);
+    for (int j = 0; j < nx; ++j) {
+      m.C(0, j) = rng.Uniform(0.3, 1.0) * (coherent ? 1.0 : (xi_star[j] > 0 ? 1.0 : -1.0));
+      k[j] = rng.Uniform(0.3, 1.0) * (xi_star[j] > 0 ? 1.0 : -1.0);
+    }
+    P = k * m.C;
+    P /= Eigen::JacobiSVD<Eigen::MatrixXd>(P).singularValues()[0];
+  }
+  auto set = [&](double s) {
+    m.Ug(kGateO) = s * P;
+    m.bg(kGateO) = centred ? Eigen::VectorXd(-s * P * xi_star) : Eigen::VectorXd::Zero(nx);
+  };
+  double lo = 0, hi = 16;
+  for (int it = 0; it < 40; ++it) {
+    const double s = 0.5 * (lo + hi);
+    set(s);
+    const LstmCertificate c = Certify(m);
+    (c.r1 < -0.02 && c.r2 < -0.02 ? lo : hi) = s;
+  }
+  set(fraction * lo);
+  EXPECT_TRUE(Certify(m).delta_iss);
+  return m;
+}
+
+// The class where the paper's observer is reliably faster, and by how much, from the linearisation: for
+// output-gate-loop networks (OutputGateLoop, beta = 0, 0.9 of the δISS limit) the tuned gains cancel U_o, so
+// the tuned error map's rate is the forget gate's, σ(b_f) = ½, while the open loop keeps the loop
+// σ_g'(z_o)σ_c(x*)U_o. Then steps to 1e-6 scale as ln(1e-6/e0)/ln ρ, i.e. tuned/open ≈ ln ρ_open / ln ρ_tuned.
+// Asserted: the certified rate improves; the linearised tuned rate is ½ (±0.01) and below the open loop's;
+// every trial (5 inputs × 4 initial-error sizes per network) converges in fewer steps; the median step ratio
+// is at most 1.5 × the linearised prediction (the excess is the transient far from χ*, measured ≤ 1.35 ×).
+TEST(LstmObserver, FasterThanOpenLoopWhenTheOutputGateLoopDominates) {
+  for (const bool single_output : {false, true}) {
+    std::vector<double> pooled;  // tuned / open-loop steps to 1e-6, every trial of the class
+    for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+      const int nx = 3 + static_cast<int>(seed % 3);
+      const LstmModel m = OutputGateLoop(nx, single_output ? 1 : nx, seed, 0.0, 0.9);
+      std::unique_ptr<Observer> tuned = Make("lstm_observer");  // default options
+      std::unique_ptr<Observer> open = Make("open_loop");
+      ASSERT_TRUE(tuned->Initialize(m, Eigen::VectorXd::Zero(2 * nx)).ok());
+      ASSERT_TRUE(open->Initialize(m, Eigen::VectorXd::Zero(2 * nx)).ok());
+      const std::string where =
+          "n_x " + std::to_string(nx) + (single_output ? " n_y 1" : " n_y n_x") + " seed " + std::to_string(seed);
+      EXPECT_LT(Value(tuned->design(), "rho_A_hat"), Value(tuned->design(), "rho_A_delta")) << where;
+      const Eigen::VectorXd chi_star = RestState(m), u0 = Eigen::VectorXd::Zero(1);
+      const double rate_tuned = LinearisedErrorRate(tuned.get(), m, chi_star, u0);
+      const double rate_open = LinearisedErrorRate(open.get(), m, chi_star, u0);
+      EXPECT_NEAR(rate_tuned, 0.5, 0.01) << where;  // σ(b_f) = σ(0)
+      EXPECT_LT(rate_tuned, rate_open) << where;
+      const double predicted = std::log(rate_open) / std::log(rate_tuned);
+      SpeedSummary s;
+      Survey(m, {}, 5, seed, &s);
+      EXPECT_EQ(s.faster, s.trials) << where;
+      EXPECT_LE(Median(s.steps_ratio), 1.5 * predicted) << where;
+      pooled.insert(pooled.end(), s.steps_ratio.begin(), s.steps_ratio.end());
+      char label[120];
+      std::snprintf(label, sizeof label, "loop %s: rate %.3f vs %.3f, predicted %.3f", where.c_str(), rate_tuned,
+                    rate_open, predicted);
+      s.Print(label);
+    }
+    std::printf("[ speed ] loop %s: median steps ratio over %zu trials %.3f\n", single_output ? "n_y 1" : "n_y n_x",
+                pooled.size(), Median(pooled));
+  }
+}
+
+// The measurement behind the finding (prints; run with --gtest_also_run_disabled_tests, ~15 s): the tuned
+// observer (both starts) against the open loop on random δISS networks, on the fixture, and on the output-gate
+// loop with and without the two properties the theory says it needs (centred output gate, coherent signs).
+TEST(LstmObserver, DISABLED_SpeedSurvey) {
+  for (const char* start : {"zero", "cancellation"}) {
+    const std::map<std::string, std::string> options = {{"warm_start", start}};
+    SpeedSummary fixture, random1, randomn;
+    Survey(Fixture(), options, 20, 1, &fixture);
+    for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+      Survey(RandomDeltaIss(3 + static_cast<int>(seed % 5), seed), options, 5, seed, &random1);
+      const int nx = 3 + static_cast<int>(seed % 3);
+      Survey(RandomDeltaIss(nx, seed, nx), options, 5, seed, &randomn);
+    }
+    fixture.Print(std::string("fixture, ") + start);
+    random1.Print(std::string("random n_y = 1, ") + start);
+    randomn.Print(std::string("random n_y = n_x, ") + start);
+    for (double beta : {0.0, 2.0}) {
+      for (const bool single_output : {false, true}) {
+        for (int variant = 0; variant < (single_output ? 3 : 2); ++variant) {
+          const bool centred = variant != 1, coherent = variant != 2;
+          SpeedSummary s;
+          for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+            const int nx = 3 + static_cast<int>(seed % 3);
+            Survey(OutputGateLoop(nx, single_output ? 1 : nx, seed, beta, 0.9, centred, coherent), options, 5, seed,
+                   &s);
+          }
+          char label[120];
+          std::snprintf(label, sizeof label, "loop b_f=-%.0f %s%s%s, %s", beta, single_output ? "n_y=1" : "n_y=n_x",
+                        centred ? "" : " uncentred", coherent ? "" : " incoherent", start);
+          s.Print(label);
+        }
+      }
+    }
+  }
+}
+
+// Why random networks and the fixture show no speed-up (prints): the linearised error rates of the tuned
+// (default) and open-loop observers at the rest state agree to ~3 digits and sit near the largest forget gate
+// value — the path the gains cannot reach — while on the output-gate loop they differ.
+TEST(LstmObserver, DISABLED_LinearisedRates) {
+  std::vector<std::pair<std::string, LstmModel>> nets = {{"fixture", Fixture()}};
+  for (std::uint64_t s = 1; s <= 4; ++s) {
+    nets.push_back({"random n_y=1 seed " + std::to_string(s), RandomDeltaIss(3 + static_cast<int>(s % 5), s)});
+    const int nx = 3 + static_cast<int>(s % 3);
+    nets.push_back({"random n_y=n_x seed " + std::to_string(s), RandomDeltaIss(nx, s, nx)});
+    nets.push_back({"loop n_y=1 seed " + std::to_string(s), OutputGateLoop(nx, 1, s, 0.0, 0.9)});
+  }
+  for (const auto& [label, m] : nets) {
+    std::unique_ptr<Observer> tuned = Make("lstm_observer");
+    std::unique_ptr<Observer> open = Make("open_loop");
+    ASSERT_TRUE(tuned->Initialize(m, Eigen::VectorXd::Zero(m.state_dim())).ok());
+    ASSERT_TRUE(open->Initialize(m, Eigen::VectorXd::Zero(m.state_dim())).ok());
+    const Eigen::VectorXd chi = RestState(m), u0 = Eigen::VectorXd::Zero(m.nu());
+    const Eigen::VectorXd zf = m.Wg(kGateF) * u0 + m.Ug(kGateF) * chi.tail(m.nx()) + m.bg(kGateF);
+    double f_max = 0;
+    for (int j = 0; j < m.nx(); ++j) f_max = std::max(f_max, Sigmoid(zf[j]));
+    auto norm2 = [](const Eigen::MatrixXd& M) { return Eigen::JacobiSVD<Eigen::MatrixXd>(M).singularValues()[0]; };
+    std::printf(
+        "[ rates ] %-22s tuned %.4f open %.4f | max f %.4f | ||U_f|| %.3f ||U_i|| %.3f ||U_o|| %.3f ||U_c|| %.3f\n",
+        label.c_str(), LinearisedErrorRate(tuned.get(), m, chi, u0), LinearisedErrorRate(open.get(), m, chi, u0), f_max,
+        norm2(m.Ug(kGateF)), norm2(m.Ug(kGateI)), norm2(m.Ug(kGateO)), norm2(m.Ug(kGateC)));
+  }
+}
+
+// warm_start = zero vs cancellation (prints; the measurement behind the default): ‖Â‖ reached as the fraction
+// of the gap ‖A_δ‖ − ‖A‖ closed (‖A‖: the lower bound for every L), fallbacks and design time.
+TEST(LstmObserver, DISABLED_WarmStartSurvey) {
+  struct Family {
+    const char* label;
+    int count;
+    std::function<LstmModel(std::uint64_t)> make;
+  };
+  const std::vector<Family> families = {
+      {"fixture", 1, [](std::uint64_t) { return Fixture(); }},
+      {"random n_y=1", 15, [](std::uint64_t s) { return RandomDeltaIss(3 + static_cast<int>(s % 5), s); }},
+      {"random n_y=n_x", 15,
+       [](std::uint64_t s) { return RandomDeltaIss(3 + static_cast<int>(s % 3), s, 3 + static_cast<int>(s % 3)); }},
+      {"random n_y=2", 15, [](std::uint64_t s) { return RandomDeltaIss(3 + static_cast<int>(s % 3), s, 2); }},
+      {"loop n_y=1", 15, [](std::uint64_t s) { return OutputGateLoop(3 + static_cast<int>(s % 3), 1, s, 0.0, 0.9); }},
+      {"loop n_y=n_x", 15,
+       [](std::uint64_t s) {
+         return OutputGateLoop(3 + static_cast<int>(s % 3), 3 + static_cast<int>(s % 3), s, 0.0, 0.9);
+       }},
+  };
+  for (const Family& f : families) {
+    int better = 0, worse = 0, fallback_zero = 0, fallback_cancellation = 0;
+    double worst = 0.0;  // largest (‖Â‖_cancellation − ‖Â‖_zero) / ‖Â‖_zero
+    std::vector<double> gap_zero, gap_cancellation, ms_zero, ms_cancellation;
+    for (std::uint64_t seed = 1; seed <= static_cast<std::uint64_t>(f.count); ++seed) {
+      const LstmModel m = f.make(seed);
+      double norm[2], ms[2], fallback[2];
+      int q = 0;
+      for (const char* start : {"zero", "cancellation"}) {
+        std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"warm_start", start}});
+        ASSERT_TRUE(obs->Initialize(m, Eigen::VectorXd::Zero(2 * m.nx())).ok());
+        norm[q] = Value(obs->design(), "norm_A_hat");
+        ms[q] = 1e3 * Value(obs->design(), "design_time_s");
+        fallback[q++] = Value(obs->design(), "fallback");
+      }
+      const double nd = Norm2(Certify(m).A_delta), lb = LowerBound(m);
+      gap_zero.push_back((nd - norm[0]) / (nd - lb));
+      gap_cancellation.push_back((nd - norm[1]) / (nd - lb));
+      ms_zero.push_back(ms[0]);
+      ms_cancellation.push_back(ms[1]);
+      better += norm[1] < norm[0] - 1e-9;
+      worse += norm[1] > norm[0] + 1e-9;
+      worst = std::max(worst, (norm[1] - norm[0]) / norm[0]);
+      fallback_zero += fallback[0] > 0;
+      fallback_cancellation += fallback[1] > 0;
+    }
+    std::printf(
+        "[ warm start ] %-15s %2d networks: gap closed median zero %.3f, cancellation %.3f (min %.3f / %.3f); "
+        "cancellation better %d, worse %d (by at most %.2g relative); fallbacks %d / %d; median %.1f / %.1f ms\n",
+        f.label, f.count, Median(gap_zero), Median(gap_cancellation),
+        *std::min_element(gap_zero.begin(), gap_zero.end()),
+        *std::min_element(gap_cancellation.begin(), gap_cancellation.end()), better, worse, worst, fallback_zero,
+        fallback_cancellation, Median(ms_zero), Median(ms_cancellation));
   }
 }
 

@@ -16,10 +16,36 @@
 // did better from L = 0 on 2 of 3 networks; warm_start = cancellation reaches the exact optimum ‖Â‖ = ‖A‖ there when C
 // is invertible (tests/observer_test.cpp).
 //
-// What the gains buy, measured (tests/observer_test.cpp, "speed"): a better CERTIFIED rate ρ(Â) < ρ(A_δ)
-// (Thm 3's bound on the error), not a faster ACTUAL error decay: on the fixture and random networks the
-// steps to reach 1e-6 were identical and the errors after 10 and 30 steps within -4 %..+19 % of the open loop's.
-// On the fixture ‖U_f‖, ‖U_i‖, ‖U_o‖ ≈ 0.002–0.004, so even the lower bound ‖A‖ is barely below ‖A_δ‖.
+// What the gains buy (tests/observer_test.cpp: FasterThanOpenLoopWhenTheOutputGateLoopDominates and the
+// DISABLED_ surveys; run them with --gtest_also_run_disabled_tests). The gains enter only the gates: the
+// error of the pre-activation of gate g is (U_g − L_gC) e_ξ, and with L_gC = U_g (cancellation) the gates see
+// the true ξ. Linearised, the open-loop error map is the plant's Jacobian; the gains can remove only its
+// gate paths e_ξ → σ_g'(z_g)·{x, σ_c(z_c), σ_c(x⁺)}·U_g, never the forget-gate self-loop σ_g(z_f) ∘ e_x nor the
+// cell-candidate path σ_g(z_i)σ_c'(z_c)U_c e_ξ. So the tuned observer is faster only where the gate paths set
+// the rate, and δISS itself limits them: the f and i paths' gains are at most ¼‖U_f‖x̄ and ¼‖U_i‖σ̄_c^c (x̄ the
+// invariant bound of x), terms of α, and r1 < 0 means ασ̄_g^o < (1 − σ̄_g^f)(1 − ¼σ̄_c^x‖U_o‖), so they stay below
+// 2(1 − σ̄_g^f), twice the least possible forget gate; only the output gate's ¼σ̄_c^x‖U_o‖ may approach 1.
+// Measured (steps to 1e-6, 300-step seeded piecewise-constant inputs, initial errors of ±0.01..±2 per entry):
+//  - the fixture (‖U_f‖, ‖U_i‖, ‖U_o‖ ≈ 0.002–0.004): 80 trials, median 94.5 vs 94.5 steps, never faster; the
+//    linearised rate is 0.8851 for both, set by f and the candidate path (‖U_c‖ = 0.84);
+//  - random δISS networks (n_x = 3..7, ‖U_•‖ ≈ 0.3): 400 trials each for n_y = 1 and n_y = n_x, median 20 vs 20
+//    steps, tuned faster in 1.5 % / 7.5 %, slower in 1.0 % / 2.8 %; linearised rates equal to ~3 digits, near
+//    the largest forget gate value (0.50–0.54);
+//  - an "output-gate loop" (σ(b_f) = ½, ‖U_f‖, ‖U_i‖, ‖U_c‖ ≈ 0.002, U_o = s K C at 0.9 of the δISS limit,
+//    ‖U_o‖ ≈ 3.6, the output gate centred at its operating point so σ_g'(z_o) ≈ ¼, and for n_y = 1 signs that
+//    make the loop's eigenvalue add up): tuned faster in 100 % of 200 trials, median 21 vs 70.5 steps
+//    (n_y = n_x) and 21 vs 44 (n_y = 1); the tuned linearised rate is 0.500 = σ(b_f) against the open loop's
+//    0.71–0.85, and ln ρ_open / ln ρ_tuned predicts the step ratio to within 1.35×. Without the centring
+//    (σ_g'(z_o) small) the gain shrinks to 21 vs 29 (n_y = n_x) and 21 vs 21 (n_y = 1); with incoherent signs
+//    (n_y = 1) to 21 vs 22.
+// So: a better CERTIFIED rate ρ(Â) < ρ(A_δ) always, a faster ACTUAL decay only for networks whose output gate
+// is an active, unsaturated recurrence seen through the measurement. The fixture is not of that kind: its
+// training left the gate recurrences at ‖U_•‖ ≈ 0.003 and the memory in U_c, which no gain reaches.
+//
+// warm_start = cancellation is the default (measured on 15 networks per family): with n_y = n_x it reaches the
+// optimum ‖Â‖ = ‖A‖ on all random networks, where the search from L = 0 closed a median 49 % of the gap (0.2 %
+// on the output-gate loop, which then decays exactly as open loop); with n_y < n_x the two starts agree to
+// 0.3 % in ‖Â‖ (better on 4, worse on 6 of 15 with n_y = 2, identical on the fixture) and take the same time.
 //
 // NLopt appears only in this file (STYLE.md).
 #include <nlopt.h>
@@ -98,11 +124,13 @@ std::vector<OptionSpec> Schema() {
                       "step reset: a derivative-free search that collapsed its step at a kink of the nonsmooth "
                       "objective restarts from there. Shares max_evaluations with the first run.",
                       0, 100),
-      OptionSpec::String("warm_start", "zero",
+      OptionSpec::String("warm_start", "cancellation",
                          "Starting gain. zero: L = 0 (Prop. 3's always feasible point, A_hat = A_delta). cancellation: "
                          "the best feasible point of L = t [U_f; U_i; U_o] C^+ for t in {0, 0.05, ..., 1} (the "
                          "gain that cancels the part of U_g seen through C; t = 1 is the optimum when C is "
-                         "invertible), which includes L = 0.",
+                         "invertible), which includes L = 0. The default: it reaches that optimum when n_y = n_x, "
+                         "where the search from zero stalls far from it, and matches zero (to 0.3 % in ||A_hat||) "
+                         "otherwise (measurements in lstm_observer.cpp).",
                          {"zero", "cancellation"}),
       OptionSpec::Double("xtol_abs", 1e-9,
                          "Stop when a step changes every gain entry by less than this (NLopt xtol_abs), "
