@@ -6,7 +6,8 @@ foreach(src ${ISSMPC_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE issmpc benchmark::benchmark)
-  target_compile_definitions(${name} PRIVATE ISSMPC_BUILD_PLUGIN_DIR="${ISSMPC_BUILD_PLUGIN_DIR}")
+  target_compile_definitions(${name} PRIVATE ISSMPC_BUILD_PLUGIN_DIR="${ISSMPC_BUILD_PLUGIN_DIR}"
+                             ISSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/benchmarks)
   if(ISSMPC_BUILD_TESTS)
     add_test(NAME bench_smoke_${name}

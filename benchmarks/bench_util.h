@@ -1,9 +1,19 @@
 #pragma once
-// Shared set-up of the benchmarks: the build's plugins and the paper's data set (generated once per
-// process with the ph_reactor plugin: 15/4/1 experiments of 2000 samples, seed 1).
+// Shared set-up of the benchmarks: the build's plugins, the paper's data set (generated once per
+// process with the ph_reactor plugin: 15/4/1 experiments of 2000 samples, seed 1), the certified pH
+// model of the tests (tests/fixtures/ph_lstm_nx7.json, n_x = 7) and plugins with chosen options.
+#include <map>
 #include <memory>
+#include <stdexcept>
+#include <string>
 
+#include "issmpc/certificate.h"
+#include "issmpc/closed_loop.h"
 #include "issmpc/dataset.h"
+#include "issmpc/lstm_io.h"
+#include "issmpc/mpc.h"
+#include "issmpc/observer.h"
+#include "issmpc/options.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
 #include "issmpc/rng.h"
@@ -19,6 +29,30 @@ inline PluginRegistry& Registry() {
     return reg;
   }();
   return *r;
+}
+
+/// A path inside the source tree.
+inline std::string SourcePath(const std::string& relative) { return std::string(ISSMPC_SOURCE_DIR) + "/" + relative; }
+
+/// The certified pH model of the tests (n_x = 7, n_u = n_y = 1, ρ(A_δ) = 0.95) with its normalisation.
+inline const LstmModelFile& PaperModel() {
+  static const LstmModelFile file = LoadModelFile(SourcePath("tests/fixtures/ph_lstm_nx7.json"));
+  return file;
+}
+
+/// A plugin of the build with the given options (the others at their defaults), checked against
+/// its schema as a scenario's options would be.
+template <class Base>
+std::unique_ptr<Base> MakePlugin(const std::string& name, const std::map<std::string, std::string>& options = {}) {
+  std::map<std::string, RawValue> raw;
+  for (const auto& [key, text] : options) {
+    RawValue v;
+    v.text = text;
+    v.location = "benchmark";
+    raw[key] = v;
+  }
+  const PluginDescriptor& d = Registry().Descriptor(Base::kCategory, name);
+  return Registry().Create<Base>(name, ParseOptions(d.options, raw, name));
 }
 
 /// The paper's identification data set (same recipe as scenarios/ph_dataset.yaml, sequentially).
@@ -50,5 +84,72 @@ inline const Dataset& PaperDataset() {
   }();
   return ds;
 }
+
+/// The MPC tuning of the paper (N = 10, Q = I, R = 5; ERRATA.md item 13), completed for the model.
+inline MpcSettings PaperMpcSettings() {
+  MpcSettings s;
+  s.horizon_steps = 10;
+  s.Complete(PaperModel().model);
+  return s;
+}
+
+/// The budget of scenarios/paper_ph.yaml (the scenario defaults: 200 iterations, 2 s, tolerance 1e-8).
+inline MpcSolverBudget PaperBudget() {
+  MpcSolverBudget b;
+  b.max_iterations = 200;
+  b.max_time_s = 2.0;
+  b.tolerance = 1e-8;
+  return b;
+}
+
+/// The paper's closed-loop schedule (scenarios/paper_ph.yaml, ERRATA.md item 13): Ts = 10 s, the
+/// controller on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH held 1000 s each (550 samples), the plant
+/// at the steady state of q3 = 15.6 mL/s before. `segments` keeps the first set-points only.
+inline ClosedLoopSettings PaperLoopSettings(int segments = 5) {
+  const double all[] = {7.0, 8.0, 6.5, 6.0, 7.5};
+  ClosedLoopSettings s;
+  s.sample_time_s = 10.0;
+  s.start_time_s = 500.0;
+  s.setpoints.resize(segments, 1);
+  for (int i = 0; i < segments; ++i) s.setpoints(i, 0) = all[i];
+  s.hold_times_s = Eigen::VectorXd::Constant(segments, 1000.0);
+  s.initial_input = Eigen::VectorXd::Constant(1, 15.6);
+  return s;
+}
+
+/// The paper's closed loop, set up once: ph_reactor plant (run from the steady state of the initial
+/// input), the observer plugin `observer` with its defaults, designed for the certified model and
+/// started from χ̂(0) = 0, measurement noise of std 0.02 pH (seed 1, the control stage's stream).
+/// Run() resets plant and observer and runs one loop with a fresh controller on `solver`.
+struct PaperLoop {
+  ClosedLoopSettings settings;
+  std::unique_ptr<Plant> plant;
+  std::unique_ptr<Observer> observer;
+  LstmCertificate certificate;
+  Eigen::VectorXd x0;
+  Eigen::MatrixXd noise;
+
+  PaperLoop(const std::string& observer_name, const ClosedLoopSettings& loop) : settings(loop) {
+    const LstmModelFile& file = PaperModel();
+    const int T = settings.num_samples();
+    noise.resize(T, 1);
+    Rng rng(1, 0x50000);
+    for (int k = 0; k < T; ++k) noise(k, 0) = rng.Normal(0.0, 0.02);
+    plant = Registry().CreateWithDefaults<Plant>("ph_reactor");
+    if (!plant->SteadyState(settings.initial_input, &x0).ok()) throw std::runtime_error("no plant steady state");
+    observer = Registry().CreateWithDefaults<Observer>(observer_name);
+    const ObserverResult init = observer->Initialize(file.model, Eigen::VectorXd::Zero(file.model.state_dim()));
+    if (!init.ok()) throw std::runtime_error("observer " + observer_name + " refused the model: " + init.message);
+    certificate = Certify(file.model);
+  }
+
+  ClosedLoopTrace Run(MpcSolver* solver) {
+    const LstmModelFile& file = PaperModel();
+    plant->Reset(x0, 0.0);
+    observer->Reset(Eigen::VectorXd::Zero(file.model.state_dim()));
+    MpcController controller(file.model, certificate, PaperMpcSettings(), solver, PaperBudget());
+    return RunClosedLoop(plant.get(), observer.get(), &controller, file.normalization, settings, noise);
+  }
+};
 
 }  // namespace issmpc::bench

@@ -3,12 +3,12 @@
 // threads, or as three shards merged afterwards.
 #include "issmpc/sweep.h"
 
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-#include <sstream>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
@@ -89,7 +89,9 @@ TEST(SweepScenario, BadSweepsAreRefusedWithTheReason) {
        {},
        {"sweep case c001-seed_1-dataset.train_experiments_0 (seed=1, dataset.train_experiments=0)",
         "'dataset.train_experiments'"}},
-      {head + "sweep:\n  mpc.horizon: [5]\n", {}, {"sweep case c000", "unknown key 'mpc.horizon'", "mpc.horizon_steps"}},
+      {head + "sweep:\n  mpc.horizon: [5]\n",
+       {},
+       {"sweep case c000", "unknown key 'mpc.horizon'", "mpc.horizon_steps"}},
   };
   for (const auto& b : bad) {
     const std::string e = ErrorOf(b.text, b.sets, true);
@@ -196,8 +198,8 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   EXPECT_TRUE(fs::exists(case0 + "/summary.json"));
   EXPECT_FALSE(Contains(Read(case0 + "/scenario.yaml"), "\nsweep:"));
   EXPECT_TRUE(Contains(Read(one.sweep_dir + "/sweep.yaml"), "mpc.horizon_steps: [3, 5]"));
-  for (const std::string f : {"sweep.json", "aggregate_timing.csv", "aggregate_timing.md", "figures/solve_time_cdf.png",
-                              "figures/iae.png"}) {
+  for (const std::string f :
+       {"sweep.json", "aggregate_timing.csv", "aggregate_timing.md", "figures/solve_time_cdf.png", "figures/iae.png"}) {
     EXPECT_TRUE(fs::exists(one.sweep_dir + "/" + f)) << f;
   }
   const nlohmann::json sj = nlohmann::json::parse(Read(merged + "/sweep.json"));
@@ -212,14 +214,14 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   EXPECT_TRUE(Contains(csv, "\n5,lstm_observer/nlopt,iterations_median,2,0,2,"));
   EXPECT_TRUE(Contains(csv, "\n3,,fit_test_percent,2,0,2,"));
   EXPECT_TRUE(Contains(csv, "\n5,,certificate.r1,2,0,2,"));
-  EXPECT_FALSE(Contains(csv, "timing"));  // wall-clock numbers only in aggregate_timing.*
+  EXPECT_FALSE(Contains(csv, "timing"));         // wall-clock numbers only in aggregate_timing.*
   EXPECT_FALSE(Contains(csv, "design_time_s"));  // the observer design time in the summary is one too
   EXPECT_TRUE(Contains(Read(one.sweep_dir + "/aggregate_timing.csv"), "timing.closed_loop.solve_time_median_s"));
   double iae[2];
   for (int s = 0; s < 2; ++s) {
-    const nlohmann::json j = nlohmann::json::parse(
-        Read(one.sweep_dir + "/cases/c00" + std::to_string(2 * s) + "-seed_" + std::to_string(s + 1) +
-             "-mpc.horizon_steps_3/summary.json"));
+    const nlohmann::json j =
+        nlohmann::json::parse(Read(one.sweep_dir + "/cases/c00" + std::to_string(2 * s) + "-seed_" +
+                                   std::to_string(s + 1) + "-mpc.horizon_steps_3/summary.json"));
     iae[s] = j["closed_loop"]["pairs"][0]["iae"].get<double>();
   }
   std::istringstream lines(csv);
@@ -229,16 +231,15 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
     found = true;
     double mean = 0, min = 0, max = 0, sd = 0;
     int cases = 0, failed = 0, count = 0;
-    ASSERT_EQ(std::sscanf(line.c_str() + 26, "%d,%d,%d,%lf,%lf,%lf,%lf", &cases, &failed, &count, &mean, &sd, &min,
-                          &max),
-              7)
+    ASSERT_EQ(
+        std::sscanf(line.c_str() + 26, "%d,%d,%d,%lf,%lf,%lf,%lf", &cases, &failed, &count, &mean, &sd, &min, &max), 7)
         << line;
     EXPECT_DOUBLE_EQ(mean, 0.5 * (iae[0] + iae[1]));
     EXPECT_DOUBLE_EQ(min, std::min(iae[0], iae[1]));
     EXPECT_DOUBLE_EQ(max, std::max(iae[0], iae[1]));
     EXPECT_NEAR(sd, std::abs(iae[0] - iae[1]) / std::sqrt(2.0), 1e-12 * (1 + sd));  // sample std of two values
-    std::cout << "N = 3, lstm_observer/ipopt: IAE " << iae[0] << ", " << iae[1] << " -> mean " << mean << ", std "
-              << sd << "\n";
+    std::cout << "N = 3, lstm_observer/ipopt: IAE " << iae[0] << ", " << iae[1] << " -> mean " << mean << ", std " << sd
+              << "\n";
   }
   EXPECT_TRUE(found);
 

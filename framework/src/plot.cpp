@@ -2,6 +2,7 @@
 
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -79,7 +80,10 @@ void RenderFigure(const Figure& figure, const std::string& png_path) {
   } else {
     gp << "set autoscale xfix\nset offsets 0, 0, graph 0.05, graph 0.05\n";
   }
-  if (figure.log_x) gp << "set logscale x\n";
+  if (figure.log_x) gp << "set logscale x\nset format x \"%g\"\n";
+  if (std::isfinite(figure.y_min) && std::isfinite(figure.y_max) && figure.y_min < figure.y_max) {
+    gp << "set yrange [" << figure.y_min << ":" << figure.y_max << "]\n";
+  }
   if (!figure.xtics.empty()) {
     gp << "set xtics rotate by -30 (";
     for (std::size_t i = 0; i < figure.xtics.size(); ++i) {

@@ -15,10 +15,9 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
-
-#include <nlohmann/json.hpp>
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
@@ -139,8 +138,8 @@ struct Group {
   std::vector<std::string> key_values;
   int cases = 0;
   int cases_failed = 0;
-  std::vector<std::string> pairs;           // first-seen order, "" first when present
-  std::map<std::string, int> pair_errors;   // pair → cases in which that pair did not run
+  std::vector<std::string> pairs;                                // first-seen order, "" first when present
+  std::map<std::string, int> pair_errors;                        // pair → cases in which that pair did not run
   std::map<std::string, std::vector<std::string>> metric_order;  // pair → metric names, first seen
   std::map<std::string, std::map<std::string, Cell>> cells;      // pair → metric → values
   void Add(const std::string& pair, const std::string& metric, double v) {
@@ -172,6 +171,10 @@ Stats Compute(const std::vector<double>& v) {
   s.std = v.size() > 1 ? std::sqrt(ss / static_cast<double>(v.size() - 1)) : 0.0;
   s.min = *std::min_element(v.begin(), v.end());
   s.max = *std::max_element(v.begin(), v.end());
+  if (s.min == s.max) {  // equal values: exactly that value and 0, not the rounding of the sums
+    s.mean = s.min;
+    s.std = 0.0;
+  }
   return s;
 }
 
@@ -348,8 +351,11 @@ SweepCaseStatus StatusFromString(const std::string& s) {
 json CaseJson(const CaseRecord& r, const std::string& relative_dir) {
   json ov = json::array();
   for (const auto& [k, v] : r.sweep_case.overrides) ov.push_back({{"key", k}, {"value", v}});
-  json j = {{"index", r.sweep_case.index}, {"id", r.sweep_case.id}, {"overrides", ov},
-            {"status", ToString(r.status)}, {"message", r.message}};
+  json j = {{"index", r.sweep_case.index},
+            {"id", r.sweep_case.id},
+            {"overrides", ov},
+            {"status", ToString(r.status)},
+            {"message", r.message}};
   if (r.status != SweepCaseStatus::kNotRun) j["dir"] = relative_dir;
   return j;
 }
@@ -368,9 +374,12 @@ std::vector<std::string> SweepCase::SetStrings() const {
 
 const char* ToString(SweepCaseStatus status) {
   switch (status) {
-    case SweepCaseStatus::kSucceeded: return "succeeded";
-    case SweepCaseStatus::kFailed: return "failed";
-    case SweepCaseStatus::kNotRun: return "not_run";
+    case SweepCaseStatus::kSucceeded:
+      return "succeeded";
+    case SweepCaseStatus::kFailed:
+      return "failed";
+    case SweepCaseStatus::kNotRun:
+      return "not_run";
   }
   return "not_run";
 }
@@ -396,7 +405,10 @@ std::vector<SweepCase> ExpandSweep(const Scenario& scenario) {
       rest /= axes[a].values.size();
     }
     const std::string digits = std::to_string(i);
-    c.id = "c" + std::string(static_cast<std::size_t>(width) - std::min(digits.size(), static_cast<std::size_t>(width)), '0') + digits;
+    c.id =
+        "c" +
+        std::string(static_cast<std::size_t>(width) - std::min(digits.size(), static_cast<std::size_t>(width)), '0') +
+        digits;
     for (std::size_t a = 0; a < axes.size(); ++a) {
       const std::string& v = axes[a].values[digit[a]];
       c.overrides.emplace_back(axes[a].key, v);
@@ -470,8 +482,10 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
     const std::string id = UtcStamp() + "-sweep";
     for (int n = 1; n < 10000 && sweep_dir.empty(); ++n) {
       const std::string candidate = (parent / (n == 1 ? id : id + "-" + std::to_string(n))).string();
-      if (::mkdir(candidate.c_str(), 0755) == 0) sweep_dir = candidate;
-      else if (errno != EEXIST) throw std::runtime_error("cannot create " + candidate + ": " + std::strerror(errno));
+      if (::mkdir(candidate.c_str(), 0755) == 0)
+        sweep_dir = candidate;
+      else if (errno != EEXIST)
+        throw std::runtime_error("cannot create " + candidate + ": " + std::strerror(errno));
     }
     if (sweep_dir.empty()) throw std::runtime_error("cannot find a free sweep folder name under " + parent.string());
   } else {
@@ -479,7 +493,8 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
     for (int i : mine) {
       const fs::path cd = fs::path(sweep_dir) / "cases" / cases[static_cast<std::size_t>(i)].id;
       if (fs::exists(cd)) {
-        throw InputError("sweep case folder " + cd.string() + " exists already: a run never reuses a folder (give "
+        throw InputError("sweep case folder " + cd.string() +
+                         " exists already: a run never reuses a folder (give "
                          "another --run-id, or remove the folder to re-run the case)");
       }
     }
@@ -572,8 +587,7 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
                   strsignal(WTERMSIG(wstatus)) + ")";
     } else if (report.empty()) {
       r.status = SweepCaseStatus::kFailed;
-      r.message = "the case's process exited with status " + std::to_string(WEXITSTATUS(wstatus)) +
-                  " without a report";
+      r.message = "the case's process exited with status " + std::to_string(WEXITSTATUS(wstatus)) + " without a report";
     } else {
       r.status = report[0] == 'S' ? SweepCaseStatus::kSucceeded : SweepCaseStatus::kFailed;
       r.message = report.substr(1);
@@ -592,10 +606,10 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
                  {"cases", json::array()}};
   for (const auto& a : scenario.sweep()) record["axes"].push_back({{"key", a.key}, {"values", a.values}});
   for (const auto& r : records) record["cases"].push_back(CaseJson(r, "cases/" + r.sweep_case.id));
-  const std::string shard_file = (fs::path(sweep_dir) / "shards" /
-                                  ("shard-" + std::to_string(options.shard_index) + "-of-" +
-                                   std::to_string(options.shard_count) + ".json"))
-                                     .string();
+  const std::string shard_file =
+      (fs::path(sweep_dir) / "shards" /
+       ("shard-" + std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count) + ".json"))
+          .string();
   WriteFileAtomic(shard_file, record.dump(2) + "\n");
 
   SweepOutcome out;
@@ -633,7 +647,8 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
     }
     std::sort(files.begin(), files.end());
     if (files.empty()) {
-      throw InputError("merge: " + dir + " is not a sweep folder (no shards/*.json; run the sweep with issmpc run "
+      throw InputError("merge: " + dir +
+                       " is not a sweep folder (no shards/*.json; run the sweep with issmpc run "
                        "SCENARIO [--shard I/N] first)");
     }
     for (const auto& f : files) {
@@ -752,7 +767,7 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
         const std::string stem = p.value("observer", "") + "+" + p.value("solver", "");
         const std::vector<double> st = ReadSolveTimes((fs::path(r.dir) / "closed_loop" / (stem + ".csv")).string());
         std::string label;
-        for (std::size_t k = 0; k < group_keys.size(); ++k) label += group_keys[k] + "=" + kv[k] + " ";
+        for (std::size_t k = 0; k < group_keys.size(); ++k) label += kv[k] + ", ";
         label += pair;
         if (!solve_times.count(label)) solve_time_order.push_back(label);
         auto& dst = solve_times[label];
@@ -775,15 +790,9 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
   }
 
   // sweep.json: the cases, their overrides, status and message (folders relative to out_dir when inside it).
-  json sj = {{"format", "issmpc-sweep"},
-             {"scenario", first["scenario"]},
-             {"axes", first["axes"]},
-             {"group_keys", group_keys},
-             {"cases_total", out.cases_total},
-             {"cases_run", out.cases_run},
-             {"cases_failed", out.cases_failed},
-             {"cases_missing", out.cases_missing},
-             {"cases", json::array()}};
+  json sj = {{"format", "issmpc-sweep"},         {"scenario", first["scenario"]},      {"axes", first["axes"]},
+             {"group_keys", group_keys},         {"cases_total", out.cases_total},     {"cases_run", out.cases_run},
+             {"cases_failed", out.cases_failed}, {"cases_missing", out.cases_missing}, {"cases", json::array()}};
   for (const auto& r : records) {
     std::string rel = r.dir;
     if (!r.dir.empty()) {
@@ -796,12 +805,13 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
   WriteFileAtomic((fs::path(out_dir) / "sweep.json").string(), sj.dump(2) + "\n");
 
   const std::string name = first["scenario"].get<std::string>();
-  std::string intro = std::to_string(out.cases_total) + " cases: " + std::to_string(out.cases_run) + " run, " +
-                      std::to_string(out.cases_failed) + " failed, " + std::to_string(out.cases_missing) +
-                      " missing. Statistics over the seeds (std: sample standard deviation, 0 for one value), grouped by " +
-                      (group_keys.empty() ? std::string("nothing (one group)") : "the swept keys") +
-                      " and the closed loop's observer/solver pair; 'failed' counts failed cases plus, per pair, "
-                      "cases in which the pair did not run. Axes:";
+  std::string intro =
+      std::to_string(out.cases_total) + " cases: " + std::to_string(out.cases_run) + " run, " +
+      std::to_string(out.cases_failed) + " failed, " + std::to_string(out.cases_missing) +
+      " missing. Statistics over the seeds (std: sample standard deviation, 0 for one value), grouped by " +
+      (group_keys.empty() ? std::string("nothing (one group)") : "the swept keys") +
+      " and the closed loop's observer/solver pair; 'failed' counts failed cases plus, per pair, "
+      "cases in which the pair did not run. Axes:";
   for (const auto& a : first["axes"]) intro += " " + a["key"].get<std::string>() + " = " + a["values"].dump() + ";";
   WriteFileAtomic((fs::path(out_dir) / "aggregate.csv").string(), AggregateCsv(det));
   WriteFileAtomic((fs::path(out_dir) / "aggregate.md").string(),
@@ -826,6 +836,14 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
       f.title = name + ": MPC solve time per group and pair (empirical CDF over all steps of all seeds)";
       f.xlabel = "solve time [s]";
       f.log_x = true;
+      f.x_margin = true;
+      f.y_min = 0.0;
+      f.y_max = 1.0;
+      if (!group_keys.empty()) {
+        std::string keys;
+        for (std::size_t k = 0; k < group_keys.size(); ++k) keys += group_keys[k] + ", ";
+        f.title += "; curves: " + keys + "pair";
+      }
       PlotPanel panel{"fraction of solves", {}};
       for (std::size_t i = 0; i < solve_time_order.size(); ++i) {
         std::vector<double> v = solve_times[solve_time_order[i]];
@@ -858,7 +876,7 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
         f.xtics.emplace_back(static_cast<double>(gi), label.empty() ? std::string("all") : label);
       }
       PlotPanel panel{"IAE", {}};
-      const double width = 0.6;
+      const double width = 0.3;
       for (std::size_t pi = 0; pi < iae_pairs.size(); ++pi) {
         const auto& pts = iae_points[iae_pairs[pi]];
         const double shift =

@@ -1,6 +1,7 @@
 #pragma once
 // Figures through gnuplot (pngcairo). Each figure also leaves its data (.dat) and script (.gp) next
 // to the PNG so a user can restyle it.
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -32,6 +33,9 @@ struct Figure {
   /// False: x runs over [min, max] of the data exactly (time series). True: gnuplot's rounded range
   /// with a margin, for scattered points (set automatically when xtics are given).
   bool x_margin = false;
+  /// Fixed y range (both finite, y_min < y_max), e.g. [0, 1] for a CDF; NaN: automatic.
+  double y_min = std::numeric_limits<double>::quiet_NaN();
+  double y_max = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Renders `figure` to `png_path` (written atomically) plus `<stem>.dat` and `<stem>.gp`.

@@ -2,8 +2,8 @@
 // Sweeps: many runs of one scenario. A scenario's `sweep:` section lists keys and the values each
 // takes; the runner expands the Cartesian product into cases (each case = the scenario with
 // `--set key=value` overrides), validates every case before anything runs, runs the cases in
-// parallel (each in a child process of its own, single-threaded), and aggregates the cases' summary.json numbers over the
-// seeds, grouped by the other swept keys and by the closed loop's (observer, solver) pair.
+// parallel (each in a child process of its own, single-threaded), and aggregates the cases' summary.json numbers over
+// the seeds, grouped by the other swept keys and by the closed loop's (observer, solver) pair.
 //
 // Layout of a sweep folder, results/<name>/<sweep id>/:
 //   sweep.yaml                 the scenario file as given (with the sweep) and the command-line overrides

@@ -1,0 +1,61 @@
+// The paper's closed loop (Figs. 4–5; scenarios/paper_ph.yaml: 550 samples at Ts = 10 s, controller
+// on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each, measurement noise std 0.02 pH), per
+// (observer, solver) pair of paper_ph.yaml, with the ph_reactor plant (CVODE), excluding training and the observer's
+// design: the certified pH model of the tests stands for the trained one. Target (issue 5): ≤ 2 s per pair. One closed
+// loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph. Counters: samples, MPC solves, fallbacks, median
+// solver iterations; a run that did not complete fails the benchmark.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <string>
+#include <vector>
+
+#include "bench_util.h"
+
+namespace {
+using namespace issmpc;
+
+void BM_ClosedLoop(benchmark::State& state, const std::string& observer, const std::string& solver_name) {
+  auto solver = bench::MakePlugin<MpcSolver>(solver_name);
+  const ClosedLoopSettings loop = bench::PaperLoopSettings();
+  bench::PaperLoop paper(observer, loop);  // plant, observer design, noise: outside the timed loop
+  ClosedLoopTrace trace;
+  for (auto _ : state) {
+    trace = paper.Run(solver.get());
+    benchmark::DoNotOptimize(trace.y.data());
+  }
+  if (!trace.complete()) {
+    state.SkipWithError(("plant failed: " + trace.plant_result.message).c_str());
+    return;
+  }
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(trace, loop, Eigen::VectorXd::Constant(1, 0.0), Eigen::VectorXd::Constant(1, 1e9));
+  state.counters["samples"] = trace.samples_completed;
+  state.counters["solves"] = m.solves;
+  state.counters["fallbacks"] = m.fallbacks;
+  state.counters["iterations_median"] = m.iterations_median;
+  state.counters["iae"] = m.iae;
+}
+
+int Register() {
+  const char* pairs[][2] = {{"lstm_observer", "ipopt"},
+                            {"lstm_observer", "nlopt"},
+                            {"lstm_observer", "ceres"},
+                            {"ekf", "ipopt"},
+                            {"open_loop", "ipopt"}};
+  for (const auto& p : pairs) {
+    if (!bench::Registry().Has(PluginCategory::kObserver, p[0]) ||
+        !bench::Registry().Has(PluginCategory::kMpcSolver, p[1]))
+      continue;
+    const std::string name = std::string("ClosedLoop/") + p[0] + "/" + p[1] + "/paper_ph";
+    benchmark::RegisterBenchmark(name.c_str(), BM_ClosedLoop, std::string(p[0]), std::string(p[1]))
+        ->Unit(benchmark::kMillisecond)
+        ->Iterations(1);
+  }
+  return 0;
+}
+const int kRegistered = Register();
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,142 @@
+// One MPC solve per mpc_solver plugin (ipopt once per `hessian` option) on the paper's problem: the
+// certified pH model of the tests (n_x = 7), N = 10, Q = I, R = 5 (ERRATA.md item 13), the budget of
+// scenarios/paper_ph.yaml. The problems are taken from a real closed loop (bench_util.h: ph_reactor
+// plant, lstm_observer, measurement noise, ipopt with the exact Hessian as the controller), so the
+// state χ̂(k) and the warm start are what a controller meets:
+//   setpoint_change  the first solve after the set-point moves from 7 to 8 pH (k = 150, t = 1500 s)
+//   transient        five samples later (k = 155), while the output moves
+//   steady           steady tracking of 8 pH (k = 249, the end of that segment)
+// and each is solved cold (U = ū·1 of the new target) and warm (the controller's shifted previous
+// plan, mpc_controller.cpp). Names: Mpc/<plugin>/paper_ph/N:10/<state>/<start>. Counters: solver
+// iterations and cost evaluations per solve; a solve that is not usable fails the benchmark.
+#include <benchmark/benchmark.h>
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bench_util.h"
+
+namespace {
+using namespace issmpc;
+
+struct Snapshot {
+  const char* name;
+  int sample;                 // k of the closed loop
+  Eigen::VectorXd chi, warm;  // χ̂(k) and the controller's warm start
+  Eigen::VectorXd y_bar;      // the set-point, normalised
+};
+
+/// Wraps the controller's solver and records the problem of chosen solves.
+class RecordingSolver final : public MpcSolver {
+ public:
+  RecordingSolver(MpcSolver* inner, std::vector<Snapshot>* shots, int first_sample)
+      : inner_(inner), shots_(shots), first_sample_(first_sample) {}
+
+ private:
+  void DoSolve(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult* result) override {
+    const int k = first_sample_ + calls_++;
+    for (Snapshot& s : *shots_) {
+      if (s.sample == k) {
+        s.chi = dynamic_cast<MpcProblem&>(nlp).initial_state();
+        s.warm = result->z;
+      }
+    }
+    inner_->Solve(nlp, result->z, budget, &inner_result_);
+    result->z = inner_result_.z;
+    result->status = inner_result_.status;
+    result->message = inner_result_.message;
+    result->iterations = inner_result_.iterations;
+  }
+  MpcSolver* inner_;
+  std::vector<Snapshot>* shots_;
+  int first_sample_, calls_ = 0;
+  MpcSolveResult inner_result_;
+};
+
+const std::vector<Snapshot>& Snapshots() {
+  static const std::vector<Snapshot> shots = [] {
+    std::vector<Snapshot> s = {
+        {"setpoint_change", 150, {}, {}, {}}, {"transient", 155, {}, {}, {}}, {"steady", 249, {}, {}, {}}};
+    const ClosedLoopSettings loop = bench::PaperLoopSettings(2);  // 7 pH, then 8 pH from k = 150
+    auto ipopt = bench::MakePlugin<MpcSolver>("ipopt");
+    RecordingSolver rec(ipopt.get(), &s, 50);  // the controller is on from k = 50 (500 s)
+    bench::PaperLoop paper("lstm_observer", loop);
+    const ClosedLoopTrace tr = paper.Run(&rec);
+    Eigen::MatrixXd sp(1, 1);
+    for (Snapshot& x : s) {
+      if (x.chi.size() == 0) throw std::runtime_error("closed loop did not reach sample " + std::to_string(x.sample));
+      sp(0, 0) = tr.setpoint(x.sample, 0);
+      x.y_bar = bench::PaperModel().normalization.NormalizeY(sp).row(0).transpose();
+    }
+    return s;
+  }();
+  return shots;
+}
+
+void BM_MpcSolve(benchmark::State& state, const std::string& plugin, std::map<std::string, std::string> options,
+                 int snapshot, bool warm) {
+  const LstmModel& model = bench::PaperModel().model;
+  const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
+  const MpcSettings settings = bench::PaperMpcSettings();
+  const TerminalWeight terminal = ComputeTerminalWeight(Certify(model).A_delta, 1.0);  // q = λ_max(I)
+  MpcProblem problem(model, settings, terminal);
+  const LstmEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
+  problem.SetTarget(eq);
+  problem.SetInitialState(shot.chi);
+  const Eigen::VectorXd z0 = warm ? shot.warm : Eigen::VectorXd(eq.u.replicate(settings.horizon_steps, 1));
+  auto solver = bench::MakePlugin<MpcSolver>(plugin, options);
+  const MpcSolverBudget budget = bench::PaperBudget();
+  MpcSolveResult result;
+  solver->Solve(problem, z0, budget, &result);  // first solve outside: lazy set-up of the plugin
+  long iterations = 0, evaluations = 0;
+  bool usable = true;
+  std::string message;
+  for (auto _ : state) {
+    solver->Solve(problem, z0, budget, &result);
+    iterations += result.iterations;
+    evaluations += result.cost_evaluations;
+    if (!result.usable() && usable) {
+      usable = false;
+      message = std::string(ToString(result.status)) + ": " + result.message;
+    }
+    benchmark::DoNotOptimize(result.z.data());
+  }
+  if (!usable) state.SkipWithError(("solve not usable: " + message).c_str());
+  state.counters["iterations"] =
+      benchmark::Counter(static_cast<double>(iterations), benchmark::Counter::kAvgIterations);
+  state.counters["evaluations"] =
+      benchmark::Counter(static_cast<double>(evaluations), benchmark::Counter::kAvgIterations);
+  state.counters["objective"] = result.objective;
+}
+
+struct SolverCase {
+  std::string label, plugin;
+  std::map<std::string, std::string> options;
+};
+
+int Register() {
+  const std::vector<SolverCase> cases = {{"ipopt_exact", "ipopt", {{"hessian", "exact"}}},
+                                         {"ipopt_gauss_newton", "ipopt", {{"hessian", "gauss_newton"}}},
+                                         {"ipopt_lbfgs", "ipopt", {{"hessian", "lbfgs"}}},
+                                         {"nlopt", "nlopt", {}},
+                                         {"ceres", "ceres", {}}};
+  const char* states[] = {"setpoint_change", "transient", "steady"};
+  for (const SolverCase& c : cases) {
+    if (!bench::Registry().Has(PluginCategory::kMpcSolver, c.plugin)) continue;
+    for (int s = 0; s < 3; ++s) {
+      for (bool warm : {false, true}) {
+        const std::string name = "Mpc/" + c.label + "/paper_ph/N:10/" + states[s] + (warm ? "/warm" : "/cold");
+        benchmark::RegisterBenchmark(name.c_str(), BM_MpcSolve, c.plugin, c.options, s, warm)
+            ->Unit(benchmark::kMicrosecond);
+      }
+    }
+  }
+  return 0;
+}
+const int kRegistered = Register();
+
+}  // namespace
+
+BENCHMARK_MAIN();
