@@ -3,12 +3,12 @@
 // threads, or as three shards merged afterwards.
 #include "issmpc/sweep.h"
 
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"

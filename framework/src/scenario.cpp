@@ -147,8 +147,8 @@ void ParseSweep(const YAML::Node& node, const std::string& prefix, const std::st
       continue;
     }
     if (!v.IsSequence()) {
-      throw InputError(where + ": 'sweep." + key + "' must be a list of the values '" + key +
-                       "' takes (e.g. sweep: {" + key + ": [a, b]}; a list-valued key takes a list of lists)");
+      throw InputError(where + ": 'sweep." + key + "' must be a list of the values '" + key + "' takes (e.g. sweep: {" +
+                       key + ": [a, b]}; a list-valued key takes a list of lists)");
     }
     if (v.size() == 0) throw InputError(where + ": 'sweep." + key + "' needs at least one value");
     for (const auto& a : *axes) {
@@ -242,9 +242,8 @@ Scenario LoadScenario(const std::string& path, const std::vector<std::string>& o
   return LoadScenarioText(text, path, overrides, registry);
 }
 
-Scenario Scenario::LoadImpl(const std::string& text, const std::string& path,
-                            const std::vector<std::string>& overrides, const std::vector<std::string>* case_overrides,
-                            const PluginRegistry& registry) {
+Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
+                            const std::vector<std::string>* case_overrides, const PluginRegistry& registry) {
   const ScenarioSchema& schema = GetScenarioSchema();
   YAML::Node root = ParseYaml(text, path);
   if (!root.IsDefined() || root.IsNull()) throw InputError(path + ": the scenario file is empty (it needs at least 'name')");
@@ -261,8 +260,9 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path,
       if (++count > 1) throw InputError(MarkText(path, k.Mark()) + ": duplicated key 'sweep'");
       const YAML::Node v = it->second;
       if (!v.IsMap() && !v.IsNull()) {
-        throw InputError(MarkText(path, v.Mark()) +
-                         ": 'sweep' must be a mapping of scenario keys to lists of values (e.g. sweep: {seed: [1, 2, 3]})");
+        throw InputError(
+            MarkText(path, v.Mark()) +
+            ": 'sweep' must be a mapping of scenario keys to lists of values (e.g. sweep: {seed: [1, 2, 3]})");
       }
       if (v.IsMap()) ParseSweep(v, "", path, &sweep);
     }
@@ -294,7 +294,10 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path,
     for (const auto& item : v) axis.values.push_back(FlowText(item));
     bool replaced = false;
     for (auto& a : sweep) {
-      if (a.key == axis.key) { a = axis; replaced = true; }
+      if (a.key == axis.key) {
+        a = axis;
+        replaced = true;
+      }
     }
     if (!replaced) sweep.push_back(axis);
   }

@@ -97,7 +97,7 @@ class Scenario {
   std::map<std::string, std::map<std::string, Options>> plugin_set_options_;
   std::map<std::string, std::string> locations_;
   std::vector<SweepAxis> sweep_;
-  std::string text_;                    // the file's text and the user's overrides, to load sweep cases
+  std::string text_;  // the file's text and the user's overrides, to load sweep cases
   std::vector<std::string> overrides_;
 };
 
