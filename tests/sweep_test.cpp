@@ -261,5 +261,55 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   EXPECT_THROW(MergeSweeps({root + "/nothing"}, "", true), InputError);
 }
 
+// A case that fails while running — here a set-point the freshly trained model cannot reach, which
+// only shows after training — is recorded with its message; the other case runs and is aggregated.
+TEST(Sweep, FailedCaseIsRecordedAndTheSweepGoesOn) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kMpcSolver, "ipopt") || !reg.Has(PluginCategory::kObserver, "lstm_observer") ||
+      !reg.Has(PluginCategory::kTrainer, "ceres")) {
+    GTEST_SKIP() << "needs the ipopt, lstm_observer and ceres plugins";
+  }
+  // Two training iterations (seed 1): the model's steady-state output spans about [7.22, 7.31] pH.
+  const char* text = R"(name: sweep_fail
+stages: [dataset, identification, control]
+dataset:
+  train_experiments: 1
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 150
+  hold_min_samples: 10
+  hold_max_samples: 30
+  save: []
+identification:
+  nx: 2
+  washout_steps: 20
+  max_iterations: 2
+control:
+  pairs: [lstm_observer/ipopt]
+  start_time_s: 50
+  hold_time_s: [110]
+  initial_input: [15.6]
+sweep:
+  control.setpoints: [[7.25], [13.9]]
+)";
+  const Scenario sc = LoadScenarioText(text, "sweep_fail.yaml", {}, reg);
+  SweepOptions o;
+  o.results_root = test::TempDir("sweep-fail");
+  o.quiet = true;
+  const SweepOutcome out = RunSweep(sc, reg, o);  // validation passes: the model does not exist yet
+  EXPECT_EQ(out.cases_run, 2);
+  EXPECT_EQ(out.cases_failed, 1);
+  const nlohmann::json j = nlohmann::json::parse(Read(out.sweep_dir + "/sweep.json"));
+  EXPECT_EQ(j["cases_failed"], 1);
+  EXPECT_EQ(j["cases"][0]["status"], "succeeded") << j["cases"][0].dump();
+  EXPECT_EQ(j["cases"][1]["status"], "failed");
+  EXPECT_TRUE(Contains(j["cases"][1]["message"].get<std::string>(), "set-point 0 = 13.9 pH is not reachable"))
+      << j["cases"][1]["message"];
+  const std::string csv = Read(out.sweep_dir + "/aggregate.csv");
+  EXPECT_TRUE(Contains(csv, "\n[7.25],lstm_observer/ipopt,iae,1,0,1,")) << csv.substr(0, 800);
+  EXPECT_TRUE(Contains(Read(out.sweep_dir + "/aggregate.md"), "| [13.9] | 1 | 1 |"));
+  EXPECT_FALSE(fs::exists(out.sweep_dir + "/cases/c001-control.setpoints_13.9/summary.json"));
+}
+
 }  // namespace
 }  // namespace issmpc
