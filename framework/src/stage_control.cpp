@@ -387,7 +387,12 @@ void RunControlStage(RunContext& ctx) {
                                                                           : nlohmann::json(sg.settling_time_s)}});
     }
     nlohmann::json design = {{"description", run.design.description}};
-    for (const auto& [name, value] : run.design.values) design[name] = value;
+    nlohmann::json design_timing = nlohmann::json::object();
+    for (const auto& [name, value] : run.design.values) {
+      // Wall-clock figures (e.g. design_time_s) go to timing: summary numbers must repeat run after run.
+      const bool is_time = name.size() >= 7 && name.compare(name.size() - 7, 7, "_time_s") == 0;
+      (is_time ? design_timing : design)[name] = value;
+    }
     pj["complete"] = tr.complete();
     pj["samples"] = tr.samples_completed;
     pj["observer_design"] = design;
@@ -411,7 +416,8 @@ void RunControlStage(RunContext& ctx) {
     timing_json[p.label()] = {{"solve_time_median_s", m.solve_time_median_s},
                               {"solve_time_p95_s", m.solve_time_p95_s},
                               {"solve_time_max_s", m.solve_time_max_s},
-                              {"wall_time_s", run.wall_time_s}};
+                              {"wall_time_s", run.wall_time_s},
+                              {"observer_design", design_timing}};
     if (!tr.complete()) any_failed = true;
   }
   if (!ov_y.series.empty()) {
