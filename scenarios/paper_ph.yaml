@@ -25,7 +25,7 @@ identification:
   nx: 7
   washout_steps: 50
   max_iterations: 100000   # ceres stops on its own convergence test (about 1000-5000 iterations); rmsprop runs to the wall-clock budget
-  max_wall_time_s: 600
+  max_wall_time_s: 120      # the closed loop does not need the last 0.4 % of FIT: 600 s gives 96.45 % test FIT, 120 s about 96.3 %
 trainer:
   name: ceres
 mismatch:
