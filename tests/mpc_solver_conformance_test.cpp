@@ -367,6 +367,8 @@ struct SolverCase {
   std::map<std::string, std::string> options;
   std::string label;  ///< for test names
 };
+// Printed by GoogleTest (and so in ctest's test list) instead of the struct's raw bytes.
+void PrintTo(const SolverCase& c, std::ostream* os) { *os << c.label; }
 
 RawValue Text(const std::string& v) {
   RawValue r;
