@@ -40,6 +40,24 @@ inline Dual operator*(double a, const Dual& b) { return {a * b.v, a * b.d}; }
 inline Dual& operator+=(Dual& a, const Dual& b) { return a = a + b; }
 
 inline double Sigmoid(double z) { return 1.0 / (1.0 + std::exp(-z)); }
+
+/// σ_g on rows [0, 3n) and σ_c = tanh on rows [3n, 4n) of the stacked pre-activations z (in place),
+/// with one vectorised exp (Eigen's SIMD exp; libm's tanh was the most expensive part of a rollout):
+/// σ(v) = 1/(1 + e^{−v}), tanh(v) = 2σ(2v) − 1. e^{−v} overflows to +inf for v ≪ 0, which gives
+/// σ = 0 and tanh = −1 exactly, so there are no special cases; tanh has an absolute error ~1e-16.
+/// The same formulas as lstm.cpp, so that MpcProblem predicts what LstmModel::Step computes.
+inline void ActivateGates(double* z, int n) {
+  Eigen::Map<Eigen::ArrayXd> a(z, 4 * n);
+  a.head(3 * n) = -a.head(3 * n);
+  a.tail(n) *= -2.0;
+  a = (a.exp() + 1.0).inverse();
+  a.tail(n) = 2.0 * a.tail(n) - 1.0;
+}
+/// out = tanh(v) elementwise (n entries), as in ActivateGates; out may alias v.
+inline void TanhArray(const double* v, int n, double* out) {
+  Eigen::Map<Eigen::ArrayXd>(out, n) = 2.0 / ((-2.0 * Eigen::Map<const Eigen::ArrayXd>(v, n)).exp() + 1.0) - 1.0;
+}
+
 inline Dual Sigmoid(const Dual& z) {
   const double s = Sigmoid(z.v);
   return {s, z.d * s * (1 - s)};
@@ -92,17 +110,24 @@ void StageForward(const Net& w, const T* x, const T* xi, const T* u, T* act, T* 
       return;
     }
   }
-  for (int j = 0; j < n; ++j) {
-    const T f = Sigmoid(act[j]), i = Sigmoid(act[n + j]), o = Sigmoid(act[2 * n + j]), g = Tanh(act[3 * n + j]);
-    act[j] = f;
-    act[n + j] = i;
-    act[2 * n + j] = o;
-    act[3 * n + j] = g;
-    const T xn = f * x[j] + i * g;  // eq. (model:lstm_x)
-    const T t = Tanh(xn);
-    th[j] = t;
-    x_next[j] = xn;
-    xi_next[j] = o * t;  // eq. (model:lstm_xi)
+  if constexpr (std::is_same_v<T, double>) {
+    ActivateGates(act, n);
+    for (int j = 0; j < n; ++j) x_next[j] = act[j] * x[j] + act[n + j] * act[3 * n + j];  // eq. (model:lstm_x)
+    TanhArray(x_next, n, th);
+    for (int j = 0; j < n; ++j) xi_next[j] = act[2 * n + j] * th[j];  // eq. (model:lstm_xi)
+  } else {
+    for (int j = 0; j < n; ++j) {
+      const T f = Sigmoid(act[j]), i = Sigmoid(act[n + j]), o = Sigmoid(act[2 * n + j]), g = Tanh(act[3 * n + j]);
+      act[j] = f;
+      act[n + j] = i;
+      act[2 * n + j] = o;
+      act[3 * n + j] = g;
+      const T xn = f * x[j] + i * g;  // eq. (model:lstm_x)
+      const T t = Tanh(xn);
+      th[j] = t;
+      x_next[j] = xn;
+      xi_next[j] = o * t;  // eq. (model:lstm_xi)
+    }
   }
 }
 
@@ -151,12 +176,12 @@ void StageJacobians(const Net& w, const double* x, const double* xi, const doubl
     for (int r = 0; r < m; ++r) act[r] += col[r] * u[c];
   }
   std::fill(A, A + static_cast<std::ptrdiff_t>(d) * d, 0.0);
+  ActivateGates(act, n);
+  for (int j = 0; j < n; ++j) x_next[j] = act[j] * x[j] + act[n + j] * act[3 * n + j];
+  TanhArray(x_next, n, xi_next);  // tanh(x⁺) first, then ξ⁺ = σ(z_o) ∘ tanh(x⁺) in the loop
   for (int j = 0; j < n; ++j) {
-    const double f = Sigmoid(act[j]), i = Sigmoid(act[n + j]), o = Sigmoid(act[2 * n + j]),
-                 g = std::tanh(act[3 * n + j]);
-    const double xn = f * x[j] + i * g;
-    const double t = std::tanh(xn);
-    x_next[j] = xn;
+    const double f = act[j], i = act[n + j], o = act[2 * n + j], g = act[3 * n + j];
+    const double t = xi_next[j];
     xi_next[j] = o * t;
     // ∂x⁺_j/∂z for the f, i, c gates; ∂ξ⁺_j/∂z_o and ∂ξ⁺_j/∂x⁺_j.
     const double dxf = x[j] * f * (1 - f), dxi = g * i * (1 - i), dxc = i * (1 - g * g);
@@ -200,7 +225,9 @@ struct MpcProblem::Impl {
   TerminalWeight terminal;
   Net net;
   int N = 0, n = 0, nu = 0, d = 0;
-  Eigen::MatrixXd Q, R;      // weights (column-major, symmetric)
+  Eigen::MatrixXd Q, R;     // weights (column-major, symmetric)
+  bool q_diagonal = false;  // Q diagonal (the paper's Q = I): Q e is 2n products instead of (2n)²
+  Eigen::VectorXd q_diag;
   Eigen::MatrixXd LqT, LrT;  // Q = L_Q L_Qᵀ, R = L_R L_Rᵀ (Cholesky); residuals use L_Qᵀ, L_Rᵀ
   double p1 = 0, p2 = 0;     // P = diag(p₁, p₂)
   Eigen::VectorXd lower, upper;
@@ -212,6 +239,16 @@ struct MpcProblem::Impl {
   // Work arrays (Dual) for the Hessian.
   std::vector<Dual> chi_d, act_d, th_d, lam_d, az_d, gu_d, u_d, e_d, qe_d;
 
+  /// out = Q e (2n_x entries, any scalar).
+  template <class T>
+  void QTimes(const T* e_in, T* out) const {
+    if (q_diagonal) {
+      for (int r = 0; r < d; ++r) out[r] = q_diag[r] * e_in[r];
+    } else {
+      MatVec(Q.data(), d, e_in, out);
+    }
+  }
+
   double* chi_col(int i) { return chi.data() + static_cast<std::ptrdiff_t>(i) * d; }
   double* act_col(int i) { return act.data() + static_cast<std::ptrdiff_t>(i) * 4 * n; }
   double* th_col(int i) { return th.data() + static_cast<std::ptrdiff_t>(i) * n; }
@@ -219,7 +256,7 @@ struct MpcProblem::Impl {
   void UpdateConstant() {
     // ‖χ(k) − χ̄‖²_Q: the i = 0 state term of eq. (mpc:costfunction), independent of U.
     for (int r = 0; r < d; ++r) e[r] = chi0[r] - chi_bar[r];
-    MatVec(Q.data(), d, e.data(), qe.data());
+    QTimes(e.data(), qe.data());
     double s = 0;
     for (int r = 0; r < d; ++r) s += e[r] * qe[r];
     constant = s;
@@ -256,6 +293,8 @@ MpcProblem::MpcProblem(const LstmModel& model, MpcSettings settings, const Termi
   m.net = Net{m.n, m.nu, m.model.W.data(), m.model.U.data(), m.model.b.data()};
   m.Q = 0.5 * (m.settings.Q + m.settings.Q.transpose());
   m.R = 0.5 * (m.settings.R + m.settings.R.transpose());
+  m.q_diag = m.Q.diagonal();
+  m.q_diagonal = (m.Q - Eigen::MatrixXd(m.q_diag.asDiagonal())).cwiseAbs().maxCoeff() == 0.0;
   m.LqT = Eigen::LLT<Eigen::MatrixXd>(m.Q).matrixU();
   m.LrT = Eigen::LLT<Eigen::MatrixXd>(m.R).matrixU();
   m.LqT.triangularView<Eigen::StrictlyLower>().setZero();
@@ -355,7 +394,7 @@ double MpcProblem::Cost(const double* z, double* gradient) {
     if (i == 0) continue;  // the i = 0 state term is the constant
     const double* c = m.chi_col(i);
     for (int a = 0; a < d; ++a) m.e[a] = c[a] - m.chi_bar[a];
-    MatVec(m.Q.data(), d, m.e.data(), m.qe.data());
+    m.QTimes(m.e.data(), m.qe.data());
     for (int a = 0; a < d; ++a) cost += m.e[a] * m.qe[a];
   }
   const double* cN = m.chi_col(N);
@@ -379,7 +418,7 @@ double MpcProblem::Cost(const double* z, double* gradient) {
     for (int a = 0; a < nu; ++a) gi[a] = 2.0 * m.qe[a] + m.gu[a];
     if (i == 0) break;
     for (int a = 0; a < d; ++a) m.e[a] = c[a] - m.chi_bar[a];
-    MatVec(m.Q.data(), d, m.e.data(), m.qe.data());
+    m.QTimes(m.e.data(), m.qe.data());
     for (int a = 0; a < d; ++a) lam[a] += 2.0 * m.qe[a];
   }
   return cost;
@@ -427,7 +466,11 @@ void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_
       Sn.middleCols(k, nu) = B;
       S.leftCols(k + nu) = Sn.leftCols(k + nu);
       if (i + 1 < N) {
-        J.block(state_rows(i + 1), 0, d, k + nu).noalias() = m.LqT.lazyProduct(S.leftCols(k + nu));
+        if (m.q_diagonal) {  // L_Qᵀ = diag(√q): row scaling instead of a (2n)² product
+          J.block(state_rows(i + 1), 0, d, k + nu).noalias() = m.LqT.diagonal().asDiagonal() * S.leftCols(k + nu);
+        } else {
+          J.block(state_rows(i + 1), 0, d, k + nu).noalias() = m.LqT.lazyProduct(S.leftCols(k + nu));
+        }
       } else {
         J.block(state_rows(N), 0, n, k + nu) = sp1 * S.topLeftCorner(n, k + nu);
         J.block(state_rows(N) + n, 0, n, k + nu) = sp2 * S.bottomLeftCorner(n, k + nu);
@@ -490,7 +533,7 @@ void MpcProblem::Hessian(const double* z, double* hessian_row_major) {
         }
         if (i == j) break;
         for (int a = 0; a < d; ++a) m.e_d[a] = ci[a] - Dual(m.chi_bar[a]);
-        MatVec(m.Q.data(), d, m.e_d.data(), m.qe_d.data());
+        m.QTimes(m.e_d.data(), m.qe_d.data());
         for (int a = 0; a < d; ++a) lam[a] += 2.0 * m.qe_d[a];
       }
     }
