@@ -1,7 +1,8 @@
 // One MPC solve per mpc_solver plugin (ipopt once per `hessian` option) on the paper's problem: the
 // certified pH model of the tests (n_x = 7), N = 10, Q = I, R = 5 (ERRATA.md item 13), the budget of
 // scenarios/paper_ph.yaml. The problems are taken from a real closed loop (bench_util.h: ph_reactor
-// plant, lstm_observer, measurement noise, ipopt with the exact Hessian as the controller), so the
+// plant, lstm_observer, measurement noise, ipopt with the exact Hessian as the controller, stepped
+// here as RunClosedLoop steps it), so the
 // state χ̂(k) and the warm start are what a controller meets:
 //   setpoint_change  the first solve after the set-point moves from 7 to 8 pH (k = 150, t = 1500 s)
 //   transient        five samples later (k = 155), while the output moves
@@ -28,47 +29,50 @@ struct Snapshot {
   Eigen::VectorXd y_bar;      // the set-point, normalised
 };
 
-/// Wraps the controller's solver and records the problem of chosen solves.
-class RecordingSolver final : public MpcSolver {
- public:
-  RecordingSolver(MpcSolver* inner, std::vector<Snapshot>* shots, int first_sample)
-      : inner_(inner), shots_(shots), first_sample_(first_sample) {}
-
- private:
-  void DoSolve(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult* result) override {
-    const int k = first_sample_ + calls_++;
-    for (Snapshot& s : *shots_) {
-      if (s.sample == k) {
-        s.chi = dynamic_cast<MpcProblem&>(nlp).initial_state();
-        s.warm = result->z;
-      }
-    }
-    inner_->Solve(nlp, result->z, budget, &inner_result_);
-    result->z = inner_result_.z;
-    result->status = inner_result_.status;
-    result->message = inner_result_.message;
-    result->iterations = inner_result_.iterations;
-  }
-  MpcSolver* inner_;
-  std::vector<Snapshot>* shots_;
-  int first_sample_, calls_ = 0;
-  MpcSolveResult inner_result_;
-};
-
+/// Runs the paper's closed loop (set-points 7 then 8 pH) as RunClosedLoop does (closed_loop.cpp:
+/// y_m = y + v normalised → observer; the MPC from χ̂(k) once t ≥ 500 s) and records χ̂(k) and the
+/// controller's warm start (its plan shifted by one move, the last repeated: mpc_controller.cpp).
 const std::vector<Snapshot>& Snapshots() {
   static const std::vector<Snapshot> shots = [] {
     std::vector<Snapshot> s = {
         {"setpoint_change", 150, {}, {}, {}}, {"transient", 155, {}, {}, {}}, {"steady", 249, {}, {}, {}}};
-    const ClosedLoopSettings loop = bench::PaperLoopSettings(2);  // 7 pH, then 8 pH from k = 150
-    auto ipopt = bench::MakePlugin<MpcSolver>("ipopt");
-    RecordingSolver rec(ipopt.get(), &s, 50);  // the controller is on from k = 50 (500 s)
+    const ClosedLoopSettings loop = bench::PaperLoopSettings(2);  // 7 pH from k = 50, 8 pH from k = 150
     bench::PaperLoop paper("lstm_observer", loop);
-    const ClosedLoopTrace tr = paper.Run(&rec);
-    Eigen::MatrixXd sp(1, 1);
-    for (Snapshot& x : s) {
-      if (x.chi.size() == 0) throw std::runtime_error("closed loop did not reach sample " + std::to_string(x.sample));
-      sp(0, 0) = tr.setpoint(x.sample, 0);
-      x.y_bar = bench::PaperModel().normalization.NormalizeY(sp).row(0).transpose();
+    const Normalization& norm = bench::PaperModel().normalization;
+    auto ipopt = bench::MakePlugin<MpcSolver>("ipopt");
+    MpcController controller(bench::PaperModel().model, paper.certificate, bench::PaperMpcSettings(), ipopt.get(),
+                             bench::PaperBudget());
+    paper.plant->Reset(paper.x0, 0.0);
+    paper.observer->Reset(Eigen::VectorXd::Zero(bench::PaperModel().model.state_dim()));
+    Eigen::MatrixXd u(1, 1), y(1, 1), sp(1, 1);
+    u(0, 0) = loop.initial_input[0];
+    Eigen::VectorXd u_n = norm.NormalizeU(u).row(0).transpose();
+    MpcStepRecord rec;
+    const int nu = 1;
+    for (int k = 0; k < 250; ++k) {
+      y.row(0) = paper.plant->Output().transpose() + paper.noise.row(k);
+      const Eigen::VectorXd y_n = norm.NormalizeY(y).row(0).transpose();
+      if (k == 50 || k == 150) {
+        sp(0, 0) = k == 50 ? 7.0 : 8.0;
+        controller.SetSetpoint(norm.NormalizeY(sp).row(0).transpose());
+      }
+      if (k >= 50) {
+        for (Snapshot& x : s) {
+          if (x.sample != k) continue;
+          const Eigen::VectorXd& plan = controller.plan();
+          const int nz = static_cast<int>(plan.size());
+          x.chi = paper.observer->state();
+          x.warm.resize(nz);
+          x.warm.head(nz - nu) = plan.tail(nz - nu);
+          x.warm.tail(nu) = plan.tail(nu);
+          x.y_bar = norm.NormalizeY(sp).row(0).transpose();
+        }
+        controller.Step(paper.observer->state(), &rec);
+        u_n = rec.u;
+      }
+      paper.observer->Update(u_n, y_n);
+      const PlantResult r = paper.plant->Advance(norm.DenormalizeU(u_n.transpose()).row(0).transpose(), 10.0);
+      if (!r.ok()) throw std::runtime_error("plant failed at k = " + std::to_string(k) + ": " + r.message);
     }
     return s;
   }();
