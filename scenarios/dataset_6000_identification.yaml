@@ -15,8 +15,8 @@ dataset:
 identification:
   nx: 7
   washout_steps: 50
-  max_iterations: 100000   # ceres stops on its convergence test or the wall-clock budget (on the paper data, with the default smoothed penalty, at the budget); rmsprop runs to the budget
-  max_wall_time_s: 600
+  max_iterations: 4000     # ceres: 4000 L-BFGS iterations on the smoothed δISS penalty, about 24 s (seed 1: test FIT 97.32 %, δISS); an iteration budget keeps the run reproducible. rmsprop: epochs (use 100000 to let it run to its early stop)
+  max_wall_time_s: 600      # a safety net only
   fit_initial_state: random
 trainer:
   name: ceres

@@ -24,8 +24,8 @@ dataset:
 identification:
   nx: 7
   washout_steps: 50
-  max_iterations: 100000   # ceres stops on its own convergence test (about 1000-5000 iterations); rmsprop runs to the wall-clock budget
-  max_wall_time_s: 120      # the closed loop does not need the last 0.4 % of FIT: 600 s gives 96.45 % test FIT, 120 s about 96.3 %
+  max_iterations: 4000     # ceres: 4000 L-BFGS iterations on the smoothed δISS penalty, about 75 s on a quiet 2-core machine (seed 1: test FIT 96.45 %); an iteration budget keeps the run reproducible bit for bit, a wall-clock one does not. rmsprop: epochs (use 100000 to let it run to its early stop)
+  max_wall_time_s: 600      # a safety net only
 trainer:
   name: ceres
 mismatch:
