@@ -24,7 +24,7 @@ dataset:
 identification:
   nx: 7
   washout_steps: 50
-  max_iterations: 4000     # ceres: 4000 L-BFGS iterations on the smoothed δISS penalty, about 75 s on a quiet 2-core machine (seed 1: test FIT 96.45 %); an iteration budget keeps the run reproducible bit for bit, a wall-clock one does not. rmsprop: epochs (use 100000 to let it run to its early stop)
+  max_iterations: 100000   # ceres (exact δISS penalty, the default) stops on its own convergence test after about 1000-1500 iterations (20-45 s), reproducibly; rmsprop runs to its early stop or the wall-clock budget
   max_wall_time_s: 600      # a safety net only
 trainer:
   name: ceres

@@ -160,14 +160,18 @@ std::vector<OptionSpec> Schema() {
                          "lbfgs method: 'lbfgs' = limited memory (lbfgs_rank pairs); 'bfgs' = dense BFGS "
                          "(a 260 x 260 matrix for n_x = 7; measured 0.3 % FIT below lbfgs_rank = 1000)",
                          {"lbfgs", "bfgs"}),
-      OptionSpec::Double("smoothing", 1e-3,
+      OptionSpec::Double("smoothing", 0.0,
                          "lbfgs: initial smoothing delta of the delta-ISS penalty (continuation; 0 = exact penalty "
-                         "from the start, the previous default): L-BFGS minimises TrainingProblem::SmoothedLoss, whose "
+                         "from the start: the default, it converges on its own and so is reproducible bit for bit; "
+                         "1e-3 raised the validation FIT (96.87 vs 96.64 %) but the test FIT of the validation-selected "
+                         "model is not monotone in the budget: 4000 / 5929 / 10000 iterations gave 96.45 / 95.58 / "
+                         "94.78 % on the paper's data, seed 1, so it is not a robust gain; use it with an iteration "
+                         "budget): L-BFGS minimises TrainingProblem::SmoothedLoss, whose "
                          "r1, r2 are smooth UPPER bounds of the exact ones (|a| -> sqrt(a^2 + delta^2), row max -> "
                          "log-sum-exp, ||U|| -> smooth top singular value, hinge -> softplus; certificate.h), so an "
                          "iterate with smoothed r < 0 is certified and the line search meets no kinks; then delta is "
                          "multiplied by smoothing_reduction for smoothing_stages stages, and a last stage runs on the "
-                         "exact loss. Default 1e-3: small against the clearance (the bounds move by < 20*delta = 0.02 "
+                         "exact loss. 1e-3 is small against the clearance (the bounds move by < 20*delta = 0.02 "
                          "< 0.05; measured r1 = -0.055 at the end); on the paper's data (seed 1, 150 s) delta 1e-3 / "
                          "1e-2 gave val FIT 96.87 / 96.86 % where the exact penalty converged at 96.64 %",
                          0.0, 1.0),
