@@ -42,19 +42,22 @@
 //
 //   method / settings                                  its   wall s  val FIT  test FIT   r1      r2
 //   lbfgs, smoothing 1e-2 (one stage), seed 1          2141   150     96.86    96.42    −0.098  −0.988
-//   lbfgs, smoothing 1e-3 (default), seed 1            2030   150     96.87    96.38    −0.056  −0.997
+//   lbfgs, smoothing 1e-3, seed 1                      2030   150     96.87    96.38    −0.056  −0.997
 //   issmpc run paper_identification, identification.max_wall_time_s = 60 (test FIT from a random
 //   state; seeds 2, 3 also draw other data sets), smoothing 1e-3, r1 = −0.054 / −0.054 / −0.055:
 //     seed 1 / 2 / 3                     570/601/690    60     96.66/96.34/96.73  96.08/96.49/96.35
-//   (previous default, exact penalty, seed 1: converged after 959–1589 its, val FIT 96.64–96.72 %,
+//   (the default, exact penalty, seed 1: converged after 959–1589 its, val FIT 96.64–96.72 %,
 //   test FIT 96.02 % in the scenario, 96.16 % in the bench)
+//   smoothing 1e-3, the scenario with an iteration budget, seed 1, quiet machine, validation-selected:
+//     4000 / 5929 / 10000 iterations (75 / 120 / 191 s)  test FIT 96.45 / 95.58 / 94.78 %, r2 −0.93 / −0.63 / −0.59
+//   (validation keeps improving while the test FIT falls: not a robust gain, so smoothing stays an option)
 //
 // The exact penalty's iterates end on the kinks (U_f, U_i, U_o → 0, r1 = −ε) where the line search
 // stalls; the smoothed loss has none, L-BFGS keeps descending (val FIT still rising at 150 s), and
 // because the smoothed r̃ ≥ r every iterate with r̃ ≤ −ε is certified with the exact r1 ≈ −ε − 5δ.
 //
-// So L-BFGS with a long memory is the default, since the measurements above on the smoothed penalty.
-// On the exact penalty it reaches test FIT 96.1–96.2 % with r1 = −ε, r2 ≈ −1 in about 45 s. What
+// So L-BFGS with a long memory on the exact penalty is the default (it converges on its own, reproducibly).
+// It reaches test FIT 96.1–96.2 % with r1 = −ε, r2 ≈ −1 in about 45 s. What
 // limits it is the certificate: every run ends on the kink r1 = −ε of the ERRATA item 9 penalty, with U_f, U_i, U_o
 // driven to zero; the same network class without the δISS penalty fits to 96.6 %. LM's Gauss–Newton model fits the MSE
 // well near a solution but not the non-smooth penalty (see DeltaIssSurrogate, BoundResiduals), and from the small
