@@ -185,29 +185,11 @@ double TrainingProblem::TrainMse(const LstmModel& model, Eigen::VectorXd* gradie
 }
 
 double TrainingProblem::Loss(const LstmModel& model, Eigen::VectorXd* gradient, LossParts* parts) const {
-  const int E = num_train();
-  const int P = model.num_params();
-  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
-  ParallelFor(E, options_.jobs, [&](int e) {
-    Eigen::VectorXd* g = nullptr;
-    if (gradient) {
-      impl_->grads[e].setZero(P);
-      g = &impl_->grads[e];
-    }
-    impl_->values[e] = impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, g);
-  });
-  double mse = 0;
-  for (int e = 0; e < E; ++e) mse += impl_->values[e];
-  mse /= E;
+  const double mse = TrainMse(model, gradient);  // gradient (if any) now holds ∂MSE/∂θ
   Eigen::VectorXd pg;
   double r1 = 0, r2 = 0;
   const double pen = Penalty(model, gradient ? &pg : nullptr, &r1, &r2);
-  if (gradient) {
-    gradient->setZero(P);
-    for (int e = 0; e < E; ++e) *gradient += impl_->grads[e];
-    *gradient /= E;
-    *gradient += pg;
-  }
+  if (gradient) *gradient += pg;
   if (parts) *parts = {mse, pen, r1, r2};
   return mse + pen;
 }
