@@ -21,6 +21,22 @@ if(ISSMPC_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# libFuzzer targets in tests/fuzz/ (scripts/fuzz). Everything is compiled with coverage instrumentation
+# and the address/undefined sanitizers (undefined behaviour aborts, so the fuzzer sees it as a crash);
+# only the targets link the libFuzzer driver. Use with -DISSMPC_BUILD_TESTS=OFF -DISSMPC_BUILD_BENCHMARKS=OFF.
+option(ISSMPC_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only)" OFF)
+if(ISSMPC_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "ISSMPC_FUZZ needs clang (libFuzzer); configure with -DCMAKE_CXX_COMPILER=clang++ "
+                        "(scripts/fuzz does), got ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  if(ISSMPC_SANITIZE)
+    message(FATAL_ERROR "ISSMPC_FUZZ already enables the address/undefined sanitizers: drop ISSMPC_SANITIZE")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 include(GNUInstallDirs)
 # Build-tree layout mirrors the install layout: bin/issmpc, lib/libissmpc.so, lib/issmpc/plugins/*.so
@@ -56,6 +72,9 @@ endforeach()
 if(ISSMPC_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(ISSMPC_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 if(ISSMPC_BUILD_BENCHMARKS AND EXISTS ${PROJECT_SOURCE_DIR}/benchmarks/CMakeLists.txt)
   add_subdirectory(benchmarks)
