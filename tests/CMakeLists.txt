@@ -5,6 +5,9 @@ include(GoogleTest)
 file(GLOB_RECURSE ISSMPC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 list(FILTER ISSMPC_TEST_SOURCES EXCLUDE REGEX "/fixtures/")
 set(ISSMPC_SHARED_DATA_DIR ${PROJECT_SOURCE_DIR}/../shared/data CACHE PATH "Folder of the external data sets")
+# Test-only plugins (tests/plugins/): built into ${PROJECT_BINARY_DIR}/test-plugins, which the tests
+# know as ISSMPC_TEST_PLUGIN_DIR; every test executable depends on them.
+add_subdirectory(plugins)
 foreach(src ${ISSMPC_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
@@ -15,7 +18,9 @@ foreach(src ${ISSMPC_TEST_SOURCES})
     ISSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     ISSMPC_BINARY_DIR="${PROJECT_BINARY_DIR}"
     ISSMPC_CLI="${PROJECT_BINARY_DIR}/bin/issmpc"
-    ISSMPC_SHARED_DATA_DIR="${ISSMPC_SHARED_DATA_DIR}")
+    ISSMPC_SHARED_DATA_DIR="${ISSMPC_SHARED_DATA_DIR}"
+    ISSMPC_TEST_PLUGIN_DIR="${ISSMPC_TEST_PLUGIN_DIR}")
+  add_dependencies(${name} issmpc_test_plugins)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   gtest_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}.")
 endforeach()

@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <string>
 
 namespace issmpc {
 namespace {
@@ -85,6 +87,8 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   tr.objective.setConstant(T, kNaN);
   tr.status.assign(static_cast<std::size_t>(T), MpcSolveStatus::kFailed);
   tr.fallback.assign(static_cast<std::size_t>(T), 0);
+  tr.observer_failed.assign(static_cast<std::size_t>(T), 0);
+  tr.input_replaced.assign(static_cast<std::size_t>(T), 0);
 
   // Segment boundaries in samples.
   const int n_seg = static_cast<int>(s.setpoints.rows());
@@ -101,6 +105,11 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   Eigen::VectorXd u_n(nu), u_phys(nu), y_true(ny), y_m(ny), y_m_n(ny), setpoint_n(ny), y_hat_phys(ny);
   Eigen::VectorXd u0_n(nu);
   ToNormalized(s.initial_input, norm.u_min, norm.u_max, &u0_n);
+  Eigen::VectorXd u_prev_phys = s.initial_input;  // the last input applied (finite: Validate)
+  Eigen::VectorXd chi_pred(observer->state().size());
+  const Eigen::VectorXd& in_min = plant->info().input_min;
+  const Eigen::VectorXd& in_max = plant->info().input_max;
+  const bool has_range = in_min.size() == nu && in_max.size() == nu;
   MpcStepRecord rec;
   int segment = -1;
   for (int k = 0; k < T; ++k) {
@@ -135,19 +144,45 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
       u_n = u0_n;
     }
     ToPhysical(u_n, norm.u_min, norm.u_max, &u_phys);
+    // Never a non-finite or out-of-range input on the plant (see the header): the controller's moves
+    // are finite and within the normalised bounds, so in practice this only removes the rounding of
+    // the normalisation round trip at an active bound.
+    bool changed = false;
+    if (!u_phys.allFinite()) {
+      tr.input_replaced[k] = 1;
+      tr.events.push_back("t = " + Seconds(t) + " s: the controller's input is not finite; applied the previous input");
+      u_phys = u_prev_phys;
+      changed = true;
+    }
+    for (Eigen::Index j = 0; has_range && j < nu; ++j) {
+      if (u_phys[j] < in_min[j] || u_phys[j] > in_max[j]) {
+        u_phys[j] = std::min(std::max(u_phys[j], in_min[j]), in_max[j]);
+        changed = true;
+      }
+    }
+    if (changed) ToNormalized(u_phys, norm.u_min, norm.u_max, &u_n);  // the observer sees the input applied
+    u_prev_phys = u_phys;
     tr.u.row(k) = u_phys.transpose();
     ToNormalized(y_m, norm.y_min, norm.y_max, &y_m_n);
     const ObserverResult orr = observer->Update(u_n, y_m_n);
     if (!orr.ok()) {
+      // Recovery: χ̂(k+1) = f(χ̂(k), u(k)) from the last finite estimate (the seam kept χ̂(k)), and the
+      // observer continues from there (Reset: e.g. an EKF restarts its covariance).
+      tr.observer_failed[k] = 1;
+      observer->model().StepState(observer->state(), u_n, chi_pred);
+      const ObserverResult rr = observer->Reset(chi_pred);
       tr.events.push_back("t = " + Seconds(t) + " s: observer update failed (" + std::string(ToString(orr.status)) +
-                          ": " + orr.message + "); the estimate was kept");
+                          ": " + orr.message + "); " +
+                          (rr.ok() ? "the estimate was propagated through the model and the observer reset there"
+                                   : "the estimate was kept (reset failed: " + rr.message + ")"));
     }
     const PlantResult pr = plant->Advance(u_phys, s.sample_time_s);
     tr.samples_completed = k + 1;
     if (!pr.ok()) {
       tr.plant_result = pr;
       tr.events.push_back("t = " + Seconds(t) + " s: the plant failed (" + std::string(ToString(pr.status)) + ": " +
-                          pr.message + "); the run stops here");
+                          pr.message + "); the run stops here, " + std::to_string(k + 1) + " of " +
+                          std::to_string(T) + " samples kept");
       break;
     }
   }
@@ -230,9 +265,24 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
       iters.push_back(tr.iterations[k]);
       m.iterations_max = std::max(m.iterations_max, tr.iterations[k]);
       const bool usable = tr.status[k] == MpcSolveStatus::kSolved || tr.status[k] == MpcSolveStatus::kAcceptable;
-      if (!usable) ++m.failures;
+      if (!usable) {
+        ++m.failures;
+        const std::string name = ToString(tr.status[k]);
+        auto it = std::find_if(m.failures_by_status.begin(), m.failures_by_status.end(),
+                               [&](const auto& p) { return p.first == name; });
+        if (it == m.failures_by_status.end()) {
+          m.failures_by_status.emplace_back(name, 1);
+        } else {
+          ++it->second;
+        }
+      }
       if (tr.fallback[k]) ++m.fallbacks;
     }
+  }
+  // The per-sample fault flags over every completed sample (the observer runs before the start too).
+  for (int k = 0; k < T; ++k) {
+    if (static_cast<std::size_t>(k) < tr.observer_failed.size() && tr.observer_failed[k]) ++m.observer_failures;
+    if (static_cast<std::size_t>(k) < tr.input_replaced.size() && tr.input_replaced[k]) ++m.input_replacements;
   }
   m.estimation_rmse = n_est > 0 ? std::sqrt(est_sq / n_est) : kNaN;
   m.solve_time_median_s = Quantile(times, 0.5);

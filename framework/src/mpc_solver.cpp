@@ -254,6 +254,16 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
     result->status = MpcSolveStatus::kNumericalFailure;
     result->message = "the objective at the solver's final point is not finite (" + Num(result->objective) + ")";
   }
+
+  // 6. The time budget is the seam's promise, not the plugin's: a point that arrives after max_time_s
+  // is too late for the sample it was computed for (scenario key mpc.max_solve_time_s), whatever the
+  // plugin reported. The point stays (finite, in the box) for whoever wants to look at it.
+  if (result->usable() && result->solve_time_s > budget.max_time_s) {
+    const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
+    result->status = MpcSolveStatus::kTimeLimit;
+    result->message = "the solve took " + Num(result->solve_time_s) + " s, over the budget max_time_s = " +
+                      Num(budget.max_time_s) + " s" + solver_said;
+  }
 }
 
 }  // namespace issmpc

@@ -2,12 +2,25 @@
 // several (observer, MPC solver) pairs side by side on the same plant, set-points and measurement
 // noise, with the tracking, estimation and solve-time metrics of each and the figures of the paper's
 // Figs. 4–5.
+//
+// Faults (issue 6; closed_loop.h says what the loop does with each): every solver failure, fallback,
+// observer failure and input replacement is counted per pair in summary.json
+// (closed_loop.pairs[i].failures, .fallbacks, .failures_by_status, .observer_failures,
+// .input_replacements; the first 20 events verbatim, events_total). A pair whose plant fails stops
+// there: its CSV keeps the samples up to the failing one, whose plant_failed column is 1, and the
+// summary says complete = false with plant_failure {status, time_s, message}; the other pairs run
+// on. Such a run is still a finished run: summary.json is written (closed_loop.complete = false,
+// closed_loop.incomplete_pairs lists the pairs) and `issmpc run` exits 0 — the exit status says
+// whether the run finished, the summary says what it found. A pair that cannot run at all (the
+// observer refuses the model, a plugin throws) is recorded with its error and is incomplete too.
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <memory>
 #include <set>
+#include <string>
 
 #include "issmpc/closed_loop.h"
 #include "issmpc/error.h"
@@ -274,7 +287,7 @@ void RunControlStage(RunContext& ctx) {
   std::vector<PairRun> runs(static_cast<std::size_t>(n_pairs));
   Progress progress("control", n_pairs, ctx.progress_enabled());
   std::atomic<int> done{0};
-  ParallelFor(n_pairs, v.GetBool("control.parallel_pairs") ? ctx.jobs() : 1, [&](int i) {
+  auto run_pair = [&](int i) {
     const auto tp = std::chrono::steady_clock::now();
     const Pair& p = s.pairs[static_cast<std::size_t>(i)];
     PairRun& run = runs[static_cast<std::size_t>(i)];
@@ -282,6 +295,7 @@ void RunControlStage(RunContext& ctx) {
     const PlantResult rr = plant->Reset(x0, 0.0);
     if (!rr.ok()) {
       run.error = "plant reset failed: " + rr.message;
+      progress.Tick(++done);
       return;
     }
     auto observer = ctx.registry.Create<Observer>(p.observer, sc.plugin_set_options("observers", p.observer));
@@ -299,6 +313,17 @@ void RunControlStage(RunContext& ctx) {
     run.metrics = ComputeClosedLoopMetrics(run.trace, s.loop, s.plant_u_min, s.plant_u_max);
     run.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tp).count();
     progress.Tick(++done);
+  };
+  ParallelFor(n_pairs, v.GetBool("control.parallel_pairs") ? ctx.jobs() : 1, [&](int i) {
+    // One pair's failure (a plugin that throws where no status is promised) must not stop the others.
+    try {
+      run_pair(i);
+    } catch (const std::exception& e) {
+      PairRun& run = runs[static_cast<std::size_t>(i)];
+      run.error = std::string("the pair stopped: ") + e.what();
+      run.trace = ClosedLoopTrace();
+      progress.Tick(++done);
+    }
   });
   progress.Finish();
 
@@ -335,15 +360,17 @@ void RunControlStage(RunContext& ctx) {
     const ClosedLoopMetrics& m = run.metrics;
     // Series (physical units).
     const int n = tr.samples_completed;
-    Eigen::MatrixXd data(n, 10);
+    // plant_failed = 1 marks the sample during which the plant failed: the last row of an incomplete series.
+    Eigen::MatrixXd data(n, 12);
     for (int k = 0; k < n; ++k) {
       data.row(k) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0), tr.y_hat(k, 0),
           tr.solve_time_s[k], tr.iterations[k], std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]),
-          static_cast<double>(tr.fallback[k]);
+          static_cast<double>(tr.fallback[k]), static_cast<double>(tr.observer_failed[k]),
+          (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
     }
     WriteCsv(ctx.Path("closed_loop/" + p.file_stem() + ".csv"),
              {"time_s", "setpoint_" + y_name, u_name, y_name, y_name + "_measured", y_name + "_hat", "solve_time_s",
-              "iterations", "solve_status", "fallback"},
+              "iterations", "solve_status", "fallback", "observer_failed", "plant_failed"},
              data);
     // Fig. 4 (a: input with its bounds; b: output with the reference) and Fig. 5 (ŷ vs plant output).
     const Eigen::VectorXd t = tr.time_s.head(n);
@@ -395,6 +422,11 @@ void RunControlStage(RunContext& ctx) {
     }
     pj["complete"] = tr.complete();
     pj["samples"] = tr.samples_completed;
+    if (!tr.complete()) {
+      pj["plant_failure"] = {{"status", ToString(tr.plant_result.status)},
+                             {"time_s", tr.plant_result.time_s},
+                             {"message", tr.plant_result.message}};
+    }
     pj["observer_design"] = design;
     pj["iae"] = m.iae;
     pj["ise"] = m.ise;
@@ -406,6 +438,11 @@ void RunControlStage(RunContext& ctx) {
     pj["solves"] = m.solves;
     pj["failures"] = m.failures;
     pj["fallbacks"] = m.fallbacks;
+    nlohmann::json by_status = nlohmann::json::object();
+    for (const auto& [name, count] : m.failures_by_status) by_status[name] = count;
+    pj["failures_by_status"] = by_status;
+    pj["observer_failures"] = m.observer_failures;
+    pj["input_replacements"] = m.input_replacements;
     pj["iterations_median"] = m.iterations_median;
     pj["iterations_max"] = m.iterations_max;
     pj["segments"] = segs;
@@ -418,7 +455,26 @@ void RunControlStage(RunContext& ctx) {
                               {"solve_time_max_s", m.solve_time_max_s},
                               {"wall_time_s", run.wall_time_s},
                               {"observer_design", design_timing}};
-    if (!tr.complete()) any_failed = true;
+    if (m.failures > 0 || m.observer_failures > 0 || m.input_replacements > 0) {
+      std::string kinds;
+      for (const auto& [name, count] : m.failures_by_status) kinds += (kinds.empty() ? "" : ", ") + name + " " + std::to_string(count);
+      ctx.Log("control: " + p.label() + ": " + std::to_string(m.failures) + " unusable solve(s)" +
+              (kinds.empty() ? "" : " (" + kinds + ")") + ", " + std::to_string(m.fallbacks) + " fallback(s), " +
+              std::to_string(m.observer_failures) + " observer failure(s) recovered, " +
+              std::to_string(m.input_replacements) + " input replacement(s)");
+    }
+    if (!tr.complete()) {
+      any_failed = true;
+      ctx.Log("control: " + p.label() + ": INCOMPLETE: the plant failed at t = " + Num(tr.plant_result.time_s) +
+              " s (" + ToString(tr.plant_result.status) + ": " + tr.plant_result.message + "); " +
+              std::to_string(n) + " of " + std::to_string(T) + " samples kept in closed_loop/" + p.file_stem() +
+              ".csv");
+    }
+  }
+  nlohmann::json incomplete = nlohmann::json::array();
+  for (int i = 0; i < n_pairs; ++i) {
+    const PairRun& run = runs[static_cast<std::size_t>(i)];
+    if (!run.error.empty() || !run.trace.complete()) incomplete.push_back(s.pairs[static_cast<std::size_t>(i)].label());
   }
   if (!ov_y.series.empty()) {
     ov_y.series.push_back({"reference", ov_t, ov_ref, "dotted", "#000000", 1.5});
@@ -441,23 +497,26 @@ void RunControlStage(RunContext& ctx) {
       {"terminal_weight_P", {{tw.P(0, 0), tw.P(0, 1)}, {tw.P(1, 0), tw.P(1, 1)}}},
       {"terminal_lyapunov_max_eigenvalue", tw.lyapunov_max_eigenvalue},
       {"equilibria", eq_json},
+      {"complete", incomplete.empty()},
+      {"incomplete_pairs", incomplete},
       {"pairs", pairs_json}};
   ctx.timing["closed_loop"] = timing_json;
 
   // The side-by-side table.
   ctx.Log("control: side by side (" + y_name + " tracking error on the noise-free plant output; solve times in ms)");
   char line[512];
-  std::snprintf(line, sizeof(line), "  %-26s %9s %7s %10s %9s %7s %7s %7s %6s %5s %5s", "pair", "IAE", "RMSE",
-                "max|off|", "est.RMSE", "med ms", "p95 ms", "max ms", "iters", "fail", "fallb");
+  std::snprintf(line, sizeof(line), "  %-26s %9s %7s %10s %9s %7s %7s %7s %6s %5s %5s %5s", "pair", "IAE", "RMSE",
+                "max|off|", "est.RMSE", "med ms", "p95 ms", "max ms", "iters", "fail", "fallb", "obsf");
   ctx.Log(line);
   for (int i = 0; i < n_pairs; ++i) {
     const PairRun& run = runs[static_cast<std::size_t>(i)];
     if (!run.error.empty()) continue;
     const ClosedLoopMetrics& m = run.metrics;
-    std::snprintf(line, sizeof(line), "  %-26s %9.1f %7.3f %10.3f %9.3f %7.2f %7.2f %7.2f %6.0f %5d %5d",
+    std::snprintf(line, sizeof(line), "  %-26s %9.1f %7.3f %10.3f %9.3f %7.2f %7.2f %7.2f %6.0f %5d %5d %5d%s",
                   s.pairs[static_cast<std::size_t>(i)].label().c_str(), m.iae, m.rmse, m.max_abs_offset,
                   m.estimation_rmse, 1e3 * m.solve_time_median_s, 1e3 * m.solve_time_p95_s, 1e3 * m.solve_time_max_s,
-                  m.iterations_median, m.failures, m.fallbacks);
+                  m.iterations_median, m.failures, m.fallbacks, m.observer_failures,
+                  run.trace.complete() ? "" : "  INCOMPLETE");
     ctx.Log(line);
   }
   ctx.timing["control_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -8,7 +8,21 @@
 //   u(k) = MPC(χ̂(k)) if t ≥ start_time_s, else the initial input
 //   χ̂(k+1) = observer(χ̂(k), u(k), y_m(k));   plant advances over [t, t + Ts] with u(k) held.
 // Inputs and outputs in the trace are physical; the observer and the MPC work normalised.
+//
+// Faults (issue 6) are events, never a crash and never a non-finite or out-of-range input:
+//   - solver: a solve that is not usable (failed, non-finite point, over its time budget, threw)
+//     → the controller applies the next move of its previous plan (MpcController, "fallback");
+//   - observer: an update that fails (the seam refuses a non-finite estimate and keeps χ̂(k)) →
+//     recovery χ̂(k+1) = f(χ̂(k), u(k)), the model's one-step prediction from the last finite
+//     estimate (the open-loop observer's step, which converges for a δISS model, Thm 2), and the
+//     observer is Reset() there so that it continues from a finite estimate;
+//   - input: the applied input is clamped to the plant's input range (rounding of the normalisation)
+//     and, were it ever non-finite, replaced by the previous input (an event; cannot happen with
+//     MpcController, whose moves are finite and within the bounds by construction);
+//   - plant: a failed Advance() ends the run; the samples up to and including the failing one are
+//     kept (samples_completed) and plant_result says when and why (complete() == false).
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -48,6 +62,8 @@ struct ClosedLoopTrace {
   Eigen::VectorXd objective;        ///< MPC objective (NaN where it did not run)
   std::vector<MpcSolveStatus> status;
   std::vector<char> fallback;       ///< 1: the solve was not usable and the fallback move was applied
+  std::vector<char> observer_failed;  ///< 1: the observer's update failed; χ̂(k+1) is the recovery prediction
+  std::vector<char> input_replaced;   ///< 1: the controller's input was not finite and the previous one was applied
   std::vector<std::string> events;  ///< "t = 1230 s: solver failure (…) → fallback", plant failures, observer failures
   int samples_completed = 0;        ///< < num_samples() when the plant failed (the run stops there)
   PlantResult plant_result;         ///< the plant's first failure, if any
@@ -82,6 +98,10 @@ struct ClosedLoopMetrics {
   double estimation_rmse = 0;              ///< RMS of ŷ − y over the control period
   double estimation_max_abs = 0;
   int solves = 0, failures = 0, fallbacks = 0;
+  /// Solves that were not usable, by status name ("failed", "time_limit", …), only the kinds that occurred.
+  std::vector<std::pair<std::string, int>> failures_by_status;
+  int observer_failures = 0;               ///< observer updates that failed (recovered by the model's prediction)
+  int input_replacements = 0;              ///< samples whose input had to be replaced (see input_replaced)
   double solve_time_median_s = 0, solve_time_p95_s = 0, solve_time_max_s = 0;
   double iterations_median = 0;
   int iterations_max = 0;

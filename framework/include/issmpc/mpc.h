@@ -163,7 +163,9 @@ class MpcSolver : public PluginObject {
   /// Solves `nlp` from the warm start `z0` (size num_variables(), finite; projected onto the
   /// bounds). Validates the inputs (kInvalidInput with a message otherwise, DoSolve not called),
   /// times DoSolve, counts evaluations, checks that the final point is finite and within the bounds
-  /// (kNumericalFailure otherwise) and re-evaluates its objective. Never throws for a solver failure.
+  /// (kNumericalFailure otherwise) and re-evaluates its objective; a solve that took longer than
+  /// budget.max_time_s is kTimeLimit (too late for its sample) whatever the plugin reported.
+  /// Never throws for a solver failure.
   void Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result);
 
  private:

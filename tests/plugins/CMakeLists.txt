@@ -1,0 +1,21 @@
+# Test-only plugins (issue 6, injected faults): an mpc_solver, an observer and a plant, each named
+# "fault", that misbehave on purpose. They are built into ${PROJECT_BINARY_DIR}/test-plugins, never
+# into the plugin folder (lib/issmpc/plugins) that `issmpc plugins` and an installation see, and are
+# not installed. Tests load them with PluginRegistry::LoadFolder(ISSMPC_TEST_PLUGIN_DIR); CLI runs
+# with ISSMPC_PLUGIN_PATH=<build>/test-plugins.
+set(ISSMPC_TEST_PLUGIN_DIR ${PROJECT_BINARY_DIR}/test-plugins)
+set(ISSMPC_TEST_PLUGIN_DIR ${ISSMPC_TEST_PLUGIN_DIR} PARENT_SCOPE)
+# issmpc_add_plugin sends a plugin to the build's plugin folder (and installs it) when
+# ISSMPC_BUILD_PLUGIN_DIR is defined; this directory scope drops it and names its own folder instead.
+unset(ISSMPC_BUILD_PLUGIN_DIR)
+set(ISSMPC_PLUGIN_OUTPUT_DIR ${ISSMPC_TEST_PLUGIN_DIR})
+
+find_package(SUNDIALS REQUIRED COMPONENTS cvode nvecserial)
+issmpc_add_plugin(mpc_solver fault SOURCES mpc_solver/fault/fault_solver.cpp)
+issmpc_add_plugin(observer fault SOURCES observer/fault/fault_observer.cpp)
+issmpc_add_plugin(plant fault SOURCES plant/fault/fault_plant.cpp LIBRARIES SUNDIALS::cvode SUNDIALS::nvecserial)
+set(ISSMPC_TEST_PLUGIN_TARGETS issmpc_plugin_mpc_solver_fault issmpc_plugin_observer_fault issmpc_plugin_plant_fault)
+foreach(t ${ISSMPC_TEST_PLUGIN_TARGETS})
+  target_compile_options(${t} PRIVATE -Wall -Wextra)
+endforeach()
+add_custom_target(issmpc_test_plugins DEPENDS ${ISSMPC_TEST_PLUGIN_TARGETS})
