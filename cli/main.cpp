@@ -1,13 +1,12 @@
 // issmpc: the command-line front end. Exit status: 0 success, 1 a run or computation failed,
 // 2 bad input (scenario, file, option or command line), with one message saying what and where.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 
 #include "issmpc/certificate.h"
 #include "issmpc/error.h"
@@ -40,8 +39,7 @@ issmpc::PluginRegistry& Registry() {
 }
 
 /// Plugin options from repeated --option key=value.
-issmpc::Options PluginOptions(issmpc::PluginCategory cat, const std::string& name,
-                              const std::vector<std::string>& kv) {
+issmpc::Options PluginOptions(issmpc::PluginCategory cat, const std::string& name, const std::vector<std::string>& kv) {
   const auto& d = Registry().Descriptor(cat, name);
   std::map<std::string, issmpc::RawValue> raw;
   for (const auto& s : kv) {
@@ -68,8 +66,10 @@ int CmdPlugins(bool json) {
     for (const auto& d : list) {
       nlohmann::json opts = nlohmann::json::array();
       for (const auto& o : d.options) {
-        opts.push_back({{"name", o.name}, {"type", issmpc::ToString(o.type)},
-                        {"default", issmpc::FormatOptionValue(o.default_value)}, {"allowed", o.AllowedText()},
+        opts.push_back({{"name", o.name},
+                        {"type", issmpc::ToString(o.type)},
+                        {"default", issmpc::FormatOptionValue(o.default_value)},
+                        {"allowed", o.AllowedText()},
                         {"doc", o.doc}});
       }
       j[issmpc::ToString(d.category)].push_back(
@@ -105,8 +105,9 @@ int CmdSchema(bool markdown) {
                 << issmpc::ToString(ps.category) << " plugin (`issmpc plugins --json`) | plugin-specific settings |\n";
     }
     for (const auto& set : s.plugin_sets) {
-      std::cout << "| `" << set.section << ".<plugin>` | mapping | `{}` | a mapping of loaded " << issmpc::ToString(set.category)
-                << " plugin names to their options (`issmpc plugins --json`) | " << set.doc << " |\n";
+      std::cout << "| `" << set.section << ".<plugin>` | mapping | `{}` | a mapping of loaded "
+                << issmpc::ToString(set.category) << " plugin names to their options (`issmpc plugins --json`) | "
+                << set.doc << " |\n";
     }
     return kExitOk;
   }
@@ -115,7 +116,8 @@ int CmdSchema(bool markdown) {
                 issmpc::FormatOptionValue(k.default_value).c_str(), k.doc.c_str());
   }
   for (const auto& set : s.plugin_sets) {
-    std::printf("%-34s %-16s default %-12s %s\n", (set.section + ".<plugin>").c_str(), "mapping", "{}", set.doc.c_str());
+    std::printf("%-34s %-16s default %-12s %s\n", (set.section + ".<plugin>").c_str(), "mapping", "{}",
+                set.doc.c_str());
   }
   return kExitOk;
 }
@@ -183,6 +185,40 @@ int CmdSimulate(const std::string& plant_name, const std::string& input_file, co
   return kExitOk;
 }
 
+/// `issmpc runs`: the run and sweep folders under a results root with their state; --clean removes
+/// the unfinished ones (killed or crashed), never complete, failed, running or unmerged ones.
+int CmdRuns(const std::string& root, bool clean, bool dry_run, bool json) {
+  if (dry_run && !clean) throw InputError("--dry-run goes with --clean (it shows what --clean would remove)");
+  const std::vector<issmpc::RunFolder> list = clean ? issmpc::CleanRuns(root, dry_run) : issmpc::ListRuns(root);
+  if (json) {
+    nlohmann::json j = nlohmann::json::array();
+    for (const auto& f : list) {
+      j.push_back({{"dir", f.dir}, {"kind", f.kind}, {"state", issmpc::ToString(f.state)}, {"detail", f.detail}});
+    }
+    std::cout << j.dump(2) << "\n";
+    return kExitOk;
+  }
+  if (clean) {
+    for (const auto& f : list) {
+      std::cout << (dry_run ? "would remove " : "removed ") << f.kind << " " << f.dir << "  (" << f.detail << ")\n";
+    }
+    std::cerr << "issmpc: runs: " << list.size() << " unfinished folder(s) " << (dry_run ? "would be " : "")
+              << "removed under " << root << "\n";
+    return kExitOk;
+  }
+  std::map<std::string, int> counts;
+  for (const auto& f : list) {
+    ++counts[issmpc::ToString(f.state)];
+    std::printf("%-10s  %-5s  %s%s%s\n", issmpc::ToString(f.state), f.kind.c_str(), f.dir.c_str(),
+                f.detail.empty() ? "" : "  ", f.detail.c_str());
+  }
+  std::string line;
+  for (const auto& [state, n] : counts) line += (line.empty() ? "" : ", ") + std::to_string(n) + " " + state;
+  std::cerr << "issmpc: runs: " << list.size() << " folder(s) under " << root << (line.empty() ? "" : ": " + line)
+            << "\n";
+  return kExitOk;
+}
+
 int CmdCertify(const std::string& path, bool json) {
   const issmpc::LstmModelFile f = issmpc::LoadModelFile(path);
   const issmpc::LstmCertificate c = issmpc::Certify(f.model, 1.0);
@@ -191,8 +227,8 @@ int CmdCertify(const std::string& path, bool json) {
     return kExitOk;
   }
   const auto& b = c.bounds;
-  std::printf("certificate of %s (n_x = %d, n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(), f.model.nx(), f.model.nu(),
-              f.model.ny(), c.u_max);
+  std::printf("certificate of %s (n_x = %d, n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(), f.model.nx(),
+              f.model.nu(), f.model.ny(), c.u_max);
   std::printf("  bounds (eqs. model:bound:*, ERRATA 7):\n");
   std::printf("    sigma_g^f = %.4f   sigma_g^i = %.4f   sigma_g^o = %.4f   sigma_c^c = %.4f   sigma_c^x = %.4f\n",
               b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, c.sigma_c_x);
@@ -227,7 +263,10 @@ int main(int argc, char** argv) {
   std::string scenario_path;
   std::vector<std::string> sets;
   issmpc::RunOptions run_opts;
-  auto* run = app.add_subcommand("run", "Run a scenario; results go to <results>/<scenario name>/<run id>/");
+  auto* run = app.add_subcommand(
+      "run",
+      "Run a scenario; results go to <results>/<scenario name>/<run id>/. summary.json is written last and marks a "
+      "complete run; failure.json a run that failed; while it works the folder holds RUNNING (see `issmpc runs`)");
   run->add_option("scenario", scenario_path, "Scenario YAML file")->required();
   run->add_option("--set", sets, "Override a scenario key: key.path=value (repeatable)");
   run->add_option("--results", run_opts.results_root, "Results root folder")->capture_default_str();
@@ -238,6 +277,22 @@ int main(int argc, char** argv) {
   run->add_option("--shard", shard,
                   "Sweeps: run only part I of N (the cases with index mod N = I-1), e.g. 2/3; needs --run-id, the "
                   "same for all shards; aggregate with `issmpc merge`");
+
+  std::string runs_root = "results";
+  bool runs_clean = false, runs_dry_run = false, runs_json = false;
+  auto* runs = app.add_subcommand(
+      "runs",
+      "List the run and sweep folders under a results root with their state, or remove the unfinished ones.\n"
+      "States: complete (summary.json; a sweep: sweep.json, its final aggregate), failed (failure.json: the run "
+      "failed cleanly, with its message), running (its RUNNING marker is locked by a live process), unfinished "
+      "(none of these: the process was killed or crashed), unmerged (a sharded sweep whose shards all finished; "
+      "run `issmpc merge`), unknown (a marker of another host on a file system without locks)");
+  runs->add_option("--results", runs_root, "Results root folder (or one scenario's folder in it)")
+      ->capture_default_str();
+  runs->add_flag("--clean", runs_clean,
+                 "Remove the unfinished folders (never complete, failed, running, unmerged or unknown ones)");
+  runs->add_flag("--dry-run", runs_dry_run, "With --clean: only list what would be removed");
+  runs->add_flag("--json", runs_json, "Machine-readable output");
 
   std::vector<std::string> merge_dirs;
   std::string merge_out;
@@ -267,7 +322,8 @@ int main(int argc, char** argv) {
 
   std::string input_file, var, out;
   double sample_time_s = 10.0;
-  auto* sim = app.add_subcommand("simulate", "Replay a recorded input through a plant from the steady state of its first sample");
+  auto* sim = app.add_subcommand("simulate",
+                                 "Replay a recorded input through a plant from the steady state of its first sample");
   sim->add_option("--plant", plant_name, "Plant plugin")->capture_default_str();
   sim->add_option("--input", input_file, "Input signal: a .csv file or a .mat file")->required();
   sim->add_option("--var", var, "Variable (.mat) or column (.csv) of the input (default: the first)");
@@ -275,6 +331,7 @@ int main(int argc, char** argv) {
   sim->add_option("--out", out, "Output CSV: t_s, the input, the plant's outputs")->required();
   sim->add_option("--option", plant_opts, "Plant option key=value (repeatable)");
 
+  for (int i = 0; i < argc; ++i) run_opts.command += (i ? " " : "") + std::string(argv[i]);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -284,6 +341,7 @@ int main(int argc, char** argv) {
 
   try {
     if (*plugins) return CmdPlugins(json);
+    if (*runs) return CmdRuns(runs_root, runs_clean, runs_dry_run, runs_json);
     if (*schema) return CmdSchema(markdown);
     if (*validate) {
       const issmpc::Scenario sc = issmpc::LoadScenario(scenario_path, sets, Registry());
@@ -313,6 +371,7 @@ int main(int argc, char** argv) {
         so.sweep_id = run_opts.run_id;
         so.jobs = run_opts.jobs;
         so.quiet = run_opts.quiet;
+        so.command = run_opts.command;
         if (!shard.empty()) issmpc::ParseShard(shard, &so.shard_index, &so.shard_count);
         const issmpc::SweepOutcome o = issmpc::RunSweep(sc, Registry(), so);
         if (!run_opts.quiet) std::cerr << "issmpc: sweep: " << o.message << "\n";

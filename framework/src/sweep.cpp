@@ -1,5 +1,7 @@
 #include "issmpc/sweep.h"
 
+#include <signal.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -15,16 +17,16 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
-
-#include <nlohmann/json.hpp>
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
 #include "issmpc/parallel.h"
 #include "issmpc/plot.h"
 #include "issmpc/runner.h"
+#include "run_marker.h"
 
 namespace issmpc {
 namespace fs = std::filesystem;
@@ -475,18 +477,19 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
     if (c.index % options.shard_count == options.shard_index - 1) mine.push_back(c.index);
   }
 
-  // The sweep folder: a fresh one when no id is given; with an id it is shared by the shards.
+  // The sweep folder: a fresh one when no id is given; with an id it is shared by the shards. Each
+  // shard holds its marker RUNNING.shard-I-of-N there while it works (runner.h: killed or running).
   const fs::path parent = fs::path(options.results_root) / scenario.name();
   MakeDirectories(parent.string());
+  const std::string marker_name =
+      "RUNNING.shard-" + std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count);
+  internal::RunMarker marker;
   std::string sweep_dir;
   if (options.sweep_id.empty()) {
     const std::string id = UtcStamp() + "-sweep";
     for (int n = 1; n < 10000 && sweep_dir.empty(); ++n) {
       const std::string candidate = (parent / (n == 1 ? id : id + "-" + std::to_string(n))).string();
-      if (::mkdir(candidate.c_str(), 0755) == 0)
-        sweep_dir = candidate;
-      else if (errno != EEXIST)
-        throw std::runtime_error("cannot create " + candidate + ": " + std::strerror(errno));
+      if (internal::CreateMarkedDir(candidate, marker_name, options.command, &marker)) sweep_dir = candidate;
     }
     if (sweep_dir.empty()) throw std::runtime_error("cannot find a free sweep folder name under " + parent.string());
   } else {
@@ -500,6 +503,7 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
       }
     }
     MakeDirectories(sweep_dir);
+    marker.Create(sweep_dir, marker_name, options.command);
   }
   MakeDirectories((fs::path(sweep_dir) / "cases").string());
   MakeDirectories((fs::path(sweep_dir) / "shards").string());
@@ -526,6 +530,7 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
   const int jobs = std::max(1, std::min(ResolveJobs(options.jobs), static_cast<int>(mine.size())));
   std::map<pid_t, std::pair<std::size_t, int>> running;  // pid → (case index, read end of its pipe)
   std::size_t next = 0;
+  const pid_t parent_pid = ::getpid();
   std::fflush(nullptr);
   while (next < mine.size() || !running.empty()) {
     while (next < mine.size() && static_cast<int>(running.size()) < jobs) {
@@ -538,6 +543,11 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
       if (pid < 0) throw std::runtime_error(std::string("sweep: fork failed: ") + std::strerror(errno));
       if (pid == 0) {  // the case's process: run, report "<status char><message>" on the pipe, _exit
         ::close(fds[0]);
+        // A case outlives no sweep: when the sweep's process dies (SIGKILL too), so does the case,
+        // whose folder then has no summary.json and a stale marker (unfinished, `issmpc runs`).
+        ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+        if (::getppid() != parent_pid) ::_exit(1);
+        marker.CloseDescriptor();  // the sweep's lock stays with the sweep's process
         std::string report;
         try {
           RunOptions ro;
@@ -621,7 +631,9 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
   if (options.shard_count == 1) {
     const SweepOutcome merged = MergeSweeps({sweep_dir}, sweep_dir, true);
     out.message = merged.message;
+    marker.Remove();
   } else {
+    marker.Remove();
     out.message = "shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) + ": " +
                   std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases run, " +
                   std::to_string(out.cases_failed) + " failed, in " + sweep_dir +
@@ -693,6 +705,11 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
   }
   const std::string out_dir = out_dir_arg.empty() ? dirs.front() : out_dir_arg;
   MakeDirectories(out_dir);
+  // sweep.json marks a final aggregate: it goes first and comes back last.
+  const std::string sweep_json = (fs::path(out_dir) / "sweep.json").string();
+  if (std::remove(sweep_json.c_str()) != 0 && errno != ENOENT) {
+    throw std::runtime_error("cannot replace " + sweep_json + ": " + std::strerror(errno));
+  }
 
   // Grouping keys: every swept key but the seed (the statistics are over the seeds) and control.pairs
   // (the pair is a grouping column of its own).
@@ -803,7 +820,6 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
     }
     sj["cases"].push_back(CaseJson(r, rel));
   }
-  WriteFileAtomic((fs::path(out_dir) / "sweep.json").string(), sj.dump(2) + "\n");
 
   const std::string name = first["scenario"].get<std::string>();
   std::string intro =
@@ -906,6 +922,7 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
   } catch (const std::exception& e) {
     figure_note = " (figures not drawn: " + std::string(e.what()) + ")";
   }
+  WriteFileAtomic(sweep_json, sj.dump(2) + "\n");  // last: the aggregate is final
   out.message = std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases, " +
                 std::to_string(out.cases_failed) + " failed" +
                 (out.cases_missing ? ", " + std::to_string(out.cases_missing) + " missing" : std::string()) +

@@ -9,10 +9,13 @@
 //   sweep.yaml                 the scenario file as given (with the sweep) and the command-line overrides
 //   cases/<case id>/           one ordinary run folder per case (summary.json when it succeeded)
 //   shards/shard-<I>-of-<N>.json  what one process (shard) ran: every case, its overrides, status, message
-//   sweep.json                 the merged record of all cases (status, message, folder)
+//   RUNNING.shard-<I>-of-<N>   while shard I of N (1-of-1: the whole sweep) works: pid, host, start,
+//                              command, flock-ed by that process (see runner.h); removed when it is done
 //   aggregate.csv / .md        deterministic numbers: mean, std, min, max, count per group and metric
 //   aggregate_timing.csv / .md the wall-clock numbers (summary "timing"), same layout, not reproducible
 //   figures/                   solve-time CDF per group and pair, tracking IAE per group
+//   sweep.json                 the merged record of all cases (status, message, folder); written LAST
+//                              (after the aggregate and figures): its presence marks a final aggregate
 //
 // The deterministic aggregate depends only on the cases' summaries, so it is byte-identical whether
 // the sweep ran in one process, in parallel, or as shards merged with MergeSweeps (tests/sweep_test.cpp).
@@ -55,6 +58,7 @@ struct SweepOptions {
   int shard_index = 1;  ///< this process runs the cases with (index mod shard_count) == shard_index - 1
   int shard_count = 1;  ///< 1: the whole sweep, then the aggregate; > 1: only this shard's cases
   bool quiet = false;   ///< no progress line (it is also off when stderr is not a terminal)
+  std::string command;  ///< the command line, recorded in the RUNNING marker (informational)
 };
 
 enum class SweepCaseStatus { kSucceeded, kFailed, kNotRun };
@@ -78,7 +82,8 @@ void ParseShard(const std::string& text, int* index, int* count);
 SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, const SweepOptions& options);
 
 /// Aggregates the case folders of one or more sweep (shard) folders of the same sweep into `out_dir`
-/// (empty: the first of `dirs`): sweep.json, aggregate*.csv/.md, figures/. Throws InputError when a
+/// (empty: the first of `dirs`): aggregate*.csv/.md, figures/, then sweep.json (an old sweep.json
+/// there is removed first, so a merge killed half-way never leaves a final-looking aggregate). Throws InputError when a
 /// folder holds no shard record or the folders belong to different sweeps.
 SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir, bool quiet);
 
