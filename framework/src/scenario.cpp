@@ -19,7 +19,10 @@ std::string MarkText(const std::string& file, const YAML::Mark& m) {
 
 using RawMap = std::map<std::string, RawValue>;
 
-void Flatten(const YAML::Node& node, const std::string& prefix, const std::string& file, RawMap* out) {
+/// Flattens the file's mappings into dotted key paths; `key_locations` gets where every key (sections
+/// too) is written, so a message about an unknown section can point at its name.
+void Flatten(const YAML::Node& node, const std::string& prefix, const std::string& file, RawMap* out,
+             std::map<std::string, std::string>* key_locations) {
   for (auto it = node.begin(); it != node.end(); ++it) {
     // Copies: yaml-cpp's iterator yields a temporary pair, so references to its members would
     // dangle (found by AddressSanitizer: stack-use-after-scope).
@@ -38,6 +41,7 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
       if (p == path || p.rfind(path + ".", 0) == 0) { child_seen = true; break; }
     }
     if (child_seen) throw InputError(where + ": duplicated key '" + path + "'");
+    key_locations->emplace(path, where);
     if (v.IsMap()) {
       if (v.size() == 0) {
         RawValue raw;
@@ -47,7 +51,7 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
         (*out)[path + ".{}"] = raw;  // an empty mapping; recorded so 'x: {}' under a leaf is caught
         continue;
       }
-      Flatten(v, path, file, out);
+      Flatten(v, path, file, out, key_locations);
     } else if (v.IsSequence()) {
       RawValue raw;
       raw.is_list = true;
@@ -70,11 +74,27 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
   }
 }
 
+/// yaml-cpp reports a tab in the indentation as some other error ("illegal map value"); the first line up
+/// to the error that is indented with a tab is named (YAML allows only spaces there).
+std::string TabHint(const std::string& text, int error_line) {
+  std::size_t start = 0;
+  for (int line = 0; start <= text.size() && line <= error_line; ++line) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string::npos) end = text.size();
+    const std::size_t first = text.find_first_not_of(' ', start);
+    if (first < end && text[first] == '\t') {
+      return " (line " + std::to_string(line + 1) + " is indented with a tab: YAML indentation must use spaces)";
+    }
+    start = end + 1;
+  }
+  return {};
+}
+
 YAML::Node ParseYaml(const std::string& text, const std::string& what) {
   try {
     return YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    throw InputError(MarkText(what, e.mark) + ": malformed YAML: " + e.msg);
+    throw InputError(MarkText(what, e.mark) + ": malformed YAML: " + e.msg + TabHint(text, e.mark.line));
   }
 }
 
@@ -269,7 +289,8 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
     if (count) root.remove("sweep");
   }
   RawMap raw;
-  Flatten(root, "", path, &raw);
+  std::map<std::string, std::string> key_locations;
+  Flatten(root, "", path, &raw, &key_locations);
 
   // --set sweep.<key>=[values] replaces (or adds) an axis; the remaining overrides may not set a
   // swept key (the sweep would silently win).
@@ -423,11 +444,49 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
       continue;
     }
     // Unknown key: say why as precisely as possible.
+    auto key_location = [&](const std::string& k, const std::string& fallback) {
+      const auto it = key_locations.find(k);
+      return it != key_locations.end() ? it->second : fallback;
+    };
     std::string p = clean_key;
     while (!(p = Parent(p)).empty()) {
       if (specs.count(p)) {
-        throw InputError(value.location + ": '" + p + "' must be " + specs[p]->AllowedText() + ", got a mapping");
+        throw InputError(key_location(p, value.location) + ": '" + p + "' must be " + specs[p]->AllowedText() +
+                         ", got a mapping");
       }
+    }
+    // Inside an unknown section ('plnt: {name: x}'), the section is what is unknown.
+    auto is_section_name = [&](const std::string& s) {
+      if (sections.count(s)) return true;
+      for (const auto& spec : schema.keys) {
+        if (spec.name.rfind(s + ".", 0) == 0) return true;
+      }
+      return false;
+    };
+    std::string unknown = clean_key;
+    while (!Parent(unknown).empty() && !is_section_name(Parent(unknown))) unknown = Parent(unknown);
+    if (unknown != clean_key) {
+      const std::string at = key_location(unknown, value.key_location.empty() ? value.location : value.key_location);
+      std::vector<std::string> sections_known;
+      std::set<std::string> seen_sections;
+      const std::string up = Parent(unknown);
+      for (const auto& spec : schema.keys) {
+        if (!up.empty() && spec.name.rfind(up + ".", 0) != 0) continue;
+        std::string rest = up.empty() ? spec.name : spec.name.substr(up.size() + 1);
+        rest = rest.substr(0, rest.find('.'));
+        if (seen_sections.insert(rest).second) sections_known.push_back(rest);
+      }
+      if (up.empty()) {
+        for (const auto& set : schema.plugin_sets) {
+          if (seen_sections.insert(set.section).second) sections_known.push_back(set.section);
+        }
+      }
+      std::string msg = at + ": unknown key '" + unknown + "'";
+      const std::string near = ClosestName(Leaf(unknown), sections_known);
+      if (!near.empty()) msg += "; did you mean '" + (up.empty() ? near : up + "." + near) + "'?";
+      msg += " (allowed" + (up.empty() ? std::string(" at the top level") : " in '" + up + "'") + ": " +
+             Join(sections_known) + ")";
+      throw InputError(msg);
     }
     std::vector<std::string> siblings;
     std::set<std::string> seen;
@@ -501,7 +560,13 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
       }
     }
     const PluginDescriptor& d = registry.Descriptor(ps.category, name);
-    sc.plugin_options_[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
+    try {
+      sc.plugin_options_[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
+    } catch (const InputError& e) {
+      // A required option that is absent has no value to point at: point at the plugin's name.
+      if (std::string(e.what()).rfind("missing required key", 0) != 0) throw;
+      throw InputError(sc.Location(key) + ": " + e.what() + " for " + ToString(ps.category) + " plugin '" + name + "'");
+    }
   }
   // Plugin-set sections: every named plugin must be loaded (when a stage uses the section); every
   // loaded plugin of the category gets validated options, defaults where the file says nothing.
@@ -521,8 +586,13 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
     for (const auto& plugin : registry.Names(set.category)) {
       const PluginDescriptor& d = registry.Descriptor(set.category, plugin);
       const auto it = plugin_set_raw[set.section].find(plugin);
-      parsed[plugin] = ParseOptions(d.options, it == plugin_set_raw[set.section].end() ? RawMap() : it->second,
-                                    set.section + "." + plugin);
+      try {
+        parsed[plugin] = ParseOptions(d.options, it == plugin_set_raw[set.section].end() ? RawMap() : it->second,
+                                      set.section + "." + plugin);
+      } catch (const InputError& e) {
+        if (std::string(e.what()).rfind("missing required key", 0) != 0) throw;
+        throw InputError(sc.Location(set.section + "." + plugin) + ": " + e.what());
+      }
     }
   }
   return sc;

@@ -118,6 +118,18 @@ issmpc::PlantInfo MakeInfo(const issmpc::Options& o) {
     throw issmpc::InputError("plant ph_reactor: pk1 (" + Num(o.GetDouble("pk1")) + ") must be smaller than pk2 (" +
                              Num(o.GetDouble("pk2")) + "): the first dissociation of H2CO3 is the stronger one");
   }
+  // The admissible range is the excitation range, the normalisation (u = -1 at q3_min) and the MPC's
+  // bound, so every q3 in it must have a steady state: the level of eq. (processEq1),
+  // dh/dt = (q1 + q2 + q3 - C_v4 (h + z)^n) / A1, has one with h > 0 only if q1 + q2 + q3 > C_v4 z^n.
+  const double q12 = o.GetDouble("q1_mL_s") + o.GetDouble("q2_mL_s");
+  const double empty_outflow = o.GetDouble("cv4") * std::pow(o.GetDouble("z_cm"), o.GetDouble("n"));
+  if (!(q12 + lo > empty_outflow)) {
+    throw issmpc::InputError(
+        "plant ph_reactor: q3_min_mL_s = " + Num(lo) +
+        " mL/s empties the tank: the total inflow q1 + q2 + q3 must exceed C_v4·z^n = " + Num(empty_outflow) +
+        " mL/s, i.e. q3_min_mL_s > " + Num(empty_outflow - q12) + " mL/s (q1 = " + Num(o.GetDouble("q1_mL_s")) +
+        " mL/s, q2 = " + Num(o.GetDouble("q2_mL_s")) + " mL/s)");
+  }
   issmpc::PlantInfo info;
   info.input_names = {"q3"};
   info.input_units = {"mL/s"};
