@@ -1,0 +1,289 @@
+// Killed runs (issue 6): `issmpc run` killed with SIGKILL at seeded random moments of its lifetime
+// never leaves a folder that looks complete (summary.json exists only for finished runs, and every
+// one present parses), `issmpc runs` reports every killed run that left a folder as unfinished, and
+// `issmpc runs --clean` removes exactly those. A sweep killed while its cases run (--jobs 2) is not
+// reported complete (no sweep.json, the final aggregate's marker), its cases die with it, and
+// `--clean` removes it.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "issmpc/files.h"
+#include "issmpc/rng.h"
+#include "test_util.h"
+
+namespace issmpc {
+namespace {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// Every stage, a few seconds in all: data set, a short training, a few mismatch scenarios, two
+// closed-loop pairs (ipopt and nlopt, one a fallback-free open loop observer).
+const char* kScenario = R"(name: kill
+seed: 7
+stages: [dataset, identification, mismatch, control]
+dataset:
+  train_experiments: 4
+  validation_experiments: 2
+  test_experiments: 1
+  samples_per_experiment: 200
+  hold_min_samples: 10
+  hold_max_samples: 30
+  save: [mat, csv]
+identification:
+  nx: 4
+  washout_steps: 20
+  max_iterations: 30
+trainer:
+  name: ceres
+mismatch:
+  scenarios: 8
+  horizon_steps: 80
+  washout_steps: 20
+  hold_min_samples: 10
+  hold_max_samples: 30
+control:
+  pairs: [lstm_observer/ipopt, open_loop/nlopt]
+  start_time_s: 50
+  setpoints: [7, 7.5]
+  hold_time_s: [150]
+  initial_input: [15.6]
+mpc:
+  horizon_steps: 5
+  max_solve_time_s: 30
+)";
+
+/// Starts the CLI with `args`, stdout and stderr to `log`.
+pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> all = {test::CliPath()};
+  all.insert(all.end(), args.begin(), args.end());
+  std::fflush(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    FILE* f = std::fopen(log.c_str(), "w");
+    if (f) {
+      ::dup2(fileno(f), 1);
+      ::dup2(fileno(f), 2);
+    }
+    std::vector<char*> argv;
+    for (auto& a : all) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+struct Ended {
+  bool killed = false;  // died of a signal
+  int status = -1;      // exit status otherwise
+};
+Ended Wait(pid_t pid) {
+  int w = 0;
+  while (::waitpid(pid, &w, 0) < 0 && errno == EINTR) {
+  }
+  Ended e;
+  e.killed = WIFSIGNALED(w);
+  if (WIFEXITED(w)) e.status = WEXITSTATUS(w);
+  return e;
+}
+
+/// Runs the CLI to the end and returns its stdout (exit status in *status).
+std::string RunCli(const std::vector<std::string>& args, const std::string& log, int* status) {
+  const std::string out = log + ".out";
+  std::vector<std::string> all = {test::CliPath()};
+  all.insert(all.end(), args.begin(), args.end());
+  std::fflush(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    FILE* o = std::fopen(out.c_str(), "w");
+    FILE* e = std::fopen(log.c_str(), "w");
+    if (o) ::dup2(fileno(o), 1);
+    if (e) ::dup2(fileno(e), 2);
+    std::vector<char*> argv;
+    for (auto& a : all) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  *status = Wait(pid).status;
+  return ReadFile(out);
+}
+
+/// `issmpc runs --results root [--clean] --json`: folder → (state, detail).
+std::map<std::string, std::pair<std::string, std::string>> Runs(const std::string& root, const std::string& log,
+                                                                bool clean) {
+  std::vector<std::string> args = {"runs", "--results", root, "--json"};
+  if (clean) args.push_back("--clean");
+  int status = -1;
+  const std::string out = RunCli(args, log, &status);
+  EXPECT_EQ(status, 0) << ReadFile(log);
+  std::map<std::string, std::pair<std::string, std::string>> m;
+  for (const auto& f : nlohmann::json::parse(out)) {
+    m[fs::path(f["dir"].get<std::string>()).filename().string()] = {f["state"], f["detail"]};
+  }
+  return m;
+}
+
+/// Every summary.json under `root`: it parses, and it is a finished run's (run_id and timing.total_s).
+int CheckSummaries(const std::string& root) {
+  int n = 0;
+  for (const auto& e : fs::recursive_directory_iterator(root)) {
+    if (e.path().filename() != "summary.json") continue;
+    ++n;
+    nlohmann::json j;
+    EXPECT_NO_THROW(j = nlohmann::json::parse(ReadFile(e.path().string()))) << e.path();
+    EXPECT_TRUE(j.contains("run_id") && j.contains("timing") && j["timing"].contains("total_s")) << e.path();
+  }
+  return n;
+}
+
+TEST(Kill, KilledRunsNeverLookCompleteAndAreListedAndCleaned) {
+  PluginRegistry& reg = test::BuildRegistry();
+  for (const char* s : {"ipopt", "nlopt"}) {
+    if (!reg.Has(PluginCategory::kMpcSolver, s)) GTEST_SKIP() << "needs the mpc_solver plugin " << s;
+  }
+  for (const char* o : {"lstm_observer", "open_loop"}) {
+    if (!reg.Has(PluginCategory::kObserver, o)) GTEST_SKIP() << "needs the observer plugin " << o;
+  }
+  if (!reg.Has(PluginCategory::kTrainer, "ceres")) GTEST_SKIP() << "needs the trainer plugin ceres";
+  const std::string dir = test::TempDir("kill");
+  const std::string scenario = dir + "/kill.yaml";
+  WriteFileAtomic(scenario, kScenario);
+  const std::string results = dir + "/results";
+
+  // A full run's duration (process start to exit), on this machine, now.
+  const auto t0 = Clock::now();
+  const pid_t full =
+      Spawn({"run", scenario, "--results", results, "--run-id", "full", "--quiet", "--jobs", "2"}, dir + "/full.log");
+  const Ended full_end = Wait(full);
+  const double T = std::chrono::duration<double>(Clock::now() - t0).count();
+  ASSERT_FALSE(full_end.killed);
+  ASSERT_EQ(full_end.status, 0) << ReadFile(dir + "/full.log");
+  ASSERT_TRUE(fs::exists(results + "/kill/full/summary.json"));
+  std::cout << "full run: " << T << " s\n";
+
+  // Kill moments over the whole lifetime: at once, very early, seeded random ones, near the end.
+  std::vector<double> fractions = {0.0, 0.01, 0.03};
+  Rng rng(20261214, 6);
+  for (int i = 0; i < 6; ++i) fractions.push_back(rng.Uniform(0.05, 0.9));
+  for (double f : {0.95, 0.99}) fractions.push_back(f);
+  std::set<std::string> killed_ids, finished_ids;
+  for (std::size_t i = 0; i < fractions.size(); ++i) {
+    const std::string id = "k" + std::to_string(i);
+    const pid_t pid = Spawn({"run", scenario, "--results", results, "--run-id", id, "--quiet", "--jobs", "2"},
+                            dir + "/" + id + ".log");
+    std::this_thread::sleep_for(std::chrono::duration<double>(fractions[i] * T));
+    ::kill(pid, SIGKILL);
+    const Ended e = Wait(pid);
+    (e.killed ? killed_ids : finished_ids).insert(id);
+    if (!e.killed) EXPECT_EQ(e.status, 0) << id << ": " << ReadFile(dir + "/" + id + ".log");
+    std::printf("  %s: kill at %.2f s (%.0f %% of a run): %s\n", id.c_str(), fractions[i] * T, 100 * fractions[i],
+                e.killed ? "killed" : "had finished");
+  }
+  ASSERT_GE(killed_ids.size(), 8u) << "the kills came too late: the runs had finished";
+
+  // No killed run has summary.json; every summary.json present is a finished run's, whole.
+  int looked_complete = 0;
+  for (const auto& id : killed_ids) {
+    if (fs::exists(results + "/kill/" + id + "/summary.json")) ++looked_complete;
+  }
+  EXPECT_EQ(looked_complete, 0);
+  EXPECT_EQ(CheckSummaries(results), static_cast<int>(finished_ids.size()) + 1);
+
+  // The folders a killed run left: its own, or the hidden one it was being created in.
+  auto owner = [&](const std::string& name) -> std::string {
+    const std::string n = name[0] == '.' ? name.substr(1, name.find(".starting-") - 1) : name;
+    return n;
+  };
+  std::set<std::string> left;  // folder names under results/kill
+  for (const auto& e : fs::directory_iterator(results + "/kill")) left.insert(e.path().filename().string());
+  const auto listed = Runs(results, dir + "/runs.log", false);
+  std::set<std::string> unfinished;
+  for (const auto& name : left) {
+    ASSERT_TRUE(listed.count(name)) << name << " is not listed by issmpc runs";
+    const auto& [state, detail] = listed.at(name);
+    const std::string id = owner(name);
+    if (killed_ids.count(id)) {
+      EXPECT_EQ(state, "unfinished") << name << ": " << detail;
+      unfinished.insert(name);
+    } else {
+      EXPECT_EQ(state, "complete") << name << ": " << detail;
+    }
+  }
+  EXPECT_EQ(listed.size(), left.size());
+
+  // --clean removes exactly the unfinished ones.
+  const auto removed = Runs(results, dir + "/clean.log", true);
+  std::set<std::string> removed_names;
+  for (const auto& [name, sd] : removed) removed_names.insert(name);
+  EXPECT_EQ(removed_names, unfinished);
+  for (const auto& name : left) EXPECT_EQ(fs::exists(results + "/kill/" + name), !unfinished.count(name)) << name;
+  for (const auto& [name, sd] : Runs(results, dir + "/runs2.log", false)) EXPECT_EQ(sd.first, "complete") << name;
+
+  std::printf("kill test: %zu kills, %zu left unfinished and detected, %d looked complete\n", killed_ids.size(),
+              unfinished.size(), looked_complete);
+}
+
+TEST(Kill, KilledSweepIsNotCompleteAndItsCasesDieWithIt) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kMpcSolver, "ipopt") || !reg.Has(PluginCategory::kMpcSolver, "nlopt") ||
+      !reg.Has(PluginCategory::kObserver, "lstm_observer") || !reg.Has(PluginCategory::kTrainer, "ceres")) {
+    GTEST_SKIP() << "needs the plugins ipopt, nlopt, lstm_observer and ceres";
+  }
+  const std::string dir = test::TempDir("kill-sweep");
+  const std::string scenario = dir + "/sweep.yaml";
+  WriteFileAtomic(scenario, std::string(kScenario) + "sweep:\n  seed: [1, 2, 3, 4]\n");
+  const std::string results = dir + "/results";
+  const auto t0 = Clock::now();
+  const pid_t pid =
+      Spawn({"run", scenario, "--results", results, "--run-id", "sw", "--quiet", "--jobs", "2"}, dir + "/sweep.log");
+  // Two cases at a time: kill while the first pair of cases is running (their folders exist).
+  const std::string cases = results + "/kill/sw/cases";
+  while (Clock::now() - t0 < std::chrono::seconds(30)) {
+    std::error_code ec;
+    int n = 0;
+    for (fs::directory_iterator it(cases, ec), end; !ec && it != end; it.increment(ec)) ++n;
+    if (n >= 2) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  ::kill(pid, SIGKILL);
+  const Ended e = Wait(pid);
+  ASSERT_TRUE(e.killed) << "the sweep finished before it was killed";
+  const double t_kill = std::chrono::duration<double>(Clock::now() - t0).count();
+
+  EXPECT_FALSE(fs::exists(results + "/kill/sw/sweep.json"));  // the final aggregate's record
+  // The cases die with the sweep (PR_SET_PDEATHSIG): within a moment no case marker is held.
+  std::string state, detail;
+  for (int tries = 0; tries < 50; ++tries) {
+    const auto listed = Runs(results, dir + "/runs.log", false);
+    ASSERT_EQ(listed.count("sw"), 1u);
+    std::tie(state, detail) = listed.at("sw");
+    if (state != "running" && detail.find("running") == std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(state, "unfinished") << detail;
+  EXPECT_EQ(detail.find(" running"), std::string::npos) << detail;
+  CheckSummaries(results);  // any case that had finished has a whole summary.json
+  std::printf("sweep killed at %.2f s: %s (%s)\n", t_kill, state.c_str(), detail.c_str());
+
+  const auto removed = Runs(results, dir + "/clean.log", true);
+  EXPECT_EQ(removed.size(), 1u);
+  EXPECT_TRUE(removed.count("sw"));
+  EXPECT_FALSE(fs::exists(results + "/kill/sw"));
+}
+
+}  // namespace
+}  // namespace issmpc
