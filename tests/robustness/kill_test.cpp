@@ -285,5 +285,65 @@ TEST(Kill, KilledSweepIsNotCompleteAndItsCasesDieWithIt) {
   EXPECT_FALSE(fs::exists(results + "/kill/sw"));
 }
 
+TEST(Kill, RunningRunIsListedRunningAndNeverCleaned) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kMpcSolver, "ipopt") || !reg.Has(PluginCategory::kMpcSolver, "nlopt") ||
+      !reg.Has(PluginCategory::kObserver, "lstm_observer") || !reg.Has(PluginCategory::kTrainer, "ceres")) {
+    GTEST_SKIP() << "needs the plugins ipopt, nlopt, lstm_observer and ceres";
+  }
+  const std::string dir = test::TempDir("kill-running");
+  const std::string scenario = dir + "/kill.yaml";
+  WriteFileAtomic(scenario, kScenario);
+  const std::string results = dir + "/results";
+  const pid_t pid =
+      Spawn({"run", scenario, "--results", results, "--run-id", "live", "--quiet", "--jobs", "1"}, dir + "/live.log");
+  const std::string run = results + "/kill/live";
+  for (int i = 0; i < 1000 && !fs::exists(run); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_TRUE(fs::exists(run + "/RUNNING"));  // the folder never appears without its marker
+  const auto listed = Runs(results, dir + "/runs.log", false);
+  const auto removed = Runs(results, dir + "/clean.log", true);
+  const Ended e = Wait(pid);
+  ASSERT_FALSE(e.killed);
+  ASSERT_EQ(e.status, 0) << ReadFile(dir + "/live.log");
+  if (listed.at("live").first != "complete") {  // unless it finished in between
+    EXPECT_EQ(listed.at("live").first, "running") << listed.at("live").second;
+    EXPECT_NE(listed.at("live").second.find("pid " + std::to_string(pid)), std::string::npos);
+  }
+  EXPECT_TRUE(removed.empty());
+  EXPECT_TRUE(fs::exists(run + "/summary.json"));
+  EXPECT_FALSE(fs::exists(run + "/RUNNING"));  // removed after summary.json
+  EXPECT_EQ(Runs(results, dir + "/runs2.log", false).at("live").first, "complete");
+}
+
+TEST(Kill, RunThatFailsCleanlyIsFailedWithItsMessageAndNeverCleaned) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kMpcSolver, "ipopt") || !reg.Has(PluginCategory::kObserver, "lstm_observer") ||
+      !reg.Has(PluginCategory::kTrainer, "ceres")) {
+    GTEST_SKIP() << "needs the plugins ipopt, lstm_observer and ceres";
+  }
+  // 13.9 pH passes validation (no model yet) and is found unreachable after training: bad input
+  // found while working (exit status 2), recorded in failure.json.
+  const std::string dir = test::TempDir("kill-failed");
+  const std::string scenario = dir + "/kill.yaml";
+  WriteFileAtomic(scenario, kScenario);
+  const std::string results = dir + "/results";
+  int status = -1;
+  RunCli({"run", scenario, "--results", results, "--run-id", "bad", "--quiet", "--set", "control.setpoints=[13.9]"},
+         dir + "/bad.log", &status);
+  EXPECT_EQ(status, 2) << ReadFile(dir + "/bad.log");
+  const std::string run = results + "/kill/bad";
+  ASSERT_TRUE(fs::exists(run + "/failure.json"));
+  EXPECT_FALSE(fs::exists(run + "/summary.json"));
+  EXPECT_FALSE(fs::exists(run + "/RUNNING"));
+  const nlohmann::json f = nlohmann::json::parse(ReadFile(run + "/failure.json"));
+  EXPECT_EQ(f["bad_input"], true);
+  EXPECT_NE(f["message"].get<std::string>().find("not reachable"), std::string::npos) << f.dump();
+  const auto listed = Runs(results, dir + "/runs.log", false);
+  EXPECT_EQ(listed.at("bad").first, "failed");
+  EXPECT_NE(listed.at("bad").second.find("not reachable"), std::string::npos) << listed.at("bad").second;
+  EXPECT_TRUE(Runs(results, dir + "/clean.log", true).empty());
+  EXPECT_TRUE(fs::exists(run));
+}
+
 }  // namespace
 }  // namespace issmpc
