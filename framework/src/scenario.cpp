@@ -451,8 +451,7 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
     std::string p = clean_key;
     while (!(p = Parent(p)).empty()) {
       if (specs.count(p)) {
-        throw InputError(key_location(p, value.location) + ": '" + p + "' must be " + specs[p]->AllowedText() +
-                         ", got a mapping");
+        throw InputError(value.location + ": '" + p + "' must be " + specs[p]->AllowedText() + ", got a mapping");
       }
     }
     // Inside an unknown section ('plnt: {name: x}'), the section is what is unknown.

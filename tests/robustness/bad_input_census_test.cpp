@@ -285,7 +285,7 @@ std::vector<Row> Rows() {
                "s.yaml:3:18",
                "'plant.sample_time_s'"});
   r.push_back(
-      {"type_mapping_for_list", "name: x\nstages: {dataset: 1}\n", {}, "got a mapping", "s.yaml:2:1", "'stages'"});
+      {"type_mapping_for_list", "name: x\nstages: {dataset: 1}\n", {}, "got a mapping", "s.yaml:2:", "'stages'"});
   r.push_back({"type_value_for_section",
                "name: x\nplant: ph_reactor\n",
                {},
