@@ -198,6 +198,16 @@ struct Row {
   std::string known_issue;                              // non-empty: not handled yet (reported to the lead)
   int exit_status = 2;
   std::string detail;  // a row-specific part of the message that must appear too
+
+  Row(std::string name_, std::string yaml_, std::vector<std::string> args_, std::string fragment_, std::string where_,
+      std::string what_, std::function<void(const std::string&)> prepare_ = {})
+      : name(std::move(name_)),
+        yaml(std::move(yaml_)),
+        args(std::move(args_)),
+        fragment(std::move(fragment_)),
+        where(std::move(where_)),
+        what(std::move(what_)),
+        prepare(std::move(prepare_)) {}
 };
 
 std::vector<Row> Rows() {
