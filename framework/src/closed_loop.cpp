@@ -180,9 +180,11 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
     tr.samples_completed = k + 1;
     if (!pr.ok()) {
       tr.plant_result = pr;
-      tr.events.push_back("t = " + Seconds(t) + " s: the plant failed (" + std::string(ToString(pr.status)) + ": " +
-                          pr.message + "); the run stops here, " + std::to_string(k + 1) + " of " +
-                          std::to_string(T) + " samples kept");
+      char when[40];
+      std::snprintf(when, sizeof(when), "%.9g", pr.time_s);
+      tr.events.push_back("t = " + Seconds(t) + " s: the plant failed at t = " + when + " s (" +
+                          std::string(ToString(pr.status)) + ": " + pr.message + "); the run stops here, " +
+                          std::to_string(k + 1) + " of " + std::to_string(T) + " samples kept");
       break;
     }
   }

@@ -261,8 +261,8 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   if (result->usable() && result->solve_time_s > budget.max_time_s) {
     const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
     result->status = MpcSolveStatus::kTimeLimit;
-    result->message = "the solve took " + Num(result->solve_time_s) + " s, over the budget max_time_s = " +
-                      Num(budget.max_time_s) + " s" + solver_said;
+    result->message = "the solve took " + Num(result->solve_time_s) +
+                      " s, over the budget max_time_s = " + Num(budget.max_time_s) + " s" + solver_said;
   }
 }
 

@@ -364,7 +364,8 @@ void RunControlStage(RunContext& ctx) {
     Eigen::MatrixXd data(n, 12);
     for (int k = 0; k < n; ++k) {
       data.row(k) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0), tr.y_hat(k, 0),
-          tr.solve_time_s[k], tr.iterations[k], std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]),
+          tr.solve_time_s[k], tr.iterations[k],
+          std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]),
           static_cast<double>(tr.fallback[k]), static_cast<double>(tr.observer_failed[k]),
           (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
     }
@@ -457,7 +458,8 @@ void RunControlStage(RunContext& ctx) {
                               {"observer_design", design_timing}};
     if (m.failures > 0 || m.observer_failures > 0 || m.input_replacements > 0) {
       std::string kinds;
-      for (const auto& [name, count] : m.failures_by_status) kinds += (kinds.empty() ? "" : ", ") + name + " " + std::to_string(count);
+      for (const auto& [name, count] : m.failures_by_status)
+        kinds += (kinds.empty() ? "" : ", ") + name + " " + std::to_string(count);
       ctx.Log("control: " + p.label() + ": " + std::to_string(m.failures) + " unusable solve(s)" +
               (kinds.empty() ? "" : " (" + kinds + ")") + ", " + std::to_string(m.fallbacks) + " fallback(s), " +
               std::to_string(m.observer_failures) + " observer failure(s) recovered, " +
@@ -465,10 +467,9 @@ void RunControlStage(RunContext& ctx) {
     }
     if (!tr.complete()) {
       any_failed = true;
-      ctx.Log("control: " + p.label() + ": INCOMPLETE: the plant failed at t = " + Num(tr.plant_result.time_s) +
-              " s (" + ToString(tr.plant_result.status) + ": " + tr.plant_result.message + "); " +
-              std::to_string(n) + " of " + std::to_string(T) + " samples kept in closed_loop/" + p.file_stem() +
-              ".csv");
+      ctx.Log("control: " + p.label() + ": INCOMPLETE: the plant failed at t = " + Num(tr.plant_result.time_s, 8) +
+              " s (" + ToString(tr.plant_result.status) + ": " + tr.plant_result.message + "); " + std::to_string(n) +
+              " of " + std::to_string(T) + " samples kept in closed_loop/" + p.file_stem() + ".csv");
     }
   }
   nlohmann::json incomplete = nlohmann::json::array();
@@ -490,16 +491,15 @@ void RunControlStage(RunContext& ctx) {
                        {"u_bar_normalized", eq[i].u[0]}});
   }
   const TerminalWeight tw = ComputeTerminalWeight(cert.A_delta, s.mpc.Q.diagonal().maxCoeff());
-  ctx.summary["closed_loop"] = {
-      {"horizon_steps", s.mpc.horizon_steps},
-      {"start_time_s", s.loop.start_time_s},
-      {"samples", T},
-      {"terminal_weight_P", {{tw.P(0, 0), tw.P(0, 1)}, {tw.P(1, 0), tw.P(1, 1)}}},
-      {"terminal_lyapunov_max_eigenvalue", tw.lyapunov_max_eigenvalue},
-      {"equilibria", eq_json},
-      {"complete", incomplete.empty()},
-      {"incomplete_pairs", incomplete},
-      {"pairs", pairs_json}};
+  ctx.summary["closed_loop"] = {{"horizon_steps", s.mpc.horizon_steps},
+                                {"start_time_s", s.loop.start_time_s},
+                                {"samples", T},
+                                {"terminal_weight_P", {{tw.P(0, 0), tw.P(0, 1)}, {tw.P(1, 0), tw.P(1, 1)}}},
+                                {"terminal_lyapunov_max_eigenvalue", tw.lyapunov_max_eigenvalue},
+                                {"equilibria", eq_json},
+                                {"complete", incomplete.empty()},
+                                {"incomplete_pairs", incomplete},
+                                {"pairs", pairs_json}};
   ctx.timing["closed_loop"] = timing_json;
 
   // The side-by-side table.

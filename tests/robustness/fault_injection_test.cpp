@@ -180,8 +180,12 @@ int ExpectInputsSafe(const Csv& c) {
 }
 
 /// The fault-free run of the same scenario (fault solver with no faults), computed once.
+/// With Ipopt built, its pair runs alongside (same noise) as the reference MPC solution.
 const LoopRun& FaultFree() {
-  static const LoopRun r = RunPaperLoop("free", {});
+  static const LoopRun r =
+      RunPaperLoop("free", Registry().Has(PluginCategory::kMpcSolver, "ipopt")
+                               ? std::vector<std::string>{"control.pairs=[lstm_observer/fault, lstm_observer/ipopt]"}
+                               : std::vector<std::string>{});
   return r;
 }
 
@@ -234,6 +238,14 @@ TEST(SolverFaults, FaultFreeRunTracksThePaperSetpoints) {
   std::printf("  fault-free: IAE %.2f pH*s, max|offset| %.4f pH\n", p["iae"].get<double>(),
               p["max_abs_offset"].get<double>());
   EXPECT_LE(p["max_abs_offset"].get<double>(), 0.3);
+  // The compact solver solves the paper's MPC: its tracking is Ipopt's (same problem, same noise)
+  // within 1 % of the IAE.
+  if (r.csv.count("lstm_observer/ipopt")) {
+    const nlohmann::json& pi = Pair(r, "lstm_observer/ipopt");
+    std::printf("  ipopt on the same loop: IAE %.2f pH*s, max|offset| %.4f pH, failures %d\n", pi["iae"].get<double>(),
+                pi["max_abs_offset"].get<double>(), pi["failures"].get<int>());
+    EXPECT_NEAR(p["iae"].get<double>(), pi["iae"].get<double>(), 0.01 * pi["iae"].get<double>());
+  }
 }
 
 TEST(SolverFaults, FaultsAtGivenStepsFallBackAndAreCounted) {
@@ -425,9 +437,10 @@ TEST(ObserverFaults, RandomTenPercentWithSolverFaultsThroughTheRunner) {
   Rng rng(11, 0x0B5E);  // the fault observer's documented draw, one per update
   for (int k = 0; k < kSamples; ++k) expected_observer += rng.Uniform() < 0.1 ? 1 : 0;
   const std::map<int, int> solver_faults = RandomSolverFaults(5, 0.1);
-  const LoopRun r = RunPaperLoop("observer", {"control.pairs=[fault/fault]", "observers.fault.random_fault_fraction=0.1",
-                                          "observers.fault.seed=11", "mpc_solvers.fault.random_fault_fraction=0.1",
-                                          "mpc_solvers.fault.seed=5"});
+  const LoopRun r =
+      RunPaperLoop("observer", {"control.pairs=[fault/fault]", "observers.fault.random_fault_fraction=0.1",
+                                "observers.fault.seed=11", "mpc_solvers.fault.random_fault_fraction=0.1",
+                                "mpc_solvers.fault.seed=5"});
   ASSERT_EQ(r.outcome.status, RunStatus::kSucceeded) << r.outcome.message;
   const nlohmann::json& p = Pair(r, "fault/fault");
   std::printf(
@@ -465,7 +478,7 @@ TEST(ObserverFaults, RandomTenPercentWithSolverFaultsThroughTheRunner) {
 TEST(PlantFaults, CvodeFailureMidRunStopsEachPairWithItsPartialSeries) {
   REQUIRE_PLUGINS();
   const LoopRun r = RunPaperLoop("plant", {"plant.name=fault", "plant.options.fail_time_s=2505",
-                                       "control.pairs=[lstm_observer/fault, fault/fault]"});
+                                           "control.pairs=[lstm_observer/fault, fault/fault]"});
   ASSERT_EQ(r.outcome.status, RunStatus::kSucceeded) << r.outcome.message;
   const nlohmann::json& cl = r.summary["closed_loop"];
   EXPECT_FALSE(cl["complete"].get<bool>());
@@ -482,8 +495,9 @@ TEST(PlantFaults, CvodeFailureMidRunStopsEachPairWithItsPartialSeries) {
     EXPECT_NE(msg.find("CV_RHSFUNC_FAIL"), std::string::npos) << msg;
     EXPECT_NE(msg.find("at t = 250"), std::string::npos) << msg;
     const std::string events = p["events"].dump();
-    EXPECT_NE(events.find("t = 2500 s: the plant failed (integrator_failure"), std::string::npos) << events;
+    EXPECT_NE(events.find("t = 2500 s: the plant failed at t = 250"), std::string::npos) << events;
     EXPECT_NE(events.find("251 of 550 samples kept"), std::string::npos) << events;
+    EXPECT_NE(events.find("(integrator_failure: CVODE failed with CV_RHSFUNC_FAIL"), std::string::npos) << events;
     const Csv& c = r.csv.at(label);
     ASSERT_EQ(ExpectInputsSafe(c), 251) << label;
     const int pfc = c.Col("plant_failed"), yc = c.Col("pH");

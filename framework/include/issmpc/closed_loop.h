@@ -100,8 +100,8 @@ struct ClosedLoopMetrics {
   int solves = 0, failures = 0, fallbacks = 0;
   /// Solves that were not usable, by status name ("failed", "time_limit", …), only the kinds that occurred.
   std::vector<std::pair<std::string, int>> failures_by_status;
-  int observer_failures = 0;               ///< observer updates that failed (recovered by the model's prediction)
-  int input_replacements = 0;              ///< samples whose input had to be replaced (see input_replaced)
+  int observer_failures = 0;   ///< observer updates that failed (recovered by the model's prediction)
+  int input_replacements = 0;  ///< samples whose input had to be replaced (see input_replaced)
   double solve_time_median_s = 0, solve_time_p95_s = 0, solve_time_max_s = 0;
   double iterations_median = 0;
   int iterations_max = 0;
