@@ -102,33 +102,6 @@ std::string Join(const std::vector<std::string>& v, const char* sep) {
   return s;
 }
 
-// Messages quote pieces of the file; a binary or mis-encoded file must not put control bytes or invalid
-// UTF-8 on the user's terminal. Valid UTF-8 sequences are kept, every other byte below 0x20 or above 0x7e
-// becomes '?'.
-std::string Printable(const std::string& s) {
-  std::string out;
-  out.reserve(s.size());
-  for (size_t i = 0; i < s.size();) {
-    const auto c = static_cast<unsigned char>(s[i]);
-    if (c >= 0x20 && c < 0x7f) {
-      out += static_cast<char>(c);
-      ++i;
-      continue;
-    }
-    const size_t len = (c & 0xe0) == 0xc0 ? 2 : (c & 0xf0) == 0xe0 ? 3 : (c & 0xf8) == 0xf0 ? 4 : 0;
-    bool valid = len > 0 && c >= 0xc2 && c <= 0xf4 && i + len <= s.size();
-    for (size_t k = 1; valid && k < len; ++k) valid = (static_cast<unsigned char>(s[i + k]) & 0xc0) == 0x80;
-    if (valid) {
-      out.append(s, i, len);
-      i += len;
-    } else {
-      out += '?';
-      ++i;
-    }
-  }
-  return out;
-}
-
 std::string NonFiniteName(double v) { return std::isnan(v) ? "NaN" : (v > 0 ? "+Inf" : "-Inf"); }
 
 void CheckReadableFile(const std::string& path) {
@@ -823,7 +796,7 @@ class CsvReader {
 
  private:
   [[noreturn]] void Fail(long line, const std::string& message) const {
-    throw InputError(path_ + ":" + std::to_string(line) + ": " + Printable(message));
+    throw InputError(path_ + ":" + std::to_string(line) + ": " + PrintableText(message));
   }
 
   std::string ExpectedHeader() const {

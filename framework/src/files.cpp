@@ -64,6 +64,31 @@ std::string ReadFile(const std::string& path) {
   return ss.str();
 }
 
+std::string PrintableText(const std::string& s) {
+  std::string out;
+  out.reserve(s.size());
+  for (std::size_t i = 0; i < s.size();) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+      ++i;
+      continue;
+    }
+    // Lead byte, sequence length, and continuation bytes 10xxxxxx (overlong 0xc0/0xc1 and > U+10FFFF excluded).
+    const std::size_t len = (c & 0xe0) == 0xc0 ? 2 : (c & 0xf0) == 0xe0 ? 3 : (c & 0xf8) == 0xf0 ? 4 : 0;
+    bool valid = len > 0 && c >= 0xc2 && c <= 0xf4 && i + len <= s.size();
+    for (std::size_t k = 1; valid && k < len; ++k) valid = (static_cast<unsigned char>(s[i + k]) & 0xc0) == 0x80;
+    if (valid) {
+      out.append(s, i, len);
+      i += len;
+    } else {
+      out += '?';
+      ++i;
+    }
+  }
+  return out;
+}
+
 void MakeDirectories(const std::string& path) {
   std::error_code ec;
   fs::create_directories(path, ec);

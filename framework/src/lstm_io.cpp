@@ -146,7 +146,8 @@ LstmModelFile ParseModelFile(const std::string& text, const std::string& source)
   try {
     j = json::parse(text);
   } catch (const json::exception& e) {
-    throw InputError(source + ": not a valid JSON model file (" + std::string(e.what()) + ")");
+    // The parser quotes the bytes it stopped at, which for a binary file are not printable.
+    throw InputError(source + ": not a valid JSON model file (" + PrintableText(e.what()) + ")");
   }
   if (!j.is_object()) throw InputError(source + ": a model file must be a JSON object");
   const json& fmt = Field(j, "format", source, "");

@@ -599,12 +599,21 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
 
 Scenario LoadScenarioText(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
                           const PluginRegistry& registry) {
-  return Scenario::LoadImpl(text, path, overrides, nullptr, registry);
+  // Messages quote keys and values of the file; a binary or mis-encoded file must not reach the terminal raw.
+  try {
+    return Scenario::LoadImpl(text, path, overrides, nullptr, registry);
+  } catch (const InputError& e) {
+    throw InputError(PrintableText(e.what()));
+  }
 }
 
 Scenario LoadSweepCase(const Scenario& base, const std::vector<std::string>& case_overrides,
                        const PluginRegistry& registry) {
-  return Scenario::LoadImpl(base.text_, base.path_, base.overrides_, &case_overrides, registry);
+  try {
+    return Scenario::LoadImpl(base.text_, base.path_, base.overrides_, &case_overrides, registry);
+  } catch (const InputError& e) {
+    throw InputError(PrintableText(e.what()));
+  }
 }
 
 }  // namespace issmpc

@@ -142,8 +142,12 @@ Eigen::VectorXd ReadCsv(const std::string& path, const std::string& name) {
 
 Eigen::VectorXd ReadSignal(const std::string& path, const std::string& name) {
   const std::string ext = Lower(std::filesystem::path(path).extension().string());
-  if (ext == ".mat") return ReadMat(path, name);
-  if (ext == ".csv") return ReadCsv(path, name);
+  try {
+    if (ext == ".mat") return ReadMat(path, name);
+    if (ext == ".csv") return ReadCsv(path, name);
+  } catch (const InputError& e) {
+    throw InputError(PrintableText(e.what()));  // messages quote the file's cells
+  }
   throw InputError(path + ": unknown file type '" + ext + "' (allowed: .mat, .csv)");
 }
 

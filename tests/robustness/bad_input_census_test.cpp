@@ -627,6 +627,15 @@ std::vector<Row> Rows() {
   r.back().known_issue =
       "names the key 'dataset.file' but not the file; fix in framework/src/stage_dataset.cpp (H3): "
       "sc.Fail(\"dataset.file\", \"= \" + file + \" has ...\")";
+  data_row("csv_unknown_split", "data.csv", "unknown split",
+           from_good_csv([&](std::string* t) { replace_field(t, 9, 0, "training"); }));
+  data_row("mat_u_y_columns_differ", "data.mat", "one column per experiment: the number of columns must match",
+           [](const std::string& dir) {
+             auto vars = MatSplits(60);
+             vars[2].cols = 2;  // U_val: two experiments, Y_val one
+             vars[2].data.insert(vars[2].data.end(), vars[2].data.begin(), vars[2].data.end());
+             WriteMat5(dir + "/data.mat", vars);
+           });
   data_row("data_unknown_extension", "data.txt", "unknown data set file type",
            [](const std::string& dir) { WriteText(dir + "/data.txt", "1,2,3\n"); });
   r.push_back({"data_file_not_given",
@@ -667,6 +676,8 @@ std::vector<Row> Rows() {
        [](const std::string& dir) { WriteText(dir + "/model.json", "{\"format\": \"issmpc-lstm\", \"nx\": 7,"); }});
   model_row("model_wrong_format", "must be \"issmpc-lstm\"", "field 'format'",
             [](json* j) { (*j)["format"] = "keras"; });
+  model_row("model_wrong_version", "must be 1 (this issmpc reads version 1)", "field 'version'",
+            [](json* j) { (*j)["version"] = 2; });
   model_row("model_missing_field", "is missing", "field 'weights.U_f'", [](json* j) { (*j)["weights"].erase("U_f"); });
   model_row("model_missing_normalization", "is missing", "field 'normalization'",
             [](json* j) { j->erase("normalization"); });
@@ -714,6 +725,88 @@ std::vector<Row> Rows() {
                "'mpc.horizon_steps'"});
   r.push_back(
       {"sweep_name_axis", D + "sweep:\n  name: [a, b]\n", {}, "cannot be swept", "s.yaml:11:3", "'sweep.name'"});
+  r.push_back({"sweep_set_on_swept_key",
+               FixtureControl("sweep:\n  mpc.horizon_steps: [5, 10]\n"),
+               {"--set", "mpc.horizon_steps=20"},
+               "is swept",
+               "--set mpc.horizon_steps=20",
+               "'mpc.horizon_steps'"});
+  r.push_back({"sweep_bad_shard",
+               FixtureControl("sweep:\n  seed: [1, 2]\n"),
+               {"--run-id", "x", "--shard", "3/2"},
+               "expected I/N with 1 <= I <= N",
+               "--shard '3/2'",
+               "--shard 2/3"});
+  // ---- bytes that are not text (a binary or mis-encoded file): quoted as '?', never raw -----------
+  r.push_back({"type_binary_value",
+               "name: x\nseed: \xff\xfe\x01\n",
+               {},
+               "must be an integer",
+               "s.yaml:2:7",
+               "got '" + std::string(3, '?') + "'"});
+  r.push_back({"key_binary",
+               "name: x\ns\xff"
+               "ed: 1\n",
+               {},
+               "did you mean",
+               "s.yaml:2:1",
+               "unknown key 's?ed'"});
+  // ---- more cross-key rules ------------------------------------------------------------------------
+  r.push_back({"noise_std_wrong_length",
+               D,
+               {"--set", "plant.output_noise_std=[0.1, 0.2]"},
+               "entries; give one for all",
+               "--set plant.output_noise_std=[0.1, 0.2]",
+               "'plant.output_noise_std'"});
+  r.push_back({"figure_experiment_out_of_range",
+               D,
+               {"--set", "dataset.figure_experiment=3"},
+               "split has",
+               "--set dataset.figure_experiment=3",
+               "'dataset.figure_experiment'"});
+  r.push_back({"mismatch_washout_not_shorter",
+               FixtureControl(),
+               {"--set", "stages=[dataset, identification, mismatch]", "--set", "mismatch.washout_steps=300"},
+               "must be shorter than mismatch.horizon_steps",
+               "--set mismatch.washout_steps=300",
+               "'mismatch.washout_steps'"});
+  r.push_back({"stages_identification_without_dataset",
+               D,
+               {"--set", "stages=[identification]"},
+               "lists 'identification' without 'dataset'",
+               "--set stages=[identification]",
+               "'stages'"});
+  r.push_back({"pairs_twice",
+               FixtureControl(),
+               {"--set", "control.pairs=[ekf/ipopt, ekf/ipopt]"},
+               "twice",
+               "--set control.pairs=[ekf/ipopt, ekf/ipopt]",
+               "'control.pairs'"});
+  r.push_back({"initial_input_wrong_count",
+               FixtureControl("  initial_input: [15, 15]\n"),
+               {},
+               "value(s); the plant has",
+               "s.yaml:13:18",
+               "'control.initial_input'"});
+  r.push_back({"observer_option_out_of_range",
+               FixtureControl("observers:\n  ekf:\n    measurement_noise_variance: [0]\n"),
+               {},
+               "is out of range: must be",
+               "s.yaml:15:",
+               "'observers.ekf.measurement_noise_variance[0]'"});
+  r.push_back({"trainer_option_out_of_range",
+               D + "trainer:\n  name: rmsprop\n  options: {learning_rate: 0}\n",
+               {"--set", "stages=[dataset, identification]"},
+               "is out of range: must be",
+               "s.yaml:12:",
+               "'trainer.options.learning_rate'"});
+  r.push_back({"plant_lstm_corrupt_model_file",
+               "name: x\nplant:\n  name: lstm\n  options: {model_file: bad.json}\n",
+               {},
+               "is not a usable model file",
+               "s.yaml:3:9",
+               "bad.json",
+               [](const std::string& dir) { WriteText(dir + "/bad.json", "\x89PNG\r\n\x1a\n"); }});
   return r;
 }
 

@@ -15,5 +15,9 @@ void WriteFileAtomic(const std::string& final_path, const std::string& content);
 std::string ReadFile(const std::string& path);
 /// Creates a folder and its parents (no error if it exists).
 void MakeDirectories(const std::string& path);
+/// `text` made safe for a terminal: valid UTF-8 sequences and printable ASCII are kept, every other
+/// byte (control characters, invalid UTF-8 from a binary or mis-encoded file) becomes '?'. Messages
+/// that quote a file's content pass through it.
+std::string PrintableText(const std::string& text);
 
 }  // namespace issmpc
