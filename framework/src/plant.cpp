@@ -1,6 +1,8 @@
 #include "issmpc/plant.h"
 
 #include <cmath>
+#include <cstdio>
+#include <exception>
 #include <sstream>
 
 #include "issmpc/error.h"
@@ -53,7 +55,15 @@ PlantResult Plant::SteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state)
                 0.0);
   }
   if (!u.allFinite()) return Fail(PlantStatus::kInvalidInput, "input is not finite: " + DescribeInput(u), 0.0);
-  PlantResult r = DoSteadyState(u, state);
+  PlantResult r;
+  try {
+    r = DoSteadyState(u, state);
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    return Fail(PlantStatus::kNoSteadyState,
+                "the plant threw computing the steady state for " + DescribeInput(u) + ": " + e.what(), 0.0);
+  }
   if (r.ok() && (state->size() != num_states() || !state->allFinite())) {
     return Fail(PlantStatus::kNoSteadyState, "steady state for " + DescribeInput(u) + " is not finite", 0.0);
   }
@@ -95,7 +105,19 @@ PlantResult Plant::Advance(const Eigen::VectorXd& u, double duration_s) {
   const double t0 = time_s_;
   Eigen::VectorXd& x = scratch_;
   x = state_;
-  PlantResult r = DoAdvance(u, t0, t0 + duration_s, &x);
+  PlantResult r;
+  try {
+    r = DoAdvance(u, t0, t0 + duration_s, &x);
+  } catch (const InputError&) {
+    throw;  // bad input stays bad input (exit status 2)
+  } catch (const std::exception& e) {
+    // A plugin's exception is a failure with the time, not an escape.
+    char when[40];
+    std::snprintf(when, sizeof(when), "%.9g", t0);
+    r = Fail(PlantStatus::kIntegratorFailure,
+             std::string("the plant threw while integrating from t = ") + when + " s: " + e.what(), t0);
+    x = state_;  // the last good state
+  }
   if (r.ok() && !x.allFinite()) {
     r = Fail(PlantStatus::kIntegratorFailure,
              "integration produced a non-finite state at t = " + std::to_string(t0 + duration_s) + " s", t0 + duration_s);

@@ -529,6 +529,23 @@ TEST(PlantFaults, RecoverableRhsErrorsUntilCvodeGivesUp) {
   std::printf("  recoverable RHS errors: %s\n", tr.plant_result.message.c_str());
 }
 
+// A plant plugin that throws (a bug, not a status): the Plant seam turns it into a failure with the
+// time, the state stays the last good one, and the loop stops like for an integrator failure.
+TEST(PlantFaults, AThrowingPlantIsAFailureWithTheTime) {
+  REQUIRE_PLUGINS();
+  DirectLoop loop;
+  const ClosedLoopTrace tr = loop.Run("fault", {{"fail_time_s", "777"}, {"fail_mode", "throw"}}, {});
+  ASSERT_FALSE(tr.complete());
+  EXPECT_EQ(tr.plant_result.status, PlantStatus::kIntegratorFailure);
+  EXPECT_EQ(tr.samples_completed, 78);  // samples 0..77: the sample [770, 780] ends after 777 s
+  EXPECT_DOUBLE_EQ(tr.plant_result.time_s, 770.0);
+  EXPECT_NE(tr.plant_result.message.find("the plant threw while integrating from t = 770"), std::string::npos)
+      << tr.plant_result.message;
+  EXPECT_NE(tr.plant_result.message.find("injected fault"), std::string::npos) << tr.plant_result.message;
+  ASSERT_FALSE(tr.events.empty());
+  EXPECT_NE(tr.events.back().find("t = 770 s: the plant failed at t = 770 s"), std::string::npos) << tr.events.back();
+}
+
 // The CLI: a run with an incomplete pair is a finished run (exit 0) whose summary says incomplete;
 // the test plugins come from ISSMPC_PLUGIN_PATH.
 TEST(PlantFaults, CliExitStatusOfARunWithAnIncompletePairIsZero) {

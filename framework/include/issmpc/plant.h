@@ -53,7 +53,8 @@ class Plant : public PluginObject {
   PlantResult Reset(const Eigen::VectorXd& state, double time_s = 0.0);
   /// Holds `u` constant over [time_s(), time_s() + duration_s] (zero-order hold) and integrates.
   /// On failure the state is left at the last value the integrator reached and the result says
-  /// when and where it failed; never a silent NaN.
+  /// when and where it failed; never a silent NaN. An exception from the plugin (other than
+  /// InputError) becomes kIntegratorFailure with its message and the state before the call.
   PlantResult Advance(const Eigen::VectorXd& u, double duration_s);
   /// Noise-free output at the current state.
   Eigen::VectorXd Output() const;

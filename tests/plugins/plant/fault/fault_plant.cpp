@@ -6,7 +6,9 @@
 //
 // fail_mode "unrecoverable": the RHS returns −1 → CV_RHSFUNC_FAIL.
 //           "recoverable":   the RHS returns +1 every time → CVODE retries with smaller steps and gives
-//                            up (CV_REPTD_RHSFUNC_ERR or CV_CONV_FAILURE).
+//                            up (CV_TOO_MUCH_WORK, CV_REPTD_RHSFUNC_ERR or CV_CONV_FAILURE).
+//           "throw":         DoAdvance throws std::runtime_error (a plugin bug): the Plant seam must
+//                            turn it into a failure status.
 // Before fail_time_s the plant is the pH reactor (same parameters and tolerances as plant ph_reactor;
 // CVODE's own difference-quotient Jacobian, acceptable in a test plugin).
 #include <cvode/cvode.h>
@@ -81,7 +83,8 @@ class FaultPlant final : public issmpc::Plant {
   explicit FaultPlant(const issmpc::Options& o)
       : Plant(Info()),
         fail_time_s_(o.GetDouble("fail_time_s")),
-        unrecoverable_(o.GetString("fail_mode") == "unrecoverable") {
+        unrecoverable_(o.GetString("fail_mode") == "unrecoverable"),
+        throws_(o.GetString("fail_mode") == "throw") {
     if (SUNContext_Create(nullptr, &ctx_) != 0) throw std::runtime_error("plant fault: SUNContext_Create failed");
     y_ = N_VNew_Serial(3, ctx_);
     double* y = N_VGetArrayPointer(y_);
@@ -119,6 +122,9 @@ class FaultPlant final : public issmpc::Plant {
 
   PlantResult DoAdvance(const Eigen::VectorXd& u, double t0_s, double t1_s, Eigen::VectorXd* state) override {
     PlantResult r;
+    if (throws_ && t1_s > fail_time_s_) {
+      throw std::runtime_error("injected fault: the plant throws for the sample ending at " + Num(t1_s) + " s");
+    }
     q3_ = u[0];
     double* y = N_VGetArrayPointer(y_);
     for (int i = 0; i < 3; ++i) y[i] = (*state)[i];
@@ -171,7 +177,7 @@ class FaultPlant final : public issmpc::Plant {
   }
 
   double fail_time_s_;
-  bool unrecoverable_;
+  bool unrecoverable_, throws_;
   double q3_ = 0.0;
   SUNContext ctx_ = nullptr;
   N_Vector y_ = nullptr;
@@ -193,9 +199,10 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
                                  "(default: never).",
                                  0.0),
       issmpc::OptionSpec::String("fail_mode", "unrecoverable",
-                                 "How the right-hand side fails: 'unrecoverable' "
-                                 "(returns -1: CV_RHSFUNC_FAIL) or 'recoverable' (returns +1 until CVODE gives up).",
-                                 {"unrecoverable", "recoverable"}),
+                                 "How the plant fails: 'unrecoverable' (the "
+                                 "right-hand side returns -1: CV_RHSFUNC_FAIL), 'recoverable' (returns +1 until CVODE "
+                                 "gives up) or 'throw' (Advance throws for a sample that ends after fail_time_s).",
+                                 {"unrecoverable", "recoverable", "throw"}),
   };
   registrar.Add<issmpc::Plant, FaultPlant>(std::move(descriptor));
 }
