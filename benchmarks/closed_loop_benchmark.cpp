@@ -41,6 +41,7 @@ int Register() {
   const char* pairs[][2] = {{"lstm_observer", "ipopt"},
                             {"lstm_observer", "nlopt"},
                             {"lstm_observer", "ceres"},
+                            {"lstm_observer", "projected_newton"},
                             {"ekf", "ipopt"},
                             {"open_loop", "ipopt"}};
   for (const auto& p : pairs) {

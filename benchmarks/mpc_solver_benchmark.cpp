@@ -125,7 +125,9 @@ int Register() {
                                          {"ipopt_gauss_newton", "ipopt", {{"hessian", "gauss_newton"}}},
                                          {"ipopt_lbfgs", "ipopt", {{"hessian", "lbfgs"}}},
                                          {"nlopt", "nlopt", {}},
-                                         {"ceres", "ceres", {}}};
+                                         {"ceres", "ceres", {}},
+                                         {"projected_newton", "projected_newton", {}},
+                                         {"projected_newton_exact", "projected_newton", {{"hessian", "exact"}}}};
   const char* states[] = {"setpoint_change", "transient", "steady"};
   for (const SolverCase& c : cases) {
     if (!bench::Registry().Has(PluginCategory::kMpcSolver, c.plugin)) continue;

@@ -33,7 +33,7 @@ mismatch:
   beta: 0.000001
   horizon_steps: 300
 control:
-  pairs: [lstm_observer/ipopt, lstm_observer/nlopt, lstm_observer/ceres, ekf/ipopt, open_loop/ipopt]
+  pairs: [lstm_observer/ipopt, lstm_observer/nlopt, lstm_observer/ceres, lstm_observer/projected_newton, ekf/ipopt, open_loop/ipopt]
   start_time_s: 500
   setpoints: [7, 8, 6.5, 6, 7.5]
   hold_time_s: [1000]

@@ -1,7 +1,8 @@
 # The paper's closed loop (as scenarios/paper_ph.yaml: N = 10, Q = I, R = 5, controller on at 500 s,
-# set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each; ERRATA.md item 13) solved by three NLP solvers,
+# set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each; ERRATA.md item 13) solved by four NLP solvers (the issue asks
+# for ipopt, nlopt (SLSQP) and ceres; projected_newton is this project's own bound-constrained Newton),
 # swept over 10 seeds of measurement noise and the horizon N ∈ {5, 10, 20}: 30 cases, one trained
-# model (scenarios/models/ph_lstm_nx7.json, see the README there). The three solvers run as three
+# model (scenarios/models/ph_lstm_nx7.json, see the README there). The four solvers run as four
 # control.pairs of each case, so they see the same noise realisation and are compared within one
 # run; the aggregate groups by N and by pair (= solver). The seed also draws the data set on which
 # the model's test FIT is reported.
@@ -13,7 +14,7 @@
 # Results: results/solver_comparison/<sweep id>/aggregate.md (and .csv), aggregate_timing.md,
 # figures/solve_time_cdf.png, figures/iae.png; one run folder per case under cases/.
 name: solver_comparison
-description: The paper's closed loop with ipopt, nlopt (SLSQP) and ceres, over 10 noise seeds and N = 5, 10, 20
+description: The paper's closed loop with ipopt, nlopt (SLSQP), ceres and projected_newton, over 10 noise seeds and N = 5, 10, 20
 seed: 1
 stages: [dataset, identification, control]
 plant:
@@ -32,7 +33,7 @@ identification:
   model_file: scenarios/models/ph_lstm_nx7.json
   washout_steps: 50
 control:
-  pairs: [lstm_observer/ipopt, lstm_observer/nlopt, lstm_observer/ceres]
+  pairs: [lstm_observer/ipopt, lstm_observer/nlopt, lstm_observer/ceres, lstm_observer/projected_newton]
   start_time_s: 500
   setpoints: [7, 8, 6.5, 6, 7.5]
   hold_time_s: [1000]

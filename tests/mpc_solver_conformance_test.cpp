@@ -384,12 +384,15 @@ std::unique_ptr<MpcSolver> MakeSolver(const std::string& plugin, const std::map<
   return test::BuildRegistry().Create<MpcSolver>(plugin, ParseOptions(d.options, raw, "mpc_solvers." + plugin));
 }
 
-/// Every mpc_solver plugin of the build with its defaults, and ipopt once per Hessian option.
+/// Every mpc_solver plugin of the build with its defaults, and ipopt and projected_newton once per Hessian option.
 std::vector<SolverCase> AllSolverCases() {
   std::vector<SolverCase> cases;
   for (const std::string& name : test::BuildRegistry().Names(PluginCategory::kMpcSolver)) {
     if (name == "ipopt") {
       for (const char* h : {"exact", "gauss_newton", "lbfgs"})
+        cases.push_back({name, {{"hessian", h}}, name + "_" + h});
+    } else if (name == "projected_newton") {
+      for (const char* h : {"gauss_newton", "exact"})
         cases.push_back({name, {{"hessian", h}}, name + "_" + h});
     } else {
       cases.push_back({name, {}, name});
@@ -755,7 +758,7 @@ GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(MpcSolverConformance);
 TEST(MpcSolverPlugins, InTreePluginsAreBuilt) {
   // The suite above is only as good as the set of plugins it finds.
   const std::vector<std::string> names = test::BuildRegistry().Names(PluginCategory::kMpcSolver);
-  for (const char* expected : {"ceres", "ipopt", "nlopt"}) {
+  for (const char* expected : {"ceres", "ipopt", "nlopt", "projected_newton"}) {
     EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end())
         << "mpc_solver plugin " << expected
         << " not built; load errors: " << ::testing::PrintToString(test::BuildRegistry().load_errors());

@@ -270,6 +270,13 @@ std::vector<OptionSpec> Schema() {
                       "default 1000 allocates (and the C library returns) about 10x the needed memory in every "
                       "factorisation; on the MPC (n = 10) 10 measured 2-3x faster per solve, 0-50 alike",
                       0, 1000),
+      OptionSpec::Int("min_refinement_steps", 0,
+                      "Ipopt's min_refinement_steps: iterative-refinement steps always taken on each KKT solve "
+                      "(Ipopt's default 1; more are still taken while the residual test fails, up to "
+                      "max_refinement_steps = 10). Every MUMPS call costs about 60 us of fixed overhead here "
+                      "(MUMPS 5.5's per-call structure accounting, callgrind), so 0 measured 20-25 % faster per "
+                      "solve of the paper's MPC with the same iterations and optimum",
+                      0, 10),
       OptionSpec::Double("acceptable_tol", 1e-6,
                          "Ipopt's acceptable_tol: after acceptable_iter (15) iterations at this looser level the "
                          "solve ends as 'acceptable'; raised to the budget's tolerance when that is larger",
@@ -300,6 +307,7 @@ class IpoptMpcSolver final : public issmpc::MpcSolver {
     SetString("sb", "yes");  // no copyright banner
     SetString("linear_solver", "mumps");
     SetInt("mumps_mem_percent", static_cast<int>(o.GetInt("mumps_mem_percent")));
+    SetInt("min_refinement_steps", static_cast<int>(o.GetInt("min_refinement_steps")));
     SetString("hessian_approximation", mode_ == HessianMode::kLbfgs ? "limited-memory" : "exact");
     SetString("mu_strategy", o.GetString("mu_strategy"));
     if (warm_start_) {

@@ -1,0 +1,292 @@
+// mpc_solver/projected_newton: Bertsekas' projected Newton method for the MPC's bound-constrained
+// NLP (mpc.h: min f(U) = ‖r(U)‖² + c over u_min ≤ U ≤ u_max, the single-shooting form of eqs.
+// (mpc:fist_mpc)–(mpc:costfunction)), written for this problem's size and structure: a few dozen
+// variables, only simple bounds, cheap exact derivatives.
+//
+// D. P. Bertsekas, "Projected Newton methods for optimization problems with simple constraints",
+// SIAM J. Control Optim. 20(2), 1982. One iteration at z (inside the box), with g = ∇f(z):
+//   1. w = ‖z − P(z − g)‖₂ (P: projection onto the box), ε_i = min(ε̄ (u_i − l_i), w);
+//      A = {i : z_i ≤ l_i + ε_i, g_i > 0} ∪ {i : z_i ≥ u_i − ε_i, g_i < 0}, the ε-active set
+//      (fixed inputs, l_i = u_i, are always in A); F = the others.
+//   2. d_F = −H_FF⁻¹ g_F (H: the Gauss–Newton Hessian 2JᵀJ, or the exact ∇²f, Levenberg-shifted on
+//      F until its Cholesky factor exists), d_A = −g_A / H_ii (a scaled gradient step).
+//   3. Armijo search along the projection arc z(α) = P(z + α d), α = 1, ½, ¼, …:
+//      f(z) − f(z(α)) ≥ σ (α Σ_F −g_i d_i + Σ_A g_i (z_i − z_i(α)))     (Bertsekas' eq. (27)).
+// Near a solution that satisfies strict complementarity A is the optimal active set and the steps
+// are Newton steps on the free inputs (quadratic convergence with the exact Hessian, fast linear
+// with Gauss–Newton on this small-residual problem).
+//
+// Stopping (`tolerance` of the scenario's mpc section, τ): solved when the projected gradient
+// ‖z − P(z − ∇f)‖∞ ≤ τ (1 + |f|), or when a full step (α = 1) lowered f by at most τ (1 + |f|) (the
+// relative function test of NLopt's ftol_rel and Ceres' function_tolerance).
+//
+// Cost per iteration with the Gauss–Newton Hessian: one Residuals call with the Jacobian (it yields
+// f, ∇f = 2Jᵀr and 2JᵀJ), plus one cost-only rollout per rejected trial step. Every work array is
+// sized on the first solve of a size; a solve of the same size allocates nothing.
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "issmpc/error.h"
+#include "issmpc/mpc.h"
+#include "issmpc/options.h"
+#include "issmpc/plugin.h"
+
+namespace {
+
+using issmpc::MpcNlp;
+using issmpc::MpcSolveResult;
+using issmpc::MpcSolveStatus;
+using issmpc::OptionSpec;
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+std::vector<OptionSpec> Schema() {
+  return {
+      OptionSpec::String("hessian", "gauss_newton",
+                         "gauss_newton: 2JᵀJ from the residual Jacobian (positive semidefinite, one forward-"
+                         "sensitivity pass gives f, the gradient and the Hessian); exact: the exact Hessian of f "
+                         "(forward-over-adjoint; Levenberg-shifted where it is not positive definite)",
+                         {"gauss_newton", "exact"}),
+      OptionSpec::Double("armijo_sigma", 1e-4,
+                         "sufficient-decrease fraction σ of the Armijo test along the projection arc", 0.0, 0.5, true),
+      OptionSpec::Int("max_backtracks", 30, "step halvings tried per iteration before the line search gives up", 1, 60),
+      OptionSpec::Double("active_set_epsilon", 1e-3,
+                         "ε̄: an input within min(ε̄ (u_max − u_min), ‖z − P(z − ∇f)‖₂) of a bound, with the "
+                         "gradient pointing out of the box, is in the ε-active set",
+                         0.0, 0.5),
+  };
+}
+
+class ProjectedNewtonSolver final : public issmpc::MpcSolver {
+ public:
+  explicit ProjectedNewtonSolver(const issmpc::Options& o)
+      : exact_hessian_(o.GetString("hessian") == "exact"),
+        sigma_(o.GetDouble("armijo_sigma")),
+        max_backtracks_(static_cast<int>(o.GetInt("max_backtracks"))),
+        epsilon_bar_(o.GetDouble("active_set_epsilon")) {}
+
+ private:
+  void Prepare(int n, int m) {
+    if (n == n_ && m == m_) return;
+    n_ = n;
+    m_ = m;
+    z_.resize(n);
+    g_.resize(n);
+    g_trial_.resize(n);
+    d_.resize(n);
+    trial_.resize(n);
+    r_.resize(m);
+    r_trial_.resize(m);
+    J_.resize(m, n);
+    J_trial_.resize(m, n);
+    H_.resize(n, n);
+    reduced_.resize(n, n);
+    llt_ = Eigen::LLT<Eigen::MatrixXd>(n);
+    active_.assign(static_cast<std::size_t>(n), 0);
+  }
+
+  /// f, ∇f and the Hessian at `z` into (f, g, H); Gauss–Newton from (r, J), which it also fills.
+  double Evaluate(MpcNlp& nlp, const Eigen::VectorXd& z, Eigen::VectorXd* r, RowMatrix* J, Eigen::VectorXd* g) {
+    if (exact_hessian_) return nlp.Cost(z.data(), g->data());
+    nlp.Residuals(z.data(), r->data(), J->data());
+    g->noalias() = 2.0 * J->transpose() * *r;
+    return r->squaredNorm() + nlp.constant_cost();
+  }
+  void FillHessian(MpcNlp& nlp) {
+    if (exact_hessian_) {
+      nlp.Hessian(z_.data(), H_.data());  // row-major = column-major for a symmetric matrix
+    } else {
+      H_.noalias() = 2.0 * J_.transpose() * J_;
+    }
+  }
+
+  /// ‖z − P(z − g)‖∞ and ‖·‖₂ of the projected gradient.
+  void ProjectedGradient(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, double* inf_norm,
+                         double* two_norm) const {
+    double inf = 0, sq = 0;
+    for (int i = 0; i < n_; ++i) {
+      const double step = z_[i] - std::clamp(z_[i] - g_[i], lo[i], hi[i]);
+      inf = std::max(inf, std::abs(step));
+      sq += step * step;
+    }
+    *inf_norm = inf;
+    *two_norm = std::sqrt(sq);
+  }
+
+  /// Step 1–2: the ε-active set and the projected Newton direction d. Returns the Levenberg shift used.
+  double Direction(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, double w) {
+    double diag_scale = 0;
+    for (int i = 0; i < n_; ++i) diag_scale = std::max(diag_scale, std::abs(H_(i, i)));
+    const double tiny = 1e-12 * (1.0 + diag_scale);
+    for (int i = 0; i < n_; ++i) {
+      const double eps = std::min(epsilon_bar_ * (hi[i] - lo[i]), w);
+      active_[i] = lo[i] == hi[i] || (z_[i] <= lo[i] + eps && g_[i] > 0) || (z_[i] >= hi[i] - eps && g_[i] < 0);
+    }
+    double shift = 0;
+    for (int attempt = 0; attempt < 40; ++attempt) {
+      reduced_ = H_;
+      for (int i = 0; i < n_; ++i) {
+        if (active_[i]) {
+          reduced_.row(i).setZero();
+          reduced_.col(i).setZero();
+          reduced_(i, i) = std::max(H_(i, i), tiny);
+        } else {
+          reduced_(i, i) += shift;
+        }
+      }
+      llt_.compute(reduced_);
+      if (llt_.info() == Eigen::Success) break;
+      shift = shift == 0 ? 1e-8 * (1.0 + diag_scale) : 10 * shift;
+    }
+    if (llt_.info() != Eigen::Success) {  // not even a shifted factor: a scaled steepest-descent step
+      for (int i = 0; i < n_; ++i) d_[i] = -g_[i] / std::max(std::abs(H_(i, i)), tiny);
+      return std::numeric_limits<double>::infinity();
+    }
+    d_ = -g_;
+    for (int i = 0; i < n_; ++i) {
+      if (lo[i] == hi[i]) d_[i] = 0;
+    }
+    llt_.solveInPlace(d_);
+    return shift;
+  }
+
+  void DoSolve(MpcNlp& nlp, const issmpc::MpcSolverBudget& budget, MpcSolveResult* result) override {
+    using Clock = std::chrono::steady_clock;
+    const Clock::time_point start = Clock::now();
+    const int n = nlp.num_variables(), m = nlp.num_residuals();
+    const Eigen::VectorXd& lo = nlp.lower();
+    const Eigen::VectorXd& hi = nlp.upper();
+    if (m == 0 || (hi - lo).maxCoeff() == 0.0) {
+      result->status = MpcSolveStatus::kSolved;
+      result->message = m == 0 ? "no residuals: f is constant" : "all variables are fixed";
+      return;
+    }
+    Prepare(n, m);
+    const double tol = budget.tolerance;
+    z_ = result->z;
+    double f = Evaluate(nlp, z_, &r_, &J_, &g_);
+    if (!std::isfinite(f) || !g_.allFinite()) {
+      result->status = MpcSolveStatus::kNumericalFailure;
+      result->message = "projected Newton: f or its gradient is not finite at the start";
+      return;
+    }
+    int iterations = 0;
+    MpcSolveStatus status = MpcSolveStatus::kIterationLimit;
+    std::string why = "iteration budget max_iterations reached";
+    double shift = 0;
+    while (true) {
+      double pg_inf = 0, pg_two = 0;
+      ProjectedGradient(lo, hi, &pg_inf, &pg_two);
+      if (pg_inf <= tol * (1.0 + std::abs(f))) {
+        status = MpcSolveStatus::kSolved;
+        why = "projected gradient below tolerance";
+        break;
+      }
+      if (iterations >= budget.max_iterations) break;
+      if (std::chrono::duration<double>(Clock::now() - start).count() >= budget.max_time_s) {
+        status = MpcSolveStatus::kTimeLimit;
+        why = "wall-clock budget max_time_s reached";
+        break;
+      }
+      FillHessian(nlp);
+      if (!H_.allFinite()) {
+        status = MpcSolveStatus::kNumericalFailure;
+        why = "the Hessian is not finite";
+        break;
+      }
+      shift = std::max(shift, Direction(lo, hi, pg_two));
+      double free_decrease = 0;  // Σ_F −g_i d_i ≥ 0
+      for (int i = 0; i < n_; ++i) {
+        if (!active_[i]) free_decrease -= g_[i] * d_[i];
+      }
+
+      // Step 3: Armijo along the projection arc. The full step is evaluated with derivatives (it is
+      // usually accepted, and then they are the next iteration's); backtracked trials cost-only.
+      double alpha = 1, f_trial = 0;
+      bool accepted = false, full_step = false;
+      for (int bt = 0; bt <= max_backtracks_; ++bt, alpha *= 0.5) {
+        for (int i = 0; i < n_; ++i) trial_[i] = std::clamp(z_[i] + alpha * d_[i], lo[i], hi[i]);
+        f_trial = bt == 0 ? Evaluate(nlp, trial_, &r_trial_, &J_trial_, &g_trial_) : nlp.Cost(trial_.data(), nullptr);
+        if (!std::isfinite(f_trial)) continue;
+        double required = alpha * free_decrease;
+        for (int i = 0; i < n_; ++i) {
+          if (active_[i]) required += g_[i] * (z_[i] - trial_[i]);
+        }
+        if (f - f_trial >= sigma_ * required) {
+          accepted = true;
+          full_step = bt == 0;
+          break;
+        }
+      }
+      ++iterations;
+      if (!accepted) {
+        if (pg_inf <= std::sqrt(tol) * (1.0 + std::abs(f))) {
+          status = MpcSolveStatus::kAcceptable;
+          why = "line search stalled with the projected gradient below sqrt(tolerance)";
+        } else {
+          status = MpcSolveStatus::kNumericalFailure;
+          why = "line search failed after max_backtracks step halvings";
+        }
+        break;
+      }
+      const double f_previous = f;
+      if (full_step) {
+        z_.swap(trial_);
+        r_.swap(r_trial_);
+        J_.swap(J_trial_);
+        g_.swap(g_trial_);
+        f = f_trial;
+      } else {
+        z_ = trial_;
+        f = Evaluate(nlp, z_, &r_, &J_, &g_);
+      }
+      if (!std::isfinite(f) || !g_.allFinite()) {
+        status = MpcSolveStatus::kNumericalFailure;
+        why = "f or its gradient is not finite at an accepted point";
+        break;
+      }
+      if (full_step && f_previous - f <= tol * (1.0 + std::abs(f))) {
+        status = MpcSolveStatus::kSolved;
+        why = "relative decrease of a full step below tolerance";
+        break;
+      }
+    }
+    result->z = z_;
+    result->iterations = iterations;
+    result->status = status;
+    int num_active = 0;
+    for (int i = 0; i < n_; ++i) num_active += active_[i] ? 1 : 0;
+    result->message = "projected Newton (" + std::string(exact_hessian_ ? "exact" : "Gauss-Newton") +
+                      " Hessian): " + why + "; " + std::to_string(num_active) + " of " + std::to_string(n) +
+                      " inputs in the active set";
+    if (shift > 0) result->message += "; Levenberg shift up to " + std::to_string(shift);
+  }
+
+  bool exact_hessian_;
+  double sigma_;
+  int max_backtracks_;
+  double epsilon_bar_;
+  int n_ = -1, m_ = -1;
+  Eigen::VectorXd z_, g_, g_trial_, d_, trial_, r_, r_trial_;
+  RowMatrix J_, J_trial_;
+  Eigen::MatrixXd H_, reduced_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+  std::vector<char> active_;
+};
+
+}  // namespace
+
+ISSMPC_PLUGIN_ENTRY(registrar) {
+  issmpc::PluginDescriptor descriptor;
+  descriptor.name = "projected_newton";
+  descriptor.description =
+      "Bertsekas' projected Newton method (epsilon-active set, Gauss-Newton or exact Hessian, Armijo search along "
+      "the projection arc) on the MPC's bound-constrained NLP; no third-party solver";
+  descriptor.options = Schema();
+  registrar.Add<issmpc::MpcSolver, ProjectedNewtonSolver>(std::move(descriptor));
+}
