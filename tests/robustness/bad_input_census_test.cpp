@@ -823,7 +823,9 @@ std::string Quote(const std::string& s) {
 
 Outcome RunRow(const Row& row, const std::string& dir) {
   const std::string scenario = row.name == "scenario_missing" ? "nope.yaml" : "s.yaml";
-  std::string cmd = "cd " + Quote(dir) + " && " + Quote(issmpc::test::CliPath()) + " run " + scenario;
+  // Only the build's plugins (a module from ISSMPC_PLUGIN_PATH could add a warning line).
+  std::string cmd =
+      "cd " + Quote(dir) + " && env -u ISSMPC_PLUGIN_PATH " + Quote(issmpc::test::CliPath()) + " run " + scenario;
   for (const auto& a : row.args) cmd += " " + Quote(a);
   cmd += " --results " + Quote(dir + "/results") + " --quiet >" + Quote(dir + "/stdout.txt") + " 2>" +
          Quote(dir + "/stderr.txt");
