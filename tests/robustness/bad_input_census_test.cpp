@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -894,9 +895,9 @@ TEST(BadInputCensus, EveryBadInputIsRefusedWithALocatedMessageAndNothingWritten)
     // The doc lists every message: the fragment must appear in docs/errors.md verbatim.
     EXPECT_TRUE(Contains(errors_doc, row.fragment)) << "docs/errors.md does not list '" << row.fragment << "'";
     if (!row.known_issue.empty()) {
-      ++known;
-      std::cout << "known unhandled: " << row.name << ": " << row.known_issue << "\n  got status " << o.status << ": "
-                << o.err;
+      known += !ok;
+      std::cout << (ok ? "known issue now handled (drop its known_issue): " : "known unhandled: ") << row.name << ": "
+                << row.known_issue << "\n  got status " << o.status << ": " << o.err;
       EXPECT_LT(o.status, 128) << "crashed: " << o.err;
       continue;
     }
