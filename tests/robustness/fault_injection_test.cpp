@@ -50,7 +50,6 @@ constexpr double kQ3Min = 12.5, kQ3Max = 17.0;
 constexpr int kSamples = 550;     // (500 + 5·1000) / 10
 constexpr int kStartSample = 50;  // 500 s / 10 s
 constexpr int kSolves = kSamples - kStartSample;
-constexpr double kBudgetS = 0.25;  // mpc.max_solve_time_s here: a fault-free solve takes about a millisecond
 
 std::string FixtureModel() { return test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json"; }
 
@@ -103,7 +102,7 @@ mpc:
   horizon_steps: 10
   q_diagonal: [1]
   r_diagonal: [5]
-  max_solve_time_s: 0.25
+  max_solve_time_s: 0.1   # a fault-free solve takes about a millisecond; a slow fault sleeps 0.115 s
 )";
 
 struct Csv {
@@ -179,13 +178,9 @@ int ExpectInputsSafe(const Csv& c) {
   return static_cast<int>(c.rows.size());
 }
 
-/// The fault-free run of the same scenario (fault solver with no faults), computed once.
-/// With Ipopt built, its pair runs alongside (same noise) as the reference MPC solution.
+/// The fault-free run of the same scenario (fault solver with no faults), computed once per process.
 const LoopRun& FaultFree() {
-  static const LoopRun r =
-      RunPaperLoop("free", Registry().Has(PluginCategory::kMpcSolver, "ipopt")
-                               ? std::vector<std::string>{"control.pairs=[lstm_observer/fault, lstm_observer/ipopt]"}
-                               : std::vector<std::string>{});
+  static const LoopRun r = RunPaperLoop("free", {});
   return r;
 }
 
@@ -225,7 +220,10 @@ TEST(TestPlugins, AreNotInTheBuildPluginFolder) {
 
 TEST(SolverFaults, FaultFreeRunTracksThePaperSetpoints) {
   REQUIRE_PLUGINS();
-  const LoopRun& r = FaultFree();
+  // With Ipopt built, its pair runs alongside (same noise) as the reference MPC solution.
+  const bool ipopt = Registry().Has(PluginCategory::kMpcSolver, "ipopt");
+  const LoopRun r =
+      ipopt ? RunPaperLoop("free-ipopt", {"control.pairs=[lstm_observer/fault, lstm_observer/ipopt]"}) : FaultFree();
   ASSERT_EQ(r.outcome.status, RunStatus::kSucceeded) << r.outcome.message;
   const nlohmann::json& p = Pair(r, "lstm_observer/fault");
   EXPECT_TRUE(p["complete"].get<bool>());
@@ -511,6 +509,25 @@ TEST(PlantFaults, CvodeFailureMidRunStopsEachPairWithItsPartialSeries) {
     EXPECT_TRUE(p["segments"][1]["iae"].is_number()) << label;
     EXPECT_TRUE(p["segments"][3]["iae"].is_null()) << label;
   }
+}
+
+// A pair that cannot run at all (its observer refuses the model) is recorded with its error and
+// listed as incomplete; the other pair runs to the end.
+TEST(PairFaults, OtherPairsGoOn) {
+  REQUIRE_PLUGINS();
+  const LoopRun r =
+      RunPaperLoop("pairs", {"control.pairs=[fault/fault, lstm_observer/fault]", "observers.fault.refuse_model=true"});
+  ASSERT_EQ(r.outcome.status, RunStatus::kSucceeded) << r.outcome.message;
+  const nlohmann::json& cl = r.summary["closed_loop"];
+  EXPECT_FALSE(cl["complete"].get<bool>());
+  EXPECT_EQ(cl["incomplete_pairs"], nlohmann::json({"fault/fault"}));
+  const std::string error = Pair(r, "fault/fault").value("error", "");
+  EXPECT_NE(error.find("observer 'fault' refused the model (not_applicable): injected fault"), std::string::npos)
+      << error;
+  const nlohmann::json& other = Pair(r, "lstm_observer/fault");
+  EXPECT_TRUE(other["complete"].get<bool>());
+  EXPECT_EQ(other["samples"], kSamples);
+  EXPECT_EQ(other["iae"], Pair(FaultFree(), "lstm_observer/fault")["iae"]);  // as if it ran alone
 }
 
 // The other CVODE failure path: a right-hand side that keeps asking for smaller steps (recoverable

@@ -50,11 +50,18 @@ class FaultObserver final : public issmpc::Observer {
         throw_(StepSet(o, "throw_steps")),
         from_(o.GetInt("nonfinite_from_step")),
         fraction_(o.GetDouble("random_fault_fraction")),
+        refuse_(o.GetBool("refuse_model")),
         seed_(static_cast<std::uint64_t>(o.GetInt("seed"))),
         rng_(seed_, kFaultStream) {}
 
  private:
   ObserverResult DoInitialize(const issmpc::LstmModel& /*model*/, issmpc::ObserverDesign* design) override {
+    if (refuse_) {
+      ObserverResult r;
+      r.status = issmpc::ObserverStatus::kNotApplicable;
+      r.message = "injected fault: the observer refuses every model";
+      return r;
+    }
     design->description = "TEST ONLY: open-loop predictor (L = 0) with injected non-finite estimates";
     updates_ = 0;
     rng_ = issmpc::Rng(seed_, kFaultStream);
@@ -77,6 +84,7 @@ class FaultObserver final : public issmpc::Observer {
   std::set<std::int64_t> nonfinite_, throw_;
   std::int64_t from_;
   double fraction_;
+  bool refuse_;
   std::uint64_t seed_;
   issmpc::Rng rng_;
   std::int64_t updates_ = 0;
@@ -104,6 +112,8 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
                          "from Rng(seed, 0x0B5E).Uniform() (drawn at every update).",
                          0.0, 1.0),
       OptionSpec::Int("seed", 1, "Seed of the random faults.", 0, 9.2e18),
+      OptionSpec::Bool("refuse_model", false,
+                       "Initialize() refuses every model (kNotApplicable): the pair cannot run at all."),
   };
   registrar.Add<issmpc::Observer, FaultObserver>(std::move(descriptor));
 }
