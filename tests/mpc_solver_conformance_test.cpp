@@ -1183,6 +1183,33 @@ TEST(MpcSolverSeam, DoesNotAllocateAfterTheFirstSolve) {
   EXPECT_EQ(r.status, MpcSolveStatus::kSolved) << r.message;
 }
 
+TEST(MpcSolverProjectedNewton, DoesNotAllocateAfterTheFirstSolve) {
+  // projected_newton sizes its work arrays on the first solve of a size; a later solve of the
+  // same size (here the LSTM MPC of the fixture, a set-point step 6 -> 8 pH with active bounds, with
+  // either Hessian, and the saturated linear MPC with Gauss-Newton) allocates nothing.
+  if (!test::BuildRegistry().Has(PluginCategory::kMpcSolver, "projected_newton")) GTEST_SKIP() << "not built";
+  for (const char* hessian : {"gauss_newton", "exact"}) {
+    SCOPED_TRACE(hessian);
+    auto solver = MakeSolver("projected_newton", {{"hessian", hessian}});
+    std::unique_ptr<MpcNlp> lstm(FixtureProblem(6.0, 8.0));
+    std::unique_ptr<MpcNlp> linear(LinearMpcSaturated());
+    const Eigen::VectorXd z_lstm = FixtureReference(6.0, 8.0).u_bar_plan, z_linear = Eigen::VectorXd::Zero(10);
+    const MpcSolverBudget budget;
+    MpcSolveResult r;
+    solver->Solve(*lstm, z_lstm, budget, &r);
+    ASSERT_TRUE(r.usable()) << r.message;
+    const long allocations = CountAllocations([&] { solver->Solve(*lstm, z_lstm, budget, &r); });
+    if (allocations < 0) GTEST_SKIP() << "no allocation counter in this build";
+    EXPECT_EQ(allocations, 0);
+    EXPECT_TRUE(r.usable()) << r.message;
+    EXPECT_GE(r.iterations, 1);
+    if (std::string(hessian) == "exact") continue;  // the linear test NLP's own Hessian allocates (a GEMM temporary)
+    solver->Solve(*linear, z_linear, budget, &r);
+    EXPECT_EQ(CountAllocations([&] { solver->Solve(*linear, z_linear, budget, &r); }), 0);
+    EXPECT_TRUE(r.usable()) << r.message;
+  }
+}
+
 TEST(MpcSolverSeam, StatusNames) {
   EXPECT_STREQ(ToString(MpcSolveStatus::kSolved), "solved");
   EXPECT_STREQ(ToString(MpcSolveStatus::kAcceptable), "acceptable");

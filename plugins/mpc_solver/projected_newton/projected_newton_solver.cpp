@@ -28,6 +28,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 #include <vector>
@@ -177,7 +178,7 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
     }
     int iterations = 0;
     MpcSolveStatus status = MpcSolveStatus::kIterationLimit;
-    std::string why = "iteration budget max_iterations reached";
+    const char* why = "iteration budget max_iterations reached";
     double shift = 0;
     while (true) {
       double pg_inf = 0, pg_two = 0;
@@ -261,10 +262,15 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
     result->status = status;
     int num_active = 0;
     for (int i = 0; i < n_; ++i) num_active += active_[i] ? 1 : 0;
-    result->message = "projected Newton (" + std::string(exact_hessian_ ? "exact" : "Gauss-Newton") +
-                      " Hessian): " + why + "; " + std::to_string(num_active) + " of " + std::to_string(n) +
-                      " inputs in the active set";
-    if (shift > 0) result->message += "; Levenberg shift up to " + std::to_string(shift);
+    // snprintf into a fixed buffer and assign: after the first solve the message's capacity suffices,
+    // so a solve allocates nothing.
+    char text[256];
+    int len = std::snprintf(text, sizeof(text), "projected Newton (%s Hessian): %s; %d of %d inputs in the active set",
+                            exact_hessian_ ? "exact" : "Gauss-Newton", why, num_active, n);
+    if (shift > 0 && len > 0 && len < static_cast<int>(sizeof(text))) {
+      std::snprintf(text + len, sizeof(text) - len, "; Levenberg shift up to %.3g", shift);
+    }
+    result->message.assign(text);
   }
 
   bool exact_hessian_;
