@@ -57,7 +57,8 @@ FitResult Fit(const LstmModelFile& mf, const std::vector<Experiment>& exps, int 
         xi0[j] = rng.Uniform(-1.0, 1.0);
       }
     }
-    const Eigen::MatrixXd y = mf.normalization.DenormalizeY(m.Simulate(mf.normalization.NormalizeU(exps[e].u), x0, xi0));
+    const Eigen::MatrixXd y =
+        mf.normalization.DenormalizeY(m.Simulate(mf.normalization.NormalizeU(exps[e].u), x0, xi0));
     const int T = static_cast<int>(y.rows());
     const int w = std::min(washout, T - 1);
     sum += FitPercent(exps[e].y.bottomRows(T - w), y.bottomRows(T - w));
@@ -106,9 +107,12 @@ void WriteTrainingLog(RunContext& ctx, const TrainingResult& res) {
 
 }  // namespace
 
-void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry, std::optional<LstmModelFile>* loaded) {
+void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry,
+                                 std::optional<LstmModelFile>* loaded) {
   if (!sc.HasStage("dataset")) {
-    sc.Fail("stages", "lists 'identification' without 'dataset': training and FIT need a data set (use dataset.source: file to load one)");
+    sc.Fail("stages",
+            "lists 'identification' without 'dataset': training and FIT need a data set (use dataset.source: file to "
+            "load one)");
   }
   const auto& v = sc.values();
   const std::string& file = v.GetString("identification.model_file");
@@ -121,10 +125,10 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
     }
     const LstmModel& m = (*loaded)->model;
     if (m.nu() != plant->num_inputs() || m.ny() != plant->num_outputs()) {
-      sc.Fail("identification.model_file", "holds a model with " + std::to_string(m.nu()) + " input(s) and " +
-                                               std::to_string(m.ny()) + " output(s), but plant '" + sc.plugin_name("plant") +
-                                               "' has " + std::to_string(plant->num_inputs()) + " and " +
-                                               std::to_string(plant->num_outputs()));
+      sc.Fail("identification.model_file",
+              "holds a model with " + std::to_string(m.nu()) + " input(s) and " + std::to_string(m.ny()) +
+                  " output(s), but plant '" + sc.plugin_name("plant") + "' has " + std::to_string(plant->num_inputs()) +
+                  " and " + std::to_string(plant->num_outputs()));
     }
     return;
   }
@@ -135,10 +139,9 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
   }
   if (v.GetString("dataset.source") == "generate" &&
       v.GetInt("identification.washout_steps") + 1 >= v.GetInt("dataset.samples_per_experiment")) {
-    sc.Fail("identification.washout_steps", "= " + std::to_string(v.GetInt("identification.washout_steps")) +
-                                                " leaves no samples of the " +
-                                                std::to_string(v.GetInt("dataset.samples_per_experiment")) +
-                                                "-sample experiments to fit");
+    sc.Fail("identification.washout_steps",
+            "= " + std::to_string(v.GetInt("identification.washout_steps")) + " leaves no samples of the " +
+                std::to_string(v.GetInt("dataset.samples_per_experiment")) + "-sample experiments to fit");
   }
 }
 
@@ -155,21 +158,29 @@ void RunIdentificationStage(RunContext& ctx) {
     const TrainingOptions opts = OptionsFrom(ctx);
     const TrainingProblem problem(ds, opts);
     auto trainer = ctx.registry.Create<Trainer>(sc.plugin_name("trainer"), sc.plugin_options("trainer"));
-    ctx.Log("identification: training an n_x = " + std::to_string(opts.nx) + " LSTM with '" + sc.plugin_name("trainer") +
-            "' on " + std::to_string(problem.num_train()) + " experiments (" + std::to_string(problem.total_residuals()) +
-            " residuals), budget " + std::to_string(opts.max_iterations) + " iterations / " +
-            Num(opts.max_wall_time_s) + " s");
+    ctx.Log("identification: training an n_x = " + std::to_string(opts.nx) + " LSTM with '" +
+            sc.plugin_name("trainer") + "' on " + std::to_string(problem.num_train()) + " experiments (" +
+            std::to_string(problem.total_residuals()) + " residuals), budget " + std::to_string(opts.max_iterations) +
+            " iterations / " + Num(opts.max_wall_time_s) + " s");
     const TrainingResult res = trainer->Train(problem);
     WriteTrainingLog(ctx, res);
     if (!res.usable()) throw StageError("identification: training failed: " + res.message);
+    if (res.status == TrainingStatus::kNonFiniteLoss) {
+      ctx.Log(
+          "identification: warning: training diverged (the loss became non-finite); the best finite model "
+          "seen before is kept: " +
+          res.message);
+    }
     LstmModelFile mf;
     mf.model = res.model;
     mf.normalization = ds.normalization;
     mf.sample_time_s = ds.sample_time_s;
     mf.input_names = ds.input_names;
     mf.output_names = ds.output_names;
-    mf.metadata = {{"trainer", sc.plugin_name("trainer")},  {"status", ToString(res.status)},
-                   {"scenario", sc.name()},                 {"seed", std::to_string(sc.seed())},
+    mf.metadata = {{"trainer", sc.plugin_name("trainer")},
+                   {"status", ToString(res.status)},
+                   {"scenario", sc.name()},
+                   {"seed", std::to_string(sc.seed())},
                    {"iterations", std::to_string(res.iterations)}};
     ctx.model = std::move(mf);
     j["model_source"] = "trained";
@@ -185,6 +196,12 @@ void RunIdentificationStage(RunContext& ctx) {
             " iterations in " + Num(res.wall_time_s, 3) + " s: " + res.message);
   }
   const LstmModelFile& mf = *ctx.model;
+  // Never a model file with NaN/Inf weights (a trainer's divergence must not reach the disk).
+  if (!mf.model.AllFinite()) {
+    throw StageError(
+        "identification: the model has non-finite weights; model.json is not written (training "
+        "diverged: lower the learning rate, or see the training log)");
+  }
   SaveModelFile(mf, ctx.Path("model.json"));
   const LstmCertificate cert = Certify(mf.model, 1.0);
   j["certificate"] = CertificateToJsonObject(cert);
@@ -201,8 +218,11 @@ void RunIdentificationStage(RunContext& ctx) {
   j["fit_initial_state"] = v.GetString("identification.fit_initial_state");
   j["model_file"] = "model.json";
   ctx.summary["fit_test_percent"] = test.measured;
-  ctx.summary["certificate"] = {{"r1", cert.r1}, {"r2", cert.r2}, {"rho_a_delta", cert.rho_A_delta},
-                                {"iss", cert.iss}, {"delta_iss", cert.delta_iss}};
+  ctx.summary["certificate"] = {{"r1", cert.r1},
+                                {"r2", cert.r2},
+                                {"rho_a_delta", cert.rho_A_delta},
+                                {"iss", cert.iss},
+                                {"delta_iss", cert.delta_iss}};
   if (j.contains("training")) ctx.summary["training"] = j["training"];
   ctx.summary["identification"] = j;
 
@@ -225,8 +245,8 @@ void RunIdentificationStage(RunContext& ctx) {
 
   ctx.timing["identification_total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ctx.Log("identification: test FIT " + Num(test.measured) + " %" +
-          (std::isfinite(test.clean) ? " (noise-free " + Num(test.clean) + " %)" : std::string()) + ", r1 = " + Num(cert.r1, 3) + ", r2 = " + Num(cert.r2, 3) +
-          (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
+          (std::isfinite(test.clean) ? " (noise-free " + Num(test.clean) + " %)" : std::string()) + ", r1 = " +
+          Num(cert.r1, 3) + ", r2 = " + Num(cert.r2, 3) + (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
 }
 
 }  // namespace issmpc::internal

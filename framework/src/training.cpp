@@ -1,5 +1,6 @@
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -55,7 +56,20 @@ struct TrainingProblem::Impl {
   mutable std::vector<LstmSequenceEvaluator> train_eval, val_eval;
   mutable std::vector<Eigen::VectorXd> grads;
   mutable std::vector<double> values;
+  // Fault injection (InjectNonFiniteLossFrom): evaluations counted, NaN from fail_from on (0: never).
+  mutable std::atomic<long long> evaluations{0};
+  long long fail_from = 0;
 };
+
+void TrainingProblem::InjectNonFiniteLossFrom(long long evaluation) {
+  if (evaluation < 0) throw InputError("InjectNonFiniteLossFrom: the evaluation number must be >= 0 (0 = never)");
+  impl_->fail_from = evaluation;
+}
+long long TrainingProblem::loss_evaluations() const { return impl_->evaluations.load(); }
+bool TrainingProblem::NextEvaluationFails() const {
+  const long long n = ++impl_->evaluations;
+  return impl_->fail_from > 0 && n >= impl_->fail_from;
+}
 
 TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& options)
     : impl_(std::make_unique<Impl>()), options_(options) {
@@ -164,6 +178,10 @@ double TrainingProblem::SmoothedLoss(const LstmModel& model, double smoothing, E
 double TrainingProblem::TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const {
   const int E = num_train();
   const int P = model.num_params();
+  if (NextEvaluationFails()) {
+    if (gradient) gradient->setConstant(P, NAN);
+    return NAN;
+  }
   const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
   ParallelFor(E, options_.jobs, [&](int e) {
     Eigen::VectorXd* g = nullptr;
@@ -201,8 +219,11 @@ double TrainingProblem::ExperimentLoss(const LstmModel& model, int e, Eigen::Vec
   double r1 = 0, r2 = 0;
   const double pen = Penalty(model, gradient ? &pg : nullptr, &r1, &r2);
   if (gradient) gradient->setZero(model.num_params());
-  const double mse =
-      impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, gradient);
+  double mse = impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, gradient);
+  if (NextEvaluationFails()) {
+    mse = NAN;
+    if (gradient) gradient->setConstant(NAN);
+  }
   if (gradient) *gradient += pg;
   if (parts) *parts = {mse, pen, r1, r2};
   return mse + pen;
@@ -211,6 +232,7 @@ double TrainingProblem::ExperimentLoss(const LstmModel& model, int e, Eigen::Vec
 void TrainingProblem::ExperimentResiduals(const LstmModel& model, int e, double* residuals, double* jacobian) const {
   const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
   impl_->train_eval[e].Residuals(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, residuals, jacobian);
+  if (NextEvaluationFails()) residuals[0] = NAN;
 }
 
 double TrainingProblem::ValidationMse(const LstmModel& model) const {

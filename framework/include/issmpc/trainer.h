@@ -91,7 +91,17 @@ class TrainingProblem {
   /// A random initial network (seeded) scaled so that it starts δISS-certified with clearance.
   LstmModel InitialModel(std::uint64_t seed) const;
 
+  /// Fault injection for robustness tests (tests/robustness/divergence_test.cpp): from the
+  /// `evaluation`-th evaluation of the training loss on (1-based; a call of Loss, SmoothedLoss,
+  /// ExperimentLoss or ExperimentResiduals counts as one), every training loss, gradient and residual
+  /// is NaN, as if the iterates had diverged. 0 (the default) = never. The validation split is untouched.
+  void InjectNonFiniteLossFrom(long long evaluation);
+  /// Training-loss evaluations so far (the counter of InjectNonFiniteLossFrom).
+  long long loss_evaluations() const;
+
  private:
+  /// True when this evaluation must be NaN (counts it).
+  bool NextEvaluationFails() const;
   /// Mean training MSE and, if given, its gradient (overwritten).
   double TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const;
   struct Impl;
@@ -109,7 +119,7 @@ enum class TrainingStatus {
   kEarlyStopped,    ///< validation MSE did not improve for the set number of epochs
   kIterationLimit,  ///< max_iterations reached
   kTimeLimit,       ///< max_wall_time_s reached
-  kNonFiniteLoss,   ///< the loss became NaN/Inf; the best finite model so far is kept
+  kNonFiniteLoss,   ///< diverged: the loss became NaN/Inf; the best finite model so far is kept
   kFailed,          ///< nothing usable (e.g. non-finite from the start)
 };
 const char* ToString(TrainingStatus status);

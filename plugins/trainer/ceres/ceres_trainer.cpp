@@ -163,21 +163,22 @@ std::vector<OptionSpec> Schema() {
                          "lbfgs method: 'lbfgs' = limited memory (lbfgs_rank pairs); 'bfgs' = dense BFGS "
                          "(a 260 x 260 matrix for n_x = 7; measured 0.3 % FIT below lbfgs_rank = 1000)",
                          {"lbfgs", "bfgs"}),
-      OptionSpec::Double("smoothing", 0.0,
-                         "lbfgs: initial smoothing delta of the delta-ISS penalty (continuation; 0 = exact penalty "
-                         "from the start: the default, it converges on its own and so is reproducible bit for bit; "
-                         "1e-3 raised the validation FIT (96.87 vs 96.64 %) but the test FIT of the validation-selected "
-                         "model is not monotone in the budget: 4000 / 5929 / 10000 iterations gave 96.45 / 95.58 / "
-                         "94.78 % on the paper's data, seed 1, so it is not a robust gain; use it with an iteration "
-                         "budget): L-BFGS minimises TrainingProblem::SmoothedLoss, whose "
-                         "r1, r2 are smooth UPPER bounds of the exact ones (|a| -> sqrt(a^2 + delta^2), row max -> "
-                         "log-sum-exp, ||U|| -> smooth top singular value, hinge -> softplus; certificate.h), so an "
-                         "iterate with smoothed r < 0 is certified and the line search meets no kinks; then delta is "
-                         "multiplied by smoothing_reduction for smoothing_stages stages, and a last stage runs on the "
-                         "exact loss. 1e-3 is small against the clearance (the bounds move by < 20*delta = 0.02 "
-                         "< 0.05; measured r1 = -0.055 at the end); on the paper's data (seed 1, 150 s) delta 1e-3 / "
-                         "1e-2 gave val FIT 96.87 / 96.86 % where the exact penalty converged at 96.64 %",
-                         0.0, 1.0),
+      OptionSpec::Double(
+          "smoothing", 0.0,
+          "lbfgs: initial smoothing delta of the delta-ISS penalty (continuation; 0 = exact penalty "
+          "from the start: the default, it converges on its own and so is reproducible bit for bit; "
+          "1e-3 raised the validation FIT (96.87 vs 96.64 %) but the test FIT of the validation-selected "
+          "model is not monotone in the budget: 4000 / 5929 / 10000 iterations gave 96.45 / 95.58 / "
+          "94.78 % on the paper's data, seed 1, so it is not a robust gain; use it with an iteration "
+          "budget): L-BFGS minimises TrainingProblem::SmoothedLoss, whose "
+          "r1, r2 are smooth UPPER bounds of the exact ones (|a| -> sqrt(a^2 + delta^2), row max -> "
+          "log-sum-exp, ||U|| -> smooth top singular value, hinge -> softplus; certificate.h), so an "
+          "iterate with smoothed r < 0 is certified and the line search meets no kinks; then delta is "
+          "multiplied by smoothing_reduction for smoothing_stages stages, and a last stage runs on the "
+          "exact loss. 1e-3 is small against the clearance (the bounds move by < 20*delta = 0.02 "
+          "< 0.05; measured r1 = -0.055 at the end); on the paper's data (seed 1, 150 s) delta 1e-3 / "
+          "1e-2 gave val FIT 96.87 / 96.86 % where the exact penalty converged at 96.64 %",
+          0.0, 1.0),
       OptionSpec::Double("smoothing_reduction", 0.1,
                          "lbfgs with smoothing > 0: factor applied to delta after each stage of the continuation", 0.0,
                          1.0, true),
@@ -605,14 +606,15 @@ class Reporter final : public ceres::IterationCallback {
   TrainingStatus stop_ = TrainingStatus::kFailed;
 };
 
-std::string StopText(TrainingStatus s, const issmpc::TrainingOptions& o, int patience) {
+std::string StopText(TrainingStatus s, const issmpc::TrainingOptions& o, int patience, int last_iteration) {
   switch (s) {
     case TrainingStatus::kTimeLimit:
       return "wall-clock budget of " + std::to_string(o.max_wall_time_s) + " s reached; ";
     case TrainingStatus::kEarlyStopped:
       return "validation MSE did not improve for " + std::to_string(patience) + " iterations; ";
     case TrainingStatus::kNonFiniteLoss:
-      return "the loss became non-finite; ";
+      return "the loss became non-finite after iteration " + std::to_string(last_iteration) +
+             " (the best finite iterate reported so far is kept); ";
     default:
       return "";
   }
@@ -646,7 +648,7 @@ Phase Finish(ceres::TerminationType termination, const Reporter& reporter, int c
         break;
     }
   }
-  p.message = StopText(p.status, o, patience) + report + " (" + reason + ")";
+  p.message = StopText(p.status, o, patience, reporter.last_iteration()) + report + " (" + reason + ")";
   p.last_iteration = reporter.last_iteration();
   return p;
 }
