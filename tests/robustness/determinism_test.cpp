@@ -1,0 +1,239 @@
+// Determinism (issue 6): the same scenario and seed give the same numbers run after run and for any
+// thread count. One small scenario with every stage — dataset (7 generated experiments), identification
+// (30 L-BFGS iterations of the ceres trainer, experiments evaluated in parallel), mismatch (8 scenarios
+// in parallel: ρ_w) and control (two (observer, solver) pairs) — runs three times through the CLI:
+// --jobs 1, --jobs 1, --jobs 2. Compared:
+//   summary.json   recursively, every key but the wall-clock ones (listed in kExcludedKeys, with why);
+//   byte for byte  model.json, dataset.csv, scenario.yaml, every figures/*.dat, *.gp and *.png;
+//   dataset.mat    byte for byte after its 116-byte text header (the MAT-5 header holds the creation time);
+//   CSV columns    closed_loop/*.csv without solve_time_s, training_log.csv without wall_time_s (clocks).
+// run.log is not compared (clock times and durations on every line).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "issmpc/files.h"
+#include "test_util.h"
+
+namespace issmpc {
+namespace {
+namespace fs = std::filesystem;
+
+const char* kScenario = R"(name: det
+seed: 7
+stages: [dataset, identification, mismatch, control]
+dataset:
+  train_experiments: 4
+  validation_experiments: 2
+  test_experiments: 1
+  samples_per_experiment: 200
+  hold_min_samples: 10
+  hold_max_samples: 30
+  save: [mat, csv]
+identification:
+  nx: 4
+  washout_steps: 20
+  max_iterations: 30
+trainer:
+  name: ceres
+mismatch:
+  scenarios: 8
+  horizon_steps: 80
+  washout_steps: 20
+  hold_min_samples: 10
+  hold_max_samples: 30
+control:
+  pairs: [lstm_observer/ipopt, open_loop/nlopt]
+  start_time_s: 50
+  setpoints: [7, 7.5]
+  hold_time_s: [150]
+  initial_input: [15.6]
+mpc:
+  horizon_steps: 5
+  max_solve_time_s: 30
+)";
+// A budget of iterations, not of time: a wall-clock budget (identification.max_wall_time_s, default
+// 600 s; mpc.max_solve_time_s, here 30 s) that is hit makes any run irreproducible, so the budgets
+// are far from reach.
+
+/// Keys of summary.json that are wall-clock measurements or names, at any depth, and why.
+const std::map<std::string, std::string> kExcludedKeys = {
+    {"timing", "wall-clock seconds (top-level section, and training.timing inside identification)"},
+    {"run_id", "the run folder's name (--run-id), different by construction"},
+};
+
+/// Paths (a.b[2].c) at which a and b differ, excluded keys skipped.
+void Diff(const nlohmann::json& a, const nlohmann::json& b, const std::string& path, std::vector<std::string>* out) {
+  if (a.type() != b.type()) {
+    out->push_back(path + ": " + a.dump() + " vs " + b.dump());
+    return;
+  }
+  if (a.is_object()) {
+    std::set<std::string> keys;
+    for (auto it = a.begin(); it != a.end(); ++it) keys.insert(it.key());
+    for (auto it = b.begin(); it != b.end(); ++it) keys.insert(it.key());
+    for (const auto& k : keys) {
+      if (kExcludedKeys.count(k)) continue;
+      const std::string p = path.empty() ? k : path + "." + k;
+      if (!a.contains(k) || !b.contains(k)) {
+        out->push_back(p + ": only in one");
+        continue;
+      }
+      Diff(a[k], b[k], p, out);
+    }
+  } else if (a.is_array()) {
+    if (a.size() != b.size()) {
+      out->push_back(path + ": " + std::to_string(a.size()) + " vs " + std::to_string(b.size()) + " elements");
+      return;
+    }
+    for (std::size_t i = 0; i < a.size(); ++i) Diff(a[i], b[i], path + "[" + std::to_string(i) + "]", out);
+  } else if (a != b) {  // numbers compared exactly: bit for bit after the JSON round trip
+    out->push_back(path + ": " + a.dump() + " vs " + b.dump());
+  }
+}
+
+/// Number of leaves compared (excluded keys skipped).
+int Leaves(const nlohmann::json& j) {
+  if (j.is_object()) {
+    int n = 0;
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      if (!kExcludedKeys.count(it.key())) n += Leaves(it.value());
+    }
+    return n;
+  }
+  if (j.is_array()) {
+    int n = 0;
+    for (const auto& e : j) n += Leaves(e);
+    return n;
+  }
+  return 1;
+}
+
+/// A CSV without the named column (header row names it).
+std::string WithoutColumn(const std::string& text, const std::string& column) {
+  std::istringstream in(text);
+  std::string line, out;
+  int drop = -1;
+  for (bool header = true; std::getline(in, line); header = false) {
+    std::vector<std::string> fields;
+    std::stringstream ls(line);
+    for (std::string f; std::getline(ls, f, ',');) fields.push_back(f);
+    if (header) {
+      for (std::size_t i = 0; i < fields.size(); ++i) {
+        if (fields[i] == column) drop = static_cast<int>(i);
+      }
+      EXPECT_GE(drop, 0) << "no column " << column;
+    }
+    for (std::size_t i = 0; i < fields.size(); ++i) {
+      if (static_cast<int>(i) == drop) continue;
+      out += fields[i] + ",";
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+int RunCli(const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> all = {test::CliPath()};
+  all.insert(all.end(), args.begin(), args.end());
+  std::fflush(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    FILE* f = std::fopen(log.c_str(), "w");
+    if (f) {
+      ::dup2(fileno(f), 1);
+      ::dup2(fileno(f), 2);
+    }
+    std::vector<char*> argv;
+    for (auto& a : all) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  int w = 0;
+  ::waitpid(pid, &w, 0);
+  return WIFEXITED(w) ? WEXITSTATUS(w) : -1;
+}
+
+TEST(Determinism, SameScenarioSameNumbersForAnyRunAndThreadCount) {
+  PluginRegistry& reg = test::BuildRegistry();
+  for (const char* s : {"ipopt", "nlopt"}) {
+    if (!reg.Has(PluginCategory::kMpcSolver, s)) GTEST_SKIP() << "needs the mpc_solver plugin " << s;
+  }
+  for (const char* o : {"lstm_observer", "open_loop"}) {
+    if (!reg.Has(PluginCategory::kObserver, o)) GTEST_SKIP() << "needs the observer plugin " << o;
+  }
+  if (!reg.Has(PluginCategory::kTrainer, "ceres")) GTEST_SKIP() << "needs the trainer plugin ceres";
+  const std::string dir = test::TempDir("determinism");
+  WriteFileAtomic(dir + "/det.yaml", kScenario);
+  const std::vector<std::pair<std::string, int>> runs = {{"a_jobs1", 1}, {"b_jobs1", 1}, {"c_jobs2", 2}};
+  for (const auto& [id, jobs] : runs) {
+    ASSERT_EQ(RunCli({"run", dir + "/det.yaml", "--results", dir + "/results", "--run-id", id, "--quiet", "--jobs",
+                      std::to_string(jobs)},
+                     dir + "/" + id + ".log"),
+              0)
+        << ReadFile(dir + "/" + id + ".log");
+  }
+  auto folder = [&](const std::string& id) { return dir + "/results/det/" + id; };
+  const nlohmann::json ref = nlohmann::json::parse(ReadFile(folder("a_jobs1") + "/summary.json"));
+  // Every stage reported its numbers (so the comparison covers them).
+  for (const char* k :
+       {"dataset", "identification", "training", "certificate", "fit_test_percent", "rho_w", "closed_loop"}) {
+    EXPECT_TRUE(ref.contains(k)) << k;
+  }
+  EXPECT_EQ(ref["training"]["status"], "iteration_limit") << "a wall-clock budget was hit: not reproducible";
+
+  std::vector<std::string> exact_files = {"model.json", "dataset.csv", "scenario.yaml"};
+  for (const auto& e : fs::directory_iterator(folder("a_jobs1") + "/figures")) {
+    exact_files.push_back("figures/" + e.path().filename().string());
+  }
+  std::sort(exact_files.begin(), exact_files.end());
+  std::vector<std::string> pair_csvs;
+  for (const auto& e : fs::directory_iterator(folder("a_jobs1") + "/closed_loop")) {
+    pair_csvs.push_back("closed_loop/" + e.path().filename().string());
+  }
+  EXPECT_EQ(pair_csvs.size(), 2u);
+
+  int compared_files = 0;
+  for (const std::string other : {"b_jobs1", "c_jobs2"}) {
+    SCOPED_TRACE("a_jobs1 vs " + other);
+    std::vector<std::string> diffs;
+    Diff(ref, nlohmann::json::parse(ReadFile(folder(other) + "/summary.json")), "", &diffs);
+    EXPECT_TRUE(diffs.empty()) << diffs.size() << " differences, first: " << diffs.front();
+    for (const auto& f : exact_files) {
+      EXPECT_EQ(ReadFile(folder(other) + "/" + f), ReadFile(folder("a_jobs1") + "/" + f)) << f;
+      ++compared_files;
+    }
+    const std::string mat_a = ReadFile(folder("a_jobs1") + "/dataset.mat");
+    const std::string mat_b = ReadFile(folder(other) + "/dataset.mat");
+    ASSERT_GT(mat_a.size(), 128u);
+    EXPECT_EQ(mat_a.substr(116), mat_b.substr(116)) << "dataset.mat after its header";
+    for (const auto& f : pair_csvs) {
+      EXPECT_EQ(WithoutColumn(ReadFile(folder(other) + "/" + f), "solve_time_s"),
+                WithoutColumn(ReadFile(folder("a_jobs1") + "/" + f), "solve_time_s"))
+          << f;
+    }
+    EXPECT_EQ(WithoutColumn(ReadFile(folder(other) + "/training_log.csv"), "wall_time_s"),
+              WithoutColumn(ReadFile(folder("a_jobs1") + "/training_log.csv"), "wall_time_s"));
+    compared_files += 2 + static_cast<int>(pair_csvs.size()) + 1;  // summary, mat, pair CSVs, training log
+  }
+  std::string excluded;
+  for (const auto& [k, why] : kExcludedKeys) excluded += " '" + k + "' (" + why + ");";
+  std::printf(
+      "determinism: 3 runs (jobs 1, 1, 2): summary.json %d numbers and values identical (excluded:%s), %d file "
+      "comparisons identical; rho_w = %.17g, test FIT = %.17g %%, IAE %s = %.17g\n",
+      Leaves(ref), excluded.c_str(), compared_files, ref["rho_w"]["value"].get<double>(),
+      ref["fit_test_percent"].get<double>(), ref["closed_loop"]["pairs"][0]["pair"].get<std::string>().c_str(),
+      ref["closed_loop"]["pairs"][0]["iae"].get<double>());
+}
+
+}  // namespace
+}  // namespace issmpc
