@@ -345,5 +345,48 @@ TEST(Kill, RunThatFailsCleanlyIsFailedWithItsMessageAndNeverCleaned) {
   EXPECT_TRUE(fs::exists(run));
 }
 
+TEST(Kill, ShardedSweepIsUnmergedUntilItsAggregateIsFinal) {
+  // A data-set-only sweep in two shards sharing one folder: finished shards but no aggregate yet is
+  // "unmerged" (never cleaned); `issmpc merge` makes it complete; a merge that did not reach its end
+  // (sweep.json is written last, after the aggregate and figures) is unmerged again, not complete.
+  const std::string dir = test::TempDir("kill-shards");
+  const std::string scenario = dir + "/sweep.yaml";
+  WriteFileAtomic(scenario, R"(name: shards
+stages: [dataset]
+dataset:
+  train_experiments: 1
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 100
+  hold_min_samples: 10
+  hold_max_samples: 30
+  save: []
+sweep:
+  seed: [1, 2, 3]
+)");
+  const std::string results = dir + "/results";
+  for (const char* shard : {"1/2", "2/2"}) {
+    int status = -1;
+    RunCli({"run", scenario, "--results", results, "--run-id", "sh", "--quiet", "--shard", shard, "--jobs", "2"},
+           dir + "/shard.log", &status);
+    ASSERT_EQ(status, 0) << ReadFile(dir + "/shard.log");
+  }
+  const std::string sweep = results + "/shards/sh";
+  EXPECT_FALSE(fs::exists(sweep + "/sweep.json"));
+  auto listed = Runs(results, dir + "/runs.log", false);
+  EXPECT_EQ(listed.at("sh").first, "unmerged") << listed.at("sh").second;
+  EXPECT_NE(listed.at("sh").second.find("3 complete"), std::string::npos) << listed.at("sh").second;
+  EXPECT_TRUE(Runs(results, dir + "/clean.log", true).empty());
+
+  int status = -1;
+  RunCli({"merge", sweep, "--quiet"}, dir + "/merge.log", &status);
+  ASSERT_EQ(status, 0) << ReadFile(dir + "/merge.log");
+  EXPECT_TRUE(fs::exists(sweep + "/sweep.json") && fs::exists(sweep + "/aggregate.csv"));
+  EXPECT_EQ(Runs(results, dir + "/runs2.log", false).at("sh").first, "complete");
+  // As a merge killed after the aggregate files but before sweep.json leaves it: not complete.
+  fs::remove(sweep + "/sweep.json");
+  EXPECT_EQ(Runs(results, dir + "/runs3.log", false).at("sh").first, "unmerged");
+}
+
 }  // namespace
 }  // namespace issmpc
