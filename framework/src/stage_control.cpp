@@ -213,9 +213,11 @@ void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, co
   if (model) {  // a loaded model can be checked now, before the run folder exists
     const LstmCertificate cert = Certify(model->model, 1.0);
     if (!cert.delta_iss) {
-      throw InputError(sc.Location("identification.model_file") + ": the model is not δISS (r1 = " + Num(cert.r1) +
-                       ", r2 = " + Num(cert.r2) + "): the MPC's terminal weight (ERRATA.md item 12) and the "
-                       "observer theory need ρ(A_δ) < 1; train it with the δISS penalty");
+      sc.Fail("identification.model_file", "= " + sc.values().GetString("identification.model_file") +
+                                               ": the model is not δISS (r1 = " + Num(cert.r1) + ", r2 = " +
+                                               Num(cert.r2) +
+                                               "): the MPC's terminal weight (ERRATA.md item 12) and the observer "
+                                               "theory need ρ(A_δ) < 1; train it with the δISS penalty");
     }
     auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
     Equilibria(sc, *model, s, plant->info());

@@ -710,10 +710,6 @@ std::vector<Row> Rows() {
       for (auto& row : (*j)["weights"][g])
         for (auto& v : row) v = 8.0 * v.get<double>();
   });
-  r.back().known_issue =
-      "exit 2 at validation, located at the model_file line, but names neither the key nor the file; fix in "
-      "framework/src/stage_control.cpp ValidateControlStage (H2): prefix \": 'identification.model_file': \" + "
-      "file + \": \" to \"the model is not δISS\"";
   // ---- command line and sweeps --------------------------------------------------------------------
   r.push_back({"cli_run_id_with_slash", D, {"--run-id", "a/b"}, "must be a plain folder name", "--run-id", "'a/b'"});
   r.push_back(
