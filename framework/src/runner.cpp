@@ -310,10 +310,12 @@ RunFolder ClassifyRun(const fs::path& dir) {
   }
   const fs::path marker = dir / "RUNNING";
   if (!Exists(marker)) {
-    // A folder that is empty and new may be a sweep's folder between its mkdir and its marker.
+    // A visible folder that is empty and new may be a sweep's folder between its mkdir and its
+    // marker (run folders get their name with the marker inside; hidden .starting ones never wait).
     std::error_code ec;
     const auto age = fs::file_time_type::clock::now() - fs::last_write_time(dir, ec);
-    if (!ec && fs::is_empty(dir, ec) && age < std::chrono::seconds(10)) {
+    const bool hidden = dir.filename().string().rfind('.', 0) == 0;
+    if (!hidden && !ec && fs::is_empty(dir, ec) && age < std::chrono::seconds(10)) {
       f.state = FolderState::kRunning;
       f.detail = "empty and created less than 10 s ago: starting";
       return f;

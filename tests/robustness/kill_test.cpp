@@ -137,14 +137,20 @@ std::map<std::string, std::pair<std::string, std::string>> Runs(const std::strin
 }
 
 /// Every summary.json under `root`: it parses, and it is a finished run's (run_id and timing.total_s).
-int CheckSummaries(const std::string& root) {
+/// Returns how many there are; *bad (if given) counts those that are not whole.
+int CheckSummaries(const std::string& root, int* bad = nullptr) {
   int n = 0;
   for (const auto& e : fs::recursive_directory_iterator(root)) {
     if (e.path().filename() != "summary.json") continue;
     ++n;
-    nlohmann::json j;
-    EXPECT_NO_THROW(j = nlohmann::json::parse(ReadFile(e.path().string()))) << e.path();
-    EXPECT_TRUE(j.contains("run_id") && j.contains("timing") && j["timing"].contains("total_s")) << e.path();
+    bool whole = false;
+    try {
+      const nlohmann::json j = nlohmann::json::parse(ReadFile(e.path().string()));
+      whole = j.contains("run_id") && j.contains("timing") && j["timing"].contains("total_s");
+    } catch (const std::exception&) {
+    }
+    EXPECT_TRUE(whole) << e.path() << " is not a whole summary";
+    if (!whole && bad) ++*bad;
   }
   return n;
 }
@@ -177,7 +183,8 @@ TEST(Kill, KilledRunsNeverLookCompleteAndAreListedAndCleaned) {
   // Kill moments over the whole lifetime: at once, very early, seeded random ones, near the end.
   std::vector<double> fractions = {0.0, 0.01, 0.03};
   Rng rng(20261214, 6);
-  for (int i = 0; i < 6; ++i) fractions.push_back(rng.Uniform(0.05, 0.9));
+  // (up to 0.85: a later run may be faster than the measured one, and at least 8 must be killed).
+  for (int i = 0; i < 7; ++i) fractions.push_back(rng.Uniform(0.05, 0.85));
   for (double f : {0.95, 0.99}) fractions.push_back(f);
   std::set<std::string> killed_ids, finished_ids;
   for (std::size_t i = 0; i < fractions.size(); ++i) {
@@ -194,14 +201,14 @@ TEST(Kill, KilledRunsNeverLookCompleteAndAreListedAndCleaned) {
   }
   ASSERT_GE(killed_ids.size(), 8u) << "the kills came too late: the runs had finished";
 
-  // No killed run has summary.json; every summary.json present is a finished run's, whole.
-  int looked_complete = 0;
+  // No killed run has summary.json, unless it was killed after writing it (its work was done: the
+  // summary is written last, atomically); every summary.json present is a finished run's, whole.
+  int looked_complete = 0, killed_after_summary = 0;
   for (const auto& id : killed_ids) {
-    if (fs::exists(results + "/kill/" + id + "/summary.json")) ++looked_complete;
+    if (fs::exists(results + "/kill/" + id + "/summary.json")) ++killed_after_summary;
   }
-  EXPECT_EQ(looked_complete, 0);
-  EXPECT_EQ(CheckSummaries(results), static_cast<int>(finished_ids.size()) + 1);
-
+  const int summaries = CheckSummaries(results, &looked_complete);
+  EXPECT_EQ(summaries, static_cast<int>(finished_ids.size()) + 1 + killed_after_summary);
   // The folders a killed run left: its own, or the hidden one it was being created in.
   auto owner = [&](const std::string& name) -> std::string {
     const std::string n = name[0] == '.' ? name.substr(1, name.find(".starting-") - 1) : name;
@@ -215,8 +222,9 @@ TEST(Kill, KilledRunsNeverLookCompleteAndAreListedAndCleaned) {
     ASSERT_TRUE(listed.count(name)) << name << " is not listed by issmpc runs";
     const auto& [state, detail] = listed.at(name);
     const std::string id = owner(name);
-    if (killed_ids.count(id)) {
+    if (killed_ids.count(id) && !fs::exists(results + "/kill/" + name + "/summary.json")) {
       EXPECT_EQ(state, "unfinished") << name << ": " << detail;
+      if (state == "complete") ++looked_complete;
       unfinished.insert(name);
     } else {
       EXPECT_EQ(state, "complete") << name << ": " << detail;
@@ -232,8 +240,11 @@ TEST(Kill, KilledRunsNeverLookCompleteAndAreListedAndCleaned) {
   for (const auto& name : left) EXPECT_EQ(fs::exists(results + "/kill/" + name), !unfinished.count(name)) << name;
   for (const auto& [name, sd] : Runs(results, dir + "/runs2.log", false)) EXPECT_EQ(sd.first, "complete") << name;
 
-  std::printf("kill test: %zu kills, %zu left unfinished and detected, %d looked complete\n", killed_ids.size(),
-              unfinished.size(), looked_complete);
+  EXPECT_EQ(looked_complete, 0);
+  std::printf(
+      "kill test: %zu kills, %zu left unfinished and detected, %d looked complete (%d killed after their "
+      "summary.json, complete)\n",
+      killed_ids.size(), unfinished.size(), looked_complete, killed_after_summary);
 }
 
 TEST(Kill, KilledSweepIsNotCompleteAndItsCasesDieWithIt) {
