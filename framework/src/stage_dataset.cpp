@@ -114,7 +114,7 @@ void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, st
       throw InputError(sc.Location("dataset.file") + ": 'dataset.file': " + e.what());
     }
     if (ds.num_inputs() != plant->num_inputs() || ds.num_outputs() != plant->num_outputs()) {
-      sc.Fail("dataset.file", "has " + std::to_string(ds.num_inputs()) + " input(s) and " +
+      sc.Fail("dataset.file", "= " + file + " has " + std::to_string(ds.num_inputs()) + " input(s) and " +
                                   std::to_string(ds.num_outputs()) + " output(s), but plant '" + sc.plugin_name("plant") +
                                   "' has " + std::to_string(plant->num_inputs()) + " and " +
                                   std::to_string(plant->num_outputs()));

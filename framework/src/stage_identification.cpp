@@ -126,7 +126,7 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
     const LstmModel& m = (*loaded)->model;
     if (m.nu() != plant->num_inputs() || m.ny() != plant->num_outputs()) {
       sc.Fail("identification.model_file",
-              "holds a model with " + std::to_string(m.nu()) + " input(s) and " + std::to_string(m.ny()) +
+              "= " + file + " holds a model with " + std::to_string(m.nu()) + " input(s) and " + std::to_string(m.ny()) +
                   " output(s), but plant '" + sc.plugin_name("plant") + "' has " + std::to_string(plant->num_inputs()) +
                   " and " + std::to_string(plant->num_outputs()));
     }

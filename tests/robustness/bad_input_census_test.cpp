@@ -625,9 +625,6 @@ std::vector<Row> Rows() {
     d.FitNormalization(Eigen::Vector2d(12.5, 0.5), Eigen::Vector2d(17.0, 0.6));
     issmpc::SaveDataset(d, dir + "/data.csv");
   });
-  r.back().known_issue =
-      "names the key 'dataset.file' but not the file; fix in framework/src/stage_dataset.cpp (H3): "
-      "sc.Fail(\"dataset.file\", \"= \" + file + \" has ...\")";
   data_row("csv_unknown_split", "data.csv", "unknown split",
            from_good_csv([&](std::string* t) { replace_field(t, 9, 0, "training"); }));
   data_row("mat_u_y_columns_differ", "data.mat", "one column per experiment: the number of columns must match",
@@ -701,9 +698,6 @@ std::vector<Row> Rows() {
     (*j)["normalization"]["u_min"].push_back(0.0);
     (*j)["normalization"]["u_max"].push_back(1.0);
   });
-  r.back().known_issue =
-      "names the key 'identification.model_file' but not the file; fix in framework/src/stage_identification.cpp "
-      "(H3): sc.Fail(\"identification.model_file\", \"= \" + file + \" holds a model with ...\")";
   // lstm_observer needs a δISS model (Prop. 3); scaling every weight by 8 breaks Prop. 2's condition.
   model_row("model_not_delta_iss", "the model is not δISS", "r1 = ", [](json* j) {
     for (const char* g : {"W_f", "W_i", "W_o", "W_c", "U_f", "U_i", "U_o", "U_c"})
