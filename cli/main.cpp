@@ -271,7 +271,13 @@ int main(int argc, char** argv) {
   run->add_option("--set", sets, "Override a scenario key: key.path=value (repeatable)");
   run->add_option("--results", run_opts.results_root, "Results root folder")->capture_default_str();
   run->add_option("--run-id", run_opts.run_id, "Name of the run folder (default: UTC time and seed)");
-  run->add_option("--jobs", run_opts.jobs, "Threads for independent work (0 = all cores)")->capture_default_str();
+  run->add_option("--jobs", run_opts.jobs, "Threads for independent work (0 = all cores)")->capture_default_str()
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            return v.find('-') == std::string::npos ? std::string()
+                                                    : "'" + v + "' must be >= 0 (0 = all cores, n = n threads)";
+          },
+          "INT >= 0"));
   run->add_flag("--quiet", run_opts.quiet, "No progress or log on the terminal");
   std::string shard;
   run->add_option("--shard", shard,
