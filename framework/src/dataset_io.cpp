@@ -28,6 +28,7 @@
 #include "issmpc/dataset.h"
 #include "issmpc/error.h"
 #include "issmpc/files.h"
+#include "mat_inspect.h"
 
 namespace issmpc {
 namespace {
@@ -1080,6 +1081,15 @@ Dataset LoadDataset(const std::string& path, const DatasetImportOptions& options
   }
   throw std::logic_error("unreachable");
 }
+
+namespace internal {
+void CheckMatFileStructure(const std::string& path) {
+  InitMatio();
+  CheckReadableFile(path);
+  size_t num_elements = 0;
+  InspectMatFile(path, &num_elements);
+}
+}  // namespace internal
 
 void SaveDataset(const Dataset& dataset, const std::string& path) {
   const Format format = FormatOf(path);

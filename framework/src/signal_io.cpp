@@ -10,6 +10,7 @@
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
+#include "mat_inspect.h"
 
 namespace issmpc {
 namespace {
@@ -30,6 +31,7 @@ void CheckFinite(const Eigen::VectorXd& v, const std::string& path, const std::s
 
 Eigen::VectorXd ReadMat(const std::string& path, const std::string& name) {
   if (!std::filesystem::exists(path)) throw InputError("cannot read " + path + ": no such file");
+  internal::CheckMatFileStructure(path);  // before MATIO trusts the sizes in the file
   mat_t* mat = Mat_Open(path.c_str(), MAT_ACC_RDONLY);
   if (!mat) throw InputError(path + ": not a MATLAB .mat file, or it is truncated or corrupt");
   std::vector<std::string> names;

@@ -9,12 +9,12 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   // The registry of the build's plugin modules, loaded once (as the CLI does, but from the fixed build
   // folder: $ISSMPC_PLUGIN_PATH must not change what is fuzzed).
-  static const issmpc::PluginRegistry& registry = [] {
+  static const issmpc::PluginRegistry* const registry = [] {
     auto* r = new issmpc::PluginRegistry();  // never destroyed: the modules stay loaded to the end
     r->LoadFolder(ISSMPC_BUILD_PLUGIN_DIR);
     if (r->List().empty() || !r->load_errors().empty()) __builtin_trap();  // a broken build, not a finding
-    return *r;
+    return r;
   }();
-  issmpc::fuzz::FeedScenario(std::string_view(reinterpret_cast<const char*>(data), size), registry);
+  issmpc::fuzz::FeedScenario(std::string_view(reinterpret_cast<const char*>(data), size), *registry);
   return 0;
 }
