@@ -21,48 +21,12 @@
 #include <vector>
 
 #include "issmpc/files.h"
+#include "robustness/cli_process.h"
 #include "test_util.h"
 
 namespace issmpc {
 namespace {
 namespace fs = std::filesystem;
-
-const char* kScenario = R"(name: det
-seed: 7
-stages: [dataset, identification, mismatch, control]
-dataset:
-  train_experiments: 4
-  validation_experiments: 2
-  test_experiments: 1
-  samples_per_experiment: 200
-  hold_min_samples: 10
-  hold_max_samples: 30
-  save: [mat, csv]
-identification:
-  nx: 4
-  washout_steps: 20
-  max_iterations: 30
-trainer:
-  name: ceres
-mismatch:
-  scenarios: 8
-  horizon_steps: 80
-  washout_steps: 20
-  hold_min_samples: 10
-  hold_max_samples: 30
-control:
-  pairs: [lstm_observer/ipopt, open_loop/nlopt]
-  start_time_s: 50
-  setpoints: [7, 7.5]
-  hold_time_s: [150]
-  initial_input: [15.6]
-mpc:
-  horizon_steps: 5
-  max_solve_time_s: 30
-)";
-// A budget of iterations, not of time: a wall-clock budget (identification.max_wall_time_s, default
-// 600 s; mpc.max_solve_time_s, here 30 s) that is hit makes any run irreproducible, so the budgets
-// are far from reach.
 
 /// Keys of summary.json that are wall-clock measurements or names, at any depth, and why.
 const std::map<std::string, std::string> kExcludedKeys = {
@@ -142,25 +106,8 @@ std::string WithoutColumn(const std::string& text, const std::string& column) {
 }
 
 int RunCli(const std::vector<std::string>& args, const std::string& log) {
-  std::vector<std::string> all = {test::CliPath()};
-  all.insert(all.end(), args.begin(), args.end());
-  std::fflush(nullptr);
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    FILE* f = std::fopen(log.c_str(), "w");
-    if (f) {
-      ::dup2(fileno(f), 1);
-      ::dup2(fileno(f), 2);
-    }
-    std::vector<char*> argv;
-    for (auto& a : all) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  int w = 0;
-  ::waitpid(pid, &w, 0);
-  return WIFEXITED(w) ? WEXITSTATUS(w) : -1;
+  const test::Ended e = test::WaitChild(test::SpawnCli(args, log, log));
+  return e.killed ? -1 : e.status;
 }
 
 TEST(Determinism, SameScenarioSameNumbersForAnyRunAndThreadCount) {
@@ -173,7 +120,7 @@ TEST(Determinism, SameScenarioSameNumbersForAnyRunAndThreadCount) {
   }
   if (!reg.Has(PluginCategory::kTrainer, "ceres")) GTEST_SKIP() << "needs the trainer plugin ceres";
   const std::string dir = test::TempDir("determinism");
-  WriteFileAtomic(dir + "/det.yaml", kScenario);
+  WriteFileAtomic(dir + "/det.yaml", test::SmallAllStagesScenario("det"));
   const std::vector<std::pair<std::string, int>> runs = {{"a_jobs1", 1}, {"b_jobs1", 1}, {"c_jobs2", 2}};
   for (const auto& [id, jobs] : runs) {
     ASSERT_EQ(RunCli({"run", dir + "/det.yaml", "--results", dir + "/results", "--run-id", id, "--quiet", "--jobs",

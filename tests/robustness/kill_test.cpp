@@ -21,6 +21,7 @@
 
 #include "issmpc/files.h"
 #include "issmpc/rng.h"
+#include "robustness/cli_process.h"
 #include "test_util.h"
 
 namespace issmpc {
@@ -28,95 +29,17 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-// Every stage, a few seconds in all: data set, a short training, a few mismatch scenarios, two
-// closed-loop pairs (ipopt and nlopt, one a fallback-free open loop observer).
-const char* kScenario = R"(name: kill
-seed: 7
-stages: [dataset, identification, mismatch, control]
-dataset:
-  train_experiments: 4
-  validation_experiments: 2
-  test_experiments: 1
-  samples_per_experiment: 200
-  hold_min_samples: 10
-  hold_max_samples: 30
-  save: [mat, csv]
-identification:
-  nx: 4
-  washout_steps: 20
-  max_iterations: 30
-trainer:
-  name: ceres
-mismatch:
-  scenarios: 8
-  horizon_steps: 80
-  washout_steps: 20
-  hold_min_samples: 10
-  hold_max_samples: 30
-control:
-  pairs: [lstm_observer/ipopt, open_loop/nlopt]
-  start_time_s: 50
-  setpoints: [7, 7.5]
-  hold_time_s: [150]
-  initial_input: [15.6]
-mpc:
-  horizon_steps: 5
-  max_solve_time_s: 30
-)";
+const std::string kScenario = test::SmallAllStagesScenario("kill");
 
 /// Starts the CLI with `args`, stdout and stderr to `log`.
-pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
-  std::vector<std::string> all = {test::CliPath()};
-  all.insert(all.end(), args.begin(), args.end());
-  std::fflush(nullptr);
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    FILE* f = std::fopen(log.c_str(), "w");
-    if (f) {
-      ::dup2(fileno(f), 1);
-      ::dup2(fileno(f), 2);
-    }
-    std::vector<char*> argv;
-    for (auto& a : all) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  return pid;
-}
-
-struct Ended {
-  bool killed = false;  // died of a signal
-  int status = -1;      // exit status otherwise
-};
-Ended Wait(pid_t pid) {
-  int w = 0;
-  while (::waitpid(pid, &w, 0) < 0 && errno == EINTR) {
-  }
-  Ended e;
-  e.killed = WIFSIGNALED(w);
-  if (WIFEXITED(w)) e.status = WEXITSTATUS(w);
-  return e;
-}
+pid_t Spawn(const std::vector<std::string>& args, const std::string& log) { return test::SpawnCli(args, log, log); }
+using test::Ended;
+Ended Wait(pid_t pid) { return test::WaitChild(pid); }
 
 /// Runs the CLI to the end and returns its stdout (exit status in *status).
 std::string RunCli(const std::vector<std::string>& args, const std::string& log, int* status) {
   const std::string out = log + ".out";
-  std::vector<std::string> all = {test::CliPath()};
-  all.insert(all.end(), args.begin(), args.end());
-  std::fflush(nullptr);
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    FILE* o = std::fopen(out.c_str(), "w");
-    FILE* e = std::fopen(log.c_str(), "w");
-    if (o) ::dup2(fileno(o), 1);
-    if (e) ::dup2(fileno(e), 2);
-    std::vector<char*> argv;
-    for (auto& a : all) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
+  const pid_t pid = test::SpawnCli(args, out, log);
   *status = Wait(pid).status;
   return ReadFile(out);
 }
@@ -255,7 +178,7 @@ TEST(Kill, KilledSweepIsNotCompleteAndItsCasesDieWithIt) {
   }
   const std::string dir = test::TempDir("kill-sweep");
   const std::string scenario = dir + "/sweep.yaml";
-  WriteFileAtomic(scenario, std::string(kScenario) + "sweep:\n  seed: [1, 2, 3, 4]\n");
+  WriteFileAtomic(scenario, kScenario + "sweep:\n  seed: [1, 2, 3, 4]\n");
   const std::string results = dir + "/results";
   const auto t0 = Clock::now();
   const pid_t pid =
