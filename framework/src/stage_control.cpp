@@ -507,15 +507,17 @@ void RunControlStage(RunContext& ctx) {
   // The side-by-side table.
   ctx.Log("control: side by side (" + y_name + " tracking error on the noise-free plant output; solve times in ms)");
   char line[512];
-  std::snprintf(line, sizeof(line), "  %-26s %9s %7s %10s %9s %7s %7s %7s %6s %5s %5s %5s", "pair", "IAE", "RMSE",
+  int label_width = 26;  // wide enough for the longest pair label
+  for (const auto& pair : s.pairs) label_width = std::max(label_width, static_cast<int>(pair.label().size()));
+  std::snprintf(line, sizeof(line), "  %-*s %9s %7s %10s %9s %7s %7s %7s %6s %5s %5s %5s", label_width, "pair", "IAE", "RMSE",
                 "max|off|", "est.RMSE", "med ms", "p95 ms", "max ms", "iters", "fail", "fallb", "obsf");
   ctx.Log(line);
   for (int i = 0; i < n_pairs; ++i) {
     const PairRun& run = runs[static_cast<std::size_t>(i)];
     if (!run.error.empty()) continue;
     const ClosedLoopMetrics& m = run.metrics;
-    std::snprintf(line, sizeof(line), "  %-26s %9.1f %7.3f %10.3f %9.3f %7.2f %7.2f %7.2f %6.0f %5d %5d %5d%s",
-                  s.pairs[static_cast<std::size_t>(i)].label().c_str(), m.iae, m.rmse, m.max_abs_offset,
+    std::snprintf(line, sizeof(line), "  %-*s %9.1f %7.3f %10.3f %9.3f %7.2f %7.2f %7.2f %6.0f %5d %5d %5d%s",
+                  label_width, s.pairs[static_cast<std::size_t>(i)].label().c_str(), m.iae, m.rmse, m.max_abs_offset,
                   m.estimation_rmse, 1e3 * m.solve_time_median_s, 1e3 * m.solve_time_p95_s, 1e3 * m.solve_time_max_s,
                   m.iterations_median, m.failures, m.fallbacks, m.observer_failures,
                   run.trace.complete() ? "" : "  INCOMPLETE");
