@@ -67,6 +67,7 @@ std::string FormatOptionValue(const OptionValue& value) {
     std::string operator()(const std::string& s) const { return s; }
     std::string operator()(const std::vector<double>& v) const {
       std::vector<std::string> parts;
+      parts.reserve(v.size());
       for (double d : v) parts.push_back(FormatDouble(d));
       return "[" + Join(parts) + "]";
     }
@@ -281,6 +282,7 @@ OptionValue ParseOptionValue(const OptionSpec& spec, const RawValue& raw, const 
 Options ParseOptions(const std::vector<OptionSpec>& schema, const std::map<std::string, RawValue>& raw,
                      const std::string& key_path) {
   std::vector<std::string> known;
+  known.reserve(schema.size());
   for (const auto& s : schema) known.push_back(s.name);
   for (const auto& [key, value] : raw) {
     if (std::find(known.begin(), known.end(), key) != known.end()) continue;

@@ -25,6 +25,7 @@ void ParallelFor(int n, int jobs, const std::function<void(int)>& fn) {
   } else {
     std::atomic<int> next{0};
     std::vector<std::thread> pool;
+    pool.reserve(static_cast<std::size_t>(threads));
     for (int t = 0; t < threads; ++t) {
       pool.emplace_back([&] {
         for (int i = next++; i < n; i = next++) {

@@ -105,7 +105,7 @@ std::string CreateRunDir(const std::string& root, const std::string& name, const
   const fs::path parent = fs::path(root) / name;
   MakeDirectories(parent.string());
   for (int n = 1; n < 10000; ++n) {
-    const std::string candidate = (parent / (n == 1 ? id : id + "-" + std::to_string(n))).string();
+    std::string candidate = (parent / (n == 1 ? id : id + "-" + std::to_string(n))).string();
     if (internal::CreateMarkedDir(candidate, "RUNNING", command, marker)) return candidate;
   }
   throw std::runtime_error("cannot find a free run folder name under " + parent.string());
@@ -445,6 +445,7 @@ std::vector<RunFolder> ListRuns(const std::string& results_root) {
   }
   std::sort(folders.begin(), folders.end());
   std::vector<RunFolder> out;
+  out.reserve(folders.size());
   for (const auto& f : folders) out.push_back(Classify(f));
   return out;
 }

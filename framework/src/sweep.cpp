@@ -1,6 +1,5 @@
 #include "issmpc/sweep.h"
 
-#include <signal.h>
 #include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -10,6 +9,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -534,7 +534,7 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
   std::fflush(nullptr);
   while (next < mine.size() || !running.empty()) {
     while (next < mine.size() && static_cast<int>(running.size()) < jobs) {
-      const std::size_t i = static_cast<std::size_t>(mine[next++]);
+      const auto i = static_cast<std::size_t>(mine[next++]);
       CaseRecord& r = records[i];
       r.dir = (fs::path(sweep_dir) / "cases" / cases[i].id).string();
       int fds[2];
@@ -740,6 +740,7 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
     }
     ++out.cases_run;
     std::vector<std::string> kv;
+    kv.reserve(group_axes.size());
     for (std::size_t a : group_axes) kv.push_back(r.sweep_case.overrides[a].second);
     Group& g = det.Find(kv);
     Group& gt = timing.Find(kv);
@@ -858,7 +859,7 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
       f.y_max = 1.0;
       if (!group_keys.empty()) {
         std::string keys;
-        for (std::size_t k = 0; k < group_keys.size(); ++k) keys += group_keys[k] + ", ";
+        for (const auto& key : group_keys) keys += key + ", ";
         f.title += "; curves: " + keys + "pair";
       }
       PlotPanel panel{"fraction of solves", {}};

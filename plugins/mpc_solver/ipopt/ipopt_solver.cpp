@@ -109,7 +109,7 @@ class MpcTnlp final : public Ipopt::TNLP {
     time_stopped_ = false;
     finalized_ = false;
     last_iteration_ = 0;
-    const std::size_t n = static_cast<std::size_t>(nlp->num_variables());
+    const auto n = static_cast<std::size_t>(nlp->num_variables());
     if (gradient_.size() < n) gradient_.resize(n);
     if (mode != HessianMode::kLbfgs && hessian_.size() < n * n) hessian_.resize(n * n);
   }

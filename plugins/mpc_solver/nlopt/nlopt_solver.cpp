@@ -130,7 +130,7 @@ class NloptMpcSolver final : public issmpc::MpcSolver {
   }
 
   void Prepare(const MpcNlp& nlp) {
-    const unsigned n = static_cast<unsigned>(nlp.num_variables());
+    const auto n = static_cast<unsigned>(nlp.num_variables());
     if (!opt_ || opt_->get_dimension() != n) {
       opt_ = std::make_unique<nlopt::opt>(algorithm_, n);
       opt_->set_min_objective(&NloptMpcSolver::Objective, this);

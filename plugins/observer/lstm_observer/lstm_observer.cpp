@@ -423,7 +423,7 @@ class LstmObserver final : public issmpc::Observer {
 
   /// One run of the configured NLopt algorithm from *x with `budget` evaluations; NLopt's result.
   nlopt_result RunOnce(GainDesign* problem, const std::vector<double>& step, int budget, std::vector<double>* x) const {
-    const unsigned n = static_cast<unsigned>(x->size());
+    const auto n = static_cast<unsigned>(x->size());
     NloptPtr opt(nlopt_create(MainAlgorithm(algorithm_), n));
     if (!opt) return NLOPT_OUT_OF_MEMORY;
     NloptPtr local;
