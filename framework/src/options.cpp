@@ -191,7 +191,7 @@ const std::vector<std::string>& Options::GetStringList(const std::string& name) 
 namespace {
 bool ParseDoubleText(const std::string& text, double* out) {
   if (text.empty()) return false;
-  std::string t = text;
+  const std::string& t = text;
   if (t == ".nan" || t == ".NaN" || t == "nan" || t == "NaN") { *out = NAN; return true; }
   if (t == ".inf" || t == ".Inf" || t == "inf" || t == "+.inf") { *out = INFINITY; return true; }
   if (t == "-.inf" || t == "-.Inf" || t == "-inf") { *out = -INFINITY; return true; }

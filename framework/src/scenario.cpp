@@ -501,7 +501,7 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
       }
       (void)sp;
     }
-    if (!parent.empty() && sections.count(parent) && seen.insert("options").second) siblings.push_back("options");
+    if (!parent.empty() && sections.count(parent) && seen.insert("options").second) siblings.emplace_back("options");
     if (parent.empty()) {
       for (const auto& set : schema.plugin_sets) {
         if (seen.insert(set.section).second) siblings.push_back(set.section);

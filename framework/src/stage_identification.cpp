@@ -207,7 +207,7 @@ void RunIdentificationStage(RunContext& ctx) {
   j["certificate"] = CertificateToJsonObject(cert);
   const int washout = static_cast<int>(v.GetInt("identification.washout_steps"));
   const bool random_state = v.GetString("identification.fit_initial_state") == "random";
-  const std::uint64_t seed = static_cast<std::uint64_t>(sc.seed());
+  const auto seed = static_cast<std::uint64_t>(sc.seed());
   const FitResult test = Fit(mf, ds.test, washout, random_state, seed, kFitStream);
   const FitResult val = Fit(mf, ds.validation, washout, random_state, seed, kFitStream + 0x1000);
   const FitResult train = Fit(mf, ds.train, washout, random_state, seed, kFitStream + 0x2000);

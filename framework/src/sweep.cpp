@@ -866,7 +866,7 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
       for (std::size_t i = 0; i < solve_time_order.size(); ++i) {
         std::vector<double> v = solve_times[solve_time_order[i]];
         std::sort(v.begin(), v.end());
-        const Eigen::Index n = static_cast<Eigen::Index>(v.size());
+        const auto n = static_cast<Eigen::Index>(v.size());
         Eigen::VectorXd x(n), y(n);
         for (Eigen::Index k = 0; k < n; ++k) {
           x[k] = std::max(v[static_cast<std::size_t>(k)], 1e-9);
