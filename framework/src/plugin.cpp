@@ -89,7 +89,7 @@ namespace {
 class CollectingRegistrar : public Registrar {
  public:
   void AddFactory(PluginDescriptor descriptor, PluginFactory factory) override {
-    items.push_back({std::move(descriptor), std::move(factory)});
+    items.emplace_back(std::move(descriptor), std::move(factory));
   }
   std::vector<std::pair<PluginDescriptor, PluginFactory>> items;
 };

@@ -384,7 +384,7 @@ class BoundResiduals final : public ceres::CostFunction {
     if (jt) std::fill(jt, jt + static_cast<std::ptrdiff_t>(8 * n) * P, 0.0);
     if (jz) std::fill(jz, jz + static_cast<std::ptrdiff_t>(8 * n) * Z, 0.0);
     for (int g = 0; g < 4; ++g) {
-      const issmpc::LstmGate gate = static_cast<issmpc::LstmGate>(g);
+      const auto gate = static_cast<issmpc::LstmGate>(g);
       for (int j = 0; j < n; ++j) {
         const int row = g * n + j, res = row;  // row in the stacked weights; residual index
         const double rho = model_.Wg(gate).row(j).cwiseAbs().sum() * u_max_ + model_.Ug(gate).row(j).cwiseAbs().sum() +
@@ -423,7 +423,7 @@ class BoundResiduals final : public ceres::CostFunction {
   /// Slacks that make every bound residual zero, tightly: t_g = s_g, m_g = ‖U_g‖.
   static void TightSlacks(const LstmModel& m, double u_max, double* z) {
     for (int g = 0; g < 4; ++g) {
-      const issmpc::LstmGate gate = static_cast<issmpc::LstmGate>(g);
+      const auto gate = static_cast<issmpc::LstmGate>(g);
       z[g] = issmpc::GateInfNorm(m, gate, u_max);
       z[4 + g] = Eigen::JacobiSVD<Eigen::MatrixXd>(m.Ug(gate)).singularValues()[0];
     }
@@ -541,10 +541,10 @@ class FullLoss final : public ceres::FirstOrderFunction {
 // iterate is this phase's iteration 0 (then not reported twice).
 class Reporter final : public ceres::IterationCallback {
  public:
-  Reporter(const TrainingProblem& problem, const LstmModel& shape, const double* theta, int restart,
+  Reporter(const TrainingProblem& problem, LstmModel shape, const double* theta, int restart,
            TrainingMonitor* monitor, int patience, const FullLoss* cache, int iteration_offset)
       : problem_(problem),
-        model_(shape),
+        model_(std::move(shape)),
         theta_(theta),
         restart_(restart),
         monitor_(monitor),
