@@ -47,7 +47,7 @@ std::string Lower(std::string s) {
 std::string FormatDouble(double v) {
   char buf[64];
   const auto r = std::to_chars(buf, buf + sizeof(buf), v);
-  return std::string(buf, r.ptr);
+  return {buf, r.ptr};
 }
 
 void AppendDouble(std::string* out, double v) {

@@ -30,7 +30,7 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
     const YAML::Node v = it->second;
     const std::string where = MarkText(file, k.Mark());
     if (!k.IsScalar()) throw InputError(where + ": keys must be plain names");
-    const std::string key = k.Scalar();
+    const std::string& key = k.Scalar();  // k (a copy) outlives it
     if (key.empty() || key.find('.') != std::string::npos) {
       throw InputError(where + ": key '" + key + "' is not a valid name (use nested mappings, not dots)");
     }

@@ -20,6 +20,7 @@ constexpr std::uint64_t kDatasetStream = 0x10000;
 
 std::vector<double> Broadcast(const std::vector<double>& v, int n) {
   if (static_cast<int>(v.size()) == n) return v;
+  // NOLINTNEXTLINE(modernize-return-braced-init-list): {n, v} would be a list of two elements.
   return std::vector<double>(static_cast<std::size_t>(n), v.empty() ? 0.0 : v[0]);
 }
 
