@@ -106,8 +106,10 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int n
   }
   const int n_seg = static_cast<int>(sp.size()) / ny;
   s.loop.setpoints.resize(n_seg, ny);
+  const auto ny_size = static_cast<std::size_t>(ny);
   for (int i = 0; i < n_seg; ++i)
-    for (int j = 0; j < ny; ++j) s.loop.setpoints(i, j) = sp[static_cast<std::size_t>(i) * static_cast<std::size_t>(ny) + static_cast<std::size_t>(j)];
+    for (int j = 0; j < ny; ++j)
+      s.loop.setpoints(i, j) = sp[static_cast<std::size_t>(i) * ny_size + static_cast<std::size_t>(j)];
   s.loop.sample_time_s = v.GetDouble("plant.sample_time_s");
   s.loop.start_time_s = v.GetDouble("control.start_time_s");
   s.loop.hold_times_s = Expand(sc, "control.hold_time_s", n_seg, true);
