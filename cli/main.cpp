@@ -244,9 +244,8 @@ int CmdCertify(const std::string& path, bool json) {
   return kExitOk;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+// The whole command line, run by main() below.
+int RunCli(int argc, char** argv) {
   CLI::App app{"issmpc " ISSMPC_VERSION_STRING
                ": learning-based MPC with stability-certified LSTM networks (Terzi, Bonassi, Farina, Scattolini)"};
   app.require_subcommand(1);
@@ -405,4 +404,17 @@ int main(int argc, char** argv) {
     return kExitFailed;
   }
   return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Building the command-line parser can throw too (std::bad_alloc, CLI::ConstructionError), before
+  // RunCli's own handlers are in place: no exception leaves the program uncaught.
+  try {
+    return RunCli(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "issmpc: failed: " << e.what() << "\n";
+    return kExitFailed;
+  }
 }
