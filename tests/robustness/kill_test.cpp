@@ -97,7 +97,7 @@ TEST(Kill, KilledRunsNeverLookCompleteAndAreListedAndCleaned) {
   const pid_t full =
       Spawn({"run", scenario, "--results", results, "--run-id", "full", "--quiet", "--jobs", "2"}, dir + "/full.log");
   const Ended full_end = Wait(full);
-  const double T = std::chrono::duration<double>(Clock::now() - t0).count();
+  double T = std::chrono::duration<double>(Clock::now() - t0).count();
   ASSERT_FALSE(full_end.killed);
   ASSERT_EQ(full_end.status, 0) << ReadFile(dir + "/full.log");
   ASSERT_TRUE(fs::exists(results + "/kill/full/summary.json"));
@@ -109,18 +109,27 @@ TEST(Kill, KilledRunsNeverLookCompleteAndAreListedAndCleaned) {
   // (up to 0.85: a later run may be faster than the measured one, and at least 8 must be killed).
   for (int i = 0; i < 7; ++i) fractions.push_back(rng.Uniform(0.05, 0.85));
   for (double f : {0.95, 0.99}) fractions.push_back(f);
+  // The measured T may be inflated by a load that has gone since (other tests starting beside this
+  // one): a run that finished before a kill meant for its first 85 % shows T was too long, so T is
+  // lowered below that moment and the kill is tried again (up to 3 times) with a new run.
   std::set<std::string> killed_ids, finished_ids;
+  int next_id = 0;
   for (std::size_t i = 0; i < fractions.size(); ++i) {
-    const std::string id = "k" + std::to_string(i);
-    const pid_t pid = Spawn({"run", scenario, "--results", results, "--run-id", id, "--quiet", "--jobs", "2"},
-                            dir + "/" + id + ".log");
-    std::this_thread::sleep_for(std::chrono::duration<double>(fractions[i] * T));
-    ::kill(pid, SIGKILL);
-    const Ended e = Wait(pid);
-    (e.killed ? killed_ids : finished_ids).insert(id);
-    if (!e.killed) EXPECT_EQ(e.status, 0) << id << ": " << ReadFile(dir + "/" + id + ".log");
-    std::printf("  %s: kill at %.2f s (%.0f %% of a run): %s\n", id.c_str(), fractions[i] * T, 100 * fractions[i],
-                e.killed ? "killed" : "had finished");
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      const std::string id = "k" + std::to_string(next_id++);
+      const pid_t pid = Spawn({"run", scenario, "--results", results, "--run-id", id, "--quiet", "--jobs", "2"},
+                              dir + "/" + id + ".log");
+      const double at_s = fractions[i] * T;
+      std::this_thread::sleep_for(std::chrono::duration<double>(at_s));
+      ::kill(pid, SIGKILL);
+      const Ended e = Wait(pid);
+      (e.killed ? killed_ids : finished_ids).insert(id);
+      if (!e.killed) EXPECT_EQ(e.status, 0) << id << ": " << ReadFile(dir + "/" + id + ".log");
+      std::printf("  %s: kill at %.2f s (%.0f %% of a run): %s\n", id.c_str(), at_s, 100 * fractions[i],
+                  e.killed ? "killed" : "had finished");
+      if (e.killed || fractions[i] > 0.85) break;
+      T = 0.9 * at_s;  // the run took less than at_s
+    }
   }
   ASSERT_GE(killed_ids.size(), 8u) << "the kills came too late: the runs had finished";
 

@@ -111,4 +111,4 @@ class PluginRegistry {
 #define ISSMPC_PLUGIN_ENTRY(registrar)                                                         \
   ISSMPC_PLUGIN_EXPORT int issmpc_plugin_abi_version() { return ISSMPC_PLUGIN_ABI_VERSION; }   \
   ISSMPC_PLUGIN_EXPORT const char* issmpc_plugin_framework_version() { return ISSMPC_VERSION_STRING; } \
-  ISSMPC_PLUGIN_EXPORT void issmpc_register_plugins(::issmpc::Registrar& registrar)
+  ISSMPC_PLUGIN_EXPORT void issmpc_register_plugins(::issmpc::Registrar& registrar)  // NOLINT(bugprone-macro-parentheses): a parameter name, not an expression
