@@ -102,7 +102,10 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
     if (exact_hessian_) {
       nlp.Hessian(z_.data(), H_.data());  // row-major = column-major for a symmetric matrix
     } else {
-      H_.noalias() = 2.0 * J_.transpose() * J_;
+      // 2JᵀJ as a symmetric rank update: half the flops of the product; only the lower triangle is
+      // filled, which is all that Direction() and the Cholesky factorisation read.
+      H_.setZero();
+      H_.selfadjointView<Eigen::Lower>().rankUpdate(J_.transpose(), 2.0);
     }
   }
 
