@@ -87,7 +87,10 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
     J_trial_.resize(m, n);
     H_.resize(n, n);
     reduced_.resize(n, n);
-    llt_ = Eigen::LLT<Eigen::MatrixXd>(n);
+    // Sizes the factor's storage (and sets its status: copying an LLT(n), whose status is not yet
+    // set, is undefined behaviour that UBSan reports).
+    reduced_.setIdentity();
+    llt_.compute(reduced_);
     active_.assign(static_cast<std::size_t>(n), 0);
   }
 
