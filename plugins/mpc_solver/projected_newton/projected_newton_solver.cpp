@@ -18,7 +18,8 @@
 //
 // Stopping (`tolerance` of the scenario's mpc section, τ): solved when the projected gradient
 // ‖z − P(z − ∇f)‖∞ ≤ τ (1 + |f|), or when a full step (α = 1) lowered f by at most τ (1 + |f|) (the
-// relative function test of NLopt's ftol_rel and Ceres' function_tolerance).
+// relative function test of NLopt's ftol_rel and Ceres' function_tolerance); acceptable when a
+// backtracked step lowered f by at most that and the projected gradient is below √τ (1 + |f|).
 //
 // Cost per iteration with the Gauss–Newton Hessian: one Residuals call with the Jacobian (it yields
 // f, ∇f = 2Jᵀr and 2JᵀJ), plus one cost-only rollout per rejected trial step. Every work array is
@@ -257,10 +258,20 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
         why = "f or its gradient is not finite at an accepted point";
         break;
       }
-      if (full_step && f_previous - f <= tol * (1.0 + std::abs(f))) {
-        status = MpcSolveStatus::kSolved;
-        why = "relative decrease of a full step below tolerance";
-        break;
+      if (f_previous - f <= tol * (1.0 + std::abs(f))) {
+        if (full_step) {
+          status = MpcSolveStatus::kSolved;
+          why = "relative decrease of a full step below tolerance";
+          break;
+        }
+        // A backtracked step that no longer lowers f: near a weakly active bound (an input next to
+        // its bound with a vanishing multiplier) the ε-active set can change from step to step and
+        // the iterates creep. Accept when the projected gradient is below sqrt(τ)(1 + |f|).
+        if (pg_inf <= std::sqrt(tol) * (1.0 + std::abs(f))) {
+          status = MpcSolveStatus::kAcceptable;
+          why = "stalled (relative decrease below tolerance) with the projected gradient below sqrt(tolerance)";
+          break;
+        }
       }
     }
     result->z = z_;
