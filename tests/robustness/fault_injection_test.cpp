@@ -222,8 +222,12 @@ TEST(SolverFaults, FaultFreeRunTracksThePaperSetpoints) {
   REQUIRE_PLUGINS();
   // With Ipopt built, its pair runs alongside (same noise) as the reference MPC solution.
   const bool ipopt = Registry().Has(PluginCategory::kMpcSolver, "ipopt");
-  const LoopRun r =
-      ipopt ? RunPaperLoop("free-ipopt", {"control.pairs=[lstm_observer/fault, lstm_observer/ipopt]"}) : FaultFree();
+  // (A 5 s solve budget here: the fault-free run injects nothing slow, and under a sanitizer build on a
+  // loaded machine an Ipopt solve can exceed the scenario's 0.1 s, which would make the reference
+  // fall back and differ.)
+  const LoopRun r = ipopt ? RunPaperLoop("free-ipopt", {"control.pairs=[lstm_observer/fault, lstm_observer/ipopt]",
+                                                        "mpc.max_solve_time_s=5"})
+                          : FaultFree();
   ASSERT_EQ(r.outcome.status, RunStatus::kSucceeded) << r.outcome.message;
   const nlohmann::json& p = Pair(r, "lstm_observer/fault");
   EXPECT_TRUE(p["complete"].get<bool>());
