@@ -1,22 +1,89 @@
-# The framework library: public headers in include/issmpc, implementation in src/.
-configure_file(include/issmpc/version.h.in ${PROJECT_BINARY_DIR}/generated/issmpc/version.h @ONLY)
-file(GLOB ISSMPC_FRAMEWORK_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(issmpc SHARED ${ISSMPC_FRAMEWORK_SOURCES})
+# The framework: one shared library, libissmpc.so, built from seven layers. Each layer is an object
+# library with its own public headers (include/<layer>/issmpc/*.h, spelled "issmpc/<name>.h") and
+# sources (src/<layer>/); it sees its own headers and those of the layers below it, never those
+# above, so an include that climbs a layer fails to build (tests/layers_test.cmake proves it).
+# docs/architecture.md draws the same layers.
+#
+#   core      error, options, plugin registry, rng, parallel, files, plots, text formatting
+#   data      the plant seam, sampled simulation, signals, data sets and their .mat/CSV files
+#   model     the LSTM, its certificate, its file format, the training problem and trainer seam
+#   control   the observer seam, the MPC problem, solver seam and controller, the closed loop
+#   scenario  the scenario file: YAML → typed, checked Scenario
+#   stages    dataset → identification → mismatch → control, on one run folder
+#   run       the runner, sweeps and run folders (markers, listing, cleaning)
+set(ISSMPC_LAYERS core data model control scenario stages run)
+set(ISSMPC_LAYERS ${ISSMPC_LAYERS} PARENT_SCOPE)
+
+configure_file(include/core/issmpc/version.h.in ${PROJECT_BINARY_DIR}/generated/issmpc/version.h @ONLY)
+
+# Third-party libraries each layer uses privately (Eigen is public everywhere: it is the vocabulary
+# of the numerical interfaces).
+set(ISSMPC_LAYER_DEPS_core ${CMAKE_DL_LIBS} pthread)
+set(ISSMPC_LAYER_DEPS_data PkgConfig::MATIO)
+set(ISSMPC_LAYER_DEPS_model nlohmann_json::nlohmann_json)
+set(ISSMPC_LAYER_DEPS_control)
+set(ISSMPC_LAYER_DEPS_scenario yaml-cpp)
+set(ISSMPC_LAYER_DEPS_stages nlohmann_json::nlohmann_json)
+set(ISSMPC_LAYER_DEPS_run nlohmann_json::nlohmann_json yaml-cpp)
+
+add_library(issmpc SHARED)
 add_library(issmpc::issmpc ALIAS issmpc)
+set(below "")
+foreach(layer ${ISSMPC_LAYERS})
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${layer}/*.cpp)
+  add_library(issmpc_${layer} OBJECT ${sources})
+  target_include_directories(issmpc_${layer}
+    PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include/${layer}>
+    PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/${layer})
+  # The layer below, and through it every lower one (include paths only: the objects all go into
+  # libissmpc.so below).
+  if(below)
+    target_link_libraries(issmpc_${layer} PUBLIC issmpc_${below})
+  else()
+    target_include_directories(issmpc_${layer} PUBLIC $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>)
+    target_link_libraries(issmpc_${layer} PUBLIC Eigen3::Eigen)
+  endif()
+  target_link_libraries(issmpc_${layer} PRIVATE ${ISSMPC_LAYER_DEPS_${layer}})
+  target_compile_options(issmpc_${layer} PRIVATE -Wall -Wextra)
+  target_sources(issmpc PRIVATE $<TARGET_OBJECTS:issmpc_${layer}>)
+  target_include_directories(issmpc PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include/${layer}>)
+  install(DIRECTORY include/${layer}/issmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+  set(below ${layer})
+endforeach()
+# The stages' internal header (run_context.h) is seen by the runner above them, never installed.
+target_include_directories(issmpc_run PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/stages)
+target_compile_definitions(issmpc_core PRIVATE ISSMPC_PLUGIN_SUBDIR="${ISSMPC_PLUGIN_SUBDIR}")
+
 target_include_directories(issmpc PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(issmpc PUBLIC Eigen3::Eigen
-  PRIVATE yaml-cpp nlohmann_json::nlohmann_json PkgConfig::MATIO ${CMAKE_DL_LIBS} pthread)
-target_compile_definitions(issmpc PRIVATE
-  ISSMPC_PLUGIN_SUBDIR="${ISSMPC_PLUGIN_SUBDIR}")
-target_compile_options(issmpc PRIVATE -Wall -Wextra)
+set(all_deps "")
+foreach(layer ${ISSMPC_LAYERS})
+  list(APPEND all_deps ${ISSMPC_LAYER_DEPS_${layer}})
+endforeach()
+list(REMOVE_DUPLICATES all_deps)
+target_link_libraries(issmpc PUBLIC Eigen3::Eigen PRIVATE ${all_deps})
 set_target_properties(issmpc PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${ISSMPC_PLUGIN_ABI_VERSION})
 
 install(TARGETS issmpc EXPORT issmpcTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(DIRECTORY include/issmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
 install(FILES ${PROJECT_BINARY_DIR}/generated/issmpc/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/issmpc)
+
+# Every public header compiles on its own with only its layer's include path (and the layers below):
+# a header that includes one from a higher layer fails here, even if no source of its layer uses it.
+if(ISSMPC_BUILD_TESTS)
+  foreach(layer ${ISSMPC_LAYERS})
+    file(GLOB headers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/include/${layer}/issmpc/*.h)
+    set(checks "")
+    foreach(h ${headers})
+      get_filename_component(name ${h} NAME_WE)
+      set(check ${CMAKE_CURRENT_BINARY_DIR}/header_check/${layer}/${name}.cpp)
+      file(CONFIGURE OUTPUT ${check} CONTENT "#include \"issmpc/${name}.h\"  // compiles alone in layer ${layer}\n")
+      list(APPEND checks ${check})
+    endforeach()
+    add_library(issmpc_${layer}_header_check OBJECT ${checks})
+    target_link_libraries(issmpc_${layer}_header_check PRIVATE issmpc_${layer})
+  endforeach()
+endif()

@@ -14,7 +14,7 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
-#include "issmpc/runner.h"
+#include "issmpc/run_options.h"
 #include "issmpc/scenario.h"
 
 namespace issmpc::internal {

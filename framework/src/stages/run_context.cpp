@@ -1,0 +1,85 @@
+// What the stages of one run share (run_context.h): the run folder, its log, the summary.
+#include "run_context.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <iostream>
+
+#include "issmpc/files.h"
+#include "issmpc/parallel.h"
+
+namespace issmpc {
+namespace fs = std::filesystem;
+
+namespace internal {
+
+Progress::Progress(std::string label, int total, bool enabled)
+    : label_(std::move(label)),
+      total_(total),
+      enabled_(enabled && ::isatty(2)),
+      start_(std::chrono::steady_clock::now()) {}
+Progress::~Progress() { Finish(); }
+void Progress::Tick(int done) {
+  if (!enabled_) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  std::fprintf(stderr, "\r[%s] %d/%d  %.1f s", label_.c_str(), done, total_, s);
+  std::fflush(stderr);
+}
+void Progress::Finish() {
+  if (!enabled_ || finished_) return;
+  finished_ = true;
+  std::fprintf(stderr, "\r\033[K");
+  std::fflush(stderr);
+}
+
+RunContext::RunContext(const Scenario& sc, const PluginRegistry& reg, const RunOptions& opt, std::string d)
+    : scenario(sc),
+      registry(reg),
+      options(opt),
+      dir(std::move(d)),
+      summary(nlohmann::json::object()),
+      timing(nlohmann::json::object()) {
+  log_.open(Path("run.log"), std::ios::app);
+}
+
+std::string RunContext::Path(const std::string& relative) const {
+  const fs::path p = fs::path(dir) / relative;
+  MakeDirectories(p.parent_path().string());
+  return p.string();
+}
+
+void RunContext::Log(const std::string& line) {
+  std::lock_guard<std::mutex> lock(log_mu_);
+  const std::time_t now = std::time(nullptr);
+  char stamp[32];
+  std::strftime(stamp, sizeof(stamp), "%H:%M:%S", std::gmtime(&now));
+  log_ << stamp << "  " << line << std::endl;
+  if (!options.quiet) std::cerr << line << std::endl;
+}
+
+bool RunContext::progress_enabled() const { return !options.quiet; }
+int RunContext::jobs() const { return ResolveJobs(options.jobs); }
+
+std::unique_ptr<Plant> RunContext::MakePlant() const {
+  return registry.Create<Plant>(scenario.plugin_name("plant"), scenario.plugin_options("plant"));
+}
+
+std::string Num(double v, int significant) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.*g", significant, v);
+  return buf;
+}
+
+nlohmann::json ToJson(const Eigen::VectorXd& v) {
+  nlohmann::json j = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) j.push_back(v[i]);
+  return j;
+}
+
+}  // namespace internal
+
+}  // namespace issmpc
