@@ -229,7 +229,7 @@ int CmdCertify(const std::string& path, bool json) {
   const auto& b = c.bounds;
   std::printf("certificate of %s (n_x = %d, n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(), f.model.nx(),
               f.model.nu(), f.model.ny(), c.u_max);
-  std::printf("  bounds (eqs. model:bound:*, ERRATA 7):\n");
+  std::printf("  bounds (eqs. model:bound:*, docs/paper-notes.md#sigma-bar-norms):\n");
   std::printf("    sigma_g^f = %.4f   sigma_g^i = %.4f   sigma_g^o = %.4f   sigma_c^c = %.4f   sigma_c^x = %.4f\n",
               b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, c.sigma_c_x);
   std::printf("    ||U_f|| = %.4f   ||U_i|| = %.4f   ||U_o|| = %.4f   ||U_c|| = %.4f\n", b.norm_U_f, b.norm_U_i,

@@ -1,6 +1,6 @@
 # The same model trained on the authors' external data set ../shared/data/Dataset_6000.mat
 # (its own train / validation / test splits: 6000 / 2500 / 2500 samples). Run from the project root.
-# For scale (issue 3): the Hall–Seborg plant itself, replayed on this input, scores about 93.6 % FIT.
+# For scale (docs/paper-notes.md#fit-target): the Hall–Seborg plant itself, replayed on this input, scores about 93.6 % FIT.
 name: dataset_6000_identification
 description: LSTM n_x = 7 trained on Dataset_6000.mat, certified, FIT on its test split
 seed: 1

@@ -1,6 +1,6 @@
 # Identification as in the paper (Sections "LSTM networks" and "Identification"):
 # the paper's data set (see ph_dataset.yaml), an n_x = 7 LSTM trained with the paper's loss
-# (MSE + δISS penalty, ρ⁺ = 4e-3, ρ⁻ = 2e-5, ERRATA.md item 9 with clearance ε = 0.05),
+# (MSE + δISS penalty, ρ⁺ = 4e-3, ρ⁻ = 2e-5, docs/paper-notes.md#loss-sign with clearance ε = 0.05),
 # certified by Props. 1–2, FIT on the test experiment (eq. example:fit) from a random initial state,
 # and the model–plant mismatch bound ρ_w by the scenario approach (ε = 0.01, β = 1e-6, K = 2964).
 # Swap the trainer with --set trainer.name=rmsprop (the paper's algorithm).

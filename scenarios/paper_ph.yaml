@@ -1,7 +1,7 @@
 # The paper's whole pipeline (the main job of `scripts/run`): the pH data set, LSTM training with the
 # δISS penalty (ceres), the certificate, test FIT (Fig. 3), the mismatch bound ρ_w, and the closed
 # loop of Figs. 4–5: the paper's observer and MPC (N = 10, Q = I, R = 5, on at 500 s, set-points
-# 7, 8, 6.5, 6, 7.5 pH for 1000 s each; ERRATA.md item 13) with three NLP solvers side by side, and
+# 7, 8, 6.5, 6, 7.5 pH for 1000 s each; docs/paper-notes.md#mpc-paper-test) with three NLP solvers side by side, and
 # the EKF and the open-loop observer with Ipopt, all on the same measurement noise.
 # Reuse a trained model instead of retraining with
 #   --set identification.model_file=results/paper_ph/<run id>/model.json

@@ -1,4 +1,4 @@
-# The paper's identification data set (Section "Identification", ERRATA.md items 4-6):
+# The paper's identification data set (Section "Identification"; docs/paper-notes.md#noise-variance, docs/paper-notes.md#mprs-holds):
 # 15 training, 4 validation and 1 test experiment of 2000 samples at Ts = 10 s, MPRS excitation of
 # q3 in [12.5, 17] mL/s with holds of 30-100 samples, Gaussian noise of std 0.02 on the recorded
 # input and on the measured pH, each experiment from the steady state of a random input.

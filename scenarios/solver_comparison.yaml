@@ -1,6 +1,6 @@
 # The paper's closed loop (as scenarios/paper_ph.yaml: N = 10, Q = I, R = 5, controller on at 500 s,
-# set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each; ERRATA.md item 13) solved by four NLP solvers (the issue asks
-# for ipopt, nlopt (SLSQP) and ceres; projected_newton is this project's own bound-constrained Newton),
+# set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each; docs/paper-notes.md#mpc-paper-test) solved by four NLP solvers (the
+# wrapped libraries ipopt, nlopt (SLSQP) and ceres; projected_newton is this project's own bound-constrained Newton),
 # swept over 10 seeds of measurement noise and the horizon N ∈ {5, 10, 20}: 30 cases, one trained
 # model (scenarios/models/ph_lstm_nx7.json, see the README there). The four solvers run as four
 # control.pairs of each case, so they see the same noise realisation and are compared within one

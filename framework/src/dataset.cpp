@@ -153,7 +153,7 @@ void Dataset::FitNormalization(const Eigen::VectorXd& u_min, const Eigen::Vector
                        "] is not a finite interval with max > min");
     }
   }
-  // ERRATA.md item 4: y is scaled by the measured training output only, so validation and test data
+  // docs/paper-notes.md#normalisation: y is scaled by the measured training output only, so validation and test data
   // never leak into the model's normalisation.
   Eigen::VectorXd y_lo = Eigen::VectorXd::Constant(num_outputs(), std::numeric_limits<double>::infinity());
   Eigen::VectorXd y_hi = -y_lo;

@@ -1,6 +1,6 @@
 // MPC design quantities (mpc.h): the settings' defaults and checks, the LSTM's equilibria (paper,
-// Section "Model Predictive Control design", text before Fig. 4; ERRATA.md item 13) and the terminal
-// weight P of eq. (mpc:P_matrix) (ERRATA.md item 12). MpcProblem is in mpc_problem.cpp, the
+// Section "Model Predictive Control design", text before Fig. 4; docs/paper-notes.md#mpc-paper-test) and the terminal
+// weight P of eq. (mpc:P_matrix) (docs/paper-notes.md#terminal-weight). MpcProblem is in mpc_problem.cpp, the
 // controller in mpc_controller.cpp, the solver seam in mpc_solver.cpp.
 #include "issmpc/mpc.h"
 
@@ -151,7 +151,7 @@ LstmEquilibrium ScalarEquilibrium(const LstmModel& m, double y_bar, double lo, d
     if (hs[k] == 0) return MakeEquilibrium(u, p);
   }
   // Of the brackets, the one nearest the middle of the input range (a non-monotone model may reach
-  // ȳ at several ū; the paper does not choose, the middle keeps the most room for control).
+  // ȳ at several ū; the paper does not choose, the middle keeps the most room for control: docs/paper-notes.md#equilibrium).
   int best = -1;
   const double mid = 0.5 * (lo + hi);
   for (int k = 0; k + 1 < kGrid; ++k) {
@@ -322,7 +322,7 @@ LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd
   return VectorEquilibrium(model, y_bar, u_min, u_max);
 }
 
-// Why a diagonal P (ERRATA.md item 12). The terminal cost is ‖Δ‖²_P with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ
+// Why a diagonal P (docs/paper-notes.md#delta-nonsmooth). The terminal cost is ‖Δ‖²_P with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ
 // (eq. delta_X); the 2-norms are not differentiable where x = x̄ or ξ = ξ̄, which is exactly where a
 // converging MPC drives the prediction. With P = diag(p₁, p₂),
 //   ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²

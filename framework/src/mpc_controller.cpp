@@ -1,6 +1,6 @@
 // MpcController (mpc.h): the receding-horizon law of eq. (mpc:receiding), u(k) = u(k|k), on the
 // MpcProblem of eqs. (mpc:fist_mpc)–(mpc:costfunction) with the terminal weight of eq.
-// (mpc:P_matrix) (q = λ_max(Q), ERRATA.md item 12). Each step warm-starts the solver from the
+// (mpc:P_matrix) (q = λ_max(Q), docs/paper-notes.md#terminal-weight). Each step warm-starts the solver from the
 // previous plan shifted by one move, and never aborts on a solver failure: it applies the next move
 // of the previous plan (the same shifted plan, whose cost the stability argument bounds) and says so.
 #include <Eigen/Eigenvalues>
@@ -35,7 +35,7 @@ MpcController::MpcController(const LstmModel& model, const LstmCertificate& cert
   if (!error.empty()) throw InputError(error);
   const std::string budget_error = budget.Validate();
   if (!budget_error.empty()) throw InputError("mpc solver budget: " + budget_error);
-  // q = λ_max(Q), the paper's ρ(Q) (ERRATA.md item 12). Throws when ρ(A_δ) ≥ 1: not δISS.
+  // q = λ_max(Q), the paper's ρ(Q) (docs/paper-notes.md#terminal-weight). Throws when ρ(A_δ) ≥ 1: not δISS.
   const double q =
       Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(settings.Q, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
   m.terminal = ComputeTerminalWeight(certificate.A_delta, q);

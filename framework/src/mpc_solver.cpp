@@ -1,5 +1,5 @@
 // The `mpc_solver` seam (mpc.h): MpcSolver::Solve, the budget check, the status names and the
-// Gauss–Newton Hessian every MpcNlp gets for free. Shaped like Drake's SolverInterface (STYLE.md):
+// Gauss–Newton Hessian every MpcNlp gets for free. Shaped like Drake's SolverInterface (docs/architecture.md, "The seam"):
 // the non-virtual entry validates, projects the warm start, counts and times, and turns every
 // solver outcome into a status value; plugins implement only DoSolve.
 #include <Eigen/Core>

@@ -90,7 +90,7 @@ void ValidateControlStage(const Scenario& scenario, const PluginRegistry& regist
                           const std::optional<LstmModelFile>& model);
 void RunControlStage(RunContext& ctx);
 
-/// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (ERRATA.md item 14).
+/// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (docs/paper-notes.md#scenario-count).
 long long ScenarioCount(double epsilon, double beta);
 
 /// A double for messages and logs: %.4g-style ("10", "0.0525", "96.52").

@@ -17,8 +17,8 @@ const ScenarioSchema& GetScenarioSchema() {
     // ---- plant ------------------------------------------------------------------------------------
     k.push_back(S::String("plant.name", "ph_reactor", "Plant plugin (see `issmpc plugins`)."));
     k.push_back(S::Double("plant.sample_time_s", 10.0, "Sampling time Ts in seconds; inputs are held constant over each sample (zero-order hold). Paper: 10 s.", 0.0, 1.0e6, true));
-    k.push_back(S::DoubleList("plant.input_noise_std", {0.02}, "Std of the Gaussian noise added to the recorded input, physical units, one per input or one for all (ERRATA.md item 5: 0.02).", 0.0));
-    k.push_back(S::DoubleList("plant.output_noise_std", {0.02}, "Std of the Gaussian noise added to the measured output, physical units, one per output or one for all (ERRATA.md item 5: 0.02 pH).", 0.0));
+    k.push_back(S::DoubleList("plant.input_noise_std", {0.02}, "Std of the Gaussian noise added to the recorded input, physical units, one per input or one for all (docs/paper-notes.md#noise-variance: 0.02).", 0.0));
+    k.push_back(S::DoubleList("plant.output_noise_std", {0.02}, "Std of the Gaussian noise added to the measured output, physical units, one per output or one for all (docs/paper-notes.md#noise-variance: 0.02 pH).", 0.0));
     s.plugin_sections.push_back({"plant", PluginCategory::kPlant, "ph_reactor", {}});
     // ---- dataset ----------------------------------------------------------------------------------
     k.push_back(S::String("dataset.source", "generate", "'generate': excite the plant and record; 'file': load a .mat or .csv data set (e.g. a previous run's dataset.mat).", {"generate", "file"}));
@@ -28,8 +28,8 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("dataset.test_experiments", 1, "Number of test experiments (paper: 1).", 1, 10000));
     k.push_back(S::Int("dataset.samples_per_experiment", 2000, "Samples N_s per experiment (paper: 2000).", 2, 10000000));
     k.push_back(S::String("dataset.excitation", "mprs", "Input signal: 'mprs' multilevel pseudo-random signal; 'steps' a random level every hold_max_samples; 'constant' the middle of the range.", {"mprs", "steps", "constant"}));
-    k.push_back(S::Int("dataset.hold_min_samples", 30, "MPRS: shortest hold of a level, samples (ERRATA.md item 5: 30).", 1, 1e9));
-    k.push_back(S::Int("dataset.hold_max_samples", 100, "MPRS: longest hold of a level, samples (ERRATA.md item 5: 100).", 1, 1e9));
+    k.push_back(S::Int("dataset.hold_min_samples", 30, "MPRS: shortest hold of a level, samples (docs/paper-notes.md#mprs-holds: 30).", 1, 1e9));
+    k.push_back(S::Int("dataset.hold_max_samples", 100, "MPRS: longest hold of a level, samples (docs/paper-notes.md#mprs-holds: 100).", 1, 1e9));
     k.push_back(S::DoubleList("dataset.input_min", {}, "Lowest excitation level per input, physical units; empty: the plant's input range."));
     k.push_back(S::DoubleList("dataset.input_max", {}, "Highest excitation level per input, physical units; empty: the plant's input range."));
     k.push_back(S::String("dataset.initial_state", "random_steady_state", "Initial state of each experiment: 'random_steady_state' (steady state of a uniformly drawn input, as the paper) or 'first_input_steady_state'.", {"random_steady_state", "first_input_steady_state"}));
@@ -40,9 +40,9 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::String("identification.model_file", "", "Load a trained model (issmpc-lstm JSON, e.g. a previous run's model.json) instead of training; empty: train."));
     k.push_back(S::Int("identification.nx", 7, "LSTM size n_x (paper: 7).", 1, 256));
     k.push_back(S::Int("identification.washout_steps", 50, "Initial samples of each experiment left out of the MSE and of FIT (the initial state is forgotten).", 0, 1e9));
-    k.push_back(S::Double("identification.rho_plus", 4e-3, "ρ⁺: weight of a violated δISS residual in the loss (paper: 4e-3; ERRATA.md item 9).", 0.0));
-    k.push_back(S::Double("identification.rho_minus", 2e-5, "ρ⁻: weight of an over-fulfilled δISS residual (paper: 2e-5; ERRATA.md item 9).", 0.0));
-    k.push_back(S::Double("identification.clearance", 0.05, "ε: the δISS penalty is minimal at r = −ε (ERRATA.md item 9; the paper's r1 = −0.049 fits 0.05).", 0.0, 1.0));
+    k.push_back(S::Double("identification.rho_plus", 4e-3, "ρ⁺: weight of a violated δISS residual in the loss (paper: 4e-3; docs/paper-notes.md#loss-sign).", 0.0));
+    k.push_back(S::Double("identification.rho_minus", 2e-5, "ρ⁻: weight of an over-fulfilled δISS residual (paper: 2e-5; docs/paper-notes.md#loss-sign).", 0.0));
+    k.push_back(S::Double("identification.clearance", 0.05, "ε: the δISS penalty is minimal at r = −ε (docs/paper-notes.md#loss-sign; the paper's r1 = −0.049 fits 0.05).", 0.0, 1.0));
     k.push_back(S::Int("identification.max_iterations", 300, "Iterations (ceres) or epochs (rmsprop) per restart.", 1, 1e9));
     k.push_back(S::Double("identification.max_wall_time_s", 600, "Wall-clock budget of the whole training, seconds. A run that hits it is no longer reproducible bit for bit.", 0.0, 1e7, true));
     k.push_back(S::Int("identification.restarts", 1, "Independent initialisations; the best certified model on validation is kept.", 1, 1000));
@@ -52,7 +52,7 @@ const ScenarioSchema& GetScenarioSchema() {
     // ---- model–plant mismatch (Section "Model-plant mismatch and robustness") -------------------
     k.push_back(S::Double("mismatch.epsilon", 0.01, "ε of the scenario approach: P{‖w‖∞ > ρ_w} ≤ ε.", 0.0, 1.0, true));
     k.push_back(S::Double("mismatch.beta", 1e-6, "β: the bound holds with confidence 1 − β.", 0.0, 1.0, true));
-    k.push_back(S::Int("mismatch.scenarios", 0, "Number K of scenarios; 0: the smallest K ≥ (2/ε)(ln(1/β) + 1) (ERRATA.md item 14: 2964 for ε = 0.01, β = 1e-6).", 0, 1e8));
+    k.push_back(S::Int("mismatch.scenarios", 0, "Number K of scenarios; 0: the smallest K ≥ (2/ε)(ln(1/β) + 1) (docs/paper-notes.md#scenario-count: 2964 for ε = 0.01, β = 1e-6).", 0, 1e8));
     k.push_back(S::Int("mismatch.horizon_steps", 300, "Length τ of each scenario's input sequence, samples.", 2, 1e7));
     k.push_back(S::Int("mismatch.washout_steps", 50, "Initial samples of each scenario left out of ‖w‖∞: the LSTM starts from a random state of its invariant set and the plant from a random steady state, so the first samples measure the initial-state mismatch, not the model's.", 0, 1e9));
     k.push_back(S::Int("mismatch.hold_min_samples", 30, "MPRS shortest hold of the scenario inputs, samples.", 1, 1e9));
@@ -61,8 +61,8 @@ const ScenarioSchema& GetScenarioSchema() {
     // ---- control (Sections "Observer design", "Model Predictive Control design", "Control") ------
     k.push_back(S::StringList("control.pairs", {"lstm_observer/ipopt"}, "The (observer, MPC solver) pairs run side by side on the same plant, set-points and noise realisation, each 'observer/solver' by plugin name (see `issmpc plugins`); their options are under observers.<name> and mpc_solvers.<name>.", {}, 1));
     k.push_back(S::Double("control.start_time_s", 500, "The controller is switched on at this time; before it the plant gets control.initial_input and the observer runs (paper: 500 s).", 0.0, 1e9));
-    k.push_back(S::DoubleList("control.setpoints", {7, 8, 6.5, 6, 7.5}, "Output set-points ȳ, physical units, one segment each, in order (ERRATA.md item 13: 7, 8, 6.5, 6, 7.5 pH). Each must be reachable by the LSTM with the input in its bounds (the run stops before it starts otherwise, naming the reachable range)."));
-    k.push_back(S::DoubleList("control.hold_time_s", {1000}, "How long each set-point is held, s: one value for all or one per set-point (ERRATA.md item 13: 1000 s).", 0.0));
+    k.push_back(S::DoubleList("control.setpoints", {7, 8, 6.5, 6, 7.5}, "Output set-points ȳ, physical units, one segment each, in order (docs/paper-notes.md#mpc-paper-test: 7, 8, 6.5, 6, 7.5 pH). Each must be reachable by the LSTM with the input in its bounds (the run stops before it starts otherwise, naming the reachable range)."));
+    k.push_back(S::DoubleList("control.hold_time_s", {1000}, "How long each set-point is held, s: one value for all or one per set-point (docs/paper-notes.md#mpc-paper-test: 1000 s).", 0.0));
     k.push_back(S::DoubleList("control.initial_input", {}, "Input applied before start_time_s, physical units, one per input; the plant starts at its steady state. Empty: the middle of the plant's input range."));
     k.push_back(S::String("control.initial_estimate", "zero", "Observer's initial estimate χ̂(0): 'zero' (a wrong guess the observer must correct) or 'model_steady_state' (the LSTM's steady state under the initial input).", {"zero", "model_steady_state"}));
     k.push_back(S::Bool("control.noise", true, "Measured output with the plant's measurement noise (plant.output_noise_std); the same realisation for every pair."));

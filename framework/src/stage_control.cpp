@@ -1,9 +1,9 @@
-// Stage "control": the paper's closed-loop experiment (Section "Control", ERRATA.md item 13) for
+// Stage "control": the paper's closed-loop experiment (Section "Control", docs/paper-notes.md#mpc-paper-test) for
 // several (observer, MPC solver) pairs side by side on the same plant, set-points and measurement
 // noise, with the tracking, estimation and solve-time metrics of each and the figures of the paper's
 // Figs. 4–5.
 //
-// Faults (issue 6; closed_loop.h says what the loop does with each): every solver failure, fallback,
+// Faults (closed_loop.h says what the loop does with each): every solver failure, fallback,
 // observer failure and input replacement is counted per pair in summary.json
 // (closed_loop.pairs[i].failures, .fallbacks, .failures_by_status, .observer_failures,
 // .input_replacements; the first 20 events verbatim, events_total). A pair whose plant fails stops
@@ -218,7 +218,7 @@ void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, co
       sc.Fail("identification.model_file", "= " + sc.values().GetString("identification.model_file") +
                                                ": the model is not δISS (r1 = " + Num(cert.r1) + ", r2 = " +
                                                Num(cert.r2) +
-                                               "): the MPC's terminal weight (ERRATA.md item 12) and the observer "
+                                               "): the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer "
                                                "theory need ρ(A_δ) < 1; train it with the δISS penalty");
     }
     auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
@@ -236,7 +236,7 @@ void RunControlStage(RunContext& ctx) {
   const LstmCertificate cert = Certify(model, 1.0);
   if (!cert.delta_iss) {
     throw InputError("control: the model is not δISS (r1 = " + Num(cert.r1) + ", r2 = " + Num(cert.r2) +
-                     "): the MPC's terminal weight (ERRATA.md item 12) and the observer theory need ρ(A_δ) < 1");
+                     "): the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer theory need ρ(A_δ) < 1");
   }
   ControlSetup s = MakeSetup(sc, ctx.registry, model.nx());
   auto proto = ctx.MakePlant();

@@ -198,7 +198,7 @@ Dataset Generate(RunContext& ctx) {
   ds.train.assign(experiments.begin(), experiments.begin() + n_train);
   ds.validation.assign(experiments.begin() + n_train, experiments.begin() + n_train + n_val);
   ds.test.assign(experiments.begin() + n_train + n_val, experiments.end());
-  // ERRATA.md item 4: the input normalisation is the admissible range (q3 ∈ [12.5, 17] → [−1, 1]).
+  // docs/paper-notes.md#normalisation: the input normalisation is the admissible range (q3 ∈ [12.5, 17] → [−1, 1]).
   ds.FitNormalization(proto->info().input_min, proto->info().input_max);
   ds.Validate("generated data set");
   return ds;

@@ -38,7 +38,7 @@ struct FitResult {
   Eigen::MatrixXd y_model;  // physical units, first test experiment
 };
 
-// FIT of the free run over each experiment of a split, from a random state of the invariant set
+// FIT (docs/paper-notes.md#fit-definition) of the free run over each experiment of a split, from a random state of the invariant set
 // (x_j ∈ [−x̄, x̄], ξ_j ∈ (−1, 1)) or from zero; after the washout.
 FitResult Fit(const LstmModelFile& mf, const std::vector<Experiment>& exps, int washout, bool random_state,
               std::uint64_t seed, std::uint64_t stream) {

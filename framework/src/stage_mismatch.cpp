@@ -1,6 +1,6 @@
 // Stage "mismatch": a probabilistic bound ρ_w of the model–plant mismatch w = y_plant − y_LSTM by the
 // scenario approach (paper, Section "Model-plant mismatch and robustness", eqs.
-// (verification:scenario)–(verification:Nscen); ERRATA.md item 14).
+// (verification:scenario)–(verification:Nscen); docs/paper-notes.md#scenario-count, docs/paper-notes.md#mismatch-w).
 #include <algorithm>
 #include <atomic>
 #include <chrono>

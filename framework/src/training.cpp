@@ -118,7 +118,7 @@ double TrainingProblem::Penalty(const LstmModel& model, Eigen::VectorXd* gradien
                             gradient ? &g[1] : nullptr);
   if (r1_out) *r1_out = r[0];
   if (r2_out) *r2_out = r[1];
-  // ERRATA.md item 9: ρ⁺ max(r + ε, 0) − ρ⁻ min(r + ε, 0): steep while violated, a small pull back
+  // docs/paper-notes.md#loss-sign: ρ⁺ max(r + ε, 0) − ρ⁻ min(r + ε, 0): steep while violated, a small pull back
   // when over-fulfilled, minimum at r = −ε.
   double p = 0;
   if (gradient) gradient->setZero(model.num_params());
@@ -140,7 +140,7 @@ double TrainingProblem::SmoothedPenalty(const LstmModel& model, double smoothing
                                   gradient ? &g[1] : nullptr);
   if (r1_out) *r1_out = r[0];
   if (r2_out) *r2_out = r[1];
-  // ERRATA.md item 9 written as (ρ⁺ + ρ⁻)·max(s, 0) − ρ⁻·s, s = r + ε, with max(s, 0) replaced by its
+  // docs/paper-notes.md#loss-sign written as (ρ⁺ + ρ⁻)·max(s, 0) − ρ⁻·s, s = r + ε, with max(s, 0) replaced by its
   // smooth upper bound δ·softplus(s/δ) = δ·(max(s/δ, 0) + log(1 + exp(−|s|/δ))). Its minimum moves
   // from s = 0 to s = δ·log(ρ⁻/ρ⁺) < 0 (deeper inside the certified region).
   const double wsum = options_.rho_plus + options_.rho_minus;

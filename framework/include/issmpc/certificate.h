@@ -1,6 +1,6 @@
 #pragma once
-// ISS / δISS certificate of an LSTM from its weights (paper, Section "LSTM networks"; ERRATA.md
-// items 7–8). All quantities are for inputs bounded by u_max (= 1 after normalisation, eq.
+// ISS / δISS certificate of an LSTM from its weights (paper, Section "LSTM networks"; docs/paper-notes.md#sigma-bar-norms,
+// docs/paper-notes.md#test-vector). All quantities are for inputs bounded by u_max (= 1 after normalisation, eq.
 // (model:bound_u)).
 #include <Eigen/Core>
 
@@ -12,7 +12,7 @@ namespace issmpc {
 struct LstmBounds {
   double sigma_g_f = 0, sigma_g_i = 0, sigma_g_o = 0;  ///< σ̄_g^•, eqs. (model:bound:sigma_g_f)–(model:bound:sigma_g_o)
   double sigma_c_c = 0;                                ///< σ̄_c^c, eq. (model:bound:sigma_c_c)
-  double norm_U_f = 0, norm_U_i = 0, norm_U_o = 0, norm_U_c = 0;  ///< induced 2-norms ‖U_•‖ (ERRATA.md item 7)
+  double norm_U_f = 0, norm_U_i = 0, norm_U_o = 0, norm_U_c = 0;  ///< induced 2-norms ‖U_•‖ (docs/paper-notes.md#sigma-bar-norms)
   /// 1 − σ̄_g^f computed without cancellation as σ(−s_f) (σ̄_g^f rounds to 1 for s_f ≳ 37, which would
   /// make x_bound and r1 infinite for finite weights); < 0: use 1 − sigma_g_f (bounds given by hand).
   double one_minus_sigma_g_f = -1;
@@ -34,17 +34,17 @@ struct LstmCertificate {
   bool delta_iss = false;   ///< Prop 2: r1 < 0 and r2 < 0
 };
 
-/// ‖[W_• u_max, U_•, b_•]‖_∞ of one gate (largest row sum of absolute values, ERRATA.md item 7).
+/// ‖[W_• u_max, U_•, b_•]‖_∞ of one gate (largest row sum of absolute values, docs/paper-notes.md#sigma-bar-norms).
 double GateInfNorm(const LstmModel& model, LstmGate gate, double u_max);
 /// The bounds of a network.
 LstmBounds ComputeBounds(const LstmModel& model, double u_max = 1.0);
-/// Everything derived from the bounds (used directly by the ERRATA.md item 8 test vector).
+/// Everything derived from the bounds (used directly by the test vector of docs/paper-notes.md#test-vector).
 LstmCertificate CertifyBounds(const LstmBounds& bounds, double u_max = 1.0);
 /// Certificate of a network.
 LstmCertificate Certify(const LstmModel& model, double u_max = 1.0);
 
 /// r1, r2 and their (sub)gradients with respect to θ (LstmModel parameter layout), for the δISS
-/// penalty of the training loss (ERRATA.md item 9). At a tie between rows of the ∞-norm, or between
+/// penalty of the training loss (docs/paper-notes.md#loss-sign). At a tie between rows of the ∞-norm, or between
 /// singular values, one branch is taken: the gradient is then a subgradient.
 void DeltaIssResidualGradients(const LstmModel& model, double u_max, double* r1, double* r2, Eigen::VectorXd* grad_r1,
                                Eigen::VectorXd* grad_r2);

@@ -9,7 +9,7 @@
 //   χ̂(k+1) = observer(χ̂(k), u(k), y_m(k));   plant advances over [t, t + Ts] with u(k) held.
 // Inputs and outputs in the trace are physical; the observer and the MPC work normalised.
 //
-// Faults (issue 6) are events, never a crash and never a non-finite or out-of-range input:
+// Faults are events, never a crash and never a non-finite or out-of-range input:
 //   - solver: a solve that is not usable (failed, non-finite point, over its time budget, threw)
 //     → the controller applies the next move of its previous plan (MpcController, "fallback");
 //   - observer: an update that fails (the seam refuses a non-finite estimate and keeps χ̂(k)) →
@@ -38,7 +38,7 @@ struct ClosedLoopSettings {
   double sample_time_s = 10.0;     ///< Ts, > 0 (paper: 10 s)
   double start_time_s = 500.0;     ///< the controller is switched on at this time, ≥ 0 (paper: 500 s)
   Eigen::MatrixXd setpoints;       ///< one row per segment, n_y columns, physical units (paper: 7, 8, 6.5, 6, 7.5 pH)
-  Eigen::VectorXd hold_times_s;    ///< duration of each segment, s, > 0 (ERRATA.md item 13: 1000 s)
+  Eigen::VectorXd hold_times_s;    ///< duration of each segment, s, > 0 (docs/paper-notes.md#mpc-paper-test: 1000 s)
   Eigen::VectorXd initial_input;   ///< physical input applied before start_time_s
   double settling_band = 0.1;      ///< |y − ȳ| band of the settling time, output units, > 0
   double offset_window_s = 200.0;  ///< the steady-state offset is the mean of y − ȳ over the last window of a segment, s, > 0

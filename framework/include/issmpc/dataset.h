@@ -23,7 +23,7 @@ const char* ToString(Split split);   ///< "train", "validation", "test"
 const char* MatSuffix(Split split);
 
 /// Min–max normalisation to [−1, 1]: v_n = 2 (v − min) / (max − min) − 1, per channel.
-/// ERRATA.md item 4: the input uses the plant's admissible range (q3 ∈ [12.5, 17] → u ∈ [−1, 1]);
+/// docs/paper-notes.md#normalisation: the input uses the plant's admissible range (q3 ∈ [12.5, 17] → u ∈ [−1, 1]);
 /// the output uses the minimum and maximum of the measured training output.
 struct Normalization {
   Eigen::VectorXd u_min, u_max, y_min, y_max;

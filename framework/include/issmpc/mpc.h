@@ -1,17 +1,17 @@
 #pragma once
-// Model predictive control on the LSTM (paper, Section "Model Predictive Control design"; ERRATA.md
-// items 11–13) and the `mpc_solver` plugin category. Everything here is in the model's normalised
+// Model predictive control on the LSTM (paper, Section "Model Predictive Control design"; docs/paper-notes.md#mpc-prediction-indices
+// to docs/paper-notes.md#mpc-paper-test) and the `mpc_solver` plugin category. Everything here is in the model's normalised
 // units (u, y ∈ [−1, 1] over the admissible range); the closed loop converts.
 //
 //   min_U J(U) = Σ_{i=0}^{N−1} ( ‖χ(k+i) − χ̄‖²_Q + ‖u(k+i) − ū‖²_R ) + ‖Δ(k+N)‖²_P     eq. (mpc:costfunction)
-//   s.t. u_min ≤ u(k+i) ≤ u_max,  χ(k+i+1) = f(χ(k+i), u(k+i)),  χ(k) = χ̂(k)            eq. (mpc:fist_mpc), ERRATA 11
+//   s.t. u_min ≤ u(k+i) ≤ u_max,  χ(k+i+1) = f(χ(k+i), u(k+i)),  χ(k) = χ̂(k)            eq. (mpc:fist_mpc), docs/paper-notes.md#mpc-prediction-indices
 //
 // with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ (eq. delta_X). Single shooting: the decision variable is
 // U = [u(k); …; u(k+N−1)] (N·n_u). P is diagonal (ComputeTerminalWeight), so
-// ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²: the 2-norms of Δ, not differentiable at 0 (ERRATA 12), only
+// ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²: the 2-norms of Δ, not differentiable at 0 (docs/paper-notes.md#delta-nonsmooth), only
 // ever appear squared, and the whole cost is a smooth sum of squares.
 //
-// Shaped as STYLE.md asks: MpcSolver::Solve is the non-virtual entry that validates, times and calls
+// Shaped as the seam of docs/architecture.md: MpcSolver::Solve is the non-virtual entry that validates, times and calls
 // the plugin's private DoSolve; results carry a status enum and a message.
 #include <memory>
 #include <string>
@@ -52,7 +52,7 @@ Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u
 LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
 
-/// The terminal weight of ERRATA.md item 12 (eq. mpc:P_matrix).
+/// The terminal weight of docs/paper-notes.md#terminal-weight (eq. mpc:P_matrix).
 struct TerminalWeight {
   Eigen::Matrix2d P = Eigen::Matrix2d::Zero();  ///< diagonal, positive definite
   double q = 0;                                 ///< λ_max(Q)

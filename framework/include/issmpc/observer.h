@@ -6,7 +6,7 @@
 // observer holds χ̂(k); the MPC uses χ̂(k) to choose u(k); Update(u(k), y_m(k)) then moves the estimate
 // to χ̂(k+1). ŷ(k) = C ξ̂(k) + b_y is the output estimate at sample k, before the update.
 //
-// Shaped as STYLE.md asks: public non-virtual entry points validate and then call private Do…().
+// Shaped as the seam of docs/architecture.md: public non-virtual entry points validate and then call private Do…().
 #include <string>
 #include <utility>
 #include <vector>

@@ -26,7 +26,7 @@ struct OptionSpec {
   std::string name;          ///< key, snake_case with a unit suffix where it has a unit (e.g. "rtol", "sample_time_s")
   OptionType type = OptionType::kDouble;
   OptionValue default_value; ///< used when the user does not give the key; must match `type`
-  std::string doc;           ///< one sentence: meaning, unit, reference to the paper/ERRATA
+  std::string doc;           ///< one sentence: meaning, unit, reference to the paper or docs/paper-notes.md
   double min = -std::numeric_limits<double>::infinity();  ///< inclusive lower bound
   double max = std::numeric_limits<double>::infinity();   ///< inclusive upper bound
   bool min_exclusive = false;                             ///< lower bound is strict (e.g. > 0)

@@ -11,7 +11,7 @@ namespace issmpc {
 
 /// Multilevel pseudo-random signal (MPRS): piecewise-constant levels drawn uniformly in
 /// [level_min, level_max] (per input channel), each held for a number of samples drawn uniformly in
-/// [hold_min_samples, hold_max_samples]. Defaults per ERRATA.md item 5 (holds of 30–100 samples).
+/// [hold_min_samples, hold_max_samples]. Defaults per docs/paper-notes.md#mprs-holds (holds of 30–100 samples).
 struct MprsOptions {
   Eigen::VectorXd level_min;          ///< per input, physical units
   Eigen::VectorXd level_max;          ///< per input, physical units, >= level_min

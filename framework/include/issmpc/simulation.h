@@ -1,6 +1,6 @@
 #pragma once
 // Sampled simulation of a plant: the one place where the sampling convention lives.
-// Convention: y(k) is the output at t_k = k·Ts; u(k) is then held over [t_k, t_{k+1}).
+// Convention (docs/paper-notes.md#sampling-convention): y(k) is the output at t_k = k·Ts; u(k) is then held over [t_k, t_{k+1}).
 #include <string>
 #include <vector>
 
@@ -11,7 +11,7 @@
 
 namespace issmpc {
 
-/// Additive zero-mean Gaussian measurement noise, physical units (ERRATA.md item 5: std 0.02 on
+/// Additive zero-mean Gaussian measurement noise, physical units (docs/paper-notes.md#noise-variance: std 0.02 on
 /// the recorded input in mL/s and on the measured pH). Empty vectors mean no noise.
 struct MeasurementNoise {
   std::vector<double> input_std;   ///< per input; added to the *recorded* input, the plant gets the clean one

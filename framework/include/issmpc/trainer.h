@@ -1,6 +1,6 @@
 #pragma once
 // The `trainer` plugin category and the training problem every trainer solves (paper, Section
-// "Identification"; ERRATA.md item 9):
+// "Identification"; docs/paper-notes.md#loss-sign, docs/paper-notes.md#loss-mse):
 //   L(θ) = (1/E) Σ_e MSE_e(θ) + Σ_{j=1,2} [ ρ⁺ max(r_j + ε, 0) − ρ⁻ min(r_j + ε, 0) ]
 // where MSE_e is the mean squared error of the free run of the LSTM over training experiment e (from
 // the zero state, after a washout), in normalised units, and r1, r2 are the δISS residuals of
@@ -28,7 +28,7 @@ struct TrainingOptions {
       50;  ///< initial samples of each experiment left out of the MSE (the zero initial state is forgotten), >= 0
   double rho_plus = 4e-3;          ///< ρ⁺: weight of a violated δISS residual (paper: 4·10⁻³)
   double rho_minus = 2e-5;         ///< ρ⁻: weight of an over-fulfilled residual (paper: 2·10⁻⁵)
-  double clearance = 0.05;         ///< ε: the penalty is minimal at r = −ε (ERRATA.md item 9), >= 0
+  double clearance = 0.05;         ///< ε: the penalty is minimal at r = −ε (docs/paper-notes.md#loss-sign), >= 0
   double u_max = 1.0;              ///< input bound of the certificate (normalised: 1)
   std::uint64_t seed = 1;          ///< initial weights, mini-batch order
   int max_iterations = 1000;       ///< iterations (ceres) or epochs (rmsprop)
@@ -67,7 +67,7 @@ class TrainingProblem {
   double Loss(const LstmModel& model, Eigen::VectorXd* gradient, LossParts* parts = nullptr) const;
   /// Smoothed loss for gradient-based trainers: the same MSE term plus the penalty with r_j replaced by
   /// the smooth upper bounds r̃_j of SmoothDeltaIssResidualGradients (certificate.h) and the hinge
-  /// max(s, 0) of ERRATA.md item 9 by its upper bound δ·log(1 + exp(s/δ)); C¹ (indeed C^∞ away from
+  /// max(s, 0) of docs/paper-notes.md#loss-sign by its upper bound δ·log(1 + exp(s/δ)); C¹ (indeed C^∞ away from
   /// degenerate cases) in θ, ≥ Loss, and equal to Loss for `smoothing` δ = 0. `gradient` (overwritten)
   /// is that of the smoothed loss; `parts` holds the EXACT mse, penalty, r1, r2 (so that
   /// parts->mse + parts->penalty = Loss(θ)). Throws InputError if δ < 0 or not finite.
