@@ -1,6 +1,6 @@
 # mpc_solver/ipopt: the MPC's bound-constrained NLP (mpc.h, MpcNlp) with Ipopt 3.11's interior-point
 # method through its TNLP interface, MUMPS as linear solver. Ipopt's headers are used only in this
-# folder (STYLE.md: third-party headers only inside the plugin that wraps them).
+# folder (docs/architecture.md: third-party headers only inside the plugin that wraps them).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 issmpc_add_plugin(mpc_solver ipopt

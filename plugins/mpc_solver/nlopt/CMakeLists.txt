@@ -1,5 +1,5 @@
 # mpc_solver/nlopt: the MPC's bound-constrained NLP (mpc.h, MpcNlp) with one of NLopt's gradient-based
-# local algorithms (default LD_SLSQP). NLopt's headers are used only in this folder (STYLE.md).
+# local algorithms (default LD_SLSQP). NLopt's headers are used only in this folder (docs/architecture.md).
 find_package(NLopt REQUIRED)
 issmpc_add_plugin(mpc_solver nlopt
   SOURCES nlopt_solver.cpp

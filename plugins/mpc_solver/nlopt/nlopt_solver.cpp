@@ -1,6 +1,6 @@
 // mpc_solver/nlopt: the MPC's NLP (mpc.h: min ‖r(U)‖² + c over u_min ≤ u ≤ u_max, the
 // single-shooting form of eqs. (mpc:fist_mpc)–(mpc:costfunction)) with one of NLopt's gradient-based
-// local algorithms, chosen by its NLopt name as Drake does (STYLE.md): the default LD_SLSQP
+// local algorithms, chosen by its NLopt name as Drake does: the default LD_SLSQP
 // (Kraft's sequential quadratic programming with a BFGS Hessian), or LD_MMA, LD_CCSAQ (Svanberg's
 // moving asymptotes / conservative convex separable approximations), LD_LBFGS (Nocedal's
 // limited-memory BFGS, bound-constrained variant), LD_TNEWTON* (Dembo–Steihaug truncated Newton)

@@ -40,7 +40,7 @@ std::vector<OptionSpec> Schema() {
                              0.0, 1e6, 1),
       OptionSpec::DoubleList("measurement_noise_variance", {1.6e-4},
                              "Diagonal of the measurement noise covariance R (normalised output units squared): "
-                             "one value for every output or n_y values. > 0. Default: ERRATA.md item 5's std "
+                             "one value for every output or n_y values. > 0. Default: docs/paper-notes.md#ekf-measurement-noise, std "
                              "0.02 pH over the normalised pH range of about 3.1 pH (std 0.0128 normalised).",
                              1e-300, 1e6, 1),
       OptionSpec::DoubleList("initial_covariance", {0.1},

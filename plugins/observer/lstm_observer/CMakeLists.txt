@@ -1,5 +1,5 @@
 # observer/lstm_observer: the paper's observer, eq. (obsv:model), with gains tuned by Prop. 3 (NLopt).
-# NLopt is linked privately; nlopt.hpp is used only in lstm_observer.cpp (STYLE.md).
+# NLopt is linked privately; nlopt.hpp is used only in lstm_observer.cpp (docs/architecture.md).
 find_package(NLopt REQUIRED)
 issmpc_add_plugin(observer lstm_observer
   SOURCES lstm_observer.cpp

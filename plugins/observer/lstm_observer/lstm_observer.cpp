@@ -2,52 +2,19 @@
 //   x̂⁺ = σ_g[W_f u + U_f ξ̂ + b_f + L_f(y − ŷ)] ∘ x̂ + σ_g[W_i u + U_i ξ̂ + b_i + L_i(y − ŷ)] ∘ σ_c(W_c u + U_c ξ̂ + b_c)
 //   ξ̂⁺ = σ_g[W_o u + U_o ξ̂ + b_o + L_o(y − ŷ)] ∘ σ_c(x̂⁺),   ŷ = C ξ̂ + b_y              eq. (obsv:model)
 // with the gains L_f, L_i, L_o ∈ R^{n_x × n_y} tuned by Prop. 3: minimise ‖Â‖₂ (eq. obsv:A_hat) subject
-// to Jury's criterion on Â in the corrected form of ERRATA.md item 10,
+// to Jury's criterion on Â in the corrected form of docs/paper-notes.md#observer-alpha-hat,
 //   −1 + σ̂_g^f + α̂ σ̂_g^o + ¼σ̄_c^x‖U_o − L_oC‖ < ¼σ̂_g^f σ̄_c^x‖U_o − L_oC‖ < 1.
-// ‖U_• − L_•C‖ are induced 2-norms, the σ̂ arguments ∞-norms of concatenated matrices (ERRATA item 7).
+// ‖U_• − L_•C‖ are induced 2-norms, the σ̂ arguments ∞-norms of concatenated matrices (docs/paper-notes.md#sigma-bar-norms).
 //
-// Why derivative-free: ‖Â‖ and the constraint are built from ∞-norms (max of row sums of |·|) and the
-// largest singular values of U_• − L_•C, so they are nonsmooth exactly where the optimum tends to sit
-// (ties between rows, |entries| crossing 0). Why AUGLAG_LN_SBPLX by default (measured on the fixture
-// and 12 random single-output δISS networks, n_x = 3..7, start L = 0): it closed on average 8.8 % of
-// the gap between ‖A_δ‖ and the lower bound ‖A‖ (Thm 1's matrix; Â ≥ A entrywise for every L) in
-// ~1500 evaluations (20-40 ms on a shared 2-core machine), LN_COBYLA 5.9 % (6.6 % with 2 restarts: its trust region
-// collapses at kinks), AUGLAG_LN_NELDERMEAD 7.9 % in ~2700. Restarts did not help SBPLX. With several outputs COBYLA
-// did better from L = 0 on 2 of 3 networks; warm_start = cancellation reaches the exact optimum ‖Â‖ = ‖A‖ there when C
-// is invertible (tests/observer_test.cpp).
+// Why derivative-free: ‖Â‖ and the constraint are built from ∞-norms and largest singular values,
+// nonsmooth exactly where the optimum tends to sit (ties between rows, entries crossing 0). Why these
+// defaults (AUGLAG_LN_SBPLX, warm_start = cancellation): they reached the lowest ‖Â‖ on the fixture
+// and on random δISS networks. The gains improve the certified rate ρ(Â) < ρ(A_δ) always, but the
+// actual decay only where an active output-gate recurrence sets it (they cannot reach the forget-gate
+// self-loop nor the U_c path). Measurements and the commands that reproduce them:
+// docs/design-notes/lstm_observer.md.
 //
-// What the gains buy (tests/observer_test.cpp: FasterThanOpenLoopWhenTheOutputGateLoopDominates and the
-// DISABLED_ surveys; run them with --gtest_also_run_disabled_tests). The gains enter only the gates: the
-// error of the pre-activation of gate g is (U_g − L_gC) e_ξ, and with L_gC = U_g (cancellation) the gates see
-// the true ξ. Linearised, the open-loop error map is the plant's Jacobian; the gains can remove only its
-// gate paths e_ξ → σ_g'(z_g)·{x, σ_c(z_c), σ_c(x⁺)}·U_g, never the forget-gate self-loop σ_g(z_f) ∘ e_x nor the
-// cell-candidate path σ_g(z_i)σ_c'(z_c)U_c e_ξ. So the tuned observer is faster only where the gate paths set
-// the rate, and δISS itself limits them: the f and i paths' gains are at most ¼‖U_f‖x̄ and ¼‖U_i‖σ̄_c^c (x̄ the
-// invariant bound of x), terms of α, and r1 < 0 means ασ̄_g^o < (1 − σ̄_g^f)(1 − ¼σ̄_c^x‖U_o‖), so they stay below
-// 2(1 − σ̄_g^f), twice the least possible forget gate; only the output gate's ¼σ̄_c^x‖U_o‖ may approach 1.
-// Measured (steps to 1e-6, 300-step seeded piecewise-constant inputs, initial errors of ±0.01..±2 per entry):
-//  - the fixture (‖U_f‖, ‖U_i‖, ‖U_o‖ ≈ 0.002–0.004): 80 trials, median 94.5 vs 94.5 steps, never faster; the
-//    linearised rate is 0.8851 for both, set by f and the candidate path (‖U_c‖ = 0.84);
-//  - random δISS networks (n_x = 3..7, ‖U_•‖ ≈ 0.3): 400 trials each for n_y = 1 and n_y = n_x, median 20 vs 20
-//    steps, tuned faster in 1.5 % / 7.5 %, slower in 1.0 % / 2.8 %; linearised rates equal to ~3 digits, near
-//    the largest forget gate value (0.50–0.54);
-//  - an "output-gate loop" (σ(b_f) = ½, ‖U_f‖, ‖U_i‖, ‖U_c‖ ≈ 0.002, U_o = s K C at 0.9 of the δISS limit,
-//    ‖U_o‖ ≈ 3.6, the output gate centred at its operating point so σ_g'(z_o) ≈ ¼, and for n_y = 1 signs that
-//    make the loop's eigenvalue add up): tuned faster in 100 % of 200 trials, median 21 vs 70.5 steps
-//    (n_y = n_x) and 21 vs 44 (n_y = 1); the tuned linearised rate is 0.500 = σ(b_f) against the open loop's
-//    0.71–0.85, and ln ρ_open / ln ρ_tuned predicts the step ratio to within 1.35×. Without the centring
-//    (σ_g'(z_o) small) the gain shrinks to 21 vs 29 (n_y = n_x) and 21 vs 21 (n_y = 1); with incoherent signs
-//    (n_y = 1) to 21 vs 22.
-// So: a better CERTIFIED rate ρ(Â) < ρ(A_δ) always, a faster ACTUAL decay only for networks whose output gate
-// is an active, unsaturated recurrence seen through the measurement. The fixture is not of that kind: its
-// training left the gate recurrences at ‖U_•‖ ≈ 0.003 and the memory in U_c, which no gain reaches.
-//
-// warm_start = cancellation is the default (measured on 15 networks per family): with n_y = n_x it reaches the
-// optimum ‖Â‖ = ‖A‖ on all random networks, where the search from L = 0 closed a median 49 % of the gap (0.2 %
-// on the output-gate loop, which then decays exactly as open loop); with n_y < n_x the two starts agree to
-// 0.3 % in ‖Â‖ (better on 4, worse on 6 of 15 with n_y = 2, identical on the fixture) and take the same time.
-//
-// NLopt appears only in this file (STYLE.md).
+// NLopt appears only in this file (docs/architecture.md: third-party headers only in their plugin).
 #include <nlopt.h>
 
 #include <Eigen/LU>
@@ -99,14 +66,14 @@ std::vector<OptionSpec> Schema() {
                          "constraint are nonsmooth). LN_COBYLA handles the two Jury constraints directly; "
                          "AUGLAG_LN_SBPLX / AUGLAG_LN_NELDERMEAD put them in an augmented Lagrangian around a "
                          "simplex method. The default reached the lowest ||A_hat|| on single-output networks "
-                         "(measurements in lstm_observer.cpp).",
+                         "(measurements in docs/design-notes/lstm_observer.md).",
                          {kAlgorithms[0], kAlgorithms[1], kAlgorithms[2]}),
       OptionSpec::Int("max_evaluations", 4000,
                       "Budget of objective evaluations for the gain design (NLopt maxeval); each costs three "
                       "n_x x n_x singular value decompositions.",
                       1, 1e7),
       OptionSpec::Double("margin", 1e-3,
-                         "Strict margin on the ERRATA.md item 10 constraint during the design: both Jury "
+                         "Strict margin on the constraint of docs/paper-notes.md#observer-alpha-hat during the design: both Jury "
                          "residuals must stay <= -margin. Capped at min(-r1, -r2)/2 with r1, r2 those of L = 0 "
                          "(Prop. 2), so that L = 0 always remains feasible. Dimensionless.",
                          0.0, 0.5),
@@ -130,7 +97,7 @@ std::vector<OptionSpec> Schema() {
                          "gain that cancels the part of U_g seen through C; t = 1 is the optimum when C is "
                          "invertible), which includes L = 0. The default: it reaches that optimum when n_y = n_x, "
                          "where the search from zero stalls far from it, and matches zero (to 0.3 % in ||A_hat||) "
-                         "otherwise (measurements in lstm_observer.cpp).",
+                         "otherwise (measurements in docs/design-notes/lstm_observer.md).",
                          {"zero", "cancellation"}),
       OptionSpec::Double("xtol_abs", 1e-9,
                          "Stop when a step changes every gain entry by less than this (NLopt xtol_abs), "
@@ -204,7 +171,7 @@ class GainDesign {
     a.alpha = 0.25 * a.norm_Mf * c_.x_bound + b.sigma_g_i * b.norm_U_c + 0.25 * a.norm_Mi * b.sigma_c_c;
     const double d_o = 0.25 * c_.sigma_c_x * a.norm_Mo;  // ¼σ̄_c^x‖U_o − L_oC‖
     a.A << a.sigma_g_f, a.alpha, a.sigma_g_f * a.sigma_g_o, d_o + a.sigma_g_o * a.alpha;  // eq. (obsv:A_hat)
-    a.jury_r1 = -1.0 + a.sigma_g_f + a.alpha * a.sigma_g_o + d_o - a.sigma_g_f * d_o;     // ERRATA item 10
+    a.jury_r1 = -1.0 + a.sigma_g_f + a.alpha * a.sigma_g_o + d_o - a.sigma_g_f * d_o;     // docs/paper-notes.md#observer-alpha-hat
     a.jury_r2 = a.sigma_g_f * d_o - 1.0;
     a.norm = Norm2x2(a.A);
     return a;
@@ -362,7 +329,7 @@ class LstmObserver final : public issmpc::Observer {
     }
 
     // Check the outcome against the theory, whatever NLopt reported: the best evaluated point that
-    // kept the margin must satisfy ERRATA item 10 strictly, have ρ(Â) < 1 (Thm 3) and improve on L = 0.
+    // kept the margin must satisfy docs/paper-notes.md#observer-alpha-hat strictly, have ρ(Â) < 1 (Thm 3) and improve on L = 0.
     std::string fallback;
     std::vector<double> chosen = design_problem.best();
     AHat a;
@@ -372,7 +339,7 @@ class LstmObserver final : public issmpc::Observer {
       a = problem.Evaluate(chosen.data());
       const double rho = issmpc::SpectralRadius2(a.A);
       if (!(a.jury_r1 < 0.0 && a.jury_r2 < 0.0)) {
-        fallback = "the tuned gains violate the ERRATA item 10 constraint (r1_hat = " + Num(a.jury_r1) +
+        fallback = "the tuned gains violate the constraint of docs/paper-notes.md#observer-alpha-hat (r1_hat = " + Num(a.jury_r1) +
                    ", r2_hat = " + Num(a.jury_r2) + ")";
       } else if (!(rho < 1.0)) {
         fallback = "the tuned gains give rho(A_hat) = " + Num(rho) + " >= 1";
@@ -492,7 +459,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "lstm_observer";
   descriptor.description =
-      "The paper's LSTM observer (eq. obsv:model), gains tuned by Prop. 3 with NLopt (min ||A_hat|| s.t. ERRATA 10)";
+      "The paper's LSTM observer (eq. obsv:model), gains tuned by Prop. 3 with NLopt (min ||A_hat|| s.t. docs/paper-notes.md#observer-alpha-hat)";
   descriptor.options = Schema();
   registrar.Add<issmpc::Observer, LstmObserver>(std::move(descriptor));
 }

@@ -1,7 +1,7 @@
 #pragma once
 // Pure physics of the Hall–Seborg pH neutralisation reactor (Hall & Seborg 1989), as used in the
 // paper's Section "Illustrative example", eq. (processEq1), with the corrections of
-// /work/shared/ERRATA.md items 1–3. Header-only and free of CVODE and of the framework, so the tests
+// docs/paper-notes.md#ph-wa3-sign, docs/paper-notes.md#ph-charge-balance, docs/paper-notes.md#ph-odes. Header-only and free of CVODE and of the framework, so the tests
 // can check it directly; the plugin (ph_reactor.cpp) wraps it in an issmpc::Plant.
 //
 // State x = (W_a4 [M], W_b4 [M], h [cm]): the reaction invariants of the effluent and the level of
@@ -16,7 +16,7 @@
 namespace issmpc::ph {
 
 /// Parameters of the reactor; defaults are the paper's table "Nominal operating conditions" with
-/// W_a3 = −3.05·10⁻³ M (ERRATA item 1).
+/// W_a3 = −3.05·10⁻³ M (docs/paper-notes.md#ph-wa3-sign).
 struct PhParameters {
   double z_cm = 11.5;      ///< z: distance from the tank bottom down to the effluent outlet q4, cm
   double cv4 = 4.59;       ///< C_v4: outlet valve coefficient, q4 = C_v4·(h + z)^n, mL/s per cm^n
@@ -27,7 +27,7 @@ struct PhParameters {
   double wb1_M = 0.0;      ///< W_b1
   double wa2_M = -0.03;    ///< W_a2: buffer stream q2 (NaHCO3)
   double wb2_M = 0.03;     ///< W_b2
-  double wa3_M = -3.05e-3; ///< W_a3: alkaline stream q3 (NaOH + NaHCO3), negative (ERRATA item 1)
+  double wa3_M = -3.05e-3; ///< W_a3: alkaline stream q3 (NaOH + NaHCO3), negative (docs/paper-notes.md#ph-wa3-sign)
   double wb3_M = 5.0e-5;   ///< W_b3
   double q1_mL_s = 16.6;   ///< q1: acid flow (disturbance, constant)
   double q2_mL_s = 0.55;   ///< q2: buffer flow d (disturbance, constant)
@@ -35,7 +35,7 @@ struct PhParameters {
 };
 
 inline constexpr double kLn10 = 2.302585092994045684;
-/// The pH bracket of ERRATA item 2: every physical state has its root inside.
+/// The pH bracket of docs/paper-notes.md#ph-charge-balance: every physical state has its root inside.
 inline constexpr double kPhLow = -1.0;
 inline constexpr double kPhHigh = 15.0;
 /// Convergence tolerance of SolvePh on the pH (about 1e-12 pH units).
@@ -43,7 +43,7 @@ inline constexpr double kPhTolerance = 1e-12;
 
 inline double Pow10(double e) { return std::exp(kLn10 * e); }
 
-/// Charge balance c(x, y) of ERRATA item 2 (the hydroxide term is −10^(−y)), in M:
+/// Charge balance c(x, y) of docs/paper-notes.md#ph-charge-balance (the hydroxide term is −10^(−y)), in M:
 ///   c = W_a + 10^(y−14) − 10^(−y) + W_b·(1 + 2·10^(y−pK2)) / (1 + 10^(pK1−y) + 10^(y−pK2)).
 /// Strictly increasing in y for W_b >= 0.
 inline double ChargeBalance(double wa_M, double wb_M, double ph, double pk1, double pk2) {
@@ -106,7 +106,7 @@ inline PhRoot SolvePh(double wa_M, double wb_M, double pk1, double pk2, double g
 /// steady state with h > 0 to exist.
 inline double EmptyTankOutflow(const PhParameters& p) { return p.cv4 * std::pow(p.z_cm, p.n); }
 
-/// Right-hand side of ERRATA item 3 at x = (W_a4, W_b4, h) with input q3 (mL/s):
+/// Right-hand side of docs/paper-notes.md#ph-odes at x = (W_a4, W_b4, h) with input q3 (mL/s):
 ///   dW_a4/dt = [q1(W_a1 − W_a4) + q2(W_a2 − W_a4) + q3(W_a3 − W_a4)] / (A1·h)
 ///   dW_b4/dt = the same with W_b
 ///   dh/dt    = [q1 + q2 + q3 − C_v4·(h + z)^n] / A1

@@ -1,8 +1,8 @@
 // plant/ph_reactor: the Hall–Seborg pH neutralisation reactor of the paper's Section "Illustrative
-// example" (eq. processEq1, table "Nominal operating conditions"), with ERRATA items 1–4.
+// example" (eq. processEq1, table "Nominal operating conditions"), with docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ph-input-range.
 // The physics is in ph_model.h; this file adds the options, the steady state with its messages and
 // the CVODE integration (BDF, dense direct solver, analytic Jacobian, root function on the level).
-// CVODE headers stay in this file (STYLE.md: third-party headers only inside the plugin that wraps them).
+// CVODE headers stay in this file (docs/architecture.md: third-party headers only inside the plugin that wraps them).
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -69,7 +69,7 @@ std::vector<OptionSpec> Schema() {
       OptionSpec::Double("wb2_M", 0.03, doc("W_b2: reaction invariant W_b of the buffer stream q2, M"), 0.0, 1.0),
       OptionSpec::Double("wa3_M", -3.05e-3,
                          "W_a3: reaction invariant W_a of the alkaline stream q3 (NaOH + NaHCO3), M; negative: "
-                         "ERRATA.md item 1 (the paper's table drops the minus sign).",
+                         "docs/paper-notes.md#ph-wa3-sign (the paper's table drops the minus sign).",
                          -1.0, 1.0),
       OptionSpec::Double("wb3_M", 5.0e-5, doc("W_b3: reaction invariant W_b of the alkaline stream q3, M"), 0.0, 1.0),
       OptionSpec::Double("q1_mL_s", 16.6, doc("q1: acid stream flow (constant disturbance), mL/s"), 0.0, 1e4),
@@ -79,11 +79,11 @@ std::vector<OptionSpec> Schema() {
       OptionSpec::Double("a1_cm2", 207.0, doc("A1: cross-section of tank 1, cm^2"), 0.0, 1e6, true),
       OptionSpec::Double("q3_min_mL_s", 12.5,
                          "Lower end of the admissible alkaline flow q3 (excitation, normalisation to u = -1, MPC "
-                         "bound), mL/s; ERRATA.md item 4 (range of the authors' Dataset_6000.mat).",
+                         "bound), mL/s; docs/paper-notes.md#ph-input-range (range of the authors' Dataset_6000.mat).",
                          0.0, 1e4),
       OptionSpec::Double("q3_max_mL_s", 17.0,
                          "Upper end of the admissible alkaline flow q3 (normalisation to u = +1, MPC bound), mL/s; "
-                         "must exceed q3_min_mL_s; ERRATA.md item 4.",
+                         "must exceed q3_min_mL_s; docs/paper-notes.md#ph-input-range.",
                          0.0, 1e4, true),
       OptionSpec::Double("rtol", 1e-8, "CVODE relative tolerance (dimensionless); at 1e-8 the pH stays within 1e-5 of a converged reference "
                          "(tests/plant_ph_reactor_test.cpp).",

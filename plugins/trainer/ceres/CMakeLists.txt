@@ -1,6 +1,6 @@
 # trainer/ceres: LSTM training with Ceres Solver (Levenberg–Marquardt on the simulation residuals, or
 # L-BFGS on the full loss). Ceres is linked privately; its headers are used only in this folder
-# (STYLE.md: third-party headers only inside the plugin that wraps them).
+# (docs/architecture.md: third-party headers only inside the plugin that wraps them).
 find_package(Ceres 2.1 REQUIRED)
 issmpc_add_plugin(trainer ceres
   SOURCES ceres_trainer.cpp certificate_bounds.cpp

@@ -1,8 +1,8 @@
 // trainer/ceres: trains the LSTM of eq. (model:lstm) on the loss of Section "Identification"
-// (ERRATA.md item 9) with Ceres Solver, in one of two ways:
+// (docs/paper-notes.md#loss-sign) with Ceres Solver, in one of two ways:
 //
 //  - "lbfgs": Ceres' GradientProblemSolver (L-BFGS directions, Wolfe line search) on the full loss
-//    L(θ) = TrainingProblem::Loss with its exact BPTT gradient, penalty exactly as in ERRATA item 9.
+//    L(θ) = TrainingProblem::Loss with its exact BPTT gradient, penalty exactly as in docs/paper-notes.md#loss-sign.
 //  - "lm": trust-region Levenberg–Marquardt on the free-run simulation residuals, optionally after an
 //    L-BFGS warm start. The residuals of experiment e are scaled by 1/√(E·(T_e − washout)·n_y), so
 //    ½‖e‖² = ½·(1/E)Σ_e MSE_e: the least-squares cost is exactly half the MSE term of the loss. The
@@ -14,56 +14,15 @@
 // TrainingMonitor with the *true* loss L(θ) and its parts, so logs of every trainer are comparable,
 // and both stop when the monitor says so (wall-clock budget). No numeric differentiation anywhere.
 //
-// Measured on the paper's data set (scenarios/ph_dataset.yaml, seed 1: 15 × 2000 training samples,
-// n_x = 7, 260 weights, TrainingOptions defaults: washout 50, ρ⁺ 4e-3, ρ⁻ 2e-5, ε 0.05) with
-// tools/trainer_ceres_bench.cpp on the shared 2-core machine (load 1–5, so wall times are noisy).
-// FIT against the measured output after the washout; the noise-free plant itself scores 97.03 %
-// (validation mean) and 96.78 % (test). 60 s wall-clock budget unless noted.
+// Why these defaults (L-BFGS, rank 1000, exact penalty): on the paper's data set L-BFGS with a long
+// memory reached the best certified fit per second and converges on its own, reproducibly (test FIT
+// 96.1–96.2 %, r1 = −ε, r2 ≈ −1 in about 45 s). The fit is limited by the certificate, not by the
+// optimiser: runs end on the penalty's kink r1 = −ε. LM's Gauss–Newton model misfits the non-smooth
+// penalty and, from the small initial network, the MSE too, so LM is an option; the smoothed penalty
+// raises the validation FIT but not robustly the test FIT, so it is an option too. Measurements and
+// the commands that reproduce them: docs/design-notes/ceres_trainer.md.
 //
-//   method / settings                                  its   wall s  val FIT  test FIT   r1      r2
-//   lm, delta_iss=penalty, no warm start (direct)        77    60     −26.1    −17.3    −0.000  −0.951
-//   lm, delta_iss=lifted, no warm start                  70    61      54.7     51.3    −0.068  −0.960
-//   lm, lifted, 300 L-BFGS(rank 20) warm start          364    60      94.62    93.50   −0.015  −1.000
-//   lm, penalty, 300 L-BFGS(rank 20) warm start         338    60      94.57    93.53   −0.011  −0.998
-//   lm, lifted, 300 L-BFGS(rank 1000) warm start        450    60      95.37    94.00   −0.046  −1.000
-//   lbfgs rank 20, stalled at a kink (no memory reset)  541    21      95.45    94.63   −0.013  −0.999
-//   lbfgs rank 20, memory resets                       1390    60      95.90    94.91   −0.030  −1.000
-//   lbfgs rank 50 / 100 / 250                1616/1767/1115    60      96.37/96.47/96.65  95.25/95.47/95.95  −0.050
-//   lbfgs rank 1000 (default), converged               1589    43–50   96.72    96.16   −0.050  −1.000
-//   lbfgs rank 1000, seeds 2 / 3, converged       1235/1884    44/47   96.71/96.79  96.07/96.18  −0.050
-//   lbfgs dense BFGS, seeds 1 / 2, converged        930/709    51/35   96.61/96.59  95.87/95.78  −0.050
-//   lbfgs rank 1000 then LM (lifted) to the budget     1668    60      96.73    96.16   −0.051  −1.000
-//   lbfgs rank 20, 4000 its (earlier build)            4001   430      96.36    95.36   −0.050  −1.000
-//   reference: LM without any δISS penalty from there    41     —      96.95    96.59  +135.7   +0.19  (not δISS)
-//
-// Smoothed penalty (option `smoothing`, TrainingProblem::SmoothedLoss: r1, r2 replaced by smooth
-// upper bounds, hinge by softplus; issues 3 and 5), same data set, load ≈ 2 (other builds running),
-// so 60 s of wall time is only 570–690 iterations (about half the CPU time of a quiet machine):
-//
-//   method / settings                                  its   wall s  val FIT  test FIT   r1      r2
-//   lbfgs, smoothing 1e-2 (one stage), seed 1          2141   150     96.86    96.42    −0.098  −0.988
-//   lbfgs, smoothing 1e-3, seed 1                      2030   150     96.87    96.38    −0.056  −0.997
-//   issmpc run paper_identification, identification.max_wall_time_s = 60 (test FIT from a random
-//   state; seeds 2, 3 also draw other data sets), smoothing 1e-3, r1 = −0.054 / −0.054 / −0.055:
-//     seed 1 / 2 / 3                     570/601/690    60     96.66/96.34/96.73  96.08/96.49/96.35
-//   (the default, exact penalty, seed 1: converged after 959–1589 its, val FIT 96.64–96.72 %,
-//   test FIT 96.02 % in the scenario, 96.16 % in the bench)
-//   smoothing 1e-3, the scenario with an iteration budget, seed 1, quiet machine, validation-selected:
-//     4000 / 5929 / 10000 iterations (75 / 120 / 191 s)  test FIT 96.45 / 95.58 / 94.78 %, r2 −0.93 / −0.63 / −0.59
-//   (validation keeps improving while the test FIT falls: not a robust gain, so smoothing stays an option)
-//
-// The exact penalty's iterates end on the kinks (U_f, U_i, U_o → 0, r1 = −ε) where the line search
-// stalls; the smoothed loss has none, L-BFGS keeps descending (val FIT still rising at 150 s), and
-// because the smoothed r̃ ≥ r every iterate with r̃ ≤ −ε is certified with the exact r1 ≈ −ε − 5δ.
-//
-// So L-BFGS with a long memory on the exact penalty is the default (it converges on its own, reproducibly).
-// It reaches test FIT 96.1–96.2 % with r1 = −ε, r2 ≈ −1 in about 45 s. What
-// limits it is the certificate: every run ends on the kink r1 = −ε of the ERRATA item 9 penalty, with U_f, U_i, U_o
-// driven to zero; the same network class without the δISS penalty fits to 96.6 %. LM's Gauss–Newton model fits the MSE
-// well near a solution but not the non-smooth penalty (see DeltaIssSurrogate, BoundResiduals), and from the small
-// initial network not even the MSE (large residuals, near-singular Jacobian), so LM is kept as an option.
-//
-// Ceres headers stay in this file (STYLE.md: third-party headers only inside the plugin that wraps them).
+// Ceres headers stay in this file (docs/architecture.md: third-party headers only inside the plugin that wraps them).
 #include <ceres/ceres.h>
 
 #include <Eigen/Core>
@@ -99,20 +58,21 @@ using issmpc::TrainingStatus;
 // ---- options --------------------------------------------------------------------------------------
 
 // Defaults measured on the paper's data set (scenarios/ph_dataset.yaml: 15 × 2000 training samples,
-// n_x = 7, 260 weights) on the shared 2-core machine with tools/trainer_ceres_bench.cpp.
+// n_x = 7, 260 weights) on the shared 2-core machine with tools/trainer_ceres_bench.cpp
+// (docs/design-notes/ceres_trainer.md).
 std::vector<OptionSpec> Schema() {
   return {
       OptionSpec::String("method", "lbfgs",
                          "optimiser: 'lbfgs' = Ceres GradientProblemSolver (L-BFGS, Wolfe line search) on the full "
-                         "loss L(theta) of eq. (example:loss_tot) with ERRATA.md item 9 and its exact gradient; "
+                         "loss L(theta) of eq. (example:loss_tot) with docs/paper-notes.md#loss-sign and its exact gradient; "
                          "'lm' = Ceres trust-region Levenberg-Marquardt on the free-run simulation residuals (exact "
                          "forward-sensitivity Jacobian) plus delta-ISS penalty residuals (see delta_iss), after "
                          "lbfgs_warm_start_iterations of L-BFGS. Default lbfgs: on the paper's data it reached the "
-                         "best certified fit per second (measurements at the top of ceres_trainer.cpp)",
+                         "best certified fit per second (measurements in docs/design-notes/ceres_trainer.md)",
                          {"lm", "lbfgs"}),
       OptionSpec::String("delta_iss", "lifted",
                          "lm only: penalty residuals keeping the network delta-ISS. 'penalty' = two residuals "
-                         "e_j = sqrt(penalty_weight)*max(r_j + clearance, 0), a smooth surrogate of ERRATA.md item 9 "
+                         "e_j = sqrt(penalty_weight)*max(r_j + clearance, 0), a smooth surrogate of docs/paper-notes.md#loss-sign "
                          "(zero inside the certified region with clearance, quadratic outside); 'lifted' = the same "
                          "condition in epigraph form, with slack bounds on every gate row sum and every singular "
                          "value of U_g, each its own residual of weight penalty_weight, so that LM models the tied "
@@ -305,13 +265,13 @@ class SimulationResiduals final : public ceres::CostFunction {
   mutable std::string error_;
 };
 
-// delta_iss = "penalty": the δISS penalty as two least-squares residuals. ERRATA.md item 9's term
+// delta_iss = "penalty": the δISS penalty as two least-squares residuals. docs/paper-notes.md#loss-sign's term
 // ρ⁺max(r_j+ε, 0) − ρ⁻min(r_j+ε, 0) is piecewise linear in r_j: it is not the square of a smooth
 // residual, and LM's Gauss–Newton model of it would be wrong on both sides of the kink. The surrogate
 //   e_j = √w · max(r_j + ε, 0),   j ∈ {1, 2}
 // is zero inside the certified region with clearance ε (r_j ≤ −ε) and adds w·(r_j + ε)² to the MSE
 // outside: C¹ in r_j. It drops the small ρ⁻ pull back from deep inside the region (an over-fulfilled
-// network costs nothing extra). The monitor still sees the true ERRATA item 9 loss. The Jacobian is
+// network costs nothing extra). The monitor still sees the true loss (docs/paper-notes.md#loss-sign). The Jacobian is
 // √w·∂r_j/∂θ from issmpc::DeltaIssResidualGradients (a subgradient at ties).
 class DeltaIssSurrogate final : public ceres::CostFunction {
  public:

@@ -1,6 +1,6 @@
 #pragma once
 // The δISS residuals r1, r2 as functions of the eight scalar bounds they are made of (paper, Thm 2,
-// Prop. 2, Section "Identification"; ERRATA.md items 7–8), with exact partial derivatives — for the
+// Prop. 2, Section "Identification"; docs/paper-notes.md#sigma-bar-norms, docs/paper-notes.md#test-vector), with exact partial derivatives — for the
 // epigraph form of the δISS penalty used by the Levenberg–Marquardt trainer (ceres_trainer.cpp).
 #include <Eigen/Core>
 

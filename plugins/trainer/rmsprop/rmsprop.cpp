@@ -1,7 +1,7 @@
 // trainer/rmsprop: the paper's training algorithm (Section "Identification"): "RMSProp …, using
 // randomly picked single experiments as mini-batches", with "an early-stopping rule … when for a
 // pre-defined number of epochs the MSE over the validation set does not improve". The loss of a
-// mini-batch is MSE_e + the δISS penalty (ERRATA.md item 9), with its exact BPTT gradient
+// mini-batch is MSE_e + the δISS penalty (docs/paper-notes.md#loss-sign, docs/paper-notes.md#loss-mse), with its exact BPTT gradient
 // (TrainingProblem::ExperimentLoss). The update is TensorFlow/Keras' RMSprop (the paper trained with
 // TensorFlow 1.15):
 //   v ← ρ v + (1 − ρ) g²,   θ ← θ − lr · g / (√v + ε)                       (momentum = 0)
