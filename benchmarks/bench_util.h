@@ -85,7 +85,7 @@ inline const Dataset& PaperDataset() {
   return ds;
 }
 
-/// The MPC tuning of the paper (N = 10, Q = I, R = 5; ERRATA.md item 13), completed for the model.
+/// The MPC tuning of the paper (N = 10, Q = I, R = 5; docs/paper-notes.md#mpc-paper-test), completed for the model.
 inline MpcSettings PaperMpcSettings() {
   MpcSettings s;
   s.horizon_steps = 10;
@@ -102,7 +102,7 @@ inline MpcSolverBudget PaperBudget() {
   return b;
 }
 
-/// The paper's closed-loop schedule (scenarios/paper_ph.yaml, ERRATA.md item 13): Ts = 10 s, the
+/// The paper's closed-loop schedule (scenarios/paper_ph.yaml, docs/paper-notes.md#mpc-paper-test): Ts = 10 s, the
 /// controller on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH held 1000 s each (550 samples), the plant
 /// at the steady state of q3 = 15.6 mL/s before. `segments` keeps the first set-points only.
 inline ClosedLoopSettings PaperLoopSettings(int segments = 5) {

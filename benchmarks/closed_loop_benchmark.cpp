@@ -1,7 +1,7 @@
 // The paper's closed loop (Figs. 4–5; scenarios/paper_ph.yaml: 550 samples at Ts = 10 s, controller
 // on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each, measurement noise std 0.02 pH), per
 // (observer, solver) pair of paper_ph.yaml, with the ph_reactor plant (CVODE), excluding training and the observer's
-// design: the certified pH model of the tests stands for the trained one. Target (issue 5): ≤ 2 s per pair. One closed
+// design: the certified pH model of the tests stands for the trained one. Target (scripts/bench): ≤ 2 s per pair. One closed
 // loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph. Counters: samples, MPC solves, fallbacks, median
 // solver iterations; a run that did not complete fails the benchmark.
 #include <benchmark/benchmark.h>

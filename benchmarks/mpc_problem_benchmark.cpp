@@ -1,5 +1,5 @@
 // The MPC problem's evaluations (mpc.h) on the certified pH model of the tests (n_x = 7), with the
-// paper's tuning (N = 10, Q = I, R = 5, ERRATA.md item 13): what one solver iteration costs.
+// paper's tuning (N = 10, Q = I, R = 5, docs/paper-notes.md#mpc-paper-test): what one solver iteration costs.
 //   MpcProblem/cost_gradient/N:10       f and ∇f (adjoint recursion)
 //   MpcProblem/residuals_jacobian/N:10  r and ∂r/∂U (forward sensitivities)
 //   MpcProblem/hessian/N:10             ∇²f (forward-over-adjoint, N·n_u dual directions)

@@ -1,5 +1,5 @@
 // One MPC solve per mpc_solver plugin (ipopt once per `hessian` option) on the paper's problem: the
-// certified pH model of the tests (n_x = 7), N = 10, Q = I, R = 5 (ERRATA.md item 13), the budget of
+// certified pH model of the tests (n_x = 7), N = 10, Q = I, R = 5 (docs/paper-notes.md#mpc-paper-test), the budget of
 // scenarios/paper_ph.yaml. The problems are taken from a real closed loop (bench_util.h: ph_reactor
 // plant, lstm_observer, measurement noise, ipopt with the exact Hessian as the controller, stepped
 // here as RunClosedLoop steps it), so the

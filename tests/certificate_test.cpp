@@ -1,5 +1,5 @@
 // Tests of the ISS / δISS certificate (framework/src/certificate.cpp; paper, Section "LSTM networks";
-// ERRATA.md items 7–8): the paper's test vector, the bounds of a hand-made network, Corollary 1 and
+// docs/paper-notes.md#sigma-bar-norms, docs/paper-notes.md#test-vector): the paper's test vector, the bounds of a hand-made network, Corollary 1 and
 // Lemma 1 (Jury) on many random networks, the δISS property itself on simulated trajectories
 // (Thm 2), the invariant set of x (eq. model:bound_x), and the exact gradients of r1, r2.
 #include "issmpc/certificate.h"
@@ -45,10 +45,10 @@ double EigenRho(const Matrix2d& m) {
   return es.eigenvalues().cwiseAbs().maxCoeff();
 }
 
-// ---- ERRATA.md item 8 ------------------------------------------------------------------------------
+// ---- docs/paper-notes.md#test-vector ----------------------------------------------------------------
 
 LstmBounds PaperBounds() {
-  // The trained network of Section "Identification" (ERRATA.md item 8).
+  // The trained network of Section "Identification" (docs/paper-notes.md#test-vector).
   LstmBounds b;
   b.sigma_g_f = 0.82;
   b.sigma_g_i = 0.51;
@@ -61,8 +61,8 @@ LstmBounds PaperBounds() {
 
 TEST(CertificateErrata8, RecomputedValuesFromTheRoundedBounds) {
   const LstmCertificate c = CertifyBounds(PaperBounds());
-  const double tol = 0.005;  // ERRATA.md item 8: the inputs are rounded to two digits
-  // Recomputed from the rounded inputs (ERRATA.md item 8).
+  const double tol = 0.005;  // docs/paper-notes.md#test-vector: the inputs are rounded to two digits
+  // Recomputed from the rounded inputs (docs/paper-notes.md#test-vector).
   EXPECT_NEAR(c.A_delta(0, 0), 0.820, tol);
   EXPECT_NEAR(c.A_delta(0, 1), 0.213, tol);
   EXPECT_NEAR(c.A_delta(1, 0), 0.500, tol);
@@ -88,7 +88,7 @@ TEST(CertificateErrata8, RecomputedValuesFromTheRoundedBounds) {
   EXPECT_EQ(c.u_max, 1.0);
 }
 
-// ---- Bounds of a hand-made network (ERRATA.md item 7) ------------------------------------------------
+// ---- Bounds of a hand-made network (docs/paper-notes.md#sigma-bar-norms) -----------------------------------
 
 LstmModel HandMadeNet() {
   LstmModel m(2, 1, 1);
@@ -115,7 +115,7 @@ LstmModel HandMadeNet() {
 
 TEST(CertificateBounds, HandMadeNetworkInfNormsAndTwoNorms) {
   const LstmModel m = HandMadeNet();
-  // ∞-norm of [W u_max, U, b]: largest row sum of absolute values (ERRATA.md item 7).
+  // ∞-norm of [W u_max, U, b]: largest row sum of absolute values (docs/paper-notes.md#sigma-bar-norms).
   EXPECT_NEAR(GateInfNorm(m, kGateF, 1.0), 1.9, 1e-15);
   EXPECT_NEAR(GateInfNorm(m, kGateI, 1.0), 1.4, 1e-15);
   EXPECT_NEAR(GateInfNorm(m, kGateO, 1.0), 1.15, 1e-15);
@@ -131,7 +131,7 @@ TEST(CertificateBounds, HandMadeNetworkInfNormsAndTwoNorms) {
   EXPECT_NEAR(b.sigma_g_i, Logistic(1.4), 1e-15);
   EXPECT_NEAR(b.sigma_g_o, Logistic(1.15), 1e-15);   // eq. (model:bound:sigma_g_o)
   EXPECT_NEAR(b.sigma_c_c, std::tanh(1.35), 1e-15);  // eq. (model:bound:sigma_c_c)
-  // Induced 2-norms (ERRATA.md item 7), closed form for 2 × 2.
+  // Induced 2-norms (docs/paper-notes.md#sigma-bar-norms), closed form for 2 × 2.
   EXPECT_NEAR(b.norm_U_f, Norm2Of2x2(m.Ug(kGateF)), 1e-14);
   EXPECT_NEAR(b.norm_U_i, Norm2Of2x2(m.Ug(kGateI)), 1e-14);
   EXPECT_NEAR(b.norm_U_o, Norm2Of2x2(m.Ug(kGateO)), 1e-14);

@@ -51,7 +51,7 @@ TEST(Cli, SteadyStateNominal) {
   const Result r = Cli("steady-state --plant ph_reactor --input 15.6 --json");
   ASSERT_EQ(r.status, 0) << r.output;
   const auto j = nlohmann::json::parse(r.output);
-  // ERRATA.md item 1: the nominal steady state is pH 7.03, h = 13.96 cm.
+  // docs/paper-notes.md#ph-wa3-sign: the nominal steady state is pH 7.03, h = 13.96 cm.
   EXPECT_NEAR(j["output"]["pH"].get<double>(), 7.03, 0.01);
   EXPECT_NEAR(j["state"]["h"].get<double>(), 13.96, 0.02);
 }
@@ -109,7 +109,7 @@ TEST(Cli, SimulateReplaysCsvColumn) {
   int rows = 0;
   while (std::getline(in, line)) { last = line; ++rows; }
   EXPECT_EQ(rows, 60);
-  // Step 15.6 -> 16.6 mL/s at t = 100 s; 490 s later pH is close to the ERRATA item 6 value (8.23 at 600 s)
+  // Step 15.6 -> 16.6 mL/s at t = 100 s; 490 s later pH is close to the value of docs/paper-notes.md#ts-settling (8.23 at 600 s)
   // and still rising.
   const double ph = std::stod(last.substr(last.rfind(',') + 1));
   EXPECT_GT(ph, 8.0);

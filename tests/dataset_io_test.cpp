@@ -725,7 +725,7 @@ TEST_F(DatasetCsvLoad, EmptySplit) {
                   "file.csv: the validation split is empty");
 }
 
-// ---- the authors' data set (ERRATA.md item 4, ../shared/data/README.md) ------------------------------
+// ---- the authors' data set (docs/paper-notes.md#dataset-6000) ------------------------------------------
 
 TEST(Dataset6000, ImportsTheAuthorsDataSet) {
   ISSMPC_REQUIRE_SHARED_DATA(path, "Dataset_6000.mat");
@@ -744,7 +744,7 @@ TEST(Dataset6000, ImportsTheAuthorsDataSet) {
   EXPECT_EQ(d.normalization.u_min(0), 12.5);
   EXPECT_EQ(d.normalization.u_max(0), 17.0);
   EXPECT_TRUE(d.normalization.valid());
-  // The training output spans about [5.9, 9.2] pH (ERRATA.md item 4); the other splits lie inside it.
+  // The training output spans about [5.9, 9.2] pH (docs/paper-notes.md#ph-input-range); the other splits lie inside it.
   const SplitSummary train = Summarize(d.train);
   EXPECT_NEAR(train.y_min(0), 5.9, 0.05);
   EXPECT_NEAR(train.y_max(0), 9.2, 0.05);

@@ -1,4 +1,4 @@
-// The Dataset type: splits, min–max normalisation (ERRATA.md item 4), validation messages, summaries.
+// The Dataset type: splits, min–max normalisation (docs/paper-notes.md#normalisation), validation messages, summaries.
 #include "issmpc/dataset.h"
 
 #include <gtest/gtest.h>

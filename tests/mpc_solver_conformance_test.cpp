@@ -1,4 +1,4 @@
-// The mpc_solver conformance suite (STYLE.md, after Drake's optimization_examples): every
+// The mpc_solver conformance suite (after Drake's optimization_examples): every
 // mpc_solver plugin of the build (and for ipopt each `hessian` option) solves the same test problems
 // with KNOWN optima, derived by hand below, through the seam MpcSolver::Solve; then the paper's MPC
 // (MpcProblem on the certified fixture LSTM) against a KKT-checked tight reference, and in closed
@@ -305,7 +305,7 @@ Eigen::VectorXd AffineLeastSquaresMinimiser(SumOfSquaresNlp& nlp) {
 }
 
 /// (e) the MPC itself: MpcProblem (single shooting on the LSTM, eqs. mpc:fist_mpc–mpc:costfunction)
-/// on the certified fixture model, the paper's tuning (N = 10, Q = I, R = 5, u ∈ [−1, 1]; ERRATA 13),
+/// on the certified fixture model, the paper's tuning (N = 10, Q = I, R = 5, u ∈ [−1, 1]; docs/paper-notes.md#mpc-paper-test),
 /// steering from the equilibrium of one pH set-point to that of another. Its optimum has no closed
 /// form: the reference is the best of tight solves by every plugin, checked to be a KKT point.
 class ForwardingNlp final : public CountedNlp {
@@ -774,7 +774,7 @@ struct ClosedLoopStats {
   std::string first_failure;
 };
 
-/// The paper's set-point sequence after the start at pH 7 (ERRATA 13: 8, 6.5, 6, 7.5), `steps` samples
+/// The paper's set-point sequence after the start at pH 7 (docs/paper-notes.md#mpc-paper-test: 8, 6.5, 6, 7.5), `steps` samples
 /// each, the LSTM itself as the plant (χ(k+1) = f(χ(k), u(k)), so the state is known exactly). Every
 /// solve is warm-started by the controller from the shifted previous plan.
 ClosedLoopStats ClosedLoop(MpcSolver& solver, const MpcSolverBudget& budget, int steps) {
@@ -822,7 +822,7 @@ TEST_P(MpcSolverConformance, FixtureClosedLoopWarmStartsAreUsable) {
               GetParam().label.c_str(), st.solves, Median(st.iterations_per_solve), 1e3 * Median(st.solve_times_s));
 }
 
-// ---- measurements (run with --gtest_also_run_disabled_tests; numbers in the lead's report) ---------
+// ---- measurements (run with --gtest_also_run_disabled_tests; each prints its numbers) -------------
 
 /// Warm starts as the controller makes them: a closed loop of the linear MPC (d) for 15 steps from
 /// x(0) = −2 (saturating at first), each solve warm-started from the shifted previous plan

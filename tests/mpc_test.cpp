@@ -1,4 +1,4 @@
-// The MPC core (mpc.h; paper, Section "Model Predictive Control design"; ERRATA.md items 11–13):
+// The MPC core (mpc.h; paper, Section "Model Predictive Control design"; docs/paper-notes.md#mpc-prediction-indices to docs/paper-notes.md#mpc-paper-test):
 // settings, equilibria, the terminal weight, the single-shooting problem's exact derivatives
 // (against finite differences), the allocation-free evaluation paths, and the receding-horizon
 // controller's warm start and fallback (with fake solvers defined here).
@@ -320,7 +320,7 @@ TEST(MpcProblem, SizesBoundsAndPredictions) {
   ASSERT_EQ(chi.cols(), 5);
   EXPECT_EQ((chi.col(0) - p.initial_state()).norm(), 0.0);
   Eigen::VectorXd next(6);
-  for (int i = 0; i < 4; ++i) {  // ERRATA.md item 11: χ(k+i+1) = f(χ(k+i), u(k+i)) from χ(k)
+  for (int i = 0; i < 4; ++i) {  // docs/paper-notes.md#mpc-prediction-indices: χ(k+i+1) = f(χ(k+i), u(k+i)) from χ(k)
     m.StepState(chi.col(i), c.z.segment(2 * i, 2), next);
     EXPECT_LT((next - chi.col(i + 1)).norm(), 1e-15);
   }
@@ -366,7 +366,7 @@ TEST(MpcSettings, DefaultsAreThePapersTuning) {
   const LstmModel& m = Fixture().model;
   MpcSettings s;
   EXPECT_EQ(s.Complete(m), "");
-  EXPECT_EQ(s.horizon_steps, 10);                                // ERRATA.md item 13: N = 10
+  EXPECT_EQ(s.horizon_steps, 10);                                // docs/paper-notes.md#mpc-paper-test: N = 10
   EXPECT_TRUE(s.Q.isApprox(Eigen::MatrixXd::Identity(14, 14)));  // Q = I_{2 n_x}
   EXPECT_EQ(s.R.rows(), 1);                                      // R = 5
   EXPECT_EQ(s.R(0, 0), 5.0);
@@ -429,7 +429,7 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
     EXPECT_THAT(e.what(), HasSubstr("got -3"));
   }
   TerminalWeight full = w;
-  full.P(0, 1) = full.P(1, 0) = 0.1;  // a non-diagonal P would make ‖Δ‖²_P non-smooth (ERRATA.md item 12)
+  full.P(0, 1) = full.P(1, 0) = 0.1;  // a non-diagonal P would make ‖Δ‖²_P non-smooth (docs/paper-notes.md#delta-nonsmooth)
   EXPECT_THROW(MpcProblem(m, MpcSettings{}, full), InputError);
   MpcProblem p(m, MpcSettings{}, w);
   EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Zero(13)), InputError);
@@ -441,7 +441,7 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
 // ---- equilibria ---------------------------------------------------------------------------------------
 
 TEST(Equilibrium, ThePapersSetPointsOnTheFixture) {
-  // ERRATA.md item 13: ȳ ∈ {7, 8, 6.5, 6, 7.5} pH, each (ū, χ̄) from the LSTM itself.
+  // docs/paper-notes.md#mpc-paper-test: ȳ ∈ {7, 8, 6.5, 6, 7.5} pH, each (ū, χ̄) from the LSTM itself.
   const LstmModel& m = Fixture().model;
   MpcSettings s;
   s.Complete(m);
@@ -460,7 +460,7 @@ TEST(Equilibrium, ThePapersSetPointsOnTheFixture) {
     EXPECT_GE(eq.u[0], -1.0);
     EXPECT_LE(eq.u[0], 1.0);
   }
-  // A more basic set-point needs more base (q3): the pH rises with the alkaline flow (ERRATA.md item 6).
+  // A more basic set-point needs more base (q3): the pH rises with the alkaline flow (docs/paper-notes.md#ph-input-range).
   const double u7 = ComputeEquilibrium(m, Vec1(NormalizedPh(7.0)), s.u_min, s.u_max).u[0];
   const double u8 = ComputeEquilibrium(m, Vec1(NormalizedPh(8.0)), s.u_min, s.u_max).u[0];
   EXPECT_GT(u8, u7);
@@ -568,7 +568,7 @@ double CheckTerminalWeight(const Eigen::Matrix2d& A, double q, const std::string
 }
 
 TEST(TerminalWeight, DiagonalLyapunovMatrixForThePapersAndTheFixturesAdelta) {
-  Eigen::Matrix2d paper;  // paper, Section "Identification" (ERRATA.md item 8)
+  Eigen::Matrix2d paper;  // paper, Section "Identification" (docs/paper-notes.md#test-vector)
   paper << 0.819, 0.215, 0.502, 0.135;
   CheckTerminalWeight(paper, 1.0, "paper A_δ, q = 1");
   CheckTerminalWeight(paper, 3.5, "paper A_δ, q = 3.5");

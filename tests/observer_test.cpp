@@ -2,8 +2,8 @@
 // lstm_observer (the paper's eq. (obsv:model) with Prop. 3's gains) and ekf.
 // The plant is the LSTM itself (no model–plant mismatch), as Thm 3 assumes: the fixture model
 // tests/fixtures/ph_lstm_nx7.json (certified, ρ(A_δ) = 0.95) and random δISS networks.
-// Â is recomputed here from the paper's formulas (eqs. obsv:A_hat–obsv:alpha_hat, ERRATA items 7 and
-// 10), independently of the plugin's code.
+// Â is recomputed here from the paper's formulas (eqs. obsv:A_hat–obsv:alpha_hat, docs/paper-notes.md#sigma-bar-norms
+// and docs/paper-notes.md#observer-alpha-hat), independently of the plugin's code.
 #include "issmpc/observer.h"
 
 #include <Eigen/Core>
@@ -180,7 +180,7 @@ std::unique_ptr<Observer> MakeWith(const std::string& name, const std::map<std::
 
 struct RefAHat {
   Eigen::Matrix2d A;
-  double r1, r2;  // ERRATA item 10: r1 = −1 + σ̂f + α̂σ̂o + ¼σ̄cx‖U_o − L_oC‖ − ¼σ̂fσ̄cx‖U_o − L_oC‖, r2 = ¼σ̂fσ̄cx‖·‖ − 1
+  double r1, r2;  // docs/paper-notes.md#observer-alpha-hat: r1 = −1 + σ̂f + α̂σ̂o + ¼σ̄cx‖U_o − L_oC‖ − ¼σ̂fσ̄cx‖U_o − L_oC‖, r2 = ¼σ̂fσ̄cx‖·‖ − 1
 };
 
 RefAHat ReferenceAHat(const LstmModel& m, const Eigen::MatrixXd& gain) {
@@ -194,8 +194,8 @@ RefAHat ReferenceAHat(const LstmModel& m, const Eigen::MatrixXd& gain) {
     const Eigen::MatrixXd M = m.U.middleRows(g * n, n) - LC;
     Eigen::MatrixXd cat(n, m.nu() + n + 1 + n);  // [W_g u_max, U_g − L_g C, b_g, L_g C], u_max = 1
     cat << m.W.middleRows(g * n, n), M, m.b.segment(g * n, n), LC;
-    s_hat[g] = sig(cat.cwiseAbs().rowwise().sum().maxCoeff());  // ∞-norm, ERRATA item 7
-    nM[g] = norm2(M);                                           // 2-norm, ERRATA item 7
+    s_hat[g] = sig(cat.cwiseAbs().rowwise().sum().maxCoeff());  // ∞-norm, docs/paper-notes.md#sigma-bar-norms
+    nM[g] = norm2(M);                                           // 2-norm, docs/paper-notes.md#sigma-bar-norms
   }
   const LstmBounds& b = c.bounds;
   const double alpha = 0.25 * nM[0] * b.sigma_g_i * b.sigma_c_c / (1.0 - b.sigma_g_f) + b.sigma_g_i * b.norm_U_c +
@@ -418,7 +418,7 @@ TEST(LstmObserver, TunedGainsSatisfyProp3OnTheFixture) {
   EXPECT_NEAR(Value(d, "rho_A_hat"), SpectralRadius2(ref.A), 1e-12);
   EXPECT_NEAR(Value(d, "jury_r1_hat"), ref.r1, 1e-12);
   EXPECT_NEAR(Value(d, "jury_r2_hat"), ref.r2, 1e-12);
-  // Thm 3 and ERRATA item 10, with the design margin kept.
+  // Thm 3 and docs/paper-notes.md#observer-alpha-hat, with the design margin kept.
   EXPECT_LT(SpectralRadius2(ref.A), 1.0);
   EXPECT_LE(ref.r1, -Value(d, "margin") + 1e-12);
   EXPECT_LE(ref.r2, -Value(d, "margin") + 1e-12);
@@ -436,7 +436,7 @@ TEST(LstmObserver, TunedGainsSatisfyProp3OnTheFixture) {
               c.A_delta(1, 1));
 }
 
-// With L = 0 the design problem is the certificate: Â(0) = A_δ (ERRATA item 10). One evaluation
+// With L = 0 the design problem is the certificate: Â(0) = A_δ (docs/paper-notes.md#observer-alpha-hat). One evaluation
 // (L = 0 only) makes the plugin report exactly that, and fall back to L = 0 with the reason.
 TEST(LstmObserver, ZeroGainGivesADeltaAndFallbackSaysWhy) {
   const LstmModel m = Fixture();

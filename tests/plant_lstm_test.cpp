@@ -90,7 +90,7 @@ TEST(PlantLstm, InfoComesFromTheModelFile) {
   EXPECT_EQ(info.state_names[6], "x7");
   EXPECT_EQ(info.state_names[7], "xi1");
   EXPECT_EQ(info.state_names.back(), "xi7");
-  // ERRATA item 4's range, stored as the file's input normalisation.
+  // The range of docs/paper-notes.md#ph-input-range, stored as the file's input normalisation.
   EXPECT_EQ(info.input_min[0], 12.5);
   EXPECT_EQ(info.input_max[0], 17.0);
   // The fixture carries no units.
@@ -176,7 +176,7 @@ TEST(PlantLstm, SteadyStateIsAFixedPoint) {
     f.model.StepState(chi, f.normalization.NormalizeU(Eigen::MatrixXd::Constant(1, 1, q3)).transpose(), next);
     EXPECT_LT((next - chi).cwiseAbs().maxCoeff(), 1e-12) << q3;
   }
-  // Monotone steady-state gain over the admissible range (the pH rises with the base flow q3, ERRATA 4).
+  // Monotone steady-state gain over the admissible range (the pH rises with the base flow q3, docs/paper-notes.md#ph-input-range).
   Eigen::VectorXd lo, hi;
   ASSERT_TRUE(p->SteadyState(Eigen::VectorXd::Constant(1, 12.5), &lo).ok());
   ASSERT_TRUE(p->SteadyState(Eigen::VectorXd::Constant(1, 17.0), &hi).ok());

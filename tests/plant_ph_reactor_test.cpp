@@ -1,7 +1,7 @@
 // Tests of the plant/ph_reactor plugin (Hall–Seborg pH reactor). Golden numbers come from
-// /work/shared/ERRATA.md (items 1–6) and from the paper's table "Nominal operating conditions";
-// the reference right-hand side and charge balance below are written out again from ERRATA items
-// 2–3, independently of the plugin's code.
+// docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ts-settling and from the paper's table "Nominal operating conditions";
+// the reference right-hand side and charge balance below are written out again from docs/paper-notes.md#ph-charge-balance
+// and docs/paper-notes.md#ph-odes, independently of the plugin's code.
 // The suite is named after the plugin (ph_reactor) so that `ctest -R ph` selects these tests.
 #include <chrono>
 #include <ctime>
@@ -41,18 +41,18 @@ std::unique_ptr<Plant> MakePlant() {
 }
 Eigen::VectorXd Q3(double q3) { return Eigen::VectorXd::Constant(1, q3); }
 
-// ---- Independent reference model (ERRATA items 1–3, table "Nominal operating conditions") -------
+// ---- Independent reference model (docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ph-odes, table "Nominal operating conditions")
 constexpr double kZ = 11.5, kCv4 = 4.59, kN = 0.607, kPk1 = 6.35, kPk2 = 10.25;
 constexpr double kWa1 = 3e-3, kWb1 = 0.0, kWa2 = -0.03, kWb2 = 0.03, kWa3 = -3.05e-3, kWb3 = 5e-5;
 constexpr double kQ1 = 16.6, kQ2 = 0.55, kA1 = 207.0;
 
-// ERRATA item 2: c(x, y) = x1 + 10^(y−14) − 10^(−y) + x2 (1 + 2·10^(y−pK2)) / (1 + 10^(pK1−y) + 10^(y−pK2)).
+// docs/paper-notes.md#ph-charge-balance: c(x, y) = x1 + 10^(y−14) − 10^(−y) + x2 (1 + 2·10^(y−pK2)) / (1 + 10^(pK1−y) + 10^(y−pK2)).
 double RefCharge(double wa, double wb, double y) {
   return wa + std::pow(10.0, y - 14.0) - std::pow(10.0, -y) +
          wb * (1.0 + 2.0 * std::pow(10.0, y - kPk2)) / (1.0 + std::pow(10.0, kPk1 - y) + std::pow(10.0, y - kPk2));
 }
 
-// ERRATA item 3.
+// docs/paper-notes.md#ph-odes.
 Eigen::Vector3d RefRhs(const Eigen::Vector3d& x, double q3) {
   const double v = kA1 * x[2];
   return {(kQ1 * (kWa1 - x[0]) + kQ2 * (kWa2 - x[0]) + q3 * (kWa3 - x[0])) / v,
@@ -111,7 +111,7 @@ TEST(ph_reactor, RegisteredWithInfoAndDocumentedOptions) {
   EXPECT_EQ(info.output_names, std::vector<std::string>{"pH"});
   EXPECT_EQ(info.output_units, std::vector<std::string>{"pH"});
   EXPECT_EQ(info.state_names, (std::vector<std::string>{"W_a4", "W_b4", "h"}));
-  // ERRATA item 4: q3 in [12.5, 17] mL/s.
+  // docs/paper-notes.md#ph-input-range: q3 in [12.5, 17] mL/s.
   ASSERT_EQ(info.input_min.size(), 1);
   ASSERT_EQ(info.input_max.size(), 1);
   EXPECT_DOUBLE_EQ(info.input_min[0], 12.5);
@@ -119,7 +119,7 @@ TEST(ph_reactor, RegisteredWithInfoAndDocumentedOptions) {
 }
 
 // ---- Steady state ------------------------------------------------------------------------------
-// ERRATA item 1 / paper table: q3 = 15.6 mL/s gives W_a4 = −4.36e−4 M, W_b4 = 5.28e−4 M,
+// docs/paper-notes.md#ph-wa3-sign / paper table: q3 = 15.6 mL/s gives W_a4 = −4.36e−4 M, W_b4 = 5.28e−4 M,
 // h = 13.96 cm, pH = 7.03.
 TEST(ph_reactor, NominalSteadyStateMatchesErrata) {
   auto plant = MakePlant();
@@ -153,19 +153,19 @@ TEST(ph_reactor, SteadyStatePhStrictlyIncreasingInQ3) {
     ASSERT_GT(ph, previous) << "q3 = " << q3;
     previous = ph;
   }
-  // ERRATA item 4: the range spans pH ≈ 5.9–9.2 at steady state.
+  // docs/paper-notes.md#ph-input-range: the data set's range spans pH ≈ 5.9–9.2.
   const double ph_lo = plant->OutputAt(SteadyStateOf(*plant, 12.5))[0];
   const double ph_hi = plant->OutputAt(SteadyStateOf(*plant, 17.0))[0];
   std::cout << "steady-state pH: " << ph_lo << " at q3 = 12.5 mL/s, " << ph_hi << " at q3 = 17 mL/s\n";
   EXPECT_NEAR(ph_lo, 5.95, 0.02);
-  // The equations of ERRATA items 1–3 give 8.99 at 17 mL/s. ERRATA item 4's "≈ 9.2" is the top of
+  // The plant's equations give 8.99 at 17 mL/s. The data set's "≈ 9.2" is the top of
   // the data set's *measured* pH (9.16 in Y_train, with noise); the authors' simulator reads about
   // 0.1 pH higher than these equations above pH 8 (see plant_ph_replay_test.cpp).
   EXPECT_NEAR(ph_hi, 8.99, 0.02);
 }
 
 // ---- Dynamics ---------------------------------------------------------------------------------
-// ERRATA item 6: from the nominal steady state, q3 15.6 → 16.6 mL/s gives pH ≈ 8.23 after 600 s.
+// docs/paper-notes.md#ts-settling: from the nominal steady state, q3 15.6 → 16.6 mL/s gives pH ≈ 8.23 after 600 s.
 TEST(ph_reactor, StepResponseMatchesErrata) {
   auto plant = MakePlant();
   ASSERT_TRUE(plant->Reset(SteadyStateOf(*plant, 15.6)).ok());
@@ -197,7 +197,7 @@ TEST(ph_reactor, StepResponseMatchesErrata) {
 //   dpH/dW_a = 1/(∂c/∂y) ≈ 1/(ln10·W_b·F') ≈ 1.5e4 pH per M at W_b ≈ 5e-4 M, so 5e-10 M is ≈ 1e-5 pH.
 // Tolerances: 2e-9 M on W, 1e-6 relative on h and 3e-5 pH: a few times those estimates, and still
 // three orders below any modelling or Jacobian slip (those show up at 1e-2 pH and above) and four
-// below the measurement noise (0.02 pH, ERRATA item 5).
+// below the measurement noise (0.02 pH, docs/paper-notes.md#noise-variance).
 // Both ways of handling the sample boundary are checked: restarting CVODE at every sample
 // (reinit_every_sample: true) and restarting only where the input changes (the default).
 std::unique_ptr<Plant> MakePlantWith(const std::string& key, const std::string& value) {
@@ -243,7 +243,7 @@ TEST_P(CvodeVsRk4, AgreeOverMultiLevelInput) {
 INSTANTIATE_TEST_SUITE_P(ph_reactor, CvodeVsRk4, ::testing::Bool(),
                          [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "Reinit" : "Continue"; });
 
-// ---- Charge balance root (ERRATA item 2) --------------------------------------------------------
+// ---- Charge balance root (docs/paper-notes.md#ph-charge-balance) -----------------------------------
 TEST(ph_reactor, ChargeBalanceRootHasZeroResidualAndIsMonotone) {
   namespace ph = issmpc::ph;
   issmpc::Rng rng(20240611);
@@ -484,7 +484,7 @@ TEST(ph_reactor, InputRangeMustBeIncreasing) {
 }
 
 // ---- Performance -------------------------------------------------------------------------------
-// 2000 samples at Ts = 10 s of a multi-level excitation (holds 30–100 samples, ERRATA item 5), in
+// 2000 samples at Ts = 10 s of a multi-level excitation (holds 30–100 samples, docs/paper-notes.md#mprs-holds), in
 // both boundary modes. Wall and CPU time are printed; CPU time is what is bounded, since the wall
 // time of a loaded machine says little.
 TEST(ph_reactor, Simulates2000SamplesQuickly) {

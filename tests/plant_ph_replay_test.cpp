@@ -1,9 +1,9 @@
 // External check of the plant/ph_reactor plugin against the authors' own pH data set
 // (../shared/data/Dataset_6000.mat, from bonassifabio/learning-rrn-observers-cdc24; see
-// /work/shared/data/README.md). Replaying the recorded input U_test from the steady state of its first
+// docs/paper-notes.md#dataset-6000). Replaying the recorded input U_test from the steady state of its first
 // sample at Ts = 10 s must reproduce the recorded pH Y_test with an RMS error of at most 0.08 pH after a
-// 100-sample washout (the data README quotes about 0.03–0.05 pH; the recording carries noise of std
-// 0.02 on both u and y, ERRATA item 5, so even a perfect model cannot reach 0).
+// 100-sample washout (the data set's documentation quotes about 0.03–0.05 pH; the recording carries noise of std
+// 0.02 on both u and y, docs/paper-notes.md#noise-variance, so even a perfect model cannot reach 0).
 // The suite is named after the plugin (ph_reactor_replay) so that `ctest -R ph` selects these tests.
 #include <cmath>
 #include <iostream>

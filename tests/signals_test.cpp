@@ -1,4 +1,4 @@
-// Excitation signals: the MPRS of ERRATA.md item 5 (levels uniform in the input range, holds uniform in
+// Excitation signals: the MPRS of docs/paper-notes.md#mprs-holds (levels uniform in the input range, holds uniform in
 // [hold_min, hold_max]), steps and constants.
 #include "issmpc/signals.h"
 
@@ -19,7 +19,7 @@ namespace {
 
 MprsOptions PhOptions() {
   MprsOptions o;
-  o.level_min = Eigen::VectorXd::Constant(1, 12.5);  // ERRATA.md item 4: q3 ∈ [12.5, 17] mL/s
+  o.level_min = Eigen::VectorXd::Constant(1, 12.5);  // docs/paper-notes.md#ph-input-range: q3 ∈ [12.5, 17] mL/s
   o.level_max = Eigen::VectorXd::Constant(1, 17.0);
   o.hold_min_samples = 30;
   o.hold_max_samples = 100;

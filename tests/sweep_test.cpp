@@ -1,4 +1,4 @@
-// Sweeps (issue 5): the `sweep:` section, its expansion into cases, validation of every case before
+// Sweeps: the `sweep:` section, its expansion into cases, validation of every case before
 // anything runs, and the aggregate — byte-identical whether the sweep ran in one process, on two
 // threads, or as three shards merged afterwards.
 #include "issmpc/sweep.h"

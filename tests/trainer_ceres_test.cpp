@@ -1,6 +1,6 @@
 // Tests of the trainer/ceres plugin (plugins/trainer/ceres): Levenberg–Marquardt on the free-run
 // residuals (optionally after an L-BFGS warm start) and L-BFGS on the full loss of Section
-// "Identification" (ERRATA.md item 9). The "plant" is a known δISS LSTM with n_x = 3, forced by
+// "Identification" (docs/paper-notes.md#loss-sign). The "plant" is a known δISS LSTM with n_x = 3, forced by
 // piecewise-constant random inputs, with a little output noise; everything is seeded.
 #include <gtest/gtest.h>
 
@@ -192,7 +192,7 @@ TEST_P(TrainerCeresFit, ReducesTheLossAndKeepsTheNetworkDeltaIss) {
   }
   EXPECT_LT(r.best_validation_mse, 0.05 * val0) << "initial validation MSE " << val0;
   EXPECT_GT(problem.ValidationFit(r.model), 80.0);
-  // The penalty keeps the kept network δISS-certified (ERRATA.md item 9).
+  // The penalty keeps the kept network δISS-certified (docs/paper-notes.md#loss-sign).
   const LstmCertificate c = Certify(r.model, 1.0);
   EXPECT_TRUE(c.delta_iss) << "r1 = " << c.r1 << ", r2 = " << c.r2;
 }
@@ -379,7 +379,7 @@ TEST(TrainerCeres, InvalidOptionsAreRejectedWithAMessage) {
 }
 
 TEST(TrainerCeres, ResidualsFromBoundsMatchTheCertificateAndAreMonotone) {
-  // ERRATA.md item 8's test vector, then random bounds.
+  // The test vector of docs/paper-notes.md#test-vector, then random bounds.
   LstmBounds b;
   b.sigma_g_f = 0.82, b.sigma_g_i = 0.51, b.sigma_g_o = 0.61, b.sigma_c_c = 0.93;
   b.norm_U_f = b.norm_U_i = b.norm_U_o = 0.01, b.norm_U_c = 0.4;

@@ -149,7 +149,7 @@ TEST(TrainerRmsprop, ReducesTheLossSubstantially) {
   EXPECT_LT(r.log.back().loss, 0.1 * loss0) << "initial loss " << loss0;
   EXPECT_LT(r.best_validation_mse, 0.1 * val0) << "initial validation MSE " << val0;
   EXPECT_GT(problem.ValidationFit(r.model), 70.0);
-  // The penalty keeps the kept network δISS-certified (ERRATA.md item 9).
+  // The penalty keeps the kept network δISS-certified (docs/paper-notes.md#loss-sign).
   const LstmCertificate c = Certify(r.model, 1.0);
   EXPECT_TRUE(c.delta_iss) << "r1 = " << c.r1 << ", r2 = " << c.r2;
 }

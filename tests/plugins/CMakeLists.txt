@@ -1,4 +1,4 @@
-# Test-only plugins (issue 6, injected faults): an mpc_solver, an observer and a plant, each named
+# Test-only plugins (injected faults): an mpc_solver, an observer and a plant, each named
 # "fault", that misbehave on purpose. They are built into ${PROJECT_BINARY_DIR}/test-plugins, never
 # into the plugin folder (lib/issmpc/plugins) that `issmpc plugins` and an installation see, and are
 # not installed. Tests load them with PluginRegistry::LoadFolder(ISSMPC_TEST_PLUGIN_DIR); CLI runs

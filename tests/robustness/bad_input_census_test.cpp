@@ -1,4 +1,4 @@
-// The bad-input census (issue 6): every row is one wrong input a user can give `issmpc run` — a
+// The bad-input census: every row is one wrong input a user can give `issmpc run` — a
 // malformed or misspelt scenario, a value out of range, an unknown plugin or plugin option, a missing,
 // empty, truncated or corrupt data or model file, a model that is not δISS, a set-point the model cannot
 // reach, an input that empties the pH reactor's tank — run through the real command line. Each must
@@ -65,7 +65,7 @@ issmpc::Dataset SmallDataset() {
     e.u.resize(60, 1);
     e.y.resize(60, 1);
     for (int k = 0; k < 60; ++k) {
-      e.u(k, 0) = 12.5 + 4.5 * ((k / 10) % 2);            // steps between the ends of q3's range (ERRATA item 4)
+      e.u(k, 0) = 12.5 + 4.5 * ((k / 10) % 2);            // steps between the ends of q3's range (docs/paper-notes.md#ph-input-range)
       e.y(k, 0) = 6.0 + 3.0 * ((k / 10) % 2) - 0.01 * k;  // pH of the order of the reactor's 6-9
     }
     split->push_back(e);
@@ -196,7 +196,7 @@ struct Row {
   std::string where;                                    // the message starts with this (its origin)
   std::string what;                                     // ... and names this (the key path, the data file)
   std::function<void(const std::string& dir)> prepare;  // writes the row's data files into <row>/
-  std::string known_issue;                              // non-empty: not handled yet (reported to the lead)
+  std::string known_issue;                              // non-empty: not handled yet (printed when the test runs)
   int exit_status = 2;
   std::string detail;  // a row-specific part of the message that must appear too
 

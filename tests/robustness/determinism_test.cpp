@@ -1,4 +1,4 @@
-// Determinism (issue 6): the same scenario and seed give the same numbers run after run and for any
+// Determinism: the same scenario and seed give the same numbers run after run and for any
 // thread count. One small scenario with every stage — dataset (7 generated experiments), identification
 // (30 L-BFGS iterations of the ceres trainer, experiments evaluated in parallel), mismatch (8 scenarios
 // in parallel: ρ_w) and control (two (observer, solver) pairs) — runs three times through the CLI:

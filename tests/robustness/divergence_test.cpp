@@ -1,4 +1,4 @@
-// Diverging training (issue 6): a trainer whose loss becomes non-finite stops with the status
+// Diverging training: a trainer whose loss becomes non-finite stops with the status
 // kNonFiniteLoss ("non_finite_loss") and a message naming the iteration (epoch), keeps the best
 // finite iterate (the monitor's choice: certified first, then the lowest validation MSE), and never
 // hands out or writes NaN weights. Both trainers: rmsprop diverges on its own with a large

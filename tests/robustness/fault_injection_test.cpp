@@ -1,6 +1,6 @@
-// Issue 6, injected faults: the paper's closed loop (Section "Illustrative example": the pH reactor,
+// Injected faults: the paper's closed loop (Section "Illustrative example": the pH reactor,
 // N = 10, Q = I, R = 5, controller on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each,
-// ERRATA.md item 13; model tests/fixtures/ph_lstm_nx7.json) with the test-only plugins of
+// docs/paper-notes.md#mpc-paper-test; model tests/fixtures/ph_lstm_nx7.json) with the test-only plugins of
 // tests/plugins/ ("fault" mpc_solver, observer and plant) misbehaving at chosen steps and at a
 // seeded random 10 % of steps. Checked: the run completes (or, for a plant failure, stops that pair
 // with the time named and the partial series kept and marked), no applied input is non-finite or
@@ -11,8 +11,8 @@
 // previous plan's next move, which is what the MPC itself would have applied one step earlier, so
 // faults at up to 10 % of the steps may slow the transients but not move the steady state:
 //   IAE_faulty ≤ 1.25 · IAE_fault-free of the same scenario (25 %: 2.5 × the fault fraction), and
-//   max |offset| ≤ max |offset|_fault-free + 0.02 pH (the measurement noise std, ERRATA.md item 5),
-//   and in any case ≤ 0.3 pH (the tolerance the issue's lead set for "tracks the set-points").
+//   max |offset| ≤ max |offset|_fault-free + 0.02 pH (the measurement noise std, docs/paper-notes.md#noise-variance),
+//   and in any case ≤ 0.3 pH (the project's tolerance for "tracks the set-points").
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -45,7 +45,7 @@ namespace issmpc {
 namespace {
 namespace fs = std::filesystem;
 
-// The plant's input range (plant ph_reactor defaults, ERRATA.md item 4) and the paper's loop.
+// The plant's input range (plant ph_reactor defaults, docs/paper-notes.md#ph-input-range) and the paper's loop.
 constexpr double kQ3Min = 12.5, kQ3Max = 17.0;
 constexpr int kSamples = 550;     // (500 + 5·1000) / 10
 constexpr int kStartSample = 50;  // 500 s / 10 s

@@ -1,4 +1,4 @@
-// Killed runs (issue 6): `issmpc run` killed with SIGKILL at seeded random moments of its lifetime
+// Killed runs: `issmpc run` killed with SIGKILL at seeded random moments of its lifetime
 // never leaves a folder that looks complete (summary.json exists only for finished runs, and every
 // one present parses), `issmpc runs` reports every killed run that left a folder as unfinished, and
 // `issmpc runs --clean` removes exactly those. A sweep killed while its cases run (--jobs 2) is not

@@ -1,4 +1,4 @@
-// Test-only mpc_solver "fault" (issue 6, injected faults): a compact solver for the MPC's
+// Test-only mpc_solver "fault" (injected faults): a compact solver for the MPC's
 // bound-constrained sum of squares (mpc.h, MpcNlp: min ‖r(z)‖² + c, lo ≤ z ≤ hi) that misbehaves on
 // purpose at chosen solves, so that the seam (MpcSolver::Solve), the controller's fallback
 // (MpcController::Step: the shifted previous plan) and the closed loop's bookkeeping are exercised
@@ -267,7 +267,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   descriptor.name = "fault";
   descriptor.description =
       "TEST ONLY: projected Gauss-Newton MPC solver that fails, returns NaN/Inf, overruns its time budget or throws "
-      "at chosen solves (issue 6)";
+      "at chosen solves (robustness tests)";
   descriptor.options = Schema();
   registrar.Add<issmpc::MpcSolver, FaultSolver>(std::move(descriptor));
 }

@@ -1,4 +1,4 @@
-// Test-only observer "fault" (issue 6, injected faults): the open-loop LSTM predictor of the paper's
+// Test-only observer "fault" (injected faults): the open-loop LSTM predictor of the paper's
 // eq. (obsv:model) with L = 0, χ̂⁺ = f(χ̂, u) (reimplemented here: plugins never include each
 // other), which returns a non-finite estimate at chosen updates, so that the observer seam
 // (Observer::Update keeps the previous estimate and reports kNumericalFailure) and the closed loop's
@@ -96,7 +96,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "fault";
   descriptor.description =
-      "TEST ONLY: open-loop LSTM predictor returning NaN/Inf estimates at chosen updates (issue 6)";
+      "TEST ONLY: open-loop LSTM predictor returning NaN/Inf estimates at chosen updates (robustness tests)";
   descriptor.options = {
       OptionSpec::DoubleList("nonfinite_steps", {},
                              "Update indices (0 = first Update after Initialize) whose "

@@ -1,5 +1,5 @@
-// Test-only plant "fault" (issue 6, injected faults): the Hall–Seborg pH reactor of the paper's
-// eq. (processEq1) at its nominal operating conditions (ERRATA.md items 1–3; reimplemented compactly
+// Test-only plant "fault" (injected faults): the Hall–Seborg pH reactor of the paper's
+// eq. (processEq1) at its nominal operating conditions (docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ph-odes; reimplemented compactly
 // here, plugins never include each other), integrated with SUNDIALS CVODE, whose right-hand side
 // fails on purpose once the integration passes fail_time_s, so that the real CVODE failure path
 // (CVode returning a negative flag mid-sample) reaches the closed loop. Built into <build>/test-plugins only.
@@ -32,12 +32,12 @@ namespace {
 using issmpc::PlantResult;
 using issmpc::PlantStatus;
 
-// Paper, table "Nominal operating conditions", W_a3 < 0 (ERRATA.md item 1); flows mL/s, W in M, cm.
+// Paper, table "Nominal operating conditions", W_a3 < 0 (docs/paper-notes.md#ph-wa3-sign); flows mL/s, W in M, cm.
 constexpr double kZ = 11.5, kCv4 = 4.59, kN = 0.607, kPk1 = 6.35, kPk2 = 10.25, kA1 = 207.0;
 constexpr double kQ1 = 16.6, kWa1 = 3.0e-3, kWb1 = 0.0, kQ2 = 0.55, kWa2 = -0.03, kWb2 = 0.03;
 constexpr double kWa3 = -3.05e-3, kWb3 = 5.0e-5;
 
-/// pH: the root of the charge balance of ERRATA.md item 2 on [−1, 15] (strictly increasing), by bisection.
+/// pH: the root of the charge balance of docs/paper-notes.md#ph-charge-balance on [−1, 15] (strictly increasing), by bisection.
 double Ph(double wa, double wb) {
   if (!std::isfinite(wa) || !std::isfinite(wb)) return std::nan("");
   auto c = [&](double y) {
@@ -52,7 +52,7 @@ double Ph(double wa, double wb) {
   return 0.5 * (lo + hi);
 }
 
-/// ERRATA.md item 3: dW_a4/dt, dW_b4/dt = Σ q_i (W_i − W_4)/(A1 h); dh/dt = (Σ q_i − C_v4 (h + z)^n)/A1.
+/// docs/paper-notes.md#ph-odes: dW_a4/dt, dW_b4/dt = Σ q_i (W_i − W_4)/(A1 h); dh/dt = (Σ q_i − C_v4 (h + z)^n)/A1.
 void Derivatives(double q3, const double* x, double* dx) {
   const double q = kQ1 + kQ2 + q3, v = kA1 * x[2];
   dx[0] = (kQ1 * kWa1 + kQ2 * kWa2 + q3 * kWa3 - q * x[0]) / v;
@@ -67,7 +67,7 @@ issmpc::PlantInfo Info() {
   info.output_names = {"pH"};
   info.output_units = {"pH"};
   info.state_names = {"W_a4", "W_b4", "h"};
-  info.input_min = Eigen::VectorXd::Constant(1, 12.5);  // ERRATA.md item 4, as plant ph_reactor
+  info.input_min = Eigen::VectorXd::Constant(1, 12.5);  // docs/paper-notes.md#ph-input-range, as plant ph_reactor
   info.input_max = Eigen::VectorXd::Constant(1, 17.0);
   return info;
 }
@@ -192,7 +192,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "fault";
   descriptor.description =
-      "TEST ONLY: pH reactor (q3 [mL/s] -> pH, CVODE) whose right-hand side fails after fail_time_s (issue 6)";
+      "TEST ONLY: pH reactor (q3 [mL/s] -> pH, CVODE) whose right-hand side fails after fail_time_s (robustness tests)";
   descriptor.options = {
       issmpc::OptionSpec::Double("fail_time_s", 1e300,
                                  "From this plant time on the right-hand side fails, s "
