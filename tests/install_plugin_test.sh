@@ -64,8 +64,11 @@ build_type=$(cache_value CMAKE_BUILD_TYPE)
 cxx_compiler=$(cache_value CMAKE_CXX_COMPILER)
 sanitize=$(cache_value ISSMPC_SANITIZE)
 extra_flags=()
+# The main build's compiler launcher (ccache, scripts/setup) too, when it has one.
+launcher=$(cache_value CMAKE_CXX_COMPILER_LAUNCHER)
+[[ -z "$launcher" ]] || extra_flags+=("-DCMAKE_CXX_COMPILER_LAUNCHER=$launcher")
 if [[ "$sanitize" == "ON" ]]; then
-  extra_flags=("-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-omit-frame-pointer"
+  extra_flags+=("-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-omit-frame-pointer"
                "-DCMAKE_MODULE_LINKER_FLAGS=-fsanitize=address,undefined")
 fi
 
