@@ -299,7 +299,7 @@ Options ParseOptions(const std::vector<OptionSpec>& schema, const std::map<std::
     const std::string path = key_path.empty() ? spec.name : key_path + "." + spec.name;
     auto it = raw.find(spec.name);
     if (it == raw.end()) {
-      if (spec.required) throw InputError("missing required key '" + path + "' (" + spec.AllowedText() + ")");
+      if (spec.required) throw MissingKeyError("missing required key '" + path + "' (" + spec.AllowedText() + ")");
       out.Set(spec.name, spec.default_value);
     } else {
       out.Set(spec.name, ParseOptionValue(spec, it->second, path));

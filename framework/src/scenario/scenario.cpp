@@ -262,38 +262,41 @@ Scenario LoadScenario(const std::string& path, const std::vector<std::string>& o
   return LoadScenarioText(text, path, overrides, registry);
 }
 
-Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
-                            const std::vector<std::string>* case_overrides, const PluginRegistry& registry) {
-  const ScenarioSchema& schema = GetScenarioSchema();
+namespace {
+
+/// The file's text as a YAML mapping (an empty file or a list is named as such).
+YAML::Node ParseRoot(const std::string& text, const std::string& path) {
   YAML::Node root = ParseYaml(text, path);
   if (!root.IsDefined() || root.IsNull()) throw InputError(path + ": the scenario file is empty (it needs at least 'name')");
   if (!root.IsMap()) throw InputError(MarkText(path, root.Mark()) + ": a scenario must be a mapping of keys, got a " +
                                       (root.IsSequence() ? "list" : "plain value"));
-  // The sweep section is not a scenario key: its items are overrides of the cases (sweep.h), kept
-  // as YAML text, so the strict flattener below never sees its nested lists.
-  std::vector<SweepAxis> sweep;
-  {
-    int count = 0;
-    for (auto it = root.begin(); it != root.end(); ++it) {
-      const YAML::Node k = it->first;
-      if (!k.IsScalar() || k.Scalar() != "sweep") continue;
-      if (++count > 1) throw InputError(MarkText(path, k.Mark()) + ": duplicated key 'sweep'");
-      const YAML::Node v = it->second;
-      if (!v.IsMap() && !v.IsNull()) {
-        throw InputError(
-            MarkText(path, v.Mark()) +
-            ": 'sweep' must be a mapping of scenario keys to lists of values (e.g. sweep: {seed: [1, 2, 3]})");
-      }
-      if (v.IsMap()) ParseSweep(v, "", path, &sweep);
-    }
-    if (count) root.remove("sweep");
-  }
-  RawMap raw;
-  std::map<std::string, std::string> key_locations;
-  Flatten(root, "", path, &raw, &key_locations);
+  return root;
+}
 
-  // --set sweep.<key>=[values] replaces (or adds) an axis; the remaining overrides may not set a
-  // swept key (the sweep would silently win).
+/// The sweep section is not a scenario key: its items are overrides of the cases (sweep.h), kept as
+/// YAML text and removed from `root`, so the strict flattener never sees its nested lists.
+std::vector<SweepAxis> TakeSweepSection(YAML::Node& root, const std::string& path) {
+  std::vector<SweepAxis> sweep;
+  int count = 0;
+  for (auto it = root.begin(); it != root.end(); ++it) {
+    const YAML::Node k = it->first;
+    if (!k.IsScalar() || k.Scalar() != "sweep") continue;
+    if (++count > 1) throw InputError(MarkText(path, k.Mark()) + ": duplicated key 'sweep'");
+    const YAML::Node v = it->second;
+    if (!v.IsMap() && !v.IsNull()) {
+      throw InputError(
+          MarkText(path, v.Mark()) +
+          ": 'sweep' must be a mapping of scenario keys to lists of values (e.g. sweep: {seed: [1, 2, 3]})");
+    }
+    if (v.IsMap()) ParseSweep(v, "", path, &sweep);
+  }
+  if (count) root.remove("sweep");
+  return sweep;
+}
+
+/// --set sweep.<key>=[values] replaces (or adds) an axis of `sweep`; returns the other overrides,
+/// which may not set a swept key (the sweep would silently win).
+std::vector<std::string> ApplySweepOverrides(const std::vector<std::string>& overrides, std::vector<SweepAxis>* sweep) {
   std::vector<std::string> plain_overrides;
   for (const auto& ov : overrides) {
     const auto eq = ov.find('=');
@@ -314,30 +317,29 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
     axis.location = where;
     for (const auto& item : v) axis.values.push_back(FlowText(item));
     bool replaced = false;
-    for (auto& a : sweep) {
+    for (auto& a : *sweep) {
       if (a.key == axis.key) {
         a = axis;
         replaced = true;
       }
     }
-    if (!replaced) sweep.push_back(axis);
+    if (!replaced) sweep->push_back(axis);
   }
-  for (const auto& axis : sweep) CheckSweepKey(axis);
+  for (const auto& axis : *sweep) CheckSweepKey(axis);
   for (const auto& ov : plain_overrides) {
     const std::string key = ov.substr(0, ov.find('='));
-    for (const auto& axis : sweep) {
+    for (const auto& axis : *sweep) {
       if (key == axis.key || key.rfind(axis.key + ".", 0) == 0 || axis.key.rfind(key + ".", 0) == 0) {
         throw InputError("--set " + ov + ": '" + axis.key + "' is swept (" + axis.location +
                          "); change its values with --set sweep." + axis.key + "=[...]");
       }
     }
   }
-  if (case_overrides) {
-    sweep.clear();  // a case is a plain scenario
-    plain_overrides.insert(plain_overrides.end(), case_overrides->begin(), case_overrides->end());
-  }
+  return plain_overrides;
+}
 
-  // --set key.path=value overrides.
+/// --set key.path=value overrides: each replaces whatever the file had at that key (and below it).
+void ApplyOverrides(const std::vector<std::string>& plain_overrides, RawMap* raw) {
   for (const auto& ov : plain_overrides) {
     const auto eq = ov.find('=');
     if (eq == std::string::npos || eq == 0) {
@@ -360,195 +362,230 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
     } else {
       r.text = v.IsScalar() ? v.Scalar() : std::string();
     }
-    // An override replaces whatever the file had at that key (and below it).
-    for (auto it = raw.begin(); it != raw.end();) {
-      if (it->first == key || it->first.rfind(key + ".", 0) == 0) it = raw.erase(it); else ++it;
+    for (auto it = raw->begin(); it != raw->end();) {
+      if (it->first == key || it->first.rfind(key + ".", 0) == 0) it = raw->erase(it); else ++it;
     }
-    raw[key] = r;
+    (*raw)[key] = r;
   }
+}
 
+/// The schema indexed for sorting the file's keys, and where each key was written.
+struct KeyIndex {
+  const ScenarioSchema& schema;
   std::map<std::string, const OptionSpec*> specs;
-  for (const auto& s : schema.keys) specs[s.name] = &s;
   std::map<std::string, const PluginSectionSpec*> sections;
-  for (const auto& ps : schema.plugin_sections) sections[ps.section] = &ps;
+  const std::map<std::string, std::string>& key_locations;
 
-  Scenario sc;
-  sc.path_ = path;
-  sc.sweep_ = sweep;
-  sc.text_ = text;
-  sc.overrides_ = overrides;
+  KeyIndex(const ScenarioSchema& s, const std::map<std::string, std::string>& locations)
+      : schema(s), key_locations(locations) {
+    for (const auto& spec : schema.keys) specs[spec.name] = &spec;
+    for (const auto& ps : schema.plugin_sections) sections[ps.section] = &ps;
+  }
+};
+
+/// The raw values sorted by owner: framework keys, plugin-section options, plugin-set options.
+struct SortedRaw {
   RawMap top;
-  std::map<std::string, RawMap> plugin_raw;
-  std::map<std::string, std::map<std::string, RawMap>> plugin_set_raw;  // section → plugin → option
-  for (const auto& [key, value] : raw) {
-    const std::string clean_key = (Leaf(key) == "{}") ? Parent(key) : key;
-    if (Leaf(key) != "{}") sc.locations_[key] = value.location;
-    // Plugin-set sections: <section>.<plugin>.<option>.
-    bool in_set = false;
-    for (const auto& set : schema.plugin_sets) {
-      if (clean_key == set.section) {
-        if (Leaf(key) != "{}") {
-          throw InputError(value.location + ": '" + set.section + "' must be a mapping of " + ToString(set.category) +
-                           " plugin names to their options (e.g. " + set.section + ": {<plugin>: {<option>: <value>}})");
-        }
-        in_set = true;
-        break;
+  std::map<std::string, RawMap> plugin;                            // section → option
+  std::map<std::string, std::map<std::string, RawMap>> plugin_set;  // section → plugin → option
+};
+
+/// `<section>.<plugin>.<option>` of a plugin-set section; false when `clean_key` is not in one.
+bool SortPluginSetKey(const KeyIndex& ix, const std::string& key, const std::string& clean_key, const RawValue& value,
+                      SortedRaw* out, std::map<std::string, std::string>* locations) {
+  for (const auto& set : ix.schema.plugin_sets) {
+    if (clean_key == set.section) {
+      if (Leaf(key) != "{}") {
+        throw InputError(value.location + ": '" + set.section + "' must be a mapping of " + ToString(set.category) +
+                         " plugin names to their options (e.g. " + set.section + ": {<plugin>: {<option>: <value>}})");
       }
-      if (clean_key.rfind(set.section + ".", 0) != 0) continue;
-      in_set = true;
-      const std::string rest = clean_key.substr(set.section.size() + 1);
-      const auto dot = rest.find('.');
-      if (dot == std::string::npos) {
-        if (Leaf(key) != "{}") {
-          throw InputError(value.location + ": '" + clean_key + "' must be a mapping of the " + ToString(set.category) +
-                           " plugin '" + rest + "''s options, got a plain value");
-        }
-        plugin_set_raw[set.section][rest];  // named with no options
-        sc.locations_[clean_key] = value.location;
-        break;
+      return true;
+    }
+    if (clean_key.rfind(set.section + ".", 0) != 0) continue;
+    const std::string rest = clean_key.substr(set.section.size() + 1);
+    const auto dot = rest.find('.');
+    if (dot == std::string::npos) {
+      if (Leaf(key) != "{}") {
+        throw InputError(value.location + ": '" + clean_key + "' must be a mapping of the " + ToString(set.category) +
+                         " plugin '" + rest + "''s options, got a plain value");
       }
-      const std::string plugin = rest.substr(0, dot), opt = rest.substr(dot + 1);
+      out->plugin_set[set.section][rest];  // named with no options
+      (*locations)[clean_key] = value.location;
+      return true;
+    }
+    const std::string plugin = rest.substr(0, dot), opt = rest.substr(dot + 1);
+    if (opt.find('.') != std::string::npos) {
+      throw InputError(value.location + ": '" + clean_key + "' is nested too deeply: plugin options are plain values");
+    }
+    if (!locations->count(set.section + "." + plugin)) (*locations)[set.section + "." + plugin] = value.location;
+    out->plugin_set[set.section][plugin][opt] = value;
+    return true;
+  }
+  return false;
+}
+
+/// `<section>.options.<option>` of a plugin section (checked later by the plugin's own schema).
+bool SortPluginOptionKey(const KeyIndex& ix, const std::string& key, const std::string& clean_key,
+                         const RawValue& value, SortedRaw* out) {
+  for (const auto& [sec, ps] : ix.sections) {
+    const std::string prefix = sec + ".options";
+    if (clean_key == prefix) {
+      if (Leaf(key) != "{}") {
+        throw InputError(value.location + ": '" + prefix + "' must be a mapping of " + ToString(ps->category) +
+                         " plugin options");
+      }
+      return true;
+    }
+    if (clean_key.rfind(prefix + ".", 0) == 0) {
+      const std::string opt = clean_key.substr(prefix.size() + 1);
       if (opt.find('.') != std::string::npos) {
         throw InputError(value.location + ": '" + clean_key + "' is nested too deeply: plugin options are plain values");
       }
-      if (!sc.locations_.count(set.section + "." + plugin)) sc.locations_[set.section + "." + plugin] = value.location;
-      plugin_set_raw[set.section][plugin][opt] = value;
-      break;
+      out->plugin[sec][opt] = value;
+      return true;
     }
-    if (in_set) continue;
-    // Plugin option keys go to the plugin's own schema check.
-    bool is_plugin_option = false;
-    for (const auto& [sec, ps] : sections) {
-      const std::string prefix = sec + ".options";
-      if (clean_key == prefix) { is_plugin_option = true; if (Leaf(key) != "{}") {
-          throw InputError(value.location + ": '" + prefix + "' must be a mapping of " + ToString(ps->category) +
-                           " plugin options");
-        } break; }
-      if (clean_key.rfind(prefix + ".", 0) == 0) {
-        const std::string opt = clean_key.substr(prefix.size() + 1);
-        if (opt.find('.') != std::string::npos) {
-          throw InputError(value.location + ": '" + clean_key + "' is nested too deeply: plugin options are plain values");
-        }
-        plugin_raw[sec][opt] = value;
-        is_plugin_option = true;
-        break;
-      }
-    }
-    if (is_plugin_option) continue;
-    if (specs.count(clean_key)) {
-      if (Leaf(key) == "{}") {
-        throw InputError(value.location + ": '" + clean_key + "' must be " + specs[clean_key]->AllowedText() +
-                         ", got a mapping");
-      }
-      top[clean_key] = value;
-      continue;
-    }
-    // Unknown key: say why as precisely as possible.
-    auto key_location = [&](const std::string& k, const std::string& fallback) {
-      const auto it = key_locations.find(k);
-      return it != key_locations.end() ? it->second : fallback;
-    };
-    std::string p = clean_key;
-    while (!(p = Parent(p)).empty()) {
-      if (specs.count(p)) {
-        throw InputError(value.location + ": '" + p + "' must be " + specs[p]->AllowedText() + ", got a mapping");
-      }
-    }
-    // Inside an unknown section ('plnt: {name: x}'), the section is what is unknown.
-    auto is_section_name = [&](const std::string& s) {
-      if (sections.count(s)) return true;
-      for (const auto& spec : schema.keys) {
-        if (spec.name.rfind(s + ".", 0) == 0) return true;
-      }
-      return false;
-    };
-    std::string unknown = clean_key;
-    while (!Parent(unknown).empty() && !is_section_name(Parent(unknown))) unknown = Parent(unknown);
-    if (unknown != clean_key) {
-      const std::string at = key_location(unknown, value.key_location.empty() ? value.location : value.key_location);
-      std::vector<std::string> sections_known;
-      std::set<std::string> seen_sections;
-      const std::string up = Parent(unknown);
-      for (const auto& spec : schema.keys) {
-        if (!up.empty() && spec.name.rfind(up + ".", 0) != 0) continue;
-        std::string rest = up.empty() ? spec.name : spec.name.substr(up.size() + 1);
-        rest = rest.substr(0, rest.find('.'));
-        if (seen_sections.insert(rest).second) sections_known.push_back(rest);
-      }
-      if (up.empty()) {
-        for (const auto& set : schema.plugin_sets) {
-          if (seen_sections.insert(set.section).second) sections_known.push_back(set.section);
-        }
-      }
-      std::string msg = at + ": unknown key '" + unknown + "'";
-      const std::string near = ClosestName(Leaf(unknown), sections_known);
-      if (!near.empty()) msg += "; did you mean '" + (up.empty() ? near : up + "." + near) + "'?";
-      msg += " (allowed" + (up.empty() ? std::string(" at the top level") : " in '" + up + "'") + ": " +
-             Join(sections_known) + ")";
-      throw InputError(msg);
-    }
-    std::vector<std::string> siblings;
-    std::set<std::string> seen;
-    const std::string parent = Parent(clean_key);
-    bool is_section = false;
-    for (const auto& s : schema.keys) {
-      if (s.name.rfind(clean_key + ".", 0) == 0) is_section = true;
-      const std::string sp = Parent(s.name);
-      if (parent.empty() ? true : (s.name.rfind(parent + ".", 0) == 0)) {
-        std::string rest = parent.empty() ? s.name : s.name.substr(parent.size() + 1);
-        rest = rest.substr(0, rest.find('.'));
-        if (seen.insert(rest).second) siblings.push_back(rest);
-      }
-      (void)sp;
-    }
-    if (!parent.empty() && sections.count(parent) && seen.insert("options").second) siblings.emplace_back("options");
-    if (parent.empty()) {
-      for (const auto& set : schema.plugin_sets) {
-        if (seen.insert(set.section).second) siblings.push_back(set.section);
-      }
-    }
-    if (is_section) {
-      throw InputError(value.location + ": '" + clean_key + "' must be a mapping (a section), got a plain value");
-    }
-    const std::string& at = value.key_location.empty() ? value.location : value.key_location;
-    std::string msg = at + ": unknown key '" + clean_key + "'";
-    const std::string near = ClosestName(Leaf(clean_key), siblings);
-    if (!near.empty()) msg += "; did you mean '" + (parent.empty() ? near : parent + "." + near) + "'?";
-    msg += " (allowed" + (parent.empty() ? std::string(" at the top level") : " in '" + parent + "'") + ": " +
-           Join(siblings) + ")";
-    throw InputError(msg);
   }
+  return false;
+}
 
-  // Type and range checks of every framework key.
+/// "unknown key 'x'; did you mean 'y'? (allowed in 'p': a, b)".
+[[noreturn]] void ThrowUnknown(const std::string& at, const std::string& unknown, const std::string& up,
+                               const std::vector<std::string>& known) {
+  std::string msg = at + ": unknown key '" + unknown + "'";
+  const std::string near = ClosestName(Leaf(unknown), known);
+  if (!near.empty()) msg += "; did you mean '" + (up.empty() ? near : up + "." + near) + "'?";
+  msg += " (allowed" + (up.empty() ? std::string(" at the top level") : " in '" + up + "'") + ": " + Join(known) + ")";
+  throw InputError(msg);
+}
+
+/// Inside an unknown section ('plnt: {name: x}') the section is what is unknown: named at its key.
+void CheckUnknownSection(const KeyIndex& ix, const std::string& clean_key, const RawValue& value) {
+  auto is_section_name = [&](const std::string& s) {
+    if (ix.sections.count(s)) return true;
+    for (const auto& spec : ix.schema.keys) {
+      if (spec.name.rfind(s + ".", 0) == 0) return true;
+    }
+    return false;
+  };
+  std::string unknown = clean_key;
+  while (!Parent(unknown).empty() && !is_section_name(Parent(unknown))) unknown = Parent(unknown);
+  if (unknown == clean_key) return;
+  const auto loc = ix.key_locations.find(unknown);
+  const std::string at = loc != ix.key_locations.end()
+                             ? loc->second
+                             : (value.key_location.empty() ? value.location : value.key_location);
+  std::vector<std::string> sections_known;
+  std::set<std::string> seen_sections;
+  const std::string up = Parent(unknown);
+  for (const auto& spec : ix.schema.keys) {
+    if (!up.empty() && spec.name.rfind(up + ".", 0) != 0) continue;
+    std::string rest = up.empty() ? spec.name : spec.name.substr(up.size() + 1);
+    rest = rest.substr(0, rest.find('.'));
+    if (seen_sections.insert(rest).second) sections_known.push_back(rest);
+  }
+  if (up.empty()) {
+    for (const auto& set : ix.schema.plugin_sets) {
+      if (seen_sections.insert(set.section).second) sections_known.push_back(set.section);
+    }
+  }
+  ThrowUnknown(at, unknown, up, sections_known);
+}
+
+/// A key the schema does not know: say why as precisely as possible (always throws).
+[[noreturn]] void ThrowUnknownKey(const KeyIndex& ix, const std::string& clean_key, const RawValue& value) {
+  std::string p = clean_key;
+  while (!(p = Parent(p)).empty()) {
+    const auto spec = ix.specs.find(p);
+    if (spec != ix.specs.end()) {
+      throw InputError(value.location + ": '" + p + "' must be " + spec->second->AllowedText() + ", got a mapping");
+    }
+  }
+  CheckUnknownSection(ix, clean_key, value);
+  std::vector<std::string> siblings;
+  std::set<std::string> seen;
+  const std::string parent = Parent(clean_key);
+  bool is_section = false;
+  for (const auto& s : ix.schema.keys) {
+    if (s.name.rfind(clean_key + ".", 0) == 0) is_section = true;
+    if (parent.empty() ? true : (s.name.rfind(parent + ".", 0) == 0)) {
+      std::string rest = parent.empty() ? s.name : s.name.substr(parent.size() + 1);
+      rest = rest.substr(0, rest.find('.'));
+      if (seen.insert(rest).second) siblings.push_back(rest);
+    }
+  }
+  if (!parent.empty() && ix.sections.count(parent) && seen.insert("options").second) siblings.emplace_back("options");
+  if (parent.empty()) {
+    for (const auto& set : ix.schema.plugin_sets) {
+      if (seen.insert(set.section).second) siblings.push_back(set.section);
+    }
+  }
+  if (is_section) {
+    throw InputError(value.location + ": '" + clean_key + "' must be a mapping (a section), got a plain value");
+  }
+  ThrowUnknown(value.key_location.empty() ? value.location : value.key_location, clean_key, parent, siblings);
+}
+
+/// Sorts every raw value to its owner and records where each was written; unknown keys throw.
+SortedRaw SortKeys(const KeyIndex& ix, const RawMap& raw, std::map<std::string, std::string>* locations) {
+  SortedRaw out;
+  for (const auto& [key, value] : raw) {
+    const std::string clean_key = (Leaf(key) == "{}") ? Parent(key) : key;
+    if (Leaf(key) != "{}") (*locations)[key] = value.location;
+    if (SortPluginSetKey(ix, key, clean_key, value, &out, locations)) continue;
+    if (SortPluginOptionKey(ix, key, clean_key, value, &out)) continue;
+    const auto spec = ix.specs.find(clean_key);
+    if (spec == ix.specs.end()) ThrowUnknownKey(ix, clean_key, value);
+    if (Leaf(key) == "{}") {
+      throw InputError(value.location + ": '" + clean_key + "' must be " + spec->second->AllowedText() +
+                       ", got a mapping");
+    }
+    out.top[clean_key] = value;
+  }
+  return out;
+}
+
+/// Type and range checks of every framework key; defaults for the absent ones.
+Options ParseFrameworkKeys(const ScenarioSchema& schema, const RawMap& top, const std::string& path) {
+  Options values;
   for (const auto& spec : schema.keys) {
     auto it = top.find(spec.name);
     if (it == top.end()) {
       if (spec.required) throw InputError(path + ": missing required key '" + spec.name + "' (" + spec.AllowedText() + ")");
-      sc.values_.Set(spec.name, spec.default_value);
+      values.Set(spec.name, spec.default_value);
     } else {
-      sc.values_.Set(spec.name, ParseOptionValue(spec, it->second, spec.name));
+      values.Set(spec.name, ParseOptionValue(spec, it->second, spec.name));
     }
   }
-  // The scenario name defaults to the file's stem; it becomes a folder name, so it must be safe.
-  if (sc.values_.GetString("name").empty()) {
-    sc.values_.Set("name", std::filesystem::path(path).stem().string());
-  }
-  {
-    const std::string& n = sc.values_.GetString("name");
-    const bool safe = !n.empty() && n != "." && n != ".." &&
-                      std::all_of(n.begin(), n.end(), [](char c) {
-                        return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-                      });
-    if (!safe) sc.Fail("name", "= '" + n + "' must use only letters, digits, '_', '-' and '.' (it names the results folder)");
-  }
-  // Plugin sections: the name must be a loaded plugin, the options must fit its schema.
+  // The scenario name defaults to the file's stem.
+  if (values.GetString("name").empty()) values.Set("name", std::filesystem::path(path).stem().string());
+  return values;
+}
+
+/// The name becomes a folder name, so it must be safe.
+void CheckName(const Scenario& sc) {
+  const std::string& n = sc.values().GetString("name");
+  const bool safe = !n.empty() && n != "." && n != ".." && std::all_of(n.begin(), n.end(), [](char c) {
+                      return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+                    });
+  if (!safe) sc.Fail("name", "= '" + n + "' must use only letters, digits, '_', '-' and '.' (it names the results folder)");
+}
+
+bool NeededByAStage(const Scenario& sc, const std::vector<std::string>& stages) {
+  bool needed = stages.empty();
+  for (const auto& st : stages) needed = needed || sc.HasStage(st);
+  return needed;
+}
+
+/// Plugin sections: the name must be a loaded plugin, the options must fit its schema.
+std::map<std::string, Options> ParsePluginSections(const Scenario& sc, const ScenarioSchema& schema,
+                                                   const PluginRegistry& registry,
+                                                   std::map<std::string, RawMap>& plugin_raw) {
+  std::map<std::string, Options> parsed;
   for (const auto& ps : schema.plugin_sections) {
     const std::string key = ps.section + ".name";
-    const std::string& name = sc.values_.GetString(key);
-    bool needed = ps.stages.empty();
-    for (const auto& st : ps.stages) needed = needed || sc.HasStage(st);
-    if (!needed && !registry.Has(ps.category, name)) {
-      sc.plugin_options_[ps.section] = Options();
+    const std::string& name = sc.values().GetString(key);
+    if (!NeededByAStage(sc, ps.stages) && !registry.Has(ps.category, name)) {
+      parsed[ps.section] = Options();
       continue;
     }
     if (!registry.Has(ps.category, name)) {
@@ -560,19 +597,24 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
     }
     const PluginDescriptor& d = registry.Descriptor(ps.category, name);
     try {
-      sc.plugin_options_[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
-    } catch (const InputError& e) {
+      parsed[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
+    } catch (const MissingKeyError& e) {
       // A required option that is absent has no value to point at: point at the plugin's name.
-      if (std::string(e.what()).rfind("missing required key", 0) != 0) throw;
       throw InputError(sc.Location(key) + ": " + e.what() + " for " + ToString(ps.category) + " plugin '" + name + "'");
     }
   }
-  // Plugin-set sections: every named plugin must be loaded (when a stage uses the section); every
-  // loaded plugin of the category gets validated options, defaults where the file says nothing.
+  return parsed;
+}
+
+/// Plugin-set sections: every named plugin must be loaded (when a stage uses the section); every
+/// loaded plugin of the category gets validated options, defaults where the file says nothing.
+std::map<std::string, std::map<std::string, Options>> ParsePluginSets(
+    const Scenario& sc, const ScenarioSchema& schema, const PluginRegistry& registry,
+    std::map<std::string, std::map<std::string, RawMap>>& plugin_set_raw) {
+  std::map<std::string, std::map<std::string, Options>> out;
   for (const auto& set : schema.plugin_sets) {
-    bool needed = set.stages.empty();
-    for (const auto& st : set.stages) needed = needed || sc.HasStage(st);
-    auto& parsed = sc.plugin_set_options_[set.section];
+    const bool needed = NeededByAStage(sc, set.stages);
+    auto& parsed = out[set.section];
     for (const auto& [plugin, opts] : plugin_set_raw[set.section]) {
       if (registry.Has(set.category, plugin)) continue;
       if (!needed) continue;
@@ -588,12 +630,41 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
       try {
         parsed[plugin] = ParseOptions(d.options, it == plugin_set_raw[set.section].end() ? RawMap() : it->second,
                                       set.section + "." + plugin);
-      } catch (const InputError& e) {
-        if (std::string(e.what()).rfind("missing required key", 0) != 0) throw;
+      } catch (const MissingKeyError& e) {
         throw InputError(sc.Location(set.section + "." + plugin) + ": " + e.what());
       }
     }
   }
+  return out;
+}
+
+}  // namespace
+
+Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, const std::vector<std::string>& overrides,
+                            const std::vector<std::string>* case_overrides, const PluginRegistry& registry) {
+  const ScenarioSchema& schema = GetScenarioSchema();
+  YAML::Node root = ParseRoot(text, path);
+  std::vector<SweepAxis> sweep = TakeSweepSection(root, path);
+  RawMap raw;
+  std::map<std::string, std::string> key_locations;
+  Flatten(root, "", path, &raw, &key_locations);
+  std::vector<std::string> plain_overrides = ApplySweepOverrides(overrides, &sweep);
+  if (case_overrides) {
+    sweep.clear();  // a case is a plain scenario
+    plain_overrides.insert(plain_overrides.end(), case_overrides->begin(), case_overrides->end());
+  }
+  ApplyOverrides(plain_overrides, &raw);
+
+  Scenario sc;
+  sc.path_ = path;
+  sc.sweep_ = sweep;
+  sc.text_ = text;
+  sc.overrides_ = overrides;
+  SortedRaw sorted = SortKeys(KeyIndex(schema, key_locations), raw, &sc.locations_);
+  sc.values_ = ParseFrameworkKeys(schema, sorted.top, path);
+  CheckName(sc);
+  sc.plugin_options_ = ParsePluginSections(sc, schema, registry, sorted.plugin);
+  sc.plugin_set_options_ = ParsePluginSets(sc, schema, registry, sorted.plugin_set);
   return sc;
 }
 

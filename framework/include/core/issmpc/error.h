@@ -13,4 +13,12 @@ class InputError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The InputError of a required key that is absent (ParseOptions). There is no value to point at,
+/// so a caller that knows where the section was written (the scenario loader) catches this type and
+/// adds that location.
+class MissingKeyError : public InputError {
+ public:
+  using InputError::InputError;
+};
+
 }  // namespace issmpc
