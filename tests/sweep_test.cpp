@@ -183,7 +183,7 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   // The same shard again would reuse its case folders: refused before it runs.
   EXPECT_THROW(run("shared", "sh", 1, 1, 3), InputError);
   const std::string merged = root + "/merged";
-  const SweepOutcome m = MergeSweeps({s1.sweep_dir, s3.sweep_dir}, merged, true);
+  const SweepOutcome m = MergeSweeps({s1.sweep_dir, s3.sweep_dir}, merged);
   EXPECT_EQ(m.cases_run, 4);
   EXPECT_EQ(m.cases_missing, 0);
 
@@ -246,11 +246,11 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   // A shard that never ran: the merge says which cases are missing; a case whose folder lost its
   // summary.json is counted as failed, with the reason, and the others are still aggregated.
   const std::string partial = root + "/partial";
-  const SweepOutcome pm = MergeSweeps({s1.sweep_dir}, partial, true);
+  const SweepOutcome pm = MergeSweeps({s1.sweep_dir}, partial);
   EXPECT_EQ(pm.cases_missing, 1);  // shards 1 and 2 ran in that folder; shard 3 (case 2) elsewhere
   EXPECT_TRUE(Contains(Read(partial + "/aggregate.md"), "4 cases: 3 run, 0 failed, 1 missing"));
   fs::remove(s3.sweep_dir + "/cases/c002-seed_2-mpc.horizon_steps_3/summary.json");
-  const SweepOutcome fm = MergeSweeps({s1.sweep_dir, s3.sweep_dir}, root + "/failed", true);
+  const SweepOutcome fm = MergeSweeps({s1.sweep_dir, s3.sweep_dir}, root + "/failed");
   EXPECT_EQ(fm.cases_failed, 1);
   EXPECT_EQ(fm.cases_run, 4);
   const std::string fcsv = Read(root + "/failed/aggregate.csv");
@@ -258,7 +258,7 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   const nlohmann::json fj = nlohmann::json::parse(Read(root + "/failed/sweep.json"));
   EXPECT_EQ(fj["cases"][2]["status"], "failed");
   EXPECT_TRUE(Contains(fj["cases"][2]["message"].get<std::string>(), "no summary.json"));
-  EXPECT_THROW(MergeSweeps({root + "/nothing"}, "", true), InputError);
+  EXPECT_THROW(MergeSweeps({root + "/nothing"}, ""), InputError);
 }
 
 // A case that fails while running — here a set-point the freshly trained model cannot reach, which

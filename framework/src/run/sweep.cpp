@@ -1,8 +1,6 @@
 #include "issmpc/sweep.h"
 
-#include <sys/prctl.h>
 #include <sys/stat.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -26,6 +24,7 @@
 #include "issmpc/parallel.h"
 #include "issmpc/plot.h"
 #include "issmpc/runner.h"
+#include "process_pool.h"
 #include "run_marker.h"
 
 namespace issmpc {
@@ -456,7 +455,9 @@ void ParseShard(const std::string& text, int* index, int* count) {
 
 // ---- running ------------------------------------------------------------------------------------
 
-SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, const SweepOptions& options) {
+namespace {
+
+void CheckSweepOptions(const SweepOptions& options) {
   if (options.shard_count < 1 || options.shard_index < 1 || options.shard_index > options.shard_count) {
     throw InputError("--shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) +
                      ": expected I/N with 1 <= I <= N");
@@ -469,33 +470,32 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
   if (!options.sweep_id.empty() && !IsPlainName(options.sweep_id)) {
     throw InputError("--run-id '" + options.sweep_id + "' must be a plain folder name");
   }
-  const std::vector<SweepCase> cases = ExpandSweep(scenario);
-  // Every case is checked before anything is written: a bad value is found in seconds, not hours in.
-  std::vector<Scenario> scenarios = ValidateSweep(scenario, cases, registry);
-  std::vector<int> mine;
-  for (const auto& c : cases) {
-    if (c.index % options.shard_count == options.shard_index - 1) mine.push_back(c.index);
-  }
+}
 
-  // The sweep folder: a fresh one when no id is given; with an id it is shared by the shards. Each
-  // shard holds its marker RUNNING.shard-I-of-N there while it works (runner.h: killed or running).
+std::string ShardText(const SweepOptions& options) {
+  return std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count);
+}
+
+/// The sweep folder: a fresh one when no id is given; with an id it is shared by the shards. Each
+/// shard holds its marker RUNNING.shard-I-of-N there while it works (runner.h: killed or running).
+std::string CreateSweepFolder(const Scenario& scenario, const SweepOptions& options,
+                              const std::vector<SweepCase>& cases, const std::vector<std::size_t>& mine,
+                              internal::RunMarker* marker) {
   const fs::path parent = fs::path(options.results_root) / scenario.name();
   MakeDirectories(parent.string());
-  const std::string marker_name =
-      "RUNNING.shard-" + std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count);
-  internal::RunMarker marker;
+  const std::string marker_name = "RUNNING.shard-" + ShardText(options);
   std::string sweep_dir;
   if (options.sweep_id.empty()) {
     const std::string id = UtcStamp() + "-sweep";
     for (int n = 1; n < 10000 && sweep_dir.empty(); ++n) {
       const std::string candidate = (parent / (n == 1 ? id : id + "-" + std::to_string(n))).string();
-      if (internal::CreateMarkedDir(candidate, marker_name, options.command, &marker)) sweep_dir = candidate;
+      if (internal::CreateMarkedDir(candidate, marker_name, options.command, marker)) sweep_dir = candidate;
     }
     if (sweep_dir.empty()) throw std::runtime_error("cannot find a free sweep folder name under " + parent.string());
   } else {
     sweep_dir = (parent / options.sweep_id).string();
-    for (int i : mine) {
-      const fs::path cd = fs::path(sweep_dir) / "cases" / cases[static_cast<std::size_t>(i)].id;
+    for (std::size_t i : mine) {
+      const fs::path cd = fs::path(sweep_dir) / "cases" / cases[i].id;
       if (fs::exists(cd)) {
         throw InputError("sweep case folder " + cd.string() +
                          " exists already: a run never reuses a folder (give "
@@ -503,111 +503,80 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
       }
     }
     MakeDirectories(sweep_dir);
-    marker.Create(sweep_dir, marker_name, options.command);
+    marker->Create(sweep_dir, marker_name, options.command);
   }
   MakeDirectories((fs::path(sweep_dir) / "cases").string());
   MakeDirectories((fs::path(sweep_dir) / "shards").string());
-  {
-    // The scenario as run (defaults filled) with its sweep: re-running this file repeats the sweep.
-    std::string yaml = scenario.AsRunYaml() + "sweep:\n";
-    for (const auto& a : scenario.sweep()) {
-      yaml += "  " + a.key + ": [";
-      for (std::size_t i = 0; i < a.values.size(); ++i) yaml += (i ? ", " : "") + a.values[i];
-      yaml += "]\n";
-    }
-    WriteFileAtomic((fs::path(sweep_dir) / "sweep.yaml").string(), yaml);
-  }
+  return sweep_dir;
+}
 
-  std::vector<CaseRecord> records(cases.size());
-  for (std::size_t i = 0; i < cases.size(); ++i) records[i].sweep_case = cases[i];
-  // Each case runs in a child process of its own (fork), at most `jobs` at a time. Processes, not
-  // threads: the solvers' libraries are not all thread-safe (Debian's sequential MUMPS under Ipopt
-  // aborts when two solves run at once in one process), and a case that crashes is then a failed
-  // case with its signal, not the end of the sweep. The parent forks from this single thread.
+/// sweep.yaml: the scenario as run (defaults filled) with its sweep: re-running this file repeats the sweep.
+void WriteSweepYaml(const Scenario& scenario, const std::string& sweep_dir) {
+  std::string yaml = scenario.AsRunYaml() + "sweep:\n";
+  for (const auto& a : scenario.sweep()) {
+    yaml += "  " + a.key + ": [";
+    for (std::size_t i = 0; i < a.values.size(); ++i) yaml += (i ? ", " : "") + a.values[i];
+    yaml += "]\n";
+  }
+  WriteFileAtomic((fs::path(sweep_dir) / "sweep.yaml").string(), yaml);
+}
+
+/// One case in its child process: "S" or "F<message>" for the parent.
+std::string RunCaseReport(const Scenario& scenario, const PluginRegistry& registry, const std::string& dir) {
+  try {
+    RunOptions ro;
+    ro.jobs = 1;  // the cases are the parallel work; one thread each keeps them independent
+    ro.quiet = true;
+    ro.run_dir = dir;
+    const RunOutcome o = RunScenario(scenario, registry, ro);
+    return o.status == RunStatus::kSucceeded ? std::string("S") : "F" + o.message;
+  } catch (const std::exception& e) {  // an InputError found while running (e.g. after training) too
+    return std::string("F") + e.what();
+  } catch (...) {
+    return "Fan unknown exception";
+  }
+}
+
+/// The case's status from how its process ended.
+void RecordChild(const internal::ChildOutcome& c, CaseRecord* r) {
+  if (c.signaled) {
+    r->status = SweepCaseStatus::kFailed;
+    r->message = "the case's process died of signal " + std::to_string(c.signal) + " (" + strsignal(c.signal) + ")";
+  } else if (c.report.empty()) {
+    r->status = SweepCaseStatus::kFailed;
+    r->message = "the case's process exited with status " + std::to_string(c.exit_status) + " without a report";
+  } else {
+    r->status = c.report[0] == 'S' ? SweepCaseStatus::kSucceeded : SweepCaseStatus::kFailed;
+    r->message = c.report.substr(1);
+  }
+}
+
+/// Runs this shard's cases; returns how many failed. Each case runs in a child process of its own,
+/// at most `jobs` at a time. Processes, not threads: the solvers' libraries are not all thread-safe
+/// (Debian's sequential MUMPS under Ipopt aborts when two solves run at once in one process), and a
+/// case that crashes is then a failed case with its signal, not the end of the sweep.
+int RunCases(const std::vector<Scenario>& scenarios, const PluginRegistry& registry, const SweepOptions& options,
+             const std::vector<std::size_t>& mine, internal::RunMarker& marker, std::vector<CaseRecord>* records) {
   int done = 0, failed = 0;
   SweepProgress progress(static_cast<int>(mine.size()), !options.quiet);
   progress.Report(0, 0);
   const int jobs = std::max(1, std::min(ResolveJobs(options.jobs), static_cast<int>(mine.size())));
-  std::map<pid_t, std::pair<std::size_t, int>> running;  // pid → (case index, read end of its pipe)
-  std::size_t next = 0;
-  const pid_t parent_pid = ::getpid();
-  std::fflush(nullptr);
-  while (next < mine.size() || !running.empty()) {
-    while (next < mine.size() && static_cast<int>(running.size()) < jobs) {
-      const auto i = static_cast<std::size_t>(mine[next++]);
-      CaseRecord& r = records[i];
-      r.dir = (fs::path(sweep_dir) / "cases" / cases[i].id).string();
-      int fds[2];
-      if (::pipe(fds) != 0) throw std::runtime_error(std::string("sweep: pipe failed: ") + std::strerror(errno));
-      const pid_t pid = ::fork();
-      if (pid < 0) throw std::runtime_error(std::string("sweep: fork failed: ") + std::strerror(errno));
-      if (pid == 0) {  // the case's process: run, report "<status char><message>" on the pipe, _exit
-        ::close(fds[0]);
-        // A case outlives no sweep: when the sweep's process dies (SIGKILL too), so does the case,
-        // whose folder then has no summary.json and a stale marker (unfinished, `issmpc runs`).
-        ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-        if (::getppid() != parent_pid) ::_exit(1);
-        marker.CloseDescriptor();  // the sweep's lock stays with the sweep's process
-        std::string report;
-        try {
-          RunOptions ro;
-          ro.jobs = 1;  // the cases are the parallel work; one thread each keeps them independent
-          ro.quiet = true;
-          ro.run_dir = r.dir;
-          const RunOutcome o = RunScenario(scenarios[i], registry, ro);
-          report = o.status == RunStatus::kSucceeded ? std::string("S") : "F" + o.message;
-        } catch (const std::exception& e) {  // an InputError found while running (e.g. after training) too
-          report = std::string("F") + e.what();
-        } catch (...) {
-          report = "Fan unknown exception";
-        }
-        if (report.size() > 16000) report.resize(16000);  // well below a pipe's buffer
-        const char* p = report.data();
-        std::size_t left = report.size();
-        while (left > 0) {
-          const ssize_t w = ::write(fds[1], p, left);
-          if (w <= 0) break;
-          p += w;
-          left -= static_cast<std::size_t>(w);
-        }
-        ::close(fds[1]);
-        std::fflush(nullptr);
-        ::_exit(0);
-      }
-      ::close(fds[1]);
-      running[pid] = {i, fds[0]};
-    }
-    int wstatus = 0;
-    const pid_t pid = ::waitpid(-1, &wstatus, 0);
-    if (pid < 0) {
-      if (errno == EINTR) continue;
-      throw std::runtime_error(std::string("sweep: waitpid failed: ") + std::strerror(errno));
-    }
-    const auto it = running.find(pid);
-    if (it == running.end()) continue;  // not one of ours
-    const auto [i, fd] = it->second;
-    running.erase(it);
-    std::string report;
-    char buf[4096];
-    for (ssize_t n; (n = ::read(fd, buf, sizeof(buf))) > 0;) report.append(buf, static_cast<std::size_t>(n));
-    ::close(fd);
-    CaseRecord& r = records[i];
-    if (WIFSIGNALED(wstatus)) {
-      r.status = SweepCaseStatus::kFailed;
-      r.message = "the case's process died of signal " + std::to_string(WTERMSIG(wstatus)) + " (" +
-                  strsignal(WTERMSIG(wstatus)) + ")";
-    } else if (report.empty()) {
-      r.status = SweepCaseStatus::kFailed;
-      r.message = "the case's process exited with status " + std::to_string(WEXITSTATUS(wstatus)) + " without a report";
-    } else {
-      r.status = report[0] == 'S' ? SweepCaseStatus::kSucceeded : SweepCaseStatus::kFailed;
-      r.message = report.substr(1);
-    }
-    if (r.status == SweepCaseStatus::kFailed) ++failed;
-    progress.Report(++done, failed);
-  }
+  internal::RunInChildProcesses(
+      mine, jobs,
+      [&] { marker.CloseDescriptor(); },  // the sweep's lock stays with the sweep's process
+      [&](std::size_t i) { return RunCaseReport(scenarios[i], registry, (*records)[i].dir); },
+      [&](std::size_t i, const internal::ChildOutcome& c) {
+        RecordChild(c, &(*records)[i]);
+        if ((*records)[i].status == SweepCaseStatus::kFailed) ++failed;
+        progress.Report(++done, failed);
+      });
   progress.Finish();
+  return failed;
+}
 
+/// shards/shard-I-of-N.json: every case of the sweep with this shard's statuses.
+void WriteShardRecord(const Scenario& scenario, const SweepOptions& options, const std::string& sweep_dir,
+                      const std::vector<CaseRecord>& records) {
   json record = {{"format", "issmpc-sweep-shard"},
                  {"version", 1},
                  {"scenario", scenario.name()},
@@ -617,11 +586,30 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
                  {"cases", json::array()}};
   for (const auto& a : scenario.sweep()) record["axes"].push_back({{"key", a.key}, {"values", a.values}});
   for (const auto& r : records) record["cases"].push_back(CaseJson(r, "cases/" + r.sweep_case.id));
-  const std::string shard_file =
-      (fs::path(sweep_dir) / "shards" /
-       ("shard-" + std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count) + ".json"))
-          .string();
+  const std::string shard_file = (fs::path(sweep_dir) / "shards" / ("shard-" + ShardText(options) + ".json")).string();
   WriteFileAtomic(shard_file, record.dump(2) + "\n");
+}
+
+}  // namespace
+
+SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, const SweepOptions& options) {
+  CheckSweepOptions(options);
+  const std::vector<SweepCase> cases = ExpandSweep(scenario);
+  // Every case is checked before anything is written: a bad value is found in seconds, not hours in.
+  std::vector<Scenario> scenarios = ValidateSweep(scenario, cases, registry);
+  std::vector<std::size_t> mine;
+  for (const auto& c : cases) {
+    if (c.index % options.shard_count == options.shard_index - 1) mine.push_back(static_cast<std::size_t>(c.index));
+  }
+  internal::RunMarker marker;
+  const std::string sweep_dir = CreateSweepFolder(scenario, options, cases, mine, &marker);
+  WriteSweepYaml(scenario, sweep_dir);
+
+  std::vector<CaseRecord> records(cases.size());
+  for (std::size_t i = 0; i < cases.size(); ++i) records[i].sweep_case = cases[i];
+  for (std::size_t i : mine) records[i].dir = (fs::path(sweep_dir) / "cases" / cases[i].id).string();
+  const int failed = RunCases(scenarios, registry, options, mine, marker, &records);
+  WriteShardRecord(scenario, options, sweep_dir, records);
 
   SweepOutcome out;
   out.sweep_dir = sweep_dir;
@@ -629,7 +617,7 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
   out.cases_run = static_cast<int>(mine.size());
   out.cases_failed = failed;
   if (options.shard_count == 1) {
-    const SweepOutcome merged = MergeSweeps({sweep_dir}, sweep_dir, true);
+    const SweepOutcome merged = MergeSweeps({sweep_dir}, sweep_dir);
     out.message = merged.message;
     marker.Remove();
   } else {
@@ -644,45 +632,58 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
 
 // ---- merging and aggregating -------------------------------------------------------------------------
 
-SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir_arg, bool quiet) {
-  (void)quiet;
-  if (dirs.empty()) throw InputError("merge: give at least one sweep folder");
+namespace {
+
+/// The shard records of a sweep folder, sorted (an InputError when there are none).
+std::vector<std::string> ShardFiles(const std::string& dir) {
+  const fs::path shards = fs::path(dir) / "shards";
+  std::vector<std::string> files;
+  if (fs::is_directory(shards)) {
+    for (const auto& e : fs::directory_iterator(shards)) {
+      if (e.path().extension() == ".json") files.push_back(e.path().string());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) {
+    throw InputError("merge: " + dir +
+                     " is not a sweep folder (no shards/*.json; run the sweep with issmpc run "
+                     "SCENARIO [--shard I/N] first)");
+  }
+  return files;
+}
+
+/// The cases of the sweep, from its first shard record (every case, none run yet).
+std::vector<CaseRecord> CasesOf(const json& rec) {
   std::vector<CaseRecord> records;
-  json first;  // the first shard record: axes and scenario every other must match
+  for (const auto& c : rec["cases"]) {
+    CaseRecord r;
+    r.sweep_case.index = c["index"].get<int>();
+    r.sweep_case.id = c["id"].get<std::string>();
+    for (const auto& o : c["overrides"]) {
+      r.sweep_case.overrides.emplace_back(o["key"].get<std::string>(), o["value"].get<std::string>());
+    }
+    records.push_back(r);
+  }
+  return records;
+}
+
+/// Every shard record of `dirs` folded into one list of cases; `first` gets the first record, whose
+/// axes and scenario every other must match.
+std::vector<CaseRecord> ReadShards(const std::vector<std::string>& dirs, json* first) {
+  std::vector<CaseRecord> records;
   std::string first_file;
   for (const auto& dir : dirs) {
-    const fs::path shards = fs::path(dir) / "shards";
-    std::vector<std::string> files;
-    if (fs::is_directory(shards)) {
-      for (const auto& e : fs::directory_iterator(shards)) {
-        if (e.path().extension() == ".json") files.push_back(e.path().string());
-      }
-    }
-    std::sort(files.begin(), files.end());
-    if (files.empty()) {
-      throw InputError("merge: " + dir +
-                       " is not a sweep folder (no shards/*.json; run the sweep with issmpc run "
-                       "SCENARIO [--shard I/N] first)");
-    }
-    for (const auto& f : files) {
+    for (const auto& f : ShardFiles(dir)) {
       const json rec = ReadJson(f);
       if (!rec.contains("format") || rec["format"] != "issmpc-sweep-shard" || !rec.contains("cases") ||
           !rec.contains("axes")) {
         throw InputError(f + ": not a sweep shard record");
       }
-      if (first.is_null()) {
-        first = rec;
+      if (first->is_null()) {
+        *first = rec;
         first_file = f;
-        for (const auto& c : rec["cases"]) {
-          CaseRecord r;
-          r.sweep_case.index = c["index"].get<int>();
-          r.sweep_case.id = c["id"].get<std::string>();
-          for (const auto& o : c["overrides"]) {
-            r.sweep_case.overrides.emplace_back(o["key"].get<std::string>(), o["value"].get<std::string>());
-          }
-          records.push_back(r);
-        }
-      } else if (AxesSignature(rec) != AxesSignature(first)) {
+        records = CasesOf(rec);
+      } else if (AxesSignature(rec) != AxesSignature(*first)) {
         throw InputError("merge: " + f + " belongs to another sweep than " + first_file +
                          " (different scenario name or sweep axes)");
       }
@@ -703,112 +704,122 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
       }
     }
   }
-  const std::string out_dir = out_dir_arg.empty() ? dirs.front() : out_dir_arg;
-  MakeDirectories(out_dir);
-  // sweep.json marks a final aggregate: it goes first and comes back last.
-  const std::string sweep_json = (fs::path(out_dir) / "sweep.json").string();
-  if (std::remove(sweep_json.c_str()) != 0 && errno != ENOENT) {
-    throw std::runtime_error("cannot replace " + sweep_json + ": " + std::strerror(errno));
-  }
+  return records;
+}
 
-  // Grouping keys: every swept key but the seed (the statistics are over the seeds) and control.pairs
-  // (the pair is a grouping column of its own).
+/// What the merge gathers from the cases' summaries: the two aggregates and the figures' data.
+struct Gathered {
+  // Grouping keys: every swept key but the seed (the statistics are over the seeds) and
+  // control.pairs (the pair is a grouping column of its own).
   std::vector<std::string> group_keys;
   std::vector<std::size_t> group_axes;
-  for (std::size_t a = 0; a < first["axes"].size(); ++a) {
-    const std::string key = first["axes"][a]["key"].get<std::string>();
-    if (key == "seed" || key == "control.pairs") continue;
-    group_keys.push_back(key);
-    group_axes.push_back(a);
-  }
   Aggregate det, timing;
-  det.group_keys = timing.group_keys = group_keys;
   // Solve times per (group, pair) for the figure; IAE per case for the other.
   std::map<std::string, std::vector<double>> solve_times;
   std::vector<std::string> solve_time_order;
   std::map<std::string, std::vector<std::pair<int, double>>> iae_points;  // pair → (group index, iae)
   std::vector<std::string> iae_pairs;
+};
 
-  SweepOutcome out;
-  out.sweep_dir = out_dir;
-  out.cases_total = static_cast<int>(records.size());
-  const std::set<std::string> skip_case = {"seed", "timing", "closed_loop.pairs"};
-  for (auto& r : records) {
-    if (r.status == SweepCaseStatus::kNotRun) {
-      ++out.cases_missing;
-      continue;
-    }
-    ++out.cases_run;
-    std::vector<std::string> kv;
-    kv.reserve(group_axes.size());
-    for (std::size_t a : group_axes) kv.push_back(r.sweep_case.overrides[a].second);
-    Group& g = det.Find(kv);
-    Group& gt = timing.Find(kv);
-    const int group_index = static_cast<int>(&g - det.groups.data());
-    ++g.cases;
-    ++gt.cases;
-    json summary;
-    if (r.status == SweepCaseStatus::kSucceeded) {
-      const std::string sp = (fs::path(r.dir) / "summary.json").string();
-      if (!fs::exists(sp)) {
-        r.status = SweepCaseStatus::kFailed;
-        r.message = "the case folder " + r.dir + " has no summary.json";
-      } else {
-        summary = ReadJson(sp);
-      }
-    }
-    if (r.status == SweepCaseStatus::kFailed) {
-      ++out.cases_failed;
-      ++g.cases_failed;
-      ++gt.cases_failed;
-      continue;
-    }
-    std::vector<std::pair<std::string, double>> leaves;
-    NumericLeaves(summary, "", skip_case, &leaves);
-    for (const auto& [m, v] : leaves) (IsWallClock(m) ? gt : g).Add("", m, v);
-    if (summary.contains("closed_loop") && summary["closed_loop"].contains("pairs")) {
-      for (const auto& p : summary["closed_loop"]["pairs"]) {
-        const std::string pair = p.value("pair", "");
-        if (p.contains("error")) {
-          g.TouchPair(pair);
-          gt.TouchPair(pair);
-          ++g.pair_errors[pair];
-          ++gt.pair_errors[pair];
-          continue;
-        }
-        std::vector<std::pair<std::string, double>> pl;
-        NumericLeaves(p, "", {}, &pl);
-        for (const auto& [m, v] : pl) (IsWallClock(m) ? gt : g).Add(pair, m, v);
-        if (p.contains("iae") && p["iae"].is_number()) {
-          if (!iae_points.count(pair)) iae_pairs.push_back(pair);
-          iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
-        }
-        const std::string stem = p.value("observer", "") + "+" + p.value("solver", "");
-        const std::vector<double> st = ReadSolveTimes((fs::path(r.dir) / "closed_loop" / (stem + ".csv")).string());
-        std::string label;
-        for (std::size_t k = 0; k < group_keys.size(); ++k) label += kv[k] + ", ";
-        label += pair;
-        if (!solve_times.count(label)) solve_time_order.push_back(label);
-        auto& dst = solve_times[label];
-        dst.insert(dst.end(), st.begin(), st.end());
-      }
-    }
-    if (summary.contains("timing")) {
-      const json& t = summary["timing"];
-      std::vector<std::pair<std::string, double>> tl;
-      NumericLeaves(t, "timing", {"timing.closed_loop"}, &tl);
-      for (const auto& [m, v] : tl) gt.Add("", m, v);
-      if (t.contains("closed_loop")) {
-        for (auto it = t["closed_loop"].begin(); it != t["closed_loop"].end(); ++it) {
-          std::vector<std::pair<std::string, double>> pl;
-          NumericLeaves(it.value(), "timing.closed_loop", {}, &pl);
-          for (const auto& [m, v] : pl) gt.Add(it.key(), m, v);
-        }
-      }
+Gathered StartGathering(const json& axes) {
+  Gathered g;
+  for (std::size_t a = 0; a < axes.size(); ++a) {
+    const std::string key = axes[a]["key"].get<std::string>();
+    if (key == "seed" || key == "control.pairs") continue;
+    g.group_keys.push_back(key);
+    g.group_axes.push_back(a);
+  }
+  g.det.group_keys = g.timing.group_keys = g.group_keys;
+  return g;
+}
+
+/// The metrics of one pair of a case's closed loop, its IAE and its solve times (from its CSV).
+void GatherPair(const json& p, const CaseRecord& r, const std::vector<std::string>& kv, int group_index, Group& g,
+                Group& gt, Gathered* all) {
+  const std::string pair = p.value("pair", "");
+  if (p.contains("error")) {
+    g.TouchPair(pair);
+    gt.TouchPair(pair);
+    ++g.pair_errors[pair];
+    ++gt.pair_errors[pair];
+    return;
+  }
+  std::vector<std::pair<std::string, double>> pl;
+  NumericLeaves(p, "", {}, &pl);
+  for (const auto& [m, v] : pl) (IsWallClock(m) ? gt : g).Add(pair, m, v);
+  if (p.contains("iae") && p["iae"].is_number()) {
+    if (!all->iae_points.count(pair)) all->iae_pairs.push_back(pair);
+    all->iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
+  }
+  const std::string stem = p.value("observer", "") + "+" + p.value("solver", "");
+  const std::vector<double> st = ReadSolveTimes((fs::path(r.dir) / "closed_loop" / (stem + ".csv")).string());
+  std::string label;
+  for (std::size_t k = 0; k < all->group_keys.size(); ++k) label += kv[k] + ", ";
+  label += pair;
+  if (!all->solve_times.count(label)) all->solve_time_order.push_back(label);
+  auto& dst = all->solve_times[label];
+  dst.insert(dst.end(), st.begin(), st.end());
+}
+
+/// The summary's "timing" section: wall-clock numbers, to the timing aggregate only.
+void GatherTiming(const json& summary, Group& gt) {
+  if (!summary.contains("timing")) return;
+  const json& t = summary["timing"];
+  std::vector<std::pair<std::string, double>> tl;
+  NumericLeaves(t, "timing", {"timing.closed_loop"}, &tl);
+  for (const auto& [m, v] : tl) gt.Add("", m, v);
+  if (!t.contains("closed_loop")) return;
+  for (auto it = t["closed_loop"].begin(); it != t["closed_loop"].end(); ++it) {
+    std::vector<std::pair<std::string, double>> pl;
+    NumericLeaves(it.value(), "timing.closed_loop", {}, &pl);
+    for (const auto& [m, v] : pl) gt.Add(it.key(), m, v);
+  }
+}
+
+/// One case into its group; a succeeded case without summary.json becomes a failed one.
+void GatherCase(CaseRecord& r, Gathered* all, SweepOutcome* out) {
+  static const std::set<std::string> kSkipCase = {"seed", "timing", "closed_loop.pairs"};
+  if (r.status == SweepCaseStatus::kNotRun) {
+    ++out->cases_missing;
+    return;
+  }
+  ++out->cases_run;
+  std::vector<std::string> kv;
+  kv.reserve(all->group_axes.size());
+  for (std::size_t a : all->group_axes) kv.push_back(r.sweep_case.overrides[a].second);
+  Group& g = all->det.Find(kv);
+  Group& gt = all->timing.Find(kv);
+  const int group_index = static_cast<int>(&g - all->det.groups.data());
+  ++g.cases;
+  ++gt.cases;
+  json summary;
+  if (r.status == SweepCaseStatus::kSucceeded) {
+    const std::string sp = (fs::path(r.dir) / "summary.json").string();
+    if (!fs::exists(sp)) {
+      r.status = SweepCaseStatus::kFailed;
+      r.message = "the case folder " + r.dir + " has no summary.json";
+    } else {
+      summary = ReadJson(sp);
     }
   }
+  if (r.status == SweepCaseStatus::kFailed) {
+    ++out->cases_failed;
+    ++g.cases_failed;
+    ++gt.cases_failed;
+    return;
+  }
+  std::vector<std::pair<std::string, double>> leaves;
+  NumericLeaves(summary, "", kSkipCase, &leaves);
+  for (const auto& [m, v] : leaves) (IsWallClock(m) ? gt : g).Add("", m, v);
+  if (summary.contains("closed_loop") && summary["closed_loop"].contains("pairs")) {
+    for (const auto& p : summary["closed_loop"]["pairs"]) GatherPair(p, r, kv, group_index, g, gt, all);
+  }
+  GatherTiming(summary, gt);
+}
 
-  // sweep.json: the cases, their overrides, status and message (folders relative to out_dir when inside it).
+/// sweep.json: the cases, their overrides, status and message (folders relative to out_dir when inside it).
+json SweepJson(const json& first, const std::vector<std::string>& group_keys, const SweepOutcome& out,
+               const std::vector<CaseRecord>& records, const std::string& out_dir) {
   json sj = {{"format", "issmpc-sweep"},         {"scenario", first["scenario"]},      {"axes", first["axes"]},
              {"group_keys", group_keys},         {"cases_total", out.cases_total},     {"cases_run", out.cases_run},
              {"cases_failed", out.cases_failed}, {"cases_missing", out.cases_missing}, {"cases", json::array()}};
@@ -821,108 +832,150 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
     }
     sj["cases"].push_back(CaseJson(r, rel));
   }
+  return sj;
+}
 
+/// aggregate.{csv,md} (deterministic) and aggregate_timing.{csv,md} (wall clock).
+void WriteAggregates(const Gathered& all, const json& first, const SweepOutcome& out, const std::string& out_dir) {
   const std::string name = first["scenario"].get<std::string>();
   std::string intro =
       std::to_string(out.cases_total) + " cases: " + std::to_string(out.cases_run) + " run, " +
       std::to_string(out.cases_failed) + " failed, " + std::to_string(out.cases_missing) +
       " missing. Statistics over the seeds (std: sample standard deviation, 0 for one value), grouped by " +
-      (group_keys.empty() ? std::string("nothing (one group)") : "the swept keys") +
+      (all.group_keys.empty() ? std::string("nothing (one group)") : "the swept keys") +
       " and the closed loop's observer/solver pair; 'failed' counts failed cases plus, per pair, "
       "cases in which the pair did not run. Axes:";
   for (const auto& a : first["axes"]) intro += " " + a["key"].get<std::string>() + " = " + a["values"].dump() + ";";
-  WriteFileAtomic((fs::path(out_dir) / "aggregate.csv").string(), AggregateCsv(det));
+  WriteFileAtomic((fs::path(out_dir) / "aggregate.csv").string(), AggregateCsv(all.det));
   WriteFileAtomic((fs::path(out_dir) / "aggregate.md").string(),
-                  AggregateMd(det, "Sweep " + name + ": aggregate", intro,
+                  AggregateMd(all.det, "Sweep " + name + ": aggregate", intro,
                               {"fit_test_percent", "certificate.r1", "certificate.r2", "rho_w.value"},
                               {"iae", "ise", "rmse", "max_abs_offset", "estimation_rmse", "failures", "fallbacks",
                                "iterations_median"}));
-  WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.csv").string(), AggregateCsv(timing));
+  WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.csv").string(), AggregateCsv(all.timing));
   WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.md").string(),
-                  AggregateMd(timing, "Sweep " + name + ": wall-clock timing (not reproducible)", intro, {},
+                  AggregateMd(all.timing, "Sweep " + name + ": wall-clock timing (not reproducible)", intro, {},
                               {"timing.closed_loop.solve_time_median_s", "timing.closed_loop.solve_time_p95_s",
                                "timing.closed_loop.wall_time_s"}));
+}
 
-  // Figures: they show wall-clock times, so they are not part of the reproducible aggregate.
-  std::string figure_note;
+const char* const kSweepColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e",
+                                    "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22"};
+
+/// figures/solve_time_cdf.png: the empirical CDF of the solve times per group and pair.
+void DrawSolveTimeCdf(const Gathered& all, const std::string& name, const std::string& out_dir) {
+  if (all.solve_time_order.empty()) return;
+  Figure f;
+  f.title = name + ": MPC solve time per group and pair (empirical CDF over all steps of all seeds)";
+  f.xlabel = "solve time [s]";
+  f.log_x = true;
+  f.x_margin = true;
+  f.y_min = 0.0;
+  f.y_max = 1.0;
+  if (!all.group_keys.empty()) {
+    std::string keys;
+    for (const auto& key : all.group_keys) keys += key + ", ";
+    f.title += "; curves: " + keys + "pair";
+  }
+  PlotPanel panel{"fraction of solves", {}};
+  for (std::size_t i = 0; i < all.solve_time_order.size(); ++i) {
+    std::vector<double> v = all.solve_times.at(all.solve_time_order[i]);
+    std::sort(v.begin(), v.end());
+    const auto n = static_cast<Eigen::Index>(v.size());
+    Eigen::VectorXd x(n), y(n);
+    for (Eigen::Index k = 0; k < n; ++k) {
+      x[k] = std::max(v[static_cast<std::size_t>(k)], 1e-9);
+      y[k] = static_cast<double>(k + 1) / static_cast<double>(n);
+    }
+    panel.series.push_back({all.solve_time_order[i], x, y, "steps", kSweepColors[i % 10], 1.5});
+  }
+  f.panels = {panel};
+  f.panel_height_px = 520;
+  RenderFigure(f, (fs::path(out_dir) / "figures" / "solve_time_cdf.png").string());
+}
+
+/// The points (one per seed) and the mean line of one pair's IAE over the groups.
+void AddIaeSeries(const std::string& pair, const std::vector<std::pair<int, double>>& pts, double shift,
+                  const char* color, PlotPanel* panel) {
+  Eigen::VectorXd x(static_cast<Eigen::Index>(pts.size())), y(static_cast<Eigen::Index>(pts.size()));
+  std::map<int, std::pair<double, int>> mean;
+  for (std::size_t k = 0; k < pts.size(); ++k) {
+    x[static_cast<Eigen::Index>(k)] = pts[k].first + shift;
+    y[static_cast<Eigen::Index>(k)] = pts[k].second;
+    mean[pts[k].first].first += pts[k].second;
+    ++mean[pts[k].first].second;
+  }
+  Eigen::VectorXd mx(static_cast<Eigen::Index>(mean.size())), my(static_cast<Eigen::Index>(mean.size()));
+  Eigen::Index k = 0;
+  for (const auto& [gi, s] : mean) {
+    mx[k] = gi + shift;
+    my[k++] = s.first / s.second;
+  }
+  panel->series.push_back({pair, x, y, "points", color, 1.5});
+  panel->series.push_back({pair + " mean", mx, my, "linespoints", color, 1.5});
+}
+
+/// figures/iae.png: the tracking IAE per group, a point per seed and the mean.
+void DrawIae(const Gathered& all, const std::string& name, const std::string& out_dir) {
+  if (all.iae_pairs.empty()) return;
+  Figure f;
+  f.title = name + ": tracking IAE per group (points: seeds; line: mean)";
+  std::string keys;
+  for (std::size_t k = 0; k < all.group_keys.size(); ++k) keys += (k ? ", " : "") + all.group_keys[k];
+  f.xlabel = all.group_keys.empty() ? std::string("group") : "group (" + keys + ")";
+  for (std::size_t gi = 0; gi < all.det.groups.size(); ++gi) {
+    std::string label;
+    for (std::size_t k = 0; k < all.det.groups[gi].key_values.size(); ++k) {
+      label += (k ? ", " : "") + all.det.groups[gi].key_values[k];
+    }
+    f.xtics.emplace_back(static_cast<double>(gi), label.empty() ? std::string("all") : label);
+  }
+  PlotPanel panel{"IAE", {}};
+  const double width = 0.3;
+  for (std::size_t pi = 0; pi < all.iae_pairs.size(); ++pi) {
+    const double shift =
+        all.iae_pairs.size() > 1 ? -width / 2 + width * static_cast<double>(pi) / (all.iae_pairs.size() - 1) : 0.0;
+    AddIaeSeries(all.iae_pairs[pi], all.iae_points.at(all.iae_pairs[pi]), shift, kSweepColors[pi % 10], &panel);
+  }
+  f.panels = {panel};
+  f.panel_height_px = 520;
+  RenderFigure(f, (fs::path(out_dir) / "figures" / "iae.png").string());
+}
+
+/// The figures show wall-clock times, so they are not part of the reproducible aggregate: a figure
+/// that cannot be drawn is a note in the message, not a failed merge.
+std::string DrawSweepFigures(const Gathered& all, const std::string& name, const std::string& out_dir) {
   try {
     MakeDirectories((fs::path(out_dir) / "figures").string());
-    static const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e",
-                                    "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22"};
-    if (!solve_time_order.empty()) {
-      Figure f;
-      f.title = name + ": MPC solve time per group and pair (empirical CDF over all steps of all seeds)";
-      f.xlabel = "solve time [s]";
-      f.log_x = true;
-      f.x_margin = true;
-      f.y_min = 0.0;
-      f.y_max = 1.0;
-      if (!group_keys.empty()) {
-        std::string keys;
-        for (const auto& key : group_keys) keys += key + ", ";
-        f.title += "; curves: " + keys + "pair";
-      }
-      PlotPanel panel{"fraction of solves", {}};
-      for (std::size_t i = 0; i < solve_time_order.size(); ++i) {
-        std::vector<double> v = solve_times[solve_time_order[i]];
-        std::sort(v.begin(), v.end());
-        const auto n = static_cast<Eigen::Index>(v.size());
-        Eigen::VectorXd x(n), y(n);
-        for (Eigen::Index k = 0; k < n; ++k) {
-          x[k] = std::max(v[static_cast<std::size_t>(k)], 1e-9);
-          y[k] = static_cast<double>(k + 1) / static_cast<double>(n);
-        }
-        panel.series.push_back({solve_time_order[i], x, y, "steps", kColors[i % 10], 1.5});
-      }
-      f.panels = {panel};
-      f.panel_height_px = 520;
-      RenderFigure(f, (fs::path(out_dir) / "figures" / "solve_time_cdf.png").string());
-    }
-    if (!iae_pairs.empty()) {
-      Figure f;
-      f.title = name + ": tracking IAE per group (points: seeds; line: mean)";
-      f.xlabel = group_keys.empty() ? std::string("group") : "group (" + [&] {
-        std::string s;
-        for (std::size_t k = 0; k < group_keys.size(); ++k) s += (k ? ", " : "") + group_keys[k];
-        return s;
-      }() + ")";
-      for (std::size_t gi = 0; gi < det.groups.size(); ++gi) {
-        std::string label;
-        for (std::size_t k = 0; k < det.groups[gi].key_values.size(); ++k) {
-          label += (k ? ", " : "") + det.groups[gi].key_values[k];
-        }
-        f.xtics.emplace_back(static_cast<double>(gi), label.empty() ? std::string("all") : label);
-      }
-      PlotPanel panel{"IAE", {}};
-      const double width = 0.3;
-      for (std::size_t pi = 0; pi < iae_pairs.size(); ++pi) {
-        const auto& pts = iae_points[iae_pairs[pi]];
-        const double shift =
-            iae_pairs.size() > 1 ? -width / 2 + width * static_cast<double>(pi) / (iae_pairs.size() - 1) : 0.0;
-        Eigen::VectorXd x(static_cast<Eigen::Index>(pts.size())), y(static_cast<Eigen::Index>(pts.size()));
-        std::map<int, std::pair<double, int>> mean;
-        for (std::size_t k = 0; k < pts.size(); ++k) {
-          x[static_cast<Eigen::Index>(k)] = pts[k].first + shift;
-          y[static_cast<Eigen::Index>(k)] = pts[k].second;
-          mean[pts[k].first].first += pts[k].second;
-          ++mean[pts[k].first].second;
-        }
-        Eigen::VectorXd mx(static_cast<Eigen::Index>(mean.size())), my(static_cast<Eigen::Index>(mean.size()));
-        Eigen::Index k = 0;
-        for (const auto& [gi, s] : mean) {
-          mx[k] = gi + shift;
-          my[k++] = s.first / s.second;
-        }
-        panel.series.push_back({iae_pairs[pi], x, y, "points", kColors[pi % 10], 1.5});
-        panel.series.push_back({iae_pairs[pi] + " mean", mx, my, "linespoints", kColors[pi % 10], 1.5});
-      }
-      f.panels = {panel};
-      f.panel_height_px = 520;
-      RenderFigure(f, (fs::path(out_dir) / "figures" / "iae.png").string());
-    }
+    DrawSolveTimeCdf(all, name, out_dir);
+    DrawIae(all, name, out_dir);
   } catch (const std::exception& e) {
-    figure_note = " (figures not drawn: " + std::string(e.what()) + ")";
+    return " (figures not drawn: " + std::string(e.what()) + ")";
   }
+  return "";
+}
+
+}  // namespace
+
+SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir_arg) {
+  if (dirs.empty()) throw InputError("merge: give at least one sweep folder");
+  json first;  // the first shard record: axes and scenario every other must match
+  std::vector<CaseRecord> records = ReadShards(dirs, &first);
+  const std::string out_dir = out_dir_arg.empty() ? dirs.front() : out_dir_arg;
+  MakeDirectories(out_dir);
+  // sweep.json marks a final aggregate: it goes first and comes back last.
+  const std::string sweep_json = (fs::path(out_dir) / "sweep.json").string();
+  if (std::remove(sweep_json.c_str()) != 0 && errno != ENOENT) {
+    throw std::runtime_error("cannot replace " + sweep_json + ": " + std::strerror(errno));
+  }
+  Gathered all = StartGathering(first["axes"]);
+  SweepOutcome out;
+  out.sweep_dir = out_dir;
+  out.cases_total = static_cast<int>(records.size());
+  for (auto& r : records) GatherCase(r, &all, &out);
+  const json sj = SweepJson(first, all.group_keys, out, records, out_dir);
+  WriteAggregates(all, first, out, out_dir);
+  const std::string figure_note = DrawSweepFigures(all, first["scenario"].get<std::string>(), out_dir);
   WriteFileAtomic(sweep_json, sj.dump(2) + "\n");  // last: the aggregate is final
   out.message = std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases, " +
                 std::to_string(out.cases_failed) + " failed" +

@@ -85,6 +85,6 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
 /// (empty: the first of `dirs`): aggregate*.csv/.md, figures/, then sweep.json (an old sweep.json
 /// there is removed first, so a merge killed half-way never leaves a final-looking aggregate). Throws InputError when a
 /// folder holds no shard record or the folders belong to different sweeps.
-SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir, bool quiet);
+SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string& out_dir);
 
 }  // namespace issmpc
