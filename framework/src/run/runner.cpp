@@ -61,31 +61,55 @@ void WriteFailure(RunContext& ctx, const std::string& message, bool bad_input) {
 }  // namespace
 
 namespace {
-void Validate(const Scenario& scenario, const PluginRegistry& registry, std::optional<Dataset>* loaded,
-              std::optional<LstmModelFile>* model) {
+/// What validation loads once for the run: a data file (dataset.source 'file'), a model file
+/// (identification.model_file).
+struct Loaded {
+  std::optional<Dataset> dataset;
+  std::optional<LstmModelFile> model;
+};
+
+/// The pipeline's stages in the order they run (the values of the scenario's 'stages' key): each is
+/// validated before the run folder exists and run inside it.
+struct StageEntry {
+  const char* name;
+  void (*validate)(const Scenario&, const PluginRegistry&, Loaded*);
+  void (*run)(RunContext&);
+};
+const StageEntry kStages[] = {
+    {"dataset",
+     [](const Scenario& sc, const PluginRegistry& r, Loaded* l) { internal::ValidateDatasetStage(sc, r, &l->dataset); },
+     internal::RunDatasetStage},
+    {"identification",
+     [](const Scenario& sc, const PluginRegistry& r, Loaded* l) {
+       internal::ValidateIdentificationStage(sc, r, &l->model);
+     },
+     internal::RunIdentificationStage},
+    {"mismatch", [](const Scenario& sc, const PluginRegistry&, Loaded*) { internal::ValidateMismatchStage(sc); },
+     internal::RunMismatchStage},
+    {"control",
+     [](const Scenario& sc, const PluginRegistry& r, Loaded* l) { internal::ValidateControlStage(sc, r, l->model); },
+     internal::RunControlStage},
+};
+
+Loaded Validate(const Scenario& scenario, const PluginRegistry& registry) {
   // The plant must be constructible from its options (plugins check cross-option constraints).
   try {
     registry.Create<Plant>(scenario.plugin_name("plant"), scenario.plugin_options("plant"));
   } catch (const InputError& e) {
     throw InputError(scenario.Location("plant.name") + ": 'plant.options': " + e.what());
   }
-  if (scenario.HasStage("dataset")) internal::ValidateDatasetStage(scenario, registry, loaded);
-  if (scenario.HasStage("identification")) internal::ValidateIdentificationStage(scenario, registry, model);
-  if (scenario.HasStage("mismatch")) internal::ValidateMismatchStage(scenario, registry);
-  if (scenario.HasStage("control")) internal::ValidateControlStage(scenario, registry, *model);
+  Loaded loaded;
+  for (const StageEntry& stage : kStages) {
+    if (scenario.HasStage(stage.name)) stage.validate(scenario, registry, &loaded);
+  }
+  return loaded;
 }
 }  // namespace
 
-void ValidateScenarioForRun(const Scenario& scenario, const PluginRegistry& registry) {
-  std::optional<Dataset> loaded;
-  std::optional<LstmModelFile> model;
-  Validate(scenario, registry, &loaded, &model);
-}
+void ValidateScenarioForRun(const Scenario& scenario, const PluginRegistry& registry) { Validate(scenario, registry); }
 
 RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry, const RunOptions& options) {
-  std::optional<Dataset> loaded;
-  std::optional<LstmModelFile> model;
-  Validate(scenario, registry, &loaded, &model);
+  Loaded loaded = Validate(scenario, registry);
   RunOutcome outcome;
   if (!options.run_id.empty() && (options.run_id.find('/') != std::string::npos || options.run_id[0] == '.')) {
     throw InputError("--run-id '" + options.run_id + "' must be a plain folder name");
@@ -102,8 +126,8 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     outcome.run_dir = CreateRunDir(options.results_root, scenario.name(), id, options.command, &marker);
   }
   RunContext ctx(scenario, registry, options, outcome.run_dir);
-  ctx.dataset = std::move(loaded);
-  ctx.model = std::move(model);
+  ctx.dataset = std::move(loaded.dataset);
+  ctx.model = std::move(loaded.model);
   const auto t0 = std::chrono::steady_clock::now();
   try {
     WriteFileAtomic(ctx.Path("scenario.yaml"), scenario.AsRunYaml());
@@ -114,10 +138,9 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     ctx.summary["seed"] = scenario.seed();
     ctx.summary["issmpc_version"] = ISSMPC_VERSION_STRING;
     ctx.summary["stages"] = scenario.values().GetStringList("stages");
-    if (scenario.HasStage("dataset")) internal::RunDatasetStage(ctx);
-    if (scenario.HasStage("identification")) internal::RunIdentificationStage(ctx);
-    if (scenario.HasStage("mismatch")) internal::RunMismatchStage(ctx);
-    if (scenario.HasStage("control")) internal::RunControlStage(ctx);
+    for (const StageEntry& stage : kStages) {
+      if (scenario.HasStage(stage.name)) stage.run(ctx);
+    }
 
     ctx.timing["total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     nlohmann::json summary = ctx.summary;

@@ -83,7 +83,7 @@ void RunDatasetStage(RunContext& ctx);
 void ValidateIdentificationStage(const Scenario& scenario, const PluginRegistry& registry,
                                  std::optional<LstmModelFile>* loaded);
 void RunIdentificationStage(RunContext& ctx);
-void ValidateMismatchStage(const Scenario& scenario, const PluginRegistry& registry);
+void ValidateMismatchStage(const Scenario& scenario);
 void RunMismatchStage(RunContext& ctx);
 /// Checks the control keys and plugin pairs; with a loaded model also its δISS and the set-points.
 void ValidateControlStage(const Scenario& scenario, const PluginRegistry& registry,

@@ -23,8 +23,7 @@ long long ScenarioCount(double epsilon, double beta) {
   return static_cast<long long>(std::ceil(2.0 / epsilon * (std::log(1.0 / beta) + 1.0) - 1e-9));
 }
 
-void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry) {
-  (void)registry;
+void ValidateMismatchStage(const Scenario& sc) {
   if (!sc.HasStage("identification")) {
     sc.Fail("stages", "lists 'mismatch' without 'identification': ρ_w needs a model (use identification.model_file to load one)");
   }
