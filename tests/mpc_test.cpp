@@ -477,7 +477,7 @@ TEST(Equilibrium, UnreachableSetPointNamesTheReachableRange) {
     try {
       ComputeEquilibrium(m, Vec1(target), Vec1(-1), Vec1(1));
       FAIL() << "ȳ = " << target << " was accepted";
-    } catch (const InputError& e) {
+    } catch (const std::runtime_error& e) {
       const std::string msg = e.what();
       std::printf("%s\n", msg.c_str());
       EXPECT_THAT(msg, HasSubstr("cannot be reached"));
@@ -491,17 +491,17 @@ TEST(Equilibrium, UnreachableSetPointNamesTheReachableRange) {
     }
   }
   // Tighter bounds shrink the reachable range: the output at ū = 1 is then out of reach.
-  EXPECT_THROW(ComputeEquilibrium(m, Vec1(y_at_max), Vec1(-1), Vec1(0.5)), InputError);
+  EXPECT_THROW(ComputeEquilibrium(m, Vec1(y_at_max), Vec1(-1), Vec1(0.5)), std::runtime_error);
   // Malformed requests.
-  EXPECT_THROW(ComputeEquilibrium(m, Eigen::VectorXd::Zero(2), Vec1(-1), Vec1(1)), InputError);
-  EXPECT_THROW(ComputeEquilibrium(m, Vec1(NAN), Vec1(-1), Vec1(1)), InputError);
-  EXPECT_THROW(ComputeEquilibrium(m, Vec1(0), Vec1(1), Vec1(-1)), InputError);
-  EXPECT_THROW(LstmSteadyState(m, Eigen::VectorXd::Zero(2)), InputError);
+  EXPECT_THROW(ComputeEquilibrium(m, Eigen::VectorXd::Zero(2), Vec1(-1), Vec1(1)), std::invalid_argument);
+  EXPECT_THROW(ComputeEquilibrium(m, Vec1(NAN), Vec1(-1), Vec1(1)), std::invalid_argument);
+  EXPECT_THROW(ComputeEquilibrium(m, Vec1(0), Vec1(1), Vec1(-1)), std::invalid_argument);
+  EXPECT_THROW(LstmSteadyState(m, Eigen::VectorXd::Zero(2)), std::invalid_argument);
   const LstmModel non_square = RandomDeltaIss(3, 2, 1, 4);
   try {
     ComputeEquilibrium(non_square, Vec1(0), Eigen::VectorXd::Constant(2, -1), Eigen::VectorXd::Constant(2, 1));
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const std::invalid_argument& e) {
     EXPECT_THAT(e.what(), HasSubstr("n_u = n_y"));
   }
 }
@@ -524,7 +524,7 @@ TEST(Equilibrium, SquareMultiInputCaseByNewton) {
   try {
     ComputeEquilibrium(m, Eigen::Vector2d(5, 5), lo, hi);
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const std::runtime_error& e) {
     EXPECT_THAT(e.what(), HasSubstr("cannot be reached"));
     EXPECT_THAT(e.what(), HasSubstr("steady-state outputs span"));
   }

@@ -7,6 +7,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <stdexcept>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -91,20 +92,34 @@ double SteadyStateFrom(const LstmModel& m, const Eigen::VectorXd& u, int max_ite
 
 void CheckInputVector(const LstmModel& m, const Eigen::VectorXd& u, const char* what) {
   if (u.size() != m.nu()) {
-    throw InputError(std::string(what) + " has " + std::to_string(u.size()) +
-                     " entries; the model has n_u = " + std::to_string(m.nu()) + " inputs");
+    throw std::invalid_argument(std::string(what) + " has " + std::to_string(u.size()) +
+                                " entries; the model has n_u = " + std::to_string(m.nu()) + " inputs");
   }
-  if (!u.allFinite()) throw InputError(std::string(what) + " is not finite: " + VecStr(u));
+  if (!u.allFinite()) throw std::invalid_argument(std::string(what) + " is not finite: " + VecStr(u));
+}
+
+/// A steady state that was not found (a numerical outcome: FindEquilibrium turns it into a status).
+class NoSteadyState : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// A set-point outside the reachable range (FindEquilibrium turns it into a status).
+class Unreachable : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+std::string NoSteadyStateText(const Eigen::VectorXd& u, int max_iterations, double step) {
+  return "the LSTM has no steady state for the constant input u = " + VecStr(u) + " (normalised): after " +
+         std::to_string(max_iterations) + " iterations ‖f(χ, u) − χ‖∞ = " + Num(step) +
+         " > 1e-12; a δISS model (Certify(model).delta_iss) always has one";
 }
 
 Eigen::VectorXd SteadyStateChecked(const LstmModel& m, const Eigen::VectorXd& u, int max_iterations,
                                    Eigen::VectorXd* warm) {
   const double step = SteadyStateFrom(m, u, max_iterations, warm);
-  if (!(step <= kSteadyTolerance)) {
-    throw InputError("the LSTM has no steady state for the constant input u = " + VecStr(u) + " (normalised): after " +
-                     std::to_string(max_iterations) + " iterations ‖f(χ, u) − χ‖∞ = " + Num(step) +
-                     " > 1e-12; a δISS model (Certify(model).delta_iss) always has one");
-  }
+  if (!(step <= kSteadyTolerance)) throw NoSteadyState(NoSteadyStateText(u, max_iterations, step));
   return *warm;
 }
 
@@ -162,7 +177,7 @@ LstmEquilibrium ScalarEquilibrium(const LstmModel& m, double y_bar, double lo, d
     }
   }
   if (best < 0) {
-    throw InputError("the set-point ȳ = " + Num(y_bar) + " (normalised) cannot be reached: with ū in [" + Num(lo) +
+    throw Unreachable("the set-point ȳ = " + Num(y_bar) + " (normalised) cannot be reached: with ū in [" + Num(lo) +
                      ", " + Num(hi) + "] the model's steady-state output spans [" + Num(y_lo) + ", " + Num(y_hi) +
                      "] (normalised); choose ȳ in that range");
   }
@@ -230,7 +245,7 @@ LstmEquilibrium VectorEquilibrium(const LstmModel& m, const Eigen::VectorXd& y_b
       y_min = y_min.cwiseMin(q.y);
       y_max = y_max.cwiseMax(q.y);
     }
-    throw InputError("the set-point ȳ = " + VecStr(y_bar) + " (normalised) cannot be reached with ū in the box [" +
+    throw Unreachable("the set-point ȳ = " + VecStr(y_bar) + " (normalised) cannot be reached with ū in the box [" +
                      VecStr(lo) + ", " + VecStr(hi) + "]: Newton stopped at ū = " + VecStr(u) +
                      " with ‖ȳ(ū) − ȳ‖ = " + Num(res) + "; at the corners of the box the steady-state outputs span " +
                      VecStr(y_min) + " to " + VecStr(y_max) + " (normalised)");
@@ -289,37 +304,68 @@ std::string MpcSettings::Complete(const LstmModel& model) {
   return "";
 }
 
-Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
-  if (model.nx() < 1) throw InputError("LstmSteadyState: the model is empty (n_x = 0)");
+LstmSteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
+  if (model.nx() < 1) throw std::invalid_argument("LstmSteadyState: the model is empty (n_x = 0)");
   CheckInputVector(model, u, "the steady-state input u");
   if (max_iterations < 1) {
-    throw InputError("LstmSteadyState: max_iterations must be >= 1, got " + std::to_string(max_iterations));
+    throw std::invalid_argument("LstmSteadyState: max_iterations must be >= 1, got " + std::to_string(max_iterations));
   }
-  Eigen::VectorXd chi = Eigen::VectorXd::Zero(model.state_dim());
-  return SteadyStateChecked(model, u, max_iterations, &chi);
+  LstmSteadyStateResult r;
+  r.chi = Eigen::VectorXd::Zero(model.state_dim());
+  const double step = SteadyStateFrom(model, u, max_iterations, &r.chi);
+  if (step <= kSteadyTolerance) {
+    r.status = LstmSteadyStateResult::Status::kConverged;
+  } else {
+    r.message = NoSteadyStateText(u, max_iterations, step);
+  }
+  return r;
 }
 
-LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
-                                   const Eigen::VectorXd& u_max) {
-  if (model.nx() < 1) throw InputError("ComputeEquilibrium: the model is empty (n_x = 0)");
+Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
+  LstmSteadyStateResult r = SolveLstmSteadyState(model, u, max_iterations);
+  if (!r.ok()) throw std::runtime_error(r.message);
+  return std::move(r.chi);
+}
+
+LstmEquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
+                                      const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
+  if (model.nx() < 1) throw std::invalid_argument("ComputeEquilibrium: the model is empty (n_x = 0)");
   if (model.nu() != model.ny()) {
-    throw InputError(
+    throw std::invalid_argument(
         "the equilibrium for a set-point needs as many inputs as outputs (n_u = n_y); the model has n_u = " +
         std::to_string(model.nu()) + ", n_y = " + std::to_string(model.ny()));
   }
   if (y_bar.size() != model.ny()) {
-    throw InputError("the set-point ȳ has " + std::to_string(y_bar.size()) +
-                     " entries; the model has n_y = " + std::to_string(model.ny()) + " outputs");
+    throw std::invalid_argument("the set-point ȳ has " + std::to_string(y_bar.size()) +
+                                " entries; the model has n_y = " + std::to_string(model.ny()) + " outputs");
   }
-  if (!y_bar.allFinite()) throw InputError("the set-point ȳ is not finite: " + VecStr(y_bar));
+  if (!y_bar.allFinite()) throw std::invalid_argument("the set-point ȳ is not finite: " + VecStr(y_bar));
   CheckInputVector(model, u_min, "u_min");
   CheckInputVector(model, u_max, "u_max");
   if (!(u_min.array() < u_max.array()).all()) {
-    throw InputError("the input bounds must satisfy u_min < u_max; got u_min = " + VecStr(u_min) +
-                     ", u_max = " + VecStr(u_max));
+    throw std::invalid_argument("the input bounds must satisfy u_min < u_max; got u_min = " + VecStr(u_min) +
+                                ", u_max = " + VecStr(u_max));
   }
-  if (model.nu() == 1) return ScalarEquilibrium(model, y_bar[0], u_min[0], u_max[0]);
-  return VectorEquilibrium(model, y_bar, u_min, u_max);
+  LstmEquilibriumResult r;
+  try {
+    r.equilibrium = model.nu() == 1 ? ScalarEquilibrium(model, y_bar[0], u_min[0], u_max[0])
+                                    : VectorEquilibrium(model, y_bar, u_min, u_max);
+    r.status = LstmEquilibriumResult::Status::kFound;
+  } catch (const Unreachable& e) {
+    r.status = LstmEquilibriumResult::Status::kUnreachable;
+    r.message = e.what();
+  } catch (const NoSteadyState& e) {
+    r.status = LstmEquilibriumResult::Status::kNoSteadyState;
+    r.message = e.what();
+  }
+  return r;
+}
+
+LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                   const Eigen::VectorXd& u_max) {
+  LstmEquilibriumResult r = FindEquilibrium(model, y_bar, u_min, u_max);
+  if (!r.ok()) throw std::runtime_error(r.message);
+  return std::move(r.equilibrium);
 }
 
 // Why a diagonal P (ERRATA.md item 12). The terminal cost is ‖Δ‖²_P with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ

@@ -41,14 +41,42 @@ struct LstmEquilibrium {
   Eigen::VectorXd u, chi, y;
 };
 
+/// The steady state χ̄ of the LSTM under a constant input, or why it was not found.
+struct LstmSteadyStateResult {
+  enum class Status { kConverged, kNotConverged };
+  Status status = Status::kNotConverged;
+  Eigen::VectorXd chi;  ///< χ̄ (when converged; else the last iterate)
+  std::string message;  ///< when not converged: the residual after max_iterations
+  bool ok() const { return status == Status::kConverged; }
+};
+
 /// The steady state χ̄ of the LSTM under the constant input u (fixed-point iteration; for a δISS
-/// model the map is a contraction in the sense of Thm 2, so it converges from any start). Throws
-/// InputError if it does not converge to 1e-12 in `max_iterations`.
+/// model the map is a contraction in the sense of Thm 2, so it converges from any start). Not
+/// converging to 1e-12 in `max_iterations` is a status; a wrong-sized or non-finite u, an empty model
+/// or max_iterations < 1 is a misuse (std::invalid_argument).
+LstmSteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u,
+                                           int max_iterations = 100000);
+
+/// SolveLstmSteadyState's χ̄; throws std::runtime_error (its message) when it did not converge.
 Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
 
+/// An equilibrium for a set-point, or why there is none with ū in the bounds.
+struct LstmEquilibriumResult {
+  enum class Status { kFound, kUnreachable, kNoSteadyState };
+  Status status = Status::kUnreachable;
+  LstmEquilibrium equilibrium;  ///< when found
+  std::string message;          ///< when not: the reachable output range (normalised), or the steady state's residual
+  bool ok() const { return status == Status::kFound; }
+};
+
 /// (ū, χ̄) for the set-point ȳ with ū within [u_min, u_max] (paper, Section "Control": u(k) = ū,
-/// χ(k+1) = χ(k) = χ̄, y(k) = ȳ). Requires n_u = n_y. Throws InputError when ȳ cannot be reached
-/// with ū in the bounds; the message names the reachable output range (normalised).
+/// χ(k+1) = χ(k) = χ̄, y(k) = ȳ). Requires n_u = n_y, a finite ȳ of n_y entries and u_min < u_max of
+/// n_u entries each (else std::invalid_argument). A ȳ out of reach is a status whose message names
+/// the reachable output range (normalised).
+LstmEquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
+                                      const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+
+/// FindEquilibrium's equilibrium; throws std::runtime_error (its message) when there is none.
 LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
 

@@ -1,0 +1,273 @@
+// Stage "control", its outputs: per pair the closed-loop series (physical units) and the figures of
+// the paper's Figs. 4–5, all pairs overlaid, the summary's closed_loop section (deterministic
+// numbers), the timing (wall clock) and the side-by-side table in the log.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "control_stage.h"
+#include "issmpc/plot.h"
+#include "issmpc/signal_io.h"
+
+namespace issmpc::internal {
+namespace {
+
+/// The plant's first input and output, named for columns and axes.
+struct Names {
+  std::string u_name, y_name, u_label, y_label;
+  explicit Names(const PlantInfo& info) {
+    u_name = info.input_names.empty() ? "u" : info.input_names[0];
+    y_name = info.output_names.empty() ? "y" : info.output_names[0];
+    const std::string u_unit = info.input_units.empty() ? "" : info.input_units[0];
+    const std::string y_unit = info.output_units.empty() ? "" : info.output_units[0];
+    // Axis labels "q3 [mL/s]", and just "pH" where the name is its own unit.
+    auto label = [](const std::string& name, const std::string& unit) {
+      return unit.empty() || unit == name ? name : name + " [" + unit + "]";
+    };
+    u_label = label(u_name, u_unit);
+    y_label = label(y_name, y_unit);
+  }
+};
+
+/// closed_loop/<pair>.csv. plant_failed = 1 marks the sample during which the plant failed: the
+/// last row of an incomplete series.
+void WriteSeries(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, const Names& nm) {
+  const int n = tr.samples_completed;
+  Eigen::MatrixXd data(n, 12);
+  for (int k = 0; k < n; ++k) {
+    data.row(k) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0), tr.y_hat(k, 0),
+        tr.solve_time_s[k], tr.iterations[k],
+        std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]),
+        static_cast<double>(tr.fallback[k]), static_cast<double>(tr.observer_failed[k]),
+        (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
+  }
+  const std::string& y = nm.y_name;
+  WriteCsv(ctx.Path("closed_loop/" + p.file_stem() + ".csv"),
+           {"time_s", "setpoint_" + y, nm.u_name, y, y + "_measured", y + "_hat", "solve_time_s", "iterations",
+            "solve_status", "fallback", "observer_failed", "plant_failed"},
+           data);
+}
+
+/// The overlay of every pair (the figure closed_loop_all.png).
+struct Overlay {
+  PlotPanel u, y, e;
+  Eigen::VectorXd t, ref;
+  Overlay(const Names& nm) : u{nm.u_label, {}}, y{nm.y_label, {}}, e{"estimate error " + nm.y_name + "_hat - " + nm.y_name, {}} {}
+};
+
+/// Fig. 4 (a: input with its bounds; b: output with the reference) and Fig. 5 (ŷ vs plant output)
+/// of one pair; its curves join the overlay.
+void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTrace& tr, const Names& nm,
+              Overlay* ov) {
+  static const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
+  const Pair& p = s.pairs[static_cast<std::size_t>(i)];
+  const Scenario& sc = ctx.scenario;
+  const int n = tr.samples_completed;
+  const Eigen::VectorXd t = tr.time_s.head(n);
+  const Eigen::VectorXd u = tr.u.col(0).head(n), y = tr.y.col(0).head(n), yh = tr.y_hat.col(0).head(n);
+  const Eigen::VectorXd ref = tr.setpoint.col(0).head(n);
+  Figure f4;
+  f4.title = sc.name() + ": " + p.label() + " (paper Fig. 4)";
+  f4.panels = {PlotPanel{nm.u_label,
+                         {{"input", t, u, "steps", "#d62728", 1.5},
+                          {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[0]), "dashed", "#555555", 1.0},
+                          {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
+               PlotPanel{nm.y_label,
+                         {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
+  RenderFigure(f4, ctx.Path("figures/closed_loop_" + p.file_stem() + ".png"));
+  Figure f5;
+  f5.title = sc.name() + ": " + p.label() + ", output estimate (paper Fig. 5)";
+  f5.panels = {PlotPanel{nm.y_label,
+                         {{"observer estimate", t, yh, "lines", "#d62728", 1.5},
+                          {"plant output", t, y, "dotted", "#1f77b4", 1.8}}}};
+  f5.panel_height_px = 420;
+  RenderFigure(f5, ctx.Path("figures/estimate_" + p.file_stem() + ".png"));
+  const char* color = kColors[i % 8];
+  ov->u.series.push_back({p.label(), t, u, "steps", color, 1.2});
+  ov->y.series.push_back({p.label(), t, y, "lines", color, 1.2});
+  ov->e.series.push_back({p.label(), t, yh - y, "lines", color, 1.2});
+  if (ov->t.size() == 0) {
+    ov->t = t;
+    ov->ref = ref;
+  }
+}
+
+nlohmann::json SegmentsJson(const ClosedLoopMetrics& m) {
+  nlohmann::json segs = nlohmann::json::array();
+  for (const auto& sg : m.segments) {
+    segs.push_back({{"setpoint", sg.setpoint[0]},
+                    {"start_s", sg.start_s},
+                    {"end_s", sg.end_s},
+                    {"iae", sg.iae},
+                    {"ise", sg.ise},
+                    {"rmse", sg.rmse},
+                    {"offset", sg.offset},
+                    {"settling_time_s", std::isnan(sg.settling_time_s) ? nlohmann::json(nullptr)
+                                                                        : nlohmann::json(sg.settling_time_s)}});
+  }
+  return segs;
+}
+
+/// The pair's summary entry (deterministic numbers, into *pj) and its timing entry (wall clock).
+nlohmann::json PairSummary(const PairRun& run, nlohmann::json* pj) {
+  const ClosedLoopTrace& tr = run.trace;
+  const ClosedLoopMetrics& m = run.metrics;
+  nlohmann::json design = {{"description", run.design.description}};
+  nlohmann::json design_timing = nlohmann::json::object();
+  for (const auto& [name, value] : run.design.values) {
+    // Wall-clock figures (e.g. design_time_s) go to timing: summary numbers must repeat run after run.
+    const bool is_time = name.size() >= 7 && name.compare(name.size() - 7, 7, "_time_s") == 0;
+    (is_time ? design_timing : design)[name] = value;
+  }
+  (*pj)["complete"] = tr.complete();
+  (*pj)["samples"] = tr.samples_completed;
+  if (!tr.complete()) {
+    (*pj)["plant_failure"] = {{"status", ToString(tr.plant_result.status)},
+                              {"time_s", tr.plant_result.time_s},
+                              {"message", tr.plant_result.message}};
+  }
+  (*pj)["observer_design"] = design;
+  (*pj)["iae"] = m.iae;
+  (*pj)["ise"] = m.ise;
+  (*pj)["rmse"] = m.rmse;
+  (*pj)["max_abs_offset"] = m.max_abs_offset;
+  (*pj)["input_bound_violations"] = m.input_bound_violations;
+  (*pj)["estimation_rmse"] = m.estimation_rmse;
+  (*pj)["estimation_max_abs"] = m.estimation_max_abs;
+  (*pj)["solves"] = m.solves;
+  (*pj)["failures"] = m.failures;
+  (*pj)["fallbacks"] = m.fallbacks;
+  nlohmann::json by_status = nlohmann::json::object();
+  for (const auto& [name, count] : m.failures_by_status) by_status[name] = count;
+  (*pj)["failures_by_status"] = by_status;
+  (*pj)["observer_failures"] = m.observer_failures;
+  (*pj)["input_replacements"] = m.input_replacements;
+  (*pj)["iterations_median"] = m.iterations_median;
+  (*pj)["iterations_max"] = m.iterations_max;
+  (*pj)["segments"] = SegmentsJson(m);
+  (*pj)["events"] = tr.events.size() > 20
+                        ? nlohmann::json(std::vector<std::string>(tr.events.begin(), tr.events.begin() + 20))
+                        : nlohmann::json(tr.events);
+  (*pj)["events_total"] = tr.events.size();
+  return {{"solve_time_median_s", m.solve_time_median_s},
+          {"solve_time_p95_s", m.solve_time_p95_s},
+          {"solve_time_max_s", m.solve_time_max_s},
+          {"wall_time_s", run.wall_time_s},
+          {"observer_design", design_timing}};
+}
+
+/// The pair's faults and an incomplete run, in the log.
+void LogPairFaults(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, const ClosedLoopMetrics& m, int T) {
+  if (m.failures > 0 || m.observer_failures > 0 || m.input_replacements > 0) {
+    std::string kinds;
+    for (const auto& [name, count] : m.failures_by_status)
+      kinds += (kinds.empty() ? "" : ", ") + name + " " + std::to_string(count);
+    ctx.Log("control: " + p.label() + ": " + std::to_string(m.failures) + " unusable solve(s)" +
+            (kinds.empty() ? "" : " (" + kinds + ")") + ", " + std::to_string(m.fallbacks) + " fallback(s), " +
+            std::to_string(m.observer_failures) + " observer failure(s) recovered, " +
+            std::to_string(m.input_replacements) + " input replacement(s)");
+  }
+  if (!tr.complete()) {
+    ctx.Log("control: " + p.label() + ": INCOMPLETE: the plant failed at t = " + Num(tr.plant_result.time_s, 8) +
+            " s (" + ToString(tr.plant_result.status) + ": " + tr.plant_result.message + "); " +
+            std::to_string(tr.samples_completed) + " of " + std::to_string(T) + " samples kept in closed_loop/" +
+            p.file_stem() + ".csv");
+  }
+}
+
+/// summary.closed_loop: the settings, the terminal weight, the equilibria and every pair.
+nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& pairs_json) {
+  const ControlSetup& s = r.setup;
+  const Normalization& norm = r.normalization;
+  const std::vector<LstmEquilibrium>& eq = r.equilibria;
+  nlohmann::json incomplete = nlohmann::json::array();
+  for (std::size_t i = 0; i < r.runs.size(); ++i) {
+    const PairRun& run = r.runs[i];
+    if (!run.error.empty() || !run.trace.complete()) incomplete.push_back(s.pairs[i].label());
+  }
+  nlohmann::json eq_json = nlohmann::json::array();
+  for (std::size_t i = 0; i < eq.size(); ++i) {
+    Eigen::MatrixXd ub(1, eq[i].u.size());
+    ub.row(0) = eq[i].u.transpose();
+    eq_json.push_back({{"setpoint", s.loop.setpoints(static_cast<Eigen::Index>(i), 0)},
+                       {"u_bar", norm.DenormalizeU(ub)(0, 0)},
+                       {"u_bar_normalized", eq[i].u[0]}});
+  }
+  const TerminalWeight tw = ComputeTerminalWeight(r.certificate.A_delta, s.mpc.Q.diagonal().maxCoeff());
+  return {{"horizon_steps", s.mpc.horizon_steps},
+          {"start_time_s", s.loop.start_time_s},
+          {"samples", r.samples},
+          {"terminal_weight_P", {{tw.P(0, 0), tw.P(0, 1)}, {tw.P(1, 0), tw.P(1, 1)}}},
+          {"terminal_lyapunov_max_eigenvalue", tw.lyapunov_max_eigenvalue},
+          {"equilibria", eq_json},
+          {"complete", incomplete.empty()},
+          {"incomplete_pairs", incomplete},
+          {"pairs", pairs_json}};
+}
+
+/// The side-by-side table in the log.
+void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
+  const ControlSetup& s = r.setup;
+  ctx.Log("control: side by side (" + nm.y_name + " tracking error on the noise-free plant output; solve times in ms)");
+  char line[512];
+  int label_width = 26;  // wide enough for the longest pair label
+  for (const auto& pair : s.pairs) label_width = std::max(label_width, static_cast<int>(pair.label().size()));
+  std::snprintf(line, sizeof(line), "  %-*s %9s %7s %10s %9s %7s %7s %7s %6s %5s %5s %5s", label_width, "pair", "IAE", "RMSE",
+                "max|off|", "est.RMSE", "med ms", "p95 ms", "max ms", "iters", "fail", "fallb", "obsf");
+  ctx.Log(line);
+  for (std::size_t i = 0; i < r.runs.size(); ++i) {
+    const PairRun& run = r.runs[i];
+    if (!run.error.empty()) continue;
+    const ClosedLoopMetrics& m = run.metrics;
+    std::snprintf(line, sizeof(line), "  %-*s %9.1f %7.3f %10.3f %9.3f %7.2f %7.2f %7.2f %6.0f %5d %5d %5d%s",
+                  label_width, s.pairs[i].label().c_str(), m.iae, m.rmse, m.max_abs_offset,
+                  m.estimation_rmse, 1e3 * m.solve_time_median_s, 1e3 * m.solve_time_p95_s, 1e3 * m.solve_time_max_s,
+                  m.iterations_median, m.failures, m.fallbacks, m.observer_failures,
+                  run.trace.complete() ? "" : "  INCOMPLETE");
+    ctx.Log(line);
+  }
+}
+
+}  // namespace
+
+bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
+  const ControlSetup& s = r.setup;
+  const Names nm(r.plant_info);
+  nlohmann::json pairs_json = nlohmann::json::array();
+  nlohmann::json timing_json = nlohmann::json::object();
+  Figure overlay;
+  overlay.title = ctx.scenario.name() + ": closed loop, all pairs";
+  Overlay ov(nm);
+  bool any_failed = false;
+  for (std::size_t i = 0; i < r.runs.size(); ++i) {
+    const Pair& p = s.pairs[i];
+    const PairRun& run = r.runs[i];
+    nlohmann::json pj = {{"pair", p.label()}, {"observer", p.observer}, {"solver", p.solver}};
+    if (!run.error.empty()) {
+      any_failed = true;
+      pj["error"] = run.error;
+      pairs_json.push_back(pj);
+      ctx.Log("control: " + p.label() + ": " + run.error);
+      continue;
+    }
+    WriteSeries(ctx, p, run.trace, nm);
+    DrawPair(ctx, s, static_cast<int>(i), run.trace, nm, &ov);
+    timing_json[p.label()] = PairSummary(run, &pj);
+    pairs_json.push_back(pj);
+    LogPairFaults(ctx, p, run.trace, run.metrics, r.samples);
+    if (!run.trace.complete()) any_failed = true;
+  }
+  if (!ov.y.series.empty()) {
+    ov.y.series.push_back({"reference", ov.t, ov.ref, "dotted", "#000000", 1.5});
+    overlay.panels = {ov.u, ov.y, ov.e};
+    RenderFigure(overlay, ctx.Path("figures/closed_loop_all.png"));
+  }
+  ctx.summary["closed_loop"] = ClosedLoopSummary(r, pairs_json);
+  ctx.timing["closed_loop"] = timing_json;
+  LogTable(ctx, r, nm);
+  return any_failed;
+}
+
+}  // namespace issmpc::internal

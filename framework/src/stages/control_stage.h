@@ -1,0 +1,58 @@
+#pragma once
+// Internal to the stages layer: what stage_control.cpp (setup and the closed loops) hands to
+// control_outputs.cpp (series, figures, summary and the side-by-side table).
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "issmpc/closed_loop.h"
+#include "issmpc/mpc.h"
+#include "issmpc/observer.h"
+#include "run_context.h"
+
+namespace issmpc::internal {
+
+/// One (observer, MPC solver) pair of control.pairs.
+struct Pair {
+  std::string observer, solver;
+  std::string label() const { return observer + "/" + solver; }
+  std::string file_stem() const { return observer + "+" + solver; }
+};
+
+// Everything the stage derives from the scenario and the plant, checked before any work.
+struct ControlSetup {
+  ClosedLoopSettings loop;
+  MpcSettings mpc;
+  MpcSolverBudget budget;
+  std::vector<Pair> pairs;
+  Eigen::VectorXd plant_u_min, plant_u_max;
+};
+
+/// What one pair's closed loop produced.
+struct PairRun {
+  std::string error;  // the pair could not run (observer refused, …)
+  ObserverDesign design;
+  TerminalWeight terminal;
+  ClosedLoopTrace trace;
+  ClosedLoopMetrics metrics;
+  double wall_time_s = 0;
+};
+
+/// What the outputs are made of besides the runs.
+struct ControlResults {
+  const ControlSetup& setup;
+  const std::vector<PairRun>& runs;
+  const std::vector<LstmEquilibrium>& equilibria;
+  const LstmCertificate& certificate;
+  const Normalization& normalization;
+  const PlantInfo& plant_info;
+  int samples = 0;
+};
+
+/// closed_loop/<pair>.csv, the figures of the paper's Figs. 4–5 per pair and all pairs overlaid,
+/// summary.closed_loop, timing.closed_loop, and the side-by-side table in the log. Returns whether
+/// any pair did not complete.
+bool WriteControlOutputs(RunContext& ctx, const ControlResults& results);
+
+}  // namespace issmpc::internal
