@@ -1,0 +1,268 @@
+// The information and single-plant subcommands: plugins, schema, certify, steady-state, simulate.
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "issmpc/certificate.h"
+#include "issmpc/error.h"
+#include "issmpc/lstm_io.h"
+#include "issmpc/plant.h"
+#include "issmpc/scenario.h"
+#include "issmpc/signal_io.h"
+#include "issmpc/simulation.h"
+
+namespace issmpc_cli {
+using issmpc::InputError;
+
+issmpc::PluginRegistry& Registry() {
+  static issmpc::PluginRegistry* reg = [] {
+    auto* r = new issmpc::PluginRegistry();
+    r->LoadDefault();
+    for (const auto& e : r->load_errors()) std::cerr << "issmpc: warning: " << e << "\n";
+    return r;
+  }();
+  return *reg;
+}
+
+namespace {
+
+/// Plugin options from repeated --option key=value.
+issmpc::Options PluginOptions(issmpc::PluginCategory cat, const std::string& name, const std::vector<std::string>& kv) {
+  const auto& d = Registry().Descriptor(cat, name);
+  std::map<std::string, issmpc::RawValue> raw;
+  for (const auto& s : kv) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos || eq == 0) throw InputError("--option " + s + ": expected key=value");
+    issmpc::RawValue r;
+    r.text = s.substr(eq + 1);
+    r.location = "--option " + s;
+    raw[s.substr(0, eq)] = r;
+  }
+  return issmpc::ParseOptions(d.options, raw, std::string(issmpc::ToString(cat)) + "(" + name + ")");
+}
+
+std::unique_ptr<issmpc::Plant> MakePlant(const std::string& name, const std::vector<std::string>& kv) {
+  return Registry().Create<issmpc::Plant>(name, PluginOptions(issmpc::PluginCategory::kPlant, name, kv));
+}
+
+int CmdPlugins(bool json) {
+  auto& reg = Registry();
+  const auto list = reg.List();
+  if (json) {
+    nlohmann::json j = nlohmann::json::object();
+    for (auto cat : issmpc::AllPluginCategories()) j[issmpc::ToString(cat)] = nlohmann::json::array();
+    for (const auto& d : list) {
+      nlohmann::json opts = nlohmann::json::array();
+      for (const auto& o : d.options) {
+        opts.push_back({{"name", o.name},
+                        {"type", issmpc::ToString(o.type)},
+                        {"default", issmpc::FormatOptionValue(o.default_value)},
+                        {"allowed", o.AllowedText()},
+                        {"doc", o.doc}});
+      }
+      j[issmpc::ToString(d.category)].push_back(
+          {{"name", d.name}, {"description", d.description}, {"module", d.module_path}, {"options", opts}});
+    }
+    j["load_errors"] = reg.load_errors();
+    std::cout << j.dump(2) << "\n";
+    return kExitOk;
+  }
+  for (auto cat : issmpc::AllPluginCategories()) {
+    std::cout << issmpc::ToString(cat) << ":\n";
+    bool any = false;
+    for (const auto& d : list) {
+      if (d.category != cat) continue;
+      any = true;
+      std::printf("  %-16s %s\n", d.name.c_str(), d.description.c_str());
+    }
+    if (!any) std::cout << "  (none loaded)\n";
+  }
+  return kExitOk;
+}
+
+int CmdSchema(bool markdown) {
+  const auto& s = issmpc::GetScenarioSchema();
+  if (markdown) {
+    std::cout << "| key | type | default | allowed | meaning |\n|---|---|---|---|---|\n";
+    for (const auto& k : s.keys) {
+      std::cout << "| `" << k.name << "` | " << issmpc::ToString(k.type) << " | `"
+                << issmpc::FormatOptionValue(k.default_value) << "` | " << k.AllowedText() << " | " << k.doc << " |\n";
+    }
+    for (const auto& ps : s.plugin_sections) {
+      std::cout << "| `" << ps.section << ".options` | mapping | `{}` | the options of the chosen "
+                << issmpc::ToString(ps.category) << " plugin (`issmpc plugins --json`) | plugin-specific settings |\n";
+    }
+    for (const auto& set : s.plugin_sets) {
+      std::cout << "| `" << set.section << ".<plugin>` | mapping | `{}` | a mapping of loaded "
+                << issmpc::ToString(set.category) << " plugin names to their options (`issmpc plugins --json`) | "
+                << set.doc << " |\n";
+    }
+    return kExitOk;
+  }
+  for (const auto& k : s.keys) {
+    std::printf("%-34s %-16s default %-12s %s\n", k.name.c_str(), issmpc::ToString(k.type),
+                issmpc::FormatOptionValue(k.default_value).c_str(), k.doc.c_str());
+  }
+  for (const auto& set : s.plugin_sets) {
+    std::printf("%-34s %-16s default %-12s %s\n", (set.section + ".<plugin>").c_str(), "mapping", "{}",
+                set.doc.c_str());
+  }
+  return kExitOk;
+}
+
+int CmdSteadyState(const std::string& plant_name, const std::vector<double>& input, bool json,
+                   const std::vector<std::string>& kv) {
+  auto plant = MakePlant(plant_name, kv);
+  if (static_cast<int>(input.size()) != plant->num_inputs()) {
+    throw InputError("--input: plant '" + plant_name + "' takes " + std::to_string(plant->num_inputs()) +
+                     " input(s), got " + std::to_string(input.size()));
+  }
+  const Eigen::VectorXd u = Eigen::Map<const Eigen::VectorXd>(input.data(), static_cast<Eigen::Index>(input.size()));
+  Eigen::VectorXd x;
+  const issmpc::PlantResult r = plant->SteadyState(u, &x);
+  if (!r.ok()) throw InputError("--input: " + r.message);
+  const Eigen::VectorXd y = plant->OutputAt(x);
+  const auto& info = plant->info();
+  if (json) {
+    nlohmann::json j;
+    j["plant"] = plant_name;
+    for (int i = 0; i < u.size(); ++i) j["input"][info.input_names[i]] = u[i];
+    for (int i = 0; i < x.size(); ++i) j["state"][info.state_names[i]] = x[i];
+    for (int i = 0; i < y.size(); ++i) j["output"][info.output_names[i]] = y[i];
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "steady state of " << plant_name << " for " << plant->DescribeInput(u) << ":\n";
+    for (int i = 0; i < x.size(); ++i) std::printf("  %-8s %.6g\n", info.state_names[i].c_str(), x[i]);
+    for (int i = 0; i < y.size(); ++i) std::printf("  %-8s %.4f\n", info.output_names[i].c_str(), y[i]);
+  }
+  return kExitOk;
+}
+
+int CmdSimulate(const std::string& plant_name, const std::string& input_file, const std::string& var,
+                double sample_time_s, const std::string& out, const std::vector<std::string>& kv) {
+  auto plant = MakePlant(plant_name, kv);
+  if (plant->num_inputs() != 1) {
+    throw InputError("simulate replays one input signal; plant '" + plant_name + "' has " +
+                     std::to_string(plant->num_inputs()) + " inputs");
+  }
+  if (!(sample_time_s > 0.0)) throw InputError("--sample-time must be > 0 s");
+  const Eigen::VectorXd u = issmpc::ReadSignal(input_file, var);
+  Eigen::VectorXd x0;
+  issmpc::PlantResult r = plant->SteadyState(u.head(1), &x0);
+  if (!r.ok()) throw InputError(input_file + ": the first sample has no steady state: " + r.message);
+  plant->Reset(x0, 0.0);
+  const issmpc::SampledRun run = issmpc::SimulateSampled(*plant, u, sample_time_s);
+  const int n = run.samples_completed;
+  Eigen::MatrixXd table(n, 2 + plant->num_outputs());
+  for (int k = 0; k < n; ++k) {
+    table(k, 0) = k * sample_time_s;
+    table(k, 1) = u[k];
+    table.row(k).tail(plant->num_outputs()) = run.y_clean.row(k);
+  }
+  std::vector<std::string> cols = {"t_s", plant->info().input_names[0]};
+  for (const auto& o : plant->info().output_names) cols.push_back(o);
+  if (!run.result.ok()) {
+    const std::string partial = out + ".incomplete.csv";
+    issmpc::WriteCsv(partial, cols, table);
+    std::cerr << "issmpc: simulation failed: " << run.result.message << "\n  the " << n
+              << " samples before the failure are in " << partial << "\n";
+    return kExitFailed;
+  }
+  issmpc::WriteCsv(out, cols, table);
+  std::cerr << "wrote " << n << " samples to " << out << "\n";
+  return kExitOk;
+}
+
+int CmdCertify(const std::string& path, bool json) {
+  const issmpc::LstmModelFile f = issmpc::LoadModelFile(path);
+  const issmpc::LstmCertificate c = issmpc::Certify(f.model, 1.0);
+  if (json) {
+    std::cout << issmpc::CertificateJson(c) << "\n";
+    return kExitOk;
+  }
+  const auto& b = c.bounds;
+  std::printf("certificate of %s (n_x = %d, n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(), f.model.nx(),
+              f.model.nu(), f.model.ny(), c.u_max);
+  std::printf("  bounds (eqs. model:bound:*, ERRATA 7):\n");
+  std::printf("    sigma_g^f = %.4f   sigma_g^i = %.4f   sigma_g^o = %.4f   sigma_c^c = %.4f   sigma_c^x = %.4f\n",
+              b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, c.sigma_c_x);
+  std::printf("    ||U_f|| = %.4f   ||U_i|| = %.4f   ||U_o|| = %.4f   ||U_c|| = %.4f\n", b.norm_U_f, b.norm_U_i,
+              b.norm_U_o, b.norm_U_c);
+  std::printf("    invariant set of x: |x_j| <= %.4f\n", c.x_bound);
+  std::printf("  ISS (Thm 1, Prop 1):  A = [[%.4f, %.4f], [%.4f, %.4f]]  rho(A) = %.4f  residual %+.4f  -> %s\n",
+              c.A(0, 0), c.A(0, 1), c.A(1, 0), c.A(1, 1), c.rho_A, c.iss_residual, c.iss ? "ISS" : "not certified");
+  std::printf("  dISS (Thm 2, Prop 2): alpha = %.4f  A_delta = [[%.4f, %.4f], [%.4f, %.4f]]  rho(A_delta) = %.4f\n",
+              c.alpha, c.A_delta(0, 0), c.A_delta(0, 1), c.A_delta(1, 0), c.A_delta(1, 1), c.rho_A_delta);
+  std::printf("                        r1 = %+.4f  r2 = %+.4f  -> %s\n", c.r1, c.r2,
+              c.delta_iss ? "deltaISS (and so ISS, Corollary 1)" : "not certified");
+  return kExitOk;
+}
+
+}  // namespace
+
+Subcommand AddPlugins(CLI::App& app) {
+  auto json = std::make_shared<bool>(false);
+  auto* sub = app.add_subcommand("plugins", "List the loaded plugins by category");
+  sub->add_flag("--json", *json, "Machine-readable output, with every plugin option");
+  return {sub, [json] { return CmdPlugins(*json); }};
+}
+
+Subcommand AddSchema(CLI::App& app) {
+  auto markdown = std::make_shared<bool>(false);
+  auto* sub = app.add_subcommand("schema", "Print every scenario key with its type, default and meaning");
+  sub->add_flag("--markdown", *markdown, "As a markdown table");
+  return {sub, [markdown] { return CmdSchema(*markdown); }};
+}
+
+Subcommand AddCertify(CLI::App& app) {
+  struct Args {
+    std::string model_path;
+    bool json = false;
+  };
+  auto a = std::make_shared<Args>();
+  auto* sub = app.add_subcommand("certify", "Print the ISS / deltaISS certificate of a model file (Props. 1-2)");
+  sub->add_option("model", a->model_path, "Model file (issmpc-lstm JSON)")->required();
+  sub->add_flag("--json", a->json, "JSON output");
+  return {sub, [a] { return CmdCertify(a->model_path, a->json); }};
+}
+
+Subcommand AddSteadyState(CLI::App& app) {
+  struct Args {
+    std::string plant_name = "ph_reactor";
+    std::vector<double> input;
+    std::vector<std::string> plant_opts;
+    bool json = false;
+  };
+  auto a = std::make_shared<Args>();
+  auto* sub = app.add_subcommand("steady-state", "Print a plant's steady state and output for a constant input");
+  sub->add_option("--plant", a->plant_name, "Plant plugin")->capture_default_str();
+  sub->add_option("--input", a->input, "Constant input value(s), physical units")->required();
+  sub->add_option("--option", a->plant_opts, "Plant option key=value (repeatable)");
+  sub->add_flag("--json", a->json, "JSON output");
+  return {sub, [a] { return CmdSteadyState(a->plant_name, a->input, a->json, a->plant_opts); }};
+}
+
+Subcommand AddSimulate(CLI::App& app) {
+  struct Args {
+    std::string plant_name = "ph_reactor", input_file, var, out;
+    double sample_time_s = 10.0;
+    std::vector<std::string> plant_opts;
+  };
+  auto a = std::make_shared<Args>();
+  auto* sub = app.add_subcommand("simulate",
+                                 "Replay a recorded input through a plant from the steady state of its first sample");
+  sub->add_option("--plant", a->plant_name, "Plant plugin")->capture_default_str();
+  sub->add_option("--input", a->input_file, "Input signal: a .csv file or a .mat file")->required();
+  sub->add_option("--var", a->var, "Variable (.mat) or column (.csv) of the input (default: the first)");
+  sub->add_option("--sample-time", a->sample_time_s, "Sampling time in seconds")->capture_default_str();
+  sub->add_option("--out", a->out, "Output CSV: t_s, the input, the plant's outputs")->required();
+  sub->add_option("--option", a->plant_opts, "Plant option key=value (repeatable)");
+  return {sub, [a] { return CmdSimulate(a->plant_name, a->input_file, a->var, a->sample_time_s, a->out, a->plant_opts); }};
+}
+
+}  // namespace issmpc_cli
