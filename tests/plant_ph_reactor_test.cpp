@@ -258,7 +258,7 @@ TEST(ph_reactor, ChargeBalanceRootHasZeroResidualAndIsMonotone) {
     EXPECT_LE(root.iterations, 60) << "wa = " << wa << ", wb = " << wb;
     // Residual ≈ 0: measured in pH units via the local slope, and against the plain bisection.
     const double c = RefCharge(wa, wb, root.ph);
-    const double slope = ph::ChargeBalanceSlope(wa, wb, root.ph, kPk1, kPk2);
+    const double slope = ph::ChargeBalanceSlope(wb, root.ph, kPk1, kPk2);
     EXPECT_LT(std::fabs(c / slope), 1e-11) << "wa = " << wa << ", wb = " << wb;
     EXPECT_NEAR(root.ph, RefPh(wa, wb), 1e-10) << "wa = " << wa << ", wb = " << wb;
     // Sign change around the root: it is the unique crossing.

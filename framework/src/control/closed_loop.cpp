@@ -69,11 +69,10 @@ std::string ClosedLoopSettings::Validate(int nu, int ny) const {
   return "";
 }
 
-ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* controller,
-                              const Normalization& norm, const ClosedLoopSettings& s,
-                              const Eigen::MatrixXd& output_noise) {
-  const int T = s.num_samples();
-  const int nu = plant->num_inputs(), ny = plant->num_outputs();
+namespace {
+
+/// A trace of T samples with every value unset (NaN, no segment, a failed solve).
+ClosedLoopTrace EmptyTrace(int T, int nu, int ny) {
   ClosedLoopTrace tr;
   tr.time_s.resize(T);
   tr.u.setConstant(T, nu, kNaN);
@@ -89,8 +88,11 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   tr.fallback.assign(static_cast<std::size_t>(T), 0);
   tr.observer_failed.assign(static_cast<std::size_t>(T), 0);
   tr.input_replaced.assign(static_cast<std::size_t>(T), 0);
+  return tr;
+}
 
-  // Segment boundaries in samples.
+/// The first sample of each set-point's segment, and T at the end.
+std::vector<int> SegmentStarts(const ClosedLoopSettings& s, int T) {
   const int n_seg = static_cast<int>(s.setpoints.rows());
   std::vector<int> seg_start(static_cast<std::size_t>(n_seg) + 1);
   double t_acc = s.start_time_s;
@@ -99,6 +101,19 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
     t_acc += s.hold_times_s[i];
   }
   seg_start[n_seg] = T;
+  return seg_start;
+}
+
+}  // namespace
+
+ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* controller,
+                              const Normalization& norm, const ClosedLoopSettings& s,
+                              const Eigen::MatrixXd& output_noise) {
+  const int T = s.num_samples();
+  const int nu = plant->num_inputs(), ny = plant->num_outputs();
+  ClosedLoopTrace tr = EmptyTrace(T, nu, ny);
+  const int n_seg = static_cast<int>(s.setpoints.rows());
+  const std::vector<int> seg_start = SegmentStarts(s, T);
   const int k_start = seg_start[0];
 
   // Preallocated per-sample vectors.

@@ -62,7 +62,6 @@ inline Dual Sigmoid(const Dual& z) {
   const double s = Sigmoid(z.v);
   return {s, z.d * s * (1 - s)};
 }
-inline double Tanh(double z) { return std::tanh(z); }
 inline Dual Tanh(const Dual& z) {
   const double t = std::tanh(z.v);
   return {t, z.d * (1 - t * t)};

@@ -49,8 +49,9 @@ void RunMarker::Create(const std::string& folder, const std::string& name, const
   const int fd = ::open(tmp.c_str(), O_CREAT | O_EXCL | O_WRONLY | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error("cannot create the marker " + final_path + ": " + std::strerror(errno));
   // Locked before it has its name: a reader never finds the marker unlocked while we live. A file
-  // system without locks (ENOLCK, EOPNOTSUPP) leaves readers with the pid and host.
-  (void)::flock(fd, LOCK_EX | LOCK_NB);
+  // system without locks (ENOLCK, EOPNOTSUPP) leaves readers with the pid and host: its result is
+  // not needed.
+  ::flock(fd, LOCK_EX | LOCK_NB);
   const nlohmann::json j = {{"format", "issmpc-running"},
                             {"pid", static_cast<long long>(::getpid())},
                             {"host", HostName()},

@@ -208,29 +208,9 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
         break;
       }
       shift = std::max(shift, Direction(lo, hi, pg_two));
-      double free_decrease = 0;  // Σ_F −g_i d_i ≥ 0
-      for (int i = 0; i < n_; ++i) {
-        if (!active_[i]) free_decrease -= g_[i] * d_[i];
-      }
-
-      // Step 3: Armijo along the projection arc. The full step is evaluated with derivatives (it is
-      // usually accepted, and then they are the next iteration's); backtracked trials cost-only.
-      double alpha = 1, f_trial = 0;
-      bool accepted = false, full_step = false;
-      for (int bt = 0; bt <= max_backtracks_; ++bt, alpha *= 0.5) {
-        for (int i = 0; i < n_; ++i) trial_[i] = std::clamp(z_[i] + alpha * d_[i], lo[i], hi[i]);
-        f_trial = bt == 0 ? Evaluate(nlp, trial_, &r_trial_, &J_trial_, &g_trial_) : nlp.Cost(trial_.data(), nullptr);
-        if (!std::isfinite(f_trial)) continue;
-        double required = alpha * free_decrease;
-        for (int i = 0; i < n_; ++i) {
-          if (active_[i]) required += g_[i] * (z_[i] - trial_[i]);
-        }
-        if (f - f_trial >= sigma_ * required) {
-          accepted = true;
-          full_step = bt == 0;
-          break;
-        }
-      }
+      double f_trial = 0;
+      bool full_step = false;
+      const bool accepted = LineSearch(nlp, lo, hi, f, &f_trial, &full_step);
       ++iterations;
       if (!accepted) {
         if (pg_inf <= std::sqrt(tol) * (1.0 + std::abs(f))) {
@@ -277,6 +257,36 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
     result->z = z_;
     result->iterations = iterations;
     result->status = status;
+    WriteMessage(why, n, shift, result);
+  }
+
+  /// Step 3: Armijo along the projection arc from z_ along d_; the accepted point is in trial_ (and
+  /// *f_trial). The full step is evaluated with derivatives (it is usually accepted, and then they
+  /// are the next iteration's); backtracked trials cost-only.
+  bool LineSearch(MpcNlp& nlp, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, double f, double* f_trial,
+                  bool* full_step) {
+    double free_decrease = 0;  // Σ_F −g_i d_i ≥ 0
+    for (int i = 0; i < n_; ++i) {
+      if (!active_[i]) free_decrease -= g_[i] * d_[i];
+    }
+    double alpha = 1;
+    for (int bt = 0; bt <= max_backtracks_; ++bt, alpha *= 0.5) {
+      for (int i = 0; i < n_; ++i) trial_[i] = std::clamp(z_[i] + alpha * d_[i], lo[i], hi[i]);
+      *f_trial = bt == 0 ? Evaluate(nlp, trial_, &r_trial_, &J_trial_, &g_trial_) : nlp.Cost(trial_.data(), nullptr);
+      if (!std::isfinite(*f_trial)) continue;
+      double required = alpha * free_decrease;
+      for (int i = 0; i < n_; ++i) {
+        if (active_[i]) required += g_[i] * (z_[i] - trial_[i]);
+      }
+      if (f - *f_trial >= sigma_ * required) {
+        *full_step = bt == 0;
+        return true;
+      }
+    }
+    return false;
+  }
+
+  void WriteMessage(const char* why, int n, double shift, MpcSolveResult* result) {
     int num_active = 0;
     for (int i = 0; i < n_; ++i) num_active += active_[i] ? 1 : 0;
     // snprintf into a fixed buffer and assign: after the first solve the message's capacity suffices,

@@ -246,8 +246,8 @@ class GainDesign {
     return last_;
   }
 
-  static double Objective(unsigned /*n*/, const double* p, double* grad, void* self) {
-    (void)grad;  // derivative-free algorithms only (NLopt passes grad = NULL)
+  // Derivative-free algorithms only: NLopt passes grad = NULL.
+  static double Objective(unsigned /*n*/, const double* p, double* /*grad*/, void* self) {
     auto* d = static_cast<GainDesign*>(self);
     if (d->OverBudget()) return HUGE_VAL;
     return d->Track(p).norm;
@@ -321,20 +321,8 @@ class LstmObserver final : public issmpc::Observer {
     std::vector<double> zero(n, 0.0);
     const double norm_A_delta = Norm2x2(cert.A_delta);
 
-    // Initial step per gate block: the size of an L_g whose L_g C cancels a quarter of U_g.
-    std::vector<double> step(n);
-    const double norm_C = Eigen::JacobiSVD<Eigen::MatrixXd>(model.C).singularValues()[0];
+    const std::vector<double> step = InitialSteps(model, n);
     const issmpc::LstmGate gates[3] = {issmpc::kGateF, issmpc::kGateI, issmpc::kGateO};
-    for (int k = 0; k < 3; ++k) {
-      double s = initial_step_;
-      if (s <= 0.0) {
-        const double norm_U = Eigen::JacobiSVD<Eigen::MatrixXd>(model.Ug(gates[k])).singularValues()[0];
-        s = std::max(1e-4, norm_C > 0 ? 0.25 * norm_U / norm_C : 1e-4);
-      }
-      s = std::min(s, gain_bound_);
-      for (int c = 0; c < ny; ++c)
-        for (int j = 0; j < nx; ++j) step[c * 3 * nx + k * nx + j] = s;
-    }
 
     // Starting point: L = 0 (Â = A_δ, feasible for every δISS model), or the best feasible point on the
     // segment from 0 to the cancellation gain L_g = U_g C⁺.
@@ -419,6 +407,25 @@ class LstmObserver final : public issmpc::Observer {
                             ", rho(A_delta) = " + Num(cert.rho_A_delta);
     }
     return {};
+  }
+
+  /// Initial step per gate block: the size of an L_g whose L_g C cancels a quarter of U_g.
+  std::vector<double> InitialSteps(const LstmModel& model, int n) const {
+    const int nx = model.nx(), ny = model.ny();
+    std::vector<double> step(n);
+    const double norm_C = Eigen::JacobiSVD<Eigen::MatrixXd>(model.C).singularValues()[0];
+    const issmpc::LstmGate gates[3] = {issmpc::kGateF, issmpc::kGateI, issmpc::kGateO};
+    for (int k = 0; k < 3; ++k) {
+      double s = initial_step_;
+      if (s <= 0.0) {
+        const double norm_U = Eigen::JacobiSVD<Eigen::MatrixXd>(model.Ug(gates[k])).singularValues()[0];
+        s = std::max(1e-4, norm_C > 0 ? 0.25 * norm_U / norm_C : 1e-4);
+      }
+      s = std::min(s, gain_bound_);
+      for (int c = 0; c < ny; ++c)
+        for (int j = 0; j < nx; ++j) step[c * 3 * nx + k * nx + j] = s;
+    }
+    return step;
   }
 
   /// One run of the configured NLopt algorithm from *x with `budget` evaluations; NLopt's result.

@@ -54,8 +54,7 @@ inline double ChargeBalance(double wa_M, double wb_M, double ph, double pk1, dou
 
 /// dc/dy, in M per pH unit: ln10·(10^(y−14) + 10^(−y)) + W_b·ln10·(a + b + 4ab)/(1 + a + b)²,
 /// with a = 10^(pK1−y), b = 10^(y−pK2). Positive for W_b >= 0.
-inline double ChargeBalanceSlope(double wa_M, double wb_M, double ph, double pk1, double pk2) {
-  (void)wa_M;
+inline double ChargeBalanceSlope(double wb_M, double ph, double pk1, double pk2) {
   const double a = Pow10(pk1 - ph);
   const double b = Pow10(ph - pk2);
   const double d = 1.0 + a + b;
@@ -90,7 +89,7 @@ inline PhRoot SolvePh(double wa_M, double wb_M, double pk1, double pk2, double g
     const double f = ChargeBalance(wa_M, wb_M, y, pk1, pk2);
     if (f == 0.0) break;
     if (f < 0.0) lo = y; else hi = y;
-    const double slope = ChargeBalanceSlope(wa_M, wb_M, y, pk1, pk2);
+    const double slope = ChargeBalanceSlope(wb_M, y, pk1, pk2);
     double y_next = y - f / slope;
     // Newton outside the bracket (or a useless slope): bisect instead.
     if (!(y_next > lo && y_next < hi)) y_next = 0.5 * (lo + hi);
