@@ -143,6 +143,32 @@ TEST(LstmModelFile, OptionalFieldsFallBackToDefaults) {
   EXPECT_EQ(g.output_names, (std::vector<std::string>{"y0", "y1"}));
   EXPECT_TRUE(g.metadata.empty());
   EXPECT_EQ(g.sample_time_s, 10.0);
+  // Not recorded: a run cannot check them against its plant, and a re-save does not invent them.
+  EXPECT_FALSE(g.records_sample_time);
+  EXPECT_FALSE(g.records_names);
+  SaveModelFile(g, path);
+  const json k = json::parse(ReadText(path));
+  EXPECT_FALSE(k.contains("sample_time_s"));
+  EXPECT_FALSE(k.contains("input_names"));
+  EXPECT_FALSE(k.contains("output_names"));
+  fs::remove_all(dir);
+}
+
+TEST(LstmModelFile, RecordsThePlantItWasIdentifiedOn) {
+  const std::string dir = test::TempDir("lstm-io-plant");
+  const std::string path = dir + "/model.json";
+  SaveModelFile(SampleFile(), path);
+  const LstmModelFile g = LoadModelFile(path);
+  EXPECT_TRUE(g.records_sample_time);
+  EXPECT_TRUE(g.records_names);
+  // Names of the wrong count are not recorded (u0, u1 instead).
+  json j = json::parse(ReadText(path));
+  j["input_names"] = {"q3"};
+  WriteText(path, j.dump());
+  const LstmModelFile h = LoadModelFile(path);
+  EXPECT_FALSE(h.records_names);
+  EXPECT_EQ(h.input_names, (std::vector<std::string>{"u0", "u1"}));
+  EXPECT_TRUE(h.records_sample_time);
   fs::remove_all(dir);
 }
 

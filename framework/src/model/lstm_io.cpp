@@ -1,5 +1,6 @@
 #include "issmpc/lstm_io.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <nlohmann/json.hpp>
@@ -130,9 +131,11 @@ void SaveModelFile(const LstmModelFile& f, const std::string& path) {
   j["nx"] = m.nx();
   j["nu"] = m.nu();
   j["ny"] = m.ny();
-  j["sample_time_s"] = f.sample_time_s;
-  j["input_names"] = f.input_names;
-  j["output_names"] = f.output_names;
+  if (f.records_sample_time) j["sample_time_s"] = f.sample_time_s;
+  if (f.records_names) {
+    j["input_names"] = f.input_names;
+    j["output_names"] = f.output_names;
+  }
   j["weights"] = w;
   j["normalization"] = {{"u_min", Vec(f.normalization.u_min)}, {"u_max", Vec(f.normalization.u_max)},
                         {"y_min", Vec(f.normalization.y_min)}, {"y_max", Vec(f.normalization.y_max)}};
@@ -174,23 +177,29 @@ LstmModelFile ParseModelFile(const std::string& text, const std::string& source)
   f.normalization.y_min = ReadVec(Field(nz, "y_min", source, "normalization"), ny, source, "normalization.y_min");
   f.normalization.y_max = ReadVec(Field(nz, "y_max", source, "normalization"), ny, source, "normalization.y_max");
   if (!f.normalization.valid()) Bad(source, "normalization", "must have max > min for every channel");
-  if (j.contains("sample_time_s")) {
+  f.records_sample_time = j.contains("sample_time_s");
+  if (f.records_sample_time) {
     f.sample_time_s = Number(j["sample_time_s"], source, "sample_time_s");
     if (!(f.sample_time_s > 0)) Bad(source, "sample_time_s", "must be > 0");
   }
-  auto names = [&](const char* key, int n, const char* prefix) {
+  // Names that are absent, not a list of n strings, count as not recorded (u0…, y0…).
+  auto names = [&](const char* key, int n, const char* prefix, bool* recorded) {
     std::vector<std::string> out;
     if (j.contains(key) && j[key].is_array()) {
       for (const auto& s : j[key]) out.push_back(s.is_string() ? s.get<std::string>() : std::string());
     }
+    *recorded = static_cast<int>(out.size()) == n &&
+                std::none_of(out.begin(), out.end(), [](const std::string& s) { return s.empty(); });
     if (static_cast<int>(out.size()) != n) {
       out.clear();
       for (int i = 0; i < n; ++i) out.push_back(prefix + std::to_string(i));
     }
     return out;
   };
-  f.input_names = names("input_names", nu, "u");
-  f.output_names = names("output_names", ny, "y");
+  bool inputs_named = false, outputs_named = false;
+  f.input_names = names("input_names", nu, "u", &inputs_named);
+  f.output_names = names("output_names", ny, "y", &outputs_named);
+  f.records_names = inputs_named && outputs_named;
   if (j.contains("metadata") && j["metadata"].is_object()) {
     for (const auto& [k, v] : j["metadata"].items()) f.metadata[k] = v.is_string() ? v.get<std::string>() : v.dump();
   }

@@ -1,8 +1,10 @@
 // Stage "identification": train the LSTM (or load a trained one), certify it (Props. 1–2), and
 // measure its FIT on the test split (eq. example:fit) with the figure of the paper's Fig. 3.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
+#include <tuple>
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
@@ -105,6 +107,39 @@ void WriteTrainingLog(RunContext& ctx, const TrainingResult& res) {
   RenderFigure(fig, ctx.Path("figures/training.png"));
 }
 
+std::string NameList(const std::vector<std::string>& names) {
+  std::string s = "[";
+  for (std::size_t i = 0; i < names.size(); ++i) s += (i ? ", " : "") + names[i];
+  return s + "]";
+}
+
+// A loaded model must be one of this plant: the same sample time (an LSTM predicts one of its own
+// samples ahead, eq. (model:lstm)) and the same signals, in the same order. A file that does not record
+// them (written before they existed) is checked on its numbers of inputs and outputs only.
+void CheckModelMatchesPlant(const Scenario& sc, const LstmModelFile& mf, const Plant& plant) {
+  const std::string file = sc.values().GetString("identification.model_file");
+  const double ts = sc.values().GetDouble("plant.sample_time_s");
+  if (mf.records_sample_time && std::abs(mf.sample_time_s - ts) > 1e-9 * std::max(ts, mf.sample_time_s)) {
+    sc.Fail("identification.model_file",
+            "= " + file + " was identified at model file field 'sample_time_s' = " + Num(mf.sample_time_s, 10) +
+                " s, but plant.sample_time_s = " + Num(ts, 10) +
+                " s: the LSTM predicts one of its own samples ahead, so it would predict the wrong times (set "
+                "plant.sample_time_s: " + Num(mf.sample_time_s, 10) + ", or identify a model at this sample time)");
+  }
+  if (!mf.records_names) return;
+  const PlantInfo& info = plant.info();
+  for (const auto& [field, model_names, plant_names] :
+       {std::make_tuple("input_names", mf.input_names, info.input_names),
+        std::make_tuple("output_names", mf.output_names, info.output_names)}) {
+    if (model_names != plant_names) {
+      sc.Fail("identification.model_file", "= " + file + " has model file field '" + field + "' = " +
+                                               NameList(model_names) + ", but plant '" + sc.plugin_name("plant") +
+                                               "' has " + NameList(plant_names) +
+                                               ": the model was made for another plant's signals");
+    }
+  }
+}
+
 }  // namespace
 
 void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry,
@@ -130,6 +165,7 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
                   " output(s), but plant '" + sc.plugin_name("plant") + "' has " + std::to_string(plant->num_inputs()) +
                   " and " + std::to_string(plant->num_outputs()));
     }
+    CheckModelMatchesPlant(sc, **loaded, *plant);
     return;
   }
   try {

@@ -4,6 +4,8 @@
 // {
 //   "format": "issmpc-lstm", "version": 1,
 //   "nx": 7, "nu": 1, "ny": 1, "sample_time_s": 10, "input_names": ["q3"], "output_names": ["pH"],
+//   (sample_time_s and the names are optional: the plant the model was identified on; a run refuses a
+//    model whose sample time or signal names differ from its plant's)
 //   "weights": { "W_f": [[..n_u..] × n_x], "W_i", "W_o", "W_c", "U_f": [[..n_x..] × n_x], "U_i", "U_o", "U_c",
 //                "b_f": [..n_x..], "b_i", "b_o", "b_c", "C": [[..n_x..] × n_y], "b_y": [..n_y..] },
 //   "normalization": { "u_min": [..], "u_max": [..], "y_min": [..], "y_max": [..] },
@@ -27,6 +29,11 @@ struct LstmModelFile {
   double sample_time_s = 10.0;
   std::vector<std::string> input_names, output_names;
   std::map<std::string, std::string> metadata;
+  /// Whether the file records sample_time_s / input_names and output_names (a file written before
+  /// they existed does not: then sample_time_s is 10 and the names are u0…, y0…, and a run cannot
+  /// check them against the plant). SaveModelFile writes a field only when it is recorded.
+  bool records_sample_time = true;
+  bool records_names = true;
 };
 
 /// Writes the file atomically (the certificate is computed from the weights with u_max = 1).
