@@ -3,7 +3,7 @@ project(issmpc VERSION 0.1.0 LANGUAGES CXX)
 
 # Plugin ABI: bump whenever a public header under framework/include changes in a way that breaks
 # binary compatibility of plugin modules. The loader refuses modules built for another value.
-set(ISSMPC_PLUGIN_ABI_VERSION 1)
+set(ISSMPC_PLUGIN_ABI_VERSION 2)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -439,5 +439,6 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
       "Ipopt 3.11 interior point (MUMPS) on the MPC's bound-constrained NLP: exact gradient, exact / Gauss-Newton / "
       "L-BFGS Hessian, warm start from the shifted plan";
   descriptor.options = Schema();
+  descriptor.thread_safe = false;  // MUMPS (sequential, with its fake MPI) keeps global state
   registrar.Add<issmpc::MpcSolver, IpoptMpcSolver>(std::move(descriptor));
 }

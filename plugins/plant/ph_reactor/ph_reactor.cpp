@@ -36,6 +36,11 @@ using issmpc::PlantStatus;
 /// plant holds (h ≈ 14 cm nominal) and keeps CVODE's root search on well-defined ground.
 constexpr double kEmptyLevelCm = 1e-3;
 
+/// The shortest sample time, s: CVODE's initial step and error test use h², which leaves the normal
+/// doubles below h ≈ √DBL_MIN ≈ 1.5e-154 s; measured, 1e-155 s still integrates and 1e-156 s fails
+/// (CV_ILL_INPUT, "tout too far back"). 1e-150 s keeps a margin of 10^4 over that edge.
+constexpr double kMinSampleTimeS = 1e-150;
+
 std::string Num(double v) {
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.6g", v);
@@ -138,6 +143,10 @@ issmpc::PlantInfo MakeInfo(const issmpc::Options& o) {
   info.state_names = {"W_a4", "W_b4", "h"};
   info.input_min = Eigen::VectorXd::Constant(1, lo);
   info.input_max = Eigen::VectorXd::Constant(1, hi);
+  info.min_sample_time_s = kMinSampleTimeS;
+  info.min_sample_time_reason =
+      "CVODE squares its step size, which underflows double precision below about 1e-154 s; a sample of "
+      "1e-156 s fails with CV_ILL_INPUT";
   return info;
 }
 

@@ -32,6 +32,10 @@ struct PluginDescriptor {
   std::string description;          ///< one line for `issmpc plugins`
   std::vector<OptionSpec> options;  ///< plugin-specific options (scenario key `<section>.options`)
   std::string module_path;          ///< filled by the loader
+  /// false: two objects of this plugin must not work at the same time in different threads (e.g. a
+  /// solver over a library with global state); the framework then never runs two of them in parallel
+  /// (control.parallel_pairs is refused when two pairs share the plugin).
+  bool thread_safe = true;
 };
 
 using PluginFactory = std::function<std::unique_ptr<PluginObject>(const Options&)>;

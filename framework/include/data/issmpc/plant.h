@@ -19,6 +19,10 @@ struct PlantInfo {
   std::vector<std::string> state_names;    ///< e.g. {"W_a4", "W_b4", "h"}
   Eigen::VectorXd input_min;               ///< admissible input range (excitation, normalisation, MPC bounds)
   Eigen::VectorXd input_max;
+  /// Shortest sample time the plant can be advanced by (0: any > 0), and why; a run refuses a shorter
+  /// plant.sample_time_s at validation instead of failing inside the integrator.
+  double min_sample_time_s = 0.0;
+  std::string min_sample_time_reason;  ///< e.g. "CVODE squares its step, …"
 };
 
 enum class PlantStatus {
