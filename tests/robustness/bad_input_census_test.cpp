@@ -698,6 +698,13 @@ std::vector<Row> Rows() {
     (*j)["normalization"]["u_min"].push_back(0.0);
     (*j)["normalization"]["u_max"].push_back(1.0);
   });
+  // A model of another plant: another sample time, other signal names.
+  model_row("model_other_sample_time", "was identified at model file field 'sample_time_s'", "= 5 s",
+            [](json* j) { (*j)["sample_time_s"] = 5.0; });
+  model_row("model_other_input_names", "the model was made for another plant's signals",
+            "field 'input_names' = [q2], but plant 'ph_reactor' has [q3]", [](json* j) { (*j)["input_names"] = {"q2"}; });
+  model_row("model_other_output_names", "the model was made for another plant's signals",
+            "field 'output_names' = [h]", [](json* j) { (*j)["output_names"] = {"h"}; });
   // lstm_observer needs a δISS model (Prop. 3); scaling every weight by 8 breaks Prop. 2's condition.
   model_row("model_not_delta_iss", "the model is not δISS", "r1 = ", [](json* j) {
     for (const char* g : {"W_f", "W_i", "W_o", "W_c", "U_f", "U_i", "U_o", "U_c"})
@@ -791,6 +798,52 @@ std::vector<Row> Rows() {
                "is out of range: must be",
                "s.yaml:12:",
                "'trainer.options.learning_rate'"});
+  // ---- counts derived from several keys: computed before the run, never overflowing ----------------
+  r.push_back({"dataset_samples_above_limit",
+               D,
+               {"--set", "dataset.samples_per_experiment=10000000", "--set", "dataset.train_experiments=100"},
+               "above the limit of",
+               "--set dataset.samples_per_experiment=10000000",
+               "'dataset.samples_per_experiment'"});
+  r.back().detail = "gives 1.02e+09 samples";
+  r.push_back({"closed_loop_samples_above_limit",
+               FixtureControl("  hold_time_s: [1e12]\n"),
+               {},
+               "above the limit of",
+               "s.yaml:13:16",
+               "'control.hold_time_s'"});
+  r.back().detail = "samples of a closed loop";
+  r.push_back({"mismatch_scenarios_from_epsilon_above_limit",
+               FixtureControl(),
+               {"--set", "stages=[dataset, identification, mismatch]", "--set", "mismatch.epsilon=1e-9"},
+               "above the limit of",
+               "--set mismatch.epsilon=1e-9",
+               "'mismatch.epsilon'"});
+  r.back().detail = "scenarios of a run";
+  r.push_back({"mismatch_samples_above_limit",
+               FixtureControl(),
+               {"--set", "stages=[dataset, identification, mismatch]", "--set", "mismatch.scenarios=100000000", "--set",
+                "mismatch.horizon_steps=1000"},
+               "above the limit of",
+               "--set mismatch.scenarios=100000000",
+               "'mismatch.scenarios'"});
+  r.back().detail = "plant samples of the mismatch stage";
+  // ---- a sample time shorter than the plant's integrator can step (CVODE's h² underflows) ---------
+  r.push_back({"sample_time_below_plant_minimum",
+               D,
+               {"--set", "plant.sample_time_s=1e-160"},
+               "can be advanced by",
+               "--set plant.sample_time_s=1e-160",
+               "'plant.sample_time_s'"});
+  r.back().detail = "1e-150 s plant 'ph_reactor' can be advanced by (CVODE squares its step size";
+  // ---- pairs in threads with a plugin that is not thread-safe (Ipopt's MUMPS) ---------------------
+  r.push_back({"parallel_pairs_sharing_ipopt",
+               FixtureControl("  parallel_pairs: true\n"),
+               {"--set", "control.pairs=[lstm_observer/ipopt, ekf/ipopt]"},
+               "which is not thread-safe",
+               "s.yaml:13:",
+               "'control.parallel_pairs'"});
+  r.back().detail = "2 pairs (lstm_observer/ipopt, ekf/ipopt) use the mpc_solver 'ipopt' plugin";
   r.push_back({"plant_lstm_corrupt_model_file",
                "name: x\nplant:\n  name: lstm\n  options: {model_file: bad.json}\n",
                {},

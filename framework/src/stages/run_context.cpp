@@ -74,6 +74,34 @@ std::string Num(double v, int significant) {
   return buf;
 }
 
+std::string WrittenKey(const Scenario& sc, const std::vector<std::string>& keys) {
+  for (const auto& k : keys) {
+    if (sc.Location(k) != sc.path()) return k;
+  }
+  return keys.front();
+}
+
+void CheckDerivedCount(const Scenario& sc, const std::vector<std::string>& keys, long double count, long double limit,
+                       const std::string& what, const std::string& terms, const std::string& why) {
+  if (count <= limit) return;  // also false for NaN: a NaN count is refused too
+  auto num = [](long double v) {  // %.4Lg: a count beyond the range of double still prints
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), "%.4Lg", v);
+    return std::string(buf);
+  };
+  sc.Fail(WrittenKey(sc, keys), "gives " + num(count) + " " + what + " (" + terms + "), above the limit of " +
+                                    num(limit) + " " + what + " " + why);
+}
+
+void CheckSampleTime(const Scenario& sc, const Plant& plant) {
+  const double ts = sc.values().GetDouble("plant.sample_time_s");
+  const PlantInfo& info = plant.info();
+  if (ts >= info.min_sample_time_s) return;
+  sc.Fail("plant.sample_time_s", "= " + Num(ts) + " s is shorter than the " + Num(info.min_sample_time_s) +
+                                     " s plant '" + sc.plugin_name("plant") + "' can be advanced by" +
+                                     (info.min_sample_time_reason.empty() ? "" : " (" + info.min_sample_time_reason + ")"));
+}
+
 nlohmann::json ToJson(const Eigen::VectorXd& v) {
   nlohmann::json j = nlohmann::json::array();
   for (Eigen::Index i = 0; i < v.size(); ++i) j.push_back(v[i]);

@@ -7,6 +7,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -95,6 +96,22 @@ long long ScenarioCount(double epsilon, double beta);
 
 /// A double for messages and logs: %.4g-style ("10", "0.0525", "96.52").
 std::string Num(double v, int significant = 4);
+
+/// Of the keys a derived quantity comes from, the first one the user wrote (in the file or with
+/// --set), so a message about the quantity points at a value the user can change; the first key when
+/// all are defaults.
+std::string WrittenKey(const Scenario& scenario, const std::vector<std::string>& keys);
+
+/// Refuses plant.sample_time_s below the plant's PlantInfo::min_sample_time_s (the shortest step its
+/// integrator handles), naming the limit and the plant's reason.
+void CheckSampleTime(const Scenario& scenario, const Plant& plant);
+
+/// A count derived from several keys (samples = experiments × samples per experiment, …), computed in
+/// long double by the caller so that it cannot overflow. Above `limit` it throws InputError located at
+/// WrittenKey(keys): "'<key>' gives <count> <what> (<terms>), above the limit of <limit> <what> <why>".
+/// `terms` names every key with its value; `why` says what the limit protects (int counts, memory).
+void CheckDerivedCount(const Scenario& scenario, const std::vector<std::string>& keys, long double count,
+                       long double limit, const std::string& what, const std::string& terms, const std::string& why);
 
 /// Json of an Eigen vector.
 nlohmann::json ToJson(const Eigen::VectorXd& v);

@@ -18,6 +18,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <map>
 #include <memory>
 #include <set>
 #include <string>
@@ -204,6 +205,49 @@ std::vector<LstmEquilibrium> Equilibria(const Scenario& sc, const LstmModelFile&
   return eq;
 }
 
+/// Most samples of a closed loop: 1.8 · 10^4 times the paper's 550 (one MPC solve each, about three hours
+/// per pair at 1 ms a solve; each pair's trace holds about 15 numbers per sample).
+constexpr long double kMaxClosedLoopSamples = 1e7L;
+
+// The closed loop's length (start_time_s + Σ hold_time_s) / Ts in long double: with a long hold and a
+// short sample time the int count would overflow and the loop run with a negative length.
+void CheckClosedLoopLength(const Scenario& sc, const ClosedLoopSettings& loop, int num_pairs) {
+  const long double hold = loop.hold_times_s.cast<long double>().sum();
+  const long double samples = std::ceil((loop.start_time_s + hold) / static_cast<long double>(loop.sample_time_s));
+  const long double bytes = samples * 15.0L * 8.0L * num_pairs;
+  CheckDerivedCount(sc, {"control.hold_time_s", "control.start_time_s", "plant.sample_time_s"}, samples,
+                    kMaxClosedLoopSamples, "samples",
+                    "(control.start_time_s = " + Num(loop.start_time_s) + " s + Σ control.hold_time_s = " +
+                        Num(static_cast<double>(hold)) + " s) / plant.sample_time_s = " + Num(loop.sample_time_s) +
+                        " s",
+                    "of a closed loop (one MPC solve per sample; the traces of the " + std::to_string(num_pairs) +
+                        " pair(s) alone would take " + Num(static_cast<double>(bytes / 1e9L)) + " GB)");
+}
+
+// Pairs run in threads with control.parallel_pairs: two pairs must not use the same plugin that says
+// it is not thread-safe (PluginDescriptor::thread_safe; e.g. Ipopt, whose MUMPS keeps global state).
+void CheckParallelPairs(const Scenario& sc, const PluginRegistry& registry, const std::vector<Pair>& pairs) {
+  if (!sc.values().GetBool("control.parallel_pairs")) return;
+  std::map<std::string, std::vector<std::string>> users;  // "<category> <name>" → pairs using it
+  for (const Pair& p : pairs) {
+    if (!registry.Descriptor(PluginCategory::kObserver, p.observer).thread_safe) {
+      users["observer '" + p.observer + "'"].push_back(p.label());
+    }
+    if (!registry.Descriptor(PluginCategory::kMpcSolver, p.solver).thread_safe) {
+      users["mpc_solver '" + p.solver + "'"].push_back(p.label());
+    }
+  }
+  for (const auto& [plugin, labels] : users) {
+    if (labels.size() < 2) continue;
+    std::string list;
+    for (const auto& l : labels) list += (list.empty() ? "" : ", ") + l;
+    sc.Fail("control.parallel_pairs", "= true runs the pairs in threads, but " + std::to_string(labels.size()) +
+                                          " pairs (" + list + ") use the " + plugin +
+                                          " plugin, which is not thread-safe: set control.parallel_pairs: false, "
+                                          "or keep one pair per such plugin");
+  }
+}
+
 }  // namespace
 
 void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<LstmModelFile>& model) {
@@ -212,6 +256,10 @@ void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, co
   }
   const int nx = model ? model->model.nx() : static_cast<int>(sc.values().GetInt("identification.nx"));
   const ControlSetup s = MakeSetup(sc, registry, nx);
+  auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
+  CheckSampleTime(sc, *plant);
+  CheckClosedLoopLength(sc, s.loop, static_cast<int>(s.pairs.size()));
+  CheckParallelPairs(sc, registry, s.pairs);
   if (model) {  // a loaded model can be checked now, before the run folder exists
     const LstmCertificate cert = Certify(model->model, 1.0);
     if (!cert.delta_iss) {
@@ -221,7 +269,6 @@ void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, co
                                                "): the MPC's terminal weight (ERRATA.md item 12) and the observer "
                                                "theory need ρ(A_δ) < 1; train it with the δISS penalty");
     }
-    auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
     Equilibria(sc, *model, s, plant->info());
   }
 }

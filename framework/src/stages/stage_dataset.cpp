@@ -72,6 +72,33 @@ Split ParseSplit(const std::string& s) {
   return s == "train" ? Split::kTrain : s == "validation" ? Split::kValidation : Split::kTest;
 }
 
+/// Most samples a generated data set may hold in all splits together: 2500 times the paper's 20 × 2000,
+/// well inside the int counts of the trainers (residuals = samples × outputs) and about 5 GB of records
+/// for one input and one output.
+constexpr long double kMaxDatasetSamples = 1e8L;
+
+// The data set's size from its keys, in long double (10000 experiments × 10^7 samples would overflow
+// an int and need terabytes): refused here instead of failing after hours of simulation.
+void CheckDatasetSize(const Scenario& sc, const Plant& plant) {
+  const auto& v = sc.values();
+  const std::vector<std::string> keys = {"dataset.samples_per_experiment", "dataset.train_experiments",
+                                         "dataset.validation_experiments", "dataset.test_experiments"};
+  long double experiments = 0;
+  std::string sum;
+  for (std::size_t i = 1; i < keys.size(); ++i) {
+    experiments += static_cast<long double>(v.GetInt(keys[i]));
+    sum += (i > 1 ? " + " : "") + keys[i] + " = " + std::to_string(v.GetInt(keys[i]));
+  }
+  const long double samples = experiments * static_cast<long double>(v.GetInt(keys[0]));
+  // Every sample records the inputs, the measured and the noise-free outputs (8 bytes each), once as
+  // generated and once in its split.
+  const long double bytes = samples * (plant.num_inputs() + 2.0L * plant.num_outputs()) * 8.0L * 2.0L;
+  CheckDerivedCount(sc, keys, samples, kMaxDatasetSamples, "samples",
+                    keys[0] + " = " + std::to_string(v.GetInt(keys[0])) + " × (" + sum + ") experiments",
+                    "of a data set (the trainers count residuals in int; the records alone would take " +
+                        Num(static_cast<double>(bytes / 1e9L)) + " GB)");
+}
+
 }  // namespace
 
 void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, std::optional<Dataset>* loaded) {
@@ -81,6 +108,8 @@ void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, st
   const std::string fig_split = v.GetString("dataset.figure_split");
   const int fig_index = static_cast<int>(v.GetInt("dataset.figure_experiment"));
   if (v.GetString("dataset.source") == "generate") {
+    CheckSampleTime(sc, *plant);
+    CheckDatasetSize(sc, *plant);
     if (v.GetInt("dataset.hold_max_samples") < v.GetInt("dataset.hold_min_samples")) {
       sc.Fail("dataset.hold_max_samples", "= " + std::to_string(v.GetInt("dataset.hold_max_samples")) +
                                               " must be >= dataset.hold_min_samples = " +

@@ -16,6 +16,34 @@
 namespace issmpc::internal {
 namespace {
 constexpr std::uint64_t kMismatchStream = 0x40000;
+
+/// Most scenarios K of one run: the maximum of mismatch.scenarios (the scenario loop counts in int).
+constexpr long double kMaxScenarios = 1e8L;
+/// Most plant samples the stage may simulate, K × τ: 10^4 times the paper's 2964 × 300, about two days
+/// of the pH reactor on one core.
+constexpr long double kMaxScenarioSamples = 1e10L;
+
+// K from ε and β by eq. (verification:Nscen) in long double (a tiny ε gives a K beyond any integer
+// type), and the work K × τ: refused here instead of overflowing the count after the training.
+void CheckScenarioCounts(const Scenario& sc) {
+  const auto& v = sc.values();
+  const long double eps = v.GetDouble("mismatch.epsilon"), beta = v.GetDouble("mismatch.beta");
+  const long double k_min = std::ceil(2.0L / eps * (std::log(1.0L / beta) + 1.0L) - 1e-9L);
+  const std::string eps_beta =
+      "K ≥ (2/ε)(ln(1/β) + 1) with mismatch.epsilon = " + Num(v.GetDouble("mismatch.epsilon")) +
+      " and mismatch.beta = " + Num(v.GetDouble("mismatch.beta"));
+  CheckDerivedCount(sc, {"mismatch.epsilon", "mismatch.beta"}, k_min, kMaxScenarios, "scenarios", eps_beta,
+                    "of a run (the maximum of mismatch.scenarios; raise mismatch.epsilon or mismatch.beta)");
+  const std::int64_t given = v.GetInt("mismatch.scenarios");
+  const long double k = given > 0 ? static_cast<long double>(given) : k_min;
+  const std::int64_t tau = v.GetInt("mismatch.horizon_steps");
+  CheckDerivedCount(sc, {given > 0 ? "mismatch.scenarios" : "mismatch.epsilon", "mismatch.horizon_steps", "mismatch.beta"},
+                    k * static_cast<long double>(tau), kMaxScenarioSamples, "plant samples",
+                    (given > 0 ? "mismatch.scenarios = " + std::to_string(given) : eps_beta + " gives K = " +
+                     std::to_string(static_cast<long long>(k))) +
+                        ", × mismatch.horizon_steps = " + std::to_string(tau),
+                    "of the mismatch stage (K scenarios of τ samples each)");
+}
 }  // namespace
 
 long long ScenarioCount(double epsilon, double beta) {
@@ -24,7 +52,6 @@ long long ScenarioCount(double epsilon, double beta) {
 }
 
 void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry) {
-  (void)registry;
   if (!sc.HasStage("identification")) {
     sc.Fail("stages", "lists 'mismatch' without 'identification': ρ_w needs a model (use identification.model_file to load one)");
   }
@@ -35,6 +62,8 @@ void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry) {
   if (v.GetInt("mismatch.washout_steps") >= v.GetInt("mismatch.horizon_steps")) {
     sc.Fail("mismatch.washout_steps", "must be shorter than mismatch.horizon_steps");
   }
+  CheckScenarioCounts(sc);
+  CheckSampleTime(sc, *registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant")));
 }
 
 void RunMismatchStage(RunContext& ctx) {
