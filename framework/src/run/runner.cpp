@@ -84,7 +84,7 @@ const StageEntry kStages[] = {
        internal::ValidateIdentificationStage(sc, r, &l->model);
      },
      internal::RunIdentificationStage},
-    {"mismatch", [](const Scenario& sc, const PluginRegistry&, Loaded*) { internal::ValidateMismatchStage(sc); },
+    {"mismatch", [](const Scenario& sc, const PluginRegistry& r, Loaded*) { internal::ValidateMismatchStage(sc, r); },
      internal::RunMismatchStage},
     {"control",
      [](const Scenario& sc, const PluginRegistry& r, Loaded* l) { internal::ValidateControlStage(sc, r, l->model); },
