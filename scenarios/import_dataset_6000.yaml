@@ -1,4 +1,4 @@
-# Imports the authors' external pH data set (../shared/data/Dataset_6000.mat, see its README):
+# Imports the authors' external pH data set (../shared/data/Dataset_6000.mat, docs/paper-notes.md#dataset-6000):
 # one training experiment of 6000 samples, validation and test of 2500, q3 in [12.5, 17] mL/s.
 # Run from the project root (relative paths are taken from the working directory).
 name: import_dataset_6000
