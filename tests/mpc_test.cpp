@@ -792,7 +792,7 @@ TEST(MpcController, RejectsBadConstruction) {
   try {
     ctrl.SetSetpoint(Vec1(4.0));
     FAIL();
-  } catch (const InputError& e) {
+  } catch (const std::runtime_error& e) {
     EXPECT_THAT(e.what(), HasSubstr("spans ["));
   }
   ctrl.SetSetpoint(Vec1(NormalizedPh(7.0)));

@@ -227,8 +227,8 @@ class MpcController {
 
   const TerminalWeight& terminal_weight() const;
   const MpcProblem& problem() const;
-  /// Computes and sets the equilibrium for ȳ (normalised); throws InputError naming the reachable
-  /// range. The current plan is kept as the warm start.
+  /// Computes and sets the equilibrium for ȳ (normalised); throws std::runtime_error naming the
+  /// reachable range when there is none (ComputeEquilibrium). The current plan is kept as the warm start.
   const LstmEquilibrium& SetSetpoint(const Eigen::VectorXd& y_bar);
   const LstmEquilibrium& equilibrium() const;
   /// One step from χ̂(k): solve, apply the first move (eq. mpc:receiding). Allocation-free after the
