@@ -16,15 +16,10 @@
 
 #include "issmpc/error.h"
 #include "issmpc/mpc.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 namespace {
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 /// A first-order dual number v + d·ε (ε² = 0): carries one directional derivative.
 struct Dual {

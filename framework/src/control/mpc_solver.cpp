@@ -14,16 +14,11 @@
 
 #include "issmpc/error.h"
 #include "issmpc/mpc.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 
 namespace {
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.9g", v);
-  return buf;
-}
 
 /// Forwards every call to the wrapped NLP and counts the evaluations of f or r made by the solver
 /// (MpcSolveResult::cost_evaluations: Cost, Residuals and GaussNewtonHessian calls; exact Hessians
@@ -91,11 +86,11 @@ std::string CheckNlp(const MpcNlp& nlp) {
   }
   for (int i = 0; i < n; ++i) {
     if (!std::isfinite(lo[i]) || !std::isfinite(hi[i])) {
-      return "bound " + std::to_string(i) + " is not finite: [" + Num(lo[i]) + ", " + Num(hi[i]) +
+      return "bound " + std::to_string(i) + " is not finite: [" + Num(lo[i], 9) + ", " + Num(hi[i], 9) +
              "]; the MPC's input bounds must be finite numbers";
     }
     if (lo[i] > hi[i]) {
-      return "bound " + std::to_string(i) + " is empty: lower " + Num(lo[i]) + " > upper " + Num(hi[i]) +
+      return "bound " + std::to_string(i) + " is empty: lower " + Num(lo[i], 9) + " > upper " + Num(hi[i], 9) +
              "; lower <= upper is required";
     }
   }
@@ -129,10 +124,10 @@ std::string MpcSolverBudget::Validate() const {
     return "max_iterations must be an integer >= 1, got " + std::to_string(max_iterations);
   }
   if (!(max_time_s > 0) || !std::isfinite(max_time_s)) {
-    return "max_time_s must be a finite number > 0 (seconds of wall time per solve), got " + Num(max_time_s);
+    return "max_time_s must be a finite number > 0 (seconds of wall time per solve), got " + Num(max_time_s, 9);
   }
   if (!(tolerance > 0) || !std::isfinite(tolerance)) {
-    return "tolerance must be a finite number > 0, got " + Num(tolerance);
+    return "tolerance must be a finite number > 0, got " + Num(tolerance, 9);
   }
   return "";
 }
@@ -175,7 +170,7 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   }
   for (int i = 0; i < n; ++i) {
     if (!std::isfinite(z0[i])) {
-      return Invalid(result, "the start z0 is not finite: entry " + std::to_string(i) + " is " + Num(z0[i]) +
+      return Invalid(result, "the start z0 is not finite: entry " + std::to_string(i) + " is " + Num(z0[i], 9) +
                                  "; a finite warm start is required");
     }
   }
@@ -211,20 +206,20 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
     for (int i = 0; i < n && point_error.empty(); ++i) {
       double& zi = result->z[i];
       if (!std::isfinite(zi)) {
-        point_error = "the solver's final point is not finite (entry " + std::to_string(i) + " = " + Num(zi) + ")";
+        point_error = "the solver's final point is not finite (entry " + std::to_string(i) + " = " + Num(zi, 9) + ")";
       } else if (zi < lo[i]) {
         if (lo[i] - zi <= BoundSlack(lo[i])) {
           zi = lo[i];
         } else {
-          point_error = "the solver's final point violates lower bound " + std::to_string(i) + ": " + Num(zi) + " < " +
-                        Num(lo[i]);
+          point_error = "the solver's final point violates lower bound " + std::to_string(i) + ": " + Num(zi, 9) + " < " +
+                        Num(lo[i], 9);
         }
       } else if (zi > hi[i]) {
         if (zi - hi[i] <= BoundSlack(hi[i])) {
           zi = hi[i];
         } else {
-          point_error = "the solver's final point violates upper bound " + std::to_string(i) + ": " + Num(zi) + " > " +
-                        Num(hi[i]);
+          point_error = "the solver's final point violates upper bound " + std::to_string(i) + ": " + Num(zi, 9) + " > " +
+                        Num(hi[i], 9);
         }
       }
     }
@@ -252,7 +247,7 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   }
   if (!std::isfinite(result->objective) && result->usable()) {
     result->status = MpcSolveStatus::kNumericalFailure;
-    result->message = "the objective at the solver's final point is not finite (" + Num(result->objective) + ")";
+    result->message = "the objective at the solver's final point is not finite (" + Num(result->objective, 9) + ")";
   }
 
   // 6. The time budget is the seam's promise, not the plugin's: a point that arrives after max_time_s
@@ -261,8 +256,8 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   if (result->usable() && result->solve_time_s > budget.max_time_s) {
     const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
     result->status = MpcSolveStatus::kTimeLimit;
-    result->message = "the solve took " + Num(result->solve_time_s) +
-                      " s, over the budget max_time_s = " + Num(budget.max_time_s) + " s" + solver_said;
+    result->message = "the solve took " + Num(result->solve_time_s, 9) +
+                      " s, over the budget max_time_s = " + Num(budget.max_time_s, 9) + " s" + solver_said;
   }
 }
 

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "issmpc/error.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 
@@ -24,34 +25,21 @@ const char* ToString(OptionType type) {
 }
 
 namespace {
-std::string FormatDouble(double v) {
+// A number as a scenario spells it: .nan/.inf, integers without an exponent ("10", not "1e+01"),
+// anything else the shortest %g text that reads back to the same double.
+std::string YamlNumber(double v) {
   if (std::isnan(v)) return ".nan";
   if (std::isinf(v)) return v > 0 ? ".inf" : "-.inf";
-  // Integers print as integers ("10", not "1e+01").
   if (v == std::floor(v) && std::fabs(v) < 1e15) {
     char buf[32];
     std::snprintf(buf, sizeof(buf), "%.0f", v);
     return buf;
   }
-  std::ostringstream ss;
-  ss.precision(17);
-  ss << v;
-  // Shortest text that round-trips.
-  for (int p = 1; p <= 17; ++p) {
-    std::ostringstream t;
-    t.precision(p);
-    t << v;
-    if (std::strtod(t.str().c_str(), nullptr) == v) return t.str();
+  for (int p = 1; p < 17; ++p) {
+    const std::string t = Num(v, p);
+    if (std::strtod(t.c_str(), nullptr) == v) return t;
   }
-  return ss.str();
-}
-std::string Join(const std::vector<std::string>& items, const char* sep = ", ") {
-  std::string out;
-  for (std::size_t i = 0; i < items.size(); ++i) {
-    if (i) out += sep;
-    out += items[i];
-  }
-  return out;
+  return Num(v, 17);  // 17 significant digits always read back
 }
 std::string Where(const RawValue& raw, const std::string& key_path) {
   std::string s = raw.location.empty() ? std::string() : raw.location + ": ";
@@ -63,12 +51,12 @@ std::string FormatOptionValue(const OptionValue& value) {
   struct V {
     std::string operator()(bool b) const { return b ? "true" : "false"; }
     std::string operator()(std::int64_t i) const { return std::to_string(i); }
-    std::string operator()(double d) const { return FormatDouble(d); }
+    std::string operator()(double d) const { return YamlNumber(d); }
     std::string operator()(const std::string& s) const { return s; }
     std::string operator()(const std::vector<double>& v) const {
       std::vector<std::string> parts;
       parts.reserve(v.size());
-      for (double d : v) parts.push_back(FormatDouble(d));
+      for (double d : v) parts.push_back(YamlNumber(d));
       return "[" + Join(parts) + "]";
     }
     std::string operator()(const std::vector<std::string>& v) const { return "[" + Join(v) + "]"; }
@@ -151,8 +139,8 @@ std::string OptionSpec::AllowedText() const {
       return choices.empty() ? "a list of strings" : "a list of: " + Join(choices);
   }
   std::vector<std::string> cond;
-  if (std::isfinite(min)) cond.push_back((min_exclusive ? "> " : ">= ") + FormatDouble(min));
-  if (std::isfinite(max)) cond.push_back("<= " + FormatDouble(max));
+  if (std::isfinite(min)) cond.push_back((min_exclusive ? "> " : ">= ") + YamlNumber(min));
+  if (std::isfinite(max)) cond.push_back("<= " + YamlNumber(max));
   if (type == OptionType::kDoubleList && min_length > 0) cond.push_back("at least " + std::to_string(min_length) + " element(s)");
   if (!cond.empty()) base += (type == OptionType::kDoubleList ? " (each " : " ") + Join(cond, " and ") +
                              (type == OptionType::kDoubleList ? ")" : "");

@@ -28,6 +28,7 @@
 #include "issmpc/dataset.h"
 #include "issmpc/error.h"
 #include "issmpc/files.h"
+#include "issmpc/text.h"
 #include "mat_inspect.h"
 
 namespace issmpc {
@@ -36,19 +37,6 @@ namespace fs = std::filesystem;
 
 constexpr Split kAllSplits[] = {Split::kTrain, Split::kValidation, Split::kTest};
 
-
-std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
-// Shortest decimal form that reads back to the same double (std::to_chars guarantees the round trip
-// and, unlike printf, does not depend on the C locale).
-std::string FormatDouble(double v) {
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
-  return {buf, r.ptr};
-}
 
 void AppendDouble(std::string* out, double v) {
   char buf[64];
@@ -95,12 +83,6 @@ std::vector<std::string_view> SplitFields(std::string_view line, char sep) {
     out.push_back(Trim(line.substr(start, pos - start)));
     start = pos + 1;
   }
-}
-
-std::string Join(const std::vector<std::string>& v, const char* sep) {
-  std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? sep : "") + v[i];
-  return s;
 }
 
 std::string NonFiniteName(double v) { return std::isnan(v) ? "NaN" : (v > 0 ? "+Inf" : "-Inf"); }

@@ -10,15 +10,11 @@
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
+#include "issmpc/text.h"
 #include "mat_inspect.h"
 
 namespace issmpc {
 namespace {
-
-std::string Lower(std::string s) {
-  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
 
 void CheckFinite(const Eigen::VectorXd& v, const std::string& path, const std::string& what) {
   for (Eigen::Index i = 0; i < v.size(); ++i) {

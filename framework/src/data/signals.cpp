@@ -7,15 +7,10 @@
 #include <string>
 
 #include "issmpc/error.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 namespace {
-
-std::string Num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
 
 }  // namespace
 

@@ -1,5 +1,3 @@
-#include <unistd.h>
-
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -8,6 +6,7 @@
 
 #include "issmpc/error.h"
 #include "issmpc/parallel.h"
+#include "issmpc/progress.h"
 #include "issmpc/trainer.h"
 
 namespace issmpc {
@@ -317,11 +316,11 @@ bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model,
   } else {
     ++since_improvement_;
   }
-  if (options_.progress && ::isatty(2)) {
-    std::fprintf(stderr,
-                 "\r[train] restart %d  it %4d  loss %.3e  mse %.3e  r1 %+.3f  r2 %+.3f  val FIT %.2f %%  %.0f s ",
-                 restart, iteration, loss, parts.mse, parts.r1, parts.r2, it.validation_fit_percent, it.wall_time_s);
-    std::fflush(stderr);
+  if (ProgressLineWanted(options_.progress)) {
+    char line[160];
+    std::snprintf(line, sizeof line, "restart %d  it %4d  loss %.3e  mse %.3e  r1 %+.3f  r2 %+.3f  val FIT %.2f %%  %.0f s ",
+                  restart, iteration, loss, parts.mse, parts.r1, parts.r2, it.validation_fit_percent, it.wall_time_s);
+    WriteProgressLine("train", line);
   }
   return !out_of_time();
 }
@@ -355,7 +354,7 @@ TrainingResult Trainer::Train(const TrainingProblem& problem) {
     messages << ToString(s) << (message.empty() ? "" : " (" + message + ")") << (r + 1 < opt.restarts ? "; " : "");
     if (result.best_restart == r) best_status = s;
   }
-  if (opt.progress && ::isatty(2)) std::fprintf(stderr, "\r\033[K");
+  if (ProgressLineWanted(opt.progress)) ClearProgressLine();
   result.wall_time_s = monitor.elapsed_s();
   if (result.model.nx() == 0 || !result.model.AllFinite()) {
     result.status = TrainingStatus::kFailed;

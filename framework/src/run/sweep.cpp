@@ -25,6 +25,7 @@
 #include "issmpc/files.h"
 #include "issmpc/parallel.h"
 #include "issmpc/plot.h"
+#include "issmpc/progress.h"
 #include "issmpc/runner.h"
 #include "run_marker.h"
 
@@ -66,34 +67,6 @@ std::string UtcStamp() {
 bool IsPlainName(const std::string& s) {
   return !s.empty() && s[0] != '.' && s.find('/') == std::string::npos && s.find('\\') == std::string::npos;
 }
-
-/// A terminal progress line for sweeps: cases done / total and failures; only on a TTY, never when quiet.
-class SweepProgress {
- public:
-  SweepProgress(int total, bool enabled)
-      : total_(total), enabled_(enabled && ::isatty(2)), start_(std::chrono::steady_clock::now()) {}
-  ~SweepProgress() { Finish(); }
-  void Report(int done, int failed) {
-    if (!enabled_) return;
-    std::lock_guard<std::mutex> lock(mu_);
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-    std::fprintf(stderr, "\r[sweep] %d/%d cases, %d failed  %.1f s", done, total_, failed, s);
-    std::fflush(stderr);
-  }
-  void Finish() {
-    if (!enabled_ || finished_) return;
-    finished_ = true;
-    std::fprintf(stderr, "\r\033[K");
-    std::fflush(stderr);
-  }
-
- private:
-  int total_;
-  bool enabled_;
-  bool finished_ = false;
-  std::mutex mu_;
-  std::chrono::steady_clock::time_point start_;
-};
 
 json ReadJson(const std::string& path) {
   try {
@@ -525,8 +498,8 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
   // aborts when two solves run at once in one process), and a case that crashes is then a failed
   // case with its signal, not the end of the sweep. The parent forks from this single thread.
   int done = 0, failed = 0;
-  SweepProgress progress(static_cast<int>(mine.size()), !options.quiet);
-  progress.Report(0, 0);
+  Progress progress("sweep", static_cast<int>(mine.size()), !options.quiet);
+  progress.Tick(0, " cases, 0 failed");
   const int jobs = std::max(1, std::min(ResolveJobs(options.jobs), static_cast<int>(mine.size())));
   std::map<pid_t, std::pair<std::size_t, int>> running;  // pid → (case index, read end of its pipe)
   std::size_t next = 0;
@@ -604,7 +577,7 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
       r.message = report.substr(1);
     }
     if (r.status == SweepCaseStatus::kFailed) ++failed;
-    progress.Report(++done, failed);
+    progress.Tick(++done, " cases, " + std::to_string(failed) + " failed");
   }
   progress.Finish();
 

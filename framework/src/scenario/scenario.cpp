@@ -8,6 +8,7 @@
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 namespace {
@@ -96,12 +97,6 @@ YAML::Node ParseYaml(const std::string& text, const std::string& what) {
   } catch (const YAML::Exception& e) {
     throw InputError(MarkText(what, e.mark) + ": malformed YAML: " + e.msg + TabHint(text, e.mark.line));
   }
-}
-
-std::string Join(const std::vector<std::string>& v) {
-  std::string s;
-  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + v[i];
-  return s;
 }
 
 std::string Parent(const std::string& path) {

@@ -1,7 +1,6 @@
 // What the stages of one run share (run_context.h): the run folder, its log, the summary.
 #include "run_context.h"
 
-#include <unistd.h>
 
 #include <cstdio>
 #include <ctime>
@@ -15,26 +14,6 @@ namespace issmpc {
 namespace fs = std::filesystem;
 
 namespace internal {
-
-Progress::Progress(std::string label, int total, bool enabled)
-    : label_(std::move(label)),
-      total_(total),
-      enabled_(enabled && ::isatty(2)),
-      start_(std::chrono::steady_clock::now()) {}
-Progress::~Progress() { Finish(); }
-void Progress::Tick(int done) {
-  if (!enabled_) return;
-  std::lock_guard<std::mutex> lock(mu_);
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  std::fprintf(stderr, "\r[%s] %d/%d  %.1f s", label_.c_str(), done, total_, s);
-  std::fflush(stderr);
-}
-void Progress::Finish() {
-  if (!enabled_ || finished_) return;
-  finished_ = true;
-  std::fprintf(stderr, "\r\033[K");
-  std::fflush(stderr);
-}
 
 RunContext::RunContext(const Scenario& sc, const PluginRegistry& reg, const RunOptions& opt, std::string d)
     : scenario(sc),
@@ -66,12 +45,6 @@ int RunContext::jobs() const { return ResolveJobs(options.jobs); }
 
 std::unique_ptr<Plant> RunContext::MakePlant() const {
   return registry.Create<Plant>(scenario.plugin_name("plant"), scenario.plugin_options("plant"));
-}
-
-std::string Num(double v, int significant) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.*g", significant, v);
-  return buf;
 }
 
 nlohmann::json ToJson(const Eigen::VectorXd& v) {

@@ -14,8 +14,10 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
+#include "issmpc/progress.h"
 #include "issmpc/run_options.h"
 #include "issmpc/scenario.h"
+#include "issmpc/text.h"
 
 namespace issmpc::internal {
 
@@ -23,23 +25,6 @@ namespace issmpc::internal {
 class StageError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
-};
-
-/// Progress on the terminal for long stages: a single rewritten line on stderr, only when stderr
-/// is a TTY (quiet in CI, in pipes and in tests).
-class Progress {
- public:
-  Progress(std::string label, int total, bool enabled);
-  ~Progress();
-  void Tick(int done);  ///< thread-safe
-  void Finish();
- private:
-  std::string label_;
-  int total_;
-  bool enabled_;
-  bool finished_ = false;
-  std::mutex mu_;
-  std::chrono::steady_clock::time_point start_;
 };
 
 class RunContext {
@@ -93,8 +78,8 @@ void RunControlStage(RunContext& ctx);
 /// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (ERRATA.md item 14).
 long long ScenarioCount(double epsilon, double beta);
 
-/// A double for messages and logs: %.4g-style ("10", "0.0525", "96.52").
-std::string Num(double v, int significant = 4);
+/// A double for the stages' messages and logs: 4 significant digits unless told ("10", "0.0525", "96.52").
+inline std::string Num(double v, int significant = 4) { return issmpc::Num(v, significant); }
 
 /// Json of an Eigen vector.
 nlohmann::json ToJson(const Eigen::VectorXd& v);

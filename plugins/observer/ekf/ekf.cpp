@@ -18,18 +18,14 @@
 #include "issmpc/observer.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::ObserverResult;
 using issmpc::ObserverStatus;
 using issmpc::OptionSpec;
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 std::vector<OptionSpec> Schema() {
   return {

@@ -67,20 +67,16 @@
 #include "issmpc/observer.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::LstmCertificate;
 using issmpc::LstmModel;
 using issmpc::ObserverResult;
 using issmpc::ObserverStatus;
 using issmpc::OptionSpec;
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
 

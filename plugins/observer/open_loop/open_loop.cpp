@@ -13,16 +13,12 @@
 #include "issmpc/certificate.h"
 #include "issmpc/observer.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::ObserverResult;
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.4g", v);
-  return buf;
-}
 
 /// ‖M‖₂ of a 2 × 2 matrix (largest singular value, closed form).
 double Norm2x2(const Eigen::Matrix2d& m) {
@@ -41,9 +37,9 @@ class OpenLoopObserver final : public issmpc::Observer {
     design->values = {
         {"rho_A_delta", c.rho_A_delta}, {"norm_A_delta", Norm2x2(c.A_delta)}, {"delta_iss", c.delta_iss ? 1.0 : 0.0}};
     design->description = "open loop (L = 0): the model simulated alongside the plant; " +
-                          (c.delta_iss ? "the error contracts as in Thm 2, rho(A_delta) = " + Num(c.rho_A_delta)
-                                       : std::string("the model is NOT certified delta-ISS (r1 = ") + Num(c.r1) +
-                                             ", r2 = " + Num(c.r2) + "): convergence is not guaranteed");
+                          (c.delta_iss ? "the error contracts as in Thm 2, rho(A_delta) = " + Num(c.rho_A_delta, 4)
+                                       : std::string("the model is NOT certified delta-ISS (r1 = ") + Num(c.r1, 4) +
+                                             ", r2 = " + Num(c.r2, 4) + "): convergence is not guaranteed");
     return {};
   }
 

@@ -22,10 +22,12 @@
 #include "issmpc/options.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
 #include "ph_model.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::OptionSpec;
 using issmpc::PlantResult;
 using issmpc::PlantStatus;
@@ -35,12 +37,6 @@ using issmpc::PlantStatus;
 /// arbitrarily stiff and just below 0 they are meaningless; 10 µm is far below any level the
 /// plant holds (h ≈ 14 cm nominal) and keeps CVODE's root search on well-defined ground.
 constexpr double kEmptyLevelCm = 1e-3;
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 std::string StateText(const double* x) {
   return "W_a4 = " + Num(x[0]) + " M, W_b4 = " + Num(x[1]) + " M, h = " + Num(x[2]) + " cm";

@@ -26,10 +26,12 @@
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
 #include "issmpc/rng.h"
+#include "issmpc/text.h"
 #include "issmpc/trainer.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::LstmModel;
 using issmpc::OptionSpec;
 using issmpc::TrainingMonitor;
@@ -39,12 +41,6 @@ using issmpc::TrainingStatus;
 /// Stream of the mini-batch order, distinct from the streams the framework uses for initial weights
 /// (the restart index is added, so every restart draws its own order).
 constexpr std::uint64_t kBatchStream = 0x524D5350ULL << 16;  // "RMSP"
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 std::vector<OptionSpec> Schema() {
   const double kInf = std::numeric_limits<double>::infinity();
