@@ -7,6 +7,7 @@
 #include <complex>
 #include <string>
 
+#include "issmpc/certificate_bounds.h"
 #include "issmpc/error.h"
 
 namespace issmpc {
@@ -14,64 +15,48 @@ namespace {
 
 double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
 
-// Forward-mode dual number over the 8 bound scalars (σ̄f, σ̄i, σ̄o, σ̄cc, ‖Uf‖, ‖Ui‖, ‖Uo‖, ‖Uc‖),
-// so r1 and r2 are written once, exactly as in the paper, and differentiated exactly.
-struct Dual {
-  double v = 0;
-  Eigen::Matrix<double, 8, 1> d = Eigen::Matrix<double, 8, 1>::Zero();
-  Dual() = default;
-  Dual(double value) : v(value) {}  // NOLINT: constants convert implicitly
-  static Dual Var(double value, int i) {
-    Dual x(value);
-    x.d[i] = 1.0;
-    return x;
+// r1, r2 and their partials with respect to the 8 bounds, from the gate ∞-norms s_g and the norms
+// ‖U_g‖ (gate order f, i, o, c): bound of gate g is dual slot g, ‖U_g‖ is slot 4 + g.
+DeltaIssTerms<BoundsDual> DeriveFromNorms(const double s[4], const double norms[4]) {
+  const double sf = Sigmoid(s[kGateF]), si = Sigmoid(s[kGateI]), so = Sigmoid(s[kGateO]), scc = std::tanh(s[kGateC]);
+  BoundsDual one_minus_sf(Sigmoid(-s[kGateF]));
+  one_minus_sf.d[0] = -1.0;  // d(1 − σ̄f)/dσ̄f
+  return DeltaIssFromBounds(BoundsDual::Var(sf, 0), one_minus_sf, BoundsDual::Var(si, 1), BoundsDual::Var(so, 2),
+                            BoundsDual::Var(scc, 3), BoundsDual::Var(norms[kGateF], 4),
+                            BoundsDual::Var(norms[kGateI], 5), BoundsDual::Var(norms[kGateO], 6),
+                            BoundsDual::Var(norms[kGateC], 7));
+}
+
+// ∂(bound)/∂(gate ∞-norm): σ' for the logistic gates, tanh' for the cell gate.
+void BoundSlopes(const double s[4], double ds[4]) {
+  for (int g = 0; g < 4; ++g) {
+    if (g == kGateC) {
+      const double t = std::tanh(s[g]);
+      ds[g] = 1 - t * t;
+    } else {
+      const double sg = Sigmoid(s[g]);
+      ds[g] = sg * (1 - sg);
+    }
   }
-};
-Dual operator+(const Dual& a, const Dual& b) {
-  Dual r;
-  r.v = a.v + b.v;
-  r.d = a.d + b.d;
-  return r;
-}
-Dual operator-(const Dual& a, const Dual& b) {
-  Dual r;
-  r.v = a.v - b.v;
-  r.d = a.d - b.d;
-  return r;
-}
-Dual operator*(const Dual& a, const Dual& b) {
-  Dual r;
-  r.v = a.v * b.v;
-  r.d = a.d * b.v + b.d * a.v;
-  return r;
-}
-Dual operator/(const Dual& a, const Dual& b) {
-  Dual r;
-  r.v = a.v / b.v;
-  r.d = (a.d * b.v - b.d * a.v) / (b.v * b.v);
-  return r;
-}
-Dual Tanh(const Dual& a) {
-  Dual r;
-  r.v = std::tanh(a.v);
-  r.d = a.d * (1 - r.v * r.v);
-  return r;
 }
 
-struct Derived {
-  Dual sigma_c_x, q, alpha, r1, r2;
-};
-
-// Thm 2 and Prop 2; r1, r2 as defined in Section "Identification".
-Derived Derive(const Dual& sf, const Dual& one_minus_sf, const Dual& si, const Dual& so, const Dual& scc,
-               const Dual& nUf, const Dual& nUi, const Dual& nUo, const Dual& nUc) {
-  Derived out;
-  out.q = si * scc / one_minus_sf;                                           // invariant bound of |x_j|
-  out.sigma_c_x = Tanh(out.q);                                               // eq. (model:bound:sigma_c_x)
-  out.alpha = Dual(0.25) * nUf * out.q + si * nUc + Dual(0.25) * nUi * scc;  // Thm 2
-  out.r1 = Dual(-1.0) + sf + out.alpha * so + Dual(0.25) * out.sigma_c_x * nUo - Dual(0.25) * sf * out.sigma_c_x * nUo;
-  out.r2 = Dual(0.25) * sf * out.sigma_c_x * nUo - Dual(1.0);
-  return out;
+// r1, r2 from the gate ∞-norms and the norms ‖U_g‖ and, for each gradient asked for (zeroed first),
+// chain(∂r/∂bounds, ∂bound/∂(gate ∞-norm), grad) carries the partials onto θ.
+template <class Chain>
+void ResidualsAndGradients(const LstmModel& m, const double s[4], const double norms[4], double* r1, double* r2,
+                           Eigen::VectorXd* g1, Eigen::VectorXd* g2, const Chain& chain) {
+  const DeltaIssTerms<BoundsDual> d = DeriveFromNorms(s, norms);
+  *r1 = d.r1.v;
+  *r2 = d.r2.v;
+  if (!g1 && !g2) return;
+  double ds[4];
+  BoundSlopes(s, ds);
+  for (int which = 0; which < 2; ++which) {
+    Eigen::VectorXd* grad = which == 0 ? g1 : g2;
+    if (!grad) continue;
+    grad->setZero(m.num_params());
+    chain(which == 0 ? d.r1.d : d.r2.d, ds, grad);
+  }
 }
 
 // Row of the ∞-norm maximum, and the norm.
@@ -132,21 +117,21 @@ LstmCertificate CertifyBounds(const LstmBounds& b, double u_max) {
   c.u_max = u_max;
   c.bounds = b;
   const double one_minus_sf = b.one_minus_sigma_g_f >= 0 ? b.one_minus_sigma_g_f : 1.0 - b.sigma_g_f;
-  const Derived d = Derive(b.sigma_g_f, one_minus_sf, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, b.norm_U_f, b.norm_U_i,
-                           b.norm_U_o, b.norm_U_c);
-  c.sigma_c_x = d.sigma_c_x.v;
-  c.x_bound = d.q.v;
+  const DeltaIssTerms<double> d = DeltaIssFromBounds(b.sigma_g_f, one_minus_sf, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c,
+                                                     b.norm_U_f, b.norm_U_i, b.norm_U_o, b.norm_U_c);
+  c.sigma_c_x = d.sigma_c_x;
+  c.x_bound = d.x_bound;
   // Thm 1 and Prop 1.
   c.A << b.sigma_g_f, b.sigma_g_i * b.norm_U_c, b.sigma_g_o * b.sigma_g_f, b.sigma_g_o * b.sigma_g_i * b.norm_U_c;
   c.rho_A = SpectralRadius2(c.A);
   c.iss_residual = b.sigma_g_f + b.sigma_g_o * b.sigma_g_i * b.norm_U_c - 1.0;
   c.iss = c.iss_residual < 0;
   // Thm 2 and Prop 2.
-  c.alpha = d.alpha.v;
+  c.alpha = d.alpha;
   c.A_delta << b.sigma_g_f, c.alpha, b.sigma_g_o * b.sigma_g_f, c.alpha * b.sigma_g_o + 0.25 * c.sigma_c_x * b.norm_U_o;
   c.rho_A_delta = SpectralRadius2(c.A_delta);
-  c.r1 = d.r1.v;
-  c.r2 = d.r2.v;
+  c.r1 = d.r1;
+  c.r2 = d.r2;
   c.delta_iss = c.r1 < 0 && c.r2 < 0;
   return c;
 }
@@ -167,23 +152,9 @@ void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, dou
     svd[g].compute(m.Ug(static_cast<LstmGate>(g)), Eigen::ComputeFullU | Eigen::ComputeFullV);
     norms[g] = svd[g].singularValues()[0];
   }
-  const double sf = Sigmoid(s[kGateF]), si = Sigmoid(s[kGateI]), so = Sigmoid(s[kGateO]), scc = std::tanh(s[kGateC]);
-  Dual one_minus_sf(Sigmoid(-s[kGateF]));
-  one_minus_sf.d[0] = -1.0;  // d(1 − σ̄f)/dσ̄f
-  const Derived d = Derive(Dual::Var(sf, 0), one_minus_sf, Dual::Var(si, 1), Dual::Var(so, 2), Dual::Var(scc, 3),
-                           Dual::Var(norms[kGateF], 4), Dual::Var(norms[kGateI], 5), Dual::Var(norms[kGateO], 6),
-                           Dual::Var(norms[kGateC], 7));
-  *r1 = d.r1.v;
-  *r2 = d.r2.v;
-  if (!g1 && !g2) return;
-  // ∂(bound)/∂(gate ∞-norm): σ' for the logistic gates, tanh' for the cell gate.
-  const double ds[4] = {sf * (1 - sf), si * (1 - si), so * (1 - so), 1 - scc * scc};
   // Dual slots: bound of gate g (LstmGate order f, i, o, c) is slot g, ‖U_g‖ is slot 4 + g.
-  for (int which = 0; which < 2; ++which) {
-    Eigen::VectorXd* grad = which == 0 ? g1 : g2;
-    if (!grad) continue;
-    const auto& dr = which == 0 ? d.r1.d : d.r2.d;
-    grad->setZero(m.num_params());
+  ResidualsAndGradients(m, s, norms, r1, r2, g1, g2, [&](const BoundsDual::Gradient& dr, const double* ds,
+                                                         Eigen::VectorXd* grad) {
     for (int g = 0; g < 4; ++g) {
       const double k_inf = dr[g] * ds[g];
       const int j = rows[g];
@@ -197,7 +168,7 @@ void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, dou
       for (int c = 0; c < n; ++c)
         for (int jj = 0; jj < n; ++jj) (*grad)[m.offset_U() + c * 4 * n + g * n + jj] += k_norm * u1[jj] * v1[c];
     }
-  }
+  });
 }
 
 void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double delta, double* r1, double* r2,
@@ -236,21 +207,8 @@ void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double de
                  (eig.eigenvectors() * lw.asDiagonal() * eig.eigenvectors().transpose());
     }
   }
-  const double sf = Sigmoid(s[kGateF]), si = Sigmoid(s[kGateI]), so = Sigmoid(s[kGateO]), scc = std::tanh(s[kGateC]);
-  Dual one_minus_sf(Sigmoid(-s[kGateF]));
-  one_minus_sf.d[0] = -1.0;
-  const Derived d = Derive(Dual::Var(sf, 0), one_minus_sf, Dual::Var(si, 1), Dual::Var(so, 2), Dual::Var(scc, 3),
-                           Dual::Var(norms[kGateF], 4), Dual::Var(norms[kGateI], 5), Dual::Var(norms[kGateO], 6),
-                           Dual::Var(norms[kGateC], 7));
-  *r1 = d.r1.v;
-  *r2 = d.r2.v;
-  if (!g1 && !g2) return;
-  const double ds[4] = {sf * (1 - sf), si * (1 - si), so * (1 - so), 1 - scc * scc};
-  for (int which = 0; which < 2; ++which) {
-    Eigen::VectorXd* grad = which == 0 ? g1 : g2;
-    if (!grad) continue;
-    const auto& dr = which == 0 ? d.r1.d : d.r2.d;
-    grad->setZero(m.num_params());
+  ResidualsAndGradients(m, s, norms, r1, r2, g1, g2, [&](const BoundsDual::Gradient& dr, const double* ds,
+                                                         Eigen::VectorXd* grad) {
     for (int g = 0; g < 4; ++g) {
       const double k_inf = dr[g] * ds[g];
       const double k_norm = dr[4 + g];
@@ -268,7 +226,7 @@ void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double de
         (*grad)[m.offset_b() + r] += kw * m.b[r] / std::sqrt(m.b[r] * m.b[r] + d2);
       }
     }
-  }
+  });
 }
 
 }  // namespace issmpc

@@ -3,7 +3,7 @@
 # (STYLE.md: third-party headers only inside the plugin that wraps them).
 find_package(Ceres 2.1 REQUIRED)
 issmpc_add_plugin(trainer ceres
-  SOURCES ceres_trainer.cpp certificate_bounds.cpp
+  SOURCES ceres_trainer.cpp
   LIBRARIES Ceres::ceres)
 target_compile_options(issmpc_plugin_trainer_ceres PRIVATE -Wall -Wextra)
 

@@ -79,8 +79,8 @@
 #include <string>
 #include <vector>
 
-#include "certificate_bounds.h"
 #include "issmpc/certificate.h"
+#include "issmpc/certificate_bounds.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm.h"
 #include "issmpc/options.h"
@@ -372,13 +372,13 @@ class BoundResiduals final : public ceres::CostFunction {
       : model_(shape), u_max_(u_max), sqrt_w_(std::sqrt(weight)) {
     set_num_residuals(8 * shape.nx());
     mutable_parameter_block_sizes()->push_back(shape.num_params());
-    mutable_parameter_block_sizes()->push_back(issmpc_ceres::kNumBounds);
+    mutable_parameter_block_sizes()->push_back(issmpc::kNumCertificateBounds);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     model_.SetParams(parameters[0]);
     const double* z = parameters[1];
-    const int n = model_.nx(), nu = model_.nu(), P = model_.num_params(), Z = issmpc_ceres::kNumBounds;
+    const int n = model_.nx(), nu = model_.nu(), P = model_.num_params(), Z = issmpc::kNumCertificateBounds;
     double* jt = jacobians ? jacobians[0] : nullptr;  // rows × P
     double* jz = jacobians ? jacobians[1] : nullptr;  // rows × 8
     if (jt) std::fill(jt, jt + static_cast<std::ptrdiff_t>(8 * n) * P, 0.0);
@@ -439,12 +439,12 @@ class CertificateResiduals final : public ceres::CostFunction {
  public:
   CertificateResiduals(double clearance, double weight) : clearance_(clearance), sqrt_w_(std::sqrt(weight)) {
     set_num_residuals(2);
-    mutable_parameter_block_sizes()->push_back(issmpc_ceres::kNumBounds);
+    mutable_parameter_block_sizes()->push_back(issmpc::kNumCertificateBounds);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     const double* z = parameters[0];
-    double bounds[issmpc_ceres::kNumBounds], dbound[issmpc_ceres::kNumBounds];
+    double bounds[issmpc::kNumCertificateBounds], dbound[issmpc::kNumCertificateBounds];
     for (int g = 0; g < 3; ++g) {  // σ̄_g^• = σ(t_•), eqs. (model:bound:sigma_g_f)–(model:bound:sigma_g_o)
       bounds[g] = 1.0 / (1.0 + std::exp(-z[g]));
       dbound[g] = bounds[g] * (1 - bounds[g]);
@@ -456,15 +456,15 @@ class CertificateResiduals final : public ceres::CostFunction {
       dbound[g] = 1.0;
     }
     double r[2];
-    Eigen::Matrix<double, 2, issmpc_ceres::kNumBounds> partials;
-    issmpc_ceres::ResidualsFromBounds(bounds, &r[0], &r[1], &partials);
+    Eigen::Matrix<double, 2, issmpc::kNumCertificateBounds> partials;
+    issmpc::DeltaIssResidualsFromBounds(bounds, &r[0], &r[1], &partials);
     for (int i = 0; i < 2; ++i) {
       const double v = r[i] + clearance_;
       if (!std::isfinite(v)) return false;
       residuals[i] = v > 0 ? sqrt_w_ * v : 0.0;
       if (jacobians && jacobians[0]) {
-        for (int k = 0; k < issmpc_ceres::kNumBounds; ++k) {
-          jacobians[0][i * issmpc_ceres::kNumBounds + k] = v > 0 ? sqrt_w_ * partials(i, k) * dbound[k] : 0.0;
+        for (int k = 0; k < issmpc::kNumCertificateBounds; ++k) {
+          jacobians[0][i * issmpc::kNumCertificateBounds + k] = v > 0 ? sqrt_w_ * partials(i, k) * dbound[k] : 0.0;
         }
       }
     }
@@ -752,7 +752,7 @@ class CeresTrainer final : public issmpc::Trainer {
     DeltaIssSurrogate penalty(problem, shape, settings_.penalty_weight);
     BoundResiduals bounds(shape, o.u_max, settings_.penalty_weight);
     CertificateResiduals certificate(o.clearance, settings_.penalty_weight);
-    double slacks[issmpc_ceres::kNumBounds];
+    double slacks[issmpc::kNumCertificateBounds];
     ceres::Problem::Options problem_options;
     problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     ceres::Problem ls(problem_options);
