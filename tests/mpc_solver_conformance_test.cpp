@@ -30,59 +30,13 @@
 #include "issmpc/mpc.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
+#include "support/malloc_counter.h"
 #include "test_util.h"
-
-// ---- allocation counter (as in tests/mpc_test.cpp) ------------------------------------------------
-// Eigen allocates with std::malloc, so the counter interposes malloc itself (glibc exports
-// __libc_malloc & co.); operator new goes through malloc too. Not with sanitizers.
-#if defined(__SANITIZE_ADDRESS__)
-#define ISSMPC_NO_MALLOC_COUNTER 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(memory_sanitizer)
-#define ISSMPC_NO_MALLOC_COUNTER 1
-#endif
-#endif
-#if !defined(ISSMPC_NO_MALLOC_COUNTER) && defined(__GLIBC__)
-#define ISSMPC_MALLOC_COUNTER 1
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* malloc(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-void* calloc(size_t n, size_t s) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
-}
-#endif
 
 namespace issmpc {
 namespace {
 
-/// Heap allocations between Start() and Stop() (−1 when the counter is unavailable).
-long CountAllocations(const std::function<void()>& f) {
-#ifdef ISSMPC_MALLOC_COUNTER
-  g_allocations = 0;
-  g_counting = true;
-  f();
-  g_counting = false;
-  return g_allocations.load();
-#else
-  f();
-  return -1;
-#endif
-}
+using test::CountAllocations;
 
 using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();

@@ -22,67 +22,15 @@
 #include "issmpc/lstm.h"
 #include "issmpc/lstm_io.h"
 #include "issmpc/rng.h"
+#include "support/malloc_counter.h"
 #include "test_util.h"
-
-// ---- allocation counter ----------------------------------------------------------------------------
-// Eigen allocates with std::malloc, not operator new, so the counter interposes malloc itself (glibc
-// exports __libc_malloc & co.); operator new goes through malloc too. Not with sanitizers, which
-// intercept malloc themselves.
-#if defined(__SANITIZE_ADDRESS__)
-#define ISSMPC_NO_MALLOC_COUNTER 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(memory_sanitizer)
-#define ISSMPC_NO_MALLOC_COUNTER 1
-#endif
-#endif
-#if !defined(ISSMPC_NO_MALLOC_COUNTER) && defined(__GLIBC__)
-#define ISSMPC_MALLOC_COUNTER 1
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* malloc(size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-void* calloc(size_t n, size_t s) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
-}
-#endif
 
 namespace issmpc {
 namespace {
 
 using ::testing::HasSubstr;
 
-/// Counts heap allocations in a scope (0 when the counter is unavailable; see above).
-class AllocationScope {
- public:
-  AllocationScope() {
-#ifdef ISSMPC_MALLOC_COUNTER
-    g_allocations = 0;
-    g_counting = true;
-#endif
-  }
-  long Stop() {
-#ifdef ISSMPC_MALLOC_COUNTER
-    g_counting = false;
-    return g_allocations.load();
-#else
-    return 0;
-#endif
-  }
-};
+using test::AllocationScope;
 
 const LstmModelFile& Fixture() {
   static const LstmModelFile f = LoadModelFile(test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json");

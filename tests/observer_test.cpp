@@ -27,32 +27,8 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/options.h"
 #include "issmpc/rng.h"
+#include "support/malloc_counter.h"
 #include "test_util.h"
-
-// Allocation counting for the "Update() does not allocate" contract (observer.h): this executable's
-// malloc takes precedence over libc's for every module (Eigen allocates with malloc), counts while
-// g_count_mallocs is set and forwards to glibc. Not with sanitizers, which bring their own malloc.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-#define ISSMPC_COUNT_MALLOC 0
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
-#define ISSMPC_COUNT_MALLOC 0
-#endif
-#endif
-#ifndef ISSMPC_COUNT_MALLOC
-#define ISSMPC_COUNT_MALLOC 1
-#endif
-#if ISSMPC_COUNT_MALLOC
-namespace {
-bool g_count_mallocs = false;
-long g_mallocs = 0;
-}  // namespace
-extern "C" void* __libc_malloc(std::size_t size);
-extern "C" void* malloc(std::size_t size) {
-  if (g_count_mallocs) ++g_mallocs;
-  return __libc_malloc(size);
-}
-#endif
 
 namespace issmpc {
 namespace {
@@ -921,20 +897,10 @@ TEST(LstmObserver, DISABLED_WarmStartSurvey) {
 
 // ---- allocation ----------------------------------------------------------------------------------
 
-#if ISSMPC_COUNT_MALLOC
-/// mallocs made by `f`.
-template <class F>
-long CountMallocs(F&& f) {
-  g_mallocs = 0;
-  g_count_mallocs = true;
-  f();
-  g_count_mallocs = false;
-  return g_mallocs;
-}
-#endif
+using test::CountAllocations;
 
 TEST(Observers, UpdateDoesNotAllocate) {
-#if !ISSMPC_COUNT_MALLOC
+#ifndef ISSMPC_MALLOC_COUNTER
   GTEST_SKIP() << "malloc counting is off under sanitizers";
 #else
   const LstmModel m = Fixture();
@@ -943,13 +909,13 @@ TEST(Observers, UpdateDoesNotAllocate) {
   // its own; the EKF is allowed exactly those and nothing more.
   Eigen::VectorXd chi = Eigen::VectorXd::Zero(14), next(14);
   Eigen::MatrixXd F(14, 14), G(14, 1);
-  const long step_jacobians = CountMallocs([&] { m.StepJacobians(chi, u, next, F, G); });
+  const long step_jacobians = CountAllocations([&] { m.StepJacobians(chi, u, next, F, G); });
   for (const std::string& name : kObservers) {
     std::unique_ptr<Observer> obs = Make(name);
     ASSERT_TRUE(obs->Initialize(m, RandomState(7, 8)).ok());
     ASSERT_TRUE(obs->Update(u, y).ok());
     bool ok = true;
-    const long n = CountMallocs([&] {
+    const long n = CountAllocations([&] {
       for (int k = 0; k < 10; ++k) ok = obs->Update(u, y).ok() && ok;
     });
     EXPECT_TRUE(ok);

@@ -18,32 +18,9 @@
 #include "issmpc/rng.h"
 #include "issmpc/signals.h"
 #include "issmpc/simulation.h"
+#include "support/malloc_counter.h"
+#include "support/plugin_options.h"
 #include "test_util.h"
-
-// Allocation counting for Plant::Advance (no per-call allocation): this executable's malloc takes
-// precedence over libc's for every module, counts while g_count_mallocs is set and forwards to glibc.
-// Not with sanitizers, which bring their own malloc.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-#define ISSMPC_COUNT_MALLOC 0
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
-#define ISSMPC_COUNT_MALLOC 0
-#endif
-#endif
-#ifndef ISSMPC_COUNT_MALLOC
-#define ISSMPC_COUNT_MALLOC 1
-#endif
-#if ISSMPC_COUNT_MALLOC
-namespace {
-bool g_count_mallocs = false;
-long g_mallocs = 0;
-}  // namespace
-extern "C" void* __libc_malloc(std::size_t size);
-extern "C" void* malloc(std::size_t size) {
-  if (g_count_mallocs) ++g_mallocs;
-  return __libc_malloc(size);
-}
-#endif
 
 namespace issmpc {
 namespace {
@@ -55,15 +32,8 @@ namespace {
 
 std::string FixturePath() { return test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json"; }
 
-Options PlantOptions(const std::map<std::string, std::string>& kv) {
-  std::map<std::string, RawValue> raw;
-  for (const auto& [k, v] : kv) {
-    RawValue r;
-    r.text = v;
-    r.location = "test";
-    raw[k] = r;
-  }
-  return ParseOptions(test::BuildRegistry().Descriptor(PluginCategory::kPlant, "lstm").options, raw, "plant.options");
+Options PlantOptions(const test::KeyValues& kv) {
+  return test::ParsePluginOptions(PluginCategory::kPlant, "lstm", kv, "plant.options");
 }
 
 std::unique_ptr<Plant> MakePlant(const std::string& model_file) {
@@ -218,7 +188,7 @@ TEST(PlantLstm, RelativePathIsTakenFromTheCurrentDirectory) {
 }
 
 TEST(PlantLstm, AdvanceDoesNotAllocate) {
-#if !ISSMPC_COUNT_MALLOC
+#ifndef ISSMPC_MALLOC_COUNTER
   GTEST_SKIP() << "malloc counting is off under sanitizers";
 #else
   std::unique_ptr<Plant> p = MakePlant(FixturePath());
@@ -226,12 +196,11 @@ TEST(PlantLstm, AdvanceDoesNotAllocate) {
   const Eigen::VectorXd q3 = Eigen::VectorXd::Constant(1, 15.0);
   ASSERT_TRUE(p->Advance(q3, 10.0).ok());
   bool ok = true;
-  g_mallocs = 0;
-  g_count_mallocs = true;
-  for (int k = 0; k < 10; ++k) ok = p->Advance(q3, 20.0).ok() && ok;
-  g_count_mallocs = false;
+  const long allocations = test::CountAllocations([&] {
+    for (int k = 0; k < 10; ++k) ok = p->Advance(q3, 20.0).ok() && ok;
+  });
   EXPECT_TRUE(ok);
-  EXPECT_EQ(g_mallocs, 0);
+  EXPECT_EQ(allocations, 0);
 #endif
 }
 

@@ -11,16 +11,16 @@
 #include <vector>
 
 #include "issmpc/certificate.h"
+#include "issmpc/certificate_bounds.h"
 #include "issmpc/dataset.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm.h"
 #include "issmpc/options.h"
 #include "issmpc/rng.h"
 #include "issmpc/trainer.h"
+#include "support/teacher_lstm.h"
+#include "support/trainer_fixture.h"
 #include "test_util.h"
-// The plugin's certificate-from-bounds helper has no dependency beyond Eigen; compile it in here to
-// check it against the framework's certificate.
-#include "../plugins/trainer/ceres/certificate_bounds.cpp"
 
 namespace issmpc {
 namespace {
@@ -29,97 +29,35 @@ constexpr int kNx = 3;
 constexpr int kSamples = 300;
 constexpr double kNoiseStd = 1e-3;  // output noise (plant output spans about ±0.1)
 
-// A random LSTM shrunk until it is δISS with margin: the identification target.
-LstmModel PlantNetwork(std::uint64_t seed) {
-  LstmModel m = LstmModel::Random(kNx, 1, 1, seed, 1.0);
-  Rng rng(seed, 5);
-  m.b_y(0) = rng.Uniform(-0.3, 0.3);
-  for (int k = 0; k < 80; ++k) {
-    const LstmCertificate c = Certify(m, 1.0);
-    if (c.r1 < -0.1 && c.r2 < -0.1) break;
-    m.W *= 0.9;
-    m.U *= 0.9;
-    m.b *= 0.9;
-  }
-  return m;
-}
-
-// MPRS-like input (levels in [−1, 1] held 10–30 samples), plant output plus a little noise.
-Experiment MakeExperiment(const LstmModel& plant, int samples, Rng& rng) {
-  Experiment ex;
-  ex.u.resize(samples, 1);
-  for (int k = 0; k < samples;) {
-    const int hold = static_cast<int>(rng.UniformInt(10, 30));
-    const double level = rng.Uniform(-1.0, 1.0);
-    for (int j = 0; j < hold && k < samples; ++j, ++k) ex.u(k, 0) = level;
-  }
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(kNx);
-  ex.y_clean = plant.Simulate(ex.u, zero, zero);
-  ex.y = ex.y_clean;
-  for (int k = 0; k < samples; ++k) ex.y(k, 0) += rng.Normal(0.0, kNoiseStd);
-  return ex;
-}
-
-// 3 training, 1 validation, 1 test experiment; u already in [−1, 1], y normalised on the training split.
+// The teacher LSTM's data set (tests/support/teacher_lstm.h) with a little output noise.
 Dataset MakeDataset(int samples) {
-  Dataset d;
-  d.sample_time_s = 1.0;
-  const LstmModel plant = PlantNetwork(11);
-  Rng rng(2024, 1);
-  for (int e = 0; e < 3; ++e) d.train.push_back(MakeExperiment(plant, samples, rng));
-  d.validation.push_back(MakeExperiment(plant, samples, rng));
-  d.test.push_back(MakeExperiment(plant, samples, rng));
-  d.FitNormalization(Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
-  return d;
+  test::TeacherRecipe recipe;
+  recipe.nx = kNx;
+  recipe.samples = samples;
+  recipe.noise_std = kNoiseStd;
+  return test::TeacherDataset(recipe);
 }
 const Dataset& SyntheticDataset() {
   static const Dataset ds = MakeDataset(kSamples);
   return ds;
 }
 
-TrainingOptions BaseOptions() {
-  TrainingOptions o;
-  o.nx = kNx;
-  o.washout_steps = 20;
-  o.seed = 3;
-  o.max_iterations = 100;
-  o.max_wall_time_s = 60;
-  o.restarts = 1;
-  o.jobs = 1;
-  return o;
-}
+TrainingOptions BaseOptions() { return test::TeacherTrainingOptions(kNx); }
 
 const PluginDescriptor& Descriptor() { return test::BuildRegistry().Descriptor(PluginCategory::kTrainer, "ceres"); }
 
-using KeyValues = std::map<std::string, std::string>;
+using test::KeyValues;
 
-Options ParseKeys(const KeyValues& kv) {
-  std::map<std::string, RawValue> raw;
-  for (const auto& [k, v] : kv) {
-    RawValue r;
-    r.text = v;
-    r.location = "test";
-    raw[k] = r;
-  }
-  return ParseOptions(Descriptor().options, raw, "trainer.options");
-}
+Options ParseKeys(const KeyValues& kv) { return test::ParseTrainerKeys("ceres", kv); }
 
 TrainingResult RunTrainer(const Dataset& ds, const TrainingOptions& topt, const KeyValues& kv) {
-  const TrainingProblem problem(ds, topt);
-  std::unique_ptr<Trainer> trainer = test::BuildRegistry().Create<Trainer>("ceres", ParseKeys(kv));
-  return trainer->Train(problem);
+  return test::RunTrainer("ceres", ds, topt, kv);
 }
 TrainingResult RunTrainer(const TrainingOptions& topt, const KeyValues& kv) {
   return RunTrainer(SyntheticDataset(), topt, kv);
 }
 
-void ExpectConsistent(const TrainingResult& r) {
-  EXPECT_EQ(r.iterations, static_cast<int>(r.log.size()));
-  if (r.usable()) {
-    EXPECT_TRUE(r.model.AllFinite());
-    EXPECT_TRUE(std::isfinite(r.best_validation_mse));
-  }
-}
+using test::ExpectConsistent;
 
 // The ways of running the plugin: pure LM (epigraph penalty), LM with the direct surrogate penalty,
 // LM after an L-BFGS warm start, L-BFGS.
@@ -132,13 +70,7 @@ const KeyValues kSmoothLbfgs = {{"method", "lbfgs"}, {"smoothing", "0.01"}, {"sm
 
 TEST(TrainerCeres, IsRegisteredWithDocumentedOptions) {
   const PluginDescriptor& d = Descriptor();
-  EXPECT_EQ(d.category, PluginCategory::kTrainer);
-  EXPECT_FALSE(d.description.empty());
-  std::map<std::string, const OptionSpec*> by_name;
-  for (const OptionSpec& s : d.options) {
-    by_name[s.name] = &s;
-    EXPECT_FALSE(s.doc.empty()) << s.name;
-  }
+  const std::map<std::string, const OptionSpec*> by_name = test::DocumentedOptions(d);
   for (const char* name :
        {"method", "delta_iss", "linear_solver", "penalty_weight", "function_tolerance", "gradient_tolerance",
         "parameter_tolerance", "initial_trust_region_radius", "lbfgs_rank", "lbfgs_warm_start_iterations",
@@ -203,9 +135,7 @@ TEST_P(TrainerCeresMethod, SameSeedGivesIdenticalWeightsForAnyThreadCount) {
   const TrainingResult a = RunTrainer(topt, GetParam());
   const TrainingResult b = RunTrainer(topt, GetParam());
   ASSERT_TRUE(a.usable() && b.usable()) << a.message;
-  EXPECT_EQ(a.model.params(), b.model.params());  // bit-identical
-  ASSERT_EQ(a.log.size(), b.log.size());
-  for (std::size_t i = 0; i < a.log.size(); ++i) EXPECT_EQ(a.log[i].loss, b.log[i].loss) << i;
+  test::ExpectIdenticalRuns(a, b);  // bit-identical
   TrainingOptions two_jobs = topt;
   two_jobs.jobs = 2;
   const TrainingResult c = RunTrainer(two_jobs, GetParam());
@@ -271,13 +201,8 @@ TEST_P(TrainerCeresMethod, EarlyStoppingTriggersWhenValidationStopsImproving) {
   ASSERT_TRUE(r.usable()) << r.message;
   EXPECT_EQ(r.status, TrainingStatus::kEarlyStopped) << r.message;
   EXPECT_NE(r.message.find("did not improve"), std::string::npos) << r.message;
-  ASSERT_GT(static_cast<int>(r.log.size()), patience);
-  double best_before = INFINITY;
-  for (std::size_t i = 0; i + patience < r.log.size(); ++i)
-    best_before = std::min(best_before, r.log[i].validation_mse);
-  for (std::size_t i = r.log.size() - patience; i < r.log.size(); ++i) {
-    EXPECT_GE(r.log[i].validation_mse, best_before - 1e-12);
-  }
+  // The last `patience` iterations did not beat the best one before them.
+  test::ExpectStoppedAfterNoImprovement(r, patience);
 }
 
 TEST_P(TrainerCeresMethod, OverflowingDataNeverGivesANonFiniteUsableModel) {
@@ -326,10 +251,7 @@ TEST(TrainerCeres, DenseQrAndNormalCholeskyAgree) {
 }
 
 TEST(TrainerCeres, InvalidOptionsAreRejectedWithAMessage) {
-  struct Case {
-    std::string key, value, expect;
-  };
-  const std::vector<Case> cases = {
+  test::ExpectRejected("ceres", {
       {"method", "newton", "method"},
       {"method", "LM", "method"},
       {"linear_solver", "sparse_schur", "linear_solver"},
@@ -352,18 +274,7 @@ TEST(TrainerCeres, InvalidOptionsAreRejectedWithAMessage) {
       {"smoothing_reduction", "1.5", "smoothing_reduction"},
       {"smoothing_stages", "0", "smoothing_stages"},
       {"linear_solvr", "dense_qr", "linear_solver"},
-  };
-  for (const Case& c : cases) {
-    SCOPED_TRACE(c.key + " = " + c.value);
-    try {
-      ParseKeys({{c.key, c.value}});
-      ADD_FAILURE() << "accepted";
-    } catch (const InputError& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(c.expect), std::string::npos) << what;
-      EXPECT_NE(what.find("trainer.options"), std::string::npos) << what;
-    }
-  }
+  });
   EXPECT_NO_THROW(ParseKeys({{"method", "lbfgs"},
                              {"linear_solver", "dense_qr"},
                              {"penalty_weight", "10"},
@@ -395,7 +306,7 @@ TEST(TrainerCeres, ResidualsFromBoundsMatchTheCertificateAndAreMonotone) {
                          b.norm_U_f,  b.norm_U_i,  b.norm_U_o,  b.norm_U_c};
     double r1 = 0, r2 = 0;
     Eigen::Matrix<double, 2, 8> d;
-    issmpc_ceres::ResidualsFromBounds(x, &r1, &r2, &d);
+    DeltaIssResidualsFromBounds(x, &r1, &r2, &d);
     const LstmCertificate c = CertifyBounds(b, 1.0);
     EXPECT_NEAR(r1, c.r1, 1e-14);
     EXPECT_NEAR(r2, c.r2, 1e-14);
@@ -407,8 +318,8 @@ TEST(TrainerCeres, ResidualsFromBoundsMatchTheCertificateAndAreMonotone) {
       xp[k] += h;
       xm[k] -= h;
       double p1, p2, m1, m2;
-      issmpc_ceres::ResidualsFromBounds(xp, &p1, &p2, nullptr);
-      issmpc_ceres::ResidualsFromBounds(xm, &m1, &m2, nullptr);
+      DeltaIssResidualsFromBounds(xp, &p1, &p2, nullptr);
+      DeltaIssResidualsFromBounds(xm, &m1, &m2, nullptr);
       EXPECT_NEAR(d(0, k), (p1 - m1) / (2 * h), 1e-7) << k;
       EXPECT_NEAR(d(1, k), (p2 - m2) / (2 * h), 1e-7) << k;
       // Nondecreasing in every bound: what makes the epigraph (lifted) penalty certify.

@@ -22,6 +22,8 @@
 #include "issmpc/options.h"
 #include "issmpc/rng.h"
 #include "issmpc/trainer.h"
+#include "support/teacher_lstm.h"
+#include "support/trainer_fixture.h"
 #include "test_util.h"
 
 namespace issmpc {
@@ -30,98 +32,32 @@ namespace {
 constexpr int kNx = 3;
 constexpr int kSamples = 300;
 
-// A random LSTM shrunk until it is δISS with margin: the identification target.
-LstmModel PlantNetwork(std::uint64_t seed) {
-  LstmModel m = LstmModel::Random(kNx, 1, 1, seed, 1.0);
-  Rng rng(seed, 5);
-  m.b_y(0) = rng.Uniform(-0.3, 0.3);
-  for (int k = 0; k < 80; ++k) {
-    const LstmCertificate c = Certify(m, 1.0);
-    if (c.r1 < -0.1 && c.r2 < -0.1) break;
-    m.W *= 0.9;
-    m.U *= 0.9;
-    m.b *= 0.9;
-  }
-  return m;
-}
-
-Experiment MakeExperiment(const LstmModel& plant, Rng& rng) {
-  Experiment ex;
-  ex.u.resize(kSamples, 1);
-  for (int k = 0; k < kSamples;) {
-    const int hold = static_cast<int>(rng.UniformInt(10, 30));
-    const double level = rng.Uniform(-1.0, 1.0);
-    for (int j = 0; j < hold && k < kSamples; ++j, ++k) ex.u(k, 0) = level;
-  }
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(kNx);
-  ex.y = plant.Simulate(ex.u, zero, zero);
-  return ex;
-}
-
-// 3 training, 1 validation, 1 test experiment; u already in [−1, 1], y normalised on the training split.
+// The teacher LSTM's data set (tests/support/teacher_lstm.h), noise-free.
 const Dataset& SyntheticDataset() {
   static const Dataset ds = [] {
-    Dataset d;
-    d.sample_time_s = 1.0;
-    const LstmModel plant = PlantNetwork(11);
-    Rng rng(2024, 1);
-    for (int e = 0; e < 3; ++e) d.train.push_back(MakeExperiment(plant, rng));
-    d.validation.push_back(MakeExperiment(plant, rng));
-    d.test.push_back(MakeExperiment(plant, rng));
-    d.FitNormalization(Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
-    return d;
+    test::TeacherRecipe recipe;
+    recipe.nx = kNx;
+    recipe.samples = kSamples;
+    return test::TeacherDataset(recipe);
   }();
   return ds;
 }
 
-TrainingOptions BaseOptions() {
-  TrainingOptions o;
-  o.nx = kNx;
-  o.washout_steps = 20;
-  o.seed = 3;
-  o.max_iterations = 100;
-  o.max_wall_time_s = 60;
-  o.restarts = 1;
-  o.jobs = 1;
-  return o;
-}
+TrainingOptions BaseOptions() { return test::TeacherTrainingOptions(kNx); }
 
 const PluginDescriptor& Descriptor() { return test::BuildRegistry().Descriptor(PluginCategory::kTrainer, "rmsprop"); }
 
-Options ParseKeys(const std::map<std::string, std::string>& kv) {
-  std::map<std::string, RawValue> raw;
-  for (const auto& [k, v] : kv) {
-    RawValue r;
-    r.text = v;
-    r.location = "test";
-    raw[k] = r;
-  }
-  return ParseOptions(Descriptor().options, raw, "trainer.options");
+Options ParseKeys(const test::KeyValues& kv) { return test::ParseTrainerKeys("rmsprop", kv); }
+
+TrainingResult RunTrainer(const TrainingOptions& topt, const test::KeyValues& kv) {
+  return test::RunTrainer("rmsprop", SyntheticDataset(), topt, kv);
 }
 
-TrainingResult RunTrainer(const TrainingOptions& topt, const std::map<std::string, std::string>& kv) {
-  const TrainingProblem problem(SyntheticDataset(), topt);
-  std::unique_ptr<Trainer> trainer = test::BuildRegistry().Create<Trainer>("rmsprop", ParseKeys(kv));
-  return trainer->Train(problem);
-}
-
-void ExpectConsistent(const TrainingResult& r) {
-  EXPECT_EQ(r.iterations, static_cast<int>(r.log.size()));
-  if (r.usable()) {
-    EXPECT_TRUE(r.model.AllFinite());
-    EXPECT_TRUE(std::isfinite(r.best_validation_mse));
-  }
-}
+using test::ExpectConsistent;
 
 TEST(TrainerRmsprop, IsRegisteredWithDocumentedOptions) {
   const PluginDescriptor& d = Descriptor();
-  EXPECT_EQ(d.category, PluginCategory::kTrainer);
-  EXPECT_FALSE(d.description.empty());
-  std::map<std::string, const OptionSpec*> by_name;
-  for (const OptionSpec& s : d.options) {
-    by_name[s.name] = &s;
-    EXPECT_FALSE(s.doc.empty()) << s.name;
-  }
+  const std::map<std::string, const OptionSpec*> by_name = test::DocumentedOptions(d);
   for (const char* name : {"learning_rate", "decay", "epsilon", "momentum", "early_stopping_epochs",
                            "gradient_clip_norm", "batches_per_epoch"}) {
     EXPECT_TRUE(by_name.count(name)) << name;
@@ -162,9 +98,7 @@ TEST(TrainerRmsprop, SameSeedGivesIdenticalWeightsOtherSeedDoesNot) {
   const TrainingResult a = RunTrainer(topt, kv);
   const TrainingResult b = RunTrainer(topt, kv);
   ASSERT_TRUE(a.usable() && b.usable());
-  EXPECT_EQ(a.model.params(), b.model.params());  // bit-identical
-  ASSERT_EQ(a.log.size(), b.log.size());
-  for (std::size_t i = 0; i < a.log.size(); ++i) EXPECT_EQ(a.log[i].loss, b.log[i].loss) << i;
+  test::ExpectIdenticalRuns(a, b);  // bit-identical
   // Independent of the evaluation's thread count.
   TrainingOptions two_jobs = topt;
   two_jobs.jobs = 2;
@@ -204,13 +138,8 @@ TEST(TrainerRmsprop, EarlyStoppingTriggersWhenValidationStopsImproving) {
   EXPECT_EQ(r.status, TrainingStatus::kEarlyStopped) << r.message;
   EXPECT_LT(r.iterations, topt.max_iterations);
   EXPECT_NE(r.message.find("did not improve"), std::string::npos) << r.message;
-  // The last `patience` epochs did not beat the best epoch before them.
-  ASSERT_GT(static_cast<int>(r.log.size()), patience);
-  double best_before = INFINITY;
-  for (std::size_t i = 0; i + patience < r.log.size(); ++i)
-    best_before = std::min(best_before, r.log[i].validation_mse);
-  for (std::size_t i = r.log.size() - patience; i < r.log.size(); ++i)
-    EXPECT_GE(r.log[i].validation_mse, best_before - 1e-12);
+  // The last `patience` iterations did not beat the best one before them.
+  test::ExpectStoppedAfterNoImprovement(r, patience);
 }
 
 TEST(TrainerRmsprop, MaxIterationsGivesIterationLimit) {
@@ -285,10 +214,7 @@ TEST(TrainerRmsprop, DivergenceNeverGivesANonFiniteUsableModel) {
 }
 
 TEST(TrainerRmsprop, InvalidOptionsAreRejectedWithAMessage) {
-  struct Case {
-    std::string key, value, expect;
-  };
-  const std::vector<Case> cases = {
+  test::ExpectRejected("rmsprop", {
       {"learning_rate", "0", "learning_rate"},
       {"learning_rate", "-1e-3", "learning_rate"},
       {"learning_rate", "fast", "learning_rate"},
@@ -301,18 +227,7 @@ TEST(TrainerRmsprop, InvalidOptionsAreRejectedWithAMessage) {
       {"gradient_clip_norm", "-1", "gradient_clip_norm"},
       {"batches_per_epoch", "-3", "batches_per_epoch"},
       {"lerning_rate", "0.1", "learning_rate"},
-  };
-  for (const Case& c : cases) {
-    SCOPED_TRACE(c.key + " = " + c.value);
-    try {
-      ParseKeys({{c.key, c.value}});
-      ADD_FAILURE() << "accepted";
-    } catch (const InputError& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(c.expect), std::string::npos) << what;
-      EXPECT_NE(what.find("trainer.options"), std::string::npos) << what;
-    }
-  }
+  });
   EXPECT_NO_THROW(ParseKeys({{"learning_rate", "0.002"},
                              {"decay", "0.99"},
                              {"epsilon", "1e-8"},

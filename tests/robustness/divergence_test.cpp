@@ -28,72 +28,39 @@
 #include "issmpc/runner.h"
 #include "issmpc/scenario.h"
 #include "issmpc/trainer.h"
+#include "support/teacher_lstm.h"
+#include "support/trainer_fixture.h"
 #include "test_util.h"
 
 namespace issmpc {
 namespace {
 namespace fs = std::filesystem;
-using KeyValues = std::map<std::string, std::string>;
+using test::KeyValues;
 
 constexpr int kNx = 3;
 constexpr int kSamples = 200;
 
-// A known δISS LSTM (n_x = 3) as the plant, piecewise-constant random inputs: a small, exact data set.
+// The teacher LSTM's data set (tests/support/teacher_lstm.h): noise-free, the teacher's output bias
+// as drawn by LstmModel::Random, its own data seed.
 const Dataset& SyntheticDataset() {
   static const Dataset ds = [] {
-    LstmModel plant = LstmModel::Random(kNx, 1, 1, 11, 1.0);
-    for (int k = 0; k < 80 && !(Certify(plant, 1.0).r1 < -0.1 && Certify(plant, 1.0).r2 < -0.1); ++k) {
-      plant.W *= 0.9;
-      plant.U *= 0.9;
-      plant.b *= 0.9;
-    }
-    Dataset d;
-    d.sample_time_s = 1.0;
-    Rng rng(2026, 1);
-    auto experiment = [&] {
-      Experiment ex;
-      ex.u.resize(kSamples, 1);
-      for (int k = 0; k < kSamples;) {
-        const int hold = static_cast<int>(rng.UniformInt(10, 30));
-        const double level = rng.Uniform(-1.0, 1.0);
-        for (int j = 0; j < hold && k < kSamples; ++j, ++k) ex.u(k, 0) = level;
-      }
-      const Eigen::VectorXd zero = Eigen::VectorXd::Zero(kNx);
-      ex.y = plant.Simulate(ex.u, zero, zero);
-      return ex;
-    };
-    for (int e = 0; e < 3; ++e) d.train.push_back(experiment());
-    d.validation.push_back(experiment());
-    d.test.push_back(experiment());
-    d.FitNormalization(Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
-    return d;
+    test::TeacherRecipe recipe;
+    recipe.nx = kNx;
+    recipe.random_output_bias = false;
+    recipe.samples = kSamples;
+    recipe.data_seed = 2026;
+    return test::TeacherDataset(recipe);
   }();
   return ds;
 }
 
 TrainingOptions Options(int iterations) {
-  TrainingOptions o;
-  o.nx = kNx;
-  o.washout_steps = 20;
-  o.seed = 3;
+  TrainingOptions o = test::TeacherTrainingOptions(kNx);
   o.max_iterations = iterations;
-  o.max_wall_time_s = 60;
-  o.jobs = 1;
   return o;
 }
 
-std::unique_ptr<Trainer> MakeTrainer(const std::string& name, const KeyValues& kv) {
-  PluginRegistry& reg = test::BuildRegistry();
-  std::map<std::string, RawValue> raw;
-  for (const auto& [k, v] : kv) {
-    RawValue r;
-    r.text = v;
-    r.location = "test";
-    raw[k] = r;
-  }
-  const auto& d = reg.Descriptor(PluginCategory::kTrainer, name);
-  return reg.Create<Trainer>(name, ParseOptions(d.options, raw, "trainer.options"));
-}
+using test::MakeTrainer;
 
 /// Index in the log of the iterate the monitor must keep: finite, certified before uncertified, then
 /// the lowest validation MSE (first of equals).
