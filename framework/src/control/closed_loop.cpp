@@ -12,15 +12,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// Affine maps of Normalization (u_n = 2(u − lo)/(hi − lo) − 1), written out so the per-sample path
-// does not allocate.
-void ToNormalized(const Eigen::VectorXd& v, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, Eigen::VectorXd* out) {
-  for (Eigen::Index j = 0; j < v.size(); ++j) (*out)[j] = 2.0 * (v[j] - lo[j]) / (hi[j] - lo[j]) - 1.0;
-}
-void ToPhysical(const Eigen::VectorXd& v_n, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, Eigen::VectorXd* out) {
-  for (Eigen::Index j = 0; j < v_n.size(); ++j) (*out)[j] = (v_n[j] + 1.0) * 0.5 * (hi[j] - lo[j]) + lo[j];
-}
-
 double Quantile(std::vector<double> v, double q) {
   if (v.empty()) return kNaN;
   std::sort(v.begin(), v.end());
@@ -104,7 +95,7 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   // Preallocated per-sample vectors.
   Eigen::VectorXd u_n(nu), u_phys(nu), y_true(ny), y_m(ny), y_m_n(ny), setpoint_n(ny), y_hat_phys(ny);
   Eigen::VectorXd u0_n(nu);
-  ToNormalized(s.initial_input, norm.u_min, norm.u_max, &u0_n);
+  norm.NormalizeU(s.initial_input, &u0_n);
   Eigen::VectorXd u_prev_phys = s.initial_input;  // the last input applied (finite: Validate)
   Eigen::VectorXd chi_pred(observer->state().size());
   const Eigen::VectorXd& in_min = plant->info().input_min;
@@ -119,12 +110,12 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
     y_m = y_true + output_noise.row(k).transpose();
     tr.y.row(k) = y_true.transpose();
     tr.y_measured.row(k) = y_m.transpose();
-    ToPhysical(observer->output(), norm.y_min, norm.y_max, &y_hat_phys);
+    norm.DenormalizeY(observer->output(), &y_hat_phys);
     tr.y_hat.row(k) = y_hat_phys.transpose();
     if (k >= k_start) {
       while (segment + 1 < n_seg && k >= seg_start[segment + 1]) {
         ++segment;
-        ToNormalized(s.setpoints.row(segment).transpose(), norm.y_min, norm.y_max, &setpoint_n);
+        norm.NormalizeY(s.setpoints.row(segment).transpose(), &setpoint_n);
         controller->SetSetpoint(setpoint_n);  // reachability was checked before the run (InputError)
       }
       tr.segment[k] = segment;
@@ -143,7 +134,7 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
     } else {
       u_n = u0_n;
     }
-    ToPhysical(u_n, norm.u_min, norm.u_max, &u_phys);
+    norm.DenormalizeU(u_n, &u_phys);
     // Never a non-finite or out-of-range input on the plant (see the header): the controller's moves
     // are finite and within the normalised bounds, so in practice this only removes the rounding of
     // the normalisation round trip at an active bound.
@@ -160,10 +151,10 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
         changed = true;
       }
     }
-    if (changed) ToNormalized(u_phys, norm.u_min, norm.u_max, &u_n);  // the observer sees the input applied
+    if (changed) norm.NormalizeU(u_phys, &u_n);  // the observer sees the input applied
     u_prev_phys = u_phys;
     tr.u.row(k) = u_phys.transpose();
-    ToNormalized(y_m, norm.y_min, norm.y_max, &y_m_n);
+    norm.NormalizeY(y_m, &y_m_n);
     const ObserverResult orr = observer->Update(u_n, y_m_n);
     if (!orr.ok()) {
       // Recovery: χ̂(k+1) = f(χ̂(k), u(k)) from the last finite estimate (the seam kept χ̂(k)), and the

@@ -6,50 +6,61 @@
 #include <string>
 
 #include "issmpc/error.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 namespace {
 
 constexpr Split kAllSplits[] = {Split::kTrain, Split::kValidation, Split::kTest};
 
-std::string Num(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
-
 std::string Plural(Eigen::Index n, const char* word) { return std::to_string(n) + " " + word + (n == 1 ? "" : "s"); }
 
-// Checks that `m` has as many columns as the normalisation has channels (`lo`/`hi`).
-void CheckChannels(const Eigen::MatrixXd& m, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, const char* what) {
-  if (lo.size() != hi.size() || m.cols() != lo.size()) {
+// Checks that a signal with `channels` columns (or entries) fits the normalisation's `lo`/`hi`.
+void CheckChannels(Eigen::Index channels, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, const char* what) {
+  if (lo.size() != hi.size() || channels != lo.size()) {
     throw InputError(std::string("normalisation of ") + what + " has " + std::to_string(lo.size()) + " min and " +
-                     std::to_string(hi.size()) + " max values but the signal has " + Plural(m.cols(), "column") +
+                     std::to_string(hi.size()) + " max values but the signal has " + Plural(channels, "column") +
                      " (fit the normalisation first, one value per channel)");
   }
 }
 
+// The two affine maps of eq. (model:bound_u) per channel j; every form (matrix, sample) uses these,
+// so they agree bit for bit.
+double ToNormalized(double v, double lo, double hi) { return (v - lo) * (2.0 / (hi - lo)) - 1.0; }
+double ToPhysical(double v_n, double lo, double hi) { return (v_n + 1.0) * (0.5 * (hi - lo)) + lo; }
+
 Eigen::MatrixXd Normalize(const Eigen::MatrixXd& v, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
                           const char* what) {
-  CheckChannels(v, lo, hi, what);
-  const Eigen::RowVectorXd scale = (2.0 / (hi - lo).array()).matrix().transpose();
+  CheckChannels(v.cols(), lo, hi, what);
   Eigen::MatrixXd out(v.rows(), v.cols());
   for (Eigen::Index j = 0; j < v.cols(); ++j) {
-    out.col(j) = ((v.col(j).array() - lo(j)) * scale(j) - 1.0).matrix();
+    for (Eigen::Index k = 0; k < v.rows(); ++k) out(k, j) = ToNormalized(v(k, j), lo(j), hi(j));
   }
   return out;
 }
 
 Eigen::MatrixXd Denormalize(const Eigen::MatrixXd& v_n, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
                             const char* what) {
-  CheckChannels(v_n, lo, hi, what);
+  CheckChannels(v_n.cols(), lo, hi, what);
   Eigen::MatrixXd out(v_n.rows(), v_n.cols());
   for (Eigen::Index j = 0; j < v_n.cols(); ++j) {
-    const double half_range = 0.5 * (hi(j) - lo(j));
-    out.col(j) = ((v_n.col(j).array() + 1.0) * half_range + lo(j)).matrix();
+    for (Eigen::Index k = 0; k < v_n.rows(); ++k) out(k, j) = ToPhysical(v_n(k, j), lo(j), hi(j));
   }
   return out;
+}
+
+void NormalizeSample(const Eigen::VectorXd& v, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, const char* what,
+                     Eigen::VectorXd* out) {
+  CheckChannels(v.size(), lo, hi, what);
+  out->resize(v.size());
+  for (Eigen::Index j = 0; j < v.size(); ++j) (*out)[j] = ToNormalized(v[j], lo[j], hi[j]);
+}
+
+void DenormalizeSample(const Eigen::VectorXd& v_n, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                       const char* what, Eigen::VectorXd* out) {
+  CheckChannels(v_n.size(), lo, hi, what);
+  out->resize(v_n.size());
+  for (Eigen::Index j = 0; j < v_n.size(); ++j) (*out)[j] = ToPhysical(v_n[j], lo[j], hi[j]);
 }
 
 bool RangeValid(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
@@ -123,6 +134,18 @@ Eigen::MatrixXd Normalization::DenormalizeU(const Eigen::MatrixXd& u_n) const {
 Eigen::MatrixXd Normalization::DenormalizeY(const Eigen::MatrixXd& y_n) const {
   return Denormalize(y_n, y_min, y_max, "y");
 }
+void Normalization::NormalizeU(const Eigen::VectorXd& u, Eigen::VectorXd* u_n) const {
+  NormalizeSample(u, u_min, u_max, "u", u_n);
+}
+void Normalization::NormalizeY(const Eigen::VectorXd& y, Eigen::VectorXd* y_n) const {
+  NormalizeSample(y, y_min, y_max, "y", y_n);
+}
+void Normalization::DenormalizeU(const Eigen::VectorXd& u_n, Eigen::VectorXd* u) const {
+  DenormalizeSample(u_n, u_min, u_max, "u", u);
+}
+void Normalization::DenormalizeY(const Eigen::VectorXd& y_n, Eigen::VectorXd* y) const {
+  DenormalizeSample(y_n, y_min, y_max, "y", y);
+}
 bool Normalization::valid() const { return RangeValid(u_min, u_max) && RangeValid(y_min, y_max); }
 
 const std::vector<Experiment>& Dataset::split(Split s) const {
@@ -149,7 +172,7 @@ void Dataset::FitNormalization(const Eigen::VectorXd& u_min, const Eigen::Vector
   }
   for (int i = 0; i < num_inputs(); ++i) {
     if (!std::isfinite(u_min(i)) || !std::isfinite(u_max(i)) || !(u_max(i) > u_min(i))) {
-      throw InputError("input range of '" + input_names[i] + "': [" + Num(u_min(i)) + ", " + Num(u_max(i)) +
+      throw InputError("input range of '" + input_names[i] + "': [" + Num(u_min(i), 10) + ", " + Num(u_max(i), 10) +
                        "] is not a finite interval with max > min");
     }
   }
@@ -179,7 +202,7 @@ void Dataset::FitNormalization(const Eigen::VectorXd& u_min, const Eigen::Vector
     }
     if (!(y_hi(i) > y_lo(i))) {
       throw InputError("cannot fit the output normalisation: training output '" + output_names[i] + "' is constant (" +
-                       Num(y_lo(i)) + ")");
+                       Num(y_lo(i), 10) + ")");
     }
   }
   normalization.u_min = u_min;
@@ -196,7 +219,7 @@ void Dataset::Validate(const std::string& source) const {
                      " outputs)");
   }
   if (!std::isfinite(sample_time_s) || !(sample_time_s > 0.0)) {
-    throw InputError(src + ": sample time " + Num(sample_time_s) + " s must be positive and finite");
+    throw InputError(src + ": sample time " + Num(sample_time_s, 10) + " s must be positive and finite");
   }
   for (Split s : kAllSplits) {
     const std::vector<Experiment>& experiments = split(s);

@@ -176,11 +176,9 @@ SteadyStateMap MapSteadyStates(const LstmModelFile& mf, double u_lo, double u_hi
 std::vector<LstmEquilibrium> Equilibria(const Scenario& sc, const LstmModelFile& mf, const ControlSetup& s,
                                         const PlantInfo& info) {
   const Normalization& norm = mf.normalization;
-  Eigen::MatrixXd lo(1, s.plant_u_min.size()), hi(1, s.plant_u_max.size());
-  lo.row(0) = s.plant_u_min.transpose();
-  hi.row(0) = s.plant_u_max.transpose();
-  const Eigen::VectorXd u_min_n = norm.NormalizeU(lo).row(0).transpose();
-  const Eigen::VectorXd u_max_n = norm.NormalizeU(hi).row(0).transpose();
+  Eigen::VectorXd u_min_n, u_max_n;
+  norm.NormalizeU(s.plant_u_min, &u_min_n);
+  norm.NormalizeU(s.plant_u_max, &u_max_n);
   std::vector<LstmEquilibrium> eq;
   for (int i = 0; i < s.loop.setpoints.rows(); ++i) {
     const Eigen::MatrixXd y_phys = s.loop.setpoints.row(i);
@@ -242,13 +240,8 @@ void RunControlStage(RunContext& ctx) {
   auto proto = ctx.MakePlant();
   const PlantInfo& info = proto->info();
   const std::vector<LstmEquilibrium> eq = Equilibria(sc, mf, s, info);
-  {
-    Eigen::MatrixXd lo(1, s.plant_u_min.size()), hi(1, s.plant_u_max.size());
-    lo.row(0) = s.plant_u_min.transpose();
-    hi.row(0) = s.plant_u_max.transpose();
-    s.mpc.u_min = norm.NormalizeU(lo).row(0).transpose();
-    s.mpc.u_max = norm.NormalizeU(hi).row(0).transpose();
-  }
+  norm.NormalizeU(s.plant_u_min, &s.mpc.u_min);
+  norm.NormalizeU(s.plant_u_max, &s.mpc.u_max);
   const int T = s.loop.num_samples();
   const int ny = proto->num_outputs();
 
@@ -269,9 +262,9 @@ void RunControlStage(RunContext& ctx) {
   if (!ss.ok()) throw StageError("control: no steady state of the plant under the initial input: " + ss.message);
   Eigen::VectorXd chi0 = Eigen::VectorXd::Zero(model.state_dim());
   if (v.GetString("control.initial_estimate") == "model_steady_state") {
-    Eigen::MatrixXd u0(1, s.loop.initial_input.size());
-    u0.row(0) = s.loop.initial_input.transpose();
-    chi0 = LstmSteadyState(model, norm.NormalizeU(u0).row(0).transpose());
+    Eigen::VectorXd u0_n;
+    norm.NormalizeU(s.loop.initial_input, &u0_n);
+    chi0 = LstmSteadyState(model, u0_n);
   }
 
   const int n_pairs = static_cast<int>(s.pairs.size());

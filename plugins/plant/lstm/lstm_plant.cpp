@@ -23,18 +23,14 @@
 #include "issmpc/options.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::OptionSpec;
 using issmpc::PlantResult;
 using issmpc::PlantStatus;
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 std::vector<OptionSpec> Schema() {
   return {
@@ -149,15 +145,9 @@ class LstmPlant final : public issmpc::Plant {
 
   const issmpc::LstmModel& model() const { return file_.model; }
 
-  /// u_n = (u − u_min)·2/(u_max − u_min) − 1: the formula of Normalization::NormalizeU, so the plant and
-  /// a normalised Simulate see the same bits. Allocation-free.
-  void Normalise(const Eigen::VectorXd& u, Eigen::VectorXd* u_n) const {
-    const issmpc::Normalization& nz = file_.normalization;
-    for (Eigen::Index j = 0; j < u.size(); ++j) {
-      const double scale = 2.0 / (nz.u_max(j) - nz.u_min(j));
-      (*u_n)[j] = (u[j] - nz.u_min(j)) * scale - 1.0;
-    }
-  }
+  /// u_n by Normalization::NormalizeU, so the plant and a normalised Simulate see the same bits.
+  /// Allocation-free (u_n has the model's n_u entries).
+  void Normalise(const Eigen::VectorXd& u, Eigen::VectorXd* u_n) const { file_.normalization.NormalizeU(u, u_n); }
 
   PlantResult DoSteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const override {
     PlantResult r;
@@ -212,12 +202,7 @@ class LstmPlant final : public issmpc::Plant {
     }
     y->resize(model().ny());
     model().Output(state.tail(model().nx()), *y);
-    // Denormalisation as in Normalization::DenormalizeY: (y_n + 1)·½(y_max − y_min) + y_min.
-    const issmpc::Normalization& nz = file_.normalization;
-    for (Eigen::Index j = 0; j < y->size(); ++j) {
-      const double half_range = 0.5 * (nz.y_max(j) - nz.y_min(j));
-      (*y)[j] = ((*y)[j] + 1.0) * half_range + nz.y_min(j);
-    }
+    file_.normalization.DenormalizeY(*y, y);  // in place (allowed: channel by channel)
   }
 
   issmpc::LstmModelFile file_;

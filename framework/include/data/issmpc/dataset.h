@@ -31,6 +31,13 @@ struct Normalization {
   Eigen::MatrixXd NormalizeY(const Eigen::MatrixXd& y) const;
   Eigen::MatrixXd DenormalizeU(const Eigen::MatrixXd& u_n) const;
   Eigen::MatrixXd DenormalizeY(const Eigen::MatrixXd& y_n) const;
+  /// The same maps for one sample (a vector of channels), bit for bit as the matrix forms, into `out`
+  /// (resized; no allocation when it has the right size already: the closed loop's per-sample path).
+  /// `out` may be the input itself (the maps go channel by channel).
+  void NormalizeU(const Eigen::VectorXd& u, Eigen::VectorXd* u_n) const;
+  void NormalizeY(const Eigen::VectorXd& y, Eigen::VectorXd* y_n) const;
+  void DenormalizeU(const Eigen::VectorXd& u_n, Eigen::VectorXd* u) const;
+  void DenormalizeY(const Eigen::VectorXd& y_n, Eigen::VectorXd* y) const;
   bool valid() const;
 };
 
