@@ -14,6 +14,8 @@ find_package(SUNDIALS REQUIRED COMPONENTS cvode nvecserial)
 issmpc_add_plugin(mpc_solver fault SOURCES mpc_solver/fault/fault_solver.cpp)
 issmpc_add_plugin(observer fault SOURCES observer/fault/fault_observer.cpp)
 issmpc_add_plugin(plant fault SOURCES plant/fault/fault_plant.cpp LIBRARIES SUNDIALS::cvode SUNDIALS::nvecserial)
+# The fault plant is plant ph_reactor's physics (its header-only ph_model.h) with a failing right-hand side.
+target_include_directories(issmpc_plugin_plant_fault PRIVATE ${PROJECT_SOURCE_DIR}/plugins/plant/ph_reactor)
 set(ISSMPC_TEST_PLUGIN_TARGETS issmpc_plugin_mpc_solver_fault issmpc_plugin_observer_fault issmpc_plugin_plant_fault)
 foreach(t ${ISSMPC_TEST_PLUGIN_TARGETS})
   target_compile_options(${t} PRIVATE -Wall -Wextra)

@@ -1,6 +1,6 @@
 // Test-only plant "fault" (issue 6, injected faults): the Hall–Seborg pH reactor of the paper's
-// eq. (processEq1) at its nominal operating conditions (ERRATA.md items 1–3; reimplemented compactly
-// here, plugins never include each other), integrated with SUNDIALS CVODE, whose right-hand side
+// eq. (processEq1) at its nominal operating conditions (the physics of plant ph_reactor, its
+// header-only ph_model.h), integrated with SUNDIALS CVODE, whose right-hand side
 // fails on purpose once the integration passes fail_time_s, so that the real CVODE failure path
 // (CVode returning a negative flag mid-sample) reaches the closed loop. Built into <build>/test-plugins only.
 //
@@ -20,63 +20,49 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 #include "issmpc/options.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
+#include "ph_model.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::PlantResult;
 using issmpc::PlantStatus;
 
-// Paper, table "Nominal operating conditions", W_a3 < 0 (ERRATA.md item 1); flows mL/s, W in M, cm.
-constexpr double kZ = 11.5, kCv4 = 4.59, kN = 0.607, kPk1 = 6.35, kPk2 = 10.25, kA1 = 207.0;
-constexpr double kQ1 = 16.6, kWa1 = 3.0e-3, kWb1 = 0.0, kQ2 = 0.55, kWa2 = -0.03, kWb2 = 0.03;
-constexpr double kWa3 = -3.05e-3, kWb3 = 5.0e-5;
+// The reactor at the paper's nominal operating conditions: the pure physics of plant ph_reactor
+// (plugins/plant/ph_reactor/ph_model.h, header-only, on this plugin's include path).
+const issmpc::ph::PhParameters kReactor{};
 
-/// pH: the root of the charge balance of ERRATA.md item 2 on [−1, 15] (strictly increasing), by bisection.
-double Ph(double wa, double wb) {
-  if (!std::isfinite(wa) || !std::isfinite(wb)) return std::nan("");
-  auto c = [&](double y) {
-    const double a = std::pow(10.0, kPk1 - y), b = std::pow(10.0, y - kPk2);
-    return wa + std::pow(10.0, y - 14.0) - std::pow(10.0, -y) + wb * (1.0 + 2.0 * b) / (1.0 + a + b);
-  };
-  double lo = -1.0, hi = 15.0;
-  for (int i = 0; i < 60; ++i) {
-    const double mid = 0.5 * (lo + hi);
-    (c(mid) < 0 ? lo : hi) = mid;
-  }
-  return 0.5 * (lo + hi);
-}
-
-/// ERRATA.md item 3: dW_a4/dt, dW_b4/dt = Σ q_i (W_i − W_4)/(A1 h); dh/dt = (Σ q_i − C_v4 (h + z)^n)/A1.
-void Derivatives(double q3, const double* x, double* dx) {
-  const double q = kQ1 + kQ2 + q3, v = kA1 * x[2];
-  dx[0] = (kQ1 * kWa1 + kQ2 * kWa2 + q3 * kWa3 - q * x[0]) / v;
-  dx[1] = (kQ1 * kWb1 + kQ2 * kWb2 + q3 * kWb3 - q * x[1]) / v;
-  dx[2] = (q - kCv4 * std::pow(x[2] + kZ, kN)) / kA1;
-}
-
+// Plant ph_reactor's description at its default options.
 issmpc::PlantInfo Info() {
   issmpc::PlantInfo info;
-  info.input_names = {"q3"};
-  info.input_units = {"mL/s"};
-  info.output_names = {"pH"};
-  info.output_units = {"pH"};
+  info.input_names = {"q3"}, info.input_units = {"mL/s"};
+  info.output_names = {"pH"}, info.output_units = {"pH"};
   info.state_names = {"W_a4", "W_b4", "h"};
   info.input_min = Eigen::VectorXd::Constant(1, 12.5);  // ERRATA.md item 4, as plant ph_reactor
   info.input_max = Eigen::VectorXd::Constant(1, 17.0);
   return info;
 }
 
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
+// Frees each CVODE object with its own function: the members that own them free themselves, also
+// when the constructor throws half-way.
+struct CvodeFree {
+  void operator()(SUNContext c) const { SUNContext_Free(&c); }
+  void operator()(N_Vector v) const { N_VDestroy(v); }
+  void operator()(SUNMatrix m) const { SUNMatDestroy(m); }
+  void operator()(SUNLinearSolver s) const { SUNLinSolFree(s); }
+  void operator()(void* mem) const { CVodeFree(&mem); }
+};
+template <class Handle>
+using Owned = std::unique_ptr<std::remove_pointer_t<Handle>, CvodeFree>;
 
 class FaultPlant final : public issmpc::Plant {
  public:
@@ -85,38 +71,37 @@ class FaultPlant final : public issmpc::Plant {
         fail_time_s_(o.GetDouble("fail_time_s")),
         unrecoverable_(o.GetString("fail_mode") == "unrecoverable"),
         throws_(o.GetString("fail_mode") == "throw") {
-    if (SUNContext_Create(nullptr, &ctx_) != 0) throw std::runtime_error("plant fault: SUNContext_Create failed");
-    y_ = N_VNew_Serial(3, ctx_);
-    double* y = N_VGetArrayPointer(y_);
+    SUNContext ctx = nullptr;
+    if (SUNContext_Create(nullptr, &ctx) != 0) throw std::runtime_error("plant fault: SUNContext_Create failed");
+    ctx_.reset(ctx);
+    y_.reset(N_VNew_Serial(3, ctx));
+    double* y = N_VGetArrayPointer(y_.get());
     y[0] = y[1] = 0.0;
     y[2] = 1.0;
-    cvode_ = CVodeCreate(CV_BDF, ctx_);
-    A_ = SUNDenseMatrix(3, 3, ctx_);
-    ls_ = SUNLinSol_Dense(y_, A_, ctx_);
-    if (!cvode_ || !A_ || !ls_ || CVodeInit(cvode_, &FaultPlant::Rhs, 0.0, y_) != CV_SUCCESS ||
-        CVodeSetUserData(cvode_, this) != CV_SUCCESS || CVodeSStolerances(cvode_, 1e-8, 1e-12) != CV_SUCCESS ||
-        CVodeSetLinearSolver(cvode_, ls_, A_) != CV_SUCCESS ||
-        CVodeSetErrHandlerFn(cvode_, &FaultPlant::Quiet, nullptr) != CV_SUCCESS) {
-      Free();
+    cvode_.reset(CVodeCreate(CV_BDF, ctx));
+    A_.reset(SUNDenseMatrix(3, 3, ctx));
+    ls_.reset(SUNLinSol_Dense(y_.get(), A_.get(), ctx));
+    void* mem = cvode_.get();
+    if (!mem || !A_ || !ls_ || CVodeInit(mem, &FaultPlant::Rhs, 0.0, y_.get()) != CV_SUCCESS ||
+        CVodeSetUserData(mem, this) != CV_SUCCESS || CVodeSStolerances(mem, 1e-8, 1e-12) != CV_SUCCESS ||
+        CVodeSetLinearSolver(mem, ls_.get(), A_.get()) != CV_SUCCESS ||
+        CVodeSetErrHandlerFn(mem, &FaultPlant::Quiet, nullptr) != CV_SUCCESS) {
       throw std::runtime_error("plant fault: could not set up CVODE");
     }
   }
-  ~FaultPlant() override { Free(); }
   FaultPlant(const FaultPlant&) = delete;
   FaultPlant& operator=(const FaultPlant&) = delete;
 
  private:
   PlantResult DoSteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const override {
     PlantResult r;
-    const double q = kQ1 + kQ2 + u[0];
-    if (!(u[0] >= 0) || !(q > kCv4 * std::pow(kZ, kN))) {
+    double x[3];
+    if (!(u[0] >= 0) || !issmpc::ph::SteadyState(kReactor, u[0], x)) {
       r.status = PlantStatus::kNoSteadyState;
       r.message = "q3 = " + Num(u[0]) + " mL/s has no steady state with a filled tank";
       return r;
     }
-    state->resize(3);
-    (*state) << (kQ1 * kWa1 + kQ2 * kWa2 + u[0] * kWa3) / q, (kQ1 * kWb1 + kQ2 * kWb2 + u[0] * kWb3) / q,
-        std::pow(q / kCv4, 1.0 / kN) - kZ;
+    *state = Eigen::Map<const Eigen::Vector3d>(x);
     return r;
   }
 
@@ -126,12 +111,12 @@ class FaultPlant final : public issmpc::Plant {
       throw std::runtime_error("injected fault: the plant throws for the sample ending at " + Num(t1_s) + " s");
     }
     q3_ = u[0];
-    double* y = N_VGetArrayPointer(y_);
+    double* y = N_VGetArrayPointer(y_.get());
     for (int i = 0; i < 3; ++i) y[i] = (*state)[i];
     double t = t0_s;
-    int flag = CVodeReInit(cvode_, t0_s, y_);
-    if (flag == CV_SUCCESS) flag = CVodeSetStopTime(cvode_, t1_s);
-    if (flag == CV_SUCCESS) flag = CVode(cvode_, t1_s, y_, &t, CV_NORMAL);
+    int flag = CVodeReInit(cvode_.get(), t0_s, y_.get());
+    if (flag == CV_SUCCESS) flag = CVodeSetStopTime(cvode_.get(), t1_s);
+    if (flag == CV_SUCCESS) flag = CVode(cvode_.get(), t1_s, y_.get(), &t, CV_NORMAL);
     if (flag < 0) {
       char* name = CVodeGetReturnFlagName(flag);
       r.status = PlantStatus::kIntegratorFailure;
@@ -150,7 +135,7 @@ class FaultPlant final : public issmpc::Plant {
 
   void DoOutput(const Eigen::VectorXd& state, Eigen::VectorXd* y) const override {
     y->resize(1);
-    (*y)[0] = Ph(state[0], state[1]);
+    (*y)[0] = issmpc::ph::SolvePh(state[0], state[1], kReactor.pk1, kReactor.pk2).ph;
   }
 
   static int Rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* data) {
@@ -158,32 +143,20 @@ class FaultPlant final : public issmpc::Plant {
     if (t > self->fail_time_s_) return self->unrecoverable_ ? -1 : 1;  // the injected fault
     const double* x = N_VGetArrayPointer(y);
     if (!(x[2] > 0.0)) return 1;
-    Derivatives(self->q3_, x, N_VGetArrayPointer(ydot));
+    issmpc::ph::Derivatives(kReactor, self->q3_, x, N_VGetArrayPointer(ydot));
     return 0;
   }
   static void Quiet(int, const char*, const char*, char*, void*) {}  // the PlantResult carries the message
 
-  void Free() {
-    if (cvode_) CVodeFree(&cvode_);
-    if (ls_) SUNLinSolFree(ls_);
-    if (A_) SUNMatDestroy(A_);
-    if (y_) N_VDestroy(y_);
-    if (ctx_) SUNContext_Free(&ctx_);
-    cvode_ = nullptr;
-    ls_ = nullptr;
-    A_ = nullptr;
-    y_ = nullptr;
-    ctx_ = nullptr;
-  }
-
   double fail_time_s_;
   bool unrecoverable_, throws_;
   double q3_ = 0.0;
-  SUNContext ctx_ = nullptr;
-  N_Vector y_ = nullptr;
-  SUNMatrix A_ = nullptr;
-  SUNLinearSolver ls_ = nullptr;
-  void* cvode_ = nullptr;
+  // Destroyed in reverse order: the integrator first, the context last.
+  Owned<SUNContext> ctx_;
+  Owned<N_Vector> y_;
+  Owned<SUNMatrix> A_;
+  Owned<SUNLinearSolver> ls_;
+  Owned<void*> cvode_;
 };
 
 }  // namespace
