@@ -381,7 +381,9 @@ struct DirectLoop {
     EXPECT_TRUE(observer->Initialize(mf.model, Eigen::VectorXd::Zero(mf.model.state_dim())).ok());
     auto solver = Make<MpcSolver>("fault", {});
     MpcSettings ms;
-    MpcController controller(mf.model, cert, ms, solver.get(), MpcSolverBudget());
+    MpcSolverBudget budget;
+    budget.max_time_s = 1.0;  // the budget this test was written with
+    MpcController controller(mf.model, cert, ms, solver.get(), budget);
     return RunClosedLoop(plant.get(), observer.get(), &controller, mf.normalization, s,
                          Eigen::MatrixXd::Zero(s.num_samples(), 1));
   }

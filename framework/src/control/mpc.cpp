@@ -15,15 +15,10 @@
 #include <vector>
 
 #include "issmpc/error.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 namespace {
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 std::string VecStr(const Eigen::VectorXd& v) {
   std::string s = "[";
@@ -257,8 +252,8 @@ std::string MpcSettings::Complete(const LstmModel& model) {
   if (horizon_steps < 1) {
     return "mpc.horizon_steps must be an integer >= 1 (the paper uses N = 10), got " + std::to_string(horizon_steps);
   }
-  if (Q.size() == 0) Q = Eigen::MatrixXd::Identity(2 * nx, 2 * nx);  // paper: Q = I
-  if (R.size() == 0) R = 5.0 * Eigen::MatrixXd::Identity(nu, nu);    // paper: R = 5
+  if (Q.size() == 0) Q = kDefaultStateWeight * Eigen::MatrixXd::Identity(2 * nx, 2 * nx);  // paper: Q = I
+  if (R.size() == 0) R = kDefaultInputWeight * Eigen::MatrixXd::Identity(nu, nu);          // paper: R = 5
   if (u_min.size() == 0) u_min = -Eigen::VectorXd::Ones(nu);         // eq. (model:bound_u)
   if (u_max.size() == 0) u_max = Eigen::VectorXd::Ones(nu);
   std::string e = CheckSpd("Q", Q, 2 * nx, "weight of χ = [x; ξ], 2 n_x with n_x = " + std::to_string(nx));

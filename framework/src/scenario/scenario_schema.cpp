@@ -1,22 +1,34 @@
 // The scenario schema: every key a scenario file may hold, with its type, default, range and
 // meaning. docs/scenario-format.md documents the same keys; `issmpc schema` prints this table.
+// A key that feeds a field of a library struct takes its default from that struct, so a library user
+// and a scenario user get the same behaviour (tests/defaults_test.cpp compares every such pair).
+#include "issmpc/closed_loop.h"
+#include "issmpc/dataset.h"
+#include "issmpc/mpc.h"
 #include "issmpc/scenario.h"
+#include "issmpc/signals.h"
+#include "issmpc/trainer.h"
 
 namespace issmpc {
 
 const ScenarioSchema& GetScenarioSchema() {
   static const ScenarioSchema schema = [] {
     using S = OptionSpec;
+    const TrainingOptions training;
+    const MprsOptions mprs;
+    const ClosedLoopSettings loop;
+    const MpcSolverBudget budget;
+    const MpcSettings mpc;
     ScenarioSchema s;
     auto& k = s.keys;
     // ---- top level --------------------------------------------------------------------------------
     k.push_back(S::String("name", "", "Scenario name; results go to results/<name>/<run id>/. Default: the file name without extension."));
     k.push_back(S::String("description", "", "Free text, copied to summary.json."));
-    k.push_back(S::Int("seed", 1, "Seed of every random choice of the run (excitation, noise, initial states). Same seed, same numbers.", 0));
+    k.push_back(S::Int("seed", static_cast<std::int64_t>(training.seed), "Seed of every random choice of the run (excitation, noise, initial states). Same seed, same numbers.", 0));
     k.push_back(S::StringList("stages", {"dataset"}, "Stages to run, in pipeline order: dataset → identification (training, certificate, FIT) → mismatch (ρ_w) → control (observer + MPC in closed loop on the plant).", {"dataset", "identification", "mismatch", "control"}, 1));
     // ---- plant ------------------------------------------------------------------------------------
     k.push_back(S::String("plant.name", "ph_reactor", "Plant plugin (see `issmpc plugins`)."));
-    k.push_back(S::Double("plant.sample_time_s", 10.0, "Sampling time Ts in seconds; inputs are held constant over each sample (zero-order hold). Paper: 10 s.", 0.0, 1.0e6, true));
+    k.push_back(S::Double("plant.sample_time_s", loop.sample_time_s, "Sampling time Ts in seconds; inputs are held constant over each sample (zero-order hold). Paper: 10 s.", 0.0, 1.0e6, true));
     k.push_back(S::DoubleList("plant.input_noise_std", {0.02}, "Std of the Gaussian noise added to the recorded input, physical units, one per input or one for all (ERRATA.md item 5: 0.02).", 0.0));
     k.push_back(S::DoubleList("plant.output_noise_std", {0.02}, "Std of the Gaussian noise added to the measured output, physical units, one per output or one for all (ERRATA.md item 5: 0.02 pH).", 0.0));
     s.plugin_sections.push_back({"plant", PluginCategory::kPlant, "ph_reactor", {}});
@@ -28,8 +40,8 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("dataset.test_experiments", 1, "Number of test experiments (paper: 1).", 1, 10000));
     k.push_back(S::Int("dataset.samples_per_experiment", 2000, "Samples N_s per experiment (paper: 2000).", 2, 10000000));
     k.push_back(S::String("dataset.excitation", "mprs", "Input signal: 'mprs' multilevel pseudo-random signal; 'steps' a random level every hold_max_samples; 'constant' the middle of the range.", {"mprs", "steps", "constant"}));
-    k.push_back(S::Int("dataset.hold_min_samples", 30, "MPRS: shortest hold of a level, samples (ERRATA.md item 5: 30).", 1, 1e9));
-    k.push_back(S::Int("dataset.hold_max_samples", 100, "MPRS: longest hold of a level, samples (ERRATA.md item 5: 100).", 1, 1e9));
+    k.push_back(S::Int("dataset.hold_min_samples", mprs.hold_min_samples, "MPRS: shortest hold of a level, samples (ERRATA.md item 5: 30).", 1, 1e9));
+    k.push_back(S::Int("dataset.hold_max_samples", mprs.hold_max_samples, "MPRS: longest hold of a level, samples (ERRATA.md item 5: 100).", 1, 1e9));
     k.push_back(S::DoubleList("dataset.input_min", {}, "Lowest excitation level per input, physical units; empty: the plant's input range."));
     k.push_back(S::DoubleList("dataset.input_max", {}, "Highest excitation level per input, physical units; empty: the plant's input range."));
     k.push_back(S::String("dataset.initial_state", "random_steady_state", "Initial state of each experiment: 'random_steady_state' (steady state of a uniformly drawn input, as the paper) or 'first_input_steady_state'.", {"random_steady_state", "first_input_steady_state"}));
@@ -38,14 +50,14 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("dataset.figure_experiment", 0, "Index (from 0) of the experiment shown in the data set figure.", 0, 1e9));
     // ---- identification ---------------------------------------------------------------------------
     k.push_back(S::String("identification.model_file", "", "Load a trained model (issmpc-lstm JSON, e.g. a previous run's model.json) instead of training; empty: train."));
-    k.push_back(S::Int("identification.nx", 7, "LSTM size n_x (paper: 7).", 1, 256));
-    k.push_back(S::Int("identification.washout_steps", 50, "Initial samples of each experiment left out of the MSE and of FIT (the initial state is forgotten).", 0, 1e9));
-    k.push_back(S::Double("identification.rho_plus", 4e-3, "ρ⁺: weight of a violated δISS residual in the loss (paper: 4e-3; ERRATA.md item 9).", 0.0));
-    k.push_back(S::Double("identification.rho_minus", 2e-5, "ρ⁻: weight of an over-fulfilled δISS residual (paper: 2e-5; ERRATA.md item 9).", 0.0));
-    k.push_back(S::Double("identification.clearance", 0.05, "ε: the δISS penalty is minimal at r = −ε (ERRATA.md item 9; the paper's r1 = −0.049 fits 0.05).", 0.0, 1.0));
-    k.push_back(S::Int("identification.max_iterations", 300, "Iterations (ceres) or epochs (rmsprop) per restart.", 1, 1e9));
-    k.push_back(S::Double("identification.max_wall_time_s", 600, "Wall-clock budget of the whole training, seconds. A run that hits it is no longer reproducible bit for bit.", 0.0, 1e7, true));
-    k.push_back(S::Int("identification.restarts", 1, "Independent initialisations; the best certified model on validation is kept.", 1, 1000));
+    k.push_back(S::Int("identification.nx", training.nx, "LSTM size n_x (paper: 7).", 1, 256));
+    k.push_back(S::Int("identification.washout_steps", training.washout_steps, "Initial samples of each experiment left out of the MSE and of FIT (the initial state is forgotten).", 0, 1e9));
+    k.push_back(S::Double("identification.rho_plus", training.rho_plus, "ρ⁺: weight of a violated δISS residual in the loss (paper: 4e-3; ERRATA.md item 9).", 0.0));
+    k.push_back(S::Double("identification.rho_minus", training.rho_minus, "ρ⁻: weight of an over-fulfilled δISS residual (paper: 2e-5; ERRATA.md item 9).", 0.0));
+    k.push_back(S::Double("identification.clearance", training.clearance, "ε: the δISS penalty is minimal at r = −ε (ERRATA.md item 9; the paper's r1 = −0.049 fits 0.05).", 0.0, 1.0));
+    k.push_back(S::Int("identification.max_iterations", training.max_iterations, "Iterations (ceres) or epochs (rmsprop) per restart.", 1, 1e9));
+    k.push_back(S::Double("identification.max_wall_time_s", training.max_wall_time_s, "Wall-clock budget of the whole training, seconds. A run that hits it is no longer reproducible bit for bit.", 0.0, 1e7, true));
+    k.push_back(S::Int("identification.restarts", training.restarts, "Independent initialisations; the best certified model on validation is kept.", 1, 1000));
     k.push_back(S::String("identification.fit_initial_state", "random", "Initial LSTM state of the FIT free run on the test split: 'random' (seeded, in the invariant set, as the paper) or 'zero'.", {"random", "zero"}));
     k.push_back(S::String("trainer.name", "ceres", "Trainer plugin (see `issmpc plugins`): ceres (Levenberg–Marquardt / L-BFGS) or rmsprop (the paper's)."));
     s.plugin_sections.push_back({"trainer", PluginCategory::kTrainer, "ceres", {"identification"}});
@@ -55,26 +67,26 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("mismatch.scenarios", 0, "Number K of scenarios; 0: the smallest K ≥ (2/ε)(ln(1/β) + 1) (ERRATA.md item 14: 2964 for ε = 0.01, β = 1e-6).", 0, 1e8));
     k.push_back(S::Int("mismatch.horizon_steps", 300, "Length τ of each scenario's input sequence, samples.", 2, 1e7));
     k.push_back(S::Int("mismatch.washout_steps", 50, "Initial samples of each scenario left out of ‖w‖∞: the LSTM starts from a random state of its invariant set and the plant from a random steady state, so the first samples measure the initial-state mismatch, not the model's.", 0, 1e9));
-    k.push_back(S::Int("mismatch.hold_min_samples", 30, "MPRS shortest hold of the scenario inputs, samples.", 1, 1e9));
-    k.push_back(S::Int("mismatch.hold_max_samples", 100, "MPRS longest hold of the scenario inputs, samples.", 1, 1e9));
+    k.push_back(S::Int("mismatch.hold_min_samples", mprs.hold_min_samples, "MPRS shortest hold of the scenario inputs, samples.", 1, 1e9));
+    k.push_back(S::Int("mismatch.hold_max_samples", mprs.hold_max_samples, "MPRS longest hold of the scenario inputs, samples.", 1, 1e9));
     k.push_back(S::Bool("mismatch.noise", true, "Plant output with its measurement noise (plant.output_noise_std), as the paper's y_m."));
     // ---- control (Sections "Observer design", "Model Predictive Control design", "Control") ------
     k.push_back(S::StringList("control.pairs", {"lstm_observer/ipopt"}, "The (observer, MPC solver) pairs run side by side on the same plant, set-points and noise realisation, each 'observer/solver' by plugin name (see `issmpc plugins`); their options are under observers.<name> and mpc_solvers.<name>.", {}, 1));
-    k.push_back(S::Double("control.start_time_s", 500, "The controller is switched on at this time; before it the plant gets control.initial_input and the observer runs (paper: 500 s).", 0.0, 1e9));
+    k.push_back(S::Double("control.start_time_s", loop.start_time_s, "The controller is switched on at this time; before it the plant gets control.initial_input and the observer runs (paper: 500 s).", 0.0, 1e9));
     k.push_back(S::DoubleList("control.setpoints", {7, 8, 6.5, 6, 7.5}, "Output set-points ȳ, physical units, one segment each, in order (ERRATA.md item 13: 7, 8, 6.5, 6, 7.5 pH). Each must be reachable by the LSTM with the input in its bounds (the run stops before it starts otherwise, naming the reachable range)."));
     k.push_back(S::DoubleList("control.hold_time_s", {1000}, "How long each set-point is held, s: one value for all or one per set-point (ERRATA.md item 13: 1000 s).", 0.0));
     k.push_back(S::DoubleList("control.initial_input", {}, "Input applied before start_time_s, physical units, one per input; the plant starts at its steady state. Empty: the middle of the plant's input range."));
     k.push_back(S::String("control.initial_estimate", "zero", "Observer's initial estimate χ̂(0): 'zero' (a wrong guess the observer must correct) or 'model_steady_state' (the LSTM's steady state under the initial input).", {"zero", "model_steady_state"}));
     k.push_back(S::Bool("control.noise", true, "Measured output with the plant's measurement noise (plant.output_noise_std); the same realisation for every pair."));
-    k.push_back(S::Double("control.settling_band", 0.1, "Settling time of a segment: time until |y − ȳ| stays within this band, output units.", 0.0, 1e9, true));
-    k.push_back(S::Double("control.offset_window_s", 200, "Steady-state offset of a segment: mean of y − ȳ over its last this-many seconds.", 0.0, 1e9, true));
+    k.push_back(S::Double("control.settling_band", loop.settling_band, "Settling time of a segment: time until |y − ȳ| stays within this band, output units.", 0.0, 1e9, true));
+    k.push_back(S::Double("control.offset_window_s", loop.offset_window_s, "Steady-state offset of a segment: mean of y − ȳ over its last this-many seconds.", 0.0, 1e9, true));
     k.push_back(S::Bool("control.parallel_pairs", false, "Run the pairs on all cores (--jobs). Faster, but solve times are then measured on shared cores; false gives cleaner timing."));
-    k.push_back(S::Int("mpc.horizon_steps", 10, "Prediction horizon N, samples (paper: 10).", 1, 10000));
-    k.push_back(S::DoubleList("mpc.q_diagonal", {1}, "Diagonal of Q (2n_x values, or one for all): weight of χ − χ̄ in eq. (mpc:costfunction); paper: Q = I.", 0.0));
-    k.push_back(S::DoubleList("mpc.r_diagonal", {5}, "Diagonal of R (n_u values, or one for all): weight of u − ū, normalised units; paper: R = 5.", 0.0));
-    k.push_back(S::Int("mpc.max_iterations", 200, "Iteration budget of one solve (each solver's own notion; see its options).", 1, 1e9));
-    k.push_back(S::Double("mpc.max_solve_time_s", 2.0, "Wall-clock budget of one solve, s; a solve that exceeds it is a recorded failure and the controller falls back on its previous plan.", 0.0, 1e6, true));
-    k.push_back(S::Double("mpc.tolerance", 1e-8, "Convergence tolerance handed to every solver (Ipopt tol, NLopt ftol_rel/xtol_rel, Ceres function/gradient tolerance).", 0.0, 1.0, true));
+    k.push_back(S::Int("mpc.horizon_steps", mpc.horizon_steps, "Prediction horizon N, samples (paper: 10).", 1, 10000));
+    k.push_back(S::DoubleList("mpc.q_diagonal", {MpcSettings::kDefaultStateWeight}, "Diagonal of Q (2n_x values, or one for all): weight of χ − χ̄ in eq. (mpc:costfunction); paper: Q = I.", 0.0));
+    k.push_back(S::DoubleList("mpc.r_diagonal", {MpcSettings::kDefaultInputWeight}, "Diagonal of R (n_u values, or one for all): weight of u − ū, normalised units; paper: R = 5.", 0.0));
+    k.push_back(S::Int("mpc.max_iterations", budget.max_iterations, "Iteration budget of one solve (each solver's own notion; see its options).", 1, 1e9));
+    k.push_back(S::Double("mpc.max_solve_time_s", budget.max_time_s, "Wall-clock budget of one solve, s; a solve that exceeds it is a recorded failure and the controller falls back on its previous plan.", 0.0, 1e6, true));
+    k.push_back(S::Double("mpc.tolerance", budget.tolerance, "Convergence tolerance handed to every solver (Ipopt tol, NLopt ftol_rel/xtol_rel, Ceres function/gradient tolerance).", 0.0, 1.0, true));
     s.plugin_sets.push_back({"observers", PluginCategory::kObserver, "Options of the observer plugins, by name: observers: {<name>: {<option>: <value>}}.", {"control"}});
     s.plugin_sets.push_back({"mpc_solvers", PluginCategory::kMpcSolver, "Options of the MPC solver plugins, by name: mpc_solvers: {<name>: {<option>: <value>}}.", {"control"}});
     return s;

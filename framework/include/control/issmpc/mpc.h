@@ -31,6 +31,8 @@ struct MpcSettings {
   Eigen::MatrixXd R;       ///< n_u × n_u, symmetric positive definite; empty = 5·I (paper, R = 5)
   Eigen::VectorXd u_min;   ///< normalised input bounds within [−1, 1], u_min < u_max; empty = −1 (eq. model:bound_u)
   Eigen::VectorXd u_max;   ///< empty = +1
+  static constexpr double kDefaultStateWeight = 1.0;  ///< empty Q = this · I (paper: Q = I; mpc.q_diagonal)
+  static constexpr double kDefaultInputWeight = 5.0;  ///< empty R = this · I (paper: R = 5; mpc.r_diagonal)
   /// Fills the empty fields with the defaults for `model`; returns "" when valid, else what is wrong
   /// and what is allowed.
   std::string Complete(const LstmModel& model);
@@ -127,9 +129,11 @@ class MpcProblem final : public MpcNlp {
 };
 
 /// Common budget of one solve (scenario section `mpc`), mapped by each plugin onto its own tests.
+/// One solve's budget (scenario keys mpc.max_iterations, mpc.max_solve_time_s, mpc.tolerance, whose
+/// defaults are these).
 struct MpcSolverBudget {
   int max_iterations = 200;   ///< solver iterations, ≥ 1
-  double max_time_s = 1.0;    ///< wall-clock limit of one solve, > 0
+  double max_time_s = 2.0;    ///< wall-clock limit of one solve, > 0
   double tolerance = 1e-8;    ///< convergence tolerance, > 0 (Ipopt: tol; NLopt: ftol_rel and xtol_rel; Ceres: function and gradient tolerance)
   std::string Validate() const;  ///< "" when valid
 };

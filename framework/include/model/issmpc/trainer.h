@@ -21,7 +21,8 @@
 
 namespace issmpc {
 
-/// Settings common to every trainer (scenario section `identification`).
+/// Settings common to every trainer (scenario section `identification`). The defaults are the
+/// scenario's: the scenario schema takes them from here (tests/defaults_test.cpp compares them).
 struct TrainingOptions {
   int nx = 7;  ///< LSTM size n_x (paper: 7)
   int washout_steps =
@@ -31,7 +32,7 @@ struct TrainingOptions {
   double clearance = 0.05;         ///< ε: the penalty is minimal at r = −ε (ERRATA.md item 9), >= 0
   double u_max = 1.0;              ///< input bound of the certificate (normalised: 1)
   std::uint64_t seed = 1;          ///< initial weights, mini-batch order
-  int max_iterations = 1000;       ///< iterations (ceres) or epochs (rmsprop)
+  int max_iterations = 300;        ///< iterations (ceres) or epochs (rmsprop)
   double max_wall_time_s = 600.0;  ///< wall-clock budget, > 0
   int restarts = 1;                ///< independent initialisations; the best on validation is kept
   int jobs = 0;                    ///< threads for the experiments' loss evaluations (0 = all cores)

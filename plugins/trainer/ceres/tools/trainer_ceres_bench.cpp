@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
   try {
     const issmpc::Dataset ds = issmpc::LoadDataset(argv[1]);
     issmpc::TrainingOptions to;
+    to.max_iterations = 1000;  // the tool's budget unless max_iterations=… is given
     to.jobs = 0;
     std::map<std::string, issmpc::RawValue> raw;
     std::string trainer_name = "ceres";
