@@ -22,10 +22,12 @@
 #include "issmpc/options.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
 #include "ph_model.h"
 
 namespace {
 
+using issmpc::Num;
 using issmpc::OptionSpec;
 using issmpc::PlantResult;
 using issmpc::PlantStatus;
@@ -40,12 +42,6 @@ constexpr double kEmptyLevelCm = 1e-3;
 /// doubles below h ≈ √DBL_MIN ≈ 1.5e-154 s; measured, 1e-155 s still integrates and 1e-156 s fails
 /// (CV_ILL_INPUT, "tout too far back"). 1e-150 s keeps a margin of 10^4 over that edge.
 constexpr double kMinSampleTimeS = 1e-150;
-
-std::string Num(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 std::string StateText(const double* x) {
   return "W_a4 = " + Num(x[0]) + " M, W_b4 = " + Num(x[1]) + " M, h = " + Num(x[2]) + " cm";
