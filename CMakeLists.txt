@@ -1,9 +1,16 @@
 cmake_minimum_required(VERSION 3.20)
 project(issmpc VERSION 0.1.0 LANGUAGES CXX)
 
-# Plugin ABI: bump whenever a public header under framework/include changes in a way that breaks
-# binary compatibility of plugin modules. The loader refuses modules built for another value.
-set(ISSMPC_PLUGIN_ABI_VERSION 1)
+# Plugin ABI: a fingerprint of the public headers, computed here (cmake/issmpcAbi.cmake) and written
+# into the generated issmpc/version.h; ISSMPC_PLUGIN_ENTRY compiles it into every module and the
+# loader refuses a module of another fingerprint. An edit of any public header reconfigures (the
+# headers are configure dependencies) and changes it: no number to remember to bump.
+include(cmake/issmpcAbi.cmake)
+file(GLOB ISSMPC_PUBLIC_HEADERS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/framework/include/*/issmpc/*.h)
+set(ISSMPC_ABI_INPUTS ${ISSMPC_PUBLIC_HEADERS} ${PROJECT_SOURCE_DIR}/framework/include/core/issmpc/version.h.in)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${ISSMPC_ABI_INPUTS})
+issmpc_plugin_abi_fingerprint(ISSMPC_PLUGIN_ABI ${PROJECT_VERSION} ${ISSMPC_ABI_INPUTS})
+message(STATUS "issmpc ${PROJECT_VERSION}, plugin ABI fingerprint ${ISSMPC_PLUGIN_ABI}")
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

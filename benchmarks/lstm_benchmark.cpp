@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include "issmpc/lstm.h"
+#include "lstm_sequence.h"  // framework-internal (framework/src/model)
 
 namespace {
 using issmpc::LstmModel;

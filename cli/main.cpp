@@ -76,6 +76,7 @@ int CmdPlugins(bool json) {
           {{"name", d.name}, {"description", d.description}, {"module", d.module_path}, {"options", opts}});
     }
     j["load_errors"] = reg.load_errors();
+    j["framework"] = {{"version", ISSMPC_VERSION_STRING}, {"plugin_abi_fingerprint", ISSMPC_PLUGIN_ABI}};
     std::cout << j.dump(2) << "\n";
     return kExitOk;
   }

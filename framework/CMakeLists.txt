@@ -63,7 +63,10 @@ foreach(layer ${ISSMPC_LAYERS})
 endforeach()
 list(REMOVE_DUPLICATES all_deps)
 target_link_libraries(issmpc PUBLIC Eigen3::Eigen PRIVATE ${all_deps})
-set_target_properties(issmpc PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${ISSMPC_PLUGIN_ABI_VERSION})
+# The soname follows the framework version (0.x: every minor version may break); plugin modules are
+# checked against the finer ABI fingerprint when they are loaded.
+set_target_properties(issmpc PROPERTIES VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 
 install(TARGETS issmpc EXPORT issmpcTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

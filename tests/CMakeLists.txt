@@ -19,10 +19,16 @@ foreach(src ${ISSMPC_TEST_SOURCES})
     ISSMPC_BINARY_DIR="${PROJECT_BINARY_DIR}"
     ISSMPC_CLI="${PROJECT_BINARY_DIR}/bin/issmpc"
     ISSMPC_SHARED_DATA_DIR="${ISSMPC_SHARED_DATA_DIR}"
-    ISSMPC_TEST_PLUGIN_DIR="${ISSMPC_TEST_PLUGIN_DIR}")
+    ISSMPC_TEST_PLUGIN_DIR="${ISSMPC_TEST_PLUGIN_DIR}"
+    ISSMPC_REFUSED_PLUGIN_DIR="${ISSMPC_REFUSED_PLUGIN_DIR}")
   add_dependencies(${name} issmpc_test_plugins)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   gtest_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}.")
+endforeach()
+# Tests of framework-internal classes (the LSTM sequence evaluator, the training problem's fault
+# injection) include their headers from framework/src/model; plugins never see that folder.
+foreach(name lstm_test divergence_test)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/model)
 endforeach()
 # Extra test definitions (script tests, fixtures) live in tests/*.cmake.
 file(GLOB ISSMPC_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)

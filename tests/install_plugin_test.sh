@@ -5,8 +5,11 @@
 #   3. <prefix>/bin/issmpc plugins --json, ISSMPC_PLUGIN_PATH=<example build>: hello_plant and the
 #      installed ph_reactor (found next to the installed executable) are both listed under "plant"
 #   4. <prefix>/bin/issmpc steady-state --plant hello_plant --input 2 --json: x = y = K·u = 2
-#   5. a module reporting plugin ABI 999 (tests/fixtures/wrong_abi_plugin.cpp) is refused with a
-#      warning that says "plugin ABI 999" and "rebuild", and the other plugins still load
+#   5. a module of another plugin ABI fingerprint (tests/fixtures/wrong_abi_plugin.cpp) is refused with
+#      a warning that names both fingerprints and says "rebuild", and the other plugins still load
+#   6. the fingerprint follows the headers: recomputed from a copy of framework/include it is the
+#      installed one; after an edit of plant.h it is another, and hello_plant built against an
+#      installation with that edited header (and its fingerprint) is refused by the installed issmpc
 # Usage: install_plugin_test.sh <build dir> <source dir> <work dir> [cmake executable]
 set -euo pipefail
 
@@ -199,7 +202,37 @@ capture /dev/null "$work/bad_option.err" env ISSMPC_PLUGIN_PATH="$example_build"
 [[ $status -eq 2 ]] || fail "time_constant_s=0: expected exit status 2, got $status"
 grep -q "time_constant_s" "$work/bad_option.err" || fail "time_constant_s=0: message does not name the key: $(cat "$work/bad_option.err")"
 
-step "5. a module built for plugin ABI 999 is refused"
+# The installation's plugin ABI fingerprint, as `issmpc plugins --json` reports it.
+json_check "$work/plugins.json" "
+string(JSON abi GET \"\${json}\" framework plugin_abi_fingerprint)
+file(WRITE [[$work/abi.txt]] \"\${abi}\")
+message(STATUS \"plugin ABI fingerprint \${abi}\")"
+abi=$(cat "$work/abi.txt")
+[[ "$abi" =~ ^[0-9a-f]{16}$ ]] || fail "the plugin ABI fingerprint '$abi' is not 16 hex digits"
+grep -qF "#define ISSMPC_PLUGIN_ABI \"$abi\"" "$prefix/include/issmpc/version.h" ||
+  fail "the installed issmpc/version.h does not hold the fingerprint $abi"
+
+# expect_refused <tag> <plugin path> <module> <its fingerprint>: `issmpc plugins` with that
+# ISSMPC_PLUGIN_PATH exits 0 and warns that <module> is refused, naming both fingerprints and saying
+# to rebuild; the output is in $work/<tag>.out and $work/<tag>.err.
+expect_refused() {
+  local tag=$1 path=$2 module=$3 module_abi=$4
+  capture "$work/$tag.out" "$work/$tag.err" env ISSMPC_PLUGIN_PATH="$path" "$issmpc" plugins
+  if [[ $status -ne 0 ]]; then
+    cat "$work/$tag.err" >&2
+    fail "issmpc plugins exited with $status (a refused module must only warn)"
+  fi
+  echo "stderr of issmpc plugins:"
+  sed 's/^/  /' "$work/$tag.err"
+  grep -q "warning" "$work/$tag.err" || fail "no warning printed for $module"
+  grep -qF "$module" "$work/$tag.err" || fail "the warning does not name the module $module"
+  grep -q "plugin ABI fingerprint $module_abi" "$work/$tag.err" || fail "the warning does not name the module's fingerprint $module_abi"
+  grep -q "plugin ABI fingerprint $abi" "$work/$tag.err" || fail "the warning does not name this framework's fingerprint $abi"
+  grep -q "rebuild the module against this framework" "$work/$tag.err" || fail "the warning does not say to rebuild"
+  grep -q "ph_reactor" "$work/$tag.out" || fail "ph_reactor no longer listed next to the refused module"
+}
+
+step "5. a module built for another plugin ABI fingerprint is refused"
 wrong=$work/wrong_abi
 mkdir -p "$wrong/src"
 cp "$source_dir/tests/fixtures/wrong_abi_plugin.cpp" "$wrong/src/"
@@ -216,23 +249,54 @@ run "$work/wrong_configure.log" "$cmake_cmd" -S "$wrong/src" -B "$wrong/build" -
 run "$work/wrong_build.log" "$cmake_cmd" --build "$wrong/build" -j2
 wrong_module=$wrong/build/plugins/issmpc_plugin_plant_wrong_abi.so
 [[ -f "$wrong_module" ]] || fail "$wrong_module was not built"
-capture "$work/wrong.out" "$work/wrong.err" env ISSMPC_PLUGIN_PATH="$wrong/build/plugins:$example_build" \
-  "$issmpc" plugins
-if [[ $status -ne 0 ]]; then
-  cat "$work/wrong.err" >&2
-  fail "issmpc plugins exited with $status (a refused module must only warn)"
-fi
-echo "stderr of issmpc plugins:"
-sed 's/^/  /' "$work/wrong.err"
-grep -q "warning" "$work/wrong.err" || fail "no warning printed for the ABI-999 module"
-grep -qF "$wrong_module" "$work/wrong.err" || fail "the warning does not name the module $wrong_module"
-grep -q "plugin ABI 999" "$work/wrong.err" || fail "the warning does not mention 'plugin ABI 999'"
-grep -q "rebuild" "$work/wrong.err" || fail "the warning does not say 'rebuild'"
+expect_refused wrong "$wrong/build/plugins:$example_build" "$wrong_module" 0123456789abcdef
 if grep -q "wrong_abi_registered" "$work/wrong.out" "$work/wrong.err"; then
   fail "the loader called issmpc_register_plugins of a module with another ABI"
 fi
 grep -q "hello_plant" "$work/wrong.out" || fail "hello_plant no longer listed next to the refused module"
-grep -q "ph_reactor" "$work/wrong.out" || fail "ph_reactor no longer listed next to the refused module"
 if grep -q "wrong_abi" "$work/wrong.out"; then fail "the refused module's plugin is listed"; fi
+
+step "6. a module built against a changed public header is refused"
+# fingerprint <include dir> <version>: the fingerprint cmake/issmpcAbi.cmake computes over a copy of
+# framework/include laid out as in the source tree (<layer>/issmpc/*.h, core/issmpc/version.h.in).
+fingerprint() {
+  local script=$work/fingerprint.cmake
+  {
+    echo "cmake_minimum_required(VERSION 3.20)"
+    echo "include([[$source_dir/cmake/issmpcAbi.cmake]])"
+    echo "file(GLOB headers [[$1]]/*/issmpc/*.h)"
+    echo "issmpc_plugin_abi_fingerprint(abi [[$2]] \${headers} [[$1/core/issmpc/version.h.in]])"
+    echo "message(\"\${abi}\")"
+  } >"$script"
+  "$cmake_cmd" -P "$script" 2>&1
+}
+version=$(sed -n 's/^#define ISSMPC_VERSION_STRING "\(.*\)"$/\1/p' "$prefix/include/issmpc/version.h")
+headers=$work/changed-headers
+cp -r "$source_dir/framework/include" "$headers"
+same=$(fingerprint "$headers" "$version")
+[[ "$same" == "$abi" ]] || fail "the fingerprint recomputed from framework/include is '$same', the installed one $abi"
+# A new private member in the plant seam: the layout every plant plugin inherits changes.
+edit='s|^  std::unique_ptr<Impl> impl_;$|  std::unique_ptr<Impl> impl_;\n  double added_by_install_plugin_test_ = 0;|'
+sed -i "$edit" "$headers/data/issmpc/plant.h"
+grep -q added_by_install_plugin_test_ "$headers/data/issmpc/plant.h" || fail "could not edit the copy of plant.h"
+changed=$(fingerprint "$headers" "$version")
+[[ "$changed" =~ ^[0-9a-f]{16}$ ]] || fail "no fingerprint for the changed headers: $changed"
+[[ "$changed" != "$abi" ]] || fail "an edit of plant.h left the plugin ABI fingerprint at $abi"
+echo "fingerprint $abi; with the edited plant.h $changed"
+# The installation as a framework configured with the edited header would have made it.
+stale_prefix=$work/prefix-changed-header
+cp -a "$prefix" "$stale_prefix"
+sed -i "$edit" "$stale_prefix/include/issmpc/plant.h"
+sed -i "s|^#define ISSMPC_PLUGIN_ABI \"$abi\"$|#define ISSMPC_PLUGIN_ABI \"$changed\"|" "$stale_prefix/include/issmpc/version.h"
+grep -qF "\"$changed\"" "$stale_prefix/include/issmpc/version.h" || fail "could not set the fingerprint of the changed installation"
+stale_build=$work/hello_plant-changed-header
+run "$work/stale_configure.log" "$cmake_cmd" -S "$source_dir/docs/examples/hello_plant" -B "$stale_build" \
+  -DCMAKE_PREFIX_PATH="$stale_prefix" -DCMAKE_BUILD_TYPE="${build_type:-Release}" -DCMAKE_CXX_COMPILER="$cxx_compiler" \
+  "${extra_flags[@]}"
+run "$work/stale_build.log" "$cmake_cmd" --build "$stale_build" -j2
+stale_module=$stale_build/issmpc_plugin_plant_hello_plant.so
+[[ -f "$stale_module" ]] || fail "$stale_module was not built"
+expect_refused stale "$stale_build" "$stale_module" "$changed"
+if grep -q "hello_plant" "$work/stale.out"; then fail "the module built against the changed header was loaded"; fi
 
 echo "install_plugin_test: all checks passed"

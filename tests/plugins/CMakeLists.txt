@@ -19,3 +19,14 @@ foreach(t ${ISSMPC_TEST_PLUGIN_TARGETS})
   target_compile_options(${t} PRIVATE -Wall -Wextra)
 endforeach()
 add_custom_target(issmpc_test_plugins DEPENDS ${ISSMPC_TEST_PLUGIN_TARGETS})
+
+# Modules the loader must refuse (tests/fixtures/wrong_abi_plugin.cpp; plugin_registry_test): one of
+# another plugin ABI fingerprint, one with only the integer ABI entry of an older issmpc. Their own
+# folder, so LoadFolder(test-plugins) stays free of load errors.
+set(ISSMPC_REFUSED_PLUGIN_DIR ${PROJECT_BINARY_DIR}/test-plugins-refused)
+set(ISSMPC_REFUSED_PLUGIN_DIR ${ISSMPC_REFUSED_PLUGIN_DIR} PARENT_SCOPE)
+set(ISSMPC_PLUGIN_OUTPUT_DIR ${ISSMPC_REFUSED_PLUGIN_DIR})
+issmpc_add_plugin(plant other_fingerprint SOURCES ${PROJECT_SOURCE_DIR}/tests/fixtures/wrong_abi_plugin.cpp)
+issmpc_add_plugin(plant integer_abi SOURCES ${PROJECT_SOURCE_DIR}/tests/fixtures/wrong_abi_plugin.cpp)
+target_compile_definitions(issmpc_plugin_plant_integer_abi PRIVATE ISSMPC_FIXTURE_INTEGER_ABI)
+add_dependencies(issmpc_test_plugins issmpc_plugin_plant_other_fingerprint issmpc_plugin_plant_integer_abi)

@@ -3,7 +3,7 @@
 // finite iterate (the monitor's choice: certified first, then the lowest validation MSE), and never
 // hands out or writes NaN weights. Both trainers: rmsprop diverges on its own with a large
 // (momentum) step; the ceres trainer's line search / trust region never accepts a non-finite step, so
-// its divergence is injected (TrainingProblem::InjectNonFiniteLossFrom). At run level the model.json
+// its divergence is injected (internal::testing::InjectNonFiniteLossFrom). At run level the model.json
 // written after a divergence is finite and is the best finite iterate of training_log.csv.
 #include <gtest/gtest.h>
 
@@ -29,6 +29,7 @@
 #include "issmpc/scenario.h"
 #include "issmpc/trainer.h"
 #include "test_util.h"
+#include "training_testing.h"  // framework-internal (framework/src/model)
 
 namespace issmpc {
 namespace {
@@ -174,10 +175,10 @@ TEST_P(InjectedDivergence, StopsWithTheStatusAndKeepsTheBestFiniteIterate) {
   // A reference run without the fault: the injected run must follow it until the fault.
   const TrainingResult clean = MakeTrainer(c.trainer, c.options)->Train(problem);
   ASSERT_TRUE(clean.usable()) << clean.message;
-  ASSERT_GT(problem.loss_evaluations(), c.fail_from) << "the fault would come after the training ended";
+  ASSERT_GT(internal::testing::LossEvaluations(problem), c.fail_from) << "the fault would come after the training ended";
 
   TrainingProblem faulty(SyntheticDataset(), Options(400));
-  faulty.InjectNonFiniteLossFrom(c.fail_from);
+  internal::testing::InjectNonFiniteLossFrom(&faulty, c.fail_from);
   const TrainingResult r = MakeTrainer(c.trainer, c.options)->Train(faulty);
   ASSERT_GT(r.log.size(), 1u) << "the fault came before a second finite iterate: " << r.message;
   ExpectKeptBestFinite(faulty, r, c.where);

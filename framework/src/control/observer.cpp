@@ -60,8 +60,26 @@ const char* ToString(ObserverStatus status) {
   return "?";
 }
 
+struct Observer::Impl {
+  LstmModel model;
+  ObserverDesign design;
+  Eigen::VectorXd chi, chi_work, y_hat;  // sized in Initialize(): Update() does not allocate
+  bool initialized = false;
+  /// ŷ = C ξ̂ + b_y of the current estimate.
+  void RefreshOutput() { model.Output(chi.tail(model.nx()), y_hat); }
+};
+
+Observer::Observer() : impl_(std::make_unique<Impl>()) {}
+Observer::~Observer() = default;
+
+bool Observer::initialized() const { return impl_->initialized; }
+const Eigen::VectorXd& Observer::state() const { return impl_->chi; }
+const Eigen::VectorXd& Observer::output() const { return impl_->y_hat; }
+const LstmModel& Observer::model() const { return impl_->model; }
+const ObserverDesign& Observer::design() const { return impl_->design; }
+
 ObserverResult Observer::Initialize(const LstmModel& model, const Eigen::VectorXd& chi0) {
-  initialized_ = false;
+  impl_->initialized = false;
   const std::string bad = CheckModel(model);
   if (!bad.empty()) return Fail(ObserverStatus::kInvalidInput, "observer: " + bad);
   if (chi0.size() != model.state_dim()) {
@@ -73,12 +91,12 @@ ObserverResult Observer::Initialize(const LstmModel& model, const Eigen::VectorX
     return Fail(ObserverStatus::kInvalidInput, "observer: the initial estimate chi0 is not finite");
 
   // The model is stored before the design so that DoUpdate can rely on model() (stable storage).
-  model_ = model;
+  impl_->model = model;
   ObserverDesign design;
   ObserverResult r;
   const auto start = std::chrono::steady_clock::now();
   try {
-    r = DoInitialize(model_, &design);
+    r = DoInitialize(impl_->model, &design);
   } catch (const InputError& e) {
     r = Fail(ObserverStatus::kInvalidInput, e.what());
   } catch (const std::exception& e) {
@@ -87,65 +105,63 @@ ObserverResult Observer::Initialize(const LstmModel& model, const Eigen::VectorX
   if (!r.ok()) return r;
   design.values.emplace_back("design_time_s",
                              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-  design_ = std::move(design);
+  impl_->design = std::move(design);
   // Preallocate everything Update() touches.
-  chi_ = chi0;
-  chi_work_ = chi0;
-  y_hat_.resize(model_.ny());
-  RefreshOutput();
-  DoReset(chi_);
-  initialized_ = true;
+  impl_->chi = chi0;
+  impl_->chi_work = chi0;
+  impl_->y_hat.resize(impl_->model.ny());
+  impl_->RefreshOutput();
+  DoReset(impl_->chi);
+  impl_->initialized = true;
   return r;
 }
 
 ObserverResult Observer::Reset(const Eigen::VectorXd& chi0) {
-  if (!initialized_) return Fail(ObserverStatus::kInvalidInput, "observer: Reset() before Initialize()");
-  if (chi0.size() != model_.state_dim() || !chi0.allFinite()) {
+  if (!impl_->initialized) return Fail(ObserverStatus::kInvalidInput, "observer: Reset() before Initialize()");
+  if (chi0.size() != impl_->model.state_dim() || !chi0.allFinite()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: Reset() needs a finite estimate of " +
-                                                   std::to_string(model_.state_dim()) + " entries (2 n_x), got " +
+                                                   std::to_string(impl_->model.state_dim()) + " entries (2 n_x), got " +
                                                    std::to_string(chi0.size()) +
                                                    (chi0.allFinite() ? " entries" : " entries with NaN/Inf"));
   }
-  chi_ = chi0;
-  RefreshOutput();
-  DoReset(chi_);
+  impl_->chi = chi0;
+  impl_->RefreshOutput();
+  DoReset(impl_->chi);
   return ObserverResult{};
 }
 
 ObserverResult Observer::Update(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured) {
   // Only the failure paths build strings; the success path does not allocate.
-  if (!initialized_) {
+  if (!impl_->initialized) {
     return Fail(ObserverStatus::kInvalidInput, "observer: Update() before Initialize(): call Initialize(model, chi0)");
   }
-  if (u.size() != model_.nu()) {
+  if (u.size() != impl_->model.nu()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: the input u has " + std::to_string(u.size()) +
-                                                   " entries, the model takes n_u = " + std::to_string(model_.nu()));
+                                                   " entries, the model takes n_u = " + std::to_string(impl_->model.nu()));
   }
-  if (y_measured.size() != model_.ny()) {
+  if (y_measured.size() != impl_->model.ny()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: the measurement y has " + std::to_string(y_measured.size()) +
-                                                   " entries, the model has n_y = " + std::to_string(model_.ny()));
+                                                   " entries, the model has n_y = " + std::to_string(impl_->model.ny()));
   }
   if (!u.allFinite()) return Fail(ObserverStatus::kInvalidInput, "observer: the input u is not finite (NaN or Inf)");
   if (!y_measured.allFinite()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: the measurement y is not finite (NaN or Inf)");
   }
-  chi_work_ = chi_;  // same size: a copy, no allocation
+  impl_->chi_work = impl_->chi;  // same size: a copy, no allocation
   ObserverResult r;
   try {
-    r = DoUpdate(u, y_measured, y_hat_, &chi_work_);
+    r = DoUpdate(u, y_measured, impl_->y_hat, &impl_->chi_work);
   } catch (const std::exception& e) {
     r = Fail(ObserverStatus::kNumericalFailure, std::string("observer update threw: ") + e.what());
   }
   if (!r.ok()) return r;
-  if (chi_work_.size() != chi_.size() || !chi_work_.allFinite()) {
+  if (impl_->chi_work.size() != impl_->chi.size() || !impl_->chi_work.allFinite()) {
     return Fail(ObserverStatus::kNumericalFailure,
                 "observer: the updated estimate is not finite; the previous estimate is kept");
   }
-  chi_.swap(chi_work_);  // swaps the buffers, no allocation
-  RefreshOutput();
+  impl_->chi.swap(impl_->chi_work);  // swaps the buffers, no allocation
+  impl_->RefreshOutput();
   return r;
 }
-
-void Observer::RefreshOutput() { model_.Output(chi_.tail(model_.nx()), y_hat_); }
 
 }  // namespace issmpc

@@ -93,6 +93,43 @@ class CollectingRegistrar : public Registrar {
   }
   std::vector<std::pair<PluginDescriptor, PluginFactory>> items;
 };
+
+using RegisterFn = void (*)(Registrar&);
+
+/// The module's registration function if its entry points match this framework, else null with the
+/// reason in *why. Nothing of the module is called but the two functions that return its fingerprint
+/// and framework version (both plain string literals, see ISSMPC_PLUGIN_ENTRY).
+RegisterFn CheckedEntry(void* handle, const std::string& path, std::string* why) {
+  using TextFn = const char* (*)();
+  using IntFn = int (*)();
+  auto fingerprint = reinterpret_cast<TextFn>(::dlsym(handle, "issmpc_plugin_abi_fingerprint"));
+  auto version = reinterpret_cast<TextFn>(::dlsym(handle, "issmpc_plugin_framework_version"));
+  auto reg = reinterpret_cast<RegisterFn>(::dlsym(handle, "issmpc_register_plugins"));
+  const std::string self = std::string("this is issmpc ") + ISSMPC_VERSION_STRING + " with plugin ABI fingerprint " +
+                           ISSMPC_PLUGIN_ABI + ": rebuild the module against this framework";
+  const char* built_for = version ? version() : nullptr;
+  const std::string module_version = built_for ? built_for : "?";
+  if (!fingerprint && reg) {
+    // Modules of issmpc versions before the fingerprint carried a hand-kept integer.
+    auto integer_abi = reinterpret_cast<IntFn>(::dlsym(handle, "issmpc_plugin_abi_version"));
+    *why = "plugin module " + path + " was built against issmpc " + module_version + " with the old integer plugin ABI" +
+           (integer_abi ? " " + std::to_string(integer_abi()) : std::string()) + " and no ABI fingerprint, but " + self;
+    return nullptr;
+  }
+  if (!fingerprint || !reg) {
+    *why = "plugin module " + path +
+           " has no issmpc entry point (issmpc_plugin_abi_fingerprint/issmpc_register_plugins); "
+           "write one with ISSMPC_PLUGIN_ENTRY from issmpc/plugin.h";
+    return nullptr;
+  }
+  const char* module_abi = fingerprint();
+  if (module_abi == nullptr || std::string(module_abi) != ISSMPC_PLUGIN_ABI) {
+    *why = "plugin module " + path + " was built against issmpc " + module_version + " with plugin ABI fingerprint " +
+           (module_abi ? module_abi : "(null)") + " (other public headers), but " + self;
+    return nullptr;
+  }
+  return reg;
+}
 }  // namespace
 
 bool PluginRegistry::LoadModule(const std::string& path) {
@@ -102,25 +139,10 @@ bool PluginRegistry::LoadModule(const std::string& path) {
     load_errors_.push_back("plugin module " + path + " cannot be loaded: " + (err ? err : "unknown error"));
     return false;
   }
-  using AbiFn = int (*)();
-  using VersionFn = const char* (*)();
-  using RegisterFn = void (*)(Registrar&);
-  auto abi = reinterpret_cast<AbiFn>(::dlsym(handle, "issmpc_plugin_abi_version"));
-  auto reg = reinterpret_cast<RegisterFn>(::dlsym(handle, "issmpc_register_plugins"));
-  auto ver = reinterpret_cast<VersionFn>(::dlsym(handle, "issmpc_plugin_framework_version"));
-  if (!abi || !reg) {
-    load_errors_.push_back("plugin module " + path +
-                           " has no issmpc entry point (issmpc_plugin_abi_version/issmpc_register_plugins); "
-                           "write one with ISSMPC_PLUGIN_ENTRY from issmpc/plugin.h");
-    ::dlclose(handle);
-    return false;
-  }
-  const int module_abi = abi();
-  if (module_abi != ISSMPC_PLUGIN_ABI_VERSION) {
-    load_errors_.push_back("plugin module " + path + " was built against issmpc " + (ver ? ver() : "?") +
-                           " (plugin ABI " + std::to_string(module_abi) + "), but this is issmpc " +
-                           ISSMPC_VERSION_STRING + " (plugin ABI " + std::to_string(ISSMPC_PLUGIN_ABI_VERSION) +
-                           "): rebuild the plugin against this version");
+  std::string why;
+  const RegisterFn reg = CheckedEntry(handle, path, &why);
+  if (!reg) {
+    load_errors_.push_back(why);
     ::dlclose(handle);
     return false;
   }

@@ -20,7 +20,19 @@ const char* ToString(PlantStatus status) {
   return "?";
 }
 
-Plant::Plant(PlantInfo info) : info_(std::move(info)) {}
+struct Plant::Impl {
+  PlantInfo info;
+  Eigen::VectorXd state;
+  Eigen::VectorXd scratch;  // work copy of the state for Advance(), sized in Reset(): no per-call allocation
+  double time_s = 0.0;
+};
+
+Plant::Plant(PlantInfo info) : impl_(std::make_unique<Impl>()) { impl_->info = std::move(info); }
+Plant::~Plant() = default;
+
+const PlantInfo& Plant::info() const { return impl_->info; }
+const Eigen::VectorXd& Plant::state() const { return impl_->state; }
+double Plant::time_s() const { return impl_->time_s; }
 
 namespace {
 std::string Describe(const std::vector<std::string>& names, const std::vector<std::string>& units,
@@ -44,9 +56,9 @@ PlantResult Fail(PlantStatus s, std::string msg, double t) {
 }  // namespace
 
 std::string Plant::DescribeInput(const Eigen::VectorXd& u) const {
-  return Describe(info_.input_names, info_.input_units, u);
+  return Describe(impl_->info.input_names, impl_->info.input_units, u);
 }
-std::string Plant::DescribeState(const Eigen::VectorXd& x) const { return Describe(info_.state_names, {}, x); }
+std::string Plant::DescribeState(const Eigen::VectorXd& x) const { return Describe(impl_->info.state_names, {}, x); }
 
 PlantResult Plant::SteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const {
   if (u.size() != num_inputs()) {
@@ -77,9 +89,9 @@ PlantResult Plant::Reset(const Eigen::VectorXd& state, double time_s) {
                     DescribeState(state),
                 time_s);
   }
-  state_ = state;
-  scratch_ = state;
-  time_s_ = time_s;
+  impl_->state = state;
+  impl_->scratch = state;
+  impl_->time_s = time_s;
   DoReset();
   PlantResult r;
   r.time_s = time_s;
@@ -87,24 +99,26 @@ PlantResult Plant::Reset(const Eigen::VectorXd& state, double time_s) {
 }
 
 PlantResult Plant::Advance(const Eigen::VectorXd& u, double duration_s) {
-  if (!has_state()) return Fail(PlantStatus::kInvalidInput, "Advance() before Reset(): the plant has no state", time_s_);
+  Eigen::VectorXd& state = impl_->state;
+  double& now_s = impl_->time_s;
+  if (!has_state()) return Fail(PlantStatus::kInvalidInput, "Advance() before Reset(): the plant has no state", now_s);
   if (u.size() != num_inputs()) {
     return Fail(PlantStatus::kInvalidInput,
                 "input has " + std::to_string(u.size()) + " entries, the plant takes " + std::to_string(num_inputs()),
-                time_s_);
+                now_s);
   }
   if (!u.allFinite()) {
     return Fail(PlantStatus::kInvalidInput,
-                "non-finite input at t = " + std::to_string(time_s_) + " s: " + DescribeInput(u) + " (state " +
-                    DescribeState(state_) + ")",
-                time_s_);
+                "non-finite input at t = " + std::to_string(now_s) + " s: " + DescribeInput(u) + " (state " +
+                    DescribeState(state) + ")",
+                now_s);
   }
   if (!(duration_s > 0.0) || !std::isfinite(duration_s)) {
-    return Fail(PlantStatus::kInvalidInput, "duration must be > 0 s, got " + std::to_string(duration_s), time_s_);
+    return Fail(PlantStatus::kInvalidInput, "duration must be > 0 s, got " + std::to_string(duration_s), now_s);
   }
-  const double t0 = time_s_;
-  Eigen::VectorXd& x = scratch_;
-  x = state_;
+  const double t0 = now_s;
+  Eigen::VectorXd& x = impl_->scratch;
+  x = state;
   PlantResult r;
   try {
     r = DoAdvance(u, t0, t0 + duration_s, &x);
@@ -116,24 +130,24 @@ PlantResult Plant::Advance(const Eigen::VectorXd& u, double duration_s) {
     std::snprintf(when, sizeof(when), "%.9g", t0);
     r = Fail(PlantStatus::kIntegratorFailure,
              std::string("the plant threw while integrating from t = ") + when + " s: " + e.what(), t0);
-    x = state_;  // the last good state
+    x = state;  // the last good state
   }
   if (r.ok() && !x.allFinite()) {
     r = Fail(PlantStatus::kIntegratorFailure,
              "integration produced a non-finite state at t = " + std::to_string(t0 + duration_s) + " s", t0 + duration_s);
   }
   if (r.ok()) {
-    state_ = x;
-    time_s_ = t0 + duration_s;
-    r.time_s = time_s_;
+    state = x;
+    now_s = t0 + duration_s;
+    r.time_s = now_s;
   } else if (x.allFinite() && x.size() == num_states()) {
-    state_ = x;  // last good state
-    time_s_ = r.time_s;
+    state = x;  // last good state
+    now_s = r.time_s;
   }
   return r;
 }
 
-Eigen::VectorXd Plant::Output() const { return OutputAt(state_); }
+Eigen::VectorXd Plant::Output() const { return OutputAt(impl_->state); }
 
 Eigen::VectorXd Plant::OutputAt(const Eigen::VectorXd& state) const {
   Eigen::VectorXd y(num_outputs());

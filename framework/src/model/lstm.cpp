@@ -4,6 +4,7 @@
 
 #include "issmpc/error.h"
 #include "issmpc/rng.h"
+#include "lstm_sequence.h"
 
 namespace issmpc {
 namespace {

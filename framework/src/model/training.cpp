@@ -4,11 +4,15 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <sstream>
+#include <stdexcept>
 
 #include "issmpc/error.h"
 #include "issmpc/parallel.h"
 #include "issmpc/trainer.h"
+#include "lstm_sequence.h"
+#include "training_testing.h"
 
 namespace issmpc {
 
@@ -50,35 +54,48 @@ double FitPercent(const Eigen::MatrixXd& ym, const Eigen::MatrixXd& y) {
 }
 
 struct TrainingProblem::Impl {
+  TrainingOptions options;
+  int nu = 0, ny = 0;
+  std::vector<Eigen::MatrixXd> u_train, y_train, u_val, y_val;  // normalised
   // One evaluator per experiment (scratch storage), so experiments run in parallel without sharing
   // and the sum over experiments is done in a fixed order: the result does not depend on the thread
   // count. Not for concurrent calls on one TrainingProblem.
   mutable std::vector<LstmSequenceEvaluator> train_eval, val_eval;
   mutable std::vector<Eigen::VectorXd> grads;
   mutable std::vector<double> values;
-  // Fault injection (InjectNonFiniteLossFrom): evaluations counted, NaN from fail_from on (0: never).
+  // Fault injection (internal::testing::InjectNonFiniteLossFrom): evaluations counted, NaN from
+  // fail_from on (0: never).
   mutable std::atomic<long long> evaluations{0};
   long long fail_from = 0;
+
+  /// True when this evaluation must be NaN (counts it).
+  bool NextEvaluationFails() const {
+    const long long n = ++evaluations;
+    return fail_from > 0 && n >= fail_from;
+  }
+  /// Mean training MSE and, if given, its gradient (overwritten).
+  double TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const;
 };
 
-void TrainingProblem::InjectNonFiniteLossFrom(long long evaluation) {
-  if (evaluation < 0) throw InputError("InjectNonFiniteLossFrom: the evaluation number must be >= 0 (0 = never)");
-  impl_->fail_from = evaluation;
+namespace internal {
+void TrainingProblemAccess::InjectNonFiniteLossFrom(TrainingProblem* problem, long long evaluation) {
+  if (evaluation < 0) throw std::invalid_argument("InjectNonFiniteLossFrom: the evaluation number must be >= 0 (0 = never)");
+  problem->impl_->fail_from = evaluation;
 }
-long long TrainingProblem::loss_evaluations() const { return impl_->evaluations.load(); }
-bool TrainingProblem::NextEvaluationFails() const {
-  const long long n = ++impl_->evaluations;
-  return impl_->fail_from > 0 && n >= impl_->fail_from;
+long long TrainingProblemAccess::LossEvaluations(const TrainingProblem& problem) {
+  return problem.impl_->evaluations.load();
 }
+}  // namespace internal
 
 TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& options)
-    : impl_(std::make_unique<Impl>()), options_(options) {
+    : impl_(std::make_unique<Impl>()) {
+  impl_->options = options;
   const std::string err = options.Validate();
   if (!err.empty()) throw InputError("training options: " + err);
   if (!ds.normalization.valid()) throw InputError("training: the data set has no valid normalisation");
   if (ds.train.empty() || ds.validation.empty()) throw InputError("training needs training and validation experiments");
-  nu_ = ds.num_inputs();
-  ny_ = ds.num_outputs();
+  impl_->nu = ds.num_inputs();
+  impl_->ny = ds.num_outputs();
   auto add = [&](const std::vector<Experiment>& exps, const char* split, std::vector<Eigen::MatrixXd>* u,
                  std::vector<Eigen::MatrixXd>* y) {
     for (std::size_t e = 0; e < exps.size(); ++e) {
@@ -91,18 +108,24 @@ TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& optio
       y->push_back(ds.normalization.NormalizeY(exps[e].y));
     }
   };
-  add(ds.train, "training", &u_train_, &y_train_);
-  add(ds.validation, "validation", &u_val_, &y_val_);
-  impl_->train_eval.resize(u_train_.size());
-  impl_->val_eval.resize(u_val_.size());
-  impl_->grads.resize(u_train_.size());
-  impl_->values.resize(std::max(u_train_.size(), u_val_.size()));
+  add(ds.train, "training", &impl_->u_train, &impl_->y_train);
+  add(ds.validation, "validation", &impl_->u_val, &impl_->y_val);
+  impl_->train_eval.resize(impl_->u_train.size());
+  impl_->val_eval.resize(impl_->u_val.size());
+  impl_->grads.resize(impl_->u_train.size());
+  impl_->values.resize(std::max(impl_->u_train.size(), impl_->u_val.size()));
 }
 
 TrainingProblem::~TrainingProblem() = default;
 
+const TrainingOptions& TrainingProblem::options() const { return impl_->options; }
+int TrainingProblem::nu() const { return impl_->nu; }
+int TrainingProblem::ny() const { return impl_->ny; }
+int TrainingProblem::num_train() const { return static_cast<int>(impl_->u_train.size()); }
+int TrainingProblem::num_validation() const { return static_cast<int>(impl_->u_val.size()); }
+
 int TrainingProblem::num_residuals(int e) const {
-  return (static_cast<int>(u_train_[e].rows()) - options_.washout_steps) * ny_;
+  return (static_cast<int>(impl_->u_train[e].rows()) - impl_->options.washout_steps) * impl_->ny;
 }
 int TrainingProblem::total_residuals() const {
   int n = 0;
@@ -114,7 +137,7 @@ double TrainingProblem::Penalty(const LstmModel& model, Eigen::VectorXd* gradien
                                 double* r2_out) const {
   double r[2];
   Eigen::VectorXd g[2];
-  DeltaIssResidualGradients(model, options_.u_max, &r[0], &r[1], gradient ? &g[0] : nullptr,
+  DeltaIssResidualGradients(model, impl_->options.u_max, &r[0], &r[1], gradient ? &g[0] : nullptr,
                             gradient ? &g[1] : nullptr);
   if (r1_out) *r1_out = r[0];
   if (r2_out) *r2_out = r[1];
@@ -123,8 +146,8 @@ double TrainingProblem::Penalty(const LstmModel& model, Eigen::VectorXd* gradien
   double p = 0;
   if (gradient) gradient->setZero(model.num_params());
   for (int j = 0; j < 2; ++j) {
-    const double s = r[j] + options_.clearance;
-    const double slope = s > 0 ? options_.rho_plus : -options_.rho_minus;
+    const double s = r[j] + impl_->options.clearance;
+    const double slope = s > 0 ? impl_->options.rho_plus : -impl_->options.rho_minus;
     p += slope * s;
     if (gradient) *gradient += slope * g[j];
   }
@@ -136,22 +159,22 @@ double TrainingProblem::SmoothedPenalty(const LstmModel& model, double smoothing
   if (smoothing == 0) return Penalty(model, gradient, r1_out, r2_out);
   double r[2];
   Eigen::VectorXd g[2];
-  SmoothDeltaIssResidualGradients(model, options_.u_max, smoothing, &r[0], &r[1], gradient ? &g[0] : nullptr,
+  SmoothDeltaIssResidualGradients(model, impl_->options.u_max, smoothing, &r[0], &r[1], gradient ? &g[0] : nullptr,
                                   gradient ? &g[1] : nullptr);
   if (r1_out) *r1_out = r[0];
   if (r2_out) *r2_out = r[1];
   // ERRATA.md item 9 written as (ρ⁺ + ρ⁻)·max(s, 0) − ρ⁻·s, s = r + ε, with max(s, 0) replaced by its
   // smooth upper bound δ·softplus(s/δ) = δ·(max(s/δ, 0) + log(1 + exp(−|s|/δ))). Its minimum moves
   // from s = 0 to s = δ·log(ρ⁻/ρ⁺) < 0 (deeper inside the certified region).
-  const double wsum = options_.rho_plus + options_.rho_minus;
+  const double wsum = impl_->options.rho_plus + impl_->options.rho_minus;
   double p = 0;
   if (gradient) gradient->setZero(model.num_params());
   for (int j = 0; j < 2; ++j) {
-    const double s = r[j] + options_.clearance, x = s / smoothing;
+    const double s = r[j] + impl_->options.clearance, x = s / smoothing;
     const double softplus = std::max(x, 0.0) + std::log1p(std::exp(-std::abs(x)));
     const double logistic = x >= 0 ? 1.0 / (1.0 + std::exp(-x)) : std::exp(x) / (1.0 + std::exp(x));
-    p += wsum * smoothing * softplus - options_.rho_minus * s;
-    if (gradient) *gradient += (wsum * logistic - options_.rho_minus) * g[j];
+    p += wsum * smoothing * softplus - impl_->options.rho_minus * s;
+    if (gradient) *gradient += (wsum * logistic - impl_->options.rho_minus) * g[j];
   }
   return p;
 }
@@ -163,7 +186,7 @@ double TrainingProblem::SmoothedLoss(const LstmModel& model, double smoothing, E
                      std::to_string(smoothing));
   }
   if (smoothing == 0) return Loss(model, gradient, parts);
-  const double mse = TrainMse(model, gradient);
+  const double mse = impl_->TrainMse(model, gradient);
   Eigen::VectorXd pg;
   const double pen = SmoothedPenalty(model, smoothing, gradient ? &pg : nullptr, nullptr, nullptr);
   if (gradient) *gradient += pg;
@@ -175,35 +198,35 @@ double TrainingProblem::SmoothedLoss(const LstmModel& model, double smoothing, E
   return mse + pen;
 }
 
-double TrainingProblem::TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const {
-  const int E = num_train();
+double TrainingProblem::Impl::TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const {
+  const int E = static_cast<int>(u_train.size());
   const int P = model.num_params();
   if (NextEvaluationFails()) {
     if (gradient) gradient->setConstant(P, NAN);
     return NAN;
   }
   const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
-  ParallelFor(E, options_.jobs, [&](int e) {
+  ParallelFor(E, options.jobs, [&](int e) {
     Eigen::VectorXd* g = nullptr;
     if (gradient) {
-      impl_->grads[e].setZero(P);
-      g = &impl_->grads[e];
+      grads[e].setZero(P);
+      g = &grads[e];
     }
-    impl_->values[e] = impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, g);
+    values[e] = train_eval[e].Mse(model, u_train[e], y_train[e], options.washout_steps, x0, x0, g);
   });
   double mse = 0;
-  for (int e = 0; e < E; ++e) mse += impl_->values[e];
+  for (int e = 0; e < E; ++e) mse += values[e];
   mse /= E;
   if (gradient) {
     gradient->setZero(P);
-    for (int e = 0; e < E; ++e) *gradient += impl_->grads[e];
+    for (int e = 0; e < E; ++e) *gradient += grads[e];
     *gradient /= E;
   }
   return mse;
 }
 
 double TrainingProblem::Loss(const LstmModel& model, Eigen::VectorXd* gradient, LossParts* parts) const {
-  const double mse = TrainMse(model, gradient);  // gradient (if any) now holds ∂MSE/∂θ
+  const double mse = impl_->TrainMse(model, gradient);  // gradient (if any) now holds ∂MSE/∂θ
   Eigen::VectorXd pg;
   double r1 = 0, r2 = 0;
   const double pen = Penalty(model, gradient ? &pg : nullptr, &r1, &r2);
@@ -219,8 +242,8 @@ double TrainingProblem::ExperimentLoss(const LstmModel& model, int e, Eigen::Vec
   double r1 = 0, r2 = 0;
   const double pen = Penalty(model, gradient ? &pg : nullptr, &r1, &r2);
   if (gradient) gradient->setZero(model.num_params());
-  double mse = impl_->train_eval[e].Mse(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, gradient);
-  if (NextEvaluationFails()) {
+  double mse = impl_->train_eval[e].Mse(model, impl_->u_train[e], impl_->y_train[e], impl_->options.washout_steps, x0, x0, gradient);
+  if (impl_->NextEvaluationFails()) {
     mse = NAN;
     if (gradient) gradient->setConstant(NAN);
   }
@@ -231,15 +254,15 @@ double TrainingProblem::ExperimentLoss(const LstmModel& model, int e, Eigen::Vec
 
 void TrainingProblem::ExperimentResiduals(const LstmModel& model, int e, double* residuals, double* jacobian) const {
   const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
-  impl_->train_eval[e].Residuals(model, u_train_[e], y_train_[e], options_.washout_steps, x0, x0, residuals, jacobian);
-  if (NextEvaluationFails()) residuals[0] = NAN;
+  impl_->train_eval[e].Residuals(model, impl_->u_train[e], impl_->y_train[e], impl_->options.washout_steps, x0, x0, residuals, jacobian);
+  if (impl_->NextEvaluationFails()) residuals[0] = NAN;
 }
 
 double TrainingProblem::ValidationMse(const LstmModel& model) const {
   const int E = num_validation();
   const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
-  ParallelFor(E, options_.jobs, [&](int e) {
-    impl_->values[e] = impl_->val_eval[e].Mse(model, u_val_[e], y_val_[e], options_.washout_steps, x0, x0, nullptr);
+  ParallelFor(E, impl_->options.jobs, [&](int e) {
+    impl_->values[e] = impl_->val_eval[e].Mse(model, impl_->u_val[e], impl_->y_val[e], impl_->options.washout_steps, x0, x0, nullptr);
   });
   double s = 0;
   for (int e = 0; e < E; ++e) s += impl_->values[e];
@@ -249,11 +272,11 @@ double TrainingProblem::ValidationMse(const LstmModel& model) const {
 double TrainingProblem::ValidationFit(const LstmModel& model) const {
   const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
   double s = 0;
-  const int w = options_.washout_steps;
+  const int w = impl_->options.washout_steps;
   for (int e = 0; e < num_validation(); ++e) {
-    const Eigen::MatrixXd y = model.Simulate(u_val_[e], x0, x0);
+    const Eigen::MatrixXd y = model.Simulate(impl_->u_val[e], x0, x0);
     const int T = static_cast<int>(y.rows());
-    s += FitPercent(y_val_[e].bottomRows(T - w), y.bottomRows(T - w));
+    s += FitPercent(impl_->y_val[e].bottomRows(T - w), y.bottomRows(T - w));
   }
   return s / num_validation();
 }
@@ -261,10 +284,10 @@ double TrainingProblem::ValidationFit(const LstmModel& model) const {
 LstmModel TrainingProblem::InitialModel(std::uint64_t seed) const {
   // Random weights, then shrink until the network is δISS with the clearance: training starts
   // inside the certified region and the penalty keeps it there.
-  LstmModel m = LstmModel::Random(options_.nx, nu_, ny_, seed, 0.5);
+  LstmModel m = LstmModel::Random(impl_->options.nx, impl_->nu, impl_->ny, seed, 0.5);
   for (int k = 0; k < 60; ++k) {
-    const LstmCertificate c = Certify(m, options_.u_max);
-    if (c.r1 < -options_.clearance && c.r2 < -options_.clearance) break;
+    const LstmCertificate c = Certify(m, impl_->options.u_max);
+    if (c.r1 < -impl_->options.clearance && c.r2 < -impl_->options.clearance) break;
     m.W *= 0.85;
     m.U *= 0.85;
     m.b *= 0.85;
@@ -274,11 +297,30 @@ LstmModel TrainingProblem::InitialModel(std::uint64_t seed) const {
 
 // ---- monitor ----------------------------------------------------------------------------------------
 
+struct TrainingMonitor::Impl {
+  Impl(const TrainingProblem& p, const TrainingOptions& o, TrainingResult* r)
+      : problem(p), options(o), result(r), start(std::chrono::steady_clock::now()) {}
+  const TrainingProblem& problem;
+  const TrainingOptions& options;
+  TrainingResult* result;
+  std::chrono::steady_clock::time_point start;
+  int since_improvement = 0;
+  double restart_best = std::numeric_limits<double>::infinity();
+  bool has_best = false;
+};
+
 TrainingMonitor::TrainingMonitor(const TrainingProblem& problem, const TrainingOptions& options, TrainingResult* result)
-    : problem_(problem), options_(options), result_(result), start_(std::chrono::steady_clock::now()) {}
+    : impl_(std::make_unique<Impl>(problem, options, result)) {}
+TrainingMonitor::~TrainingMonitor() = default;
 
 double TrainingMonitor::elapsed_s() const {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - impl_->start).count();
+}
+bool TrainingMonitor::out_of_time() const { return elapsed_s() >= impl_->options.max_wall_time_s; }
+int TrainingMonitor::iterations_since_improvement() const { return impl_->since_improvement; }
+void TrainingMonitor::StartRestart() {
+  impl_->since_improvement = 0;
+  impl_->restart_best = std::numeric_limits<double>::infinity();
 }
 
 bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model, double loss,
@@ -293,31 +335,31 @@ bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model,
   it.wall_time_s = elapsed_s();
   const bool finite = std::isfinite(loss) && model.AllFinite();
   if (finite) {
-    it.validation_mse = problem_.ValidationMse(model);
-    it.validation_fit_percent = problem_.ValidationFit(model);
+    it.validation_mse = impl_->problem.ValidationMse(model);
+    it.validation_fit_percent = impl_->problem.ValidationFit(model);
   } else {
     it.validation_mse = it.validation_fit_percent = NAN;
   }
-  result_->log.push_back(it);
-  ++result_->iterations;
+  impl_->result->log.push_back(it);
+  ++impl_->result->iterations;
   if (!finite) return false;
   // Selection on the validation split: a δISS-certified model always beats an uncertified one;
   // among equals, the lower validation MSE wins.
   const bool certified = parts.r1 < 0 && parts.r2 < 0;
   const double key = it.validation_mse + (certified ? 0.0 : 1e6);
-  if (!has_best_ || key < result_->best_validation_mse) {
-    result_->best_validation_mse = key;
-    result_->model = model;
-    result_->best_restart = restart;
-    has_best_ = true;
+  if (!impl_->has_best || key < impl_->result->best_validation_mse) {
+    impl_->result->best_validation_mse = key;
+    impl_->result->model = model;
+    impl_->result->best_restart = restart;
+    impl_->has_best = true;
   }
-  if (it.validation_mse < restart_best_ - 1e-12) {
-    restart_best_ = it.validation_mse;
-    since_improvement_ = 0;
+  if (it.validation_mse < impl_->restart_best - 1e-12) {
+    impl_->restart_best = it.validation_mse;
+    impl_->since_improvement = 0;
   } else {
-    ++since_improvement_;
+    ++impl_->since_improvement;
   }
-  if (options_.progress && ::isatty(2)) {
+  if (impl_->options.progress && ::isatty(2)) {
     std::fprintf(stderr,
                  "\r[train] restart %d  it %4d  loss %.3e  mse %.3e  r1 %+.3f  r2 %+.3f  val FIT %.2f %%  %.0f s ",
                  restart, iteration, loss, parts.mse, parts.r1, parts.r2, it.validation_fit_percent, it.wall_time_s);

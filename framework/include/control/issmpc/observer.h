@@ -7,6 +7,7 @@
 // to χ̂(k+1). ŷ(k) = C ξ̂(k) + b_y is the output estimate at sample k, before the update.
 //
 // Shaped as STYLE.md asks: public non-virtual entry points validate and then call private Do…().
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -44,6 +45,11 @@ class Observer : public PluginObject {
  public:
   static constexpr PluginCategory kCategory = PluginCategory::kObserver;
 
+  Observer();
+  ~Observer() override;
+  Observer(const Observer&) = delete;
+  Observer& operator=(const Observer&) = delete;
+
   /// Designs the observer for `model` (e.g. tunes its gains) and sets the estimate to `chi0`
   /// (size 2 n_x, finite). On failure the observer stays uninitialised.
   ObserverResult Initialize(const LstmModel& model, const Eigen::VectorXd& chi0);
@@ -53,13 +59,13 @@ class Observer : public PluginObject {
   /// sizes n_u and n_y, finite). Does not allocate. On failure the estimate is left unchanged.
   ObserverResult Update(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured);
 
-  bool initialized() const { return initialized_; }
+  bool initialized() const;
   /// χ̂(k) = [x̂; ξ̂].
-  const Eigen::VectorXd& state() const { return chi_; }
+  const Eigen::VectorXd& state() const;
   /// ŷ(k) = C ξ̂(k) + b_y.
-  const Eigen::VectorXd& output() const { return y_hat_; }
-  const LstmModel& model() const { return model_; }
-  const ObserverDesign& design() const { return design_; }
+  const Eigen::VectorXd& output() const;
+  const LstmModel& model() const;
+  const ObserverDesign& design() const;
 
  private:
   /// Designs for `model` (already checked: finite weights, n_x ≥ 1). Fills *design.
@@ -70,12 +76,10 @@ class Observer : public PluginObject {
   virtual ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured,
                                   const Eigen::VectorXd& y_hat, Eigen::VectorXd* chi) = 0;
 
-  void RefreshOutput();
-
-  LstmModel model_;
-  ObserverDesign design_;
-  Eigen::VectorXd chi_, chi_work_, y_hat_;
-  bool initialized_ = false;
+  // The model, the design, the estimate and the work buffer Update() writes into live in
+  // observer.cpp: a plugin sees only this pointer.
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace issmpc

@@ -1,8 +1,9 @@
 #pragma once
-// The plugin seam. A plugin module is a shared library that exports two C symbols, written for it by
-// ISSMPC_PLUGIN_ENTRY: issmpc_plugin_abi_version() and issmpc_register_plugins(Registrar&). The
-// loader checks the ABI version before it calls anything else, so a module built against another
-// framework version is refused with a message instead of crashing.
+// The plugin seam. A plugin module is a shared library that exports three C symbols, written for it by
+// ISSMPC_PLUGIN_ENTRY: issmpc_plugin_abi_fingerprint(), issmpc_plugin_framework_version() and
+// issmpc_register_plugins(Registrar&). The loader compares the module's ABI fingerprint (a hash of
+// the public headers it was compiled against, issmpc/version.h) with its own before it calls anything
+// else, so a module built against other headers is refused with a message instead of crashing.
 #include <functional>
 #include <memory>
 #include <string>
@@ -69,7 +70,7 @@ class PluginRegistry {
   /// Loads every module issmpc_plugin_*.so in `folder` (a missing folder is not an error).
   void LoadFolder(const std::string& folder);
   /// Loads one module; returns false and records the reason in load_errors() when it is refused
-  /// (not loadable, no entry point, other ABI version, duplicate plugin name).
+  /// (not loadable, no entry point, another ABI fingerprint, duplicate plugin name).
   bool LoadModule(const std::string& path);
 
   /// Registers a factory directly (used by tests and by statically linked plugins).
@@ -108,7 +109,7 @@ class PluginRegistry {
 
 /// Writes a module's entry points. Use once per module:
 ///   ISSMPC_PLUGIN_ENTRY(registrar) { registrar.Add<issmpc::Plant, MyPlant>({...}); }
-#define ISSMPC_PLUGIN_ENTRY(registrar)                                                         \
-  ISSMPC_PLUGIN_EXPORT int issmpc_plugin_abi_version() { return ISSMPC_PLUGIN_ABI_VERSION; }   \
+#define ISSMPC_PLUGIN_ENTRY(registrar)                                                                \
+  ISSMPC_PLUGIN_EXPORT const char* issmpc_plugin_abi_fingerprint() { return ISSMPC_PLUGIN_ABI; }      \
   ISSMPC_PLUGIN_EXPORT const char* issmpc_plugin_framework_version() { return ISSMPC_VERSION_STRING; } \
   ISSMPC_PLUGIN_EXPORT void issmpc_register_plugins(::issmpc::Registrar& registrar)  // NOLINT(bugprone-macro-parentheses): a parameter name, not an expression

@@ -1,6 +1,7 @@
 #pragma once
 // The `plant` plugin category: a continuous-time process sampled with zero-order hold.
 // Shaped like Drake's solvers: public non-virtual entry points validate and then call private Do…().
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -42,10 +43,14 @@ class Plant : public PluginObject {
  public:
   static constexpr PluginCategory kCategory = PluginCategory::kPlant;
 
-  const PlantInfo& info() const { return info_; }
-  int num_inputs() const { return static_cast<int>(info_.input_names.size()); }
-  int num_outputs() const { return static_cast<int>(info_.output_names.size()); }
-  int num_states() const { return static_cast<int>(info_.state_names.size()); }
+  ~Plant() override;
+  Plant(const Plant&) = delete;
+  Plant& operator=(const Plant&) = delete;
+
+  const PlantInfo& info() const;
+  int num_inputs() const { return static_cast<int>(info().input_names.size()); }
+  int num_outputs() const { return static_cast<int>(info().output_names.size()); }
+  int num_states() const { return static_cast<int>(info().state_names.size()); }
 
   /// Steady state reached under the constant input `u` (size num_inputs()).
   PlantResult SteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state) const;
@@ -61,9 +66,9 @@ class Plant : public PluginObject {
   /// Noise-free output at a given state.
   Eigen::VectorXd OutputAt(const Eigen::VectorXd& state) const;
 
-  const Eigen::VectorXd& state() const { return state_; }
-  double time_s() const { return time_s_; }
-  bool has_state() const { return state_.size() == num_states() && num_states() > 0; }
+  const Eigen::VectorXd& state() const;
+  double time_s() const;
+  bool has_state() const { return state().size() == num_states() && num_states() > 0; }
 
   /// "q3 = 15.6 mL/s" style text of a vector of inputs / states, for messages.
   std::string DescribeInput(const Eigen::VectorXd& u) const;
@@ -81,10 +86,10 @@ class Plant : public PluginObject {
   /// Called after Reset() so an integrator can drop its history.
   virtual void DoReset() {}
 
-  PlantInfo info_;
-  Eigen::VectorXd state_;
-  Eigen::VectorXd scratch_;  // work copy of the state for Advance(), sized in Reset(): no per-call allocation
-  double time_s_ = 0.0;
+  // The info, the state, the clock and the work copy Advance() integrates on live in plant.cpp: a
+  // plugin sees only this pointer, so the seam's storage can change without changing this header.
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace issmpc

@@ -20,6 +20,9 @@
 #include "issmpc/plugin.h"
 
 namespace issmpc {
+namespace internal {
+struct TrainingProblemAccess;
+}  // namespace internal
 
 /// Settings common to every trainer (scenario section `identification`).
 struct TrainingOptions {
@@ -47,13 +50,15 @@ class TrainingProblem {
   /// an experiment is not longer than the washout.
   TrainingProblem(const Dataset& dataset, const TrainingOptions& options);
   ~TrainingProblem();
+  TrainingProblem(const TrainingProblem&) = delete;
+  TrainingProblem& operator=(const TrainingProblem&) = delete;
 
-  const TrainingOptions& options() const { return options_; }
-  int nx() const { return options_.nx; }
-  int nu() const { return nu_; }
-  int ny() const { return ny_; }
-  int num_train() const { return static_cast<int>(u_train_.size()); }
-  int num_validation() const { return static_cast<int>(u_val_.size()); }
+  const TrainingOptions& options() const;
+  int nx() const { return options().nx; }
+  int nu() const;
+  int ny() const;
+  int num_train() const;
+  int num_validation() const;
   /// Number of residuals of training experiment e: (T_e − washout)·n_y.
   int num_residuals(int e) const;
   int total_residuals() const;
@@ -91,24 +96,13 @@ class TrainingProblem {
   /// A random initial network (seeded) scaled so that it starts δISS-certified with clearance.
   LstmModel InitialModel(std::uint64_t seed) const;
 
-  /// Fault injection for robustness tests (tests/robustness/divergence_test.cpp): from the
-  /// `evaluation`-th evaluation of the training loss on (1-based; a call of Loss, SmoothedLoss,
-  /// ExperimentLoss or ExperimentResiduals counts as one), every training loss, gradient and residual
-  /// is NaN, as if the iterates had diverged. 0 (the default) = never. The validation split is untouched.
-  void InjectNonFiniteLossFrom(long long evaluation);
-  /// Training-loss evaluations so far (the counter of InjectNonFiniteLossFrom).
-  long long loss_evaluations() const;
-
  private:
-  /// True when this evaluation must be NaN (counts it).
-  bool NextEvaluationFails() const;
-  /// Mean training MSE and, if given, its gradient (overwritten).
-  double TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const;
+  // The normalised experiments, the per-experiment evaluators and the fault-injection counter of the
+  // robustness tests live in training.cpp; the tests reach the counter through a framework-internal
+  // header that is not installed.
+  friend struct internal::TrainingProblemAccess;
   struct Impl;
   std::unique_ptr<Impl> impl_;
-  TrainingOptions options_;
-  int nu_ = 0, ny_ = 0;
-  std::vector<Eigen::MatrixXd> u_train_, y_train_, u_val_, y_val_;
 };
 
 /// FIT [%] = 100 (1 − ‖y_m − y‖ / ‖y_m − mean(y_m)‖), eq. (example:fit), over all channels.
@@ -149,29 +143,28 @@ struct TrainingResult {
 /// tracks the best model on validation and answers whether to stop (budget).
 class TrainingMonitor {
  public:
-  TrainingMonitor(const TrainingProblem& problem, const TrainingOptions& options, TrainingResult* result);
+  ~TrainingMonitor();
+  TrainingMonitor(const TrainingMonitor&) = delete;
+  TrainingMonitor& operator=(const TrainingMonitor&) = delete;
   /// Records an iteration of `model` (computes validation MSE/FIT); keeps it if it is the best so
   /// far. Returns false when the trainer must stop (wall-clock budget); a non-finite `loss` is recorded and
   /// also returns false.
   bool Report(int restart, int iteration, const LstmModel& model, double loss, const TrainingProblem::LossParts& parts);
   /// Seconds since training started.
   double elapsed_s() const;
-  bool out_of_time() const { return elapsed_s() >= options_.max_wall_time_s; }
+  bool out_of_time() const;
   /// Iterations since the validation MSE last improved (for early stopping).
-  int iterations_since_improvement() const { return since_improvement_; }
-  void StartRestart() {
-    since_improvement_ = 0;
-    restart_best_ = std::numeric_limits<double>::infinity();
-  }
+  int iterations_since_improvement() const;
 
  private:
-  const TrainingProblem& problem_;
-  const TrainingOptions& options_;
-  TrainingResult* result_;
-  std::chrono::steady_clock::time_point start_;
-  int since_improvement_ = 0;
-  double restart_best_ = std::numeric_limits<double>::infinity();
-  bool has_best_ = false;
+  // Only Trainer::Train makes a monitor and starts its restarts; plugins get a pointer to it. Its
+  // clock, best-so-far and early-stopping counters live in training.cpp.
+  friend class Trainer;
+  TrainingMonitor(const TrainingProblem& problem, const TrainingOptions& options, TrainingResult* result);
+  /// Starts the count of iterations without improvement afresh (before each restart).
+  void StartRestart();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 class Trainer : public PluginObject {
