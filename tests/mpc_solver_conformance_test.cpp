@@ -31,6 +31,7 @@
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
 #include "support/malloc_counter.h"
+#include "support/ph_lstm_fixture.h"
 #include "test_util.h"
 
 namespace issmpc {
@@ -285,16 +286,8 @@ class ForwardingNlp final : public CountedNlp {
   MpcNlp& inner_;
 };
 
-const LstmModelFile& Fixture() {
-  static const LstmModelFile f = LoadModelFile(test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json");
-  return f;
-}
-
-double NormalizedPh(double ph) {
-  Eigen::MatrixXd y(1, 1);
-  y(0, 0) = ph;
-  return Fixture().normalization.NormalizeY(y)(0, 0);
-}
+const LstmModelFile& Fixture() { return test::PhLstmFixture(); }
+using test::NormalizedPh;
 
 std::unique_ptr<MpcProblem> FixtureProblem(double from_ph, double to_ph) {
   const LstmModel& m = Fixture().model;

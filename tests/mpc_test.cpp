@@ -23,6 +23,7 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/rng.h"
 #include "support/malloc_counter.h"
+#include "support/ph_lstm_fixture.h"
 #include "test_util.h"
 
 namespace issmpc {
@@ -32,17 +33,8 @@ using ::testing::HasSubstr;
 
 using test::AllocationScope;
 
-const LstmModelFile& Fixture() {
-  static const LstmModelFile f = LoadModelFile(test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json");
-  return f;
-}
-
-/// pH → normalised output of the fixture.
-double NormalizedPh(double ph) {
-  Eigen::MatrixXd y(1, 1);
-  y(0, 0) = ph;
-  return Fixture().normalization.NormalizeY(y)(0, 0);
-}
+const LstmModelFile& Fixture() { return test::PhLstmFixture(); }
+using test::NormalizedPh;
 
 /// A random δISS network: random weights, shrunk until Prop 2 holds (as TrainingProblem::InitialModel).
 LstmModel RandomDeltaIss(int nx, int nu, int ny, std::uint64_t seed) {

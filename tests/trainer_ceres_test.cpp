@@ -31,9 +31,7 @@ constexpr double kNoiseStd = 1e-3;  // output noise (plant output spans about ±
 
 // The teacher LSTM's data set (tests/support/teacher_lstm.h) with a little output noise.
 Dataset MakeDataset(int samples) {
-  test::TeacherRecipe recipe;
-  recipe.nx = kNx;
-  recipe.samples = samples;
+  test::TeacherRecipe recipe = test::TeacherRecipe::Of(kNx, samples);
   recipe.noise_std = kNoiseStd;
   return test::TeacherDataset(recipe);
 }

@@ -34,12 +34,7 @@ constexpr int kSamples = 300;
 
 // The teacher LSTM's data set (tests/support/teacher_lstm.h), noise-free.
 const Dataset& SyntheticDataset() {
-  static const Dataset ds = [] {
-    test::TeacherRecipe recipe;
-    recipe.nx = kNx;
-    recipe.samples = kSamples;
-    return test::TeacherDataset(recipe);
-  }();
+  static const Dataset ds = test::TeacherDataset(test::TeacherRecipe::Of(kNx, kSamples));
   return ds;
 }
 

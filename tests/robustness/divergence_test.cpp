@@ -44,10 +44,8 @@ constexpr int kSamples = 200;
 // as drawn by LstmModel::Random, its own data seed.
 const Dataset& SyntheticDataset() {
   static const Dataset ds = [] {
-    test::TeacherRecipe recipe;
-    recipe.nx = kNx;
+    test::TeacherRecipe recipe = test::TeacherRecipe::Of(kNx, kSamples);
     recipe.random_output_bias = false;
-    recipe.samples = kSamples;
     recipe.data_seed = 2026;
     return test::TeacherDataset(recipe);
   }();

@@ -58,6 +58,13 @@ struct TeacherRecipe {
   int samples = 300;                ///< per experiment
   double noise_std = 0.0;           ///< output noise (the teacher's output spans about ±0.1)
   std::uint64_t data_seed = 2024;   ///< Rng(data_seed, 1) draws the experiments
+  /// The default recipe for a teacher of size nx and experiments of `samples` samples.
+  static TeacherRecipe Of(int nx, int samples) {
+    TeacherRecipe r;
+    r.nx = nx;
+    r.samples = samples;
+    return r;
+  }
 };
 
 /// 3 training, 1 validation, 1 test experiment (in this order); sample time 1 s; u already in
