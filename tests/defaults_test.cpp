@@ -26,57 +26,64 @@ const Scenario& Minimal() {
   return sc;
 }
 
-TEST(Defaults, TrainingKeysAreTrainingOptions) {
+// A scenario key and the struct field it feeds (numbers are compared exactly, integers as doubles).
+struct Pair {
+  const char* key;
+  double field;
+};
+
+void ExpectDefaults(const std::vector<Pair>& integers, const std::vector<Pair>& numbers) {
   const Options& v = Minimal().values();
+  for (const Pair& p : integers) EXPECT_EQ(static_cast<double>(v.GetInt(p.key)), p.field) << p.key;
+  for (const Pair& p : numbers) EXPECT_EQ(v.GetDouble(p.key), p.field) << p.key;
+}
+
+TEST(Defaults, TrainingKeysAreTrainingOptions) {
   const TrainingOptions o;
-  EXPECT_EQ(v.GetInt("identification.nx"), o.nx);
-  EXPECT_EQ(v.GetInt("identification.washout_steps"), o.washout_steps);
-  EXPECT_EQ(v.GetDouble("identification.rho_plus"), o.rho_plus);
-  EXPECT_EQ(v.GetDouble("identification.rho_minus"), o.rho_minus);
-  EXPECT_EQ(v.GetDouble("identification.clearance"), o.clearance);
-  EXPECT_EQ(v.GetInt("identification.max_iterations"), o.max_iterations);
-  EXPECT_EQ(v.GetDouble("identification.max_wall_time_s"), o.max_wall_time_s);
-  EXPECT_EQ(v.GetInt("identification.restarts"), o.restarts);
-  EXPECT_EQ(static_cast<std::uint64_t>(Minimal().seed()), o.seed);
+  ExpectDefaults({{"identification.nx", o.nx},
+                  {"identification.washout_steps", o.washout_steps},
+                  {"identification.max_iterations", o.max_iterations},
+                  {"identification.restarts", o.restarts},
+                  {"seed", static_cast<double>(o.seed)}},
+                 {{"identification.rho_plus", o.rho_plus},
+                  {"identification.rho_minus", o.rho_minus},
+                  {"identification.clearance", o.clearance},
+                  {"identification.max_wall_time_s", o.max_wall_time_s}});
 }
 
 TEST(Defaults, MpcKeysAreMpcSettingsAndMpcSolverBudget) {
-  const Options& v = Minimal().values();
   const MpcSolverBudget budget;
-  EXPECT_EQ(v.GetInt("mpc.max_iterations"), budget.max_iterations);
-  EXPECT_EQ(v.GetDouble("mpc.max_solve_time_s"), budget.max_time_s);
-  EXPECT_EQ(v.GetDouble("mpc.tolerance"), budget.tolerance);
   MpcSettings mpc;
-  EXPECT_EQ(v.GetInt("mpc.horizon_steps"), mpc.horizon_steps);
+  ExpectDefaults({{"mpc.horizon_steps", mpc.horizon_steps}, {"mpc.max_iterations", budget.max_iterations}},
+                 {{"mpc.max_solve_time_s", budget.max_time_s}, {"mpc.tolerance", budget.tolerance}});
   // Empty Q and R are completed to the same weights the scenario's diagonals default to.
-  ASSERT_EQ(mpc.Complete(LstmModel::Random(2, 1, 1, 3, 1.0)), "");
+  const Options& v = Minimal().values();
   EXPECT_EQ(v.GetDoubleList("mpc.q_diagonal"), std::vector<double>{MpcSettings::kDefaultStateWeight});
   EXPECT_EQ(v.GetDoubleList("mpc.r_diagonal"), std::vector<double>{MpcSettings::kDefaultInputWeight});
+  ASSERT_EQ(mpc.Complete(LstmModel::Random(2, 1, 1, 3, 1.0)), "");
   EXPECT_TRUE(mpc.Q.isApprox(MpcSettings::kDefaultStateWeight * Eigen::MatrixXd::Identity(4, 4), 0.0));
   EXPECT_TRUE(mpc.R.isApprox(MpcSettings::kDefaultInputWeight * Eigen::MatrixXd::Identity(1, 1), 0.0));
 }
 
 TEST(Defaults, ControlKeysAreClosedLoopSettings) {
-  const Options& v = Minimal().values();
   const ClosedLoopSettings loop;
-  EXPECT_EQ(v.GetDouble("plant.sample_time_s"), loop.sample_time_s);
-  EXPECT_EQ(v.GetDouble("control.start_time_s"), loop.start_time_s);
-  EXPECT_EQ(v.GetDouble("control.settling_band"), loop.settling_band);
-  EXPECT_EQ(v.GetDouble("control.offset_window_s"), loop.offset_window_s);
+  ExpectDefaults({}, {{"plant.sample_time_s", loop.sample_time_s},
+                      {"control.start_time_s", loop.start_time_s},
+                      {"control.settling_band", loop.settling_band},
+                      {"control.offset_window_s", loop.offset_window_s}});
   // Empty: the middle of the plant's input range (stage_control.cpp), as an empty initial_input.
-  EXPECT_TRUE(v.GetDoubleList("control.initial_input").empty());
+  EXPECT_TRUE(Minimal().values().GetDoubleList("control.initial_input").empty());
   EXPECT_EQ(loop.initial_input.size(), 0);
 }
 
 TEST(Defaults, DatasetAndMismatchKeysAreMprsOptionsAndDataset) {
-  const Options& v = Minimal().values();
   const MprsOptions mprs;
-  EXPECT_EQ(v.GetInt("dataset.hold_min_samples"), mprs.hold_min_samples);
-  EXPECT_EQ(v.GetInt("dataset.hold_max_samples"), mprs.hold_max_samples);
-  EXPECT_EQ(v.GetInt("mismatch.hold_min_samples"), mprs.hold_min_samples);
-  EXPECT_EQ(v.GetInt("mismatch.hold_max_samples"), mprs.hold_max_samples);
-  EXPECT_EQ(v.GetDouble("plant.sample_time_s"), Dataset{}.sample_time_s);
-  EXPECT_EQ(v.GetDouble("plant.sample_time_s"), DatasetImportOptions{}.sample_time_s);
+  ExpectDefaults({{"dataset.hold_min_samples", mprs.hold_min_samples},
+                  {"dataset.hold_max_samples", mprs.hold_max_samples},
+                  {"mismatch.hold_min_samples", mprs.hold_min_samples},
+                  {"mismatch.hold_max_samples", mprs.hold_max_samples}},
+                 {{"plant.sample_time_s", Dataset{}.sample_time_s},
+                  {"plant.sample_time_s", DatasetImportOptions{}.sample_time_s}});
 }
 
 }  // namespace
