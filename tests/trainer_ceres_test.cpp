@@ -176,13 +176,7 @@ TEST_P(TrainerCeresMethod, WallClockBudgetGivesTimeLimit) {
   kv["gradient_tolerance"] = "0";
   kv["parameter_tolerance"] = "0";
   const TrainingResult r = RunTrainer(long_data, topt, kv);
-  ExpectConsistent(r);
-  ASSERT_TRUE(r.usable()) << r.message;
-  EXPECT_EQ(r.status, TrainingStatus::kTimeLimit) << r.message;
-  EXPECT_GE(r.wall_time_s, 0.3);
-  EXPECT_LT(r.wall_time_s, 5.0);
-  EXPECT_GT(r.iterations, 0);
-  EXPECT_NE(r.message.find("wall-clock budget"), std::string::npos) << r.message;
+  test::ExpectStoppedByWallClock(r, 0.3, 5.0);
 }
 
 TEST_P(TrainerCeresMethod, EarlyStoppingTriggersWhenValidationStopsImproving) {

@@ -157,13 +157,7 @@ TEST(TrainerRmsprop, WallClockBudgetGivesTimeLimit) {
   topt.max_iterations = 1000000;
   topt.max_wall_time_s = 0.3;
   const TrainingResult r = RunTrainer(topt, {{"early_stopping_epochs", "0"}});
-  ExpectConsistent(r);
-  ASSERT_TRUE(r.usable()) << r.message;
-  EXPECT_EQ(r.status, TrainingStatus::kTimeLimit) << r.message;
-  EXPECT_GE(r.wall_time_s, 0.3);
-  EXPECT_LT(r.wall_time_s, 3.0);
-  EXPECT_GT(r.iterations, 0);
-  EXPECT_NE(r.message.find("wall-clock budget"), std::string::npos) << r.message;
+  test::ExpectStoppedByWallClock(r, 0.3, 3.0);
 }
 
 // Divergence. RMSProp's step is bounded (about lr/sqrt(1 - decay) per parameter), and the LSTM's

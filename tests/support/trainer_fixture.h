@@ -58,6 +58,17 @@ inline void ExpectConsistent(const TrainingResult& r) {
   }
 }
 
+/// A usable run stopped by its wall-clock budget of `budget_s`, no later than `at_most_s`.
+inline void ExpectStoppedByWallClock(const TrainingResult& r, double budget_s, double at_most_s) {
+  ExpectConsistent(r);
+  ASSERT_TRUE(r.usable()) << r.message;
+  EXPECT_EQ(r.status, TrainingStatus::kTimeLimit) << r.message;
+  EXPECT_GE(r.wall_time_s, budget_s);
+  EXPECT_LT(r.wall_time_s, at_most_s);
+  EXPECT_GT(r.iterations, 0);
+  EXPECT_NE(r.message.find("wall-clock budget"), std::string::npos) << r.message;
+}
+
 /// Bit-identical runs: the same weights and the same loss at every iteration.
 inline void ExpectIdenticalRuns(const TrainingResult& a, const TrainingResult& b) {
   EXPECT_EQ(a.model.params(), b.model.params());
