@@ -96,7 +96,8 @@ ccache_size() {
   stats=$(ccache --print-stats 2>/dev/null) || stats=
   kib=$(sed -n 's/^cache_size_kibibyte[[:space:]]*//p' <<<"$stats")
   if [[ -n $kib ]]; then
-    awk -v k="$kib" -v m="$(ccache_value max_size)" 'BEGIN { printf "%.2f GB of %s\n", k / 1048576, m }'
+    awk -v k="$kib" -v m="$(ccache_value max_size)" 'BEGIN {
+      if (k < 1048576) printf "%.0f MB of %s\n", k / 1024, m; else printf "%.2f GB of %s\n", k / 1048576, m }'
   else
     stats=$(ccache -s 2>/dev/null) || stats=
     sed -n '/[Cc]ache size/{s/^ *//;p;q;}' <<<"$stats"
