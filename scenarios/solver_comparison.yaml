@@ -12,7 +12,8 @@
 #   build/bin/issmpc merge results/solver_comparison/cmp               # ... then the aggregate
 #
 # Results: results/solver_comparison/<sweep id>/aggregate.md (and .csv), aggregate_timing.md,
-# figures/solve_time_cdf.png, figures/iae.png; one run folder per case under cases/.
+# figures/solve_time_cdf.png, figures/iae.png; one run folder per case under cases/, without figures
+# (output.case_figures: false; gnuplot took most of a case's wall time).
 name: solver_comparison
 description: The paper's closed loop with ipopt, nlopt (SLSQP), ceres and projected_newton, over 10 noise seeds and N = 5, 10, 20
 seed: 1
@@ -46,6 +47,8 @@ mpc:
 mpc_solvers:
   nlopt:
     algorithm: LD_SLSQP
+output:
+  case_figures: false        # the aggregate's figures stay (output.figures)
 sweep:
   seed: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]
   mpc.horizon_steps: [5, 10, 20]

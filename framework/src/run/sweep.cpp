@@ -400,7 +400,10 @@ std::vector<Scenario> ValidateSweep(const Scenario& scenario, const std::vector<
   out.reserve(cases.size());
   for (const auto& c : cases) {
     try {
-      out.push_back(LoadSweepCase(scenario, c.SetStrings(), registry));
+      std::vector<std::string> set = c.SetStrings();
+      // output.case_figures false: the sweep turns the cases' figures off (the aggregate keeps its own).
+      if (!scenario.values().GetBool("output.case_figures")) set.push_back("output.figures=false");
+      out.push_back(LoadSweepCase(scenario, set, registry));
       ValidateScenarioForRun(out.back(), registry);
     } catch (const InputError& e) {
       throw InputError("sweep case " + c.id + " (" + CaseLabel(c) + "): " + e.what());
@@ -556,6 +559,7 @@ void WriteShardRecord(const Scenario& scenario, const SweepOptions& options, con
                  {"scenario_file", scenario.path()},
                  {"shard", {{"index", options.shard_index}, {"count", options.shard_count}}},
                  {"axes", json::array()},
+                 {"figures", {{"enabled", scenario.figure_output().enabled}, {"formats", scenario.figure_output().formats}}},
                  {"cases", json::array()}};
   for (const auto& a : scenario.sweep()) record["axes"].push_back({{"key", a.key}, {"values", a.values}});
   for (const auto& r : records) record["cases"].push_back(CaseJson(r, "cases/" + r.sweep_case.id));
@@ -836,7 +840,8 @@ const char* const kSweepColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", 
                                     "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22"};
 
 /// figures/solve_time_cdf.png: the empirical CDF of the solve times per group and pair.
-void DrawSolveTimeCdf(const Gathered& all, const std::string& name, const std::string& out_dir) {
+void DrawSolveTimeCdf(const Gathered& all, const std::string& name, const std::string& out_dir,
+                      const FigureOutput& figures) {
   if (all.solve_time_order.empty()) return;
   Figure f;
   f.title = name + ": MPC solve time per group and pair (empirical CDF over all steps of all seeds)";
@@ -864,7 +869,7 @@ void DrawSolveTimeCdf(const Gathered& all, const std::string& name, const std::s
   }
   f.panels = {panel};
   f.panel_height_px = 520;
-  RenderFigure(f, (fs::path(out_dir) / "figures" / "solve_time_cdf.png").string());
+  RenderFigure(f, (fs::path(out_dir) / "figures" / "solve_time_cdf.png").string(), figures);
 }
 
 /// The points (one per seed) and the mean line of one pair's IAE over the groups.
@@ -889,7 +894,7 @@ void AddIaeSeries(const std::string& pair, const std::vector<std::pair<int, doub
 }
 
 /// figures/iae.png: the tracking IAE per group, a point per seed and the mean.
-void DrawIae(const Gathered& all, const std::string& name, const std::string& out_dir) {
+void DrawIae(const Gathered& all, const std::string& name, const std::string& out_dir, const FigureOutput& figures) {
   if (all.iae_pairs.empty()) return;
   Figure f;
   f.title = name + ": tracking IAE per group (points: seeds; line: mean)";
@@ -912,16 +917,30 @@ void DrawIae(const Gathered& all, const std::string& name, const std::string& ou
   }
   f.panels = {panel};
   f.panel_height_px = 520;
-  RenderFigure(f, (fs::path(out_dir) / "figures" / "iae.png").string());
+  RenderFigure(f, (fs::path(out_dir) / "figures" / "iae.png").string(), figures);
+}
+
+/// The base scenario's output.figures / output.figure_formats, from the shard record (records of
+/// older versions have none: PNG).
+FigureOutput FiguresOf(const json& first) {
+  FigureOutput figures;
+  if (first.contains("figures")) {
+    figures.enabled = first["figures"].value("enabled", true);
+    figures.formats = first["figures"].value("formats", figures.formats);
+  }
+  return figures;
 }
 
 /// The figures show wall-clock times, so they are not part of the reproducible aggregate: a figure
 /// that cannot be drawn is a note in the message, not a failed merge.
-std::string DrawSweepFigures(const Gathered& all, const std::string& name, const std::string& out_dir) {
+std::string DrawSweepFigures(const Gathered& all, const json& first, const std::string& out_dir) {
+  const FigureOutput figures = FiguresOf(first);
+  if (!figures.enabled) return "";
+  const std::string name = first["scenario"].get<std::string>();
   try {
     MakeDirectories((fs::path(out_dir) / "figures").string());
-    DrawSolveTimeCdf(all, name, out_dir);
-    DrawIae(all, name, out_dir);
+    DrawSolveTimeCdf(all, name, out_dir, figures);
+    DrawIae(all, name, out_dir, figures);
   } catch (const std::exception& e) {
     return " (figures not drawn: " + std::string(e.what()) + ")";
   }
@@ -948,7 +967,7 @@ SweepOutcome MergeSweeps(const std::vector<std::string>& dirs, const std::string
   for (auto& r : records) GatherCase(r, &all, &out);
   const json sj = SweepJson(first, all.group_keys, out, records, out_dir);
   WriteAggregates(all, first, out, out_dir);
-  const std::string figure_note = DrawSweepFigures(all, first["scenario"].get<std::string>(), out_dir);
+  const std::string figure_note = DrawSweepFigures(all, first, out_dir);
   WriteFileAtomic(sweep_json, sj.dump(2) + "\n");  // last: the aggregate is final
   out.message = std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases, " +
                 std::to_string(out.cases_failed) + " failed" +

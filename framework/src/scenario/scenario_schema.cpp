@@ -5,6 +5,7 @@
 #include "issmpc/closed_loop.h"
 #include "issmpc/dataset.h"
 #include "issmpc/mpc.h"
+#include "issmpc/plot.h"
 #include "issmpc/scenario.h"
 #include "issmpc/signals.h"
 #include "issmpc/trainer.h"
@@ -19,6 +20,7 @@ const ScenarioSchema& GetScenarioSchema() {
     const ClosedLoopSettings loop;
     const MpcSolverBudget budget;
     const MpcSettings mpc;
+    const FigureOutput figures;
     ScenarioSchema s;
     auto& k = s.keys;
     // ---- top level --------------------------------------------------------------------------------
@@ -87,6 +89,10 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("mpc.max_iterations", budget.max_iterations, "Iteration budget of one solve (each solver's own notion; see its options).", 1, 1e9));
     k.push_back(S::Double("mpc.max_solve_time_s", budget.max_time_s, "Wall-clock budget of one solve, s; a solve that exceeds it is a recorded failure and the controller falls back on its previous plan.", 0.0, 1e6, true));
     k.push_back(S::Double("mpc.tolerance", budget.tolerance, "Convergence tolerance handed to every solver (Ipopt tol, NLopt ftol_rel/xtol_rel, Ceres function/gradient tolerance).", 0.0, 1.0, true));
+    // ---- output -----------------------------------------------------------------------------------
+    k.push_back(S::Bool("output.figures", figures.enabled, "Draw the figures into figures/ (gnuplot). false: no figure is drawn and gnuplot is not run; every other output is the same (in a sweep, gnuplot dominates a short case's wall time)."));
+    k.push_back(S::StringList("output.figure_formats", figures.formats, "Files of each figure: png (pngcairo), pdf (pdfcairo, vector, for papers), svg. Each figure also leaves its data (.dat) and gnuplot script (.gp) next to them.", {"png", "pdf", "svg"}, 1));
+    k.push_back(S::Bool("output.case_figures", true, "Sweeps: the cases draw their figures as output.figures says; false: no case draws any (the sweep sets each case's output.figures to false), while the sweep's aggregate figures still follow output.figures."));
     s.plugin_sets.push_back({"observers", PluginCategory::kObserver, "Options of the observer plugins, by name: observers: {<name>: {<option>: <value>}}.", {"control"}});
     s.plugin_sets.push_back({"mpc_solvers", PluginCategory::kMpcSolver, "Options of the MPC solver plugins, by name: mpc_solvers: {<name>: {<option>: <value>}}.", {"control"}});
     return s;

@@ -76,14 +76,14 @@ void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTra
                           {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
                PlotPanel{nm.y_label,
                          {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
-  RenderFigure(f4, ctx.Path("figures/closed_loop_" + p.file_stem() + ".png"));
+  ctx.DrawFigure(f4, "closed_loop_" + p.file_stem());
   Figure f5;
   f5.title = sc.name() + ": " + p.label() + ", output estimate (paper Fig. 5)";
   f5.panels = {PlotPanel{nm.y_label,
                          {{"observer estimate", t, yh, "lines", "#d62728", 1.5},
                           {"plant output", t, y, "dotted", "#1f77b4", 1.8}}}};
   f5.panel_height_px = 420;
-  RenderFigure(f5, ctx.Path("figures/estimate_" + p.file_stem() + ".png"));
+  ctx.DrawFigure(f5, "estimate_" + p.file_stem());
   const char* color = kColors[i % 8];
   ov->u.series.push_back({p.label(), t, u, "steps", color, 1.2});
   ov->y.series.push_back({p.label(), t, y, "lines", color, 1.2});
@@ -262,7 +262,7 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
   if (!ov.y.series.empty()) {
     ov.y.series.push_back({"reference", ov.t, ov.ref, "dotted", "#000000", 1.5});
     overlay.panels = {ov.u, ov.y, ov.e};
-    RenderFigure(overlay, ctx.Path("figures/closed_loop_all.png"));
+    ctx.DrawFigure(overlay, "closed_loop_all");
   }
   ctx.summary["closed_loop"] = ClosedLoopSummary(r, pairs_json);
   ctx.timing["closed_loop"] = timing_json;

@@ -31,6 +31,12 @@ std::string RunContext::Path(const std::string& relative) const {
   return p.string();
 }
 
+void RunContext::DrawFigure(const Figure& figure, const std::string& stem) const {
+  const FigureOutput output = scenario.figure_output();
+  if (!output.enabled) return;
+  RenderFigure(figure, Path("figures/" + stem + ".png"), output);
+}
+
 void RunContext::Log(const std::string& line) {
   std::lock_guard<std::mutex> lock(log_mu_);
   const std::time_t now = std::time(nullptr);

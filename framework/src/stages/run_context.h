@@ -14,6 +14,7 @@
 #include "issmpc/dataset.h"
 #include "issmpc/lstm_io.h"
 #include "issmpc/plant.h"
+#include "issmpc/plot.h"
 #include "issmpc/plugin.h"
 #include "issmpc/progress.h"
 #include "issmpc/run_options.h"
@@ -44,6 +45,9 @@ class RunContext {
 
   std::string Path(const std::string& relative) const;  ///< dir/relative (creates parent folders)
   void Log(const std::string& line);                     ///< run.log, and stderr unless quiet
+  /// Draws `figure` as figures/<stem>.<format> for each of output.figure_formats; with
+  /// output.figures false nothing at all (no folder, no gnuplot).
+  void DrawFigure(const Figure& figure, const std::string& stem) const;
   bool progress_enabled() const;
   int jobs() const;
 

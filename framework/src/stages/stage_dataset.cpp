@@ -259,7 +259,7 @@ void DrawFigure(RunContext& ctx, const Dataset& ds) {
   out.series.push_back({"measured " + ds.output_names[0], t, e.y.col(0), "lines", "#e6a700", 1.0});
   if (e.has_clean_output()) out.series.push_back({"noise-free plant output", t, e.y_clean.col(0), "lines", "#7b2d8b", 1.5});
   fig.panels = {in, out};
-  RenderFigure(fig, ctx.Path("figures/dataset_" + split + "_" + std::to_string(index) + ".png"));
+  ctx.DrawFigure(fig, "dataset_" + split + "_" + std::to_string(index));
 }
 
 }  // namespace

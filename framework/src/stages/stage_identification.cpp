@@ -104,7 +104,7 @@ void WriteTrainingLog(RunContext& ctx, const TrainingResult& res) {
   PlotPanel p3{"δISS residuals", {{"r1", it, r1, "lines", "#d62728", 1.5}, {"r2", it, r2, "lines", "#2ca02c", 1.5}}};
   fig.panels = {p1, p2, p3};
   fig.panel_height_px = 260;
-  RenderFigure(fig, ctx.Path("figures/training.png"));
+  ctx.DrawFigure(fig, "training");
 }
 
 std::string NameList(const std::vector<std::string>& names) {
@@ -277,7 +277,7 @@ void RunIdentificationStage(RunContext& ctx) {
                {"LSTM free run", t, test.y_model.col(0), "dotted", "#7b2d8b", 2.0}}};
   fig.panels = {p};
   fig.panel_height_px = 420;
-  RenderFigure(fig, ctx.Path("figures/fit_test.png"));
+  ctx.DrawFigure(fig, "fit_test");
 
   ctx.timing["identification_total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ctx.Log("identification: test FIT " + Num(test.measured) + " %" +

@@ -155,7 +155,7 @@ void RunMismatchStage(RunContext& ctx) {
   Eigen::VectorXd cdf = Eigen::VectorXd::LinSpaced(xs.size(), 1.0 / xs.size(), 1.0);
   fig.panels = {PlotPanel{"empirical CDF", {{"scenarios", xs, cdf, "steps", "#1f77b4", 1.5}}}};
   fig.panel_height_px = 380;
-  RenderFigure(fig, ctx.Path("figures/mismatch_cdf.png"));
+  ctx.DrawFigure(fig, "mismatch_cdf");
   ctx.timing["mismatch_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ctx.Log("mismatch: rho_w = " + Num(rho) + " (normalised), " + Num(rho_phys) + " in " +
           (proto->info().output_units.empty() ? std::string("output units") : proto->info().output_units[0]) + " in " +

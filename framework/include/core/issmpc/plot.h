@@ -1,6 +1,7 @@
 #pragma once
-// Figures through gnuplot (pngcairo). Each figure also leaves its data (.dat) and script (.gp) next
-// to the PNG so a user can restyle it.
+// Figures through gnuplot's cairo terminals: PNG (pngcairo), PDF (pdfcairo) and SVG. Each figure also
+// leaves its data (.dat) and script (.gp, which draws any of the three) next to it so a user can
+// restyle it.
 #include <limits>
 #include <string>
 #include <utility>
@@ -38,8 +39,18 @@ struct Figure {
   double y_max = std::numeric_limits<double>::quiet_NaN();
 };
 
-/// Renders `figure` to `png_path` (written atomically) plus `<stem>.dat` and `<stem>.gp`.
-/// Throws std::runtime_error with gnuplot's message when gnuplot is missing or fails.
-void RenderFigure(const Figure& figure, const std::string& png_path);
+/// Which files a figure becomes (scenario keys output.figures and output.figure_formats).
+struct FigureOutput {
+  bool enabled = true;                         ///< false: nothing is written and gnuplot is not run
+  std::vector<std::string> formats = {"png"};  ///< each "png", "pdf" or "svg"; at least one when enabled
+  /// Empty when valid, else what is wrong.
+  std::string Validate() const;
+};
+
+/// Renders `figure` to `<stem>.<format>` for each format of `output` (each written atomically), plus
+/// `<stem>.dat` and `<stem>.gp`, where `path` (e.g. "figures/training.png") gives the folder and the
+/// stem; with output.enabled false, writes nothing. Throws std::invalid_argument when `output` is not
+/// valid, std::runtime_error with gnuplot's message when gnuplot is missing or fails.
+void RenderFigure(const Figure& figure, const std::string& path, const FigureOutput& output = {});
 
 }  // namespace issmpc

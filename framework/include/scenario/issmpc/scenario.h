@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "issmpc/options.h"
+#include "issmpc/plot.h"
 #include "issmpc/plugin.h"
 
 namespace issmpc {
@@ -77,6 +78,10 @@ class Scenario {
   const std::string& name() const { return values_.GetString("name"); }
   std::int64_t seed() const { return values_.GetInt("seed"); }
   bool HasStage(const std::string& stage) const;
+  /// The figures the run draws: output.figures and output.figure_formats.
+  FigureOutput figure_output() const {
+    return {values_.GetBool("output.figures"), values_.GetStringList("output.figure_formats")};
+  }
 
   /// The `sweep:` section's axes in file order (`--set sweep.<key>=[...]` replaces an axis in place or
   /// appends one). Empty for a plain scenario and for the scenario of a sweep case. The scenario's own
