@@ -267,8 +267,8 @@ fingerprint() {
   {
     echo "cmake_minimum_required(VERSION 3.20)"
     echo "include([[$source_dir/cmake/issmpcAbi.cmake]])"
-    echo "file(GLOB headers [[$1]]/*/issmpc/*.h)"
-    echo "issmpc_plugin_abi_fingerprint(abi [[$2]] \${headers} [[$1/core/issmpc/version.h.in]])"
+    echo "file(GLOB headers \"$1/*/issmpc/*.h\")"
+    echo "issmpc_plugin_abi_fingerprint(abi \"$2\" \${headers} \"$1/core/issmpc/version.h.in\")"
     echo "message(\"\${abi}\")"
   } >"$script"
   "$cmake_cmd" -P "$script" 2>&1
