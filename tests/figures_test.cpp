@@ -107,8 +107,10 @@ nlohmann::json SummaryWithoutTimings(const std::string& run_dir) {
 TEST(Figures, ScenarioKeysHaveTheirDefaultsAndAreChecked) {
   const PluginRegistry& reg = test::BuildRegistry();
   const Scenario sc = LoadScenarioText(kSmall, "s.yaml", {}, reg);
-  EXPECT_TRUE(sc.figure_output().enabled);
-  EXPECT_EQ(sc.figure_output().formats, std::vector<std::string>{"png"});
+  // The defaults are FigureOutput's (one source of truth: scenario_schema.cpp takes them from it).
+  EXPECT_EQ(sc.figure_output().enabled, FigureOutput{}.enabled);
+  EXPECT_EQ(sc.figure_output().formats, FigureOutput{}.formats);
+  EXPECT_EQ(FigureOutput{}.formats, std::vector<std::string>{"png"});
   EXPECT_TRUE(sc.values().GetBool("output.case_figures"));
   const Scenario all = LoadScenarioText(kSmall, "s.yaml", {"output.figure_formats=[svg, pdf]", "output.figures=false"}, reg);
   EXPECT_FALSE(all.figure_output().enabled);
