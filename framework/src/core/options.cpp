@@ -36,7 +36,7 @@ std::string YamlNumber(double v) {
     return buf;
   }
   for (int p = 1; p < 17; ++p) {
-    const std::string t = Num(v, p);
+    std::string t = Num(v, p);
     if (std::strtod(t.c_str(), nullptr) == v) return t;
   }
   return Num(v, 17);  // 17 significant digits always read back

@@ -4,8 +4,7 @@
 // use it get framework/src/model on their include path (tests/CMakeLists.txt).
 #include "issmpc/trainer.h"
 
-namespace issmpc {
-namespace internal {
+namespace issmpc::internal {
 
 /// Reaches into TrainingProblem's private state (a friend of it).
 struct TrainingProblemAccess {
@@ -27,5 +26,4 @@ inline long long LossEvaluations(const TrainingProblem& problem) {
 }
 }  // namespace testing
 
-}  // namespace internal
-}  // namespace issmpc
+}  // namespace issmpc::internal

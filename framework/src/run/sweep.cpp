@@ -402,7 +402,7 @@ std::vector<Scenario> ValidateSweep(const Scenario& scenario, const std::vector<
     try {
       std::vector<std::string> set = c.SetStrings();
       // output.case_figures false: the sweep turns the cases' figures off (the aggregate keeps its own).
-      if (!scenario.values().GetBool("output.case_figures")) set.push_back("output.figures=false");
+      if (!scenario.values().GetBool("output.case_figures")) set.emplace_back("output.figures=false");
       out.push_back(LoadSweepCase(scenario, set, registry));
       ValidateScenarioForRun(out.back(), registry);
     } catch (const InputError& e) {

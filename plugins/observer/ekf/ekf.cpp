@@ -95,7 +95,9 @@ class Ekf final : public issmpc::Observer {
     KT_.resize(ny, ns);
     RKT_.resize(ny, ns);
     S_.resize(ny, ny);
-    llt_ = Eigen::LLT<Eigen::MatrixXd>(ny);
+    // Size the factor by factoring an identity: a moved-in LLT(n) carries an unset status (UBSan:
+    // invalid ComputationInfo load).
+    llt_.compute(Eigen::MatrixXd::Identity(ny, ny));
     nu_.resize(ny);
     chi_post_.resize(ns);
     chi_next_.resize(ns);
