@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <stdexcept>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -136,12 +137,12 @@ TEST(LstmStep, OutputIsAffineInXi) {
 }
 
 TEST(LstmStep, ConstructorRejectsEmptyDimensions) {
-  EXPECT_THROW(LstmModel(0, 1, 1), InputError);
-  EXPECT_THROW(LstmModel(1, 0, 1), InputError);
+  EXPECT_THROW(LstmModel(0, 1, 1), std::invalid_argument);  // API misuse, not user input
+  EXPECT_THROW(LstmModel(1, 0, 1), std::invalid_argument);
   try {
     LstmModel m(3, 1, 0);
     FAIL() << "n_y = 0 accepted";
-  } catch (const InputError& e) {
+  } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("n_y = 0"), std::string::npos) << e.what();
   }
 }
@@ -430,19 +431,19 @@ TEST(LstmSequenceEvaluator, ResidualsAndJacobianMatchSimulationAndFiniteDifferen
               worst_consistency, secs);
 }
 
-TEST(LstmSequenceEvaluator, WashoutNotShorterThanTheExperimentIsAnInputError) {
+TEST(LstmSequenceEvaluator, WashoutNotShorterThanTheExperimentIsRejected) {
   const SeqCase c = MakeCase({3, 1, 1}, 10, 0, 61);
   LstmSequenceEvaluator ev;
   for (int washout : {10, 11}) {
     try {
       ev.Mse(c.model, c.u, c.y_target, washout, c.x0, c.xi0, nullptr);
       FAIL() << "Mse accepted washout " << washout;
-    } catch (const InputError& e) {
+    } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find("washout (" + std::to_string(washout) + ")"), std::string::npos) << e.what();
       EXPECT_NE(std::string(e.what()).find("10 samples"), std::string::npos) << e.what();
     }
     double r[1];
-    EXPECT_THROW(ev.Residuals(c.model, c.u, c.y_target, washout, c.x0, c.xi0, r, nullptr), InputError);
+    EXPECT_THROW(ev.Residuals(c.model, c.u, c.y_target, washout, c.x0, c.xi0, r, nullptr), std::invalid_argument);
   }
   // washout = T − 1 is the shortest valid window: one sample.
   const double mse = ev.Mse(c.model, c.u, c.y_target, 9, c.x0, c.xi0, nullptr);
@@ -453,18 +454,18 @@ TEST(LstmSequenceEvaluator, WashoutNotShorterThanTheExperimentIsAnInputError) {
 // A negative washout is no window start either. As it is, Mse silently divides the sum over the T
 // samples by n_y·(T − washout) > n_y·T, and Residuals fills only T·n_y of the (T − washout)·n_y rows
 // its contract sizes. Both should refuse it like washout ≥ T.
-TEST(LstmSequenceEvaluator, NegativeWashoutIsAnInputError) {
+TEST(LstmSequenceEvaluator, NegativeWashoutIsRejected) {
   const SeqCase c = MakeCase({3, 1, 1}, 10, 0, 61);
   LstmSequenceEvaluator ev;
   try {
     const double mse = ev.Mse(c.model, c.u, c.y_target, -2, c.x0, c.xi0, nullptr);
     ADD_FAILURE() << "Mse accepted washout -2 (returned " << mse << "; the full-window MSE is "
                   << ev.Mse(c.model, c.u, c.y_target, 0, c.x0, c.xi0, nullptr) << ")";
-  } catch (const InputError& e) {
+  } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("washout"), std::string::npos) << e.what();
   }
   std::vector<double> r(12, std::nan(""));
-  EXPECT_THROW(ev.Residuals(c.model, c.u, c.y_target, -2, c.x0, c.xi0, r.data(), nullptr), InputError);
+  EXPECT_THROW(ev.Residuals(c.model, c.u, c.y_target, -2, c.x0, c.xi0, r.data(), nullptr), std::invalid_argument);
 }
 
 // ---- Parameters and Random ---------------------------------------------------------------------------

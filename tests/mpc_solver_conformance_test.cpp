@@ -1058,7 +1058,7 @@ TEST(MpcSolverSeam, InvalidInputsNeverReachThePlugin) {
 
   EXPECT_EQ(s.calls, 0);
   EXPECT_EQ(nlp->calls, 0);
-  EXPECT_THROW(s.Solve(*nlp, Eigen::VectorXd::Zero(3), MpcSolverBudget{}, nullptr), InputError);
+  EXPECT_THROW(s.Solve(*nlp, Eigen::VectorXd::Zero(3), MpcSolverBudget{}, nullptr), std::invalid_argument);
 }
 
 TEST(MpcSolverSeam, ChecksTheFinalPoint) {

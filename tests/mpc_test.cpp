@@ -358,7 +358,8 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
   EXPECT_THAT(error([](MpcSettings& s) { s.u_min = Eigen::VectorXd::Zero(2); }),
               HasSubstr("must have n_u = 1 entries each; got 2 and 1"));
   EXPECT_THAT(MpcSettings{}.Complete(LstmModel()), HasSubstr("n_x = 0"));
-  // The constructors turn them into InputError.
+  // The constructors turn them into InputError (they are the scenario's mpc.* keys); a bad terminal
+  // weight or a wrong-sized state is API misuse: std::invalid_argument.
   MpcSettings bad;
   bad.horizon_steps = -3;
   const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0);
@@ -370,12 +371,12 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
   }
   TerminalWeight full = w;
   full.P(0, 1) = full.P(1, 0) = 0.1;  // a non-diagonal P would make ‖Δ‖²_P non-smooth (docs/paper-notes.md#delta-nonsmooth)
-  EXPECT_THROW(MpcProblem(m, MpcSettings{}, full), InputError);
+  EXPECT_THROW(MpcProblem(m, MpcSettings{}, full), std::invalid_argument);
   MpcProblem p(m, MpcSettings{}, w);
-  EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Zero(13)), InputError);
-  EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Constant(14, NAN)), InputError);
+  EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Zero(13)), std::invalid_argument);
+  EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Constant(14, NAN)), std::invalid_argument);
   LstmEquilibrium eq{Vec1(0), Eigen::VectorXd::Zero(7), Vec1(0)};
-  EXPECT_THROW(p.SetTarget(eq), InputError);
+  EXPECT_THROW(p.SetTarget(eq), std::invalid_argument);
 }
 
 // ---- equilibria ---------------------------------------------------------------------------------------
@@ -546,7 +547,7 @@ TEST(TerminalWeight, RefusedWhenTheModelIsNotDeltaIss) {
     try {
       ComputeTerminalWeight(ok, q);
       FAIL() << q;
-    } catch (const InputError& e) {
+    } catch (const std::invalid_argument& e) {
       EXPECT_THAT(e.what(), HasSubstr("q = λ_max(Q) > 0"));
     }
   }
@@ -706,7 +707,7 @@ TEST(MpcController, RejectsBadConstruction) {
   const LstmModel& m = Fixture().model;
   const LstmCertificate cert = Certify(m);
   FakeSolver solver(FakeSolver::kNever);
-  EXPECT_THROW(MpcController(m, cert, MpcSettings{}, nullptr, MpcSolverBudget{}), InputError);
+  EXPECT_THROW(MpcController(m, cert, MpcSettings{}, nullptr, MpcSolverBudget{}), std::invalid_argument);
   MpcSettings bad;
   bad.R = -Eigen::MatrixXd::Identity(1, 1);
   try {
@@ -717,7 +718,7 @@ TEST(MpcController, RejectsBadConstruction) {
   }
   MpcSolverBudget budget;
   budget.max_iterations = 0;
-  EXPECT_THROW(MpcController(m, cert, MpcSettings{}, &solver, budget), InputError);
+  EXPECT_THROW(MpcController(m, cert, MpcSettings{}, &solver, budget), std::invalid_argument);
   LstmCertificate unstable = cert;
   unstable.A_delta << 0.9, 0.3, 0.5, 0.2;
   try {
@@ -728,7 +729,7 @@ TEST(MpcController, RejectsBadConstruction) {
   }
   MpcController ctrl(m, cert, MpcSettings{}, &solver, MpcSolverBudget{});
   MpcStepRecord rec;
-  EXPECT_THROW(ctrl.Step(Eigen::VectorXd::Zero(14), &rec), InputError);  // no set-point yet
+  EXPECT_THROW(ctrl.Step(Eigen::VectorXd::Zero(14), &rec), std::logic_error);  // no set-point yet
   try {
     ctrl.SetSetpoint(Vec1(4.0));
     FAIL();
@@ -736,8 +737,8 @@ TEST(MpcController, RejectsBadConstruction) {
     EXPECT_THAT(e.what(), HasSubstr("spans ["));
   }
   ctrl.SetSetpoint(Vec1(NormalizedPh(7.0)));
-  EXPECT_THROW(ctrl.Step(Eigen::VectorXd::Zero(3), &rec), InputError);
-  EXPECT_THROW(ctrl.Step(Eigen::VectorXd::Zero(14), nullptr), InputError);
+  EXPECT_THROW(ctrl.Step(Eigen::VectorXd::Zero(3), &rec), std::invalid_argument);
+  EXPECT_THROW(ctrl.Step(Eigen::VectorXd::Zero(14), nullptr), std::invalid_argument);
 }
 
 /// Projected gradient with Armijo backtracking: enough to solve the small MPC problem in a test.

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <stdexcept>
 #include <cmath>
 #include <limits>
 #include <set>
@@ -53,7 +54,7 @@ std::string ErrorOf(const MprsOptions& o, int num_samples = 100) {
   Rng rng(1);
   try {
     MakeMprs(o, num_samples, &rng);
-  } catch (const InputError& e) {
+  } catch (const std::invalid_argument& e) {
     return e.what();
   }
   return "";
@@ -211,7 +212,7 @@ TEST(Mprs, InvalidOptionsAreRejectedWithAMessage) {
   o.hold_max_samples = 20;
   EXPECT_NE(o.Validate().find("hold_max_samples = 20 is below hold_min_samples = 30"), std::string::npos)
       << o.Validate();
-  // MakeMprs throws InputError carrying exactly the Validate message.
+  // MakeMprs throws std::invalid_argument carrying exactly the Validate message.
   EXPECT_EQ(ErrorOf(o), o.Validate());
 
   EXPECT_NE(ErrorOf(PhOptions(), 0).find("num_samples = 0 must be >= 1"), std::string::npos);
@@ -237,11 +238,11 @@ TEST(Step, SwitchesAtTheStepSample) {
 TEST(Step, RejectsMismatchedSizes) {
   try {
     MakeStep(Eigen::VectorXd::Constant(1, 1.0), Eigen::Vector2d(1, 2), 3, 6);
-    FAIL() << "expected InputError";
-  } catch (const InputError& e) {
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("'before' has 1 values but 'after' has 2"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(MakeStep(Eigen::VectorXd::Constant(1, 1.0), Eigen::VectorXd::Constant(1, 1.0), 0, -1), InputError);
+  EXPECT_THROW(MakeStep(Eigen::VectorXd::Constant(1, 1.0), Eigen::VectorXd::Constant(1, 1.0), 0, -1), std::invalid_argument);
 }
 
 TEST(Constant, RepeatsTheValue) {
@@ -250,7 +251,7 @@ TEST(Constant, RepeatsTheValue) {
   ASSERT_EQ(u.cols(), 2);
   EXPECT_TRUE((u.col(0).array() == 14.75).all());
   EXPECT_TRUE((u.col(1).array() == -1.0).all());
-  EXPECT_THROW(MakeConstant(Eigen::Vector2d(1, 2), -1), InputError);
+  EXPECT_THROW(MakeConstant(Eigen::Vector2d(1, 2), -1), std::invalid_argument);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <map>
+#include <stdexcept>
 #include <memory>
 #include <string>
 #include <vector>
@@ -401,7 +402,7 @@ TEST(SmoothDeltaIss, GradientMatchesFiniteDifferences) {
     }
   }
   double r1, r2;
-  EXPECT_THROW(SmoothDeltaIssResidualGradients(KinkyNetworks()[0], 1.0, -1e-3, &r1, &r2, nullptr, nullptr), InputError);
+  EXPECT_THROW(SmoothDeltaIssResidualGradients(KinkyNetworks()[0], 1.0, -1e-3, &r1, &r2, nullptr, nullptr), std::invalid_argument);
 }
 
 TEST(SmoothDeltaIss, SmoothedLossBoundsTheLossAndHasItsGradient) {
@@ -435,8 +436,8 @@ TEST(SmoothDeltaIss, SmoothedLossBoundsTheLossAndHasItsGradient) {
       EXPECT_NEAR(g[k], (p - q) / (2 * h), 1e-6 * (1 + std::abs(g[k]))) << "parameter " << k;
     }
   }
-  EXPECT_THROW(problem.SmoothedLoss(m, -1.0, nullptr), InputError);
-  EXPECT_THROW(problem.SmoothedLoss(m, NAN, nullptr), InputError);
+  EXPECT_THROW(problem.SmoothedLoss(m, -1.0, nullptr), std::invalid_argument);
+  EXPECT_THROW(problem.SmoothedLoss(m, NAN, nullptr), std::invalid_argument);
 }
 
 }  // namespace

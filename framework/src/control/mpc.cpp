@@ -382,9 +382,9 @@ LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd
 // log t finds its minimum. p₁ = (1 + 1e−6) q / g(t*) makes the inequality strict with
 // λ_max(A_δᵀPA_δ − P + qI) = −1e−6 q.
 TerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
-  if (!A.allFinite()) throw InputError("the terminal weight needs a finite A_δ");
+  if (!A.allFinite()) throw std::invalid_argument("the terminal weight needs a finite A_δ");
   if (!(q > 0) || !std::isfinite(q)) {
-    throw InputError("the terminal weight needs q = λ_max(Q) > 0 and finite (Q ≻ 0), got q = " + Num(q));
+    throw std::invalid_argument("the terminal weight needs q = λ_max(Q) > 0 and finite (Q ≻ 0), got q = " + Num(q));
   }
   const double rho = SpectralRadius2(A);
   if (!(rho < 1)) {

@@ -6,6 +6,7 @@
 #include <Eigen/Eigenvalues>
 #include <exception>
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 #include "issmpc/error.h"
@@ -30,11 +31,11 @@ MpcController::MpcController(const LstmModel& model, const LstmCertificate& cert
                              MpcSolver* solver, MpcSolverBudget budget)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
-  if (solver == nullptr) throw InputError("the MPC controller needs an mpc_solver plugin instance (got none)");
+  if (solver == nullptr) throw std::invalid_argument("the MPC controller needs an mpc_solver plugin instance (got none)");
   const std::string error = settings.Complete(model);
   if (!error.empty()) throw InputError(error);
   const std::string budget_error = budget.Validate();
-  if (!budget_error.empty()) throw InputError("mpc solver budget: " + budget_error);
+  if (!budget_error.empty()) throw std::invalid_argument("mpc solver budget: " + budget_error);
   // q = λ_max(Q), the paper's ρ(Q) (docs/paper-notes.md#terminal-weight). Throws when ρ(A_δ) ≥ 1: not δISS.
   const double q =
       Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(settings.Q, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
@@ -70,9 +71,9 @@ const LstmEquilibrium& MpcController::SetSetpoint(const Eigen::VectorXd& y_bar) 
 
 void MpcController::Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record) {
   Impl& m = *impl_;
-  if (record == nullptr) throw InputError("MpcController::Step: record must not be null");
-  if (!m.has_target) throw InputError("MpcController::Step: no set-point yet; call SetSetpoint(ȳ) first");
-  m.problem->SetInitialState(chi_hat);  // InputError on a wrong size or a non-finite estimate
+  if (record == nullptr) throw std::invalid_argument("MpcController::Step: record must not be null");
+  if (!m.has_target) throw std::logic_error("MpcController::Step: no set-point yet; call SetSetpoint(ȳ) first");
+  m.problem->SetInitialState(chi_hat);  // std::invalid_argument on a wrong size or a non-finite estimate
   const int N = m.problem->horizon_steps(), nu = m.model.nu(), nz = N * nu;
 
   // Warm start: [u(k|k−1), …, u(k+N−2|k−1), u(k+N−2|k−1)] — the previous plan U(k−1|k−1) shifted by

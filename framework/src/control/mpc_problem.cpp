@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <stdexcept>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -273,7 +274,7 @@ MpcProblem::MpcProblem(const LstmModel& model, MpcSettings settings, const Termi
   if (!error.empty()) throw InputError(error);
   const Eigen::Matrix2d& P = terminal.P;
   if (!P.allFinite() || P(0, 1) != 0 || P(1, 0) != 0 || !(P(0, 0) > 0) || !(P(1, 1) > 0)) {
-    throw InputError("the terminal weight P must be diagonal and positive definite (ComputeTerminalWeight), got [[" +
+    throw std::invalid_argument("the terminal weight P must be diagonal and positive definite (ComputeTerminalWeight), got [[" +
                      Num(P(0, 0)) + ", " + Num(P(0, 1)) + "], [" + Num(P(1, 0)) + ", " + Num(P(1, 1)) + "]]");
   }
   Impl& m = *impl_;
@@ -334,13 +335,13 @@ int MpcProblem::horizon_steps() const { return impl_->N; }
 
 void MpcProblem::SetTarget(const LstmEquilibrium& target) {
   Impl& m = *impl_;
-  if (target.u.size() != m.nu) throw InputError("MPC target: " + Sizes("ū", target.u.size(), m.nu, "n_u"));
-  if (target.chi.size() != m.d) throw InputError("MPC target: " + Sizes("χ̄", target.chi.size(), m.d, "2 n_x"));
+  if (target.u.size() != m.nu) throw std::invalid_argument("MPC target: " + Sizes("ū", target.u.size(), m.nu, "n_u"));
+  if (target.chi.size() != m.d) throw std::invalid_argument("MPC target: " + Sizes("χ̄", target.chi.size(), m.d, "2 n_x"));
   if (target.y.size() != m.model.ny()) {
-    throw InputError("MPC target: " + Sizes("ȳ", target.y.size(), m.model.ny(), "n_y"));
+    throw std::invalid_argument("MPC target: " + Sizes("ȳ", target.y.size(), m.model.ny(), "n_y"));
   }
   if (!target.u.allFinite() || !target.chi.allFinite() || !target.y.allFinite()) {
-    throw InputError("MPC target: the equilibrium (ū, χ̄, ȳ) must be finite");
+    throw std::invalid_argument("MPC target: the equilibrium (ū, χ̄, ȳ) must be finite");
   }
   m.u_bar = target.u;
   m.chi_bar = target.chi;
@@ -350,8 +351,8 @@ void MpcProblem::SetTarget(const LstmEquilibrium& target) {
 
 void MpcProblem::SetInitialState(const Eigen::VectorXd& chi0) {
   Impl& m = *impl_;
-  if (chi0.size() != m.d) throw InputError("MPC initial state: " + Sizes("χ(k)", chi0.size(), m.d, "2 n_x"));
-  if (!chi0.allFinite()) throw InputError("MPC initial state: χ(k) must be finite");
+  if (chi0.size() != m.d) throw std::invalid_argument("MPC initial state: " + Sizes("χ(k)", chi0.size(), m.d, "2 n_x"));
+  if (!chi0.allFinite()) throw std::invalid_argument("MPC initial state: χ(k) must be finite");
   m.chi0 = chi0;  // same size: no allocation
   m.UpdateConstant();
 }

@@ -9,10 +9,10 @@
 #include <cstdio>
 #include <exception>
 #include <limits>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "issmpc/error.h"
 #include "issmpc/mpc.h"
 #include "issmpc/text.h"
 
@@ -155,7 +155,7 @@ void MpcNlp::GaussNewtonHessian(const double* z, double* hessian_row_major) {
 }
 
 void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
-  if (result == nullptr) throw InputError("MpcSolver::Solve: result must not be null");
+  if (result == nullptr) throw std::invalid_argument("MpcSolver::Solve: result must not be null");
   ResetResult(result);
 
   // 1. Inputs: sizes, bounds, a finite start, the budget. Nothing reaches the plugin otherwise.

@@ -6,7 +6,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "issmpc/error.h"
 #include "issmpc/text.h"
 
 namespace issmpc {
@@ -45,9 +44,9 @@ std::string MprsOptions::Validate() const {
 
 Eigen::MatrixXd MakeMprs(const MprsOptions& options, int num_samples, Rng* rng) {
   const std::string error = options.Validate();
-  if (!error.empty()) throw InputError(error);
+  if (!error.empty()) throw std::invalid_argument(error);
   if (num_samples < 1) {
-    throw InputError("MPRS num_samples = " + std::to_string(num_samples) + " must be >= 1");
+    throw std::invalid_argument("MPRS num_samples = " + std::to_string(num_samples) + " must be >= 1");
   }
   if (rng == nullptr) throw std::invalid_argument("MakeMprs: rng must not be null");
   const Eigen::Index n_u = options.level_min.size();
@@ -70,10 +69,10 @@ Eigen::MatrixXd MakeMprs(const MprsOptions& options, int num_samples, Rng* rng) 
 Eigen::MatrixXd MakeStep(const Eigen::VectorXd& before, const Eigen::VectorXd& after, int step_sample,
                          int num_samples) {
   if (before.size() != after.size()) {
-    throw InputError("step signal: 'before' has " + std::to_string(before.size()) + " values but 'after' has " +
+    throw std::invalid_argument("step signal: 'before' has " + std::to_string(before.size()) + " values but 'after' has " +
                      std::to_string(after.size()) + " (one per input)");
   }
-  if (num_samples < 0) throw InputError("step signal: num_samples = " + std::to_string(num_samples) + " must be >= 0");
+  if (num_samples < 0) throw std::invalid_argument("step signal: num_samples = " + std::to_string(num_samples) + " must be >= 0");
   const int k_step = std::clamp(step_sample, 0, num_samples);
   Eigen::MatrixXd u(num_samples, before.size());
   if (k_step > 0) u.topRows(k_step).rowwise() = before.transpose();
@@ -83,7 +82,7 @@ Eigen::MatrixXd MakeStep(const Eigen::VectorXd& before, const Eigen::VectorXd& a
 
 Eigen::MatrixXd MakeConstant(const Eigen::VectorXd& value, int num_samples) {
   if (num_samples < 0) {
-    throw InputError("constant signal: num_samples = " + std::to_string(num_samples) + " must be >= 0");
+    throw std::invalid_argument("constant signal: num_samples = " + std::to_string(num_samples) + " must be >= 0");
   }
   Eigen::MatrixXd u(num_samples, value.size());
   if (num_samples > 0) u.rowwise() = value.transpose();

@@ -5,10 +5,10 @@
 #include <Eigen/SVD>
 #include <cmath>
 #include <complex>
+#include <stdexcept>
 #include <string>
 
 #include "issmpc/certificate_bounds.h"
-#include "issmpc/error.h"
 
 namespace issmpc {
 namespace {
@@ -174,7 +174,7 @@ void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, dou
 void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double delta, double* r1, double* r2,
                                      Eigen::VectorXd* g1, Eigen::VectorXd* g2) {
   if (!(delta >= 0) || !std::isfinite(delta)) {
-    throw InputError("SmoothDeltaIssResidualGradients: smoothing must be finite and >= 0, got " +
+    throw std::invalid_argument("SmoothDeltaIssResidualGradients: smoothing must be finite and >= 0, got " +
                      std::to_string(delta));
   }
   if (delta == 0) {

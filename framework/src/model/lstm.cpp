@@ -1,8 +1,8 @@
 #include "issmpc/lstm.h"
 
 #include <cmath>
+#include <stdexcept>
 
-#include "issmpc/error.h"
 #include "issmpc/rng.h"
 #include "lstm_sequence.h"
 
@@ -13,7 +13,7 @@ inline double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
 
 LstmModel::LstmModel(int nx, int nu, int ny) : nx_(nx), nu_(nu), ny_(ny) {
   if (nx < 1 || nu < 1 || ny < 1) {
-    throw InputError("an LSTM needs n_x, n_u, n_y >= 1, got n_x = " + std::to_string(nx) + ", n_u = " +
+    throw std::invalid_argument("an LSTM needs n_x, n_u, n_y >= 1, got n_x = " + std::to_string(nx) + ", n_u = " +
                      std::to_string(nu) + ", n_y = " + std::to_string(ny));
   }
   W.setZero(4 * nx, nu);
@@ -194,7 +194,7 @@ double LstmSequenceEvaluator::Mse(const LstmModel& m, const Eigen::MatrixXd& u, 
   const int n = m.nx(), ny = m.ny(), nu = m.nu();
   Resize(m, T);
   if (washout < 0 || washout >= T) {
-    throw InputError("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
+    throw std::invalid_argument("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
                      std::to_string(T) + " samples)");
   }
   const double c = 1.0 / (static_cast<double>(ny) * (T - washout));
@@ -277,7 +277,7 @@ void LstmSequenceEvaluator::Residuals(const LstmModel& m, const Eigen::MatrixXd&
   const int P = m.num_params(), pd = m.offset_C();
   Resize(m, T);
   if (washout < 0 || washout >= T) {
-    throw InputError("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
+    throw std::invalid_argument("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
                      std::to_string(T) + " samples)");
   }
   Eigen::VectorXd x = x0, xi = xi0;

@@ -90,7 +90,7 @@ TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& optio
     : impl_(std::make_unique<Impl>()) {
   impl_->options = options;
   const std::string err = options.Validate();
-  if (!err.empty()) throw InputError("training options: " + err);
+  if (!err.empty()) throw std::invalid_argument("training options: " + err);
   if (!ds.normalization.valid()) throw InputError("training: the data set has no valid normalisation");
   if (ds.train.empty() || ds.validation.empty()) throw InputError("training needs training and validation experiments");
   impl_->nu = ds.num_inputs();
@@ -181,7 +181,7 @@ double TrainingProblem::SmoothedPenalty(const LstmModel& model, double smoothing
 double TrainingProblem::SmoothedLoss(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient,
                                      LossParts* parts) const {
   if (!(smoothing >= 0) || !std::isfinite(smoothing)) {
-    throw InputError("TrainingProblem::SmoothedLoss: smoothing must be finite and >= 0, got " +
+    throw std::invalid_argument("TrainingProblem::SmoothedLoss: smoothing must be finite and >= 0, got " +
                      std::to_string(smoothing));
   }
   if (smoothing == 0) return Loss(model, gradient, parts);
@@ -372,7 +372,7 @@ bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model,
 TrainingResult Trainer::Train(const TrainingProblem& problem) {
   const TrainingOptions& opt = problem.options();
   const std::string err = opt.Validate();
-  if (!err.empty()) throw InputError("training options: " + err);
+  if (!err.empty()) throw std::invalid_argument("training options: " + err);
   TrainingResult result;
   result.best_validation_mse = std::numeric_limits<double>::infinity();
   TrainingMonitor monitor(problem, opt, &result);
@@ -387,7 +387,9 @@ TrainingResult Trainer::Train(const TrainingProblem& problem) {
     try {
       s = DoTrain(problem, initial, r, &monitor, &message);
     } catch (const InputError&) {
-      throw;
+      throw;  // a plugin option the user wrote
+    } catch (const std::logic_error&) {
+      throw;  // API misuse (std::invalid_argument is one): not a failed restart
     } catch (const std::exception& e) {
       s = TrainingStatus::kFailed;
       message = e.what();

@@ -90,7 +90,8 @@ struct TerminalWeight {
 };
 /// A diagonal P ≻ 0 with A_δᵀ P A_δ − P + q I ≺ 0 (one exists for every Schur-stable A_δ with
 /// nonnegative entries, which A_δ of Thm 2 always has), chosen with the smallest λ_max(P), and
-/// checked. Throws InputError when ρ(A_δ) ≥ 1 (the model is not δISS: no such P exists) or q ≤ 0.
+/// checked. Throws InputError when ρ(A_δ) ≥ 1 (the model is not δISS: no such P exists),
+/// std::invalid_argument when A_δ is not finite or q ≤ 0.
 TerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A_delta, double q);
 
 /// A bound-constrained NLP in sum-of-squares form, the interface every `mpc_solver` plugin solves:
@@ -125,7 +126,8 @@ class MpcNlp {
 /// All work arrays are allocated in the constructor: the per-step calls do not allocate.
 class MpcProblem final : public MpcNlp {
  public:
-  /// Throws InputError when the settings are invalid for the model (see MpcSettings::Complete).
+  /// Throws InputError when the settings are invalid for the model (see MpcSettings::Complete),
+  /// std::invalid_argument when `terminal.P` is not diagonal and positive definite.
   MpcProblem(const LstmModel& model, MpcSettings settings, const TerminalWeight& terminal);
   ~MpcProblem() override;
   MpcProblem(const MpcProblem&) = delete;
@@ -222,7 +224,8 @@ struct MpcStepRecord {
 /// the next move of the previous plan (or ū when there is none) and records the event.
 class MpcController {
  public:
-  /// Throws InputError when the settings are invalid or the model is not δISS (no terminal weight).
+  /// Throws InputError when the settings are invalid or the model is not δISS (no terminal weight),
+  /// std::invalid_argument when `solver` is null or `budget` is invalid.
   MpcController(const LstmModel& model, const LstmCertificate& certificate, MpcSettings settings,
                 MpcSolver* solver, MpcSolverBudget budget);
   ~MpcController();

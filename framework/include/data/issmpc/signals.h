@@ -21,7 +21,7 @@ struct MprsOptions {
   std::string Validate() const;
 };
 
-/// T × n_u MPRS. Channels switch independently. Throws InputError if the options are invalid.
+/// T × n_u MPRS. Channels switch independently. Throws std::invalid_argument if the options are invalid.
 Eigen::MatrixXd MakeMprs(const MprsOptions& options, int num_samples, Rng* rng);
 /// T × n_u signal equal to `before` for k < step_sample and `after` from step_sample on.
 Eigen::MatrixXd MakeStep(const Eigen::VectorXd& before, const Eigen::VectorXd& after, int step_sample, int num_samples);

@@ -58,7 +58,7 @@ void DeltaIssResidualGradients(const LstmModel& model, double u_max, double* r1,
 /// Every bound σ̄_g^•, σ̄_c^c, ‖U_•‖ is then an upper bound of the exact one, and r1, r2 are
 /// nondecreasing in every bound wherever ¼·σ̄_c^x·‖U_o‖ ≤ 1 (always when ‖U_o‖ ≤ 4), so r̃_j ≥ r_j
 /// there: r̃_j < 0 certifies δISS (Prop. 2). r̃ → r as δ → 0; δ = 0 gives the exact r and the
-/// subgradients of DeltaIssResidualGradients. Throws InputError if δ < 0 or not finite.
+/// subgradients of DeltaIssResidualGradients. Throws std::invalid_argument if δ < 0 or not finite.
 void SmoothDeltaIssResidualGradients(const LstmModel& model, double u_max, double smoothing, double* r1, double* r2,
                                      Eigen::VectorXd* grad_r1, Eigen::VectorXd* grad_r2);
 

@@ -76,7 +76,7 @@ class TrainingProblem {
   /// max(s, 0) of docs/paper-notes.md#loss-sign by its upper bound δ·log(1 + exp(s/δ)); C¹ (indeed C^∞ away from
   /// degenerate cases) in θ, ≥ Loss, and equal to Loss for `smoothing` δ = 0. `gradient` (overwritten)
   /// is that of the smoothed loss; `parts` holds the EXACT mse, penalty, r1, r2 (so that
-  /// parts->mse + parts->penalty = Loss(θ)). Throws InputError if δ < 0 or not finite.
+  /// parts->mse + parts->penalty = Loss(θ)). Throws std::invalid_argument if δ < 0 or not finite.
   double SmoothedLoss(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient,
                       LossParts* parts = nullptr) const;
   /// The smoothed δISS penalty alone (gradient overwritten); r̃1, r̃2 (upper bounds of r1, r2) if given.
