@@ -1,4 +1,4 @@
-# The framework: one shared library, libissmpc.so, built from seven layers. Each layer is an object
+# The framework: one shared library, libissmpc.so, built from eight layers. Each layer is an object
 # library with its own public headers (include/<layer>/issmpc/*.h, spelled "issmpc/<name>.h") and
 # sources (src/<layer>/); it sees its own headers and those of the layers below it, never those
 # above, so an include that climbs a layer fails to build (tests/layers_test.cmake proves it).
@@ -8,10 +8,11 @@
 #   data      the plant seam, sampled simulation, signals, data sets and their .mat/CSV files
 #   model     the LSTM, its certificate, its file format, the training problem and trainer seam
 #   control   the observer seam, the MPC problem, solver seam and controller, the closed loop
+#   conformance  what every plugin of a category must do, as checks any loaded plugin can run
 #   scenario  the scenario file: YAML → typed, checked Scenario
 #   stages    dataset → identification → mismatch → control, on one run folder
 #   run       the runner, sweeps and run folders (markers, listing, cleaning)
-set(ISSMPC_LAYERS core data model control scenario stages run)
+set(ISSMPC_LAYERS core data model control conformance scenario stages run)
 set(ISSMPC_LAYERS ${ISSMPC_LAYERS} PARENT_SCOPE)
 
 configure_file(include/core/issmpc/version.h.in ${PROJECT_BINARY_DIR}/generated/issmpc/version.h @ONLY)
@@ -22,6 +23,7 @@ set(ISSMPC_LAYER_DEPS_core ${CMAKE_DL_LIBS} pthread)
 set(ISSMPC_LAYER_DEPS_data PkgConfig::MATIO)
 set(ISSMPC_LAYER_DEPS_model nlohmann_json::nlohmann_json)
 set(ISSMPC_LAYER_DEPS_control)
+set(ISSMPC_LAYER_DEPS_conformance)
 set(ISSMPC_LAYER_DEPS_scenario yaml-cpp)
 set(ISSMPC_LAYER_DEPS_stages nlohmann_json::nlohmann_json)
 set(ISSMPC_LAYER_DEPS_run nlohmann_json::nlohmann_json yaml-cpp)
