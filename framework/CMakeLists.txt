@@ -52,6 +52,12 @@ foreach(layer ${ISSMPC_LAYERS})
   install(DIRECTORY include/${layer}/issmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
   set(below ${layer})
 endforeach()
+# The conformance checks run on the certified pH model, compiled in (no data file to install or find).
+set(fixture_json ${PROJECT_SOURCE_DIR}/scenarios/models/ph_lstm_nx7.json)
+file(READ ${fixture_json} ISSMPC_FIXTURE_JSON)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${fixture_json})
+configure_file(src/conformance/fixture_model.cpp.in ${PROJECT_BINARY_DIR}/generated/conformance/fixture_model.cpp @ONLY)
+target_sources(issmpc_conformance PRIVATE ${PROJECT_BINARY_DIR}/generated/conformance/fixture_model.cpp)
 # The stages' internal header (run_context.h) is seen by the runner above them, never installed.
 target_include_directories(issmpc_run PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/stages)
 target_compile_definitions(issmpc_core PRIVATE ISSMPC_PLUGIN_SUBDIR="${ISSMPC_PLUGIN_SUBDIR}")
