@@ -129,7 +129,23 @@ std::string MpcSolverBudget::Validate() const {
   if (!(tolerance > 0) || !std::isfinite(tolerance)) {
     return "tolerance must be a finite number > 0, got " + Num(tolerance, 9);
   }
+  if (!(optimality_tolerance > 0) || !std::isfinite(optimality_tolerance)) {
+    return "optimality_tolerance must be a finite number > 0, got " + Num(optimality_tolerance, 9);
+  }
   return "";
+}
+
+double ProjectedGradientResidual(const Eigen::Ref<const Eigen::VectorXd>& z,
+                                 const Eigen::Ref<const Eigen::VectorXd>& gradient,
+                                 const Eigen::Ref<const Eigen::VectorXd>& lower,
+                                 const Eigen::Ref<const Eigen::VectorXd>& upper) {
+  double r = 0;
+  for (Eigen::Index i = 0; i < z.size(); ++i) {
+    const double d = std::abs(std::clamp(z[i] - gradient[i], lower[i], upper[i]) - z[i]);
+    if (!std::isfinite(d)) return std::numeric_limits<double>::quiet_NaN();
+    r = std::max(r, d);
+  }
+  return r;
 }
 
 void MpcNlp::GaussNewtonHessian(const double* z, double* hessian_row_major) {
@@ -153,6 +169,31 @@ void MpcNlp::GaussNewtonHessian(const double* z, double* hessian_row_major) {
   // 2 JᵀJ is symmetric, so its row-major and column-major layouts coincide.
   H.noalias() = 2.0 * Jt * Jt.transpose();
 }
+
+namespace {
+/// The projected-gradient test of budget.check_optimality (one gradient evaluation; the gradient's
+/// storage is per thread and only grows, so a solve of a size seen before does not allocate).
+void CheckOptimality(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult* result) {
+  thread_local Eigen::VectorXd gradient;
+  const Eigen::Index n = result->z.size();
+  if (gradient.size() < n) gradient.resize(n);
+  auto g = gradient.head(n);
+  try {
+    nlp.Cost(result->z.data(), g.data());
+  } catch (const std::exception& e) {
+    result->status = MpcSolveStatus::kFailed;
+    result->message = std::string("the NLP threw when the optimality check evaluated the gradient: ") + e.what();
+    return;
+  }
+  const double residual = ProjectedGradientResidual(result->z, g, nlp.lower(), nlp.upper());
+  if (residual <= budget.optimality_tolerance) return;  // also false for a NaN residual: fails below
+  result->message = std::string("the solver reported ") + ToString(result->status) +
+                    ", but the point is not optimal: ‖Π(z − ∇f) − z‖∞ = " + Num(residual, 3) +
+                    " > mpc.optimality_tolerance = " + Num(budget.optimality_tolerance, 3) + " (solver: " +
+                    result->message + ")";
+  result->status = MpcSolveStatus::kNumericalFailure;
+}
+}  // namespace
 
 void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
   if (result == nullptr) throw std::invalid_argument("MpcSolver::Solve: result must not be null");
@@ -196,6 +237,11 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   result->solve_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result->cost_evaluations = counted.evaluations();
   if (result->iterations < 0) result->iterations = 0;
+  if (result->message.empty()) {
+    result->message = std::string("the solver plugin returned status '") + ToString(result->status) +
+                      "' without a message (every outcome must say what happened): treated as failed";
+    result->status = MpcSolveStatus::kFailed;
+  }
 
   // 4. The final point: right size, finite, in the box (rounding-sized violations are projected).
   std::string point_error;
@@ -250,7 +296,10 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
     result->message = "the objective at the solver's final point is not finite (" + Num(result->objective, 9) + ")";
   }
 
-  // 6. The time budget is the seam's promise, not the plugin's: a point that arrives after max_time_s
+  // 6. A "solved" point that is not a first-order point is a failure (budget.check_optimality).
+  if (budget.check_optimality && result->usable()) CheckOptimality(nlp, budget, result);
+
+  // 7. The time budget is the seam's promise, not the plugin's: a point that arrives after max_time_s
   // is too late for the sample it was computed for (scenario key mpc.max_solve_time_s), whatever the
   // plugin reported. The point stays (finite, in the box) for whoever wants to look at it.
   if (result->usable() && result->solve_time_s > budget.max_time_s) {

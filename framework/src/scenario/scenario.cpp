@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <set>
+#include <stdexcept>
 
 #include <yaml-cpp/yaml.h>
 
@@ -197,23 +198,67 @@ void Scenario::Fail(const std::string& key_path, const std::string& problem) con
   throw InputError(Location(key_path) + ": '" + key_path + "' " + problem);
 }
 
-const Options& Scenario::plugin_set_options(const std::string& section, const std::string& plugin) const {
-  const auto sec = plugin_set_options_.find(section);
-  if (sec == plugin_set_options_.end()) throw InputError("scenario: no plugin-set section '" + section + "'");
-  const auto it = sec->second.find(plugin);
+namespace {
+template <class Sets>
+const auto& FindInstance(const Scenario& sc, const Sets& sets, const std::string& section, const std::string& instance) {
+  const auto sec = sets.find(section);
+  if (sec == sets.end()) throw std::invalid_argument("scenario: no plugin-set section '" + section + "'");
+  const auto it = sec->second.find(instance);
   if (it == sec->second.end()) {
     std::vector<std::string> known;
-    for (const auto& [name, o] : sec->second) known.push_back(name);
-    throw InputError(Location(section) + ": '" + section + "': no loaded plugin '" + plugin + "' (known: " +
-                     Join(known) + ")");
+    for (const auto& [name, inst] : sec->second) known.push_back(name);
+    throw InputError(sc.Location(section) + ": '" + section + "': no instance '" + instance + "' (known: " +
+                     (known.empty() ? std::string("none") : Join(known)) + ")");
   }
   return it->second;
+}
+}  // namespace
+
+const Options& Scenario::plugin_set_options(const std::string& section, const std::string& instance) const {
+  return FindInstance(*this, plugin_sets_, section, instance).options;
+}
+
+const std::string& Scenario::plugin_set_plugin(const std::string& section, const std::string& instance) const {
+  return FindInstance(*this, plugin_sets_, section, instance).plugin;
+}
+
+const std::map<std::string, PluginSetInstance>& Scenario::plugin_set_instances(const std::string& section) const {
+  static const std::map<std::string, PluginSetInstance> none;
+  const auto sec = plugin_sets_.find(section);
+  return sec == plugin_sets_.end() ? none : sec->second;
+}
+
+bool Scenario::has_plugin_set_instance(const std::string& section, const std::string& instance) const {
+  const auto sec = plugin_sets_.find(section);
+  return sec != plugin_sets_.end() && sec->second.count(instance) != 0;
 }
 
 bool Scenario::HasStage(const std::string& stage) const {
   const auto& s = values_.GetStringList("stages");
   return std::find(s.begin(), s.end(), stage) != s.end();
 }
+
+namespace {
+bool NeededByAStage(const Scenario& sc, const std::vector<std::string>& stages) {
+  bool needed = stages.empty();
+  for (const auto& st : stages) needed = needed || sc.HasStage(st);
+  return needed;
+}
+
+/// The instances of `set` the scenario's stages use: the set's part of each 'a/b' item of its
+/// used_in list (none when no stage that uses the set runs).
+std::set<std::string> UsedInstances(const Scenario& sc, const PluginSetSpec& set) {
+  std::set<std::string> used;
+  if (set.used_in.empty() || !NeededByAStage(sc, set.stages)) return used;
+  if (set.used_part < 0) return {sc.values().GetString(set.used_in)};
+  for (const auto& item : sc.values().GetStringList(set.used_in)) {
+    const auto slash = item.find('/');
+    if (slash == std::string::npos) continue;
+    used.insert(set.used_part == 0 ? item.substr(0, slash) : item.substr(slash + 1));
+  }
+  return used;
+}
+}  // namespace
 
 std::string Scenario::AsRunYaml() const {
   YAML::Node root(YAML::NodeType::Map);
@@ -224,7 +269,8 @@ std::string Scenario::AsRunYaml() const {
   for (const auto& spec : schema.keys) {
     SetNested(root, Split(spec.name), 0, values_.values().at(spec.name));
     const std::string section = Parent(spec.name);
-    if (Leaf(spec.name) == "name" && plugin_sections.count(section)) {
+    // A section that selects an instance (trainer.name: ceres_fast) has its options in the instance.
+    if (Leaf(spec.name) == "name" && plugin_sections.count(section) && instance_name(section) == plugin_name(section)) {
       const Options& po = plugin_options_.at(section);
       if (po.values().empty()) {
         root[section]["options"] = YAML::Node(YAML::NodeType::Map);
@@ -232,13 +278,17 @@ std::string Scenario::AsRunYaml() const {
       for (const auto& [k, v] : po.values()) SetNested(root, Split(section + ".options." + k), 0, v);
     }
   }
-  // Plugin-set sections: the options of every plugin named in the file or used by a stage.
+  // Plugin-set sections: the instances written in the file and those a stage uses (not every loaded
+  // plugin's: the file must reload on a machine that has only the plugins the run used).
   for (const auto& set : schema.plugin_sets) {
-    const auto sec = plugin_set_options_.find(set.section);
-    if (sec == plugin_set_options_.end()) continue;
-    for (const auto& [name, po] : sec->second) {
-      if (po.values().empty()) root[set.section][name] = YAML::Node(YAML::NodeType::Map);
-      for (const auto& [k, v] : po.values()) SetNested(root, {set.section, name, k}, 0, v);
+    const auto sec = plugin_sets_.find(set.section);
+    if (sec == plugin_sets_.end()) continue;
+    const std::set<std::string> used = UsedInstances(*this, set);
+    for (const auto& [name, inst] : sec->second) {
+      if (!inst.written && !used.count(name)) continue;
+      if (inst.plugin != name) SetNested(root, {set.section, name, "plugin"}, 0, inst.plugin);
+      if (inst.options.values().empty() && inst.plugin == name) root[set.section][name] = YAML::Node(YAML::NodeType::Map);
+      for (const auto& [k, v] : inst.options.values()) SetNested(root, {set.section, name, k}, 0, v);
     }
   }
   YAML::Emitter out;
@@ -565,69 +615,132 @@ void CheckName(const Scenario& sc) {
   if (!safe) sc.Fail("name", "= '" + n + "' must use only letters, digits, '_', '-' and '.' (it names the results folder)");
 }
 
-bool NeededByAStage(const Scenario& sc, const std::vector<std::string>& stages) {
-  bool needed = stages.empty();
-  for (const auto& st : stages) needed = needed || sc.HasStage(st);
-  return needed;
+using PluginSets = std::map<std::string, std::map<std::string, PluginSetInstance>>;  // section → instance
+
+/// The instance of another plugin that `name` selects in `ps`'s instances section (trainer.name:
+/// ceres_fast), or null: `name` is then a plugin name.
+const PluginSetInstance* SelectedInstance(const PluginSectionSpec& ps, const std::string& name, const PluginSets& sets) {
+  if (ps.instances_section.empty()) return nullptr;
+  const auto sec = sets.find(ps.instances_section);
+  if (sec == sets.end()) return nullptr;
+  const auto it = sec->second.find(name);
+  return it == sec->second.end() || it->second.plugin == name ? nullptr : &it->second;
 }
 
-/// Plugin sections: the name must be a loaded plugin, the options must fit its schema.
-std::map<std::string, Options> ParsePluginSections(const Scenario& sc, const ScenarioSchema& schema,
-                                                   const PluginRegistry& registry,
-                                                   std::map<std::string, RawMap>& plugin_raw) {
-  std::map<std::string, Options> parsed;
+struct PluginSections {
+  std::map<std::string, Options> options;   // section → options
+  std::map<std::string, std::string> names;  // section → plugin
+};
+
+/// Plugin sections: the name must be a loaded plugin (or an instance of one), the options must fit
+/// its schema.
+PluginSections ParsePluginSections(const Scenario& sc, const ScenarioSchema& schema, const PluginRegistry& registry,
+                                   std::map<std::string, RawMap>& plugin_raw, const PluginSets& sets) {
+  PluginSections out;
   for (const auto& ps : schema.plugin_sections) {
     const std::string key = ps.section + ".name";
     const std::string& name = sc.values().GetString(key);
+    out.names[ps.section] = name;
+    if (const PluginSetInstance* inst = SelectedInstance(ps, name, sets)) {
+      const RawMap& given = plugin_raw[ps.section];
+      if (!given.empty()) {
+        throw InputError(given.begin()->second.location + ": '" + ps.section + ".options' is given, but " + key +
+                         " = '" + name + "' selects the instance " + ps.instances_section + "." + name +
+                         " (of plugin '" + inst->plugin + "'): give its options there");
+      }
+      out.names[ps.section] = inst->plugin;
+      out.options[ps.section] = inst->options;
+      continue;
+    }
     if (!NeededByAStage(sc, ps.stages) && !registry.Has(ps.category, name)) {
-      parsed[ps.section] = Options();
+      out.options[ps.section] = Options();
       continue;
     }
     if (!registry.Has(ps.category, name)) {
       try {
         registry.Descriptor(ps.category, name);
       } catch (const InputError& e) {
-        sc.Fail(key, e.what());
+        sc.Fail(key, e.what() + (ps.instances_section.empty()
+                                     ? std::string()
+                                     : "; or an instance of " + ps.instances_section + " (" + ps.instances_section +
+                                           ": {" + name + ": {plugin: <plugin>, …}})"));
       }
     }
     const PluginDescriptor& d = registry.Descriptor(ps.category, name);
     try {
-      parsed[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
+      out.options[ps.section] = ParseOptions(d.options, plugin_raw[ps.section], ps.section + ".options");
     } catch (const MissingKeyError& e) {
       // A required option that is absent has no value to point at: point at the plugin's name.
       throw InputError(sc.Location(key) + ": " + e.what() + " for " + ToString(ps.category) + " plugin '" + name + "'");
     }
   }
-  return parsed;
+  return out;
 }
 
-/// Plugin-set sections: every named plugin must be loaded (when a stage uses the section); every
-/// loaded plugin of the category gets validated options, defaults where the file says nothing.
-std::map<std::string, std::map<std::string, Options>> ParsePluginSets(
+/// An instance name labels a pair in tables, CSV file names and figure legends.
+void CheckInstanceName(const Scenario& sc, const std::string& key, const std::string& name) {
+  const bool safe = !name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
+  });
+  if (!safe) {
+    sc.Fail(key, "is an instance name and must use only letters, digits, '_' and '-' (it labels the pair in "
+                 "tables, file names and figures)");
+  }
+}
+
+/// The plugin an entry of a plugin-set section configures: its own name, or its `plugin:` key's value
+/// (taken out of *opts). Empty when that plugin is not loaded and no stage needs the section.
+std::string EntryPlugin(const Scenario& sc, const PluginSetSpec& set, const PluginRegistry& registry,
+                        const std::string& name, RawMap* opts, bool needed) {
+  const std::string key = set.section + "." + name, category = ToString(set.category);
+  std::string plugin = name;
+  const auto it = opts->find("plugin");
+  const bool named = it != opts->end();
+  if (named) {
+    if (it->second.is_list || it->second.text.empty()) sc.Fail(key + ".plugin", "must name a loaded " + category + " plugin");
+    plugin = it->second.text;
+    opts->erase(it);
+    if (plugin != name && registry.Has(set.category, name)) {
+      sc.Fail(key + ".plugin", "= '" + plugin + "', but '" + name + "' is a loaded " + category +
+                                   " plugin's own name: an instance of another plugin needs another name");
+    }
+  }
+  CheckInstanceName(sc, key, name);
+  if (registry.Has(set.category, plugin) || !needed) return registry.Has(set.category, plugin) ? plugin : "";
+  try {
+    registry.Descriptor(set.category, plugin);
+  } catch (const InputError& e) {
+    sc.Fail(named ? key + ".plugin" : key,
+            std::string(e.what()) + (named ? "" : "; an instance of another plugin says which with 'plugin: <name>'"));
+  }
+  return plugin;
+}
+
+/// Plugin-set sections: every entry is an instance of a loaded plugin (an error when a stage uses the
+/// section and its plugin is not loaded); every loaded plugin is also an instance of its own name,
+/// with the options the file gives it or its defaults.
+PluginSets ParsePluginSets(
     const Scenario& sc, const ScenarioSchema& schema, const PluginRegistry& registry,
     std::map<std::string, std::map<std::string, RawMap>>& plugin_set_raw) {
-  std::map<std::string, std::map<std::string, Options>> out;
+  PluginSets out;
   for (const auto& set : schema.plugin_sets) {
     const bool needed = NeededByAStage(sc, set.stages);
-    auto& parsed = out[set.section];
-    for (const auto& [plugin, opts] : plugin_set_raw[set.section]) {
-      if (registry.Has(set.category, plugin)) continue;
-      if (!needed) continue;
+    auto& instances = out[set.section];
+    auto parse = [&](const std::string& name, const std::string& plugin, const RawMap& opts, bool written) {
+      const PluginDescriptor& d = registry.Descriptor(set.category, plugin);
       try {
-        registry.Descriptor(set.category, plugin);
-      } catch (const InputError& e) {
-        sc.Fail(set.section + "." + plugin, e.what());
+        instances[name] = {plugin, ParseOptions(d.options, opts, set.section + "." + name), written};
+      } catch (const MissingKeyError& e) {
+        throw InputError(sc.Location(set.section + "." + name) + ": " + e.what());
       }
+    };
+    for (auto& [name, opts] : plugin_set_raw[set.section]) {
+      RawMap rest = opts;
+      const std::string plugin = EntryPlugin(sc, set, registry, name, &rest, needed);
+      if (!plugin.empty()) parse(name, plugin, rest, true);
     }
     for (const auto& plugin : registry.Names(set.category)) {
-      const PluginDescriptor& d = registry.Descriptor(set.category, plugin);
-      const auto it = plugin_set_raw[set.section].find(plugin);
-      try {
-        parsed[plugin] = ParseOptions(d.options, it == plugin_set_raw[set.section].end() ? RawMap() : it->second,
-                                      set.section + "." + plugin);
-      } catch (const MissingKeyError& e) {
-        throw InputError(sc.Location(set.section + "." + plugin) + ": " + e.what());
-      }
+      if (!instances.count(plugin)) parse(plugin, plugin, RawMap(), false);
     }
   }
   return out;
@@ -658,8 +771,11 @@ Scenario Scenario::LoadImpl(const std::string& text, const std::string& path, co
   SortedRaw sorted = SortKeys(KeyIndex(schema, key_locations), raw, &sc.locations_);
   sc.values_ = ParseFrameworkKeys(schema, sorted.top, path);
   CheckName(sc);
-  sc.plugin_options_ = ParsePluginSections(sc, schema, registry, sorted.plugin);
-  sc.plugin_set_options_ = ParsePluginSets(sc, schema, registry, sorted.plugin_set);
+  // Sets first: a plugin section's name may select one of their instances (trainer.name: ceres_fast).
+  sc.plugin_sets_ = ParsePluginSets(sc, schema, registry, sorted.plugin_set);
+  PluginSections sections = ParsePluginSections(sc, schema, registry, sorted.plugin, sc.plugin_sets_);
+  sc.plugin_options_ = std::move(sections.options);
+  sc.plugin_names_ = std::move(sections.names);
   return sc;
 }
 

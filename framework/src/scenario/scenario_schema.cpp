@@ -61,8 +61,8 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Double("identification.max_wall_time_s", training.max_wall_time_s, "Wall-clock budget of the whole training, seconds. A run that hits it is no longer reproducible bit for bit.", 0.0, 1e7, true));
     k.push_back(S::Int("identification.restarts", training.restarts, "Independent initialisations; the best certified model on validation is kept.", 1, 1000));
     k.push_back(S::String("identification.fit_initial_state", "random", "Initial LSTM state of the FIT free run on the test split: 'random' (seeded, in the invariant set, as the paper) or 'zero'.", {"random", "zero"}));
-    k.push_back(S::String("trainer.name", "ceres", "Trainer plugin (see `issmpc plugins`): ceres (Levenberg–Marquardt / L-BFGS) or rmsprop (the paper's)."));
-    s.plugin_sections.push_back({"trainer", PluginCategory::kTrainer, "ceres", {"identification"}});
+    k.push_back(S::String("trainer.name", "ceres", "Trainer plugin (see `issmpc plugins`): ceres (Levenberg–Marquardt / L-BFGS) or rmsprop (the paper's); or a named configuration of one, an instance of the trainers section."));
+    s.plugin_sections.push_back({"trainer", PluginCategory::kTrainer, "ceres", {"identification"}, "trainers"});
     // ---- model–plant mismatch (Section "Model-plant mismatch and robustness") -------------------
     k.push_back(S::Double("mismatch.epsilon", 0.01, "ε of the scenario approach: P{‖w‖∞ > ρ_w} ≤ ε.", 0.0, 1.0, true));
     k.push_back(S::Double("mismatch.beta", 1e-6, "β: the bound holds with confidence 1 − β.", 0.0, 1.0, true));
@@ -89,12 +89,15 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("mpc.max_iterations", budget.max_iterations, "Iteration budget of one solve (each solver's own notion; see its options).", 1, 1e9));
     k.push_back(S::Double("mpc.max_solve_time_s", budget.max_time_s, "Wall-clock budget of one solve, s; a solve that exceeds it is a recorded failure and the controller falls back on its previous plan.", 0.0, 1e6, true));
     k.push_back(S::Double("mpc.tolerance", budget.tolerance, "Convergence tolerance handed to every solver (Ipopt tol, NLopt ftol_rel/xtol_rel, Ceres function/gradient tolerance).", 0.0, 1.0, true));
+    k.push_back(S::Bool("mpc.check_optimality", budget.check_optimality, "Check every point a solver calls solved: its projected-gradient residual ‖Π(z − ∇f(z)) − z‖∞ must be <= mpc.optimality_tolerance, else the solve counts as a numerical_failure event and the controller falls back (one gradient evaluation per solve). Catches a solver plugin that stops early and reports success."));
+    k.push_back(S::Double("mpc.optimality_tolerance", budget.optimality_tolerance, "Largest projected-gradient residual of a point accepted as optimal when mpc.check_optimality is true, in units of the MPC cost's gradient (normalised inputs).", 0.0, 1e6, true));
     // ---- output -----------------------------------------------------------------------------------
     k.push_back(S::Bool("output.figures", figures.enabled, "Draw the figures into figures/ (gnuplot). false: no figure is drawn and gnuplot is not run; every other output is the same (in a sweep, gnuplot dominates a short case's wall time)."));
     k.push_back(S::StringList("output.figure_formats", figures.formats, "Files of each figure: png (pngcairo), pdf (pdfcairo, vector, for papers), svg. Each figure also leaves its data (.dat) and gnuplot script (.gp) next to them.", {"png", "pdf", "svg"}, 1));
     k.push_back(S::Bool("output.case_figures", true, "Sweeps: the cases draw their figures as output.figures says; false: no case draws any (the sweep sets each case's output.figures to false), while the sweep's aggregate figures still follow output.figures."));
-    s.plugin_sets.push_back({"observers", PluginCategory::kObserver, "Options of the observer plugins, by name: observers: {<name>: {<option>: <value>}}.", {"control"}});
-    s.plugin_sets.push_back({"mpc_solvers", PluginCategory::kMpcSolver, "Options of the MPC solver plugins, by name: mpc_solvers: {<name>: {<option>: <value>}}.", {"control"}});
+    s.plugin_sets.push_back({"trainers", PluginCategory::kTrainer, "Trainer instances for trainer.name: trainers: {<instance>: {plugin: <plugin>, <option>: <value>}} adds a named configuration of a trainer plugin, which trainer.name can select (a sweep over trainer.name then compares configurations).", {"identification"}, "trainer.name", -1});
+    s.plugin_sets.push_back({"observers", PluginCategory::kObserver, "Observer instances for control.pairs: observers: {<plugin>: {<option>: <value>}} configures a plugin; observers: {<instance>: {plugin: <plugin>, <option>: <value>}} adds a named configuration of it.", {"control"}, "control.pairs", 0});
+    s.plugin_sets.push_back({"mpc_solvers", PluginCategory::kMpcSolver, "MPC solver instances for control.pairs: mpc_solvers: {<plugin>: {<option>: <value>}} configures a plugin; mpc_solvers: {<instance>: {plugin: <plugin>, <option>: <value>}} adds a named configuration of it (e.g. ipopt_lbfgs: {plugin: ipopt, hessian: lbfgs}).", {"control"}, "control.pairs", 1});
     return s;
   }();
   return schema;

@@ -244,7 +244,11 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
   for (std::size_t i = 0; i < r.runs.size(); ++i) {
     const Pair& p = s.pairs[i];
     const PairRun& run = r.runs[i];
-    nlohmann::json pj = {{"pair", p.label()}, {"observer", p.observer}, {"solver", p.solver}};
+    nlohmann::json pj = {{"pair", p.label()},
+                         {"observer", p.observer},
+                         {"solver", p.solver},
+                         {"observer_plugin", p.observer_plugin},
+                         {"solver_plugin", p.solver_plugin}};
     if (!run.error.empty()) {
       any_failed = true;
       pj["error"] = run.error;

@@ -13,9 +13,11 @@
 
 namespace issmpc::internal {
 
-/// One (observer, MPC solver) pair of control.pairs.
+/// One (observer, MPC solver) pair of control.pairs: instance names (observers.<name>,
+/// mpc_solvers.<name>; a plugin's own name is its default instance) and the plugins behind them.
 struct Pair {
   std::string observer, solver;
+  std::string observer_plugin, solver_plugin;
   std::string label() const { return observer + "/" + solver; }
   std::string file_stem() const { return observer + "+" + solver; }
 };

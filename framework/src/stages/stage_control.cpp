@@ -38,6 +38,26 @@ namespace {
 
 constexpr std::uint64_t kControlNoiseStream = 0x50000;
 
+/// The plugin behind instance `name` of `section` (a plugin's own name, or an entry with `plugin:`);
+/// an unknown name fails with the registry's message (known plugins, closest name) and the instances.
+std::string InstancePlugin(const Scenario& sc, const PluginRegistry& registry, const std::string& section,
+                           PluginCategory category, const std::string& name, const std::string& item) {
+  if (sc.has_plugin_set_instance(section, name)) return sc.plugin_set_plugin(section, name);
+  std::vector<std::string> instances;
+  for (const auto& [n, inst] : sc.plugin_set_instances(section)) {
+    if (n != inst.plugin) instances.push_back(n);
+  }
+  try {
+    registry.Descriptor(category, name);
+  } catch (const InputError& e) {
+    sc.Fail("control.pairs", "item '" + item + "': " + e.what() +
+                                 (instances.empty() ? "; or define an instance: " + section + ": {" + name +
+                                                          ": {plugin: <plugin>, <option>: <value>}}"
+                                                    : "; instances defined in " + section + ": " + Join(instances)));
+  }
+  return name;
+}
+
 std::vector<Pair> ParsePairs(const Scenario& sc, const PluginRegistry& registry) {
   std::vector<Pair> pairs;
   std::set<std::string> seen;
@@ -47,13 +67,9 @@ std::vector<Pair> ParsePairs(const Scenario& sc, const PluginRegistry& registry)
         text.find('/', slash + 1) != std::string::npos) {
       sc.Fail("control.pairs", "item '" + text + "' must be 'observer/solver', e.g. 'lstm_observer/ipopt'");
     }
-    Pair p{text.substr(0, slash), text.substr(slash + 1)};
-    try {
-      registry.Descriptor(PluginCategory::kObserver, p.observer);
-      registry.Descriptor(PluginCategory::kMpcSolver, p.solver);
-    } catch (const InputError& e) {
-      sc.Fail("control.pairs", "item '" + text + "': " + e.what());
-    }
+    Pair p{text.substr(0, slash), text.substr(slash + 1), "", ""};
+    p.observer_plugin = InstancePlugin(sc, registry, "observers", PluginCategory::kObserver, p.observer, text);
+    p.solver_plugin = InstancePlugin(sc, registry, "mpc_solvers", PluginCategory::kMpcSolver, p.solver, text);
     if (!seen.insert(p.label()).second) sc.Fail("control.pairs", "lists '" + text + "' twice");
     pairs.push_back(p);
   }
@@ -132,6 +148,8 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int n
   s.budget.max_iterations = static_cast<int>(v.GetInt("mpc.max_iterations"));
   s.budget.max_time_s = v.GetDouble("mpc.max_solve_time_s");
   s.budget.tolerance = v.GetDouble("mpc.tolerance");
+  s.budget.check_optimality = v.GetBool("mpc.check_optimality");
+  s.budget.optimality_tolerance = v.GetDouble("mpc.optimality_tolerance");
   return s;
 }
 
@@ -222,11 +240,11 @@ void CheckParallelPairs(const Scenario& sc, const PluginRegistry& registry, cons
   if (!sc.values().GetBool("control.parallel_pairs")) return;
   std::map<std::string, std::vector<std::string>> users;  // "<category> <name>" → pairs using it
   for (const Pair& p : pairs) {
-    if (!registry.Descriptor(PluginCategory::kObserver, p.observer).thread_safe) {
-      users["observer '" + p.observer + "'"].push_back(p.label());
+    if (!registry.Descriptor(PluginCategory::kObserver, p.observer_plugin).thread_safe) {
+      users["observer '" + p.observer_plugin + "'"].push_back(p.label());
     }
-    if (!registry.Descriptor(PluginCategory::kMpcSolver, p.solver).thread_safe) {
-      users["mpc_solver '" + p.solver + "'"].push_back(p.label());
+    if (!registry.Descriptor(PluginCategory::kMpcSolver, p.solver_plugin).thread_safe) {
+      users["mpc_solver '" + p.solver_plugin + "'"].push_back(p.label());
     }
   }
   for (const auto& [plugin, labels] : users) {
@@ -304,14 +322,14 @@ void RunPair(RunContext& ctx, const LoopInputs& in, const Pair& p, PairRun* run)
     run->error = "plant reset failed: " + rr.message;
     return;
   }
-  auto observer = ctx.registry.Create<Observer>(p.observer, sc.plugin_set_options("observers", p.observer));
+  auto observer = ctx.registry.Create<Observer>(p.observer_plugin, sc.plugin_set_options("observers", p.observer));
   const ObserverResult orr = observer->Initialize(in.model, in.chi0);
   if (!orr.ok()) {
     run->error = "observer '" + p.observer + "' refused the model (" + ToString(orr.status) + "): " + orr.message;
     return;
   }
   run->design = observer->design();
-  auto solver = ctx.registry.Create<MpcSolver>(p.solver, sc.plugin_set_options("mpc_solvers", p.solver));
+  auto solver = ctx.registry.Create<MpcSolver>(p.solver_plugin, sc.plugin_set_options("mpc_solvers", p.solver));
   MpcController controller(in.model, in.cert, s.mpc, solver.get(), s.budget);
   run->terminal = controller.terminal_weight();
   run->trace = RunClosedLoop(plant.get(), observer.get(), &controller, in.norm, s.loop, in.noise);

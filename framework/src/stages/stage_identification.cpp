@@ -194,8 +194,11 @@ void RunIdentificationStage(RunContext& ctx) {
     const TrainingOptions opts = OptionsFrom(ctx);
     const TrainingProblem problem(ds, opts);
     auto trainer = ctx.registry.Create<Trainer>(sc.plugin_name("trainer"), sc.plugin_options("trainer"));
-    ctx.Log("identification: training an n_x = " + std::to_string(opts.nx) + " LSTM with '" +
-            sc.plugin_name("trainer") + "' on " + std::to_string(problem.num_train()) + " experiments (" +
+    const std::string& instance = sc.instance_name("trainer");
+    const std::string trainer_label =
+        "'" + instance + "'" + (instance == sc.plugin_name("trainer") ? "" : " (" + sc.plugin_name("trainer") + ")");
+    ctx.Log("identification: training an n_x = " + std::to_string(opts.nx) + " LSTM with " + trainer_label + " on " +
+            std::to_string(problem.num_train()) + " experiments (" +
             std::to_string(problem.total_residuals()) + " residuals), budget " + std::to_string(opts.max_iterations) +
             " iterations / " + Num(opts.max_wall_time_s) + " s");
     const TrainingResult res = trainer->Train(problem);
@@ -221,6 +224,7 @@ void RunIdentificationStage(RunContext& ctx) {
     ctx.model = std::move(mf);
     j["model_source"] = "trained";
     j["training"] = {{"plugin", sc.plugin_name("trainer")},
+                     {"instance", sc.instance_name("trainer")},
                      {"status", ToString(res.status)},
                      {"message", res.message},
                      {"iterations", res.iterations},

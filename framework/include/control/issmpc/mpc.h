@@ -165,8 +165,25 @@ struct MpcSolverBudget {
   int max_iterations = 200;   ///< solver iterations, ≥ 1
   double max_time_s = 2.0;    ///< wall-clock limit of one solve, > 0
   double tolerance = 1e-8;    ///< convergence tolerance, > 0 (Ipopt: tol; NLopt: ftol_rel and xtol_rel; Ceres: function and gradient tolerance)
+  /// Checked by MpcSolver::Solve, not handed to the plugin: a point the solver calls solved or
+  /// acceptable must have a projected-gradient residual ‖Π(z − ∇f(z)) − z‖∞ ≤ optimality_tolerance
+  /// (ProjectedGradientResidual), else the solve is kNumericalFailure, a recorded event, and the
+  /// controller falls back. Costs one gradient evaluation per solve; off by default.
+  bool check_optimality = false;
+  /// > 0, in units of ∇f (the MPC cost of eq. mpc:costfunction on normalised inputs). The default
+  /// sits far above what a converged solve leaves (docs/paper-notes.md#optimality-check) and far
+  /// below the residual of a solver that stops early.
+  double optimality_tolerance = 1e-4;
   std::string Validate() const;  ///< "" when valid
 };
+
+/// ‖Π(z − g) − z‖∞ with Π the projection onto [lower, upper] and g = ∇f(z): zero exactly at a
+/// first-order (KKT) point of the box-constrained problem min f(z), lower ≤ z ≤ upper.
+/// NaN when an entry is not finite.
+double ProjectedGradientResidual(const Eigen::Ref<const Eigen::VectorXd>& z,
+                                 const Eigen::Ref<const Eigen::VectorXd>& gradient,
+                                 const Eigen::Ref<const Eigen::VectorXd>& lower,
+                                 const Eigen::Ref<const Eigen::VectorXd>& upper);
 
 enum class MpcSolveStatus {
   kSolved,            ///< the solver's convergence test passed at `tolerance`
@@ -198,7 +215,9 @@ class MpcSolver : public PluginObject {
   /// bounds). Validates the inputs (kInvalidInput with a message otherwise, DoSolve not called),
   /// times DoSolve, counts evaluations, checks that the final point is finite and within the bounds
   /// (kNumericalFailure otherwise) and re-evaluates its objective; a solve that took longer than
-  /// budget.max_time_s is kTimeLimit (too late for its sample) whatever the plugin reported.
+  /// budget.max_time_s is kTimeLimit (too late for its sample) whatever the plugin reported. A plugin
+  /// that returns without a message breaks the seam's contract: kFailed, saying so. With
+  /// budget.check_optimality a usable point must pass the projected-gradient test.
   /// Never throws for a solver failure.
   void Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result);
 

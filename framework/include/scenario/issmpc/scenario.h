@@ -23,17 +23,36 @@ struct PluginSectionSpec {
   /// Stages that use the plugin. The name must be a loaded plugin when one of them is run; otherwise
   /// an unknown name is not an error (its options are still checked when the plugin is loaded).
   std::vector<std::string> stages;
+  /// A plugin-set section whose named instances `name` may also select (e.g. "trainers" for
+  /// "trainer": `trainer.name: ceres_fast` with `trainers: {ceres_fast: {plugin: ceres, …}}`, so a
+  /// sweep can compare configurations of one trainer); empty: `name` is a plugin name only.
+  std::string instances_section;
 };
 
-/// A section holding the options of several plugins of one category at once, keyed by plugin name
-/// (e.g. `observers: {ekf: {measurement_variance: 1e-3}}`), for stages that compare plugins side
-/// by side. Every loaded plugin of the category gets its options (defaults where not written).
+/// A section holding the options of several plugin instances of one category at once, for stages
+/// that compare plugins side by side. Each entry is an instance: keyed by a plugin name it configures
+/// that plugin (`observers: {ekf: {measurement_variance: 1e-3}}`); keyed by another name, its
+/// `plugin:` key says which plugin it configures, so one plugin can run in several configurations
+/// (`mpc_solvers: {ipopt_lbfgs: {plugin: ipopt, hessian: lbfgs}}`). Every loaded plugin also is an
+/// instance of its own name (defaults where not written).
 struct PluginSetSpec {
   std::string section;
   PluginCategory category;
   std::string doc;
-  /// Stages that use the plugins: when one runs, a name that is not a loaded plugin is an error.
+  /// Stages that use the instances: when one runs, an entry of a plugin that is not loaded is an error.
   std::vector<std::string> stages;
+  /// The key that names the instances a run uses: a list of 'a/b' items (control.pairs) with
+  /// used_part 0 (before the '/') or 1 (after), or a string key (trainer.name) with used_part −1.
+  /// The scenario as run records the instances used and those written, not every loaded plugin's.
+  std::string used_in;
+  int used_part = 0;
+};
+
+/// One instance of a plugin-set section: the plugin it configures and its validated options.
+struct PluginSetInstance {
+  std::string plugin;
+  Options options;
+  bool written = false;  ///< an entry of the file (or --set), not only a loaded plugin's defaults
 };
 
 /// The framework's scenario schema: flat dotted keys ("dataset.hold_min_samples") plus plugin sections.
@@ -63,10 +82,20 @@ class Scenario {
   const Options& values() const { return values_; }
   /// Validated options of the plugin chosen in `section` (e.g. "plant").
   const Options& plugin_options(const std::string& section) const { return plugin_options_.at(section); }
-  const std::string& plugin_name(const std::string& section) const { return values_.GetString(section + ".name"); }
-  /// Validated options of plugin `plugin` in the plugin-set section `section` (e.g. "observers",
-  /// "ekf"). Throws InputError naming the known plugins when `plugin` is not loaded.
-  const Options& plugin_set_options(const std::string& section, const std::string& plugin) const;
+  /// The plugin chosen in `section`: its `name`, or the plugin behind the instance `name` selects.
+  const std::string& plugin_name(const std::string& section) const { return plugin_names_.at(section); }
+  /// What `section.name` says: the plugin name, or an instance name (for labels).
+  const std::string& instance_name(const std::string& section) const { return values_.GetString(section + ".name"); }
+  /// Validated options of instance `instance` of the plugin-set section `section` (e.g. "observers",
+  /// "ekf"). Throws InputError naming the known instances when there is no such instance.
+  const Options& plugin_set_options(const std::string& section, const std::string& instance) const;
+  /// The plugin that instance `instance` of `section` configures (the instance's own name for a
+  /// plugin's default instance). Throws like plugin_set_options.
+  const std::string& plugin_set_plugin(const std::string& section, const std::string& instance) const;
+  /// Whether `section` has an instance `instance` (a loaded plugin or an entry with `plugin:`).
+  bool has_plugin_set_instance(const std::string& section, const std::string& instance) const;
+  /// Every instance of `section` by name (empty for an unknown section).
+  const std::map<std::string, PluginSetInstance>& plugin_set_instances(const std::string& section) const;
   /// Where a key was written ("file:line:col" or "--set ..."), or the file name when it came from a default.
   std::string Location(const std::string& key_path) const;
   /// Throws InputError "<location>: '<key_path>' <problem>" — for checks that need more than one key.
@@ -99,7 +128,8 @@ class Scenario {
   std::string path_;
   Options values_;
   std::map<std::string, Options> plugin_options_;
-  std::map<std::string, std::map<std::string, Options>> plugin_set_options_;
+  std::map<std::string, std::string> plugin_names_;  // section → plugin
+  std::map<std::string, std::map<std::string, PluginSetInstance>> plugin_sets_;  // section → instance
   std::map<std::string, std::string> locations_;
   std::vector<SweepAxis> sweep_;
   std::string text_;  // the file's text and the user's overrides, to load sweep cases
