@@ -200,7 +200,10 @@ class Quadratic final : public MpcNlp {
     for (int i = 0; i < 2; ++i) r[i] = z[i] - c_[i];
     if (j) Eigen::Map<Eigen::Matrix2d>(j).setIdentity();
   }
-  void Hessian(const double*, double* h) override { Eigen::Map<Eigen::Matrix2d>(h) = 2 * Eigen::Matrix2d::Identity(); }
+  void Hessian(const double*, double* h) override {
+    Eigen::Map<Eigen::Matrix2d> hessian(h);
+    hessian = 2 * Eigen::Matrix2d::Identity();
+  }
 
  private:
   Eigen::VectorXd lo_ = Eigen::Vector2d(-1, -1), hi_ = Eigen::Vector2d(1, 1), c_ = Eigen::Vector2d(0.5, -2);
