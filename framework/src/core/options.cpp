@@ -191,10 +191,17 @@ bool ParseDoubleText(const std::string& text, double* out) {
   return true;
 }
 
+/// v inside the spec's bounds (finite v only).
+bool WithinBounds(const OptionSpec& spec, double v) {
+  const bool below = spec.min_exclusive ? !(v > spec.min) : !(v >= spec.min);
+  return !below && !(v > spec.max);
+}
+
 void CheckRange(const OptionSpec& spec, double v, const std::string& where, const std::string& shown) {
   if (!std::isfinite(v)) throw InputError(where + " must be " + spec.AllowedText() + ", got " + shown);
-  const bool below = spec.min_exclusive ? !(v > spec.min) : !(v >= spec.min);
-  if (below || v > spec.max) throw InputError(where + " = " + shown + " is out of range: must be " + spec.AllowedText());
+  if (!WithinBounds(spec, v)) {
+    throw InputError(where + " = " + shown + " is out of range: must be " + spec.AllowedText());
+  }
 }
 
 double ParseNumber(const OptionSpec& spec, const std::string& text, const std::string& where) {
@@ -294,6 +301,58 @@ Options ParseOptions(const std::vector<OptionSpec>& schema, const std::map<std::
     }
   }
   return out;
+}
+
+namespace {
+/// The default holds the alternative its type reads (Options::Get...); a kDouble default may be an
+/// integer (Options::GetDouble reads both, and the integer's text reads back as a number).
+bool DefaultHasType(OptionType type, const OptionValue& v) {
+  switch (type) {
+    case OptionType::kBool: return std::holds_alternative<bool>(v);
+    case OptionType::kInt: return std::holds_alternative<std::int64_t>(v);
+    case OptionType::kDouble: return std::holds_alternative<double>(v) || std::holds_alternative<std::int64_t>(v);
+    case OptionType::kString: return std::holds_alternative<std::string>(v);
+    case OptionType::kDoubleList: return std::holds_alternative<std::vector<double>>(v);
+    case OptionType::kStringList: return std::holds_alternative<std::vector<std::string>>(v);
+  }
+  return false;
+}
+
+bool NumberAllowed(const OptionSpec& spec, double v) { return std::isfinite(v) && WithinBounds(spec, v); }
+bool ChoiceAllowed(const OptionSpec& spec, const std::string& v) {
+  return spec.choices.empty() || std::find(spec.choices.begin(), spec.choices.end(), v) != spec.choices.end();
+}
+}  // namespace
+
+std::string DefaultValueProblem(const OptionSpec& spec) {
+  if (spec.required) return "";
+  const OptionValue& v = spec.default_value;
+  const auto* text = std::get_if<std::string>(&v);
+  const std::string shown = "default " + (text ? "'" + *text + "'" : FormatOptionValue(v));
+  const std::string allowed = " (" + spec.AllowedText() + ")";
+  if (!DefaultHasType(spec.type, v)) return shown + " is not of the option's type" + allowed;
+  std::size_t length = 0;
+  bool ok = true;
+  if (const auto* i = std::get_if<std::int64_t>(&v)) ok = NumberAllowed(spec, static_cast<double>(*i));
+  if (const auto* d = std::get_if<double>(&v)) ok = NumberAllowed(spec, *d);
+  if (text) ok = ChoiceAllowed(spec, *text);
+  if (const auto* list = std::get_if<std::vector<double>>(&v)) {
+    length = list->size();
+    for (double d : *list) ok = ok && NumberAllowed(spec, d);
+  }
+  if (const auto* list = std::get_if<std::vector<std::string>>(&v)) {
+    length = list->size();
+    for (const auto& t : *list) ok = ok && ChoiceAllowed(spec, t);
+  }
+  if (!ok) {
+    return shown + (spec.choices.empty() ? " is outside its own range" : " is not one of its own choices") + allowed;
+  }
+  const bool list_type = spec.type == OptionType::kDoubleList || spec.type == OptionType::kStringList;
+  if (list_type && length < spec.min_length) {
+    return shown + " has " + std::to_string(length) + " element(s), fewer than its own minimum of " +
+           std::to_string(spec.min_length);
+  }
+  return "";
 }
 
 std::string ClosestName(const std::string& name, const std::vector<std::string>& known) {

@@ -94,6 +94,14 @@ Options ParseOptions(const std::vector<OptionSpec>& schema, const std::map<std::
 /// Types one raw value against one spec (throws InputError mentioning `key_path`).
 OptionValue ParseOptionValue(const OptionSpec& spec, const RawValue& raw, const std::string& key_path);
 
+/// What keeps `spec`'s default from being written out and read back as a value of the option, or ""
+/// when nothing does: a default of another type than `type`, a number that is not finite or lies
+/// outside [min, max], a string not among `choices`, a list shorter than `min_length`, e.g.
+/// "default 5 is outside its own range (a finite number >= 0 and <= 1)". A required option has no
+/// default to check. The plugin loader refuses a schema with such a default (plugin.cpp), so a run's
+/// scenario.yaml, which writes every default, always reloads.
+std::string DefaultValueProblem(const OptionSpec& spec);
+
 /// The known name closest to `name` by edit distance, or "" if none is close.
 std::string ClosestName(const std::string& name, const std::vector<std::string>& known);
 
