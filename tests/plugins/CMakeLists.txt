@@ -32,3 +32,14 @@ issmpc_add_plugin(plant other_fingerprint SOURCES ${PROJECT_SOURCE_DIR}/tests/fi
 issmpc_add_plugin(plant integer_abi SOURCES ${PROJECT_SOURCE_DIR}/tests/fixtures/wrong_abi_plugin.cpp)
 target_compile_definitions(issmpc_plugin_plant_integer_abi PRIVATE ISSMPC_FIXTURE_INTEGER_ABI)
 add_dependencies(issmpc_test_plugins issmpc_plugin_plant_other_fingerprint issmpc_plugin_plant_integer_abi)
+
+# Refused for what they declare (plugin_registry_test, plugin_loader_cli_test): a module of another
+# framework version with this framework's fingerprint (tests/fixtures/other_version_plugin.cpp); a
+# schema whose default is outside its own range, or not one of its own choices
+# (tests/fixtures/bad_default_plugin.cpp).
+issmpc_add_plugin(plant other_version SOURCES ${PROJECT_SOURCE_DIR}/tests/fixtures/other_version_plugin.cpp)
+issmpc_add_plugin(plant bad_default SOURCES ${PROJECT_SOURCE_DIR}/tests/fixtures/bad_default_plugin.cpp)
+issmpc_add_plugin(plant bad_choice SOURCES ${PROJECT_SOURCE_DIR}/tests/fixtures/bad_default_plugin.cpp)
+target_compile_definitions(issmpc_plugin_plant_bad_choice PRIVATE ISSMPC_FIXTURE_BAD_CHOICE)
+add_dependencies(issmpc_test_plugins issmpc_plugin_plant_other_version issmpc_plugin_plant_bad_default
+                 issmpc_plugin_plant_bad_choice)
