@@ -24,6 +24,9 @@ issmpc::PluginRegistry& Registry() {
   static issmpc::PluginRegistry* reg = [] {
     auto* r = new issmpc::PluginRegistry();
     r->LoadDefault();
+    // Once per process (sweep cases are forked from it): the search path's problems, then the
+    // modules refused. Both are warnings; a plugin that is then missing is an error where it is used.
+    for (const auto& w : r->warnings()) std::cerr << "issmpc: warning: " << w << "\n";
     for (const auto& e : r->load_errors()) std::cerr << "issmpc: warning: " << e << "\n";
     return r;
   }();
@@ -51,29 +54,69 @@ std::unique_ptr<issmpc::Plant> MakePlant(const std::string& name, const std::vec
   return Registry().Create<issmpc::Plant>(name, PluginOptions(issmpc::PluginCategory::kPlant, name, kv));
 }
 
+/// `issmpc plugins --json`: the plugins by category, then what the loader searched and loaded.
+nlohmann::json PluginsJson(const issmpc::PluginRegistry& reg) {
+  nlohmann::json j = nlohmann::json::object();
+  for (auto cat : issmpc::AllPluginCategories()) j[issmpc::ToString(cat)] = nlohmann::json::array();
+  for (const auto& d : reg.List()) {
+    nlohmann::json opts = nlohmann::json::array();
+    for (const auto& o : d.options) {
+      opts.push_back({{"name", o.name},
+                      {"type", issmpc::ToString(o.type)},
+                      {"default", issmpc::FormatOptionValue(o.default_value)},
+                      {"allowed", o.AllowedText()},
+                      {"doc", o.doc}});
+    }
+    j[issmpc::ToString(d.category)].push_back(
+        {{"name", d.name}, {"description", d.description}, {"module", d.module_path}, {"options", opts}});
+  }
+  j["load_errors"] = reg.load_errors();
+  j["warnings"] = reg.warnings();
+  nlohmann::json folders = nlohmann::json::array();
+  for (const auto& f : reg.search_path()) {
+    folders.push_back({{"folder", f.folder}, {"origin", f.origin}, {"modules", f.modules}, {"problem", f.problem}});
+  }
+  j["search_path"] = folders;
+  nlohmann::json modules = nlohmann::json::array();
+  for (const auto& m : reg.modules()) {
+    modules.push_back({{"path", m.path},
+                       {"framework_version", m.framework_version},
+                       {"plugin_abi_fingerprint", m.abi_fingerprint},
+                       {"status", m.loaded ? "loaded" : "refused"},
+                       {"reason", m.reason},
+                       {"plugins", m.plugins}});
+  }
+  j["modules"] = modules;
+  j["framework"] = {{"version", ISSMPC_VERSION_STRING}, {"plugin_abi_fingerprint", ISSMPC_PLUGIN_ABI}};
+  return j;
+}
+
+/// The text form's tail: the folders searched (with their problems) and every module tried.
+void PrintSearchReport(const issmpc::PluginRegistry& reg) {
+  std::cout << "plugin folders searched:\n";
+  if (reg.search_path().empty()) std::cout << "  (none)\n";
+  for (const auto& f : reg.search_path()) {
+    std::cout << "  " << f.folder << (f.origin.empty() ? "" : " (" + f.origin + ")") << ": "
+              << (f.problem.empty() ? std::to_string(f.modules) + " module(s)" : "warning: " + f.problem) << "\n";
+  }
+  std::cout << "modules (framework " ISSMPC_VERSION_STRING ", plugin ABI " ISSMPC_PLUGIN_ABI "):\n";
+  if (reg.modules().empty()) std::cout << "  (none)\n";
+  for (const auto& m : reg.modules()) {
+    const std::string version = m.framework_version.empty() ? "?" : m.framework_version;
+    const std::string abi = m.abi_fingerprint.empty() ? "?" : m.abi_fingerprint;
+    std::cout << "  " << (m.loaded ? "loaded " : "refused") << " " << m.path << "  issmpc " << version << ", ABI "
+              << abi << "\n";
+    if (!m.loaded) std::cout << "          " << m.reason << "\n";
+  }
+}
+
 int CmdPlugins(bool json) {
   auto& reg = Registry();
-  const auto list = reg.List();
   if (json) {
-    nlohmann::json j = nlohmann::json::object();
-    for (auto cat : issmpc::AllPluginCategories()) j[issmpc::ToString(cat)] = nlohmann::json::array();
-    for (const auto& d : list) {
-      nlohmann::json opts = nlohmann::json::array();
-      for (const auto& o : d.options) {
-        opts.push_back({{"name", o.name},
-                        {"type", issmpc::ToString(o.type)},
-                        {"default", issmpc::FormatOptionValue(o.default_value)},
-                        {"allowed", o.AllowedText()},
-                        {"doc", o.doc}});
-      }
-      j[issmpc::ToString(d.category)].push_back(
-          {{"name", d.name}, {"description", d.description}, {"module", d.module_path}, {"options", opts}});
-    }
-    j["load_errors"] = reg.load_errors();
-    j["framework"] = {{"version", ISSMPC_VERSION_STRING}, {"plugin_abi_fingerprint", ISSMPC_PLUGIN_ABI}};
-    std::cout << j.dump(2) << "\n";
+    std::cout << PluginsJson(reg).dump(2) << "\n";
     return kExitOk;
   }
+  const auto list = reg.List();
   for (auto cat : issmpc::AllPluginCategories()) {
     std::cout << issmpc::ToString(cat) << ":\n";
     bool any = false;
@@ -84,6 +127,7 @@ int CmdPlugins(bool json) {
     }
     if (!any) std::cout << "  (none loaded)\n";
   }
+  PrintSearchReport(reg);
   return kExitOk;
 }
 

@@ -10,6 +10,7 @@
 #include <ctime>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <vector>
 
 #include "issmpc/error.h"
@@ -104,11 +105,37 @@ Loaded Validate(const Scenario& scenario, const PluginRegistry& registry) {
   }
   return loaded;
 }
+
+/// Objects created so far per plugin, to tell which plugins a run used.
+using CreatedCounts = std::map<std::pair<PluginCategory, std::string>, std::size_t>;
+CreatedCounts CountCreated(const PluginRegistry& registry) {
+  CreatedCounts counts;
+  for (const PluginDescriptor& d : registry.List()) {
+    counts[{d.category, d.name}] = registry.CreatedCount(d.category, d.name);
+  }
+  return counts;
+}
+
+/// summary.json `plugins`: every plugin the run made objects of (validation included), by category
+/// and name, with its module and the framework version the module was built against.
+nlohmann::json UsedPlugins(const PluginRegistry& registry, const CreatedCounts& before) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const PluginDescriptor& d : registry.List()) {
+    const auto it = before.find({d.category, d.name});
+    if (registry.CreatedCount(d.category, d.name) == (it == before.end() ? 0 : it->second)) continue;
+    const PluginModuleRecord* m = registry.Module(d.module_path);
+    j[ToString(d.category)][d.name] = {
+        {"module", d.module_path},
+        {"framework_version", m && !m->framework_version.empty() ? m->framework_version : ISSMPC_VERSION_STRING}};
+  }
+  return j;
+}
 }  // namespace
 
 void ValidateScenarioForRun(const Scenario& scenario, const PluginRegistry& registry) { Validate(scenario, registry); }
 
 RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry, const RunOptions& options) {
+  const CreatedCounts created_before = CountCreated(registry);
   Loaded loaded = Validate(scenario, registry);
   RunOutcome outcome;
   if (!options.run_id.empty() && (options.run_id.find('/') != std::string::npos || options.run_id[0] == '.')) {
@@ -145,6 +172,7 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     ctx.timing["total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     nlohmann::json summary = ctx.summary;
     summary["run_id"] = fs::path(outcome.run_dir).filename().string();
+    summary["plugins"] = UsedPlugins(registry, created_before);
     summary["timing"] = ctx.timing;
     // summary.json is written last: its presence marks a complete run; then the marker goes.
     WriteFileAtomic(ctx.Path("summary.json"), summary.dump(2) + "\n");
