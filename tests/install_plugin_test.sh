@@ -10,6 +10,8 @@
 #   6. the fingerprint follows the headers: recomputed from a copy of framework/include it is the
 #      installed one; after an edit of plant.h it is another, and hello_plant built against an
 #      installation with that edited header (and its fingerprint) is refused by the installed issmpc
+#   7. `issmpc plugins` warns about a module file given as a folder and lists each module with its
+#      version, fingerprint and status
 # Usage: install_plugin_test.sh <build dir> <source dir> <work dir> [cmake executable]
 set -euo pipefail
 
@@ -215,6 +217,10 @@ abi=$(cat "$work/abi.txt")
 grep -qF "#define ISSMPC_PLUGIN_ABI \"$abi\"" "$prefix/include/issmpc/version.h" ||
   fail "the installed issmpc/version.h does not hold the fingerprint $abi"
 
+# plugin_list <file>: the plugins part of `issmpc plugins` output, without the search report after it
+# ("plugin folders searched:", "modules ...:"), which names refused modules too.
+plugin_list() { sed '/^plugin folders searched:$/,$d' "$1"; }
+
 # expect_refused <tag> <plugin path> <module> <its fingerprint>: `issmpc plugins` with that
 # ISSMPC_PLUGIN_PATH exits 0 and warns that <module> is refused, naming both fingerprints and saying
 # to rebuild; the output is in $work/<tag>.out and $work/<tag>.err.
@@ -257,7 +263,7 @@ if grep -q "wrong_abi_registered" "$work/wrong.out" "$work/wrong.err"; then
   fail "the loader called issmpc_register_plugins of a module with another ABI"
 fi
 grep -q "hello_plant" "$work/wrong.out" || fail "hello_plant no longer listed next to the refused module"
-if grep -q "wrong_abi" "$work/wrong.out"; then fail "the refused module's plugin is listed"; fi
+if plugin_list "$work/wrong.out" | grep -q "wrong_abi"; then fail "the refused module's plugin is listed"; fi
 
 step "6. a module built against a changed public header is refused"
 # fingerprint <include dir> <version>: the fingerprint cmake/issmpcAbi.cmake computes over a copy of
@@ -300,6 +306,19 @@ run "$work/stale_build.log" "$cmake_cmd" --build "$stale_build" -j2
 stale_module=$stale_build/issmpc_plugin_plant_hello_plant.so
 [[ -f "$stale_module" ]] || fail "$stale_module was not built"
 expect_refused stale "$stale_build" "$stale_module" "$changed"
-if grep -q "hello_plant" "$work/stale.out"; then fail "the module built against the changed header was loaded"; fi
+if plugin_list "$work/stale.out" | grep -q "hello_plant"; then fail "the module built against the changed header was loaded"; fi
+
+step "7. the installed issmpc reports what it searched: a wrong path entry warns, each module is listed"
+# ISSMPC_PLUGIN_PATH: the example's folder, the module file itself (a mistake: a warning) and the
+# folder of the module of another fingerprint (refused, listed with its version and fingerprint).
+capture "$work/report.out" "$work/report.err" env ISSMPC_PLUGIN_PATH="$example_build:$module:$wrong/build/plugins" \
+  "$issmpc" plugins
+[[ $status -eq 0 ]] || fail "issmpc plugins with a wrong path entry exited with $status: $(cat "$work/report.err")"
+grep -qF "issmpc: warning: plugin folder '$module' (ISSMPC_PLUGIN_PATH) is a file, not a folder" "$work/report.err" ||
+  fail "no warning for the module file on ISSMPC_PLUGIN_PATH: $(cat "$work/report.err")"
+grep -qF "  loaded  $module  issmpc $version, ABI $abi" "$work/report.out" ||
+  fail "hello_plant's module is not listed as loaded with version $version and ABI $abi: $(cat "$work/report.out")"
+grep -qF "  refused $wrong_module  issmpc 99.0.0, ABI 0123456789abcdef" "$work/report.out" ||
+  fail "the module of another fingerprint is not listed as refused: $(cat "$work/report.out")"
 
 echo "install_plugin_test: all checks passed"
