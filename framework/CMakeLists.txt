@@ -58,6 +58,9 @@ file(READ ${fixture_json} ISSMPC_FIXTURE_JSON)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${fixture_json})
 configure_file(src/conformance/fixture_model.cpp.in ${PROJECT_BINARY_DIR}/generated/conformance/fixture_model.cpp @ONLY)
 target_sources(issmpc_conformance PRIVATE ${PROJECT_BINARY_DIR}/generated/conformance/fixture_model.cpp)
+# The trainer checks make a training loss non-finite through the model layer's internal hook
+# (training_testing.h), as the robustness tests do; the header stays uninstalled.
+target_include_directories(issmpc_conformance PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/model)
 # The stages' internal header (run_context.h) is seen by the runner above them, never installed.
 target_include_directories(issmpc_run PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/stages)
 target_compile_definitions(issmpc_core PRIVATE ISSMPC_PLUGIN_SUBDIR="${ISSMPC_PLUGIN_SUBDIR}")
