@@ -1,9 +1,12 @@
 #pragma once
 // Helpers shared by the plant, observer and trainer checks (internal to the conformance layer).
 #include <cstdint>
+#include <exception>
 #include <string>
 
 #include <Eigen/Core>
+
+#include "issmpc/conformance.h"
 
 namespace issmpc::conformance {
 
@@ -18,5 +21,20 @@ bool BitEqual(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b);
 
 /// "[1.5, -2]" for messages (6 significant digits).
 std::string VectorText(const Eigen::VectorXd& v);
+
+/// Runs `call` into *result; an exception is a failure naming `what` (outcomes are values, not
+/// exceptions: docs/writing-a-plugin.md). Returns whether the call returned.
+template <class Result, class Call>
+bool NoThrow(const Call& call, const std::string& what, CheckContext* ctx, Result* result) {
+  try {
+    *result = call();
+    return true;
+  } catch (const std::exception& e) {
+    ctx->Expect(false, what + " threw: " + e.what());
+  } catch (...) {
+    ctx->Expect(false, what + " threw a non-standard exception");
+  }
+  return false;
+}
 
 }  // namespace issmpc::conformance

@@ -9,7 +9,6 @@
 // in-tree observers).
 #include <algorithm>
 #include <cmath>
-#include <exception>
 #include <functional>
 #include <limits>
 #include <string>
@@ -136,20 +135,6 @@ void CheckTracking(const CheckTarget& t, CheckContext* ctx) {
 }
 
 // ---- invalid_input ----------------------------------------------------------------------------------
-
-/// Runs `call` into *r; an exception is a failure naming `what`. Returns whether it returned.
-bool NoThrow(const std::function<ObserverResult()>& call, const std::string& what, CheckContext* ctx,
-             ObserverResult* r) {
-  try {
-    *r = call();
-    return true;
-  } catch (const std::exception& e) {
-    ctx->Expect(false, what + " threw: " + e.what());
-  } catch (...) {
-    ctx->Expect(false, what + " threw a non-standard exception");
-  }
-  return false;
-}
 
 /// `call` must be refused with invalid_input and a message, leaving the estimate alone.
 void ExpectRefused(const Observer& obs, const std::function<ObserverResult()>& call, const std::string& what,

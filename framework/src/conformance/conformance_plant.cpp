@@ -7,7 +7,6 @@
 // admissible range [input_min, input_max]; the nominal input is its midpoint.
 #include <algorithm>
 #include <cmath>
-#include <exception>
 #include <functional>
 #include <limits>
 #include <set>
@@ -186,19 +185,6 @@ void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
 }
 
 // ---- invalid_input ------------------------------------------------------------------------------
-
-/// Runs `call` into *r; an exception is a failure naming `what`. Returns whether it returned.
-bool NoThrow(const std::function<PlantResult()>& call, const std::string& what, CheckContext* ctx, PlantResult* r) {
-  try {
-    *r = call();
-    return true;
-  } catch (const std::exception& e) {
-    ctx->Expect(false, what + " threw: " + e.what());
-  } catch (...) {
-    ctx->Expect(false, what + " threw a non-standard exception");
-  }
-  return false;
-}
 
 /// `call` must be refused with invalid_input and a message, leaving the state and the clock alone.
 void ExpectRefused(const Plant& p, const std::function<PlantResult()>& call, const std::string& what,
