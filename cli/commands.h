@@ -36,4 +36,7 @@ Subcommand AddRuns(CLI::App& app);
 Subcommand AddMerge(CLI::App& app);
 Subcommand AddValidate(CLI::App& app);
 
+// conformance.cpp: a category's conformance checks on one plugin (issmpc/conformance.h).
+Subcommand AddConformance(CLI::App& app);
+
 }  // namespace issmpc_cli

@@ -1,6 +1,6 @@
 // issmpc: the command-line front end. Exit status: 0 success, 1 a run or computation failed,
 // 2 bad input (scenario, file, option or command line), with one message saying what and where.
-// The subcommands are in tools.cpp and runs.cpp (commands.h).
+// The subcommands are in tools.cpp, runs.cpp and conformance.cpp (commands.h).
 #include <CLI/CLI.hpp>
 #include <iostream>
 #include <string>
@@ -24,7 +24,8 @@ int RunCli(int argc, char** argv) {
   // In the order `issmpc --help` lists them.
   const std::vector<Subcommand> subcommands = {AddPlugins(app),  AddSchema(app),   AddRun(app, command),
                                                AddRuns(app),     AddMerge(app),    AddValidate(app),
-                                               AddCertify(app),  AddSteadyState(app), AddSimulate(app)};
+                                               AddCertify(app),  AddSteadyState(app), AddSimulate(app),
+                                               AddConformance(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -30,6 +30,9 @@ endforeach()
 foreach(name lstm_test divergence_test)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/model)
 endforeach()
+# The mpc_solver conformance suite solves the library checks' own problems in its seam tests and
+# measurements (framework/src/conformance/solver_problems.h).
+target_include_directories(mpc_solver_conformance_test PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/conformance)
 # Extra test definitions (script tests, fixtures) live in tests/*.cmake.
 file(GLOB ISSMPC_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${ISSMPC_TEST_CMAKE})

@@ -10,6 +10,9 @@
 #   6. the fingerprint follows the headers: recomputed from a copy of framework/include it is the
 #      installed one; after an edit of plant.h it is another, and hello_plant built against an
 #      installation with that edited header (and its fingerprint) is refused by the installed issmpc
+#   7. docs/examples/projected_gradient_solver built against the install passes `issmpc conformance
+#      mpc_solver projected_gradient` (exit 0; --json, --only; bad --set/--only are exit 2); its wrong
+#      variants (PROJECTED_GRADIENT_DEFECT=solved_early, out_of_bounds) exit 1 naming the failed checks
 # Usage: install_plugin_test.sh <build dir> <source dir> <work dir> [cmake executable]
 set -euo pipefail
 
@@ -301,5 +304,66 @@ stale_module=$stale_build/issmpc_plugin_plant_hello_plant.so
 [[ -f "$stale_module" ]] || fail "$stale_module was not built"
 expect_refused stale "$stale_build" "$stale_module" "$changed"
 if grep -q "hello_plant" "$work/stale.out"; then fail "the module built against the changed header was loaded"; fi
+
+step "7. docs/examples/projected_gradient_solver passes issmpc conformance; its wrong variants fail it"
+# build_solver <tag> <defect>: the example built against the install into $work/<tag>, with
+# PROJECTED_GRADIENT_DEFECT=<defect> (empty: the correct solver).
+build_solver() {
+  local tag=$1 defect=$2
+  run "$work/${tag}_configure.log" "$cmake_cmd" -S "$source_dir/docs/examples/projected_gradient_solver" \
+    -B "$work/$tag" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE="${build_type:-Release}" \
+    -DCMAKE_CXX_COMPILER="$cxx_compiler" -DPROJECTED_GRADIENT_DEFECT="$defect" "${extra_flags[@]}"
+  run "$work/${tag}_build.log" "$cmake_cmd" --build "$work/$tag" -j2
+  [[ -f "$work/$tag/issmpc_plugin_mpc_solver_projected_gradient.so" ]] || fail "the $tag solver module was not built"
+}
+build_solver pg ""
+capture "$work/pg.out" "$work/pg.err" env ISSMPC_PLUGIN_PATH="$work/pg" "$issmpc" conformance mpc_solver projected_gradient
+cat "$work/pg.out"
+[[ $status -eq 0 ]] || fail "issmpc conformance mpc_solver projected_gradient exited with $status: $(cat "$work/pg.err")"
+grep -q "checks passed, 0 failed" "$work/pg.out" || fail "no summary line with 0 failed"
+grep -q "passed .* convex_interior_optimum" "$work/pg.out" || fail "the table does not list convex_interior_optimum as passed"
+# --json and --only: one check, as JSON.
+capture "$work/pg.json" "$work/pg_json.err" env ISSMPC_PLUGIN_PATH="$work/pg" "$issmpc" conformance mpc_solver \
+  projected_gradient --only rosenbrock_active_bound --json
+[[ $status -eq 0 ]] || fail "issmpc conformance --json exited with $status: $(cat "$work/pg_json.err")"
+json_check "$work/pg.json" "
+string(JSON n LENGTH \"\${json}\" checks)
+string(JSON name GET \"\${json}\" checks 0 name)
+string(JSON st GET \"\${json}\" checks 0 status)
+string(JSON failed GET \"\${json}\" failed)
+if(NOT n EQUAL 1 OR NOT name STREQUAL rosenbrock_active_bound OR NOT st STREQUAL passed OR NOT failed EQUAL 0)
+  message(FATAL_ERROR \"expected one passed check rosenbrock_active_bound, got \${json}\")
+endif()"
+# Bad input is exit 2 with a message: an option outside its range, an unknown option, an unknown plugin.
+for bad in "--set memory=0:memory" "--set memry=3:allowed: armijo_sigma, memory, max_backtracks" \
+           "--only no_such_check:checks:"; do
+  args=${bad%%:*}
+  expect=${bad#*:}
+  # shellcheck disable=SC2086 # the option and its value are two words
+  capture /dev/null "$work/pg_bad.err" env ISSMPC_PLUGIN_PATH="$work/pg" "$issmpc" conformance mpc_solver \
+    projected_gradient $args
+  [[ $status -eq 2 ]] || fail "$args: expected exit status 2, got $status"
+  grep -qF "$expect" "$work/pg_bad.err" || fail "$args: the message does not say '$expect': $(cat "$work/pg_bad.err")"
+done
+capture /dev/null "$work/pg_unknown.err" "$issmpc" conformance mpc_solver projected_gradient
+[[ $status -eq 2 ]] || fail "without the plugin path: expected exit status 2, got $status"
+grep -q "unknown mpc_solver plugin 'projected_gradient'" "$work/pg_unknown.err" || fail "no unknown-plugin message: $(cat "$work/pg_unknown.err")"
+# expect_failed <tag> <check...>: the wrong variant built into $work/<tag> fails (exit 1) the named checks;
+# it is found through --plugin-path this time.
+expect_failed() {
+  local tag=$1
+  shift
+  capture "$work/$tag.out" "$work/$tag.err" "$issmpc" conformance mpc_solver projected_gradient --plugin-path "$work/$tag"
+  cat "$work/$tag.out"
+  [[ $status -eq 1 ]] || fail "$tag: expected exit status 1, got $status: $(cat "$work/$tag.err")"
+  for check in "$@"; do
+    grep -qE "FAILED .* $check( |\$)" "$work/$tag.out" || fail "$tag: the check $check is not reported FAILED"
+  done
+}
+build_solver pg_solved_early solved_early
+expect_failed pg_solved_early convex_interior_optimum rosenbrock_interior_optimum fixture_mpc_set_point_needing_saturation
+build_solver pg_out_of_bounds out_of_bounds
+expect_failed pg_out_of_bounds convex_active_bounds_separable_is_projection mpc_shaped_saturated
+grep -q "violates upper bound" "$work/pg_out_of_bounds.out" || fail "the out-of-bounds failure does not say which bound"
 
 echo "install_plugin_test: all checks passed"

@@ -1,17 +1,19 @@
-// The mpc_solver conformance suite (after Drake's optimization_examples): every
-// mpc_solver plugin of the build (and for ipopt each `hessian` option) solves the same test problems
-// with KNOWN optima, derived by hand below, through the seam MpcSolver::Solve; then the paper's MPC
-// (MpcProblem on the certified fixture LSTM) against a KKT-checked tight reference, and in closed
-// loop with MpcController's warm starts. Also here: the seam's own contract (validation,
-// projection, counting, final-point checks, no allocation) with a scripted fake solver, and two
-// measurements (DISABLED_: run with --gtest_also_run_disabled_tests): Ipopt's warm-start tuning
-// and per-plugin iterations and solve times.
+// The mpc_solver conformance suite. The checks themselves — problems with KNOWN optima derived by
+// hand, the paper's MPC on the certified fixture LSTM against a KKT-checked tight reference, starts,
+// budgets, failures, reuse, the closed loop and the allocation claim — live in the library
+// (framework/src/conformance/conformance_mpc_solver*.cpp, issmpc/conformance.h), so that
+// `issmpc conformance mpc_solver NAME` runs exactly what this suite runs: here every check is one
+// test per solver configuration of the build (every mpc_solver plugin, and ipopt and
+// projected_newton once per Hessian option), run through RunConformance. Also here: deliberately
+// wrong solvers that the checks must catch, the reference checked against the best of tight solves by
+// every plugin, the seam's own contract (validation, projection, counting, final-point checks, no
+// allocation) with a scripted fake solver, plugin-specific options, and two measurements
+// (DISABLED_: run with --gtest_also_run_disabled_tests): Ipopt's warm-start tuning and per-plugin
+// iterations and solve times.
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
-#include <Eigen/QR>
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,293 +21,27 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "issmpc/certificate.h"
+#include "issmpc/conformance.h"
 #include "issmpc/error.h"
-#include "issmpc/lstm.h"
-#include "issmpc/lstm_io.h"
 #include "issmpc/mpc.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
+#include "solver_checks.h"  // framework-internal (framework/src/conformance): the checks' problems
 #include "support/malloc_counter.h"
-#include "support/ph_lstm_fixture.h"
 #include "test_util.h"
 
 namespace issmpc {
 namespace {
 
+using namespace conformance;  // NOLINT(google-build-using-namespace): the problems and helpers of the checks
 using test::CountAllocations;
 
-using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// ---- test problems --------------------------------------------------------------------------------
-
-/// An NLP that counts the Cost/Residuals calls made on it, so the seam's count can be checked.
-class CountedNlp : public MpcNlp {
- public:
-  int calls = 0;  ///< Cost + Residuals calls
-};
-
-/// f(z) = ‖r(z)‖² + constant_cost() with ∇f = 2 Jᵀ r, from a subclass's Eval(z, r, J).
-class SumOfSquaresNlp : public CountedNlp {
- public:
-  SumOfSquaresNlp(int n, int m, Eigen::VectorXd lower, Eigen::VectorXd upper)
-      : n_(n), m_(m), lower_(std::move(lower)), upper_(std::move(upper)), r_(m), J_(m, n) {}
-  int num_variables() const override { return n_; }
-  int num_residuals() const override { return m_; }
-  const Eigen::VectorXd& lower() const override { return lower_; }
-  const Eigen::VectorXd& upper() const override { return upper_; }
-  double Cost(const double* z, double* gradient) override {
-    ++calls;
-    Eval(z, r_.data(), gradient != nullptr ? J_.data() : nullptr);
-    if (gradient != nullptr) Eigen::Map<Eigen::VectorXd>(gradient, n_) = 2.0 * J_.transpose() * r_;
-    return r_.squaredNorm() + constant_cost();
-  }
-  void Residuals(const double* z, double* residuals, double* jacobian_row_major) override {
-    ++calls;
-    Eval(z, residuals, jacobian_row_major);
-  }
-  void set_bounds(Eigen::VectorXd lower, Eigen::VectorXd upper) {
-    lower_ = std::move(lower);
-    upper_ = std::move(upper);
-  }
-
- protected:
-  /// r(z) and, if J is not null, ∂r/∂z row-major.
-  virtual void Eval(const double* z, double* r, double* J) const = 0;
-
- private:
-  int n_, m_;
-  Eigen::VectorXd lower_, upper_;
-  Eigen::VectorXd r_;
-  RowMajor J_;
-};
-
-Eigen::VectorXd Vec(std::initializer_list<double> v) {
-  Eigen::VectorXd out(static_cast<Eigen::Index>(v.size()));
-  std::copy(v.begin(), v.end(), out.data());
-  return out;
-}
-
-/// Linear least squares r(z) = M (z − z_u) + e with Mᵀe = 0 and M of full column rank. Then
-///   f(z) = (z − z_u)ᵀ MᵀM (z − z_u) + 2 eᵀM (z − z_u) + ‖e‖² = (z − z_u)ᵀ MᵀM (z − z_u) + ‖e‖²,
-/// a strictly convex quadratic whose unconstrained minimiser is z_u with f = ‖e‖², and whose
-/// bound-constrained minimiser is the unique KKT point (derived per case below). ∇²f = 2 MᵀM.
-class LinearLsq final : public SumOfSquaresNlp {
- public:
-  LinearLsq(RowMajor M, Eigen::VectorXd z_u, Eigen::VectorXd e, Eigen::VectorXd lower, Eigen::VectorXd upper)
-      : SumOfSquaresNlp(static_cast<int>(M.cols()), static_cast<int>(M.rows()), std::move(lower), std::move(upper)),
-        M_(std::move(M)),
-        z_u_(std::move(z_u)),
-        e_(std::move(e)) {}
-  void Hessian(const double*, double* H) override {
-    Eigen::Map<RowMajor>(H, M_.cols(), M_.cols()) = 2.0 * M_.transpose() * M_;
-  }
-
- private:
-  void Eval(const double* z, double* r, double* J) const override {
-    Eigen::Map<Eigen::VectorXd>(r, M_.rows()) = M_ * (Eigen::Map<const Eigen::VectorXd>(z, M_.cols()) - z_u_) + e_;
-    if (J != nullptr) Eigen::Map<RowMajor>(J, M_.rows(), M_.cols()) = M_;
-  }
-  RowMajor M_;
-  Eigen::VectorXd z_u_, e_;
-};
-
-/// M (5×3) with rows e₁, e₂, e₃, e₁+e₂, e₂+e₃:  MᵀM = [2 1 0; 1 3 1; 0 1 2] (positive definite).
-/// e = 0.1·(−1, −2, −1, 1, 1): Mᵀe = 0.1·(−1+1, −2+1+1, −1+1) = 0, ‖e‖² = 0.08.
-RowMajor CoupledM() {
-  RowMajor M(5, 3);
-  M << 1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 1, 1;
-  return M;
-}
-Eigen::VectorXd CoupledE() { return 0.1 * Vec({-1, -2, -1, 1, 1}); }
-
-/// (a) interior optimum. z_u = (0.3, −0.2, 0.5) lies inside [−1, 1]³, so z* = z_u, f* = ‖e‖² = 0.08.
-std::unique_ptr<LinearLsq> ConvexInterior() {
-  return std::make_unique<LinearLsq>(CoupledM(), Vec({0.3, -0.2, 0.5}), CoupledE(), Eigen::VectorXd::Constant(3, -1),
-                                     Eigen::VectorXd::Constant(3, 1));
-}
-
-/// (b1) active bounds, separable. M (4×3) with orthogonal columns (1,1,0,0), (1,−1,0,0), (0,0,1,1):
-/// MᵀM = 2I, and e = 0.1·(0, 0, 1, −1) ⟂ every column, ‖e‖² = 0.02. f = 2‖z − z_u‖² + 0.02 is
-/// separable, so its minimiser over the box is the projection of z_u: with z_u = (1.5, −0.4, −2),
-/// z* = (1, −0.4, −1) and f* = 2(0.5² + 0 + 1²) + 0.02 = 2.52.
-std::unique_ptr<LinearLsq> ConvexSeparableActive() {
-  RowMajor M(4, 3);
-  M << 1, 1, 0, 1, -1, 0, 0, 0, 1, 0, 0, 1;
-  return std::make_unique<LinearLsq>(M, Vec({1.5, -0.4, -2}), 0.1 * Vec({0, 0, 1, -1}),
-                                     Eigen::VectorXd::Constant(3, -1), Eigen::VectorXd::Constant(3, 1));
-}
-
-/// (b2) active bound, coupled (the optimum is NOT the projection of z_u). The coupled M, z_u =
-/// (1.5, −0.2, 0.3), box [−1, 1]³. Guess z₁ = 1 active, z₂, z₃ free: with d = z − z_u, d₁ = −0.5,
-/// rows 2, 3 of MᵀM d = 0 give d₁ + 3d₂ + d₃ = 0, d₂ + 2d₃ = 0 ⇒ d₃ = d₁/5 = −0.1, d₂ = −2d₁/5 = 0.2,
-/// so z* = (1, 0, 0.2) (inside for z₂, z₃). KKT: ∇f = 2MᵀM d = 2(2d₁ + d₂, 0, 0) = (−1.6, 0, 0): the
-/// only non-zero component pushes z₁ up against its upper bound (multiplier 1.6 > 0), so z* is the
-/// KKT point of a strictly convex problem, the unique minimiser. f* = dᵀMᵀM d + ‖e‖² = 0.4 + 0.08 = 0.48.
-std::unique_ptr<LinearLsq> ConvexCoupledActive() {
-  return std::make_unique<LinearLsq>(CoupledM(), Vec({1.5, -0.2, 0.3}), CoupledE(), Eigen::VectorXd::Constant(3, -1),
-                                     Eigen::VectorXd::Constant(3, 1));
-}
-
-/// (b3) a fixed variable: problem (a) with z₃ ∈ [0, 0]. With d₃ = −0.5 fixed, rows 1, 2 of MᵀM d = 0:
-/// 2d₁ + d₂ = 0, d₁ + 3d₂ + d₃ = 0 ⇒ d₁ = d₃/5 = −0.1, d₂ = 0.2: z* = (0.2, 0, 0), and
-/// f* = dᵀMᵀM d + 0.08 = (−0.5)·(d₂ + 2d₃) + 0.08 = 0.4 + 0.08 = 0.48.
-std::unique_ptr<LinearLsq> ConvexFixedVariable() {
-  return std::make_unique<LinearLsq>(CoupledM(), Vec({0.3, -0.2, 0.5}), CoupledE(), Vec({-1, -1, 0}), Vec({1, 1, 0}));
-}
-
-/// (c) Rosenbrock in residual form r = [10(z₂ − z₁²), 1 − z₁]: f = 100(z₂ − z₁²)² + (1 − z₁)² ≥ 0.
-///   J = [−20z₁ 10; −1 0],  ∇²f = [1200z₁² − 400z₂ + 2, −400z₁; −400z₁, 200].
-class Rosenbrock final : public SumOfSquaresNlp {
- public:
-  Rosenbrock(Eigen::VectorXd lower, Eigen::VectorXd upper)
-      : SumOfSquaresNlp(2, 2, std::move(lower), std::move(upper)) {}
-  void Hessian(const double* z, double* H) override {
-    H[0] = 1200 * z[0] * z[0] - 400 * z[1] + 2;
-    H[1] = H[2] = -400 * z[0];
-    H[3] = 200;
-  }
-
- private:
-  void Eval(const double* z, double* r, double* J) const override {
-    r[0] = 10 * (z[1] - z[0] * z[0]);
-    r[1] = 1 - z[0];
-    if (J != nullptr) {
-      J[0] = -20 * z[0];
-      J[1] = 10;
-      J[2] = -1;
-      J[3] = 0;
-    }
-  }
-};
-/// (c1) box [−2, 2]² contains the unconstrained minimiser (1, 1) with f = 0 (both residuals zero).
-std::unique_ptr<Rosenbrock> RosenbrockInterior() {
-  return std::make_unique<Rosenbrock>(Eigen::VectorXd::Constant(2, -2), Eigen::VectorXd::Constant(2, 2));
-}
-/// (c2) z₁ ≤ 0.5: f ≥ (1 − z₁)² ≥ 0.25, with equality only at z₁ = 0.5, z₂ = z₁² = 0.25 (inside
-/// [−2, 2]): z* = (0.5, 0.25), f* = 0.25, upper bound of z₁ active (∂f/∂z₁ = −2(1 − 0.5) = −1 < 0).
-std::unique_ptr<Rosenbrock> RosenbrockActive() { return std::make_unique<Rosenbrock>(Vec({-2, -2}), Vec({0.5, 2})); }
-
-/// (d) shaped like the MPC (N = 10, single shooting over U, box on u): a scalar stable linear model
-/// x(k+1) = a x(k) + b u(k) with equilibrium x̄ = b ū / (1 − a), cost (as eq. mpc:costfunction)
-///   f = Σ_{i=0}^{N−1} [ (x(i) − x̄)² + R (u(i) − ū)² ] + p (x(N) − x̄)²,
-/// residuals √R (u(i) − ū), i = 0..N−1; (x(i) − x̄), i = 1..N−1; √p (x(N) − x̄); the i = 0 state term
-/// is constant_cost(). ∂x(i)/∂u(j) = a^{i−1−j} b for j < i. Linear residuals: ∇²f = 2JᵀJ exactly.
-class LinearMpc final : public SumOfSquaresNlp {
- public:
-  static constexpr int kN = 10;
-  static constexpr double kA = 0.9, kB = 0.2, kR = 5.0, kP = 10.0;
-  LinearMpc(double u_bar, double x0)
-      : SumOfSquaresNlp(kN, 2 * kN, Eigen::VectorXd::Constant(kN, -1), Eigen::VectorXd::Constant(kN, 1)),
-        u_bar_(u_bar),
-        x_bar_(kB * u_bar / (1 - kA)),
-        x0_(x0) {}
-  double constant_cost() const override { return (x0_ - x_bar_) * (x0_ - x_bar_); }
-  void Hessian(const double* z, double* H) override {  // exact 2JᵀJ: r is affine (J does not depend on z)
-    Eval(z, r_.data(), J_.data());
-    Eigen::Map<RowMajor>(H, kN, kN) = 2.0 * J_.transpose() * J_;
-  }
-  double x_bar() const { return x_bar_; }
-  double x0() const { return x0_; }
-  /// The receding-horizon move: x(0) ← a x(0) + b u(0) (the plant follows the model exactly).
-  void Advance(double u0) { x0_ = kA * x0_ + kB * u0; }
-
- private:
-  void Eval(const double* z, double* r, double* J) const override {
-    const double sr = std::sqrt(kR), sp = std::sqrt(kP);
-    double x = x0_;
-    for (int i = 0; i < kN; ++i) {
-      r[i] = sr * (z[i] - u_bar_);
-      x = kA * x + kB * z[i];  // x(i+1)
-      r[kN + i] = (i + 1 < kN ? 1.0 : sp) * (x - x_bar_);
-    }
-    if (J != nullptr) {
-      Eigen::Map<RowMajor> Jm(J, 2 * kN, kN);
-      Jm.setZero();
-      for (int i = 0; i < kN; ++i) {
-        Jm(i, i) = sr;
-        const double w = i + 1 < kN ? 1.0 : sp;
-        for (int j = 0; j <= i; ++j) Jm(kN + i, j) = w * std::pow(kA, i - j) * kB;  // ∂x(i+1)/∂u(j)
-      }
-    }
-  }
-  double u_bar_, x_bar_, x0_;
-  Eigen::VectorXd r_ = Eigen::VectorXd(2 * kN);
-  RowMajor J_ = RowMajor(2 * kN, kN);
-};
-/// (d1) ū = 0.25 (x̄ = 0.5), x(0) = 0: the unconstrained minimiser of this convex quadratic solves the
-/// linear least-squares problem min ‖J U + r(0)‖², computed exactly below by QR; the test checks it
-/// lies strictly inside the box, so it is the constrained optimum too.
-std::unique_ptr<LinearMpc> LinearMpcInterior() { return std::make_unique<LinearMpc>(0.25, 0.0); }
-/// (d2) saturation: ū = 1.5 > u_max = 1 (x̄ = 3), x(0) = 0. For any U in the box,
-/// x(i) ≤ b(1 − aⁱ)/(1 − a) < x̄ and u(i) − ū < 0, so every term of
-///   ∂f/∂u(j) = 2R(u(j) − ū) + Σ_{i>j} 2 w_i (x(i) − x̄) a^{i−1−j} b
-/// is negative: f decreases in every u(j) on the whole box, and the minimiser is U* = u_max = 1
-/// (all ten upper bounds active).
-std::unique_ptr<LinearMpc> LinearMpcSaturated() { return std::make_unique<LinearMpc>(1.5, 0.0); }
-
-/// The exact minimiser of a problem with affine residuals: z = argmin ‖r(0) + J z‖² (QR).
-Eigen::VectorXd AffineLeastSquaresMinimiser(SumOfSquaresNlp& nlp) {
-  const int n = nlp.num_variables(), m = nlp.num_residuals();
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(n);
-  Eigen::VectorXd r0(m);
-  RowMajor J(m, n);
-  nlp.Residuals(zero.data(), r0.data(), J.data());
-  return Eigen::MatrixXd(J).colPivHouseholderQr().solve(-r0);
-}
-
-/// (e) the MPC itself: MpcProblem (single shooting on the LSTM, eqs. mpc:fist_mpc–mpc:costfunction)
-/// on the certified fixture model, the paper's tuning (N = 10, Q = I, R = 5, u ∈ [−1, 1]; docs/paper-notes.md#mpc-paper-test),
-/// steering from the equilibrium of one pH set-point to that of another. Its optimum has no closed
-/// form: the reference is the best of tight solves by every plugin, checked to be a KKT point.
-class ForwardingNlp final : public CountedNlp {
- public:
-  explicit ForwardingNlp(MpcNlp& inner) : inner_(inner) {}
-  int num_variables() const override { return inner_.num_variables(); }
-  int num_residuals() const override { return inner_.num_residuals(); }
-  const Eigen::VectorXd& lower() const override { return inner_.lower(); }
-  const Eigen::VectorXd& upper() const override { return inner_.upper(); }
-  double constant_cost() const override { return inner_.constant_cost(); }
-  double Cost(const double* z, double* gradient) override {
-    ++calls;
-    return inner_.Cost(z, gradient);
-  }
-  void Residuals(const double* z, double* r, double* J) override {
-    ++calls;
-    inner_.Residuals(z, r, J);
-  }
-  void Hessian(const double* z, double* H) override { inner_.Hessian(z, H); }
-  // GaussNewtonHessian: the base's 2JᵀJ through Residuals (counted), as MpcProblem has none.
-
- private:
-  MpcNlp& inner_;
-};
-
-const LstmModelFile& Fixture() { return test::PhLstmFixture(); }
-using test::NormalizedPh;
-
-std::unique_ptr<MpcProblem> FixtureProblem(double from_ph, double to_ph) {
-  const LstmModel& m = Fixture().model;
-  MpcSettings s;  // the paper's defaults
-  EXPECT_EQ(s.Complete(m), "");
-  const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0);  // q = λ_max(I) = 1
-  auto p = std::make_unique<MpcProblem>(m, s, w);
-  p->SetTarget(ComputeEquilibrium(m, Eigen::VectorXd::Constant(1, NormalizedPh(to_ph)), s.u_min, s.u_max));
-  p->SetInitialState(ComputeEquilibrium(m, Eigen::VectorXd::Constant(1, NormalizedPh(from_ph)), s.u_min, s.u_max).chi);
-  return p;
-}
-
-/// ‖Π(z − ∇f(z)) − z‖∞: zero exactly at a KKT point of the box-constrained problem.
-double KktResidual(MpcNlp& nlp, const Eigen::VectorXd& z) {
-  Eigen::VectorXd g(z.size());
-  nlp.Cost(z.data(), g.data());
-  return ((z - g).cwiseMax(nlp.lower()).cwiseMin(nlp.upper()) - z).lpNorm<Eigen::Infinity>();
-}
 
 // ---- the solvers under test -------------------------------------------------------------------------
 
@@ -348,345 +84,71 @@ std::vector<SolverCase> AllSolverCases() {
   return cases;
 }
 
-/// A budget with room: the accuracy tests must not be limited by it.
-MpcSolverBudget Roomy() {
-  MpcSolverBudget b;
-  b.max_iterations = 500;
-  b.max_time_s = 10.0;
-  b.tolerance = 1e-10;
-  return b;
+long CountWithTheTestCounter(const std::function<void()>& f) { return CountAllocations(f); }
+
+/// What the checks run on: a fresh solver of the case per make(), with this executable's counter.
+CheckTarget Target(const SolverCase& c) {
+  CheckTarget t;
+  t.descriptor = &test::BuildRegistry().Descriptor(PluginCategory::kMpcSolver, c.plugin);
+  t.make = [c]() -> std::unique_ptr<PluginObject> { return MakeSolver(c.plugin, c.options); };
+  t.count_allocations = CountWithTheTestCounter;
+  return t;
 }
 
-class MpcSolverConformance : public ::testing::TestWithParam<SolverCase> {
- protected:
-  void SetUp() override { solver_ = MakeSolver(GetParam().plugin, GetParam().options); }
+// ---- the library's checks, one test per check and solver case ----------------------------------------
 
-  /// Solves from z0 and checks the seam's promises that hold for every outcome.
-  MpcSolveResult Run(CountedNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget = Roomy()) {
-    MpcSolveResult r;
-    nlp.calls = 0;
-    EXPECT_NO_THROW(solver_->Solve(nlp, z0, budget, &r));
-    EXPECT_EQ(r.z.size(), nlp.num_variables()) << r.message;
-    EXPECT_TRUE(r.z.allFinite()) << r.message;
-    EXPECT_TRUE((r.z.array() >= nlp.lower().array()).all() && (r.z.array() <= nlp.upper().array()).all())
-        << "final point outside the bounds: " << r.z.transpose();
-    // Every evaluation the solver made is counted (a Gauss–Newton Hessian is one residual
-    // evaluation); Solve() adds one Cost() for the objective.
-    EXPECT_EQ(r.cost_evaluations + 1, nlp.calls);
-    EXPECT_GE(r.iterations, 0);
-    EXPECT_GE(r.solve_time_s, 0.0);
-    EXPECT_FALSE(r.message.empty()) << "every outcome carries a message";
-    return r;
-  }
-
-  /// Solves and checks the optimum: usable, ‖z − z*‖∞ ≤ z_tol, |f − f*| ≤ f_tol.
-  void ExpectOptimum(CountedNlp& nlp, const Eigen::VectorXd& z0, const Eigen::VectorXd& z_star, double f_star,
-                     double z_tol, double f_tol) {
-    const MpcSolveResult r = Run(nlp, z0);
-    EXPECT_TRUE(r.usable()) << ToString(r.status) << ": " << r.message;
-    EXPECT_LE((r.z - z_star).lpNorm<Eigen::Infinity>(), z_tol)
-        << "z = " << r.z.transpose() << ", expected " << z_star.transpose() << " (" << r.message << ")";
-    EXPECT_NEAR(r.objective, f_star, f_tol) << r.message;
-    // The objective is the NLP's own f at the returned point.
-    EXPECT_DOUBLE_EQ(r.objective, nlp.Cost(r.z.data(), nullptr));
-  }
-
-  std::unique_ptr<MpcSolver> solver_;
+struct CheckCase {
+  SolverCase solver;
+  std::string check;
 };
+void PrintTo(const CheckCase& c, std::ostream* os) { *os << c.solver.label << " " << c.check; }
 
-// Tolerances: the convex problems are well conditioned (eigenvalues of MᵀM in [1, 4]), so a solver
-// that converged to 1e-10 is within 1e-6 of z*; Rosenbrock's valley is ill-conditioned (condition
-// number ~2500 at (1, 1)), hence 1e-5 there.
-constexpr double kZTol = 1e-6, kFTol = 1e-8, kZTolRosenbrock = 1e-5;
-
-TEST_P(MpcSolverConformance, ConvexInteriorOptimum) {
-  auto nlp = ConvexInterior();
-  ExpectOptimum(*nlp, Eigen::VectorXd::Zero(3), Vec({0.3, -0.2, 0.5}), 0.08, kZTol, kFTol);
-}
-
-TEST_P(MpcSolverConformance, ConvexActiveBoundsSeparableIsProjection) {
-  auto nlp = ConvexSeparableActive();
-  ExpectOptimum(*nlp, Eigen::VectorXd::Zero(3), Vec({1, -0.4, -1}), 2.52, kZTol, kFTol);
-}
-
-TEST_P(MpcSolverConformance, ConvexActiveBoundCoupled) {
-  auto nlp = ConvexCoupledActive();
-  ExpectOptimum(*nlp, Eigen::VectorXd::Zero(3), Vec({1, 0, 0.2}), 0.48, kZTol, kFTol);
-}
-
-TEST_P(MpcSolverConformance, FixedVariable) {
-  auto nlp = ConvexFixedVariable();
-  ExpectOptimum(*nlp, Vec({0.5, 0.5, 0.7}), Vec({0.2, 0, 0}), 0.48, kZTol, kFTol);
-}
-
-TEST_P(MpcSolverConformance, RosenbrockInteriorOptimum) {
-  auto nlp = RosenbrockInterior();
-  ExpectOptimum(*nlp, Vec({-1.2, 1}), Vec({1, 1}), 0.0, kZTolRosenbrock, kFTol);
-}
-
-TEST_P(MpcSolverConformance, RosenbrockActiveBound) {
-  auto nlp = RosenbrockActive();
-  ExpectOptimum(*nlp, Vec({-1.2, 1}), Vec({0.5, 0.25}), 0.25, kZTolRosenbrock, kFTol);
-}
-
-TEST_P(MpcSolverConformance, MpcShapedInterior) {
-  auto nlp = LinearMpcInterior();
-  const Eigen::VectorXd z_star = AffineLeastSquaresMinimiser(*nlp);
-  ASSERT_LT(z_star.lpNorm<Eigen::Infinity>(), 0.99) << "the reference must be interior: " << z_star.transpose();
-  const double f_star = nlp->Cost(z_star.data(), nullptr);
-  ExpectOptimum(*nlp, Eigen::VectorXd::Zero(LinearMpc::kN), z_star, f_star, kZTol, kFTol * (1 + f_star));
-}
-
-TEST_P(MpcSolverConformance, MpcShapedSaturated) {
-  auto nlp = LinearMpcSaturated();
-  const Eigen::VectorXd z_star = Eigen::VectorXd::Ones(LinearMpc::kN);
-  const double f_star = nlp->Cost(z_star.data(), nullptr);
-  ExpectOptimum(*nlp, Eigen::VectorXd::Zero(LinearMpc::kN), z_star, f_star, kZTol, kFTol * (1 + f_star));
-}
-
-/// The MPC on the fixture: the best (lowest f) of tight solves by every plugin configuration,
-/// from the equilibrium input plan ū, checked to be a KKT point.
-struct MpcReference {
-  Eigen::VectorXd z, u_bar_plan;
-  double f = 0, kkt = 0;
-  std::string by;
-};
-const MpcReference& FixtureReference(double from_ph, double to_ph) {
-  static std::map<std::pair<double, double>, MpcReference> cache;
-  auto it = cache.find({from_ph, to_ph});
-  if (it != cache.end()) return it->second;
-  MpcReference ref;
-  ref.f = std::numeric_limits<double>::infinity();
-  auto p = FixtureProblem(from_ph, to_ph);
-  const LstmModel& m = Fixture().model;
-  MpcSettings s;
-  s.Complete(m);
-  ref.u_bar_plan = Eigen::VectorXd::Constant(
-      p->num_variables(),
-      ComputeEquilibrium(m, Eigen::VectorXd::Constant(1, NormalizedPh(to_ph)), s.u_min, s.u_max).u[0]);
-  MpcSolverBudget tight;
-  tight.max_iterations = 5000;
-  tight.max_time_s = 30;
-  tight.tolerance = 1e-13;
-  for (const SolverCase& c : AllSolverCases()) {
-    MpcSolveResult r;
-    MakeSolver(c.plugin, c.options)->Solve(*p, ref.u_bar_plan, tight, &r);
-    if (r.z.size() == p->num_variables() && std::isfinite(r.objective) && r.objective < ref.f) {
-      ref.f = r.objective;
-      ref.z = r.z;
-      ref.by = c.label + " (" + ToString(r.status) + ")";
-    }
+std::vector<CheckCase> AllCheckCases() {
+  std::vector<CheckCase> out;
+  for (const SolverCase& s : AllSolverCases()) {
+    for (const ConformanceCheck& c : ConformanceChecks(PluginCategory::kMpcSolver)) out.push_back({s, c.name});
   }
-  ref.kkt = KktResidual(*p, ref.z);
-  return cache[{from_ph, to_ph}] = ref;
+  return out;
 }
 
-/// Solves the fixture MPC with the scenario's default budget (tolerance 1e-8) from the plan ū and
-/// compares with the reference.
-void ExpectFixtureOptimum(MpcSolver& solver, double from_ph, double to_ph, double z_tol, double f_rel_tol,
-                          int* active_bounds) {
-  const MpcReference& ref = FixtureReference(from_ph, to_ph);
-  ASSERT_EQ(ref.z.size(), 10) << "no reference solve succeeded";
-  // The floor of a solve in double precision: a solver stopping on f (≈ 3..30, resolution ~1e-15)
-  // leaves |∇f| ~ sqrt(λ·ε·f) ~ 1e-7 on the free inputs.
-  EXPECT_LT(ref.kkt, 1e-6) << "the reference (" << ref.by << ") is not a KKT point";
-  auto p = FixtureProblem(from_ph, to_ph);
-  ForwardingNlp nlp(*p);
-  MpcSolverBudget budget;
-  budget.max_time_s = 10;  // room on a loaded machine; the default 200 iterations and 1e-8 stay
-  MpcSolveResult r;
-  solver.Solve(nlp, ref.u_bar_plan, budget, &r);
-  EXPECT_TRUE(r.usable()) << ToString(r.status) << ": " << r.message;
-  EXPECT_EQ(r.cost_evaluations + 1, nlp.calls);
-  EXPECT_LE((r.z - ref.z).lpNorm<Eigen::Infinity>(), z_tol)
-      << "z = " << r.z.transpose() << "\nreference (" << ref.by << ") " << ref.z.transpose() << "\n"
-      << r.message;
-  EXPECT_LE(r.objective - ref.f, f_rel_tol * (1 + ref.f)) << r.message;
-  EXPECT_GE(r.objective - ref.f, -1e-12 * (1 + ref.f)) << "below the reference: the reference is not the best";
-  *active_bounds = 0;
-  for (int i = 0; i < ref.z.size(); ++i) {
-    if (ref.z[i] == p->lower()[i] || ref.z[i] == p->upper()[i]) ++*active_bounds;
-  }
-  std::printf(
-      "  %s pH %.1f -> %.1f: %s, %d iterations, %d evaluations, f = %.12g (reference %.12g by %s), "
-      "|z - z_ref| = %.1e, %d active bounds [%s]\n",
-      ::testing::UnitTest::GetInstance()->current_test_info()->name(), from_ph, to_ph, ToString(r.status), r.iterations,
-      r.cost_evaluations, r.objective, ref.f, ref.by.c_str(), (r.z - ref.z).lpNorm<Eigen::Infinity>(), *active_bounds,
-      r.message.c_str());
+class MpcSolverConformance : public ::testing::TestWithParam<CheckCase> {};
+
+TEST_P(MpcSolverConformance, Check) {
+  const CheckCase& p = GetParam();
+  const ConformanceReport report =
+      RunConformance(PluginCategory::kMpcSolver, p.solver.label, Target(p.solver), {p.check});
+  ASSERT_EQ(report.checks.size(), 1u);
+  const CheckResult& r = report.checks[0];
+  std::printf("  %s %s: %s in %.3f s (%s)\n", p.solver.label.c_str(), r.name.c_str(), ToString(r.status), r.time_s,
+              r.message.c_str());
+  if (r.status == CheckStatus::kSkipped) GTEST_SKIP() << r.message;
+  EXPECT_EQ(r.status, CheckStatus::kPassed) << r.message;
 }
 
-TEST_P(MpcSolverConformance, FixtureMpcSetPointInsideTheRange) {
-  int active = 0;
-  ExpectFixtureOptimum(*solver_, 7.0, 7.5, 1e-4, 1e-8, &active);
-  EXPECT_EQ(active, 0) << "this set-point change should not saturate the input";
+std::string CheckCaseName(const ::testing::TestParamInfo<CheckCase>& info) {
+  return info.param.solver.label + "__" + info.param.check;
 }
 
-TEST_P(MpcSolverConformance, FixtureMpcSetPointNeedingSaturation) {
-  int active = 0;
-  ExpectFixtureOptimum(*solver_, 6.0, 8.0, 1e-4, 1e-8, &active);
-  EXPECT_GE(active, 1) << "this set-point change should saturate the input";
-}
+INSTANTIATE_TEST_SUITE_P(Plugins, MpcSolverConformance, ::testing::ValuesIn(AllCheckCases()), CheckCaseName);
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(MpcSolverConformance);
 
-TEST_P(MpcSolverConformance, StartOutsideBoundsIsProjected) {
-  auto nlp = ConvexInterior();
-  ExpectOptimum(*nlp, Vec({5, -7, 3}), Vec({0.3, -0.2, 0.5}), 0.08, kZTol, kFTol);
-}
-
-TEST_P(MpcSolverConformance, WrongSizeStartIsInvalidInput) {
-  auto nlp = ConvexInterior();
-  MpcSolveResult r;
-  ASSERT_NO_THROW(solver_->Solve(*nlp, Eigen::VectorXd::Zero(2), Roomy(), &r));
-  EXPECT_EQ(r.status, MpcSolveStatus::kInvalidInput);
-  EXPECT_NE(r.message.find("2 entries"), std::string::npos) << r.message;
-  EXPECT_NE(r.message.find("3 variables"), std::string::npos) << r.message;
-  EXPECT_EQ(nlp->calls, 0) << "nothing may be evaluated for an invalid input";
-  EXPECT_FALSE(r.usable());
-}
-
-TEST_P(MpcSolverConformance, NonFiniteStartIsInvalidInput) {
-  auto nlp = ConvexInterior();
-  MpcSolveResult r;
-  ASSERT_NO_THROW(solver_->Solve(*nlp, Vec({0, kNaN, 0}), Roomy(), &r));
-  EXPECT_EQ(r.status, MpcSolveStatus::kInvalidInput);
-  EXPECT_NE(r.message.find("entry 1"), std::string::npos) << r.message;
-  EXPECT_NE(r.message.find("not finite"), std::string::npos) << r.message;
-  EXPECT_EQ(nlp->calls, 0);
-}
-
-TEST_P(MpcSolverConformance, WarmStartAtOptimumConvergesInFewIterations) {
-  // Interior and active-bound optima: a plan that is already optimal must be confirmed quickly.
-  // NLopt counts gradient evaluations, the others iterations; 5 leaves room for Ipopt's barrier
-  // parameter to be driven down from mu_init.
-  constexpr int kMaxIterations = 5;
-  std::printf("  %s warm start at the optimum, iterations:", GetParam().label.c_str());
-  {
-    auto nlp = ConvexInterior();
-    const MpcSolveResult r = Run(*nlp, Vec({0.3, -0.2, 0.5}));
-    std::printf(" interior %d", r.iterations);
-    EXPECT_TRUE(r.usable()) << r.message;
-    EXPECT_LE(r.iterations, kMaxIterations) << r.message;
-    EXPECT_LE((r.z - Vec({0.3, -0.2, 0.5})).lpNorm<Eigen::Infinity>(), kZTol);
-  }
-  {
-    auto nlp = ConvexCoupledActive();
-    const MpcSolveResult r = Run(*nlp, Vec({1, 0, 0.2}));
-    std::printf(", coupled active bound %d", r.iterations);
-    EXPECT_TRUE(r.usable()) << r.message;
-    EXPECT_LE(r.iterations, kMaxIterations) << r.message;
-    EXPECT_LE((r.z - Vec({1, 0, 0.2})).lpNorm<Eigen::Infinity>(), kZTol);
-  }
-  {
-    auto nlp = LinearMpcSaturated();
-    const Eigen::VectorXd z_star = Eigen::VectorXd::Ones(LinearMpc::kN);
-    const MpcSolveResult r = Run(*nlp, z_star);
-    std::printf(", saturated MPC %d\n", r.iterations);
-    EXPECT_TRUE(r.usable()) << r.message;
-    EXPECT_LE(r.iterations, kMaxIterations) << r.message;
-    EXPECT_LE((r.z - z_star).lpNorm<Eigen::Infinity>(), kZTol);
+TEST(MpcSolverConformanceList, NamesAreUniqueSnakeCaseAndDescribed) {
+  const auto& checks = ConformanceChecks(PluginCategory::kMpcSolver);
+  ASSERT_GE(checks.size(), 22u);
+  std::set<std::string> names;
+  for (const ConformanceCheck& c : checks) {
+    EXPECT_TRUE(names.insert(c.name).second) << "duplicate check " << c.name;
+    EXPECT_EQ(c.name.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789_"), std::string::npos) << c.name;
+    EXPECT_FALSE(c.description.empty()) << c.name;
+    EXPECT_TRUE(static_cast<bool>(c.run)) << c.name;
   }
 }
 
-TEST_P(MpcSolverConformance, OneIterationBudgetIsIterationLimit) {
-  auto nlp = RosenbrockInterior();
-  MpcSolverBudget budget = Roomy();
-  budget.max_iterations = 1;
-  const MpcSolveResult r = Run(*nlp, Vec({-1.2, 1}), budget);
-  // One iteration cannot reach (1, 1) from (−1.2, 1).
-  EXPECT_EQ(r.status, MpcSolveStatus::kIterationLimit) << ToString(r.status) << ": " << r.message;
-  EXPECT_LE(r.iterations, 1);
-}
+// ---- options, the plugins of the build --------------------------------------------------------------
 
-TEST_P(MpcSolverConformance, OneIterationBudgetAtTheOptimumIsSolvedOrIterationLimit) {
-  auto nlp = ConvexInterior();
-  MpcSolverBudget budget = Roomy();
-  budget.max_iterations = 1;
-  const MpcSolveResult r = Run(*nlp, Vec({0.3, -0.2, 0.5}), budget);
-  EXPECT_TRUE(r.status == MpcSolveStatus::kSolved || r.status == MpcSolveStatus::kAcceptable ||
-              r.status == MpcSolveStatus::kIterationLimit)
-      << ToString(r.status) << ": " << r.message;
-  EXPECT_LE((r.z - Vec({0.3, -0.2, 0.5})).lpNorm<Eigen::Infinity>(), 1e-4) << "one step from the optimum";
-}
+class MpcSolverOptions : public ::testing::TestWithParam<SolverCase> {};
 
-TEST_P(MpcSolverConformance, MicrosecondTimeLimitIsHandled) {
-  auto nlp = LinearMpcInterior();
-  MpcSolverBudget budget = Roomy();
-  budget.max_time_s = 1e-6;
-  const MpcSolveResult r = Run(*nlp, Eigen::VectorXd::Zero(LinearMpc::kN), budget);
-  std::printf("  %s, max_time_s = 1e-6: %s after %d iterations, %.3f ms (%s)\n", GetParam().label.c_str(),
-              ToString(r.status), r.iterations, 1e3 * r.solve_time_s, r.message.c_str());
-  EXPECT_TRUE(r.status == MpcSolveStatus::kTimeLimit || r.usable()) << ToString(r.status) << ": " << r.message;
-  if (r.usable()) {
-    const Eigen::VectorXd z_star = AffineLeastSquaresMinimiser(*nlp);
-    EXPECT_LE((r.z - z_star).lpNorm<Eigen::Infinity>(), kZTol) << "a usable point must be the optimum";
-  }
-}
-
-/// Throws from Cost/Residuals after `good_calls` evaluations (an NLP bug or an InputError deep down).
-class ThrowingNlp final : public SumOfSquaresNlp {
- public:
-  explicit ThrowingNlp(int good_calls)
-      : SumOfSquaresNlp(3, 5, Eigen::VectorXd::Constant(3, -1), Eigen::VectorXd::Constant(3, 1)),
-        inner_(ConvexInterior()),
-        good_calls_(good_calls) {}
-  void Hessian(const double* z, double* H) override { inner_->Hessian(z, H); }
-
- private:
-  void Eval(const double* z, double* r, double* J) const override {
-    if (calls > good_calls_) throw std::runtime_error("model evaluation failed on purpose");
-    inner_->Residuals(z, r, J);
-  }
-  std::unique_ptr<LinearLsq> inner_;
-  int good_calls_;
-};
-
-TEST_P(MpcSolverConformance, ExceptionFromTheNlpIsFailedWithItsMessage) {
-  ThrowingNlp nlp(2);
-  MpcSolveResult r;
-  // Solve()'s own re-evaluation of f throws too; the solver's exception is the one reported.
-  ASSERT_NO_THROW(solver_->Solve(nlp, Eigen::VectorXd::Zero(3), Roomy(), &r));
-  EXPECT_EQ(r.status, MpcSolveStatus::kFailed) << r.message;
-  EXPECT_NE(r.message.find("model evaluation failed on purpose"), std::string::npos) << r.message;
-  EXPECT_TRUE(r.z.allFinite());
-}
-
-/// f = NaN everywhere: no solver may report that as usable, or crash.
-class NanNlp final : public SumOfSquaresNlp {
- public:
-  NanNlp() : SumOfSquaresNlp(3, 5, Eigen::VectorXd::Constant(3, -1), Eigen::VectorXd::Constant(3, 1)) {}
-  void Hessian(const double*, double* H) override { std::fill_n(H, 9, kNaN); }
-
- private:
-  void Eval(const double*, double* r, double* J) const override {
-    std::fill_n(r, 5, kNaN);
-    if (J != nullptr) std::fill_n(J, 15, kNaN);
-  }
-};
-
-TEST_P(MpcSolverConformance, NonFiniteCostIsNotUsable) {
-  NanNlp nlp;
-  MpcSolveResult r;
-  ASSERT_NO_THROW(solver_->Solve(nlp, Eigen::VectorXd::Zero(3), Roomy(), &r));
-  std::printf("  %s, f = NaN: %s (%s)\n", GetParam().label.c_str(), ToString(r.status), r.message.c_str());
-  EXPECT_FALSE(r.usable()) << ToString(r.status) << ": " << r.message;
-  EXPECT_TRUE(r.z.allFinite());
-}
-
-TEST_P(MpcSolverConformance, ReusedInstanceIsDeterministic) {
-  // One plugin instance solves different problems (sizes 3, 2, 10) in turn; repeating a solve gives
-  // the same point bit for bit (the instance keeps no state that changes the answer).
-  auto a = ConvexCoupledActive();
-  auto c = RosenbrockActive();
-  auto d = LinearMpcSaturated();
-  const MpcSolveResult first = Run(*a, Eigen::VectorXd::Zero(3));
-  Run(*c, Vec({-1.2, 1}));
-  Run(*d, Eigen::VectorXd::Zero(LinearMpc::kN));
-  const MpcSolveResult again = Run(*a, Eigen::VectorXd::Zero(3));
-  EXPECT_EQ(first.status, again.status);
-  EXPECT_EQ(first.iterations, again.iterations);
-  EXPECT_EQ(first.z, again.z);
-}
-
-TEST_P(MpcSolverConformance, UnknownOptionIsTheRegistrysError) {
+TEST_P(MpcSolverOptions, UnknownOptionIsTheRegistrysError) {
   try {
     MakeSolver(GetParam().plugin, {{"no_such_option", "1"}});
     FAIL() << "an unknown option was accepted";
@@ -699,8 +161,8 @@ TEST_P(MpcSolverConformance, UnknownOptionIsTheRegistrysError) {
 
 std::string CaseName(const ::testing::TestParamInfo<SolverCase>& info) { return info.param.label; }
 
-INSTANTIATE_TEST_SUITE_P(Plugins, MpcSolverConformance, ::testing::ValuesIn(AllSolverCases()), CaseName);
-GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(MpcSolverConformance);
+INSTANTIATE_TEST_SUITE_P(Plugins, MpcSolverOptions, ::testing::ValuesIn(AllSolverCases()), CaseName);
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(MpcSolverOptions);
 
 TEST(MpcSolverPlugins, InTreePluginsAreBuilt) {
   // The suite above is only as good as the set of plugins it finds.
@@ -712,61 +174,159 @@ TEST(MpcSolverPlugins, InTreePluginsAreBuilt) {
   }
 }
 
-// ---- the receding horizon on the fixture (MpcController, framework/src/mpc_controller.cpp) -----------
+TEST(MpcSolverPlugins, AllocationClaimsOfTheInTreeSolvers) {
+  // The claim is what the check allocation_free_after_first_solve tests; projected_newton makes it.
+  if (!test::BuildRegistry().Has(PluginCategory::kMpcSolver, "projected_newton")) GTEST_SKIP() << "not built";
+  EXPECT_TRUE(test::BuildRegistry()
+                  .Descriptor(PluginCategory::kMpcSolver, "projected_newton")
+                  .allocation_free_after_first_solve);
+}
 
-struct ClosedLoopStats {
-  int solves = 0, iterations = 0, fallbacks = 0;
-  std::vector<double> solve_times_s, iterations_per_solve;
-  double sum_objective = 0;
-  std::string first_failure;
+// ---- the fixture MPC's reference ----------------------------------------------------------------------
+
+TEST(MpcSolverConformanceReference, IsTheBestOfTightSolvesByEveryPlugin) {
+  // Before the checks moved into the library, the reference was the best (lowest f) of tight solves
+  // (tolerance 1e-13, 5000 iterations) by every plugin configuration of the build, from the plan ū.
+  // The library computes it on its own (ReferenceMinimiser, independent of the plugins installed):
+  // it must be at least as good as that best, within the checks' own margin "below the reference"
+  // (1e-12 (1 + f)), and the same point.
+  for (const auto& [from_ph, to_ph] : {std::pair{7.0, 7.5}, std::pair{6.0, 8.0}}) {
+    SCOPED_TRACE(std::to_string(from_ph) + " -> " + std::to_string(to_ph));
+    const MpcReference& ref = FixtureReference(from_ph, to_ph);
+    auto p = FixtureProblem(from_ph, to_ph);
+    MpcSolverBudget tight;
+    tight.max_iterations = 5000;
+    tight.max_time_s = 30;
+    tight.tolerance = 1e-13;
+    double best_f = std::numeric_limits<double>::infinity();
+    Eigen::VectorXd best_z;
+    std::string by;
+    for (const SolverCase& c : AllSolverCases()) {
+      MpcSolveResult r;
+      MakeSolver(c.plugin, c.options)->Solve(*p, ref.u_bar_plan, tight, &r);
+      if (r.z.size() == p->num_variables() && std::isfinite(r.objective) && r.objective < best_f) {
+        best_f = r.objective;
+        best_z = r.z;
+        by = c.label + " (" + ToString(r.status) + ")";
+      }
+    }
+    ASSERT_EQ(best_z.size(), 10) << "no plugin's tight solve succeeded";
+    ASSERT_EQ(ref.z.size(), 10);
+    std::printf("  pH %.1f -> %.1f: library reference f = %.15g (KKT residual %.1e, %s); best plugin f = %.15g by %s; "
+                "|z - z_best| = %.1e\n",
+                from_ph, to_ph, ref.f, ref.kkt, ref.by.c_str(), best_f, by.c_str(),
+                (ref.z - best_z).lpNorm<Eigen::Infinity>());
+    EXPECT_LT(ref.kkt, 1e-6);
+    EXPECT_LE(ref.f - best_f, 1e-12 * (1 + best_f)) << "the library's reference is worse than " << by;
+    EXPECT_LE((ref.z - best_z).lpNorm<Eigen::Infinity>(), 1e-6) << "another point than " << by;
+  }
+}
+
+// ---- deliberately wrong solvers: the checks must catch them ----------------------------------------------
+
+/// A few fixed-step projected-gradient steps, then "solved": off the optimum (kSolvedEarly), or at a
+/// point 0.5 above every upper bound (kOutOfBounds), which the seam turns into numerical_failure.
+class WrongSolver final : public MpcSolver {
+ public:
+  enum class Defect { kSolvedEarly, kOutOfBounds };
+  explicit WrongSolver(Defect defect) : defect_(defect) {}
+
+ private:
+  void DoSolve(MpcNlp& nlp, const MpcSolverBudget&, MpcSolveResult* r) override {
+    Eigen::VectorXd g(r->z.size());
+    for (int k = 0; k < 3; ++k) {
+      nlp.Cost(r->z.data(), g.data());
+      r->z = (r->z - 0.01 * g).cwiseMax(nlp.lower()).cwiseMin(nlp.upper());
+    }
+    if (defect_ == Defect::kOutOfBounds) r->z = nlp.upper().array() + 0.5;
+    r->status = MpcSolveStatus::kSolved;
+    r->message = "wrong on purpose";
+    r->iterations = 3;
+  }
+  Defect defect_;
 };
 
-/// The paper's set-point sequence after the start at pH 7 (docs/paper-notes.md#mpc-paper-test: 8, 6.5, 6, 7.5), `steps` samples
-/// each, the LSTM itself as the plant (χ(k+1) = f(χ(k), u(k)), so the state is known exactly). Every
-/// solve is warm-started by the controller from the shifted previous plan.
-ClosedLoopStats ClosedLoop(MpcSolver& solver, const MpcSolverBudget& budget, int steps) {
-  const LstmModel& m = Fixture().model;
-  MpcController controller(m, Certify(m), MpcSettings{}, &solver, budget);
-  MpcSettings s;
-  s.Complete(m);
-  Eigen::VectorXd chi = ComputeEquilibrium(m, Eigen::VectorXd::Constant(1, NormalizedPh(7.0)), s.u_min, s.u_max).chi;
-  ClosedLoopStats stats;
-  MpcStepRecord record;
-  for (const double ph : {8.0, 6.5, 6.0, 7.5}) {
-    controller.SetSetpoint(Eigen::VectorXd::Constant(1, NormalizedPh(ph)));
-    for (int k = 0; k < steps; ++k) {
-      controller.Step(chi, &record);
-      ++stats.solves;
-      stats.iterations += record.iterations;
-      stats.iterations_per_solve.push_back(record.iterations);
-      stats.solve_times_s.push_back(record.solve_time_s);
-      stats.sum_objective += record.objective;
-      if (record.fallback) {
-        ++stats.fallbacks;
-        if (stats.first_failure.empty()) stats.first_failure = ToString(record.status) + (": " + record.message);
-      }
-      m.StepState(chi, record.u, chi);
-    }
+ConformanceReport RunOnWrongSolver(WrongSolver::Defect defect, const std::string& name) {
+  PluginDescriptor descriptor;
+  descriptor.category = PluginCategory::kMpcSolver;
+  descriptor.name = name;
+  CheckTarget t;
+  t.descriptor = &descriptor;
+  t.make = [defect]() -> std::unique_ptr<PluginObject> { return std::make_unique<WrongSolver>(defect); };
+  const ConformanceReport report = RunConformance(PluginCategory::kMpcSolver, name, t);
+  std::printf("%s", FormatReport(report).c_str());
+  return report;
+}
+
+const CheckResult& Find(const ConformanceReport& report, const std::string& name) {
+  for (const CheckResult& c : report.checks) {
+    if (c.name == name) return c;
   }
-  return stats;
+  throw std::logic_error("no check " + name);
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return kNaN;
-  std::sort(v.begin(), v.end());
-  const std::size_t h = v.size() / 2;
-  return v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
+TEST(MpcSolverConformanceCatches, SolvedOffTheOptimum) {
+  const ConformanceReport report = RunOnWrongSolver(WrongSolver::Defect::kSolvedEarly, "wrong_solved_early");
+  EXPECT_FALSE(report.passed());
+  for (const char* name : {"convex_interior_optimum", "convex_active_bounds_separable_is_projection",
+                           "convex_active_bound_coupled", "fixed_variable", "rosenbrock_interior_optimum",
+                           "rosenbrock_active_bound", "mpc_shaped_interior", "mpc_shaped_saturated",
+                           "fixture_mpc_set_point_inside_the_range", "fixture_mpc_set_point_needing_saturation",
+                           "start_outside_bounds_is_projected", "one_iteration_budget_is_iteration_limit"}) {
+    const CheckResult& c = Find(report, name);
+    EXPECT_EQ(c.status, CheckStatus::kFailed) << name << ": " << c.message;
+  }
+  EXPECT_NE(Find(report, "convex_interior_optimum").message.find("not the optimum"), std::string::npos);
+  // What the seam guarantees holds for it too.
+  for (const char* name : {"wrong_size_start_is_invalid_input", "non_finite_start_is_invalid_input",
+                           "exception_from_the_nlp_is_failed_with_its_message"}) {
+    EXPECT_EQ(Find(report, name).status, CheckStatus::kPassed) << name << ": " << Find(report, name).message;
+  }
+  EXPECT_EQ(Find(report, "allocation_free_after_first_solve").status, CheckStatus::kSkipped);
 }
 
-TEST_P(MpcSolverConformance, FixtureClosedLoopWarmStartsAreUsable) {
-  // 4 set-point changes × 8 steps on the paper's MPC: each solve from the controller's shifted plan
-  // must be usable (no fallback) with the scenario's default budget (time raised for loaded machines).
-  MpcSolverBudget budget;
-  budget.max_time_s = 10;
-  const ClosedLoopStats st = ClosedLoop(*solver_, budget, 8);
-  EXPECT_EQ(st.fallbacks, 0) << st.first_failure;
-  std::printf("  %s: closed loop, %d solves, median %.0f iterations, median %.2f ms per solve\n",
-              GetParam().label.c_str(), st.solves, Median(st.iterations_per_solve), 1e3 * Median(st.solve_times_s));
+TEST(MpcSolverConformanceCatches, PointsOutsideTheBounds) {
+  const ConformanceReport report = RunOnWrongSolver(WrongSolver::Defect::kOutOfBounds, "wrong_out_of_bounds");
+  EXPECT_FALSE(report.passed());
+  for (const char* name : {"convex_interior_optimum", "convex_active_bound_coupled", "rosenbrock_active_bound",
+                           "mpc_shaped_saturated", "fixture_mpc_set_point_needing_saturation",
+                           "warm_start_at_optimum_converges_in_few_iterations",
+                           "fixture_closed_loop_warm_starts_are_usable"}) {
+    const CheckResult& c = Find(report, name);
+    EXPECT_EQ(c.status, CheckStatus::kFailed) << name << ": " << c.message;
+  }
+  const std::string msg = Find(report, "convex_interior_optimum").message;
+  EXPECT_NE(msg.find("numerical_failure"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("violates upper bound"), std::string::npos) << msg;
+}
+
+TEST(MpcSolverConformanceCatches, AFalseAllocationClaim) {
+  // A solver that claims allocation-free solves but builds a fresh vector on every one.
+  class Allocating final : public MpcSolver {
+    void DoSolve(MpcNlp& nlp, const MpcSolverBudget&, MpcSolveResult* r) override {
+      const Eigen::VectorXd fresh = nlp.upper();
+      r->z = fresh;
+      r->status = MpcSolveStatus::kSolved;
+      r->message = "at the upper bounds";
+      r->iterations = 1;
+    }
+  };
+  PluginDescriptor d;
+  d.category = PluginCategory::kMpcSolver;
+  d.name = "allocating";
+  d.allocation_free_after_first_solve = true;
+  CheckTarget t;
+  t.descriptor = &d;
+  t.make = []() -> std::unique_ptr<PluginObject> { return std::make_unique<Allocating>(); };
+  // Without a counter the check is skipped and says why.
+  CheckResult r = RunConformance(PluginCategory::kMpcSolver, "allocating", t, {"allocation_free_after_first_solve"}).checks[0];
+  EXPECT_EQ(r.status, CheckStatus::kSkipped);
+  EXPECT_NE(r.message.find("no allocation counter installed"), std::string::npos) << r.message;
+  t.count_allocations = CountWithTheTestCounter;
+  if (CountAllocations([] {}) < 0) GTEST_SKIP() << "no allocation counter in this build";
+  r = RunConformance(PluginCategory::kMpcSolver, "allocating", t, {"allocation_free_after_first_solve"}).checks[0];
+  EXPECT_EQ(r.status, CheckStatus::kFailed) << r.message;
+  EXPECT_NE(r.message.find("allocated"), std::string::npos) << r.message;
 }
 
 // ---- measurements (run with --gtest_also_run_disabled_tests; each prints its numbers) -------------
@@ -1128,33 +688,6 @@ TEST(MpcSolverSeam, DoesNotAllocateAfterTheFirstSolve) {
   MpcSolveResult fresh;
   EXPECT_GE(CountAllocations([&] { s.Solve(*nlp, z0, budget, &fresh); }), 1);
   EXPECT_EQ(r.status, MpcSolveStatus::kSolved) << r.message;
-}
-
-TEST(MpcSolverProjectedNewton, DoesNotAllocateAfterTheFirstSolve) {
-  // projected_newton sizes its work arrays on the first solve of a size; a later solve of the
-  // same size (here the LSTM MPC of the fixture, a set-point step 6 -> 8 pH with active bounds, with
-  // either Hessian, and the saturated linear MPC with Gauss-Newton) allocates nothing.
-  if (!test::BuildRegistry().Has(PluginCategory::kMpcSolver, "projected_newton")) GTEST_SKIP() << "not built";
-  for (const char* hessian : {"gauss_newton", "exact"}) {
-    SCOPED_TRACE(hessian);
-    auto solver = MakeSolver("projected_newton", {{"hessian", hessian}});
-    std::unique_ptr<MpcNlp> lstm(FixtureProblem(6.0, 8.0));
-    std::unique_ptr<MpcNlp> linear(LinearMpcSaturated());
-    const Eigen::VectorXd z_lstm = FixtureReference(6.0, 8.0).u_bar_plan, z_linear = Eigen::VectorXd::Zero(10);
-    const MpcSolverBudget budget;
-    MpcSolveResult r;
-    solver->Solve(*lstm, z_lstm, budget, &r);
-    ASSERT_TRUE(r.usable()) << r.message;
-    const long allocations = CountAllocations([&] { solver->Solve(*lstm, z_lstm, budget, &r); });
-    if (allocations < 0) GTEST_SKIP() << "no allocation counter in this build";
-    EXPECT_EQ(allocations, 0);
-    EXPECT_TRUE(r.usable()) << r.message;
-    EXPECT_GE(r.iterations, 1);
-    if (std::string(hessian) == "exact") continue;  // the linear test NLP's own Hessian allocates (a GEMM temporary)
-    solver->Solve(*linear, z_linear, budget, &r);
-    EXPECT_EQ(CountAllocations([&] { solver->Solve(*linear, z_linear, budget, &r); }), 0);
-    EXPECT_TRUE(r.usable()) << r.message;
-  }
 }
 
 TEST(MpcSolverSeam, StatusNames) {

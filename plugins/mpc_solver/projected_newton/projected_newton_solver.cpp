@@ -321,5 +321,6 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
       "Bertsekas' projected Newton method (epsilon-active set, Gauss-Newton or exact Hessian, Armijo search along "
       "the projection arc) on the MPC's bound-constrained NLP; no third-party solver";
   descriptor.options = Schema();
+  descriptor.allocation_free_after_first_solve = true;  // Prepare() sizes the work arrays once per size
   registrar.Add<issmpc::MpcSolver, ProjectedNewtonSolver>(std::move(descriptor));
 }

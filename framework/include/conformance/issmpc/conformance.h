@@ -33,6 +33,11 @@ struct CheckResult {
 struct CheckTarget {
   const PluginDescriptor* descriptor = nullptr;
   std::function<std::unique_ptr<PluginObject>()> make;
+  /// The heap allocations made while running its argument, or −1 when they cannot be counted. The
+  /// library cannot replace malloc for its program, so the program installs it (the issmpc CLI and
+  /// the tests do, tests/support/malloc_counter.h); when empty, the checks that count allocations
+  /// are skipped with that reason.
+  std::function<long(const std::function<void()>&)> count_allocations;
   /// make() cast to the category's base class (the caller guarantees the category).
   template <class Base>
   std::unique_ptr<Base> Make() const {

@@ -37,6 +37,10 @@ struct PluginDescriptor {
   /// solver over a library with global state); the framework then never runs two of them in parallel
   /// (control.parallel_pairs is refused when two pairs share the plugin).
   bool thread_safe = true;
+  /// mpc_solver only: true claims that a Solve of the same problem size after the first one makes no
+  /// heap allocation (work arrays sized once, messages within their capacity), so a controller step
+  /// allocates nothing; the conformance check `allocation_free_after_first_solve` tests the claim.
+  bool allocation_free_after_first_solve = false;
 };
 
 using PluginFactory = std::function<std::unique_ptr<PluginObject>(const Options&)>;
