@@ -28,7 +28,7 @@ using issmpc::PluginCategory;
 struct ConformanceArgs {
   std::string category, name;
   std::vector<std::string> plugin_paths, sets, only;
-  bool json = false;
+  bool json = false, list = false;
 };
 
 PluginCategory ParseCategory(const std::string& text) {
@@ -97,6 +97,11 @@ int CmdConformance(const ConformanceArgs& a) {
   const PluginCategory category = ParseCategory(a.category);
   const std::vector<issmpc::ConformanceCheck>& all = issmpc::ConformanceChecks(category);
   if (all.empty()) throw InputError("no conformance checks for " + a.category + " yet");
+  if (a.list) {
+    for (const auto& c : all) std::cout << "- `" << c.name << "`: " << c.description << "\n";
+    return kExitOk;
+  }
+  if (a.name.empty()) throw InputError("issmpc conformance " + a.category + ": the plugin NAME is missing");
   const auto reg = LoadRegistry(a.plugin_paths);
   const issmpc::PluginDescriptor& d = reg->Descriptor(category, a.name);  // InputError naming the known ones
   const issmpc::Options options = ParseSets(d, a.sets);
@@ -141,7 +146,8 @@ Subcommand AddConformance(CLI::App& app) {
                                  "Run a plugin category's conformance checks on one loaded plugin "
                                  "(docs/writing-a-plugin.md): a pass/fail table; exit 1 when a check failed");
   sub->add_option("category", a->category, "Plugin category: plant, trainer, observer or mpc_solver")->required();
-  sub->add_option("name", a->name, "Plugin name (as `issmpc plugins` lists it)")->required();
+  sub->add_option("name", a->name, "Plugin name (as `issmpc plugins` lists it; not needed with --list)");
+  sub->add_flag("--list", a->list, "List the category's checks with the promise each tests, and run none");
   sub->add_option("--plugin-path", a->plugin_paths,
                   "Folder of plugin modules, searched before the default search path (repeatable)");
   sub->add_option("--set", a->sets, "Plugin option option=value, checked against its schema (repeatable)");
