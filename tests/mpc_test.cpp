@@ -592,6 +592,7 @@ class FakeSolver final : public MpcSolver {
     plans.push_back(r->z);
     r->status = MpcSolveStatus::kSolved;
     r->iterations = calls;
+    r->message = "fake solve";  // every outcome carries a message (the seam refuses one without)
   }
   Mode mode_;
 };
@@ -688,7 +689,10 @@ TEST(MpcController, StepIsAllocationFreeAfterTheFirstCall) {
 #else
   // A solver that allocates nothing: it returns the warm start (solved).
   class Echo final : public MpcSolver {
-    void DoSolve(MpcNlp&, const MpcSolverBudget&, MpcSolveResult* r) override { r->status = MpcSolveStatus::kSolved; }
+    void DoSolve(MpcNlp&, const MpcSolverBudget&, MpcSolveResult* r) override {
+      r->status = MpcSolveStatus::kSolved;
+      r->message = "echo";  // short: no allocation (and every outcome carries a message)
+    }
   } solver;
   const LstmModel& m = Fixture().model;
   MpcController ctrl(m, Certify(m), MpcSettings{}, &solver, MpcSolverBudget{});
@@ -763,10 +767,12 @@ class ProjectedGradient final : public MpcSolver {
       step *= 4;
       if (moved < budget.tolerance) {
         r->status = MpcSolveStatus::kSolved;
+        r->message = "step below the tolerance";
         return;
       }
     }
     r->status = MpcSolveStatus::kAcceptable;
+    r->message = "iteration budget used up";
   }
 };
 
