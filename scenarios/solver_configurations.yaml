@@ -38,7 +38,7 @@ mpc:
   horizon_steps: 10
   q_diagonal: [1]
   r_diagonal: [5]
-  check_optimality: true
+  check_optimality: true   # docs/paper-notes.md#optimality-check
 mpc_solvers:
   ipopt_lbfgs:
     plugin: ipopt

@@ -171,9 +171,9 @@ struct MpcSolverBudget {
   /// controller falls back. Costs one gradient evaluation per solve; off by default.
   bool check_optimality = false;
   /// > 0, in units of ∇f (the MPC cost of eq. mpc:costfunction on normalised inputs). The default
-  /// sits far above what a converged solve leaves (docs/paper-notes.md#optimality-check) and far
-  /// below the residual of a solver that stops early.
-  double optimality_tolerance = 1e-4;
+  /// passes every in-tree solver's converged points on the paper's loop, NLopt's included, whose
+  /// relative-tolerance stop leaves residuals above 1e-3 (docs/paper-notes.md#optimality-check).
+  double optimality_tolerance = 1e-2;
   std::string Validate() const;  ///< "" when valid
 };
 
