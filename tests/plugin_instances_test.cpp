@@ -254,9 +254,10 @@ TEST(MpcSolverGuards, TheOptimalityCheckTurnsAFalseSolvedIntoAFailure) {
   });
   honest.Solve(nlp, Eigen::Vector2d::Zero(), budget, &r);
   EXPECT_EQ(r.status, MpcSolveStatus::kSolved) << r.message;
-  // An in-tree solver on the same problem passes it too.
-  auto ipopt = test::BuildRegistry().CreateWithDefaults<MpcSolver>("ipopt");
-  ipopt->Solve(nlp, Eigen::Vector2d::Zero(), budget, &r);
+  // An in-tree solver on the same problem passes it too (projected_newton: this project's own; an
+  // Ipopt object made here left LeakSanitizer's exit-time tracer crashing in the sanitizer build).
+  auto newton = test::BuildRegistry().CreateWithDefaults<MpcSolver>("projected_newton");
+  newton->Solve(nlp, Eigen::Vector2d::Zero(), budget, &r);
   EXPECT_EQ(r.status, MpcSolveStatus::kSolved) << r.message;
 }
 
