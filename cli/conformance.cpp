@@ -35,7 +35,7 @@ PluginCategory ParseCategory(const std::string& text) {
   std::vector<std::string> known;
   for (PluginCategory c : issmpc::AllPluginCategories()) {
     if (text == issmpc::ToString(c)) return c;
-    known.push_back(issmpc::ToString(c));
+    known.emplace_back(issmpc::ToString(c));
   }
   const std::string near = issmpc::ClosestName(text, known);
   throw InputError("unknown plugin category '" + text + "' (known: " + issmpc::Join(known) + ")" +

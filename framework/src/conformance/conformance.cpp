@@ -74,6 +74,7 @@ std::vector<const ConformanceCheck*> Selected(PluginCategory category, const std
     return out;
   }
   std::vector<std::string> names;
+  names.reserve(all.size());
   for (const auto& c : all) names.push_back(c.name);
   for (const auto& want : only) {
     const ConformanceCheck* found = nullptr;

@@ -139,7 +139,7 @@ void CheckTracking(const CheckTarget& t, CheckContext* ctx) {
 /// `call` must be refused with invalid_input and a message, leaving the estimate alone.
 void ExpectRefused(const Observer& obs, const std::function<ObserverResult()>& call, const std::string& what,
                    CheckContext* ctx) {
-  const Eigen::VectorXd before = obs.state();
+  const Eigen::VectorXd before = obs.state();  // NOLINT(performance-unnecessary-copy-initialization): a snapshot
   ObserverResult r;
   if (!NoThrow(call, what, ctx, &r)) return;
   ctx->Expect(r.status == ObserverStatus::kInvalidInput,

@@ -189,7 +189,7 @@ void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
 /// `call` must be refused with invalid_input and a message, leaving the state and the clock alone.
 void ExpectRefused(const Plant& p, const std::function<PlantResult()>& call, const std::string& what,
                    CheckContext* ctx) {
-  const Eigen::VectorXd before = p.state();
+  const Eigen::VectorXd before = p.state();  // NOLINT(performance-unnecessary-copy-initialization): a snapshot
   const double t0 = p.time_s();
   PlantResult r;
   if (!NoThrow(call, what, ctx, &r)) return;
