@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "issmpc/plugin.h"
 
@@ -15,6 +16,11 @@ constexpr int kExitBadInput = 2;
 
 /// Registry with every module of the default search path; module problems are printed as warnings.
 issmpc::PluginRegistry& Registry();
+
+/// A plugin's options from repeated `<flag_name> option=value` arguments (--option, --set), checked
+/// against its schema; a malformed argument or a bad value is an InputError naming the argument.
+issmpc::Options PluginOptionsFromFlags(const issmpc::PluginDescriptor& plugin, const std::vector<std::string>& flags,
+                                       const std::string& flag_name);
 
 /// A declared subcommand and what runs it (returns the exit status; throws InputError on bad input).
 struct Subcommand {

@@ -52,19 +52,6 @@ std::unique_ptr<issmpc::PluginRegistry> LoadRegistry(const std::vector<std::stri
 }
 
 /// --set option=value, checked against the plugin's option schema.
-issmpc::Options ParseSets(const issmpc::PluginDescriptor& d, const std::vector<std::string>& sets) {
-  std::map<std::string, issmpc::RawValue> raw;
-  for (const std::string& s : sets) {
-    const auto eq = s.find('=');
-    if (eq == std::string::npos || eq == 0) throw InputError("--set " + s + ": expected option=value");
-    issmpc::RawValue r;
-    r.text = s.substr(eq + 1);
-    r.location = "--set " + s;
-    raw[s.substr(0, eq)] = r;
-  }
-  return issmpc::ParseOptions(d.options, raw, std::string(issmpc::ToString(d.category)) + "(" + d.name + ")");
-}
-
 std::unique_ptr<issmpc::PluginObject> MakeObject(const issmpc::PluginRegistry& reg, PluginCategory category,
                                                  const std::string& name, const issmpc::Options& options) {
   switch (category) {
@@ -104,7 +91,7 @@ int CmdConformance(const ConformanceArgs& a) {
   if (a.name.empty()) throw InputError("issmpc conformance " + a.category + ": the plugin NAME is missing");
   const auto reg = LoadRegistry(a.plugin_paths);
   const issmpc::PluginDescriptor& d = reg->Descriptor(category, a.name);  // InputError naming the known ones
-  const issmpc::Options options = ParseSets(d, a.sets);
+  const issmpc::Options options = PluginOptionsFromFlags(d, a.sets, "--set");
   issmpc::CheckTarget target;
   target.descriptor = &d;
   target.make = [&] { return MakeObject(*reg, category, a.name, options); };  // a fresh plugin per check

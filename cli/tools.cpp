@@ -33,25 +33,25 @@ issmpc::PluginRegistry& Registry() {
   return *reg;
 }
 
-namespace {
-
-/// Plugin options from repeated --option key=value.
-issmpc::Options PluginOptions(issmpc::PluginCategory cat, const std::string& name, const std::vector<std::string>& kv) {
-  const auto& d = Registry().Descriptor(cat, name);
+issmpc::Options PluginOptionsFromFlags(const issmpc::PluginDescriptor& plugin, const std::vector<std::string>& flags,
+                                       const std::string& flag_name) {
   std::map<std::string, issmpc::RawValue> raw;
-  for (const auto& s : kv) {
+  for (const std::string& s : flags) {
     const auto eq = s.find('=');
-    if (eq == std::string::npos || eq == 0) throw InputError("--option " + s + ": expected key=value");
+    if (eq == std::string::npos || eq == 0) throw InputError(flag_name + " " + s + ": expected option=value");
     issmpc::RawValue r;
     r.text = s.substr(eq + 1);
-    r.location = "--option " + s;
+    r.location = flag_name + " " + s;
     raw[s.substr(0, eq)] = r;
   }
-  return issmpc::ParseOptions(d.options, raw, std::string(issmpc::ToString(cat)) + "(" + name + ")");
+  return issmpc::ParseOptions(plugin.options, raw,
+                              std::string(issmpc::ToString(plugin.category)) + "(" + plugin.name + ")");
 }
 
+namespace {
+
 std::unique_ptr<issmpc::Plant> MakePlant(const std::string& name, const std::vector<std::string>& kv) {
-  return Registry().Create<issmpc::Plant>(name, PluginOptions(issmpc::PluginCategory::kPlant, name, kv));
+  return Registry().Create<issmpc::Plant>(name, PluginOptionsFromFlags(Registry().Descriptor(issmpc::PluginCategory::kPlant, name), kv, "--option"));
 }
 
 /// `issmpc plugins --json`: the plugins by category, then what the loader searched and loaded.

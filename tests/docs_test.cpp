@@ -2,6 +2,8 @@
 // built plugin must be documented there.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "issmpc/files.h"
 #include "issmpc/scenario.h"
 #include "test_util.h"
@@ -24,6 +26,21 @@ TEST(Docs, EveryInTreePluginOptionIsDocumented) {
       EXPECT_NE(doc.find("`" + o.name + "`"), std::string::npos) << "option " << d.name << "." << o.name << " undocumented";
     }
   }
+}
+
+// The plugin guide's console listings are generated from real runs (scripts/docs-listings, checked by
+// the docs_listings test): a ```console block without the marker would be hand-written, and go stale.
+TEST(Docs, PluginGuideListingsAreGenerated) {
+  const std::string doc = ReadFile(test::SourceDir() + "/docs/writing-a-plugin.md");
+  int listings = 0;
+  for (std::size_t at = doc.find("```console\n"); at != std::string::npos; at = doc.find("```console\n", at + 1)) {
+    const std::string marker = "<!-- listing -->\n";
+    const bool marked = at >= marker.size() && doc.compare(at - marker.size(), marker.size(), marker) == 0;
+    const std::size_t line = static_cast<std::size_t>(std::count(doc.begin(), doc.begin() + static_cast<long>(at), '\n')) + 1;
+    EXPECT_TRUE(marked) << "docs/writing-a-plugin.md:" << line << ": a ```console block not marked <!-- listing -->";
+    ++listings;
+  }
+  EXPECT_GE(listings, 10) << "the guide's listings (install, build, plugins, conformance) are missing";
 }
 
 }  // namespace

@@ -706,14 +706,12 @@ std::string EntryPlugin(const Scenario& sc, const PluginSetSpec& set, const Plug
     }
   }
   CheckInstanceName(sc, key, name);
-  if (registry.Has(set.category, plugin) || !needed) return registry.Has(set.category, plugin) ? plugin : "";
-  try {
-    registry.Descriptor(set.category, plugin);
-  } catch (const InputError& e) {
-    sc.Fail(named ? key + ".plugin" : key,
-            std::string(e.what()) + (named ? "" : "; an instance of another plugin says which with 'plugin: <name>'"));
-  }
-  return plugin;
+  if (registry.Has(set.category, plugin)) return plugin;
+  if (!needed) return "";
+  // The registry's message names the search path, the closest name and any refused module.
+  sc.Fail(named ? key + ".plugin" : key,
+          registry.UnknownPluginMessage(set.category, plugin) +
+              (named ? "" : "; an instance of another plugin says which with 'plugin: <name>'"));
 }
 
 /// Plugin-set sections: every entry is an instance of a loaded plugin (an error when a stage uses the

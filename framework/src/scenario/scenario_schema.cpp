@@ -33,7 +33,7 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Double("plant.sample_time_s", loop.sample_time_s, "Sampling time Ts in seconds; inputs are held constant over each sample (zero-order hold). Paper: 10 s.", 0.0, 1.0e6, true));
     k.push_back(S::DoubleList("plant.input_noise_std", {0.02}, "Std of the Gaussian noise added to the recorded input, physical units, one per input or one for all (docs/paper-notes.md#noise-variance: 0.02).", 0.0));
     k.push_back(S::DoubleList("plant.output_noise_std", {0.02}, "Std of the Gaussian noise added to the measured output, physical units, one per output or one for all (docs/paper-notes.md#noise-variance: 0.02 pH).", 0.0));
-    s.plugin_sections.push_back({"plant", PluginCategory::kPlant, "ph_reactor", {}});
+    s.plugin_sections.push_back({"plant", PluginCategory::kPlant, "ph_reactor", {}, ""});
     // ---- dataset ----------------------------------------------------------------------------------
     k.push_back(S::String("dataset.source", "generate", "'generate': excite the plant and record; 'file': load a .mat or .csv data set (e.g. a previous run's dataset.mat).", {"generate", "file"}));
     k.push_back(S::String("dataset.file", "", "Data set file for source 'file' (.mat with U_train, Y_train, U_val, Y_val, U_test, Y_test; or issmpc .csv). Relative paths are taken from the working directory."));

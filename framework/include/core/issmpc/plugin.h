@@ -128,9 +128,11 @@ class PluginRegistry {
   std::vector<PluginDescriptor> List() const;                       ///< sorted by category, name
   std::vector<std::string> Names(PluginCategory category) const;    ///< sorted
   bool Has(PluginCategory category, const std::string& name) const;
-  /// Throws InputError "unknown <category> plugin 'x' (known: a, b); did you mean 'y'?" when absent,
-  /// followed by the folders searched (with their problems) and every refused module with its reason.
+  /// Throws InputError with UnknownPluginMessage() when absent.
   const PluginDescriptor& Descriptor(PluginCategory category, const std::string& name) const;
+  /// "unknown <category> plugin 'x' (known: a, b); did you mean 'y'?", followed by the folders searched
+  /// (with their problems) and every refused module with its reason.
+  std::string UnknownPluginMessage(PluginCategory category, const std::string& name) const;
 
   /// Creates a plugin from already validated options (see ParseOptions with Descriptor().options).
   template <class Base>
@@ -150,7 +152,6 @@ class PluginRegistry {
   /// The module's plugins into the registry; false (with the reason in *why) when one is refused.
   bool RegisterFromModule(const std::string& path, void (*reg)(Registrar&), PluginModuleRecord* record,
                           std::string* why);
-  std::string UnknownPluginMessage(PluginCategory category, const std::string& name) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::vector<std::string> load_errors_;
