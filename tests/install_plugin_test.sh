@@ -9,7 +9,8 @@
 #      a warning that names both fingerprints and says "rebuild", and the other plugins still load
 #   6. the fingerprint follows the headers: recomputed from a copy of framework/include it is the
 #      installed one; after an edit of plant.h it is another, and hello_plant built against an
-#      installation with that edited header (and its fingerprint) is refused by the installed issmpc
+#      installation with that edited header (and its fingerprint) is refused by the installed issmpc;
+#      a run of a scenario that uses it exits 2 naming the refused module, and leaves no run folder
 #   7. `issmpc plugins` warns about a module file given as a folder and lists each module with its
 #      version, fingerprint and status
 #   8. docs/examples/projected_gradient_solver built against the install passes `issmpc conformance
@@ -310,6 +311,31 @@ stale_module=$stale_build/issmpc_plugin_plant_hello_plant.so
 [[ -f "$stale_module" ]] || fail "$stale_module was not built"
 expect_refused stale "$stale_build" "$stale_module" "$changed"
 if plugin_list "$work/stale.out" | grep -q "hello_plant"; then fail "the module built against the changed header was loaded"; fi
+# A run whose scenario uses that plugin stops before it starts: exit 2, a message that names the
+# refused module and why, and no run folder.
+cat >"$work/stale_scenario.yaml" <<'YAML'
+name: stale_plugin
+seed: 1
+stages: [dataset]
+plant:
+  name: hello_plant
+dataset:
+  train_experiments: 1
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 50
+YAML
+capture "$work/stale_run.out" "$work/stale_run.err" env ISSMPC_PLUGIN_PATH="$stale_build" \
+  "$issmpc" run "$work/stale_scenario.yaml" --results "$work/stale_results"
+[[ $status -eq 2 ]] || fail "issmpc run with the refused hello_plant exited with $status, not 2: $(cat "$work/stale_run.err")"
+grep -qF "unknown plant plugin 'hello_plant'" "$work/stale_run.err" ||
+  fail "the run's error does not say the plant is unknown: $(cat "$work/stale_run.err")"
+grep -qF "refused: plugin module $stale_module" "$work/stale_run.err" ||
+  fail "the run's error does not name the refused module: $(cat "$work/stale_run.err")"
+grep -q "rebuild the module against this framework" "$work/stale_run.err" ||
+  fail "the run's error does not say why the module was refused: $(cat "$work/stale_run.err")"
+[[ ! -e "$work/stale_results/stale_plugin" ]] || fail "the refused run left a run folder: $(ls -R "$work/stale_results")"
+echo "issmpc run with the refused module: exit 2: $(grep -o "unknown plant plugin 'hello_plant'[^;]*" "$work/stale_run.err")"
 
 step "7. the installed issmpc reports what it searched: a wrong path entry warns, each module is listed"
 # ISSMPC_PLUGIN_PATH: the example's folder, the module file itself (a mistake: a warning) and the
