@@ -4,7 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include "issmpc/lstm.h"
-#include "lstm_sequence.h"  // framework-internal (framework/src/model)
+#include "issmpc/lstm_sequence.h"
 
 namespace {
 using issmpc::LstmModel;

@@ -13,6 +13,7 @@
 #include "commands.h"
 #include "issmpc/conformance.h"
 #include "issmpc/error.h"
+#include "issmpc/model.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/plant.h"
@@ -59,6 +60,7 @@ std::unique_ptr<issmpc::PluginObject> MakeObject(const issmpc::PluginRegistry& r
     case PluginCategory::kTrainer: return reg.Create<issmpc::Trainer>(name, options);
     case PluginCategory::kObserver: return reg.Create<issmpc::Observer>(name, options);
     case PluginCategory::kMpcSolver: return reg.Create<issmpc::MpcSolver>(name, options);
+    case PluginCategory::kModel: return reg.Create<issmpc::RecurrentModel>(name, options);
   }
   throw std::logic_error("MakeObject: unknown category");
 }

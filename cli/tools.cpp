@@ -11,6 +11,7 @@
 #include "issmpc/certificate.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/model_file.h"
 #include "issmpc/plant.h"
 #include "issmpc/scenario.h"
 #include "issmpc/signal_io.h"
@@ -224,7 +225,33 @@ int CmdSimulate(const std::string& plant_name, const std::string& input_file, co
   return kExitOk;
 }
 
+/// `issmpc certify` of a model of a class other than the paper's LSTM: the class-independent
+/// verdicts and residuals, then the class's own figures.
+int CertifyOtherClass(const std::string& path, const issmpc::ModelFile& f, bool json) {
+  const issmpc::ModelCertificate c = f.model->Certify(1.0);
+  nlohmann::json figures = nlohmann::json::parse(c.json);
+  if (json) {
+    figures["class"] = f.model_class;
+    std::cout << figures.dump(2) << "\n";
+    return kExitOk;
+  }
+  std::string layers;
+  for (int n : f.model->shape().layers) layers += (layers.empty() ? "" : ", ") + std::to_string(n);
+  std::printf("certificate of %s (class %s, layers [%s], n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(),
+              f.model_class.c_str(), layers.c_str(), f.model->nu(), f.model->ny(), c.u_max);
+  std::printf("  figures:\n");
+  for (const auto& [key, value] : figures.items()) std::printf("    %-22s %s\n", key.c_str(), value.dump().c_str());
+  std::printf("  residuals (< 0: the condition holds):");
+  for (Eigen::Index i = 0; i < c.residuals.size(); ++i) {
+    std::printf("  %s = %+.4g", c.residual_names[static_cast<std::size_t>(i)].c_str(), c.residuals[i]);
+  }
+  std::printf("\n  ISS: %s   dISS: %s\n", c.iss ? "certified" : "not certified", c.delta_iss ? "certified" : "not certified");
+  return kExitOk;
+}
+
 int CmdCertify(const std::string& path, bool json) {
+  const issmpc::ModelFile any = issmpc::LoadAnyModelFile(path, Registry());
+  if (any.model_class != "lstm") return CertifyOtherClass(path, any, json);
   const issmpc::LstmModelFile f = issmpc::LoadModelFile(path);
   const issmpc::LstmCertificate c = issmpc::Certify(f.model, 1.0);
   if (json) {
@@ -271,8 +298,8 @@ Subcommand AddCertify(CLI::App& app) {
     bool json = false;
   };
   auto a = std::make_shared<Args>();
-  auto* sub = app.add_subcommand("certify", "Print the ISS / deltaISS certificate of a model file (Props. 1-2)");
-  sub->add_option("model", a->model_path, "Model file (issmpc-lstm JSON)")->required();
+  auto* sub = app.add_subcommand("certify", "Print the ISS / deltaISS certificate of a model file (the LSTM: Props. 1-2)");
+  sub->add_option("model", a->model_path, "Model file (issmpc-model or issmpc-lstm JSON, any model class)")->required();
   sub->add_flag("--json", a->json, "JSON output");
   return {sub, [a] { return CmdCertify(a->model_path, a->json); }};
 }

@@ -5,7 +5,7 @@
 # find_package(issmpc), for out-of-tree plugins (set ISSMPC_PLUGIN_OUTPUT_DIR to choose the folder).
 function(issmpc_add_plugin category name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBRARIES" ${ARGN})
-  set(allowed plant trainer observer mpc_solver)
+  set(allowed plant trainer observer mpc_solver model)
   if(NOT category IN_LIST allowed)
     message(FATAL_ERROR "issmpc_add_plugin: unknown category '${category}' (allowed: ${allowed})")
   endif()

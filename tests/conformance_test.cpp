@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "issmpc/conformance.h"
+#include "issmpc/model.h"
 #include "issmpc/observer.h"
 #include "issmpc/options.h"
 #include "issmpc/plant.h"
@@ -35,7 +36,7 @@ struct Case {
 void PrintTo(const Case& c, std::ostream* os) { *os << ToString(c.category) << " " << c.plugin << " " << c.check; }
 
 const std::vector<PluginCategory> kCategories = {PluginCategory::kPlant, PluginCategory::kObserver,
-                                                 PluginCategory::kTrainer};
+                                                 PluginCategory::kTrainer, PluginCategory::kModel};
 
 /// The options an in-tree plugin is checked with: its defaults, and what has no default.
 Options InTreeOptions(PluginCategory category, const std::string& name) {
@@ -59,6 +60,7 @@ CheckTarget InTreeTarget(const Case& c) {
     case PluginCategory::kPlant: t.make = BuildMaker<Plant>(c.plugin, o); break;
     case PluginCategory::kObserver: t.make = BuildMaker<Observer>(c.plugin, o); break;
     case PluginCategory::kTrainer: t.make = BuildMaker<Trainer>(c.plugin, o); break;
+    case PluginCategory::kModel: t.make = BuildMaker<RecurrentModel>(c.plugin, o); break;
     case PluginCategory::kMpcSolver: break;
   }
   return t;

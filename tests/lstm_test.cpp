@@ -3,7 +3,7 @@
 // the sequence evaluator (BPTT gradient, forward-sensitivity Jacobian) against central finite
 // differences for every parameter. All seeds are fixed.
 #include "issmpc/lstm.h"
-#include "lstm_sequence.h"  // framework-internal (framework/src/model)
+#include "issmpc/lstm_sequence.h"
 
 #include <gtest/gtest.h>
 

@@ -11,5 +11,6 @@ std::vector<ConformanceCheck> MpcSolverChecks();
 std::vector<ConformanceCheck> PlantChecks();
 std::vector<ConformanceCheck> ObserverChecks();
 std::vector<ConformanceCheck> TrainerChecks();
+std::vector<ConformanceCheck> ModelChecks();
 
 }  // namespace issmpc::conformance

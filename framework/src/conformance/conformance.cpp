@@ -50,11 +50,13 @@ const std::vector<ConformanceCheck>& ConformanceChecks(PluginCategory category) 
   static const std::vector<ConformanceCheck> trainer = conformance::TrainerChecks();
   static const std::vector<ConformanceCheck> observer = conformance::ObserverChecks();
   static const std::vector<ConformanceCheck> solver = conformance::MpcSolverChecks();
+  static const std::vector<ConformanceCheck> model = conformance::ModelChecks();
   switch (category) {
     case PluginCategory::kPlant: return plant;
     case PluginCategory::kTrainer: return trainer;
     case PluginCategory::kObserver: return observer;
     case PluginCategory::kMpcSolver: return solver;
+    case PluginCategory::kModel: return model;
   }
   return plant;
 }

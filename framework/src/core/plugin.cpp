@@ -22,13 +22,15 @@ const char* ToString(PluginCategory category) {
     case PluginCategory::kTrainer: return "trainer";
     case PluginCategory::kObserver: return "observer";
     case PluginCategory::kMpcSolver: return "mpc_solver";
+    case PluginCategory::kModel: return "model";
   }
   return "?";
 }
 
 const std::vector<PluginCategory>& AllPluginCategories() {
   static const std::vector<PluginCategory> all = {PluginCategory::kPlant, PluginCategory::kTrainer,
-                                                  PluginCategory::kObserver, PluginCategory::kMpcSolver};
+                                                  PluginCategory::kObserver, PluginCategory::kMpcSolver,
+                                                  PluginCategory::kModel};
   return all;
 }
 

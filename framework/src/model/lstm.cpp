@@ -4,7 +4,7 @@
 #include <stdexcept>
 
 #include "issmpc/rng.h"
-#include "lstm_sequence.h"
+#include "issmpc/lstm_sequence.h"
 
 namespace issmpc {
 namespace {

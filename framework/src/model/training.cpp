@@ -10,7 +10,7 @@
 #include "issmpc/parallel.h"
 #include "issmpc/progress.h"
 #include "issmpc/trainer.h"
-#include "lstm_sequence.h"
+#include "issmpc/lstm_sequence.h"
 #include "training_testing.h"
 
 namespace issmpc {

@@ -17,8 +17,8 @@
 
 namespace issmpc {
 
-enum class PluginCategory { kPlant, kTrainer, kObserver, kMpcSolver };
-/// "plant", "trainer", "observer", "mpc_solver".
+enum class PluginCategory { kPlant, kTrainer, kObserver, kMpcSolver, kModel };
+/// "plant", "trainer", "observer", "mpc_solver", "model".
 const char* ToString(PluginCategory category);
 /// All categories, in display order.
 const std::vector<PluginCategory>& AllPluginCategories();

@@ -44,6 +44,11 @@ void SaveModelFile(const LstmModelFile& file, const std::string& path);
 LstmModelFile LoadModelFile(const std::string& path);
 /// Parses from text (`source` names it in messages).
 LstmModelFile ParseModelFile(const std::string& text, const std::string& source);
+/// The model file's "weights" object of a network (JSON text), and back: LstmWeightsFromJson checks
+/// every matrix's shape and finiteness for n_x, n_u, n_y and names `source` and the field in its
+/// InputError (the `lstm` model plugin's LoadWeights).
+std::string LstmWeightsJson(const LstmModel& model);
+LstmModel LstmWeightsFromJson(const std::string& text, int nx, int nu, int ny, const std::string& source);
 /// The certificate as JSON text (what `issmpc certify --json` prints).
 std::string CertificateJson(const LstmCertificate& c, int indent = 2);
 

@@ -1,8 +1,6 @@
 #pragma once
-// Framework-internal, not installed: the loss and derivatives of one free run of the LSTM
-// (eq. model:lstm in lstm.h), used by TrainingProblem (training.cpp). Plugins reach them through
-// TrainingProblem; the unit tests and benchmarks that call the evaluator directly get
-// framework/src/model on their include path.
+// The loss and derivatives of one free run of the LSTM (eq. model:lstm in lstm.h), used by
+// TrainingProblem (training.cpp) and by the `lstm` model plugin's sequence evaluator (model.h).
 #include <Eigen/Core>
 
 #include "issmpc/lstm.h"

@@ -1,0 +1,151 @@
+#pragma once
+// The `model` plugin category: a recurrent model class (the paper's LSTM, the GRU of docs/models.md,
+// stacks of them, or a class of the user's own) seen by the framework only through RecurrentModel.
+//
+//   χ(k+1) = f(χ(k), u(k); θ),   y(k) = g(χ(k); θ)
+//
+// in normalised units (u, y ∈ [−1, 1]). A model class provides what the pipeline's stages need: its
+// sizes and parameter vector θ; an allocation-free step and output; the step Jacobians (observers,
+// MPC); the free-run loss with its gradient in θ and the residual Jacobian (trainers); the stability
+// certificate read off the weights and its residuals' gradients in θ (the training penalty); a box
+// holding its invariant set (random initial states); its weights as the model file's JSON.
+//
+// As for every category, the public functions are non-virtual: they check sizes (a wrong size is
+// std::invalid_argument, API misuse) and call the private Do… of the class.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "issmpc/plugin.h"
+
+namespace issmpc {
+
+/// The sizes of a network: n_u and n_y come from the data, the state size of each layer from the
+/// scenario (`identification.layers`; one entry: a single-layer network).
+struct ModelShape {
+  int nu = 1;
+  int ny = 1;
+  std::vector<int> layers = {7};
+  /// Empty when valid (1 ≤ n_u, n_y ≤ 100; 1 to 8 layers of 1 to 1000 states), else what is wrong.
+  std::string Validate() const;
+  bool operator==(const ModelShape& o) const { return nu == o.nu && ny == o.ny && layers == o.layers; }
+};
+
+/// A model's stability certificate in a class-independent form. The class's own figures (bounds,
+/// norms, matrices) are in `json`, what `issmpc certify --json` prints.
+struct ModelCertificate {
+  double u_max = 1.0;
+  bool iss = false;        ///< the class's ISS condition holds (every layer's, for a stack)
+  bool delta_iss = false;  ///< the class's δISS condition holds (every layer's, for a stack)
+  /// The residuals whose negativity is the δISS condition, by name (the LSTM: r1, r2 of Prop. 2; the
+  /// GRU: nu_delta_iss; a stack: "layer<ℓ>.<name>"): what the training penalty pushes below −ε.
+  std::vector<std::string> residual_names;
+  Eigen::VectorXd residuals;
+  std::string json;  ///< every figure of the certificate, as a JSON object (text)
+};
+
+/// Loss and derivatives of free runs of one model, with work arrays of its own (one per thread).
+/// Made by RecurrentModel::MakeSequenceEvaluator; it evaluates the model's *current* weights.
+class ModelSequenceEvaluator {
+ public:
+  virtual ~ModelSequenceEvaluator() = default;
+  /// MSE = (1 / (n_y · (T − washout))) Σ_{k ≥ washout} ‖y(k) − y_target(k)‖² of the free run from χ0
+  /// over u (T × n_u); if `gradient` is given (size num_params), adds ∂MSE/∂θ to it.
+  virtual double Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                     const Eigen::VectorXd& chi0, Eigen::VectorXd* gradient) = 0;
+  /// Residuals y(k) − y_target(k) for k ≥ washout (n_y per sample) and, if `jacobian_row_major` is
+  /// not null, their Jacobian in θ ((T − washout)·n_y × num_params, row-major); preallocated storage.
+  virtual void Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                         const Eigen::VectorXd& chi0, double* residuals, double* jacobian_row_major) = 0;
+};
+
+class RecurrentModel : public PluginObject {
+ public:
+  static constexpr PluginCategory kCategory = PluginCategory::kModel;
+
+  // ---- Architecture and weights ----------------------------------------------------------------
+  /// Sizes the network as `shape` and draws its weights at random (seeded: the same seed gives the
+  /// same weights). Throws InputError when the class cannot take the shape (e.g. more layers than it
+  /// has), with what it allows.
+  void Initialize(const ModelShape& shape, std::uint64_t seed);
+  /// Reads the weights from a model file's "weights" object (JSON text) for `shape`; InputError names
+  /// `source` and the field that is missing, of the wrong size or not finite.
+  void LoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source);
+  /// The "weights" object of the model file (JSON text); LoadWeights of it gives the same model.
+  std::string WeightsJson() const;
+  const ModelShape& shape() const { return shape_; }
+  int nu() const { return shape_.nu; }
+  int ny() const { return shape_.ny; }
+  int state_dim() const { return state_dim_; }
+  int num_params() const { return num_params_; }
+  /// θ in the class's documented order.
+  void GetParams(Eigen::Ref<Eigen::VectorXd> theta) const;
+  void SetParams(const Eigen::Ref<const Eigen::VectorXd>& theta);
+  bool AllFinite() const;
+  /// A copy with the same class, options and weights.
+  std::unique_ptr<RecurrentModel> Clone() const;
+
+  // ---- Dynamics (normalised units; allocation-free) --------------------------------------------
+  /// χ⁺ = f(χ, u). chi_next may alias chi.
+  void Step(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+            Eigen::Ref<Eigen::VectorXd> chi_next) const;
+  /// χ⁺ and the Jacobians ∂χ⁺/∂χ (state_dim × state_dim) and ∂χ⁺/∂u (state_dim × n_u).
+  void StepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                     Eigen::Ref<Eigen::VectorXd> chi_next, Eigen::Ref<Eigen::MatrixXd> d_chi,
+                     Eigen::Ref<Eigen::MatrixXd> d_u) const;
+  /// y = g(χ).
+  void Output(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const;
+  /// The output map is affine for the in-tree classes, y = C_χ χ + b_y; this is C_χ (n_y × state_dim)
+  /// and b_y. Observers and the MPC's output use it.
+  void OutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const;
+  /// Free run from χ0 over u (T × n_u): y (T × n_y), y(k) = g(χ(k)).
+  Eigen::MatrixXd Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& chi0) const;
+
+  // ---- Training ---------------------------------------------------------------------------------
+  std::unique_ptr<ModelSequenceEvaluator> MakeSequenceEvaluator() const;
+
+  // ---- Stability --------------------------------------------------------------------------------
+  /// The certificate for inputs bounded by u_max (1 after normalisation).
+  ModelCertificate Certify(double u_max = 1.0) const;
+  /// The certificate's residuals (Certify().residuals, same order) and, if `gradients` is given,
+  /// their gradients in θ as columns (num_params × #residuals). smoothing = 0: the exact residuals and
+  /// (sub)gradients; > 0: smooth upper bounds of them (their negativity still certifies), for
+  /// gradient-based training. Throws std::invalid_argument for a negative or non-finite smoothing.
+  void StabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals, Eigen::MatrixXd* gradients) const;
+  /// A box |χ_j| ≤ bound_j holding the model's invariant set for inputs bounded by u_max (random
+  /// initial states are drawn from it); +inf where the class has none.
+  Eigen::VectorXd StateBound(double u_max = 1.0) const;
+
+ protected:
+  /// For a class's DoInitialize/DoLoadWeights: records the shape and the sizes the checks use.
+  void SetSizes(const ModelShape& shape, int state_dim, int num_params);
+
+ private:
+  virtual void DoInitialize(const ModelShape& shape, std::uint64_t seed) = 0;
+  virtual void DoLoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) = 0;
+  virtual std::string DoWeightsJson() const = 0;
+  virtual void DoGetParams(double* theta) const = 0;
+  virtual void DoSetParams(const double* theta) = 0;
+  virtual std::unique_ptr<RecurrentModel> DoClone() const = 0;
+  virtual void DoStep(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                      Eigen::Ref<Eigen::VectorXd> chi_next) const = 0;
+  virtual void DoStepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                               Eigen::Ref<Eigen::VectorXd> chi_next, Eigen::Ref<Eigen::MatrixXd> d_chi,
+                               Eigen::Ref<Eigen::MatrixXd> d_u) const = 0;
+  virtual void DoOutput(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const = 0;
+  virtual void DoOutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const = 0;
+  virtual std::unique_ptr<ModelSequenceEvaluator> DoMakeSequenceEvaluator() const = 0;
+  virtual ModelCertificate DoCertify(double u_max) const = 0;
+  virtual void DoStabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,
+                                    Eigen::MatrixXd* gradients) const = 0;
+  virtual Eigen::VectorXd DoStateBound(double u_max) const = 0;
+
+  ModelShape shape_{0, 0, {}};
+  int state_dim_ = 0;
+  int num_params_ = 0;
+};
+
+}  // namespace issmpc

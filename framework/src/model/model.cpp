@@ -1,0 +1,160 @@
+// RecurrentModel (model.h): the non-virtual entries of the model seam. They check what the caller
+// passes (sizes, finiteness of the smoothing) and call the class's Do… functions; a wrong size is API
+// misuse (std::invalid_argument), never a silent out-of-bounds access in a plugin.
+#include "issmpc/model.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "issmpc/error.h"
+
+namespace issmpc {
+namespace {
+
+void CheckSize(const char* function, const char* what, Eigen::Index got, int want) {
+  if (got != want) {
+    throw std::invalid_argument(std::string("RecurrentModel::") + function + ": " + what + " has " +
+                                std::to_string(got) + " entries; expected " + std::to_string(want));
+  }
+}
+
+void CheckShape(const char* function, const char* what, const Eigen::Ref<Eigen::MatrixXd>& m, int rows, int cols) {
+  if (m.rows() != rows || m.cols() != cols) {
+    throw std::invalid_argument(std::string("RecurrentModel::") + function + ": " + what + " is " +
+                                std::to_string(m.rows()) + " × " + std::to_string(m.cols()) + "; expected " +
+                                std::to_string(rows) + " × " + std::to_string(cols));
+  }
+}
+
+}  // namespace
+
+std::string ModelShape::Validate() const {
+  if (nu < 1 || nu > 100) return "n_u = " + std::to_string(nu) + " must be >= 1 and <= 100";
+  if (ny < 1 || ny > 100) return "n_y = " + std::to_string(ny) + " must be >= 1 and <= 100";
+  if (layers.empty() || layers.size() > 8) {
+    return "layers must list 1 to 8 layer sizes, got " + std::to_string(layers.size());
+  }
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    if (layers[l] < 1 || layers[l] > 1000) {
+      return "layer " + std::to_string(l + 1) + " has " + std::to_string(layers[l]) + " states; allowed: 1 to 1000";
+    }
+  }
+  return "";
+}
+
+void RecurrentModel::SetSizes(const ModelShape& shape, int state_dim, int num_params) {
+  shape_ = shape;
+  state_dim_ = state_dim;
+  num_params_ = num_params;
+}
+
+void RecurrentModel::Initialize(const ModelShape& shape, std::uint64_t seed) {
+  const std::string problem = shape.Validate();
+  if (!problem.empty()) throw InputError("model shape: " + problem);
+  DoInitialize(shape, seed);
+}
+
+void RecurrentModel::LoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) {
+  const std::string problem = shape.Validate();
+  if (!problem.empty()) throw InputError(source + ": " + problem);
+  DoLoadWeights(shape, weights_json, source);
+}
+
+std::string RecurrentModel::WeightsJson() const { return DoWeightsJson(); }
+
+void RecurrentModel::GetParams(Eigen::Ref<Eigen::VectorXd> theta) const {
+  CheckSize("GetParams", "θ", theta.size(), num_params_);
+  DoGetParams(theta.data());
+}
+
+void RecurrentModel::SetParams(const Eigen::Ref<const Eigen::VectorXd>& theta) {
+  CheckSize("SetParams", "θ", theta.size(), num_params_);
+  DoSetParams(theta.data());
+}
+
+bool RecurrentModel::AllFinite() const {
+  Eigen::VectorXd theta(num_params_);
+  DoGetParams(theta.data());
+  return theta.allFinite();
+}
+
+std::unique_ptr<RecurrentModel> RecurrentModel::Clone() const { return DoClone(); }
+
+void RecurrentModel::Step(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                          Eigen::Ref<Eigen::VectorXd> chi_next) const {
+  CheckSize("Step", "χ", chi.size(), state_dim_);
+  CheckSize("Step", "u", u.size(), shape_.nu);
+  CheckSize("Step", "χ⁺", chi_next.size(), state_dim_);
+  DoStep(chi, u, chi_next);
+}
+
+void RecurrentModel::StepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi,
+                                   const Eigen::Ref<const Eigen::VectorXd>& u, Eigen::Ref<Eigen::VectorXd> chi_next,
+                                   Eigen::Ref<Eigen::MatrixXd> d_chi, Eigen::Ref<Eigen::MatrixXd> d_u) const {
+  CheckSize("StepJacobians", "χ", chi.size(), state_dim_);
+  CheckSize("StepJacobians", "u", u.size(), shape_.nu);
+  CheckSize("StepJacobians", "χ⁺", chi_next.size(), state_dim_);
+  CheckShape("StepJacobians", "∂χ⁺/∂χ", d_chi, state_dim_, state_dim_);
+  CheckShape("StepJacobians", "∂χ⁺/∂u", d_u, state_dim_, shape_.nu);
+  DoStepJacobians(chi, u, chi_next, d_chi, d_u);
+}
+
+void RecurrentModel::Output(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const {
+  CheckSize("Output", "χ", chi.size(), state_dim_);
+  CheckSize("Output", "y", y.size(), shape_.ny);
+  DoOutput(chi, y);
+}
+
+void RecurrentModel::OutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const {
+  if (c_chi == nullptr || b_y == nullptr) throw std::invalid_argument("RecurrentModel::OutputMap: null output");
+  DoOutputMap(c_chi, b_y);
+}
+
+Eigen::MatrixXd RecurrentModel::Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& chi0) const {
+  if (u.cols() != shape_.nu) {
+    throw std::invalid_argument("RecurrentModel::Simulate: u has " + std::to_string(u.cols()) +
+                                " columns; expected n_u = " + std::to_string(shape_.nu));
+  }
+  CheckSize("Simulate", "χ0", chi0.size(), state_dim_);
+  Eigen::MatrixXd y(u.rows(), shape_.ny);
+  Eigen::VectorXd chi = chi0, yk(shape_.ny), uk(shape_.nu);
+  for (Eigen::Index k = 0; k < u.rows(); ++k) {
+    DoOutput(chi, yk);
+    y.row(k) = yk.transpose();
+    uk = u.row(k).transpose();
+    DoStep(chi, uk, chi);
+  }
+  return y;
+}
+
+std::unique_ptr<ModelSequenceEvaluator> RecurrentModel::MakeSequenceEvaluator() const {
+  return DoMakeSequenceEvaluator();
+}
+
+ModelCertificate RecurrentModel::Certify(double u_max) const {
+  if (!(u_max > 0) || !std::isfinite(u_max)) {
+    throw std::invalid_argument("RecurrentModel::Certify: u_max must be finite and > 0");
+  }
+  return DoCertify(u_max);
+}
+
+void RecurrentModel::StabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,
+                                        Eigen::MatrixXd* gradients) const {
+  if (!(u_max > 0) || !std::isfinite(u_max)) {
+    throw std::invalid_argument("RecurrentModel::StabilityResiduals: u_max must be finite and > 0");
+  }
+  if (!(smoothing >= 0) || !std::isfinite(smoothing)) {
+    throw std::invalid_argument("RecurrentModel::StabilityResiduals: the smoothing must be finite and >= 0");
+  }
+  if (residuals == nullptr) throw std::invalid_argument("RecurrentModel::StabilityResiduals: null residuals");
+  DoStabilityResiduals(u_max, smoothing, residuals, gradients);
+}
+
+Eigen::VectorXd RecurrentModel::StateBound(double u_max) const {
+  if (!(u_max > 0) || !std::isfinite(u_max)) {
+    throw std::invalid_argument("RecurrentModel::StateBound: u_max must be finite and > 0");
+  }
+  return DoStateBound(u_max);
+}
+
+}  // namespace issmpc

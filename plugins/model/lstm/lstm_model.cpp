@@ -1,0 +1,138 @@
+// The `lstm` model plugin: the paper's single-layer LSTM (eq. model:lstm, issmpc/lstm.h) behind the
+// model seam. The state is χ = [x; ξ] (2 n_x); θ is LstmModel's layout; the certificate is Props. 1–2
+// (issmpc/certificate.h) with the δISS residuals r1, r2; the invariant set is the box of eq.
+// (model:bound_x) for x and |ξ_j| ≤ σ̄_c^x for ξ (ξ⁺ = σ_g(·) ∘ tanh(x⁺)).
+#include <utility>
+
+#include "issmpc/certificate.h"
+#include "issmpc/error.h"
+#include "issmpc/lstm.h"
+#include "issmpc/lstm_io.h"
+#include "issmpc/lstm_sequence.h"
+#include "issmpc/model.h"
+#include "issmpc/plugin.h"
+
+namespace {
+using issmpc::LstmModel;
+using issmpc::ModelShape;
+
+class LstmSequence final : public issmpc::ModelSequenceEvaluator {
+ public:
+  explicit LstmSequence(const LstmModel& model) : model_(model) {}
+  double Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+             Eigen::VectorXd* gradient) override {
+    const int n = model_.nx();
+    return evaluator_.Mse(model_, u, y_target, washout, chi0.head(n), chi0.tail(n), gradient);
+  }
+  void Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+                 double* residuals, double* jacobian_row_major) override {
+    const int n = model_.nx();
+    evaluator_.Residuals(model_, u, y_target, washout, chi0.head(n), chi0.tail(n), residuals, jacobian_row_major);
+  }
+
+ private:
+  const LstmModel& model_;
+  issmpc::LstmSequenceEvaluator evaluator_;
+};
+
+class LstmModelPlugin final : public issmpc::RecurrentModel {
+ public:
+  explicit LstmModelPlugin(const issmpc::Options& /*options*/) {}
+
+ private:
+  static void CheckSingleLayer(const ModelShape& shape, const std::string& source) {
+    if (shape.layers.size() != 1) {
+      throw issmpc::InputError(source + ": the lstm model class has one layer, got layers of " +
+                               std::to_string(shape.layers.size()) + " (a stack of LSTM layers is its own class)");
+    }
+  }
+  void Adopt(const ModelShape& shape, LstmModel model) {
+    model_ = std::move(model);
+    SetSizes(shape, model_.state_dim(), model_.num_params());
+  }
+  void DoInitialize(const ModelShape& shape, std::uint64_t seed) override {
+    CheckSingleLayer(shape, "model shape");
+    Adopt(shape, LstmModel::Random(shape.layers[0], shape.nu, shape.ny, seed));
+  }
+  void DoLoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) override {
+    CheckSingleLayer(shape, source);
+    Adopt(shape, issmpc::LstmWeightsFromJson(weights_json, shape.layers[0], shape.nu, shape.ny, source));
+  }
+  std::string DoWeightsJson() const override { return issmpc::LstmWeightsJson(model_); }
+  void DoGetParams(double* theta) const override { model_.GetParams(theta); }
+  void DoSetParams(const double* theta) override { model_.SetParams(theta); }
+  std::unique_ptr<issmpc::RecurrentModel> DoClone() const override {
+    auto copy = std::make_unique<LstmModelPlugin>(issmpc::Options());
+    copy->Adopt(shape(), model_);
+    return copy;
+  }
+  void DoStep(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+              Eigen::Ref<Eigen::VectorXd> chi_next) const override {
+    model_.StepState(chi, u, chi_next);
+  }
+  void DoStepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                       Eigen::Ref<Eigen::VectorXd> chi_next, Eigen::Ref<Eigen::MatrixXd> d_chi,
+                       Eigen::Ref<Eigen::MatrixXd> d_u) const override {
+    model_.StepJacobians(chi, u, chi_next, d_chi, d_u);
+  }
+  void DoOutput(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const override {
+    model_.Output(chi.tail(model_.nx()), y);
+  }
+  void DoOutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const override {
+    const int n = model_.nx();
+    c_chi->setZero(model_.ny(), 2 * n);
+    c_chi->rightCols(n) = model_.C;  // y = C ξ + b_y
+    *b_y = model_.b_y;
+  }
+  std::unique_ptr<issmpc::ModelSequenceEvaluator> DoMakeSequenceEvaluator() const override {
+    return std::make_unique<LstmSequence>(model_);
+  }
+  issmpc::ModelCertificate DoCertify(double u_max) const override {
+    const issmpc::LstmCertificate c = issmpc::Certify(model_, u_max);
+    issmpc::ModelCertificate out;
+    out.u_max = u_max;
+    out.iss = c.iss;
+    out.delta_iss = c.delta_iss;
+    out.residual_names = {"r1", "r2"};
+    out.residuals = Eigen::Vector2d(c.r1, c.r2);
+    out.json = issmpc::CertificateJson(c, -1);
+    return out;
+  }
+  void DoStabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,
+                            Eigen::MatrixXd* gradients) const override {
+    double r1 = 0, r2 = 0;
+    Eigen::VectorXd g1, g2;
+    if (smoothing == 0) {
+      issmpc::DeltaIssResidualGradients(model_, u_max, &r1, &r2, gradients ? &g1 : nullptr, gradients ? &g2 : nullptr);
+    } else {
+      issmpc::SmoothDeltaIssResidualGradients(model_, u_max, smoothing, &r1, &r2, gradients ? &g1 : nullptr,
+                                              gradients ? &g2 : nullptr);
+    }
+    *residuals = Eigen::Vector2d(r1, r2);
+    if (gradients) {
+      gradients->resize(model_.num_params(), 2);
+      gradients->col(0) = g1;
+      gradients->col(1) = g2;
+    }
+  }
+  Eigen::VectorXd DoStateBound(double u_max) const override {
+    const issmpc::LstmCertificate c = issmpc::Certify(model_, u_max);
+    const int n = model_.nx();
+    Eigen::VectorXd bound(2 * n);
+    bound.head(n).setConstant(c.x_bound);
+    bound.tail(n).setConstant(c.sigma_c_x);
+    return bound;
+  }
+
+  LstmModel model_;
+};
+
+}  // namespace
+
+ISSMPC_PLUGIN_ENTRY(registrar) {
+  issmpc::PluginDescriptor descriptor;
+  descriptor.name = "lstm";
+  descriptor.description =
+      "The paper's single-layer LSTM (eq. model:lstm), state chi = [x; xi], certified by Props. 1-2 (residuals r1, r2)";
+  registrar.Add<issmpc::RecurrentModel, LstmModelPlugin>(std::move(descriptor));
+}
