@@ -1,0 +1,206 @@
+// The `gru` model plugin: the single-layer state-space GRU of docs/models.md (issmpc/gru.h) behind
+// the model seam. The state is χ = x (n_x); θ is GruModel's layout; the certificate is the ISS and
+// δISS conditions of docs/models.md (residuals nu_iss and nu_delta_iss; the δISS one is what the
+// training penalty drives below −ε); the invariant set is the unit box ‖x‖∞ ≤ 1.
+//
+// Weights in the model file: {"W_z", "W_f", "W_r": n_x rows of n_u, "U_z", "U_f", "U_r": n_x rows of
+// n_x, "b_z", "b_f", "b_r": n_x numbers, "C": n_y rows of n_x, "b_y": n_y numbers}.
+#include <cmath>
+#include <string>
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+#include "issmpc/error.h"
+#include "issmpc/files.h"
+#include "issmpc/gru.h"
+#include "issmpc/gru_certificate.h"
+#include "issmpc/gru_sequence.h"
+#include "issmpc/model.h"
+#include "issmpc/plugin.h"
+
+namespace {
+using issmpc::GruModel;
+using issmpc::InputError;
+using issmpc::ModelShape;
+using nlohmann::json;
+
+const char* const kGateNames[3] = {"z", "f", "r"};  // GruGate order
+
+json Rows(const Eigen::MatrixXd& m) {
+  json j = json::array();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    json row = json::array();
+    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
+    j.push_back(row);
+  }
+  return j;
+}
+
+/// A matrix from a list of rows (a vector: cols = 0, a flat list); InputError naming source and field.
+Eigen::MatrixXd Read(const json& w, const std::string& key, int rows, int cols, const std::string& source) {
+  const std::string field = "weights." + key;
+  auto bad = [&](const std::string& what) { throw InputError(source + ": model file field '" + field + "' " + what); };
+  if (!w.contains(key)) bad("is missing");
+  const json& j = w.at(key);
+  const std::string shape = cols == 0 ? std::to_string(rows) + " numbers" : std::to_string(rows) + " rows of " + std::to_string(cols);
+  if (!j.is_array() || static_cast<int>(j.size()) != rows) bad("must be a list of " + shape);
+  Eigen::MatrixXd m(rows, cols == 0 ? 1 : cols);
+  for (int r = 0; r < rows; ++r) {
+    const json& row = j[r];
+    const bool ok_row = cols == 0 ? row.is_number() : row.is_array() && static_cast<int>(row.size()) == cols;
+    if (!ok_row) bad("must be a list of " + shape + " (entry " + std::to_string(r) + ")");
+    for (int c = 0; c < (cols == 0 ? 1 : cols); ++c) {
+      const json& v = cols == 0 ? row : row[c];
+      if (!v.is_number() || !std::isfinite(v.get<double>())) bad("holds a value that is not a finite number");
+      m(r, c) = v.get<double>();
+    }
+  }
+  return m;
+}
+
+GruModel GruFromJson(const std::string& text, const ModelShape& shape, const std::string& source) {
+  json w;
+  try {
+    w = json::parse(text);
+  } catch (const json::exception& e) {
+    throw InputError(source + ": the weights are not valid JSON (" + issmpc::PrintableText(e.what()) + ")");
+  }
+  if (!w.is_object()) throw InputError(source + ": model file field 'weights' must be a JSON object");
+  const int n = shape.layers[0], nu = shape.nu, ny = shape.ny;
+  GruModel m(n, nu, ny);
+  for (int g = 0; g < 3; ++g) {
+    const auto gate = static_cast<issmpc::GruGate>(g);
+    m.Wg(gate) = Read(w, std::string("W_") + kGateNames[g], n, nu, source);
+    m.Ug(gate) = Read(w, std::string("U_") + kGateNames[g], n, n, source);
+    m.bg(gate) = Read(w, std::string("b_") + kGateNames[g], n, 0, source).col(0);
+  }
+  m.C = Read(w, "C", ny, n, source);
+  m.b_y = Read(w, "b_y", ny, 0, source).col(0);
+  return m;
+}
+
+class GruSequence final : public issmpc::ModelSequenceEvaluator {
+ public:
+  explicit GruSequence(const GruModel& model) : model_(model) {}
+  double Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+             Eigen::VectorXd* gradient) override {
+    return evaluator_.Mse(model_, u, y_target, washout, chi0, gradient);
+  }
+  void Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+                 double* residuals, double* jacobian_row_major) override {
+    evaluator_.Residuals(model_, u, y_target, washout, chi0, residuals, jacobian_row_major);
+  }
+
+ private:
+  const GruModel& model_;
+  issmpc::GruSequenceEvaluator evaluator_;
+};
+
+class GruModelPlugin final : public issmpc::RecurrentModel {
+ public:
+  explicit GruModelPlugin(const issmpc::Options& /*options*/) {}
+
+ private:
+  static void CheckSingleLayer(const ModelShape& shape, const std::string& source) {
+    if (shape.layers.size() != 1) {
+      throw InputError(source + ": the gru model class has one layer, got layers of " +
+                       std::to_string(shape.layers.size()) + " (a stack of GRU layers is its own class)");
+    }
+  }
+  void Adopt(const ModelShape& shape, GruModel model) {
+    model_ = std::move(model);
+    SetSizes(shape, model_.state_dim(), model_.num_params());
+  }
+  void DoInitialize(const ModelShape& shape, std::uint64_t seed) override {
+    CheckSingleLayer(shape, "model shape");
+    Adopt(shape, GruModel::Random(shape.layers[0], shape.nu, shape.ny, seed));
+  }
+  void DoLoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) override {
+    CheckSingleLayer(shape, source);
+    Adopt(shape, GruFromJson(weights_json, shape, source));
+  }
+  std::string DoWeightsJson() const override {
+    json w;
+    for (int g = 0; g < 3; ++g) {
+      const auto gate = static_cast<issmpc::GruGate>(g);
+      w[std::string("W_") + kGateNames[g]] = Rows(model_.Wg(gate));
+      w[std::string("U_") + kGateNames[g]] = Rows(model_.Ug(gate));
+      w[std::string("b_") + kGateNames[g]] = std::vector<double>(model_.bg(gate).begin(), model_.bg(gate).end());
+    }
+    w["C"] = Rows(model_.C);
+    w["b_y"] = std::vector<double>(model_.b_y.begin(), model_.b_y.end());
+    return w.dump();
+  }
+  void DoGetParams(double* theta) const override { model_.GetParams(theta); }
+  void DoSetParams(const double* theta) override { model_.SetParams(theta); }
+  std::unique_ptr<issmpc::RecurrentModel> DoClone() const override {
+    auto copy = std::make_unique<GruModelPlugin>(issmpc::Options());
+    copy->Adopt(shape(), model_);
+    return copy;
+  }
+  void DoStep(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+              Eigen::Ref<Eigen::VectorXd> chi_next) const override {
+    model_.Step(chi, u, chi_next);
+  }
+  void DoStepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                       Eigen::Ref<Eigen::VectorXd> chi_next, Eigen::Ref<Eigen::MatrixXd> d_chi,
+                       Eigen::Ref<Eigen::MatrixXd> d_u) const override {
+    model_.StepJacobians(chi, u, chi_next, d_chi, d_u);
+  }
+  void DoOutput(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const override {
+    model_.Output(chi, y);
+  }
+  void DoOutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const override {
+    *c_chi = model_.C;  // y = C x + b_y
+    *b_y = model_.b_y;
+  }
+  std::unique_ptr<issmpc::ModelSequenceEvaluator> DoMakeSequenceEvaluator() const override {
+    return std::make_unique<GruSequence>(model_);
+  }
+  issmpc::ModelCertificate DoCertify(double u_max) const override {
+    const issmpc::GruCertificate c = issmpc::CertifyGru(model_, u_max);
+    const issmpc::GruBounds& b = c.bounds;
+    issmpc::ModelCertificate out;
+    out.u_max = u_max;
+    out.iss = c.iss;
+    out.delta_iss = c.delta_iss;
+    out.residual_names = {"nu_delta_iss"};
+    out.residuals = Eigen::VectorXd::Constant(1, c.delta_iss_residual);
+    out.json = json{{"u_max", u_max}, {"sigma_z", b.sigma_z}, {"sigma_f", b.sigma_f}, {"phi_r", b.phi_r},
+                    {"norm_U_z", b.norm_U_z}, {"norm_U_f", b.norm_U_f}, {"norm_U_r", b.norm_U_r},
+                    {"iss_residual", c.iss_residual}, {"iss", c.iss}, {"delta_iss_residual", c.delta_iss_residual},
+                    {"delta_iss", c.delta_iss}, {"x_bound", c.x_bound}}
+                   .dump();
+    return out;
+  }
+  void DoStabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,
+                            Eigen::MatrixXd* gradients) const override {
+    double nu_iss = 0, nu_diss = 0;
+    Eigen::VectorXd grad;
+    if (smoothing == 0) {
+      issmpc::GruResidualGradients(model_, u_max, &nu_iss, &nu_diss, nullptr, gradients ? &grad : nullptr);
+    } else {
+      issmpc::SmoothGruResidualGradients(model_, u_max, smoothing, &nu_iss, &nu_diss, nullptr,
+                                         gradients ? &grad : nullptr);
+    }
+    *residuals = Eigen::VectorXd::Constant(1, nu_diss);
+    if (gradients) *gradients = grad;
+  }
+  Eigen::VectorXd DoStateBound(double /*u_max*/) const override {
+    return Eigen::VectorXd::Ones(model_.state_dim());  // x⁺ = z ∘ x + (1 − z) ∘ r with r ∈ (−1, 1)
+  }
+
+  GruModel model_;
+};
+
+}  // namespace
+
+ISSMPC_PLUGIN_ENTRY(registrar) {
+  issmpc::PluginDescriptor descriptor;
+  descriptor.name = "gru";
+  descriptor.description =
+      "State-space GRU (docs/models.md), state chi = x in the unit box, certified by its ISS / deltaISS conditions "
+      "(residual nu_delta_iss)";
+  registrar.Add<issmpc::RecurrentModel, GruModelPlugin>(std::move(descriptor));
+}
