@@ -27,7 +27,7 @@ foreach(src ${ISSMPC_TEST_SOURCES})
 endforeach()
 # Tests of framework-internal classes (the LSTM sequence evaluator, the training problem's fault
 # injection) include their headers from framework/src/model; plugins never see that folder.
-foreach(name lstm_test divergence_test)
+foreach(name lstm_test gru_test divergence_test)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/model)
 endforeach()
 # The mpc_solver conformance suite solves the library checks' own problems in its seam tests and
