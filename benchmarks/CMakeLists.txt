@@ -15,5 +15,7 @@ foreach(src ${ISSMPC_BENCH_SOURCES})
     set_tests_properties(bench_smoke_${name} PROPERTIES TIMEOUT 300 LABELS benchmark)
   endif()
 endforeach()
-# The sequence evaluator is framework-internal (framework/src/model/lstm_sequence.h).
-target_include_directories(lstm_benchmark PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/model)
+# The sequence evaluators are framework-internal (framework/src/model/lstm_sequence.h, gru_sequence.h).
+foreach(name lstm_benchmark gru_benchmark)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/model)
+endforeach()

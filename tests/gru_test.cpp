@@ -163,30 +163,22 @@ double CheckStepJacobians(const GruModel& m, const VectorXd& x, const VectorXd& 
   EXPECT_NEAR((xn - xs).cwiseAbs().maxCoeff(), 0.0, 1e-15);
   double worst = 0;
   const double h = 1e-6;
-  auto check = [&](const VectorXd& analytic, const VectorXd& fp, const VectorXd& fm, const char* what, int c) {
+  // Column c of ∂x⁺/∂x (in_x) or ∂x⁺/∂u against the central difference in that component.
+  auto check = [&](bool in_x, int c) {
+    VectorXd xp = x, xm = x, up = u, um = u, fp(nx), fm(nx);
+    (in_x ? xp : up)[c] += h;
+    (in_x ? xm : um)[c] -= h;
+    m.Step(xp, up, fp);
+    m.Step(xm, um, fm);
     const VectorXd fd = (fp - fm) / (2 * h);
+    const VectorXd analytic = in_x ? d_x.col(c) : d_u.col(c);
     const double e = MaxRelErr(analytic, fd);
     worst = std::max(worst, e);
-    EXPECT_LT(e, 1e-6) << what << ", column " << c << ", nx=" << nx;
-    EXPECT_LT((analytic - fd).cwiseAbs().maxCoeff(), 1e-8) << what << ", column " << c;
+    EXPECT_LT(e, 1e-6) << (in_x ? "dx+/dx" : "dx+/du") << ", column " << c << ", nx=" << nx;
+    EXPECT_LT((analytic - fd).cwiseAbs().maxCoeff(), 1e-8) << (in_x ? "dx+/dx" : "dx+/du") << ", column " << c;
   };
-  VectorXd fp(nx), fm(nx);
-  for (int c = 0; c < nx; ++c) {
-    VectorXd xp = x, xm = x;
-    xp[c] += h;
-    xm[c] -= h;
-    m.Step(xp, u, fp);
-    m.Step(xm, u, fm);
-    check(d_x.col(c), fp, fm, "dx+/dx", c);
-  }
-  for (int c = 0; c < nu; ++c) {
-    VectorXd up = u, um = u;
-    up[c] += h;
-    um[c] -= h;
-    m.Step(x, up, fp);
-    m.Step(x, um, fm);
-    check(d_u.col(c), fp, fm, "dx+/du", c);
-  }
+  for (int c = 0; c < nx; ++c) check(true, c);
+  for (int c = 0; c < nu; ++c) check(false, c);
   // Aliased state: StepJacobians(x, u, x, …) gives the same.
   VectorXd xa = x;
   MatrixXd d_x2(nx, nx), d_u2(nx, nu);
