@@ -151,6 +151,21 @@ TEST(GruStep, WrongSizesAreRejectedNotRead) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("u has 3 entries, the model needs 2"), std::string::npos) << e.what();
   }
+  // The weights are public members: a block of the wrong shape is refused, not read past its end.
+  GruModel bad = m;
+  bad.U.resize(6, 3);
+  try {
+    bad.Step(x, u, xn);
+    ADD_FAILURE() << "a 6 x 3 U accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("GruModel::Step: the GRU's U is 6 x 3"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(bad.StepJacobians(x, u, xn, dx, du), std::invalid_argument);
+  GruModel bad_c = m;
+  bad_c.C.resize(1, 2);
+  EXPECT_THROW(bad_c.Output(x, y), std::invalid_argument);
+  GruSequenceEvaluator ev;
+  EXPECT_THROW(ev.Mse(bad, MatrixXd::Zero(4, 2), MatrixXd::Zero(4, 1), 0, x, nullptr), std::invalid_argument);
 }
 
 // Central differences of Step in every component of x and u (tolerance: see the file's head).

@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "gru_sequence.h"
 #include "issmpc/rng.h"
 
 namespace issmpc {
@@ -58,6 +59,21 @@ void RequireShape(const char* what, const char* name, Eigen::Index rows, Eigen::
 
 }  // namespace
 
+void RequireGruWeightShapes(const GruModel& m, const char* where) {
+  const int n = m.nx(), nu = m.nu(), ny = m.ny();
+  auto require = [&](const char* name, Eigen::Index rows, Eigen::Index cols, int want_rows, int want_cols) {
+    if (rows == want_rows && cols == want_cols) return;
+    throw std::invalid_argument(std::string(where) + ": the GRU's " + name + " is " + Dims(rows, cols) +
+                                ", its n_x = " + std::to_string(n) + ", n_u = " + std::to_string(nu) +
+                                ", n_y = " + std::to_string(ny) + " need " + Dims(want_rows, want_cols));
+  };
+  require("W", m.W.rows(), m.W.cols(), 3 * n, nu);
+  require("U", m.U.rows(), m.U.cols(), 3 * n, n);
+  require("b", m.b.rows(), m.b.cols(), 3 * n, 1);
+  require("C", m.C.rows(), m.C.cols(), ny, n);
+  require("b_y", m.b_y.rows(), m.b_y.cols(), ny, 1);
+}
+
 GruModel::GruModel(int nx, int nu, int ny) : nx_(nx), nu_(nu), ny_(ny) {
   if (nx < 1 || nu < 1 || ny < 1) {
     throw std::invalid_argument("a GRU needs n_x, n_u, n_y >= 1, got n_x = " + std::to_string(nx) + ", n_u = " +
@@ -100,6 +116,7 @@ bool GruModel::AllFinite() const {
 
 void GruModel::Step(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>& u,
                     Eigen::Ref<Eigen::VectorXd> x_next) const {
+  RequireGruWeightShapes(*this, "GruModel::Step");
   RequireSize("Step", "x", x.size(), nx_);
   RequireSize("Step", "u", u.size(), nu_);
   RequireSize("Step", "x_next", x_next.size(), nx_);
@@ -124,6 +141,7 @@ void GruModel::Step(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref
 void GruModel::StepJacobians(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>& u,
                              Eigen::Ref<Eigen::VectorXd> x_next, Eigen::Ref<Eigen::MatrixXd> d_x,
                              Eigen::Ref<Eigen::MatrixXd> d_u) const {
+  RequireGruWeightShapes(*this, "GruModel::StepJacobians");
   RequireSize("StepJacobians", "x", x.size(), nx_);
   RequireSize("StepJacobians", "u", u.size(), nu_);
   RequireSize("StepJacobians", "x_next", x_next.size(), nx_);
@@ -177,6 +195,7 @@ void GruModel::StepJacobians(const Eigen::Ref<const Eigen::VectorXd>& x, const E
 }
 
 void GruModel::Output(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Ref<Eigen::VectorXd> y) const {
+  RequireGruWeightShapes(*this, "GruModel::Output");
   RequireSize("Output", "x", x.size(), nx_);
   RequireSize("Output", "y", y.size(), ny_);
   y.noalias() = C * x;

@@ -18,9 +18,9 @@ inline double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
 void RequireDims(const char* what, const char* name, Eigen::Index rows, Eigen::Index cols, Eigen::Index want_rows,
                  Eigen::Index want_cols) {
   if (rows != want_rows || cols != want_cols) {
-    throw std::invalid_argument(std::string("GruSequenceEvaluator::") + what + ": " + name + " is " +
-                                std::to_string(rows) + " x " + std::to_string(cols) + ", expected " +
-                                std::to_string(want_rows) + " x " + std::to_string(want_cols));
+    throw std::invalid_argument(std::string(what) + ": " + name + " is " + std::to_string(rows) + " x " +
+                                std::to_string(cols) + ", expected " + std::to_string(want_rows) + " x " +
+                                std::to_string(want_cols));
   }
 }
 
@@ -29,8 +29,9 @@ void RequireDims(const char* what, const char* name, Eigen::Index rows, Eigen::I
 void GruSequenceEvaluator::Prepare(const GruModel& m, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target,
                                    int washout, const Eigen::VectorXd& x0, const char* what) {
   if (m.nx() < 1) {
-    throw std::invalid_argument(std::string("GruSequenceEvaluator::") + what + ": the model is empty (n_x = 0)");
+    throw std::invalid_argument(std::string(what) + ": the model is empty (n_x = 0)");
   }
+  RequireGruWeightShapes(m, what);
   const int T = static_cast<int>(u.rows());
   if (washout < 0 || washout >= T) {
     throw std::invalid_argument("washout (" + std::to_string(washout) +
@@ -81,8 +82,10 @@ void GruSequenceEvaluator::Forward(const GruModel& m, const Eigen::MatrixXd& u, 
 
 double GruSequenceEvaluator::Mse(const GruModel& m, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target,
                                  int washout, const Eigen::VectorXd& x0, Eigen::VectorXd* gradient) {
-  Prepare(m, u, y_target, washout, x0, "Mse");
-  if (gradient) RequireDims("Mse", "gradient", gradient->rows(), gradient->cols(), m.num_params(), 1);
+  Prepare(m, u, y_target, washout, x0, "GruSequenceEvaluator::Mse");
+  if (gradient) {
+    RequireDims("GruSequenceEvaluator::Mse", "gradient", gradient->rows(), gradient->cols(), m.num_params(), 1);
+  }
   const int T = static_cast<int>(u.rows());
   const int n = m.nx(), ny = m.ny();
   const double c = 1.0 / (static_cast<double>(ny) * (T - washout));
@@ -152,7 +155,7 @@ void GruSequenceEvaluator::Backward(const GruModel& m, const Eigen::MatrixXd& u,
 void GruSequenceEvaluator::Residuals(const GruModel& m, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target,
                                      int washout, const Eigen::VectorXd& x0, double* residuals,
                                      double* jacobian_row_major) {
-  Prepare(m, u, y_target, washout, x0, "Residuals");
+  Prepare(m, u, y_target, washout, x0, "GruSequenceEvaluator::Residuals");
   const int T = static_cast<int>(u.rows());
   const int n = m.nx(), ny = m.ny();
   const int P = m.num_params(), pd = m.offset_C();

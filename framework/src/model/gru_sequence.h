@@ -8,6 +8,10 @@
 
 namespace issmpc {
 
+/// Throws std::invalid_argument, naming `where` (the caller) and the block, when W, U, b, C or
+/// b_y do not have the shapes of the model's n_x, n_u, n_y (the weights are public members).
+void RequireGruWeightShapes(const GruModel& model, const char* where);
+
 /// Loss and derivatives of one free-run experiment. Holds preallocated work arrays (sized on first use
 /// for the longest experiment), so repeated calls do not allocate. Not for concurrent calls on one
 /// evaluator. Sizes that do not fit the model, and washout ∉ [0, T), throw std::invalid_argument.
