@@ -22,22 +22,6 @@
 
 namespace issmpc {
 
-// ---- TEMPORARY, test-only: GruModel's constructor ------------------------------------------------
-// The GRU's implementation (framework/src/model/gru.cpp) is written in parallel with its certificate.
-// Until it is merged, this weak definition provides the one out-of-line member of gru.h these tests
-// use, doing what gru.h declares (weights of the declared shapes, zero). DELETE this block once
-// gru.cpp is in the library. Everything else here uses only gru.h's inline members.
-__attribute__((weak)) GruModel::GruModel(int nx, int nu, int ny)
-    : W(Eigen::MatrixXd::Zero(3 * nx, nu)),
-      U(Eigen::MatrixXd::Zero(3 * nx, nx)),
-      b(Eigen::VectorXd::Zero(3 * nx)),
-      C(Eigen::MatrixXd::Zero(ny, nx)),
-      b_y(Eigen::VectorXd::Zero(ny)),
-      nx_(nx),
-      nu_(nu),
-      ny_(ny) {}
-// ---- end of the temporary block -------------------------------------------------------------------
-
 namespace {
 
 using Eigen::MatrixXd;
