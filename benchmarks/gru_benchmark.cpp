@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "issmpc/gru_sequence.h"
-#include "lstm_sequence.h"  // framework-internal (framework/src/model)
+#include "issmpc/lstm_sequence.h"
 #include "issmpc/gru.h"
 #include "issmpc/lstm.h"
 
