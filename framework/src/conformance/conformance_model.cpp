@@ -78,6 +78,7 @@ double RelativeError(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
 std::vector<int> ParamSample(int num_params) {
   std::vector<int> out;
   const int n = std::min(num_params, 12);
+  out.reserve(static_cast<std::size_t>(n));
   for (int k = 0; k < n; ++k) out.push_back(static_cast<int>((static_cast<long>(k) * (num_params - 1)) / std::max(1, n - 1)));
   return out;
 }

@@ -98,7 +98,7 @@ void CheckLstmFormat(const json& j, const std::string& source) {
     if (cls != "lstm") {
       Bad(source, "class", "is '" + cls + "': this needs the paper's LSTM (a file of class lstm, format issmpc-lstm)");
     }
-    Bad(source, "format", "is \"issmpc-model\"; an LSTM file here has \"format\": \"issmpc-lstm\"");
+    Bad(source, "format", R"(is "issmpc-model"; an LSTM file here has "format": "issmpc-lstm")");
   }
   if (!fmt.is_string() || fmt.get<std::string>() != "issmpc-lstm") Bad(source, "format", "must be \"issmpc-lstm\"");
   const json& ver = Field(j, "version", source, "");

@@ -80,6 +80,8 @@ bool RecurrentModel::AllFinite() const {
 
 std::unique_ptr<RecurrentModel> RecurrentModel::Clone() const { return DoClone(); }
 
+// NOLINTBEGIN(performance-unnecessary-value-param): an Eigen::Ref is a view, passed on by value as
+// Eigen documents it (the class writes through it).
 void RecurrentModel::Step(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
                           Eigen::Ref<Eigen::VectorXd> chi_next) const {
   CheckSize("Step", "χ", chi.size(), state_dim_);
@@ -104,6 +106,8 @@ void RecurrentModel::Output(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen:
   CheckSize("Output", "y", y.size(), shape_.ny);
   DoOutput(chi, y);
 }
+
+// NOLINTEND(performance-unnecessary-value-param)
 
 void RecurrentModel::OutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const {
   if (c_chi == nullptr || b_y == nullptr) throw std::invalid_argument("RecurrentModel::OutputMap: null output");

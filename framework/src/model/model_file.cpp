@@ -62,7 +62,7 @@ ModelFile ParseAnyModelFile(const std::string& text, const std::string& source, 
   const json& fmt = Field(j, "format", source, "");
   const bool generic = fmt.is_string() && fmt.get<std::string>() == "issmpc-model";
   if (!generic && !(fmt.is_string() && fmt.get<std::string>() == "issmpc-lstm")) {
-    Bad(source, "format", "must be \"issmpc-model\" (any model class) or \"issmpc-lstm\" (the paper's LSTM)");
+    Bad(source, "format", R"(must be "issmpc-model" (any model class) or "issmpc-lstm" (the paper's LSTM))");
   }
   const json& ver = Field(j, "version", source, "");
   if (!ver.is_number_integer() || ver.get<int>() != 1) Bad(source, "version", "must be 1 (this issmpc reads version 1)");
