@@ -77,18 +77,6 @@ std::string CertificateJson(const LstmCertificate& c, int indent) { return Certi
 
 namespace {
 
-Envelope EnvelopeOf(const LstmModelFile& f) {
-  Envelope e;
-  e.normalization = f.normalization;
-  e.sample_time_s = f.sample_time_s;
-  e.records_sample_time = f.records_sample_time;
-  e.input_names = f.input_names;
-  e.output_names = f.output_names;
-  e.records_names = f.records_names;
-  e.metadata = f.metadata;
-  return e;
-}
-
 /// The file's "format" is "issmpc-lstm" (version 1) and its optional "class" is "lstm"; a file of the
 /// generic format names its class in the message (the caller needs an LSTM).
 void CheckLstmFormat(const json& j, const std::string& source) {
@@ -142,14 +130,7 @@ LstmModelFile ParseModelFile(const std::string& text, const std::string& source)
   const int nx = Dim(j, "nx", source), nu = Dim(j, "nu", source), ny = Dim(j, "ny", source);
   LstmModelFile f;
   f.model = WeightsFromJson(Field(j, "weights", source, ""), nx, nu, ny, source);
-  Envelope e = ReadEnvelope(j, nu, ny, source);
-  f.normalization = std::move(e.normalization);
-  f.sample_time_s = e.sample_time_s;
-  f.records_sample_time = e.records_sample_time;
-  f.input_names = std::move(e.input_names);
-  f.output_names = std::move(e.output_names);
-  f.records_names = e.records_names;
-  f.metadata = std::move(e.metadata);
+  AdoptEnvelope(ReadEnvelope(j, nu, ny, source), &f);
   return f;
 }
 

@@ -15,16 +15,6 @@ namespace {
 using nlohmann::json;
 using namespace model_file_json;  // NOLINT(google-build-using-namespace): the file format's helpers
 
-void Adopt(Envelope e, ModelFile* f) {
-  f->normalization = std::move(e.normalization);
-  f->sample_time_s = e.sample_time_s;
-  f->records_sample_time = e.records_sample_time;
-  f->input_names = std::move(e.input_names);
-  f->output_names = std::move(e.output_names);
-  f->records_names = e.records_names;
-  f->metadata = std::move(e.metadata);
-}
-
 /// The shape of a file: "layers" (issmpc-model) or "nx" (issmpc-lstm), with "nu" and "ny".
 ModelShape ShapeOf(const json& j, bool generic, const std::string& source) {
   ModelShape shape;
@@ -80,7 +70,7 @@ ModelFile ParseAnyModelFile(const std::string& text, const std::string& source, 
   const ModelShape shape = ShapeOf(j, generic, source);
   f.model = registry.CreateWithDefaults<RecurrentModel>(f.model_class);
   f.model->LoadWeights(shape, Field(j, "weights", source, "").dump(), source);
-  Adopt(ReadEnvelope(j, shape.nu, shape.ny, source), &f);
+  AdoptEnvelope(ReadEnvelope(j, shape.nu, shape.ny, source), &f);
   return f;
 }
 
@@ -91,14 +81,7 @@ ModelFile LoadAnyModelFile(const std::string& path, const PluginRegistry& regist
 void SaveAnyModelFile(const ModelFile& f, const std::string& path) {
   if (!f.model) throw std::invalid_argument("SaveAnyModelFile: no model");
   if (!f.model->AllFinite()) throw std::runtime_error("refusing to save " + path + ": the model has non-finite weights");
-  Envelope e;
-  e.normalization = f.normalization;
-  e.sample_time_s = f.sample_time_s;
-  e.records_sample_time = f.records_sample_time;
-  e.input_names = f.input_names;
-  e.output_names = f.output_names;
-  e.records_names = f.records_names;
-  e.metadata = f.metadata;
+  const Envelope e = EnvelopeOf(f);
   const ModelShape& shape = f.model->shape();
   CheckEnvelopeForSave(e, shape.nu, shape.ny, path);
   json j;
