@@ -50,7 +50,7 @@ Envelope EnvelopeOf(const File& f) {
   return e;
 }
 template <class File>
-void AdoptEnvelope(Envelope e, File* f) {
+void AdoptEnvelope(Envelope&& e, File* f) {
   f->normalization = std::move(e.normalization);
   f->sample_time_s = e.sample_time_s;
   f->records_sample_time = e.records_sample_time;
