@@ -251,7 +251,9 @@ int CertifyOtherClass(const std::string& path, const issmpc::ModelFile& f, bool 
 
 int CmdCertify(const std::string& path, bool json) {
   const issmpc::ModelFile any = issmpc::LoadAnyModelFile(path, Registry());
-  if (any.model_class != "lstm") return CertifyOtherClass(path, any, json);
+  // The paper's file format prints Props. 1–2 in full; any other file (also an LSTM in the generic
+  // format) prints through the model seam.
+  if (any.format != "issmpc-lstm") return CertifyOtherClass(path, any, json);
   const issmpc::LstmModelFile f = issmpc::LoadModelFile(path);
   const issmpc::LstmCertificate c = issmpc::Certify(f.model, 1.0);
   if (json) {

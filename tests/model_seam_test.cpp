@@ -6,6 +6,7 @@
 
 #include <cstdio>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 
 #include "issmpc/certificate.h"
@@ -88,6 +89,38 @@ TEST(ModelSeam, GruFileRoundTripsAndNamesItsClass) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("'class' is 'gru'"), std::string::npos) << e.what();
   }
+}
+
+TEST(ModelSeam, LstmInTheGenericFormatIsCertifiedByTheCli) {
+  const ModelFile paper = LoadAnyModelFile(test::SourceDir() + kPaperModel, test::BuildRegistry());
+  ASSERT_EQ(paper.format, "issmpc-lstm");
+  ModelFile f;
+  f.model_class = "lstm";
+  f.model = paper.model->Clone();
+  f.normalization = paper.normalization;
+  f.input_names = paper.input_names;
+  f.output_names = paper.output_names;
+  const std::string dir = test::TempDir("model-seam-cli");
+  SaveAnyModelFile(f, dir + "/lstm.json");
+  const std::string cmd = test::CliPath() + " certify " + dir + "/lstm.json > " + dir + "/out.txt 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadFile(dir + "/out.txt");
+  const std::string out = ReadFile(dir + "/out.txt");
+  EXPECT_NE(out.find("class lstm"), std::string::npos) << out;
+  EXPECT_NE(out.find("dISS: certified"), std::string::npos) << out;
+}
+
+TEST(ModelSeam, SequenceEvaluatorChecksItsArguments) {
+  const ModelFile f = LoadAnyModelFile(test::SourceDir() + kPaperModel, test::BuildRegistry());
+  auto eval = f.model->MakeSequenceEvaluator();
+  const Eigen::MatrixXd u = RandomInputs(20, 1, 5), y = RandomInputs(20, 1, 6);
+  const Eigen::VectorXd chi0 = Eigen::VectorXd::Zero(f.model->state_dim());
+  Eigen::VectorXd short_gradient(3);
+  EXPECT_THROW(eval->Mse(u, y, 5, Eigen::VectorXd::Zero(3), nullptr), std::invalid_argument);
+  EXPECT_THROW(eval->Mse(u, y.topRows(10), 5, chi0, nullptr), std::invalid_argument);
+  EXPECT_THROW(eval->Mse(u, y, 20, chi0, nullptr), std::invalid_argument);
+  EXPECT_THROW(eval->Mse(u, y, 5, chi0, &short_gradient), std::invalid_argument);
+  EXPECT_THROW(eval->Residuals(u, y, 5, chi0, nullptr, nullptr), std::invalid_argument);
+  EXPECT_NO_THROW(eval->Mse(u, y, 5, chi0, nullptr));
 }
 
 TEST(ModelSeam, BadClassFieldsAreLocatedErrors) {

@@ -3,9 +3,9 @@
 // compared with central differences of the function it differentiates, at random points of its
 // invariant set with random inputs in [−1, 1] (Rng: the same points on every machine).
 //
-// The checks size the network as one layer of 4 states with n_u = n_y = 1, or, for a class that
-// refuses one layer (a stack), two layers of 3; then once more with n_u = 2, n_y = 2 where a check
-// depends on the input and output sizes.
+// The checks size the network as one layer of 4 states, or, for a class that refuses one layer (a
+// stack), two layers of 3; with n_u = n_y = 2 where a check depends on the input and output sizes,
+// else n_u = n_y = 1.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -74,12 +74,11 @@ double RelativeError(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
   return (a - b).cwiseAbs().maxCoeff() / (1.0 + b.cwiseAbs().maxCoeff());
 }
 
-/// θ entries the parameter-derivative checks perturb: 12 spread over the vector (all if fewer).
+/// θ entries the parameter-derivative checks perturb: every one (a network of the checks' size has a
+/// few hundred, and each costs two evaluations of a 30-sample run), so no block of θ goes unchecked.
 std::vector<int> ParamSample(int num_params) {
-  std::vector<int> out;
-  const int n = std::min(num_params, 12);
-  out.reserve(static_cast<std::size_t>(n));
-  for (int k = 0; k < n; ++k) out.push_back(static_cast<int>((static_cast<long>(k) * (num_params - 1)) / std::max(1, n - 1)));
+  std::vector<int> out(static_cast<std::size_t>(num_params));
+  for (int k = 0; k < num_params; ++k) out[static_cast<std::size_t>(k)] = k;
   return out;
 }
 
@@ -137,6 +136,15 @@ void StepJacobiansMatchFiniteDifferences(const CheckTarget& t, CheckContext* ctx
     m->Step(chi, u, next2);
     ctx->Expect((next - next2).cwiseAbs().maxCoeff() <= 1e-14 * (1 + next2.cwiseAbs().maxCoeff()),
                 "StepJacobians' χ⁺ differs from Step's");
+    // χ⁺ may alias χ (model.h): the same bits in place, for Step and StepJacobians.
+    Eigen::VectorXd in_place = chi;
+    m->Step(in_place, u, in_place);
+    ctx->Expect(BitEqual(in_place, next2), "Step(χ, u, χ) in place differs from Step into another vector");
+    in_place = chi;
+    Eigen::MatrixXd A2(d, d), B2(d, nu);
+    m->StepJacobians(in_place, u, in_place, A2, B2);
+    ctx->Expect(BitEqual(in_place, next) && BitEqual(A2, A) && BitEqual(B2, B),
+                "StepJacobians(χ, u, χ, …) in place differs from StepJacobians into another vector");
     for (int j = 0; j < d + nu; ++j) {
       Eigen::VectorXd cp = chi, cm = chi, up = u, um = u;
       if (j < d) { cp[j] += kStep; cm[j] -= kStep; } else { up[j - d] += kStep; um[j - d] -= kStep; }
@@ -185,7 +193,7 @@ Experiment MakeExperiment(const RecurrentModel& m) {
 }
 
 void SequenceGradientMatchesFiniteDifferences(const CheckTarget& t, CheckContext* ctx) {
-  auto m = Initialized(t, 1, kSeed, ctx);
+  auto m = Initialized(t, 2, kSeed, ctx);
   if (!m) return;
   const Experiment e = MakeExperiment(*m);
   auto eval = m->MakeSequenceEvaluator();
@@ -276,9 +284,9 @@ std::vector<ConformanceCheck> ModelChecks() {
   return {
       {"initialize_is_seeded_and_sized", "Initialize gives finite weights, the same for a seed and others for another; Clone and SetParams/GetParams are exact", InitializeIsSeededAndSized},
       {"weights_json_round_trip", "LoadWeights(WeightsJson()) gives the same θ bit for bit; malformed weights are an InputError naming the source", WeightsJsonRoundTrip},
-      {"step_jacobians_match_finite_differences", "∂χ⁺/∂χ and ∂χ⁺/∂u agree with central differences of Step (relative 1e-6) at 5 random points", StepJacobiansMatchFiniteDifferences},
+      {"step_jacobians_match_finite_differences", "∂χ⁺/∂χ and ∂χ⁺/∂u agree with central differences of Step (relative 1e-6) at 5 random points; χ⁺ may alias χ", StepJacobiansMatchFiniteDifferences},
       {"output_map_is_output", "Output(χ) = C_χ χ + b_y of OutputMap", OutputMapIsOutput},
-      {"sequence_gradient_matches_finite_differences", "the free-run MSE's gradient and the residual Jacobian agree with central differences; MSE = mean squared residual", SequenceGradientMatchesFiniteDifferences},
+      {"sequence_gradient_matches_finite_differences", "the free-run MSE's gradient and the residual Jacobian agree with central differences in every entry of θ; MSE = mean squared residual", SequenceGradientMatchesFiniteDifferences},
       {"stability_residual_gradients_match_finite_differences", "the smoothed certificate residuals bound the exact ones and their gradients agree with central differences", StabilityResidualGradientsMatchFiniteDifferences},
       {"state_bound_is_invariant", "200 steps from random states in StateBound's box, inputs in [-1, 1], stay in the box", StateBoundIsInvariant},
   };

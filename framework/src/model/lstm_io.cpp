@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -90,7 +91,7 @@ void CheckLstmFormat(const json& j, const std::string& source) {
   }
   if (!fmt.is_string() || fmt.get<std::string>() != "issmpc-lstm") Bad(source, "format", "must be \"issmpc-lstm\"");
   const json& ver = Field(j, "version", source, "");
-  if (!ver.is_number_integer() || ver.get<int>() != 1) Bad(source, "version", "must be 1 (this issmpc reads version 1)");
+  if (!ver.is_number_integer() || ver.get<std::int64_t>() != 1) Bad(source, "version", "must be 1 (this issmpc reads version 1)");
   if (j.contains("class") && (!j["class"].is_string() || j["class"].get<std::string>() != "lstm")) {
     Bad(source, "class", "must be \"lstm\" in an issmpc-lstm file");
   }

@@ -78,7 +78,11 @@ bool RecurrentModel::AllFinite() const {
   return theta.allFinite();
 }
 
-std::unique_ptr<RecurrentModel> RecurrentModel::Clone() const { return DoClone(); }
+std::unique_ptr<RecurrentModel> RecurrentModel::Clone() const {
+  std::unique_ptr<RecurrentModel> copy = DoClone();
+  if (!copy) throw std::logic_error("RecurrentModel::Clone: the model class returned none");
+  return copy;
+}
 
 // NOLINTBEGIN(performance-unnecessary-value-param): an Eigen::Ref is a view, passed on by value as
 // Eigen documents it (the class writes through it).
@@ -132,14 +136,55 @@ Eigen::MatrixXd RecurrentModel::Simulate(const Eigen::MatrixXd& u, const Eigen::
 }
 
 std::unique_ptr<ModelSequenceEvaluator> RecurrentModel::MakeSequenceEvaluator() const {
-  return DoMakeSequenceEvaluator();
+  std::unique_ptr<ModelSequenceEvaluator> e = DoMakeSequenceEvaluator();
+  if (!e) throw std::logic_error("RecurrentModel::MakeSequenceEvaluator: the model class returned none");
+  e->nu_ = shape_.nu;
+  e->ny_ = shape_.ny;
+  e->state_dim_ = state_dim_;
+  e->num_params_ = num_params_;
+  return e;
+}
+
+void ModelSequenceEvaluator::Check(const char* function, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target,
+                                   int washout, const Eigen::VectorXd& chi0) const {
+  const std::string where = std::string("ModelSequenceEvaluator::") + function + ": ";
+  if (u.cols() != nu_ || y_target.cols() != ny_ || u.rows() != y_target.rows()) {
+    throw std::invalid_argument(where + "u is " + std::to_string(u.rows()) + " × " + std::to_string(u.cols()) +
+                                " and y_target " + std::to_string(y_target.rows()) + " × " +
+                                std::to_string(y_target.cols()) + "; expected T × n_u = " + std::to_string(nu_) +
+                                " and T × n_y = " + std::to_string(ny_));
+  }
+  if (washout < 0 || washout >= u.rows()) {
+    throw std::invalid_argument(where + "washout " + std::to_string(washout) + " must be >= 0 and < T = " +
+                                std::to_string(u.rows()));
+  }
+  CheckSize(function, "χ0", chi0.size(), state_dim_);
+}
+
+double ModelSequenceEvaluator::Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                                   const Eigen::VectorXd& chi0, Eigen::VectorXd* gradient) {
+  Check("Mse", u, y_target, washout, chi0);
+  if (gradient != nullptr) CheckSize("Mse", "the gradient", gradient->size(), num_params_);
+  return DoMse(u, y_target, washout, chi0, gradient);
+}
+
+void ModelSequenceEvaluator::Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                                       const Eigen::VectorXd& chi0, double* residuals, double* jacobian_row_major) {
+  Check("Residuals", u, y_target, washout, chi0);
+  if (residuals == nullptr) throw std::invalid_argument("ModelSequenceEvaluator::Residuals: null residuals");
+  DoResiduals(u, y_target, washout, chi0, residuals, jacobian_row_major);
 }
 
 ModelCertificate RecurrentModel::Certify(double u_max) const {
   if (!(u_max > 0) || !std::isfinite(u_max)) {
     throw std::invalid_argument("RecurrentModel::Certify: u_max must be finite and > 0");
   }
-  return DoCertify(u_max);
+  ModelCertificate c = DoCertify(u_max);
+  if (c.residual_names.size() != static_cast<std::size_t>(c.residuals.size())) {
+    throw std::logic_error("RecurrentModel::Certify: the model class gave " + std::to_string(c.residuals.size()) +
+                           " residuals but " + std::to_string(c.residual_names.size()) + " names");
+  }
+  return c;
 }
 
 void RecurrentModel::StabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,

@@ -2,6 +2,7 @@
 // paper's "issmpc-lstm" format read through the `lstm` model plugin.
 #include "issmpc/model_file.h"
 
+#include <cstdint>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -55,8 +56,9 @@ ModelFile ParseAnyModelFile(const std::string& text, const std::string& source, 
     Bad(source, "format", R"(must be "issmpc-model" (any model class) or "issmpc-lstm" (the paper's LSTM))");
   }
   const json& ver = Field(j, "version", source, "");
-  if (!ver.is_number_integer() || ver.get<int>() != 1) Bad(source, "version", "must be 1 (this issmpc reads version 1)");
+  if (!ver.is_number_integer() || ver.get<std::int64_t>() != 1) Bad(source, "version", "must be 1 (this issmpc reads version 1)");
   ModelFile f;
+  f.format = fmt.get<std::string>();
   f.model_class = "lstm";  // issmpc-lstm files before the class field
   if (generic || j.contains("class")) {
     const json& cls = Field(j, "class", source, "");

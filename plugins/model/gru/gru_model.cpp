@@ -83,16 +83,17 @@ GruModel GruFromJson(const std::string& text, const ModelShape& shape, const std
 class GruSequence final : public issmpc::ModelSequenceEvaluator {
  public:
   explicit GruSequence(const GruModel& model) : model_(model) {}
-  double Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
-             Eigen::VectorXd* gradient) override {
+
+ private:
+  double DoMse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+               Eigen::VectorXd* gradient) override {
     return evaluator_.Mse(model_, u, y_target, washout, chi0, gradient);
   }
-  void Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
-                 double* residuals, double* jacobian_row_major) override {
+  void DoResiduals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+                   double* residuals, double* jacobian_row_major) override {
     evaluator_.Residuals(model_, u, y_target, washout, chi0, residuals, jacobian_row_major);
   }
 
- private:
   const GruModel& model_;
   issmpc::GruSequenceEvaluator evaluator_;
 };

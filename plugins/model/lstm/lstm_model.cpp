@@ -19,18 +19,19 @@ using issmpc::ModelShape;
 class LstmSequence final : public issmpc::ModelSequenceEvaluator {
  public:
   explicit LstmSequence(const LstmModel& model) : model_(model) {}
-  double Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
-             Eigen::VectorXd* gradient) override {
+
+ private:
+  double DoMse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+               Eigen::VectorXd* gradient) override {
     const int n = model_.nx();
     return evaluator_.Mse(model_, u, y_target, washout, chi0.head(n), chi0.tail(n), gradient);
   }
-  void Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
-                 double* residuals, double* jacobian_row_major) override {
+  void DoResiduals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+                   double* residuals, double* jacobian_row_major) override {
     const int n = model_.nx();
     evaluator_.Residuals(model_, u, y_target, washout, chi0.head(n), chi0.tail(n), residuals, jacobian_row_major);
   }
 
- private:
   const LstmModel& model_;
   issmpc::LstmSequenceEvaluator evaluator_;
 };

@@ -24,7 +24,7 @@
 namespace issmpc {
 
 /// The sizes of a network: n_u and n_y come from the data, the state size of each layer from the
-/// scenario (`identification.layers`; one entry: a single-layer network).
+/// user (one entry: a single-layer network).
 struct ModelShape {
   int nu = 1;
   int ny = 1;
@@ -48,18 +48,31 @@ struct ModelCertificate {
 };
 
 /// Loss and derivatives of free runs of one model, with work arrays of its own (one per thread).
-/// Made by RecurrentModel::MakeSequenceEvaluator; it evaluates the model's *current* weights.
+/// Made by RecurrentModel::MakeSequenceEvaluator; it evaluates the model's *current* weights, so it
+/// must not outlive its model, and it is valid while the model keeps the shape it had then (a new
+/// Initialize or LoadWeights of another shape needs a new evaluator). The public functions check
+/// their arguments against that shape (std::invalid_argument) and call the class's Do….
 class ModelSequenceEvaluator {
  public:
   virtual ~ModelSequenceEvaluator() = default;
   /// MSE = (1 / (n_y · (T − washout))) Σ_{k ≥ washout} ‖y(k) − y_target(k)‖² of the free run from χ0
   /// over u (T × n_u); if `gradient` is given (size num_params), adds ∂MSE/∂θ to it.
-  virtual double Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
-                     const Eigen::VectorXd& chi0, Eigen::VectorXd* gradient) = 0;
+  double Mse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+             Eigen::VectorXd* gradient);
   /// Residuals y(k) − y_target(k) for k ≥ washout (n_y per sample) and, if `jacobian_row_major` is
   /// not null, their Jacobian in θ ((T − washout)·n_y × num_params, row-major); preallocated storage.
-  virtual void Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
-                         const Eigen::VectorXd& chi0, double* residuals, double* jacobian_row_major) = 0;
+  void Residuals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout, const Eigen::VectorXd& chi0,
+                 double* residuals, double* jacobian_row_major);
+
+ private:
+  friend class RecurrentModel;  // records the shape the arguments are checked against
+  void Check(const char* function, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+             const Eigen::VectorXd& chi0) const;
+  virtual double DoMse(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                       const Eigen::VectorXd& chi0, Eigen::VectorXd* gradient) = 0;
+  virtual void DoResiduals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                           const Eigen::VectorXd& chi0, double* residuals, double* jacobian_row_major) = 0;
+  int nu_ = 0, ny_ = 0, state_dim_ = 0, num_params_ = 0;
 };
 
 class RecurrentModel : public PluginObject {
@@ -89,7 +102,7 @@ class RecurrentModel : public PluginObject {
   std::unique_ptr<RecurrentModel> Clone() const;
 
   // ---- Dynamics (normalised units; allocation-free) --------------------------------------------
-  /// χ⁺ = f(χ, u). chi_next may alias chi.
+  /// χ⁺ = f(χ, u). chi_next may alias chi (a class reads χ before it writes χ⁺).
   void Step(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
             Eigen::Ref<Eigen::VectorXd> chi_next) const;
   /// χ⁺ and the Jacobians ∂χ⁺/∂χ (state_dim × state_dim) and ∂χ⁺/∂u (state_dim × n_u).
@@ -98,8 +111,8 @@ class RecurrentModel : public PluginObject {
                      Eigen::Ref<Eigen::MatrixXd> d_u) const;
   /// y = g(χ).
   void Output(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const;
-  /// The output map is affine for the in-tree classes, y = C_χ χ + b_y; this is C_χ (n_y × state_dim)
-  /// and b_y. Observers and the MPC's output use it.
+  /// The output map of every model class is affine, y = C_χ χ + b_y (the conformance check
+  /// output_map_is_output holds a class to it); this is C_χ (n_y × state_dim) and b_y.
   void OutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const;
   /// Free run from χ0 over u (T × n_u): y (T × n_y), y(k) = g(χ(k)).
   Eigen::MatrixXd Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& chi0) const;

@@ -19,6 +19,7 @@
 namespace issmpc {
 
 struct ModelFile {
+  std::string format = "issmpc-model";  ///< the file's format: "issmpc-model" or "issmpc-lstm" (read only)
   std::string model_class;               ///< the model plugin's name ("lstm", "gru", …)
   std::unique_ptr<RecurrentModel> model;  ///< its weights, shape() as in the file
   Normalization normalization;
