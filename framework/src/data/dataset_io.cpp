@@ -258,6 +258,40 @@ std::string MatrixNameOf(const std::vector<unsigned char>& head, bool swap) {
   return {};
 }
 
+// The sub-elements of a miMATRIX body (the bytes after its 8-byte tag) each fit inside it, and so on
+// inside nested miMATRIX sub-elements (cells, structs); empty string when they do, else what is wrong.
+// MATIO allocates what a sub-element's tag claims before it reads it, so a tag claiming more than the
+// enclosing element holds is a multi-gigabyte allocation (a fuzzing finding).
+std::string CheckMatrixBody(const unsigned char* p, std::uintmax_t n, bool swap, int depth) {
+  if (depth > 16) return "variables nested more than 16 levels deep";
+  auto u32 = [&](std::uintmax_t at) -> std::uint32_t {
+    const unsigned char* q = p + at;
+    return swap ? (std::uint32_t(q[0]) << 24 | std::uint32_t(q[1]) << 16 | std::uint32_t(q[2]) << 8 | q[3])
+                : (std::uint32_t(q[3]) << 24 | std::uint32_t(q[2]) << 16 | std::uint32_t(q[1]) << 8 | q[0]);
+  };
+  constexpr std::uint32_t kMiMatrix = 14;
+  std::uintmax_t at = 0;
+  while (at + 8 <= n) {
+    const std::uint32_t first = u32(at);
+    if (first >> 16 != 0) {  // small element: 4 bytes of data in the tag's second half
+      if ((first >> 16) > 4) return "a small data element claims " + std::to_string(first >> 16) + " bytes (at most 4)";
+      at += 8;
+      continue;
+    }
+    const std::uint32_t nbytes = u32(at + 4);
+    if (nbytes > n - at - 8) {
+      return "a data element claims " + std::to_string(nbytes) + " bytes but its variable holds only " +
+             std::to_string(n - at - 8) + " more";
+    }
+    if (first == kMiMatrix) {
+      std::string inner = CheckMatrixBody(p + at + 8, nbytes, swap, depth + 1);
+      if (!inner.empty()) return inner;
+    }
+    at += 8 + (std::uintmax_t{nbytes} + 7) / 8 * 8;
+  }
+  return {};
+}
+
 // Inflates one compressed element to its end; empty string when it is intact, else what is wrong.
 // `name` receives the variable's name when the start of the stream is readable.
 std::string CheckCompressedElement(const std::vector<unsigned char>& data, bool swap, std::string* name) {
@@ -361,7 +395,18 @@ MatKind InspectMatFile(const std::string& path, size_t* num_elements) {
                                (name.empty() ? "" : ")") + ": " + problem);
       }
     }
-    if (type == kMiMatrix) next = std::min<std::uintmax_t>(size, (next + 7) / 8 * 8);
+    if (type == kMiMatrix) {
+      std::vector<unsigned char> body(nbytes);
+      if (nbytes > 0 && !in.read(reinterpret_cast<char*>(body.data()), static_cast<std::streamsize>(nbytes))) {
+        ThrowCorrupt(path, "read error");
+      }
+      const std::string problem = CheckMatrixBody(body.data(), nbytes, swap, 0);
+      if (!problem.empty()) {
+        ThrowCorrupt(path, "variable number " + std::to_string(count + 1) + " at byte " + std::to_string(offset) + ": " +
+                               problem);
+      }
+      next = std::min<std::uintmax_t>(size, (next + 7) / 8 * 8);
+    }
     offset = next;
     ++count;
   }
