@@ -4,6 +4,7 @@
 // scripts/import-ssnet-gru, is certified with the figures of docs/models.md.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <stdexcept>
@@ -121,6 +122,36 @@ TEST(ModelSeam, SequenceEvaluatorChecksItsArguments) {
   EXPECT_THROW(eval->Mse(u, y, 5, chi0, &short_gradient), std::invalid_argument);
   EXPECT_THROW(eval->Residuals(u, y, 5, chi0, nullptr, nullptr), std::invalid_argument);
   EXPECT_NO_THROW(eval->Mse(u, y, 5, chi0, nullptr));
+}
+
+// Random initial states (the mismatch stage's scenarios): the LSTM keeps the paper's draw, x_j in
+// ±x̄ (the certificate's cell-state bound) and ξ_j in (−1, 1), interleaved; the GRU draws uniformly in
+// its invariant unit box (docs/models.md); misuse is std::invalid_argument.
+TEST(ModelSeam, InitialStatesAreDrawnFromTheInvariantSet) {
+  const ModelFile f = LoadAnyModelFile(test::SourceDir() + kPaperModel, test::BuildRegistry());
+  const int n = f.model->state_dim() / 2;
+  const double xb = Certify(LoadModelFile(test::SourceDir() + kPaperModel).model, 1.0).x_bound;
+  Rng a(7, 3), b(7, 3);
+  Eigen::VectorXd chi(2 * n);
+  f.model->SampleInitialState(1.0, &a, chi);
+  for (int j = 0; j < n; ++j) {
+    EXPECT_EQ(chi[j], b.Uniform(-xb, xb)) << j;
+    EXPECT_EQ(chi[n + j], b.Uniform(-1.0, 1.0)) << j;
+  }
+  auto gru = test::BuildRegistry().CreateWithDefaults<RecurrentModel>("gru");
+  gru->Initialize(ModelShape{1, 1, {8}}, 4);
+  Eigen::VectorXd x(8);
+  double largest = 0;
+  for (int trial = 0; trial < 50; ++trial) {
+    gru->SampleInitialState(1.0, &a, x);
+    EXPECT_LE(x.cwiseAbs().maxCoeff(), 1.0);
+    largest = std::max(largest, x.cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(largest, 0.9);  // 400 uniform draws on (−1, 1) all within ±0.9: probability 0.9^400 ≈ 5e-19
+  EXPECT_THROW(gru->SampleInitialState(1.0, nullptr, x), std::invalid_argument);
+  EXPECT_THROW(gru->SampleInitialState(0.0, &a, x), std::invalid_argument);
+  Eigen::VectorXd wrong(3);
+  EXPECT_THROW(gru->SampleInitialState(1.0, &a, wrong), std::invalid_argument);
 }
 
 TEST(ModelSeam, BadClassFieldsAreLocatedErrors) {

@@ -206,4 +206,25 @@ Eigen::VectorXd RecurrentModel::StateBound(double u_max) const {
   return DoStateBound(u_max);
 }
 
+// NOLINTNEXTLINE(performance-unnecessary-value-param): an Eigen::Ref view, passed on (the class writes through it)
+void RecurrentModel::SampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const {
+  if (rng == nullptr) throw std::invalid_argument("RecurrentModel::SampleInitialState: rng is null");
+  CheckSize("SampleInitialState", "χ", chi.size(), state_dim_);
+  if (!(u_max > 0) || !std::isfinite(u_max)) {
+    throw std::invalid_argument("RecurrentModel::SampleInitialState: u_max must be finite and > 0");
+  }
+  DoSampleInitialState(u_max, rng, chi);
+}
+
+void RecurrentModel::DoSampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const {
+  const Eigen::VectorXd bound = DoStateBound(u_max);
+  for (Eigen::Index j = 0; j < chi.size(); ++j) {
+    if (!std::isfinite(bound[j]) || !(bound[j] > 0)) {
+      throw InputError("the model's invariant box has entry " + std::to_string(j) + " = " + std::to_string(bound[j]) +
+                       ": random initial states need a finite, positive bound for every state");
+    }
+    chi[j] = rng->Uniform(-bound[j], bound[j]);
+  }
+}
+
 }  // namespace issmpc

@@ -66,7 +66,7 @@ namespace {
 /// (identification.model_file).
 struct Loaded {
   std::optional<Dataset> dataset;
-  std::optional<LstmModelFile> model;
+  std::optional<ModelFile> model;
 };
 
 /// The pipeline's stages in the order they run (the values of the scenario's 'stages' key): each is

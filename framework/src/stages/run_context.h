@@ -13,6 +13,7 @@
 
 #include "issmpc/dataset.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/model_file.h"
 #include "issmpc/plant.h"
 #include "issmpc/plot.h"
 #include "issmpc/plugin.h"
@@ -56,7 +57,8 @@ class RunContext {
 
   // Artifacts handed from stage to stage.
   std::optional<Dataset> dataset;
-  std::optional<LstmModelFile> model;
+  /// The model of any class (identification: trained or loaded; the later stages read it).
+  std::optional<ModelFile> model;
 
  private:
   std::ofstream log_;
@@ -71,13 +73,13 @@ void RunDatasetStage(RunContext& ctx);
 
 /// Checks the identification keys; loads identification.model_file into *loaded when set.
 void ValidateIdentificationStage(const Scenario& scenario, const PluginRegistry& registry,
-                                 std::optional<LstmModelFile>* loaded);
+                                 std::optional<ModelFile>* loaded);
 void RunIdentificationStage(RunContext& ctx);
 void ValidateMismatchStage(const Scenario& scenario, const PluginRegistry& registry);
 void RunMismatchStage(RunContext& ctx);
 /// Checks the control keys and plugin pairs; with a loaded model also its δISS and the set-points.
 void ValidateControlStage(const Scenario& scenario, const PluginRegistry& registry,
-                          const std::optional<LstmModelFile>& model);
+                          const std::optional<ModelFile>& model);
 void RunControlStage(RunContext& ctx);
 
 /// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (docs/paper-notes.md#scenario-count).
@@ -101,6 +103,12 @@ void CheckSampleTime(const Scenario& scenario, const Plant& plant);
 /// `terms` names every key with its value; `why` says what the limit protects (int counts, memory).
 void CheckDerivedCount(const Scenario& scenario, const std::vector<std::string>& keys, long double count,
                        long double limit, const std::string& what, const std::string& terms, const std::string& why);
+
+/// The generic model file of an LSTM file (format "issmpc-lstm", class "lstm", the same θ), and
+/// back: LstmView refuses (InputError naming `stage`) a model of another class. A bridge for the
+/// stages that still work on the LSTM alone.
+ModelFile ToModelFile(const LstmModelFile& file, const PluginRegistry& registry);
+LstmModelFile LstmView(const ModelFile& file, const std::string& stage);
 
 /// Json of an Eigen vector.
 nlohmann::json ToJson(const Eigen::VectorXd& v);

@@ -260,10 +260,12 @@ void CheckParallelPairs(const Scenario& sc, const PluginRegistry& registry, cons
 
 }  // namespace
 
-void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<LstmModelFile>& model) {
+void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<ModelFile>& loaded) {
   if (!sc.HasStage("identification")) {
     sc.Fail("stages", "lists 'control' without 'identification': the MPC needs a model (use identification.model_file to load one)");
   }
+  std::optional<LstmModelFile> model;
+  if (loaded) model = LstmView(*loaded, "control");
   const int nx = model ? model->model.nx() : static_cast<int>(sc.values().GetInt("identification.nx"));
   const ControlSetup s = MakeSetup(sc, registry, nx);
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
@@ -365,7 +367,7 @@ void RunControlStage(RunContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
   const Scenario& sc = ctx.scenario;
   const auto& v = sc.values();
-  const LstmModelFile& mf = *ctx.model;
+  const LstmModelFile mf = LstmView(*ctx.model, "control");
   const LstmModel& model = mf.model;
   const Normalization& norm = mf.normalization;
   const LstmCertificate cert = Certify(model, 1.0);

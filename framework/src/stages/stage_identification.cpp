@@ -143,7 +143,7 @@ void CheckModelMatchesPlant(const Scenario& sc, const LstmModelFile& mf, const P
 }  // namespace
 
 void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry,
-                                 std::optional<LstmModelFile>* loaded) {
+                                 std::optional<ModelFile>* loaded) {
   if (!sc.HasStage("dataset")) {
     sc.Fail("stages",
             "lists 'identification' without 'dataset': training and FIT need a data set (use dataset.source: file to "
@@ -153,19 +153,21 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
   const std::string& file = v.GetString("identification.model_file");
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
   if (!file.empty()) {
+    LstmModelFile lf;
     try {
-      *loaded = LoadModelFile(file);
+      lf = LoadModelFile(file);
     } catch (const InputError& e) {
       throw InputError(sc.Location("identification.model_file") + ": 'identification.model_file': " + e.what());
     }
-    const LstmModel& m = (*loaded)->model;
+    const LstmModel& m = lf.model;
     if (m.nu() != plant->num_inputs() || m.ny() != plant->num_outputs()) {
       sc.Fail("identification.model_file",
               "= " + file + " holds a model with " + std::to_string(m.nu()) + " input(s) and " + std::to_string(m.ny()) +
                   " output(s), but plant '" + sc.plugin_name("plant") + "' has " + std::to_string(plant->num_inputs()) +
                   " and " + std::to_string(plant->num_outputs()));
     }
-    CheckModelMatchesPlant(sc, **loaded, *plant);
+    CheckModelMatchesPlant(sc, lf, *plant);
+    *loaded = ToModelFile(lf, registry);
     return;
   }
   try {
@@ -221,7 +223,7 @@ void RunIdentificationStage(RunContext& ctx) {
                    {"scenario", sc.name()},
                    {"seed", std::to_string(sc.seed())},
                    {"iterations", std::to_string(res.iterations)}};
-    ctx.model = std::move(mf);
+    ctx.model = ToModelFile(mf, ctx.registry);
     j["model_source"] = "trained";
     j["training"] = {{"plugin", sc.plugin_name("trainer")},
                      {"instance", sc.instance_name("trainer")},
@@ -235,7 +237,7 @@ void RunIdentificationStage(RunContext& ctx) {
     ctx.Log("identification: " + std::string(ToString(res.status)) + " after " + std::to_string(res.iterations) +
             " iterations in " + Num(res.wall_time_s, 3) + " s: " + res.message);
   }
-  const LstmModelFile& mf = *ctx.model;
+  const LstmModelFile mf = LstmView(*ctx.model, "identification");
   // Never a model file with NaN/Inf weights (a trainer's divergence must not reach the disk).
   if (!mf.model.AllFinite()) {
     throw StageError(

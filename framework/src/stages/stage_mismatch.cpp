@@ -1,4 +1,4 @@
-// Stage "mismatch": a probabilistic bound ρ_w of the model–plant mismatch w = y_plant − y_LSTM by the
+// Stage "mismatch": a probabilistic bound ρ_w of the model–plant mismatch w = y_plant − y_model by the
 // scenario approach (paper, Section "Model-plant mismatch and robustness", eqs.
 // (verification:scenario)–(verification:Nscen); docs/paper-notes.md#scenario-count, docs/paper-notes.md#mismatch-w).
 #include <algorithm>
@@ -70,8 +70,8 @@ void RunMismatchStage(RunContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
   const Scenario& sc = ctx.scenario;
   const auto& v = sc.values();
-  const LstmModelFile& mf = *ctx.model;
-  const LstmModel& model = mf.model;
+  const ModelFile& mf = *ctx.model;
+  const RecurrentModel& model = *mf.model;
   const double eps = v.GetDouble("mismatch.epsilon"), beta = v.GetDouble("mismatch.beta");
   const long long K_min = ScenarioCount(eps, beta);
   const long long K = v.GetInt("mismatch.scenarios") > 0 ? v.GetInt("mismatch.scenarios") : K_min;
@@ -90,8 +90,6 @@ void RunMismatchStage(RunContext& ctx) {
   mprs.level_max = proto->info().input_max;
   mprs.hold_min_samples = static_cast<int>(v.GetInt("mismatch.hold_min_samples"));
   mprs.hold_max_samples = static_cast<int>(v.GetInt("mismatch.hold_max_samples"));
-  const LstmCertificate cert = Certify(model, 1.0);
-  const double xb = std::isfinite(cert.x_bound) && cert.x_bound > 0 ? cert.x_bound : 1.0;
 
   ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + Num(eps) + ", β = " + Num(beta) +
           ", K_min = " + std::to_string(K_min) + ") of " + std::to_string(tau) + " samples on " +
@@ -105,11 +103,9 @@ void RunMismatchStage(RunContext& ctx) {
   ParallelFor(static_cast<int>(K), ctx.jobs(), [&](int i) {
     auto plant = ctx.MakePlant();
     Rng rng(static_cast<std::uint64_t>(sc.seed()), kMismatchStream + static_cast<std::uint64_t>(i));
-    Eigen::VectorXd x0(model.nx()), xi0(model.nx());
-    for (int j = 0; j < model.nx(); ++j) {
-      x0[j] = rng.Uniform(-xb, xb);
-      xi0[j] = rng.Uniform(-1.0, 1.0);
-    }
+    // χ(0) drawn from the model's invariant set (the paper: uniform over it).
+    Eigen::VectorXd chi0(model.state_dim());
+    model.SampleInitialState(1.0, &rng, chi0);
     Eigen::VectorXd u0(plant->num_inputs());
     for (int j = 0; j < u0.size(); ++j) u0[j] = rng.Uniform(mprs.level_min[j], mprs.level_max[j]);
     const Eigen::MatrixXd u = MakeMprs(mprs, tau, &rng);
@@ -119,10 +115,10 @@ void RunMismatchStage(RunContext& ctx) {
     plant->Reset(xp, 0.0);
     const SampledRun run = SimulateSampled(*plant, u, Ts, noisy ? &noise : nullptr, &rng);
     if (!run.result.ok()) throw StageError("mismatch, scenario " + std::to_string(i) + ": " + run.result.message);
-    const Eigen::MatrixXd y_lstm_n = model.Simulate(mf.normalization.NormalizeU(u), x0, xi0);
+    const Eigen::MatrixXd y_model_n = model.Simulate(mf.normalization.NormalizeU(u), chi0);
     const Eigen::MatrixXd y_plant_n = mf.normalization.NormalizeY(run.y_measured);
-    const Eigen::MatrixXd w = (y_plant_n - y_lstm_n).bottomRows(tau - washout);
-    const Eigen::MatrixXd w_phys = (run.y_measured - mf.normalization.DenormalizeY(y_lstm_n)).bottomRows(tau - washout);
+    const Eigen::MatrixXd w = (y_plant_n - y_model_n).bottomRows(tau - washout);
+    const Eigen::MatrixXd w_phys = (run.y_measured - mf.normalization.DenormalizeY(y_model_n)).bottomRows(tau - washout);
     w_inf[i] = w.cwiseAbs().maxCoeff();
     w_inf_phys[i] = w_phys.cwiseAbs().maxCoeff();
     progress.Tick(++done);

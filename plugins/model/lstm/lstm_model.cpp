@@ -2,6 +2,7 @@
 // model seam. The state is χ = [x; ξ] (2 n_x); θ is LstmModel's layout; the certificate is Props. 1–2
 // (issmpc/certificate.h) with the δISS residuals r1, r2; the invariant set is the box of eq.
 // (model:bound_x) for x and |ξ_j| ≤ σ̄_c^x for ξ (ξ⁺ = σ_g(·) ∘ tanh(x⁺)).
+#include <cmath>
 #include <utility>
 
 #include "issmpc/certificate.h"
@@ -123,6 +124,18 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
     bound.head(n).setConstant(c.x_bound);
     bound.tail(n).setConstant(c.sigma_c_x);
     return bound;
+  }
+  // The paper's draw of the mismatch scenarios' initial states: x_j uniform in ±x̄ (the cell-state
+  // bound of the certificate; ±1 when it is not finite) and ξ_j in (−1, 1), the range of o ∘ tanh(x),
+  // interleaved (x_0, ξ_0, x_1, ξ_1, …) as the stage has always drawn them.
+  void DoSampleInitialState(double u_max, issmpc::Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const override {
+    const issmpc::LstmCertificate c = issmpc::Certify(model_, u_max);
+    const double xb = std::isfinite(c.x_bound) && c.x_bound > 0 ? c.x_bound : 1.0;
+    const int n = model_.nx();
+    for (int j = 0; j < n; ++j) {
+      chi[j] = rng->Uniform(-xb, xb);
+      chi[n + j] = rng->Uniform(-1.0, 1.0);
+    }
   }
 
   LstmModel model_;

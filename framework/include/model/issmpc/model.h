@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 
 #include "issmpc/plugin.h"
+#include "issmpc/rng.h"
 
 namespace issmpc {
 
@@ -131,6 +132,10 @@ class RecurrentModel : public PluginObject {
   /// A box |χ_j| ≤ bound_j holding the model's invariant set for inputs bounded by u_max (random
   /// initial states are drawn from it); +inf where the class has none.
   Eigen::VectorXd StateBound(double u_max = 1.0) const;
+  /// A random state of that set, drawn from `rng` (the mismatch stage's scenarios start there): by
+  /// default uniform in the box of StateBound, entry by entry; a class may draw otherwise (the LSTM
+  /// keeps the paper's draw). Throws InputError when the class has no bounded box to draw from.
+  void SampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const;
 
  protected:
   /// For a class's DoInitialize/DoLoadWeights: records the shape and the sizes the checks use.
@@ -155,6 +160,7 @@ class RecurrentModel : public PluginObject {
   virtual void DoStabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,
                                     Eigen::MatrixXd* gradients) const = 0;
   virtual Eigen::VectorXd DoStateBound(double u_max) const = 0;
+  virtual void DoSampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const;
 
   ModelShape shape_{0, 0, {}};
   int state_dim_ = 0;
