@@ -16,6 +16,9 @@
 #   8. docs/examples/projected_gradient_solver built against the install passes `issmpc conformance
 #      mpc_solver projected_gradient` (exit 0; --json, --only; bad --set/--only are exit 2); its wrong
 #      variants (PROJECTED_GRADIENT_DEFECT=solved_early, out_of_bounds) exit 1 naming the failed checks
+#   9. docs/examples/hello_model (the model class tanh_rnn) built against the install passes `issmpc
+#      conformance model tanh_rnn`; its wrong variant (TANH_RNN_DEFECT=gradient) fails the gradient
+#      check; `issmpc certify` reads a model file of class tanh_rnn through the module
 # Usage: install_plugin_test.sh <build dir> <source dir> <work dir> [cmake executable]
 set -euo pipefail
 
@@ -410,5 +413,37 @@ expect_failed pg_solved_early convex_interior_optimum rosenbrock_interior_optimu
 build_solver pg_out_of_bounds out_of_bounds
 expect_failed pg_out_of_bounds convex_active_bounds_separable_is_projection mpc_shaped_saturated
 grep -q "violates upper bound" "$work/pg_out_of_bounds.out" || fail "the out-of-bounds failure does not say which bound"
+
+step "9. docs/examples/hello_model passes issmpc conformance model; its wrong variant fails it; certify reads its files"
+build_model() {
+  local tag=$1 defect=$2
+  run "$work/${tag}_configure.log" "$cmake_cmd" -S "$source_dir/docs/examples/hello_model" \
+    -B "$work/$tag" -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_BUILD_TYPE="${build_type:-Release}" \
+    -DCMAKE_CXX_COMPILER="$cxx_compiler" -DTANH_RNN_DEFECT="$defect" "${extra_flags[@]}"
+  run "$work/${tag}_build.log" "$cmake_cmd" --build "$work/$tag" -j2
+  [[ -f "$work/$tag/issmpc_plugin_model_tanh_rnn.so" ]] || fail "the $tag model module was not built"
+}
+build_model hm ""
+capture "$work/hm.out" "$work/hm.err" env ISSMPC_PLUGIN_PATH="$work/hm" "$issmpc" conformance model tanh_rnn
+cat "$work/hm.out"
+[[ $status -eq 0 ]] || fail "issmpc conformance model tanh_rnn exited with $status: $(cat "$work/hm.err")"
+grep -q "7 of 7 checks passed, 0 failed" "$work/hm.out" || fail "tanh_rnn: not every model check passed"
+build_model hm_wrong gradient
+capture "$work/hm_wrong.out" "$work/hm_wrong.err" "$issmpc" conformance model tanh_rnn --plugin-path "$work/hm_wrong"
+cat "$work/hm_wrong.out"
+[[ $status -eq 1 ]] || fail "hm_wrong: expected exit status 1, got $status: $(cat "$work/hm_wrong.err")"
+grep -qE "FAILED .* sequence_gradient_matches_finite_differences( |\$)" "$work/hm_wrong.out" ||
+  fail "hm_wrong: the gradient check is not reported FAILED"
+# A model file of the out-of-tree class: ||A||_inf = 0.5 + 0.2 = 0.7, so the residual is -0.3 (δISS).
+cat > "$work/tanh_rnn.json" <<'JSON'
+{"format": "issmpc-model", "version": 1, "class": "tanh_rnn", "layers": [2], "nu": 1, "ny": 1,
+ "weights": {"A": [[0.5, -0.2], [0.1, 0.3]], "B": [[1.0], [-0.5]], "b": [0.0, 0.1], "C": [[1.0, 0.5]], "b_y": [0.0]},
+ "normalization": {"u_min": [0], "u_max": [1], "y_min": [0], "y_max": [1]}}
+JSON
+capture "$work/hm_certify.out" "$work/hm_certify.err" env ISSMPC_PLUGIN_PATH="$work/hm" "$issmpc" certify "$work/tanh_rnn.json"
+cat "$work/hm_certify.out"
+[[ $status -eq 0 ]] || fail "issmpc certify of a tanh_rnn file exited with $status: $(cat "$work/hm_certify.err")"
+grep -q "norm_A_inf_minus_1" "$work/hm_certify.out" || fail "certify does not name the class's residual"
+grep -qE "(-0\.3|-0\.29999)" "$work/hm_certify.out" || fail "certify does not print the residual -0.3"
 
 echo "install_plugin_test: all checks passed"

@@ -1,0 +1,53 @@
+// The "weights" object of a model file for any model class (model_weights.h), on the located readers
+// of the model file formats (model_file_json.h).
+#include "issmpc/model_weights.h"
+
+#include <nlohmann/json.hpp>
+
+#include "issmpc/error.h"
+#include "issmpc/files.h"
+#include "model_file_json.h"
+
+namespace issmpc {
+namespace mfj = model_file_json;
+
+struct WeightsReader::Impl {
+  nlohmann::json weights;
+  std::string source;
+};
+
+WeightsReader::WeightsReader(const std::string& weights_json, const std::string& source)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->source = source;
+  try {
+    impl_->weights = nlohmann::json::parse(weights_json);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(source + ": the weights are not valid JSON (" + PrintableText(e.what()) + ")");
+  }
+  if (!impl_->weights.is_object()) mfj::Bad(source, "weights", "must be a JSON object");
+}
+
+WeightsReader::~WeightsReader() = default;
+
+Eigen::MatrixXd WeightsReader::Matrix(const std::string& name, int rows, int cols) const {
+  const nlohmann::json& j = mfj::Field(impl_->weights, name, impl_->source, "weights");
+  return mfj::ReadRows(j, rows, cols, impl_->source, "weights." + name);
+}
+
+Eigen::VectorXd WeightsReader::Vector(const std::string& name, int size) const {
+  const nlohmann::json& j = mfj::Field(impl_->weights, name, impl_->source, "weights");
+  return mfj::ReadVec(j, size, impl_->source, "weights." + name);
+}
+
+struct WeightsWriter::Impl {
+  nlohmann::json weights = nlohmann::json::object();
+};
+
+WeightsWriter::WeightsWriter() : impl_(std::make_unique<Impl>()) {}
+WeightsWriter::~WeightsWriter() = default;
+
+void WeightsWriter::Matrix(const std::string& name, const Eigen::MatrixXd& m) { impl_->weights[name] = mfj::Rows(m); }
+void WeightsWriter::Vector(const std::string& name, const Eigen::VectorXd& v) { impl_->weights[name] = mfj::Vec(v); }
+std::string WeightsWriter::Json() const { return impl_->weights.dump(); }
+
+}  // namespace issmpc
