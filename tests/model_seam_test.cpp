@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <stdexcept>
 #include <string>
 
@@ -16,6 +17,7 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/model.h"
 #include "issmpc/model_file.h"
+#include "issmpc/model_weights.h"
 #include "issmpc/rng.h"
 #include "test_util.h"
 
@@ -152,6 +154,35 @@ TEST(ModelSeam, InitialStatesAreDrawnFromTheInvariantSet) {
   EXPECT_THROW(gru->SampleInitialState(0.0, &a, x), std::invalid_argument);
   Eigen::VectorXd wrong(3);
   EXPECT_THROW(gru->SampleInitialState(1.0, &a, wrong), std::invalid_argument);
+}
+
+// issmpc/model_weights.h: what an out-of-tree class reads its weights with; every error names the
+// source and the field, and the writer's text reads back bit for bit.
+TEST(ModelSeam, WeightsReaderLocatesEveryError) {
+  WeightsWriter w;
+  Eigen::MatrixXd a(2, 3);
+  a << 0.1, -2.5e-300, 3.0, 1.0 / 3.0, 0.0, -7.0;
+  w.Matrix("A", a);
+  w.Vector("b", Eigen::Vector2d(0.25, -1e17));
+  const WeightsReader r(w.Json(), "m.json");
+  EXPECT_TRUE(BitEqual(r.Matrix("A", 2, 3), a));
+  EXPECT_EQ(r.Vector("b", 2)[1], -1e17);
+  auto message = [](const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no InputError");
+  };
+  EXPECT_NE(message([&] { r.Matrix("C", 1, 2); }).find("m.json: model file field 'weights.C' is missing"), std::string::npos);
+  EXPECT_NE(message([&] { r.Matrix("A", 3, 3); }).find("'weights.A' must be a list of 3 rows"), std::string::npos);
+  EXPECT_NE(message([&] { r.Vector("b", 3); }).find("'weights.b' must be a list of 3 numbers, got 2"), std::string::npos);
+  const WeightsReader nan(R"({"A": [[1, null]]})", "n.json");
+  EXPECT_NE(message([&] { nan.Matrix("A", 1, 2); }).find("'weights.A[0][1]' is not finite"), std::string::npos);
+  EXPECT_NE(message([] { WeightsReader("[1, 2]", "x.json"); }).find("x.json: model file field 'weights' must be a JSON object"),
+            std::string::npos);
+  EXPECT_NE(message([] { WeightsReader("{", "y.json"); }).find("y.json: the weights are not valid JSON"), std::string::npos);
 }
 
 TEST(ModelSeam, BadClassFieldsAreLocatedErrors) {
