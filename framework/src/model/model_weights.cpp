@@ -2,6 +2,8 @@
 // of the model file formats (model_file_json.h).
 #include "issmpc/model_weights.h"
 
+#include <utility>
+
 #include <nlohmann/json.hpp>
 
 #include "issmpc/error.h"
@@ -11,21 +13,27 @@
 namespace issmpc {
 namespace mfj = model_file_json;
 
+namespace {
+nlohmann::json ParseWeights(const std::string& weights_json, const std::string& source) {
+  nlohmann::json w;
+  try {
+    w = nlohmann::json::parse(weights_json);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(source + ": the weights are not valid JSON (" + PrintableText(e.what()) + ")");
+  }
+  if (!w.is_object()) mfj::Bad(source, "weights", "must be a JSON object");
+  return w;
+}
+}  // namespace
+
 struct WeightsReader::Impl {
+  Impl(nlohmann::json w, std::string s) : weights(std::move(w)), source(std::move(s)) {}
   nlohmann::json weights;
   std::string source;
 };
 
 WeightsReader::WeightsReader(const std::string& weights_json, const std::string& source)
-    : impl_(std::make_unique<Impl>()) {
-  impl_->source = source;
-  try {
-    impl_->weights = nlohmann::json::parse(weights_json);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(source + ": the weights are not valid JSON (" + PrintableText(e.what()) + ")");
-  }
-  if (!impl_->weights.is_object()) mfj::Bad(source, "weights", "must be a JSON object");
-}
+    : impl_(std::make_unique<Impl>(ParseWeights(weights_json, source), source)) {}
 
 WeightsReader::~WeightsReader() = default;
 
@@ -40,10 +48,11 @@ Eigen::VectorXd WeightsReader::Vector(const std::string& name, int size) const {
 }
 
 struct WeightsWriter::Impl {
-  nlohmann::json weights = nlohmann::json::object();
+  explicit Impl(nlohmann::json w) : weights(std::move(w)) {}
+  nlohmann::json weights;
 };
 
-WeightsWriter::WeightsWriter() : impl_(std::make_unique<Impl>()) {}
+WeightsWriter::WeightsWriter() : impl_(std::make_unique<Impl>(nlohmann::json::object())) {}
 WeightsWriter::~WeightsWriter() = default;
 
 void WeightsWriter::Matrix(const std::string& name, const Eigen::MatrixXd& m) { impl_->weights[name] = mfj::Rows(m); }
