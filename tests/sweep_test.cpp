@@ -70,6 +70,43 @@ TEST(SweepScenario, ExpandsTheProductInFileOrderWithDeterministicIds) {
   EXPECT_EQ(ExpandSweep(sc2)[0].id, "c000-seed_7-mpc.horizon_steps_5-control.pairs_lstm_observer_ipopt");
 }
 
+// Linked values: an axis whose values are mappings sets their keys together (e.g. a model class with
+// its layer sizes), the other keys of the section keep the file's values, and --set may still change
+// a key of the section that the axis does not set.
+TEST(SweepScenario, MappingValuesSetSeveralKeysTogether) {
+  const char* text = R"(name: sweep_linked
+stages: [dataset]
+dataset:
+  train_experiments: 3
+  validation_experiments: 2
+sweep:
+  dataset: [{train_experiments: 2, samples_per_experiment: 300}, {train_experiments: 4}]
+  seed: [1, 2]
+)";
+  const Scenario sc = LoadScenarioText(text, "sweep.yaml", {"dataset.validation_experiments=1"}, test::BuildRegistry());
+  ASSERT_EQ(sc.sweep().size(), 2u);
+  EXPECT_EQ(sc.sweep()[0].key, "dataset");
+  const std::vector<SweepCase> cases = ExpandSweep(sc);
+  ASSERT_EQ(cases.size(), 4u);
+  EXPECT_EQ(cases[0].id, "c000-dataset_train_experiments_2_samples_per_experime-seed_1");  // a value: 40 characters
+  const Scenario first = LoadSweepCase(sc, cases[0].SetStrings(), test::BuildRegistry());
+  EXPECT_EQ(first.values().GetInt("dataset.train_experiments"), 2);
+  EXPECT_EQ(first.values().GetInt("dataset.samples_per_experiment"), 300);
+  EXPECT_EQ(first.values().GetInt("dataset.validation_experiments"), 1);  // the user's --set
+  const Scenario last = LoadSweepCase(sc, cases[3].SetStrings(), test::BuildRegistry());
+  EXPECT_EQ(last.values().GetInt("dataset.train_experiments"), 4);
+  EXPECT_EQ(last.values().GetInt("dataset.samples_per_experiment"),
+            LoadScenarioText("name: d\nstages: [dataset]\n", "d.yaml", {}, test::BuildRegistry())
+                .values()
+                .GetInt("dataset.samples_per_experiment"));  // not set by this value: the default
+  EXPECT_EQ(last.seed(), 2);
+  // A key the axis sets cannot also be --set; a bad key inside a value names its case.
+  EXPECT_TRUE(Contains(ErrorOf(text, {"dataset.train_experiments=5"}, false), "'dataset.train_experiments' is swept"));
+  const std::string bad = std::string(text) + "  plant: [{sample_tim_s: 5}]\n";
+  EXPECT_TRUE(Contains(ErrorOf(bad, {}, true), "unknown key 'plant.sample_tim_s'"));
+  EXPECT_TRUE(Contains(ErrorOf(text, {"plant={}"}, false), "an empty mapping sets nothing"));
+}
+
 TEST(SweepScenario, BadSweepsAreRefusedWithTheReason) {
   const std::string head = "name: s\nstages: [dataset]\n";
   struct Bad {

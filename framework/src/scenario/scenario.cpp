@@ -339,6 +339,32 @@ std::vector<SweepAxis> TakeSweepSection(YAML::Node& root, const std::string& pat
   return sweep;
 }
 
+/// The keys an axis sets: its key, or for values that are mappings (linked values, set together)
+/// the keys below it that they name.
+void LeafKeys(const YAML::Node& v, const std::string& key, std::set<std::string>* out) {
+  if (!v.IsMap()) {
+    out->insert(key);
+    return;
+  }
+  for (auto it = v.begin(); it != v.end(); ++it) {
+    if (it->first.IsScalar()) LeafKeys(it->second, key + "." + it->first.Scalar(), out);
+  }
+}
+std::set<std::string> SweptKeys(const SweepAxis& axis) {
+  std::set<std::string> keys;
+  for (const std::string& value : axis.values) {
+    YAML::Node v;
+    try {
+      v = YAML::Load(value);
+    } catch (const YAML::Exception&) {
+      keys.insert(axis.key);  // the case's own validation reports it
+      continue;
+    }
+    LeafKeys(v, axis.key, &keys);
+  }
+  return keys;
+}
+
 /// --set sweep.<key>=[values] replaces (or adds) an axis of `sweep`; returns the other overrides,
 /// which may not set a swept key (the sweep would silently win).
 std::vector<std::string> ApplySweepOverrides(const std::vector<std::string>& overrides, std::vector<SweepAxis>* sweep) {
@@ -374,43 +400,56 @@ std::vector<std::string> ApplySweepOverrides(const std::vector<std::string>& ove
   for (const auto& ov : plain_overrides) {
     const std::string key = ov.substr(0, ov.find('='));
     for (const auto& axis : *sweep) {
-      if (key == axis.key || key.rfind(axis.key + ".", 0) == 0 || axis.key.rfind(key + ".", 0) == 0) {
-        throw InputError("--set " + ov + ": '" + axis.key + "' is swept (" + axis.location +
-                         "); change its values with --set sweep." + axis.key + "=[...]");
+      for (const std::string& swept : SweptKeys(axis)) {
+        if (key == swept || key.rfind(swept + ".", 0) == 0 || swept.rfind(key + ".", 0) == 0) {
+          throw InputError("--set " + ov + ": '" + swept + "' is swept (" + axis.location +
+                           "); change its values with --set sweep." + axis.key + "=[...]");
+        }
       }
     }
   }
   return plain_overrides;
 }
 
-/// --set key.path=value overrides: each replaces whatever the file had at that key (and below it).
+/// One --set value at `key`: replaces whatever the file had at that key (and below it). A mapping
+/// sets each of its keys below `key` in turn (the others keep their values): the linked values of a
+/// sweep axis, `identification={model: gru, layers: [8]}`.
+void ApplyOverrideValue(const std::string& key, const YAML::Node& v, const std::string& where, RawMap* raw) {
+  if (v.IsMap()) {
+    if (v.size() == 0) throw InputError(where + ": an empty mapping sets nothing");
+    for (auto it = v.begin(); it != v.end(); ++it) {
+      if (!it->first.IsScalar() || it->first.Scalar().empty()) throw InputError(where + ": mapping keys must be key names");
+      ApplyOverrideValue(key + "." + it->first.Scalar(), it->second, where, raw);
+    }
+    return;
+  }
+  RawValue r;
+  r.location = where;
+  if (v.IsSequence()) {
+    r.is_list = true;
+    for (const auto& item : v) {
+      if (!item.IsScalar()) throw InputError(where + ": list items must be plain values");
+      r.items.push_back(item.Scalar());
+    }
+  } else {
+    r.text = v.IsScalar() ? v.Scalar() : std::string();
+  }
+  for (auto it = raw->begin(); it != raw->end();) {
+    if (it->first == key || it->first.rfind(key + ".", 0) == 0) it = raw->erase(it); else ++it;
+  }
+  (*raw)[key] = r;
+}
+
+/// --set key.path=value overrides, in order (ApplyOverrideValue).
 void ApplyOverrides(const std::vector<std::string>& plain_overrides, RawMap* raw) {
   for (const auto& ov : plain_overrides) {
     const auto eq = ov.find('=');
     if (eq == std::string::npos || eq == 0) {
       throw InputError("--set " + ov + ": expected key.path=value (e.g. --set plant.sample_time_s=10)");
     }
-    const std::string key = ov.substr(0, eq);
-    const std::string value = ov.substr(eq + 1);
     const std::string where = "--set " + ov;
-    const YAML::Node v = ParseYaml(value.empty() ? "''" : value, where);
-    RawValue r;
-    r.location = where;
-    if (v.IsSequence()) {
-      r.is_list = true;
-      for (const auto& item : v) {
-        if (!item.IsScalar()) throw InputError(where + ": list items must be plain values");
-        r.items.push_back(item.Scalar());
-      }
-    } else if (v.IsMap()) {
-      throw InputError(where + ": the value must be a plain value or a list, not a mapping");
-    } else {
-      r.text = v.IsScalar() ? v.Scalar() : std::string();
-    }
-    for (auto it = raw->begin(); it != raw->end();) {
-      if (it->first == key || it->first.rfind(key + ".", 0) == 0) it = raw->erase(it); else ++it;
-    }
-    (*raw)[key] = r;
+    const std::string value = ov.substr(eq + 1);
+    ApplyOverrideValue(ov.substr(0, eq), ParseYaml(value.empty() ? "''" : value, where), where, raw);
   }
 }
 
