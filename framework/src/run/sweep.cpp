@@ -77,8 +77,9 @@ json ReadJson(const std::string& path) {
 
 // ---- aggregation ------------------------------------------------------------------------------
 
-/// Numeric leaves of a summary object as dotted names (booleans, strings, nulls and arrays skipped:
-/// arrays hold per-segment or per-equilibrium details, not metrics of the run).
+/// Numeric leaves of a summary object as dotted names; a boolean counts as 0 or 1, so its mean is the
+/// fraction of the cases in which it holds (certificate.delta_iss: the fraction certified). Strings,
+/// nulls and arrays are skipped: arrays hold per-segment or per-equilibrium details, not metrics.
 void NumericLeaves(const json& j, const std::string& prefix, const std::set<std::string>& skip,
                    std::vector<std::pair<std::string, double>>* out) {
   for (auto it = j.begin(); it != j.end(); ++it) {
@@ -89,6 +90,8 @@ void NumericLeaves(const json& j, const std::string& prefix, const std::set<std:
       NumericLeaves(v, name, skip, out);
     } else if (v.is_number()) {
       out->emplace_back(name, v.get<double>());
+    } else if (v.is_boolean()) {
+      out->emplace_back(name, v.get<bool>() ? 1.0 : 0.0);
     }
   }
 }
