@@ -509,6 +509,18 @@ TEST(DatasetMatLoad, CorruptBytes) {
   EXPECT_EQ(LoadError(path), "(no InputError)");
 }
 
+// A compressed variable is inflated and walked like an uncompressed one before MATIO sees it: a
+// sub-element whose tag claims 1.6 GB inside a 130-byte variable is refused, never allocated (the
+// fuzz regression input tests/fuzz/regressions/dataset_mat/compressed-subelement-claims-1.6GB.mat).
+TEST(DatasetMatLoad, CompressedVariableWhoseElementClaimsTooMuch) {
+  const std::string path =
+      test::SourceDir() + "/tests/fuzz/regressions/dataset_mat/compressed-subelement-claims-1.6GB.mat";
+  const std::string e = LoadError(path);
+  EXPECT_CONTAINS(e, "not a MATLAB .mat file or corrupt");
+  EXPECT_CONTAINS(e, "variable 'U_train'");
+  EXPECT_CONTAINS(e, "claims 1600000000 bytes");
+}
+
 TEST(DatasetMatLoad, MissingVariable) {
   const std::string dir = test::TempDir("mat-missing-var");
   const std::string path = dir + "/m.mat";

@@ -292,6 +292,28 @@ std::string CheckMatrixBody(const unsigned char* p, std::uintmax_t n, bool swap,
   return {};
 }
 
+// Most bytes a compressed variable may inflate to: 32 million doubles (a data set's signal is a column
+// of them). Beyond it the file is refused before MATIO allocates (a zip bomb would exhaust memory).
+constexpr std::size_t kMaxInflatedBytes = std::size_t{256} << 20;
+
+// What the inflated bytes of a compressed element hold: one miMATRIX element whose tag's byte count
+// fits in them and whose sub-elements fit inside it (CheckMatrixBody); empty string when they do.
+std::string CheckInflatedMatrix(const std::vector<unsigned char>& v, bool swap) {
+  constexpr std::uint32_t kMiMatrix = 14;
+  if (v.size() < 8) return "the inflated variable is shorter than a data element tag";
+  auto u32 = [&](std::size_t at) -> std::uint32_t {
+    const unsigned char* q = v.data() + at;
+    return swap ? (std::uint32_t(q[0]) << 24 | std::uint32_t(q[1]) << 16 | std::uint32_t(q[2]) << 8 | q[3])
+                : (std::uint32_t(q[3]) << 24 | std::uint32_t(q[2]) << 16 | std::uint32_t(q[1]) << 8 | q[0]);
+  };
+  if (u32(0) != kMiMatrix) return "the inflated variable is not a matrix (data element type " + std::to_string(u32(0)) + ")";
+  const std::uint32_t nbytes = u32(4);
+  if (nbytes > v.size() - 8) {
+    return "the inflated variable claims " + std::to_string(nbytes) + " bytes but holds " + std::to_string(v.size() - 8);
+  }
+  return CheckMatrixBody(v.data() + 8, nbytes, swap, 0);
+}
+
 // Inflates one compressed element to its end; empty string when it is intact, else what is wrong.
 // `name` receives the variable's name when the start of the stream is readable.
 std::string CheckCompressedElement(const std::vector<unsigned char>& data, bool swap, std::string* name) {
@@ -299,27 +321,34 @@ std::string CheckCompressedElement(const std::vector<unsigned char>& data, bool 
   if (!z.ok()) return {};
   z_stream strm{};
   if (z.inflate_init(&strm, ZLIB_VERSION, static_cast<int>(sizeof(z_stream))) != Z_OK) return {};
-  std::vector<unsigned char> out(1 << 16);
+  std::vector<unsigned char> out(1 << 16), inflated;
   strm.next_in = const_cast<unsigned char*>(data.data());
   strm.avail_in = static_cast<uInt>(data.size());
   int rc = Z_OK;
-  bool first_chunk = true;
+  bool too_large = false;
   while (rc == Z_OK) {
     strm.next_out = out.data();
     strm.avail_out = static_cast<uInt>(out.size());
     rc = z.inflate(&strm, Z_NO_FLUSH);
-    if (first_chunk) {
-      first_chunk = false;
-      const std::vector<unsigned char> head(out.begin(),
-                                            out.begin() + std::min<size_t>(256, out.size() - strm.avail_out));
-      *name = MatrixNameOf(head, swap);
+    const std::size_t got = out.size() - strm.avail_out;
+    if (inflated.size() + got > kMaxInflatedBytes) {
+      too_large = true;
+      break;
     }
+    inflated.insert(inflated.end(), out.begin(), out.begin() + static_cast<std::ptrdiff_t>(got));
     if (rc == Z_BUF_ERROR && strm.avail_in == 0) break;  // input used up before the stream's end
   }
+  *name = MatrixNameOf(std::vector<unsigned char>(inflated.begin(), inflated.begin() + static_cast<std::ptrdiff_t>(
+                                                                          std::min<std::size_t>(256, inflated.size()))),
+                       swap);
   std::string error;
-  if (rc != Z_STREAM_END) {
+  if (too_large) {
+    error = "it inflates to more than " + std::to_string(kMaxInflatedBytes >> 20) + " MiB, the most a variable may hold";
+  } else if (rc != Z_STREAM_END) {
     error = rc == Z_DATA_ERROR ? std::string("damaged compressed data: ") + (strm.msg ? strm.msg : "inflate error")
                                : std::string("compressed data ends before the end of its stream");
+  } else {
+    error = CheckInflatedMatrix(inflated, swap);
   }
   z.inflate_end(&strm);
   return error;
