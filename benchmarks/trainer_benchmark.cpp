@@ -16,7 +16,7 @@ void BM_TrainerIteration(benchmark::State& state, const std::string& name) {
   issmpc::TrainingOptions opt;
   opt.max_iterations = 1;
   opt.jobs = 0;
-  const issmpc::TrainingProblem problem(issmpc::bench::PaperDataset(), opt);
+  const issmpc::TrainingProblem problem(issmpc::bench::PaperDataset(), opt, reg);
   auto trainer = reg.CreateWithDefaults<issmpc::Trainer>(name);
   int iterations = 0;
   bool usable = true;

@@ -54,6 +54,7 @@ std::function<std::unique_ptr<PluginObject>()> BuildMaker(const std::string& nam
 
 CheckTarget InTreeTarget(const Case& c) {
   CheckTarget t;
+  t.registry = &test::BuildRegistry();
   t.descriptor = &test::BuildRegistry().Descriptor(c.category, c.plugin);
   const Options o = InTreeOptions(c.category, c.plugin);
   switch (c.category) {
@@ -107,6 +108,7 @@ TEST(ConformanceSuite, EveryCategoryHasNamedDescribedChecks) {
 template <class Base, class Impl, class Fault>
 CheckTarget WrongTarget(Fault fault) {
   CheckTarget t;
+  t.registry = &test::BuildRegistry();
   t.make = [fault] { return std::unique_ptr<PluginObject>(static_cast<Base*>(new Impl(fault))); };
   return t;
 }
@@ -294,15 +296,20 @@ class WrongTrainer final : public Trainer {
   explicit WrongTrainer(TrainerFault fault) : fault_(fault) {}
 
  private:
-  TrainingStatus DoTrain(const TrainingProblem& problem, const LstmModel& initial, int restart,
+  TrainingStatus DoTrain(const TrainingProblem& problem, const RecurrentModel& initial, int restart,
                          TrainingMonitor* monitor, std::string* message) override {
-    LstmModel m = initial;
+    const std::unique_ptr<RecurrentModel> model = initial.Clone();
+    RecurrentModel& m = *model;
+    Eigen::VectorXd g, theta(m.num_params());
     // kSeedNotEnough: the initial weights also depend on how many trainings ran in this process.
     static int trainings = 0;
-    if (fault_ == TrainerFault::kSeedNotEnough) m.b[0] += 1e-6 * ++trainings;
+    if (fault_ == TrainerFault::kSeedNotEnough) {
+      m.GetParams(theta);
+      theta[0] += 1e-6 * ++trainings;
+      m.SetParams(theta);
+    }
     const int max_it = problem.options().max_iterations * (fault_ == TrainerFault::kIgnoresIterationLimit ? 3 : 1);
     const auto start = std::chrono::steady_clock::now();
-    Eigen::VectorXd g, theta;
     for (int it = 1; it <= max_it; ++it) {
       TrainingProblem::LossParts parts;
       const double loss = problem.Loss(m, &g, &parts);
@@ -314,8 +321,9 @@ class WrongTrainer final : public Trainer {
         return std::isfinite(loss) ? TrainingStatus::kTimeLimit : TrainingStatus::kNonFiniteLoss;
       }
       if (!std::isfinite(loss)) continue;
-      theta = m.params() - 1e-2 * g;
-      m.SetParams(theta.data());
+      m.GetParams(theta);
+      theta -= 1e-2 * g;
+      m.SetParams(theta);
     }
     *message = std::to_string(max_it) + " iterations of gradient descent";
     return TrainingStatus::kIterationLimit;

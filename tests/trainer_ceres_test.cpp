@@ -98,10 +98,10 @@ class TrainerCeresFit : public ::testing::TestWithParam<KeyValues> {};
 
 TEST_P(TrainerCeresFit, ReducesTheLossAndKeepsTheNetworkDeltaIss) {
   const TrainingOptions topt = BaseOptions();
-  const TrainingProblem problem(SyntheticDataset(), topt);
-  const LstmModel initial = problem.InitialModel(topt.seed);  // what restart 0 starts from
-  const double loss0 = problem.Loss(initial, nullptr);
-  const double val0 = problem.ValidationMse(initial);
+  const TrainingProblem problem(SyntheticDataset(), topt, test::BuildRegistry());
+  const std::unique_ptr<RecurrentModel> initial = problem.InitialModel(topt.seed);  // what restart 0 starts from
+  const double loss0 = problem.Loss(*initial, nullptr);
+  const double val0 = problem.ValidationMse(*initial);
 
   const TrainingResult r = RunTrainer(topt, GetParam());
   ExpectConsistent(r);
@@ -122,9 +122,9 @@ TEST_P(TrainerCeresFit, ReducesTheLossAndKeepsTheNetworkDeltaIss) {
     best = std::min(best, it.loss);
   }
   EXPECT_LT(r.best_validation_mse, 0.05 * val0) << "initial validation MSE " << val0;
-  EXPECT_GT(problem.ValidationFit(r.model), 80.0);
+  EXPECT_GT(problem.ValidationFit(*r.model), 80.0);
   // The penalty keeps the kept network δISS-certified (docs/paper-notes.md#loss-sign).
-  const LstmCertificate c = Certify(r.model, 1.0);
+  const LstmCertificate c = Certify(test::LstmOf(*r.model), 1.0);
   EXPECT_TRUE(c.delta_iss) << "r1 = " << c.r1 << ", r2 = " << c.r2;
 }
 
@@ -138,12 +138,12 @@ TEST_P(TrainerCeresMethod, SameSeedGivesIdenticalWeightsForAnyThreadCount) {
   TrainingOptions two_jobs = topt;
   two_jobs.jobs = 2;
   const TrainingResult c = RunTrainer(two_jobs, GetParam());
-  EXPECT_EQ(c.model.params(), a.model.params());
+  EXPECT_EQ(test::Params(*c.model), test::Params(*a.model));
   ASSERT_EQ(c.log.size(), a.log.size());
   for (std::size_t i = 0; i < a.log.size(); ++i) EXPECT_EQ(c.log[i].loss, a.log[i].loss) << i;
   TrainingOptions other = topt;
   other.seed = 4;
-  EXPECT_NE(RunTrainer(other, GetParam()).model.params(), a.model.params());
+  EXPECT_NE(test::Params(*RunTrainer(other, GetParam()).model), test::Params(*a.model));
 }
 
 TEST_P(TrainerCeresMethod, MaxIterationsGivesIterationLimit) {
@@ -221,13 +221,13 @@ TEST(TrainerCeres, DirectPenaltyStallsWhereTheLiftedOneDoesNot) {
   // Why delta_iss = lifted is the default: the same LM from the same start, with the δISS penalty as
   // two residuals on r1, r2 (non-smooth maxima inside) and in epigraph form.
   const TrainingOptions topt = BaseOptions();
-  const TrainingProblem problem(SyntheticDataset(), topt);
-  const double loss0 = problem.Loss(problem.InitialModel(topt.seed), nullptr);
+  const TrainingProblem problem(SyntheticDataset(), topt, test::BuildRegistry());
+  const double loss0 = problem.Loss(*problem.InitialModel(topt.seed), nullptr);
   const TrainingResult direct = RunTrainer(topt, kDirectLm);
   const TrainingResult lifted = RunTrainer(topt, kPureLm);
   ASSERT_TRUE(direct.usable() && lifted.usable()) << direct.message << lifted.message;
   EXPECT_LT(direct.log.back().loss, loss0);
-  EXPECT_TRUE(Certify(direct.model, 1.0).delta_iss);
+  EXPECT_TRUE(Certify(test::LstmOf(*direct.model), 1.0).delta_iss);
   EXPECT_LT(lifted.log.back().loss, 0.1 * direct.log.back().loss);
 }
 
@@ -407,8 +407,10 @@ TEST(SmoothDeltaIss, GradientMatchesFiniteDifferences) {
 
 TEST(SmoothDeltaIss, SmoothedLossBoundsTheLossAndHasItsGradient) {
   TrainingOptions topt = BaseOptions();
-  const TrainingProblem problem(SyntheticDataset(), topt);
-  const LstmModel m = problem.InitialModel(topt.seed);
+  const TrainingProblem problem(SyntheticDataset(), topt, test::BuildRegistry());
+  const std::unique_ptr<RecurrentModel> initial = problem.InitialModel(topt.seed);
+  const RecurrentModel& m = *initial;
+  const LstmModel lstm = test::LstmOf(m);
   TrainingProblem::LossParts exact, parts;
   const double loss = problem.Loss(m, nullptr, &exact);
   EXPECT_EQ(problem.SmoothedLoss(m, 0.0, nullptr, &parts), loss);
@@ -422,17 +424,17 @@ TEST(SmoothDeltaIss, SmoothedLossBoundsTheLossAndHasItsGradient) {
     EXPECT_EQ(parts.penalty, exact.penalty);
     EXPECT_EQ(parts.r1, exact.r1);
     EXPECT_EQ(parts.r2, exact.r2);
-    const Eigen::VectorXd theta = m.params();
-    LstmModel mm = m;
-    for (int k : {0, m.offset_U() + 1, m.offset_b() + 2, m.offset_C()}) {
+    const Eigen::VectorXd theta = test::Params(m);
+    const std::unique_ptr<RecurrentModel> mm = m.Clone();
+    for (int k : {0, lstm.offset_U() + 1, lstm.offset_b() + 2, lstm.offset_C()}) {
       const double h = 1e-6;
       Eigen::VectorXd t = theta;
       t[k] += h;
-      mm.SetParams(t.data());
-      const double p = problem.SmoothedLoss(mm, delta, nullptr);
+      mm->SetParams(t);
+      const double p = problem.SmoothedLoss(*mm, delta, nullptr);
       t[k] -= 2 * h;
-      mm.SetParams(t.data());
-      const double q = problem.SmoothedLoss(mm, delta, nullptr);
+      mm->SetParams(t);
+      const double q = problem.SmoothedLoss(*mm, delta, nullptr);
       EXPECT_NEAR(g[k], (p - q) / (2 * h), 1e-6 * (1 + std::abs(g[k]))) << "parameter " << k;
     }
   }

@@ -66,11 +66,11 @@ TEST(TrainerRmsprop, IsRegisteredWithDocumentedOptions) {
 TEST(TrainerRmsprop, ReducesTheLossSubstantially) {
   TrainingOptions topt = BaseOptions();
   topt.max_iterations = 150;
-  const TrainingProblem problem(SyntheticDataset(), topt);
-  const LstmModel initial = problem.InitialModel(topt.seed);  // what restart 0 starts from
+  const TrainingProblem problem(SyntheticDataset(), topt, test::BuildRegistry());
+  const std::unique_ptr<RecurrentModel> initial = problem.InitialModel(topt.seed);  // what restart 0 starts from
   TrainingProblem::LossParts p0;
-  const double loss0 = problem.Loss(initial, nullptr, &p0);
-  const double val0 = problem.ValidationMse(initial);
+  const double loss0 = problem.Loss(*initial, nullptr, &p0);
+  const double val0 = problem.ValidationMse(*initial);
 
   const TrainingResult r = RunTrainer(topt, {{"learning_rate", "0.01"}, {"early_stopping_epochs", "0"}});
   ExpectConsistent(r);
@@ -79,9 +79,9 @@ TEST(TrainerRmsprop, ReducesTheLossSubstantially) {
   ASSERT_EQ(r.log.size(), 150u);
   EXPECT_LT(r.log.back().loss, 0.1 * loss0) << "initial loss " << loss0;
   EXPECT_LT(r.best_validation_mse, 0.1 * val0) << "initial validation MSE " << val0;
-  EXPECT_GT(problem.ValidationFit(r.model), 70.0);
+  EXPECT_GT(problem.ValidationFit(*r.model), 70.0);
   // The penalty keeps the kept network δISS-certified (docs/paper-notes.md#loss-sign).
-  const LstmCertificate c = Certify(r.model, 1.0);
+  const LstmCertificate c = Certify(test::LstmOf(*r.model), 1.0);
   EXPECT_TRUE(c.delta_iss) << "r1 = " << c.r1 << ", r2 = " << c.r2;
 }
 
@@ -97,10 +97,10 @@ TEST(TrainerRmsprop, SameSeedGivesIdenticalWeightsOtherSeedDoesNot) {
   // Independent of the evaluation's thread count.
   TrainingOptions two_jobs = topt;
   two_jobs.jobs = 2;
-  EXPECT_EQ(RunTrainer(two_jobs, kv).model.params(), a.model.params());
+  EXPECT_EQ(test::Params(*RunTrainer(two_jobs, kv).model), test::Params(*a.model));
   TrainingOptions other = topt;
   other.seed = 4;
-  EXPECT_NE(RunTrainer(other, kv).model.params(), a.model.params());
+  EXPECT_NE(test::Params(*RunTrainer(other, kv).model), test::Params(*a.model));
 }
 
 TEST(TrainerRmsprop, MomentumAndClippingRunAndChangeTheIterates) {
@@ -180,7 +180,7 @@ TEST(TrainerRmsprop, DivergenceNeverGivesANonFiniteUsableModel) {
     // result must then simply be finite and usable.
     if (r.status != TrainingStatus::kNonFiniteLoss && r.status != TrainingStatus::kFailed) {
       EXPECT_TRUE(r.usable()) << r.message;
-      EXPECT_TRUE(r.model.AllFinite());
+      EXPECT_TRUE(r.model->AllFinite());
       continue;
     }
     EXPECT_NE(r.message.find("non-finite"), std::string::npos) << r.message;
@@ -190,7 +190,7 @@ TEST(TrainerRmsprop, DivergenceNeverGivesANonFiniteUsableModel) {
     if (r.status == TrainingStatus::kNonFiniteLoss) {
       ++kept_after_divergence;
       ASSERT_TRUE(r.usable());
-      EXPECT_TRUE(r.model.AllFinite());
+      EXPECT_TRUE(r.model->AllFinite());
       EXPECT_GT(r.log.size(), 1u);
       EXPECT_NE(r.message.find("best finite model seen so far is kept"), std::string::npos) << r.message;
     } else {
@@ -257,7 +257,7 @@ TEST(TrainerRmsprop, DISABLED_PaperDataSetBudget) {
       kv[item.substr(0, eq)] = item.substr(eq + 1);
     }
   }
-  const TrainingProblem problem(ds, topt);
+  const TrainingProblem problem(ds, topt, test::BuildRegistry());
   std::unique_ptr<Trainer> trainer = test::BuildRegistry().Create<Trainer>("rmsprop", ParseKeys(kv));
   const TrainingResult r = trainer->Train(problem);
   ASSERT_TRUE(r.usable()) << r.message;
@@ -273,15 +273,16 @@ TEST(TrainerRmsprop, DISABLED_PaperDataSetBudget) {
     }
   }
   double test_fit = 0;
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(r.model.nx());
+  const LstmModel trained = test::LstmOf(*r.model);
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(trained.nx());
   for (const Experiment& ex : ds.test) {
     const Eigen::MatrixXd u = ds.normalization.NormalizeU(ex.u);
     const Eigen::MatrixXd y = ds.normalization.NormalizeY(ex.y);
-    const Eigen::MatrixXd yhat = r.model.Simulate(u, zero, zero);
+    const Eigen::MatrixXd yhat = trained.Simulate(u, zero, zero);
     const int w = topt.washout_steps, T = static_cast<int>(y.rows());
     test_fit += FitPercent(y.bottomRows(T - w), yhat.bottomRows(T - w)) / ds.test.size();
   }
-  const LstmCertificate c = Certify(r.model, topt.u_max);
+  const LstmCertificate c = Certify(trained, topt.u_max);
   int best_epoch = 0;
   for (const TrainingIteration& it : r.log)
     if (std::abs(it.validation_mse - r.best_validation_mse) < 1e-15) best_epoch = it.iteration;
@@ -289,7 +290,7 @@ TEST(TrainerRmsprop, DISABLED_PaperDataSetBudget) {
       "status %s (%s)\nepochs %d  wall %.1f s  best epoch %d\nval MSE %.4e  val FIT %.2f %%  test FIT %.2f %%"
       "  r1 %.4f  r2 %.4f  deltaISS %d\n",
       ToString(r.status), r.message.c_str(), r.iterations, r.wall_time_s, best_epoch, r.best_validation_mse,
-      problem.ValidationFit(r.model), test_fit, c.r1, c.r2, c.delta_iss ? 1 : 0);
+      problem.ValidationFit(*r.model), test_fit, c.r1, c.r2, c.delta_iss ? 1 : 0);
 }
 
 }  // namespace

@@ -27,6 +27,7 @@
 #include "issmpc/rng.h"
 #include "issmpc/runner.h"
 #include "issmpc/scenario.h"
+#include "issmpc/model_file.h"
 #include "issmpc/trainer.h"
 #include "support/teacher_lstm.h"
 #include "support/trainer_fixture.h"
@@ -86,10 +87,10 @@ void ExpectKeptBestFinite(const TrainingProblem& problem, const TrainingResult& 
   EXPECT_NE(r.message.find("non-finite"), std::string::npos) << r.message;
   EXPECT_NE(r.message.find(where), std::string::npos) << "message should name " << where << ": " << r.message;
   ASSERT_TRUE(r.usable()) << r.message;
-  EXPECT_TRUE(r.model.AllFinite());
+  EXPECT_TRUE(r.model->AllFinite());
   const int best = BestFinite(r);
   ASSERT_GE(best, 0);
-  EXPECT_EQ(problem.ValidationMse(r.model), r.log[static_cast<std::size_t>(best)].validation_mse);
+  EXPECT_EQ(problem.ValidationMse(*r.model), r.log[static_cast<std::size_t>(best)].validation_mse);
   EXPECT_EQ(r.best_validation_mse, r.log[static_cast<std::size_t>(best)].validation_mse);
   std::printf("  %s: %zu iterations logged, kept iteration %d (validation MSE %.6g); message: %s\n", ToString(r.status),
               r.log.size(), r.log[static_cast<std::size_t>(best)].iteration, r.best_validation_mse, r.message.c_str());
@@ -100,7 +101,7 @@ TEST(Divergence, RmspropMomentumStepDivergesAndTheBestFiniteEpochIsKept) {
   // lr = 1 with momentum 0.99: the scaled step builds up over the epochs until the loss overflows
   // (measured: epoch 16; lr = 1 without momentum, or with 0.9, stays finite for 100 epochs; lr ≥ 100
   // overflows in the first epoch, see below): a divergence after finite epochs.
-  const TrainingProblem problem(SyntheticDataset(), Options(200));
+  const TrainingProblem problem(SyntheticDataset(), Options(200), test::BuildRegistry());
   const TrainingResult r =
       MakeTrainer("rmsprop", {{"learning_rate", "1"}, {"momentum", "0.99"}, {"early_stopping_epochs", "0"}})
           ->Train(problem);
@@ -114,7 +115,7 @@ TEST(Divergence, RmspropThatNeverHadAFiniteEpochFailsWithoutAModel) {
   if (!test::BuildRegistry().Has(PluginCategory::kTrainer, "rmsprop")) GTEST_SKIP() << "needs trainer rmsprop";
   // lr = 1e300: the first epoch overflows; nothing finite was reported, so nothing can be kept (the
   // untrained initial network is not a trained model).
-  const TrainingProblem problem(SyntheticDataset(), Options(50));
+  const TrainingProblem problem(SyntheticDataset(), Options(50), test::BuildRegistry());
   const TrainingResult r =
       MakeTrainer("rmsprop", {{"learning_rate", "1e300"}, {"early_stopping_epochs", "0"}})->Train(problem);
   EXPECT_EQ(r.status, TrainingStatus::kFailed) << r.message;
@@ -136,13 +137,13 @@ class InjectedDivergence : public ::testing::TestWithParam<Injected> {};
 TEST_P(InjectedDivergence, StopsWithTheStatusAndKeepsTheBestFiniteIterate) {
   const Injected& c = GetParam();
   if (!test::BuildRegistry().Has(PluginCategory::kTrainer, c.trainer)) GTEST_SKIP() << "needs trainer " << c.trainer;
-  TrainingProblem problem(SyntheticDataset(), Options(400));
+  TrainingProblem problem(SyntheticDataset(), Options(400), test::BuildRegistry());
   // A reference run without the fault: the injected run must follow it until the fault.
   const TrainingResult clean = MakeTrainer(c.trainer, c.options)->Train(problem);
   ASSERT_TRUE(clean.usable()) << clean.message;
   ASSERT_GT(internal::testing::LossEvaluations(problem), c.fail_from) << "the fault would come after the training ended";
 
-  TrainingProblem faulty(SyntheticDataset(), Options(400));
+  TrainingProblem faulty(SyntheticDataset(), Options(400), test::BuildRegistry());
   internal::testing::InjectNonFiniteLossFrom(&faulty, c.fail_from);
   const TrainingResult r = MakeTrainer(c.trainer, c.options)->Train(faulty);
   ASSERT_GT(r.log.size(), 1u) << "the fault came before a second finite iterate: " << r.message;
@@ -212,8 +213,8 @@ TEST(Divergence, RunWritesOnlyTheBestFiniteModel) {
   const Dataset ds = LoadDataset(out.run_dir + "/dataset.mat");
   TrainingOptions topt = Options(200);
   topt.nx = 3;
-  const TrainingProblem problem(ds, topt);
-  const double val = problem.ValidationMse(mf.model);
+  const TrainingProblem problem(ds, topt, test::BuildRegistry());
+  const double val = problem.ValidationMse(*LoadAnyModelFile(out.run_dir + "/model.json", test::BuildRegistry()).model);
   EXPECT_EQ(val, t["best_validation_mse"].get<double>());
   // training_log.csv: the best finite epoch (certified first, then the lowest validation MSE; 10
   // significant digits) has that validation MSE.

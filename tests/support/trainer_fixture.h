@@ -12,7 +12,10 @@
 #include <vector>
 
 #include "issmpc/dataset.h"
+#include "issmpc/certificate.h"
 #include "issmpc/error.h"
+#include "issmpc/lstm.h"
+#include "issmpc/model.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
 #include "issmpc/trainer.h"
@@ -45,15 +48,32 @@ inline std::unique_ptr<Trainer> MakeTrainer(const std::string& name, const KeyVa
 
 inline TrainingResult RunTrainer(const std::string& name, const Dataset& ds, const TrainingOptions& topt,
                                  const KeyValues& kv) {
-  const TrainingProblem problem(ds, topt);
+  const TrainingProblem problem(ds, topt, BuildRegistry());
   return MakeTrainer(name, kv)->Train(problem);
+}
+
+/// θ of a model of any class.
+inline Eigen::VectorXd Params(const RecurrentModel& m) {
+  Eigen::VectorXd theta(m.num_params());
+  m.GetParams(theta);
+  return theta;
+}
+
+/// The LSTM a model of class lstm holds (its θ is LstmModel's layout, plugins/model/lstm).
+inline LstmModel LstmOf(const RecurrentModel& m) {
+  EXPECT_EQ(m.shape().layers.size(), 1u);
+  LstmModel lstm(m.shape().layers.at(0), m.nu(), m.ny());
+  EXPECT_EQ(lstm.num_params(), m.num_params());
+  const Eigen::VectorXd theta = Params(m);
+  lstm.SetParams(theta.data());
+  return lstm;
 }
 
 /// What every result promises: one log entry per iteration; a usable model is finite.
 inline void ExpectConsistent(const TrainingResult& r) {
   EXPECT_EQ(r.iterations, static_cast<int>(r.log.size()));
   if (r.usable()) {
-    EXPECT_TRUE(r.model.AllFinite());
+    EXPECT_TRUE(r.model->AllFinite());
     EXPECT_TRUE(std::isfinite(r.best_validation_mse));
   }
 }
@@ -71,7 +91,7 @@ inline void ExpectStoppedByWallClock(const TrainingResult& r, double budget_s, d
 
 /// Bit-identical runs: the same weights and the same loss at every iteration.
 inline void ExpectIdenticalRuns(const TrainingResult& a, const TrainingResult& b) {
-  EXPECT_EQ(a.model.params(), b.model.params());
+  EXPECT_EQ(Params(*a.model), Params(*b.model));
   ASSERT_EQ(a.log.size(), b.log.size());
   for (std::size_t i = 0; i < a.log.size(); ++i) EXPECT_EQ(a.log[i].loss, b.log[i].loss) << i;
 }

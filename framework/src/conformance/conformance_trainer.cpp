@@ -5,9 +5,12 @@
 // admissible input range; 3 training, 1 validation and 1 test experiment of 80 samples, noise-free,
 // in physical units with the fixture's normalisation. The student is small (n_x = 2, washout 10),
 // trained on one thread (the thread count must not change the numbers, but one thread keeps the
-// checks cheap) with a budget of a few iterations: each check takes well under a second.
+// checks cheap) with a budget of a few iterations: each check takes well under a second. The student
+// is the paper's class (lstm); every_model_class trains a student of each model class of the registry
+// (the trainer must work through the model seam, issmpc/model.h, not on one class).
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -15,6 +18,7 @@
 #include "checks.h"
 #include "fixture.h"
 #include "issmpc/dataset.h"
+#include "issmpc/error.h"
 #include "issmpc/text.h"
 #include "issmpc/trainer.h"
 #include "training_testing.h"  // framework-internal (framework/src/model): the non-finite loss hook
@@ -74,6 +78,14 @@ TrainingOptions ShortOptions() {
   return o;
 }
 
+/// The registry of the model classes (CheckTarget::registry).
+const PluginRegistry& Registry(const CheckTarget& t) {
+  if (t.registry == nullptr) {
+    throw std::logic_error("the trainer checks need CheckTarget::registry (the model classes to train)");
+  }
+  return *t.registry;
+}
+
 /// Train's message is "<status> (<the trainer's message>)" (training.cpp): the status alone means
 /// the trainer said nothing.
 bool TrainerSaidSomething(const TrainingResult& r) { return !r.message.empty() && r.message != ToString(r.status); }
@@ -87,15 +99,16 @@ std::string Summary(const TrainingResult& r) {
 
 void CheckShortBudget(const CheckTarget& t, CheckContext* ctx) {
   const TrainingOptions o = ShortOptions();
-  const TrainingProblem problem(TeacherData(), o);
+  const TrainingProblem problem(TeacherData(), o, Registry(t));
   const TrainingResult r = t.Make<Trainer>()->Train(problem);
   if (!ctx->Expect(r.status != TrainingStatus::kFailed && r.usable(), "no usable model: " + Summary(r))) return;
   ctx->Expect(TrainerSaidSomething(r), "the trainer's message is empty (Train says only '" + r.message + "')");
-  ctx->Expect(r.model.nx() == kNx && r.model.nu() == problem.nu() && r.model.ny() == problem.ny(),
-              "the model has n_x = " + std::to_string(r.model.nx()) + ", n_u = " + std::to_string(r.model.nu()) +
-                  ", n_y = " + std::to_string(r.model.ny()) + "; asked for " + std::to_string(kNx) + ", " +
-                  std::to_string(problem.nu()) + ", " + std::to_string(problem.ny()));
-  ctx->Expect(r.model.AllFinite() && std::isfinite(r.best_validation_mse), "the model or its validation MSE is not finite");
+  const ModelShape& got = r.model->shape();
+  ctx->Expect(got == problem.shape() && got.layers == std::vector<int>{kNx},
+              "the model has layers of " + std::to_string(got.layers.size()) + " and n_u = " + std::to_string(got.nu) +
+                  ", n_y = " + std::to_string(got.ny) + "; asked for one layer of n_x = " + std::to_string(kNx) +
+                  ", " + std::to_string(problem.nu()) + ", " + std::to_string(problem.ny()));
+  ctx->Expect(r.model->AllFinite() && std::isfinite(r.best_validation_mse), "the model or its validation MSE is not finite");
   ctx->Expect(r.iterations == static_cast<int>(r.log.size()),
               std::to_string(r.iterations) + " iterations but " + std::to_string(r.log.size()) + " log entries");
   // Iteration 0 (the initial network) may be reported too: at most max_iterations + 1 per restart.
@@ -109,7 +122,10 @@ void CheckShortBudget(const CheckTarget& t, CheckContext* ctx) {
 
 /// "" if the runs are bit-identical (weights and every logged loss), else what differs.
 std::string Difference(const TrainingResult& a, const TrainingResult& b) {
-  if (!BitEqual(a.model.params(), b.model.params())) return "the weights differ";
+  Eigen::VectorXd wa(a.model->num_params()), wb(b.model->num_params());
+  a.model->GetParams(wa);
+  if (wb.size() == wa.size()) b.model->GetParams(wb);
+  if (wa.size() != wb.size() || !BitEqual(wa, wb)) return "the weights differ";
   if (a.log.size() != b.log.size()) return std::to_string(a.log.size()) + " vs " + std::to_string(b.log.size()) + " iterations";
   for (std::size_t i = 0; i < a.log.size(); ++i) {
     const double x = a.log[i].loss, y = b.log[i].loss;
@@ -119,7 +135,7 @@ std::string Difference(const TrainingResult& a, const TrainingResult& b) {
 }
 
 void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
-  const TrainingProblem problem(TeacherData(), ShortOptions());
+  const TrainingProblem problem(TeacherData(), ShortOptions(), Registry(t));
   const auto a = t.Make<Trainer>();
   const TrainingResult first = a->Train(problem);
   const TrainingResult fresh = t.Make<Trainer>()->Train(problem);
@@ -137,7 +153,7 @@ void CheckBudget(const CheckTarget& t, CheckContext* ctx) {
   TrainingOptions o = ShortOptions();
   o.max_iterations = kManyIterations;
   o.max_wall_time_s = kBudgetS;
-  const TrainingProblem problem(TeacherData(), o);
+  const TrainingProblem problem(TeacherData(), o, Registry(t));
   const TrainingResult r = t.Make<Trainer>()->Train(problem);
   double longest = 0, previous = 0;
   for (const TrainingIteration& it : r.log) {
@@ -161,7 +177,7 @@ void CheckBudget(const CheckTarget& t, CheckContext* ctx) {
 void CheckNonFiniteLoss(const CheckTarget& t, CheckContext* ctx) {
   TrainingOptions o = ShortOptions();
   o.max_iterations = 20;
-  const TrainingProblem clean(TeacherData(), o);
+  const TrainingProblem clean(TeacherData(), o, Registry(t));
   const TrainingResult reference = t.Make<Trainer>()->Train(clean);
   const long long evaluations = internal::testing::LossEvaluations(clean);
   if (evaluations < 4) {
@@ -170,14 +186,14 @@ void CheckNonFiniteLoss(const CheckTarget& t, CheckContext* ctx) {
     return;
   }
   // From half-way on every training loss, gradient and residual is NaN, as if the iterates diverged.
-  TrainingProblem faulty(TeacherData(), o);
+  TrainingProblem faulty(TeacherData(), o, Registry(t));
   internal::testing::InjectNonFiniteLossFrom(&faulty, evaluations / 2);
   const TrainingResult r = t.Make<Trainer>()->Train(faulty);
   ctx->Expect(r.status == TrainingStatus::kNonFiniteLoss || r.status == TrainingStatus::kFailed,
               "the loss turned NaN from evaluation " + std::to_string(evaluations / 2) +
                   " on, but the status is not non_finite_loss: " + Summary(r));
   ctx->Expect(TrainerSaidSomething(r), "the trainer's message is empty (Train says only '" + r.message + "')");
-  ctx->Expect(!r.usable() || r.model.AllFinite(), "a usable result with a non-finite model");
+  ctx->Expect(!r.usable() || r.model->AllFinite(), "a usable result with a non-finite model");
   int non_finite = 0;
   for (const TrainingIteration& it : r.log) non_finite += std::isfinite(it.loss) ? 0 : 1;
   ctx->Expect(non_finite == 0 || (non_finite == 1 && !std::isfinite(r.log.back().loss)),
@@ -185,6 +201,34 @@ void CheckNonFiniteLoss(const CheckTarget& t, CheckContext* ctx) {
                   std::to_string(non_finite) + " non-finite iterations logged)");
   ctx->Note("fault from evaluation " + std::to_string(evaluations / 2) + " of " + std::to_string(evaluations) + ": " +
             Summary(r) + " (reference: " + std::to_string(reference.iterations) + " iterations)");
+}
+
+// ---- every_model_class ------------------------------------------------------------------------------
+
+void CheckEveryModelClass(const CheckTarget& t, CheckContext* ctx) {
+  std::string trained;
+  for (const std::string& model_class : Registry(t).Names(PluginCategory::kModel)) {
+    TrainingOptions o = ShortOptions();
+    o.model_class = model_class;
+    std::unique_ptr<TrainingProblem> problem;
+    try {
+      problem = std::make_unique<TrainingProblem>(TeacherData(), o, Registry(t));
+      problem->InitialModel(o.seed);
+    } catch (const InputError& e) {
+      ctx->Note("class '" + model_class + "' not trained (it takes no one-layer shape of n_x = " + std::to_string(kNx) +
+                "): " + e.what());
+      continue;
+    }
+    const TrainingResult r = t.Make<Trainer>()->Train(*problem);
+    const std::string where = "model class '" + model_class + "': ";
+    if (!ctx->Expect(r.usable(), where + "no usable model: " + Summary(r))) continue;
+    ctx->Expect(r.model->shape() == problem->shape(), where + "the model has another shape than the problem's");
+    ctx->Expect(r.iterations == static_cast<int>(r.log.size()) && !r.log.empty() &&
+                    r.log.back().residuals.size() == static_cast<std::size_t>(r.model->Certify().residuals.size()),
+                where + "the log does not carry the class's stability residuals");
+    trained += (trained.empty() ? "" : ", ") + model_class;
+  }
+  ctx->Note("trained: " + (trained.empty() ? std::string("no class") : trained));
 }
 
 }  // namespace
@@ -206,6 +250,10 @@ std::vector<ConformanceCheck> TrainerChecks() {
        "a training loss that turns NaN half-way ends with non_finite_loss (or failed), a message, no non-finite "
        "model, and nothing reported after the first non-finite loss",
        CheckNonFiniteLoss},
+      {"every_model_class",
+       "5 iterations give a usable model of the problem's shape for every model class of the registry that takes a "
+       "one-layer shape (the lstm and gru of this build), with the class's stability residuals in the log",
+       CheckEveryModelClass},
   };
 }
 

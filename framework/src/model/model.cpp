@@ -227,4 +227,33 @@ void RecurrentModel::DoSampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eig
   }
 }
 
+// ---- Training init ------------------------------------------------------------------------------
+
+void RecurrentModel::InitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max,
+                                           double clearance) {
+  if (!(u_max > 0) || !std::isfinite(u_max)) {
+    throw std::invalid_argument("RecurrentModel::InitializeForTraining: u_max must be finite and > 0");
+  }
+  if (!(clearance >= 0) || !std::isfinite(clearance)) {
+    throw std::invalid_argument("RecurrentModel::InitializeForTraining: the clearance must be finite and >= 0");
+  }
+  const std::string problem = shape.Validate();
+  if (!problem.empty()) throw InputError("model shape: " + problem);
+  DoInitializeForTraining(shape, seed, u_max, clearance);
+}
+
+void RecurrentModel::DoInitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max,
+                                             double clearance) {
+  // The generic rule: shrinking every weight moves each gate's argument bound towards 0, where the
+  // certificates of docs/models.md hold (their residuals tend to −1).
+  Initialize(shape, seed);
+  Eigen::VectorXd theta(num_params_);
+  for (int k = 0; k < 60; ++k) {
+    if ((Certify(u_max).residuals.array() < -clearance).all()) break;
+    GetParams(theta);
+    theta *= 0.85;
+    SetParams(theta);
+  }
+}
+
 }  // namespace issmpc

@@ -5,18 +5,22 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <typeinfo>
 
 #include "issmpc/error.h"
 #include "issmpc/parallel.h"
 #include "issmpc/progress.h"
 #include "issmpc/trainer.h"
-#include "issmpc/lstm_sequence.h"
 #include "training_testing.h"
 
 namespace issmpc {
 
 std::string TrainingOptions::Validate() const {
+  if (model_class.empty()) return "model_class must name a model plugin";
   if (nx < 1) return "nx must be >= 1";
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    if (layers[l] < 1) return "layers[" + std::to_string(l) + "] = " + std::to_string(layers[l]) + " must be >= 1";
+  }
   if (washout_steps < 0) return "washout_steps must be >= 0";
   if (!(rho_plus >= 0) || !(rho_minus >= 0)) return "rho_plus and rho_minus must be >= 0";
   if (!(clearance >= 0)) return "clearance must be >= 0";
@@ -26,6 +30,8 @@ std::string TrainingOptions::Validate() const {
   if (restarts < 1) return "restarts must be >= 1";
   return "";
 }
+
+std::vector<int> TrainingOptions::Layers() const { return layers.empty() ? std::vector<int>{nx} : layers; }
 
 const char* ToString(TrainingStatus s) {
   switch (s) {
@@ -54,12 +60,20 @@ double FitPercent(const Eigen::MatrixXd& ym, const Eigen::MatrixXd& y) {
 
 struct TrainingProblem::Impl {
   TrainingOptions options;
+  ModelShape shape;
+  const PluginRegistry* registry = nullptr;
   int nu = 0, ny = 0;
   std::vector<Eigen::MatrixXd> u_train, y_train, u_val, y_val;  // normalised
-  // One evaluator per experiment (scratch storage), so experiments run in parallel without sharing
-  // and the sum over experiments is done in a fixed order: the result does not depend on the thread
-  // count. Not for concurrent calls on one TrainingProblem.
-  mutable std::vector<LstmSequenceEvaluator> train_eval, val_eval;
+  // One model copy with its sequence evaluator per experiment (scratch storage), so experiments run
+  // in parallel without sharing and the sum over experiments is done in a fixed order: the result
+  // does not depend on the thread count. Not for concurrent calls on one TrainingProblem, except
+  // ExperimentResiduals for different experiments.
+  struct Slot {
+    std::unique_ptr<RecurrentModel> model;
+    std::unique_ptr<ModelSequenceEvaluator> evaluator;
+    Eigen::VectorXd theta;
+  };
+  mutable std::vector<Slot> train_slots, val_slots;
   mutable std::vector<Eigen::VectorXd> grads;
   mutable std::vector<double> values;
   // Fault injection (internal::testing::InjectNonFiniteLossFrom): evaluations counted, NaN from
@@ -72,9 +86,37 @@ struct TrainingProblem::Impl {
     const long long n = ++evaluations;
     return fail_from > 0 && n >= fail_from;
   }
+  /// The slot's evaluator, its model holding `model`'s θ (a new copy for another class or shape).
+  static ModelSequenceEvaluator& Bind(Slot* slot, const RecurrentModel& model);
   /// Mean training MSE and, if given, its gradient (overwritten).
-  double TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const;
+  double TrainMse(const RecurrentModel& model, Eigen::VectorXd* gradient) const;
+  /// The exact parts of the loss with this MSE and penalty.
+  static LossParts Parts(double mse, double penalty, const Eigen::VectorXd& residuals);
 };
+
+ModelSequenceEvaluator& TrainingProblem::Impl::Bind(Slot* slot, const RecurrentModel& model) {
+  const bool same = slot->model && typeid(*slot->model) == typeid(model) && slot->model->shape() == model.shape() &&
+                    slot->model->num_params() == model.num_params();
+  if (!same) {
+    slot->model = model.Clone();
+    slot->evaluator = slot->model->MakeSequenceEvaluator();
+    slot->theta.resize(model.num_params());
+    return *slot->evaluator;
+  }
+  model.GetParams(slot->theta);
+  slot->model->SetParams(slot->theta);
+  return *slot->evaluator;
+}
+
+TrainingProblem::LossParts TrainingProblem::Impl::Parts(double mse, double penalty, const Eigen::VectorXd& residuals) {
+  LossParts p;
+  p.mse = mse;
+  p.penalty = penalty;
+  p.residuals = residuals;
+  p.r1 = residuals.size() > 0 ? residuals[0] : NAN;
+  p.r2 = residuals.size() > 1 ? residuals[1] : NAN;
+  return p;
+}
 
 namespace internal {
 void TrainingProblemAccess::InjectNonFiniteLossFrom(TrainingProblem* problem, long long evaluation) {
@@ -86,15 +128,22 @@ long long TrainingProblemAccess::LossEvaluations(const TrainingProblem& problem)
 }
 }  // namespace internal
 
-TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& options)
+TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& options, const PluginRegistry& registry)
     : impl_(std::make_unique<Impl>()) {
   impl_->options = options;
+  impl_->registry = &registry;
   const std::string err = options.Validate();
   if (!err.empty()) throw std::invalid_argument("training options: " + err);
+  if (!registry.Has(PluginCategory::kModel, options.model_class)) {
+    throw InputError("training: " + registry.UnknownPluginMessage(PluginCategory::kModel, options.model_class));
+  }
   if (!ds.normalization.valid()) throw InputError("training: the data set has no valid normalisation");
   if (ds.train.empty() || ds.validation.empty()) throw InputError("training needs training and validation experiments");
   impl_->nu = ds.num_inputs();
   impl_->ny = ds.num_outputs();
+  impl_->shape = ModelShape{impl_->nu, impl_->ny, options.Layers()};
+  const std::string bad_shape = impl_->shape.Validate();
+  if (!bad_shape.empty()) throw InputError("training: model shape: " + bad_shape);
   auto add = [&](const std::vector<Experiment>& exps, const char* split, std::vector<Eigen::MatrixXd>* u,
                  std::vector<Eigen::MatrixXd>* y) {
     for (std::size_t e = 0; e < exps.size(); ++e) {
@@ -109,8 +158,8 @@ TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& optio
   };
   add(ds.train, "training", &impl_->u_train, &impl_->y_train);
   add(ds.validation, "validation", &impl_->u_val, &impl_->y_val);
-  impl_->train_eval.resize(impl_->u_train.size());
-  impl_->val_eval.resize(impl_->u_val.size());
+  impl_->train_slots.resize(impl_->u_train.size());
+  impl_->val_slots.resize(impl_->u_val.size());
   impl_->grads.resize(impl_->u_train.size());
   impl_->values.resize(std::max(impl_->u_train.size(), impl_->u_val.size()));
 }
@@ -118,6 +167,7 @@ TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& optio
 TrainingProblem::~TrainingProblem() = default;
 
 const TrainingOptions& TrainingProblem::options() const { return impl_->options; }
+const ModelShape& TrainingProblem::shape() const { return impl_->shape; }
 int TrainingProblem::nu() const { return impl_->nu; }
 int TrainingProblem::ny() const { return impl_->ny; }
 int TrainingProblem::num_train() const { return static_cast<int>(impl_->u_train.size()); }
@@ -132,53 +182,65 @@ int TrainingProblem::total_residuals() const {
   return n;
 }
 
-double TrainingProblem::Penalty(const LstmModel& model, Eigen::VectorXd* gradient, double* r1_out,
-                                double* r2_out) const {
-  double r[2];
-  Eigen::VectorXd g[2];
-  DeltaIssResidualGradients(model, impl_->options.u_max, &r[0], &r[1], gradient ? &g[0] : nullptr,
-                            gradient ? &g[1] : nullptr);
-  if (r1_out) *r1_out = r[0];
-  if (r2_out) *r2_out = r[1];
-  // docs/paper-notes.md#loss-sign: ρ⁺ max(r + ε, 0) − ρ⁻ min(r + ε, 0): steep while violated, a small pull back
-  // when over-fulfilled, minimum at r = −ε.
+double TrainingProblem::Penalty(const RecurrentModel& model, Eigen::VectorXd* gradient,
+                                Eigen::VectorXd* residuals) const {
+  Eigen::VectorXd r;
+  Eigen::MatrixXd g;
+  model.StabilityResiduals(impl_->options.u_max, 0.0, &r, gradient ? &g : nullptr);
+  if (residuals) *residuals = r;
+  // docs/paper-notes.md#loss-sign: ρ⁺ max(ν + ε, 0) − ρ⁻ min(ν + ε, 0): steep while violated, a small
+  // pull back when over-fulfilled, minimum at ν = −ε; a stack's is the mean over its layers.
   double p = 0;
   if (gradient) gradient->setZero(model.num_params());
-  for (int j = 0; j < 2; ++j) {
+  Eigen::VectorXd g_j;
+  for (Eigen::Index j = 0; j < r.size(); ++j) {
     const double s = r[j] + impl_->options.clearance;
     const double slope = s > 0 ? impl_->options.rho_plus : -impl_->options.rho_minus;
     p += slope * s;
-    if (gradient) *gradient += slope * g[j];
+    if (gradient) {
+      g_j = g.col(j);  // a vector of its own: the sum runs as for the paper's LSTM, bit for bit
+      *gradient += slope * g_j;
+    }
   }
-  return p;
+  return PerLayer(model, p, gradient);
 }
 
-double TrainingProblem::SmoothedPenalty(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient,
-                                        double* r1_out, double* r2_out) const {
-  if (smoothing == 0) return Penalty(model, gradient, r1_out, r2_out);
-  double r[2];
-  Eigen::VectorXd g[2];
-  SmoothDeltaIssResidualGradients(model, impl_->options.u_max, smoothing, &r[0], &r[1], gradient ? &g[0] : nullptr,
-                                  gradient ? &g[1] : nullptr);
-  if (r1_out) *r1_out = r[0];
-  if (r2_out) *r2_out = r[1];
-  // docs/paper-notes.md#loss-sign written as (ρ⁺ + ρ⁻)·max(s, 0) − ρ⁻·s, s = r + ε, with max(s, 0) replaced by its
+double TrainingProblem::SmoothedPenalty(const RecurrentModel& model, double smoothing, Eigen::VectorXd* gradient,
+                                        Eigen::VectorXd* residuals) const {
+  if (smoothing == 0) return Penalty(model, gradient, residuals);
+  Eigen::VectorXd r;
+  Eigen::MatrixXd g;
+  model.StabilityResiduals(impl_->options.u_max, smoothing, &r, gradient ? &g : nullptr);
+  if (residuals) *residuals = r;
+  // docs/paper-notes.md#loss-sign written as (ρ⁺ + ρ⁻)·max(s, 0) − ρ⁻·s, s = ν + ε, with max(s, 0) replaced by its
   // smooth upper bound δ·softplus(s/δ) = δ·(max(s/δ, 0) + log(1 + exp(−|s|/δ))). Its minimum moves
   // from s = 0 to s = δ·log(ρ⁻/ρ⁺) < 0 (deeper inside the certified region).
   const double wsum = impl_->options.rho_plus + impl_->options.rho_minus;
   double p = 0;
   if (gradient) gradient->setZero(model.num_params());
-  for (int j = 0; j < 2; ++j) {
+  Eigen::VectorXd g_j;
+  for (Eigen::Index j = 0; j < r.size(); ++j) {
     const double s = r[j] + impl_->options.clearance, x = s / smoothing;
     const double softplus = std::max(x, 0.0) + std::log1p(std::exp(-std::abs(x)));
     const double logistic = x >= 0 ? 1.0 / (1.0 + std::exp(-x)) : std::exp(x) / (1.0 + std::exp(x));
     p += wsum * smoothing * softplus - impl_->options.rho_minus * s;
-    if (gradient) *gradient += (wsum * logistic - impl_->options.rho_minus) * g[j];
+    if (gradient) {
+      g_j = g.col(j);
+      *gradient += (wsum * logistic - impl_->options.rho_minus) * g_j;
+    }
   }
-  return p;
+  return PerLayer(model, p, gradient);
 }
 
-double TrainingProblem::SmoothedLoss(const LstmModel& model, double smoothing, Eigen::VectorXd* gradient,
+double TrainingProblem::PerLayer(const RecurrentModel& model, double penalty, Eigen::VectorXd* gradient) {
+  // docs/models.md#deep-networks: a stack's penalty is the sum of its layers' penalties divided by L.
+  const auto layers = static_cast<double>(model.shape().layers.size());
+  if (layers == 1) return penalty;  // the paper's loss, without an operation more
+  if (gradient) *gradient /= layers;
+  return penalty / layers;
+}
+
+double TrainingProblem::SmoothedLoss(const RecurrentModel& model, double smoothing, Eigen::VectorXd* gradient,
                                      LossParts* parts) const {
   if (!(smoothing >= 0) || !std::isfinite(smoothing)) {
     throw std::invalid_argument("TrainingProblem::SmoothedLoss: smoothing must be finite and >= 0, got " +
@@ -187,31 +249,31 @@ double TrainingProblem::SmoothedLoss(const LstmModel& model, double smoothing, E
   if (smoothing == 0) return Loss(model, gradient, parts);
   const double mse = impl_->TrainMse(model, gradient);
   Eigen::VectorXd pg;
-  const double pen = SmoothedPenalty(model, smoothing, gradient ? &pg : nullptr, nullptr, nullptr);
+  const double pen = SmoothedPenalty(model, smoothing, gradient ? &pg : nullptr, nullptr);
   if (gradient) *gradient += pg;
   if (parts) {
-    double r1 = 0, r2 = 0;
-    const double exact = Penalty(model, nullptr, &r1, &r2);
-    *parts = {mse, exact, r1, r2};
+    Eigen::VectorXd r;
+    const double exact = Penalty(model, nullptr, &r);
+    *parts = Impl::Parts(mse, exact, r);
   }
   return mse + pen;
 }
 
-double TrainingProblem::Impl::TrainMse(const LstmModel& model, Eigen::VectorXd* gradient) const {
+double TrainingProblem::Impl::TrainMse(const RecurrentModel& model, Eigen::VectorXd* gradient) const {
   const int E = static_cast<int>(u_train.size());
   const int P = model.num_params();
   if (NextEvaluationFails()) {
     if (gradient) gradient->setConstant(P, NAN);
     return NAN;
   }
-  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
+  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.state_dim());
   ParallelFor(E, options.jobs, [&](int e) {
     Eigen::VectorXd* g = nullptr;
     if (gradient) {
       grads[e].setZero(P);
       g = &grads[e];
     }
-    values[e] = train_eval[e].Mse(model, u_train[e], y_train[e], options.washout_steps, x0, x0, g);
+    values[e] = Bind(&train_slots[e], model).Mse(u_train[e], y_train[e], options.washout_steps, x0, g);
   });
   double mse = 0;
   for (int e = 0; e < E; ++e) mse += values[e];
@@ -224,73 +286,68 @@ double TrainingProblem::Impl::TrainMse(const LstmModel& model, Eigen::VectorXd* 
   return mse;
 }
 
-double TrainingProblem::Loss(const LstmModel& model, Eigen::VectorXd* gradient, LossParts* parts) const {
+double TrainingProblem::Loss(const RecurrentModel& model, Eigen::VectorXd* gradient, LossParts* parts) const {
   const double mse = impl_->TrainMse(model, gradient);  // gradient (if any) now holds ∂MSE/∂θ
-  Eigen::VectorXd pg;
-  double r1 = 0, r2 = 0;
-  const double pen = Penalty(model, gradient ? &pg : nullptr, &r1, &r2);
+  Eigen::VectorXd pg, r;
+  const double pen = Penalty(model, gradient ? &pg : nullptr, &r);
   if (gradient) *gradient += pg;
-  if (parts) *parts = {mse, pen, r1, r2};
+  if (parts) *parts = Impl::Parts(mse, pen, r);
   return mse + pen;
 }
 
-double TrainingProblem::ExperimentLoss(const LstmModel& model, int e, Eigen::VectorXd* gradient,
+double TrainingProblem::ExperimentLoss(const RecurrentModel& model, int e, Eigen::VectorXd* gradient,
                                        LossParts* parts) const {
-  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
-  Eigen::VectorXd pg;
-  double r1 = 0, r2 = 0;
-  const double pen = Penalty(model, gradient ? &pg : nullptr, &r1, &r2);
+  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.state_dim());
+  Eigen::VectorXd pg, r;
+  const double pen = Penalty(model, gradient ? &pg : nullptr, &r);
   if (gradient) gradient->setZero(model.num_params());
-  double mse = impl_->train_eval[e].Mse(model, impl_->u_train[e], impl_->y_train[e], impl_->options.washout_steps, x0, x0, gradient);
+  double mse = Impl::Bind(&impl_->train_slots[e], model)
+                   .Mse(impl_->u_train[e], impl_->y_train[e], impl_->options.washout_steps, x0, gradient);
   if (impl_->NextEvaluationFails()) {
     mse = NAN;
     if (gradient) gradient->setConstant(NAN);
   }
   if (gradient) *gradient += pg;
-  if (parts) *parts = {mse, pen, r1, r2};
+  if (parts) *parts = Impl::Parts(mse, pen, r);
   return mse + pen;
 }
 
-void TrainingProblem::ExperimentResiduals(const LstmModel& model, int e, double* residuals, double* jacobian) const {
-  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
-  impl_->train_eval[e].Residuals(model, impl_->u_train[e], impl_->y_train[e], impl_->options.washout_steps, x0, x0, residuals, jacobian);
+void TrainingProblem::ExperimentResiduals(const RecurrentModel& model, int e, double* residuals,
+                                          double* jacobian) const {
+  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.state_dim());
+  Impl::Bind(&impl_->train_slots[e], model)
+      .Residuals(impl_->u_train[e], impl_->y_train[e], impl_->options.washout_steps, x0, residuals, jacobian);
   if (impl_->NextEvaluationFails()) residuals[0] = NAN;
 }
 
-double TrainingProblem::ValidationMse(const LstmModel& model) const {
+double TrainingProblem::ValidationMse(const RecurrentModel& model) const {
   const int E = num_validation();
-  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
+  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.state_dim());
   ParallelFor(E, impl_->options.jobs, [&](int e) {
-    impl_->values[e] = impl_->val_eval[e].Mse(model, impl_->u_val[e], impl_->y_val[e], impl_->options.washout_steps, x0, x0, nullptr);
+    impl_->values[e] = Impl::Bind(&impl_->val_slots[e], model)
+                           .Mse(impl_->u_val[e], impl_->y_val[e], impl_->options.washout_steps, x0, nullptr);
   });
   double s = 0;
   for (int e = 0; e < E; ++e) s += impl_->values[e];
   return s / E;
 }
 
-double TrainingProblem::ValidationFit(const LstmModel& model) const {
-  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.nx());
+double TrainingProblem::ValidationFit(const RecurrentModel& model) const {
+  const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(model.state_dim());
   double s = 0;
   const int w = impl_->options.washout_steps;
   for (int e = 0; e < num_validation(); ++e) {
-    const Eigen::MatrixXd y = model.Simulate(impl_->u_val[e], x0, x0);
+    const Eigen::MatrixXd y = model.Simulate(impl_->u_val[e], x0);
     const int T = static_cast<int>(y.rows());
     s += FitPercent(impl_->y_val[e].bottomRows(T - w), y.bottomRows(T - w));
   }
   return s / num_validation();
 }
 
-LstmModel TrainingProblem::InitialModel(std::uint64_t seed) const {
-  // Random weights, then shrink until the network is δISS with the clearance: training starts
-  // inside the certified region and the penalty keeps it there.
-  LstmModel m = LstmModel::Random(impl_->options.nx, impl_->nu, impl_->ny, seed, 0.5);
-  for (int k = 0; k < 60; ++k) {
-    const LstmCertificate c = Certify(m, impl_->options.u_max);
-    if (c.r1 < -impl_->options.clearance && c.r2 < -impl_->options.clearance) break;
-    m.W *= 0.85;
-    m.U *= 0.85;
-    m.b *= 0.85;
-  }
+std::unique_ptr<RecurrentModel> TrainingProblem::InitialModel(std::uint64_t seed) const {
+  // Training starts inside the certified region (with the clearance) and the penalty keeps it there.
+  std::unique_ptr<RecurrentModel> m = impl_->registry->CreateWithDefaults<RecurrentModel>(impl_->options.model_class);
+  m->InitializeForTraining(impl_->shape, seed, impl_->options.u_max, impl_->options.clearance);
   return m;
 }
 
@@ -322,7 +379,7 @@ void TrainingMonitor::StartRestart() {
   impl_->restart_best = std::numeric_limits<double>::infinity();
 }
 
-bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model, double loss,
+bool TrainingMonitor::Report(int restart, int iteration, const RecurrentModel& model, double loss,
                              const TrainingProblem::LossParts& parts) {
   TrainingIteration it;
   it.restart = restart;
@@ -331,6 +388,7 @@ bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model,
   it.mse = parts.mse;
   it.r1 = parts.r1;
   it.r2 = parts.r2;
+  it.residuals.assign(parts.residuals.data(), parts.residuals.data() + parts.residuals.size());
   it.wall_time_s = elapsed_s();
   const bool finite = std::isfinite(loss) && model.AllFinite();
   if (finite) {
@@ -342,13 +400,13 @@ bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model,
   impl_->result->log.push_back(it);
   ++impl_->result->iterations;
   if (!finite) return false;
-  // Selection on the validation split: a δISS-certified model always beats an uncertified one;
-  // among equals, the lower validation MSE wins.
-  const bool certified = parts.r1 < 0 && parts.r2 < 0;
+  // Selection on the validation split: a certified model (every residual negative: the LSTM's
+  // r1, r2 < 0) always beats an uncertified one; among equals, the lower validation MSE wins.
+  const bool certified = parts.residuals.size() > 0 && (parts.residuals.array() < 0).all();
   const double key = it.validation_mse + (certified ? 0.0 : 1e6);
   if (!impl_->has_best || key < impl_->result->best_validation_mse) {
     impl_->result->best_validation_mse = key;
-    impl_->result->model = model;
+    impl_->result->model = model.Clone();
     impl_->result->best_restart = restart;
     impl_->has_best = true;
   }
@@ -360,8 +418,15 @@ bool TrainingMonitor::Report(int restart, int iteration, const LstmModel& model,
   }
   if (ProgressLineWanted(impl_->options.progress)) {
     char line[160];
-    std::snprintf(line, sizeof line, "restart %d  it %4d  loss %.3e  mse %.3e  r1 %+.3f  r2 %+.3f  val FIT %.2f %%  %.0f s ",
-                  restart, iteration, loss, parts.mse, parts.r1, parts.r2, it.validation_fit_percent, it.wall_time_s);
+    char residuals[48];
+    if (parts.residuals.size() == 2) {
+      std::snprintf(residuals, sizeof residuals, "r1 %+.3f  r2 %+.3f", parts.r1, parts.r2);
+    } else {
+      std::snprintf(residuals, sizeof residuals, "max residual %+.3f",
+                    parts.residuals.size() > 0 ? parts.residuals.maxCoeff() : NAN);
+    }
+    std::snprintf(line, sizeof line, "restart %d  it %4d  loss %.3e  mse %.3e  %s  val FIT %.2f %%  %.0f s ", restart,
+                  iteration, loss, parts.mse, residuals, it.validation_fit_percent, it.wall_time_s);
     WriteProgressLine("train", line);
   }
   return !out_of_time();
@@ -381,11 +446,12 @@ TrainingResult Trainer::Train(const TrainingProblem& problem) {
   for (int r = 0; r < opt.restarts; ++r) {
     if (r > 0 && monitor.out_of_time()) break;
     monitor.StartRestart();
-    const LstmModel initial = problem.InitialModel(opt.seed + 7919ULL * static_cast<std::uint64_t>(r));
+    const std::unique_ptr<RecurrentModel> initial =
+        problem.InitialModel(opt.seed + 7919ULL * static_cast<std::uint64_t>(r));
     std::string message;
     TrainingStatus s;
     try {
-      s = DoTrain(problem, initial, r, &monitor, &message);
+      s = DoTrain(problem, *initial, r, &monitor, &message);
     } catch (const InputError&) {
       throw;  // a plugin option the user wrote
     } catch (const std::logic_error&) {
@@ -400,12 +466,12 @@ TrainingResult Trainer::Train(const TrainingProblem& problem) {
   }
   if (ProgressLineWanted(opt.progress)) ClearProgressLine();
   result.wall_time_s = monitor.elapsed_s();
-  if (result.model.nx() == 0 || !result.model.AllFinite()) {
+  if (!result.model || result.model->state_dim() == 0 || !result.model->AllFinite()) {
     result.status = TrainingStatus::kFailed;
     result.message = "no finite model was produced: " + messages.str();
   } else {
     // The kept model's validation MSE without the certification offset used for ranking.
-    result.best_validation_mse = problem.ValidationMse(result.model);
+    result.best_validation_mse = problem.ValidationMse(*result.model);
     result.status = best_status == TrainingStatus::kFailed ? TrainingStatus::kNonFiniteLoss : best_status;
     result.message = messages.str();
   }

@@ -52,7 +52,9 @@ const ScenarioSchema& GetScenarioSchema() {
     k.push_back(S::Int("dataset.figure_experiment", 0, "Index (from 0) of the experiment shown in the data set figure.", 0, 1e9));
     // ---- identification ---------------------------------------------------------------------------
     k.push_back(S::String("identification.model_file", "", "Load a trained model (issmpc-lstm JSON, e.g. a previous run's model.json) instead of training; empty: train."));
-    k.push_back(S::Int("identification.nx", training.nx, "LSTM size n_x (paper: 7).", 1, 256));
+    k.push_back(S::String("identification.model", training.model_class, "Model class trained: a model plugin (see `issmpc plugins`, category model): lstm (the paper's), gru (docs/models.md), ..."));
+    k.push_back(S::Int("identification.nx", training.nx, "State size n_x of a one-layer model (paper: 7); shorthand for identification.layers: [n_x].", 1, 256));
+    k.push_back(S::DoubleList("identification.layers", {}, "State size of each layer (whole numbers, e.g. [8] or [8, 8] for a stack, docs/models.md#deep-networks); empty: one layer of identification.nx. Writing both with different sizes is an error.", 1, 1000));
     k.push_back(S::Int("identification.washout_steps", training.washout_steps, "Initial samples of each experiment left out of the MSE and of FIT (the initial state is forgotten).", 0, 1e9));
     k.push_back(S::Double("identification.rho_plus", training.rho_plus, "ρ⁺: weight of a violated δISS residual in the loss (paper: 4e-3; docs/paper-notes.md#loss-sign).", 0.0));
     k.push_back(S::Double("identification.rho_minus", training.rho_minus, "ρ⁻: weight of an over-fulfilled δISS residual (paper: 2e-5; docs/paper-notes.md#loss-sign).", 0.0));

@@ -193,6 +193,21 @@ class GruModelPlugin final : public issmpc::RecurrentModel {
   }
 
   GruModel model_;
+
+  // ---- Training init --------------------------------------------------------------------------
+  // Initialize's draw (uniform in [−1/√n_x, 1/√n_x], b_y = 0), then the gates' W, U, b shrunk by
+  // 0.85 until ν_δISS < −ε (docs/models.md#gru-certificate with clearance); C is kept.
+  void DoInitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max, double clearance) override {
+    CheckSingleLayer(shape, "model shape");
+    GruModel m = GruModel::Random(shape.layers[0], shape.nu, shape.ny, seed);
+    for (int k = 0; k < 60; ++k) {
+      if (issmpc::CertifyGru(m, u_max).delta_iss_residual < -clearance) break;
+      m.W *= 0.85;
+      m.U *= 0.85;
+      m.b *= 0.85;
+    }
+    Adopt(shape, std::move(m));
+  }
 };
 
 }  // namespace

@@ -139,6 +139,22 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
   }
 
   LstmModel model_;
+
+  // ---- Training init --------------------------------------------------------------------------
+  // The paper pipeline's first weights: uniform in [−0.5, 0.5] (C too, b_y = 0), then the gates'
+  // W, U, b shrunk by 0.85 until r1, r2 < −ε (Prop. 2 with clearance); C is kept.
+  void DoInitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max, double clearance) override {
+    CheckSingleLayer(shape, "model shape");
+    LstmModel m = LstmModel::Random(shape.layers[0], shape.nu, shape.ny, seed, 0.5);
+    for (int k = 0; k < 60; ++k) {
+      const issmpc::LstmCertificate c = issmpc::Certify(m, u_max);
+      if (c.r1 < -clearance && c.r2 < -clearance) break;
+      m.W *= 0.85;
+      m.U *= 0.85;
+      m.b *= 0.85;
+    }
+    Adopt(shape, std::move(m));
+  }
 };
 
 }  // namespace

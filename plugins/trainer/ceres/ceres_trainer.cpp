@@ -1,14 +1,16 @@
-// trainer/ceres: trains the LSTM of eq. (model:lstm) on the loss of Section "Identification"
-// (docs/paper-notes.md#loss-sign) with Ceres Solver, in one of two ways:
+// trainer/ceres: trains a model of any class of the model seam (issmpc/model.h; the paper's LSTM of
+// eq. (model:lstm), the GRU of docs/models.md, …) on the loss of Section "Identification"
+// (docs/paper-notes.md#loss-sign, issmpc/trainer.h) with Ceres Solver, in one of two ways:
 //
 //  - "lbfgs": Ceres' GradientProblemSolver (L-BFGS directions, Wolfe line search) on the full loss
 //    L(θ) = TrainingProblem::Loss with its exact BPTT gradient, penalty exactly as in docs/paper-notes.md#loss-sign.
 //  - "lm": trust-region Levenberg–Marquardt on the free-run simulation residuals, optionally after an
 //    L-BFGS warm start. The residuals of experiment e are scaled by 1/√(E·(T_e − washout)·n_y), so
 //    ½‖e‖² = ½·(1/E)Σ_e MSE_e: the least-squares cost is exactly half the MSE term of the loss. The
-//    Jacobian is the exact forward-sensitivity Jacobian of TrainingProblem::ExperimentResiduals. The
-//    δISS penalty adds residuals, either directly (DeltaIssSurrogate) or in epigraph form
-//    (BoundResiduals + CertificateResiduals); see there for why and for what was measured.
+//    Jacobian is the exact forward-sensitivity Jacobian of TrainingProblem::ExperimentResiduals (the
+//    class's ModelSequenceEvaluator::Residuals). The stability penalty adds residuals, either directly
+//    (DeltaIssSurrogate, any class) or, for the LSTM, in epigraph form (BoundResiduals +
+//    CertificateResiduals); see there for why and for what was measured.
 //
 // Both report every Ceres iteration (iteration 0 = the initial network included) to the framework's
 // TrainingMonitor with the *true* loss L(θ) and its parts, so logs of every trainer are comparable,
@@ -50,6 +52,7 @@
 namespace {
 
 using issmpc::LstmModel;
+using issmpc::RecurrentModel;
 using issmpc::OptionSpec;
 using issmpc::TrainingMonitor;
 using issmpc::TrainingProblem;
@@ -71,9 +74,11 @@ std::vector<OptionSpec> Schema() {
                          "best certified fit per second (measurements in docs/design-notes/ceres_trainer.md)",
                          {"lm", "lbfgs"}),
       OptionSpec::String("delta_iss", "lifted",
-                         "lm only: penalty residuals keeping the network delta-ISS. 'penalty' = two residuals "
-                         "e_j = sqrt(penalty_weight)*max(r_j + clearance, 0), a smooth surrogate of docs/paper-notes.md#loss-sign "
-                         "(zero inside the certified region with clearance, quadratic outside); 'lifted' = the same "
+                         "lm only: penalty residuals keeping the network delta-ISS. 'penalty' = one residual per "
+                         "stability residual r_j of the model class (the LSTM's r1, r2), "
+                         "e_j = sqrt(penalty_weight/L)*max(r_j + clearance, 0) for L layers, a smooth surrogate of docs/paper-notes.md#loss-sign "
+                         "(zero inside the certified region with clearance, quadratic outside); 'lifted' (the lstm "
+                         "model class only; every other class uses 'penalty') = the same "
                          "condition in epigraph form, with slack bounds on every gate row sum and every singular "
                          "value of U_g, each its own residual of weight penalty_weight, so that LM models the tied "
                          "maxima of r_j (the direct form stalls LM: measured 60 iterations without progress)",
@@ -192,6 +197,26 @@ Settings SettingsFrom(const issmpc::Options& o) {
 
 double Sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
 
+/// θ as the seam takes it (a view, no copy).
+Eigen::Map<const Eigen::VectorXd> Theta(const double* theta, const RecurrentModel& model) {
+  return {theta, model.num_params()};
+}
+
+/// The paper's LSTM behind `model` when the problem trains the class lstm (its θ is LstmModel's
+/// layout, plugins/model/lstm): what the LSTM-only epigraph form of the penalty needs. False for
+/// every other class.
+bool AsLstm(const TrainingProblem& problem, const RecurrentModel& model, LstmModel* lstm) {
+  const issmpc::ModelShape& shape = model.shape();
+  if (problem.options().model_class != "lstm" || shape.layers.size() != 1) return false;
+  LstmModel m(shape.layers[0], shape.nu, shape.ny);
+  if (m.num_params() != model.num_params() || m.state_dim() != model.state_dim()) return false;
+  std::vector<double> theta(model.num_params());
+  model.GetParams(Eigen::Map<Eigen::VectorXd>(theta.data(), model.num_params()));
+  m.SetParams(theta.data());
+  *lstm = std::move(m);
+  return true;
+}
+
 // ---- LM residuals ---------------------------------------------------------------------------------
 
 // The scaled simulation residuals of all training experiments, stacked in one residual block.
@@ -205,8 +230,8 @@ double Sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
 // bit for bit for every thread count. The Jacobian rows are written in place, never copied by us.
 class SimulationResiduals final : public ceres::CostFunction {
  public:
-  SimulationResiduals(const TrainingProblem& problem, const LstmModel& shape)
-      : problem_(problem), model_(shape), ok_(problem.num_train(), 1), squared_norm_(problem.num_train(), 0.0) {
+  SimulationResiduals(const TrainingProblem& problem, const RecurrentModel& shape)
+      : problem_(problem), model_(shape.Clone()), ok_(problem.num_train(), 1), squared_norm_(problem.num_train(), 0.0) {
     const int E = problem.num_train();
     std::ptrdiff_t rows = 0;
     for (int e = 0; e < E; ++e) {
@@ -220,12 +245,12 @@ class SimulationResiduals final : public ceres::CostFunction {
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
     double* jac = jacobians != nullptr ? jacobians[0] : nullptr;
-    const std::ptrdiff_t P = model_.num_params();
-    model_.SetParams(parameters[0]);
+    const std::ptrdiff_t P = model_->num_params();
+    model_->SetParams(Theta(parameters[0], *model_));
     try {
       issmpc::ParallelFor(problem_.num_train(), problem_.options().jobs, [&](int e) {
         const std::ptrdiff_t off = row_offset_[e], n = problem_.num_residuals(e);
-        problem_.ExperimentResiduals(model_, e, residuals + off, jac ? jac + off * P : nullptr);
+        problem_.ExperimentResiduals(*model_, e, residuals + off, jac ? jac + off * P : nullptr);
         Eigen::Map<Eigen::VectorXd> r(residuals + off, n);
         r *= scale_[e];
         squared_norm_[e] = r.squaredNorm();  // finite values can still overflow Ceres' cost ½‖e‖²
@@ -256,7 +281,7 @@ class SimulationResiduals final : public ceres::CostFunction {
 
  private:
   const TrainingProblem& problem_;
-  mutable LstmModel model_;  // scratch; Ceres never evaluates one block concurrently with itself
+  std::unique_ptr<RecurrentModel> model_;  // scratch; Ceres never evaluates one block concurrently with itself
   std::vector<std::ptrdiff_t> row_offset_;
   std::vector<double> scale_;
   mutable std::vector<char> ok_;  // one flag per experiment (each task writes its own)
@@ -265,39 +290,43 @@ class SimulationResiduals final : public ceres::CostFunction {
   mutable std::string error_;
 };
 
-// delta_iss = "penalty": the δISS penalty as two least-squares residuals. docs/paper-notes.md#loss-sign's term
-// ρ⁺max(r_j+ε, 0) − ρ⁻min(r_j+ε, 0) is piecewise linear in r_j: it is not the square of a smooth
+// delta_iss = "penalty": the stability penalty as least-squares residuals, one per residual ν_j of
+// the class (the LSTM's r1, r2; the GRU's ν_δISS; every layer's of a stack). docs/paper-notes.md#loss-sign's term
+// ρ⁺max(ν_j+ε, 0) − ρ⁻min(ν_j+ε, 0) is piecewise linear in ν_j: it is not the square of a smooth
 // residual, and LM's Gauss–Newton model of it would be wrong on both sides of the kink. The surrogate
-//   e_j = √w · max(r_j + ε, 0),   j ∈ {1, 2}
-// is zero inside the certified region with clearance ε (r_j ≤ −ε) and adds w·(r_j + ε)² to the MSE
-// outside: C¹ in r_j. It drops the small ρ⁻ pull back from deep inside the region (an over-fulfilled
+//   e_j = √(w/L) · max(ν_j + ε, 0)      (L layers; L = 1 for the paper's LSTM)
+// is zero inside the certified region with clearance ε (ν_j ≤ −ε) and adds (w/L)·(ν_j + ε)² to the MSE
+// outside: C¹ in ν_j. It drops the small ρ⁻ pull back from deep inside the region (an over-fulfilled
 // network costs nothing extra). The monitor still sees the true loss (docs/paper-notes.md#loss-sign). The Jacobian is
-// √w·∂r_j/∂θ from issmpc::DeltaIssResidualGradients (a subgradient at ties).
+// √(w/L)·∂ν_j/∂θ from RecurrentModel::StabilityResiduals (a subgradient at ties).
 class DeltaIssSurrogate final : public ceres::CostFunction {
  public:
-  DeltaIssSurrogate(const TrainingProblem& problem, const LstmModel& shape, double weight)
-      : model_(shape),
+  DeltaIssSurrogate(const TrainingProblem& problem, const RecurrentModel& shape, double weight)
+      : model_(shape.Clone()),
         u_max_(problem.options().u_max),
         clearance_(problem.options().clearance),
-        sqrt_w_(std::sqrt(weight)) {
-    set_num_residuals(2);
+        sqrt_w_(shape.shape().layers.size() == 1 ? std::sqrt(weight)
+                                                 : std::sqrt(weight / static_cast<double>(shape.shape().layers.size()))) {
+    Eigen::VectorXd r;
+    shape.StabilityResiduals(u_max_, 0.0, &r, nullptr);
+    grad_.resize(static_cast<std::size_t>(r.size()));
+    set_num_residuals(static_cast<int>(r.size()));
     mutable_parameter_block_sizes()->push_back(shape.num_params());
   }
 
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
-    model_.SetParams(parameters[0]);
+    model_->SetParams(Theta(parameters[0], *model_));
     double* jac = jacobians != nullptr ? jacobians[0] : nullptr;
-    double r[2];
-    issmpc::DeltaIssResidualGradients(model_, u_max_, &r[0], &r[1], jac ? &grad_[0] : nullptr,
-                                      jac ? &grad_[1] : nullptr);
-    const int P = model_.num_params();
-    for (int j = 0; j < 2; ++j) {
-      const double s = r[j] + clearance_;
+    model_->StabilityResiduals(u_max_, 0.0, &r_, jac ? &gradients_ : nullptr);
+    const int P = model_->num_params();
+    for (int j = 0; j < static_cast<int>(r_.size()); ++j) {
+      const double s = r_[j] + clearance_;
       if (!std::isfinite(s)) return false;
       residuals[j] = s > 0 ? sqrt_w_ * s : 0.0;
       if (jac) {
         Eigen::Map<Eigen::RowVectorXd> row(jac + static_cast<std::ptrdiff_t>(j) * P, P);
         if (s > 0) {
+          grad_[j] = gradients_.col(j);  // a vector of its own, as the LSTM's gradients were
           row = sqrt_w_ * grad_[j].transpose();
         } else {
           row.setZero();
@@ -309,8 +338,10 @@ class DeltaIssSurrogate final : public ceres::CostFunction {
   }
 
  private:
-  mutable LstmModel model_;
-  mutable Eigen::VectorXd grad_[2];
+  std::unique_ptr<RecurrentModel> model_;
+  mutable Eigen::VectorXd r_;
+  mutable Eigen::MatrixXd gradients_;
+  mutable std::vector<Eigen::VectorXd> grad_;
   double u_max_, clearance_, sqrt_w_;
 };
 
@@ -442,18 +473,18 @@ class CertificateResiduals final : public ceres::CostFunction {
 class FullLoss final : public ceres::FirstOrderFunction {
  public:
   /// `smoothing` δ ≥ 0: Ceres minimises TrainingProblem::SmoothedLoss (δ = 0: the exact loss).
-  FullLoss(const TrainingProblem& problem, const LstmModel& shape, double smoothing = 0.0)
+  FullLoss(const TrainingProblem& problem, const RecurrentModel& shape, double smoothing = 0.0)
       : problem_(problem),
-        model_(shape),
+        model_(shape.Clone()),
         grad_(shape.num_params()),
         last_theta_(shape.num_params()),
         smoothing_(smoothing) {}
 
   bool Evaluate(const double* parameters, double* cost, double* gradient) const override {
-    model_.SetParams(parameters);
+    model_->SetParams(Theta(parameters, *model_));
     last_valid_ = false;
     try {
-      *cost = problem_.SmoothedLoss(model_, smoothing_, gradient ? &grad_ : nullptr, &last_parts_);
+      *cost = problem_.SmoothedLoss(*model_, smoothing_, gradient ? &grad_ : nullptr, &last_parts_);
     } catch (const std::exception& ex) {
       error_ = ex.what();
       return false;
@@ -468,7 +499,7 @@ class FullLoss final : public ceres::FirstOrderFunction {
     last_valid_ = true;
     return true;
   }
-  int NumParameters() const override { return model_.num_params(); }
+  int NumParameters() const override { return model_->num_params(); }
 
   /// The loss and parts at θ if θ is the last point evaluated.
   bool Cached(const double* theta, double* loss, TrainingProblem::LossParts* parts) const {
@@ -484,7 +515,7 @@ class FullLoss final : public ceres::FirstOrderFunction {
 
  private:
   const TrainingProblem& problem_;
-  mutable LstmModel model_;
+  std::unique_ptr<RecurrentModel> model_;
   mutable Eigen::VectorXd grad_, last_theta_;
   mutable TrainingProblem::LossParts last_parts_;
   mutable double last_loss_ = 0;
@@ -501,10 +532,10 @@ class FullLoss final : public ceres::FirstOrderFunction {
 // iterate is this phase's iteration 0 (then not reported twice).
 class Reporter final : public ceres::IterationCallback {
  public:
-  Reporter(const TrainingProblem& problem, LstmModel shape, const double* theta, int restart,
+  Reporter(const TrainingProblem& problem, const RecurrentModel& shape, const double* theta, int restart,
            TrainingMonitor* monitor, int patience, const FullLoss* cache, int iteration_offset)
       : problem_(problem),
-        model_(std::move(shape)),
+        model_(shape.Clone()),
         theta_(theta),
         restart_(restart),
         monitor_(monitor),
@@ -517,15 +548,15 @@ class Reporter final : public ceres::IterationCallback {
     if (summary.iteration == 0 && offset_ > 0) return ceres::SOLVER_CONTINUE;
     // A rejected step leaves the iterate where it was: its loss is already known.
     if (!have_loss_ || summary.step_is_successful) {
-      model_.SetParams(theta_);
+      model_->SetParams(Theta(theta_, *model_));
       if (cache_ == nullptr || !cache_->Cached(theta_, &loss_, &parts_)) {
-        loss_ = problem_.Loss(model_, nullptr, &parts_);
+        loss_ = problem_.Loss(*model_, nullptr, &parts_);
       }
       have_loss_ = true;
     }
     last_iteration_ = offset_ + summary.iteration;
-    if (!monitor_->Report(restart_, last_iteration_, model_, loss_, parts_)) {
-      if (!std::isfinite(loss_) || !model_.AllFinite()) {
+    if (!monitor_->Report(restart_, last_iteration_, *model_, loss_, parts_)) {
+      if (!std::isfinite(loss_) || !model_->AllFinite()) {
         Stop(TrainingStatus::kNonFiniteLoss);
         return ceres::SOLVER_ABORT;
       }
@@ -551,7 +582,7 @@ class Reporter final : public ceres::IterationCallback {
     stop_ = s;
   }
   const TrainingProblem& problem_;
-  LstmModel model_;
+  std::unique_ptr<RecurrentModel> model_;
   const double* theta_;
   int restart_;
   TrainingMonitor* monitor_;
@@ -620,11 +651,11 @@ class CeresTrainer final : public issmpc::Trainer {
   explicit CeresTrainer(const issmpc::Options& options) : settings_(SettingsFrom(options)) {}
 
  private:
-  TrainingStatus DoTrain(const TrainingProblem& problem, const LstmModel& initial, int restart,
+  TrainingStatus DoTrain(const TrainingProblem& problem, const RecurrentModel& initial, int restart,
                          TrainingMonitor* monitor, std::string* message) override {
     const issmpc::TrainingOptions& o = problem.options();
     std::vector<double> theta(initial.num_params());
-    initial.GetParams(theta.data());
+    initial.GetParams(Eigen::Map<Eigen::VectorXd>(theta.data(), initial.num_params()));
     if (!settings_.lm && settings_.smoothing > 0)
       return TrainContinuation(problem, initial, restart, monitor, theta.data(), message);
     if (!settings_.lm)
@@ -654,7 +685,7 @@ class CeresTrainer final : public issmpc::Trainer {
   // Continuation on the smoothing δ of the penalty (TrainingProblem::SmoothedLoss): stages δ, δk, δk², …,
   // each L-BFGS to convergence from the previous stage's end, then one stage on the exact loss. Every
   // iterate is reported with its exact loss and r, and the monitor keeps the best certified one.
-  TrainingStatus TrainContinuation(const TrainingProblem& problem, const LstmModel& shape, int restart,
+  TrainingStatus TrainContinuation(const TrainingProblem& problem, const RecurrentModel& shape, int restart,
                                    TrainingMonitor* monitor, double* theta, std::string* message) const {
     const issmpc::TrainingOptions& o = problem.options();
     int offset = 0;
@@ -681,7 +712,7 @@ class CeresTrainer final : public issmpc::Trainer {
   // although the loss keeps decreasing after a restart of the Hessian approximation (measured on
   // the paper's data: a stall at iteration 541, val FIT 95.4 %, while the same budget without the stall
   // reached 96.3 %). Converged for good when a fresh start stops within 2 iterations.
-  TrainingStatus TrainLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart,
+  TrainingStatus TrainLbfgs(const TrainingProblem& problem, const RecurrentModel& shape, int restart,
                             TrainingMonitor* monitor, int offset, int last, double* theta, std::string* message,
                             int* last_reported = nullptr, double smoothing = 0.0) const {
     int starts = 0;
@@ -705,20 +736,22 @@ class CeresTrainer final : public issmpc::Trainer {
     return std::max(1e-3, o.max_wall_time_s - monitor.elapsed_s());
   }
 
-  Phase RunLm(const TrainingProblem& problem, const LstmModel& shape, int restart, TrainingMonitor* monitor,
+  Phase RunLm(const TrainingProblem& problem, const RecurrentModel& shape, int restart, TrainingMonitor* monitor,
               int max_iterations, int offset, double* theta) const {
     const issmpc::TrainingOptions& o = problem.options();
     SimulationResiduals simulation(problem, shape);
     DeltaIssSurrogate penalty(problem, shape, settings_.penalty_weight);
-    BoundResiduals bounds(shape, o.u_max, settings_.penalty_weight);
     CertificateResiduals certificate(o.clearance, settings_.penalty_weight);
     double slacks[issmpc::kNumCertificateBounds];
     ceres::Problem::Options problem_options;
     problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     ceres::Problem ls(problem_options);
     ls.AddResidualBlock(&simulation, nullptr, theta);
-    if (settings_.lifted) {
-      LstmModel start = shape;
+    // The epigraph form needs the LSTM's bounds; every other class takes the direct form.
+    LstmModel start;
+    std::unique_ptr<BoundResiduals> bounds;
+    if (settings_.lifted && AsLstm(problem, shape, &start)) {
+      bounds = std::make_unique<BoundResiduals>(start, o.u_max, settings_.penalty_weight);
       if (offset > 0 && settings_.freeze_below > 0) {
         // Active set of the kinks of |a| in the ∞-norm bounds: gate weights the warm start left at
         // (almost) zero stay exactly zero. A Gauss–Newton model of |a| at a ≈ 0 sees no cost in moving
@@ -734,7 +767,7 @@ class CeresTrainer final : public issmpc::Trainer {
       }
       start.SetParams(theta);
       BoundResiduals::TightSlacks(start, o.u_max, slacks);
-      ls.AddResidualBlock(&bounds, nullptr, theta, slacks);
+      ls.AddResidualBlock(bounds.get(), nullptr, theta, slacks);
       ls.AddResidualBlock(&certificate, nullptr, slacks);
     } else {
       ls.AddResidualBlock(&penalty, nullptr, theta);
@@ -762,12 +795,16 @@ class CeresTrainer final : public issmpc::Trainer {
     ceres::Solver::Summary summary;
     ceres::Solve(so, &ls, &summary);
     if (!simulation.error().empty()) throw std::runtime_error("trainer 'ceres': " + simulation.error());
-    return Finish(summary.termination_type, reporter, summary.num_successful_steps + summary.num_unsuccessful_steps,
-                  max_iterations, simulation.saw_non_finite(), summary.BriefReport(), summary.message, o,
-                  settings_.early_stopping_patience);
+    Phase p = Finish(summary.termination_type, reporter, summary.num_successful_steps + summary.num_unsuccessful_steps,
+                     max_iterations, simulation.saw_non_finite(), summary.BriefReport(), summary.message, o,
+                     settings_.early_stopping_patience);
+    if (settings_.lifted && !bounds) {
+      p.message = "delta_iss = penalty (the lifted form is the lstm class's only), " + p.message;
+    }
+    return p;
   }
 
-  Phase RunLbfgs(const TrainingProblem& problem, const LstmModel& shape, int restart, TrainingMonitor* monitor,
+  Phase RunLbfgs(const TrainingProblem& problem, const RecurrentModel& shape, int restart, TrainingMonitor* monitor,
                  int max_iterations, int offset, double* theta, double smoothing) const {
     const issmpc::TrainingOptions& o = problem.options();
     auto* loss = new FullLoss(problem, shape, smoothing);  // owned by `gp`

@@ -1,7 +1,8 @@
-// trainer/rmsprop: the paper's training algorithm (Section "Identification"): "RMSProp …, using
+// trainer/rmsprop: the paper's training algorithm, for a model of any class of the model seam
+// (issmpc/model.h) (Section "Identification"): "RMSProp …, using
 // randomly picked single experiments as mini-batches", with "an early-stopping rule … when for a
 // pre-defined number of epochs the MSE over the validation set does not improve". The loss of a
-// mini-batch is MSE_e + the δISS penalty (docs/paper-notes.md#loss-sign, docs/paper-notes.md#loss-mse), with its exact BPTT gradient
+// mini-batch is MSE_e + the stability penalty (docs/paper-notes.md#loss-sign, docs/paper-notes.md#loss-mse), with its exact BPTT gradient
 // (TrainingProblem::ExperimentLoss). The update is TensorFlow/Keras' RMSprop (the paper trained with
 // TensorFlow 1.15):
 //   v ← ρ v + (1 − ρ) g²,   θ ← θ − lr · g / (√v + ε)                       (momentum = 0)
@@ -22,7 +23,6 @@
 #include <string>
 #include <vector>
 
-#include "issmpc/lstm.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
 #include "issmpc/rng.h"
@@ -32,7 +32,7 @@
 namespace {
 
 using issmpc::Num;
-using issmpc::LstmModel;
+using issmpc::RecurrentModel;
 using issmpc::OptionSpec;
 using issmpc::TrainingMonitor;
 using issmpc::TrainingProblem;
@@ -88,7 +88,7 @@ class RmspropTrainer final : public issmpc::Trainer {
         batches_per_epoch_(static_cast<int>(o.GetInt("batches_per_epoch"))) {}
 
  private:
-  TrainingStatus DoTrain(const TrainingProblem& problem, const LstmModel& initial, int restart,
+  TrainingStatus DoTrain(const TrainingProblem& problem, const RecurrentModel& initial, int restart,
                          TrainingMonitor* monitor, std::string* message) override;
 
   // What the monitor holds after a divergence in `epoch` (it kept the best finite epoch reported).
@@ -105,19 +105,19 @@ class RmspropTrainer final : public issmpc::Trainer {
   int patience_, batches_per_epoch_;
 };
 
-TrainingStatus RmspropTrainer::DoTrain(const TrainingProblem& problem, const LstmModel& initial, int restart,
+TrainingStatus RmspropTrainer::DoTrain(const TrainingProblem& problem, const RecurrentModel& initial, int restart,
                                        TrainingMonitor* monitor, std::string* message) {
   const issmpc::TrainingOptions& opt = problem.options();
   const int num_train = problem.num_train();
   const int batches = batches_per_epoch_ > 0 ? batches_per_epoch_ : num_train;
 
   // Everything the update loop touches is allocated here, once per restart.
-  LstmModel model = initial;
-  const int P = model.num_params();
+  const std::unique_ptr<RecurrentModel> model = initial.Clone();
+  const int P = model->num_params();
   Eigen::VectorXd theta(P), grad(P);
   Eigen::VectorXd mean_sq = Eigen::VectorXd::Zero(P);   // v: running mean of g²
   Eigen::VectorXd velocity = Eigen::VectorXd::Zero(P);  // m: momentum buffer (used when μ > 0)
-  model.GetParams(theta.data());
+  model->GetParams(theta);
   issmpc::Rng rng(opt.seed, kBatchStream + static_cast<std::uint64_t>(restart));
   TrainingProblem::LossParts parts;
 
@@ -125,10 +125,10 @@ TrainingStatus RmspropTrainer::DoTrain(const TrainingProblem& problem, const Lst
     int done = 0;
     for (; done < batches; ++done) {
       const int e = static_cast<int>(rng.UniformInt(0, num_train - 1));
-      const double batch_loss = problem.ExperimentLoss(model, e, &grad, &parts);
+      const double batch_loss = problem.ExperimentLoss(*model, e, &grad, &parts);
       if (!std::isfinite(batch_loss) || !grad.allFinite()) {
         // Record the failure in the log (the monitor keeps the best finite model reported before).
-        monitor->Report(restart, epoch, model, std::numeric_limits<double>::quiet_NaN(), parts);
+        monitor->Report(restart, epoch, *model, std::numeric_limits<double>::quiet_NaN(), parts);
         *message = "epoch " + std::to_string(epoch) + ", mini-batch " + std::to_string(done + 1) +
                    " (training experiment " + std::to_string(e) + "): the " +
                    (std::isfinite(batch_loss) ? "gradient" : "loss") + " became non-finite; " + Kept(epoch) + Advice();
@@ -146,7 +146,7 @@ TrainingStatus RmspropTrainer::DoTrain(const TrainingProblem& problem, const Lst
       } else {
         theta.array() -= learning_rate_ * grad.array() / (mean_sq.array().sqrt() + epsilon_);
       }
-      model.SetParams(theta.data());  // same sizes: copies, no allocation
+      model->SetParams(theta);  // same sizes: copies, no allocation
       // The budget is also checked between mini-batches, so a long epoch does not overrun it.
       if (monitor->out_of_time()) {
         ++done;
@@ -154,9 +154,9 @@ TrainingStatus RmspropTrainer::DoTrain(const TrainingProblem& problem, const Lst
       }
     }
 
-    const double loss = problem.Loss(model, nullptr, &parts);
-    const bool go_on = monitor->Report(restart, epoch, model, loss, parts);
-    if (!std::isfinite(loss) || !model.AllFinite()) {
+    const double loss = problem.Loss(*model, nullptr, &parts);
+    const bool go_on = monitor->Report(restart, epoch, *model, loss, parts);
+    if (!std::isfinite(loss) || !model->AllFinite()) {
       *message = "epoch " + std::to_string(epoch) +
                  ": the training loss became non-finite after the epoch's updates; " + Kept(epoch) + Advice();
       return TrainingStatus::kNonFiniteLoss;

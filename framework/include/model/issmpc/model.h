@@ -137,6 +137,15 @@ class RecurrentModel : public PluginObject {
   /// keeps the paper's draw). Throws InputError when the class has no bounded box to draw from.
   void SampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const;
 
+  // ---- Training init ----------------------------------------------------------------------------
+  /// The first weights of a training run (TrainingProblem::InitialModel): sized as `shape`, drawn at
+  /// random (seeded), and shrunk until the certificate holds with clearance (every residual of
+  /// Certify(u_max) below −clearance), so that training starts inside the certified region. A class
+  /// chooses its draw and what it shrinks (DoInitializeForTraining); the default is Initialize(shape,
+  /// seed) and then θ ← 0.85 θ (all of it), at most 60 times, until the residuals are below −clearance.
+  /// Throws InputError like Initialize; std::invalid_argument for u_max ≤ 0 or clearance < 0.
+  void InitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max, double clearance);
+
  protected:
   /// For a class's DoInitialize/DoLoadWeights: records the shape and the sizes the checks use.
   void SetSizes(const ModelShape& shape, int state_dim, int num_params);
@@ -165,6 +174,10 @@ class RecurrentModel : public PluginObject {
   ModelShape shape_{0, 0, {}};
   int state_dim_ = 0;
   int num_params_ = 0;
+
+  // ---- Training init ----------------------------------------------------------------------------
+  /// InitializeForTraining of the class; the default is the generic rule described there.
+  virtual void DoInitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max, double clearance);
 };
 
 }  // namespace issmpc
