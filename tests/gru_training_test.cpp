@@ -84,8 +84,13 @@ TEST(GruTraining, LossGradientMatchesCentralDifferences) {
     EXPECT_LT(WorstGradientError(problem, *m, 0.0), 1e-6) << (inside ? "certified" : "violated") << ", exact";
     for (double delta : {1e-2, 1e-3}) {
       EXPECT_LT(WorstGradientError(problem, *m, delta), 1e-6) << (inside ? "certified" : "violated") << ", δ " << delta;
-      // The smoothed loss bounds the loss from above (its residual is an upper bound, docs/models.md#gru-penalty).
-      EXPECT_GE(problem.SmoothedLoss(*m, delta, nullptr), problem.Loss(*m, nullptr));
+      // The smoothed residual bounds the exact one from above (docs/models.md#gru-penalty), so a
+      // negative smoothed residual certifies; on the steep side the smoothed loss is above the loss.
+      Eigen::VectorXd smooth, exact;
+      problem.SmoothedPenalty(*m, delta, nullptr, &smooth);
+      problem.Penalty(*m, nullptr, &exact);
+      EXPECT_GE(smooth[0], exact[0]) << "δ " << delta;
+      if (!inside) EXPECT_GE(problem.SmoothedLoss(*m, delta, nullptr), problem.Loss(*m, nullptr));
     }
   }
 }
@@ -210,7 +215,7 @@ void ExpectRefused(const std::vector<std::string>& sets, const std::string& key,
   } catch (const InputError& e) {
     const std::string m = e.what();
     EXPECT_NE(m.find("--set " + sets.front()), std::string::npos) << m;  // located where it was written
-    EXPECT_NE(m.find("'" + key + "'"), std::string::npos) << m;
+    EXPECT_NE(m.find("'" + key), std::string::npos) << m;
     EXPECT_NE(m.find(what), std::string::npos) << m;
   }
   EXPECT_TRUE(fs::is_empty(root));

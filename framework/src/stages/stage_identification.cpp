@@ -1,6 +1,10 @@
-// Stage "identification": train the LSTM (or load a trained one), certify it (Props. 1–2), and
-// measure its FIT on the test split (eq. example:fit) with the figure of the paper's Fig. 3.
+// Stage "identification": train a model of the class identification.model (the paper's LSTM by
+// default; any model plugin, issmpc/model.h) or load a trained LSTM, certify it (the LSTM: Props. 1–2;
+// the GRU: docs/models.md#gru-certificate), and measure its FIT on the test split (eq. example:fit)
+// with the figure of the paper's Fig. 3. An LSTM is written in the issmpc-lstm format, as always;
+// another class in the issmpc-model format (issmpc/model_file.h).
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -18,10 +22,32 @@ namespace {
 
 constexpr std::uint64_t kFitStream = 0x30000;
 
+/// identification.layers as whole numbers, checked against identification.nx when both are written.
+std::vector<int> LayersFrom(const Scenario& sc) {
+  const auto& v = sc.values();
+  std::vector<int> layers;
+  for (double n : v.GetDoubleList("identification.layers")) {
+    if (n != std::floor(n)) {
+      sc.Fail("identification.layers", "holds " + Num(n) + ": each entry is a whole number of states");
+    }
+    layers.push_back(static_cast<int>(n));
+  }
+  const int nx = static_cast<int>(v.GetInt("identification.nx"));
+  const bool nx_written = sc.Location("identification.nx") != sc.path();
+  if (!layers.empty() && nx_written && layers != std::vector<int>{nx}) {
+    sc.Fail("identification.nx", "= " + std::to_string(nx) +
+                                     " and identification.layers are both given and differ: nx is the one-layer "
+                                     "shorthand for identification.layers: [nx]; give one of them");
+  }
+  return layers;
+}
+
 TrainingOptions OptionsFrom(const RunContext& ctx) {
   const auto& v = ctx.scenario.values();
   TrainingOptions o;
+  o.model_class = v.GetString("identification.model");
   o.nx = static_cast<int>(v.GetInt("identification.nx"));
+  o.layers = LayersFrom(ctx.scenario);
   o.washout_steps = static_cast<int>(v.GetInt("identification.washout_steps"));
   o.rho_plus = v.GetDouble("identification.rho_plus");
   o.rho_minus = v.GetDouble("identification.rho_minus");
@@ -35,32 +61,32 @@ TrainingOptions OptionsFrom(const RunContext& ctx) {
   return o;
 }
 
+/// How figures and messages name a model class: "LSTM" for lstm, "GRU" for gru.
+std::string ClassLabel(const std::string& model_class) {
+  std::string s = model_class;
+  for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  return s;
+}
+
 struct FitResult {
   double measured = 0, clean = NAN;
   Eigen::MatrixXd y_model;  // physical units, first test experiment
 };
 
-// FIT (docs/paper-notes.md#fit-definition) of the free run over each experiment of a split, from a random state of the invariant set
-// (x_j ∈ [−x̄, x̄], ξ_j ∈ (−1, 1)) or from zero; after the washout.
-FitResult Fit(const LstmModelFile& mf, const std::vector<Experiment>& exps, int washout, bool random_state,
+// FIT (docs/paper-notes.md#fit-definition) of the free run over each experiment of a split, from a
+// random state of the invariant set (RecurrentModel::SampleInitialState; the LSTM's is the paper's
+// x_j ∈ [−x̄, x̄], ξ_j ∈ (−1, 1)) or from zero; after the washout.
+FitResult Fit(const ModelFile& mf, const std::vector<Experiment>& exps, int washout, bool random_state,
               std::uint64_t seed, std::uint64_t stream) {
   FitResult r;
-  const LstmModel& m = mf.model;
-  const LstmCertificate cert = Certify(m, 1.0);
-  const double xb = std::isfinite(cert.x_bound) && cert.x_bound > 0 ? cert.x_bound : 1.0;
+  const RecurrentModel& m = *mf.model;
   double sum = 0, sum_clean = 0;
   int n_clean = 0;
   for (std::size_t e = 0; e < exps.size(); ++e) {
     Rng rng(seed, stream + e);
-    Eigen::VectorXd x0 = Eigen::VectorXd::Zero(m.nx()), xi0 = Eigen::VectorXd::Zero(m.nx());
-    if (random_state) {
-      for (int j = 0; j < m.nx(); ++j) {
-        x0[j] = rng.Uniform(-xb, xb);
-        xi0[j] = rng.Uniform(-1.0, 1.0);
-      }
-    }
-    const Eigen::MatrixXd y =
-        mf.normalization.DenormalizeY(m.Simulate(mf.normalization.NormalizeU(exps[e].u), x0, xi0));
+    Eigen::VectorXd chi0 = Eigen::VectorXd::Zero(m.state_dim());
+    if (random_state) m.SampleInitialState(1.0, &rng, chi0);
+    const Eigen::MatrixXd y = mf.normalization.DenormalizeY(m.Simulate(mf.normalization.NormalizeU(exps[e].u), chi0));
     const int T = static_cast<int>(y.rows());
     const int w = std::min(washout, T - 1);
     sum += FitPercent(exps[e].y.bottomRows(T - w), y.bottomRows(T - w));
@@ -75,15 +101,23 @@ FitResult Fit(const LstmModelFile& mf, const std::vector<Experiment>& exps, int 
   return r;
 }
 
-nlohmann::json CertificateToJsonObject(const LstmCertificate& c) { return nlohmann::json::parse(CertificateJson(c)); }
+/// "r1 = -0.05, r2 = -0.999": the certificate's residuals by name, 3 significant digits.
+std::string ResidualsText(const ModelCertificate& c) {
+  std::string s;
+  for (Eigen::Index i = 0; i < c.residuals.size(); ++i) s += (i ? ", " : "") + c.residual_names[i] + " = " + Num(c.residuals[i], 3);
+  return s;
+}
 
-void WriteTrainingLog(RunContext& ctx, const TrainingResult& res) {
+void WriteTrainingLog(RunContext& ctx, const TrainingResult& res, const std::vector<std::string>& names) {
   std::ostringstream ss;
   ss.precision(10);
-  ss << "restart,iteration,loss,mse,r1,r2,validation_mse,validation_fit_percent,wall_time_s\n";
+  ss << "restart,iteration,loss,mse,";
+  for (const std::string& n : names) ss << n << ',';
+  ss << "validation_mse,validation_fit_percent,wall_time_s\n";
   for (const auto& it : res.log) {
-    ss << it.restart << ',' << it.iteration << ',' << it.loss << ',' << it.mse << ',' << it.r1 << ',' << it.r2 << ','
-       << it.validation_mse << ',' << it.validation_fit_percent << ',' << it.wall_time_s << '\n';
+    ss << it.restart << ',' << it.iteration << ',' << it.loss << ',' << it.mse << ',';
+    for (std::size_t i = 0; i < names.size(); ++i) ss << (i < it.residuals.size() ? it.residuals[i] : NAN) << ',';
+    ss << it.validation_mse << ',' << it.validation_fit_percent << ',' << it.wall_time_s << '\n';
   }
   WriteFileAtomic(ctx.Path("training_log.csv"), ss.str());
   if (res.log.size() < 2) return;
@@ -91,17 +125,23 @@ void WriteTrainingLog(RunContext& ctx, const TrainingResult& res) {
   fig.title = ctx.scenario.name() + ": training (" + ctx.scenario.plugin_name("trainer") + ")";
   fig.xlabel = "iteration (over restarts)";
   const int n = static_cast<int>(res.log.size());
-  Eigen::VectorXd it(n), fit(n), r1(n), r2(n), loss(n);
+  Eigen::VectorXd it(n), fit(n), loss(n);
+  Eigen::MatrixXd r(n, static_cast<Eigen::Index>(names.size()));
   for (int i = 0; i < n; ++i) {
     it[i] = i;
     fit[i] = res.log[i].validation_fit_percent;
-    r1[i] = res.log[i].r1;
-    r2[i] = res.log[i].r2;
+    for (std::size_t k = 0; k < names.size(); ++k) {
+      r(i, static_cast<Eigen::Index>(k)) = k < res.log[i].residuals.size() ? res.log[i].residuals[k] : NAN;
+    }
     loss[i] = std::log10(std::max(res.log[i].loss, 1e-300));
   }
+  const char* const colors[] = {"#d62728", "#2ca02c", "#1f77b4", "#9467bd", "#8c564b", "#e377c2"};
   PlotPanel p1{"validation FIT [%]", {{"validation FIT", it, fit, "lines", "#1f77b4", 1.5}}};
   PlotPanel p2{"log10 loss", {{"loss", it, loss, "lines", "#333333", 1.5}}};
-  PlotPanel p3{"δISS residuals", {{"r1", it, r1, "lines", "#d62728", 1.5}, {"r2", it, r2, "lines", "#2ca02c", 1.5}}};
+  PlotPanel p3{"δISS residuals", {}};
+  for (std::size_t k = 0; k < names.size(); ++k) {
+    p3.series.push_back({names[k], it, r.col(static_cast<Eigen::Index>(k)), "lines", colors[k % 6], 1.5});
+  }
   fig.panels = {p1, p2, p3};
   fig.panel_height_px = 260;
   ctx.DrawFigure(fig, "training");
@@ -140,6 +180,24 @@ void CheckModelMatchesPlant(const Scenario& sc, const LstmModelFile& mf, const P
   }
 }
 
+/// identification.model names a loaded model plugin that takes the shape (identification.layers or
+/// nx, the plant's inputs and outputs).
+void CheckModelClass(const Scenario& sc, const PluginRegistry& registry, const Plant& plant) {
+  const std::string& model_class = sc.values().GetString("identification.model");
+  if (!registry.Has(PluginCategory::kModel, model_class)) {
+    sc.Fail("identification.model", registry.UnknownPluginMessage(PluginCategory::kModel, model_class));
+  }
+  std::vector<int> layers = LayersFrom(sc);
+  if (layers.empty()) layers = {static_cast<int>(sc.values().GetInt("identification.nx"))};
+  const ModelShape shape{plant.num_inputs(), plant.num_outputs(), layers};
+  try {
+    registry.CreateWithDefaults<RecurrentModel>(model_class)->Initialize(shape, 1);
+  } catch (const InputError& e) {
+    sc.Fail(WrittenKey(sc, {"identification.layers", "identification.nx", "identification.model"}),
+            "does not fit model class '" + model_class + "': " + e.what());
+  }
+}
+
 }  // namespace
 
 void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry,
@@ -175,6 +233,7 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
   } catch (const InputError& e) {
     throw InputError(sc.Location("trainer.name") + ": 'trainer.options': " + e.what());
   }
+  CheckModelClass(sc, registry, *plant);
   if (v.GetString("dataset.source") == "generate" &&
       v.GetInt("identification.washout_steps") + 1 >= v.GetInt("dataset.samples_per_experiment")) {
     sc.Fail("identification.washout_steps",
@@ -182,6 +241,108 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
                 std::to_string(v.GetInt("dataset.samples_per_experiment")) + "-sample experiments to fit");
   }
 }
+
+namespace {
+
+/// Trains the scenario's model class; the model (with the data set's normalisation and names) goes
+/// into ctx.model, the training's figures into *j.
+void Train(RunContext& ctx, nlohmann::json* j) {
+  const Scenario& sc = ctx.scenario;
+  const Dataset& ds = *ctx.dataset;
+  const TrainingOptions opts = OptionsFrom(ctx);
+  const TrainingProblem problem(ds, opts, ctx.registry);
+  auto trainer = ctx.registry.Create<Trainer>(sc.plugin_name("trainer"), sc.plugin_options("trainer"));
+  const std::string& instance = sc.instance_name("trainer");
+  const std::string trainer_label =
+      "'" + instance + "'" + (instance == sc.plugin_name("trainer") ? "" : " (" + sc.plugin_name("trainer") + ")");
+  const bool lstm = opts.model_class == "lstm";
+  const std::vector<int> layers = opts.Layers();
+  std::string what = "an n_x = " + std::to_string(layers[0]) + " " + ClassLabel(opts.model_class);
+  if (layers.size() > 1) {
+    what = "a " + ClassLabel(opts.model_class) + " of layers [";
+    for (std::size_t l = 0; l < layers.size(); ++l) what += (l ? ", " : "") + std::to_string(layers[l]);
+    what += "]";
+  }
+  ctx.Log("identification: training " + what + " with " + trainer_label + " on " +
+          std::to_string(problem.num_train()) + " experiments (" + std::to_string(problem.total_residuals()) +
+          " residuals), budget " + std::to_string(opts.max_iterations) + " iterations / " +
+          Num(opts.max_wall_time_s) + " s");
+  const TrainingResult res = trainer->Train(problem);
+  WriteTrainingLog(ctx, res, problem.InitialModel(opts.seed)->Certify(opts.u_max).residual_names);
+  if (!res.usable()) throw StageError("identification: training failed: " + res.message);
+  if (res.status == TrainingStatus::kNonFiniteLoss) {
+    ctx.Log(
+        "identification: warning: training diverged (the loss became non-finite); the best finite model "
+        "seen before is kept: " +
+        res.message);
+  }
+  ModelFile mf;
+  mf.model_class = opts.model_class;
+  mf.model = res.model->Clone();
+  mf.normalization = ds.normalization;
+  mf.sample_time_s = ds.sample_time_s;
+  mf.input_names = ds.input_names;
+  mf.output_names = ds.output_names;
+  mf.metadata = {{"trainer", sc.plugin_name("trainer")},
+                 {"status", ToString(res.status)},
+                 {"scenario", sc.name()},
+                 {"seed", std::to_string(sc.seed())},
+                 {"iterations", std::to_string(res.iterations)}};
+  if (lstm) mf.format = "issmpc-lstm";  // the paper's model file, as before the model seam
+  ctx.model = std::move(mf);
+  (*j)["model_source"] = "trained";
+  (*j)["training"] = {{"plugin", sc.plugin_name("trainer")},
+                      {"instance", sc.instance_name("trainer")},
+                      {"status", ToString(res.status)},
+                      {"message", res.message},
+                      {"iterations", res.iterations},
+                      {"best_restart", res.best_restart},
+                      {"best_validation_mse", res.best_validation_mse},
+                      {"timing", {{"wall_time_s", res.wall_time_s}}}};
+  ctx.timing["training_s"] = res.wall_time_s;
+  ctx.Log("identification: " + std::string(ToString(res.status)) + " after " + std::to_string(res.iterations) +
+          " iterations in " + Num(res.wall_time_s, 3) + " s: " + res.message);
+}
+
+/// model.json: an LSTM in the issmpc-lstm format (as the paper pipeline always wrote it), another
+/// class in the issmpc-model format. Never a model with NaN/Inf weights.
+void WriteModel(RunContext& ctx) {
+  const ModelFile& mf = *ctx.model;
+  if (!mf.model->AllFinite()) {
+    throw StageError(
+        "identification: the model has non-finite weights; model.json is not written (training "
+        "diverged: lower the learning rate, or see the training log)");
+  }
+  if (mf.model_class == "lstm") {
+    SaveModelFile(LstmView(mf, "identification"), ctx.Path("model.json"));
+  } else {
+    SaveAnyModelFile(mf, ctx.Path("model.json"));
+  }
+}
+
+/// Fig. 3 of the paper: measured vs simulated output on the test experiment.
+void DrawFitFigure(const RunContext& ctx, const FitResult& test, const ModelCertificate& cert) {
+  const Dataset& ds = *ctx.dataset;
+  const std::string label = ClassLabel(ctx.model->model_class);
+  const Experiment& e = ds.test.at(0);
+  const int T = e.num_samples();
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(T, 0.0, ds.sample_time_s * (T - 1));
+  Figure fig;
+  std::ostringstream title;
+  title.precision(4);
+  title << ctx.scenario.name() << ": " << label << " on the test experiment (FIT " << test.measured << " %";
+  for (Eigen::Index i = 0; i < cert.residuals.size(); ++i) title << ", " << cert.residual_names[i] << " = " << cert.residuals[i];
+  title << ")";
+  fig.title = title.str();
+  PlotPanel p{ds.output_names[0],
+              {{"measured " + ds.output_names[0], t, e.y.col(0), "lines", "#e6a700", 1.2},
+               {label + " free run", t, test.y_model.col(0), "dotted", "#7b2d8b", 2.0}}};
+  fig.panels = {p};
+  fig.panel_height_px = 420;
+  ctx.DrawFigure(fig, "fit_test");
+}
+
+}  // namespace
 
 void RunIdentificationStage(RunContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -193,60 +354,13 @@ void RunIdentificationStage(RunContext& ctx) {
     ctx.Log("identification: loaded " + v.GetString("identification.model_file"));
     j["model_source"] = v.GetString("identification.model_file");
   } else {
-    const TrainingOptions opts = OptionsFrom(ctx);
-    const TrainingProblem problem(ds, opts);
-    auto trainer = ctx.registry.Create<Trainer>(sc.plugin_name("trainer"), sc.plugin_options("trainer"));
-    const std::string& instance = sc.instance_name("trainer");
-    const std::string trainer_label =
-        "'" + instance + "'" + (instance == sc.plugin_name("trainer") ? "" : " (" + sc.plugin_name("trainer") + ")");
-    ctx.Log("identification: training an n_x = " + std::to_string(opts.nx) + " LSTM with " + trainer_label + " on " +
-            std::to_string(problem.num_train()) + " experiments (" +
-            std::to_string(problem.total_residuals()) + " residuals), budget " + std::to_string(opts.max_iterations) +
-            " iterations / " + Num(opts.max_wall_time_s) + " s");
-    const TrainingResult res = trainer->Train(problem);
-    WriteTrainingLog(ctx, res);
-    if (!res.usable()) throw StageError("identification: training failed: " + res.message);
-    if (res.status == TrainingStatus::kNonFiniteLoss) {
-      ctx.Log(
-          "identification: warning: training diverged (the loss became non-finite); the best finite model "
-          "seen before is kept: " +
-          res.message);
-    }
-    LstmModelFile mf;
-    mf.model = res.model;
-    mf.normalization = ds.normalization;
-    mf.sample_time_s = ds.sample_time_s;
-    mf.input_names = ds.input_names;
-    mf.output_names = ds.output_names;
-    mf.metadata = {{"trainer", sc.plugin_name("trainer")},
-                   {"status", ToString(res.status)},
-                   {"scenario", sc.name()},
-                   {"seed", std::to_string(sc.seed())},
-                   {"iterations", std::to_string(res.iterations)}};
-    ctx.model = ToModelFile(mf, ctx.registry);
-    j["model_source"] = "trained";
-    j["training"] = {{"plugin", sc.plugin_name("trainer")},
-                     {"instance", sc.instance_name("trainer")},
-                     {"status", ToString(res.status)},
-                     {"message", res.message},
-                     {"iterations", res.iterations},
-                     {"best_restart", res.best_restart},
-                     {"best_validation_mse", res.best_validation_mse},
-                     {"timing", {{"wall_time_s", res.wall_time_s}}}};
-    ctx.timing["training_s"] = res.wall_time_s;
-    ctx.Log("identification: " + std::string(ToString(res.status)) + " after " + std::to_string(res.iterations) +
-            " iterations in " + Num(res.wall_time_s, 3) + " s: " + res.message);
+    Train(ctx, &j);
   }
-  const LstmModelFile mf = LstmView(*ctx.model, "identification");
-  // Never a model file with NaN/Inf weights (a trainer's divergence must not reach the disk).
-  if (!mf.model.AllFinite()) {
-    throw StageError(
-        "identification: the model has non-finite weights; model.json is not written (training "
-        "diverged: lower the learning rate, or see the training log)");
-  }
-  SaveModelFile(mf, ctx.Path("model.json"));
-  const LstmCertificate cert = Certify(mf.model, 1.0);
-  j["certificate"] = CertificateToJsonObject(cert);
+  WriteModel(ctx);
+  const ModelFile& mf = *ctx.model;
+  const ModelCertificate cert = mf.model->Certify(1.0);
+  const nlohmann::json cert_json = nlohmann::json::parse(cert.json);
+  j["certificate"] = cert_json;
   const int washout = static_cast<int>(v.GetInt("identification.washout_steps"));
   const bool random_state = v.GetString("identification.fit_initial_state") == "random";
   const auto seed = static_cast<std::uint64_t>(sc.seed());
@@ -260,35 +374,19 @@ void RunIdentificationStage(RunContext& ctx) {
   j["fit_initial_state"] = v.GetString("identification.fit_initial_state");
   j["model_file"] = "model.json";
   ctx.summary["fit_test_percent"] = test.measured;
-  ctx.summary["certificate"] = {{"r1", cert.r1},
-                                {"r2", cert.r2},
-                                {"rho_a_delta", cert.rho_A_delta},
-                                {"iss", cert.iss},
-                                {"delta_iss", cert.delta_iss}};
+  // The residuals by name (the LSTM: r1, r2, and its ρ(A_δ)), ISS and δISS.
+  nlohmann::json summary_cert = {{"iss", cert.iss}, {"delta_iss", cert.delta_iss}};
+  for (Eigen::Index i = 0; i < cert.residuals.size(); ++i) summary_cert[cert.residual_names[i]] = cert.residuals[i];
+  if (cert_json.contains("rho_a_delta")) summary_cert["rho_a_delta"] = cert_json["rho_a_delta"];
+  ctx.summary["certificate"] = summary_cert;
   if (j.contains("training")) ctx.summary["training"] = j["training"];
   ctx.summary["identification"] = j;
-
-  // Fig. 3 of the paper: measured vs simulated output on the test experiment.
-  const Experiment& e = ds.test.at(0);
-  const int T = e.num_samples();
-  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(T, 0.0, ds.sample_time_s * (T - 1));
-  Figure fig;
-  std::ostringstream title;
-  title.precision(4);
-  title << sc.name() << ": LSTM on the test experiment (FIT " << test.measured << " %, r1 = " << cert.r1
-        << ", r2 = " << cert.r2 << ")";
-  fig.title = title.str();
-  PlotPanel p{ds.output_names[0],
-              {{"measured " + ds.output_names[0], t, e.y.col(0), "lines", "#e6a700", 1.2},
-               {"LSTM free run", t, test.y_model.col(0), "dotted", "#7b2d8b", 2.0}}};
-  fig.panels = {p};
-  fig.panel_height_px = 420;
-  ctx.DrawFigure(fig, "fit_test");
+  DrawFitFigure(ctx, test, cert);
 
   ctx.timing["identification_total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ctx.Log("identification: test FIT " + Num(test.measured) + " %" +
-          (std::isfinite(test.clean) ? " (noise-free " + Num(test.clean) + " %)" : std::string()) + ", r1 = " +
-          Num(cert.r1, 3) + ", r2 = " + Num(cert.r2, 3) + (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
+          (std::isfinite(test.clean) ? " (noise-free " + Num(test.clean) + " %)" : std::string()) + ", " +
+          ResidualsText(cert) + (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
 }
 
 }  // namespace issmpc::internal

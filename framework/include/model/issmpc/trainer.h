@@ -99,7 +99,9 @@ class TrainingProblem {
   /// the class's smooth upper bounds ν̃_j (StabilityResiduals with smoothing δ; the LSTM's are
   /// SmoothDeltaIssResidualGradients of certificate.h) and the hinge max(s, 0) of
   /// docs/paper-notes.md#loss-sign by its upper bound δ·log(1 + exp(s/δ)); C¹ (indeed C^∞ away from
-  /// degenerate cases) in θ, ≥ Loss, and equal to Loss for `smoothing` δ = 0. `gradient` (overwritten)
+  /// degenerate cases) in θ, and equal to Loss for `smoothing` δ = 0. It is ≥ Loss where the residuals
+  /// are violated; on the over-fulfilled side the small pull back −ρ⁻·(ν + ε) is taken at ν̃ ≥ ν, so
+  /// there it may lie below Loss by up to ρ⁻·Σ_j (ν̃_j − ν_j). `gradient` (overwritten)
   /// is that of the smoothed loss; `parts` holds the EXACT mse, penalty and residuals (so that
   /// parts->mse + parts->penalty = Loss(θ)). Throws std::invalid_argument if δ < 0 or not finite.
   double SmoothedLoss(const RecurrentModel& model, double smoothing, Eigen::VectorXd* gradient,
