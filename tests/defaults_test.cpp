@@ -49,6 +49,9 @@ TEST(Defaults, TrainingKeysAreTrainingOptions) {
                   {"identification.rho_minus", o.rho_minus},
                   {"identification.clearance", o.clearance},
                   {"identification.max_wall_time_s", o.max_wall_time_s}});
+  EXPECT_EQ(Minimal().values().GetString("identification.model"), o.model_class);
+  EXPECT_TRUE(Minimal().values().GetDoubleList("identification.layers").empty());
+  EXPECT_TRUE(o.layers.empty());
 }
 
 TEST(Defaults, MpcKeysAreMpcSettingsAndMpcSolverBudget) {

@@ -92,6 +92,37 @@ std::string ResidualText(const issmpc::ModelCertificate& c) {
   return s;
 }
 
+/// Sets the TrainingOptions field `k` from text; false when `k` is no such field.
+bool SetTrainingOption(const std::string& k, const std::string& v, issmpc::TrainingOptions* to) {
+  if (k == "nx")
+    to->nx = std::atoi(v.c_str());
+  else if (k == "model")
+    to->model_class = v;
+  else if (k == "layers")
+    to->layers = ParseLayers(v);
+  else if (k == "washout_steps")
+    to->washout_steps = std::atoi(v.c_str());
+  else if (k == "rho_plus")
+    to->rho_plus = std::atof(v.c_str());
+  else if (k == "rho_minus")
+    to->rho_minus = std::atof(v.c_str());
+  else if (k == "clearance")
+    to->clearance = std::atof(v.c_str());
+  else if (k == "seed")
+    to->seed = std::strtoull(v.c_str(), nullptr, 10);
+  else if (k == "max_iterations")
+    to->max_iterations = std::atoi(v.c_str());
+  else if (k == "max_wall_time_s")
+    to->max_wall_time_s = std::atof(v.c_str());
+  else if (k == "restarts")
+    to->restarts = std::atoi(v.c_str());
+  else if (k == "jobs")
+    to->jobs = std::atoi(v.c_str());
+  else
+    return false;
+  return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -113,31 +144,8 @@ int main(int argc, char** argv) {
       const auto eq = a.find('=');
       if (eq == std::string::npos) throw issmpc::InputError("expected key=value, got '" + a + "'");
       const std::string k = a.substr(0, eq), v = a.substr(eq + 1);
-      if (k == "nx")
-        to.nx = std::atoi(v.c_str());
-      else if (k == "model")
-        to.model_class = v;
-      else if (k == "layers")
-        to.layers = ParseLayers(v);
-      else if (k == "washout_steps")
-        to.washout_steps = std::atoi(v.c_str());
-      else if (k == "rho_plus")
-        to.rho_plus = std::atof(v.c_str());
-      else if (k == "rho_minus")
-        to.rho_minus = std::atof(v.c_str());
-      else if (k == "clearance")
-        to.clearance = std::atof(v.c_str());
-      else if (k == "seed")
-        to.seed = std::strtoull(v.c_str(), nullptr, 10);
-      else if (k == "max_iterations")
-        to.max_iterations = std::atoi(v.c_str());
-      else if (k == "max_wall_time_s")
-        to.max_wall_time_s = std::atof(v.c_str());
-      else if (k == "restarts")
-        to.restarts = std::atoi(v.c_str());
-      else if (k == "jobs")
-        to.jobs = std::atoi(v.c_str());
-      else if (k == "log")
+      if (SetTrainingOption(k, v, &to)) continue;
+      if (k == "log")
         log = v == "1";
       else if (k == "trainer")
         trainer_name = v;
