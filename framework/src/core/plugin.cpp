@@ -169,10 +169,15 @@ const PluginModuleRecord* PluginRegistry::Module(const std::string& path) const 
 namespace {
 class CollectingRegistrar : public Registrar {
  public:
+  explicit CollectingRegistrar(const PluginRegistry& registry) : registry_(registry) {}
+  const PluginRegistry& registry() const override { return registry_; }
   void AddFactory(PluginDescriptor descriptor, PluginFactory factory) override {
     items.emplace_back(std::move(descriptor), std::move(factory));
   }
   std::vector<std::pair<PluginDescriptor, PluginFactory>> items;
+
+ private:
+  const PluginRegistry& registry_;
 };
 
 using RegisterFn = void (*)(Registrar&);
@@ -247,7 +252,7 @@ std::string SchemaProblem(const PluginDescriptor& d) {
 
 bool PluginRegistry::RegisterFromModule(const std::string& path, void (*reg)(Registrar&), PluginModuleRecord* record,
                                         std::string* why) {
-  CollectingRegistrar r;
+  CollectingRegistrar r(*this);
   try {
     reg(r);
   } catch (const std::exception& e) {

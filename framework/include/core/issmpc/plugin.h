@@ -69,6 +69,8 @@ struct PluginSearchFolder {
   std::string problem;
 };
 
+class PluginRegistry;
+
 /// Handed to a module's issmpc_register_plugins(); collects its plugins.
 class Registrar {
  public:
@@ -82,6 +84,11 @@ class Registrar {
     });
   }
   virtual void AddFactory(PluginDescriptor descriptor, PluginFactory factory) = 0;
+  /// The registry the module registers into, for a factory that builds its plugin out of other
+  /// plugins (a stack of model layers, issmpc/stacked_model.h): the registry owns its factories and
+  /// outlives them, so a factory may keep this address and create other plugins through it when it
+  /// runs (by then the other plugin's module may have loaded too).
+  virtual const PluginRegistry& registry() const = 0;
 };
 
 /// All plugins known to this process: loaded from plugin folders, or added directly (tests).
