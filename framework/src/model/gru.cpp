@@ -11,6 +11,7 @@
 
 #include "issmpc/gru_sequence.h"
 #include "issmpc/rng.h"
+#include "work_buffer.h"
 
 namespace issmpc {
 namespace {
@@ -19,26 +20,6 @@ inline double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
 
 /// Largest n_x whose work vectors Step and StepJacobians keep on the stack.
 constexpr int kStackNx = 128;
-
-/// `size` doubles of scratch: a stack array of `Capacity` doubles when it suffices, else a heap vector.
-template <int Capacity>
-class WorkBuffer {
- public:
-  explicit WorkBuffer(Eigen::Index size) {
-    if (size > Capacity) {
-      heap_.resize(size);
-      data_ = heap_.data();
-    }
-  }
-  WorkBuffer(const WorkBuffer&) = delete;
-  WorkBuffer& operator=(const WorkBuffer&) = delete;
-  double* data() { return data_; }
-
- private:
-  double stack_[Capacity];
-  Eigen::VectorXd heap_;
-  double* data_ = stack_;
-};
 
 std::string Dims(Eigen::Index rows, Eigen::Index cols) { return std::to_string(rows) + " x " + std::to_string(cols); }
 
@@ -232,5 +213,52 @@ GruModel GruModel::Random(int nx, int nu, int ny, std::uint64_t seed, double sca
   m.b_y.setZero();
   return m;
 }
+
+// ---- Stacking: one step's vector–Jacobian products (gru.h, model.h) --------------------------------
+
+// NOLINTBEGIN(performance-unnecessary-value-param): Eigen::Ref views, written through
+void GruModel::StepVjp(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>& u,
+                       const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+                       Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const {
+  RequireGruWeightShapes(*this, "GruModel::StepVjp");
+  const int n = nx_;
+  // The forward pass of Step (z, f, h = f ∘ x, r), then, with α = (x − r) ∘ z(1−z), β = (1−z)(1−r²),
+  // γ = x ∘ f(1−f) as in StepJacobians: the pre-activation adjoints δ_z = λ ∘ α, δ_r = λ ∘ β,
+  // λ_h = U_rᵀ δ_r, δ_f = λ_h ∘ γ; (∂x⁺/∂θ)ᵀλ = [δ uᵀ; δ_z xᵀ, δ_f xᵀ, δ_r hᵀ; δ] with δ = [δ_z; δ_f; δ_r],
+  // λ_x = λ ∘ z + λ_h ∘ f + [U_z; U_f]ᵀ [δ_z; δ_f], λ_u = Wᵀ δ.
+  // Work slots (n each): z, f (then the pre-activations a_z, a_f), h, r (a_r first), δ_z, δ_f, δ_r, λ_h.
+  WorkBuffer<8 * kStackNx> buf(8 * n);
+  double* w = buf.data();
+  Eigen::Map<Eigen::VectorXd> zf(w, 2 * n), h(w + 2 * n, n), r(w + 3 * n, n), delta(w + 4 * n, 3 * n),
+      lh(w + 7 * n, n);
+  zf.noalias() = U.topRows(2 * n) * x;
+  zf += b.head(2 * n);
+  for (int c = 0; c < nu_; ++c) zf += W.col(c).head(2 * n) * u[c];
+  for (int j = 0; j < 2 * n; ++j) zf[j] = Sigmoid(zf[j]);
+  for (int j = 0; j < n; ++j) h[j] = zf[n + j] * x[j];
+  r.noalias() = Ug(kGruGateR) * h;
+  r += bg(kGruGateR);
+  for (int c = 0; c < nu_; ++c) r += W.col(c).tail(n) * u[c];
+  for (int j = 0; j < n; ++j) {
+    r[j] = std::tanh(r[j]);
+    const double z = zf[j];
+    delta[j] = lambda[j] * (x[j] - r[j]) * z * (1.0 - z);
+    delta[2 * n + j] = lambda[j] * (1.0 - z) * (1.0 - r[j] * r[j]);
+  }
+  lh.noalias() = Ug(kGruGateR).transpose() * delta.tail(n);
+  for (int j = 0; j < n; ++j) {
+    const double f = zf[n + j];
+    delta[n + j] = lh[j] * x[j] * f * (1.0 - f);
+  }
+  Eigen::Map<Eigen::MatrixXd>(grad_theta.data() + offset_W(), 3 * n, nu_).noalias() += delta * u.transpose();
+  Eigen::Map<Eigen::MatrixXd> g_u(grad_theta.data() + offset_U(), 3 * n, n);
+  g_u.topRows(2 * n).noalias() += delta.head(2 * n) * x.transpose();
+  g_u.bottomRows(n).noalias() += delta.tail(n) * h.transpose();
+  Eigen::Map<Eigen::VectorXd>(grad_theta.data() + offset_b(), 3 * n) += delta;
+  lambda_chi.noalias() = U.topRows(2 * n).transpose() * delta.head(2 * n);
+  for (int j = 0; j < n; ++j) lambda_chi[j] += lambda[j] * zf[j] + lh[j] * zf[n + j];
+  lambda_u.noalias() = W.transpose() * delta;
+}
+// NOLINTEND(performance-unnecessary-value-param)
 
 }  // namespace issmpc

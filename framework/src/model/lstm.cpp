@@ -5,6 +5,7 @@
 
 #include "issmpc/rng.h"
 #include "issmpc/lstm_sequence.h"
+#include "work_buffer.h"
 
 namespace issmpc {
 namespace {
@@ -336,5 +337,42 @@ void LstmSequenceEvaluator::Residuals(const LstmModel& m, const Eigen::MatrixXd&
     }
   }
 }
+
+// ---- Stacking: one step's vector–Jacobian products (lstm.h, model.h) -------------------------------
+
+// NOLINTBEGIN(performance-unnecessary-value-param): Eigen::Ref views, written through
+void LstmModel::StepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                        const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+                        Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const {
+  // The transition adjoint of the BPTT in LstmSequenceEvaluator::Mse for one step: with
+  // λ_x⁺, λ_ξ⁺ the halves of λ, the adjoint of x⁺ is δ = λ_x⁺ + λ_ξ⁺ ∘ o(1 − tanh²x⁺); the gates'
+  // pre-activation adjoints a_z give (∂χ⁺/∂θ)ᵀλ = [a_z uᵀ; a_z ξᵀ; a_z], λ_x = δ ∘ f, λ_ξ = Uᵀ a_z,
+  // λ_u = Wᵀ a_z.
+  const int n = nx_;
+  const auto x = chi.head(n);
+  const auto xi = chi.tail(n);
+  WorkBuffer<4 * 64> buf(4 * n);  // on the stack up to n_x = 64, as Step's
+  Eigen::Map<Eigen::VectorXd> az(buf.data(), 4 * n);
+  az.noalias() = U * xi;  // the pre-activations z first, replaced unit by unit by their adjoints
+  az += b;
+  az.noalias() += W * u;
+  for (int j = 0; j < n; ++j) {
+    const double f = Sigmoid(az[j]), i = Sigmoid(az[n + j]), o = Sigmoid(az[2 * n + j]), g = std::tanh(az[3 * n + j]);
+    const double t = std::tanh(f * x[j] + i * g);
+    const double lxi = lambda[n + j];
+    const double dxn = lambda[j] + lxi * o * (1 - t * t);
+    az[j] = dxn * x[j] * f * (1 - f);
+    az[n + j] = dxn * g * i * (1 - i);
+    az[2 * n + j] = lxi * t * o * (1 - o);
+    az[3 * n + j] = dxn * i * (1 - g * g);
+    lambda_chi[j] = dxn * f;
+  }
+  Eigen::Map<Eigen::MatrixXd>(grad_theta.data() + offset_W(), 4 * n, nu_).noalias() += az * u.transpose();
+  Eigen::Map<Eigen::MatrixXd>(grad_theta.data() + offset_U(), 4 * n, n).noalias() += az * xi.transpose();
+  Eigen::Map<Eigen::VectorXd>(grad_theta.data() + offset_b(), 4 * n) += az;
+  lambda_chi.tail(n).noalias() = U.transpose() * az;
+  lambda_u.noalias() = W.transpose() * az;
+}
+// NOLINTEND(performance-unnecessary-value-param)
 
 }  // namespace issmpc

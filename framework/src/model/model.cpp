@@ -206,4 +206,43 @@ Eigen::VectorXd RecurrentModel::StateBound(double u_max) const {
   return DoStateBound(u_max);
 }
 
+// ---- Stacking (model.h) -------------------------------------------------------------------------
+
+RecurrentModel::StackingInfo RecurrentModel::Stacking() const {
+  const StackingInfo s = DoStacking();
+  if (s.feed_size == 0) return s;
+  if (s.feed_size < 0 || s.feed_offset < 0 || s.feed_offset + s.feed_size > state_dim_ || s.num_step_params < 0 ||
+      s.num_step_params > num_params_) {
+    throw std::logic_error("RecurrentModel::Stacking: the model class feeds χ[" + std::to_string(s.feed_offset) +
+                           ", +" + std::to_string(s.feed_size) + ") with " + std::to_string(s.num_step_params) +
+                           " step parameters, outside its state (" + std::to_string(state_dim_) + ") or θ (" +
+                           std::to_string(num_params_) + ")");
+  }
+  return s;
+}
+
+// NOLINTBEGIN(performance-unnecessary-value-param): Eigen::Ref views, passed on by value
+void RecurrentModel::StepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                             const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+                             Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const {
+  CheckSize("StepVjp", "χ", chi.size(), state_dim_);
+  CheckSize("StepVjp", "u", u.size(), shape_.nu);
+  CheckSize("StepVjp", "λ", lambda.size(), state_dim_);
+  CheckSize("StepVjp", "the θ gradient", grad_theta.size(), DoStacking().num_step_params);
+  CheckSize("StepVjp", "(∂χ⁺/∂χ)ᵀλ", lambda_chi.size(), state_dim_);
+  CheckSize("StepVjp", "(∂χ⁺/∂u)ᵀλ", lambda_u.size(), shape_.nu);
+  DoStepVjp(chi, u, lambda, grad_theta, lambda_chi, lambda_u);
+}
+
+RecurrentModel::StackingInfo RecurrentModel::DoStacking() const { return {}; }
+
+void RecurrentModel::DoStepVjp(const Eigen::Ref<const Eigen::VectorXd>& /*chi*/,
+                               const Eigen::Ref<const Eigen::VectorXd>& /*u*/,
+                               const Eigen::Ref<const Eigen::VectorXd>& /*lambda*/,
+                               Eigen::Ref<Eigen::VectorXd> /*grad_theta*/, Eigen::Ref<Eigen::VectorXd> /*lambda_chi*/,
+                               Eigen::Ref<Eigen::VectorXd> /*lambda_u*/) const {
+  throw std::logic_error("RecurrentModel::StepVjp: this model class has no stacking hooks (model.h)");
+}
+// NOLINTEND(performance-unnecessary-value-param)
+
 }  // namespace issmpc

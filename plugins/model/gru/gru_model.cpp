@@ -193,6 +193,16 @@ class GruModelPlugin final : public issmpc::RecurrentModel {
   }
 
   GruModel model_;
+
+  // ---- Stacking (model.h): a layer of a deep network (issmpc/stacked_model.h) --------------------
+  StackingInfo DoStacking() const override {
+    return {0, model_.nx(), model_.offset_C()};  // the layer above is fed x⁺; θ's step part is W, U, b
+  }
+  void DoStepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                 const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+                 Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const override {
+    model_.StepVjp(chi, u, lambda, grad_theta, lambda_chi, lambda_u);
+  }
 };
 
 }  // namespace

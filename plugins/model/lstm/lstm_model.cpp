@@ -126,6 +126,16 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
   }
 
   LstmModel model_;
+
+  // ---- Stacking (model.h): a layer of a deep network (issmpc/stacked_model.h) --------------------
+  StackingInfo DoStacking() const override {
+    return {model_.nx(), model_.nx(), model_.offset_C()};  // the layer above is fed ξ⁺; θ's step part is W, U, b
+  }
+  void DoStepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                 const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+                 Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const override {
+    model_.StepVjp(chi, u, lambda, grad_theta, lambda_chi, lambda_u);
+  }
 };
 
 }  // namespace

@@ -77,6 +77,14 @@ class LstmModel {
   /// Random weights and biases, uniform in [−scale, scale] (seeded; default scale 1/√n_x), b_y = 0.
   static LstmModel Random(int nx, int nu, int ny, std::uint64_t seed, double scale = -1.0);
 
+  // ---- Stacking: one step's vector–Jacobian products, for a layer of a deep network (model.h) ----
+  /// Given λ = ∂L/∂χ⁺ at (χ, u): adds (∂χ⁺/∂θ)ᵀ λ to grad_theta (θ's first offset_C() entries: W, U,
+  /// b), writes (∂χ⁺/∂χ)ᵀ λ to lambda_chi and (∂χ⁺/∂u)ᵀ λ to lambda_u. Allocation-free (up to the
+  /// stack buffer of Step); the outputs must not alias λ.
+  void StepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+               const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+               Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const;
+
  private:
   int nx_ = 0, nu_ = 0, ny_ = 0;
 };

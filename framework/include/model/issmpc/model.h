@@ -132,6 +132,27 @@ class RecurrentModel : public PluginObject {
   /// initial states are drawn from it); +inf where the class has none.
   Eigen::VectorXd StateBound(double u_max = 1.0) const;
 
+  // ---- Stacking: a layer of a deep network (issmpc/stacked_model.h, docs/models.md#deep-networks) --
+  /// What a stack needs of a layer of this class. A class that can be a layer gives feed_size > 0 (the
+  /// default, feed_size = 0, says it cannot). A stack makes each layer by Clone() of an unsized model
+  /// of the class, sizes it as one layer with n_u = the fed size of the layer below and n_y = 1, and
+  /// uses θ's leading num_step_params entries only (the layer's output map is not used).
+  struct StackingInfo {
+    int feed_offset = 0;      ///< the layer above is fed χ⁺[feed_offset, feed_offset + feed_size) …
+    int feed_size = 0;        ///< … each entry in [−1, 1] on the invariant set (so its u_max is 1)
+    int num_step_params = 0;  ///< f depends on θ[0, num_step_params) only; the rest is the output map
+  };
+  /// The class's stacking figures, checked against state_dim and num_params (std::logic_error).
+  StackingInfo Stacking() const;
+  /// The vector–Jacobian products of one step at (χ, u), for back-propagation through a stack: given
+  /// λ = ∂L/∂χ⁺ (state_dim), adds (∂χ⁺/∂θ)ᵀ λ to grad_theta (num_step_params entries, θ's step part)
+  /// and writes (∂χ⁺/∂χ)ᵀ λ to lambda_chi (state_dim) and (∂χ⁺/∂u)ᵀ λ to lambda_u (n_u). Rows of
+  /// ∂χ⁺/∂θ are these products with unit vectors (the stack's forward sensitivities). Allocation-free;
+  /// the outputs must not alias λ. Without the stacking hooks: std::logic_error.
+  void StepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+               const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+               Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const;
+
  protected:
   /// For a class's DoInitialize/DoLoadWeights: records the shape and the sizes the checks use.
   void SetSizes(const ModelShape& shape, int state_dim, int num_params);
@@ -159,6 +180,12 @@ class RecurrentModel : public PluginObject {
   ModelShape shape_{0, 0, {}};
   int state_dim_ = 0;
   int num_params_ = 0;
+
+  // ---- Stacking (the defaults: the class cannot be a layer of a stack) ---------------------------
+  virtual StackingInfo DoStacking() const;
+  virtual void DoStepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                         const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
+                         Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const;
 };
 
 }  // namespace issmpc
