@@ -1,0 +1,4 @@
+# model/deep_gru: stacks of the `gru` model plugin's layers (issmpc/stacked_model.h, docs/models.md).
+issmpc_add_plugin(model deep_gru
+  SOURCES deep_gru_model.cpp)
+target_compile_options(issmpc_plugin_model_deep_gru PRIVATE -Wall -Wextra)
