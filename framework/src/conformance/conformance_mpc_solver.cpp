@@ -116,14 +116,14 @@ void MpcShaped(bool saturated, MpcSolver& solver, CheckContext* ctx) {
 /// Solves the fixture MPC with the scenario's default budget (tolerance 1e-8) from the plan ū and
 /// compares with the reference (FixtureReference); returns the number of active bounds of the reference.
 int ExpectFixtureOptimum(MpcSolver& solver, double from_ph, double to_ph, double z_tol, double f_rel_tol,
-                         CheckContext* ctx) {
+                         CheckContext* ctx, bool gauss_newton_only = false) {
   const MpcReference& ref = FixtureReference(from_ph, to_ph);
   if (!ctx->Expect(ref.z.size() == 10, "no reference solve succeeded")) return -1;
   // The floor of a solve in double precision: a solver stopping on f (≈ 3..30, resolution ~1e-15)
   // leaves |∇f| ~ sqrt(λ·ε·f) ~ 1e-7 on the free inputs.
   ctx->Expect(ref.kkt < 1e-6, "the reference (" + ref.by + ") is not a KKT point: residual " + Num(ref.kkt, 3));
   auto p = FixtureProblem(from_ph, to_ph);
-  ForwardingNlp nlp(*p);
+  ForwardingNlp nlp(*p, gauss_newton_only);
   MpcSolverBudget budget;
   budget.max_time_s = 10;  // room on a loaded machine; the default 200 iterations and 1e-8 stay
   const MpcSolveResult r = RunSolve(solver, nlp, ref.u_bar_plan, budget, ctx);
@@ -178,6 +178,16 @@ std::vector<ConformanceCheck> MpcSolverOptimumChecks() {
                   [](MpcSolver& s, const CheckTarget&, CheckContext* ctx) {
                     const int active = ExpectFixtureOptimum(s, 6.0, 8.0, 1e-4, 1e-8, ctx);
                     ctx->Expect(active >= 1, "this set-point change should saturate the input");
+                  }),
+      SolverCheck("gauss_newton_only_fixture_mpc",
+                  "the fixture MPC pH 6 -> 8 declared Gauss-Newton only (has_exact_hessian false, Hessian throws): "
+                  "with its default options the plugin never asks for the Hessian and reaches the reference",
+                  [](MpcSolver& s, const CheckTarget&, CheckContext* ctx) {
+                    if (!s.CheckHessianSupport(false).empty()) {
+                      ctx->Skip("configured for the exact Hessian: " + s.CheckHessianSupport(false));
+                      return;
+                    }
+                    ExpectFixtureOptimum(s, 6.0, 8.0, 1e-4, 1e-8, ctx, true);
                   }),
       OptimumCheck("start_outside_bounds_is_projected", "a start outside the box is projected: problem (a) from (5, -7, 3)",
                    ConvexInterior, Vec({5, -7, 3}), Vec({0.3, -0.2, 0.5}), 0.08, kZTol),

@@ -1,7 +1,8 @@
 // The observer conformance checks (docs/writing-a-plugin.md, "Conformance checks: plant, observer,
 // trainer"): what the seam of issmpc/observer.h promises and an observer plugin must keep.
 //
-// Everything runs on the certified pH LSTM (FixtureModel(): n_x = 7, ρ(A_δ) = 0.95) in its normalised
+// Everything runs on the certified pH LSTM (FixtureModel(): n_x = 7, ρ(A_δ) = 0.95; through the model
+// seam, as the `lstm` model plugin of CheckTarget::registry) in its normalised
 // units, the observer's own: inputs are steps in the admissible range u ∈ [−1, 1] (eq. model:bound_u),
 // the "plant" is the model itself and the measurement its noise-free output y = C ξ + b_y, so the
 // true state is known at every sample. Not checked here: observer.h's "Update does not allocate"
@@ -11,6 +12,8 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <memory>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -36,6 +39,9 @@ constexpr int kReplaySamples = 100;
 constexpr double kConvergedFraction = 1e-3;
 
 const LstmModel& Model() { return FixtureModel().model; }
+
+/// The fixture as the `lstm` model plugin (the observer seam takes any class): θ copied exactly.
+std::unique_ptr<RecurrentModel> Seam(const CheckTarget& t) { return FixtureSeamModel(t.registry); }
 
 /// The model's steady state under the constant normalised input `level` (the δISS model contracts,
 /// Thm 2, so iterating χ ← f(χ, u) from 0 converges).
@@ -101,7 +107,7 @@ Track Follow(Observer& obs, Eigen::VectorXd chi_true, const Eigen::MatrixXd& u, 
 void CheckInitialize(const CheckTarget& t, CheckContext* ctx) {
   const auto obs = t.Make<Observer>();
   const Eigen::VectorXd chi0 = EstimateStart();
-  if (!ExpectOk(obs->Initialize(Model(), chi0), "Initialize on the certified pH LSTM (n_x = 7)", ctx)) return;
+  if (!ExpectOk(obs->Initialize(*Seam(t), chi0), "Initialize on the certified pH LSTM (n_x = 7)", ctx)) return;
   ctx->Expect(obs->initialized(), "Initialize returned ok, but initialized() is false");
   ctx->Expect(BitEqual(obs->state(), chi0), "after Initialize the estimate is not chi0");
   Eigen::VectorXd y(Model().ny());
@@ -120,7 +126,7 @@ void CheckInitialize(const CheckTarget& t, CheckContext* ctx) {
 
 void CheckTracking(const CheckTarget& t, CheckContext* ctx) {
   const auto obs = t.Make<Observer>();
-  if (!ExpectOk(obs->Initialize(Model(), EstimateStart()), "Initialize", ctx)) return;
+  if (!ExpectOk(obs->Initialize(*Seam(t), EstimateStart()), "Initialize", ctx)) return;
   const Track track = Follow(*obs, TrueStart(), Inputs(kTrackSamples, 2), "tracking", ctx);
   if (!track.ok) return;
   const double e0 = track.errors.front(), e_end = track.errors.back();
@@ -149,16 +155,18 @@ void ExpectRefused(const Observer& obs, const std::function<ObserverResult()>& c
 }
 
 /// Before Initialize, and Initialize with what it must refuse (the observer stays uninitialised).
-void ExpectRefusedSetup(Observer& obs, CheckContext* ctx) {
+void ExpectRefusedSetup(const CheckTarget& t, Observer& obs, CheckContext* ctx) {
   const Eigen::VectorXd u = Eigen::VectorXd::Zero(Model().nu()), y = Eigen::VectorXd::Zero(Model().ny());
   const Eigen::VectorXd chi0 = EstimateStart();
   ExpectRefused(obs, [&] { return obs.Update(u, y); }, "Update before Initialize", ctx);
   ExpectRefused(obs, [&] { return obs.Reset(chi0); }, "Reset before Initialize", ctx);
-  ExpectRefused(obs, [&] { return obs.Initialize(LstmModel(), chi0); }, "Initialize with an empty model", ctx);
+  const auto empty = ModelRegistry(t.registry).CreateWithDefaults<RecurrentModel>("lstm");  // no shape yet: state_dim = 0
+  ExpectRefused(obs, [&] { return obs.Initialize(*empty, chi0); }, "Initialize with an empty model", ctx);
+  const auto model = Seam(t);
   Eigen::VectorXd nan_chi = chi0;
   nan_chi[1] = kNaN;
-  ExpectRefused(obs, [&] { return obs.Initialize(Model(), nan_chi); }, "Initialize with a NaN in chi0", ctx);
-  ExpectRefused(obs, [&] { return obs.Initialize(Model(), Eigen::VectorXd::Zero(chi0.size() + 1)); },
+  ExpectRefused(obs, [&] { return obs.Initialize(*model, nan_chi); }, "Initialize with a NaN in chi0", ctx);
+  ExpectRefused(obs, [&] { return obs.Initialize(*model, Eigen::VectorXd::Zero(chi0.size() + 1)); },
                 "Initialize with chi0 of 2 n_x + 1 entries", ctx);
   ctx->Expect(!obs.initialized(), "a refused Initialize left the observer initialised");
 }
@@ -201,8 +209,8 @@ void ExpectOutliersHandled(Observer& obs, CheckContext* ctx) {
 
 void CheckInvalidInput(const CheckTarget& t, CheckContext* ctx) {
   const auto obs = t.Make<Observer>();
-  ExpectRefusedSetup(*obs, ctx);
-  if (!ExpectOk(obs->Initialize(Model(), EstimateStart()), "Initialize", ctx)) return;
+  ExpectRefusedSetup(t, *obs, ctx);
+  if (!ExpectOk(obs->Initialize(*Seam(t), EstimateStart()), "Initialize", ctx)) return;
   ExpectRefusedUpdates(*obs, ctx);
   ExpectOutliersHandled(*obs, ctx);
 }
@@ -214,11 +222,11 @@ void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
   const auto b = t.Make<Observer>();
   const Eigen::MatrixXd u = Inputs(kReplaySamples, 3);
   const Eigen::VectorXd chi_hat0 = EstimateStart(), chi0 = TrueStart();
-  if (!ExpectOk(a->Initialize(Model(), chi_hat0), "Initialize", ctx)) return;
+  if (!ExpectOk(a->Initialize(*Seam(t), chi_hat0), "Initialize", ctx)) return;
   const Track first = Follow(*a, chi0, u, "first run", ctx);
-  if (!ExpectOk(b->Initialize(Model(), chi_hat0), "Initialize of a second object", ctx)) return;
+  if (!ExpectOk(b->Initialize(*Seam(t), chi_hat0), "Initialize of a second object", ctx)) return;
   const Track fresh = Follow(*b, chi0, u, "run on a second object", ctx);
-  if (!ExpectOk(a->Initialize(Model(), chi_hat0), "Initialize again", ctx)) return;
+  if (!ExpectOk(a->Initialize(*Seam(t), chi_hat0), "Initialize again", ctx)) return;
   const Track again = Follow(*a, chi0, u, "run after Initialize again", ctx);
   if (!ExpectOk(a->Reset(chi_hat0), "Reset", ctx)) return;
   const Track reset = Follow(*a, chi0, u, "run after Reset", ctx);
@@ -234,6 +242,65 @@ void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
 }
 
 }  // namespace
+
+// ---- model_classes ----------------------------------------------------------------------------------
+
+/// A δISS-certified random model of `model_class` (n_x = 4, n_u = n_y = 1): drawn, then θ shrunk by
+/// 0.7 until its certificate holds (small weights contract), or null when that never happens.
+std::unique_ptr<RecurrentModel> CertifiedRandom(const PluginRegistry& registry, const std::string& model_class) {
+  auto m = registry.CreateWithDefaults<RecurrentModel>(model_class);
+  m->Initialize(ModelShape{1, 1, {4}}, 7);
+  Eigen::VectorXd theta(m->num_params());
+  for (int k = 0; k < 60; ++k) {
+    if (m->Certify().delta_iss) return m;
+    m->GetParams(theta);
+    theta *= 0.7;
+    m->SetParams(theta);
+  }
+  return nullptr;
+}
+
+/// Every other model class of the registry: the observer takes it (Initialize works and it tracks
+/// the model's noise-free output) or refuses it by CheckModelClass, naming the class, and Initialize
+/// then says not_applicable with that message.
+void CheckModelClasses(const CheckTarget& t, CheckContext* ctx) {
+  const PluginRegistry& registry = ModelRegistry(t.registry);
+  std::string notes;
+  for (const std::string& cls : registry.Names(PluginCategory::kModel)) {
+    if (cls == "lstm") continue;  // the other checks
+    const auto model = CertifiedRandom(registry, cls);
+    if (model == nullptr) continue;  // a class whose random models never certify: nothing to run
+    const auto obs = t.Make<Observer>();
+    const std::string refusal = obs->CheckModelClass(cls);
+    const Eigen::VectorXd chi_true = Eigen::VectorXd::Constant(model->state_dim(), 0.3);
+    const Eigen::VectorXd chi_hat = Eigen::VectorXd::Zero(model->state_dim());
+    const ObserverResult r = obs->Initialize(*model, chi_hat);
+    if (!refusal.empty()) {
+      ctx->Expect(refusal.find("'" + cls + "'") != std::string::npos,
+                  "CheckModelClass(\"" + cls + "\") does not name the class in quotes: " + refusal);
+      ctx->Expect(r.status == ObserverStatus::kNotApplicable && r.message == refusal,
+                  "Initialize on a refused '" + cls + "' model returned " + ToString(r.status) + ": " + r.message);
+      notes += cls + ": refused; ";
+      continue;
+    }
+    if (!ExpectOk(r, "Initialize on a certified '" + cls + "' model", ctx)) continue;
+    Eigen::VectorXd chi = chi_true, y(model->ny());
+    const Eigen::MatrixXd u = Inputs(kTrackSamples, 3);
+    const double e0 = (obs->state() - chi).lpNorm<Eigen::Infinity>();
+    for (Eigen::Index k = 0; k < u.rows(); ++k) {
+      model->Output(chi, y);
+      const Eigen::VectorXd uk = u.row(k).transpose();
+      if (!ExpectOk(obs->Update(uk, y), cls + ": Update at sample " + std::to_string(k), ctx)) return;
+      model->Step(chi, uk, chi);
+    }
+    const double e_end = (obs->state() - chi).lpNorm<Eigen::Infinity>();
+    ctx->Expect(e_end <= kConvergedFraction * e0, "on a certified '" + cls + "' model the error went from " +
+                                                      Num(e0, 3) + " to " + Num(e_end, 3) + " in " +
+                                                      std::to_string(kTrackSamples) + " samples");
+    notes += cls + ": error " + Num(e0, 3) + " -> " + Num(e_end, 3) + "; ";
+  }
+  ctx->Note(notes.empty() ? "no other model class" : notes);
+}
 
 std::vector<ConformanceCheck> ObserverChecks() {
   return {
@@ -252,6 +319,10 @@ std::vector<ConformanceCheck> ObserverChecks() {
        "the same model, chi0 and data give bit-identical estimates on a second object, after Initialize again and "
        "after Reset",
        CheckDeterministic},
+      {"model_classes",
+       "on a certified model of every other class it either tracks the noise-free output or refuses the class "
+       "(CheckModelClass naming it; Initialize not_applicable)",
+       CheckModelClasses},
   };
 }
 

@@ -41,7 +41,7 @@ std::unique_ptr<MpcProblem> FixtureProblem(double from_ph, double to_ph) {
   const LstmModel& m = FixtureModel().model;
   const MpcSettings s = PaperSettings(m);
   const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0);  // q = λ_max(I) = 1
-  auto p = std::make_unique<MpcProblem>(m, s, w);
+  auto p = std::make_unique<MpcProblem>(*FixtureSeamModel(), s, w);
   p->SetTarget(EquilibriumAt(m, s, to_ph));
   p->SetInitialState(EquilibriumAt(m, s, from_ph).chi);
   return p;
@@ -114,7 +114,7 @@ const MpcReference& FixtureReference(double from_ph, double to_ph) {
 /// known exactly). Every solve is warm-started by the controller from the shifted previous plan.
 ClosedLoopStats ClosedLoop(MpcSolver& solver, const MpcSolverBudget& budget, int steps) {
   const LstmModel& m = FixtureModel().model;
-  MpcController controller(m, Certify(m), MpcSettings{}, &solver, budget);
+  MpcController controller(*FixtureSeamModel(), MpcSettings{}, &solver, budget);
   const MpcSettings s = PaperSettings(m);
   Eigen::VectorXd chi = EquilibriumAt(m, s, 7.0).chi;
   ClosedLoopStats stats;

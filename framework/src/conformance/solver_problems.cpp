@@ -226,6 +226,13 @@ void ForwardingNlp::Residuals(const double* z, double* r, double* J) {
   inner_.Residuals(z, r, J);
 }
 
+void ForwardingNlp::Hessian(const double* z, double* H) {
+  if (gauss_newton_only_) {
+    throw std::logic_error("this NLP is Gauss-Newton only (has_exact_hessian() is false): Hessian must not be called");
+  }
+  inner_.Hessian(z, H);
+}
+
 double KktResidual(MpcNlp& nlp, const Eigen::VectorXd& z) {
   Eigen::VectorXd g(z.size());
   nlp.Cost(z.data(), g.data());

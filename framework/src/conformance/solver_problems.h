@@ -117,7 +117,10 @@ class NanNlp final : public SumOfSquaresNlp {
 /// Counts the calls made on another NLP (here: the fixture's MpcProblem).
 class ForwardingNlp final : public CountedNlp {
  public:
-  explicit ForwardingNlp(MpcNlp& inner) : inner_(inner) {}
+  /// gauss_newton_only: declares has_exact_hessian() false and throws on Hessian (a model class
+  /// without a second-order kernel), whatever `inner` offers.
+  explicit ForwardingNlp(MpcNlp& inner, bool gauss_newton_only = false)
+      : inner_(inner), gauss_newton_only_(gauss_newton_only) {}
   int num_variables() const override { return inner_.num_variables(); }
   int num_residuals() const override { return inner_.num_residuals(); }
   const Eigen::VectorXd& lower() const override { return inner_.lower(); }
@@ -125,11 +128,13 @@ class ForwardingNlp final : public CountedNlp {
   double constant_cost() const override { return inner_.constant_cost(); }
   double Cost(const double* z, double* gradient) override;
   void Residuals(const double* z, double* r, double* J) override;
-  void Hessian(const double* z, double* H) override { inner_.Hessian(z, H); }
+  void Hessian(const double* z, double* H) override;
+  bool has_exact_hessian() const override { return !gauss_newton_only_ && inner_.has_exact_hessian(); }
   // GaussNewtonHessian: the base's 2JᵀJ through Residuals (counted), as MpcProblem has none.
 
  private:
   MpcNlp& inner_;
+  bool gauss_newton_only_;
 };
 
 // The problems (known optima derived in solver_problems.cpp).

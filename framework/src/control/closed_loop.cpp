@@ -175,7 +175,7 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
       // Recovery: χ̂(k+1) = f(χ̂(k), u(k)) from the last finite estimate (the seam kept χ̂(k)), and the
       // observer continues from there (Reset: e.g. an EKF restarts its covariance).
       tr.observer_failed[k] = 1;
-      observer->model().StepState(observer->state(), u_n, chi_pred);
+      observer->model().Step(observer->state(), u_n, chi_pred);
       const ObserverResult rr = observer->Reset(chi_pred);
       tr.events.push_back("t = " + Seconds(t) + " s: observer update failed (" + std::string(ToString(orr.status)) +
                           ": " + orr.message + "); " +

@@ -1,6 +1,8 @@
-// MPC design quantities (mpc.h): the settings' defaults and checks, the LSTM's equilibria (paper,
+// MPC design quantities (mpc.h): the settings' defaults and checks, the model's equilibria (paper,
 // Section "Model Predictive Control design", text before Fig. 4; docs/paper-notes.md#mpc-paper-test) and the terminal
-// weight P of eq. (mpc:P_matrix) (docs/paper-notes.md#terminal-weight). MpcProblem is in mpc_problem.cpp, the
+// weight P of eq. (mpc:P_matrix) (docs/paper-notes.md#terminal-weight), for the LSTM class itself and for
+// any class through the model seam (one template: the same arithmetic either way); the default
+// terminal ingredient of other classes is in mpc_terminal.cpp. MpcProblem is in mpc_problem.cpp, the
 // controller in mpc_controller.cpp, the solver seam in mpc_solver.cpp.
 #include "issmpc/mpc.h"
 
@@ -29,6 +31,62 @@ std::string VecStr(const Eigen::VectorXd& v) {
 
 std::string Dims(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + " × " + std::to_string(c); }
 
+/// The LSTM class itself, as the steady-state and equilibrium code below sees a model.
+struct LstmOps {
+  const LstmModel& m;
+  int state_dim() const { return m.state_dim(); }
+  int nu() const { return m.nu(); }
+  int ny() const { return m.ny(); }
+  bool empty() const { return m.nx() < 1; }
+  void Step(const Eigen::VectorXd& chi, const Eigen::VectorXd& u, Eigen::VectorXd& next) const {
+    m.StepState(chi, u, next);
+  }
+  void Jacobians(const Eigen::VectorXd& chi, const Eigen::VectorXd& u, Eigen::VectorXd& next, Eigen::MatrixXd& A,
+                 Eigen::MatrixXd& B) const {
+    m.StepJacobians(chi, u, next, A, B);
+  }
+  void Output(const Eigen::VectorXd& chi, Eigen::VectorXd& y) const { m.Output(chi.tail(m.nx()), y); }
+  /// dȳ/dū = C_ξ dχ̄/dū with C_ξ = [0, C].
+  Eigen::MatrixXd OutputSensitivity(const Eigen::MatrixXd& dchi_du) const { return m.C * dchi_du.bottomRows(m.nx()); }
+};
+
+/// Any class through the model seam. The output map y = C_χ χ + b_y is used on the columns of C_χ
+/// that are not zero (the LSTM's: the ξ block), so an LSTM through its plugin gives the same bits as
+/// LstmOps.
+struct SeamOps {
+  explicit SeamOps(const RecurrentModel& model) : m(model) {
+    Eigen::MatrixXd c;
+    Eigen::VectorXd b;
+    m.OutputMap(&c, &b);
+    Eigen::Index first = c.cols(), last = -1;
+    for (Eigen::Index j = 0; j < c.cols(); ++j) {
+      if ((c.col(j).array() != 0.0).any()) {
+        first = std::min(first, j);
+        last = j;
+      }
+    }
+    if (last < 0) first = last = 0;  // y does not depend on χ
+    c_first = first;
+    c_block = c.middleCols(first, last - first + 1);
+  }
+  const RecurrentModel& m;
+  Eigen::Index c_first = 0;
+  Eigen::MatrixXd c_block;  // the columns [c_first, c_first + cols) of C_χ
+  int state_dim() const { return m.state_dim(); }
+  int nu() const { return m.nu(); }
+  int ny() const { return m.ny(); }
+  bool empty() const { return m.state_dim() < 1; }
+  void Step(const Eigen::VectorXd& chi, const Eigen::VectorXd& u, Eigen::VectorXd& next) const { m.Step(chi, u, next); }
+  void Jacobians(const Eigen::VectorXd& chi, const Eigen::VectorXd& u, Eigen::VectorXd& next, Eigen::MatrixXd& A,
+                 Eigen::MatrixXd& B) const {
+    m.StepJacobians(chi, u, next, A, B);
+  }
+  void Output(const Eigen::VectorXd& chi, Eigen::VectorXd& y) const { m.Output(chi, y); }
+  Eigen::MatrixXd OutputSensitivity(const Eigen::MatrixXd& dchi_du) const {
+    return c_block * dchi_du.middleRows(c_first, c_block.cols());
+  }
+};
+
 /// "" when `m` is a finite, symmetric, positive definite n × n matrix; else what is wrong.
 std::string CheckSpd(const char* name, const Eigen::MatrixXd& m, int n, const std::string& size_meaning) {
   const std::string want = std::string("mpc.") + name + " must be a symmetric positive definite " + Dims(n, n) +
@@ -52,13 +110,14 @@ constexpr double kSteadyTolerance = 1e-12;  // ‖f(χ, u) − χ‖∞ of an ac
 /// contracts (Thm 2: ‖Δ‖ of two trajectories under the same input decays like ρ(A_δ)^k), so it
 /// converges from anywhere; once close, Newton steps with (I − ∂f/∂χ) polish the last digits
 /// (the contraction alone needs ~ln(1e-12)/ln ρ(A_δ) ≈ 540 steps at ρ = 0.95). Returns ‖f(χ) − χ‖∞.
-double SteadyStateFrom(const LstmModel& m, const Eigen::VectorXd& u, int max_iterations, Eigen::VectorXd* chi) {
+template <class M>
+double SteadyStateFrom(const M& m, const Eigen::VectorXd& u, int max_iterations, Eigen::VectorXd* chi) {
   const int d = m.state_dim();
   Eigen::VectorXd next(d);
   double step = std::numeric_limits<double>::infinity();
   int k = 0;
   for (; k < max_iterations; ++k) {
-    m.StepState(*chi, u, next);
+    m.Step(*chi, u, next);
     step = (next - *chi).lpNorm<Eigen::Infinity>();
     chi->swap(next);
     if (!(step > 1e-9)) break;  // also leaves on NaN, refused below
@@ -66,11 +125,11 @@ double SteadyStateFrom(const LstmModel& m, const Eigen::VectorXd& u, int max_ite
   if (!std::isfinite(step)) return step;
   Eigen::MatrixXd A(d, d), B(d, m.nu());
   for (int newton = 0; newton < 4 && step > kSteadyTolerance; ++newton) {
-    m.StepJacobians(*chi, u, next, A, B);
+    m.Jacobians(*chi, u, next, A, B);
     const Eigen::VectorXd r = next - *chi;  // f(χ) − χ
     const Eigen::VectorXd delta = (Eigen::MatrixXd::Identity(d, d) - A).partialPivLu().solve(r);
     Eigen::VectorXd trial = *chi + delta;
-    m.StepState(trial, u, next);
+    m.Step(trial, u, next);
     const double trial_step = (next - trial).lpNorm<Eigen::Infinity>();
     if (!(trial_step < step)) break;
     *chi = trial;
@@ -78,14 +137,15 @@ double SteadyStateFrom(const LstmModel& m, const Eigen::VectorXd& u, int max_ite
   }
   // Fall back on the contraction when Newton did not reach the tolerance.
   for (; k < max_iterations && step > kSteadyTolerance; ++k) {
-    m.StepState(*chi, u, next);
+    m.Step(*chi, u, next);
     step = (next - *chi).lpNorm<Eigen::Infinity>();
     chi->swap(next);
   }
   return step;
 }
 
-void CheckInputVector(const LstmModel& m, const Eigen::VectorXd& u, const char* what) {
+template <class M>
+void CheckInputVector(const M& m, const Eigen::VectorXd& u, const char* what) {
   if (u.size() != m.nu()) {
     throw std::invalid_argument(std::string(what) + " has " + std::to_string(u.size()) +
                                 " entries; the model has n_u = " + std::to_string(m.nu()) + " inputs");
@@ -106,12 +166,13 @@ class Unreachable : public std::runtime_error {
 };
 
 std::string NoSteadyStateText(const Eigen::VectorXd& u, int max_iterations, double step) {
-  return "the LSTM has no steady state for the constant input u = " + VecStr(u) + " (normalised): after " +
+  return "the model has no steady state for the constant input u = " + VecStr(u) + " (normalised): after " +
          std::to_string(max_iterations) + " iterations ‖f(χ, u) − χ‖∞ = " + Num(step) +
-         " > 1e-12; a δISS model (Certify(model).delta_iss) always has one";
+         " > 1e-12; a δISS model (its certificate's delta_iss) always has one";
 }
 
-Eigen::VectorXd SteadyStateChecked(const LstmModel& m, const Eigen::VectorXd& u, int max_iterations,
+template <class M>
+Eigen::VectorXd SteadyStateChecked(const M& m, const Eigen::VectorXd& u, int max_iterations,
                                    Eigen::VectorXd* warm) {
   const double step = SteadyStateFrom(m, u, max_iterations, warm);
   if (!(step <= kSteadyTolerance)) throw NoSteadyState(NoSteadyStateText(u, max_iterations, step));
@@ -125,18 +186,19 @@ struct SteadyPoint {
   Eigen::MatrixXd dy_du;
 };
 
-SteadyPoint Steady(const LstmModel& m, const Eigen::VectorXd& u, Eigen::VectorXd* warm, bool with_sensitivity) {
+template <class M>
+SteadyPoint Steady(const M& m, const Eigen::VectorXd& u, Eigen::VectorXd* warm, bool with_sensitivity) {
   SteadyPoint p;
   p.chi = SteadyStateChecked(m, u, 100000, warm);
   p.y.resize(m.ny());
-  m.Output(p.chi.tail(m.nx()), p.y);
+  m.Output(p.chi, p.y);
   if (with_sensitivity) {
     const int d = m.state_dim();
     Eigen::MatrixXd A(d, d), B(d, m.nu());
     Eigen::VectorXd next(d);
-    m.StepJacobians(p.chi, u, next, A, B);
+    m.Jacobians(p.chi, u, next, A, B);
     const Eigen::MatrixXd dchi_du = (Eigen::MatrixXd::Identity(d, d) - A).partialPivLu().solve(B);
-    p.dy_du = m.C * dchi_du.bottomRows(m.nx());
+    p.dy_du = m.OutputSensitivity(dchi_du);
   }
   return p;
 }
@@ -146,7 +208,8 @@ LstmEquilibrium MakeEquilibrium(const Eigen::VectorXd& u, const SteadyPoint& p) 
 /// n_u = n_y = 1: bracket the set-point on a grid of ū, then safeguarded Newton (exact dȳ/dū) on
 /// the bracket. Between grid points the steady-state output is continuous, so its range over the
 /// grid is the reachable range up to the grid spacing.
-LstmEquilibrium ScalarEquilibrium(const LstmModel& m, double y_bar, double lo, double hi) {
+template <class M>
+LstmEquilibrium ScalarEquilibrium(const M& m, double y_bar, double lo, double hi) {
   constexpr int kGrid = 41;
   Eigen::VectorXd u(1), warm = Eigen::VectorXd::Zero(m.state_dim());
   std::vector<double> us(kGrid), hs(kGrid);
@@ -200,7 +263,8 @@ LstmEquilibrium ScalarEquilibrium(const LstmModel& m, double y_bar, double lo, d
 
 /// Square n_u = n_y > 1: damped Newton on ȳ(ū) − ȳ = 0 from the centre of the box with the exact
 /// Jacobian, steps projected onto the box.
-LstmEquilibrium VectorEquilibrium(const LstmModel& m, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& lo,
+template <class M>
+LstmEquilibrium VectorEquilibrium(const M& m, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& lo,
                                   const Eigen::VectorXd& hi) {
   Eigen::VectorXd warm = Eigen::VectorXd::Zero(m.state_dim());
   Eigen::VectorXd u = 0.5 * (lo + hi);
@@ -260,71 +324,70 @@ double SmallestEigenvalue(const Eigen::Matrix2d& s) {
 
 }  // namespace
 
-std::string MpcSettings::Complete(const LstmModel& model) {
-  const int nx = model.nx(), nu = model.nu();
-  if (nx < 1) return "the MPC needs a model: this one has n_x = 0 (load or train one first)";
-  if (!model.AllFinite()) return "the MPC's model has non-finite weights";
-  if (horizon_steps < 1) {
-    return "mpc.horizon_steps must be an integer >= 1 (the paper uses N = 10), got " + std::to_string(horizon_steps);
+namespace {
+
+/// MpcSettings::Complete for a model of state_dim states (`state_meaning` says what they are).
+std::string CompleteSettings(MpcSettings& s, bool empty, bool finite, int state_dim, int nu,
+                             const std::string& state_meaning) {
+  if (empty) return "the MPC needs a model: this one has n_x = 0 (load or train one first)";
+  if (!finite) return "the MPC's model has non-finite weights";
+  if (s.horizon_steps < 1) {
+    return "mpc.horizon_steps must be an integer >= 1 (the paper uses N = 10), got " + std::to_string(s.horizon_steps);
   }
-  if (Q.size() == 0) Q = kDefaultStateWeight * Eigen::MatrixXd::Identity(2 * nx, 2 * nx);  // paper: Q = I
-  if (R.size() == 0) R = kDefaultInputWeight * Eigen::MatrixXd::Identity(nu, nu);          // paper: R = 5
-  if (u_min.size() == 0) u_min = -Eigen::VectorXd::Ones(nu);         // eq. (model:bound_u)
-  if (u_max.size() == 0) u_max = Eigen::VectorXd::Ones(nu);
-  std::string e = CheckSpd("Q", Q, 2 * nx, "weight of χ = [x; ξ], 2 n_x with n_x = " + std::to_string(nx));
+  if (s.Q.size() == 0) s.Q = MpcSettings::kDefaultStateWeight * Eigen::MatrixXd::Identity(state_dim, state_dim);  // paper: Q = I
+  if (s.R.size() == 0) s.R = MpcSettings::kDefaultInputWeight * Eigen::MatrixXd::Identity(nu, nu);  // paper: R = 5
+  if (s.u_min.size() == 0) s.u_min = -Eigen::VectorXd::Ones(nu);  // eq. (model:bound_u)
+  if (s.u_max.size() == 0) s.u_max = Eigen::VectorXd::Ones(nu);
+  std::string e = CheckSpd("Q", s.Q, state_dim, state_meaning);
   if (!e.empty()) return e;
-  e = CheckSpd("R", R, nu, "weight of u, n_u = " + std::to_string(nu));
+  e = CheckSpd("R", s.R, nu, "weight of u, n_u = " + std::to_string(nu));
   if (!e.empty()) return e;
-  if (u_min.size() != nu || u_max.size() != nu) {
+  if (s.u_min.size() != nu || s.u_max.size() != nu) {
     return "mpc.u_min and mpc.u_max must have n_u = " + std::to_string(nu) + " entries each; got " +
-           std::to_string(u_min.size()) + " and " + std::to_string(u_max.size());
+           std::to_string(s.u_min.size()) + " and " + std::to_string(s.u_max.size());
   }
-  // The certificate (Thms 1–2) and so the terminal weight hold for normalised inputs |u| ≤ 1,
-  // eq. (model:bound_u): tighter bounds are fine, wider ones leave the certified region.
+  // The certificate (Thms 1–2; docs/models.md for other classes) and so the terminal weight hold
+  // for normalised inputs |u| ≤ 1, eq. (model:bound_u): tighter bounds are fine, wider ones leave
+  // the certified region.
   constexpr double kSlack = 1e-12;
   for (int j = 0; j < nu; ++j) {
     const std::string which = nu == 1 ? "" : " (input " + std::to_string(j) + ")";
-    if (!std::isfinite(u_min[j]) || !std::isfinite(u_max[j])) {
-      return "mpc.u_min and mpc.u_max must be finite" + which + "; got [" + Num(u_min[j]) + ", " + Num(u_max[j]) + "]";
+    const double lo = s.u_min[j], hi = s.u_max[j];
+    if (!std::isfinite(lo) || !std::isfinite(hi)) {
+      return "mpc.u_min and mpc.u_max must be finite" + which + "; got [" + Num(lo) + ", " + Num(hi) + "]";
     }
-    if (!(u_min[j] < u_max[j])) {
-      return "mpc.u_min must be < mpc.u_max" + which + "; got [" + Num(u_min[j]) + ", " + Num(u_max[j]) + "]";
-    }
-    if (u_min[j] < -1 - kSlack || u_max[j] > 1 + kSlack) {
+    if (!(lo < hi)) return "mpc.u_min must be < mpc.u_max" + which + "; got [" + Num(lo) + ", " + Num(hi) + "]";
+    if (lo < -1 - kSlack || hi > 1 + kSlack) {
       return "mpc.u_min and mpc.u_max are normalised input bounds and must lie within [−1, 1] (the range the "
              "certificate holds for, eq. (model:bound_u))" +
-             which + "; got [" + Num(u_min[j]) + ", " + Num(u_max[j]) + "]";
+             which + "; got [" + Num(lo) + ", " + Num(hi) + "]";
     }
   }
   return "";
 }
 
-LstmSteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
-  if (model.nx() < 1) throw std::invalid_argument("LstmSteadyState: the model is empty (n_x = 0)");
+template <class M>
+SteadyStateResult SolveSteadyStateOf(const M& model, const Eigen::VectorXd& u, int max_iterations) {
+  if (model.empty()) throw std::invalid_argument("SteadyState: the model is empty (n_x = 0)");
   CheckInputVector(model, u, "the steady-state input u");
   if (max_iterations < 1) {
-    throw std::invalid_argument("LstmSteadyState: max_iterations must be >= 1, got " + std::to_string(max_iterations));
+    throw std::invalid_argument("SteadyState: max_iterations must be >= 1, got " + std::to_string(max_iterations));
   }
-  LstmSteadyStateResult r;
+  SteadyStateResult r;
   r.chi = Eigen::VectorXd::Zero(model.state_dim());
   const double step = SteadyStateFrom(model, u, max_iterations, &r.chi);
   if (step <= kSteadyTolerance) {
-    r.status = LstmSteadyStateResult::Status::kConverged;
+    r.status = SteadyStateResult::Status::kConverged;
   } else {
     r.message = NoSteadyStateText(u, max_iterations, step);
   }
   return r;
 }
 
-Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
-  LstmSteadyStateResult r = SolveLstmSteadyState(model, u, max_iterations);
-  if (!r.ok()) throw std::runtime_error(r.message);
-  return std::move(r.chi);
-}
-
-LstmEquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
-                                      const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
-  if (model.nx() < 1) throw std::invalid_argument("ComputeEquilibrium: the model is empty (n_x = 0)");
+template <class M>
+EquilibriumResult FindEquilibriumOf(const M& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                    const Eigen::VectorXd& u_max) {
+  if (model.empty()) throw std::invalid_argument("ComputeEquilibrium: the model is empty (n_x = 0)");
   if (model.nu() != model.ny()) {
     throw std::invalid_argument(
         "the equilibrium for a set-point needs as many inputs as outputs (n_u = n_y); the model has n_u = " +
@@ -341,26 +404,70 @@ LstmEquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::Vecto
     throw std::invalid_argument("the input bounds must satisfy u_min < u_max; got u_min = " + VecStr(u_min) +
                                 ", u_max = " + VecStr(u_max));
   }
-  LstmEquilibriumResult r;
+  EquilibriumResult r;
   try {
     r.equilibrium = model.nu() == 1 ? ScalarEquilibrium(model, y_bar[0], u_min[0], u_max[0])
                                     : VectorEquilibrium(model, y_bar, u_min, u_max);
-    r.status = LstmEquilibriumResult::Status::kFound;
+    r.status = EquilibriumResult::Status::kFound;
   } catch (const Unreachable& e) {
-    r.status = LstmEquilibriumResult::Status::kUnreachable;
+    r.status = EquilibriumResult::Status::kUnreachable;
     r.message = e.what();
   } catch (const NoSteadyState& e) {
-    r.status = LstmEquilibriumResult::Status::kNoSteadyState;
+    r.status = EquilibriumResult::Status::kNoSteadyState;
     r.message = e.what();
   }
   return r;
 }
 
-LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
-                                   const Eigen::VectorXd& u_max) {
-  LstmEquilibriumResult r = FindEquilibrium(model, y_bar, u_min, u_max);
+template <class R>
+R OrThrow(R r) {
   if (!r.ok()) throw std::runtime_error(r.message);
-  return std::move(r.equilibrium);
+  return r;
+}
+
+}  // namespace
+
+std::string MpcSettings::Complete(const RecurrentModel& model) {
+  const int d = model.state_dim();
+  return CompleteSettings(*this, d < 1, d >= 1 && model.AllFinite(), d, model.nu(),
+                          "weight of the model's state χ, state_dim = " + std::to_string(d));
+}
+
+std::string MpcSettings::Complete(const LstmModel& model) {
+  const int nx = model.nx();
+  return CompleteSettings(*this, nx < 1, model.AllFinite(), 2 * nx, model.nu(),
+                          "weight of χ = [x; ξ], 2 n_x with n_x = " + std::to_string(nx));
+}
+
+SteadyStateResult SolveSteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations) {
+  return SolveSteadyStateOf(SeamOps(model), u, max_iterations);
+}
+Eigen::VectorXd SteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations) {
+  return OrThrow(SolveSteadyState(model, u, max_iterations)).chi;
+}
+SteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
+  return SolveSteadyStateOf(LstmOps{model}, u, max_iterations);
+}
+Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
+  return OrThrow(SolveLstmSteadyState(model, u, max_iterations)).chi;
+}
+
+EquilibriumResult FindEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
+                                  const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
+  if (model.state_dim() < 1) throw std::invalid_argument("ComputeEquilibrium: the model is empty (n_x = 0)");
+  return FindEquilibriumOf(SeamOps(model), y_bar, u_min, u_max);
+}
+EquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                  const Eigen::VectorXd& u_max) {
+  return FindEquilibriumOf(LstmOps{model}, y_bar, u_min, u_max);
+}
+ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
+                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
+  return OrThrow(FindEquilibrium(model, y_bar, u_min, u_max)).equilibrium;
+}
+ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
+                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
+  return OrThrow(FindEquilibrium(model, y_bar, u_min, u_max)).equilibrium;
 }
 
 // Why a diagonal P (docs/paper-notes.md#delta-nonsmooth). The terminal cost is ‖Δ‖²_P with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ

@@ -1,9 +1,10 @@
 // MpcController (mpc.h): the receding-horizon law of eq. (mpc:receiding), u(k) = u(k|k), on the
 // MpcProblem of eqs. (mpc:fist_mpc)–(mpc:costfunction) with the terminal weight of eq.
-// (mpc:P_matrix) (q = λ_max(Q), docs/paper-notes.md#terminal-weight). Each step warm-starts the solver from the
+// (mpc:P_matrix) (q = λ_max(Q), docs/paper-notes.md#terminal-weight) for the LSTM, or the class's
+// own / the default terminal ingredient for other classes (ComputeModelTerminalWeight,
+// docs/models.md#terminal-ingredient). Each step warm-starts the solver from the
 // previous plan shifted by one move, and never aborts on a solver failure: it applies the next move
 // of the previous plan (the same shifted plan, whose cost the stability argument bounds) and says so.
-#include <Eigen/Eigenvalues>
 #include <exception>
 #include <memory>
 #include <stdexcept>
@@ -15,20 +16,20 @@
 namespace issmpc {
 
 struct MpcController::Impl {
-  LstmModel model;
+  std::unique_ptr<RecurrentModel> model;
   MpcSettings settings;
   TerminalWeight terminal;
   std::unique_ptr<MpcProblem> problem;
   MpcSolver* solver = nullptr;
   MpcSolverBudget budget;
-  LstmEquilibrium equilibrium;
+  ModelEquilibrium equilibrium;
   bool has_target = false, has_plan = false;
   Eigen::VectorXd plan, z0;  // U(k|k) and the warm start of the next solve (N·n_u)
   MpcSolveResult result;     // reused: its storage survives from step to step
 };
 
-MpcController::MpcController(const LstmModel& model, const LstmCertificate& certificate, MpcSettings settings,
-                             MpcSolver* solver, MpcSolverBudget budget)
+MpcController::MpcController(const RecurrentModel& model, MpcSettings settings, MpcSolver* solver,
+                             MpcSolverBudget budget)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   if (solver == nullptr) throw std::invalid_argument("the MPC controller needs an mpc_solver plugin instance (got none)");
@@ -36,11 +37,10 @@ MpcController::MpcController(const LstmModel& model, const LstmCertificate& cert
   if (!error.empty()) throw InputError(error);
   const std::string budget_error = budget.Validate();
   if (!budget_error.empty()) throw std::invalid_argument("mpc solver budget: " + budget_error);
-  // q = λ_max(Q), the paper's ρ(Q) (docs/paper-notes.md#terminal-weight). Throws when ρ(A_δ) ≥ 1: not δISS.
-  const double q =
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(settings.Q, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
-  m.terminal = ComputeTerminalWeight(certificate.A_delta, q);
-  m.model = model;
+  // The class's own terminal weight (the LSTM's throws InputError when ρ(A_δ) ≥ 1: not δISS), or
+  // the default's placeholder until the first set-point.
+  m.terminal = ComputeModelTerminalWeight(model, settings.Q, nullptr);
+  m.model = model.Clone();
   m.settings = settings;
   m.problem = std::make_unique<MpcProblem>(model, std::move(settings), m.terminal);
   m.solver = solver;
@@ -56,12 +56,16 @@ MpcController::~MpcController() = default;
 
 const TerminalWeight& MpcController::terminal_weight() const { return impl_->terminal; }
 const MpcProblem& MpcController::problem() const { return *impl_->problem; }
-const LstmEquilibrium& MpcController::equilibrium() const { return impl_->equilibrium; }
+const ModelEquilibrium& MpcController::equilibrium() const { return impl_->equilibrium; }
 const Eigen::VectorXd& MpcController::plan() const { return impl_->plan; }
 
-const LstmEquilibrium& MpcController::SetSetpoint(const Eigen::VectorXd& y_bar) {
+const ModelEquilibrium& MpcController::SetSetpoint(const Eigen::VectorXd& y_bar) {
   Impl& m = *impl_;
-  LstmEquilibrium eq = ComputeEquilibrium(m.model, y_bar, m.settings.u_min, m.settings.u_max);
+  ModelEquilibrium eq = ComputeEquilibrium(*m.model, y_bar, m.settings.u_min, m.settings.u_max);
+  if (m.terminal.depends_on_target) {  // the default ingredient: at this target's linearisation
+    m.terminal = ComputeModelTerminalWeight(*m.model, m.problem->settings().Q, &eq);
+    m.problem->SetTerminalWeight(m.terminal);
+  }
   m.problem->SetTarget(eq);
   m.equilibrium = std::move(eq);
   m.has_target = true;
@@ -74,7 +78,7 @@ void MpcController::Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record) 
   if (record == nullptr) throw std::invalid_argument("MpcController::Step: record must not be null");
   if (!m.has_target) throw std::logic_error("MpcController::Step: no set-point yet; call SetSetpoint(ȳ) first");
   m.problem->SetInitialState(chi_hat);  // std::invalid_argument on a wrong size or a non-finite estimate
-  const int N = m.problem->horizon_steps(), nu = m.model.nu(), nz = N * nu;
+  const int N = m.problem->horizon_steps(), nu = m.model->nu(), nz = N * nu;
 
   // Warm start: [u(k|k−1), …, u(k+N−2|k−1), u(k+N−2|k−1)] — the previous plan U(k−1|k−1) shifted by
   // one move with its last move repeated — or ū repeated when there is no plan yet.

@@ -1,18 +1,20 @@
 // MpcProblem (mpc.h): the single-shooting MPC problem of eqs. (mpc:fist_mpc)–(mpc:costfunction)
-// over U = [u(k); …; u(k+N−1)], with exact derivatives:
+// over U = [u(k); …; u(k+N−1)], for any model class, with exact derivatives:
 //   - f and ∇f by the adjoint (backward) recursion through the horizon,
 //   - r and ∂r/∂U by forward sensitivities S_i = ∂χ(k+i)/∂U,
-//   - ∇²f by forward-over-adjoint: the adjoint recursion run on dual numbers, one tangent
-//     direction per decision variable (Hessian column = directional derivative of ∇f).
-// The stage code is one template over the scalar (double or Dual), written on raw arrays so that no
-// per-call allocation happens (all work arrays are sized in the constructor).
+//   - ∇²f by forward-over-adjoint: the adjoint recursion differentiated along one tangent direction
+//     per decision variable (Hessian column = directional derivative of ∇f), when the model class's
+//     horizon kernel has a second-order part (the LSTM's: dual numbers); else Gauss–Newton only.
+// The model's stages are the class's ModelHorizonKernel (issmpc/model.h); the cost terms are here, on
+// raw arrays so that no per-call allocation happens (all work arrays are sized in the constructor).
+// The values and tangents of the old dual-number Hessian are kept in separate arrays with the same
+// operations, so the LSTM's numbers are those of the LSTM-only code this replaced.
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
-#include <type_traits>
 #include <vector>
 
 #include "issmpc/error.h"
@@ -21,180 +23,6 @@
 
 namespace issmpc {
 namespace {
-
-/// A first-order dual number v + d·ε (ε² = 0): carries one directional derivative.
-struct Dual {
-  double v = 0, d = 0;
-  Dual() = default;
-  Dual(double value) : v(value) {}  // NOLINT: implicit, so that constants mix with duals
-  Dual(double value, double tangent) : v(value), d(tangent) {}
-};
-inline Dual operator+(const Dual& a, const Dual& b) { return {a.v + b.v, a.d + b.d}; }
-inline Dual operator-(const Dual& a, const Dual& b) { return {a.v - b.v, a.d - b.d}; }
-inline Dual operator*(const Dual& a, const Dual& b) { return {a.v * b.v, a.d * b.v + a.v * b.d}; }
-inline Dual operator*(double a, const Dual& b) { return {a * b.v, a * b.d}; }
-inline Dual& operator+=(Dual& a, const Dual& b) { return a = a + b; }
-
-inline double Sigmoid(double z) { return 1.0 / (1.0 + std::exp(-z)); }
-
-/// σ_g on rows [0, 3n) and σ_c = tanh on rows [3n, 4n) of the stacked pre-activations z (in place),
-/// with one vectorised exp (Eigen's SIMD exp; libm's tanh was the most expensive part of a rollout):
-/// σ(v) = 1/(1 + e^{−v}), tanh(v) = 2σ(2v) − 1. e^{−v} overflows to +inf for v ≪ 0, which gives
-/// σ = 0 and tanh = −1 exactly, so there are no special cases; tanh has an absolute error ~1e-16.
-/// The same formulas as lstm.cpp, so that MpcProblem predicts what LstmModel::Step computes.
-inline void ActivateGates(double* z, int n) {
-  Eigen::Map<Eigen::ArrayXd> a(z, 4 * n);
-  a.head(3 * n) = -a.head(3 * n);
-  a.tail(n) *= -2.0;
-  a = (a.exp() + 1.0).inverse();
-  a.tail(n) = 2.0 * a.tail(n) - 1.0;
-}
-/// out = tanh(v) elementwise (n entries), as in ActivateGates; out may alias v.
-inline void TanhArray(const double* v, int n, double* out) {
-  Eigen::Map<Eigen::ArrayXd>(out, n) = 2.0 / ((-2.0 * Eigen::Map<const Eigen::ArrayXd>(v, n)).exp() + 1.0) - 1.0;
-}
-
-inline Dual Sigmoid(const Dual& z) {
-  const double s = Sigmoid(z.v);
-  return {s, z.d * s * (1 - s)};
-}
-inline Dual Tanh(const Dual& z) {
-  const double t = std::tanh(z.v);
-  return {t, z.d * (1 - t * t)};
-}
-
-/// The LSTM weights as raw column-major arrays (W: 4n × n_u, U: 4n × n, b: 4n).
-struct Net {
-  int n = 0, nu = 0;
-  const double *W = nullptr, *U = nullptr, *b = nullptr;
-};
-
-/// One step of eq. (model:lstm): (x, ξ, u) → (x⁺, ξ⁺), keeping the activated gates
-/// act = [σ(z_f); σ(z_i); σ(z_o); tanh(z_c)] and th = tanh(x⁺) for the backward pass.
-/// With `known_act`/`known_th` (the primal pass's gates at the same point, T = Dual only) the
-/// activations' values are taken from there and only their tangents are computed: no exp/tanh.
-template <class T>
-void StageForward(const Net& w, const T* x, const T* xi, const T* u, T* act, T* th, T* x_next, T* xi_next,
-                  const double* known_act = nullptr, const double* known_th = nullptr) {
-  const int n = w.n, m = 4 * n;
-  for (int r = 0; r < m; ++r) act[r] = T(w.b[r]);
-  for (int c = 0; c < n; ++c) {
-    const T v = xi[c];
-    const double* col = w.U + static_cast<std::ptrdiff_t>(c) * m;
-    for (int r = 0; r < m; ++r) act[r] += col[r] * v;
-  }
-  for (int c = 0; c < w.nu; ++c) {
-    const T v = u[c];
-    const double* col = w.W + static_cast<std::ptrdiff_t>(c) * m;
-    for (int r = 0; r < m; ++r) act[r] += col[r] * v;
-  }
-  if constexpr (std::is_same_v<T, Dual>) {
-    if (known_act != nullptr) {
-      for (int j = 0; j < n; ++j) {
-        const double f = known_act[j], i = known_act[n + j], o = known_act[2 * n + j], g = known_act[3 * n + j];
-        act[j] = Dual(f, f * (1 - f) * act[j].d);
-        act[n + j] = Dual(i, i * (1 - i) * act[n + j].d);
-        act[2 * n + j] = Dual(o, o * (1 - o) * act[2 * n + j].d);
-        act[3 * n + j] = Dual(g, (1 - g * g) * act[3 * n + j].d);
-        const Dual xn = act[j] * x[j] + act[n + j] * act[3 * n + j];
-        const double t = known_th[j];
-        th[j] = Dual(t, (1 - t * t) * xn.d);
-        x_next[j] = xn;
-        xi_next[j] = act[2 * n + j] * th[j];
-      }
-      return;
-    }
-  }
-  if constexpr (std::is_same_v<T, double>) {
-    ActivateGates(act, n);
-    for (int j = 0; j < n; ++j) x_next[j] = act[j] * x[j] + act[n + j] * act[3 * n + j];  // eq. (model:lstm_x)
-    TanhArray(x_next, n, th);
-    for (int j = 0; j < n; ++j) xi_next[j] = act[2 * n + j] * th[j];  // eq. (model:lstm_xi)
-  } else {
-    for (int j = 0; j < n; ++j) {
-      const T f = Sigmoid(act[j]), i = Sigmoid(act[n + j]), o = Sigmoid(act[2 * n + j]), g = Tanh(act[3 * n + j]);
-      act[j] = f;
-      act[n + j] = i;
-      act[2 * n + j] = o;
-      act[3 * n + j] = g;
-      const T xn = f * x[j] + i * g;  // eq. (model:lstm_x)
-      const T t = Tanh(xn);
-      th[j] = t;
-      x_next[j] = xn;
-      xi_next[j] = o * t;  // eq. (model:lstm_xi)
-    }
-  }
-}
-
-/// The vector–Jacobian product of one step: given the adjoints (a_x⁺, a_ξ⁺), returns
-/// (a_x, a_ξ) = (∂f/∂χ)ᵀ a and g_u = (∂f/∂u)ᵀ a. `ax` may alias `ax_next` and `axi` may alias
-/// `axi_next` (each is read before it is written).
-template <class T>
-void StageBackward(const Net& w, const T* x, const T* act, const T* th, const T* ax_next, const T* axi_next, T* az,
-                   T* ax, T* axi, T* gu) {
-  const int n = w.n, m = 4 * n;
-  for (int j = 0; j < n; ++j) {
-    const T f = act[j], i = act[n + j], o = act[2 * n + j], g = act[3 * n + j], t = th[j];
-    const T dxn = ax_next[j] + axi_next[j] * o * (1.0 - t * t);  // total adjoint of x⁺_j
-    az[j] = dxn * x[j] * f * (1.0 - f);
-    az[n + j] = dxn * g * i * (1.0 - i);
-    az[2 * n + j] = axi_next[j] * t * o * (1.0 - o);
-    az[3 * n + j] = dxn * i * (1.0 - g * g);
-    ax[j] = dxn * f;
-  }
-  for (int c = 0; c < n; ++c) {
-    const double* col = w.U + static_cast<std::ptrdiff_t>(c) * m;
-    T s = 0.0;
-    for (int r = 0; r < m; ++r) s += col[r] * az[r];
-    axi[c] = s;
-  }
-  for (int c = 0; c < w.nu; ++c) {
-    const double* col = w.W + static_cast<std::ptrdiff_t>(c) * m;
-    T s = 0.0;
-    for (int r = 0; r < m; ++r) s += col[r] * az[r];
-    gu[c] = s;
-  }
-}
-
-/// One step with its Jacobians A = ∂χ⁺/∂χ (2n × 2n) and B = ∂χ⁺/∂u (2n × n_u), column-major,
-/// without allocation (LstmModel::StepJacobians allocates small temporaries).
-void StageJacobians(const Net& w, const double* x, const double* xi, const double* u, double* act, double* x_next,
-                    double* xi_next, double* A, double* B) {
-  const int n = w.n, m = 4 * n, d = 2 * n;
-  for (int r = 0; r < m; ++r) act[r] = w.b[r];
-  for (int c = 0; c < n; ++c) {
-    const double* col = w.U + static_cast<std::ptrdiff_t>(c) * m;
-    for (int r = 0; r < m; ++r) act[r] += col[r] * xi[c];
-  }
-  for (int c = 0; c < w.nu; ++c) {
-    const double* col = w.W + static_cast<std::ptrdiff_t>(c) * m;
-    for (int r = 0; r < m; ++r) act[r] += col[r] * u[c];
-  }
-  std::fill(A, A + static_cast<std::ptrdiff_t>(d) * d, 0.0);
-  ActivateGates(act, n);
-  for (int j = 0; j < n; ++j) x_next[j] = act[j] * x[j] + act[n + j] * act[3 * n + j];
-  TanhArray(x_next, n, xi_next);  // tanh(x⁺) first, then ξ⁺ = σ(z_o) ∘ tanh(x⁺) in the loop
-  for (int j = 0; j < n; ++j) {
-    const double f = act[j], i = act[n + j], o = act[2 * n + j], g = act[3 * n + j];
-    const double t = xi_next[j];
-    xi_next[j] = o * t;
-    // ∂x⁺_j/∂z for the f, i, c gates; ∂ξ⁺_j/∂z_o and ∂ξ⁺_j/∂x⁺_j.
-    const double dxf = x[j] * f * (1 - f), dxi = g * i * (1 - i), dxc = i * (1 - g * g);
-    const double dxio = t * o * (1 - o), dxix = o * (1 - t * t);
-    A[j + static_cast<std::ptrdiff_t>(j) * d] = f;
-    A[n + j + static_cast<std::ptrdiff_t>(j) * d] = dxix * f;
-    for (int c = 0; c < n; ++c) {
-      const double v = dxf * w.U[j + c * m] + dxi * w.U[n + j + c * m] + dxc * w.U[3 * n + j + c * m];
-      A[j + static_cast<std::ptrdiff_t>(n + c) * d] = v;
-      A[n + j + static_cast<std::ptrdiff_t>(n + c) * d] = dxio * w.U[2 * n + j + c * m] + dxix * v;
-    }
-    for (int c = 0; c < w.nu; ++c) {
-      const double v = dxf * w.W[j + c * m] + dxi * w.W[n + j + c * m] + dxc * w.W[3 * n + j + c * m];
-      B[j + static_cast<std::ptrdiff_t>(c) * d] = v;
-      B[n + j + static_cast<std::ptrdiff_t>(c) * d] = dxio * w.W[2 * n + j + c * m] + dxix * v;
-    }
-  }
-}
 
 /// out = M v for a column-major k × k matrix M (no allocation, any scalar).
 template <class T>
@@ -215,28 +43,30 @@ std::string Sizes(const char* what, Eigen::Index got, int want, const char* mean
 }  // namespace
 
 struct MpcProblem::Impl {
-  LstmModel model;
+  std::unique_ptr<RecurrentModel> model;
+  std::unique_ptr<ModelHorizonKernel> kernel;
   MpcSettings settings;
   TerminalWeight terminal;
-  Net net;
-  int N = 0, n = 0, nu = 0, d = 0;
+  int N = 0, nu = 0, d = 0;
   Eigen::MatrixXd Q, R;     // weights (column-major, symmetric)
-  bool q_diagonal = false;  // Q diagonal (the paper's Q = I): Q e is 2n products instead of (2n)²
+  bool q_diagonal = false;  // Q diagonal (the paper's Q = I): Q e is d products instead of d²
   Eigen::VectorXd q_diag;
   Eigen::MatrixXd LqT, LrT;  // Q = L_Q L_Qᵀ, R = L_R L_Rᵀ (Cholesky); residuals use L_Qᵀ, L_Rᵀ
-  double p1 = 0, p2 = 0;     // P = diag(p₁, p₂)
+  // Terminal weight P_χ: diagonal (the paper's diag(p₁ I, p₂ I)) as p_diag, √p_diag; else full with
+  // P = L_P L_Pᵀ.
+  bool p_diagonal = true;
+  Eigen::VectorXd p_diag, sp_diag;
+  Eigen::MatrixXd P, LpT;
   Eigen::VectorXd lower, upper;
   // Target (ū, χ̄) and χ(k).
   Eigen::VectorXd u_bar, chi_bar, y_bar, chi0;
   double constant = 0;
-  // Work arrays (double): trajectory, gates, adjoints, sensitivities.
-  std::vector<double> chi, act, th, e, qe, lam, az, gu, A, B, S, S_next;
-  // Work arrays (Dual) for the Hessian.
-  std::vector<Dual> chi_d, act_d, th_d, lam_d, az_d, gu_d, u_d, e_d, qe_d;
+  // Work arrays: trajectory, adjoints, sensitivities, Jacobians; tangents (t) for the Hessian.
+  std::vector<double> chi, e, qe, lam, gu, A, B, S, S_next;
+  std::vector<double> chi_v, chi_t, u_t, lam_v, lam_t, gu_v, gu_t, e_t, qe_t;
 
-  /// out = Q e (2n_x entries, any scalar).
-  template <class T>
-  void QTimes(const T* e_in, T* out) const {
+  /// out = Q e (d entries).
+  void QTimes(const double* e_in, double* out) const {
     if (q_diagonal) {
       for (int r = 0; r < d; ++r) out[r] = q_diag[r] * e_in[r];
     } else {
@@ -245,8 +75,6 @@ struct MpcProblem::Impl {
   }
 
   double* chi_col(int i) { return chi.data() + static_cast<std::ptrdiff_t>(i) * d; }
-  double* act_col(int i) { return act.data() + static_cast<std::ptrdiff_t>(i) * 4 * n; }
-  double* th_col(int i) { return th.data() + static_cast<std::ptrdiff_t>(i) * n; }
 
   void UpdateConstant() {
     // ‖χ(k) − χ̄‖²_Q: the i = 0 state term of eq. (mpc:costfunction), independent of U.
@@ -257,35 +85,121 @@ struct MpcProblem::Impl {
     constant = s;
   }
 
-  /// χ(k+1), …, χ(k+N) into `chi`, with gates, for the decision vector z.
+  /// χ(k+1), …, χ(k+N) into `chi` for the decision vector z (the kernel keeps its stage data).
   void Forward(const double* z) {
     std::copy(chi0.data(), chi0.data() + d, chi.begin());
-    for (int i = 0; i < N; ++i) {
-      const double* c = chi_col(i);
-      double* cn = chi_col(i + 1);
-      StageForward<double>(net, c, c + n, z + static_cast<std::ptrdiff_t>(i) * nu, act_col(i), th_col(i), cn, cn + n);
-    }
+    for (int i = 0; i < N; ++i) kernel->Forward(i, chi_col(i), z + static_cast<std::ptrdiff_t>(i) * nu, chi_col(i + 1));
   }
+
+  void SetTerminal(const TerminalWeight& w);
+  double TerminalCost(const double* cN);
+  void TerminalAdjoint(const double* cN, const double* cN_t, double* lam_out, double* lam_out_t);
+  void Allocate();
+  void HessianColumn(const double* z, int j, int c, double* hessian_row_major);
 };
 
-MpcProblem::MpcProblem(const LstmModel& model, MpcSettings settings, const TerminalWeight& terminal)
+void MpcProblem::Impl::SetTerminal(const TerminalWeight& w) {
+  const int n = d / 2;
+  if (w.P_chi.size() == 0) {
+    // The paper's P on Δ (LSTM state χ = [x; ξ]): P_χ = diag(p₁ I, p₂ I).
+    const Eigen::Matrix2d& P2 = w.P;
+    if (!P2.allFinite() || P2(0, 1) != 0 || P2(1, 0) != 0 || !(P2(0, 0) > 0) || !(P2(1, 1) > 0)) {
+      throw std::invalid_argument(
+          "the terminal weight P must be diagonal and positive definite (ComputeTerminalWeight), got [[" +
+          Num(P2(0, 0)) + ", " + Num(P2(0, 1)) + "], [" + Num(P2(1, 0)) + ", " + Num(P2(1, 1)) + "]]");
+    }
+    if (model->class_name() != "lstm") {
+      throw std::invalid_argument("the paper's terminal weight P on Δ = [‖x − x̄‖, ‖ξ − ξ̄‖] needs an LSTM; a '" +
+                                  model->class_name() + "' model needs P_chi (ComputeModelTerminalWeight)");
+    }
+    p_diagonal = true;
+    p_diag.resize(d);
+    p_diag.head(n).setConstant(P2(0, 0));
+    p_diag.tail(d - n).setConstant(P2(1, 1));
+  } else {
+    const Eigen::MatrixXd& Pc = w.P_chi;
+    if (Pc.rows() != d || Pc.cols() != d || !Pc.allFinite() || (Pc - Pc.transpose()).cwiseAbs().maxCoeff() != 0.0) {
+      throw std::invalid_argument("the terminal weight P_chi must be a finite symmetric " + std::to_string(d) + " × " +
+                                  std::to_string(d) + " matrix (the model's state_dim)");
+    }
+    const Eigen::VectorXd diag = Pc.diagonal();
+    p_diagonal = (Pc - Eigen::MatrixXd(diag.asDiagonal())).cwiseAbs().maxCoeff() == 0.0;
+    if (p_diagonal) {
+      if (!(diag.array() > 0).all()) throw std::invalid_argument("the terminal weight P_chi must be positive definite");
+      p_diag = diag;
+    } else {
+      Eigen::LLT<Eigen::MatrixXd> llt(Pc);
+      if (llt.info() != Eigen::Success) throw std::invalid_argument("the terminal weight P_chi must be positive definite");
+      P = Pc;
+      LpT = llt.matrixU();
+      LpT.triangularView<Eigen::StrictlyLower>().setZero();
+    }
+  }
+  sp_diag = p_diagonal ? Eigen::VectorXd(p_diag.array().sqrt()) : Eigen::VectorXd();
+  terminal = w;
+}
+
+/// ‖χ(k+N) − χ̄‖²_P for a full P_χ (Cost sums a diagonal one into its running total itself).
+double MpcProblem::Impl::TerminalCost(const double* cN) {
+  double cost = 0;
+  for (int a = 0; a < d; ++a) e[a] = cN[a] - chi_bar[a];
+  MatVec(P.data(), d, e.data(), qe.data());
+  for (int a = 0; a < d; ++a) cost += e[a] * qe[a];
+  return cost;
+}
+
+/// λ_N = 2 P (χ(k+N) − χ̄) and, when cN_t is given, its tangent 2 P χ̇(k+N).
+void MpcProblem::Impl::TerminalAdjoint(const double* cN, const double* cN_t, double* lam_out, double* lam_out_t) {
+  if (p_diagonal) {
+    for (int a = 0; a < d; ++a) lam_out[a] = 2.0 * p_diag[a] * (cN[a] - chi_bar[a]);
+    if (cN_t != nullptr) {
+      for (int a = 0; a < d; ++a) lam_out_t[a] = 2.0 * p_diag[a] * (cN_t[a] - 0.0);
+    }
+    return;
+  }
+  for (int a = 0; a < d; ++a) e[a] = cN[a] - chi_bar[a];
+  MatVec(P.data(), d, e.data(), qe.data());
+  for (int a = 0; a < d; ++a) lam_out[a] = 2.0 * qe[a];
+  if (cN_t != nullptr) {
+    MatVec(P.data(), d, cN_t, qe.data());
+    for (int a = 0; a < d; ++a) lam_out_t[a] = 2.0 * qe[a];
+  }
+}
+
+void MpcProblem::Impl::Allocate() {
+  const std::size_t n_st = N, dd = d, nuu = nu, nz = n_st * nuu;
+  chi.resize(dd * (n_st + 1));
+  e.resize(dd);
+  qe.resize(dd);
+  lam.resize(dd);
+  gu.resize(nuu);
+  A.resize(dd * dd);
+  B.resize(dd * nuu);
+  S.resize(dd * nz);
+  S_next.resize(dd * nz);
+  chi_v.resize(dd * (n_st + 1));
+  chi_t.resize(dd * (n_st + 1));
+  u_t.resize(nuu);
+  lam_v.resize(dd);
+  lam_t.resize(dd);
+  gu_v.resize(nuu);
+  gu_t.resize(nuu);
+  e_t.resize(dd);
+  qe_t.resize(dd);
+}
+
+MpcProblem::MpcProblem(const RecurrentModel& model, MpcSettings settings, const TerminalWeight& terminal)
     : impl_(std::make_unique<Impl>()) {
   const std::string error = settings.Complete(model);
   if (!error.empty()) throw InputError(error);
-  const Eigen::Matrix2d& P = terminal.P;
-  if (!P.allFinite() || P(0, 1) != 0 || P(1, 0) != 0 || !(P(0, 0) > 0) || !(P(1, 1) > 0)) {
-    throw std::invalid_argument("the terminal weight P must be diagonal and positive definite (ComputeTerminalWeight), got [[" +
-                     Num(P(0, 0)) + ", " + Num(P(0, 1)) + "], [" + Num(P(1, 0)) + ", " + Num(P(1, 1)) + "]]");
-  }
   Impl& m = *impl_;
-  m.model = model;
+  m.model = model.Clone();
   m.settings = std::move(settings);
-  m.terminal = terminal;
   m.N = m.settings.horizon_steps;
-  m.n = model.nx();
   m.nu = model.nu();
-  m.d = 2 * m.n;
-  m.net = Net{m.n, m.nu, m.model.W.data(), m.model.U.data(), m.model.b.data()};
+  m.d = model.state_dim();
+  m.SetTerminal(terminal);
+  m.kernel = m.model->MakeHorizonKernel(m.N);
   m.Q = 0.5 * (m.settings.Q + m.settings.Q.transpose());
   m.R = 0.5 * (m.settings.R + m.settings.R.transpose());
   m.q_diag = m.Q.diagonal();
@@ -294,51 +208,34 @@ MpcProblem::MpcProblem(const LstmModel& model, MpcSettings settings, const Termi
   m.LrT = Eigen::LLT<Eigen::MatrixXd>(m.R).matrixU();
   m.LqT.triangularView<Eigen::StrictlyLower>().setZero();
   m.LrT.triangularView<Eigen::StrictlyLower>().setZero();
-  m.p1 = P(0, 0);
-  m.p2 = P(1, 1);
   m.lower = m.settings.u_min.replicate(m.N, 1);
   m.upper = m.settings.u_max.replicate(m.N, 1);
   m.u_bar = Eigen::VectorXd::Zero(m.nu);
   m.chi_bar = Eigen::VectorXd::Zero(m.d);
   m.y_bar = Eigen::VectorXd::Zero(model.ny());
   m.chi0 = Eigen::VectorXd::Zero(m.d);
-  const std::size_t N = m.N, n = m.n, d = m.d, nu = m.nu, nz = N * nu;
-  m.chi.resize(d * (N + 1));
-  m.act.resize(4 * n * N);
-  m.th.resize(n * N);
-  m.e.resize(d);
-  m.qe.resize(d);
-  m.lam.resize(d);
-  m.az.resize(4 * n);
-  m.gu.resize(nu);
-  m.A.resize(d * d);
-  m.B.resize(d * nu);
-  m.S.resize(d * nz);
-  m.S_next.resize(d * nz);
-  m.chi_d.resize(d * (N + 1));
-  m.act_d.resize(4 * n * N);
-  m.th_d.resize(n * N);
-  m.lam_d.resize(d);
-  m.az_d.resize(4 * n);
-  m.gu_d.resize(nu);
-  m.u_d.resize(nu);
-  m.e_d.resize(d);
-  m.qe_d.resize(d);
+  m.Allocate();
   m.UpdateConstant();
 }
 
 MpcProblem::~MpcProblem() = default;
 
-const LstmModel& MpcProblem::model() const { return impl_->model; }
+const RecurrentModel& MpcProblem::model() const { return *impl_->model; }
 const MpcSettings& MpcProblem::settings() const { return impl_->settings; }
+const TerminalWeight& MpcProblem::terminal_weight() const { return impl_->terminal; }
 int MpcProblem::horizon_steps() const { return impl_->N; }
+bool MpcProblem::has_exact_hessian() const { return impl_->kernel->has_second_order(); }
 
-void MpcProblem::SetTarget(const LstmEquilibrium& target) {
+void MpcProblem::SetTerminalWeight(const TerminalWeight& terminal) { impl_->SetTerminal(terminal); }
+
+void MpcProblem::SetTarget(const ModelEquilibrium& target) {
   Impl& m = *impl_;
   if (target.u.size() != m.nu) throw std::invalid_argument("MPC target: " + Sizes("ū", target.u.size(), m.nu, "n_u"));
-  if (target.chi.size() != m.d) throw std::invalid_argument("MPC target: " + Sizes("χ̄", target.chi.size(), m.d, "2 n_x"));
-  if (target.y.size() != m.model.ny()) {
-    throw std::invalid_argument("MPC target: " + Sizes("ȳ", target.y.size(), m.model.ny(), "n_y"));
+  if (target.chi.size() != m.d) {
+    throw std::invalid_argument("MPC target: " + Sizes("χ̄", target.chi.size(), m.d, "the model's state_dim"));
+  }
+  if (target.y.size() != m.model->ny()) {
+    throw std::invalid_argument("MPC target: " + Sizes("ȳ", target.y.size(), m.model->ny(), "n_y"));
   }
   if (!target.u.allFinite() || !target.chi.allFinite() || !target.y.allFinite()) {
     throw std::invalid_argument("MPC target: the equilibrium (ū, χ̄, ȳ) must be finite");
@@ -351,7 +248,9 @@ void MpcProblem::SetTarget(const LstmEquilibrium& target) {
 
 void MpcProblem::SetInitialState(const Eigen::VectorXd& chi0) {
   Impl& m = *impl_;
-  if (chi0.size() != m.d) throw std::invalid_argument("MPC initial state: " + Sizes("χ(k)", chi0.size(), m.d, "2 n_x"));
+  if (chi0.size() != m.d) {
+    throw std::invalid_argument("MPC initial state: " + Sizes("χ(k)", chi0.size(), m.d, "the model's state_dim"));
+  }
   if (!chi0.allFinite()) throw std::invalid_argument("MPC initial state: χ(k) must be finite");
   m.chi0 = chi0;  // same size: no allocation
   m.UpdateConstant();
@@ -364,8 +263,8 @@ void MpcProblem::Predict(const double* z, Eigen::MatrixXd* chi) const {
   if (chi->rows() != m.d || chi->cols() != m.N + 1) chi->resize(m.d, m.N + 1);
   chi->col(0) = m.chi0;
   for (int i = 0; i < m.N; ++i) {
-    m.model.StepState(chi->col(i), Eigen::Map<const Eigen::VectorXd>(z + static_cast<std::ptrdiff_t>(i) * m.nu, m.nu),
-                      chi->col(i + 1));
+    m.model->Step(chi->col(i), Eigen::Map<const Eigen::VectorXd>(z + static_cast<std::ptrdiff_t>(i) * m.nu, m.nu),
+                  chi->col(i + 1));
   }
 }
 
@@ -377,9 +276,9 @@ double MpcProblem::constant_cost() const { return impl_->constant; }
 
 double MpcProblem::Cost(const double* z, double* gradient) {
   Impl& m = *impl_;
-  const int N = m.N, n = m.n, nu = m.nu, d = m.d;
+  const int N = m.N, nu = m.nu, d = m.d;
   m.Forward(z);
-  // J(U) of eq. (mpc:costfunction): stage terms i = 0..N−1, then ‖Δ(k+N)‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖².
+  // J(U) of eq. (mpc:costfunction): stage terms i = 0..N−1, then the terminal ‖χ(k+N) − χ̄‖²_P.
   double cost = m.constant;
   for (int i = 0; i < N; ++i) {
     const double* ui = z + static_cast<std::ptrdiff_t>(i) * nu;
@@ -393,20 +292,24 @@ double MpcProblem::Cost(const double* z, double* gradient) {
     for (int a = 0; a < d; ++a) cost += m.e[a] * m.qe[a];
   }
   const double* cN = m.chi_col(N);
-  for (int a = 0; a < d; ++a) {
-    const double ea = cN[a] - m.chi_bar[a];
-    cost += (a < n ? m.p1 : m.p2) * ea * ea;
+  if (m.p_diagonal) {
+    for (int a = 0; a < d; ++a) {  // the sum continues in `cost` (the order of the LSTM-only code)
+      const double ea = cN[a] - m.chi_bar[a];
+      cost += m.p_diag[a] * ea * ea;
+    }
+  } else {
+    cost += m.TerminalCost(cN);
   }
   if (gradient == nullptr) return cost;
 
   // Adjoint recursion: λ_N = ∂J/∂χ(k+N); λ_i = 2Q(χ_i − χ̄) + A_iᵀλ_{i+1} (i ≥ 1);
   // ∂J/∂u_i = 2R(u_i − ū) + B_iᵀλ_{i+1}.
-  for (int a = 0; a < d; ++a) m.lam[a] = 2.0 * (a < n ? m.p1 : m.p2) * (cN[a] - m.chi_bar[a]);
+  m.TerminalAdjoint(cN, nullptr, m.lam.data(), nullptr);
   for (int i = N - 1; i >= 0; --i) {
     const double* c = m.chi_col(i);
     double* lam = m.lam.data();
-    StageBackward<double>(m.net, c, m.act_col(i), m.th_col(i), lam, lam + n, m.az.data(), lam, lam + n, m.gu.data());
     const double* ui = z + static_cast<std::ptrdiff_t>(i) * nu;
+    m.kernel->Backward(i, c, ui, lam, lam, m.gu.data());
     for (int a = 0; a < nu; ++a) m.e[a] = ui[a] - m.u_bar[a];
     MatVec(m.R.data(), nu, m.e.data(), m.qe.data());
     double* gi = gradient + static_cast<std::ptrdiff_t>(i) * nu;
@@ -421,8 +324,7 @@ double MpcProblem::Cost(const double* z, double* gradient) {
 
 void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_row_major) {
   Impl& m = *impl_;
-  const int N = m.N, n = m.n, nu = m.nu, d = m.d, nz = N * nu;
-  const double sp1 = std::sqrt(m.p1), sp2 = std::sqrt(m.p2);
+  const int N = m.N, nu = m.nu, d = m.d, nz = N * nu;
   // Input residuals L_Rᵀ(u_i − ū), rows [i·n_u, (i+1)·n_u).
   for (int i = 0; i < N; ++i) {
     const double* ui = z + static_cast<std::ptrdiff_t>(i) * nu;
@@ -452,27 +354,27 @@ void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_
     Eigen::Map<const Eigen::MatrixXd> A(m.A.data(), d, d), B(m.B.data(), d, nu);
     std::copy(m.chi0.data(), m.chi0.data() + d, m.chi.begin());
     for (int i = 0; i < N; ++i) {
-      const double* c = m.chi_col(i);
-      double* cn = m.chi_col(i + 1);
-      StageJacobians(m.net, c, c + n, z + static_cast<std::ptrdiff_t>(i) * nu, m.act_col(i), cn, cn + n, m.A.data(),
-                     m.B.data());
+      m.kernel->ForwardJacobians(i, m.chi_col(i), z + static_cast<std::ptrdiff_t>(i) * nu, m.chi_col(i + 1),
+                                 m.A.data(), m.B.data());
       const int k = i * nu;  // nonzero columns of S_i
       if (k > 0) Sn.leftCols(k).noalias() = A.lazyProduct(S.leftCols(k));
       Sn.middleCols(k, nu) = B;
       S.leftCols(k + nu) = Sn.leftCols(k + nu);
+      auto rows = J.block(state_rows(i + 1), 0, d, k + nu);
       if (i + 1 < N) {
-        if (m.q_diagonal) {  // L_Qᵀ = diag(√q): row scaling instead of a (2n)² product
-          J.block(state_rows(i + 1), 0, d, k + nu).noalias() = m.LqT.diagonal().asDiagonal() * S.leftCols(k + nu);
+        if (m.q_diagonal) {  // L_Qᵀ = diag(√q): row scaling instead of a d² product
+          rows.noalias() = m.LqT.diagonal().asDiagonal() * S.leftCols(k + nu);
         } else {
-          J.block(state_rows(i + 1), 0, d, k + nu).noalias() = m.LqT.lazyProduct(S.leftCols(k + nu));
+          rows.noalias() = m.LqT.lazyProduct(S.leftCols(k + nu));
         }
+      } else if (m.p_diagonal) {  // the paper's √p₁, √p₂ per row
+        rows.noalias() = m.sp_diag.asDiagonal() * S.leftCols(k + nu);
       } else {
-        J.block(state_rows(N), 0, n, k + nu) = sp1 * S.topLeftCorner(n, k + nu);
-        J.block(state_rows(N) + n, 0, n, k + nu) = sp2 * S.bottomLeftCorner(n, k + nu);
+        rows.noalias() = m.LpT.lazyProduct(S.leftCols(k + nu));
       }
     }
   }
-  // State residuals L_Qᵀ(χ(k+i) − χ̄), i = 1..N−1, then √p₁(x(k+N) − x̄), √p₂(ξ(k+N) − ξ̄).
+  // State residuals L_Qᵀ(χ(k+i) − χ̄), i = 1..N−1, then L_Pᵀ(χ(k+N) − χ̄) (diagonal: √p (χ − χ̄)).
   for (int i = 1; i < N; ++i) {
     const double* c = m.chi_col(i);
     double* r = residuals + state_rows(i);
@@ -484,54 +386,68 @@ void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_
   }
   const double* cN = m.chi_col(N);
   double* r = residuals + state_rows(N);
-  for (int a = 0; a < d; ++a) r[a] = (a < n ? sp1 : sp2) * (cN[a] - m.chi_bar[a]);
+  if (m.p_diagonal) {
+    for (int a = 0; a < d; ++a) r[a] = m.sp_diag[a] * (cN[a] - m.chi_bar[a]);
+  } else {
+    for (int a = 0; a < d; ++a) {
+      double s = 0;
+      for (int b = a; b < d; ++b) s += m.LpT(a, b) * (cN[b] - m.chi_bar[b]);
+      r[a] = s;
+    }
+  }
+}
+
+/// Column (j, c) of ∇²J, the derivative of ∇J along u_j[c]: forward and adjoint along that tangent.
+/// Inputs before stage j do not move, so the forward pass starts at χ(k+j) with a zero tangent; by
+/// symmetry only the entries (i, ·) with i ≥ j are needed, so the adjoint stops at stage j.
+void MpcProblem::Impl::HessianColumn(const double* z, int j, int c, double* hessian_row_major) {
+  const int nz = N * nu, col = j * nu + c;
+  const std::ptrdiff_t dd = d;
+  std::copy(chi_col(j), chi_col(j) + d, chi_v.begin() + j * dd);
+  std::fill(chi_t.begin() + j * dd, chi_t.begin() + (j + 1) * dd, 0.0);
+  for (int i = j; i < N; ++i) {
+    for (int a = 0; a < nu; ++a) u_t[a] = i == j && a == c ? 1.0 : 0.0;
+    kernel->TangentForward(i, chi_v.data() + i * dd, chi_t.data() + i * dd, z + static_cast<std::ptrdiff_t>(i) * nu,
+                           u_t.data(), chi_v.data() + (i + 1) * dd, chi_t.data() + (i + 1) * dd);
+  }
+  TerminalAdjoint(chi_v.data() + N * dd, chi_t.data() + N * dd, lam_v.data(), lam_t.data());
+  for (int i = N - 1; i >= j; --i) {
+    kernel->TangentBackward(i, lam_v.data(), lam_t.data(), lam_v.data(), lam_t.data(), gu_v.data(), gu_t.data());
+    // Tangent of ∂J/∂u_i = 2R(u_i − ū) + B_iᵀλ_{i+1}: 2R e_c at i = j, plus the adjoint part.
+    for (int a = 0; a < nu; ++a) {
+      const int row = i * nu + a;
+      if (row < col) continue;  // filled by an earlier direction
+      const double h = gu_t[a] + (i == j ? 2.0 * R(a, c) : 0.0);
+      hessian_row_major[static_cast<std::ptrdiff_t>(row) * nz + col] = h;
+      hessian_row_major[static_cast<std::ptrdiff_t>(col) * nz + row] = h;
+    }
+    if (i == j) break;
+    // λ_i += 2Q(χ_i − χ̄), values and tangents.
+    const double* ci = chi_v.data() + i * dd;
+    const double* ci_t = chi_t.data() + i * dd;
+    for (int a = 0; a < d; ++a) {
+      e[a] = ci[a] - chi_bar[a];
+      e_t[a] = ci_t[a] - 0.0;
+    }
+    QTimes(e.data(), qe.data());
+    QTimes(e_t.data(), qe_t.data());
+    for (int a = 0; a < d; ++a) {
+      lam_v[a] += 2.0 * qe[a];
+      lam_t[a] += 2.0 * qe_t[a];
+    }
+  }
 }
 
 void MpcProblem::Hessian(const double* z, double* hessian_row_major) {
   Impl& m = *impl_;
-  const int N = m.N, n = m.n, nu = m.nu, d = m.d, nz = N * nu;
-  m.Forward(z);  // primal trajectory and gates: the dual passes start from them and reuse the gates
-  // Column (j, c) of ∇²J is the derivative of ∇J along u_j[c]: run forward and adjoint on duals with
-  // that tangent. Inputs before stage j do not move, so the forward pass starts at χ(k+j); by
-  // symmetry only the entries (i, ·) with i ≥ j are needed, so the adjoint stops at stage j. The
-  // dual forward pass has the primal values of the primal pass, so it takes the gate values from it
-  // (no exp/tanh per direction).
-  for (int j = 0; j < N; ++j) {
-    for (int c = 0; c < nu; ++c) {
-      const int col = j * nu + c;
-      const double* cj = m.chi_col(j);
-      Dual* xd = m.chi_d.data() + static_cast<std::ptrdiff_t>(j) * d;
-      for (int a = 0; a < d; ++a) xd[a] = Dual(cj[a]);
-      for (int i = j; i < N; ++i) {
-        const double* ui = z + static_cast<std::ptrdiff_t>(i) * nu;
-        for (int a = 0; a < nu; ++a) m.u_d[a] = Dual(ui[a], i == j && a == c ? 1.0 : 0.0);
-        Dual* ci = m.chi_d.data() + static_cast<std::ptrdiff_t>(i) * d;
-        Dual* cn = ci + d;
-        StageForward<Dual>(m.net, ci, ci + n, m.u_d.data(), m.act_d.data() + static_cast<std::ptrdiff_t>(i) * 4 * n,
-                           m.th_d.data() + static_cast<std::ptrdiff_t>(i) * n, cn, cn + n, m.act_col(i), m.th_col(i));
-      }
-      const Dual* cN = m.chi_d.data() + static_cast<std::ptrdiff_t>(N) * d;
-      for (int a = 0; a < d; ++a) m.lam_d[a] = 2.0 * (a < n ? m.p1 : m.p2) * (cN[a] - Dual(m.chi_bar[a]));
-      for (int i = N - 1; i >= j; --i) {
-        const Dual* ci = m.chi_d.data() + static_cast<std::ptrdiff_t>(i) * d;
-        Dual* lam = m.lam_d.data();
-        StageBackward<Dual>(m.net, ci, m.act_d.data() + static_cast<std::ptrdiff_t>(i) * 4 * n,
-                            m.th_d.data() + static_cast<std::ptrdiff_t>(i) * n, lam, lam + n, m.az_d.data(), lam,
-                            lam + n, m.gu_d.data());
-        // Tangent of ∂J/∂u_i = 2R(u_i − ū) + B_iᵀλ_{i+1}: 2R e_c at i = j, plus the adjoint part.
-        for (int a = 0; a < nu; ++a) {
-          const int row = i * nu + a;
-          if (row < col) continue;  // filled by an earlier direction
-          const double h = m.gu_d[a].d + (i == j ? 2.0 * m.R(a, c) : 0.0);
-          hessian_row_major[static_cast<std::ptrdiff_t>(row) * nz + col] = h;
-          hessian_row_major[static_cast<std::ptrdiff_t>(col) * nz + row] = h;
-        }
-        if (i == j) break;
-        for (int a = 0; a < d; ++a) m.e_d[a] = ci[a] - Dual(m.chi_bar[a]);
-        m.QTimes(m.e_d.data(), m.qe_d.data());
-        for (int a = 0; a < d; ++a) lam[a] += 2.0 * m.qe_d[a];
-      }
-    }
+  if (!m.kernel->has_second_order()) {
+    throw std::logic_error("MpcProblem::Hessian: the '" + m.model->class_name() +
+                           "' model class has no second-order kernel: this MPC problem is Gauss–Newton only "
+                           "(has_exact_hessian() is false; use GaussNewtonHessian)");
+  }
+  m.Forward(z);  // primal trajectory: the tangent passes start from it and reuse the stages' data
+  for (int j = 0; j < m.N; ++j) {
+    for (int c = 0; c < m.nu; ++c) m.HessianColumn(z, j, c, hessian_row_major);
   }
 }
 

@@ -195,6 +195,10 @@ void CheckOptimality(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult*
 }
 }  // namespace
 
+std::string MpcSolver::CheckHessianSupport(bool has_exact_hessian) const {
+  return DoCheckHessianSupport(has_exact_hessian);
+}
+
 void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
   if (result == nullptr) throw std::invalid_argument("MpcSolver::Solve: result must not be null");
   ResetResult(result);
@@ -217,6 +221,10 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   }
   const std::string budget_error = budget.Validate();
   if (!budget_error.empty()) return Invalid(result, "solver budget: " + budget_error);
+  if (!nlp.has_exact_hessian()) {  // a plugin configured for the exact Hessian cannot solve this one
+    std::string refusal = CheckHessianSupport(false);
+    if (!refusal.empty()) return Invalid(result, std::move(refusal));
+  }
 
   // 2. The warm start, projected onto the box (reuses result->z's storage when the size is the same).
   result->z.resize(n);

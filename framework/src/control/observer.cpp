@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <stdexcept>
 #include <string>
 
 #include "issmpc/error.h"
@@ -21,22 +22,13 @@ ObserverResult Fail(ObserverStatus status, std::string message) {
 
 std::string Dims(Eigen::Index rows, Eigen::Index cols) { return std::to_string(rows) + "x" + std::to_string(cols); }
 
-/// "" when the model's blocks have the shapes of lstm.h (W 4n_x × n_u, U 4n_x × n_x, b 4n_x, C n_y × n_x,
-/// b_y n_y), n_x, n_u, n_y ≥ 1 and every weight is finite; else what is wrong.
-std::string CheckModel(const LstmModel& m) {
-  const int nx = m.nx(), nu = m.nu(), ny = m.ny();
-  if (nx < 1 || nu < 1 || ny < 1) {
-    return "the model has n_x = " + std::to_string(nx) + ", n_u = " + std::to_string(nu) +
-           ", n_y = " + std::to_string(ny) +
-           "; an observer needs n_x, n_u, n_y >= 1 (an empty or default-constructed model?)";
-  }
-  auto shape = [](const char* name, const Eigen::MatrixXd& M, Eigen::Index r, Eigen::Index c) -> std::string {
-    if (M.rows() == r && M.cols() == c) return "";
-    return std::string("model weight ") + name + " is " + Dims(M.rows(), M.cols()) + ", expected " + Dims(r, c);
-  };
-  for (const std::string& s : {shape("W", m.W, 4 * nx, nu), shape("U", m.U, 4 * nx, nx), shape("b", m.b, 4 * nx, 1),
-                               shape("C", m.C, ny, nx), shape("b_y", m.b_y, ny, 1)}) {
-    if (!s.empty()) return s;
+/// "" when the model has n_u, n_y, state_dim ≥ 1 and finite weights; else what is wrong.
+std::string CheckModel(const RecurrentModel& m) {
+  const int d = m.state_dim(), nu = m.nu(), ny = m.ny();
+  if (d < 1) return "the model is empty (n_x = 0, state_dim = 0): an observer needs a loaded or trained model";
+  if (nu < 1 || ny < 1) {
+    return "the model has state_dim = " + std::to_string(d) + ", n_u = " + std::to_string(nu) +
+           ", n_y = " + std::to_string(ny) + "; an observer needs each >= 1 (an empty model?)";
   }
   if (!m.AllFinite()) return "the model has a non-finite (NaN or Inf) weight";
   return "";
@@ -61,12 +53,12 @@ const char* ToString(ObserverStatus status) {
 }
 
 struct Observer::Impl {
-  LstmModel model;
+  std::unique_ptr<RecurrentModel> model;
   ObserverDesign design;
   Eigen::VectorXd chi, chi_work, y_hat;  // sized in Initialize(): Update() does not allocate
   bool initialized = false;
-  /// ŷ = C ξ̂ + b_y of the current estimate.
-  void RefreshOutput() { model.Output(chi.tail(model.nx()), y_hat); }
+  /// ŷ = g(χ̂) of the current estimate.
+  void RefreshOutput() { model->Output(chi, y_hat); }
 };
 
 Observer::Observer() : impl_(std::make_unique<Impl>()) {}
@@ -75,28 +67,36 @@ Observer::~Observer() = default;
 bool Observer::initialized() const { return impl_->initialized; }
 const Eigen::VectorXd& Observer::state() const { return impl_->chi; }
 const Eigen::VectorXd& Observer::output() const { return impl_->y_hat; }
-const LstmModel& Observer::model() const { return impl_->model; }
+const RecurrentModel& Observer::model() const {
+  if (!impl_->model) throw std::logic_error("Observer::model(): no model before Initialize()");
+  return *impl_->model;
+}
+
+std::string Observer::CheckModelClass(const std::string& model_class) const { return DoCheckModelClass(model_class); }
 const ObserverDesign& Observer::design() const { return impl_->design; }
 
-ObserverResult Observer::Initialize(const LstmModel& model, const Eigen::VectorXd& chi0) {
+ObserverResult Observer::Initialize(const RecurrentModel& model, const Eigen::VectorXd& chi0) {
   impl_->initialized = false;
   const std::string bad = CheckModel(model);
   if (!bad.empty()) return Fail(ObserverStatus::kInvalidInput, "observer: " + bad);
+  const std::string refused = CheckModelClass(model.class_name());
+  if (!refused.empty()) return Fail(ObserverStatus::kNotApplicable, refused);
   if (chi0.size() != model.state_dim()) {
     return Fail(ObserverStatus::kInvalidInput,
                 "observer: the initial estimate chi0 has " + std::to_string(chi0.size()) +
-                    " entries, the model's state [x; xi] has " + std::to_string(model.state_dim()) + " (2 n_x)");
+                    " entries, the model's state has " + std::to_string(model.state_dim()) +
+                    (model.class_name() == "lstm" ? " (2 n_x)" : " (state_dim)"));
   }
   if (!chi0.allFinite())
     return Fail(ObserverStatus::kInvalidInput, "observer: the initial estimate chi0 is not finite");
 
   // The model is stored before the design so that DoUpdate can rely on model() (stable storage).
-  impl_->model = model;
+  impl_->model = model.Clone();
   ObserverDesign design;
   ObserverResult r;
   const auto start = std::chrono::steady_clock::now();
   try {
-    r = DoInitialize(impl_->model, &design);
+    r = DoInitialize(*impl_->model, &design);
   } catch (const InputError& e) {
     r = Fail(ObserverStatus::kInvalidInput, e.what());
   } catch (const std::exception& e) {
@@ -109,7 +109,7 @@ ObserverResult Observer::Initialize(const LstmModel& model, const Eigen::VectorX
   // Preallocate everything Update() touches.
   impl_->chi = chi0;
   impl_->chi_work = chi0;
-  impl_->y_hat.resize(impl_->model.ny());
+  impl_->y_hat.resize(impl_->model->ny());
   impl_->RefreshOutput();
   DoReset(impl_->chi);
   impl_->initialized = true;
@@ -118,9 +118,9 @@ ObserverResult Observer::Initialize(const LstmModel& model, const Eigen::VectorX
 
 ObserverResult Observer::Reset(const Eigen::VectorXd& chi0) {
   if (!impl_->initialized) return Fail(ObserverStatus::kInvalidInput, "observer: Reset() before Initialize()");
-  if (chi0.size() != impl_->model.state_dim() || !chi0.allFinite()) {
+  if (chi0.size() != impl_->model->state_dim() || !chi0.allFinite()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: Reset() needs a finite estimate of " +
-                                                   std::to_string(impl_->model.state_dim()) + " entries (2 n_x), got " +
+                                                   std::to_string(impl_->model->state_dim()) + " entries (state_dim), got " +
                                                    std::to_string(chi0.size()) +
                                                    (chi0.allFinite() ? " entries" : " entries with NaN/Inf"));
   }
@@ -135,13 +135,13 @@ ObserverResult Observer::Update(const Eigen::VectorXd& u, const Eigen::VectorXd&
   if (!impl_->initialized) {
     return Fail(ObserverStatus::kInvalidInput, "observer: Update() before Initialize(): call Initialize(model, chi0)");
   }
-  if (u.size() != impl_->model.nu()) {
+  if (u.size() != impl_->model->nu()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: the input u has " + std::to_string(u.size()) +
-                                                   " entries, the model takes n_u = " + std::to_string(impl_->model.nu()));
+                                                   " entries, the model takes n_u = " + std::to_string(impl_->model->nu()));
   }
-  if (y_measured.size() != impl_->model.ny()) {
+  if (y_measured.size() != impl_->model->ny()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: the measurement y has " + std::to_string(y_measured.size()) +
-                                                   " entries, the model has n_y = " + std::to_string(impl_->model.ny()));
+                                                   " entries, the model has n_y = " + std::to_string(impl_->model->ny()));
   }
   if (!u.allFinite()) return Fail(ObserverStatus::kInvalidInput, "observer: the input u is not finite (NaN or Inf)");
   if (!y_measured.allFinite()) {

@@ -227,4 +227,148 @@ void RecurrentModel::DoSampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eig
   }
 }
 
+// ---- Control ----------------------------------------------------------------------------------------
+
+namespace {
+
+/// The default horizon kernel: any class through Step and StepJacobians. Backward evaluates the
+/// stage's Jacobians at (χ, u) (one StepJacobians per stage, as the forward sensitivities do); no
+/// second-order part, so the MPC of such a class is Gauss–Newton only.
+class GenericHorizonKernel final : public ModelHorizonKernel {
+ public:
+  GenericHorizonKernel(const RecurrentModel& model, int max_stages)
+      : ModelHorizonKernel(model.state_dim(), model.nu(), max_stages),
+        model_(model),
+        next_(model.state_dim()),
+        a_(model.state_dim(), model.state_dim()),
+        b_(model.state_dim(), model.nu()),
+        adj_(model.state_dim()) {}
+
+ private:
+  using ConstMap = Eigen::Map<const Eigen::VectorXd>;
+  void DoForward(int /*stage*/, const double* chi, const double* u, double* chi_next) override {
+    model_.Step(ConstMap(chi, state_dim()), ConstMap(u, nu()), Eigen::Map<Eigen::VectorXd>(chi_next, state_dim()));
+  }
+  void DoForwardJacobians(int /*stage*/, const double* chi, const double* u, double* chi_next, double* A,
+                          double* B) override {
+    const int d = state_dim();
+    Eigen::Map<Eigen::MatrixXd> a(A, d, d), b(B, d, nu());
+    model_.StepJacobians(ConstMap(chi, d), ConstMap(u, nu()), Eigen::Map<Eigen::VectorXd>(chi_next, d), a, b);
+  }
+  void DoBackward(int /*stage*/, const double* chi, const double* u, const double* adj_next, double* adj_chi,
+                  double* adj_u) override {
+    const int d = state_dim();
+    model_.StepJacobians(ConstMap(chi, d), ConstMap(u, nu()), next_, a_, b_);
+    const ConstMap lam(adj_next, d);
+    Eigen::Map<Eigen::VectorXd>(adj_u, nu()).noalias() = b_.transpose() * lam;
+    adj_.noalias() = a_.transpose() * lam;  // adj_chi may alias adj_next
+    Eigen::Map<Eigen::VectorXd>(adj_chi, d) = adj_;
+  }
+
+  const RecurrentModel& model_;
+  Eigen::VectorXd next_;
+  Eigen::MatrixXd a_, b_;
+  Eigen::VectorXd adj_;
+};
+
+}  // namespace
+
+std::string RecurrentModel::class_name() const { return DoClassName(); }
+
+std::unique_ptr<ModelHorizonKernel> RecurrentModel::MakeHorizonKernel(int max_stages) const {
+  if (max_stages < 1) {
+    throw std::invalid_argument("RecurrentModel::MakeHorizonKernel: max_stages must be >= 1, got " +
+                                std::to_string(max_stages));
+  }
+  if (state_dim_ < 1) throw std::invalid_argument("RecurrentModel::MakeHorizonKernel: the model is empty");
+  std::unique_ptr<ModelHorizonKernel> k = DoMakeHorizonKernel(max_stages);
+  if (!k || k->state_dim() != state_dim_ || k->nu() != nu() || k->max_stages() < max_stages) {
+    throw std::logic_error("RecurrentModel::MakeHorizonKernel: the model class returned no kernel or one of other sizes");
+  }
+  return k;
+}
+
+ModelTerminalWeight RecurrentModel::ControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const {
+  if (Q.rows() != state_dim_ || Q.cols() != state_dim_) {
+    throw std::invalid_argument("RecurrentModel::ControlTerminalWeight: Q must be " + std::to_string(state_dim_) +
+                                " × " + std::to_string(state_dim_));
+  }
+  if (!(q > 0) || !std::isfinite(q)) {
+    throw std::invalid_argument("RecurrentModel::ControlTerminalWeight: q = λ_max(Q) must be finite and > 0");
+  }
+  ModelTerminalWeight w = DoControlTerminalWeight(Q, q);
+  if (w.P.size() != 0 && (w.P.rows() != state_dim_ || w.P.cols() != state_dim_ || !w.P.allFinite())) {
+    throw std::logic_error("RecurrentModel::ControlTerminalWeight: the model class returned a P of the wrong size "
+                           "or with non-finite entries");
+  }
+  return w;
+}
+
+std::string RecurrentModel::DoClassName() const { return ""; }
+
+std::unique_ptr<ModelHorizonKernel> RecurrentModel::DoMakeHorizonKernel(int max_stages) const {
+  return std::make_unique<GenericHorizonKernel>(*this, max_stages);
+}
+
+ModelTerminalWeight RecurrentModel::DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double /*q*/) const {
+  return {};
+}
+
+ModelHorizonKernel::ModelHorizonKernel(int state_dim, int nu, int max_stages)
+    : state_dim_(state_dim), nu_(nu), max_stages_(max_stages) {
+  if (state_dim < 1 || nu < 1 || max_stages < 1) {
+    throw std::invalid_argument("ModelHorizonKernel: state_dim, n_u and max_stages must be >= 1");
+  }
+}
+
+void ModelHorizonKernel::CheckStage(const char* function, int stage) const {
+  if (stage < 0 || stage >= max_stages_) {
+    throw std::invalid_argument(std::string("ModelHorizonKernel::") + function + ": stage " + std::to_string(stage) +
+                                " outside [0, " + std::to_string(max_stages_) + ")");
+  }
+}
+
+void ModelHorizonKernel::Forward(int stage, const double* chi, const double* u, double* chi_next) {
+  CheckStage("Forward", stage);
+  DoForward(stage, chi, u, chi_next);
+}
+
+void ModelHorizonKernel::ForwardJacobians(int stage, const double* chi, const double* u, double* chi_next, double* A,
+                                          double* B) {
+  CheckStage("ForwardJacobians", stage);
+  DoForwardJacobians(stage, chi, u, chi_next, A, B);
+}
+
+void ModelHorizonKernel::Backward(int stage, const double* chi, const double* u, const double* adj_next,
+                                  double* adj_chi, double* adj_u) {
+  CheckStage("Backward", stage);
+  DoBackward(stage, chi, u, adj_next, adj_chi, adj_u);
+}
+
+void ModelHorizonKernel::TangentForward(int stage, const double* chi, const double* chi_dot, const double* u,
+                                        const double* u_dot, double* chi_next, double* chi_next_dot) {
+  CheckStage("TangentForward", stage);
+  DoTangentForward(stage, chi, chi_dot, u, u_dot, chi_next, chi_next_dot);
+}
+
+void ModelHorizonKernel::TangentBackward(int stage, const double* adj_next, const double* adj_next_dot,
+                                         double* adj_chi, double* adj_chi_dot, double* adj_u, double* adj_u_dot) {
+  CheckStage("TangentBackward", stage);
+  DoTangentBackward(stage, adj_next, adj_next_dot, adj_chi, adj_chi_dot, adj_u, adj_u_dot);
+}
+
+void ModelHorizonKernel::DoTangentForward(int /*stage*/, const double* /*chi*/, const double* /*chi_dot*/,
+                                          const double* /*u*/, const double* /*u_dot*/, double* /*chi_next*/,
+                                          double* /*chi_next_dot*/) {
+  throw std::logic_error("ModelHorizonKernel::TangentForward: this model class has no second-order kernel "
+                         "(has_second_order() is false: Gauss–Newton only)");
+}
+
+void ModelHorizonKernel::DoTangentBackward(int /*stage*/, const double* /*adj_next*/, const double* /*adj_next_dot*/,
+                                           double* /*adj_chi*/, double* /*adj_chi_dot*/, double* /*adj_u*/,
+                                           double* /*adj_u_dot*/) {
+  throw std::logic_error("ModelHorizonKernel::TangentBackward: this model class has no second-order kernel "
+                         "(has_second_order() is false: Gauss–Newton only)");
+}
+
 }  // namespace issmpc

@@ -192,6 +192,10 @@ class GruModelPlugin final : public issmpc::RecurrentModel {
     return Eigen::VectorXd::Ones(model_.state_dim());  // x⁺ = z ∘ x + (1 − z) ∘ r with r ∈ (−1, 1)
   }
 
+  // ---- Control (docs/models.md#control): the generic horizon kernel (Gauss–Newton MPC) and the
+  // framework's default terminal ingredient
+  std::string DoClassName() const override { return "gru"; }
+
   GruModel model_;
 };
 

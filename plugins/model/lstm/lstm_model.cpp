@@ -11,7 +11,10 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/lstm_sequence.h"
 #include "issmpc/model.h"
+#include "issmpc/mpc.h"
 #include "issmpc/plugin.h"
+#include "issmpc/text.h"
+#include "lstm_horizon.h"
 
 namespace {
 using issmpc::LstmModel;
@@ -136,6 +139,30 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
       chi[j] = rng->Uniform(-xb, xb);
       chi[n + j] = rng->Uniform(-1.0, 1.0);
     }
+  }
+
+  // ---- Control (docs/models.md#control)
+  std::string DoClassName() const override { return "lstm"; }
+  std::unique_ptr<issmpc::ModelHorizonKernel> DoMakeHorizonKernel(int max_stages) const override {
+    return issmpc_lstm_plugin::MakeLstmHorizonKernel(model_, max_stages);
+  }
+  /// The paper's P of eq. (mpc:P_matrix) from A_δ (Thm 2), diagonal (docs/paper-notes.md#terminal-weight):
+  /// ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖² is ‖χ − χ̄‖² weighted by diag(p₁ I, p₂ I). InputError when
+  /// ρ(A_δ) ≥ 1.
+  issmpc::ModelTerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double q) const override {
+    const issmpc::TerminalWeight w = issmpc::ComputeTerminalWeight(issmpc::Certify(model_).A_delta, q);
+    const int n = model_.nx();
+    issmpc::ModelTerminalWeight out;
+    out.P = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+    out.P.diagonal().head(n).setConstant(w.P(0, 0));
+    out.P.diagonal().tail(n).setConstant(w.P(1, 1));
+    out.kind = "lstm_delta_iss";
+    out.description = "the paper's P of eq. mpc:P_matrix from A_delta (Thm 2): P = diag(" + issmpc::Num(w.P(0, 0)) +
+                      ", " + issmpc::Num(w.P(1, 1)) + ") on Delta = [|x - x_bar|, |xi - xi_bar|], " +
+                      "lambda_max(A_delta' P A_delta - P + q I) = " + issmpc::Num(w.lyapunov_max_eigenvalue) +
+                      " (the terminal condition of the paper's stability theorem)";
+    out.lyapunov_max_eigenvalue = w.lyapunov_max_eigenvalue;
+    return out;
   }
 
   LstmModel model_;

@@ -42,7 +42,7 @@ using issmpc::MpcSolveStatus;
 using issmpc::OptionSpec;
 using Clock = std::chrono::steady_clock;
 
-enum class HessianMode { kExact, kGaussNewton, kLbfgs };
+enum class HessianMode { kAuto, kExact, kGaussNewton, kLbfgs };
 
 const char* ReturnStatusName(Ipopt::ApplicationReturnStatus s) {
   switch (s) {
@@ -236,12 +236,13 @@ class MpcTnlp final : public Ipopt::TNLP {
 std::vector<OptionSpec> Schema() {
   const double kInf = std::numeric_limits<double>::infinity();
   return {
-      OptionSpec::String("hessian", "exact",
+      OptionSpec::String("hessian", "auto",
                          "second derivatives Ipopt uses: exact = the NLP's exact Hessian of the MPC cost "
                          "(forward-over-adjoint), gauss_newton = 2 J^T J from the residual Jacobian (positive "
-                         "semidefinite, no second derivatives of the LSTM), lbfgs = Ipopt's limited-memory BFGS "
-                         "(hessian_approximation = limited-memory, gradient only)",
-                         {"exact", "gauss_newton", "lbfgs"}),
+                         "semidefinite, no second derivatives of the model), lbfgs = Ipopt's limited-memory BFGS "
+                         "(hessian_approximation = limited-memory, gradient only), auto = exact when the NLP has "
+                         "it (the LSTM), else gauss_newton (a model class without a second-order kernel)",
+                         {"auto", "exact", "gauss_newton", "lbfgs"}),
       OptionSpec::Bool("warm_start", true,
                        "start from the given plan with Ipopt's warm_start_init_point = yes and bound multipliers "
                        "estimated from the gradient there; false = Ipopt's cold start (bound_push, bound_frac = "
@@ -292,14 +293,16 @@ class IpoptMpcSolver final : public issmpc::MpcSolver {
         app_(new Ipopt::IpoptApplication(/*create_console_out=*/false)),
         tnlp_(new MpcTnlp()) {
     const std::string& h = o.GetString("hessian");
-    if (h == "exact") {
+    if (h == "auto") {
+      mode_ = HessianMode::kAuto;
+    } else if (h == "exact") {
       mode_ = HessianMode::kExact;
     } else if (h == "gauss_newton") {
       mode_ = HessianMode::kGaussNewton;
     } else if (h == "lbfgs") {
       mode_ = HessianMode::kLbfgs;
     } else {
-      throw issmpc::InputError("mpc_solver ipopt: hessian '" + h + "' is not one of exact, gauss_newton, lbfgs");
+      throw issmpc::InputError("mpc_solver ipopt: hessian '" + h + "' is not one of auto, exact, gauss_newton, lbfgs");
     }
     // Exceptions from the NLP (e.g. InputError) reach MpcSolver::Solve, which reports them.
     app_->RethrowNonIpoptException(true);
@@ -373,7 +376,11 @@ class IpoptMpcSolver final : public issmpc::MpcSolver {
     }
     ApplyBudget(budget);
     const Clock::time_point start = Clock::now();
-    tnlp_->Bind(&nlp, result, mode_, warm_start_,
+    const bool fell_back = mode_ == HessianMode::kAuto && !nlp.has_exact_hessian();
+    const HessianMode mode = mode_ != HessianMode::kAuto ? mode_
+                             : fell_back                 ? HessianMode::kGaussNewton
+                                                         : HessianMode::kExact;
+    tnlp_->Bind(&nlp, result, mode, warm_start_,
                 start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(budget.max_time_s)));
     struct UnbindOnExit {
       MpcTnlp* t;
@@ -419,6 +426,13 @@ class IpoptMpcSolver final : public issmpc::MpcSolver {
       result->message += " (wall-clock budget max_time_s reached)";
     }
     if (!tnlp_->finalized()) result->message += "; no iterate returned, the start is kept";
+    if (fell_back) result->message += "; Gauss-Newton Hessian (hessian: auto, the NLP has no exact one)";
+  }
+
+  std::string DoCheckHessianSupport(bool has_exact_hessian) const override {
+    if (has_exact_hessian || mode_ != HessianMode::kExact) return "";
+    return "mpc_solver ipopt: hessian: exact was asked for, but this MPC has no exact Hessian (its model class has no "
+           "second-order kernel: Gauss-Newton only); use hessian: auto, gauss_newton or lbfgs";
   }
 
   HessianMode mode_ = HessianMode::kExact;

@@ -95,6 +95,12 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
     active_.assign(static_cast<std::size_t>(n), 0);
   }
 
+  std::string DoCheckHessianSupport(bool has_exact_hessian) const override {
+    if (has_exact_hessian || !exact_hessian_) return "";
+    return "mpc_solver projected_newton: hessian: exact was asked for, but this MPC has no exact Hessian (its model "
+           "class has no second-order kernel: Gauss-Newton only); use hessian: gauss_newton (the default)";
+  }
+
   /// f, ∇f and the Hessian at `z` into (f, g, H); Gauss–Newton from (r, J), which it also fills.
   double Evaluate(MpcNlp& nlp, const Eigen::VectorXd& z, Eigen::VectorXd* r, RowMatrix* J, Eigen::VectorXd* g) {
     if (exact_hessian_) return nlp.Cost(z.data(), g->data());

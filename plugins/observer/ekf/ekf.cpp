@@ -1,12 +1,12 @@
-// observer/ekf: an extended Kalman filter on the LSTM state χ = [x; ξ] (2n_x), in predictor form to
+// observer/ekf: an extended Kalman filter on the state χ of a model of any class (the LSTM: [x; ξ], 2n_x), in predictor form to
 // match observer.h's timing: the estimate held at sample k is χ̂(k|k−1) with covariance P(k|k−1);
 // Update(u(k), y_m(k)) does
-//   measurement update at χ̂(k|k−1):  H = ∂y/∂χ = [0  C],  S = H P Hᵀ + R,  K = P Hᵀ S⁻¹,
+//   measurement update at χ̂(k|k−1):  H = ∂y/∂χ = C_χ (LSTM: [0  C]),  S = H P Hᵀ + R,  K = P Hᵀ S⁻¹,
 //                                     χ̂(k|k) = χ̂(k|k−1) + K (y_m(k) − ŷ(k)),
 //                                     P(k|k) = (I − K H) P (I − K H)ᵀ + K R Kᵀ   (Joseph form: stays SPD)
 //   time update with u(k):            χ̂(k+1|k) = f(χ̂(k|k), u(k)),  F = ∂f/∂χ at (χ̂(k|k), u(k)),
 //                                     P(k+1|k) = F P(k|k) Fᵀ + Q                  (then symmetrised)
-// with f the LSTM step, eq. (model:lstm), and F its exact Jacobian (LstmModel::StepJacobians).
+// with f the model's step (the LSTM: eq. model:lstm) and F its exact Jacobian (RecurrentModel::StepJacobians).
 // Not part of the paper (its observer is lstm_observer); offered as the usual alternative with no
 // stability certificate requirement. Everything is in the model's normalised units.
 #include <Eigen/Cholesky>
@@ -67,8 +67,8 @@ class Ekf final : public issmpc::Observer {
     return "";
   }
 
-  ObserverResult DoInitialize(const issmpc::LstmModel& model, issmpc::ObserverDesign* design) override {
-    const int nx = model.nx(), ns = 2 * nx, ny = model.ny(), nu = model.nu();
+  ObserverResult DoInitialize(const issmpc::RecurrentModel& model, issmpc::ObserverDesign* design) override {
+    const int ns = model.state_dim(), ny = model.ny(), nu = model.nu();
     Eigen::VectorXd q, r, p0;
     for (const std::string& bad : {Diagonal("process_noise_variance", q_, ns, "state (2 n_x)", &q),
                                    Diagonal("measurement_noise_variance", r_, ny, "output (n_y)", &r),
@@ -83,8 +83,8 @@ class Ekf final : public issmpc::Observer {
     Q_ = q.asDiagonal();
     R_ = r.asDiagonal();
     P0_ = p0.asDiagonal();
-    H_ = Eigen::MatrixXd::Zero(ny, ns);
-    H_.rightCols(nx) = model.C;  // y = C ξ + b_y
+    Eigen::VectorXd b_y;
+    model.OutputMap(&H_, &b_y);  // y = C_χ χ + b_y (the LSTM: C_χ = [0, C])
     P_ = P0_;
     Pw_.resize(ns, ns);
     T_.resize(ns, ns);
@@ -168,7 +168,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "ekf";
   descriptor.description =
-      "Extended Kalman filter on the LSTM state chi = [x; xi] (predictor form, exact Jacobians, Joseph form)";
+      "Extended Kalman filter on the model state chi, any class (the LSTM's [x; xi]; predictor form, exact Jacobians, Joseph form)";
   descriptor.options = Schema();
   registrar.Add<issmpc::Observer, Ekf>(std::move(descriptor));
 }

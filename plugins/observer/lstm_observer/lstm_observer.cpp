@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "issmpc/certificate.h"
+#include "issmpc/model_lstm.h"
 #include "issmpc/observer.h"
 #include "issmpc/options.h"
 #include "issmpc/plugin.h"
@@ -262,7 +263,17 @@ class LstmObserver final : public issmpc::Observer {
         ftol_rel_(o.GetDouble("ftol_rel")) {}
 
  private:
-  ObserverResult DoInitialize(const LstmModel& model, issmpc::ObserverDesign* design) override {
+  /// The gains of Prop. 3 are the LSTM's (eq. obsv:model acts on its f, i, o gates): no other class.
+  std::string DoCheckModelClass(const std::string& model_class) const override {
+    if (model_class == "lstm") return "";
+    return "lstm_observer: the observer of eq. (obsv:model) corrects the f, i, o gates of the paper's LSTM "
+           "(gains by Prop. 3) and cannot take a model of class '" +
+           (model_class.empty() ? std::string("(unnamed)") : model_class) + "'";
+  }
+
+  ObserverResult DoInitialize(const issmpc::RecurrentModel& seam_model, issmpc::ObserverDesign* design) override {
+    lstm_ = issmpc::LstmModelOf(seam_model);  // the class is "lstm" (DoCheckModelClass)
+    const LstmModel& model = lstm_;
     const int nx = model.nx(), ny = model.ny();
     const LstmCertificate cert = issmpc::Certify(model);
     if (!cert.delta_iss) {
@@ -428,7 +439,7 @@ class LstmObserver final : public issmpc::Observer {
 
   ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured, const Eigen::VectorXd& y_hat,
                           Eigen::VectorXd* chi) override {
-    const LstmModel& m = model();
+    const LstmModel& m = lstm_;
     const int n = m.nx();
     auto x = chi->head(n);
     auto xi = chi->tail(n);
@@ -452,6 +463,7 @@ class LstmObserver final : public issmpc::Observer {
   int restarts_;
   std::string warm_start_;
   double xtol_abs_, ftol_rel_;
+  LstmModel lstm_;         // the model given to Initialize, as the LSTM class
   Eigen::MatrixXd gain_;   // [L_f; L_i; L_o], 3n_x × n_y
   Eigen::VectorXd z_, e_;  // preallocated pre-activations and innovation
 };

@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "issmpc/certificate.h"
+#include "issmpc/model_lstm.h"
 #include "issmpc/observer.h"
 #include "issmpc/plugin.h"
 #include "issmpc/text.h"
@@ -31,7 +32,9 @@ class OpenLoopObserver final : public issmpc::Observer {
   explicit OpenLoopObserver(const issmpc::Options& /*options*/) {}
 
  private:
-  ObserverResult DoInitialize(const issmpc::LstmModel& model, issmpc::ObserverDesign* design) override {
+  ObserverResult DoInitialize(const issmpc::RecurrentModel& seam_model, issmpc::ObserverDesign* design) override {
+    if (!issmpc::IsLstm(seam_model)) return DesignAnyClass(seam_model, design);
+    const issmpc::LstmModel model = issmpc::LstmModelOf(seam_model);  // the LSTM's own figures (Thm 2)
     const issmpc::LstmCertificate c = issmpc::Certify(model);
     design->gain = Eigen::MatrixXd::Zero(3 * model.nx(), model.ny());
     design->values = {
@@ -43,9 +46,27 @@ class OpenLoopObserver final : public issmpc::Observer {
     return {};
   }
 
+  /// Any other class: its certificate's δISS verdict and residuals (docs/models.md).
+  static ObserverResult DesignAnyClass(const issmpc::RecurrentModel& model, issmpc::ObserverDesign* design) {
+    const issmpc::ModelCertificate c = model.Certify();
+    design->values = {{"delta_iss", c.delta_iss ? 1.0 : 0.0}};
+    std::string residuals;
+    for (std::size_t i = 0; i < c.residual_names.size(); ++i) {
+      design->values.emplace_back(c.residual_names[i], c.residuals[static_cast<Eigen::Index>(i)]);
+      residuals += (i ? ", " : "") + c.residual_names[i] + " = " + Num(c.residuals[static_cast<Eigen::Index>(i)], 4);
+    }
+    const std::string cls = model.class_name().empty() ? "model" : model.class_name() + " model";
+    design->description = "open loop (L = 0): the " + cls + " simulated alongside the plant; " +
+                          (c.delta_iss ? "it is certified delta-ISS (" + residuals +
+                                             "): the estimation error contracts (docs/models.md)"
+                                       : "it is NOT certified delta-ISS (" + residuals +
+                                             "): convergence is not guaranteed");
+    return {};
+  }
+
   ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& /*y_measured*/,
                           const Eigen::VectorXd& /*y_hat*/, Eigen::VectorXd* chi) override {
-    model().StepState(*chi, u, *chi);  // aliasing allowed (lstm.h); allocation-free
+    model().Step(*chi, u, *chi);  // aliasing allowed (model.h); allocation-free
     return {};
   }
 };
@@ -56,6 +77,6 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "open_loop";
   descriptor.description =
-      "Open-loop observer (L = 0 in eq. obsv:model): the LSTM simulated alongside the plant, measurement unused";
+"Open-loop observer (L = 0 in eq. obsv:model): the model, any class, simulated alongside the plant, measurement unused";
   registrar.Add<issmpc::Observer, OpenLoopObserver>(std::move(descriptor));
 }

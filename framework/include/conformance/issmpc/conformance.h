@@ -38,6 +38,9 @@ struct CheckTarget {
   /// the tests do, tests/support/malloc_counter.h); when empty, the checks that count allocations
   /// are skipped with that reason.
   std::function<long(const std::function<void()>&)> count_allocations;
+  /// The registry the plugin came from: the observer checks build their models (any class) with its
+  /// model plugins. When null, a registry loaded from the default plugin folders.
+  const PluginRegistry* registry = nullptr;
   /// make() cast to the category's base class (the caller guarantees the category).
   template <class Base>
   std::unique_ptr<Base> Make() const {

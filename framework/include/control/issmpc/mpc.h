@@ -1,6 +1,8 @@
 #pragma once
-// Model predictive control on the LSTM (paper, Section "Model Predictive Control design"; docs/paper-notes.md#mpc-prediction-indices
-// to docs/paper-notes.md#mpc-paper-test) and the `mpc_solver` plugin category. Everything here is in the model's normalised
+// Model predictive control on a recurrent model of any class (issmpc/model.h; the paper's Section "Model
+// Predictive Control design" for the LSTM, docs/paper-notes.md#mpc-prediction-indices to
+// docs/paper-notes.md#mpc-paper-test; other classes: docs/models.md#control) and the `mpc_solver`
+// plugin category. Everything here is in the model's normalised
 // units (u, y ∈ [−1, 1] over the admissible range); the closed loop converts.
 //
 //   min_U J(U) = Σ_{i=0}^{N−1} ( ‖χ(k+i) − χ̄‖²_Q + ‖u(k+i) − ū‖²_R ) + ‖Δ(k+N)‖²_P     eq. (mpc:costfunction)
@@ -9,7 +11,10 @@
 // with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ (eq. delta_X). Single shooting: the decision variable is
 // U = [u(k); …; u(k+N−1)] (N·n_u). P is diagonal (ComputeTerminalWeight), so
 // ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²: the 2-norms of Δ, not differentiable at 0 (docs/paper-notes.md#delta-nonsmooth), only
-// ever appear squared, and the whole cost is a smooth sum of squares.
+// ever appear squared, and the whole cost is a smooth sum of squares. In general the terminal cost is
+// ‖χ(k+N) − χ̄‖²_{P_χ} with P_χ on the model's state (TerminalWeight::P_chi; the paper's P is
+// P_χ = diag(p₁ I, p₂ I)); the class supplies its own or the framework's default is used
+// (ComputeModelTerminalWeight, docs/models.md#terminal-ingredient).
 //
 // Shaped as the seam of docs/architecture.md: MpcSolver::Solve is the non-virtual entry that validates, times and calls
 // the plugin's private DoSolve; results carry a status enum and a message.
@@ -20,6 +25,7 @@
 
 #include "issmpc/certificate.h"
 #include "issmpc/lstm.h"
+#include "issmpc/model.h"
 #include "issmpc/plugin.h"
 
 namespace issmpc {
@@ -27,7 +33,7 @@ namespace issmpc {
 /// Tuning of the MPC (scenario section `mpc`).
 struct MpcSettings {
   int horizon_steps = 10;  ///< N ≥ 1 (paper: 10)
-  Eigen::MatrixXd Q;       ///< 2n_x × 2n_x, symmetric positive definite; empty = I (paper)
+  Eigen::MatrixXd Q;       ///< state_dim × state_dim (the LSTM: 2n_x), symmetric positive definite; empty = I (paper)
   Eigen::MatrixXd R;       ///< n_u × n_u, symmetric positive definite; empty = 5·I (paper, R = 5)
   Eigen::VectorXd u_min;   ///< normalised input bounds within [−1, 1], u_min < u_max; empty = −1 (eq. model:bound_u)
   Eigen::VectorXd u_max;   ///< empty = +1
@@ -35,16 +41,19 @@ struct MpcSettings {
   static constexpr double kDefaultInputWeight = 5.0;  ///< empty R = this · I (paper: R = 5; mpc.r_diagonal)
   /// Fills the empty fields with the defaults for `model`; returns "" when valid, else what is wrong
   /// and what is allowed.
-  std::string Complete(const LstmModel& model);
+  std::string Complete(const RecurrentModel& model);
+  std::string Complete(const LstmModel& model);  ///< the same for the LSTM class itself
 };
 
-/// An equilibrium (ū, χ̄, ȳ) of the LSTM: χ̄ = f(χ̄, ū), ȳ = C ξ̄ + b_y (normalised).
-struct LstmEquilibrium {
+/// An equilibrium (ū, χ̄, ȳ) of the model: χ̄ = f(χ̄, ū), ȳ = g(χ̄) (normalised; the LSTM:
+/// ȳ = C ξ̄ + b_y).
+struct ModelEquilibrium {
   Eigen::VectorXd u, chi, y;
 };
+using LstmEquilibrium = ModelEquilibrium;
 
-/// The steady state χ̄ of the LSTM under a constant input, or why it was not found.
-struct LstmSteadyStateResult {
+/// The steady state χ̄ of the model under a constant input, or why it was not found.
+struct SteadyStateResult {
   enum class Status { kConverged, kNotConverged };
   Status status = Status::kNotConverged;
   Eigen::VectorXd chi;  ///< χ̄ (when converged; else the last iterate)
@@ -52,21 +61,25 @@ struct LstmSteadyStateResult {
   bool ok() const { return status == Status::kConverged; }
 };
 
-/// The steady state χ̄ of the LSTM under the constant input u (fixed-point iteration; for a δISS
-/// model the map is a contraction in the sense of Thm 2, so it converges from any start). Not
-/// converging to 1e-12 in `max_iterations` is a status; a wrong-sized or non-finite u, an empty model
-/// or max_iterations < 1 is a misuse (std::invalid_argument).
-LstmSteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u,
-                                           int max_iterations = 100000);
+using LstmSteadyStateResult = SteadyStateResult;
 
-/// SolveLstmSteadyState's χ̄; throws std::runtime_error (its message) when it did not converge.
+/// The steady state χ̄ of the model under the constant input u (fixed-point iteration from χ = 0,
+/// polished by Newton steps; for a δISS model the map is a contraction — Thm 2 for the LSTM,
+/// docs/models.md for the GRU — so it converges from any start). Not converging to 1e-12 in
+/// `max_iterations` is a status; a wrong-sized or non-finite u, an empty model or max_iterations < 1
+/// is a misuse (std::invalid_argument).
+SteadyStateResult SolveSteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
+/// SolveSteadyState's χ̄; throws std::runtime_error (its message) when it did not converge.
+Eigen::VectorXd SteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
+/// The same on the LSTM class itself (the same arithmetic as through its model plugin).
+SteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
 Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
 
 /// An equilibrium for a set-point, or why there is none with ū in the bounds.
-struct LstmEquilibriumResult {
+struct EquilibriumResult {
   enum class Status { kFound, kUnreachable, kNoSteadyState };
   Status status = Status::kUnreachable;
-  LstmEquilibrium equilibrium;  ///< when found
+  ModelEquilibrium equilibrium;  ///< when found
   std::string message;          ///< when not: the reachable output range (normalised), or the steady state's residual
   bool ok() const { return status == Status::kFound; }
 };
@@ -75,24 +88,50 @@ struct LstmEquilibriumResult {
 /// χ(k+1) = χ(k) = χ̄, y(k) = ȳ). Requires n_u = n_y, a finite ȳ of n_y entries and u_min < u_max of
 /// n_u entries each (else std::invalid_argument). A ȳ out of reach is a status whose message names
 /// the reachable output range (normalised).
-LstmEquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
-                                      const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+EquilibriumResult FindEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
+                                  const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+EquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
+                                  const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+using LstmEquilibriumResult = EquilibriumResult;
 
 /// FindEquilibrium's equilibrium; throws std::runtime_error (its message) when there is none.
-LstmEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
-                                   const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
+                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
+                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
 
-/// The terminal weight of docs/paper-notes.md#terminal-weight (eq. mpc:P_matrix).
+/// The terminal weight of the MPC cost. The paper's (docs/paper-notes.md#terminal-weight, eq.
+/// mpc:P_matrix) is P on Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ, i.e. P_χ = diag(p₁ I, p₂ I) on χ − χ̄; any class's
+/// is P_χ (docs/models.md#terminal-ingredient).
 struct TerminalWeight {
-  Eigen::Matrix2d P = Eigen::Matrix2d::Zero();  ///< diagonal, positive definite
+  Eigen::Matrix2d P = Eigen::Matrix2d::Zero();  ///< the paper's, on Δ: diagonal, positive definite (LSTM only)
   double q = 0;                                 ///< λ_max(Q)
-  double lyapunov_max_eigenvalue = 0;           ///< λ_max(A_δᵀ P A_δ − P + q I) (< 0: the condition holds)
+  double lyapunov_max_eigenvalue = 0;           ///< λ_max of the decrease condition's matrix (< 0: it holds)
+  /// The weight on χ − χ̄ (state_dim × state_dim, symmetric positive definite). Empty: P_χ =
+  /// diag(p₁ I, p₂ I) from P, for an LSTM state χ = [x; ξ].
+  Eigen::MatrixXd P_chi;
+  std::string kind = "lstm_delta_iss";  ///< "lstm_delta_iss" (the paper's), "lyapunov_linearization", …
+  std::string description;              ///< one line: what it is, what it guarantees
+  bool depends_on_target = false;       ///< recomputed at every set-point (the default ingredient)
 };
 /// A diagonal P ≻ 0 with A_δᵀ P A_δ − P + q I ≺ 0 (one exists for every Schur-stable A_δ with
 /// nonnegative entries, which A_δ of Thm 2 always has), chosen with the smallest λ_max(P), and
 /// checked. Throws InputError when ρ(A_δ) ≥ 1 (the model is not δISS: no such P exists),
 /// std::invalid_argument when A_δ is not finite or q ≤ 0.
 TerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A_delta, double q);
+
+/// The terminal weight of `model`'s MPC for the state weight Q at the target: the class's own
+/// (RecurrentModel::ControlTerminalWeight; the LSTM: the paper's P, target-independent) or, when it
+/// supplies none, the default of docs/models.md#terminal-ingredient: P_χ solving the discrete
+/// Lyapunov equation AᵀP_χA − P_χ + (1 + 10⁻⁶) q I = 0 for the linearisation A = ∂f/∂χ at (χ̄, ū)
+/// when A is Schur (ρ(A) < 1: a local terminal cost, `kind` "lyapunov_linearization"); when it is
+/// not, P_χ = Q (`kind` "state_weight", no terminal guarantee, the description says so). Throws
+/// what the class's hook throws (InputError: e.g. an LSTM that is not δISS), std::invalid_argument
+/// for a Q or target of the wrong size.
+/// With target = null: the class's own, or (none supplied) P_χ = Q marked depends_on_target, to be
+/// computed again once there is a target.
+TerminalWeight ComputeModelTerminalWeight(const RecurrentModel& model, const Eigen::MatrixXd& Q,
+                                          const ModelEquilibrium* target);
 
 /// A bound-constrained NLP in sum-of-squares form, the interface every `mpc_solver` plugin solves:
 ///   min_z f(z) = ‖r(z)‖² + constant_cost(),  lower ≤ z ≤ upper.
@@ -111,8 +150,14 @@ class MpcNlp {
   /// r(z) (size num_residuals()) and, if `jacobian_row_major` is not null, ∂r/∂z
   /// (num_residuals() × num_variables(), row-major), exact.
   virtual void Residuals(const double* z, double* residuals, double* jacobian_row_major) = 0;
-  /// The exact Hessian ∇²f(z) (num_variables()², row-major, symmetric).
+  /// The exact Hessian ∇²f(z) (num_variables()², row-major, symmetric). Only when
+  /// has_exact_hessian(); otherwise it throws std::logic_error.
   virtual void Hessian(const double* z, double* hessian_row_major) = 0;
+  /// false: the problem offers the Gauss–Newton Hessian only (e.g. an MPC over a model class without
+  /// a second-order kernel, issmpc/model.h); every solver plugin then uses GaussNewtonHessian (or a
+  /// quasi-Newton approximation) and says so in its message; an explicit request for the exact
+  /// Hessian is refused by the plugin's option validation (InputError).
+  virtual bool has_exact_hessian() const { return true; }
   /// The Gauss–Newton Hessian 2 JᵀJ (num_variables()², row-major): positive semidefinite.
   virtual void GaussNewtonHessian(const double* z, double* hessian_row_major);
 };
@@ -122,26 +167,35 @@ class MpcNlp {
 /// √p₁ (x(k+N) − x̄); √p₂ (ξ(k+N) − ξ̄)] with Q = L_Q L_Qᵀ, R = L_R L_Rᵀ (Cholesky); the i = 0 state
 /// term is constant_cost(). Until SetTarget / SetInitialState the target and χ(k) are zero.
 /// Gradient by the adjoint (backward) recursion through the horizon; Jacobian by forward
-/// sensitivities; exact Hessian by forward-over-adjoint (directional second derivatives).
+/// sensitivities; exact Hessian by forward-over-adjoint (directional second derivatives) when the
+/// model class's horizon kernel has them (ModelHorizonKernel::has_second_order), else Gauss–Newton
+/// only. The terminal residual is L_Pᵀ(χ(k+N) − χ̄) with P_χ = L_P L_Pᵀ (√p per entry for a diagonal
+/// P_χ: the paper's √p₁ (x(k+N) − x̄), √p₂ (ξ(k+N) − ξ̄)).
 /// All work arrays are allocated in the constructor: the per-step calls do not allocate.
 class MpcProblem final : public MpcNlp {
  public:
   /// Throws InputError when the settings are invalid for the model (see MpcSettings::Complete),
-  /// std::invalid_argument when `terminal.P` is not diagonal and positive definite.
-  MpcProblem(const LstmModel& model, MpcSettings settings, const TerminalWeight& terminal);
+  /// std::invalid_argument when the terminal weight is not positive definite (P diagonal for the
+  /// paper's form, P_chi symmetric of state_dim² otherwise) or the paper's form is given for a
+  /// model that is not an LSTM. The model is copied (Clone).
+  MpcProblem(const RecurrentModel& model, MpcSettings settings, const TerminalWeight& terminal);
   ~MpcProblem() override;
   MpcProblem(const MpcProblem&) = delete;
   MpcProblem& operator=(const MpcProblem&) = delete;
 
-  const LstmModel& model() const;
+  const RecurrentModel& model() const;
+  const TerminalWeight& terminal_weight() const;
+  /// Replaces the terminal weight (the same checks as the constructor; no allocation when the form
+  /// is unchanged).
+  void SetTerminalWeight(const TerminalWeight& terminal);
   const MpcSettings& settings() const;
   int horizon_steps() const;
-  /// The equilibrium to steer to (sizes n_u, 2n_x, n_y).
-  void SetTarget(const LstmEquilibrium& target);
-  /// χ(k) = χ̂(k) (size 2 n_x).
+  /// The equilibrium to steer to (sizes n_u, state_dim, n_y).
+  void SetTarget(const ModelEquilibrium& target);
+  /// χ(k) = χ̂(k) (size state_dim).
   void SetInitialState(const Eigen::VectorXd& chi0);
   const Eigen::VectorXd& initial_state() const;
-  /// The predicted states χ(k), …, χ(k+N) for U: a (2n_x) × (N+1) matrix (resized if needed).
+  /// The predicted states χ(k), …, χ(k+N) for U: a state_dim × (N+1) matrix (resized if needed).
   void Predict(const double* z, Eigen::MatrixXd* chi) const;
 
   int num_variables() const override;
@@ -152,6 +206,7 @@ class MpcProblem final : public MpcNlp {
   double Cost(const double* z, double* gradient) override;
   void Residuals(const double* z, double* residuals, double* jacobian_row_major) override;
   void Hessian(const double* z, double* hessian_row_major) override;
+  bool has_exact_hessian() const override;
 
  private:
   struct Impl;
@@ -215,13 +270,21 @@ class MpcSolver : public PluginObject {
   /// bounds). Validates the inputs (kInvalidInput with a message otherwise, DoSolve not called),
   /// times DoSolve, counts evaluations, checks that the final point is finite and within the bounds
   /// (kNumericalFailure otherwise) and re-evaluates its objective; a solve that took longer than
-  /// budget.max_time_s is kTimeLimit (too late for its sample) whatever the plugin reported. A plugin
+  /// budget.max_time_s is kTimeLimit (too late for its sample) whatever the plugin reported. A
+  /// problem without an exact Hessian that the plugin cannot take (CheckHessianSupport) is
+  /// kInvalidInput. A plugin
   /// that returns without a message breaks the seam's contract: kFailed, saying so. With
   /// budget.check_optimality a usable point must pass the projected-gradient test.
   /// Never throws for a solver failure.
   void Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result);
+  /// "" when the plugin, as configured, solves problems with (true) or without (false) an exact
+  /// Hessian (MpcNlp::has_exact_hessian); else why not, e.g. "hessian: exact" was asked for a
+  /// Gauss–Newton-only problem. Cheap: the control stage asks it at validation, and Solve refuses
+  /// such a problem with kInvalidInput and this message. The default takes both.
+  std::string CheckHessianSupport(bool has_exact_hessian) const;
 
  private:
+  virtual std::string DoCheckHessianSupport(bool /*has_exact_hessian*/) const { return ""; }
   /// On entry result->z = the projected z0; on return result->z is the solver's final point and
   /// status, message, iterations are set. May throw std::exception: Solve() turns it into kFailed.
   virtual void DoSolve(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult* result) = 0;
@@ -243,10 +306,11 @@ struct MpcStepRecord {
 /// the next move of the previous plan (or ū when there is none) and records the event.
 class MpcController {
  public:
-  /// Throws InputError when the settings are invalid or the model is not δISS (no terminal weight),
-  /// std::invalid_argument when `solver` is null or `budget` is invalid.
-  MpcController(const LstmModel& model, const LstmCertificate& certificate, MpcSettings settings,
-                MpcSolver* solver, MpcSolverBudget budget);
+  /// Throws InputError when the settings are invalid or the class's terminal weight is refused (an
+  /// LSTM that is not δISS), std::invalid_argument when `solver` is null or `budget` is invalid.
+  /// The terminal weight is ComputeModelTerminalWeight's: the class's own, or the default computed
+  /// again at every set-point. The model is copied.
+  MpcController(const RecurrentModel& model, MpcSettings settings, MpcSolver* solver, MpcSolverBudget budget);
   ~MpcController();
   MpcController(const MpcController&) = delete;
   MpcController& operator=(const MpcController&) = delete;
@@ -255,8 +319,8 @@ class MpcController {
   const MpcProblem& problem() const;
   /// Computes and sets the equilibrium for ȳ (normalised); throws std::runtime_error naming the
   /// reachable range when there is none (ComputeEquilibrium). The current plan is kept as the warm start.
-  const LstmEquilibrium& SetSetpoint(const Eigen::VectorXd& y_bar);
-  const LstmEquilibrium& equilibrium() const;
+  const ModelEquilibrium& SetSetpoint(const Eigen::VectorXd& y_bar);
+  const ModelEquilibrium& equilibrium() const;
   /// One step from χ̂(k): solve, apply the first move (eq. mpc:receiding). Allocation-free after the
   /// first call apart from what the solver plugin allocates.
   void Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record);

@@ -1,10 +1,12 @@
 #pragma once
-// The `observer` plugin category: a state estimator for the LSTM model (paper, Section "Observer
-// design"). Everything here is in the model's normalised units; the closed loop converts.
+// The `observer` plugin category: a state estimator for a recurrent model of any class (issmpc/model.h;
+// the paper's Section "Observer design" for the LSTM). Everything here is in the model's normalised
+// units; the closed loop converts. An observer built for one class only (lstm_observer: Prop. 3)
+// says so through CheckModelClass, which the control stage asks at validation.
 //
 // Timing convention (the same as the paper's eq. (obsv:model) and simulation.h): at sample k the
 // observer holds χ̂(k); the MPC uses χ̂(k) to choose u(k); Update(u(k), y_m(k)) then moves the estimate
-// to χ̂(k+1). ŷ(k) = C ξ̂(k) + b_y is the output estimate at sample k, before the update.
+// to χ̂(k+1). ŷ(k) = g(χ̂(k)) (the LSTM: C ξ̂(k) + b_y) is the output estimate at sample k, before the update.
 //
 // Shaped as the seam of docs/architecture.md: public non-virtual entry points validate and then call private Do…().
 #include <memory>
@@ -14,7 +16,7 @@
 
 #include <Eigen/Core>
 
-#include "issmpc/lstm.h"
+#include "issmpc/model.h"
 #include "issmpc/plugin.h"
 
 namespace issmpc {
@@ -50,26 +52,33 @@ class Observer : public PluginObject {
   Observer(const Observer&) = delete;
   Observer& operator=(const Observer&) = delete;
 
-  /// Designs the observer for `model` (e.g. tunes its gains) and sets the estimate to `chi0`
-  /// (size 2 n_x, finite). On failure the observer stays uninitialised.
-  ObserverResult Initialize(const LstmModel& model, const Eigen::VectorXd& chi0);
-  /// Sets the estimate again without redesigning (size 2 n_x, finite).
+  /// "" when the observer takes models of the class `model_class` (RecurrentModel::class_name()),
+  /// else why not, naming the class (e.g. lstm_observer takes the LSTM only). Cheap: no design.
+  std::string CheckModelClass(const std::string& model_class) const;
+  /// Designs the observer for `model` (e.g. tunes its gains; the model is copied) and sets the
+  /// estimate to `chi0` (size state_dim, finite). On failure the observer stays uninitialised; a
+  /// class it does not take (CheckModelClass) is kNotApplicable.
+  ObserverResult Initialize(const RecurrentModel& model, const Eigen::VectorXd& chi0);
+  /// Sets the estimate again without redesigning (size state_dim, finite).
   ObserverResult Reset(const Eigen::VectorXd& chi0);
   /// χ̂(k) → χ̂(k+1) from the input u(k) applied at sample k and the measurement y_m(k) (normalised,
   /// sizes n_u and n_y, finite). Does not allocate. On failure the estimate is left unchanged.
   ObserverResult Update(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured);
 
   bool initialized() const;
-  /// χ̂(k) = [x̂; ξ̂].
+  /// χ̂(k) (the LSTM: [x̂; ξ̂]).
   const Eigen::VectorXd& state() const;
-  /// ŷ(k) = C ξ̂(k) + b_y.
+  /// ŷ(k) = g(χ̂(k)) (the LSTM: C ξ̂(k) + b_y).
   const Eigen::VectorXd& output() const;
-  const LstmModel& model() const;
+  /// The model given to Initialize (a copy); only after a successful Initialize.
+  const RecurrentModel& model() const;
   const ObserverDesign& design() const;
 
  private:
-  /// Designs for `model` (already checked: finite weights, n_x ≥ 1). Fills *design.
-  virtual ObserverResult DoInitialize(const LstmModel& model, ObserverDesign* design) = 0;
+  /// Designs for `model` (already checked: finite weights, state_dim ≥ 1, a class it takes). Fills *design.
+  virtual ObserverResult DoInitialize(const RecurrentModel& model, ObserverDesign* design) = 0;
+  /// CheckModelClass's answer; the default takes every class.
+  virtual std::string DoCheckModelClass(const std::string& /*model_class*/) const { return ""; }
   /// Called after the estimate was set by Initialize() or Reset() (e.g. an EKF resets its covariance).
   virtual void DoReset(const Eigen::VectorXd& /*chi0*/) {}
   /// χ̂(k) (in *chi) → χ̂(k+1), given u(k), y_m(k) and ŷ(k). Must not allocate.

@@ -76,6 +76,9 @@ class ModelSequenceEvaluator {
   int nu_ = 0, ny_ = 0, state_dim_ = 0, num_params_ = 0;
 };
 
+class ModelHorizonKernel;    // ---- Control: defined at the end of this file
+struct ModelTerminalWeight;  // ---- Control
+
 class RecurrentModel : public PluginObject {
  public:
   static constexpr PluginCategory kCategory = PluginCategory::kModel;
@@ -137,6 +140,22 @@ class RecurrentModel : public PluginObject {
   /// keeps the paper's draw). Throws InputError when the class has no bounded box to draw from.
   void SampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const;
 
+  // ---- Control (MPC and observers, docs/models.md#control) --------------------------------------
+  /// The model plugin's name, the model file's "class" ("lstm", "gru", …); "" when the class does not
+  /// say (observers that take one class only ask for it).
+  std::string class_name() const;
+  /// Runs the model over an MPC horizon of up to `max_stages` steps with work arrays of its own (one
+  /// per MpcProblem; it evaluates the model's current weights and must not outlive it). The default
+  /// kernel works on Step and StepJacobians and has no second-order part (the MPC is Gauss–Newton
+  /// only); a class may supply a faster one with exact second directional derivatives. Throws
+  /// std::invalid_argument when max_stages < 1.
+  std::unique_ptr<ModelHorizonKernel> MakeHorizonKernel(int max_stages) const;
+  /// The class's own terminal weight of the MPC cost ‖χ(k+N) − χ̄‖²_P for the state weight Q
+  /// (state_dim × state_dim) with q = λ_max(Q), independent of the target (the LSTM: the paper's P of
+  /// eq. mpc:P_matrix from A_δ). An empty P: the class supplies none and the MPC uses its default
+  /// (docs/models.md#terminal-ingredient). May throw InputError (e.g. the model is not δISS).
+  ModelTerminalWeight ControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;
+
  protected:
   /// For a class's DoInitialize/DoLoadWeights: records the shape and the sizes the checks use.
   void SetSizes(const ModelShape& shape, int state_dim, int num_params);
@@ -165,6 +184,74 @@ class RecurrentModel : public PluginObject {
   ModelShape shape_{0, 0, {}};
   int state_dim_ = 0;
   int num_params_ = 0;
+
+  // ---- Control (defaults in model.cpp: no name, the generic kernel, no terminal weight)
+  virtual std::string DoClassName() const;
+  virtual std::unique_ptr<ModelHorizonKernel> DoMakeHorizonKernel(int max_stages) const;
+  virtual ModelTerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;
+};
+
+// ---- Control ----------------------------------------------------------------------------------------
+
+/// A class's terminal weight for the MPC (RecurrentModel::ControlTerminalWeight): the cost
+/// ‖χ − χ̄‖²_P on the model's state.
+struct ModelTerminalWeight {
+  Eigen::MatrixXd P;        ///< state_dim × state_dim, symmetric positive definite; empty: none supplied
+  std::string kind;         ///< a short name of the construction, e.g. "lstm_delta_iss" (the paper's P)
+  std::string description;  ///< one line for the log: what it is and what it guarantees
+  double lyapunov_max_eigenvalue = 0;  ///< the class's own check of its decrease condition (< 0: holds)
+};
+
+/// The model run over an MPC horizon (single shooting, stages i = 0..N−1), for the MPC problem's cost,
+/// adjoint gradient, forward sensitivities and (if has_second_order()) exact Hessian. Arrays are raw,
+/// column-major, sized state_dim (χ, λ), n_u (u), state_dim² (A = ∂f/∂χ), state_dim·n_u (B = ∂f/∂u).
+/// Every call is allocation-free; the public functions check the stage index only (hot loop).
+/// A stage remembers what its last Forward / TangentForward computed (e.g. the gates), which the
+/// stage's Backward / TangentBackward use: call them at the same point, after it.
+class ModelHorizonKernel {
+ public:
+  ModelHorizonKernel(int state_dim, int nu, int max_stages);
+  virtual ~ModelHorizonKernel() = default;
+  ModelHorizonKernel(const ModelHorizonKernel&) = delete;
+  ModelHorizonKernel& operator=(const ModelHorizonKernel&) = delete;
+  int state_dim() const { return state_dim_; }
+  int nu() const { return nu_; }
+  int max_stages() const { return max_stages_; }
+
+  /// χ⁺ = f(χ, u) at stage `stage`.
+  void Forward(int stage, const double* chi, const double* u, double* chi_next);
+  /// χ⁺ and the Jacobians A, B at stage `stage` (remembered as by Forward).
+  void ForwardJacobians(int stage, const double* chi, const double* u, double* chi_next, double* A, double* B);
+  /// The vector–Jacobian product at the point of the stage's last Forward (χ, u):
+  /// adj_chi = Aᵀ adj_next, adj_u = Bᵀ adj_next. adj_chi may alias adj_next.
+  void Backward(int stage, const double* chi, const double* u, const double* adj_next, double* adj_chi,
+                double* adj_u);
+  /// Whether TangentForward / TangentBackward are implemented (the exact MPC Hessian); false: the
+  /// MPC problem is Gauss–Newton only (MpcNlp::has_exact_hessian).
+  bool has_second_order() const { return DoHasSecondOrder(); }
+  /// Forward mode along a direction, at the point of the stage's last Forward: (χ, χ̇), (u, u̇) →
+  /// (χ⁺, χ̇⁺). Throws std::logic_error when !has_second_order().
+  void TangentForward(int stage, const double* chi, const double* chi_dot, const double* u, const double* u_dot,
+                      double* chi_next, double* chi_next_dot);
+  /// The directional derivative of Backward along the direction of the stage's last TangentForward:
+  /// (λ⁺, λ̇⁺) → (λ, λ̇) and (g_u, ġ_u), λ = Aᵀλ⁺, g_u = Bᵀλ⁺. adj_chi may alias adj_next and
+  /// adj_chi_dot adj_next_dot. Throws std::logic_error when !has_second_order().
+  void TangentBackward(int stage, const double* adj_next, const double* adj_next_dot, double* adj_chi,
+                       double* adj_chi_dot, double* adj_u, double* adj_u_dot);
+
+ private:
+  void CheckStage(const char* function, int stage) const;
+  virtual void DoForward(int stage, const double* chi, const double* u, double* chi_next) = 0;
+  virtual void DoForwardJacobians(int stage, const double* chi, const double* u, double* chi_next, double* A,
+                                  double* B) = 0;
+  virtual void DoBackward(int stage, const double* chi, const double* u, const double* adj_next, double* adj_chi,
+                          double* adj_u) = 0;
+  virtual bool DoHasSecondOrder() const { return false; }
+  virtual void DoTangentForward(int stage, const double* chi, const double* chi_dot, const double* u,
+                                const double* u_dot, double* chi_next, double* chi_next_dot);
+  virtual void DoTangentBackward(int stage, const double* adj_next, const double* adj_next_dot, double* adj_chi,
+                                 double* adj_chi_dot, double* adj_u, double* adj_u_dot);
+  int state_dim_, nu_, max_stages_;
 };
 
 }  // namespace issmpc
