@@ -31,6 +31,16 @@ inline PluginRegistry& Registry() {
   return *r;
 }
 
+/// The LSTM `m` as the build's `lstm` model plugin (θ copied exactly).
+inline std::unique_ptr<RecurrentModel> AsModel(const LstmModel& m) {
+  auto model = Registry().CreateWithDefaults<RecurrentModel>("lstm");
+  model->Initialize(ModelShape{m.nu(), m.ny(), {m.nx()}}, 0);
+  Eigen::VectorXd theta(m.num_params());
+  m.GetParams(theta.data());
+  model->SetParams(theta);
+  return model;
+}
+
 /// A path inside the source tree.
 inline std::string SourcePath(const std::string& relative) { return std::string(ISSMPC_SOURCE_DIR) + "/" + relative; }
 
@@ -138,7 +148,7 @@ struct PaperLoop {
     plant = Registry().CreateWithDefaults<Plant>("ph_reactor");
     if (!plant->SteadyState(settings.initial_input, &x0).ok()) throw std::runtime_error("no plant steady state");
     observer = Registry().CreateWithDefaults<Observer>(observer_name);
-    const ObserverResult init = observer->Initialize(file.model, Eigen::VectorXd::Zero(file.model.state_dim()));
+    const ObserverResult init = observer->Initialize(*AsModel(file.model), Eigen::VectorXd::Zero(file.model.state_dim()));
     if (!init.ok()) throw std::runtime_error("observer " + observer_name + " refused the model: " + init.message);
     certificate = Certify(file.model);
   }
@@ -147,7 +157,7 @@ struct PaperLoop {
     const LstmModelFile& file = PaperModel();
     plant->Reset(x0, 0.0);
     observer->Reset(Eigen::VectorXd::Zero(file.model.state_dim()));
-    MpcController controller(file.model, certificate, PaperMpcSettings(), solver, PaperBudget());
+    MpcController controller(*AsModel(file.model), PaperMpcSettings(), solver, PaperBudget());
     return RunClosedLoop(plant.get(), observer.get(), &controller, file.normalization, settings, noise);
   }
 };

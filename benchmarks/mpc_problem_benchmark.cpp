@@ -44,7 +44,7 @@ Setup MakeSetup(int N) {
   const LstmEquilibrium from = ComputeEquilibrium(m, yn.row(0).transpose(), s.u_min, s.u_max);
   const LstmEquilibrium to = ComputeEquilibrium(m, yn.row(1).transpose(), s.u_min, s.u_max);
   Setup st;
-  st.problem = std::make_unique<MpcProblem>(m, s, w);
+  st.problem = std::make_unique<MpcProblem>(*bench::AsModel(m), s, w);
   st.problem->SetTarget(to);
   st.problem->SetInitialState(from.chi);
   st.z.resize(st.problem->num_variables());

@@ -40,7 +40,7 @@ const std::vector<Snapshot>& Snapshots() {
     bench::PaperLoop paper("lstm_observer", loop);
     const Normalization& norm = bench::PaperModel().normalization;
     auto ipopt = bench::MakePlugin<MpcSolver>("ipopt");
-    MpcController controller(bench::PaperModel().model, paper.certificate, bench::PaperMpcSettings(), ipopt.get(),
+    MpcController controller(*bench::AsModel(bench::PaperModel().model), bench::PaperMpcSettings(), ipopt.get(),
                              bench::PaperBudget());
     paper.plant->Reset(paper.x0, 0.0);
     paper.observer->Reset(Eigen::VectorXd::Zero(bench::PaperModel().model.state_dim()));
@@ -85,7 +85,7 @@ void BM_MpcSolve(benchmark::State& state, const std::string& plugin, std::map<st
   const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
   const MpcSettings settings = bench::PaperMpcSettings();
   const TerminalWeight terminal = ComputeTerminalWeight(Certify(model).A_delta, 1.0);  // q = λ_max(I)
-  MpcProblem problem(model, settings, terminal);
+  MpcProblem problem(*bench::AsModel(model), settings, terminal);
   const LstmEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
   problem.SetTarget(eq);
   problem.SetInitialState(shot.chi);

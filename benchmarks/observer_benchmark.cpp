@@ -16,7 +16,7 @@ using namespace issmpc;
 void BM_ObserverUpdate(benchmark::State& state, const std::string& name) {
   const LstmModel& model = bench::PaperModel().model;
   auto observer = bench::Registry().CreateWithDefaults<Observer>(name);
-  const ObserverResult init = observer->Initialize(model, Eigen::VectorXd::Zero(model.state_dim()));
+  const ObserverResult init = observer->Initialize(*bench::AsModel(model), Eigen::VectorXd::Zero(model.state_dim()));
   if (!init.ok()) {
     state.SkipWithError(("Initialize failed: " + init.message).c_str());
     return;

@@ -98,6 +98,7 @@ int CmdConformance(const ConformanceArgs& a) {
   target.descriptor = &d;
   target.make = [&] { return MakeObject(*reg, category, a.name, options); };  // a fresh plugin per check
   target.count_allocations = CountHeapAllocations;
+  target.registry = reg.get();
   std::vector<std::string> names = a.only;
   if (names.empty()) {
     for (const auto& c : all) names.push_back(c.name);

@@ -168,12 +168,12 @@ TEST(Theorem4, LstmPlantConvergesToEachEquilibrium) {
   ASSERT_TRUE(plant->Reset(x0, 0.0).ok());
   auto observer = reg.CreateWithDefaults<Observer>("lstm_observer");
   // A wrong initial estimate: the zero state instead of the plant's steady state.
-  ASSERT_TRUE(observer->Initialize(mf.model, Eigen::VectorXd::Zero(mf.model.state_dim())).ok());
+  ASSERT_TRUE(observer->Initialize(*test::AsModel(mf.model), Eigen::VectorXd::Zero(mf.model.state_dim())).ok());
   auto solver = reg.CreateWithDefaults<MpcSolver>(solver_name);
   MpcSettings ms;  // paper: N = 10, Q = I, R = 5, bounds ±1
   MpcSolverBudget budget;
   budget.max_time_s = 1.0;  // the budget this test was written with
-  MpcController controller(mf.model, cert, ms, solver.get(), budget);
+  MpcController controller(*test::AsModel(mf.model), ms, solver.get(), budget);
   const Eigen::MatrixXd no_noise = Eigen::MatrixXd::Zero(s.num_samples(), 1);
   const ClosedLoopTrace tr = RunClosedLoop(plant.get(), observer.get(), &controller, mf.normalization, s, no_noise);
   ASSERT_TRUE(tr.complete()) << tr.plant_result.message;

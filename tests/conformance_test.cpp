@@ -55,6 +55,7 @@ std::function<std::unique_ptr<PluginObject>()> BuildMaker(const std::string& nam
 CheckTarget InTreeTarget(const Case& c) {
   CheckTarget t;
   t.descriptor = &test::BuildRegistry().Descriptor(c.category, c.plugin);
+  t.registry = &test::BuildRegistry();
   const Options o = InTreeOptions(c.category, c.plugin);
   switch (c.category) {
     case PluginCategory::kPlant: t.make = BuildMaker<Plant>(c.plugin, o); break;
@@ -219,7 +220,7 @@ class WrongObserver final : public Observer {
   explicit WrongObserver(ObserverFault fault) : fault_(fault) {}
 
  private:
-  ObserverResult DoInitialize(const LstmModel& /*model*/, ObserverDesign* design) override {
+  ObserverResult DoInitialize(const RecurrentModel& /*model*/, ObserverDesign* design) override {
     ObserverResult r;
     if (fault_ == ObserverFault::kSilentDesignFailure) r.status = ObserverStatus::kDesignFailed;  // and no message
     design->description = "open loop";
@@ -231,7 +232,7 @@ class WrongObserver final : public Observer {
     if (fault_ == ObserverFault::kThrowsOnOutlier && y_measured.cwiseAbs().maxCoeff() > 5) {
       throw std::runtime_error("measurement out of range");
     }
-    model().StepState(*chi, u, *chi);
+    model().Step(*chi, u, *chi);
     // kDiverges: the output correction with the wrong sign and a large gain, on every state.
     if (fault_ == ObserverFault::kDiverges) chi->array() += 5.0 * (y_hat - y_measured).sum();
     if (fault_ == ObserverFault::kReturnsNaN && ++updates_since_initialize_ > 10) {

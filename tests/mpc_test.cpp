@@ -21,6 +21,7 @@
 #include "issmpc/error.h"
 #include "issmpc/lstm.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/model_lstm.h"
 #include "issmpc/rng.h"
 #include "support/malloc_counter.h"
 #include "support/ph_lstm_fixture.h"
@@ -79,7 +80,7 @@ ProblemCase MakeCase(const LstmModel& model, MpcSettings s, std::uint64_t seed) 
   Eigen::VectorXd y_star(model.ny());
   model.Output(chi_star.tail(model.nx()), y_star);
   c.eq = ComputeEquilibrium(model, y_star, s.u_min, s.u_max);
-  c.problem = std::make_unique<MpcProblem>(model, s, WeightFor(model, s));
+  c.problem = std::make_unique<MpcProblem>(*test::AsModel(model), s, WeightFor(model, s));
   c.problem->SetTarget(c.eq);
   Eigen::VectorXd chi = Eigen::VectorXd::Zero(model.state_dim()), u(model.nu());
   for (int k = 0; k < 30; ++k) {
@@ -103,7 +104,7 @@ struct DerivativeErrors {
 DerivativeErrors CheckDerivatives(MpcProblem& p, const LstmEquilibrium& eq, Eigen::VectorXd z) {
   DerivativeErrors e;
   const int nz = p.num_variables(), nr = p.num_residuals();
-  const LstmModel& m = p.model();
+  const LstmModel m = LstmModelOf(p.model());
   const int n = m.nx();
   Eigen::VectorXd g(nz), r(nr), gp(nz), gm(nz), rp(nr), rm(nr);
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J(nr, nz), H(nz, nz), GN(nz, nz);
@@ -218,7 +219,7 @@ TEST(MpcProblem, TheEquilibriumIsAStationaryPointWithZeroCost) {
   MpcSettings s;
   s.Complete(m);
   const LstmEquilibrium eq = ComputeEquilibrium(m, Vec1(NormalizedPh(7.0)), s.u_min, s.u_max);
-  MpcProblem p(m, s, WeightFor(m, s));
+  MpcProblem p(*test::AsModel(m), s, WeightFor(m, s));
   p.SetTarget(eq);
   p.SetInitialState(eq.chi);
   const Eigen::VectorXd z = Eigen::VectorXd::Constant(p.num_variables(), eq.u[0]);
@@ -364,15 +365,15 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
   bad.horizon_steps = -3;
   const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0);
   try {
-    MpcProblem p(m, bad, w);
+    MpcProblem p(*test::AsModel(m), bad, w);
     FAIL() << "accepted N = -3";
   } catch (const InputError& e) {
     EXPECT_THAT(e.what(), HasSubstr("got -3"));
   }
   TerminalWeight full = w;
   full.P(0, 1) = full.P(1, 0) = 0.1;  // a non-diagonal P would make ‖Δ‖²_P non-smooth (docs/paper-notes.md#delta-nonsmooth)
-  EXPECT_THROW(MpcProblem(m, MpcSettings{}, full), std::invalid_argument);
-  MpcProblem p(m, MpcSettings{}, w);
+  EXPECT_THROW(MpcProblem(*test::AsModel(m), MpcSettings{}, full), std::invalid_argument);
+  MpcProblem p(*test::AsModel(m), MpcSettings{}, w);
   EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Zero(13)), std::invalid_argument);
   EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Constant(14, NAN)), std::invalid_argument);
   LstmEquilibrium eq{Vec1(0), Eigen::VectorXd::Zero(7), Vec1(0)};
@@ -606,9 +607,8 @@ Eigen::VectorXd Shift(const Eigen::VectorXd& z) {
 
 TEST(MpcController, WarmStartAndFallbackOnEveryOtherFailure) {
   const LstmModel& m = Fixture().model;
-  const LstmCertificate cert = Certify(m);
   FakeSolver solver(FakeSolver::kFailEven);
-  MpcController ctrl(m, cert, MpcSettings{}, &solver, MpcSolverBudget{});
+  MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, MpcSolverBudget{});
   EXPECT_GT(ctrl.terminal_weight().P(0, 0), 0);
   EXPECT_EQ(ctrl.terminal_weight().q, 1.0);  // λ_max(I)
   EXPECT_EQ(ctrl.plan().size(), 0);
@@ -661,11 +661,10 @@ TEST(MpcController, WarmStartAndFallbackOnEveryOtherFailure) {
 
 TEST(MpcController, FallbackWithoutAPlanAppliesUbarAndNeverThrows) {
   const LstmModel& m = Fixture().model;
-  const LstmCertificate cert = Certify(m);
   const Eigen::VectorXd chi = LstmSteadyState(m, Vec1(-0.3));
   for (FakeSolver::Mode mode : {FakeSolver::kFailOdd, FakeSolver::kThrow, FakeSolver::kNaN}) {
     FakeSolver solver(mode);
-    MpcController ctrl(m, cert, MpcSettings{}, &solver, MpcSolverBudget{});
+    MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, MpcSolverBudget{});
     const LstmEquilibrium eq = ctrl.SetSetpoint(Vec1(NormalizedPh(6.5)));
     MpcStepRecord rec;
     ASSERT_NO_THROW(ctrl.Step(chi, &rec));
@@ -695,7 +694,7 @@ TEST(MpcController, StepIsAllocationFreeAfterTheFirstCall) {
     }
   } solver;
   const LstmModel& m = Fixture().model;
-  MpcController ctrl(m, Certify(m), MpcSettings{}, &solver, MpcSolverBudget{});
+  MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, MpcSolverBudget{});
   ctrl.SetSetpoint(Vec1(NormalizedPh(7.5)));
   const Eigen::VectorXd chi = LstmSteadyState(m, Vec1(0.0));
   MpcStepRecord rec;
@@ -709,29 +708,29 @@ TEST(MpcController, StepIsAllocationFreeAfterTheFirstCall) {
 
 TEST(MpcController, RejectsBadConstruction) {
   const LstmModel& m = Fixture().model;
-  const LstmCertificate cert = Certify(m);
   FakeSolver solver(FakeSolver::kNever);
-  EXPECT_THROW(MpcController(m, cert, MpcSettings{}, nullptr, MpcSolverBudget{}), std::invalid_argument);
+  EXPECT_THROW(MpcController(*test::AsModel(m), MpcSettings{}, nullptr, MpcSolverBudget{}), std::invalid_argument);
   MpcSettings bad;
   bad.R = -Eigen::MatrixXd::Identity(1, 1);
   try {
-    MpcController c(m, cert, bad, &solver, MpcSolverBudget{});
+    MpcController c(*test::AsModel(m), bad, &solver, MpcSolverBudget{});
     FAIL();
   } catch (const InputError& e) {
     EXPECT_THAT(e.what(), HasSubstr("mpc.R"));
   }
   MpcSolverBudget budget;
   budget.max_iterations = 0;
-  EXPECT_THROW(MpcController(m, cert, MpcSettings{}, &solver, budget), std::invalid_argument);
-  LstmCertificate unstable = cert;
-  unstable.A_delta << 0.9, 0.3, 0.5, 0.2;
+  EXPECT_THROW(MpcController(*test::AsModel(m), MpcSettings{}, &solver, budget), std::invalid_argument);
+  // A model that is not δISS (large random weights: ρ(A_δ) ≥ 1) has no terminal weight of eq. (mpc:P_matrix).
+  const LstmModel unstable = LstmModel::Random(7, 1, 1, 3, 3.0);
+  ASSERT_GE(Certify(unstable).rho_A_delta, 1.0);
   try {
-    MpcController c(m, unstable, MpcSettings{}, &solver, MpcSolverBudget{});
+    MpcController c(*test::AsModel(unstable), MpcSettings{}, &solver, MpcSolverBudget{});
     FAIL();
   } catch (const InputError& e) {
     EXPECT_THAT(e.what(), HasSubstr("not δISS"));
   }
-  MpcController ctrl(m, cert, MpcSettings{}, &solver, MpcSolverBudget{});
+  MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, MpcSolverBudget{});
   MpcStepRecord rec;
   EXPECT_THROW(ctrl.Step(Eigen::VectorXd::Zero(14), &rec), std::logic_error);  // no set-point yet
   try {
@@ -784,7 +783,7 @@ TEST(MpcController, ClosedLoopOnTheModelReachesTheSetPoint) {
   MpcSolverBudget budget;
   budget.max_iterations = 300;
   budget.tolerance = 1e-9;
-  MpcController ctrl(m, Certify(m), MpcSettings{}, &solver, budget);
+  MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, budget);
   const LstmEquilibrium from = ctrl.SetSetpoint(Vec1(NormalizedPh(7.0)));
   const LstmEquilibrium to = ctrl.SetSetpoint(Vec1(NormalizedPh(8.0)));
   Eigen::VectorXd chi = from.chi, y(1);

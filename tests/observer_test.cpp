@@ -92,7 +92,7 @@ Eigen::VectorXd ReachedState(const LstmModel& m, std::uint64_t seed) {
 /// ‖χ(k) − χ̂(k)‖₂, k = 0..T, with the model as the plant from chi_true0 and the observer from chi_hat0.
 std::vector<double> EstimationError(Observer* obs, const LstmModel& m, const Eigen::MatrixXd& u,
                                     const Eigen::VectorXd& chi_true0, const Eigen::VectorXd& chi_hat0) {
-  const ObserverResult init = obs->Initialize(m, chi_hat0);
+  const ObserverResult init = obs->Initialize(*test::AsModel(m), chi_hat0);
   EXPECT_TRUE(init.ok()) << init.message;
   if (!init.ok()) return {};
   Eigen::VectorXd chi = chi_true0, y(m.ny()), uk(m.nu());
@@ -197,14 +197,14 @@ class ProbeObserver final : public Observer {
   int resets = 0;
 
  private:
-  ObserverResult DoInitialize(const LstmModel&, ObserverDesign* design) override {
+  ObserverResult DoInitialize(const RecurrentModel&, ObserverDesign* design) override {
     design->description = "probe";
     return {};
   }
   void DoReset(const Eigen::VectorXd&) override { ++resets; }
   ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd&, const Eigen::VectorXd&,
                           Eigen::VectorXd* chi) override {
-    model().StepState(*chi, u, *chi);
+    model().Step(*chi, u, *chi);
     if (produce_nan) (*chi)[0] = std::numeric_limits<double>::quiet_NaN();
     return {};
   }
@@ -232,28 +232,25 @@ TEST(ObserverSeam, UpdateAndResetBeforeInitializeAreRefused) {
 TEST(ObserverSeam, InitializeValidatesModelAndInitialState) {
   const LstmModel m = Fixture();
   ProbeObserver obs;
-  ObserverResult r = obs.Initialize(m, Eigen::VectorXd::Zero(13));
+  ObserverResult r = obs.Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(13));
   EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
   EXPECT_TRUE(Contains(r.message, "chi0 has 13 entries")) << r.message;
   EXPECT_TRUE(Contains(r.message, "has 14 (2 n_x)")) << r.message;
   Eigen::VectorXd nan0 = Eigen::VectorXd::Zero(14);
   nan0[3] = std::numeric_limits<double>::quiet_NaN();
-  r = obs.Initialize(m, nan0);
+  r = obs.Initialize(*test::AsModel(m), nan0);
   EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
   EXPECT_TRUE(Contains(r.message, "not finite"));
-  r = obs.Initialize(LstmModel(), Eigen::VectorXd());
+  r = obs.Initialize(*test::BuildRegistry().CreateWithDefaults<RecurrentModel>("lstm"), Eigen::VectorXd());
   EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
   EXPECT_TRUE(Contains(r.message, "n_x = 0"));
   LstmModel bad = m;
   bad.U(2, 3) = std::numeric_limits<double>::infinity();
-  r = obs.Initialize(bad, Eigen::VectorXd::Zero(14));
+  r = obs.Initialize(*test::AsModel(bad), Eigen::VectorXd::Zero(14));
   EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
   EXPECT_TRUE(Contains(r.message, "non-finite"));
-  bad = m;
-  bad.C.resize(1, 6);
-  r = obs.Initialize(bad, Eigen::VectorXd::Zero(14));
-  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
-  EXPECT_TRUE(Contains(r.message, "C is 1x6, expected 1x7")) << r.message;
+  // (A weight block of the wrong shape cannot reach the seam any more: the model plugin reads and
+  // checks the weights, RecurrentModel::LoadWeights.)
   EXPECT_FALSE(obs.initialized());
 }
 
@@ -261,7 +258,7 @@ TEST(ObserverSeam, OutputIsCXiPlusBy) {
   const LstmModel m = Fixture();
   ProbeObserver obs;
   const Eigen::VectorXd chi0 = RandomState(7, 3);
-  ASSERT_TRUE(obs.Initialize(m, chi0).ok());
+  ASSERT_TRUE(obs.Initialize(*test::AsModel(m), chi0).ok());
   EXPECT_EQ(obs.resets, 1);  // DoReset after Initialize
   EXPECT_NEAR(obs.output()[0], (m.C * chi0.tail(7) + m.b_y)[0], 1e-15);
   ASSERT_TRUE(obs.Update(Eigen::VectorXd::Constant(1, 0.3), Eigen::VectorXd::Zero(1)).ok());
@@ -280,7 +277,7 @@ TEST(ObserverSeam, OutputIsCXiPlusBy) {
 TEST(ObserverSeam, NonFiniteUpdateKeepsTheEstimate) {
   const LstmModel m = Fixture();
   ProbeObserver obs;
-  ASSERT_TRUE(obs.Initialize(m, RandomState(7, 4)).ok());
+  ASSERT_TRUE(obs.Initialize(*test::AsModel(m), RandomState(7, 4)).ok());
   const Eigen::VectorXd before = obs.state(), y_before = obs.output();
   obs.produce_nan = true;
   const ObserverResult r = obs.Update(Eigen::VectorXd::Zero(1), Eigen::VectorXd::Zero(1));
@@ -298,7 +295,7 @@ TEST(Observers, LoadByNameFromTheRegistry) {
     std::unique_ptr<Observer> obs = Make(name);
     ASSERT_NE(obs, nullptr) << name;
     EXPECT_FALSE(obs->initialized());
-    const ObserverResult r = obs->Initialize(Fixture(), Eigen::VectorXd::Zero(14));
+    const ObserverResult r = obs->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14));
     ASSERT_TRUE(r.ok()) << name << ": " << r.message;
     EXPECT_FALSE(obs->design().description.empty()) << name;
     std::printf("[ design ] %-13s %s (%.3g ms)\n", name.c_str(), obs->design().description.c_str(),
@@ -309,7 +306,7 @@ TEST(Observers, LoadByNameFromTheRegistry) {
 TEST(Observers, BadInputsAreRefusedAndLeaveTheEstimateUnchanged) {
   for (const std::string& name : kObservers) {
     std::unique_ptr<Observer> obs = Make(name);
-    ASSERT_TRUE(obs->Initialize(Fixture(), RandomState(7, 5)).ok()) << name;
+    ASSERT_TRUE(obs->Initialize(*test::AsModel(Fixture()), RandomState(7, 5)).ok()) << name;
     ASSERT_TRUE(obs->Update(Eigen::VectorXd::Constant(1, 0.2), Eigen::VectorXd::Constant(1, 0.1)).ok());
     const Eigen::VectorXd before = obs->state(), y_before = obs->output();
     const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -382,7 +379,7 @@ TEST(LstmObserver, TunedGainsSatisfyProp3OnTheFixture) {
   const LstmModel m = Fixture();
   const LstmCertificate c = Certify(m);
   std::unique_ptr<Observer> obs = Make("lstm_observer");
-  const ObserverResult r = obs->Initialize(m, Eigen::VectorXd::Zero(14));
+  const ObserverResult r = obs->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(14));
   ASSERT_TRUE(r.ok()) << r.message;
   const ObserverDesign& d = obs->design();
   ASSERT_EQ(d.gain.rows(), 21);
@@ -418,7 +415,7 @@ TEST(LstmObserver, ZeroGainGivesADeltaAndFallbackSaysWhy) {
   const LstmModel m = Fixture();
   const LstmCertificate c = Certify(m);
   std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"max_evaluations", "1"}});
-  ASSERT_TRUE(obs->Initialize(m, Eigen::VectorXd::Zero(14)).ok());
+  ASSERT_TRUE(obs->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(14)).ok());
   const ObserverDesign& d = obs->design();
   EXPECT_EQ(Value(d, "fallback"), 1.0);
   EXPECT_TRUE(Contains(d.description, "L = 0 (fallback: no gain improved")) << d.description;
@@ -435,7 +432,7 @@ TEST(LstmObserver, RefusesAModelThatIsNotDeltaIss) {
   const LstmModel m = LstmModel::Random(4, 1, 1, 9, 2.0);
   ASSERT_FALSE(Certify(m).delta_iss);
   std::unique_ptr<Observer> obs = Make("lstm_observer");
-  const ObserverResult r = obs->Initialize(m, Eigen::VectorXd::Zero(8));
+  const ObserverResult r = obs->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(8));
   EXPECT_EQ(r.status, ObserverStatus::kNotApplicable);
   EXPECT_TRUE(Contains(r.message, "the model is not delta-ISS")) << r.message;
   EXPECT_TRUE(Contains(r.message, "Thm 3")) << r.message;
@@ -456,7 +453,7 @@ TEST(LstmObserver, EveryAlgorithmGivesACertifiedGain) {
     for (const char* start : {"zero", "cancellation"}) {
       for (const Case& c : cases) {
         std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"algorithm", algorithm}, {"warm_start", start}});
-        ASSERT_TRUE(obs->Initialize(c.m, Eigen::VectorXd::Zero(2 * c.m.nx())).ok());
+        ASSERT_TRUE(obs->Initialize(*test::AsModel(c.m), Eigen::VectorXd::Zero(2 * c.m.nx())).ok());
         const ObserverDesign& d = obs->design();
         const RefAHat ref = ReferenceAHat(c.m, d.gain);
         const std::string where = std::string(algorithm) + " " + start + " " + c.label;
@@ -482,7 +479,7 @@ TEST(LstmObserver, ReachesTheKnownOptimumWhenCIsInvertible) {
   const LstmModel m = RandomDeltaIss(3, 1, 3);
   ASSERT_GT(Eigen::JacobiSVD<Eigen::MatrixXd>(m.C).singularValues()[2], 1e-3);  // C invertible
   std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"warm_start", "cancellation"}});
-  ASSERT_TRUE(obs->Initialize(m, Eigen::VectorXd::Zero(6)).ok());
+  ASSERT_TRUE(obs->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(6)).ok());
   const ObserverDesign& d = obs->design();
   const LstmCertificate c = Certify(m);
   EXPECT_NEAR(Value(d, "norm_A_hat"), Norm2(c.A), 1e-12);
@@ -503,7 +500,7 @@ TEST(LstmObserver, ErrorNormsObeyTheAHatBoundAtEveryStep) {
     const int n = m.nx();
     for (const std::string& name : {std::string("lstm_observer"), std::string("open_loop")}) {
       std::unique_ptr<Observer> obs = Make(name);
-      ASSERT_TRUE(obs->Initialize(m, RandomState(n, 41)).ok());
+      ASSERT_TRUE(obs->Initialize(*test::AsModel(m), RandomState(n, 41)).ok());
       const Eigen::Matrix2d A = ReferenceAHat(m, obs->design().gain).A;
       if (name == "open_loop") {
         EXPECT_LT((A - Certify(m).A_delta).cwiseAbs().maxCoeff(), 1e-12);
@@ -628,8 +625,8 @@ void Survey(const LstmModel& m, const std::map<std::string, std::string>& option
   std::unique_ptr<Observer> tuned = MakeWith("lstm_observer", options);
   std::unique_ptr<Observer> open = Make("open_loop");
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(m.state_dim());
-  ASSERT_TRUE(tuned->Initialize(m, zero).ok());
-  ASSERT_TRUE(open->Initialize(m, zero).ok());
+  ASSERT_TRUE(tuned->Initialize(*test::AsModel(m), zero).ok());
+  ASSERT_TRUE(open->Initialize(*test::AsModel(m), zero).ok());
   for (int r = 0; r < n_inputs; ++r) {
     const Eigen::MatrixXd u = PiecewiseConstant(300, m.nu(), seed * 1000 + r);
     const Eigen::VectorXd chi_true = ReachedState(m, seed * 1000 + 500 + r);
@@ -749,8 +746,8 @@ TEST(LstmObserver, FasterThanOpenLoopWhenTheOutputGateLoopDominates) {
       const LstmModel m = OutputGateLoop(nx, single_output ? 1 : nx, seed, 0.0, 0.9);
       std::unique_ptr<Observer> tuned = Make("lstm_observer");  // default options
       std::unique_ptr<Observer> open = Make("open_loop");
-      ASSERT_TRUE(tuned->Initialize(m, Eigen::VectorXd::Zero(2 * nx)).ok());
-      ASSERT_TRUE(open->Initialize(m, Eigen::VectorXd::Zero(2 * nx)).ok());
+      ASSERT_TRUE(tuned->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(2 * nx)).ok());
+      ASSERT_TRUE(open->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(2 * nx)).ok());
       const std::string where =
           "n_x " + std::to_string(nx) + (single_output ? " n_y 1" : " n_y n_x") + " seed " + std::to_string(seed);
       EXPECT_LT(Value(tuned->design(), "rho_A_hat"), Value(tuned->design(), "rho_A_delta")) << where;
@@ -825,8 +822,8 @@ TEST(LstmObserver, DISABLED_LinearisedRates) {
   for (const auto& [label, m] : nets) {
     std::unique_ptr<Observer> tuned = Make("lstm_observer");
     std::unique_ptr<Observer> open = Make("open_loop");
-    ASSERT_TRUE(tuned->Initialize(m, Eigen::VectorXd::Zero(m.state_dim())).ok());
-    ASSERT_TRUE(open->Initialize(m, Eigen::VectorXd::Zero(m.state_dim())).ok());
+    ASSERT_TRUE(tuned->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(m.state_dim())).ok());
+    ASSERT_TRUE(open->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(m.state_dim())).ok());
     const Eigen::VectorXd chi = RestState(m), u0 = Eigen::VectorXd::Zero(m.nu());
     const Eigen::VectorXd zf = m.Wg(kGateF) * u0 + m.Ug(kGateF) * chi.tail(m.nx()) + m.bg(kGateF);
     double f_max = 0;
@@ -869,7 +866,7 @@ TEST(LstmObserver, DISABLED_WarmStartSurvey) {
       int q = 0;
       for (const char* start : {"zero", "cancellation"}) {
         std::unique_ptr<Observer> obs = MakeWith("lstm_observer", {{"warm_start", start}});
-        ASSERT_TRUE(obs->Initialize(m, Eigen::VectorXd::Zero(2 * m.nx())).ok());
+        ASSERT_TRUE(obs->Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(2 * m.nx())).ok());
         norm[q] = Value(obs->design(), "norm_A_hat");
         ms[q] = 1e3 * Value(obs->design(), "design_time_s");
         fallback[q++] = Value(obs->design(), "fallback");
@@ -912,7 +909,7 @@ TEST(Observers, UpdateDoesNotAllocate) {
   const long step_jacobians = CountAllocations([&] { m.StepJacobians(chi, u, next, F, G); });
   for (const std::string& name : kObservers) {
     std::unique_ptr<Observer> obs = Make(name);
-    ASSERT_TRUE(obs->Initialize(m, RandomState(7, 8)).ok());
+    ASSERT_TRUE(obs->Initialize(*test::AsModel(m), RandomState(7, 8)).ok());
     ASSERT_TRUE(obs->Update(u, y).ok());
     bool ok = true;
     const long n = CountAllocations([&] {
@@ -930,13 +927,13 @@ TEST(Observers, UpdateDoesNotAllocate) {
 
 TEST(Ekf, DiagonalOptionsMustMatchTheModel) {
   std::unique_ptr<Observer> obs = MakeWith("ekf", {{"process_noise_variance", "[1e-6, 1e-6, 1e-6]"}});
-  const ObserverResult r = obs->Initialize(Fixture(), Eigen::VectorXd::Zero(14));
+  const ObserverResult r = obs->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14));
   EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
   EXPECT_TRUE(Contains(r.message, "process_noise_variance has 3 values; give 1")) << r.message;
   EXPECT_TRUE(Contains(r.message, "or 14 (one per state")) << r.message;
   EXPECT_FALSE(obs->initialized());
   std::unique_ptr<Observer> ok = MakeWith("ekf", {{"measurement_noise_variance", "[2e-4]"}});
-  EXPECT_TRUE(ok->Initialize(Fixture(), Eigen::VectorXd::Zero(14)).ok());
+  EXPECT_TRUE(ok->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14)).ok());
 }
 
 }  // namespace

@@ -2,10 +2,13 @@
 // Helpers shared by the tests: paths of the build/source tree and a registry with the build's plugins.
 #include <cstdlib>
 #include <filesystem>
+#include <memory>
 #include <string>
 
 #include <gtest/gtest.h>
 
+#include "issmpc/lstm.h"
+#include "issmpc/model.h"
 #include "issmpc/plugin.h"
 
 namespace issmpc::test {
@@ -28,6 +31,16 @@ inline PluginRegistry& BuildRegistry() {
     return r;
   }();
   return *registry;
+}
+/// The LSTM `m` behind the model seam: the build's `lstm` model plugin with m's weights (θ copied
+/// exactly, so it computes what m computes).
+inline std::unique_ptr<RecurrentModel> AsModel(const LstmModel& m) {
+  auto model = BuildRegistry().CreateWithDefaults<RecurrentModel>("lstm");
+  model->Initialize(ModelShape{m.nu(), m.ny(), {m.nx()}}, 0);
+  Eigen::VectorXd theta(m.num_params());
+  m.GetParams(theta.data());
+  model->SetParams(theta);
+  return model;
 }
 /// A fresh temporary folder for one test.
 inline std::string TempDir(const std::string& tag) {

@@ -378,12 +378,12 @@ struct DirectLoop {
     EXPECT_TRUE(plant->SteadyState(s.initial_input, &x0).ok());
     EXPECT_TRUE(plant->Reset(x0, 0.0).ok());
     auto observer = Make<Observer>("fault", observer_opts);
-    EXPECT_TRUE(observer->Initialize(mf.model, Eigen::VectorXd::Zero(mf.model.state_dim())).ok());
+    EXPECT_TRUE(observer->Initialize(*test::AsModel(mf.model), Eigen::VectorXd::Zero(mf.model.state_dim())).ok());
     auto solver = Make<MpcSolver>("fault", {});
     MpcSettings ms;
     MpcSolverBudget budget;
     budget.max_time_s = 1.0;  // the budget this test was written with
-    MpcController controller(mf.model, cert, ms, solver.get(), budget);
+    MpcController controller(*test::AsModel(mf.model), ms, solver.get(), budget);
     return RunClosedLoop(plant.get(), observer.get(), &controller, mf.normalization, s,
                          Eigen::MatrixXd::Zero(s.num_samples(), 1));
   }

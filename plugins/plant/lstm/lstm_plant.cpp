@@ -1,12 +1,14 @@
-// plant/lstm: a trained LSTM model file (lstm_io.h) used as the plant, in PHYSICAL units: the input
-// (e.g. q3 in mL/s) is normalised with the file's normalisation, the network steps (eq. model:lstm),
-// and the output C ξ + b_y is denormalised (e.g. to pH). The state is χ = [x; ξ] (2n_x). With this
-// plant the closed loop has no model–plant mismatch, so the observer and MPC results of the paper
-// (Thm 3, Thm 4) can be tested as stated.
+// plant/lstm: a trained model file of any class (issmpc/model_file.h: the paper's LSTM in either
+// format, a GRU, …) used as the plant, in PHYSICAL units: the input (e.g. q3 in mL/s) is normalised
+// with the file's normalisation, the network steps (the LSTM: eq. model:lstm), and the output g(χ)
+// (the LSTM: C ξ + b_y) is denormalised (e.g. to pH). The state is the model's χ (the LSTM: [x; ξ],
+// 2n_x). With this plant the closed loop has no model–plant mismatch, so the observer and MPC results
+// of the paper (Thm 3, Thm 4) can be tested as stated. The model file's class is read by the model
+// plugin of the registry that creates this plant (PluginRegistry::Creating).
 //
-// The LSTM is a discrete-time system: Advance() must cover a whole number of the file's sample times.
-// The sampling convention is simulation.h's (y(k) read from ξ(k), then u(k) held), identical to
-// LstmModel::Simulate, so SimulateSampled on this plant reproduces Simulate exactly.
+// The model is a discrete-time system: Advance() must cover a whole number of the file's sample times.
+// The sampling convention is simulation.h's (y(k) read from χ(k), then u(k) held), identical to
+// RecurrentModel::Simulate, so SimulateSampled on this plant reproduces Simulate exactly.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -19,7 +21,7 @@
 #include <vector>
 
 #include "issmpc/error.h"
-#include "issmpc/lstm_io.h"
+#include "issmpc/model_file.h"
 #include "issmpc/options.h"
 #include "issmpc/plant.h"
 #include "issmpc/plugin.h"
@@ -35,9 +37,9 @@ using issmpc::PlantStatus;
 std::vector<OptionSpec> Schema() {
   return {
       OptionSpec::String("model_file", "",
-                         "Path of the LSTM model file (issmpc-lstm JSON, as written by the identification stage; "
-                         "see lstm_io.h) to use as the plant; a relative path is taken from the current "
-                         "directory. Required.")
+                         "Path of the model file (issmpc-lstm or issmpc-model JSON of any model class, as written "
+                         "by the identification stage; see model_file.h) to use as the plant; a relative path is "
+                         "taken from the current directory. Required.")
           .Required(),
       OptionSpec::StringList("input_units", {},
                              "Units of the inputs, one per input (messages, plots); empty: the model file's "
@@ -68,7 +70,7 @@ std::vector<std::string> SplitCommas(const std::string& s) {
   return out;
 }
 
-issmpc::LstmModelFile Load(const issmpc::Options& o) {
+issmpc::ModelFile Load(const issmpc::Options& o) {
   const std::string& path = o.GetString("model_file");
   if (path.empty()) {
     throw issmpc::InputError(
@@ -83,9 +85,14 @@ issmpc::LstmModelFile Load(const issmpc::Options& o) {
                                         std::filesystem::current_path(ec).string() + ")"
                                   : std::string()));
   }
-  issmpc::LstmModelFile f;
+  const issmpc::PluginRegistry* registry = issmpc::PluginRegistry::Creating();
+  if (registry == nullptr) {
+    throw std::logic_error("plant lstm: created outside PluginRegistry::Create, so no model plugins to read '" +
+                           path + "' with");
+  }
+  issmpc::ModelFile f;
   try {
-    f = issmpc::LoadModelFile(path);
+    f = issmpc::LoadAnyModelFile(path, *registry);
   } catch (const std::exception& e) {
     throw issmpc::InputError("plant lstm: model_file is not a usable model file: " + std::string(e.what()));
   }
@@ -96,7 +103,7 @@ issmpc::LstmModelFile Load(const issmpc::Options& o) {
   return f;
 }
 
-std::vector<std::string> Units(const issmpc::Options& o, const issmpc::LstmModelFile& f, const char* key, int n,
+std::vector<std::string> Units(const issmpc::Options& o, const issmpc::ModelFile& f, const char* key, int n,
                                const std::string& path) {
   std::vector<std::string> units = o.GetStringList(key);
   if (units.empty()) {
@@ -111,8 +118,8 @@ std::vector<std::string> Units(const issmpc::Options& o, const issmpc::LstmModel
   return units;
 }
 
-issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const issmpc::LstmModelFile& f) {
-  const issmpc::LstmModel& m = f.model;
+issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const issmpc::ModelFile& f) {
+  const issmpc::RecurrentModel& m = *f.model;
   const std::string& path = o.GetString("model_file");
   issmpc::PlantInfo info;
   info.input_names = f.input_names;
@@ -123,8 +130,13 @@ issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const issmpc::LstmModelFile
     for (int i = 0; i < m.ny(); ++i) info.output_names.push_back("y" + std::to_string(i + 1));
   info.input_units = Units(o, f, "input_units", m.nu(), path);
   info.output_units = Units(o, f, "output_units", m.ny(), path);
-  for (int j = 0; j < m.nx(); ++j) info.state_names.push_back("x" + std::to_string(j + 1));
-  for (int j = 0; j < m.nx(); ++j) info.state_names.push_back("xi" + std::to_string(j + 1));
+  if (m.class_name() == "lstm") {  // χ = [x; ξ]
+    const int nx = m.state_dim() / 2;
+    for (int j = 0; j < nx; ++j) info.state_names.push_back("x" + std::to_string(j + 1));
+    for (int j = 0; j < nx; ++j) info.state_names.push_back("xi" + std::to_string(j + 1));
+  } else {
+    for (int j = 0; j < m.state_dim(); ++j) info.state_names.push_back("chi" + std::to_string(j + 1));
+  }
   // The admissible input range is the one the normalisation maps to u ∈ [−1, 1] (eq. model:bound_u).
   info.input_min = f.normalization.u_min;
   info.input_max = f.normalization.u_max;
@@ -136,14 +148,14 @@ class LstmPlant final : public issmpc::Plant {
   explicit LstmPlant(const issmpc::Options& o) : LstmPlant(o, Load(o)) {}
 
  private:
-  LstmPlant(const issmpc::Options& o, issmpc::LstmModelFile f)
+  LstmPlant(const issmpc::Options& o, issmpc::ModelFile f)
       : Plant(MakeInfo(o, f)),
         file_(std::move(f)),
         tolerance_(o.GetDouble("steady_state_tolerance")),
         max_iterations_(o.GetInt("steady_state_max_iterations")),
-        u_n_(file_.model.nu()) {}
+        u_n_(file_.model->nu()) {}
 
-  const issmpc::LstmModel& model() const { return file_.model; }
+  const issmpc::RecurrentModel& model() const { return *file_.model; }
 
   /// u_n by Normalization::NormalizeU, so the plant and a normalised Simulate see the same bits.
   /// Allocation-free (u_n has the model's n_u entries).
@@ -154,7 +166,7 @@ class LstmPlant final : public issmpc::Plant {
     Eigen::VectorXd u_n(model().nu()), chi = Eigen::VectorXd::Zero(model().state_dim()), next(chi.size());
     Normalise(u, &u_n);
     for (std::int64_t k = 0; k < max_iterations_; ++k) {
-      model().StepState(chi, u_n, next);
+      model().Step(chi, u_n, next);
       const double change = (next - chi).lpNorm<Eigen::Infinity>();
       chi.swap(next);
       if (!std::isfinite(change)) break;
@@ -180,17 +192,17 @@ class LstmPlant final : public issmpc::Plant {
     if (!(steps >= 1.0) || std::abs(duration - steps * ts) > tol) {
       r.status = PlantStatus::kInvalidInput;
       r.message = "plant lstm: Advance over " + Num(duration) + " s is not a whole number of the model's sample time " +
-                  Num(ts) + " s (the LSTM is a discrete-time model: advance by multiples of " + Num(ts) + " s)";
+                  Num(ts) + " s (the model is discrete-time: advance by multiples of " + Num(ts) + " s)";
       return r;
     }
     if (state->size() != model().state_dim()) {
       r.status = PlantStatus::kInvalidInput;
       r.message = "plant lstm: the state has " + std::to_string(state->size()) + " entries, the model has " +
-                  std::to_string(model().state_dim()) + " (2 n_x)";
+                  std::to_string(model().state_dim()) + " (its state_dim)";
       return r;
     }
     Normalise(u, &u_n_);
-    for (long k = 0; k < static_cast<long>(steps); ++k) model().StepState(*state, u_n_, *state);  // aliasing allowed
+    for (long k = 0; k < static_cast<long>(steps); ++k) model().Step(*state, u_n_, *state);  // aliasing allowed
     r.time_s = t1_s;
     return r;
   }
@@ -198,14 +210,14 @@ class LstmPlant final : public issmpc::Plant {
   void DoOutput(const Eigen::VectorXd& state, Eigen::VectorXd* y) const override {
     if (state.size() != model().state_dim()) {
       throw std::invalid_argument("plant lstm: the output needs a state of " + std::to_string(model().state_dim()) +
-                                  " entries (2 n_x), got " + std::to_string(state.size()));
+                                  " entries (its state_dim), got " + std::to_string(state.size()));
     }
     y->resize(model().ny());
-    model().Output(state.tail(model().nx()), *y);
+    model().Output(state, *y);
     file_.normalization.DenormalizeY(*y, y);  // in place (allowed: channel by channel)
   }
 
-  issmpc::LstmModelFile file_;
+  issmpc::ModelFile file_;
   double tolerance_;
   std::int64_t max_iterations_;
   Eigen::VectorXd u_n_;  // normalised input, preallocated: Advance() does not allocate
@@ -217,7 +229,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "lstm";
   descriptor.description =
-      "A trained LSTM model file as the plant (physical units via its normalisation, state chi = [x; xi])";
+"A trained model file of any class as the plant (physical units via its normalisation; the LSTM: state chi = [x; xi])";
   descriptor.options = Schema();
   registrar.Add<issmpc::Plant, LstmPlant>(std::move(descriptor));
 }

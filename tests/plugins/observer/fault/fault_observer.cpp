@@ -55,7 +55,7 @@ class FaultObserver final : public issmpc::Observer {
         rng_(seed_, kFaultStream) {}
 
  private:
-  ObserverResult DoInitialize(const issmpc::LstmModel& /*model*/, issmpc::ObserverDesign* design) override {
+  ObserverResult DoInitialize(const issmpc::RecurrentModel& /*model*/, issmpc::ObserverDesign* design) override {
     if (refuse_) {
       ObserverResult r;
       r.status = issmpc::ObserverStatus::kNotApplicable;
@@ -73,7 +73,7 @@ class FaultObserver final : public issmpc::Observer {
     const std::int64_t n = updates_++;
     const bool random = rng_.Uniform() < fraction_;
     if (throw_.count(n)) throw std::runtime_error("injected fault: throw at update " + std::to_string(n));
-    model().StepState(*chi, u, *chi);  // χ̂⁺ = f(χ̂, u), eq. (obsv:model) with L = 0
+    model().Step(*chi, u, *chi);  // χ̂⁺ = f(χ̂, u), eq. (obsv:model) with L = 0
     if (nonfinite_.count(n) || random || (from_ >= 0 && n >= from_)) {
       (*chi)[0] = std::numeric_limits<double>::quiet_NaN();
       (*chi)[chi->size() - 1] = -std::numeric_limits<double>::infinity();
