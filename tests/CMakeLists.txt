@@ -33,6 +33,8 @@ endforeach()
 # The mpc_solver conformance suite solves the library checks' own problems in its seam tests and
 # measurements (framework/src/conformance/solver_problems.h).
 target_include_directories(mpc_solver_conformance_test PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/conformance)
+# The control stage's validation on a model of another class (framework/src/stages/run_context.h).
+target_include_directories(control_model_classes_test PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/stages)
 # Extra test definitions (script tests, fixtures) live in tests/*.cmake.
 file(GLOB ISSMPC_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${ISSMPC_TEST_CMAKE})

@@ -14,12 +14,15 @@
 #include <vector>
 
 #include "issmpc/closed_loop.h"
+#include "issmpc/error.h"
 #include "issmpc/model.h"
 #include "issmpc/model_file.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/options.h"
 #include "issmpc/plant.h"
+#include "issmpc/scenario.h"
+#include "run_context.h"
 #include "support/ph_lstm_fixture.h"
 #include "test_util.h"
 
@@ -143,8 +146,27 @@ TEST(ControlModelClasses, LstmObserverRefusesAGruNamingTheClass) {
   }
 }
 
+std::string WriteGruFile(const std::string& dir);
+
 TEST(ControlModelClasses, LstmPlantReadsAGruModelFile) {
-  const std::string dir = test::TempDir("plant-gru");
+  const std::string path = WriteGruFile(test::TempDir("plant-gru"));
+  const auto gru = CertifiedGru(4, 9);  // the file's model
+  PluginRegistry& reg = test::BuildRegistry();
+  RawValue file;
+  file.text = path;
+  auto plant = reg.Create<Plant>(
+      "lstm", ParseOptions(reg.Descriptor(PluginCategory::kPlant, "lstm").options, {{"model_file", file}}, "plant"));
+  EXPECT_EQ(plant->info().state_names.size(), 4u);
+  const Eigen::VectorXd u_phys = Eigen::VectorXd::Constant(1, 15.6);
+  Eigen::VectorXd x0;
+  ASSERT_TRUE(plant->SteadyState(u_phys, &x0).ok());
+  Eigen::VectorXd u_n(1);
+  test::PhLstmFixture().normalization.NormalizeU(u_phys, &u_n);
+  EXPECT_LT((x0 - SteadyState(*gru, u_n)).lpNorm<Eigen::Infinity>(), 1e-10);
+}
+
+/// A certified GRU's model file with the pH fixture's normalisation (Ts = 10 s), in `dir`.
+std::string WriteGruFile(const std::string& dir) {
   ModelFile f;
   f.model_class = "gru";
   f.model = CertifiedGru(4, 9);
@@ -153,18 +175,68 @@ TEST(ControlModelClasses, LstmPlantReadsAGruModelFile) {
   f.input_names = {"q3"};
   f.output_names = {"pH"};
   SaveAnyModelFile(f, dir + "/gru.json");
-  PluginRegistry& reg = test::BuildRegistry();
-  RawValue file;
-  file.text = dir + "/gru.json";
-  auto plant = reg.Create<Plant>(
-      "lstm", ParseOptions(reg.Descriptor(PluginCategory::kPlant, "lstm").options, {{"model_file", file}}, "plant"));
-  EXPECT_EQ(plant->info().state_names.size(), 4u);
-  const Eigen::VectorXd u_phys = Eigen::VectorXd::Constant(1, 15.6);
-  Eigen::VectorXd x0;
-  ASSERT_TRUE(plant->SteadyState(u_phys, &x0).ok());
-  Eigen::VectorXd u_n(1);
-  f.normalization.NormalizeU(u_phys, &u_n);
-  EXPECT_LT((x0 - SteadyState(*f.model, u_n)).lpNorm<Eigen::Infinity>(), 1e-10);
+  return dir + "/gru.json";
+}
+
+const char* kGruControlScenario = R"(name: gru_control
+seed: 3
+stages: [dataset, identification, control]
+dataset:
+  train_experiments: 2
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 200
+  hold_min_samples: 10
+  hold_max_samples: 30
+  save: []
+control:
+  start_time_s: 100
+  setpoints: [7]
+  hold_time_s: [400]
+  initial_input: [15.6]
+)";
+
+/// The control stage's validation (internal::ValidateControlStage, as ValidateScenarioForRun calls it
+/// with the loaded identification.model_file) on the GRU file with `sets`: its InputError, or "".
+std::string ValidationError(const std::string& gru_file, const std::vector<std::string>& sets) {
+  try {
+    const Scenario sc = LoadScenarioText(kGruControlScenario, "gru_control.yaml", sets, test::BuildRegistry());
+    internal::ValidateControlStage(sc, test::BuildRegistry(), LoadAnyModelFile(gru_file, test::BuildRegistry()));
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ControlModelClasses, ValidationRefusesLstmObserverAndAnExactHessianForAGru) {
+  const std::string gru = WriteGruFile(test::TempDir("gru-validation"));
+  // lstm_observer: refused before the run folder exists, naming the class and the observers that take it.
+  const std::string refused = ValidationError(gru, {"control.pairs=[lstm_observer/ceres]"});
+  EXPECT_THAT(refused, HasSubstr("control.pairs"));
+  EXPECT_THAT(refused, HasSubstr("class 'gru'"));
+  EXPECT_THAT(refused, HasSubstr("the observers that take a 'gru' model: ekf, open_loop"));
+  // An explicit exact Hessian cannot be met (the GRU's MPC is Gauss–Newton only); the defaults can.
+  EXPECT_THAT(ValidationError(gru, {"control.pairs=[ekf/ipopt]", "mpc_solvers.ipopt.hessian=exact"}),
+              HasSubstr("hessian: exact was asked for"));
+  EXPECT_THAT(ValidationError(gru, {"control.pairs=[ekf/projected_newton]", "mpc_solvers.projected_newton.hessian=exact"}),
+              HasSubstr("hessian: exact was asked for"));
+  EXPECT_EQ(ValidationError(gru, {"control.pairs=[ekf/ipopt, ekf/nlopt, open_loop/ceres, open_loop/projected_newton]",
+                                 "control.setpoints=[7.478]"}),  // inside the small GRU's span
+            "");
+  // At solve time too: the seam refuses the problem (kInvalidInput), never calls the plugin.
+  RawValue exact;
+  exact.text = "exact";
+  auto ipopt = test::BuildRegistry().Create<MpcSolver>(
+      "ipopt", ParseOptions(test::BuildRegistry().Descriptor(PluginCategory::kMpcSolver, "ipopt").options,
+                            {{"hessian", exact}}, "ipopt"));
+  const auto model = CertifiedGru(4, 9);
+  MpcController controller(*model, MpcSettings{}, ipopt.get(), MpcSolverBudget{});
+  controller.SetSetpoint(ReachableSetpoint(*model, 0.5));
+  MpcStepRecord rec;
+  controller.Step(Eigen::VectorXd::Zero(4), &rec);
+  EXPECT_EQ(rec.status, MpcSolveStatus::kInvalidInput);
+  EXPECT_TRUE(rec.fallback);
+  EXPECT_THAT(rec.message, HasSubstr("hessian: exact was asked for"));
 }
 
 /// A GRU closed loop on the pH reactor: 150 s open loop at 15.6 mL/s, then 300 s of MPC towards a

@@ -42,6 +42,7 @@ class CountingNlp final : public MpcNlp {
     inner_.Residuals(z, residuals, jacobian_row_major);
   }
   void Hessian(const double* z, double* hessian_row_major) override { inner_.Hessian(z, hessian_row_major); }
+  bool has_exact_hessian() const override { return inner_.has_exact_hessian(); }
   // Forwarded (not the base's 2JᵀJ on this wrapper) so that an NLP's own override is used; it
   // counts as one residual evaluation, which is what the base implementation makes.
   void GaussNewtonHessian(const double* z, double* hessian_row_major) override {

@@ -20,8 +20,6 @@ ObserverResult Fail(ObserverStatus status, std::string message) {
   return r;
 }
 
-std::string Dims(Eigen::Index rows, Eigen::Index cols) { return std::to_string(rows) + "x" + std::to_string(cols); }
-
 /// "" when the model has n_u, n_y, state_dim ≥ 1 and finite weights; else what is wrong.
 std::string CheckModel(const RecurrentModel& m) {
   const int d = m.state_dim(), nu = m.nu(), ny = m.ny();

@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "control_stage.h"
+#include "issmpc/certificate.h"
+#include "issmpc/model_lstm.h"
 #include "issmpc/plot.h"
 #include "issmpc/signal_io.h"
 
@@ -181,7 +183,7 @@ void LogPairFaults(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, co
 nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& pairs_json) {
   const ControlSetup& s = r.setup;
   const Normalization& norm = r.normalization;
-  const std::vector<LstmEquilibrium>& eq = r.equilibria;
+  const std::vector<ModelEquilibrium>& eq = r.equilibria;
   nlohmann::json incomplete = nlohmann::json::array();
   for (std::size_t i = 0; i < r.runs.size(); ++i) {
     const PairRun& run = r.runs[i];
@@ -194,17 +196,30 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
     eq_json.push_back({{"setpoint", s.loop.setpoints(static_cast<Eigen::Index>(i), 0)},
                        {"u_bar", norm.DenormalizeU(ub)(0, 0)},
                        {"u_bar_normalized", eq[i].u[0]}});
+    if (!IsLstm(r.model)) {  // the default ingredient is the linearisation's at each target
+      const TerminalWeight w = ComputeModelTerminalWeight(r.model, s.mpc.Q, &eq[i]);
+      eq_json.back()["terminal_weight_kind"] = w.kind;
+      eq_json.back()["terminal_lyapunov_max_eigenvalue"] = w.lyapunov_max_eigenvalue;
+    }
   }
-  const TerminalWeight tw = ComputeTerminalWeight(r.certificate.A_delta, s.mpc.Q.diagonal().maxCoeff());
-  return {{"horizon_steps", s.mpc.horizon_steps},
-          {"start_time_s", s.loop.start_time_s},
-          {"samples", r.samples},
-          {"terminal_weight_P", {{tw.P(0, 0), tw.P(0, 1)}, {tw.P(1, 0), tw.P(1, 1)}}},
-          {"terminal_lyapunov_max_eigenvalue", tw.lyapunov_max_eigenvalue},
-          {"equilibria", eq_json},
-          {"complete", incomplete.empty()},
-          {"incomplete_pairs", incomplete},
-          {"pairs", pairs_json}};
+  nlohmann::json out = {{"horizon_steps", s.mpc.horizon_steps},
+                        {"start_time_s", s.loop.start_time_s},
+                        {"samples", r.samples}};
+  if (IsLstm(r.model)) {  // the paper's P on Δ (docs/paper-notes.md#terminal-weight)
+    const TerminalWeight tw =
+        ComputeTerminalWeight(Certify(LstmModelOf(r.model)).A_delta, s.mpc.Q.diagonal().maxCoeff());
+    out["terminal_weight_P"] = {{tw.P(0, 0), tw.P(0, 1)}, {tw.P(1, 0), tw.P(1, 1)}};
+    out["terminal_lyapunov_max_eigenvalue"] = tw.lyapunov_max_eigenvalue;
+  } else {
+    out["model_class"] = r.model.class_name();
+    out["terminal_weight_kind"] = eq.empty() ? std::string("none") : eq_json.front()["terminal_weight_kind"].get<std::string>();
+    out["exact_hessian"] = r.model.MakeHorizonKernel(1)->has_second_order();
+  }
+  out["equilibria"] = eq_json;
+  out["complete"] = incomplete.empty();
+  out["incomplete_pairs"] = incomplete;
+  out["pairs"] = pairs_json;
+  return out;
 }
 
 /// The side-by-side table in the log.

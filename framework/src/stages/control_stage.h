@@ -45,8 +45,8 @@ struct PairRun {
 struct ControlResults {
   const ControlSetup& setup;
   const std::vector<PairRun>& runs;
-  const std::vector<LstmEquilibrium>& equilibria;
-  const LstmCertificate& certificate;
+  const std::vector<ModelEquilibrium>& equilibria;
+  const RecurrentModel& model;
   const Normalization& normalization;
   const PlantInfo& plant_info;
   int samples = 0;

@@ -26,6 +26,7 @@
 
 #include "issmpc/closed_loop.h"
 #include "issmpc/error.h"
+#include "issmpc/model_lstm.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/parallel.h"
@@ -94,7 +95,7 @@ std::string Unit(const std::vector<std::string>& units, std::size_t i) {
   return i < units.size() && !units[i].empty() ? " " + units[i] : "";
 }
 
-ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int nx) {
+ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int state_dim) {
   const auto& v = sc.values();
   ControlSetup s;
   s.pairs = ParsePairs(sc, registry);
@@ -143,7 +144,7 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int n
   if (!problem.empty()) sc.Fail("control", problem);
 
   s.mpc.horizon_steps = static_cast<int>(v.GetInt("mpc.horizon_steps"));
-  s.mpc.Q = Expand(sc, "mpc.q_diagonal", 2 * nx, true).asDiagonal();
+  s.mpc.Q = Expand(sc, "mpc.q_diagonal", state_dim, true).asDiagonal();
   s.mpc.R = Expand(sc, "mpc.r_diagonal", nu, true).asDiagonal();
   s.budget.max_iterations = static_cast<int>(v.GetInt("mpc.max_iterations"));
   s.budget.max_time_s = v.GetDouble("mpc.max_solve_time_s");
@@ -153,22 +154,27 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int n
   return s;
 }
 
-// The LSTM's steady-state output over a grid of constant inputs (SISO): the reachable set-points.
+/// "LSTM" (the messages the paper's pipeline has always printed) or "<class> model".
+std::string ClassLabel(const RecurrentModel& model) {
+  return model.class_name() == "lstm" ? "LSTM" : (model.class_name().empty() ? "model" : model.class_name() + " model");
+}
+
+// The model's steady-state output over a grid of constant inputs (SISO): the reachable set-points.
 struct SteadyStateMap {
   Eigen::VectorXd u, y;  // physical
 };
-SteadyStateMap MapSteadyStates(const LstmModelFile& mf, double u_lo, double u_hi, int n) {
+SteadyStateMap MapSteadyStates(const ModelFile& mf, double u_lo, double u_hi, int n) {
   SteadyStateMap m;
   m.u = Eigen::VectorXd::LinSpaced(n, u_lo, u_hi);
   m.y.resize(n);
-  const LstmModel& model = mf.model;
+  const RecurrentModel& model = *mf.model;
   for (int i = 0; i < n; ++i) {
     Eigen::MatrixXd u_phys(1, 1);
     u_phys(0, 0) = m.u[i];
     const Eigen::VectorXd un = mf.normalization.NormalizeU(u_phys).row(0).transpose();
-    const Eigen::VectorXd chi = LstmSteadyState(model, un);
+    const Eigen::VectorXd chi = SteadyState(model, un);
     Eigen::VectorXd yn(model.ny());
-    model.Output(chi.tail(model.nx()), yn);
+    model.Output(chi, yn);
     Eigen::MatrixXd yn_m(1, model.ny());
     yn_m.row(0) = yn.transpose();
     m.y[i] = mf.normalization.DenormalizeY(yn_m)(0, 0);
@@ -176,20 +182,20 @@ SteadyStateMap MapSteadyStates(const LstmModelFile& mf, double u_lo, double u_hi
   return m;
 }
 
-// Every set-point must be an equilibrium output of the LSTM with the input inside the plant's range.
-std::vector<LstmEquilibrium> Equilibria(const Scenario& sc, const LstmModelFile& mf, const ControlSetup& s,
-                                        const PlantInfo& info) {
+// Every set-point must be an equilibrium output of the model with the input inside the plant's range.
+std::vector<ModelEquilibrium> Equilibria(const Scenario& sc, const ModelFile& mf, const ControlSetup& s,
+                                         const PlantInfo& info) {
   const Normalization& norm = mf.normalization;
   Eigen::VectorXd u_min_n, u_max_n;
   norm.NormalizeU(s.plant_u_min, &u_min_n);
   norm.NormalizeU(s.plant_u_max, &u_max_n);
-  std::vector<LstmEquilibrium> eq;
+  std::vector<ModelEquilibrium> eq;
   for (int i = 0; i < s.loop.setpoints.rows(); ++i) {
     const Eigen::MatrixXd y_phys = s.loop.setpoints.row(i);
     const Eigen::VectorXd y_n = norm.NormalizeY(y_phys).row(0).transpose();
     std::string problem;
     try {
-      const LstmEquilibriumResult r = FindEquilibrium(mf.model, y_n, u_min_n, u_max_n);
+      const EquilibriumResult r = FindEquilibrium(*mf.model, y_n, u_min_n, u_max_n);
       if (r.ok()) {
         eq.push_back(r.equilibrium);
         continue;
@@ -200,11 +206,11 @@ std::vector<LstmEquilibrium> Equilibria(const Scenario& sc, const LstmModelFile&
     }
     {
       std::string range;
-      if (mf.model.nu() == 1 && mf.model.ny() == 1) {
+      if (mf.model->nu() == 1 && mf.model->ny() == 1) {
         const SteadyStateMap m = MapSteadyStates(mf, s.plant_u_min[0], s.plant_u_max[0], 201);
         range = "; with " + (info.input_names.empty() ? std::string("u") : info.input_names[0]) + " in [" +
                 Num(s.plant_u_min[0]) + ", " + Num(s.plant_u_max[0]) + "]" + Unit(info.input_units, 0) +
-                " the LSTM's steady-state output spans [" + Num(m.y.minCoeff()) + ", " + Num(m.y.maxCoeff()) + "]" +
+                " the " + ClassLabel(*mf.model) + "'s steady-state output spans [" + Num(m.y.minCoeff()) + ", " + Num(m.y.maxCoeff()) + "]" +
                 Unit(info.output_units, 0);
       }
       sc.Fail("control.setpoints", "set-point " + std::to_string(i) + " = " + Num(y_phys(0, 0)) +
@@ -258,30 +264,82 @@ void CheckParallelPairs(const Scenario& sc, const PluginRegistry& registry, cons
   }
 }
 
+/// "" when the model's certificate holds (δISS), else its residuals "name = value, …".
+std::string UncertifiedResiduals(const RecurrentModel& model) {
+  const ModelCertificate c = model.Certify(1.0);
+  if (c.delta_iss) return "";
+  std::string text;
+  for (std::size_t i = 0; i < c.residual_names.size(); ++i) {
+    text += (i ? ", " : "") + c.residual_names[i] + " = " + Num(c.residuals[static_cast<Eigen::Index>(i)]);
+  }
+  return text;
+}
+
+/// Why a δISS certificate is needed, per class (the LSTM's text is the paper pipeline's).
+std::string CertificateNeed(const RecurrentModel& model) {
+  return model.class_name() == "lstm"
+             ? "the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer theory need ρ(A_δ) < 1"
+             : "the MPC's terminal ingredient and the steady states (docs/models.md#terminal-ingredient) need a δISS "
+               "model";
+}
+
+/// Every pair's observer must take the model's class and its solver the model's MPC (an exact Hessian
+/// or Gauss–Newton only): refused here, before the run folder exists.
+void CheckPairsForModel(const Scenario& sc, const PluginRegistry& registry, const std::vector<Pair>& pairs,
+                        const RecurrentModel& model) {
+  const std::string cls = model.class_name();
+  const bool exact_hessian = model.MakeHorizonKernel(1)->has_second_order();
+  for (const Pair& p : pairs) {
+    const auto observer = registry.Create<Observer>(p.observer_plugin, sc.plugin_set_options("observers", p.observer));
+    const std::string refusal = observer->CheckModelClass(cls);
+    if (!refusal.empty()) {
+      std::vector<std::string> takers;
+      for (const std::string& name : registry.Names(PluginCategory::kObserver)) {
+        if (registry.CreateWithDefaults<Observer>(name)->CheckModelClass(cls).empty()) takers.push_back(name);
+      }
+      sc.Fail("control.pairs", "item '" + p.label() + "': " + refusal + "; the observers that take a '" + cls +
+                                   "' model: " + (takers.empty() ? std::string("none") : Join(takers)));
+    }
+    const auto solver = registry.Create<MpcSolver>(p.solver_plugin, sc.plugin_set_options("mpc_solvers", p.solver));
+    const std::string unsupported = solver->CheckHessianSupport(exact_hessian);
+    if (!unsupported.empty()) sc.Fail("control.pairs", "item '" + p.label() + "' with a '" + cls + "' model: " + unsupported);
+  }
+}
+
+/// The model the control stage will run on: the loaded one, or one of the class to be trained
+/// (identification.model_class when the scenario has it, else the paper's LSTM) and the scenario's
+/// state size (its class, state_dim and MPC kernel are what the checks need; n_u = n_y = 1 here).
+std::unique_ptr<RecurrentModel> ModelForChecks(const Scenario& sc, const PluginRegistry& registry,
+                                               const std::optional<ModelFile>& loaded) {
+  if (loaded) return loaded->model->Clone();
+  const auto& v = sc.values();
+  const std::string cls = v.Has("identification.model_class") ? v.GetString("identification.model_class") : "lstm";
+  auto m = registry.CreateWithDefaults<RecurrentModel>(cls);
+  m->Initialize(ModelShape{1, 1, {static_cast<int>(v.GetInt("identification.nx"))}}, 0);
+  return m;
+}
+
 }  // namespace
 
 void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<ModelFile>& loaded) {
   if (!sc.HasStage("identification")) {
     sc.Fail("stages", "lists 'control' without 'identification': the MPC needs a model (use identification.model_file to load one)");
   }
-  std::optional<LstmModelFile> model;
-  if (loaded) model = LstmView(*loaded, "control");
-  const int nx = model ? model->model.nx() : static_cast<int>(sc.values().GetInt("identification.nx"));
-  const ControlSetup s = MakeSetup(sc, registry, nx);
+  const std::unique_ptr<RecurrentModel> model = ModelForChecks(sc, registry, loaded);
+  const ControlSetup s = MakeSetup(sc, registry, model->state_dim());
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
   CheckSampleTime(sc, *plant);
   CheckClosedLoopLength(sc, s.loop, static_cast<int>(s.pairs.size()));
   CheckParallelPairs(sc, registry, s.pairs);
-  if (model) {  // a loaded model can be checked now, before the run folder exists
-    const LstmCertificate cert = Certify(model->model, 1.0);
-    if (!cert.delta_iss) {
+  CheckPairsForModel(sc, registry, s.pairs, *model);
+  if (loaded) {  // a loaded model can be checked now, before the run folder exists
+    const std::string residuals = UncertifiedResiduals(*loaded->model);
+    if (!residuals.empty()) {
       sc.Fail("identification.model_file", "= " + sc.values().GetString("identification.model_file") +
-                                               ": the model is not δISS (r1 = " + Num(cert.r1) + ", r2 = " +
-                                               Num(cert.r2) +
-                                               "): the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer "
-                                               "theory need ρ(A_δ) < 1; train it with the δISS penalty");
+                                               ": the model is not δISS (" + residuals + "): " +
+                                               CertificateNeed(*loaded->model) + "; train it with the δISS penalty");
     }
-    Equilibria(sc, *model, s, plant->info());
+    Equilibria(sc, *loaded, s, plant->info());
   }
 }
 
@@ -306,8 +364,7 @@ Eigen::MatrixXd ControlNoise(const Scenario& sc, int T, int ny) {
 /// What every pair's closed loop starts from and runs against.
 struct LoopInputs {
   const ControlSetup& setup;
-  const LstmModel& model;
-  const LstmCertificate& cert;
+  const RecurrentModel& model;
   const Normalization& norm;
   Eigen::MatrixXd noise;
   Eigen::VectorXd x0, chi0;  // the plant's and the observer's initial states
@@ -332,7 +389,7 @@ void RunPair(RunContext& ctx, const LoopInputs& in, const Pair& p, PairRun* run)
   }
   run->design = observer->design();
   auto solver = ctx.registry.Create<MpcSolver>(p.solver_plugin, sc.plugin_set_options("mpc_solvers", p.solver));
-  MpcController controller(in.model, in.cert, s.mpc, solver.get(), s.budget);
+  MpcController controller(in.model, s.mpc, solver.get(), s.budget);
   run->terminal = controller.terminal_weight();
   run->trace = RunClosedLoop(plant.get(), observer.get(), &controller, in.norm, s.loop, in.noise);
   run->metrics = ComputeClosedLoopMetrics(run->trace, s.loop, s.plant_u_min, s.plant_u_max);
@@ -361,28 +418,38 @@ std::vector<PairRun> RunPairs(RunContext& ctx, const LoopInputs& in) {
   return runs;
 }
 
+/// For a class other than the paper's LSTM: its terminal ingredient and MPC Hessian, once.
+void LogModelControl(RunContext& ctx, const RecurrentModel& model, const ControlSetup& s,
+                     const std::vector<ModelEquilibrium>& eq) {
+  const TerminalWeight w = ComputeModelTerminalWeight(model, s.mpc.Q, eq.empty() ? nullptr : &eq.front());
+  ctx.Log("control: the " + ClassLabel(model) + "'s terminal ingredient (" + w.kind + ", at the first set-point): " +
+          w.description);
+  if (!model.MakeHorizonKernel(1)->has_second_order()) {
+    ctx.Log("control: the " + ClassLabel(model) +
+            "'s MPC is Gauss-Newton only (no second-order kernel): every solver uses its Gauss-Newton or "
+            "quasi-Newton Hessian (docs/models.md#control)");
+  }
+}
+
 }  // namespace
 
 void RunControlStage(RunContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
   const Scenario& sc = ctx.scenario;
   const auto& v = sc.values();
-  const LstmModelFile mf = LstmView(*ctx.model, "control");
-  const LstmModel& model = mf.model;
+  const ModelFile& mf = *ctx.model;
+  const RecurrentModel& model = *mf.model;
   const Normalization& norm = mf.normalization;
-  const LstmCertificate cert = Certify(model, 1.0);
-  if (!cert.delta_iss) {
-    throw InputError("control: the model is not δISS (r1 = " + Num(cert.r1) + ", r2 = " + Num(cert.r2) +
-                     "): the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer theory need ρ(A_δ) < 1");
-  }
-  ControlSetup s = MakeSetup(sc, ctx.registry, model.nx());
+  const std::string residuals = UncertifiedResiduals(model);
+  if (!residuals.empty()) throw InputError("control: the model is not δISS (" + residuals + "): " + CertificateNeed(model));
+  ControlSetup s = MakeSetup(sc, ctx.registry, model.state_dim());
   auto proto = ctx.MakePlant();
   const PlantInfo& info = proto->info();
-  const std::vector<LstmEquilibrium> eq = Equilibria(sc, mf, s, info);
+  const std::vector<ModelEquilibrium> eq = Equilibria(sc, mf, s, info);
   norm.NormalizeU(s.plant_u_min, &s.mpc.u_min);
   norm.NormalizeU(s.plant_u_max, &s.mpc.u_max);
   const int T = s.loop.num_samples();
-  LoopInputs in{s, model, cert, norm, ControlNoise(sc, T, proto->num_outputs()), {}, {}};
+  LoopInputs in{s, model, norm, ControlNoise(sc, T, proto->num_outputs()), {}, {}};
   // The plant starts at the steady state of the initial input; the observer from χ̂(0).
   const PlantResult ss = proto->SteadyState(s.loop.initial_input, &in.x0);
   if (!ss.ok()) throw StageError("control: no steady state of the plant under the initial input: " + ss.message);
@@ -390,14 +457,15 @@ void RunControlStage(RunContext& ctx) {
   if (v.GetString("control.initial_estimate") == "model_steady_state") {
     Eigen::VectorXd u0_n;
     norm.NormalizeU(s.loop.initial_input, &u0_n);
-    in.chi0 = LstmSteadyState(model, u0_n);
+    in.chi0 = SteadyState(model, u0_n);
   }
+  if (!IsLstm(model)) LogModelControl(ctx, model, s, eq);
   ctx.Log("control: " + std::to_string(s.pairs.size()) + " (observer, solver) pair(s), " + std::to_string(T) +
           " samples (controller on at " + Num(s.loop.start_time_s) + " s, " +
           std::to_string(s.loop.setpoints.rows()) + " set-points), N = " + std::to_string(s.mpc.horizon_steps) +
           (v.GetBool("control.parallel_pairs") ? ", pairs in parallel" : ", pairs one after the other"));
   const std::vector<PairRun> runs = RunPairs(ctx, in);
-  const bool any_failed = WriteControlOutputs(ctx, {s, runs, eq, cert, norm, info, T});
+  const bool any_failed = WriteControlOutputs(ctx, {s, runs, eq, model, norm, info, T});
   ctx.timing["control_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ctx.Log("control: done in " + Num(ctx.timing["control_s"].get<double>(), 3) + " s" +
           (any_failed ? " (some pairs did not complete: see above and summary.json)" : ""));
