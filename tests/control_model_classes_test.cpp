@@ -8,6 +8,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -31,14 +32,27 @@ namespace {
 
 using ::testing::HasSubstr;
 
-/// A δISS-certified GRU: drawn at random, then θ shrunk by 0.8 until its certificate holds.
+/// Round-trip text of a number for a --set value.
+std::string Str(double v) {
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.17g", v);
+  return text;
+}
+
+/// A δISS-certified GRU (θ = [vec W; vec U; b; vec C; b_y], gru.h): drawn at random, then its
+/// recurrent weights U shrunk by 0.8 until the certificate holds (all of θ if that is not enough).
 std::unique_ptr<RecurrentModel> CertifiedGru(int nx, std::uint64_t seed) {
   auto m = test::BuildRegistry().CreateWithDefaults<RecurrentModel>("gru");
   m->Initialize(ModelShape{1, 1, {nx}}, seed);
   Eigen::VectorXd theta(m->num_params());
-  for (int k = 0; k < 80 && !m->Certify().delta_iss; ++k) {
+  const Eigen::Index u_begin = 3 * nx, u_size = 3 * nx * nx;  // n_u = 1
+  for (int k = 0; k < 120 && !m->Certify().delta_iss; ++k) {
     m->GetParams(theta);
-    theta *= 0.8;
+    if (k < 60) {
+      theta.segment(u_begin, u_size) *= 0.8;
+    } else {
+      theta *= 0.8;
+    }
     m->SetParams(theta);
   }
   return m;
@@ -220,8 +234,15 @@ TEST(ControlModelClasses, ValidationRefusesLstmObserverAndAnExactHessianForAGru)
               HasSubstr("hessian: exact was asked for"));
   EXPECT_THAT(ValidationError(gru, {"control.pairs=[ekf/projected_newton]", "mpc_solvers.projected_newton.hessian=exact"}),
               HasSubstr("hessian: exact was asked for"));
+  // The set-point: the file's model's steady output at ū = 0, in pH (inside its span).
+  const ModelFile f = LoadAnyModelFile(gru, test::BuildRegistry());
+  Eigen::MatrixXd y_n(1, 1);
+  Eigen::VectorXd y(1);
+  f.model->Output(SteadyState(*f.model, Eigen::VectorXd::Zero(1)), y);
+  y_n(0, 0) = y[0];
+  const double ph = f.normalization.DenormalizeY(y_n)(0, 0);
   EXPECT_EQ(ValidationError(gru, {"control.pairs=[ekf/ipopt, ekf/nlopt, open_loop/ceres, open_loop/projected_newton]",
-                                 "control.setpoints=[7.478]"}),  // inside the small GRU's span
+                                 "control.setpoints=[" + Str(ph) + "]"}),
             "");
   // At solve time too: the seam refuses the problem (kInvalidInput), never calls the plugin.
   RawValue exact;
