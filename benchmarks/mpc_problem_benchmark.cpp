@@ -13,6 +13,7 @@
 #include "issmpc/certificate.h"
 #include "issmpc/lstm_io.h"
 #include "issmpc/mpc.h"
+#include "bench_util.h"
 
 namespace {
 using namespace issmpc;
