@@ -13,6 +13,7 @@
 #include "issmpc/certificate.h"
 #include "issmpc/lstm_io.h"
 #include "issmpc/mpc.h"
+#include "bench_util.h"
 
 namespace {
 using namespace issmpc;
@@ -44,7 +45,7 @@ Setup MakeSetup(int N) {
   const LstmEquilibrium from = ComputeEquilibrium(m, yn.row(0).transpose(), s.u_min, s.u_max);
   const LstmEquilibrium to = ComputeEquilibrium(m, yn.row(1).transpose(), s.u_min, s.u_max);
   Setup st;
-  st.problem = std::make_unique<MpcProblem>(m, s, w);
+  st.problem = std::make_unique<MpcProblem>(*bench::AsModel(m), s, w);
   st.problem->SetTarget(to);
   st.problem->SetInitialState(from.chi);
   st.z.resize(st.problem->num_variables());

@@ -42,6 +42,7 @@ class CountingNlp final : public MpcNlp {
     inner_.Residuals(z, residuals, jacobian_row_major);
   }
   void Hessian(const double* z, double* hessian_row_major) override { inner_.Hessian(z, hessian_row_major); }
+  bool has_exact_hessian() const override { return inner_.has_exact_hessian(); }
   // Forwarded (not the base's 2JᵀJ on this wrapper) so that an NLP's own override is used; it
   // counts as one residual evaluation, which is what the base implementation makes.
   void GaussNewtonHessian(const double* z, double* hessian_row_major) override {
@@ -195,6 +196,10 @@ void CheckOptimality(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult*
 }
 }  // namespace
 
+std::string MpcSolver::CheckHessianSupport(bool has_exact_hessian) const {
+  return DoCheckHessianSupport(has_exact_hessian);
+}
+
 void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
   if (result == nullptr) throw std::invalid_argument("MpcSolver::Solve: result must not be null");
   ResetResult(result);
@@ -217,6 +222,10 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   }
   const std::string budget_error = budget.Validate();
   if (!budget_error.empty()) return Invalid(result, "solver budget: " + budget_error);
+  if (!nlp.has_exact_hessian()) {  // a plugin configured for the exact Hessian cannot solve this one
+    std::string refusal = CheckHessianSupport(false);
+    if (!refusal.empty()) return Invalid(result, std::move(refusal));
+  }
 
   // 2. The warm start, projected onto the box (reuses result->z's storage when the size is the same).
   result->z.resize(n);

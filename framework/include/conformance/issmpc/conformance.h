@@ -38,8 +38,9 @@ struct CheckTarget {
   /// the tests do, tests/support/malloc_counter.h); when empty, the checks that count allocations
   /// are skipped with that reason.
   std::function<long(const std::function<void()>&)> count_allocations;
-  /// The registry the plugin came from, for checks that need plugins of another category (the
-  /// trainer checks train models of the registry's model classes); null: those checks fail saying so.
+  /// The registry the plugin came from, for checks that need plugins of another category (the trainer
+  /// checks train, and the observer checks build, models of its model classes). When null, the
+  /// observer checks load a registry from the default plugin folders and the trainer checks fail saying so.
   const PluginRegistry* registry = nullptr;
   /// make() cast to the category's base class (the caller guarantees the category).
   template <class Base>
