@@ -117,7 +117,7 @@ CheckTarget WrongTarget(Fault fault) {
 /// Runs all checks of `category` on `target`: `failing` must fail (its message containing `expect`),
 /// every other check must not.
 void ExpectOnlyFails(PluginCategory category, const CheckTarget& target, const std::string& failing,
-                     const std::string& expect) {
+                     const std::string& expect, const std::string& may_also_fail = "") {
   const ConformanceReport report = RunConformance(category, "wrong", target);
   std::printf("%s", FormatReport(report).c_str());
   bool found = false;
@@ -126,7 +126,7 @@ void ExpectOnlyFails(PluginCategory category, const CheckTarget& target, const s
       found = true;
       EXPECT_EQ(c.status, CheckStatus::kFailed) << c.name;
       EXPECT_NE(c.message.find(expect), std::string::npos) << c.message;
-    } else {
+    } else if (c.name != may_also_fail) {
       EXPECT_NE(c.status, CheckStatus::kFailed) << c.name << ": " << c.message;
     }
   }
@@ -267,8 +267,9 @@ TEST(ConformanceWrongObserver, DesignFailureWithoutAMessageFailsInitialize) {
   EXPECT_NE(report.checks[0].message.find("without a message"), std::string::npos) << report.checks[0].message;
 }
 TEST(ConformanceWrongObserver, DivergingEstimateFailsTracking) {
+  // model_classes tracks too (on the other classes' models): a diverging estimate may fail it as well.
   ExpectOnlyFails(PluginCategory::kObserver, WrongObserverTarget(ObserverFault::kDiverges), "tracks_noise_free_model",
-                  "Update");
+                  "Update", "model_classes");
 }
 TEST(ConformanceWrongObserver, NaNEstimateFailsTracking) {
   // The seam keeps the last finite estimate and reports numerical_failure: the run stops there.

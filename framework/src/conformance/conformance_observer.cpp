@@ -18,6 +18,7 @@
 #include <utility>
 #include <vector>
 
+#include "issmpc/error.h"
 #include "check_util.h"
 #include "checks.h"
 #include "fixture.h"
@@ -245,11 +246,16 @@ void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
 
 // ---- model_classes ----------------------------------------------------------------------------------
 
-/// A δISS-certified random model of `model_class` (n_x = 4, n_u = n_y = 1): drawn, then θ shrunk by
+/// A δISS-certified random model of `model_class` (n_x = 4, or two layers of 4 for a class that
+/// refuses one; n_u = n_y = 1): drawn, then θ shrunk by
 /// 0.7 until its certificate holds (small weights contract), or null when that never happens.
 std::unique_ptr<RecurrentModel> CertifiedRandom(const PluginRegistry& registry, const std::string& model_class) {
   auto m = registry.CreateWithDefaults<RecurrentModel>(model_class);
-  m->Initialize(ModelShape{1, 1, {4}}, 7);
+  try {
+    m->Initialize(ModelShape{1, 1, {4}}, 7);
+  } catch (const InputError&) {
+    m->Initialize(ModelShape{1, 1, {4, 4}}, 7);  // a class that refuses one layer: a stack of two
+  }
   Eigen::VectorXd theta(m->num_params());
   for (int k = 0; k < 60; ++k) {
     if (m->Certify().delta_iss) return m;

@@ -370,12 +370,6 @@ const PluginDescriptor& PluginRegistry::Descriptor(PluginCategory category, cons
   return it->second.descriptor;
 }
 
-namespace {
-thread_local const PluginRegistry* g_creating = nullptr;  // PluginRegistry::Creating()
-}  // namespace
-
-const PluginRegistry* PluginRegistry::Creating() { return g_creating; }
-
 std::unique_ptr<PluginObject> PluginRegistry::CreateObject(PluginCategory category, const std::string& name,
                                                            const Options& options) const {
   Descriptor(category, name);  // throws with the known names
@@ -383,13 +377,6 @@ std::unique_ptr<PluginObject> PluginRegistry::CreateObject(PluginCategory catego
     const std::lock_guard<std::mutex> lock(impl_->created_mutex);
     ++impl_->created[{static_cast<int>(category), name}];
   }
-  struct Scope {  // restores the outer creator, also when the factory throws
-    const PluginRegistry* outer = g_creating;
-    explicit Scope(const PluginRegistry* r) { g_creating = r; }
-    ~Scope() { g_creating = outer; }
-    Scope(const Scope&) = delete;
-    Scope& operator=(const Scope&) = delete;
-  } scope(this);
   return impl_->entries.at({static_cast<int>(category), name}).factory(options);
 }
 

@@ -4,7 +4,7 @@
 // (the LSTM: C ξ + b_y) is denormalised (e.g. to pH). The state is the model's χ (the LSTM: [x; ξ],
 // 2n_x). With this plant the closed loop has no model–plant mismatch, so the observer and MPC results
 // of the paper (Thm 3, Thm 4) can be tested as stated. The model file's class is read by the model
-// plugin of the registry that creates this plant (PluginRegistry::Creating).
+// plugin of the registry the module registers into (Registrar::registry).
 //
 // The model is a discrete-time system: Advance() must cover a whole number of the file's sample times.
 // The sampling convention is simulation.h's (y(k) read from χ(k), then u(k) held), identical to
@@ -70,7 +70,7 @@ std::vector<std::string> SplitCommas(const std::string& s) {
   return out;
 }
 
-issmpc::ModelFile Load(const issmpc::Options& o) {
+issmpc::ModelFile Load(const issmpc::Options& o, const issmpc::PluginRegistry& registry) {
   const std::string& path = o.GetString("model_file");
   if (path.empty()) {
     throw issmpc::InputError(
@@ -85,14 +85,9 @@ issmpc::ModelFile Load(const issmpc::Options& o) {
                                         std::filesystem::current_path(ec).string() + ")"
                                   : std::string()));
   }
-  const issmpc::PluginRegistry* registry = issmpc::PluginRegistry::Creating();
-  if (registry == nullptr) {
-    throw std::logic_error("plant lstm: created outside PluginRegistry::Create, so no model plugins to read '" +
-                           path + "' with");
-  }
   issmpc::ModelFile f;
   try {
-    f = issmpc::LoadAnyModelFile(path, *registry);
+    f = issmpc::LoadAnyModelFile(path, registry);
   } catch (const std::exception& e) {
     throw issmpc::InputError("plant lstm: model_file is not a usable model file: " + std::string(e.what()));
   }
@@ -145,7 +140,8 @@ issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const issmpc::ModelFile& f)
 
 class LstmPlant final : public issmpc::Plant {
  public:
-  explicit LstmPlant(const issmpc::Options& o) : LstmPlant(o, Load(o)) {}
+  /// `registry`: the one the module registered into, whose model plugins read the model file.
+  LstmPlant(const issmpc::Options& o, const issmpc::PluginRegistry& registry) : LstmPlant(o, Load(o, registry)) {}
 
  private:
   LstmPlant(const issmpc::Options& o, issmpc::ModelFile f)
@@ -231,5 +227,11 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   descriptor.description =
 "A trained model file of any class as the plant (physical units via its normalisation; the LSTM: state chi = [x; xi])";
   descriptor.options = Schema();
-  registrar.Add<issmpc::Plant, LstmPlant>(std::move(descriptor));
+  descriptor.category = issmpc::PluginCategory::kPlant;
+  // The factory keeps the registry the module registers into (it outlives its factories, plugin.h):
+  // the model file is read by that registry's model plugins.
+  const issmpc::PluginRegistry* registry = &registrar.registry();
+  registrar.AddFactory(std::move(descriptor), [registry](const issmpc::Options& o) -> std::unique_ptr<issmpc::PluginObject> {
+    return std::make_unique<LstmPlant>(o, *registry);
+  });
 }

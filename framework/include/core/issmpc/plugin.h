@@ -116,12 +116,6 @@ class PluginRegistry {
   /// that is already loaded is ignored with a message in load_errors(); its module still loads.
   bool LoadModule(const std::string& path);
 
-  /// The registry whose Create / CreateWithDefaults is constructing a plugin object on this thread
-  /// (innermost, when creations nest), or null outside one: a plugin that needs other plugins (the
-  /// lstm plant reading a model file of any class) reaches the registry that creates it from its
-  /// constructor. Valid only during that constructor.
-  static const PluginRegistry* Creating();
-
   /// Registers a factory directly (used by tests and by statically linked plugins). Throws
   /// std::invalid_argument when an option default lies outside its own range (DefaultValueProblem).
   void Add(PluginDescriptor descriptor, PluginFactory factory);

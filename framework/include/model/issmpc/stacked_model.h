@@ -64,6 +64,7 @@ class StackedModel final : public RecurrentModel {
   }
 
   void DoInitialize(const ModelShape& shape, std::uint64_t seed) override;
+  std::string DoClassName() const override { return name_; }  // the stack's plugin name (observers ask)
   void DoLoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) override;
   std::string DoWeightsJson() const override;
   void DoGetParams(double* theta) const override;
