@@ -829,7 +829,8 @@ void WriteAggregates(const Gathered& all, const json& first, const SweepOutcome&
   WriteFileAtomic((fs::path(out_dir) / "aggregate.csv").string(), AggregateCsv(all.det));
   WriteFileAtomic((fs::path(out_dir) / "aggregate.md").string(),
                   AggregateMd(all.det, "Sweep " + name + ": aggregate", intro,
-                              {"fit_test_percent", "certificate.r1", "certificate.r2", "rho_w.value"},
+                              {"fit_test_percent", "certificate.delta_iss", "certificate.max_residual",
+                               "certificate.r1", "certificate.r2", "rho_w.value"},
                               {"iae", "ise", "rmse", "max_abs_offset", "estimation_rmse", "failures", "fallbacks",
                                "iterations_median"}));
   WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.csv").string(), AggregateCsv(all.timing));

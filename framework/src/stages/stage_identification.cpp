@@ -378,6 +378,8 @@ void RunIdentificationStage(RunContext& ctx) {
   nlohmann::json summary_cert = {{"iss", cert.iss}, {"delta_iss", cert.delta_iss}};
   for (Eigen::Index i = 0; i < cert.residuals.size(); ++i) summary_cert[cert.residual_names[i]] = cert.residuals[i];
   if (cert_json.contains("rho_a_delta")) summary_cert["rho_a_delta"] = cert_json["rho_a_delta"];
+  // The largest residual: the δISS margin of any class (< 0: certified), comparable across classes.
+  if (cert.residuals.size() > 0) summary_cert["max_residual"] = cert.residuals.maxCoeff();
   ctx.summary["certificate"] = summary_cert;
   if (j.contains("training")) ctx.summary["training"] = j["training"];
   ctx.summary["identification"] = j;
