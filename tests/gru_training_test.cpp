@@ -197,6 +197,13 @@ TEST(GruTraining, ScenarioTrainsAGruAndWritesAModelFileCertifyReads) {
   const int rc = std::system((test::CliPath() + " certify " + model + " > " + txt + " 2>&1").c_str());
   EXPECT_EQ(rc, 0) << ReadFile(txt);
   EXPECT_NE(ReadFile(txt).find("nu_delta_iss"), std::string::npos) << ReadFile(txt);
+  // identification.model_file loads the GRU file back: the same data set (same seed), the same FIT.
+  const Scenario again = LoadScenarioText(kGruRun, "gru_small.yaml", {"identification.model_file=" + model}, reg);
+  const RunOutcome loaded = RunScenario(again, reg, o);
+  ASSERT_EQ(loaded.status, RunStatus::kSucceeded) << loaded.message;
+  const nlohmann::json s2 = nlohmann::json::parse(ReadFile(loaded.run_dir + "/summary.json"));
+  EXPECT_EQ(s2.at("fit_test_percent").get<double>(), s.at("fit_test_percent").get<double>());
+  EXPECT_EQ(s2.at("certificate").at("nu_delta_iss").get<double>(), s.at("certificate").at("nu_delta_iss").get<double>());
 }
 
 /// RunScenario of kGruRun with `sets` must throw an InputError at `location` naming `key` and `what`,

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <sstream>
 #include <tuple>
+#include <utility>
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
@@ -156,7 +157,8 @@ std::string NameList(const std::vector<std::string>& names) {
 // A loaded model must be one of this plant: the same sample time (an LSTM predicts one of its own
 // samples ahead, eq. (model:lstm)) and the same signals, in the same order. A file that does not record
 // them (written before they existed) is checked on its numbers of inputs and outputs only.
-void CheckModelMatchesPlant(const Scenario& sc, const LstmModelFile& mf, const Plant& plant) {
+template <class File>  // LstmModelFile or ModelFile: the same envelope fields
+void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& plant) {
   const std::string file = sc.values().GetString("identification.model_file");
   const double ts = sc.values().GetDouble("plant.sample_time_s");
   if (mf.records_sample_time && std::abs(mf.sample_time_s - ts) > 1e-9 * std::max(ts, mf.sample_time_s)) {
@@ -178,6 +180,19 @@ void CheckModelMatchesPlant(const Scenario& sc, const LstmModelFile& mf, const P
                                                ": the model was made for another plant's signals");
     }
   }
+}
+
+/// Whether `path` is a readable JSON object whose "format" is "issmpc-model" (any class); anything else
+/// (an issmpc-lstm file, or a file that is not a model file) goes to the LSTM reader and its messages.
+bool IsGenericModelFile(const std::string& path) {
+  std::string text;
+  try {
+    text = ReadFile(path);
+  } catch (const std::exception&) {
+    return false;
+  }
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  return j.is_object() && j.contains("format") && j["format"] == "issmpc-model";
 }
 
 /// identification.model names a loaded model plugin that takes the shape (identification.layers or
@@ -211,21 +226,23 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
   const std::string& file = v.GetString("identification.model_file");
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
   if (!file.empty()) {
-    LstmModelFile lf;
+    // The paper's issmpc-lstm files through the LSTM reader (its messages), any other through the
+    // model plugin its "class" names.
+    ModelFile f;
     try {
-      lf = LoadModelFile(file);
+      f = IsGenericModelFile(file) ? LoadAnyModelFile(file, registry) : ToModelFile(LoadModelFile(file), registry);
     } catch (const InputError& e) {
       throw InputError(sc.Location("identification.model_file") + ": 'identification.model_file': " + e.what());
     }
-    const LstmModel& m = lf.model;
+    const RecurrentModel& m = *f.model;
     if (m.nu() != plant->num_inputs() || m.ny() != plant->num_outputs()) {
       sc.Fail("identification.model_file",
               "= " + file + " holds a model with " + std::to_string(m.nu()) + " input(s) and " + std::to_string(m.ny()) +
                   " output(s), but plant '" + sc.plugin_name("plant") + "' has " + std::to_string(plant->num_inputs()) +
                   " and " + std::to_string(plant->num_outputs()));
     }
-    CheckModelMatchesPlant(sc, lf, *plant);
-    *loaded = ToModelFile(lf, registry);
+    CheckModelMatchesPlant(sc, f, *plant);
+    *loaded = std::move(f);
     return;
   }
   try {
