@@ -182,15 +182,9 @@ void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& pla
   }
 }
 
-/// Whether `path` is a readable JSON object whose "format" is "issmpc-model" (any class); anything else
+/// Whether a file's text is a JSON object whose "format" is "issmpc-model" (any class); anything else
 /// (an issmpc-lstm file, or a file that is not a model file) goes to the LSTM reader and its messages.
-bool IsGenericModelFile(const std::string& path) {
-  std::string text;
-  try {
-    text = ReadFile(path);
-  } catch (const std::exception&) {
-    return false;
-  }
+bool IsGenericModelText(const std::string& text) {
   const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   return j.is_object() && j.contains("format") && j["format"] == "issmpc-model";
 }
@@ -230,7 +224,9 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
     // model plugin its "class" names.
     ModelFile f;
     try {
-      f = IsGenericModelFile(file) ? LoadAnyModelFile(file, registry) : ToModelFile(LoadModelFile(file), registry);
+      const std::string text = ReadFile(file);  // read once: the loaders are Parse…(ReadFile(path), path)
+      f = IsGenericModelText(text) ? ParseAnyModelFile(text, file, registry)
+                                   : ToModelFile(ParseModelFile(text, file), registry);
     } catch (const InputError& e) {
       throw InputError(sc.Location("identification.model_file") + ": 'identification.model_file': " + e.what());
     }
