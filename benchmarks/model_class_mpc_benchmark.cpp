@@ -7,6 +7,13 @@
 // steady state of ū = −0.5, has solved once (cold, from ū·1) and applied its first move, and now
 // solves from the next state with its shifted plan as the warm start, as MpcController::Step does.
 // Names: ModelMpc/<class>_nx<n>/<solver>/N:10/warm. Counters: iterations per solve.
+//
+// How the warm solve grows (docs/performance.md#mpc-cost-growth): MpcGrowth/<class>/<solver>/nx:<n>/N:<N>
+// for every model plugin of the build, layer sizes n_x ∈ {7, 16, 32, 64} (a stack: two layers of n_x)
+// and horizons N ∈ {10, 20, 50}, the same problem as above; each model is the class's own training
+// initialisation (InitializeForTraining: random, shrunk until certified with a 0.05 clearance), so
+// that every size is certified without training. Counter solver_iterations: iterations per solve.
+// scripts/bench-growth gives the slopes in n_x and in N.
 #include <benchmark/benchmark.h>
 
 #include <memory>
@@ -15,6 +22,7 @@
 #include <vector>
 
 #include "bench_util.h"
+#include "issmpc/error.h"
 
 namespace {
 using namespace issmpc;
@@ -49,8 +57,9 @@ struct WarmCase {
   Eigen::VectorXd warm;
 };
 
-WarmCase MakeCase(const RecurrentModel& model, MpcSolver& solver) {
-  MpcSettings s;  // the paper's N = 10, Q = I, R = 5
+WarmCase MakeCase(const RecurrentModel& model, MpcSolver& solver, int horizon_steps = 10) {
+  MpcSettings s;  // the paper's Q = I, R = 5 (and N = 10 by default)
+  s.horizon_steps = horizon_steps;
   if (!s.Complete(model).empty()) throw std::runtime_error("bad settings");
   Eigen::VectorXd y_lo(1), y_hi(1);
   const Eigen::VectorXd chi_lo = SteadyState(model, Eigen::VectorXd::Constant(1, -0.5));
@@ -92,18 +101,63 @@ void BM_WarmSolve(benchmark::State& state, const std::string& model_class, int n
   state.counters["exact_hessian"] = c.problem->has_exact_hessian() ? 1 : 0;
 }
 
+/// A model of class `name` with layer size nx (two layers when the class refuses one), certified.
+std::unique_ptr<RecurrentModel> TrainingInitModel(const std::string& name, int nx) {
+  auto m = bench::Registry().CreateWithDefaults<RecurrentModel>(name);
+  try {
+    m->InitializeForTraining(ModelShape{1, 1, {nx}}, 2026, 1.0, 0.05);
+  } catch (const InputError&) {
+    m->InitializeForTraining(ModelShape{1, 1, {nx, nx}}, 2026, 1.0, 0.05);
+  }
+  return m;
+}
+
+void BM_WarmSolveGrowth(benchmark::State& state, const std::string& model_class, const std::string& solver_name) {
+  const auto model = TrainingInitModel(model_class, static_cast<int>(state.range(0)));
+  if (!model->Certify().delta_iss) {
+    state.SkipWithError("the training initialisation is not certified");
+    return;
+  }
+  auto solver = bench::Registry().CreateWithDefaults<MpcSolver>(solver_name);
+  WarmCase c = MakeCase(*model, *solver, static_cast<int>(state.range(1)));
+  MpcSolveResult r;
+  int iterations = 0;
+  for (auto _ : state) {
+    solver->Solve(*c.problem, c.warm, bench::PaperBudget(), &r);
+    if (!r.usable()) {
+      state.SkipWithError(("not usable: " + r.message).c_str());
+      return;
+    }
+    iterations = r.iterations;
+  }
+  state.counters["solver_iterations"] = iterations;  // not "iterations": the JSON has that key already
+  state.counters["state_dim"] = model->state_dim();
+  state.counters["exact_hessian"] = c.problem->has_exact_hessian() ? 1 : 0;
+}
+
 int Register() {
   struct ModelCase {
     const char* model_class;
     int nx;
   };
   const std::vector<ModelCase> models = {{"lstm", 7}, {"gru", 14}, {"gru", 8}};
-  for (const char* solver : {"ipopt", "nlopt", "ceres", "projected_newton"}) {
+  const char* const solvers[] = {"ipopt", "nlopt", "ceres", "projected_newton"};
+  for (const char* solver : solvers) {
     if (!bench::Registry().Has(PluginCategory::kMpcSolver, solver)) continue;
     for (const ModelCase& m : models) {
       const std::string name =
           std::string("ModelMpc/") + m.model_class + "_nx" + std::to_string(m.nx) + "/" + solver + "/N:10/warm";
       benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolve, std::string(m.model_class), m.nx, std::string(solver))
+          ->Unit(benchmark::kMicrosecond);
+    }
+  }
+  for (const std::string& model_class : bench::Registry().Names(PluginCategory::kModel)) {
+    for (const char* solver : solvers) {
+      if (!bench::Registry().Has(PluginCategory::kMpcSolver, solver)) continue;
+      const std::string name = "MpcGrowth/" + model_class + "/" + solver;
+      benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolveGrowth, model_class, std::string(solver))
+          ->ArgNames({"nx", "N"})
+          ->ArgsProduct({{7, 16, 32, 64}, {10, 20, 50}})
           ->Unit(benchmark::kMicrosecond);
     }
   }

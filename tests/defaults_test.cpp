@@ -28,6 +28,8 @@ const Scenario& Minimal() {
 
 // A scenario key and the struct field it feeds (numbers are compared exactly, integers as doubles).
 struct Pair {
+  template <typename T>  // an int or a double field, converted here (no narrowing in the braced lists)
+  Pair(const char* key_name, T value) : key(key_name), field(static_cast<double>(value)) {}
   const char* key;
   double field;
 };

@@ -107,6 +107,27 @@ sweep:
   EXPECT_TRUE(Contains(ErrorOf(text, {"plant={}"}, false), "an empty mapping sets nothing"));
 }
 
+// The figures' labels of an axis's values: the entries of mapping values that differ, values only;
+// file paths as file names; full texts when short ones would coincide.
+TEST(SweepScenario, ValueLabelsAreShortAndDistinct) {
+  using V = std::vector<std::string>;
+  EXPECT_EQ(SweepValueLabels(
+                {"{model: lstm, layers: [7]}", "{model: gru, layers: [8]}", "{model: deep_lstm, layers: [7, 7]}"}),
+            (V{"lstm [7]", "gru [8]", "deep_lstm [7, 7]"}));
+  EXPECT_EQ(SweepValueLabels({"{model: gru, layers: [8]}", "{model: gru, layers: [16]}"}), (V{"[8]", "[16]"}));
+  // An entry missing from one value differs too.
+  EXPECT_EQ(SweepValueLabels({"{source: file, file: ../shared/data/Dataset_6000.mat}", "{source: generate}"}),
+            (V{"file Dataset_6000.mat", "generate"}));
+  EXPECT_EQ(SweepValueLabels({"{horizon_steps: 10}"}), (V{"10"}));  // one value: all its entries
+  EXPECT_EQ(SweepValueLabels({"3", "5"}), (V{"3", "5"}));
+  EXPECT_EQ(SweepValueLabels({"ekf/ipopt", "[lstm_observer/ipopt]"}), (V{"ekf/ipopt", "[lstm_observer/ipopt]"}));
+  EXPECT_EQ(SweepValueLabels({"data/a.mat", "more/b.mat"}), (V{"a.mat", "b.mat"}));
+  EXPECT_EQ(SweepValueLabels({"x/a.mat", "y/a.mat"}), (V{"x/a.mat", "y/a.mat"}));  // would coincide
+  EXPECT_EQ(SweepValueLabels({"{a: 1, b: 2}", "{a: 1, b: 2}"}), (V{"{a: 1, b: 2}", "{a: 1, b: 2}"}));
+  EXPECT_EQ(SweepValueLabels({"{a: [", "2"}), (V{"{a: [", "2"}));  // not YAML: as it is
+  EXPECT_TRUE(SweepValueLabels({}).empty());
+}
+
 TEST(SweepScenario, BadSweepsAreRefusedWithTheReason) {
   const std::string head = "name: s\nstages: [dataset]\n";
   struct Bad {
@@ -346,6 +367,48 @@ sweep:
   EXPECT_TRUE(Contains(csv, "\n[7.25],lstm_observer/ipopt,iae,1,0,1,")) << csv.substr(0, 800);
   EXPECT_TRUE(Contains(Read(out.sweep_dir + "/aggregate.md"), "| [13.9] | 1 | 1 |"));
   EXPECT_FALSE(fs::exists(out.sweep_dir + "/cases/c001-control.setpoints_13.9/summary.json"));
+}
+
+// With two grouping keys the figures show the first along x and give the second its own panels (IAE),
+// and a panel per group (solve times), titled with the values' short labels; a pair keeps its colour
+// and appears once in the key; nothing joins the categories.
+TEST(Sweep, FiguresHaveAPanelPerGroupAndShortLabels) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kMpcSolver, "ipopt") || !reg.Has(PluginCategory::kMpcSolver, "nlopt") ||
+      !reg.Has(PluginCategory::kObserver, "lstm_observer")) {
+    GTEST_SKIP() << "needs the ipopt, nlopt and lstm_observer plugins";
+  }
+  std::string text = kSmallSweep;
+  text = text.substr(0, text.find("sweep:\n")) +
+         "sweep:\n  mpc: [{horizon_steps: 3, r_diagonal: [5]}, {horizon_steps: 5, r_diagonal: [5]}]\n"
+         "  control.setpoints: [[7, 8], [7, 7.5]]\n";
+  const Scenario sc = LoadScenarioText(text, "sweep_panels.yaml", {"identification.model_file=" + FixtureModel()}, reg);
+  SweepOptions o;
+  o.results_root = test::TempDir("sweep-panels");
+  o.quiet = true;
+  const SweepOutcome out = RunSweep(sc, reg, o);
+  ASSERT_EQ(out.cases_failed, 0) << out.message;
+  ASSERT_EQ(out.cases_run, 4);
+  auto count = [](const std::string& where, const std::string& part) {
+    int n = 0;
+    for (std::size_t at = where.find(part); at != std::string::npos; at = where.find(part, at + 1)) ++n;
+    return n;
+  };
+  const std::string iae = Read(out.sweep_dir + "/figures/iae.gp");
+  EXPECT_TRUE(Contains(iae, "set multiplot layout 2,1")) << iae;
+  EXPECT_TRUE(Contains(iae, "set title \"control.setpoints = [7, 8]\"")) << iae;
+  EXPECT_TRUE(Contains(iae, "set title \"control.setpoints = [7, 7.5]\"")) << iae;
+  EXPECT_TRUE(Contains(iae, "set xtics rotate by -30 (\"3\" 0, \"5\" 1)")) << iae;  // r_diagonal is the same
+  EXPECT_FALSE(Contains(iae, "linespoints"));
+  EXPECT_EQ(count(iae, "title \"lstm_observer/nlopt mean\""), 1) << iae;
+  const std::string cdf = Read(out.sweep_dir + "/figures/solve_time_cdf.gp");
+  EXPECT_TRUE(Contains(cdf, "set multiplot layout 4,1")) << cdf;
+  for (const char* group : {"mpc = 3; control.setpoints = [7, 8]", "mpc = 3; control.setpoints = [7, 7.5]",
+                            "mpc = 5; control.setpoints = [7, 8]", "mpc = 5; control.setpoints = [7, 7.5]"}) {
+    EXPECT_TRUE(Contains(cdf, "set title \"" + std::string(group) + "\"")) << group << "\n" << cdf;
+  }
+  EXPECT_EQ(count(cdf, "title \"lstm_observer/ipopt\""), 1) << cdf;
+  EXPECT_EQ(count(cdf, "lc rgb \"#d62728\""), 4);  // the first pair's colour in every panel
 }
 
 }  // namespace

@@ -28,6 +28,8 @@ std::string StyleOf(const PlotSeries& s) {
   std::ostringstream ss;
   if (s.style == "points") {
     ss << "with points pt 7 ps 0.4";
+  } else if (s.style == "markers") {
+    ss << "with points pt 13 ps 1.6";
   } else if (s.style == "linespoints") {
     ss << "with linespoints pt 7 ps 0.8 lw " << s.line_width;
   } else if (s.style == "steps") {
@@ -120,6 +122,7 @@ std::string ScriptText(const Figure& figure, const std::string& stem, const std:
   for (int pi = 0; pi < panels; ++pi) {
     const auto& p = figure.panels[pi];
     gp << "set ylabel " << Quote(p.ylabel) << "\n";
+    gp << (p.title.empty() ? std::string("unset title") : "set title " + Quote(p.title)) << "\n";
     gp << (pi + 1 == panels ? "set xlabel " + Quote(figure.xlabel) : std::string("unset xlabel")) << "\n";
     gp << "plot ";
     for (std::size_t si = 0; si < p.series.size(); ++si) {

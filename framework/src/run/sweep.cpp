@@ -693,12 +693,14 @@ struct Gathered {
   // control.pairs (the pair is a grouping column of its own).
   std::vector<std::string> group_keys;
   std::vector<std::size_t> group_axes;
+  // Per grouping key: its axis's values (as the cases carry them) and their short labels for figures.
+  std::vector<std::vector<std::string>> group_values, group_labels;
   Aggregate det, timing;
-  // Solve times per (group, pair) for the figure; IAE per case for the other.
-  std::map<std::string, std::vector<double>> solve_times;
-  std::vector<std::string> solve_time_order;
+  std::vector<std::string> pairs;  // first-seen order: a pair's colour in every figure
+  // The figures' data, by group index (into det.groups): solve times of all steps of all seeds per
+  // (group, pair); the IAE per case.
+  std::map<std::pair<int, std::string>, std::vector<double>> solve_times;
   std::map<std::string, std::vector<std::pair<int, double>>> iae_points;  // pair → (group index, iae)
-  std::vector<std::string> iae_pairs;
 };
 
 Gathered StartGathering(const json& axes) {
@@ -708,14 +710,15 @@ Gathered StartGathering(const json& axes) {
     if (key == "seed" || key == "control.pairs") continue;
     g.group_keys.push_back(key);
     g.group_axes.push_back(a);
+    g.group_values.push_back(axes[a]["values"].get<std::vector<std::string>>());
+    g.group_labels.push_back(SweepValueLabels(g.group_values.back()));
   }
   g.det.group_keys = g.timing.group_keys = g.group_keys;
   return g;
 }
 
 /// The metrics of one pair of a case's closed loop, its IAE and its solve times (from its CSV).
-void GatherPair(const json& p, const CaseRecord& r, const std::vector<std::string>& kv, int group_index, Group& g,
-                Group& gt, Gathered* all) {
+void GatherPair(const json& p, const CaseRecord& r, int group_index, Group& g, Group& gt, Gathered* all) {
   const std::string pair = p.value("pair", "");
   if (p.contains("error")) {
     g.TouchPair(pair);
@@ -727,17 +730,11 @@ void GatherPair(const json& p, const CaseRecord& r, const std::vector<std::strin
   std::vector<std::pair<std::string, double>> pl;
   NumericLeaves(p, "", {}, &pl);
   for (const auto& [m, v] : pl) (IsWallClock(m) ? gt : g).Add(pair, m, v);
-  if (p.contains("iae") && p["iae"].is_number()) {
-    if (!all->iae_points.count(pair)) all->iae_pairs.push_back(pair);
-    all->iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
-  }
+  if (std::find(all->pairs.begin(), all->pairs.end(), pair) == all->pairs.end()) all->pairs.push_back(pair);
+  if (p.contains("iae") && p["iae"].is_number()) all->iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
   const std::string stem = p.value("observer", "") + "+" + p.value("solver", "");
   const std::vector<double> st = ReadSolveTimes((fs::path(r.dir) / "closed_loop" / (stem + ".csv")).string());
-  std::string label;
-  for (std::size_t k = 0; k < all->group_keys.size(); ++k) label += kv[k] + ", ";
-  label += pair;
-  if (!all->solve_times.count(label)) all->solve_time_order.push_back(label);
-  auto& dst = all->solve_times[label];
+  auto& dst = all->solve_times[{group_index, pair}];
   dst.insert(dst.end(), st.begin(), st.end());
 }
 
@@ -792,7 +789,7 @@ void GatherCase(CaseRecord& r, Gathered* all, SweepOutcome* out) {
   NumericLeaves(summary, "", kSkipCase, &leaves);
   for (const auto& [m, v] : leaves) (IsWallClock(m) ? gt : g).Add("", m, v);
   if (summary.contains("closed_loop") && summary["closed_loop"].contains("pairs")) {
-    for (const auto& p : summary["closed_loop"]["pairs"]) GatherPair(p, r, kv, group_index, g, gt, all);
+    for (const auto& p : summary["closed_loop"]["pairs"]) GatherPair(p, r, group_index, g, gt, all);
   }
   GatherTiming(summary, gt);
 }
@@ -843,84 +840,155 @@ void WriteAggregates(const Gathered& all, const json& first, const SweepOutcome&
 const char* const kSweepColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e",
                                     "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22"};
 
-/// figures/solve_time_cdf.png: the empirical CDF of the solve times per group and pair.
+/// Group `gi`'s values of the grouping keys from `first_key` on, as short labels: "key = label"
+/// joined by "; " (a panel's title), or the labels alone joined by ", " (a tick); "all" when none.
+std::string GroupLabel(const Gathered& all, int gi, std::size_t first_key, bool with_keys) {
+  const auto& kv = all.det.groups[static_cast<std::size_t>(gi)].key_values;
+  std::string label;
+  for (std::size_t k = first_key; k < kv.size(); ++k) {
+    const auto& values = all.group_values[k];
+    const auto it = std::find(values.begin(), values.end(), kv[k]);
+    const std::string& text =
+        it == values.end() ? kv[k] : all.group_labels[k][static_cast<std::size_t>(it - values.begin())];
+    if (!label.empty()) label += with_keys ? "; " : ", ";
+    label += with_keys ? all.group_keys[k] + " = " + text : text;
+  }
+  return label.empty() ? std::string("all") : label;
+}
+
+const char* PairColor(const Gathered& all, const std::string& pair) {
+  const auto i = static_cast<std::size_t>(std::find(all.pairs.begin(), all.pairs.end(), pair) - all.pairs.begin());
+  return kSweepColors[i % (sizeof(kSweepColors) / sizeof(kSweepColors[0]))];
+}
+
+/// A series' key entry: its title the first time it is drawn, none after (one key for all panels).
+std::string KeyTitleOnce(const std::string& title, std::set<std::string>* titled) {
+  return titled->insert(title).second ? title : std::string();
+}
+
+/// figures/solve_time_cdf.png: one panel per group, in it the empirical CDF of each pair's solve times
+/// (all steps of all seeds); a pair has the same colour in every panel.
 void DrawSolveTimeCdf(const Gathered& all, const std::string& name, const std::string& out_dir,
                       const FigureOutput& figures) {
-  if (all.solve_time_order.empty()) return;
+  if (all.solve_times.empty()) return;
   Figure f;
-  f.title = name + ": MPC solve time per group and pair (empirical CDF over all steps of all seeds)";
+  f.title = name + ": MPC solve time per pair (empirical CDF over all steps of all seeds)";
   f.xlabel = "solve time [s]";
   f.log_x = true;
   f.x_margin = true;
   f.y_min = 0.0;
   f.y_max = 1.0;
-  if (!all.group_keys.empty()) {
-    std::string keys;
-    for (const auto& key : all.group_keys) keys += key + ", ";
-    f.title += "; curves: " + keys + "pair";
-  }
-  PlotPanel panel{"fraction of solves", {}};
-  for (std::size_t i = 0; i < all.solve_time_order.size(); ++i) {
-    std::vector<double> v = all.solve_times.at(all.solve_time_order[i]);
-    std::sort(v.begin(), v.end());
-    const auto n = static_cast<Eigen::Index>(v.size());
-    Eigen::VectorXd x(n), y(n);
-    for (Eigen::Index k = 0; k < n; ++k) {
-      x[k] = std::max(v[static_cast<std::size_t>(k)], 1e-9);
-      y[k] = static_cast<double>(k + 1) / static_cast<double>(n);
+  std::set<std::string> titled;
+  for (std::size_t gi = 0; gi < all.det.groups.size(); ++gi) {
+    const std::string title = all.group_keys.empty() ? std::string() : GroupLabel(all, static_cast<int>(gi), 0, true);
+    PlotPanel panel{"fraction of solves", {}, title};
+    for (const auto& pair : all.pairs) {
+      const auto it = all.solve_times.find({static_cast<int>(gi), pair});
+      if (it == all.solve_times.end() || it->second.empty()) continue;
+      std::vector<double> v = it->second;
+      std::sort(v.begin(), v.end());
+      const auto n = static_cast<Eigen::Index>(v.size());
+      Eigen::VectorXd x(n), y(n);
+      for (Eigen::Index k = 0; k < n; ++k) {
+        x[k] = std::max(v[static_cast<std::size_t>(k)], 1e-9);
+        y[k] = static_cast<double>(k + 1) / static_cast<double>(n);
+      }
+      panel.series.push_back({KeyTitleOnce(pair, &titled), x, y, "steps", PairColor(all, pair), 1.5});
     }
-    panel.series.push_back({all.solve_time_order[i], x, y, "steps", kSweepColors[i % 10], 1.5});
+    if (!panel.series.empty()) f.panels.push_back(panel);
   }
-  f.panels = {panel};
-  f.panel_height_px = 520;
+  if (f.panels.empty()) return;
+  f.panel_height_px = f.panels.size() <= 2 ? 420 : 260;
   RenderFigure(f, (fs::path(out_dir) / "figures" / "solve_time_cdf.png").string(), figures);
 }
 
-/// The points (one per seed) and the mean line of one pair's IAE over the groups.
-void AddIaeSeries(const std::string& pair, const std::vector<std::pair<int, double>>& pts, double shift,
-                  const char* color, PlotPanel* panel) {
+/// The points (one per seed, x already shifted to the pair's place in its category) and the mean
+/// marker of one pair's IAE in one panel.
+void AddIaeSeries(const std::string& pair, const std::vector<std::pair<double, double>>& pts, const char* color,
+                  std::set<std::string>* titled, PlotPanel* panel) {
   Eigen::VectorXd x(static_cast<Eigen::Index>(pts.size())), y(static_cast<Eigen::Index>(pts.size()));
-  std::map<int, std::pair<double, int>> mean;
+  std::map<double, std::pair<double, int>> mean;
   for (std::size_t k = 0; k < pts.size(); ++k) {
-    x[static_cast<Eigen::Index>(k)] = pts[k].first + shift;
+    x[static_cast<Eigen::Index>(k)] = pts[k].first;
     y[static_cast<Eigen::Index>(k)] = pts[k].second;
     mean[pts[k].first].first += pts[k].second;
     ++mean[pts[k].first].second;
   }
   Eigen::VectorXd mx(static_cast<Eigen::Index>(mean.size())), my(static_cast<Eigen::Index>(mean.size()));
   Eigen::Index k = 0;
-  for (const auto& [gi, s] : mean) {
-    mx[k] = gi + shift;
+  for (const auto& [xi, s] : mean) {
+    mx[k] = xi;
     my[k++] = s.first / s.second;
   }
-  panel->series.push_back({pair, x, y, "points", color, 1.5});
-  panel->series.push_back({pair + " mean", mx, my, "linespoints", color, 1.5});
+  panel->series.push_back({KeyTitleOnce(pair + " (seeds)", titled), x, y, "points", color, 1.5});
+  panel->series.push_back({KeyTitleOnce(pair + " mean", titled), mx, my, "markers", color, 1.5});
 }
 
-/// figures/iae.png: the tracking IAE per group, a point per seed and the mean.
-void DrawIae(const Gathered& all, const std::string& name, const std::string& out_dir, const FigureOutput& figures) {
-  if (all.iae_pairs.empty()) return;
-  Figure f;
-  f.title = name + ": tracking IAE per group (points: seeds; line: mean)";
-  std::string keys;
-  for (std::size_t k = 0; k < all.group_keys.size(); ++k) keys += (k ? ", " : "") + all.group_keys[k];
-  f.xlabel = all.group_keys.empty() ? std::string("group") : "group (" + keys + ")";
+/// Where each group's IAE goes: its x slot and its panel (IAE figure, below).
+struct IaeLayout {
+  std::vector<int> slot, panel_of;
+  std::vector<std::string> panel_titles;
+};
+
+IaeLayout LayOutIae(const Gathered& all, Figure* f) {
+  const bool split = all.group_keys.size() >= 2;
+  IaeLayout l;
+  l.slot.resize(all.det.groups.size());
+  l.panel_of.resize(all.det.groups.size());
   for (std::size_t gi = 0; gi < all.det.groups.size(); ++gi) {
-    std::string label;
-    for (std::size_t k = 0; k < all.det.groups[gi].key_values.size(); ++k) {
-      label += (k ? ", " : "") + all.det.groups[gi].key_values[k];
+    const int g = static_cast<int>(gi);
+    if (!split) {
+      l.slot[gi] = g;
+      f->xtics.emplace_back(static_cast<double>(gi), GroupLabel(all, g, 0, false));
+      continue;
     }
-    f.xtics.emplace_back(static_cast<double>(gi), label.empty() ? std::string("all") : label);
+    const auto& values = all.group_values[0];
+    const auto v = std::find(values.begin(), values.end(), all.det.groups[gi].key_values[0]);
+    l.slot[gi] = static_cast<int>(v - values.begin());
+    const std::string title = GroupLabel(all, g, 1, true);
+    const auto it = std::find(l.panel_titles.begin(), l.panel_titles.end(), title);
+    l.panel_of[gi] = static_cast<int>(it - l.panel_titles.begin());
+    if (it == l.panel_titles.end()) l.panel_titles.push_back(title);
   }
-  PlotPanel panel{"IAE", {}};
-  const double width = 0.3;
-  for (std::size_t pi = 0; pi < all.iae_pairs.size(); ++pi) {
-    const double shift =
-        all.iae_pairs.size() > 1 ? -width / 2 + width * static_cast<double>(pi) / (all.iae_pairs.size() - 1) : 0.0;
-    AddIaeSeries(all.iae_pairs[pi], all.iae_points.at(all.iae_pairs[pi]), shift, kSweepColors[pi % 10], &panel);
+  if (split) {
+    for (std::size_t i = 0; i < all.group_labels[0].size(); ++i) {
+      f->xtics.emplace_back(static_cast<double>(i), all.group_labels[0][i]);
+    }
+  } else {
+    l.panel_titles.emplace_back();
   }
-  f.panels = {panel};
-  f.panel_height_px = 520;
+  return l;
+}
+
+/// figures/iae.png: the tracking IAE, a point per seed and a marker at the mean, the pairs side by side
+/// in each category. The categories along x are the values of the first grouping key; with more
+/// grouping keys, one panel per value of the others (e.g. the model classes along x, a panel per data
+/// set). Nothing joins the categories: they are not ordered.
+void DrawIae(const Gathered& all, const std::string& name, const std::string& out_dir, const FigureOutput& figures) {
+  if (all.iae_points.empty()) return;
+  Figure f;
+  f.title = name + ": tracking IAE (small points: seeds; diamond: mean)";
+  f.xlabel = all.group_keys.empty() ? std::string("all cases") : all.group_keys[0];
+  const IaeLayout l = LayOutIae(all, &f);
+  std::set<std::string> titled;
+  const double width = 0.4;
+  const std::size_t np = all.pairs.size();
+  for (std::size_t pn = 0; pn < l.panel_titles.size(); ++pn) {
+    PlotPanel panel{"IAE [pH s]", {}, l.panel_titles[pn]};
+    for (std::size_t pi = 0; pi < np; ++pi) {
+      const auto it = all.iae_points.find(all.pairs[pi]);
+      if (it == all.iae_points.end()) continue;
+      const double shift = np > 1 ? -width / 2 + width * static_cast<double>(pi) / static_cast<double>(np - 1) : 0.0;
+      std::vector<std::pair<double, double>> pts;
+      for (const auto& [gi, iae] : it->second) {
+        const auto g = static_cast<std::size_t>(gi);
+        if (l.panel_of[g] == static_cast<int>(pn)) pts.emplace_back(l.slot[g] + shift, iae);
+      }
+      if (!pts.empty()) AddIaeSeries(all.pairs[pi], pts, PairColor(all, all.pairs[pi]), &titled, &panel);
+    }
+    f.panels.push_back(panel);
+  }
+  f.panel_height_px = f.panels.size() <= 1 ? 520 : 360;
   RenderFigure(f, (fs::path(out_dir) / "figures" / "iae.png").string(), figures);
 }
 

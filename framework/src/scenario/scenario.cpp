@@ -178,6 +178,46 @@ void ParseSweep(const YAML::Node& node, const std::string& prefix, const std::st
   }
 }
 
+/// A scalar's label: a file path shows its file name ("../data/Dataset_6000.mat" → "Dataset_6000.mat");
+/// other text (e.g. a pair "ekf/ipopt", which has no extension) is kept.
+std::string ShortScalar(const std::string& text) {
+  const std::size_t slash = text.find_last_of('/');
+  if (slash == std::string::npos) return text;
+  const std::string name = text.substr(slash + 1);
+  const std::size_t dot = name.find('.');
+  return dot != std::string::npos && dot > 0 && dot + 1 < name.size() ? name : text;
+}
+
+std::string ShortNode(const YAML::Node& node) { return node.IsScalar() ? ShortScalar(node.Scalar()) : FlowText(node); }
+
+/// The labels of mapping values: the entries whose text is not the same in every value (a missing
+/// entry counts as a text of its own), values only, in first-seen key order; one value shows all.
+std::vector<std::string> MappingLabels(const std::vector<YAML::Node>& nodes) {
+  std::vector<std::string> keys;
+  for (const auto& n : nodes) {
+    for (auto it = n.begin(); it != n.end(); ++it) {
+      if (!it->first.IsScalar()) continue;  // a complex key: not a scenario key, and not shown
+      const std::string k = it->first.Scalar();
+      if (std::find(keys.begin(), keys.end(), k) == keys.end()) keys.push_back(k);
+    }
+  }
+  std::vector<std::string> shown;
+  for (const auto& k : keys) {
+    std::set<std::string> texts;
+    for (const auto& n : nodes) texts.insert(n[k] ? FlowText(n[k]) : std::string("\x01"));
+    if (texts.size() > 1 || nodes.size() == 1) shown.push_back(k);
+  }
+  std::vector<std::string> labels;
+  for (const auto& n : nodes) {
+    std::string label;
+    for (const auto& k : shown) {
+      if (n[k]) label += (label.empty() ? "" : " ") + ShortNode(n[k]);
+    }
+    labels.push_back(label);
+  }
+  return labels;
+}
+
 /// A swept key must be one that a case can override: not the sweep itself, not the name (it names
 /// the sweep's results folder, shared by all cases).
 void CheckSweepKey(const SweepAxis& axis) {
@@ -833,6 +873,32 @@ Scenario LoadSweepCase(const Scenario& base, const std::vector<std::string>& cas
   } catch (const InputError& e) {
     throw InputError(PrintableText(e.what()));
   }
+}
+
+std::vector<std::string> SweepValueLabels(const std::vector<std::string>& values) {
+  std::vector<YAML::Node> nodes;
+  bool all_maps = !values.empty();
+  for (const auto& v : values) {
+    try {
+      nodes.push_back(YAML::Load(v));
+    } catch (const YAML::Exception&) {
+      nodes.emplace_back();  // not YAML: kept as it is
+    }
+    all_maps = all_maps && nodes.back().IsMap();
+  }
+  std::vector<std::string> labels;
+  if (all_maps) {
+    labels = MappingLabels(nodes);
+  } else {
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      labels.push_back(nodes[i].IsScalar() ? ShortScalar(nodes[i].Scalar()) : values[i]);
+    }
+  }
+  for (std::size_t i = 0; i < labels.size(); ++i) {
+    if (labels[i].empty()) labels[i] = values[i];
+  }
+  if (std::set<std::string>(labels.begin(), labels.end()).size() != labels.size()) return values;
+  return labels;
 }
 
 }  // namespace issmpc

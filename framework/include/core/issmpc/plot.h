@@ -12,15 +12,21 @@
 namespace issmpc {
 
 struct PlotSeries {
-  std::string title;
+  std::string title;  ///< the key's entry; empty: none (e.g. the same series repeated in a later panel)
   Eigen::VectorXd x, y;
-  std::string style = "lines";   ///< "lines", "dashed", "dotted", "points", "linespoints", "steps"
+  /// "lines", "dashed", "dotted", "points" (small dots), "markers" (large diamonds, e.g. a mean drawn
+  /// over its points), "linespoints", "steps"
+  std::string style = "lines";
   std::string color;             ///< gnuplot colour name or "#rrggbb"; empty: automatic
   double line_width = 1.5;
 };
 struct PlotPanel {
+  PlotPanel() = default;
+  explicit PlotPanel(std::string ylabel_text, std::vector<PlotSeries> series_list = {}, std::string title_text = {})
+      : ylabel(std::move(ylabel_text)), series(std::move(series_list)), title(std::move(title_text)) {}
   std::string ylabel;
   std::vector<PlotSeries> series;
+  std::string title;  ///< drawn above the panel (e.g. the group a panel shows); empty: none
 };
 struct Figure {
   std::string title;

@@ -73,6 +73,13 @@ struct SweepAxis {
   std::string location;             ///< where the axis was written ("file:line:col" or "--set ...")
 };
 
+/// Short labels of one axis's values (SweepAxis::values, YAML flow text) for figures, in the same
+/// order. A mapping value (linked values, `{model: gru, layers: [8]}`) shows the values of only those
+/// entries that differ between the axis's values, without their keys (`gru [8]`); a file path shows
+/// its file name. Text that is not YAML is kept as it is; when two labels would coincide, every label
+/// is the full text.
+std::vector<std::string> SweepValueLabels(const std::vector<std::string>& values);
+
 /// A validated scenario.
 class Scenario {
  public:
