@@ -409,6 +409,7 @@ TEST(Sweep, FiguresHaveAPanelPerGroupAndShortLabels) {
   }
   EXPECT_EQ(count(cdf, "title \"lstm_observer/ipopt\""), 1) << cdf;
   EXPECT_EQ(count(cdf, "lc rgb \"#d62728\""), 4);  // the first pair's colour in every panel
+  EXPECT_EQ(count(cdf, "set xrange ["), 1) << cdf;  // one x range for every panel
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -898,6 +899,15 @@ void DrawSolveTimeCdf(const Gathered& all, const std::string& name, const std::s
     if (!panel.series.empty()) f.panels.push_back(panel);
   }
   if (f.panels.empty()) return;
+  // One x range for all panels (a factor 1.5 of margin on the log axis), so the groups compare by eye.
+  f.x_min = std::numeric_limits<double>::infinity();
+  f.x_max = 0.0;
+  for (const auto& p : f.panels) {
+    for (const auto& s : p.series) {
+      f.x_min = std::min(f.x_min, s.x.minCoeff() / 1.5);
+      f.x_max = std::max(f.x_max, s.x.maxCoeff() * 1.5);
+    }
+  }
   f.panel_height_px = f.panels.size() <= 2 ? 420 : 260;
   RenderFigure(f, (fs::path(out_dir) / "figures" / "solve_time_cdf.png").string(), figures);
 }

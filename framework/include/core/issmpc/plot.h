@@ -40,6 +40,10 @@ struct Figure {
   /// False: x runs over [min, max] of the data exactly (time series). True: gnuplot's rounded range
   /// with a margin, for scattered points (set automatically when xtics are given).
   bool x_margin = false;
+  /// Fixed x range for every panel (both finite, x_min < x_max, both > 0 with log_x), e.g. so that
+  /// stacked panels of different data compare by eye; NaN: automatic, per panel.
+  double x_min = std::numeric_limits<double>::quiet_NaN();
+  double x_max = std::numeric_limits<double>::quiet_NaN();
   /// Fixed y range (both finite, y_min < y_max), e.g. [0, 1] for a CDF; NaN: automatic.
   double y_min = std::numeric_limits<double>::quiet_NaN();
   double y_max = std::numeric_limits<double>::quiet_NaN();
