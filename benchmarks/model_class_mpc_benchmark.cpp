@@ -6,13 +6,13 @@
 // the way from the steady output at ū = −0.5 to that at ū = +0.5; the controller has been at the
 // steady state of ū = −0.5, has solved once (cold, from ū·1) and applied its first move, and now
 // solves from the next state with its shifted plan as the warm start, as MpcController::Step does.
-// Names: ModelMpc/<class>_nx<n>/<solver>/N:10/warm. Counters: iterations per solve.
+// Names: ModelMpc/<class>_nx<n>/<solver>/N:10/warm. Counter solver_iterations: iterations per solve.
 //
 // How the warm solve grows (docs/performance.md#mpc-cost-growth): MpcGrowth/<class>/<solver>/nx:<n>/N:<N>
 // for every model plugin of the build, layer sizes n_x ∈ {7, 16, 32, 64} (a stack: two layers of n_x)
 // and horizons N ∈ {10, 20, 50}, the same problem as above; each model is the class's own training
 // initialisation (InitializeForTraining: random, shrunk until certified with a 0.05 clearance), so
-// that every size is certified without training. Counter solver_iterations: iterations per solve.
+// that every size is certified without training.
 // scripts/bench-growth gives the slopes in n_x and in N.
 #include <benchmark/benchmark.h>
 
@@ -83,22 +83,28 @@ WarmCase MakeCase(const RecurrentModel& model, MpcSolver& solver, int horizon_st
   return c;
 }
 
-void BM_WarmSolve(benchmark::State& state, const std::string& model_class, int nx, const std::string& solver_name) {
-  const auto model = MakeModel(model_class, nx);
-  auto solver = bench::Registry().CreateWithDefaults<MpcSolver>(solver_name);
-  WarmCase c = MakeCase(*model, *solver);
+/// Times warm solves of `c` (the benchmark loop) and sets the counters; skips with the solver's message
+/// when a solve is not usable. Counter solver_iterations (not "iterations": the JSON has that key).
+void TimeWarmSolves(benchmark::State& state, MpcSolver& solver, WarmCase& c) {
   MpcSolveResult r;
   int iterations = 0;
   for (auto _ : state) {
-    solver->Solve(*c.problem, c.warm, bench::PaperBudget(), &r);
+    solver.Solve(*c.problem, c.warm, bench::PaperBudget(), &r);
     if (!r.usable()) {
       state.SkipWithError(("not usable: " + r.message).c_str());
       return;
     }
     iterations = r.iterations;
   }
-  state.counters["iterations"] = iterations;
+  state.counters["solver_iterations"] = iterations;
   state.counters["exact_hessian"] = c.problem->has_exact_hessian() ? 1 : 0;
+}
+
+void BM_WarmSolve(benchmark::State& state, const std::string& model_class, int nx, const std::string& solver_name) {
+  const auto model = MakeModel(model_class, nx);
+  auto solver = bench::Registry().CreateWithDefaults<MpcSolver>(solver_name);
+  WarmCase c = MakeCase(*model, *solver);
+  TimeWarmSolves(state, *solver, c);
 }
 
 /// A model of class `name` with layer size nx (two layers when the class refuses one), certified.
@@ -120,19 +126,8 @@ void BM_WarmSolveGrowth(benchmark::State& state, const std::string& model_class,
   }
   auto solver = bench::Registry().CreateWithDefaults<MpcSolver>(solver_name);
   WarmCase c = MakeCase(*model, *solver, static_cast<int>(state.range(1)));
-  MpcSolveResult r;
-  int iterations = 0;
-  for (auto _ : state) {
-    solver->Solve(*c.problem, c.warm, bench::PaperBudget(), &r);
-    if (!r.usable()) {
-      state.SkipWithError(("not usable: " + r.message).c_str());
-      return;
-    }
-    iterations = r.iterations;
-  }
-  state.counters["solver_iterations"] = iterations;  // not "iterations": the JSON has that key already
+  TimeWarmSolves(state, *solver, c);
   state.counters["state_dim"] = model->state_dim();
-  state.counters["exact_hessian"] = c.problem->has_exact_hessian() ? 1 : 0;
 }
 
 int Register() {
