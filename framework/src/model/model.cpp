@@ -3,8 +3,10 @@
 // misuse (std::invalid_argument), never a silent out-of-bounds access in a plugin.
 #include "issmpc/model.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <vector>
 
 #include "issmpc/error.h"
 
@@ -299,43 +301,80 @@ void RecurrentModel::DoStepVjp(const Eigen::Ref<const Eigen::VectorXd>& /*chi*/,
 
 namespace {
 
-/// The default horizon kernel: any class through Step and StepJacobians. Backward evaluates the
-/// stage's Jacobians at (χ, u) (one StepJacobians per stage, as the forward sensitivities do); no
-/// second-order part, so the MPC of such a class is Gauss–Newton only.
+/// The default horizon kernel: any class through Step and StepJacobians; no second-order part, so
+/// the MPC of such a class is Gauss–Newton only. Each stage keeps the Jacobians it last evaluated
+/// with the point (χ, u) they belong to: the MPC's gradient (Backward) and its residual Jacobian
+/// (ForwardJacobians) at the same iterate then cost one StepJacobians per stage, not two, with the
+/// same numbers (the point is compared bit for bit). Above kMaxCachedDoubles the cache is off. Like
+/// the LSTM's kernel (which copies its weights), a kernel is for the model's θ when it was made.
 class GenericHorizonKernel final : public ModelHorizonKernel {
  public:
   GenericHorizonKernel(const RecurrentModel& model, int max_stages)
       : ModelHorizonKernel(model.state_dim(), model.nu(), max_stages),
         model_(model),
-        next_(model.state_dim()),
-        a_(model.state_dim(), model.state_dim()),
-        b_(model.state_dim(), model.nu()),
-        adj_(model.state_dim()) {}
+        d_(model.state_dim()),
+        nu_(model.nu()),
+        cached_(static_cast<double>(max_stages) * (d_ * d_ + d_ * nu_ + 2 * d_ + nu_) <= kMaxCachedDoubles),
+        stages_(cached_ ? max_stages : 1),
+        key_(Size(d_ + nu_)),
+        next_(Size(d_)),
+        a_(Size(d_ * d_)),
+        b_(Size(d_ * nu_)),
+        valid_(static_cast<std::size_t>(stages_), 0),
+        adj_(d_) {}
 
  private:
+  static constexpr double kMaxCachedDoubles = 4.0 * 1024 * 1024;  // 32 MB
   using ConstMap = Eigen::Map<const Eigen::VectorXd>;
+  std::size_t Size(int per_stage) const { return static_cast<std::size_t>(stages_) * static_cast<std::size_t>(per_stage); }
+  int Slot(int stage) const { return cached_ ? stage : 0; }
+  double* Key(int slot) { return key_.data() + static_cast<std::ptrdiff_t>(slot) * (d_ + nu_); }
+  double* Next(int slot) { return next_.data() + static_cast<std::ptrdiff_t>(slot) * d_; }
+  double* A(int slot) { return a_.data() + static_cast<std::ptrdiff_t>(slot) * d_ * d_; }
+  double* B(int slot) { return b_.data() + static_cast<std::ptrdiff_t>(slot) * d_ * nu_; }
+
+  /// The stage's Jacobians at (χ, u) in its slot: evaluated unless the slot already holds that point.
+  int Jacobians(int stage, const double* chi, const double* u) {
+    const int s = Slot(stage);
+    double* key = Key(s);
+    if (cached_ && valid_[static_cast<std::size_t>(s)] != 0 && std::equal(chi, chi + d_, key) &&
+        std::equal(u, u + nu_, key + d_)) {
+      return s;
+    }
+    Eigen::Map<Eigen::MatrixXd> a(A(s), d_, d_), b(B(s), d_, nu_);
+    model_.StepJacobians(ConstMap(chi, d_), ConstMap(u, nu_), Eigen::Map<Eigen::VectorXd>(Next(s), d_), a, b);
+    std::copy(chi, chi + d_, key);
+    std::copy(u, u + nu_, key + d_);
+    valid_[static_cast<std::size_t>(s)] = 1;
+    return s;
+  }
+
   void DoForward(int /*stage*/, const double* chi, const double* u, double* chi_next) override {
-    model_.Step(ConstMap(chi, state_dim()), ConstMap(u, nu()), Eigen::Map<Eigen::VectorXd>(chi_next, state_dim()));
+    model_.Step(ConstMap(chi, d_), ConstMap(u, nu_), Eigen::Map<Eigen::VectorXd>(chi_next, d_));
   }
-  void DoForwardJacobians(int /*stage*/, const double* chi, const double* u, double* chi_next, double* A,
-                          double* B) override {
-    const int d = state_dim();
-    Eigen::Map<Eigen::MatrixXd> a(A, d, d), b(B, d, nu());
-    model_.StepJacobians(ConstMap(chi, d), ConstMap(u, nu()), Eigen::Map<Eigen::VectorXd>(chi_next, d), a, b);
+  void DoForwardJacobians(int stage, const double* chi, const double* u, double* chi_next, double* A_out,
+                          double* B_out) override {
+    const int s = Jacobians(stage, chi, u);
+    std::copy(Next(s), Next(s) + d_, chi_next);
+    std::copy(A(s), A(s) + static_cast<std::ptrdiff_t>(d_) * d_, A_out);
+    std::copy(B(s), B(s) + static_cast<std::ptrdiff_t>(d_) * nu_, B_out);
   }
-  void DoBackward(int /*stage*/, const double* chi, const double* u, const double* adj_next, double* adj_chi,
+  void DoBackward(int stage, const double* chi, const double* u, const double* adj_next, double* adj_chi,
                   double* adj_u) override {
-    const int d = state_dim();
-    model_.StepJacobians(ConstMap(chi, d), ConstMap(u, nu()), next_, a_, b_);
-    const ConstMap lam(adj_next, d);
-    Eigen::Map<Eigen::VectorXd>(adj_u, nu()).noalias() = b_.transpose() * lam;
-    adj_.noalias() = a_.transpose() * lam;  // adj_chi may alias adj_next
-    Eigen::Map<Eigen::VectorXd>(adj_chi, d) = adj_;
+    const int s = Jacobians(stage, chi, u);
+    const Eigen::Map<const Eigen::MatrixXd> a(A(s), d_, d_), b(B(s), d_, nu_);
+    const ConstMap lam(adj_next, d_);
+    Eigen::Map<Eigen::VectorXd>(adj_u, nu_).noalias() = b.transpose() * lam;
+    adj_.noalias() = a.transpose() * lam;  // adj_chi may alias adj_next
+    Eigen::Map<Eigen::VectorXd>(adj_chi, d_) = adj_;
   }
 
   const RecurrentModel& model_;
-  Eigen::VectorXd next_;
-  Eigen::MatrixXd a_, b_;
+  const int d_, nu_;
+  const bool cached_;
+  const int stages_;
+  std::vector<double> key_, next_, a_, b_;  // per slot: the point, χ⁺, A, B
+  std::vector<char> valid_;
   Eigen::VectorXd adj_;
 };
 
