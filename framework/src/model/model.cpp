@@ -305,8 +305,9 @@ namespace {
 /// the MPC of such a class is Gauss–Newton only. Each stage keeps the Jacobians it last evaluated
 /// with the point (χ, u) they belong to: the MPC's gradient (Backward) and its residual Jacobian
 /// (ForwardJacobians) at the same iterate then cost one StepJacobians per stage, not two, with the
-/// same numbers (the point is compared bit for bit). Above kMaxCachedDoubles the cache is off. Like
-/// the LSTM's kernel (which copies its weights), a kernel is for the model's θ when it was made.
+/// same numbers (the point is compared by value; NaN never matches). Above kMaxCachedDoubles the cache
+/// is off. Like the LSTM's kernel (which copies its weights), a kernel is for the model's θ when it
+/// was made.
 class GenericHorizonKernel final : public ModelHorizonKernel {
  public:
   GenericHorizonKernel(const RecurrentModel& model, int max_stages)
