@@ -7,6 +7,8 @@
 // steady state of ū = −0.5, has solved once (cold, from ū·1) and applied its first move, and now
 // solves from the next state with its shifted plan as the warm start, as MpcController::Step does.
 // Names: ModelMpc/<class>_nx<n>/<solver>/N:10/warm. Counter solver_iterations: iterations per solve.
+// ModelMpc/trained_<class>_nx<n>/…: the same problem on trained models of the same state size, the
+// LSTM n_x = 7 and the GRU n_x = 14 of tests/fixtures (trained alike on Dataset_6000).
 //
 // How the warm solve grows (docs/performance.md#mpc-cost-growth): MpcGrowth/<class>/<solver>/nx:<n>/N:<N>
 // for every model plugin of the build, layer sizes n_x ∈ {7, 16, 32, 64} (a stack: two layers of n_x)
@@ -23,6 +25,7 @@
 
 #include "bench_util.h"
 #include "issmpc/error.h"
+#include "issmpc/model_file.h"
 
 namespace {
 using namespace issmpc;
@@ -107,6 +110,16 @@ void BM_WarmSolve(benchmark::State& state, const std::string& model_class, int n
   TimeWarmSolves(state, *solver, c);
 }
 
+/// The same comparison on trained models: an LSTM of n_x = 7 and a GRU of n_x = 14 (state size 14
+/// both), trained alike (tests/fixtures/README.md). A random certified GRU is a near-linear model
+/// whose warm solve takes fewer iterations than a trained LSTM's; these two are like for like.
+void BM_WarmSolveTrained(benchmark::State& state, const std::string& fixture, const std::string& solver_name) {
+  const ModelFile file = LoadAnyModelFile(bench::SourcePath("tests/fixtures/" + fixture), bench::Registry());
+  auto solver = bench::Registry().CreateWithDefaults<MpcSolver>(solver_name);
+  WarmCase c = MakeCase(*file.model, *solver);
+  TimeWarmSolves(state, *solver, c);
+}
+
 /// A model of class `name` with layer size nx (two layers when the class refuses one), certified.
 std::unique_ptr<RecurrentModel> TrainingInitModel(const std::string& name, int nx) {
   auto m = bench::Registry().CreateWithDefaults<RecurrentModel>(name);
@@ -143,6 +156,12 @@ int Register() {
       const std::string name =
           std::string("ModelMpc/") + m.model_class + "_nx" + std::to_string(m.nx) + "/" + solver + "/N:10/warm";
       benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolve, std::string(m.model_class), m.nx, std::string(solver))
+          ->Unit(benchmark::kMicrosecond);
+    }
+    for (const char* trained : {"lstm_nx7", "gru_nx14"}) {
+      const std::string name = std::string("ModelMpc/trained_") + trained + "/" + solver + "/N:10/warm";
+      benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolveTrained,
+                                   std::string("ph_") + trained + "_dataset6000.json", std::string(solver))
           ->Unit(benchmark::kMicrosecond);
     }
   }
