@@ -8,7 +8,7 @@
 // solves from the next state with its shifted plan as the warm start, as MpcController::Step does.
 // Names: ModelMpc/<class>_nx<n>/<solver>/N:10/warm. Counter solver_iterations: iterations per solve.
 // ModelMpc/trained_<class>_nx<n>/…: the same problem on trained models of the same state size, the
-// LSTM n_x = 7 and the GRU n_x = 14 of tests/fixtures (trained alike on Dataset_6000).
+// LSTM n_x = 7 and the GRU n_x = 14 of benchmarks/fixtures (trained alike on Dataset_6000).
 //
 // How the warm solve grows (docs/performance.md#mpc-cost-growth): MpcGrowth/<class>/<solver>/nx:<n>/N:<N>
 // for every model plugin of the build, layer sizes n_x ∈ {7, 16, 32, 64} (a stack: two layers of n_x)
@@ -111,10 +111,10 @@ void BM_WarmSolve(benchmark::State& state, const std::string& model_class, int n
 }
 
 /// The same comparison on trained models: an LSTM of n_x = 7 and a GRU of n_x = 14 (state size 14
-/// both), trained alike (tests/fixtures/README.md). A random certified GRU is a near-linear model
+/// both), trained alike (benchmarks/fixtures/README.md). A random certified GRU is a near-linear model
 /// whose warm solve takes fewer iterations than a trained LSTM's; these two are like for like.
 void BM_WarmSolveTrained(benchmark::State& state, const std::string& fixture, const std::string& solver_name) {
-  const ModelFile file = LoadAnyModelFile(bench::SourcePath("tests/fixtures/" + fixture), bench::Registry());
+  const ModelFile file = LoadAnyModelFile(bench::SourcePath("benchmarks/fixtures/" + fixture), bench::Registry());
   auto solver = bench::Registry().CreateWithDefaults<MpcSolver>(solver_name);
   WarmCase c = MakeCase(*file.model, *solver);
   TimeWarmSolves(state, *solver, c);
