@@ -10,6 +10,7 @@
 #include "issmpc/certificate.h"
 #include "issmpc/closed_loop.h"
 #include "issmpc/dataset.h"
+#include "issmpc/error.h"
 #include "issmpc/lstm_io.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
@@ -42,6 +43,19 @@ inline std::unique_ptr<RecurrentModel> AsModel(const LstmModel& m) {
 }
 
 /// A path inside the source tree.
+/// A model of class `name` with layer size nx, made by `init(model, shape)`: one layer of nx, or two
+/// when the class refuses one (a stack, e.g. deep_lstm).
+template <typename Init>
+std::unique_ptr<RecurrentModel> ModelOfLayerSize(const std::string& name, int nx, Init init) {
+  auto model = Registry().CreateWithDefaults<RecurrentModel>(name);
+  try {
+    init(*model, ModelShape{1, 1, {nx}});
+  } catch (const InputError&) {
+    init(*model, ModelShape{1, 1, {nx, nx}});
+  }
+  return model;
+}
+
 inline std::string SourcePath(const std::string& relative) { return std::string(ISSMPC_SOURCE_DIR) + "/" + relative; }
 
 /// The certified pH model of the tests (n_x = 7, n_u = n_y = 1, ρ(A_δ) = 0.95) with its normalisation.

@@ -24,7 +24,6 @@
 #include <vector>
 
 #include "bench_util.h"
-#include "issmpc/error.h"
 #include "issmpc/model_file.h"
 
 namespace {
@@ -122,13 +121,9 @@ void BM_WarmSolveTrained(benchmark::State& state, const std::string& fixture, co
 
 /// A model of class `name` with layer size nx (two layers when the class refuses one), certified.
 std::unique_ptr<RecurrentModel> TrainingInitModel(const std::string& name, int nx) {
-  auto m = bench::Registry().CreateWithDefaults<RecurrentModel>(name);
-  try {
-    m->InitializeForTraining(ModelShape{1, 1, {nx}}, 2026, 1.0, 0.05);
-  } catch (const InputError&) {
-    m->InitializeForTraining(ModelShape{1, 1, {nx, nx}}, 2026, 1.0, 0.05);
-  }
-  return m;
+  return bench::ModelOfLayerSize(name, nx, [](RecurrentModel& m, const ModelShape& shape) {
+    m.InitializeForTraining(shape, 2026, 1.0, 0.05);
+  });
 }
 
 void BM_WarmSolveGrowth(benchmark::State& state, const std::string& model_class, const std::string& solver_name) {

@@ -13,7 +13,6 @@
 #include <vector>
 
 #include "bench_util.h"
-#include "issmpc/error.h"
 #include "issmpc/model.h"
 
 namespace {
@@ -26,13 +25,8 @@ const int kSizes[] = {7, 16, 32, 64};
 
 /// A class's model of layer size nx (a class that refuses one layer gets two), its weights seeded.
 std::unique_ptr<RecurrentModel> MakeModel(const std::string& name, int nx) {
-  auto model = issmpc::bench::Registry().CreateWithDefaults<RecurrentModel>(name);
-  try {
-    model->Initialize(ModelShape{1, 1, {nx}}, 1);
-  } catch (const issmpc::InputError&) {
-    model->Initialize(ModelShape{1, 1, {nx, nx}}, 1);
-  }
-  return model;
+  return issmpc::bench::ModelOfLayerSize(name, nx,
+                                         [](RecurrentModel& m, const ModelShape& shape) { m.Initialize(shape, 1); });
 }
 
 void Signals(int samples, Eigen::MatrixXd* u, Eigen::MatrixXd* y) {

@@ -334,11 +334,12 @@ class GenericHorizonKernel final : public ModelHorizonKernel {
   double* A(int slot) { return a_.data() + static_cast<std::ptrdiff_t>(slot) * d_ * d_; }
   double* B(int slot) { return b_.data() + static_cast<std::ptrdiff_t>(slot) * d_ * nu_; }
 
-  /// The stage's Jacobians at (χ, u) in its slot: evaluated unless the slot already holds that point.
+  /// The stage's Jacobians at (χ, u) in its slot: evaluated unless the slot already holds that point
+  /// (the Jacobians depend on the point only, so the one slot without the cache is reused the same way).
   int Jacobians(int stage, const double* chi, const double* u) {
     const int s = Slot(stage);
     double* key = Key(s);
-    if (cached_ && valid_[static_cast<std::size_t>(s)] != 0 && std::equal(chi, chi + d_, key) &&
+    if (valid_[static_cast<std::size_t>(s)] != 0 && std::equal(chi, chi + d_, key) &&
         std::equal(u, u + nu_, key + d_)) {
       return s;
     }

@@ -841,16 +841,20 @@ void WriteAggregates(const Gathered& all, const json& first, const SweepOutcome&
 const char* const kSweepColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e",
                                     "#8c564b", "#e377c2", "#17becf", "#7f7f7f", "#bcbd22"};
 
+/// The index of `value` among the values of grouping key `k` (their count when it is not one of them).
+std::size_t ValueIndex(const Gathered& all, std::size_t k, const std::string& value) {
+  const auto& values = all.group_values[k];
+  return static_cast<std::size_t>(std::find(values.begin(), values.end(), value) - values.begin());
+}
+
 /// Group `gi`'s values of the grouping keys from `first_key` on, as short labels: "key = label"
 /// joined by "; " (a panel's title), or the labels alone joined by ", " (a tick); "all" when none.
 std::string GroupLabel(const Gathered& all, int gi, std::size_t first_key, bool with_keys) {
   const auto& kv = all.det.groups[static_cast<std::size_t>(gi)].key_values;
   std::string label;
   for (std::size_t k = first_key; k < kv.size(); ++k) {
-    const auto& values = all.group_values[k];
-    const auto it = std::find(values.begin(), values.end(), kv[k]);
-    const std::string& text =
-        it == values.end() ? kv[k] : all.group_labels[k][static_cast<std::size_t>(it - values.begin())];
+    const std::size_t i = ValueIndex(all, k, kv[k]);
+    const std::string& text = i < all.group_labels[k].size() ? all.group_labels[k][i] : kv[k];
     if (!label.empty()) label += with_keys ? "; " : ", ";
     label += with_keys ? all.group_keys[k] + " = " + text : text;
   }
@@ -952,9 +956,7 @@ IaeLayout LayOutIae(const Gathered& all, Figure* f) {
       f->xtics.emplace_back(static_cast<double>(gi), GroupLabel(all, g, 0, false));
       continue;
     }
-    const auto& values = all.group_values[0];
-    const auto v = std::find(values.begin(), values.end(), all.det.groups[gi].key_values[0]);
-    l.slot[gi] = static_cast<int>(v - values.begin());
+    l.slot[gi] = static_cast<int>(ValueIndex(all, 0, all.det.groups[gi].key_values[0]));
     const std::string title = GroupLabel(all, g, 1, true);
     const auto it = std::find(l.panel_titles.begin(), l.panel_titles.end(), title);
     l.panel_of[gi] = static_cast<int>(it - l.panel_titles.begin());
