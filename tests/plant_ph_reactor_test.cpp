@@ -522,4 +522,83 @@ TEST(ph_reactor, Simulates2000SamplesQuickly) {
   }
 }
 
+// ---- Parameters that change while the plant runs (Plant::SetParameter) ------------------------------
+
+/// The steady-state pH under constant q3.
+double SteadyPh(const Plant& plant, double q3) {
+  Eigen::VectorXd x;
+  const PlantResult r = plant.SteadyState(Q3(q3), &x);
+  EXPECT_TRUE(r.ok()) << r.message;
+  return plant.OutputAt(x)[0];
+}
+
+/// The q3 whose steady pH is `ph` (bisection; the steady pH rises with q3 on the admissible range).
+double Q3ForPh(const Plant& plant, double ph) {
+  double lo = 12.5, hi = 17.0;
+  for (int k = 0; k < 80; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (SteadyPh(plant, mid) < ph ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+/// The reference steady pH (the mixing balance of docs/paper-notes.md#ph-odes at dW/dt = 0 and the
+/// charge balance, by bisection) under q3 and buffer flow q2.
+double RefSteadyPh(double q3, double q2) {
+  const double q = kQ1 + q2 + q3;
+  const double wa = (kQ1 * kWa1 + q2 * kWa2 + q3 * kWa3) / q, wb = (kQ1 * kWb1 + q2 * kWb2 + q3 * kWb3) / q;
+  double lo = -1.0, hi = 15.0;
+  for (int k = 0; k < 200; ++k) (RefCharge(wa, wb, 0.5 * (lo + hi)) < 0.0 ? lo : hi) = 0.5 * (lo + hi);
+  return 0.5 * (lo + hi);
+}
+
+// A buffer-flow step q2 0.55 → 0.4 mL/s: the plant's new steady pH at the q3 of each of the paper's
+// set-points is the reference model's; the shifts (printed) are 0.08 pH at pH 8 and grow towards the
+// steep part of the titration curve (0.75 pH at pH 6). A plant advanced after the change settles at
+// the new steady state.
+TEST(PhReactorParameters, BufferFlowStepMovesTheSteadyPhAsTheReferenceModel) {
+  const auto plant = MakePlant();
+  ASSERT_EQ(plant->info().parameter_names.size(), 10u);
+  EXPECT_EQ(plant->Parameter("q2_mL_s"), 0.55);
+  auto changed = MakePlant();
+  ASSERT_TRUE(changed->SetParameter("q2_mL_s", 0.4).ok());
+  for (double ph : {7.0, 8.0, 6.5, 6.0, 7.5}) {
+    const double q3 = Q3ForPh(*plant, ph);
+    const double moved = SteadyPh(*changed, q3);
+    EXPECT_NEAR(moved, RefSteadyPh(q3, 0.4), 1e-8) << ph;
+    std::cout << "pH " << ph << ": q3 = " << q3 << " mL/s; after q2 0.55 -> 0.4 mL/s the steady pH is " << moved
+              << " (" << moved - ph << ")\n";
+  }
+  Eigen::VectorXd x0;
+  ASSERT_TRUE(plant->SteadyState(Q3(15.6), &x0).ok());
+  ASSERT_TRUE(plant->Reset(x0).ok());
+  ASSERT_TRUE(plant->SetParameter("q2_mL_s", 0.4).ok());
+  EXPECT_EQ(plant->Parameter("q2_mL_s"), 0.4);
+  ASSERT_TRUE(plant->Advance(Q3(15.6), 4000.0).ok());
+  EXPECT_NEAR(plant->Output()[0], SteadyPh(*plant, 15.6), 1e-3);
+  EXPECT_GT(std::fabs(plant->Output()[0] - plant->OutputAt(x0)[0]), 0.05);
+}
+
+TEST(PhReactorParameters, ValuesThePlantCannotRunWithAreRefusedAndLeaveItUnchanged) {
+  const auto plant = MakePlant();
+  auto refused = [&](const char* name, double value, const char* why) {
+    const double before = plant->Parameter(name);
+    const PlantResult r = plant->SetParameter(name, value);
+    EXPECT_EQ(r.status, PlantStatus::kInvalidInput) << name << " = " << value;
+    EXPECT_TRUE(Contains(r.message, why));
+    EXPECT_EQ(plant->Parameter(name), before);
+  };
+  refused("q2_mL_s", std::nan(""), "must be finite");
+  refused("q2_mL_s", -0.1, "outside its range [0, 10000]");
+  refused("pk1", 11.0, "not below pk2");
+  refused("q1_mL_s", 0.0, "empties the tank");  // 0 + 0.55 + 12.5 < C_v4·z^n ≈ 20.2 mL/s
+  try {
+    plant->Parameter("q2");
+    ADD_FAILURE() << "an unknown parameter was read";
+  } catch (const issmpc::InputError& e) {
+    EXPECT_TRUE(Contains(e.what(), "no parameter 'q2'"));
+    EXPECT_TRUE(Contains(e.what(), "q2_mL_s"));
+  }
+}
+
 }  // namespace

@@ -1,11 +1,14 @@
 #include "issmpc/plant.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <sstream>
+#include <stdexcept>
 
 #include "issmpc/error.h"
+#include "issmpc/text.h"
 
 namespace issmpc {
 
@@ -96,6 +99,38 @@ PlantResult Plant::Reset(const Eigen::VectorXd& state, double time_s) {
   PlantResult r;
   r.time_s = time_s;
   return r;
+}
+
+namespace {
+int ParameterIndex(const PlantInfo& info, const std::string& name) {
+  const auto& names = info.parameter_names;
+  const auto it = std::find(names.begin(), names.end(), name);
+  if (it != names.end()) return static_cast<int>(it - names.begin());
+  std::string allowed;
+  for (const auto& n : names) allowed += (allowed.empty() ? "" : ", ") + n;
+  throw InputError("the plant has no parameter '" + name + "' (" +
+                   (names.empty() ? std::string("it has none that may change") : "allowed: " + allowed) + ")");
+}
+}  // namespace
+
+double Plant::Parameter(const std::string& name) const { return DoParameter(ParameterIndex(info(), name)); }
+
+PlantResult Plant::SetParameter(const std::string& name, double value) {
+  const int index = ParameterIndex(info(), name);
+  if (!std::isfinite(value)) {
+    return Fail(PlantStatus::kInvalidInput, "parameter " + name + " must be finite, got " + Num(value), impl_->time_s);
+  }
+  PlantResult r = DoSetParameter(index, value);
+  r.time_s = impl_->time_s;
+  return r;
+}
+
+double Plant::DoParameter(int /*index*/) const {
+  throw std::logic_error("Plant::DoParameter: the plant names parameters but does not implement them");
+}
+
+PlantResult Plant::DoSetParameter(int /*index*/, double /*value*/) {
+  throw std::logic_error("Plant::DoSetParameter: the plant names parameters but does not implement them");
 }
 
 PlantResult Plant::Advance(const Eigen::VectorXd& u, double duration_s) {

@@ -47,6 +47,21 @@ std::string StateText(const double* x) {
   return "W_a4 = " + Num(x[0]) + " M, W_b4 = " + Num(x[1]) + " M, h = " + Num(x[2]) + " cm";
 }
 
+/// The parameters that may change while the plant runs (Plant::SetParameter): the disturbance flows,
+/// the streams' reaction invariants and the pK values, each with the range its option allows.
+struct ChangeableParameter {
+  const char* name;
+  double issmpc::ph::PhParameters::*field;
+  double min, max;
+};
+const ChangeableParameter kParameters[] = {
+    {"q1_mL_s", &issmpc::ph::PhParameters::q1_mL_s, 0.0, 1e4}, {"q2_mL_s", &issmpc::ph::PhParameters::q2_mL_s, 0.0, 1e4},
+    {"wa1_M", &issmpc::ph::PhParameters::wa1_M, -1.0, 1.0},    {"wb1_M", &issmpc::ph::PhParameters::wb1_M, 0.0, 1.0},
+    {"wa2_M", &issmpc::ph::PhParameters::wa2_M, -1.0, 1.0},    {"wb2_M", &issmpc::ph::PhParameters::wb2_M, 0.0, 1.0},
+    {"wa3_M", &issmpc::ph::PhParameters::wa3_M, -1.0, 1.0},    {"wb3_M", &issmpc::ph::PhParameters::wb3_M, 0.0, 1.0},
+    {"pk1", &issmpc::ph::PhParameters::pk1, 0.0, 14.0},        {"pk2", &issmpc::ph::PhParameters::pk2, 0.0, 14.0},
+};
+
 std::vector<OptionSpec> Schema() {
   const char* kTable = "paper, table 'Nominal operating conditions' (Hall & Seborg 1989)";
   auto doc = [&](const std::string& what) { return what + "; " + kTable + "."; };
@@ -139,6 +154,7 @@ issmpc::PlantInfo MakeInfo(const issmpc::Options& o) {
   info.state_names = {"W_a4", "W_b4", "h"};
   info.input_min = Eigen::VectorXd::Constant(1, lo);
   info.input_max = Eigen::VectorXd::Constant(1, hi);
+  for (const auto& c : kParameters) info.parameter_names.emplace_back(c.name);
   info.min_sample_time_s = kMinSampleTimeS;
   info.min_sample_time_reason =
       "CVODE squares its step size, which underflows double precision below about 1e-154 s; a sample of "
@@ -305,6 +321,38 @@ class PhReactor final : public issmpc::Plant {
   }
 
   void DoReset() override { history_valid_ = false; }
+
+  double DoParameter(int index) const override { return p_.*kParameters[index].field; }
+
+  /// A changed parameter, checked as the options are: its range, pK1 < pK2, and a total inflow that
+  /// keeps the tank from emptying at the lowest admissible q3. CVODE restarts at the change.
+  PlantResult DoSetParameter(int index, double value) override {
+    const ChangeableParameter& c = kParameters[index];
+    PlantResult r;
+    r.status = PlantStatus::kInvalidInput;
+    if (value < c.min || value > c.max) {
+      r.message = std::string(c.name) + " = " + Num(value) + " is outside its range [" + Num(c.min) + ", " +
+                  Num(c.max) + "]";
+      return r;
+    }
+    issmpc::ph::PhParameters next = p_;
+    next.*c.field = value;
+    if (!(next.pk1 < next.pk2)) {
+      r.message = std::string(c.name) + " = " + Num(value) + " leaves pk1 (" + Num(next.pk1) + ") not below pk2 (" +
+                  Num(next.pk2) + ")";
+      return r;
+    }
+    const double q3_min = info().input_min[0], empty = issmpc::ph::EmptyTankOutflow(next);
+    if (!(next.q1_mL_s + next.q2_mL_s + q3_min > empty)) {
+      r.message = std::string(c.name) + " = " + Num(value) + " empties the tank: q1 + q2 + q3_min = " +
+                  Num(next.q1_mL_s + next.q2_mL_s + q3_min) + " mL/s must exceed C_v4·z^n = " + Num(empty) + " mL/s";
+      return r;
+    }
+    p_ = next;
+    history_valid_ = false;  // the right-hand side changed: no BDF history across it
+    r.status = PlantStatus::kOk;
+    return r;
+  }
 
   void DoOutput(const Eigen::VectorXd& state, Eigen::VectorXd* y) const override {
     if (state.size() != 3) {

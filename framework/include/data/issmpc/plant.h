@@ -24,6 +24,9 @@ struct PlantInfo {
   /// plant.sample_time_s at validation instead of failing inside the integrator.
   double min_sample_time_s = 0.0;
   std::string min_sample_time_reason;  ///< e.g. "CVODE squares its step, …"
+  /// The parameters that may change while the plant runs (scheduled disturbances, e.g. a buffer flow
+  /// "q2_mL_s"), each name with its unit in it; empty: none.
+  std::vector<std::string> parameter_names;
 };
 
 enum class PlantStatus {
@@ -74,6 +77,14 @@ class Plant : public PluginObject {
   double time_s() const;
   bool has_state() const { return state().size() == num_states() && num_states() > 0; }
 
+  /// The current value of parameter `name` (one of info().parameter_names). Throws InputError naming
+  /// the parameters there are for another name.
+  double Parameter(const std::string& name) const;
+  /// Sets parameter `name` to `value` from the current time on; the state is kept. kInvalidInput,
+  /// with what is allowed, for another name, a non-finite value or one the plant refuses (e.g. a flow
+  /// that empties the tank); the parameter is then unchanged.
+  PlantResult SetParameter(const std::string& name, double value);
+
   /// "q3 = 15.6 mL/s" style text of a vector of inputs / states, for messages.
   std::string DescribeInput(const Eigen::VectorXd& u) const;
   std::string DescribeState(const Eigen::VectorXd& x) const;
@@ -89,6 +100,11 @@ class Plant : public PluginObject {
   virtual void DoOutput(const Eigen::VectorXd& state, Eigen::VectorXd* y) const = 0;
   /// Called after Reset() so an integrator can drop its history.
   virtual void DoReset() {}
+  /// Parameter `index` of info().parameter_names (index checked by the caller).
+  virtual double DoParameter(int index) const;
+  /// Sets parameter `index` to the finite `value`, or refuses it (kInvalidInput with the reason and
+  /// the parameter unchanged). The defaults: a plant without parameters is never asked.
+  virtual PlantResult DoSetParameter(int index, double value);
 
   // The info, the state, the clock and the work copy Advance() integrates on live in plant.cpp: a
   // plugin sees only this pointer, so the seam's storage can change without changing this header.
