@@ -10,6 +10,7 @@
 // and each is solved cold (U = ū·1 of the new target) and warm (the controller's shifted previous
 // plan, mpc_controller.cpp). Names: Mpc/<plugin>/paper_ph/N:10/<state>/<start>. Counters: solver
 // iterations and cost evaluations per solve; a solve that is not usable fails the benchmark.
+// MpcStep/<plugin>/paper_ph/N:10/<state>/{nominal,offset_free}: one controller step (BM_ControllerStep).
 #include <benchmark/benchmark.h>
 
 #include <map>
@@ -115,6 +116,40 @@ void BM_MpcSolve(benchmark::State& state, const std::string& plugin, std::map<st
   state.counters["objective"] = result.objective;
 }
 
+/// One receding-horizon step of MpcController from a snapshot's χ̂(k), nominal or offset-free
+/// (docs/paper-notes.md#offset-free). Offset-free, each step first moves the target for a d̂ that
+/// alternates between 0.05 and 0.0501 (normalised; about 0.1 pH), as a disturbance estimate creeps
+/// from sample to sample, so the step pays the target's Newton continuation and a solve toward a
+/// target that moved. Both variants warm-start from the controller's own shifted plan.
+void BM_ControllerStep(benchmark::State& state, const std::string& plugin, int snapshot, bool offset_free) {
+  const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
+  auto solver = bench::MakePlugin<MpcSolver>(plugin);
+  MpcController controller(*bench::AsModel(bench::PaperModel().model), bench::PaperMpcSettings(), solver.get(),
+                           bench::PaperBudget());
+  controller.SetSetpoint(shot.y_bar);
+  const Eigen::VectorXd d_a = Eigen::VectorXd::Constant(1, 0.05), d_b = Eigen::VectorXd::Constant(1, 0.0501);
+  MpcStepRecord rec;
+  for (int i = 0; i < 5; ++i) {  // settle the plan (and the target) before timing
+    if (offset_free) controller.SetOutputDisturbance(i % 2 ? d_b : d_a);
+    controller.Step(shot.chi, &rec);
+  }
+  long iterations = 0, steps = 0, not_reached = 0;
+  bool usable = true;
+  for (auto _ : state) {
+    if (offset_free && controller.SetOutputDisturbance(steps % 2 ? d_b : d_a) != EquilibriumResult::Status::kFound) {
+      ++not_reached;
+    }
+    controller.Step(shot.chi, &rec);
+    iterations += rec.iterations;
+    usable = usable && !rec.fallback;
+    ++steps;
+    benchmark::DoNotOptimize(rec.u.data());
+  }
+  if (!usable || not_reached > 0) state.SkipWithError("a step fell back or a target was not reached");
+  state.counters["solver_iterations"] =
+      benchmark::Counter(static_cast<double>(iterations), benchmark::Counter::kAvgIterations);
+}
+
 struct SolverCase {
   std::string label, plugin;
   std::map<std::string, std::string> options;
@@ -135,6 +170,17 @@ int Register() {
       for (bool warm : {false, true}) {
         const std::string name = "Mpc/" + c.label + "/paper_ph/N:10/" + states[s] + (warm ? "/warm" : "/cold");
         benchmark::RegisterBenchmark(name.c_str(), BM_MpcSolve, c.plugin, c.options, s, warm)
+            ->Unit(benchmark::kMicrosecond);
+      }
+    }
+  }
+  for (const char* plugin : {"projected_newton", "ipopt", "nlopt", "ceres"}) {
+    if (!bench::Registry().Has(PluginCategory::kMpcSolver, plugin)) continue;
+    for (int s : {1, 2}) {
+      for (bool offset_free : {false, true}) {
+        const std::string name = std::string("MpcStep/") + plugin + "/paper_ph/N:10/" + states[s] +
+                                 (offset_free ? "/offset_free" : "/nominal");
+        benchmark::RegisterBenchmark(name.c_str(), BM_ControllerStep, std::string(plugin), s, offset_free)
             ->Unit(benchmark::kMicrosecond);
       }
     }

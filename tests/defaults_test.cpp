@@ -75,7 +75,10 @@ TEST(Defaults, ControlKeysAreClosedLoopSettings) {
   ExpectDefaults({}, {{"plant.sample_time_s", loop.sample_time_s},
                       {"control.start_time_s", loop.start_time_s},
                       {"control.settling_band", loop.settling_band},
-                      {"control.offset_window_s", loop.offset_window_s}});
+                      {"control.offset_window_s", loop.offset_window_s},
+                      {"control.disturbance_filter_gain", loop.offset_free.filter_gain},
+                      {"control.rejection_band", loop.rejection_band}});
+  EXPECT_EQ(Minimal().values().GetBool("control.offset_free"), loop.offset_free.enabled);
   // Empty: the middle of the plant's input range (stage_control.cpp), as an empty initial_input.
   EXPECT_TRUE(Minimal().values().GetDoubleList("control.initial_input").empty());
   EXPECT_EQ(loop.initial_input.size(), 0);

@@ -538,6 +538,50 @@ std::vector<Row> Rows() {
                "is not reachable by the model",
                "s.yaml:13:14",
                "'control.setpoints'"});
+  // ---- plant disturbances and mismatch (control.disturbances, control.plant_parameters) -----------
+  r.push_back({"disturbance_malformed",
+               FixtureControl("  disturbances: ['q2_mL_s to 0.4 at 1000']\n"),
+               {},
+               "must read '<parameter> = <value> at <t> s'",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.push_back({"disturbance_unknown_parameter",
+               FixtureControl("  disturbances: ['q9_mL_s = 0.4 at 1000 s']\n"),
+               {},
+               "the plant has no parameter",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.back().detail = "allowed: q1_mL_s, q2_mL_s";
+  r.push_back({"disturbance_empties_tank",
+               FixtureControl("  disturbances: ['q1_mL_s = 5 at 1000 s']\n"),
+               {},
+               "empties the tank",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.push_back({"disturbance_after_end",
+               FixtureControl("  disturbances: ['q2_mL_s = 0.4 at 1e7 s']\n"),
+               {},
+               "starts after the end of the run",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.push_back({"disturbances_overlapping",
+               FixtureControl("  disturbances: ['q2_mL_s = 0.4 at 1000 s over 500 s', 'q2_mL_s = 0.5 at 1200 s']\n"),
+               {},
+               "changes of one parameter must not overlap",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.push_back({"plant_parameters_pk_order",
+               FixtureControl("  plant_parameters: ['pk1 = 11']\n"),
+               {},
+               "not below pk2",
+               "s.yaml:13:",
+               "'control.plant_parameters'"});
+  r.push_back({"plant_parameters_malformed",
+               FixtureControl("  plant_parameters: ['pk2: 10.4']\n"),
+               {},
+               "must read '<parameter> = <value>'",
+               "s.yaml:13:",
+               "'control.plant_parameters'"});
   // ---- data files ---------------------------------------------------------------------------------
   auto data_row = [&](const std::string& name, const std::string& file, const std::string& fragment,
                       std::function<void(const std::string&)> prepare) {

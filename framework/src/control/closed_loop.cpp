@@ -7,6 +7,8 @@
 #include <limits>
 #include <string>
 
+#include "issmpc/text.h"
+
 namespace issmpc {
 namespace {
 
@@ -27,6 +29,12 @@ std::string Seconds(double t) {
 }
 
 }  // namespace
+
+double PlantDisturbance::ValueAt(double t_s, double start) const {
+  if (t_s < at_s) return start;
+  if (!(ramp_s > 0) || t_s >= at_s + ramp_s) return value;
+  return start + (value - start) * (t_s - at_s) / ramp_s;
+}
 
 int ClosedLoopSettings::num_samples() const {
   const double total = start_time_s + hold_times_s.sum();
@@ -57,6 +65,34 @@ std::string ClosedLoopSettings::Validate(int nu, int ny) const {
   }
   if (!(settling_band > 0)) return "settling_band must be > 0";
   if (!(offset_window_s > 0)) return "offset_window_s must be > 0";
+  if (!(rejection_band > 0) || !std::isfinite(rejection_band)) return "rejection_band must be a finite number > 0";
+  if (offset_free.enabled && !(offset_free.filter_gain > 0 && offset_free.filter_gain <= 1)) {
+    return "the offset-free filter gain L_d must lie in (0, 1], got " + std::to_string(offset_free.filter_gain);
+  }
+  return ValidateDisturbances();
+}
+
+std::string ClosedLoopSettings::ValidateDisturbances() const {
+  const double end_s = start_time_s + hold_times_s.sum();
+  for (std::size_t i = 0; i < disturbances.size(); ++i) {
+    const PlantDisturbance& d = disturbances[i];
+    const std::string which = "disturbance " + std::to_string(i) + " (" + d.parameter + ")";
+    if (d.parameter.empty()) return "disturbance " + std::to_string(i) + " names no parameter";
+    if (!std::isfinite(d.value)) return which + ": the value must be finite";
+    if (!(d.at_s >= 0) || !std::isfinite(d.at_s)) return which + ": its time must be a finite number >= 0 s";
+    if (!(d.at_s < end_s)) {
+      return which + ": at " + Num(d.at_s) + " s it starts after the end of the run (" + Num(end_s) + " s)";
+    }
+    if (!(d.ramp_s >= 0) || !std::isfinite(d.ramp_s)) return which + ": its ramp must be a finite number >= 0 s";
+    if (i > 0 && d.at_s < disturbances[i - 1].at_s) return which + ": the disturbances must be in time order";
+    for (std::size_t j = 0; j < i; ++j) {
+      const PlantDisturbance& p = disturbances[j];
+      if (p.parameter == d.parameter && d.at_s < p.at_s + p.ramp_s) {
+        return which + ": starts at " + Num(d.at_s) + " s, before the change of " + d.parameter + " at " +
+               Num(p.at_s) + " s has ended (" + Num(p.at_s + p.ramp_s) + " s): changes of one parameter must not overlap";
+      }
+    }
+  }
   return "";
 }
 
@@ -79,8 +115,83 @@ ClosedLoopTrace EmptyTrace(int T, int nu, int ny) {
   tr.fallback.assign(static_cast<std::size_t>(T), 0);
   tr.observer_failed.assign(static_cast<std::size_t>(T), 0);
   tr.input_replaced.assign(static_cast<std::size_t>(T), 0);
+  tr.target_clamped.assign(static_cast<std::size_t>(T), 0);
+  tr.disturbance_estimate.setZero(T, ny);
   return tr;
 }
+
+/// The schedule of plant parameter changes, applied at the sample boundaries (PlantDisturbance).
+class DisturbanceSchedule {
+ public:
+  DisturbanceSchedule(const std::vector<PlantDisturbance>& d, Plant* plant, ClosedLoopTrace* tr, int T)
+      : d_(d), plant_(plant), start_(d.size(), kNaN) {
+    for (const PlantDisturbance& x : d) {
+      auto it = std::find(tr->parameter_names.begin(), tr->parameter_names.end(), x.parameter);
+      if (it == tr->parameter_names.end()) it = tr->parameter_names.insert(tr->parameter_names.end(), x.parameter);
+      column_.push_back(static_cast<int>(it - tr->parameter_names.begin()));
+    }
+    for (const std::string& name : tr->parameter_names) applied_.push_back(plant->Parameter(name));
+    wanted_ = applied_;
+    tr->parameters.setConstant(T, static_cast<Eigen::Index>(applied_.size()), kNaN);
+  }
+  /// Sets the parameters for the sample [t, t + Ts) and records them in row k; a value the plant
+  /// refuses is an event (the parameter keeps its value).
+  void Apply(double t, int k, ClosedLoopTrace* tr) {
+    for (std::size_t i = 0; i < d_.size(); ++i) {  // in time order: the latest change of a parameter wins
+      if (t + 1e-9 < d_[i].at_s) continue;
+      if (std::isnan(start_[i])) start_[i] = wanted_[static_cast<std::size_t>(column_[i])];
+      wanted_[static_cast<std::size_t>(column_[i])] = d_[i].ValueAt(t, start_[i]);
+    }
+    for (std::size_t c = 0; c < applied_.size(); ++c) {
+      if (wanted_[c] != applied_[c]) {
+        const PlantResult r = plant_->SetParameter(tr->parameter_names[c], wanted_[c]);
+        if (r.ok()) {
+          applied_[c] = wanted_[c];
+        } else {
+          tr->events.push_back("t = " + Seconds(t) + " s: the plant refused " + tr->parameter_names[c] + " = " +
+                               Num(wanted_[c]) + " (" + r.message + "); it keeps " + Num(applied_[c]));
+          wanted_[c] = applied_[c];
+        }
+      }
+      tr->parameters(k, static_cast<Eigen::Index>(c)) = applied_[c];
+    }
+  }
+
+ private:
+  const std::vector<PlantDisturbance>& d_;
+  Plant* plant_;
+  std::vector<double> start_;             // each change's start value (NaN until it begins)
+  std::vector<int> column_;               // each change's parameter, as a column of tr->parameters
+  std::vector<double> applied_, wanted_;  // per parameter
+};
+
+/// The offset-free estimator's disturbance part (OffsetFreeSettings): d̂ and the observer's input.
+struct OutputDisturbanceFilter {
+  OutputDisturbanceFilter(const OffsetFreeSettings& s, const Normalization& norm, int ny)
+      : on(s.enabled), gain(s.filter_gain), d_hat(Eigen::VectorXd::Zero(ny)), innovation(ny), y_obs(ny), phys(ny),
+        zero_phys(ny) {
+    norm.DenormalizeY(Eigen::VectorXd::Zero(ny), &zero_phys);
+  }
+  /// The measurement the observer gets (y_m − d̂) and the innovation e = y_m − ŷ − d̂, before the update.
+  const Eigen::VectorXd& ObserverInput(const Eigen::VectorXd& y_m_n, const Eigen::VectorXd& y_hat_n) {
+    if (!on) return y_m_n;
+    y_obs = y_m_n - d_hat;
+    innovation = y_obs - y_hat_n;
+    return y_obs;
+  }
+  void Update() {
+    if (on) d_hat += gain * innovation;  // d̂(k+1) = d̂(k) + L_d e(k)
+  }
+  /// d̂ in physical units (the normalisation is affine: the difference of two denormalised outputs).
+  const Eigen::VectorXd& Physical(const Normalization& norm) {
+    norm.DenormalizeY(d_hat, &phys);
+    phys -= zero_phys;
+    return phys;
+  }
+  bool on;
+  double gain;
+  Eigen::VectorXd d_hat, innovation, y_obs, phys, zero_phys;
+};
 
 /// The first sample of each set-point's segment, and T at the end.
 std::vector<int> SegmentStarts(const ClosedLoopSettings& s, int T) {
@@ -97,6 +208,75 @@ std::vector<int> SegmentStarts(const ClosedLoopSettings& s, int T) {
 
 }  // namespace
 
+namespace {
+
+/// Never a non-finite or out-of-range input on the plant (see the header): the controller's moves are
+/// finite and within the normalised bounds, so in practice this only removes the rounding of the
+/// normalisation round trip at an active bound. Returns whether u_phys was changed.
+bool SanitizeInput(const Plant& plant, const Eigen::VectorXd& u_prev_phys, double t, int k, Eigen::VectorXd* u_phys,
+                   ClosedLoopTrace* tr) {
+  const Eigen::VectorXd& in_min = plant.info().input_min;
+  const Eigen::VectorXd& in_max = plant.info().input_max;
+  const Eigen::Index nu = u_phys->size();
+  const bool has_range = in_min.size() == nu && in_max.size() == nu;
+  bool changed = false;
+  if (!u_phys->allFinite()) {
+    tr->input_replaced[k] = 1;
+    tr->events.push_back("t = " + Seconds(t) + " s: the controller's input is not finite; applied the previous input");
+    *u_phys = u_prev_phys;
+    changed = true;
+  }
+  for (Eigen::Index j = 0; has_range && j < nu; ++j) {
+    if ((*u_phys)[j] < in_min[j] || (*u_phys)[j] > in_max[j]) {
+      (*u_phys)[j] = std::min(std::max((*u_phys)[j], in_min[j]), in_max[j]);
+      changed = true;
+    }
+  }
+  return changed;
+}
+
+/// The controller's move at sample k (the target moved by d̂ first when offset-free), recorded in the trace.
+void ControllerMove(MpcController* controller, const Observer& observer, const OutputDisturbanceFilter& filter,
+                    double t, int k, MpcStepRecord* rec, std::string* message, ClosedLoopTrace* tr) {
+  if (filter.on) {
+    const EquilibriumResult::Status st = controller->SetOutputDisturbance(filter.d_hat, message);
+    if (st != EquilibriumResult::Status::kFound) {
+      tr->target_clamped[k] = 1;
+      if (st == EquilibriumResult::Status::kNoSteadyState) {
+        tr->events.push_back("t = " + Seconds(t) + " s: offset-free target kept (" + *message + ")");
+      }
+    }
+  }
+  controller->Step(observer.state(), rec);
+  tr->solve_time_s[k] = rec->solve_time_s;
+  tr->iterations[k] = rec->iterations;
+  tr->objective[k] = rec->objective;
+  tr->status[k] = rec->status;
+  tr->fallback[k] = rec->fallback ? 1 : 0;
+  if (rec->fallback) {
+    tr->events.push_back("t = " + Seconds(t) + " s: solve not usable (" + std::string(ToString(rec->status)) + ": " +
+                         rec->message + "); applied the fallback move");
+  }
+}
+
+/// The observer's update; on failure the recovery of the header (an event).
+void UpdateObserver(Observer* observer, const Eigen::VectorXd& u_n, const Eigen::VectorXd& y_obs, double t, int k,
+                    Eigen::VectorXd* chi_pred, ClosedLoopTrace* tr) {
+  const ObserverResult orr = observer->Update(u_n, y_obs);
+  if (orr.ok()) return;
+  // Recovery: χ̂(k+1) = f(χ̂(k), u(k)) from the last finite estimate (the seam kept χ̂(k)), and the
+  // observer continues from there (Reset: e.g. an EKF restarts its covariance).
+  tr->observer_failed[k] = 1;
+  observer->model().Step(observer->state(), u_n, *chi_pred);
+  const ObserverResult rr = observer->Reset(*chi_pred);
+  tr->events.push_back("t = " + Seconds(t) + " s: observer update failed (" + std::string(ToString(orr.status)) +
+                       ": " + orr.message + "); " +
+                       (rr.ok() ? "the estimate was propagated through the model and the observer reset there"
+                                : "the estimate was kept (reset failed: " + rr.message + ")"));
+}
+
+}  // namespace
+
 ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* controller,
                               const Normalization& norm, const ClosedLoopSettings& s,
                               const Eigen::MatrixXd& output_noise) {
@@ -106,27 +286,32 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   const int n_seg = static_cast<int>(s.setpoints.rows());
   const std::vector<int> seg_start = SegmentStarts(s, T);
   const int k_start = seg_start[0];
+  DisturbanceSchedule schedule(s.disturbances, plant, &tr, T);
+  OutputDisturbanceFilter filter(s.offset_free, norm, ny);
 
   // Preallocated per-sample vectors.
-  Eigen::VectorXd u_n(nu), u_phys(nu), y_true(ny), y_m(ny), y_m_n(ny), setpoint_n(ny), y_hat_phys(ny);
+  Eigen::VectorXd u_n(nu), u_phys(nu), y_true(ny), y_m(ny), y_m_n(ny), setpoint_n(ny), y_hat_phys(ny), y_hat_n(ny);
   Eigen::VectorXd u0_n(nu);
   norm.NormalizeU(s.initial_input, &u0_n);
   Eigen::VectorXd u_prev_phys = s.initial_input;  // the last input applied (finite: Validate)
   Eigen::VectorXd chi_pred(observer->state().size());
-  const Eigen::VectorXd& in_min = plant->info().input_min;
-  const Eigen::VectorXd& in_max = plant->info().input_max;
-  const bool has_range = in_min.size() == nu && in_max.size() == nu;
   MpcStepRecord rec;
+  std::string message;
+  message.reserve(256);
   int segment = -1;
   for (int k = 0; k < T; ++k) {
     const double t = k * s.sample_time_s;
     tr.time_s[k] = t;
+    schedule.Apply(t, k, &tr);
     y_true = plant->Output();
     y_m = y_true + output_noise.row(k).transpose();
     tr.y.row(k) = y_true.transpose();
     tr.y_measured.row(k) = y_m.transpose();
-    norm.DenormalizeY(observer->output(), &y_hat_phys);
+    y_hat_n = observer->output();
+    if (filter.on) y_hat_n += filter.d_hat;  // the estimator's output estimate g(χ̂) + d̂
+    norm.DenormalizeY(y_hat_n, &y_hat_phys);
     tr.y_hat.row(k) = y_hat_phys.transpose();
+    tr.disturbance_estimate.row(k) = filter.Physical(norm).transpose();
     if (k >= k_start) {
       while (segment + 1 < n_seg && k >= seg_start[segment + 1]) {
         ++segment;
@@ -135,53 +320,18 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
       }
       tr.segment[k] = segment;
       tr.setpoint.row(k) = s.setpoints.row(segment);
-      controller->Step(observer->state(), &rec);
+      ControllerMove(controller, *observer, filter, t, k, &rec, &message, &tr);
       u_n = rec.u;
-      tr.solve_time_s[k] = rec.solve_time_s;
-      tr.iterations[k] = rec.iterations;
-      tr.objective[k] = rec.objective;
-      tr.status[k] = rec.status;
-      tr.fallback[k] = rec.fallback ? 1 : 0;
-      if (rec.fallback) {
-        tr.events.push_back("t = " + Seconds(t) + " s: solve not usable (" + std::string(ToString(rec.status)) +
-                            ": " + rec.message + "); applied the fallback move");
-      }
     } else {
       u_n = u0_n;
     }
     norm.DenormalizeU(u_n, &u_phys);
-    // Never a non-finite or out-of-range input on the plant (see the header): the controller's moves
-    // are finite and within the normalised bounds, so in practice this only removes the rounding of
-    // the normalisation round trip at an active bound.
-    bool changed = false;
-    if (!u_phys.allFinite()) {
-      tr.input_replaced[k] = 1;
-      tr.events.push_back("t = " + Seconds(t) + " s: the controller's input is not finite; applied the previous input");
-      u_phys = u_prev_phys;
-      changed = true;
-    }
-    for (Eigen::Index j = 0; has_range && j < nu; ++j) {
-      if (u_phys[j] < in_min[j] || u_phys[j] > in_max[j]) {
-        u_phys[j] = std::min(std::max(u_phys[j], in_min[j]), in_max[j]);
-        changed = true;
-      }
-    }
-    if (changed) norm.NormalizeU(u_phys, &u_n);  // the observer sees the input applied
+    if (SanitizeInput(*plant, u_prev_phys, t, k, &u_phys, &tr)) norm.NormalizeU(u_phys, &u_n);  // the observer sees the input applied
     u_prev_phys = u_phys;
     tr.u.row(k) = u_phys.transpose();
     norm.NormalizeY(y_m, &y_m_n);
-    const ObserverResult orr = observer->Update(u_n, y_m_n);
-    if (!orr.ok()) {
-      // Recovery: χ̂(k+1) = f(χ̂(k), u(k)) from the last finite estimate (the seam kept χ̂(k)), and the
-      // observer continues from there (Reset: e.g. an EKF restarts its covariance).
-      tr.observer_failed[k] = 1;
-      observer->model().Step(observer->state(), u_n, chi_pred);
-      const ObserverResult rr = observer->Reset(chi_pred);
-      tr.events.push_back("t = " + Seconds(t) + " s: observer update failed (" + std::string(ToString(orr.status)) +
-                          ": " + orr.message + "); " +
-                          (rr.ok() ? "the estimate was propagated through the model and the observer reset there"
-                                   : "the estimate was kept (reset failed: " + rr.message + ")"));
-    }
+    UpdateObserver(observer, u_n, filter.ObserverInput(y_m_n, observer->output()), t, k, &chi_pred, &tr);
+    filter.Update();
     const PlantResult pr = plant->Advance(u_phys, s.sample_time_s);
     tr.samples_completed = k + 1;
     if (!pr.ok()) {
@@ -196,6 +346,88 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   }
   return tr;
 }
+
+namespace {
+
+/// e = y − ȳ over samples first..last: Σ|e|·Ts and Σe²·Ts (summed per sample, in order), the mean of
+/// e over the last `window` samples, the largest |e| and the first sample from which |e| stays
+/// within `band` (−1: never).
+struct ErrorStats {
+  double iae = 0, ise = 0, offset = 0, max_abs = 0;
+  int settled_from = -1;
+};
+ErrorStats ErrorStatsOver(const ClosedLoopTrace& tr, int first, int last, int window, double band, double Ts) {
+  ErrorStats st;
+  double off = 0;
+  for (int k = first; k <= last; ++k) {
+    const Eigen::VectorXd e = (tr.y.row(k) - tr.setpoint.row(k)).transpose();
+    st.iae += e.cwiseAbs().sum() * Ts;
+    st.ise += e.squaredNorm() * Ts;
+    if (k > last - window) off += e.mean();
+    const double abs_e = e.cwiseAbs().maxCoeff();
+    st.max_abs = std::max(st.max_abs, abs_e);
+    if (abs_e <= band) {
+      if (st.settled_from < 0) st.settled_from = k;
+    } else {
+      st.settled_from = -1;
+    }
+  }
+  st.offset = off / window;
+  return st;
+}
+
+/// Samples in the offset window of a stretch of n samples.
+int OffsetWindow(const ClosedLoopSettings& s, int n) {
+  return std::max(1, std::min(n, static_cast<int>(std::lround(s.offset_window_s / s.sample_time_s))));
+}
+
+/// Boundaries of the intervals: each segment's first sample, and the first sample at or after each
+/// disturbance's start within the control period; with the disturbance that starts there (−1: none).
+std::vector<std::pair<int, int>> IntervalStarts(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, int T) {
+  std::vector<std::pair<int, int>> starts;
+  for (int k = 0; k < T; ++k) {
+    if (tr.segment[k] >= 0 && (k == 0 || tr.segment[k - 1] != tr.segment[k])) starts.emplace_back(k, -1);
+  }
+  for (std::size_t i = 0; i < s.disturbances.size(); ++i) {
+    const int k = static_cast<int>(std::ceil(s.disturbances[i].at_s / s.sample_time_s - 1e-9));
+    if (k >= T || k < 0 || tr.segment[k] < 0) continue;
+    auto it = std::find_if(starts.begin(), starts.end(), [&](const auto& p) { return p.first == k; });
+    if (it != starts.end()) {
+      it->second = static_cast<int>(i);
+    } else {
+      starts.emplace_back(k, static_cast<int>(i));
+    }
+  }
+  std::sort(starts.begin(), starts.end());
+  return starts;
+}
+
+/// The intervals between set-point changes and disturbances (only when there are disturbances).
+void ComputeIntervals(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, ClosedLoopMetrics* m) {
+  const int T = tr.samples_completed;
+  if (s.disturbances.empty() || T == 0) return;
+  const double Ts = s.sample_time_s;
+  const std::vector<std::pair<int, int>> starts = IntervalStarts(tr, s, T);
+  bool after_disturbance = false;
+  for (std::size_t j = 0; j < starts.size(); ++j) {
+    const int first = starts[j].first;
+    const int last = (j + 1 < starts.size() ? starts[j + 1].first : T) - 1;
+    IntervalMetrics iv;
+    iv.start_s = tr.time_s[first];
+    iv.end_s = tr.time_s[last] + Ts;
+    iv.segment = tr.segment[first];
+    iv.disturbance = starts[j].second;
+    const ErrorStats st = ErrorStatsOver(tr, first, last, OffsetWindow(s, last - first + 1), s.rejection_band, Ts);
+    iv.offset = st.offset;
+    iv.max_abs_error = st.max_abs;
+    iv.rejection_time_s = st.settled_from >= 0 ? tr.time_s[st.settled_from] - iv.start_s : kNaN;
+    after_disturbance = after_disturbance || iv.disturbance >= 0;
+    if (after_disturbance) m->max_abs_offset_after_disturbance = std::max(m->max_abs_offset_after_disturbance, std::abs(iv.offset));
+    m->intervals.push_back(iv);
+  }
+}
+
+}  // namespace
 
 ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const ClosedLoopSettings& s,
                                            const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
@@ -225,23 +457,12 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
     seg.start_s = tr.time_s[first];
     seg.end_s = tr.time_s[last] + Ts;
     const int n = last - first + 1;
-    const int window = std::max(1, std::min(n, static_cast<int>(std::lround(s.offset_window_s / Ts))));
-    double off = 0;
-    int settled_from = -1;
-    for (int k = first; k <= last; ++k) {
-      const Eigen::VectorXd e = (tr.y.row(k) - tr.setpoint.row(k)).transpose();
-      seg.iae += e.cwiseAbs().sum() * Ts;
-      seg.ise += e.squaredNorm() * Ts;
-      if (k > last - window) off += e.mean();
-      if (e.cwiseAbs().maxCoeff() <= s.settling_band) {
-        if (settled_from < 0) settled_from = k;
-      } else {
-        settled_from = -1;
-      }
-    }
+    const ErrorStats st = ErrorStatsOver(tr, first, last, OffsetWindow(s, n), s.settling_band, Ts);
+    seg.iae = st.iae;
+    seg.ise = st.ise;
     seg.rmse = std::sqrt(seg.ise / (Ts * n * seg.setpoint.size()));
-    seg.offset = off / window;
-    seg.settling_time_s = settled_from >= 0 ? tr.time_s[settled_from] - seg.start_s : kNaN;
+    seg.offset = st.offset;
+    seg.settling_time_s = st.settled_from >= 0 ? tr.time_s[st.settled_from] - seg.start_s : kNaN;
     sum_abs_all += seg.iae;
     sum_sq_all += seg.ise;
     n_all += n * static_cast<int>(seg.setpoint.size());
@@ -292,6 +513,8 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
     if (static_cast<std::size_t>(k) < tr.observer_failed.size() && tr.observer_failed[k]) ++m.observer_failures;
     if (static_cast<std::size_t>(k) < tr.input_replaced.size() && tr.input_replaced[k]) ++m.input_replacements;
   }
+  for (int k = 0; k < T && static_cast<std::size_t>(k) < tr.target_clamped.size(); ++k) m.target_clamps += tr.target_clamped[k];
+  ComputeIntervals(tr, s, &m);
   m.estimation_rmse = n_est > 0 ? std::sqrt(est_sq / n_est) : kNaN;
   m.solve_time_median_s = Quantile(times, 0.5);
   m.solve_time_p95_s = Quantile(times, 0.95);

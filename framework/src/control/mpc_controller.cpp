@@ -10,6 +10,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "equilibrium_tracker.h"
 #include "issmpc/error.h"
 #include "issmpc/mpc.h"
 
@@ -23,6 +24,8 @@ struct MpcController::Impl {
   MpcSolver* solver = nullptr;
   MpcSolverBudget budget;
   ModelEquilibrium equilibrium;
+  Eigen::VectorXd setpoint, shifted_setpoint;  // ȳ of SetSetpoint; ȳ − d̂ (offset-free)
+  std::unique_ptr<internal::EquilibriumTracker> tracker;  // made at the first SetOutputDisturbance
   bool has_target = false, has_plan = false;
   Eigen::VectorXd plan, z0;  // U(k|k) and the warm start of the next solve (N·n_u)
   MpcSolveResult result;     // reused: its storage survives from step to step
@@ -68,9 +71,26 @@ const ModelEquilibrium& MpcController::SetSetpoint(const Eigen::VectorXd& y_bar)
   }
   m.problem->SetTarget(eq);
   m.equilibrium = std::move(eq);
+  m.setpoint = y_bar;
   m.has_target = true;
   // The plan is kept as the warm start; it already lies within the (unchanged) bounds.
   return m.equilibrium;
+}
+
+EquilibriumResult::Status MpcController::SetOutputDisturbance(const Eigen::VectorXd& d_hat, std::string* message) {
+  Impl& m = *impl_;
+  if (!m.has_target) throw std::logic_error("MpcController::SetOutputDisturbance: no set-point yet; call SetSetpoint(ȳ) first");
+  if (d_hat.size() != m.model->ny() || !d_hat.allFinite()) {
+    throw std::invalid_argument("MpcController::SetOutputDisturbance: d̂ must have n_y = " +
+                                std::to_string(m.model->ny()) + " finite entries");
+  }
+  if (!m.tracker) m.tracker = std::make_unique<internal::EquilibriumTracker>(*m.model);
+  m.shifted_setpoint = m.setpoint - d_hat;
+  const EquilibriumResult::Status status =
+      m.tracker->Track(m.shifted_setpoint, m.settings.u_min, m.settings.u_max, &m.equilibrium);
+  if (status != EquilibriumResult::Status::kNoSteadyState) m.problem->SetTarget(m.equilibrium);
+  if (message != nullptr) *message = m.tracker->message();
+  return status;
 }
 
 void MpcController::Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record) {

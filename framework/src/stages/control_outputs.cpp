@@ -35,29 +35,57 @@ struct Names {
 
 /// closed_loop/<pair>.csv. plant_failed = 1 marks the sample during which the plant failed: the
 /// last row of an incomplete series.
-void WriteSeries(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, const Names& nm) {
+/// Columns after the paper's: each disturbed parameter's value over the sample, and with offset-free
+/// MPC d̂ and whether the target was the nearest reachable one.
+void WriteSeries(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, const Names& nm, bool offset_free) {
   const int n = tr.samples_completed;
-  Eigen::MatrixXd data(n, 12);
+  const auto n_par = static_cast<Eigen::Index>(tr.parameter_names.size());
+  Eigen::MatrixXd data(n, 12 + n_par + (offset_free ? 2 : 0));
   for (int k = 0; k < n; ++k) {
-    data.row(k) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0), tr.y_hat(k, 0),
-        tr.solve_time_s[k], tr.iterations[k],
+    data.row(k).head(12) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0),
+        tr.y_hat(k, 0), tr.solve_time_s[k], tr.iterations[k],
         std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]),
         static_cast<double>(tr.fallback[k]), static_cast<double>(tr.observer_failed[k]),
         (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
+    if (n_par > 0) data.row(k).segment(12, n_par) = tr.parameters.row(k);
+    if (offset_free) {
+      data(k, 12 + n_par) = tr.disturbance_estimate(k, 0);
+      data(k, 13 + n_par) = tr.target_clamped[k];
+    }
   }
   const std::string& y = nm.y_name;
-  WriteCsv(ctx.Path("closed_loop/" + p.file_stem() + ".csv"),
-           {"time_s", "setpoint_" + y, nm.u_name, y, y + "_measured", y + "_hat", "solve_time_s", "iterations",
-            "solve_status", "fallback", "observer_failed", "plant_failed"},
-           data);
+  std::vector<std::string> columns = {"time_s", "setpoint_" + y, nm.u_name, y, y + "_measured", y + "_hat",
+                                      "solve_time_s", "iterations", "solve_status", "fallback", "observer_failed",
+                                      "plant_failed"};
+  columns.insert(columns.end(), tr.parameter_names.begin(), tr.parameter_names.end());
+  if (offset_free) {
+    columns.push_back("d_hat_" + y);
+    columns.push_back("target_clamped");
+  }
+  WriteCsv(ctx.Path("closed_loop/" + p.file_stem() + ".csv"), columns, data);
 }
 
 /// The overlay of every pair (the figure closed_loop_all.png).
 struct Overlay {
-  PlotPanel u, y, e;
+  PlotPanel u, y, e, d;
+  std::vector<PlotPanel> parameters;  // the first drawn pair's (every pair has the same schedule)
   Eigen::VectorXd t, ref;
-  Overlay(const Names& nm) : u{nm.u_label, {}}, y{nm.y_label, {}}, e{"estimate error " + nm.y_name + "_hat - " + nm.y_name, {}} {}
+  Overlay(const Names& nm)
+      : u{nm.u_label, {}}, y{nm.y_label, {}}, e{"estimate error " + nm.y_name + "_hat - " + nm.y_name, {}},
+        d{"disturbance estimate d_hat [" + nm.y_name + "]", {}} {}
 };
+
+/// The disturbed parameters over time, one panel each (empty without disturbances).
+std::vector<PlotPanel> ParameterPanels(const ClosedLoopTrace& tr, const Eigen::VectorXd& t) {
+  std::vector<PlotPanel> panels;
+  const int n = static_cast<int>(t.size());
+  for (std::size_t c = 0; c < tr.parameter_names.size(); ++c) {
+    panels.push_back(PlotPanel{"plant " + tr.parameter_names[c],
+                               {{tr.parameter_names[c], t, tr.parameters.col(static_cast<Eigen::Index>(c)).head(n),
+                                 "steps", "#8c564b", 1.5}}});
+  }
+  return panels;
+}
 
 /// Fig. 4 (a: input with its bounds; b: output with the reference) and Fig. 5 (ŷ vs plant output)
 /// of one pair; its curves join the overlay.
@@ -78,6 +106,12 @@ void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTra
                           {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
                PlotPanel{nm.y_label,
                          {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
+  const bool offset_free = s.loop.offset_free.enabled;
+  const Eigen::VectorXd d_hat = tr.disturbance_estimate.col(0).head(n);
+  if (offset_free) {
+    f4.panels.push_back(PlotPanel{"d_hat [" + nm.y_name + "]", {{"disturbance estimate", t, d_hat, "lines", "#2ca02c", 1.5}}});
+  }
+  for (PlotPanel& panel : ParameterPanels(tr, t)) f4.panels.push_back(std::move(panel));
   ctx.DrawFigure(f4, "closed_loop_" + p.file_stem());
   Figure f5;
   f5.title = sc.name() + ": " + p.label() + ", output estimate (paper Fig. 5)";
@@ -90,7 +124,9 @@ void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTra
   ov->u.series.push_back({p.label(), t, u, "steps", color, 1.2});
   ov->y.series.push_back({p.label(), t, y, "lines", color, 1.2});
   ov->e.series.push_back({p.label(), t, yh - y, "lines", color, 1.2});
+  if (offset_free) ov->d.series.push_back({p.label(), t, d_hat, "lines", color, 1.2});
   if (ov->t.size() == 0) {
+    ov->parameters = ParameterPanels(tr, t);
     ov->t = t;
     ov->ref = ref;
   }
@@ -112,8 +148,24 @@ nlohmann::json SegmentsJson(const ClosedLoopMetrics& m) {
   return segs;
 }
 
+/// The intervals between set-point changes and disturbances: offset, rejection time, worst error.
+nlohmann::json IntervalsJson(const ClosedLoopMetrics& m) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const IntervalMetrics& iv : m.intervals) {
+    out.push_back({{"start_s", iv.start_s},
+                   {"end_s", iv.end_s},
+                   {"segment", iv.segment},
+                   {"disturbance", iv.disturbance >= 0 ? nlohmann::json(iv.disturbance) : nlohmann::json(nullptr)},
+                   {"offset", iv.offset},
+                   {"max_abs_error", iv.max_abs_error},
+                   {"rejection_time_s", std::isnan(iv.rejection_time_s) ? nlohmann::json(nullptr)
+                                                                         : nlohmann::json(iv.rejection_time_s)}});
+  }
+  return out;
+}
+
 /// The pair's summary entry (deterministic numbers, into *pj) and its timing entry (wall clock).
-nlohmann::json PairSummary(const PairRun& run, nlohmann::json* pj) {
+nlohmann::json PairSummary(const PairRun& run, bool offset_free, nlohmann::json* pj) {
   const ClosedLoopTrace& tr = run.trace;
   const ClosedLoopMetrics& m = run.metrics;
   nlohmann::json design = {{"description", run.design.description}};
@@ -149,6 +201,11 @@ nlohmann::json PairSummary(const PairRun& run, nlohmann::json* pj) {
   (*pj)["iterations_median"] = m.iterations_median;
   (*pj)["iterations_max"] = m.iterations_max;
   (*pj)["segments"] = SegmentsJson(m);
+  if (!m.intervals.empty()) {
+    (*pj)["intervals"] = IntervalsJson(m);
+    (*pj)["max_abs_offset_after_disturbance"] = m.max_abs_offset_after_disturbance;
+  }
+  if (offset_free) (*pj)["target_clamps"] = m.target_clamps;
   (*pj)["events"] = tr.events.size() > 20
                         ? nlohmann::json(std::vector<std::string>(tr.events.begin(), tr.events.begin() + 20))
                         : nlohmann::json(tr.events);
@@ -216,10 +273,40 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
     out["exact_hessian"] = r.model.MakeHorizonKernel(1)->has_second_order();
   }
   out["equilibria"] = eq_json;
+  if (s.loop.offset_free.enabled) out["offset_free"] = {{"filter_gain", s.loop.offset_free.filter_gain}};
+  if (!s.loop.disturbances.empty()) {
+    nlohmann::json d = nlohmann::json::array();
+    for (const PlantDisturbance& x : s.loop.disturbances) {
+      d.push_back({{"parameter", x.parameter}, {"value", x.value}, {"at_s", x.at_s}, {"ramp_s", x.ramp_s}});
+    }
+    out["disturbances"] = d;
+  }
+  if (!s.plant_parameters.empty()) {
+    nlohmann::json mm = nlohmann::json::object();
+    for (const auto& [name, value] : s.plant_parameters) mm[name] = value;
+    out["plant_parameters"] = mm;
+  }
   out["complete"] = incomplete.empty();
   out["incomplete_pairs"] = incomplete;
   out["pairs"] = pairs_json;
   return out;
+}
+
+/// With disturbances: per pair the offset of each interval (set-point change or disturbance) and the
+/// worst after the first disturbance.
+void LogIntervals(RunContext& ctx, const ControlResults& r) {
+  if (r.setup.loop.disturbances.empty()) return;
+  ctx.Log("control: offset per interval (mean y - setpoint over its last control.offset_window_s; * = starts with a disturbance)");
+  for (std::size_t i = 0; i < r.runs.size(); ++i) {
+    const PairRun& run = r.runs[i];
+    if (!run.error.empty()) continue;
+    std::string text;
+    for (const IntervalMetrics& iv : run.metrics.intervals) {
+      text += " " + Num(iv.start_s) + (iv.disturbance >= 0 ? "*" : "") + ": " + Num(iv.offset, 2);
+    }
+    ctx.Log("  " + r.setup.pairs[i].label() + ": max |offset| after a disturbance " +
+            Num(run.metrics.max_abs_offset_after_disturbance, 3) + ";" + text);
+  }
 }
 
 /// The side-by-side table in the log.
@@ -243,6 +330,7 @@ void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
                   run.trace.complete() ? "" : "  INCOMPLETE");
     ctx.Log(line);
   }
+  LogIntervals(ctx, r);
 }
 
 }  // namespace
@@ -271,9 +359,9 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
       ctx.Log("control: " + p.label() + ": " + run.error);
       continue;
     }
-    WriteSeries(ctx, p, run.trace, nm);
+    WriteSeries(ctx, p, run.trace, nm, s.loop.offset_free.enabled);
     DrawPair(ctx, s, static_cast<int>(i), run.trace, nm, &ov);
-    timing_json[p.label()] = PairSummary(run, &pj);
+    timing_json[p.label()] = PairSummary(run, s.loop.offset_free.enabled, &pj);
     pairs_json.push_back(pj);
     LogPairFaults(ctx, p, run.trace, run.metrics, r.samples);
     if (!run.trace.complete()) any_failed = true;
@@ -281,6 +369,8 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
   if (!ov.y.series.empty()) {
     ov.y.series.push_back({"reference", ov.t, ov.ref, "dotted", "#000000", 1.5});
     overlay.panels = {ov.u, ov.y, ov.e};
+    if (!ov.d.series.empty()) overlay.panels.push_back(ov.d);
+    for (PlotPanel& panel : ov.parameters) overlay.panels.push_back(std::move(panel));
     ctx.DrawFigure(overlay, "closed_loop_all");
   }
   ctx.summary["closed_loop"] = ClosedLoopSummary(r, pairs_json);

@@ -29,7 +29,19 @@ struct ControlSetup {
   MpcSolverBudget budget;
   std::vector<Pair> pairs;
   Eigen::VectorXd plant_u_min, plant_u_max;
+  std::vector<std::pair<std::string, double>> plant_parameters;  // control.plant_parameters (mismatch)
 };
+
+/// control.disturbances into setup->loop.disturbances, control.plant_parameters into
+/// setup->plant_parameters, control.offset_free, control.disturbance_filter_gain and
+/// control.rejection_band into setup->loop; InputError naming the item and the format otherwise.
+void ReadDisturbanceKeys(const Scenario& sc, ControlSetup* setup);
+/// Checks the parameters against `plant` (a fresh one): every name is one of its parameters and
+/// every value one it accepts, applied in order (the mismatch first, then each change's final value;
+/// a ramp passes between two accepted values). InputError naming the item and the plant's reason.
+void CheckDisturbancesOnPlant(const Scenario& sc, const ControlSetup& setup, Plant* plant);
+/// Sets control.plant_parameters on `plant` (checked before the run: a refusal here is a StageError).
+void ApplyPlantParameters(const ControlSetup& setup, Plant* plant);
 
 /// What one pair's closed loop produced.
 struct PairRun {

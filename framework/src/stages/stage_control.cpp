@@ -140,6 +140,7 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
   }
   s.loop.settling_band = v.GetDouble("control.settling_band");
   s.loop.offset_window_s = v.GetDouble("control.offset_window_s");
+  ReadDisturbanceKeys(sc, &s);
   const std::string problem = s.loop.Validate(nu, ny);
   if (!problem.empty()) sc.Fail("control", problem);
 
@@ -341,6 +342,7 @@ void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, co
     }
     Equilibria(sc, *loaded, s, plant->info());
   }
+  CheckDisturbancesOnPlant(sc, s, registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant")).get());
 }
 
 namespace {
@@ -376,6 +378,7 @@ void RunPair(RunContext& ctx, const LoopInputs& in, const Pair& p, PairRun* run)
   const Scenario& sc = ctx.scenario;
   const ControlSetup& s = in.setup;
   auto plant = ctx.MakePlant();
+  ApplyPlantParameters(s, plant.get());
   const PlantResult rr = plant->Reset(in.x0, 0.0);
   if (!rr.ok()) {
     run->error = "plant reset failed: " + rr.message;
@@ -444,6 +447,7 @@ void RunControlStage(RunContext& ctx) {
   if (!residuals.empty()) throw InputError("control: the model is not δISS (" + residuals + "): " + CertificateNeed(model));
   ControlSetup s = MakeSetup(sc, ctx.registry, model.state_dim());
   auto proto = ctx.MakePlant();
+  ApplyPlantParameters(s, proto.get());  // the closed loop's plant (control.plant_parameters)
   const PlantInfo& info = proto->info();
   const std::vector<ModelEquilibrium> eq = Equilibria(sc, mf, s, info);
   norm.NormalizeU(s.plant_u_min, &s.mpc.u_min);

@@ -34,6 +34,28 @@
 
 namespace issmpc {
 
+/// A scheduled change of one plant parameter (PlantInfo::parameter_names, e.g. the buffer flow
+/// "q2_mL_s"): from at_s on the parameter moves linearly from the value it has then to `value` over
+/// ramp_s (0: a step). Applied at the sample boundaries (the plant holds a value over each sample):
+/// the first boundary at or after at_s, and every boundary of the ramp.
+struct PlantDisturbance {
+  std::string parameter;
+  double value = 0;
+  double at_s = 0;    ///< ≥ 0, before the end of the run
+  double ramp_s = 0;  ///< ≥ 0; changes of one parameter must not overlap (at_s ≥ the previous at_s + ramp_s)
+  /// The parameter's value at time t_s given its value `start` when the change began.
+  double ValueAt(double t_s, double start) const;
+};
+
+/// Offset-free tracking (docs/paper-notes.md#offset-free): the output disturbance model
+/// y = g(χ) + d, d⁺ = d. The observer is fed y_m − d̂, the estimate is updated by the innovation
+/// e = y_m − g(χ̂) − d̂ as d̂⁺ = d̂ + L_d e, and the MPC's target is the equilibrium of ȳ − d̂
+/// (MpcController::SetOutputDisturbance).
+struct OffsetFreeSettings {
+  bool enabled = false;
+  double filter_gain = 0.2;  ///< L_d ∈ (0, 1] (per sample; 1: d̂ is the last innovation)
+};
+
 struct ClosedLoopSettings {
   double sample_time_s = 10.0;     ///< Ts, > 0 (paper: 10 s)
   double start_time_s = 500.0;     ///< the controller is switched on at this time, ≥ 0 (paper: 500 s)
@@ -42,10 +64,15 @@ struct ClosedLoopSettings {
   Eigen::VectorXd initial_input;   ///< physical input applied before start_time_s
   double settling_band = 0.1;      ///< |y − ȳ| band of the settling time, output units, > 0
   double offset_window_s = 200.0;  ///< the steady-state offset is the mean of y − ȳ over the last window of a segment, s, > 0
+  std::vector<PlantDisturbance> disturbances;  ///< in time order; empty: the plant's parameters never change
+  OffsetFreeSettings offset_free;
+  double rejection_band = 0.02;    ///< |y − ȳ| band of the time to reject a disturbance, output units, > 0
   /// Total simulated samples: ceil((start + Σ hold) / Ts).
   int num_samples() const;
   /// Empty when valid for n_u inputs and n_y outputs, else what is wrong.
   std::string Validate(int nu, int ny) const;
+  /// The disturbances' part of Validate (the parameter names are the plant's to check).
+  std::string ValidateDisturbances() const;
 };
 
 /// Everything recorded in one closed-loop run (one row per sample).
@@ -64,6 +91,10 @@ struct ClosedLoopTrace {
   std::vector<char> fallback;       ///< 1: the solve was not usable and the fallback move was applied
   std::vector<char> observer_failed;  ///< 1: the observer's update failed; χ̂(k+1) is the recovery prediction
   std::vector<char> input_replaced;   ///< 1: the controller's input was not finite and the previous one was applied
+  std::vector<std::string> parameter_names;  ///< the parameters the disturbances change (each once)
+  Eigen::MatrixXd parameters;       ///< their values over each sample (T × parameter_names.size())
+  Eigen::MatrixXd disturbance_estimate;  ///< d̂(k) of the offset-free controller, physical (T × n_y; zeros when off)
+  std::vector<char> target_clamped;  ///< 1: ȳ − d̂ was out of reach and the target is the nearest reachable one
   std::vector<std::string> events;  ///< "t = 1230 s: solver failure (…) → fallback", plant failures, observer failures
   int samples_completed = 0;        ///< < num_samples() when the plant failed (the run stops there)
   PlantResult plant_result;         ///< the plant's first failure, if any
@@ -90,8 +121,21 @@ struct SegmentMetrics {
   double settling_time_s = 0;     ///< from the segment start until |e| stays ≤ settling_band; NaN: never
 };
 
+/// Metrics of one interval between events: set-point changes and the start of each disturbance.
+struct IntervalMetrics {
+  double start_s = 0, end_s = 0;
+  int segment = 0;                ///< the set-point segment it lies in
+  int disturbance = -1;           ///< the disturbance that starts it (index in the settings), −1: a set-point change
+  double offset = 0;              ///< mean e over the last offset_window_s of the interval (or all of it, if shorter)
+  double rejection_time_s = 0;    ///< from the start until |e| stays ≤ rejection_band; NaN: never
+  double max_abs_error = 0;       ///< the largest |e| in the interval
+};
+
 struct ClosedLoopMetrics {
   std::vector<SegmentMetrics> segments;
+  std::vector<IntervalMetrics> intervals;  ///< only when there are disturbances
+  double max_abs_offset_after_disturbance = 0;  ///< max |offset| over the intervals from the first disturbance on
+  int target_clamps = 0;                   ///< samples whose offset-free target was the nearest reachable one
   double iae = 0, ise = 0, rmse = 0;       ///< over the whole control period
   double max_abs_offset = 0;               ///< max over segments of |offset|
   int input_bound_violations = 0;          ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)

@@ -321,6 +321,14 @@ class MpcController {
   /// reachable range when there is none (ComputeEquilibrium). The current plan is kept as the warm start.
   const ModelEquilibrium& SetSetpoint(const Eigen::VectorXd& y_bar);
   const ModelEquilibrium& equilibrium() const;
+  /// Offset-free MPC (docs/paper-notes.md#offset-free): the target becomes the equilibrium whose
+  /// output is ȳ − d̂, for the set-point ȳ of the last SetSetpoint and the output-disturbance estimate
+  /// d̂ (normalised, n_y finite entries; std::invalid_argument otherwise), continued from the current
+  /// target by a Newton step or two on ū (no allocation). kFound: reached. kUnreachable: ȳ − d̂ is out
+  /// of reach with ū in the bounds, and the target is the nearest reachable equilibrium.
+  /// kNoSteadyState: a steady state did not converge, and the target is kept. The terminal weight
+  /// stays the one computed at the set-point's target. `message` (may be null) says why when not kFound.
+  EquilibriumResult::Status SetOutputDisturbance(const Eigen::VectorXd& d_hat, std::string* message = nullptr);
   /// One step from χ̂(k): solve, apply the first move (eq. mpc:receiding). Allocation-free after the
   /// first call apart from what the solver plugin allocates.
   void Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record);

@@ -1,0 +1,101 @@
+// Stage "control": the plant's scheduled disturbances (control.disturbances) and the model–plant
+// mismatch (control.plant_parameters), parsed and checked against the plant before the run.
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <regex>
+#include <string>
+
+#include "control_stage.h"
+#include "issmpc/error.h"
+#include "issmpc/text.h"
+
+namespace issmpc::internal {
+namespace {
+
+constexpr const char* kDisturbanceFormat =
+    "'<parameter> = <value> at <t> s' or '<parameter> = <value> at <t> s over <ramp> s', e.g. "
+    "'q2_mL_s = 0.4 at 2500 s'";
+
+/// The whole of `text` as a finite number, or false.
+bool ParseNumber(const std::string& text, double* value) {
+  if (text.empty()) return false;
+  errno = 0;
+  char* end = nullptr;
+  *value = std::strtod(text.c_str(), &end);
+  return errno == 0 && end == text.c_str() + text.size() && std::isfinite(*value);
+}
+
+PlantDisturbance ParseDisturbance(const Scenario& sc, const std::string& item) {
+  static const std::regex kPattern(
+      R"(^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(\S+)\s+at\s+(\S+?)\s*s(?:\s+over\s+(\S+?)\s*s)?\s*$)");
+  std::smatch m;
+  if (!std::regex_match(item, m, kPattern)) {
+    sc.Fail("control.disturbances", "item '" + item + "' must read " + kDisturbanceFormat);
+  }
+  PlantDisturbance d;
+  d.parameter = m[1];
+  auto number = [&](const std::string& text, const char* what, double* out) {
+    if (!ParseNumber(text, out)) {
+      sc.Fail("control.disturbances", "item '" + item + "': " + what + " '" + text + "' is not a finite number (" +
+                                          kDisturbanceFormat + ")");
+    }
+  };
+  number(m[2], "the value", &d.value);
+  number(m[3], "the time", &d.at_s);
+  if (m[4].matched) number(m[4], "the ramp", &d.ramp_s);
+  return d;
+}
+
+}  // namespace
+
+void ReadDisturbanceKeys(const Scenario& sc, ControlSetup* setup) {
+  const auto& v = sc.values();
+  setup->loop.rejection_band = v.GetDouble("control.rejection_band");
+  setup->loop.offset_free.enabled = v.GetBool("control.offset_free");
+  setup->loop.offset_free.filter_gain = v.GetDouble("control.disturbance_filter_gain");
+  setup->loop.disturbances.clear();
+  for (const std::string& item : v.GetStringList("control.disturbances")) {
+    setup->loop.disturbances.push_back(ParseDisturbance(sc, item));
+  }
+  const std::string problem = setup->loop.ValidateDisturbances();
+  if (!problem.empty()) sc.Fail("control.disturbances", problem);
+  static const std::regex kAssign(R"(^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(\S+)\s*$)");
+  setup->plant_parameters.clear();
+  for (const std::string& item : v.GetStringList("control.plant_parameters")) {
+    std::smatch m;
+    double value = 0;
+    if (!std::regex_match(item, m, kAssign) || !ParseNumber(m[2], &value)) {
+      sc.Fail("control.plant_parameters", "item '" + item + "' must read '<parameter> = <value>' with a finite value, e.g. 'pk2 = 10.4'");
+    }
+    for (const auto& [name, old] : setup->plant_parameters) {
+      if (name == m[1]) sc.Fail("control.plant_parameters", "sets " + name + " twice");
+    }
+    setup->plant_parameters.emplace_back(m[1], value);
+  }
+}
+
+void CheckDisturbancesOnPlant(const Scenario& sc, const ControlSetup& setup, Plant* plant) {
+  auto check = [&](const char* key, const std::string& name, double value, const std::string& when) {
+    PlantResult r;
+    try {
+      r = plant->SetParameter(name, value);
+    } catch (const InputError& e) {  // not one of the plant's parameters
+      sc.Fail(key, e.what());
+    }
+    if (!r.ok()) sc.Fail(key, name + " = " + Num(value) + when + ": " + r.message);
+  };
+  for (const auto& [name, value] : setup.plant_parameters) check("control.plant_parameters", name, value, "");
+  for (const PlantDisturbance& d : setup.loop.disturbances) {
+    check("control.disturbances", d.parameter, d.value, " (at " + Num(d.at_s) + " s)");
+  }
+}
+
+void ApplyPlantParameters(const ControlSetup& setup, Plant* plant) {
+  for (const auto& [name, value] : setup.plant_parameters) {
+    const PlantResult r = plant->SetParameter(name, value);
+    if (!r.ok()) throw StageError("control: the plant refused " + name + " = " + Num(value) + ": " + r.message);
+  }
+}
+
+}  // namespace issmpc::internal
