@@ -2,6 +2,7 @@
 #include "equilibrium_tracker.h"
 
 #include <cmath>
+#include <limits>
 
 #include "issmpc/text.h"
 
@@ -10,6 +11,7 @@ namespace {
 constexpr double kSteadyTolerance = 1e-12;  // ‖f(χ, u) − χ‖∞, as FindEquilibrium's steady states
 constexpr double kOutputTolerance = 1e-10;  // ‖ȳ(ū) − y_bar‖∞ of a target that was reached
 constexpr int kMaxNewtonSteps = 20;
+constexpr double kRefreshDistance = 1e-3;  // ‖ū − ū at the last Jacobian‖∞ (normalised) that takes new derivatives
 }  // namespace
 
 EquilibriumTracker::EquilibriumTracker(const RecurrentModel& model) : model_(model) {
@@ -26,6 +28,8 @@ EquilibriumTracker::EquilibriumTracker(const RecurrentModel& model) : model_(mod
   y_.resize(ny);
   y_trial_.resize(ny);
   step_.resize(nu);
+  step_trial_.resize(nu);
+  u_jacobian_.resize(nu);
   u_cur_.resize(nu);
   u_trial_.resize(nu);
   chi_cur_.resize(d);
@@ -60,7 +64,7 @@ bool EquilibriumTracker::SteadyFrom(const Eigen::VectorXd& u, Eigen::VectorXd* c
   return false;
 }
 
-void EquilibriumTracker::OutputAndSensitivity(const Eigen::VectorXd& chi, const Eigen::VectorXd& /*u*/) {
+void EquilibriumTracker::OutputAndSensitivity(const Eigen::VectorXd& chi, const Eigen::VectorXd& u) {
   y_.noalias() = c_chi_ * chi;
   y_ += b_y_;
   I_minus_A_ = -A_;
@@ -68,46 +72,99 @@ void EquilibriumTracker::OutputAndSensitivity(const Eigen::VectorXd& chi, const 
   lu_state_.compute(I_minus_A_);
   dchi_du_.noalias() = lu_state_.solve(B_);
   dy_du_.noalias() = c_chi_ * dchi_du_;
+  lu_input_.compute(dy_du_);
+  u_jacobian_ = u;
+}
+
+void EquilibriumTracker::Refresh() {
+  model_.StepJacobians(chi_cur_, u_cur_, next_, A_, B_);
+  OutputAndSensitivity(chi_cur_, u_cur_);
+}
+
+// The chord (simplified Newton) iteration χ ← χ + (I − A_ref)⁻¹ (f(χ, u) − χ) with the factorisation
+// of a recent target (lu_state_): from the first-order warm start it needs two or three model steps
+// when ū moved a little, and no Jacobian. The residual f(χ, u) − χ is exact, so the fixed point is
+// too; false when the iteration does not contract fast (the caller then takes full Newton steps).
+bool EquilibriumTracker::ChordSteady(const Eigen::VectorXd& u, Eigen::VectorXd* chi) {
+  double previous = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < 8; ++it) {
+    model_.Step(*chi, u, next_);
+    r_ = next_ - *chi;
+    const double res = r_.lpNorm<Eigen::Infinity>();
+    if (!std::isfinite(res)) return false;
+    if (res <= kSteadyTolerance) return true;
+    if (!(res < 0.5 * previous)) return false;
+    previous = res;
+    delta_.noalias() = lu_state_.solve(r_);
+    *chi += delta_;
+  }
+  return false;
+}
+
+/// χ̄ at u_trial_ into chi_trial_, from the first-order warm start χ̄(ū) + (dχ̄/dū)(u_trial_ − ū):
+/// chord steps, or full Newton steps when they do not contract (then *fresh: A_, B_ are at χ̄).
+bool EquilibriumTracker::SteadyAtTrial(bool* fresh) {
+  step_trial_ = u_trial_ - u_cur_;
+  chi_trial_ = chi_cur_;
+  chi_trial_.noalias() += dchi_du_ * step_trial_;
+  *fresh = false;
+  if (ChordSteady(u_trial_, &chi_trial_)) return true;
+  chi_trial_ = chi_cur_;
+  chi_trial_.noalias() += dchi_du_ * step_trial_;
+  *fresh = true;
+  return SteadyFrom(u_trial_, &chi_trial_);
 }
 
 EquilibriumResult::Status EquilibriumTracker::Track(const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
                                                    const Eigen::VectorXd& u_max, ModelEquilibrium* eq) {
   newton_steps_ = 0;
   message_.clear();
-  u_cur_ = eq->u;
-  chi_cur_ = eq->chi;
-  if (!SteadyFrom(u_cur_, &chi_cur_)) {
-    message_ = "the model's steady state under ū = " + Num(u_cur_[0]) + " did not converge";
-    return EquilibriumResult::Status::kNoSteadyState;
+  // The last Track's result carries its output and derivatives: only another start is solved again.
+  if (!(has_cache_ && eq->u == u_cur_ && eq->chi == chi_cur_)) {
+    u_cur_ = eq->u;
+    chi_cur_ = eq->chi;
+    has_cache_ = false;
+    if (!SteadyFrom(u_cur_, &chi_cur_)) {
+      message_ = "the model's steady state under ū = " + Num(u_cur_[0]) + " did not converge";
+      return EquilibriumResult::Status::kNoSteadyState;
+    }
+    OutputAndSensitivity(chi_cur_, u_cur_);
   }
-  OutputAndSensitivity(chi_cur_, u_cur_);
+  // Newton on ȳ(ū) = y_bar with dȳ/dū of a recent target (exact when fresh, else a chord step).
   double res = (y_ - y_bar).lpNorm<Eigen::Infinity>();
   while (newton_steps_ < kMaxNewtonSteps && res > kOutputTolerance) {
-    lu_input_.compute(dy_du_);
     r_.head(y_.size()) = y_bar - y_;
     step_.noalias() = lu_input_.solve(r_.head(y_.size()));
     bool improved = false;
     for (double t = 1.0; t > 1e-4 && !improved; t *= 0.5) {
       u_trial_ = (u_cur_ + t * step_).cwiseMax(u_min).cwiseMin(u_max);
       if (u_trial_ == u_cur_) break;  // the projected step is zero: ū sits at a bound
-      chi_trial_ = chi_cur_;
-      if (!SteadyFrom(u_trial_, &chi_trial_)) continue;
+      bool fresh = false;
+      if (!SteadyAtTrial(&fresh)) continue;
       y_trial_.noalias() = c_chi_ * chi_trial_;
       y_trial_ += b_y_;
       const double r = (y_trial_ - y_bar).lpNorm<Eigen::Infinity>();
       if (!(r < res)) continue;
       u_cur_ = u_trial_;
       chi_cur_ = chi_trial_;
+      y_ = y_trial_;
       res = r;
-      OutputAndSensitivity(chi_cur_, u_cur_);  // A_, B_ are at χ̄(u_trial_)
+      if (fresh) OutputAndSensitivity(chi_cur_, u_cur_);  // A_, B_ are at χ̄(u_trial_)
       improved = true;
+    }
+    if (!improved && u_jacobian_ != u_cur_) {
+      Refresh();  // the derivatives were a previous target's: take them here and try again
+      continue;
     }
     if (!improved) break;
     ++newton_steps_;
   }
+  // Keep the derivatives close to the target (the chord steps slow down as they age).
+  if ((u_cur_ - u_jacobian_).lpNorm<Eigen::Infinity>() > kRefreshDistance) Refresh();
   eq->u = u_cur_;
   eq->chi = chi_cur_;
   eq->y = y_;
+  has_cache_ = true;
   if (res <= kOutputTolerance) return EquilibriumResult::Status::kFound;
   message_ = "the output " + Num(y_bar[0]) + " (normalised) is out of reach with ū in the bounds; the target is the "
              "nearest reachable equilibrium, ȳ = " + Num(y_[0]) + " at ū = " + Num(u_cur_[0]);
