@@ -143,6 +143,52 @@ TEST(OffsetFreeTarget, FollowsTheSetpointMinusTheDisturbance) {
   EXPECT_THROW(controller.SetOutputDisturbance(Eigen::VectorXd::Constant(1, NAN)), std::invalid_argument);
 }
 
+// ---- observers with a disturbance model of their own --------------------------------------------------
+
+TEST(ObserverDisturbance, TheSeamAsksThePluginAndDefaultsToNone) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kObserver, "ekf") || !reg.Has(PluginCategory::kObserver, "open_loop")) {
+    GTEST_SKIP() << "needs observer/ekf and observer/open_loop";
+  }
+  const LstmModelFile mf = LoadModelFile(FixtureModel());
+  const auto model = test::AsModel(mf.model);
+  auto ekf = reg.CreateWithDefaults<Observer>("ekf");
+  EXPECT_EQ(ekf->EnableOutputDisturbance().status, ObserverStatus::kInvalidInput);  // before Initialize
+  ASSERT_TRUE(ekf->Initialize(*model, Eigen::VectorXd::Zero(model->state_dim())).ok());
+  EXPECT_FALSE(ekf->estimates_output_disturbance());
+  EXPECT_EQ(ekf->output_disturbance(), Eigen::VectorXd::Zero(1));
+  EXPECT_TRUE(ekf->EnableOutputDisturbance().ok());
+  EXPECT_TRUE(ekf->estimates_output_disturbance());
+  auto open_loop = reg.CreateWithDefaults<Observer>("open_loop");
+  ASSERT_TRUE(open_loop->Initialize(*model, Eigen::VectorXd::Zero(model->state_dim())).ok());
+  EXPECT_EQ(open_loop->EnableOutputDisturbance().status, ObserverStatus::kNotApplicable);
+  EXPECT_FALSE(open_loop->estimates_output_disturbance());
+}
+
+// The model is its own plant and the measurement carries a constant offset d = 0.05 (normalised,
+// no noise): the EKF on [χ; d], started at the true state, must find d̂ = 0.05 and keep χ̂ on the
+// model's trajectory (the offset is no state error).
+TEST(ObserverDisturbance, EkfOnTheAugmentedStateFindsAConstantOutputOffset) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kObserver, "ekf")) GTEST_SKIP() << "needs observer/ekf";
+  const LstmModelFile mf = LoadModelFile(FixtureModel());
+  const auto model = test::AsModel(mf.model);
+  const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.2);
+  Eigen::VectorXd chi = SteadyState(*model, u), y(1), next(chi.size());
+  auto ekf = reg.CreateWithDefaults<Observer>("ekf");
+  ASSERT_TRUE(ekf->Initialize(*model, chi).ok());
+  ASSERT_TRUE(ekf->EnableOutputDisturbance().ok());
+  const double d = 0.05;
+  for (int k = 0; k < 300; ++k) {
+    model->Output(chi, y);
+    ASSERT_TRUE(ekf->Update(u, y + Eigen::VectorXd::Constant(1, d)).ok());
+    model->Step(chi, u, next);
+    chi = next;
+  }
+  EXPECT_NEAR(ekf->output_disturbance()[0], d, 1e-3);
+  EXPECT_LT((ekf->state() - chi).lpNorm<Eigen::Infinity>(), 0.02);
+}
+
 // ---- the closed loop under a buffer-flow step -------------------------------------------------------
 
 struct StepRun {
@@ -202,6 +248,9 @@ TEST(OffsetFreeClosedLoop, RemovesTheOffsetOfABufferFlowStep) {
     EXPECT_LE(std::abs(free_offset), 0.01) << observer;
     EXPECT_EQ(free.metrics.fallbacks, 0) << observer;
     EXPECT_EQ(free.metrics.target_clamps, 0) << observer;
+    // The EKF estimates d on [χ; d]; the others are fed y_m − d̂ by the framework's filter.
+    EXPECT_EQ(free.trace.disturbance_estimator, std::string(observer) == "ekf" ? "observer" : "filter") << observer;
+    EXPECT_EQ(nominal.trace.disturbance_estimator, "");
     // d̂ has picked up the plant's shift (it is a pH difference of the order of the nominal offset).
     EXPECT_GT(std::abs(free.trace.disturbance_estimate(free.trace.samples_completed - 1, 0)), 0.5 * std::abs(nominal_offset))
         << observer;

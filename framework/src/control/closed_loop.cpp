@@ -166,31 +166,44 @@ class DisturbanceSchedule {
 };
 
 /// The offset-free estimator's disturbance part (OffsetFreeSettings): d̂ and the observer's input.
+/// An observer with a disturbance model of its own (Observer::EnableOutputDisturbance, e.g. the EKF
+/// on [χ; d]) estimates d̂ itself from y_m; any other gets y_m − d̂ and d̂ comes from the fixed-gain
+/// filter d̂⁺ = d̂ + L_d e.
 struct OutputDisturbanceFilter {
-  OutputDisturbanceFilter(const OffsetFreeSettings& s, const Normalization& norm, int ny)
-      : on(s.enabled), gain(s.filter_gain), d_hat(Eigen::VectorXd::Zero(ny)), innovation(ny), y_obs(ny), phys(ny),
+  OutputDisturbanceFilter(const OffsetFreeSettings& s, const Normalization& norm, Observer* observer, int ny)
+      : on(s.enabled),
+        by_observer(s.enabled && observer->EnableOutputDisturbance().ok()),
+        gain(s.filter_gain),
+        observer_(observer),
+        d_filter(Eigen::VectorXd::Zero(ny)),
+        innovation(ny),
+        y_obs(ny),
+        phys(ny),
         zero_phys(ny) {
     norm.DenormalizeY(Eigen::VectorXd::Zero(ny), &zero_phys);
   }
-  /// The measurement the observer gets (y_m − d̂) and the innovation e = y_m − ŷ − d̂, before the update.
+  /// d̂(k): the observer's or the filter's.
+  const Eigen::VectorXd& d_hat() const { return by_observer ? observer_->output_disturbance() : d_filter; }
+  /// The measurement the observer gets (y_m − d̂ for the filter) and the innovation e = y_m − ŷ − d̂, before the update.
   const Eigen::VectorXd& ObserverInput(const Eigen::VectorXd& y_m_n, const Eigen::VectorXd& y_hat_n) {
-    if (!on) return y_m_n;
-    y_obs = y_m_n - d_hat;
+    if (!on || by_observer) return y_m_n;
+    y_obs = y_m_n - d_filter;
     innovation = y_obs - y_hat_n;
     return y_obs;
   }
   void Update() {
-    if (on) d_hat += gain * innovation;  // d̂(k+1) = d̂(k) + L_d e(k)
+    if (on && !by_observer) d_filter += gain * innovation;  // d̂(k+1) = d̂(k) + L_d e(k)
   }
   /// d̂ in physical units (the normalisation is affine: the difference of two denormalised outputs).
   const Eigen::VectorXd& Physical(const Normalization& norm) {
-    norm.DenormalizeY(d_hat, &phys);
+    norm.DenormalizeY(d_hat(), &phys);
     phys -= zero_phys;
     return phys;
   }
-  bool on;
+  bool on, by_observer;
   double gain;
-  Eigen::VectorXd d_hat, innovation, y_obs, phys, zero_phys;
+  Observer* observer_;
+  Eigen::VectorXd d_filter, innovation, y_obs, phys, zero_phys;
 };
 
 /// The first sample of each set-point's segment, and T at the end.
@@ -239,7 +252,7 @@ bool SanitizeInput(const Plant& plant, const Eigen::VectorXd& u_prev_phys, doubl
 void ControllerMove(MpcController* controller, const Observer& observer, const OutputDisturbanceFilter& filter,
                     double t, int k, MpcStepRecord* rec, std::string* message, ClosedLoopTrace* tr) {
   if (filter.on) {
-    const EquilibriumResult::Status st = controller->SetOutputDisturbance(filter.d_hat, message);
+    const EquilibriumResult::Status st = controller->SetOutputDisturbance(filter.d_hat(), message);
     if (st != EquilibriumResult::Status::kFound) {
       tr->target_clamped[k] = 1;
       if (st == EquilibriumResult::Status::kNoSteadyState) {
@@ -287,7 +300,8 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   const std::vector<int> seg_start = SegmentStarts(s, T);
   const int k_start = seg_start[0];
   DisturbanceSchedule schedule(s.disturbances, plant, &tr, T);
-  OutputDisturbanceFilter filter(s.offset_free, norm, ny);
+  OutputDisturbanceFilter filter(s.offset_free, norm, observer, ny);
+  tr.disturbance_estimator = !filter.on ? "" : filter.by_observer ? "observer" : "filter";
 
   // Preallocated per-sample vectors.
   Eigen::VectorXd u_n(nu), u_phys(nu), y_true(ny), y_m(ny), y_m_n(ny), setpoint_n(ny), y_hat_phys(ny), y_hat_n(ny);
@@ -308,7 +322,7 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
     tr.y.row(k) = y_true.transpose();
     tr.y_measured.row(k) = y_m.transpose();
     y_hat_n = observer->output();
-    if (filter.on) y_hat_n += filter.d_hat;  // the estimator's output estimate g(χ̂) + d̂
+    if (filter.on) y_hat_n += filter.d_hat();  // the estimator's output estimate g(χ̂) + d̂
     norm.DenormalizeY(y_hat_n, &y_hat_phys);
     tr.y_hat.row(k) = y_hat_phys.transpose();
     tr.disturbance_estimate.row(k) = filter.Physical(norm).transpose();

@@ -55,6 +55,8 @@ struct Observer::Impl {
   ObserverDesign design;
   Eigen::VectorXd chi, chi_work, y_hat;  // sized in Initialize(): Update() does not allocate
   bool initialized = false;
+  bool disturbance = false;        // EnableOutputDisturbance succeeded
+  Eigen::VectorXd zero_disturbance;  // output_disturbance() of an observer without one
   /// ŷ = g(χ̂) of the current estimate.
   void RefreshOutput() { model->Output(chi, y_hat); }
 };
@@ -68,6 +70,35 @@ const Eigen::VectorXd& Observer::output() const { return impl_->y_hat; }
 const RecurrentModel& Observer::model() const {
   if (!impl_->model) throw std::logic_error("Observer::model(): no model before Initialize()");
   return *impl_->model;
+}
+
+ObserverResult Observer::DoEnableOutputDisturbance() {
+  return Fail(ObserverStatus::kNotApplicable, "observer: no output-disturbance model of its own");
+}
+
+ObserverResult Observer::EnableOutputDisturbance() {
+  if (!impl_->initialized) {
+    return Fail(ObserverStatus::kInvalidInput, "observer: EnableOutputDisturbance() before Initialize()");
+  }
+  ObserverResult r;
+  try {
+    r = DoEnableOutputDisturbance();
+  } catch (const std::exception& e) {
+    r = Fail(ObserverStatus::kDesignFailed, std::string("observer: EnableOutputDisturbance threw: ") + e.what());
+  }
+  const Eigen::VectorXd* d = DoOutputDisturbance();
+  if (r.ok() && (d == nullptr || d->size() != impl_->model->ny() || !d->allFinite())) {
+    r = Fail(ObserverStatus::kDesignFailed,
+             "observer: the plugin enabled its disturbance model but offers no finite d̂ of n_y entries");
+  }
+  impl_->disturbance = r.ok();
+  return r;
+}
+
+bool Observer::estimates_output_disturbance() const { return impl_->disturbance; }
+
+const Eigen::VectorXd& Observer::output_disturbance() const {
+  return impl_->disturbance ? *DoOutputDisturbance() : impl_->zero_disturbance;
 }
 
 std::string Observer::CheckModelClass(const std::string& model_class) const { return DoCheckModelClass(model_class); }
@@ -108,6 +139,8 @@ ObserverResult Observer::Initialize(const RecurrentModel& model, const Eigen::Ve
   impl_->chi = chi0;
   impl_->chi_work = chi0;
   impl_->y_hat.resize(impl_->model->ny());
+  impl_->zero_disturbance = Eigen::VectorXd::Zero(impl_->model->ny());
+  impl_->disturbance = false;
   impl_->RefreshOutput();
   DoReset(impl_->chi);
   impl_->initialized = true;
@@ -156,6 +189,9 @@ ObserverResult Observer::Update(const Eigen::VectorXd& u, const Eigen::VectorXd&
   if (impl_->chi_work.size() != impl_->chi.size() || !impl_->chi_work.allFinite()) {
     return Fail(ObserverStatus::kNumericalFailure,
                 "observer: the updated estimate is not finite; the previous estimate is kept");
+  }
+  if (impl_->disturbance && !DoOutputDisturbance()->allFinite()) {
+    return Fail(ObserverStatus::kNumericalFailure, "observer: the disturbance estimate is not finite");
   }
   impl_->chi.swap(impl_->chi_work);  // swaps the buffers, no allocation
   impl_->RefreshOutput();

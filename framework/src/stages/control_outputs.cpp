@@ -205,7 +205,10 @@ nlohmann::json PairSummary(const PairRun& run, bool offset_free, nlohmann::json*
     (*pj)["intervals"] = IntervalsJson(m);
     (*pj)["max_abs_offset_after_disturbance"] = m.max_abs_offset_after_disturbance;
   }
-  if (offset_free) (*pj)["target_clamps"] = m.target_clamps;
+  if (offset_free) {
+    (*pj)["target_clamps"] = m.target_clamps;
+    (*pj)["disturbance_estimator"] = tr.disturbance_estimator;
+  }
   (*pj)["events"] = tr.events.size() > 20
                         ? nlohmann::json(std::vector<std::string>(tr.events.begin(), tr.events.begin() + 20))
                         : nlohmann::json(tr.events);

@@ -7,6 +7,9 @@
 //   time update with u(k):            χ̂(k+1|k) = f(χ̂(k|k), u(k)),  F = ∂f/∂χ at (χ̂(k|k), u(k)),
 //                                     P(k+1|k) = F P(k|k) Fᵀ + Q                  (then symmetrised)
 // with f the model's step (the LSTM: eq. model:lstm) and F its exact Jacobian (RecurrentModel::StepJacobians).
+// Offset-free (Observer::EnableOutputDisturbance, docs/paper-notes.md#offset-free) the filter runs on the
+// augmented state [χ; d] of y = g(χ) + d, d⁺ = d: H = [C_χ  I], F = diag(∂f/∂χ, I), Q = diag(Q_χ, q_d I),
+// the innovation y_m − ŷ − d̂; the gain of d is then the Kalman gain of the random walk, not a fixed L_d.
 // Not part of the paper (its observer is lstm_observer); offered as the usual alternative with no
 // stability certificate requirement. Everything is in the model's normalised units.
 #include <Eigen/Cholesky>
@@ -44,6 +47,14 @@ std::vector<OptionSpec> Schema() {
                              "Reset(): one value for every state, or 2 n_x values. > 0 (the LSTM state lies in "
                              "|xi| < 1, |x| <= x_bound of the certificate, so 0.1-1 is uninformative).",
                              1e-300, 1e6, 1),
+      OptionSpec::Double("output_disturbance_variance", 1e-5,
+                         "Offset-free MPC only: variance q_d of the output disturbance's random walk d+ = d + w per "
+                         "sample (normalised units squared). With the default measurement noise its steady Kalman gain "
+                         "is about 0.22, like control.disturbance_filter_gain's 0.2.",
+                         0.0, 1e6, true),
+      OptionSpec::Double("output_disturbance_initial_variance", 1e-2,
+                         "Offset-free MPC only: initial variance of d (normalised units squared), also used by Reset().",
+                         0.0, 1e6, true),
   };
 }
 
@@ -52,7 +63,9 @@ class Ekf final : public issmpc::Observer {
   explicit Ekf(const issmpc::Options& o)
       : q_(o.GetDoubleList("process_noise_variance")),
         r_(o.GetDoubleList("measurement_noise_variance")),
-        p0_(o.GetDoubleList("initial_covariance")) {}
+        p0_(o.GetDoubleList("initial_covariance")),
+        qd_(o.GetDouble("output_disturbance_variance")),
+        pd0_(o.GetDouble("output_disturbance_initial_variance")) {}
 
  private:
   /// Expands a diagonal option of 1 or `n` values; "" or what is wrong.
@@ -85,22 +98,10 @@ class Ekf final : public issmpc::Observer {
     P0_ = p0.asDiagonal();
     Eigen::VectorXd b_y;
     model.OutputMap(&H_, &b_y);  // y = C_χ χ + b_y (the LSTM: C_χ = [0, C])
+    augmented_ = false;
+    ns_ = ns;
+    SizeWork(ns, ny, nu);
     P_ = P0_;
-    Pw_.resize(ns, ns);
-    T_.resize(ns, ns);
-    IKH_.resize(ns, ns);
-    F_.resize(ns, ns);
-    G_.resize(ns, nu);
-    HP_.resize(ny, ns);
-    KT_.resize(ny, ns);
-    RKT_.resize(ny, ns);
-    S_.resize(ny, ny);
-    // Size the factor by factoring an identity: a moved-in LLT(n) carries an unset status (UBSan:
-    // invalid ComputationInfo load).
-    llt_.compute(Eigen::MatrixXd::Identity(ny, ny));
-    nu_.resize(ny);
-    chi_post_.resize(ns);
-    chi_next_.resize(ns);
     design->description =
         "extended Kalman filter on chi (predictor form, exact Jacobians, Joseph update): Q = " + Num(q.maxCoeff()) +
         (q.minCoeff() == q.maxCoeff() ? "" : " (max)") + ", R = " + Num(r.maxCoeff()) +
@@ -112,12 +113,54 @@ class Ekf final : public issmpc::Observer {
     return {};
   }
 
+  /// The work arrays for a filter state of n entries (no allocation in DoUpdate afterwards).
+  void SizeWork(int n, int ny, int nu) {
+    Pw_.resize(n, n);
+    T_.resize(n, n);
+    IKH_.resize(n, n);
+    F_ = Eigen::MatrixXd::Identity(n, n);  // the d block of the augmented filter stays I
+    G_.resize(ns_, nu);
+    HP_.resize(ny, n);
+    KT_.resize(ny, n);
+    RKT_.resize(ny, n);
+    S_.resize(ny, ny);
+    // Size the factor by factoring an identity: a moved-in LLT(n) carries an unset status (UBSan:
+    // invalid ComputationInfo load).
+    llt_.compute(Eigen::MatrixXd::Identity(ny, ny));
+    nu_.resize(ny);
+    chi_post_.resize(n);
+    chi_next_.resize(ns_);
+  }
+
+  /// [χ; d]: H = [C_χ  I], Q = diag(Q_χ, q_d I), P0 = diag(P0_χ, p_d0 I); d̂ = 0 and its variance p_d0.
+  ObserverResult DoEnableOutputDisturbance() override {
+    if (augmented_) return {};
+    const int ny = static_cast<int>(H_.rows()), n = ns_ + ny, nu = static_cast<int>(G_.cols());
+    auto augment = [&](const Eigen::MatrixXd& m, double d_value) {
+      Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n, n);
+      a.topLeftCorner(ns_, ns_) = m;
+      a.bottomRightCorner(ny, ny).diagonal().setConstant(d_value);
+      return a;
+    };
+    Q_ = augment(Q_, qd_);
+    P_ = augment(P_, pd0_);
+    P0_ = augment(P0_, pd0_);
+    Eigen::MatrixXd h(ny, n);
+    h << H_, Eigen::MatrixXd::Identity(ny, ny);
+    H_ = h;
+    d_hat_ = Eigen::VectorXd::Zero(ny);
+    augmented_ = true;
+    SizeWork(n, ny, nu);
+    return {};
+  }
+  const Eigen::VectorXd* DoOutputDisturbance() const override { return augmented_ ? &d_hat_ : nullptr; }
+
   void DoReset(const Eigen::VectorXd& /*chi0*/) override { P_ = P0_; }
 
   ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured, const Eigen::VectorXd& y_hat,
                           Eigen::VectorXd* chi) override {
-    const int ns = static_cast<int>(chi->size());
-    // Measurement update at χ̂(k|k−1).
+    const int ns = ns_, n = static_cast<int>(P_.rows());
+    // Measurement update at χ̂(k|k−1) (and d̂(k|k−1) when augmented: ŷ + d̂ is the output estimate).
     HP_.noalias() = H_ * P_;
     S_.noalias() = HP_ * H_.transpose();
     S_ += R_;
@@ -127,7 +170,11 @@ class Ekf final : public issmpc::Observer {
     KT_ = HP_;
     llt_.solveInPlace(KT_);  // Kᵀ = S⁻¹ H P (P symmetric)
     nu_ = y_measured - y_hat;
-    chi_post_ = *chi;
+    chi_post_.head(ns) = *chi;
+    if (augmented_) {
+      nu_ -= d_hat_;
+      chi_post_.tail(n - ns) = d_hat_;
+    }
     chi_post_.noalias() += KT_.transpose() * nu_;
     IKH_.setIdentity();
     IKH_.noalias() -= KT_.transpose() * H_;
@@ -135,17 +182,20 @@ class Ekf final : public issmpc::Observer {
     Pw_.noalias() = T_ * IKH_.transpose();
     RKT_.noalias() = R_ * KT_;
     Pw_.noalias() += KT_.transpose() * RKT_;  // + K R Kᵀ
-    // Time update with u(k), Jacobian at χ̂(k|k).
-    model().StepJacobians(chi_post_, u, chi_next_, F_, G_);
+    // Time update with u(k), Jacobian at χ̂(k|k) (d⁺ = d: F's d block is I).
+    model().StepJacobians(chi_post_.head(ns), u, chi_next_, F_.topLeftCorner(ns, ns), G_);
     T_.noalias() = F_ * Pw_;
     Pw_.noalias() = T_ * F_.transpose();
     Pw_ += Q_;
-    for (int c = 0; c < ns; ++c) {
-      for (int r = c + 1; r < ns; ++r) Pw_(r, c) = Pw_(c, r) = 0.5 * (Pw_(r, c) + Pw_(c, r));
+    for (int c = 0; c < n; ++c) {
+      for (int r = c + 1; r < n; ++r) Pw_(r, c) = Pw_(c, r) = 0.5 * (Pw_(r, c) + Pw_(c, r));
     }
-    if (!Pw_.allFinite() || !chi_next_.allFinite()) return Failure("the covariance or the estimate became non-finite");
+    if (!Pw_.allFinite() || !chi_next_.allFinite() || !chi_post_.allFinite()) {
+      return Failure("the covariance or the estimate became non-finite");
+    }
     P_.swap(Pw_);  // commit only a good step (the seam keeps the estimate otherwise)
     *chi = chi_next_;
+    if (augmented_) d_hat_ = chi_post_.tail(n - ns);
     return {};
   }
 
@@ -157,9 +207,12 @@ class Ekf final : public issmpc::Observer {
   }
 
   std::vector<double> q_, r_, p0_;
+  double qd_ = 0, pd0_ = 0;
+  bool augmented_ = false;  // the filter runs on [χ; d] (EnableOutputDisturbance)
+  int ns_ = 0;              // state_dim of the model
   Eigen::MatrixXd Q_, R_, P0_, H_, P_, Pw_, T_, IKH_, F_, G_, HP_, KT_, RKT_, S_;
   Eigen::LLT<Eigen::MatrixXd> llt_;
-  Eigen::VectorXd nu_, chi_post_, chi_next_;
+  Eigen::VectorXd nu_, chi_post_, chi_next_, d_hat_;
 };
 
 }  // namespace

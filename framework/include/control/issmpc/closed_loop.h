@@ -48,9 +48,10 @@ struct PlantDisturbance {
 };
 
 /// Offset-free tracking (docs/paper-notes.md#offset-free): the output disturbance model
-/// y = g(χ) + d, d⁺ = d. The observer is fed y_m − d̂, the estimate is updated by the innovation
-/// e = y_m − g(χ̂) − d̂ as d̂⁺ = d̂ + L_d e, and the MPC's target is the equilibrium of ȳ − d̂
-/// (MpcController::SetOutputDisturbance).
+/// y = g(χ) + d, d⁺ = d, and the MPC's target the equilibrium of ȳ − d̂
+/// (MpcController::SetOutputDisturbance). An observer with a disturbance model of its own
+/// (Observer::EnableOutputDisturbance: the EKF on [χ; d]) estimates d̂; any other is fed y_m − d̂
+/// and d̂ is updated by the innovation e = y_m − g(χ̂) − d̂ as d̂⁺ = d̂ + L_d e.
 struct OffsetFreeSettings {
   bool enabled = false;
   double filter_gain = 0.2;  ///< L_d ∈ (0, 1] (per sample; 1: d̂ is the last innovation)
@@ -95,6 +96,9 @@ struct ClosedLoopTrace {
   Eigen::MatrixXd parameters;       ///< their values over each sample (T × parameter_names.size())
   Eigen::MatrixXd disturbance_estimate;  ///< d̂(k) of the offset-free controller, physical (T × n_y; zeros when off)
   std::vector<char> target_clamped;  ///< 1: ȳ − d̂ was out of reach and the target is the nearest reachable one
+  /// Offset-free: who estimated d̂ — "observer" (its own disturbance model, e.g. the EKF on [χ; d]) or
+  /// "filter" (the fixed-gain filter, the observer fed y_m − d̂); empty when off.
+  std::string disturbance_estimator;
   std::vector<std::string> events;  ///< "t = 1230 s: solver failure (…) → fallback", plant failures, observer failures
   int samples_completed = 0;        ///< < num_samples() when the plant failed (the run stops there)
   PlantResult plant_result;         ///< the plant's first failure, if any

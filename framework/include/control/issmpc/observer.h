@@ -65,6 +65,17 @@ class Observer : public PluginObject {
   /// sizes n_u and n_y, finite). Does not allocate. On failure the estimate is left unchanged.
   ObserverResult Update(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured);
 
+  /// Offset-free tracking (docs/paper-notes.md#offset-free): asks the observer to estimate an output
+  /// disturbance d itself from now on (y = g(χ) + d, d⁺ = d; e.g. an EKF on [χ; d]); d̂ starts at 0.
+  /// After Initialize. kOk: it does, output_disturbance() is its d̂ and it takes y_m unchanged;
+  /// kNotApplicable (the default): it has no disturbance model (the closed loop then feeds it
+  /// y_m − d̂ from its own disturbance filter).
+  ObserverResult EnableOutputDisturbance();
+  /// Whether EnableOutputDisturbance succeeded.
+  bool estimates_output_disturbance() const;
+  /// d̂(k) (n_y; zeros unless estimates_output_disturbance()).
+  const Eigen::VectorXd& output_disturbance() const;
+
   bool initialized() const;
   /// χ̂(k) (the LSTM: [x̂; ξ̂]).
   const Eigen::VectorXd& state() const;
@@ -81,7 +92,11 @@ class Observer : public PluginObject {
   virtual std::string DoCheckModelClass(const std::string& /*model_class*/) const { return ""; }
   /// Called after the estimate was set by Initialize() or Reset() (e.g. an EKF resets its covariance).
   virtual void DoReset(const Eigen::VectorXd& /*chi0*/) {}
-  /// χ̂(k) (in *chi) → χ̂(k+1), given u(k), y_m(k) and ŷ(k). Must not allocate.
+  /// Switches to the disturbance model (EnableOutputDisturbance); the default refuses (kNotApplicable).
+  virtual ObserverResult DoEnableOutputDisturbance();
+  /// The plugin's d̂ (n_y) once DoEnableOutputDisturbance succeeded; DoUpdate moves it with χ̂.
+  virtual const Eigen::VectorXd* DoOutputDisturbance() const { return nullptr; }
+  /// χ̂(k) (in *chi) → χ̂(k+1), given u(k), y_m(k) and ŷ(k) = g(χ̂(k)). Must not allocate.
   virtual ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured,
                                   const Eigen::VectorXd& y_hat, Eigen::VectorXd* chi) = 0;
 
