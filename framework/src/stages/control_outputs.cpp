@@ -60,7 +60,7 @@ void WriteSeries(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, cons
   columns.insert(columns.end(), tr.parameter_names.begin(), tr.parameter_names.end());
   if (offset_free) {
     columns.push_back("d_hat_" + y);
-    columns.push_back("target_clamped");
+    columns.emplace_back("target_clamped");
   }
   WriteCsv(ctx.Path("closed_loop/" + p.file_stem() + ".csv"), columns, data);
 }
