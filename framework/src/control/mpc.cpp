@@ -427,16 +427,36 @@ R OrThrow(R r) {
 
 }  // namespace
 
+/// "" when the output bounds are empty or n_y entries each, not NaN, with y_min < y_max; else what is wrong.
+static std::string CheckOutputBounds(const MpcSettings& s, int ny) {
+  for (const auto* v : {&s.y_min, &s.y_max}) {
+    if (v->size() != 0 && v->size() != ny) {
+      return "mpc.output_min and mpc.output_max must be empty or have n_y = " + std::to_string(ny) +
+             " entries each; got " + std::to_string(s.y_min.size()) + " and " + std::to_string(s.y_max.size());
+    }
+    if (v->hasNaN()) return "mpc.output_min and mpc.output_max must not be NaN (use ±inf for no bound)";
+  }
+  for (int j = 0; j < s.y_min.size() && j < s.y_max.size(); ++j) {
+    if (!(s.y_min[j] < s.y_max[j])) {
+      return "mpc.output_min must be < mpc.output_max (output " + std::to_string(j) + "); got [" + Num(s.y_min[j]) +
+             ", " + Num(s.y_max[j]) + "] (normalised)";
+    }
+  }
+  return "";
+}
+
 std::string MpcSettings::Complete(const RecurrentModel& model) {
   const int d = model.state_dim();
-  return CompleteSettings(*this, d < 1, d >= 1 && model.AllFinite(), d, model.nu(),
-                          "weight of the model's state χ, state_dim = " + std::to_string(d));
+  const std::string e = CompleteSettings(*this, d < 1, d >= 1 && model.AllFinite(), d, model.nu(),
+                                         "weight of the model's state χ, state_dim = " + std::to_string(d));
+  return e.empty() ? CheckOutputBounds(*this, model.ny()) : e;
 }
 
 std::string MpcSettings::Complete(const LstmModel& model) {
   const int nx = model.nx();
-  return CompleteSettings(*this, nx < 1, model.AllFinite(), 2 * nx, model.nu(),
-                          "weight of χ = [x; ξ], 2 n_x with n_x = " + std::to_string(nx));
+  const std::string e = CompleteSettings(*this, nx < 1, model.AllFinite(), 2 * nx, model.nu(),
+                                         "weight of χ = [x; ξ], 2 n_x with n_x = " + std::to_string(nx));
+  return e.empty() ? CheckOutputBounds(*this, model.ny()) : e;
 }
 
 SteadyStateResult SolveSteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations) {

@@ -58,6 +58,14 @@ struct MpcProblem::Impl {
   Eigen::VectorXd p_diag, sp_diag;
   Eigen::MatrixXd P, LpT;
   Eigen::VectorXd lower, upper;
+  // Output constraints: one (stage i, output j, sign) per row; C_χ, b_y of y = C_χ χ + b_y; d̂.
+  struct OutputRow {
+    int stage, output;
+    double sign, bound;  // c = sign (y_j(k+i) + d̂_j) − sign·bound: +1 for y_max, −1 for y_min
+  };
+  std::vector<OutputRow> output_rows;
+  Eigen::MatrixXd c_chi;
+  Eigen::VectorXd b_y, output_offset;
   // Target (ū, χ̄) and χ(k).
   Eigen::VectorXd u_bar, chi_bar, y_bar, chi0;
   double constant = 0;
@@ -89,6 +97,26 @@ struct MpcProblem::Impl {
   void Forward(const double* z) {
     std::copy(chi0.data(), chi0.data() + d, chi.begin());
     for (int i = 0; i < N; ++i) kernel->Forward(i, chi_col(i), z + static_cast<std::ptrdiff_t>(i) * nu, chi_col(i + 1));
+  }
+
+  /// The trajectory and the forward sensitivities S_{i+1} = A_i S_i + B_i E_i, S_0 = 0 (only the first
+  /// i·n_u columns of S_i are nonzero: χ(k+i) does not depend on later inputs); after each stage
+  /// `stage(i + 1, S_{i+1}'s nonzero columns)`.
+  template <class Stage>
+  void SensitivitySweep(const double* z, Stage&& stage) {
+    const int nz = N * nu;
+    Eigen::Map<Eigen::MatrixXd> Sm(S.data(), d, nz), Sn(S_next.data(), d, nz);
+    Eigen::Map<const Eigen::MatrixXd> Am(A.data(), d, d), Bm(B.data(), d, nu);
+    std::copy(chi0.data(), chi0.data() + d, chi.begin());
+    for (int i = 0; i < N; ++i) {
+      kernel->ForwardJacobians(i, chi_col(i), z + static_cast<std::ptrdiff_t>(i) * nu, chi_col(i + 1), A.data(),
+                               B.data());
+      const int k = i * nu;  // nonzero columns of S_i
+      if (k > 0) Sn.leftCols(k).noalias() = Am.lazyProduct(Sm.leftCols(k));
+      Sn.middleCols(k, nu) = Bm;
+      Sm.leftCols(k + nu) = Sn.leftCols(k + nu);
+      stage(i + 1, Sm.leftCols(k + nu));
+    }
   }
 
   void SetTerminal(const TerminalWeight& w);
@@ -214,6 +242,18 @@ MpcProblem::MpcProblem(const RecurrentModel& model, MpcSettings settings, const 
   m.chi_bar = Eigen::VectorXd::Zero(m.d);
   m.y_bar = Eigen::VectorXd::Zero(model.ny());
   m.chi0 = Eigen::VectorXd::Zero(m.d);
+  m.model->OutputMap(&m.c_chi, &m.b_y);
+  m.output_offset = Eigen::VectorXd::Zero(model.ny());
+  for (int i = 1; i <= m.N; ++i) {
+    for (int j = 0; j < model.ny(); ++j) {
+      if (m.settings.y_max.size() > 0 && std::isfinite(m.settings.y_max[j])) {
+        m.output_rows.push_back({i, j, 1.0, m.settings.y_max[j]});
+      }
+      if (m.settings.y_min.size() > 0 && std::isfinite(m.settings.y_min[j])) {
+        m.output_rows.push_back({i, j, -1.0, m.settings.y_min[j]});
+      }
+    }
+  }
   m.Allocate();
   m.UpdateConstant();
 }
@@ -322,6 +362,43 @@ double MpcProblem::Cost(const double* z, double* gradient) {
   return cost;
 }
 
+void MpcProblem::SetOutputOffset(const Eigen::VectorXd& d_hat) {
+  if (d_hat.size() != impl_->output_offset.size() || !d_hat.allFinite()) {
+    throw std::invalid_argument("MPC output offset: " + Sizes("d̂", d_hat.size(), static_cast<int>(impl_->output_offset.size()), "n_y") +
+                                " and finite");
+  }
+  impl_->output_offset = d_hat;
+}
+
+int MpcProblem::num_constraints() const { return static_cast<int>(impl_->output_rows.size()); }
+
+void MpcProblem::Constraints(const double* z, double* c, double* jacobian_row_major) {
+  Impl& m = *impl_;
+  const int nz = m.N * m.nu;
+  auto value = [&](const Impl::OutputRow& row) {
+    const double* x = m.chi_col(row.stage);
+    double y = m.b_y[row.output] + m.output_offset[row.output];
+    for (int a = 0; a < m.d; ++a) y += m.c_chi(row.output, a) * x[a];
+    return row.sign * (y - row.bound);
+  };
+  if (jacobian_row_major == nullptr) {
+    m.Forward(z);
+    for (std::size_t r = 0; r < m.output_rows.size(); ++r) c[r] = value(m.output_rows[r]);
+    return;
+  }
+  Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(
+      jacobian_row_major, static_cast<Eigen::Index>(m.output_rows.size()), nz);
+  J.setZero();
+  std::size_t r = 0;  // the rows are in stage order
+  m.SensitivitySweep(z, [&](int i, const auto& Si) {
+    for (; r < m.output_rows.size() && m.output_rows[r].stage == i; ++r) {
+      const Impl::OutputRow& row = m.output_rows[r];
+      J.row(static_cast<Eigen::Index>(r)).head(Si.cols()).noalias() = row.sign * m.c_chi.row(row.output) * Si;
+    }
+  });
+  for (std::size_t q = 0; q < m.output_rows.size(); ++q) c[q] = value(m.output_rows[q]);
+}
+
 void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_row_major) {
   Impl& m = *impl_;
   const int N = m.N, nu = m.nu, d = m.d, nz = N * nu;
@@ -340,8 +417,7 @@ void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_
   if (jacobian_row_major == nullptr) {
     m.Forward(z);
   } else {
-    // Forward sensitivities S_{i+1} = A_i S_i + B_i E_i, S_0 = 0 (only the first i·n_u columns of
-    // S_i are nonzero: χ(k+i) does not depend on later inputs).
+    // The input rows, then the state rows from the forward sensitivities.
     Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(jacobian_row_major,
                                                                                          num_residuals(), nz);
     J.setZero();
@@ -350,29 +426,20 @@ void MpcProblem::Residuals(const double* z, double* residuals, double* jacobian_
         for (int b = a; b < nu; ++b) J(i * nu + a, i * nu + b) = m.LrT(a, b);
       }
     }
-    Eigen::Map<Eigen::MatrixXd> S(m.S.data(), d, nz), Sn(m.S_next.data(), d, nz);
-    Eigen::Map<const Eigen::MatrixXd> A(m.A.data(), d, d), B(m.B.data(), d, nu);
-    std::copy(m.chi0.data(), m.chi0.data() + d, m.chi.begin());
-    for (int i = 0; i < N; ++i) {
-      m.kernel->ForwardJacobians(i, m.chi_col(i), z + static_cast<std::ptrdiff_t>(i) * nu, m.chi_col(i + 1),
-                                 m.A.data(), m.B.data());
-      const int k = i * nu;  // nonzero columns of S_i
-      if (k > 0) Sn.leftCols(k).noalias() = A.lazyProduct(S.leftCols(k));
-      Sn.middleCols(k, nu) = B;
-      S.leftCols(k + nu) = Sn.leftCols(k + nu);
-      auto rows = J.block(state_rows(i + 1), 0, d, k + nu);
-      if (i + 1 < N) {
+    m.SensitivitySweep(z, [&](int i, const auto& Si) {
+      auto rows = J.block(state_rows(i), 0, d, Si.cols());
+      if (i < N) {
         if (m.q_diagonal) {  // L_Qᵀ = diag(√q): row scaling instead of a d² product
-          rows.noalias() = m.LqT.diagonal().asDiagonal() * S.leftCols(k + nu);
+          rows.noalias() = m.LqT.diagonal().asDiagonal() * Si;
         } else {
-          rows.noalias() = m.LqT.lazyProduct(S.leftCols(k + nu));
+          rows.noalias() = m.LqT.lazyProduct(Si);
         }
       } else if (m.p_diagonal) {  // the paper's √p₁, √p₂ per row
-        rows.noalias() = m.sp_diag.asDiagonal() * S.leftCols(k + nu);
+        rows.noalias() = m.sp_diag.asDiagonal() * Si;
       } else {
-        rows.noalias() = m.LpT.lazyProduct(S.leftCols(k + nu));
+        rows.noalias() = m.LpT.lazyProduct(Si);
       }
-    }
+    });
   }
   // State residuals L_Qᵀ(χ(k+i) − χ̄), i = 1..N−1, then L_Pᵀ(χ(k+N) − χ̄) (diagonal: √p (χ − χ̄)).
   for (int i = 1; i < N; ++i) {

@@ -49,6 +49,10 @@ class CountingNlp final : public MpcNlp {
     ++evaluations_;
     inner_.GaussNewtonHessian(z, hessian_row_major);
   }
+  int num_constraints() const override { return inner_.num_constraints(); }
+  void Constraints(const double* z, double* c, double* jacobian_row_major) override {
+    inner_.Constraints(z, c, jacobian_row_major);
+  }
 
  private:
   MpcNlp& inner_;
@@ -200,6 +204,26 @@ std::string MpcSolver::CheckHessianSupport(bool has_exact_hessian) const {
   return DoCheckHessianSupport(has_exact_hessian);
 }
 
+std::string MpcSolver::CheckConstraintSupport(int num_constraints) const {
+  return num_constraints > 0 ? DoCheckConstraintSupport(num_constraints) : "";
+}
+
+std::string MpcSolver::DoCheckConstraintSupport(int /*num_constraints*/) const {
+  return "this solver takes the input bounds only; output constraints (mpc.output_min, mpc.output_max) need a "
+         "solver with general constraints (ipopt, or nlopt with algorithm LD_SLSQP)";
+}
+
+namespace {
+/// Largest constraint value max_j c_j(z) (≤ 0 when feasible); −∞ without constraints.
+double MaxConstraint(MpcNlp& nlp, const Eigen::VectorXd& z, Eigen::VectorXd* work) {
+  const int m = nlp.num_constraints();
+  if (m == 0) return -std::numeric_limits<double>::infinity();
+  work->resize(m);
+  nlp.Constraints(z.data(), work->data(), nullptr);
+  return work->maxCoeff();
+}
+}  // namespace
+
 void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
   if (result == nullptr) throw std::invalid_argument("MpcSolver::Solve: result must not be null");
   ResetResult(result);
@@ -224,6 +248,10 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   if (!budget_error.empty()) return Invalid(result, "solver budget: " + budget_error);
   if (!nlp.has_exact_hessian()) {  // a plugin configured for the exact Hessian cannot solve this one
     std::string refusal = CheckHessianSupport(false);
+    if (!refusal.empty()) return Invalid(result, std::move(refusal));
+  }
+  if (nlp.num_constraints() > 0) {
+    std::string refusal = CheckConstraintSupport(nlp.num_constraints());
     if (!refusal.empty()) return Invalid(result, std::move(refusal));
   }
 
@@ -305,8 +333,19 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
     result->message = "the objective at the solver's final point is not finite (" + Num(result->objective, 9) + ")";
   }
 
-  // 6. A "solved" point that is not a first-order point is a failure (budget.check_optimality).
-  if (budget.check_optimality && result->usable()) CheckOptimality(nlp, budget, result);
+  // 6. A "solved" point that is not a first-order point is a failure (budget.check_optimality; the
+  // projected-gradient test is the bound-constrained problem's, so not with general constraints),
+  // and one that violates a general constraint by more than 1e-6 is one too.
+  if (budget.check_optimality && result->usable() && nlp.num_constraints() == 0) CheckOptimality(nlp, budget, result);
+  if (result->usable() && nlp.num_constraints() > 0) {
+    thread_local Eigen::VectorXd c;  // sized once per thread and size: no allocation per solve
+    const double worst = MaxConstraint(nlp, result->z, &c);
+    if (!(worst <= 1e-6)) {
+      const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
+      result->status = MpcSolveStatus::kNumericalFailure;
+      result->message = "the solver's final point violates a constraint by " + Num(worst, 9) + " (> 1e-6)" + solver_said;
+    }
+  }
 
   // 7. The time budget is the seam's promise, not the plugin's: a point that arrives after max_time_s
   // is too late for the sample it was computed for (scenario key mpc.max_solve_time_s), whatever the

@@ -1,8 +1,9 @@
 // mpc_solver/ipopt: the MPC's NLP (mpc.h: min ‖r(U)‖² + c over u_min ≤ u ≤ u_max, the
 // single-shooting form of eqs. (mpc:fist_mpc)–(mpc:costfunction)) solved by Ipopt 3.11's primal-dual
 // interior-point method (Wächter & Biegler 2006) through its TNLP interface: n = N·n_u variables,
-// m = 0 constraints (the input bounds are variable bounds), exact gradient, and as Hessian either
-// the NLP's exact one, its Gauss–Newton 2JᵀJ or Ipopt's limited-memory BFGS.
+// the input bounds as variable bounds, the NLP's general constraints (output bounds, MpcNlp::Constraints)
+// as g(x) ≤ 0 with a dense Jacobian, exact gradient, and as Hessian either the NLP's exact one (no
+// constraints), its Gauss–Newton 2JᵀJ or Ipopt's limited-memory BFGS.
 //
 // One IpoptApplication and one TNLP per plugin instance (created in the constructor); a solve only
 // binds the NLP and the result to the TNLP and re-runs Ipopt. Ipopt writes nothing to the terminal:
@@ -110,7 +111,9 @@ class MpcTnlp final : public Ipopt::TNLP {
     finalized_ = false;
     last_iteration_ = 0;
     const auto n = static_cast<std::size_t>(nlp->num_variables());
+    const auto m = static_cast<std::size_t>(nlp->num_constraints());
     if (gradient_.size() < n) gradient_.resize(n);
+    if (constraints_.size() < m) constraints_.resize(m);
     if (mode != HessianMode::kLbfgs && hessian_.size() < n * n) hessian_.resize(n * n);
   }
   void Unbind() {
@@ -124,22 +127,25 @@ class MpcTnlp final : public Ipopt::TNLP {
   bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g, Ipopt::Index& nnz_h_lag,
                     IndexStyleEnum& index_style) override {
     n = nlp_->num_variables();
-    m = 0;  // the input bounds are variable bounds: no constraints g(x)
-    nnz_jac_g = 0;
+    m = nlp_->num_constraints();  // the input bounds are variable bounds; g(x) ≤ 0: output bounds
+    nnz_jac_g = m * n;            // dense, row by row
     nnz_h_lag = mode_ == HessianMode::kLbfgs ? 0 : n * (n + 1) / 2;  // dense lower triangle
     index_style = C_STYLE;
     return true;
   }
 
-  bool get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index, Ipopt::Number*,
-                       Ipopt::Number*) override {
+  bool get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index m, Ipopt::Number* g_l,
+                       Ipopt::Number* g_u) override {
     std::copy_n(nlp_->lower().data(), n, x_l);
     std::copy_n(nlp_->upper().data(), n, x_u);
+    std::fill_n(g_l, m, -2e19);  // below Ipopt's nlp_lower_bound_inf: no lower bound
+    std::fill_n(g_u, m, 0.0);
     return true;
   }
 
   bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z, Ipopt::Number* z_L,
-                          Ipopt::Number* z_U, Ipopt::Index, bool, Ipopt::Number*) override {
+                          Ipopt::Number* z_U, Ipopt::Index m, bool init_lambda, Ipopt::Number* lambda) override {
+    if (init_lambda) std::fill_n(lambda, m, 0.0);  // warm start: the output constraints start inactive
     if (init_x) std::copy_n(result_->z.data(), n, x);
     if (init_z) {
       // Box-constrained KKT: ∇f(x*) = z_L − z_U with z_L, z_U ≥ 0 and complementarity, so the
@@ -170,11 +176,27 @@ class MpcTnlp final : public Ipopt::TNLP {
     return std::isfinite(f) && AllFinite(grad_f, n);
   }
 
-  bool eval_g(Ipopt::Index, const Ipopt::Number*, bool, Ipopt::Index, Ipopt::Number*) override { return true; }
+  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
+    if (m == 0) return true;
+    nlp_->Constraints(x, g, nullptr);
+    return AllFinite(g, m);
+  }
 
-  bool eval_jac_g(Ipopt::Index, const Ipopt::Number*, bool, Ipopt::Index, Ipopt::Index, Ipopt::Index*, Ipopt::Index*,
-                  Ipopt::Number*) override {
-    return true;
+  bool eval_jac_g(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Index, Ipopt::Index* iRow,
+                  Ipopt::Index* jCol, Ipopt::Number* values) override {
+    if (m == 0) return true;
+    if (values == nullptr) {  // structure: dense, row by row (the row-major order of MpcNlp::Constraints)
+      Ipopt::Index k = 0;
+      for (Ipopt::Index i = 0; i < m; ++i) {
+        for (Ipopt::Index j = 0; j < n; ++j, ++k) {
+          iRow[k] = i;
+          jCol[k] = j;
+        }
+      }
+      return true;
+    }
+    nlp_->Constraints(x, constraints_.data(), values);
+    return AllFinite(values, m * n);
   }
 
   bool eval_h(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number obj_factor, Ipopt::Index,
@@ -190,7 +212,9 @@ class MpcTnlp final : public Ipopt::TNLP {
       }
       return true;
     }
-    // ∇²L = σ_f ∇²f (m = 0: no constraint terms).
+    // ∇²L = σ_f ∇²f: without constraints exact (or 2JᵀJ); with output constraints the Gauss–Newton
+    // Hessian leaves out their curvature Σ λ_j ∇²c_j (a Gauss–Newton SQP step; hessian: exact is
+    // refused for such problems, DoCheckConstraintSupport).
     if (mode_ == HessianMode::kGaussNewton) {
       nlp_->GaussNewtonHessian(x, hessian_.data());
     } else {
@@ -230,7 +254,7 @@ class MpcTnlp final : public Ipopt::TNLP {
   Clock::time_point deadline_;
   bool time_stopped_ = false, finalized_ = false;
   int last_iteration_ = 0;
-  std::vector<double> gradient_, hessian_;
+  std::vector<double> gradient_, hessian_, constraints_;
 };
 
 std::vector<OptionSpec> Schema() {
@@ -376,7 +400,8 @@ class IpoptMpcSolver final : public issmpc::MpcSolver {
     }
     ApplyBudget(budget);
     const Clock::time_point start = Clock::now();
-    const bool fell_back = mode_ == HessianMode::kAuto && !nlp.has_exact_hessian();
+    // auto: exact when the NLP has it and no general constraints (whose curvature is not computed).
+    const bool fell_back = mode_ == HessianMode::kAuto && (!nlp.has_exact_hessian() || nlp.num_constraints() > 0);
     const HessianMode mode = mode_ != HessianMode::kAuto ? mode_
                              : fell_back                 ? HessianMode::kGaussNewton
                                                          : HessianMode::kExact;
@@ -426,7 +451,16 @@ class IpoptMpcSolver final : public issmpc::MpcSolver {
       result->message += " (wall-clock budget max_time_s reached)";
     }
     if (!tnlp_->finalized()) result->message += "; no iterate returned, the start is kept";
-    if (fell_back) result->message += "; Gauss-Newton Hessian (hessian: auto, the NLP has no exact one)";
+    if (fell_back) {
+      result->message += nlp.num_constraints() > 0 ? "; Gauss-Newton Hessian (hessian: auto, output constraints)"
+                                                   : "; Gauss-Newton Hessian (hessian: auto, the NLP has no exact one)";
+    }
+  }
+
+  std::string DoCheckConstraintSupport(int /*num_constraints*/) const override {
+    if (mode_ != HessianMode::kExact) return "";
+    return "mpc_solver ipopt: hessian: exact does not take output constraints (the second derivatives of the "
+           "constraints are not computed); use hessian: auto (Gauss-Newton with constraints), gauss_newton or lbfgs";
   }
 
   std::string DoCheckHessianSupport(bool has_exact_hessian) const override {

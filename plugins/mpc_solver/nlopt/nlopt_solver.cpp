@@ -129,11 +129,26 @@ class NloptMpcSolver final : public issmpc::MpcSolver {
     }
   }
 
+  // NLopt's vector constraint c(x) ≤ 0 (the NLP's output bounds) and, when asked, its Jacobian
+  // (m × n row-major, as MpcNlp::Constraints writes it).
+  static void Constraints(unsigned, double* c, unsigned, const double* x, double* grad, void* data) {
+    auto* self = static_cast<NloptMpcSolver*>(data);
+    try {
+      self->nlp_->Constraints(x, c, grad);
+    } catch (...) {
+      self->pending_ = std::current_exception();
+      self->opt_->force_stop();
+    }
+  }
+
   void Prepare(const MpcNlp& nlp) {
     const auto n = static_cast<unsigned>(nlp.num_variables());
-    if (!opt_ || opt_->get_dimension() != n) {
+    const auto m = static_cast<unsigned>(nlp.num_constraints());
+    if (!opt_ || opt_->get_dimension() != n || m != constraints_) {
       opt_ = std::make_unique<nlopt::opt>(algorithm_, n);
       opt_->set_min_objective(&NloptMpcSolver::Objective, this);
+      if (m > 0) opt_->add_inequality_mconstraint(&NloptMpcSolver::Constraints, this, std::vector<double>(m, 1e-9));
+      constraints_ = m;
       x_.assign(n, 0.0);
       lower_.assign(n, 0.0);
       upper_.assign(n, 0.0);
@@ -220,8 +235,16 @@ class NloptMpcSolver final : public issmpc::MpcSolver {
     }
   }
 
+  /// NLopt's algorithms that take inequality constraints: SLSQP, MMA, CCSAQ.
+  std::string DoCheckConstraintSupport(int /*num_constraints*/) const override {
+    if (algorithm_ == nlopt::LD_SLSQP || algorithm_ == nlopt::LD_MMA || algorithm_ == nlopt::LD_CCSAQ) return "";
+    return "mpc_solver nlopt: algorithm " + algorithm_name_ +
+           " takes bound constraints only; output constraints need LD_SLSQP, LD_MMA or LD_CCSAQ";
+  }
+
   std::string algorithm_name_;
   nlopt::algorithm algorithm_ = nlopt::LD_SLSQP;
+  unsigned constraints_ = 0;  // the constraint count opt_ was made for
   std::unique_ptr<nlopt::opt> opt_;
   std::vector<double> x_, lower_, upper_;
   MpcNlp* nlp_ = nullptr;

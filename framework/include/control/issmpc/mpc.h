@@ -37,6 +37,10 @@ struct MpcSettings {
   Eigen::MatrixXd R;       ///< n_u × n_u, symmetric positive definite; empty = 5·I (paper, R = 5)
   Eigen::VectorXd u_min;   ///< normalised input bounds within [−1, 1], u_min < u_max; empty = −1 (eq. model:bound_u)
   Eigen::VectorXd u_max;   ///< empty = +1
+  /// Bounds on the predicted outputs y(k+i) + d̂, i = 1..N (normalised, n_y entries each; −∞ / +∞ or
+  /// empty: none): hard inequality constraints of the NLP (MpcNlp::Constraints), which only solvers
+  /// with general constraints take (MpcSolver::CheckConstraintSupport).
+  Eigen::VectorXd y_min, y_max;
   static constexpr double kDefaultStateWeight = 1.0;  ///< empty Q = this · I (paper: Q = I; mpc.q_diagonal)
   static constexpr double kDefaultInputWeight = 5.0;  ///< empty R = this · I (paper: R = 5; mpc.r_diagonal)
   /// Fills the empty fields with the defaults for `model`; returns "" when valid, else what is wrong
@@ -160,6 +164,11 @@ class MpcNlp {
   virtual bool has_exact_hessian() const { return true; }
   /// The Gauss–Newton Hessian 2 JᵀJ (num_variables()², row-major): positive semidefinite.
   virtual void GaussNewtonHessian(const double* z, double* hessian_row_major);
+  /// General inequality constraints c(z) ≤ 0 besides the bounds (e.g. output bounds); 0: none.
+  virtual int num_constraints() const { return 0; }
+  /// c(z) (size num_constraints()) and, if `jacobian_row_major` is not null, ∂c/∂z
+  /// (num_constraints() × num_variables(), row-major), exact. Never called when there are none.
+  virtual void Constraints(const double* /*z*/, double* /*c*/, double* /*jacobian_row_major*/) {}
 };
 
 /// The MPC problem of eqs. (mpc:fist_mpc)–(mpc:costfunction), single shooting over U.
@@ -194,6 +203,8 @@ class MpcProblem final : public MpcNlp {
   void SetTarget(const ModelEquilibrium& target);
   /// χ(k) = χ̂(k) (size state_dim).
   void SetInitialState(const Eigen::VectorXd& chi0);
+  /// d̂ added to the predicted outputs in the output constraints (n_y; zero until set).
+  void SetOutputOffset(const Eigen::VectorXd& d_hat);
   const Eigen::VectorXd& initial_state() const;
   /// The predicted states χ(k), …, χ(k+N) for U: a state_dim × (N+1) matrix (resized if needed).
   void Predict(const double* z, Eigen::MatrixXd* chi) const;
@@ -207,6 +218,11 @@ class MpcProblem final : public MpcNlp {
   void Residuals(const double* z, double* residuals, double* jacobian_row_major) override;
   void Hessian(const double* z, double* hessian_row_major) override;
   bool has_exact_hessian() const override;
+  /// One row per finite bound of settings().y_max / y_min and stage i = 1..N, in stage order:
+  /// y_j(k+i) + d̂_j − y_max,j and y_min,j − y_j(k+i) − d̂_j; the Jacobian ±C_χ,j ∂χ(k+i)/∂U by the
+  /// forward sensitivities.
+  int num_constraints() const override;
+  void Constraints(const double* z, double* c, double* jacobian_row_major) override;
 
  private:
   struct Impl;
@@ -282,9 +298,15 @@ class MpcSolver : public PluginObject {
   /// Gauss–Newton-only problem. Cheap: the control stage asks it at validation, and Solve refuses
   /// such a problem with kInvalidInput and this message. The default takes both.
   std::string CheckHessianSupport(bool has_exact_hessian) const;
+  /// "" when the plugin, as configured, takes `num_constraints` general inequality constraints
+  /// (MpcNlp::Constraints) besides the bounds; else why not. The default takes none (a bound-only
+  /// solver); Solve refuses such a problem with kInvalidInput and this message.
+  std::string CheckConstraintSupport(int num_constraints) const;
 
  private:
   virtual std::string DoCheckHessianSupport(bool /*has_exact_hessian*/) const { return ""; }
+  /// CheckConstraintSupport's answer for num_constraints > 0; the default refuses.
+  virtual std::string DoCheckConstraintSupport(int num_constraints) const;
   /// On entry result->z = the projected z0; on return result->z is the solver's final point and
   /// status, message, iterations are set. May throw std::exception: Solve() turns it into kFailed.
   virtual void DoSolve(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult* result) = 0;
