@@ -51,7 +51,7 @@ TEST(PlantDisturbance, ValidationSaysWhatIsWrong) {
   ClosedLoopSettings s = OneSegment(1000);  // the run ends at 1100 s
   EXPECT_EQ(s.Validate(1, 1), "");
   s.disturbances = {{"q2_mL_s", 0.4, 2000, 0}};
-  EXPECT_NE(s.Validate(1, 1).find("after the end of the run"), std::string::npos) << s.Validate(1, 1);
+  EXPECT_NE(s.Validate(1, 1).find("after the last sample boundary"), std::string::npos) << s.Validate(1, 1);
   s.disturbances = {{"q2_mL_s", 0.4, 500, 300}, {"q2_mL_s", 0.5, 700, 0}};
   EXPECT_NE(s.Validate(1, 1).find("must not overlap"), std::string::npos) << s.Validate(1, 1);
   s.disturbances = {{"q2_mL_s", 0.4, 700, 0}, {"q1_mL_s", 17, 500, 0}};
@@ -60,6 +60,12 @@ TEST(PlantDisturbance, ValidationSaysWhatIsWrong) {
   EXPECT_NE(s.Validate(1, 1).find("must be finite"), std::string::npos);
   s.disturbances = {{"q2_mL_s", 0.4, 700, -1}};
   EXPECT_NE(s.Validate(1, 1).find("ramp"), std::string::npos);
+  s.disturbances = {{"q2_mL_s", 0.4, 1095, 0}};  // after the last sample boundary (1090 s): never applied
+  EXPECT_NE(s.Validate(1, 1).find("never be applied"), std::string::npos) << s.Validate(1, 1);
+  s.disturbances = {{"q2_mL_s", 0.4, 701, 0}, {"q2_mL_s", 0.5, 705, 0}};  // one boundary (710 s) for both
+  EXPECT_NE(s.Validate(1, 1).find("must not overlap"), std::string::npos) << s.Validate(1, 1);
+  s.disturbances = {{"q2_mL_s", 0.4, 700, 0}, {"q1_mL_s", 17, 700, 0}};  // two parameters at one boundary: fine
+  EXPECT_EQ(s.Validate(1, 1), "");
   s.disturbances.clear();
   s.offset_free.enabled = true;
   s.offset_free.filter_gain = 0;
@@ -107,6 +113,64 @@ TEST(ClosedLoopMetrics, IntervalsSplitAtDisturbances) {
   EXPECT_NEAR(m.intervals[1].max_abs_error, 0.1, 1e-12);
   EXPECT_NEAR(m.intervals[1].rejection_time_s, 80.0, 1e-9);  // sample 38 − sample 30
   EXPECT_NEAR(m.max_abs_offset_after_disturbance, 0.005, 1e-12);
+}
+
+// A disturbance that began before the controller was switched on is in force in the first interval.
+TEST(ClosedLoopMetrics, ADisturbanceBeforeTheStartCountsFromTheFirstInterval) {
+  ClosedLoopSettings s = OneSegment(400);
+  s.offset_window_s = 50;
+  s.disturbances = {{"q2_mL_s", 0.4, 50, 0}};  // sample 5; the controller starts at sample 10
+  const int T = s.num_samples();
+  ClosedLoopTrace tr;
+  tr.time_s = Eigen::VectorXd::LinSpaced(T, 0.0, (T - 1) * 10.0);
+  tr.u = Eigen::MatrixXd::Constant(T, 1, 15.0);
+  tr.y = Eigen::MatrixXd::Constant(T, 1, 6.9);
+  tr.y_hat = tr.y;
+  tr.setpoint = Eigen::MatrixXd::Constant(T, 1, NAN);
+  tr.segment = Eigen::VectorXi::Constant(T, -1);
+  tr.solve_time_s = Eigen::VectorXd::Constant(T, NAN);
+  tr.iterations = Eigen::VectorXi::Zero(T);
+  tr.status.assign(T, MpcSolveStatus::kSolved);
+  tr.fallback.assign(T, 0);
+  for (int k = 10; k < T; ++k) {
+    tr.segment[k] = 0;
+    tr.setpoint(k, 0) = 7.0;
+  }
+  tr.samples_completed = T;
+  const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5),
+                                                      Eigen::VectorXd::Constant(1, 17.0));
+  ASSERT_EQ(m.intervals.size(), 1u);
+  EXPECT_NEAR(m.max_abs_offset_after_disturbance, 0.1, 1e-12);
+}
+
+// Changes of two parameters at one boundary are set in list order, as the control stage checks them:
+// pK2 first, then a pK1 that is only valid below the new pK2 (the plant refuses pk1 >= pk2).
+TEST(DisturbanceSchedule, ChangesAtOneBoundaryAreSetInListOrder) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kPlant, "ph_reactor") || !reg.Has(PluginCategory::kObserver, "open_loop") ||
+      !reg.Has(PluginCategory::kMpcSolver, "projected_newton")) {
+    GTEST_SKIP() << "needs plant/ph_reactor, observer/open_loop and mpc_solver/projected_newton";
+  }
+  const LstmModelFile mf = LoadModelFile(FixtureModel());
+  const auto model = test::AsModel(mf.model);
+  auto plant = reg.CreateWithDefaults<Plant>("ph_reactor");
+  ClosedLoopSettings s = OneSegment(200);
+  s.disturbances = {{"pk1", 6.0, 0, 0}, {"pk2", 12.0, 100, 0}, {"pk1", 11.0, 100, 0}};
+  ASSERT_EQ(s.Validate(1, 1), "");
+  Eigen::VectorXd x0;
+  ASSERT_TRUE(plant->SteadyState(s.initial_input, &x0).ok());
+  ASSERT_TRUE(plant->Reset(x0, 0.0).ok());
+  auto observer = reg.CreateWithDefaults<Observer>("open_loop");
+  ASSERT_TRUE(observer->Initialize(*model, Eigen::VectorXd::Zero(model->state_dim())).ok());
+  auto solver = reg.CreateWithDefaults<MpcSolver>("projected_newton");
+  MpcController controller(*model, MpcSettings{}, solver.get(), MpcSolverBudget{});
+  const ClosedLoopTrace tr = RunClosedLoop(plant.get(), observer.get(), &controller, mf.normalization, s,
+                                           Eigen::MatrixXd::Zero(s.num_samples(), 1));
+  ASSERT_EQ(tr.parameter_names, (std::vector<std::string>{"pk1", "pk2"}));
+  EXPECT_EQ(tr.parameters(9, 0), 6.0);
+  EXPECT_EQ(tr.parameters(10, 0), 11.0);
+  EXPECT_EQ(tr.parameters(10, 1), 12.0);
+  EXPECT_TRUE(tr.events.empty()) << tr.events.front();
 }
 
 // ---- the moving target -----------------------------------------------------------------------------

@@ -561,7 +561,7 @@ std::vector<Row> Rows() {
   r.push_back({"disturbance_after_end",
                FixtureControl("  disturbances: ['q2_mL_s = 0.4 at 1e7 s']\n"),
                {},
-               "starts after the end of the run",
+               "starts after the last sample boundary of the run",
                "s.yaml:13:",
                "'control.disturbances'"});
   r.push_back({"disturbances_overlapping",

@@ -30,6 +30,10 @@ std::string Seconds(double t) {
 
 }  // namespace
 
+int FirstSampleAtOrAfter(double t_s, double sample_time_s) {
+  return static_cast<int>(std::ceil(t_s / sample_time_s - 1e-9));
+}
+
 double PlantDisturbance::ValueAt(double t_s, double start) const {
   if (t_s < at_s) return start;
   if (!(ramp_s > 0) || t_s >= at_s + ramp_s) return value;
@@ -67,29 +71,34 @@ std::string ClosedLoopSettings::Validate(int nu, int ny) const {
   if (!(offset_window_s > 0)) return "offset_window_s must be > 0";
   if (!(rejection_band > 0) || !std::isfinite(rejection_band)) return "rejection_band must be a finite number > 0";
   if (offset_free.enabled && !(offset_free.filter_gain > 0 && offset_free.filter_gain <= 1)) {
-    return "the offset-free filter gain L_d must lie in (0, 1], got " + std::to_string(offset_free.filter_gain);
+    return "the offset-free filter gain L_d must lie in (0, 1], got " + Num(offset_free.filter_gain);
   }
   return ValidateDisturbances();
 }
 
 std::string ClosedLoopSettings::ValidateDisturbances() const {
-  const double end_s = start_time_s + hold_times_s.sum();
+  const double last_s = (num_samples() - 1) * sample_time_s;  // the last sample boundary of the run
   for (std::size_t i = 0; i < disturbances.size(); ++i) {
     const PlantDisturbance& d = disturbances[i];
     const std::string which = "disturbance " + std::to_string(i) + " (" + d.parameter + ")";
     if (d.parameter.empty()) return "disturbance " + std::to_string(i) + " names no parameter";
     if (!std::isfinite(d.value)) return which + ": the value must be finite";
     if (!(d.at_s >= 0) || !std::isfinite(d.at_s)) return which + ": its time must be a finite number >= 0 s";
-    if (!(d.at_s < end_s)) {
-      return which + ": at " + Num(d.at_s) + " s it starts after the end of the run (" + Num(end_s) + " s)";
+    if (FirstSampleAtOrAfter(d.at_s, sample_time_s) > num_samples() - 1) {
+      return which + ": at " + Num(d.at_s) + " s it starts after the last sample boundary of the run (" +
+             Num(last_s) + " s), so it would never be applied";
     }
     if (!(d.ramp_s >= 0) || !std::isfinite(d.ramp_s)) return which + ": its ramp must be a finite number >= 0 s";
     if (i > 0 && d.at_s < disturbances[i - 1].at_s) return which + ": the disturbances must be in time order";
+    const int k = FirstSampleAtOrAfter(d.at_s, sample_time_s);
     for (std::size_t j = 0; j < i; ++j) {
       const PlantDisturbance& p = disturbances[j];
-      if (p.parameter == d.parameter && d.at_s < p.at_s + p.ramp_s) {
+      if (p.parameter != d.parameter) continue;
+      if (k < FirstSampleAtOrAfter(p.at_s + p.ramp_s, sample_time_s) ||
+          k == FirstSampleAtOrAfter(p.at_s, sample_time_s)) {
         return which + ": starts at " + Num(d.at_s) + " s, before the change of " + d.parameter + " at " +
-               Num(p.at_s) + " s has ended (" + Num(p.at_s + p.ramp_s) + " s): changes of one parameter must not overlap";
+               Num(p.at_s) + " s has ended (" + Num(p.at_s + p.ramp_s) +
+               " s, at the sample boundaries): changes of one parameter must not overlap";
       }
     }
   }
@@ -120,49 +129,59 @@ ClosedLoopTrace EmptyTrace(int T, int nu, int ny) {
   return tr;
 }
 
-/// The schedule of plant parameter changes, applied at the sample boundaries (PlantDisturbance).
+/// The schedule of plant parameter changes, applied at the sample boundaries (PlantDisturbance): a
+/// change is active from the first boundary at or after its time (FirstSampleAtOrAfter, as the
+/// interval metrics count it) until a later change of the same parameter begins; the active changes
+/// are set in the order of the list, as the control stage checked them.
 class DisturbanceSchedule {
  public:
-  DisturbanceSchedule(const std::vector<PlantDisturbance>& d, Plant* plant, ClosedLoopTrace* tr, int T)
+  DisturbanceSchedule(const std::vector<PlantDisturbance>& d, double sample_time_s, Plant* plant,
+                      ClosedLoopTrace* tr, int T)
       : d_(d), plant_(plant), start_(d.size(), kNaN) {
     for (const PlantDisturbance& x : d) {
       auto it = std::find(tr->parameter_names.begin(), tr->parameter_names.end(), x.parameter);
       if (it == tr->parameter_names.end()) it = tr->parameter_names.insert(tr->parameter_names.end(), x.parameter);
       column_.push_back(static_cast<int>(it - tr->parameter_names.begin()));
+      first_sample_.push_back(FirstSampleAtOrAfter(x.at_s, sample_time_s));
     }
     for (const std::string& name : tr->parameter_names) applied_.push_back(plant->Parameter(name));
-    wanted_ = applied_;
     tr->parameters.setConstant(T, static_cast<Eigen::Index>(applied_.size()), kNaN);
   }
-  /// Sets the parameters for the sample [t, t + Ts) and records them in row k; a value the plant
-  /// refuses is an event (the parameter keeps its value).
+  /// Sets the parameters for the sample [t, t + Ts) (sample k) and records them in row k; a value the
+  /// plant refuses is an event (the parameter keeps its value).
   void Apply(double t, int k, ClosedLoopTrace* tr) {
-    for (std::size_t i = 0; i < d_.size(); ++i) {  // in time order: the latest change of a parameter wins
-      if (t + 1e-9 < d_[i].at_s) continue;
-      if (std::isnan(start_[i])) start_[i] = wanted_[static_cast<std::size_t>(column_[i])];
-      wanted_[static_cast<std::size_t>(column_[i])] = d_[i].ValueAt(t, start_[i]);
-    }
-    for (std::size_t c = 0; c < applied_.size(); ++c) {
-      if (wanted_[c] != applied_[c]) {
-        const PlantResult r = plant_->SetParameter(tr->parameter_names[c], wanted_[c]);
-        if (r.ok()) {
-          applied_[c] = wanted_[c];
-        } else {
-          tr->events.push_back("t = " + Seconds(t) + " s: the plant refused " + tr->parameter_names[c] + " = " +
-                               Num(wanted_[c]) + " (" + r.message + "); it keeps " + Num(applied_[c]));
-          wanted_[c] = applied_[c];
-        }
+    for (std::size_t i = 0; i < d_.size(); ++i) {
+      if (k < first_sample_[i] || Superseded(i, k)) continue;
+      const auto c = static_cast<std::size_t>(column_[i]);
+      if (std::isnan(start_[i])) start_[i] = applied_[c];
+      const double value = d_[i].ValueAt(std::max(t, d_[i].at_s), start_[i]);
+      if (value == applied_[c]) continue;
+      const PlantResult r = plant_->SetParameter(tr->parameter_names[c], value);
+      if (r.ok()) {
+        applied_[c] = value;
+      } else {
+        tr->events.push_back("t = " + Seconds(t) + " s: the plant refused " + tr->parameter_names[c] + " = " +
+                             Num(value) + " (" + r.message + "); it keeps " + Num(applied_[c]));
       }
-      tr->parameters(k, static_cast<Eigen::Index>(c)) = applied_[c];
     }
+    for (std::size_t c = 0; c < applied_.size(); ++c) tr->parameters(k, static_cast<Eigen::Index>(c)) = applied_[c];
   }
 
  private:
+  /// A later change of the same parameter has begun by sample k.
+  bool Superseded(std::size_t i, int k) const {
+    for (std::size_t j = i + 1; j < d_.size(); ++j) {
+      if (column_[j] == column_[i] && k >= first_sample_[j]) return true;
+    }
+    return false;
+  }
+
   const std::vector<PlantDisturbance>& d_;
   Plant* plant_;
-  std::vector<double> start_;             // each change's start value (NaN until it begins)
-  std::vector<int> column_;               // each change's parameter, as a column of tr->parameters
-  std::vector<double> applied_, wanted_;  // per parameter
+  std::vector<double> start_;      // each change's start value (NaN until it begins)
+  std::vector<int> column_;        // each change's parameter, as a column of tr->parameters
+  std::vector<int> first_sample_;  // each change's first sample
+  std::vector<double> applied_;    // per parameter
 };
 
 /// The offset-free estimator's disturbance part (OffsetFreeSettings): d̂ and the observer's input.
@@ -170,9 +189,10 @@ class DisturbanceSchedule {
 /// on [χ; d]) estimates d̂ itself from y_m; any other gets y_m − d̂ and d̂ comes from the fixed-gain
 /// filter d̂⁺ = d̂ + L_d e.
 struct OutputDisturbanceFilter {
-  OutputDisturbanceFilter(const OffsetFreeSettings& s, const Normalization& norm, Observer* observer, int ny)
+  OutputDisturbanceFilter(const OffsetFreeSettings& s, bool observer_estimates, const Normalization& norm,
+                          Observer* observer, int ny)
       : on(s.enabled),
-        by_observer(s.enabled && observer->EnableOutputDisturbance().ok()),
+        by_observer(s.enabled && observer_estimates),
         gain(s.filter_gain),
         observer_(observer),
         d_filter(Eigen::VectorXd::Zero(ny)),
@@ -212,7 +232,7 @@ std::vector<int> SegmentStarts(const ClosedLoopSettings& s, int T) {
   std::vector<int> seg_start(static_cast<std::size_t>(n_seg) + 1);
   double t_acc = s.start_time_s;
   for (int i = 0; i < n_seg; ++i) {
-    seg_start[i] = static_cast<int>(std::ceil(t_acc / s.sample_time_s - 1e-9));
+    seg_start[i] = FirstSampleAtOrAfter(t_acc, s.sample_time_s);
     t_acc += s.hold_times_s[i];
   }
   seg_start[n_seg] = T;
@@ -250,14 +270,12 @@ bool SanitizeInput(const Plant& plant, const Eigen::VectorXd& u_prev_phys, doubl
 
 /// The controller's move at sample k (the target moved by d̂ first when offset-free), recorded in the trace.
 void ControllerMove(MpcController* controller, const Observer& observer, const OutputDisturbanceFilter& filter,
-                    double t, int k, MpcStepRecord* rec, std::string* message, ClosedLoopTrace* tr) {
+                    double t, int k, MpcStepRecord* rec, ClosedLoopTrace* tr) {
   if (filter.on) {
-    const EquilibriumResult::Status st = controller->SetOutputDisturbance(filter.d_hat(), message);
-    if (st != EquilibriumResult::Status::kFound) {
-      tr->target_clamped[k] = 1;
-      if (st == EquilibriumResult::Status::kNoSteadyState) {
-        tr->events.push_back("t = " + Seconds(t) + " s: offset-free target kept (" + *message + ")");
-      }
+    const EquilibriumResult::Status st = controller->SetOutputDisturbance(filter.d_hat());
+    if (st == EquilibriumResult::Status::kUnreachable) tr->target_clamped[k] = 1;
+    if (st == EquilibriumResult::Status::kNoSteadyState) {
+      tr->events.push_back("t = " + Seconds(t) + " s: offset-free target not moved: " + controller->TargetMessage());
     }
   }
   controller->Step(observer.state(), rec);
@@ -299,8 +317,17 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   const int n_seg = static_cast<int>(s.setpoints.rows());
   const std::vector<int> seg_start = SegmentStarts(s, T);
   const int k_start = seg_start[0];
-  DisturbanceSchedule schedule(s.disturbances, plant, &tr, T);
-  OutputDisturbanceFilter filter(s.offset_free, norm, observer, ny);
+  DisturbanceSchedule schedule(s.disturbances, s.sample_time_s, plant, &tr, T);
+  bool observer_estimates = false;  // offset-free: the observer's own disturbance model, if it has one
+  if (s.offset_free.enabled) {
+    const ObserverResult er = observer->EnableOutputDisturbance();
+    observer_estimates = er.ok();
+    if (!er.ok() && er.status != ObserverStatus::kNotApplicable) {
+      tr.events.push_back("offset-free: the observer's disturbance model failed (" + std::string(ToString(er.status)) +
+                          ": " + er.message + "); the fixed-gain filter is used");
+    }
+  }
+  OutputDisturbanceFilter filter(s.offset_free, observer_estimates, norm, observer, ny);
   tr.disturbance_estimator = !filter.on ? "" : filter.by_observer ? "observer" : "filter";
 
   // Preallocated per-sample vectors.
@@ -310,8 +337,6 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
   Eigen::VectorXd u_prev_phys = s.initial_input;  // the last input applied (finite: Validate)
   Eigen::VectorXd chi_pred(observer->state().size());
   MpcStepRecord rec;
-  std::string message;
-  message.reserve(256);
   int segment = -1;
   for (int k = 0; k < T; ++k) {
     const double t = k * s.sample_time_s;
@@ -334,7 +359,7 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
       }
       tr.segment[k] = segment;
       tr.setpoint.row(k) = s.setpoints.row(segment);
-      ControllerMove(controller, *observer, filter, t, k, &rec, &message, &tr);
+      ControllerMove(controller, *observer, filter, t, k, &rec, &tr);
       u_n = rec.u;
     } else {
       u_n = u0_n;
@@ -403,11 +428,11 @@ std::vector<std::pair<int, int>> IntervalStarts(const ClosedLoopTrace& tr, const
     if (tr.segment[k] >= 0 && (k == 0 || tr.segment[k - 1] != tr.segment[k])) starts.emplace_back(k, -1);
   }
   for (std::size_t i = 0; i < s.disturbances.size(); ++i) {
-    const int k = static_cast<int>(std::ceil(s.disturbances[i].at_s / s.sample_time_s - 1e-9));
-    if (k >= T || k < 0 || tr.segment[k] < 0) continue;
+    const int k = FirstSampleAtOrAfter(s.disturbances[i].at_s, s.sample_time_s);
+    if (k >= T || k < 0 || tr.segment[k] < 0) continue;  // before the controller: counted from its start
     auto it = std::find_if(starts.begin(), starts.end(), [&](const auto& p) { return p.first == k; });
     if (it != starts.end()) {
-      it->second = static_cast<int>(i);
+      if (it->second < 0) it->second = static_cast<int>(i);  // the first change on that boundary names it
     } else {
       starts.emplace_back(k, static_cast<int>(i));
     }
@@ -422,7 +447,12 @@ void ComputeIntervals(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Cl
   if (s.disturbances.empty() || T == 0) return;
   const double Ts = s.sample_time_s;
   const std::vector<std::pair<int, int>> starts = IntervalStarts(tr, s, T);
+  // A disturbance that began before the controller was switched on is in force from its first interval.
   bool after_disturbance = false;
+  for (const PlantDisturbance& x : s.disturbances) {
+    after_disturbance = after_disturbance ||
+                        (!starts.empty() && FirstSampleAtOrAfter(x.at_s, s.sample_time_s) < starts.front().first);
+  }
   for (std::size_t j = 0; j < starts.size(); ++j) {
     const int first = starts[j].first;
     const int last = (j + 1 < starts.size() ? starts[j + 1].first : T) - 1;

@@ -22,26 +22,16 @@ EquilibriumTracker::EquilibriumTracker(const RecurrentModel& model) : model_(mod
   I_minus_A_.resize(d, d);
   dchi_du_.resize(d, nu);
   dy_du_.resize(ny, nu);
-  next_.resize(d);
-  r_.resize(d);
-  delta_.resize(d);
-  y_.resize(ny);
-  y_trial_.resize(ny);
-  step_.resize(nu);
-  step_trial_.resize(nu);
-  u_jacobian_.resize(nu);
-  u_cur_.resize(nu);
-  u_trial_.resize(nu);
-  chi_cur_.resize(d);
-  chi_trial_.resize(d);
-  lu_state_ = Eigen::PartialPivLU<Eigen::MatrixXd>(d);
+  for (Eigen::VectorXd* v : {&next_, &r_, &delta_, &chi_cur_, &chi_trial_}) v->resize(d);
+  for (Eigen::VectorXd* v : {&y_, &y_res_, &y_trial_, &y_target_}) v->resize(ny);
+  for (Eigen::VectorXd* v : {&step_, &step_trial_, &u_jacobian_, &u_cur_, &u_trial_}) v->resize(nu);
+  lu_chord_ = Eigen::PartialPivLU<Eigen::MatrixXd>(d);
+  lu_newton_ = Eigen::PartialPivLU<Eigen::MatrixXd>(d);
   lu_input_ = Eigen::PartialPivLU<Eigen::MatrixXd>(nu);
-  message_.reserve(256);
 }
 
-// Newton on f(χ, u) − χ = 0 from a warm start (one or two steps when the input moved a little); a
-// step that does not reduce the residual is replaced by a contraction step χ ← f(χ, u), which
-// converges for a δISS model from anywhere (Thm 2). On return A_, B_ are the Jacobians at χ̄.
+// Newton on f(χ, u) − χ = 0 from a warm start; a step that does not reduce the residual is replaced
+// by a contraction step χ ← f(χ, u), which converges for a δISS model from anywhere (Thm 2).
 bool EquilibriumTracker::SteadyFrom(const Eigen::VectorXd& u, Eigen::VectorXd* chi) {
   for (int it = 0; it < 2000; ++it) {
     model_.StepJacobians(*chi, u, next_, A_, B_);
@@ -51,8 +41,8 @@ bool EquilibriumTracker::SteadyFrom(const Eigen::VectorXd& u, Eigen::VectorXd* c
     if (res <= kSteadyTolerance) return true;
     I_minus_A_ = -A_;
     I_minus_A_.diagonal().array() += 1.0;
-    lu_state_.compute(I_minus_A_);
-    delta_.noalias() = lu_state_.solve(r_);
+    lu_newton_.compute(I_minus_A_);
+    delta_.noalias() = lu_newton_.solve(r_);
     chi_trial_ = *chi + delta_;
     model_.Step(chi_trial_, u, r_);
     if ((r_ - chi_trial_).lpNorm<Eigen::Infinity>() < res) {
@@ -69,8 +59,8 @@ void EquilibriumTracker::OutputAndSensitivity(const Eigen::VectorXd& chi, const 
   y_ += b_y_;
   I_minus_A_ = -A_;
   I_minus_A_.diagonal().array() += 1.0;
-  lu_state_.compute(I_minus_A_);
-  dchi_du_.noalias() = lu_state_.solve(B_);
+  lu_chord_.compute(I_minus_A_);
+  dchi_du_.noalias() = lu_chord_.solve(B_);
   dy_du_.noalias() = c_chi_ * dchi_du_;
   lu_input_.compute(dy_du_);
   u_jacobian_ = u;
@@ -82,9 +72,9 @@ void EquilibriumTracker::Refresh() {
 }
 
 // The chord (simplified Newton) iteration χ ← χ + (I − A_ref)⁻¹ (f(χ, u) − χ) with the factorisation
-// of a recent target (lu_state_): from the first-order warm start it needs two or three model steps
-// when ū moved a little, and no Jacobian. The residual f(χ, u) − χ is exact, so the fixed point is
-// too; false when the iteration does not contract fast (the caller then takes full Newton steps).
+// at ū = u_jacobian_: from the first-order warm start it needs two or three model steps when ū moved
+// a little, and no Jacobian. The residual f(χ, u) − χ is exact, so the fixed point is too; false when
+// the iteration does not contract fast (the caller then takes full Newton steps).
 bool EquilibriumTracker::ChordSteady(const Eigen::VectorXd& u, Eigen::VectorXd* chi) {
   double previous = std::numeric_limits<double>::infinity();
   for (int it = 0; it < 8; ++it) {
@@ -95,16 +85,15 @@ bool EquilibriumTracker::ChordSteady(const Eigen::VectorXd& u, Eigen::VectorXd* 
     if (res <= kSteadyTolerance) return true;
     if (!(res < 0.5 * previous)) return false;
     previous = res;
-    delta_.noalias() = lu_state_.solve(r_);
+    delta_.noalias() = lu_chord_.solve(r_);
     *chi += delta_;
   }
   return false;
 }
 
-/// χ̄ at u_trial_ into chi_trial_, from the first-order warm start χ̄(ū) + (dχ̄/dū)(u_trial_ − ū):
-/// chord steps, or full Newton steps when they do not contract (then *fresh: A_, B_ are at χ̄).
 bool EquilibriumTracker::SteadyAtTrial(bool* fresh) {
   step_trial_ = u_trial_ - u_cur_;
+  // Warm start to first order: χ̄(ū + δ) ≈ χ̄(ū) + (dχ̄/dū) δ (the chord steps may move chi_trial_).
   chi_trial_ = chi_cur_;
   chi_trial_.noalias() += dchi_du_ * step_trial_;
   *fresh = false;
@@ -115,49 +104,65 @@ bool EquilibriumTracker::SteadyAtTrial(bool* fresh) {
   return SteadyFrom(u_trial_, &chi_trial_);
 }
 
+bool EquilibriumTracker::NewtonStep(const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                    const Eigen::VectorXd& u_max, double* res) {
+  y_res_ = y_bar - y_;
+  step_.noalias() = lu_input_.solve(y_res_);
+  at_bound_ = false;
+  for (double t = 1.0; t > 1e-4; t *= 0.5) {
+    u_trial_ = (u_cur_ + t * step_).cwiseMax(u_min).cwiseMin(u_max);
+    if (u_trial_ == u_cur_) {  // the projected step is zero: ū sits at a bound
+      at_bound_ = ((u_cur_.array() == u_min.array()) || (u_cur_.array() == u_max.array())).any();
+      return false;
+    }
+    bool fresh = false;
+    if (!SteadyAtTrial(&fresh)) continue;
+    y_trial_.noalias() = c_chi_ * chi_trial_;
+    y_trial_ += b_y_;
+    const double r = (y_trial_ - y_bar).lpNorm<Eigen::Infinity>();
+    if (!(r < *res)) continue;
+    u_cur_ = u_trial_;
+    chi_cur_ = chi_trial_;
+    y_ = y_trial_;
+    *res = r;
+    if (fresh) OutputAndSensitivity(chi_cur_, u_cur_);  // A_, B_ are at χ̄(u_trial_)
+    return true;
+  }
+  return false;
+}
+
 EquilibriumResult::Status EquilibriumTracker::Track(const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
                                                    const Eigen::VectorXd& u_max, ModelEquilibrium* eq) {
   newton_steps_ = 0;
-  message_.clear();
+  at_bound_ = false;
+  y_target_ = y_bar;
   // The last Track's result carries its output and derivatives: only another start is solved again.
   if (!(has_cache_ && eq->u == u_cur_ && eq->chi == chi_cur_)) {
     u_cur_ = eq->u;
     chi_cur_ = eq->chi;
     has_cache_ = false;
     if (!SteadyFrom(u_cur_, &chi_cur_)) {
-      message_ = "the model's steady state under ū = " + Num(u_cur_[0]) + " did not converge";
+      outcome_ = Outcome::kNoSteadyState;
       return EquilibriumResult::Status::kNoSteadyState;
     }
     OutputAndSensitivity(chi_cur_, u_cur_);
   }
-  // Newton on ȳ(ū) = y_bar with dȳ/dū of a recent target (exact when fresh, else a chord step).
   double res = (y_ - y_bar).lpNorm<Eigen::Infinity>();
   while (newton_steps_ < kMaxNewtonSteps && res > kOutputTolerance) {
-    r_.head(y_.size()) = y_bar - y_;
-    step_.noalias() = lu_input_.solve(r_.head(y_.size()));
-    bool improved = false;
-    for (double t = 1.0; t > 1e-4 && !improved; t *= 0.5) {
-      u_trial_ = (u_cur_ + t * step_).cwiseMax(u_min).cwiseMin(u_max);
-      if (u_trial_ == u_cur_) break;  // the projected step is zero: ū sits at a bound
-      bool fresh = false;
-      if (!SteadyAtTrial(&fresh)) continue;
-      y_trial_.noalias() = c_chi_ * chi_trial_;
-      y_trial_ += b_y_;
-      const double r = (y_trial_ - y_bar).lpNorm<Eigen::Infinity>();
-      if (!(r < res)) continue;
-      u_cur_ = u_trial_;
-      chi_cur_ = chi_trial_;
-      y_ = y_trial_;
-      res = r;
-      if (fresh) OutputAndSensitivity(chi_cur_, u_cur_);  // A_, B_ are at χ̄(u_trial_)
-      improved = true;
-    }
-    if (!improved && u_jacobian_ != u_cur_) {
+    if (NewtonStep(y_bar, u_min, u_max, &res)) {
+      ++newton_steps_;
+    } else if (!at_bound_ && u_jacobian_ != u_cur_) {
       Refresh();  // the derivatives were a previous target's: take them here and try again
-      continue;
+    } else {
+      break;
     }
-    if (!improved) break;
-    ++newton_steps_;
+  }
+  residual_ = res;
+  if (res > kOutputTolerance && !at_bound_) {
+    // Stalled inside the box: keep the previous target (*eq), and forget the iterate.
+    has_cache_ = false;
+    outcome_ = Outcome::kStalled;
+    return EquilibriumResult::Status::kNoSteadyState;
   }
   // Keep the derivatives close to the target (the chord steps slow down as they age).
   if ((u_cur_ - u_jacobian_).lpNorm<Eigen::Infinity>() > kRefreshDistance) Refresh();
@@ -165,10 +170,23 @@ EquilibriumResult::Status EquilibriumTracker::Track(const Eigen::VectorXd& y_bar
   eq->chi = chi_cur_;
   eq->y = y_;
   has_cache_ = true;
-  if (res <= kOutputTolerance) return EquilibriumResult::Status::kFound;
-  message_ = "the output " + Num(y_bar[0]) + " (normalised) is out of reach with ū in the bounds; the target is the "
-             "nearest reachable equilibrium, ȳ = " + Num(y_[0]) + " at ū = " + Num(u_cur_[0]);
-  return EquilibriumResult::Status::kUnreachable;
+  outcome_ = res <= kOutputTolerance ? Outcome::kReached : Outcome::kAtBound;
+  return outcome_ == Outcome::kReached ? EquilibriumResult::Status::kFound : EquilibriumResult::Status::kUnreachable;
+}
+
+std::string EquilibriumTracker::message() const {
+  switch (outcome_) {
+    case Outcome::kReached:
+      return "";
+    case Outcome::kAtBound:
+      return "the output " + Num(y_target_[0]) + " (normalised, first entry) is out of reach with ū in the bounds; "
+             "the target is the nearest reachable equilibrium, ȳ = " + Num(y_[0]) + " at ū = " + Num(u_cur_[0]);
+    case Outcome::kNoSteadyState:
+      return "the model's steady state under ū = " + Num(u_cur_[0]) + " did not converge; the target is kept";
+    case Outcome::kStalled:
+      return "Newton on ū stalled at ‖ȳ(ū) − ȳ‖∞ = " + Num(residual_) + " inside the input bounds; the target is kept";
+  }
+  return "";
 }
 
 }  // namespace issmpc::internal

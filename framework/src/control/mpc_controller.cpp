@@ -93,6 +93,8 @@ EquilibriumResult::Status MpcController::SetOutputDisturbance(const Eigen::Vecto
   return status;
 }
 
+std::string MpcController::TargetMessage() const { return impl_->tracker ? impl_->tracker->message() : ""; }
+
 void MpcController::Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record) {
   Impl& m = *impl_;
   if (record == nullptr) throw std::invalid_argument("MpcController::Step: record must not be null");

@@ -38,7 +38,9 @@ struct ControlSetup {
 void ReadDisturbanceKeys(const Scenario& sc, ControlSetup* setup);
 /// Checks the parameters against `plant` (a fresh one): every name is one of its parameters and
 /// every value one it accepts, applied in order (the mismatch first, then each change's final value;
-/// a ramp passes between two accepted values). InputError naming the item and the plant's reason.
+/// a ramp of one parameter passes between two accepted values, but overlapping ramps of two
+/// parameters can pass through a combination the plant refuses: that is an event of the run, the
+/// parameter keeping its value). InputError naming the item and the plant's reason.
 void CheckDisturbancesOnPlant(const Scenario& sc, const ControlSetup& setup, Plant* plant);
 /// Sets control.plant_parameters on `plant` (checked before the run: a refusal here is a StageError).
 void ApplyPlantParameters(const ControlSetup& setup, Plant* plant);

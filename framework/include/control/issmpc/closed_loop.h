@@ -37,11 +37,12 @@ namespace issmpc {
 /// A scheduled change of one plant parameter (PlantInfo::parameter_names, e.g. the buffer flow
 /// "q2_mL_s"): from at_s on the parameter moves linearly from the value it has then to `value` over
 /// ramp_s (0: a step). Applied at the sample boundaries (the plant holds a value over each sample):
-/// the first boundary at or after at_s, and every boundary of the ramp.
+/// the first boundary at or after at_s, and every boundary of the ramp (a ramp shorter than a sample
+/// is a step at the next boundary).
 struct PlantDisturbance {
   std::string parameter;
   double value = 0;
-  double at_s = 0;    ///< ≥ 0, before the end of the run
+  double at_s = 0;    ///< ≥ 0, at or before the last sample boundary of the run
   double ramp_s = 0;  ///< ≥ 0; changes of one parameter must not overlap (at_s ≥ the previous at_s + ramp_s)
   /// The parameter's value at time t_s given its value `start` when the change began.
   double ValueAt(double t_s, double start) const;
@@ -56,6 +57,9 @@ struct OffsetFreeSettings {
   bool enabled = false;
   double filter_gain = 0.2;  ///< L_d ∈ (0, 1] (per sample; 1: d̂ is the last innovation)
 };
+
+/// The first sample k (t = k·Ts) at or after t_s: where a set-point segment or a disturbance begins.
+int FirstSampleAtOrAfter(double t_s, double sample_time_s);
 
 struct ClosedLoopSettings {
   double sample_time_s = 10.0;     ///< Ts, > 0 (paper: 10 s)

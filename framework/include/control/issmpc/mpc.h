@@ -324,11 +324,14 @@ class MpcController {
   /// Offset-free MPC (docs/paper-notes.md#offset-free): the target becomes the equilibrium whose
   /// output is ȳ − d̂, for the set-point ȳ of the last SetSetpoint and the output-disturbance estimate
   /// d̂ (normalised, n_y finite entries; std::invalid_argument otherwise), continued from the current
-  /// target by a Newton step or two on ū (no allocation). kFound: reached. kUnreachable: ȳ − d̂ is out
-  /// of reach with ū in the bounds, and the target is the nearest reachable equilibrium.
-  /// kNoSteadyState: a steady state did not converge, and the target is kept. The terminal weight
-  /// stays the one computed at the set-point's target. `message` (may be null) says why when not kFound.
+  /// target by a Newton step or two on ū (no allocation after the first call). kFound: reached.
+  /// kUnreachable: ȳ − d̂ is out of reach with ū in the bounds, and the target is the nearest
+  /// reachable equilibrium (ū at a bound). kNoSteadyState: a steady state did not converge or the
+  /// continuation stalled, and the target is kept. The terminal weight stays the one computed at the
+  /// set-point's target. `message` (may be null; formatting it allocates) says why when not kFound.
   EquilibriumResult::Status SetOutputDisturbance(const Eigen::VectorXd& d_hat, std::string* message = nullptr);
+  /// Why the last SetOutputDisturbance did not reach its target ("" when it did, or none was made).
+  std::string TargetMessage() const;
   /// One step from χ̂(k): solve, apply the first move (eq. mpc:receiding). Allocation-free after the
   /// first call apart from what the solver plugin allocates.
   void Step(const Eigen::VectorXd& chi_hat, MpcStepRecord* record);
