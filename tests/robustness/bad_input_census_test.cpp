@@ -582,6 +582,31 @@ std::vector<Row> Rows() {
                "must read '<parameter> = <value>'",
                "s.yaml:13:",
                "'control.plant_parameters'"});
+  // ---- output constraints (mpc.output_min, mpc.output_max, mpc.output_tightening) ------------------
+  r.push_back({"output_bounds_wrong_count",
+               FixtureControl("mpc:\n  output_max: [7.8, 8]\n"),
+               {},
+               "give one per output",
+               "s.yaml:14:",
+               "'mpc.output_max'"});
+  r.push_back({"output_bounds_crossed",
+               FixtureControl("mpc:\n  output_min: [8]\n  output_max: [7]\n"),
+               {},
+               "must be < mpc.output_max",
+               "s.yaml:14:",
+               "'mpc.output_min'"});
+  r.push_back({"output_tightening_without_mismatch",
+               FixtureControl("mpc:\n  output_max: [7.8]\n  output_tightening: rho_w\n"),
+               {},
+               "needs the mismatch stage",
+               "s.yaml:15:",
+               "'mpc.output_tightening'"});
+  r.push_back({"output_bounds_with_bound_only_solver",
+               FixtureControl("mpc:\n  output_max: [7.8]\n"),
+               {"--set", "control.pairs=[lstm_observer/projected_newton]"},
+               "need a solver with general constraints",
+               "--set control.pairs=[lstm_observer/projected_newton]",
+               "'control.pairs'"});
   // ---- data files ---------------------------------------------------------------------------------
   auto data_row = [&](const std::string& name, const std::string& file, const std::string& fragment,
                       std::function<void(const std::string&)> prepare) {

@@ -471,6 +471,25 @@ void ComputeIntervals(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Cl
   }
 }
 
+/// Samples of the control period whose noise-free output leaves [output_min, output_max].
+void CountBandViolations(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, ClosedLoopMetrics* m) {
+  const Eigen::Index ny = tr.y.cols();
+  const bool has_min = s.output_min.size() == ny, has_max = s.output_max.size() == ny;
+  if (!has_min && !has_max) return;
+  for (int k = 0; k < tr.samples_completed; ++k) {
+    if (tr.segment[k] < 0) continue;
+    double out = 0;
+    for (Eigen::Index j = 0; j < ny; ++j) {
+      if (has_max) out = std::max(out, tr.y(k, j) - s.output_max[j]);
+      if (has_min) out = std::max(out, s.output_min[j] - tr.y(k, j));
+    }
+    if (out > 1e-9) {
+      ++m->output_band_violations;
+      m->output_band_max_excursion = std::max(m->output_band_max_excursion, out);
+    }
+  }
+}
+
 }  // namespace
 
 ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const ClosedLoopSettings& s,
@@ -559,6 +578,7 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
   }
   for (int k = 0; k < T && static_cast<std::size_t>(k) < tr.target_clamped.size(); ++k) m.target_clamps += tr.target_clamped[k];
   ComputeIntervals(tr, s, &m);
+  CountBandViolations(tr, s, &m);
   m.estimation_rmse = n_est > 0 ? std::sqrt(est_sq / n_est) : kNaN;
   m.solve_time_median_s = Quantile(times, 0.5);
   m.solve_time_p95_s = Quantile(times, 0.95);

@@ -62,8 +62,13 @@ const MpcProblem& MpcController::problem() const { return *impl_->problem; }
 const ModelEquilibrium& MpcController::equilibrium() const { return impl_->equilibrium; }
 const Eigen::VectorXd& MpcController::plan() const { return impl_->plan; }
 
-const ModelEquilibrium& MpcController::SetSetpoint(const Eigen::VectorXd& y_bar) {
+const ModelEquilibrium& MpcController::SetSetpoint(const Eigen::VectorXd& y_bar_requested) {
   Impl& m = *impl_;
+  // With output bounds the target is the set-point projected into the band (a target outside it
+  // would pull the prediction against the constraints for ever).
+  Eigen::VectorXd y_bar = y_bar_requested;
+  if (m.settings.y_min.size() == y_bar.size()) y_bar = y_bar.cwiseMax(m.settings.y_min);
+  if (m.settings.y_max.size() == y_bar.size()) y_bar = y_bar.cwiseMin(m.settings.y_max);
   ModelEquilibrium eq = ComputeEquilibrium(*m.model, y_bar, m.settings.u_min, m.settings.u_max);
   if (m.terminal.depends_on_target) {  // the default ingredient: at this target's linearisation
     m.terminal = ComputeModelTerminalWeight(*m.model, m.problem->settings().Q, &eq);
@@ -89,6 +94,7 @@ EquilibriumResult::Status MpcController::SetOutputDisturbance(const Eigen::Vecto
   const EquilibriumResult::Status status =
       m.tracker->Track(m.shifted_setpoint, m.settings.u_min, m.settings.u_max, &m.equilibrium);
   if (status != EquilibriumResult::Status::kNoSteadyState) m.problem->SetTarget(m.equilibrium);
+  m.problem->SetOutputOffset(d_hat);  // the output bounds hold for the plant's estimate y + d̂
   if (message != nullptr) *message = m.tracker->message();
   return status;
 }

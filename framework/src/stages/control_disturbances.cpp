@@ -1,5 +1,6 @@
-// Stage "control": the plant's scheduled disturbances (control.disturbances) and the model–plant
-// mismatch (control.plant_parameters), parsed and checked against the plant before the run.
+// Stage "control": the plant's scheduled disturbances (control.disturbances), the model–plant
+// mismatch (control.plant_parameters) and the MPC's output bounds (mpc.output_*), parsed and checked
+// before the run.
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -96,6 +97,56 @@ void ApplyPlantParameters(const ControlSetup& setup, Plant* plant) {
     const PlantResult r = plant->SetParameter(name, value);
     if (!r.ok()) throw StageError("control: the plant refused " + name + " = " + Num(value) + ": " + r.message);
   }
+}
+
+namespace {
+Eigen::VectorXd BoundList(const Scenario& sc, const char* key, int ny) {
+  const auto& v = sc.values().GetDoubleList(key);
+  if (v.empty()) return {};
+  if (static_cast<int>(v.size()) != ny) {
+    sc.Fail(key, "has " + std::to_string(v.size()) + " value(s); give one per output (" + std::to_string(ny) +
+                     ") or none");
+  }
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), ny);
+}
+}  // namespace
+
+void ReadOutputBoundKeys(const Scenario& sc, int ny, ControlSetup* setup) {
+  setup->loop.output_min = BoundList(sc, "mpc.output_min", ny);
+  setup->loop.output_max = BoundList(sc, "mpc.output_max", ny);
+  const Eigen::VectorXd& lo = setup->loop.output_min;
+  const Eigen::VectorXd& hi = setup->loop.output_max;
+  for (int j = 0; j < lo.size() && j < hi.size(); ++j) {
+    if (!(lo[j] < hi[j])) {
+      sc.Fail("mpc.output_min", "= " + Num(lo[j]) + " must be < mpc.output_max = " + Num(hi[j]) + " (output " +
+                                    std::to_string(j) + ")");
+    }
+  }
+  setup->tighten_by_rho_w = sc.values().GetString("mpc.output_tightening") == "rho_w";
+  if (setup->tighten_by_rho_w && !setup->has_output_bounds()) {
+    sc.Fail("mpc.output_tightening", "= rho_w tightens the output bounds, but mpc.output_min and mpc.output_max are empty");
+  }
+  if (setup->tighten_by_rho_w && !sc.HasStage("mismatch")) {
+    sc.Fail("mpc.output_tightening", "= rho_w needs the mismatch stage in stages (it computes ρ_w in the same run)");
+  }
+}
+
+void SetMpcOutputBounds(const Normalization& norm, double rho_w_physical, ControlSetup* setup) {
+  const double shift = setup->tighten_by_rho_w ? rho_w_physical : 0.0;
+  setup->output_shift = shift;
+  Eigen::VectorXd lo = setup->loop.output_min, hi = setup->loop.output_max;
+  if (lo.size() > 0) lo.array() += shift;
+  if (hi.size() > 0) hi.array() -= shift;
+  for (int j = 0; j < lo.size() && j < hi.size(); ++j) {
+    if (!(lo[j] < hi[j])) {
+      throw StageError("control: the output band tightened by ρ_w = " + Num(rho_w_physical) + " is empty: [" +
+                       Num(lo[j]) + ", " + Num(hi[j]) + "] (output " + std::to_string(j) +
+                       "); widen mpc.output_min/max or set mpc.output_tightening: none");
+    }
+  }
+  // The normalisation is affine per channel: a bound maps like an output.
+  if (lo.size() > 0) norm.NormalizeY(lo, &setup->mpc.y_min);
+  if (hi.size() > 0) norm.NormalizeY(hi, &setup->mpc.y_max);
 }
 
 }  // namespace issmpc::internal

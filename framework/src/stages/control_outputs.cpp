@@ -106,6 +106,18 @@ void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTra
                           {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
                PlotPanel{nm.y_label,
                          {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
+  if (s.loop.output_max.size() > 0) {
+    f4.panels[1].series.push_back({"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_max[0]), "dashed", "#555555", 1.0});
+    if (s.output_shift > 0) {
+      f4.panels[1].series.push_back({"MPC bound (tightened)", t, Eigen::VectorXd::Constant(n, s.loop.output_max[0] - s.output_shift), "dotted", "#2ca02c", 1.2});
+    }
+  }
+  if (s.loop.output_min.size() > 0) {
+    f4.panels[1].series.push_back({"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_min[0]), "dashed", "#555555", 1.0});
+    if (s.output_shift > 0) {
+      f4.panels[1].series.push_back({"MPC bound (tightened)", t, Eigen::VectorXd::Constant(n, s.loop.output_min[0] + s.output_shift), "dotted", "#2ca02c", 1.2});
+    }
+  }
   const bool offset_free = s.loop.offset_free.enabled;
   const Eigen::VectorXd d_hat = tr.disturbance_estimate.col(0).head(n);
   if (offset_free) {
@@ -165,7 +177,7 @@ nlohmann::json IntervalsJson(const ClosedLoopMetrics& m) {
 }
 
 /// The pair's summary entry (deterministic numbers, into *pj) and its timing entry (wall clock).
-nlohmann::json PairSummary(const PairRun& run, bool offset_free, nlohmann::json* pj) {
+nlohmann::json PairSummary(const PairRun& run, bool offset_free, bool has_band, nlohmann::json* pj) {
   const ClosedLoopTrace& tr = run.trace;
   const ClosedLoopMetrics& m = run.metrics;
   nlohmann::json design = {{"description", run.design.description}};
@@ -204,6 +216,10 @@ nlohmann::json PairSummary(const PairRun& run, bool offset_free, nlohmann::json*
   if (!m.intervals.empty()) {
     (*pj)["intervals"] = IntervalsJson(m);
     (*pj)["max_abs_offset_after_disturbance"] = m.max_abs_offset_after_disturbance;
+  }
+  if (has_band) {
+    (*pj)["output_band_violations"] = m.output_band_violations;
+    (*pj)["output_band_max_excursion"] = m.output_band_max_excursion;
   }
   if (offset_free) {
     (*pj)["target_clamps"] = m.target_clamps;
@@ -277,6 +293,19 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
   }
   out["equilibria"] = eq_json;
   if (s.loop.offset_free.enabled) out["offset_free"] = {{"filter_gain", s.loop.offset_free.filter_gain}};
+  if (s.has_output_bounds()) {
+    auto list = [](const Eigen::VectorXd& v, double shift) {
+      std::vector<double> out;
+      for (Eigen::Index j = 0; j < v.size(); ++j) out.push_back(v[j] + shift);
+      return out;
+    };
+    out["output_bounds"] = {{"min", list(s.loop.output_min, 0.0)},
+                            {"max", list(s.loop.output_max, 0.0)},
+                            {"tightening", s.tighten_by_rho_w ? "rho_w" : "none"},
+                            {"shift", s.output_shift},
+                            {"mpc_min", list(s.loop.output_min, s.output_shift)},
+                            {"mpc_max", list(s.loop.output_max, -s.output_shift)}};
+  }
   if (!s.loop.disturbances.empty()) {
     nlohmann::json d = nlohmann::json::array();
     for (const PlantDisturbance& x : s.loop.disturbances) {
@@ -364,7 +393,7 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
     }
     WriteSeries(ctx, p, run.trace, nm, s.loop.offset_free.enabled);
     DrawPair(ctx, s, static_cast<int>(i), run.trace, nm, &ov);
-    timing_json[p.label()] = PairSummary(run, s.loop.offset_free.enabled, &pj);
+    timing_json[p.label()] = PairSummary(run, s.loop.offset_free.enabled, s.has_output_bounds(), &pj);
     pairs_json.push_back(pj);
     LogPairFaults(ctx, p, run.trace, run.metrics, r.samples);
     if (!run.trace.complete()) any_failed = true;

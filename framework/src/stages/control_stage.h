@@ -30,7 +30,18 @@ struct ControlSetup {
   std::vector<Pair> pairs;
   Eigen::VectorXd plant_u_min, plant_u_max;
   std::vector<std::pair<std::string, double>> plant_parameters;  // control.plant_parameters (mismatch)
+  bool tighten_by_rho_w = false;  // mpc.output_tightening: rho_w (the bounds in loop.output_* are the untightened ones)
+  double output_shift = 0;        // how far the MPC's output bounds lie inside loop.output_* (ρ_w or 0), physical
+  bool has_output_bounds() const { return loop.output_min.size() > 0 || loop.output_max.size() > 0; }
 };
+
+/// mpc.output_min, mpc.output_max (physical) into setup->loop.output_min/max and
+/// mpc.output_tightening; InputError for a wrong count, min >= max, or tightening without bounds or
+/// without the mismatch stage.
+void ReadOutputBoundKeys(const Scenario& sc, int ny, ControlSetup* setup);
+/// The MPC's normalised output bounds from setup.loop.output_*, tightened by rho_w_physical when
+/// asked (StageError when the tightened band is empty).
+void SetMpcOutputBounds(const Normalization& norm, double rho_w_physical, ControlSetup* setup);
 
 /// control.disturbances into setup->loop.disturbances, control.plant_parameters into
 /// setup->plant_parameters, control.offset_free, control.disturbance_filter_gain and

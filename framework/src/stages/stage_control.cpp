@@ -141,6 +141,7 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
   s.loop.settling_band = v.GetDouble("control.settling_band");
   s.loop.offset_window_s = v.GetDouble("control.offset_window_s");
   ReadDisturbanceKeys(sc, &s);
+  ReadOutputBoundKeys(sc, ny, &s);
   const std::string problem = s.loop.Validate(nu, ny);
   if (!problem.empty()) sc.Fail("control", problem);
 
@@ -304,6 +305,11 @@ void CheckPairsForModel(const Scenario& sc, const PluginRegistry& registry, cons
     const auto solver = registry.Create<MpcSolver>(p.solver_plugin, sc.plugin_set_options("mpc_solvers", p.solver));
     const std::string unsupported = solver->CheckHessianSupport(exact_hessian);
     if (!unsupported.empty()) sc.Fail("control.pairs", "item '" + p.label() + "' with a '" + cls + "' model: " + unsupported);
+    const auto& v = sc.values();
+    if (!v.GetDoubleList("mpc.output_min").empty() || !v.GetDoubleList("mpc.output_max").empty()) {
+      const std::string refused = solver->CheckConstraintSupport(1);
+      if (!refused.empty()) sc.Fail("control.pairs", "item '" + p.label() + "' with mpc.output_min/max: " + refused);
+    }
   }
 }
 
@@ -452,6 +458,10 @@ void RunControlStage(RunContext& ctx) {
   const std::vector<ModelEquilibrium> eq = Equilibria(sc, mf, s, info);
   norm.NormalizeU(s.plant_u_min, &s.mpc.u_min);
   norm.NormalizeU(s.plant_u_max, &s.mpc.u_max);
+  if (s.has_output_bounds()) {
+    const double rho = s.tighten_by_rho_w ? ctx.summary["rho_w"]["value_physical"].get<double>() : 0.0;
+    SetMpcOutputBounds(norm, rho, &s);
+  }
   const int T = s.loop.num_samples();
   LoopInputs in{s, model, norm, ControlNoise(sc, T, proto->num_outputs()), {}, {}};
   // The plant starts at the steady state of the initial input; the observer from χ̂(0).

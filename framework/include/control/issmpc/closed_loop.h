@@ -72,6 +72,9 @@ struct ClosedLoopSettings {
   std::vector<PlantDisturbance> disturbances;  ///< in time order; empty: the plant's parameters never change
   OffsetFreeSettings offset_free;
   double rejection_band = 0.02;    ///< |y − ȳ| band of the time to reject a disturbance, output units, > 0
+  /// The output band whose violations by the noise-free plant output are counted (physical, n_y
+  /// entries each, ±inf: none; empty: no band) — the MPC's bounds before any tightening.
+  Eigen::VectorXd output_min, output_max;
   /// Total simulated samples: ceil((start + Σ hold) / Ts).
   int num_samples() const;
   /// Empty when valid for n_u inputs and n_y outputs, else what is wrong.
@@ -144,6 +147,8 @@ struct ClosedLoopMetrics {
   std::vector<IntervalMetrics> intervals;  ///< only when there are disturbances
   double max_abs_offset_after_disturbance = 0;  ///< max |offset| over the intervals from the first disturbance on
   int target_clamps = 0;                   ///< samples whose offset-free target was the nearest reachable one
+  int output_band_violations = 0;          ///< control-period samples with the plant output outside the output band
+  double output_band_max_excursion = 0;    ///< the largest distance outside the band (output units; 0: none)
   double iae = 0, ise = 0, rmse = 0;       ///< over the whole control period
   double max_abs_offset = 0;               ///< max over segments of |offset|
   int input_bound_violations = 0;          ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)

@@ -339,8 +339,9 @@ class MpcController {
 
   const TerminalWeight& terminal_weight() const;
   const MpcProblem& problem() const;
-  /// Computes and sets the equilibrium for ȳ (normalised); throws std::runtime_error naming the
-  /// reachable range when there is none (ComputeEquilibrium). The current plan is kept as the warm start.
+  /// Computes and sets the equilibrium for ȳ (normalised; with output bounds, ȳ projected into them);
+  /// throws std::runtime_error naming the reachable range when there is none (ComputeEquilibrium).
+  /// The current plan is kept as the warm start.
   const ModelEquilibrium& SetSetpoint(const Eigen::VectorXd& y_bar);
   const ModelEquilibrium& equilibrium() const;
   /// Offset-free MPC (docs/paper-notes.md#offset-free): the target becomes the equilibrium whose
