@@ -132,13 +132,25 @@ int CmdPlugins(bool json) {
   return kExitOk;
 }
 
+namespace {
+// A table cell: a '|' inside the text would end the cell, so it is escaped.
+std::string MarkdownCell(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    if (c == '|') out += '\\';
+    out += c;
+  }
+  return out;
+}
+}  // namespace
+
 int CmdSchema(bool markdown) {
   const auto& s = issmpc::GetScenarioSchema();
   if (markdown) {
     std::cout << "| key | type | default | allowed | meaning |\n|---|---|---|---|---|\n";
     for (const auto& k : s.keys) {
       std::cout << "| `" << k.name << "` | " << issmpc::ToString(k.type) << " | `"
-                << issmpc::FormatOptionValue(k.default_value) << "` | " << k.AllowedText() << " | " << k.doc << " |\n";
+                << issmpc::FormatOptionValue(k.default_value) << "` | " << MarkdownCell(k.AllowedText()) << " | " << MarkdownCell(k.doc) << " |\n";
     }
     for (const auto& ps : s.plugin_sections) {
       std::cout << "| `" << ps.section << ".options` | mapping | `{}` | the options of the chosen "
@@ -147,7 +159,7 @@ int CmdSchema(bool markdown) {
     for (const auto& set : s.plugin_sets) {
       std::cout << "| `" << set.section << ".<plugin>` | mapping | `{}` | a mapping of loaded "
                 << issmpc::ToString(set.category) << " plugin names to their options (`issmpc plugins --json`) | "
-                << set.doc << " |\n";
+                << MarkdownCell(set.doc) << " |\n";
     }
     return kExitOk;
   }

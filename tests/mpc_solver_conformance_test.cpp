@@ -228,10 +228,14 @@ TEST(MpcSolverConformanceReference, IsTheBestOfTightSolvesByEveryPlugin) {
 /// point 0.5 above every upper bound (kOutOfBounds), which the seam turns into numerical_failure.
 class WrongSolver final : public MpcSolver {
  public:
-  enum class Defect { kSolvedEarly, kOutOfBounds };
+  enum class Defect { kSolvedEarly, kOutOfBounds, kIgnoresConstraints };
   explicit WrongSolver(Defect defect) : defect_(defect) {}
 
  private:
+  // kIgnoresConstraints: says it takes general constraints, then minimises as if there were none.
+  std::string DoCheckConstraintSupport(int) const override {
+    return defect_ == Defect::kIgnoresConstraints ? "" : "bound constraints only (wrong solver)";
+  }
   void DoSolve(MpcNlp& nlp, const MpcSolverBudget&, MpcSolveResult* r) override {
     Eigen::VectorXd g(r->z.size());
     for (int k = 0; k < 3; ++k) {
@@ -239,6 +243,9 @@ class WrongSolver final : public MpcSolver {
       r->z = (r->z - 0.01 * g).cwiseMax(nlp.lower()).cwiseMin(nlp.upper());
     }
     if (defect_ == Defect::kOutOfBounds) r->z = nlp.upper().array() + 0.5;
+    if (defect_ == Defect::kIgnoresConstraints && nlp.num_constraints() > 0) {
+      r->z = Vec({0.5, 0.5, 0});  // problem (f)'s unconstrained minimiser, which violates z1 + z2 <= 0.4
+    }
     r->status = MpcSolveStatus::kSolved;
     r->message = "wrong on purpose";
     r->iterations = 3;
@@ -283,6 +290,19 @@ TEST(MpcSolverConformanceCatches, SolvedOffTheOptimum) {
     EXPECT_EQ(Find(report, name).status, CheckStatus::kPassed) << name << ": " << Find(report, name).message;
   }
   EXPECT_EQ(Find(report, "allocation_free_after_first_solve").status, CheckStatus::kSkipped);
+}
+
+// A solver that claims constraints but ignores them: the seam finds the violated constraint
+// (numerical_failure with the amount) and the known-optimum check fails.
+TEST(MpcSolverConformanceCatches, IgnoredConstraints) {
+  const ConformanceReport report = RunOnWrongSolver(WrongSolver::Defect::kIgnoresConstraints, "wrong_ignores_constraints");
+  const CheckResult& c = Find(report, "linear_constraint_active");
+  EXPECT_EQ(c.status, CheckStatus::kFailed) << c.message;
+  EXPECT_NE(c.message.find("violates a constraint by 0.6"), std::string::npos) << c.message;
+  // A bound-only solver refuses problem (f) and passes the check.
+  const ConformanceReport bound_only = RunOnWrongSolver(WrongSolver::Defect::kOutOfBounds, "wrong_bound_only");
+  EXPECT_EQ(Find(bound_only, "linear_constraint_active").status, CheckStatus::kPassed)
+      << Find(bound_only, "linear_constraint_active").message;
 }
 
 TEST(MpcSolverConformanceCatches, PointsOutsideTheBounds) {

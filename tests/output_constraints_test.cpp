@@ -2,7 +2,9 @@
 // their Jacobian (against central differences), the solvers that take them (the bound of an
 // unconstrained optimum that violates it becomes active), the refusal by bound-only solvers, and the
 // band metrics.
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -18,15 +20,15 @@ namespace {
 std::string FixtureModel() { return test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json"; }
 
 /// The paper's MPC on the fixture model with the target at ȳ = 0.4 (normalised) from the steady
-/// state of ū = −0.3, and an upper output bound y ≤ 0.1 that the unconstrained plan crosses.
+/// state of ū = −0.3, with an upper output bound y ≤ y_max (NaN: none).
 struct Constrained {
   std::unique_ptr<RecurrentModel> model;
   std::unique_ptr<MpcProblem> problem;
-  Constrained() {
+  explicit Constrained(double y_max = 0.1) {
     const LstmModelFile mf = LoadModelFile(FixtureModel());
     model = test::AsModel(mf.model);
     MpcSettings s;
-    s.y_max = Eigen::VectorXd::Constant(1, 0.1);
+    if (!std::isnan(y_max)) s.y_max = Eigen::VectorXd::Constant(1, y_max);
     const TerminalWeight w = ComputeModelTerminalWeight(*model, Eigen::MatrixXd::Identity(model->state_dim(), model->state_dim()), nullptr);
     problem = std::make_unique<MpcProblem>(*model, s, w);
     const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, -1.0), hi = Eigen::VectorXd::Constant(1, 1.0);
@@ -87,21 +89,38 @@ TEST(OutputConstraints, SettingsAreChecked) {
   EXPECT_NE(s.Complete(mf.model).find("NaN"), std::string::npos);
 }
 
-// The unconstrained optimum drives the predicted output to the target 0.4 > 0.1: with the bound,
-// a solver that takes constraints returns a feasible plan on which the bound is active (KKT: the
-// cost is lower at the unconstrained optimum, so the constrained one lies on the constraint).
+/// The highest predicted output of plan z.
+double PeakOutput(MpcProblem& p, const RecurrentModel& model, const Eigen::VectorXd& z) {
+  Eigen::MatrixXd chi;
+  p.Predict(z.data(), &chi);
+  double peak = -1e300;
+  for (int i = 1; i < chi.cols(); ++i) {
+    Eigen::VectorXd y(1);
+    model.Output(chi.col(i), y);
+    peak = std::max(peak, y[0]);
+  }
+  return peak;
+}
+
+// A bound 0.02 below the unconstrained optimum's highest predicted output: the unconstrained plan is
+// infeasible, so a solver that takes constraints must return a feasible plan on which the bound is
+// active (were it inactive, that plan would be a local optimum of the unconstrained problem too).
 TEST(OutputConstraints, SolversWithGeneralConstraintsKeepTheBoundActive) {
   PluginRegistry& reg = test::BuildRegistry();
   int solved = 0;
   for (const char* name : {"ipopt", "nlopt"}) {
     if (!reg.Has(PluginCategory::kMpcSolver, name)) continue;
-    Constrained c;
     auto solver = reg.CreateWithDefaults<MpcSolver>(name);
-    ASSERT_EQ(solver->CheckConstraintSupport(c.problem->num_constraints()), "") << name;
     MpcSolverBudget budget;
     budget.max_iterations = 500;
     MpcSolveResult r;
-    const Eigen::VectorXd z0 = Eigen::VectorXd::Constant(c.problem->num_variables(), -0.3);
+    Constrained free_problem(NAN);
+    const Eigen::VectorXd z0 = Eigen::VectorXd::Constant(free_problem.problem->num_variables(), -0.3);
+    solver->Solve(*free_problem.problem, z0, budget, &r);
+    ASSERT_TRUE(r.usable()) << name << ": " << r.message;
+    const double peak = PeakOutput(*free_problem.problem, *free_problem.model, r.z);
+    Constrained c(peak - 0.02);
+    ASSERT_EQ(solver->CheckConstraintSupport(c.problem->num_constraints()), "") << name;
     solver->Solve(*c.problem, z0, budget, &r);
     ASSERT_TRUE(r.usable()) << name << ": " << r.message;
     Eigen::VectorXd g(c.problem->num_constraints());

@@ -144,6 +144,23 @@ int ExpectFixtureOptimum(MpcSolver& solver, double from_ph, double to_ph, double
   return active;
 }
 
+void LinearConstraint(MpcSolver& solver, CheckContext* ctx) {
+  auto nlp = ConvexLinearConstraint();
+  const std::string refusal = solver.CheckConstraintSupport(nlp->num_constraints());
+  if (refusal.empty()) {
+    // An interior-point solver meets the constraint to its tolerance τ = 1e-8, and a violation of τ
+    // lowers f by λτ = 1.2e-8 (the multiplier λ = 1.2): f within 1e-7 of f*.
+    ExpectOptimum(solver, *nlp, Vec({0, 0, 0}), Vec({0.2, 0.2, 0}), 0.38, kZTol, 1e-7, ctx);
+    return;
+  }
+  MpcSolveResult r;
+  solver.Solve(*nlp, Vec({0, 0, 0}), Roomy(), &r);
+  ctx->Expect(r.status == MpcSolveStatus::kInvalidInput && r.message == refusal,
+              "a solver that takes no constraints must refuse the problem with invalid_input and its "
+              "CheckConstraintSupport reason; got " + std::string(ToString(r.status)) + ": " + r.message);
+  ctx->Note("refused (no general constraints): " + refusal);
+}
+
 }  // namespace
 
 std::vector<ConformanceCheck> MpcSolverOptimumChecks() {
@@ -189,6 +206,10 @@ std::vector<ConformanceCheck> MpcSolverOptimumChecks() {
                     }
                     ExpectFixtureOptimum(s, 6.0, 8.0, 1e-4, 1e-8, ctx, true);
                   }),
+      SolverCheck("linear_constraint_active",
+                  "a convex quadratic with a general constraint z1 + z2 <= 0.4 that is active: z* = (0.2, 0.2, 0), f* = "
+                  "0.38 (a solver that takes no constraints must refuse it with invalid_input and its reason)",
+                  [](MpcSolver& s, const CheckTarget&, CheckContext* ctx) { LinearConstraint(s, ctx); }),
       OptimumCheck("start_outside_bounds_is_projected", "a start outside the box is projected: problem (a) from (5, -7, 3)",
                    ConvexInterior, Vec({5, -7, 3}), Vec({0.3, -0.2, 0.5}), 0.08, kZTol),
   };

@@ -207,6 +207,36 @@ void ThrowingNlp::Eval(const double* z, double* r, double* J) const {
   inner_->Residuals(z, r, J);
 }
 
+// ---- (f): a general inequality constraint ------------------------------------------------------------
+
+double ConstrainedLsq::Cost(const double* z, double* gradient) {
+  ++calls;
+  return inner_->Cost(z, gradient);
+}
+
+void ConstrainedLsq::Residuals(const double* z, double* r, double* J) {
+  ++calls;
+  inner_->Residuals(z, r, J);
+}
+
+void ConstrainedLsq::Constraints(const double* z, double* c, double* jacobian_row_major) {
+  c[0] = a_.dot(Eigen::Map<const Eigen::VectorXd>(z, a_.size())) - b_;
+  if (jacobian_row_major != nullptr) std::copy(a_.data(), a_.data() + a_.size(), jacobian_row_major);
+}
+
+/// (f) the separable problem of (b1) (MᵀM = 2I, ‖e‖² = 0.02: f = 2‖z − z_u‖² + 0.02) with
+/// z_u = (0.5, 0.5, 0) inside the box [−1, 1]³ and the constraint z₁ + z₂ ≤ 0.4, which z_u violates.
+/// f is a multiple of the distance to z_u, so z* is z_u projected onto the half-space:
+/// z* = z_u − ((aᵀz_u − b)/‖a‖²) a = (0.5, 0.5, 0) − 0.3·(1, 1, 0) = (0.2, 0.2, 0), inside the box;
+/// f* = 2(0.3² + 0.3²) + 0.02 = 0.38. KKT: ∇f = 4(z* − z_u) = (−1.2, −1.2, 0) = −λa with λ = 1.2 > 0.
+std::unique_ptr<ConstrainedLsq> ConvexLinearConstraint() {
+  RowMajor M(4, 3);
+  M << 1, 1, 0, 1, -1, 0, 0, 0, 1, 0, 0, 1;
+  auto inner = std::make_unique<LinearLsq>(M, Vec({0.5, 0.5, 0}), 0.1 * Vec({0, 0, 1, -1}),
+                                           Eigen::VectorXd::Constant(3, -1), Eigen::VectorXd::Constant(3, 1));
+  return std::make_unique<ConstrainedLsq>(std::move(inner), Vec({1, 1, 0}), 0.4);
+}
+
 NanNlp::NanNlp() : SumOfSquaresNlp(3, 5, Eigen::VectorXd::Constant(3, -1), Eigen::VectorXd::Constant(3, 1)) {}
 
 void NanNlp::Hessian(const double*, double* H) { std::fill_n(H, 9, kNaN); }

@@ -92,6 +92,29 @@ class LinearMpc final : public SumOfSquaresNlp {
   RowMajor J_ = RowMajor(2 * kN, kN);
 };
 
+/// A LinearLsq with one general inequality constraint aᵀz ≤ b (MpcNlp::Constraints), for the solvers
+/// that take constraints (MpcSolver::CheckConstraintSupport).
+class ConstrainedLsq final : public CountedNlp {
+ public:
+  ConstrainedLsq(std::unique_ptr<LinearLsq> inner, Eigen::VectorXd a, double b)
+      : inner_(std::move(inner)), a_(std::move(a)), b_(b) {}
+  int num_variables() const override { return inner_->num_variables(); }
+  int num_residuals() const override { return inner_->num_residuals(); }
+  const Eigen::VectorXd& lower() const override { return inner_->lower(); }
+  const Eigen::VectorXd& upper() const override { return inner_->upper(); }
+  double constant_cost() const override { return inner_->constant_cost(); }
+  double Cost(const double* z, double* gradient) override;
+  void Residuals(const double* z, double* r, double* J) override;
+  void Hessian(const double* z, double* H) override { inner_->Hessian(z, H); }
+  int num_constraints() const override { return 1; }
+  void Constraints(const double* z, double* c, double* jacobian_row_major) override;
+
+ private:
+  std::unique_ptr<LinearLsq> inner_;
+  Eigen::VectorXd a_;
+  double b_;
+};
+
 /// Throws from Cost/Residuals after `good_calls` evaluations (an NLP bug or an InputError deep down).
 class ThrowingNlp final : public SumOfSquaresNlp {
  public:
@@ -146,6 +169,7 @@ std::unique_ptr<Rosenbrock> RosenbrockInterior();    ///< (c1) z* = (1, 1), f* =
 std::unique_ptr<Rosenbrock> RosenbrockActive();      ///< (c2) z* = (0.5, 0.25), f* = 0.25
 std::unique_ptr<LinearMpc> LinearMpcInterior();      ///< (d1) z* = AffineLeastSquaresMinimiser
 std::unique_ptr<LinearMpc> LinearMpcSaturated();     ///< (d2) z* = u_max = 1
+std::unique_ptr<ConstrainedLsq> ConvexLinearConstraint();  ///< (f) z₁ + z₂ ≤ 0.4 active: z* = (0.2, 0.2, 0), f* = 0.38
 
 /// The exact minimiser of a problem with affine residuals: z = argmin ‖r(0) + J z‖² (QR).
 Eigen::VectorXd AffineLeastSquaresMinimiser(SumOfSquaresNlp& nlp);

@@ -222,6 +222,50 @@ double MaxConstraint(MpcNlp& nlp, const Eigen::VectorXd& z, Eigen::VectorXd* wor
   nlp.Constraints(z.data(), work->data(), nullptr);
   return work->maxCoeff();
 }
+// The start's problem (wrong size, not finite), or "".
+std::string CheckStart(const Eigen::VectorXd& z0, int n) {
+  if (z0.size() != n) {
+    return "the start z0 has " + std::to_string(z0.size()) + " entries; the NLP has " + std::to_string(n) +
+           " variables (N·n_u)";
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(z0[i])) {
+      return "the start z0 is not finite: entry " + std::to_string(i) + " is " + Num(z0[i], 9) +
+             "; a finite warm start is required";
+    }
+  }
+  return "";
+}
+
+// The solver's final point: right size, finite, in the box; rounding-sized bound violations are
+// projected in place. Its problem, or "".
+std::string CheckFinalPoint(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, Eigen::VectorXd* z_ptr) {
+  Eigen::VectorXd& z = *z_ptr;
+  const Eigen::Index n = lo.size();
+  if (z.size() != n) {
+    return "the solver returned a point of " + std::to_string(z.size()) + " entries, expected " + std::to_string(n);
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    double& zi = z[i];
+    if (!std::isfinite(zi)) {
+      return "the solver's final point is not finite (entry " + std::to_string(i) + " = " + Num(zi, 9) + ")";
+    }
+    if (zi < lo[i]) {
+      if (lo[i] - zi > BoundSlack(lo[i])) {
+        return "the solver's final point violates lower bound " + std::to_string(i) + ": " + Num(zi, 9) + " < " +
+               Num(lo[i], 9);
+      }
+      zi = lo[i];
+    } else if (zi > hi[i]) {
+      if (zi - hi[i] > BoundSlack(hi[i])) {
+        return "the solver's final point violates upper bound " + std::to_string(i) + ": " + Num(zi, 9) + " > " +
+               Num(hi[i], 9);
+      }
+      zi = hi[i];
+    }
+  }
+  return "";
+}
 }  // namespace
 
 void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
@@ -234,16 +278,8 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   const int n = nlp.num_variables();
   const Eigen::VectorXd& lo = nlp.lower();
   const Eigen::VectorXd& hi = nlp.upper();
-  if (z0.size() != n) {
-    return Invalid(result, "the start z0 has " + std::to_string(z0.size()) + " entries; the NLP has " +
-                               std::to_string(n) + " variables (N·n_u)");
-  }
-  for (int i = 0; i < n; ++i) {
-    if (!std::isfinite(z0[i])) {
-      return Invalid(result, "the start z0 is not finite: entry " + std::to_string(i) + " is " + Num(z0[i], 9) +
-                                 "; a finite warm start is required");
-    }
-  }
+  const std::string start_error = CheckStart(z0, n);
+  if (!start_error.empty()) return Invalid(result, start_error);
   const std::string budget_error = budget.Validate();
   if (!budget_error.empty()) return Invalid(result, "solver budget: " + budget_error);
   if (!nlp.has_exact_hessian()) {  // a plugin configured for the exact Hessian cannot solve this one
@@ -281,32 +317,7 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   }
 
   // 4. The final point: right size, finite, in the box (rounding-sized violations are projected).
-  std::string point_error;
-  if (result->z.size() != n) {
-    point_error = "the solver returned a point of " + std::to_string(result->z.size()) + " entries, expected " +
-                  std::to_string(n);
-  } else {
-    for (int i = 0; i < n && point_error.empty(); ++i) {
-      double& zi = result->z[i];
-      if (!std::isfinite(zi)) {
-        point_error = "the solver's final point is not finite (entry " + std::to_string(i) + " = " + Num(zi, 9) + ")";
-      } else if (zi < lo[i]) {
-        if (lo[i] - zi <= BoundSlack(lo[i])) {
-          zi = lo[i];
-        } else {
-          point_error = "the solver's final point violates lower bound " + std::to_string(i) + ": " + Num(zi, 9) + " < " +
-                        Num(lo[i], 9);
-        }
-      } else if (zi > hi[i]) {
-        if (zi - hi[i] <= BoundSlack(hi[i])) {
-          zi = hi[i];
-        } else {
-          point_error = "the solver's final point violates upper bound " + std::to_string(i) + ": " + Num(zi, 9) + " > " +
-                        Num(hi[i], 9);
-        }
-      }
-    }
-  }
+  const std::string point_error = CheckFinalPoint(lo, hi, &result->z);
   if (!point_error.empty()) {
     // Report the failure, and hand back the projected start instead, so that z is always a finite
     // point within the bounds (the header's promise).
