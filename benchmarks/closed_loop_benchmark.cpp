@@ -2,8 +2,10 @@
 // on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each, measurement noise std 0.02 pH), per
 // (observer, solver) pair of paper_ph.yaml, with the ph_reactor plant (CVODE), excluding training and the observer's
 // design: the certified pH model of the tests stands for the trained one. Target (scripts/bench): ≤ 2 s per pair. One closed
-// loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph. Counters: samples, MPC solves, fallbacks, median
-// solver iterations; a run that did not complete fails the benchmark.
+// loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph[/offset_free]. Counters: samples, MPC solves,
+// fallbacks, median solver iterations, median solve time (µs: the warm solves of a real closed loop, where the
+// estimate moves with the noise); a run that did not complete fails the benchmark. The offset_free variants run
+// the same loop with control.offset_free (docs/paper-notes.md#offset-free): d̂ and the target move every sample.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -15,9 +17,11 @@
 namespace {
 using namespace issmpc;
 
-void BM_ClosedLoop(benchmark::State& state, const std::string& observer, const std::string& solver_name) {
+void BM_ClosedLoop(benchmark::State& state, const std::string& observer, const std::string& solver_name,
+                   bool offset_free) {
   auto solver = bench::MakePlugin<MpcSolver>(solver_name);
-  const ClosedLoopSettings loop = bench::PaperLoopSettings();
+  ClosedLoopSettings loop = bench::PaperLoopSettings();
+  loop.offset_free.enabled = offset_free;
   bench::PaperLoop paper(observer, loop);  // plant, observer design, noise: outside the timed loop
   ClosedLoopTrace trace;
   for (auto _ : state) {
@@ -35,6 +39,7 @@ void BM_ClosedLoop(benchmark::State& state, const std::string& observer, const s
   state.counters["fallbacks"] = m.fallbacks;
   state.counters["iterations_median"] = m.iterations_median;
   state.counters["iae"] = m.iae;
+  state.counters["solve_median_us"] = 1e6 * m.solve_time_median_s;
 }
 
 int Register() {
@@ -43,15 +48,19 @@ int Register() {
                             {"lstm_observer", "ceres"},
                             {"lstm_observer", "projected_newton"},
                             {"ekf", "ipopt"},
+                            {"ekf", "projected_newton"},
                             {"open_loop", "ipopt"}};
   for (const auto& p : pairs) {
     if (!bench::Registry().Has(PluginCategory::kObserver, p[0]) ||
         !bench::Registry().Has(PluginCategory::kMpcSolver, p[1]))
       continue;
-    const std::string name = std::string("ClosedLoop/") + p[0] + "/" + p[1] + "/paper_ph";
-    benchmark::RegisterBenchmark(name.c_str(), BM_ClosedLoop, std::string(p[0]), std::string(p[1]))
-        ->Unit(benchmark::kMillisecond)
-        ->Iterations(1);
+    for (bool offset_free : {false, true}) {
+      const std::string name =
+          std::string("ClosedLoop/") + p[0] + "/" + p[1] + "/paper_ph" + (offset_free ? "/offset_free" : "");
+      benchmark::RegisterBenchmark(name.c_str(), BM_ClosedLoop, std::string(p[0]), std::string(p[1]), offset_free)
+          ->Unit(benchmark::kMillisecond)
+          ->Iterations(1);
+    }
   }
   return 0;
 }
