@@ -76,6 +76,13 @@ foreach(dir ${ISSMPC_PLUGIN_DIRS})
   endif()
 endforeach()
 
+# The Python module (python/, docs/python.md); not in sanitizer or fuzz builds, whose runtime a
+# Python interpreter does not load.
+option(ISSMPC_BUILD_PYTHON "Build the Python module issmpc (pybind11)" ON)
+if(ISSMPC_BUILD_PYTHON AND NOT ISSMPC_SANITIZE AND NOT ISSMPC_FUZZ)
+  add_subdirectory(python)
+endif()
+
 if(ISSMPC_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

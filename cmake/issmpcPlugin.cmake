@@ -21,6 +21,7 @@ function(issmpc_add_plugin category name)
     set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${ISSMPC_BUILD_PLUGIN_DIR}
       INSTALL_RPATH "$ORIGIN/../..")
     install(TARGETS ${target} LIBRARY DESTINATION ${ISSMPC_PLUGIN_SUBDIR})
+    set_property(GLOBAL APPEND PROPERTY ISSMPC_PLUGIN_TARGETS ${target})  # what the Python module loads
   elseif(DEFINED ISSMPC_PLUGIN_OUTPUT_DIR)
     set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${ISSMPC_PLUGIN_OUTPUT_DIR})
   endif()
