@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include <Eigen/Core>
+#include <chrono>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -78,7 +79,7 @@ struct PyMpc {
     controller->Step(chi, &record);
     return record.u;
   }
-  VectorXd Step(const VectorRef& chi_hat, const VectorRef& y_bar) {
+  const VectorXd& Step(const VectorRef& chi_hat, const VectorRef& y_bar) {
     CheckSize("setpoint", y_bar.size(), model->file.model->ny());
     const issmpc::Normalization& norm = model->file.normalization;
     if (!has_setpoint || setpoint_phys.size() != y_bar.size() || y_bar != setpoint_phys) {
@@ -227,7 +228,9 @@ void BindMpc(py::module_& m) {
            py::arg("output_max") = py::none(), py::arg("max_iterations") = issmpc::MpcSolverBudget{}.max_iterations,
            py::arg("max_solve_time_s") = issmpc::MpcSolverBudget{}.max_time_s,
            py::arg("tolerance") = issmpc::MpcSolverBudget{}.tolerance)
-      .def("step", &PyMpc::Step, py::arg("chi_hat"), py::arg("setpoint"),
+      .def(
+          "step", [](PyMpc& p, const VectorRef& chi_hat, const VectorRef& setpoint) { return VectorXd(p.Step(chi_hat, setpoint)); },
+          py::arg("chi_hat"), py::arg("setpoint"),
            "One receding-horizon step: the physical input u(k) for the estimate χ̂(k) and the physical set-point. "
            "A solve that is not usable is a status (last['fallback']): the previous plan's next move is applied.")
       .def(
@@ -247,6 +250,23 @@ void BindMpc(py::module_& m) {
             return st == issmpc::EquilibriumResult::Status::kFound ? std::string("found") : msg;
           },
           py::arg("d_hat_n"), "Offset-free: the target for ȳ − d̂ (normalised); 'found', or why the target stays.")
+      .def(
+          "_cxx_step_times_ns",
+          [](PyMpc& p, const VectorXd& chi_hat, const VectorXd& setpoint, int repetitions) {
+            // The same step() as from Python (physical set-point, the same controller), timed in a C++
+            // loop: benchmarks/python_mpc_step.py compares the two to measure the binding's overhead.
+            if (repetitions < 1) throw issmpc::InputError("repetitions must be >= 1");
+            VectorXd times(repetitions);
+            for (int i = 0; i < repetitions; ++i) {
+              const auto t0 = std::chrono::steady_clock::now();
+              const VectorXd& u = p.Step(chi_hat, setpoint);
+              const auto t1 = std::chrono::steady_clock::now();
+              if (!u.allFinite()) throw std::runtime_error("non-finite input");
+              times[i] = static_cast<double>(std::chrono::duration_cast<std::chrono::nanoseconds>(t1 - t0).count());
+            }
+            return times;
+          },
+          py::arg("chi_hat"), py::arg("setpoint"), py::arg("repetitions"))
       .def_property_readonly("last", [](const PyMpc& p) { return RecordDict(p.record); },
                              "What the last step did: u_normalized, status, fallback, iterations, objective, "
                              "solve_time_s, message.")
