@@ -1,4 +1,4 @@
-add_executable(issmpc_cli main.cpp runs.cpp tools.cpp conformance.cpp malloc_counter.cpp)
+add_executable(issmpc_cli main.cpp runs.cpp submit.cpp tools.cpp conformance.cpp malloc_counter.cpp)
 set_target_properties(issmpc_cli PROPERTIES OUTPUT_NAME issmpc)
 target_link_libraries(issmpc_cli PRIVATE issmpc CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(issmpc_cli PRIVATE -Wall -Wextra)

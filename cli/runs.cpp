@@ -144,7 +144,7 @@ Subcommand AddRuns(CLI::App& app) {
       "runs",
       "List the run and sweep folders under a results root with their state, or remove the unfinished ones.\n"
       "States: complete (summary.json; a sweep: sweep.json, its final aggregate), failed (failure.json: the run "
-      "failed cleanly, with its message), running (its RUNNING marker is locked by a live process), unfinished "
+      "failed cleanly, with its message; a sweep: the Slurm task of a shard failed), running (its RUNNING marker is locked by a live process), unfinished "
       "(none of these: the process was killed or crashed), unmerged (a sharded sweep whose shards all finished; "
       "run `issmpc merge`), unknown (a marker of another host on a file system without locks)");
   runs->add_option("--results", a->root, "Results root folder (or one scenario's folder in it)")

@@ -25,7 +25,7 @@ set_target_properties(issmpc_python PROPERTIES
 target_link_libraries(issmpc_python PRIVATE issmpc nlohmann_json::nlohmann_json)
 target_compile_definitions(issmpc_python PRIVATE ISSMPC_PYTHON_PLUGIN_DIR="${ISSMPC_BUILD_PLUGIN_DIR}")
 target_compile_options(issmpc_python PRIVATE -Wall -Wextra)
-# The plugins are loaded at import: build them with the module.
+# The plugins are loaded at the first use of the registry: build them with the module.
 get_property(ISSMPC_PLUGIN_TARGETS GLOBAL PROPERTY ISSMPC_PLUGIN_TARGETS)
 if(ISSMPC_PLUGIN_TARGETS)
   add_dependencies(issmpc_python ${ISSMPC_PLUGIN_TARGETS})

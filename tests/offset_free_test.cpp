@@ -18,6 +18,7 @@
 #include "issmpc/runner.h"
 #include "issmpc/scenario.h"
 #include "test_util.h"
+#include "trace_util.h"
 
 namespace issmpc {
 namespace {
@@ -81,25 +82,10 @@ TEST(ClosedLoopMetrics, IntervalsSplitAtDisturbances) {
   s.disturbances = {{"q2_mL_s", 0.4, 300, 0}};  // starts at sample 30
   const int T = s.num_samples();
   ASSERT_EQ(T, 50);
-  ClosedLoopTrace tr;
-  tr.time_s = Eigen::VectorXd::LinSpaced(T, 0.0, (T - 1) * 10.0);
-  tr.u = Eigen::MatrixXd::Constant(T, 1, 15.0);
-  tr.y = Eigen::MatrixXd::Constant(T, 1, 7.0);
-  tr.y_hat = tr.y;
-  tr.setpoint = Eigen::MatrixXd::Constant(T, 1, NAN);
-  tr.segment = Eigen::VectorXi::Constant(T, -1);
-  tr.solve_time_s = Eigen::VectorXd::Constant(T, NAN);
-  tr.iterations = Eigen::VectorXi::Zero(T);
-  tr.status.assign(T, MpcSolveStatus::kSolved);
-  tr.fallback.assign(T, 0);
-  for (int k = 10; k < T; ++k) {
-    tr.segment[k] = 0;
-    tr.setpoint(k, 0) = 7.0;
-  }
+  ClosedLoopTrace tr = test::ConstantTrace(T, 10.0, 15.0, 7.0, 10, 7.0);
   // The disturbance pulls y down by 0.1 at sample 30; it recovers to 6.995 from sample 38 on.
   for (int k = 30; k < 38; ++k) tr.y(k, 0) = 6.9;
   for (int k = 38; k < T; ++k) tr.y(k, 0) = 6.995;
-  tr.samples_completed = T;
   const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5),
                                                       Eigen::VectorXd::Constant(1, 17.0));
   ASSERT_EQ(m.intervals.size(), 2u);
@@ -121,22 +107,7 @@ TEST(ClosedLoopMetrics, ADisturbanceBeforeTheStartCountsFromTheFirstInterval) {
   s.offset_window_s = 50;
   s.disturbances = {{"q2_mL_s", 0.4, 50, 0}};  // sample 5; the controller starts at sample 10
   const int T = s.num_samples();
-  ClosedLoopTrace tr;
-  tr.time_s = Eigen::VectorXd::LinSpaced(T, 0.0, (T - 1) * 10.0);
-  tr.u = Eigen::MatrixXd::Constant(T, 1, 15.0);
-  tr.y = Eigen::MatrixXd::Constant(T, 1, 6.9);
-  tr.y_hat = tr.y;
-  tr.setpoint = Eigen::MatrixXd::Constant(T, 1, NAN);
-  tr.segment = Eigen::VectorXi::Constant(T, -1);
-  tr.solve_time_s = Eigen::VectorXd::Constant(T, NAN);
-  tr.iterations = Eigen::VectorXi::Zero(T);
-  tr.status.assign(T, MpcSolveStatus::kSolved);
-  tr.fallback.assign(T, 0);
-  for (int k = 10; k < T; ++k) {
-    tr.segment[k] = 0;
-    tr.setpoint(k, 0) = 7.0;
-  }
-  tr.samples_completed = T;
+  ClosedLoopTrace tr = test::ConstantTrace(T, 10.0, 15.0, 6.9, 10, 7.0);
   const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5),
                                                       Eigen::VectorXd::Constant(1, 17.0));
   ASSERT_EQ(m.intervals.size(), 1u);

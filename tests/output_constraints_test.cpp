@@ -13,6 +13,7 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/mpc.h"
 #include "test_util.h"
+#include "trace_util.h"
 
 namespace issmpc {
 namespace {
@@ -167,25 +168,10 @@ TEST(ClosedLoopMetrics, OutputBandViolationsAreCountedOnThePlantOutput) {
   s.initial_input = Eigen::VectorXd::Constant(1, 15.0);
   s.output_max = Eigen::VectorXd::Constant(1, 7.8);
   const int T = s.num_samples();
-  ClosedLoopTrace tr;
-  tr.time_s = Eigen::VectorXd::LinSpaced(T, 0.0, (T - 1) * 10.0);
-  tr.u = Eigen::MatrixXd::Constant(T, 1, 15.0);
-  tr.y = Eigen::MatrixXd::Constant(T, 1, 7.7);
-  tr.y_hat = tr.y;
-  tr.setpoint = Eigen::MatrixXd::Constant(T, 1, NAN);
-  tr.segment = Eigen::VectorXi::Constant(T, -1);
-  tr.solve_time_s = Eigen::VectorXd::Constant(T, NAN);
-  tr.iterations = Eigen::VectorXi::Zero(T);
-  tr.status.assign(T, MpcSolveStatus::kSolved);
-  tr.fallback.assign(T, 0);
-  for (int k = 2; k < T; ++k) {
-    tr.segment[k] = 0;
-    tr.setpoint(k, 0) = 8.0;
-  }
+  ClosedLoopTrace tr = test::ConstantTrace(T, 10.0, 15.0, 7.7, 2, 8.0);
   tr.y(0, 0) = 9.0;   // before the controller: not counted
   tr.y(5, 0) = 7.85;  // two violations, the worst 0.1 pH
   tr.y(6, 0) = 7.9;
-  tr.samples_completed = T;
   const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5),
                                                       Eigen::VectorXd::Constant(1, 17.0));
   EXPECT_EQ(m.output_band_violations, 2);

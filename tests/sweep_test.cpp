@@ -3,9 +3,17 @@
 // threads, or as three shards merged afterwards.
 #include "issmpc/sweep.h"
 
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -238,8 +246,10 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   EXPECT_EQ(s1.cases_run, 2);
   EXPECT_EQ(s2.cases_run + s3.cases_run, 2);
   EXPECT_FALSE(fs::exists(s1.sweep_dir + "/aggregate.csv"));  // a shard leaves the aggregate to merge
-  // The same shard again would reuse its case folders: refused before it runs.
-  EXPECT_THROW(run("shared", "sh", 1, 1, 3), InputError);
+  // The same shard again resumes: its two complete cases are kept untouched and nothing runs.
+  const SweepOutcome again = run("shared", "sh", 1, 1, 3);
+  EXPECT_EQ(again.cases_run, 0);
+  EXPECT_EQ(again.cases_kept, 2);
   const std::string merged = root + "/merged";
   const SweepOutcome m = MergeSweeps({s1.sweep_dir, s3.sweep_dir}, merged);
   EXPECT_EQ(m.cases_run, 4);
@@ -317,6 +327,122 @@ TEST(Sweep, SameAggregateInOneProcessInParallelAndInShards) {
   EXPECT_EQ(fj["cases"][2]["status"], "failed");
   EXPECT_TRUE(Contains(fj["cases"][2]["message"].get<std::string>(), "no summary.json"));
   EXPECT_THROW(MergeSweeps({root + "/nothing"}, ""), InputError);
+}
+
+// A sweep run again with its id resumes (sweep.h, SweepOptions::sweep_id): complete cases are kept
+// untouched, unfinished, failed and missing ones are run, and the aggregate is the same bytes as an
+// uninterrupted run's. A case a live process still works in is refused.
+TEST(Sweep, ResumeKeepsCompleteCasesAndRunsTheRest) {
+  PluginRegistry& reg = test::BuildRegistry();
+  const char* text = R"(name: sweep_resume
+stages: [dataset]
+dataset:
+  train_experiments: 1
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 100
+  save: []
+sweep:
+  seed: [1, 2, 3, 4]
+)";
+  const Scenario sc = LoadScenarioText(text, "sweep_resume.yaml", {}, reg);
+  SweepOptions o;
+  o.results_root = test::TempDir("sweep-resume");
+  o.sweep_id = "r";
+  o.jobs = 2;
+  o.quiet = true;
+  const SweepOutcome first = RunSweep(sc, reg, o);
+  ASSERT_EQ(first.cases_run, 4);
+  const std::string agg_md = Read(first.sweep_dir + "/aggregate.md"), agg_csv = Read(first.sweep_dir + "/aggregate.csv");
+  const std::string cases = first.sweep_dir + "/cases/";
+  const std::string c0 = cases + "c000-seed_1", c1 = cases + "c001-seed_2", c2 = cases + "c002-seed_3",
+                    c3 = cases + "c003-seed_4";
+  const std::string kept_summary = Read(c0 + "/summary.json");
+  const auto kept_time = fs::last_write_time(c0 + "/summary.json");
+  fs::remove(c1 + "/summary.json");  // unfinished: killed before its summary
+  fs::remove(c2 + "/summary.json");  // failed cleanly
+  WriteFileAtomic(c2 + "/failure.json", "{\"message\": \"made to fail\"}\n");
+  fs::remove_all(c3);  // missing: never started
+  fs::remove(first.sweep_dir + "/sweep.json");
+
+  const SweepOutcome resumed = RunSweep(sc, reg, o);
+  EXPECT_EQ(resumed.cases_run, 3);
+  EXPECT_EQ(resumed.cases_kept, 1);
+  EXPECT_EQ(resumed.cases_failed, 0);
+  EXPECT_TRUE(Contains(resumed.message, "1 complete from an earlier run kept")) << resumed.message;
+  EXPECT_EQ(Read(c0 + "/summary.json"), kept_summary);
+  EXPECT_EQ(fs::last_write_time(c0 + "/summary.json"), kept_time);  // not rewritten
+  EXPECT_FALSE(fs::exists(c2 + "/failure.json"));                   // the failed case ran again
+  for (const std::string& c : {c1, c2, c3}) EXPECT_TRUE(fs::exists(c + "/summary.json")) << c;
+  EXPECT_EQ(Read(first.sweep_dir + "/aggregate.md"), agg_md);
+  EXPECT_EQ(Read(first.sweep_dir + "/aggregate.csv"), agg_csv);
+
+  // A case whose RUNNING marker a live process holds (here: this one) is not touched.
+  fs::remove(c1 + "/summary.json");
+  const std::string marker = c1 + "/RUNNING";
+  WriteFileAtomic(marker, "{}\n");
+  const int fd = ::open(marker.c_str(), O_RDONLY);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX), 0);
+  try {
+    RunSweep(sc, reg, o);
+    ADD_FAILURE() << "a running case was not refused";
+  } catch (const InputError& e) {
+    EXPECT_TRUE(Contains(e.what(), "still running")) << e.what();
+  }
+  ::close(fd);
+  EXPECT_TRUE(fs::exists(c1));
+}
+
+// A sweep killed half-way (SIGKILL: its case processes die with it) and resumed gives the aggregate of
+// an uninterrupted run.
+TEST(Sweep, KilledHalfWayAndResumedGivesTheSameAggregate) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kMpcSolver, "ipopt") || !reg.Has(PluginCategory::kObserver, "lstm_observer")) {
+    GTEST_SKIP() << "needs the ipopt and lstm_observer plugins";
+  }
+  const Scenario sc = LoadScenarioText(kSmallSweep, "sweep_small.yaml",
+                                       {"identification.model_file=" + FixtureModel(), "sweep.seed=[1, 2, 3]"}, reg);
+  const std::string root = test::TempDir("sweep-kill");
+  SweepOptions o;
+  o.results_root = root + "/whole";
+  o.jobs = 1;
+  o.quiet = true;
+  const SweepOutcome whole = RunSweep(sc, reg, o);
+  ASSERT_EQ(whole.cases_failed, 0);
+
+  o.results_root = root + "/killed";
+  o.sweep_id = "k";
+  const std::string dir = o.results_root + "/sweep_small/k";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    RunSweep(sc, reg, o);
+    ::_exit(0);
+  }
+  // Kill it once the first case is complete (and, with one case at a time, before the last one is).
+  bool some = false;
+  for (int i = 0; i < 6000 && !some; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    if (fs::exists(dir + "/cases")) {
+      for (const auto& e : fs::directory_iterator(dir + "/cases")) some = some || fs::exists(e.path() / "summary.json");
+    }
+  }
+  ::kill(pid, SIGKILL);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  ASSERT_TRUE(some) << "no case completed within 30 s";
+  int complete = 0;
+  for (const auto& e : fs::directory_iterator(dir + "/cases")) complete += fs::exists(e.path() / "summary.json");
+  EXPECT_FALSE(fs::exists(dir + "/sweep.json"));
+  std::cout << "killed with " << complete << " of 6 cases complete\n";
+
+  const SweepOutcome resumed = RunSweep(sc, reg, o);
+  EXPECT_EQ(resumed.cases_kept + resumed.cases_run, 6);
+  EXPECT_EQ(resumed.cases_kept, complete);
+  for (const std::string f : {"aggregate.csv", "aggregate.md"}) {
+    EXPECT_EQ(Read(dir + "/" + f), Read(whole.sweep_dir + "/" + f)) << f << ": the resumed sweep differs";
+  }
 }
 
 // A case that fails while running — here a set-point the freshly trained model cannot reach, which

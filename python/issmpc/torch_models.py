@@ -14,7 +14,7 @@ The maps (docs/python.md#pytorch has the equations):
   acts differently: PyTorch's candidate is tanh(W_in u + b_in + r∘(W_hn h + b_hn)), issmpc's
   tanh(W_r u + U_r (f∘x) + b_r). The two agree exactly when W_hn is diagonal and b_hn = 0 (then
   r∘(W_hn h) = W_hn (r∘h): f = r, U_r = W_hn), or when the reset gate is constant (W_ir = 0 and
-  W_hr = 0: f = σ(b_r) is a constant vector c, U_r = diag(c) W_hn diag(1/c), b_r += c∘b_hn). Any
+  W_hr = 0, c = σ(b_r): f = σ(0) = ½ uniform, U_r = 2 diag(c) W_hn, b_r += c∘b_hn). Any
   other GRU is refused with the reason: there is no exact issmpc GRU for it.
 - **Output and timing.** PyTorch's output at time t is Linear(h_t), after input t; issmpc reads
   y(k) = C ξ(k) before u(k) is applied (no feedthrough). So PyTorch's out[t] is issmpc's y[t + 1]
@@ -96,10 +96,12 @@ def _gru_layer(rnn, k):
         w.update({"W_f": _rows(w_ih[r_]), "U_f": _rows(w_hh[r_]), "b_f": _rows(b_r),
                   "W_r": _rows(w_ih[c_]), "U_r": _rows(w_hn), "b_r": _rows(b_ih[c_])})
     elif not np.any(w_ih[r_]) and not np.any(w_hh[r_]):
-        # A constant reset gate c = σ(b_r): r∘(W_hn h + b_hn) = (diag(c) W_hn diag(1/c)) (c∘h) + c∘b_hn.
+        # A constant reset gate c = σ(b_r): r∘(W_hn h + b_hn) = U_r (f∘h) + c∘b_hn with the uniform
+        # f = σ(0) = ½ and U_r = 2 diag(c) W_hn. (A uniform f keeps σ̄_f and ‖U_r‖ as small as the
+        # function allows, so the certificate is not made worse by the map.)
         c = 1.0 / (1.0 + np.exp(-b_r))
-        w.update({"W_f": _rows(np.zeros((n, w_ih.shape[1]))), "U_f": _rows(np.zeros((n, n))), "b_f": _rows(b_r),
-                  "W_r": _rows(w_ih[c_]), "U_r": _rows((c[:, None] * w_hn) / c[None, :]),
+        w.update({"W_f": _rows(np.zeros((n, w_ih.shape[1]))), "U_f": _rows(np.zeros((n, n))),
+                  "b_f": _rows(np.zeros(n)), "W_r": _rows(w_ih[c_]), "U_r": _rows(2.0 * c[:, None] * w_hn),
                   "b_r": _rows(b_ih[c_] + c * b_hn)})
     else:
         raise InputError(
@@ -215,6 +217,9 @@ def _gru_back(w, k):
     if not np.any(W_f) and not np.any(U_f):
         # A constant f = σ(b_f) = c: PyTorch's r = c with W_hn = diag(1/c) U_r diag(c), b_hn = 0.
         c = 1.0 / (1.0 + np.exp(-b_f))
+        if np.min(c) < 1e-200:
+            raise InputError("to_torch: layer %d's constant f gate is zero to machine precision (b_f < -460): "
+                             "its reset-gate map would divide by it" % k)
         w_hn = (U_r / c[:, None]) * c[None, :]
     elif not np.any(U_r - np.diag(np.diag(U_r))):
         w_hn = U_r

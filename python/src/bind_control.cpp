@@ -33,6 +33,11 @@ void CheckSize(const char* what, Eigen::Index got, Eigen::Index want) {
   }
 }
 
+void CheckFinite(const char* what, const VectorRef& v, Eigen::Index want) {
+  CheckSize(what, v.size(), want);
+  if (!v.allFinite()) throw issmpc::InputError(std::string(what) + " is not finite");
+}
+
 struct PyObserver {
   std::shared_ptr<PyModel> model;
   std::string name;
@@ -68,9 +73,10 @@ struct PyMpc {
     has_setpoint = true;
   }
   const VectorXd& StepNormalized(const VectorRef& chi_hat, const VectorRef& y_bar_n) {
-    CheckSize("chi_hat", chi_hat.size(), model->file.model->state_dim());
-    CheckSize("setpoint", y_bar_n.size(), model->file.model->ny());
+    CheckFinite("chi_hat", chi_hat, model->file.model->state_dim());
+    CheckFinite("setpoint", y_bar_n, model->file.model->ny());
     if (!has_setpoint || y_bar_n != setpoint_n) {
+      has_setpoint = false;  // until the new target exists: a refused set-point is never steered to
       setpoint_n = y_bar_n;
       UseSetpoint();
     }
@@ -80,7 +86,7 @@ struct PyMpc {
     return record.u;
   }
   const VectorXd& Step(const VectorRef& chi_hat, const VectorRef& y_bar) {
-    CheckSize("setpoint", y_bar.size(), model->file.model->ny());
+    CheckFinite("setpoint", y_bar, model->file.model->ny());
     const issmpc::Normalization& norm = model->file.normalization;
     if (!has_setpoint || setpoint_phys.size() != y_bar.size() || y_bar != setpoint_phys) {
       setpoint_phys = y_bar;
@@ -124,6 +130,9 @@ std::unique_ptr<PyMpc> MakeMpc(std::shared_ptr<PyModel> model, const std::string
   if (!model) throw issmpc::InputError("Mpc: model must be an issmpc.Model");
   const issmpc::RecurrentModel& net = *model->file.model;
   const issmpc::Normalization& norm = model->file.normalization;
+  if (horizon_steps < 1 || horizon_steps > 10000) {  // the scenario key mpc.horizon_steps' range
+    throw issmpc::InputError("Mpc: horizon_steps = " + std::to_string(horizon_steps) + ": allowed 1 to 10000");
+  }
   issmpc::MpcSettings s;
   s.horizon_steps = horizon_steps;
   s.Q = Diagonal(q_diagonal, net.state_dim(), "q_diagonal");
@@ -243,7 +252,7 @@ void BindMpc(py::module_& m) {
       .def(
           "set_output_disturbance",
           [](PyMpc& p, const VectorXd& d_hat_n) {
-            CheckSize("d_hat", d_hat_n.size(), p.model->file.model->ny());
+            CheckFinite("d_hat", d_hat_n, p.model->file.model->ny());
             if (!p.has_setpoint) throw issmpc::InputError("set_output_disturbance: step once (a set-point) first");
             std::string msg;
             const auto st = p.controller->SetOutputDisturbance(d_hat_n, &msg);

@@ -3,6 +3,7 @@
 #include <pybind11/stl.h>
 
 #include <Eigen/Core>
+#include <cmath>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -46,6 +47,7 @@ std::string CertificateText(const PyModel& pm, double u_max) {
 }
 
 py::dict CertificateSummary(const PyModel& pm, double u_max) {
+  if (!(u_max > 0) || !std::isfinite(u_max)) throw issmpc::InputError("certify: u_max must be a finite number > 0");
   const issmpc::ModelCertificate c = pm.file.model->Certify(u_max);
   py::dict residuals;
   for (Eigen::Index i = 0; i < c.residuals.size(); ++i) residuals[py::str(c.residual_names[i])] = c.residuals[i];

@@ -3,6 +3,7 @@
 #include <pybind11/stl.h>
 
 #include <Eigen/Core>
+#include <cmath>
 #include <memory>
 #include <string>
 
@@ -86,7 +87,13 @@ void BindPlant(py::module_& m) {
           },
           py::arg("u"), py::arg("duration_s"),
           "Integrates under the constant input u for duration_s; a failure is a status (dict ok, status, message, time_s).")
-      .def("output", [](const PyPlant& p) { return VectorXd(p.plant->Output()); }, "y of the current state.")
+      .def(
+          "output",
+          [](const PyPlant& p) {
+            if (!p.plant->has_state()) throw issmpc::InputError("plant '" + p.name + "' has no state: reset it first");
+            return VectorXd(p.plant->Output());
+          },
+          "y of the current state.")
       .def_property_readonly("state", [](const PyPlant& p) { return VectorXd(p.plant->state()); })
       .def_property_readonly("time_s", [](const PyPlant& p) { return p.plant->time_s(); })
       .def(
@@ -103,7 +110,9 @@ void BindPlant(py::module_& m) {
               throw issmpc::InputError("u must have shape (T, " + std::to_string(p.plant->num_inputs()) + "), got (" +
                                        std::to_string(u.rows()) + ", " + std::to_string(u.cols()) + ")");
             }
-            if (!(sample_time_s > 0)) throw issmpc::InputError("sample_time_s must be > 0");
+            if (!(sample_time_s > 0) || !std::isfinite(sample_time_s)) {
+              throw issmpc::InputError("sample_time_s must be a finite number > 0");
+            }
             if (!p.plant->has_state()) throw issmpc::InputError("plant '" + p.name + "' has no state: reset it first");
             issmpc::SampledRun run;
             {

@@ -4,6 +4,7 @@
 #include <poll.h>
 #include <pybind11/stl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -49,9 +50,13 @@ nlohmann::json RunInChild(const issmpc::Scenario& sc, const RunRequest& req) {
   return {{"kind", "run"}, {"ok", o.status == issmpc::RunStatus::kSucceeded}, {"dir", o.run_dir}, {"message", o.message}};
 }
 
-[[noreturn]] void ChildMain(const issmpc::Scenario& sc, const RunRequest& req, int fd) {
+[[noreturn]] void ChildMain(const issmpc::Scenario& sc, const RunRequest& req, int fd, pid_t parent) {
   signal(SIGINT, SIG_DFL);  // Python's handler only sets a flag nobody reads here
   signal(SIGTERM, SIG_DFL);
+  // The run dies with its Python process (a killed kernel, a ctest timeout), as sweep cases die with
+  // their sweep; and if the parent is already gone, it does not start.
+  prctl(PR_SET_PDEATHSIG, SIGTERM);
+  if (getppid() != parent) _exit(1);
   nlohmann::json out;
   try {
     out = RunInChild(sc, req);
@@ -95,7 +100,8 @@ std::string WaitForChild(pid_t pid, int fd) {
     if (PyErr_CheckSignals() != 0) {  // Ctrl-C (or another signal handler raised)
       kill(pid, SIGTERM);
       int st = 0;
-      waitpid(pid, &st, 0);
+      while (waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+      }
       close(fd);
       throw py::error_already_set();
     }
@@ -123,11 +129,14 @@ py::dict RunScenarioForked(const RunRequest& req) {
   }
   int fds[2];
   if (pipe(fds) != 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
+  std::cout.flush();
+  std::cerr.flush();
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
   if (pid == 0) {
     close(fds[0]);
-    ChildMain(sc, req, fds[1]);
+    ChildMain(sc, req, fds[1], parent);
   }
   close(fds[1]);
   const nlohmann::json out = nlohmann::json::parse(WaitForChild(pid, fds[0]));

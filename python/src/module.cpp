@@ -5,6 +5,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -112,6 +113,8 @@ void BindCoreImpl(py::module_& m) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const issmpc::InputError& e) {
+      input_error(e.what());
+    } catch (const std::invalid_argument& e) {  // the framework's checks of sizes and values: bad input too
       input_error(e.what());
     }
   });

@@ -102,6 +102,27 @@ def test_mpc_errors(paper_model):
         issmpc.Mpc(paper_model, solver="projected_newton", output_max=[7.8])
     with pytest.raises(issmpc.InputError, match="q_diagonal"):
         issmpc.Mpc(paper_model, q_diagonal=[1, 2])
+    with pytest.raises(issmpc.InputError, match="horizon_steps"):
+        issmpc.Mpc(paper_model, horizon_steps=10**9)
+    with pytest.raises(issmpc.InputError, match="not finite"):
+        mpc.step(np.zeros(14), [np.nan])
+    with pytest.raises(issmpc.InputError, match="not finite"):
+        mpc.step(np.full(14, np.nan), [7.0])
+
+
+def test_a_refused_set_point_is_never_steered_to(paper_model):
+    # After "out of reach" the controller has no target: a step toward the same set-point is refused
+    # again, never solved toward the previous set-point's target.
+    mpc = issmpc.Mpc(paper_model, solver="projected_newton")
+    n = lambda v: paper_model.normalize_y(np.array([[v]]))[0]  # noqa: E731
+    mpc.step_normalized(np.zeros(14), n(7.0))
+    for _ in range(2):
+        with pytest.raises(issmpc.InputError, match="reach"):
+            mpc.step_normalized(np.zeros(14), n(14.0))
+    with pytest.raises(issmpc.InputError, match="step once"):
+        mpc.set_output_disturbance(np.zeros(1))
+    mpc.step(np.zeros(14), [7.5])
+    assert mpc.equilibrium["y"][0] == pytest.approx(n(7.5)[0], abs=1e-9)
 
 
 def test_a_failing_solve_is_a_status_not_an_exception(paper_model):

@@ -1,5 +1,6 @@
 """The worked example of docs/python.md runs end to end (a short training; the data set is external)."""
 import os
+import re
 import sys
 
 import pytest
@@ -18,5 +19,5 @@ def test_the_example_runs_end_to_end(tmp_path, capsys):
     assert torch_lstm_pipeline.main(["--data", DATA, "--out", str(tmp_path), "--epochs", "3"]) == 0
     out = capsys.readouterr().out
     assert "delta_iss = True" in out
-    assert "closed loop lstm_observer/ipopt" in out and "0 fallbacks" in out
+    assert re.search(r"closed loop lstm_observer/ipopt .*, 0 fallbacks", out), out
     assert os.path.getsize(tmp_path / "torch_lstm_closed_loop.png") > 10000

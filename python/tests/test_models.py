@@ -74,3 +74,5 @@ def test_bad_arguments_raise_clear_errors(paper_model, tmp_path):
         issmpc.load_model(tmp_path / "other.json")
     with pytest.raises(issmpc.InputError, match="u_max"):
         paper_model.certify(u_max=-1)
+    with pytest.raises(issmpc.InputError, match="u_max"):
+        paper_model.certificate_summary(u_max=float("nan"))

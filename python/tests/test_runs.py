@@ -45,13 +45,23 @@ def test_load_run_refuses_what_is_not_a_run(tmp_path):
 
 
 def test_ctrl_c_stops_a_long_run_cleanly(tmp_path):
-    # The paper's pipeline trains for tens of seconds; a SIGINT after one second must stop it.
-    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
+    # The paper's pipeline trains for tens of seconds; a SIGINT once its folder is there must stop it.
+    def interrupt_when_running():
+        for _ in range(3000):  # up to 30 s for the child to create its folder with its RUNNING marker
+            if any(f == "RUNNING" for _, _, files in os.walk(tmp_path) for f in files):
+                break
+            time.sleep(0.01)
+        time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGINT)
+    timer = threading.Thread(target=interrupt_when_running, daemon=True)
     t0 = time.monotonic()
-    with pytest.raises(KeyboardInterrupt):
-        issmpc.run(os.path.join(SOURCE_DIR, "scenarios", "paper_ph.yaml"), results_root=tmp_path, quiet=True)
-    assert time.monotonic() - t0 < 10
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            issmpc.run(os.path.join(SOURCE_DIR, "scenarios", "paper_ph.yaml"), results_root=tmp_path, quiet=True)
+    finally:
+        timer.join()  # never leave a SIGINT pending for the next test
+    assert time.monotonic() - t0 < 40
     # The run's folder is left unfinished (no summary.json, its process gone), as after a killed run.
     listing = json.loads(subprocess.run([CLI, "runs", "--json", "--results", str(tmp_path)], check=True,
                                         capture_output=True, text=True).stdout)

@@ -71,6 +71,23 @@ def test_gru_with_an_exact_map_agrees_to_1e12(build, cls):
                                rtol=0, atol=1e-12)
 
 
+def test_the_constant_reset_map_does_not_spoil_the_certificate():
+    # A GRU whose reset gate is constant but far from uniform (its bias spread over [-4, 4]): the map
+    # with a uniform f keeps the δISS residual of the function (here certified).
+    rnn, linear = make(torch.nn.GRU, 1, seed=7, scale=0.2)
+    n = rnn.hidden_size
+    with torch.no_grad():
+        rnn.weight_ih_l0[:n] = 0
+        rnn.weight_hh_l0[:n] = 0
+        rnn.bias_ih_l0[:n] = torch.linspace(-4, 4, n, dtype=torch.float64)
+        rnn.bias_hh_l0[:n] = 0
+    model = issmpc.from_torch(rnn, linear, NORM)
+    u_n = np.random.default_rng(8).uniform(-1, 1, size=(100, 1))
+    np.testing.assert_allclose(model.simulate(u_n, normalized=True)[1:, 0], torch_free_run(rnn, linear, u_n)[:-1, 0],
+                               rtol=0, atol=1e-12)
+    assert model.certificate_summary()["delta_iss"], model.certificate_summary()
+
+
 def test_a_general_gru_is_refused_with_the_reason():
     rnn, linear = make(torch.nn.GRU, 1, seed=5)
     with pytest.raises(issmpc.InputError, match="reset gate"):

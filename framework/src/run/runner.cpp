@@ -6,11 +6,15 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
 #include <vector>
 
 #include "issmpc/error.h"
@@ -328,6 +332,46 @@ RunFolder ClassifyRun(const fs::path& dir) {
   return f;
 }
 
+/// The shard records of a sweep folder (shards/shard-I-of-N.json) and the notes of failed shard
+/// tasks (shards/shard-I-of-N.failed, written by issmpc submit's job script).
+struct ShardState {
+  int records = 0;
+  std::string missing;  // "; no record of shard(s) 2, 5 of 6" when the records name N and some are absent
+  std::string failed;   // "the task of shard 2/3 failed (exit status 2, job 17_2 on node1)", or ""
+};
+ShardState ReadShardState(const fs::path& dir) {
+  ShardState st;
+  std::set<int> seen;
+  int count = 0;
+  std::error_code ec;
+  for (fs::directory_iterator it(dir / "shards", ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    int i = 0, n = 0;
+    if (std::sscanf(name.c_str(), "shard-%d-of-%d", &i, &n) != 2) continue;
+    if (it->path().extension() == ".json") {
+      ++st.records;
+      seen.insert(i);
+      count = n;
+    } else if (it->path().extension() == ".failed") {
+      std::string what = "exit status unknown";
+      try {
+        const nlohmann::json j = nlohmann::json::parse(ReadFile(it->path().string()));
+        what = "exit status " + std::to_string(j.value("exit_status", -1)) + ", job " + j.value("job", std::string()) +
+               " on " + j.value("host", std::string());
+      } catch (...) {
+      }
+      st.failed += (st.failed.empty() ? "" : "; ") + ("the task of shard " + std::to_string(i) + "/" +
+                                                       std::to_string(n) + " failed (" + what + ")");
+    }
+  }
+  std::string absent;
+  for (int i = 1; i <= count; ++i) {
+    if (!seen.count(i)) absent += (absent.empty() ? "" : ", ") + std::to_string(i);
+  }
+  if (!absent.empty()) st.missing = "; no record of shard(s) " + absent + " of " + std::to_string(count);
+  return st;
+}
+
 RunFolder ClassifySweep(const fs::path& dir) {
   RunFolder f;
   f.dir = dir.string();
@@ -373,10 +417,7 @@ RunFolder ClassifySweep(const fs::path& dir) {
   const std::string cases = "cases: " + std::to_string(complete) + " complete, " + std::to_string(failed) +
                             " failed, " + std::to_string(unfinished) + " unfinished" +
                             (running ? ", " + std::to_string(running) + " running" : std::string());
-  bool shard_records = false;
-  for (fs::directory_iterator it(dir / "shards", ec), end; !ec && it != end; it.increment(ec)) {
-    if (it->path().extension() == ".json") shard_records = true;
-  }
+  const ShardState shards = ReadShardState(dir);
   if (held) {
     f.state = FolderState::kRunning;
     f.detail = who + "; " + cases;
@@ -386,12 +427,15 @@ RunFolder ClassifySweep(const fs::path& dir) {
   } else if (Exists(dir / "sweep.json")) {
     f.state = FolderState::kComplete;  // sweep.json is written after the aggregate and figures
     f.detail = cases;
-  } else if (shard_records && !stale) {
+  } else if (!shards.failed.empty()) {
+    f.state = FolderState::kFailed;
+    f.detail = shards.failed + "; resume the sweep with the same --run-id; " + cases;
+  } else if (shards.records > 0 && shards.missing.empty() && !stale) {
     f.state = FolderState::kUnmerged;
     f.detail = "every shard that ran finished; aggregate with: issmpc merge " + dir.string() + "; " + cases;
   } else {
     f.state = FolderState::kUnfinished;
-    f.detail = "no sweep.json (no final aggregate)" +
+    f.detail = "no sweep.json (no final aggregate)" + shards.missing +
                (who.empty() ? std::string() : "; its process is gone (" + who + ")") + "; " + cases;
   }
   return f;

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <iterator>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -456,11 +457,32 @@ std::string ShardText(const SweepOptions& options) {
   return std::to_string(options.shard_index) + "-of-" + std::to_string(options.shard_count);
 }
 
-/// The sweep folder: a fresh one when no id is given; with an id it is shared by the shards. Each
-/// shard holds its marker RUNNING.shard-I-of-N there while it works (runner.h: killed or running).
+/// What an existing case folder holds when a sweep is run again with its id (resume).
+enum class CaseFolder { kAbsent, kComplete, kRedo };
+
+/// A case folder found by a resumed sweep: complete (summary.json, no live process) is kept; failed or
+/// unfinished is removed to be run again; one that a live process still works in is an InputError.
+CaseFolder InspectCaseFolder(const fs::path& cd) {
+  if (!fs::exists(cd)) return CaseFolder::kAbsent;
+  if (!fs::is_directory(cd)) {
+    throw InputError("sweep case folder " + cd.string() + " is not a folder: remove it to run the case");
+  }
+  const fs::path marker = cd / "RUNNING";
+  if (fs::exists(marker) && internal::ProbeMarker(marker.string()) != internal::MarkerLock::kFree) {
+    throw InputError("sweep case " + cd.string() + " is still running (its RUNNING marker is held by a live "
+                     "process, or by another host): wait for it, or stop it, before resuming the sweep");
+  }
+  if (fs::exists(cd / "summary.json") && !fs::exists(marker)) return CaseFolder::kComplete;
+  return CaseFolder::kRedo;
+}
+
+/// The sweep folder: a fresh one when no id is given; with an id it is shared by the shards and may
+/// exist: then the sweep resumes (docs/cluster.md#resume): this shard's complete cases are kept
+/// (returned in *kept), its failed and unfinished ones removed and run again. Each shard holds its
+/// marker RUNNING.shard-I-of-N there while it works (runner.h: killed or running).
 std::string CreateSweepFolder(const Scenario& scenario, const SweepOptions& options,
                               const std::vector<SweepCase>& cases, const std::vector<std::size_t>& mine,
-                              internal::RunMarker* marker) {
+                              internal::RunMarker* marker, std::vector<std::size_t>* kept) {
   const fs::path parent = fs::path(options.results_root) / scenario.name();
   MakeDirectories(parent.string());
   const std::string marker_name = "RUNNING.shard-" + ShardText(options);
@@ -474,16 +496,24 @@ std::string CreateSweepFolder(const Scenario& scenario, const SweepOptions& opti
     if (sweep_dir.empty()) throw std::runtime_error("cannot find a free sweep folder name under " + parent.string());
   } else {
     sweep_dir = (parent / options.sweep_id).string();
+    const fs::path own_marker = fs::path(sweep_dir) / marker_name;
+    if (fs::exists(own_marker) && internal::ProbeMarker(own_marker.string()) != internal::MarkerLock::kFree) {
+      throw InputError("shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) +
+                       " of sweep " + sweep_dir + " is running already (" + own_marker.string() +
+                       " is held by a live process): one process per shard");
+    }
+    std::vector<fs::path> redo;
     for (std::size_t i : mine) {
       const fs::path cd = fs::path(sweep_dir) / "cases" / cases[i].id;
-      if (fs::exists(cd)) {
-        throw InputError("sweep case folder " + cd.string() +
-                         " exists already: a run never reuses a folder (give "
-                         "another --run-id, or remove the folder to re-run the case)");
-      }
+      const CaseFolder state = InspectCaseFolder(cd);
+      if (state == CaseFolder::kComplete) kept->push_back(i);
+      if (state == CaseFolder::kRedo) redo.push_back(cd);
     }
     MakeDirectories(sweep_dir);
     marker->Create(sweep_dir, marker_name, options.command);
+    for (const fs::path& cd : redo) fs::remove_all(cd);  // only after this shard holds its marker
+    // A failed task's note (issmpc submit's job script, docs/cluster.md) is void once the shard runs again.
+    fs::remove(fs::path(sweep_dir) / "shards" / ("shard-" + ShardText(options) + ".failed"));
   }
   MakeDirectories((fs::path(sweep_dir) / "cases").string());
   MakeDirectories((fs::path(sweep_dir) / "shards").string());
@@ -583,28 +613,35 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
     if (c.index % options.shard_count == options.shard_index - 1) mine.push_back(static_cast<std::size_t>(c.index));
   }
   internal::RunMarker marker;
-  const std::string sweep_dir = CreateSweepFolder(scenario, options, cases, mine, &marker);
+  std::vector<std::size_t> kept;  // complete cases of an earlier run of this sweep id (resume)
+  const std::string sweep_dir = CreateSweepFolder(scenario, options, cases, mine, &marker, &kept);
   WriteSweepYaml(scenario, sweep_dir);
 
   std::vector<CaseRecord> records(cases.size());
   for (std::size_t i = 0; i < cases.size(); ++i) records[i].sweep_case = cases[i];
   for (std::size_t i : mine) records[i].dir = (fs::path(sweep_dir) / "cases" / cases[i].id).string();
-  const int failed = RunCases(scenarios, registry, options, mine, marker, &records);
+  for (std::size_t i : kept) records[i].status = SweepCaseStatus::kSucceeded;  // as recorded when it ran
+  std::vector<std::size_t> todo;
+  std::set_difference(mine.begin(), mine.end(), kept.begin(), kept.end(), std::back_inserter(todo));
+  const int failed = RunCases(scenarios, registry, options, todo, marker, &records);
   WriteShardRecord(scenario, options, sweep_dir, records);
 
   SweepOutcome out;
   out.sweep_dir = sweep_dir;
   out.cases_total = static_cast<int>(cases.size());
-  out.cases_run = static_cast<int>(mine.size());
+  out.cases_run = static_cast<int>(todo.size());
+  out.cases_kept = static_cast<int>(kept.size());
   out.cases_failed = failed;
+  const std::string kept_text =
+      kept.empty() ? "" : " (" + std::to_string(kept.size()) + " complete from an earlier run kept)";
   if (options.shard_count == 1) {
     const SweepOutcome merged = MergeSweeps({sweep_dir}, sweep_dir);
-    out.message = merged.message;
+    out.message = merged.message + kept_text;
     marker.Remove();
   } else {
     marker.Remove();
     out.message = "shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) + ": " +
-                  std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases run, " +
+                  std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases run" + kept_text + ", " +
                   std::to_string(out.cases_failed) + " failed, in " + sweep_dir +
                   " (aggregate the shards with: issmpc merge " + sweep_dir + ")";
   }

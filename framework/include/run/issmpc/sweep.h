@@ -50,7 +50,10 @@ std::vector<Scenario> ValidateSweep(const Scenario& scenario, const std::vector<
 struct SweepOptions {
   std::string results_root = "results";  ///< parent of <scenario name>/<sweep id>/
   /// Sweep folder name. Empty: "<UTC date>T<time>-sweep" (a suffix keeps it unique). Required with
-  /// shard_count > 1 so that every shard writes into the same folder.
+  /// shard_count > 1 so that every shard writes into the same folder. A folder of that name that
+  /// exists is resumed: this shard's complete cases (summary.json) are kept untouched, its failed and
+  /// unfinished ones removed and run again, the missing ones run (a case or shard a live process still
+  /// works in is an InputError).
   std::string sweep_id;
   /// Cases run at the same time (0 = all cores), each in its own process (fork) with 1 thread: the
   /// solver libraries are not all thread-safe (sequential MUMPS), and a crashing case is then a failed case.
@@ -68,6 +71,7 @@ struct SweepOutcome {
   std::string sweep_dir;  ///< results/<name>/<sweep id>
   int cases_total = 0;    ///< cases of the whole sweep
   int cases_run = 0;      ///< cases this process ran (run) or found (merge)
+  int cases_kept = 0;     ///< run: complete cases of an earlier run of the same sweep id, kept (resume)
   int cases_failed = 0;   ///< of those, failed
   int cases_missing = 0;  ///< merge only: cases no shard ran
   std::string message;    ///< one line for the terminal
