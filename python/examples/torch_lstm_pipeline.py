@@ -136,14 +136,17 @@ def main(argv):
         print("not certified: train longer (--epochs) before the closed loop", file=sys.stderr)
         return 1
 
-    # 4. The paper's closed loop on the pH plant with this model (scenarios/paper_ph.yaml's control stage).
+    # 4. The paper's pipeline with this model instead of a trained one (scenarios/paper_ph.yaml): its
+    #    mismatch bound ρ_w on the pH plant, and the closed loop.
     run = issmpc.run(os.path.join(ROOT, "scenarios", "paper_ph.yaml"),
-                     set={"stages": ["dataset", "identification", "control"], "identification.model_file": path,
-                          "control.pairs": ["lstm_observer/ipopt", "ekf/ipopt"]},
+                     set={"identification.model_file": path, "control.pairs": ["lstm_observer/ipopt", "ekf/ipopt"]},
                      results_root=os.path.join(a.out, "results"), quiet=True)
     if not run.ok:
-        print("closed loop failed: " + run.message, file=sys.stderr)
+        print("the paper's pipeline failed: " + run.message, file=sys.stderr)
         return 1
+    rho = run.summary["rho_w"]
+    print("mismatch bound rho_w = %.4f (normalised), %.4f pH (epsilon = %g, beta = %g)"
+          % (rho["value_normalized"], rho["value_physical"], rho["epsilon"], rho["beta"]))
     for pair in run.summary["closed_loop"]["pairs"]:
         print("closed loop %-20s IAE %.1f pH*s, largest steady offset %.3f pH, %d fallbacks" %
               (pair["pair"], pair["iae"], pair["max_abs_offset"], pair["fallbacks"]))
