@@ -87,8 +87,8 @@ def _yaml_value(v):
         return "true" if v else "false"
     if isinstance(v, (list, tuple, _np.ndarray)):
         return "[" + ", ".join(_yaml_value(x) for x in list(v)) + "]"
-    if isinstance(v, float):
-        return repr(v)
+    if isinstance(v, (float, _np.floating)):
+        return repr(float(v))  # a NumPy scalar's repr may name its type; a float's round-trips
     return str(v)
 
 
@@ -102,6 +102,8 @@ def run(scenario, set=None, results_root="results", run_id="", jobs=0, quiet=Fal
     """
     sets = []
     for k, v in (set or {}).items():
+        if v is None:
+            raise InputError("run: set[%r] is None; give a value (a number, bool, string or list)" % k)
         sets.append("%s=%s" % (k, _yaml_value(v)))
     out = _run_scenario(_os.fspath(scenario), sets, _os.fspath(results_root), run_id, int(jobs), bool(quiet))
     r = load_run(out["dir"]) if out["ok"] and out["dir"] else Run(out["dir"])

@@ -35,6 +35,8 @@ def test_run_with_a_bad_key_raises_before_anything_runs(tmp_path):
     assert not os.path.exists(os.path.join(tmp_path, "ph_dataset"))
     with pytest.raises(issmpc.InputError):
         issmpc.run(tmp_path / "missing.yaml", results_root=tmp_path)
+    with pytest.raises(issmpc.InputError, match="None"):
+        issmpc.run(DATASET, set={"seed": None}, results_root=tmp_path)
 
 
 def test_load_run_refuses_what_is_not_a_run(tmp_path):
