@@ -430,9 +430,13 @@ RunFolder ClassifySweep(const fs::path& dir) {
   } else if (!shards.failed.empty()) {
     f.state = FolderState::kFailed;
     f.detail = shards.failed + "; resume the sweep with the same --run-id; " + cases;
-  } else if (shards.records > 0 && shards.missing.empty() && !stale) {
+  } else if (shards.records > 0 && !stale) {
+    // Shards may run into folders of their own (no shared file system): a shard without a record here
+    // is not evidence of a killed one, and a folder with records is never "unfinished" (never cleaned).
     f.state = FolderState::kUnmerged;
-    f.detail = "every shard that ran finished; aggregate with: issmpc merge " + dir.string() + "; " + cases;
+    f.detail = "every shard that ran here finished" +
+               (shards.missing.empty() ? std::string() : shards.missing + " here (elsewhere, or not run)") +
+               "; aggregate with: issmpc merge " + dir.string() + "; " + cases;
   } else {
     f.state = FolderState::kUnfinished;
     f.detail = "no sweep.json (no final aggregate)" + shards.missing +
