@@ -2,10 +2,12 @@
 // runs once every task has succeeded (docs/cluster.md). Nothing here links Slurm: the job scripts
 // are written into the sweep folder and handed to the cluster's own `sbatch`.
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <iostream>
@@ -143,8 +145,25 @@ Plan MakePlan(const SubmitArgs& a) {
   return p;
 }
 
+/// Whether `name` is an executable in a folder of $PATH.
+bool OnPath(const std::string& name) {
+  const char* path = std::getenv("PATH");
+  std::string folders = path ? path : "";
+  for (std::size_t start = 0; start <= folders.size();) {
+    const std::size_t end = std::min(folders.find(':', start), folders.size());
+    const std::string dir = folders.substr(start, end - start);
+    if (!dir.empty() && access((dir + "/" + name).c_str(), X_OK) == 0) return true;
+    start = end + 1;
+  }
+  return false;
+}
+
 int CmdSubmit(const SubmitArgs& a) {
   const Plan p = MakePlan(a);
+  if (!a.dry_run && !OnPath("sbatch")) {  // before anything is written
+    throw InputError("sbatch not found on PATH: issmpc submit --slurm runs where the Slurm client commands (sbatch, "
+                     "squeue) work; --dry-run writes the job scripts anyway");
+  }
   issmpc::MakeDirectories(p.sweep_dir + "/slurm");
   issmpc::MakeDirectories(p.sweep_dir + "/shards");
   const std::string array_sh = p.sweep_dir + "/slurm/array.sh", merge_sh = p.sweep_dir + "/slurm/merge.sh";

@@ -101,7 +101,7 @@ struct PyMpc {
 
 /// A diagonal weight from None (the default), one number (for all) or one per entry.
 MatrixXd Diagonal(const std::optional<std::vector<double>>& d, int n, const char* what) {
-  if (!d) return MatrixXd();
+  if (!d) return {};
   if (d->size() != 1 && static_cast<int>(d->size()) != n) {
     throw issmpc::InputError(std::string(what) + " has " + std::to_string(d->size()) + " entries; give 1 or " +
                              std::to_string(n));
@@ -114,7 +114,7 @@ MatrixXd Diagonal(const std::optional<std::vector<double>>& d, int n, const char
 /// Physical bounds (None: none/default) into normalised ones through `normalize`.
 template <class F>
 VectorXd Bound(const std::optional<VectorXd>& v, int n, const char* what, F normalize) {
-  if (!v) return VectorXd();
+  if (!v) return {};
   CheckSize(what, v->size(), n);
   VectorXd out;
   normalize(*v, &out);

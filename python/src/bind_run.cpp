@@ -3,12 +3,12 @@
 // unfinished without summary.json, as after a killed `issmpc run`; `issmpc runs --clean` removes it).
 #include <poll.h>
 #include <pybind11/stl.h>
-#include <signal.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <csignal>
 #include <cstring>
 #include <iostream>
 #include <nlohmann/json.hpp>

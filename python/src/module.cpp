@@ -56,7 +56,7 @@ issmpc::Options OptionsFromDict(issmpc::PluginCategory category, const std::stri
   std::map<std::string, issmpc::RawValue> raw;
   for (const auto& [key_obj, value] : options) {
     if (!py::isinstance<py::str>(key_obj)) throw issmpc::InputError(where + ": option names are strings");
-    const std::string key = key_obj.cast<std::string>();
+    const auto key = key_obj.cast<std::string>();
     issmpc::RawValue r;
     r.location = where;
     if (py::isinstance<py::list>(value) || py::isinstance<py::tuple>(value) || py::hasattr(value, "tolist")) {
@@ -109,7 +109,8 @@ py::list PluginList() {
 void BindCoreImpl(py::module_& m) {
   // InputError → issmpc.InputError (a ValueError: bad input, with the framework's message).
   static py::exception<issmpc::InputError> input_error(m, "InputError", PyExc_ValueError);
-  py::register_exception_translator([](std::exception_ptr p) {
+  // pybind11's translator type takes the pointer by value.
+  py::register_exception_translator([](std::exception_ptr p) {  // NOLINT(performance-unnecessary-value-param)
     try {
       if (p) std::rethrow_exception(p);
     } catch (const issmpc::InputError& e) {
