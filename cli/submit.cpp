@@ -1,7 +1,6 @@
 // `issmpc submit --slurm`: a sweep as a Slurm job array, one shard per task, and a merge job that
 // runs once every task has succeeded (docs/cluster.md). Nothing here links Slurm: the job scripts
 // are written into the sweep folder and handed to the cluster's own `sbatch`.
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -106,12 +105,7 @@ std::string Sbatch(const std::vector<std::string>& args, const std::string& scri
   while (fgets(buf.data(), buf.size(), pipe.get())) out += buf.data();
   const int st = pclose(pipe.release());
   while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
-  if (st != 0) {
-    const bool missing = WIFEXITED(st) && WEXITSTATUS(st) == 127;
-    throw InputError(missing ? "sbatch not found: issmpc submit --slurm runs on a machine with the Slurm client "
-                               "commands (sbatch, squeue)"
-                             : "sbatch refused " + script + ": " + out);
-  }
+  if (st != 0) throw InputError("sbatch refused " + script + ": " + out);  // (found on PATH: CmdSubmit)
   const std::string id = out.substr(out.rfind('\n') == std::string::npos ? 0 : out.rfind('\n') + 1);
   return id.substr(0, id.find(';'));  // "<id>;<cluster>" on a multi-cluster setup
 }
@@ -133,7 +127,6 @@ Plan MakePlan(const SubmitArgs& a) {
     throw InputError("--shards " + std::to_string(p.shards) + ": the sweep has " + std::to_string(p.cases) +
                      " cases; at most one shard per case");
   }
-  if (a.cpus_per_task < 1) throw InputError("--cpus-per-task must be >= 1");
   p.exe = fs::canonical("/proc/self/exe").string();
   p.scenario = fs::absolute(a.scenario_path).lexically_normal().string();
   p.results_root = fs::absolute(a.results_root).lexically_normal().string();

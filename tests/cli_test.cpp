@@ -1,8 +1,4 @@
 // The command line: exit statuses (0 ok, 2 bad input) and one clear message.
-#include <sys/wait.h>
-
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -13,20 +9,11 @@
 
 namespace {
 
-struct Result {
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
+using Result = issmpc::test::ShellResult;  // stdout and stderr
 
 Result Cli(const std::string& args) {
-  const std::string cmd = "cd " + issmpc::test::SourceDir() + " && " + issmpc::test::CliPath() + " " + args + " 2>&1";
-  Result r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), buf.size(), p)) r.output += buf.data();
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
+  return issmpc::test::RunShell("cd " + issmpc::test::SourceDir() + " && " + issmpc::test::CliPath() + " " + args +
+                                " 2>&1");
 }
 
 TEST(Cli, PluginsListsByCategory) {

@@ -1,10 +1,6 @@
 // `issmpc submit --slurm` without a cluster: its refusals, and the job scripts it writes with
 // --dry-run (what they run, with which shard, run id and overrides). The whole path against a real
 // Slurm is tests/slurm/slurm_test.sh.
-#include <sys/wait.h>
-
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -17,22 +13,12 @@
 namespace {
 namespace fs = std::filesystem;
 
-struct Result {
-  int status = -1;
-  std::string output;  // stdout and stderr
-};
+using Result = issmpc::test::ShellResult;  // stdout and stderr
 
 // The CLI from `dir`, with PATH set to `path` (so that sbatch can be made absent).
 Result Cli(const std::string& dir, const std::string& args, const std::string& path = "/usr/bin:/bin") {
-  const std::string cmd =
-      "cd '" + dir + "' && PATH='" + path + "' " + issmpc::test::CliPath() + " " + args + " 2>&1";
-  Result r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), buf.size(), p)) r.output += buf.data();
-  const int st = ::pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
+  return issmpc::test::RunShell("cd '" + dir + "' && PATH='" + path + "' " + issmpc::test::CliPath() + " " + args +
+                                " 2>&1");
 }
 
 bool Has(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }

@@ -1,5 +1,10 @@
 #pragma once
-// Helpers shared by the tests: paths of the build/source tree and a registry with the build's plugins.
+// Helpers shared by the tests: paths of the build/source tree, a registry with the build's plugins,
+// a shell command's status and output.
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
@@ -16,6 +21,22 @@ namespace issmpc::test {
 inline std::string SourceDir() { return ISSMPC_SOURCE_DIR; }
 inline std::string BinaryDir() { return ISSMPC_BINARY_DIR; }
 inline std::string CliPath() { return ISSMPC_CLI; }
+
+struct ShellResult {
+  int status = -1;     // the exit status; -1 when the command did not exit normally
+  std::string output;  // what it printed (redirect stderr into it with 2>&1)
+};
+/// Runs `command` with /bin/sh and collects its stdout.
+inline ShellResult RunShell(const std::string& command) {
+  ShellResult r;
+  FILE* p = ::popen(command.c_str(), "r");
+  if (p == nullptr) return r;
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), buf.size(), p)) r.output += buf.data();
+  const int st = ::pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
 /// ../shared/data as configured (ISSMPC_SHARED_DATA_DIR).
 inline std::string SharedDataDir() { return ISSMPC_SHARED_DATA_DIR; }
 /// Path of ../shared/data/<name>, or "" when it is absent.

@@ -26,18 +26,6 @@ using VectorRef = Eigen::Ref<const VectorXd>;
 namespace issmpc_python {
 namespace {
 
-void CheckSize(const char* what, Eigen::Index got, Eigen::Index want) {
-  if (got != want) {
-    throw issmpc::InputError(std::string(what) + " has " + std::to_string(got) + " entries; expected " +
-                             std::to_string(want));
-  }
-}
-
-void CheckFinite(const char* what, const VectorRef& v, Eigen::Index want) {
-  CheckSize(what, v.size(), want);
-  if (!v.allFinite()) throw issmpc::InputError(std::string(what) + " is not finite");
-}
-
 struct PyObserver {
   std::shared_ptr<PyModel> model;
   std::string name;
@@ -73,8 +61,8 @@ struct PyMpc {
     has_setpoint = true;
   }
   const VectorXd& StepNormalized(const VectorRef& chi_hat, const VectorRef& y_bar_n) {
-    CheckFinite("chi_hat", chi_hat, model->file.model->state_dim());
-    CheckFinite("setpoint", y_bar_n, model->file.model->ny());
+    CheckVector("chi_hat", chi_hat, model->file.model->state_dim());
+    CheckVector("setpoint", y_bar_n, model->file.model->ny());
     if (!has_setpoint || y_bar_n != setpoint_n) {
       has_setpoint = false;  // until the new target exists: a refused set-point is never steered to
       setpoint_n = y_bar_n;
@@ -86,7 +74,7 @@ struct PyMpc {
     return record.u;
   }
   const VectorXd& Step(const VectorRef& chi_hat, const VectorRef& y_bar) {
-    CheckFinite("setpoint", y_bar, model->file.model->ny());
+    CheckVector("setpoint", y_bar, model->file.model->ny());
     const issmpc::Normalization& norm = model->file.normalization;
     if (!has_setpoint || setpoint_phys.size() != y_bar.size() || y_bar != setpoint_phys) {
       setpoint_phys = y_bar;
@@ -252,7 +240,7 @@ void BindMpc(py::module_& m) {
       .def(
           "set_output_disturbance",
           [](PyMpc& p, const VectorXd& d_hat_n) {
-            CheckFinite("d_hat", d_hat_n, p.model->file.model->ny());
+            CheckVector("d_hat", d_hat_n, p.model->file.model->ny());
             if (!p.has_setpoint) throw issmpc::InputError("set_output_disturbance: step once (a set-point) first");
             std::string msg;
             const auto st = p.controller->SetOutputDisturbance(d_hat_n, &msg);

@@ -25,14 +25,6 @@ using Eigen::VectorXd;
 namespace issmpc_python {
 namespace {
 
-void CheckVector(const char* what, const VectorXd& v, Eigen::Index n) {
-  if (v.size() != n) {
-    throw issmpc::InputError(std::string(what) + " has " + std::to_string(v.size()) + " entries; the model needs " +
-                             std::to_string(n));
-  }
-  if (!v.allFinite()) throw issmpc::InputError(std::string(what) + " is not finite");
-}
-
 /// What `issmpc certify --json FILE` prints for this model (a JSON object as text).
 std::string CertificateText(const PyModel& pm, double u_max) {
   if (!(u_max > 0) || !std::isfinite(u_max)) throw issmpc::InputError("certify: u_max must be a finite number > 0");

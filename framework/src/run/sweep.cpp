@@ -468,7 +468,7 @@ CaseFolder InspectCaseFolder(const fs::path& cd) {
     throw InputError("sweep case folder " + cd.string() + " is not a folder: remove it to run the case");
   }
   const fs::path marker = cd / "RUNNING";
-  if (fs::exists(marker) && internal::ProbeMarker(marker.string()) != internal::MarkerLock::kFree) {
+  if (internal::ProbeMarker(marker.string()) != internal::MarkerLock::kFree) {  // kFree when there is none
     throw InputError("sweep case " + cd.string() + " is still running (its RUNNING marker is held by a live "
                      "process, or by another host): wait for it, or stop it, before resuming the sweep");
   }
@@ -497,7 +497,7 @@ std::string CreateSweepFolder(const Scenario& scenario, const SweepOptions& opti
   } else {
     sweep_dir = (parent / options.sweep_id).string();
     const fs::path own_marker = fs::path(sweep_dir) / marker_name;
-    if (fs::exists(own_marker) && internal::ProbeMarker(own_marker.string()) != internal::MarkerLock::kFree) {
+    if (internal::ProbeMarker(own_marker.string()) != internal::MarkerLock::kFree) {
       throw InputError("shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) +
                        " of sweep " + sweep_dir + " is running already (" + own_marker.string() +
                        " is held by a live process): one process per shard");
