@@ -162,7 +162,8 @@ struct PaperLoop {
     plant = Registry().CreateWithDefaults<Plant>("ph_reactor");
     if (!plant->SteadyState(settings.initial_input, &x0).ok()) throw std::runtime_error("no plant steady state");
     observer = Registry().CreateWithDefaults<Observer>(observer_name);
-    const ObserverResult init = observer->Initialize(*AsModel(file.model), Eigen::VectorXd::Zero(file.model.state_dim()));
+    const ObserverResult init =
+        observer->Initialize(*AsModel(file.model), Eigen::VectorXd::Zero(file.model.state_dim()));
     if (!init.ok()) throw std::runtime_error("observer " + observer_name + " refused the model: " + init.message);
     certificate = Certify(file.model);
   }

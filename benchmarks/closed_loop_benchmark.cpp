@@ -1,9 +1,9 @@
 // The paper's closed loop (Figs. 4–5; scenarios/paper_ph.yaml: 550 samples at Ts = 10 s, controller
 // on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each, measurement noise std 0.02 pH), per
 // (observer, solver) pair of paper_ph.yaml, with the ph_reactor plant (CVODE), excluding training and the observer's
-// design: the certified pH model of the tests stands for the trained one. Target (scripts/bench): ≤ 2 s per pair. One closed
-// loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph[/offset_free]. Counters: samples, MPC solves,
-// fallbacks, median solver iterations, median solve time (µs: the warm solves of a real closed loop, where the
+// design: the certified pH model of the tests stands for the trained one. Target (scripts/bench): ≤ 2 s per pair. One
+// closed loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph[/offset_free]. Counters: samples, MPC
+// solves, fallbacks, median solver iterations, median solve time (µs: the warm solves of a real closed loop, where the
 // estimate moves with the noise); a run that did not complete fails the benchmark. The offset_free variants run
 // the same loop with control.offset_free (docs/paper-notes.md#offset-free): d̂ and the target move every sample.
 #include <benchmark/benchmark.h>
@@ -43,12 +43,9 @@ void BM_ClosedLoop(benchmark::State& state, const std::string& observer, const s
 }
 
 int Register() {
-  const char* pairs[][2] = {{"lstm_observer", "ipopt"},
-                            {"lstm_observer", "nlopt"},
-                            {"lstm_observer", "ceres"},
-                            {"lstm_observer", "projected_newton"},
-                            {"ekf", "ipopt"},
-                            {"ekf", "projected_newton"},
+  const char* pairs[][2] = {{"lstm_observer", "ipopt"}, {"lstm_observer", "nlopt"},
+                            {"lstm_observer", "ceres"}, {"lstm_observer", "projected_newton"},
+                            {"ekf", "ipopt"},           {"ekf", "projected_newton"},
                             {"open_loop", "ipopt"}};
   for (const auto& p : pairs) {
     if (!bench::Registry().Has(PluginCategory::kObserver, p[0]) ||

@@ -73,10 +73,7 @@ void BM_GruMseGradient(benchmark::State& state) {
   if (!g.allFinite()) state.SkipWithError("non-finite gradient");
   state.counters["params"] = m.num_params();
 }
-BENCHMARK(BM_GruMseGradient)
-    ->Name("Gru/mse_gradient")
-    ->Apply(StateSizes)
-    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_GruMseGradient)->Name("Gru/mse_gradient")->Apply(StateSizes)->Unit(benchmark::kMicrosecond);
 
 void BM_LstmMseGradient(benchmark::State& state) {
   const int nx = static_cast<int>(state.range(0));
@@ -93,10 +90,7 @@ void BM_LstmMseGradient(benchmark::State& state) {
   if (!g.allFinite()) state.SkipWithError("non-finite gradient");
   state.counters["params"] = m.num_params();
 }
-BENCHMARK(BM_LstmMseGradient)
-    ->Name("Lstm/mse_gradient")
-    ->Apply(StateSizes)
-    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_LstmMseGradient)->Name("Lstm/mse_gradient")->Apply(StateSizes)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

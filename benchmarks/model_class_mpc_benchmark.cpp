@@ -121,9 +121,8 @@ void BM_WarmSolveTrained(benchmark::State& state, const std::string& fixture, co
 
 /// A model of class `name` with layer size nx (two layers when the class refuses one), certified.
 std::unique_ptr<RecurrentModel> TrainingInitModel(const std::string& name, int nx) {
-  return bench::ModelOfLayerSize(name, nx, [](RecurrentModel& m, const ModelShape& shape) {
-    m.InitializeForTraining(shape, 2026, 1.0, 0.05);
-  });
+  return bench::ModelOfLayerSize(
+      name, nx, [](RecurrentModel& m, const ModelShape& shape) { m.InitializeForTraining(shape, 2026, 1.0, 0.05); });
 }
 
 void BM_WarmSolveGrowth(benchmark::State& state, const std::string& model_class, const std::string& solver_name) {

@@ -29,9 +29,13 @@ void BM_TrainerIteration(benchmark::State& state, const std::string& name) {
   state.counters["iterations"] = benchmark::Counter(iterations, benchmark::Counter::kAvgIterations);
 }
 BENCHMARK_CAPTURE(BM_TrainerIteration, ceres, std::string("ceres"))
-    ->Name("Trainer/ceres/paper_ph/one_iteration")->Unit(benchmark::kMillisecond)->Iterations(3);
+    ->Name("Trainer/ceres/paper_ph/one_iteration")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 BENCHMARK_CAPTURE(BM_TrainerIteration, rmsprop, std::string("rmsprop"))
-    ->Name("Trainer/rmsprop/paper_ph/one_epoch")->Unit(benchmark::kMillisecond)->Iterations(3);
+    ->Name("Trainer/rmsprop/paper_ph/one_epoch")
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 
 }  // namespace
 

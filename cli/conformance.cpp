@@ -56,11 +56,16 @@ std::unique_ptr<issmpc::PluginRegistry> LoadRegistry(const std::vector<std::stri
 std::unique_ptr<issmpc::PluginObject> MakeObject(const issmpc::PluginRegistry& reg, PluginCategory category,
                                                  const std::string& name, const issmpc::Options& options) {
   switch (category) {
-    case PluginCategory::kPlant: return reg.Create<issmpc::Plant>(name, options);
-    case PluginCategory::kTrainer: return reg.Create<issmpc::Trainer>(name, options);
-    case PluginCategory::kObserver: return reg.Create<issmpc::Observer>(name, options);
-    case PluginCategory::kMpcSolver: return reg.Create<issmpc::MpcSolver>(name, options);
-    case PluginCategory::kModel: return reg.Create<issmpc::RecurrentModel>(name, options);
+    case PluginCategory::kPlant:
+      return reg.Create<issmpc::Plant>(name, options);
+    case PluginCategory::kTrainer:
+      return reg.Create<issmpc::Trainer>(name, options);
+    case PluginCategory::kObserver:
+      return reg.Create<issmpc::Observer>(name, options);
+    case PluginCategory::kMpcSolver:
+      return reg.Create<issmpc::MpcSolver>(name, options);
+    case PluginCategory::kModel:
+      return reg.Create<issmpc::RecurrentModel>(name, options);
   }
   throw std::logic_error("MakeObject: unknown category");
 }

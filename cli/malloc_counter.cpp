@@ -25,9 +25,9 @@ std::atomic<long> g_count{0};
 #define ISSMPC_CLI_MALLOC_COUNTER 1
 extern "C" {
 // glibc's own allocator entry points, which the counting replacements below forward to.
-void* __libc_malloc(std::size_t);                // NOLINT(bugprone-reserved-identifier)
-void* __libc_calloc(std::size_t, std::size_t);   // NOLINT(bugprone-reserved-identifier)
-void* __libc_realloc(void*, std::size_t);        // NOLINT(bugprone-reserved-identifier)
+void* __libc_malloc(std::size_t);               // NOLINT(bugprone-reserved-identifier)
+void* __libc_calloc(std::size_t, std::size_t);  // NOLINT(bugprone-reserved-identifier)
+void* __libc_realloc(void*, std::size_t);       // NOLINT(bugprone-reserved-identifier)
 static void Counted() {
   if (g_counting.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
 }

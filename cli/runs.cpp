@@ -120,7 +120,8 @@ Subcommand AddRun(CLI::App& app, const std::string& command) {
   run->add_option("--set", a->sets, "Override a scenario key: key.path=value (repeatable)");
   run->add_option("--results", a->run_opts.results_root, "Results root folder")->capture_default_str();
   run->add_option("--run-id", a->run_opts.run_id, "Name of the run folder (default: UTC time and seed)");
-  run->add_option("--jobs", a->run_opts.jobs, "Threads for independent work (0 = all cores)")->capture_default_str()
+  run->add_option("--jobs", a->run_opts.jobs, "Threads for independent work (0 = all cores)")
+      ->capture_default_str()
       ->check(CLI::Validator(
           [](std::string& v) {
             return v.find('-') == std::string::npos ? std::string()
@@ -144,11 +145,11 @@ Subcommand AddRuns(CLI::App& app) {
       "runs",
       "List the run and sweep folders under a results root with their state, or remove the unfinished ones.\n"
       "States: complete (summary.json; a sweep: sweep.json, its final aggregate), failed (failure.json: the run "
-      "failed cleanly, with its message; a sweep: the Slurm task of a shard failed), running (its RUNNING marker is locked by a live process), unfinished "
+      "failed cleanly, with its message; a sweep: the Slurm task of a shard failed), running (its RUNNING marker is "
+      "locked by a live process), unfinished "
       "(none of these: the process was killed or crashed), unmerged (a sharded sweep whose shards all finished; "
       "run `issmpc merge`), unknown (a marker of another host on a file system without locks)");
-  runs->add_option("--results", a->root, "Results root folder (or one scenario's folder in it)")
-      ->capture_default_str();
+  runs->add_option("--results", a->root, "Results root folder (or one scenario's folder in it)")->capture_default_str();
   runs->add_flag("--clean", a->clean,
                  "Remove the unfinished folders (never complete, failed, running, unmerged or unknown ones)");
   runs->add_flag("--dry-run", a->dry_run, "With --clean: only list what would be removed");

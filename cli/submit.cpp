@@ -62,8 +62,8 @@ struct Plan {
 };
 
 std::string SbatchHeader(const SubmitArgs& a, const Plan& p, const std::string& job, const std::string& log) {
-  std::string h = "#!/bin/bash\n#SBATCH --job-name=" + job + "\n#SBATCH --output=" + log + "\n#SBATCH --chdir=" +
-                  p.workdir + "\n";
+  std::string h =
+      "#!/bin/bash\n#SBATCH --job-name=" + job + "\n#SBATCH --output=" + log + "\n#SBATCH --chdir=" + p.workdir + "\n";
   if (!a.partition.empty()) h += "#SBATCH --partition=" + a.partition + "\n";
   if (!a.time_limit.empty()) h += "#SBATCH --time=" + a.time_limit + "\n";
   return h;
@@ -83,7 +83,8 @@ std::string ArrayScript(const SubmitArgs& a, const Plan& p) {
   s += "if [ \"$rc\" -ne 0 ]; then\n  printf '{\"shard\": \"%s/" + n +
        "\", \"exit_status\": %d, \"job\": \"%s\", \"host\": \"%s\"}\\n' \"$i\" \"$rc\" "
        "\"${SLURM_ARRAY_JOB_ID:-}_$i\" \"$(hostname)\" > " +
-       ShellQuote(p.sweep_dir + "/shards/shard-") + "\"$i\"" + ShellQuote("-of-" + n + ".failed") + "\nfi\nexit \"$rc\"\n";
+       ShellQuote(p.sweep_dir + "/shards/shard-") + "\"$i\"" + ShellQuote("-of-" + n + ".failed") +
+       "\nfi\nexit \"$rc\"\n";
   return s;
 }
 
@@ -114,7 +115,8 @@ Plan MakePlan(const SubmitArgs& a) {
   if (!a.slurm) throw InputError("issmpc submit: name the scheduler with --slurm (the one supported today)");
   const issmpc::Scenario sc = issmpc::LoadScenario(a.scenario_path, a.sets, Registry());
   if (!sc.has_sweep()) {
-    throw InputError(a.scenario_path + " has no 'sweep' section: issmpc submit runs sweeps (one shard per array "
+    throw InputError(a.scenario_path +
+                     " has no 'sweep' section: issmpc submit runs sweeps (one shard per array "
                      "task); for one run, call `issmpc run` from your own job script");
   }
   const auto cases = issmpc::ExpandSweep(sc);
@@ -154,8 +156,9 @@ bool OnPath(const std::string& name) {
 int CmdSubmit(const SubmitArgs& a) {
   const Plan p = MakePlan(a);
   if (!a.dry_run && !OnPath("sbatch")) {  // before anything is written
-    throw InputError("sbatch not found on PATH: issmpc submit --slurm runs where the Slurm client commands (sbatch, "
-                     "squeue) work; --dry-run writes the job scripts anyway");
+    throw InputError(
+        "sbatch not found on PATH: issmpc submit --slurm runs where the Slurm client commands (sbatch, "
+        "squeue) work; --dry-run writes the job scripts anyway");
   }
   issmpc::MakeDirectories(p.sweep_dir + "/slurm");
   issmpc::MakeDirectories(p.sweep_dir + "/shards");
@@ -173,7 +176,7 @@ int CmdSubmit(const SubmitArgs& a) {
   merge_args.push_back("--dependency=afterok:" + array_id);
   const std::string merge_id = Sbatch(merge_args, merge_sh);
   nlohmann::json jobs = {{"array_job", array_id}, {"merge_job", merge_id}, {"shards", p.shards},
-                         {"cases", p.cases},      {"resume", p.resume},   {"submitted_utc", UtcStamp()}};
+                         {"cases", p.cases},      {"resume", p.resume},    {"submitted_utc", UtcStamp()}};
   issmpc::WriteFileAtomic(p.sweep_dir + "/slurm/jobs-" + array_id + ".json", jobs.dump(2) + "\n");
   std::cout << "submitted sweep " << p.name << " (" << p.cases << " cases) as job array " << array_id << " ("
             << p.shards << " tasks, one shard each" << (p.resume ? "; resuming: complete cases are kept" : "")
@@ -202,12 +205,14 @@ Subcommand AddSubmit(CLI::App& app) {
   sub->add_option("--cpus-per-task", a->cpus_per_task, "CPUs of each task; its cases run this many at a time")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  sub->add_option("--sbatch-arg", a->sbatch_args, "An extra sbatch argument for both jobs (repeatable), e.g. "
-                                                   "--sbatch-arg=--account=abc");
+  sub->add_option("--sbatch-arg", a->sbatch_args,
+                  "An extra sbatch argument for both jobs (repeatable), e.g. "
+                  "--sbatch-arg=--account=abc");
   sub->add_option("--set", a->sets, "Override a scenario key: key.path=value (repeatable)");
   sub->add_option("--results", a->results_root, "Results root folder (on a file system the nodes share)")
       ->capture_default_str();
-  sub->add_option("--run-id", a->run_id, "Sweep folder name (default: UTC time + '-slurm'); an existing one is resumed");
+  sub->add_option("--run-id", a->run_id,
+                  "Sweep folder name (default: UTC time + '-slurm'); an existing one is resumed");
   sub->add_flag("--dry-run", a->dry_run, "Write the job scripts into the sweep folder, submit nothing");
   return {sub, [a] { return CmdSubmit(*a); }};
 }

@@ -52,7 +52,8 @@ issmpc::Options PluginOptionsFromFlags(const issmpc::PluginDescriptor& plugin, c
 namespace {
 
 std::unique_ptr<issmpc::Plant> MakePlant(const std::string& name, const std::vector<std::string>& kv) {
-  return Registry().Create<issmpc::Plant>(name, PluginOptionsFromFlags(Registry().Descriptor(issmpc::PluginCategory::kPlant, name), kv, "--option"));
+  return Registry().Create<issmpc::Plant>(
+      name, PluginOptionsFromFlags(Registry().Descriptor(issmpc::PluginCategory::kPlant, name), kv, "--option"));
 }
 
 /// `issmpc plugins --json`: the plugins by category, then what the loader searched and loaded.
@@ -150,7 +151,8 @@ int CmdSchema(bool markdown) {
     std::cout << "| key | type | default | allowed | meaning |\n|---|---|---|---|---|\n";
     for (const auto& k : s.keys) {
       std::cout << "| `" << k.name << "` | " << issmpc::ToString(k.type) << " | `"
-                << issmpc::FormatOptionValue(k.default_value) << "` | " << MarkdownCell(k.AllowedText()) << " | " << MarkdownCell(k.doc) << " |\n";
+                << issmpc::FormatOptionValue(k.default_value) << "` | " << MarkdownCell(k.AllowedText()) << " | "
+                << MarkdownCell(k.doc) << " |\n";
     }
     for (const auto& ps : s.plugin_sections) {
       std::cout << "| `" << ps.section << ".options` | mapping | `{}` | the options of the chosen "
@@ -257,7 +259,8 @@ int CertifyOtherClass(const std::string& path, const issmpc::ModelFile& f, bool 
   for (Eigen::Index i = 0; i < c.residuals.size(); ++i) {
     std::printf("  %s = %+.4g", c.residual_names[static_cast<std::size_t>(i)].c_str(), c.residuals[i]);
   }
-  std::printf("\n  ISS: %s   dISS: %s\n", c.iss ? "certified" : "not certified", c.delta_iss ? "certified" : "not certified");
+  std::printf("\n  ISS: %s   dISS: %s\n", c.iss ? "certified" : "not certified",
+              c.delta_iss ? "certified" : "not certified");
   return kExitOk;
 }
 
@@ -312,7 +315,8 @@ Subcommand AddCertify(CLI::App& app) {
     bool json = false;
   };
   auto a = std::make_shared<Args>();
-  auto* sub = app.add_subcommand("certify", "Print the ISS / deltaISS certificate of a model file (the LSTM: Props. 1-2)");
+  auto* sub =
+      app.add_subcommand("certify", "Print the ISS / deltaISS certificate of a model file (the LSTM: Props. 1-2)");
   sub->add_option("model", a->model_path, "Model file (issmpc-model or issmpc-lstm JSON, any model class)")->required();
   sub->add_flag("--json", a->json, "JSON output");
   return {sub, [a] { return CmdCertify(a->model_path, a->json); }};
@@ -349,7 +353,8 @@ Subcommand AddSimulate(CLI::App& app) {
   sub->add_option("--sample-time", a->sample_time_s, "Sampling time in seconds")->capture_default_str();
   sub->add_option("--out", a->out, "Output CSV: t_s, the input, the plant's outputs")->required();
   sub->add_option("--option", a->plant_opts, "Plant option key=value (repeatable)");
-  return {sub, [a] { return CmdSimulate(a->plant_name, a->input_file, a->var, a->sample_time_s, a->out, a->plant_opts); }};
+  return {sub,
+          [a] { return CmdSimulate(a->plant_name, a->input_file, a->var, a->sample_time_s, a->out, a->plant_opts); }};
 }
 
 }  // namespace issmpc_cli

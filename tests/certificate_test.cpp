@@ -1,7 +1,7 @@
 // Tests of the ISS / δISS certificate (framework/src/certificate.cpp; paper, Section "LSTM networks";
-// docs/paper-notes.md#sigma-bar-norms, docs/paper-notes.md#test-vector): the paper's test vector, the bounds of a hand-made network, Corollary 1 and
-// Lemma 1 (Jury) on many random networks, the δISS property itself on simulated trajectories
-// (Thm 2), the invariant set of x (eq. model:bound_x), and the exact gradients of r1, r2.
+// docs/paper-notes.md#sigma-bar-norms, docs/paper-notes.md#test-vector): the paper's test vector, the bounds of a
+// hand-made network, Corollary 1 and Lemma 1 (Jury) on many random networks, the δISS property itself on simulated
+// trajectories (Thm 2), the invariant set of x (eq. model:bound_x), and the exact gradients of r1, r2.
 #include "issmpc/certificate.h"
 
 #include <gtest/gtest.h>

@@ -87,17 +87,21 @@ TEST(Cli, SimulateReplaysCsvColumn) {
     f << "q3\n";
     for (int k = 0; k < 60; ++k) f << (k < 10 ? 15.6 : 16.6) << "\n";
   }
-  const Result r = Cli("simulate --plant ph_reactor --input " + dir + "/u.csv --var q3 --sample-time 10 --out " + dir + "/y.csv");
+  const Result r =
+      Cli("simulate --plant ph_reactor --input " + dir + "/u.csv --var q3 --sample-time 10 --out " + dir + "/y.csv");
   ASSERT_EQ(r.status, 0) << r.output;
   std::ifstream in(dir + "/y.csv");
   std::string header, line, last;
   std::getline(in, header);
   EXPECT_EQ(header, "t_s,q3,pH");
   int rows = 0;
-  while (std::getline(in, line)) { last = line; ++rows; }
+  while (std::getline(in, line)) {
+    last = line;
+    ++rows;
+  }
   EXPECT_EQ(rows, 60);
-  // Step 15.6 -> 16.6 mL/s at t = 100 s; 490 s later pH is close to the value of docs/paper-notes.md#ts-settling (8.23 at 600 s)
-  // and still rising.
+  // Step 15.6 -> 16.6 mL/s at t = 100 s; 490 s later pH is close to the value of docs/paper-notes.md#ts-settling (8.23
+  // at 600 s) and still rising.
   const double ph = std::stod(last.substr(last.rfind(',') + 1));
   EXPECT_GT(ph, 8.0);
   EXPECT_LT(ph, 8.3);

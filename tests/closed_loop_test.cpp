@@ -153,8 +153,8 @@ TEST(Theorem4, LstmPlantConvergesToEachEquilibrium) {
   ASSERT_TRUE(cert.delta_iss);
   RawValue file;
   file.text = FixtureModel();
-  auto plant = reg.Create<Plant>(
-      "lstm", ParseOptions(reg.Descriptor(PluginCategory::kPlant, "lstm").options, {{"model_file", file}}, "plant.options"));
+  auto plant = reg.Create<Plant>("lstm", ParseOptions(reg.Descriptor(PluginCategory::kPlant, "lstm").options,
+                                                      {{"model_file", file}}, "plant.options"));
   ClosedLoopSettings s;
   s.sample_time_s = mf.sample_time_s;
   s.start_time_s = 100;
@@ -241,11 +241,10 @@ TEST(ControlStage, RunsPairsSideBySideAndWritesEverything) {
     GTEST_SKIP() << "needs the observer and mpc_solver plugins";
   }
   const std::string root = test::TempDir("control-stage");
-  const Scenario sc = LoadScenarioText(
-      kControlScenario, "control_small.yaml",
-      {"identification.model_file=" + FixtureModel(),
-       "control.pairs=[lstm_observer/" + solver + ", open_loop/" + solver + "]"},
-      reg);
+  const Scenario sc = LoadScenarioText(kControlScenario, "control_small.yaml",
+                                       {"identification.model_file=" + FixtureModel(),
+                                        "control.pairs=[lstm_observer/" + solver + ", open_loop/" + solver + "]"},
+                                       reg);
   RunOptions o;
   o.results_root = root;
   o.quiet = true;

@@ -41,15 +41,17 @@ const std::vector<PluginCategory> kCategories = {PluginCategory::kPlant, PluginC
 /// The options an in-tree plugin is checked with: its defaults, and what has no default.
 Options InTreeOptions(PluginCategory category, const std::string& name) {
   if (category == PluginCategory::kPlant && name == "lstm") {
-    return test::ParsePluginOptions(category, name, {{"model_file", test::SourceDir() + "/scenarios/models/ph_lstm_nx7.json"}},
-                                    "plant.options");
+    return test::ParsePluginOptions(
+        category, name, {{"model_file", test::SourceDir() + "/scenarios/models/ph_lstm_nx7.json"}}, "plant.options");
   }
   return Options::Defaults(test::BuildRegistry().Descriptor(category, name).options);
 }
 
 template <class Base>
 std::function<std::unique_ptr<PluginObject>()> BuildMaker(const std::string& name, const Options& options) {
-  return [name, options] { return std::unique_ptr<PluginObject>(test::BuildRegistry().Create<Base>(name, options).release()); };
+  return [name, options] {
+    return std::unique_ptr<PluginObject>(test::BuildRegistry().Create<Base>(name, options).release());
+  };
 }
 
 CheckTarget InTreeTarget(const Case& c) {
@@ -59,11 +61,20 @@ CheckTarget InTreeTarget(const Case& c) {
   t.registry = &test::BuildRegistry();
   const Options o = InTreeOptions(c.category, c.plugin);
   switch (c.category) {
-    case PluginCategory::kPlant: t.make = BuildMaker<Plant>(c.plugin, o); break;
-    case PluginCategory::kObserver: t.make = BuildMaker<Observer>(c.plugin, o); break;
-    case PluginCategory::kTrainer: t.make = BuildMaker<Trainer>(c.plugin, o); break;
-    case PluginCategory::kModel: t.make = BuildMaker<RecurrentModel>(c.plugin, o); break;
-    case PluginCategory::kMpcSolver: break;
+    case PluginCategory::kPlant:
+      t.make = BuildMaker<Plant>(c.plugin, o);
+      break;
+    case PluginCategory::kObserver:
+      t.make = BuildMaker<Observer>(c.plugin, o);
+      break;
+    case PluginCategory::kTrainer:
+      t.make = BuildMaker<Trainer>(c.plugin, o);
+      break;
+    case PluginCategory::kModel:
+      t.make = BuildMaker<RecurrentModel>(c.plugin, o);
+      break;
+    case PluginCategory::kMpcSolver:
+      break;
   }
   return t;
 }
@@ -193,12 +204,14 @@ class WrongPlant final : public Plant {
 CheckTarget WrongPlantTarget(PlantFault fault) { return WrongTarget<Plant, WrongPlant>(fault); }
 
 TEST(ConformanceWrongPlant, TheFaultFreeVersionPassesEveryCheck) {
-  const ConformanceReport report = RunConformance(PluginCategory::kPlant, "linear", WrongPlantTarget(PlantFault::kNone));
+  const ConformanceReport report =
+      RunConformance(PluginCategory::kPlant, "linear", WrongPlantTarget(PlantFault::kNone));
   std::printf("%s", FormatReport(report).c_str());
   EXPECT_TRUE(report.passed());
 }
 TEST(ConformanceWrongPlant, UnitsMissingFailsInfoConsistent) {
-  ExpectOnlyFails(PluginCategory::kPlant, WrongPlantTarget(PlantFault::kUnitsMissing), "info_consistent", "input_units");
+  ExpectOnlyFails(PluginCategory::kPlant, WrongPlantTarget(PlantFault::kUnitsMissing), "info_consistent",
+                  "input_units");
 }
 TEST(ConformanceWrongPlant, SteadyStateThatIsNoFixedPointFails) {
   ExpectOnlyFails(PluginCategory::kPlant, WrongPlantTarget(PlantFault::kOffSteadyState), "steady_state_is_fixed_point",

@@ -232,8 +232,9 @@ TEST(ControlModelClasses, ValidationRefusesLstmObserverAndAnExactHessianForAGru)
   // An explicit exact Hessian cannot be met (the GRU's MPC is Gauss–Newton only); the defaults can.
   EXPECT_THAT(ValidationError(gru, {"control.pairs=[ekf/ipopt]", "mpc_solvers.ipopt.hessian=exact"}),
               HasSubstr("hessian: exact was asked for"));
-  EXPECT_THAT(ValidationError(gru, {"control.pairs=[ekf/projected_newton]", "mpc_solvers.projected_newton.hessian=exact"}),
-              HasSubstr("hessian: exact was asked for"));
+  EXPECT_THAT(
+      ValidationError(gru, {"control.pairs=[ekf/projected_newton]", "mpc_solvers.projected_newton.hessian=exact"}),
+      HasSubstr("hessian: exact was asked for"));
   // The set-point: the file's model's steady output at ū = 0, in pH (inside its span).
   const ModelFile f = LoadAnyModelFile(gru, test::BuildRegistry());
   Eigen::MatrixXd y_n(1, 1);
@@ -242,7 +243,7 @@ TEST(ControlModelClasses, ValidationRefusesLstmObserverAndAnExactHessianForAGru)
   y_n(0, 0) = y[0];
   const double ph = f.normalization.DenormalizeY(y_n)(0, 0);
   EXPECT_EQ(ValidationError(gru, {"control.pairs=[ekf/ipopt, ekf/nlopt, open_loop/ceres, open_loop/projected_newton]",
-                                 "control.setpoints=[" + Str(ph) + "]"}),
+                                  "control.setpoints=[" + Str(ph) + "]"}),
             "");
   // At solve time too: the seam refuses the problem (kInvalidInput), never calls the plugin.
   RawValue exact;

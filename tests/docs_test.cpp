@@ -23,7 +23,8 @@ TEST(Docs, EveryInTreePluginOptionIsDocumented) {
   for (const auto& d : test::BuildRegistry().List()) {
     EXPECT_NE(doc.find("for `" + d.name + "`"), std::string::npos) << "no options section for plugin " << d.name;
     for (const auto& o : d.options) {
-      EXPECT_NE(doc.find("`" + o.name + "`"), std::string::npos) << "option " << d.name << "." << o.name << " undocumented";
+      EXPECT_NE(doc.find("`" + o.name + "`"), std::string::npos)
+          << "option " << d.name << "." << o.name << " undocumented";
     }
   }
 }
@@ -36,7 +37,8 @@ TEST(Docs, PluginGuideListingsAreGenerated) {
   for (std::size_t at = doc.find("```console\n"); at != std::string::npos; at = doc.find("```console\n", at + 1)) {
     const std::string marker = "<!-- listing -->\n";
     const bool marked = at >= marker.size() && doc.compare(at - marker.size(), marker.size(), marker) == 0;
-    const std::size_t line = static_cast<std::size_t>(std::count(doc.begin(), doc.begin() + static_cast<long>(at), '\n')) + 1;
+    const std::size_t line =
+        static_cast<std::size_t>(std::count(doc.begin(), doc.begin() + static_cast<long>(at), '\n')) + 1;
     EXPECT_TRUE(marked) << "docs/writing-a-plugin.md:" << line << ": a ```console block not marked <!-- listing -->";
     ++listings;
   }

@@ -50,7 +50,8 @@ TEST(Figures, WritesPngPdfAndSvgFromOneScript) {
   if (!HaveGnuplot()) GTEST_SKIP() << "needs gnuplot";
   const std::string dir = test::TempDir("fig-formats");
   RenderFigure(TwoPanels(), dir + "/two.png", FigureOutput{true, {"png", "pdf", "svg", "pdf"}});
-  const std::string png = ReadFile(dir + "/two.png"), pdf = ReadFile(dir + "/two.pdf"), svg = ReadFile(dir + "/two.svg");
+  const std::string png = ReadFile(dir + "/two.png"), pdf = ReadFile(dir + "/two.pdf"),
+                    svg = ReadFile(dir + "/two.svg");
   EXPECT_EQ(png.substr(0, 4), "\x89PNG");
   EXPECT_EQ(pdf.substr(0, 5), "%PDF-");
   EXPECT_TRUE(Contains(svg, "<svg")) << svg.substr(0, 200);
@@ -112,7 +113,8 @@ TEST(Figures, ScenarioKeysHaveTheirDefaultsAndAreChecked) {
   EXPECT_EQ(sc.figure_output().formats, FigureOutput{}.formats);
   EXPECT_EQ(FigureOutput{}.formats, std::vector<std::string>{"png"});
   EXPECT_TRUE(sc.values().GetBool("output.case_figures"));
-  const Scenario all = LoadScenarioText(kSmall, "s.yaml", {"output.figure_formats=[svg, pdf]", "output.figures=false"}, reg);
+  const Scenario all =
+      LoadScenarioText(kSmall, "s.yaml", {"output.figure_formats=[svg, pdf]", "output.figures=false"}, reg);
   EXPECT_FALSE(all.figure_output().enabled);
   EXPECT_EQ(all.figure_output().formats, (std::vector<std::string>{"svg", "pdf"}));
   for (const std::string& bad : {"output.figure_formats=[jpg]", "output.figure_formats=[]", "output.figures=maybe"}) {

@@ -125,10 +125,11 @@ TEST(GruCertificateBounds, HandMadeNetworkNormsBoundsAndResiduals) {
   EXPECT_EQ(c.u_max, 1.0);
   EXPECT_EQ(c.x_bound, 1.0);
   const double nu_iss = 0.9 * Logistic(1.4) - 1;
-  const double nu_diss = 0.9 * (0.25 * 1.0 + Logistic(1.4)) + 0.25 * (1 + std::tanh(1.15)) / (1 - Logistic(1.9)) * 0.6 - 1;
+  const double nu_diss =
+      0.9 * (0.25 * 1.0 + Logistic(1.4)) + 0.25 * (1 + std::tanh(1.15)) / (1 - Logistic(1.9)) * 0.6 - 1;
   EXPECT_NEAR(c.iss_residual, nu_iss, 1e-14);
   EXPECT_NEAR(c.delta_iss_residual, nu_diss, 1e-13);
-  EXPECT_TRUE(c.iss);  // 0.9·0.80 − 1 = −0.27
+  EXPECT_TRUE(c.iss);         // 0.9·0.80 − 1 = −0.27
   EXPECT_FALSE(c.delta_iss);  // 0.9·1.05 + 0.25·1.82·0.6/0.13 − 1 = +1.04
 
   // u_max scales the W column only; the U norms do not depend on it.
@@ -259,8 +260,7 @@ TEST(GruCertificateMeaning, OneStepContractionInvariantBoxAndCorollary) {
     const GruCertificate c = CertifyGru(m, u_max);
     const GruBounds& b = c.bounds;
     const double a = b.norm_U_r * (0.25 * b.norm_U_f + b.sigma_f);
-    const double lambda =
-        std::max(a, b.sigma_z + (1 - b.sigma_z) * a) + 0.25 * (1 + b.phi_r) * b.norm_U_z;
+    const double lambda = std::max(a, b.sigma_z + (1 - b.sigma_z) * a) + 0.25 * (1 + b.phi_r) * b.norm_U_z;
     EXPECT_GE(c.delta_iss_residual, c.iss_residual);  // δISS condition ⇒ ISS condition
     if (c.delta_iss) {
       ASSERT_NEAR(lambda, 1 + b.one_minus_sigma_z * c.delta_iss_residual, 1e-12);
@@ -307,8 +307,8 @@ bool AwayFromKinks(const GruModel& m, double u_max, double margin) {
 
 // Central differences of (ν_ISS, ν_δISS) as computed by `eval` against the analytic gradients.
 template <class Eval>
-void ExpectGradientsMatchDifferences(const GruModel& m, const Eval& eval, const VectorXd& g_iss,
-                                     const VectorXd& g_diss, const std::string& what) {
+void ExpectGradientsMatchDifferences(const GruModel& m, const Eval& eval, const VectorXd& g_iss, const VectorXd& g_diss,
+                                     const std::string& what) {
   const VectorXd theta = ParamsOf(m);
   ASSERT_EQ(g_iss.size(), theta.size());
   ASSERT_EQ(g_diss.size(), theta.size());
@@ -327,8 +327,10 @@ void ExpectGradientsMatchDifferences(const GruModel& m, const Eval& eval, const 
     eval(mp, &ip, &dp);
     SetParamsOf(&mp, tm);
     eval(mp, &im, &dm);
-    EXPECT_NEAR(g_iss[i], (ip - im) / (2 * h), 1e-7 * (1 + std::abs(g_iss[i])) + round_iss) << what << ", θ[" << i << "]";
-    EXPECT_NEAR(g_diss[i], (dp - dm) / (2 * h), 1e-6 * (1 + std::abs(g_diss[i])) + round_diss) << what << ", θ[" << i << "]";
+    EXPECT_NEAR(g_iss[i], (ip - im) / (2 * h), 1e-7 * (1 + std::abs(g_iss[i])) + round_iss)
+        << what << ", θ[" << i << "]";
+    EXPECT_NEAR(g_diss[i], (dp - dm) / (2 * h), 1e-6 * (1 + std::abs(g_diss[i])) + round_diss)
+        << what << ", θ[" << i << "]";
   }
   // C and b_y do not enter the certificate.
   for (int i = m.offset_C(); i < theta.size(); ++i) {
@@ -351,7 +353,8 @@ TEST(GruCertificateGradients, ExactGradientsMatchFiniteDifferencesAwayFromTies) 
     EXPECT_EQ(nu_iss, c.iss_residual);
     EXPECT_EQ(nu_diss, c.delta_iss_residual);
     ExpectGradientsMatchDifferences(
-        m, [u_max](const GruModel& mm, double* a, double* b) { GruResidualGradients(mm, u_max, a, b, nullptr, nullptr); },
+        m,
+        [u_max](const GruModel& mm, double* a, double* b) { GruResidualGradients(mm, u_max, a, b, nullptr, nullptr); },
         g_iss, g_diss, "network " + std::to_string(t));
     ++checked;
   }
@@ -447,13 +450,13 @@ TEST(GruCertificateExtremes, NothingIsNaNForFiniteWeights) {
   for (int variant = 0; variant < 5; ++variant) {
     GruModel m = HandMadeGru();
     if (variant == 0) m.bg(kGruGateZ) << 800.0, -0.5;  // σ(−s_z) underflows: ν_δISS = +∞
-    if (variant == 1) {                                 // the same with U_z = 0: the z term is 0
+    if (variant == 1) {                                // the same with U_z = 0: the z term is 0
       m.bg(kGruGateZ) << 800.0, -0.5;
       m.Ug(kGruGateZ).setZero();
     }
-    if (variant == 2) m.U *= 1e300;                   // huge but finite norms
-    if (variant == 3) m.W.setConstant(big);           // row sums beyond the double range
-    if (variant == 4) m.W.setConstant(1e-300);        // tiny entries
+    if (variant == 2) m.U *= 1e300;             // huge but finite norms
+    if (variant == 3) m.W.setConstant(big);     // row sums beyond the double range
+    if (variant == 4) m.W.setConstant(1e-300);  // tiny entries
     const GruCertificate c = CertifyGru(m);
     EXPECT_FALSE(std::isnan(c.iss_residual)) << variant;
     EXPECT_FALSE(std::isnan(c.delta_iss_residual)) << variant;

@@ -237,8 +237,8 @@ TEST(GruInvariantSet, UnitBoxIsInvariant) {
         const double u_max = 5.0;
         GruModel m = RandomNet(nx, nu, 1, 400 + seed * 11 + nx, 2.0);
         // Scale so that every pre-activation is at most 8 in magnitude for ‖x‖∞ ≤ 1, ‖u‖∞ ≤ u_max.
-        const double bound = (m.W.cwiseAbs().rowwise().sum() * u_max + m.U.cwiseAbs().rowwise().sum() +
-                              m.b.cwiseAbs()).maxCoeff();
+        const double bound =
+            (m.W.cwiseAbs().rowwise().sum() * u_max + m.U.cwiseAbs().rowwise().sum() + m.b.cwiseAbs()).maxCoeff();
         GruModel tame = m;
         tame.W *= 8.0 / bound;
         tame.U *= 8.0 / bound;
@@ -542,8 +542,7 @@ TEST(GruSequenceEvaluator, ResidualsAndJacobianMatchSimulationAndFiniteDifferenc
     worst_consistency = std::max(worst_consistency, e);
     EXPECT_LT(e, 1e-10) << "nx=" << m.nx();
   }
-  std::printf("[ fd ] Residual Jacobian: worst error %.2e; J^T e vs BPTT: worst %.2e\n", worst_jac,
-              worst_consistency);
+  std::printf("[ fd ] Residual Jacobian: worst error %.2e; J^T e vs BPTT: worst %.2e\n", worst_jac, worst_consistency);
 }
 
 TEST(GruSequenceEvaluator, MisuseIsRejected) {
@@ -568,8 +567,7 @@ TEST(GruSequenceEvaluator, MisuseIsRejected) {
   EXPECT_THROW(ev.Mse(GruModel(), c.u, c.y_target, 0, c.x0, nullptr), std::invalid_argument);
   // washout = T − 1 is the shortest valid window: one sample.
   const MatrixXd y = c.model.Simulate(c.u, c.x0);
-  EXPECT_NEAR(ev.Mse(c.model, c.u, c.y_target, 9, c.x0, nullptr), (y.row(9) - c.y_target.row(9)).squaredNorm(),
-              1e-15);
+  EXPECT_NEAR(ev.Mse(c.model, c.u, c.y_target, 9, c.x0, nullptr), (y.row(9) - c.y_target.row(9)).squaredNorm(), 1e-15);
 }
 
 // ---- allocation ----------------------------------------------------------------------------------
@@ -593,9 +591,8 @@ TEST(GruAllocation, StepJacobiansAndRepeatedEvaluationsDoNotAllocate) {
   ev.Mse(c.model, c.u, c.y_target, c.washout, c.x0, &g);
   ResidualsOf(ev, c, &r, &J);
   EXPECT_EQ(test::CountAllocations([&] { ev.Mse(c.model, c.u, c.y_target, c.washout, c.x0, &g); }), 0);
-  EXPECT_EQ(test::CountAllocations(
-                [&] { ev.Residuals(c.model, c.u, c.y_target, c.washout, c.x0, r.data(), J.data()); }),
-            0);
+  EXPECT_EQ(
+      test::CountAllocations([&] { ev.Residuals(c.model, c.u, c.y_target, c.washout, c.x0, r.data(), J.data()); }), 0);
 #endif
 }
 
@@ -660,8 +657,7 @@ TEST(GruAuthorsModel, ReplaysTheTestSplitFromZero) {
   EXPECT_NEAR(fit_after150, 97.08595549369616, 1e-6);
   EXPECT_NEAR(fit_all, derived.at("test_FIT2_x0zero_all").get<double>(), 1e-6);
   EXPECT_NEAR(fit_after150, derived.at("test_FIT2_x0zero_after150").get<double>(), 1e-6);
-  std::printf("[ gru ] authors' GRU from x = 0: test FIT %.10f %% (all), %.10f %% (k >= 150)\n", fit_all,
-              fit_after150);
+  std::printf("[ gru ] authors' GRU from x = 0: test FIT %.10f %% (all), %.10f %% (k >= 150)\n", fit_all, fit_after150);
   // The free run stays in the unit box (gru.h's invariant set) all the way.
   VectorXd x = VectorXd::Zero(m.nx()), uk(1);
   for (int k = 0; k < test.num_samples(); ++k) {

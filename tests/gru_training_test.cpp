@@ -141,12 +141,15 @@ TEST_P(GruTrainers, TrainACertifiedGru) {
 
 INSTANTIATE_TEST_SUITE_P(
     Trainers, GruTrainers,
-    ::testing::Values(TrainerCase{"ceres_lbfgs", "ceres", {}, 100},
-                      TrainerCase{"ceres_lbfgs_smoothed", "ceres", {{"smoothing", "0.001"}}, 100},
-                      TrainerCase{"ceres_lm_penalty", "ceres",
-                                  {{"method", "lm"}, {"delta_iss", "penalty"}, {"lbfgs_warm_start_iterations", "20"}}, 60},
-                      TrainerCase{"ceres_lm_lifted", "ceres", {{"method", "lm"}, {"lbfgs_warm_start_iterations", "20"}}, 40},
-                      TrainerCase{"rmsprop", "rmsprop", {{"learning_rate", "0.01"}, {"early_stopping_epochs", "0"}}, 150}),
+    ::testing::Values(
+        TrainerCase{"ceres_lbfgs", "ceres", {}, 100},
+        TrainerCase{"ceres_lbfgs_smoothed", "ceres", {{"smoothing", "0.001"}}, 100},
+        TrainerCase{"ceres_lm_penalty",
+                    "ceres",
+                    {{"method", "lm"}, {"delta_iss", "penalty"}, {"lbfgs_warm_start_iterations", "20"}},
+                    60},
+        TrainerCase{"ceres_lm_lifted", "ceres", {{"method", "lm"}, {"lbfgs_warm_start_iterations", "20"}}, 40},
+        TrainerCase{"rmsprop", "rmsprop", {{"learning_rate", "0.01"}, {"early_stopping_epochs", "0"}}, 150}),
     [](const auto& info) { return info.param.label; });
 
 // ---- scenario level -------------------------------------------------------------------------------
@@ -203,7 +206,8 @@ TEST(GruTraining, ScenarioTrainsAGruAndWritesAModelFileCertifyReads) {
   ASSERT_EQ(loaded.status, RunStatus::kSucceeded) << loaded.message;
   const nlohmann::json s2 = nlohmann::json::parse(ReadFile(loaded.run_dir + "/summary.json"));
   EXPECT_EQ(s2.at("fit_test_percent").get<double>(), s.at("fit_test_percent").get<double>());
-  EXPECT_EQ(s2.at("certificate").at("nu_delta_iss").get<double>(), s.at("certificate").at("nu_delta_iss").get<double>());
+  EXPECT_EQ(s2.at("certificate").at("nu_delta_iss").get<double>(),
+            s.at("certificate").at("nu_delta_iss").get<double>());
 }
 
 /// RunScenario of kGruRun with `sets` must throw an InputError at `location` naming `key` and `what`,

@@ -33,7 +33,8 @@ LstmModelFile SampleFile() {
   f.model.U(1, 2) = 1.0 / 3.0;
   f.model.b[5] = -2.5e-300;
   f.model.C(1, 0) = 123456789.123456789;
-  f.normalization.u_min = (Eigen::VectorXd(2) << 12.5, -1.0).finished();  // q3 range, docs/paper-notes.md#ph-input-range
+  f.normalization.u_min =
+      (Eigen::VectorXd(2) << 12.5, -1.0).finished();  // q3 range, docs/paper-notes.md#ph-input-range
   f.normalization.u_max = (Eigen::VectorXd(2) << 17.0, 1.0).finished();
   f.normalization.y_min = (Eigen::VectorXd(2) << 5.9, 0.0).finished();
   f.normalization.y_max = (Eigen::VectorXd(2) << 9.2, 1.0 / 7.0).finished();

@@ -175,14 +175,19 @@ TEST(ModelSeam, WeightsReaderLocatesEveryError) {
     }
     return std::string("no InputError");
   };
-  EXPECT_NE(message([&] { r.Matrix("C", 1, 2); }).find("m.json: model file field 'weights.C' is missing"), std::string::npos);
+  EXPECT_NE(message([&] { r.Matrix("C", 1, 2); }).find("m.json: model file field 'weights.C' is missing"),
+            std::string::npos);
   EXPECT_NE(message([&] { r.Matrix("A", 3, 3); }).find("'weights.A' must be a list of 3 rows"), std::string::npos);
-  EXPECT_NE(message([&] { r.Vector("b", 3); }).find("'weights.b' must be a list of 3 numbers, got 2"), std::string::npos);
+  EXPECT_NE(message([&] { r.Vector("b", 3); }).find("'weights.b' must be a list of 3 numbers, got 2"),
+            std::string::npos);
   const WeightsReader nan(R"({"A": [[1, null]]})", "n.json");
   EXPECT_NE(message([&] { nan.Matrix("A", 1, 2); }).find("'weights.A[0][1]' is not finite"), std::string::npos);
-  EXPECT_NE(message([] { WeightsReader("[1, 2]", "x.json"); }).find("x.json: model file field 'weights' must be a JSON object"),
+  EXPECT_NE(message([] {
+              WeightsReader("[1, 2]", "x.json");
+            }).find("x.json: model file field 'weights' must be a JSON object"),
             std::string::npos);
-  EXPECT_NE(message([] { WeightsReader("{", "y.json"); }).find("y.json: the weights are not valid JSON"), std::string::npos);
+  EXPECT_NE(message([] { WeightsReader("{", "y.json"); }).find("y.json: the weights are not valid JSON"),
+            std::string::npos);
 }
 
 TEST(ModelSeam, BadClassFieldsAreLocatedErrors) {
@@ -194,10 +199,12 @@ TEST(ModelSeam, BadClassFieldsAreLocatedErrors) {
     return t.replace(at, from.size(), to);
   };
   const std::string cases[][2] = {
-      {with("\"format\": \"issmpc-lstm\"", "\"format\": \"issmpc-lstm\", \"class\": \"gru\""), "must be \"lstm\" in an issmpc-lstm file"},
+      {with("\"format\": \"issmpc-lstm\"", "\"format\": \"issmpc-lstm\", \"class\": \"gru\""),
+       "must be \"lstm\" in an issmpc-lstm file"},
       {with("\"format\": \"issmpc-lstm\"", "\"format\": \"issmpc-model\", \"class\": \"lstn\""), "did you mean 'lstm'"},
       {with("\"format\": \"issmpc-lstm\"", "\"format\": \"issmpc-model\""), "field 'class' is missing"},
-      {with("\"format\": \"issmpc-lstm\"", "\"format\": \"issmpc-model\", \"class\": \"lstm\""), "field 'layers' is missing"},
+      {with("\"format\": \"issmpc-lstm\"", "\"format\": \"issmpc-model\", \"class\": \"lstm\""),
+       "field 'layers' is missing"},
   };
   for (const auto& c : cases) {
     try {
@@ -214,7 +221,8 @@ TEST(ModelSeam, ImportedAuthorsGruIsCertifiedWithThePublishedFigures) {
   ISSMPC_REQUIRE_SHARED_DATA(authors, "gru_ph10s_authors.json");
   const std::string dir = test::TempDir("model-seam-import");
   const std::string out = dir + "/gru.json";
-  const std::string cmd = "python3 " + test::SourceDir() + "/scripts/import-ssnet-gru " + authors + " " + out + " > /dev/null";
+  const std::string cmd =
+      "python3 " + test::SourceDir() + "/scripts/import-ssnet-gru " + authors + " " + out + " > /dev/null";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   const ModelFile f = LoadAnyModelFile(out, test::BuildRegistry());
   ASSERT_EQ(f.model_class, "gru");

@@ -75,8 +75,7 @@ std::vector<SolverCase> AllSolverCases() {
       for (const char* h : {"exact", "gauss_newton", "lbfgs"})
         cases.push_back({name, {{"hessian", h}}, name + "_" + h});
     } else if (name == "projected_newton") {
-      for (const char* h : {"gauss_newton", "exact"})
-        cases.push_back({name, {{"hessian", h}}, name + "_" + h});
+      for (const char* h : {"gauss_newton", "exact"}) cases.push_back({name, {{"hessian", h}}, name + "_" + h});
     } else {
       cases.push_back({name, {}, name});
     }
@@ -212,10 +211,10 @@ TEST(MpcSolverConformanceReference, IsTheBestOfTightSolvesByEveryPlugin) {
     }
     ASSERT_EQ(best_z.size(), 10) << "no plugin's tight solve succeeded";
     ASSERT_EQ(ref.z.size(), 10);
-    std::printf("  pH %.1f -> %.1f: library reference f = %.15g (KKT residual %.1e, %s); best plugin f = %.15g by %s; "
-                "|z - z_best| = %.1e\n",
-                from_ph, to_ph, ref.f, ref.kkt, ref.by.c_str(), best_f, by.c_str(),
-                (ref.z - best_z).lpNorm<Eigen::Infinity>());
+    std::printf(
+        "  pH %.1f -> %.1f: library reference f = %.15g (KKT residual %.1e, %s); best plugin f = %.15g by %s; "
+        "|z - z_best| = %.1e\n",
+        from_ph, to_ph, ref.f, ref.kkt, ref.by.c_str(), best_f, by.c_str(), (ref.z - best_z).lpNorm<Eigen::Infinity>());
     EXPECT_LT(ref.kkt, 1e-6);
     EXPECT_LE(ref.f - best_f, 1e-12 * (1 + best_f)) << "the library's reference is worse than " << by;
     EXPECT_LE((ref.z - best_z).lpNorm<Eigen::Infinity>(), 1e-6) << "another point than " << by;
@@ -275,11 +274,11 @@ const CheckResult& Find(const ConformanceReport& report, const std::string& name
 TEST(MpcSolverConformanceCatches, SolvedOffTheOptimum) {
   const ConformanceReport report = RunOnWrongSolver(WrongSolver::Defect::kSolvedEarly, "wrong_solved_early");
   EXPECT_FALSE(report.passed());
-  for (const char* name : {"convex_interior_optimum", "convex_active_bounds_separable_is_projection",
-                           "convex_active_bound_coupled", "fixed_variable", "rosenbrock_interior_optimum",
-                           "rosenbrock_active_bound", "mpc_shaped_interior", "mpc_shaped_saturated",
-                           "fixture_mpc_set_point_inside_the_range", "fixture_mpc_set_point_needing_saturation",
-                           "start_outside_bounds_is_projected", "one_iteration_budget_is_iteration_limit"}) {
+  for (const char* name :
+       {"convex_interior_optimum", "convex_active_bounds_separable_is_projection", "convex_active_bound_coupled",
+        "fixed_variable", "rosenbrock_interior_optimum", "rosenbrock_active_bound", "mpc_shaped_interior",
+        "mpc_shaped_saturated", "fixture_mpc_set_point_inside_the_range", "fixture_mpc_set_point_needing_saturation",
+        "start_outside_bounds_is_projected", "one_iteration_budget_is_iteration_limit"}) {
     const CheckResult& c = Find(report, name);
     EXPECT_EQ(c.status, CheckStatus::kFailed) << name << ": " << c.message;
   }
@@ -295,7 +294,8 @@ TEST(MpcSolverConformanceCatches, SolvedOffTheOptimum) {
 // A solver that claims constraints but ignores them: the seam finds the violated constraint
 // (numerical_failure with the amount) and the known-optimum check fails.
 TEST(MpcSolverConformanceCatches, IgnoredConstraints) {
-  const ConformanceReport report = RunOnWrongSolver(WrongSolver::Defect::kIgnoresConstraints, "wrong_ignores_constraints");
+  const ConformanceReport report =
+      RunOnWrongSolver(WrongSolver::Defect::kIgnoresConstraints, "wrong_ignores_constraints");
   const CheckResult& c = Find(report, "linear_constraint_active");
   EXPECT_EQ(c.status, CheckStatus::kFailed) << c.message;
   EXPECT_NE(c.message.find("violates a constraint by 0.6"), std::string::npos) << c.message;
@@ -308,10 +308,10 @@ TEST(MpcSolverConformanceCatches, IgnoredConstraints) {
 TEST(MpcSolverConformanceCatches, PointsOutsideTheBounds) {
   const ConformanceReport report = RunOnWrongSolver(WrongSolver::Defect::kOutOfBounds, "wrong_out_of_bounds");
   EXPECT_FALSE(report.passed());
-  for (const char* name : {"convex_interior_optimum", "convex_active_bound_coupled", "rosenbrock_active_bound",
-                           "mpc_shaped_saturated", "fixture_mpc_set_point_needing_saturation",
-                           "warm_start_at_optimum_converges_in_few_iterations",
-                           "fixture_closed_loop_warm_starts_are_usable"}) {
+  for (const char* name :
+       {"convex_interior_optimum", "convex_active_bound_coupled", "rosenbrock_active_bound", "mpc_shaped_saturated",
+        "fixture_mpc_set_point_needing_saturation", "warm_start_at_optimum_converges_in_few_iterations",
+        "fixture_closed_loop_warm_starts_are_usable"}) {
     const CheckResult& c = Find(report, name);
     EXPECT_EQ(c.status, CheckStatus::kFailed) << name << ": " << c.message;
   }
@@ -339,7 +339,8 @@ TEST(MpcSolverConformanceCatches, AFalseAllocationClaim) {
   t.descriptor = &d;
   t.make = []() -> std::unique_ptr<PluginObject> { return std::make_unique<Allocating>(); };
   // Without a counter the check is skipped and says why.
-  CheckResult r = RunConformance(PluginCategory::kMpcSolver, "allocating", t, {"allocation_free_after_first_solve"}).checks[0];
+  CheckResult r =
+      RunConformance(PluginCategory::kMpcSolver, "allocating", t, {"allocation_free_after_first_solve"}).checks[0];
   EXPECT_EQ(r.status, CheckStatus::kSkipped);
   EXPECT_NE(r.message.find("no allocation counter installed"), std::string::npos) << r.message;
   t.count_allocations = CountWithTheTestCounter;

@@ -1,7 +1,7 @@
-// The MPC core (mpc.h; paper, Section "Model Predictive Control design"; docs/paper-notes.md#mpc-prediction-indices to docs/paper-notes.md#mpc-paper-test):
-// settings, equilibria, the terminal weight, the single-shooting problem's exact derivatives
-// (against finite differences), the allocation-free evaluation paths, and the receding-horizon
-// controller's warm start and fallback (with fake solvers defined here).
+// The MPC core (mpc.h; paper, Section "Model Predictive Control design"; docs/paper-notes.md#mpc-prediction-indices to
+// docs/paper-notes.md#mpc-paper-test): settings, equilibria, the terminal weight, the single-shooting problem's exact
+// derivatives (against finite differences), the allocation-free evaluation paths, and the receding-horizon controller's
+// warm start and fallback (with fake solvers defined here).
 #include "issmpc/mpc.h"
 
 #include <gmock/gmock.h>
@@ -371,7 +371,8 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
     EXPECT_THAT(e.what(), HasSubstr("got -3"));
   }
   TerminalWeight full = w;
-  full.P(0, 1) = full.P(1, 0) = 0.1;  // a non-diagonal P would make ‖Δ‖²_P non-smooth (docs/paper-notes.md#delta-nonsmooth)
+  full.P(0, 1) = full.P(1, 0) =
+      0.1;  // a non-diagonal P would make ‖Δ‖²_P non-smooth (docs/paper-notes.md#delta-nonsmooth)
   EXPECT_THROW(MpcProblem(*test::AsModel(m), MpcSettings{}, full), std::invalid_argument);
   MpcProblem p(*test::AsModel(m), MpcSettings{}, w);
   EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Zero(13)), std::invalid_argument);
@@ -402,7 +403,8 @@ TEST(Equilibrium, ThePapersSetPointsOnTheFixture) {
     EXPECT_GE(eq.u[0], -1.0);
     EXPECT_LE(eq.u[0], 1.0);
   }
-  // A more basic set-point needs more base (q3): the pH rises with the alkaline flow (docs/paper-notes.md#ph-input-range).
+  // A more basic set-point needs more base (q3): the pH rises with the alkaline flow
+  // (docs/paper-notes.md#ph-input-range).
   const double u7 = ComputeEquilibrium(m, Vec1(NormalizedPh(7.0)), s.u_min, s.u_max).u[0];
   const double u8 = ComputeEquilibrium(m, Vec1(NormalizedPh(8.0)), s.u_min, s.u_max).u[0];
   EXPECT_GT(u8, u7);

@@ -156,7 +156,8 @@ std::unique_ptr<Observer> MakeWith(const std::string& name, const std::map<std::
 
 struct RefAHat {
   Eigen::Matrix2d A;
-  double r1, r2;  // docs/paper-notes.md#observer-alpha-hat: r1 = −1 + σ̂f + α̂σ̂o + ¼σ̄cx‖U_o − L_oC‖ − ¼σ̂fσ̄cx‖U_o − L_oC‖, r2 = ¼σ̂fσ̄cx‖·‖ − 1
+  double r1, r2;  // docs/paper-notes.md#observer-alpha-hat: r1 = −1 + σ̂f + α̂σ̂o + ¼σ̄cx‖U_o − L_oC‖ − ¼σ̂fσ̄cx‖U_o − L_oC‖,
+                  // r2 = ¼σ̂fσ̄cx‖·‖ − 1
 };
 
 RefAHat ReferenceAHat(const LstmModel& m, const Eigen::MatrixXd& gain) {

@@ -86,8 +86,8 @@ TEST(ClosedLoopMetrics, IntervalsSplitAtDisturbances) {
   // The disturbance pulls y down by 0.1 at sample 30; it recovers to 6.995 from sample 38 on.
   for (int k = 30; k < 38; ++k) tr.y(k, 0) = 6.9;
   for (int k = 38; k < T; ++k) tr.y(k, 0) = 6.995;
-  const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5),
-                                                      Eigen::VectorXd::Constant(1, 17.0));
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
   ASSERT_EQ(m.intervals.size(), 2u);
   EXPECT_EQ(m.intervals[0].disturbance, -1);
   EXPECT_EQ(m.intervals[0].start_s, 100);
@@ -95,7 +95,7 @@ TEST(ClosedLoopMetrics, IntervalsSplitAtDisturbances) {
   EXPECT_NEAR(m.intervals[0].offset, 0.0, 1e-12);
   EXPECT_EQ(m.intervals[1].disturbance, 0);
   EXPECT_EQ(m.intervals[1].start_s, 300);
-  EXPECT_NEAR(m.intervals[1].offset, -0.005, 1e-12);        // the last 5 samples
+  EXPECT_NEAR(m.intervals[1].offset, -0.005, 1e-12);  // the last 5 samples
   EXPECT_NEAR(m.intervals[1].max_abs_error, 0.1, 1e-12);
   EXPECT_NEAR(m.intervals[1].rejection_time_s, 80.0, 1e-9);  // sample 38 − sample 30
   EXPECT_NEAR(m.max_abs_offset_after_disturbance, 0.005, 1e-12);
@@ -108,8 +108,8 @@ TEST(ClosedLoopMetrics, ADisturbanceBeforeTheStartCountsFromTheFirstInterval) {
   s.disturbances = {{"q2_mL_s", 0.4, 50, 0}};  // sample 5; the controller starts at sample 10
   const int T = s.num_samples();
   ClosedLoopTrace tr = test::ConstantTrace(T, 10.0, 15.0, 6.9, 10, 7.0);
-  const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5),
-                                                      Eigen::VectorXd::Constant(1, 17.0));
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
   ASSERT_EQ(m.intervals.size(), 1u);
   EXPECT_NEAR(m.max_abs_offset_after_disturbance, 0.1, 1e-12);
 }
@@ -287,7 +287,8 @@ TEST(OffsetFreeClosedLoop, RemovesTheOffsetOfABufferFlowStep) {
     EXPECT_EQ(free.trace.disturbance_estimator, std::string(observer) == "ekf" ? "observer" : "filter") << observer;
     EXPECT_EQ(nominal.trace.disturbance_estimator, "");
     // d̂ has picked up the plant's shift (it is a pH difference of the order of the nominal offset).
-    EXPECT_GT(std::abs(free.trace.disturbance_estimate(free.trace.samples_completed - 1, 0)), 0.5 * std::abs(nominal_offset))
+    EXPECT_GT(std::abs(free.trace.disturbance_estimate(free.trace.samples_completed - 1, 0)),
+              0.5 * std::abs(nominal_offset))
         << observer;
   }
 }
@@ -311,7 +312,8 @@ dataset:
   hold_max_samples: 30
   save: []
 identification:
-  model_file: )" + FixtureModel() + R"(
+  model_file: )" + FixtureModel() +
+                           R"(
 control:
   pairs: [ekf/projected_newton]
   start_time_s: 100
@@ -355,8 +357,9 @@ TEST(OffsetFreeScenario, BadDisturbancesAreRefused) {
   if (!reg.Has(PluginCategory::kMpcSolver, "projected_newton") || !reg.Has(PluginCategory::kObserver, "ekf")) {
     GTEST_SKIP() << "needs mpc_solver/projected_newton and observer/ekf";
   }
-  const std::string base = "name: x\nstages: [dataset, identification, control]\nidentification:\n  model_file: " +
-                           FixtureModel() + "\ncontrol:\n  pairs: [ekf/projected_newton]\n  initial_input: [15.6]\n";
+  const std::string base =
+      "name: x\nstages: [dataset, identification, control]\nidentification:\n  model_file: " + FixtureModel() +
+      "\ncontrol:\n  pairs: [ekf/projected_newton]\n  initial_input: [15.6]\n";
   auto refused = [&](const std::string& set, const std::string& needle) {
     try {
       const Scenario sc = LoadScenarioText(base, "x.yaml", {set}, reg);

@@ -39,7 +39,8 @@ TEST(OptionDefaults, DefaultsTheirOwnOptionRefusesAreNamedWithTheRange) {
             "default .inf is outside its own range (a finite number)");
   EXPECT_EQ(DefaultValueProblem(OptionSpec::Double("a", std::nan(""), "", 0)),
             "default .nan is outside its own range (a finite number >= 0)");
-  EXPECT_EQ(DefaultValueProblem(OptionSpec::Int("n", 0, "", 1)), "default 0 is outside its own range (an integer >= 1)");
+  EXPECT_EQ(DefaultValueProblem(OptionSpec::Int("n", 0, "", 1)),
+            "default 0 is outside its own range (an integer >= 1)");
   EXPECT_EQ(DefaultValueProblem(OptionSpec::String("m", "newton", "", {"exact", "lbfgs"})),
             "default 'newton' is not one of its own choices (one of: exact, lbfgs)");
   EXPECT_EQ(DefaultValueProblem(OptionSpec::DoubleList("q", {1, -1}, "", 0)),

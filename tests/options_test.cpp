@@ -10,8 +10,7 @@ namespace {
 
 std::vector<OptionSpec> Schema() {
   return {OptionSpec::Double("sample_time_s", 10.0, "Ts", 0.0, 1e6, true),
-          OptionSpec::Int("horizon_steps", 10, "N", 1, 1000),
-          OptionSpec::Bool("warm_start", true, "warm start"),
+          OptionSpec::Int("horizon_steps", 10, "N", 1, 1000), OptionSpec::Bool("warm_start", true, "warm start"),
           OptionSpec::String("algorithm", "LD_SLSQP", "NLopt algorithm", {"LD_SLSQP", "LD_MMA"}),
           OptionSpec::DoubleList("setpoints", {7.0}, "pH", 0.0, 14.0, 1)};
 }
@@ -50,8 +49,10 @@ TEST(Options, DefaultsFilled) {
 
 TEST(Options, ParsesTypedValues) {
   const Options o = ParseOptions(Schema(),
-                                 {{"sample_time_s", Text("2.5")}, {"horizon_steps", Text("20")},
-                                  {"warm_start", Text("false")}, {"algorithm", Text("LD_MMA")},
+                                 {{"sample_time_s", Text("2.5")},
+                                  {"horizon_steps", Text("20")},
+                                  {"warm_start", Text("false")},
+                                  {"algorithm", Text("LD_MMA")},
                                   {"setpoints", List({"7", "8", "6.5"})}},
                                  "control");
   EXPECT_DOUBLE_EQ(o.GetDouble("sample_time_s"), 2.5);
@@ -75,7 +76,8 @@ TEST(Options, UnknownKeySuggestsClosestAndListsAllowed) {
 }
 
 TEST(Options, WrongTypes) {
-  EXPECT_NE(ErrorOf({{"horizon_steps", Text("ten")}}).find("'control.horizon_steps' must be an integer"), std::string::npos);
+  EXPECT_NE(ErrorOf({{"horizon_steps", Text("ten")}}).find("'control.horizon_steps' must be an integer"),
+            std::string::npos);
   EXPECT_NE(ErrorOf({{"horizon_steps", Text("2.5")}}).find("must be an integer"), std::string::npos);
   EXPECT_NE(ErrorOf({{"warm_start", Text("maybe")}}).find("must be true or false"), std::string::npos);
   EXPECT_NE(ErrorOf({{"sample_time_s", List({"1", "2"})}}).find("got a list"), std::string::npos);

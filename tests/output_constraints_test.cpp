@@ -30,7 +30,8 @@ struct Constrained {
     model = test::AsModel(mf.model);
     MpcSettings s;
     if (!std::isnan(y_max)) s.y_max = Eigen::VectorXd::Constant(1, y_max);
-    const TerminalWeight w = ComputeModelTerminalWeight(*model, Eigen::MatrixXd::Identity(model->state_dim(), model->state_dim()), nullptr);
+    const TerminalWeight w =
+        ComputeModelTerminalWeight(*model, Eigen::MatrixXd::Identity(model->state_dim(), model->state_dim()), nullptr);
     problem = std::make_unique<MpcProblem>(*model, s, w);
     const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, -1.0), hi = Eigen::VectorXd::Constant(1, 1.0);
     problem->SetTarget(ComputeEquilibrium(*model, Eigen::VectorXd::Constant(1, 0.4), lo, hi));
@@ -172,8 +173,8 @@ TEST(ClosedLoopMetrics, OutputBandViolationsAreCountedOnThePlantOutput) {
   tr.y(0, 0) = 9.0;   // before the controller: not counted
   tr.y(5, 0) = 7.85;  // two violations, the worst 0.1 pH
   tr.y(6, 0) = 7.9;
-  const ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5),
-                                                      Eigen::VectorXd::Constant(1, 17.0));
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
   EXPECT_EQ(m.output_band_violations, 2);
   EXPECT_NEAR(m.output_band_max_excursion, 0.1, 1e-12);
 }

@@ -146,7 +146,8 @@ TEST(PlantLstm, SteadyStateIsAFixedPoint) {
     f.model.StepState(chi, f.normalization.NormalizeU(Eigen::MatrixXd::Constant(1, 1, q3)).transpose(), next);
     EXPECT_LT((next - chi).cwiseAbs().maxCoeff(), 1e-12) << q3;
   }
-  // Monotone steady-state gain over the admissible range (the pH rises with the base flow q3, docs/paper-notes.md#ph-input-range).
+  // Monotone steady-state gain over the admissible range (the pH rises with the base flow q3,
+  // docs/paper-notes.md#ph-input-range).
   Eigen::VectorXd lo, hi;
   ASSERT_TRUE(p->SteadyState(Eigen::VectorXd::Constant(1, 12.5), &lo).ok());
   ASSERT_TRUE(p->SteadyState(Eigen::VectorXd::Constant(1, 17.0), &hi).ok());

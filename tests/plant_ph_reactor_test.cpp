@@ -1,8 +1,8 @@
 // Tests of the plant/ph_reactor plugin (Hall–Seborg pH reactor). Golden numbers come from
-// docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ts-settling and from the paper's table "Nominal operating conditions";
-// the reference right-hand side and charge balance below are written out again from docs/paper-notes.md#ph-charge-balance
-// and docs/paper-notes.md#ph-odes, independently of the plugin's code.
-// The suite is named after the plugin (ph_reactor) so that `ctest -R ph` selects these tests.
+// docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ts-settling and from the paper's table "Nominal operating
+// conditions"; the reference right-hand side and charge balance below are written out again from
+// docs/paper-notes.md#ph-charge-balance and docs/paper-notes.md#ph-odes, independently of the plugin's code. The suite
+// is named after the plugin (ph_reactor) so that `ctest -R ph` selects these tests.
 #include <chrono>
 #include <ctime>
 #include <cmath>
@@ -36,17 +36,17 @@ using issmpc::PlantStatus;
   return ::testing::AssertionFailure() << "'" << part << "' not found in: " << text;
 }
 
-std::unique_ptr<Plant> MakePlant() {
-  return issmpc::test::BuildRegistry().CreateWithDefaults<Plant>("ph_reactor");
-}
+std::unique_ptr<Plant> MakePlant() { return issmpc::test::BuildRegistry().CreateWithDefaults<Plant>("ph_reactor"); }
 Eigen::VectorXd Q3(double q3) { return Eigen::VectorXd::Constant(1, q3); }
 
-// ---- Independent reference model (docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ph-odes, table "Nominal operating conditions")
+// ---- Independent reference model (docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ph-odes, table "Nominal
+// operating conditions")
 constexpr double kZ = 11.5, kCv4 = 4.59, kN = 0.607, kPk1 = 6.35, kPk2 = 10.25;
 constexpr double kWa1 = 3e-3, kWb1 = 0.0, kWa2 = -0.03, kWb2 = 0.03, kWa3 = -3.05e-3, kWb3 = 5e-5;
 constexpr double kQ1 = 16.6, kQ2 = 0.55, kA1 = 207.0;
 
-// docs/paper-notes.md#ph-charge-balance: c(x, y) = x1 + 10^(y−14) − 10^(−y) + x2 (1 + 2·10^(y−pK2)) / (1 + 10^(pK1−y) + 10^(y−pK2)).
+// docs/paper-notes.md#ph-charge-balance: c(x, y) = x1 + 10^(y−14) − 10^(−y) + x2 (1 + 2·10^(y−pK2)) / (1 + 10^(pK1−y) +
+// 10^(y−pK2)).
 double RefCharge(double wa, double wb, double y) {
   return wa + std::pow(10.0, y - 14.0) - std::pow(10.0, -y) +
          wb * (1.0 + 2.0 * std::pow(10.0, y - kPk2)) / (1.0 + std::pow(10.0, kPk1 - y) + std::pow(10.0, y - kPk2));
@@ -130,8 +130,8 @@ TEST(ph_reactor, NominalSteadyStateMatchesErrata) {
   EXPECT_NEAR(x[2], 13.96, 0.02);
   const double ph = plant->OutputAt(x)[0];
   EXPECT_NEAR(ph, 7.03, 0.01);
-  std::cout << "nominal steady state (q3 = 15.6 mL/s): W_a4 = " << x[0] << " M, W_b4 = " << x[1]
-            << " M, h = " << x[2] << " cm, pH = " << ph << "\n";
+  std::cout << "nominal steady state (q3 = 15.6 mL/s): W_a4 = " << x[0] << " M, W_b4 = " << x[1] << " M, h = " << x[2]
+            << " cm, pH = " << ph << "\n";
   // It is an equilibrium of the reference equations, and the integrator stays on it.
   const Eigen::Vector3d f = RefRhs(x, 15.6);
   EXPECT_LT(std::fabs(f[0]), 1e-18);
@@ -234,8 +234,8 @@ TEST_P(CvodeVsRk4, AgreeOverMultiLevelInput) {
     }
   }
   std::cout << "CVODE (reinit_every_sample = " << reinit << ") vs RK4 (dt = 0.05 s) over " << levels.size() * 20
-            << " samples: max |pH error| = " << max_ph_err
-            << ", max |W error| = " << max_w_err << " M, max relative h error = " << max_h_rel_err << "\n";
+            << " samples: max |pH error| = " << max_ph_err << ", max |W error| = " << max_w_err
+            << " M, max relative h error = " << max_h_rel_err << "\n";
   EXPECT_LT(max_ph_err, 3e-5);
   EXPECT_LT(max_w_err, 2e-9);
   EXPECT_LT(max_h_rel_err, 1e-6);
@@ -414,8 +414,8 @@ TEST(ph_reactor, IntegratorFailureIsReportedNotPrinted) {
   issmpc::RawValue one;
   one.text = "1";
   one.location = "test";
-  auto plant = registry.Create<Plant>(
-      "ph_reactor", issmpc::ParseOptions(schema, {{"max_steps_per_sample", one}}, "plant.options"));
+  auto plant = registry.Create<Plant>("ph_reactor",
+                                      issmpc::ParseOptions(schema, {{"max_steps_per_sample", one}}, "plant.options"));
   ASSERT_TRUE(plant->Reset(SteadyStateOf(*plant, 15.6)).ok());
   ::testing::internal::CaptureStderr();
   const PlantResult r = plant->Advance(Q3(16.6), 10.0);
@@ -441,11 +441,17 @@ issmpc::RawValue Raw(const std::string& text) {
 }
 
 TEST(ph_reactor, OptionsOutOfRangeAreRejected) {
-  const auto& schema =
-      issmpc::test::BuildRegistry().Descriptor(issmpc::PluginCategory::kPlant, "ph_reactor").options;
-  const std::vector<std::pair<std::string, std::string>> bad = {
-      {"n", "3"}, {"n", "0"}, {"z_cm", "-1"}, {"a1_cm2", "0"}, {"rtol", "0"}, {"atol_w_M", "0"},
-      {"q3_min_mL_s", "-1"}, {"q2_mL_s", "-0.1"}, {"max_steps_per_sample", "0"}, {"cv4", "abc"}};
+  const auto& schema = issmpc::test::BuildRegistry().Descriptor(issmpc::PluginCategory::kPlant, "ph_reactor").options;
+  const std::vector<std::pair<std::string, std::string>> bad = {{"n", "3"},
+                                                                {"n", "0"},
+                                                                {"z_cm", "-1"},
+                                                                {"a1_cm2", "0"},
+                                                                {"rtol", "0"},
+                                                                {"atol_w_M", "0"},
+                                                                {"q3_min_mL_s", "-1"},
+                                                                {"q2_mL_s", "-0.1"},
+                                                                {"max_steps_per_sample", "0"},
+                                                                {"cv4", "abc"}};
   for (const auto& [key, text] : bad) {
     try {
       issmpc::ParseOptions(schema, {{key, Raw(text)}}, "plant.options");
@@ -503,8 +509,7 @@ TEST(ph_reactor, Simulates2000SamplesQuickly) {
     const std::clock_t cpu0 = std::clock();
     const issmpc::SampledRun run = issmpc::SimulateSampled(*plant, u, 10.0);
     const double cpu_ms = 1e3 * static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
-    const double wall_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count();
+    const double wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count();
     ASSERT_TRUE(run.result.ok()) << run.result.message;
     EXPECT_EQ(run.samples_completed, 2000);
     EXPECT_TRUE(run.y_clean.allFinite());
@@ -566,8 +571,8 @@ TEST(PhReactorParameters, BufferFlowStepMovesTheSteadyPhAsTheReferenceModel) {
     const double q3 = Q3ForPh(*plant, ph);
     const double moved = SteadyPh(*changed, q3);
     EXPECT_NEAR(moved, RefSteadyPh(q3, 0.4), 1e-8) << ph;
-    std::cout << "pH " << ph << ": q3 = " << q3 << " mL/s; after q2 0.55 -> 0.4 mL/s the steady pH is " << moved
-              << " (" << moved - ph << ")\n";
+    std::cout << "pH " << ph << ": q3 = " << q3 << " mL/s; after q2 0.55 -> 0.4 mL/s the steady pH is " << moved << " ("
+              << moved - ph << ")\n";
   }
   Eigen::VectorXd x0;
   ASSERT_TRUE(plant->SteadyState(Q3(15.6), &x0).ok());

@@ -74,7 +74,8 @@ TEST(PluginInstances, BadInstancesAreLocatedErrors) {
   EXPECT_NE(entry.find("unknown observer plugin 'kalman'"), std::string::npos) << entry;
   EXPECT_NE(entry.find("plugin: <name>"), std::string::npos) << entry;
   // Instance names label pairs, file names and figures.
-  const std::string name = ErrorOf("stages: [identification, control]\nmpc_solvers:\n  \"my solver\": {plugin: ipopt}\n");
+  const std::string name =
+      ErrorOf("stages: [identification, control]\nmpc_solvers:\n  \"my solver\": {plugin: ipopt}\n");
   EXPECT_NE(name.find("only letters, digits, '_' and '-'"), std::string::npos) << name;
   const std::string list = ErrorOf("stages: [identification, control]\nmpc_solvers:\n  fast: {plugin: [ipopt]}\n");
   EXPECT_NE(list.find("'mpc_solvers.fast.plugin' must name a loaded mpc_solver plugin"), std::string::npos) << list;
@@ -128,8 +129,9 @@ TEST(PluginInstances, TrainerNameSelectsATrainerInstance) {
   EXPECT_EQ(b.AsRunYaml(), s.AsRunYaml());
   // Options in both places are refused; so is an instance name that is another trainer's.
   const std::string both = ErrorOf(text + "  \n", {"trainer.options.method=lbfgs"});
-  EXPECT_NE(both.find("'trainer.options' is given, but trainer.name = 'ceres_lm' selects the instance trainers.ceres_lm"),
-            std::string::npos)
+  EXPECT_NE(
+      both.find("'trainer.options' is given, but trainer.name = 'ceres_lm' selects the instance trainers.ceres_lm"),
+      std::string::npos)
       << both;
   const std::string hides = ErrorOf("stages: [dataset, identification]\ntrainers:\n  rmsprop: {plugin: ceres}\n");
   EXPECT_NE(hides.find("'rmsprop' is a loaded trainer plugin's own name"), std::string::npos) << hides;
@@ -163,8 +165,8 @@ TEST(PluginInstances, TwoConfigurationsOfASolverRunSideBySide) {
   std::filesystem::current_path(cwd);
   ASSERT_EQ(out.status, RunStatus::kSucceeded) << out.message;
   const std::string log = ReadText(out.run_dir + "/run.log");
-  for (const char* label : {"lstm_observer/ipopt ", "lstm_observer/ipopt_lbfgs", "lstm_observer/nlopt_slsqp",
-                            "lstm_observer/nlopt_mma"}) {
+  for (const char* label :
+       {"lstm_observer/ipopt ", "lstm_observer/ipopt_lbfgs", "lstm_observer/nlopt_slsqp", "lstm_observer/nlopt_mma"}) {
     EXPECT_NE(log.find(label), std::string::npos) << label << " not in the table of\n" << log;
   }
   const std::string summary = ReadText(out.run_dir + "/summary.json");

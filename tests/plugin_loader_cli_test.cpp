@@ -69,7 +69,8 @@ TEST(PluginLoaderCli, AWrongPluginPathWarnsOnceAndPluginsListsTheFolders) {
   ASSERT_EQ(o.status, 0) << o.err;
   const std::vector<std::string> warnings = {
       "issmpc: warning: plugin folder '/nonexistent/plugins' (ISSMPC_PLUGIN_PATH) does not exist\n",
-      "issmpc: warning: plugin folder '" + empty + "' (ISSMPC_PLUGIN_PATH) holds no plugin module (issmpc_plugin_*.so)\n",
+      "issmpc: warning: plugin folder '" + empty +
+          "' (ISSMPC_PLUGIN_PATH) holds no plugin module (issmpc_plugin_*.so)\n",
       "issmpc: warning: plugin folder '" + kPhReactor + "' (ISSMPC_PLUGIN_PATH) is a file, not a folder",
       "issmpc: warning: plugin folder '/a;/b' (ISSMPC_PLUGIN_PATH) contains ';': ISSMPC_PLUGIN_PATH separates folders "
       "with ':'"};
@@ -80,19 +81,21 @@ TEST(PluginLoaderCli, AWrongPluginPathWarnsOnceAndPluginsListsTheFolders) {
   const std::size_t folders = o.out.find("plugin folders searched:\n");
   ASSERT_NE(folders, std::string::npos) << o.out;
   std::size_t at = folders;
-  const std::vector<std::string> lines = {
-      " (next to the executable): ", "  /nonexistent/plugins (ISSMPC_PLUGIN_PATH): warning: does not exist\n",
-      "  " + empty + " (ISSMPC_PLUGIN_PATH): warning: holds no plugin module",
-      "  " + kPhReactor + " (ISSMPC_PLUGIN_PATH): warning: is a file, not a folder",
-      "  /a;/b (ISSMPC_PLUGIN_PATH): warning: contains ';'",
-      "modules (framework " ISSMPC_VERSION_STRING ", plugin ABI " ISSMPC_PLUGIN_ABI "):\n"};
+  const std::vector<std::string> lines = {" (next to the executable): ",
+                                          "  /nonexistent/plugins (ISSMPC_PLUGIN_PATH): warning: does not exist\n",
+                                          "  " + empty + " (ISSMPC_PLUGIN_PATH): warning: holds no plugin module",
+                                          "  " + kPhReactor + " (ISSMPC_PLUGIN_PATH): warning: is a file, not a folder",
+                                          "  /a;/b (ISSMPC_PLUGIN_PATH): warning: contains ';'",
+                                          "modules (framework " ISSMPC_VERSION_STRING ", plugin ABI " ISSMPC_PLUGIN_ABI
+                                          "):\n"};
   for (const std::string& line : lines) {
     const std::size_t next = o.out.find(line, at);
     ASSERT_NE(next, std::string::npos) << "'" << line << "' (in this order) not in:\n" << o.out;
     at = next;
   }
-  EXPECT_NE(o.out.find("issmpc_plugin_plant_ph_reactor.so  issmpc " ISSMPC_VERSION_STRING ", ABI " ISSMPC_PLUGIN_ABI "\n"),
-            std::string::npos)
+  EXPECT_NE(
+      o.out.find("issmpc_plugin_plant_ph_reactor.so  issmpc " ISSMPC_VERSION_STRING ", ABI " ISSMPC_PLUGIN_ABI "\n"),
+      std::string::npos)
       << o.out;
 }
 
@@ -194,11 +197,11 @@ TEST(PluginLoaderRun, SummaryRecordsEachUsedPluginsModuleAndFrameworkVersion) {
     if (reg.Has(PluginCategory::kMpcSolver, preferred)) solver = preferred;
   }
   const std::string root = test::TempDir("loader-summary");
-  const Scenario sc = LoadScenarioText(
-      kUsedPluginsScenario, "used_plugins.yaml",
-      {"identification.model_file=" + test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json",
-       "control.pairs=[open_loop/" + solver + "]"},
-      reg);
+  const Scenario sc =
+      LoadScenarioText(kUsedPluginsScenario, "used_plugins.yaml",
+                       {"identification.model_file=" + test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json",
+                        "control.pairs=[open_loop/" + solver + "]"},
+                       reg);
   RunOptions o;
   o.results_root = root;
   o.quiet = true;

@@ -47,9 +47,7 @@ TEST(PluginRegistry, UnknownNameListsKnownAndSuggests) {
 
 TEST(PluginRegistry, RefusesFilesThatAreNotModules) {
   const std::string dir = test::TempDir("registry");
-  {
-    std::ofstream(dir + "/issmpc_plugin_plant_bogus.so") << "not an ELF file";
-  }
+  { std::ofstream(dir + "/issmpc_plugin_plant_bogus.so") << "not an ELF file"; }
   PluginRegistry r;
   r.LoadFolder(dir);
   ASSERT_EQ(r.load_errors().size(), 1u);
@@ -67,9 +65,8 @@ TEST(PluginRegistry, MissingFolderIsNotAnError) {
 
 TEST(PluginRegistry, DirectRegistrationAndDuplicateFromModuleIsRefused) {
   PluginRegistry r;
-  r.Add({PluginCategory::kPlant, "ph_reactor", "a stand-in", {}, ""}, [](const Options&) -> std::unique_ptr<PluginObject> {
-    return nullptr;
-  });
+  r.Add({PluginCategory::kPlant, "ph_reactor", "a stand-in", {}, ""},
+        [](const Options&) -> std::unique_ptr<PluginObject> { return nullptr; });
   r.LoadModule(std::string(ISSMPC_BUILD_PLUGIN_DIR) + "/issmpc_plugin_plant_ph_reactor.so");
   ASSERT_EQ(r.load_errors().size(), 1u);
   EXPECT_NE(r.load_errors()[0].find("already loaded"), std::string::npos) << r.load_errors()[0];
@@ -106,7 +103,8 @@ void ExpectRefused(const std::string& module, const std::vector<std::string>& ex
   EXPECT_EQ(err.find("wrong_abi_registered"), std::string::npos) << "the loader called the registration: " << err;
   ASSERT_EQ(r.load_errors().size(), 1u);
   const std::string& m = r.load_errors()[0];
-  for (const std::string& part : expected) EXPECT_NE(m.find(part), std::string::npos) << "'" << part << "' not in: " << m;
+  for (const std::string& part : expected)
+    EXPECT_NE(m.find(part), std::string::npos) << "'" << part << "' not in: " << m;
   EXPECT_TRUE(r.List().empty());
 }
 
@@ -125,9 +123,9 @@ TEST(PluginRegistry, RefusesAModuleOfAnotherFrameworkVersionWithTheSameFingerpri
 }
 
 TEST(PluginRegistry, RefusesAModuleWithTheOldIntegerAbi) {
-  ExpectRefused("issmpc_plugin_plant_integer_abi.so",
-                {"issmpc 0.0.9", "integer plugin ABI 999", "no ABI fingerprint",
-                 std::string("plugin ABI fingerprint ") + ISSMPC_PLUGIN_ABI, "rebuild the module against this framework"});
+  ExpectRefused("issmpc_plugin_plant_integer_abi.so", {"issmpc 0.0.9", "integer plugin ABI 999", "no ABI fingerprint",
+                                                       std::string("plugin ABI fingerprint ") + ISSMPC_PLUGIN_ABI,
+                                                       "rebuild the module against this framework"});
 }
 
 }  // namespace
@@ -198,7 +196,8 @@ TEST(PluginLoaderRecord, AWrongSearchPathEntryIsAWarningNamingWhatIsWrong) {
   const std::string w = FolderWarning(semicolon);
   EXPECT_NE(w.find("plugin folder '" + semicolon + "' (ISSMPC_PLUGIN_PATH) contains ';'"), std::string::npos) << w;
   EXPECT_NE(w.find("separates folders with ':'"), std::string::npos) << w;
-  EXPECT_EQ(FolderWarning("/nonexistent/plugins"), "plugin folder '/nonexistent/plugins' (ISSMPC_PLUGIN_PATH) does not exist");
+  EXPECT_EQ(FolderWarning("/nonexistent/plugins"),
+            "plugin folder '/nonexistent/plugins' (ISSMPC_PLUGIN_PATH) does not exist");
 }
 
 TEST(PluginLoaderRecord, AFolderListedTwiceIsSearchedOnce) {
@@ -222,7 +221,10 @@ TEST(PluginLoaderRecord, DefaultSearchPathKeepsTheOrderAndTheOriginOfEachFolder)
   PluginRegistry r;
   r.LoadDefault();
   const std::vector<std::string> path = PluginRegistry::DefaultSearchPath();
-  if (old) ::setenv("ISSMPC_PLUGIN_PATH", saved.c_str(), 1); else ::unsetenv("ISSMPC_PLUGIN_PATH");
+  if (old)
+    ::setenv("ISSMPC_PLUGIN_PATH", saved.c_str(), 1);
+  else
+    ::unsetenv("ISSMPC_PLUGIN_PATH");
   ASSERT_EQ(r.search_path().size(), 4u);
   ASSERT_EQ(path.size(), 4u);
   EXPECT_EQ(r.search_path()[0].origin, "next to the executable");
@@ -249,8 +251,8 @@ TEST(PluginLoaderRecord, UnknownPluginNamesTheSearchPathAndEveryRefusedModule) {
   } catch (const InputError& e) {
     const std::string m = e.what();
     EXPECT_EQ(m.rfind("unknown plant plugin 'other_version' (known: ", 0), 0u) << m;
-    EXPECT_NE(m.find("; plugin folders searched: " ISSMPC_BUILD_PLUGIN_DIR ", /nonexistent/plugins (does not exist), "
-                     ISSMPC_REFUSED_PLUGIN_DIR "; refused: "),
+    EXPECT_NE(m.find("; plugin folders searched: " ISSMPC_BUILD_PLUGIN_DIR
+                     ", /nonexistent/plugins (does not exist), " ISSMPC_REFUSED_PLUGIN_DIR "; refused: "),
               std::string::npos)
         << m;
     for (const char* module : {"other_fingerprint", "integer_abi", "other_version", "bad_default", "bad_choice"}) {
@@ -288,7 +290,8 @@ void ExpectSchemaRefused(const std::string& module, const std::vector<std::strin
   EXPECT_FALSE(r.modules()[0].loaded);
   EXPECT_EQ(r.modules()[0].framework_version, ISSMPC_VERSION_STRING);  // a correct entry otherwise
   const std::string& m = r.load_errors()[0];
-  for (const std::string& part : expected) EXPECT_NE(m.find(part), std::string::npos) << "'" << part << "' not in: " << m;
+  for (const std::string& part : expected)
+    EXPECT_NE(m.find(part), std::string::npos) << "'" << part << "' not in: " << m;
 }
 
 TEST(PluginRegistry, RefusesAModuleWhoseOptionDefaultIsOutsideItsRange) {

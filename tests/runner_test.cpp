@@ -40,7 +40,8 @@ nlohmann::json WithoutTimings(nlohmann::json j) {
   return j;
 }
 
-RunOutcome RunSmall(const std::string& root, int jobs, const std::string& run_id = "", const std::vector<std::string>& sets = {}) {
+RunOutcome RunSmall(const std::string& root, int jobs, const std::string& run_id = "",
+                    const std::vector<std::string>& sets = {}) {
   const Scenario sc = LoadScenarioText(kSmall, "small.yaml", sets, test::BuildRegistry());
   RunOptions o;
   o.results_root = root;
@@ -95,7 +96,8 @@ TEST(Runner, SameSeedSameNumbersAnyThreadCount) {
 TEST(Runner, OtherSeedOtherData) {
   const std::string root = test::TempDir("runner-seed");
   const RunOutcome a = RunSmall(root, 2), b = RunSmall(root, 2, "", {"seed=43"});
-  EXPECT_NE(WithoutTimings(ReadJson(a.run_dir + "/summary.json")), WithoutTimings(ReadJson(b.run_dir + "/summary.json")));
+  EXPECT_NE(WithoutTimings(ReadJson(a.run_dir + "/summary.json")),
+            WithoutTimings(ReadJson(b.run_dir + "/summary.json")));
 }
 
 TEST(Runner, NeverOverwritesARun) {
@@ -125,7 +127,8 @@ TEST(Runner, BadInputWritesNothing) {
 
 TEST(Runner, InputThatEmptiesTheTankIsRejectedBeforeWork) {
   const std::string root = test::TempDir("runner-tank");
-  const Scenario sc = LoadScenarioText("name: tank\ndataset:\n  input_min: [2]\n", "tank.yaml", {}, test::BuildRegistry());
+  const Scenario sc =
+      LoadScenarioText("name: tank\ndataset:\n  input_min: [2]\n", "tank.yaml", {}, test::BuildRegistry());
   RunOptions o;
   o.results_root = root;
   o.quiet = true;

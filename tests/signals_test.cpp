@@ -242,7 +242,8 @@ TEST(Step, RejectsMismatchedSizes) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("'before' has 1 values but 'after' has 2"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(MakeStep(Eigen::VectorXd::Constant(1, 1.0), Eigen::VectorXd::Constant(1, 1.0), 0, -1), std::invalid_argument);
+  EXPECT_THROW(MakeStep(Eigen::VectorXd::Constant(1, 1.0), Eigen::VectorXd::Constant(1, 1.0), 0, -1),
+               std::invalid_argument);
 }
 
 TEST(Constant, RepeatsTheValue) {

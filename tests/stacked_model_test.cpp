@@ -130,13 +130,13 @@ TEST_P(StackDerivatives, StepJacobiansMatchCentralDifferences) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Stacks, StackDerivatives,
-    ::testing::Values(Shape{"deep_lstm", 2, 2, {3, 2}}, Shape{"deep_lstm", 1, 2, {2, 3, 2}},
-                      Shape{"deep_gru", 2, 2, {3, 2}}, Shape{"deep_gru", 1, 2, {2, 3, 2}}),
-    [](const ::testing::TestParamInfo<Shape>& info) {
-      return std::string(info.param.cls) + "_" + std::to_string(info.param.layers.size()) + "_layers";
-    });
+INSTANTIATE_TEST_SUITE_P(Stacks, StackDerivatives,
+                         ::testing::Values(Shape{"deep_lstm", 2, 2, {3, 2}}, Shape{"deep_lstm", 1, 2, {2, 3, 2}},
+                                           Shape{"deep_gru", 2, 2, {3, 2}}, Shape{"deep_gru", 1, 2, {2, 3, 2}}),
+                         [](const ::testing::TestParamInfo<Shape>& info) {
+                           return std::string(info.param.cls) + "_" + std::to_string(info.param.layers.size()) +
+                                  "_layers";
+                         });
 
 // The stack is the cascade of docs/models.md: layer 2 of a deep_lstm is an lstm fed layer 1's ξ⁺ (not
 // ξ), and y = C ξ² + b_y; the same for deep_gru with x⁺ and y = C x² + b_y.

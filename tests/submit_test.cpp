@@ -38,17 +38,19 @@ sweep:
 TEST(Submit, DryRunWritesTheJobScripts) {
   const std::string dir = issmpc::test::TempDir("submit-dry");
   issmpc::WriteFileAtomic(dir + "/s.yaml", kSweep);
-  const Result r = Cli(dir, "submit s.yaml --slurm --shards 2 --cpus-per-task 3 --time 00:10:00 --partition short "
-                            "--run-id d1 --results res --set \"dataset.hold_min_samples=12\" --dry-run");
+  const Result r = Cli(dir,
+                       "submit s.yaml --slurm --shards 2 --cpus-per-task 3 --time 00:10:00 --partition short "
+                       "--run-id d1 --results res --set \"dataset.hold_min_samples=12\" --dry-run");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_TRUE(Has(r.output, "nothing submitted")) << r.output;
   const std::string sweep = fs::canonical(dir).string() + "/res/submit_sweep/d1";
   const std::string array = issmpc::ReadFile(sweep + "/slurm/array.sh");
   const std::string here = fs::canonical(dir).string();
-  for (const std::string& part : std::vector<std::string>{"#SBATCH --array=1-2", "#SBATCH --cpus-per-task=3", "#SBATCH --time=00:10:00", "#SBATCH --partition=short",
-        "#SBATCH --chdir=" + here, " run '" + here + "/s.yaml'",
-        "--set 'dataset.hold_min_samples=12'", "--run-id 'd1'", "--shard \"$i/2\"", "--jobs 3",
-        "--results '" + here + "/res'", "shards/shard-'\"$i\"'-of-2.failed'"}) {
+  for (const std::string& part :
+       std::vector<std::string>{"#SBATCH --array=1-2", "#SBATCH --cpus-per-task=3", "#SBATCH --time=00:10:00",
+                                "#SBATCH --partition=short", "#SBATCH --chdir=" + here, " run '" + here + "/s.yaml'",
+                                "--set 'dataset.hold_min_samples=12'", "--run-id 'd1'", "--shard \"$i/2\"", "--jobs 3",
+                                "--results '" + here + "/res'", "shards/shard-'\"$i\"'-of-2.failed'"}) {
     EXPECT_TRUE(Has(array, part)) << "array.sh lacks: " << part << "\n" << array;
   }
   const std::string merge = issmpc::ReadFile(sweep + "/slurm/merge.sh");

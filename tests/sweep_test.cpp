@@ -353,7 +353,8 @@ sweep:
   o.quiet = true;
   const SweepOutcome first = RunSweep(sc, reg, o);
   ASSERT_EQ(first.cases_run, 4);
-  const std::string agg_md = Read(first.sweep_dir + "/aggregate.md"), agg_csv = Read(first.sweep_dir + "/aggregate.csv");
+  const std::string agg_md = Read(first.sweep_dir + "/aggregate.md"),
+                    agg_csv = Read(first.sweep_dir + "/aggregate.csv");
   const std::string cases = first.sweep_dir + "/cases/";
   const std::string c0 = cases + "c000-seed_1", c1 = cases + "c001-seed_2", c2 = cases + "c002-seed_3",
                     c3 = cases + "c003-seed_4";
@@ -534,7 +535,7 @@ TEST(Sweep, FiguresHaveAPanelPerGroupAndShortLabels) {
     EXPECT_TRUE(Contains(cdf, "set title \"" + std::string(group) + "\"")) << group << "\n" << cdf;
   }
   EXPECT_EQ(count(cdf, "title \"lstm_observer/ipopt\""), 1) << cdf;
-  EXPECT_EQ(count(cdf, "lc rgb \"#d62728\""), 4);  // the first pair's colour in every panel
+  EXPECT_EQ(count(cdf, "lc rgb \"#d62728\""), 4);   // the first pair's colour in every panel
   EXPECT_EQ(count(cdf, "set xrange ["), 1) << cdf;  // one x range for every panel
 }
 

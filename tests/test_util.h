@@ -65,8 +65,7 @@ inline std::unique_ptr<RecurrentModel> AsModel(const LstmModel& m) {
 }
 /// A fresh temporary folder for one test.
 inline std::string TempDir(const std::string& tag) {
-  const auto p = std::filesystem::temp_directory_path() /
-                 ("issmpc-test-" + tag + "-" + std::to_string(::getpid()));
+  const auto p = std::filesystem::temp_directory_path() / ("issmpc-test-" + tag + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p.string();
@@ -75,7 +74,7 @@ inline std::string TempDir(const std::string& tag) {
 }  // namespace issmpc::test
 
 /// Skips the current test with a message when the external data file is absent.
-#define ISSMPC_REQUIRE_SHARED_DATA(var, name)                                                   \
-  const std::string var = ::issmpc::test::SharedDataFile(name);                                \
-  if (var.empty()) GTEST_SKIP() << "external data set " << name << " not found in "             \
-                                << ::issmpc::test::SharedDataDir() << "; skipping"
+#define ISSMPC_REQUIRE_SHARED_DATA(var, name)                   \
+  const std::string var = ::issmpc::test::SharedDataFile(name); \
+  if (var.empty())                                              \
+  GTEST_SKIP() << "external data set " << name << " not found in " << ::issmpc::test::SharedDataDir() << "; skipping"

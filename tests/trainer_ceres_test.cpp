@@ -245,29 +245,29 @@ TEST(TrainerCeres, DenseQrAndNormalCholeskyAgree) {
 
 TEST(TrainerCeres, InvalidOptionsAreRejectedWithAMessage) {
   test::ExpectRejected("ceres", {
-      {"method", "newton", "method"},
-      {"method", "LM", "method"},
-      {"linear_solver", "sparse_schur", "linear_solver"},
-      {"penalty_weight", "0", "penalty_weight"},
-      {"penalty_weight", "-1", "penalty_weight"},
-      {"penalty_weight", "heavy", "penalty_weight"},
-      {"function_tolerance", "-1e-6", "function_tolerance"},
-      {"gradient_tolerance", "2", "gradient_tolerance"},
-      {"parameter_tolerance", "-1", "parameter_tolerance"},
-      {"initial_trust_region_radius", "0", "initial_trust_region_radius"},
-      {"lbfgs_rank", "0", "lbfgs_rank"},
-      {"lbfgs_rank", "2.5", "lbfgs_rank"},
-      {"lbfgs_warm_start_iterations", "-1", "lbfgs_warm_start_iterations"},
-      {"delta_iss", "barrier", "delta_iss"},
-      {"freeze_below", "-1e-3", "freeze_below"},
-      {"early_stopping_patience", "-2", "early_stopping_patience"},
-      {"smoothing", "-1e-3", "smoothing"},
-      {"smoothing", "2", "smoothing"},
-      {"smoothing_reduction", "0", "smoothing_reduction"},
-      {"smoothing_reduction", "1.5", "smoothing_reduction"},
-      {"smoothing_stages", "0", "smoothing_stages"},
-      {"linear_solvr", "dense_qr", "linear_solver"},
-  });
+                                    {"method", "newton", "method"},
+                                    {"method", "LM", "method"},
+                                    {"linear_solver", "sparse_schur", "linear_solver"},
+                                    {"penalty_weight", "0", "penalty_weight"},
+                                    {"penalty_weight", "-1", "penalty_weight"},
+                                    {"penalty_weight", "heavy", "penalty_weight"},
+                                    {"function_tolerance", "-1e-6", "function_tolerance"},
+                                    {"gradient_tolerance", "2", "gradient_tolerance"},
+                                    {"parameter_tolerance", "-1", "parameter_tolerance"},
+                                    {"initial_trust_region_radius", "0", "initial_trust_region_radius"},
+                                    {"lbfgs_rank", "0", "lbfgs_rank"},
+                                    {"lbfgs_rank", "2.5", "lbfgs_rank"},
+                                    {"lbfgs_warm_start_iterations", "-1", "lbfgs_warm_start_iterations"},
+                                    {"delta_iss", "barrier", "delta_iss"},
+                                    {"freeze_below", "-1e-3", "freeze_below"},
+                                    {"early_stopping_patience", "-2", "early_stopping_patience"},
+                                    {"smoothing", "-1e-3", "smoothing"},
+                                    {"smoothing", "2", "smoothing"},
+                                    {"smoothing_reduction", "0", "smoothing_reduction"},
+                                    {"smoothing_reduction", "1.5", "smoothing_reduction"},
+                                    {"smoothing_stages", "0", "smoothing_stages"},
+                                    {"linear_solvr", "dense_qr", "linear_solver"},
+                                });
   EXPECT_NO_THROW(ParseKeys({{"method", "lbfgs"},
                              {"linear_solver", "dense_qr"},
                              {"penalty_weight", "10"},
@@ -402,7 +402,8 @@ TEST(SmoothDeltaIss, GradientMatchesFiniteDifferences) {
     }
   }
   double r1, r2;
-  EXPECT_THROW(SmoothDeltaIssResidualGradients(KinkyNetworks()[0], 1.0, -1e-3, &r1, &r2, nullptr, nullptr), std::invalid_argument);
+  EXPECT_THROW(SmoothDeltaIssResidualGradients(KinkyNetworks()[0], 1.0, -1e-3, &r1, &r2, nullptr, nullptr),
+               std::invalid_argument);
 }
 
 TEST(SmoothDeltaIss, SmoothedLossBoundsTheLossAndHasItsGradient) {

@@ -204,19 +204,19 @@ TEST(TrainerRmsprop, DivergenceNeverGivesANonFiniteUsableModel) {
 
 TEST(TrainerRmsprop, InvalidOptionsAreRejectedWithAMessage) {
   test::ExpectRejected("rmsprop", {
-      {"learning_rate", "0", "learning_rate"},
-      {"learning_rate", "-1e-3", "learning_rate"},
-      {"learning_rate", "fast", "learning_rate"},
-      {"decay", "1", "decay"},
-      {"decay", "-0.1", "decay"},
-      {"epsilon", "0", "epsilon"},
-      {"momentum", "1", "momentum"},
-      {"early_stopping_epochs", "-1", "early_stopping_epochs"},
-      {"early_stopping_epochs", "2.5", "early_stopping_epochs"},
-      {"gradient_clip_norm", "-1", "gradient_clip_norm"},
-      {"batches_per_epoch", "-3", "batches_per_epoch"},
-      {"lerning_rate", "0.1", "learning_rate"},
-  });
+                                      {"learning_rate", "0", "learning_rate"},
+                                      {"learning_rate", "-1e-3", "learning_rate"},
+                                      {"learning_rate", "fast", "learning_rate"},
+                                      {"decay", "1", "decay"},
+                                      {"decay", "-0.1", "decay"},
+                                      {"epsilon", "0", "epsilon"},
+                                      {"momentum", "1", "momentum"},
+                                      {"early_stopping_epochs", "-1", "early_stopping_epochs"},
+                                      {"early_stopping_epochs", "2.5", "early_stopping_epochs"},
+                                      {"gradient_clip_norm", "-1", "gradient_clip_norm"},
+                                      {"batches_per_epoch", "-3", "batches_per_epoch"},
+                                      {"lerning_rate", "0.1", "learning_rate"},
+                                  });
   EXPECT_NO_THROW(ParseKeys({{"learning_rate", "0.002"},
                              {"decay", "0.99"},
                              {"epsilon", "1e-8"},

@@ -109,12 +109,13 @@ VectorXd Bound(const std::optional<VectorXd>& v, int n, const char* what, F norm
   return out;
 }
 
-std::unique_ptr<PyMpc> MakeMpc(std::shared_ptr<PyModel> model, const std::string& solver, const py::dict& solver_options,
-                               int horizon_steps, const std::optional<std::vector<double>>& q_diagonal,
-                               const std::optional<std::vector<double>>& r_diagonal, const std::optional<VectorXd>& u_min,
-                               const std::optional<VectorXd>& u_max, const std::optional<VectorXd>& output_min,
-                               const std::optional<VectorXd>& output_max, int max_iterations, double max_solve_time_s,
-                               double tolerance) {
+std::unique_ptr<PyMpc> MakeMpc(std::shared_ptr<PyModel> model, const std::string& solver,
+                               const py::dict& solver_options, int horizon_steps,
+                               const std::optional<std::vector<double>>& q_diagonal,
+                               const std::optional<std::vector<double>>& r_diagonal,
+                               const std::optional<VectorXd>& u_min, const std::optional<VectorXd>& u_max,
+                               const std::optional<VectorXd>& output_min, const std::optional<VectorXd>& output_max,
+                               int max_iterations, double max_solve_time_s, double tolerance) {
   if (!model) throw issmpc::InputError("Mpc: model must be an issmpc.Model");
   const issmpc::RecurrentModel& net = *model->file.model;
   const issmpc::Normalization& norm = model->file.normalization;
@@ -143,7 +144,8 @@ std::unique_ptr<PyMpc> MakeMpc(std::shared_ptr<PyModel> model, const std::string
   auto p = std::make_unique<PyMpc>();
   p->model = std::move(model);
   p->solver = Registry().Create<issmpc::MpcSolver>(
-      solver, OptionsFromDict(issmpc::PluginCategory::kMpcSolver, solver, solver_options, "issmpc.Mpc(solver='" + solver + "')"));
+      solver, OptionsFromDict(issmpc::PluginCategory::kMpcSolver, solver, solver_options,
+                              "issmpc.Mpc(solver='" + solver + "')"));
   if (s.y_min.size() > 0) {
     const std::string refusal = p->solver->CheckConstraintSupport(net.ny() * horizon_steps);
     if (!refusal.empty()) throw issmpc::InputError("Mpc: output bounds: " + refusal);
@@ -173,7 +175,8 @@ void BindObserver(py::module_& m) {
              o->model = std::move(model);
              o->name = name;
              o->observer = Registry().Create<issmpc::Observer>(
-                 name, OptionsFromDict(issmpc::PluginCategory::kObserver, name, options, "issmpc.Observer('" + name + "')"));
+                 name,
+                 OptionsFromDict(issmpc::PluginCategory::kObserver, name, options, "issmpc.Observer('" + name + "')"));
              const int n = o->model->file.model->state_dim();
              const VectorXd start = chi0 ? *chi0 : VectorXd::Zero(n);
              CheckSize("chi0", start.size(), n);
@@ -186,7 +189,8 @@ void BindObserver(py::module_& m) {
            }),
            py::arg("name"), py::arg("model"), py::arg("chi0") = py::none(), py::arg("options") = py::dict())
       .def("update_normalized", &PyObserver::UpdateNormalized, py::arg("u_n"), py::arg("y_n"),
-           "χ̂(k) → χ̂(k+1) from the normalised u(k) and measurement y_m(k); the status ('ok', or why the estimate was kept).")
+           "χ̂(k) → χ̂(k+1) from the normalised u(k) and measurement y_m(k); the status ('ok', or why the estimate was "
+           "kept).")
       .def(
           "update",
           [](PyObserver& o, const VectorRef& u, const VectorRef& y) {
@@ -226,10 +230,13 @@ void BindMpc(py::module_& m) {
            py::arg("max_solve_time_s") = issmpc::MpcSolverBudget{}.max_time_s,
            py::arg("tolerance") = issmpc::MpcSolverBudget{}.tolerance)
       .def(
-          "step", [](PyMpc& p, const VectorRef& chi_hat, const VectorRef& setpoint) { return VectorXd(p.Step(chi_hat, setpoint)); },
+          "step",
+          [](PyMpc& p, const VectorRef& chi_hat, const VectorRef& setpoint) {
+            return VectorXd(p.Step(chi_hat, setpoint));
+          },
           py::arg("chi_hat"), py::arg("setpoint"),
-           "One receding-horizon step: the physical input u(k) for the estimate χ̂(k) and the physical set-point. "
-           "A solve that is not usable is a status (last['fallback']): the previous plan's next move is applied.")
+          "One receding-horizon step: the physical input u(k) for the estimate χ̂(k) and the physical set-point. "
+          "A solve that is not usable is a status (last['fallback']): the previous plan's next move is applied.")
       .def(
           "step_normalized",
           [](PyMpc& p, const VectorRef& chi_hat, const VectorRef& setpoint_n) {
@@ -264,9 +271,10 @@ void BindMpc(py::module_& m) {
             return times;
           },
           py::arg("chi_hat"), py::arg("setpoint"), py::arg("repetitions"))
-      .def_property_readonly("last", [](const PyMpc& p) { return RecordDict(p.record); },
-                             "What the last step did: u_normalized, status, fallback, iterations, objective, "
-                             "solve_time_s, message.")
+      .def_property_readonly(
+          "last", [](const PyMpc& p) { return RecordDict(p.record); },
+          "What the last step did: u_normalized, status, fallback, iterations, objective, "
+          "solve_time_s, message.")
       .def_property_readonly("plan", [](const PyMpc& p) { return VectorXd(p.controller->plan()); })
       .def_property_readonly("equilibrium", [](const PyMpc& p) {
         const issmpc::ModelEquilibrium& e = p.controller->equilibrium();

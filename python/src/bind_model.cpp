@@ -62,8 +62,9 @@ py::dict NormalizationDict(const issmpc::Normalization& n) {
 
 MatrixXd AsMatrix(const MatrixXd& a, Eigen::Index cols, const char* what) {
   if (a.cols() != cols) {
-    throw issmpc::InputError(std::string(what) + " must have " + std::to_string(cols) + " column(s) (one per channel), got " +
-                             std::to_string(a.cols()) + " (shape (T, " + std::to_string(cols) + "))");
+    throw issmpc::InputError(std::string(what) + " must have " + std::to_string(cols) +
+                             " column(s) (one per channel), got " + std::to_string(a.cols()) + " (shape (T, " +
+                             std::to_string(cols) + "))");
   }
   if (!a.allFinite()) throw issmpc::InputError(std::string(what) + " is not finite");
   return a;
@@ -72,9 +73,11 @@ MatrixXd AsMatrix(const MatrixXd& a, Eigen::Index cols, const char* what) {
 }  // namespace
 
 void BindModel(py::module_& m) {
-  py::class_<PyModel, std::shared_ptr<PyModel>>(m, "Model", "A recurrent network of any model class with its model file's data")
+  py::class_<PyModel, std::shared_ptr<PyModel>>(m, "Model",
+                                                "A recurrent network of any model class with its model file's data")
       .def_static(
-          "load", [](const std::string& path) { return std::make_shared<PyModel>(issmpc::LoadAnyModelFile(path, Registry())); },
+          "load",
+          [](const std::string& path) { return std::make_shared<PyModel>(issmpc::LoadAnyModelFile(path, Registry())); },
           py::arg("path"), "Reads a model file (issmpc-lstm or issmpc-model); InputError names the file and field.")
       .def_static(
           "from_json",
@@ -96,7 +99,8 @@ void BindModel(py::module_& m) {
       .def_property_readonly("input_names", [](const PyModel& pm) { return pm.file.input_names; })
       .def_property_readonly("output_names", [](const PyModel& pm) { return pm.file.output_names; })
       .def_property_readonly("metadata", [](const PyModel& pm) { return pm.file.metadata; })
-      .def_property_readonly("normalization", [](const PyModel& pm) { return NormalizationDict(pm.file.normalization); })
+      .def_property_readonly("normalization",
+                             [](const PyModel& pm) { return NormalizationDict(pm.file.normalization); })
       .def_property(
           "params",
           [](const PyModel& pm) {

@@ -70,7 +70,8 @@ void BindPlant(py::module_& m) {
             if (!r.ok()) throw issmpc::InputError("plant '" + p.name + "': no steady state under u: " + r.message);
             return x;
           },
-          py::arg("u"), "The steady state under the constant input u; InputError (the plant's reason) when there is none.")
+          py::arg("u"),
+          "The steady state under the constant input u; InputError (the plant's reason) when there is none.")
       .def(
           "reset", [](PyPlant& p, const VectorXd& x, double t) { return ResultDict(p.plant->Reset(x, t)); },
           py::arg("state"), py::arg("time_s") = 0.0, "Sets the state; a dict ok, status, message, time_s.")
@@ -86,7 +87,8 @@ void BindPlant(py::module_& m) {
             return ResultDict(r);
           },
           py::arg("u"), py::arg("duration_s"),
-          "Integrates under the constant input u for duration_s; a failure is a status (dict ok, status, message, time_s).")
+          "Integrates under the constant input u for duration_s; a failure is a status (dict ok, status, message, "
+          "time_s).")
       .def(
           "output",
           [](const PyPlant& p) {

@@ -43,11 +43,17 @@ nlohmann::json RunInChild(const issmpc::Scenario& sc, const RunRequest& req) {
     so.command = req.options.command;
     const issmpc::SweepOutcome o = issmpc::RunSweep(sc, Registry(), so);
     const bool ok = !(o.cases_run > 0 && o.cases_failed == o.cases_run);
-    return {{"kind", "sweep"}, {"ok", ok},          {"dir", o.sweep_dir},           {"message", o.message},
-            {"cases_total", o.cases_total}, {"cases_run", o.cases_run}, {"cases_failed", o.cases_failed}};
+    return {{"kind", "sweep"},
+            {"ok", ok},
+            {"dir", o.sweep_dir},
+            {"message", o.message},
+            {"cases_total", o.cases_total},
+            {"cases_run", o.cases_run},
+            {"cases_failed", o.cases_failed}};
   }
   const issmpc::RunOutcome o = issmpc::RunScenario(sc, Registry(), req.options);
-  return {{"kind", "run"}, {"ok", o.status == issmpc::RunStatus::kSucceeded}, {"dir", o.run_dir}, {"message", o.message}};
+  return {
+      {"kind", "run"}, {"ok", o.status == issmpc::RunStatus::kSucceeded}, {"dir", o.run_dir}, {"message", o.message}};
 }
 
 [[noreturn]] void ChildMain(const issmpc::Scenario& sc, const RunRequest& req, int fd, pid_t parent) {
@@ -143,9 +149,12 @@ py::dict RunScenarioForked(const RunRequest& req) {
   if (out.value("input_error", false)) throw issmpc::InputError(out["message"].get<std::string>());
   py::dict d;
   for (const auto& [k, v] : out.items()) {
-    if (v.is_boolean()) d[py::str(k)] = v.get<bool>();
-    else if (v.is_number_integer()) d[py::str(k)] = v.get<long long>();
-    else d[py::str(k)] = v.get<std::string>();
+    if (v.is_boolean())
+      d[py::str(k)] = v.get<bool>();
+    else if (v.is_number_integer())
+      d[py::str(k)] = v.get<long long>();
+    else
+      d[py::str(k)] = v.get<std::string>();
   }
   return d;
 }

@@ -60,7 +60,8 @@ issmpc::Options OptionsFromDict(issmpc::PluginCategory category, const std::stri
     issmpc::RawValue r;
     r.location = where;
     if (py::isinstance<py::list>(value) || py::isinstance<py::tuple>(value) || py::hasattr(value, "tolist")) {
-      py::object seq = py::hasattr(value, "tolist") ? value.attr("tolist")() : py::reinterpret_borrow<py::object>(value);
+      py::object seq =
+          py::hasattr(value, "tolist") ? value.attr("tolist")() : py::reinterpret_borrow<py::object>(value);
       if (py::isinstance<py::list>(seq) || py::isinstance<py::tuple>(seq)) {
         r.is_list = true;
         for (const auto& item : seq) r.items.push_back(ScalarText(item, r.location));

@@ -65,7 +65,8 @@ issmpc::Dataset SmallDataset() {
     e.u.resize(60, 1);
     e.y.resize(60, 1);
     for (int k = 0; k < 60; ++k) {
-      e.u(k, 0) = 12.5 + 4.5 * ((k / 10) % 2);            // steps between the ends of q3's range (docs/paper-notes.md#ph-input-range)
+      e.u(k, 0) =
+          12.5 + 4.5 * ((k / 10) % 2);  // steps between the ends of q3's range (docs/paper-notes.md#ph-input-range)
       e.y(k, 0) = 6.0 + 3.0 * ((k / 10) % 2) - 0.01 * k;  // pH of the order of the reactor's 6-9
     }
     split->push_back(e);
@@ -771,9 +772,10 @@ std::vector<Row> Rows() {
   model_row("model_other_sample_time", "was identified at model file field 'sample_time_s'", "= 5 s",
             [](json* j) { (*j)["sample_time_s"] = 5.0; });
   model_row("model_other_input_names", "the model was made for another plant's signals",
-            "field 'input_names' = [q2], but plant 'ph_reactor' has [q3]", [](json* j) { (*j)["input_names"] = {"q2"}; });
-  model_row("model_other_output_names", "the model was made for another plant's signals",
-            "field 'output_names' = [h]", [](json* j) { (*j)["output_names"] = {"h"}; });
+            "field 'input_names' = [q2], but plant 'ph_reactor' has [q3]",
+            [](json* j) { (*j)["input_names"] = {"q2"}; });
+  model_row("model_other_output_names", "the model was made for another plant's signals", "field 'output_names' = [h]",
+            [](json* j) { (*j)["output_names"] = {"h"}; });
   // lstm_observer needs a δISS model (Prop. 3); scaling every weight by 8 breaks Prop. 2's condition.
   model_row("model_not_delta_iss", "the model is not δISS", "r1 = ", [](json* j) {
     for (const char* g : {"W_f", "W_i", "W_o", "W_c", "U_f", "U_i", "U_o", "U_c"})

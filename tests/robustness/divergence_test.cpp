@@ -141,7 +141,8 @@ TEST_P(InjectedDivergence, StopsWithTheStatusAndKeepsTheBestFiniteIterate) {
   // A reference run without the fault: the injected run must follow it until the fault.
   const TrainingResult clean = MakeTrainer(c.trainer, c.options)->Train(problem);
   ASSERT_TRUE(clean.usable()) << clean.message;
-  ASSERT_GT(internal::testing::LossEvaluations(problem), c.fail_from) << "the fault would come after the training ended";
+  ASSERT_GT(internal::testing::LossEvaluations(problem), c.fail_from)
+      << "the fault would come after the training ended";
 
   TrainingProblem faulty(SyntheticDataset(), Options(400), test::BuildRegistry());
   internal::testing::InjectNonFiniteLossFrom(&faulty, c.fail_from);

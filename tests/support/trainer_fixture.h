@@ -101,7 +101,8 @@ inline void ExpectIdenticalRuns(const TrainingResult& a, const TrainingResult& b
 inline void ExpectStoppedAfterNoImprovement(const TrainingResult& r, int patience) {
   ASSERT_GT(static_cast<int>(r.log.size()), patience);
   double best_before = INFINITY;
-  for (std::size_t i = 0; i + patience < r.log.size(); ++i) best_before = std::min(best_before, r.log[i].validation_mse);
+  for (std::size_t i = 0; i + patience < r.log.size(); ++i)
+    best_before = std::min(best_before, r.log[i].validation_mse);
   for (std::size_t i = r.log.size() - patience; i < r.log.size(); ++i) {
     EXPECT_GE(r.log[i].validation_mse, best_before - 1e-12);
   }

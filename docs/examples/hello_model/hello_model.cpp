@@ -280,7 +280,8 @@ class TanhRnnModel final : public issmpc::RecurrentModel {
                             Eigen::MatrixXd* gradients) const override {
     const int n = model_.n();
     const double d = smoothing;
-    const Eigen::MatrixXd abs_a = d == 0 ? model_.A.cwiseAbs().eval() : (model_.A.array().square() + d * d).sqrt().matrix().eval();
+    const Eigen::MatrixXd abs_a =
+        d == 0 ? model_.A.cwiseAbs().eval() : (model_.A.array().square() + d * d).sqrt().matrix().eval();
     const Eigen::VectorXd s = abs_a.rowwise().sum();
     Eigen::Index top = 0;
     const double s_max = s.maxCoeff(&top);
@@ -314,7 +315,8 @@ class TanhRnnModel final : public issmpc::RecurrentModel {
 ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "tanh_rnn";  // the name model files use: "class": "tanh_rnn"
-  descriptor.description = "Elman network x+ = tanh(A x + B u + b), y = C x + b_y, deltaISS when ||A||_inf < 1 "
-                           "(docs/writing-a-plugin.md)";
+  descriptor.description =
+      "Elman network x+ = tanh(A x + B u + b), y = C x + b_y, deltaISS when ||A||_inf < 1 "
+      "(docs/writing-a-plugin.md)";
   registrar.Add<issmpc::RecurrentModel, TanhRnnModel>(std::move(descriptor));
 }

@@ -26,10 +26,10 @@ using issmpc::PlantResult;
 /// sees typed values inside these ranges, every key present.
 std::vector<OptionSpec> Schema() {
   return {
-      OptionSpec::Double("gain", 1.0, "K: static gain from the input u to the output y (y/u at steady state).",
-                         -1e6, 1e6),
-      OptionSpec::Double("time_constant_s", 10.0, "tau: time constant of the first-order response, s (> 0).",
-                         0.0, 1e6, /*lo_exclusive=*/true),
+      OptionSpec::Double("gain", 1.0, "K: static gain from the input u to the output y (y/u at steady state).", -1e6,
+                         1e6),
+      OptionSpec::Double("time_constant_s", 10.0, "tau: time constant of the first-order response, s (> 0).", 0.0, 1e6,
+                         /*lo_exclusive=*/true),
   };
 }
 
@@ -38,7 +38,7 @@ std::vector<OptionSpec> Schema() {
 issmpc::PlantInfo MakeInfo() {
   issmpc::PlantInfo info;
   info.input_names = {"u"};
-  info.input_units = {""};   // dimensionless
+  info.input_units = {""};  // dimensionless
   info.output_names = {"y"};
   info.output_units = {""};
   info.state_names = {"x"};

@@ -29,8 +29,8 @@
 namespace {
 
 using issmpc::MpcNlp;
-using issmpc::MpcSolveResult;
 using issmpc::MpcSolverBudget;
+using issmpc::MpcSolveResult;
 using issmpc::MpcSolveStatus;
 using issmpc::OptionSpec;
 

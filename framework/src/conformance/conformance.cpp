@@ -13,9 +13,12 @@ namespace issmpc {
 
 const char* ToString(CheckStatus status) {
   switch (status) {
-    case CheckStatus::kPassed: return "passed";
-    case CheckStatus::kFailed: return "FAILED";
-    case CheckStatus::kSkipped: return "skipped";
+    case CheckStatus::kPassed:
+      return "passed";
+    case CheckStatus::kFailed:
+      return "FAILED";
+    case CheckStatus::kSkipped:
+      return "skipped";
   }
   return "?";
 }
@@ -52,11 +55,16 @@ const std::vector<ConformanceCheck>& ConformanceChecks(PluginCategory category) 
   static const std::vector<ConformanceCheck> solver = conformance::MpcSolverChecks();
   static const std::vector<ConformanceCheck> model = conformance::ModelChecks();
   switch (category) {
-    case PluginCategory::kPlant: return plant;
-    case PluginCategory::kTrainer: return trainer;
-    case PluginCategory::kObserver: return observer;
-    case PluginCategory::kMpcSolver: return solver;
-    case PluginCategory::kModel: return model;
+    case PluginCategory::kPlant:
+      return plant;
+    case PluginCategory::kTrainer:
+      return trainer;
+    case PluginCategory::kObserver:
+      return observer;
+    case PluginCategory::kMpcSolver:
+      return solver;
+    case PluginCategory::kModel:
+      return model;
   }
   return plant;
 }

@@ -109,7 +109,8 @@ void WeightsJsonRoundTrip(const CheckTarget& t, CheckContext* ctx) {
   auto b = t.Make<RecurrentModel>();
   b->LoadWeights(a->shape(), a->WeightsJson(), "round trip");
   ctx->Expect(b->shape() == a->shape(), "LoadWeights(WeightsJson()) changed the shape");
-  ctx->Expect(BitEqual(Params(*a), Params(*b)), "LoadWeights(WeightsJson()) changed θ (the text must round-trip exactly)");
+  ctx->Expect(BitEqual(Params(*a), Params(*b)),
+              "LoadWeights(WeightsJson()) changed θ (the text must round-trip exactly)");
   for (const char* bad : {"{", "[]", "{}"}) {
     auto c = t.Make<RecurrentModel>();
     try {
@@ -147,7 +148,13 @@ void StepJacobiansMatchFiniteDifferences(const CheckTarget& t, CheckContext* ctx
                 "StepJacobians(χ, u, χ, …) in place differs from StepJacobians into another vector");
     for (int j = 0; j < d + nu; ++j) {
       Eigen::VectorXd cp = chi, cm = chi, up = u, um = u;
-      if (j < d) { cp[j] += kStep; cm[j] -= kStep; } else { up[j - d] += kStep; um[j - d] -= kStep; }
+      if (j < d) {
+        cp[j] += kStep;
+        cm[j] -= kStep;
+      } else {
+        up[j - d] += kStep;
+        um[j - d] -= kStep;
+      }
       m->Step(cp, up, plus);
       m->Step(cm, um, minus);
       (j < d ? A_fd.col(j) : B_fd.col(j - d)) = (plus - minus) / (2 * kStep);
@@ -202,7 +209,8 @@ void SequenceGradientMatchesFiniteDifferences(const CheckTarget& t, CheckContext
   const double mse = eval->Mse(e.u, e.y, e.washout, e.chi0, &grad);
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> J(R, P);
   eval->Residuals(e.u, e.y, e.washout, e.chi0, res.data(), J.data());
-  ctx->Expect(std::abs(res.squaredNorm() / R - mse) <= 1e-12 * (1 + mse), "Mse is not the mean of the squared Residuals");
+  ctx->Expect(std::abs(res.squaredNorm() / R - mse) <= 1e-12 * (1 + mse),
+              "Mse is not the mean of the squared Residuals");
   const Eigen::VectorXd theta = Params(*m);
   double worst_g = 0, worst_j = 0;
   Eigen::VectorXd rp(R), rm(R);
@@ -232,16 +240,20 @@ void StabilityResidualGradientsMatchFiniteDifferences(const CheckTarget& t, Chec
   Eigen::VectorXd exact, smooth, plus, minus;
   Eigen::MatrixXd G;
   m->StabilityResiduals(1.0, 0.0, &exact, nullptr);
-  if (!ctx->Expect(cert.residuals.size() >= 1 && cert.residual_names.size() == static_cast<std::size_t>(cert.residuals.size()),
-                   "the certificate names as many residuals as it has, at least one")) {
+  if (!ctx->Expect(
+          cert.residuals.size() >= 1 && cert.residual_names.size() == static_cast<std::size_t>(cert.residuals.size()),
+          "the certificate names as many residuals as it has, at least one")) {
     return;
   }
   ctx->Expect(exact.size() == cert.residuals.size() && BitEqual(exact, cert.residuals),
               "StabilityResiduals(smoothing 0) are not Certify()'s residuals");
   const double smoothing = 0.05;  // smooth enough for central differences at h = 1e-6
   m->StabilityResiduals(1.0, smoothing, &smooth, &G);
-  ctx->Expect((smooth.array() >= exact.array() - 1e-12).all(), "the smoothed residuals are not upper bounds of the exact ones");
-  if (!ctx->Expect(G.rows() == m->num_params() && G.cols() == smooth.size(), "the gradients are not num_params × #residuals")) return;
+  ctx->Expect((smooth.array() >= exact.array() - 1e-12).all(),
+              "the smoothed residuals are not upper bounds of the exact ones");
+  if (!ctx->Expect(G.rows() == m->num_params() && G.cols() == smooth.size(),
+                   "the gradients are not num_params × #residuals"))
+    return;
   const Eigen::VectorXd theta = Params(*m);
   double worst = 0;
   for (int k : ParamSample(m->num_params())) {
@@ -255,7 +267,8 @@ void StabilityResidualGradientsMatchFiniteDifferences(const CheckTarget& t, Chec
     m->SetParams(theta);
     worst = std::max(worst, RelativeError(G.row(k).transpose(), (plus - minus) / (2 * kStep)));
   }
-  ctx->Expect(worst <= kTolerance, "the smoothed residuals' gradients differ from central differences by " + Num(worst, 3));
+  ctx->Expect(worst <= kTolerance,
+              "the smoothed residuals' gradients differ from central differences by " + Num(worst, 3));
   ctx->Note(std::string(cert.delta_iss ? "δISS" : "not δISS") + ", largest relative error " + Num(worst, 2));
 }
 
@@ -263,7 +276,9 @@ void StateBoundIsInvariant(const CheckTarget& t, CheckContext* ctx) {
   auto m = Initialized(t, 2, kSeed, ctx);
   if (!m) return;
   const Eigen::VectorXd bound = m->StateBound(1.0);
-  if (!ctx->Expect(bound.size() == m->state_dim() && (bound.array() > 0).all(), "StateBound is not state_dim positive entries")) return;
+  if (!ctx->Expect(bound.size() == m->state_dim() && (bound.array() > 0).all(),
+                   "StateBound is not state_dim positive entries"))
+    return;
   if (!bound.allFinite()) {
     ctx->Skip("the class gives no finite box for some state entries");
     return;
@@ -274,7 +289,9 @@ void StateBoundIsInvariant(const CheckTarget& t, CheckContext* ctx) {
     RandomPoint(*m, &rng, &chi, &u);
     m->Step(chi, u, next);
     const double excess = (next.cwiseAbs() - bound).maxCoeff();
-    if (!ctx->Expect(excess <= 1e-12 * (1 + bound.maxCoeff()), "a step from inside the box left it by " + Num(excess, 3))) return;
+    if (!ctx->Expect(excess <= 1e-12 * (1 + bound.maxCoeff()),
+                     "a step from inside the box left it by " + Num(excess, 3)))
+      return;
   }
 }
 
@@ -282,13 +299,26 @@ void StateBoundIsInvariant(const CheckTarget& t, CheckContext* ctx) {
 
 std::vector<ConformanceCheck> ModelChecks() {
   return {
-      {"initialize_is_seeded_and_sized", "Initialize gives finite weights, the same for a seed and others for another; Clone and SetParams/GetParams are exact", InitializeIsSeededAndSized},
-      {"weights_json_round_trip", "LoadWeights(WeightsJson()) gives the same θ bit for bit; malformed weights are an InputError naming the source", WeightsJsonRoundTrip},
-      {"step_jacobians_match_finite_differences", "∂χ⁺/∂χ and ∂χ⁺/∂u agree with central differences of Step (relative 1e-6) at 5 random points; χ⁺ may alias χ", StepJacobiansMatchFiniteDifferences},
+      {"initialize_is_seeded_and_sized",
+       "Initialize gives finite weights, the same for a seed and others for another; Clone and SetParams/GetParams are "
+       "exact",
+       InitializeIsSeededAndSized},
+      {"weights_json_round_trip",
+       "LoadWeights(WeightsJson()) gives the same θ bit for bit; malformed weights are an InputError naming the source",
+       WeightsJsonRoundTrip},
+      {"step_jacobians_match_finite_differences",
+       "∂χ⁺/∂χ and ∂χ⁺/∂u agree with central differences of Step (relative 1e-6) at 5 random points; χ⁺ may alias χ",
+       StepJacobiansMatchFiniteDifferences},
       {"output_map_is_output", "Output(χ) = C_χ χ + b_y of OutputMap", OutputMapIsOutput},
-      {"sequence_gradient_matches_finite_differences", "the free-run MSE's gradient and the residual Jacobian agree with central differences in every entry of θ; MSE = mean squared residual", SequenceGradientMatchesFiniteDifferences},
-      {"stability_residual_gradients_match_finite_differences", "the smoothed certificate residuals bound the exact ones and their gradients agree with central differences", StabilityResidualGradientsMatchFiniteDifferences},
-      {"state_bound_is_invariant", "200 steps from random states in StateBound's box, inputs in [-1, 1], stay in the box", StateBoundIsInvariant},
+      {"sequence_gradient_matches_finite_differences",
+       "the free-run MSE's gradient and the residual Jacobian agree with central differences in every entry of θ; MSE "
+       "= mean squared residual",
+       SequenceGradientMatchesFiniteDifferences},
+      {"stability_residual_gradients_match_finite_differences",
+       "the smoothed certificate residuals bound the exact ones and their gradients agree with central differences",
+       StabilityResidualGradientsMatchFiniteDifferences},
+      {"state_bound_is_invariant",
+       "200 steps from random states in StateBound's box, inputs in [-1, 1], stay in the box", StateBoundIsInvariant},
   };
 }
 

@@ -66,8 +66,8 @@ MpcSolveResult RunSolve(MpcSolver& solver, CountedNlp& nlp, const Eigen::VectorX
                                                        " calls (Solve adds one for the objective)");
   ctx->Expect(r.iterations >= 0, "negative iterations " + std::to_string(r.iterations));
   ctx->Expect(r.solve_time_s >= 0.0, "negative solve_time_s " + Num(r.solve_time_s));
-  ctx->Expect(!r.message.empty(), "every outcome carries a message; this one (" + std::string(ToString(r.status)) +
-                                      ") has none");
+  ctx->Expect(!r.message.empty(),
+              "every outcome carries a message; this one (" + std::string(ToString(r.status)) + ") has none");
   return r;
 }
 
@@ -103,8 +103,7 @@ ConformanceCheck OptimumCheck(std::string name, std::string description, Make ma
 /// (d) the MPC-shaped problems: z* computed (interior: by QR, checked interior) or derived (saturated).
 void MpcShaped(bool saturated, MpcSolver& solver, CheckContext* ctx) {
   auto nlp = saturated ? LinearMpcSaturated() : LinearMpcInterior();
-  const Eigen::VectorXd z_star =
-      saturated ? Eigen::VectorXd::Ones(LinearMpc::kN) : AffineLeastSquaresMinimiser(*nlp);
+  const Eigen::VectorXd z_star = saturated ? Eigen::VectorXd::Ones(LinearMpc::kN) : AffineLeastSquaresMinimiser(*nlp);
   if (!ctx->Expect(saturated || z_star.lpNorm<Eigen::Infinity>() < 0.99,
                    "the reference must be interior: " + VecText(z_star))) {
     return;
@@ -132,15 +131,16 @@ int ExpectFixtureOptimum(MpcSolver& solver, double from_ph, double to_ph, double
   ctx->Expect(r.objective - ref.f <= f_rel_tol * (1 + ref.f),
               "f = " + Num(r.objective, 12) + " exceeds the reference " + Num(ref.f, 12));
   ctx->Expect(r.objective - ref.f >= -1e-12 * (1 + ref.f), "f = " + Num(r.objective, 15) + " below the reference " +
-                                                                Num(ref.f, 15) + ": the reference is not the best");
+                                                               Num(ref.f, 15) + ": the reference is not the best");
   int active = 0;
   for (int i = 0; i < ref.z.size(); ++i) {
     if (ref.z[i] == p->lower()[i] || ref.z[i] == p->upper()[i]) ++active;
   }
   ctx->Note("pH " + Num(from_ph, 2) + " -> " + Num(to_ph, 2) + ": " + std::to_string(r.iterations) + " iterations, " +
             std::to_string(r.cost_evaluations) + " evaluations, f = " + Num(r.objective, 12) + " (reference " +
-            Num(ref.f, 12) + "), ‖z − z_ref‖∞ = " + Num(r.z.size() == 10 ? (r.z - ref.z).lpNorm<Eigen::Infinity>() : -1, 2) +
-            ", " + std::to_string(active) + " active bounds");
+            Num(ref.f, 12) +
+            "), ‖z − z_ref‖∞ = " + Num(r.z.size() == 10 ? (r.z - ref.z).lpNorm<Eigen::Infinity>() : -1, 2) + ", " +
+            std::to_string(active) + " active bounds");
   return active;
 }
 
@@ -157,7 +157,8 @@ void LinearConstraint(MpcSolver& solver, CheckContext* ctx) {
   solver.Solve(*nlp, Vec({0, 0, 0}), Roomy(), &r);
   ctx->Expect(r.status == MpcSolveStatus::kInvalidInput && r.message == refusal,
               "a solver that takes no constraints must refuse the problem with invalid_input and its "
-              "CheckConstraintSupport reason; got " + std::string(ToString(r.status)) + ": " + r.message);
+              "CheckConstraintSupport reason; got " +
+                  std::string(ToString(r.status)) + ": " + r.message);
   ctx->Note("refused (no general constraints): " + refusal);
 }
 
@@ -206,12 +207,14 @@ std::vector<ConformanceCheck> MpcSolverOptimumChecks() {
                     }
                     ExpectFixtureOptimum(s, 6.0, 8.0, 1e-4, 1e-8, ctx, true);
                   }),
-      SolverCheck("linear_constraint_active",
-                  "a convex quadratic with a general constraint z1 + z2 <= 0.4 that is active: z* = (0.2, 0.2, 0), f* = "
-                  "0.38 (a solver that takes no constraints must refuse it with invalid_input and its reason)",
-                  [](MpcSolver& s, const CheckTarget&, CheckContext* ctx) { LinearConstraint(s, ctx); }),
-      OptimumCheck("start_outside_bounds_is_projected", "a start outside the box is projected: problem (a) from (5, -7, 3)",
-                   ConvexInterior, Vec({5, -7, 3}), Vec({0.3, -0.2, 0.5}), 0.08, kZTol),
+      SolverCheck(
+          "linear_constraint_active",
+          "a convex quadratic with a general constraint z1 + z2 <= 0.4 that is active: z* = (0.2, 0.2, 0), f* = "
+          "0.38 (a solver that takes no constraints must refuse it with invalid_input and its reason)",
+          [](MpcSolver& s, const CheckTarget&, CheckContext* ctx) { LinearConstraint(s, ctx); }),
+      OptimumCheck("start_outside_bounds_is_projected",
+                   "a start outside the box is projected: problem (a) from (5, -7, 3)", ConvexInterior, Vec({5, -7, 3}),
+                   Vec({0.3, -0.2, 0.5}), 0.08, kZTol),
   };
 }
 

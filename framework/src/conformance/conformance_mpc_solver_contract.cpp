@@ -138,8 +138,8 @@ void ReusedInstance(MpcSolver& solver, const CheckTarget&, CheckContext* ctx) {
   RunSolve(solver, *d, Eigen::VectorXd::Zero(LinearMpc::kN), Roomy(), ctx);
   const MpcSolveResult again = RunSolve(solver, *a, Eigen::VectorXd::Zero(3), Roomy(), ctx);
   ctx->Expect(first.status == again.status, "status " + Outcome(first) + ", then " + Outcome(again));
-  ctx->Expect(first.iterations == again.iterations, std::to_string(first.iterations) + " iterations, then " +
-                                                        std::to_string(again.iterations));
+  ctx->Expect(first.iterations == again.iterations,
+              std::to_string(first.iterations) + " iterations, then " + std::to_string(again.iterations));
   ctx->Expect(first.z == again.z, "z = " + VecText(first.z) + ", then " + VecText(again.z));
 }
 
@@ -180,15 +180,18 @@ void AllocationFree(MpcSolver& solver, const CheckTarget& target, CheckContext* 
   solver.Solve(*lstm, z_lstm, budget, &r);
   if (!ctx->Expect(r.usable(), "the first solve is not usable: " + Outcome(r))) return;
   long allocations = 0;
-  if (!CountAllocations(target, [&] { solver.Solve(*lstm, z_lstm, budget, &r); }, &allocations, ctx)) return;
-  ctx->Expect(allocations == 0, "the second solve of the fixture MPC allocated " + std::to_string(allocations) +
-                                    " times");
+  if (!CountAllocations(
+          target, [&] { solver.Solve(*lstm, z_lstm, budget, &r); }, &allocations, ctx))
+    return;
+  ctx->Expect(allocations == 0,
+              "the second solve of the fixture MPC allocated " + std::to_string(allocations) + " times");
   ctx->Expect(r.usable(), "the second solve is not usable: " + Outcome(r));
   ctx->Expect(r.iterations >= 1, "the second solve made no iteration");
   solver.Solve(*linear, z_linear, budget, &r);
-  CountAllocations(target, [&] { solver.Solve(*linear, z_linear, budget, &r); }, &allocations, ctx);
-  ctx->Expect(allocations == 0, "the second solve of the linear MPC allocated " + std::to_string(allocations) +
-                                    " times");
+  CountAllocations(
+      target, [&] { solver.Solve(*linear, z_linear, budget, &r); }, &allocations, ctx);
+  ctx->Expect(allocations == 0,
+              "the second solve of the linear MPC allocated " + std::to_string(allocations) + " times");
   ctx->Expect(r.usable(), "the linear MPC's solve is not usable: " + Outcome(r));
 }
 
@@ -208,14 +211,15 @@ std::vector<ConformanceCheck> MpcSolverContractChecks() {
       SolverCheck("one_iteration_budget_at_the_optimum_is_solved_or_iteration_limit",
                   "max_iterations = 1 at the optimum: solved, acceptable or iteration_limit, still at the optimum",
                   OneIterationAtOptimum),
-      SolverCheck("microsecond_time_limit_is_handled",
-                  "max_time_s = 1e-6: time_limit, or usable only at the optimum", MicrosecondTimeLimit),
+      SolverCheck("microsecond_time_limit_is_handled", "max_time_s = 1e-6: time_limit, or usable only at the optimum",
+                  MicrosecondTimeLimit),
       SolverCheck("exception_from_the_nlp_is_failed_with_its_message",
                   "an exception thrown by the NLP is status failed with the exception's message", ExceptionFromTheNlp),
       SolverCheck("non_finite_cost_is_not_usable", "f = NaN everywhere is never usable, and z stays finite",
                   NonFiniteCost),
       SolverCheck("reused_instance_is_deterministic",
-                  "one instance solving problems of sizes 3, 2, 10 in turn repeats a solve bit for bit", ReusedInstance),
+                  "one instance solving problems of sizes 3, 2, 10 in turn repeats a solve bit for bit",
+                  ReusedInstance),
       SolverCheck("fixture_closed_loop_warm_starts_are_usable",
                   "32 closed-loop steps of the paper's MPC, warm-started by the controller: no fallback",
                   ClosedLoopWarmStarts),

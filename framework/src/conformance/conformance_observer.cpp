@@ -116,8 +116,8 @@ void CheckInitialize(const CheckTarget& t, CheckContext* ctx) {
   ctx->Expect(BitEqual(obs->output(), y), "after Initialize output() is not C xi0 + b_y");
   const ObserverDesign& d = obs->design();
   for (const auto& [name, value] : d.values) {
-    ctx->Expect(!name.empty() && std::isfinite(value), "the design value '" + name + "' = " + Num(value) +
-                                                           " (a named, finite figure for summary.json)");
+    ctx->Expect(!name.empty() && std::isfinite(value),
+                "the design value '" + name + "' = " + Num(value) + " (a named, finite figure for summary.json)");
   }
   ctx->Expect(d.gain.size() == 0 || d.gain.allFinite(), "the design's gain is not finite");
   ctx->Note(d.description.empty() ? "no design description" : d.description);
@@ -159,16 +159,22 @@ void ExpectRefused(const Observer& obs, const std::function<ObserverResult()>& c
 void ExpectRefusedSetup(const CheckTarget& t, Observer& obs, CheckContext* ctx) {
   const Eigen::VectorXd u = Eigen::VectorXd::Zero(Model().nu()), y = Eigen::VectorXd::Zero(Model().ny());
   const Eigen::VectorXd chi0 = EstimateStart();
-  ExpectRefused(obs, [&] { return obs.Update(u, y); }, "Update before Initialize", ctx);
-  ExpectRefused(obs, [&] { return obs.Reset(chi0); }, "Reset before Initialize", ctx);
-  const auto empty = ModelRegistry(t.registry).CreateWithDefaults<RecurrentModel>("lstm");  // no shape yet: state_dim = 0
-  ExpectRefused(obs, [&] { return obs.Initialize(*empty, chi0); }, "Initialize with an empty model", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Update(u, y); }, "Update before Initialize", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Reset(chi0); }, "Reset before Initialize", ctx);
+  const auto empty =
+      ModelRegistry(t.registry).CreateWithDefaults<RecurrentModel>("lstm");  // no shape yet: state_dim = 0
+  ExpectRefused(
+      obs, [&] { return obs.Initialize(*empty, chi0); }, "Initialize with an empty model", ctx);
   const auto model = Seam(t);
   Eigen::VectorXd nan_chi = chi0;
   nan_chi[1] = kNaN;
-  ExpectRefused(obs, [&] { return obs.Initialize(*model, nan_chi); }, "Initialize with a NaN in chi0", ctx);
-  ExpectRefused(obs, [&] { return obs.Initialize(*model, Eigen::VectorXd::Zero(chi0.size() + 1)); },
-                "Initialize with chi0 of 2 n_x + 1 entries", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Initialize(*model, nan_chi); }, "Initialize with a NaN in chi0", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Initialize(*model, Eigen::VectorXd::Zero(chi0.size() + 1)); },
+      "Initialize with chi0 of 2 n_x + 1 entries", ctx);
   ctx->Expect(!obs.initialized(), "a refused Initialize left the observer initialised");
 }
 
@@ -178,15 +184,22 @@ void ExpectRefusedUpdates(Observer& obs, CheckContext* ctx) {
   const Eigen::VectorXd u = Eigen::VectorXd::Zero(nu), y = Eigen::VectorXd::Zero(ny);
   const Eigen::VectorXd nan_u = Eigen::VectorXd::Constant(nu, kNaN), inf_y = Eigen::VectorXd::Constant(ny, kInf);
   const Eigen::VectorXd nan_y = Eigen::VectorXd::Constant(ny, kNaN);
-  ExpectRefused(obs, [&] { return obs.Update(nan_u, y); }, "Update with u = NaN", ctx);
-  ExpectRefused(obs, [&] { return obs.Update(u, nan_y); }, "Update with y = NaN", ctx);
-  ExpectRefused(obs, [&] { return obs.Update(u, inf_y); }, "Update with y = +Inf", ctx);
-  ExpectRefused(obs, [&] { return obs.Update(Eigen::VectorXd::Zero(nu + 1), y); }, "Update with n_u + 1 inputs", ctx);
-  ExpectRefused(obs, [&] { return obs.Update(u, Eigen::VectorXd()); }, "Update with no measurement", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Update(nan_u, y); }, "Update with u = NaN", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Update(u, nan_y); }, "Update with y = NaN", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Update(u, inf_y); }, "Update with y = +Inf", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Update(Eigen::VectorXd::Zero(nu + 1), y); }, "Update with n_u + 1 inputs", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Update(u, Eigen::VectorXd()); }, "Update with no measurement", ctx);
   Eigen::VectorXd nan_chi = obs.state();
   nan_chi[0] = kNaN;
-  ExpectRefused(obs, [&] { return obs.Reset(nan_chi); }, "Reset to a NaN estimate", ctx);
-  ExpectRefused(obs, [&] { return obs.Reset(Eigen::VectorXd::Zero(2)); }, "Reset to an estimate of 2 entries", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Reset(nan_chi); }, "Reset to a NaN estimate", ctx);
+  ExpectRefused(
+      obs, [&] { return obs.Reset(Eigen::VectorXd::Zero(2)); }, "Reset to an estimate of 2 entries", ctx);
 }
 
 /// Finite values far outside the data (u beyond its bound 1, y far off the model's range): a status,

@@ -30,9 +30,7 @@ constexpr int kFixedPointSamples = 10;
 /// Samples of the replays the determinism check compares.
 constexpr int kReplaySamples = 30;
 
-double SampleTimeS(const Plant& p) {
-  return std::max(ClosedLoopSettings{}.sample_time_s, p.info().min_sample_time_s);
-}
+double SampleTimeS(const Plant& p) { return std::max(ClosedLoopSettings{}.sample_time_s, p.info().min_sample_time_s); }
 Eigen::VectorXd MidInput(const Plant& p) { return 0.5 * (p.info().input_min + p.info().input_max); }
 
 /// Records a non-ok result as a failure (and a missing message as another); returns r.ok().
@@ -48,7 +46,8 @@ bool UsableInfo(const Plant& p, CheckContext* ctx) {
   const PlantInfo& i = p.info();
   const bool ok = p.num_inputs() >= 1 && p.num_states() >= 1 && p.num_outputs() >= 1 &&
                   i.input_min.size() == p.num_inputs() && i.input_max.size() == p.num_inputs() &&
-                  i.input_min.allFinite() && i.input_max.allFinite() && (i.input_min.array() < i.input_max.array()).all();
+                  i.input_min.allFinite() && i.input_max.allFinite() &&
+                  (i.input_min.array() < i.input_max.array()).all();
   return ctx->Expect(ok, "the plant's info is not usable (see check info_consistent)");
 }
 
@@ -72,8 +71,8 @@ void CheckInfo(const CheckTarget& t, CheckContext* ctx) {
   const PlantInfo& i = plant->info();
   const int nu = plant->num_inputs(), ny = plant->num_outputs(), nx = plant->num_states();
   ctx->Expect(nu >= 1 && ny >= 1 && nx >= 1, "a plant has at least one input, output and state; the info names " +
-                                                  std::to_string(nu) + ", " + std::to_string(ny) + ", " +
-                                                  std::to_string(nx));
+                                                 std::to_string(nu) + ", " + std::to_string(ny) + ", " +
+                                                 std::to_string(nx));
   ExpectNames(i.input_names, &i.input_units, "input", ctx);
   ExpectNames(i.output_names, &i.output_units, "output", ctx);
   ExpectNames(i.state_names, nullptr, "state", ctx);
@@ -114,7 +113,8 @@ void CheckFixedPoint(const CheckTarget& t, CheckContext* ctx) {
   Eigen::VectorXd xs;
   if (!ExpectOk(plant->SteadyState(u, &xs), "SteadyState(" + plant->DescribeInput(u) + ")", ctx)) return;
   const Eigen::VectorXd ys = plant->OutputAt(xs);
-  ctx->Expect(ys.size() == plant->num_outputs() && ys.allFinite(), "the output at the steady state is " + VectorText(ys));
+  ctx->Expect(ys.size() == plant->num_outputs() && ys.allFinite(),
+              "the output at the steady state is " + VectorText(ys));
   // Tolerance: 1e-6 of each entry's own size (plus 1e-10 of the largest entry's, for entries that are
   // 0 at every input). An ODE solver at relative tolerance <= 1e-6 (ph_reactor: 1e-8), or a fixed-point
   // iteration settled to 1e-12 (lstm), holds a true fixed point far closer over 10 samples; a steady
@@ -210,19 +210,25 @@ void ExpectRefusedInputs(Plant& p, const Eigen::VectorXd& u, double ts, const Ei
   for (const auto& input : inputs) {
     const Eigen::VectorXd& bad = input.second;
     const std::string what = input.first;
-    ExpectRefused(p, [&] { return p.Advance(bad, ts); }, "Advance with an input of " + what, ctx);
+    ExpectRefused(
+        p, [&] { return p.Advance(bad, ts); }, "Advance with an input of " + what, ctx);
     Eigen::VectorXd x;
-    ExpectRefused(p, [&] { return p.SteadyState(bad, &x); }, "SteadyState of an input of " + what, ctx);
+    ExpectRefused(
+        p, [&] { return p.SteadyState(bad, &x); }, "SteadyState of an input of " + what, ctx);
   }
   for (const double d : {0.0, -ts, kNaN, kInf}) {
-    ExpectRefused(p, [&] { return p.Advance(u, d); }, "Advance over " + Num(d) + " s", ctx);
+    ExpectRefused(
+        p, [&] { return p.Advance(u, d); }, "Advance over " + Num(d) + " s", ctx);
   }
   Eigen::VectorXd nan_x = xs;
   nan_x[0] = kNaN;
-  ExpectRefused(p, [&] { return p.Reset(nan_x, 0.0); }, "Reset to a state with NaN", ctx);
-  ExpectRefused(p, [&] { return p.Reset(Eigen::VectorXd::Zero(xs.size() + 1), 0.0); },
-                "Reset to a state of n_x + 1 entries", ctx);
-  ExpectRefused(p, [&] { return p.Reset(xs, kNaN); }, "Reset to the time NaN", ctx);
+  ExpectRefused(
+      p, [&] { return p.Reset(nan_x, 0.0); }, "Reset to a state with NaN", ctx);
+  ExpectRefused(
+      p, [&] { return p.Reset(Eigen::VectorXd::Zero(xs.size() + 1), 0.0); }, "Reset to a state of n_x + 1 entries",
+      ctx);
+  ExpectRefused(
+      p, [&] { return p.Reset(xs, kNaN); }, "Reset to the time NaN", ctx);
 }
 
 /// A non-ok outcome has a message and is the plugin's own status, not an exception the seam caught.
@@ -251,9 +257,9 @@ void ExpectHandled(Plant& p, const Eigen::VectorXd& xs, const Eigen::VectorXd& u
     if (!NoThrow([&] { return p.Advance(u, ts); }, what, ctx, &r)) return;
     ExpectOutcome(r, what, ctx);
     ctx->Expect(p.state().allFinite(), what + " left a non-finite state " + VectorText(p.state()));
-    ctx->Expect(r.time_s >= t0 && r.time_s <= t0 + ts,
-                what + " reported the time " + Num(r.time_s) + " s, outside the sample [" + Num(t0) + ", " +
-                    Num(t0 + ts) + "] s");
+    ctx->Expect(r.time_s >= t0 && r.time_s <= t0 + ts, what + " reported the time " + Num(r.time_s) +
+                                                           " s, outside the sample [" + Num(t0) + ", " + Num(t0 + ts) +
+                                                           "] s");
     if (!r.ok()) return;
   }
 }
@@ -263,7 +269,8 @@ void CheckPlantInvalidInput(const CheckTarget& t, CheckContext* ctx) {
   if (!UsableInfo(*plant, ctx)) return;
   const Eigen::VectorXd u = MidInput(*plant);
   const double ts = SampleTimeS(*plant);
-  ExpectRefused(*plant, [&] { return plant->Advance(u, ts); }, "Advance before Reset", ctx);
+  ExpectRefused(
+      *plant, [&] { return plant->Advance(u, ts); }, "Advance before Reset", ctx);
   Eigen::VectorXd xs;
   if (!ExpectOk(plant->SteadyState(u, &xs), "SteadyState(" + plant->DescribeInput(u) + ")", ctx) ||
       !ExpectOk(plant->Reset(xs, 0.0), "Reset(steady state)", ctx) ||

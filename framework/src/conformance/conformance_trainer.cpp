@@ -106,9 +106,10 @@ void CheckShortBudget(const CheckTarget& t, CheckContext* ctx) {
   const ModelShape& got = r.model->shape();
   ctx->Expect(got == problem.shape() && got.layers == std::vector<int>{kNx},
               "the model has layers of " + std::to_string(got.layers.size()) + " and n_u = " + std::to_string(got.nu) +
-                  ", n_y = " + std::to_string(got.ny) + "; asked for one layer of n_x = " + std::to_string(kNx) +
-                  ", " + std::to_string(problem.nu()) + ", " + std::to_string(problem.ny()));
-  ctx->Expect(r.model->AllFinite() && std::isfinite(r.best_validation_mse), "the model or its validation MSE is not finite");
+                  ", n_y = " + std::to_string(got.ny) + "; asked for one layer of n_x = " + std::to_string(kNx) + ", " +
+                  std::to_string(problem.nu()) + ", " + std::to_string(problem.ny()));
+  ctx->Expect(r.model->AllFinite() && std::isfinite(r.best_validation_mse),
+              "the model or its validation MSE is not finite");
   ctx->Expect(r.iterations == static_cast<int>(r.log.size()),
               std::to_string(r.iterations) + " iterations but " + std::to_string(r.log.size()) + " log entries");
   // Iteration 0 (the initial network) may be reported too: at most max_iterations + 1 per restart.
@@ -126,7 +127,8 @@ std::string Difference(const TrainingResult& a, const TrainingResult& b) {
   a.model->GetParams(wa);
   if (wb.size() == wa.size()) b.model->GetParams(wb);
   if (wa.size() != wb.size() || !BitEqual(wa, wb)) return "the weights differ";
-  if (a.log.size() != b.log.size()) return std::to_string(a.log.size()) + " vs " + std::to_string(b.log.size()) + " iterations";
+  if (a.log.size() != b.log.size())
+    return std::to_string(a.log.size()) + " vs " + std::to_string(b.log.size()) + " iterations";
   for (std::size_t i = 0; i < a.log.size(); ++i) {
     const double x = a.log[i].loss, y = b.log[i].loss;
     if (!(x == y || (std::isnan(x) && std::isnan(y)))) return "the loss of iteration " + std::to_string(i) + " differs";
@@ -143,7 +145,8 @@ void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
   if (!ctx->Expect(first.usable(), "no usable model: " + Summary(first))) return;
   const std::string d_fresh = Difference(first, fresh), d_reused = Difference(first, reused);
   ctx->Expect(d_fresh.empty(), "the same seed on a second trainer object gave another model: " + d_fresh);
-  ctx->Expect(d_reused.empty(), "the same seed on the same trainer object, trained again, gave another model: " + d_reused);
+  ctx->Expect(d_reused.empty(),
+              "the same seed on the same trainer object, trained again, gave another model: " + d_reused);
   ctx->Note("3 runs of seed 1 bit-identical (" + std::to_string(first.iterations) + " iterations)");
 }
 
@@ -162,11 +165,13 @@ void CheckBudget(const CheckTarget& t, CheckContext* ctx) {
   }
   const double limit = kBudgetS + std::max(kOvershootFloorS, 2 * longest);
   ctx->Expect(r.wall_time_s <= limit, "the wall-clock budget of " + Num(kBudgetS) + " s was overrun: " + Summary(r) +
-                                          " (allowed up to " + Num(limit, 3) + " s: the budget plus twice the longest "
-                                          "iteration, " + Num(longest, 3) + " s, or " + Num(kOvershootFloorS) + " s)");
+                                          " (allowed up to " + Num(limit, 3) +
+                                          " s: the budget plus twice the longest "
+                                          "iteration, " +
+                                          Num(longest, 3) + " s, or " + Num(kOvershootFloorS) + " s)");
   if (r.wall_time_s >= kBudgetS && r.iterations < kManyIterations) {
-    ctx->Expect(r.status == TrainingStatus::kTimeLimit, "the budget was used up but the status is not time_limit: " +
-                                                            Summary(r));
+    ctx->Expect(r.status == TrainingStatus::kTimeLimit,
+                "the budget was used up but the status is not time_limit: " + Summary(r));
   }
   ctx->Expect(r.usable(), "no usable model: " + Summary(r));
   ctx->Note(Summary(r));

@@ -161,14 +161,14 @@ class ForwardingNlp final : public CountedNlp {
 };
 
 // The problems (known optima derived in solver_problems.cpp).
-std::unique_ptr<LinearLsq> ConvexInterior();         ///< (a)  z* = (0.3, −0.2, 0.5), f* = 0.08
-std::unique_ptr<LinearLsq> ConvexSeparableActive();  ///< (b1) z* = (1, −0.4, −1), f* = 2.52
-std::unique_ptr<LinearLsq> ConvexCoupledActive();    ///< (b2) z* = (1, 0, 0.2), f* = 0.48
-std::unique_ptr<LinearLsq> ConvexFixedVariable();    ///< (b3) z* = (0.2, 0, 0), f* = 0.48
-std::unique_ptr<Rosenbrock> RosenbrockInterior();    ///< (c1) z* = (1, 1), f* = 0
-std::unique_ptr<Rosenbrock> RosenbrockActive();      ///< (c2) z* = (0.5, 0.25), f* = 0.25
-std::unique_ptr<LinearMpc> LinearMpcInterior();      ///< (d1) z* = AffineLeastSquaresMinimiser
-std::unique_ptr<LinearMpc> LinearMpcSaturated();     ///< (d2) z* = u_max = 1
+std::unique_ptr<LinearLsq> ConvexInterior();               ///< (a)  z* = (0.3, −0.2, 0.5), f* = 0.08
+std::unique_ptr<LinearLsq> ConvexSeparableActive();        ///< (b1) z* = (1, −0.4, −1), f* = 2.52
+std::unique_ptr<LinearLsq> ConvexCoupledActive();          ///< (b2) z* = (1, 0, 0.2), f* = 0.48
+std::unique_ptr<LinearLsq> ConvexFixedVariable();          ///< (b3) z* = (0.2, 0, 0), f* = 0.48
+std::unique_ptr<Rosenbrock> RosenbrockInterior();          ///< (c1) z* = (1, 1), f* = 0
+std::unique_ptr<Rosenbrock> RosenbrockActive();            ///< (c2) z* = (0.5, 0.25), f* = 0.25
+std::unique_ptr<LinearMpc> LinearMpcInterior();            ///< (d1) z* = AffineLeastSquaresMinimiser
+std::unique_ptr<LinearMpc> LinearMpcSaturated();           ///< (d2) z* = u_max = 1
 std::unique_ptr<ConstrainedLsq> ConvexLinearConstraint();  ///< (f) z₁ + z₂ ≤ 0.4 active: z* = (0.2, 0.2, 0), f* = 0.38
 
 /// The exact minimiser of a problem with affine residuals: z = argmin ‖r(0) + J z‖² (QR).

@@ -85,8 +85,8 @@ std::string ClosedLoopSettings::ValidateDisturbances() const {
     if (!std::isfinite(d.value)) return which + ": the value must be finite";
     if (!(d.at_s >= 0) || !std::isfinite(d.at_s)) return which + ": its time must be a finite number >= 0 s";
     if (FirstSampleAtOrAfter(d.at_s, sample_time_s) > num_samples() - 1) {
-      return which + ": at " + Num(d.at_s) + " s it starts after the last sample boundary of the run (" +
-             Num(last_s) + " s), so it would never be applied";
+      return which + ": at " + Num(d.at_s) + " s it starts after the last sample boundary of the run (" + Num(last_s) +
+             " s), so it would never be applied";
     }
     if (!(d.ramp_s >= 0) || !std::isfinite(d.ramp_s)) return which + ": its ramp must be a finite number >= 0 s";
     if (i > 0 && d.at_s < disturbances[i - 1].at_s) return which + ": the disturbances must be in time order";
@@ -96,8 +96,8 @@ std::string ClosedLoopSettings::ValidateDisturbances() const {
       if (p.parameter != d.parameter) continue;
       if (k < FirstSampleAtOrAfter(p.at_s + p.ramp_s, sample_time_s) ||
           k == FirstSampleAtOrAfter(p.at_s, sample_time_s)) {
-        return which + ": starts at " + Num(d.at_s) + " s, before the change of " + d.parameter + " at " +
-               Num(p.at_s) + " s has ended (" + Num(p.at_s + p.ramp_s) +
+        return which + ": starts at " + Num(d.at_s) + " s, before the change of " + d.parameter + " at " + Num(p.at_s) +
+               " s has ended (" + Num(p.at_s + p.ramp_s) +
                " s, at the sample boundaries): changes of one parameter must not overlap";
       }
     }
@@ -135,8 +135,8 @@ ClosedLoopTrace EmptyTrace(int T, int nu, int ny) {
 /// are set in the order of the list, as the control stage checked them.
 class DisturbanceSchedule {
  public:
-  DisturbanceSchedule(const std::vector<PlantDisturbance>& d, double sample_time_s, Plant* plant,
-                      ClosedLoopTrace* tr, int T)
+  DisturbanceSchedule(const std::vector<PlantDisturbance>& d, double sample_time_s, Plant* plant, ClosedLoopTrace* tr,
+                      int T)
       : d_(d), plant_(plant), start_(d.size(), kNaN) {
     for (const PlantDisturbance& x : d) {
       auto it = std::find(tr->parameter_names.begin(), tr->parameter_names.end(), x.parameter);
@@ -300,17 +300,16 @@ void UpdateObserver(Observer* observer, const Eigen::VectorXd& u_n, const Eigen:
   tr->observer_failed[k] = 1;
   observer->model().Step(observer->state(), u_n, *chi_pred);
   const ObserverResult rr = observer->Reset(*chi_pred);
-  tr->events.push_back("t = " + Seconds(t) + " s: observer update failed (" + std::string(ToString(orr.status)) +
-                       ": " + orr.message + "); " +
+  tr->events.push_back("t = " + Seconds(t) + " s: observer update failed (" + std::string(ToString(orr.status)) + ": " +
+                       orr.message + "); " +
                        (rr.ok() ? "the estimate was propagated through the model and the observer reset there"
                                 : "the estimate was kept (reset failed: " + rr.message + ")"));
 }
 
 }  // namespace
 
-ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* controller,
-                              const Normalization& norm, const ClosedLoopSettings& s,
-                              const Eigen::MatrixXd& output_noise) {
+ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* controller, const Normalization& norm,
+                              const ClosedLoopSettings& s, const Eigen::MatrixXd& output_noise) {
   const int T = s.num_samples();
   const int nu = plant->num_inputs(), ny = plant->num_outputs();
   ClosedLoopTrace tr = EmptyTrace(T, nu, ny);
@@ -365,7 +364,8 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
       u_n = u0_n;
     }
     norm.DenormalizeU(u_n, &u_phys);
-    if (SanitizeInput(*plant, u_prev_phys, t, k, &u_phys, &tr)) norm.NormalizeU(u_phys, &u_n);  // the observer sees the input applied
+    if (SanitizeInput(*plant, u_prev_phys, t, k, &u_phys, &tr))
+      norm.NormalizeU(u_phys, &u_n);  // the observer sees the input applied
     u_prev_phys = u_phys;
     tr.u.row(k) = u_phys.transpose();
     norm.NormalizeY(y_m, &y_m_n);
@@ -450,8 +450,8 @@ void ComputeIntervals(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Cl
   // A disturbance that began before the controller was switched on is in force from its first interval.
   bool after_disturbance = false;
   for (const PlantDisturbance& x : s.disturbances) {
-    after_disturbance = after_disturbance ||
-                        (!starts.empty() && FirstSampleAtOrAfter(x.at_s, s.sample_time_s) < starts.front().first);
+    after_disturbance =
+        after_disturbance || (!starts.empty() && FirstSampleAtOrAfter(x.at_s, s.sample_time_s) < starts.front().first);
   }
   for (std::size_t j = 0; j < starts.size(); ++j) {
     const int first = starts[j].first;
@@ -466,7 +466,8 @@ void ComputeIntervals(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Cl
     iv.max_abs_error = st.max_abs;
     iv.rejection_time_s = st.settled_from >= 0 ? tr.time_s[st.settled_from] - iv.start_s : kNaN;
     after_disturbance = after_disturbance || iv.disturbance >= 0;
-    if (after_disturbance) m->max_abs_offset_after_disturbance = std::max(m->max_abs_offset_after_disturbance, std::abs(iv.offset));
+    if (after_disturbance)
+      m->max_abs_offset_after_disturbance = std::max(m->max_abs_offset_after_disturbance, std::abs(iv.offset));
     m->intervals.push_back(iv);
   }
 }
@@ -576,7 +577,8 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
     if (static_cast<std::size_t>(k) < tr.observer_failed.size() && tr.observer_failed[k]) ++m.observer_failures;
     if (static_cast<std::size_t>(k) < tr.input_replaced.size() && tr.input_replaced[k]) ++m.input_replacements;
   }
-  for (int k = 0; k < T && static_cast<std::size_t>(k) < tr.target_clamped.size(); ++k) m.target_clamps += tr.target_clamped[k];
+  for (int k = 0; k < T && static_cast<std::size_t>(k) < tr.target_clamped.size(); ++k)
+    m.target_clamps += tr.target_clamped[k];
   ComputeIntervals(tr, s, &m);
   CountBandViolations(tr, s, &m);
   m.estimation_rmse = n_est > 0 ? std::sqrt(est_sq / n_est) : kNaN;

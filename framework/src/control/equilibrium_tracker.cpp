@@ -132,7 +132,7 @@ bool EquilibriumTracker::NewtonStep(const Eigen::VectorXd& y_bar, const Eigen::V
 }
 
 EquilibriumResult::Status EquilibriumTracker::Track(const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
-                                                   const Eigen::VectorXd& u_max, ModelEquilibrium* eq) {
+                                                    const Eigen::VectorXd& u_max, ModelEquilibrium* eq) {
   newton_steps_ = 0;
   at_bound_ = false;
   y_target_ = y_bar;
@@ -179,8 +179,10 @@ std::string EquilibriumTracker::message() const {
     case Outcome::kReached:
       return "";
     case Outcome::kAtBound:
-      return "the output " + Num(y_target_[0]) + " (normalised, first entry) is out of reach with ū in the bounds; "
-             "the target is the nearest reachable equilibrium, ȳ = " + Num(y_[0]) + " at ū = " + Num(u_cur_[0]);
+      return "the output " + Num(y_target_[0]) +
+             " (normalised, first entry) is out of reach with ū in the bounds; "
+             "the target is the nearest reachable equilibrium, ȳ = " +
+             Num(y_[0]) + " at ū = " + Num(u_cur_[0]);
     case Outcome::kNoSteadyState:
       return "the model's steady state under ū = " + Num(u_cur_[0]) + " did not converge; the target is kept";
     case Outcome::kStalled:

@@ -60,10 +60,10 @@ class EquilibriumTracker {
   // lu_chord_ / lu_input_: I − A and dȳ/dū at ū = u_jacobian_ (the chord steps); lu_newton_: SteadyFrom's.
   Eigen::PartialPivLU<Eigen::MatrixXd> lu_chord_, lu_newton_, lu_input_;
   int newton_steps_ = 0;
-  bool at_bound_ = false;    // the last projected step was zero with ū at a bound
-  bool has_cache_ = false;   // u_cur_, chi_cur_, y_ are the last Track's result
+  bool at_bound_ = false;   // the last projected step was zero with ū at a bound
+  bool has_cache_ = false;  // u_cur_, chi_cur_, y_ are the last Track's result
   Outcome outcome_ = Outcome::kReached;
-  double residual_ = 0;      // ‖ȳ(ū) − y_bar‖∞ where the last Track stopped
+  double residual_ = 0;  // ‖ȳ(ū) − y_bar‖∞ where the last Track stopped
 };
 
 }  // namespace issmpc::internal

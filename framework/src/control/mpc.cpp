@@ -172,8 +172,7 @@ std::string NoSteadyStateText(const Eigen::VectorXd& u, int max_iterations, doub
 }
 
 template <class M>
-Eigen::VectorXd SteadyStateChecked(const M& m, const Eigen::VectorXd& u, int max_iterations,
-                                   Eigen::VectorXd* warm) {
+Eigen::VectorXd SteadyStateChecked(const M& m, const Eigen::VectorXd& u, int max_iterations, Eigen::VectorXd* warm) {
   const double step = SteadyStateFrom(m, u, max_iterations, warm);
   if (!(step <= kSteadyTolerance)) throw NoSteadyState(NoSteadyStateText(u, max_iterations, step));
   return *warm;
@@ -224,7 +223,8 @@ LstmEquilibrium ScalarEquilibrium(const M& m, double y_bar, double lo, double hi
     if (hs[k] == 0) return MakeEquilibrium(u, p);
   }
   // Of the brackets, the one nearest the middle of the input range (a non-monotone model may reach
-  // ȳ at several ū; the paper does not choose, the middle keeps the most room for control: docs/paper-notes.md#equilibrium).
+  // ȳ at several ū; the paper does not choose, the middle keeps the most room for control:
+  // docs/paper-notes.md#equilibrium).
   int best = -1;
   const double mid = 0.5 * (lo + hi);
   for (int k = 0; k + 1 < kGrid; ++k) {
@@ -236,8 +236,8 @@ LstmEquilibrium ScalarEquilibrium(const M& m, double y_bar, double lo, double hi
   }
   if (best < 0) {
     throw Unreachable("the set-point ȳ = " + Num(y_bar) + " (normalised) cannot be reached: with ū in [" + Num(lo) +
-                     ", " + Num(hi) + "] the model's steady-state output spans [" + Num(y_lo) + ", " + Num(y_hi) +
-                     "] (normalised); choose ȳ in that range");
+                      ", " + Num(hi) + "] the model's steady-state output spans [" + Num(y_lo) + ", " + Num(y_hi) +
+                      "] (normalised); choose ȳ in that range");
   }
   double a = us[best], b = us[best + 1];
   const bool rising = hs[best] < 0;  // h(a) < 0 < h(b) when rising
@@ -305,9 +305,9 @@ LstmEquilibrium VectorEquilibrium(const M& m, const Eigen::VectorXd& y_bar, cons
       y_max = y_max.cwiseMax(q.y);
     }
     throw Unreachable("the set-point ȳ = " + VecStr(y_bar) + " (normalised) cannot be reached with ū in the box [" +
-                     VecStr(lo) + ", " + VecStr(hi) + "]: Newton stopped at ū = " + VecStr(u) +
-                     " with ‖ȳ(ū) − ȳ‖ = " + Num(res) + "; at the corners of the box the steady-state outputs span " +
-                     VecStr(y_min) + " to " + VecStr(y_max) + " (normalised)");
+                      VecStr(lo) + ", " + VecStr(hi) + "]: Newton stopped at ū = " + VecStr(u) +
+                      " with ‖ȳ(ū) − ȳ‖ = " + Num(res) + "; at the corners of the box the steady-state outputs span " +
+                      VecStr(y_min) + " to " + VecStr(y_max) + " (normalised)");
   }
   return MakeEquilibrium(u, p);
 }
@@ -334,7 +334,8 @@ std::string CompleteSettings(MpcSettings& s, bool empty, bool finite, int state_
   if (s.horizon_steps < 1) {
     return "mpc.horizon_steps must be an integer >= 1 (the paper uses N = 10), got " + std::to_string(s.horizon_steps);
   }
-  if (s.Q.size() == 0) s.Q = MpcSettings::kDefaultStateWeight * Eigen::MatrixXd::Identity(state_dim, state_dim);  // paper: Q = I
+  if (s.Q.size() == 0)
+    s.Q = MpcSettings::kDefaultStateWeight * Eigen::MatrixXd::Identity(state_dim, state_dim);       // paper: Q = I
   if (s.R.size() == 0) s.R = MpcSettings::kDefaultInputWeight * Eigen::MatrixXd::Identity(nu, nu);  // paper: R = 5
   if (s.u_min.size() == 0) s.u_min = -Eigen::VectorXd::Ones(nu);  // eq. (model:bound_u)
   if (s.u_max.size() == 0) s.u_max = Eigen::VectorXd::Ones(nu);
@@ -485,8 +486,8 @@ ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::Ve
                                     const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
   return OrThrow(FindEquilibrium(model, y_bar, u_min, u_max)).equilibrium;
 }
-ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
-                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
+ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                    const Eigen::VectorXd& u_max) {
   return OrThrow(FindEquilibrium(model, y_bar, u_min, u_max)).equilibrium;
 }
 

@@ -24,7 +24,7 @@ struct MpcController::Impl {
   MpcSolver* solver = nullptr;
   MpcSolverBudget budget;
   ModelEquilibrium equilibrium;
-  Eigen::VectorXd setpoint, shifted_setpoint;  // ȳ of SetSetpoint; ȳ − d̂ (offset-free)
+  Eigen::VectorXd setpoint, shifted_setpoint;             // ȳ of SetSetpoint; ȳ − d̂ (offset-free)
   std::unique_ptr<internal::EquilibriumTracker> tracker;  // made at the first SetOutputDisturbance
   bool has_target = false, has_plan = false;
   Eigen::VectorXd plan, z0;  // U(k|k) and the warm start of the next solve (N·n_u)
@@ -35,7 +35,8 @@ MpcController::MpcController(const RecurrentModel& model, MpcSettings settings, 
                              MpcSolverBudget budget)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
-  if (solver == nullptr) throw std::invalid_argument("the MPC controller needs an mpc_solver plugin instance (got none)");
+  if (solver == nullptr)
+    throw std::invalid_argument("the MPC controller needs an mpc_solver plugin instance (got none)");
   const std::string error = settings.Complete(model);
   if (!error.empty()) throw InputError(error);
   const std::string budget_error = budget.Validate();
@@ -84,10 +85,11 @@ const ModelEquilibrium& MpcController::SetSetpoint(const Eigen::VectorXd& y_bar_
 
 EquilibriumResult::Status MpcController::SetOutputDisturbance(const Eigen::VectorXd& d_hat, std::string* message) {
   Impl& m = *impl_;
-  if (!m.has_target) throw std::logic_error("MpcController::SetOutputDisturbance: no set-point yet; call SetSetpoint(ȳ) first");
+  if (!m.has_target)
+    throw std::logic_error("MpcController::SetOutputDisturbance: no set-point yet; call SetSetpoint(ȳ) first");
   if (d_hat.size() != m.model->ny() || !d_hat.allFinite()) {
-    throw std::invalid_argument("MpcController::SetOutputDisturbance: d̂ must have n_y = " +
-                                std::to_string(m.model->ny()) + " finite entries");
+    throw std::invalid_argument(
+        "MpcController::SetOutputDisturbance: d̂ must have n_y = " + std::to_string(m.model->ny()) + " finite entries");
   }
   if (!m.tracker) m.tracker = std::make_unique<internal::EquilibriumTracker>(*m.model);
   m.shifted_setpoint = m.setpoint - d_hat;

@@ -157,7 +157,8 @@ void MpcProblem::Impl::SetTerminal(const TerminalWeight& w) {
       p_diag = diag;
     } else {
       Eigen::LLT<Eigen::MatrixXd> llt(Pc);
-      if (llt.info() != Eigen::Success) throw std::invalid_argument("the terminal weight P_chi must be positive definite");
+      if (llt.info() != Eigen::Success)
+        throw std::invalid_argument("the terminal weight P_chi must be positive definite");
       P = Pc;
       LpT = llt.matrixU();
       LpT.triangularView<Eigen::StrictlyLower>().setZero();
@@ -364,8 +365,9 @@ double MpcProblem::Cost(const double* z, double* gradient) {
 
 void MpcProblem::SetOutputOffset(const Eigen::VectorXd& d_hat) {
   if (d_hat.size() != impl_->output_offset.size() || !d_hat.allFinite()) {
-    throw std::invalid_argument("MPC output offset: " + Sizes("d̂", d_hat.size(), static_cast<int>(impl_->output_offset.size()), "n_y") +
-                                " and finite");
+    throw std::invalid_argument(
+        "MPC output offset: " + Sizes("d̂", d_hat.size(), static_cast<int>(impl_->output_offset.size()), "n_y") +
+        " and finite");
   }
   impl_->output_offset = d_hat;
 }

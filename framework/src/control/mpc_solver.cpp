@@ -1,7 +1,7 @@
 // The `mpc_solver` seam (mpc.h): MpcSolver::Solve, the budget check, the status names and the
-// Gauss–Newton Hessian every MpcNlp gets for free. Shaped like Drake's SolverInterface (docs/architecture.md, "The seam"):
-// the non-virtual entry validates, projects the warm start, counts and times, and turns every
-// solver outcome into a status value; plugins implement only DoSolve.
+// Gauss–Newton Hessian every MpcNlp gets for free. Shaped like Drake's SolverInterface (docs/architecture.md, "The
+// seam"): the non-virtual entry validates, projects the warm start, counts and times, and turns every solver outcome
+// into a status value; plugins implement only DoSolve.
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
@@ -194,8 +194,8 @@ void CheckOptimality(MpcNlp& nlp, const MpcSolverBudget& budget, MpcSolveResult*
   if (residual <= budget.optimality_tolerance) return;  // also false for a NaN residual: fails below
   result->message = std::string("the solver reported ") + ToString(result->status) +
                     ", but the point is not optimal: ‖Π(z − ∇f) − z‖∞ = " + Num(residual, 3) +
-                    " > mpc.optimality_tolerance = " + Num(budget.optimality_tolerance, 3) + " (solver: " +
-                    result->message + ")";
+                    " > mpc.optimality_tolerance = " + Num(budget.optimality_tolerance, 3) +
+                    " (solver: " + result->message + ")";
   result->status = MpcSolveStatus::kNumericalFailure;
 }
 }  // namespace
@@ -354,7 +354,8 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
     if (!(worst <= 1e-6)) {
       const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
       result->status = MpcSolveStatus::kNumericalFailure;
-      result->message = "the solver's final point violates a constraint by " + Num(worst, 9) + " (> 1e-6)" + solver_said;
+      result->message =
+          "the solver's final point violates a constraint by " + Num(worst, 9) + " (> 1e-6)" + solver_said;
     }
   }
 

@@ -55,9 +55,10 @@ TerminalWeight LinearizationWeight(const RecurrentModel& model, const Eigen::Mat
     w.lyapunov_max_eigenvalue = LambdaMax(M);
     if (w.P_chi.allFinite() && w.lyapunov_max_eigenvalue < 0) {
       w.kind = "lyapunov_linearization";
-      w.description = "P solves A'PA - P + (1 + 1e-6) q I = 0 for A = df/dchi at the target (rho(A) = " +
-                      Num(rho, 4) + " < 1): lambda_max(A'PA - P + q I) = " + Num(w.lyapunov_max_eigenvalue) +
-                      "; a terminal cost of the linearisation, so a local guarantee only (docs/models.md#terminal-ingredient)";
+      w.description =
+          "P solves A'PA - P + (1 + 1e-6) q I = 0 for A = df/dchi at the target (rho(A) = " + Num(rho, 4) +
+          " < 1): lambda_max(A'PA - P + q I) = " + Num(w.lyapunov_max_eigenvalue) +
+          "; a terminal cost of the linearisation, so a local guarantee only (docs/models.md#terminal-ingredient)";
       return w;
     }
   }

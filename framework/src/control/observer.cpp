@@ -55,7 +55,7 @@ struct Observer::Impl {
   ObserverDesign design;
   Eigen::VectorXd chi, chi_work, y_hat;  // sized in Initialize(): Update() does not allocate
   bool initialized = false;
-  bool disturbance = false;        // EnableOutputDisturbance succeeded
+  bool disturbance = false;          // EnableOutputDisturbance succeeded
   Eigen::VectorXd zero_disturbance;  // output_disturbance() of an observer without one
   /// ŷ = g(χ̂) of the current estimate.
   void RefreshOutput() { model->Output(chi, y_hat); }
@@ -111,10 +111,10 @@ ObserverResult Observer::Initialize(const RecurrentModel& model, const Eigen::Ve
   const std::string refused = CheckModelClass(model.class_name());
   if (!refused.empty()) return Fail(ObserverStatus::kNotApplicable, refused);
   if (chi0.size() != model.state_dim()) {
-    return Fail(ObserverStatus::kInvalidInput,
-                "observer: the initial estimate chi0 has " + std::to_string(chi0.size()) +
-                    " entries, the model's state has " + std::to_string(model.state_dim()) +
-                    (model.class_name() == "lstm" ? " (2 n_x)" : " (state_dim)"));
+    return Fail(ObserverStatus::kInvalidInput, "observer: the initial estimate chi0 has " +
+                                                   std::to_string(chi0.size()) + " entries, the model's state has " +
+                                                   std::to_string(model.state_dim()) +
+                                                   (model.class_name() == "lstm" ? " (2 n_x)" : " (state_dim)"));
   }
   if (!chi0.allFinite())
     return Fail(ObserverStatus::kInvalidInput, "observer: the initial estimate chi0 is not finite");
@@ -151,8 +151,8 @@ ObserverResult Observer::Reset(const Eigen::VectorXd& chi0) {
   if (!impl_->initialized) return Fail(ObserverStatus::kInvalidInput, "observer: Reset() before Initialize()");
   if (chi0.size() != impl_->model->state_dim() || !chi0.allFinite()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: Reset() needs a finite estimate of " +
-                                                   std::to_string(impl_->model->state_dim()) + " entries (state_dim), got " +
-                                                   std::to_string(chi0.size()) +
+                                                   std::to_string(impl_->model->state_dim()) +
+                                                   " entries (state_dim), got " + std::to_string(chi0.size()) +
                                                    (chi0.allFinite() ? " entries" : " entries with NaN/Inf"));
   }
   impl_->chi = chi0;
@@ -167,12 +167,14 @@ ObserverResult Observer::Update(const Eigen::VectorXd& u, const Eigen::VectorXd&
     return Fail(ObserverStatus::kInvalidInput, "observer: Update() before Initialize(): call Initialize(model, chi0)");
   }
   if (u.size() != impl_->model->nu()) {
-    return Fail(ObserverStatus::kInvalidInput, "observer: the input u has " + std::to_string(u.size()) +
-                                                   " entries, the model takes n_u = " + std::to_string(impl_->model->nu()));
+    return Fail(ObserverStatus::kInvalidInput,
+                "observer: the input u has " + std::to_string(u.size()) +
+                    " entries, the model takes n_u = " + std::to_string(impl_->model->nu()));
   }
   if (y_measured.size() != impl_->model->ny()) {
-    return Fail(ObserverStatus::kInvalidInput, "observer: the measurement y has " + std::to_string(y_measured.size()) +
-                                                   " entries, the model has n_y = " + std::to_string(impl_->model->ny()));
+    return Fail(ObserverStatus::kInvalidInput,
+                "observer: the measurement y has " + std::to_string(y_measured.size()) +
+                    " entries, the model has n_y = " + std::to_string(impl_->model->ny()));
   }
   if (!u.allFinite()) return Fail(ObserverStatus::kInvalidInput, "observer: the input u is not finite (NaN or Inf)");
   if (!y_measured.allFinite()) {

@@ -20,8 +20,8 @@ namespace fs = std::filesystem;
 std::string TempPathFor(const std::string& final_path) {
   static std::atomic<unsigned> counter{0};
   const fs::path p(final_path);
-  const std::string name = "." + p.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-                           std::to_string(counter++);
+  const std::string name =
+      "." + p.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
   return (p.parent_path() / name).string();
 }
 

@@ -14,12 +14,18 @@ namespace issmpc {
 
 const char* ToString(OptionType type) {
   switch (type) {
-    case OptionType::kBool: return "boolean";
-    case OptionType::kInt: return "integer";
-    case OptionType::kDouble: return "number";
-    case OptionType::kString: return "string";
-    case OptionType::kDoubleList: return "list of numbers";
-    case OptionType::kStringList: return "list of strings";
+    case OptionType::kBool:
+      return "boolean";
+    case OptionType::kInt:
+      return "integer";
+    case OptionType::kDouble:
+      return "number";
+    case OptionType::kString:
+      return "string";
+    case OptionType::kDoubleList:
+      return "list of numbers";
+    case OptionType::kStringList:
+      return "list of strings";
   }
   return "?";
 }
@@ -129,21 +135,30 @@ OptionSpec OptionSpec::StringList(std::string name, std::vector<std::string> def
 std::string OptionSpec::AllowedText() const {
   std::string base;
   switch (type) {
-    case OptionType::kBool: return "true or false";
-    case OptionType::kInt: base = "an integer"; break;
-    case OptionType::kDouble: base = "a finite number"; break;
+    case OptionType::kBool:
+      return "true or false";
+    case OptionType::kInt:
+      base = "an integer";
+      break;
+    case OptionType::kDouble:
+      base = "a finite number";
+      break;
     case OptionType::kString:
       return choices.empty() ? "a string" : "one of: " + Join(choices);
-    case OptionType::kDoubleList: base = "a list of finite numbers"; break;
+    case OptionType::kDoubleList:
+      base = "a list of finite numbers";
+      break;
     case OptionType::kStringList:
       return choices.empty() ? "a list of strings" : "a list of: " + Join(choices);
   }
   std::vector<std::string> cond;
   if (std::isfinite(min)) cond.push_back((min_exclusive ? "> " : ">= ") + YamlNumber(min));
   if (std::isfinite(max)) cond.push_back("<= " + YamlNumber(max));
-  if (type == OptionType::kDoubleList && min_length > 0) cond.push_back("at least " + std::to_string(min_length) + " element(s)");
-  if (!cond.empty()) base += (type == OptionType::kDoubleList ? " (each " : " ") + Join(cond, " and ") +
-                             (type == OptionType::kDoubleList ? ")" : "");
+  if (type == OptionType::kDoubleList && min_length > 0)
+    cond.push_back("at least " + std::to_string(min_length) + " element(s)");
+  if (!cond.empty())
+    base += (type == OptionType::kDoubleList ? " (each " : " ") + Join(cond, " and ") +
+            (type == OptionType::kDoubleList ? ")" : "");
   return base;
 }
 
@@ -180,9 +195,18 @@ namespace {
 bool ParseDoubleText(const std::string& text, double* out) {
   if (text.empty()) return false;
   const std::string& t = text;
-  if (t == ".nan" || t == ".NaN" || t == "nan" || t == "NaN") { *out = NAN; return true; }
-  if (t == ".inf" || t == ".Inf" || t == "inf" || t == "+.inf") { *out = INFINITY; return true; }
-  if (t == "-.inf" || t == "-.Inf" || t == "-inf") { *out = -INFINITY; return true; }
+  if (t == ".nan" || t == ".NaN" || t == "nan" || t == "NaN") {
+    *out = NAN;
+    return true;
+  }
+  if (t == ".inf" || t == ".Inf" || t == "inf" || t == "+.inf") {
+    *out = INFINITY;
+    return true;
+  }
+  if (t == "-.inf" || t == "-.Inf" || t == "-inf") {
+    *out = -INFINITY;
+    return true;
+  }
   char* end = nullptr;
   errno = 0;
   const double v = std::strtod(t.c_str(), &end);
@@ -308,12 +332,18 @@ namespace {
 /// integer (Options::GetDouble reads both, and the integer's text reads back as a number).
 bool DefaultHasType(OptionType type, const OptionValue& v) {
   switch (type) {
-    case OptionType::kBool: return std::holds_alternative<bool>(v);
-    case OptionType::kInt: return std::holds_alternative<std::int64_t>(v);
-    case OptionType::kDouble: return std::holds_alternative<double>(v) || std::holds_alternative<std::int64_t>(v);
-    case OptionType::kString: return std::holds_alternative<std::string>(v);
-    case OptionType::kDoubleList: return std::holds_alternative<std::vector<double>>(v);
-    case OptionType::kStringList: return std::holds_alternative<std::vector<std::string>>(v);
+    case OptionType::kBool:
+      return std::holds_alternative<bool>(v);
+    case OptionType::kInt:
+      return std::holds_alternative<std::int64_t>(v);
+    case OptionType::kDouble:
+      return std::holds_alternative<double>(v) || std::holds_alternative<std::int64_t>(v);
+    case OptionType::kString:
+      return std::holds_alternative<std::string>(v);
+    case OptionType::kDoubleList:
+      return std::holds_alternative<std::vector<double>>(v);
+    case OptionType::kStringList:
+      return std::holds_alternative<std::vector<std::string>>(v);
   }
   return false;
 }

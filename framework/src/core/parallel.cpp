@@ -20,7 +20,11 @@ void ParallelFor(int n, int jobs, const std::function<void(int)>& fn) {
   std::vector<std::exception_ptr> errors(static_cast<std::size_t>(n));
   if (threads == 1) {
     for (int i = 0; i < n; ++i) {
-      try { fn(i); } catch (...) { errors[i] = std::current_exception(); }
+      try {
+        fn(i);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
     }
   } else {
     std::atomic<int> next{0};
@@ -29,7 +33,11 @@ void ParallelFor(int n, int jobs, const std::function<void(int)>& fn) {
     for (int t = 0; t < threads; ++t) {
       pool.emplace_back([&] {
         for (int i = next++; i < n; i = next++) {
-          try { fn(i); } catch (...) { errors[i] = std::current_exception(); }
+          try {
+            fn(i);
+          } catch (...) {
+            errors[i] = std::current_exception();
+          }
         }
       });
     }

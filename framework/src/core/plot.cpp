@@ -184,8 +184,8 @@ void RenderFigure(const Figure& figure, const std::string& path, const FigureOut
   const std::string dat_path = base.string() + ".dat";
   const std::string gp_path = base.string() + ".gp";
   WriteFileAtomic(dat_path, DataText(figure));
-  WriteFileAtomic(gp_path, ScriptText(figure, stem, fs::path(gp_path).filename().string(),
-                                      fs::path(dat_path).filename().string()));
+  WriteFileAtomic(
+      gp_path, ScriptText(figure, stem, fs::path(gp_path).filename().string(), fs::path(dat_path).filename().string()));
   std::vector<std::string> done;
   for (const auto& format : output.formats) {
     if (std::find(done.begin(), done.end(), format) != done.end()) continue;  // a format given twice

@@ -18,11 +18,16 @@ namespace fs = std::filesystem;
 
 const char* ToString(PluginCategory category) {
   switch (category) {
-    case PluginCategory::kPlant: return "plant";
-    case PluginCategory::kTrainer: return "trainer";
-    case PluginCategory::kObserver: return "observer";
-    case PluginCategory::kMpcSolver: return "mpc_solver";
-    case PluginCategory::kModel: return "model";
+    case PluginCategory::kPlant:
+      return "plant";
+    case PluginCategory::kTrainer:
+      return "trainer";
+    case PluginCategory::kObserver:
+      return "observer";
+    case PluginCategory::kMpcSolver:
+      return "mpc_solver";
+    case PluginCategory::kModel:
+      return "model";
   }
   return "?";
 }
@@ -346,8 +351,8 @@ std::size_t PluginRegistry::CreatedCount(PluginCategory category, const std::str
 
 std::string PluginRegistry::UnknownPluginMessage(PluginCategory category, const std::string& name) const {
   const auto names = Names(category);
-  std::string msg = std::string("unknown ") + ToString(category) + " plugin '" + name + "' (known: " +
-                    (names.empty() ? std::string("none loaded") : Join(names)) + ")";
+  std::string msg = std::string("unknown ") + ToString(category) + " plugin '" + name +
+                    "' (known: " + (names.empty() ? std::string("none loaded") : Join(names)) + ")";
   const std::string near = ClosestName(name, names);
   if (!near.empty()) msg += "; did you mean '" + near + "'?";
   // Where the loader looked and what it refused: a missing plugin is often a wrong path or a

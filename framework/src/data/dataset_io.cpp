@@ -37,7 +37,6 @@ namespace fs = std::filesystem;
 
 constexpr Split kAllSplits[] = {Split::kTrain, Split::kValidation, Split::kTest};
 
-
 void AppendDouble(std::string* out, double v) {
   char buf[64];
   const auto r = std::to_chars(buf, buf + sizeof(buf), v);
@@ -306,10 +305,12 @@ std::string CheckInflatedMatrix(const std::vector<unsigned char>& v, bool swap) 
     return swap ? (std::uint32_t(q[0]) << 24 | std::uint32_t(q[1]) << 16 | std::uint32_t(q[2]) << 8 | q[3])
                 : (std::uint32_t(q[3]) << 24 | std::uint32_t(q[2]) << 16 | std::uint32_t(q[1]) << 8 | q[0]);
   };
-  if (u32(0) != kMiMatrix) return "the inflated variable is not a matrix (data element type " + std::to_string(u32(0)) + ")";
+  if (u32(0) != kMiMatrix)
+    return "the inflated variable is not a matrix (data element type " + std::to_string(u32(0)) + ")";
   const std::uint32_t nbytes = u32(4);
   if (nbytes > v.size() - 8) {
-    return "the inflated variable claims " + std::to_string(nbytes) + " bytes but holds " + std::to_string(v.size() - 8);
+    return "the inflated variable claims " + std::to_string(nbytes) + " bytes but holds " +
+           std::to_string(v.size() - 8);
   }
   return CheckMatrixBody(v.data() + 8, nbytes, swap, 0);
 }
@@ -338,12 +339,14 @@ std::string CheckCompressedElement(const std::vector<unsigned char>& data, bool 
     inflated.insert(inflated.end(), out.begin(), out.begin() + static_cast<std::ptrdiff_t>(got));
     if (rc == Z_BUF_ERROR && strm.avail_in == 0) break;  // input used up before the stream's end
   }
-  *name = MatrixNameOf(std::vector<unsigned char>(inflated.begin(), inflated.begin() + static_cast<std::ptrdiff_t>(
-                                                                          std::min<std::size_t>(256, inflated.size()))),
+  *name = MatrixNameOf(std::vector<unsigned char>(
+                           inflated.begin(),
+                           inflated.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(256, inflated.size()))),
                        swap);
   std::string error;
   if (too_large) {
-    error = "it inflates to more than " + std::to_string(kMaxInflatedBytes >> 20) + " MiB, the most a variable may hold";
+    error =
+        "it inflates to more than " + std::to_string(kMaxInflatedBytes >> 20) + " MiB, the most a variable may hold";
   } else if (rc != Z_STREAM_END) {
     error = rc == Z_DATA_ERROR ? std::string("damaged compressed data: ") + (strm.msg ? strm.msg : "inflate error")
                                : std::string("compressed data ends before the end of its stream");
@@ -431,8 +434,8 @@ MatKind InspectMatFile(const std::string& path, size_t* num_elements) {
       }
       const std::string problem = CheckMatrixBody(body.data(), nbytes, swap, 0);
       if (!problem.empty()) {
-        ThrowCorrupt(path, "variable number " + std::to_string(count + 1) + " at byte " + std::to_string(offset) + ": " +
-                               problem);
+        ThrowCorrupt(path, "variable number " + std::to_string(count + 1) + " at byte " + std::to_string(offset) +
+                               ": " + problem);
       }
       next = std::min<std::uintmax_t>(size, (next + 7) / 8 * 8);
     }

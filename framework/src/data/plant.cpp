@@ -14,11 +14,16 @@ namespace issmpc {
 
 const char* ToString(PlantStatus status) {
   switch (status) {
-    case PlantStatus::kOk: return "ok";
-    case PlantStatus::kInvalidInput: return "invalid_input";
-    case PlantStatus::kNoSteadyState: return "no_steady_state";
-    case PlantStatus::kLeftDomain: return "left_domain";
-    case PlantStatus::kIntegratorFailure: return "integrator_failure";
+    case PlantStatus::kOk:
+      return "ok";
+    case PlantStatus::kInvalidInput:
+      return "invalid_input";
+    case PlantStatus::kNoSteadyState:
+      return "no_steady_state";
+    case PlantStatus::kLeftDomain:
+      return "left_domain";
+    case PlantStatus::kIntegratorFailure:
+      return "integrator_failure";
   }
   return "?";
 }
@@ -87,10 +92,10 @@ PlantResult Plant::SteadyState(const Eigen::VectorXd& u, Eigen::VectorXd* state)
 
 PlantResult Plant::Reset(const Eigen::VectorXd& state, double time_s) {
   if (state.size() != num_states() || !state.allFinite() || !std::isfinite(time_s)) {
-    return Fail(PlantStatus::kInvalidInput,
-                "reset needs a finite state of " + std::to_string(num_states()) + " entries, got " +
-                    DescribeState(state),
-                time_s);
+    return Fail(
+        PlantStatus::kInvalidInput,
+        "reset needs a finite state of " + std::to_string(num_states()) + " entries, got " + DescribeState(state),
+        time_s);
   }
   impl_->state = state;
   impl_->scratch = state;
@@ -169,7 +174,8 @@ PlantResult Plant::Advance(const Eigen::VectorXd& u, double duration_s) {
   }
   if (r.ok() && !x.allFinite()) {
     r = Fail(PlantStatus::kIntegratorFailure,
-             "integration produced a non-finite state at t = " + std::to_string(t0 + duration_s) + " s", t0 + duration_s);
+             "integration produced a non-finite state at t = " + std::to_string(t0 + duration_s) + " s",
+             t0 + duration_s);
   }
   if (r.ok()) {
     state = x;

@@ -51,8 +51,8 @@ Eigen::VectorXd ReadMat(const std::string& path, const std::string& name) {
     for (std::size_t i = 0; i < names.size(); ++i) list += (i ? ", " : "") + names[i];
     throw InputError(path + ": variable '" + var + "' not found (variables: " + (list.empty() ? "none" : list) + ")");
   }
-  const bool ok = v->class_type == MAT_C_DOUBLE && v->rank == 2 && !v->isComplex && v->data &&
-                  (v->dims[0] == 1 || v->dims[1] == 1);
+  const bool ok =
+      v->class_type == MAT_C_DOUBLE && v->rank == 2 && !v->isComplex && v->data && (v->dims[0] == 1 || v->dims[1] == 1);
   Eigen::VectorXd out;
   if (ok) {
     const std::size_t n = v->dims[0] * v->dims[1];
@@ -74,8 +74,11 @@ std::vector<std::string> SplitCsv(const std::string& line) {
   std::vector<std::string> out;
   std::string cur;
   for (char c : line) {
-    if (c == ',') { out.push_back(cur); cur.clear(); }
-    else if (c != '\r') cur += c;
+    if (c == ',') {
+      out.push_back(cur);
+      cur.clear();
+    } else if (c != '\r')
+      cur += c;
   }
   out.push_back(cur);
   for (auto& s : out) {
@@ -116,8 +119,8 @@ Eigen::VectorXd ReadCsv(const std::string& path, const std::string& name) {
     if (line.empty() || line[0] == '#' || line == "\r") continue;
     const auto cells = SplitCsv(line);
     if (cells.size() != header.size()) {
-      throw InputError(path + ":" + std::to_string(line_no) + ": " + std::to_string(cells.size()) + " values, the header has " +
-                       std::to_string(header.size()));
+      throw InputError(path + ":" + std::to_string(line_no) + ": " + std::to_string(cells.size()) +
+                       " values, the header has " + std::to_string(header.size()));
     }
     const std::string& c = cells[static_cast<std::size_t>(col)];
     char* end = nullptr;
@@ -132,7 +135,8 @@ Eigen::VectorXd ReadCsv(const std::string& path, const std::string& name) {
     }
     values.push_back(v);
   }
-  if (values.empty()) throw InputError(path + ": column '" + header[static_cast<std::size_t>(col)] + "' has no data rows");
+  if (values.empty())
+    throw InputError(path + ": column '" + header[static_cast<std::size_t>(col)] + "' has no data rows");
   return Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
 }
 

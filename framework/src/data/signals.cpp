@@ -9,9 +9,7 @@
 #include "issmpc/text.h"
 
 namespace issmpc {
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 std::string MprsOptions::Validate() const {
   if (level_min.size() == 0 || level_max.size() == 0) {
@@ -69,10 +67,11 @@ Eigen::MatrixXd MakeMprs(const MprsOptions& options, int num_samples, Rng* rng) 
 Eigen::MatrixXd MakeStep(const Eigen::VectorXd& before, const Eigen::VectorXd& after, int step_sample,
                          int num_samples) {
   if (before.size() != after.size()) {
-    throw std::invalid_argument("step signal: 'before' has " + std::to_string(before.size()) + " values but 'after' has " +
-                     std::to_string(after.size()) + " (one per input)");
+    throw std::invalid_argument("step signal: 'before' has " + std::to_string(before.size()) +
+                                " values but 'after' has " + std::to_string(after.size()) + " (one per input)");
   }
-  if (num_samples < 0) throw std::invalid_argument("step signal: num_samples = " + std::to_string(num_samples) + " must be >= 0");
+  if (num_samples < 0)
+    throw std::invalid_argument("step signal: num_samples = " + std::to_string(num_samples) + " must be >= 0");
   const int k_step = std::clamp(step_sample, 0, num_samples);
   Eigen::MatrixXd u(num_samples, before.size());
   if (k_step > 0) u.topRows(k_step).rowwise() = before.transpose();

@@ -5,20 +5,23 @@
 
 namespace issmpc {
 
-SampledRun SimulateSampled(Plant& plant, const Eigen::MatrixXd& u, double sample_time_s,
-                           const MeasurementNoise* noise, Rng* rng) {
+SampledRun SimulateSampled(Plant& plant, const Eigen::MatrixXd& u, double sample_time_s, const MeasurementNoise* noise,
+                           Rng* rng) {
   const int T = static_cast<int>(u.rows());
   const int nu = plant.num_inputs(), ny = plant.num_outputs();
   if (u.cols() != nu) {
     throw std::invalid_argument("input sequence has " + std::to_string(u.cols()) + " column(s), the plant takes " +
-                     std::to_string(nu));
+                                std::to_string(nu));
   }
-  if (!(sample_time_s > 0.0)) throw std::invalid_argument("sample time must be > 0 s, got " + std::to_string(sample_time_s));
+  if (!(sample_time_s > 0.0))
+    throw std::invalid_argument("sample time must be > 0 s, got " + std::to_string(sample_time_s));
   if (noise && !rng) throw std::logic_error("SimulateSampled: noise given without a random number generator");
   const bool in_noise = noise && !noise->input_std.empty();
   const bool out_noise = noise && !noise->output_std.empty();
-  if (in_noise && static_cast<int>(noise->input_std.size()) != nu) throw std::invalid_argument("input noise needs one std per input");
-  if (out_noise && static_cast<int>(noise->output_std.size()) != ny) throw std::invalid_argument("output noise needs one std per output");
+  if (in_noise && static_cast<int>(noise->input_std.size()) != nu)
+    throw std::invalid_argument("input noise needs one std per input");
+  if (out_noise && static_cast<int>(noise->output_std.size()) != ny)
+    throw std::invalid_argument("output noise needs one std per output");
 
   SampledRun run;
   run.u_applied = u;

@@ -153,29 +153,32 @@ void DeltaIssResidualGradients(const LstmModel& m, double u_max, double* r1, dou
     norms[g] = svd[g].singularValues()[0];
   }
   // Dual slots: bound of gate g (LstmGate order f, i, o, c) is slot g, ‖U_g‖ is slot 4 + g.
-  ResidualsAndGradients(m, s, norms, r1, r2, g1, g2, [&](const BoundsDual::Gradient& dr, const double* ds,
-                                                         Eigen::VectorXd* grad) {
-    for (int g = 0; g < 4; ++g) {
-      const double k_inf = dr[g] * ds[g];
-      const int j = rows[g];
-      const int r = g * n + j;  // row in the stacked weights
-      for (int c = 0; c < nu; ++c) (*grad)[m.offset_W() + c * 4 * n + r] += k_inf * u_max * Sign(m.W(r, c));
-      for (int c = 0; c < n; ++c) (*grad)[m.offset_U() + c * 4 * n + r] += k_inf * Sign(m.U(r, c));
-      (*grad)[m.offset_b() + r] += k_inf * Sign(m.b[r]);
-      // ∂‖U_g‖₂/∂U_g = u₁ v₁ᵀ (top singular vectors).
-      const double k_norm = dr[4 + g];
-      const Eigen::VectorXd u1 = svd[g].matrixU().col(0), v1 = svd[g].matrixV().col(0);
-      for (int c = 0; c < n; ++c)
-        for (int jj = 0; jj < n; ++jj) (*grad)[m.offset_U() + c * 4 * n + g * n + jj] += k_norm * u1[jj] * v1[c];
-    }
-  });
+  ResidualsAndGradients(m, s, norms, r1, r2, g1, g2,
+                        [&](const BoundsDual::Gradient& dr, const double* ds, Eigen::VectorXd* grad) {
+                          for (int g = 0; g < 4; ++g) {
+                            const double k_inf = dr[g] * ds[g];
+                            const int j = rows[g];
+                            const int r = g * n + j;  // row in the stacked weights
+                            for (int c = 0; c < nu; ++c)
+                              (*grad)[m.offset_W() + c * 4 * n + r] += k_inf * u_max * Sign(m.W(r, c));
+                            for (int c = 0; c < n; ++c)
+                              (*grad)[m.offset_U() + c * 4 * n + r] += k_inf * Sign(m.U(r, c));
+                            (*grad)[m.offset_b() + r] += k_inf * Sign(m.b[r]);
+                            // ∂‖U_g‖₂/∂U_g = u₁ v₁ᵀ (top singular vectors).
+                            const double k_norm = dr[4 + g];
+                            const Eigen::VectorXd u1 = svd[g].matrixU().col(0), v1 = svd[g].matrixV().col(0);
+                            for (int c = 0; c < n; ++c)
+                              for (int jj = 0; jj < n; ++jj)
+                                (*grad)[m.offset_U() + c * 4 * n + g * n + jj] += k_norm * u1[jj] * v1[c];
+                          }
+                        });
 }
 
 void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double delta, double* r1, double* r2,
                                      Eigen::VectorXd* g1, Eigen::VectorXd* g2) {
   if (!(delta >= 0) || !std::isfinite(delta)) {
     throw std::invalid_argument("SmoothDeltaIssResidualGradients: smoothing must be finite and >= 0, got " +
-                     std::to_string(delta));
+                                std::to_string(delta));
   }
   if (delta == 0) {
     DeltaIssResidualGradients(m, u_max, r1, r2, g1, g2);
@@ -207,26 +210,26 @@ void SmoothDeltaIssResidualGradients(const LstmModel& m, double u_max, double de
                  (eig.eigenvectors() * lw.asDiagonal() * eig.eigenvectors().transpose());
     }
   }
-  ResidualsAndGradients(m, s, norms, r1, r2, g1, g2, [&](const BoundsDual::Gradient& dr, const double* ds,
-                                                         Eigen::VectorXd* grad) {
-    for (int g = 0; g < 4; ++g) {
-      const double k_inf = dr[g] * ds[g];
-      const double k_norm = dr[4 + g];
-      for (int j = 0; j < n; ++j) {
-        const int r = g * n + j;  // row in the stacked weights
-        const double kw = k_inf * row_w[g][j];
-        for (int c = 0; c < nu; ++c) {
-          const double a = m.W(r, c) * u_max;
-          (*grad)[m.offset_W() + c * 4 * n + r] += kw * u_max * a / std::sqrt(a * a + d2);
+  ResidualsAndGradients(
+      m, s, norms, r1, r2, g1, g2, [&](const BoundsDual::Gradient& dr, const double* ds, Eigen::VectorXd* grad) {
+        for (int g = 0; g < 4; ++g) {
+          const double k_inf = dr[g] * ds[g];
+          const double k_norm = dr[4 + g];
+          for (int j = 0; j < n; ++j) {
+            const int r = g * n + j;  // row in the stacked weights
+            const double kw = k_inf * row_w[g][j];
+            for (int c = 0; c < nu; ++c) {
+              const double a = m.W(r, c) * u_max;
+              (*grad)[m.offset_W() + c * 4 * n + r] += kw * u_max * a / std::sqrt(a * a + d2);
+            }
+            for (int c = 0; c < n; ++c) {
+              const double a = m.U(r, c);
+              (*grad)[m.offset_U() + c * 4 * n + r] += kw * a / std::sqrt(a * a + d2) + k_norm * dnorm[g](j, c);
+            }
+            (*grad)[m.offset_b() + r] += kw * m.b[r] / std::sqrt(m.b[r] * m.b[r] + d2);
+          }
         }
-        for (int c = 0; c < n; ++c) {
-          const double a = m.U(r, c);
-          (*grad)[m.offset_U() + c * 4 * n + r] += kw * a / std::sqrt(a * a + d2) + k_norm * dnorm[g](j, c);
-        }
-        (*grad)[m.offset_b() + r] += kw * m.b[r] / std::sqrt(m.b[r] * m.b[r] + d2);
-      }
-    }
-  });
+      });
 }
 
 }  // namespace issmpc

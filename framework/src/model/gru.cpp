@@ -57,8 +57,8 @@ void RequireGruWeightShapes(const GruModel& m, const char* where) {
 
 GruModel::GruModel(int nx, int nu, int ny) : nx_(nx), nu_(nu), ny_(ny) {
   if (nx < 1 || nu < 1 || ny < 1) {
-    throw std::invalid_argument("a GRU needs n_x, n_u, n_y >= 1, got n_x = " + std::to_string(nx) + ", n_u = " +
-                                std::to_string(nu) + ", n_y = " + std::to_string(ny));
+    throw std::invalid_argument("a GRU needs n_x, n_u, n_y >= 1, got n_x = " + std::to_string(nx) +
+                                ", n_u = " + std::to_string(nu) + ", n_y = " + std::to_string(ny));
   }
   W.setZero(3 * nx, nu);
   U.setZero(3 * nx, nx);
@@ -229,8 +229,7 @@ void GruModel::StepVjp(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::
   // Work slots (n each): z, f (then the pre-activations a_z, a_f), h, r (a_r first), δ_z, δ_f, δ_r, λ_h.
   WorkBuffer<8 * kStackNx> buf(8 * n);
   double* w = buf.data();
-  Eigen::Map<Eigen::VectorXd> zf(w, 2 * n), h(w + 2 * n, n), r(w + 3 * n, n), delta(w + 4 * n, 3 * n),
-      lh(w + 7 * n, n);
+  Eigen::Map<Eigen::VectorXd> zf(w, 2 * n), h(w + 2 * n, n), r(w + 3 * n, n), delta(w + 4 * n, 3 * n), lh(w + 7 * n, n);
   zf.noalias() = U.topRows(2 * n) * x;
   zf += b.head(2 * n);
   for (int c = 0; c < nu_; ++c) zf += W.col(c).head(2 * n) * u[c];

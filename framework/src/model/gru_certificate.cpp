@@ -70,8 +70,8 @@ double Sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
 void CheckArguments(const GruModel& m, double u_max, const char* who) {
   const long nx = m.nx(), nu = m.nu(), ny = m.ny();
   if (nx < 1) throw std::invalid_argument(std::string(who) + ": the GRU has no state (n_x = 0)");
-  if (m.W.rows() != 3 * nx || m.W.cols() != nu || m.U.rows() != 3 * nx || m.U.cols() != nx ||
-      m.b.size() != 3 * nx || m.C.rows() != ny || m.C.cols() != nx || m.b_y.size() != ny) {
+  if (m.W.rows() != 3 * nx || m.W.cols() != nu || m.U.rows() != 3 * nx || m.U.cols() != nx || m.b.size() != 3 * nx ||
+      m.C.rows() != ny || m.C.cols() != nx || m.b_y.size() != ny) {
     throw std::invalid_argument(std::string(who) + ": the weights do not have the shapes of a GRU with n_x = " +
                                 std::to_string(nx) + ", n_u = " + std::to_string(nu) + ", n_y = " + std::to_string(ny));
   }
@@ -157,13 +157,12 @@ GruResiduals<NormDual> ResidualsOfNorms(const double s[kNumGruNorms]) {
   const double omz = OneMinusSigmoid(s[kGruGateZ]);
   const double sf = Sigmoid(s[kGruGateF]);
   const double cosh_r = std::cosh(s[kGruGateR]);
-  return GruResidualsFromBounds(
-      NormDual::Slot(omz, kGruGateZ, -Sigmoid(s[kGruGateZ]) * omz),
-      NormDual::Slot(sf, kGruGateF, sf * Sigmoid(-s[kGruGateF])),
-      NormDual::Slot(std::tanh(s[kGruGateR]), kGruGateR, 1.0 / (cosh_r * cosh_r)),
-      NormDual::Slot(s[kNumGates + kGruGateZ], kNumGates + kGruGateZ, 1.0),
-      NormDual::Slot(s[kNumGates + kGruGateF], kNumGates + kGruGateF, 1.0),
-      NormDual::Slot(s[kNumGates + kGruGateR], kNumGates + kGruGateR, 1.0));
+  return GruResidualsFromBounds(NormDual::Slot(omz, kGruGateZ, -Sigmoid(s[kGruGateZ]) * omz),
+                                NormDual::Slot(sf, kGruGateF, sf * Sigmoid(-s[kGruGateF])),
+                                NormDual::Slot(std::tanh(s[kGruGateR]), kGruGateR, 1.0 / (cosh_r * cosh_r)),
+                                NormDual::Slot(s[kNumGates + kGruGateZ], kNumGates + kGruGateZ, 1.0),
+                                NormDual::Slot(s[kNumGates + kGruGateF], kNumGates + kGruGateF, 1.0),
+                                NormDual::Slot(s[kNumGates + kGruGateR], kNumGates + kGruGateR, 1.0));
 }
 
 // grad[i] += k·factor, where a zero factor contributes nothing even for k = ∞.
@@ -177,7 +176,7 @@ void ChainToTheta(const GruModel& m, double u_max, const GruNorms& n, const Norm
   const int nx = m.nx(), nu = m.nu(), rows = 3 * nx;
   grad->setZero(m.offset_by() + m.ny());
   for (int g = 0; g < kNumGates; ++g) {
-    const Eigen::MatrixXd& gate = n.slope[g];               // over [W_g u_max, U_g, b_g]
+    const Eigen::MatrixXd& gate = n.slope[g];              // over [W_g u_max, U_g, b_g]
     const Eigen::MatrixXd& norm = n.slope[kNumGates + g];  // over U_g
     const double k_gate = dnu[g], k_norm = dnu[kNumGates + g];
     for (int j = 0; j < nx; ++j) {

@@ -14,8 +14,8 @@ inline double Sigmoid(double v) { return 1.0 / (1.0 + std::exp(-v)); }
 
 LstmModel::LstmModel(int nx, int nu, int ny) : nx_(nx), nu_(nu), ny_(ny) {
   if (nx < 1 || nu < 1 || ny < 1) {
-    throw std::invalid_argument("an LSTM needs n_x, n_u, n_y >= 1, got n_x = " + std::to_string(nx) + ", n_u = " +
-                     std::to_string(nu) + ", n_y = " + std::to_string(ny));
+    throw std::invalid_argument("an LSTM needs n_x, n_u, n_y >= 1, got n_x = " + std::to_string(nx) +
+                                ", n_u = " + std::to_string(nu) + ", n_y = " + std::to_string(ny));
   }
   W.setZero(4 * nx, nu);
   U.setZero(4 * nx, nx);
@@ -74,7 +74,7 @@ void LstmModel::Step(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Re
     const double f = Sigmoid(z[j]), i = Sigmoid(z[n + j]), o = Sigmoid(z[2 * n + j]), g = std::tanh(z[3 * n + j]);
     const double xn = f * x[j] + i * g;  // eq. (model:lstm_x)
     x_next[j] = xn;
-    xi_next[j] = o * std::tanh(xn);      // eq. (model:lstm_xi)
+    xi_next[j] = o * std::tanh(xn);  // eq. (model:lstm_xi)
   }
 }
 
@@ -136,7 +136,8 @@ void LstmModel::Output(const Eigen::Ref<const Eigen::VectorXd>& xi, Eigen::Ref<E
   y += b_y;
 }
 
-Eigen::MatrixXd LstmModel::Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& x0, const Eigen::VectorXd& xi0) const {
+Eigen::MatrixXd LstmModel::Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& x0,
+                                    const Eigen::VectorXd& xi0) const {
   const int T = static_cast<int>(u.rows());
   Eigen::MatrixXd y(T, ny_);
   Eigen::VectorXd x = x0, xi = xi0, yk(ny_), uk(nu_);
@@ -195,8 +196,8 @@ double LstmSequenceEvaluator::Mse(const LstmModel& m, const Eigen::MatrixXd& u, 
   const int n = m.nx(), ny = m.ny(), nu = m.nu();
   Resize(m, T);
   if (washout < 0 || washout >= T) {
-    throw std::invalid_argument("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
-                     std::to_string(T) + " samples)");
+    throw std::invalid_argument("washout (" + std::to_string(washout) +
+                                ") must be >= 0 and shorter than the experiment (" + std::to_string(T) + " samples)");
   }
   const double c = 1.0 / (static_cast<double>(ny) * (T - washout));
   x_.col(0) = x0;
@@ -278,8 +279,8 @@ void LstmSequenceEvaluator::Residuals(const LstmModel& m, const Eigen::MatrixXd&
   const int P = m.num_params(), pd = m.offset_C();
   Resize(m, T);
   if (washout < 0 || washout >= T) {
-    throw std::invalid_argument("washout (" + std::to_string(washout) + ") must be >= 0 and shorter than the experiment (" +
-                     std::to_string(T) + " samples)");
+    throw std::invalid_argument("washout (" + std::to_string(washout) +
+                                ") must be >= 0 and shorter than the experiment (" + std::to_string(T) + " samples)");
   }
   Eigen::VectorXd x = x0, xi = xi0;
   if (jacobian) {

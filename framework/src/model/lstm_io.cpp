@@ -23,12 +23,26 @@ json Mat2(const Eigen::Matrix2d& m) { return Rows(m); }
 json CertificateToJson(const LstmCertificate& c) {
   const LstmBounds& b = c.bounds;
   return {{"u_max", c.u_max},
-          {"sigma_g_f", b.sigma_g_f}, {"sigma_g_i", b.sigma_g_i}, {"sigma_g_o", b.sigma_g_o},
-          {"sigma_c_c", b.sigma_c_c}, {"sigma_c_x", c.sigma_c_x},
-          {"norm_U_f", b.norm_U_f}, {"norm_U_i", b.norm_U_i}, {"norm_U_o", b.norm_U_o}, {"norm_U_c", b.norm_U_c},
-          {"A", Mat2(c.A)}, {"rho_a", c.rho_A}, {"iss_residual", c.iss_residual}, {"iss", c.iss},
-          {"alpha", c.alpha}, {"A_delta", Mat2(c.A_delta)}, {"rho_a_delta", c.rho_A_delta},
-          {"r1", c.r1}, {"r2", c.r2}, {"delta_iss", c.delta_iss}, {"x_bound", c.x_bound}};
+          {"sigma_g_f", b.sigma_g_f},
+          {"sigma_g_i", b.sigma_g_i},
+          {"sigma_g_o", b.sigma_g_o},
+          {"sigma_c_c", b.sigma_c_c},
+          {"sigma_c_x", c.sigma_c_x},
+          {"norm_U_f", b.norm_U_f},
+          {"norm_U_i", b.norm_U_i},
+          {"norm_U_o", b.norm_U_o},
+          {"norm_U_c", b.norm_U_c},
+          {"A", Mat2(c.A)},
+          {"rho_a", c.rho_A},
+          {"iss_residual", c.iss_residual},
+          {"iss", c.iss},
+          {"alpha", c.alpha},
+          {"A_delta", Mat2(c.A_delta)},
+          {"rho_a_delta", c.rho_A_delta},
+          {"r1", c.r1},
+          {"r2", c.r2},
+          {"delta_iss", c.delta_iss},
+          {"x_bound", c.x_bound}};
 }
 
 json WeightsToJson(const LstmModel& m) {
@@ -91,7 +105,8 @@ void CheckLstmFormat(const json& j, const std::string& source) {
   }
   if (!fmt.is_string() || fmt.get<std::string>() != "issmpc-lstm") Bad(source, "format", "must be \"issmpc-lstm\"");
   const json& ver = Field(j, "version", source, "");
-  if (!ver.is_number_integer() || ver.get<std::int64_t>() != 1) Bad(source, "version", "must be 1 (this issmpc reads version 1)");
+  if (!ver.is_number_integer() || ver.get<std::int64_t>() != 1)
+    Bad(source, "version", "must be 1 (this issmpc reads version 1)");
   if (j.contains("class") && (!j["class"].is_string() || j["class"].get<std::string>() != "lstm")) {
     Bad(source, "class", "must be \"lstm\" in an issmpc-lstm file");
   }

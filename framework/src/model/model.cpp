@@ -157,8 +157,8 @@ void ModelSequenceEvaluator::Check(const char* function, const Eigen::MatrixXd& 
                                 " and T × n_y = " + std::to_string(ny_));
   }
   if (washout < 0 || washout >= u.rows()) {
-    throw std::invalid_argument(where + "washout " + std::to_string(washout) + " must be >= 0 and < T = " +
-                                std::to_string(u.rows()));
+    throw std::invalid_argument(where + "washout " + std::to_string(washout) +
+                                " must be >= 0 and < T = " + std::to_string(u.rows()));
   }
   CheckSize(function, "χ0", chi0.size(), state_dim_);
 }
@@ -327,7 +327,9 @@ class GenericHorizonKernel final : public ModelHorizonKernel {
  private:
   static constexpr double kMaxCachedDoubles = 4.0 * 1024 * 1024;  // 32 MB
   using ConstMap = Eigen::Map<const Eigen::VectorXd>;
-  std::size_t Size(int per_stage) const { return static_cast<std::size_t>(stages_) * static_cast<std::size_t>(per_stage); }
+  std::size_t Size(int per_stage) const {
+    return static_cast<std::size_t>(stages_) * static_cast<std::size_t>(per_stage);
+  }
   int Slot(int stage) const { return cached_ ? stage : 0; }
   double* Key(int slot) { return key_.data() + static_cast<std::ptrdiff_t>(slot) * (d_ + nu_); }
   double* Next(int slot) { return next_.data() + static_cast<std::ptrdiff_t>(slot) * d_; }
@@ -392,7 +394,8 @@ std::unique_ptr<ModelHorizonKernel> RecurrentModel::MakeHorizonKernel(int max_st
   if (state_dim_ < 1) throw std::invalid_argument("RecurrentModel::MakeHorizonKernel: the model is empty");
   std::unique_ptr<ModelHorizonKernel> k = DoMakeHorizonKernel(max_stages);
   if (!k || k->state_dim() != state_dim_ || k->nu() != nu() || k->max_stages() < max_stages) {
-    throw std::logic_error("RecurrentModel::MakeHorizonKernel: the model class returned no kernel or one of other sizes");
+    throw std::logic_error(
+        "RecurrentModel::MakeHorizonKernel: the model class returned no kernel or one of other sizes");
   }
   return k;
 }
@@ -407,8 +410,9 @@ ModelTerminalWeight RecurrentModel::ControlTerminalWeight(const Eigen::MatrixXd&
   }
   ModelTerminalWeight w = DoControlTerminalWeight(Q, q);
   if (w.P.size() != 0 && (w.P.rows() != state_dim_ || w.P.cols() != state_dim_ || !w.P.allFinite())) {
-    throw std::logic_error("RecurrentModel::ControlTerminalWeight: the model class returned a P of the wrong size "
-                           "or with non-finite entries");
+    throw std::logic_error(
+        "RecurrentModel::ControlTerminalWeight: the model class returned a P of the wrong size "
+        "or with non-finite entries");
   }
   return w;
 }
@@ -460,8 +464,8 @@ void ModelHorizonKernel::TangentForward(int stage, const double* chi, const doub
   DoTangentForward(stage, chi, chi_dot, u, u_dot, chi_next, chi_next_dot);
 }
 
-void ModelHorizonKernel::TangentBackward(int stage, const double* adj_next, const double* adj_next_dot,
-                                         double* adj_chi, double* adj_chi_dot, double* adj_u, double* adj_u_dot) {
+void ModelHorizonKernel::TangentBackward(int stage, const double* adj_next, const double* adj_next_dot, double* adj_chi,
+                                         double* adj_chi_dot, double* adj_u, double* adj_u_dot) {
   CheckStage("TangentBackward", stage);
   DoTangentBackward(stage, adj_next, adj_next_dot, adj_chi, adj_chi_dot, adj_u, adj_u_dot);
 }
@@ -469,15 +473,17 @@ void ModelHorizonKernel::TangentBackward(int stage, const double* adj_next, cons
 void ModelHorizonKernel::DoTangentForward(int /*stage*/, const double* /*chi*/, const double* /*chi_dot*/,
                                           const double* /*u*/, const double* /*u_dot*/, double* /*chi_next*/,
                                           double* /*chi_next_dot*/) {
-  throw std::logic_error("ModelHorizonKernel::TangentForward: this model class has no second-order kernel "
-                         "(has_second_order() is false: Gauss–Newton only)");
+  throw std::logic_error(
+      "ModelHorizonKernel::TangentForward: this model class has no second-order kernel "
+      "(has_second_order() is false: Gauss–Newton only)");
 }
 
 void ModelHorizonKernel::DoTangentBackward(int /*stage*/, const double* /*adj_next*/, const double* /*adj_next_dot*/,
                                            double* /*adj_chi*/, double* /*adj_chi_dot*/, double* /*adj_u*/,
                                            double* /*adj_u_dot*/) {
-  throw std::logic_error("ModelHorizonKernel::TangentBackward: this model class has no second-order kernel "
-                         "(has_second_order() is false: Gauss–Newton only)");
+  throw std::logic_error(
+      "ModelHorizonKernel::TangentBackward: this model class has no second-order kernel "
+      "(has_second_order() is false: Gauss–Newton only)");
 }
 
 }  // namespace issmpc

@@ -56,18 +56,21 @@ ModelFile ParseAnyModelFile(const std::string& text, const std::string& source, 
     Bad(source, "format", R"(must be "issmpc-model" (any model class) or "issmpc-lstm" (the paper's LSTM))");
   }
   const json& ver = Field(j, "version", source, "");
-  if (!ver.is_number_integer() || ver.get<std::int64_t>() != 1) Bad(source, "version", "must be 1 (this issmpc reads version 1)");
+  if (!ver.is_number_integer() || ver.get<std::int64_t>() != 1)
+    Bad(source, "version", "must be 1 (this issmpc reads version 1)");
   ModelFile f;
   f.format = fmt.get<std::string>();
   f.model_class = "lstm";  // issmpc-lstm files before the class field
   if (generic || j.contains("class")) {
     const json& cls = Field(j, "class", source, "");
-    if (!cls.is_string() || cls.get<std::string>().empty()) Bad(source, "class", "must name a model plugin (e.g. \"gru\")");
+    if (!cls.is_string() || cls.get<std::string>().empty())
+      Bad(source, "class", "must name a model plugin (e.g. \"gru\")");
     f.model_class = cls.get<std::string>();
     if (!generic && f.model_class != "lstm") Bad(source, "class", "must be \"lstm\" in an issmpc-lstm file");
   }
   if (!registry.Has(PluginCategory::kModel, f.model_class)) {
-    Bad(source, "class", "names no loaded model plugin: " + registry.UnknownPluginMessage(PluginCategory::kModel, f.model_class));
+    Bad(source, "class",
+        "names no loaded model plugin: " + registry.UnknownPluginMessage(PluginCategory::kModel, f.model_class));
   }
   const ModelShape shape = ShapeOf(j, generic, source);
   f.model = registry.CreateWithDefaults<RecurrentModel>(f.model_class);
@@ -82,7 +85,8 @@ ModelFile LoadAnyModelFile(const std::string& path, const PluginRegistry& regist
 
 void SaveAnyModelFile(const ModelFile& f, const std::string& path) {
   if (!f.model) throw std::invalid_argument("SaveAnyModelFile: no model");
-  if (!f.model->AllFinite()) throw std::runtime_error("refusing to save " + path + ": the model has non-finite weights");
+  if (!f.model->AllFinite())
+    throw std::runtime_error("refusing to save " + path + ": the model has non-finite weights");
   const Envelope e = EnvelopeOf(f);
   const ModelShape& shape = f.model->shape();
   CheckEnvelopeForSave(e, shape.nu, shape.ny, path);

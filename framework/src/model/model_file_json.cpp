@@ -41,18 +41,21 @@ double Number(const json& j, const std::string& source, const std::string& field
 
 Eigen::MatrixXd ReadRows(const json& j, int rows, int cols, const std::string& source, const std::string& field) {
   if (!j.is_array() || static_cast<int>(j.size()) != rows) {
-    Bad(source, field, "must be a list of " + std::to_string(rows) + " rows (" + std::to_string(rows) + " × " +
-                           std::to_string(cols) + ")" + (j.is_array() ? ", got " + std::to_string(j.size()) + " rows" : ""));
+    Bad(source, field,
+        "must be a list of " + std::to_string(rows) + " rows (" + std::to_string(rows) + " × " + std::to_string(cols) +
+            ")" + (j.is_array() ? ", got " + std::to_string(j.size()) + " rows" : ""));
   }
   Eigen::MatrixXd m(rows, cols);
   for (int r = 0; r < rows; ++r) {
     const json& row = j[r];
     if (!row.is_array() || static_cast<int>(row.size()) != cols) {
-      Bad(source, field + "[" + std::to_string(r) + "]", "must hold " + std::to_string(cols) + " numbers (" +
-                                                             std::to_string(rows) + " × " + std::to_string(cols) + ")");
+      Bad(source, field + "[" + std::to_string(r) + "]",
+          "must hold " + std::to_string(cols) + " numbers (" + std::to_string(rows) + " × " + std::to_string(cols) +
+              ")");
     }
     for (int c = 0; c < cols; ++c) {
-      if (row[c].is_null()) Bad(source, field + "[" + std::to_string(r) + "][" + std::to_string(c) + "]", "is not finite (null/NaN)");
+      if (row[c].is_null())
+        Bad(source, field + "[" + std::to_string(r) + "][" + std::to_string(c) + "]", "is not finite (null/NaN)");
       m(r, c) = Number(row[c], source, field + "[" + std::to_string(r) + "][" + std::to_string(c) + "]");
     }
   }
@@ -61,8 +64,9 @@ Eigen::MatrixXd ReadRows(const json& j, int rows, int cols, const std::string& s
 
 Eigen::VectorXd ReadVec(const json& j, int n, const std::string& source, const std::string& field) {
   if (!j.is_array() || static_cast<int>(j.size()) != n) {
-    Bad(source, field, "must be a list of " + std::to_string(n) + " numbers" +
-                           (j.is_array() ? ", got " + std::to_string(j.size()) : ""));
+    Bad(source, field,
+        "must be a list of " + std::to_string(n) + " numbers" +
+            (j.is_array() ? ", got " + std::to_string(j.size()) : ""));
   }
   Eigen::VectorXd v(n);
   for (int i = 0; i < n; ++i) {
@@ -120,8 +124,9 @@ Envelope ReadEnvelope(const json& j, int nu, int ny, const std::string& source) 
 void CheckEnvelopeForSave(const Envelope& e, int nu, int ny, const std::string& path) {
   const Normalization& nz = e.normalization;
   if (!nz.valid() || nz.u_min.size() != nu || nz.u_max.size() != nu || nz.y_min.size() != ny || nz.y_max.size() != ny) {
-    throw std::runtime_error("refusing to save " + path + ": the normalization (model file field 'normalization') must have " +
-                             std::to_string(nu) + " input and " + std::to_string(ny) + " output channel(s) with max > min");
+    throw std::runtime_error("refusing to save " + path +
+                             ": the normalization (model file field 'normalization') must have " + std::to_string(nu) +
+                             " input and " + std::to_string(ny) + " output channel(s) with max > min");
   }
   if ((!e.input_names.empty() && static_cast<int>(e.input_names.size()) != nu) ||
       (!e.output_names.empty() && static_cast<int>(e.output_names.size()) != ny)) {
@@ -135,8 +140,10 @@ void WriteEnvelope(const Envelope& e, json* j) {
     (*j)["input_names"] = e.input_names;
     (*j)["output_names"] = e.output_names;
   }
-  (*j)["normalization"] = {{"u_min", Vec(e.normalization.u_min)}, {"u_max", Vec(e.normalization.u_max)},
-                           {"y_min", Vec(e.normalization.y_min)}, {"y_max", Vec(e.normalization.y_max)}};
+  (*j)["normalization"] = {{"u_min", Vec(e.normalization.u_min)},
+                           {"u_max", Vec(e.normalization.u_max)},
+                           {"y_min", Vec(e.normalization.y_min)},
+                           {"y_max", Vec(e.normalization.y_max)}};
   (*j)["metadata"] = e.metadata;
 }
 

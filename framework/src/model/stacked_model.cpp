@@ -278,16 +278,16 @@ void AddStackedModelPlugin(Registrar& registrar, PluginDescriptor descriptor, co
   descriptor.category = PluginCategory::kModel;
   const PluginRegistry* registry = &registrar.registry();  // the registry outlives its factories (plugin.h)
   std::string name = descriptor.name;
-  registrar.AddFactory(std::move(descriptor),
-                       [registry, name, layer_class](const Options& /*options*/) -> std::unique_ptr<PluginObject> {
-                         if (!registry->Has(PluginCategory::kModel, layer_class)) {
-                           throw InputError("the model class " + name + " stacks layers of the model plugin '" +
-                                            layer_class + "': " +
-                                            registry->UnknownPluginMessage(PluginCategory::kModel, layer_class));
-                         }
-                         return std::make_unique<StackedModel>(
-                             name, registry->CreateWithDefaults<RecurrentModel>(layer_class), layer_class);
-                       });
+  registrar.AddFactory(
+      std::move(descriptor),
+      [registry, name, layer_class](const Options& /*options*/) -> std::unique_ptr<PluginObject> {
+        if (!registry->Has(PluginCategory::kModel, layer_class)) {
+          throw InputError("the model class " + name + " stacks layers of the model plugin '" + layer_class +
+                           "': " + registry->UnknownPluginMessage(PluginCategory::kModel, layer_class));
+        }
+        return std::make_unique<StackedModel>(name, registry->CreateWithDefaults<RecurrentModel>(layer_class),
+                                              layer_class);
+      });
 }
 
 }  // namespace issmpc

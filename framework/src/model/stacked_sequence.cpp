@@ -32,11 +32,11 @@ class StackedSequence final : public ModelSequenceEvaluator {
 
   const StackedModel& m_;
   int fed_ = 0, fed_size_ = 0;  // where C reads χ
-  Eigen::MatrixXd chi_;          // χ(k), one column per step
+  Eigen::MatrixXd chi_;         // χ(k), one column per step
   Eigen::VectorXd uk_, lambda_, mu_, lambda_u_, e_, unit_, cur_, next_;
-  Eigen::MatrixXd s_;      // ∂χ/∂θ^{1..L} (state_dim × Σ num_step_params)
-  Eigen::MatrixXd s_new_;  // one layer's rows of ∂χ⁺/∂θ
-  Eigen::MatrixXd p_t_;    // (∂χ^l⁺/∂θ^l)ᵀ of one layer, by its unit vector–Jacobian products
+  Eigen::MatrixXd s_;                   // ∂χ/∂θ^{1..L} (state_dim × Σ num_step_params)
+  Eigen::MatrixXd s_new_;               // one layer's rows of ∂χ⁺/∂θ
+  Eigen::MatrixXd p_t_;                 // (∂χ^l⁺/∂θ^l)ᵀ of one layer, by its unit vector–Jacobian products
   std::vector<Eigen::MatrixXd> a_, b_;  // each layer's ∂χ^l⁺/∂χ^l and ∂χ^l⁺/∂(its input)
 };
 
@@ -75,7 +75,8 @@ void StackedSequence::Forward(const Eigen::MatrixXd& u, const Eigen::VectorXd& c
   }
 }
 
-void StackedSequence::OutputError(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::MatrixXd& y_target, int k) {
+void StackedSequence::OutputError(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::MatrixXd& y_target,
+                                  int k) {
   e_.noalias() = m_.C_ * chi.segment(fed_, fed_size_);
   e_ += m_.b_y_ - y_target.row(k).transpose();
 }
@@ -117,9 +118,9 @@ void StackedSequence::Backward(const Eigen::MatrixXd& u, int k, Eigen::VectorXd*
   for (std::size_t l = m_.layers_.size(); l-- > 0;) {
     const Layer& layer = m_.layers_[l];
     const int o = layer.state_offset, d = layer.model->state_dim();
-    layer.model->StepVjp(chi_.col(k).segment(o, d), m_.Input(l, uk_.data(), chi_.col(k + 1).data()),
-                         mu_.segment(o, d), gradient->segment(layer.param_offset, layer.stacking.num_step_params),
-                         lambda_.segment(o, d), lambda_u_.head(layer.nu));
+    layer.model->StepVjp(chi_.col(k).segment(o, d), m_.Input(l, uk_.data(), chi_.col(k + 1).data()), mu_.segment(o, d),
+                         gradient->segment(layer.param_offset, layer.stacking.num_step_params), lambda_.segment(o, d),
+                         lambda_u_.head(layer.nu));
     if (l > 0) mu_.segment(m_.fed_offset(m_.layers_[l - 1]), layer.nu) += lambda_u_.head(layer.nu);
   }
 }

@@ -120,7 +120,8 @@ TrainingProblem::LossParts TrainingProblem::Impl::Parts(double mse, double penal
 
 namespace internal {
 void TrainingProblemAccess::InjectNonFiniteLossFrom(TrainingProblem* problem, long long evaluation) {
-  if (evaluation < 0) throw std::invalid_argument("InjectNonFiniteLossFrom: the evaluation number must be >= 0 (0 = never)");
+  if (evaluation < 0)
+    throw std::invalid_argument("InjectNonFiniteLossFrom: the evaluation number must be >= 0 (0 = never)");
   problem->impl_->fail_from = evaluation;
 }
 long long TrainingProblemAccess::LossEvaluations(const TrainingProblem& problem) {
@@ -244,7 +245,7 @@ double TrainingProblem::SmoothedLoss(const RecurrentModel& model, double smoothi
                                      LossParts* parts) const {
   if (!(smoothing >= 0) || !std::isfinite(smoothing)) {
     throw std::invalid_argument("TrainingProblem::SmoothedLoss: smoothing must be finite and >= 0, got " +
-                     std::to_string(smoothing));
+                                std::to_string(smoothing));
   }
   if (smoothing == 0) return Loss(model, gradient, parts);
   const double mse = impl_->TrainMse(model, gradient);

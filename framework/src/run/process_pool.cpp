@@ -85,8 +85,10 @@ void RunInChildProcesses(const std::vector<std::size_t>& tasks, int jobs, const 
     ChildOutcome outcome;
     outcome.report = ReadAll(fd);
     outcome.signaled = WIFSIGNALED(wstatus);
-    if (outcome.signaled) outcome.signal = WTERMSIG(wstatus);
-    else outcome.exit_status = WEXITSTATUS(wstatus);
+    if (outcome.signaled)
+      outcome.signal = WTERMSIG(wstatus);
+    else
+      outcome.exit_status = WEXITSTATUS(wstatus);
     done(task, outcome);
   }
 }

@@ -12,8 +12,8 @@ namespace issmpc::internal {
 struct ChildOutcome {
   bool signaled = false;  ///< killed by a signal (a crash, SIGKILL): `signal` says which
   int signal = 0;
-  int exit_status = 0;    ///< when not signaled
-  std::string report;     ///< what the child wrote on its pipe (empty: nothing)
+  int exit_status = 0;  ///< when not signaled
+  std::string report;   ///< what the child wrote on its pipe (empty: nothing)
 };
 
 /// Runs `work(task)` for every task in a child process of its own (fork), at most `jobs` at a time,

@@ -27,7 +27,6 @@ namespace issmpc {
 namespace fs = std::filesystem;
 using internal::RunContext;
 
-
 namespace {
 std::string DefaultRunId(std::int64_t seed) {
   const std::time_t now = std::time(nullptr);
@@ -360,8 +359,8 @@ ShardState ReadShardState(const fs::path& dir) {
                " on " + j.value("host", std::string());
       } catch (...) {
       }
-      st.failed += (st.failed.empty() ? "" : "; ") + ("the task of shard " + std::to_string(i) + "/" +
-                                                       std::to_string(n) + " failed (" + what + ")");
+      st.failed += (st.failed.empty() ? "" : "; ") +
+                   ("the task of shard " + std::to_string(i) + "/" + std::to_string(n) + " failed (" + what + ")");
     }
   }
   std::string absent;

@@ -469,7 +469,8 @@ CaseFolder InspectCaseFolder(const fs::path& cd) {
   }
   const fs::path marker = cd / "RUNNING";
   if (internal::ProbeMarker(marker.string()) != internal::MarkerLock::kFree) {  // kFree when there is none
-    throw InputError("sweep case " + cd.string() + " is still running (its RUNNING marker is held by a live "
+    throw InputError("sweep case " + cd.string() +
+                     " is still running (its RUNNING marker is held by a live "
                      "process, or by another host): wait for it, or stop it, before resuming the sweep");
   }
   if (fs::exists(cd / "summary.json") && !fs::exists(marker)) return CaseFolder::kComplete;
@@ -572,8 +573,7 @@ int RunCases(const std::vector<Scenario>& scenarios, const PluginRegistry& regis
   progress.Tick(0, " cases, 0 failed");
   const int jobs = std::max(1, std::min(ResolveJobs(options.jobs), static_cast<int>(mine.size())));
   internal::RunInChildProcesses(
-      mine, jobs,
-      [&] { marker.CloseDescriptor(); },  // the sweep's lock stays with the sweep's process
+      mine, jobs, [&] { marker.CloseDescriptor(); },  // the sweep's lock stays with the sweep's process
       [&](std::size_t i) { return RunCaseReport(scenarios[i], registry, (*records)[i].dir); },
       [&](std::size_t i, const internal::ChildOutcome& c) {
         RecordChild(c, &(*records)[i]);
@@ -587,14 +587,15 @@ int RunCases(const std::vector<Scenario>& scenarios, const PluginRegistry& regis
 /// shards/shard-I-of-N.json: every case of the sweep with this shard's statuses.
 void WriteShardRecord(const Scenario& scenario, const SweepOptions& options, const std::string& sweep_dir,
                       const std::vector<CaseRecord>& records) {
-  json record = {{"format", "issmpc-sweep-shard"},
-                 {"version", 1},
-                 {"scenario", scenario.name()},
-                 {"scenario_file", scenario.path()},
-                 {"shard", {{"index", options.shard_index}, {"count", options.shard_count}}},
-                 {"axes", json::array()},
-                 {"figures", {{"enabled", scenario.figure_output().enabled}, {"formats", scenario.figure_output().formats}}},
-                 {"cases", json::array()}};
+  json record = {
+      {"format", "issmpc-sweep-shard"},
+      {"version", 1},
+      {"scenario", scenario.name()},
+      {"scenario_file", scenario.path()},
+      {"shard", {{"index", options.shard_index}, {"count", options.shard_count}}},
+      {"axes", json::array()},
+      {"figures", {{"enabled", scenario.figure_output().enabled}, {"formats", scenario.figure_output().formats}}},
+      {"cases", json::array()}};
   for (const auto& a : scenario.sweep()) record["axes"].push_back({{"key", a.key}, {"values", a.values}});
   for (const auto& r : records) record["cases"].push_back(CaseJson(r, "cases/" + r.sweep_case.id));
   const std::string shard_file = (fs::path(sweep_dir) / "shards" / ("shard-" + ShardText(options) + ".json")).string();
@@ -641,8 +642,8 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
   } else {
     marker.Remove();
     out.message = "shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) + ": " +
-                  std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases run" + kept_text + ", " +
-                  std::to_string(out.cases_failed) + " failed, in " + sweep_dir +
+                  std::to_string(out.cases_run) + " of " + std::to_string(out.cases_total) + " cases run" + kept_text +
+                  ", " + std::to_string(out.cases_failed) + " failed, in " + sweep_dir +
                   " (aggregate the shards with: issmpc merge " + sweep_dir + ")";
   }
   return out;
@@ -769,7 +770,8 @@ void GatherPair(const json& p, const CaseRecord& r, int group_index, Group& g, G
   NumericLeaves(p, "", {}, &pl);
   for (const auto& [m, v] : pl) (IsWallClock(m) ? gt : g).Add(pair, m, v);
   if (std::find(all->pairs.begin(), all->pairs.end(), pair) == all->pairs.end()) all->pairs.push_back(pair);
-  if (p.contains("iae") && p["iae"].is_number()) all->iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
+  if (p.contains("iae") && p["iae"].is_number())
+    all->iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
   const std::string stem = p.value("observer", "") + "+" + p.value("solver", "");
   const std::vector<double> st = ReadSolveTimes((fs::path(r.dir) / "closed_loop" / (stem + ".csv")).string());
   auto& dst = all->solve_times[{group_index, pair}];

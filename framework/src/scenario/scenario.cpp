@@ -40,7 +40,10 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
     // Duplicated keys: yaml-cpp keeps both pairs; a second one is an error, never silently ignored.
     bool child_seen = false;
     for (const auto& [p, raw] : *out) {
-      if (p == path || p.rfind(path + ".", 0) == 0) { child_seen = true; break; }
+      if (p == path || p.rfind(path + ".", 0) == 0) {
+        child_seen = true;
+        break;
+      }
     }
     if (child_seen) throw InputError(where + ": duplicated key '" + path + "'");
     key_locations->emplace(path, where);
@@ -61,7 +64,8 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
       raw.location = MarkText(file, v.Mark());
       for (const auto& item : v) {
         if (!item.IsScalar()) {
-          throw InputError(MarkText(file, item.Mark()) + ": '" + path + "' items must be plain values, not lists or mappings");
+          throw InputError(MarkText(file, item.Mark()) + ": '" + path +
+                           "' items must be plain values, not lists or mappings");
         }
         raw.items.push_back(item.Scalar());
       }
@@ -240,15 +244,16 @@ void Scenario::Fail(const std::string& key_path, const std::string& problem) con
 
 namespace {
 template <class Sets>
-const auto& FindInstance(const Scenario& sc, const Sets& sets, const std::string& section, const std::string& instance) {
+const auto& FindInstance(const Scenario& sc, const Sets& sets, const std::string& section,
+                         const std::string& instance) {
   const auto sec = sets.find(section);
   if (sec == sets.end()) throw std::invalid_argument("scenario: no plugin-set section '" + section + "'");
   const auto it = sec->second.find(instance);
   if (it == sec->second.end()) {
     std::vector<std::string> known;
     for (const auto& [name, inst] : sec->second) known.push_back(name);
-    throw InputError(sc.Location(section) + ": '" + section + "': no instance '" + instance + "' (known: " +
-                     (known.empty() ? std::string("none") : Join(known)) + ")");
+    throw InputError(sc.Location(section) + ": '" + section + "': no instance '" + instance +
+                     "' (known: " + (known.empty() ? std::string("none") : Join(known)) + ")");
   }
   return it->second;
 }
@@ -327,7 +332,8 @@ std::string Scenario::AsRunYaml() const {
     for (const auto& [name, inst] : sec->second) {
       if (!inst.written && !used.count(name)) continue;
       if (inst.plugin != name) SetNested(root, {set.section, name, "plugin"}, 0, inst.plugin);
-      if (inst.options.values().empty() && inst.plugin == name) root[set.section][name] = YAML::Node(YAML::NodeType::Map);
+      if (inst.options.values().empty() && inst.plugin == name)
+        root[set.section][name] = YAML::Node(YAML::NodeType::Map);
       for (const auto& [k, v] : inst.options.values()) SetNested(root, {set.section, name, k}, 0, v);
     }
   }
@@ -352,9 +358,11 @@ namespace {
 /// The file's text as a YAML mapping (an empty file or a list is named as such).
 YAML::Node ParseRoot(const std::string& text, const std::string& path) {
   YAML::Node root = ParseYaml(text, path);
-  if (!root.IsDefined() || root.IsNull()) throw InputError(path + ": the scenario file is empty (it needs at least 'name')");
-  if (!root.IsMap()) throw InputError(MarkText(path, root.Mark()) + ": a scenario must be a mapping of keys, got a " +
-                                      (root.IsSequence() ? "list" : "plain value"));
+  if (!root.IsDefined() || root.IsNull())
+    throw InputError(path + ": the scenario file is empty (it needs at least 'name')");
+  if (!root.IsMap())
+    throw InputError(MarkText(path, root.Mark()) + ": a scenario must be a mapping of keys, got a " +
+                     (root.IsSequence() ? "list" : "plain value"));
   return root;
 }
 
@@ -458,7 +466,8 @@ void ApplyOverrideValue(const std::string& key, const YAML::Node& v, const std::
   if (v.IsMap()) {
     if (v.size() == 0) throw InputError(where + ": an empty mapping sets nothing");
     for (auto it = v.begin(); it != v.end(); ++it) {
-      if (!it->first.IsScalar() || it->first.Scalar().empty()) throw InputError(where + ": mapping keys must be key names");
+      if (!it->first.IsScalar() || it->first.Scalar().empty())
+        throw InputError(where + ": mapping keys must be key names");
       ApplyOverrideValue(key + "." + it->first.Scalar(), it->second, where, raw);
     }
     return;
@@ -475,7 +484,10 @@ void ApplyOverrideValue(const std::string& key, const YAML::Node& v, const std::
     r.text = v.IsScalar() ? v.Scalar() : std::string();
   }
   for (auto it = raw->begin(); it != raw->end();) {
-    if (it->first == key || it->first.rfind(key + ".", 0) == 0) it = raw->erase(it); else ++it;
+    if (it->first == key || it->first.rfind(key + ".", 0) == 0)
+      it = raw->erase(it);
+    else
+      ++it;
   }
   (*raw)[key] = r;
 }
@@ -510,7 +522,7 @@ struct KeyIndex {
 /// The raw values sorted by owner: framework keys, plugin-section options, plugin-set options.
 struct SortedRaw {
   RawMap top;
-  std::map<std::string, RawMap> plugin;                            // section → option
+  std::map<std::string, RawMap> plugin;                             // section → option
   std::map<std::string, std::map<std::string, RawMap>> plugin_set;  // section → plugin → option
 };
 
@@ -563,7 +575,8 @@ bool SortPluginOptionKey(const KeyIndex& ix, const std::string& key, const std::
     if (clean_key.rfind(prefix + ".", 0) == 0) {
       const std::string opt = clean_key.substr(prefix.size() + 1);
       if (opt.find('.') != std::string::npos) {
-        throw InputError(value.location + ": '" + clean_key + "' is nested too deeply: plugin options are plain values");
+        throw InputError(value.location + ": '" + clean_key +
+                         "' is nested too deeply: plugin options are plain values");
       }
       out->plugin[sec][opt] = value;
       return true;
@@ -595,9 +608,8 @@ void CheckUnknownSection(const KeyIndex& ix, const std::string& clean_key, const
   while (!Parent(unknown).empty() && !is_section_name(Parent(unknown))) unknown = Parent(unknown);
   if (unknown == clean_key) return;
   const auto loc = ix.key_locations.find(unknown);
-  const std::string at = loc != ix.key_locations.end()
-                             ? loc->second
-                             : (value.key_location.empty() ? value.location : value.key_location);
+  const std::string at =
+      loc != ix.key_locations.end() ? loc->second : (value.key_location.empty() ? value.location : value.key_location);
   std::vector<std::string> sections_known;
   std::set<std::string> seen_sections;
   const std::string up = Parent(unknown);
@@ -674,7 +686,8 @@ Options ParseFrameworkKeys(const ScenarioSchema& schema, const RawMap& top, cons
   for (const auto& spec : schema.keys) {
     auto it = top.find(spec.name);
     if (it == top.end()) {
-      if (spec.required) throw InputError(path + ": missing required key '" + spec.name + "' (" + spec.AllowedText() + ")");
+      if (spec.required)
+        throw InputError(path + ": missing required key '" + spec.name + "' (" + spec.AllowedText() + ")");
       values.Set(spec.name, spec.default_value);
     } else {
       values.Set(spec.name, ParseOptionValue(spec, it->second, spec.name));
@@ -689,16 +702,18 @@ Options ParseFrameworkKeys(const ScenarioSchema& schema, const RawMap& top, cons
 void CheckName(const Scenario& sc) {
   const std::string& n = sc.values().GetString("name");
   const bool safe = !n.empty() && n != "." && n != ".." && std::all_of(n.begin(), n.end(), [](char c) {
-                      return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-                    });
-  if (!safe) sc.Fail("name", "= '" + n + "' must use only letters, digits, '_', '-' and '.' (it names the results folder)");
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+  });
+  if (!safe)
+    sc.Fail("name", "= '" + n + "' must use only letters, digits, '_', '-' and '.' (it names the results folder)");
 }
 
 using PluginSets = std::map<std::string, std::map<std::string, PluginSetInstance>>;  // section → instance
 
 /// The instance of another plugin that `name` selects in `ps`'s instances section (trainer.name:
 /// ceres_fast), or null: `name` is then a plugin name.
-const PluginSetInstance* SelectedInstance(const PluginSectionSpec& ps, const std::string& name, const PluginSets& sets) {
+const PluginSetInstance* SelectedInstance(const PluginSectionSpec& ps, const std::string& name,
+                                          const PluginSets& sets) {
   if (ps.instances_section.empty()) return nullptr;
   const auto sec = sets.find(ps.instances_section);
   if (sec == sets.end()) return nullptr;
@@ -707,7 +722,7 @@ const PluginSetInstance* SelectedInstance(const PluginSectionSpec& ps, const std
 }
 
 struct PluginSections {
-  std::map<std::string, Options> options;   // section → options
+  std::map<std::string, Options> options;    // section → options
   std::map<std::string, std::string> names;  // section → plugin
 };
 
@@ -762,8 +777,9 @@ void CheckInstanceName(const Scenario& sc, const std::string& key, const std::st
     return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
   });
   if (!safe) {
-    sc.Fail(key, "is an instance name and must use only letters, digits, '_' and '-' (it labels the pair in "
-                 "tables, file names and figures)");
+    sc.Fail(key,
+            "is an instance name and must use only letters, digits, '_' and '-' (it labels the pair in "
+            "tables, file names and figures)");
   }
 }
 
@@ -776,7 +792,8 @@ std::string EntryPlugin(const Scenario& sc, const PluginSetSpec& set, const Plug
   const auto it = opts->find("plugin");
   const bool named = it != opts->end();
   if (named) {
-    if (it->second.is_list || it->second.text.empty()) sc.Fail(key + ".plugin", "must name a loaded " + category + " plugin");
+    if (it->second.is_list || it->second.text.empty())
+      sc.Fail(key + ".plugin", "must name a loaded " + category + " plugin");
     plugin = it->second.text;
     opts->erase(it);
     if (plugin != name && registry.Has(set.category, name)) {
@@ -796,9 +813,8 @@ std::string EntryPlugin(const Scenario& sc, const PluginSetSpec& set, const Plug
 /// Plugin-set sections: every entry is an instance of a loaded plugin (an error when a stage uses the
 /// section and its plugin is not loaded); every loaded plugin is also an instance of its own name,
 /// with the options the file gives it or its defaults.
-PluginSets ParsePluginSets(
-    const Scenario& sc, const ScenarioSchema& schema, const PluginRegistry& registry,
-    std::map<std::string, std::map<std::string, RawMap>>& plugin_set_raw) {
+PluginSets ParsePluginSets(const Scenario& sc, const ScenarioSchema& schema, const PluginRegistry& registry,
+                           std::map<std::string, std::map<std::string, RawMap>>& plugin_set_raw) {
   PluginSets out;
   for (const auto& set : schema.plugin_sets) {
     const bool needed = NeededByAStage(sc, set.stages);

@@ -38,8 +38,8 @@ PlantDisturbance ParseDisturbance(const Scenario& sc, const std::string& item) {
   d.parameter = m[1];
   auto number = [&](const std::string& text, const char* what, double* out) {
     if (!ParseNumber(text, out)) {
-      sc.Fail("control.disturbances", "item '" + item + "': " + what + " '" + text + "' is not a finite number (" +
-                                          kDisturbanceFormat + ")");
+      sc.Fail("control.disturbances",
+              "item '" + item + "': " + what + " '" + text + "' is not a finite number (" + kDisturbanceFormat + ")");
     }
   };
   number(m[2], "the value", &d.value);
@@ -67,7 +67,8 @@ void ReadDisturbanceKeys(const Scenario& sc, ControlSetup* setup) {
     std::smatch m;
     double value = 0;
     if (!std::regex_match(item, m, kAssign) || !ParseNumber(m[2], &value)) {
-      sc.Fail("control.plant_parameters", "item '" + item + "' must read '<parameter> = <value>' with a finite value, e.g. 'pk2 = 10.4'");
+      sc.Fail("control.plant_parameters",
+              "item '" + item + "' must read '<parameter> = <value>' with a finite value, e.g. 'pk2 = 10.4'");
     }
     for (const auto& [name, old] : setup->plant_parameters) {
       if (name == m[1]) sc.Fail("control.plant_parameters", "sets " + name + " twice");
@@ -104,8 +105,8 @@ Eigen::VectorXd BoundList(const Scenario& sc, const char* key, int ny) {
   const auto& v = sc.values().GetDoubleList(key);
   if (v.empty()) return {};
   if (static_cast<int>(v.size()) != ny) {
-    sc.Fail(key, "has " + std::to_string(v.size()) + " value(s); give one per output (" + std::to_string(ny) +
-                     ") or none");
+    sc.Fail(key,
+            "has " + std::to_string(v.size()) + " value(s); give one per output (" + std::to_string(ny) + ") or none");
   }
   return Eigen::Map<const Eigen::VectorXd>(v.data(), ny);
 }
@@ -118,13 +119,14 @@ void ReadOutputBoundKeys(const Scenario& sc, int ny, ControlSetup* setup) {
   const Eigen::VectorXd& hi = setup->loop.output_max;
   for (int j = 0; j < lo.size() && j < hi.size(); ++j) {
     if (!(lo[j] < hi[j])) {
-      sc.Fail("mpc.output_min", "= " + Num(lo[j]) + " must be < mpc.output_max = " + Num(hi[j]) + " (output " +
-                                    std::to_string(j) + ")");
+      sc.Fail("mpc.output_min",
+              "= " + Num(lo[j]) + " must be < mpc.output_max = " + Num(hi[j]) + " (output " + std::to_string(j) + ")");
     }
   }
   setup->tighten_by_rho_w = sc.values().GetString("mpc.output_tightening") == "rho_w";
   if (setup->tighten_by_rho_w && !setup->has_output_bounds()) {
-    sc.Fail("mpc.output_tightening", "= rho_w tightens the output bounds, but mpc.output_min and mpc.output_max are empty");
+    sc.Fail("mpc.output_tightening",
+            "= rho_w tightens the output bounds, but mpc.output_min and mpc.output_max are empty");
   }
   if (setup->tighten_by_rho_w && !sc.HasStage("mismatch")) {
     sc.Fail("mpc.output_tightening", "= rho_w needs the mismatch stage in stages (it computes ρ_w in the same run)");

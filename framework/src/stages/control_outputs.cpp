@@ -44,9 +44,8 @@ void WriteSeries(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, cons
   for (int k = 0; k < n; ++k) {
     data.row(k).head(12) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0),
         tr.y_hat(k, 0), tr.solve_time_s[k], tr.iterations[k],
-        std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]),
-        static_cast<double>(tr.fallback[k]), static_cast<double>(tr.observer_failed[k]),
-        (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
+        std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]), static_cast<double>(tr.fallback[k]),
+        static_cast<double>(tr.observer_failed[k]), (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
     if (n_par > 0) data.row(k).segment(12, n_par) = tr.parameters.row(k);
     if (offset_free) {
       data(k, 12 + n_par) = tr.disturbance_estimate(k, 0);
@@ -54,9 +53,9 @@ void WriteSeries(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, cons
     }
   }
   const std::string& y = nm.y_name;
-  std::vector<std::string> columns = {"time_s", "setpoint_" + y, nm.u_name, y, y + "_measured", y + "_hat",
-                                      "solve_time_s", "iterations", "solve_status", "fallback", "observer_failed",
-                                      "plant_failed"};
+  std::vector<std::string> columns = {"time_s",        "setpoint_" + y, nm.u_name,         y,
+                                      y + "_measured", y + "_hat",      "solve_time_s",    "iterations",
+                                      "solve_status",  "fallback",      "observer_failed", "plant_failed"};
   columns.insert(columns.end(), tr.parameter_names.begin(), tr.parameter_names.end());
   if (offset_free) {
     columns.push_back("d_hat_" + y);
@@ -71,7 +70,9 @@ struct Overlay {
   std::vector<PlotPanel> parameters;  // the first drawn pair's (every pair has the same schedule)
   Eigen::VectorXd t, ref;
   Overlay(const Names& nm)
-      : u{nm.u_label, {}}, y{nm.y_label, {}}, e{"estimate error " + nm.y_name + "_hat - " + nm.y_name, {}},
+      : u{nm.u_label, {}},
+        y{nm.y_label, {}},
+        e{"estimate error " + nm.y_name + "_hat - " + nm.y_name, {}},
         d{"disturbance estimate d_hat [" + nm.y_name + "]", {}} {}
 };
 
@@ -89,9 +90,9 @@ std::vector<PlotPanel> ParameterPanels(const ClosedLoopTrace& tr, const Eigen::V
 
 /// Fig. 4 (a: input with its bounds; b: output with the reference) and Fig. 5 (ŷ vs plant output)
 /// of one pair; its curves join the overlay.
-void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTrace& tr, const Names& nm,
-              Overlay* ov) {
-  static const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
+void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTrace& tr, const Names& nm, Overlay* ov) {
+  static const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd",
+                                  "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
   const Pair& p = s.pairs[static_cast<std::size_t>(i)];
   const Scenario& sc = ctx.scenario;
   const int n = tr.samples_completed;
@@ -100,36 +101,44 @@ void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTra
   const Eigen::VectorXd ref = tr.setpoint.col(0).head(n);
   Figure f4;
   f4.title = sc.name() + ": " + p.label() + " (paper Fig. 4)";
-  f4.panels = {PlotPanel{nm.u_label,
-                         {{"input", t, u, "steps", "#d62728", 1.5},
-                          {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[0]), "dashed", "#555555", 1.0},
-                          {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
-               PlotPanel{nm.y_label,
-                         {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
+  f4.panels = {
+      PlotPanel{nm.u_label,
+                {{"input", t, u, "steps", "#d62728", 1.5},
+                 {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[0]), "dashed", "#555555", 1.0},
+                 {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
+      PlotPanel{nm.y_label,
+                {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
   if (s.loop.output_max.size() > 0) {
-    f4.panels[1].series.push_back({"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_max[0]), "dashed", "#555555", 1.0});
+    f4.panels[1].series.push_back(
+        {"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_max[0]), "dashed", "#555555", 1.0});
     if (s.output_shift > 0) {
-      f4.panels[1].series.push_back({"MPC bound (tightened)", t, Eigen::VectorXd::Constant(n, s.loop.output_max[0] - s.output_shift), "dotted", "#2ca02c", 1.2});
+      f4.panels[1].series.push_back({"MPC bound (tightened)", t,
+                                     Eigen::VectorXd::Constant(n, s.loop.output_max[0] - s.output_shift), "dotted",
+                                     "#2ca02c", 1.2});
     }
   }
   if (s.loop.output_min.size() > 0) {
-    f4.panels[1].series.push_back({"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_min[0]), "dashed", "#555555", 1.0});
+    f4.panels[1].series.push_back(
+        {"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_min[0]), "dashed", "#555555", 1.0});
     if (s.output_shift > 0) {
-      f4.panels[1].series.push_back({"MPC bound (tightened)", t, Eigen::VectorXd::Constant(n, s.loop.output_min[0] + s.output_shift), "dotted", "#2ca02c", 1.2});
+      f4.panels[1].series.push_back({"MPC bound (tightened)", t,
+                                     Eigen::VectorXd::Constant(n, s.loop.output_min[0] + s.output_shift), "dotted",
+                                     "#2ca02c", 1.2});
     }
   }
   const bool offset_free = s.loop.offset_free.enabled;
   const Eigen::VectorXd d_hat = tr.disturbance_estimate.col(0).head(n);
   if (offset_free) {
-    f4.panels.push_back(PlotPanel{"d_hat [" + nm.y_name + "]", {{"disturbance estimate", t, d_hat, "lines", "#2ca02c", 1.5}}});
+    f4.panels.push_back(
+        PlotPanel{"d_hat [" + nm.y_name + "]", {{"disturbance estimate", t, d_hat, "lines", "#2ca02c", 1.5}}});
   }
   for (PlotPanel& panel : ParameterPanels(tr, t)) f4.panels.push_back(std::move(panel));
   ctx.DrawFigure(f4, "closed_loop_" + p.file_stem());
   Figure f5;
   f5.title = sc.name() + ": " + p.label() + ", output estimate (paper Fig. 5)";
-  f5.panels = {PlotPanel{nm.y_label,
-                         {{"observer estimate", t, yh, "lines", "#d62728", 1.5},
-                          {"plant output", t, y, "dotted", "#1f77b4", 1.8}}}};
+  f5.panels = {PlotPanel{
+      nm.y_label,
+      {{"observer estimate", t, yh, "lines", "#d62728", 1.5}, {"plant output", t, y, "dotted", "#1f77b4", 1.8}}}};
   f5.panel_height_px = 420;
   ctx.DrawFigure(f5, "estimate_" + p.file_stem());
   const char* color = kColors[i % 8];
@@ -154,8 +163,8 @@ nlohmann::json SegmentsJson(const ClosedLoopMetrics& m) {
                     {"ise", sg.ise},
                     {"rmse", sg.rmse},
                     {"offset", sg.offset},
-                    {"settling_time_s", std::isnan(sg.settling_time_s) ? nlohmann::json(nullptr)
-                                                                        : nlohmann::json(sg.settling_time_s)}});
+                    {"settling_time_s",
+                     std::isnan(sg.settling_time_s) ? nlohmann::json(nullptr) : nlohmann::json(sg.settling_time_s)}});
   }
   return segs;
 }
@@ -170,8 +179,8 @@ nlohmann::json IntervalsJson(const ClosedLoopMetrics& m) {
                    {"disturbance", iv.disturbance >= 0 ? nlohmann::json(iv.disturbance) : nlohmann::json(nullptr)},
                    {"offset", iv.offset},
                    {"max_abs_error", iv.max_abs_error},
-                   {"rejection_time_s", std::isnan(iv.rejection_time_s) ? nlohmann::json(nullptr)
-                                                                         : nlohmann::json(iv.rejection_time_s)}});
+                   {"rejection_time_s",
+                    std::isnan(iv.rejection_time_s) ? nlohmann::json(nullptr) : nlohmann::json(iv.rejection_time_s)}});
   }
   return out;
 }
@@ -278,9 +287,8 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
       eq_json.back()["terminal_lyapunov_max_eigenvalue"] = w.lyapunov_max_eigenvalue;
     }
   }
-  nlohmann::json out = {{"horizon_steps", s.mpc.horizon_steps},
-                        {"start_time_s", s.loop.start_time_s},
-                        {"samples", r.samples}};
+  nlohmann::json out = {
+      {"horizon_steps", s.mpc.horizon_steps}, {"start_time_s", s.loop.start_time_s}, {"samples", r.samples}};
   if (IsLstm(r.model)) {  // the paper's P on Δ (docs/paper-notes.md#terminal-weight)
     const TerminalWeight tw =
         ComputeTerminalWeight(Certify(LstmModelOf(r.model)).A_delta, s.mpc.Q.diagonal().maxCoeff());
@@ -288,7 +296,8 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
     out["terminal_lyapunov_max_eigenvalue"] = tw.lyapunov_max_eigenvalue;
   } else {
     out["model_class"] = r.model.class_name();
-    out["terminal_weight_kind"] = eq.empty() ? std::string("none") : eq_json.front()["terminal_weight_kind"].get<std::string>();
+    out["terminal_weight_kind"] =
+        eq.empty() ? std::string("none") : eq_json.front()["terminal_weight_kind"].get<std::string>();
     out["exact_hessian"] = r.model.MakeHorizonKernel(1)->has_second_order();
   }
   out["equilibria"] = eq_json;
@@ -328,7 +337,9 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
 /// worst after the first disturbance.
 void LogIntervals(RunContext& ctx, const ControlResults& r) {
   if (r.setup.loop.disturbances.empty()) return;
-  ctx.Log("control: offset per interval (mean y - setpoint over its last control.offset_window_s; * = starts with a disturbance)");
+  ctx.Log(
+      "control: offset per interval (mean y - setpoint over its last control.offset_window_s; * = starts with a "
+      "disturbance)");
   for (std::size_t i = 0; i < r.runs.size(); ++i) {
     const PairRun& run = r.runs[i];
     if (!run.error.empty()) continue;
@@ -348,18 +359,17 @@ void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
   char line[512];
   int label_width = 26;  // wide enough for the longest pair label
   for (const auto& pair : s.pairs) label_width = std::max(label_width, static_cast<int>(pair.label().size()));
-  std::snprintf(line, sizeof(line), "  %-*s %9s %7s %10s %9s %7s %7s %7s %6s %5s %5s %5s", label_width, "pair", "IAE", "RMSE",
-                "max|off|", "est.RMSE", "med ms", "p95 ms", "max ms", "iters", "fail", "fallb", "obsf");
+  std::snprintf(line, sizeof(line), "  %-*s %9s %7s %10s %9s %7s %7s %7s %6s %5s %5s %5s", label_width, "pair", "IAE",
+                "RMSE", "max|off|", "est.RMSE", "med ms", "p95 ms", "max ms", "iters", "fail", "fallb", "obsf");
   ctx.Log(line);
   for (std::size_t i = 0; i < r.runs.size(); ++i) {
     const PairRun& run = r.runs[i];
     if (!run.error.empty()) continue;
     const ClosedLoopMetrics& m = run.metrics;
     std::snprintf(line, sizeof(line), "  %-*s %9.1f %7.3f %10.3f %9.3f %7.2f %7.2f %7.2f %6.0f %5d %5d %5d%s",
-                  label_width, s.pairs[i].label().c_str(), m.iae, m.rmse, m.max_abs_offset,
-                  m.estimation_rmse, 1e3 * m.solve_time_median_s, 1e3 * m.solve_time_p95_s, 1e3 * m.solve_time_max_s,
-                  m.iterations_median, m.failures, m.fallbacks, m.observer_failures,
-                  run.trace.complete() ? "" : "  INCOMPLETE");
+                  label_width, s.pairs[i].label().c_str(), m.iae, m.rmse, m.max_abs_offset, m.estimation_rmse,
+                  1e3 * m.solve_time_median_s, 1e3 * m.solve_time_p95_s, 1e3 * m.solve_time_max_s, m.iterations_median,
+                  m.failures, m.fallbacks, m.observer_failures, run.trace.complete() ? "" : "  INCOMPLETE");
     ctx.Log(line);
   }
   LogIntervals(ctx, r);

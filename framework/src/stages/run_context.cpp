@@ -1,7 +1,6 @@
 // What the stages of one run share (run_context.h): the run folder, its log, the summary.
 #include "run_context.h"
 
-
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -63,7 +62,7 @@ std::string WrittenKey(const Scenario& sc, const std::vector<std::string>& keys)
 
 void CheckDerivedCount(const Scenario& sc, const std::vector<std::string>& keys, long double count, long double limit,
                        const std::string& what, const std::string& terms, const std::string& why) {
-  if (count <= limit) return;  // also false for NaN: a NaN count is refused too
+  if (count <= limit) return;     // also false for NaN: a NaN count is refused too
   auto num = [](long double v) {  // %.4Lg: a count beyond the range of double still prints
     char buf[64];
     std::snprintf(buf, sizeof(buf), "%.4Lg", v);
@@ -77,9 +76,10 @@ void CheckSampleTime(const Scenario& sc, const Plant& plant) {
   const double ts = sc.values().GetDouble("plant.sample_time_s");
   const PlantInfo& info = plant.info();
   if (ts >= info.min_sample_time_s) return;
-  sc.Fail("plant.sample_time_s", "= " + Num(ts) + " s is shorter than the " + Num(info.min_sample_time_s) +
-                                     " s plant '" + sc.plugin_name("plant") + "' can be advanced by" +
-                                     (info.min_sample_time_reason.empty() ? "" : " (" + info.min_sample_time_reason + ")"));
+  sc.Fail("plant.sample_time_s",
+          "= " + Num(ts) + " s is shorter than the " + Num(info.min_sample_time_s) + " s plant '" +
+              sc.plugin_name("plant") + "' can be advanced by" +
+              (info.min_sample_time_reason.empty() ? "" : " (" + info.min_sample_time_reason + ")"));
 }
 
 nlohmann::json ToJson(const Eigen::VectorXd& v) {
@@ -116,7 +116,8 @@ ModelFile ToModelFile(const LstmModelFile& file, const PluginRegistry& registry)
 
 LstmModelFile LstmView(const ModelFile& file, const std::string& stage) {
   if (file.model_class != "lstm" || !file.model) {
-    throw InputError(stage + ": the model is of class '" + file.model_class + "'; this stage takes only the paper's LSTM (class 'lstm') so far");
+    throw InputError(stage + ": the model is of class '" + file.model_class +
+                     "'; this stage takes only the paper's LSTM (class 'lstm') so far");
   }
   const ModelShape& shape = file.model->shape();
   LstmModelFile out;

@@ -45,7 +45,7 @@ class RunContext {
   nlohmann::json timing;
 
   std::string Path(const std::string& relative) const;  ///< dir/relative (creates parent folders)
-  void Log(const std::string& line);                     ///< run.log, and stderr unless quiet
+  void Log(const std::string& line);                    ///< run.log, and stderr unless quiet
   /// Draws `figure` as figures/<stem>.<format> for each of output.figure_formats; with
   /// output.figures false nothing at all (no folder, no gnuplot).
   void DrawFigure(const Figure& figure, const std::string& stem) const;

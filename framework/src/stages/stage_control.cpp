@@ -127,8 +127,8 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
     s.loop.initial_input = 0.5 * (s.plant_u_min + s.plant_u_max);
   } else {
     if (static_cast<int>(u0.size()) != nu) {
-      sc.Fail("control.initial_input", "has " + std::to_string(u0.size()) + " value(s); the plant has " +
-                                           std::to_string(nu) + " input(s)");
+      sc.Fail("control.initial_input",
+              "has " + std::to_string(u0.size()) + " value(s); the plant has " + std::to_string(nu) + " input(s)");
     }
     s.loop.initial_input = Eigen::Map<const Eigen::VectorXd>(u0.data(), nu);
     for (int j = 0; j < nu; ++j) {
@@ -211,9 +211,9 @@ std::vector<ModelEquilibrium> Equilibria(const Scenario& sc, const ModelFile& mf
       if (mf.model->nu() == 1 && mf.model->ny() == 1) {
         const SteadyStateMap m = MapSteadyStates(mf, s.plant_u_min[0], s.plant_u_max[0], 201);
         range = "; with " + (info.input_names.empty() ? std::string("u") : info.input_names[0]) + " in [" +
-                Num(s.plant_u_min[0]) + ", " + Num(s.plant_u_max[0]) + "]" + Unit(info.input_units, 0) +
-                " the " + ClassLabel(*mf.model) + "'s steady-state output spans [" + Num(m.y.minCoeff()) + ", " + Num(m.y.maxCoeff()) + "]" +
-                Unit(info.output_units, 0);
+                Num(s.plant_u_min[0]) + ", " + Num(s.plant_u_max[0]) + "]" + Unit(info.input_units, 0) + " the " +
+                ClassLabel(*mf.model) + "'s steady-state output spans [" + Num(m.y.minCoeff()) + ", " +
+                Num(m.y.maxCoeff()) + "]" + Unit(info.output_units, 0);
       }
       sc.Fail("control.setpoints", "set-point " + std::to_string(i) + " = " + Num(y_phys(0, 0)) +
                                        Unit(info.output_units, 0) + " is not reachable by the model" + range + " (" +
@@ -235,9 +235,9 @@ void CheckClosedLoopLength(const Scenario& sc, const ClosedLoopSettings& loop, i
   const long double bytes = samples * 15.0L * 8.0L * num_pairs;
   CheckDerivedCount(sc, {"control.hold_time_s", "control.start_time_s", "plant.sample_time_s"}, samples,
                     kMaxClosedLoopSamples, "samples",
-                    "(control.start_time_s = " + Num(loop.start_time_s) + " s + Σ control.hold_time_s = " +
-                        Num(static_cast<double>(hold)) + " s) / plant.sample_time_s = " + Num(loop.sample_time_s) +
-                        " s",
+                    "(control.start_time_s = " + Num(loop.start_time_s) +
+                        " s + Σ control.hold_time_s = " + Num(static_cast<double>(hold)) +
+                        " s) / plant.sample_time_s = " + Num(loop.sample_time_s) + " s",
                     "of a closed loop (one MPC solve per sample; the traces of the " + std::to_string(num_pairs) +
                         " pair(s) alone would take " + Num(static_cast<double>(bytes / 1e9L)) + " GB)");
 }
@@ -304,7 +304,8 @@ void CheckPairsForModel(const Scenario& sc, const PluginRegistry& registry, cons
     }
     const auto solver = registry.Create<MpcSolver>(p.solver_plugin, sc.plugin_set_options("mpc_solvers", p.solver));
     const std::string unsupported = solver->CheckHessianSupport(exact_hessian);
-    if (!unsupported.empty()) sc.Fail("control.pairs", "item '" + p.label() + "' with a '" + cls + "' model: " + unsupported);
+    if (!unsupported.empty())
+      sc.Fail("control.pairs", "item '" + p.label() + "' with a '" + cls + "' model: " + unsupported);
     const auto& v = sc.values();
     if (!v.GetDoubleList("mpc.output_min").empty() || !v.GetDoubleList("mpc.output_max").empty()) {
       const std::string refused = solver->CheckConstraintSupport(1);
@@ -330,7 +331,9 @@ std::unique_ptr<RecurrentModel> ModelForChecks(const Scenario& sc, const PluginR
 
 void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<ModelFile>& loaded) {
   if (!sc.HasStage("identification")) {
-    sc.Fail("stages", "lists 'control' without 'identification': the MPC needs a model (use identification.model_file to load one)");
+    sc.Fail(
+        "stages",
+        "lists 'control' without 'identification': the MPC needs a model (use identification.model_file to load one)");
   }
   const std::unique_ptr<RecurrentModel> model = ModelForChecks(sc, registry, loaded);
   const ControlSetup s = MakeSetup(sc, registry, model->state_dim());
@@ -342,9 +345,9 @@ void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, co
   if (loaded) {  // a loaded model can be checked now, before the run folder exists
     const std::string residuals = UncertifiedResiduals(*loaded->model);
     if (!residuals.empty()) {
-      sc.Fail("identification.model_file", "= " + sc.values().GetString("identification.model_file") +
-                                               ": the model is not δISS (" + residuals + "): " +
-                                               CertificateNeed(*loaded->model) + "; train it with the δISS penalty");
+      sc.Fail("identification.model_file",
+              "= " + sc.values().GetString("identification.model_file") + ": the model is not δISS (" + residuals +
+                  "): " + CertificateNeed(*loaded->model) + "; train it with the δISS penalty");
     }
     Equilibria(sc, *loaded, s, plant->info());
   }
@@ -431,8 +434,8 @@ std::vector<PairRun> RunPairs(RunContext& ctx, const LoopInputs& in) {
 void LogModelControl(RunContext& ctx, const RecurrentModel& model, const ControlSetup& s,
                      const std::vector<ModelEquilibrium>& eq) {
   const TerminalWeight w = ComputeModelTerminalWeight(model, s.mpc.Q, eq.empty() ? nullptr : &eq.front());
-  ctx.Log("control: the " + ClassLabel(model) + "'s terminal ingredient (" + w.kind + ", at the first set-point): " +
-          w.description);
+  ctx.Log("control: the " + ClassLabel(model) + "'s terminal ingredient (" + w.kind +
+          ", at the first set-point): " + w.description);
   if (!model.MakeHorizonKernel(1)->has_second_order()) {
     ctx.Log("control: the " + ClassLabel(model) +
             "'s MPC is Gauss-Newton only (no second-order kernel): every solver uses its Gauss-Newton or "
@@ -450,7 +453,8 @@ void RunControlStage(RunContext& ctx) {
   const RecurrentModel& model = *mf.model;
   const Normalization& norm = mf.normalization;
   const std::string residuals = UncertifiedResiduals(model);
-  if (!residuals.empty()) throw InputError("control: the model is not δISS (" + residuals + "): " + CertificateNeed(model));
+  if (!residuals.empty())
+    throw InputError("control: the model is not δISS (" + residuals + "): " + CertificateNeed(model));
   ControlSetup s = MakeSetup(sc, ctx.registry, model.state_dim());
   auto proto = ctx.MakePlant();
   ApplyPlantParameters(s, proto.get());  // the closed loop's plant (control.plant_parameters)
@@ -475,8 +479,8 @@ void RunControlStage(RunContext& ctx) {
   }
   if (!IsLstm(model)) LogModelControl(ctx, model, s, eq);
   ctx.Log("control: " + std::to_string(s.pairs.size()) + " (observer, solver) pair(s), " + std::to_string(T) +
-          " samples (controller on at " + Num(s.loop.start_time_s) + " s, " +
-          std::to_string(s.loop.setpoints.rows()) + " set-points), N = " + std::to_string(s.mpc.horizon_steps) +
+          " samples (controller on at " + Num(s.loop.start_time_s) + " s, " + std::to_string(s.loop.setpoints.rows()) +
+          " set-points), N = " + std::to_string(s.mpc.horizon_steps) +
           (v.GetBool("control.parallel_pairs") ? ", pairs in parallel" : ", pairs one after the other"));
   const std::vector<PairRun> runs = RunPairs(ctx, in);
   const bool any_failed = WriteControlOutputs(ctx, {s, runs, eq, model, norm, info, T});

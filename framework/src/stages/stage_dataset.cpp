@@ -28,11 +28,13 @@ void CheckNoiseSizes(const Scenario& sc, const Plant& plant) {
   const auto& in = sc.values().GetDoubleList("plant.input_noise_std");
   const auto& out = sc.values().GetDoubleList("plant.output_noise_std");
   if (in.size() > 1 && static_cast<int>(in.size()) != plant.num_inputs()) {
-    sc.Fail("plant.input_noise_std", "has " + std::to_string(in.size()) + " entries; give one for all inputs or one per input (" +
+    sc.Fail("plant.input_noise_std", "has " + std::to_string(in.size()) +
+                                         " entries; give one for all inputs or one per input (" +
                                          std::to_string(plant.num_inputs()) + ")");
   }
   if (out.size() > 1 && static_cast<int>(out.size()) != plant.num_outputs()) {
-    sc.Fail("plant.output_noise_std", "has " + std::to_string(out.size()) + " entries; give one for all outputs or one per output (" +
+    sc.Fail("plant.output_noise_std", "has " + std::to_string(out.size()) +
+                                          " entries; give one for all outputs or one per output (" +
                                           std::to_string(plant.num_outputs()) + ")");
   }
 }
@@ -47,18 +49,20 @@ Range ExcitationRange(const Scenario& sc, const Plant& plant) {
   const auto& hi = sc.values().GetDoubleList("dataset.input_max");
   const int nu = plant.num_inputs();
   if (!lo.empty()) {
-    if (static_cast<int>(lo.size()) != nu) sc.Fail("dataset.input_min", "needs " + std::to_string(nu) + " value(s), one per plant input");
+    if (static_cast<int>(lo.size()) != nu)
+      sc.Fail("dataset.input_min", "needs " + std::to_string(nu) + " value(s), one per plant input");
     r.lo = Eigen::Map<const Eigen::VectorXd>(lo.data(), nu);
   }
   if (!hi.empty()) {
-    if (static_cast<int>(hi.size()) != nu) sc.Fail("dataset.input_max", "needs " + std::to_string(nu) + " value(s), one per plant input");
+    if (static_cast<int>(hi.size()) != nu)
+      sc.Fail("dataset.input_max", "needs " + std::to_string(nu) + " value(s), one per plant input");
     r.hi = Eigen::Map<const Eigen::VectorXd>(hi.data(), nu);
   }
   for (int j = 0; j < nu; ++j) {
     if (!(r.hi[j] > r.lo[j])) {
       sc.Fail(hi.empty() && lo.empty() ? "plant.name" : (hi.empty() ? "dataset.input_min" : "dataset.input_max"),
-              "gives an empty excitation range for " + plant.info().input_names[j] + ": [" + Num(r.lo[j]) +
-                  ", " + Num(r.hi[j]) + "] (max must exceed min)");
+              "gives an empty excitation range for " + plant.info().input_names[j] + ": [" + Num(r.lo[j]) + ", " +
+                  Num(r.hi[j]) + "] (max must exceed min)");
     }
   }
   return r;
@@ -111,9 +115,9 @@ void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, st
     CheckSampleTime(sc, *plant);
     CheckDatasetSize(sc, *plant);
     if (v.GetInt("dataset.hold_max_samples") < v.GetInt("dataset.hold_min_samples")) {
-      sc.Fail("dataset.hold_max_samples", "= " + std::to_string(v.GetInt("dataset.hold_max_samples")) +
-                                              " must be >= dataset.hold_min_samples = " +
-                                              std::to_string(v.GetInt("dataset.hold_min_samples")));
+      sc.Fail("dataset.hold_max_samples",
+              "= " + std::to_string(v.GetInt("dataset.hold_max_samples")) +
+                  " must be >= dataset.hold_min_samples = " + std::to_string(v.GetInt("dataset.hold_min_samples")));
     }
     const Range r = ExcitationRange(sc, *plant);
     // Every level of the range must have a steady state (e.g. a flow that empties the tank fails here).
@@ -145,8 +149,8 @@ void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, st
     }
     if (ds.num_inputs() != plant->num_inputs() || ds.num_outputs() != plant->num_outputs()) {
       sc.Fail("dataset.file", "= " + file + " has " + std::to_string(ds.num_inputs()) + " input(s) and " +
-                                  std::to_string(ds.num_outputs()) + " output(s), but plant '" + sc.plugin_name("plant") +
-                                  "' has " + std::to_string(plant->num_inputs()) + " and " +
+                                  std::to_string(ds.num_outputs()) + " output(s), but plant '" +
+                                  sc.plugin_name("plant") + "' has " + std::to_string(plant->num_inputs()) + " and " +
                                   std::to_string(plant->num_outputs()));
     }
     const int n = static_cast<int>(ds.split(ParseSplit(fig_split)).size());
@@ -199,7 +203,7 @@ Dataset Generate(RunContext& ctx) {
       u = MakeMprs(mprs, T, &rng);
     }
     if (!random_initial) u0 = u.row(0).transpose();
-    const std::string which = g < n_train ? "train experiment " + std::to_string(g)
+    const std::string which = g < n_train           ? "train experiment " + std::to_string(g)
                               : g < n_train + n_val ? "validation experiment " + std::to_string(g - n_train)
                                                     : "test experiment " + std::to_string(g - n_train - n_val);
     Eigen::VectorXd x0;
@@ -235,7 +239,7 @@ Dataset Generate(RunContext& ctx) {
 
 nlohmann::json SplitJson(const std::vector<Experiment>& exps) {
   const SplitSummary s = Summarize(exps);
-  return {{"experiments", s.experiments}, {"samples", s.samples}, {"u_min", ToJson(s.u_min)},
+  return {{"experiments", s.experiments}, {"samples", s.samples},     {"u_min", ToJson(s.u_min)},
           {"u_max", ToJson(s.u_max)},     {"y_min", ToJson(s.y_min)}, {"y_max", ToJson(s.y_max)}};
 }
 
@@ -257,7 +261,8 @@ void DrawFigure(RunContext& ctx, const Dataset& ds) {
   PlotPanel out;
   out.ylabel = ds.output_names[0];
   out.series.push_back({"measured " + ds.output_names[0], t, e.y.col(0), "lines", "#e6a700", 1.0});
-  if (e.has_clean_output()) out.series.push_back({"noise-free plant output", t, e.y_clean.col(0), "lines", "#7b2d8b", 1.5});
+  if (e.has_clean_output())
+    out.series.push_back({"noise-free plant output", t, e.y_clean.col(0), "lines", "#7b2d8b", 1.5});
   fig.panels = {in, out};
   ctx.DrawFigure(fig, "dataset_" + split + "_" + std::to_string(index));
 }
@@ -281,9 +286,12 @@ void RunDatasetStage(RunContext& ctx) {
   j["sample_time_s"] = ds.sample_time_s;
   j["input_names"] = ds.input_names;
   j["output_names"] = ds.output_names;
-  j["normalization"] = {{"u_min", ToJson(ds.normalization.u_min)}, {"u_max", ToJson(ds.normalization.u_max)},
-                        {"y_min", ToJson(ds.normalization.y_min)}, {"y_max", ToJson(ds.normalization.y_max)}};
-  j["splits"] = {{"train", SplitJson(ds.train)}, {"validation", SplitJson(ds.validation)}, {"test", SplitJson(ds.test)}};
+  j["normalization"] = {{"u_min", ToJson(ds.normalization.u_min)},
+                        {"u_max", ToJson(ds.normalization.u_max)},
+                        {"y_min", ToJson(ds.normalization.y_min)},
+                        {"y_max", ToJson(ds.normalization.y_max)}};
+  j["splits"] = {
+      {"train", SplitJson(ds.train)}, {"validation", SplitJson(ds.validation)}, {"test", SplitJson(ds.test)}};
   std::vector<std::string> files;
   for (const auto& fmt : v.GetStringList("dataset.save")) {
     const std::string name = "dataset." + fmt;
@@ -297,8 +305,8 @@ void RunDatasetStage(RunContext& ctx) {
   ctx.timing["dataset_generate_s"] = std::chrono::duration<double>(t_gen - t0).count();
   ctx.timing["dataset_total_s"] = std::chrono::duration<double>(t1 - t0).count();
   ctx.Log("dataset: " + std::to_string(ds.train.size() + ds.validation.size() + ds.test.size()) + " experiments in " +
-          Num(ctx.timing["dataset_generate_s"].get<double>(), 3) + " s; written " +
-          std::to_string(files.size()) + " file(s) and a figure");
+          Num(ctx.timing["dataset_generate_s"].get<double>(), 3) + " s; written " + std::to_string(files.size()) +
+          " file(s) and a figure");
 }
 
 }  // namespace issmpc::internal

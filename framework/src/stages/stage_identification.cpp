@@ -105,7 +105,8 @@ FitResult Fit(const ModelFile& mf, const std::vector<Experiment>& exps, int wash
 /// "r1 = -0.05, r2 = -0.999": the certificate's residuals by name, 3 significant digits.
 std::string ResidualsText(const ModelCertificate& c) {
   std::string s;
-  for (Eigen::Index i = 0; i < c.residuals.size(); ++i) s += (i ? ", " : "") + c.residual_names[i] + " = " + Num(c.residuals[i], 3);
+  for (Eigen::Index i = 0; i < c.residuals.size(); ++i)
+    s += (i ? ", " : "") + c.residual_names[i] + " = " + Num(c.residuals[i], 3);
   return s;
 }
 
@@ -166,7 +167,8 @@ void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& pla
             "= " + file + " was identified at model file field 'sample_time_s' = " + Num(mf.sample_time_s, 10) +
                 " s, but plant.sample_time_s = " + Num(ts, 10) +
                 " s: the LSTM predicts one of its own samples ahead, so it would predict the wrong times (set "
-                "plant.sample_time_s: " + Num(mf.sample_time_s, 10) + ", or identify a model at this sample time)");
+                "plant.sample_time_s: " +
+                Num(mf.sample_time_s, 10) + ", or identify a model at this sample time)");
   }
   if (!mf.records_names) return;
   const PlantInfo& info = plant.info();
@@ -174,9 +176,9 @@ void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& pla
        {std::make_tuple("input_names", mf.input_names, info.input_names),
         std::make_tuple("output_names", mf.output_names, info.output_names)}) {
     if (model_names != plant_names) {
-      sc.Fail("identification.model_file", "= " + file + " has model file field '" + field + "' = " +
-                                               NameList(model_names) + ", but plant '" + sc.plugin_name("plant") +
-                                               "' has " + NameList(plant_names) +
+      sc.Fail("identification.model_file", "= " + file + " has model file field '" + field +
+                                               "' = " + NameList(model_names) + ", but plant '" +
+                                               sc.plugin_name("plant") + "' has " + NameList(plant_names) +
                                                ": the model was made for another plant's signals");
     }
   }
@@ -209,8 +211,7 @@ void CheckModelClass(const Scenario& sc, const PluginRegistry& registry, const P
 
 }  // namespace
 
-void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry,
-                                 std::optional<ModelFile>* loaded) {
+void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry, std::optional<ModelFile>* loaded) {
   if (!sc.HasStage("dataset")) {
     sc.Fail("stages",
             "lists 'identification' without 'dataset': training and FIT need a data set (use dataset.source: file to "
@@ -233,9 +234,9 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
     const RecurrentModel& m = *f.model;
     if (m.nu() != plant->num_inputs() || m.ny() != plant->num_outputs()) {
       sc.Fail("identification.model_file",
-              "= " + file + " holds a model with " + std::to_string(m.nu()) + " input(s) and " + std::to_string(m.ny()) +
-                  " output(s), but plant '" + sc.plugin_name("plant") + "' has " + std::to_string(plant->num_inputs()) +
-                  " and " + std::to_string(plant->num_outputs()));
+              "= " + file + " holds a model with " + std::to_string(m.nu()) + " input(s) and " +
+                  std::to_string(m.ny()) + " output(s), but plant '" + sc.plugin_name("plant") + "' has " +
+                  std::to_string(plant->num_inputs()) + " and " + std::to_string(plant->num_outputs()));
     }
     CheckModelMatchesPlant(sc, f, *plant);
     *loaded = std::move(f);
@@ -276,10 +277,9 @@ void Train(RunContext& ctx, nlohmann::json* j) {
     for (std::size_t l = 0; l < layers.size(); ++l) what += (l ? ", " : "") + std::to_string(layers[l]);
     what += "]";
   }
-  ctx.Log("identification: training " + what + " with " + trainer_label + " on " +
-          std::to_string(problem.num_train()) + " experiments (" + std::to_string(problem.total_residuals()) +
-          " residuals), budget " + std::to_string(opts.max_iterations) + " iterations / " +
-          Num(opts.max_wall_time_s) + " s");
+  ctx.Log("identification: training " + what + " with " + trainer_label + " on " + std::to_string(problem.num_train()) +
+          " experiments (" + std::to_string(problem.total_residuals()) + " residuals), budget " +
+          std::to_string(opts.max_iterations) + " iterations / " + Num(opts.max_wall_time_s) + " s");
   const TrainingResult res = trainer->Train(problem);
   WriteTrainingLog(ctx, res, problem.InitialModel(opts.seed)->Certify(opts.u_max).residual_names);
   if (!res.usable()) throw StageError("identification: training failed: " + res.message);
@@ -344,7 +344,8 @@ void DrawFitFigure(const RunContext& ctx, const FitResult& test, const ModelCert
   std::ostringstream title;
   title.precision(4);
   title << ctx.scenario.name() << ": " << label << " on the test experiment (FIT " << test.measured << " %";
-  for (Eigen::Index i = 0; i < cert.residuals.size(); ++i) title << ", " << cert.residual_names[i] << " = " << cert.residuals[i];
+  for (Eigen::Index i = 0; i < cert.residuals.size(); ++i)
+    title << ", " << cert.residual_names[i] << " = " << cert.residuals[i];
   title << ")";
   fig.title = title.str();
   PlotPanel p{ds.output_names[0],

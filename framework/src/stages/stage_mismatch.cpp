@@ -37,10 +37,11 @@ void CheckScenarioCounts(const Scenario& sc) {
   const std::int64_t given = v.GetInt("mismatch.scenarios");
   const long double k = given > 0 ? static_cast<long double>(given) : k_min;
   const std::int64_t tau = v.GetInt("mismatch.horizon_steps");
-  CheckDerivedCount(sc, {given > 0 ? "mismatch.scenarios" : "mismatch.epsilon", "mismatch.horizon_steps", "mismatch.beta"},
+  CheckDerivedCount(sc,
+                    {given > 0 ? "mismatch.scenarios" : "mismatch.epsilon", "mismatch.horizon_steps", "mismatch.beta"},
                     k * static_cast<long double>(tau), kMaxScenarioSamples, "plant samples",
-                    (given > 0 ? "mismatch.scenarios = " + std::to_string(given) : eps_beta + " gives K = " +
-                     std::to_string(static_cast<long long>(k))) +
+                    (given > 0 ? "mismatch.scenarios = " + std::to_string(given)
+                               : eps_beta + " gives K = " + std::to_string(static_cast<long long>(k))) +
                         ", × mismatch.horizon_steps = " + std::to_string(tau),
                     "of the mismatch stage (K scenarios of τ samples each)");
 }
@@ -53,7 +54,8 @@ long long ScenarioCount(double epsilon, double beta) {
 
 void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry) {
   if (!sc.HasStage("identification")) {
-    sc.Fail("stages", "lists 'mismatch' without 'identification': ρ_w needs a model (use identification.model_file to load one)");
+    sc.Fail("stages",
+            "lists 'mismatch' without 'identification': ρ_w needs a model (use identification.model_file to load one)");
   }
   const auto& v = sc.values();
   if (v.GetInt("mismatch.hold_max_samples") < v.GetInt("mismatch.hold_min_samples")) {
@@ -94,7 +96,8 @@ void RunMismatchStage(RunContext& ctx) {
   ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + Num(eps) + ", β = " + Num(beta) +
           ", K_min = " + std::to_string(K_min) + ") of " + std::to_string(tau) + " samples on " +
           std::to_string(std::min<long long>(ctx.jobs(), K)) + " thread(s)");
-  if (K < K_min) ctx.Log("mismatch: warning: K = " + std::to_string(K) + " < K_min: the (ε, β) guarantee does not hold");
+  if (K < K_min)
+    ctx.Log("mismatch: warning: K = " + std::to_string(K) + " < K_min: the (ε, β) guarantee does not hold");
   std::vector<double> w_inf(static_cast<std::size_t>(K), 0.0), w_inf_phys(static_cast<std::size_t>(K), 0.0);
   std::atomic<int> done{0};
   Progress progress("mismatch", static_cast<int>(K), ctx.progress_enabled());
@@ -118,7 +121,8 @@ void RunMismatchStage(RunContext& ctx) {
     const Eigen::MatrixXd y_model_n = model.Simulate(mf.normalization.NormalizeU(u), chi0);
     const Eigen::MatrixXd y_plant_n = mf.normalization.NormalizeY(run.y_measured);
     const Eigen::MatrixXd w = (y_plant_n - y_model_n).bottomRows(tau - washout);
-    const Eigen::MatrixXd w_phys = (run.y_measured - mf.normalization.DenormalizeY(y_model_n)).bottomRows(tau - washout);
+    const Eigen::MatrixXd w_phys =
+        (run.y_measured - mf.normalization.DenormalizeY(y_model_n)).bottomRows(tau - washout);
     w_inf[i] = w.cwiseAbs().maxCoeff();
     w_inf_phys[i] = w_phys.cwiseAbs().maxCoeff();
     progress.Tick(++done);
@@ -144,9 +148,10 @@ void RunMismatchStage(RunContext& ctx) {
                           {"median_scenario_physical", median_phys}};
   // Distribution of the scenarios' ‖w‖∞ (physical units), sorted: an empirical CDF.
   Figure fig;
-  fig.title = sc.name() + ": model-plant mismatch, K = " + std::to_string(K) + " scenarios, rho_w = " +
-              Num(rho_phys) + " " + (proto->info().output_units.empty() ? "" : proto->info().output_units[0]);
-  fig.xlabel = "||w||_inf of a scenario [" + (proto->info().output_units.empty() ? std::string() : proto->info().output_units[0]) + "]";
+  fig.title = sc.name() + ": model-plant mismatch, K = " + std::to_string(K) + " scenarios, rho_w = " + Num(rho_phys) +
+              " " + (proto->info().output_units.empty() ? "" : proto->info().output_units[0]);
+  fig.xlabel = "||w||_inf of a scenario [" +
+               (proto->info().output_units.empty() ? std::string() : proto->info().output_units[0]) + "]";
   Eigen::VectorXd xs = Eigen::Map<const Eigen::VectorXd>(sorted.data(), static_cast<Eigen::Index>(sorted.size()));
   Eigen::VectorXd cdf = Eigen::VectorXd::LinSpaced(xs.size(), 1.0 / xs.size(), 1.0);
   fig.panels = {PlotPanel{"empirical CDF", {{"scenarios", xs, cdf, "steps", "#1f77b4", 1.5}}}};

@@ -43,7 +43,8 @@ Eigen::MatrixXd Read(const json& w, const std::string& key, int rows, int cols, 
   auto bad = [&](const std::string& what) { throw InputError(source + ": model file field '" + field + "' " + what); };
   if (!w.contains(key)) bad("is missing");
   const json& j = w.at(key);
-  const std::string shape = cols == 0 ? std::to_string(rows) + " numbers" : std::to_string(rows) + " rows of " + std::to_string(cols);
+  const std::string shape =
+      cols == 0 ? std::to_string(rows) + " numbers" : std::to_string(rows) + " rows of " + std::to_string(cols);
   if (!j.is_array() || static_cast<int>(j.size()) != rows) bad("must be a list of " + shape);
   Eigen::MatrixXd m(rows, cols == 0 ? 1 : cols);
   for (int r = 0; r < rows; ++r) {
@@ -168,10 +169,18 @@ class GruModelPlugin final : public issmpc::RecurrentModel {
     out.delta_iss = c.delta_iss;
     out.residual_names = {"nu_delta_iss"};
     out.residuals = Eigen::VectorXd::Constant(1, c.delta_iss_residual);
-    out.json = json{{"u_max", u_max}, {"sigma_z", b.sigma_z}, {"sigma_f", b.sigma_f}, {"phi_r", b.phi_r},
-                    {"norm_U_z", b.norm_U_z}, {"norm_U_f", b.norm_U_f}, {"norm_U_r", b.norm_U_r},
-                    {"iss_residual", c.iss_residual}, {"iss", c.iss}, {"delta_iss_residual", c.delta_iss_residual},
-                    {"delta_iss", c.delta_iss}, {"x_bound", c.x_bound}}
+    out.json = json{{"u_max", u_max},
+                    {"sigma_z", b.sigma_z},
+                    {"sigma_f", b.sigma_f},
+                    {"phi_r", b.phi_r},
+                    {"norm_U_z", b.norm_U_z},
+                    {"norm_U_f", b.norm_U_f},
+                    {"norm_U_r", b.norm_U_r},
+                    {"iss_residual", c.iss_residual},
+                    {"iss", c.iss},
+                    {"delta_iss_residual", c.delta_iss_residual},
+                    {"delta_iss", c.delta_iss},
+                    {"x_bound", c.x_bound}}
                    .dump();
     return out;
   }

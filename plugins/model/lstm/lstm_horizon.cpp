@@ -227,8 +227,8 @@ class LstmHorizonKernel final : public issmpc::ModelHorizonKernel {
   void DoBackward(int stage, const double* chi, const double* /*u*/, const double* adj_next, double* adj_chi,
                   double* adj_u) override {
     const int n = net_.n;
-    StageBackward<double>(net_, chi, act(stage), th(stage), adj_next, adj_next + n, az_.data(), adj_chi,
-                          adj_chi + n, adj_u);
+    StageBackward<double>(net_, chi, act(stage), th(stage), adj_next, adj_next + n, az_.data(), adj_chi, adj_chi + n,
+                          adj_u);
   }
   bool DoHasSecondOrder() const override { return true; }
   void DoTangentForward(int stage, const double* chi, const double* chi_dot, const double* u, const double* u_dot,
@@ -254,8 +254,8 @@ class LstmHorizonKernel final : public issmpc::ModelHorizonKernel {
     Dual* lam = lam_d_.data();
     StageBackward<Dual>(net_, x_d_.data() + static_cast<std::ptrdiff_t>(stage) * n,
                         act_d_.data() + static_cast<std::ptrdiff_t>(stage) * 4 * n,
-                        th_d_.data() + static_cast<std::ptrdiff_t>(stage) * n, lam, lam + n, az_d_.data(), lam,
-                        lam + n, gu_d_.data());
+                        th_d_.data() + static_cast<std::ptrdiff_t>(stage) * n, lam, lam + n, az_d_.data(), lam, lam + n,
+                        gu_d_.data());
     for (int a = 0; a < d; ++a) {
       adj_chi[a] = lam_d_[a].v;
       adj_chi_dot[a] = lam_d_[a].d;

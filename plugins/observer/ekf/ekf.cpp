@@ -1,6 +1,6 @@
-// observer/ekf: an extended Kalman filter on the state χ of a model of any class (the LSTM: [x; ξ], 2n_x), in predictor form to
-// match observer.h's timing: the estimate held at sample k is χ̂(k|k−1) with covariance P(k|k−1);
-// Update(u(k), y_m(k)) does
+// observer/ekf: an extended Kalman filter on the state χ of a model of any class (the LSTM: [x; ξ], 2n_x), in predictor
+// form to match observer.h's timing: the estimate held at sample k is χ̂(k|k−1) with covariance P(k|k−1); Update(u(k),
+// y_m(k)) does
 //   measurement update at χ̂(k|k−1):  H = ∂y/∂χ = C_χ (LSTM: [0  C]),  S = H P Hᵀ + R,  K = P Hᵀ S⁻¹,
 //                                     χ̂(k|k) = χ̂(k|k−1) + K (y_m(k) − ŷ(k)),
 //                                     P(k|k) = (I − K H) P (I − K H)ᵀ + K R Kᵀ   (Joseph form: stays SPD)
@@ -37,11 +37,12 @@ std::vector<OptionSpec> Schema() {
                              "(normalised units squared): one value for every state, or 2 n_x values in the "
                              "order x1..x_nx, xi1..xi_nx. >= 0.",
                              0.0, 1e6, 1),
-      OptionSpec::DoubleList("measurement_noise_variance", {1.6e-4},
-                             "Diagonal of the measurement noise covariance R (normalised output units squared): "
-                             "one value for every output or n_y values. > 0. Default: docs/paper-notes.md#ekf-measurement-noise, std "
-                             "0.02 pH over the normalised pH range of about 3.1 pH (std 0.0128 normalised).",
-                             1e-300, 1e6, 1),
+      OptionSpec::DoubleList(
+          "measurement_noise_variance", {1.6e-4},
+          "Diagonal of the measurement noise covariance R (normalised output units squared): "
+          "one value for every output or n_y values. > 0. Default: docs/paper-notes.md#ekf-measurement-noise, std "
+          "0.02 pH over the normalised pH range of about 3.1 pH (std 0.0128 normalised).",
+          1e-300, 1e6, 1),
       OptionSpec::DoubleList("initial_covariance", {0.1},
                              "Diagonal of the initial covariance P(0|-1) (normalised units squared), also used by "
                              "Reset(): one value for every state, or 2 n_x values. > 0 (the LSTM state lies in "
@@ -52,9 +53,10 @@ std::vector<OptionSpec> Schema() {
                          "sample (normalised units squared). With the default measurement noise its steady Kalman gain "
                          "is about 0.22, like control.disturbance_filter_gain's 0.2.",
                          0.0, 1e6, true),
-      OptionSpec::Double("output_disturbance_initial_variance", 1e-2,
-                         "Offset-free MPC only: initial variance of d (normalised units squared), also used by Reset().",
-                         0.0, 1e6, true),
+      OptionSpec::Double(
+          "output_disturbance_initial_variance", 1e-2,
+          "Offset-free MPC only: initial variance of d (normalised units squared), also used by Reset().", 0.0, 1e6,
+          true),
   };
 }
 
@@ -221,7 +223,8 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "ekf";
   descriptor.description =
-      "Extended Kalman filter on the model state chi, any class (the LSTM's [x; xi]; predictor form, exact Jacobians, Joseph form)";
+      "Extended Kalman filter on the model state chi, any class (the LSTM's [x; xi]; predictor form, exact Jacobians, "
+      "Joseph form)";
   descriptor.options = Schema();
   registrar.Add<issmpc::Observer, Ekf>(std::move(descriptor));
 }

@@ -4,7 +4,8 @@
 // with the gains L_f, L_i, L_o ∈ R^{n_x × n_y} tuned by Prop. 3: minimise ‖Â‖₂ (eq. obsv:A_hat) subject
 // to Jury's criterion on Â in the corrected form of docs/paper-notes.md#observer-alpha-hat,
 //   −1 + σ̂_g^f + α̂ σ̂_g^o + ¼σ̄_c^x‖U_o − L_oC‖ < ¼σ̂_g^f σ̄_c^x‖U_o − L_oC‖ < 1.
-// ‖U_• − L_•C‖ are induced 2-norms, the σ̂ arguments ∞-norms of concatenated matrices (docs/paper-notes.md#sigma-bar-norms).
+// ‖U_• − L_•C‖ are induced 2-norms, the σ̂ arguments ∞-norms of concatenated matrices
+// (docs/paper-notes.md#sigma-bar-norms).
 //
 // Why derivative-free: ‖Â‖ and the constraint are built from ∞-norms and largest singular values,
 // nonsmooth exactly where the optimum tends to sit (ties between rows, entries crossing 0). Why these
@@ -39,9 +40,9 @@
 
 namespace {
 
-using issmpc::Num;
 using issmpc::LstmCertificate;
 using issmpc::LstmModel;
+using issmpc::Num;
 using issmpc::ObserverResult;
 using issmpc::ObserverStatus;
 using issmpc::OptionSpec;
@@ -69,11 +70,12 @@ std::vector<OptionSpec> Schema() {
                       "Budget of objective evaluations for the gain design (NLopt maxeval); each costs three "
                       "n_x x n_x singular value decompositions.",
                       1, 1e7),
-      OptionSpec::Double("margin", 1e-3,
-                         "Strict margin on the constraint of docs/paper-notes.md#observer-alpha-hat during the design: both Jury "
-                         "residuals must stay <= -margin. Capped at min(-r1, -r2)/2 with r1, r2 those of L = 0 "
-                         "(Prop. 2), so that L = 0 always remains feasible. Dimensionless.",
-                         0.0, 0.5),
+      OptionSpec::Double(
+          "margin", 1e-3,
+          "Strict margin on the constraint of docs/paper-notes.md#observer-alpha-hat during the design: both Jury "
+          "residuals must stay <= -margin. Capped at min(-r1, -r2)/2 with r1, r2 those of L = 0 "
+          "(Prop. 2), so that L = 0 always remains feasible. Dimensionless.",
+          0.0, 0.5),
       OptionSpec::Double("initial_step", 0.0,
                          "Initial step of the derivative-free search for every gain entry (normalised units "
                          "of L); 0 = automatic: 0.25 ||U_g||_2 / ||C||_2 for the block of gate g (at least "
@@ -168,7 +170,8 @@ class GainDesign {
     a.alpha = 0.25 * a.norm_Mf * c_.x_bound + b.sigma_g_i * b.norm_U_c + 0.25 * a.norm_Mi * b.sigma_c_c;
     const double d_o = 0.25 * c_.sigma_c_x * a.norm_Mo;  // ¼σ̄_c^x‖U_o − L_oC‖
     a.A << a.sigma_g_f, a.alpha, a.sigma_g_f * a.sigma_g_o, d_o + a.sigma_g_o * a.alpha;  // eq. (obsv:A_hat)
-    a.jury_r1 = -1.0 + a.sigma_g_f + a.alpha * a.sigma_g_o + d_o - a.sigma_g_f * d_o;     // docs/paper-notes.md#observer-alpha-hat
+    a.jury_r1 =
+        -1.0 + a.sigma_g_f + a.alpha * a.sigma_g_o + d_o - a.sigma_g_f * d_o;  // docs/paper-notes.md#observer-alpha-hat
     a.jury_r2 = a.sigma_g_f * d_o - 1.0;
     a.norm = Norm2x2(a.A);
     return a;
@@ -324,7 +327,8 @@ class LstmObserver final : public issmpc::Observer {
     }
 
     // Check the outcome against the theory, whatever NLopt reported: the best evaluated point that
-    // kept the margin must satisfy docs/paper-notes.md#observer-alpha-hat strictly, have ρ(Â) < 1 (Thm 3) and improve on L = 0.
+    // kept the margin must satisfy docs/paper-notes.md#observer-alpha-hat strictly, have ρ(Â) < 1 (Thm 3) and improve
+    // on L = 0.
     std::string fallback;
     std::vector<double> chosen = design_problem.best();
     AHat a;
@@ -334,8 +338,8 @@ class LstmObserver final : public issmpc::Observer {
       a = problem.Evaluate(chosen.data());
       const double rho = issmpc::SpectralRadius2(a.A);
       if (!(a.jury_r1 < 0.0 && a.jury_r2 < 0.0)) {
-        fallback = "the tuned gains violate the constraint of docs/paper-notes.md#observer-alpha-hat (r1_hat = " + Num(a.jury_r1) +
-                   ", r2_hat = " + Num(a.jury_r2) + ")";
+        fallback = "the tuned gains violate the constraint of docs/paper-notes.md#observer-alpha-hat (r1_hat = " +
+                   Num(a.jury_r1) + ", r2_hat = " + Num(a.jury_r2) + ")";
       } else if (!(rho < 1.0)) {
         fallback = "the tuned gains give rho(A_hat) = " + Num(rho) + " >= 1";
       } else if (!(a.norm < norm_A_delta)) {
@@ -474,7 +478,8 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "lstm_observer";
   descriptor.description =
-      "The paper's LSTM observer (eq. obsv:model), gains tuned by Prop. 3 with NLopt (min ||A_hat|| s.t. docs/paper-notes.md#observer-alpha-hat)";
+      "The paper's LSTM observer (eq. obsv:model), gains tuned by Prop. 3 with NLopt (min ||A_hat|| s.t. "
+      "docs/paper-notes.md#observer-alpha-hat)";
   descriptor.options = Schema();
   registrar.Add<issmpc::Observer, LstmObserver>(std::move(descriptor));
 }

@@ -56,11 +56,10 @@ class OpenLoopObserver final : public issmpc::Observer {
       residuals += (i ? ", " : "") + c.residual_names[i] + " = " + Num(c.residuals[static_cast<Eigen::Index>(i)], 4);
     }
     const std::string cls = model.class_name().empty() ? "model" : model.class_name() + " model";
-    design->description = "open loop (L = 0): the " + cls + " simulated alongside the plant; " +
-                          (c.delta_iss ? "it is certified delta-ISS (" + residuals +
-                                             "): the estimation error contracts (docs/models.md)"
-                                       : "it is NOT certified delta-ISS (" + residuals +
-                                             "): convergence is not guaranteed");
+    design->description =
+        "open loop (L = 0): the " + cls + " simulated alongside the plant; " +
+        (c.delta_iss ? "it is certified delta-ISS (" + residuals + "): the estimation error contracts (docs/models.md)"
+                     : "it is NOT certified delta-ISS (" + residuals + "): convergence is not guaranteed");
     return {};
   }
 
@@ -77,6 +76,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "open_loop";
   descriptor.description =
-"Open-loop observer (L = 0 in eq. obsv:model): the model, any class, simulated alongside the plant, measurement unused";
+      "Open-loop observer (L = 0 in eq. obsv:model): the model, any class, simulated alongside the plant, measurement "
+      "unused";
   registrar.Add<issmpc::Observer, OpenLoopObserver>(std::move(descriptor));
 }

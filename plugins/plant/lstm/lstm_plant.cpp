@@ -225,13 +225,15 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.name = "lstm";
   descriptor.description =
-"A trained model file of any class as the plant (physical units via its normalisation; the LSTM: state chi = [x; xi])";
+      "A trained model file of any class as the plant (physical units via its normalisation; the LSTM: state chi = [x; "
+      "xi])";
   descriptor.options = Schema();
   descriptor.category = issmpc::PluginCategory::kPlant;
   // The factory keeps the registry the module registers into (it outlives its factories, plugin.h):
   // the model file is read by that registry's model plugins.
   const issmpc::PluginRegistry* registry = &registrar.registry();
-  registrar.AddFactory(std::move(descriptor), [registry](const issmpc::Options& o) -> std::unique_ptr<issmpc::PluginObject> {
-    return std::make_unique<LstmPlant>(o, *registry);
-  });
+  registrar.AddFactory(std::move(descriptor),
+                       [registry](const issmpc::Options& o) -> std::unique_ptr<issmpc::PluginObject> {
+                         return std::make_unique<LstmPlant>(o, *registry);
+                       });
 }

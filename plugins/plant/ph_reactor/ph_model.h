@@ -1,8 +1,9 @@
 #pragma once
 // Pure physics of the Hall–Seborg pH neutralisation reactor (Hall & Seborg 1989), as used in the
 // paper's Section "Illustrative example", eq. (processEq1), with the corrections of
-// docs/paper-notes.md#ph-wa3-sign, docs/paper-notes.md#ph-charge-balance, docs/paper-notes.md#ph-odes. Header-only and free of CVODE and of the framework, so the tests
-// can check it directly; the plugin (ph_reactor.cpp) wraps it in an issmpc::Plant.
+// docs/paper-notes.md#ph-wa3-sign, docs/paper-notes.md#ph-charge-balance, docs/paper-notes.md#ph-odes. Header-only and
+// free of CVODE and of the framework, so the tests can check it directly; the plugin (ph_reactor.cpp) wraps it in an
+// issmpc::Plant.
 //
 // State x = (W_a4 [M], W_b4 [M], h [cm]): the reaction invariants of the effluent and the level of
 // tank 1. Input u = q3 [mL/s] (alkaline stream); disturbance d = q2 [mL/s] (buffer stream), held
@@ -18,20 +19,20 @@ namespace issmpc::ph {
 /// Parameters of the reactor; defaults are the paper's table "Nominal operating conditions" with
 /// W_a3 = −3.05·10⁻³ M (docs/paper-notes.md#ph-wa3-sign).
 struct PhParameters {
-  double z_cm = 11.5;      ///< z: distance from the tank bottom down to the effluent outlet q4, cm
-  double cv4 = 4.59;       ///< C_v4: outlet valve coefficient, q4 = C_v4·(h + z)^n, mL/s per cm^n
-  double n = 0.607;        ///< n: outlet exponent, dimensionless
-  double pk1 = 6.35;       ///< pK1 of H2CO3
-  double pk2 = 10.25;      ///< pK2 of H2CO3 (HCO3⁻)
-  double wa1_M = 3.0e-3;   ///< W_a1: acid stream q1 (HNO3)
-  double wb1_M = 0.0;      ///< W_b1
-  double wa2_M = -0.03;    ///< W_a2: buffer stream q2 (NaHCO3)
-  double wb2_M = 0.03;     ///< W_b2
-  double wa3_M = -3.05e-3; ///< W_a3: alkaline stream q3 (NaOH + NaHCO3), negative (docs/paper-notes.md#ph-wa3-sign)
-  double wb3_M = 5.0e-5;   ///< W_b3
-  double q1_mL_s = 16.6;   ///< q1: acid flow (disturbance, constant)
-  double q2_mL_s = 0.55;   ///< q2: buffer flow d (disturbance, constant)
-  double a1_cm2 = 207.0;   ///< A1: cross-section of tank 1
+  double z_cm = 11.5;       ///< z: distance from the tank bottom down to the effluent outlet q4, cm
+  double cv4 = 4.59;        ///< C_v4: outlet valve coefficient, q4 = C_v4·(h + z)^n, mL/s per cm^n
+  double n = 0.607;         ///< n: outlet exponent, dimensionless
+  double pk1 = 6.35;        ///< pK1 of H2CO3
+  double pk2 = 10.25;       ///< pK2 of H2CO3 (HCO3⁻)
+  double wa1_M = 3.0e-3;    ///< W_a1: acid stream q1 (HNO3)
+  double wb1_M = 0.0;       ///< W_b1
+  double wa2_M = -0.03;     ///< W_a2: buffer stream q2 (NaHCO3)
+  double wb2_M = 0.03;      ///< W_b2
+  double wa3_M = -3.05e-3;  ///< W_a3: alkaline stream q3 (NaOH + NaHCO3), negative (docs/paper-notes.md#ph-wa3-sign)
+  double wb3_M = 5.0e-5;    ///< W_b3
+  double q1_mL_s = 16.6;    ///< q1: acid flow (disturbance, constant)
+  double q2_mL_s = 0.55;    ///< q2: buffer flow d (disturbance, constant)
+  double a1_cm2 = 207.0;    ///< A1: cross-section of tank 1
 };
 
 inline constexpr double kLn10 = 2.302585092994045684;
@@ -80,15 +81,26 @@ inline PhRoot SolvePh(double wa_M, double wb_M, double pk1, double pk2, double g
   double lo = kPhLow, hi = kPhHigh;
   const double f_lo = ChargeBalance(wa_M, wb_M, lo, pk1, pk2);
   const double f_hi = ChargeBalance(wa_M, wb_M, hi, pk1, pk2);
-  if (f_lo >= 0.0) { r.ph = lo; r.bracketed = (f_lo == 0.0); return r; }
-  if (f_hi <= 0.0) { r.ph = hi; r.bracketed = (f_hi == 0.0); return r; }
+  if (f_lo >= 0.0) {
+    r.ph = lo;
+    r.bracketed = (f_lo == 0.0);
+    return r;
+  }
+  if (f_hi <= 0.0) {
+    r.ph = hi;
+    r.bracketed = (f_hi == 0.0);
+    return r;
+  }
   r.bracketed = true;
   double y = (std::isfinite(guess) && guess > lo && guess < hi) ? guess : 0.5 * (lo + hi);
   for (int it = 1; it <= 200; ++it) {
     r.iterations = it;
     const double f = ChargeBalance(wa_M, wb_M, y, pk1, pk2);
     if (f == 0.0) break;
-    if (f < 0.0) lo = y; else hi = y;
+    if (f < 0.0)
+      lo = y;
+    else
+      hi = y;
     const double slope = ChargeBalanceSlope(wb_M, y, pk1, pk2);
     double y_next = y - f / slope;
     // Newton outside the bracket (or a useless slope): bisect instead.

@@ -1,7 +1,7 @@
 // plant/ph_reactor: the Hall–Seborg pH neutralisation reactor of the paper's Section "Illustrative
-// example" (eq. processEq1, table "Nominal operating conditions"), with docs/paper-notes.md#ph-wa3-sign to docs/paper-notes.md#ph-input-range.
-// The physics is in ph_model.h; this file adds the options, the steady state with its messages and
-// the CVODE integration (BDF, dense direct solver, analytic Jacobian, root function on the level).
+// example" (eq. processEq1, table "Nominal operating conditions"), with docs/paper-notes.md#ph-wa3-sign to
+// docs/paper-notes.md#ph-input-range. The physics is in ph_model.h; this file adds the options, the steady state with
+// its messages and the CVODE integration (BDF, dense direct solver, analytic Jacobian, root function on the level).
 // CVODE headers stay in this file (docs/architecture.md: third-party headers only inside the plugin that wraps them).
 #include <cmath>
 #include <cstdint>
@@ -55,11 +55,16 @@ struct ChangeableParameter {
   double min, max;
 };
 const ChangeableParameter kParameters[] = {
-    {"q1_mL_s", &issmpc::ph::PhParameters::q1_mL_s, 0.0, 1e4}, {"q2_mL_s", &issmpc::ph::PhParameters::q2_mL_s, 0.0, 1e4},
-    {"wa1_M", &issmpc::ph::PhParameters::wa1_M, -1.0, 1.0},    {"wb1_M", &issmpc::ph::PhParameters::wb1_M, 0.0, 1.0},
-    {"wa2_M", &issmpc::ph::PhParameters::wa2_M, -1.0, 1.0},    {"wb2_M", &issmpc::ph::PhParameters::wb2_M, 0.0, 1.0},
-    {"wa3_M", &issmpc::ph::PhParameters::wa3_M, -1.0, 1.0},    {"wb3_M", &issmpc::ph::PhParameters::wb3_M, 0.0, 1.0},
-    {"pk1", &issmpc::ph::PhParameters::pk1, 0.0, 14.0},        {"pk2", &issmpc::ph::PhParameters::pk2, 0.0, 14.0},
+    {"q1_mL_s", &issmpc::ph::PhParameters::q1_mL_s, 0.0, 1e4},
+    {"q2_mL_s", &issmpc::ph::PhParameters::q2_mL_s, 0.0, 1e4},
+    {"wa1_M", &issmpc::ph::PhParameters::wa1_M, -1.0, 1.0},
+    {"wb1_M", &issmpc::ph::PhParameters::wb1_M, 0.0, 1.0},
+    {"wa2_M", &issmpc::ph::PhParameters::wa2_M, -1.0, 1.0},
+    {"wb2_M", &issmpc::ph::PhParameters::wb2_M, 0.0, 1.0},
+    {"wa3_M", &issmpc::ph::PhParameters::wa3_M, -1.0, 1.0},
+    {"wb3_M", &issmpc::ph::PhParameters::wb3_M, 0.0, 1.0},
+    {"pk1", &issmpc::ph::PhParameters::pk1, 0.0, 14.0},
+    {"pk2", &issmpc::ph::PhParameters::pk2, 0.0, 14.0},
 };
 
 std::vector<OptionSpec> Schema() {
@@ -70,18 +75,17 @@ std::vector<OptionSpec> Schema() {
                          doc("z: vertical distance from the bottom of tank 1 down to the effluent outlet "
                              "q4 = C_v4·(h + z)^n, cm"),
                          0.0, 1e3, true),
-      OptionSpec::Double("cv4", 4.59,
-                         doc("C_v4: outlet valve coefficient in q4 = C_v4·(h + z)^n, mL/s per cm^n"), 0.0, 1e3,
-                         true),
-      OptionSpec::Double("n", 0.607, doc("n: outlet exponent in q4 = C_v4·(h + z)^n, dimensionless, in (0, 2]"),
-                         0.0, 2.0, true),
+      OptionSpec::Double("cv4", 4.59, doc("C_v4: outlet valve coefficient in q4 = C_v4·(h + z)^n, mL/s per cm^n"), 0.0,
+                         1e3, true),
+      OptionSpec::Double("n", 0.607, doc("n: outlet exponent in q4 = C_v4·(h + z)^n, dimensionless, in (0, 2]"), 0.0,
+                         2.0, true),
       OptionSpec::Double("pk1", 6.35, doc("pK1: first dissociation constant of H2CO3 (must be < pk2)"), 0.0, 14.0),
       OptionSpec::Double("pk2", 10.25, doc("pK2: second dissociation constant of H2CO3 (HCO3-)"), 0.0, 14.0),
       OptionSpec::Double("wa1_M", 3.0e-3, doc("W_a1: reaction invariant W_a of the acid stream q1 (HNO3), M"), -1.0,
                          1.0),
       OptionSpec::Double("wb1_M", 0.0, doc("W_b1: reaction invariant W_b of the acid stream q1, M"), 0.0, 1.0),
-      OptionSpec::Double("wa2_M", -0.03, doc("W_a2: reaction invariant W_a of the buffer stream q2 (NaHCO3), M"),
-                         -1.0, 1.0),
+      OptionSpec::Double("wa2_M", -0.03, doc("W_a2: reaction invariant W_a of the buffer stream q2 (NaHCO3), M"), -1.0,
+                         1.0),
       OptionSpec::Double("wb2_M", 0.03, doc("W_b2: reaction invariant W_b of the buffer stream q2, M"), 0.0, 1.0),
       OptionSpec::Double("wa3_M", -3.05e-3,
                          "W_a3: reaction invariant W_a of the alkaline stream q3 (NaOH + NaHCO3), M; negative: "
@@ -90,8 +94,8 @@ std::vector<OptionSpec> Schema() {
       OptionSpec::Double("wb3_M", 5.0e-5, doc("W_b3: reaction invariant W_b of the alkaline stream q3, M"), 0.0, 1.0),
       OptionSpec::Double("q1_mL_s", 16.6, doc("q1: acid stream flow (constant disturbance), mL/s"), 0.0, 1e4),
       OptionSpec::Double("q2_mL_s", 0.55,
-                         doc("q2: buffer stream flow, the disturbance d of eq. (processEq1), held constant, mL/s"),
-                         0.0, 1e4),
+                         doc("q2: buffer stream flow, the disturbance d of eq. (processEq1), held constant, mL/s"), 0.0,
+                         1e4),
       OptionSpec::Double("a1_cm2", 207.0, doc("A1: cross-section of tank 1, cm^2"), 0.0, 1e6, true),
       OptionSpec::Double("q3_min_mL_s", 12.5,
                          "Lower end of the admissible alkaline flow q3 (excitation, normalisation to u = -1, MPC "
@@ -101,9 +105,11 @@ std::vector<OptionSpec> Schema() {
                          "Upper end of the admissible alkaline flow q3 (normalisation to u = +1, MPC bound), mL/s; "
                          "must exceed q3_min_mL_s; docs/paper-notes.md#ph-input-range.",
                          0.0, 1e4, true),
-      OptionSpec::Double("rtol", 1e-8, "CVODE relative tolerance (dimensionless); at 1e-8 the pH stays within 1e-5 of a converged reference "
-                         "(tests/plant_ph_reactor_test.cpp).",
-                         1e-14, 1e-2),
+      OptionSpec::Double(
+          "rtol", 1e-8,
+          "CVODE relative tolerance (dimensionless); at 1e-8 the pH stays within 1e-5 of a converged reference "
+          "(tests/plant_ph_reactor_test.cpp).",
+          1e-14, 1e-2),
       OptionSpec::Double("atol_w_M", 1e-12,
                          "CVODE absolute tolerance on W_a4 and W_b4, M (the invariants are about 1e-4 M at the "
                          "nominal point, so 1e-12 M is rtol 1e-8 relative to them).",
@@ -225,8 +231,8 @@ class PhReactor final : public issmpc::Plant {
   std::string EmptyLimitText() const {
     const double limit = issmpc::ph::EmptyTankOutflow(p_);
     return "the total inflow q1 + q2 + q3 must exceed C_v4·z^n = " + Num(limit) + " mL/s, i.e. q3 > " +
-           Num(limit - p_.q1_mL_s - p_.q2_mL_s) + " mL/s (q1 = " + Num(p_.q1_mL_s) + " mL/s, q2 = " +
-           Num(p_.q2_mL_s) + " mL/s)";
+           Num(limit - p_.q1_mL_s - p_.q2_mL_s) + " mL/s (q1 = " + Num(p_.q1_mL_s) + " mL/s, q2 = " + Num(p_.q2_mL_s) +
+           " mL/s)";
   }
 
   // ---- Plant ------------------------------------------------------------------------------------
@@ -255,8 +261,8 @@ class PhReactor final : public issmpc::Plant {
     }
     if (!((*state)[2] > kEmptyLevelCm)) {
       r.status = PlantStatus::kLeftDomain;
-      r.message = "at t = " + Num(t0_s) + " s the tank is empty (h <= " + Num(kEmptyLevelCm) + " cm): " +
-                  StateText(state->data());
+      r.message = "at t = " + Num(t0_s) + " s the tank is empty (h <= " + Num(kEmptyLevelCm) +
+                  " cm): " + StateText(state->data());
       return r;
     }
     if (!(t1_s > t0_s)) {
@@ -297,9 +303,9 @@ class PhReactor final : public issmpc::Plant {
       char* name = CVodeGetReturnFlagName(flag);
       r.status = PlantStatus::kIntegratorFailure;
       r.time_s = usable ? t_reached : t0_s;
-      r.message = std::string("CVODE failed with ") + (name ? name : "an unknown flag") + " (" +
-                  std::to_string(flag) + ") at t = " + Num(t_fail) + " s with q3 = " + Num(q3_) +
-                  " mL/s; state " + StateText(usable ? y : state->data()) +
+      r.message = std::string("CVODE failed with ") + (name ? name : "an unknown flag") + " (" + std::to_string(flag) +
+                  ") at t = " + Num(t_fail) + " s with q3 = " + Num(q3_) + " mL/s; state " +
+                  StateText(usable ? y : state->data()) +
                   (cvode_message_.empty() ? std::string() : "; CVODE: " + cvode_message_);
       std::free(name);
       return r;
@@ -331,8 +337,8 @@ class PhReactor final : public issmpc::Plant {
     PlantResult r;
     r.status = PlantStatus::kInvalidInput;
     if (value < c.min || value > c.max) {
-      r.message = std::string(c.name) + " = " + Num(value) + " is outside its range [" + Num(c.min) + ", " +
-                  Num(c.max) + "]";
+      r.message =
+          std::string(c.name) + " = " + Num(value) + " is outside its range [" + Num(c.min) + ", " + Num(c.max) + "]";
       return r;
     }
     issmpc::ph::PhParameters next = p_;
@@ -344,8 +350,9 @@ class PhReactor final : public issmpc::Plant {
     }
     const double q3_min = info().input_min[0], empty = issmpc::ph::EmptyTankOutflow(next);
     if (!(next.q1_mL_s + next.q2_mL_s + q3_min > empty)) {
-      r.message = std::string(c.name) + " = " + Num(value) + " empties the tank: q1 + q2 + q3_min = " +
-                  Num(next.q1_mL_s + next.q2_mL_s + q3_min) + " mL/s must exceed C_v4·z^n = " + Num(empty) + " mL/s";
+      r.message = std::string(c.name) + " = " + Num(value) +
+                  " empties the tank: q1 + q2 + q3_min = " + Num(next.q1_mL_s + next.q2_mL_s + q3_min) +
+                  " mL/s must exceed C_v4·z^n = " + Num(empty) + " mL/s";
       return r;
     }
     p_ = next;
@@ -375,8 +382,8 @@ class PhReactor final : public issmpc::Plant {
     return 0;
   }
 
-  static int Jac(sunrealtype /*t*/, N_Vector y, N_Vector /*fy*/, SUNMatrix jac, void* user_data, N_Vector,
-                 N_Vector, N_Vector) {
+  static int Jac(sunrealtype /*t*/, N_Vector y, N_Vector /*fy*/, SUNMatrix jac, void* user_data, N_Vector, N_Vector,
+                 N_Vector) {
     const auto* self = static_cast<const PhReactor*>(user_data);
     const double* x = N_VGetArrayPointer(y);
     if (!(x[2] > 0.0)) return 1;
@@ -476,8 +483,7 @@ ISSMPC_PLUGIN_ENTRY(registrar) {
   issmpc::PluginDescriptor descriptor;
   descriptor.category = issmpc::PluginCategory::kPlant;
   descriptor.name = "ph_reactor";
-  descriptor.description =
-      "Hall-Seborg pH neutralisation reactor (3 states, q3 [mL/s] -> pH), SUNDIALS CVODE BDF";
+  descriptor.description = "Hall-Seborg pH neutralisation reactor (3 states, q3 [mL/s] -> pH), SUNDIALS CVODE BDF";
   descriptor.options = Schema();
   registrar.Add<issmpc::Plant, PhReactor>(std::move(descriptor));
 }

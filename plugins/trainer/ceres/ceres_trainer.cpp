@@ -52,8 +52,8 @@
 namespace {
 
 using issmpc::LstmModel;
-using issmpc::RecurrentModel;
 using issmpc::OptionSpec;
+using issmpc::RecurrentModel;
 using issmpc::TrainingMonitor;
 using issmpc::TrainingProblem;
 using issmpc::TrainingStatus;
@@ -65,18 +65,20 @@ using issmpc::TrainingStatus;
 // (docs/design-notes/ceres_trainer.md).
 std::vector<OptionSpec> Schema() {
   return {
-      OptionSpec::String("method", "lbfgs",
-                         "optimiser: 'lbfgs' = Ceres GradientProblemSolver (L-BFGS, Wolfe line search) on the full "
-                         "loss L(theta) of eq. (example:loss_tot) with docs/paper-notes.md#loss-sign and its exact gradient; "
-                         "'lm' = Ceres trust-region Levenberg-Marquardt on the free-run simulation residuals (exact "
-                         "forward-sensitivity Jacobian) plus delta-ISS penalty residuals (see delta_iss), after "
-                         "lbfgs_warm_start_iterations of L-BFGS. Default lbfgs: on the paper's data it reached the "
-                         "best certified fit per second (measurements in docs/design-notes/ceres_trainer.md)",
-                         {"lm", "lbfgs"}),
+      OptionSpec::String(
+          "method", "lbfgs",
+          "optimiser: 'lbfgs' = Ceres GradientProblemSolver (L-BFGS, Wolfe line search) on the full "
+          "loss L(theta) of eq. (example:loss_tot) with docs/paper-notes.md#loss-sign and its exact gradient; "
+          "'lm' = Ceres trust-region Levenberg-Marquardt on the free-run simulation residuals (exact "
+          "forward-sensitivity Jacobian) plus delta-ISS penalty residuals (see delta_iss), after "
+          "lbfgs_warm_start_iterations of L-BFGS. Default lbfgs: on the paper's data it reached the "
+          "best certified fit per second (measurements in docs/design-notes/ceres_trainer.md)",
+          {"lm", "lbfgs"}),
       OptionSpec::String("delta_iss", "lifted",
                          "lm only: penalty residuals keeping the network delta-ISS. 'penalty' = one residual per "
                          "stability residual r_j of the model class (the LSTM's r1, r2), "
-                         "e_j = sqrt(penalty_weight/L)*max(r_j + clearance, 0) for L layers, a smooth surrogate of docs/paper-notes.md#loss-sign "
+                         "e_j = sqrt(penalty_weight/L)*max(r_j + clearance, 0) for L layers, a smooth surrogate of "
+                         "docs/paper-notes.md#loss-sign "
                          "(zero inside the certified region with clearance, quadratic outside); 'lifted' (the lstm "
                          "model class only; every other class uses 'penalty') = the same "
                          "condition in epigraph form, with slack bounds on every gate row sum and every singular "
@@ -305,8 +307,9 @@ class DeltaIssSurrogate final : public ceres::CostFunction {
       : model_(shape.Clone()),
         u_max_(problem.options().u_max),
         clearance_(problem.options().clearance),
-        sqrt_w_(shape.shape().layers.size() == 1 ? std::sqrt(weight)
-                                                 : std::sqrt(weight / static_cast<double>(shape.shape().layers.size()))) {
+        sqrt_w_(shape.shape().layers.size() == 1
+                    ? std::sqrt(weight)
+                    : std::sqrt(weight / static_cast<double>(shape.shape().layers.size()))) {
     Eigen::VectorXd r;
     shape.StabilityResiduals(u_max_, 0.0, &r, nullptr);
     grad_.resize(static_cast<std::size_t>(r.size()));

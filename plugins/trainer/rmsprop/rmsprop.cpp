@@ -2,9 +2,9 @@
 // (issmpc/model.h) (Section "Identification"): "RMSProp …, using
 // randomly picked single experiments as mini-batches", with "an early-stopping rule … when for a
 // pre-defined number of epochs the MSE over the validation set does not improve". The loss of a
-// mini-batch is MSE_e + the stability penalty (docs/paper-notes.md#loss-sign, docs/paper-notes.md#loss-mse), with its exact BPTT gradient
-// (TrainingProblem::ExperimentLoss). The update is TensorFlow/Keras' RMSprop (the paper trained with
-// TensorFlow 1.15):
+// mini-batch is MSE_e + the stability penalty (docs/paper-notes.md#loss-sign, docs/paper-notes.md#loss-mse), with its
+// exact BPTT gradient (TrainingProblem::ExperimentLoss). The update is TensorFlow/Keras' RMSprop (the paper trained
+// with TensorFlow 1.15):
 //   v ← ρ v + (1 − ρ) g²,   θ ← θ − lr · g / (√v + ε)                       (momentum = 0)
 //   m ← μ m + lr · g / (√v + ε),   θ ← θ − m                                 (momentum μ > 0)
 // with v = m = 0 at the start of each restart (Keras' initialisation; TF1's tf.train.RMSPropOptimizer
@@ -32,8 +32,8 @@
 namespace {
 
 using issmpc::Num;
-using issmpc::RecurrentModel;
 using issmpc::OptionSpec;
+using issmpc::RecurrentModel;
 using issmpc::TrainingMonitor;
 using issmpc::TrainingProblem;
 using issmpc::TrainingStatus;

@@ -62,16 +62,17 @@ struct OffsetFreeSettings {
 int FirstSampleAtOrAfter(double t_s, double sample_time_s);
 
 struct ClosedLoopSettings {
-  double sample_time_s = 10.0;     ///< Ts, > 0 (paper: 10 s)
-  double start_time_s = 500.0;     ///< the controller is switched on at this time, ≥ 0 (paper: 500 s)
-  Eigen::MatrixXd setpoints;       ///< one row per segment, n_y columns, physical units (paper: 7, 8, 6.5, 6, 7.5 pH)
-  Eigen::VectorXd hold_times_s;    ///< duration of each segment, s, > 0 (docs/paper-notes.md#mpc-paper-test: 1000 s)
-  Eigen::VectorXd initial_input;   ///< physical input applied before start_time_s
-  double settling_band = 0.1;      ///< |y − ȳ| band of the settling time, output units, > 0
-  double offset_window_s = 200.0;  ///< the steady-state offset is the mean of y − ȳ over the last window of a segment, s, > 0
+  double sample_time_s = 10.0;    ///< Ts, > 0 (paper: 10 s)
+  double start_time_s = 500.0;    ///< the controller is switched on at this time, ≥ 0 (paper: 500 s)
+  Eigen::MatrixXd setpoints;      ///< one row per segment, n_y columns, physical units (paper: 7, 8, 6.5, 6, 7.5 pH)
+  Eigen::VectorXd hold_times_s;   ///< duration of each segment, s, > 0 (docs/paper-notes.md#mpc-paper-test: 1000 s)
+  Eigen::VectorXd initial_input;  ///< physical input applied before start_time_s
+  double settling_band = 0.1;     ///< |y − ȳ| band of the settling time, output units, > 0
+  double offset_window_s =
+      200.0;  ///< the steady-state offset is the mean of y − ȳ over the last window of a segment, s, > 0
   std::vector<PlantDisturbance> disturbances;  ///< in time order; empty: the plant's parameters never change
   OffsetFreeSettings offset_free;
-  double rejection_band = 0.02;    ///< |y − ȳ| band of the time to reject a disturbance, output units, > 0
+  double rejection_band = 0.02;  ///< |y − ȳ| band of the time to reject a disturbance, output units, > 0
   /// The output band whose violations by the noise-free plant output are counted (physical, n_y
   /// entries each, ±inf: none; empty: no band) — the MPC's bounds before any tightening.
   Eigen::VectorXd output_min, output_max;
@@ -85,24 +86,24 @@ struct ClosedLoopSettings {
 
 /// Everything recorded in one closed-loop run (one row per sample).
 struct ClosedLoopTrace {
-  Eigen::VectorXd time_s;           ///< k·Ts
-  Eigen::MatrixXd u;                ///< applied input, physical
-  Eigen::MatrixXd y;                ///< plant output, noise-free, physical
-  Eigen::MatrixXd y_measured;       ///< y + measurement noise
-  Eigen::MatrixXd y_hat;            ///< observer's ŷ(k), physical
-  Eigen::MatrixXd setpoint;         ///< ȳ of the segment (NaN before the start)
-  Eigen::VectorXi segment;          ///< segment index, −1 before the start
-  Eigen::VectorXd solve_time_s;     ///< NaN where the MPC did not run
-  Eigen::VectorXi iterations;       ///< solver iterations (0 where it did not run)
-  Eigen::VectorXd objective;        ///< MPC objective (NaN where it did not run)
+  Eigen::VectorXd time_s;        ///< k·Ts
+  Eigen::MatrixXd u;             ///< applied input, physical
+  Eigen::MatrixXd y;             ///< plant output, noise-free, physical
+  Eigen::MatrixXd y_measured;    ///< y + measurement noise
+  Eigen::MatrixXd y_hat;         ///< observer's ŷ(k), physical
+  Eigen::MatrixXd setpoint;      ///< ȳ of the segment (NaN before the start)
+  Eigen::VectorXi segment;       ///< segment index, −1 before the start
+  Eigen::VectorXd solve_time_s;  ///< NaN where the MPC did not run
+  Eigen::VectorXi iterations;    ///< solver iterations (0 where it did not run)
+  Eigen::VectorXd objective;     ///< MPC objective (NaN where it did not run)
   std::vector<MpcSolveStatus> status;
-  std::vector<char> fallback;       ///< 1: the solve was not usable and the fallback move was applied
+  std::vector<char> fallback;         ///< 1: the solve was not usable and the fallback move was applied
   std::vector<char> observer_failed;  ///< 1: the observer's update failed; χ̂(k+1) is the recovery prediction
   std::vector<char> input_replaced;   ///< 1: the controller's input was not finite and the previous one was applied
   std::vector<std::string> parameter_names;  ///< the parameters the disturbances change (each once)
-  Eigen::MatrixXd parameters;       ///< their values over each sample (T × parameter_names.size())
+  Eigen::MatrixXd parameters;                ///< their values over each sample (T × parameter_names.size())
   Eigen::MatrixXd disturbance_estimate;  ///< d̂(k) of the offset-free controller, physical (T × n_y; zeros when off)
-  std::vector<char> target_clamped;  ///< 1: ȳ − d̂ was out of reach and the target is the nearest reachable one
+  std::vector<char> target_clamped;      ///< 1: ȳ − d̂ was out of reach and the target is the nearest reachable one
   /// Offset-free: who estimated d̂ — "observer" (its own disturbance model, e.g. the EKF on [χ; d]) or
   /// "filter" (the fixed-gain filter, the observer fed y_m − d̂); empty when off.
   std::string disturbance_estimator;
@@ -125,34 +126,34 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
 struct SegmentMetrics {
   Eigen::VectorXd setpoint;
   double start_s = 0, end_s = 0;
-  double iae = 0;                 ///< Σ |e| Ts, output-unit·s
-  double ise = 0;                 ///< Σ e² Ts
+  double iae = 0;  ///< Σ |e| Ts, output-unit·s
+  double ise = 0;  ///< Σ e² Ts
   double rmse = 0;
-  double offset = 0;              ///< mean e over the last offset_window_s of the segment
-  double settling_time_s = 0;     ///< from the segment start until |e| stays ≤ settling_band; NaN: never
+  double offset = 0;           ///< mean e over the last offset_window_s of the segment
+  double settling_time_s = 0;  ///< from the segment start until |e| stays ≤ settling_band; NaN: never
 };
 
 /// Metrics of one interval between events: set-point changes and the start of each disturbance.
 struct IntervalMetrics {
   double start_s = 0, end_s = 0;
-  int segment = 0;                ///< the set-point segment it lies in
-  int disturbance = -1;           ///< the disturbance that starts it (index in the settings), −1: a set-point change
-  double offset = 0;              ///< mean e over the last offset_window_s of the interval (or all of it, if shorter)
-  double rejection_time_s = 0;    ///< from the start until |e| stays ≤ rejection_band; NaN: never
-  double max_abs_error = 0;       ///< the largest |e| in the interval
+  int segment = 0;              ///< the set-point segment it lies in
+  int disturbance = -1;         ///< the disturbance that starts it (index in the settings), −1: a set-point change
+  double offset = 0;            ///< mean e over the last offset_window_s of the interval (or all of it, if shorter)
+  double rejection_time_s = 0;  ///< from the start until |e| stays ≤ rejection_band; NaN: never
+  double max_abs_error = 0;     ///< the largest |e| in the interval
 };
 
 struct ClosedLoopMetrics {
   std::vector<SegmentMetrics> segments;
-  std::vector<IntervalMetrics> intervals;  ///< only when there are disturbances
+  std::vector<IntervalMetrics> intervals;       ///< only when there are disturbances
   double max_abs_offset_after_disturbance = 0;  ///< max |offset| over the intervals from the first disturbance on
-  int target_clamps = 0;                   ///< samples whose offset-free target was the nearest reachable one
-  int output_band_violations = 0;          ///< control-period samples with the plant output outside the output band
-  double output_band_max_excursion = 0;    ///< the largest distance outside the band (output units; 0: none)
-  double iae = 0, ise = 0, rmse = 0;       ///< over the whole control period
-  double max_abs_offset = 0;               ///< max over segments of |offset|
-  int input_bound_violations = 0;          ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)
-  double estimation_rmse = 0;              ///< RMS of ŷ − y over the control period
+  int target_clamps = 0;                        ///< samples whose offset-free target was the nearest reachable one
+  int output_band_violations = 0;        ///< control-period samples with the plant output outside the output band
+  double output_band_max_excursion = 0;  ///< the largest distance outside the band (output units; 0: none)
+  double iae = 0, ise = 0, rmse = 0;     ///< over the whole control period
+  double max_abs_offset = 0;             ///< max over segments of |offset|
+  int input_bound_violations = 0;        ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)
+  double estimation_rmse = 0;            ///< RMS of ŷ − y over the control period
   double estimation_max_abs = 0;
   int solves = 0, failures = 0, fallbacks = 0;
   /// Solves that were not usable, by status name ("failed", "time_limit", …), only the kinds that occurred.

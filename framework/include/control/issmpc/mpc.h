@@ -6,15 +6,15 @@
 // units (u, y ∈ [−1, 1] over the admissible range); the closed loop converts.
 //
 //   min_U J(U) = Σ_{i=0}^{N−1} ( ‖χ(k+i) − χ̄‖²_Q + ‖u(k+i) − ū‖²_R ) + ‖Δ(k+N)‖²_P     eq. (mpc:costfunction)
-//   s.t. u_min ≤ u(k+i) ≤ u_max,  χ(k+i+1) = f(χ(k+i), u(k+i)),  χ(k) = χ̂(k)            eq. (mpc:fist_mpc), docs/paper-notes.md#mpc-prediction-indices
+//   s.t. u_min ≤ u(k+i) ≤ u_max,  χ(k+i+1) = f(χ(k+i), u(k+i)),  χ(k) = χ̂(k)            eq. (mpc:fist_mpc),
+//   docs/paper-notes.md#mpc-prediction-indices
 //
 // with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ (eq. delta_X). Single shooting: the decision variable is
 // U = [u(k); …; u(k+N−1)] (N·n_u). P is diagonal (ComputeTerminalWeight), so
-// ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²: the 2-norms of Δ, not differentiable at 0 (docs/paper-notes.md#delta-nonsmooth), only
-// ever appear squared, and the whole cost is a smooth sum of squares. In general the terminal cost is
-// ‖χ(k+N) − χ̄‖²_{P_χ} with P_χ on the model's state (TerminalWeight::P_chi; the paper's P is
-// P_χ = diag(p₁ I, p₂ I)); the class supplies its own or the framework's default is used
-// (ComputeModelTerminalWeight, docs/models.md#terminal-ingredient).
+// ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²: the 2-norms of Δ, not differentiable at 0 (docs/paper-notes.md#delta-nonsmooth),
+// only ever appear squared, and the whole cost is a smooth sum of squares. In general the terminal cost is ‖χ(k+N) −
+// χ̄‖²_{P_χ} with P_χ on the model's state (TerminalWeight::P_chi; the paper's P is P_χ = diag(p₁ I, p₂ I)); the class
+// supplies its own or the framework's default is used (ComputeModelTerminalWeight, docs/models.md#terminal-ingredient).
 //
 // Shaped as the seam of docs/architecture.md: MpcSolver::Solve is the non-virtual entry that validates, times and calls
 // the plugin's private DoSolve; results carry a status enum and a message.
@@ -35,8 +35,8 @@ struct MpcSettings {
   int horizon_steps = 10;  ///< N ≥ 1 (paper: 10)
   Eigen::MatrixXd Q;       ///< state_dim × state_dim (the LSTM: 2n_x), symmetric positive definite; empty = I (paper)
   Eigen::MatrixXd R;       ///< n_u × n_u, symmetric positive definite; empty = 5·I (paper, R = 5)
-  Eigen::VectorXd u_min;   ///< normalised input bounds within [−1, 1], u_min < u_max; empty = −1 (eq. model:bound_u)
-  Eigen::VectorXd u_max;   ///< empty = +1
+  Eigen::VectorXd u_min;  ///< normalised input bounds within [−1, 1], u_min < u_max; empty = −1 (eq. model:bound_u)
+  Eigen::VectorXd u_max;  ///< empty = +1
   /// Bounds on the predicted outputs y(k+i) + d̂, i = 1..N (normalised, n_y entries each; −∞ / +∞ or
   /// empty: none): hard inequality constraints of the NLP (MpcNlp::Constraints), which only solvers
   /// with general constraints take (MpcSolver::CheckConstraintSupport).
@@ -84,7 +84,7 @@ struct EquilibriumResult {
   enum class Status { kFound, kUnreachable, kNoSteadyState };
   Status status = Status::kUnreachable;
   ModelEquilibrium equilibrium;  ///< when found
-  std::string message;          ///< when not: the reachable output range (normalised), or the steady state's residual
+  std::string message;           ///< when not: the reachable output range (normalised), or the steady state's residual
   bool ok() const { return status == Status::kFound; }
 };
 
@@ -94,15 +94,15 @@ struct EquilibriumResult {
 /// the reachable output range (normalised).
 EquilibriumResult FindEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
                                   const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
-EquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
-                                  const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+EquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                  const Eigen::VectorXd& u_max);
 using LstmEquilibriumResult = EquilibriumResult;
 
 /// FindEquilibrium's equilibrium; throws std::runtime_error (its message) when there is none.
 ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
                                     const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
-ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar,
-                                    const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
+ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
+                                    const Eigen::VectorXd& u_max);
 
 /// The terminal weight of the MPC cost. The paper's (docs/paper-notes.md#terminal-weight, eq.
 /// mpc:P_matrix) is P on Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ, i.e. P_χ = diag(p₁ I, p₂ I) on χ − χ̄; any class's
@@ -233,9 +233,10 @@ class MpcProblem final : public MpcNlp {
 /// One solve's budget (scenario keys mpc.max_iterations, mpc.max_solve_time_s, mpc.tolerance, whose
 /// defaults are these).
 struct MpcSolverBudget {
-  int max_iterations = 200;   ///< solver iterations, ≥ 1
-  double max_time_s = 2.0;    ///< wall-clock limit of one solve, > 0
-  double tolerance = 1e-8;    ///< convergence tolerance, > 0 (Ipopt: tol; NLopt: ftol_rel and xtol_rel; Ceres: function and gradient tolerance)
+  int max_iterations = 200;  ///< solver iterations, ≥ 1
+  double max_time_s = 2.0;   ///< wall-clock limit of one solve, > 0
+  double tolerance = 1e-8;   ///< convergence tolerance, > 0 (Ipopt: tol; NLopt: ftol_rel and xtol_rel; Ceres: function
+                             ///< and gradient tolerance)
   /// Checked by MpcSolver::Solve, not handed to the plugin: a point the solver calls solved or
   /// acceptable must have a projected-gradient residual ‖Π(z − ∇f(z)) − z‖∞ ≤ optimality_tolerance
   /// (ProjectedGradientResidual), else the solve is kNumericalFailure, a recorded event, and the
@@ -270,11 +271,11 @@ const char* ToString(MpcSolveStatus status);
 struct MpcSolveResult {
   MpcSolveStatus status = MpcSolveStatus::kFailed;
   std::string message;
-  Eigen::VectorXd z;           ///< the solver's final point (within the bounds), size num_variables()
-  double objective = 0;        ///< f(z), re-evaluated by Solve() from the NLP (not the solver's own number)
+  Eigen::VectorXd z;     ///< the solver's final point (within the bounds), size num_variables()
+  double objective = 0;  ///< f(z), re-evaluated by Solve() from the NLP (not the solver's own number)
   int iterations = 0;
-  int cost_evaluations = 0;    ///< calls of MpcNlp::Cost/Residuals made by the solver (counted by Solve())
-  double solve_time_s = 0;     ///< wall time of DoSolve
+  int cost_evaluations = 0;  ///< calls of MpcNlp::Cost/Residuals made by the solver (counted by Solve())
+  double solve_time_s = 0;   ///< wall time of DoSolve
   /// The point may be applied: kSolved or kAcceptable, and finite.
   bool usable() const { return status == MpcSolveStatus::kSolved || status == MpcSolveStatus::kAcceptable; }
 };
@@ -314,13 +315,13 @@ class MpcSolver : public PluginObject {
 
 /// What one receding-horizon step did.
 struct MpcStepRecord {
-  Eigen::VectorXd u;         ///< the input applied at this step (normalised)
+  Eigen::VectorXd u;  ///< the input applied at this step (normalised)
   MpcSolveStatus status = MpcSolveStatus::kFailed;
-  bool fallback = false;     ///< the solve was not usable: u is the shifted previous plan's move (or ū)
+  bool fallback = false;  ///< the solve was not usable: u is the shifted previous plan's move (or ū)
   int iterations = 0;
-  double objective = 0;      ///< f of the plan applied: the solver's point, or the shifted plan on fallback
+  double objective = 0;  ///< f of the plan applied: the solver's point, or the shifted plan on fallback
   double solve_time_s = 0;
-  std::string message;       ///< the solver's message when the solve was not usable
+  std::string message;  ///< the solver's message when the solve was not usable
 };
 
 /// The receding-horizon controller of eq. (mpc:receiding) with warm start from the shifted previous

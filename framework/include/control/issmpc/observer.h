@@ -38,9 +38,11 @@ struct ObserverResult {
 
 /// What an observer says about its design, for the log and summary.json.
 struct ObserverDesign {
-  std::string description;                             ///< one line, e.g. "L tuned by Prop. 3: ‖Â‖ = 0.91"
-  std::vector<std::pair<std::string, double>> values;  ///< named figures, e.g. {"norm_A_hat", 0.91}, {"rho_A_hat", 0.88}
-  Eigen::MatrixXd gain;                                ///< the observer gain if it has a constant one (lstm_observer: [L_f; L_i; L_o], 3n_x × n_y), else empty
+  std::string description;  ///< one line, e.g. "L tuned by Prop. 3: ‖Â‖ = 0.91"
+  std::vector<std::pair<std::string, double>>
+      values;  ///< named figures, e.g. {"norm_A_hat", 0.91}, {"rho_A_hat", 0.88}
+  Eigen::MatrixXd
+      gain;  ///< the observer gain if it has a constant one (lstm_observer: [L_f; L_i; L_o], 3n_x × n_y), else empty
 };
 
 class Observer : public PluginObject {

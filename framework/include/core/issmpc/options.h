@@ -23,10 +23,10 @@ std::string FormatOptionValue(const OptionValue& value);
 
 /// One documented option. Ranges apply to kInt/kDouble and to every element of kDoubleList.
 struct OptionSpec {
-  std::string name;          ///< key, snake_case with a unit suffix where it has a unit (e.g. "rtol", "sample_time_s")
+  std::string name;  ///< key, snake_case with a unit suffix where it has a unit (e.g. "rtol", "sample_time_s")
   OptionType type = OptionType::kDouble;
-  OptionValue default_value; ///< used when the user does not give the key; must match `type`
-  std::string doc;           ///< one sentence: meaning, unit, reference to the paper or docs/paper-notes.md
+  OptionValue default_value;  ///< used when the user does not give the key; must match `type`
+  std::string doc;            ///< one sentence: meaning, unit, reference to the paper or docs/paper-notes.md
   double min = -std::numeric_limits<double>::infinity();  ///< inclusive lower bound
   double max = std::numeric_limits<double>::infinity();   ///< inclusive upper bound
   bool min_exclusive = false;                             ///< lower bound is strict (e.g. > 0)
@@ -35,9 +35,11 @@ struct OptionSpec {
   std::size_t min_length = 0;                             ///< for list types: minimum number of elements
 
   // Builders (so schemas read as one line per option).
-  static OptionSpec Double(std::string name, double def, std::string doc, double lo = -std::numeric_limits<double>::infinity(),
+  static OptionSpec Double(std::string name, double def, std::string doc,
+                           double lo = -std::numeric_limits<double>::infinity(),
                            double hi = std::numeric_limits<double>::infinity(), bool lo_exclusive = false);
-  static OptionSpec Int(std::string name, std::int64_t def, std::string doc, double lo = -std::numeric_limits<double>::infinity(),
+  static OptionSpec Int(std::string name, std::int64_t def, std::string doc,
+                        double lo = -std::numeric_limits<double>::infinity(),
                         double hi = std::numeric_limits<double>::infinity());
   static OptionSpec Bool(std::string name, bool def, std::string doc);
   static OptionSpec String(std::string name, std::string def, std::string doc, std::vector<std::string> choices = {});
@@ -46,7 +48,10 @@ struct OptionSpec {
                                double hi = std::numeric_limits<double>::infinity(), std::size_t min_length = 0);
   static OptionSpec StringList(std::string name, std::vector<std::string> def, std::string doc,
                                std::vector<std::string> choices = {}, std::size_t min_length = 0);
-  OptionSpec& Required() { required = true; return *this; }
+  OptionSpec& Required() {
+    required = true;
+    return *this;
+  }
 
   /// Human text of what is allowed, e.g. "a number > 0", "one of: a, b".
   std::string AllowedText() const;
@@ -56,11 +61,11 @@ struct OptionSpec {
 /// it was written ("scenarios/x.yaml:12:5" or "--set plant.sample_time_s=10").
 struct RawValue {
   bool is_list = false;
-  bool is_map = false;              ///< a nested mapping where a scalar/list was expected (always an error)
-  std::string text;                 ///< scalar text (when !is_list)
-  std::vector<std::string> items;   ///< list items (when is_list)
-  std::string location;             ///< where the value was written, for messages about the value
-  std::string key_location;         ///< where the key was written (for "unknown key"); empty: `location`
+  bool is_map = false;             ///< a nested mapping where a scalar/list was expected (always an error)
+  std::string text;                ///< scalar text (when !is_list)
+  std::vector<std::string> items;  ///< list items (when is_list)
+  std::string location;            ///< where the value was written, for messages about the value
+  std::string key_location;        ///< where the key was written (for "unknown key"); empty: `location`
 };
 
 /// Validated options: every key of the schema is present.

@@ -17,7 +17,7 @@ struct PlotSeries {
   /// "lines", "dashed", "dotted", "points" (small dots), "markers" (large diamonds, e.g. a mean drawn
   /// over its points), "linespoints", "steps"
   std::string style = "lines";
-  std::string color;             ///< gnuplot colour name or "#rrggbb"; empty: automatic
+  std::string color;  ///< gnuplot colour name or "#rrggbb"; empty: automatic
   double line_width = 1.5;
 };
 struct PlotPanel {

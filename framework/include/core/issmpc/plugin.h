@@ -52,18 +52,18 @@ using PluginFactory = std::function<std::unique_ptr<PluginObject>(const Options&
 /// and what became of it.
 struct PluginModuleRecord {
   std::string path;
-  std::string framework_version;  ///< issmpc version the module was built against; "" when it has no entry point
-  std::string abi_fingerprint;    ///< its plugin ABI fingerprint; "" when it exports none
-  bool loaded = false;            ///< false: refused, none of its plugins is registered
-  std::string reason;             ///< why it was refused ("" when loaded); the same text is in load_errors()
+  std::string framework_version;     ///< issmpc version the module was built against; "" when it has no entry point
+  std::string abi_fingerprint;       ///< its plugin ABI fingerprint; "" when it exports none
+  bool loaded = false;               ///< false: refused, none of its plugins is registered
+  std::string reason;                ///< why it was refused ("" when loaded); the same text is in load_errors()
   std::vector<std::string> plugins;  ///< what it registered, as "<category> <name>"
 };
 
 /// One folder of the plugin search path (PluginRegistry::search_path()), in the order searched.
 struct PluginSearchFolder {
-  std::string folder;   ///< as given
-  std::string origin;   ///< where it came from: "next to the executable", "ISSMPC_PLUGIN_PATH"; "" for LoadFolder()
-  int modules = 0;      ///< issmpc_plugin_*.so found in it
+  std::string folder;  ///< as given
+  std::string origin;  ///< where it came from: "next to the executable", "ISSMPC_PLUGIN_PATH"; "" for LoadFolder()
+  int modules = 0;     ///< issmpc_plugin_*.so found in it
   /// "" or what is wrong with the entry ("does not exist", "is a file, not a folder ...", "holds no
   /// plugin module ...", "contains ';' ..."): a warning, never an error (PluginRegistry::warnings()).
   std::string problem;
@@ -132,8 +132,8 @@ class PluginRegistry {
   /// How many objects of the plugin this registry has created (Create, CreateWithDefaults) so far; a
   /// run compares two counts to record the plugins it used (summary.json `plugins`).
   std::size_t CreatedCount(PluginCategory category, const std::string& name) const;
-  std::vector<PluginDescriptor> List() const;                       ///< sorted by category, name
-  std::vector<std::string> Names(PluginCategory category) const;    ///< sorted
+  std::vector<PluginDescriptor> List() const;                     ///< sorted by category, name
+  std::vector<std::string> Names(PluginCategory category) const;  ///< sorted
   bool Has(PluginCategory category, const std::string& name) const;
   /// Throws InputError with UnknownPluginMessage() when absent.
   const PluginDescriptor& Descriptor(PluginCategory category, const std::string& name) const;
@@ -172,7 +172,8 @@ class PluginRegistry {
 
 /// Writes a module's entry points. Use once per module:
 ///   ISSMPC_PLUGIN_ENTRY(registrar) { registrar.Add<issmpc::Plant, MyPlant>({...}); }
-#define ISSMPC_PLUGIN_ENTRY(registrar)                                                                \
-  ISSMPC_PLUGIN_EXPORT const char* issmpc_plugin_abi_fingerprint() { return ISSMPC_PLUGIN_ABI; }      \
+#define ISSMPC_PLUGIN_ENTRY(registrar)                                                                 \
+  ISSMPC_PLUGIN_EXPORT const char* issmpc_plugin_abi_fingerprint() { return ISSMPC_PLUGIN_ABI; }       \
   ISSMPC_PLUGIN_EXPORT const char* issmpc_plugin_framework_version() { return ISSMPC_VERSION_STRING; } \
-  ISSMPC_PLUGIN_EXPORT void issmpc_register_plugins(::issmpc::Registrar& registrar)  // NOLINT(bugprone-macro-parentheses): a parameter name, not an expression
+  ISSMPC_PLUGIN_EXPORT void issmpc_register_plugins(                                                   \
+      ::issmpc::Registrar& registrar)  // NOLINT(bugprone-macro-parentheses): a parameter name, not an expression

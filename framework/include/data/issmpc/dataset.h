@@ -18,7 +18,7 @@ struct Experiment {
 };
 
 enum class Split { kTrain, kValidation, kTest };
-const char* ToString(Split split);   ///< "train", "validation", "test"
+const char* ToString(Split split);  ///< "train", "validation", "test"
 /// "train", "val", "test": the suffix of the split's .mat variable names (U_train, U_val, U_test).
 const char* MatSuffix(Split split);
 
@@ -93,8 +93,8 @@ SplitSummary Summarize(const std::vector<Experiment>& experiments);
 //   '#' or quotes.
 
 struct DatasetImportOptions {
-  double sample_time_s = 10.0;     ///< used when the file does not say
-  std::string input_name = "u";    ///< used for .mat (which has no names)
+  double sample_time_s = 10.0;   ///< used when the file does not say
+  std::string input_name = "u";  ///< used for .mat (which has no names)
   std::string output_name = "y";
 };
 

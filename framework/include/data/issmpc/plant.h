@@ -13,12 +13,12 @@ namespace issmpc {
 
 /// What a plant is: names and units of its signals, and its admissible input range.
 struct PlantInfo {
-  std::vector<std::string> input_names;    ///< e.g. {"q3"}
-  std::vector<std::string> input_units;    ///< e.g. {"mL/s"}
-  std::vector<std::string> output_names;   ///< e.g. {"pH"}
-  std::vector<std::string> output_units;   ///< e.g. {"pH"}
-  std::vector<std::string> state_names;    ///< e.g. {"W_a4", "W_b4", "h"}
-  Eigen::VectorXd input_min;               ///< admissible input range (excitation, normalisation, MPC bounds)
+  std::vector<std::string> input_names;   ///< e.g. {"q3"}
+  std::vector<std::string> input_units;   ///< e.g. {"mL/s"}
+  std::vector<std::string> output_names;  ///< e.g. {"pH"}
+  std::vector<std::string> output_units;  ///< e.g. {"pH"}
+  std::vector<std::string> state_names;   ///< e.g. {"W_a4", "W_b4", "h"}
+  Eigen::VectorXd input_min;              ///< admissible input range (excitation, normalisation, MPC bounds)
   Eigen::VectorXd input_max;
   /// Shortest sample time the plant can be advanced by (0: any > 0), and why; a run refuses a shorter
   /// plant.sample_time_s at validation instead of failing inside the integrator.
@@ -42,7 +42,7 @@ const char* ToString(PlantStatus status);
 struct PlantResult {
   PlantStatus status = PlantStatus::kOk;
   std::string message;
-  double time_s = 0.0;      ///< plant time at which the call ended (or failed)
+  double time_s = 0.0;  ///< plant time at which the call ended (or failed)
   bool ok() const { return status == PlantStatus::kOk; }
 };
 

@@ -13,10 +13,10 @@ namespace issmpc {
 /// [level_min, level_max] (per input channel), each held for a number of samples drawn uniformly in
 /// [hold_min_samples, hold_max_samples]. Defaults per docs/paper-notes.md#mprs-holds (holds of 30–100 samples).
 struct MprsOptions {
-  Eigen::VectorXd level_min;          ///< per input, physical units
-  Eigen::VectorXd level_max;          ///< per input, physical units, >= level_min
-  int hold_min_samples = 30;          ///< >= 1
-  int hold_max_samples = 100;         ///< >= hold_min_samples
+  Eigen::VectorXd level_min;   ///< per input, physical units
+  Eigen::VectorXd level_max;   ///< per input, physical units, >= level_min
+  int hold_min_samples = 30;   ///< >= 1
+  int hold_max_samples = 100;  ///< >= hold_min_samples
   /// Empty string when valid, else what is wrong.
   std::string Validate() const;
 };

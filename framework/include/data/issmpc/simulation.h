@@ -1,6 +1,7 @@
 #pragma once
 // Sampled simulation of a plant: the one place where the sampling convention lives.
-// Convention (docs/paper-notes.md#sampling-convention): y(k) is the output at t_k = k·Ts; u(k) is then held over [t_k, t_{k+1}).
+// Convention (docs/paper-notes.md#sampling-convention): y(k) is the output at t_k = k·Ts; u(k) is then held over [t_k,
+// t_{k+1}).
 #include <string>
 #include <vector>
 

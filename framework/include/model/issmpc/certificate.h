@@ -1,7 +1,7 @@
 #pragma once
-// ISS / δISS certificate of an LSTM from its weights (paper, Section "LSTM networks"; docs/paper-notes.md#sigma-bar-norms,
-// docs/paper-notes.md#test-vector). All quantities are for inputs bounded by u_max (= 1 after normalisation, eq.
-// (model:bound_u)).
+// ISS / δISS certificate of an LSTM from its weights (paper, Section "LSTM networks";
+// docs/paper-notes.md#sigma-bar-norms, docs/paper-notes.md#test-vector). All quantities are for inputs bounded by u_max
+// (= 1 after normalisation, eq. (model:bound_u)).
 #include <Eigen/Core>
 
 #include "issmpc/lstm.h"
@@ -12,7 +12,8 @@ namespace issmpc {
 struct LstmBounds {
   double sigma_g_f = 0, sigma_g_i = 0, sigma_g_o = 0;  ///< σ̄_g^•, eqs. (model:bound:sigma_g_f)–(model:bound:sigma_g_o)
   double sigma_c_c = 0;                                ///< σ̄_c^c, eq. (model:bound:sigma_c_c)
-  double norm_U_f = 0, norm_U_i = 0, norm_U_o = 0, norm_U_c = 0;  ///< induced 2-norms ‖U_•‖ (docs/paper-notes.md#sigma-bar-norms)
+  double norm_U_f = 0, norm_U_i = 0, norm_U_o = 0,
+         norm_U_c = 0;  ///< induced 2-norms ‖U_•‖ (docs/paper-notes.md#sigma-bar-norms)
   /// 1 − σ̄_g^f computed without cancellation as σ(−s_f) (σ̄_g^f rounds to 1 for s_f ≳ 37, which would
   /// make x_bound and r1 infinite for finite weights); < 0: use 1 − sigma_g_f (bounds given by hand).
   double one_minus_sigma_g_f = -1;

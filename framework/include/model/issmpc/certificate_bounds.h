@@ -35,9 +35,7 @@ struct BoundsDual {
   }
   friend BoundsDual operator+(const BoundsDual& a, const BoundsDual& b) { return Of(a.v + b.v, a.d + b.d); }
   friend BoundsDual operator-(const BoundsDual& a, const BoundsDual& b) { return Of(a.v - b.v, a.d - b.d); }
-  friend BoundsDual operator*(const BoundsDual& a, const BoundsDual& b) {
-    return Of(a.v * b.v, a.d * b.v + b.d * a.v);
-  }
+  friend BoundsDual operator*(const BoundsDual& a, const BoundsDual& b) { return Of(a.v * b.v, a.d * b.v + b.d * a.v); }
   friend BoundsDual operator/(const BoundsDual& a, const BoundsDual& b) {
     return Of(a.v / b.v, (a.d * b.v - b.d * a.v) / (b.v * b.v));
   }

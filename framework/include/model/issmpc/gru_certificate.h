@@ -13,9 +13,9 @@ namespace issmpc {
 /// weights (W_g, U_g, b_g), s_g = ‖[W_g u_max, U_g, b_g]‖∞ (largest absolute row sum) bounds its
 /// argument over the invariant set.
 struct GruBounds {
-  double sigma_z = 0;  ///< σ̄_z = σ(s_z), bound of the update gate
-  double sigma_f = 0;  ///< σ̄_f = σ(s_f), bound of the reset gate
-  double phi_r = 0;    ///< φ̄_r = tanh(s_r), bound of the candidate
+  double sigma_z = 0;                               ///< σ̄_z = σ(s_z), bound of the update gate
+  double sigma_f = 0;                               ///< σ̄_f = σ(s_f), bound of the reset gate
+  double phi_r = 0;                                 ///< φ̄_r = tanh(s_r), bound of the candidate
   double norm_U_z = 0, norm_U_f = 0, norm_U_r = 0;  ///< induced ∞-norms ‖U_z‖∞, ‖U_f‖∞, ‖U_r‖∞
   /// 1 − σ̄_z computed without cancellation as σ(−s_z) (σ̄_z rounds to 1 for s_z ≳ 37, which would make
   /// ν_δISS infinite for finite weights); < 0: use 1 − sigma_z (bounds given by hand).
@@ -25,11 +25,11 @@ struct GruBounds {
 struct GruCertificate {
   double u_max = 1.0;
   GruBounds bounds;
-  double x_bound = 1.0;           ///< invariant set ‖x‖∞ ≤ 1 (x⁺ is a convex combination of x and r ∈ (−1, 1))
-  double iss_residual = 0;        ///< ν_ISS = ‖U_r‖∞ σ̄_f − 1
+  double x_bound = 1.0;     ///< invariant set ‖x‖∞ ≤ 1 (x⁺ is a convex combination of x and r ∈ (−1, 1))
+  double iss_residual = 0;  ///< ν_ISS = ‖U_r‖∞ σ̄_f − 1
   double delta_iss_residual = 0;  ///< ν_δISS = ‖U_r‖∞ (¼‖U_f‖∞ + σ̄_f) + ¼ (1 + φ̄_r)/(1 − σ̄_z) ‖U_z‖∞ − 1
-  bool iss = false;               ///< ν_ISS < 0
-  bool delta_iss = false;         ///< ν_δISS < 0
+  bool iss = false;        ///< ν_ISS < 0
+  bool delta_iss = false;  ///< ν_δISS < 0
 };
 
 /// ν_ISS and ν_δISS of a GRU.
@@ -45,8 +45,8 @@ struct GruResiduals {
 /// caller can pass it without cancellation (σ(−s_z)); it must be > 0. Both residuals are nondecreasing
 /// in every bound (all bounds are ≥ 0 and 1 − σ̄_z decreases with σ̄_z; docs/models.md#gru-certificate).
 template <typename T>
-GruResiduals<T> GruResidualsFromBounds(const T& one_minus_sigma_z, const T& sigma_f, const T& phi_r,
-                                       const T& norm_U_z, const T& norm_U_f, const T& norm_U_r) {
+GruResiduals<T> GruResidualsFromBounds(const T& one_minus_sigma_z, const T& sigma_f, const T& phi_r, const T& norm_U_z,
+                                       const T& norm_U_f, const T& norm_U_r) {
   GruResiduals<T> out;
   out.iss = norm_U_r * sigma_f - T(1.0);
   const T update_term = T(0.25) * (T(1.0) + phi_r) * norm_U_z / one_minus_sigma_z;

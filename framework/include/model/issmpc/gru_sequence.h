@@ -37,8 +37,8 @@ class GruSequenceEvaluator {
   void Backward(const GruModel& model, const Eigen::MatrixXd& u, int k, Eigen::VectorXd* gradient);
   void PropagateSensitivities(const GruModel& model, const Eigen::MatrixXd& u, int k);
 
-  Eigen::MatrixXd x_, gates_;     // x(k) (n × (T+1)) and [z; f; r] of transition k (3n × T)
-  Eigen::MatrixXd s_, sa_, sh_;   // ∂x/∂θ_d (n × p_d), ∂[a_z; a_f; a_r]/∂θ_d (3n × p_d), ∂h/∂θ_d (n × p_d)
+  Eigen::MatrixXd x_, gates_;  // x(k) (n × (T+1)) and [z; f; r] of transition k (3n × T)
+  Eigen::MatrixXd s_, sa_, sh_;  // ∂x/∂θ_d (n × p_d), ∂[a_z; a_f; a_r]/∂θ_d (3n × p_d), ∂h/∂θ_d (n × p_d)
   Eigen::VectorXd lambda_, lambda_h_, delta_, h_, ey_;  // adjoints, gate adjoints, f ∘ x, output error
   int cap_T_ = -1, cap_nx_ = -1, cap_nu_ = -1, cap_ny_ = -1;
 };

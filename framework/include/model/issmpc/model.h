@@ -233,9 +233,9 @@ class RecurrentModel : public PluginObject {
 /// A class's terminal weight for the MPC (RecurrentModel::ControlTerminalWeight): the cost
 /// ‖χ − χ̄‖²_P on the model's state.
 struct ModelTerminalWeight {
-  Eigen::MatrixXd P;        ///< state_dim × state_dim, symmetric positive definite; empty: none supplied
-  std::string kind;         ///< a short name of the construction, e.g. "lstm_delta_iss" (the paper's P)
-  std::string description;  ///< one line for the log: what it is and what it guarantees
+  Eigen::MatrixXd P;                   ///< state_dim × state_dim, symmetric positive definite; empty: none supplied
+  std::string kind;                    ///< a short name of the construction, e.g. "lstm_delta_iss" (the paper's P)
+  std::string description;             ///< one line for the log: what it is and what it guarantees
   double lyapunov_max_eigenvalue = 0;  ///< the class's own check of its decrease condition (< 0: holds)
 };
 
@@ -261,8 +261,7 @@ class ModelHorizonKernel {
   void ForwardJacobians(int stage, const double* chi, const double* u, double* chi_next, double* A, double* B);
   /// The vector–Jacobian product at the point of the stage's last Forward (χ, u):
   /// adj_chi = Aᵀ adj_next, adj_u = Bᵀ adj_next. adj_chi may alias adj_next.
-  void Backward(int stage, const double* chi, const double* u, const double* adj_next, double* adj_chi,
-                double* adj_u);
+  void Backward(int stage, const double* chi, const double* u, const double* adj_next, double* adj_chi, double* adj_u);
   /// Whether TangentForward / TangentBackward are implemented (the exact MPC Hessian); false: the
   /// MPC problem is Gauss–Newton only (MpcNlp::has_exact_hessian).
   bool has_second_order() const { return DoHasSecondOrder(); }

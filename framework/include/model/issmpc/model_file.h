@@ -19,8 +19,8 @@
 namespace issmpc {
 
 struct ModelFile {
-  std::string format = "issmpc-model";  ///< the file's format: "issmpc-model" or "issmpc-lstm" (read only)
-  std::string model_class;               ///< the model plugin's name ("lstm", "gru", …)
+  std::string format = "issmpc-model";    ///< the file's format: "issmpc-model" or "issmpc-lstm" (read only)
+  std::string model_class;                ///< the model plugin's name ("lstm", "gru", …)
   std::unique_ptr<RecurrentModel> model;  ///< its weights, shape() as in the file
   Normalization normalization;
   double sample_time_s = 10.0;

@@ -47,9 +47,9 @@ class StackedModel final : public RecurrentModel {
   friend class StackedSequence;
   struct Layer {
     std::unique_ptr<RecurrentModel> model;
-    int nu = 0;                // its input size: n_u, or the fed size of the layer below
-    int state_offset = 0;      // in χ
-    int param_offset = 0;      // in θ
+    int nu = 0;            // its input size: n_u, or the fed size of the layer below
+    int state_offset = 0;  // in χ
+    int param_offset = 0;  // in θ
     RecurrentModel::StackingInfo stacking;
   };
   /// The sizes and feeds of the layers after each has been sized by `size_layer(layer, shape, l)`.

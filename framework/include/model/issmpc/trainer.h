@@ -156,7 +156,7 @@ struct TrainingIteration {
   int restart = 0;
   int iteration = 0;
   double loss = 0, mse = 0, r1 = 0, r2 = 0;  ///< r1, r2: LossParts' (the LSTM's residuals)
-  std::vector<double> residuals;              ///< every stability residual (LossParts::residuals)
+  std::vector<double> residuals;             ///< every stability residual (LossParts::residuals)
   double validation_mse = 0, validation_fit_percent = 0;
   double wall_time_s = 0;
 };

@@ -36,9 +36,9 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
 
 /// State of a results folder (a run, or a sweep).
 enum class FolderState {
-  kComplete,    ///< run: summary.json; sweep: sweep.json (the final aggregate), nothing running
-  kFailed,      ///< run: failure.json (it failed cleanly, with a message); sweep: a shard's task failed (shards/*.failed)
-  kRunning,     ///< a marker held by a live process (on a file system with locks: any host)
+  kComplete,  ///< run: summary.json; sweep: sweep.json (the final aggregate), nothing running
+  kFailed,    ///< run: failure.json (it failed cleanly, with a message); sweep: a shard's task failed (shards/*.failed)
+  kRunning,   ///< a marker held by a live process (on a file system with locks: any host)
   kUnfinished,  ///< none of the above and no live process: killed or crashed; `runs --clean` removes it
   kUnmerged,    ///< sweep: every shard finished (shards/*.json), not merged yet (`issmpc merge`)
   kUnknown,     ///< a marker of another host on a file system without locks: cannot tell (never cleaned)

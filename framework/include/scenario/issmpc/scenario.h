@@ -135,7 +135,7 @@ class Scenario {
   std::string path_;
   Options values_;
   std::map<std::string, Options> plugin_options_;
-  std::map<std::string, std::string> plugin_names_;  // section → plugin
+  std::map<std::string, std::string> plugin_names_;                              // section → plugin
   std::map<std::string, std::map<std::string, PluginSetInstance>> plugin_sets_;  // section → instance
   std::map<std::string, std::string> locations_;
   std::vector<SweepAxis> sweep_;

@@ -2,13 +2,13 @@
 //
 //   issmpc_trainer_ceres_bench <dataset.mat|.csv> [key=value ...]
 //
-// Keys of TrainingOptions: model (the model class, default lstm), nx, layers (e.g. 8,8), washout_steps, rho_plus, rho_minus, clearance, seed, max_iterations,
-// max_wall_time_s, restarts, jobs; `log=1` prints every iteration; `trainer=<name>` picks another
-// trainer plugin; every other key is a plugin option (method, linear_solver, penalty_weight, ...).
-// Prints one result line: status, iterations, wall time, validation FIT, test FIT (free run from the
-// zero state, after the washout, against the measured output; eq. example:fit) and the class's
-// stability residuals by name (the LSTM's r1, r2). `save=<path>` writes the model file (issmpc-lstm
-// for the LSTM, issmpc-model for every other class).
+// Keys of TrainingOptions: model (the model class, default lstm), nx, layers (e.g. 8,8), washout_steps, rho_plus,
+// rho_minus, clearance, seed, max_iterations, max_wall_time_s, restarts, jobs; `log=1` prints every iteration;
+// `trainer=<name>` picks another trainer plugin; every other key is a plugin option (method, linear_solver,
+// penalty_weight, ...). Prints one result line: status, iterations, wall time, validation FIT, test FIT (free run from
+// the zero state, after the washout, against the measured output; eq. example:fit) and the class's stability residuals
+// by name (the LSTM's r1, r2). `save=<path>` writes the model file (issmpc-lstm for the LSTM, issmpc-model for every
+// other class).
 #include <sys/resource.h>
 
 #include <Eigen/Core>
