@@ -6,8 +6,9 @@ project(issmpc VERSION 0.1.0 LANGUAGES CXX)
 # loader refuses a module of another fingerprint. An edit of any public header reconfigures (the
 # headers are configure dependencies) and changes it: no number to remember to bump.
 include(cmake/issmpcAbi.cmake)
+issmpc_plugin_abi_inputs(ISSMPC_ABI_INPUTS ${PROJECT_SOURCE_DIR})
+# A header added to or removed from the seam reconfigures too.
 file(GLOB ISSMPC_PUBLIC_HEADERS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/framework/include/*/issmpc/*.h)
-set(ISSMPC_ABI_INPUTS ${ISSMPC_PUBLIC_HEADERS} ${PROJECT_SOURCE_DIR}/framework/include/core/issmpc/version.h.in)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${ISSMPC_ABI_INPUTS})
 issmpc_plugin_abi_fingerprint(ISSMPC_PLUGIN_ABI ${PROJECT_VERSION} ${ISSMPC_ABI_INPUTS})
 message(STATUS "issmpc ${PROJECT_VERSION}, plugin ABI fingerprint ${ISSMPC_PLUGIN_ABI}")

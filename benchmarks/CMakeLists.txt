@@ -2,13 +2,14 @@
 # minimal filter and a tiny min_time so they cannot rot; scripts/bench runs them for real. A binary
 # whose grid is too large to smoke whole names its smoke filter in ISSMPC_BENCH_SMOKE_FILTER_<name>.
 find_package(benchmark REQUIRED)
+get_property(ISSMPC_CLASS_LIBRARIES GLOBAL PROPERTY ISSMPC_CLASS_LIBRARIES)  # the model classes' own code
 # The MPC growth grid (4 classes × 4 solvers × 12 sizes): its smallest size per class and solver.
 set(ISSMPC_BENCH_SMOKE_FILTER_model_class_mpc_benchmark "ModelMpc/|MpcGrowth/.*/nx:7/N:10$")
 file(GLOB ISSMPC_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_benchmark.cpp)
 foreach(src ${ISSMPC_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE issmpc benchmark::benchmark)
+  target_link_libraries(${name} PRIVATE issmpc ${ISSMPC_CLASS_LIBRARIES} benchmark::benchmark)
   target_compile_definitions(${name} PRIVATE ISSMPC_BUILD_PLUGIN_DIR="${ISSMPC_BUILD_PLUGIN_DIR}"
                              ISSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/benchmarks)

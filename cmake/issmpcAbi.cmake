@@ -1,3 +1,15 @@
+# issmpc_plugin_abi_inputs(<out var> <source root>)
+#
+# What the fingerprint covers: the seam, i.e. every public header of the framework
+# (<root>/framework/include/<layer>/issmpc/*.h) and the template of the generated version.h. Nothing
+# under plugins/: a model class's own library (issmpc_add_class_library, e.g. the GRU's issmpc/gru.h)
+# is not part of the seam, so editing a class's internals leaves the fingerprint, and every other
+# plugin module loads; editing a seam header changes it, and every module built before is refused.
+function(issmpc_plugin_abi_inputs out root)
+  file(GLOB headers "${root}/framework/include/*/issmpc/*.h")
+  set(${out} ${headers} "${root}/framework/include/core/issmpc/version.h.in" PARENT_SCOPE)
+endfunction()
+
 # issmpc_plugin_abi_fingerprint(<out var> <framework version> <file>...)
 #
 # The plugin ABI fingerprint: the first 16 hex digits of the SHA-256 over the framework version and,

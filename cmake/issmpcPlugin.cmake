@@ -26,3 +26,28 @@ function(issmpc_add_plugin category name)
     set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${ISSMPC_PLUGIN_OUTPUT_DIR})
   endif()
 endfunction()
+
+# issmpc_add_class_library(<name> SOURCES src... [LIBRARIES lib...])
+#
+# A model class's own code as a shared library that a plugin folder exports: libissmpc_<name>.so
+# (target issmpc_<name>) with the public headers of the folder's include/ (spelled "issmpc/<x>.h").
+# The folder's plugin module links it, and so may another plugin that declares the dependency (the
+# paper's observer needs the LSTM's weights): the one way a plugin uses another plugin's code. The
+# framework never links it, and its headers are not part of the plugin ABI fingerprint
+# (issmpcAbi.cmake), so editing a class's internals refuses no other plugin module. The tests, the
+# benchmarks and the Python module link every class library (global property ISSMPC_CLASS_LIBRARIES).
+function(issmpc_add_class_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBRARIES" ${ARGN})
+  set(target issmpc_${name})
+  add_library(${target} SHARED ${ARG_SOURCES})
+  target_include_directories(${target} PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  target_link_libraries(${target} PUBLIC issmpc PRIVATE ${ARG_LIBRARIES})
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  if(DEFINED ISSMPC_BUILD_PLUGIN_DIR)
+    set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib
+      INSTALL_RPATH "$ORIGIN")
+    install(TARGETS ${target} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    install(DIRECTORY include/issmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+  endif()
+  set_property(GLOBAL APPEND PROPERTY ISSMPC_CLASS_LIBRARIES ${target})
+endfunction()

@@ -8,10 +8,12 @@ set(ISSMPC_SHARED_DATA_DIR ${PROJECT_SOURCE_DIR}/../shared/data CACHE PATH "Fold
 # Test-only plugins (tests/plugins/): built into ${PROJECT_BINARY_DIR}/test-plugins, which the tests
 # know as ISSMPC_TEST_PLUGIN_DIR; every test executable depends on them.
 add_subdirectory(plugins)
+# The model classes' own libraries (issmpc_add_class_library): tests of a class call it directly.
+get_property(ISSMPC_CLASS_LIBRARIES GLOBAL PROPERTY ISSMPC_CLASS_LIBRARIES)
 foreach(src ${ISSMPC_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE issmpc GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE issmpc ${ISSMPC_CLASS_LIBRARIES} GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     ISSMPC_BUILD_PLUGIN_DIR="${ISSMPC_BUILD_PLUGIN_DIR}"

@@ -5,7 +5,7 @@
 
 #include "issmpc/rng.h"
 #include "issmpc/lstm_sequence.h"
-#include "work_buffer.h"
+#include "issmpc/work_buffer.h"
 
 namespace issmpc {
 namespace {

@@ -47,6 +47,22 @@ Eigen::VectorXd WeightsReader::Vector(const std::string& name, int size) const {
   return mfj::ReadVec(j, size, impl_->source, "weights." + name);
 }
 
+std::vector<std::string> WeightsReader::Objects(const std::string& name, int count) const {
+  const nlohmann::json& j = mfj::Field(impl_->weights, name, impl_->source, "weights");
+  const auto all_objects = [&j] {
+    for (const nlohmann::json& o : j)
+      if (!o.is_object()) return false;
+    return true;
+  };
+  if (!j.is_array() || j.size() != static_cast<std::size_t>(count) || !all_objects()) {
+    mfj::Bad(impl_->source, "weights." + name, "must list the weights of the " + std::to_string(count) + " layers");
+  }
+  std::vector<std::string> out;
+  out.reserve(j.size());
+  for (const nlohmann::json& o : j) out.push_back(o.dump());
+  return out;
+}
+
 struct WeightsWriter::Impl {
   explicit Impl(nlohmann::json w) : weights(std::move(w)) {}
   nlohmann::json weights;
@@ -57,6 +73,11 @@ WeightsWriter::~WeightsWriter() = default;
 
 void WeightsWriter::Matrix(const std::string& name, const Eigen::MatrixXd& m) { impl_->weights[name] = mfj::Rows(m); }
 void WeightsWriter::Vector(const std::string& name, const Eigen::VectorXd& v) { impl_->weights[name] = mfj::Vec(v); }
+void WeightsWriter::Objects(const std::string& name, const std::vector<std::string>& objects_json) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const std::string& o : objects_json) list.push_back(nlohmann::json::parse(o));
+  impl_->weights[name] = std::move(list);
+}
 std::string WeightsWriter::Json() const { return impl_->weights.dump(); }
 
 }  // namespace issmpc

@@ -12,11 +12,11 @@
 #include <nlohmann/json.hpp>
 
 #include "issmpc/error.h"
-#include "issmpc/files.h"
 #include "issmpc/gru.h"
 #include "issmpc/gru_certificate.h"
 #include "issmpc/gru_sequence.h"
 #include "issmpc/model.h"
+#include "issmpc/model_weights.h"
 #include "issmpc/plugin.h"
 
 namespace {
@@ -27,57 +27,19 @@ using nlohmann::json;
 
 const char* const kGateNames[3] = {"z", "f", "r"};  // GruGate order
 
-json Rows(const Eigen::MatrixXd& m) {
-  json j = json::array();
-  for (Eigen::Index r = 0; r < m.rows(); ++r) {
-    json row = json::array();
-    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-    j.push_back(row);
-  }
-  return j;
-}
-
-/// A matrix from a list of rows (a vector: cols = 0, a flat list); InputError naming source and field.
-Eigen::MatrixXd Read(const json& w, const std::string& key, int rows, int cols, const std::string& source) {
-  const std::string field = "weights." + key;
-  auto bad = [&](const std::string& what) { throw InputError(source + ": model file field '" + field + "' " + what); };
-  if (!w.contains(key)) bad("is missing");
-  const json& j = w.at(key);
-  const std::string shape =
-      cols == 0 ? std::to_string(rows) + " numbers" : std::to_string(rows) + " rows of " + std::to_string(cols);
-  if (!j.is_array() || static_cast<int>(j.size()) != rows) bad("must be a list of " + shape);
-  Eigen::MatrixXd m(rows, cols == 0 ? 1 : cols);
-  for (int r = 0; r < rows; ++r) {
-    const json& row = j[r];
-    const bool ok_row = cols == 0 ? row.is_number() : row.is_array() && static_cast<int>(row.size()) == cols;
-    if (!ok_row) bad("must be a list of " + shape + " (entry " + std::to_string(r) + ")");
-    for (int c = 0; c < (cols == 0 ? 1 : cols); ++c) {
-      const json& v = cols == 0 ? row : row[c];
-      if (!v.is_number() || !std::isfinite(v.get<double>())) bad("holds a value that is not a finite number");
-      m(r, c) = v.get<double>();
-    }
-  }
-  return m;
-}
-
+/// The class's "weights" object (docs/models.md#gru): gates z, f, r, then the output map.
 GruModel GruFromJson(const std::string& text, const ModelShape& shape, const std::string& source) {
-  json w;
-  try {
-    w = json::parse(text);
-  } catch (const json::exception& e) {
-    throw InputError(source + ": the weights are not valid JSON (" + issmpc::PrintableText(e.what()) + ")");
-  }
-  if (!w.is_object()) throw InputError(source + ": model file field 'weights' must be a JSON object");
+  const issmpc::WeightsReader w(text, source);
   const int n = shape.layers[0], nu = shape.nu, ny = shape.ny;
   GruModel m(n, nu, ny);
   for (int g = 0; g < 3; ++g) {
     const auto gate = static_cast<issmpc::GruGate>(g);
-    m.Wg(gate) = Read(w, std::string("W_") + kGateNames[g], n, nu, source);
-    m.Ug(gate) = Read(w, std::string("U_") + kGateNames[g], n, n, source);
-    m.bg(gate) = Read(w, std::string("b_") + kGateNames[g], n, 0, source).col(0);
+    m.Wg(gate) = w.Matrix(std::string("W_") + kGateNames[g], n, nu);
+    m.Ug(gate) = w.Matrix(std::string("U_") + kGateNames[g], n, n);
+    m.bg(gate) = w.Vector(std::string("b_") + kGateNames[g], n);
   }
-  m.C = Read(w, "C", ny, n, source);
-  m.b_y = Read(w, "b_y", ny, 0, source).col(0);
+  m.C = w.Matrix("C", ny, n);
+  m.b_y = w.Vector("b_y", ny);
   return m;
 }
 
@@ -123,16 +85,16 @@ class GruModelPlugin final : public issmpc::RecurrentModel {
     Adopt(shape, GruFromJson(weights_json, shape, source));
   }
   std::string DoWeightsJson() const override {
-    json w;
+    issmpc::WeightsWriter w;
     for (int g = 0; g < 3; ++g) {
       const auto gate = static_cast<issmpc::GruGate>(g);
-      w[std::string("W_") + kGateNames[g]] = Rows(model_.Wg(gate));
-      w[std::string("U_") + kGateNames[g]] = Rows(model_.Ug(gate));
-      w[std::string("b_") + kGateNames[g]] = std::vector<double>(model_.bg(gate).begin(), model_.bg(gate).end());
+      w.Matrix(std::string("W_") + kGateNames[g], model_.Wg(gate));
+      w.Matrix(std::string("U_") + kGateNames[g], model_.Ug(gate));
+      w.Vector(std::string("b_") + kGateNames[g], model_.bg(gate));
     }
-    w["C"] = Rows(model_.C);
-    w["b_y"] = std::vector<double>(model_.b_y.begin(), model_.b_y.end());
-    return w.dump();
+    w.Matrix("C", model_.C);
+    w.Vector("b_y", model_.b_y);
+    return w.Json();
   }
   void DoGetParams(double* theta) const override { model_.GetParams(theta); }
   void DoSetParams(const double* theta) override { model_.SetParams(theta); }

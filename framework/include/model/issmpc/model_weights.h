@@ -6,6 +6,7 @@
 // classes in the tree, so a plugin written out of tree reports bad files the same way.
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -23,6 +24,9 @@ class WeightsReader {
   Eigen::MatrixXd Matrix(const std::string& name, int rows, int cols) const;
   /// The vector `name`: a list of `size` finite numbers.
   Eigen::VectorXd Vector(const std::string& name, int size) const;
+  /// The list `name` of `count` JSON objects, each as JSON text (e.g. a stack's layers, each read by
+  /// its own class): "... field 'weights.<name>' must list the weights of the <count> layers".
+  std::vector<std::string> Objects(const std::string& name, int count) const;
 
  private:
   struct Impl;
@@ -38,6 +42,8 @@ class WeightsWriter {
 
   void Matrix(const std::string& name, const Eigen::MatrixXd& m);
   void Vector(const std::string& name, const Eigen::VectorXd& v);
+  /// A list of JSON objects (each a valid JSON object's text, e.g. a layer's WeightsJson()).
+  void Objects(const std::string& name, const std::vector<std::string>& objects_json);
   /// The object as JSON text; WeightsReader of it reads back the same numbers, bit for bit.
   std::string Json() const;
 

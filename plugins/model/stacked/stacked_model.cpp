@@ -12,8 +12,8 @@
 #include "issmpc/error.h"
 #include "issmpc/files.h"
 #include "issmpc/rng.h"
-#include "model_file_json.h"
-#include "work_buffer.h"
+#include "issmpc/model_weights.h"
+#include "issmpc/work_buffer.h"
 
 namespace issmpc {
 namespace {
@@ -90,32 +90,23 @@ void StackedModel::DoInitialize(const ModelShape& shape, std::uint64_t seed) {
 }
 
 void StackedModel::DoLoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) {
-  using namespace model_file_json;  // NOLINT(google-build-using-namespace): the file format's helpers
-  json w;
-  try {
-    w = json::parse(weights_json);
-  } catch (const json::exception& e) {
-    throw InputError(source + ": the weights are not valid JSON (" + PrintableText(e.what()) + ")");
-  }
-  if (!w.is_object()) throw InputError(source + ": model file field 'weights' must be a JSON object");
-  const json& layers = Field(w, "layers", source, "weights");
-  if (!layers.is_array() || layers.size() != shape.layers.size()) {
-    Bad(source, "weights.layers", "must list the weights of the " + std::to_string(shape.layers.size()) + " layers");
-  }
+  const WeightsReader w(weights_json, source);
+  const std::vector<std::string> layers = w.Objects("layers", static_cast<int>(shape.layers.size()));
   Build(shape, source, [&](RecurrentModel& layer, const ModelShape& s, std::size_t l) {
-    layer.LoadWeights(s, layers[l].dump(), source + " (weights.layers[" + std::to_string(l) + "])");
+    layer.LoadWeights(s, layers[l], source + " (weights.layers[" + std::to_string(l) + "])");
   });
-  C_ = ReadRows(Field(w, "C", source, "weights"), shape.ny, static_cast<int>(C_.cols()), source, "weights.C");
-  b_y_ = ReadVec(Field(w, "b_y", source, "weights"), shape.ny, source, "weights.b_y");
+  C_ = w.Matrix("C", shape.ny, static_cast<int>(C_.cols()));
+  b_y_ = w.Vector("b_y", shape.ny);
 }
 
 std::string StackedModel::DoWeightsJson() const {
-  json w;
-  w["layers"] = json::array();
-  for (const Layer& l : layers_) w["layers"].push_back(json::parse(l.model->WeightsJson()));
-  w["C"] = model_file_json::Rows(C_);
-  w["b_y"] = model_file_json::Vec(b_y_);
-  return w.dump();
+  WeightsWriter w;
+  std::vector<std::string> layers;
+  for (const Layer& l : layers_) layers.push_back(l.model->WeightsJson());
+  w.Objects("layers", layers);
+  w.Matrix("C", C_);
+  w.Vector("b_y", b_y_);
+  return w.Json();
 }
 
 void StackedModel::DoGetParams(double* theta) const {

@@ -1,6 +1,6 @@
 #pragma once
-// Framework-internal (not installed): scratch for the allocation-free steps of the model classes
-// (gru.cpp, lstm.cpp's stacking block, stacked_model.cpp).
+// Scratch for the allocation-free steps of the model classes (the LSTM, the GRU, the stacks; a class
+// of the user's own may use it too): class-independent, so it is part of the model seam.
 #include <Eigen/Core>
 
 namespace issmpc {

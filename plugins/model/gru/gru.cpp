@@ -11,7 +11,7 @@
 
 #include "issmpc/gru_sequence.h"
 #include "issmpc/rng.h"
-#include "work_buffer.h"
+#include "issmpc/work_buffer.h"
 
 namespace issmpc {
 namespace {
