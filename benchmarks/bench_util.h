@@ -12,6 +12,7 @@
 #include "issmpc/dataset.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/options.h"
@@ -113,7 +114,7 @@ inline const Dataset& PaperDataset() {
 inline MpcSettings PaperMpcSettings() {
   MpcSettings s;
   s.horizon_steps = 10;
-  s.Complete(PaperModel().model);
+  CompleteForLstm(s, PaperModel().model);
   return s;
 }
 

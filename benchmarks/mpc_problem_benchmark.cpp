@@ -12,6 +12,7 @@
 
 #include "issmpc/certificate.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 #include "bench_util.h"
 
@@ -37,13 +38,13 @@ Setup MakeSetup(int N) {
   const LstmModel& m = file.model;
   MpcSettings s;
   s.horizon_steps = N;
-  s.Complete(m);
-  const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0);  // q = λ_max(I)
+  CompleteForLstm(s, m);
+  const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0).OnState(m.nx());  // q = λ_max(I)
   Eigen::MatrixXd ph(2, 1);
   ph << 7.0, 8.0;
   const Eigen::MatrixXd yn = file.normalization.NormalizeY(ph);
-  const LstmEquilibrium from = ComputeEquilibrium(m, yn.row(0).transpose(), s.u_min, s.u_max);
-  const LstmEquilibrium to = ComputeEquilibrium(m, yn.row(1).transpose(), s.u_min, s.u_max);
+  const ModelEquilibrium from = ComputeEquilibrium(m, yn.row(0).transpose(), s.u_min, s.u_max);
+  const ModelEquilibrium to = ComputeEquilibrium(m, yn.row(1).transpose(), s.u_min, s.u_max);
   Setup st;
   st.problem = std::make_unique<MpcProblem>(*bench::AsModel(m), s, w);
   st.problem->SetTarget(to);

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "bench_util.h"
+#include "issmpc/lstm_control.h"
 
 namespace {
 using namespace issmpc;
@@ -85,9 +86,9 @@ void BM_MpcSolve(benchmark::State& state, const std::string& plugin, std::map<st
   const LstmModel& model = bench::PaperModel().model;
   const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
   const MpcSettings settings = bench::PaperMpcSettings();
-  const TerminalWeight terminal = ComputeTerminalWeight(Certify(model).A_delta, 1.0);  // q = λ_max(I)
+  const TerminalWeight terminal = ComputeTerminalWeight(Certify(model).A_delta, 1.0).OnState(model.nx());  // q = λ_max(I)
   MpcProblem problem(*bench::AsModel(model), settings, terminal);
-  const LstmEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
+  const ModelEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
   problem.SetTarget(eq);
   problem.SetInitialState(shot.chi);
   const Eigen::VectorXd z0 = warm ? shot.warm : Eigen::VectorXd(eq.u.replicate(settings.horizon_steps, 1));

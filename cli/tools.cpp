@@ -8,9 +8,7 @@
 #include <vector>
 
 #include "commands.h"
-#include "issmpc/certificate.h"
 #include "issmpc/error.h"
-#include "issmpc/lstm_io.h"
 #include "issmpc/model_file.h"
 #include "issmpc/plant.h"
 #include "issmpc/scenario.h"
@@ -239,9 +237,10 @@ int CmdSimulate(const std::string& plant_name, const std::string& input_file, co
   return kExitOk;
 }
 
-/// `issmpc certify` of a model of a class other than the paper's LSTM: the class-independent
-/// verdicts and residuals, then the class's own figures.
-int CertifyOtherClass(const std::string& path, const issmpc::ModelFile& f, bool json) {
+/// `issmpc certify`: the class-independent verdicts and residuals and the class's figures (JSON), or
+/// the class's own report (the LSTM: Props. 1–2 in full) and otherwise its figures and residuals.
+int CmdCertify(const std::string& path, bool json) {
+  const issmpc::ModelFile f = issmpc::LoadAnyModelFile(path, Registry());
   const issmpc::ModelCertificate c = f.model->Certify(1.0);
   nlohmann::json figures = nlohmann::json::parse(c.json);
   if (json) {
@@ -253,6 +252,10 @@ int CertifyOtherClass(const std::string& path, const issmpc::ModelFile& f, bool 
   for (int n : f.model->shape().layers) layers += (layers.empty() ? "" : ", ") + std::to_string(n);
   std::printf("certificate of %s (class %s, layers [%s], n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(),
               f.model_class.c_str(), layers.c_str(), f.model->nu(), f.model->ny(), c.u_max);
+  if (!c.report.empty()) {
+    std::fputs(c.report.c_str(), stdout);
+    return kExitOk;
+  }
   std::printf("  figures:\n");
   for (const auto& [key, value] : figures.items()) std::printf("    %-22s %s\n", key.c_str(), value.dump().c_str());
   std::printf("  residuals (< 0: the condition holds):");
@@ -261,35 +264,6 @@ int CertifyOtherClass(const std::string& path, const issmpc::ModelFile& f, bool 
   }
   std::printf("\n  ISS: %s   dISS: %s\n", c.iss ? "certified" : "not certified",
               c.delta_iss ? "certified" : "not certified");
-  return kExitOk;
-}
-
-int CmdCertify(const std::string& path, bool json) {
-  const issmpc::ModelFile any = issmpc::LoadAnyModelFile(path, Registry());
-  // The paper's file format prints Props. 1–2 in full; any other file (also an LSTM in the generic
-  // format) prints through the model seam.
-  if (any.format != "issmpc-lstm") return CertifyOtherClass(path, any, json);
-  const issmpc::LstmModelFile f = issmpc::LoadModelFile(path);
-  const issmpc::LstmCertificate c = issmpc::Certify(f.model, 1.0);
-  if (json) {
-    std::cout << issmpc::CertificateJson(c) << "\n";
-    return kExitOk;
-  }
-  const auto& b = c.bounds;
-  std::printf("certificate of %s (n_x = %d, n_u = %d, n_y = %d, u_max = %g)\n", path.c_str(), f.model.nx(),
-              f.model.nu(), f.model.ny(), c.u_max);
-  std::printf("  bounds (eqs. model:bound:*, docs/paper-notes.md#sigma-bar-norms):\n");
-  std::printf("    sigma_g^f = %.4f   sigma_g^i = %.4f   sigma_g^o = %.4f   sigma_c^c = %.4f   sigma_c^x = %.4f\n",
-              b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, c.sigma_c_x);
-  std::printf("    ||U_f|| = %.4f   ||U_i|| = %.4f   ||U_o|| = %.4f   ||U_c|| = %.4f\n", b.norm_U_f, b.norm_U_i,
-              b.norm_U_o, b.norm_U_c);
-  std::printf("    invariant set of x: |x_j| <= %.4f\n", c.x_bound);
-  std::printf("  ISS (Thm 1, Prop 1):  A = [[%.4f, %.4f], [%.4f, %.4f]]  rho(A) = %.4f  residual %+.4f  -> %s\n",
-              c.A(0, 0), c.A(0, 1), c.A(1, 0), c.A(1, 1), c.rho_A, c.iss_residual, c.iss ? "ISS" : "not certified");
-  std::printf("  dISS (Thm 2, Prop 2): alpha = %.4f  A_delta = [[%.4f, %.4f], [%.4f, %.4f]]  rho(A_delta) = %.4f\n",
-              c.alpha, c.A_delta(0, 0), c.A_delta(0, 1), c.A_delta(1, 0), c.A_delta(1, 1), c.rho_A_delta);
-  std::printf("                        r1 = %+.4f  r2 = %+.4f  -> %s\n", c.r1, c.r2,
-              c.delta_iss ? "deltaISS (and so ISS, Corollary 1)" : "not certified");
   return kExitOk;
 }
 

@@ -12,6 +12,7 @@
 #include "issmpc/certificate.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/plant.h"
@@ -182,7 +183,7 @@ TEST(Theorem4, LstmPlantConvergesToEachEquilibrium) {
     Eigen::MatrixXd y(1, 1);
     y(0, 0) = s.setpoints(i, 0);
     const Eigen::VectorXd y_n = mf.normalization.NormalizeY(y).row(0).transpose();
-    const LstmEquilibrium eq =
+    const ModelEquilibrium eq =
         ComputeEquilibrium(mf.model, y_n, Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
     // Last sample of the segment: the plant state (the LSTM's χ) and the input at the equilibrium.
     int last = -1;
@@ -200,7 +201,7 @@ TEST(Theorem4, LstmPlantConvergesToEachEquilibrium) {
   // The plant's final state is χ̄ of the last set-point.
   Eigen::MatrixXd y_last(1, 1);
   y_last(0, 0) = s.setpoints(2, 0);
-  const LstmEquilibrium eq_last =
+  const ModelEquilibrium eq_last =
       ComputeEquilibrium(mf.model, mf.normalization.NormalizeY(y_last).row(0).transpose(),
                          Eigen::VectorXd::Constant(1, -1.0), Eigen::VectorXd::Constant(1, 1.0));
   EXPECT_LT((plant->state() - eq_last.chi).lpNorm<Eigen::Infinity>(), 1e-4);

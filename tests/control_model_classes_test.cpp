@@ -18,6 +18,7 @@
 #include "issmpc/error.h"
 #include "issmpc/model.h"
 #include "issmpc/model_file.h"
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/options.h"
@@ -135,11 +136,9 @@ TEST(ControlModelClasses, GruTerminalIngredientSatisfiesTheLyapunovInequality) {
   // The LSTM keeps the paper's P (target-independent), as diag(p₁ I, p₂ I) on χ − χ̄.
   const auto lstm = test::AsModel(test::PhLstmFixture().model);
   const TerminalWeight wl = ComputeModelTerminalWeight(*lstm, Eigen::MatrixXd::Identity(14, 14), nullptr);
-  const TerminalWeight paper = ComputeTerminalWeight(Certify(test::PhLstmFixture().model).A_delta, 1.0);
+  const DeltaTerminalWeight paper = ComputeTerminalWeight(Certify(test::PhLstmFixture().model).A_delta, 1.0);
   EXPECT_EQ(wl.kind, "lstm_delta_iss");
   EXPECT_FALSE(wl.depends_on_target);
-  EXPECT_EQ(wl.P(0, 0), paper.P(0, 0));
-  EXPECT_EQ(wl.P(1, 1), paper.P(1, 1));
   EXPECT_EQ(wl.P_chi(0, 0), paper.P(0, 0));
   EXPECT_EQ(wl.P_chi(13, 13), paper.P(1, 1));
 }

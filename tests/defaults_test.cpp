@@ -12,6 +12,7 @@
 #include "issmpc/closed_loop.h"
 #include "issmpc/dataset.h"
 #include "issmpc/lstm.h"
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 #include "issmpc/scenario.h"
 #include "issmpc/signals.h"
@@ -65,7 +66,7 @@ TEST(Defaults, MpcKeysAreMpcSettingsAndMpcSolverBudget) {
   const Options& v = Minimal().values();
   EXPECT_EQ(v.GetDoubleList("mpc.q_diagonal"), std::vector<double>{MpcSettings::kDefaultStateWeight});
   EXPECT_EQ(v.GetDoubleList("mpc.r_diagonal"), std::vector<double>{MpcSettings::kDefaultInputWeight});
-  ASSERT_EQ(mpc.Complete(LstmModel::Random(2, 1, 1, 3, 1.0)), "");
+  ASSERT_EQ(CompleteForLstm(mpc, LstmModel::Random(2, 1, 1, 3, 1.0)), "");
   EXPECT_TRUE(mpc.Q.isApprox(MpcSettings::kDefaultStateWeight * Eigen::MatrixXd::Identity(4, 4), 0.0));
   EXPECT_TRUE(mpc.R.isApprox(MpcSettings::kDefaultInputWeight * Eigen::MatrixXd::Identity(1, 1), 0.0));
 }

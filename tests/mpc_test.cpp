@@ -2,6 +2,7 @@
 // docs/paper-notes.md#mpc-paper-test): settings, equilibria, the terminal weight, the single-shooting problem's exact
 // derivatives (against finite differences), the allocation-free evaluation paths, and the receding-horizon controller's
 // warm start and fallback (with fake solvers defined here).
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 
 #include <gmock/gmock.h>
@@ -58,21 +59,21 @@ double LambdaMax(const Eigen::MatrixXd& s) {
 
 TerminalWeight WeightFor(const LstmModel& m, const MpcSettings& s) {
   MpcSettings c = s;
-  EXPECT_EQ(c.Complete(m), "");
-  return ComputeTerminalWeight(Certify(m).A_delta, LambdaMax(c.Q));
+  EXPECT_EQ(CompleteForLstm(c, m), "");
+  return ComputeTerminalWeight(Certify(m).A_delta, LambdaMax(c.Q)).OnState(m.nx());
 }
 
 /// A problem on `model` with target the equilibrium of ȳ = y_bar, a state reached by a random
 /// input from zero, and a random point z in the bounds (all from `seed`).
 struct ProblemCase {
   std::unique_ptr<MpcProblem> problem;
-  LstmEquilibrium eq;
+  ModelEquilibrium eq;
   Eigen::VectorXd z;
 };
 ProblemCase MakeCase(const LstmModel& model, MpcSettings s, std::uint64_t seed) {
   ProblemCase c;
   Rng rng(seed, 7);
-  s.Complete(model);
+  CompleteForLstm(s, model);
   // The set-point: the steady-state output of a random input in the bounds.
   Eigen::VectorXd u_star(model.nu());
   for (int a = 0; a < model.nu(); ++a) u_star[a] = rng.Uniform(0.8 * s.u_min[a], 0.8 * s.u_max[a]);
@@ -101,7 +102,7 @@ struct DerivativeErrors {
 };
 
 /// Every derivative of the problem against central finite differences (relative to the entry scale).
-DerivativeErrors CheckDerivatives(MpcProblem& p, const LstmEquilibrium& eq, Eigen::VectorXd z) {
+DerivativeErrors CheckDerivatives(MpcProblem& p, const ModelEquilibrium& eq, Eigen::VectorXd z) {
   DerivativeErrors e;
   const int nz = p.num_variables(), nr = p.num_residuals();
   const LstmModel m = LstmModelOf(p.model());
@@ -126,7 +127,7 @@ DerivativeErrors CheckDerivatives(MpcProblem& p, const LstmEquilibrium& eq, Eige
     }
     const Eigen::Vector2d delta((chi.col(N).head(n) - eq.chi.head(n)).norm(),
                                 (chi.col(N).tail(n) - eq.chi.tail(n)).norm());
-    const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, LambdaMax(s.Q));
+    const DeltaTerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, LambdaMax(s.Q));
     J_paper += delta.dot(w.P * delta);
     e.cost_vs_paper = std::abs(f - J_paper) / (1 + std::abs(f));
   }
@@ -217,8 +218,8 @@ TEST(MpcProblem, TheEquilibriumIsAStationaryPointWithZeroCost) {
   // eq. (mpc:costfunction) vanishes there and J ≥ 0 is at its minimum: J = 0 and ∇J = 0.
   const LstmModel& m = Fixture().model;
   MpcSettings s;
-  s.Complete(m);
-  const LstmEquilibrium eq = ComputeEquilibrium(m, Vec1(NormalizedPh(7.0)), s.u_min, s.u_max);
+  CompleteForLstm(s, m);
+  const ModelEquilibrium eq = ComputeEquilibrium(m, Vec1(NormalizedPh(7.0)), s.u_min, s.u_max);
   MpcProblem p(*test::AsModel(m), s, WeightFor(m, s));
   p.SetTarget(eq);
   p.SetInitialState(eq.chi);
@@ -306,7 +307,7 @@ TEST(MpcProblem, EvaluationsDoNotAllocate) {
 TEST(MpcSettings, DefaultsAreThePapersTuning) {
   const LstmModel& m = Fixture().model;
   MpcSettings s;
-  EXPECT_EQ(s.Complete(m), "");
+  EXPECT_EQ(CompleteForLstm(s, m), "");
   EXPECT_EQ(s.horizon_steps, 10);                                // docs/paper-notes.md#mpc-paper-test: N = 10
   EXPECT_TRUE(s.Q.isApprox(Eigen::MatrixXd::Identity(14, 14)));  // Q = I_{2 n_x}
   EXPECT_EQ(s.R.rows(), 1);                                      // R = 5
@@ -320,7 +321,7 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
   auto error = [&](auto mutate) {
     MpcSettings s;
     mutate(s);
-    return s.Complete(m);
+    return CompleteForLstm(s, m);
   };
   EXPECT_THAT(error([](MpcSettings& s) { s.horizon_steps = 0; }), HasSubstr("horizon_steps must be an integer >= 1"));
   EXPECT_THAT(error([](MpcSettings& s) { s.Q = Eigen::MatrixXd::Identity(3, 3); }),
@@ -358,26 +359,28 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
   EXPECT_THAT(error([](MpcSettings& s) { s.u_min = Vec1(-INFINITY); }), HasSubstr("must be finite"));
   EXPECT_THAT(error([](MpcSettings& s) { s.u_min = Eigen::VectorXd::Zero(2); }),
               HasSubstr("must have n_u = 1 entries each; got 2 and 1"));
-  EXPECT_THAT(MpcSettings{}.Complete(LstmModel()), HasSubstr("n_x = 0"));
+  EXPECT_THAT([] {
+    MpcSettings s;
+    return CompleteForLstm(s, LstmModel());
+  }(), HasSubstr("n_x = 0"));
   // The constructors turn them into InputError (they are the scenario's mpc.* keys); a bad terminal
   // weight or a wrong-sized state is API misuse: std::invalid_argument.
   MpcSettings bad;
   bad.horizon_steps = -3;
-  const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0);
+  const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0).OnState(m.nx());
   try {
     MpcProblem p(*test::AsModel(m), bad, w);
     FAIL() << "accepted N = -3";
   } catch (const InputError& e) {
     EXPECT_THAT(e.what(), HasSubstr("got -3"));
   }
-  TerminalWeight full = w;
-  full.P(0, 1) = full.P(1, 0) =
-      0.1;  // a non-diagonal P would make ‖Δ‖²_P non-smooth (docs/paper-notes.md#delta-nonsmooth)
-  EXPECT_THROW(MpcProblem(*test::AsModel(m), MpcSettings{}, full), std::invalid_argument);
+  TerminalWeight asymmetric = w;
+  asymmetric.P_chi(0, 1) = 0.1;  // P_χ must be symmetric positive definite
+  EXPECT_THROW(MpcProblem(*test::AsModel(m), MpcSettings{}, asymmetric), std::invalid_argument);
   MpcProblem p(*test::AsModel(m), MpcSettings{}, w);
   EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Zero(13)), std::invalid_argument);
   EXPECT_THROW(p.SetInitialState(Eigen::VectorXd::Constant(14, NAN)), std::invalid_argument);
-  LstmEquilibrium eq{Vec1(0), Eigen::VectorXd::Zero(7), Vec1(0)};
+  ModelEquilibrium eq{Vec1(0), Eigen::VectorXd::Zero(7), Vec1(0)};
   EXPECT_THROW(p.SetTarget(eq), std::invalid_argument);
 }
 
@@ -387,11 +390,11 @@ TEST(Equilibrium, ThePapersSetPointsOnTheFixture) {
   // docs/paper-notes.md#mpc-paper-test: ȳ ∈ {7, 8, 6.5, 6, 7.5} pH, each (ū, χ̄) from the LSTM itself.
   const LstmModel& m = Fixture().model;
   MpcSettings s;
-  s.Complete(m);
+  CompleteForLstm(s, m);
   Eigen::VectorXd next(14), y(1);
   for (double ph : {7.0, 8.0, 6.5, 6.0, 7.5}) {
     const double yn = NormalizedPh(ph);
-    const LstmEquilibrium eq = ComputeEquilibrium(m, Vec1(yn), s.u_min, s.u_max);
+    const ModelEquilibrium eq = ComputeEquilibrium(m, Vec1(yn), s.u_min, s.u_max);
     m.StepState(eq.chi, eq.u, next);
     m.Output(eq.chi.tail(7), y);
     std::printf("pH %.1f: ȳ = %+.6f, ū = %+.6f (q3 = %.4f mL/s), |f(χ̄, ū) − χ̄|∞ = %.1e, |y − ȳ| = %.1e\n", ph, yn,
@@ -458,7 +461,7 @@ TEST(Equilibrium, SquareMultiInputCaseByNewton) {
     const Eigen::VectorXd chi_star = LstmSteadyState(m, u_star);
     Eigen::VectorXd y_star(2);
     m.Output(chi_star.tail(4), y_star);
-    const LstmEquilibrium eq = ComputeEquilibrium(m, y_star, lo, hi);
+    const ModelEquilibrium eq = ComputeEquilibrium(m, y_star, lo, hi);
     m.StepState(eq.chi, eq.u, next);
     m.Output(eq.chi.tail(4), y);
     EXPECT_LT((next - eq.chi).lpNorm<Eigen::Infinity>(), 1e-10);
@@ -478,7 +481,7 @@ TEST(Equilibrium, SquareMultiInputCaseByNewton) {
 
 /// Checks P of eq. (mpc:P_matrix) independently and returns λ_max(P).
 double CheckTerminalWeight(const Eigen::Matrix2d& A, double q, const std::string& label) {
-  const TerminalWeight w = ComputeTerminalWeight(A, q);
+  const DeltaTerminalWeight w = ComputeTerminalWeight(A, q);
   EXPECT_EQ(w.P(0, 1), 0.0) << label;
   EXPECT_EQ(w.P(1, 0), 0.0) << label;
   EXPECT_GT(w.P(0, 0), 0.0) << label;
@@ -611,10 +614,10 @@ TEST(MpcController, WarmStartAndFallbackOnEveryOtherFailure) {
   const LstmModel& m = Fixture().model;
   FakeSolver solver(FakeSolver::kFailEven);
   MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, MpcSolverBudget{});
-  EXPECT_GT(ctrl.terminal_weight().P(0, 0), 0);
+  EXPECT_GT(ctrl.terminal_weight().P_chi(0, 0), 0);
   EXPECT_EQ(ctrl.terminal_weight().q, 1.0);  // λ_max(I)
   EXPECT_EQ(ctrl.plan().size(), 0);
-  const LstmEquilibrium eq7 = ctrl.SetSetpoint(Vec1(NormalizedPh(7.0)));
+  const ModelEquilibrium eq7 = ctrl.SetSetpoint(Vec1(NormalizedPh(7.0)));
   const Eigen::VectorXd chi = LstmSteadyState(m, Vec1(0.2));
   MpcStepRecord rec;
 
@@ -649,7 +652,7 @@ TEST(MpcController, WarmStartAndFallbackOnEveryOtherFailure) {
   EXPECT_EQ(rec.u[0], z3[0]);
 
   // A set-point change keeps the plan as the warm start; step 4 fails and walks along it.
-  const LstmEquilibrium eq8 = ctrl.SetSetpoint(Vec1(NormalizedPh(8.0)));
+  const ModelEquilibrium eq8 = ctrl.SetSetpoint(Vec1(NormalizedPh(8.0)));
   EXPECT_NE(eq8.u[0], eq7.u[0]);
   EXPECT_EQ(ctrl.equilibrium().u[0], eq8.u[0]);
   ASSERT_NO_THROW(ctrl.Step(chi, &rec));
@@ -667,7 +670,7 @@ TEST(MpcController, FallbackWithoutAPlanAppliesUbarAndNeverThrows) {
   for (FakeSolver::Mode mode : {FakeSolver::kFailOdd, FakeSolver::kThrow, FakeSolver::kNaN}) {
     FakeSolver solver(mode);
     MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, MpcSolverBudget{});
-    const LstmEquilibrium eq = ctrl.SetSetpoint(Vec1(NormalizedPh(6.5)));
+    const ModelEquilibrium eq = ctrl.SetSetpoint(Vec1(NormalizedPh(6.5)));
     MpcStepRecord rec;
     ASSERT_NO_THROW(ctrl.Step(chi, &rec));
     EXPECT_TRUE(rec.fallback) << mode;
@@ -786,8 +789,8 @@ TEST(MpcController, ClosedLoopOnTheModelReachesTheSetPoint) {
   budget.max_iterations = 300;
   budget.tolerance = 1e-9;
   MpcController ctrl(*test::AsModel(m), MpcSettings{}, &solver, budget);
-  const LstmEquilibrium from = ctrl.SetSetpoint(Vec1(NormalizedPh(7.0)));
-  const LstmEquilibrium to = ctrl.SetSetpoint(Vec1(NormalizedPh(8.0)));
+  const ModelEquilibrium from = ctrl.SetSetpoint(Vec1(NormalizedPh(7.0)));
+  const ModelEquilibrium to = ctrl.SetSetpoint(Vec1(NormalizedPh(8.0)));
   Eigen::VectorXd chi = from.chi, y(1);
   MpcStepRecord rec;
   int fallbacks = 0;

@@ -236,7 +236,7 @@ TEST(ObserverSeam, InitializeValidatesModelAndInitialState) {
   ObserverResult r = obs.Initialize(*test::AsModel(m), Eigen::VectorXd::Zero(13));
   EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
   EXPECT_TRUE(Contains(r.message, "chi0 has 13 entries")) << r.message;
-  EXPECT_TRUE(Contains(r.message, "has 14 (2 n_x)")) << r.message;
+  EXPECT_TRUE(Contains(r.message, "has 14 (χ = [x; ξ], 2 n_x with n_x = 7)")) << r.message;
   Eigen::VectorXd nan0 = Eigen::VectorXd::Zero(14);
   nan0[3] = std::numeric_limits<double>::quiet_NaN();
   r = obs.Initialize(*test::AsModel(m), nan0);

@@ -12,6 +12,7 @@
 #include "issmpc/closed_loop.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/plant.h"

@@ -11,6 +11,7 @@
 
 #include "issmpc/closed_loop.h"
 #include "issmpc/lstm_io.h"
+#include "issmpc/lstm_control.h"
 #include "issmpc/mpc.h"
 #include "test_util.h"
 #include "trace_util.h"
@@ -83,12 +84,12 @@ TEST(OutputConstraints, SettingsAreChecked) {
   MpcSettings s;
   s.y_min = Eigen::VectorXd::Constant(1, 0.5);
   s.y_max = Eigen::VectorXd::Constant(1, 0.2);
-  EXPECT_NE(s.Complete(mf.model).find("must be < mpc.output_max"), std::string::npos) << s.Complete(mf.model);
+  EXPECT_NE(CompleteForLstm(s, mf.model).find("must be < mpc.output_max"), std::string::npos) << CompleteForLstm(s, mf.model);
   s.y_min = Eigen::VectorXd::Constant(2, 0.0);
-  EXPECT_NE(s.Complete(mf.model).find("n_y = 1"), std::string::npos);
+  EXPECT_NE(CompleteForLstm(s, mf.model).find("n_y = 1"), std::string::npos);
   s.y_min = Eigen::VectorXd::Constant(1, NAN);
   s.y_max.resize(0);
-  EXPECT_NE(s.Complete(mf.model).find("NaN"), std::string::npos);
+  EXPECT_NE(CompleteForLstm(s, mf.model).find("NaN"), std::string::npos);
 }
 
 /// The highest predicted output of plan z.

@@ -10,11 +10,8 @@
 #include <utility>
 
 #include "bindings.h"
-#include "issmpc/certificate.h"
 #include "issmpc/error.h"
-#include "issmpc/lstm_io.h"
 #include "issmpc/model_file.h"
-#include "issmpc/model_lstm.h"
 #include "issmpc/mpc.h"
 #include "python_model.h"
 
@@ -28,11 +25,7 @@ namespace {
 /// What `issmpc certify --json FILE` prints for this model (a JSON object as text).
 std::string CertificateText(const PyModel& pm, double u_max) {
   if (!(u_max > 0) || !std::isfinite(u_max)) throw issmpc::InputError("certify: u_max must be a finite number > 0");
-  const issmpc::RecurrentModel& model = *pm.file.model;
-  if (pm.file.format == "issmpc-lstm" && issmpc::IsLstm(model)) {
-    return issmpc::CertificateJson(issmpc::Certify(issmpc::LstmModelOf(model), u_max));
-  }
-  const issmpc::ModelCertificate c = model.Certify(u_max);
+  const issmpc::ModelCertificate c = pm.file.model->Certify(u_max);
   nlohmann::json figures = nlohmann::json::parse(c.json);
   figures["class"] = pm.file.model_class;
   return figures.dump(2);

@@ -39,19 +39,19 @@ constexpr int kReplaySamples = 100;
 /// The estimate must end within this fraction of the initial estimation error.
 constexpr double kConvergedFraction = 1e-3;
 
-const LstmModel& Model() { return FixtureModel().model; }
+const RecurrentModel& Model() { return *FixtureModel().model; }
 
-/// The fixture as the `lstm` model plugin (the observer seam takes any class): θ copied exactly.
+/// The fixture through CheckTarget::registry's model plugins (the observer seam takes any class).
 std::unique_ptr<RecurrentModel> Seam(const CheckTarget& t) { return FixtureSeamModel(t.registry); }
 
 /// The model's steady state under the constant normalised input `level` (the δISS model contracts,
 /// Thm 2, so iterating χ ← f(χ, u) from 0 converges).
 Eigen::VectorXd ModelSteadyState(double level) {
-  const LstmModel& m = Model();
+  const RecurrentModel& m = Model();
   const Eigen::VectorXd u = Eigen::VectorXd::Constant(m.nu(), level);
   Eigen::VectorXd chi = Eigen::VectorXd::Zero(m.state_dim()), next(chi.size());
   for (int k = 0; k < 20000; ++k) {
-    m.StepState(chi, u, next);
+    m.Step(chi, u, next);
     const double change = (next - chi).lpNorm<Eigen::Infinity>();
     chi.swap(next);
     if (change <= 1e-14) break;
@@ -85,20 +85,20 @@ struct Track {
 /// Feeds the initialised observer u(k) and the model's noise-free y(k) from the true state `chi_true`.
 Track Follow(Observer& obs, Eigen::VectorXd chi_true, const Eigen::MatrixXd& u, const std::string& label,
              CheckContext* ctx) {
-  const LstmModel& m = Model();
+  const RecurrentModel& m = Model();
   Track t;
   t.estimates.resize(u.rows(), m.state_dim());
   Eigen::VectorXd y(m.ny());
   for (Eigen::Index k = 0; k < u.rows(); ++k) {
     t.estimates.row(k) = obs.state().transpose();
     t.errors.push_back((obs.state() - chi_true).lpNorm<Eigen::Infinity>());
-    m.Output(chi_true.tail(m.nx()), y);
+    m.Output(chi_true, y);
     const Eigen::VectorXd uk = u.row(k).transpose();
     if (!ExpectOk(obs.Update(uk, y), label + ": Update at sample " + std::to_string(k), ctx)) {
       t.ok = false;
       return t;
     }
-    m.StepState(chi_true, uk, chi_true);
+    m.Step(chi_true, uk, chi_true);
   }
   return t;
 }
@@ -112,7 +112,7 @@ void CheckInitialize(const CheckTarget& t, CheckContext* ctx) {
   ctx->Expect(obs->initialized(), "Initialize returned ok, but initialized() is false");
   ctx->Expect(BitEqual(obs->state(), chi0), "after Initialize the estimate is not chi0");
   Eigen::VectorXd y(Model().ny());
-  Model().Output(chi0.tail(Model().nx()), y);
+  Model().Output(chi0, y);
   ctx->Expect(BitEqual(obs->output(), y), "after Initialize output() is not C xi0 + b_y");
   const ObserverDesign& d = obs->design();
   for (const auto& [name, value] : d.values) {
@@ -163,8 +163,8 @@ void ExpectRefusedSetup(const CheckTarget& t, Observer& obs, CheckContext* ctx) 
       obs, [&] { return obs.Update(u, y); }, "Update before Initialize", ctx);
   ExpectRefused(
       obs, [&] { return obs.Reset(chi0); }, "Reset before Initialize", ctx);
-  const auto empty =
-      ModelRegistry(t.registry).CreateWithDefaults<RecurrentModel>("lstm");  // no shape yet: state_dim = 0
+  const auto empty = ModelRegistry(t.registry).CreateWithDefaults<RecurrentModel>(
+      FixtureModel().model_class);  // no shape yet: state_dim = 0
   ExpectRefused(
       obs, [&] { return obs.Initialize(*empty, chi0); }, "Initialize with an empty model", ctx);
   const auto model = Seam(t);
@@ -286,7 +286,7 @@ void CheckModelClasses(const CheckTarget& t, CheckContext* ctx) {
   const PluginRegistry& registry = ModelRegistry(t.registry);
   std::string notes;
   for (const std::string& cls : registry.Names(PluginCategory::kModel)) {
-    if (cls == "lstm") continue;  // the other checks
+    if (cls == FixtureModel().model_class) continue;  // the other checks
     const auto model = CertifiedRandom(registry, cls);
     if (model == nullptr) continue;  // a class whose random models never certify: nothing to run
     const auto obs = t.Make<Observer>();

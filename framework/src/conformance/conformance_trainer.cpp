@@ -37,21 +37,21 @@ constexpr int kManyIterations = 1000000;
 /// one more iteration (the allowance is twice the longest one logged) and then wind down (0.5 s).
 constexpr double kOvershootFloorS = 0.5;
 
-Experiment TeacherExperiment(const LstmModelFile& f, int e) {
-  const int nu = f.model.nu();
+Experiment TeacherExperiment(const ModelFile& f, int e) {
+  const int nu = f.model->nu();
   const Eigen::MatrixXd u_n =
       StepSequence(Eigen::VectorXd::Constant(nu, -1.0), Eigen::VectorXd::Constant(nu, 1.0), kSamples, 4, e);
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(f.model.nx());
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(f.model->state_dim());
   Experiment ex;
   ex.u = f.normalization.DenormalizeU(u_n);
-  ex.y = f.normalization.DenormalizeY(f.model.Simulate(u_n, zero, zero));
+  ex.y = f.normalization.DenormalizeY(f.model->Simulate(u_n, zero));
   ex.y_clean = ex.y;
   return ex;
 }
 
 const Dataset& TeacherData() {
   static const Dataset d = [] {
-    const LstmModelFile& f = FixtureModel();
+    const ModelFile& f = FixtureModel();
     Dataset ds;
     ds.sample_time_s = f.sample_time_s;
     ds.input_names = f.input_names;

@@ -1,9 +1,10 @@
-// The conformance fixture behind the model seam (fixture.h): the observer and MPC checks take a
-// RecurrentModel, so the certified pH LSTM is handed to them as the `lstm` model plugin.
+// The conformance fixture behind the model seam (fixture.h): read as any model file, by the model
+// plugin of the class its file names.
 #include <mutex>
 #include <stdexcept>
 
 #include "fixture.h"
+#include "issmpc/error.h"
 
 namespace issmpc::conformance {
 
@@ -18,19 +19,21 @@ const PluginRegistry& ModelRegistry(const PluginRegistry* registry) {
   return *loaded;
 }
 
-std::unique_ptr<RecurrentModel> FixtureSeamModel(const PluginRegistry* registry) {
-  const PluginRegistry& r = ModelRegistry(registry);
-  if (!r.Has(PluginCategory::kModel, "lstm")) {
-    throw std::runtime_error("the conformance fixture needs the 'lstm' model plugin; " +
-                             r.UnknownPluginMessage(PluginCategory::kModel, "lstm"));
+ModelFile ReadFixture(const PluginRegistry* registry) {
+  try {
+    return ParseAnyModelFile(FixtureJson(), FixtureSource(), ModelRegistry(registry));
+  } catch (const InputError& e) {
+    throw std::runtime_error(std::string("the conformance fixture cannot be read: ") + e.what());
   }
-  auto m = r.CreateWithDefaults<RecurrentModel>("lstm");
-  const LstmModel& f = FixtureModel().model;
-  m->Initialize(ModelShape{f.nu(), f.ny(), {f.nx()}}, 0);
-  Eigen::VectorXd theta(f.num_params());
-  f.GetParams(theta.data());
-  m->SetParams(theta);
-  return m;
+}
+
+const ModelFile& FixtureModel() {
+  static const ModelFile f = ReadFixture(nullptr);
+  return f;
+}
+
+std::unique_ptr<RecurrentModel> FixtureSeamModel(const PluginRegistry* registry) {
+  return ReadFixture(registry).model;
 }
 
 }  // namespace issmpc::conformance

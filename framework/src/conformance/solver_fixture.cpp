@@ -10,7 +10,6 @@
 #include <utility>
 
 #include "fixture.h"
-#include "issmpc/certificate.h"
 #include "solver_problems.h"
 
 namespace issmpc::conformance {
@@ -22,13 +21,13 @@ double NormalizedPh(double ph) {
 }
 
 namespace {
-MpcSettings PaperSettings(const LstmModel& m) {
+MpcSettings PaperSettings(const RecurrentModel& m) {
   MpcSettings s;  // the paper's defaults
   const std::string problem = s.Complete(m);
   if (!problem.empty()) throw std::logic_error("the conformance fixture does not fit the MPC defaults: " + problem);
   return s;
 }
-LstmEquilibrium EquilibriumAt(const LstmModel& m, const MpcSettings& s, double ph) {
+ModelEquilibrium EquilibriumAt(const RecurrentModel& m, const MpcSettings& s, double ph) {
   return ComputeEquilibrium(m, Eigen::VectorXd::Constant(1, NormalizedPh(ph)), s.u_min, s.u_max);
 }
 }  // namespace
@@ -38,10 +37,11 @@ LstmEquilibrium EquilibriumAt(const LstmModel& m, const MpcSettings& s, double p
 /// steering from the equilibrium of one pH set-point to that of another. Its optimum has no closed
 /// form: the reference is a tight solve, checked to be a KKT point (FixtureReference).
 std::unique_ptr<MpcProblem> FixtureProblem(double from_ph, double to_ph) {
-  const LstmModel& m = FixtureModel().model;
+  const RecurrentModel& m = *FixtureModel().model;
   const MpcSettings s = PaperSettings(m);
-  const TerminalWeight w = ComputeTerminalWeight(Certify(m).A_delta, 1.0);  // q = λ_max(I) = 1
-  auto p = std::make_unique<MpcProblem>(*FixtureSeamModel(), s, w);
+  // The class's own terminal weight (the fixture LSTM's: the paper's P, with q = λ_max(I) = 1).
+  const TerminalWeight w = ComputeModelTerminalWeight(m, s.Q, nullptr);
+  auto p = std::make_unique<MpcProblem>(m, s, w);
   p->SetTarget(EquilibriumAt(m, s, to_ph));
   p->SetInitialState(EquilibriumAt(m, s, from_ph).chi);
   return p;
@@ -98,7 +98,7 @@ const MpcReference& FixtureReference(double from_ph, double to_ph) {
   if (it != cache.end()) return it->second;
   MpcReference ref;
   auto p = FixtureProblem(from_ph, to_ph);
-  const LstmModel& m = FixtureModel().model;
+  const RecurrentModel& m = *FixtureModel().model;
   const MpcSettings s = PaperSettings(m);
   ref.u_bar_plan = Eigen::VectorXd::Constant(p->num_variables(), EquilibriumAt(m, s, to_ph).u[0]);
   int iterations = 0;
@@ -113,8 +113,8 @@ const MpcReference& FixtureReference(double from_ph, double to_ph) {
 /// 6, 7.5), `steps` samples each, the LSTM itself as the plant (χ(k+1) = f(χ(k), u(k)), so the state is
 /// known exactly). Every solve is warm-started by the controller from the shifted previous plan.
 ClosedLoopStats ClosedLoop(MpcSolver& solver, const MpcSolverBudget& budget, int steps) {
-  const LstmModel& m = FixtureModel().model;
-  MpcController controller(*FixtureSeamModel(), MpcSettings{}, &solver, budget);
+  const RecurrentModel& m = *FixtureModel().model;
+  MpcController controller(m, MpcSettings{}, &solver, budget);
   const MpcSettings s = PaperSettings(m);
   Eigen::VectorXd chi = EquilibriumAt(m, s, 7.0).chi;
   ClosedLoopStats stats;

@@ -1,8 +1,7 @@
 // MPC design quantities (mpc.h): the settings' defaults and checks, the model's equilibria (paper,
 // Section "Model Predictive Control design", text before Fig. 4; docs/paper-notes.md#mpc-paper-test) and the terminal
-// weight P of eq. (mpc:P_matrix) (docs/paper-notes.md#terminal-weight), for the LSTM class itself and for
-// any class through the model seam (one template: the same arithmetic either way); the default
-// terminal ingredient of other classes is in mpc_terminal.cpp. MpcProblem is in mpc_problem.cpp, the
+// for any class through the model seam; the default terminal ingredient is in mpc_terminal.cpp (the
+// LSTM's own, the paper's P of eq. mpc:P_matrix, is in its class library). MpcProblem is in mpc_problem.cpp, the
 // controller in mpc_controller.cpp, the solver seam in mpc_solver.cpp.
 #include "issmpc/mpc.h"
 
@@ -31,28 +30,9 @@ std::string VecStr(const Eigen::VectorXd& v) {
 
 std::string Dims(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + " × " + std::to_string(c); }
 
-/// The LSTM class itself, as the steady-state and equilibrium code below sees a model.
-struct LstmOps {
-  const LstmModel& m;
-  int state_dim() const { return m.state_dim(); }
-  int nu() const { return m.nu(); }
-  int ny() const { return m.ny(); }
-  bool empty() const { return m.nx() < 1; }
-  void Step(const Eigen::VectorXd& chi, const Eigen::VectorXd& u, Eigen::VectorXd& next) const {
-    m.StepState(chi, u, next);
-  }
-  void Jacobians(const Eigen::VectorXd& chi, const Eigen::VectorXd& u, Eigen::VectorXd& next, Eigen::MatrixXd& A,
-                 Eigen::MatrixXd& B) const {
-    m.StepJacobians(chi, u, next, A, B);
-  }
-  void Output(const Eigen::VectorXd& chi, Eigen::VectorXd& y) const { m.Output(chi.tail(m.nx()), y); }
-  /// dȳ/dū = C_ξ dχ̄/dū with C_ξ = [0, C].
-  Eigen::MatrixXd OutputSensitivity(const Eigen::MatrixXd& dchi_du) const { return m.C * dchi_du.bottomRows(m.nx()); }
-};
-
 /// Any class through the model seam. The output map y = C_χ χ + b_y is used on the columns of C_χ
-/// that are not zero (the LSTM's: the ξ block), so an LSTM through its plugin gives the same bits as
-/// LstmOps.
+/// that are not zero (the LSTM's: the ξ block, so its ȳ = C ξ̄ + b_y has the bits of the LSTM's own
+/// output map).
 struct SeamOps {
   explicit SeamOps(const RecurrentModel& model) : m(model) {
     Eigen::MatrixXd c;
@@ -202,13 +182,13 @@ SteadyPoint Steady(const M& m, const Eigen::VectorXd& u, Eigen::VectorXd* warm, 
   return p;
 }
 
-LstmEquilibrium MakeEquilibrium(const Eigen::VectorXd& u, const SteadyPoint& p) { return {u, p.chi, p.y}; }
+ModelEquilibrium MakeEquilibrium(const Eigen::VectorXd& u, const SteadyPoint& p) { return {u, p.chi, p.y}; }
 
 /// n_u = n_y = 1: bracket the set-point on a grid of ū, then safeguarded Newton (exact dȳ/dū) on
 /// the bracket. Between grid points the steady-state output is continuous, so its range over the
 /// grid is the reachable range up to the grid spacing.
 template <class M>
-LstmEquilibrium ScalarEquilibrium(const M& m, double y_bar, double lo, double hi) {
+ModelEquilibrium ScalarEquilibrium(const M& m, double y_bar, double lo, double hi) {
   constexpr int kGrid = 41;
   Eigen::VectorXd u(1), warm = Eigen::VectorXd::Zero(m.state_dim());
   std::vector<double> us(kGrid), hs(kGrid);
@@ -264,7 +244,7 @@ LstmEquilibrium ScalarEquilibrium(const M& m, double y_bar, double lo, double hi
 /// Square n_u = n_y > 1: damped Newton on ȳ(ū) − ȳ = 0 from the centre of the box with the exact
 /// Jacobian, steps projected onto the box.
 template <class M>
-LstmEquilibrium VectorEquilibrium(const M& m, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& lo,
+ModelEquilibrium VectorEquilibrium(const M& m, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& lo,
                                   const Eigen::VectorXd& hi) {
   Eigen::VectorXd warm = Eigen::VectorXd::Zero(m.state_dim());
   Eigen::VectorXd u = 0.5 * (lo + hi);
@@ -310,16 +290,6 @@ LstmEquilibrium VectorEquilibrium(const M& m, const Eigen::VectorXd& y_bar, cons
                       VecStr(y_min) + " to " + VecStr(y_max) + " (normalised)");
   }
   return MakeEquilibrium(u, p);
-}
-
-double LargestEigenvalue(const Eigen::Matrix2d& s) {
-  // Symmetric 2 × 2: (tr ± √((a − d)² + 4b²)) / 2.
-  const double tr = s(0, 0) + s(1, 1), df = s(0, 0) - s(1, 1);
-  return 0.5 * (tr + std::hypot(df, 2 * s(0, 1)));
-}
-double SmallestEigenvalue(const Eigen::Matrix2d& s) {
-  const double tr = s(0, 0) + s(1, 1), df = s(0, 0) - s(1, 1);
-  return 0.5 * (tr - std::hypot(df, 2 * s(0, 1)));
 }
 
 }  // namespace
@@ -449,14 +419,7 @@ static std::string CheckOutputBounds(const MpcSettings& s, int ny) {
 std::string MpcSettings::Complete(const RecurrentModel& model) {
   const int d = model.state_dim();
   const std::string e = CompleteSettings(*this, d < 1, d >= 1 && model.AllFinite(), d, model.nu(),
-                                         "weight of the model's state χ, state_dim = " + std::to_string(d));
-  return e.empty() ? CheckOutputBounds(*this, model.ny()) : e;
-}
-
-std::string MpcSettings::Complete(const LstmModel& model) {
-  const int nx = model.nx();
-  const std::string e = CompleteSettings(*this, nx < 1, model.AllFinite(), 2 * nx, model.nu(),
-                                         "weight of χ = [x; ξ], 2 n_x with n_x = " + std::to_string(nx));
+                                         "weight of " + model.Description().state);
   return e.empty() ? CheckOutputBounds(*this, model.ny()) : e;
 }
 
@@ -466,138 +429,16 @@ SteadyStateResult SolveSteadyState(const RecurrentModel& model, const Eigen::Vec
 Eigen::VectorXd SteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations) {
   return OrThrow(SolveSteadyState(model, u, max_iterations)).chi;
 }
-SteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
-  return SolveSteadyStateOf(LstmOps{model}, u, max_iterations);
-}
-Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations) {
-  return OrThrow(SolveLstmSteadyState(model, u, max_iterations)).chi;
-}
 
 EquilibriumResult FindEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
                                   const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
   if (model.state_dim() < 1) throw std::invalid_argument("ComputeEquilibrium: the model is empty (n_x = 0)");
   return FindEquilibriumOf(SeamOps(model), y_bar, u_min, u_max);
 }
-EquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
-                                  const Eigen::VectorXd& u_max) {
-  return FindEquilibriumOf(LstmOps{model}, y_bar, u_min, u_max);
-}
 ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
                                     const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
   return OrThrow(FindEquilibrium(model, y_bar, u_min, u_max)).equilibrium;
 }
-ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
-                                    const Eigen::VectorXd& u_max) {
-  return OrThrow(FindEquilibrium(model, y_bar, u_min, u_max)).equilibrium;
-}
 
-// Why a diagonal P (docs/paper-notes.md#delta-nonsmooth). The terminal cost is ‖Δ‖²_P with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ
-// (eq. delta_X); the 2-norms are not differentiable where x = x̄ or ξ = ξ̄, which is exactly where a
-// converging MPC drives the prediction. With P = diag(p₁, p₂),
-//   ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²
-// holds only squared norms: a smooth quadratic in χ, so the cost is an exact sum of squares with
-// exact first and second derivatives everywhere. An off-diagonal p₁₂ would add 2p₁₂‖x − x̄‖‖ξ − ξ̄‖,
-// non-smooth at the target. Diagonal P ≻ 0 also keeps V(Δ) = ‖Δ‖²_P monotone on the nonnegative
-// orthant, which the stability proof uses with the elementwise bound Δ⁺ ≤ A_δ Δ (Thm 2). Nothing is
-// lost: A_δ (Thm 2) is nonnegative and Schur, and such a matrix always admits a diagonal Lyapunov
-// matrix; for 2 × 2 with a₁₂a₂₁ > 0, P = diag(1, a₁₂/a₂₁) makes P^{1/2} A_δ P^{−1/2} symmetric, so
-// its norm is ρ(A_δ) < 1.
-//
-// The search. With P = p₁ diag(1, t), eq. (mpc:P_matrix) reads p₁ K(t) ≻ q I with
-// K(t) = D_t − A_δᵀ D_t A_δ, D_t = diag(1, t), i.e. p₁ > q / g(t), g(t) = λ_min(K(t)). K is affine
-// in t, so g is concave and {t : g(t) > 0} an interval; λ_max(P) = p₁ max(1, t), and
-// φ(t) = max(1, t) / g(t) has convex sublevel sets there (quasi-convex): a golden-section search in
-// log t finds its minimum. p₁ = (1 + 1e−6) q / g(t*) makes the inequality strict with
-// λ_max(A_δᵀPA_δ − P + qI) = −1e−6 q.
-TerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
-  if (!A.allFinite()) throw std::invalid_argument("the terminal weight needs a finite A_δ");
-  if (!(q > 0) || !std::isfinite(q)) {
-    throw std::invalid_argument("the terminal weight needs q = λ_max(Q) > 0 and finite (Q ≻ 0), got q = " + Num(q));
-  }
-  const double rho = SpectralRadius2(A);
-  if (!(rho < 1)) {
-    throw InputError("the model is not δISS: ρ(A_δ) = " + Num(rho) +
-                     " >= 1, so no P ≻ 0 satisfies A_δᵀ P A_δ − P + q I ≺ 0 (eq. mpc:P_matrix); the MPC needs a "
-                     "model with ρ(A_δ) < 1 (Thm 2)");
-  }
-  auto K = [&](double t) {
-    const Eigen::Matrix2d D = Eigen::Vector2d(1.0, t).asDiagonal();
-    Eigen::Matrix2d k = D - A.transpose() * D * A;
-    k(0, 1) = k(1, 0) = 0.5 * (k(0, 1) + k(1, 0));
-    return k;
-  };
-  auto g = [&](double s) { return SmallestEigenvalue(K(std::exp(s))); };  // s = log t
-  // A feasible start.
-  double s0 = std::numeric_limits<double>::quiet_NaN();
-  if (A(0, 1) * A(1, 0) > 0) s0 = std::log(A(0, 1) / A(1, 0));
-  if (!(std::isfinite(s0) && g(s0) > 0)) {
-    double best = 0;
-    for (int k = 0; k <= 1200; ++k) {
-      const double s = -60.0 + 0.1 * k;
-      const double v = g(s) / std::max(1.0, std::exp(s));
-      if (v > best) {
-        best = v;
-        s0 = s;
-      }
-    }
-  }
-  if (!(std::isfinite(s0) && g(s0) > 0)) {
-    throw InputError("no diagonal P ≻ 0 with A_δᵀ P A_δ − P + q I ≺ 0 was found for A_δ = [[" + Num(A(0, 0)) + ", " +
-                     Num(A(0, 1)) + "], [" + Num(A(1, 0)) + ", " + Num(A(1, 1)) + "]] (ρ = " + Num(rho) +
-                     "); one exists when A_δ is nonnegative, as Thm 2's A_δ always is");
-  }
-  // Ends of the feasible interval around s0 by bisection (g concave in t, so feasibility is an
-  // interval in s too); capped at |s − s0| ≤ 60.
-  auto edge = [&](double dir) {
-    double in = s0, out = s0 + dir * 60.0;
-    if (g(out) > 0) return out;
-    for (int k = 0; k < 100; ++k) {
-      const double mid = 0.5 * (in + out);
-      (g(mid) > 0 ? in : out) = mid;
-    }
-    return in;
-  };
-  double a = edge(-1.0), b = edge(+1.0);
-  auto phi = [&](double s) {
-    const double gs = g(s);
-    return gs > 0 ? std::max(1.0, std::exp(s)) / gs : std::numeric_limits<double>::infinity();
-  };
-  const double inv_golden = 0.5 * (std::sqrt(5.0) - 1.0);
-  double c = b - inv_golden * (b - a), d = a + inv_golden * (b - a);
-  double fc = phi(c), fd = phi(d);
-  for (int k = 0; k < 200 && b - a > 1e-12 * (1 + std::abs(a)); ++k) {
-    if (fc <= fd) {
-      b = d;
-      d = c;
-      fd = fc;
-      c = b - inv_golden * (b - a);
-      fc = phi(c);
-    } else {
-      a = c;
-      c = d;
-      fc = fd;
-      d = a + inv_golden * (b - a);
-      fd = phi(d);
-    }
-  }
-  double s_best = fc <= fd ? c : d;
-  if (!(g(s_best) > 0)) s_best = s0;
-  const double t = std::exp(s_best);
-  const double p1 = (1.0 + 1e-6) * q / g(s_best);
-
-  TerminalWeight w;
-  w.q = q;
-  w.P << p1, 0.0, 0.0, p1 * t;
-  // The check, on the matrix actually returned.
-  Eigen::Matrix2d M = A.transpose() * w.P * A - w.P + q * Eigen::Matrix2d::Identity();
-  M(0, 1) = M(1, 0) = 0.5 * (M(0, 1) + M(1, 0));
-  w.lyapunov_max_eigenvalue = LargestEigenvalue(M);
-  if (!(w.P(0, 0) > 0 && w.P(1, 1) > 0 && w.P.allFinite() && w.lyapunov_max_eigenvalue < 0)) {
-    throw InputError("the terminal weight failed its check: P = diag(" + Num(w.P(0, 0)) + ", " + Num(w.P(1, 1)) +
-                     ") gives λ_max(A_δᵀ P A_δ − P + q I) = " + Num(w.lyapunov_max_eigenvalue) +
-                     " for ρ(A_δ) = " + Num(rho) + " (too close to 1 for double precision?)");
-  }
-  return w;
-}
 
 }  // namespace issmpc

@@ -127,42 +127,23 @@ struct MpcProblem::Impl {
 };
 
 void MpcProblem::Impl::SetTerminal(const TerminalWeight& w) {
-  const int n = d / 2;
-  if (w.P_chi.size() == 0) {
-    // The paper's P on Δ (LSTM state χ = [x; ξ]): P_χ = diag(p₁ I, p₂ I).
-    const Eigen::Matrix2d& P2 = w.P;
-    if (!P2.allFinite() || P2(0, 1) != 0 || P2(1, 0) != 0 || !(P2(0, 0) > 0) || !(P2(1, 1) > 0)) {
-      throw std::invalid_argument(
-          "the terminal weight P must be diagonal and positive definite (ComputeTerminalWeight), got [[" +
-          Num(P2(0, 0)) + ", " + Num(P2(0, 1)) + "], [" + Num(P2(1, 0)) + ", " + Num(P2(1, 1)) + "]]");
-    }
-    if (model->class_name() != "lstm") {
-      throw std::invalid_argument("the paper's terminal weight P on Δ = [‖x − x̄‖, ‖ξ − ξ̄‖] needs an LSTM; a '" +
-                                  model->class_name() + "' model needs P_chi (ComputeModelTerminalWeight)");
-    }
-    p_diagonal = true;
-    p_diag.resize(d);
-    p_diag.head(n).setConstant(P2(0, 0));
-    p_diag.tail(d - n).setConstant(P2(1, 1));
+  const Eigen::MatrixXd& Pc = w.P_chi;
+  if (Pc.rows() != d || Pc.cols() != d || !Pc.allFinite() || (Pc - Pc.transpose()).cwiseAbs().maxCoeff() != 0.0) {
+    throw std::invalid_argument("the terminal weight P_chi must be a finite symmetric " + std::to_string(d) + " × " +
+                                std::to_string(d) + " matrix (the model's state_dim)");
+  }
+  const Eigen::VectorXd diag = Pc.diagonal();
+  p_diagonal = (Pc - Eigen::MatrixXd(diag.asDiagonal())).cwiseAbs().maxCoeff() == 0.0;
+  if (p_diagonal) {
+    if (!(diag.array() > 0).all()) throw std::invalid_argument("the terminal weight P_chi must be positive definite");
+    p_diag = diag;
   } else {
-    const Eigen::MatrixXd& Pc = w.P_chi;
-    if (Pc.rows() != d || Pc.cols() != d || !Pc.allFinite() || (Pc - Pc.transpose()).cwiseAbs().maxCoeff() != 0.0) {
-      throw std::invalid_argument("the terminal weight P_chi must be a finite symmetric " + std::to_string(d) + " × " +
-                                  std::to_string(d) + " matrix (the model's state_dim)");
-    }
-    const Eigen::VectorXd diag = Pc.diagonal();
-    p_diagonal = (Pc - Eigen::MatrixXd(diag.asDiagonal())).cwiseAbs().maxCoeff() == 0.0;
-    if (p_diagonal) {
-      if (!(diag.array() > 0).all()) throw std::invalid_argument("the terminal weight P_chi must be positive definite");
-      p_diag = diag;
-    } else {
-      Eigen::LLT<Eigen::MatrixXd> llt(Pc);
-      if (llt.info() != Eigen::Success)
-        throw std::invalid_argument("the terminal weight P_chi must be positive definite");
-      P = Pc;
-      LpT = llt.matrixU();
-      LpT.triangularView<Eigen::StrictlyLower>().setZero();
-    }
+    Eigen::LLT<Eigen::MatrixXd> llt(Pc);
+    if (llt.info() != Eigen::Success)
+      throw std::invalid_argument("the terminal weight P_chi must be positive definite");
+    P = Pc;
+    LpT = llt.matrixU();
+    LpT.triangularView<Eigen::StrictlyLower>().setZero();
   }
   sp_diag = p_diagonal ? Eigen::VectorXd(p_diag.array().sqrt()) : Eigen::VectorXd();
   terminal = w;

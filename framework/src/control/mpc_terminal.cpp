@@ -82,20 +82,8 @@ TerminalWeight ComputeModelTerminalWeight(const RecurrentModel& model, const Eig
   }
   // q = λ_max(Q), the paper's ρ(Q) (docs/paper-notes.md#terminal-weight), as the controller always computed it.
   const double q = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(Q, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
-  ModelTerminalWeight own = model.ControlTerminalWeight(Q, q);
-  if (own.P.size() != 0) {
-    TerminalWeight w;
-    w.q = q;
-    w.P_chi = std::move(own.P);
-    w.kind = std::move(own.kind);
-    w.description = std::move(own.description);
-    w.lyapunov_max_eigenvalue = own.lyapunov_max_eigenvalue;
-    if (model.class_name() == "lstm") {  // the paper's P on Δ: the x and ξ blocks' weights
-      const int n = d / 2;
-      w.P << w.P_chi(0, 0), 0.0, 0.0, w.P_chi(n, n);
-    }
-    return w;
-  }
+  TerminalWeight own = model.ControlTerminalWeight(Q, q);
+  if (own.P_chi.size() != 0) return own;
   if (target != nullptr) return LinearizationWeight(model, Q, q, *target);
   TerminalWeight w;
   w.q = q;

@@ -113,8 +113,8 @@ ObserverResult Observer::Initialize(const RecurrentModel& model, const Eigen::Ve
   if (chi0.size() != model.state_dim()) {
     return Fail(ObserverStatus::kInvalidInput, "observer: the initial estimate chi0 has " +
                                                    std::to_string(chi0.size()) + " entries, the model's state has " +
-                                                   std::to_string(model.state_dim()) +
-                                                   (model.class_name() == "lstm" ? " (2 n_x)" : " (state_dim)"));
+                                                   std::to_string(model.state_dim()) + " (" +
+                                                   model.Description().state + ")");
   }
   if (!chi0.allFinite())
     return Fail(ObserverStatus::kInvalidInput, "observer: the initial estimate chi0 is not finite");

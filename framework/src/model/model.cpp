@@ -400,7 +400,7 @@ std::unique_ptr<ModelHorizonKernel> RecurrentModel::MakeHorizonKernel(int max_st
   return k;
 }
 
-ModelTerminalWeight RecurrentModel::ControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const {
+TerminalWeight RecurrentModel::ControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const {
   if (Q.rows() != state_dim_ || Q.cols() != state_dim_) {
     throw std::invalid_argument("RecurrentModel::ControlTerminalWeight: Q must be " + std::to_string(state_dim_) +
                                 " × " + std::to_string(state_dim_));
@@ -408,22 +408,38 @@ ModelTerminalWeight RecurrentModel::ControlTerminalWeight(const Eigen::MatrixXd&
   if (!(q > 0) || !std::isfinite(q)) {
     throw std::invalid_argument("RecurrentModel::ControlTerminalWeight: q = λ_max(Q) must be finite and > 0");
   }
-  ModelTerminalWeight w = DoControlTerminalWeight(Q, q);
-  if (w.P.size() != 0 && (w.P.rows() != state_dim_ || w.P.cols() != state_dim_ || !w.P.allFinite())) {
+  TerminalWeight w = DoControlTerminalWeight(Q, q);
+  if (w.P_chi.size() != 0 &&
+      (w.P_chi.rows() != state_dim_ || w.P_chi.cols() != state_dim_ || !w.P_chi.allFinite())) {
     throw std::logic_error(
         "RecurrentModel::ControlTerminalWeight: the model class returned a P of the wrong size "
         "or with non-finite entries");
   }
+  if (w.P_chi.size() != 0) w.q = q;
   return w;
 }
 
 std::string RecurrentModel::DoClassName() const { return ""; }
 
+ModelDescription RecurrentModel::Description() const {
+  ModelDescription d = DoDescription();
+  const std::string cls = class_name();
+  if (d.label.empty()) d.label = cls.empty() ? std::string("model") : cls + " model";
+  if (d.state.empty()) d.state = "the model's state χ, state_dim = " + std::to_string(state_dim_);
+  if (d.certificate_use.empty()) {
+    d.certificate_use =
+        "the MPC's terminal ingredient and the steady states (docs/models.md#terminal-ingredient) need a δISS model";
+  }
+  return d;
+}
+
+ModelDescription RecurrentModel::DoDescription() const { return {}; }
+
 std::unique_ptr<ModelHorizonKernel> RecurrentModel::DoMakeHorizonKernel(int max_stages) const {
   return std::make_unique<GenericHorizonKernel>(*this, max_stages);
 }
 
-ModelTerminalWeight RecurrentModel::DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double /*q*/) const {
+TerminalWeight RecurrentModel::DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double /*q*/) const {
   return {};
 }
 

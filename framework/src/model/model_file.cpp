@@ -3,6 +3,8 @@
 #include "issmpc/model_file.h"
 
 #include <cstdint>
+#include <stdexcept>
+#include <string>
 #include <utility>
 
 #include <nlohmann/json.hpp>
@@ -60,13 +62,15 @@ ModelFile ParseAnyModelFile(const std::string& text, const std::string& source, 
     Bad(source, "version", "must be 1 (this issmpc reads version 1)");
   ModelFile f;
   f.format = fmt.get<std::string>();
-  f.model_class = "lstm";  // issmpc-lstm files before the class field
+  f.model_class = kLegacyModelClass;  // issmpc-lstm files before the class field
   if (generic || j.contains("class")) {
     const json& cls = Field(j, "class", source, "");
     if (!cls.is_string() || cls.get<std::string>().empty())
       Bad(source, "class", "must name a model plugin (e.g. \"gru\")");
     f.model_class = cls.get<std::string>();
-    if (!generic && f.model_class != "lstm") Bad(source, "class", "must be \"lstm\" in an issmpc-lstm file");
+    if (!generic && f.model_class != kLegacyModelClass) {
+      Bad(source, "class", std::string("must be \"") + kLegacyModelClass + "\" in an issmpc-lstm file");
+    }
   }
   if (!registry.Has(PluginCategory::kModel, f.model_class)) {
     Bad(source, "class",
@@ -90,11 +94,24 @@ void SaveAnyModelFile(const ModelFile& f, const std::string& path) {
   const Envelope e = EnvelopeOf(f);
   const ModelShape& shape = f.model->shape();
   CheckEnvelopeForSave(e, shape.nu, shape.ny, path);
+  const bool legacy = f.format == "issmpc-lstm";
+  if (legacy && (f.model_class != kLegacyModelClass || shape.layers.size() != 1)) {
+    throw std::invalid_argument("SaveAnyModelFile: an issmpc-lstm file holds a one-layer " +
+                                std::string(kLegacyModelClass) + ", not a '" + f.model_class + "' of " +
+                                std::to_string(shape.layers.size()) + " layer(s)");
+  }
+  if (!legacy && f.format != "issmpc-model") {
+    throw std::invalid_argument("SaveAnyModelFile: unknown format '" + f.format + "'");
+  }
   json j;
-  j["format"] = "issmpc-model";
+  j["format"] = f.format;
   j["version"] = 1;
   j["class"] = f.model_class;
-  j["layers"] = shape.layers;
+  if (legacy) {
+    j["nx"] = shape.layers[0];
+  } else {
+    j["layers"] = shape.layers;
+  }
   j["nu"] = shape.nu;
   j["ny"] = shape.ny;
   j["weights"] = json::parse(f.model->WeightsJson());

@@ -8,8 +8,6 @@
 #include <vector>
 
 #include "control_stage.h"
-#include "issmpc/certificate.h"
-#include "issmpc/model_lstm.h"
 #include "issmpc/plot.h"
 #include "issmpc/signal_io.h"
 
@@ -274,6 +272,11 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
     const PairRun& run = r.runs[i];
     if (!run.error.empty() || !run.trace.complete()) incomplete.push_back(s.pairs[i].label());
   }
+  // A class's own terminal weight (the LSTM: the paper's P on Δ, docs/paper-notes.md#terminal-weight)
+  // is target-independent and reports its own figures; the default ingredient is the linearisation's
+  // at each target.
+  const TerminalWeight own = ComputeModelTerminalWeight(r.model, s.mpc.Q, nullptr);
+  const bool class_weight = !own.depends_on_target;
   nlohmann::json eq_json = nlohmann::json::array();
   for (std::size_t i = 0; i < eq.size(); ++i) {
     Eigen::MatrixXd ub(1, eq[i].u.size());
@@ -281,7 +284,7 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
     eq_json.push_back({{"setpoint", s.loop.setpoints(static_cast<Eigen::Index>(i), 0)},
                        {"u_bar", norm.DenormalizeU(ub)(0, 0)},
                        {"u_bar_normalized", eq[i].u[0]}});
-    if (!IsLstm(r.model)) {  // the default ingredient is the linearisation's at each target
+    if (!class_weight) {
       const TerminalWeight w = ComputeModelTerminalWeight(r.model, s.mpc.Q, &eq[i]);
       eq_json.back()["terminal_weight_kind"] = w.kind;
       eq_json.back()["terminal_lyapunov_max_eigenvalue"] = w.lyapunov_max_eigenvalue;
@@ -289,11 +292,8 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
   }
   nlohmann::json out = {
       {"horizon_steps", s.mpc.horizon_steps}, {"start_time_s", s.loop.start_time_s}, {"samples", r.samples}};
-  if (IsLstm(r.model)) {  // the paper's P on Δ (docs/paper-notes.md#terminal-weight)
-    const TerminalWeight tw =
-        ComputeTerminalWeight(Certify(LstmModelOf(r.model)).A_delta, s.mpc.Q.diagonal().maxCoeff());
-    out["terminal_weight_P"] = {{tw.P(0, 0), tw.P(0, 1)}, {tw.P(1, 0), tw.P(1, 1)}};
-    out["terminal_lyapunov_max_eigenvalue"] = tw.lyapunov_max_eigenvalue;
+  if (class_weight) {
+    if (!own.figures_json.empty()) out.update(nlohmann::json::parse(own.figures_json));
   } else {
     out["model_class"] = r.model.class_name();
     out["terminal_weight_kind"] =

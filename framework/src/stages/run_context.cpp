@@ -88,47 +88,6 @@ nlohmann::json ToJson(const Eigen::VectorXd& v) {
   return j;
 }
 
-namespace {
-/// Everything of a model file but the model (the two structs share these fields).
-template <class To, class From>
-void CopyEnvelope(const From& from, To* to) {
-  to->normalization = from.normalization;
-  to->sample_time_s = from.sample_time_s;
-  to->input_names = from.input_names;
-  to->output_names = from.output_names;
-  to->metadata = from.metadata;
-  to->records_sample_time = from.records_sample_time;
-  to->records_names = from.records_names;
-}
-}  // namespace
-
-ModelFile ToModelFile(const LstmModelFile& file, const PluginRegistry& registry) {
-  const LstmModel& m = file.model;
-  ModelFile f;
-  f.format = "issmpc-lstm";
-  f.model_class = "lstm";
-  f.model = registry.CreateWithDefaults<RecurrentModel>("lstm");
-  f.model->Initialize(ModelShape{m.nu(), m.ny(), {m.nx()}}, 1);
-  f.model->SetParams(m.params());  // θ is LstmModel's layout: the same floats
-  CopyEnvelope(file, &f);
-  return f;
-}
-
-LstmModelFile LstmView(const ModelFile& file, const std::string& stage) {
-  if (file.model_class != "lstm" || !file.model) {
-    throw InputError(stage + ": the model is of class '" + file.model_class +
-                     "'; this stage takes only the paper's LSTM (class 'lstm') so far");
-  }
-  const ModelShape& shape = file.model->shape();
-  LstmModelFile out;
-  out.model = LstmModel(shape.layers.at(0), shape.nu, shape.ny);
-  Eigen::VectorXd theta(file.model->num_params());
-  file.model->GetParams(theta);
-  out.model.SetParams(theta.data());
-  CopyEnvelope(file, &out);
-  return out;
-}
-
 }  // namespace internal
 
 }  // namespace issmpc

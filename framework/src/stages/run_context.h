@@ -12,7 +12,6 @@
 #include <nlohmann/json.hpp>
 
 #include "issmpc/dataset.h"
-#include "issmpc/lstm_io.h"
 #include "issmpc/model_file.h"
 #include "issmpc/plant.h"
 #include "issmpc/plot.h"
@@ -104,11 +103,9 @@ void CheckSampleTime(const Scenario& scenario, const Plant& plant);
 void CheckDerivedCount(const Scenario& scenario, const std::vector<std::string>& keys, long double count,
                        long double limit, const std::string& what, const std::string& terms, const std::string& why);
 
-/// The generic model file of an LSTM file (format "issmpc-lstm", class "lstm", the same θ), and
-/// back: LstmView refuses (InputError naming `stage`) a model of another class. A bridge for the
-/// stages that still work on the LSTM alone.
-ModelFile ToModelFile(const LstmModelFile& file, const PluginRegistry& registry);
-LstmModelFile LstmView(const ModelFile& file, const std::string& stage);
+/// identification.layers as whole numbers, checked against identification.nx when both are written
+/// (InputError located at the key); empty when identification.layers is (then the shape is [nx]).
+std::vector<int> LayersFrom(const Scenario& sc);
 
 /// Json of an Eigen vector.
 nlohmann::json ToJson(const Eigen::VectorXd& v);

@@ -26,7 +26,6 @@
 
 #include "issmpc/closed_loop.h"
 #include "issmpc/error.h"
-#include "issmpc/model_lstm.h"
 #include "issmpc/mpc.h"
 #include "issmpc/observer.h"
 #include "issmpc/parallel.h"
@@ -156,10 +155,8 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
   return s;
 }
 
-/// "LSTM" (the messages the paper's pipeline has always printed) or "<class> model".
-std::string ClassLabel(const RecurrentModel& model) {
-  return model.class_name() == "lstm" ? "LSTM" : (model.class_name().empty() ? "model" : model.class_name() + " model");
-}
+/// How messages name the model: its class's label ("LSTM", "gru model", …).
+std::string ClassLabel(const RecurrentModel& model) { return model.Description().label; }
 
 // The model's steady-state output over a grid of constant inputs (SISO): the reachable set-points.
 struct SteadyStateMap {
@@ -277,13 +274,8 @@ std::string UncertifiedResiduals(const RecurrentModel& model) {
   return text;
 }
 
-/// Why a δISS certificate is needed, per class (the LSTM's text is the paper pipeline's).
-std::string CertificateNeed(const RecurrentModel& model) {
-  return model.class_name() == "lstm"
-             ? "the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer theory need ρ(A_δ) < 1"
-             : "the MPC's terminal ingredient and the steady states (docs/models.md#terminal-ingredient) need a δISS "
-               "model";
-}
+/// Why a δISS certificate is needed, in the class's words.
+std::string CertificateNeed(const RecurrentModel& model) { return model.Description().certificate_use; }
 
 /// Every pair's observer must take the model's class and its solver the model's MPC (an exact Hessian
 /// or Gauss–Newton only): refused here, before the run folder exists.
@@ -315,15 +307,16 @@ void CheckPairsForModel(const Scenario& sc, const PluginRegistry& registry, cons
 }
 
 /// The model the control stage will run on: the loaded one, or one of the class to be trained
-/// (identification.model_class when the scenario has it, else the paper's LSTM) and the scenario's
-/// state size (its class, state_dim and MPC kernel are what the checks need; n_u = n_y = 1 here).
+/// (identification.model) and the scenario's layers (its class, state_dim and MPC kernel are what
+/// the checks need; n_u = n_y = 1 here).
 std::unique_ptr<RecurrentModel> ModelForChecks(const Scenario& sc, const PluginRegistry& registry,
                                                const std::optional<ModelFile>& loaded) {
   if (loaded) return loaded->model->Clone();
   const auto& v = sc.values();
-  const std::string cls = v.Has("identification.model_class") ? v.GetString("identification.model_class") : "lstm";
-  auto m = registry.CreateWithDefaults<RecurrentModel>(cls);
-  m->Initialize(ModelShape{1, 1, {static_cast<int>(v.GetInt("identification.nx"))}}, 0);
+  auto m = registry.CreateWithDefaults<RecurrentModel>(v.GetString("identification.model"));
+  std::vector<int> layers = LayersFrom(sc);
+  if (layers.empty()) layers = {static_cast<int>(v.GetInt("identification.nx"))};
+  m->Initialize(ModelShape{1, 1, layers}, 0);
   return m;
 }
 
@@ -434,6 +427,7 @@ std::vector<PairRun> RunPairs(RunContext& ctx, const LoopInputs& in) {
 void LogModelControl(RunContext& ctx, const RecurrentModel& model, const ControlSetup& s,
                      const std::vector<ModelEquilibrium>& eq) {
   const TerminalWeight w = ComputeModelTerminalWeight(model, s.mpc.Q, eq.empty() ? nullptr : &eq.front());
+  if (!w.depends_on_target) return;  // the class's own weight (the LSTM: the paper's P, in summary.json)
   ctx.Log("control: the " + ClassLabel(model) + "'s terminal ingredient (" + w.kind +
           ", at the first set-point): " + w.description);
   if (!model.MakeHorizonKernel(1)->has_second_order()) {
@@ -477,7 +471,7 @@ void RunControlStage(RunContext& ctx) {
     norm.NormalizeU(s.loop.initial_input, &u0_n);
     in.chi0 = SteadyState(model, u0_n);
   }
-  if (!IsLstm(model)) LogModelControl(ctx, model, s, eq);
+  LogModelControl(ctx, model, s, eq);
   ctx.Log("control: " + std::to_string(s.pairs.size()) + " (observer, solver) pair(s), " + std::to_string(T) +
           " samples (controller on at " + Num(s.loop.start_time_s) + " s, " + std::to_string(s.loop.setpoints.rows()) +
           " set-points), N = " + std::to_string(s.mpc.horizon_steps) +

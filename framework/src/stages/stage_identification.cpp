@@ -23,25 +23,6 @@ namespace {
 
 constexpr std::uint64_t kFitStream = 0x30000;
 
-/// identification.layers as whole numbers, checked against identification.nx when both are written.
-std::vector<int> LayersFrom(const Scenario& sc) {
-  const auto& v = sc.values();
-  std::vector<int> layers;
-  for (double n : v.GetDoubleList("identification.layers")) {
-    if (n != std::floor(n)) {
-      sc.Fail("identification.layers", "holds " + Num(n) + ": each entry is a whole number of states");
-    }
-    layers.push_back(static_cast<int>(n));
-  }
-  const int nx = static_cast<int>(v.GetInt("identification.nx"));
-  const bool nx_written = sc.Location("identification.nx") != sc.path();
-  if (!layers.empty() && nx_written && layers != std::vector<int>{nx}) {
-    sc.Fail("identification.nx", "= " + std::to_string(nx) +
-                                     " and identification.layers are both given and differ: nx is the one-layer "
-                                     "shorthand for identification.layers: [nx]; give one of them");
-  }
-  return layers;
-}
 
 TrainingOptions OptionsFrom(const RunContext& ctx) {
   const auto& v = ctx.scenario.values();
@@ -184,13 +165,6 @@ void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& pla
   }
 }
 
-/// Whether a file's text is a JSON object whose "format" is "issmpc-model" (any class); anything else
-/// (an issmpc-lstm file, or a file that is not a model file) goes to the LSTM reader and its messages.
-bool IsGenericModelText(const std::string& text) {
-  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  return j.is_object() && j.contains("format") && j["format"] == "issmpc-model";
-}
-
 /// identification.model names a loaded model plugin that takes the shape (identification.layers or
 /// nx, the plant's inputs and outputs).
 void CheckModelClass(const Scenario& sc, const PluginRegistry& registry, const Plant& plant) {
@@ -211,6 +185,25 @@ void CheckModelClass(const Scenario& sc, const PluginRegistry& registry, const P
 
 }  // namespace
 
+std::vector<int> LayersFrom(const Scenario& sc) {
+  const auto& v = sc.values();
+  std::vector<int> layers;
+  for (double n : v.GetDoubleList("identification.layers")) {
+    if (n != std::floor(n)) {
+      sc.Fail("identification.layers", "holds " + Num(n) + ": each entry is a whole number of states");
+    }
+    layers.push_back(static_cast<int>(n));
+  }
+  const int nx = static_cast<int>(v.GetInt("identification.nx"));
+  const bool nx_written = sc.Location("identification.nx") != sc.path();
+  if (!layers.empty() && nx_written && layers != std::vector<int>{nx}) {
+    sc.Fail("identification.nx", "= " + std::to_string(nx) +
+                                     " and identification.layers are both given and differ: nx is the one-layer "
+                                     "shorthand for identification.layers: [nx]; give one of them");
+  }
+  return layers;
+}
+
 void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& registry, std::optional<ModelFile>* loaded) {
   if (!sc.HasStage("dataset")) {
     sc.Fail("stages",
@@ -221,13 +214,10 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
   const std::string& file = v.GetString("identification.model_file");
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
   if (!file.empty()) {
-    // The paper's issmpc-lstm files through the LSTM reader (its messages), any other through the
-    // model plugin its "class" names.
+    // Either format through the model plugin the file's "class" names (an issmpc-lstm file: lstm).
     ModelFile f;
     try {
-      const std::string text = ReadFile(file);  // read once: the loaders are Parse…(ReadFile(path), path)
-      f = IsGenericModelText(text) ? ParseAnyModelFile(text, file, registry)
-                                   : ToModelFile(ParseModelFile(text, file), registry);
+      f = LoadAnyModelFile(file, registry);
     } catch (const InputError& e) {
       throw InputError(sc.Location("identification.model_file") + ": 'identification.model_file': " + e.what());
     }
@@ -269,7 +259,6 @@ void Train(RunContext& ctx, nlohmann::json* j) {
   const std::string& instance = sc.instance_name("trainer");
   const std::string trainer_label =
       "'" + instance + "'" + (instance == sc.plugin_name("trainer") ? "" : " (" + sc.plugin_name("trainer") + ")");
-  const bool lstm = opts.model_class == "lstm";
   const std::vector<int> layers = opts.Layers();
   std::string what = "an n_x = " + std::to_string(layers[0]) + " " + ClassLabel(opts.model_class);
   if (layers.size() > 1) {
@@ -301,7 +290,6 @@ void Train(RunContext& ctx, nlohmann::json* j) {
                  {"scenario", sc.name()},
                  {"seed", std::to_string(sc.seed())},
                  {"iterations", std::to_string(res.iterations)}};
-  if (lstm) mf.format = "issmpc-lstm";  // the paper's model file, as before the model seam
   ctx.model = std::move(mf);
   (*j)["model_source"] = "trained";
   (*j)["training"] = {{"plugin", sc.plugin_name("trainer")},
@@ -317,8 +305,8 @@ void Train(RunContext& ctx, nlohmann::json* j) {
           " iterations in " + Num(res.wall_time_s, 3) + " s: " + res.message);
 }
 
-/// model.json: an LSTM in the issmpc-lstm format (as the paper pipeline always wrote it), another
-/// class in the issmpc-model format. Never a model with NaN/Inf weights.
+/// model.json: the issmpc-model format of every class (an issmpc-lstm file that was loaded is written
+/// back in its own format). Never a model with NaN/Inf weights.
 void WriteModel(RunContext& ctx) {
   const ModelFile& mf = *ctx.model;
   if (!mf.model->AllFinite()) {
@@ -326,11 +314,7 @@ void WriteModel(RunContext& ctx) {
         "identification: the model has non-finite weights; model.json is not written (training "
         "diverged: lower the learning rate, or see the training log)");
   }
-  if (mf.model_class == "lstm") {
-    SaveModelFile(LstmView(mf, "identification"), ctx.Path("model.json"));
-  } else {
-    SaveAnyModelFile(mf, ctx.Path("model.json"));
-  }
+  SaveAnyModelFile(mf, ctx.Path("model.json"));
 }
 
 /// Fig. 3 of the paper: measured vs simulated output on the test experiment.

@@ -44,6 +44,7 @@
 #include "issmpc/certificate_bounds.h"
 #include "issmpc/error.h"
 #include "issmpc/lstm.h"
+#include "issmpc/model_lstm.h"
 #include "issmpc/options.h"
 #include "issmpc/parallel.h"
 #include "issmpc/plugin.h"
@@ -204,20 +205,6 @@ Eigen::Map<const Eigen::VectorXd> Theta(const double* theta, const RecurrentMode
   return {theta, model.num_params()};
 }
 
-/// The paper's LSTM behind `model` when the problem trains the class lstm (its θ is LstmModel's
-/// layout, plugins/model/lstm): what the LSTM-only epigraph form of the penalty needs. False for
-/// every other class.
-bool AsLstm(const TrainingProblem& problem, const RecurrentModel& model, LstmModel* lstm) {
-  const issmpc::ModelShape& shape = model.shape();
-  if (problem.options().model_class != "lstm" || shape.layers.size() != 1) return false;
-  LstmModel m(shape.layers[0], shape.nu, shape.ny);
-  if (m.num_params() != model.num_params() || m.state_dim() != model.state_dim()) return false;
-  std::vector<double> theta(model.num_params());
-  model.GetParams(Eigen::Map<Eigen::VectorXd>(theta.data(), model.num_params()));
-  m.SetParams(theta.data());
-  *lstm = std::move(m);
-  return true;
-}
 
 // ---- LM residuals ---------------------------------------------------------------------------------
 
@@ -751,9 +738,9 @@ class CeresTrainer final : public issmpc::Trainer {
     ceres::Problem ls(problem_options);
     ls.AddResidualBlock(&simulation, nullptr, theta);
     // The epigraph form needs the LSTM's bounds; every other class takes the direct form.
-    LstmModel start;
     std::unique_ptr<BoundResiduals> bounds;
-    if (settings_.lifted && AsLstm(problem, shape, &start)) {
+    if (settings_.lifted && issmpc::IsLstm(shape)) {
+      LstmModel start = issmpc::LstmModelOf(shape);  // the LSTM's class library (issmpc/model_lstm.h)
       bounds = std::make_unique<BoundResiduals>(start, o.u_max, settings_.penalty_weight);
       if (offset > 0 && settings_.freeze_below > 0) {
         // Active set of the kinks of |a| in the ∞-norm bounds: gate weights the warm start left at

@@ -10,7 +10,7 @@
 //   docs/paper-notes.md#mpc-prediction-indices
 //
 // with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ (eq. delta_X). Single shooting: the decision variable is
-// U = [u(k); …; u(k+N−1)] (N·n_u). P is diagonal (ComputeTerminalWeight), so
+// U = [u(k); …; u(k+N−1)] (N·n_u). For the LSTM, P is diagonal (the lstm class library), so
 // ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖²: the 2-norms of Δ, not differentiable at 0 (docs/paper-notes.md#delta-nonsmooth),
 // only ever appear squared, and the whole cost is a smooth sum of squares. In general the terminal cost is ‖χ(k+N) −
 // χ̄‖²_{P_χ} with P_χ on the model's state (TerminalWeight::P_chi; the paper's P is P_χ = diag(p₁ I, p₂ I)); the class
@@ -23,8 +23,6 @@
 
 #include <Eigen/Core>
 
-#include "issmpc/certificate.h"
-#include "issmpc/lstm.h"
 #include "issmpc/model.h"
 #include "issmpc/plugin.h"
 
@@ -46,7 +44,6 @@ struct MpcSettings {
   /// Fills the empty fields with the defaults for `model`; returns "" when valid, else what is wrong
   /// and what is allowed.
   std::string Complete(const RecurrentModel& model);
-  std::string Complete(const LstmModel& model);  ///< the same for the LSTM class itself
 };
 
 /// An equilibrium (ū, χ̄, ȳ) of the model: χ̄ = f(χ̄, ū), ȳ = g(χ̄) (normalised; the LSTM:
@@ -54,7 +51,6 @@ struct MpcSettings {
 struct ModelEquilibrium {
   Eigen::VectorXd u, chi, y;
 };
-using LstmEquilibrium = ModelEquilibrium;
 
 /// The steady state χ̄ of the model under a constant input, or why it was not found.
 struct SteadyStateResult {
@@ -65,8 +61,6 @@ struct SteadyStateResult {
   bool ok() const { return status == Status::kConverged; }
 };
 
-using LstmSteadyStateResult = SteadyStateResult;
-
 /// The steady state χ̄ of the model under the constant input u (fixed-point iteration from χ = 0,
 /// polished by Newton steps; for a δISS model the map is a contraction — Thm 2 for the LSTM,
 /// docs/models.md for the GRU — so it converges from any start). Not converging to 1e-12 in
@@ -75,9 +69,6 @@ using LstmSteadyStateResult = SteadyStateResult;
 SteadyStateResult SolveSteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
 /// SolveSteadyState's χ̄; throws std::runtime_error (its message) when it did not converge.
 Eigen::VectorXd SteadyState(const RecurrentModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
-/// The same on the LSTM class itself (the same arithmetic as through its model plugin).
-SteadyStateResult SolveLstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
-Eigen::VectorXd LstmSteadyState(const LstmModel& model, const Eigen::VectorXd& u, int max_iterations = 100000);
 
 /// An equilibrium for a set-point, or why there is none with ū in the bounds.
 struct EquilibriumResult {
@@ -94,35 +85,11 @@ struct EquilibriumResult {
 /// the reachable output range (normalised).
 EquilibriumResult FindEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
                                   const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
-EquilibriumResult FindEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
-                                  const Eigen::VectorXd& u_max);
-using LstmEquilibriumResult = EquilibriumResult;
 
 /// FindEquilibrium's equilibrium; throws std::runtime_error (its message) when there is none.
 ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
                                     const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
-ModelEquilibrium ComputeEquilibrium(const LstmModel& model, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& u_min,
-                                    const Eigen::VectorXd& u_max);
 
-/// The terminal weight of the MPC cost. The paper's (docs/paper-notes.md#terminal-weight, eq.
-/// mpc:P_matrix) is P on Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ, i.e. P_χ = diag(p₁ I, p₂ I) on χ − χ̄; any class's
-/// is P_χ (docs/models.md#terminal-ingredient).
-struct TerminalWeight {
-  Eigen::Matrix2d P = Eigen::Matrix2d::Zero();  ///< the paper's, on Δ: diagonal, positive definite (LSTM only)
-  double q = 0;                                 ///< λ_max(Q)
-  double lyapunov_max_eigenvalue = 0;           ///< λ_max of the decrease condition's matrix (< 0: it holds)
-  /// The weight on χ − χ̄ (state_dim × state_dim, symmetric positive definite). Empty: P_χ =
-  /// diag(p₁ I, p₂ I) from P, for an LSTM state χ = [x; ξ].
-  Eigen::MatrixXd P_chi;
-  std::string kind = "lstm_delta_iss";  ///< "lstm_delta_iss" (the paper's), "lyapunov_linearization", …
-  std::string description;              ///< one line: what it is, what it guarantees
-  bool depends_on_target = false;       ///< recomputed at every set-point (the default ingredient)
-};
-/// A diagonal P ≻ 0 with A_δᵀ P A_δ − P + q I ≺ 0 (one exists for every Schur-stable A_δ with
-/// nonnegative entries, which A_δ of Thm 2 always has), chosen with the smallest λ_max(P), and
-/// checked. Throws InputError when ρ(A_δ) ≥ 1 (the model is not δISS: no such P exists),
-/// std::invalid_argument when A_δ is not finite or q ≤ 0.
-TerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A_delta, double q);
 
 /// The terminal weight of `model`'s MPC for the state weight Q at the target: the class's own
 /// (RecurrentModel::ControlTerminalWeight; the LSTM: the paper's P, target-independent) or, when it
@@ -184,9 +151,9 @@ class MpcNlp {
 class MpcProblem final : public MpcNlp {
  public:
   /// Throws InputError when the settings are invalid for the model (see MpcSettings::Complete),
-  /// std::invalid_argument when the terminal weight is not positive definite (P diagonal for the
-  /// paper's form, P_chi symmetric of state_dim² otherwise) or the paper's form is given for a
-  /// model that is not an LSTM. The model is copied (Clone).
+  /// std::invalid_argument when the terminal weight P_chi is not a symmetric positive definite
+  /// state_dim × state_dim matrix (a diagonal one, as the paper's, takes a faster path). The model is
+  /// copied (Clone).
   MpcProblem(const RecurrentModel& model, MpcSettings settings, const TerminalWeight& terminal);
   ~MpcProblem() override;
   MpcProblem(const MpcProblem&) = delete;

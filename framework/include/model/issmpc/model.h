@@ -45,7 +45,18 @@ struct ModelCertificate {
   /// GRU: nu_delta_iss; a stack: "layer<ℓ>.<name>"): what the training penalty pushes below −ε.
   std::vector<std::string> residual_names;
   Eigen::VectorXd residuals;
-  std::string json;  ///< every figure of the certificate, as a JSON object (text)
+  std::string json;    ///< every figure of the certificate, as a JSON object (text)
+  std::string report;  ///< the class's own report for `issmpc certify` (lines of text); "": the residuals only
+};
+
+/// How a class names itself and its state in messages and logs (RecurrentModel::Description). Empty
+/// fields are filled with the defaults below.
+struct ModelDescription {
+  std::string label;  ///< e.g. "LSTM"; default "<class> model" ("model" for a class without a name)
+  std::string state;  ///< what χ is, e.g. "χ = [x; ξ], 2 n_x with n_x = 7"; default "the model's state χ, state_dim = d"
+  /// Why the control stage needs the δISS certificate; default: the terminal ingredient and the
+  /// steady states (docs/models.md#terminal-ingredient).
+  std::string certificate_use;
 };
 
 /// Loss and derivatives of free runs of one model, with work arrays of its own (one per thread).
@@ -76,8 +87,8 @@ class ModelSequenceEvaluator {
   int nu_ = 0, ny_ = 0, state_dim_ = 0, num_params_ = 0;
 };
 
-class ModelHorizonKernel;    // ---- Control: defined at the end of this file
-struct ModelTerminalWeight;  // ---- Control
+class ModelHorizonKernel;  // ---- Control: defined at the end of this file
+struct TerminalWeight;     // ---- Control
 
 class RecurrentModel : public PluginObject {
  public:
@@ -170,9 +181,11 @@ class RecurrentModel : public PluginObject {
                const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
                Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const;
   // ---- Control (MPC and observers, docs/models.md#control) --------------------------------------
-  /// The model plugin's name, the model file's "class" ("lstm", "gru", …); "" when the class does not
-  /// say (observers that take one class only ask for it).
+  /// The model plugin's name, the model file's "class" (e.g. "gru"); "" when the class does not say
+  /// (observers that take one class only ask for it).
   std::string class_name() const;
+  /// The class's words for itself and its state (messages, logs), defaults filled in.
+  ModelDescription Description() const;
   /// Runs the model over an MPC horizon of up to `max_stages` steps with work arrays of its own (one
   /// per MpcProblem; it evaluates the model's current weights and must not outlive it). The default
   /// kernel works on Step and StepJacobians and has no second-order part (the MPC is Gauss–Newton
@@ -181,9 +194,9 @@ class RecurrentModel : public PluginObject {
   std::unique_ptr<ModelHorizonKernel> MakeHorizonKernel(int max_stages) const;
   /// The class's own terminal weight of the MPC cost ‖χ(k+N) − χ̄‖²_P for the state weight Q
   /// (state_dim × state_dim) with q = λ_max(Q), independent of the target (the LSTM: the paper's P of
-  /// eq. mpc:P_matrix from A_δ). An empty P: the class supplies none and the MPC uses its default
+  /// eq. mpc:P_matrix from A_δ). An empty P_chi: the class supplies none and the MPC uses its default
   /// (docs/models.md#terminal-ingredient). May throw InputError (e.g. the model is not δISS).
-  ModelTerminalWeight ControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;
+  TerminalWeight ControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;
 
  protected:
   /// For a class's DoInitialize/DoLoadWeights: records the shape and the sizes the checks use.
@@ -224,19 +237,28 @@ class RecurrentModel : public PluginObject {
                          Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const;
   // ---- Control (defaults in model.cpp: no name, the generic kernel, no terminal weight)
   virtual std::string DoClassName() const;
+  virtual ModelDescription DoDescription() const;  // default: every field empty (the defaults)
   virtual std::unique_ptr<ModelHorizonKernel> DoMakeHorizonKernel(int max_stages) const;
-  virtual ModelTerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;
+  virtual TerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;
 };
 
 // ---- Control ----------------------------------------------------------------------------------------
 
-/// A class's terminal weight for the MPC (RecurrentModel::ControlTerminalWeight): the cost
-/// ‖χ − χ̄‖²_P on the model's state.
-struct ModelTerminalWeight {
-  Eigen::MatrixXd P;                   ///< state_dim × state_dim, symmetric positive definite; empty: none supplied
-  std::string kind;                    ///< a short name of the construction, e.g. "lstm_delta_iss" (the paper's P)
-  std::string description;             ///< one line for the log: what it is and what it guarantees
-  double lyapunov_max_eigenvalue = 0;  ///< the class's own check of its decrease condition (< 0: holds)
+/// The terminal weight of the MPC cost, ‖χ(k+N) − χ̄‖²_{P_χ} on the model's state: a class's own
+/// (RecurrentModel::ControlTerminalWeight; the LSTM: the paper's P of eq. mpc:P_matrix on
+/// Δ = [‖x − x̄‖, ‖ξ − ξ̄‖], i.e. P_χ = diag(p₁ I, p₂ I)) or the MPC's default
+/// (ComputeModelTerminalWeight in issmpc/mpc.h, docs/models.md#terminal-ingredient).
+struct TerminalWeight {
+  /// state_dim × state_dim, symmetric positive definite; empty: none supplied (a class's hook).
+  Eigen::MatrixXd P_chi;
+  double q = 0;                        ///< λ_max(Q) it was made for
+  double lyapunov_max_eigenvalue = 0;  ///< λ_max of its decrease condition's matrix (< 0: it holds)
+  std::string kind;                    ///< a short name, e.g. "lstm_delta_iss", "lyapunov_linearization"
+  std::string description;             ///< one line: what it is, what it guarantees
+  bool depends_on_target = false;      ///< recomputed at every set-point (the default ingredient)
+  /// The class's own figures of it as a JSON object (text) for summary.json (the LSTM:
+  /// {"terminal_weight_P": [[p₁, 0], [0, p₂]], "terminal_lyapunov_max_eigenvalue": …}); "" none.
+  std::string figures_json;
 };
 
 /// The model run over an MPC horizon (single shooting, stages i = 0..N−1), for the MPC problem's cost,

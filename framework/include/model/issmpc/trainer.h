@@ -22,6 +22,7 @@
 
 #include "issmpc/dataset.h"
 #include "issmpc/model.h"
+#include "issmpc/model_file.h"
 #include "issmpc/plugin.h"
 
 namespace issmpc {
@@ -32,8 +33,9 @@ struct TrainingProblemAccess;
 /// Settings common to every trainer (scenario section `identification`). The defaults are the
 /// scenario's: the scenario schema takes them from here (tests/defaults_test.cpp compares them).
 struct TrainingOptions {
-  /// The model class trained: a model plugin's name (`issmpc plugins`, category model; paper: lstm).
-  std::string model_class = "lstm";
+  /// The model class trained: a model plugin's name (`issmpc plugins`, category model). Default: the
+  /// paper's LSTM, the class of the pipeline's first model files (model_file.h).
+  std::string model_class = kLegacyModelClass;
   int nx = 7;  ///< state size of a one-layer model when `layers` is empty (the paper's LSTM: n_x = 7)
   /// State size of each layer (ModelShape::layers); empty: one layer of `nx` states. When given, it is
   /// the shape and nx is not used (a scenario that writes both, differently, is refused).

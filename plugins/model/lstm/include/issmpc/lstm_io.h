@@ -49,7 +49,9 @@ LstmModelFile ParseModelFile(const std::string& text, const std::string& source)
 /// InputError (the `lstm` model plugin's LoadWeights).
 std::string LstmWeightsJson(const LstmModel& model);
 LstmModel LstmWeightsFromJson(const std::string& text, int nx, int nu, int ny, const std::string& source);
-/// The certificate as JSON text (what `issmpc certify --json` prints).
+/// The certificate as JSON text (the figures `issmpc certify --json` prints).
 std::string CertificateJson(const LstmCertificate& c, int indent = 2);
+/// The certificate as `issmpc certify` prints it: Props. 1–2 in full, lines of text.
+std::string CertificateReport(const LstmCertificate& c);
 
 }  // namespace issmpc

@@ -6,7 +6,7 @@
 
 namespace issmpc {
 
-bool IsLstm(const RecurrentModel& model) { return model.class_name() == "lstm"; }
+bool IsLstm(const RecurrentModel& model) { return model.class_name() == kLstmClass; }
 
 LstmModel LstmModelOf(const RecurrentModel& model) {
   if (!IsLstm(model)) {

@@ -1,5 +1,5 @@
-// The `lstm` model plugin: the paper's single-layer LSTM (eq. model:lstm, issmpc/lstm.h) behind the
-// model seam. The state is χ = [x; ξ] (2 n_x); θ is LstmModel's layout; the certificate is Props. 1–2
+// The paper's single-layer LSTM (eq. model:lstm, issmpc/lstm.h) behind the model seam, as the `lstm`
+// model plugin registers it (model_lstm.h). The state is χ = [x; ξ] (2 n_x); θ is LstmModel's layout; the certificate is Props. 1–2
 // (issmpc/certificate.h) with the δISS residuals r1, r2; the invariant set is the box of eq.
 // (model:bound_x) for x and |ξ_j| ≤ σ̄_c^x for ξ (ξ⁺ = σ_g(·) ∘ tanh(x⁺)).
 #include <cmath>
@@ -11,7 +11,8 @@
 #include "issmpc/lstm_io.h"
 #include "issmpc/lstm_sequence.h"
 #include "issmpc/model.h"
-#include "issmpc/mpc.h"
+#include "issmpc/lstm_control.h"
+#include "issmpc/model_lstm.h"
 #include "issmpc/plugin.h"
 #include "issmpc/text.h"
 #include "lstm_horizon.h"
@@ -51,10 +52,14 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
                                std::to_string(shape.layers.size()) + " (a stack of LSTM layers is its own class)");
     }
   }
+
+ public:
   void Adopt(const ModelShape& shape, LstmModel model) {
     model_ = std::move(model);
     SetSizes(shape, model_.state_dim(), model_.num_params());
   }
+
+ private:
   void DoInitialize(const ModelShape& shape, std::uint64_t seed) override {
     CheckSingleLayer(shape, "model shape");
     Adopt(shape, LstmModel::Random(shape.layers[0], shape.nu, shape.ny, seed));
@@ -101,6 +106,7 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
     out.residual_names = {"r1", "r2"};
     out.residuals = Eigen::Vector2d(c.r1, c.r2);
     out.json = issmpc::CertificateJson(c, -1);
+    out.report = issmpc::CertificateReport(c);
     return out;
   }
   void DoStabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,
@@ -142,27 +148,23 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
   }
 
   // ---- Control (docs/models.md#control)
-  std::string DoClassName() const override { return "lstm"; }
+  std::string DoClassName() const override { return issmpc::kLstmClass; }
   std::unique_ptr<issmpc::ModelHorizonKernel> DoMakeHorizonKernel(int max_stages) const override {
     return issmpc_lstm_plugin::MakeLstmHorizonKernel(model_, max_stages);
   }
   /// The paper's P of eq. (mpc:P_matrix) from A_δ (Thm 2), diagonal (docs/paper-notes.md#terminal-weight):
   /// ‖Δ‖²_P = p₁‖x − x̄‖² + p₂‖ξ − ξ̄‖² is ‖χ − χ̄‖² weighted by diag(p₁ I, p₂ I). InputError when
   /// ρ(A_δ) ≥ 1.
-  issmpc::ModelTerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double q) const override {
-    const issmpc::TerminalWeight w = issmpc::ComputeTerminalWeight(issmpc::Certify(model_).A_delta, q);
-    const int n = model_.nx();
-    issmpc::ModelTerminalWeight out;
-    out.P = Eigen::MatrixXd::Zero(2 * n, 2 * n);
-    out.P.diagonal().head(n).setConstant(w.P(0, 0));
-    out.P.diagonal().tail(n).setConstant(w.P(1, 1));
-    out.kind = "lstm_delta_iss";
-    out.description = "the paper's P of eq. mpc:P_matrix from A_delta (Thm 2): P = diag(" + issmpc::Num(w.P(0, 0)) +
-                      ", " + issmpc::Num(w.P(1, 1)) + ") on Delta = [|x - x_bar|, |xi - xi_bar|], " +
-                      "lambda_max(A_delta' P A_delta - P + q I) = " + issmpc::Num(w.lyapunov_max_eigenvalue) +
-                      " (the terminal condition of the paper's stability theorem)";
-    out.lyapunov_max_eigenvalue = w.lyapunov_max_eigenvalue;
-    return out;
+  issmpc::TerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double q) const override {
+    return issmpc::ComputeTerminalWeight(issmpc::Certify(model_).A_delta, q).OnState(model_.nx());
+  }
+  issmpc::ModelDescription DoDescription() const override {
+    issmpc::ModelDescription d;
+    d.label = "LSTM";  // as the paper pipeline's messages always named it
+    d.state = "χ = [x; ξ], 2 n_x with n_x = " + std::to_string(model_.nx());
+    d.certificate_use =
+        "the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer theory need ρ(A_δ) < 1";
+    return d;
   }
 
   LstmModel model_;
@@ -196,10 +198,25 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
 
 }  // namespace
 
-ISSMPC_PLUGIN_ENTRY(registrar) {
-  issmpc::PluginDescriptor descriptor;
-  descriptor.name = "lstm";
+namespace issmpc {
+
+std::unique_ptr<RecurrentModel> MakeLstmRecurrentModel(const LstmModel& model) {
+  auto m = std::make_unique<LstmModelPlugin>(Options());
+  m->Adopt(ModelShape{model.nu(), model.ny(), {model.nx()}}, model);
+  return m;
+}
+
+PluginDescriptor LstmPluginDescriptor() {
+  PluginDescriptor descriptor;
+  descriptor.category = RecurrentModel::kCategory;
+  descriptor.name = kLstmClass;
   descriptor.description =
       "The paper's single-layer LSTM (eq. model:lstm), state chi = [x; xi], certified by Props. 1-2 (residuals r1, r2)";
-  registrar.Add<issmpc::RecurrentModel, LstmModelPlugin>(std::move(descriptor));
+  return descriptor;
 }
+
+PluginFactory LstmPluginFactory() {
+  return [](const Options& o) -> std::unique_ptr<PluginObject> { return std::make_unique<LstmModelPlugin>(o); };
+}
+
+}  // namespace issmpc
