@@ -241,6 +241,8 @@ int CmdSimulate(const std::string& plant_name, const std::string& input_file, co
 /// the class's own report (the LSTM: Props. 1–2 in full) and otherwise its figures and residuals.
 int CmdCertify(const std::string& path, bool json) {
   const issmpc::ModelFile f = issmpc::LoadAnyModelFile(path, Registry());
+  const std::string lacks = f.model->Lacks(issmpc::ModelCapability::kCertificate, "issmpc certify");
+  if (!lacks.empty()) throw issmpc::InputError(path + ": " + lacks);
   const issmpc::ModelCertificate c = f.model->Certify(1.0);
   nlohmann::json figures = nlohmann::json::parse(c.json);
   if (json) {

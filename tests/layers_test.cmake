@@ -7,7 +7,7 @@ foreach(probe upward_include same_layer_include)
 endforeach()
 add_test(NAME layers.upward_include_fails
   COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DTARGET=issmpc_layer_probe_upward_include
-          -DEXPECT=fail "-DMESSAGE=issmpc/lstm.h: No such file"
+          -DEXPECT=fail "-DMESSAGE=issmpc/model.h: No such file"
           -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_probe.cmake)
 add_test(NAME layers.same_layer_include_builds
   COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DTARGET=issmpc_layer_probe_same_layer_include

@@ -22,10 +22,17 @@ using Eigen::VectorXd;
 namespace issmpc_python {
 namespace {
 
+/// The model's certificate; InputError when its class offers none.
+issmpc::ModelCertificate CertificateOf(const PyModel& pm, double u_max) {
+  const std::string lacks = pm.file.model->Lacks(issmpc::ModelCapability::kCertificate, "certify");
+  if (!lacks.empty()) throw issmpc::InputError(lacks);
+  return pm.file.model->Certify(u_max);
+}
+
 /// What `issmpc certify --json FILE` prints for this model (a JSON object as text).
 std::string CertificateText(const PyModel& pm, double u_max) {
   if (!(u_max > 0) || !std::isfinite(u_max)) throw issmpc::InputError("certify: u_max must be a finite number > 0");
-  const issmpc::ModelCertificate c = pm.file.model->Certify(u_max);
+  const issmpc::ModelCertificate c = CertificateOf(pm, u_max);
   nlohmann::json figures = nlohmann::json::parse(c.json);
   figures["class"] = pm.file.model_class;
   return figures.dump(2);
@@ -33,7 +40,7 @@ std::string CertificateText(const PyModel& pm, double u_max) {
 
 py::dict CertificateSummary(const PyModel& pm, double u_max) {
   if (!(u_max > 0) || !std::isfinite(u_max)) throw issmpc::InputError("certify: u_max must be a finite number > 0");
-  const issmpc::ModelCertificate c = pm.file.model->Certify(u_max);
+  const issmpc::ModelCertificate c = CertificateOf(pm, u_max);
   py::dict residuals;
   for (Eigen::Index i = 0; i < c.residuals.size(); ++i) residuals[py::str(c.residual_names[i])] = c.residuals[i];
   py::dict d;

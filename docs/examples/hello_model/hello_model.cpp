@@ -255,6 +255,11 @@ class TanhRnnModel final : public issmpc::RecurrentModel {
     *c_chi = model_.C;
     *b_y = model_.b_y;
   }
+  // What it offers beyond the core: a certificate, its penalty, a sequence evaluator, the box ‖x‖∞ ≤ 1.
+  issmpc::ModelCapabilities DoCapabilities() const override {
+    using C = issmpc::ModelCapability;
+    return {C::kCertificate, C::kTrainingPenalty, C::kSequenceEvaluator, C::kInvariantBox};
+  }
   std::unique_ptr<issmpc::ModelSequenceEvaluator> DoMakeSequenceEvaluator() const override {
     return std::make_unique<TanhRnnSequence>(model_);
   }

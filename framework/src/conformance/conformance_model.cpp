@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -57,9 +58,10 @@ Eigen::VectorXd Params(const RecurrentModel& m) {
 }
 
 /// A random state in the model's invariant set (each entry uniform within its bound, at most 1 where
-/// the class has no finite bound) and a random input in [−1, 1].
+/// the class has no finite bound or no box at all) and a random input in [−1, 1].
 void RandomPoint(const RecurrentModel& m, Rng* rng, Eigen::VectorXd* chi, Eigen::VectorXd* u) {
-  const Eigen::VectorXd bound = m.StateBound(1.0);
+  const Eigen::VectorXd bound =
+      m.Has(ModelCapability::kInvariantBox) ? m.StateBound(1.0) : Eigen::VectorXd::Ones(m.state_dim());
   chi->resize(m.state_dim());
   for (int j = 0; j < m.state_dim(); ++j) {
     const double b = std::isfinite(bound[j]) ? bound[j] : 1.0;
@@ -199,9 +201,16 @@ Experiment MakeExperiment(const RecurrentModel& m) {
   return e;
 }
 
+/// Skips the check (true) when the class does not claim `c`.
+bool SkipUnless(const RecurrentModel& m, ModelCapability c, CheckContext* ctx) {
+  if (m.Has(c)) return false;
+  ctx->Skip(std::string("the class does not claim the capability '") + ToString(c) + "'");
+  return true;
+}
+
 void SequenceGradientMatchesFiniteDifferences(const CheckTarget& t, CheckContext* ctx) {
   auto m = Initialized(t, 2, kSeed, ctx);
-  if (!m) return;
+  if (!m || SkipUnless(*m, ModelCapability::kSequenceEvaluator, ctx)) return;
   const Experiment e = MakeExperiment(*m);
   auto eval = m->MakeSequenceEvaluator();
   const int P = m->num_params(), R = (30 - e.washout) * m->ny();
@@ -235,7 +244,7 @@ void SequenceGradientMatchesFiniteDifferences(const CheckTarget& t, CheckContext
 
 void StabilityResidualGradientsMatchFiniteDifferences(const CheckTarget& t, CheckContext* ctx) {
   auto m = Initialized(t, 1, kSeed, ctx);
-  if (!m) return;
+  if (!m || SkipUnless(*m, ModelCapability::kTrainingPenalty, ctx)) return;
   const ModelCertificate cert = m->Certify(1.0);
   Eigen::VectorXd exact, smooth, plus, minus;
   Eigen::MatrixXd G;
@@ -274,7 +283,7 @@ void StabilityResidualGradientsMatchFiniteDifferences(const CheckTarget& t, Chec
 
 void StateBoundIsInvariant(const CheckTarget& t, CheckContext* ctx) {
   auto m = Initialized(t, 2, kSeed, ctx);
-  if (!m) return;
+  if (!m || SkipUnless(*m, ModelCapability::kInvariantBox, ctx)) return;
   const Eigen::VectorXd bound = m->StateBound(1.0);
   if (!ctx->Expect(bound.size() == m->state_dim() && (bound.array() > 0).all(),
                    "StateBound is not state_dim positive entries"))
@@ -293,6 +302,63 @@ void StateBoundIsInvariant(const CheckTarget& t, CheckContext* ctx) {
                      "a step from inside the box left it by " + Num(excess, 3)))
       return;
   }
+}
+
+/// Calls the entry of capability `c` on `m` (small valid arguments).
+void CallEntry(const RecurrentModel& m, ModelCapability c) {
+  Eigen::VectorXd v(m.state_dim()), r;
+  Rng rng(kSeed, 9);
+  switch (c) {
+    case ModelCapability::kCertificate:
+      m.Certify(1.0);
+      return;
+    case ModelCapability::kTrainingPenalty:
+      m.StabilityResiduals(1.0, 0.0, &r, nullptr);
+      return;
+    case ModelCapability::kSequenceEvaluator:
+      m.MakeSequenceEvaluator();
+      return;
+    case ModelCapability::kInvariantBox:
+      m.SampleInitialState(1.0, &rng, v);
+      return;
+    case ModelCapability::kStacking:
+      m.Stacking();
+      return;
+    case ModelCapability::kHorizonKernel:
+    case ModelCapability::kTerminalWeight:
+      return;  // these have defaults every class gets (the generic kernel, the default ingredient)
+  }
+}
+
+/// What the class claims is consistent, and every entry of what it does not claim refuses with a
+/// std::logic_error naming the class and the capability.
+void CapabilitiesAreKept(const CheckTarget& t, CheckContext* ctx) {
+  auto m = Initialized(t, 1, kSeed, ctx);
+  if (!m) return;
+  const ModelCapabilities caps = m->capabilities();
+  ctx->Expect(!caps.Has(ModelCapability::kTrainingPenalty) || caps.Has(ModelCapability::kCertificate),
+              "it claims the training penalty without the certificate whose residuals it penalises");
+  std::string claimed;
+  for (ModelCapability c : ModelCapabilities::All()) {
+    if (caps.Has(c)) {
+      claimed += (claimed.empty() ? "" : ", ") + std::string(ToString(c));
+      continue;
+    }
+    if (c == ModelCapability::kHorizonKernel || c == ModelCapability::kTerminalWeight) continue;
+    try {
+      CallEntry(*m, c);
+      ctx->Expect(false, std::string("the entry of '") + ToString(c) + "', which it does not claim, did not refuse");
+    } catch (const std::logic_error& e) {
+      const std::string what = e.what();
+      ctx->Expect(
+          what.find(ToString(c)) != std::string::npos && what.find(m->class_name()) != std::string::npos,
+          std::string("the refusal of '") + ToString(c) + "' does not name the capability and the class: " + what);
+    }
+  }
+  if (caps.Has(ModelCapability::kStacking)) {
+    ctx->Expect(m->Stacking().feed_size >= 1, "it claims stacking, but its Stacking() feeds no state");
+  }
+  ctx->Note("claims: " + (claimed.empty() ? std::string("the core only") : claimed));
 }
 
 }  // namespace
@@ -319,6 +385,10 @@ std::vector<ConformanceCheck> ModelChecks() {
        StabilityResidualGradientsMatchFiniteDifferences},
       {"state_bound_is_invariant",
        "200 steps from random states in StateBound's box, inputs in [-1, 1], stay in the box", StateBoundIsInvariant},
+      {"capabilities_are_kept",
+       "what the class claims (DoCapabilities) is consistent; every entry of a capability it does not claim refuses, "
+       "naming the class and the capability",
+       CapabilitiesAreKept},
   };
 }
 

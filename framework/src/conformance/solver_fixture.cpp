@@ -132,7 +132,7 @@ ClosedLoopStats ClosedLoop(MpcSolver& solver, const MpcSolverBudget& budget, int
         ++stats.fallbacks;
         if (stats.first_failure.empty()) stats.first_failure = ToString(record.status) + (": " + record.message);
       }
-      m.StepState(chi, record.u, chi);
+      m.Step(chi, record.u, chi);
     }
   }
   return stats;

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "generic_horizon_kernel.h"
 #include "issmpc/error.h"
 
 namespace issmpc {
@@ -138,6 +139,7 @@ Eigen::MatrixXd RecurrentModel::Simulate(const Eigen::MatrixXd& u, const Eigen::
 }
 
 std::unique_ptr<ModelSequenceEvaluator> RecurrentModel::MakeSequenceEvaluator() const {
+  Require(ModelCapability::kSequenceEvaluator, "MakeSequenceEvaluator");
   std::unique_ptr<ModelSequenceEvaluator> e = DoMakeSequenceEvaluator();
   if (!e) throw std::logic_error("RecurrentModel::MakeSequenceEvaluator: the model class returned none");
   e->nu_ = shape_.nu;
@@ -181,6 +183,7 @@ ModelCertificate RecurrentModel::Certify(double u_max) const {
   if (!(u_max > 0) || !std::isfinite(u_max)) {
     throw std::invalid_argument("RecurrentModel::Certify: u_max must be finite and > 0");
   }
+  Require(ModelCapability::kCertificate, "Certify");
   ModelCertificate c = DoCertify(u_max);
   if (c.residual_names.size() != static_cast<std::size_t>(c.residuals.size())) {
     throw std::logic_error("RecurrentModel::Certify: the model class gave " + std::to_string(c.residuals.size()) +
@@ -198,6 +201,7 @@ void RecurrentModel::StabilityResiduals(double u_max, double smoothing, Eigen::V
     throw std::invalid_argument("RecurrentModel::StabilityResiduals: the smoothing must be finite and >= 0");
   }
   if (residuals == nullptr) throw std::invalid_argument("RecurrentModel::StabilityResiduals: null residuals");
+  Require(ModelCapability::kTrainingPenalty, "StabilityResiduals");
   DoStabilityResiduals(u_max, smoothing, residuals, gradients);
 }
 
@@ -205,6 +209,7 @@ Eigen::VectorXd RecurrentModel::StateBound(double u_max) const {
   if (!(u_max > 0) || !std::isfinite(u_max)) {
     throw std::invalid_argument("RecurrentModel::StateBound: u_max must be finite and > 0");
   }
+  Require(ModelCapability::kInvariantBox, "StateBound");
   return DoStateBound(u_max);
 }
 
@@ -215,6 +220,7 @@ void RecurrentModel::SampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen
   if (!(u_max > 0) || !std::isfinite(u_max)) {
     throw std::invalid_argument("RecurrentModel::SampleInitialState: u_max must be finite and > 0");
   }
+  Require(ModelCapability::kInvariantBox, "SampleInitialState");
   DoSampleInitialState(u_max, rng, chi);
 }
 
@@ -241,6 +247,7 @@ void RecurrentModel::InitializeForTraining(const ModelShape& shape, std::uint64_
   }
   const std::string problem = shape.Validate();
   if (!problem.empty()) throw InputError("model shape: " + problem);
+  Require(ModelCapability::kCertificate, "InitializeForTraining");
   DoInitializeForTraining(shape, seed, u_max, clearance);
 }
 
@@ -261,9 +268,9 @@ void RecurrentModel::DoInitializeForTraining(const ModelShape& shape, std::uint6
 // ---- Stacking (model.h) -------------------------------------------------------------------------
 
 RecurrentModel::StackingInfo RecurrentModel::Stacking() const {
+  Require(ModelCapability::kStacking, "Stacking");
   const StackingInfo s = DoStacking();
-  if (s.feed_size == 0) return s;
-  if (s.feed_size < 0 || s.feed_offset < 0 || s.feed_offset + s.feed_size > state_dim_ || s.num_step_params < 0 ||
+  if (s.feed_size < 1 || s.feed_offset < 0 || s.feed_offset + s.feed_size > state_dim_ || s.num_step_params < 0 ||
       s.num_step_params > num_params_) {
     throw std::logic_error("RecurrentModel::Stacking: the model class feeds χ[" + std::to_string(s.feed_offset) +
                            ", +" + std::to_string(s.feed_size) + ") with " + std::to_string(s.num_step_params) +
@@ -277,6 +284,7 @@ RecurrentModel::StackingInfo RecurrentModel::Stacking() const {
 void RecurrentModel::StepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
                              const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
                              Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const {
+  Require(ModelCapability::kStacking, "StepVjp");
   CheckSize("StepVjp", "χ", chi.size(), state_dim_);
   CheckSize("StepVjp", "u", u.size(), shape_.nu);
   CheckSize("StepVjp", "λ", lambda.size(), state_dim_);
@@ -286,103 +294,9 @@ void RecurrentModel::StepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const
   DoStepVjp(chi, u, lambda, grad_theta, lambda_chi, lambda_u);
 }
 
-RecurrentModel::StackingInfo RecurrentModel::DoStacking() const { return {}; }
-
-void RecurrentModel::DoStepVjp(const Eigen::Ref<const Eigen::VectorXd>& /*chi*/,
-                               const Eigen::Ref<const Eigen::VectorXd>& /*u*/,
-                               const Eigen::Ref<const Eigen::VectorXd>& /*lambda*/,
-                               Eigen::Ref<Eigen::VectorXd> /*grad_theta*/, Eigen::Ref<Eigen::VectorXd> /*lambda_chi*/,
-                               Eigen::Ref<Eigen::VectorXd> /*lambda_u*/) const {
-  throw std::logic_error("RecurrentModel::StepVjp: this model class has no stacking hooks (model.h)");
-}
 // NOLINTEND(performance-unnecessary-value-param)
 
 // ---- Control ----------------------------------------------------------------------------------------
-
-namespace {
-
-/// The default horizon kernel: any class through Step and StepJacobians; no second-order part, so
-/// the MPC of such a class is Gauss–Newton only. Each stage keeps the Jacobians it last evaluated
-/// with the point (χ, u) they belong to: the MPC's gradient (Backward) and its residual Jacobian
-/// (ForwardJacobians) at the same iterate then cost one StepJacobians per stage, not two, with the
-/// same numbers (the point is compared by value; NaN never matches). Above kMaxCachedDoubles the cache
-/// is off. Like the LSTM's kernel (which copies its weights), a kernel is for the model's θ when it
-/// was made.
-class GenericHorizonKernel final : public ModelHorizonKernel {
- public:
-  GenericHorizonKernel(const RecurrentModel& model, int max_stages)
-      : ModelHorizonKernel(model.state_dim(), model.nu(), max_stages),
-        model_(model),
-        d_(model.state_dim()),
-        nu_(model.nu()),
-        cached_(static_cast<double>(max_stages) * (d_ * d_ + d_ * nu_ + 2 * d_ + nu_) <= kMaxCachedDoubles),
-        stages_(cached_ ? max_stages : 1),
-        key_(Size(d_ + nu_)),
-        next_(Size(d_)),
-        a_(Size(d_ * d_)),
-        b_(Size(d_ * nu_)),
-        valid_(static_cast<std::size_t>(stages_), 0),
-        adj_(d_) {}
-
- private:
-  static constexpr double kMaxCachedDoubles = 4.0 * 1024 * 1024;  // 32 MB
-  using ConstMap = Eigen::Map<const Eigen::VectorXd>;
-  std::size_t Size(int per_stage) const {
-    return static_cast<std::size_t>(stages_) * static_cast<std::size_t>(per_stage);
-  }
-  int Slot(int stage) const { return cached_ ? stage : 0; }
-  double* Key(int slot) { return key_.data() + static_cast<std::ptrdiff_t>(slot) * (d_ + nu_); }
-  double* Next(int slot) { return next_.data() + static_cast<std::ptrdiff_t>(slot) * d_; }
-  double* A(int slot) { return a_.data() + static_cast<std::ptrdiff_t>(slot) * d_ * d_; }
-  double* B(int slot) { return b_.data() + static_cast<std::ptrdiff_t>(slot) * d_ * nu_; }
-
-  /// The stage's Jacobians at (χ, u) in its slot: evaluated unless the slot already holds that point
-  /// (the Jacobians depend on the point only, so the one slot without the cache is reused the same way).
-  int Jacobians(int stage, const double* chi, const double* u) {
-    const int s = Slot(stage);
-    double* key = Key(s);
-    if (valid_[static_cast<std::size_t>(s)] != 0 && std::equal(chi, chi + d_, key) &&
-        std::equal(u, u + nu_, key + d_)) {
-      return s;
-    }
-    Eigen::Map<Eigen::MatrixXd> a(A(s), d_, d_), b(B(s), d_, nu_);
-    model_.StepJacobians(ConstMap(chi, d_), ConstMap(u, nu_), Eigen::Map<Eigen::VectorXd>(Next(s), d_), a, b);
-    std::copy(chi, chi + d_, key);
-    std::copy(u, u + nu_, key + d_);
-    valid_[static_cast<std::size_t>(s)] = 1;
-    return s;
-  }
-
-  void DoForward(int /*stage*/, const double* chi, const double* u, double* chi_next) override {
-    model_.Step(ConstMap(chi, d_), ConstMap(u, nu_), Eigen::Map<Eigen::VectorXd>(chi_next, d_));
-  }
-  void DoForwardJacobians(int stage, const double* chi, const double* u, double* chi_next, double* A_out,
-                          double* B_out) override {
-    const int s = Jacobians(stage, chi, u);
-    std::copy(Next(s), Next(s) + d_, chi_next);
-    std::copy(A(s), A(s) + static_cast<std::ptrdiff_t>(d_) * d_, A_out);
-    std::copy(B(s), B(s) + static_cast<std::ptrdiff_t>(d_) * nu_, B_out);
-  }
-  void DoBackward(int stage, const double* chi, const double* u, const double* adj_next, double* adj_chi,
-                  double* adj_u) override {
-    const int s = Jacobians(stage, chi, u);
-    const Eigen::Map<const Eigen::MatrixXd> a(A(s), d_, d_), b(B(s), d_, nu_);
-    const ConstMap lam(adj_next, d_);
-    Eigen::Map<Eigen::VectorXd>(adj_u, nu_).noalias() = b.transpose() * lam;
-    adj_.noalias() = a.transpose() * lam;  // adj_chi may alias adj_next
-    Eigen::Map<Eigen::VectorXd>(adj_chi, d_) = adj_;
-  }
-
-  const RecurrentModel& model_;
-  const int d_, nu_;
-  const bool cached_;
-  const int stages_;
-  std::vector<double> key_, next_, a_, b_;  // per slot: the point, χ⁺, A, B
-  std::vector<char> valid_;
-  Eigen::VectorXd adj_;
-};
-
-}  // namespace
 
 std::string RecurrentModel::class_name() const { return DoClassName(); }
 
@@ -409,8 +323,7 @@ TerminalWeight RecurrentModel::ControlTerminalWeight(const Eigen::MatrixXd& Q, d
     throw std::invalid_argument("RecurrentModel::ControlTerminalWeight: q = λ_max(Q) must be finite and > 0");
   }
   TerminalWeight w = DoControlTerminalWeight(Q, q);
-  if (w.P_chi.size() != 0 &&
-      (w.P_chi.rows() != state_dim_ || w.P_chi.cols() != state_dim_ || !w.P_chi.allFinite())) {
+  if (w.P_chi.size() != 0 && (w.P_chi.rows() != state_dim_ || w.P_chi.cols() != state_dim_ || !w.P_chi.allFinite())) {
     throw std::logic_error(
         "RecurrentModel::ControlTerminalWeight: the model class returned a P of the wrong size "
         "or with non-finite entries");
@@ -436,70 +349,9 @@ ModelDescription RecurrentModel::Description() const {
 ModelDescription RecurrentModel::DoDescription() const { return {}; }
 
 std::unique_ptr<ModelHorizonKernel> RecurrentModel::DoMakeHorizonKernel(int max_stages) const {
-  return std::make_unique<GenericHorizonKernel>(*this, max_stages);
+  return MakeGenericHorizonKernel(*this, max_stages);
 }
 
-TerminalWeight RecurrentModel::DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double /*q*/) const {
-  return {};
-}
-
-ModelHorizonKernel::ModelHorizonKernel(int state_dim, int nu, int max_stages)
-    : state_dim_(state_dim), nu_(nu), max_stages_(max_stages) {
-  if (state_dim < 1 || nu < 1 || max_stages < 1) {
-    throw std::invalid_argument("ModelHorizonKernel: state_dim, n_u and max_stages must be >= 1");
-  }
-}
-
-void ModelHorizonKernel::CheckStage(const char* function, int stage) const {
-  if (stage < 0 || stage >= max_stages_) {
-    throw std::invalid_argument(std::string("ModelHorizonKernel::") + function + ": stage " + std::to_string(stage) +
-                                " outside [0, " + std::to_string(max_stages_) + ")");
-  }
-}
-
-void ModelHorizonKernel::Forward(int stage, const double* chi, const double* u, double* chi_next) {
-  CheckStage("Forward", stage);
-  DoForward(stage, chi, u, chi_next);
-}
-
-void ModelHorizonKernel::ForwardJacobians(int stage, const double* chi, const double* u, double* chi_next, double* A,
-                                          double* B) {
-  CheckStage("ForwardJacobians", stage);
-  DoForwardJacobians(stage, chi, u, chi_next, A, B);
-}
-
-void ModelHorizonKernel::Backward(int stage, const double* chi, const double* u, const double* adj_next,
-                                  double* adj_chi, double* adj_u) {
-  CheckStage("Backward", stage);
-  DoBackward(stage, chi, u, adj_next, adj_chi, adj_u);
-}
-
-void ModelHorizonKernel::TangentForward(int stage, const double* chi, const double* chi_dot, const double* u,
-                                        const double* u_dot, double* chi_next, double* chi_next_dot) {
-  CheckStage("TangentForward", stage);
-  DoTangentForward(stage, chi, chi_dot, u, u_dot, chi_next, chi_next_dot);
-}
-
-void ModelHorizonKernel::TangentBackward(int stage, const double* adj_next, const double* adj_next_dot, double* adj_chi,
-                                         double* adj_chi_dot, double* adj_u, double* adj_u_dot) {
-  CheckStage("TangentBackward", stage);
-  DoTangentBackward(stage, adj_next, adj_next_dot, adj_chi, adj_chi_dot, adj_u, adj_u_dot);
-}
-
-void ModelHorizonKernel::DoTangentForward(int /*stage*/, const double* /*chi*/, const double* /*chi_dot*/,
-                                          const double* /*u*/, const double* /*u_dot*/, double* /*chi_next*/,
-                                          double* /*chi_next_dot*/) {
-  throw std::logic_error(
-      "ModelHorizonKernel::TangentForward: this model class has no second-order kernel "
-      "(has_second_order() is false: Gauss–Newton only)");
-}
-
-void ModelHorizonKernel::DoTangentBackward(int /*stage*/, const double* /*adj_next*/, const double* /*adj_next_dot*/,
-                                           double* /*adj_chi*/, double* /*adj_chi_dot*/, double* /*adj_u*/,
-                                           double* /*adj_u_dot*/) {
-  throw std::logic_error(
-      "ModelHorizonKernel::TangentBackward: this model class has no second-order kernel "
-      "(has_second_order() is false: Gauss–Newton only)");
-}
+TerminalWeight RecurrentModel::DoControlTerminalWeight(const Eigen::MatrixXd& /*Q*/, double /*q*/) const { return {}; }
 
 }  // namespace issmpc

@@ -116,7 +116,7 @@ void SaveAnyModelFile(const ModelFile& f, const std::string& path) {
   j["ny"] = shape.ny;
   j["weights"] = json::parse(f.model->WeightsJson());
   WriteEnvelope(e, &j);
-  j["certificate"] = json::parse(f.model->Certify(1.0).json);
+  if (f.model->Has(ModelCapability::kCertificate)) j["certificate"] = json::parse(f.model->Certify(1.0).json);
   WriteFileAtomic(path, j.dump(2) + "\n");
 }
 

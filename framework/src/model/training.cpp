@@ -138,6 +138,14 @@ TrainingProblem::TrainingProblem(const Dataset& ds, const TrainingOptions& optio
   if (!registry.Has(PluginCategory::kModel, options.model_class)) {
     throw InputError("training: " + registry.UnknownPluginMessage(PluginCategory::kModel, options.model_class));
   }
+  {
+    const auto model = registry.CreateWithDefaults<RecurrentModel>(options.model_class);
+    for (ModelCapability c :
+         {ModelCapability::kSequenceEvaluator, ModelCapability::kCertificate, ModelCapability::kTrainingPenalty}) {
+      const std::string lacks = model->Lacks(c, "training");
+      if (!lacks.empty()) throw InputError("training: " + lacks);
+    }
+  }
   if (!ds.normalization.valid()) throw InputError("training: the data set has no valid normalisation");
   if (ds.train.empty() || ds.validation.empty()) throw InputError("training needs training and validation experiments");
   impl_->nu = ds.num_inputs();

@@ -88,7 +88,8 @@ const StageEntry kStages[] = {
        internal::ValidateIdentificationStage(sc, r, &l->model);
      },
      internal::RunIdentificationStage},
-    {"mismatch", [](const Scenario& sc, const PluginRegistry& r, Loaded*) { internal::ValidateMismatchStage(sc, r); },
+    {"mismatch",
+     [](const Scenario& sc, const PluginRegistry& r, Loaded* l) { internal::ValidateMismatchStage(sc, r, l->model); },
      internal::RunMismatchStage},
     {"control",
      [](const Scenario& sc, const PluginRegistry& r, Loaded* l) { internal::ValidateControlStage(sc, r, l->model); },

@@ -88,6 +88,23 @@ nlohmann::json ToJson(const Eigen::VectorXd& v) {
   return j;
 }
 
+std::unique_ptr<RecurrentModel> ModelForChecks(const Scenario& sc, const PluginRegistry& registry,
+                                               const std::optional<ModelFile>& loaded) {
+  if (loaded) return loaded->model->Clone();
+  const auto& v = sc.values();
+  auto m = registry.CreateWithDefaults<RecurrentModel>(v.GetString("identification.model"));
+  std::vector<int> layers = LayersFrom(sc);
+  if (layers.empty()) layers = {static_cast<int>(v.GetInt("identification.nx"))};
+  m->Initialize(ModelShape{1, 1, layers}, 0);
+  return m;
+}
+
+void RequireCapability(const Scenario& sc, const std::string& key, const RecurrentModel& model,
+                       ModelCapability capability, const std::string& needed_for) {
+  const std::string lacks = model.Lacks(capability, needed_for);
+  if (!lacks.empty()) sc.Fail(key, lacks);
+}
+
 }  // namespace internal
 
 }  // namespace issmpc

@@ -74,7 +74,8 @@ void RunDatasetStage(RunContext& ctx);
 void ValidateIdentificationStage(const Scenario& scenario, const PluginRegistry& registry,
                                  std::optional<ModelFile>* loaded);
 void RunIdentificationStage(RunContext& ctx);
-void ValidateMismatchStage(const Scenario& scenario, const PluginRegistry& registry);
+void ValidateMismatchStage(const Scenario& scenario, const PluginRegistry& registry,
+                           const std::optional<ModelFile>& loaded);
 void RunMismatchStage(RunContext& ctx);
 /// Checks the control keys and plugin pairs; with a loaded model also its δISS and the set-points.
 void ValidateControlStage(const Scenario& scenario, const PluginRegistry& registry,
@@ -102,6 +103,16 @@ void CheckSampleTime(const Scenario& scenario, const Plant& plant);
 /// `terms` names every key with its value; `why` says what the limit protects (int counts, memory).
 void CheckDerivedCount(const Scenario& scenario, const std::vector<std::string>& keys, long double count,
                        long double limit, const std::string& what, const std::string& terms, const std::string& why);
+
+/// The model a run's stages will work on, for their validation: the loaded one (a copy), or one of the
+/// class to be trained (identification.model) in the scenario's layers (n_u = n_y = 1: its class,
+/// capabilities, state size and MPC kernel are what the checks need).
+std::unique_ptr<RecurrentModel> ModelForChecks(const Scenario& sc, const PluginRegistry& registry,
+                                               const std::optional<ModelFile>& loaded);
+/// Refuses the scenario at `key` (InputError, exit 2) when the model's class lacks `capability`, with
+/// RecurrentModel::Lacks's message naming the class, the capability and `needed_for`.
+void RequireCapability(const Scenario& sc, const std::string& key, const RecurrentModel& model,
+                       ModelCapability capability, const std::string& needed_for);
 
 /// identification.layers as whole numbers, checked against identification.nx when both are written
 /// (InputError located at the key); empty when identification.layers is (then the shape is [nx]).

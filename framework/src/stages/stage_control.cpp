@@ -306,20 +306,6 @@ void CheckPairsForModel(const Scenario& sc, const PluginRegistry& registry, cons
   }
 }
 
-/// The model the control stage will run on: the loaded one, or one of the class to be trained
-/// (identification.model) and the scenario's layers (its class, state_dim and MPC kernel are what
-/// the checks need; n_u = n_y = 1 here).
-std::unique_ptr<RecurrentModel> ModelForChecks(const Scenario& sc, const PluginRegistry& registry,
-                                               const std::optional<ModelFile>& loaded) {
-  if (loaded) return loaded->model->Clone();
-  const auto& v = sc.values();
-  auto m = registry.CreateWithDefaults<RecurrentModel>(v.GetString("identification.model"));
-  std::vector<int> layers = LayersFrom(sc);
-  if (layers.empty()) layers = {static_cast<int>(v.GetInt("identification.nx"))};
-  m->Initialize(ModelShape{1, 1, layers}, 0);
-  return m;
-}
-
 }  // namespace
 
 void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<ModelFile>& loaded) {
@@ -329,6 +315,8 @@ void ValidateControlStage(const Scenario& sc, const PluginRegistry& registry, co
         "lists 'control' without 'identification': the MPC needs a model (use identification.model_file to load one)");
   }
   const std::unique_ptr<RecurrentModel> model = ModelForChecks(sc, registry, loaded);
+  RequireCapability(sc, loaded ? "identification.model_file" : "identification.model", *model,
+                    ModelCapability::kCertificate, "the control stage (its δISS check of the model)");
   const ControlSetup s = MakeSetup(sc, registry, model->state_dim());
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
   CheckSampleTime(sc, *plant);

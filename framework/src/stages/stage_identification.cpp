@@ -23,7 +23,6 @@ namespace {
 
 constexpr std::uint64_t kFitStream = 0x30000;
 
-
 TrainingOptions OptionsFrom(const RunContext& ctx) {
   const auto& v = ctx.scenario.values();
   TrainingOptions o;
@@ -165,6 +164,16 @@ void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& pla
   }
 }
 
+/// What the identification stage asks of any model, trained or loaded: its certificate (FIT figure,
+/// summary.json) and, for identification.fit_initial_state: random, its invariant box.
+void CheckModelCapabilities(const Scenario& sc, const std::string& key, const RecurrentModel& model) {
+  RequireCapability(sc, key, model, ModelCapability::kCertificate, "the identification stage's certificate");
+  if (sc.values().GetString("identification.fit_initial_state") == "random") {
+    RequireCapability(sc, "identification.fit_initial_state", model, ModelCapability::kInvariantBox,
+                      "identification.fit_initial_state: random");
+  }
+}
+
 /// identification.model names a loaded model plugin that takes the shape (identification.layers or
 /// nx, the plant's inputs and outputs).
 void CheckModelClass(const Scenario& sc, const PluginRegistry& registry, const Plant& plant) {
@@ -175,12 +184,18 @@ void CheckModelClass(const Scenario& sc, const PluginRegistry& registry, const P
   std::vector<int> layers = LayersFrom(sc);
   if (layers.empty()) layers = {static_cast<int>(sc.values().GetInt("identification.nx"))};
   const ModelShape shape{plant.num_inputs(), plant.num_outputs(), layers};
+  const auto model = registry.CreateWithDefaults<RecurrentModel>(model_class);
   try {
-    registry.CreateWithDefaults<RecurrentModel>(model_class)->Initialize(shape, 1);
+    model->Initialize(shape, 1);
   } catch (const InputError& e) {
     sc.Fail(WrittenKey(sc, {"identification.layers", "identification.nx", "identification.model"}),
             "does not fit model class '" + model_class + "': " + e.what());
   }
+  RequireCapability(sc, "identification.model", *model, ModelCapability::kSequenceEvaluator, "training");
+  RequireCapability(sc, "identification.model", *model, ModelCapability::kCertificate, "the training's certificate");
+  RequireCapability(sc, "identification.model", *model, ModelCapability::kTrainingPenalty,
+                    "the training's δISS penalty");
+  CheckModelCapabilities(sc, "identification.model", *model);
 }
 
 }  // namespace
@@ -229,6 +244,7 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
                   std::to_string(plant->num_inputs()) + " and " + std::to_string(plant->num_outputs()));
     }
     CheckModelMatchesPlant(sc, f, *plant);
+    CheckModelCapabilities(sc, "identification.model_file", m);
     *loaded = std::move(f);
     return;
   }

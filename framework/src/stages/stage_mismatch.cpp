@@ -52,7 +52,7 @@ long long ScenarioCount(double epsilon, double beta) {
   return static_cast<long long>(std::ceil(2.0 / epsilon * (std::log(1.0 / beta) + 1.0) - 1e-9));
 }
 
-void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry) {
+void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<ModelFile>& loaded) {
   if (!sc.HasStage("identification")) {
     sc.Fail("stages",
             "lists 'mismatch' without 'identification': ρ_w needs a model (use identification.model_file to load one)");
@@ -65,6 +65,9 @@ void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry) {
     sc.Fail("mismatch.washout_steps", "must be shorter than mismatch.horizon_steps");
   }
   CheckScenarioCounts(sc);
+  RequireCapability(sc, loaded ? "identification.model_file" : "identification.model",
+                    *ModelForChecks(sc, registry, loaded), ModelCapability::kInvariantBox,
+                    "the mismatch stage (its scenarios start at random states of the invariant set)");
   CheckSampleTime(sc, *registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant")));
 }
 

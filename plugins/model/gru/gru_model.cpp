@@ -166,6 +166,10 @@ class GruModelPlugin final : public issmpc::RecurrentModel {
   // ---- Control (docs/models.md#control): the generic horizon kernel (Gauss–Newton MPC) and the
   // framework's default terminal ingredient
   std::string DoClassName() const override { return "gru"; }
+  issmpc::ModelCapabilities DoCapabilities() const override {
+    using C = issmpc::ModelCapability;  // the MPC uses the generic kernel and the default terminal ingredient
+    return {C::kCertificate, C::kTrainingPenalty, C::kSequenceEvaluator, C::kInvariantBox, C::kStacking};
+  }
 
   GruModel model_;
 

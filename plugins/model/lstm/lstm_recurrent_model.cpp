@@ -1,6 +1,6 @@
 // The paper's single-layer LSTM (eq. model:lstm, issmpc/lstm.h) behind the model seam, as the `lstm`
-// model plugin registers it (model_lstm.h). The state is χ = [x; ξ] (2 n_x); θ is LstmModel's layout; the certificate is Props. 1–2
-// (issmpc/certificate.h) with the δISS residuals r1, r2; the invariant set is the box of eq.
+// model plugin registers it (model_lstm.h). The state is χ = [x; ξ] (2 n_x); θ is LstmModel's layout; the certificate
+// is Props. 1–2 (issmpc/certificate.h) with the δISS residuals r1, r2; the invariant set is the box of eq.
 // (model:bound_x) for x and |ξ_j| ≤ σ̄_c^x for ξ (ξ⁺ = σ_g(·) ∘ tanh(x⁺)).
 #include <cmath>
 #include <utility>
@@ -149,6 +149,11 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
 
   // ---- Control (docs/models.md#control)
   std::string DoClassName() const override { return issmpc::kLstmClass; }
+  issmpc::ModelCapabilities DoCapabilities() const override {
+    using C = issmpc::ModelCapability;
+    return {C::kCertificate, C::kTrainingPenalty, C::kSequenceEvaluator, C::kInvariantBox,
+            C::kStacking,    C::kHorizonKernel,   C::kTerminalWeight};
+  }
   std::unique_ptr<issmpc::ModelHorizonKernel> DoMakeHorizonKernel(int max_stages) const override {
     return issmpc_lstm_plugin::MakeLstmHorizonKernel(model_, max_stages);
   }

@@ -44,6 +44,8 @@ void StackedModel::Build(const ModelShape& shape, const std::string& source, Siz
                      ", got layers of " + std::to_string(shape.layers.size()) + " (one layer: class " + layer_class_ +
                      ")");
   }
+  const std::string lacks = prototype_->Lacks(ModelCapability::kStacking, "a layer of the " + name_ + " stack");
+  if (!lacks.empty()) throw InputError(source + ": " + lacks);
   std::vector<Layer> layers(shape.layers.size());
   int state = 0, params = 0;
   for (std::size_t l = 0; l < layers.size(); ++l) {
@@ -56,10 +58,6 @@ void StackedModel::Build(const ModelShape& shape, const std::string& source, Siz
     layer_shape.layers = {shape.layers[l]};
     size_layer(*layer.model, layer_shape, l);
     layer.stacking = layer.model->Stacking();
-    if (layer.stacking.feed_size == 0) {
-      throw std::logic_error("StackedModel: the model class " + layer_class_ +
-                             " does not provide the stacking hooks (RecurrentModel::Stacking, model.h)");
-    }
     layer.state_offset = state;
     layer.param_offset = params;
     state += layer.model->state_dim();
@@ -71,6 +69,16 @@ void StackedModel::Build(const ModelShape& shape, const std::string& source, Siz
   C_.setZero(shape.ny, fed);
   b_y_.setZero(shape.ny);
   SetSizes(shape, state, params + shape.ny * fed + shape.ny);
+}
+
+ModelCapabilities StackedModel::DoCapabilities() const {
+  // Its sequence evaluator runs on the layers' stacking hooks; the rest is the layers' own.
+  ModelCapabilities out{ModelCapability::kSequenceEvaluator};
+  for (ModelCapability c :
+       {ModelCapability::kCertificate, ModelCapability::kTrainingPenalty, ModelCapability::kInvariantBox}) {
+    if (prototype_->Has(c)) out.Add(c);
+  }
+  return out;
 }
 
 void StackedModel::DoInitialize(const ModelShape& shape, std::uint64_t seed) {

@@ -1,18 +1,22 @@
 #pragma once
 // The `model` plugin category: a recurrent model class (the paper's LSTM, the GRU of docs/models.md,
-// stacks of them, or a class of the user's own) seen by the framework only through RecurrentModel.
+// stacks of them, or a class of the user's own) seen by the framework only through RecurrentModel:
+// a small core every class gives and capabilities a class may offer (ModelCapability).
 //
 //   χ(k+1) = f(χ(k), u(k); θ),   y(k) = g(χ(k); θ)
 //
-// in normalised units (u, y ∈ [−1, 1]). A model class provides what the pipeline's stages need: its
-// sizes and parameter vector θ; an allocation-free step and output; the step Jacobians (observers,
-// MPC); the free-run loss with its gradient in θ and the residual Jacobian (trainers); the stability
-// certificate read off the weights and its residuals' gradients in θ (the training penalty); a box
-// holding its invariant set (random initial states); its weights as the model file's JSON.
+// in normalised units (u, y ∈ [−1, 1]). The core, which every class gives: its sizes and parameter
+// vector θ; an allocation-free step and output (an affine output map); the step Jacobians
+// (observers, MPC); its weights as the model file's JSON. What a class may offer besides, and says so
+// in DoCapabilities: the stability certificate read off the weights, its residuals' gradients in θ
+// (the training penalty), the free-run loss with its derivatives (trainers), a box holding its
+// invariant set (random initial states), the stacking hooks, a horizon kernel and a terminal weight
+// of its own. A stage that needs a capability the class lacks refuses at validation (Lacks).
 //
 // As for every category, the public functions are non-virtual: they check sizes (a wrong size is
 // std::invalid_argument, API misuse) and call the private Do… of the class.
 #include <cstdint>
+#include <initializer_list>
 #include <memory>
 #include <string>
 #include <vector>
@@ -53,7 +57,8 @@ struct ModelCertificate {
 /// fields are filled with the defaults below.
 struct ModelDescription {
   std::string label;  ///< e.g. "LSTM"; default "<class> model" ("model" for a class without a name)
-  std::string state;  ///< what χ is, e.g. "χ = [x; ξ], 2 n_x with n_x = 7"; default "the model's state χ, state_dim = d"
+  std::string
+      state;  ///< what χ is, e.g. "χ = [x; ξ], 2 n_x with n_x = 7"; default "the model's state χ, state_dim = d"
   /// Why the control stage needs the δISS certificate; default: the terminal ingredient and the
   /// steady states (docs/models.md#terminal-ingredient).
   std::string certificate_use;
@@ -85,6 +90,42 @@ class ModelSequenceEvaluator {
   virtual void DoResiduals(const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
                            const Eigen::VectorXd& chi0, double* residuals, double* jacobian_row_major) = 0;
   int nu_ = 0, ny_ = 0, state_dim_ = 0, num_params_ = 0;
+};
+
+/// What a model class may offer beyond the core, in the way a solver says which program attributes
+/// it takes. A stage that needs one the class lacks refuses at validation with
+/// RecurrentModel::Lacks's message; calling the capability's entry anyway is a programming error
+/// (std::logic_error naming the class and the capability). The conformance suite checks each claim.
+enum class ModelCapability : unsigned {
+  kCertificate = 1U << 0,        ///< Certify: the ISS/δISS verdict and named residuals read off the weights
+  kTrainingPenalty = 1U << 1,    ///< StabilityResiduals and their gradients in θ (needs kCertificate)
+  kSequenceEvaluator = 1U << 2,  ///< MakeSequenceEvaluator: the free-run loss and its derivatives in θ
+  kInvariantBox = 1U << 3,       ///< StateBound, SampleInitialState: a box holding the invariant set
+  kStacking = 1U << 4,           ///< Stacking, StepVjp: a layer of a deep network
+  kHorizonKernel = 1U << 5,      ///< a horizon kernel of its own (else the generic one on StepJacobians)
+  kTerminalWeight = 1U << 6,     ///< a terminal weight of its own (else the MPC's default ingredient)
+};
+/// "certificate", "training_penalty", "sequence_evaluator", "invariant_box", "stacking",
+/// "horizon_kernel", "terminal_weight".
+const char* ToString(ModelCapability capability);
+/// What the capability gives, in a few words (messages).
+const char* Describe(ModelCapability capability);
+
+/// A set of capabilities.
+class ModelCapabilities {
+ public:
+  ModelCapabilities() = default;
+  ModelCapabilities(std::initializer_list<ModelCapability> capabilities);
+  bool Has(ModelCapability c) const { return (bits_ & static_cast<unsigned>(c)) != 0; }
+  ModelCapabilities& Add(ModelCapability c);
+  /// The capabilities in the set, in the enum's order.
+  std::vector<ModelCapability> List() const;
+  /// Every capability, in the enum's order.
+  static std::vector<ModelCapability> All();
+  bool operator==(const ModelCapabilities& o) const { return bits_ == o.bits_; }
+
+ private:
+  unsigned bits_ = 0;
 };
 
 class ModelHorizonKernel;  // ---- Control: defined at the end of this file
@@ -132,10 +173,18 @@ class RecurrentModel : public PluginObject {
   /// Free run from χ0 over u (T × n_u): y (T × n_y), y(k) = g(χ(k)).
   Eigen::MatrixXd Simulate(const Eigen::MatrixXd& u, const Eigen::VectorXd& chi0) const;
 
-  // ---- Training ---------------------------------------------------------------------------------
+  // ---- Capabilities -----------------------------------------------------------------------------
+  /// What the class offers beyond the core (DoCapabilities).
+  ModelCapabilities capabilities() const;
+  bool Has(ModelCapability c) const { return capabilities().Has(c); }
+  /// "" when the class offers `c`; else why `needed_for` cannot run: "the model class '<name>' does
+  /// not offer the capability '<c>' (<what it gives>), which <needed_for> needs; it offers: <list>".
+  std::string Lacks(ModelCapability c, const std::string& needed_for) const;
+
+  // ---- Training (capability kSequenceEvaluator) -------------------------------------------------
   std::unique_ptr<ModelSequenceEvaluator> MakeSequenceEvaluator() const;
 
-  // ---- Stability --------------------------------------------------------------------------------
+  // ---- Stability (capabilities kCertificate, kTrainingPenalty, kInvariantBox) ------------------
   /// The certificate for inputs bounded by u_max (1 after normalisation).
   ModelCertificate Certify(double u_max = 1.0) const;
   /// The certificate's residuals (Certify().residuals, same order) and, if `gradients` is given,
@@ -160,9 +209,9 @@ class RecurrentModel : public PluginObject {
   /// Throws InputError like Initialize; std::invalid_argument for u_max ≤ 0 or clearance < 0.
   void InitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max, double clearance);
 
-  // ---- Stacking: a layer of a deep network (issmpc/stacked_model.h, docs/models.md#deep-networks) --
-  /// What a stack needs of a layer of this class. A class that can be a layer gives feed_size > 0 (the
-  /// default, feed_size = 0, says it cannot). A stack makes each layer by Clone() of an unsized model
+  // ---- Stacking (capability kStacking): a layer of a deep network (docs/models.md#deep-networks) --
+  /// What a stack needs of a layer of this class (a class that claims kStacking gives feed_size ≥ 1;
+  /// one that does not cannot be a layer). A stack makes each layer by Clone() of an unsized model
   /// of the class, sizes it as one layer with n_u = the fed size of the layer below and n_y = 1, and
   /// uses θ's leading num_step_params entries only (the layer's output map is not used).
   struct StackingInfo {
@@ -170,7 +219,8 @@ class RecurrentModel : public PluginObject {
     int feed_size = 0;        ///< … each entry in [−1, 1] on the invariant set (so its u_max is 1)
     int num_step_params = 0;  ///< f depends on θ[0, num_step_params) only; the rest is the output map
   };
-  /// The class's stacking figures, checked against state_dim and num_params (std::logic_error).
+  /// The class's stacking figures, checked against state_dim and num_params (std::logic_error, as
+  /// when the class lacks kStacking).
   StackingInfo Stacking() const;
   /// The vector–Jacobian products of one step at (χ, u), for back-propagation through a stack: given
   /// λ = ∂L/∂χ⁺ (state_dim), adds (∂χ⁺/∂θ)ᵀ λ to grad_theta (num_step_params entries, θ's step part)
@@ -203,6 +253,13 @@ class RecurrentModel : public PluginObject {
   void SetSizes(const ModelShape& shape, int state_dim, int num_params);
 
  private:
+  /// Throws std::logic_error naming the class, the capability and `entry` when the class lacks `c`.
+  void Require(ModelCapability c, const char* entry) const;
+  ModelShape shape_{0, 0, {}};
+  int state_dim_ = 0;
+  int num_params_ = 0;
+
+  // ---- The core: every class gives these -------------------------------------------------------
   virtual void DoInitialize(const ModelShape& shape, std::uint64_t seed) = 0;
   virtual void DoLoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) = 0;
   virtual std::string DoWeightsJson() const = 0;
@@ -216,30 +273,30 @@ class RecurrentModel : public PluginObject {
                                Eigen::Ref<Eigen::MatrixXd> d_u) const = 0;
   virtual void DoOutput(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const = 0;
   virtual void DoOutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const = 0;
-  virtual std::unique_ptr<ModelSequenceEvaluator> DoMakeSequenceEvaluator() const = 0;
-  virtual ModelCertificate DoCertify(double u_max) const = 0;
+  /// What the class offers beyond the core; a class with the core only returns {}.
+  virtual ModelCapabilities DoCapabilities() const = 0;
+
+  // ---- Capabilities: a class overrides what it says it offers (the defaults are never called: the
+  // public entry refuses first) ---------------------------------------------------------------------
+  virtual std::unique_ptr<ModelSequenceEvaluator> DoMakeSequenceEvaluator() const;  // kSequenceEvaluator
+  virtual ModelCertificate DoCertify(double u_max) const;                           // kCertificate
   virtual void DoStabilityResiduals(double u_max, double smoothing, Eigen::VectorXd* residuals,
-                                    Eigen::MatrixXd* gradients) const = 0;
-  virtual Eigen::VectorXd DoStateBound(double u_max) const = 0;
+                                    Eigen::MatrixXd* gradients) const;  // kTrainingPenalty
+  virtual Eigen::VectorXd DoStateBound(double u_max) const;             // kInvariantBox
+  /// kInvariantBox; the default draws uniformly in the box of StateBound, entry by entry.
   virtual void DoSampleInitialState(double u_max, Rng* rng, Eigen::Ref<Eigen::VectorXd> chi) const;
-
-  ModelShape shape_{0, 0, {}};
-  int state_dim_ = 0;
-  int num_params_ = 0;
-
-  // ---- Training init ----------------------------------------------------------------------------
   /// InitializeForTraining of the class; the default is the generic rule described there.
   virtual void DoInitializeForTraining(const ModelShape& shape, std::uint64_t seed, double u_max, double clearance);
-  // ---- Stacking (the defaults: the class cannot be a layer of a stack) ---------------------------
+  // kStacking (the defaults: the class cannot be a layer of a stack)
   virtual StackingInfo DoStacking() const;
   virtual void DoStepVjp(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
                          const Eigen::Ref<const Eigen::VectorXd>& lambda, Eigen::Ref<Eigen::VectorXd> grad_theta,
                          Eigen::Ref<Eigen::VectorXd> lambda_chi, Eigen::Ref<Eigen::VectorXd> lambda_u) const;
-  // ---- Control (defaults in model.cpp: no name, the generic kernel, no terminal weight)
+  // Control and description (defaults in model.cpp: no name, the generic kernel, no terminal weight)
   virtual std::string DoClassName() const;
-  virtual ModelDescription DoDescription() const;  // default: every field empty (the defaults)
-  virtual std::unique_ptr<ModelHorizonKernel> DoMakeHorizonKernel(int max_stages) const;
-  virtual TerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;
+  virtual ModelDescription DoDescription() const;                                         // default: every field empty
+  virtual std::unique_ptr<ModelHorizonKernel> DoMakeHorizonKernel(int max_stages) const;  // kHorizonKernel
+  virtual TerminalWeight DoControlTerminalWeight(const Eigen::MatrixXd& Q, double q) const;  // kTerminalWeight
 };
 
 // ---- Control ----------------------------------------------------------------------------------------

@@ -65,6 +65,9 @@ class StackedModel final : public RecurrentModel {
 
   void DoInitialize(const ModelShape& shape, std::uint64_t seed) override;
   std::string DoClassName() const override { return name_; }  // the stack's plugin name (observers ask)
+  /// A stack offers what every layer does of the certificate, the penalty, the sequence evaluator
+  /// and the invariant box (its layers are one class, so the prototype's say); it is no layer itself.
+  ModelCapabilities DoCapabilities() const override;
   void DoLoadWeights(const ModelShape& shape, const std::string& weights_json, const std::string& source) override;
   std::string DoWeightsJson() const override;
   void DoGetParams(double* theta) const override;
