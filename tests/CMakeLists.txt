@@ -30,6 +30,12 @@ endforeach()
 foreach(name lstm_test gru_test divergence_test)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/model)
 endforeach()
+# The data layer's internal units: the .mat inspector (whose test writes compressed elements with
+# zlib), the MATIO wrapper and the data set's two file formats (framework/src/data).
+foreach(name mat_inspect_test matio_file_test dataset_mat_test dataset_csv_test)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/data)
+endforeach()
+target_link_libraries(mat_inspect_test PRIVATE z)
 # The mpc_solver conformance suite solves the library checks' own problems in its seam tests and
 # measurements (framework/src/conformance/solver_problems.h).
 target_include_directories(mpc_solver_conformance_test PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/conformance)

@@ -6,12 +6,10 @@
 #include <filesystem>
 #include <sstream>
 
-#include <matio.h>
-
 #include "issmpc/error.h"
 #include "issmpc/files.h"
 #include "issmpc/text.h"
-#include "mat_inspect.h"
+#include "matio_file.h"
 
 namespace issmpc {
 namespace {
@@ -26,45 +24,26 @@ void CheckFinite(const Eigen::VectorXd& v, const std::string& path, const std::s
 }
 
 Eigen::VectorXd ReadMat(const std::string& path, const std::string& name) {
-  if (!std::filesystem::exists(path)) throw InputError("cannot read " + path + ": no such file");
-  internal::CheckMatFileStructure(path);  // before MATIO trusts the sizes in the file
-  mat_t* mat = Mat_Open(path.c_str(), MAT_ACC_RDONLY);
-  if (!mat) throw InputError(path + ": not a MATLAB .mat file, or it is truncated or corrupt");
-  std::vector<std::string> names;
-  matvar_t* info = nullptr;
-  while ((info = Mat_VarReadNextInfo(mat)) != nullptr) {
-    if (info->name) names.emplace_back(info->name);
-    Mat_VarFree(info);
-  }
+  internal::MatioReader file(path);
+  const std::vector<std::string>& names = file.names();
   std::string var = name;
   if (var.empty()) {
-    if (names.empty()) {
-      Mat_Close(mat);
-      throw InputError(path + ": holds no variables");
-    }
+    if (names.empty()) throw InputError(path + ": holds no variables");
     var = names.front();
   }
-  matvar_t* v = Mat_VarRead(mat, var.c_str());
-  if (!v) {
-    Mat_Close(mat);
-    std::string list;
-    for (std::size_t i = 0; i < names.size(); ++i) list += (i ? ", " : "") + names[i];
+  if (!file.Has(var)) {
+    const std::string list = Join(names, ", ");
     throw InputError(path + ": variable '" + var + "' not found (variables: " + (list.empty() ? "none" : list) + ")");
   }
-  const bool ok =
-      v->class_type == MAT_C_DOUBLE && v->rank == 2 && !v->isComplex && v->data && (v->dims[0] == 1 || v->dims[1] == 1);
-  Eigen::VectorXd out;
-  if (ok) {
-    const std::size_t n = v->dims[0] * v->dims[1];
-    out = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(v->data), static_cast<Eigen::Index>(n));
-  }
-  const std::size_t d0 = v->rank >= 1 ? v->dims[0] : 0, d1 = v->rank >= 2 ? v->dims[1] : 0;
-  Mat_VarFree(v);
-  Mat_Close(mat);
-  if (!ok) {
+  const internal::MatVariable v = file.Read(var);
+  const std::size_t d0 = v.dims.size() >= 1 ? v.dims[0] : 0, d1 = v.dims.size() >= 2 ? v.dims[1] : 0;
+  if (!v.is_double || v.dims.size() != 2 || v.is_complex || !v.has_data || (d0 != 1 && d1 != 1)) {
     throw InputError(path + ": variable '" + var + "' must be a real double vector, got a " + std::to_string(d0) + "×" +
                      std::to_string(d1) + " array of another kind");
   }
+  if (v.values.size() != d0 * d1) file.ThrowCorrupt("variable '" + var + "' has no data");
+  const Eigen::VectorXd out =
+      Eigen::Map<const Eigen::VectorXd>(v.values.data(), static_cast<Eigen::Index>(v.values.size()));
   if (out.size() == 0) throw InputError(path + ": variable '" + var + "' is empty");
   CheckFinite(out, path, "variable '" + var + "'");
   return out;
