@@ -55,6 +55,15 @@ class DatasetCsvFormat : public ::testing::Test {
     }
     return "(read)";
   }
+  // The writer's message for `d`; "(written)" when it writes the file.
+  std::string WriteError(const Dataset& d) {
+    try {
+      SaveCsvDataset(d, path_);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "(written)";
+  }
   std::string path_;
 };
 
@@ -139,9 +148,7 @@ TEST_F(DatasetCsvFormat, ReadsWhatTheFormatLetsAFileReorderOrOmit) {
         "train,0,1,2.5,6.5,16,2\r\n"
         "validation,0,0,0,7,14,3\n"
         "test,0,0,0,7.2,15,4");
-  DatasetImportOptions options;
-  options.sample_time_s = 2.5;
-  const Dataset d = LoadCsvDataset(path_, options);
+  const Dataset d = LoadCsvDataset(path_, {2.5});  // DatasetImportOptions::sample_time_s
   EXPECT_EQ(d.sample_time_s, 2.5);
   EXPECT_EQ(d.input_names, (std::vector<std::string>{"q1", "q3"}));
   ASSERT_EQ(d.train.size(), 1u);
@@ -190,23 +197,13 @@ TEST_F(DatasetCsvFormat, TheWriterRefusesNamesTheHeaderCannotHoldAndWritesNothin
   Dataset d;
   d.train = d.validation = d.test = {Samples({13, 14}, {7, 7.5})};
   d.input_names = {"q 3"};
-  try {
-    SaveCsvDataset(d, path_);
-    ADD_FAILURE() << "a name with a space was written";
-  } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), path_ +
-                                         ": cannot write the variable name 'q 3' to CSV (names must be non-empty, "
-                                         "without spaces, commas, '=', '#' or quotes)");
-  }
+  EXPECT_EQ(WriteError(d), path_ +
+                               ": cannot write the variable name 'q 3' to CSV (names must be non-empty, without "
+                               "spaces, commas, '=', '#' or quotes)");
   d.input_names = {"k"};
-  try {
-    SaveCsvDataset(d, path_);
-    ADD_FAILURE() << "an input named like a fixed column was written";
-  } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), path_ +
-                                         ": the CSV column name 'k' would appear twice (input and output names must "
-                                         "be distinct and differ from split, experiment, k, t_s)");
-  }
+  EXPECT_EQ(WriteError(d), path_ +
+                               ": the CSV column name 'k' would appear twice (input and output names must be distinct "
+                               "and differ from split, experiment, k, t_s)");
   EXPECT_FALSE(std::filesystem::exists(path_));
 }
 
