@@ -117,7 +117,7 @@ MatVariable ToVariable(const matvar_t& v) {
   std::size_t n = 0;
   if (out.is_double && !out.is_complex && out.has_data && v.data_size == static_cast<int>(sizeof(double)) &&
       out.ElementCount(&n) && v.nbytes >= n * sizeof(double)) {
-    const double* p = static_cast<const double*>(v.data);
+    const auto* p = static_cast<const double*>(v.data);
     out.values.assign(p, p + n);
   }
   return out;

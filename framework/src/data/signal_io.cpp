@@ -42,8 +42,7 @@ Eigen::VectorXd ReadMat(const std::string& path, const std::string& name) {
                      std::to_string(d1) + " array of another kind");
   }
   if (v.values.size() != d0 * d1) file.ThrowCorrupt("variable '" + var + "' has no data");
-  const Eigen::VectorXd out =
-      Eigen::Map<const Eigen::VectorXd>(v.values.data(), static_cast<Eigen::Index>(v.values.size()));
+  Eigen::VectorXd out = Eigen::Map<const Eigen::VectorXd>(v.values.data(), static_cast<Eigen::Index>(v.values.size()));
   if (out.size() == 0) throw InputError(path + ": variable '" + var + "' is empty");
   CheckFinite(out, path, "variable '" + var + "'");
   return out;
