@@ -1,22 +1,25 @@
-# Which recurrent model class gives the best certified model and the best closed loop? Four classes —
-# the paper's LSTM (n_x = 7), the GRU (n_x = 8, docs/models.md) and two-layer stacks of each — are each
-# trained with the smoothed δISS penalty (ceres, 3000 iterations) from 5 seeds on two data sets: the authors' external
+# Which recurrent model class gives the best certified model and the best closed loop? Five classes —
+# the paper's LSTM (n_x = 7), the GRU (n_x = 8, docs/models.md), two-layer stacks of each and the Elman
+# network rnn (n_x = 8, docs/models.md#rnn) — are each trained with the smoothed δISS penalty (ceres, 3000 iterations) from 5 seeds on two data sets: the authors' external
 # ../shared/data/Dataset_6000.mat (6000 / 2500 / 2500 samples) and the paper's generated one (15 / 4 / 1
 # experiments of 2000 samples, drawn from the seed). Each model then runs the paper's closed loop on the
 # pH plant (N = 10, Q = I, R = 5, set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each;
 # docs/paper-notes.md#mpc-paper-test) with the EKF and every solver, and with the open-loop observer:
 # the observers that take every class (lstm_observer is the paper's LSTM observer only).
-# 4 classes × 2 data sets × 5 seeds = 40 cases. Run from the project root:
+# 5 classes × 2 data sets × 5 seeds = 50 cases. Run from the project root:
 #
 #   scripts/run scenarios/model_comparison.yaml                       # every case, all cores
-#   scripts/run scenarios/model_comparison.yaml --set sweep.seed=[1]  # one seed: 8 cases
+#   scripts/run scenarios/model_comparison.yaml --set sweep.seed=[1]  # one seed: 10 cases
+#   scripts/run scenarios/model_comparison.yaml --set sweep.seed=[1] \
+#     --set 'sweep.identification=[{model: rnn, layers: [8]}]' \
+#     --set 'sweep.dataset=[{source: file, file: ../shared/data/Dataset_6000.mat}]'  # one case
 #
 # Results: results/model_comparison/<sweep id>/aggregate.md (and .csv), grouped by class and data set:
 # test FIT mean ± std, certificate.delta_iss (mean = the fraction certified), the certificate's
 # residuals, the closed loop's IAE and offsets per (observer, solver) pair, its failures and fallbacks;
 # aggregate_timing.md: training time, median solve time; figures/iae.png, figures/solve_time_cdf.png.
 name: model_comparison
-description: LSTM, GRU, deep LSTM and deep GRU, certified, 5 seeds on Dataset_6000 and on the paper's data set, in the paper's closed loop
+description: LSTM, GRU, deep LSTM, deep GRU and RNN, certified, 5 seeds on Dataset_6000 and on the paper's data set, in the paper's closed loop
 seed: 1
 stages: [dataset, identification, control]
 plant:
@@ -59,6 +62,7 @@ sweep:
     - {model: gru, layers: [8]}
     - {model: deep_lstm, layers: [7, 7]}
     - {model: deep_gru, layers: [8, 8]}
+    - {model: rnn, layers: [8]}
   dataset:
     - {source: file, file: ../shared/data/Dataset_6000.mat}
     - {source: generate}
