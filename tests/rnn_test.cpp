@@ -15,8 +15,11 @@
 
 #include <cmath>
 #include <fstream>
+#include <iterator>
+#include <memory>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "issmpc/error.h"
 #include "issmpc/model.h"
@@ -181,7 +184,7 @@ TEST(RnnNetwork, RandomIsSeededAndRefusesSizesOutOfRange) {
   EXPECT_EQ(r.b_y[0], 0.0);
   for (const auto& bad : {std::vector<int>{0, 1, 1}, {1001, 1, 1}, {2, 0, 1}, {2, 1, 0}}) {
     try {
-      RnnNetwork(bad[0], bad[1], bad[2]);
+      const RnnNetwork n(bad[0], bad[1], bad[2]);
       ADD_FAILURE() << "sizes " << bad[0] << ", " << bad[1] << ", " << bad[2] << " were accepted";
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find("allowed: 1 <= n_x <= 1000"), std::string::npos) << e.what();
