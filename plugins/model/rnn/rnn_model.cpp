@@ -145,6 +145,13 @@ class RnnModelPlugin final : public issmpc::RecurrentModel {
   // ---- Control (docs/models.md#control): the generic horizon kernel (Gauss–Newton MPC) and the
   // framework's default terminal ingredient
   std::string DoClassName() const override { return "rnn"; }
+  /// What it offers beyond the core: the certificate ν = ‖U‖∞ − 1 and its penalty, the sequence
+  /// evaluator, the box ‖x‖∞ ≤ 1 and the stacking hooks; the MPC takes the generic kernel
+  /// (Gauss–Newton) and the default terminal ingredient.
+  issmpc::ModelCapabilities DoCapabilities() const override {
+    using C = issmpc::ModelCapability;
+    return {C::kCertificate, C::kTrainingPenalty, C::kSequenceEvaluator, C::kInvariantBox, C::kStacking};
+  }
 
   RnnNetwork network_;
 };
