@@ -728,6 +728,19 @@ std::vector<Row> Rows() {
                  }});
     r.back().detail = detail;
   };
+  // Keys a model file decides (its class, its shape), written otherwise.
+  r.push_back({"model_class_conflicts_with_file",
+               FixtureControl(),
+               {"--set", "identification.model=gru"},
+               "the file's class is the model's",
+               "--set identification.model=gru",
+               "'identification.model'"});
+  r.push_back({"model_shape_conflicts_with_file",
+               FixtureControl(),
+               {"--set", "identification.nx=8"},
+               "the file's shape is the model's",
+               "--set identification.nx=8",
+               "'identification.nx'"});
   r.push_back({"model_missing",
                ControlScenario("model.json"),
                {},
@@ -742,7 +755,7 @@ std::vector<Row> Rows() {
        "s.yaml:10:15: 'identification.model_file'",
        "model.json",
        [](const std::string& dir) { WriteText(dir + "/model.json", "{\"format\": \"issmpc-lstm\", \"nx\": 7,"); }});
-  model_row("model_wrong_format", "must be \"issmpc-lstm\"", "field 'format'",
+  model_row("model_wrong_format", "must be \"issmpc-model\" (any model class) or \"issmpc-lstm\"", "field 'format'",
             [](json* j) { (*j)["format"] = "keras"; });
   model_row("model_wrong_version", "must be 1 (this issmpc reads version 1)", "field 'version'",
             [](json* j) { (*j)["version"] = 2; });

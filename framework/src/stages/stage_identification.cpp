@@ -164,6 +164,32 @@ void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& pla
   }
 }
 
+/// Keys that a loaded model file decides (its class and its shape) must not say otherwise when the
+/// scenario writes them: identification.model, identification.nx and identification.layers.
+void CheckKeysTheFileDecides(const Scenario& sc, const ModelFile& f) {
+  const auto written = [&sc](const char* key) { return sc.Location(key) != sc.path(); };
+  const std::string& file = sc.values().GetString("identification.model_file");
+  const std::string& cls = sc.values().GetString("identification.model");
+  if (written("identification.model") && cls != f.model_class) {
+    sc.Fail("identification.model", "= " + cls + " but identification.model_file = " + file +
+                                        " holds a model of class '" + f.model_class +
+                                        "': the file's class is the model's; drop identification.model or load a '" +
+                                        cls + "' file");
+  }
+  const std::vector<int>& shape = f.model->shape().layers;
+  std::vector<int> layers = LayersFrom(sc);
+  if (layers.empty() && written("identification.nx")) {
+    layers = {static_cast<int>(sc.values().GetInt("identification.nx"))};
+  }
+  if (!layers.empty() && layers != shape) {
+    std::string have;
+    for (int n : shape) have += (have.empty() ? "" : ", ") + std::to_string(n);
+    sc.Fail(WrittenKey(sc, {"identification.layers", "identification.nx"}),
+            "asks for layers of other sizes than identification.model_file = " + file + " holds ([" + have +
+                "]): the file's shape is the model's; drop the key or load a model of that shape");
+  }
+}
+
 /// What the identification stage asks of any model, trained or loaded: its certificate (FIT figure,
 /// summary.json) and, for identification.fit_initial_state: random, its invariant box.
 void CheckModelCapabilities(const Scenario& sc, const std::string& key, const RecurrentModel& model) {
@@ -244,6 +270,7 @@ void ValidateIdentificationStage(const Scenario& sc, const PluginRegistry& regis
                   std::to_string(plant->num_inputs()) + " and " + std::to_string(plant->num_outputs()));
     }
     CheckModelMatchesPlant(sc, f, *plant);
+    CheckKeysTheFileDecides(sc, f);
     CheckModelCapabilities(sc, "identification.model_file", m);
     *loaded = std::move(f);
     return;
