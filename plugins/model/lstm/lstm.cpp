@@ -193,7 +193,7 @@ double LstmSequenceEvaluator::Mse(const LstmModel& m, const Eigen::MatrixXd& u, 
                                   int washout, const Eigen::VectorXd& x0, const Eigen::VectorXd& xi0,
                                   Eigen::VectorXd* gradient) {
   const int T = static_cast<int>(u.rows());
-  const int n = m.nx(), ny = m.ny(), nu = m.nu();
+  const int ny = m.ny();
   Resize(m, T);
   if (washout < 0 || washout >= T) {
     throw std::invalid_argument("washout (" + std::to_string(washout) +
@@ -211,26 +211,37 @@ double LstmSequenceEvaluator::Mse(const LstmModel& m, const Eigen::MatrixXd& u, 
       loss += ey_.squaredNorm();
     }
     if (k + 1 == T) break;
-    auto z = gates_.col(k);
-    z.noalias() = m.U * xi_.col(k);
-    z += m.b;
-    z.noalias() += m.W * u.row(k).transpose();
-    for (int j = 0; j < n; ++j) {
-      const double f = Sigmoid(z[j]), i = Sigmoid(z[n + j]), o = Sigmoid(z[2 * n + j]), g = std::tanh(z[3 * n + j]);
-      z[j] = f;
-      z[n + j] = i;
-      z[2 * n + j] = o;
-      z[3 * n + j] = g;
-      const double xn = f * x_(j, k) + i * g;
-      const double t = std::tanh(xn);
-      x_(j, k + 1) = xn;
-      tanh_x_(j, k) = t;
-      xi_(j, k + 1) = o * t;
-    }
+    ForwardTransition(m, u, k);
   }
   loss *= c;
-  if (!gradient) return loss;
+  if (gradient) Backward(m, u, y_target, washout, c, gradient);
+  return loss;
+}
 
+void LstmSequenceEvaluator::ForwardTransition(const LstmModel& m, const Eigen::MatrixXd& u, int k) {
+  const int n = m.nx();
+  auto z = gates_.col(k);
+  z.noalias() = m.U * xi_.col(k);
+  z += m.b;
+  z.noalias() += m.W * u.row(k).transpose();
+  for (int j = 0; j < n; ++j) {
+    const double f = Sigmoid(z[j]), i = Sigmoid(z[n + j]), o = Sigmoid(z[2 * n + j]), g = std::tanh(z[3 * n + j]);
+    z[j] = f;
+    z[n + j] = i;
+    z[2 * n + j] = o;
+    z[3 * n + j] = g;
+    const double xn = f * x_(j, k) + i * g;
+    const double t = std::tanh(xn);
+    x_(j, k + 1) = xn;
+    tanh_x_(j, k) = t;
+    xi_(j, k + 1) = o * t;
+  }
+}
+
+void LstmSequenceEvaluator::Backward(const LstmModel& m, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target,
+                                     int washout, double c, Eigen::VectorXd* gradient) {
+  const int T = static_cast<int>(u.rows());
+  const int n = m.nx(), ny = m.ny(), nu = m.nu();
   // Backward pass (BPTT). ax_/axi_ are ∂L/∂x(k), ∂L/∂ξ(k).
   Eigen::VectorXd& g = *gradient;
   Eigen::Map<Eigen::MatrixXd> gW(g.data() + m.offset_W(), 4 * n, nu);
@@ -268,7 +279,6 @@ double LstmSequenceEvaluator::Mse(const LstmModel& m, const Eigen::MatrixXd& u, 
       axi_.noalias() += m.C.transpose() * ey_;
     }
   }
-  return loss;
 }
 
 void LstmSequenceEvaluator::Residuals(const LstmModel& m, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target,

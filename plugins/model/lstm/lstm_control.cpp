@@ -50,25 +50,22 @@ double SmallestEigenvalue(const Eigen::Matrix2d& s) {
 // φ(t) = max(1, t) / g(t) has convex sublevel sets there (quasi-convex): a golden-section search in
 // log t finds its minimum. p₁ = (1 + 1e−6) q / g(t*) makes the inequality strict with
 // λ_max(A_δᵀPA_δ − P + qI) = −1e−6 q.
-DeltaTerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
-  if (!A.allFinite()) throw std::invalid_argument("the terminal weight needs a finite A_δ");
-  if (!(q > 0) || !std::isfinite(q)) {
-    throw std::invalid_argument("the terminal weight needs q = λ_max(Q) > 0 and finite (Q ≻ 0), got q = " + Num(q));
-  }
-  const double rho = SpectralRadius2(A);
-  if (!(rho < 1)) {
-    throw InputError("the model is not δISS: ρ(A_δ) = " + Num(rho) +
-                     " >= 1, so no P ≻ 0 satisfies A_δᵀ P A_δ − P + q I ≺ 0 (eq. mpc:P_matrix); the MPC needs a "
-                     "model with ρ(A_δ) < 1 (Thm 2)");
-  }
-  auto K = [&](double t) {
-    const Eigen::Matrix2d D = Eigen::Vector2d(1.0, t).asDiagonal();
+namespace {
+
+/// g(s) = λ_min(K(e^s)), K(t) = D_t − A_δᵀ D_t A_δ, D_t = diag(1, t): the search's concave margin.
+struct DeltaMargin {
+  const Eigen::Matrix2d& A;
+  double operator()(double s) const {
+    const Eigen::Matrix2d D = Eigen::Vector2d(1.0, std::exp(s)).asDiagonal();
     Eigen::Matrix2d k = D - A.transpose() * D * A;
     k(0, 1) = k(1, 0) = 0.5 * (k(0, 1) + k(1, 0));
-    return k;
-  };
-  auto g = [&](double s) { return SmallestEigenvalue(K(std::exp(s))); };  // s = log t
-  // A feasible start.
+    return SmallestEigenvalue(k);
+  }
+};
+
+/// A feasible start s0 (g(s0) > 0): log(a₁₂/a₂₁) when it is one, else the best of a grid; InputError
+/// when there is none.
+double FeasibleStart(const Eigen::Matrix2d& A, const DeltaMargin& g, double rho) {
   double s0 = std::numeric_limits<double>::quiet_NaN();
   if (A(0, 1) * A(1, 0) > 0) s0 = std::log(A(0, 1) / A(1, 0));
   if (!(std::isfinite(s0) && g(s0) > 0)) {
@@ -87,18 +84,23 @@ DeltaTerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
                      Num(A(0, 1)) + "], [" + Num(A(1, 0)) + ", " + Num(A(1, 1)) + "]] (ρ = " + Num(rho) +
                      "); one exists when A_δ is nonnegative, as Thm 2's A_δ always is");
   }
-  // Ends of the feasible interval around s0 by bisection (g concave in t, so feasibility is an
-  // interval in s too); capped at |s − s0| ≤ 60.
-  auto edge = [&](double dir) {
-    double in = s0, out = s0 + dir * 60.0;
-    if (g(out) > 0) return out;
-    for (int k = 0; k < 100; ++k) {
-      const double mid = 0.5 * (in + out);
-      (g(mid) > 0 ? in : out) = mid;
-    }
-    return in;
-  };
-  double a = edge(-1.0), b = edge(+1.0);
+  return s0;
+}
+
+/// The end of the feasible interval around s0 in direction `dir` by bisection (g concave in t, so
+/// feasibility is an interval in s too); capped at |s − s0| ≤ 60.
+double FeasibleEdge(const DeltaMargin& g, double s0, double dir) {
+  double in = s0, out = s0 + dir * 60.0;
+  if (g(out) > 0) return out;
+  for (int k = 0; k < 100; ++k) {
+    const double mid = 0.5 * (in + out);
+    (g(mid) > 0 ? in : out) = mid;
+  }
+  return in;
+}
+
+/// The minimiser of the quasi-convex φ(s) = max(1, e^s) / g(s) on [a, b] by golden section.
+double GoldenSectionMinimum(const DeltaMargin& g, double a, double b) {
   auto phi = [&](double s) {
     const double gs = g(s);
     return gs > 0 ? std::max(1.0, std::exp(s)) / gs : std::numeric_limits<double>::infinity();
@@ -121,15 +123,14 @@ DeltaTerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
       fd = phi(d);
     }
   }
-  double s_best = fc <= fd ? c : d;
-  if (!(g(s_best) > 0)) s_best = s0;
-  const double t = std::exp(s_best);
-  const double p1 = (1.0 + 1e-6) * q / g(s_best);
+  return fc <= fd ? c : d;
+}
 
+/// P = diag(p₁, p₁ t) with its decrease condition checked on the matrix actually returned.
+DeltaTerminalWeight CheckedWeight(const Eigen::Matrix2d& A, double q, double p1, double t, double rho) {
   DeltaTerminalWeight w;
   w.q = q;
   w.P << p1, 0.0, 0.0, p1 * t;
-  // The check, on the matrix actually returned.
   Eigen::Matrix2d M = A.transpose() * w.P * A - w.P + q * Eigen::Matrix2d::Identity();
   M(0, 1) = M(1, 0) = 0.5 * (M(0, 1) + M(1, 0));
   w.lyapunov_max_eigenvalue = LargestEigenvalue(M);
@@ -139,6 +140,26 @@ DeltaTerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
                      " for ρ(A_δ) = " + Num(rho) + " (too close to 1 for double precision?)");
   }
   return w;
+}
+
+}  // namespace
+
+DeltaTerminalWeight ComputeTerminalWeight(const Eigen::Matrix2d& A, double q) {
+  if (!A.allFinite()) throw std::invalid_argument("the terminal weight needs a finite A_δ");
+  if (!(q > 0) || !std::isfinite(q)) {
+    throw std::invalid_argument("the terminal weight needs q = λ_max(Q) > 0 and finite (Q ≻ 0), got q = " + Num(q));
+  }
+  const double rho = SpectralRadius2(A);
+  if (!(rho < 1)) {
+    throw InputError("the model is not δISS: ρ(A_δ) = " + Num(rho) +
+                     " >= 1, so no P ≻ 0 satisfies A_δᵀ P A_δ − P + q I ≺ 0 (eq. mpc:P_matrix); the MPC needs a "
+                     "model with ρ(A_δ) < 1 (Thm 2)");
+  }
+  const DeltaMargin g{A};
+  const double s0 = FeasibleStart(A, g, rho);
+  double s_best = GoldenSectionMinimum(g, FeasibleEdge(g, s0, -1.0), FeasibleEdge(g, s0, +1.0));
+  if (!(g(s_best) > 0)) s_best = s0;
+  return CheckedWeight(A, q, (1.0 + 1e-6) * q / g(s_best), std::exp(s_best), rho);
 }
 
 TerminalWeight DeltaTerminalWeight::OnState(int nx) const {

@@ -24,6 +24,11 @@ class LstmSequenceEvaluator {
 
  private:
   void Resize(const LstmModel& model, int T);
+  /// Transition k of Mse's forward pass: the gates (kept for the backward pass) and x(k+1), ξ(k+1).
+  void ForwardTransition(const LstmModel& model, const Eigen::MatrixXd& u, int k);
+  /// Mse's backward pass (BPTT): adds ∂MSE/∂θ to *gradient; c = 1 / (n_y (T − washout)).
+  void Backward(const LstmModel& model, const Eigen::MatrixXd& u, const Eigen::MatrixXd& y_target, int washout,
+                double c, Eigen::VectorXd* gradient);
   // Trajectory storage, one column per step.
   Eigen::MatrixXd x_, xi_, gates_, tanh_x_;
   Eigen::MatrixXd sx_, sxi_, sz_;
