@@ -1,6 +1,9 @@
 # Google Benchmark suite: one executable per benchmarks/*_benchmark.cpp. ctest runs each once with a
 # minimal filter and a tiny min_time so they cannot rot; scripts/bench runs them for real. A binary
 # whose grid is too large to smoke whole names its smoke filter in ISSMPC_BENCH_SMOKE_FILTER_<name>.
+# The smoke runs start in an empty temporary folder (in_temp_folder.sh), not in the build or source
+# tree, so a benchmark that finds its data relative to the working folder fails here as it would under
+# scripts/bench. Data is found through ISSMPC_SOURCE_DIR (bench_util.h: SourcePath) only.
 find_package(benchmark REQUIRED)
 # The MPC growth grid (4 classes × 4 solvers × 12 sizes): its smallest size per class and solver.
 set(ISSMPC_BENCH_SMOKE_FILTER_model_class_mpc_benchmark "ModelMpc/|MpcGrowth/.*/nx:7/N:10$")
@@ -18,7 +21,8 @@ foreach(src ${ISSMPC_BENCH_SOURCES})
       set(smoke_filter "${ISSMPC_BENCH_SMOKE_FILTER_${name}}")
     endif()
     add_test(NAME bench_smoke_${name}
-      COMMAND ${name} --benchmark_min_time=0.001 "--benchmark_filter=${smoke_filter}")
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/in_temp_folder.sh $<TARGET_FILE:${name}> --benchmark_min_time=0.001
+              "--benchmark_filter=${smoke_filter}")
     set_tests_properties(bench_smoke_${name} PROPERTIES TIMEOUT 300 LABELS benchmark)
   endif()
 endforeach()

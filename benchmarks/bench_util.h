@@ -2,6 +2,14 @@
 // Shared set-up of the benchmarks: the build's plugins, the paper's data set (generated once per
 // process with the ph_reactor plugin: 15/4/1 experiments of 2000 samples, seed 1), the certified pH
 // model of the tests (tests/fixtures/ph_lstm_nx7.json, n_x = 7) and plugins with chosen options.
+//
+// Data is found one way: SourcePath(), from the absolute source folder that benchmarks/CMakeLists.txt
+// compiles in (ISSMPC_SOURCE_DIR), and the plugins from the absolute ISSMPC_BUILD_PLUGIN_DIR; never
+// through __FILE__ (ccache's base folder makes it relative) or the working folder. The smoke tests run
+// every binary in an empty temporary folder (benchmarks/in_temp_folder.sh), so a relative lookup fails
+// there.
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <stdexcept>
@@ -23,14 +31,29 @@
 
 namespace issmpc::bench {
 
+static_assert(ISSMPC_SOURCE_DIR[0] == '/', "ISSMPC_SOURCE_DIR must be an absolute path");
+static_assert(ISSMPC_BUILD_PLUGIN_DIR[0] == '/', "ISSMPC_BUILD_PLUGIN_DIR must be an absolute path");
+
+/// The build's plugins. The benchmark lists (solvers, observers, model classes) come from it, so a
+/// module it refuses would drop its benchmarks without a word: the binary exits with status 1 instead,
+/// naming each refused module and why.
 inline PluginRegistry& Registry() {
   static PluginRegistry* r = [] {
     auto* reg = new PluginRegistry();
     reg->LoadFolder(ISSMPC_BUILD_PLUGIN_DIR);
+    if (!reg->load_errors().empty()) {
+      for (const std::string& e : reg->load_errors())
+        std::fprintf(stderr, "benchmark: plugin load error: %s\n", e.c_str());
+      std::fprintf(stderr, "benchmark: every plugin module of %s must load (rebuild it)\n", ISSMPC_BUILD_PLUGIN_DIR);
+      std::exit(1);
+    }
     return reg;
   }();
   return *r;
 }
+
+/// A path inside the source tree, absolute: `relative` is relative to the repository root.
+inline std::string SourcePath(const std::string& relative) { return std::string(ISSMPC_SOURCE_DIR) + "/" + relative; }
 
 /// The LSTM `m` as the build's `lstm` model plugin (θ copied exactly).
 inline std::unique_ptr<RecurrentModel> AsModel(const LstmModel& m) {
@@ -42,7 +65,6 @@ inline std::unique_ptr<RecurrentModel> AsModel(const LstmModel& m) {
   return model;
 }
 
-/// A path inside the source tree.
 /// A model of class `name` with layer size nx, made by `init(model, shape)`: one layer of nx, or two
 /// when the class refuses one (a stack, e.g. deep_lstm).
 template <typename Init>
@@ -55,8 +77,6 @@ std::unique_ptr<RecurrentModel> ModelOfLayerSize(const std::string& name, int nx
   }
   return model;
 }
-
-inline std::string SourcePath(const std::string& relative) { return std::string(ISSMPC_SOURCE_DIR) + "/" + relative; }
 
 /// The certified pH model of the tests (n_x = 7, n_u = n_y = 1, ρ(A_δ) = 0.95) with its normalisation.
 inline const LstmModelFile& PaperModel() {

@@ -1,11 +1,12 @@
-// The paper's closed loop (Figs. 4–5; scenarios/paper_ph.yaml: 550 samples at Ts = 10 s, controller
-// on at 500 s, set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each, measurement noise std 0.02 pH), per
-// (observer, solver) pair of paper_ph.yaml, with the ph_reactor plant (CVODE), excluding training and the observer's
-// design: the certified pH model of the tests stands for the trained one. Target (scripts/bench): ≤ 2 s per pair. One
-// closed loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph[/offset_free]. Counters: samples, MPC
-// solves, fallbacks, median solver iterations, median solve time (µs: the warm solves of a real closed loop, where the
-// estimate moves with the noise); a run that did not complete fails the benchmark. The offset_free variants run
-// the same loop with control.offset_free (docs/paper-notes.md#offset-free): d̂ and the target move every sample.
+// The paper's closed loop (Figs. 4–5; scenarios/paper_ph.yaml: 550 samples at Ts = 10 s, controller on at 500 s,
+// set-points 7, 8, 6.5, 6, 7.5 pH for 1000 s each, measurement noise std 0.02 pH) with the ph_reactor plant (CVODE),
+// per (observer, solver) pair of the build's plugins (the pairs of paper_ph.yaml among them), excluding training and
+// the observer's design: the certified pH model of the tests stands for the trained one. Target (scripts/bench): ≤ 2 s
+// per pair. One closed loop per iteration. Names: ClosedLoop/<observer>/<solver>/paper_ph[/offset_free]. Counters:
+// samples, MPC solves, fallbacks, median solver iterations, median solve time (µs: the warm solves of a real closed
+// loop, where the estimate moves with the noise); a run that did not complete fails the benchmark. The offset_free
+// variants run the same loop with control.offset_free (docs/paper-notes.md#offset-free): d̂ and the target move every
+// sample.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -42,21 +43,18 @@ void BM_ClosedLoop(benchmark::State& state, const std::string& observer, const s
   state.counters["solve_median_us"] = 1e6 * m.solve_time_median_s;
 }
 
+/// One closed loop per (observer, solver) pair of the build's plugins (the registry's lists, so a new
+/// plugin is measured without an edit here), nominal and offset-free.
 int Register() {
-  const char* pairs[][2] = {{"lstm_observer", "ipopt"}, {"lstm_observer", "nlopt"},
-                            {"lstm_observer", "ceres"}, {"lstm_observer", "projected_newton"},
-                            {"ekf", "ipopt"},           {"ekf", "projected_newton"},
-                            {"open_loop", "ipopt"}};
-  for (const auto& p : pairs) {
-    if (!bench::Registry().Has(PluginCategory::kObserver, p[0]) ||
-        !bench::Registry().Has(PluginCategory::kMpcSolver, p[1]))
-      continue;
-    for (bool offset_free : {false, true}) {
-      const std::string name =
-          std::string("ClosedLoop/") + p[0] + "/" + p[1] + "/paper_ph" + (offset_free ? "/offset_free" : "");
-      benchmark::RegisterBenchmark(name.c_str(), BM_ClosedLoop, std::string(p[0]), std::string(p[1]), offset_free)
-          ->Unit(benchmark::kMillisecond)
-          ->Iterations(1);
+  for (const std::string& observer : bench::Registry().Names(PluginCategory::kObserver)) {
+    for (const std::string& solver : bench::Registry().Names(PluginCategory::kMpcSolver)) {
+      for (bool offset_free : {false, true}) {
+        const std::string name =
+            "ClosedLoop/" + observer + "/" + solver + "/paper_ph" + (offset_free ? "/offset_free" : "");
+        benchmark::RegisterBenchmark(name.c_str(), BM_ClosedLoop, observer, solver, offset_free)
+            ->Unit(benchmark::kMillisecond)
+            ->Iterations(1);
+      }
     }
   }
   return 0;

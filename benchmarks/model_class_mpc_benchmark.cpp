@@ -143,27 +143,25 @@ int Register() {
     int nx;
   };
   const std::vector<ModelCase> models = {{"lstm", 7}, {"gru", 14}, {"gru", 8}};
-  const char* const solvers[] = {"ipopt", "nlopt", "ceres", "projected_newton"};
-  for (const char* solver : solvers) {
-    if (!bench::Registry().Has(PluginCategory::kMpcSolver, solver)) continue;
+  const std::vector<std::string> solvers = bench::Registry().Names(PluginCategory::kMpcSolver);
+  for (const std::string& solver : solvers) {
     for (const ModelCase& m : models) {
       const std::string name =
           std::string("ModelMpc/") + m.model_class + "_nx" + std::to_string(m.nx) + "/" + solver + "/N:10/warm";
-      benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolve, std::string(m.model_class), m.nx, std::string(solver))
+      benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolve, std::string(m.model_class), m.nx, solver)
           ->Unit(benchmark::kMicrosecond);
     }
     for (const char* trained : {"lstm_nx7", "gru_nx14"}) {
       const std::string name = std::string("ModelMpc/trained_") + trained + "/" + solver + "/N:10/warm";
       benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolveTrained,
-                                   std::string("ph_") + trained + "_dataset6000.json", std::string(solver))
+                                   std::string("ph_") + trained + "_dataset6000.json", solver)
           ->Unit(benchmark::kMicrosecond);
     }
   }
   for (const std::string& model_class : bench::Registry().Names(PluginCategory::kModel)) {
-    for (const char* solver : solvers) {
-      if (!bench::Registry().Has(PluginCategory::kMpcSolver, solver)) continue;
+    for (const std::string& solver : solvers) {
       const std::string name = "MpcGrowth/" + model_class + "/" + solver;
-      benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolveGrowth, model_class, std::string(solver))
+      benchmark::RegisterBenchmark(name.c_str(), BM_WarmSolveGrowth, model_class, solver)
           ->ArgNames({"nx", "N"})
           ->ArgsProduct({{7, 16, 32, 64}, {10, 20, 50}})
           ->Unit(benchmark::kMicrosecond);

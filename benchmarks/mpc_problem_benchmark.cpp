@@ -18,13 +18,6 @@
 namespace {
 using namespace issmpc;
 
-/// The fixture lives next to the tests; this file's own path locates it (the benchmark CMake
-/// defines no source-dir macro).
-std::string FixturePath() {
-  std::string here = __FILE__;
-  return here.substr(0, here.rfind('/')) + "/../tests/fixtures/ph_lstm_nx7.json";
-}
-
 struct Setup {
   std::unique_ptr<MpcProblem> problem;
   Eigen::VectorXd z;
@@ -33,7 +26,7 @@ struct Setup {
 /// Target: the equilibrium of pH 8 (normalised); start: the equilibrium of pH 7; z: the warm start
 /// ū·1 moved by a deterministic pattern, inside the bounds.
 Setup MakeSetup(int N) {
-  const LstmModelFile file = LoadModelFile(FixturePath());
+  const LstmModelFile& file = bench::PaperModel();
   const LstmModel& m = file.model;
   MpcSettings s;
   s.horizon_steps = N;

@@ -1,9 +1,8 @@
-// One MPC solve per mpc_solver plugin (ipopt once per `hessian` option) on the paper's problem: the
-// certified pH model of the tests (n_x = 7), N = 10, Q = I, R = 5 (docs/paper-notes.md#mpc-paper-test), the budget of
-// scenarios/paper_ph.yaml. The problems are taken from a real closed loop (bench_util.h: ph_reactor
-// plant, lstm_observer, measurement noise, ipopt with the exact Hessian as the controller, stepped
-// here as RunClosedLoop steps it), so the
-// state χ̂(k) and the warm start are what a controller meets:
+// One MPC solve per mpc_solver plugin of the build (once per choice of its `hessian` option) on the paper's problem:
+// the certified pH model of the tests (n_x = 7), N = 10, Q = I, R = 5 (docs/paper-notes.md#mpc-paper-test), the budget
+// of scenarios/paper_ph.yaml. The problems are taken from a real closed loop (bench_util.h: ph_reactor plant,
+// lstm_observer, measurement noise, ipopt with the exact Hessian as the controller, stepped here as RunClosedLoop steps
+// it), so the state χ̂(k) and the warm start are what a controller meets:
 //   setpoint_change  the first solve after the set-point moves from 7 to 8 pH (k = 150, t = 1500 s)
 //   transient        five samples later (k = 155), while the output moves
 //   steady           steady tracking of 8 pH (k = 249, the end of that segment)
@@ -13,6 +12,7 @@
 // MpcStep/<plugin>/paper_ph/N:10/<state>/{nominal,offset_free}: one controller step (BM_ControllerStep).
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <map>
 #include <memory>
 #include <string>
@@ -155,17 +155,33 @@ struct SolverCase {
   std::map<std::string, std::string> options;
 };
 
+/// The configurations of every mpc_solver plugin of the build: its defaults under its own name and,
+/// for a plugin with a `hessian` option, one per choice of it, named <plugin>_<choice> (the default
+/// choice keeps the plain name; "auto" is left out: it picks one of the others, exact on the LSTM).
+/// For the tree's solvers: ipopt_exact, ipopt_gauss_newton, ipopt_lbfgs, nlopt, ceres,
+/// projected_newton (Gauss–Newton), projected_newton_exact.
+std::vector<SolverCase> SolverCases() {
+  std::vector<SolverCase> cases;
+  for (const std::string& plugin : bench::Registry().Names(PluginCategory::kMpcSolver)) {
+    const PluginDescriptor& d = bench::Registry().Descriptor(PluginCategory::kMpcSolver, plugin);
+    const auto hessian = std::find_if(d.options.begin(), d.options.end(),
+                                      [](const OptionSpec& o) { return o.name == "hessian" && !o.choices.empty(); });
+    if (hessian == d.options.end()) {
+      cases.push_back({plugin, plugin, {}});
+      continue;
+    }
+    const std::string default_choice = FormatOptionValue(hessian->default_value);
+    for (const std::string& choice : hessian->choices) {
+      if (choice == "auto") continue;
+      cases.push_back({choice == default_choice ? plugin : plugin + "_" + choice, plugin, {{"hessian", choice}}});
+    }
+  }
+  return cases;
+}
+
 int Register() {
-  const std::vector<SolverCase> cases = {{"ipopt_exact", "ipopt", {{"hessian", "exact"}}},
-                                         {"ipopt_gauss_newton", "ipopt", {{"hessian", "gauss_newton"}}},
-                                         {"ipopt_lbfgs", "ipopt", {{"hessian", "lbfgs"}}},
-                                         {"nlopt", "nlopt", {}},
-                                         {"ceres", "ceres", {}},
-                                         {"projected_newton", "projected_newton", {}},
-                                         {"projected_newton_exact", "projected_newton", {{"hessian", "exact"}}}};
   const char* states[] = {"setpoint_change", "transient", "steady"};
-  for (const SolverCase& c : cases) {
-    if (!bench::Registry().Has(PluginCategory::kMpcSolver, c.plugin)) continue;
+  for (const SolverCase& c : SolverCases()) {
     for (int s = 0; s < 3; ++s) {
       for (bool warm : {false, true}) {
         const std::string name = "Mpc/" + c.label + "/paper_ph/N:10/" + states[s] + (warm ? "/warm" : "/cold");
@@ -174,13 +190,12 @@ int Register() {
       }
     }
   }
-  for (const char* plugin : {"projected_newton", "ipopt", "nlopt", "ceres"}) {
-    if (!bench::Registry().Has(PluginCategory::kMpcSolver, plugin)) continue;
+  for (const std::string& plugin : bench::Registry().Names(PluginCategory::kMpcSolver)) {
     for (int s : {1, 2}) {
       for (bool offset_free : {false, true}) {
-        const std::string name = std::string("MpcStep/") + plugin + "/paper_ph/N:10/" + states[s] +
-                                 (offset_free ? "/offset_free" : "/nominal");
-        benchmark::RegisterBenchmark(name.c_str(), BM_ControllerStep, std::string(plugin), s, offset_free)
+        const std::string name =
+            "MpcStep/" + plugin + "/paper_ph/N:10/" + states[s] + (offset_free ? "/offset_free" : "/nominal");
+        benchmark::RegisterBenchmark(name.c_str(), BM_ControllerStep, plugin, s, offset_free)
             ->Unit(benchmark::kMicrosecond);
       }
     }
