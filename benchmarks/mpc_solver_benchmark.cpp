@@ -80,7 +80,7 @@ const std::vector<Snapshot>& Snapshots() {
   return shots;
 }
 
-void BM_MpcSolve(benchmark::State& state, const std::string& plugin, std::map<std::string, std::string> options,
+void BM_MpcSolve(benchmark::State& state, const std::string& plugin, const std::map<std::string, std::string>& options,
                  int snapshot, bool warm) {
   const LstmModel& model = bench::PaperModel().model;
   const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
