@@ -35,6 +35,14 @@ endforeach()
 target_include_directories(mpc_solver_conformance_test PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/conformance)
 # The control stage's validation on a model of another class (framework/src/stages/run_context.h).
 target_include_directories(control_model_classes_test PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/stages)
+# The closed-loop CSV (framework/src/stages/closed_loop_csv.h) and the run layer's sweep units
+# (framework/src/run/sweep_*.h).
+foreach(name closed_loop_csv_test sweep_merge_test)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/stages)
+endforeach()
+foreach(name sweep_figures_test sweep_merge_test sweep_record_test sweep_tables_test)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/run)
+endforeach()
 # Extra test definitions (script tests, fixtures) live in tests/*.cmake.
 file(GLOB ISSMPC_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${ISSMPC_TEST_CMAKE})

@@ -1,6 +1,6 @@
 #pragma once
 // Internal to the run layer: a pool of child processes (fork, a pipe per child, waitpid) for work
-// that must not share a process, e.g. the cases of a sweep (sweep.cpp says why).
+// that must not share a process, e.g. the cases of a sweep (sweep_shards.cpp, RunCases, says why).
 #include <cstddef>
 #include <functional>
 #include <string>

@@ -1,5 +1,5 @@
 #pragma once
-// Internal to the framework: the RUNNING marker of a run or sweep folder (runner.cpp, sweep.cpp).
+// Internal to the framework: the RUNNING marker of a run or sweep folder (runner.cpp, sweep_shards.cpp).
 //
 // A process that works in a results folder holds a marker file in it for as long as it works:
 // <folder>/RUNNING for a run, <sweep>/RUNNING.shard-<I>-of-<N> for a sweep (shard). The marker is a

@@ -1,17 +1,18 @@
-// Stage "control", its outputs: per pair the closed-loop series (physical units) and the figures of
-// the paper's Figs. 4–5, all pairs overlaid, the summary's closed_loop section (deterministic
-// numbers), the timing (wall clock) and the side-by-side table in the log.
+// Stage "control", its outputs: per pair the closed-loop series (physical units; the file's columns
+// are closed_loop_csv.h's) and the figures of the paper's Figs. 4–5, all pairs overlaid, the
+// summary's closed_loop section (deterministic numbers), the timing (wall clock) and the
+// side-by-side table in the log.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
 
+#include "closed_loop_csv.h"
 #include "control_stage.h"
 #include "issmpc/certificate.h"
 #include "issmpc/model_lstm.h"
 #include "issmpc/plot.h"
-#include "issmpc/signal_io.h"
 
 namespace issmpc::internal {
 namespace {
@@ -32,37 +33,6 @@ struct Names {
     y_label = label(y_name, y_unit);
   }
 };
-
-/// closed_loop/<pair>.csv. plant_failed = 1 marks the sample during which the plant failed: the
-/// last row of an incomplete series.
-/// Columns after the paper's: each disturbed parameter's value over the sample, and with offset-free
-/// MPC d̂ and whether the target was the nearest reachable one.
-void WriteSeries(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, const Names& nm, bool offset_free) {
-  const int n = tr.samples_completed;
-  const auto n_par = static_cast<Eigen::Index>(tr.parameter_names.size());
-  Eigen::MatrixXd data(n, 12 + n_par + (offset_free ? 2 : 0));
-  for (int k = 0; k < n; ++k) {
-    data.row(k).head(12) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0),
-        tr.y_hat(k, 0), tr.solve_time_s[k], tr.iterations[k],
-        std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]), static_cast<double>(tr.fallback[k]),
-        static_cast<double>(tr.observer_failed[k]), (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
-    if (n_par > 0) data.row(k).segment(12, n_par) = tr.parameters.row(k);
-    if (offset_free) {
-      data(k, 12 + n_par) = tr.disturbance_estimate(k, 0);
-      data(k, 13 + n_par) = tr.target_clamped[k];
-    }
-  }
-  const std::string& y = nm.y_name;
-  std::vector<std::string> columns = {"time_s",        "setpoint_" + y, nm.u_name,         y,
-                                      y + "_measured", y + "_hat",      "solve_time_s",    "iterations",
-                                      "solve_status",  "fallback",      "observer_failed", "plant_failed"};
-  columns.insert(columns.end(), tr.parameter_names.begin(), tr.parameter_names.end());
-  if (offset_free) {
-    columns.push_back("d_hat_" + y);
-    columns.emplace_back("target_clamped");
-  }
-  WriteCsv(ctx.Path("closed_loop/" + p.file_stem() + ".csv"), columns, data);
-}
 
 /// The overlay of every pair (the figure closed_loop_all.png).
 struct Overlay {
@@ -259,8 +229,8 @@ void LogPairFaults(RunContext& ctx, const Pair& p, const ClosedLoopTrace& tr, co
   if (!tr.complete()) {
     ctx.Log("control: " + p.label() + ": INCOMPLETE: the plant failed at t = " + Num(tr.plant_result.time_s, 8) +
             " s (" + ToString(tr.plant_result.status) + ": " + tr.plant_result.message + "); " +
-            std::to_string(tr.samples_completed) + " of " + std::to_string(T) + " samples kept in closed_loop/" +
-            p.file_stem() + ".csv");
+            std::to_string(tr.samples_completed) + " of " + std::to_string(T) + " samples kept in " +
+            ClosedLoopCsvName(p.observer, p.solver));
   }
 }
 
@@ -401,7 +371,8 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
       ctx.Log("control: " + p.label() + ": " + run.error);
       continue;
     }
-    WriteSeries(ctx, p, run.trace, nm, s.loop.offset_free.enabled);
+    WriteClosedLoopCsv(ctx.Path(ClosedLoopCsvName(p.observer, p.solver)), run.trace, nm.u_name, nm.y_name,
+                       s.loop.offset_free.enabled);
     DrawPair(ctx, s, static_cast<int>(i), run.trace, nm, &ov);
     timing_json[p.label()] = PairSummary(run, s.loop.offset_free.enabled, s.has_output_bounds(), &pj);
     pairs_json.push_back(pj);
