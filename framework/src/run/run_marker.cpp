@@ -26,14 +26,12 @@ std::string HostName() {
   return buf;
 }
 
-namespace {
-std::string UtcNow() {
+std::string UtcTime(const char* format) {
   const std::time_t now = std::time(nullptr);
-  char buf[32];
-  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  char buf[64];
+  if (std::strftime(buf, sizeof(buf), format, std::gmtime(&now)) == 0) return "";
   return buf;
 }
-}  // namespace
 
 RunMarker::~RunMarker() { CloseDescriptor(); }
 
@@ -55,7 +53,7 @@ void RunMarker::Create(const std::string& folder, const std::string& name, const
   const nlohmann::json j = {{"format", "issmpc-running"},
                             {"pid", static_cast<long long>(::getpid())},
                             {"host", HostName()},
-                            {"start_time_utc", UtcNow()},
+                            {"start_time_utc", UtcTime("%Y-%m-%dT%H:%M:%SZ")},
                             {"command", command}};
   const std::string text = j.dump(2) + "\n";
   const char* p = text.data();

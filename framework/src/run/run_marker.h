@@ -52,4 +52,9 @@ MarkerLock ProbeMarker(const std::string& path);
 /// This machine's host name.
 std::string HostName();
 
+/// The strftime format of the UTC time that starts a default run or sweep folder name ("20261225T021611Z").
+inline constexpr char kFolderTimeFormat[] = "%Y%m%dT%H%M%SZ";
+/// The current UTC time in strftime `format` (a result of at most 63 characters; "" if longer).
+std::string UtcTime(const char* format);
+
 }  // namespace issmpc::internal

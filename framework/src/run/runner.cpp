@@ -8,7 +8,6 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
-#include <ctime>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -29,10 +28,7 @@ using internal::RunContext;
 
 namespace {
 std::string DefaultRunId(std::int64_t seed) {
-  const std::time_t now = std::time(nullptr);
-  char buf[32];
-  std::strftime(buf, sizeof(buf), "%Y%m%dT%H%M%SZ", std::gmtime(&now));
-  return std::string(buf) + "-s" + std::to_string(seed);
+  return internal::UtcTime(internal::kFolderTimeFormat) + "-s" + std::to_string(seed);
 }
 
 /// Creates results/<name>/<id> (with a suffix when taken) with its RUNNING marker already inside: a

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
-#include <ctime>
 #include <filesystem>
 #include <iterator>
 #include <set>
@@ -41,13 +40,6 @@ void ParseShard(const std::string& text, int* index, int* count) {
 }
 
 namespace {
-
-std::string UtcStamp() {
-  const std::time_t now = std::time(nullptr);
-  char buf[32];
-  std::strftime(buf, sizeof(buf), "%Y%m%dT%H%M%SZ", std::gmtime(&now));
-  return buf;
-}
 
 bool IsPlainName(const std::string& s) {
   return !s.empty() && s[0] != '.' && s.find('/') == std::string::npos && s.find('\\') == std::string::npos;
@@ -104,7 +96,7 @@ std::string CreateSweepFolder(const Scenario& scenario, const SweepOptions& opti
   const std::string marker_name = "RUNNING.shard-" + ShardText(options);
   std::string sweep_dir;
   if (options.sweep_id.empty()) {
-    const std::string id = UtcStamp() + "-sweep";
+    const std::string id = internal::UtcTime(internal::kFolderTimeFormat) + "-sweep";
     for (int n = 1; n < 10000 && sweep_dir.empty(); ++n) {
       const std::string candidate = (parent / (n == 1 ? id : id + "-" + std::to_string(n))).string();
       if (internal::CreateMarkedDir(candidate, marker_name, options.command, marker)) sweep_dir = candidate;
