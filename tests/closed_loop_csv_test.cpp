@@ -56,7 +56,7 @@ ClosedLoopTrace DistinctTrace() {
 }
 
 std::string Csv(const std::string& dir, const std::string& name, const std::string& text) {
-  const std::string path = dir + "/" + name;
+  std::string path = dir + "/" + name;
   WriteFileAtomic(path, text);
   return path;
 }

@@ -123,7 +123,7 @@ TEST(SweepRecord, RecordsOfAnotherSweepAreRefused) {
   // Not a sweep folder, not a record, not JSON.
   EXPECT_TRUE(Contains(ErrorOf({root + "/none"}), "merge: " + root + "/none is not a sweep folder (no shards/*.json"));
   MakeDirectories(root + "/plain/shards");
-  WriteFileAtomic(root + "/plain/shards/x.json", "{\"format\": \"issmpc-sweep\"}");
+  WriteFileAtomic(root + "/plain/shards/x.json", R"({"format": "issmpc-sweep"})");
   EXPECT_TRUE(Contains(ErrorOf({root + "/plain"}), root + "/plain/shards/x.json: not a sweep shard record"));
   MakeDirectories(root + "/broken/shards");
   WriteFileAtomic(root + "/broken/shards/x.json", "{\"format\": ");
