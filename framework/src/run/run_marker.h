@@ -1,5 +1,5 @@
 #pragma once
-// Internal to the framework: the RUNNING marker of a run or sweep folder (runner.cpp, sweep.cpp).
+// Internal to the framework: the RUNNING marker of a run or sweep folder (runner.cpp, sweep_shards.cpp).
 //
 // A process that works in a results folder holds a marker file in it for as long as it works:
 // <folder>/RUNNING for a run, <sweep>/RUNNING.shard-<I>-of-<N> for a sweep (shard). The marker is a
@@ -51,5 +51,10 @@ MarkerLock ProbeMarker(const std::string& path);
 
 /// This machine's host name.
 std::string HostName();
+
+/// The strftime format of the UTC time that starts a default run or sweep folder name ("20261225T021611Z").
+inline constexpr char kFolderTimeFormat[] = "%Y%m%dT%H%M%SZ";
+/// The current UTC time in strftime `format` (a result of at most 63 characters; "" if longer).
+std::string UtcTime(const char* format);
 
 }  // namespace issmpc::internal
