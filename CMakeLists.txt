@@ -104,4 +104,4 @@ configure_package_config_file(cmake/issmpcConfig.cmake.in
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/issmpcConfigVersion.cmake
   COMPATIBILITY ExactVersion)
 install(FILES ${PROJECT_BINARY_DIR}/issmpcConfig.cmake ${PROJECT_BINARY_DIR}/issmpcConfigVersion.cmake
-  cmake/issmpcPlugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/issmpc)
+  cmake/issmpcPlugin.cmake cmake/issmpcAbi.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/issmpc)

@@ -256,15 +256,16 @@ int CmdCertify(const std::string& path, bool json) {
               f.model_class.c_str(), layers.c_str(), f.model->nu(), f.model->ny(), c.u_max);
   if (!c.report.empty()) {
     std::fputs(c.report.c_str(), stdout);
-    return kExitOk;
+  } else {
+    std::printf("  figures:\n");
+    for (const auto& [key, value] : figures.items()) std::printf("    %-22s %s\n", key.c_str(), value.dump().c_str());
+    std::printf("  residuals (< 0: the condition holds):");
+    for (Eigen::Index i = 0; i < c.residuals.size(); ++i) {
+      std::printf("  %s = %+.4g", c.residual_names[static_cast<std::size_t>(i)].c_str(), c.residuals[i]);
+    }
+    std::printf("\n");
   }
-  std::printf("  figures:\n");
-  for (const auto& [key, value] : figures.items()) std::printf("    %-22s %s\n", key.c_str(), value.dump().c_str());
-  std::printf("  residuals (< 0: the condition holds):");
-  for (Eigen::Index i = 0; i < c.residuals.size(); ++i) {
-    std::printf("  %s = %+.4g", c.residual_names[static_cast<std::size_t>(i)].c_str(), c.residuals[i]);
-  }
-  std::printf("\n  ISS: %s   dISS: %s\n", c.iss ? "certified" : "not certified",
+  std::printf("  ISS: %s   dISS: %s\n", c.iss ? "certified" : "not certified",
               c.delta_iss ? "certified" : "not certified");
   return kExitOk;
 }

@@ -34,8 +34,11 @@ endfunction()
 # The folder's plugin module links it, and so may another plugin that declares the dependency (the
 # paper's observer needs the LSTM's weights): the one way a plugin uses another plugin's code. The
 # framework never links it, and its headers are not part of the plugin ABI fingerprint
-# (issmpcAbi.cmake), so editing a class's internals refuses no other plugin module. The tests, the
-# benchmarks and the Python module link every class library (global property ISSMPC_CLASS_LIBRARIES).
+# (issmpcAbi.cmake), so editing a class's internals refuses no module that does not link it. Its own
+# ABI is in its soname: libissmpc_<name>.so.<fingerprint of the seam and of its include/*.h>, so a
+# module built against other headers of the class asks for another soname and is refused when it
+# loads. The tests, the benchmarks and the fuzz targets link every class library (global property
+# ISSMPC_CLASS_LIBRARIES).
 function(issmpc_add_class_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBRARIES" ${ARGN})
   set(target issmpc_${name})
@@ -47,6 +50,9 @@ function(issmpc_add_class_library name)
     target_link_libraries(${target} PUBLIC issmpc PRIVATE ${ARG_LIBRARIES})
   endif()
   target_compile_options(${target} PRIVATE -Wall -Wextra)
+  file(GLOB class_headers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/include/issmpc/*.h)
+  issmpc_plugin_abi_fingerprint(class_abi "${ISSMPC_PLUGIN_ABI}" ${class_headers})
+  set_target_properties(${target} PROPERTIES SOVERSION ${class_abi})
   if(DEFINED ISSMPC_BUILD_PLUGIN_DIR)
     set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib
       INSTALL_RPATH "$ORIGIN")

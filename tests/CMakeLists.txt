@@ -27,9 +27,9 @@ foreach(src ${ISSMPC_TEST_SOURCES})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
   gtest_discover_tests(${name} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60 TEST_PREFIX "${name}.")
 endforeach()
-# Tests of framework-internal classes (the LSTM sequence evaluator, the training problem's fault
-# injection) include their headers from framework/src/model; plugins never see that folder.
-foreach(name lstm_test gru_test divergence_test)
+# Tests of framework-internal code (the training problem's fault injection) include its header from
+# framework/src/model; plugins never see that folder.
+foreach(name divergence_test)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/model)
 endforeach()
 # The data layer's internal units: the .mat inspector (whose test writes compressed elements with

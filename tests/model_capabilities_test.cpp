@@ -4,9 +4,12 @@
 // class under test is a linear model with the core only (χ⁺ = a χ + B u, y = C χ + b_y), defined here.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "issmpc/conformance.h"
 #include "issmpc/error.h"

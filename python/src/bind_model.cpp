@@ -22,6 +22,19 @@ using Eigen::VectorXd;
 namespace issmpc_python {
 namespace {
 
+/// Writes the issmpc-model format whatever format the model was read from (docs/python.md).
+void SaveGeneric(PyModel* pm, const std::string& path) {
+  const std::string read_as = pm->file.format;
+  pm->file.format = "issmpc-model";
+  try {
+    issmpc::SaveAnyModelFile(pm->file, path);
+  } catch (...) {
+    pm->file.format = read_as;
+    throw;
+  }
+  pm->file.format = read_as;
+}
+
 /// The model's certificate; InputError when its class offers none.
 issmpc::ModelCertificate CertificateOf(const PyModel& pm, double u_max) {
   const std::string lacks = pm.file.model->Lacks(issmpc::ModelCapability::kCertificate, "certify");
@@ -86,8 +99,8 @@ void BindModel(py::module_& m) {
           },
           py::arg("text"), py::arg("source") = "<string>", "Parses a model file's text (source names it in messages).")
       .def(
-          "save", [](const PyModel& pm, const std::string& path) { issmpc::SaveAnyModelFile(pm.file, path); },
-          py::arg("path"), "Writes the issmpc-model format atomically, with its certificate (u_max = 1).")
+          "save", [](PyModel& pm, const std::string& path) { SaveGeneric(&pm, path); }, py::arg("path"),
+          "Writes the issmpc-model format atomically, with its certificate (u_max = 1).")
       .def_property_readonly("model_class", [](const PyModel& pm) { return pm.file.model_class; })
       .def_property_readonly("format", [](const PyModel& pm) { return pm.file.format; })
       .def_property_readonly("layers", [](const PyModel& pm) { return pm.file.model->shape().layers; })

@@ -358,6 +358,23 @@ void CapabilitiesAreKept(const CheckTarget& t, CheckContext* ctx) {
   if (caps.Has(ModelCapability::kStacking)) {
     ctx->Expect(m->Stacking().feed_size >= 1, "it claims stacking, but its Stacking() feeds no state");
   }
+  if (caps.Has(ModelCapability::kHorizonKernel)) {  // its own kernel steps as Step does
+    Rng rng(kSeed, 10);
+    Eigen::VectorXd chi, u, next(m->state_dim()), kernel_next(m->state_dim());
+    RandomPoint(*m, &rng, &chi, &u);
+    m->Step(chi, u, next);
+    m->MakeHorizonKernel(1)->Forward(0, chi.data(), u.data(), kernel_next.data());
+    ctx->Expect((kernel_next - next).cwiseAbs().maxCoeff() <= 1e-12 * (1 + next.cwiseAbs().maxCoeff()),
+                "it claims a horizon kernel whose Forward is not Step");
+  }
+  if (caps.Has(ModelCapability::kTerminalWeight)) {  // its own weight, or an InputError (not δISS)
+    try {
+      const TerminalWeight w = m->ControlTerminalWeight(Eigen::MatrixXd::Identity(m->state_dim(), m->state_dim()), 1.0);
+      ctx->Expect(w.P_chi.rows() == m->state_dim(), "it claims a terminal weight but returned none");
+    } catch (const InputError&) {
+      // a model of the class that is not δISS has no terminal weight: the refusal is the answer
+    }
+  }
   ctx->Note("claims: " + (claimed.empty() ? std::string("the core only") : claimed));
 }
 

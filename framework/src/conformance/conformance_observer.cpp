@@ -163,8 +163,9 @@ void ExpectRefusedSetup(const CheckTarget& t, Observer& obs, CheckContext* ctx) 
       obs, [&] { return obs.Update(u, y); }, "Update before Initialize", ctx);
   ExpectRefused(
       obs, [&] { return obs.Reset(chi0); }, "Reset before Initialize", ctx);
-  const auto empty = ModelRegistry(t.registry).CreateWithDefaults<RecurrentModel>(
-      FixtureModel().model_class);  // no shape yet: state_dim = 0
+  const auto empty =
+      ModelRegistry(t.registry)
+          .CreateWithDefaults<RecurrentModel>(FixtureModel().model_class);  // no shape yet: state_dim = 0
   ExpectRefused(
       obs, [&] { return obs.Initialize(*empty, chi0); }, "Initialize with an empty model", ctx);
   const auto model = Seam(t);
@@ -264,6 +265,7 @@ void CheckDeterministic(const CheckTarget& t, CheckContext* ctx) {
 /// 0.7 until its certificate holds (small weights contract), or null when that never happens.
 std::unique_ptr<RecurrentModel> CertifiedRandom(const PluginRegistry& registry, const std::string& model_class) {
   auto m = registry.CreateWithDefaults<RecurrentModel>(model_class);
+  if (!m->Has(ModelCapability::kCertificate)) return nullptr;  // no certificate to certify it by
   try {
     m->Initialize(ModelShape{1, 1, {4}}, 7);
   } catch (const InputError&) {
@@ -288,7 +290,7 @@ void CheckModelClasses(const CheckTarget& t, CheckContext* ctx) {
   for (const std::string& cls : registry.Names(PluginCategory::kModel)) {
     if (cls == FixtureModel().model_class) continue;  // the other checks
     const auto model = CertifiedRandom(registry, cls);
-    if (model == nullptr) continue;  // a class whose random models never certify: nothing to run
+    if (model == nullptr) continue;  // no certificate, or random models never certify: nothing to run
     const auto obs = t.Make<Observer>();
     const std::string refusal = obs->CheckModelClass(cls);
     const Eigen::VectorXd chi_true = Eigen::VectorXd::Constant(model->state_dim(), 0.3);

@@ -306,7 +306,10 @@ std::unique_ptr<ModelHorizonKernel> RecurrentModel::MakeHorizonKernel(int max_st
                                 std::to_string(max_stages));
   }
   if (state_dim_ < 1) throw std::invalid_argument("RecurrentModel::MakeHorizonKernel: the model is empty");
-  std::unique_ptr<ModelHorizonKernel> k = DoMakeHorizonKernel(max_stages);
+  // A class's own kernel only when it claims one; else the generic kernel on StepJacobians.
+  std::unique_ptr<ModelHorizonKernel> k = Has(ModelCapability::kHorizonKernel)
+                                              ? DoMakeHorizonKernel(max_stages)
+                                              : MakeGenericHorizonKernel(*this, max_stages);
   if (!k || k->state_dim() != state_dim_ || k->nu() != nu() || k->max_stages() < max_stages) {
     throw std::logic_error(
         "RecurrentModel::MakeHorizonKernel: the model class returned no kernel or one of other sizes");
@@ -322,6 +325,7 @@ TerminalWeight RecurrentModel::ControlTerminalWeight(const Eigen::MatrixXd& Q, d
   if (!(q > 0) || !std::isfinite(q)) {
     throw std::invalid_argument("RecurrentModel::ControlTerminalWeight: q = λ_max(Q) must be finite and > 0");
   }
+  if (!Has(ModelCapability::kTerminalWeight)) return {};  // none of its own: the MPC's default ingredient
   TerminalWeight w = DoControlTerminalWeight(Q, q);
   if (w.P_chi.size() != 0 && (w.P_chi.rows() != state_dim_ || w.P_chi.cols() != state_dim_ || !w.P_chi.allFinite())) {
     throw std::logic_error(

@@ -262,12 +262,17 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
   }
   nlohmann::json out = {
       {"horizon_steps", s.mpc.horizon_steps}, {"start_time_s", s.loop.start_time_s}, {"samples", r.samples}};
-  if (class_weight) {
-    if (!own.figures_json.empty()) out.update(nlohmann::json::parse(own.figures_json));
+  if (class_weight && !own.figures_json.empty()) {  // the class reports its own weight's figures
+    out.update(nlohmann::json::parse(own.figures_json));
   } else {
     out["model_class"] = r.model.class_name();
-    out["terminal_weight_kind"] =
-        eq.empty() ? std::string("none") : eq_json.front()["terminal_weight_kind"].get<std::string>();
+    if (class_weight) {
+      out["terminal_weight_kind"] = own.kind;
+      out["terminal_lyapunov_max_eigenvalue"] = own.lyapunov_max_eigenvalue;
+    } else {
+      out["terminal_weight_kind"] =
+          eq.empty() ? std::string("none") : eq_json.front()["terminal_weight_kind"].get<std::string>();
+    }
     out["exact_hessian"] = r.model.MakeHorizonKernel(1)->has_second_order();
   }
   out["equilibria"] = eq_json;

@@ -1,8 +1,7 @@
 // Stage "identification": train a model of the class identification.model (the paper's LSTM by
-// default; any model plugin, issmpc/model.h) or load a trained LSTM, certify it (the LSTM: Props. 1–2;
-// the GRU: docs/models.md#gru-certificate), and measure its FIT on the test split (eq. example:fit)
-// with the figure of the paper's Fig. 3. An LSTM is written in the issmpc-lstm format, as always;
-// another class in the issmpc-model format (issmpc/model_file.h).
+// default; any model plugin, issmpc/model.h) or load a trained model of any class, certify it (its
+// class's certificate), and measure its FIT on the test split (eq. example:fit) with the figure of
+// the paper's Fig. 3. A trained model is written in the issmpc-model format (issmpc/model_file.h).
 #include <algorithm>
 #include <cctype>
 #include <chrono>
@@ -171,10 +170,9 @@ void CheckKeysTheFileDecides(const Scenario& sc, const ModelFile& f) {
   const std::string& file = sc.values().GetString("identification.model_file");
   const std::string& cls = sc.values().GetString("identification.model");
   if (written("identification.model") && cls != f.model_class) {
-    sc.Fail("identification.model", "= " + cls + " but identification.model_file = " + file +
-                                        " holds a model of class '" + f.model_class +
-                                        "': the file's class is the model's; drop identification.model or load a '" +
-                                        cls + "' file");
+    sc.Fail("identification.model",
+            "= " + cls + " but identification.model_file = " + file + " holds a model of class '" + f.model_class +
+                "': the file's class is the model's; drop identification.model or load a '" + cls + "' file");
   }
   const std::vector<int>& shape = f.model->shape().layers;
   std::vector<int> layers = LayersFrom(sc);

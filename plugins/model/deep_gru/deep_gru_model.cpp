@@ -1,5 +1,5 @@
 // The `deep_gru` model plugin: a deep network of L ≥ 2 GRU layers (docs/models.md#deep-networks), the
-// framework's StackedModel (issmpc/stacked_model.h) over layers of the `gru` model plugin, which it
+// StackedModel of plugins/model/stacked (issmpc/stacked_model.h) over layers of the `gru` model plugin, which it
 // gets from the plugin registry when a model is created. Layer ℓ > 1 is fed layer ℓ − 1's x⁺; the
 // output is y = C x^L + b_y; the certificate is the GRU's per layer (residuals layer<ℓ>.nu_delta_iss).
 #include <utility>

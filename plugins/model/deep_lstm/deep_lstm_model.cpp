@@ -1,5 +1,5 @@
 // The `deep_lstm` model plugin: a deep network of L ≥ 2 LSTM layers (docs/models.md#deep-networks),
-// the framework's StackedModel (issmpc/stacked_model.h) over layers of the `lstm` model plugin, which
+// the StackedModel of plugins/model/stacked (issmpc/stacked_model.h) over layers of the `lstm` model plugin, which
 // it gets from the plugin registry when a model is created. Layer ℓ > 1 is fed layer ℓ − 1's ξ⁺; the
 // output is y = C ξ^L + b_y; the certificate is Props. 1–2 per layer (residuals layer<ℓ>.r1, .r2).
 #include <utility>

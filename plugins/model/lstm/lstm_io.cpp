@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "issmpc/error.h"
 #include "issmpc/files.h"
 #include "issmpc/model_file.h"
 #include "issmpc/model_lstm.h"
@@ -110,8 +111,8 @@ std::string CertificateReport(const LstmCertificate& c) {
                 "    sigma_g^f = %.4f   sigma_g^i = %.4f   sigma_g^o = %.4f   sigma_c^c = %.4f   sigma_c^x = %.4f\n",
                 b.sigma_g_f, b.sigma_g_i, b.sigma_g_o, b.sigma_c_c, c.sigma_c_x);
   out += line;
-  std::snprintf(line, sizeof line, "    ||U_f|| = %.4f   ||U_i|| = %.4f   ||U_o|| = %.4f   ||U_c|| = %.4f\n", b.norm_U_f,
-                b.norm_U_i, b.norm_U_o, b.norm_U_c);
+  std::snprintf(line, sizeof line, "    ||U_f|| = %.4f   ||U_i|| = %.4f   ||U_o|| = %.4f   ||U_c|| = %.4f\n",
+                b.norm_U_f, b.norm_U_i, b.norm_U_o, b.norm_U_c);
   out += line;
   std::snprintf(line, sizeof line, "    invariant set of x: |x_j| <= %.4f\n", c.x_bound);
   out += line;
@@ -138,6 +139,12 @@ void SaveModelFile(const LstmModelFile& f, const std::string& path) {
 }
 
 LstmModelFile ParseModelFile(const std::string& text, const std::string& source) {
+  // A file of another class is named as such (the LSTM registry knows no other class).
+  const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_object() && j.contains("class") && j["class"].is_string() && j["class"] != kLstmClass) {
+    throw InputError(source + ": model file field 'class' is '" + j["class"].get<std::string>() +
+                     "': this needs the paper's LSTM (a file of class lstm)");
+  }
   const ModelFile file = ParseAnyModelFile(text, source, LstmRegistry());
   LstmModelFile f;
   f.model = LstmModelOf(*file.model);

@@ -48,6 +48,12 @@ class OpenLoopObserver final : public issmpc::Observer {
 
   /// Any other class: its certificate's δISS verdict and residuals (docs/models.md).
   static ObserverResult DesignAnyClass(const issmpc::RecurrentModel& model, issmpc::ObserverDesign* design) {
+    if (!model.Has(issmpc::ModelCapability::kCertificate)) {
+      design->description = "open loop (L = 0): the " + model.Description().label +
+                            " simulated alongside the plant; its class offers no certificate, so convergence is not "
+                            "guaranteed";
+      return {};
+    }
     const issmpc::ModelCertificate c = model.Certify();
     design->values = {{"delta_iss", c.delta_iss ? 1.0 : 0.0}};
     std::string residuals;
