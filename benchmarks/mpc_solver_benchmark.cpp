@@ -86,7 +86,8 @@ void BM_MpcSolve(benchmark::State& state, const std::string& plugin, const std::
   const LstmModel& model = bench::PaperModel().model;
   const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
   const MpcSettings settings = bench::PaperMpcSettings();
-  const TerminalWeight terminal = ComputeTerminalWeight(Certify(model).A_delta, 1.0).OnState(model.nx());  // q = λ_max(I)
+  const TerminalWeight terminal =
+      ComputeTerminalWeight(Certify(model).A_delta, 1.0).OnState(model.nx());  // q = λ_max(I)
   MpcProblem problem(*bench::AsModel(model), settings, terminal);
   const ModelEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
   problem.SetTarget(eq);

@@ -359,10 +359,12 @@ TEST(MpcSettings, BadSettingsAreRejectedWithWhatIsAllowed) {
   EXPECT_THAT(error([](MpcSettings& s) { s.u_min = Vec1(-INFINITY); }), HasSubstr("must be finite"));
   EXPECT_THAT(error([](MpcSettings& s) { s.u_min = Eigen::VectorXd::Zero(2); }),
               HasSubstr("must have n_u = 1 entries each; got 2 and 1"));
-  EXPECT_THAT([] {
-    MpcSettings s;
-    return CompleteForLstm(s, LstmModel());
-  }(), HasSubstr("n_x = 0"));
+  EXPECT_THAT(
+      [] {
+        MpcSettings s;
+        return CompleteForLstm(s, LstmModel());
+      }(),
+      HasSubstr("n_x = 0"));
   // The constructors turn them into InputError (they are the scenario's mpc.* keys); a bad terminal
   // weight or a wrong-sized state is API misuse: std::invalid_argument.
   MpcSettings bad;

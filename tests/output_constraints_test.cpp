@@ -84,7 +84,8 @@ TEST(OutputConstraints, SettingsAreChecked) {
   MpcSettings s;
   s.y_min = Eigen::VectorXd::Constant(1, 0.5);
   s.y_max = Eigen::VectorXd::Constant(1, 0.2);
-  EXPECT_NE(CompleteForLstm(s, mf.model).find("must be < mpc.output_max"), std::string::npos) << CompleteForLstm(s, mf.model);
+  EXPECT_NE(CompleteForLstm(s, mf.model).find("must be < mpc.output_max"), std::string::npos)
+      << CompleteForLstm(s, mf.model);
   s.y_min = Eigen::VectorXd::Constant(2, 0.0);
   EXPECT_NE(CompleteForLstm(s, mf.model).find("n_y = 1"), std::string::npos);
   s.y_min = Eigen::VectorXd::Constant(1, NAN);

@@ -32,8 +32,6 @@ const ModelFile& FixtureModel() {
   return f;
 }
 
-std::unique_ptr<RecurrentModel> FixtureSeamModel(const PluginRegistry* registry) {
-  return ReadFixture(registry).model;
-}
+std::unique_ptr<RecurrentModel> FixtureSeamModel(const PluginRegistry* registry) { return ReadFixture(registry).model; }
 
 }  // namespace issmpc::conformance

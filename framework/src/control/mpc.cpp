@@ -245,7 +245,7 @@ ModelEquilibrium ScalarEquilibrium(const M& m, double y_bar, double lo, double h
 /// Jacobian, steps projected onto the box.
 template <class M>
 ModelEquilibrium VectorEquilibrium(const M& m, const Eigen::VectorXd& y_bar, const Eigen::VectorXd& lo,
-                                  const Eigen::VectorXd& hi) {
+                                   const Eigen::VectorXd& hi) {
   Eigen::VectorXd warm = Eigen::VectorXd::Zero(m.state_dim());
   Eigen::VectorXd u = 0.5 * (lo + hi);
   SteadyPoint p = Steady(m, u, &warm, true);
@@ -439,6 +439,5 @@ ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::Ve
                                     const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
   return OrThrow(FindEquilibrium(model, y_bar, u_min, u_max)).equilibrium;
 }
-
 
 }  // namespace issmpc

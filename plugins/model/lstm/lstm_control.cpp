@@ -28,8 +28,6 @@ double SmallestEigenvalue(const Eigen::Matrix2d& s) {
   return 0.5 * (tr - std::hypot(df, 2 * s(0, 1)));
 }
 
-
-
 }  // namespace
 
 // Why a diagonal P (docs/paper-notes.md#delta-nonsmooth). The terminal cost is ‖Δ‖²_P with Δ = [‖x − x̄‖, ‖ξ − ξ̄‖]ᵀ

@@ -205,7 +205,6 @@ Eigen::Map<const Eigen::VectorXd> Theta(const double* theta, const RecurrentMode
   return {theta, model.num_params()};
 }
 
-
 // ---- LM residuals ---------------------------------------------------------------------------------
 
 // The scaled simulation residuals of all training experiments, stacked in one residual block.

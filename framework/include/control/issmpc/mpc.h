@@ -90,7 +90,6 @@ EquilibriumResult FindEquilibrium(const RecurrentModel& model, const Eigen::Vect
 ModelEquilibrium ComputeEquilibrium(const RecurrentModel& model, const Eigen::VectorXd& y_bar,
                                     const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max);
 
-
 /// The terminal weight of `model`'s MPC for the state weight Q at the target: the class's own
 /// (RecurrentModel::ControlTerminalWeight; the LSTM: the paper's P, target-independent) or, when it
 /// supplies none, the default of docs/models.md#terminal-ingredient: P_χ solving the discrete
