@@ -70,15 +70,15 @@ MatrixXd AsMatrix(const MatrixXd& a, Eigen::Index cols, const char* what) {
   return a;
 }
 
-}  // namespace
+/// The Python class issmpc._issmpc.Model.
+using PyModelClass = py::class_<PyModel, std::shared_ptr<PyModel>>;
 
-void BindModel(py::module_& m) {
-  py::class_<PyModel, std::shared_ptr<PyModel>>(m, "Model",
-                                                "A recurrent network of any model class with its model file's data")
-      .def_static(
-          "load",
-          [](const std::string& path) { return std::make_shared<PyModel>(issmpc::LoadAnyModelFile(path, Registry())); },
-          py::arg("path"), "Reads a model file (issmpc-lstm or issmpc-model); InputError names the file and field.")
+/// load, from_json, save: the model file (issmpc/model_file.h).
+void DefFiles(PyModelClass& c) {
+  c.def_static(
+       "load",
+       [](const std::string& path) { return std::make_shared<PyModel>(issmpc::LoadAnyModelFile(path, Registry())); },
+       py::arg("path"), "Reads a model file (issmpc-lstm or issmpc-model); InputError names the file and field.")
       .def_static(
           "from_json",
           [](const std::string& text, const std::string& source) {
@@ -87,8 +87,12 @@ void BindModel(py::module_& m) {
           py::arg("text"), py::arg("source") = "<string>", "Parses a model file's text (source names it in messages).")
       .def(
           "save", [](const PyModel& pm, const std::string& path) { issmpc::SaveAnyModelFile(pm.file, path); },
-          py::arg("path"), "Writes the issmpc-model format atomically, with its certificate (u_max = 1).")
-      .def_property_readonly("model_class", [](const PyModel& pm) { return pm.file.model_class; })
+          py::arg("path"), "Writes the issmpc-model format atomically, with its certificate (u_max = 1).");
+}
+
+/// The model file's data and the network's sizes, read-only.
+void DefProperties(PyModelClass& c) {
+  c.def_property_readonly("model_class", [](const PyModel& pm) { return pm.file.model_class; })
       .def_property_readonly("format", [](const PyModel& pm) { return pm.file.format; })
       .def_property_readonly("layers", [](const PyModel& pm) { return pm.file.model->shape().layers; })
       .def_property_readonly("nu", [](const PyModel& pm) { return pm.file.model->nu(); })
@@ -100,42 +104,58 @@ void BindModel(py::module_& m) {
       .def_property_readonly("output_names", [](const PyModel& pm) { return pm.file.output_names; })
       .def_property_readonly("metadata", [](const PyModel& pm) { return pm.file.metadata; })
       .def_property_readonly("normalization",
-                             [](const PyModel& pm) { return NormalizationDict(pm.file.normalization); })
-      .def_property(
-          "params",
-          [](const PyModel& pm) {
-            VectorXd theta(pm.file.model->num_params());
-            pm.file.model->GetParams(theta);
-            return theta;
-          },
-          [](PyModel& pm, const VectorXd& theta) {
-            CheckVector("params", theta, pm.file.model->num_params());
-            pm.file.model->SetParams(theta);
-          },
-          "θ in the class's documented order (docs/models.md)")
+                             [](const PyModel& pm) { return NormalizationDict(pm.file.normalization); });
+}
+
+/// θ in the class's order, and the model file's weights object.
+void DefParameters(PyModelClass& c) {
+  c.def_property(
+       "params",
+       [](const PyModel& pm) {
+         VectorXd theta(pm.file.model->num_params());
+         pm.file.model->GetParams(theta);
+         return theta;
+       },
+       [](PyModel& pm, const VectorXd& theta) {
+         CheckVector("params", theta, pm.file.model->num_params());
+         pm.file.model->SetParams(theta);
+       },
+       "θ in the class's documented order (docs/models.md)")
       .def(
           "weights_json", [](const PyModel& pm) { return pm.file.model->WeightsJson(); },
-          "The model file's \"weights\" object as JSON text.")
-      .def("certificate_json", &CertificateText, py::arg("u_max") = 1.0,
-           "What `issmpc certify --json` prints for this model, as JSON text.")
+          "The model file's \"weights\" object as JSON text.");
+}
+
+/// The class's certificate, as `issmpc certify` reports it.
+void DefCertificate(PyModelClass& c) {
+  c.def("certificate_json", &CertificateText, py::arg("u_max") = 1.0,
+        "What `issmpc certify --json` prints for this model, as JSON text.")
       .def("certificate_summary", &CertificateSummary, py::arg("u_max") = 1.0,
-           "iss, delta_iss, the residuals by name (negative: the condition holds), u_max.")
-      .def(
-          "simulate_normalized",
-          [](const PyModel& pm, const MatrixXd& u, const VectorXd& chi0) {
-            const auto& model = *pm.file.model;
-            CheckVector("chi0", chi0, model.state_dim());
-            const MatrixXd uu = AsMatrix(u, model.nu(), "u");
-            py::gil_scoped_release release;
-            return MatrixXd(model.Simulate(uu, chi0));
-          },
-          py::arg("u"), py::arg("chi0"), "Free run on normalised inputs u (T × n_u): y (T × n_y), y(k) = g(χ(k)).")
-      .def(
-          "normalize_u",
-          [](const PyModel& pm, const MatrixXd& u) {
-            return MatrixXd(pm.file.normalization.NormalizeU(AsMatrix(u, pm.file.model->nu(), "u")));
-          },
-          py::arg("u"))
+           "iss, delta_iss, the residuals by name (negative: the condition holds), u_max.");
+}
+
+/// The free run on normalised inputs.
+void DefFreeRun(PyModelClass& c) {
+  c.def(
+      "simulate_normalized",
+      [](const PyModel& pm, const MatrixXd& u, const VectorXd& chi0) {
+        const auto& model = *pm.file.model;
+        CheckVector("chi0", chi0, model.state_dim());
+        const MatrixXd uu = AsMatrix(u, model.nu(), "u");
+        py::gil_scoped_release release;
+        return MatrixXd(model.Simulate(uu, chi0));
+      },
+      py::arg("u"), py::arg("chi0"), "Free run on normalised inputs u (T × n_u): y (T × n_y), y(k) = g(χ(k)).");
+}
+
+/// The model file's normalisation of u and y and its inverse.
+void DefNormalization(PyModelClass& c) {
+  c.def(
+       "normalize_u",
+       [](const PyModel& pm, const MatrixXd& u) {
+         return MatrixXd(pm.file.normalization.NormalizeU(AsMatrix(u, pm.file.model->nu(), "u")));
+       },
+       py::arg("u"))
       .def(
           "denormalize_u",
           [](const PyModel& pm, const MatrixXd& u) {
@@ -153,18 +173,22 @@ void BindModel(py::module_& m) {
           [](const PyModel& pm, const MatrixXd& y) {
             return MatrixXd(pm.file.normalization.DenormalizeY(AsMatrix(y, pm.file.model->ny(), "y")));
           },
-          py::arg("y_n"))
-      .def(
-          "step",
-          [](const PyModel& pm, const VectorXd& chi, const VectorXd& u) {
-            const auto& model = *pm.file.model;
-            CheckVector("chi", chi, model.state_dim());
-            CheckVector("u", u, model.nu());
-            VectorXd next(model.state_dim());
-            model.Step(chi, u, next);
-            return next;
-          },
-          py::arg("chi"), py::arg("u"), "χ⁺ = f(χ, u) (normalised u).")
+          py::arg("y_n"));
+}
+
+/// One step χ⁺ = f(χ, u), its Jacobians, the output y = g(χ) and the steady state.
+void DefStepping(PyModelClass& c) {
+  c.def(
+       "step",
+       [](const PyModel& pm, const VectorXd& chi, const VectorXd& u) {
+         const auto& model = *pm.file.model;
+         CheckVector("chi", chi, model.state_dim());
+         CheckVector("u", u, model.nu());
+         VectorXd next(model.state_dim());
+         model.Step(chi, u, next);
+         return next;
+       },
+       py::arg("chi"), py::arg("u"), "χ⁺ = f(χ, u) (normalised u).")
       .def(
           "step_jacobians",
           [](const PyModel& pm, const VectorXd& chi, const VectorXd& u) {
@@ -196,6 +220,19 @@ void BindModel(py::module_& m) {
             return r.chi;
           },
           py::arg("u"), "The model's steady state χ̄ under the constant normalised input u.");
+}
+
+}  // namespace
+
+void BindModel(py::module_& m) {
+  PyModelClass c(m, "Model", "A recurrent network of any model class with its model file's data");
+  DefFiles(c);
+  DefProperties(c);
+  DefParameters(c);
+  DefCertificate(c);
+  DefFreeRun(c);
+  DefNormalization(c);
+  DefStepping(c);
 }
 
 }  // namespace issmpc_python

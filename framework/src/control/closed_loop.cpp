@@ -491,18 +491,13 @@ void CountBandViolations(const ClosedLoopTrace& tr, const ClosedLoopSettings& s,
   }
 }
 
-}  // namespace
-
-ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const ClosedLoopSettings& s,
-                                           const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
-  ClosedLoopMetrics m;
+/// The segments' metrics (one per set-point; NaN for those the run did not reach) and their totals.
+void ComputeSegments(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, ClosedLoopMetrics* m) {
   const int T = tr.samples_completed;
   const double Ts = s.sample_time_s;
   const int n_seg = static_cast<int>(s.setpoints.rows());
   double sum_sq_all = 0, sum_abs_all = 0;
   int n_all = 0;
-  double est_sq = 0;
-  int n_est = 0;
   for (int i = 0; i < n_seg; ++i) {
     SegmentMetrics seg;
     seg.setpoint = s.setpoints.row(i).transpose();
@@ -515,7 +510,7 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
     }
     if (first < 0) {  // the run stopped before this segment
       seg.iae = seg.ise = seg.rmse = seg.offset = seg.settling_time_s = kNaN;
-      m.segments.push_back(seg);
+      m->segments.push_back(seg);
       continue;
     }
     seg.start_s = tr.time_s[first];
@@ -530,62 +525,99 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
     sum_abs_all += seg.iae;
     sum_sq_all += seg.ise;
     n_all += n * static_cast<int>(seg.setpoint.size());
-    m.max_abs_offset = std::max(m.max_abs_offset, std::abs(seg.offset));
-    m.segments.push_back(seg);
+    m->max_abs_offset = std::max(m->max_abs_offset, std::abs(seg.offset));
+    m->segments.push_back(seg);
   }
-  m.iae = sum_abs_all;
-  m.ise = sum_sq_all;
-  m.rmse = n_all > 0 ? std::sqrt(sum_sq_all / (Ts * n_all)) : kNaN;
+  m->iae = sum_abs_all;
+  m->ise = sum_sq_all;
+  m->rmse = n_all > 0 ? std::sqrt(sum_sq_all / (Ts * n_all)) : kNaN;
+}
 
-  std::vector<double> times;
-  std::vector<double> iters;
-  for (int k = 0; k < T; ++k) {
+/// Samples (over every completed one) with an input outside [u_min, u_max] beyond rounding.
+void CountInputBoundViolations(const ClosedLoopTrace& tr, const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max,
+                               ClosedLoopMetrics* m) {
+  for (int k = 0; k < tr.samples_completed; ++k) {
     for (Eigen::Index j = 0; j < tr.u.cols(); ++j) {
       const double tol = 1e-9 * (1.0 + std::abs(u_max[j] - u_min[j]));
       if (tr.u(k, j) < u_min[j] - tol || tr.u(k, j) > u_max[j] + tol) {
-        ++m.input_bound_violations;
+        ++m->input_bound_violations;
         break;
       }
     }
+  }
+}
+
+/// The observer's output error ŷ − y over the control period: its largest entry and its RMS.
+void ComputeEstimationError(const ClosedLoopTrace& tr, ClosedLoopMetrics* m) {
+  double est_sq = 0;
+  int n_est = 0;
+  for (int k = 0; k < tr.samples_completed; ++k) {
     if (tr.segment[k] < 0) continue;
     const double de = (tr.y_hat.row(k) - tr.y.row(k)).cwiseAbs().maxCoeff();
     est_sq += (tr.y_hat.row(k) - tr.y.row(k)).squaredNorm();
     n_est += static_cast<int>(tr.y.cols());
-    m.estimation_max_abs = std::max(m.estimation_max_abs, de);
-    if (!std::isnan(tr.solve_time_s[k])) {
-      ++m.solves;
-      times.push_back(tr.solve_time_s[k]);
-      iters.push_back(tr.iterations[k]);
-      m.iterations_max = std::max(m.iterations_max, tr.iterations[k]);
-      const bool usable = tr.status[k] == MpcSolveStatus::kSolved || tr.status[k] == MpcSolveStatus::kAcceptable;
-      if (!usable) {
-        ++m.failures;
-        const std::string name = ToString(tr.status[k]);
-        auto it = std::find_if(m.failures_by_status.begin(), m.failures_by_status.end(),
-                               [&](const auto& p) { return p.first == name; });
-        if (it == m.failures_by_status.end()) {
-          m.failures_by_status.emplace_back(name, 1);
-        } else {
-          ++it->second;
-        }
-      }
-      if (tr.fallback[k]) ++m.fallbacks;
-    }
+    m->estimation_max_abs = std::max(m->estimation_max_abs, de);
   }
-  // The per-sample fault flags over every completed sample (the observer runs before the start too).
+  m->estimation_rmse = n_est > 0 ? std::sqrt(est_sq / n_est) : kNaN;
+}
+
+/// One more failed solve with this status, counted by status name in order of first appearance.
+void CountFailure(MpcSolveStatus status, ClosedLoopMetrics* m) {
+  ++m->failures;
+  const std::string name = ToString(status);
+  auto it = std::find_if(m->failures_by_status.begin(), m->failures_by_status.end(),
+                         [&](const auto& p) { return p.first == name; });
+  if (it == m->failures_by_status.end()) {
+    m->failures_by_status.emplace_back(name, 1);
+  } else {
+    ++it->second;
+  }
+}
+
+/// The MPC's solves over the control period: counts, failures by status, fallbacks, and the
+/// quantiles of their times and iterations.
+void ComputeSolveStatistics(const ClosedLoopTrace& tr, ClosedLoopMetrics* m) {
+  std::vector<double> times;
+  std::vector<double> iters;
+  for (int k = 0; k < tr.samples_completed; ++k) {
+    if (tr.segment[k] < 0 || std::isnan(tr.solve_time_s[k])) continue;
+    ++m->solves;
+    times.push_back(tr.solve_time_s[k]);
+    iters.push_back(tr.iterations[k]);
+    m->iterations_max = std::max(m->iterations_max, tr.iterations[k]);
+    const bool usable = tr.status[k] == MpcSolveStatus::kSolved || tr.status[k] == MpcSolveStatus::kAcceptable;
+    if (!usable) CountFailure(tr.status[k], m);
+    if (tr.fallback[k]) ++m->fallbacks;
+  }
+  m->solve_time_median_s = Quantile(times, 0.5);
+  m->solve_time_p95_s = Quantile(times, 0.95);
+  m->solve_time_max_s = times.empty() ? kNaN : *std::max_element(times.begin(), times.end());
+  m->iterations_median = Quantile(iters, 0.5);
+}
+
+/// The per-sample fault flags over every completed sample (the observer runs before the start too).
+void CountFaultFlags(const ClosedLoopTrace& tr, ClosedLoopMetrics* m) {
+  const int T = tr.samples_completed;
   for (int k = 0; k < T; ++k) {
-    if (static_cast<std::size_t>(k) < tr.observer_failed.size() && tr.observer_failed[k]) ++m.observer_failures;
-    if (static_cast<std::size_t>(k) < tr.input_replaced.size() && tr.input_replaced[k]) ++m.input_replacements;
+    if (static_cast<std::size_t>(k) < tr.observer_failed.size() && tr.observer_failed[k]) ++m->observer_failures;
+    if (static_cast<std::size_t>(k) < tr.input_replaced.size() && tr.input_replaced[k]) ++m->input_replacements;
   }
   for (int k = 0; k < T && static_cast<std::size_t>(k) < tr.target_clamped.size(); ++k)
-    m.target_clamps += tr.target_clamped[k];
+    m->target_clamps += tr.target_clamped[k];
+}
+
+}  // namespace
+
+ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const ClosedLoopSettings& s,
+                                           const Eigen::VectorXd& u_min, const Eigen::VectorXd& u_max) {
+  ClosedLoopMetrics m;
+  ComputeSegments(tr, s, &m);
+  CountInputBoundViolations(tr, u_min, u_max, &m);
+  ComputeEstimationError(tr, &m);
+  ComputeSolveStatistics(tr, &m);
+  CountFaultFlags(tr, &m);
   ComputeIntervals(tr, s, &m);
   CountBandViolations(tr, s, &m);
-  m.estimation_rmse = n_est > 0 ? std::sqrt(est_sq / n_est) : kNaN;
-  m.solve_time_median_s = Quantile(times, 0.5);
-  m.solve_time_p95_s = Quantile(times, 0.95);
-  m.solve_time_max_s = times.empty() ? kNaN : *std::max_element(times.begin(), times.end());
-  m.iterations_median = Quantile(iters, 0.5);
   return m;
 }
 

@@ -266,6 +266,84 @@ std::string CheckFinalPoint(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi
   }
   return "";
 }
+
+/// Step 1 of Solve: the NLP's sizes and bounds, a finite start, the budget, and whether `solver`
+/// takes this NLP (its Hessian, its constraints). "" when the solve may go ahead, else what is wrong.
+std::string CheckSolveInputs(const MpcSolver& solver, const MpcNlp& nlp, const Eigen::VectorXd& z0,
+                             const MpcSolverBudget& budget) {
+  std::string error = CheckNlp(nlp);
+  if (!error.empty()) return error;
+  error = CheckStart(z0, nlp.num_variables());
+  if (!error.empty()) return error;
+  error = budget.Validate();
+  if (!error.empty()) return "solver budget: " + error;
+  if (!nlp.has_exact_hessian()) {  // a plugin configured for the exact Hessian cannot solve this one
+    error = solver.CheckHessianSupport(false);
+    if (!error.empty()) return error;
+  }
+  if (nlp.num_constraints() > 0) return solver.CheckConstraintSupport(nlp.num_constraints());
+  return "";
+}
+
+/// " (solver: <its message>)", appended to a failure the seam found, or "" when the solver said nothing.
+std::string SolverSaid(const MpcSolveResult& result) {
+  return result.message.empty() ? "" : " (solver: " + result.message + ")";
+}
+
+/// Step 4 of Solve: the final point must have the right size, be finite and lie in the box
+/// (rounding-sized violations are projected). Otherwise the failure is reported and the projected
+/// start handed back instead, so that z is always a finite point within the bounds (the header's promise).
+void CheckFinalPointOrRestore(const Eigen::VectorXd& z0, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                              MpcSolveResult* result) {
+  const std::string point_error = CheckFinalPoint(lo, hi, &result->z);
+  if (point_error.empty()) return;
+  const std::string solver_said = SolverSaid(*result);
+  result->status = MpcSolveStatus::kNumericalFailure;
+  result->message = point_error + solver_said;
+  result->z.resize(lo.size());
+  result->z = z0.cwiseMax(lo).cwiseMin(hi);
+}
+
+/// Step 5 of Solve: the objective from the NLP itself (f includes constant_cost()), not the
+/// solver's number. False when the NLP threw (the result is then final: kFailed, objective NaN).
+bool EvaluateObjective(MpcNlp& nlp, MpcSolveResult* result) {
+  try {
+    result->objective = nlp.Cost(result->z.data(), nullptr);
+  } catch (const std::exception& e) {
+    if (result->status != MpcSolveStatus::kFailed) {
+      result->status = MpcSolveStatus::kFailed;
+      result->message = std::string("the NLP threw when the objective was re-evaluated: ") + e.what();
+    }
+    result->objective = std::numeric_limits<double>::quiet_NaN();
+    return false;
+  }
+  if (!std::isfinite(result->objective) && result->usable()) {
+    result->status = MpcSolveStatus::kNumericalFailure;
+    result->message = "the objective at the solver's final point is not finite (" + Num(result->objective, 9) + ")";
+  }
+  return true;
+}
+
+/// Step 6 of Solve, with general constraints: a point that violates one by more than 1e-6 is a failure.
+void CheckConstraintsHold(MpcNlp& nlp, MpcSolveResult* result) {
+  thread_local Eigen::VectorXd c;  // sized once per thread and size: no allocation per solve
+  const double worst = MaxConstraint(nlp, result->z, &c);
+  if (worst <= 1e-6) return;
+  const std::string solver_said = SolverSaid(*result);
+  result->status = MpcSolveStatus::kNumericalFailure;
+  result->message = "the solver's final point violates a constraint by " + Num(worst, 9) + " (> 1e-6)" + solver_said;
+}
+
+/// Step 7 of Solve: the time budget is the seam's promise, not the plugin's: a point that arrives
+/// after max_time_s is too late for the sample it was computed for (scenario key mpc.max_solve_time_s),
+/// whatever the plugin reported. The point stays (finite, in the box) for whoever wants to look at it.
+void CheckTimeBudget(const MpcSolverBudget& budget, MpcSolveResult* result) {
+  if (!(result->usable() && result->solve_time_s > budget.max_time_s)) return;
+  const std::string solver_said = SolverSaid(*result);
+  result->status = MpcSolveStatus::kTimeLimit;
+  result->message = "the solve took " + Num(result->solve_time_s, 9) +
+                    " s, over the budget max_time_s = " + Num(budget.max_time_s, 9) + " s" + solver_said;
+}
 }  // namespace
 
 void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBudget& budget, MpcSolveResult* result) {
@@ -273,23 +351,11 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
   ResetResult(result);
 
   // 1. Inputs: sizes, bounds, a finite start, the budget. Nothing reaches the plugin otherwise.
-  const std::string nlp_error = CheckNlp(nlp);
-  if (!nlp_error.empty()) return Invalid(result, nlp_error);
+  std::string input_error = CheckSolveInputs(*this, nlp, z0, budget);
+  if (!input_error.empty()) return Invalid(result, std::move(input_error));
   const int n = nlp.num_variables();
   const Eigen::VectorXd& lo = nlp.lower();
   const Eigen::VectorXd& hi = nlp.upper();
-  const std::string start_error = CheckStart(z0, n);
-  if (!start_error.empty()) return Invalid(result, start_error);
-  const std::string budget_error = budget.Validate();
-  if (!budget_error.empty()) return Invalid(result, "solver budget: " + budget_error);
-  if (!nlp.has_exact_hessian()) {  // a plugin configured for the exact Hessian cannot solve this one
-    std::string refusal = CheckHessianSupport(false);
-    if (!refusal.empty()) return Invalid(result, std::move(refusal));
-  }
-  if (nlp.num_constraints() > 0) {
-    std::string refusal = CheckConstraintSupport(nlp.num_constraints());
-    if (!refusal.empty()) return Invalid(result, std::move(refusal));
-  }
 
   // 2. The warm start, projected onto the box (reuses result->z's storage when the size is the same).
   result->z.resize(n);
@@ -316,58 +382,14 @@ void MpcSolver::Solve(MpcNlp& nlp, const Eigen::VectorXd& z0, const MpcSolverBud
     result->status = MpcSolveStatus::kFailed;
   }
 
-  // 4. The final point: right size, finite, in the box (rounding-sized violations are projected).
-  const std::string point_error = CheckFinalPoint(lo, hi, &result->z);
-  if (!point_error.empty()) {
-    // Report the failure, and hand back the projected start instead, so that z is always a finite
-    // point within the bounds (the header's promise).
-    const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
-    result->status = MpcSolveStatus::kNumericalFailure;
-    result->message = point_error + solver_said;
-    result->z.resize(n);
-    result->z = z0.cwiseMax(lo).cwiseMin(hi);
-  }
-
-  // 5. The objective from the NLP itself (f includes constant_cost()), not the solver's number.
-  try {
-    result->objective = nlp.Cost(result->z.data(), nullptr);
-  } catch (const std::exception& e) {
-    if (result->status != MpcSolveStatus::kFailed) {
-      result->status = MpcSolveStatus::kFailed;
-      result->message = std::string("the NLP threw when the objective was re-evaluated: ") + e.what();
-    }
-    result->objective = std::numeric_limits<double>::quiet_NaN();
-    return;
-  }
-  if (!std::isfinite(result->objective) && result->usable()) {
-    result->status = MpcSolveStatus::kNumericalFailure;
-    result->message = "the objective at the solver's final point is not finite (" + Num(result->objective, 9) + ")";
-  }
-
-  // 6. A "solved" point that is not a first-order point is a failure (budget.check_optimality; the
-  // projected-gradient test is the bound-constrained problem's, so not with general constraints),
-  // and one that violates a general constraint by more than 1e-6 is one too.
+  // 4.–7. The final point, the objective, optimality and constraints, the time budget. A "solved"
+  // point that is not a first-order point is a failure (budget.check_optimality; the projected-gradient
+  // test is the bound-constrained problem's, so not with general constraints).
+  CheckFinalPointOrRestore(z0, lo, hi, result);
+  if (!EvaluateObjective(nlp, result)) return;
   if (budget.check_optimality && result->usable() && nlp.num_constraints() == 0) CheckOptimality(nlp, budget, result);
-  if (result->usable() && nlp.num_constraints() > 0) {
-    thread_local Eigen::VectorXd c;  // sized once per thread and size: no allocation per solve
-    const double worst = MaxConstraint(nlp, result->z, &c);
-    if (!(worst <= 1e-6)) {
-      const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
-      result->status = MpcSolveStatus::kNumericalFailure;
-      result->message =
-          "the solver's final point violates a constraint by " + Num(worst, 9) + " (> 1e-6)" + solver_said;
-    }
-  }
-
-  // 7. The time budget is the seam's promise, not the plugin's: a point that arrives after max_time_s
-  // is too late for the sample it was computed for (scenario key mpc.max_solve_time_s), whatever the
-  // plugin reported. The point stays (finite, in the box) for whoever wants to look at it.
-  if (result->usable() && result->solve_time_s > budget.max_time_s) {
-    const std::string solver_said = result->message.empty() ? "" : " (solver: " + result->message + ")";
-    result->status = MpcSolveStatus::kTimeLimit;
-    result->message = "the solve took " + Num(result->solve_time_s, 9) +
-                      " s, over the budget max_time_s = " + Num(budget.max_time_s, 9) + " s" + solver_said;
-  }
+  if (result->usable() && nlp.num_constraints() > 0) CheckConstraintsHold(nlp, result);
+  CheckTimeBudget(budget, result);
 }
 
 }  // namespace issmpc

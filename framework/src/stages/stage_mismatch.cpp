@@ -71,63 +71,109 @@ void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry, c
   CheckSampleTime(sc, *registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant")));
 }
 
-void RunMismatchStage(RunContext& ctx) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const Scenario& sc = ctx.scenario;
-  const auto& v = sc.values();
+namespace {
+/// The mismatch section's settings of one run, shared by every scenario.
+struct MismatchSettings {
+  double eps = 0, beta = 0;    ///< ε and β of the scenario approach
+  long long K_min = 0, K = 0;  ///< the count eq. (verification:Nscen) asks for, and the count run
+  int tau = 0;                 ///< τ, samples per scenario
+  int washout = 0;             ///< first samples of each scenario left out of ‖w‖∞
+  double Ts = 0;               ///< plant.sample_time_s
+  bool noisy = false;          ///< mismatch.noise: the plant's output with its measurement noise
+  MeasurementNoise noise;      ///< that noise (used when noisy)
+  MprsOptions mprs;            ///< the scenarios' inputs
+};
+
+MismatchSettings ReadMismatchSettings(const Options& v, const Plant& proto) {
+  MismatchSettings ms;
+  ms.eps = v.GetDouble("mismatch.epsilon");
+  ms.beta = v.GetDouble("mismatch.beta");
+  ms.K_min = ScenarioCount(ms.eps, ms.beta);
+  ms.K = v.GetInt("mismatch.scenarios") > 0 ? v.GetInt("mismatch.scenarios") : ms.K_min;
+  ms.tau = static_cast<int>(v.GetInt("mismatch.horizon_steps"));
+  ms.washout = static_cast<int>(v.GetInt("mismatch.washout_steps"));
+  ms.Ts = v.GetDouble("plant.sample_time_s");
+  ms.noisy = v.GetBool("mismatch.noise");
+  const int ny = proto.num_outputs();
+  const auto& out_std = v.GetDoubleList("plant.output_noise_std");
+  if (ms.noisy) {
+    ms.noise.output_std = std::vector<double>(static_cast<std::size_t>(ny), out_std.empty() ? 0.0 : out_std[0]);
+  }
+  if (ms.noisy && static_cast<int>(out_std.size()) == ny) ms.noise.output_std = out_std;
+  ms.mprs.level_min = proto.info().input_min;
+  ms.mprs.level_max = proto.info().input_max;
+  ms.mprs.hold_min_samples = static_cast<int>(v.GetInt("mismatch.hold_min_samples"));
+  ms.mprs.hold_max_samples = static_cast<int>(v.GetInt("mismatch.hold_max_samples"));
+  return ms;
+}
+
+/// ‖w⁽ⁱ⁾‖∞ of one scenario after the washout, normalised and in physical units.
+struct ScenarioMismatch {
+  double normalized = 0, physical = 0;
+};
+
+/// Scenario i: its own random stream and its own plant, so the result is the same for any number
+/// of threads. The model starts at a random state of its invariant set (the paper: uniform over
+/// it), the plant at the steady state of a random input; both get the same MPRS input.
+ScenarioMismatch RunScenario(const RunContext& ctx, const MismatchSettings& ms, int i) {
   const ModelFile& mf = *ctx.model;
   const RecurrentModel& model = *mf.model;
-  const double eps = v.GetDouble("mismatch.epsilon"), beta = v.GetDouble("mismatch.beta");
-  const long long K_min = ScenarioCount(eps, beta);
-  const long long K = v.GetInt("mismatch.scenarios") > 0 ? v.GetInt("mismatch.scenarios") : K_min;
-  const int tau = static_cast<int>(v.GetInt("mismatch.horizon_steps"));
-  const int washout = static_cast<int>(v.GetInt("mismatch.washout_steps"));
-  const double Ts = v.GetDouble("plant.sample_time_s");
-  const bool noisy = v.GetBool("mismatch.noise");
-  auto proto = ctx.MakePlant();
-  const int ny = proto->num_outputs();
-  MeasurementNoise noise;
-  const auto& out_std = v.GetDoubleList("plant.output_noise_std");
-  if (noisy) noise.output_std = std::vector<double>(static_cast<std::size_t>(ny), out_std.empty() ? 0.0 : out_std[0]);
-  if (noisy && static_cast<int>(out_std.size()) == ny) noise.output_std = out_std;
-  MprsOptions mprs;
-  mprs.level_min = proto->info().input_min;
-  mprs.level_max = proto->info().input_max;
-  mprs.hold_min_samples = static_cast<int>(v.GetInt("mismatch.hold_min_samples"));
-  mprs.hold_max_samples = static_cast<int>(v.GetInt("mismatch.hold_max_samples"));
+  auto plant = ctx.MakePlant();
+  Rng rng(static_cast<std::uint64_t>(ctx.scenario.seed()), kMismatchStream + static_cast<std::uint64_t>(i));
+  Eigen::VectorXd chi0(model.state_dim());
+  model.SampleInitialState(1.0, &rng, chi0);
+  Eigen::VectorXd u0(plant->num_inputs());
+  for (int j = 0; j < u0.size(); ++j) u0[j] = rng.Uniform(ms.mprs.level_min[j], ms.mprs.level_max[j]);
+  const Eigen::MatrixXd u = MakeMprs(ms.mprs, ms.tau, &rng);
+  Eigen::VectorXd xp;
+  PlantResult r = plant->SteadyState(u0, &xp);
+  if (!r.ok()) throw StageError("mismatch, scenario " + std::to_string(i) + ": " + r.message);
+  plant->Reset(xp, 0.0);
+  const SampledRun run = SimulateSampled(*plant, u, ms.Ts, ms.noisy ? &ms.noise : nullptr, &rng);
+  if (!run.result.ok()) throw StageError("mismatch, scenario " + std::to_string(i) + ": " + run.result.message);
+  const Eigen::MatrixXd y_model_n = model.Simulate(mf.normalization.NormalizeU(u), chi0);
+  const Eigen::MatrixXd y_plant_n = mf.normalization.NormalizeY(run.y_measured);
+  const Eigen::MatrixXd w = (y_plant_n - y_model_n).bottomRows(ms.tau - ms.washout);
+  const Eigen::MatrixXd w_phys =
+      (run.y_measured - mf.normalization.DenormalizeY(y_model_n)).bottomRows(ms.tau - ms.washout);
+  return {w.cwiseAbs().maxCoeff(), w_phys.cwiseAbs().maxCoeff()};
+}
 
-  ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + Num(eps) + ", β = " + Num(beta) +
-          ", K_min = " + std::to_string(K_min) + ") of " + std::to_string(tau) + " samples on " +
+/// The distribution of the scenarios' ‖w‖∞ (physical units, sorted): an empirical CDF.
+void DrawMismatchCdf(const RunContext& ctx, const std::vector<double>& sorted, long long K, double rho_phys,
+                     const std::string& unit) {
+  Figure fig;
+  fig.title = ctx.scenario.name() + ": model-plant mismatch, K = " + std::to_string(K) +
+              " scenarios, rho_w = " + Num(rho_phys) + " " + unit;
+  fig.xlabel = "||w||_inf of a scenario [" + unit + "]";
+  Eigen::VectorXd xs = Eigen::Map<const Eigen::VectorXd>(sorted.data(), static_cast<Eigen::Index>(sorted.size()));
+  Eigen::VectorXd cdf = Eigen::VectorXd::LinSpaced(xs.size(), 1.0 / xs.size(), 1.0);
+  fig.panels = {PlotPanel{"empirical CDF", {{"scenarios", xs, cdf, "steps", "#1f77b4", 1.5}}}};
+  fig.panel_height_px = 380;
+  ctx.DrawFigure(fig, "mismatch_cdf");
+}
+}  // namespace
+
+void RunMismatchStage(RunContext& ctx) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto proto = ctx.MakePlant();
+  const MismatchSettings ms = ReadMismatchSettings(ctx.scenario.values(), *proto);
+  const long long K = ms.K, K_min = ms.K_min;
+  const std::vector<std::string>& units = proto->info().output_units;
+  const std::string unit = units.empty() ? "" : units[0];
+
+  ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + Num(ms.eps) + ", β = " + Num(ms.beta) +
+          ", K_min = " + std::to_string(K_min) + ") of " + std::to_string(ms.tau) + " samples on " +
           std::to_string(std::min<long long>(ctx.jobs(), K)) + " thread(s)");
   if (K < K_min)
     ctx.Log("mismatch: warning: K = " + std::to_string(K) + " < K_min: the (ε, β) guarantee does not hold");
   std::vector<double> w_inf(static_cast<std::size_t>(K), 0.0), w_inf_phys(static_cast<std::size_t>(K), 0.0);
   std::atomic<int> done{0};
   Progress progress("mismatch", static_cast<int>(K), ctx.progress_enabled());
-  // Each scenario draws from its own stream and builds its own plant: the result is the same for any
-  // number of threads.
   ParallelFor(static_cast<int>(K), ctx.jobs(), [&](int i) {
-    auto plant = ctx.MakePlant();
-    Rng rng(static_cast<std::uint64_t>(sc.seed()), kMismatchStream + static_cast<std::uint64_t>(i));
-    // χ(0) drawn from the model's invariant set (the paper: uniform over it).
-    Eigen::VectorXd chi0(model.state_dim());
-    model.SampleInitialState(1.0, &rng, chi0);
-    Eigen::VectorXd u0(plant->num_inputs());
-    for (int j = 0; j < u0.size(); ++j) u0[j] = rng.Uniform(mprs.level_min[j], mprs.level_max[j]);
-    const Eigen::MatrixXd u = MakeMprs(mprs, tau, &rng);
-    Eigen::VectorXd xp;
-    PlantResult r = plant->SteadyState(u0, &xp);
-    if (!r.ok()) throw StageError("mismatch, scenario " + std::to_string(i) + ": " + r.message);
-    plant->Reset(xp, 0.0);
-    const SampledRun run = SimulateSampled(*plant, u, Ts, noisy ? &noise : nullptr, &rng);
-    if (!run.result.ok()) throw StageError("mismatch, scenario " + std::to_string(i) + ": " + run.result.message);
-    const Eigen::MatrixXd y_model_n = model.Simulate(mf.normalization.NormalizeU(u), chi0);
-    const Eigen::MatrixXd y_plant_n = mf.normalization.NormalizeY(run.y_measured);
-    const Eigen::MatrixXd w = (y_plant_n - y_model_n).bottomRows(tau - washout);
-    const Eigen::MatrixXd w_phys =
-        (run.y_measured - mf.normalization.DenormalizeY(y_model_n)).bottomRows(tau - washout);
-    w_inf[i] = w.cwiseAbs().maxCoeff();
-    w_inf_phys[i] = w_phys.cwiseAbs().maxCoeff();
+    const ScenarioMismatch w = RunScenario(ctx, ms, i);
+    w_inf[i] = w.normalized;
+    w_inf_phys[i] = w.physical;
     progress.Tick(++done);
   });
   progress.Finish();
@@ -137,32 +183,16 @@ void RunMismatchStage(RunContext& ctx) {
   std::vector<double> sorted = w_inf_phys;
   std::sort(sorted.begin(), sorted.end());
   const double median_phys = sorted[sorted.size() / 2];
-  ctx.summary["rho_w"] = {{"epsilon", eps},
-                          {"beta", beta},
-                          {"scenarios", K},
-                          {"scenarios_required", K_min},
-                          {"horizon_steps", tau},
-                          {"washout_steps", washout},
-                          {"noise", noisy},
-                          {"value", rho},
-                          {"value_normalized", rho},
-                          {"value_physical", rho_phys},
-                          {"physical_unit", proto->info().output_units.empty() ? "" : proto->info().output_units[0]},
-                          {"median_scenario_physical", median_phys}};
-  // Distribution of the scenarios' ‖w‖∞ (physical units), sorted: an empirical CDF.
-  Figure fig;
-  fig.title = sc.name() + ": model-plant mismatch, K = " + std::to_string(K) + " scenarios, rho_w = " + Num(rho_phys) +
-              " " + (proto->info().output_units.empty() ? "" : proto->info().output_units[0]);
-  fig.xlabel = "||w||_inf of a scenario [" +
-               (proto->info().output_units.empty() ? std::string() : proto->info().output_units[0]) + "]";
-  Eigen::VectorXd xs = Eigen::Map<const Eigen::VectorXd>(sorted.data(), static_cast<Eigen::Index>(sorted.size()));
-  Eigen::VectorXd cdf = Eigen::VectorXd::LinSpaced(xs.size(), 1.0 / xs.size(), 1.0);
-  fig.panels = {PlotPanel{"empirical CDF", {{"scenarios", xs, cdf, "steps", "#1f77b4", 1.5}}}};
-  fig.panel_height_px = 380;
-  ctx.DrawFigure(fig, "mismatch_cdf");
+  ctx.summary["rho_w"] = {{"epsilon", ms.eps},       {"beta", ms.beta},
+                          {"scenarios", K},          {"scenarios_required", K_min},
+                          {"horizon_steps", ms.tau}, {"washout_steps", ms.washout},
+                          {"noise", ms.noisy},       {"value", rho},
+                          {"value_normalized", rho}, {"value_physical", rho_phys},
+                          {"physical_unit", unit},   {"median_scenario_physical", median_phys}};
+  DrawMismatchCdf(ctx, sorted, K, rho_phys, unit);
   ctx.timing["mismatch_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ctx.Log("mismatch: rho_w = " + Num(rho) + " (normalised), " + Num(rho_phys) + " in " +
-          (proto->info().output_units.empty() ? std::string("output units") : proto->info().output_units[0]) + " in " +
+          (units.empty() ? std::string("output units") : units[0]) + " in " +
           Num(ctx.timing["mismatch_s"].get<double>(), 3) + " s");
 }
 

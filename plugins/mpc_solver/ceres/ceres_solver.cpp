@@ -35,6 +35,7 @@ using issmpc::MpcNlp;
 using issmpc::MpcSolveResult;
 using issmpc::MpcSolveStatus;
 using issmpc::OptionSpec;
+using Clock = std::chrono::steady_clock;
 
 /// r(U) with ∂r/∂U from the bound NLP. Returns false on a non-finite value, which makes Ceres
 /// reject the step (or fail cleanly at the start) instead of continuing with NaN.
@@ -241,26 +242,28 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
     }
   }
 
+  /// How the active-set loop ended (on DoSolve's stack).
+  struct ActiveSetOutcome {
+    int iterations = 0;  ///< Ceres iterations over all rounds
+    int rounds = 0;      ///< rounds completed (one left by a break is not counted)
+    MpcSolveStatus status = MpcSolveStatus::kIterationLimit;
+    bool settled = false;           ///< Ceres converged and the KKT signs kept the held set
+    bool ceres_ran = false;         ///< ceres::Solve was called at least once
+    bool out_of_budget = false;     ///< the budget ran out between rounds
+    bool rounds_exhausted = false;  ///< the set still changed after max_active_set_rounds
+  };
+
   void DoSolve(MpcNlp& nlp, const issmpc::MpcSolverBudget& budget, MpcSolveResult* result) override {
-    using Clock = std::chrono::steady_clock;
     const Clock::time_point start = Clock::now();
     const int n = nlp.num_variables();
-    const Eigen::VectorXd& lo = nlp.lower();
-    const Eigen::VectorXd& hi = nlp.upper();
-    if (nlp.num_residuals() == 0 || (hi - lo).maxCoeff() == 0.0) {
+    if (nlp.num_residuals() == 0 || (nlp.upper() - nlp.lower()).maxCoeff() == 0.0) {
       // f is constant, or every input is fixed: the projected start is optimal.
       result->status = MpcSolveStatus::kSolved;
       result->message = nlp.num_residuals() == 0 ? "no residuals: f is constant" : "all variables are fixed";
       return;
     }
     Prepare(nlp);
-    constexpr double kNoBound = std::numeric_limits<double>::max();  // Ceres' "unbounded"
-    for (int i = 0; i < n; ++i) {
-      const bool fixed = lo[i] == hi[i];  // Ceres refuses equal bounds: held by the manifold instead
-      problem_->SetParameterLowerBound(x_.data(), i, fixed ? -kNoBound : lo[i]);
-      problem_->SetParameterUpperBound(x_.data(), i, fixed ? kNoBound : hi[i]);
-      held_[i] = fixed ? 1 : 0;
-    }
+    SetBounds(nlp.lower(), nlp.upper());
     std::copy_n(result->z.data(), n, x_.begin());
     residual_->Bind(&nlp);
     struct UnbindOnExit {
@@ -285,55 +288,78 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
     options_.function_tolerance = budget.tolerance;
     options_.gradient_tolerance = budget.tolerance;
     options_.parameter_tolerance = budget.tolerance;
-    int iterations = 0;
-    MpcSolveStatus status = MpcSolveStatus::kIterationLimit;
-    bool settled = false, ceres_ran = false, out_of_budget = false;
-    int round = 0;
+    const ActiveSetOutcome outcome = RunActiveSetLoop(nlp, budget, start);
+    std::copy_n(x_.begin(), n, result->z.data());
+    result->iterations = outcome.iterations;
+    result->status = outcome.status;
+    WriteMessage(outcome, n, result);
+  }
+
+  /// The parameter bounds from the NLP's; fixed inputs (lo = hi, which Ceres refuses) are unbounded
+  /// for Ceres and held by the manifold instead.
+  void SetBounds(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+    constexpr double kNoBound = std::numeric_limits<double>::max();  // Ceres' "unbounded"
+    for (int i = 0; i < n_; ++i) {
+      const bool fixed = lo[i] == hi[i];
+      problem_->SetParameterLowerBound(x_.data(), i, fixed ? -kNoBound : lo[i]);
+      problem_->SetParameterUpperBound(x_.data(), i, fixed ? kNoBound : hi[i]);
+      held_[i] = fixed ? 1 : 0;
+    }
+  }
+
+  /// The rounds of the active-set loop from x_ and the held set: Ceres on the free inputs, then the
+  /// KKT signs, until the set is settled, Ceres stops, the budget or max_active_set_rounds runs out.
+  ActiveSetOutcome RunActiveSetLoop(MpcNlp& nlp, const issmpc::MpcSolverBudget& budget, Clock::time_point start) {
+    const Eigen::VectorXd& lo = nlp.lower();
+    const Eigen::VectorXd& hi = nlp.upper();
+    ActiveSetOutcome out;
     lower_ = &lo;
     upper_ = &hi;
-    for (; round < max_rounds_ && !settled; ++round) {
+    for (; out.rounds < max_rounds_ && !out.settled; ++out.rounds) {
       ApplyHeldSet();
-      for (int i = 0; i < n; ++i) watched_[i] = !held_[i] && x_[i] > lo[i] && x_[i] < hi[i];
+      for (int i = 0; i < n_; ++i) watched_[i] = !held_[i] && x_[i] > lo[i] && x_[i] < hi[i];
       watcher_.stopped = false;
-      if (static_cast<int>(manifold_set_.size()) < n) {
+      if (static_cast<int>(manifold_set_.size()) < n_) {
         const double left_s = budget.max_time_s - std::chrono::duration<double>(Clock::now() - start).count();
-        if (iterations >= budget.max_iterations || left_s <= 0) {
-          status = iterations >= budget.max_iterations ? MpcSolveStatus::kIterationLimit : MpcSolveStatus::kTimeLimit;
-          out_of_budget = true;
+        if (out.iterations >= budget.max_iterations || left_s <= 0) {
+          out.status =
+              out.iterations >= budget.max_iterations ? MpcSolveStatus::kIterationLimit : MpcSolveStatus::kTimeLimit;
+          out.out_of_budget = true;
           break;
         }
-        options_.max_num_iterations = budget.max_iterations - iterations;
+        options_.max_num_iterations = budget.max_iterations - out.iterations;
         options_.max_solver_time_in_seconds = left_s;
         ceres::Solve(options_, problem_.get(), &summary_);
-        ceres_ran = true;
+        out.ceres_ran = true;
         if (residual_->pending()) std::rethrow_exception(residual_->pending());  // Solve() reports it
         // summary_.iterations holds iteration 0 (the start) and one entry per step, accepted or not.
-        iterations += std::max(0, static_cast<int>(summary_.iterations.size()) - 1);
-        status = MapTermination();
-        if (status != MpcSolveStatus::kSolved) break;
+        out.iterations += std::max(0, static_cast<int>(summary_.iterations.size()) - 1);
+        out.status = MapTermination();
+        if (out.status != MpcSolveStatus::kSolved) break;
       }
       Gradient(nlp);
       // Settled: Ceres converged (not stopped by the watcher) and the KKT signs keep the set.
-      settled = !UpdateHeldSet(nlp, budget.tolerance) && !watcher_.stopped;
-      if (settled) status = MpcSolveStatus::kSolved;
+      out.settled = !UpdateHeldSet(nlp, budget.tolerance) && !watcher_.stopped;
+      if (out.settled) out.status = MpcSolveStatus::kSolved;
     }
     lower_ = upper_ = nullptr;
     // The loop ran out of rounds (a Ceres stop or a budget break leaves it earlier).
-    const bool rounds_exhausted =
-        !settled && !out_of_budget && round == max_rounds_ && (status == MpcSolveStatus::kSolved || !ceres_ran);
-    if (rounds_exhausted) status = MpcSolveStatus::kIterationLimit;
+    out.rounds_exhausted = !out.settled && !out.out_of_budget && out.rounds == max_rounds_ &&
+                           (out.status == MpcSolveStatus::kSolved || !out.ceres_ran);
+    if (out.rounds_exhausted) out.status = MpcSolveStatus::kIterationLimit;
+    return out;
+  }
 
-    std::copy_n(x_.begin(), n, result->z.data());
-    result->iterations = iterations;
-    result->status = status;
+  /// result->message: how the loop ended, the held inputs and the rounds.
+  void WriteMessage(const ActiveSetOutcome& outcome, int n, MpcSolveResult* result) const {
     result->message = "Ceres: ";
-    if (manifold_set_.size() == static_cast<std::size_t>(n) && settled) {
+    if (manifold_set_.size() == static_cast<std::size_t>(n) && outcome.settled) {
       result->message += "every input at an active bound";
-    } else if (out_of_budget) {
-      result->message += status == MpcSolveStatus::kTimeLimit ? "wall-clock budget max_time_s reached"
-                                                              : "iteration budget max_iterations reached";
-      result->message += ceres_ran ? " between active-set rounds" : " before Ceres started";
-    } else if (rounds_exhausted) {
+    } else if (outcome.out_of_budget) {
+      result->message += outcome.status == MpcSolveStatus::kTimeLimit ? "wall-clock budget max_time_s reached"
+                                                                      : "iteration budget max_iterations reached";
+      result->message += outcome.ceres_ran ? " between active-set rounds" : " before Ceres started";
+    } else if (outcome.rounds_exhausted) {
       result->message += "the active set still changed after max_active_set_rounds";
     } else {
       result->message += ceres::TerminationTypeToString(summary_.termination_type);
@@ -344,7 +370,7 @@ class CeresMpcSolver final : public issmpc::MpcSolver {
     result->message += "; ";
     result->message += std::to_string(manifold_set_.size());
     result->message += " held at bounds, ";
-    result->message += std::to_string(round);
+    result->message += std::to_string(outcome.rounds);
     result->message += " active-set rounds";
   }
 

@@ -45,6 +45,7 @@ using issmpc::MpcNlp;
 using issmpc::MpcSolveResult;
 using issmpc::MpcSolveStatus;
 using issmpc::OptionSpec;
+using Clock = std::chrono::steady_clock;
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 std::vector<OptionSpec> Schema() {
@@ -169,101 +170,100 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
     return shift;
   }
 
+  /// How the iterations ended: the status and why (a static text for the message).
+  struct Stop {
+    MpcSolveStatus status;
+    const char* why;
+  };
+
   void DoSolve(MpcNlp& nlp, const issmpc::MpcSolverBudget& budget, MpcSolveResult* result) override {
-    using Clock = std::chrono::steady_clock;
     const Clock::time_point start = Clock::now();
     const int n = nlp.num_variables(), m = nlp.num_residuals();
-    const Eigen::VectorXd& lo = nlp.lower();
-    const Eigen::VectorXd& hi = nlp.upper();
-    if (m == 0 || (hi - lo).maxCoeff() == 0.0) {
+    if (m == 0 || (nlp.upper() - nlp.lower()).maxCoeff() == 0.0) {
       result->status = MpcSolveStatus::kSolved;
       result->message = m == 0 ? "no residuals: f is constant" : "all variables are fixed";
       return;
     }
     Prepare(n, m);
-    const double tol = budget.tolerance;
     z_ = result->z;
-    double f = Evaluate(nlp, z_, &r_, &J_, &g_);
+    const double f = Evaluate(nlp, z_, &r_, &J_, &g_);
     if (!std::isfinite(f) || !g_.allFinite()) {
       result->status = MpcSolveStatus::kNumericalFailure;
       result->message = "projected Newton: f or its gradient is not finite at the start";
       return;
     }
     int iterations = 0;
-    MpcSolveStatus status = MpcSolveStatus::kIterationLimit;
-    const char* why = "iteration budget max_iterations reached";
     double shift = 0;
+    const Stop stop = Iterate(nlp, budget, start, f, &iterations, &shift);
+    result->z = z_;
+    result->iterations = iterations;
+    result->status = stop.status;
+    WriteMessage(stop.why, n, shift, result);
+  }
+
+  /// The iterations from z_ (where f, r_, J_, g_ were evaluated) until a stopping test holds;
+  /// counts them in *iterations and keeps the largest Levenberg shift in *shift.
+  Stop Iterate(MpcNlp& nlp, const issmpc::MpcSolverBudget& budget, Clock::time_point start, double f, int* iterations,
+               double* shift) {
+    const Eigen::VectorXd& lo = nlp.lower();
+    const Eigen::VectorXd& hi = nlp.upper();
+    const double tol = budget.tolerance;
     while (true) {
       double pg_inf = 0, pg_two = 0;
       ProjectedGradient(lo, hi, &pg_inf, &pg_two);
-      if (pg_inf <= tol * (1.0 + std::abs(f))) {
-        status = MpcSolveStatus::kSolved;
-        why = "projected gradient below tolerance";
-        break;
+      if (pg_inf <= tol * (1.0 + std::abs(f))) return {MpcSolveStatus::kSolved, "projected gradient below tolerance"};
+      if (*iterations >= budget.max_iterations) {
+        return {MpcSolveStatus::kIterationLimit, "iteration budget max_iterations reached"};
       }
-      if (iterations >= budget.max_iterations) break;
       if (std::chrono::duration<double>(Clock::now() - start).count() >= budget.max_time_s) {
-        status = MpcSolveStatus::kTimeLimit;
-        why = "wall-clock budget max_time_s reached";
-        break;
+        return {MpcSolveStatus::kTimeLimit, "wall-clock budget max_time_s reached"};
       }
       FillHessian(nlp);
-      if (!H_.allFinite()) {
-        status = MpcSolveStatus::kNumericalFailure;
-        why = "the Hessian is not finite";
-        break;
-      }
-      shift = std::max(shift, Direction(lo, hi, pg_two));
+      if (!H_.allFinite()) return {MpcSolveStatus::kNumericalFailure, "the Hessian is not finite"};
+      *shift = std::max(*shift, Direction(lo, hi, pg_two));
       double f_trial = 0;
       bool full_step = false;
       const bool accepted = LineSearch(nlp, lo, hi, f, &f_trial, &full_step);
-      ++iterations;
-      if (!accepted) {
-        if (pg_inf <= std::sqrt(tol) * (1.0 + std::abs(f))) {
-          status = MpcSolveStatus::kAcceptable;
-          why = "line search stalled with the projected gradient below sqrt(tolerance)";
-        } else {
-          status = MpcSolveStatus::kNumericalFailure;
-          why = "line search failed after max_backtracks step halvings";
-        }
-        break;
-      }
+      ++*iterations;
+      if (!accepted) return LineSearchFailure(pg_inf, f, tol);
       const double f_previous = f;
-      if (full_step) {
-        z_.swap(trial_);
-        r_.swap(r_trial_);
-        J_.swap(J_trial_);
-        g_.swap(g_trial_);
-        f = f_trial;
-      } else {
-        z_ = trial_;
-        f = Evaluate(nlp, z_, &r_, &J_, &g_);
-      }
+      f = MoveToTrial(nlp, full_step, f_trial);
       if (!std::isfinite(f) || !g_.allFinite()) {
-        status = MpcSolveStatus::kNumericalFailure;
-        why = "f or its gradient is not finite at an accepted point";
-        break;
+        return {MpcSolveStatus::kNumericalFailure, "f or its gradient is not finite at an accepted point"};
       }
       if (f_previous - f <= tol * (1.0 + std::abs(f))) {
-        if (full_step) {
-          status = MpcSolveStatus::kSolved;
-          why = "relative decrease of a full step below tolerance";
-          break;
-        }
+        if (full_step) return {MpcSolveStatus::kSolved, "relative decrease of a full step below tolerance"};
         // A backtracked step that no longer lowers f: near a weakly active bound (an input next to
         // its bound with a vanishing multiplier) the ε-active set can change from step to step and
         // the iterates creep. Accept when the projected gradient is below sqrt(τ)(1 + |f|).
         if (pg_inf <= std::sqrt(tol) * (1.0 + std::abs(f))) {
-          status = MpcSolveStatus::kAcceptable;
-          why = "stalled (relative decrease below tolerance) with the projected gradient below sqrt(tolerance)";
-          break;
+          return {MpcSolveStatus::kAcceptable,
+                  "stalled (relative decrease below tolerance) with the projected gradient below sqrt(tolerance)"};
         }
       }
     }
-    result->z = z_;
-    result->iterations = iterations;
-    result->status = status;
-    WriteMessage(why, n, shift, result);
+  }
+
+  /// A line search that found no step: acceptable when the projected gradient is below √τ (1 + |f|).
+  static Stop LineSearchFailure(double pg_inf, double f, double tol) {
+    if (pg_inf <= std::sqrt(tol) * (1.0 + std::abs(f))) {
+      return {MpcSolveStatus::kAcceptable, "line search stalled with the projected gradient below sqrt(tolerance)"};
+    }
+    return {MpcSolveStatus::kNumericalFailure, "line search failed after max_backtracks step halvings"};
+  }
+
+  /// z_ ← the accepted trial point; f there. A full step's derivatives are the trial's (swapped in,
+  /// no copy); a backtracked one is evaluated again with derivatives.
+  double MoveToTrial(MpcNlp& nlp, bool full_step, double f_trial) {
+    if (full_step) {
+      z_.swap(trial_);
+      r_.swap(r_trial_);
+      J_.swap(J_trial_);
+      g_.swap(g_trial_);
+      return f_trial;
+    }
+    z_ = trial_;
+    return Evaluate(nlp, z_, &r_, &J_, &g_);
   }
 
   /// Step 3: Armijo along the projection arc from z_ along d_; the accepted point is in trial_ (and

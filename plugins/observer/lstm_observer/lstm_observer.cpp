@@ -279,83 +279,114 @@ class LstmObserver final : public issmpc::Observer {
     const LstmModel& model = lstm_;
     const int nx = model.nx(), ny = model.ny();
     const LstmCertificate cert = issmpc::Certify(model);
-    if (!cert.delta_iss) {
-      ObserverResult r;
-      r.status = ObserverStatus::kNotApplicable;
-      r.message =
-          "lstm_observer: the model is not delta-ISS (Prop. 2 needs r1 < 0 and r2 < 0; it has r1 = " + Num(cert.r1) +
-          ", r2 = " + Num(cert.r2) + ", rho(A_delta) = " + Num(cert.rho_A_delta) +
-          "): Thm 3 (convergence of the observer) assumes rho(A_delta) < 1 and Prop. 3 has no feasible "
-          "start L = 0; use a certified model, or the ekf or open_loop observer";
-      return r;
-    }
+    if (!cert.delta_iss) return NotDeltaIss(cert);
 
     GainDesign problem(model, cert, 0.0);
     const double margin = std::min(margin_, 0.5 * std::min(-cert.r1, -cert.r2));
     GainDesign design_problem(model, cert, margin);
     design_problem.SetBudget(max_evaluations_);
-    const int n = design_problem.num_variables();
-    std::vector<double> zero(n, 0.0);
     const double norm_A_delta = Norm2x2(cert.A_delta);
 
-    const std::vector<double> step = InitialSteps(model, n);
-    const issmpc::LstmGate gates[3] = {issmpc::kGateF, issmpc::kGateI, issmpc::kGateO};
-
-    // Starting point: L = 0 (Â = A_δ, feasible for every δISS model), or the best feasible point on the
-    // segment from 0 to the cancellation gain L_g = U_g C⁺.
-    if (warm_start_ == "cancellation") {
-      const Eigen::MatrixXd C_pinv = model.C.completeOrthogonalDecomposition().pseudoInverse();  // n_x × n_y
-      Eigen::MatrixXd base(3 * nx, ny), trial(3 * nx, ny);
-      for (int k = 0; k < 3; ++k) base.middleRows(k * nx, nx) = model.Ug(gates[k]) * C_pinv;
-      for (int t = 0; t <= 20 && !design_problem.OverBudget(); ++t) {
-        trial = (t / 20.0) * base;
-        design_problem.Track(trial.data());
-      }
-    }
-    std::vector<double> x = design_problem.best().empty() ? zero : design_problem.best();
-    nlopt_result result = NLOPT_SUCCESS;
-    int runs = 0;
-    for (int run = 0; run <= restarts_; ++run) {
-      const int budget = max_evaluations_ - design_problem.evaluations();
-      if (budget <= 0) break;
-      if (!design_problem.best().empty()) x = design_problem.best();
-      const double before = design_problem.best_norm();
-      result = RunOnce(&design_problem, step, budget, &x);
-      ++runs;
-      if (result < 0 && result != NLOPT_ROUNDOFF_LIMITED) break;
-      if (run > 0 && !(design_problem.best_norm() < before)) break;  // a restart that gains nothing ends the search
-    }
-
-    // Check the outcome against the theory, whatever NLopt reported: the best evaluated point that
-    // kept the margin must satisfy docs/paper-notes.md#observer-alpha-hat strictly, have ρ(Â) < 1 (Thm 3) and improve
-    // on L = 0.
-    std::string fallback;
-    std::vector<double> chosen = design_problem.best();
-    AHat a;
-    if (chosen.empty()) {
-      fallback = "no evaluated gain kept the constraint margin";
-    } else {
-      a = problem.Evaluate(chosen.data());
-      const double rho = issmpc::SpectralRadius2(a.A);
-      if (!(a.jury_r1 < 0.0 && a.jury_r2 < 0.0)) {
-        fallback = "the tuned gains violate the constraint of docs/paper-notes.md#observer-alpha-hat (r1_hat = " +
-                   Num(a.jury_r1) + ", r2_hat = " + Num(a.jury_r2) + ")";
-      } else if (!(rho < 1.0)) {
-        fallback = "the tuned gains give rho(A_hat) = " + Num(rho) + " >= 1";
-      } else if (!(a.norm < norm_A_delta)) {
-        fallback = "no gain improved on ||A_delta|| = " + Num(norm_A_delta);
-      }
-    }
-    if (!fallback.empty()) {
-      chosen = zero;
-      a = problem.Evaluate(zero.data());  // Â(0) = A_δ
-    }
-    gain_ = Eigen::Map<const Eigen::MatrixXd>(chosen.data(), 3 * nx, ny);
+    const std::vector<double> step = InitialSteps(model, design_problem.num_variables());
+    if (warm_start_ == "cancellation") TrackCancellationSegment(model, &design_problem);
+    const SearchOutcome search = Search(step, &design_problem);
+    const ChosenGains chosen = ChooseGains(design_problem, norm_A_delta, &problem);
+    gain_ = Eigen::Map<const Eigen::MatrixXd>(chosen.gains.data(), 3 * nx, ny);
     z_.resize(4 * nx);
     e_.resize(ny);
+    Describe(cert, chosen, search, margin, design_problem.evaluations(), norm_A_delta, design);
+    return {};
+  }
 
+  /// What the gain search did: NLopt's last result and the number of runs.
+  struct SearchOutcome {
+    nlopt_result result = NLOPT_SUCCESS;
+    int runs = 0;
+  };
+  /// The gains taken and their Â; `fallback` says why L = 0 was taken instead (empty: the tuned gains).
+  struct ChosenGains {
+    std::vector<double> gains;
+    AHat a;
+    std::string fallback;
+  };
+
+  /// Prop. 2 fails: Thm 3 and Prop. 3 do not apply (kNotApplicable, with the certificate's figures).
+  static ObserverResult NotDeltaIss(const LstmCertificate& cert) {
+    ObserverResult r;
+    r.status = ObserverStatus::kNotApplicable;
+    r.message =
+        "lstm_observer: the model is not delta-ISS (Prop. 2 needs r1 < 0 and r2 < 0; it has r1 = " + Num(cert.r1) +
+        ", r2 = " + Num(cert.r2) + ", rho(A_delta) = " + Num(cert.rho_A_delta) +
+        "): Thm 3 (convergence of the observer) assumes rho(A_delta) < 1 and Prop. 3 has no feasible "
+        "start L = 0; use a certified model, or the ekf or open_loop observer";
+    return r;
+  }
+
+  /// The warm start "cancellation": evaluates L = t [U_f; U_i; U_o] C⁺ for t = 0, 0.05, …, 1 (the
+  /// design problem keeps the best feasible one); L = 0 (Â = A_δ) is feasible for every δISS model.
+  static void TrackCancellationSegment(const LstmModel& model, GainDesign* design_problem) {
+    const int nx = model.nx(), ny = model.ny();
+    const issmpc::LstmGate gates[3] = {issmpc::kGateF, issmpc::kGateI, issmpc::kGateO};
+    const Eigen::MatrixXd C_pinv = model.C.completeOrthogonalDecomposition().pseudoInverse();  // n_x × n_y
+    Eigen::MatrixXd base(3 * nx, ny), trial(3 * nx, ny);
+    for (int k = 0; k < 3; ++k) base.middleRows(k * nx, nx) = model.Ug(gates[k]) * C_pinv;
+    for (int t = 0; t <= 20 && !design_problem->OverBudget(); ++t) {
+      trial = (t / 20.0) * base;
+      design_problem->Track(trial.data());
+    }
+  }
+
+  /// The NLopt runs from the best point so far (L = 0 without one), `restarts` more while they gain.
+  SearchOutcome Search(const std::vector<double>& step, GainDesign* design_problem) const {
+    const std::vector<double> zero(design_problem->num_variables(), 0.0);
+    std::vector<double> x = design_problem->best().empty() ? zero : design_problem->best();
+    SearchOutcome search;
+    for (int run = 0; run <= restarts_; ++run) {
+      const int budget = max_evaluations_ - design_problem->evaluations();
+      if (budget <= 0) break;
+      if (!design_problem->best().empty()) x = design_problem->best();
+      const double before = design_problem->best_norm();
+      search.result = RunOnce(design_problem, step, budget, &x);
+      ++search.runs;
+      if (search.result < 0 && search.result != NLOPT_ROUNDOFF_LIMITED) break;
+      if (run > 0 && !(design_problem->best_norm() < before)) break;  // a restart that gains nothing ends the search
+    }
+    return search;
+  }
+
+  /// Checks the outcome against the theory, whatever NLopt reported: the best evaluated point that
+  /// kept the margin must satisfy docs/paper-notes.md#observer-alpha-hat strictly, have ρ(Â) < 1 (Thm 3)
+  /// and improve on L = 0; otherwise L = 0. `problem` evaluates Â without a margin.
+  static ChosenGains ChooseGains(const GainDesign& design_problem, double norm_A_delta, GainDesign* problem) {
+    ChosenGains c;
+    c.gains = design_problem.best();
+    if (c.gains.empty()) {
+      c.fallback = "no evaluated gain kept the constraint margin";
+    } else {
+      c.a = problem->Evaluate(c.gains.data());
+      const double rho = issmpc::SpectralRadius2(c.a.A);
+      if (!(c.a.jury_r1 < 0.0 && c.a.jury_r2 < 0.0)) {
+        c.fallback = "the tuned gains violate the constraint of docs/paper-notes.md#observer-alpha-hat (r1_hat = " +
+                     Num(c.a.jury_r1) + ", r2_hat = " + Num(c.a.jury_r2) + ")";
+      } else if (!(rho < 1.0)) {
+        c.fallback = "the tuned gains give rho(A_hat) = " + Num(rho) + " >= 1";
+      } else if (!(c.a.norm < norm_A_delta)) {
+        c.fallback = "no gain improved on ||A_delta|| = " + Num(norm_A_delta);
+      }
+    }
+    if (!c.fallback.empty()) {
+      c.gains.assign(static_cast<std::size_t>(problem->num_variables()), 0.0);
+      c.a = problem->Evaluate(c.gains.data());  // Â(0) = A_δ
+    }
+    return c;
+  }
+
+  /// The design's figures and its one-line description.
+  void Describe(const LstmCertificate& cert, const ChosenGains& chosen, const SearchOutcome& search, double margin,
+                int evaluations, double norm_A_delta, issmpc::ObserverDesign* design) const {
+    const AHat& a = chosen.a;
     const double rho_A_hat = issmpc::SpectralRadius2(a.A);
-    const char* result_name = nlopt_result_to_string(result);
+    const char* result_name = nlopt_result_to_string(search.result);
     design->gain = gain_;
     design->values = {{"norm_A_hat", a.norm},
                       {"rho_A_hat", rho_A_hat},
@@ -368,23 +399,22 @@ class LstmObserver final : public issmpc::Observer {
                       {"sigma_g_o_hat", a.sigma_g_o},
                       {"alpha_hat", a.alpha},
                       {"margin", margin},
-                      {"nlopt_result", static_cast<double>(result)},
-                      {"nlopt_evaluations", static_cast<double>(design_problem.evaluations())},
-                      {"nlopt_runs", static_cast<double>(runs)},
-                      {"fallback", fallback.empty() ? 0.0 : 1.0}};
-    const std::string run = algorithm_ + ", " + std::to_string(runs) + (runs == 1 ? " run, " : " runs, ") +
-                            std::to_string(design_problem.evaluations()) + " evaluations, " +
+                      {"nlopt_result", static_cast<double>(search.result)},
+                      {"nlopt_evaluations", static_cast<double>(evaluations)},
+                      {"nlopt_runs", static_cast<double>(search.runs)},
+                      {"fallback", chosen.fallback.empty() ? 0.0 : 1.0}};
+    const std::string run = algorithm_ + ", " + std::to_string(search.runs) +
+                            (search.runs == 1 ? " run, " : " runs, ") + std::to_string(evaluations) + " evaluations, " +
                             (result_name ? result_name : "?");
-    if (fallback.empty()) {
+    if (chosen.fallback.empty()) {
       design->description = "L tuned by Prop. 3 (" + run + "): ||A_hat|| = " + Num(a.norm) +
                             " (L = 0: " + Num(norm_A_delta) + "), rho(A_hat) = " + Num(rho_A_hat) +
                             " (rho(A_delta) = " + Num(cert.rho_A_delta) + ")";
     } else {
-      design->description = "L = 0 (fallback: " + fallback + "; " + run +
+      design->description = "L = 0 (fallback: " + chosen.fallback + "; " + run +
                             "): A_hat = A_delta, ||A_delta|| = " + Num(norm_A_delta) +
                             ", rho(A_delta) = " + Num(cert.rho_A_delta);
     }
-    return {};
   }
 
   /// Initial step per gate block: the size of an L_g whose L_g C cancels a quarter of U_g.

@@ -64,7 +64,9 @@ using issmpc::TrainingStatus;
 // Defaults measured on the paper's data set (scenarios/ph_dataset.yaml: 15 × 2000 training samples,
 // n_x = 7, 260 weights) on the shared 2-core machine with tools/trainer_ceres_bench.cpp
 // (docs/design-notes/ceres_trainer.md).
-std::vector<OptionSpec> Schema() {
+
+/// The optimiser, and the options of its Levenberg–Marquardt form (lm).
+std::vector<OptionSpec> MethodOptions() {
   return {
       OptionSpec::String(
           "method", "lbfgs",
@@ -108,6 +110,12 @@ std::vector<OptionSpec> Schema() {
                          "(260 x 260 for n_x = 7) and was faster than 'dense_qr' on the paper's 29250 x 260 Jacobian "
                          "with the same iterates up to rounding (LM damping keeps J^T J + D well conditioned)",
                          {"dense_qr", "dense_normal_cholesky"}),
+  };
+}
+
+/// Ceres' stopping tolerances and the trust region's start.
+std::vector<OptionSpec> ToleranceOptions() {
+  return {
       OptionSpec::Double("function_tolerance", 1e-10,
                          "Ceres function_tolerance: stop when |cost change| / cost < this (dimensionless); small, "
                          "because on the paper's data L-BFGS still gains 1 % FIT after its relative decrease per "
@@ -122,6 +130,12 @@ std::vector<OptionSpec> Schema() {
                          "lm only: initial trust-region radius (the inverse of the initial LM damping), > 0; Ceres' "
                          "1e4 costs about 6 rejected steps on the paper's data",
                          0.0, 1e16, true),
+  };
+}
+
+/// The L-BFGS form (lbfgs): its memory, and the smoothed penalty's continuation.
+std::vector<OptionSpec> LbfgsOptions() {
+  return {
       OptionSpec::Int("lbfgs_rank", 1000,
                       "lbfgs: number of correction pairs of the L-BFGS Hessian approximation (memory 2*rank*260 "
                       "doubles); measured on the paper's data in 60 s: rank 20 / 100 / 250 / 1000 gave test FIT "
@@ -154,11 +168,21 @@ std::vector<OptionSpec> Schema() {
                       "lbfgs with smoothing > 0: number of smoothed stages (delta, delta*k, delta*k^2, ...; k = "
                       "smoothing_reduction) before the final stage on the exact loss",
                       1, 20),
+  };
+}
+
+/// Every option, in the order `issmpc plugins` lists them.
+std::vector<OptionSpec> Schema() {
+  std::vector<OptionSpec> schema;
+  for (const std::vector<OptionSpec>& part : {MethodOptions(), ToleranceOptions(), LbfgsOptions()}) {
+    schema.insert(schema.end(), part.begin(), part.end());
+  }
+  schema.push_back(
       OptionSpec::Int("early_stopping_patience", 0,
                       "stop a restart after this many iterations without improvement of the validation MSE "
                       "(the paper's early-stopping rule; rejected LM steps count as iterations); 0 = off",
-                      0, 1e9),
-  };
+                      0, 1e9));
+  return schema;
 }
 
 struct Settings {
@@ -204,7 +228,6 @@ double Sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
 Eigen::Map<const Eigen::VectorXd> Theta(const double* theta, const RecurrentModel& model) {
   return {theta, model.num_params()};
 }
-
 
 // ---- LM residuals ---------------------------------------------------------------------------------
 
