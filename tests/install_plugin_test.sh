@@ -427,7 +427,7 @@ build_model hm ""
 capture "$work/hm.out" "$work/hm.err" env ISSMPC_PLUGIN_PATH="$work/hm" "$issmpc" conformance model tanh_rnn
 cat "$work/hm.out"
 [[ $status -eq 0 ]] || fail "issmpc conformance model tanh_rnn exited with $status: $(cat "$work/hm.err")"
-grep -q "7 of 7 checks passed, 0 failed" "$work/hm.out" || fail "tanh_rnn: not every model check passed"
+grep -q "8 of 8 checks passed, 0 failed" "$work/hm.out" || fail "tanh_rnn: not every model check passed"
 build_model hm_wrong gradient
 capture "$work/hm_wrong.out" "$work/hm_wrong.err" "$issmpc" conformance model tanh_rnn --plugin-path "$work/hm_wrong"
 cat "$work/hm_wrong.out"

@@ -99,8 +99,8 @@ void DefFiles(PyModelClass& c) {
           },
           py::arg("text"), py::arg("source") = "<string>", "Parses a model file's text (source names it in messages).")
       .def(
-          "save", [](PyModel& pm, const std::string& path) { SaveGeneric(&pm, path); },
-          py::arg("path"), "Writes the issmpc-model format atomically, with its certificate (u_max = 1).");
+          "save", [](PyModel& pm, const std::string& path) { SaveGeneric(&pm, path); }, py::arg("path"),
+          "Writes the issmpc-model format atomically, with its certificate (u_max = 1).");
 }
 
 /// The model file's data and the network's sizes, read-only.
