@@ -169,7 +169,8 @@ TEST(ControlModelClasses, LstmPlantReadsAGruModelFile) {
   file.text = path;
   auto plant = reg.Create<Plant>(
       "lstm", ParseOptions(reg.Descriptor(PluginCategory::kPlant, "lstm").options, {{"model_file", file}}, "plant"));
-  EXPECT_EQ(plant->info().state_names.size(), 4u);
+  // The GRU names no state entries: the default of ModelDescription, chi1…chi4.
+  EXPECT_EQ(plant->info().state_names, (std::vector<std::string>{"chi1", "chi2", "chi3", "chi4"}));
   const Eigen::VectorXd u_phys = Eigen::VectorXd::Constant(1, 15.6);
   Eigen::VectorXd x0;
   ASSERT_TRUE(plant->SteadyState(u_phys, &x0).ok());

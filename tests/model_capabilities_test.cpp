@@ -138,6 +138,14 @@ TEST(ModelCapabilities, NamesAndSets) {
   EXPECT_EQ(listed[1], ModelCapability::kStacking);
 }
 
+// A class that describes nothing gets the defaults: a name per entry of χ among them.
+TEST(ModelCapabilities, ADescriptionDefaultsToTheStateDimension) {
+  const ModelDescription d = CoreOnly()->Description();
+  EXPECT_EQ(d.state_names, (std::vector<std::string>{"chi1", "chi2", "chi3"}));
+  EXPECT_TRUE(Contains(d.state, "state_dim = 3")) << d.state;
+  EXPECT_FALSE(d.certificate_use.empty());
+}
+
 TEST(ModelCapabilities, TheInTreeClassesClaimWhatTheyOffer) {
   const PluginRegistry& r = test::BuildRegistry();
   auto lstm = r.CreateWithDefaults<RecurrentModel>("lstm");

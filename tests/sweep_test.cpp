@@ -115,27 +115,6 @@ sweep:
   EXPECT_TRUE(Contains(ErrorOf(text, {"plant={}"}, false), "an empty mapping sets nothing"));
 }
 
-// The figures' labels of an axis's values: the entries of mapping values that differ, values only;
-// file paths as file names; full texts when short ones would coincide.
-TEST(SweepScenario, ValueLabelsAreShortAndDistinct) {
-  using V = std::vector<std::string>;
-  EXPECT_EQ(SweepValueLabels(
-                {"{model: lstm, layers: [7]}", "{model: gru, layers: [8]}", "{model: deep_lstm, layers: [7, 7]}"}),
-            (V{"lstm [7]", "gru [8]", "deep_lstm [7, 7]"}));
-  EXPECT_EQ(SweepValueLabels({"{model: gru, layers: [8]}", "{model: gru, layers: [16]}"}), (V{"[8]", "[16]"}));
-  // An entry missing from one value differs too.
-  EXPECT_EQ(SweepValueLabels({"{source: file, file: ../shared/data/Dataset_6000.mat}", "{source: generate}"}),
-            (V{"file Dataset_6000.mat", "generate"}));
-  EXPECT_EQ(SweepValueLabels({"{horizon_steps: 10}"}), (V{"10"}));  // one value: all its entries
-  EXPECT_EQ(SweepValueLabels({"3", "5"}), (V{"3", "5"}));
-  EXPECT_EQ(SweepValueLabels({"ekf/ipopt", "[lstm_observer/ipopt]"}), (V{"ekf/ipopt", "[lstm_observer/ipopt]"}));
-  EXPECT_EQ(SweepValueLabels({"data/a.mat", "more/b.mat"}), (V{"a.mat", "b.mat"}));
-  EXPECT_EQ(SweepValueLabels({"x/a.mat", "y/a.mat"}), (V{"x/a.mat", "y/a.mat"}));  // would coincide
-  EXPECT_EQ(SweepValueLabels({"{a: 1, b: 2}", "{a: 1, b: 2}"}), (V{"{a: 1, b: 2}", "{a: 1, b: 2}"}));
-  EXPECT_EQ(SweepValueLabels({"{a: [", "2"}), (V{"{a: [", "2"}));  // not YAML: as it is
-  EXPECT_TRUE(SweepValueLabels({}).empty());
-}
-
 TEST(SweepScenario, BadSweepsAreRefusedWithTheReason) {
   const std::string head = "name: s\nstages: [dataset]\n";
   struct Bad {
@@ -144,13 +123,8 @@ TEST(SweepScenario, BadSweepsAreRefusedWithTheReason) {
     std::vector<std::string> needles;
   };
   const std::vector<Bad> bad = {
-      {head + "sweep: [1, 2]\n", {}, {"'sweep' must be a mapping"}},
-      {head + "sweep:\n  seed: 3\n", {}, {"sweep.yaml:4:3", "'sweep.seed' must be a list"}},
-      {head + "sweep:\n  seed: []\n", {}, {"'sweep.seed' needs at least one value"}},
-      {head + "sweep:\n  name: [a, b]\n", {}, {"'name' cannot be swept"}},
-      {head + "sweep:\n  seed: [1]\n", {"seed=4"}, {"--set seed=4", "'seed' is swept", "--set sweep.seed=[...]"}},
-      {head + "sweep:\n  seed: [1]\n", {"sweep.seed=3"}, {"a sweep axis takes a non-empty list"}},
-      // Every case is validated: a bad value names its case, an unknown key is found before anything runs.
+      // The section's own refusals are scenario_sweep_test's. Every case is validated: a bad value names its case, an
+      // unknown key is found before anything runs.
       {head + "sweep:\n  seed: [1, 2]\n  dataset.train_experiments: [2, 0]\n",
        {},
        {"sweep case c001-seed_1-dataset.train_experiments_0 (seed=1, dataset.train_experiments=0)",

@@ -343,6 +343,13 @@ ModelDescription RecurrentModel::Description() const {
   const std::string cls = class_name();
   if (d.label.empty()) d.label = cls.empty() ? std::string("model") : cls + " model";
   if (d.state.empty()) d.state = "the model's state χ, state_dim = " + std::to_string(state_dim_);
+  if (d.state_names.empty()) {
+    for (int j = 0; j < state_dim_; ++j) d.state_names.push_back("chi" + std::to_string(j + 1));
+  } else if (static_cast<int>(d.state_names.size()) != state_dim_) {
+    throw std::logic_error("RecurrentModel::Description: the class '" + cls + "' names " +
+                           std::to_string(d.state_names.size()) + " state entries, but state_dim is " +
+                           std::to_string(state_dim_));
+  }
   if (d.certificate_use.empty()) {
     d.certificate_use =
         "the MPC's terminal ingredient and the steady states (docs/models.md#terminal-ingredient) need a δISS model";

@@ -79,7 +79,7 @@ ModelFile ParseAnyModelFile(const std::string& text, const std::string& source, 
   const ModelShape shape = ShapeOf(j, generic, source);
   f.model = registry.CreateWithDefaults<RecurrentModel>(f.model_class);
   f.model->LoadWeights(shape, Field(j, "weights", source, "").dump(), source);
-  AdoptEnvelope(ReadEnvelope(j, shape.nu, shape.ny, source), &f);
+  static_cast<ModelFileEnvelope&>(f) = ReadEnvelope(j, shape.nu, shape.ny, source);
   return f;
 }
 
@@ -91,7 +91,7 @@ void SaveAnyModelFile(const ModelFile& f, const std::string& path) {
   if (!f.model) throw std::invalid_argument("SaveAnyModelFile: no model");
   if (!f.model->AllFinite())
     throw std::runtime_error("refusing to save " + path + ": the model has non-finite weights");
-  const Envelope e = EnvelopeOf(f);
+  const Envelope& e = f;
   const ModelShape& shape = f.model->shape();
   CheckEnvelopeForSave(e, shape.nu, shape.ny, path);
   const bool legacy = f.format == "issmpc-lstm";

@@ -4,13 +4,13 @@
 // and the part every model file shares: normalisation, sample time, signal names, metadata.
 #include <map>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "issmpc/dataset.h"
+#include "issmpc/model_file.h"
 
 namespace issmpc::model_file_json {
 using nlohmann::json;
@@ -27,38 +27,8 @@ Eigen::VectorXd ReadVec(const json& j, int n, const std::string& source, const s
 /// An integer field in [1, 10000].
 int Dim(const json& j, const std::string& key, const std::string& source);
 
-/// What every model file holds besides the class's weights and certificate.
-struct Envelope {
-  Normalization normalization;
-  double sample_time_s = 10.0;
-  bool records_sample_time = true;
-  std::vector<std::string> input_names, output_names;
-  bool records_names = true;
-  std::map<std::string, std::string> metadata;
-};
-/// The envelope of a file struct (LstmModelFile, ModelFile: the same field names), and back.
-template <class File>
-Envelope EnvelopeOf(const File& f) {
-  Envelope e;
-  e.normalization = f.normalization;
-  e.sample_time_s = f.sample_time_s;
-  e.records_sample_time = f.records_sample_time;
-  e.input_names = f.input_names;
-  e.output_names = f.output_names;
-  e.records_names = f.records_names;
-  e.metadata = f.metadata;
-  return e;
-}
-template <class File>
-void AdoptEnvelope(Envelope&& e, File* f) {
-  f->normalization = std::move(e.normalization);
-  f->sample_time_s = e.sample_time_s;
-  f->records_sample_time = e.records_sample_time;
-  f->input_names = std::move(e.input_names);
-  f->output_names = std::move(e.output_names);
-  f->records_names = e.records_names;
-  f->metadata = std::move(e.metadata);
-}
+/// What every model file holds besides the class's weights and certificate (model_file.h).
+using Envelope = ModelFileEnvelope;
 /// Reads and checks the envelope of a file for n_u inputs and n_y outputs.
 Envelope ReadEnvelope(const json& j, int nu, int ny, const std::string& source);
 /// Throws std::runtime_error "refusing to save <path>: …" for an envelope LoadModelFile would refuse.

@@ -95,8 +95,10 @@ void AddIdentificationKeys(ScenarioSchema* s) {
   const TrainingOptions training;
   auto& k = s->keys;
   k.push_back(S::String("identification.model_file", "",
-                        "Load a trained model (issmpc-lstm JSON, e.g. a previous run's model.json) instead of "
-                        "training; empty: train."));
+                        "Load a trained model (an issmpc-model JSON file of any model class, e.g. a previous run's "
+                        "model.json, or an older issmpc-lstm file) instead of training: the file decides the class "
+                        "and the layers (identification.model, .nx or .layers, when written, must agree); empty: "
+                        "train."));
   k.push_back(S::String("identification.model", training.model_class,
                         "Model class trained: a model plugin (see `issmpc plugins`, category model): lstm (the "
                         "paper's), gru (docs/models.md), ..."));

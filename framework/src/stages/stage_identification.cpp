@@ -137,8 +137,7 @@ std::string NameList(const std::vector<std::string>& names) {
 // A loaded model must be one of this plant: the same sample time (an LSTM predicts one of its own
 // samples ahead, eq. (model:lstm)) and the same signals, in the same order. A file that does not record
 // them (written before they existed) is checked on its numbers of inputs and outputs only.
-template <class File>  // LstmModelFile or ModelFile: the same envelope fields
-void CheckModelMatchesPlant(const Scenario& sc, const File& mf, const Plant& plant) {
+void CheckModelMatchesPlant(const Scenario& sc, const ModelFileEnvelope& mf, const Plant& plant) {
   const std::string file = sc.values().GetString("identification.model_file");
   const double ts = sc.values().GetDouble("plant.sample_time_s");
   if (mf.records_sample_time && std::abs(mf.sample_time_s - ts) > 1e-9 * std::max(ts, mf.sample_time_s)) {

@@ -60,18 +60,6 @@ const PluginRegistry& LstmRegistry() {
   return *registry;
 }
 
-/// Everything of a model file but the model (the two structs share these fields).
-template <class To, class From>
-void CopyEnvelope(const From& from, To* to) {
-  to->normalization = from.normalization;
-  to->sample_time_s = from.sample_time_s;
-  to->input_names = from.input_names;
-  to->output_names = from.output_names;
-  to->metadata = from.metadata;
-  to->records_sample_time = from.records_sample_time;
-  to->records_names = from.records_names;
-}
-
 }  // namespace
 
 std::string LstmWeightsJson(const LstmModel& model) {
@@ -134,7 +122,7 @@ void SaveModelFile(const LstmModelFile& f, const std::string& path) {
   file.format = "issmpc-lstm";
   file.model_class = kLstmClass;
   file.model = MakeLstmRecurrentModel(f.model);
-  CopyEnvelope(f, &file);
+  static_cast<ModelFileEnvelope&>(file) = f;  // the fields every model file has
   SaveAnyModelFile(file, path);
 }
 
@@ -148,7 +136,7 @@ LstmModelFile ParseModelFile(const std::string& text, const std::string& source)
   const ModelFile file = ParseAnyModelFile(text, source, LstmRegistry());
   LstmModelFile f;
   f.model = LstmModelOf(*file.model);
-  CopyEnvelope(file, &f);
+  static_cast<ModelFileEnvelope&>(f) = file;
   return f;
 }
 

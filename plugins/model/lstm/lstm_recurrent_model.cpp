@@ -169,6 +169,9 @@ class LstmModelPlugin final : public issmpc::RecurrentModel {
     d.state = "χ = [x; ξ], 2 n_x with n_x = " + std::to_string(model_.nx());
     d.certificate_use =
         "the MPC's terminal weight (docs/paper-notes.md#terminal-weight) and the observer theory need ρ(A_δ) < 1";
+    for (const char* part : {"x", "xi"}) {  // χ = [x; ξ]
+      for (int j = 0; j < model_.nx(); ++j) d.state_names.push_back(part + std::to_string(j + 1));
+    }
     return d;
   }
 

@@ -125,13 +125,7 @@ issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const issmpc::ModelFile& f)
     for (int i = 0; i < m.ny(); ++i) info.output_names.push_back("y" + std::to_string(i + 1));
   info.input_units = Units(o, f, "input_units", m.nu(), path);
   info.output_units = Units(o, f, "output_units", m.ny(), path);
-  if (m.class_name() == "lstm") {  // χ = [x; ξ]
-    const int nx = m.state_dim() / 2;
-    for (int j = 0; j < nx; ++j) info.state_names.push_back("x" + std::to_string(j + 1));
-    for (int j = 0; j < nx; ++j) info.state_names.push_back("xi" + std::to_string(j + 1));
-  } else {
-    for (int j = 0; j < m.state_dim(); ++j) info.state_names.push_back("chi" + std::to_string(j + 1));
-  }
+  info.state_names = m.Description().state_names;  // the class's own (the LSTM's x1…, xi1…)
   // The admissible input range is the one the normalisation maps to u ∈ [−1, 1] (eq. model:bound_u).
   info.input_min = f.normalization.u_min;
   info.input_max = f.normalization.u_max;

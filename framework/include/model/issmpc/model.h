@@ -62,6 +62,9 @@ struct ModelDescription {
   /// Why the control stage needs the δISS certificate; default: the terminal ingredient and the
   /// steady states (docs/models.md#terminal-ingredient).
   std::string certificate_use;
+  /// A name per entry of χ (e.g. x1…x7, xi1…xi7 of the LSTM), for plants and figures made of the
+  /// model; default chi1…chi<state_dim>. A class that gives them gives state_dim of them.
+  std::vector<std::string> state_names;
 };
 
 /// Loss and derivatives of free runs of one model, with work arrays of its own (one per thread).

@@ -21,21 +21,26 @@ namespace issmpc {
 /// The class of an "issmpc-lstm" file: the paper's LSTM, whose model plugin reads its weights.
 inline constexpr char kLegacyModelClass[] = "lstm";
 
-struct ModelFile {
-  /// The file's format: "issmpc-model" (written by default), or "issmpc-lstm" (an old file read, written
-  /// back in its own layout; only a one-layer model of kLegacyModelClass).
-  std::string format = "issmpc-model";
-  std::string model_class;                ///< the model plugin's name (its "class" field)
-  std::unique_ptr<RecurrentModel> model;  ///< its weights, shape() as in the file
+/// What every model file holds besides the class's weights and certificate: the normalisation of the
+/// data the model was trained on, the plant's sample time and signal names, free-form metadata.
+struct ModelFileEnvelope {
   Normalization normalization;
   double sample_time_s = 10.0;
   std::vector<std::string> input_names, output_names;
   std::map<std::string, std::string> metadata;
   /// Whether the file records sample_time_s / input_names and output_names (a file written before
   /// they existed does not: then sample_time_s is 10 and the names are u0…, y0…, and a run cannot
-  /// check them against the plant). SaveAnyModelFile writes a field only when it is recorded.
+  /// check them against the plant). A file is written with a field only when it is recorded.
   bool records_sample_time = true;
   bool records_names = true;
+};
+
+struct ModelFile : ModelFileEnvelope {
+  /// The file's format: "issmpc-model" (written by default), or "issmpc-lstm" (an old file read, written
+  /// back in its own layout; only a one-layer model of kLegacyModelClass).
+  std::string format = "issmpc-model";
+  std::string model_class;                ///< the model plugin's name (its "class" field)
+  std::unique_ptr<RecurrentModel> model;  ///< its weights, shape() as in the file
 };
 
 /// Reads and checks a model file of either format. Throws InputError naming the file and the field

@@ -20,20 +20,13 @@
 #include "issmpc/certificate.h"
 #include "issmpc/dataset.h"
 #include "issmpc/lstm.h"
+#include "issmpc/model_file.h"
 
 namespace issmpc {
 
-struct LstmModelFile {
+/// An LSTM's model file: its weights and the envelope every model file has (model_file.h).
+struct LstmModelFile : ModelFileEnvelope {
   LstmModel model;
-  Normalization normalization;
-  double sample_time_s = 10.0;
-  std::vector<std::string> input_names, output_names;
-  std::map<std::string, std::string> metadata;
-  /// Whether the file records sample_time_s / input_names and output_names (a file written before
-  /// they existed does not: then sample_time_s is 10 and the names are u0…, y0…, and a run cannot
-  /// check them against the plant). SaveModelFile writes a field only when it is recorded.
-  bool records_sample_time = true;
-  bool records_names = true;
 };
 
 /// Writes the file atomically (the certificate is computed from the weights with u_max = 1).

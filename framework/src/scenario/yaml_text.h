@@ -1,0 +1,20 @@
+// The scenario layer's YAML text helpers: where a node is written ("file:line:column") and a parse
+// that names the place of a syntax error (and a tab in the indentation, which yaml-cpp misreports).
+#pragma once
+
+#include <string>
+
+#include <yaml-cpp/yaml.h>
+
+namespace issmpc {
+
+/// "file:line:column" of a mark (1-based), or the file alone when the mark has no place.
+std::string MarkText(const std::string& file, const YAML::Mark& m);
+
+/// YAML::Load of `text`; a malformed text throws InputError located in `what`.
+YAML::Node ParseYaml(const std::string& text, const std::string& what);
+
+/// YAML flow text of a node, usable as the value of a `--set key=value` override.
+std::string FlowText(const YAML::Node& node);
+
+}  // namespace issmpc
