@@ -527,6 +527,19 @@ std::vector<Row> Rows() {
                "empties the tank",
                "s.yaml:3:9",
                "q3_min_mL_s = 2 mL/s"});
+  // ---- the quadruple-tank plant's option checks (docs/plants.md#quadruple-tank) --------------------
+  r.push_back({"quadruple_tank_overflow_at_v_max",
+               "name: x\nplant:\n  name: quadruple_tank\n  options: {v_max_V: [4, 4]}\n",
+               {},
+               "would rest at",
+               "s.yaml:3:9",
+               "lower v_max_V by the factor"});
+  r.push_back({"quadruple_tank_list_length",
+               "name: x\nplant:\n  name: quadruple_tank\n  options: {valve_splits: [0.5]}\n",
+               {},
+               "it needs 2 (one per pump)",
+               "s.yaml:3:9",
+               "valve_splits has 1 entries"});
   r.push_back({"tank_empty_initial_input",
                FixtureControl("  initial_input: [1]\n"),
                {},
