@@ -131,6 +131,45 @@ TEST(Figures, ScenarioKeysHaveTheirDefaultsAndAreChecked) {
   EXPECT_FALSE(cmp.values().GetBool("output.case_figures"));
 }
 
+// The data set's figure has a panel per input and per output: one each for the pH reactor, two each
+// (v1, v2 in V; y1, y2 in V) for the quadruple tank.
+TEST(Figures, TheDataSetFigureHasAPanelPerChannel) {
+  if (!HaveGnuplot()) GTEST_SKIP() << "needs gnuplot";
+  const PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kPlant, "quadruple_tank")) GTEST_SKIP() << "needs the plant plugin quadruple_tank";
+  const std::string root = test::TempDir("fig-channels");
+  const RunOutcome siso = RunSmall(root, {});
+  ASSERT_EQ(siso.status, RunStatus::kSucceeded) << siso.message;
+  const std::string siso_gp = ReadFile(siso.run_dir + "/figures/dataset_test_0.gp");
+  EXPECT_TRUE(Contains(siso_gp, "set multiplot layout 2,1")) << siso_gp;
+  EXPECT_TRUE(Contains(siso_gp, "q3 [mL/s]"));
+  EXPECT_TRUE(Contains(siso_gp, "set ylabel \"pH\"")) << "the unit pH is the name: not repeated";
+  const char* two = R"(name: two_channels
+stages: [dataset]
+plant:
+  name: quadruple_tank
+  sample_time_s: 5
+  input_noise_std: [0, 0]
+  output_noise_std: [0.01, 0.01]
+dataset:
+  train_experiments: 1
+  validation_experiments: 1
+  test_experiments: 1
+  samples_per_experiment: 60
+  save: [csv]
+)";
+  RunOptions o;
+  o.results_root = root;
+  o.quiet = true;
+  const RunOutcome mimo = RunScenario(LoadScenarioText(two, "two.yaml", {}, reg), reg, o);
+  ASSERT_EQ(mimo.status, RunStatus::kSucceeded) << mimo.message;
+  const std::string gp = ReadFile(mimo.run_dir + "/figures/dataset_test_0.gp");
+  EXPECT_TRUE(Contains(gp, "set multiplot layout 4,1")) << gp;
+  for (const char* label : {"v1 [V]", "v2 [V]", "y1 [V]", "y2 [V]", "recorded v2", "measured y2"}) {
+    EXPECT_TRUE(Contains(gp, label)) << label;
+  }
+}
+
 TEST(Figures, ARunWritesEveryFormatOrNoneAndTheSameSummary) {
   if (!HaveGnuplot()) GTEST_SKIP() << "needs gnuplot";
   const std::string root = test::TempDir("fig-run");

@@ -243,6 +243,14 @@ nlohmann::json SplitJson(const std::vector<Experiment>& exps) {
           {"u_max", ToJson(s.u_max)},     {"y_min", ToJson(s.y_min)}, {"y_max", ToJson(s.y_max)}};
 }
 
+/// " [unit]" after a signal's name, unless there is no unit or it is the name itself (pH).
+std::string UnitSuffix(const std::vector<std::string>& units, int i, const std::string& name) {
+  const auto k = static_cast<std::size_t>(i);
+  return k < units.size() && !units[k].empty() && units[k] != name ? " [" + units[k] + "]" : "";
+}
+
+/// The figure of one experiment: a panel per input (the recorded signal), then a panel per output
+/// (measured and, for a generated set, noise-free).
 void DrawFigure(RunContext& ctx, const Dataset& ds) {
   const auto& v = ctx.scenario.values();
   const std::string split = v.GetString("dataset.figure_split");
@@ -252,18 +260,24 @@ void DrawFigure(RunContext& ctx, const Dataset& ds) {
   const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(T, 0.0, ds.sample_time_s * (T - 1));
   Figure fig;
   fig.title = ctx.scenario.name() + ": " + split + " experiment " + std::to_string(index);
-  PlotPanel in;
-  in.ylabel = ds.input_names[0];
   const auto plant = ctx.MakePlant();
   const PlantInfo& info = plant->info();
-  if (!info.input_units.empty()) in.ylabel += " [" + info.input_units[0] + "]";
-  in.series.push_back({"recorded " + ds.input_names[0], t, e.u.col(0), "lines", "#1f77b4", 1.0});
-  PlotPanel out;
-  out.ylabel = ds.output_names[0];
-  out.series.push_back({"measured " + ds.output_names[0], t, e.y.col(0), "lines", "#e6a700", 1.0});
-  if (e.has_clean_output())
-    out.series.push_back({"noise-free plant output", t, e.y_clean.col(0), "lines", "#7b2d8b", 1.5});
-  fig.panels = {in, out};
+  for (int i = 0; i < ds.num_inputs(); ++i) {
+    const std::string& name = ds.input_names[static_cast<std::size_t>(i)];
+    PlotPanel in;
+    in.ylabel = name + UnitSuffix(info.input_units, i, name);
+    in.series.push_back({"recorded " + name, t, e.u.col(i), "lines", "#1f77b4", 1.0});
+    fig.panels.push_back(in);
+  }
+  for (int i = 0; i < ds.num_outputs(); ++i) {
+    const std::string& name = ds.output_names[static_cast<std::size_t>(i)];
+    PlotPanel out;
+    out.ylabel = name + UnitSuffix(info.output_units, i, name);
+    out.series.push_back({"measured " + name, t, e.y.col(i), "lines", "#e6a700", 1.0});
+    if (e.has_clean_output())
+      out.series.push_back({"noise-free plant output", t, e.y_clean.col(i), "lines", "#7b2d8b", 1.5});
+    fig.panels.push_back(out);
+  }
   ctx.DrawFigure(fig, "dataset_" + split + "_" + std::to_string(index));
 }
 
