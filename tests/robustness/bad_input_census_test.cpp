@@ -534,6 +534,13 @@ std::vector<Row> Rows() {
                "would rest at",
                "s.yaml:3:9",
                "lower v_max_V by the factor"});
+  r.push_back({"mat_export_of_two_channels",
+               "name: x\nstages: [dataset]\nplant:\n  name: quadruple_tank\n  input_noise_std: [0]\n"
+               "dataset:\n  save: [mat, csv]\n",
+               {},
+               "lists mat, but a .mat data set holds one input and one output",
+               "s.yaml:7:9",
+               "use dataset.save: [csv]"});
   r.push_back({"quadruple_tank_list_length",
                "name: x\nplant:\n  name: quadruple_tank\n  options: {valve_splits: [0.5]}\n",
                {},

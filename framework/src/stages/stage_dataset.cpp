@@ -1,6 +1,7 @@
 // Stage "dataset": excite the plant and record identification experiments (paper, Section
 // "Identification": 15/4/1 experiments of 2000 samples at Ts = 10 s, MPRS input, noisy input and
 // output records), or load a recorded data set from a file.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -103,11 +104,27 @@ void CheckDatasetSize(const Scenario& sc, const Plant& plant) {
                         Num(static_cast<double>(bytes / 1e9L)) + " GB)");
 }
 
+/// The .mat layout (the authors' Dataset_6000.mat: a T × E matrix per split and signal) holds one
+/// input and one output; refused before anything is generated (SaveMatDataset would refuse after).
+void CheckSaveFormats(const Scenario& sc, const Plant& plant) {
+  const auto& save = sc.values().GetStringList("dataset.save");
+  if (std::find(save.begin(), save.end(), "mat") == save.end()) return;
+  if (plant.num_inputs() == 1 && plant.num_outputs() == 1) return;
+  sc.Fail("dataset.save",
+          "lists mat, but a .mat data set holds one input and one output (a T × E matrix per split "
+          "and signal) and plant '" +
+              sc.plugin_name("plant") + "' has " + std::to_string(plant.num_inputs()) + " inputs and " +
+              std::to_string(plant.num_outputs()) +
+              " outputs: use dataset.save: [csv], which "
+              "holds every channel");
+}
+
 }  // namespace
 
 void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, std::optional<Dataset>* loaded) {
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
   CheckNoiseSizes(sc, *plant);
+  CheckSaveFormats(sc, *plant);
   const auto& v = sc.values();
   const std::string fig_split = v.GetString("dataset.figure_split");
   const int fig_index = static_cast<int>(v.GetInt("dataset.figure_experiment"));
