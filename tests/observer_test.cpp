@@ -33,10 +33,7 @@
 namespace issmpc {
 namespace {
 
-::testing::AssertionResult Contains(const std::string& text, const std::string& part) {
-  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "'" << part << "' not found in: " << text;
-}
+using issmpc::test::Contains;
 
 const std::vector<std::string> kObservers = {"open_loop", "lstm_observer", "ekf"};
 

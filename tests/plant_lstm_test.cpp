@@ -25,10 +25,7 @@
 namespace issmpc {
 namespace {
 
-::testing::AssertionResult Contains(const std::string& text, const std::string& part) {
-  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "'" << part << "' not found in: " << text;
-}
+using issmpc::test::Contains;
 
 std::string FixturePath() { return test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json"; }
 

@@ -30,11 +30,7 @@ using issmpc::Plant;
 using issmpc::PlantResult;
 using issmpc::PlantStatus;
 
-// Substring check with the whole text in the failure message (gmock is not linked).
-::testing::AssertionResult Contains(const std::string& text, const std::string& part) {
-  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "'" << part << "' not found in: " << text;
-}
+using issmpc::test::Contains;
 
 std::unique_ptr<Plant> MakePlant() { return issmpc::test::BuildRegistry().CreateWithDefaults<Plant>("ph_reactor"); }
 Eigen::VectorXd Q3(double q3) { return Eigen::VectorXd::Constant(1, q3); }

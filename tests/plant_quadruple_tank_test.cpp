@@ -23,10 +23,7 @@ using issmpc::Plant;
 using issmpc::PlantResult;
 using issmpc::PlantStatus;
 
-::testing::AssertionResult Contains(const std::string& text, const std::string& part) {
-  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "'" << part << "' not found in: " << text;
-}
+using issmpc::test::Contains;
 
 issmpc::RawValue Raw(const std::string& text) {
   issmpc::RawValue v;

@@ -18,6 +18,12 @@
 
 namespace issmpc::test {
 
+/// Substring check with the whole text in the failure message (gmock is not linked).
+inline ::testing::AssertionResult Contains(const std::string& text, const std::string& part) {
+  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "'" << part << "' not found in: " << text;
+}
+
 inline std::string SourceDir() { return ISSMPC_SOURCE_DIR; }
 inline std::string BinaryDir() { return ISSMPC_BINARY_DIR; }
 inline std::string CliPath() { return ISSMPC_CLI; }

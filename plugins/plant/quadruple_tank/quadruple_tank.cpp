@@ -135,7 +135,7 @@ TankParameters MakeParameters(const issmpc::Options& o) {
   return p;
 }
 
-/// The tank (1…4) whose steady level under v is highest relative to the limit, and that level.
+/// The tank (1…4) whose steady level under v is highest, and that level.
 int FullestTank(const TankParameters& p, const double v_V[2], double* level_cm) {
   double h[4];
   issmpc::quadruple_tank::SteadyState(p, v_V, h);
@@ -149,15 +149,15 @@ int FullestTank(const TankParameters& p, const double v_V[2], double* level_cm) 
 /// The admissible range is the excitation range, the normalisation and the MPC's bounds, so every
 /// input in it must have a steady state below the tanks' height; the levels grow with both
 /// voltages, so the highest corner decides.
-std::string OverflowAtMax(const TankParameters& p, const Eigen::VectorXd& v_max, double level_max_cm) {
+void RefuseOverflowAtMax(const TankParameters& p, const Eigen::VectorXd& v_max, double level_max_cm) {
   const double v[2] = {v_max[0], v_max[1]};
   double level = 0.0;
   const int tank = FullestTank(p, v, &level);
-  if (level < level_max_cm) return {};
-  return "at v_max_V = (" + Num(v[0]) + ", " + Num(v[1]) + ") V tank " + std::to_string(tank) + " would rest at " +
+  if (level < level_max_cm) return;
+  Refuse("at v_max_V = (" + Num(v[0]) + ", " + Num(v[1]) + ") V tank " + std::to_string(tank) + " would rest at " +
          Num(level) + " cm, at or above level_max_cm = " + Num(level_max_cm) +
          " cm (the levels grow with v²: lower v_max_V by the factor " + Num(std::sqrt(level_max_cm / level), 4) +
-         " or less)";
+         " or less)");
 }
 
 issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const TankParameters& p) {
@@ -176,8 +176,7 @@ issmpc::PlantInfo MakeInfo(const issmpc::Options& o, const TankParameters& p) {
   info.state_names = {"h1", "h2", "h3", "h4"};
   info.input_min = Eigen::Vector2d(lo[0], lo[1]);
   info.input_max = Eigen::Vector2d(hi[0], hi[1]);
-  const std::string overflow = OverflowAtMax(p, info.input_max, o.GetDouble("level_max_cm"));
-  if (!overflow.empty()) Refuse(overflow);
+  RefuseOverflowAtMax(p, info.input_max, o.GetDouble("level_max_cm"));
   for (const auto& c : kParameters) info.parameter_names.emplace_back(c.name);
   return info;
 }
