@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <stdexcept>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -98,13 +99,13 @@ TEST(ClosedLoopCsv, ReadsBackWhatTheWriterWroteColumnForColumn) {
   const std::string dir = test::TempDir("closed-loop-csv");
   const ClosedLoopTrace tr = DistinctTrace();
   const std::string path = dir + "/" + ClosedLoopCsvName("ekf", "ipopt").substr(12);
-  WriteClosedLoopCsv(path, tr, "q3", "pH", true);
+  WriteClosedLoopCsv(path, tr, {"q3"}, {"pH"}, true);
   const std::string text = ReadFile(path);
   EXPECT_EQ(text.substr(0, text.find('\n')), kHeader);
 
   const ClosedLoopCsv csv = ReadClosedLoopCsv(path);
-  EXPECT_EQ(csv.layout.input_name, "q3");
-  EXPECT_EQ(csv.layout.output_name, "pH");
+  EXPECT_EQ(csv.layout.input_names, std::vector<std::string>{"q3"});
+  EXPECT_EQ(csv.layout.output_names, std::vector<std::string>{"pH"});
   EXPECT_EQ(csv.layout.parameter_names, tr.parameter_names);
   EXPECT_TRUE(csv.layout.offset_free);
   ASSERT_EQ(csv.data.rows(), 4);
@@ -143,7 +144,7 @@ TEST(ClosedLoopCsv, TheLayoutFollowsTheRun) {
   tr.parameters.resize(4, 0);
   tr.plant_result.status = PlantStatus::kOk;
   const std::string path = dir + "/plain.csv";
-  WriteClosedLoopCsv(path, tr, "u", "y", false);
+  WriteClosedLoopCsv(path, tr, {"u"}, {"y"}, false);
   const ClosedLoopCsv csv = ReadClosedLoopCsv(path);
   EXPECT_EQ(csv.layout.Columns(),
             (std::vector<std::string>{"time_s", "setpoint_y", "u", "y", "y_measured", "y_hat", "solve_time_s",
@@ -153,8 +154,48 @@ TEST(ClosedLoopCsv, TheLayoutFollowsTheRun) {
   // A plant that failed during the first sample: the header alone.
   tr.samples_completed = 0;
   tr.plant_result.status = PlantStatus::kLeftDomain;
-  WriteClosedLoopCsv(path, tr, "u", "y", false);
+  WriteClosedLoopCsv(path, tr, {"u"}, {"y"}, false);
   EXPECT_EQ(ReadClosedLoopCsv(path).data.rows(), 0);
+}
+
+// Two inputs and two outputs (the quadruple tank's names): a column per channel, in the plant's order,
+// read back with the names and the values of each.
+TEST(ClosedLoopCsv, HasAColumnPerChannel) {
+  const std::string dir = test::TempDir("closed-loop-csv-mimo");
+  ClosedLoopTrace tr = DistinctTrace();
+  auto two = [](const Eigen::MatrixXd& m, double shift) {
+    Eigen::MatrixXd out(m.rows(), 2);
+    out << m, (m.array() + shift).matrix();
+    return out;
+  };
+  tr.setpoint = two(tr.setpoint, 1.0);
+  tr.u = two(tr.u, 2.0);
+  tr.y = two(tr.y, 3.0);
+  tr.y_measured = two(tr.y_measured, 4.0);
+  tr.y_hat = two(tr.y_hat, 5.0);
+  tr.disturbance_estimate = two(tr.disturbance_estimate, 6.0);
+  const std::string path = dir + "/mimo.csv";
+  WriteClosedLoopCsv(path, tr, {"v1", "v2"}, {"y1", "y2"}, true);
+  const ClosedLoopCsv csv = ReadClosedLoopCsv(path);
+  EXPECT_EQ(csv.layout.Columns(),
+            (std::vector<std::string>{"time_s",     "setpoint_y1", "setpoint_y2",    "v1",         "v2",
+                                      "y1",         "y2",          "y1_measured",    "y2_measured", "y1_hat",
+                                      "y2_hat",     "solve_time_s", "iterations",    "solve_status", "fallback",
+                                      "observer_failed", "plant_failed", "q2_mL_s",  "d_hat_y1",   "d_hat_y2",
+                                      "target_clamped"}));
+  EXPECT_TRUE(csv.layout.offset_free);
+  for (int j = 0; j < 2; ++j) {
+    const std::string y = "y" + std::to_string(j + 1);
+    ExpectSameColumn(csv, "setpoint_" + y, tr.setpoint.col(j));
+    ExpectSameColumn(csv, "v" + std::to_string(j + 1), tr.u.col(j));
+    ExpectSameColumn(csv, y, tr.y.col(j));
+    ExpectSameColumn(csv, y + "_measured", tr.y_measured.col(j));
+    ExpectSameColumn(csv, y + "_hat", tr.y_hat.col(j));
+    ExpectSameColumn(csv, "d_hat_" + y, tr.disturbance_estimate.col(j));
+  }
+  ExpectSameColumn(csv, "target_clamped", AsVector(tr.target_clamped));
+  // Names that do not match the trace's channels are a programming error, not a file.
+  EXPECT_THROW(WriteClosedLoopCsv(path, tr, {"v1"}, {"y1", "y2"}, false), std::invalid_argument);
 }
 
 TEST(ClosedLoopCsv, RefusesAFileThatIsNotTheLayout) {

@@ -60,9 +60,9 @@ void WriteCase(const std::string& dir, int seed) {
   tr.iterations = Eigen::Vector3i(0, 5, 6);
   tr.status.assign(3, MpcSolveStatus::kSolved);
   tr.fallback = tr.observer_failed = {0, 0, 0};
-  internal::WriteClosedLoopCsv(dir + "/" + internal::ClosedLoopCsvName("ekf", "ipopt"), tr, "u", "y", false);
+  internal::WriteClosedLoopCsv(dir + "/" + internal::ClosedLoopCsvName("ekf", "ipopt"), tr, {"u"}, {"y"}, false);
   if (!one) {
-    internal::WriteClosedLoopCsv(dir + "/" + internal::ClosedLoopCsvName("open_loop", "ipopt"), tr, "u", "y", false);
+    internal::WriteClosedLoopCsv(dir + "/" + internal::ClosedLoopCsvName("open_loop", "ipopt"), tr, {"u"}, {"y"}, false);
   }
 }
 

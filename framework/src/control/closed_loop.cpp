@@ -388,22 +388,29 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
 
 namespace {
 
-/// e = y − ȳ over samples first..last: Σ|e|·Ts and Σe²·Ts (summed per sample, in order), the mean of
-/// e over the last `window` samples, the largest |e| and the first sample from which |e| stays
-/// within `band` (−1: never).
+/// e = y − ȳ over samples first..last: Σ|e|·Ts and Σe²·Ts per output (summed per sample, in order),
+/// the mean of each output's e over the last `window` samples, the largest |e| and the first sample
+/// from which max_j |e_j| stays within `band` (−1: never).
 struct ErrorStats {
-  double iae = 0, ise = 0, offset = 0, max_abs = 0;
+  Eigen::VectorXd iae, ise, offset;  // per output
+  double max_abs = 0;
   int settled_from = -1;
+  double iae_total() const { return iae.sum(); }
+  double ise_total() const { return ise.sum(); }
 };
 ErrorStats ErrorStatsOver(const ClosedLoopTrace& tr, int first, int last, int window, double band, double Ts) {
+  const Eigen::Index ny = tr.y.cols();
   ErrorStats st;
-  double off = 0;
+  st.iae = st.ise = st.offset = Eigen::VectorXd::Zero(ny);
   for (int k = first; k <= last; ++k) {
-    const Eigen::VectorXd e = (tr.y.row(k) - tr.setpoint.row(k)).transpose();
-    st.iae += e.cwiseAbs().sum() * Ts;
-    st.ise += e.squaredNorm() * Ts;
-    if (k > last - window) off += e.mean();
-    const double abs_e = e.cwiseAbs().maxCoeff();
+    double abs_e = 0;
+    for (Eigen::Index j = 0; j < ny; ++j) {
+      const double e = tr.y(k, j) - tr.setpoint(k, j);
+      st.iae[j] += std::abs(e) * Ts;
+      st.ise[j] += e * e * Ts;
+      if (k > last - window) st.offset[j] += e;
+      abs_e = std::max(abs_e, std::abs(e));
+    }
     st.max_abs = std::max(st.max_abs, abs_e);
     if (abs_e <= band) {
       if (st.settled_from < 0) st.settled_from = k;
@@ -411,8 +418,16 @@ ErrorStats ErrorStatsOver(const ClosedLoopTrace& tr, int first, int last, int wi
       st.settled_from = -1;
     }
   }
-  st.offset = off / window;
+  st.offset /= window;
   return st;
+}
+
+/// The entry of largest magnitude, signed (the first of equal ones).
+double LargestMagnitude(const Eigen::VectorXd& v) {
+  Eigen::Index i = 0;
+  if (v.size() == 0) return kNaN;
+  v.cwiseAbs().maxCoeff(&i);
+  return v[i];
 }
 
 /// Samples in the offset window of a stretch of n samples.
@@ -462,7 +477,8 @@ void ComputeIntervals(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Cl
     iv.segment = tr.segment[first];
     iv.disturbance = starts[j].second;
     const ErrorStats st = ErrorStatsOver(tr, first, last, OffsetWindow(s, last - first + 1), s.rejection_band, Ts);
-    iv.offset = st.offset;
+    iv.offset_per_output = st.offset;
+    iv.offset = LargestMagnitude(st.offset);
     iv.max_abs_error = st.max_abs;
     iv.rejection_time_s = st.settled_from >= 0 ? tr.time_s[st.settled_from] - iv.start_s : kNaN;
     after_disturbance = after_disturbance || iv.disturbance >= 0;
@@ -496,8 +512,10 @@ void ComputeSegments(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Clo
   const int T = tr.samples_completed;
   const double Ts = s.sample_time_s;
   const int n_seg = static_cast<int>(s.setpoints.rows());
-  double sum_sq_all = 0, sum_abs_all = 0;
-  int n_all = 0;
+  const Eigen::Index ny = s.setpoints.cols();
+  Eigen::VectorXd iae_all = Eigen::VectorXd::Zero(ny), ise_all = Eigen::VectorXd::Zero(ny);
+  m->max_abs_offset_per_output = Eigen::VectorXd::Zero(ny);
+  int n_all = 0;  // samples in the segments reached
   for (int i = 0; i < n_seg; ++i) {
     SegmentMetrics seg;
     seg.setpoint = s.setpoints.row(i).transpose();
@@ -510,6 +528,7 @@ void ComputeSegments(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Clo
     }
     if (first < 0) {  // the run stopped before this segment
       seg.iae = seg.ise = seg.rmse = seg.offset = seg.settling_time_s = kNaN;
+      seg.iae_per_output = seg.rmse_per_output = seg.offset_per_output = Eigen::VectorXd::Constant(ny, kNaN);
       m->segments.push_back(seg);
       continue;
     }
@@ -517,20 +536,27 @@ void ComputeSegments(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Clo
     seg.end_s = tr.time_s[last] + Ts;
     const int n = last - first + 1;
     const ErrorStats st = ErrorStatsOver(tr, first, last, OffsetWindow(s, n), s.settling_band, Ts);
-    seg.iae = st.iae;
-    seg.ise = st.ise;
-    seg.rmse = std::sqrt(seg.ise / (Ts * n * seg.setpoint.size()));
-    seg.offset = st.offset;
+    seg.iae = st.iae_total();
+    seg.ise = st.ise_total();
+    seg.rmse = std::sqrt(seg.ise / (Ts * n * static_cast<double>(ny)));
+    seg.iae_per_output = st.iae;
+    seg.rmse_per_output = (st.ise / (Ts * n)).cwiseSqrt();
+    seg.offset_per_output = st.offset;
+    seg.offset = LargestMagnitude(st.offset);
     seg.settling_time_s = st.settled_from >= 0 ? tr.time_s[st.settled_from] - seg.start_s : kNaN;
-    sum_abs_all += seg.iae;
-    sum_sq_all += seg.ise;
-    n_all += n * static_cast<int>(seg.setpoint.size());
+    iae_all += st.iae;
+    ise_all += st.ise;
+    n_all += n;
     m->max_abs_offset = std::max(m->max_abs_offset, std::abs(seg.offset));
+    m->max_abs_offset_per_output = m->max_abs_offset_per_output.cwiseMax(st.offset.cwiseAbs());
     m->segments.push_back(seg);
   }
-  m->iae = sum_abs_all;
-  m->ise = sum_sq_all;
-  m->rmse = n_all > 0 ? std::sqrt(sum_sq_all / (Ts * n_all)) : kNaN;
+  m->iae = iae_all.sum();
+  m->ise = ise_all.sum();
+  m->rmse = n_all > 0 ? std::sqrt(m->ise / (Ts * n_all * static_cast<double>(ny))) : kNaN;
+  m->iae_per_output = iae_all;
+  m->rmse_per_output = n_all > 0 ? Eigen::VectorXd((ise_all / (Ts * n_all)).cwiseSqrt())
+                                 : Eigen::VectorXd::Constant(ny, kNaN);
 }
 
 /// Samples (over every completed one) with an input outside [u_min, u_max] beyond rounding.
@@ -547,18 +573,24 @@ void CountInputBoundViolations(const ClosedLoopTrace& tr, const Eigen::VectorXd&
   }
 }
 
-/// The observer's output error ŷ − y over the control period: its largest entry and its RMS.
+/// The observer's output error ŷ − y over the control period: its largest entry and its RMS (over
+/// every output, and per output).
 void ComputeEstimationError(const ClosedLoopTrace& tr, ClosedLoopMetrics* m) {
-  double est_sq = 0;
-  int n_est = 0;
+  const Eigen::Index ny = tr.y.cols();
+  Eigen::VectorXd est_sq = Eigen::VectorXd::Zero(ny);
+  int n_est = 0;  // samples
   for (int k = 0; k < tr.samples_completed; ++k) {
     if (tr.segment[k] < 0) continue;
-    const double de = (tr.y_hat.row(k) - tr.y.row(k)).cwiseAbs().maxCoeff();
-    est_sq += (tr.y_hat.row(k) - tr.y.row(k)).squaredNorm();
-    n_est += static_cast<int>(tr.y.cols());
-    m->estimation_max_abs = std::max(m->estimation_max_abs, de);
+    for (Eigen::Index j = 0; j < ny; ++j) {
+      const double d = tr.y_hat(k, j) - tr.y(k, j);
+      est_sq[j] += d * d;
+      m->estimation_max_abs = std::max(m->estimation_max_abs, std::abs(d));
+    }
+    ++n_est;
   }
-  m->estimation_rmse = n_est > 0 ? std::sqrt(est_sq / n_est) : kNaN;
+  m->estimation_rmse = n_est > 0 ? std::sqrt(est_sq.sum() / (n_est * static_cast<double>(ny))) : kNaN;
+  m->estimation_rmse_per_output =
+      n_est > 0 ? Eigen::VectorXd((est_sq / n_est).cwiseSqrt()) : Eigen::VectorXd::Constant(ny, kNaN);
 }
 
 /// One more failed solve with this status, counted by status name in order of first appearance.

@@ -51,12 +51,22 @@ const char* ToString(TrainingStatus s) {
   return "?";
 }
 
-double FitPercent(const Eigen::MatrixXd& ym, const Eigen::MatrixXd& y) {
-  const Eigen::RowVectorXd mean = ym.colwise().mean();
-  const double num = (ym - y).norm();
-  const double den = (ym.rowwise() - mean).norm();
-  return den > 0 ? 100.0 * (1.0 - num / den) : (num == 0 ? 100.0 : -INFINITY);
+Eigen::VectorXd FitPercentPerOutput(const Eigen::MatrixXd& ym, const Eigen::MatrixXd& y) {
+  if (ym.rows() != y.rows() || ym.cols() != y.cols()) {
+    throw std::invalid_argument("FitPercentPerOutput: measured " + std::to_string(ym.rows()) + " x " +
+                                std::to_string(ym.cols()) + " and model " + std::to_string(y.rows()) + " x " +
+                                std::to_string(y.cols()) + " outputs differ in shape");
+  }
+  Eigen::VectorXd fit(ym.cols());
+  for (Eigen::Index j = 0; j < ym.cols(); ++j) {
+    const double num = (ym.col(j) - y.col(j)).norm();
+    const double den = (ym.col(j).array() - ym.col(j).mean()).matrix().norm();
+    fit[j] = den > 0 ? 100.0 * (1.0 - num / den) : (num == 0 ? 100.0 : -INFINITY);
+  }
+  return fit;
 }
+
+double FitPercent(const Eigen::MatrixXd& ym, const Eigen::MatrixXd& y) { return FitPercentPerOutput(ym, y).mean(); }
 
 struct TrainingProblem::Impl {
   TrainingOptions options;

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 
 #include "issmpc/error.h"
 #include "issmpc/files.h"
@@ -13,8 +14,8 @@
 namespace issmpc::internal {
 namespace {
 
-/// time_s … plant_failed: the paper's series and the per-sample flags, in every file.
-constexpr Eigen::Index kFixedColumns = 12;
+/// The per-sample flags after the signals: solve_time_s … plant_failed, in every file.
+constexpr Eigen::Index kFlagColumns = 6;
 const char* const kSetpointPrefix = "setpoint_";
 const char* const kDisturbancePrefix = "d_hat_";
 const char* const kTargetClamped = "target_clamped";
@@ -40,30 +41,55 @@ std::string HeaderProblem(const std::vector<std::string>& expected, const std::v
   return "it has " + std::to_string(header.size() - expected.size()) + " column(s) too many";
 }
 
+/// The names of a header's leading setpoint_<y> columns (from column 1 on).
+std::vector<std::string> OutputNamesOfHeader(const std::vector<std::string>& header) {
+  std::vector<std::string> names;
+  const std::string setpoint = kSetpointPrefix;
+  for (std::size_t i = 1; i < header.size() && header[i].rfind(setpoint, 0) == 0; ++i)
+    names.push_back(header[i].substr(setpoint.size()));
+  return names;
+}
+
 /// The layout a header spells (the names of <u>, <y> and the parameters are read from it), checked:
 /// InputError when it is none.
 ClosedLoopCsvLayout LayoutOfHeader(const std::vector<std::string>& header, const std::string& path) {
   ClosedLoopCsvLayout layout;
-  const std::string setpoint = kSetpointPrefix;
-  if (header.size() >= 3 && header[1].rfind(setpoint, 0) == 0) {
-    layout.output_name = header[1].substr(setpoint.size());
-    layout.input_name = header[2];
+  const std::vector<std::string> outputs = OutputNamesOfHeader(header);
+  if (!outputs.empty()) {
+    layout.output_names = outputs;
+    // The inputs: the columns after the set-points up to the first output's (when that is missing,
+    // as many as outputs, so that the message names the first column out of place).
+    const std::size_t first = 1 + outputs.size();
+    std::size_t n_in = outputs.size();
+    for (std::size_t i = first; i < header.size(); ++i) {
+      if (header[i] == outputs[0]) {
+        n_in = i - first;
+        break;
+      }
+    }
+    layout.input_names.clear();
+    for (std::size_t i = first; i < first + n_in && i < header.size(); ++i) layout.input_names.push_back(header[i]);
   }
+  const std::size_t ny = layout.output_names.size(), nu = layout.input_names.size();
+  const std::size_t fixed = 1 + 4 * ny + nu + kFlagColumns;
   std::size_t end = header.size();
-  if (end >= static_cast<std::size_t>(kFixedColumns) + 2 &&
-      header[end - 2] == kDisturbancePrefix + layout.output_name && header[end - 1] == kTargetClamped) {
+  bool offset_free = end >= fixed + ny + 1 && header[end - 1] == kTargetClamped;
+  for (std::size_t j = 0; offset_free && j < ny; ++j)
+    offset_free = header[end - 1 - ny + j] == kDisturbancePrefix + layout.output_names[j];
+  if (offset_free) {
     layout.offset_free = true;
-    end -= 2;
+    end -= ny + 1;
   }
-  for (auto i = static_cast<std::size_t>(kFixedColumns); i < end; ++i) layout.parameter_names.push_back(header[i]);
+  for (std::size_t i = fixed; i < end; ++i) layout.parameter_names.push_back(header[i]);
   const std::vector<std::string> expected = layout.Columns();
   if (expected != header) {
     ClosedLoopCsvLayout named;
-    named.input_name = "<u>";
-    named.output_name = "<y>";
+    named.input_names = {"<u>"};
+    named.output_names = {"<y>"};
     throw InputError(path + ": not a closed-loop CSV: " + HeaderProblem(expected, header) + " (allowed: " +
-                     Join(named.Columns()) + ", then one column per disturbed parameter, then with offset-free MPC " +
-                     kDisturbancePrefix + "<y>, " + kTargetClamped + ")");
+                     Join(named.Columns()) + ", each <y> column once per output and each <u> once per input, " +
+                     "then one column per disturbed parameter, then with offset-free MPC " + kDisturbancePrefix +
+                     "<y> per output, " + kTargetClamped + ")");
   }
   std::set<std::string> seen;
   for (const std::string& c : header) {
@@ -88,13 +114,17 @@ double ParseField(const std::string& field, const std::string& path, int line_no
 }  // namespace
 
 std::vector<std::string> ClosedLoopCsvLayout::Columns() const {
-  const std::string& y = output_name;
-  std::vector<std::string> columns = {"time_s",        kSetpointPrefix + y, input_name,        y,
-                                      y + "_measured", y + "_hat",          "solve_time_s",    "iterations",
-                                      "solve_status",  "fallback",          "observer_failed", "plant_failed"};
+  std::vector<std::string> columns = {"time_s"};
+  for (const std::string& y : output_names) columns.push_back(kSetpointPrefix + y);
+  columns.insert(columns.end(), input_names.begin(), input_names.end());
+  columns.insert(columns.end(), output_names.begin(), output_names.end());
+  for (const std::string& y : output_names) columns.push_back(y + "_measured");
+  for (const std::string& y : output_names) columns.push_back(y + "_hat");
+  for (const char* c : {"solve_time_s", "iterations", "solve_status", "fallback", "observer_failed", "plant_failed"})
+    columns.emplace_back(c);
   columns.insert(columns.end(), parameter_names.begin(), parameter_names.end());
   if (offset_free) {
-    columns.push_back(kDisturbancePrefix + y);
+    for (const std::string& y : output_names) columns.push_back(kDisturbancePrefix + y);
     columns.emplace_back(kTargetClamped);
   }
   return columns;
@@ -106,25 +136,38 @@ std::string ClosedLoopCsvName(const std::string& observer, const std::string& so
 
 /// plant_failed = 1 marks the sample during which the plant failed: the last row of an incomplete
 /// series. The values go in the order of ClosedLoopCsvLayout::Columns.
-void WriteClosedLoopCsv(const std::string& path, const ClosedLoopTrace& tr, const std::string& input_name,
-                        const std::string& output_name, bool offset_free) {
+void WriteClosedLoopCsv(const std::string& path, const ClosedLoopTrace& tr,
+                        const std::vector<std::string>& input_names, const std::vector<std::string>& output_names,
+                        bool offset_free) {
   const int n = tr.samples_completed;
+  const Eigen::Index nu = tr.u.cols(), ny = tr.y.cols();
+  if (static_cast<Eigen::Index>(input_names.size()) != nu || static_cast<Eigen::Index>(output_names.size()) != ny) {
+    throw std::invalid_argument("WriteClosedLoopCsv: " + std::to_string(input_names.size()) + " input and " +
+                                std::to_string(output_names.size()) + " output name(s) for a trace of " +
+                                std::to_string(nu) + " input(s) and " + std::to_string(ny) + " output(s)");
+  }
   const auto n_par = static_cast<Eigen::Index>(tr.parameter_names.size());
-  Eigen::MatrixXd data(n, kFixedColumns + n_par + (offset_free ? 2 : 0));
+  const Eigen::Index signals = 1 + 4 * ny + nu;
+  Eigen::MatrixXd data(n, signals + kFlagColumns + n_par + (offset_free ? ny + 1 : 0));
   for (int k = 0; k < n; ++k) {
-    data.row(k).head(kFixedColumns) << tr.time_s[k], tr.setpoint(k, 0), tr.u(k, 0), tr.y(k, 0), tr.y_measured(k, 0),
-        tr.y_hat(k, 0), tr.solve_time_s[k], tr.iterations[k],
+    data(k, 0) = tr.time_s[k];
+    data.row(k).segment(1, ny) = tr.setpoint.row(k);
+    data.row(k).segment(1 + ny, nu) = tr.u.row(k);
+    data.row(k).segment(1 + ny + nu, ny) = tr.y.row(k);
+    data.row(k).segment(1 + 2 * ny + nu, ny) = tr.y_measured.row(k);
+    data.row(k).segment(1 + 3 * ny + nu, ny) = tr.y_hat.row(k);
+    data.row(k).segment(signals, kFlagColumns) << tr.solve_time_s[k], tr.iterations[k],
         std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]), static_cast<double>(tr.fallback[k]),
         static_cast<double>(tr.observer_failed[k]), (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
-    if (n_par > 0) data.row(k).segment(kFixedColumns, n_par) = tr.parameters.row(k);
+    if (n_par > 0) data.row(k).segment(signals + kFlagColumns, n_par) = tr.parameters.row(k);
     if (offset_free) {
-      data(k, kFixedColumns + n_par) = tr.disturbance_estimate(k, 0);
-      data(k, kFixedColumns + 1 + n_par) = tr.target_clamped[k];
+      data.row(k).segment(signals + kFlagColumns + n_par, ny) = tr.disturbance_estimate.row(k);
+      data(k, signals + kFlagColumns + n_par + ny) = tr.target_clamped[k];
     }
   }
   ClosedLoopCsvLayout layout;
-  layout.input_name = input_name;
-  layout.output_name = output_name;
+  layout.input_names = input_names;
+  layout.output_names = output_names;
   layout.parameter_names = tr.parameter_names;
   layout.offset_free = offset_free;
   WriteCsv(path, layout.Columns(), data);

@@ -12,13 +12,14 @@
 
 namespace issmpc::internal {
 
-/// The columns of a closed-loop CSV, in file order: time_s, setpoint_<y>, <u>, <y>, <y>_measured,
-/// <y>_hat, solve_time_s, iterations, solve_status, fallback, observer_failed, plant_failed; then each
-/// disturbed parameter; then, with offset-free MPC, d_hat_<y> and target_clamped.
+/// The columns of a closed-loop CSV, in file order, each `<y>` column once per output and each `<u>`
+/// column once per input (in the plant's order): time_s, setpoint_<y>…, <u>…, <y>…, <y>_measured…,
+/// <y>_hat…, solve_time_s, iterations, solve_status, fallback, observer_failed, plant_failed; then each
+/// disturbed parameter; then, with offset-free MPC, d_hat_<y>… and target_clamped.
 struct ClosedLoopCsvLayout {
-  std::string input_name = "u";              ///< <u>: the plant's first input
-  std::string output_name = "y";             ///< <y>: the plant's first output
-  std::vector<std::string> parameter_names;  ///< the disturbed plant parameters, in the trace's order
+  std::vector<std::string> input_names = {"u"};   ///< <u>: the plant's inputs
+  std::vector<std::string> output_names = {"y"};  ///< <y>: the plant's outputs
+  std::vector<std::string> parameter_names;       ///< the disturbed plant parameters, in the trace's order
   bool offset_free = false;                  ///< the two offset-free columns at the end
   /// The header, in file order.
   std::vector<std::string> Columns() const;
@@ -28,9 +29,11 @@ struct ClosedLoopCsvLayout {
 std::string ClosedLoopCsvName(const std::string& observer, const std::string& solver);
 
 /// Writes the completed samples of `trace` to `path` (atomically, full precision) in the layout of
-/// `input_name`, `output_name`, the trace's parameter names and `offset_free`.
-void WriteClosedLoopCsv(const std::string& path, const ClosedLoopTrace& trace, const std::string& input_name,
-                        const std::string& output_name, bool offset_free);
+/// `input_names`, `output_names` (one per column of the trace's u and y), the trace's parameter names
+/// and `offset_free`.
+void WriteClosedLoopCsv(const std::string& path, const ClosedLoopTrace& trace,
+                        const std::vector<std::string>& input_names, const std::vector<std::string>& output_names,
+                        bool offset_free);
 
 /// A closed-loop CSV read back: the layout its header spells and one row per sample.
 struct ClosedLoopCsv {

@@ -1,6 +1,7 @@
 // Stage "control": the plant's scheduled disturbances (control.disturbances), the model–plant
 // mismatch (control.plant_parameters) and the MPC's output bounds (mpc.output_*), parsed and checked
 // before the run.
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -133,16 +134,20 @@ void ReadOutputBoundKeys(const Scenario& sc, int ny, ControlSetup* setup) {
   }
 }
 
-void SetMpcOutputBounds(const Normalization& norm, double rho_w_physical, ControlSetup* setup) {
-  const double shift = setup->tighten_by_rho_w ? rho_w_physical : 0.0;
-  setup->output_shift = shift;
+void SetMpcOutputBounds(const Normalization& norm, const Eigen::VectorXd& rho_w_physical, ControlSetup* setup) {
+  const Eigen::Index ny = std::max(setup->loop.output_min.size(), setup->loop.output_max.size());
+  setup->output_shift = setup->tighten_by_rho_w ? rho_w_physical : Eigen::VectorXd::Zero(ny);
+  if (setup->output_shift.size() != ny) {
+    throw StageError("control: " + std::to_string(setup->output_shift.size()) + " ρ_w value(s) for " +
+                     std::to_string(ny) + " output bound(s)");
+  }
   Eigen::VectorXd lo = setup->loop.output_min, hi = setup->loop.output_max;
-  if (lo.size() > 0) lo.array() += shift;
-  if (hi.size() > 0) hi.array() -= shift;
+  if (lo.size() > 0) lo += setup->output_shift;
+  if (hi.size() > 0) hi -= setup->output_shift;
   for (int j = 0; j < lo.size() && j < hi.size(); ++j) {
     if (!(lo[j] < hi[j])) {
-      throw StageError("control: the output band tightened by ρ_w = " + Num(rho_w_physical) + " is empty: [" +
-                       Num(lo[j]) + ", " + Num(hi[j]) + "] (output " + std::to_string(j) +
+      throw StageError("control: the output band tightened by ρ_w = " + Num(setup->output_shift[j]) +
+                       " is empty: [" + Num(lo[j]) + ", " + Num(hi[j]) + "] (output " + std::to_string(j) +
                        "); widen mpc.output_min/max or set mpc.output_tightening: none");
     }
   }

@@ -15,33 +15,45 @@
 namespace issmpc::internal {
 namespace {
 
-/// The plant's first input and output, named for columns and axes.
+/// The plant's inputs and outputs, named for columns, axes and summary keys.
 struct Names {
-  std::string u_name, y_name, u_label, y_label;
-  explicit Names(const PlantInfo& info) {
-    u_name = info.input_names.empty() ? "u" : info.input_names[0];
-    y_name = info.output_names.empty() ? "y" : info.output_names[0];
-    const std::string u_unit = info.input_units.empty() ? "" : info.input_units[0];
-    const std::string y_unit = info.output_units.empty() ? "" : info.output_units[0];
+  std::vector<std::string> u_names, y_names, u_labels, y_labels;
+  explicit Names(const PlantInfo& info, int nu, int ny) {
     // Axis labels "q3 [mL/s]", and just "pH" where the name is its own unit.
     auto label = [](const std::string& name, const std::string& unit) {
       return unit.empty() || unit == name ? name : name + " [" + unit + "]";
     };
-    u_label = label(u_name, u_unit);
-    y_label = label(y_name, y_unit);
+    auto fill = [&](const std::vector<std::string>& names, const std::vector<std::string>& units, int n,
+                    const std::string& fallback, std::vector<std::string>* out_names, std::vector<std::string>* labels) {
+      for (int j = 0; j < n; ++j) {
+        const auto i = static_cast<std::size_t>(j);
+        out_names->push_back(i < names.size() ? names[i] : fallback + (n > 1 ? std::to_string(j + 1) : ""));
+        labels->push_back(label(out_names->back(), i < units.size() ? units[i] : ""));
+      }
+    };
+    fill(info.input_names, info.input_units, nu, "u", &u_names, &u_labels);
+    fill(info.output_names, info.output_units, ny, "y", &y_names, &y_labels);
   }
+  int nu() const { return static_cast<int>(u_names.size()); }
+  int ny() const { return static_cast<int>(y_names.size()); }
 };
 
-/// The overlay of every pair (the figure closed_loop_all.png).
+/// The overlay of every pair (the figure closed_loop_all.png): a panel per input, per output, per
+/// output's estimate error and, with offset-free MPC, per output's disturbance estimate.
 struct Overlay {
-  PlotPanel u, y, e, d;
+  std::vector<PlotPanel> u, y, e, d;
   std::vector<PlotPanel> parameters;  // the first drawn pair's (every pair has the same schedule)
-  Eigen::VectorXd t, ref;
-  Overlay(const Names& nm)
-      : u{nm.u_label, {}},
-        y{nm.y_label, {}},
-        e{"estimate error " + nm.y_name + "_hat - " + nm.y_name, {}},
-        d{"disturbance estimate d_hat [" + nm.y_name + "]", {}} {}
+  Eigen::VectorXd t;
+  Eigen::MatrixXd ref;
+  explicit Overlay(const Names& nm) {
+    for (int j = 0; j < nm.nu(); ++j) u.emplace_back(nm.u_labels[j]);
+    for (int j = 0; j < nm.ny(); ++j) {
+      const std::string& y_name = nm.y_names[j];
+      y.emplace_back(nm.y_labels[j]);
+      e.emplace_back("estimate error " + y_name + "_hat - " + y_name);
+      d.emplace_back("disturbance estimate d_hat [" + y_name + "]");
+    }
+  }
 };
 
 /// The disturbed parameters over time, one panel each (empty without disturbances).
@@ -56,8 +68,62 @@ std::vector<PlotPanel> ParameterPanels(const ClosedLoopTrace& tr, const Eigen::V
   return panels;
 }
 
-/// Fig. 4 (a: input with its bounds; b: output with the reference) and Fig. 5 (ŷ vs plant output)
-/// of one pair; its curves join the overlay.
+/// Output j's panel of Fig. 4b: the plant output, the reference and the output bounds (the MPC's,
+/// tightened, when they differ).
+PlotPanel OutputPanel(const ControlSetup& s, const ClosedLoopTrace& tr, const Names& nm, int j,
+                      const Eigen::VectorXd& t) {
+  const int n = static_cast<int>(t.size());
+  PlotPanel panel{nm.y_labels[j],
+                  {{"plant output", t, tr.y.col(j).head(n), "lines", "#d62728", 1.5},
+                   {"reference", t, tr.setpoint.col(j).head(n), "dotted", "#000000", 1.5}}};
+  const double shift = s.output_shift_at(j);
+  if (s.loop.output_max.size() > 0) {
+    panel.series.push_back(
+        {"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_max[j]), "dashed", "#555555", 1.0});
+    if (shift > 0) {
+      panel.series.push_back({"MPC bound (tightened)", t, Eigen::VectorXd::Constant(n, s.loop.output_max[j] - shift),
+                              "dotted", "#2ca02c", 1.2});
+    }
+  }
+  if (s.loop.output_min.size() > 0) {
+    panel.series.push_back(
+        {"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_min[j]), "dashed", "#555555", 1.0});
+    if (shift > 0) {
+      panel.series.push_back({"MPC bound (tightened)", t, Eigen::VectorXd::Constant(n, s.loop.output_min[j] + shift),
+                              "dotted", "#2ca02c", 1.2});
+    }
+  }
+  return panel;
+}
+
+/// Fig. 4 of one pair: a panel per input (with its bounds), per output (with the reference), per
+/// output's disturbance estimate (offset-free MPC) and per disturbed parameter.
+Figure PairFigure(const ControlSetup& s, const std::string& title, const ClosedLoopTrace& tr, const Names& nm,
+                  const Eigen::VectorXd& t) {
+  const int n = static_cast<int>(t.size());
+  Figure f4;
+  f4.title = title;
+  for (int j = 0; j < nm.nu(); ++j) {
+    f4.panels.push_back(PlotPanel{
+        nm.u_labels[j],
+        {{"input", t, tr.u.col(j).head(n), "steps", "#d62728", 1.5},
+         {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[j]), "dashed", "#555555", 1.0},
+         {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[j]), "dashed", "#555555", 1.0}}});
+  }
+  for (int j = 0; j < nm.ny(); ++j) f4.panels.push_back(OutputPanel(s, tr, nm, j, t));
+  if (s.loop.offset_free.enabled) {
+    for (int j = 0; j < nm.ny(); ++j) {
+      f4.panels.push_back(PlotPanel{"d_hat [" + nm.y_names[j] + "]",
+                                    {{"disturbance estimate", t, tr.disturbance_estimate.col(j).head(n), "lines",
+                                      "#2ca02c", 1.5}}});
+    }
+  }
+  for (PlotPanel& panel : ParameterPanels(tr, t)) f4.panels.push_back(std::move(panel));
+  return f4;
+}
+
+/// Fig. 4 (inputs with their bounds; outputs with the reference) and Fig. 5 (ŷ vs plant output, a
+/// panel per output) of one pair; its curves join the overlay.
 void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTrace& tr, const Names& nm, Overlay* ov) {
   static const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd",
                                   "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
@@ -65,66 +131,50 @@ void DrawPair(RunContext& ctx, const ControlSetup& s, int i, const ClosedLoopTra
   const Scenario& sc = ctx.scenario;
   const int n = tr.samples_completed;
   const Eigen::VectorXd t = tr.time_s.head(n);
-  const Eigen::VectorXd u = tr.u.col(0).head(n), y = tr.y.col(0).head(n), yh = tr.y_hat.col(0).head(n);
-  const Eigen::VectorXd ref = tr.setpoint.col(0).head(n);
-  Figure f4;
-  f4.title = sc.name() + ": " + p.label() + " (paper Fig. 4)";
-  f4.panels = {
-      PlotPanel{nm.u_label,
-                {{"input", t, u, "steps", "#d62728", 1.5},
-                 {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[0]), "dashed", "#555555", 1.0},
-                 {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[0]), "dashed", "#555555", 1.0}}},
-      PlotPanel{nm.y_label,
-                {{"plant output", t, y, "lines", "#d62728", 1.5}, {"reference", t, ref, "dotted", "#000000", 1.5}}}};
-  if (s.loop.output_max.size() > 0) {
-    f4.panels[1].series.push_back(
-        {"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_max[0]), "dashed", "#555555", 1.0});
-    if (s.output_shift > 0) {
-      f4.panels[1].series.push_back({"MPC bound (tightened)", t,
-                                     Eigen::VectorXd::Constant(n, s.loop.output_max[0] - s.output_shift), "dotted",
-                                     "#2ca02c", 1.2});
-    }
-  }
-  if (s.loop.output_min.size() > 0) {
-    f4.panels[1].series.push_back(
-        {"output bound", t, Eigen::VectorXd::Constant(n, s.loop.output_min[0]), "dashed", "#555555", 1.0});
-    if (s.output_shift > 0) {
-      f4.panels[1].series.push_back({"MPC bound (tightened)", t,
-                                     Eigen::VectorXd::Constant(n, s.loop.output_min[0] + s.output_shift), "dotted",
-                                     "#2ca02c", 1.2});
-    }
-  }
-  const bool offset_free = s.loop.offset_free.enabled;
-  const Eigen::VectorXd d_hat = tr.disturbance_estimate.col(0).head(n);
-  if (offset_free) {
-    f4.panels.push_back(
-        PlotPanel{"d_hat [" + nm.y_name + "]", {{"disturbance estimate", t, d_hat, "lines", "#2ca02c", 1.5}}});
-  }
-  for (PlotPanel& panel : ParameterPanels(tr, t)) f4.panels.push_back(std::move(panel));
-  ctx.DrawFigure(f4, "closed_loop_" + p.file_stem());
+  ctx.DrawFigure(PairFigure(s, sc.name() + ": " + p.label() + " (paper Fig. 4)", tr, nm, t),
+                 "closed_loop_" + p.file_stem());
   Figure f5;
   f5.title = sc.name() + ": " + p.label() + ", output estimate (paper Fig. 5)";
-  f5.panels = {PlotPanel{
-      nm.y_label,
-      {{"observer estimate", t, yh, "lines", "#d62728", 1.5}, {"plant output", t, y, "dotted", "#1f77b4", 1.8}}}};
-  f5.panel_height_px = 420;
+  for (int j = 0; j < nm.ny(); ++j) {
+    f5.panels.push_back(PlotPanel{nm.y_labels[j],
+                                  {{"observer estimate", t, tr.y_hat.col(j).head(n), "lines", "#d62728", 1.5},
+                                   {"plant output", t, tr.y.col(j).head(n), "dotted", "#1f77b4", 1.8}}});
+  }
+  f5.panel_height_px = nm.ny() == 1 ? 420 : 330;
   ctx.DrawFigure(f5, "estimate_" + p.file_stem());
   const char* color = kColors[i % 8];
-  ov->u.series.push_back({p.label(), t, u, "steps", color, 1.2});
-  ov->y.series.push_back({p.label(), t, y, "lines", color, 1.2});
-  ov->e.series.push_back({p.label(), t, yh - y, "lines", color, 1.2});
-  if (offset_free) ov->d.series.push_back({p.label(), t, d_hat, "lines", color, 1.2});
+  for (int j = 0; j < nm.nu(); ++j) ov->u[j].series.push_back({p.label(), t, tr.u.col(j).head(n), "steps", color, 1.2});
+  for (int j = 0; j < nm.ny(); ++j) {
+    const Eigen::VectorXd y = tr.y.col(j).head(n);
+    ov->y[j].series.push_back({p.label(), t, y, "lines", color, 1.2});
+    ov->e[j].series.push_back({p.label(), t, tr.y_hat.col(j).head(n) - y, "lines", color, 1.2});
+    if (s.loop.offset_free.enabled)
+      ov->d[j].series.push_back({p.label(), t, tr.disturbance_estimate.col(j).head(n), "lines", color, 1.2});
+  }
   if (ov->t.size() == 0) {
     ov->parameters = ParameterPanels(tr, t);
     ov->t = t;
-    ov->ref = ref;
+    ov->ref = tr.setpoint.topRows(n);
   }
+}
+
+/// A value per channel: the number itself for one channel, else a list (summary.json).
+nlohmann::json PerChannel(const Eigen::VectorXd& v) {
+  if (v.size() == 1) return v[0];
+  return std::vector<double>(v.data(), v.data() + v.size());
+}
+
+/// A list of a vector's entries (NaN as null).
+nlohmann::json ListOf(const Eigen::VectorXd& v) {
+  nlohmann::json out = nlohmann::json::array();
+  for (Eigen::Index j = 0; j < v.size(); ++j) out.push_back(std::isnan(v[j]) ? nlohmann::json(nullptr) : nlohmann::json(v[j]));
+  return out;
 }
 
 nlohmann::json SegmentsJson(const ClosedLoopMetrics& m) {
   nlohmann::json segs = nlohmann::json::array();
   for (const auto& sg : m.segments) {
-    segs.push_back({{"setpoint", sg.setpoint[0]},
+    segs.push_back({{"setpoint", PerChannel(sg.setpoint)},
                     {"start_s", sg.start_s},
                     {"end_s", sg.end_s},
                     {"iae", sg.iae},
@@ -132,7 +182,10 @@ nlohmann::json SegmentsJson(const ClosedLoopMetrics& m) {
                     {"rmse", sg.rmse},
                     {"offset", sg.offset},
                     {"settling_time_s",
-                     std::isnan(sg.settling_time_s) ? nlohmann::json(nullptr) : nlohmann::json(sg.settling_time_s)}});
+                     std::isnan(sg.settling_time_s) ? nlohmann::json(nullptr) : nlohmann::json(sg.settling_time_s)},
+                    {"iae_per_output", ListOf(sg.iae_per_output)},
+                    {"rmse_per_output", ListOf(sg.rmse_per_output)},
+                    {"offset_per_output", ListOf(sg.offset_per_output)}});
   }
   return segs;
 }
@@ -146,6 +199,7 @@ nlohmann::json IntervalsJson(const ClosedLoopMetrics& m) {
                    {"segment", iv.segment},
                    {"disturbance", iv.disturbance >= 0 ? nlohmann::json(iv.disturbance) : nlohmann::json(nullptr)},
                    {"offset", iv.offset},
+                   {"offset_per_output", ListOf(iv.offset_per_output)},
                    {"max_abs_error", iv.max_abs_error},
                    {"rejection_time_s",
                     std::isnan(iv.rejection_time_s) ? nlohmann::json(nullptr) : nlohmann::json(iv.rejection_time_s)}});
@@ -154,7 +208,8 @@ nlohmann::json IntervalsJson(const ClosedLoopMetrics& m) {
 }
 
 /// The pair's summary entry (deterministic numbers, into *pj) and its timing entry (wall clock).
-nlohmann::json PairSummary(const PairRun& run, bool offset_free, bool has_band, nlohmann::json* pj) {
+nlohmann::json PairSummary(const PairRun& run, const Names& nm, bool offset_free, bool has_band,
+                           nlohmann::json* pj) {
   const ClosedLoopTrace& tr = run.trace;
   const ClosedLoopMetrics& m = run.metrics;
   nlohmann::json design = {{"description", run.design.description}};
@@ -179,6 +234,14 @@ nlohmann::json PairSummary(const PairRun& run, bool offset_free, bool has_band, 
   (*pj)["input_bound_violations"] = m.input_bound_violations;
   (*pj)["estimation_rmse"] = m.estimation_rmse;
   (*pj)["estimation_max_abs"] = m.estimation_max_abs;
+  nlohmann::json per_output = nlohmann::json::object();  // each output's own, by name
+  for (int j = 0; j < nm.ny(); ++j) {
+    per_output[nm.y_names[j]] = {{"iae", m.iae_per_output[j]},
+                                 {"rmse", m.rmse_per_output[j]},
+                                 {"max_abs_offset", m.max_abs_offset_per_output[j]},
+                                 {"estimation_rmse", m.estimation_rmse_per_output[j]}};
+  }
+  (*pj)["per_output"] = per_output;
   (*pj)["solves"] = m.solves;
   (*pj)["failures"] = m.failures;
   (*pj)["fallbacks"] = m.fallbacks;
@@ -249,11 +312,11 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
   const bool class_weight = !own.depends_on_target;
   nlohmann::json eq_json = nlohmann::json::array();
   for (std::size_t i = 0; i < eq.size(); ++i) {
-    Eigen::MatrixXd ub(1, eq[i].u.size());
-    ub.row(0) = eq[i].u.transpose();
-    eq_json.push_back({{"setpoint", s.loop.setpoints(static_cast<Eigen::Index>(i), 0)},
-                       {"u_bar", norm.DenormalizeU(ub)(0, 0)},
-                       {"u_bar_normalized", eq[i].u[0]}});
+    Eigen::VectorXd ub;
+    norm.DenormalizeU(eq[i].u, &ub);
+    eq_json.push_back({{"setpoint", PerChannel(s.loop.setpoints.row(static_cast<Eigen::Index>(i)).transpose())},
+                       {"u_bar", PerChannel(ub)},
+                       {"u_bar_normalized", PerChannel(eq[i].u)}});
     if (!class_weight) {
       const TerminalWeight w = ComputeModelTerminalWeight(r.model, s.mpc.Q, &eq[i]);
       eq_json.back()["terminal_weight_kind"] = w.kind;
@@ -278,17 +341,17 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
   out["equilibria"] = eq_json;
   if (s.loop.offset_free.enabled) out["offset_free"] = {{"filter_gain", s.loop.offset_free.filter_gain}};
   if (s.has_output_bounds()) {
-    auto list = [](const Eigen::VectorXd& v, double shift) {
+    auto list = [&s](const Eigen::VectorXd& v, double sign) {
       std::vector<double> out;
-      for (Eigen::Index j = 0; j < v.size(); ++j) out.push_back(v[j] + shift);
+      for (Eigen::Index j = 0; j < v.size(); ++j) out.push_back(v[j] + sign * s.output_shift_at(static_cast<int>(j)));
       return out;
     };
     out["output_bounds"] = {{"min", list(s.loop.output_min, 0.0)},
                             {"max", list(s.loop.output_max, 0.0)},
                             {"tightening", s.tighten_by_rho_w ? "rho_w" : "none"},
-                            {"shift", s.output_shift},
-                            {"mpc_min", list(s.loop.output_min, s.output_shift)},
-                            {"mpc_max", list(s.loop.output_max, -s.output_shift)}};
+                            {"shift", PerChannel(s.output_shift)},
+                            {"mpc_min", list(s.loop.output_min, 1.0)},
+                            {"mpc_max", list(s.loop.output_max, -1.0)}};
   }
   if (!s.loop.disturbances.empty()) {
     nlohmann::json d = nlohmann::json::array();
@@ -327,10 +390,27 @@ void LogIntervals(RunContext& ctx, const ControlResults& r) {
   }
 }
 
+/// With several outputs: per pair each output's IAE and largest segment offset.
+void LogPerOutput(RunContext& ctx, const ControlResults& r, const Names& nm) {
+  if (nm.ny() == 1) return;
+  ctx.Log("control: per output (IAE; max |offset| over the segments)");
+  for (std::size_t i = 0; i < r.runs.size(); ++i) {
+    const PairRun& run = r.runs[i];
+    if (!run.error.empty()) continue;
+    std::string text;
+    for (int j = 0; j < nm.ny(); ++j) {
+      text += (j ? "; " : " ") + nm.y_names[j] + ": " + Num(run.metrics.iae_per_output[j], 4) + ", " +
+              Num(run.metrics.max_abs_offset_per_output[j], 3);
+    }
+    ctx.Log("  " + r.setup.pairs[i].label() + ":" + text);
+  }
+}
+
 /// The side-by-side table in the log.
 void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
   const ControlSetup& s = r.setup;
-  ctx.Log("control: side by side (" + nm.y_name + " tracking error on the noise-free plant output; solve times in ms)");
+  ctx.Log("control: side by side (" + Join(nm.y_names) +
+          " tracking error on the noise-free plant output, summed over the outputs; solve times in ms)");
   char line[512];
   int label_width = 26;  // wide enough for the longest pair label
   for (const auto& pair : s.pairs) label_width = std::max(label_width, static_cast<int>(pair.label().size()));
@@ -347,6 +427,7 @@ void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
                   m.failures, m.fallbacks, m.observer_failures, run.trace.complete() ? "" : "  INCOMPLETE");
     ctx.Log(line);
   }
+  LogPerOutput(ctx, r, nm);
   LogIntervals(ctx, r);
 }
 
@@ -354,7 +435,7 @@ void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
 
 bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
   const ControlSetup& s = r.setup;
-  const Names nm(r.plant_info);
+  const Names nm(r.plant_info, static_cast<int>(s.plant_u_min.size()), static_cast<int>(s.loop.setpoints.cols()));
   nlohmann::json pairs_json = nlohmann::json::array();
   nlohmann::json timing_json = nlohmann::json::object();
   Figure overlay;
@@ -376,18 +457,20 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
       ctx.Log("control: " + p.label() + ": " + run.error);
       continue;
     }
-    WriteClosedLoopCsv(ctx.Path(ClosedLoopCsvName(p.observer, p.solver)), run.trace, nm.u_name, nm.y_name,
+    WriteClosedLoopCsv(ctx.Path(ClosedLoopCsvName(p.observer, p.solver)), run.trace, nm.u_names, nm.y_names,
                        s.loop.offset_free.enabled);
     DrawPair(ctx, s, static_cast<int>(i), run.trace, nm, &ov);
-    timing_json[p.label()] = PairSummary(run, s.loop.offset_free.enabled, s.has_output_bounds(), &pj);
+    timing_json[p.label()] = PairSummary(run, nm, s.loop.offset_free.enabled, s.has_output_bounds(), &pj);
     pairs_json.push_back(pj);
     LogPairFaults(ctx, p, run.trace, run.metrics, r.samples);
     if (!run.trace.complete()) any_failed = true;
   }
-  if (!ov.y.series.empty()) {
-    ov.y.series.push_back({"reference", ov.t, ov.ref, "dotted", "#000000", 1.5});
-    overlay.panels = {ov.u, ov.y, ov.e};
-    if (!ov.d.series.empty()) overlay.panels.push_back(ov.d);
+  if (ov.t.size() > 0) {
+    for (int j = 0; j < nm.ny(); ++j) ov.y[j].series.push_back({"reference", ov.t, ov.ref.col(j), "dotted", "#000000", 1.5});
+    overlay.panels = ov.u;
+    overlay.panels.insert(overlay.panels.end(), ov.y.begin(), ov.y.end());
+    overlay.panels.insert(overlay.panels.end(), ov.e.begin(), ov.e.end());
+    if (s.loop.offset_free.enabled) overlay.panels.insert(overlay.panels.end(), ov.d.begin(), ov.d.end());
     for (PlotPanel& panel : ov.parameters) overlay.panels.push_back(std::move(panel));
     ctx.DrawFigure(overlay, "closed_loop_all");
   }

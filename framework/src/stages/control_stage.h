@@ -31,7 +31,9 @@ struct ControlSetup {
   Eigen::VectorXd plant_u_min, plant_u_max;
   std::vector<std::pair<std::string, double>> plant_parameters;  // control.plant_parameters (mismatch)
   bool tighten_by_rho_w = false;  // mpc.output_tightening: rho_w (the bounds in loop.output_* are the untightened ones)
-  double output_shift = 0;        // how far the MPC's output bounds lie inside loop.output_* (ρ_w or 0), physical
+  // How far the MPC's output bounds lie inside loop.output_* (each output's ρ_w, or empty: 0), physical.
+  Eigen::VectorXd output_shift;
+  double output_shift_at(int j) const { return j < output_shift.size() ? output_shift[j] : 0.0; }
   bool has_output_bounds() const { return loop.output_min.size() > 0 || loop.output_max.size() > 0; }
 };
 
@@ -39,9 +41,9 @@ struct ControlSetup {
 /// mpc.output_tightening; InputError for a wrong count, min >= max, or tightening without bounds or
 /// without the mismatch stage.
 void ReadOutputBoundKeys(const Scenario& sc, int ny, ControlSetup* setup);
-/// The MPC's normalised output bounds from setup.loop.output_*, tightened by rho_w_physical when
-/// asked (StageError when the tightened band is empty).
-void SetMpcOutputBounds(const Normalization& norm, double rho_w_physical, ControlSetup* setup);
+/// The MPC's normalised output bounds from setup.loop.output_*, tightened when asked by each output's
+/// rho_w_physical (n_y entries; StageError when a tightened band is empty).
+void SetMpcOutputBounds(const Normalization& norm, const Eigen::VectorXd& rho_w_physical, ControlSetup* setup);
 
 /// control.disturbances into setup->loop.disturbances, control.plant_parameters into
 /// setup->plant_parameters, control.offset_free, control.disturbance_filter_gain and

@@ -82,8 +82,9 @@ void ValidateControlStage(const Scenario& scenario, const PluginRegistry& regist
                           const std::optional<ModelFile>& model);
 void RunControlStage(RunContext& ctx);
 
-/// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = 1 (docs/paper-notes.md#scenario-count).
-long long ScenarioCount(double epsilon, double beta);
+/// Smallest K with K ≥ (2/ε)(ln(1/β) + d), d = the number of outputs, one bound ρ_w,j each
+/// (docs/paper-notes.md#scenario-count; the paper's single output: d = 1).
+long long ScenarioCount(double epsilon, double beta, int outputs = 1);
 
 /// A double for the stages' messages and logs: 4 significant digits unless told ("10", "0.0525", "96.52").
 inline std::string Num(double v, int significant = 4) { return issmpc::Num(v, significant); }

@@ -158,27 +158,61 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
 /// How messages name the model: its class's label ("LSTM", "gru model", …).
 std::string ClassLabel(const RecurrentModel& model) { return model.Description().label; }
 
-// The model's steady-state output over a grid of constant inputs (SISO): the reachable set-points.
+// The model's steady-state outputs over a grid of constant inputs, `n` points per input (one or
+// two inputs): the reachable set-points.
 struct SteadyStateMap {
-  Eigen::VectorXd u, y;  // physical
+  Eigen::MatrixXd u, y;  // physical, a row per grid point
 };
-SteadyStateMap MapSteadyStates(const ModelFile& mf, double u_lo, double u_hi, int n) {
-  SteadyStateMap m;
-  m.u = Eigen::VectorXd::LinSpaced(n, u_lo, u_hi);
-  m.y.resize(n);
+SteadyStateMap MapSteadyStates(const ModelFile& mf, const Eigen::VectorXd& u_lo, const Eigen::VectorXd& u_hi, int n) {
   const RecurrentModel& model = *mf.model;
-  for (int i = 0; i < n; ++i) {
-    Eigen::MatrixXd u_phys(1, 1);
-    u_phys(0, 0) = m.u[i];
-    const Eigen::VectorXd un = mf.normalization.NormalizeU(u_phys).row(0).transpose();
-    const Eigen::VectorXd chi = SteadyState(model, un);
-    Eigen::VectorXd yn(model.ny());
-    model.Output(chi, yn);
-    Eigen::MatrixXd yn_m(1, model.ny());
-    yn_m.row(0) = yn.transpose();
-    m.y[i] = mf.normalization.DenormalizeY(yn_m)(0, 0);
+  const int nu = model.nu(), points = nu == 1 ? n : n * n;
+  SteadyStateMap m;
+  m.u.resize(points, nu);
+  m.y.resize(points, model.ny());
+  const Eigen::VectorXd g1 = Eigen::VectorXd::LinSpaced(n, u_lo[0], u_hi[0]);
+  const Eigen::VectorXd g2 = nu == 2 ? Eigen::VectorXd::LinSpaced(n, u_lo[1], u_hi[1]) : g1;
+  Eigen::VectorXd u_phys(nu), un, yn(model.ny()), y;
+  for (int i = 0; i < points; ++i) {
+    u_phys[0] = g1[nu == 1 ? i : i / n];
+    if (nu == 2) u_phys[1] = g2[i % n];
+    mf.normalization.NormalizeU(u_phys, &un);
+    model.Output(SteadyState(model, un), yn);
+    mf.normalization.DenormalizeY(yn, &y);
+    m.u.row(i) = u_phys.transpose();
+    m.y.row(i) = y.transpose();
   }
   return m;
+}
+
+/// "[7, 8.5]": a vector in physical units.
+std::string VectorText(const Eigen::VectorXd& v) {
+  std::string text = "[";
+  for (Eigen::Index j = 0; j < v.size(); ++j) text += (j ? ", " : "") + Num(v[j]);
+  return text + "]";
+}
+
+std::string ChannelName(const std::vector<std::string>& names, int j, const char* fallback) {
+  return static_cast<std::size_t>(j) < names.size() ? names[static_cast<std::size_t>(j)] : fallback + std::to_string(j + 1);
+}
+
+/// What the model reaches with the inputs in their bounds, for a message: "with q3 in [12.5, 17] mL/s
+/// the LSTM's steady-state output spans [4.6, 9.8] pH" (one or two inputs; more: empty).
+std::string ReachableText(const ModelFile& mf, const ControlSetup& s, const PlantInfo& info) {
+  const RecurrentModel& model = *mf.model;
+  if (model.nu() > 2) return "";
+  const SteadyStateMap m = MapSteadyStates(mf, s.plant_u_min, s.plant_u_max, model.nu() == 1 ? 201 : 21);
+  std::string text = "; with ";
+  for (int j = 0; j < model.nu(); ++j) {
+    text += (j ? ", " : "") + ChannelName(info.input_names, j, "u") + " in [" + Num(s.plant_u_min[j]) + ", " +
+            Num(s.plant_u_max[j]) + "]" + Unit(info.input_units, static_cast<std::size_t>(j));
+  }
+  text += " the " + ClassLabel(model) + "'s steady-state output" + (model.nu() == 1 ? "" : "s over a 21 × 21 grid");
+  for (int j = 0; j < model.ny(); ++j) {
+    text += std::string(j ? "," : "") + (model.ny() == 1 ? "" : " " + ChannelName(info.output_names, j, "y")) +
+            " span" + (model.ny() == 1 ? "s" : "") + " [" + Num(m.y.col(j).minCoeff()) + ", " +
+            Num(m.y.col(j).maxCoeff()) + "]" + Unit(info.output_units, static_cast<std::size_t>(j));
+  }
+  return text;
 }
 
 // Every set-point must be an equilibrium output of the model with the input inside the plant's range.
@@ -203,21 +237,35 @@ std::vector<ModelEquilibrium> Equilibria(const Scenario& sc, const ModelFile& mf
     } catch (const std::invalid_argument& e) {  // a model that does not fit the plant's outputs (n_u ≠ n_y)
       problem = e.what();
     }
-    {
-      std::string range;
-      if (mf.model->nu() == 1 && mf.model->ny() == 1) {
-        const SteadyStateMap m = MapSteadyStates(mf, s.plant_u_min[0], s.plant_u_max[0], 201);
-        range = "; with " + (info.input_names.empty() ? std::string("u") : info.input_names[0]) + " in [" +
-                Num(s.plant_u_min[0]) + ", " + Num(s.plant_u_max[0]) + "]" + Unit(info.input_units, 0) + " the " +
-                ClassLabel(*mf.model) + "'s steady-state output spans [" + Num(m.y.minCoeff()) + ", " +
-                Num(m.y.maxCoeff()) + "]" + Unit(info.output_units, 0);
-      }
-      sc.Fail("control.setpoints", "set-point " + std::to_string(i) + " = " + Num(y_phys(0, 0)) +
-                                       Unit(info.output_units, 0) + " is not reachable by the model" + range + " (" +
-                                       problem + ")");
-    }
+    const std::string value =
+        y_phys.cols() == 1 ? Num(y_phys(0, 0)) + Unit(info.output_units, 0) : VectorText(y_phys.row(0).transpose());
+    sc.Fail("control.setpoints", "set-point " + std::to_string(i) + " = " + value + " is not reachable by the model" +
+                                     ReachableText(mf, s, info) + " (" + problem + ")");
   }
   return eq;
+}
+
+/// Two inputs and two outputs: the model's steady-state outputs over a grid of the inputs in their
+/// bounds (the reachable set-points, a region of the output plane) with the run's set-points on it.
+void DrawReachableSetpoints(const RunContext& ctx, const ModelFile& mf, const ControlSetup& s, const PlantInfo& info) {
+  if (mf.model->nu() != 2 || mf.model->ny() != 2) return;
+  const SteadyStateMap m = MapSteadyStates(mf, s.plant_u_min, s.plant_u_max, 41);
+  auto label = [&](int j) {
+    const std::string name = ChannelName(info.output_names, j, "y");
+    const std::string unit = Unit(info.output_units, static_cast<std::size_t>(j));
+    return unit.empty() ? name : name + " [" + unit.substr(1) + "]";
+  };
+  Figure fig;
+  fig.title = ctx.scenario.name() + ": set-points the " + ClassLabel(*mf.model) +
+              " reaches at steady state (41 × 41 grid of the inputs in their bounds)";
+  fig.xlabel = label(0);
+  fig.x_margin = true;
+  fig.panel_height_px = 700;
+  fig.width_px = 800;
+  fig.panels = {PlotPanel{label(1),
+                          {{"steady state of a grid input", m.y.col(0), m.y.col(1), "points", "#1f77b4", 1.0},
+                           {"set-points", s.loop.setpoints.col(0), s.loop.setpoints.col(1), "markers", "#d62728", 2.0}}}};
+  ctx.DrawFigure(fig, "reachable_setpoints");
 }
 
 /// Most samples of a closed loop: 1.8 · 10^4 times the paper's 550 (one MPC solve each, about three hours
@@ -442,10 +490,15 @@ void RunControlStage(RunContext& ctx) {
   ApplyPlantParameters(s, proto.get());  // the closed loop's plant (control.plant_parameters)
   const PlantInfo& info = proto->info();
   const std::vector<ModelEquilibrium> eq = Equilibria(sc, mf, s, info);
+  DrawReachableSetpoints(ctx, mf, s, info);
   norm.NormalizeU(s.plant_u_min, &s.mpc.u_min);
   norm.NormalizeU(s.plant_u_max, &s.mpc.u_max);
   if (s.has_output_bounds()) {
-    const double rho = s.tighten_by_rho_w ? ctx.summary["rho_w"]["value_physical"].get<double>() : 0.0;
+    Eigen::VectorXd rho = Eigen::VectorXd::Zero(proto->num_outputs());
+    if (s.tighten_by_rho_w) {  // each output's ρ_w (physical) from the mismatch stage
+      const auto per_output = ctx.summary["rho_w"]["value_physical_per_output"].get<std::vector<double>>();
+      rho = Eigen::Map<const Eigen::VectorXd>(per_output.data(), static_cast<Eigen::Index>(per_output.size()));
+    }
     SetMpcOutputBounds(norm, rho, &s);
   }
   const int T = s.loop.num_samples();

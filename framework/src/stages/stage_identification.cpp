@@ -49,18 +49,19 @@ std::string ClassLabel(const std::string& model_class) {
 }
 
 struct FitResult {
-  double measured = 0, clean = NAN;
-  Eigen::MatrixXd y_model;  // physical units, first test experiment
+  double measured = 0, clean = NAN;          // the mean over the outputs (one output: its FIT)
+  Eigen::VectorXd measured_per_output, clean_per_output;  // each output's, averaged over the experiments
+  Eigen::MatrixXd y_model;                   // physical units, first test experiment
 };
 
 // FIT (docs/paper-notes.md#fit-definition) of the free run over each experiment of a split, from a
 // random state of the invariant set (RecurrentModel::SampleInitialState; the LSTM's is the paper's
-// x_j ∈ [−x̄, x̄], ξ_j ∈ (−1, 1)) or from zero; after the washout.
+// x_j ∈ [−x̄, x̄], ξ_j ∈ (−1, 1)) or from zero; after the washout. Per output, and their mean.
 FitResult Fit(const ModelFile& mf, const std::vector<Experiment>& exps, int washout, bool random_state,
               std::uint64_t seed, std::uint64_t stream) {
   FitResult r;
   const RecurrentModel& m = *mf.model;
-  double sum = 0, sum_clean = 0;
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(m.ny()), sum_clean = Eigen::VectorXd::Zero(m.ny());
   int n_clean = 0;
   for (std::size_t e = 0; e < exps.size(); ++e) {
     Rng rng(seed, stream + e);
@@ -69,16 +70,35 @@ FitResult Fit(const ModelFile& mf, const std::vector<Experiment>& exps, int wash
     const Eigen::MatrixXd y = mf.normalization.DenormalizeY(m.Simulate(mf.normalization.NormalizeU(exps[e].u), chi0));
     const int T = static_cast<int>(y.rows());
     const int w = std::min(washout, T - 1);
-    sum += FitPercent(exps[e].y.bottomRows(T - w), y.bottomRows(T - w));
+    sum += FitPercentPerOutput(exps[e].y.bottomRows(T - w), y.bottomRows(T - w));
     if (exps[e].has_clean_output()) {
-      sum_clean += FitPercent(exps[e].y_clean.bottomRows(T - w), y.bottomRows(T - w));
+      sum_clean += FitPercentPerOutput(exps[e].y_clean.bottomRows(T - w), y.bottomRows(T - w));
       ++n_clean;
     }
     if (e == 0) r.y_model = y;
   }
-  r.measured = sum / exps.size();
-  if (n_clean == static_cast<int>(exps.size())) r.clean = sum_clean / n_clean;
+  r.measured_per_output = sum / static_cast<double>(exps.size());
+  r.measured = r.measured_per_output.mean();
+  if (n_clean == static_cast<int>(exps.size())) {
+    r.clean_per_output = sum_clean / n_clean;
+    r.clean = r.clean_per_output.mean();
+  }
   return r;
+}
+
+/// {"pH": 96.02} or {"y1": 97.1, "y2": 96.4}: a FIT per output, by the data set's output names.
+nlohmann::json PerOutputJson(const Eigen::VectorXd& fit, const std::vector<std::string>& names) {
+  nlohmann::json out = nlohmann::json::object();
+  for (Eigen::Index j = 0; j < fit.size(); ++j) out[names.at(static_cast<std::size_t>(j))] = fit[j];
+  return out;
+}
+
+/// "y1 97.1 %, y2 96.4 %" (several outputs) for the log.
+std::string PerOutputText(const Eigen::VectorXd& fit, const std::vector<std::string>& names) {
+  std::string text;
+  for (Eigen::Index j = 0; j < fit.size(); ++j)
+    text += (j ? ", " : "") + names.at(static_cast<std::size_t>(j)) + " " + Num(fit[j]) + " %";
+  return text;
 }
 
 /// "r1 = -0.05, r2 = -0.999": the certificate's residuals by name, 3 significant digits.
@@ -357,7 +377,7 @@ void WriteModel(RunContext& ctx) {
   SaveAnyModelFile(mf, ctx.Path("model.json"));
 }
 
-/// Fig. 3 of the paper: measured vs simulated output on the test experiment.
+/// Fig. 3 of the paper: measured vs simulated output on the test experiment, a panel per output.
 void DrawFitFigure(const RunContext& ctx, const FitResult& test, const ModelCertificate& cert) {
   const Dataset& ds = *ctx.dataset;
   const std::string label = ClassLabel(ctx.model->model_class);
@@ -372,11 +392,18 @@ void DrawFitFigure(const RunContext& ctx, const FitResult& test, const ModelCert
     title << ", " << cert.residual_names[i] << " = " << cert.residuals[i];
   title << ")";
   fig.title = title.str();
-  PlotPanel p{ds.output_names[0],
-              {{"measured " + ds.output_names[0], t, e.y.col(0), "lines", "#e6a700", 1.2},
-               {label + " free run", t, test.y_model.col(0), "dotted", "#7b2d8b", 2.0}}};
-  fig.panels = {p};
-  fig.panel_height_px = 420;
+  const std::size_t ny = ds.output_names.size();
+  for (std::size_t j = 0; j < ny; ++j) {
+    const auto c = static_cast<Eigen::Index>(j);
+    std::ostringstream ylabel;
+    ylabel.precision(4);
+    ylabel << ds.output_names[j];
+    if (ny > 1) ylabel << " (FIT " << test.measured_per_output[c] << " %)";
+    fig.panels.push_back(PlotPanel{ylabel.str(),
+                                   {{"measured " + ds.output_names[j], t, e.y.col(c), "lines", "#e6a700", 1.2},
+                                    {label + " free run", t, test.y_model.col(c), "dotted", "#7b2d8b", 2.0}}});
+  }
+  fig.panel_height_px = ny == 1 ? 420 : 330;
   ctx.DrawFigure(fig, "fit_test");
 }
 
@@ -408,10 +435,16 @@ void RunIdentificationStage(RunContext& ctx) {
   j["fit_test_percent"] = test.measured;
   if (std::isfinite(test.clean)) j["fit_test_clean_percent"] = test.clean;
   j["fit_percent"] = {{"train", train.measured}, {"validation", val.measured}, {"test", test.measured}};
+  j["fit_percent_per_output"] = {{"train", PerOutputJson(train.measured_per_output, ds.output_names)},
+                                 {"validation", PerOutputJson(val.measured_per_output, ds.output_names)},
+                                 {"test", PerOutputJson(test.measured_per_output, ds.output_names)}};
+  if (std::isfinite(test.clean))
+    j["fit_test_clean_percent_per_output"] = PerOutputJson(test.clean_per_output, ds.output_names);
   j["fit_washout_steps"] = washout;
   j["fit_initial_state"] = v.GetString("identification.fit_initial_state");
   j["model_file"] = "model.json";
   ctx.summary["fit_test_percent"] = test.measured;
+  ctx.summary["fit_test_percent_per_output"] = PerOutputJson(test.measured_per_output, ds.output_names);
   // The residuals by name (the LSTM: r1, r2, and its ρ(A_δ)), ISS and δISS.
   nlohmann::json summary_cert = {{"iss", cert.iss}, {"delta_iss", cert.delta_iss}};
   for (Eigen::Index i = 0; i < cert.residuals.size(); ++i) summary_cert[cert.residual_names[i]] = cert.residuals[i];
@@ -425,6 +458,8 @@ void RunIdentificationStage(RunContext& ctx) {
 
   ctx.timing["identification_total_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ctx.Log("identification: test FIT " + Num(test.measured) + " %" +
+          (ds.output_names.size() > 1 ? " (mean of " + PerOutputText(test.measured_per_output, ds.output_names) + ")"
+                                      : std::string()) +
           (std::isfinite(test.clean) ? " (noise-free " + Num(test.clean) + " %)" : std::string()) + ", " +
           ResidualsText(cert) + (cert.delta_iss ? " (δISS certified)" : " (NOT δISS)"));
 }

@@ -25,12 +25,12 @@ constexpr long double kMaxScenarioSamples = 1e10L;
 
 // K from ε and β by eq. (verification:Nscen) in long double (a tiny ε gives a K beyond any integer
 // type), and the work K × τ: refused here instead of overflowing the count after the training.
-void CheckScenarioCounts(const Scenario& sc) {
+void CheckScenarioCounts(const Scenario& sc, int outputs) {
   const auto& v = sc.values();
   const long double eps = v.GetDouble("mismatch.epsilon"), beta = v.GetDouble("mismatch.beta");
-  const long double k_min = std::ceil(2.0L / eps * (std::log(1.0L / beta) + 1.0L) - 1e-9L);
+  const long double k_min = std::ceil(2.0L / eps * (std::log(1.0L / beta) + outputs) - 1e-9L);
   const std::string eps_beta =
-      "K ≥ (2/ε)(ln(1/β) + 1) with mismatch.epsilon = " + Num(v.GetDouble("mismatch.epsilon")) +
+      "K ≥ (2/ε)(ln(1/β) + " + std::to_string(outputs) + ") with mismatch.epsilon = " + Num(v.GetDouble("mismatch.epsilon")) +
       " and mismatch.beta = " + Num(v.GetDouble("mismatch.beta"));
   CheckDerivedCount(sc, {"mismatch.epsilon", "mismatch.beta"}, k_min, kMaxScenarios, "scenarios", eps_beta,
                     "of a run (the maximum of mismatch.scenarios; raise mismatch.epsilon or mismatch.beta)");
@@ -47,9 +47,9 @@ void CheckScenarioCounts(const Scenario& sc) {
 }
 }  // namespace
 
-long long ScenarioCount(double epsilon, double beta) {
-  // K ≥ (2/ε)(ln(1/β) + d) with one decision variable (d = 1).
-  return static_cast<long long>(std::ceil(2.0 / epsilon * (std::log(1.0 / beta) + 1.0) - 1e-9));
+long long ScenarioCount(double epsilon, double beta, int outputs) {
+  // K ≥ (2/ε)(ln(1/β) + d) with d decision variables, one bound per output.
+  return static_cast<long long>(std::ceil(2.0 / epsilon * (std::log(1.0 / beta) + outputs) - 1e-9));
 }
 
 void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry, const std::optional<ModelFile>& loaded) {
@@ -64,11 +64,12 @@ void ValidateMismatchStage(const Scenario& sc, const PluginRegistry& registry, c
   if (v.GetInt("mismatch.washout_steps") >= v.GetInt("mismatch.horizon_steps")) {
     sc.Fail("mismatch.washout_steps", "must be shorter than mismatch.horizon_steps");
   }
-  CheckScenarioCounts(sc);
+  auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
+  CheckScenarioCounts(sc, plant->num_outputs());
   RequireCapability(sc, loaded ? "identification.model_file" : "identification.model",
                     *ModelForChecks(sc, registry, loaded), ModelCapability::kInvariantBox,
                     "the mismatch stage (its scenarios start at random states of the invariant set)");
-  CheckSampleTime(sc, *registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant")));
+  CheckSampleTime(sc, *plant);
 }
 
 namespace {
@@ -88,7 +89,7 @@ MismatchSettings ReadMismatchSettings(const Options& v, const Plant& proto) {
   MismatchSettings ms;
   ms.eps = v.GetDouble("mismatch.epsilon");
   ms.beta = v.GetDouble("mismatch.beta");
-  ms.K_min = ScenarioCount(ms.eps, ms.beta);
+  ms.K_min = ScenarioCount(ms.eps, ms.beta, proto.num_outputs());
   ms.K = v.GetInt("mismatch.scenarios") > 0 ? v.GetInt("mismatch.scenarios") : ms.K_min;
   ms.tau = static_cast<int>(v.GetInt("mismatch.horizon_steps"));
   ms.washout = static_cast<int>(v.GetInt("mismatch.washout_steps"));
@@ -107,9 +108,9 @@ MismatchSettings ReadMismatchSettings(const Options& v, const Plant& proto) {
   return ms;
 }
 
-/// ‖w⁽ⁱ⁾‖∞ of one scenario after the washout, normalised and in physical units.
+/// ‖w_j⁽ⁱ⁾‖∞ of one scenario after the washout, per output j, normalised and in physical units.
 struct ScenarioMismatch {
-  double normalized = 0, physical = 0;
+  Eigen::VectorXd normalized, physical;
 };
 
 /// Scenario i: its own random stream and its own plant, so the result is the same for any number
@@ -136,7 +137,7 @@ ScenarioMismatch RunScenario(const RunContext& ctx, const MismatchSettings& ms, 
   const Eigen::MatrixXd w = (y_plant_n - y_model_n).bottomRows(ms.tau - ms.washout);
   const Eigen::MatrixXd w_phys =
       (run.y_measured - mf.normalization.DenormalizeY(y_model_n)).bottomRows(ms.tau - ms.washout);
-  return {w.cwiseAbs().maxCoeff(), w_phys.cwiseAbs().maxCoeff()};
+  return {w.cwiseAbs().colwise().maxCoeff().transpose(), w_phys.cwiseAbs().colwise().maxCoeff().transpose()};
 }
 
 /// The distribution of the scenarios' ‖w‖∞ (physical units, sorted): an empirical CDF.
@@ -152,6 +153,20 @@ void DrawMismatchCdf(const RunContext& ctx, const std::vector<double>& sorted, l
   fig.panel_height_px = 380;
   ctx.DrawFigure(fig, "mismatch_cdf");
 }
+
+/// "0.159 pH" or "y1 0.12 V, y2 0.09 V": each output's bound in physical units.
+std::string PerOutputText(const Eigen::VectorXd& rho, const PlantInfo& info) {
+  std::string text;
+  for (Eigen::Index j = 0; j < rho.size(); ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const std::string unit = i < info.output_units.size() ? info.output_units[i] : "";
+    text += (j ? ", " : "") + (rho.size() > 1 && i < info.output_names.size() ? info.output_names[i] + " " : "") +
+            Num(rho[j]) + (unit.empty() ? " (output units)" : " " + unit);
+  }
+  return text;
+}
+
+std::vector<double> AsList(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 }  // namespace
 
 void RunMismatchStage(RunContext& ctx) {
@@ -161,38 +176,58 @@ void RunMismatchStage(RunContext& ctx) {
   const long long K = ms.K, K_min = ms.K_min;
   const std::vector<std::string>& units = proto->info().output_units;
   const std::string unit = units.empty() ? "" : units[0];
+  const int ny = proto->num_outputs();
 
   ctx.Log("mismatch: " + std::to_string(K) + " scenarios (ε = " + Num(ms.eps) + ", β = " + Num(ms.beta) +
-          ", K_min = " + std::to_string(K_min) + ") of " + std::to_string(ms.tau) + " samples on " +
-          std::to_string(std::min<long long>(ctx.jobs(), K)) + " thread(s)");
+          ", K_min = " + std::to_string(K_min) + (ny > 1 ? " for " + std::to_string(ny) + " bounds" : "") + ") of " +
+          std::to_string(ms.tau) + " samples on " + std::to_string(std::min<long long>(ctx.jobs(), K)) + " thread(s)");
   if (K < K_min)
     ctx.Log("mismatch: warning: K = " + std::to_string(K) + " < K_min: the (ε, β) guarantee does not hold");
-  std::vector<double> w_inf(static_cast<std::size_t>(K), 0.0), w_inf_phys(static_cast<std::size_t>(K), 0.0);
+  std::vector<ScenarioMismatch> w(static_cast<std::size_t>(K));
   std::atomic<int> done{0};
   Progress progress("mismatch", static_cast<int>(K), ctx.progress_enabled());
   ParallelFor(static_cast<int>(K), ctx.jobs(), [&](int i) {
-    const ScenarioMismatch w = RunScenario(ctx, ms, i);
-    w_inf[i] = w.normalized;
-    w_inf_phys[i] = w.physical;
+    w[static_cast<std::size_t>(i)] = RunScenario(ctx, ms, i);
     progress.Tick(++done);
   });
   progress.Finish();
-  // ρ_w* = max_i ‖w⁽ⁱ⁾‖∞, eq. (verification:scenario).
-  const double rho = *std::max_element(w_inf.begin(), w_inf.end());
-  const double rho_phys = *std::max_element(w_inf_phys.begin(), w_inf_phys.end());
+  // ρ_w,j* = max_i ‖w_j⁽ⁱ⁾‖∞ per output, eq. (verification:scenario) with one bound per output
+  // (docs/paper-notes.md#scenario-count); the scalar ρ_w is their largest.
+  Eigen::VectorXd rho_j = Eigen::VectorXd::Zero(ny), rho_phys_j = Eigen::VectorXd::Zero(ny);
+  std::vector<double> w_inf_phys(static_cast<std::size_t>(K));
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    rho_j = rho_j.cwiseMax(w[i].normalized);
+    rho_phys_j = rho_phys_j.cwiseMax(w[i].physical);
+    w_inf_phys[i] = w[i].physical.maxCoeff();
+  }
+  const double rho = rho_j.maxCoeff(), rho_phys = rho_phys_j.maxCoeff();
   std::vector<double> sorted = w_inf_phys;
   std::sort(sorted.begin(), sorted.end());
   const double median_phys = sorted[sorted.size() / 2];
-  ctx.summary["rho_w"] = {{"epsilon", ms.eps},       {"beta", ms.beta},
-                          {"scenarios", K},          {"scenarios_required", K_min},
-                          {"horizon_steps", ms.tau}, {"washout_steps", ms.washout},
-                          {"noise", ms.noisy},       {"value", rho},
-                          {"value_normalized", rho}, {"value_physical", rho_phys},
-                          {"physical_unit", unit},   {"median_scenario_physical", median_phys}};
+  ctx.summary["rho_w"] = {{"epsilon", ms.eps},
+                          {"beta", ms.beta},
+                          {"scenarios", K},
+                          {"scenarios_required", K_min},
+                          {"horizon_steps", ms.tau},
+                          {"washout_steps", ms.washout},
+                          {"noise", ms.noisy},
+                          {"value", rho},
+                          {"value_normalized", rho},
+                          {"value_physical", rho_phys},
+                          {"physical_unit", unit},
+                          {"median_scenario_physical", median_phys},
+                          {"value_normalized_per_output", AsList(rho_j)},
+                          {"value_physical_per_output", AsList(rho_phys_j)}};
   DrawMismatchCdf(ctx, sorted, K, rho_phys, unit);
   ctx.timing["mismatch_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  ctx.Log("mismatch: rho_w = " + Num(rho) + " (normalised), " + Num(rho_phys) + " in " +
-          (units.empty() ? std::string("output units") : units[0]) + " in " +
+  std::string normalized = Num(rho);
+  if (ny > 1) {
+    normalized = "[";
+    for (int j = 0; j < ny; ++j) normalized += (j ? ", " : "") + Num(rho_j[j]);
+    normalized += "]";
+  }
+  ctx.Log("mismatch: rho_w = " + normalized +
+          " (normalised), " + PerOutputText(rho_phys_j, proto->info()) + " in " +
           Num(ctx.timing["mismatch_s"].get<double>(), 3) + " s");
 }
 

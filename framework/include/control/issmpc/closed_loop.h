@@ -123,14 +123,20 @@ ClosedLoopTrace RunClosedLoop(Plant* plant, Observer* observer, MpcController* c
                               const Eigen::MatrixXd& output_noise);
 
 /// Tracking metrics of one set-point segment (physical units; e = y − ȳ on the noise-free output).
+/// The totals sum over the outputs (IAE, ISE; the RMSE is over every output's samples); the
+/// `*_per_output` vectors hold each output's own (n_y entries; for one output they equal the totals).
 struct SegmentMetrics {
   Eigen::VectorXd setpoint;
   double start_s = 0, end_s = 0;
-  double iae = 0;  ///< Σ |e| Ts, output-unit·s
-  double ise = 0;  ///< Σ e² Ts
+  double iae = 0;  ///< Σ_k Σ_j |e_j| Ts, output-unit·s
+  double ise = 0;  ///< Σ_k Σ_j e_j² Ts
   double rmse = 0;
-  double offset = 0;           ///< mean e over the last offset_window_s of the segment
-  double settling_time_s = 0;  ///< from the segment start until |e| stays ≤ settling_band; NaN: never
+  /// The offset of largest magnitude over the outputs, signed (one output: its mean e over the last
+  /// offset_window_s of the segment).
+  double offset = 0;
+  double settling_time_s = 0;  ///< from the segment start until max_j |e_j| stays ≤ settling_band; NaN: never
+  Eigen::VectorXd iae_per_output, rmse_per_output;
+  Eigen::VectorXd offset_per_output;  ///< each output's mean e over the last offset_window_s
 };
 
 /// Metrics of one interval between events: set-point changes and the start of each disturbance.
@@ -138,7 +144,10 @@ struct IntervalMetrics {
   double start_s = 0, end_s = 0;
   int segment = 0;              ///< the set-point segment it lies in
   int disturbance = -1;         ///< the disturbance that starts it (index in the settings), −1: a set-point change
-  double offset = 0;            ///< mean e over the last offset_window_s of the interval (or all of it, if shorter)
+  /// mean e over the last offset_window_s of the interval (or all of it, if shorter); several outputs:
+  /// the one of largest magnitude, signed (each output's in offset_per_output)
+  double offset = 0;
+  Eigen::VectorXd offset_per_output;
   double rejection_time_s = 0;  ///< from the start until |e| stays ≤ rejection_band; NaN: never
   double max_abs_error = 0;     ///< the largest |e| in the interval
 };
@@ -150,8 +159,11 @@ struct ClosedLoopMetrics {
   int target_clamps = 0;                        ///< samples whose offset-free target was the nearest reachable one
   int output_band_violations = 0;        ///< control-period samples with the plant output outside the output band
   double output_band_max_excursion = 0;  ///< the largest distance outside the band (output units; 0: none)
-  double iae = 0, ise = 0, rmse = 0;     ///< over the whole control period
-  double max_abs_offset = 0;             ///< max over segments of |offset|
+  double iae = 0, ise = 0, rmse = 0;     ///< over the whole control period, summed over the outputs
+  double max_abs_offset = 0;             ///< max over segments and outputs of |offset|
+  Eigen::VectorXd iae_per_output, rmse_per_output;  ///< each output's over the control period (n_y entries)
+  Eigen::VectorXd max_abs_offset_per_output;        ///< each output's max over segments of |offset|
+  Eigen::VectorXd estimation_rmse_per_output;       ///< each output's RMS of ŷ − y
   int input_bound_violations = 0;        ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)
   double estimation_rmse = 0;            ///< RMS of ŷ − y over the control period
   double estimation_max_abs = 0;

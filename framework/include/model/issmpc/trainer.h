@@ -140,7 +140,10 @@ class TrainingProblem {
   std::unique_ptr<Impl> impl_;
 };
 
-/// FIT [%] = 100 (1 − ‖y_m − y‖ / ‖y_m − mean(y_m)‖), eq. (example:fit), over all channels.
+/// FIT [%] of each output j (column): 100 (1 − ‖y_m,j − y_j‖ / ‖y_m,j − mean(y_m,j)‖), eq. (example:fit).
+/// A constant measured output gets 100 when the model matches it exactly, else −∞.
+Eigen::VectorXd FitPercentPerOutput(const Eigen::MatrixXd& y_measured, const Eigen::MatrixXd& y_model);
+/// FIT [%] of several outputs: the mean of FitPercentPerOutput (one output: its FIT).
 double FitPercent(const Eigen::MatrixXd& y_measured, const Eigen::MatrixXd& y_model);
 
 enum class TrainingStatus {
