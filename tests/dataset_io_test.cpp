@@ -356,7 +356,7 @@ TEST(DatasetMat, SeveralExperimentsPerSplitAreColumns) {
 
 // ---- save errors ---------------------------------------------------------------------------------
 
-TEST(DatasetSave, MatRefusesMimoAndUnequalLengths) {
+TEST(DatasetSave, MatHoldsSeveralChannelsAndRefusesUnequalLengths) {
   const std::string dir = test::TempDir("mat-save-errors");
   Dataset mimo;
   mimo.input_names = {"q1", "q3"};
@@ -364,9 +364,12 @@ TEST(DatasetSave, MatRefusesMimoAndUnequalLengths) {
   mimo.train = {MakeExperiment(20, 1, 2, 1)};
   mimo.validation = {MakeExperiment(20, 2, 2, 1)};
   mimo.test = {MakeExperiment(20, 3, 2, 1)};
-  EXPECT_CONTAINS(SaveError(mimo, dir + "/mimo.mat"), ".mat export supports one input and one output");
-  EXPECT_CONTAINS(SaveError(mimo, dir + "/mimo.mat"), ".csv");
-  EXPECT_FALSE(fs::exists(dir + "/mimo.mat"));
+  mimo.FitNormalization(Eigen::Vector2d(0, 0), Eigen::Vector2d(30, 30));
+  SaveDataset(mimo, dir + "/mimo.mat");  // two inputs: a T × E × 2 array per split
+  const Dataset back = LoadDataset(dir + "/mimo.mat");
+  EXPECT_EQ(back.input_names, (std::vector<std::string>{"u1", "u2"}));  // a .mat file holds no names
+  EXPECT_EQ(back.train[0].u, mimo.train[0].u);
+  EXPECT_EQ(back.test[0].y, mimo.test[0].y);
 
   Dataset d = MakeDataset(1);
   d.validation.push_back(MakeExperiment(61, 9));
@@ -559,7 +562,7 @@ TEST(DatasetMatLoad, MismatchedLengthsAndShapes) {
   w.Double("U_min", Eigen::MatrixXd::Constant(1, 2, 7.0));
   w.Scalar("U_max", 17.0);
   w.Save(path);
-  EXPECT_CONTAINS(LoadError(path), path + ": variable 'U_min' must be a scalar (it is 1×2)");
+  EXPECT_CONTAINS(LoadError(path), path + ": variable 'U_min' must hold one value per channel (1: a scalar; it is 1×2)");
 
   w = RequiredVariables(10, "U_train");
   w.Double("U_train", Eigen::MatrixXd(0, 0));
@@ -579,17 +582,18 @@ TEST(DatasetMatLoad, WrongTypes) {
   MatV5Writer w = RequiredVariables(10, "U_train");
   w.Int32("U_train", {13, 14, 15, 16, 13, 14, 15, 16, 13, 14});
   w.Save(path);
-  EXPECT_CONTAINS(LoadError(path), path + ": variable 'U_train' must be a real double matrix (it is 10×1 int32)");
+  EXPECT_CONTAINS(LoadError(path), path + ": variable 'U_train' must be a real double matrix, or a T × E × n array of n channels (it is 10×1 int32)");
 
   w = RequiredVariables(10, "Y_val");
   w.Complex("Y_val", Eigen::MatrixXd::Constant(10, 1, 7.0));
   w.Save(path);
-  EXPECT_CONTAINS(LoadError(path), "variable 'Y_val' must be a real double matrix (it is 10×1 complex double)");
+  EXPECT_CONTAINS(LoadError(path), "variable 'Y_val' must be a real double matrix, or a T × E × n array of n channels (it is 10×1 complex double)");
 
   w = RequiredVariables(10, "Y_test");
   w.Double3D("Y_test", 10, 1, 2);
   w.Save(path);
-  EXPECT_CONTAINS(LoadError(path), "variable 'Y_test' must be a real double matrix (it is 10×1×2 double)");
+  // A third dimension is the channels: two outputs in the test split where the others have one.
+  EXPECT_CONTAINS(LoadError(path), "the test split has 1 input(s) and 2 output(s), the training split 1 and 1");
 }
 
 TEST(DatasetMatLoad, NaNAndInfNameFileVariableAndSample) {

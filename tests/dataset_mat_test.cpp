@@ -5,10 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "dataset_formats.h"
+#include "issmpc/error.h"
 #include "matio_file.h"
 #include "test_util.h"
 
@@ -109,6 +111,86 @@ TEST(DatasetMat, ReadsAFileIssmpcDidNotWriteWithTheOptionsNames) {
   EXPECT_EQ(d.normalization.u_max(0), 18);
   EXPECT_EQ(d.normalization.y_min(0), 6);  // fitted on the training output
   EXPECT_EQ(d.normalization.y_max(0), 8);
+}
+
+// Two inputs and two outputs (the quadruple tank's): a T × E × n array per split and signal, channel j
+// of experiment e at (:, e, j), 1 × n ranges; read back channel for channel, with the options' names.
+TEST(DatasetMat, HoldsSeveralChannelsAsAThirdDimension) {
+  const std::string path = test::TempDir("dataset-mat-mimo") + "/d.mat";
+  Dataset d;
+  d.sample_time_s = 5;
+  d.input_names = {"v1", "v2"};
+  d.output_names = {"y1", "y2"};
+  auto experiment = [](int e) {
+    Experiment x;
+    x.u.resize(6, 2);
+    x.y.resize(6, 2);
+    for (int k = 0; k < 6; ++k) {
+      x.u.row(k) << 1.5 + 0.1 * k + 0.3 * e, 3.7 - 0.1 * k - 0.2 * e;  // distinct per sample, channel, experiment
+      x.y.row(k) << 6 + 0.01 * k + 0.5 * e, 7 - 0.02 * k - 0.1 * e;
+    }
+    x.y_clean = x.y.array() + 0.001;
+    return x;
+  };
+  d.train = {experiment(0), experiment(1)};
+  d.validation = {experiment(2)};
+  d.test = {experiment(3)};
+  d.FitNormalization(Eigen::Vector2d(1.5, 1.5), Eigen::Vector2d(3.7, 3.7));
+  SaveMatDataset(d, path);
+  {
+    MatioReader file(path);
+    const MatVariable u = file.Read("U_train");
+    EXPECT_EQ(u.dims, (std::vector<std::size_t>{6, 2, 2}));  // T × E × n_u
+    // (k, e, j) at k + T (e + E j): input 2 of experiment 1 at sample 3.
+    EXPECT_EQ(u.values[3 + 6 * (1 + 2 * 1)], d.train[1].u(3, 1));
+    EXPECT_EQ(file.Read("U_max").dims, (std::vector<std::size_t>{1, 2}));
+  }
+  DatasetImportOptions options;
+  options.input_names = {"v1", "v2"};
+  options.output_names = {"y1", "y2"};
+  const Dataset back = LoadMatDataset(path, options);
+  EXPECT_EQ(back.input_names, d.input_names);
+  EXPECT_EQ(back.output_names, d.output_names);
+  ASSERT_EQ(back.train.size(), 2u);
+  for (Split s : kAllSplits) {
+    for (std::size_t e = 0; e < d.split(s).size(); ++e) {
+      EXPECT_EQ(back.split(s)[e].u, d.split(s)[e].u) << ToString(s) << " " << e;
+      EXPECT_EQ(back.split(s)[e].y, d.split(s)[e].y) << ToString(s) << " " << e;
+      EXPECT_EQ(back.split(s)[e].y_clean, d.split(s)[e].y_clean) << ToString(s) << " " << e;
+    }
+  }
+  EXPECT_EQ(back.normalization.u_max, d.normalization.u_max);
+  EXPECT_EQ(back.normalization.y_min, d.normalization.y_min);
+  // Without names for two channels, the single names are numbered.
+  const Dataset unnamed = LoadMatDataset(path, {});
+  EXPECT_EQ(unnamed.input_names, (std::vector<std::string>{"u1", "u2"}));
+  EXPECT_EQ(unnamed.output_names, (std::vector<std::string>{"y1", "y2"}));
+}
+
+// A file whose splits disagree on the channels, or whose range does not have one value per channel,
+// is refused with the variable and what it must be.
+TEST(DatasetMat, RefusesChannelsThatDisagree) {
+  const std::string dir = test::TempDir("dataset-mat-mimo-bad");
+  const Eigen::MatrixXd one = Eigen::VectorXd::LinSpaced(4, 1.5, 3.7);
+  const MatMatrix two("U_val", {4, 1, 2}, std::vector<double>{1.5, 2, 2.5, 3, 3.7, 3, 2, 1.5});
+  auto error_of = [](const std::string& path) {
+    try {
+      LoadMatDataset(path, {});
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  WriteMatV5(dir + "/splits.mat", {{"U_train", one}, {"Y_train", one}, two, {"Y_val", one}, {"U_test", one},
+                                   {"Y_test", one}});
+  EXPECT_TRUE(test::Contains(error_of(dir + "/splits.mat"),
+                             "the validation split has 2 input(s) and 1 output(s), the training split 1 and 1"));
+  WriteMatV5(dir + "/range.mat", {{"U_train", one}, {"Y_train", one}, {"U_val", one}, {"Y_val", one},
+                                  {"U_test", one}, {"Y_test", one}, {"U_min", Eigen::MatrixXd::Constant(1, 2, 1.5)},
+                                  {"U_max", Eigen::MatrixXd::Constant(1, 2, 3.7)}});
+  EXPECT_TRUE(test::Contains(error_of(dir + "/range.mat"),
+                             "variable 'U_min' must hold one value per channel (1: a scalar; it is 1×2)"));
+  EXPECT_THROW(MatMatrix("x", {2, 2}, {1.0, 2.0}), std::invalid_argument);  // values that do not fill it
 }
 
 }  // namespace

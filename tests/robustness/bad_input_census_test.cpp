@@ -534,13 +534,14 @@ std::vector<Row> Rows() {
                "would rest at",
                "s.yaml:3:9",
                "lower v_max_V by the factor"});
-  r.push_back({"mat_export_of_two_channels",
-               "name: x\nstages: [dataset]\nplant:\n  name: quadruple_tank\n  input_noise_std: [0]\n"
-               "dataset:\n  save: [mat, csv]\n",
+  r.push_back({"setpoints_of_two_outputs_uneven",
+               "name: x\nstages: [dataset, identification, control]\nplant:\n  name: quadruple_tank\n"
+               "control:\n  setpoints: [7, 6.4, 7]\n",
                {},
-               "lists mat, but a .mat data set holds one input and one output",
-               "s.yaml:7:9",
-               "use dataset.save: [csv]"});
+               "has 3 value(s); it needs at least one set-point of 2 value(s) each (y1, y2, one set-point after the "
+               "other)",
+               "s.yaml:6:14",
+               "'control.setpoints'"});
   r.push_back({"quadruple_tank_list_length",
                "name: x\nplant:\n  name: quadruple_tank\n  options: {valve_splits: [0.5]}\n",
                {},

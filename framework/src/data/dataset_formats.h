@@ -34,8 +34,8 @@ bool UsableRange(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi, int chann
 
 /// Reads a .mat data set (LoadDataset's documentation); `options` names the channels.
 Dataset LoadMatDataset(const std::string& path, const DatasetImportOptions& options);
-/// Writes a validated data set as a MAT v5 file; refuses (InputError) a MIMO data set or splits whose
-/// experiments differ in length, before anything is written.
+/// Writes a validated data set as a MAT v5 file; refuses (InputError) splits whose experiments differ
+/// in length, before anything is written.
 void SaveMatDataset(const Dataset& d, const std::string& path);
 
 /// Reads an issmpc CSV data set; `options.sample_time_s` is used when line 1 does not give one.

@@ -204,6 +204,21 @@ void MatioReader::ThrowCorrupt(const std::string& detail) const {
   ThrowNotMatFile(impl_->path, detail + MatioDetail());
 }
 
+MatMatrix::MatMatrix(std::string variable_name, const Eigen::MatrixXd& m)
+    : name(std::move(variable_name)),
+      dims{static_cast<std::size_t>(m.rows()), static_cast<std::size_t>(m.cols())},
+      values(m.data(), m.data() + m.size()) {}
+
+MatMatrix::MatMatrix(std::string variable_name, std::vector<std::size_t> dimensions, std::vector<double> column_major)
+    : name(std::move(variable_name)), dims(std::move(dimensions)), values(std::move(column_major)) {
+  std::size_t n = 1;
+  for (const std::size_t d : dims) n *= d;
+  if (dims.size() < 2 || n != values.size()) {
+    throw std::invalid_argument("MatMatrix '" + name + "': " + std::to_string(values.size()) + " values for " +
+                                std::to_string(dims.size()) + " dimension(s) holding " + std::to_string(n));
+  }
+}
+
 void WriteMatV5(const std::string& path, const std::vector<MatMatrix>& variables) {
   const std::unique_lock<std::mutex> lock = LockMatio();
   const std::string tmp = TempPathFor(path);
@@ -212,11 +227,12 @@ void WriteMatV5(const std::string& path, const std::vector<MatMatrix>& variables
     std::remove(tmp.c_str());
     throw std::runtime_error("cannot write " + path + ": cannot create " + tmp + MatioDetail());
   }
-  for (const auto& [name, m] : variables) {
-    size_t dims[2] = {static_cast<size_t>(m.rows()), static_cast<size_t>(m.cols())};
+  for (const MatMatrix& m : variables) {
+    const std::string& name = m.name;
+    std::vector<size_t> dims(m.dims.begin(), m.dims.end());
     // MAT_F_DONT_COPY_DATA: MATIO only reads the values while it writes them.
-    MatVarHandle var(Mat_VarCreate(name.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, const_cast<double*>(m.data()),
-                                   MAT_F_DONT_COPY_DATA));
+    MatVarHandle var(Mat_VarCreate(name.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, static_cast<int>(dims.size()),
+                                   dims.data(), const_cast<double*>(m.values.data()), MAT_F_DONT_COPY_DATA));
     if (!var || Mat_VarWrite(mat, var.get(), MAT_COMPRESSION_ZLIB) != 0) {
       Mat_Close(mat);
       std::remove(tmp.c_str());

@@ -61,12 +61,21 @@ class MatioReader {
   std::unique_ptr<Impl> impl_;
 };
 
-/// A named real double matrix to write to a .mat file.
-using MatMatrix = std::pair<std::string, Eigen::MatrixXd>;
+/// A named real double array to write to a .mat file: a matrix, or any number of dimensions.
+struct MatMatrix {
+  /// A matrix (two dimensions, rows × cols).
+  MatMatrix(std::string variable_name, const Eigen::MatrixXd& m);
+  /// An array of `dimensions` (at least two) with its values in column-major order (their product).
+  MatMatrix(std::string variable_name, std::vector<std::size_t> dimensions, std::vector<double> column_major);
+  std::string name;
+  std::vector<std::size_t> dims;
+  std::vector<double> values;
+};
 
 /// Writes `variables`, in this order, to `path` as a zlib-compressed MAT v5 file, atomically (a
-/// temporary file, then a rename), holding the MATIO lock. Throws std::runtime_error "cannot write
-/// <path>: …" when MATIO fails; the temporary file is removed and `path` is left as it was.
+/// temporary file, then a rename), holding the MATIO lock. Throws std::invalid_argument for an array
+/// whose values do not fill its dimensions, std::runtime_error "cannot write <path>: …" when MATIO
+/// fails; the temporary file is removed and `path` is left as it was.
 void WriteMatV5(const std::string& path, const std::vector<MatMatrix>& variables);
 
 }  // namespace issmpc::internal

@@ -104,7 +104,10 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
   s.plant_u_max = plant->info().input_max;
   const auto& sp = v.GetDoubleList("control.setpoints");
   if (sp.empty() || sp.size() % static_cast<std::size_t>(ny) != 0) {
-    sc.Fail("control.setpoints", "needs at least one set-point of " + std::to_string(ny) + " value(s) each");
+    const auto& names = plant->info().output_names;
+    sc.Fail("control.setpoints", "has " + std::to_string(sp.size()) + " value(s); it needs at least one set-point of " +
+                                     std::to_string(ny) + " value(s) each" +
+                                     (ny > 1 ? " (" + Join(names) + ", one set-point after the other)" : std::string()));
   }
   const int n_seg = static_cast<int>(sp.size()) / ny;
   s.loop.setpoints.resize(n_seg, ny);
@@ -489,8 +492,8 @@ void RunControlStage(RunContext& ctx) {
   auto proto = ctx.MakePlant();
   ApplyPlantParameters(s, proto.get());  // the closed loop's plant (control.plant_parameters)
   const PlantInfo& info = proto->info();
+  DrawReachableSetpoints(ctx, mf, s, info);  // first: it shows where a set-point out of reach lies
   const std::vector<ModelEquilibrium> eq = Equilibria(sc, mf, s, info);
-  DrawReachableSetpoints(ctx, mf, s, info);
   norm.NormalizeU(s.plant_u_min, &s.mpc.u_min);
   norm.NormalizeU(s.plant_u_max, &s.mpc.u_max);
   if (s.has_output_bounds()) {

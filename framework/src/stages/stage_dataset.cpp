@@ -104,27 +104,11 @@ void CheckDatasetSize(const Scenario& sc, const Plant& plant) {
                         Num(static_cast<double>(bytes / 1e9L)) + " GB)");
 }
 
-/// The .mat layout (the authors' Dataset_6000.mat: a T × E matrix per split and signal) holds one
-/// input and one output; refused before anything is generated (SaveMatDataset would refuse after).
-void CheckSaveFormats(const Scenario& sc, const Plant& plant) {
-  const auto& save = sc.values().GetStringList("dataset.save");
-  if (std::find(save.begin(), save.end(), "mat") == save.end()) return;
-  if (plant.num_inputs() == 1 && plant.num_outputs() == 1) return;
-  sc.Fail("dataset.save",
-          "lists mat, but a .mat data set holds one input and one output (a T × E matrix per split "
-          "and signal) and plant '" +
-              sc.plugin_name("plant") + "' has " + std::to_string(plant.num_inputs()) + " inputs and " +
-              std::to_string(plant.num_outputs()) +
-              " outputs: use dataset.save: [csv], which "
-              "holds every channel");
-}
-
 }  // namespace
 
 void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, std::optional<Dataset>* loaded) {
   auto plant = registry.Create<Plant>(sc.plugin_name("plant"), sc.plugin_options("plant"));
   CheckNoiseSizes(sc, *plant);
-  CheckSaveFormats(sc, *plant);
   const auto& v = sc.values();
   const std::string fig_split = v.GetString("dataset.figure_split");
   const int fig_index = static_cast<int>(v.GetInt("dataset.figure_experiment"));
@@ -158,6 +142,8 @@ void ValidateDatasetStage(const Scenario& sc, const PluginRegistry& registry, st
     io.sample_time_s = v.GetDouble("plant.sample_time_s");
     io.input_name = plant->info().input_names.empty() ? "u" : plant->info().input_names[0];
     io.output_name = plant->info().output_names.empty() ? "y" : plant->info().output_names[0];
+    io.input_names = plant->info().input_names;
+    io.output_names = plant->info().output_names;
     Dataset ds;
     try {
       ds = LoadDataset(file, io);

@@ -70,12 +70,15 @@ SplitSummary Summarize(const std::vector<Experiment>& experiments);
 
 // ---- I/O ---------------------------------------------------------------------------------------
 // MATLAB .mat (MATIO, v5 or v7.3): variables as in the authors' Dataset_6000.mat:
-//   U_train, Y_train, U_val, Y_val, U_test, Y_test: T × E matrices for a SISO data set (one column per
-//   experiment; Dataset_6000.mat has E = 1), scalars U_min, U_max. Written in addition by issmpc:
-//   Y_train_clean, Y_val_clean, Y_test_clean (when known), Y_min, Y_max, Ts.
-//   Reading: each variable must be a real double matrix; Ts, U_min/U_max, Y_min/Y_max and Y_*_clean are
-//   optional (pairs come together). Writing: MAT v5 (zlib-compressed), SISO only, all experiments of a
-//   split of equal length (else use CSV).
+//   U_train, Y_train, U_val, Y_val, U_test, Y_test: T × E matrices for one input and one output (one
+//   column per experiment; Dataset_6000.mat has E = 1), scalars U_min, U_max; with n channels a
+//   T × E × n array (U_train(:, e, j) is input j of experiment e; MATLAB drops a trailing 1, so one
+//   channel is the T × E matrix) and 1 × n ranges. Written in addition by issmpc: Y_train_clean,
+//   Y_val_clean, Y_test_clean (when known), Y_min, Y_max, Ts. A .mat file holds no channel names:
+//   DatasetImportOptions gives them.
+//   Reading: each variable must be a real double array of two or three dimensions; Ts, U_min/U_max,
+//   Y_min/Y_max and Y_*_clean are optional (pairs come together). Writing: MAT v5 (zlib-compressed), all
+//   experiments of a split of equal length (else use CSV).
 // CSV: one long table, header `split,experiment,k,t_s,<inputs>,<outputs>[,<output>_clean...]`.
 //   Line 1 (required) names the variables and carries the metadata, space-separated key=value, lists
 //   comma-separated, one value per channel:
@@ -93,9 +96,12 @@ SplitSummary Summarize(const std::vector<Experiment>& experiments);
 //   '#' or quotes.
 
 struct DatasetImportOptions {
-  double sample_time_s = 10.0;   ///< used when the file does not say
-  std::string input_name = "u";  ///< used for .mat (which has no names)
+  double sample_time_s = 10.0;  ///< used when the file does not say
+  /// The channels' names for .mat (which has none): input_names when it has one name per input of
+  /// the file, else input_name for one input, input_name1, input_name2, … for several; the outputs alike.
+  std::string input_name = "u";
   std::string output_name = "y";
+  std::vector<std::string> input_names, output_names;
 };
 
 /// Reads a data set from a .mat or .csv file (by extension). Throws InputError naming the file and
