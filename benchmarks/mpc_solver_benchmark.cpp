@@ -10,6 +10,8 @@
 // plan, mpc_controller.cpp). Names: Mpc/<plugin>/paper_ph/N:10/<state>/<start>. Counters: solver
 // iterations and cost evaluations per solve; a solve that is not usable fails the benchmark.
 // MpcStep/<plugin>/paper_ph/N:10/<state>/{nominal,offset_free}: one controller step (BM_ControllerStep).
+// Mpc/<plugin>/quadruple_tank/N:10/<state>/{cold,warm}: the same solves on the quadruple-tank MPC of
+// two inputs and two outputs and the same state size (quadruple_tank_snapshots.h), in the same run.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -19,6 +21,7 @@
 #include <vector>
 
 #include "bench_util.h"
+#include "quadruple_tank_snapshots.h"
 #include "issmpc/lstm_control.h"
 
 namespace {
@@ -118,6 +121,36 @@ void BM_MpcSolve(benchmark::State& state, const std::string& plugin, const std::
   state.counters["objective"] = result.objective;
 }
 
+/// One solve of the quadruple-tank MPC (two inputs, two outputs) from a snapshot, cold (U = ū·1) or
+/// warm; the terminal weight is the one MpcController uses (the class's own: the LSTM's P).
+void BM_QuadrupleTankSolve(benchmark::State& state, const std::string& plugin,
+                           const std::map<std::string, std::string>& options, int snapshot, bool warm) {
+  const RecurrentModel& model = *bench::QuadrupleTankModel().model;
+  const bench::QuadrupleTankSnapshot& shot = bench::QuadrupleTankSnapshots()[static_cast<std::size_t>(snapshot)];
+  const MpcSettings settings = bench::QuadrupleTankMpcSettings();
+  const ModelEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
+  MpcProblem problem(model, settings, ComputeModelTerminalWeight(model, settings.Q, &eq));
+  problem.SetTarget(eq);
+  problem.SetInitialState(shot.chi);
+  const Eigen::VectorXd z0 = warm ? shot.warm : Eigen::VectorXd(eq.u.replicate(settings.horizon_steps, 1));
+  auto solver = bench::MakePlugin<MpcSolver>(plugin, options);
+  const MpcSolverBudget budget = bench::PaperBudget();
+  MpcSolveResult result;
+  solver->Solve(problem, z0, budget, &result);  // first solve outside: lazy set-up of the plugin
+  long iterations = 0;
+  bool usable = true;
+  for (auto _ : state) {
+    solver->Solve(problem, z0, budget, &result);
+    iterations += result.iterations;
+    usable = usable && result.usable();
+    benchmark::DoNotOptimize(result.z.data());
+  }
+  if (!usable) state.SkipWithError("solve not usable");
+  state.counters["iterations"] =
+      benchmark::Counter(static_cast<double>(iterations), benchmark::Counter::kAvgIterations);
+  state.counters["objective"] = result.objective;
+}
+
 /// One receding-horizon step of MpcController from a snapshot's χ̂(k), nominal or offset-free
 /// (docs/paper-notes.md#offset-free). Offset-free, each step first moves the target for a d̂ that
 /// alternates between 0.05 and 0.0501 (normalised; about 0.1 pH), as a disturbance estimate creeps
@@ -188,6 +221,15 @@ int Register() {
       for (bool warm : {false, true}) {
         const std::string name = "Mpc/" + c.label + "/paper_ph/N:10/" + states[s] + (warm ? "/warm" : "/cold");
         benchmark::RegisterBenchmark(name.c_str(), BM_MpcSolve, c.plugin, c.options, s, warm)
+            ->Unit(benchmark::kMicrosecond);
+      }
+    }
+  }
+  for (const SolverCase& c : SolverCases()) {
+    for (int s = 0; s < 3; ++s) {
+      for (bool warm : {false, true}) {
+        const std::string name = "Mpc/" + c.label + "/quadruple_tank/N:10/" + states[s] + (warm ? "/warm" : "/cold");
+        benchmark::RegisterBenchmark(name.c_str(), BM_QuadrupleTankSolve, c.plugin, c.options, s, warm)
             ->Unit(benchmark::kMicrosecond);
       }
     }

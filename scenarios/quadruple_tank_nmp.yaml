@@ -33,7 +33,9 @@ trainer:
 mismatch:
   epsilon: 0.01
   beta: 0.000001            # two outputs: K = 3164 scenarios (docs/paper-notes.md#scenario-count)
-  horizon_steps: 300
+  horizon_steps: 400
+  washout_steps: 150        # 750 s: each scenario starts the plant at rest and the model at a random state;
+                            # the upper tanks need that long to forget the start (50 samples leave 4x larger peaks)
 control:
   pairs: [lstm_observer/ipopt, lstm_observer/nlopt, lstm_observer/ceres, lstm_observer/projected_newton, ekf/ipopt, open_loop/ipopt]
   start_time_s: 250

@@ -174,17 +174,27 @@ EquilibriumResult::Status EquilibriumTracker::Track(const Eigen::VectorXd& y_bar
   return outcome_ == Outcome::kReached ? EquilibriumResult::Status::kFound : EquilibriumResult::Status::kUnreachable;
 }
 
+namespace {
+/// "0.5" for one entry, "[0.5, -0.2]" for several.
+std::string VectorText(const Eigen::VectorXd& v) {
+  if (v.size() == 1) return Num(v[0]);
+  std::string text = "[";
+  for (Eigen::Index j = 0; j < v.size(); ++j) text += (j ? ", " : "") + Num(v[j]);
+  return text + "]";
+}
+}  // namespace
+
 std::string EquilibriumTracker::message() const {
   switch (outcome_) {
     case Outcome::kReached:
       return "";
     case Outcome::kAtBound:
-      return "the output " + Num(y_target_[0]) +
-             " (normalised, first entry) is out of reach with ū in the bounds; "
+      return "the output " + VectorText(y_target_) +
+             " (normalised) is out of reach with ū in the bounds; "
              "the target is the nearest reachable equilibrium, ȳ = " +
-             Num(y_[0]) + " at ū = " + Num(u_cur_[0]);
+             VectorText(y_) + " at ū = " + VectorText(u_cur_);
     case Outcome::kNoSteadyState:
-      return "the model's steady state under ū = " + Num(u_cur_[0]) + " did not converge; the target is kept";
+      return "the model's steady state under ū = " + VectorText(u_cur_) + " did not converge; the target is kept";
     case Outcome::kStalled:
       return "Newton on ū stalled at ‖ȳ(ū) − ȳ‖∞ = " + Num(residual_) + " inside the input bounds; the target is kept";
   }

@@ -182,8 +182,10 @@ void AddControlKeys(ScenarioSchema* s) {
   k.push_back(S::DoubleList(
       "control.setpoints", {7, 8, 6.5, 6, 7.5},
       "Output set-points ȳ, physical units, one segment each, in order (docs/paper-notes.md#mpc-paper-test: 7, 8, "
-      "6.5, 6, 7.5 pH). Each must be reachable by the LSTM with the input in its bounds (the run stops before it "
-      "starts otherwise, naming the reachable range)."));
+      "6.5, 6, 7.5 pH); with several outputs n_y values per set-point, one set-point after the other (the "
+      "quadruple tank: [7.0, 6.4, 7.0, 7.2] is (y1, y2) = (7.0, 6.4) V, then (7.0, 7.2) V). Each must be reachable "
+      "by the model with the inputs in their bounds (the run stops before it starts otherwise, naming the "
+      "reachable range; two inputs and two outputs: figures/reachable_setpoints.png maps it)."));
   k.push_back(S::DoubleList("control.hold_time_s", {1000},
                             "How long each set-point is held, s: one value for all or one per set-point "
                             "(docs/paper-notes.md#mpc-paper-test: 1000 s).",
