@@ -84,22 +84,15 @@ const std::vector<Snapshot>& Snapshots() {
   return shots;
 }
 
-void BM_MpcSolve(benchmark::State& state, const std::string& plugin, const std::map<std::string, std::string>& options,
-                 int snapshot, bool warm) {
-  const LstmModel& model = bench::PaperModel().model;
-  const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
-  const MpcSettings settings = bench::PaperMpcSettings();
-  const TerminalWeight terminal =
-      ComputeTerminalWeight(Certify(model).A_delta, 1.0).OnState(model.nx());  // q = λ_max(I)
-  MpcProblem problem(*bench::AsModel(model), settings, terminal);
-  const ModelEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
-  problem.SetTarget(eq);
-  problem.SetInitialState(shot.chi);
-  const Eigen::VectorXd z0 = warm ? shot.warm : Eigen::VectorXd(eq.u.replicate(settings.horizon_steps, 1));
+/// Times `plugin` with `options` on `problem` from z0 (one untimed solve first: the plugin's lazy
+/// set-up). Counters: iterations and cost evaluations per solve, the objective; a solve that is not
+/// usable fails the benchmark.
+void TimeSolves(benchmark::State& state, MpcNlp& problem, const Eigen::VectorXd& z0, const std::string& plugin,
+                const std::map<std::string, std::string>& options) {
   auto solver = bench::MakePlugin<MpcSolver>(plugin, options);
   const MpcSolverBudget budget = bench::PaperBudget();
   MpcSolveResult result;
-  solver->Solve(problem, z0, budget, &result);  // first solve outside: lazy set-up of the plugin
+  solver->Solve(problem, z0, budget, &result);
   long iterations = 0, evaluations = 0;
   bool usable = true;
   std::string message;
@@ -121,6 +114,21 @@ void BM_MpcSolve(benchmark::State& state, const std::string& plugin, const std::
   state.counters["objective"] = result.objective;
 }
 
+void BM_MpcSolve(benchmark::State& state, const std::string& plugin, const std::map<std::string, std::string>& options,
+                 int snapshot, bool warm) {
+  const LstmModel& model = bench::PaperModel().model;
+  const Snapshot& shot = Snapshots()[static_cast<std::size_t>(snapshot)];
+  const MpcSettings settings = bench::PaperMpcSettings();
+  const TerminalWeight terminal =
+      ComputeTerminalWeight(Certify(model).A_delta, 1.0).OnState(model.nx());  // q = λ_max(I)
+  MpcProblem problem(*bench::AsModel(model), settings, terminal);
+  const ModelEquilibrium eq = ComputeEquilibrium(model, shot.y_bar, settings.u_min, settings.u_max);
+  problem.SetTarget(eq);
+  problem.SetInitialState(shot.chi);
+  TimeSolves(state, problem, warm ? shot.warm : Eigen::VectorXd(eq.u.replicate(settings.horizon_steps, 1)), plugin,
+             options);
+}
+
 /// One solve of the quadruple-tank MPC (two inputs, two outputs) from a snapshot, cold (U = ū·1) or
 /// warm; the terminal weight is the one MpcController uses (the class's own: the LSTM's P).
 void BM_QuadrupleTankSolve(benchmark::State& state, const std::string& plugin,
@@ -132,23 +140,8 @@ void BM_QuadrupleTankSolve(benchmark::State& state, const std::string& plugin,
   MpcProblem problem(model, settings, ComputeModelTerminalWeight(model, settings.Q, &eq));
   problem.SetTarget(eq);
   problem.SetInitialState(shot.chi);
-  const Eigen::VectorXd z0 = warm ? shot.warm : Eigen::VectorXd(eq.u.replicate(settings.horizon_steps, 1));
-  auto solver = bench::MakePlugin<MpcSolver>(plugin, options);
-  const MpcSolverBudget budget = bench::PaperBudget();
-  MpcSolveResult result;
-  solver->Solve(problem, z0, budget, &result);  // first solve outside: lazy set-up of the plugin
-  long iterations = 0;
-  bool usable = true;
-  for (auto _ : state) {
-    solver->Solve(problem, z0, budget, &result);
-    iterations += result.iterations;
-    usable = usable && result.usable();
-    benchmark::DoNotOptimize(result.z.data());
-  }
-  if (!usable) state.SkipWithError("solve not usable");
-  state.counters["iterations"] =
-      benchmark::Counter(static_cast<double>(iterations), benchmark::Counter::kAvgIterations);
-  state.counters["objective"] = result.objective;
+  TimeSolves(state, problem, warm ? shot.warm : Eigen::VectorXd(eq.u.replicate(settings.horizon_steps, 1)), plugin,
+             options);
 }
 
 /// One receding-horizon step of MpcController from a snapshot's χ̂(k), nominal or offset-free
