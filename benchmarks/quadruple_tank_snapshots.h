@@ -20,7 +20,8 @@ namespace issmpc::bench {
 
 /// The checked-in P− model with its normalisation.
 inline const ModelFile& QuadrupleTankModel() {
-  static const ModelFile file = LoadAnyModelFile(SourcePath("scenarios/models/quadruple_tank_lstm_nx7.json"), Registry());
+  static const ModelFile file =
+      LoadAnyModelFile(SourcePath("scenarios/models/quadruple_tank_lstm_nx7.json"), Registry());
   return file;
 }
 

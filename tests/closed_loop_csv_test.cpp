@@ -177,12 +177,27 @@ TEST(ClosedLoopCsv, HasAColumnPerChannel) {
   const std::string path = dir + "/mimo.csv";
   WriteClosedLoopCsv(path, tr, {"v1", "v2"}, {"y1", "y2"}, true);
   const ClosedLoopCsv csv = ReadClosedLoopCsv(path);
-  EXPECT_EQ(csv.layout.Columns(),
-            (std::vector<std::string>{"time_s",     "setpoint_y1", "setpoint_y2",    "v1",         "v2",
-                                      "y1",         "y2",          "y1_measured",    "y2_measured", "y1_hat",
-                                      "y2_hat",     "solve_time_s", "iterations",    "solve_status", "fallback",
-                                      "observer_failed", "plant_failed", "q2_mL_s",  "d_hat_y1",   "d_hat_y2",
-                                      "target_clamped"}));
+  EXPECT_EQ(csv.layout.Columns(), (std::vector<std::string>{"time_s",
+                                                            "setpoint_y1",
+                                                            "setpoint_y2",
+                                                            "v1",
+                                                            "v2",
+                                                            "y1",
+                                                            "y2",
+                                                            "y1_measured",
+                                                            "y2_measured",
+                                                            "y1_hat",
+                                                            "y2_hat",
+                                                            "solve_time_s",
+                                                            "iterations",
+                                                            "solve_status",
+                                                            "fallback",
+                                                            "observer_failed",
+                                                            "plant_failed",
+                                                            "q2_mL_s",
+                                                            "d_hat_y1",
+                                                            "d_hat_y2",
+                                                            "target_clamped"}));
   EXPECT_TRUE(csv.layout.offset_free);
   for (int j = 0; j < 2; ++j) {
     const std::string y = "y" + std::to_string(j + 1);

@@ -562,7 +562,8 @@ TEST(DatasetMatLoad, MismatchedLengthsAndShapes) {
   w.Double("U_min", Eigen::MatrixXd::Constant(1, 2, 7.0));
   w.Scalar("U_max", 17.0);
   w.Save(path);
-  EXPECT_CONTAINS(LoadError(path), path + ": variable 'U_min' must hold one value per channel (1: a scalar; it is 1×2)");
+  EXPECT_CONTAINS(LoadError(path),
+                  path + ": variable 'U_min' must hold one value per channel (1: a scalar; it is 1×2)");
 
   w = RequiredVariables(10, "U_train");
   w.Double("U_train", Eigen::MatrixXd(0, 0));
@@ -582,12 +583,17 @@ TEST(DatasetMatLoad, WrongTypes) {
   MatV5Writer w = RequiredVariables(10, "U_train");
   w.Int32("U_train", {13, 14, 15, 16, 13, 14, 15, 16, 13, 14});
   w.Save(path);
-  EXPECT_CONTAINS(LoadError(path), path + ": variable 'U_train' must be a real double matrix, or a T × E × n array of n channels (it is 10×1 int32)");
+  EXPECT_CONTAINS(
+      LoadError(path),
+      path +
+          ": variable 'U_train' must be a real double matrix, or a T × E × n array of n channels (it is 10×1 int32)");
 
   w = RequiredVariables(10, "Y_val");
   w.Complex("Y_val", Eigen::MatrixXd::Constant(10, 1, 7.0));
   w.Save(path);
-  EXPECT_CONTAINS(LoadError(path), "variable 'Y_val' must be a real double matrix, or a T × E × n array of n channels (it is 10×1 complex double)");
+  EXPECT_CONTAINS(
+      LoadError(path),
+      "variable 'Y_val' must be a real double matrix, or a T × E × n array of n channels (it is 10×1 complex double)");
 
   w = RequiredVariables(10, "Y_test");
   w.Double3D("Y_test", 10, 1, 2);

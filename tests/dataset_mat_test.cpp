@@ -181,12 +181,17 @@ TEST(DatasetMat, RefusesChannelsThatDisagree) {
     }
     return std::string();
   };
-  WriteMatV5(dir + "/splits.mat", {{"U_train", one}, {"Y_train", one}, two, {"Y_val", one}, {"U_test", one},
-                                   {"Y_test", one}});
+  WriteMatV5(dir + "/splits.mat",
+             {{"U_train", one}, {"Y_train", one}, two, {"Y_val", one}, {"U_test", one}, {"Y_test", one}});
   EXPECT_TRUE(test::Contains(error_of(dir + "/splits.mat"),
                              "the validation split has 2 input(s) and 1 output(s), the training split 1 and 1"));
-  WriteMatV5(dir + "/range.mat", {{"U_train", one}, {"Y_train", one}, {"U_val", one}, {"Y_val", one},
-                                  {"U_test", one}, {"Y_test", one}, {"U_min", Eigen::MatrixXd::Constant(1, 2, 1.5)},
+  WriteMatV5(dir + "/range.mat", {{"U_train", one},
+                                  {"Y_train", one},
+                                  {"U_val", one},
+                                  {"Y_val", one},
+                                  {"U_test", one},
+                                  {"Y_test", one},
+                                  {"U_min", Eigen::MatrixXd::Constant(1, 2, 1.5)},
                                   {"U_max", Eigen::MatrixXd::Constant(1, 2, 3.7)}});
   EXPECT_TRUE(test::Contains(error_of(dir + "/range.mat"),
                              "variable 'U_min' must hold one value per channel (1: a scalar; it is 1×2)"));

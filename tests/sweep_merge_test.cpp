@@ -62,7 +62,8 @@ void WriteCase(const std::string& dir, int seed) {
   tr.fallback = tr.observer_failed = {0, 0, 0};
   internal::WriteClosedLoopCsv(dir + "/" + internal::ClosedLoopCsvName("ekf", "ipopt"), tr, {"u"}, {"y"}, false);
   if (!one) {
-    internal::WriteClosedLoopCsv(dir + "/" + internal::ClosedLoopCsvName("open_loop", "ipopt"), tr, {"u"}, {"y"}, false);
+    internal::WriteClosedLoopCsv(dir + "/" + internal::ClosedLoopCsvName("open_loop", "ipopt"), tr, {"u"}, {"y"},
+                                 false);
   }
 }
 

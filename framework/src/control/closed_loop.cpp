@@ -555,8 +555,8 @@ void ComputeSegments(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, Clo
   m->ise = ise_all.sum();
   m->rmse = n_all > 0 ? std::sqrt(m->ise / (Ts * n_all * static_cast<double>(ny))) : kNaN;
   m->iae_per_output = iae_all;
-  m->rmse_per_output = n_all > 0 ? Eigen::VectorXd((ise_all / (Ts * n_all)).cwiseSqrt())
-                                 : Eigen::VectorXd::Constant(ny, kNaN);
+  m->rmse_per_output =
+      n_all > 0 ? Eigen::VectorXd((ise_all / (Ts * n_all)).cwiseSqrt()) : Eigen::VectorXd::Constant(ny, kNaN);
 }
 
 /// Samples (over every completed one) with an input outside [u_min, u_max] beyond rounding.

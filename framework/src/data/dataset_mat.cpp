@@ -35,8 +35,7 @@ struct SignalArray {
     Eigen::MatrixXd m(static_cast<Eigen::Index>(samples()), static_cast<Eigen::Index>(channels()));
     for (std::size_t j = 0; j < channels(); ++j)
       for (std::size_t k = 0; k < samples(); ++k)
-        m(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(j)) =
-            values[k + samples() * (e + experiments() * j)];
+        m(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(j)) = values[k + samples() * (e + experiments() * j)];
     return m;
   }
 };
@@ -176,8 +175,7 @@ MatMatrix SplitArray(const std::string& name, const std::vector<Experiment>& exp
 
 /// The names of `n` channels: the options' list when it has n, else `single` (one channel) or
 /// single1, single2, ….
-std::vector<std::string> ChannelNames(const std::vector<std::string>& names, const std::string& single,
-                                      std::size_t n) {
+std::vector<std::string> ChannelNames(const std::vector<std::string>& names, const std::string& single, std::size_t n) {
   if (names.size() == n) return names;
   if (n == 1) return {single};
   std::vector<std::string> out;
@@ -230,7 +228,8 @@ void SaveMatDataset(const Dataset& d, const std::string& path) {
   for (Split s : kAllSplits) {
     const std::vector<Experiment>& ex = d.split(s);
     const bool all_clean = std::all_of(ex.begin(), ex.end(), [](const Experiment& e) { return e.has_clean_output(); });
-    if (all_clean) vars.push_back(SplitArray("Y_" + std::string(MatSuffix(s)) + "_clean", ex, s, path, &Experiment::y_clean));
+    if (all_clean)
+      vars.push_back(SplitArray("Y_" + std::string(MatSuffix(s)) + "_clean", ex, s, path, &Experiment::y_clean));
   }
   const Normalization& n = d.normalization;
   // A scalar per range for one channel (the authors' files), a 1 × n row for several.

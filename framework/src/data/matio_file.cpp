@@ -231,8 +231,8 @@ void WriteMatV5(const std::string& path, const std::vector<MatMatrix>& variables
     const std::string& name = m.name;
     std::vector<size_t> dims(m.dims.begin(), m.dims.end());
     // MAT_F_DONT_COPY_DATA: MATIO only reads the values while it writes them.
-    MatVarHandle var(Mat_VarCreate(name.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, static_cast<int>(dims.size()),
-                                   dims.data(), const_cast<double*>(m.values.data()), MAT_F_DONT_COPY_DATA));
+    MatVarHandle var(Mat_VarCreate(name.c_str(), MAT_C_DOUBLE, MAT_T_DOUBLE, static_cast<int>(dims.size()), dims.data(),
+                                   const_cast<double*>(m.values.data()), MAT_F_DONT_COPY_DATA));
     if (!var || Mat_VarWrite(mat, var.get(), MAT_COMPRESSION_ZLIB) != 0) {
       Mat_Close(mat);
       std::remove(tmp.c_str());

@@ -136,9 +136,8 @@ std::string ClosedLoopCsvName(const std::string& observer, const std::string& so
 
 /// plant_failed = 1 marks the sample during which the plant failed: the last row of an incomplete
 /// series. The values go in the order of ClosedLoopCsvLayout::Columns.
-void WriteClosedLoopCsv(const std::string& path, const ClosedLoopTrace& tr,
-                        const std::vector<std::string>& input_names, const std::vector<std::string>& output_names,
-                        bool offset_free) {
+void WriteClosedLoopCsv(const std::string& path, const ClosedLoopTrace& tr, const std::vector<std::string>& input_names,
+                        const std::vector<std::string>& output_names, bool offset_free) {
   const int n = tr.samples_completed;
   const Eigen::Index nu = tr.u.cols(), ny = tr.y.cols();
   if (static_cast<Eigen::Index>(input_names.size()) != nu || static_cast<Eigen::Index>(output_names.size()) != ny) {

@@ -20,7 +20,7 @@ struct ClosedLoopCsvLayout {
   std::vector<std::string> input_names = {"u"};   ///< <u>: the plant's inputs
   std::vector<std::string> output_names = {"y"};  ///< <y>: the plant's outputs
   std::vector<std::string> parameter_names;       ///< the disturbed plant parameters, in the trace's order
-  bool offset_free = false;                  ///< the two offset-free columns at the end
+  bool offset_free = false;                       ///< the two offset-free columns at the end
   /// The header, in file order.
   std::vector<std::string> Columns() const;
 };

@@ -146,8 +146,8 @@ void SetMpcOutputBounds(const Normalization& norm, const Eigen::VectorXd& rho_w_
   if (hi.size() > 0) hi -= setup->output_shift;
   for (int j = 0; j < lo.size() && j < hi.size(); ++j) {
     if (!(lo[j] < hi[j])) {
-      throw StageError("control: the output band tightened by ρ_w = " + Num(setup->output_shift[j]) +
-                       " is empty: [" + Num(lo[j]) + ", " + Num(hi[j]) + "] (output " + std::to_string(j) +
+      throw StageError("control: the output band tightened by ρ_w = " + Num(setup->output_shift[j]) + " is empty: [" +
+                       Num(lo[j]) + ", " + Num(hi[j]) + "] (output " + std::to_string(j) +
                        "); widen mpc.output_min/max or set mpc.output_tightening: none");
     }
   }

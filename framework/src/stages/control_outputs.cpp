@@ -24,7 +24,8 @@ struct Names {
       return unit.empty() || unit == name ? name : name + " [" + unit + "]";
     };
     auto fill = [&](const std::vector<std::string>& names, const std::vector<std::string>& units, int n,
-                    const std::string& fallback, std::vector<std::string>* out_names, std::vector<std::string>* labels) {
+                    const std::string& fallback, std::vector<std::string>* out_names,
+                    std::vector<std::string>* labels) {
       for (int j = 0; j < n; ++j) {
         const auto i = static_cast<std::size_t>(j);
         out_names->push_back(i < names.size() ? names[i] : fallback + (n > 1 ? std::to_string(j + 1) : ""));
@@ -104,18 +105,18 @@ Figure PairFigure(const ControlSetup& s, const std::string& title, const ClosedL
   Figure f4;
   f4.title = title;
   for (int j = 0; j < nm.nu(); ++j) {
-    f4.panels.push_back(PlotPanel{
-        nm.u_labels[j],
-        {{"input", t, tr.u.col(j).head(n), "steps", "#d62728", 1.5},
-         {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[j]), "dashed", "#555555", 1.0},
-         {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[j]), "dashed", "#555555", 1.0}}});
+    f4.panels.push_back(
+        PlotPanel{nm.u_labels[j],
+                  {{"input", t, tr.u.col(j).head(n), "steps", "#d62728", 1.5},
+                   {"lower bound", t, Eigen::VectorXd::Constant(n, s.plant_u_min[j]), "dashed", "#555555", 1.0},
+                   {"upper bound", t, Eigen::VectorXd::Constant(n, s.plant_u_max[j]), "dashed", "#555555", 1.0}}});
   }
   for (int j = 0; j < nm.ny(); ++j) f4.panels.push_back(OutputPanel(s, tr, nm, j, t));
   if (s.loop.offset_free.enabled) {
     for (int j = 0; j < nm.ny(); ++j) {
-      f4.panels.push_back(PlotPanel{"d_hat [" + nm.y_names[j] + "]",
-                                    {{"disturbance estimate", t, tr.disturbance_estimate.col(j).head(n), "lines",
-                                      "#2ca02c", 1.5}}});
+      f4.panels.push_back(
+          PlotPanel{"d_hat [" + nm.y_names[j] + "]",
+                    {{"disturbance estimate", t, tr.disturbance_estimate.col(j).head(n), "lines", "#2ca02c", 1.5}}});
     }
   }
   for (PlotPanel& panel : ParameterPanels(tr, t)) f4.panels.push_back(std::move(panel));
@@ -167,7 +168,8 @@ nlohmann::json PerChannel(const Eigen::VectorXd& v) {
 /// A list of a vector's entries (NaN as null).
 nlohmann::json ListOf(const Eigen::VectorXd& v) {
   nlohmann::json out = nlohmann::json::array();
-  for (Eigen::Index j = 0; j < v.size(); ++j) out.push_back(std::isnan(v[j]) ? nlohmann::json(nullptr) : nlohmann::json(v[j]));
+  for (Eigen::Index j = 0; j < v.size(); ++j)
+    out.push_back(std::isnan(v[j]) ? nlohmann::json(nullptr) : nlohmann::json(v[j]));
   return out;
 }
 
@@ -208,8 +210,7 @@ nlohmann::json IntervalsJson(const ClosedLoopMetrics& m) {
 }
 
 /// The pair's summary entry (deterministic numbers, into *pj) and its timing entry (wall clock).
-nlohmann::json PairSummary(const PairRun& run, const Names& nm, bool offset_free, bool has_band,
-                           nlohmann::json* pj) {
+nlohmann::json PairSummary(const PairRun& run, const Names& nm, bool offset_free, bool has_band, nlohmann::json* pj) {
   const ClosedLoopTrace& tr = run.trace;
   const ClosedLoopMetrics& m = run.metrics;
   nlohmann::json design = {{"description", run.design.description}};
@@ -466,7 +467,8 @@ bool WriteControlOutputs(RunContext& ctx, const ControlResults& r) {
     if (!run.trace.complete()) any_failed = true;
   }
   if (ov.t.size() > 0) {
-    for (int j = 0; j < nm.ny(); ++j) ov.y[j].series.push_back({"reference", ov.t, ov.ref.col(j), "dotted", "#000000", 1.5});
+    for (int j = 0; j < nm.ny(); ++j)
+      ov.y[j].series.push_back({"reference", ov.t, ov.ref.col(j), "dotted", "#000000", 1.5});
     overlay.panels = ov.u;
     overlay.panels.insert(overlay.panels.end(), ov.y.begin(), ov.y.end());
     overlay.panels.insert(overlay.panels.end(), ov.e.begin(), ov.e.end());

@@ -105,9 +105,9 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
   const auto& sp = v.GetDoubleList("control.setpoints");
   if (sp.empty() || sp.size() % static_cast<std::size_t>(ny) != 0) {
     const auto& names = plant->info().output_names;
-    sc.Fail("control.setpoints", "has " + std::to_string(sp.size()) + " value(s); it needs at least one set-point of " +
-                                     std::to_string(ny) + " value(s) each" +
-                                     (ny > 1 ? " (" + Join(names) + ", one set-point after the other)" : std::string()));
+    sc.Fail("control.setpoints",
+            "has " + std::to_string(sp.size()) + " value(s); it needs at least one set-point of " + std::to_string(ny) +
+                " value(s) each" + (ny > 1 ? " (" + Join(names) + ", one set-point after the other)" : std::string()));
   }
   const int n_seg = static_cast<int>(sp.size()) / ny;
   s.loop.setpoints.resize(n_seg, ny);
@@ -195,7 +195,8 @@ std::string VectorText(const Eigen::VectorXd& v) {
 }
 
 std::string ChannelName(const std::vector<std::string>& names, int j, const char* fallback) {
-  return static_cast<std::size_t>(j) < names.size() ? names[static_cast<std::size_t>(j)] : fallback + std::to_string(j + 1);
+  return static_cast<std::size_t>(j) < names.size() ? names[static_cast<std::size_t>(j)]
+                                                    : fallback + std::to_string(j + 1);
 }
 
 /// What the model reaches with the inputs in their bounds, for a message: "with q3 in [12.5, 17] mL/s
@@ -265,9 +266,10 @@ void DrawReachableSetpoints(const RunContext& ctx, const ModelFile& mf, const Co
   fig.x_margin = true;
   fig.panel_height_px = 700;
   fig.width_px = 800;
-  fig.panels = {PlotPanel{label(1),
-                          {{"steady state of a grid input", m.y.col(0), m.y.col(1), "points", "#1f77b4", 1.0},
-                           {"set-points", s.loop.setpoints.col(0), s.loop.setpoints.col(1), "markers", "#d62728", 2.0}}}};
+  fig.panels = {
+      PlotPanel{label(1),
+                {{"steady state of a grid input", m.y.col(0), m.y.col(1), "points", "#1f77b4", 1.0},
+                 {"set-points", s.loop.setpoints.col(0), s.loop.setpoints.col(1), "markers", "#d62728", 2.0}}}};
   ctx.DrawFigure(fig, "reachable_setpoints");
 }
 

@@ -49,9 +49,9 @@ std::string ClassLabel(const std::string& model_class) {
 }
 
 struct FitResult {
-  double measured = 0, clean = NAN;          // the mean over the outputs (one output: its FIT)
+  double measured = 0, clean = NAN;                       // the mean over the outputs (one output: its FIT)
   Eigen::VectorXd measured_per_output, clean_per_output;  // each output's, averaged over the experiments
-  Eigen::MatrixXd y_model;                   // physical units, first test experiment
+  Eigen::MatrixXd y_model;                                // physical units, first test experiment
 };
 
 // FIT (docs/paper-notes.md#fit-definition) of the free run over each experiment of a split, from a

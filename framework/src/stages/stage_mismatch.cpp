@@ -29,9 +29,9 @@ void CheckScenarioCounts(const Scenario& sc, int outputs) {
   const auto& v = sc.values();
   const long double eps = v.GetDouble("mismatch.epsilon"), beta = v.GetDouble("mismatch.beta");
   const long double k_min = std::ceil(2.0L / eps * (std::log(1.0L / beta) + outputs) - 1e-9L);
-  const std::string eps_beta =
-      "K ≥ (2/ε)(ln(1/β) + " + std::to_string(outputs) + ") with mismatch.epsilon = " + Num(v.GetDouble("mismatch.epsilon")) +
-      " and mismatch.beta = " + Num(v.GetDouble("mismatch.beta"));
+  const std::string eps_beta = "K ≥ (2/ε)(ln(1/β) + " + std::to_string(outputs) +
+                               ") with mismatch.epsilon = " + Num(v.GetDouble("mismatch.epsilon")) +
+                               " and mismatch.beta = " + Num(v.GetDouble("mismatch.beta"));
   CheckDerivedCount(sc, {"mismatch.epsilon", "mismatch.beta"}, k_min, kMaxScenarios, "scenarios", eps_beta,
                     "of a run (the maximum of mismatch.scenarios; raise mismatch.epsilon or mismatch.beta)");
   const std::int64_t given = v.GetInt("mismatch.scenarios");
@@ -226,8 +226,7 @@ void RunMismatchStage(RunContext& ctx) {
     for (int j = 0; j < ny; ++j) normalized += (j ? ", " : "") + Num(rho_j[j]);
     normalized += "]";
   }
-  ctx.Log("mismatch: rho_w = " + normalized +
-          " (normalised), " + PerOutputText(rho_phys_j, proto->info()) + " in " +
+  ctx.Log("mismatch: rho_w = " + normalized + " (normalised), " + PerOutputText(rho_phys_j, proto->info()) + " in " +
           Num(ctx.timing["mismatch_s"].get<double>(), 3) + " s");
 }
 

@@ -142,8 +142,8 @@ struct SegmentMetrics {
 /// Metrics of one interval between events: set-point changes and the start of each disturbance.
 struct IntervalMetrics {
   double start_s = 0, end_s = 0;
-  int segment = 0;              ///< the set-point segment it lies in
-  int disturbance = -1;         ///< the disturbance that starts it (index in the settings), −1: a set-point change
+  int segment = 0;       ///< the set-point segment it lies in
+  int disturbance = -1;  ///< the disturbance that starts it (index in the settings), −1: a set-point change
   /// mean e over the last offset_window_s of the interval (or all of it, if shorter); several outputs:
   /// the one of largest magnitude, signed (each output's in offset_per_output)
   double offset = 0;
@@ -164,8 +164,8 @@ struct ClosedLoopMetrics {
   Eigen::VectorXd iae_per_output, rmse_per_output;  ///< each output's over the control period (n_y entries)
   Eigen::VectorXd max_abs_offset_per_output;        ///< each output's max over segments of |offset|
   Eigen::VectorXd estimation_rmse_per_output;       ///< each output's RMS of ŷ − y
-  int input_bound_violations = 0;        ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)
-  double estimation_rmse = 0;            ///< RMS of ŷ − y over the control period
+  int input_bound_violations = 0;  ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)
+  double estimation_rmse = 0;      ///< RMS of ŷ − y over the control period
   double estimation_max_abs = 0;
   int solves = 0, failures = 0, fallbacks = 0;
   /// Solves that were not usable, by status name ("failed", "time_limit", …), only the kinds that occurred.
