@@ -117,6 +117,50 @@ TEST(ClosedLoopMetrics, NeverSettledIsNaN) {
   EXPECT_NEAR(m.segments[1].offset, -0.5, 1e-12);
 }
 
+// Two outputs: each output's IAE, RMSE and offset of its own, the totals summed over the outputs,
+// and a segment's offset the per-output one of largest magnitude with its sign (opposite offsets
+// must not cancel, as a mean over the outputs would let them).
+TEST(ClosedLoopMetrics, PerOutputAndInTotal) {
+  ClosedLoopSettings s = TwoSegments();
+  s.setpoints.resize(2, 2);
+  s.setpoints << 7.0, 6.0, 8.0, 6.5;
+  ClosedLoopTrace tr = TraceFor(s);
+  tr.setpoint.conservativeResize(Eigen::NoChange, 2);
+  tr.y.conservativeResize(Eigen::NoChange, 2);
+  for (int k = 0; k < tr.y.rows(); ++k) {
+    tr.setpoint(k, 1) = tr.segment[k] < 0 ? NAN : tr.segment[k] == 0 ? 6.0 : 6.5;
+    tr.y(k, 1) = tr.segment[k] == 1 ? 6.5 - 0.08 : 6.0;  // output 2: −0.08 all through segment 1
+  }
+  for (int k = 12; k < 22; ++k) tr.y(k, 0) = 8.05;  // output 1: +0.05 all through segment 1
+  tr.y_hat = tr.y;
+  tr.y_hat(13, 1) += 0.3;  // estimation error 0.3 once, on output 2
+  tr.y_measured = tr.y;
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
+  const SegmentMetrics& seg = m.segments[1];
+  ASSERT_EQ(seg.iae_per_output.size(), 2);
+  EXPECT_NEAR(seg.iae_per_output[0], 10 * 0.05 * 10, 1e-12);  // 10 samples × |e| × Ts
+  EXPECT_NEAR(seg.iae_per_output[1], 10 * 0.08 * 10, 1e-12);
+  EXPECT_NEAR(seg.iae, seg.iae_per_output.sum(), 1e-12);
+  EXPECT_NEAR(seg.rmse_per_output[0], 0.05, 1e-12);
+  EXPECT_NEAR(seg.rmse_per_output[1], 0.08, 1e-12);
+  EXPECT_NEAR(seg.rmse, std::sqrt((0.05 * 0.05 + 0.08 * 0.08) / 2), 1e-12);
+  EXPECT_NEAR(seg.offset_per_output[0], 0.05, 1e-12);
+  EXPECT_NEAR(seg.offset_per_output[1], -0.08, 1e-12);
+  EXPECT_NEAR(seg.offset, -0.08, 1e-12);
+  EXPECT_NEAR(m.max_abs_offset, 0.08, 1e-12);
+  EXPECT_NEAR(m.max_abs_offset_per_output[0], 0.05, 1e-12);
+  EXPECT_NEAR(m.max_abs_offset_per_output[1], 0.08, 1e-12);
+  EXPECT_NEAR(m.iae_per_output[1], 10 * 0.08 * 10, 1e-12);  // segment 0 is exact
+  EXPECT_NEAR(m.iae, m.iae_per_output.sum(), 1e-12);
+  EXPECT_NEAR(m.rmse_per_output[0], std::sqrt(10 * 0.05 * 0.05 / 20), 1e-12);  // over both segments' 20 samples
+  EXPECT_NEAR(m.estimation_max_abs, 0.3, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_per_output[0], 0.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_per_output[1], std::sqrt(0.09 / 20), 1e-12);
+  // Settled once max_j |e_j| ≤ 0.1: both errors are inside the band from the segment's start.
+  EXPECT_NEAR(seg.settling_time_s, 0.0, 1e-12);
+}
+
 TEST(ClosedLoopSettings, RejectsBadSettingsWithReasons) {
   ClosedLoopSettings s = TwoSegments();
   EXPECT_EQ(s.Validate(1, 1), "");
