@@ -14,6 +14,7 @@
 #include "issmpc/scenario.h"
 #include "issmpc/signal_io.h"
 #include "issmpc/simulation.h"
+#include "issmpc/text.h"
 #include "issmpc/version.h"
 
 namespace issmpc_cli {
@@ -202,28 +203,52 @@ int CmdSteadyState(const std::string& plant_name, const std::vector<double>& inp
   return kExitOk;
 }
 
-int CmdSimulate(const std::string& plant_name, const std::string& input_file, const std::string& var,
+/// The recorded inputs of `issmpc simulate`, T × n_u: one signal per input, named by `vars` (one per
+/// input) or, when none is given, the first signal (one input) or the plant's input names.
+Eigen::MatrixXd ReadInputs(const issmpc::Plant& plant, const std::string& plant_name, const std::string& input_file,
+                           std::vector<std::string> vars) {
+  const int n = plant.num_inputs();
+  const std::vector<std::string>& names = plant.info().input_names;
+  if (vars.empty()) vars = n == 1 ? std::vector<std::string>{""} : names;
+  if (static_cast<int>(vars.size()) != n) {
+    throw InputError("--var is given " + std::to_string(vars.size()) + " time(s), but plant '" + plant_name + "' has " +
+                     std::to_string(n) + " input(s) (" + issmpc::Join(names) +
+                     "): give one --var per input, in that order, or none to read the signals of those names");
+  }
+  Eigen::MatrixXd u;
+  for (int j = 0; j < n; ++j) {
+    const Eigen::VectorXd signal = issmpc::ReadSignal(input_file, vars[static_cast<std::size_t>(j)]);
+    if (j == 0) u.resize(signal.size(), n);
+    if (signal.size() != u.rows()) {
+      throw InputError(input_file + ": the input signals differ in length ('" + vars[0] + "' has " +
+                       std::to_string(u.rows()) + " samples, '" + vars[static_cast<std::size_t>(j)] + "' " +
+                       std::to_string(signal.size()) + ")");
+    }
+    u.col(j) = signal;
+  }
+  return u;
+}
+
+int CmdSimulate(const std::string& plant_name, const std::string& input_file, const std::vector<std::string>& vars,
                 double sample_time_s, const std::string& out, const std::vector<std::string>& kv) {
   auto plant = MakePlant(plant_name, kv);
-  if (plant->num_inputs() != 1) {
-    throw InputError("simulate replays one input signal; plant '" + plant_name + "' has " +
-                     std::to_string(plant->num_inputs()) + " inputs");
-  }
   if (!(sample_time_s > 0.0)) throw InputError("--sample-time must be > 0 s");
-  const Eigen::VectorXd u = issmpc::ReadSignal(input_file, var);
+  const Eigen::MatrixXd u = ReadInputs(*plant, plant_name, input_file, vars);
   Eigen::VectorXd x0;
-  issmpc::PlantResult r = plant->SteadyState(u.head(1), &x0);
+  issmpc::PlantResult r = plant->SteadyState(u.row(0).transpose(), &x0);
   if (!r.ok()) throw InputError(input_file + ": the first sample has no steady state: " + r.message);
   plant->Reset(x0, 0.0);
   const issmpc::SampledRun run = issmpc::SimulateSampled(*plant, u, sample_time_s);
   const int n = run.samples_completed;
-  Eigen::MatrixXd table(n, 2 + plant->num_outputs());
+  const auto nu = u.cols();
+  Eigen::MatrixXd table(n, 1 + nu + plant->num_outputs());
   for (int k = 0; k < n; ++k) {
     table(k, 0) = k * sample_time_s;
-    table(k, 1) = u[k];
+    table.row(k).segment(1, nu) = u.row(k);
     table.row(k).tail(plant->num_outputs()) = run.y_clean.row(k);
   }
-  std::vector<std::string> cols = {"t_s", plant->info().input_names[0]};
+  std::vector<std::string> cols = {"t_s"};
+  for (const auto& i : plant->info().input_names) cols.push_back(i);
   for (const auto& o : plant->info().output_names) cols.push_back(o);
   if (!run.result.ok()) {
     const std::string partial = out + ".incomplete.csv";
@@ -317,7 +342,8 @@ Subcommand AddSteadyState(CLI::App& app) {
 
 Subcommand AddSimulate(CLI::App& app) {
   struct Args {
-    std::string plant_name = "ph_reactor", input_file, var, out;
+    std::string plant_name = "ph_reactor", input_file, out;
+    std::vector<std::string> vars;
     double sample_time_s = 10.0;
     std::vector<std::string> plant_opts;
   };
@@ -326,12 +352,14 @@ Subcommand AddSimulate(CLI::App& app) {
                                  "Replay a recorded input through a plant from the steady state of its first sample");
   sub->add_option("--plant", a->plant_name, "Plant plugin")->capture_default_str();
   sub->add_option("--input", a->input_file, "Input signal: a .csv file or a .mat file")->required();
-  sub->add_option("--var", a->var, "Variable (.mat) or column (.csv) of the input (default: the first)");
+  sub->add_option("--var", a->vars,
+                  "Variable (.mat) or column (.csv) of the input, once per input in the plant's order (default: the "
+                  "first signal for one input, the signals named as the plant's inputs for several)");
   sub->add_option("--sample-time", a->sample_time_s, "Sampling time in seconds")->capture_default_str();
-  sub->add_option("--out", a->out, "Output CSV: t_s, the input, the plant's outputs")->required();
+  sub->add_option("--out", a->out, "Output CSV: t_s, the inputs, the plant's outputs")->required();
   sub->add_option("--option", a->plant_opts, "Plant option key=value (repeatable)");
   return {sub,
-          [a] { return CmdSimulate(a->plant_name, a->input_file, a->var, a->sample_time_s, a->out, a->plant_opts); }};
+          [a] { return CmdSimulate(a->plant_name, a->input_file, a->vars, a->sample_time_s, a->out, a->plant_opts); }};
 }
 
 }  // namespace issmpc_cli

@@ -115,4 +115,31 @@ TEST(Cli, SimulateMissingColumnNamesTheColumns) {
   EXPECT_NE(r.output.find("column 'q3' not found (columns: a, b)"), std::string::npos) << r.output;
 }
 
+// Two inputs: the columns named as the plant's inputs (or one --var each), and the outputs of the
+// plant's steady state at the first sample while the input stays there.
+TEST(Cli, SimulateReplaysEveryInputOfATwoInputPlant) {
+  const std::string dir = issmpc::test::TempDir("cli-sim-mimo");
+  {
+    std::ofstream f(dir + "/u.csv");
+    f << "v2,v1\n";  // in any order
+    for (int k = 0; k < 20; ++k) f << 3.0 << "," << (k < 10 ? 3.0 : 3.3) << "\n";
+  }
+  const Result r =
+      Cli("simulate --plant quadruple_tank --input " + dir + "/u.csv --sample-time 5 --out " + dir + "/y.csv");
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream in(dir + "/y.csv");
+  std::string header, line;
+  std::getline(in, header);
+  EXPECT_EQ(header, "t_s,v1,v2,y1,y2");
+  std::getline(in, line);
+  // At rest at v = (3, 3) V: h1 = 12.263 cm, so y1 = 0.5 V/cm · h1 (docs/plants.md, the steady state).
+  EXPECT_TRUE(issmpc::test::Contains(line, "0,3,3,6.13"));
+  const Result wrong =
+      Cli("simulate --plant quadruple_tank --input " + dir + "/u.csv --var v1 --out " + dir + "/y.csv");
+  EXPECT_EQ(wrong.status, 2);
+  EXPECT_TRUE(issmpc::test::Contains(wrong.output,
+                                     "--var is given 1 time(s), but plant 'quadruple_tank' has 2 "
+                                     "input(s) (v1, v2): give one --var per input"));
+}
+
 }  // namespace

@@ -104,8 +104,9 @@ TEST(QuadrupleTankPipeline, EveryStageReportsEachChannel) {
   std::ifstream csv_in(out.run_dir + "/closed_loop/lstm_observer+projected_newton.csv");
   std::string header;
   std::getline(csv_in, header);
-  EXPECT_TRUE(test::Contains(header, "time_s,setpoint_y1,setpoint_y2,v1,v2,y1,y2,y1_measured,y2_measured,y1_hat,"
-                                     "y2_hat,solve_time_s"));
+  EXPECT_TRUE(test::Contains(header,
+                             "time_s,setpoint_y1,setpoint_y2,v1,v2,y1,y2,y1_measured,y2_measured,y1_hat,"
+                             "y2_hat,solve_time_s"));
   EXPECT_TRUE(test::Contains(header, ",d_hat_y1,d_hat_y2,target_clamped"));
   // A panel per input and per output (and per disturbance estimate): the figure's data has them all.
   EXPECT_TRUE(fs::exists(out.run_dir + "/figures/reachable_setpoints.png"));
