@@ -4,7 +4,9 @@
 // and the closed loop on the pH reactor under a buffer-flow step, nominal against offset-free.
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <string>
+#include <utility>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -321,8 +323,10 @@ control:
   setpoints: [7]
   hold_time_s: [1500]
   initial_input: [15.6]
-  plant_parameters: ['pk2 = 10.4']
-  disturbances: ['q2_mL_s = 0.4 at 600 s', 'q1_mL_s = 17 at 1000 s over 100 s']
+  plant_parameters: [{parameter: pk2, value: 10.4}]
+  disturbances:
+    - q2_mL_s = 0.4 at 600 s
+    - {parameter: q1_mL_s, value: 17, at_s: 1000, ramp_s: 100}   # the same as 'q1_mL_s = 17 at 1000 s over 100 s'
   offset_free: true
 output:
   figures: false
@@ -376,6 +380,50 @@ TEST(OffsetFreeScenario, BadDisturbancesAreRefused) {
   refused("control.disturbances=['q1_mL_s = 5 at 1000 s']", "empties the tank");
   refused("control.plant_parameters=['pk2 = 6']", "not below pk2");
   refused("control.plant_parameters=['pk2 = 10.4', 'pk2 = 10.5']", "twice");
+  // The mapping form: the same checks, and its fields named.
+  refused("control.disturbances=[{parameter: q2_mL_s, value: 0.4}]",
+          "field 'at_s' is missing (allowed: parameter, value, at_s, ramp_s)");
+  refused("control.disturbances=[{parameter: q2_mL_s, value: 0.4, at_s: 100, when: 3}]", "unknown field 'when'");
+  refused("control.disturbances=[{parameter: q2_mL_s, value: abc, at_s: 100}]", "value 'abc' is not a finite number");
+  refused("control.disturbances=[{parameter: q1_mL_s, value: 5, at_s: 1000}]", "empties the tank");
+  refused("control.disturbances=[{parameter: q2_mL_s, value: [1], at_s: 100}]", "a value is not plain");
+  refused("control.plant_parameters=[{parameter: pk2, value: 10.4, at_s: 1}]",
+          "unknown field 'at_s' (allowed: parameter, value)");
+  refused("control.plant_parameters=['pk2 = 10.4', {parameter: pk2, value: 10.5}]", "twice");
+}
+
+// A schedule written as YAML mappings is the one written as strings: the same parsed disturbances
+// in summary.json, and the scenario as run writes the mappings back as mappings.
+TEST(OffsetFreeScenario, MappingsAndStringsAreTheSameSchedule) {
+  PluginRegistry& reg = test::BuildRegistry();
+  if (!reg.Has(PluginCategory::kMpcSolver, "projected_newton")) GTEST_SKIP() << "needs mpc_solver/projected_newton";
+  const std::string base =
+      "name: x\nstages: [dataset, identification, control]\ndataset: {train_experiments: 1, validation_experiments: "
+      "1, test_experiments: 1, samples_per_experiment: 100, save: []}\nidentification:\n  model_file: " +
+      FixtureModel() +
+      "\ncontrol:\n  pairs: [lstm_observer/projected_newton]\n  start_time_s: 100\n  setpoints: [7]\n"
+      "  hold_time_s: [1200]\n  initial_input: [15.6]\noutput: {figures: false}\n";
+  auto run = [&](const std::string& set) {
+    const Scenario sc = LoadScenarioText(base, "x.yaml", {set}, reg);
+    RunOptions o;
+    o.results_root = test::TempDir("schedule-forms");
+    o.quiet = true;
+    const RunOutcome out = RunScenario(sc, reg, o);
+    EXPECT_EQ(out.status, RunStatus::kSucceeded) << out.message;
+    std::ifstream in(out.run_dir + "/summary.json");
+    std::ifstream yaml(out.run_dir + "/scenario.yaml");
+    const std::string as_run((std::istreambuf_iterator<char>(yaml)), std::istreambuf_iterator<char>());
+    return std::make_pair(nlohmann::json::parse(in)["closed_loop"]["disturbances"], as_run);
+  };
+  const auto strings = run("control.disturbances=['q2_mL_s = 0.4 at 600 s over 50 s', 'q1_mL_s = 17 at 1000 s']");
+  const auto maps =
+      run("control.disturbances=[{parameter: q2_mL_s, value: 0.4, at_s: 600, ramp_s: 50}, "
+          "{at_s: 1000, value: 17, parameter: q1_mL_s}]");
+  ASSERT_EQ(strings.first.size(), 2u);
+  EXPECT_EQ(strings.first, maps.first);
+  EXPECT_TRUE(test::Contains(maps.second,
+                             "disturbances: [{parameter: q2_mL_s, value: 0.4, at_s: 600, ramp_s: 50}, "
+                             "{at_s: 1000, value: 17, parameter: q1_mL_s}]"));
 }
 
 }  // namespace

@@ -592,6 +592,30 @@ std::vector<Row> Rows() {
                "changes of one parameter must not overlap",
                "s.yaml:13:",
                "'control.disturbances'"});
+  r.push_back({"disturbance_mapping_missing_field",
+               FixtureControl("  disturbances: [{parameter: q2_mL_s, value: 0.4}]\n"),
+               {},
+               "field 'at_s' is missing (allowed: parameter, value, at_s, ramp_s)",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.push_back({"disturbance_mapping_unknown_field",
+               FixtureControl("  disturbances: [{parameter: q2_mL_s, value: 0.4, at: 1000}]\n"),
+               {},
+               "unknown field 'at' (allowed: parameter, value, at_s, ramp_s)",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.push_back({"disturbance_mapping_nested_value",
+               FixtureControl("  disturbances: [{parameter: q2_mL_s, value: [0.4], at_s: 1000}]\n"),
+               {},
+               "items must be plain values or mappings of plain names and values (a value is not plain)",
+               "s.yaml:13:",
+               "'control.disturbances'"});
+  r.push_back({"plant_parameters_mapping_unknown_field",
+               FixtureControl("  plant_parameters: [{parameter: pk2, value: 10.4, at_s: 5}]\n"),
+               {},
+               "unknown field 'at_s' (allowed: parameter, value)",
+               "s.yaml:13:",
+               "'control.plant_parameters'"});
   r.push_back({"plant_parameters_pk_order",
                FixtureControl("  plant_parameters: ['pk1 = 11']\n"),
                {},

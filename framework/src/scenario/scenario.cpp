@@ -59,13 +59,7 @@ void Flatten(const YAML::Node& node, const std::string& prefix, const std::strin
       raw.is_list = true;
       raw.key_location = where;
       raw.location = MarkText(file, v.Mark());
-      for (const auto& item : v) {
-        if (!item.IsScalar()) {
-          throw InputError(MarkText(file, item.Mark()) + ": '" + path +
-                           "' items must be plain values, not lists or mappings");
-        }
-        raw.items.push_back(item.Scalar());
-      }
+      for (const auto& item : v) raw.items.push_back(ListItemText(item, path, MarkText(file, item.Mark())));
       (*out)[path] = raw;
     } else {
       RawValue raw;
@@ -86,6 +80,22 @@ std::string Leaf(const std::string& path) {
   return pos == std::string::npos ? path : path.substr(pos + 1);
 }
 
+/// A list item as the scenario's YAML writes it back: the mapping it was read from (ListItemText's
+/// "{name: value, …}" text, when it reads back to the same text), else the plain value.
+YAML::Node ListItemNode(const std::string& text) {
+  if (text.empty() || text.front() != '{') return YAML::Node(text);
+  try {
+    const YAML::Node m = YAML::Load(text);
+    if (m.IsMap() && ListItemText(m, "", "") == text) {
+      YAML::Node out = m;
+      out.SetStyle(YAML::EmitterStyle::Flow);
+      return out;
+    }
+  } catch (const std::exception&) {  // not YAML, or not a mapping of plain values: a plain string
+  }
+  return YAML::Node(text);
+}
+
 void SetNested(YAML::Node node, const std::vector<std::string>& parts, std::size_t i, const OptionValue& v) {
   if (i + 1 == parts.size()) {
     if (auto* d = std::get_if<std::vector<double>>(&v)) {
@@ -95,7 +105,7 @@ void SetNested(YAML::Node node, const std::vector<std::string>& parts, std::size
       node[parts[i]] = seq;
     } else if (auto* s = std::get_if<std::vector<std::string>>(&v)) {
       YAML::Node seq(YAML::NodeType::Sequence);
-      for (const auto& x : *s) seq.push_back(x);
+      for (const auto& x : *s) seq.push_back(ListItemNode(x));
       seq.SetStyle(YAML::EmitterStyle::Flow);
       node[parts[i]] = seq;
     } else {
@@ -271,10 +281,7 @@ void ApplyOverrideValue(const std::string& key, const YAML::Node& v, const std::
   r.location = where;
   if (v.IsSequence()) {
     r.is_list = true;
-    for (const auto& item : v) {
-      if (!item.IsScalar()) throw InputError(where + ": list items must be plain values");
-      r.items.push_back(item.Scalar());
-    }
+    for (const auto& item : v) r.items.push_back(ListItemText(item, key, where));
   } else {
     r.text = v.IsScalar() ? v.Scalar() : std::string();
   }

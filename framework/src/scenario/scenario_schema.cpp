@@ -210,13 +210,14 @@ void AddControlKeys(ScenarioSchema* s) {
       "control.disturbances", {},
       "Scheduled changes of the plant's parameters during the closed loop (unmeasured disturbances), in time order, "
       "each '<parameter> = <value> at <t> s' (a step) or '<parameter> = <value> at <t> s over <ramp> s' (a linear "
-      "ramp), e.g. 'q2_mL_s = 0.4 at 2500 s'; applied at the sample boundaries. The parameters are the plant's "
+      "ramp), e.g. 'q2_mL_s = 0.4 at 2500 s', or the same as a mapping {parameter: q2_mL_s, value: 0.4, at_s: "
+      "2500, ramp_s: 300} (ramp_s optional); applied at the sample boundaries. The parameters are the plant's "
       "(`issmpc plugins --json`, plant parameter_names; ph_reactor: q1_mL_s, q2_mL_s, wa1_M … wb3_M, pk1, pk2); a "
       "value the plant refuses (e.g. an inflow that empties the tank) is an error before the run."));
   k.push_back(S::StringList("control.plant_parameters", {},
                             "Model–plant mismatch: '<parameter> = <value>' items set on the closed loop's plant "
                             "before it starts from its steady state (the data set and ρ_w are recorded with the "
-                            "plant as `plant` configures it), e.g. 'pk2 = 10.4'."));
+                            "plant as `plant` configures it), e.g. 'pk2 = 10.4' or {parameter: pk2, value: 10.4}."));
   k.push_back(S::Bool("control.offset_free", loop.offset_free.enabled,
                       "Offset-free MPC (docs/paper-notes.md#offset-free): an output disturbance d (y = g(χ) + d, d⁺ "
                       "= d) estimated by the observer (the ekf on [χ; d]; any other is fed y_m − d̂ with d̂⁺ = d̂ + L_d "

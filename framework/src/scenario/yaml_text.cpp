@@ -42,4 +42,26 @@ std::string FlowText(const YAML::Node& node) {
   return e.c_str();
 }
 
+std::string ListItemText(const YAML::Node& item, const std::string& path, const std::string& where) {
+  if (item.IsScalar()) return item.Scalar();
+  const std::string allowed = "' items must be plain values or mappings of plain names and values";
+  if (!item.IsMap()) throw InputError(where + ": '" + path + allowed + ", not lists");
+  auto plain = [&](const YAML::Node& n, const char* what) {
+    if (!n.IsScalar()) throw InputError(where + ": '" + path + allowed + " (a " + what + " is not plain)");
+    const std::string& text = n.Scalar();
+    if (text.find_first_of("{}[],:") != std::string::npos) {
+      throw InputError(where + ": '" + path + "' item: the " + what + " '" + text +
+                       "' holds one of {}[],: (a name or a number is expected)");
+    }
+    return text;
+  };
+  std::string text = "{";
+  for (auto it = item.begin(); it != item.end(); ++it) {
+    const YAML::Node k = it->first;  // copies: the iterator yields a temporary pair
+    const YAML::Node v = it->second;
+    text += (text.size() > 1 ? ", " : "") + plain(k, "name") + ": " + plain(v, "value");
+  }
+  return text + "}";
+}
+
 }  // namespace issmpc

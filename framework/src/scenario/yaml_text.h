@@ -17,4 +17,11 @@ YAML::Node ParseYaml(const std::string& text, const std::string& what);
 /// YAML flow text of a node, usable as the value of a `--set key=value` override.
 std::string FlowText(const YAML::Node& node);
 
+/// The text of one item of a list key at `path`: a plain value as written, or a mapping of plain
+/// names and values (e.g. `{parameter: q2_mL_s, value: 0.4, at_s: 1000}`) as the one-line text
+/// "{parameter: q2_mL_s, value: 0.4, at_s: 1000}", in the order written, for the stage that reads
+/// the key. InputError at `where` for a nested list or mapping, or a name or value that holds one
+/// of `{}[],:` (it could not be read back from that text).
+std::string ListItemText(const YAML::Node& item, const std::string& path, const std::string& where);
+
 }  // namespace issmpc

@@ -5,8 +5,11 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <regex>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "control_stage.h"
 #include "issmpc/error.h"
@@ -17,7 +20,8 @@ namespace {
 
 constexpr const char* kDisturbanceFormat =
     "'<parameter> = <value> at <t> s' or '<parameter> = <value> at <t> s over <ramp> s', e.g. "
-    "'q2_mL_s = 0.4 at 2500 s'";
+    "'q2_mL_s = 0.4 at 2500 s', or a mapping {parameter: q2_mL_s, value: 0.4, at_s: 2500, ramp_s: 300} (ramp_s "
+    "optional)";
 
 /// The whole of `text` as a finite number, or false.
 bool ParseNumber(const std::string& text, double* value) {
@@ -28,7 +32,67 @@ bool ParseNumber(const std::string& text, double* value) {
   return errno == 0 && end == text.c_str() + text.size() && std::isfinite(*value);
 }
 
+/// The fields of a mapping item "{name: value, …}" (the scenario layer's text of a YAML mapping in a
+/// list, ListItemText), in order; false when `item` is not one.
+bool MappingFields(const std::string& item, std::vector<std::pair<std::string, std::string>>* fields) {
+  static const std::regex kField(R"(^\s*([^:\s]+)\s*:\s*(\S+)\s*$)");
+  const auto open = item.find_first_not_of(" \t");
+  if (open == std::string::npos || item[open] != '{' || item.back() != '}') return false;
+  const std::string body = item.substr(open + 1, item.size() - open - 2);
+  fields->clear();
+  std::size_t start = 0;
+  while (start <= body.size()) {
+    const std::size_t end = std::min(body.find(',', start), body.size());
+    std::smatch m;
+    const std::string field = body.substr(start, end - start);
+    if (!std::regex_match(field, m, kField)) return false;
+    fields->emplace_back(m[1], m[2]);
+    start = end + 1;
+  }
+  return true;
+}
+
+/// A mapping item's fields by name: each of `required` must be there, `optional` may be, nothing
+/// else (InputError at `key` naming the field and the allowed ones).
+std::map<std::string, std::string> ReadFields(const Scenario& sc, const char* key, const std::string& item,
+                                              const std::vector<std::pair<std::string, std::string>>& fields,
+                                              const std::vector<std::string>& required,
+                                              const std::vector<std::string>& optional) {
+  std::vector<std::string> allowed = required;
+  allowed.insert(allowed.end(), optional.begin(), optional.end());
+  std::map<std::string, std::string> out;
+  for (const auto& [name, value] : fields) {
+    if (std::find(allowed.begin(), allowed.end(), name) == allowed.end())
+      sc.Fail(key, "item " + item + ": unknown field '" + name + "' (allowed: " + Join(allowed) + ")");
+    if (!out.emplace(name, value).second) sc.Fail(key, "item " + item + ": field '" + name + "' is given twice");
+  }
+  for (const std::string& name : required) {
+    if (!out.count(name))
+      sc.Fail(key, "item " + item + ": field '" + name + "' is missing (allowed: " + Join(allowed) + ")");
+  }
+  return out;
+}
+
+/// A disturbance written as a mapping: {parameter: <name>, value: <v>, at_s: <t>[, ramp_s: <r>]}.
+PlantDisturbance DisturbanceOfFields(const Scenario& sc, const std::string& item,
+                                     const std::vector<std::pair<std::string, std::string>>& fields) {
+  const auto f = ReadFields(sc, "control.disturbances", item, fields, {"parameter", "value", "at_s"}, {"ramp_s"});
+  PlantDisturbance d;
+  d.parameter = f.at("parameter");
+  auto number = [&](const char* name, double* out) {
+    if (!ParseNumber(f.at(name), out)) {
+      sc.Fail("control.disturbances", "item " + item + ": " + name + " '" + f.at(name) + "' is not a finite number");
+    }
+  };
+  number("value", &d.value);
+  number("at_s", &d.at_s);
+  if (f.count("ramp_s")) number("ramp_s", &d.ramp_s);
+  return d;
+}
+
 PlantDisturbance ParseDisturbance(const Scenario& sc, const std::string& item) {
+  std::vector<std::pair<std::string, std::string>> fields;
+  if (MappingFields(item, &fields)) return DisturbanceOfFields(sc, item, fields);
   static const std::regex kPattern(
       R"(^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(\S+)\s+at\s+(\S+?)\s*s(?:\s+over\s+(\S+?)\s*s)?\s*$)");
   std::smatch m;
@@ -65,16 +129,26 @@ void ReadDisturbanceKeys(const Scenario& sc, ControlSetup* setup) {
   static const std::regex kAssign(R"(^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(\S+)\s*$)");
   setup->plant_parameters.clear();
   for (const std::string& item : v.GetStringList("control.plant_parameters")) {
-    std::smatch m;
+    std::string name;
     double value = 0;
-    if (!std::regex_match(item, m, kAssign) || !ParseNumber(m[2], &value)) {
-      sc.Fail("control.plant_parameters",
-              "item '" + item + "' must read '<parameter> = <value>' with a finite value, e.g. 'pk2 = 10.4'");
+    std::vector<std::pair<std::string, std::string>> fields;
+    std::smatch m;
+    if (MappingFields(item, &fields)) {  // {parameter: <name>, value: <v>}
+      const auto f = ReadFields(sc, "control.plant_parameters", item, fields, {"parameter", "value"}, {});
+      name = f.at("parameter");
+      if (!ParseNumber(f.at("value"), &value))
+        sc.Fail("control.plant_parameters", "item " + item + ": value '" + f.at("value") + "' is not a finite number");
+    } else if (std::regex_match(item, m, kAssign) && ParseNumber(m[2], &value)) {
+      name = m[1];
+    } else {
+      sc.Fail("control.plant_parameters", "item '" + item +
+                                              "' must read '<parameter> = <value>' with a finite value, e.g. 'pk2 = "
+                                              "10.4', or be a mapping {parameter: pk2, value: 10.4}");
     }
-    for (const auto& [name, old] : setup->plant_parameters) {
-      if (name == m[1]) sc.Fail("control.plant_parameters", "sets " + name + " twice");
+    for (const auto& [other, old] : setup->plant_parameters) {
+      if (other == name) sc.Fail("control.plant_parameters", "sets " + name + " twice");
     }
-    setup->plant_parameters.emplace_back(m[1], value);
+    setup->plant_parameters.emplace_back(name, value);
   }
 }
 
