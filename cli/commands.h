@@ -41,6 +41,7 @@ Subcommand AddRun(CLI::App& app, const std::string& command);
 Subcommand AddRuns(CLI::App& app);
 Subcommand AddMerge(CLI::App& app);
 Subcommand AddValidate(CLI::App& app);
+Subcommand AddReport(CLI::App& app);
 Subcommand AddSubmit(CLI::App& app);  // submit.cpp
 
 // conformance.cpp: a category's conformance checks on one plugin (issmpc/conformance.h).

@@ -22,9 +22,10 @@ int RunCli(int argc, char** argv) {
   std::string command;
   for (int i = 0; i < argc; ++i) command += (i ? " " : "") + std::string(argv[i]);
   // In the order `issmpc --help` lists them.
-  const std::vector<Subcommand> subcommands = {
-      AddPlugins(app), AddSchema(app),  AddRun(app, command), AddRuns(app),     AddMerge(app),      AddValidate(app),
-      AddSubmit(app),  AddCertify(app), AddSteadyState(app),  AddSimulate(app), AddConformance(app)};
+  const std::vector<Subcommand> subcommands = {AddPlugins(app),     AddSchema(app),   AddRun(app, command),
+                                               AddRuns(app),        AddMerge(app),    AddValidate(app),
+                                               AddReport(app),      AddSubmit(app),   AddCertify(app),
+                                               AddSteadyState(app), AddSimulate(app), AddConformance(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

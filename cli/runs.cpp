@@ -9,6 +9,7 @@
 
 #include "commands.h"
 #include "issmpc/error.h"
+#include "issmpc/report.h"
 #include "issmpc/runner.h"
 #include "issmpc/scenario.h"
 #include "issmpc/sweep.h"
@@ -181,6 +182,22 @@ Subcommand AddValidate(CLI::App& app) {
   validate->add_option("scenario", a->scenario_path, "Scenario YAML file")->required();
   validate->add_option("--set", a->sets, "Override a scenario key: key.path=value (repeatable)");
   return {validate, [a] { return CmdValidate(a->scenario_path, a->sets); }};
+}
+
+Subcommand AddReport(CLI::App& app) {
+  auto folder = std::make_shared<std::string>();
+  auto* report = app.add_subcommand(
+      "report",
+      "Write report.html of a run or a sweep folder: its tables, figures (SVG), scenario and plugins in one "
+      "self-contained page");
+  report->add_option("folder", *folder, "A complete run folder (results/<name>/<run id>) or a merged sweep folder")
+      ->required();
+  return {report, [folder] {
+            const issmpc::ReportResult r = issmpc::WriteReport(*folder);
+            if (!r.notes.empty()) std::cerr << "issmpc: report: left out: " << r.notes << "\n";
+            std::cout << r.path << "\n";
+            return kExitOk;
+          }};
 }
 
 }  // namespace issmpc_cli

@@ -194,4 +194,11 @@ void RenderFigure(const Figure& figure, const std::string& path, const FigureOut
   }
 }
 
+void RedrawFigure(const std::string& gp_path, const std::string& format) {
+  if (format != "png" && format != "pdf" && format != "svg")
+    throw std::invalid_argument("RedrawFigure: figure format '" + format + "' is not one of png, pdf, svg");
+  const fs::path gp(gp_path);
+  RunGnuplot(gp_path, format, (gp.parent_path() / gp.stem()).string() + "." + format);
+}
+
 }  // namespace issmpc

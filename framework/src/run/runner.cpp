@@ -19,6 +19,7 @@
 #include "issmpc/error.h"
 #include "issmpc/files.h"
 #include "issmpc/parallel.h"
+#include "issmpc/report.h"
 #include "run_context.h"
 #include "run_marker.h"
 
@@ -130,6 +131,18 @@ nlohmann::json UsedPlugins(const PluginRegistry& registry, const CreatedCounts& 
   }
   return j;
 }
+
+/// report.html of the finished run (output.report): a failure to write it is logged, never a failed
+/// run (summary.json is already there).
+void WriteRunReport(internal::RunContext& ctx, const Scenario& scenario) {
+  if (!scenario.values().GetBool("output.report")) return;
+  try {
+    const ReportResult r = WriteReport(ctx.dir);
+    ctx.Log("report: " + r.path + (r.notes.empty() ? "" : " (left out: " + r.notes + ")"));
+  } catch (const std::exception& e) {
+    ctx.Log(std::string("report: not written: ") + e.what());
+  }
+}
 }  // namespace
 
 void ValidateScenarioForRun(const Scenario& scenario, const PluginRegistry& registry) { Validate(scenario, registry); }
@@ -177,6 +190,7 @@ RunOutcome RunScenario(const Scenario& scenario, const PluginRegistry& registry,
     // summary.json is written last: its presence marks a complete run; then the marker goes.
     WriteFileAtomic(ctx.Path("summary.json"), summary.dump(2) + "\n");
     marker.Remove();
+    WriteRunReport(ctx, scenario);
     ctx.Log("done in " + internal::Num(ctx.timing["total_s"].get<double>(), 3) + " s: " + outcome.run_dir +
             "/summary.json");
     outcome.status = RunStatus::kSucceeded;

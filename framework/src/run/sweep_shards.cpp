@@ -9,6 +9,7 @@
 #include <set>
 
 #include "issmpc/error.h"
+#include "issmpc/report.h"
 #include "issmpc/files.h"
 #include "issmpc/parallel.h"
 #include "issmpc/progress.h"
@@ -236,6 +237,13 @@ SweepOutcome RunSweep(const Scenario& scenario, const PluginRegistry& registry, 
     const SweepOutcome merged = MergeSweeps({sweep_dir}, sweep_dir);
     out.message = merged.message + kept_text;
     marker.Remove();
+    if (scenario.values().GetBool("output.report")) {
+      try {
+        out.message += "; report " + WriteReport(sweep_dir).path;
+      } catch (const std::exception& e) {
+        out.message += std::string("; report not written: ") + e.what();
+      }
+    }
   } else {
     marker.Remove();
     out.message = "shard " + std::to_string(options.shard_index) + "/" + std::to_string(options.shard_count) + ": " +

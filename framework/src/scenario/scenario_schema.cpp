@@ -298,6 +298,10 @@ void AddOutputKeys(ScenarioSchema* s) {
       "output.case_figures", true,
       "Sweeps: the cases draw their figures as output.figures says; false: no case draws any (the sweep sets each "
       "case's output.figures to false), while the sweep's aggregate figures still follow output.figures."));
+  k.push_back(S::Bool("output.report", true,
+                      "Write report.html at the end of a run (and of a sweep, after its aggregate): the summary's "
+                      "tables, the figures as inline SVG, the scenario as run and the plugins in one self-contained "
+                      "page (`issmpc report FOLDER` writes it later). false: none."));
 }
 
 /// The plugin sets: named configurations of trainers, observers and MPC solvers.

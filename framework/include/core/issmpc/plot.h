@@ -63,4 +63,9 @@ struct FigureOutput {
 /// valid, std::runtime_error with gnuplot's message when gnuplot is missing or fails.
 void RenderFigure(const Figure& figure, const std::string& path, const FigureOutput& output = {});
 
+/// Draws the figure of an existing script `<stem>.gp` (as RenderFigure leaves it, its .dat beside it)
+/// in `format` ("png", "pdf" or "svg") to `<stem>.<format>` in the same folder, atomically. Throws
+/// std::invalid_argument for another format, std::runtime_error as RenderFigure does.
+void RedrawFigure(const std::string& gp_path, const std::string& format);
+
 }  // namespace issmpc
