@@ -34,12 +34,13 @@ std::string ErrorOf(const std::string& folder) {
 TEST(Report, ARunWritesItsReportWithTheSummarysNumbers) {
   PluginRegistry& reg = test::BuildRegistry();
   if (!reg.Has(PluginCategory::kMpcSolver, "projected_newton")) GTEST_SKIP() << "needs mpc_solver/projected_newton";
-  const std::string text = "name: report_unit\ndescription: a <b>bold</b> & odd description\nstages: [dataset, "
-                           "identification, control]\ndataset: {train_experiments: 1, validation_experiments: 1, "
-                           "test_experiments: 1, samples_per_experiment: 100, save: []}\nidentification: {model_file: " +
-                           test::SourceDir() +
-                           "/tests/fixtures/ph_lstm_nx7.json}\ncontrol:\n  pairs: [lstm_observer/projected_newton]\n"
-                           "  start_time_s: 100\n  setpoints: [7]\n  hold_time_s: [200]\n  initial_input: [15.6]\n";
+  const std::string text =
+      "name: report_unit\ndescription: a <b>bold</b> & odd description\nstages: [dataset, "
+      "identification, control]\ndataset: {train_experiments: 1, validation_experiments: 1, "
+      "test_experiments: 1, samples_per_experiment: 100, save: []}\nidentification: {model_file: " +
+      test::SourceDir() +
+      "/tests/fixtures/ph_lstm_nx7.json}\ncontrol:\n  pairs: [lstm_observer/projected_newton]\n"
+      "  start_time_s: 100\n  setpoints: [7]\n  hold_time_s: [200]\n  initial_input: [15.6]\n";
   RunOptions o;
   o.results_root = test::TempDir("report-run");
   o.quiet = true;

@@ -137,6 +137,8 @@ def main():
         check_run_report(d, run_dir)
         sweep = json.load(open(os.path.join(sweep_dir, "sweep.json")))
         open_page(d, os.path.join(sweep_dir, "report.html"))
+        check_sorting(d, "table-pairs", "iae")
+        d.find_element(By.CSS_SELECTOR, "#aggregate summary").click()  # the full table, folded at first
         check_sorting(d, "table-aggregate", "mean")
         check_figures(d, 1)
         link = d.find_element(By.CSS_SELECTOR, "#table-cases a")

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -23,9 +24,9 @@
 namespace issmpc {
 namespace {
 namespace fs = std::filesystem;
-using nlohmann::json;
 using internal::Cell;
 using internal::HtmlTable;
+using nlohmann::json;
 
 json ReadJson(const fs::path& path) {
   try {
@@ -63,7 +64,8 @@ std::string ModelSection(const json& s) {
   HtmlTable fit({"split", "FIT [%]"});
   if (id.contains("fit_percent_per_output")) {
     fit.header = {"split"};
-    for (const auto& [name, v] : id["fit_percent_per_output"]["test"].items()) fit.header.push_back("FIT " + name + " [%]");
+    for (const auto& [name, v] : id["fit_percent_per_output"]["test"].items())
+      fit.header.push_back("FIT " + name + " [%]");
     fit.header.emplace_back("FIT, mean [%]");
   }
   for (const char* split : {"train", "validation", "test"}) {
@@ -126,17 +128,18 @@ std::string ClosedLoopSection(const json& s) {
                       CellOf(p["iterations_median"]), CellOf(p["failures"]), CellOf(p["fallbacks"]),
                       CellOf(p["complete"])});
   }
-  std::string html = "<section id=\"closed-loop\"><h2>Closed loop</h2><p>Tracking error on the noise-free plant "
-                     "output (summed over the outputs); click a column to sort.</p>" +
-                     t.Html("pairs");
+  std::string html =
+      "<section id=\"closed-loop\"><h2>Closed loop</h2><p>Tracking error on the noise-free plant "
+      "output (summed over the outputs); click a column to sort.</p>" +
+      t.Html("pairs");
   if (!cl["pairs"].empty() && cl["pairs"][0].contains("per_output") && cl["pairs"][0]["per_output"].size() > 1) {
     HtmlTable po({"pair", "output", "IAE", "RMSE", "max |offset|", "estimation RMSE"});
     po.sortable = true;
     for (const json& p : cl["pairs"]) {
       if (!p.contains("per_output")) continue;
       for (const auto& [y, m] : p["per_output"].items()) {
-        po.rows.push_back({Cell::Text(p["pair"].get<std::string>()), Cell::Text(y), CellOf(m["iae"]),
-                           CellOf(m["rmse"]), CellOf(m["max_abs_offset"]), CellOf(m["estimation_rmse"])});
+        po.rows.push_back({Cell::Text(p["pair"].get<std::string>()), Cell::Text(y), CellOf(m["iae"]), CellOf(m["rmse"]),
+                           CellOf(m["max_abs_offset"]), CellOf(m["estimation_rmse"])});
       }
     }
     html += "<h3>Per output</h3>" + po.Html("per-output");
@@ -159,7 +162,8 @@ std::string PluginsSection(const json& plugins) {
 /// The figures of `dir`/figures, each drawn from its script as SVG when that is missing.
 std::string FiguresSection(const fs::path& dir, std::string* notes) {
   const fs::path figures = dir / "figures";
-  if (!fs::is_directory(figures)) return "<section id=\"figures\"><h2>Figures</h2><p>None (output.figures: false).</p></section>";
+  if (!fs::is_directory(figures))
+    return "<section id=\"figures\"><h2>Figures</h2><p>None (output.figures: false).</p></section>";
   std::vector<fs::path> scripts;
   for (const auto& e : fs::directory_iterator(figures))
     if (e.path().extension() == ".gp") scripts.push_back(e.path());
@@ -190,8 +194,11 @@ ReportResult RunReport(const fs::path& dir) {
   const std::string title = s.value("scenario", std::string("run")) + " — " + s.value("run_id", std::string());
   HtmlTable facts({"", ""});
   for (const char* key : {"description", "run_id", "seed", "issmpc_version", "stages", "fit_test_percent"})
-    if (s.contains(key)) facts.rows.push_back({Cell::Text(key), CellOf(s[key].is_array() ? json(Join(s[key].get<std::vector<std::string>>())) : s[key])});
-  if (At(s, "timing.total_s").is_number()) facts.rows.push_back({Cell::Text("wall time [s]"), CellOf(At(s, "timing.total_s"))});
+    if (s.contains(key))
+      facts.rows.push_back(
+          {Cell::Text(key), CellOf(s[key].is_array() ? json(Join(s[key].get<std::vector<std::string>>())) : s[key])});
+  if (At(s, "timing.total_s").is_number())
+    facts.rows.push_back({Cell::Text("wall time [s]"), CellOf(At(s, "timing.total_s"))});
   std::string body = "<section id=\"run\"><h2>Run</h2>" + facts.Html("run") + "</section>";
   body += ClosedLoopSection(s) + ModelSection(s) + MismatchSection(s) + FiguresSection(dir, &r.notes) +
           ScenarioSection(dir / "scenario.yaml") + PluginsSection(s.value("plugins", json::object()));
@@ -200,13 +207,15 @@ ReportResult RunReport(const fs::path& dir) {
   return r;
 }
 
-/// A sweep's CSV table (aggregate.csv, aggregate_timing.csv) as a sortable table.
-std::string CsvTable(const fs::path& path, const std::string& id) {
-  if (!fs::exists(path)) return "";
+/// A CSV file's header and rows (aggregate.csv, aggregate_timing.csv: plain fields, no quoting).
+struct CsvText {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+};
+CsvText ReadCsvText(const fs::path& path) {
+  CsvText csv;
+  if (!fs::exists(path)) return csv;
   std::istringstream in(ReadFile(path.string()));
-  std::string line;
-  HtmlTable t;
-  t.sortable = true;
   auto fields = [](const std::string& l) {
     std::vector<std::string> out;
     std::stringstream ls(l);
@@ -214,13 +223,70 @@ std::string CsvTable(const fs::path& path, const std::string& id) {
     if (!l.empty() && l.back() == ',') out.emplace_back();
     return out;
   };
-  if (std::getline(in, line)) t.header = fields(line);
-  while (std::getline(in, line)) {
+  std::string line;
+  if (std::getline(in, line)) csv.header = fields(line);
+  while (std::getline(in, line)) csv.rows.push_back(fields(line));
+  return csv;
+}
+
+Cell FieldCell(const std::string& f) {
+  char* end = nullptr;
+  const double v = std::strtod(f.c_str(), &end);
+  return !f.empty() && *end == '\0' ? Cell::Number(v) : Cell::Text(f);
+}
+
+/// The whole CSV as a sortable table.
+std::string CsvTable(const CsvText& csv, const std::string& id) {
+  HtmlTable t(csv.header);
+  t.sortable = true;
+  t.rows.reserve(csv.rows.size());
+  for (const auto& row : csv.rows) {
+    std::vector<Cell> cells;
+    cells.reserve(row.size());
+    for (const std::string& f : row) cells.push_back(FieldCell(f));
+    t.rows.push_back(cells);
+  }
+  return t.Html(id);
+}
+
+/// The pairs at a glance: one row per group and pair with the mean of each of `metrics` over the
+/// group's cases (the columns before `pair` are the group's keys).
+std::string PairPivot(const CsvText& det, const CsvText& timing, const std::string& id) {
+  const auto col = [](const CsvText& c, const std::string& name) {
+    return static_cast<std::size_t>(std::find(c.header.begin(), c.header.end(), name) - c.header.begin());
+  };
+  const std::size_t pair = col(det, "pair"), metric = col(det, "metric"), mean = col(det, "mean");
+  if (pair >= det.header.size() || metric >= det.header.size() || mean >= det.header.size()) return "";
+  const std::vector<std::string> metrics = {"iae",
+                                            "rmse",
+                                            "max_abs_offset",
+                                            "failures",
+                                            "fallbacks",
+                                            "iterations_median",
+                                            "timing.closed_loop.solve_time_median_s"};
+  std::vector<std::string> keys;  // group keys + pair, in first appearance
+  std::map<std::string, std::map<std::string, std::string>> value;
+  for (const CsvText* c : {&det, &timing}) {
+    for (const auto& row : c->rows) {
+      if (row.size() <= mean || row[pair].empty()) continue;
+      std::string key;
+      for (std::size_t i = 0; i <= pair; ++i) key += row[i] + "\x1f";
+      if (!value.count(key)) keys.push_back(key);
+      value[key][row[metric]] = row[mean];
+    }
+  }
+  HtmlTable t(std::vector<std::string>(det.header.begin(), det.header.begin() + static_cast<long>(pair) + 1));
+  for (const std::string& m : metrics) t.header.push_back(m == metrics.back() ? "median solve [ms]" : m);
+  t.sortable = true;
+  for (const std::string& key : keys) {
     std::vector<Cell> row;
-    for (const std::string& f : fields(line)) {
-      char* end = nullptr;
-      const double v = std::strtod(f.c_str(), &end);
-      row.push_back(!f.empty() && *end == '\0' ? Cell::Number(v) : Cell::Text(f));
+    std::stringstream ks(key);
+    for (std::string f; std::getline(ks, f, '\x1f');) row.push_back(FieldCell(f));
+    for (const std::string& m : metrics) {
+      const auto it = value[key].find(m);
+      Cell c = it == value[key].end() ? Cell::Text("–") : FieldCell(it->second);
+      if (c.is_number && m == metrics.back()) c = Cell::Number(1e3 * c.value);
+      row.push_back(c);
     }
     t.rows.push_back(row);
   }
@@ -244,20 +310,29 @@ ReportResult SweepReport(const fs::path& dir) {
       }
     }
     std::string overrides;
-    for (const json& o : c["overrides"]) overrides += (overrides.empty() ? "" : ", ") + o["key"].get<std::string>() + " = " + o["value"].get<std::string>();
+    for (const json& o : c["overrides"])
+      overrides +=
+          (overrides.empty() ? "" : ", ") + o["key"].get<std::string>() + " = " + o["value"].get<std::string>();
     cases.rows.push_back({Cell::Text(c.value("id", std::string())), Cell::Text(c.value("status", std::string())),
                           Cell::Text(overrides), link == "–" ? Cell::Text(link) : Cell::Link("report", link)});
   }
-  const std::string name = sj.contains("scenario") && sj["scenario"].is_string() ? sj["scenario"].get<std::string>()
-                                                                                 : std::string("sweep");
+  const std::string name =
+      sj.contains("scenario") && sj["scenario"].is_string() ? sj["scenario"].get<std::string>() : std::string("sweep");
   std::string body = "<section id=\"sweep\"><h2>Sweep</h2><p>" + std::to_string(sj.value("cases_total", 0)) +
                      " cases: " + std::to_string(sj.value("cases_run", 0)) + " run, " +
                      std::to_string(sj.value("cases_failed", 0)) + " failed, " +
                      std::to_string(sj.value("cases_missing", 0)) + " missing.</p></section>";
-  body += "<section id=\"aggregate\"><h2>Aggregate (mean, std, min, max over the cases of each group)</h2>" +
-          CsvTable(dir / "aggregate.csv", "aggregate") + "</section>";
-  body += "<section id=\"aggregate-timing\"><h2>Wall-clock timing (not reproducible)</h2>" +
-          CsvTable(dir / "aggregate_timing.csv", "aggregate-timing") + "</section>";
+  const CsvText det = ReadCsvText(dir / "aggregate.csv"), timing = ReadCsvText(dir / "aggregate_timing.csv");
+  body += "<section id=\"pairs\"><h2>Closed loop per group and pair (mean over the group's cases)</h2>" +
+          PairPivot(det, timing, "pairs") + "</section>";
+  body +=
+      "<section id=\"aggregate\"><h2>Aggregate (mean, std, min, max over the cases of each group)</h2>"
+      "<details><summary>" +
+      std::to_string(det.rows.size()) + " rows</summary><div class=\"wide\">" + CsvTable(det, "aggregate") +
+      "</div></details></section>";
+  body += "<section id=\"aggregate-timing\"><h2>Wall-clock timing (not reproducible)</h2><details><summary>" +
+          std::to_string(timing.rows.size()) + " rows</summary><div class=\"wide\">" +
+          CsvTable(timing, "aggregate-timing") + "</div></details></section>";
   body += FiguresSection(dir, &r.notes);
   body += "<section id=\"cases\"><h2>Cases</h2>" + cases.Html("cases") + "</section>";
   body += ScenarioSection(dir / "sweep.yaml");
@@ -275,8 +350,9 @@ ReportResult WriteReport(const std::string& folder) {
   if (fs::exists(dir / "summary.json")) return RunReport(dir);
   const std::string why = fs::exists(dir / "failure.json") ? "a failed run (failure.json), which has no summary"
                           : fs::exists(dir / "RUNNING")    ? "a run that is still running (RUNNING)"
-                          : fs::exists(dir / "shards")     ? "a sweep that is not merged yet (issmpc merge it first)"
-                                                           : "neither a run folder (summary.json) nor a sweep folder (sweep.json)";
+                          : fs::exists(dir / "shards")
+                              ? "a sweep that is not merged yet (issmpc merge it first)"
+                              : "neither a run folder (summary.json) nor a sweep folder (sweep.json)";
   throw InputError(folder + ": " + why + "; a report is written for a complete run or a merged sweep");
 }
 

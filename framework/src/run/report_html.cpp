@@ -33,7 +33,7 @@ th.sorted-asc::after { content: " \25B2"; } th.sorted-desc::after { content: " \
 figure { margin: 1em 0 2em; } figcaption { font-weight: bold; margin-bottom: 0.3em; }
 svg.figure { max-width: 100%; height: auto; border: 1px solid #eee; }
 pre { background: #f7f7f7; padding: 1em; overflow-x: auto; font-size: 0.85em; }
-nav a { margin-right: 1em; }
+nav a { margin-right: 1em; } div.wide { overflow-x: auto; } summary { cursor: pointer; margin: 0.5em 0; }
 )";
 
 /// Sorting: a click on a header of a sortable table orders its rows by that column (numbers by their
@@ -71,12 +71,23 @@ std::string Escape(const std::string& text) {
   out.reserve(text.size());
   for (const char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -131,7 +142,8 @@ std::string HtmlTable::Html(const std::string& id) const {
 
 std::string FigureHtml(const std::string& name, const std::string& svg, int index) {
   const std::size_t start = svg.find("<svg");
-  if (start == std::string::npos) return "<figure><figcaption>" + Escape(name) + "</figcaption><p>(not an SVG file)</p></figure>";
+  if (start == std::string::npos)
+    return "<figure><figcaption>" + Escape(name) + "</figcaption><p>(not an SVG file)</p></figure>";
   std::string s = svg.substr(start);
   const std::string p = "f" + std::to_string(index) + "-";
   for (const char* q : {"'", "\""}) {
