@@ -21,7 +21,9 @@ pybind11_add_module(issmpc_python MODULE
 set_target_properties(issmpc_python PROPERTIES
   OUTPUT_NAME _issmpc
   LIBRARY_OUTPUT_DIRECTORY ${ISSMPC_PYTHON_DIR}
-  BUILD_RPATH ${PROJECT_BINARY_DIR}/lib)
+  # $ORIGIN/lib first: an installed package (pip install, setup.py) carries the library there; in the
+  # build tree that folder does not exist and the build's lib is found.
+  BUILD_RPATH "$ORIGIN/lib;${PROJECT_BINARY_DIR}/lib")
 target_link_libraries(issmpc_python PRIVATE issmpc nlohmann_json::nlohmann_json)
 target_compile_definitions(issmpc_python PRIVATE ISSMPC_PYTHON_PLUGIN_DIR="${ISSMPC_BUILD_PLUGIN_DIR}")
 target_compile_options(issmpc_python PRIVATE -Wall -Wextra)

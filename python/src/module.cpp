@@ -1,7 +1,9 @@
 // issmpc._issmpc: the module entry, the plugin registry, options from Python mappings, errors.
+#include <dlfcn.h>
 #include <pybind11/stl.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -17,10 +19,27 @@ namespace py = pybind11;
 
 namespace issmpc_python {
 
+namespace {
+/// The plugin folder of an installed package (pip install): lib/issmpc/plugins next to this module's
+/// file, as `cmake --install` lays it out; "" in a build tree, where it does not exist.
+std::string PackagePluginFolder() {
+  Dl_info info{};
+  if (::dladdr(reinterpret_cast<void*>(&PackagePluginFolder), &info) == 0 || info.dli_fname == nullptr) return "";
+  const std::filesystem::path folder = std::filesystem::path(info.dli_fname).parent_path() / "lib/issmpc/plugins";
+  std::error_code ec;
+  return std::filesystem::is_directory(folder, ec) ? folder.string() : "";
+}
+}  // namespace
+
 issmpc::PluginRegistry& Registry() {
   static issmpc::PluginRegistry* reg = [] {
     auto* r = new issmpc::PluginRegistry();  // never destroyed: plugin objects may outlive the module's teardown
-    r->LoadFolder(ISSMPC_PYTHON_PLUGIN_DIR, "the issmpc build's plugin folder");
+    const std::string installed = PackagePluginFolder();
+    if (installed.empty()) {
+      r->LoadFolder(ISSMPC_PYTHON_PLUGIN_DIR, "the issmpc build's plugin folder");
+    } else {
+      r->LoadFolder(installed, "the installed package's plugin folder");
+    }
     if (const char* env = std::getenv("ISSMPC_PLUGIN_PATH")) {
       std::stringstream folders(env);
       for (std::string f; std::getline(folders, f, ':');) {
