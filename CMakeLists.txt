@@ -77,6 +77,11 @@ foreach(dir ${ISSMPC_PLUGIN_DIRS})
   endif()
 endforeach()
 
+# What the main job needs (scripts/run, scripts/setup --main): the CLI and every plugin.
+get_property(ISSMPC_MAIN_PLUGIN_TARGETS GLOBAL PROPERTY ISSMPC_PLUGIN_TARGETS)
+add_custom_target(issmpc_main)
+add_dependencies(issmpc_main issmpc_cli ${ISSMPC_MAIN_PLUGIN_TARGETS})
+
 # The Python module (python/, docs/python.md); not in sanitizer or fuzz builds, whose runtime a
 # Python interpreter does not load.
 option(ISSMPC_BUILD_PYTHON "Build the Python module issmpc (pybind11)" ON)

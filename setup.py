@@ -37,6 +37,11 @@ def version():
     return m.group(1)
 
 
+# ccache (when the build uses it) shares objects with the other builds of this tree only with paths
+# relative to it, as scripts/setup does (scripts/ccache.sh).
+os.environ.setdefault("CCACHE_BASEDIR", SOURCE)
+
+
 def run(cmd):
     print("setup.py: " + " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True)
@@ -50,8 +55,8 @@ def cmake_build_dir():
         return os.path.abspath(build)
     build = os.path.join(SOURCE, "build-pip")
     if not os.path.exists(os.path.join(build, "CMakeCache.txt")):
-        cmd = ["cmake", "-S", SOURCE, "-B", build, "-DCMAKE_BUILD_TYPE=Release",
-               "-DPython3_EXECUTABLE=" + sys.executable]
+        cmd = ["cmake", "-S", SOURCE, "-B", build, "-DCMAKE_BUILD_TYPE=Release", "-DISSMPC_BUILD_TESTS=OFF",
+               "-DISSMPC_BUILD_BENCHMARKS=OFF", "-DPython3_EXECUTABLE=" + sys.executable]
         if shutil.which("ccache"):
             cmd += ["-DCMAKE_CXX_COMPILER_LAUNCHER=ccache", "-DCMAKE_C_COMPILER_LAUNCHER=ccache"]
         run(cmd)
@@ -65,7 +70,8 @@ class BuildWithCMake(build_py):
         super().run()
         build = cmake_build_dir()
         jobs = os.environ.get("ISSMPC_BUILD_JOBS", str(os.cpu_count() or 2))
-        run(["cmake", "--build", build, "--target", "issmpc_python", "-j", jobs])
+        # The module (with the plugins it depends on) and the CLI: `cmake --install` installs it too.
+        run(["cmake", "--build", build, "--target", "issmpc_python", "issmpc_cli", "-j", jobs])
         package = os.path.join(self.build_lib, "issmpc")
         with tempfile.TemporaryDirectory() as stage:
             run(["cmake", "--install", build, "--prefix", stage])
