@@ -3,6 +3,21 @@
 # Builds a plugin module (a shared module loaded at run time) named
 # issmpc_plugin_<category>_<name>.so into the plugin folder. Works in the source tree and, after
 # find_package(issmpc), for out-of-tree plugins (set ISSMPC_PLUGIN_OUTPUT_DIR to choose the folder).
+# The headers of the precompiled header (framework/CMakeLists.txt, option ISSMPC_PCH); the CLI's own adds
+# its command-line and JSON libraries to them.
+set(ISSMPC_PCH_HEADERS <Eigen/Core> <algorithm> <cmath> <cstdio> <functional> <limits> <map> <memory>
+    <sstream> <stdexcept> <string> <utility> <vector>)
+
+# issmpc_use_pch(<target>): <target> reuses the framework's precompiled header when the build has one
+# (in the source tree with ISSMPC_PCH on; not for out-of-tree plugins). Reuse needs the same code
+# generation flags: libraries and modules only (an executable is compiled with -fpie).
+function(issmpc_use_pch target)
+  if(TARGET issmpc_pch)
+    target_precompile_headers(${target} REUSE_FROM issmpc_pch)
+    target_compile_options(${target} PRIVATE -Winvalid-pch)
+  endif()
+endfunction()
+
 function(issmpc_add_plugin category name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBRARIES" ${ARGN})
   set(allowed plant trainer observer mpc_solver model)
@@ -17,6 +32,7 @@ function(issmpc_add_plugin category name)
     target_link_libraries(${target} PRIVATE issmpc ${ARG_LIBRARIES})
   endif()
   set_target_properties(${target} PROPERTIES PREFIX "" CXX_VISIBILITY_PRESET hidden)
+  issmpc_use_pch(${target})
   if(DEFINED ISSMPC_BUILD_PLUGIN_DIR)
     set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${ISSMPC_BUILD_PLUGIN_DIR}
       INSTALL_RPATH "$ORIGIN/../..")
@@ -50,6 +66,7 @@ function(issmpc_add_class_library name)
     target_link_libraries(${target} PUBLIC issmpc PRIVATE ${ARG_LIBRARIES})
   endif()
   target_compile_options(${target} PRIVATE -Wall -Wextra)
+  issmpc_use_pch(${target})
   file(GLOB class_headers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/include/issmpc/*.h)
   issmpc_plugin_abi_fingerprint(class_abi "${ISSMPC_PLUGIN_ABI}" ${class_headers})
   set_target_properties(${target} PROPERTIES SOVERSION ${class_abi})

@@ -28,6 +28,20 @@ set(ISSMPC_LAYER_DEPS_scenario yaml-cpp)
 set(ISSMPC_LAYER_DEPS_stages nlohmann_json::nlohmann_json)
 set(ISSMPC_LAYER_DEPS_run nlohmann_json::nlohmann_json yaml-cpp)
 
+# Precompiled headers (ISSMPC_PCH): Eigen/Core and the standard headers that nearly every unit of the
+# framework and the plugins includes are parsed once, into one precompiled header that the layers, the
+# class libraries and the plugins reuse (issmpc_use_pch, cmake/issmpcPlugin.cmake). Headers a unit
+# includes itself still come through its own #include; the precompiled ones are only the common base.
+# nlohmann/json is not in it: loading its larger precompiled header cost every unit more than parsing
+# it cost the units that use it. docs/testing.md#build-time has the measurement.
+option(ISSMPC_PCH "Precompile Eigen/Core and the common standard headers" ON)
+if(ISSMPC_PCH)
+  add_library(issmpc_pch OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/pch.cpp)
+  target_link_libraries(issmpc_pch PRIVATE Eigen3::Eigen)
+  target_compile_options(issmpc_pch PRIVATE -Wall -Wextra)
+  target_precompile_headers(issmpc_pch PRIVATE ${ISSMPC_PCH_HEADERS})
+endif()
+
 add_library(issmpc SHARED)
 add_library(issmpc::issmpc ALIAS issmpc)
 set(below "")
@@ -47,6 +61,7 @@ foreach(layer ${ISSMPC_LAYERS})
   endif()
   target_link_libraries(issmpc_${layer} PRIVATE ${ISSMPC_LAYER_DEPS_${layer}})
   target_compile_options(issmpc_${layer} PRIVATE -Wall -Wextra)
+  issmpc_use_pch(issmpc_${layer})
   target_sources(issmpc PRIVATE $<TARGET_OBJECTS:issmpc_${layer}>)
   target_include_directories(issmpc PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include/${layer}>)
   install(DIRECTORY include/${layer}/issmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")

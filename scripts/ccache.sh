@@ -4,10 +4,11 @@
 #
 #   ISSMPC_CCACHE=0           build without ccache (also takes it out of a build folder configured with it)
 #   CMAKE_CXX_COMPILER_LAUNCHER=<launcher>  an explicit launcher of your own is used instead
-#   CCACHE_DIR, CCACHE_BASEDIR, CCACHE_MAXSIZE, CCACHE_STATSLOG  ccache's own settings: when set (in the
+#   CCACHE_DIR, CCACHE_BASEDIR, CCACHE_MAXSIZE, CCACHE_SLOPPINESS, CCACHE_STATSLOG  ccache's own settings: when set (in the
 #                             environment or a ccache.conf) they are left alone; otherwise CCACHE_BASEDIR
-#                             is the repository root (clones in other folders share the cache) and
-#                             CCACHE_MAXSIZE 5G. The cache stays where ccache keeps it (~/.cache/ccache).
+#                             is the repository root (clones in other folders share the cache),
+#                             CCACHE_MAXSIZE 5G and CCACHE_SLOPPINESS pch_defines,time_macros (for
+#                             the precompiled headers). The cache stays where ccache keeps it (~/.cache/ccache).
 
 # ccache_origin <key>: where ccache's setting <key> comes from: "default", "environment" or a file.
 ccache_origin() {
@@ -55,6 +56,11 @@ ccache_env() {
   fi
   if [[ -z ${CCACHE_MAXSIZE+set} && $(ccache_origin max_size) == default ]]; then
     export CCACHE_MAXSIZE=5G
+  fi
+  # The precompiled headers (CMake option ISSMPC_PCH): ccache caches units that use one only with these
+  # (its manual, "Precompiled headers"); the header is included with -include, as ccache asks.
+  if [[ -z ${CCACHE_SLOPPINESS+set} && $(ccache_origin sloppiness) == default ]]; then
+    export CCACHE_SLOPPINESS=pch_defines,time_macros
   fi
   local version
   version=$(ccache --version 2>/dev/null) || true
