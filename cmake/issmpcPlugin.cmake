@@ -9,11 +9,17 @@ set(ISSMPC_PCH_HEADERS <Eigen/Core> <algorithm> <cmath> <cstdio> <functional> <l
     <sstream> <stdexcept> <string> <utility> <vector>)
 
 # issmpc_use_pch(<target>): <target> reuses the framework's precompiled header when the build has one
-# (in the source tree with ISSMPC_PCH on; not for out-of-tree plugins). Reuse needs the same code
-# generation flags: libraries and modules only (an executable is compiled with -fpie).
+# (in the source tree with ISSMPC_PCH on; not for out-of-tree plugins): the hidden-visibility one when
+# <target> is compiled with hidden visibility (call it after setting CXX_VISIBILITY_PRESET). Reuse
+# needs the same code generation flags: libraries and modules only (an executable is compiled with -fpie).
 function(issmpc_use_pch target)
   if(TARGET issmpc_pch)
-    target_precompile_headers(${target} REUSE_FROM issmpc_pch)
+    get_target_property(visibility ${target} CXX_VISIBILITY_PRESET)
+    set(pch issmpc_pch)
+    if(visibility STREQUAL "hidden")
+      set(pch issmpc_pch_hidden)
+    endif()
+    target_precompile_headers(${target} REUSE_FROM ${pch})
     target_compile_options(${target} PRIVATE -Winvalid-pch)
   endif()
 endfunction()

@@ -35,11 +35,17 @@ set(ISSMPC_LAYER_DEPS_run nlohmann_json::nlohmann_json yaml-cpp)
 # nlohmann/json is not in it: loading its larger precompiled header cost every unit more than parsing
 # it cost the units that use it. docs/testing.md#build-time has the measurement.
 option(ISSMPC_PCH "Precompile Eigen/Core and the common standard headers" ON)
+# Two of them, because the plugins are compiled with hidden visibility and a precompiled header must be
+# built with the visibility of the units that use it (clang refuses another; GCC would give the
+# plugins' Eigen code default visibility): issmpc_pch_hidden is the plugins'.
 if(ISSMPC_PCH)
-  add_library(issmpc_pch OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/pch.cpp)
-  target_link_libraries(issmpc_pch PRIVATE Eigen3::Eigen)
-  target_compile_options(issmpc_pch PRIVATE -Wall -Wextra)
-  target_precompile_headers(issmpc_pch PRIVATE ${ISSMPC_PCH_HEADERS})
+  foreach(pch issmpc_pch issmpc_pch_hidden)
+    add_library(${pch} OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/pch.cpp)
+    target_link_libraries(${pch} PRIVATE Eigen3::Eigen)
+    target_compile_options(${pch} PRIVATE -Wall -Wextra)
+    target_precompile_headers(${pch} PRIVATE ${ISSMPC_PCH_HEADERS})
+  endforeach()
+  set_target_properties(issmpc_pch_hidden PROPERTIES CXX_VISIBILITY_PRESET hidden)
 endif()
 
 add_library(issmpc SHARED)
