@@ -152,7 +152,7 @@ TEST(ControlModelClasses, LstmObserverRefusesAGruNamingTheClass) {
   EXPECT_EQ(r.status, ObserverStatus::kNotApplicable);
   EXPECT_THAT(r.message, HasSubstr("class 'gru'"));
   EXPECT_FALSE(obs->initialized());
-  for (const char* any : {"ekf", "open_loop"}) {
+  for (const char* any : {"ekf", "open_loop", "ukf"}) {
     auto o = test::BuildRegistry().CreateWithDefaults<Observer>(any);
     EXPECT_EQ(o->CheckModelClass("gru"), "") << any;
     EXPECT_TRUE(o->Initialize(*gru, Eigen::VectorXd::Zero(4)).ok()) << any;
@@ -228,7 +228,7 @@ TEST(ControlModelClasses, ValidationRefusesLstmObserverAndAnExactHessianForAGru)
   const std::string refused = ValidationError(gru, {"control.pairs=[lstm_observer/ceres]"});
   EXPECT_THAT(refused, HasSubstr("control.pairs"));
   EXPECT_THAT(refused, HasSubstr("class 'gru'"));
-  EXPECT_THAT(refused, HasSubstr("the observers that take a 'gru' model: ekf, open_loop"));
+  EXPECT_THAT(refused, HasSubstr("the observers that take a 'gru' model: ekf, open_loop, ukf"));
   // An explicit exact Hessian cannot be met (the GRU's MPC is Gauss–Newton only); the defaults can.
   EXPECT_THAT(ValidationError(gru, {"control.pairs=[ekf/ipopt]", "mpc_solvers.ipopt.hessian=exact"}),
               HasSubstr("hessian: exact was asked for"));

@@ -1,5 +1,6 @@
 // Tests of the observer seam (framework/src/observer.cpp) and of the observer plugins open_loop,
-// lstm_observer (the paper's eq. (obsv:model) with Prop. 3's gains) and ekf.
+// lstm_observer (the paper's eq. (obsv:model) with Prop. 3's gains), ekf and ukf (its known answer and
+// refusals: tests/ukf_test.cpp).
 // The plant is the LSTM itself (no model–plant mismatch), as Thm 3 assumes: the fixture model
 // tests/fixtures/ph_lstm_nx7.json (certified, ρ(A_δ) = 0.95) and random δISS networks.
 // Â is recomputed here from the paper's formulas (eqs. obsv:A_hat–obsv:alpha_hat, docs/paper-notes.md#sigma-bar-norms
@@ -35,7 +36,7 @@ namespace {
 
 using issmpc::test::Contains;
 
-const std::vector<std::string> kObservers = {"open_loop", "lstm_observer", "ekf"};
+const std::vector<std::string> kObservers = {"open_loop", "lstm_observer", "ekf", "ukf"};
 
 LstmModel Fixture() { return LoadModelFile(test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json").model; }
 

@@ -269,7 +269,7 @@ TEST(OffsetFreeClosedLoop, RemovesTheOffsetOfABufferFlowStep) {
   if (!reg.Has(PluginCategory::kPlant, "ph_reactor") || !reg.Has(PluginCategory::kMpcSolver, "projected_newton")) {
     GTEST_SKIP() << "needs plant/ph_reactor and mpc_solver/projected_newton";
   }
-  for (const char* observer : {"lstm_observer", "ekf", "open_loop"}) {
+  for (const char* observer : {"lstm_observer", "ekf", "ukf", "open_loop"}) {
     if (!reg.Has(PluginCategory::kObserver, observer)) continue;
     const StepRun nominal = RunBufferStep(false, observer);
     const StepRun free = RunBufferStep(true, observer);
@@ -286,8 +286,9 @@ TEST(OffsetFreeClosedLoop, RemovesTheOffsetOfABufferFlowStep) {
     EXPECT_LE(std::abs(free_offset), 0.01) << observer;
     EXPECT_EQ(free.metrics.fallbacks, 0) << observer;
     EXPECT_EQ(free.metrics.target_clamps, 0) << observer;
-    // The EKF estimates d on [χ; d]; the others are fed y_m − d̂ by the framework's filter.
-    EXPECT_EQ(free.trace.disturbance_estimator, std::string(observer) == "ekf" ? "observer" : "filter") << observer;
+    // The EKF and the UKF estimate d on [χ; d]; the others are fed y_m − d̂ by the framework's filter.
+    const bool own_model = std::string(observer) == "ekf" || std::string(observer) == "ukf";
+    EXPECT_EQ(free.trace.disturbance_estimator, own_model ? "observer" : "filter") << observer;
     EXPECT_EQ(nominal.trace.disturbance_estimator, "");
     // d̂ has picked up the plant's shift (it is a pH difference of the order of the nominal offset).
     EXPECT_GT(std::abs(free.trace.disturbance_estimate(free.trace.samples_completed - 1, 0)),

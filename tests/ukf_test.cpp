@@ -1,0 +1,372 @@
+// Tests of observer/ukf (plugins/observer/ukf/ukf.cpp): the known answer — on a linear model through
+// the model seam the unscented transform is exact, so the UKF must equal the Kalman filter, written out
+// here from the textbook equations (predict, update) and not from the plugin, to 1e-8 over many steps,
+// nominal and on the offset-free state [χ; d] — its refusals (option sizes, n + κ ≤ 0, the schema's
+// ranges), its failure event (a covariance that is not positive definite keeps the estimate), the
+// offset-free estimate of a constant output offset on the pH LSTM, and that the augmented update does
+// not allocate. The generic observer tests (tests/observer_test.cpp) and the conformance suite
+// (`issmpc conformance observer ukf`) run on it too.
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <Eigen/LU>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "issmpc/error.h"
+#include "issmpc/lstm_io.h"
+#include "issmpc/model.h"
+#include "issmpc/observer.h"
+#include "issmpc/options.h"
+#include "issmpc/rng.h"
+#include "support/malloc_counter.h"
+#include "test_util.h"
+
+namespace issmpc {
+namespace {
+
+using issmpc::test::Contains;
+
+/// χ⁺ = A χ + B u, y = C χ + b_y behind the model seam (the core only); θ = [vec A; vec B; vec C; b_y].
+class LinearModel final : public RecurrentModel {
+ public:
+  LinearModel(Eigen::MatrixXd A, Eigen::MatrixXd B, Eigen::MatrixXd C, Eigen::VectorXd b_y)
+      : A_(std::move(A)), B_(std::move(B)), C_(std::move(C)), b_y_(std::move(b_y)) {
+    const int n = static_cast<int>(A_.rows());
+    SetSizes(ModelShape{static_cast<int>(B_.cols()), static_cast<int>(C_.rows()), {n}}, n,
+             static_cast<int>(A_.size() + B_.size() + C_.size() + b_y_.size()));
+  }
+
+ private:
+  void DoInitialize(const ModelShape& /*shape*/, std::uint64_t /*seed*/) override {
+    throw InputError("linear test model: built from its matrices only");
+  }
+  void DoLoadWeights(const ModelShape& /*shape*/, const std::string& /*weights_json*/,
+                     const std::string& source) override {
+    throw InputError(source + ": the linear test model has no file");
+  }
+  std::string DoWeightsJson() const override { return "{}"; }
+  void DoGetParams(double* theta) const override {
+    for (const Eigen::MatrixXd* m : {&A_, &B_, &C_}) theta = std::copy(m->data(), m->data() + m->size(), theta);
+    std::copy(b_y_.data(), b_y_.data() + b_y_.size(), theta);
+  }
+  void DoSetParams(const double* theta) override {
+    for (Eigen::MatrixXd* m : {&A_, &B_, &C_}) {
+      std::copy(theta, theta + m->size(), m->data());
+      theta += m->size();
+    }
+    std::copy(theta, theta + b_y_.size(), b_y_.data());
+  }
+  std::unique_ptr<RecurrentModel> DoClone() const override { return std::make_unique<LinearModel>(*this); }
+  void DoStep(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+              Eigen::Ref<Eigen::VectorXd> chi_next) const override {
+    chi_next = A_ * chi + B_ * u;  // evaluated into a temporary first: aliasing is safe
+  }
+  void DoStepJacobians(const Eigen::Ref<const Eigen::VectorXd>& chi, const Eigen::Ref<const Eigen::VectorXd>& u,
+                       Eigen::Ref<Eigen::VectorXd> chi_next, Eigen::Ref<Eigen::MatrixXd> d_chi,
+                       Eigen::Ref<Eigen::MatrixXd> d_u) const override {
+    DoStep(chi, u, chi_next);
+    d_chi = A_;
+    d_u = B_;
+  }
+  void DoOutput(const Eigen::Ref<const Eigen::VectorXd>& chi, Eigen::Ref<Eigen::VectorXd> y) const override {
+    y = C_ * chi + b_y_;
+  }
+  void DoOutputMap(Eigen::MatrixXd* c_chi, Eigen::VectorXd* b_y) const override {
+    *c_chi = C_;
+    *b_y = b_y_;
+  }
+  std::string DoClassName() const override { return "linear_test"; }
+  ModelCapabilities DoCapabilities() const override { return {}; }
+
+  Eigen::MatrixXd A_, B_, C_;
+  Eigen::VectorXd b_y_;
+};
+
+/// A random stable linear system: n states, n_u inputs, n_y outputs, ‖A‖₂ = 0.95 (seeded).
+struct LinearSystem {
+  Eigen::MatrixXd A, B, C;
+  Eigen::VectorXd b_y;
+};
+
+LinearSystem RandomSystem(int n, int nu, int ny, std::uint64_t seed) {
+  Rng rng(seed, 5);
+  auto draw = [&](int r, int c) {
+    Eigen::MatrixXd m(r, c);
+    for (Eigen::Index k = 0; k < m.size(); ++k) m.data()[k] = rng.Uniform(-1.0, 1.0);
+    return m;
+  };
+  LinearSystem s{draw(n, n), draw(n, nu), draw(ny, n), draw(ny, 1).col(0)};
+  s.A *= 0.95 / Eigen::JacobiSVD<Eigen::MatrixXd>(s.A).singularValues()[0];
+  return s;
+}
+
+/// The ukf with options given as YAML text ("[a, b]" a list), checked against its schema.
+std::unique_ptr<Observer> MakeUkf(const std::map<std::string, std::string>& kv) {
+  std::map<std::string, RawValue> raw;
+  for (const auto& [k, v] : kv) {
+    RawValue r;
+    r.location = "test";
+    if (!v.empty() && v.front() == '[') {
+      r.is_list = true;
+      std::string item;
+      for (char ch : v.substr(1, v.size() - 2) + ",") {
+        if (ch == ',') {
+          r.items.push_back(item);
+          item.clear();
+        } else if (ch != ' ') {
+          item += ch;
+        }
+      }
+    } else {
+      r.text = v;
+    }
+    raw[k] = r;
+  }
+  const auto& d = test::BuildRegistry().Descriptor(PluginCategory::kObserver, "ukf");
+  return test::BuildRegistry().Create<Observer>("ukf", ParseOptions(d.options, raw, "observers.ukf"));
+}
+
+std::string List(const Eigen::VectorXd& v) {
+  std::string s = "[";
+  char buf[32];
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    std::snprintf(buf, sizeof buf, "%.17g", v[i]);
+    s += (i ? ", " : "") + std::string(buf);
+  }
+  return s + "]";
+}
+
+/// The Kalman filter in predictor form (the order of observer.h: update with y(k), then predict with
+/// u(k)), from the textbook: K = P Hᵀ (H P Hᵀ + R)⁻¹, x ← x + K (y − H x − b), P ← (I − K H) P;
+/// x ← F x + G u, P ← F P Fᵀ + Q.
+struct KalmanFilter {
+  Eigen::MatrixXd F, G, H, Q, R, P;
+  Eigen::VectorXd b, x;
+  void Step(const Eigen::VectorXd& u, const Eigen::VectorXd& y) {
+    const Eigen::MatrixXd S = H * P * H.transpose() + R;
+    const Eigen::MatrixXd K = P * H.transpose() * S.inverse();
+    x += K * (y - H * x - b);
+    P = (Eigen::MatrixXd::Identity(P.rows(), P.cols()) - K * H) * P;
+    x = F * x + G * u;
+    P = F * P * F.transpose() + Q;
+  }
+};
+
+/// Largest |χ̂_ukf − x̂_kf| (and |d̂_ukf − d̂_kf| offset-free) over `steps` samples of the noisy linear
+/// system: state n = 6, n_u = 2, n_y = 2, a random excitation and a wrong initial estimate.
+double KnownAnswerError(const std::map<std::string, std::string>& sigma_options, bool offset_free, int steps) {
+  const int n = 6, nu = 2, ny = 2;
+  const LinearSystem sys = RandomSystem(n, nu, ny, 7);
+  const LinearModel model(sys.A, sys.B, sys.C, sys.b_y);
+  Eigen::VectorXd q(n), r(ny), p0(n);
+  q << 1e-4, 2e-4, 5e-5, 1e-3, 3e-4, 1e-4;
+  r << 1e-2, 4e-3;
+  p0 << 0.5, 0.2, 1.0, 0.3, 0.8, 0.1;
+  const double qd = 1e-4, pd0 = 0.05;
+  std::map<std::string, std::string> kv = sigma_options;
+  kv["process_noise_variance"] = List(q);
+  kv["measurement_noise_variance"] = List(r);
+  kv["initial_covariance"] = List(p0);
+  kv["output_disturbance_variance"] = std::to_string(qd);
+  kv["output_disturbance_initial_variance"] = std::to_string(pd0);
+  std::unique_ptr<Observer> ukf = MakeUkf(kv);
+  Rng rng(11, 3);
+  Eigen::VectorXd chi_hat0(n);
+  for (int i = 0; i < n; ++i) chi_hat0[i] = rng.Uniform(-1.0, 1.0);
+  const ObserverResult init = ukf->Initialize(model, chi_hat0);
+  EXPECT_TRUE(init.ok()) << init.message;
+  if (!init.ok()) return INFINITY;
+  KalmanFilter kf;
+  const int na = offset_free ? n + ny : n;
+  kf.F = Eigen::MatrixXd::Identity(na, na);
+  kf.F.topLeftCorner(n, n) = sys.A;
+  kf.G = Eigen::MatrixXd::Zero(na, nu);
+  kf.G.topRows(n) = sys.B;
+  kf.H = Eigen::MatrixXd::Identity(ny, na);
+  kf.H.leftCols(n) = sys.C;
+  kf.b = sys.b_y;
+  Eigen::VectorXd qa = Eigen::VectorXd::Constant(na, qd), pa = Eigen::VectorXd::Constant(na, pd0);
+  qa.head(n) = q;
+  pa.head(n) = p0;
+  kf.Q = qa.asDiagonal();
+  kf.R = r.asDiagonal();
+  kf.P = pa.asDiagonal();
+  kf.x = Eigen::VectorXd::Zero(na);
+  kf.x.head(n) = chi_hat0;
+  if (offset_free) {
+    EXPECT_TRUE(ukf->EnableOutputDisturbance().ok());
+  }
+  // The "plant": the same system with process and measurement noise of the filter's covariances and a
+  // constant output offset (which the nominal filter sees as noise it cannot explain).
+  Eigen::VectorXd chi = Eigen::VectorXd::Zero(n), u(nu), y(ny), d(ny);
+  d << 0.3, -0.2;
+  double err = 0;
+  for (int k = 0; k < steps; ++k) {
+    for (int j = 0; j < nu; ++j) u[j] = rng.Uniform(-1.0, 1.0);
+    y = sys.C * chi + sys.b_y + d;
+    for (int j = 0; j < ny; ++j) y[j] += rng.Normal(0.0, std::sqrt(r[j]));
+    const ObserverResult res = ukf->Update(u, y);
+    EXPECT_TRUE(res.ok()) << res.message;
+    if (!res.ok()) return INFINITY;
+    kf.Step(u, y);
+    err = std::max(err, (ukf->state() - kf.x.head(n)).lpNorm<Eigen::Infinity>());
+    if (offset_free) err = std::max(err, (ukf->output_disturbance() - kf.x.tail(ny)).lpNorm<Eigen::Infinity>());
+    chi = sys.A * chi + sys.B * u;
+    for (int i = 0; i < n; ++i) chi[i] += rng.Normal(0.0, std::sqrt(q[i]));
+  }
+  return err;
+}
+
+// ---- the known answer: a linear model -------------------------------------------------------------
+
+TEST(Ukf, EqualsTheKalmanFilterOnALinearModel) {
+  const int steps = 500;
+  // The defaults (α = 1e-3, β = 2, κ = 0: |W₀| ≈ 1e6), wide points (α = 1, β = 0: W₀ = 0) and Julier's κ = 3 − n
+  // with a negative centre weight: the unscented transform of a linear map is exact for every choice.
+  const std::vector<std::map<std::string, std::string>> choices = {
+      {},
+      {{"sigma_point_alpha", "1"}, {"sigma_point_beta", "0"}},
+      {{"sigma_point_alpha", "0.5"}, {"sigma_point_kappa", "-3"}},
+  };
+  for (const auto& choice : choices) {
+    for (bool offset_free : {false, true}) {
+      const double err = KnownAnswerError(choice, offset_free, steps);
+      std::string label = offset_free ? "offset-free" : "nominal";
+      for (const auto& [k, v] : choice) label += " " + k + "=" + v;
+      std::printf("[ known answer ] %-55s max |ukf - kf| over %d steps: %.3g\n", label.c_str(), steps, err);
+      EXPECT_LT(err, 1e-8) << label;
+    }
+  }
+}
+
+// ---- refusals and failures ---------------------------------------------------------------------------
+
+LstmModel Fixture() { return LoadModelFile(test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json").model; }
+
+TEST(Ukf, DiagonalOptionsMustMatchTheModel) {
+  std::unique_ptr<Observer> obs = MakeUkf({{"process_noise_variance", "[1e-6, 1e-6, 1e-6]"}});
+  const ObserverResult r = obs->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14));
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message, "ukf: option process_noise_variance has 3 values; give 1")) << r.message;
+  EXPECT_TRUE(Contains(r.message, "or 14 (one per state")) << r.message;
+  EXPECT_FALSE(obs->initialized());
+  std::unique_ptr<Observer> bad_r = MakeUkf({{"measurement_noise_variance", "[1e-4, 1e-4]"}});
+  const ObserverResult rr = bad_r->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14));
+  EXPECT_EQ(rr.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(rr.message, "measurement_noise_variance has 2 values")) << rr.message;
+  EXPECT_TRUE(MakeUkf({{"measurement_noise_variance", "[2e-4]"}})
+                  ->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14))
+                  .ok());
+}
+
+TEST(Ukf, KappaMustLeaveAPositiveSpread) {
+  std::unique_ptr<Observer> obs = MakeUkf({{"sigma_point_kappa", "-14"}});
+  const ObserverResult r = obs->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14));
+  EXPECT_EQ(r.status, ObserverStatus::kInvalidInput);
+  EXPECT_TRUE(Contains(r.message,
+                       "ukf: option sigma_point_kappa = -14 gives n + kappa = 0 for the model's n = 14 "
+                       "states; n + kappa must be > 0"))
+      << r.message;
+  EXPECT_FALSE(obs->initialized());
+  EXPECT_TRUE(MakeUkf({{"sigma_point_kappa", "-11"}})  // Julier's 3 − n
+                  ->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14))
+                  .ok());
+}
+
+TEST(Ukf, SchemaRangesRefuseBadSigmaPointParameters) {
+  for (const auto& [key, value] : std::vector<std::pair<std::string, std::string>>{{"sigma_point_alpha", "0"},
+                                                                                   {"sigma_point_alpha", "1.5"},
+                                                                                   {"sigma_point_beta", "-1"},
+                                                                                   {"sigma_point_kappa", "1e4"}}) {
+    try {
+      MakeUkf({{key, value}});
+      ADD_FAILURE() << key << " = " << value << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_TRUE(Contains(e.what(), "'observers.ukf." + key + "'")) << e.what();
+      EXPECT_TRUE(Contains(e.what(), "is out of range: must be")) << e.what();
+    }
+  }
+}
+
+// A = 0 and Q = 0: after one update the state is known exactly, P(k|k) = 0 has no Cholesky factor, and the
+// update fails as an event (kNumericalFailure) that keeps the estimate; Reset restores P0.
+TEST(Ukf, ACovarianceThatIsNotPositiveDefiniteIsAFailureThatKeepsTheEstimate) {
+  const LinearModel model(Eigen::MatrixXd::Zero(2, 2), Eigen::MatrixXd::Ones(2, 1), Eigen::MatrixXd::Identity(1, 2),
+                          Eigen::VectorXd::Zero(1));
+  std::unique_ptr<Observer> ukf = MakeUkf({{"process_noise_variance", "[0]"}});
+  ASSERT_TRUE(ukf->Initialize(model, Eigen::VectorXd::Zero(2)).ok());
+  const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.5), y = Eigen::VectorXd::Constant(1, 0.1);
+  ASSERT_TRUE(ukf->Update(u, y).ok());  // P(1|0) = A P Aᵀ + Q = 0
+  const Eigen::VectorXd before = ukf->state();
+  const ObserverResult r = ukf->Update(u, y);
+  EXPECT_EQ(r.status, ObserverStatus::kNumericalFailure);
+  EXPECT_TRUE(Contains(r.message, "ukf: the covariance P(k|k) is not positive definite")) << r.message;
+  EXPECT_TRUE(Contains(r.message, "the previous estimate and covariance are kept")) << r.message;
+  EXPECT_EQ(ukf->state(), before);
+  ASSERT_TRUE(ukf->Reset(before).ok());  // the closed loop's recovery: P = P0 again
+  EXPECT_TRUE(ukf->Update(u, y).ok());
+}
+
+// ---- offset-free on the pH LSTM ------------------------------------------------------------------------
+
+// The model is its own plant and the measurement carries a constant offset d = 0.05 (normalised, no
+// noise): the UKF on [χ; d], started at the true state, must find d̂ = 0.05 and keep χ̂ on the model's
+// trajectory (as the EKF does, tests/offset_free_test.cpp).
+TEST(Ukf, OnTheAugmentedStateFindsAConstantOutputOffset) {
+  const auto model = test::AsModel(Fixture());
+  const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.2);
+  Eigen::VectorXd chi = Eigen::VectorXd::Zero(model->state_dim()), y(1), next(chi.size());
+  for (int k = 0; k < 500; ++k) {  // to the model's steady state for u
+    model->Step(chi, u, next);
+    chi = next;
+  }
+  std::unique_ptr<Observer> ukf = MakeUkf({});
+  EXPECT_EQ(ukf->EnableOutputDisturbance().status, ObserverStatus::kInvalidInput);  // before Initialize
+  ASSERT_TRUE(ukf->Initialize(*model, chi).ok());
+  EXPECT_FALSE(ukf->estimates_output_disturbance());
+  ASSERT_TRUE(ukf->EnableOutputDisturbance().ok());
+  EXPECT_TRUE(ukf->estimates_output_disturbance());
+  const double d = 0.05;
+  for (int k = 0; k < 300; ++k) {
+    model->Output(chi, y);
+    const ObserverResult r = ukf->Update(u, y + Eigen::VectorXd::Constant(1, d));
+    ASSERT_TRUE(r.ok()) << r.message;
+    model->Step(chi, u, next);
+    chi = next;
+  }
+  EXPECT_NEAR(ukf->output_disturbance()[0], d, 1e-3);
+  EXPECT_LT((ukf->state() - chi).lpNorm<Eigen::Infinity>(), 0.02);
+}
+
+// ---- allocation ------------------------------------------------------------------------------------------
+
+TEST(Ukf, TheAugmentedUpdateDoesNotAllocate) {
+#ifndef ISSMPC_MALLOC_COUNTER
+  GTEST_SKIP() << "malloc counting is off under sanitizers";
+#else
+  const auto model = test::AsModel(Fixture());
+  std::unique_ptr<Observer> ukf = MakeUkf({});
+  ASSERT_TRUE(ukf->Initialize(*model, Eigen::VectorXd::Zero(14)).ok());
+  ASSERT_TRUE(ukf->EnableOutputDisturbance().ok());
+  const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.2), y = Eigen::VectorXd::Constant(1, 0.1);
+  ASSERT_TRUE(ukf->Update(u, y).ok());
+  bool ok = true;
+  const long n = test::CountAllocations([&] {
+    for (int k = 0; k < 10; ++k) ok = ukf->Update(u, y).ok() && ok;
+  });
+  EXPECT_TRUE(ok);
+  EXPECT_EQ(n, 0);
+#endif
+}
+
+}  // namespace
+}  // namespace issmpc
