@@ -191,8 +191,9 @@ double KnownAnswerError(const std::map<std::string, std::string>& sigma_options,
   kf.F.topLeftCorner(n, n) = sys.A;
   kf.G = Eigen::MatrixXd::Zero(na, nu);
   kf.G.topRows(n) = sys.B;
-  kf.H = Eigen::MatrixXd::Identity(ny, na);
+  kf.H = Eigen::MatrixXd::Zero(ny, na);
   kf.H.leftCols(n) = sys.C;
+  if (offset_free) kf.H.rightCols(ny).setIdentity();  // y = C χ + b_y + d
   kf.b = sys.b_y;
   Eigen::VectorXd qa = Eigen::VectorXd::Constant(na, qd), pa = Eigen::VectorXd::Constant(na, pd0);
   qa.head(n) = q;

@@ -921,6 +921,12 @@ std::vector<Row> Rows() {
                "is out of range: must be",
                "s.yaml:15:",
                "'observers.ekf.measurement_noise_variance[0]'"});
+  r.push_back({"ukf_sigma_point_out_of_range",
+               FixtureControl("observers:\n  ukf:\n    sigma_point_alpha: 0\n"),
+               {},
+               "is out of range: must be",
+               "s.yaml:15:",
+               "'observers.ukf.sigma_point_alpha'"});
   r.push_back({"trainer_option_out_of_range",
                D + "trainer:\n  name: rmsprop\n  options: {learning_rate: 0}\n",
                {"--set", "stages=[dataset, identification]"},
