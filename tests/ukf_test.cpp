@@ -348,6 +348,43 @@ TEST(Ukf, OnTheAugmentedStateFindsAConstantOutputOffset) {
   EXPECT_LT((ukf->state() - chi).lpNorm<Eigen::Infinity>(), 0.02);
 }
 
+// ---- next to the EKF on the pH LSTM ----------------------------------------------------------------------
+
+// The fixture as its own plant, from a wrong initial estimate, with the paper's measurement noise (std
+// 0.0128 normalised): both filters converge, and with α = 1e-3 the UKF's points are local, so its
+// estimate stays within 1e-4 of the EKF's (they differ by the second-order terms of the transform).
+TEST(Ukf, OnThePhLstmItTracksLikeTheEkf) {
+  const auto model = test::AsModel(Fixture());
+  std::unique_ptr<Observer> ukf = MakeUkf({});
+  std::unique_ptr<Observer> ekf = test::BuildRegistry().CreateWithDefaults<Observer>("ekf");
+  Eigen::VectorXd chi = Eigen::VectorXd::Zero(14), y(1), u(1), next(14);
+  const Eigen::VectorXd chi_hat0 = Eigen::VectorXd::Constant(14, 0.3);
+  ASSERT_TRUE(ukf->Initialize(*model, chi_hat0).ok());
+  ASSERT_TRUE(ekf->Initialize(*model, chi_hat0).ok());
+  Rng rng(3, 9);
+  double gap = 0, se_ukf = 0, se_ekf = 0;
+  const int steps = 600, settle = 200;
+  for (int k = 0; k < steps; ++k) {
+    u[0] = 0.6 * std::sin(0.015 * k);
+    model->Output(chi, y);
+    y[0] += rng.Normal(0.0, 0.0128);
+    ASSERT_TRUE(ukf->Update(u, y).ok());
+    ASSERT_TRUE(ekf->Update(u, y).ok());
+    model->Step(chi, u, next);
+    chi = next;
+    if (k < settle) continue;
+    gap = std::max(gap, (ukf->state() - ekf->state()).lpNorm<Eigen::Infinity>());
+    model->Output(chi, y);  // the noise-free y(k+1), which ŷ(k+1) estimates
+    se_ukf += (ukf->output() - y).squaredNorm();
+    se_ekf += (ekf->output() - y).squaredNorm();
+  }
+  const double rms_ukf = std::sqrt(se_ukf / (steps - settle)), rms_ekf = std::sqrt(se_ekf / (steps - settle));
+  std::printf("[ pH LSTM ] after %d samples: max |ukf - ekf| = %.3g; output error RMS ukf %.3g, ekf %.3g\n", settle,
+              gap, rms_ukf, rms_ekf);
+  EXPECT_LT(gap, 1e-4);
+  EXPECT_LT(rms_ukf, 1.2 * rms_ekf + 1e-4);
+}
+
 // ---- allocation ------------------------------------------------------------------------------------------
 
 TEST(Ukf, TheAugmentedUpdateDoesNotAllocate) {
