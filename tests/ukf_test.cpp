@@ -385,6 +385,81 @@ TEST(Ukf, OnThePhLstmItTracksLikeTheEkf) {
   EXPECT_LT(rms_ukf, 1.2 * rms_ekf + 1e-4);
 }
 
+// ---- the sigma-point parameters: a survey (docs/design-notes/ukf.md) -------------------------------------
+
+/// One run of `obs` with the fixture as its own plant: from the state 50 samples of a seeded piecewise
+/// input reach, the estimate from 0, the paper's measurement noise; the RMS of ‖χ̂ − χ‖∞ over samples
+/// [0, 100) (the transient) and [100, T), and whether every update succeeded.
+struct SurveyRun {
+  double transient_rms = 0, settled_rms = 0;
+  int failures = 0;
+};
+
+SurveyRun RunSurvey(Observer* obs, const RecurrentModel& model, std::uint64_t seed) {
+  Rng rng(seed, 17);
+  Eigen::VectorXd chi = Eigen::VectorXd::Zero(14), u(1), y(1), next(14);
+  for (int k = 0; k < 50; ++k) {
+    u[0] = rng.Uniform(-1.0, 1.0);
+    model.Step(chi, u, next);
+    chi = next;
+  }
+  SurveyRun r;
+  EXPECT_TRUE(obs->Initialize(model, Eigen::VectorXd::Zero(14)).ok());
+  const int steps = 600, transient = 100;
+  double level = 0;
+  for (int k = 0; k < steps; ++k) {
+    if (k % 40 == 0) level = rng.Uniform(-0.8, 0.8);
+    u[0] = level;
+    model.Output(chi, y);
+    y[0] += rng.Normal(0.0, 0.0128);
+    if (!obs->Update(u, y).ok()) ++r.failures;
+    model.Step(chi, u, next);
+    chi = next;
+    const double e2 = std::pow((obs->state() - chi).lpNorm<Eigen::Infinity>(), 2);
+    (k < transient ? r.transient_rms : r.settled_rms) += e2 / (k < transient ? transient : steps - transient);
+  }
+  r.transient_rms = std::sqrt(r.transient_rms);
+  r.settled_rms = std::sqrt(r.settled_rms);
+  return r;
+}
+
+TEST(Ukf, DISABLED_SigmaPointSurvey) {
+  const auto model = test::AsModel(Fixture());
+  struct Choice {
+    const char* label;
+    std::map<std::string, std::string> options;
+  };
+  const std::vector<Choice> choices = {
+      {"ekf (baseline)", {}},
+      {"ukf alpha=1e-3 beta=2 kappa=0 (default)", {}},
+      {"ukf alpha=1e-2", {{"sigma_point_alpha", "0.01"}}},
+      {"ukf alpha=0.1", {{"sigma_point_alpha", "0.1"}}},
+      {"ukf alpha=0.5", {{"sigma_point_alpha", "0.5"}}},
+      {"ukf alpha=1", {{"sigma_point_alpha", "1"}}},
+      {"ukf alpha=1 beta=0 (all weights >= 0)", {{"sigma_point_alpha", "1"}, {"sigma_point_beta", "0"}}},
+      {"ukf alpha=1 kappa=3-n (Julier)", {{"sigma_point_alpha", "1"}, {"sigma_point_kappa", "-11"}}},
+  };
+  for (const Choice& c : choices) {
+    std::vector<double> transient, settled;
+    int failures = 0;
+    for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+      std::unique_ptr<Observer> obs =
+          c.label[0] == 'e' ? test::BuildRegistry().CreateWithDefaults<Observer>("ekf") : MakeUkf(c.options);
+      const SurveyRun r = RunSurvey(obs.get(), *model, seed);
+      transient.push_back(r.transient_rms);
+      settled.push_back(r.settled_rms);
+      failures += r.failures;
+    }
+    auto mean = [](const std::vector<double>& v) {
+      double s = 0;
+      for (double x : v) s += x;
+      return s / static_cast<double>(v.size());
+    };
+    std::printf("[ survey ] %-42s RMS |chi_hat - chi|_inf: transient %.4f, settled %.5f; failures %d (10 runs)\n",
+                c.label, mean(transient), mean(settled), failures);
+  }
+}
+
 // ---- allocation ------------------------------------------------------------------------------------------
 
 TEST(Ukf, TheAugmentedUpdateDoesNotAllocate) {

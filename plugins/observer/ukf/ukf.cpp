@@ -13,9 +13,10 @@
 //                                     χ̂(k+1|k) = Σ W_iᵐ Y_i,  P(k+1|k) = Σ W_iᶜ (Y_i − χ̂⁺)(Y_i − χ̂⁺)ᵀ + Q
 //                                     with W₀ᵐ = 1 − n/c, W₀ᶜ = W₀ᵐ + 1 − α² + β, W_±jᵐ = W_±jᶜ = 1/(2c)
 // with f the model's step (the LSTM: eq. model:lstm), n the filter's state size. The sums are formed in deviations
-// from Y₀, so the large weights of a small α (|W₀| ≈ 1/α²) multiply differences, not values: the rounding then
-// costs about ε/α² relative (1e-10 at α = 1e-3), not ε n/α². Defaults α = 1e-3, β = 2, κ = 0:
-// docs/paper-notes.md#ukf-sigma-points.
+// from Y₀ (χ̂⁺ = Y₀ + Σ W_±j (Y_±j − Y₀)), so the large weights of a small α (|W₀| ≈ 1/α²) multiply differences of
+// nearby points, not the points: the rounding stays near ε/α² (2.8e-10 at α = 1e-3 in tests/ukf_test.cpp's known
+// answer). Defaults α = 1e-3, β = 2, κ = 0:
+// docs/paper-notes.md#ukf-sigma-points, measured in docs/design-notes/ukf.md.
 // Offset-free (Observer::EnableOutputDisturbance, docs/paper-notes.md#offset-free) the filter runs on the
 // augmented state [χ; d] of y = g(χ) + d, d⁺ = d, as the EKF: H = [C_χ  I], Q = diag(Q_χ, q_d I), the innovation
 // y_m − ŷ − d̂. The sigma points span [χ; d]; their d part passes unchanged, and since L is lower triangular the
