@@ -218,11 +218,13 @@ void AddControlKeys(ScenarioSchema* s) {
                             "Model–plant mismatch: '<parameter> = <value>' items set on the closed loop's plant "
                             "before it starts from its steady state (the data set and ρ_w are recorded with the "
                             "plant as `plant` configures it), e.g. 'pk2 = 10.4' or {parameter: pk2, value: 10.4}."));
-  k.push_back(S::Bool("control.offset_free", loop.offset_free.enabled,
-                      "Offset-free MPC (docs/paper-notes.md#offset-free): an output disturbance d (y = g(χ) + d, d⁺ "
-                      "= d) estimated by the observer (the ekf on [χ; d]; any other is fed y_m − d̂ with d̂⁺ = d̂ + L_d "
-                      "(y_m − ŷ − d̂)), and the MPC's target recomputed every sample so that the model's output plus "
-                      "d̂ equals the set-point (the nearest reachable target when it cannot)."));
+  k.push_back(
+      S::Bool("control.offset_free", loop.offset_free.enabled,
+              "Offset-free MPC (docs/paper-notes.md#offset-free): an output disturbance d (y = g(χ) + d, d⁺ "
+              "= d) estimated by the observer (one with a disturbance model of its own estimates [χ; d], as the ekf "
+              "and the ukf do; any other is fed y_m − d̂ with d̂⁺ = d̂ + L_d "
+              "(y_m − ŷ − d̂)), and the MPC's target recomputed every sample so that the model's output plus "
+              "d̂ equals the set-point (the nearest reachable target when it cannot)."));
   k.push_back(
       S::Double("control.disturbance_filter_gain", loop.offset_free.filter_gain,
                 "L_d of control.offset_free (observers without a disturbance model of their own), per sample, in (0, "
