@@ -6,6 +6,6 @@ target_compile_options(issmpc_cli PRIVATE -Wall -Wextra)
 # command-line and JSON libraries that every unit of the CLI includes.
 if(ISSMPC_PCH)
   target_precompile_headers(issmpc_cli PRIVATE ${ISSMPC_PCH_HEADERS} <iostream> <CLI/CLI.hpp> <nlohmann/json.hpp>)
-  target_compile_options(issmpc_cli PRIVATE -Winvalid-pch)
+  target_compile_options(issmpc_cli PRIVATE -Winvalid-pch ${ISSMPC_PCH_OPTIONS})
 endif()
 install(TARGETS issmpc_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -7,6 +7,10 @@
 # its command-line and JSON libraries to them.
 set(ISSMPC_PCH_HEADERS <Eigen/Core> <algorithm> <cmath> <cstdio> <functional> <limits> <map> <memory>
     <sstream> <stdexcept> <string> <utility> <vector>)
+# What a target that builds a precompiled header adds: clang records the headers' modification times in
+# it and refuses it when they differ, as they do for one that ccache restores into a new build folder
+# (ccache's manual asks for -fno-pch-timestamp with clang).
+set(ISSMPC_PCH_OPTIONS "$<$<CXX_COMPILER_ID:Clang>:SHELL:-Xclang -fno-pch-timestamp>")
 
 # issmpc_use_pch(<target>): <target> reuses the framework's precompiled header when the build has one
 # (in the source tree with ISSMPC_PCH on; not for out-of-tree plugins): the hidden-visibility one when
