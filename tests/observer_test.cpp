@@ -126,26 +126,7 @@ std::unique_ptr<Observer> Make(const std::string& name) {
 }
 
 std::unique_ptr<Observer> MakeWith(const std::string& name, const std::map<std::string, std::string>& kv) {
-  std::map<std::string, RawValue> raw;
-  for (const auto& [k, v] : kv) {
-    RawValue r;
-    r.location = "test";
-    if (!v.empty() && v.front() == '[') {  // "[a, b]": a list, as YAML would give it
-      r.is_list = true;
-      std::string item;
-      for (char ch : v.substr(1, v.size() - 2) + ",") {
-        if (ch == ',') {
-          r.items.push_back(item);
-          item.clear();
-        } else if (ch != ' ') {
-          item += ch;
-        }
-      }
-    } else {
-      r.text = v;
-    }
-    raw[k] = r;
-  }
+  const std::map<std::string, RawValue> raw = test::RawOptions(kv);
   const auto& d = test::BuildRegistry().Descriptor(PluginCategory::kObserver, name);
   return test::BuildRegistry().Create<Observer>(name, ParseOptions(d.options, raw, "observer.options"));
 }

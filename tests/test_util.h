@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -14,6 +15,7 @@
 
 #include "issmpc/lstm.h"
 #include "issmpc/model.h"
+#include "issmpc/options.h"
 #include "issmpc/plugin.h"
 
 namespace issmpc::test {
@@ -58,6 +60,31 @@ inline PluginRegistry& BuildRegistry() {
     return r;
   }();
   return *registry;
+}
+
+/// Options of a plugin as a scenario would give them: each value YAML text, "[a, b]" a list of items.
+inline std::map<std::string, RawValue> RawOptions(const std::map<std::string, std::string>& kv) {
+  std::map<std::string, RawValue> raw;
+  for (const auto& [k, v] : kv) {
+    RawValue r;
+    r.location = "test";
+    if (!v.empty() && v.front() == '[') {
+      r.is_list = true;
+      std::string item;
+      for (char ch : v.substr(1, v.size() - 2) + ",") {
+        if (ch == ',') {
+          r.items.push_back(item);
+          item.clear();
+        } else if (ch != ' ') {
+          item += ch;
+        }
+      }
+    } else {
+      r.text = v;
+    }
+    raw[k] = r;
+  }
+  return raw;
 }
 /// The LSTM `m` behind the model seam: the build's `lstm` model plugin with m's weights (θ copied
 /// exactly, so it computes what m computes).

@@ -111,26 +111,7 @@ LinearSystem RandomSystem(int n, int nu, int ny, std::uint64_t seed) {
 
 /// The ukf with options given as YAML text ("[a, b]" a list), checked against its schema.
 std::unique_ptr<Observer> MakeUkf(const std::map<std::string, std::string>& kv) {
-  std::map<std::string, RawValue> raw;
-  for (const auto& [k, v] : kv) {
-    RawValue r;
-    r.location = "test";
-    if (!v.empty() && v.front() == '[') {
-      r.is_list = true;
-      std::string item;
-      for (char ch : v.substr(1, v.size() - 2) + ",") {
-        if (ch == ',') {
-          r.items.push_back(item);
-          item.clear();
-        } else if (ch != ' ') {
-          item += ch;
-        }
-      }
-    } else {
-      r.text = v;
-    }
-    raw[k] = r;
-  }
+  const std::map<std::string, RawValue> raw = test::RawOptions(kv);
   const auto& d = test::BuildRegistry().Descriptor(PluginCategory::kObserver, "ukf");
   return test::BuildRegistry().Create<Observer>("ukf", ParseOptions(d.options, raw, "observers.ukf"));
 }
