@@ -3,10 +3,15 @@
 // outside the timed loop. The inputs cycle through 1000 samples of a noisy excitation around the
 // model's working range (deterministic seed), so the estimate stays in a realistic region. An observer
 // with a disturbance model of its own (EnableOutputDisturbance: ekf, ukf on [χ; d]) also runs offset-free.
-// Names: Observer/<plugin>/paper_ph/update[/offset_free].
+// The mhe runs with its defaults (M = 10, the process noise as decisions, projected_newton) and in the
+// variants named after the row: the window's initial state as the only decision, and the other solvers
+// (compare solvers within one run: docs/performance.md#observers).
+// Names: Observer/<plugin>/paper_ph/update[/offset_free], Observer/mhe/paper_ph/update/<variant>.
 #include <benchmark/benchmark.h>
 
+#include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "bench_util.h"
@@ -14,9 +19,10 @@
 namespace {
 using namespace issmpc;
 
-void BM_ObserverUpdate(benchmark::State& state, const std::string& name, bool offset_free) {
+void BM_ObserverUpdate(benchmark::State& state, const std::string& name, bool offset_free,
+                       const std::map<std::string, std::string>& options) {
   const LstmModel& model = bench::PaperModel().model;
-  auto observer = bench::Registry().CreateWithDefaults<Observer>(name);
+  auto observer = bench::MakePlugin<Observer>(name, options);
   const ObserverResult init = observer->Initialize(*bench::AsModel(model), Eigen::VectorXd::Zero(model.state_dim()));
   if (!init.ok()) {
     state.SkipWithError(("Initialize failed: " + init.message).c_str());
@@ -58,10 +64,24 @@ bool HasDisturbanceModel(const std::string& name) {
 int Register() {
   for (const std::string& name : bench::Registry().Names(PluginCategory::kObserver)) {
     const std::string row = "Observer/" + name + "/paper_ph/update";
-    benchmark::RegisterBenchmark(row.c_str(), BM_ObserverUpdate, name, false);
+    benchmark::RegisterBenchmark(row.c_str(), BM_ObserverUpdate, name, false, std::map<std::string, std::string>{});
     if (HasDisturbanceModel(name)) {
-      benchmark::RegisterBenchmark((row + "/offset_free").c_str(), BM_ObserverUpdate, name, true);
+      benchmark::RegisterBenchmark((row + "/offset_free").c_str(), BM_ObserverUpdate, name, true,
+                                   std::map<std::string, std::string>{});
     }
+  }
+  if (!bench::Registry().Has(PluginCategory::kObserver, "mhe")) return 0;
+  const std::vector<std::pair<std::string, std::map<std::string, std::string>>> variants = {
+      {"initial_state", {{"decision_variables", "initial_state"}}},
+      {"initial_state/ceres", {{"decision_variables", "initial_state"}, {"solver", "ceres"}}},
+      {"initial_state/ipopt", {{"decision_variables", "initial_state"}, {"solver", "ipopt"}}},
+      {"process_noise/ceres", {{"solver", "ceres"}}},
+      {"process_noise/ipopt", {{"solver", "ipopt"}}},
+  };
+  for (const auto& [variant, options] : variants) {
+    if (options.count("solver") && !bench::Registry().Has(PluginCategory::kMpcSolver, options.at("solver"))) continue;
+    benchmark::RegisterBenchmark(("Observer/mhe/paper_ph/update/" + variant).c_str(), BM_ObserverUpdate, "mhe", false,
+                                 options);
   }
   return 0;
 }

@@ -51,6 +51,10 @@ endforeach()
 foreach(name sweep_figures_test sweep_merge_test sweep_record_test sweep_tables_test)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/framework/src/run)
 endforeach()
+# The mhe's window NLP (plugins/observer/mhe/mhe_problem.h) is checked directly: its derivatives against
+# finite differences. The plugin's own source is compiled in (a plugin module exports no symbols).
+target_sources(mhe_test PRIVATE ${PROJECT_SOURCE_DIR}/plugins/observer/mhe/mhe_problem.cpp)
+target_include_directories(mhe_test PRIVATE ${PROJECT_SOURCE_DIR}/plugins/observer/mhe)
 # Extra test definitions (script tests, fixtures) live in tests/*.cmake.
 file(GLOB ISSMPC_TEST_CMAKE CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${ISSMPC_TEST_CMAKE})

@@ -1,6 +1,6 @@
 // Tests of the observer seam (framework/src/observer.cpp) and of the observer plugins open_loop,
-// lstm_observer (the paper's eq. (obsv:model) with Prop. 3's gains), ekf and ukf (its known answer and
-// refusals: tests/ukf_test.cpp).
+// lstm_observer (the paper's eq. (obsv:model) with Prop. 3's gains), ekf, ukf (its known answer and
+// refusals: tests/ukf_test.cpp) and mhe (tests/mhe_test.cpp).
 // The plant is the LSTM itself (no model–plant mismatch), as Thm 3 assumes: the fixture model
 // tests/fixtures/ph_lstm_nx7.json (certified, ρ(A_δ) = 0.95) and random δISS networks.
 // Â is recomputed here from the paper's formulas (eqs. obsv:A_hat–obsv:alpha_hat, docs/paper-notes.md#sigma-bar-norms
@@ -36,7 +36,7 @@ namespace {
 
 using issmpc::test::Contains;
 
-const std::vector<std::string> kObservers = {"open_loop", "lstm_observer", "ekf", "ukf"};
+const std::vector<std::string> kObservers = {"open_loop", "lstm_observer", "ekf", "ukf", "mhe"};
 
 LstmModel Fixture() { return LoadModelFile(test::SourceDir() + "/tests/fixtures/ph_lstm_nx7.json").model; }
 
@@ -890,7 +890,10 @@ TEST(Observers, UpdateDoesNotAllocate) {
   for (const std::string& name : kObservers) {
     std::unique_ptr<Observer> obs = Make(name);
     ASSERT_TRUE(obs->Initialize(*test::AsModel(m), RandomState(7, 8)).ok());
-    ASSERT_TRUE(obs->Update(u, y).ok());
+    // The mhe's window (M = 10 by default) grows for its first updates, and its solver sizes its work
+    // arrays for each new size: warm up until the window is full and has slid.
+    const int warm_up = name == "mhe" ? 12 : 1;
+    for (int k = 0; k < warm_up; ++k) ASSERT_TRUE(obs->Update(u, y).ok()) << name;
     bool ok = true;
     const long n = CountAllocations([&] {
       for (int k = 0; k < 10; ++k) ok = obs->Update(u, y).ok() && ok;

@@ -72,6 +72,17 @@ const RecurrentModel& Observer::model() const {
   return *impl_->model;
 }
 
+std::string ExpandDiagonalOption(const std::string& observer, const std::string& key, const std::vector<double>& values,
+                                 int size, const std::string& what, Eigen::VectorXd* diagonal) {
+  if (values.size() != 1 && values.size() != static_cast<std::size_t>(size)) {
+    return observer + ": option " + key + " has " + std::to_string(values.size()) + " values; give 1 (the same for " +
+           what + ") or " + std::to_string(size) + " (one per " + what + ")";
+  }
+  diagonal->resize(size);
+  for (int i = 0; i < size; ++i) (*diagonal)[i] = values.size() == 1 ? values[0] : values[static_cast<std::size_t>(i)];
+  return "";
+}
+
 ObserverResult Observer::DoEnableOutputDisturbance() {
   return Fail(ObserverStatus::kNotApplicable, "observer: no output-disturbance model of its own");
 }

@@ -293,7 +293,8 @@ void CheckClosedLoopLength(const Scenario& sc, const ClosedLoopSettings& loop, i
 }
 
 // Pairs run in threads with control.parallel_pairs: two pairs must not use the same plugin that says
-// it is not thread-safe (PluginDescriptor::thread_safe; e.g. Ipopt, whose MUMPS keeps global state).
+// it is not thread-safe (PluginDescriptor::thread_safe; e.g. Ipopt, whose MUMPS keeps global state), directly
+// or inside an observer (Observer::InnerPlugins: an mhe solving with Ipopt).
 void CheckParallelPairs(const Scenario& sc, const PluginRegistry& registry, const std::vector<Pair>& pairs) {
   if (!sc.values().GetBool("control.parallel_pairs")) return;
   std::map<std::string, std::vector<std::string>> users;  // "<category> <name>" → pairs using it
@@ -303,6 +304,13 @@ void CheckParallelPairs(const Scenario& sc, const PluginRegistry& registry, cons
     }
     if (!registry.Descriptor(PluginCategory::kMpcSolver, p.solver_plugin).thread_safe) {
       users["mpc_solver '" + p.solver_plugin + "'"].push_back(p.label());
+    }
+    // The plugins an observer makes for itself (the mhe's solver): shared with the pair's own, once.
+    const auto observer = registry.Create<Observer>(p.observer_plugin, sc.plugin_set_options("observers", p.observer));
+    for (const auto& [category, name] : observer->InnerPlugins()) {
+      if (registry.Descriptor(category, name).thread_safe) continue;
+      std::vector<std::string>& list = users[std::string(ToString(category)) + " '" + name + "'"];
+      if (list.empty() || list.back() != p.label()) list.push_back(p.label());
     }
   }
   for (const auto& [plugin, labels] : users) {

@@ -47,6 +47,8 @@ using issmpc::MpcSolveStatus;
 using issmpc::OptionSpec;
 using Clock = std::chrono::steady_clock;
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+/// Doubles of one packed operand of the Gauss–Newton rank update (64 KB: half Eigen's stack limit).
+constexpr int kPackedDoubles = 8192;
 
 std::vector<OptionSpec> Schema() {
   return {
@@ -114,9 +116,16 @@ class ProjectedNewtonSolver final : public issmpc::MpcSolver {
       nlp.Hessian(z_.data(), H_.data());  // row-major = column-major for a symmetric matrix
     } else {
       // 2JᵀJ as a symmetric rank update: half the flops of the product; only the lower triangle is
-      // filled, which is all that Direction() and the Cholesky factorisation read.
+      // filled, which is all that Direction() and the Cholesky factorisation read. By blocks of rows of
+      // J, so that each update's packed operands (rows × n doubles) stay on the stack: Eigen packs them
+      // on the heap above EIGEN_STACK_ALLOCATION_LIMIT (128 KB), which one update of all the rows of a
+      // large problem (an MHE window of 140 variables and 150 residuals) exceeds. An MPC of the paper's
+      // size (10 variables, 150 residuals) is one block.
       H_.setZero();
-      H_.selfadjointView<Eigen::Lower>().rankUpdate(J_.transpose(), 2.0);
+      const int rows = std::max(1, kPackedDoubles / n_);
+      for (int r0 = 0; r0 < m_; r0 += rows) {
+        H_.selfadjointView<Eigen::Lower>().rankUpdate(J_.middleRows(r0, std::min(rows, m_ - r0)).transpose(), 2.0);
+      }
     }
   }
 

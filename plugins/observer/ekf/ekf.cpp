@@ -70,24 +70,13 @@ class Ekf final : public issmpc::Observer {
         pd0_(o.GetDouble("output_disturbance_initial_variance")) {}
 
  private:
-  /// Expands a diagonal option of 1 or `n` values; "" or what is wrong.
-  static std::string Diagonal(const char* key, const std::vector<double>& v, int n, const char* what,
-                              Eigen::VectorXd* out) {
-    if (v.size() != 1 && v.size() != static_cast<std::size_t>(n)) {
-      return std::string("ekf: option ") + key + " has " + std::to_string(v.size()) + " values; give 1 (the same for " +
-             what + ") or " + std::to_string(n) + " (one per " + what + ")";
-    }
-    out->resize(n);
-    for (int i = 0; i < n; ++i) (*out)[i] = v.size() == 1 ? v[0] : v[i];
-    return "";
-  }
-
   ObserverResult DoInitialize(const issmpc::RecurrentModel& model, issmpc::ObserverDesign* design) override {
     const int ns = model.state_dim(), ny = model.ny(), nu = model.nu();
     Eigen::VectorXd q, r, p0;
-    for (const std::string& bad : {Diagonal("process_noise_variance", q_, ns, "state (2 n_x)", &q),
-                                   Diagonal("measurement_noise_variance", r_, ny, "output (n_y)", &r),
-                                   Diagonal("initial_covariance", p0_, ns, "state (2 n_x)", &p0)}) {
+    for (const std::string& bad :
+         {issmpc::ExpandDiagonalOption("ekf", "process_noise_variance", q_, ns, "state (2 n_x)", &q),
+          issmpc::ExpandDiagonalOption("ekf", "measurement_noise_variance", r_, ny, "output (n_y)", &r),
+          issmpc::ExpandDiagonalOption("ekf", "initial_covariance", p0_, ns, "state (2 n_x)", &p0)}) {
       if (!bad.empty()) {
         ObserverResult res;
         res.status = ObserverStatus::kInvalidInput;

@@ -140,18 +140,6 @@ class Ukf final : public issmpc::Observer {
   }
 
  private:
-  /// Expands a diagonal option of 1 or `n` values; "" or what is wrong.
-  static std::string Diagonal(const char* key, const std::vector<double>& v, int n, const char* what,
-                              Eigen::VectorXd* out) {
-    if (v.size() != 1 && v.size() != static_cast<std::size_t>(n)) {
-      return std::string("ukf: option ") + key + " has " + std::to_string(v.size()) + " values; give 1 (the same for " +
-             what + ") or " + std::to_string(n) + " (one per " + what + ")";
-    }
-    out->resize(n);
-    for (int i = 0; i < n; ++i) (*out)[i] = v.size() == 1 ? v[0] : v[i];
-    return "";
-  }
-
   static ObserverResult Invalid(std::string message) {
     ObserverResult res;
     res.status = ObserverStatus::kInvalidInput;
@@ -163,9 +151,12 @@ class Ukf final : public issmpc::Observer {
     const int ns = model.state_dim(), ny = model.ny();
     Eigen::VectorXd q, r, p0;
     for (const std::string& bad :
-         {Diagonal("process_noise_variance", opt_.process_noise_variance, ns, "state (state_dim)", &q),
-          Diagonal("measurement_noise_variance", opt_.measurement_noise_variance, ny, "output (n_y)", &r),
-          Diagonal("initial_covariance", opt_.initial_covariance, ns, "state (state_dim)", &p0)}) {
+         {issmpc::ExpandDiagonalOption("ukf", "process_noise_variance", opt_.process_noise_variance, ns,
+                                       "state (state_dim)", &q),
+          issmpc::ExpandDiagonalOption("ukf", "measurement_noise_variance", opt_.measurement_noise_variance, ny,
+                                       "output (n_y)", &r),
+          issmpc::ExpandDiagonalOption("ukf", "initial_covariance", opt_.initial_covariance, ns, "state (state_dim)",
+                                       &p0)}) {
       if (!bad.empty()) return Invalid(bad);
     }
     // The augmented filter (n = ns + ny) has a larger n + κ, so the model's state size is the one to check.

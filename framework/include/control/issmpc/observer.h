@@ -45,6 +45,12 @@ struct ObserverDesign {
       gain;  ///< the observer gain if it has a constant one (lstm_observer: [L_f; L_i; L_o], 3n_x × n_y), else empty
 };
 
+/// For an observer's option that is the diagonal of a covariance: `values` has 1 entry (the same for
+/// every one of the `size` entries) or `size` entries; expands it into *diagonal. "" when it fits, else
+/// "<observer>: option <key> has m values; give 1 (the same for <what>) or <size> (one per <what>)".
+std::string ExpandDiagonalOption(const std::string& observer, const std::string& key, const std::vector<double>& values,
+                                 int size, const std::string& what, Eigen::VectorXd* diagonal);
+
 class Observer : public PluginObject {
  public:
   static constexpr PluginCategory kCategory = PluginCategory::kObserver;
@@ -86,8 +92,14 @@ class Observer : public PluginObject {
   /// The model given to Initialize (a copy); only after a successful Initialize.
   const RecurrentModel& model() const;
   const ObserverDesign& design() const;
+  /// The plugins the observer made for itself (e.g. the mhe's NLP solver, an `mpc_solver`), each
+  /// once, as (category, name): the control stage refuses control.parallel_pairs when two pairs would
+  /// share one that is not thread-safe (PluginDescriptor::thread_safe). Known from construction on.
+  std::vector<std::pair<PluginCategory, std::string>> InnerPlugins() const { return DoInnerPlugins(); }
 
  private:
+  /// InnerPlugins' answer; the default: none.
+  virtual std::vector<std::pair<PluginCategory, std::string>> DoInnerPlugins() const { return {}; }
   /// Designs for `model` (already checked: finite weights, state_dim ≥ 1, a class it takes). Fills *design.
   virtual ObserverResult DoInitialize(const RecurrentModel& model, ObserverDesign* design) = 0;
   /// CheckModelClass's answer; the default takes every class.
