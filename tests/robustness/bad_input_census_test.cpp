@@ -979,6 +979,14 @@ std::vector<Row> Rows() {
                "s.yaml:13:",
                "'control.parallel_pairs'"});
   r.back().detail = "2 pairs (lstm_observer/ipopt, ekf/ipopt) use the mpc_solver 'ipopt' plugin";
+  // ---- the same, with one Ipopt inside an observer (the mhe's window solver, Observer::InnerPlugins) --
+  r.push_back({"parallel_pairs_sharing_ipopt_inside_mhe",
+               FixtureControl("  parallel_pairs: true\nobservers:\n  mhe: {solver: ipopt}\n"),
+               {"--set", "control.pairs=[mhe/projected_newton, ekf/ipopt]"},
+               "which is not thread-safe",
+               "s.yaml:13:",
+               "'control.parallel_pairs'"});
+  r.back().detail = "2 pairs (mhe/projected_newton, ekf/ipopt) use the mpc_solver 'ipopt' plugin";
   r.push_back({"plant_lstm_corrupt_model_file",
                "name: x\nplant:\n  name: lstm\n  options: {model_file: bad.json}\n",
                {},
