@@ -42,6 +42,8 @@ ClosedLoopTrace DistinctTrace() {
   tr.y_hat = col(7.04);
   tr.solve_time_s = Eigen::VectorXd(n);
   tr.solve_time_s << kNaN, 0.1 + 0.2, 1e-3, 2.5e-3;  // 0.1 + 0.2: not a short decimal, must come back exactly
+  tr.observer_time_s = Eigen::VectorXd(n);
+  tr.observer_time_s << 4e-6, 0.1 + 0.7, 5.5e-6, kNaN;  // NaN: a sample not timed
   tr.iterations = Eigen::VectorXi(n);
   tr.iterations << 0, 11, 12, 13;
   tr.status = {MpcSolveStatus::kSolved, MpcSolveStatus::kAcceptable, MpcSolveStatus::kIterationLimit,
@@ -92,8 +94,8 @@ Eigen::VectorXd AsVector(const std::vector<T>& v) {
 
 // The header of docs/scenario-format.md ("closed_loop/<observer>+<solver>.csv"), names of ph_reactor.
 const char* kHeader =
-    "time_s,setpoint_pH,q3,pH,pH_measured,pH_hat,solve_time_s,iterations,solve_status,fallback,observer_failed,"
-    "plant_failed,q2_mL_s,d_hat_pH,target_clamped";
+    "time_s,setpoint_pH,q3,pH,pH_measured,pH_hat,solve_time_s,observer_time_s,iterations,solve_status,fallback,"
+    "observer_failed,plant_failed,q2_mL_s,d_hat_pH,target_clamped";
 
 TEST(ClosedLoopCsv, ReadsBackWhatTheWriterWroteColumnForColumn) {
   const std::string dir = test::TempDir("closed-loop-csv");
@@ -109,7 +111,7 @@ TEST(ClosedLoopCsv, ReadsBackWhatTheWriterWroteColumnForColumn) {
   EXPECT_EQ(csv.layout.parameter_names, tr.parameter_names);
   EXPECT_TRUE(csv.layout.offset_free);
   ASSERT_EQ(csv.data.rows(), 4);
-  ASSERT_EQ(csv.data.cols(), 15);
+  ASSERT_EQ(csv.data.cols(), 16);
   ExpectSameColumn(csv, "time_s", tr.time_s);
   ExpectSameColumn(csv, "setpoint_pH", tr.setpoint.col(0));
   ExpectSameColumn(csv, "q3", tr.u.col(0));
@@ -117,6 +119,7 @@ TEST(ClosedLoopCsv, ReadsBackWhatTheWriterWroteColumnForColumn) {
   ExpectSameColumn(csv, "pH_measured", tr.y_measured.col(0));
   ExpectSameColumn(csv, "pH_hat", tr.y_hat.col(0));
   ExpectSameColumn(csv, "solve_time_s", tr.solve_time_s);
+  ExpectSameColumn(csv, "observer_time_s", tr.observer_time_s);
   ExpectSameColumn(csv, "iterations", tr.iterations.cast<double>());
   // −1 where no solve ran (NaN solve time), else the MpcSolveStatus value.
   ExpectSameColumn(csv, "solve_status", (Eigen::VectorXd(4) << -1, 1, 2, 6).finished());
@@ -138,7 +141,7 @@ TEST(ClosedLoopCsv, ReadsBackWhatTheWriterWroteColumnForColumn) {
 TEST(ClosedLoopCsv, TheLayoutFollowsTheRun) {
   const std::string dir = test::TempDir("closed-loop-csv-layouts");
   EXPECT_EQ(ClosedLoopCsvName("lstm_observer", "ipopt"), "closed_loop/lstm_observer+ipopt.csv");
-  // No disturbances, no offset-free MPC: the paper's twelve columns; a complete run: plant_failed 0.
+  // No disturbances, no offset-free MPC: the paper's thirteen columns; a complete run: plant_failed 0.
   ClosedLoopTrace tr = DistinctTrace();
   tr.parameter_names.clear();
   tr.parameters.resize(4, 0);
@@ -148,9 +151,14 @@ TEST(ClosedLoopCsv, TheLayoutFollowsTheRun) {
   const ClosedLoopCsv csv = ReadClosedLoopCsv(path);
   EXPECT_EQ(csv.layout.Columns(),
             (std::vector<std::string>{"time_s", "setpoint_y", "u", "y", "y_measured", "y_hat", "solve_time_s",
-                                      "iterations", "solve_status", "fallback", "observer_failed", "plant_failed"}));
+                                      "observer_time_s", "iterations", "solve_status", "fallback", "observer_failed",
+                                      "plant_failed"}));
   EXPECT_FALSE(csv.layout.offset_free);
   ExpectSameColumn(csv, "plant_failed", Eigen::VectorXd::Zero(4));
+  // A trace without observer times (hand-made): NaN in their column.
+  tr.observer_time_s.resize(0);
+  WriteClosedLoopCsv(path, tr, {"u"}, {"y"}, false);
+  ExpectSameColumn(ReadClosedLoopCsv(path), "observer_time_s", Eigen::VectorXd::Constant(4, kNaN));
   // A plant that failed during the first sample: the header alone.
   tr.samples_completed = 0;
   tr.plant_result.status = PlantStatus::kLeftDomain;
@@ -189,6 +197,7 @@ TEST(ClosedLoopCsv, HasAColumnPerChannel) {
                                                             "y1_hat",
                                                             "y2_hat",
                                                             "solve_time_s",
+                                                            "observer_time_s",
                                                             "iterations",
                                                             "solve_status",
                                                             "fallback",
@@ -215,7 +224,7 @@ TEST(ClosedLoopCsv, HasAColumnPerChannel) {
 
 TEST(ClosedLoopCsv, RefusesAFileThatIsNotTheLayout) {
   const std::string dir = test::TempDir("closed-loop-csv-bad");
-  const std::string row = "0,nan,15.6,7,7,7,nan,0,-1,0,0,0,0.55,0,0\n";
+  const std::string row = "0,nan,15.6,7,7,7,nan,4e-06,0,-1,0,0,0,0.55,0,0\n";
   const std::string header = std::string(kHeader) + "\n";
   struct Bad {
     std::string name, text, needle;
@@ -230,10 +239,10 @@ TEST(ClosedLoopCsv, RefusesAFileThatIsNotTheLayout) {
       {"renamed.csv", "time_s,setpoint_pH,q3,y,pH_measured,pH_hat\n", "column 4 is 'y' where 'pH' belongs"},
       {"twice.csv", header.substr(0, header.size() - 1) + ",time_s\n" + row,
        "twice.csv: not a closed-loop CSV: column 'time_s' appears twice"},
-      {"long_row.csv", header + row + "0,nan,15.6,7,7,7,nan,0,-1,0,0,0,0.55,0,0,9\n",
-       "long_row.csv:3: 16 fields, the header has 15 columns"},
-      {"short_row.csv", header + "0,nan,15.6\n", "short_row.csv:2: 3 fields, the header has 15 columns"},
-      {"text.csv", header + "0,nan,15.6,7,7,7,fast,0,-1,0,0,0,0.55,0,0\n",
+      {"long_row.csv", header + row + "0,nan,15.6,7,7,7,nan,4e-06,0,-1,0,0,0,0.55,0,0,9\n",
+       "long_row.csv:3: 17 fields, the header has 16 columns"},
+      {"short_row.csv", header + "0,nan,15.6\n", "short_row.csv:2: 3 fields, the header has 16 columns"},
+      {"text.csv", header + "0,nan,15.6,7,7,7,fast,4e-06,0,-1,0,0,0,0.55,0,0\n",
        "text.csv:2: column 'solve_time_s': 'fast' is not a number"},
       {"empty.csv", "", "empty.csv: empty file"},
   };

@@ -161,6 +161,119 @@ TEST(ClosedLoopMetrics, PerOutputAndInTotal) {
   EXPECT_NEAR(seg.settling_time_s, 0.0, 1e-12);
 }
 
+// The estimate over the whole run (docs/paper-notes.md#estimation-metrics), by hand: e = ŷ − y at the
+// 22 samples (Ts = 10 s, controller on from sample 2) is −1, 0.5, 0.2, 0.04, 0.08, then 0.02 for the
+// 17 samples k = 5..21. Band 0.05, dwell 30 s (3 samples): e enters the band at k = 3 but leaves it at
+// k = 4, so it has converged at k = 5 (t = 50 s). Σe² = 1 + 0.25 + 0.04 + 0.0016 + 0.0064 + 17·0.0004
+// = 1.3048 over 22 samples; from k = 5 on every |e| is 0.02; over the control period (k = 2..21)
+// Σe² = 0.0548 over 20 samples.
+ClosedLoopTrace EstimationTrace(const ClosedLoopSettings& s) {
+  ClosedLoopTrace tr = TraceFor(s);
+  const double e[] = {-1.0, 0.5, 0.2, 0.04, 0.08};
+  for (int k = 0; k < 22; ++k) tr.y_hat(k, 0) = tr.y(k, 0) + (k < 5 ? e[k] : 0.02);
+  return tr;
+}
+
+TEST(ClosedLoopMetrics, EstimationOverTheWholeRun) {
+  ClosedLoopSettings s = TwoSegments();
+  s.estimation_band = 0.05;
+  s.estimation_dwell_s = 30;
+  ClosedLoopTrace tr = EstimationTrace(s);
+  const Eigen::VectorXd lo = Eigen::VectorXd::Constant(1, 12.5), hi = Eigen::VectorXd::Constant(1, 17.0);
+  ClosedLoopMetrics m = ComputeClosedLoopMetrics(tr, s, lo, hi);
+  EXPECT_NEAR(m.estimation_rmse_whole_run, std::sqrt(1.3048 / 22), 1e-12);
+  EXPECT_NEAR(m.estimation_time_to_band_s, 50.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged, 0.02, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse, std::sqrt(0.0548 / 20), 1e-12);  // the control period's, unchanged
+  ASSERT_EQ(m.estimation_rmse_whole_run_per_output.size(), 1);
+  EXPECT_NEAR(m.estimation_rmse_whole_run_per_output[0], m.estimation_rmse_whole_run, 1e-15);
+  EXPECT_NEAR(m.estimation_time_to_band_s_per_output[0], 50.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged_per_output[0], 0.02, 1e-12);
+  // A dwell of one sample: converged where e first enters the band, k = 3 (t = 30 s); the RMS from
+  // there includes the excursion at k = 4: √((0.0016 + 0.0064 + 17·0.0004) / 19). A wider band (0.1)
+  // with the 3-sample dwell: inside from k = 3 on, the same.
+  s.estimation_dwell_s = 10;
+  m = ComputeClosedLoopMetrics(tr, s, lo, hi);
+  EXPECT_NEAR(m.estimation_time_to_band_s, 30.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged, std::sqrt(0.0148 / 19), 1e-12);
+  s.estimation_dwell_s = 30;
+  s.estimation_band = 0.1;
+  m = ComputeClosedLoopMetrics(tr, s, lo, hi);
+  EXPECT_NEAR(m.estimation_time_to_band_s, 30.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged, std::sqrt(0.0148 / 19), 1e-12);
+  // A later excursion does not undo the convergence; it is in the RMS from then on: e(21) = 0.06.
+  s.estimation_band = 0.05;
+  tr.y_hat(21, 0) = tr.y(21, 0) + 0.06;
+  m = ComputeClosedLoopMetrics(tr, s, lo, hi);
+  EXPECT_NEAR(m.estimation_time_to_band_s, 50.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged, std::sqrt((16 * 0.0004 + 0.0036) / 17), 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_whole_run, std::sqrt((1.3048 - 0.0004 + 0.0036) / 22), 1e-12);
+  // Near the end fewer samples than the dwell are left: in the band to the end counts. e = 0.08 up to
+  // k = 19, then 0.02 at k = 20, 21: converged at t = 200 s with RMS 0.02.
+  for (int k = 0; k < 20; ++k) tr.y_hat(k, 0) = tr.y(k, 0) + 0.08;
+  tr.y_hat(21, 0) = tr.y(21, 0) + 0.02;
+  m = ComputeClosedLoopMetrics(tr, s, lo, hi);
+  EXPECT_NEAR(m.estimation_time_to_band_s, 200.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged, 0.02, 1e-12);
+  // Never in the band (band 0.01 < every |e|): NaN, the whole-run RMS still there.
+  s.estimation_band = 0.01;
+  m = ComputeClosedLoopMetrics(tr, s, lo, hi);
+  EXPECT_TRUE(std::isnan(m.estimation_time_to_band_s));
+  EXPECT_TRUE(std::isnan(m.estimation_rmse_converged));
+  EXPECT_TRUE(std::isnan(m.estimation_time_to_band_s_per_output[0]));
+  EXPECT_NEAR(m.estimation_rmse_whole_run, std::sqrt((20 * 0.0064 + 2 * 0.0004) / 22), 1e-12);
+}
+
+// Two outputs: each output's own time and RMS; in total the time from which max_j |e_j| stays in the
+// band and the RMS over both from then on. Output 1 as EstimationTrace (converged at k = 5), output 2:
+// e = 0.3 for k < 10, then 0.01 (from k = 10). Total: from k = 10 (t = 100 s), 12 samples of 0.02 and
+// 0.01: √((12·0.0004 + 12·0.0001) / 24).
+TEST(ClosedLoopMetrics, EstimationPerOutputAndInTotal) {
+  ClosedLoopSettings s = TwoSegments();
+  s.estimation_dwell_s = 30;
+  s.setpoints.resize(2, 2);
+  s.setpoints << 7.0, 6.0, 8.0, 6.5;
+  ClosedLoopTrace tr = EstimationTrace(s);
+  tr.setpoint.conservativeResize(Eigen::NoChange, 2);
+  tr.y.conservativeResize(Eigen::NoChange, 2);
+  tr.y_hat.conservativeResize(Eigen::NoChange, 2);
+  for (int k = 0; k < 22; ++k) {
+    tr.setpoint(k, 1) = tr.setpoint(k, 0) - 1.0;
+    tr.y(k, 1) = 6.0;
+    tr.y_hat(k, 1) = 6.0 + (k < 10 ? 0.3 : 0.01);
+  }
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
+  ASSERT_EQ(m.estimation_time_to_band_s_per_output.size(), 2);
+  EXPECT_NEAR(m.estimation_time_to_band_s_per_output[0], 50.0, 1e-12);
+  EXPECT_NEAR(m.estimation_time_to_band_s_per_output[1], 100.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged_per_output[0], 0.02, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged_per_output[1], 0.01, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_whole_run_per_output[1], std::sqrt((10 * 0.09 + 12 * 0.0001) / 22), 1e-12);
+  EXPECT_NEAR(m.estimation_time_to_band_s, 100.0, 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_converged, std::sqrt((12 * 0.0004 + 12 * 0.0001) / 24), 1e-12);
+  EXPECT_NEAR(m.estimation_rmse_whole_run, std::sqrt((1.3048 + 10 * 0.09 + 12 * 0.0001) / 44), 1e-12);
+}
+
+// The observer's update times: nearest-rank median and p95 and the largest, over the timed samples.
+// 0, 1, …, 20 µs at k = 0..20 and k = 21 not timed (NaN): 21 values; the median is the 11th (ceil
+// of 10.5), 10 µs; the p95 the 20th (ceil of 19.95), 19 µs; the largest 20 µs.
+TEST(ClosedLoopMetrics, ObserverUpdateTimes) {
+  const ClosedLoopSettings s = TwoSegments();
+  ClosedLoopTrace tr = TraceFor(s);
+  tr.observer_time_s = Eigen::VectorXd::LinSpaced(22, 0.0, 21e-6);
+  tr.observer_time_s[21] = NAN;
+  const ClosedLoopMetrics m =
+      ComputeClosedLoopMetrics(tr, s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
+  EXPECT_NEAR(m.observer_time_median_s, 10e-6, 1e-18);
+  EXPECT_NEAR(m.observer_time_p95_s, 19e-6, 1e-18);
+  EXPECT_NEAR(m.observer_time_max_s, 20e-6, 1e-18);
+  // A trace without observer times (hand-made, as TraceFor): NaN, not a crash.
+  const ClosedLoopMetrics none =
+      ComputeClosedLoopMetrics(TraceFor(s), s, Eigen::VectorXd::Constant(1, 12.5), Eigen::VectorXd::Constant(1, 17.0));
+  EXPECT_TRUE(std::isnan(none.observer_time_median_s));
+}
+
 TEST(ClosedLoopSettings, RejectsBadSettingsWithReasons) {
   ClosedLoopSettings s = TwoSegments();
   EXPECT_EQ(s.Validate(1, 1), "");
@@ -171,6 +284,16 @@ TEST(ClosedLoopSettings, RejectsBadSettingsWithReasons) {
   EXPECT_NE(s.Validate(1, 1).find("initial input must have 1"), std::string::npos);
   s = TwoSegments();
   EXPECT_NE(s.Validate(1, 2).find("the plant has 2 output(s)"), std::string::npos);
+  for (double bad : {0.0, -0.1, static_cast<double>(NAN), static_cast<double>(INFINITY)}) {
+    s = TwoSegments();
+    s.estimation_band = bad;
+    EXPECT_NE(s.Validate(1, 1).find("estimation_band must be a finite number > 0"), std::string::npos)
+        << bad << ": " << s.Validate(1, 1);
+    s = TwoSegments();
+    s.estimation_dwell_s = bad;
+    EXPECT_NE(s.Validate(1, 1).find("estimation_dwell_s must be a finite number > 0 s"), std::string::npos)
+        << bad << ": " << s.Validate(1, 1);
+  }
 }
 
 // ---- Theorem 4: the LSTM as its own plant -------------------------------------------------------------
@@ -317,6 +440,53 @@ TEST(ControlStage, RunsPairsSideBySideAndWritesEverything) {
   EXPECT_TRUE(j["timing"]["closed_loop"].contains("lstm_observer/" + solver));
 }
 
+// control.initial_estimate: model_steady_state with the model itself as the plant (plant lstm on the
+// model's own file) is the plant's true state: without noise the estimate is exact from t = 0 for the
+// open-loop observer and the paper's observer alike (e ≈ 0, in the band at once), while zero is a
+// wrong start that takes time to enter the band. The summary carries the estimation metrics, the
+// band, and the observer's update times under timing.
+TEST(ControlStage, ModelSteadyStateIsTheLstmPlantsTrueState) {
+  PluginRegistry& reg = test::BuildRegistry();
+  const std::string solver = FirstSolver();
+  if (solver.empty() || !reg.Has(PluginCategory::kPlant, "lstm") || !reg.Has(PluginCategory::kObserver, "open_loop") ||
+      !reg.Has(PluginCategory::kObserver, "lstm_observer")) {
+    GTEST_SKIP() << "needs plant/lstm, the observer and mpc_solver plugins";
+  }
+  const std::string root = test::TempDir("control-stage-lstm-plant");
+  auto run = [&](const std::string& initial_estimate) {
+    const Scenario sc = LoadScenarioText(
+        kControlScenario, "control_small.yaml",
+        {"identification.model_file=" + FixtureModel(), "plant.name=lstm", "plant.options.model_file=" + FixtureModel(),
+         "control.noise=false", "control.initial_estimate=" + initial_estimate, "control.estimation_band=0.05",
+         "output.figures=false", "control.pairs=[open_loop/" + solver + ", lstm_observer/" + solver + "]"},
+        reg);
+    RunOptions o;
+    o.results_root = root;
+    o.quiet = true;
+    o.jobs = 1;
+    const RunOutcome out = RunScenario(sc, reg, o);
+    EXPECT_EQ(out.status, RunStatus::kSucceeded) << out.message;
+    std::ifstream in(out.run_dir + "/summary.json");
+    return nlohmann::json::parse(in);
+  };
+  const nlohmann::json correct = run("model_steady_state");
+  EXPECT_EQ(correct["closed_loop"]["estimation_band"], 0.05);
+  for (const auto& p : correct["closed_loop"]["pairs"]) {
+    EXPECT_LT(p["estimation_rmse_whole_run"].get<double>(), 1e-9) << p["pair"];
+    EXPECT_EQ(p["estimation_time_to_band_s"], 0.0) << p["pair"];
+    EXPECT_LT(p["estimation_rmse_converged"].get<double>(), 1e-9) << p["pair"];
+    const nlohmann::json& t = correct["timing"]["closed_loop"][p["pair"].get<std::string>()];
+    EXPECT_GT(t["observer_time_median_s"].get<double>(), 0.0) << t.dump();
+    EXPECT_GE(t["observer_time_p95_s"].get<double>(), t["observer_time_median_s"].get<double>());
+  }
+  const nlohmann::json wrong = run("zero");
+  for (const auto& p : wrong["closed_loop"]["pairs"]) {
+    EXPECT_GT(p["estimation_rmse_whole_run"].get<double>(), 0.05) << p["pair"];
+    EXPECT_GT(p["estimation_time_to_band_s"].get<double>(), 0.0) << p["pair"];
+    EXPECT_LE(p["estimation_rmse_converged"].get<double>(), 0.05) << p["pair"];
+  }
+}
+
 // ---- scenario keys of the control stage -------------------------------------------------------------
 
 void ExpectInputError(const std::vector<std::string>& sets, const std::string& needle) {
@@ -346,6 +516,8 @@ TEST(ControlScenario, BadInputIsRefusedWithTheReason) {
   ExpectInputError({model, "observers.kalman.gain=1"}, "unknown observer plugin 'kalman'");
   ExpectInputError({model, "observers.open_loop.no_such_option=1"}, "no_such_option");
   ExpectInputError({"stages=[dataset, control]"}, "without 'identification'");
+  ExpectInputError({model, "control.estimation_band=0"}, "control.estimation_band");
+  ExpectInputError({model, "control.estimation_dwell_s=-5"}, "control.estimation_dwell_s");
 }
 
 }  // namespace

@@ -78,7 +78,9 @@ TEST(Defaults, ControlKeysAreClosedLoopSettings) {
                       {"control.settling_band", loop.settling_band},
                       {"control.offset_window_s", loop.offset_window_s},
                       {"control.disturbance_filter_gain", loop.offset_free.filter_gain},
-                      {"control.rejection_band", loop.rejection_band}});
+                      {"control.rejection_band", loop.rejection_band},
+                      {"control.estimation_band", loop.estimation_band},
+                      {"control.estimation_dwell_s", loop.estimation_dwell_s}});
   EXPECT_EQ(Minimal().values().GetBool("control.offset_free"), loop.offset_free.enabled);
   // Empty: the middle of the plant's input range (stage_control.cpp), as an empty initial_input.
   EXPECT_TRUE(Minimal().values().GetDoubleList("control.initial_input").empty());

@@ -6,7 +6,8 @@
 //   summary.json   recursively, every key but the wall-clock ones (listed in kExcludedKeys, with why);
 //   byte for byte  model.json, dataset.csv, scenario.yaml, every figures/*.dat, *.gp and *.png;
 //   dataset.mat    byte for byte after its 116-byte text header (the MAT-5 header holds the creation time);
-//   CSV columns    closed_loop/*.csv without solve_time_s, training_log.csv without wall_time_s (clocks).
+//   CSV columns    closed_loop/*.csv without solve_time_s and observer_time_s, training_log.csv without
+//                  wall_time_s (clocks).
 // run.log is not compared (clock times and durations on every line).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -164,8 +165,11 @@ TEST(Determinism, SameScenarioSameNumbersForAnyRunAndThreadCount) {
     ASSERT_GT(mat_a.size(), 128u);
     EXPECT_EQ(mat_a.substr(116), mat_b.substr(116)) << "dataset.mat after its header";
     for (const auto& f : pair_csvs) {
-      EXPECT_EQ(WithoutColumn(ReadFile(folder(other) + "/" + f), "solve_time_s"),
-                WithoutColumn(ReadFile(folder("a_jobs1") + "/" + f), "solve_time_s"))
+      auto without_clocks = [](const std::string& text) {
+        return WithoutColumn(WithoutColumn(text, "solve_time_s"), "observer_time_s");
+      };
+      EXPECT_EQ(without_clocks(ReadFile(folder(other) + "/" + f)),
+                without_clocks(ReadFile(folder("a_jobs1") + "/" + f)))
           << f;
     }
     EXPECT_EQ(WithoutColumn(ReadFile(folder(other) + "/training_log.csv"), "wall_time_s"),

@@ -2,6 +2,7 @@
 #include "issmpc/closed_loop.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -70,6 +71,12 @@ std::string ClosedLoopSettings::Validate(int nu, int ny) const {
   if (!(settling_band > 0)) return "settling_band must be > 0";
   if (!(offset_window_s > 0)) return "offset_window_s must be > 0";
   if (!(rejection_band > 0) || !std::isfinite(rejection_band)) return "rejection_band must be a finite number > 0";
+  if (!(estimation_band > 0) || !std::isfinite(estimation_band)) {
+    return "estimation_band must be a finite number > 0 (output units), got " + Num(estimation_band);
+  }
+  if (!(estimation_dwell_s > 0) || !std::isfinite(estimation_dwell_s)) {
+    return "estimation_dwell_s must be a finite number > 0 s, got " + Num(estimation_dwell_s);
+  }
   if (offset_free.enabled && !(offset_free.filter_gain > 0 && offset_free.filter_gain <= 1)) {
     return "the offset-free filter gain L_d must lie in (0, 1], got " + Num(offset_free.filter_gain);
   }
@@ -118,6 +125,7 @@ ClosedLoopTrace EmptyTrace(int T, int nu, int ny) {
   tr.setpoint.setConstant(T, ny, kNaN);
   tr.segment.setConstant(T, -1);
   tr.solve_time_s.setConstant(T, kNaN);
+  tr.observer_time_s.setConstant(T, kNaN);
   tr.iterations.setZero(T);
   tr.objective.setConstant(T, kNaN);
   tr.status.assign(static_cast<std::size_t>(T), MpcSolveStatus::kFailed);
@@ -290,10 +298,13 @@ void ControllerMove(MpcController* controller, const Observer& observer, const O
   }
 }
 
-/// The observer's update; on failure the recovery of the header (an event).
+/// The observer's update, timed (the update alone, steady clock: no allocation); on failure the
+/// recovery of the header (an event, not timed).
 void UpdateObserver(Observer* observer, const Eigen::VectorXd& u_n, const Eigen::VectorXd& y_obs, double t, int k,
                     Eigen::VectorXd* chi_pred, ClosedLoopTrace* tr) {
+  const auto t0 = std::chrono::steady_clock::now();
   const ObserverResult orr = observer->Update(u_n, y_obs);
+  tr->observer_time_s[k] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (orr.ok()) return;
   // Recovery: χ̂(k+1) = f(χ̂(k), u(k)) from the last finite estimate (the seam kept χ̂(k)), and the
   // observer continues from there (Reset: e.g. an EKF restarts its covariance).
@@ -593,6 +604,83 @@ void ComputeEstimationError(const ClosedLoopTrace& tr, ClosedLoopMetrics* m) {
       n_est > 0 ? Eigen::VectorXd((est_sq / n_est).cwiseSqrt()) : Eigen::VectorXd::Constant(ny, kNaN);
 }
 
+/// The first sample k from which in_band holds for `dwell` samples, k … k + dwell − 1 (for fewer
+/// left before the end: every one left); in_band.size() when there is none (never converged).
+int FirstConverged(const std::vector<char>& in_band, int dwell) {
+  const int T = static_cast<int>(in_band.size());
+  int run = 0;  // in-band samples from k on, without a break
+  int first = T;
+  for (int k = T - 1; k >= 0; --k) {
+    run = in_band[static_cast<std::size_t>(k)] ? run + 1 : 0;
+    if (run >= std::min(dwell, T - k)) first = k;
+  }
+  return first;
+}
+
+/// RMS of ŷ − y over samples first..T−1 of the outputs j0..j1−1.
+double RmsFrom(const ClosedLoopTrace& tr, Eigen::Index j0, Eigen::Index j1, int first) {
+  double sum = 0;
+  for (int k = first; k < tr.samples_completed; ++k) {
+    for (Eigen::Index j = j0; j < j1; ++j) {
+      const double d = tr.y_hat(k, j) - tr.y(k, j);
+      sum += d * d;
+    }
+  }
+  return std::sqrt(sum / (static_cast<double>(tr.samples_completed - first) * static_cast<double>(j1 - j0)));
+}
+
+/// Where outputs j0..j1−1 (max_j |ŷ_j − y_j|) have converged (FirstConverged), their time to the
+/// band and their RMS from there (NaN, NaN: never).
+struct Convergence {
+  double time_s = kNaN, rmse = kNaN;
+};
+Convergence ConvergenceOf(const ClosedLoopTrace& tr, Eigen::Index j0, Eigen::Index j1, double band, int dwell) {
+  const int T = tr.samples_completed;
+  std::vector<char> in_band(static_cast<std::size_t>(T));
+  for (int k = 0; k < T; ++k) {
+    bool in = true;  // max_j |e_j| ≤ band; a NaN estimate is outside
+    for (Eigen::Index j = j0; j < j1; ++j) in = in && std::abs(tr.y_hat(k, j) - tr.y(k, j)) <= band;
+    in_band[static_cast<std::size_t>(k)] = in ? 1 : 0;
+  }
+  const int first = FirstConverged(in_band, dwell);
+  if (first >= T) return {};
+  return {tr.time_s[first], RmsFrom(tr, j0, j1, first)};
+}
+
+/// The estimate over the whole run, from sample 0: its RMS error, when it converged into
+/// settings.estimation_band and its RMS error from then on (in total and per output).
+void ComputeWholeRunEstimation(const ClosedLoopTrace& tr, const ClosedLoopSettings& s, ClosedLoopMetrics* m) {
+  const int T = tr.samples_completed;
+  const Eigen::Index ny = tr.y.cols();
+  m->estimation_rmse_whole_run_per_output = Eigen::VectorXd::Constant(ny, kNaN);
+  m->estimation_time_to_band_s_per_output = Eigen::VectorXd::Constant(ny, kNaN);
+  m->estimation_rmse_converged_per_output = Eigen::VectorXd::Constant(ny, kNaN);
+  m->estimation_rmse_whole_run = m->estimation_time_to_band_s = m->estimation_rmse_converged = kNaN;
+  if (T == 0 || ny == 0) return;
+  const int dwell = std::max(1, static_cast<int>(std::lround(s.estimation_dwell_s / s.sample_time_s)));
+  for (Eigen::Index j = 0; j < ny; ++j) {
+    m->estimation_rmse_whole_run_per_output[j] = RmsFrom(tr, j, j + 1, 0);
+    const Convergence c = ConvergenceOf(tr, j, j + 1, s.estimation_band, dwell);
+    m->estimation_time_to_band_s_per_output[j] = c.time_s;
+    m->estimation_rmse_converged_per_output[j] = c.rmse;
+  }
+  m->estimation_rmse_whole_run = RmsFrom(tr, 0, ny, 0);
+  const Convergence all = ConvergenceOf(tr, 0, ny, s.estimation_band, dwell);
+  m->estimation_time_to_band_s = all.time_s;
+  m->estimation_rmse_converged = all.rmse;
+}
+
+/// The observer's update times over every timed sample (the observer runs from sample 0).
+void ComputeObserverTimes(const ClosedLoopTrace& tr, ClosedLoopMetrics* m) {
+  std::vector<double> times;
+  for (int k = 0; k < tr.samples_completed && k < tr.observer_time_s.size(); ++k) {
+    if (std::isfinite(tr.observer_time_s[k])) times.push_back(tr.observer_time_s[k]);
+  }
+  m->observer_time_median_s = Quantile(times, 0.5);
+  m->observer_time_p95_s = Quantile(times, 0.95);
+  m->observer_time_max_s = times.empty() ? kNaN : *std::max_element(times.begin(), times.end());
+}
+
 /// One more failed solve with this status, counted by status name in order of first appearance.
 void CountFailure(MpcSolveStatus status, ClosedLoopMetrics* m) {
   ++m->failures;
@@ -646,7 +734,9 @@ ClosedLoopMetrics ComputeClosedLoopMetrics(const ClosedLoopTrace& tr, const Clos
   ComputeSegments(tr, s, &m);
   CountInputBoundViolations(tr, u_min, u_max, &m);
   ComputeEstimationError(tr, &m);
+  ComputeWholeRunEstimation(tr, s, &m);
   ComputeSolveStatistics(tr, &m);
+  ComputeObserverTimes(tr, &m);
   CountFaultFlags(tr, &m);
   ComputeIntervals(tr, s, &m);
   CountBandViolations(tr, s, &m);

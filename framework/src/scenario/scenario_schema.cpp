@@ -165,8 +165,8 @@ void AddMismatchKeys(ScenarioSchema* s) {
                       "Plant output with its measurement noise (plant.output_noise_std), as the paper's y_m."));
 }
 
-/// The control section (Sections "Observer design", "Control"): the pairs, the set-point test, the
-/// disturbances and its metrics.
+/// The control section (Sections "Observer design", "Control"): the pairs, the set-point test and its
+/// tracking metrics.
 void AddControlKeys(ScenarioSchema* s) {
   const ClosedLoopSettings loop;
   auto& k = s->keys;
@@ -195,7 +195,11 @@ void AddControlKeys(ScenarioSchema* s) {
                             "its steady state. Empty: the middle of the plant's input range."));
   k.push_back(S::String("control.initial_estimate", "zero",
                         "Observer's initial estimate χ̂(0): 'zero' (a wrong guess the observer must correct) or "
-                        "'model_steady_state' (the LSTM's steady state under the initial input).",
+                        "'model_steady_state' (the model's steady state under the initial input). With the model "
+                        "itself as the plant (plant lstm on the model's own file, which starts at the same fixed "
+                        "point of χ ← f(χ, u) to 1e-12) that is the plant's true state, a correct estimate; with "
+                        "any other plant it is the model's guess of a plant at rest, off by the model's "
+                        "steady-state error (docs/paper-notes.md#estimation-metrics).",
                         {"zero", "model_steady_state"}));
   k.push_back(S::Bool("control.noise", true,
                       "Measured output with the plant's measurement noise (plant.output_noise_std); the same "
@@ -206,6 +210,13 @@ void AddControlKeys(ScenarioSchema* s) {
   k.push_back(S::Double("control.offset_window_s", loop.offset_window_s,
                         "Steady-state offset of a segment: mean of y − ȳ over its last this-many seconds.", 0.0, 1e9,
                         true));
+}
+
+/// The control section's disturbances, mismatch and offset-free MPC (docs/disturbances.md), the
+/// estimate's convergence (docs/paper-notes.md#estimation-metrics) and how the pairs run.
+void AddControlDisturbanceKeys(ScenarioSchema* s) {
+  const ClosedLoopSettings loop;
+  auto& k = s->keys;
   k.push_back(S::StringList(
       "control.disturbances", {},
       "Scheduled changes of the plant's parameters during the closed loop (unmeasured disturbances), in time order, "
@@ -233,6 +244,18 @@ void AddControlKeys(ScenarioSchema* s) {
   k.push_back(S::Double("control.rejection_band", loop.rejection_band,
                         "Time to reject a disturbance: from its start until |y − ȳ| stays within this band, output "
                         "units (the intervals of closed_loop.pairs[*].intervals).",
+                        0.0, 1e9, true));
+  k.push_back(S::Double("control.estimation_band", loop.estimation_band,
+                        "Convergence of the observer's estimate (docs/paper-notes.md#estimation-metrics): the "
+                        "time from t = 0 until |ŷ − y| (y the noise-free plant output) enters this band and "
+                        "stays in it for control.estimation_dwell_s, output units: "
+                        "closed_loop.pairs[*].estimation_time_to_band_s (null: never) and "
+                        "estimation_rmse_converged, the RMS of ŷ − y from then to the end of the run.",
+                        0.0, 1e9, true));
+  k.push_back(S::Double("control.estimation_dwell_s", loop.estimation_dwell_s,
+                        "How long |ŷ − y| must stay within control.estimation_band for the estimate to count as "
+                        "converged, s (round(dwell / Ts) samples, at least one; when fewer are left before the "
+                        "end of the run, every one left; longer than the run: it must stay to the end).",
                         0.0, 1e9, true));
   k.push_back(S::Bool("control.parallel_pairs", false,
                       "Run the pairs on all cores (--jobs). Faster, but solve times are then measured on shared "
@@ -346,6 +369,7 @@ const ScenarioSchema& GetScenarioSchema() {
     AddIdentificationKeys(&s);
     AddMismatchKeys(&s);
     AddControlKeys(&s);
+    AddControlDisturbanceKeys(&s);
     AddMpcKeys(&s);
     AddOutputKeys(&s);
     AddPluginSets(&s);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -15,7 +16,8 @@ namespace issmpc::internal {
 namespace {
 
 /// The per-sample flags after the signals: solve_time_s … plant_failed, in every file.
-constexpr Eigen::Index kFlagColumns = 6;
+constexpr Eigen::Index kFlagColumns = 7;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 const char* const kSetpointPrefix = "setpoint_";
 const char* const kDisturbancePrefix = "d_hat_";
 const char* const kTargetClamped = "target_clamped";
@@ -120,7 +122,8 @@ std::vector<std::string> ClosedLoopCsvLayout::Columns() const {
   columns.insert(columns.end(), output_names.begin(), output_names.end());
   for (const std::string& y : output_names) columns.push_back(y + "_measured");
   for (const std::string& y : output_names) columns.push_back(y + "_hat");
-  for (const char* c : {"solve_time_s", "iterations", "solve_status", "fallback", "observer_failed", "plant_failed"})
+  for (const char* c :
+       {"solve_time_s", "observer_time_s", "iterations", "solve_status", "fallback", "observer_failed", "plant_failed"})
     columns.emplace_back(c);
   columns.insert(columns.end(), parameter_names.begin(), parameter_names.end());
   if (offset_free) {
@@ -155,7 +158,8 @@ void WriteClosedLoopCsv(const std::string& path, const ClosedLoopTrace& tr, cons
     data.row(k).segment(1 + ny + nu, ny) = tr.y.row(k);
     data.row(k).segment(1 + 2 * ny + nu, ny) = tr.y_measured.row(k);
     data.row(k).segment(1 + 3 * ny + nu, ny) = tr.y_hat.row(k);
-    data.row(k).segment(signals, kFlagColumns) << tr.solve_time_s[k], tr.iterations[k],
+    const double observer_time = k < tr.observer_time_s.size() ? tr.observer_time_s[k] : kNaN;
+    data.row(k).segment(signals, kFlagColumns) << tr.solve_time_s[k], observer_time, tr.iterations[k],
         std::isnan(tr.solve_time_s[k]) ? -1.0 : static_cast<double>(tr.status[k]), static_cast<double>(tr.fallback[k]),
         static_cast<double>(tr.observer_failed[k]), (!tr.complete() && k == n - 1) ? 1.0 : 0.0;
     if (n_par > 0) data.row(k).segment(signals + kFlagColumns, n_par) = tr.parameters.row(k);

@@ -14,8 +14,9 @@ namespace issmpc::internal {
 
 /// The columns of a closed-loop CSV, in file order, each `<y>` column once per output and each `<u>`
 /// column once per input (in the plant's order): time_s, setpoint_<y>…, <u>…, <y>…, <y>_measured…,
-/// <y>_hat…, solve_time_s, iterations, solve_status, fallback, observer_failed, plant_failed; then each
-/// disturbed parameter; then, with offset-free MPC, d_hat_<y>… and target_clamped.
+/// <y>_hat…, solve_time_s, observer_time_s, iterations, solve_status, fallback, observer_failed,
+/// plant_failed; then each disturbed parameter; then, with offset-free MPC, d_hat_<y>… and
+/// target_clamped.
 struct ClosedLoopCsvLayout {
   std::vector<std::string> input_names = {"u"};   ///< <u>: the plant's inputs
   std::vector<std::string> output_names = {"y"};  ///< <y>: the plant's outputs

@@ -165,6 +165,9 @@ nlohmann::json PerChannel(const Eigen::VectorXd& v) {
   return std::vector<double>(v.data(), v.data() + v.size());
 }
 
+/// A number, or null for NaN (a time that never came: settling, rejection, convergence).
+nlohmann::json NumberOrNull(double v) { return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v); }
+
 /// A list of a vector's entries (NaN as null).
 nlohmann::json ListOf(const Eigen::VectorXd& v) {
   nlohmann::json out = nlohmann::json::array();
@@ -235,12 +238,19 @@ nlohmann::json PairSummary(const PairRun& run, const Names& nm, bool offset_free
   (*pj)["input_bound_violations"] = m.input_bound_violations;
   (*pj)["estimation_rmse"] = m.estimation_rmse;
   (*pj)["estimation_max_abs"] = m.estimation_max_abs;
+  (*pj)["estimation_rmse_whole_run"] = NumberOrNull(m.estimation_rmse_whole_run);
+  (*pj)["estimation_time_to_band_s"] = NumberOrNull(m.estimation_time_to_band_s);
+  (*pj)["estimation_rmse_converged"] = NumberOrNull(m.estimation_rmse_converged);
   nlohmann::json per_output = nlohmann::json::object();  // each output's own, by name
   for (int j = 0; j < nm.ny(); ++j) {
-    per_output[nm.y_names[j]] = {{"iae", m.iae_per_output[j]},
-                                 {"rmse", m.rmse_per_output[j]},
-                                 {"max_abs_offset", m.max_abs_offset_per_output[j]},
-                                 {"estimation_rmse", m.estimation_rmse_per_output[j]}};
+    per_output[nm.y_names[j]] = {
+        {"iae", m.iae_per_output[j]},
+        {"rmse", m.rmse_per_output[j]},
+        {"max_abs_offset", m.max_abs_offset_per_output[j]},
+        {"estimation_rmse", m.estimation_rmse_per_output[j]},
+        {"estimation_rmse_whole_run", NumberOrNull(m.estimation_rmse_whole_run_per_output[j])},
+        {"estimation_time_to_band_s", NumberOrNull(m.estimation_time_to_band_s_per_output[j])},
+        {"estimation_rmse_converged", NumberOrNull(m.estimation_rmse_converged_per_output[j])}};
   }
   (*pj)["per_output"] = per_output;
   (*pj)["solves"] = m.solves;
@@ -273,6 +283,9 @@ nlohmann::json PairSummary(const PairRun& run, const Names& nm, bool offset_free
   return {{"solve_time_median_s", m.solve_time_median_s},
           {"solve_time_p95_s", m.solve_time_p95_s},
           {"solve_time_max_s", m.solve_time_max_s},
+          {"observer_time_median_s", NumberOrNull(m.observer_time_median_s)},
+          {"observer_time_p95_s", NumberOrNull(m.observer_time_p95_s)},
+          {"observer_time_max_s", NumberOrNull(m.observer_time_max_s)},
           {"wall_time_s", run.wall_time_s},
           {"observer_design", design_timing}};
 }
@@ -340,6 +353,7 @@ nlohmann::json ClosedLoopSummary(const ControlResults& r, const nlohmann::json& 
     out["exact_hessian"] = r.model.MakeHorizonKernel(1)->has_second_order();
   }
   out["equilibria"] = eq_json;
+  out["estimation_band"] = s.loop.estimation_band;
   if (s.loop.offset_free.enabled) out["offset_free"] = {{"filter_gain", s.loop.offset_free.filter_gain}};
   if (s.has_output_bounds()) {
     auto list = [&s](const Eigen::VectorXd& v, double sign) {
@@ -407,6 +421,39 @@ void LogPerOutput(RunContext& ctx, const ControlResults& r, const Names& nm) {
   }
 }
 
+/// `format` of v, or `nan_text` for NaN (a time that never came).
+std::string FormatOr(const char* format, double v, const char* nan_text) {
+  if (std::isnan(v)) return nan_text;
+  char buf[40];
+  std::snprintf(buf, sizeof(buf), format, v);
+  return buf;
+}
+
+/// The estimate of each pair (docs/paper-notes.md#estimation-metrics) and its observer's update times.
+void LogEstimation(RunContext& ctx, const ControlResults& r, int label_width) {
+  const ClosedLoopSettings& loop = r.setup.loop;
+  ctx.Log(
+      "control: estimation (e = y_hat - y on the noise-free plant output from t = 0; converged once |e| stays "
+      "within control.estimation_band = " +
+      Num(loop.estimation_band) + " for control.estimation_dwell_s = " + Num(loop.estimation_dwell_s) +
+      " s; RMSE conv. from then to the end; observer update times in us)");
+  char line[512];
+  std::snprintf(line, sizeof(line), "  %-*s %10s %10s %10s %9s %8s %8s", label_width, "pair", "RMSE all", "to band s",
+                "RMSE conv", "est.RMSE", "med us", "p95 us");
+  ctx.Log(line);
+  for (std::size_t i = 0; i < r.runs.size(); ++i) {
+    const PairRun& run = r.runs[i];
+    if (!run.error.empty()) continue;
+    const ClosedLoopMetrics& m = run.metrics;
+    std::snprintf(line, sizeof(line), "  %-*s %10.4f %10s %10s %9.4f %8.2f %8.2f", label_width,
+                  r.setup.pairs[i].label().c_str(), m.estimation_rmse_whole_run,
+                  FormatOr("%.0f", m.estimation_time_to_band_s, "never").c_str(),
+                  FormatOr("%.4f", m.estimation_rmse_converged, "-").c_str(), m.estimation_rmse,
+                  1e6 * m.observer_time_median_s, 1e6 * m.observer_time_p95_s);
+    ctx.Log(line);
+  }
+}
+
 /// The side-by-side table in the log.
 void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
   const ControlSetup& s = r.setup;
@@ -428,6 +475,7 @@ void LogTable(RunContext& ctx, const ControlResults& r, const Names& nm) {
                   m.failures, m.fallbacks, m.observer_failures, run.trace.complete() ? "" : "  INCOMPLETE");
     ctx.Log(line);
   }
+  LogEstimation(ctx, r, label_width);
   LogPerOutput(ctx, r, nm);
   LogIntervals(ctx, r);
 }

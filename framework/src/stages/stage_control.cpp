@@ -142,6 +142,8 @@ ControlSetup MakeSetup(const Scenario& sc, const PluginRegistry& registry, int s
   }
   s.loop.settling_band = v.GetDouble("control.settling_band");
   s.loop.offset_window_s = v.GetDouble("control.offset_window_s");
+  s.loop.estimation_band = v.GetDouble("control.estimation_band");
+  s.loop.estimation_dwell_s = v.GetDouble("control.estimation_dwell_s");
   ReadDisturbanceKeys(sc, &s);
   ReadOutputBoundKeys(sc, ny, &s);
   const std::string problem = s.loop.Validate(nu, ny);

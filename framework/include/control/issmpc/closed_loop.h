@@ -73,6 +73,12 @@ struct ClosedLoopSettings {
   std::vector<PlantDisturbance> disturbances;  ///< in time order; empty: the plant's parameters never change
   OffsetFreeSettings offset_free;
   double rejection_band = 0.02;  ///< |y − ȳ| band of the time to reject a disturbance, output units, > 0
+  /// The estimate's convergence (docs/paper-notes.md#estimation-metrics): it has converged at the
+  /// first sample from which max_j |ŷ_j − y_j| stays within estimation_band (output units, finite,
+  /// > 0) for estimation_dwell_s (s, finite, > 0; round(dwell / Ts) samples, at least one; near the
+  /// end of the run: to its end).
+  double estimation_band = 0.05;
+  double estimation_dwell_s = 100.0;
   /// The output band whose violations by the noise-free plant output are counted (physical, n_y
   /// entries each, ±inf: none; empty: no band) — the MPC's bounds before any tightening.
   Eigen::VectorXd output_min, output_max;
@@ -94,8 +100,11 @@ struct ClosedLoopTrace {
   Eigen::MatrixXd setpoint;      ///< ȳ of the segment (NaN before the start)
   Eigen::VectorXi segment;       ///< segment index, −1 before the start
   Eigen::VectorXd solve_time_s;  ///< NaN where the MPC did not run
-  Eigen::VectorXi iterations;    ///< solver iterations (0 where it did not run)
-  Eigen::VectorXd objective;     ///< MPC objective (NaN where it did not run)
+  /// Wall time of the observer's Update at k (steady clock), s; NaN where it was not timed (e.g. a
+  /// hand-made trace; empty: none).
+  Eigen::VectorXd observer_time_s;
+  Eigen::VectorXi iterations;  ///< solver iterations (0 where it did not run)
+  Eigen::VectorXd objective;   ///< MPC objective (NaN where it did not run)
   std::vector<MpcSolveStatus> status;
   std::vector<char> fallback;         ///< 1: the solve was not usable and the fallback move was applied
   std::vector<char> observer_failed;  ///< 1: the observer's update failed; χ̂(k+1) is the recovery prediction
@@ -167,6 +176,19 @@ struct ClosedLoopMetrics {
   int input_bound_violations = 0;  ///< samples with u outside [u_min, u_max] (by more than 1e-9 relative)
   double estimation_rmse = 0;      ///< RMS of ŷ − y over the control period
   double estimation_max_abs = 0;
+  /// The estimate over the whole run, from sample 0 (docs/paper-notes.md#estimation-metrics; e = ŷ − y
+  /// on the noise-free plant output, output units). The totals are over every output (the time: that
+  /// of max_j |e_j|); `*_per_output` each output's own.
+  double estimation_rmse_whole_run = 0;  ///< RMS of e over every completed sample
+  /// t of the first sample from which |e| stays within estimation_band for estimation_dwell_s, s
+  /// (the observer starts at t = 0); NaN: never converged.
+  double estimation_time_to_band_s = 0;
+  double estimation_rmse_converged = 0;  ///< RMS of e from that sample to the end of the run; NaN: never converged
+  Eigen::VectorXd estimation_rmse_whole_run_per_output, estimation_time_to_band_s_per_output,
+      estimation_rmse_converged_per_output;
+  /// Nearest-rank quantiles and the largest of the observer's Update times over every timed sample
+  /// (wall clock, s; NaN when none was timed).
+  double observer_time_median_s = 0, observer_time_p95_s = 0, observer_time_max_s = 0;
   int solves = 0, failures = 0, fallbacks = 0;
   /// Solves that were not usable, by status name ("failed", "time_limit", …), only the kinds that occurred.
   std::vector<std::pair<std::string, int>> failures_by_status;
