@@ -99,5 +99,26 @@ TEST(SweepFigures, DrawsBothFiguresOrSaysWhyNot) {
   EXPECT_EQ(note.rfind(" (figures not drawn: ", 0), 0u) << note;
 }
 
+// The estimate's error over time: a panel per group that has one, a curve per pair on a log axis
+// (an exact estimate, e = 0, drawn at 1e-6) and the group's band dashed.
+TEST(SweepFigures, EstimationErrorIsAPanelPerGroupOnALogAxis) {
+  TwoKeys t;
+  const Eigen::Vector3d time(0, 10, 20);
+  t.data.estimation_error[{0, "ekf/ipopt"}] = {time, Eigen::Vector3d(0.5, 0.02, 0.0)};
+  t.data.estimation_error[{0, "ekf/nlopt"}] = {time, Eigen::Vector3d(0.4, 0.03, 0.01)};
+  t.data.estimation_error[{3, "ekf/ipopt"}] = {time, Eigen::Vector3d(1.0, 0.1, 0.05)};
+  t.data.estimation_band[0] = 0.05;
+  const std::string dir = test::TempDir("sweep-figures-estimation");
+  EXPECT_EQ(DrawSweepFigures(t.groups, t.data, {{"scenario", "figs"}}, dir), "");
+  const std::string gp = ReadFile(dir + "/figures/estimation_error.gp");
+  EXPECT_TRUE(Contains(gp, "set logscale y")) << gp;
+  EXPECT_TRUE(Contains(gp, "set multiplot layout 2,1")) << gp;  // groups 0 and 3 only
+  EXPECT_TRUE(Contains(gp, "set title \"identification.model = gru; dataset.file = b.mat\"")) << gp;
+  const std::string dat = ReadFile(dir + "/figures/estimation_error.dat");
+  EXPECT_TRUE(Contains(dat, "# ekf/ipopt\n0 0.5\n10 0.02\n20 1e-06\n")) << dat;
+  EXPECT_TRUE(Contains(dat, "# estimation band\n0 0.05\n10 0.05\n20 0.05\n")) << dat;
+  EXPECT_TRUE(fs::exists(dir + "/figures/estimation_error.png"));
+}
+
 }  // namespace
 }  // namespace issmpc::internal

@@ -48,14 +48,15 @@ void WriteCase(const std::string& dir, int seed) {
       {"fit_test_percent", one ? 90 : 92},
       {"certificate", {{"delta_iss", one}, {"r1", one ? -0.25 : -0.75}, {"model", "lstm"}}},
       {"identification", {{"timing", {{"train_s", one ? 1.5 : 2.5}}}}},
-      {"closed_loop", {{"horizon_steps", 3}, {"pairs", pairs}}},
+      {"closed_loop", {{"horizon_steps", 3}, {"estimation_band", 0.05}, {"pairs", pairs}}},
       {"timing", {{"total_s", 4.0}, {"closed_loop", {{"ekf/ipopt", {{"solve_time_median_s", 0.01}}}}}}}};
   MakeDirectories(dir + "/closed_loop");
   WriteFileAtomic(dir + "/summary.json", summary.dump(2));
   ClosedLoopTrace tr;
   tr.samples_completed = 3;
   tr.time_s = Eigen::Vector3d(0, 10, 20);
-  tr.setpoint = tr.u = tr.y = tr.y_measured = tr.y_hat = Eigen::MatrixXd::Constant(3, 1, 7.0);
+  tr.setpoint = tr.u = tr.y = tr.y_measured = Eigen::MatrixXd::Constant(3, 1, 7.0);
+  tr.y_hat = tr.y + Eigen::Vector3d(one ? -0.5 : 0.7, 0.25, 0.0);  // the estimate's error, a case's own
   tr.solve_time_s = Eigen::Vector3d(std::nan(""), 0.01, 0.02);
   tr.iterations = Eigen::Vector3i(0, 5, 6);
   tr.status.assign(3, MpcSolveStatus::kSolved);
@@ -95,6 +96,7 @@ TEST(SweepMerge, AggregatesOverTheSeedsByGroupAndPair) {
             "mpc.horizon_steps,pair,metric,cases,cases_failed,count,mean,std,min,max\n"
             "3,,certificate.delta_iss,2,0,2,0.5,0.70710678118654757,0,1\n"
             "3,,certificate.r1,2,0,2,-0.5,0.35355339059327379,-0.75,-0.25\n"
+            "3,,closed_loop.estimation_band,2,0,2,0.050000000000000003,0,0.050000000000000003,0.050000000000000003\n"
             "3,,closed_loop.horizon_steps,2,0,2,3,0,3,3\n"
             "3,,fit_test_percent,2,0,2,91,1.4142135623730951,90,92\n"
             "3,ekf/ipopt,iae,2,0,2,12,2.8284271247461903,10,14\n"
@@ -121,6 +123,11 @@ TEST(SweepMerge, ClosedLoopCsvsFeedTheFiguresOnly) {
   const std::string dir = MakeSweepFolder(test::TempDir("sweep-merge-csv") + "/s", {"output.figures=true"});
   EXPECT_EQ(MergeSweeps({dir}, "").message, "2 of 2 cases, 0 failed: aggregate in " + dir + "/aggregate.md");
   const std::string csv = ReadFile(dir + "/aggregate.csv"), md = ReadFile(dir + "/aggregate.md");
+  // The estimate's error over time: |ŷ − y| of the group's first case (seed 1) per pair, with its band.
+  const std::string dat = ReadFile(dir + "/figures/estimation_error.dat");
+  EXPECT_TRUE(Contains(dat, "# ekf/ipopt\n0 0.5\n10 0.25\n20 1e-06\n")) << dat;
+  EXPECT_TRUE(Contains(dat, "# open_loop/ipopt\n0 0.7\n")) << dat;  // it ran in case 2 only
+  EXPECT_TRUE(Contains(dat, "# estimation band\n0 0.05\n")) << dat;
   // A CSV lost and one that is not a closed-loop CSV: the same aggregate, and the message says so.
   fs::remove(dir + "/cases/c000-seed_1-mpc.horizon_steps_3/closed_loop/ekf+ipopt.csv");
   WriteFileAtomic(dir + "/cases/c001-seed_2-mpc.horizon_steps_3/closed_loop/ekf+ipopt.csv", "time_s,cost\n0,1\n");
@@ -128,8 +135,9 @@ TEST(SweepMerge, ClosedLoopCsvsFeedTheFiguresOnly) {
   EXPECT_EQ(ReadFile(dir + "/aggregate.csv"), csv);
   EXPECT_EQ(ReadFile(dir + "/aggregate.md"), md);
   EXPECT_TRUE(fs::exists(dir + "/figures/iae.png"));
-  EXPECT_TRUE(
-      Contains(out.message, " (2 closed-loop CSV(s) left out of the solve-time figure; the first: cannot read "))
+  EXPECT_TRUE(Contains(
+      out.message,
+      " (2 closed-loop CSV(s) left out of the solve-time and estimation-error figures; the first: cannot read "))
       << out.message;
 }
 

@@ -106,11 +106,13 @@ std::string ScriptText(const Figure& figure, const std::string& stem, const std:
     gp << "set autoscale xfix\nset offsets 0, 0, graph 0.05, graph 0.05\n";
   }
   if (figure.log_x) gp << "set logscale x\nset format x \"%g\"\n";
+  if (figure.log_y) gp << "set logscale y\nset format y \"%g\"\n";
   const bool x_positive = !figure.log_x || figure.x_min > 0.0;
   if (std::isfinite(figure.x_min) && std::isfinite(figure.x_max) && figure.x_min < figure.x_max && x_positive) {
     gp << "set xrange [" << figure.x_min << ":" << figure.x_max << "]\n";
   }
-  if (std::isfinite(figure.y_min) && std::isfinite(figure.y_max) && figure.y_min < figure.y_max) {
+  const bool y_positive = !figure.log_y || figure.y_min > 0.0;
+  if (std::isfinite(figure.y_min) && std::isfinite(figure.y_max) && figure.y_min < figure.y_max && y_positive) {
     gp << "set yrange [" << figure.y_min << ":" << figure.y_max << "]\n";
   }
   if (!figure.xtics.empty()) {

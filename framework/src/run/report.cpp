@@ -45,6 +45,13 @@ Cell CellOf(const json& v) {
   return Cell::Text(v.dump());
 }
 
+/// j[key] as a cell: "–" when j has no such key (a summary written before it existed), `null_text`
+/// when it is null (a time that never came: "never").
+Cell OptionalCell(const json& j, const char* key, const char* null_text = "–") {
+  if (!j.contains(key)) return Cell::Text("–");
+  return j[key].is_null() ? Cell::Text(null_text) : CellOf(j[key]);
+}
+
 /// The value at `path` ("a.b.c") of `j`, or null.
 json At(const json& j, const std::string& path) {
   const json* cur = &j;
@@ -110,8 +117,9 @@ std::string ClosedLoopSection(const json& s) {
   if (!s.contains("closed_loop")) return "";
   const json& cl = s["closed_loop"];
   const json timing = At(s, "timing.closed_loop");
-  HtmlTable t({"pair", "IAE", "RMSE", "max |offset|", "estimation RMSE", "median solve [ms]", "p95 solve [ms]",
-               "median iterations", "failures", "fallbacks", "complete"});
+  HtmlTable t({"pair", "IAE", "RMSE", "max |offset|", "estimation RMSE", "estimation RMSE (whole run)",
+               "estimation RMSE (converged)", "time to estimation band [s]", "median solve [ms]", "p95 solve [ms]",
+               "median observer update [µs]", "median iterations", "failures", "fallbacks", "complete"});
   t.sortable = true;
   for (const json& p : cl["pairs"]) {
     const std::string label = p["pair"].get<std::string>();
@@ -119,27 +127,32 @@ std::string ClosedLoopSection(const json& s) {
       t.rows.push_back({Cell::Text(label), Cell::Text("error: " + p["error"].get<std::string>())});
       continue;
     }
-    auto ms = [&](const char* key) {
+    auto scaled = [&](const char* key, double factor) {
       const json v = At(timing, label + std::string(".") + key);
-      return v.is_number() ? Cell::Number(1e3 * v.get<double>()) : Cell::Text("–");
+      return v.is_number() ? Cell::Number(factor * v.get<double>()) : Cell::Text("–");
     };
-    t.rows.push_back({Cell::Text(label), CellOf(p["iae"]), CellOf(p["rmse"]), CellOf(p["max_abs_offset"]),
-                      CellOf(p["estimation_rmse"]), ms("solve_time_median_s"), ms("solve_time_p95_s"),
-                      CellOf(p["iterations_median"]), CellOf(p["failures"]), CellOf(p["fallbacks"]),
-                      CellOf(p["complete"])});
+    t.rows.push_back(
+        {Cell::Text(label), CellOf(p["iae"]), CellOf(p["rmse"]), CellOf(p["max_abs_offset"]),
+         CellOf(p["estimation_rmse"]), OptionalCell(p, "estimation_rmse_whole_run"),
+         OptionalCell(p, "estimation_rmse_converged"), OptionalCell(p, "estimation_time_to_band_s", "never"),
+         scaled("solve_time_median_s", 1e3), scaled("solve_time_p95_s", 1e3), scaled("observer_time_median_s", 1e6),
+         CellOf(p["iterations_median"]), CellOf(p["failures"]), CellOf(p["fallbacks"]), CellOf(p["complete"])});
   }
   std::string html =
       "<section id=\"closed-loop\"><h2>Closed loop</h2><p>Tracking error on the noise-free plant "
       "output (summed over the outputs); click a column to sort.</p>" +
       t.Html("pairs");
   if (!cl["pairs"].empty() && cl["pairs"][0].contains("per_output") && cl["pairs"][0]["per_output"].size() > 1) {
-    HtmlTable po({"pair", "output", "IAE", "RMSE", "max |offset|", "estimation RMSE"});
+    HtmlTable po({"pair", "output", "IAE", "RMSE", "max |offset|", "estimation RMSE", "estimation RMSE (whole run)",
+                  "estimation RMSE (converged)", "time to estimation band [s]"});
     po.sortable = true;
     for (const json& p : cl["pairs"]) {
       if (!p.contains("per_output")) continue;
       for (const auto& [y, m] : p["per_output"].items()) {
         po.rows.push_back({Cell::Text(p["pair"].get<std::string>()), Cell::Text(y), CellOf(m["iae"]), CellOf(m["rmse"]),
-                           CellOf(m["max_abs_offset"]), CellOf(m["estimation_rmse"])});
+                           CellOf(m["max_abs_offset"]), CellOf(m["estimation_rmse"]),
+                           OptionalCell(m, "estimation_rmse_whole_run"), OptionalCell(m, "estimation_rmse_converged"),
+                           OptionalCell(m, "estimation_time_to_band_s", "never")});
       }
     }
     html += "<h3>Per output</h3>" + po.Html("per-output");
@@ -263,6 +276,8 @@ std::string PairPivot(const CsvText& det, const CsvText& timing, const std::stri
                                             "failures",
                                             "fallbacks",
                                             "iterations_median",
+                                            "estimation_rmse_whole_run",
+                                            "estimation_time_to_band_s",
                                             "timing.closed_loop.solve_time_median_s"};
   std::vector<std::string> keys;  // group keys + pair, in first appearance
   std::map<std::string, std::map<std::string, std::string>> value;

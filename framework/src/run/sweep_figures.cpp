@@ -138,6 +138,47 @@ void DrawIae(const Aggregate& groups, const SweepFigureData& data, const std::st
   RenderFigure(f, (fs::path(out_dir) / "figures" / "iae.png").string(), figures);
 }
 
+/// Smallest |e| drawn on the log axis of the estimation-error figure (an exact estimate has e = 0).
+constexpr double kSmallestError = 1e-6;
+
+/// figures/estimation_error.png: one panel per group, in it each pair's estimate error
+/// max_j |ŷ_j − y_j| over time in the group's first case (log axis, errors below 1e-6 drawn at
+/// 1e-6) and the group's estimation band, dashed; a pair has the same colour in every panel, and each
+/// later pair a thinner line, so that a curve another one covers still shows at its edges.
+void DrawEstimationError(const Aggregate& groups, const SweepFigureData& data, const std::string& name,
+                         const std::string& out_dir, const FigureOutput& figures) {
+  if (data.estimation_error.empty()) return;
+  Figure f;
+  f.title = name + ": estimate error |y_hat - y| per pair over time (first case of each group; dashed: the band)";
+  f.log_y = true;
+  f.width_px = 1300;  // the groups' titles name every swept key
+  std::set<std::string> titled;
+  for (std::size_t gi = 0; gi < groups.groups.size(); ++gi) {
+    const int g = static_cast<int>(gi);
+    const std::string title = groups.group_keys.empty() ? std::string() : GroupLabel(groups, data, g, 0, true);
+    PlotPanel panel{"|y_hat - y|", {}, title};
+    Eigen::VectorXd t;
+    for (std::size_t pi = 0; pi < data.pairs.size(); ++pi) {
+      const std::string& pair = data.pairs[pi];
+      const auto it = data.estimation_error.find({g, pair});
+      if (it == data.estimation_error.end() || it->second.first.size() == 0) continue;
+      t = it->second.first;
+      const Eigen::VectorXd e = it->second.second.cwiseMax(kSmallestError);
+      const double width = std::max(0.8, 2.6 - 0.5 * static_cast<double>(pi));
+      panel.series.push_back({KeyTitleOnce(pair, &titled), t, e, "lines", PairColor(data, pair), width});
+    }
+    const auto band = data.estimation_band.find(g);
+    if (band != data.estimation_band.end() && t.size() > 0) {
+      panel.series.push_back({KeyTitleOnce("estimation band", &titled), t,
+                              Eigen::VectorXd::Constant(t.size(), band->second), "dashed", "#000000", 1.0});
+    }
+    if (!panel.series.empty()) f.panels.push_back(panel);
+  }
+  if (f.panels.empty()) return;
+  f.panel_height_px = f.panels.size() <= 2 ? 420 : 240;
+  RenderFigure(f, (fs::path(out_dir) / "figures" / "estimation_error.png").string(), figures);
+}
+
 }  // namespace
 
 std::string GroupLabel(const Aggregate& groups, const SweepFigureData& data, int group_index, std::size_t first_key,
@@ -199,6 +240,7 @@ std::string DrawSweepFigures(const Aggregate& groups, const SweepFigureData& dat
     MakeDirectories((fs::path(out_dir) / "figures").string());
     DrawSolveTimeCdf(groups, data, name, out_dir, figures);
     DrawIae(groups, data, name, out_dir, figures);
+    DrawEstimationError(groups, data, name, out_dir, figures);
   } catch (const std::exception& e) {
     return " (figures not drawn: " + std::string(e.what()) + ")";
   }

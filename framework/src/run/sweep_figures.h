@@ -1,7 +1,8 @@
 #pragma once
 // Internal to the run layer: a sweep's figures (sweep.h: figures/) — the empirical CDF of the MPC
-// solve times, a panel per group and a curve per pair, and the tracking IAE per group, a point per
-// seed. They show wall-clock times, so they are not part of the reproducible aggregate.
+// solve times, a panel per group and a curve per pair, the tracking IAE per group, a point per
+// seed, and the estimate's error over time, a panel per group and a curve per pair. The CDF shows
+// wall-clock times: the figures are not part of the reproducible aggregate.
 #include <map>
 #include <string>
 #include <utility>
@@ -25,6 +26,11 @@ struct SweepFigureData {
   std::map<std::pair<int, std::string>, std::vector<double>> solve_times;
   /// The IAE per case: pair → (group index, iae).
   std::map<std::string, std::vector<std::pair<int, double>>> iae_points;
+  /// The estimate's error max_j |ŷ_j − y_j| over time (docs/paper-notes.md#estimation-metrics) in
+  /// the first case of each group (sweep order) that has the pair: (group index, pair) → (t_s, |e|).
+  std::map<std::pair<int, std::string>, std::pair<Eigen::VectorXd, Eigen::VectorXd>> estimation_error;
+  /// closed_loop.estimation_band of that case, per group index (drawn as the band).
+  std::map<int, double> estimation_band;
 };
 
 /// Group `group_index`'s values of the grouping keys from `first_key` on, as short labels: "key =
@@ -45,7 +51,8 @@ IaeLayout LayOutIae(const Aggregate& groups, const SweepFigureData& data, Figure
 /// of older versions have none: PNG).
 FigureOutput FiguresOf(const nlohmann::json& first);
 
-/// figures/solve_time_cdf.* and figures/iae.* in `out_dir`, unless the scenario turned figures off.
+/// figures/solve_time_cdf.*, figures/iae.* and figures/estimation_error.* in `out_dir`, unless the
+/// scenario turned figures off.
 /// Returns "" or, when a figure cannot be drawn, a note for the merge's message (" (figures not
 /// drawn: <why>)"): a figure is never a failed merge.
 std::string DrawSweepFigures(const Aggregate& groups, const SweepFigureData& data, const nlohmann::json& first,

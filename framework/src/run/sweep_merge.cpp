@@ -82,19 +82,27 @@ Gathered StartGathering(const json& first) {
   return g;
 }
 
-/// The finite solve times of a pair's closed-loop CSV (NaN rows — steps without a solve — dropped);
-/// a file that cannot be read is a note for the message, not a failed merge (only a figure uses them).
-std::vector<double> SolveTimes(const std::string& path, std::vector<std::string>* notes) {
-  std::vector<double> out;
+/// What the figures take from a pair's closed-loop CSV: its finite solve times (NaN rows — steps
+/// without a solve — dropped) and, for the first case of its group, the estimate's error
+/// max_j |ŷ_j − y_j| over time. A file that cannot be read is a note for the message, not a failed
+/// merge (only the figures use them).
+void ReadFigureSeries(const std::string& path, int group_index, const std::string& pair, internal::SweepFigureData* fd,
+                      std::vector<std::string>* notes) {
   try {
-    const Eigen::VectorXd column = internal::ReadClosedLoopCsv(path).Column("solve_time_s");
+    const internal::ClosedLoopCsv csv = internal::ReadClosedLoopCsv(path);
+    const Eigen::VectorXd column = csv.Column("solve_time_s");
+    auto& dst = fd->solve_times[{group_index, pair}];
     for (Eigen::Index k = 0; k < column.size(); ++k) {
-      if (std::isfinite(column[k])) out.push_back(column[k]);
+      if (std::isfinite(column[k])) dst.push_back(column[k]);
     }
+    if (fd->estimation_error.count({group_index, pair})) return;
+    Eigen::VectorXd error = Eigen::VectorXd::Zero(csv.data.rows());
+    for (const std::string& y : csv.layout.output_names)
+      error = error.cwiseMax((csv.Column(y + "_hat") - csv.Column(y)).cwiseAbs());
+    fd->estimation_error[{group_index, pair}] = {csv.Column("time_s"), error};
   } catch (const InputError& e) {
     notes->push_back(e.what());
   }
-  return out;
 }
 
 /// The metrics of one pair of a case's closed loop, its IAE and its solve times (from its CSV).
@@ -115,9 +123,7 @@ void GatherPair(const json& p, const CaseRecord& r, int group_index, Group& g, G
   if (p.contains("iae") && p["iae"].is_number()) fd.iae_points[pair].emplace_back(group_index, p["iae"].get<double>());
   if (!all->read_solve_times) return;
   const std::string csv = internal::ClosedLoopCsvName(p.value("observer", ""), p.value("solver", ""));
-  const std::vector<double> st = SolveTimes((fs::path(r.dir) / csv).string(), &all->figure_notes);
-  auto& dst = fd.solve_times[{group_index, pair}];
-  dst.insert(dst.end(), st.begin(), st.end());
+  ReadFigureSeries((fs::path(r.dir) / csv).string(), group_index, pair, &fd, &all->figure_notes);
 }
 
 /// The summary's "timing" section: wall-clock numbers, to the timing aggregate only.
@@ -171,7 +177,11 @@ void GatherCase(CaseRecord& r, Gathered* all, SweepOutcome* out) {
   NumericLeaves(summary, "", kSkipCase, &leaves);
   for (const auto& [m, v] : leaves) (IsWallClock(m) ? gt : g).Add("", m, v);
   if (summary.contains("closed_loop") && summary["closed_loop"].contains("pairs")) {
-    for (const auto& p : summary["closed_loop"]["pairs"]) GatherPair(p, r, group_index, g, gt, all);
+    const json& cl = summary["closed_loop"];
+    if (cl.contains("estimation_band") && cl["estimation_band"].is_number() &&
+        !all->figures.estimation_band.count(group_index))
+      all->figures.estimation_band[group_index] = cl["estimation_band"].get<double>();
+    for (const auto& p : cl["pairs"]) GatherPair(p, r, group_index, g, gt, all);
   }
   GatherTiming(summary, gt);
 }
@@ -194,11 +204,12 @@ json SweepJson(const json& first, const std::vector<std::string>& group_keys, co
   return sj;
 }
 
-/// The merge's note on the closed-loop CSVs the solve-time figure lacks ("" when none).
+/// The merge's note on the closed-loop CSVs the solve-time and estimation-error figures lack ("" when none).
 std::string SolveTimeNote(const std::vector<std::string>& notes) {
   if (notes.empty()) return "";
   return " (" + std::to_string(notes.size()) +
-         " closed-loop CSV(s) left out of the solve-time figure; the first: " + notes.front() + ")";
+         " closed-loop CSV(s) left out of the solve-time and estimation-error figures; the first: " + notes.front() +
+         ")";
 }
 
 }  // namespace

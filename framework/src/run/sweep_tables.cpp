@@ -207,12 +207,14 @@ void WriteAggregateTables(const Aggregate& det, const Aggregate& timing, const n
                   AggregateMd(det, "Sweep " + name + ": aggregate", intro,
                               {"fit_test_percent", "certificate.delta_iss", "certificate.max_residual",
                                "certificate.r1", "certificate.r2", "rho_w.value"},
-                              {"iae", "ise", "rmse", "max_abs_offset", "estimation_rmse", "failures", "fallbacks",
-                               "iterations_median"}));
+                              {"iae", "ise", "rmse", "max_abs_offset", "estimation_rmse", "estimation_rmse_whole_run",
+                               "estimation_rmse_converged", "estimation_time_to_band_s", "failures", "fallbacks",
+                               "observer_failures", "iterations_median"}));
   WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.csv").string(), AggregateCsv(timing));
   WriteFileAtomic((fs::path(out_dir) / "aggregate_timing.md").string(),
                   AggregateMd(timing, "Sweep " + name + ": wall-clock timing (not reproducible)", intro, {},
                               {"timing.closed_loop.solve_time_median_s", "timing.closed_loop.solve_time_p95_s",
+                               "timing.closed_loop.observer_time_median_s", "timing.closed_loop.observer_time_p95_s",
                                "timing.closed_loop.wall_time_s"}));
 }
 

@@ -35,6 +35,7 @@ struct Figure {
   int width_px = 1100;
   int panel_height_px = 330;
   bool log_x = false;  ///< logarithmic x axis (all x values must be > 0)
+  bool log_y = false;  ///< logarithmic y axis (all y values must be > 0; gnuplot leaves out the others)
   /// Tick labels at given x positions (e.g. group names of a sweep); empty: numeric ticks.
   std::vector<std::pair<double, std::string>> xtics;
   /// False: x runs over [min, max] of the data exactly (time series). True: gnuplot's rounded range
@@ -44,7 +45,7 @@ struct Figure {
   /// stacked panels of different data compare by eye; NaN: automatic, per panel.
   double x_min = std::numeric_limits<double>::quiet_NaN();
   double x_max = std::numeric_limits<double>::quiet_NaN();
-  /// Fixed y range (both finite, y_min < y_max), e.g. [0, 1] for a CDF; NaN: automatic.
+  /// Fixed y range (both finite, y_min < y_max, both > 0 with log_y), e.g. [0, 1] for a CDF; NaN: automatic.
   double y_min = std::numeric_limits<double>::quiet_NaN();
   double y_max = std::numeric_limits<double>::quiet_NaN();
 };

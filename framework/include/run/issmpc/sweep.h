@@ -13,7 +13,8 @@
 //                              command, flock-ed by that process (see runner.h); removed when it is done
 //   aggregate.csv / .md        deterministic numbers: mean, std, min, max, count per group and metric
 //   aggregate_timing.csv / .md the wall-clock numbers (summary "timing"), same layout, not reproducible
-//   figures/                   solve-time CDF per group and pair, tracking IAE per group
+//   figures/                   solve-time CDF per group and pair, tracking IAE per group, the estimate's
+//                              error over time per group and pair (the group's first case)
 //   sweep.json                 the merged record of all cases (status, message, folder); written LAST
 //                              (after the aggregate and figures): its presence marks a final aggregate
 //
