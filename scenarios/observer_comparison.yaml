@@ -18,7 +18,7 @@
 # enter the band of control.estimation_band for control.estimation_dwell_s, the observer's update time
 # (median, p95) and the closed-loop IAE; docs/observers.md has the table and what it shows.
 #
-#   scripts/run scenarios/observer_comparison.yaml      # about 35 s on 2 cores once built
+#   scripts/run scenarios/observer_comparison.yaml      # about 3 min on 2 cores once built
 #
 # Results: results/observer_comparison/<sweep id>/aggregate.md (and .csv), aggregate_timing.md,
 # figures/estimation_error.png (|y_hat - y| of every observer over time, a panel per condition, the
@@ -48,7 +48,8 @@ control:
     - lstm_observer/mpc
     - ekf/mpc
     - ukf/mpc
-    # - mhe/mpc                  # the moving-horizon estimator (plugins/observer/mhe): one line to add
+    - mhe/mpc                  # moving-horizon estimation, M = 10, the process noise as decisions
+    - mhe_x0/mpc               # the same with the window's initial state as the only decision
   start_time_s: 500
   setpoints: [7, 8, 6.5, 6, 7.5]
   hold_time_s: [1000]
@@ -60,6 +61,8 @@ mpc:
   horizon_steps: 10
   q_diagonal: [1]
   r_diagonal: [5]
+observers:
+  mhe_x0: {plugin: mhe, decision_variables: initial_state}
 mpc_solvers:
   mpc: {plugin: projected_newton}   # a short name for the figures' keys: every pair's solver
 output:
