@@ -2,6 +2,8 @@
 // (issmpc/model.h: allocation-free, column-major A = ∂f/∂χ); the d part of s = [χ; d] is the identity.
 #include "mhe_problem.h"
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -23,8 +25,10 @@ struct MheProblem::Impl {
   Eigen::VectorXd b_y;             // ny
   Eigen::MatrixXd u_win, y_win;    // the window's samples, oldest first (nu × M, ny × M)
   std::vector<Eigen::VectorXd> lo, hi;  // the bounds for L = 1..M (entry L − 1)
-  Eigen::VectorXd r_inv_sqrt, q_inv_sqrt, prior;
-  Eigen::MatrixXd inv_factor;  // L_P⁻¹ (lower triangular, stored full)
+  // The weights as set (R^{−1/2}, Q^{−1/2}, L_P⁻¹), and times `scale` (what the residuals use).
+  Eigen::VectorXd r_given, q_given, r_inv_sqrt, q_inv_sqrt, prior;
+  Eigen::MatrixXd inv_given, inv_factor;  // L_P⁻¹ (lower triangular, stored full)
+  double scale = 1;
   // Work: the rollout s_i (n × M), scaled output residuals (ny × M), the step's Jacobians, the χ rows of
   // the sensitivities ∂s_i/∂z (and a copy for the product A S), the adjoint, the arrival residual.
   Eigen::MatrixXd states, out_res, A, B, S, S_next, CS;
@@ -77,6 +81,17 @@ struct MheProblem::Impl {
     g.head(n).noalias() += 2.0 * inv_factor.transpose() * arrival;
   }
   void Jacobian(const double* z, double* residuals, double* jacobian_row_major);
+  /// scale = 1 / the largest weight, and the scaled weights (mhe_problem.h: the solver's tolerance then
+  /// compares steps in the state's units, whatever the weights' size). Same sizes: no allocation.
+  void Rescale() {
+    double w = r_given.cwiseAbs().maxCoeff();
+    if (process) w = std::max(w, q_given.cwiseAbs().maxCoeff());
+    w = std::max(w, inv_given.diagonal().cwiseAbs().maxCoeff());
+    scale = w > 0 && std::isfinite(w) ? 1.0 / w : 1.0;
+    r_inv_sqrt = scale * r_given;
+    q_inv_sqrt = scale * q_given;
+    inv_factor = scale * inv_given;
+  }
 };
 
 /// r and ∂r/∂z by forward sensitivities S_i = ∂s_i/∂z: S₀ = [I 0], S_{i+1} = diag(A_i, I) S_i + [0 … I_{w_i} … 0].
@@ -144,10 +159,11 @@ MheProblem::MheProblem(const issmpc::RecurrentModel& model, int max_window, bool
     p.lo.emplace_back(Eigen::VectorXd::Constant(nz, -1.0));
     p.hi.emplace_back(Eigen::VectorXd::Constant(nz, 1.0));
   }
-  p.r_inv_sqrt = Eigen::VectorXd::Ones(p.ny);
-  p.q_inv_sqrt = Eigen::VectorXd::Ones(p.n);
+  p.r_given = Eigen::VectorXd::Ones(p.ny);
+  p.q_given = Eigen::VectorXd::Ones(p.n);
   p.prior = Eigen::VectorXd::Zero(p.n);
-  p.inv_factor = Eigen::MatrixXd::Identity(p.n, p.n);
+  p.inv_given = Eigen::MatrixXd::Identity(p.n, p.n);
+  p.Rescale();
   p.states.resize(p.n, max_window);
   p.out_res.resize(p.ny, max_window);
   p.A.resize(p.nx, p.nx);
@@ -170,8 +186,9 @@ int MheProblem::window() const { return impl_->length; }
 bool MheProblem::process_noise() const { return impl_->process; }
 
 void MheProblem::SetWeights(const Eigen::VectorXd& r_inv_sqrt, const Eigen::VectorXd& q_inv_sqrt) {
-  impl_->r_inv_sqrt = r_inv_sqrt;
-  impl_->q_inv_sqrt = q_inv_sqrt;
+  impl_->r_given = r_inv_sqrt;
+  impl_->q_given = q_inv_sqrt;
+  impl_->Rescale();
 }
 
 void MheProblem::SetBounds(const Eigen::VectorXd& s_lower, const Eigen::VectorXd& s_upper,
@@ -191,7 +208,8 @@ void MheProblem::SetBounds(const Eigen::VectorXd& s_lower, const Eigen::VectorXd
 
 void MheProblem::SetArrival(const Eigen::Ref<const Eigen::VectorXd>& prior, const Eigen::MatrixXd& inverse_factor) {
   impl_->prior = prior;
-  impl_->inv_factor = inverse_factor;
+  impl_->inv_given = inverse_factor;
+  impl_->Rescale();
 }
 
 bool MheProblem::Push(const Eigen::VectorXd& u, const Eigen::VectorXd& y) {

@@ -10,7 +10,12 @@
 //   f(z) = ‖L_P⁻¹ (s₀ − s̄₀)‖² + Σ_{i=0}^{L−1} ‖R^{−1/2} (C_s s_i + b_y − y_i)‖² + Σ_{i=0}^{L−2} ‖Q^{−1/2} w_i‖²
 // (the arrival cost with prior s̄₀ and covariance P = L_P L_Pᵀ; R, Q diagonal), the negative log-likelihood
 // of the Gaussian model up to a factor ½ and a constant (docs/design-notes/mhe.md). Residuals r, in this
-// order: L_P⁻¹(s₀ − s̄₀); then per sample i the output residual and, for i < L−1, Q^{−1/2} w_i.
+// order: L_P⁻¹(s₀ − s̄₀); then per sample i the output residual and, for i < L−1, Q^{−1/2} w_i. All of them
+// are multiplied by 1/w_max, w_max the largest entry of the weights R^{−1/2}, Q^{−1/2} and diag L_P⁻¹: the
+// minimiser is the same, and a solver's gradient tolerance then measures steps in the state's units rather
+// than in units of the weights (Q^{−1/2} = 10³ and L_P⁻¹ ≈ 3·10³ at the defaults make the Hessian of the
+// unscaled cost ≈ 10⁷, whose converged gradients of 10⁻⁵ failed a tolerance of 10⁻⁸;
+// docs/design-notes/mhe.md). Cost() is f(z) of the scaled residuals.
 // Gradient by the adjoint recursion through the model's horizon kernel; Jacobian by forward
 // sensitivities; Gauss–Newton only (has_exact_hessian() is false). Bounds: s₀ in the model's invariant
 // box, w_i within the box's width (MheBounds). Every work array is sized in the constructor for M: no
