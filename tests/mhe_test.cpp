@@ -27,6 +27,7 @@
 #include "mhe_problem.h"
 #include "support/linear_model.h"
 #include "support/malloc_counter.h"
+#include "support/offset_check.h"
 #include "test_util.h"
 
 namespace issmpc {
@@ -90,17 +91,16 @@ double KnownAnswerError(const KnownAnswerCase& c, int steps) {
   r << 1e-2, 4e-3;
   p0 << 0.5, 0.2, 1.0, 0.3;
   const double qd = c.process_noise ? 1e-4 : 0.0, pd0 = 0.05;
-  std::unique_ptr<Observer> mhe =
-      MakeMhe({{"process_noise_variance", List(q)},
-               {"measurement_noise_variance", List(r)},
-               {"initial_covariance", List(p0)},
-               {"output_disturbance_variance", std::to_string(qd)},
-               {"output_disturbance_initial_variance", std::to_string(pd0)},
-               {"decision_variables", c.process_noise ? "process_noise" : "initial_state"},
-               {"horizon_steps", std::to_string(c.window)},
-               {"arrival_cost", c.process_noise ? "ekf" : "fixed"},
-               {"solver_tolerance", c.tolerance},
-               {"solver", c.solver}});
+  std::unique_ptr<Observer> mhe = MakeMhe({{"process_noise_variance", List(q)},
+                                           {"measurement_noise_variance", List(r)},
+                                           {"initial_covariance", List(p0)},
+                                           {"output_disturbance_variance", std::to_string(qd)},
+                                           {"output_disturbance_initial_variance", std::to_string(pd0)},
+                                           {"decision_variables", c.process_noise ? "process_noise" : "initial_state"},
+                                           {"horizon_steps", std::to_string(c.window)},
+                                           {"arrival_cost", c.process_noise ? "ekf" : "fixed"},
+                                           {"solver_tolerance", c.tolerance},
+                                           {"solver", c.solver}});
   Rng rng(11, 3);
   Eigen::VectorXd chi_hat0(n);
   for (int i = 0; i < n; ++i) chi_hat0[i] = rng.Uniform(-1.0, 1.0);
@@ -164,7 +164,8 @@ TEST(MheProblem, DerivativesMatchFiniteDifferences) {
       EXPECT_NEAR(f, r.squaredNorm(), 1e-12 * (1 + f));
       EXPECT_LT((g - 2.0 * J.transpose() * r).lpNorm<Eigen::Infinity>(), 1e-9 * (1 + g.lpNorm<Eigen::Infinity>()));
       p.Residuals(z.data(), rp.data(), nullptr);
-      EXPECT_LT((rp - r).lpNorm<Eigen::Infinity>(), 1e-12 * (1 + r.lpNorm<Eigen::Infinity>()));  // Forward vs ForwardJacobians
+      EXPECT_LT((rp - r).lpNorm<Eigen::Infinity>(),
+                1e-12 * (1 + r.lpNorm<Eigen::Infinity>()));  // Forward vs ForwardJacobians
       double worst = 0;
       const double h = 1e-6;
       for (int j = 0; j < nz; ++j) {
@@ -196,8 +197,8 @@ TEST(Mhe, EqualsTheKalmanFilterOnALinearModel) {
       c.window = process_noise ? 5 : steps;
       const double err = KnownAnswerError(c, steps);
       std::printf("[ known answer ] projected_newton %-14s %-11s M = %2d, max |mhe - kf| over %d steps: %.3g\n",
-                  process_noise ? "process_noise" : "initial_state", offset_free ? "offset-free" : "nominal",
-                  c.window, steps, err);
+                  process_noise ? "process_noise" : "initial_state", offset_free ? "offset-free" : "nominal", c.window,
+                  steps, err);
       EXPECT_LT(err, 1e-8) << (process_noise ? "process noise" : "initial state")
                            << (offset_free ? ", offset-free" : "");
     }
@@ -207,8 +208,8 @@ TEST(Mhe, EqualsTheKalmanFilterOnALinearModel) {
 // The other solvers of the seam on the same problem (process noise, 25 slides): Ipopt at the default tolerance;
 // Ceres' function-decrease test stops 4e-6 short in the estimate at 1e-8, so it runs at 1e-14.
 TEST(Mhe, EqualsTheKalmanFilterWithCeresAndIpopt) {
-  for (const auto& [solver, tolerance] : std::vector<std::pair<std::string, std::string>>{{"ceres", "1e-14"},
-                                                                                         {"ipopt", "1e-8"}}) {
+  for (const auto& [solver, tolerance] :
+       std::vector<std::pair<std::string, std::string>>{{"ceres", "1e-14"}, {"ipopt", "1e-8"}}) {
     if (!test::BuildRegistry().Has(PluginCategory::kMpcSolver, solver)) {
       std::printf("[ known answer ] %s: not built, skipped\n", solver.c_str());
       continue;
@@ -250,11 +251,10 @@ TEST(Mhe, ProcessNoiseAsDecisionNeedsAPositiveVariance) {
                                  ->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14));
   EXPECT_EQ(ekf.status, ObserverStatus::kInvalidInput);
   EXPECT_TRUE(Contains(ekf.message, "arrival_cost: ekf adds it to the arrival cost's covariance")) << ekf.message;
-  EXPECT_TRUE(MakeMhe({{"process_noise_variance", "[0]"},
-                       {"decision_variables", "initial_state"},
-                       {"arrival_cost", "fixed"}})
-                  ->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14))
-                  .ok());
+  EXPECT_TRUE(
+      MakeMhe({{"process_noise_variance", "[0]"}, {"decision_variables", "initial_state"}, {"arrival_cost", "fixed"}})
+          ->Initialize(*test::AsModel(Fixture()), Eigen::VectorXd::Zero(14))
+          .ok());
 }
 
 TEST(Mhe, DiagonalOptionsMustMatchTheModel) {
@@ -265,10 +265,13 @@ TEST(Mhe, DiagonalOptionsMustMatchTheModel) {
 }
 
 TEST(Mhe, SchemaRangesRefuseBadOptions) {
-  for (const auto& [key, value] : std::vector<std::pair<std::string, std::string>>{
-           {"horizon_steps", "0"},         {"horizon_steps", "201"},         {"solver_tolerance", "0"},
-           {"solver_max_time_s", "-1"},    {"solver_max_iterations", "0"},   {"arrival_cost", "smoothing"},
-           {"decision_variables", "both"}}) {
+  for (const auto& [key, value] : std::vector<std::pair<std::string, std::string>>{{"horizon_steps", "0"},
+                                                                                   {"horizon_steps", "201"},
+                                                                                   {"solver_tolerance", "0"},
+                                                                                   {"solver_max_time_s", "-1"},
+                                                                                   {"solver_max_iterations", "0"},
+                                                                                   {"arrival_cost", "smoothing"},
+                                                                                   {"decision_variables", "both"}}) {
     try {
       MakeMhe({{key, value}});
       ADD_FAILURE() << key << " = " << value << " was accepted";
@@ -287,7 +290,8 @@ TEST(Mhe, AnUnusableSolveIsAFailureThatKeepsTheEstimate) {
   const Eigen::VectorXd before = mhe->state();
   const ObserverResult r = mhe->Update(Eigen::VectorXd::Constant(1, 0.3), Eigen::VectorXd::Constant(1, 0.5));
   EXPECT_EQ(r.status, ObserverStatus::kNumericalFailure);
-  EXPECT_TRUE(Contains(r.message, "mhe: the window's solve by projected_newton was not usable (time_limit")) << r.message;
+  EXPECT_TRUE(Contains(r.message, "mhe: the window's solve by projected_newton was not usable (time_limit"))
+      << r.message;
   EXPECT_TRUE(Contains(r.message, "the previous estimate is kept")) << r.message;
   EXPECT_EQ(mhe->state(), before);
   EXPECT_TRUE(mhe->Reset(before).ok());
@@ -305,27 +309,8 @@ TEST(Mhe, NamesItsSolverAsAnInnerPlugin) {
 // The model is its own plant and the measurement carries a constant offset d = 0.05 (normalised, no noise):
 // the MHE on [χ; d], started at the true state, must find d̂ = 0.05 and keep χ̂ on the model's trajectory.
 TEST(Mhe, OnTheAugmentedStateFindsAConstantOutputOffset) {
-  const auto model = test::AsModel(Fixture());
-  const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.2);
-  Eigen::VectorXd chi = Eigen::VectorXd::Zero(model->state_dim()), y(1), next(chi.size());
-  for (int k = 0; k < 500; ++k) {  // to the model's steady state for u
-    model->Step(chi, u, next);
-    chi = next;
-  }
   std::unique_ptr<Observer> mhe = MakeMhe({});
-  ASSERT_TRUE(mhe->Initialize(*model, chi).ok());
-  ASSERT_TRUE(mhe->EnableOutputDisturbance().ok());
-  EXPECT_TRUE(mhe->estimates_output_disturbance());
-  const double d = 0.05;
-  for (int k = 0; k < 300; ++k) {
-    model->Output(chi, y);
-    const ObserverResult r = mhe->Update(u, y + Eigen::VectorXd::Constant(1, d));
-    ASSERT_TRUE(r.ok()) << r.message;
-    model->Step(chi, u, next);
-    chi = next;
-  }
-  EXPECT_NEAR(mhe->output_disturbance()[0], d, 1e-3);
-  EXPECT_LT((mhe->state() - chi).lpNorm<Eigen::Infinity>(), 0.02);
+  test::ExpectFindsAConstantOutputOffset(mhe.get(), *test::AsModel(Fixture()));
 }
 
 // ---- allocation ----------------------------------------------------------------------------------------

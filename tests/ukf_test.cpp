@@ -29,6 +29,7 @@
 #include "issmpc/rng.h"
 #include "support/linear_model.h"
 #include "support/malloc_counter.h"
+#include "support/offset_check.h"
 #include "test_util.h"
 
 namespace issmpc {
@@ -210,29 +211,10 @@ TEST(Ukf, ACovarianceThatIsNotPositiveDefiniteIsAFailureThatKeepsTheEstimate) {
 // noise): the UKF on [χ; d], started at the true state, must find d̂ = 0.05 and keep χ̂ on the model's
 // trajectory (as the EKF does, tests/offset_free_test.cpp).
 TEST(Ukf, OnTheAugmentedStateFindsAConstantOutputOffset) {
-  const auto model = test::AsModel(Fixture());
-  const Eigen::VectorXd u = Eigen::VectorXd::Constant(1, 0.2);
-  Eigen::VectorXd chi = Eigen::VectorXd::Zero(model->state_dim()), y(1), next(chi.size());
-  for (int k = 0; k < 500; ++k) {  // to the model's steady state for u
-    model->Step(chi, u, next);
-    chi = next;
-  }
+  EXPECT_EQ(MakeUkf({})->EnableOutputDisturbance().status,
+            ObserverStatus::kInvalidInput);  // before Initialize
   std::unique_ptr<Observer> ukf = MakeUkf({});
-  EXPECT_EQ(ukf->EnableOutputDisturbance().status, ObserverStatus::kInvalidInput);  // before Initialize
-  ASSERT_TRUE(ukf->Initialize(*model, chi).ok());
-  EXPECT_FALSE(ukf->estimates_output_disturbance());
-  ASSERT_TRUE(ukf->EnableOutputDisturbance().ok());
-  EXPECT_TRUE(ukf->estimates_output_disturbance());
-  const double d = 0.05;
-  for (int k = 0; k < 300; ++k) {
-    model->Output(chi, y);
-    const ObserverResult r = ukf->Update(u, y + Eigen::VectorXd::Constant(1, d));
-    ASSERT_TRUE(r.ok()) << r.message;
-    model->Step(chi, u, next);
-    chi = next;
-  }
-  EXPECT_NEAR(ukf->output_disturbance()[0], d, 1e-3);
-  EXPECT_LT((ukf->state() - chi).lpNorm<Eigen::Infinity>(), 0.02);
+  test::ExpectFindsAConstantOutputOffset(ukf.get(), *test::AsModel(Fixture()));
 }
 
 // ---- next to the EKF on the pH LSTM ----------------------------------------------------------------------

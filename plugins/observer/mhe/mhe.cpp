@@ -50,18 +50,18 @@ constexpr double kDisturbanceBound = 2.0;
 /// The options and their defaults; the schema takes its defaults from here. The noise options mean what
 /// observer/ekf's of the same names mean, with the same defaults.
 struct MheOptions {
-  int horizon_steps = 10;                         ///< M: samples in the window, in [1, 200]
-  std::string decision_variables = "process_noise";  ///< "process_noise" (s₀ and w) or "initial_state" (s₀)
-  std::string arrival_cost = "ekf";               ///< "ekf" or "fixed"
-  std::vector<double> process_noise_variance{1e-6};       ///< diag Q of χ (normalised²), ≥ 0
+  int horizon_steps = 10;                                  ///< M: samples in the window, in [1, 200]
+  std::string decision_variables = "process_noise";        ///< "process_noise" (s₀ and w) or "initial_state" (s₀)
+  std::string arrival_cost = "ekf";                        ///< "ekf" or "fixed"
+  std::vector<double> process_noise_variance{1e-6};        ///< diag Q of χ (normalised²), > 0 (0: see Schema)
   std::vector<double> measurement_noise_variance{1.6e-4};  ///< diag R (normalised²), > 0
   std::vector<double> initial_covariance{0.1};             ///< diag P₀ (normalised²), > 0
-  double output_disturbance_variance = 1e-5;          ///< offset-free: q_d (normalised²)
-  double output_disturbance_initial_variance = 1e-2;  ///< offset-free: P₀ of d (normalised²), > 0
-  std::string solver = "projected_newton";            ///< the `mpc_solver` plugin of the window's NLP
-  int solver_max_iterations = 30;                     ///< per update, ≥ 1
-  double solver_tolerance = 1e-8;                     ///< the solver's convergence tolerance, > 0 (the mpc section's default)
-  double solver_max_time_s = 1.0;                     ///< wall time of one window's solve, > 0
+  double output_disturbance_variance = 1e-5;               ///< offset-free: q_d (normalised²)
+  double output_disturbance_initial_variance = 1e-2;       ///< offset-free: P₀ of d (normalised²), > 0
+  std::string solver = "projected_newton";                 ///< the `mpc_solver` plugin of the window's NLP
+  int solver_max_iterations = 30;                          ///< per update, ≥ 1
+  double solver_tolerance = 1e-8;  ///< the solver's convergence tolerance, > 0 (the mpc section's default)
+  double solver_max_time_s = 1.0;  ///< wall time of one window's solve, > 0
 };
 
 std::vector<OptionSpec> Schema() {
@@ -82,12 +82,13 @@ std::vector<OptionSpec> Schema() {
                          "carried along the window's start; on a linear model the MHE is then the Kalman filter) or "
                          "fixed (initial_covariance, always). The prior is the observer's own earlier prediction.",
                          {"ekf", "fixed"}),
-      OptionSpec::DoubleList("process_noise_variance", d.process_noise_variance,
-                             "Diagonal of the process noise covariance Q of the model state chi (normalised units "
-                             "squared): one value for every state, or state_dim values. > 0, except with decision_variables: "
-                             "initial_state and arrival_cost: fixed (where 0 means a model without noise). As "
-                             "observer ekf's.",
-                             0.0, 1e6, 1),
+      OptionSpec::DoubleList(
+          "process_noise_variance", d.process_noise_variance,
+          "Diagonal of the process noise covariance Q of the model state chi (normalised units "
+          "squared): one value for every state, or state_dim values. > 0, except with decision_variables: "
+          "initial_state and arrival_cost: fixed (where 0 means a model without noise). As "
+          "observer ekf's.",
+          0.0, 1e6, 1),
       OptionSpec::DoubleList("measurement_noise_variance", d.measurement_noise_variance,
                              "Diagonal of the measurement noise covariance R (normalised output units squared): one "
                              "value for every output or n_y values. > 0. As observer ekf's "
@@ -197,11 +198,11 @@ class Mhe final : public issmpc::Observer {
     if (model.Has(issmpc::ModelCapability::kInvariantBox)) box = model.StateBound(1.0).cwiseMin(kUnboundedState);
     box_chi_ = box;
     Build(model, 0);
-    design->description = "moving-horizon estimation on chi (predictor form): M = " +
-                          std::to_string(opt_.horizon_steps) + ", decisions " + opt_.decision_variables +
-                          ", arrival cost " + opt_.arrival_cost + ", solver " + opt_.solver +
-                          " (Gauss-Newton); Q = " + Num(q_chi_.maxCoeff()) + ", R = " + Num(r_.maxCoeff()) +
-                          ", P0 = " + Num(p0_chi_.maxCoeff()) + " (max)";
+    design->description =
+        "moving-horizon estimation on chi (predictor form): M = " + std::to_string(opt_.horizon_steps) +
+        ", decisions " + opt_.decision_variables + ", arrival cost " + opt_.arrival_cost + ", solver " + opt_.solver +
+        " (Gauss-Newton); Q = " + Num(q_chi_.maxCoeff()) + ", R = " + Num(r_.maxCoeff()) +
+        ", P0 = " + Num(p0_chi_.maxCoeff()) + " (max)";
     design->values = {{"horizon_steps", static_cast<double>(opt_.horizon_steps)},
                       {"decision_variables_max", static_cast<double>(process_noise() ? nx * opt_.horizon_steps : nx)},
                       {"process_noise_variance_max", q_chi_.maxCoeff()},
@@ -292,8 +293,8 @@ class Mhe final : public issmpc::Observer {
     return true;
   }
 
-  ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured,
-                          const Eigen::VectorXd& /*y_hat*/, Eigen::VectorXd* chi) override;
+  ObserverResult DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured, const Eigen::VectorXd& /*y_hat*/,
+                          Eigen::VectorXd* chi) override;
   ObserverResult Slide();
   void WarmStart(bool slid);
   bool Accept();

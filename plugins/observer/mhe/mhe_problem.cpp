@@ -21,9 +21,9 @@ struct MheProblem::Impl {
   int max_window = 0;  // M
   int length = 0;      // L
   bool process = true;
-  Eigen::MatrixXd C;               // C_s = [C_χ  I] (ny × n)
-  Eigen::VectorXd b_y;             // ny
-  Eigen::MatrixXd u_win, y_win;    // the window's samples, oldest first (nu × M, ny × M)
+  Eigen::MatrixXd C;                    // C_s = [C_χ  I] (ny × n)
+  Eigen::VectorXd b_y;                  // ny
+  Eigen::MatrixXd u_win, y_win;         // the window's samples, oldest first (nu × M, ny × M)
   std::vector<Eigen::VectorXd> lo, hi;  // the bounds for L = 1..M (entry L − 1)
   // The weights as set (R^{−1/2}, Q^{−1/2}, L_P⁻¹), and times `scale` (what the residuals use).
   Eigen::VectorXd r_given, q_given, r_inv_sqrt, q_inv_sqrt, prior;
@@ -133,8 +133,7 @@ void MheProblem::Impl::Jacobian(const double* z, double* residuals, double* jaco
   }
 }
 
-MheProblem::MheProblem(const issmpc::RecurrentModel& model, int max_window, bool process_noise,
-                       int disturbance_outputs)
+MheProblem::MheProblem(const issmpc::RecurrentModel& model, int max_window, bool process_noise, int disturbance_outputs)
     : impl_(std::make_unique<Impl>()) {
   if (max_window < 1) throw std::invalid_argument("MheProblem: max_window must be >= 1");
   Impl& p = *impl_;
