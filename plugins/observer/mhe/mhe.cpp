@@ -324,7 +324,7 @@ ObserverResult Mhe::DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_
                              const Eigen::VectorXd& /*y_hat*/, Eigen::VectorXd* chi) {
   const bool full = problem_->window() == problem_->max_window();
   if (full) {
-    const ObserverResult slid = Slide();
+    ObserverResult slid = Slide();
     if (!slid.ok()) return slid;
   }
   WarmStart(full);
