@@ -228,7 +228,7 @@ TEST(ControlModelClasses, ValidationRefusesLstmObserverAndAnExactHessianForAGru)
   const std::string refused = ValidationError(gru, {"control.pairs=[lstm_observer/ceres]"});
   EXPECT_THAT(refused, HasSubstr("control.pairs"));
   EXPECT_THAT(refused, HasSubstr("class 'gru'"));
-  EXPECT_THAT(refused, HasSubstr("the observers that take a 'gru' model: ekf, open_loop, ukf"));
+  EXPECT_THAT(refused, HasSubstr("the observers that take a 'gru' model: ekf, mhe, open_loop, ukf"));
   // An explicit exact Hessian cannot be met (the GRU's MPC is Gauss–Newton only); the defaults can.
   EXPECT_THAT(ValidationError(gru, {"control.pairs=[ekf/ipopt]", "mpc_solvers.ipopt.hessian=exact"}),
               HasSubstr("hessian: exact was asked for"));
