@@ -54,30 +54,6 @@ struct KnownAnswerCase {
   int window = 5;
 };
 
-/// The textbook filter for `sys` (on [χ; d] offset-free: F = diag(A, I), H = [C  I]).
-KalmanFilter MakeFilter(const LinearSystem& sys, const Eigen::VectorXd& q, const Eigen::VectorXd& r,
-                        const Eigen::VectorXd& p0, double qd, double pd0, bool offset_free) {
-  const int n = static_cast<int>(sys.A.rows()), ny = static_cast<int>(sys.C.rows());
-  const int na = offset_free ? n + ny : n;
-  KalmanFilter kf;
-  kf.F = Eigen::MatrixXd::Identity(na, na);
-  kf.F.topLeftCorner(n, n) = sys.A;
-  kf.G = Eigen::MatrixXd::Zero(na, sys.B.cols());
-  kf.G.topRows(n) = sys.B;
-  kf.H = Eigen::MatrixXd::Zero(ny, na);
-  kf.H.leftCols(n) = sys.C;
-  if (offset_free) kf.H.rightCols(ny).setIdentity();
-  kf.b = sys.b_y;
-  Eigen::VectorXd qa = Eigen::VectorXd::Constant(na, qd), pa = Eigen::VectorXd::Constant(na, pd0);
-  qa.head(n) = q;
-  pa.head(n) = p0;
-  kf.Q = qa.asDiagonal();
-  kf.R = r.asDiagonal();
-  kf.P = pa.asDiagonal();
-  kf.x = Eigen::VectorXd::Zero(na);
-  return kf;
-}
-
 /// Largest |χ̂_mhe − x̂_kf| (and of d̂) over `steps` samples of a noisy linear system (n = 4, n_u = 2,
 /// n_y = 2, a random excitation and a wrong initial estimate). Without process noise as a decision the
 /// plant and the filter have Q = 0.
@@ -108,7 +84,7 @@ double KnownAnswerError(const KnownAnswerCase& c, int steps) {
   EXPECT_TRUE(init.ok()) << init.message;
   if (!init.ok()) return INFINITY;
   if (c.offset_free) EXPECT_TRUE(mhe->EnableOutputDisturbance().ok());
-  KalmanFilter kf = MakeFilter(sys, q, r, p0, qd, pd0, c.offset_free);
+  KalmanFilter kf = test::MakeKalmanFilter(sys, q, r, p0, qd, pd0, c.offset_free);
   kf.x.head(n) = chi_hat0;
   Eigen::VectorXd chi = Eigen::VectorXd::Zero(n), u(nu), y(ny), d(ny);
   d << 0.3, -0.2;  // a constant output offset (noise the nominal estimators cannot explain)

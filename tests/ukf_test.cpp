@@ -73,23 +73,7 @@ double KnownAnswerError(const std::map<std::string, std::string>& sigma_options,
   const ObserverResult init = ukf->Initialize(model, chi_hat0);
   EXPECT_TRUE(init.ok()) << init.message;
   if (!init.ok()) return INFINITY;
-  KalmanFilter kf;
-  const int na = offset_free ? n + ny : n;
-  kf.F = Eigen::MatrixXd::Identity(na, na);
-  kf.F.topLeftCorner(n, n) = sys.A;
-  kf.G = Eigen::MatrixXd::Zero(na, nu);
-  kf.G.topRows(n) = sys.B;
-  kf.H = Eigen::MatrixXd::Zero(ny, na);
-  kf.H.leftCols(n) = sys.C;
-  if (offset_free) kf.H.rightCols(ny).setIdentity();  // y = C χ + b_y + d
-  kf.b = sys.b_y;
-  Eigen::VectorXd qa = Eigen::VectorXd::Constant(na, qd), pa = Eigen::VectorXd::Constant(na, pd0);
-  qa.head(n) = q;
-  pa.head(n) = p0;
-  kf.Q = qa.asDiagonal();
-  kf.R = r.asDiagonal();
-  kf.P = pa.asDiagonal();
-  kf.x = Eigen::VectorXd::Zero(na);
+  KalmanFilter kf = test::MakeKalmanFilter(sys, q, r, p0, qd, pd0, offset_free);
   kf.x.head(n) = chi_hat0;
   if (offset_free) {
     EXPECT_TRUE(ukf->EnableOutputDisturbance().ok());

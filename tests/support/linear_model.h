@@ -117,4 +117,29 @@ struct KalmanFilter {
   }
 };
 
+/// The textbook filter for `sys` with the diagonal covariances q, r, p0 of χ (and qd, pd0 of d offset-free,
+/// on [χ; d]: F = diag(A, I), H = [C  I], y = C χ + b_y + d), started at x = 0.
+inline KalmanFilter MakeKalmanFilter(const LinearSystem& sys, const Eigen::VectorXd& q, const Eigen::VectorXd& r,
+                                     const Eigen::VectorXd& p0, double qd, double pd0, bool offset_free) {
+  const int n = static_cast<int>(sys.A.rows()), ny = static_cast<int>(sys.C.rows());
+  const int na = offset_free ? n + ny : n;
+  KalmanFilter kf;
+  kf.F = Eigen::MatrixXd::Identity(na, na);
+  kf.F.topLeftCorner(n, n) = sys.A;
+  kf.G = Eigen::MatrixXd::Zero(na, sys.B.cols());
+  kf.G.topRows(n) = sys.B;
+  kf.H = Eigen::MatrixXd::Zero(ny, na);
+  kf.H.leftCols(n) = sys.C;
+  if (offset_free) kf.H.rightCols(ny).setIdentity();
+  kf.b = sys.b_y;
+  Eigen::VectorXd qa = Eigen::VectorXd::Constant(na, qd), pa = Eigen::VectorXd::Constant(na, pd0);
+  qa.head(n) = q;
+  pa.head(n) = p0;
+  kf.Q = qa.asDiagonal();
+  kf.R = r.asDiagonal();
+  kf.P = pa.asDiagonal();
+  kf.x = Eigen::VectorXd::Zero(na);
+  return kf;
+}
+
 }  // namespace issmpc::test

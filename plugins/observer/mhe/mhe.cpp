@@ -225,11 +225,7 @@ class Mhe final : public issmpc::Observer {
     problem_->SetWeights(r_.cwiseSqrt().cwiseInverse(), process_noise() ? q.cwiseSqrt().cwiseInverse() : q);
     problem_->SetBounds(-box, box, 2.0 * box);  // w: within the box's width
     arrival_kernel_ = model.MakeHorizonKernel(1);
-    Eigen::VectorXd b_y;
-    model.OutputMap(&C_chi_, &b_y);
-    H_ = Eigen::MatrixXd::Zero(model.ny(), n);
-    H_.leftCols(nx) = C_chi_;
-    if (nd > 0) H_.rightCols(nd).setIdentity();
+    H_ = problem_->output_matrix();  // C_s = [C_χ  I]
     const int ny = model.ny(), nz_max = process_noise() ? n * m : n;
     P_.resize(n, n);
     Pw_.resize(n, n);
@@ -280,7 +276,6 @@ class Mhe final : public issmpc::Observer {
     SetArrival(s_);
     prior_count_ = 0;
     prior_first_ = 0;
-    have_solution_ = false;
   }
 
   /// L_P⁻¹ of the current P_ and the prior; false when P_ is not positive definite.
@@ -313,11 +308,10 @@ class Mhe final : public issmpc::Observer {
   int nd_ = 0;  // entries of d in s (0, or n_y offset-free)
   // z_start_: the warm start being built (longest window); z0_: it, sized for the solver; z_prev_: the solution.
   Eigen::VectorXd q_chi_, r_, p0_chi_, box_chi_, s_, next_, z_start_, z0_, z_prev_, d_hat_;
-  Eigen::MatrixXd Q_, R_, P0_, C_chi_, H_, P_, Pw_, T_, IKH_, Fs_, A_, B_, HP_, KT_, RKT_, S_, inv_factor_;
+  Eigen::MatrixXd Q_, R_, P0_, H_, P_, Pw_, T_, IKH_, Fs_, A_, B_, HP_, KT_, RKT_, S_, inv_factor_;
   Eigen::LLT<Eigen::MatrixXd> llt_s_, llt_p_;
   Eigen::MatrixXd priors_;  // ring of the predictions ŝ(j+1|j) still ahead of the window's start
   int prior_first_ = 0, prior_count_ = 0;
-  bool have_solution_ = false;  // z_prev_ holds the last window's solution
 };
 
 ObserverResult Mhe::DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_measured,
@@ -338,7 +332,6 @@ ObserverResult Mhe::DoUpdate(const Eigen::VectorXd& u, const Eigen::VectorXd& y_
   } else {
     z_prev_.head(nz) = z0_;
   }
-  have_solution_ = true;
   problem_->LastState(z_prev_.data(), s_);
   const int nx = static_cast<int>(next_.size());
   model().Step(s_.head(nx), u, next_);
@@ -376,8 +369,9 @@ ObserverResult Mhe::Slide() {
     RKT_.noalias() = R_ * KT_;
     Pw_.noalias() += KT_.transpose() * RKT_;  // P(t₀|t₀), Joseph form
     const int nx = static_cast<int>(next_.size());
-    const double* s0 = have_solution_ ? z_prev_.data() : prior.data();  // the last estimate of s(t₀)
-    arrival_kernel_->ForwardJacobians(0, s0, problem_->oldest_input().data(), next_.data(), A_.data(), B_.data());
+    // The last window's estimate of s(t₀) (z_prev_'s head: the window is full, so it was solved before).
+    arrival_kernel_->ForwardJacobians(0, z_prev_.data(), problem_->oldest_input().data(), next_.data(), A_.data(),
+                                      B_.data());
     Fs_.topLeftCorner(nx, nx) = A_;  // F_s = diag(A, I)
     T_.noalias() = Fs_ * Pw_;
     P_.noalias() = T_ * Fs_.transpose();
@@ -397,7 +391,7 @@ ObserverResult Mhe::Slide() {
 void Mhe::WarmStart(bool slid) {
   const int n = problem_->filter_dim();
   const int nz_old = problem_->window() == 0 ? 0 : problem_->num_variables();
-  if (!have_solution_ || nz_old == 0) {
+  if (nz_old == 0) {  // an empty window (after Restart): no solution yet
     z_start_.setZero();
     z_start_.head(n) = s_;  // Restart's prior
     return;

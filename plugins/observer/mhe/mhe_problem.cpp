@@ -230,7 +230,7 @@ bool MheProblem::Push(const Eigen::VectorXd& u, const Eigen::VectorXd& y) {
 void MheProblem::Clear() { impl_->length = 0; }
 
 const Eigen::Ref<const Eigen::VectorXd> MheProblem::oldest_input() const { return impl_->u_win.col(0); }
-const Eigen::Ref<const Eigen::VectorXd> MheProblem::oldest_output() const { return impl_->y_win.col(0); }
+const Eigen::MatrixXd& MheProblem::output_matrix() const { return impl_->C; }
 
 void MheProblem::LastState(const double* z, Eigen::Ref<Eigen::VectorXd> s_last) {
   impl_->Rollout(z);

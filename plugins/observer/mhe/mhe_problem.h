@@ -54,9 +54,10 @@ class MheProblem final : public issmpc::MpcNlp {
   bool Push(const Eigen::VectorXd& u, const Eigen::VectorXd& y);
   /// Empties the window.
   void Clear();
-  /// The window's oldest sample (u₀, y₀) before Push removes it.
+  /// The window's oldest input u₀ (before Push removes it).
   const Eigen::Ref<const Eigen::VectorXd> oldest_input() const;
-  const Eigen::Ref<const Eigen::VectorXd> oldest_output() const;
+  /// C_s = [C_χ  I] (n_y × n_s): y = C_s s + b_y.
+  const Eigen::MatrixXd& output_matrix() const;
   /// s_{L−1}(z), the estimate at the window's newest sample (n_s).
   void LastState(const double* z, Eigen::Ref<Eigen::VectorXd> s_last);
   /// s₁(z) (n_s): the state at the second sample, the next window's start (L ≥ 2).
